@@ -1,0 +1,53 @@
+cmake_minimum_required(VERSION 3.25)
+project(tau VERSION 0.1.0 DESCRIPTION "TAU robot real-time controller" LANGUAGES C CXX)
+
+# ---- options ------------------------------------------------------------------------------
+set(TAU_SANITIZER "" CACHE STRING "Sanitizers for our targets, e.g. address,undefined or thread")
+option(TAU_CLANG_TIDY "Run clang-tidy on our targets while building" OFF)
+option(TAU_BUILD_TESTS "Build the tests" ON)
+option(TAU_BUILD_BENCHMARKS "Build the Google Benchmark binaries" ON)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+include(GNUInstallDirs)
+
+# ---- dependencies (all from Debian 12 packages, see tools/deps) ---------------------------
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(tomlplusplus REQUIRED)
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
+find_package(CycloneDDS REQUIRED)
+
+# Warnings and sanitizers on our own targets only.
+function(tau_target_options target)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
+                                           -Wno-sign-conversion -Wnon-virtual-dtor)
+  if(TAU_SANITIZER)
+    target_compile_options(${target} PRIVATE -fsanitize=${TAU_SANITIZER} -fno-omit-frame-pointer
+                                             -fno-sanitize-recover=all)
+    target_link_options(${target} PRIVATE -fsanitize=${TAU_SANITIZER})
+  endif()
+  if(TAU_CLANG_TIDY)
+    set_target_properties(${target} PROPERTIES CXX_CLANG_TIDY clang-tidy)
+  endif()
+endfunction()
+
+# The reference geometry ships with the project and is the default everywhere.
+set(TAU_DATA_DIR_BUILD "${CMAKE_CURRENT_SOURCE_DIR}/controller/data")
+set(TAU_DATA_DIR_INSTALL "${CMAKE_INSTALL_FULL_DATADIR}/tau")
+
+add_subdirectory(controller)
+add_subdirectory(drivers)
+add_subdirectory(tools)
+
+if(TAU_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,64 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+set(TAU_VCAN_RUN "${PROJECT_SOURCE_DIR}/tools/vcan-run")
+
+# Test support: the allocation counter (global operator new and, outside ASan, malloc hooks).
+add_library(tau_test_support STATIC support/alloc_counter.cpp)
+add_library(tau::test_support ALIAS tau_test_support)
+target_include_directories(tau_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(tau_test_support PUBLIC GTest::gtest)
+tau_target_options(tau_test_support)
+
+# tau_add_unit_test(NAME SOURCES ... [LIBS ...]): a gtest binary, each case a ctest test
+# labelled `unit`.
+function(tau_add_unit_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} tau::test_support GTest::gtest_main)
+  tau_target_options(${name})
+  gtest_discover_tests(${name} PROPERTIES LABELS unit DISCOVERY_TIMEOUT 120)
+endfunction()
+
+# tau_add_vcan_test(NAME SOURCES ... [LIBS ...] [INTERFACES vcan0,vcan1] [TIMEOUT s]
+#                   [ARGS ...]): a gtest binary that talks to real SocketCAN interfaces. The
+# whole binary runs through tools/vcan-run (host namespace or User-Mode Linux), label `vcan`.
+function(tau_add_vcan_test name)
+  cmake_parse_arguments(T "" "INTERFACES;TIMEOUT" "SOURCES;LIBS;ARGS" ${ARGN})
+  if(NOT T_INTERFACES)
+    set(T_INTERFACES vcan0)
+  endif()
+  if(NOT T_TIMEOUT)
+    set(T_TIMEOUT 240)
+  endif()
+  math(EXPR ctest_timeout "${T_TIMEOUT} + 90")
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} tau::test_support GTest::gtest_main)
+  tau_target_options(${name})
+  add_test(NAME ${name}
+           COMMAND ${TAU_VCAN_RUN} -i ${T_INTERFACES} -t ${T_TIMEOUT} --
+                   $<TARGET_FILE:${name}> ${T_ARGS})
+  set_tests_properties(${name} PROPERTIES LABELS vcan TIMEOUT ${ctest_timeout})
+endfunction()
+
+# tau_add_benchmark(NAME SOURCES ... [LIBS ...]): a Google Benchmark binary (not a test:
+# tests check correctness, benchmarks measure; tools/run-benchmarks runs them all).
+function(tau_add_benchmark name)
+  if(NOT TAU_BUILD_BENCHMARKS)
+    return()
+  endif()
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  find_package(benchmark REQUIRED)
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} benchmark::benchmark benchmark::benchmark_main)
+  tau_target_options(${name})
+  set_property(GLOBAL APPEND PROPERTY TAU_BENCHMARKS ${name})
+endfunction()
+
+add_subdirectory(harness)
+foreach(dir kinematics calibration compensation motion loop bridge service drivers tools e2e)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
+    add_subdirectory(${dir})
+  endif()
+endforeach()
+
