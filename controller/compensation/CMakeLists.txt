@@ -1,0 +1,6 @@
+add_library(tau_compensation table.cpp)
+add_library(tau::compensation ALIAS tau_compensation)
+target_include_directories(tau_compensation PUBLIC ${PROJECT_SOURCE_DIR}/include)
+target_compile_features(tau_compensation PUBLIC cxx_std_20)
+target_link_libraries(tau_compensation PUBLIC Eigen3::Eigen PRIVATE Threads::Threads)
+tau_target_options(tau_compensation)

@@ -1,0 +1,1 @@
+tau_add_unit_test(comp_table_test SOURCES table_test.cpp LIBS tau::compensation)
