@@ -1,0 +1,6 @@
+add_library(tau_calibration measurements.cpp identifiability.cpp levenberg_marquardt.cpp)
+add_library(tau::calibration ALIAS tau_calibration)
+target_include_directories(tau_calibration PUBLIC ${PROJECT_SOURCE_DIR}/include)
+target_compile_features(tau_calibration PUBLIC cxx_std_20)
+target_link_libraries(tau_calibration PUBLIC Eigen3::Eigen)
+tau_target_options(tau_calibration)

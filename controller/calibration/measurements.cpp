@@ -1,0 +1,110 @@
+#include "tau/calib/measurements.hpp"
+
+#include <charconv>
+#include <cmath>
+#include <fstream>
+#include <iomanip>
+#include <istream>
+#include <ostream>
+#include <string_view>
+
+namespace tau::calib {
+
+namespace {
+
+constexpr const char* kHeader = "theta1,theta2,theta3,x,y,z";
+constexpr const char* kColumns[6] = {"theta1", "theta2", "theta3", "x", "y", "z"};
+
+std::string_view trim(std::string_view s) {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) s.remove_suffix(1);
+  return s;
+}
+
+}  // namespace
+
+CsvError::CsvError(const std::string& source, int line, const std::string& problem)
+    : std::runtime_error(source + ":" + std::to_string(line) + ": " + problem), line_(line) {}
+
+std::vector<Measurement> parse_measurements_csv(std::istream& in, const std::string& source) {
+  std::vector<Measurement> rows;
+  std::string text;
+  int line_no = 0;
+  bool header_seen = false;
+  while (std::getline(in, text)) {
+    ++line_no;
+    const std::string_view line = trim(text);
+    if (line.empty() || line.front() == '#') continue;
+    if (!header_seen) {
+      std::string compact;
+      for (char c : line)
+        if (c != ' ' && c != '\t') compact += c;
+      if (compact != kHeader)
+        throw CsvError(source, line_no,
+                       "expected the header '" + std::string(kHeader) + "', got '" +
+                           std::string(line) + "'");
+      header_seen = true;
+      continue;
+    }
+    Measurement m;
+    std::size_t start = 0;
+    int column = 0;
+    for (;;) {
+      const std::size_t comma = line.find(',', start);
+      const std::string_view field =
+          trim(line.substr(start, comma == std::string_view::npos ? line.npos : comma - start));
+      if (column >= 6)
+        throw CsvError(source, line_no, "too many columns: expected 6 (" + std::string(kHeader) + ")");
+      double v = 0.0;
+      const char* b = field.data();
+      const char* e = field.data() + field.size();
+      if (!field.empty() && *b == '+') ++b;
+      const auto [ptr, ec] = std::from_chars(b, e, v);
+      if (field.empty())
+        throw CsvError(source, line_no, std::string("column ") + kColumns[column] + " is empty");
+      if (ec != std::errc() || ptr != e)
+        throw CsvError(source, line_no,
+                       std::string("column ") + kColumns[column] + ": '" + std::string(field) +
+                           "' is not a number");
+      if (!std::isfinite(v))
+        throw CsvError(source, line_no,
+                       std::string("column ") + kColumns[column] + ": value is not finite");
+      (column < 3 ? m.theta_rad : m.tcp_m)(column % 3) = v;
+      ++column;
+      if (comma == std::string_view::npos) break;
+      start = comma + 1;
+    }
+    if (column != 6)
+      throw CsvError(source, line_no,
+                     "expected 6 columns (" + std::string(kHeader) + "), got " +
+                         std::to_string(column));
+    rows.push_back(m);
+  }
+  if (!header_seen)
+    throw CsvError(source, line_no, "empty file: expected the header '" + std::string(kHeader) + "'");
+  if (rows.empty()) throw CsvError(source, line_no, "no measurement rows after the header");
+  return rows;
+}
+
+std::vector<Measurement> read_measurements_csv(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw CsvError(path, 0, "cannot open the measurement file");
+  return parse_measurements_csv(in, path);
+}
+
+void write_measurements_csv(std::ostream& out, const std::vector<Measurement>& rows) {
+  out << kHeader << '\n' << std::setprecision(17);
+  for (const Measurement& m : rows)
+    out << m.theta_rad(0) << ',' << m.theta_rad(1) << ',' << m.theta_rad(2) << ',' << m.tcp_m(0)
+        << ',' << m.tcp_m(1) << ',' << m.tcp_m(2) << '\n';
+}
+
+void write_measurements_csv(const std::string& path, const std::vector<Measurement>& rows) {
+  std::ofstream out(path, std::ios::trunc);
+  if (!out) throw std::runtime_error(path + ": cannot open for writing");
+  write_measurements_csv(out, rows);
+  out.close();
+  if (!out) throw std::runtime_error(path + ": write failed");
+}
+
+}  // namespace tau::calib

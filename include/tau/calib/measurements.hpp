@@ -1,0 +1,38 @@
+#pragma once
+// Laser-tracker measurements: joint angles and the measured TCP position, as CSV with the header
+// `theta1,theta2,theta3,x,y,z` (rad, m; world frame).
+#include <Eigen/Core>
+
+#include <iosfwd>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace tau::calib {
+
+struct Measurement {
+  Eigen::Vector3d theta_rad = Eigen::Vector3d::Zero();  ///< drive angles [rad]
+  Eigen::Vector3d tcp_m = Eigen::Vector3d::Zero();      ///< measured TCP, world frame [m]
+};
+
+/// A malformed measurement file; what() reads `FILE:LINE: problem`.
+class CsvError : public std::runtime_error {
+ public:
+  CsvError(const std::string& source, int line, const std::string& problem);
+  [[nodiscard]] int line() const noexcept { return line_; }
+
+ private:
+  int line_;
+};
+
+/// Parses CSV from a stream; `source` names it in errors. Empty lines and lines starting with
+/// '#' are skipped. Throws CsvError (bad header, wrong column count, non-numeric or non-finite
+/// value, no data rows).
+std::vector<Measurement> parse_measurements_csv(std::istream& in, const std::string& source);
+/// Reads a CSV file; throws CsvError (also when the file cannot be opened).
+std::vector<Measurement> read_measurements_csv(const std::string& path);
+/// Writes a CSV file with full double precision. Throws std::runtime_error on I/O error.
+void write_measurements_csv(const std::string& path, const std::vector<Measurement>& rows);
+void write_measurements_csv(std::ostream& out, const std::vector<Measurement>& rows);
+
+}  // namespace tau::calib

@@ -1,0 +1,1 @@
+tau_add_unit_test(calib_generic_test SOURCES generic_test.cpp LIBS tau::calibration)
