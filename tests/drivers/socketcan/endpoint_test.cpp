@@ -1,0 +1,214 @@
+// tau::can::Endpoint on a real vcan interface (run through tools/vcan-run): filters, error
+// frames, kernel timestamps, the SO_RXQ_OVFL drop counter and TX-full handling.
+#include <gtest/gtest.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <chrono>
+#include <cstdlib>
+#include <cstring>
+#include <ctime>
+#include <string>
+
+#include "tau/can/socketcan.hpp"
+
+namespace {
+
+using namespace tau::can;
+
+std::string interface_name() {
+  const char* env = std::getenv("TAU_CAN_IFACE");
+  return env != nullptr ? env : "vcan0";
+}
+
+EndpointConfig config_with(std::initializer_list<canid_t> ids) {
+  EndpointConfig c;
+  c.interface = interface_name();
+  for (canid_t id : ids) c.filters.push_back(exact_sff(id));
+  return c;
+}
+
+can_frame data_frame(canid_t id, unsigned char first, unsigned char len = 2) {
+  can_frame f{};
+  f.can_id = id;
+  f.len = len;
+  f.data[0] = first;
+  return f;
+}
+
+can_frame error_frame(canid_t classes, unsigned crtl = 0) {
+  can_frame f{};
+  f.can_id = CAN_ERR_FLAG | classes;
+  f.len = CAN_ERR_DLC;
+  f.data[1] = static_cast<__u8>(crtl);
+  return f;
+}
+
+// Reads the next frame, waiting up to 1 s.
+RxStatus next(Endpoint& ep, RxFrame& out) {
+  for (int i = 0; i < 2; ++i) {
+    const RxStatus s = ep.receive(out);
+    if (s != RxStatus::kNone) return s;
+    ep.wait_readable(1000);
+  }
+  return ep.receive(out);
+}
+
+int run(const std::string& cmd) { return std::system((cmd + " >/dev/null 2>&1").c_str()); }
+
+TEST(Endpoint, OpeningAMissingInterfaceNamesIt) {
+  EndpointConfig c;
+  c.interface = "nosuchcan7";
+  try {
+    Endpoint sut(c);
+    FAIL() << "opening a missing interface must throw";
+  } catch (const std::system_error& e) {
+    EXPECT_NE(std::string(e.what()).find("nosuchcan7"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Endpoint, ReceiveIsNonBlockingWhenEmpty) {
+  Endpoint sut(config_with({0x181}));
+  RxFrame f{};
+  EXPECT_EQ(sut.receive(f), RxStatus::kNone);
+  EXPECT_EQ(sut.stats().rx_frames, 0U);
+}
+
+TEST(Endpoint, FiltersPassOnlyConfiguredIdsWithTimestamps) {
+  Endpoint tx(config_with({}));
+  Endpoint sut(config_with({0x181, 0x701}));
+  timespec before{};
+  clock_gettime(CLOCK_REALTIME, &before);
+  ASSERT_EQ(tx.send(data_frame(0x182, 1)), TxStatus::kSent);
+  ASSERT_EQ(tx.send(data_frame(0x181 | CAN_EFF_FLAG, 2)), TxStatus::kSent);
+  ASSERT_EQ(tx.send(data_frame(0x181, 3)), TxStatus::kSent);
+  ASSERT_EQ(tx.send(data_frame(0x701, 4, 1)), TxStatus::kSent);
+  EXPECT_EQ(tx.stats().tx_frames, 4U);
+
+  RxFrame f{};
+  ASSERT_EQ(next(sut, f), RxStatus::kData);
+  EXPECT_EQ(f.frame.can_id, 0x181U);
+  EXPECT_EQ(f.frame.data[0], 3);
+  const std::int64_t before_ns =
+      static_cast<std::int64_t>(before.tv_sec) * 1'000'000'000 + before.tv_nsec;
+  EXPECT_GE(f.timestamp_ns, before_ns);
+  EXPECT_LT(f.timestamp_ns, before_ns + 5'000'000'000);
+  ASSERT_EQ(next(sut, f), RxStatus::kData);
+  EXPECT_EQ(f.frame.can_id, 0x701U);
+  EXPECT_EQ(sut.receive(f), RxStatus::kNone);
+  EXPECT_EQ(sut.stats().rx_frames, 2U);
+}
+
+TEST(Endpoint, LoopbackReachesOtherSocketsButNotItself) {
+  Endpoint sut(config_with({0x201}));
+  Endpoint other(config_with({0x201}));
+  ASSERT_EQ(sut.send(data_frame(0x201, 9)), TxStatus::kSent);
+  RxFrame f{};
+  ASSERT_EQ(next(other, f), RxStatus::kData);
+  EXPECT_EQ(f.frame.data[0], 9);
+  EXPECT_EQ(sut.receive(f), RxStatus::kNone);
+}
+
+TEST(Endpoint, ErrorFramesAreDecodedIntoTheControllerState) {
+  Endpoint injector(config_with({}));
+  EndpointConfig no_errors = config_with({0x181});
+  no_errors.error_mask = 0;
+  Endpoint deaf(no_errors);
+  Endpoint sut(config_with({0x181}));
+  ASSERT_EQ(sut.state(), ControllerState::kErrorActive);
+  RxFrame f{};
+
+  ASSERT_EQ(injector.send(error_frame(CAN_ERR_CRTL, CAN_ERR_CRTL_TX_WARNING)), TxStatus::kSent);
+  ASSERT_EQ(next(sut, f), RxStatus::kError);
+  EXPECT_EQ(sut.state(), ControllerState::kErrorWarning);
+  ASSERT_EQ(injector.send(error_frame(CAN_ERR_CRTL, CAN_ERR_CRTL_RX_PASSIVE)), TxStatus::kSent);
+  ASSERT_EQ(next(sut, f), RxStatus::kError);
+  EXPECT_EQ(sut.state(), ControllerState::kErrorPassive);
+  ASSERT_EQ(injector.send(error_frame(CAN_ERR_BUSOFF)), TxStatus::kSent);
+  ASSERT_EQ(next(sut, f), RxStatus::kError);
+  EXPECT_EQ(sut.state(), ControllerState::kBusOff);
+  EXPECT_TRUE(sut.last_error().bus_off);
+  ASSERT_EQ(injector.send(error_frame(CAN_ERR_RESTARTED)), TxStatus::kSent);
+  ASSERT_EQ(next(sut, f), RxStatus::kError);
+  EXPECT_EQ(sut.state(), ControllerState::kErrorActive);
+  EXPECT_TRUE(sut.last_error().restarted);
+  EXPECT_EQ(sut.stats().rx_error_frames, 4U);
+  // Lost arbitration is not subscribed by default.
+  ASSERT_EQ(injector.send(error_frame(CAN_ERR_LOSTARB)), TxStatus::kSent);
+  ASSERT_EQ(injector.send(data_frame(0x181, 1)), TxStatus::kSent);
+  ASSERT_EQ(next(sut, f), RxStatus::kData);
+  EXPECT_EQ(sut.stats().rx_error_frames, 4U);
+  // A socket with error mask 0 sees none of them.
+  ASSERT_EQ(next(deaf, f), RxStatus::kData);
+  EXPECT_EQ(f.frame.can_id, 0x181U);
+  EXPECT_EQ(deaf.stats().rx_error_frames, 0U);
+}
+
+TEST(Endpoint, KernelDropsAreCountedThroughRxqOvfl) {
+  EndpointConfig small = config_with({0x181});
+  small.receive_buffer_bytes = 1;  // the kernel rounds up to its minimum (a few frames)
+  Endpoint sut(small);
+  Endpoint tx(config_with({}));
+  int sent = 0;
+  for (int i = 0; i < 2000; ++i) {
+    if (tx.send(data_frame(0x181, static_cast<unsigned char>(i))) == TxStatus::kSent) ++sent;
+  }
+  ASSERT_GT(sent, 100);
+  RxFrame f{};
+  int received = 0;
+  while (sut.receive(f) == RxStatus::kData) ++received;
+  ASSERT_LT(received, sent) << "the receive buffer should have overflowed";
+  // The drop count is carried by frames queued after the drops.
+  ASSERT_EQ(tx.send(data_frame(0x181, 0xEE)), TxStatus::kSent);
+  ASSERT_EQ(next(sut, f), RxStatus::kData);
+  EXPECT_EQ(f.frame.data[0], 0xEE);
+  EXPECT_EQ(sut.stats().rx_kernel_drops, static_cast<std::uint32_t>(sent - received));
+}
+
+TEST(Endpoint, FullTxQueueDropsAndCountsWithoutBlocking) {
+  // A plug qdisc holds every frame: the queue fills and the kernel answers ENOBUFS (or the
+  // socket EAGAIN once its send buffer is full). vcan itself never pushes back (§4.5).
+  const std::string dev = interface_name();
+  if (run("tc qdisc add dev " + dev + " root plug limit 2000") != 0) {
+    run("modprobe sch_plug || insmod /usr/lib/uml/modules/$(uname -r)/kernel/net/sched/sch_plug.ko");
+    ASSERT_EQ(run("tc qdisc add dev " + dev + " root plug limit 2000"), 0)
+        << "cannot install a plug qdisc on " << dev << " (needs root and sch_plug)";
+  }
+  Endpoint sut(config_with({}));
+  int sent = 0;
+  int dropped = 0;
+  for (int i = 0; i < 500; ++i) {
+    const TxStatus s = sut.send(data_frame(0x201, static_cast<unsigned char>(i), 6));
+    if (s == TxStatus::kSent) ++sent;
+    if (s == TxStatus::kDropped) ++dropped;
+  }
+  const EndpointStats stats = sut.stats();
+  run("tc qdisc del dev " + dev + " root");
+  EXPECT_GT(sent, 0);
+  EXPECT_GT(dropped, 0);
+  EXPECT_EQ(stats.tx_dropped, static_cast<std::uint64_t>(dropped));
+  EXPECT_EQ(stats.tx_frames, static_cast<std::uint64_t>(sent));
+  EXPECT_EQ(stats.tx_consecutive_drops, static_cast<std::uint32_t>(500 - sent));
+  EXPECT_TRUE(stats.last_errno == ENOBUFS || stats.last_errno == EAGAIN) << stats.last_errno;
+  // With the queue free again the next send succeeds and resets the consecutive count.
+  EXPECT_EQ(sut.send(data_frame(0x201, 1, 6)), TxStatus::kSent);
+  EXPECT_EQ(sut.consecutive_tx_drops(), 0U);
+}
+
+TEST(Endpoint, InterfaceDownFailsTheSendAndCountsIt) {
+  const std::string dev = interface_name();
+  Endpoint sut(config_with({}));
+  ASSERT_EQ(run("ip link set " + dev + " down"), 0);
+  const TxStatus s1 = sut.send(data_frame(0x201, 1, 6));
+  const TxStatus s2 = sut.send(data_frame(0x201, 2, 6));
+  ASSERT_EQ(run("ip link set " + dev + " up"), 0);
+  EXPECT_EQ(s1, TxStatus::kFailed);
+  EXPECT_EQ(s2, TxStatus::kFailed);
+  EXPECT_EQ(sut.stats().tx_failures, 2U);
+  EXPECT_EQ(sut.consecutive_tx_drops(), 2U);
+  EXPECT_EQ(sut.stats().last_errno, ENETDOWN);
+  EXPECT_EQ(sut.send(data_frame(0x201, 3, 6)), TxStatus::kSent);
+}
+
+}  // namespace
