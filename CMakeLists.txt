@@ -28,7 +28,8 @@ find_package(CycloneDDS REQUIRED)
 # Warnings and sanitizers on our own targets only.
 function(tau_target_options target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
-                                           -Wno-sign-conversion -Wnon-virtual-dtor)
+                                           -Wno-sign-conversion
+                                           $<$<COMPILE_LANGUAGE:CXX>:-Wnon-virtual-dtor>)
   if(TAU_SANITIZER)
     target_compile_options(${target} PRIVATE -fsanitize=${TAU_SANITIZER} -fno-omit-frame-pointer
                                              -fno-sanitize-recover=all)
@@ -43,6 +44,7 @@ endfunction()
 set(TAU_DATA_DIR_BUILD "${CMAKE_CURRENT_SOURCE_DIR}/controller/data")
 set(TAU_DATA_DIR_INSTALL "${CMAKE_INSTALL_FULL_DATADIR}/tau")
 
+add_subdirectory(idl)
 add_subdirectory(controller)
 add_subdirectory(drivers)
 add_subdirectory(tools)
