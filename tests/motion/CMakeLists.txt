@@ -1,0 +1,1 @@
+tau_add_unit_test(motion_test SOURCES linear_move_test.cpp LIBS tau::motion)
