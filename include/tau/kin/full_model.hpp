@@ -100,12 +100,14 @@ struct InverseOptions {
 // ---- Jacobian approximation (paper §4.2, kinematics.md §5) ------------------------------------
 
 struct Approximation {
-  Pose pose = Pose::Zero();   ///< X_nominal(theta) + J·dε
-  Vec3 tcp_m = Vec3::Zero();  ///< TCP_nominal(theta) + J_tcp,g·dε [m]
+  Pose pose = Pose::Zero();          ///< X_nominal(theta) + J·dε
+  Vec3 tcp_m = Vec3::Zero();         ///< TCP of that pose, p + R_P·t with t of g0 + dε [m] (the paper's, §7)
+  Vec3 tcp_linear_m = Vec3::Zero();  ///< fully linear TCP_nominal(theta) + J_tcp,g·dε [m]
   Status status = Status::kInvalidInput;
 };
 
 /// X ≈ X_nominal(theta) + J·dε with J at the nominal design and nominal pose, dε = geometry.errors.
+/// At tau-ref-1, home, 1 mm on link1.L: |tcp_m − full_fk().tcp_m| = 1.696 µm (golden file).
 [[nodiscard]] Approximation jacobian_approximation(const Geometry& geometry,
                                                    const Vec3& theta_rad) noexcept;
 

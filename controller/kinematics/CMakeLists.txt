@@ -1,0 +1,28 @@
+# tau::kinematics — geometry (TOML), nominal closed forms, full error model (kinematics.md).
+
+# Embed the reference geometry so it is the default without any path at run time.
+set(TAU_REF_TOML_FILE ${TAU_DATA_DIR_BUILD}/tau-ref-1.toml)
+file(READ ${TAU_REF_TOML_FILE} TAU_REF_TOML)
+if(TAU_REF_TOML MATCHES "\\)tau_ref_1_toml\"")
+  message(FATAL_ERROR "tau-ref-1.toml must not contain the raw-string delimiter )tau_ref_1_toml\"")
+endif()
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${TAU_REF_TOML_FILE})
+configure_file(reference_geometry.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/reference_geometry.cpp @ONLY)
+
+add_library(tau_kinematics STATIC
+  params.cpp
+  geometry.cpp
+  geometry_toml.cpp
+  nominal.cpp
+  full_model.cpp
+  ${CMAKE_CURRENT_BINARY_DIR}/reference_geometry.cpp)
+add_library(tau::kinematics ALIAS tau_kinematics)
+target_include_directories(tau_kinematics
+  PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_features(tau_kinematics PUBLIC cxx_std_20)
+target_link_libraries(tau_kinematics PUBLIC Eigen3::Eigen PRIVATE tomlplusplus::tomlplusplus)
+set_target_properties(tau_kinematics PROPERTIES POSITION_INDEPENDENT_CODE ON)
+tau_target_options(tau_kinematics)
+
+install(FILES ${TAU_REF_TOML_FILE} DESTINATION ${CMAKE_INSTALL_DATADIR}/tau)

@@ -1,0 +1,373 @@
+// The full error model (kinematics.md §2, §5). Real-time safe: fixed-size Eigen, no allocation.
+#include "tau/kin/full_model.hpp"
+
+#include <Eigen/LU>
+#include <cmath>
+
+#include "tau/kin/nominal.hpp"
+#include "tau/kin/params.hpp"
+
+namespace tau::kin {
+namespace {
+
+// Below this reciprocal condition number J1 (or J_theta) counts as singular.
+constexpr double kMinRcond = 1e-12;
+
+Mat3 rot_x(double c, double s) noexcept {
+  Mat3 m;
+  m << 1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c;
+  return m;
+}
+Mat3 drot_x(double c, double s) noexcept {
+  Mat3 m;
+  m << 0.0, 0.0, 0.0, 0.0, -s, -c, 0.0, c, -s;
+  return m;
+}
+Mat3 rot_y(double c, double s) noexcept {
+  Mat3 m;
+  m << c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c;
+  return m;
+}
+Mat3 drot_y(double c, double s) noexcept {
+  Mat3 m;
+  m << -s, 0.0, c, 0.0, 0.0, 0.0, -c, 0.0, -s;
+  return m;
+}
+Mat3 rot_z(double c, double s) noexcept {
+  Mat3 m;
+  m << c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0;
+  return m;
+}
+Mat3 drot_z(double c, double s) noexcept {
+  Mat3 m;
+  m << -s, -c, 0.0, c, -s, 0.0, 0.0, 0.0, 0.0;
+  return m;
+}
+
+struct Trig {
+  double c, s;
+  explicit Trig(double a) noexcept : c(std::cos(a)), s(std::sin(a)) {}
+};
+
+// Arm frame T_arm(θ) = Trans(b)·Rx(brx)·Ry(bry)·Rz(θ + off) and its rotation derivatives.
+struct ArmFrame {
+  Vec3 b;
+  Mat3 r;
+  Mat3 dr_brx, dr_bry, dr_theta;  // dr_theta is also ∂/∂off
+
+  ArmFrame(const ParamVector& g, int arm, double theta, bool derivatives) noexcept {
+    b = Vec3(g[arm_index(arm, ArmParam::kBx)], g[arm_index(arm, ArmParam::kBy)],
+             g[arm_index(arm, ArmParam::kBz)]);
+    const Trig tx(g[arm_index(arm, ArmParam::kBrx)]);
+    const Trig ty(g[arm_index(arm, ArmParam::kBry)]);
+    const Trig tz(theta + g[arm_index(arm, ArmParam::kOff)]);
+    const Mat3 rx = rot_x(tx.c, tx.s), ry = rot_y(ty.c, ty.s), rz = rot_z(tz.c, tz.s);
+    const Mat3 ryz = ry * rz;
+    r = rx * ryz;
+    if (derivatives) {
+      dr_brx = drot_x(tx.c, tx.s) * ryz;
+      dr_bry = rx * drot_y(ty.c, ty.s) * rz;
+      dr_theta = rx * ry * drot_z(tz.c, tz.s);
+    }
+  }
+};
+
+// Plate orientation R_P = Rz(θ1)·Rx(α)·Ry(β)·Rz(γ) and its derivatives.
+struct PlateFrame {
+  Mat3 r;
+  Mat3 dr_alpha, dr_beta, dr_gamma, dr_theta1;
+
+  PlateFrame(double theta1, const Pose& x, bool derivatives) noexcept {
+    const Trig t1(theta1), ta(x[kAlpha]), tb(x[kBeta]), tg(x[kGamma]);
+    const Mat3 z1 = rot_z(t1.c, t1.s), ra = rot_x(ta.c, ta.s), rb = rot_y(tb.c, tb.s),
+               rg = rot_z(tg.c, tg.s);
+    const Mat3 rbg = rb * rg;
+    const Mat3 z1a = z1 * ra;
+    r = z1a * rbg;
+    if (derivatives) {
+      dr_alpha = z1 * drot_x(ta.c, ta.s) * rbg;
+      dr_beta = z1a * drot_y(tb.c, tb.s) * rg;
+      dr_gamma = z1a * rb * drot_z(tg.c, tg.s);
+      dr_theta1 = drot_z(t1.c, t1.s) * ra * rbg;
+    }
+  }
+};
+
+Vec3 u_of(const ParamVector& g, int link) noexcept {
+  return g.segment<3>(link_index(link, LinkParam::kUx));
+}
+Vec3 w_of(const ParamVector& g, int link) noexcept {
+  return g.segment<3>(link_index(link, LinkParam::kWx));
+}
+Vec3 t_of(const ParamVector& g) noexcept { return g.segment<3>(kTcpBlock); }
+
+struct Frames {
+  ArmFrame arm[3];
+  PlateFrame plate;
+  Frames(const ParamVector& g, const Vec3& theta, const Pose& x, bool derivatives) noexcept
+      : arm{ArmFrame(g, 1, theta[0], derivatives), ArmFrame(g, 2, theta[1], derivatives),
+            ArmFrame(g, 3, theta[2], derivatives)},
+        plate(theta[0], x, derivatives) {}
+
+  // d_j = A_j − B_j (world)
+  Vec3 chain(const ParamVector& g, const Pose& x, int link) const noexcept {
+    const ArmFrame& a = arm[arm_of_link(link) - 1];
+    return a.b + a.r * u_of(g, link) - (x.head<3>() + plate.r * w_of(g, link));
+  }
+};
+
+}  // namespace
+
+Vec6 residuals(const ParamVector& g, const Vec3& theta_rad, const Pose& x) noexcept {
+  const Frames frames(g, theta_rad, x, false);
+  Vec6 f;
+  for (int link = 1; link <= kNumLinks; ++link) {
+    const double len = g[link_index(link, LinkParam::kL)];
+    f[link - 1] = frames.chain(g, x, link).squaredNorm() - len * len;
+  }
+  return f;
+}
+
+namespace {
+
+// f and J1 in one pass (the Newton step needs both).
+void residuals_and_j1(const ParamVector& g, const Vec3& theta, const Pose& x, Vec6& f,
+                      Mat6& j1) noexcept {
+  const Frames frames(g, theta, x, true);
+  for (int link = 1; link <= kNumLinks; ++link) {
+    const int row = link - 1;
+    const double len = g[link_index(link, LinkParam::kL)];
+    const Vec3 d = frames.chain(g, x, link);
+    f[row] = d.squaredNorm() - len * len;
+    const Vec3 w = w_of(g, link);
+    // ∂f/∂p = −2 dᵀ; ∂f/∂angle = −2 d·(∂R_P/∂angle · w)
+    j1.block<1, 3>(row, 0) = -2.0 * d.transpose();
+    j1(row, kAlpha) = -2.0 * d.dot(frames.plate.dr_alpha * w);
+    j1(row, kBeta) = -2.0 * d.dot(frames.plate.dr_beta * w);
+    j1(row, kGamma) = -2.0 * d.dot(frames.plate.dr_gamma * w);
+  }
+}
+
+}  // namespace
+
+Mat6 jacobian_pose(const ParamVector& g, const Vec3& theta_rad, const Pose& x) noexcept {
+  Vec6 f;
+  Mat6 j1;
+  residuals_and_j1(g, theta_rad, x, f, j1);
+  return j1;
+}
+
+Mat6xP jacobian_params(const ParamVector& g, const Vec3& theta_rad, const Pose& x) noexcept {
+  const Frames frames(g, theta_rad, x, true);
+  Mat6xP j2 = Mat6xP::Zero();
+  for (int link = 1; link <= kNumLinks; ++link) {
+    const int row = link - 1;
+    const int arm = arm_of_link(link);
+    const ArmFrame& a = frames.arm[arm - 1];
+    const Vec3 d = frames.chain(g, x, link);
+    const Vec3 u = u_of(g, link);
+    const Eigen::Matrix<double, 1, 3> two_d = 2.0 * d.transpose();
+    j2.block<1, 3>(row, arm_index(arm, ArmParam::kBx)) = two_d;
+    j2(row, arm_index(arm, ArmParam::kBrx)) = two_d * (a.dr_brx * u);
+    j2(row, arm_index(arm, ArmParam::kBry)) = two_d * (a.dr_bry * u);
+    j2(row, arm_index(arm, ArmParam::kOff)) = two_d * (a.dr_theta * u);
+    j2.block<1, 3>(row, link_index(link, LinkParam::kUx)) = two_d * a.r;
+    j2.block<1, 3>(row, link_index(link, LinkParam::kWx)) = -two_d * frames.plate.r;
+    j2(row, link_index(link, LinkParam::kL)) = -2.0 * g[link_index(link, LinkParam::kL)];
+  }
+  return j2;
+}
+
+Eigen::Matrix<double, 6, 3> jacobian_joints(const ParamVector& g, const Vec3& theta_rad,
+                                            const Pose& x) noexcept {
+  const Frames frames(g, theta_rad, x, true);
+  Eigen::Matrix<double, 6, 3> jt = Eigen::Matrix<double, 6, 3>::Zero();
+  for (int link = 1; link <= kNumLinks; ++link) {
+    const int row = link - 1;
+    const int arm = arm_of_link(link);
+    const Vec3 d = frames.chain(g, x, link);
+    jt(row, arm - 1) += 2.0 * d.dot(frames.arm[arm - 1].dr_theta * u_of(g, link));
+    // θ1 also turns the plate (R_P = Rz(θ1)·...).
+    jt(row, 0) -= 2.0 * d.dot(frames.plate.dr_theta1 * w_of(g, link));
+  }
+  return jt;
+}
+
+double residual_norm_m(const ParamVector& g, const Vec6& f) noexcept {
+  double worst = 0.0;
+  for (int link = 1; link <= kNumLinks; ++link) {
+    const double r = std::abs(f[link - 1]) / (2.0 * g[link_index(link, LinkParam::kL)]);
+    if (!(r <= worst)) worst = r;  // also propagates NaN
+  }
+  return worst;
+}
+
+Mat3 plate_rotation(double theta1_rad, const Pose& x) noexcept {
+  return PlateFrame(theta1_rad, x, false).r;
+}
+
+Vec3 tcp_of_pose(const ParamVector& g, double theta1_rad, const Pose& x) noexcept {
+  return x.head<3>() + plate_rotation(theta1_rad, x) * t_of(g);
+}
+
+Mat3x6 tcp_jacobian_pose(const ParamVector& g, double theta1_rad, const Pose& x) noexcept {
+  const PlateFrame plate(theta1_rad, x, true);
+  const Vec3 t = t_of(g);
+  Mat3x6 m;
+  m.leftCols<3>().setIdentity();
+  m.col(kAlpha) = plate.dr_alpha * t;
+  m.col(kBeta) = plate.dr_beta * t;
+  m.col(kGamma) = plate.dr_gamma * t;
+  return m;
+}
+
+Status sensitivity(const ParamVector& g, const Vec3& theta_rad, const Pose& x,
+                   Mat6xP& pose_jacobian, Mat3xP& tcp_jacobian) noexcept {
+  if (!g.allFinite() || !theta_rad.allFinite() || !x.allFinite()) return Status::kInvalidInput;
+  const Eigen::PartialPivLU<Mat6> lu(jacobian_pose(g, theta_rad, x));
+  if (!(lu.rcond() > kMinRcond)) return Status::kSingular;
+  const Mat6xP j2 = jacobian_params(g, theta_rad, x);
+  pose_jacobian.noalias() = -(lu.solve(j2));
+  tcp_jacobian.noalias() = tcp_jacobian_pose(g, theta_rad[0], x) * pose_jacobian;
+  tcp_jacobian.middleCols<3>(kTcpBlock) += plate_rotation(theta_rad[0], x);
+  return Status::kOk;
+}
+
+Status joint_jacobian(const ParamVector& g, const Vec3& theta_rad, const Pose& x,
+                      Mat3& j_theta) noexcept {
+  if (!g.allFinite() || !theta_rad.allFinite() || !x.allFinite()) return Status::kInvalidInput;
+  const Eigen::PartialPivLU<Mat6> lu(jacobian_pose(g, theta_rad, x));
+  if (!(lu.rcond() > kMinRcond)) return Status::kSingular;
+  const Eigen::Matrix<double, 6, 3> dx_dtheta = -(lu.solve(jacobian_joints(g, theta_rad, x)));
+  j_theta.noalias() = tcp_jacobian_pose(g, theta_rad[0], x) * dx_dtheta;
+  // Explicit θ1 dependence of TCP = p + R_P·t.
+  j_theta.col(0) += PlateFrame(theta_rad[0], x, true).dr_theta1 * t_of(g);
+  return Status::kOk;
+}
+
+FullFkResult full_fk(const ParamVector& g, const Vec3& theta_rad, const Pose& start,
+                     const NewtonOptions& options) noexcept {
+  FullFkResult result;
+  if (!g.allFinite() || !theta_rad.allFinite() || !start.allFinite()) return result;
+  Pose x = start;
+  Vec6 f;
+  Mat6 j1;
+  for (int iteration = 0;; ++iteration) {
+    residuals_and_j1(g, theta_rad, x, f, j1);
+    const double r = residual_norm_m(g, f);
+    result.pose = x;
+    result.iterations = iteration;
+    result.residual_m = r;
+    if (!std::isfinite(r)) {
+      result.status = Status::kNoConvergence;
+      break;
+    }
+    if (r <= options.tolerance_m) {
+      result.status = Status::kOk;
+      break;
+    }
+    if (iteration >= options.max_iterations) {
+      result.status = Status::kNoConvergence;
+      break;
+    }
+    const Eigen::PartialPivLU<Mat6> lu(j1);
+    if (!(lu.rcond() > kMinRcond)) {
+      result.status = Status::kSingular;
+      break;
+    }
+    x.noalias() -= lu.solve(f);
+  }
+  result.tcp_m = tcp_of_pose(g, theta_rad[0], result.pose);
+  return result;
+}
+
+FullFkResult full_fk(const Geometry& geometry, const Vec3& theta_rad,
+                     const NewtonOptions& options) noexcept {
+  FullFkResult result;
+  Pose start;
+  result.status = nominal_pose(geometry, theta_rad, start);
+  if (result.status != Status::kOk) return result;
+  return full_fk(geometry.actual(), theta_rad, start, options);
+}
+
+FullIkResult full_ik(const ParamVector& g, const Vec3& tcp_m, const Vec3& theta_start_rad,
+                     const Pose& pose_start, const InverseOptions& options) noexcept {
+  FullIkResult result;
+  if (!tcp_m.allFinite() || !theta_start_rad.allFinite() || !pose_start.allFinite()) return result;
+  Vec3 theta = theta_start_rad;
+  Pose pose = pose_start;
+  for (int iteration = 0;; ++iteration) {
+    const FullFkResult fk = full_fk(g, theta, pose, options.fk);
+    result.theta_rad = theta;
+    result.iterations = iteration;
+    if (fk.status != Status::kOk) {
+      result.status = fk.status;
+      break;
+    }
+    pose = fk.pose;
+    result.pose = fk.pose;
+    result.tcp_m = fk.tcp_m;
+    const Vec3 e = fk.tcp_m - tcp_m;
+    result.error_m = e.norm();
+    if (result.error_m <= options.tolerance_m) {
+      result.status = Status::kOk;
+      break;
+    }
+    if (iteration >= options.max_iterations) {
+      result.status = Status::kNoConvergence;
+      break;
+    }
+    Mat3 j_theta;
+    const Status js = joint_jacobian(g, theta, pose, j_theta);
+    if (js != Status::kOk) {
+      result.status = js;
+      break;
+    }
+    const Eigen::PartialPivLU<Mat3> lu(j_theta);
+    if (!(lu.rcond() > kMinRcond)) {
+      result.status = Status::kSingular;
+      break;
+    }
+    const Vec3 step = lu.solve(e);
+    theta -= step;
+  }
+  return result;
+}
+
+FullIkResult full_ik(const Geometry& geometry, const Vec3& tcp_m,
+                     const InverseOptions& options) noexcept {
+  FullIkResult result;
+  const IkResult ik = nominal_ik(geometry, tcp_m);
+  if (ik.status != Status::kOk && ik.status != Status::kOutsideJointLimits) {
+    result.status = ik.status;
+    return result;
+  }
+  Pose start;
+  result.status = nominal_pose(geometry, ik.theta_rad, start);
+  if (result.status != Status::kOk) return result;
+  result = full_ik(geometry.actual(), tcp_m, ik.theta_rad, start, options);
+  if (result.status == Status::kOk) {
+    result.theta_rad = Vec3(wrap_angle(result.theta_rad[0]), wrap_angle(result.theta_rad[1]),
+                            wrap_angle(result.theta_rad[2]));
+    if (!geometry.within_limits(result.theta_rad)) result.status = Status::kOutsideJointLimits;
+  }
+  return result;
+}
+
+Approximation jacobian_approximation(const Geometry& geometry, const Vec3& theta_rad) noexcept {
+  Approximation result;
+  Pose x0;
+  result.status = nominal_pose(geometry, theta_rad, x0);
+  if (result.status != Status::kOk) return result;
+  Mat6xP j;
+  Mat3xP j_tcp;
+  result.status = sensitivity(geometry.nominal, theta_rad, x0, j, j_tcp);
+  if (result.status != Status::kOk) return result;
+  result.pose.noalias() = x0 + j * geometry.errors;
+  result.tcp_m = tcp_of_pose(geometry.actual(), theta_rad[0], result.pose);
+  result.tcp_linear_m.noalias() =
+      tcp_of_pose(geometry.nominal, theta_rad[0], x0) + j_tcp * geometry.errors;
+  return result;
+}
+
+}  // namespace tau::kin
