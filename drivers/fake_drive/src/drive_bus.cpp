@@ -1,0 +1,311 @@
+#include "tau/fake/drive_bus.hpp"
+
+#include <poll.h>
+#include <sys/eventfd.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <sys/un.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cinttypes>
+#include <cstdio>
+#include <cstring>
+#include <ctime>
+#include <limits>
+#include <optional>
+#include <stdexcept>
+#include <system_error>
+
+#include "tau/can/socketcan.hpp"
+#include "tau/fake/control.hpp"
+
+namespace tau::fake {
+
+namespace {
+
+std::int64_t monotonic_ns() noexcept {
+  timespec ts{};
+  ::clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
+
+const char* nmt_name(NmtState s) noexcept {
+  switch (s) {
+    case NmtState::kBootUp: return "initialising";
+    case NmtState::kStopped: return "stopped";
+    case NmtState::kOperational: return "operational";
+    case NmtState::kPreOperational: return "pre-operational";
+  }
+  return "?";
+}
+
+}  // namespace
+
+struct DriveBus::Impl {
+  std::vector<Drive> drives;
+  std::vector<std::vector<TargetRecord>> targets;
+  std::optional<can::Endpoint> endpoint;
+  int control_fd = -1;
+  int wake_fd = -1;
+  std::FILE* log = nullptr;
+  std::uint64_t socket_tx_dropped = 0;
+
+  ~Impl() { close_all(); }
+  void close_all() noexcept {
+    if (control_fd >= 0) ::close(control_fd);
+    if (wake_fd >= 0) ::close(wake_fd);
+    if (log != nullptr) std::fclose(log);
+    control_fd = wake_fd = -1;
+    log = nullptr;
+    endpoint.reset();
+  }
+};
+
+DriveBus::DriveBus(std::string interface_name, std::vector<std::uint8_t> nodes, BusOptions options)
+    : interface_(std::move(interface_name)), nodes_(std::move(nodes)), options_(std::move(options)) {
+  if (interface_.empty()) throw std::invalid_argument("no CAN interface given");
+  if (nodes_.empty()) throw std::invalid_argument("no node IDs given");
+  for (std::size_t i = 0; i < nodes_.size(); ++i) {
+    if (!canopen::valid_node_id(nodes_[i]))
+      throw std::invalid_argument("node ID " + std::to_string(nodes_[i]) + " is outside 1..127");
+    for (std::size_t j = 0; j < i; ++j) {
+      if (nodes_[j] == nodes_[i]) throw std::invalid_argument("node ID " + std::to_string(nodes_[i]) + " given twice");
+    }
+  }
+  DriveConfig check = options_.drive;
+  check.node_id = nodes_.front();
+  validate(check);
+}
+
+DriveBus::~DriveBus() { stop(); }
+
+void DriveBus::start() {
+  if (running_.load()) return;
+  auto impl = std::make_unique<Impl>();
+  impl->drives.reserve(nodes_.size());
+  for (std::uint8_t node : nodes_) {
+    DriveConfig c = options_.drive;
+    c.node_id = node;
+    impl->drives.emplace_back(c);
+  }
+  impl->targets.resize(nodes_.size());
+
+  can::EndpointConfig ec;
+  ec.interface = interface_;
+  ec.error_mask = 0;  // a drive does not act on the host's controller errors
+  ec.receive_buffer_bytes = 1 << 20;
+  impl->endpoint.emplace(ec);  // throws std::system_error naming the interface
+
+  impl->wake_fd = ::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
+  if (impl->wake_fd < 0) throw std::system_error(errno, std::generic_category(), "eventfd");
+
+  if (!options_.control_socket_path.empty()) {
+    const std::string& path = options_.control_socket_path;
+    sockaddr_un addr{};
+    if (path.size() >= sizeof addr.sun_path)
+      throw std::invalid_argument("control socket path '" + path + "' is longer than " +
+                                  std::to_string(sizeof addr.sun_path - 1) + " characters");
+    impl->control_fd = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
+    if (impl->control_fd < 0) throw std::system_error(errno, std::generic_category(), "control socket");
+    struct stat st {};
+    if (::lstat(path.c_str(), &st) == 0 && S_ISSOCK(st.st_mode)) ::unlink(path.c_str());  // stale
+    addr.sun_family = AF_UNIX;
+    std::memcpy(addr.sun_path, path.c_str(), path.size() + 1);
+    if (::bind(impl->control_fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0)
+      throw std::system_error(errno, std::generic_category(), "bind control socket '" + path + "'");
+  }
+  if (!options_.target_log_path.empty()) {
+    impl->log = std::fopen(options_.target_log_path.c_str(), "w");
+    if (impl->log == nullptr)
+      throw std::system_error(errno, std::generic_category(),
+                              "open target log '" + options_.target_log_path + "'");
+    std::fprintf(impl->log, "node,sync_count,sync_counter,rx_time_ns,controlword,target_counts,superseded\n");
+    std::fflush(impl->log);
+  }
+
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    impl_ = std::move(impl);
+    const std::int64_t now = monotonic_ns();
+    for (Drive& d : impl_->drives) d.power_on(now);
+  }
+  running_.store(true);
+  thread_ = std::thread([this] { run(); });
+}
+
+void DriveBus::stop() noexcept {
+  if (running_.exchange(false)) {
+    if (impl_ && impl_->wake_fd >= 0) {
+      const std::uint64_t one = 1;
+      [[maybe_unused]] const ssize_t n = ::write(impl_->wake_fd, &one, sizeof one);
+    }
+  }
+  if (thread_.joinable()) thread_.join();
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (impl_) {
+    if (!options_.control_socket_path.empty() && impl_->control_fd >= 0)
+      ::unlink(options_.control_socket_path.c_str());
+    impl_->close_all();
+  }
+}
+
+std::size_t DriveBus::index_of(std::uint8_t node) const {
+  for (std::size_t i = 0; i < nodes_.size(); ++i) {
+    if (nodes_[i] == node) return i;
+  }
+  throw std::invalid_argument("node " + std::to_string(node) + " is not simulated on this bus");
+}
+
+void DriveBus::inject(std::uint8_t node, const Injection& injection) {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!impl_) throw std::logic_error("DriveBus::inject before start()");
+    const std::int64_t now = monotonic_ns();
+    if (node == 0) {
+      for (Drive& d : impl_->drives) d.inject(injection, now);
+    } else {
+      impl_->drives[index_of(node)].inject(injection, now);
+    }
+  }
+  const std::uint64_t one = 1;
+  [[maybe_unused]] const ssize_t n = ::write(impl_->wake_fd, &one, sizeof one);
+}
+
+std::string DriveBus::status_line(std::size_t i) const {
+  const Drive& d = impl_->drives[i];
+  char buf[256];
+  std::snprintf(buf, sizeof buf,
+                "node %u %s nmt=%s state=%.*s sw=0x%04X pos=%" PRId32 " target=%" PRId32
+                " vel=%" PRId32 " error=0x%04X syncs=%" PRIu64 " rpdos=%" PRIu64 " tpdos=%" PRIu64,
+                d.node_id(), d.online() ? "online" : "offline", nmt_name(d.nmt_state()),
+                static_cast<int>(cia402::to_string(d.power_state()).size()),
+                cia402::to_string(d.power_state()).data(), d.statusword(), d.position_actual_counts(),
+                d.latched_target_counts(), d.velocity_actual_counts_per_s(), d.error_code(),
+                d.sync_count(), d.counters().rpdos, d.counters().tpdos_sent);
+  return buf;
+}
+
+std::string DriveBus::command(std::string_view line) {
+  try {
+    const ControlCommand c = parse_control_command(line);
+    if (c.kind == ControlCommand::Kind::kHelp) return std::string(control_help());
+    if (c.node != 0) (void)index_of(c.node);
+    if (c.kind == ControlCommand::Kind::kStatus) {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (!impl_) return "error: bus not started";
+      std::string out;
+      for (std::size_t i = 0; i < nodes_.size(); ++i) {
+        if (c.node == 0 || nodes_[i] == c.node) out += status_line(i) + "\n";
+      }
+      return out;
+    }
+    inject(c.node, c.injection);
+    return "ok " + describe(c.injection) + " on " + (c.node == 0 ? std::string("all nodes") : "node " + std::to_string(c.node));
+  } catch (const std::exception& e) {
+    return std::string("error: ") + e.what();
+  }
+}
+
+DriveSnapshot DriveBus::snapshot(std::uint8_t node) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!impl_) throw std::logic_error("DriveBus::snapshot before start()");
+  const Drive& d = impl_->drives[index_of(node)];
+  DriveSnapshot s;
+  s.node = node;
+  s.online = d.online();
+  s.nmt = d.nmt_state();
+  s.power = d.power_state();
+  s.statusword = d.statusword();
+  s.position_actual_counts = d.position_actual_counts();
+  s.velocity_actual_counts_per_s = d.velocity_actual_counts_per_s();
+  s.following_error_counts = d.following_error_counts();
+  s.latched_target_counts = d.latched_target_counts();
+  s.error_code = d.error_code();
+  s.sync_count = d.sync_count();
+  s.counters = d.counters();
+  return s;
+}
+
+std::vector<TargetRecord> DriveBus::targets(std::uint8_t node) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!impl_) throw std::logic_error("DriveBus::targets before start()");
+  return impl_->targets[index_of(node)];
+}
+
+std::uint64_t DriveBus::tx_dropped() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!impl_) return 0;
+  std::uint64_t n = impl_->socket_tx_dropped;
+  for (const Drive& d : impl_->drives) n += d.counters().tx_dropped;
+  return n;
+}
+
+void DriveBus::run() noexcept {
+  Impl& m = *impl_;
+  pollfd fds[3] = {{m.endpoint->fd(), POLLIN, 0}, {m.wake_fd, POLLIN, 0}, {m.control_fd, POLLIN, 0}};
+  const nfds_t nfds = m.control_fd >= 0 ? 3 : 2;
+  char buf[512];
+  while (running_.load()) {
+    std::int64_t deadline = std::numeric_limits<std::int64_t>::max();
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      for (const Drive& d : m.drives) deadline = std::min(deadline, d.next_deadline_ns());
+    }
+    const std::int64_t now0 = monotonic_ns();
+    std::int64_t wait_ns = std::clamp<std::int64_t>(deadline - now0, 0, 100'000'000);
+    const timespec ts{static_cast<time_t>(wait_ns / 1'000'000'000), static_cast<long>(wait_ns % 1'000'000'000)};
+    const int rc = ::ppoll(fds, nfds, &ts, nullptr);
+    if (rc < 0 && errno != EINTR) break;
+    if ((fds[1].revents & POLLIN) != 0) {
+      std::uint64_t v = 0;
+      [[maybe_unused]] const ssize_t n = ::read(m.wake_fd, &v, sizeof v);
+    }
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      const std::int64_t now = monotonic_ns();
+      can::RxFrame rx{};
+      for (int k = 0; k < 1024; ++k) {
+        const can::RxStatus st = m.endpoint->receive(rx);
+        if (st == can::RxStatus::kNone || st == can::RxStatus::kFailed) break;
+        if (st != can::RxStatus::kData) continue;
+        for (Drive& d : m.drives) d.on_frame(rx.frame, now);
+      }
+      for (std::size_t i = 0; i < m.drives.size(); ++i) {
+        Drive& d = m.drives[i];
+        d.on_tick(now);
+        can_frame f{};
+        while (d.pop_tx(now, f)) {
+          if (m.endpoint->send(f) != can::TxStatus::kSent) ++m.socket_tx_dropped;
+        }
+        TargetRecord r{};
+        bool logged = false;
+        while (d.pop_target_record(r)) {
+          m.targets[i].push_back(r);
+          if (m.log != nullptr) {
+            std::fprintf(m.log, "%u,%" PRIu64 ",%d,%" PRId64 ",0x%04X,%" PRId32 ",%d\n", r.node, r.sync_count,
+                         r.sync_counter, r.rx_time_ns, r.controlword, r.target_counts, r.superseded ? 1 : 0);
+            logged = true;
+          }
+        }
+        if (logged) std::fflush(m.log);
+      }
+    }
+    if (nfds == 3 && (fds[2].revents & POLLIN) != 0) {
+      for (;;) {
+        sockaddr_un from{};
+        socklen_t from_len = sizeof from;
+        const ssize_t n = ::recvfrom(m.control_fd, buf, sizeof buf - 1, 0, reinterpret_cast<sockaddr*>(&from), &from_len);
+        if (n < 0) break;
+        const std::string reply = command(std::string_view(buf, static_cast<std::size_t>(n)));
+        if (from_len > sizeof(sa_family_t)) {
+          ::sendto(m.control_fd, reply.data(), reply.size(), MSG_DONTWAIT, reinterpret_cast<sockaddr*>(&from), from_len);
+        }
+      }
+    }
+  }
+  running_.store(false);
+}
+
+}  // namespace tau::fake

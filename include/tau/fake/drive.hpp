@@ -1,0 +1,282 @@
+#pragma once
+// The fake CiA 402 drive: one CANopen node as a pure, steppable state machine.
+//
+// No sockets, no clock reads, no threads: the runner (DriveBus) feeds received frames with
+// on_frame(frame, now_ns), calls on_tick(now_ns) at next_deadline_ns() at the latest, and sends
+// what pop_tx(now_ns, frame) hands out. The same sequence of calls gives the same frames, so the
+// unit tests drive it directly. All methods after construction are noexcept and allocation-free.
+//
+// Behaviour (details in drivers/fake_drive/README.md):
+// - CiA 301: boot-up on power-on and after reset node/communication; NMT Pre-operational,
+//   Operational, Stopped; heartbeat producer 0x1017; heartbeat consumer 0x1016 (monitoring
+//   starts with the first heartbeat of the watched node; timeout -> EMCY 0x8130, the 0x6007
+//   reaction and the 0x1029 NMT reaction); SYNC timeout after 1.5 x 0x1006 (EMCY 0x8100 and the
+//   0x6007 reaction); SDO server, expedited, with CiA 301 abort codes; EMCY producer.
+// - Default PDO mapping, synchronous: RPDO1 (0x200+n) = 0x6040 + 0x607A, latched at the next
+//   SYNC; TPDO1 (0x180+n) = 0x6041 + 0x6064 every 0x1800 sub2 SYNCs (default 1); TPDO2 (0x280+n)
+//   = 0x606C + 0x60F4 every 0x1801 sub2 SYNCs.
+// - CiA 402 power state machine per canopen-reference.md §2 (fault reset on the rising edge of
+//   controlword bit 7 only; quick stop per 0x605A); CSP (0x6060 = 8): the target latched at
+//   SYNC k is interpolated linearly over the interpolation period 0x60C2 and followed by the
+//   MotorModel; statusword bit 12 = following the target, bit 13 = following error (window
+//   0x6065 exceeded for longer than 0x6066 -> Fault, EMCY 0x8611).
+#include <linux/can.h>
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <variant>
+
+#include "tau/canopen/frames.hpp"
+#include "tau/fake/motor_model.hpp"
+#include "tau/fake/object_dictionary.hpp"
+
+namespace tau::fake {
+
+using canopen::NmtState;
+using cia402::PowerState;
+
+/// Identity object 0x1018.
+struct Identity {
+  std::uint32_t vendor_id = 0x00000A1D;
+  std::uint32_t product_code = 0x00000402;
+  std::uint32_t revision = 0x00010000;
+  std::uint32_t serial_number = 0;  ///< 0 = 1000 + node-ID
+};
+
+/// Static configuration of one fake drive (defaults of its object dictionary and its axis).
+struct DriveConfig {
+  std::uint8_t node_id = 1;
+  Identity identity{};
+  MotorParams motor{};
+  std::int32_t initial_position_counts = 0;
+  std::uint16_t heartbeat_period_ms = 0;           ///< 0x1017 default (0 = off)
+  std::uint8_t tpdo2_every_n_syncs = 10;           ///< 0x1801 sub2 default (1..240)
+  std::uint32_t following_error_window_counts = 100'000;  ///< 0x6065 default
+  std::uint16_t following_error_timeout_ms = 10;   ///< 0x6066 default
+  std::int16_t abort_connection_option = 1;        ///< 0x6007 default (1 = fault)
+  std::int16_t quick_stop_option = 2;              ///< 0x605A default (2 = ramp, then disabled)
+  std::int64_t boot_delay_ns = 0;                  ///< power-on to boot-up message
+};
+
+/// Throws std::invalid_argument naming the field when the configuration is unusable.
+void validate(const DriveConfig& config);
+
+// ---- fault injection ------------------------------------------------------------------------
+/// Enter Fault with this EMCY code (written to 0x603F, sent in an EMCY). With `latched` the
+/// cause persists: fault reset is refused until the injection is cleared.
+struct InjectFault {
+  std::uint16_t emcy_code = 0x5530;
+  bool latched = false;
+};
+/// Stop producing heartbeats (the rest goes on).
+struct StopHeartbeat {};
+/// Stop answering SYNC and PDOs: no TPDOs, received RPDOs and SYNCs are dropped.
+struct Silence {};
+/// Keep running but ignore received targets: hold position, statusword bit 12 = 0.
+struct IgnoreTarget {};
+/// Delay every frame the drive sends by this long (0 = no delay).
+struct DelayResponses {
+  std::uint32_t delay_ms = 0;
+};
+/// Send malformed frames: TPDO1 with 5 instead of 6 bytes, TPDO2 with 7 instead of 8,
+/// heartbeats with 2 bytes, and one 29-bit and one RTR frame on the TPDO1 identifier per SYNC.
+struct SendMalformed {};
+/// Drop off the bus (no frames either way, volatile state lost) for `off_ms`, then power up
+/// again with a boot-up message. off_ms = 0: stay off until cleared.
+struct DropOut {
+  std::uint32_t off_ms = 0;
+};
+/// Clear every injection (a latched fault becomes resettable; a drive that dropped out
+/// comes back).
+struct ClearInjections {};
+
+using Injection = std::variant<InjectFault, StopHeartbeat, Silence, IgnoreTarget, DelayResponses,
+                               SendMalformed, DropOut, ClearInjections>;
+
+/// One received RPDO1 (target) and the SYNC at which it takes effect.
+struct TargetRecord {
+  std::uint8_t node = 0;
+  std::uint64_t sync_count = 0;  ///< number of the SYNC (1 = first since power-on) it is latched at
+  std::int16_t sync_counter = -1;  ///< counter byte of the SYNC that latched it; -1 = no counter
+  std::int64_t rx_time_ns = 0;     ///< when the RPDO arrived
+  std::uint16_t controlword = 0;
+  std::int32_t target_counts = 0;
+  /// Another RPDO arrived before that SYNC, so this one never took effect (sync_counter -1).
+  bool superseded = false;
+};
+
+/// Counters of what the drive saw and did.
+struct DriveCounters {
+  std::uint64_t frames_received = 0;
+  std::uint64_t frames_ignored = 0;      ///< not addressed to this node / not part of its OD
+  std::uint64_t malformed_received = 0;  ///< wrong DLC for its COB-ID (PDO, SYNC, NMT, SDO)
+  std::uint64_t syncs = 0;
+  std::uint64_t rpdos = 0;
+  std::uint64_t sdo_requests = 0;
+  std::uint64_t sdo_aborts = 0;
+  std::uint64_t tpdos_sent = 0;
+  std::uint64_t emcys_sent = 0;
+  std::uint64_t heartbeats_sent = 0;
+  std::uint64_t boot_ups = 0;
+  std::uint64_t tx_dropped = 0;       ///< TX queue full
+  std::uint64_t target_log_dropped = 0;
+};
+
+class Drive {
+ public:
+  static constexpr std::size_t kTxCapacity = 64;
+  static constexpr std::size_t kTargetLogCapacity = 1024;
+
+  /// Builds the object dictionary. Throws std::invalid_argument on a bad config.
+  explicit Drive(const DriveConfig& config);
+
+  /// Power on at `now_ns`: boot-up after boot_delay_ns, then Pre-operational.
+  void power_on(std::int64_t now_ns) noexcept;
+  /// A frame from the bus (any identifier; foreign ones are counted and ignored).
+  void on_frame(const can_frame& frame, std::int64_t now_ns) noexcept;
+  /// Timers: heartbeat producer/consumer, SYNC timeout, boot, drop-out, motor ramps.
+  void on_tick(std::int64_t now_ns) noexcept;
+  /// Next frame due at `now_ns` (delayed frames wait); false when none.
+  [[nodiscard]] bool pop_tx(std::int64_t now_ns, can_frame& out) noexcept;
+  /// When on_tick() or pop_tx() next has something to do (INT64_MAX = nothing pending).
+  [[nodiscard]] std::int64_t next_deadline_ns() const noexcept;
+  /// Oldest unread target record; false when none.
+  [[nodiscard]] bool pop_target_record(TargetRecord& out) noexcept;
+
+  void inject(const Injection& injection, std::int64_t now_ns) noexcept;
+
+  // ---- observers ----
+  [[nodiscard]] std::uint8_t node_id() const noexcept { return config_.node_id; }
+  [[nodiscard]] NmtState nmt_state() const noexcept { return nmt_; }
+  [[nodiscard]] bool online() const noexcept { return online_; }
+  [[nodiscard]] PowerState power_state() const noexcept { return power_; }
+  [[nodiscard]] std::uint16_t statusword() const noexcept;
+  [[nodiscard]] std::int32_t position_actual_counts() const noexcept;
+  [[nodiscard]] std::int32_t velocity_actual_counts_per_s() const noexcept;
+  /// Position demand minus position actual [counts] (0x60F4).
+  [[nodiscard]] std::int32_t following_error_counts() const noexcept;
+  /// The target latched at the last SYNC (what the axis is moving to).
+  [[nodiscard]] std::int32_t latched_target_counts() const noexcept { return latched_target_; }
+  [[nodiscard]] std::uint16_t latched_controlword() const noexcept { return latched_cw_; }
+  [[nodiscard]] std::uint16_t error_code() const noexcept;  ///< 0x603F
+  [[nodiscard]] std::uint64_t sync_count() const noexcept { return sync_count_; }
+  [[nodiscard]] const DriveCounters& counters() const noexcept { return counters_; }
+  [[nodiscard]] const ObjectDictionary& od() const noexcept { return od_; }
+  [[nodiscard]] const MotorModel& motor() const noexcept { return motor_; }
+  [[nodiscard]] const DriveConfig& config() const noexcept { return config_; }
+
+ private:
+  struct TxSlot {
+    can_frame frame;
+    std::int64_t due_ns;
+  };
+  struct Consumer {
+    std::uint8_t node = 0;
+    std::uint32_t timeout_ms = 0;
+    bool active = false;  ///< started by the first heartbeat
+    bool timed_out = false;
+    std::int64_t last_ns = 0;
+  };
+
+  void build_od();
+  void boot_up(std::int64_t now_ns) noexcept;
+  void reset_communication(std::int64_t now_ns) noexcept;
+  void reset_node(std::int64_t now_ns) noexcept;
+  void set_nmt(NmtState state, std::int64_t now_ns) noexcept;
+
+  void handle_nmt(const can_frame& frame, std::int64_t now_ns) noexcept;
+  void handle_sync(const can_frame& frame, std::int64_t now_ns) noexcept;
+  void handle_rpdo1(const can_frame& frame, std::int64_t now_ns) noexcept;
+  void handle_sdo(const can_frame& frame, std::int64_t now_ns) noexcept;
+  void handle_heartbeat(const can_frame& frame, std::int64_t now_ns) noexcept;
+
+  std::uint32_t sdo_write(std::uint16_t index, std::uint8_t sub, std::uint8_t size, bool size_given,
+                          std::uint32_t value, std::int64_t now_ns) noexcept;
+  std::uint32_t check_write(const OdEntry& entry, std::uint32_t value) const noexcept;
+  void after_write(std::uint16_t index, std::uint8_t sub, std::int64_t now_ns) noexcept;
+  void refresh_process_objects() noexcept;
+  void load_consumers() noexcept;
+
+  void apply_controlword(std::uint16_t cw, std::int64_t now_ns) noexcept;
+  void enter_fault(std::uint16_t code, std::int64_t now_ns) noexcept;
+  void connection_lost(std::uint16_t code, std::int64_t now_ns) noexcept;
+  void set_power(PowerState state, std::int64_t now_ns) noexcept;
+  void advance_motor(std::int64_t now_ns) noexcept;
+  void check_following_error(std::int64_t now_ns) noexcept;
+  [[nodiscard]] double demand_at(std::int64_t t_ns) const noexcept;
+  [[nodiscard]] double demand_velocity_at(std::int64_t t_ns) const noexcept;
+  void hold_here(std::int64_t now_ns) noexcept;
+  [[nodiscard]] bool follows_target() const noexcept;
+  [[nodiscard]] std::int64_t interpolation_period_ns() const noexcept;
+
+  void send(const can_frame& frame, std::int64_t now_ns) noexcept;
+  void send_heartbeat(std::int64_t now_ns) noexcept;
+  void send_emcy(std::uint16_t code, std::int64_t now_ns) noexcept;
+  void send_sdo_abort(std::uint16_t index, std::uint8_t sub, std::uint32_t code,
+                      std::int64_t now_ns) noexcept;
+  void send_tpdos(std::int64_t now_ns) noexcept;
+  void record_target(const TargetRecord& record) noexcept;
+
+  DriveConfig config_;
+  ObjectDictionary od_;
+  MotorModel motor_;
+
+  bool online_ = false;
+  bool booted_ = false;
+  std::int64_t boot_at_ns_ = 0;
+  NmtState nmt_ = NmtState::kBootUp;
+  PowerState power_ = PowerState::kNotReadyToSwitchOn;
+
+  // heartbeat producer / consumer
+  std::int64_t next_heartbeat_ns_ = 0;
+  std::array<Consumer, 4> consumers_{};
+
+  // SYNC / PDO
+  std::uint64_t sync_count_ = 0;
+  std::int64_t last_sync_ns_ = -1;
+  std::int64_t prev_sync_interval_ns_ = 0;
+  bool sync_timed_out_ = false;
+  std::uint64_t tpdo1_countdown_ = 1;
+  std::uint64_t tpdo2_countdown_ = 1;
+  bool rpdo_pending_ = false;
+  std::uint16_t pending_cw_ = 0;
+  std::int32_t pending_target_ = 0;
+  TargetRecord pending_record_{};
+  bool rpdo_length_error_ = false;
+
+  // CiA 402
+  std::uint16_t latched_cw_ = 0;
+  std::uint16_t prev_cw_ = 0;
+  std::int32_t latched_target_ = 0;
+  double ramp_from_ = 0.0;
+  double ramp_to_ = 0.0;
+  std::int64_t ramp_start_ns_ = 0;
+  std::int64_t ramp_len_ns_ = 0;
+  std::int64_t motor_time_ns_ = 0;
+  std::int64_t fe_since_ns_ = -1;
+  bool following_error_ = false;
+  bool fault_latched_ = false;
+
+  // injections
+  bool inj_no_heartbeat_ = false;
+  bool inj_silence_ = false;
+  bool inj_ignore_target_ = false;
+  bool inj_malformed_ = false;
+  std::int64_t inj_delay_ns_ = 0;
+  bool dropped_out_ = false;
+  std::int64_t dropout_until_ns_ = 0;  ///< 0 = until cleared
+
+  // output
+  std::array<TxSlot, kTxCapacity> tx_{};
+  std::size_t tx_head_ = 0;
+  std::size_t tx_count_ = 0;
+  std::array<TargetRecord, kTargetLogCapacity> target_log_{};
+  std::size_t log_head_ = 0;
+  std::size_t log_count_ = 0;
+  std::uint64_t log_written_ = 0;
+
+  DriveCounters counters_{};
+};
+
+}  // namespace tau::fake

@@ -1,0 +1,60 @@
+#pragma once
+// The fake drive's object dictionary: a fixed table of (index, subindex) entries of at most
+// 4 bytes (everything the SDO server serves expedited). Values are stored as their raw
+// little-endian bit pattern in a uint32_t; signed objects are sign-extended on read.
+#include <array>
+#include <cstddef>
+#include <cstdint>
+
+namespace tau::fake {
+
+enum class Access : std::uint8_t { kReadOnly, kReadWrite };
+
+struct OdEntry {
+  std::uint16_t index = 0;
+  std::uint8_t subindex = 0;
+  std::uint8_t size_bytes = 0;  ///< 1, 2 or 4
+  bool is_signed = false;
+  Access access = Access::kReadOnly;
+  std::uint32_t value = 0;          ///< raw bit pattern, only the low size_bytes are used
+  std::uint32_t default_value = 0;  ///< restored by reset node / reset communication
+};
+
+class ObjectDictionary {
+ public:
+  static constexpr std::size_t kCapacity = 96;
+
+  /// Adds an entry (configuration time). Throws std::logic_error on a duplicate or overflow.
+  void add(std::uint16_t index, std::uint8_t subindex, std::uint8_t size_bytes, bool is_signed,
+           Access access, std::uint32_t default_value);
+
+  [[nodiscard]] OdEntry* find(std::uint16_t index, std::uint8_t subindex) noexcept;
+  [[nodiscard]] const OdEntry* find(std::uint16_t index, std::uint8_t subindex) const noexcept;
+  [[nodiscard]] bool has_index(std::uint16_t index) const noexcept;
+
+  /// Raw value (0 when absent: a programming error, the drive only reads its own objects).
+  [[nodiscard]] std::uint32_t u32(std::uint16_t index, std::uint8_t subindex) const noexcept;
+  /// Sign-extended value for signed entries.
+  [[nodiscard]] std::int32_t i32(std::uint16_t index, std::uint8_t subindex) const noexcept;
+  /// Sets the raw value, masked to the entry size. No access check (the drive's own updates).
+  void set(std::uint16_t index, std::uint8_t subindex, std::uint32_t raw) noexcept;
+
+  /// Restores defaults of the communication area 0x1000..0x1FFF (NMT reset communication).
+  void reset_communication() noexcept;
+  /// Restores every default (NMT reset node).
+  void reset_all() noexcept;
+
+  [[nodiscard]] std::size_t size() const noexcept { return count_; }
+  [[nodiscard]] const OdEntry& at(std::size_t i) const noexcept { return entries_[i]; }
+
+ private:
+  std::array<OdEntry, kCapacity> entries_{};
+  std::size_t count_ = 0;
+};
+
+/// Masks a raw value to `size_bytes`.
+[[nodiscard]] constexpr std::uint32_t mask_to_size(std::uint32_t raw, std::uint8_t size_bytes) noexcept {
+  return size_bytes >= 4 ? raw : raw & ((1U << (8U * size_bytes)) - 1U);
+}
+
+}  // namespace tau::fake
