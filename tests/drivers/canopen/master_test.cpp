@@ -1,0 +1,575 @@
+// Unit tests of the CANopen master + CiA 402 driver against in-process simulated drives
+// (sim_bus.hpp): configuration checks, start-up by SDO, the enable walk, CSP streaming,
+// supervision (EMCY, heartbeat, silence, following error, reset, bus) and no allocation.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <functional>
+#include <memory>
+#include <stdexcept>
+#include <string>
+
+#include "sim_bus.hpp"
+#include "support/alloc_counter.hpp"
+#include "tau/canopen/master.hpp"
+#include "tau/canopen/objects.hpp"
+
+namespace {
+
+using namespace tau::canopen;
+using tau::test::SimBus;
+using tau::test::SimDrive;
+using P = tau::cia402::PowerState;
+constexpr std::int64_t kMs = 1'000'000;
+
+MasterConfig three_drives() {
+  MasterConfig c;
+  c.cycle_period_ns = 1'000'000;
+  for (std::uint8_t n = 1; n <= 3; ++n) {
+    DriveConfig d;
+    d.node_id = n;
+    c.drives.push_back(d);
+  }
+  c.boot_timeout_ms = 200;
+  c.sdo_timeout_ms = 20;
+  return c;
+}
+
+std::string what_of(const std::function<void()>& fn) {
+  try {
+    fn();
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "";
+}
+
+class MasterTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    bus_.drives.emplace_back(1, 1000);
+    bus_.drives.emplace_back(2, -2000);
+    bus_.drives.emplace_back(3, 123456);
+  }
+
+  // Runs n cycles of 1 ms with the given targets (empty = hold actual).
+  void run(int n, const std::array<std::int32_t, kMaxDrives>* targets = nullptr) {
+    for (int i = 0; i < n; ++i) {
+      now_ += kMs;
+      bus_.tick(now_);
+      std::array<std::int32_t, kMaxDrives> t{};
+      for (std::size_t k = 0; k < 3; ++k) t[k] = out_.drives[k].position_actual_counts;
+      sut_->cycle(targets != nullptr ? *targets : t, now_, out_);
+    }
+  }
+
+  void start(const MasterConfig& c = three_drives()) {
+    sut_ = std::make_unique<Master>(c, bus_);
+    sut_->start();
+  }
+
+  void enable_all() {
+    sut_->enable_all();
+    for (int i = 0; i < 20 && !out_.all_enabled; ++i) run(1);
+    ASSERT_TRUE(out_.all_enabled);
+  }
+
+  std::size_t count_sent(canid_t id) const {
+    return static_cast<std::size_t>(std::count_if(bus_.sent.begin(), bus_.sent.end(),
+                                                  [&](const can_frame& f) { return f.can_id == id; }));
+  }
+
+  SimBus bus_;
+  std::unique_ptr<Master> sut_;
+  DriveStates out_{};
+  std::int64_t now_ = 1'000 * kMs;
+};
+
+// ---- configuration -------------------------------------------------------------------------
+TEST(MasterConfigCheck, RefusesDuplicateAndInvalidNodes) {
+  SimBus bus;
+  MasterConfig c = three_drives();
+  c.drives[2].node_id = 1;
+  EXPECT_NE(what_of([&] { Master m(c, bus); }).find("drives[2].node_id 1 is used twice"), std::string::npos);
+  c = three_drives();
+  c.drives[0].node_id = 0;
+  EXPECT_NE(what_of([&] { Master m(c, bus); }).find("drives[0].node_id 0"), std::string::npos);
+  c = three_drives();
+  c.drives[1].node_id = c.master_node_id;
+  EXPECT_NE(what_of([&] { Master m(c, bus); }).find("master's node-ID"), std::string::npos);
+  c = three_drives();
+  c.drives.clear();
+  EXPECT_NE(what_of([&] { Master m(c, bus); }).find("drives: 0 configured"), std::string::npos);
+}
+
+TEST(MasterConfigCheck, RefusesACoarseEncoderWithTheFigure) {
+  SimBus bus;
+  MasterConfig c = three_drives();
+  c.drives[1].scale.counts_per_rad = counts_per_rad_from(1 << 20, 1.0);  // no gear: 9 um/count
+  const std::string w = what_of([&] { Master m(c, bus); });
+  EXPECT_NE(w.find("drives[1].counts_per_rad"), std::string::npos) << w;
+  EXPECT_NE(w.find("8.99 um"), std::string::npos) << w;
+  c.drives[1].scale.counts_per_rad = counts_per_rad_from(1 << 20, 64.0);
+  EXPECT_EQ(what_of([&] { Master m(c, bus); }), "");
+}
+
+TEST(MasterConfigCheck, RefusesAnOverloadedBusWithTheFigure) {
+  SimBus bus;
+  MasterConfig c = three_drives();
+  c.bitrate = 500'000;  // 1 kHz on 500 kbit/s: 149 %
+  const std::string w = what_of([&] { Master m(c, bus); });
+  EXPECT_NE(w.find("bus budget exceeded"), std::string::npos) << w;
+  EXPECT_NE(w.find("149.0 %"), std::string::npos) << w;
+  c.bitrate = 1'000'000;
+  c.drives[0].tpdo2_every_n_syncs = 1;  // 10 frames per cycle: 115 %
+  c.drives[1].tpdo2_every_n_syncs = 1;
+  c.drives[2].tpdo2_every_n_syncs = 1;
+  EXPECT_NE(what_of([&] { Master m(c, bus); }).find("115.0 %"), std::string::npos);
+  c.cycle_period_ns = 2'000'000;  // 500 Hz: fits
+  EXPECT_EQ(what_of([&] { Master m(c, bus); }), "");
+}
+
+TEST(MasterConfigCheck, RefusesPeriodsThat0x60C2CannotHold) {
+  SimBus bus;
+  MasterConfig c = three_drives();
+  c.cycle_period_ns = 1'000'500;
+  EXPECT_NE(what_of([&] { Master m(c, bus); }).find("whole number of microseconds"), std::string::npos);
+  c.cycle_period_ns = 1'001'000;  // 1001 us: not value x 10^e with value <= 255
+  EXPECT_NE(what_of([&] { Master m(c, bus); }).find("0x60C2"), std::string::npos);
+  c.sync_counter_overflow = 1;
+  c.cycle_period_ns = 4'000'000;
+  EXPECT_NE(what_of([&] { Master m(c, bus); }).find("sync_counter_overflow"), std::string::npos);
+}
+
+TEST(MasterConfigCheck, EndpointFiltersCoverOurNodesOnly) {
+  const MasterConfig c = three_drives();
+  const auto e = Master::endpoint_config(c, "vcan3");
+  EXPECT_EQ(e.interface, "vcan3");
+  EXPECT_TRUE(e.loopback);
+  EXPECT_EQ(e.filters.size(), 15U);
+  auto has = [&](canid_t id) {
+    return std::any_of(e.filters.begin(), e.filters.end(), [&](const can_filter& f) { return f.can_id == id; });
+  };
+  for (canid_t id : {0x081U, 0x181U, 0x281U, 0x581U, 0x701U, 0x183U, 0x703U}) EXPECT_TRUE(has(id)) << id;
+  EXPECT_FALSE(has(0x184));
+  EXPECT_FALSE(has(0x201));  // our own RPDOs are not received
+}
+
+// ---- start-up --------------------------------------------------------------------------------
+TEST_F(MasterTest, StartResetsAndConfiguresEveryDriveBySdo) {
+  start();
+  for (const SimDrive& d : bus_.drives) {
+    EXPECT_EQ(d.od_value(od::kModesOfOperation, 0), 8U);
+    EXPECT_EQ(d.od_value(od::kInterpolationTimePeriod, 1), 1U);
+    EXPECT_EQ(d.od_value(od::kInterpolationTimePeriod, 2), 0xFDU);  // -3: 1 x 10^-3 s
+    EXPECT_EQ(d.od_value(od::kCommunicationCyclePeriod, 0), 1000U);
+    EXPECT_EQ(d.od_value(od::kProducerHeartbeatTime, 0), 50U);
+    EXPECT_EQ(d.od_value(od::kConsumerHeartbeatTime, 1), (127U << 16) | 200U);
+    EXPECT_EQ(d.od_value(od::kAbortConnectionOption, 0), 1U);
+    EXPECT_EQ(d.od_value(od::kFollowingErrorWindow, 0), 100'000U);
+    EXPECT_EQ(d.od_value(od::kFollowingErrorTimeout, 0), 10U);
+    EXPECT_EQ(d.od_value(od::kTpdo2Communication, 2), 10U);
+    EXPECT_EQ(d.nmt(), NmtState::kPreOperational);  // NMT start comes with the first cycle
+  }
+  EXPECT_EQ(count_sent(0x000), 3U);  // three resets, no start yet
+  EXPECT_EQ(count_sent(0x080), 0U);
+  run(1);
+  for (const SimDrive& d : bus_.drives) EXPECT_EQ(d.nmt(), NmtState::kOperational);
+  // NMT start precedes the first SYNC.
+  const auto start_it = std::find_if(bus_.sent.begin(), bus_.sent.end(), [](const can_frame& f) {
+    return f.can_id == 0x000 && f.data[0] == 0x01;
+  });
+  const auto sync_it = std::find_if(bus_.sent.begin(), bus_.sent.end(), [](const can_frame& f) { return f.can_id == 0x080; });
+  ASSERT_NE(start_it, bus_.sent.end());
+  EXPECT_LT(start_it, sync_it);
+  EXPECT_EQ(count_sent(0x77F), 1U);  // master heartbeat
+}
+
+TEST_F(MasterTest, StartNamesTheAbortedObjectAndItsText) {
+  bus_.drives[1].abort_index = od::kInterpolationTimePeriod;
+  bus_.drives[1].abort_code = kSdoAbortValueTooHigh;
+  sut_ = std::make_unique<Master>(three_drives(), bus_);
+  const std::string w = what_of([&] { sut_->start(); });
+  EXPECT_NE(w.find("drive node 2: SDO write 0x60C2:01"), std::string::npos) << w;
+  EXPECT_NE(w.find("0x06090031"), std::string::npos) << w;
+  EXPECT_NE(w.find("value of parameter written too high"), std::string::npos) << w;
+}
+
+TEST_F(MasterTest, StartRefusesAModeReadBackOtherThanCsp) {
+  bus_.drives[2].mode_display_override = 1;
+  sut_ = std::make_unique<Master>(three_drives(), bus_);
+  const std::string w = what_of([&] { sut_->start(); });
+  EXPECT_NE(w.find("drive node 3: SDO read 0x6061:00"), std::string::npos) << w;
+}
+
+TEST_F(MasterTest, StartNamesDrivesWithoutBootUp) {
+  bus_.drives[1].answers = false;
+  sut_ = std::make_unique<Master>(three_drives(), bus_);
+  const std::string w = what_of([&] { sut_->start(); });
+  EXPECT_NE(w.find("no boot-up from drive node(s) 2 within 200 ms"), std::string::npos) << w;
+}
+
+TEST_F(MasterTest, SdoReadAndWriteOffTheCycle) {
+  start();
+  sut_->sdo_write(0, 0x2000, 3, 0xCAFE, 2);
+  EXPECT_EQ(bus_.drives[0].od_value(0x2000, 3), 0xCAFEU);
+  EXPECT_EQ(sut_->sdo_read(0, 0x2000, 3), 0xCAFEU);
+  const std::string w = what_of([&] { sut_->sdo_read(2, 0x2345, 0); });
+  EXPECT_NE(w.find("0x06020000 (object does not exist"), std::string::npos) << w;
+  bus_.drives[0].answers = false;
+  const std::string t = what_of([&] { sut_->sdo_read(0, 0x2000, 3); });
+  EXPECT_NE(t.find("no response within 20 ms (3 tries)"), std::string::npos) << t;
+}
+
+// ---- CiA 402 ---------------------------------------------------------------------------------
+TEST_F(MasterTest, EnableWalksShutdownSwitchOnEnableWithoutAJump) {
+  start();
+  run(2);
+  EXPECT_EQ(out_.drives[0].power, P::kSwitchOnDisabled);
+  EXPECT_FALSE(out_.any_fault);
+  enable_all();
+  for (const SimDrive& d : bus_.drives) {
+    // Every controlword the drive latched, with repeats collapsed.
+    std::vector<std::uint16_t> seq;
+    for (std::uint16_t cw : d.controlwords()) {
+      if (seq.empty() || seq.back() != cw) seq.push_back(cw);
+    }
+    // Disabled = Shutdown (Ready to switch on); enable adds Switch on, then Enable operation.
+    EXPECT_EQ(seq, (std::vector<std::uint16_t>{0x0006, 0x0007, 0x000F})) << int(d.node());
+    // The target never differed from the actual position while enabling.
+    for (std::int32_t t : d.targets()) EXPECT_EQ(t, d.position());
+  }
+  EXPECT_EQ(out_.drives[2].position_actual_counts, 123456);
+  EXPECT_TRUE(out_.drives[2].following_target);
+  EXPECT_EQ(out_.drives[2].power, P::kOperationEnabled);
+}
+
+TEST_F(MasterTest, CspStreamsTheTargetEveryCycle) {
+  start();
+  run(1);
+  enable_all();
+  std::array<std::int32_t, kMaxDrives> t{1000, -2000, 123456};
+  for (int k = 1; k <= 50; ++k) {
+    t[0] += 100;
+    t[1] -= 50;
+    t[2] += 7;
+    run(1, &t);
+    EXPECT_EQ(out_.drives[0].target_sent_counts, t[0]);
+    EXPECT_EQ(out_.drives[0].controlword_sent, 0x000F);
+  }
+  run(2, &t);  // one cycle latency: the drive has latched the last target by now
+  EXPECT_EQ(bus_.drives[0].position(), 1000 + 5000);
+  EXPECT_EQ(bus_.drives[1].position(), -2000 - 2500);
+  EXPECT_EQ(out_.drives[2].position_actual_counts, 123456 + 350);
+  EXPECT_NEAR(out_.drives[0].position_rad, 6000 / DriveConfig{}.scale.counts_per_rad, 1e-12);
+  EXPECT_FALSE(out_.any_fault);
+}
+
+TEST_F(MasterTest, StepLimitClampsATargetJump) {
+  MasterConfig c = three_drives();
+  c.max_target_step_counts = 500;
+  start(c);
+  run(1);
+  enable_all();
+  std::array<std::int32_t, kMaxDrives> t{1000 + 2000, -2000, 123456};
+  run(1, &t);
+  EXPECT_EQ(out_.drives[0].target_sent_counts, 1500);
+  EXPECT_TRUE(out_.drives[0].target_limited);
+  run(1, &t);
+  EXPECT_EQ(out_.drives[0].target_sent_counts, 2000);
+  EXPECT_FALSE(out_.drives[1].target_limited);
+}
+
+TEST_F(MasterTest, DriveFaultIsReportedAndResetOnARisingEdge) {
+  start();
+  run(1);
+  enable_all();
+  bus_.drives[1].fault(0x2310, bus_.rx());
+  run(2);
+  const DriveState& d = out_.drives[1];
+  EXPECT_NE(d.faults & kFaultDrive, 0U);
+  EXPECT_NE(d.faults & kFaultEmcy, 0U);
+  EXPECT_EQ(d.last_emcy_code, 0x2310);
+  EXPECT_EQ(emcy_code_text(d.last_emcy_code), "continuous over-current");
+  EXPECT_EQ(d.power, P::kFault);
+  EXPECT_TRUE(out_.any_fault);
+  // A fault on one drive stops all of them.
+  EXPECT_EQ(out_.drives[0].request, Request::kQuickStop);
+  run(3);
+  EXPECT_EQ(bus_.drives[0].power(), P::kQuickStopActive);
+  char text[128];
+  describe_faults(d.faults, text, sizeof text);
+  EXPECT_STREQ(text, "drive fault, EMCY");
+
+  const std::size_t before = bus_.drives[1].controlwords().size();
+  sut_->fault_reset_all();
+  run(4);
+  const auto& cws = bus_.drives[1].controlwords();
+  std::vector<std::uint16_t> after(cws.begin() + static_cast<std::ptrdiff_t>(before), cws.end());
+  ASSERT_GE(after.size(), 3U);
+  EXPECT_EQ(after[0] & 0x80, 0) << "bit 7 low first";
+  EXPECT_EQ(after[1], 0x0080) << "then the rising edge";
+  EXPECT_EQ(bus_.drives[1].power(), P::kSwitchOnDisabled);
+  EXPECT_EQ(out_.drives[1].faults & kFaultDrive, 0U);
+  enable_all();  // re-enable, seeded again
+  EXPECT_FALSE(out_.any_fault);
+  for (const SimDrive& sd : bus_.drives) EXPECT_EQ(sd.power(), P::kOperationEnabled);
+}
+
+TEST_F(MasterTest, QuickStopRequestSendsQuickStop) {
+  start();
+  run(1);
+  enable_all();
+  sut_->request(2, Request::kQuickStop);
+  run(1);
+  EXPECT_EQ(out_.drives[2].controlword_sent, 0x0002);
+  run(2);
+  EXPECT_EQ(bus_.drives[2].power(), P::kQuickStopActive);
+  EXPECT_EQ(bus_.drives[0].power(), P::kOperationEnabled);
+  sut_->request(2, Request::kDisable);
+  run(3);
+  EXPECT_EQ(out_.drives[2].power, P::kReadyToSwitchOn);
+}
+
+// ---- supervision ------------------------------------------------------------------------------
+TEST_F(MasterTest, HeartbeatLossIsDetectedWithinTheConsumerTime) {
+  start();
+  run(1);
+  enable_all();
+  bus_.drives[0].heartbeat_on = false;
+  const std::int64_t stopped = now_;
+  std::int64_t detected = 0;
+  for (int i = 0; i < 400 && detected == 0; ++i) {
+    run(1);
+    if ((out_.drives[0].faults & kFaultHeartbeat) != 0) detected = now_;
+  }
+  ASSERT_NE(detected, 0);
+  // Last heartbeat was at most 50 ms before `stopped`; the timeout is 150 ms after it.
+  EXPECT_LE(detected - stopped, 151 * kMs);
+  EXPECT_GE(detected - stopped, 100 * kMs);
+  EXPECT_EQ(out_.drives[1].faults, 0U);
+  bus_.drives[0].heartbeat_on = true;
+  run(60);
+  EXPECT_EQ(out_.drives[0].active_faults & kFaultHeartbeat, 0U);
+  sut_->fault_reset(0);
+  run(1);
+  EXPECT_EQ(out_.drives[0].faults, 0U);
+}
+
+TEST_F(MasterTest, TpdoSilenceIsDetectedAfterTheConfiguredCycles) {
+  start();
+  run(1);
+  enable_all();
+  bus_.drives[2].silent_pdo = true;
+  run(3);  // the first of these cycles still reads the answer to the last SYNC before silence
+  EXPECT_EQ(out_.drives[2].faults & kFaultSilent, 0U);
+  EXPECT_EQ(out_.drives[2].tpdo1_missed_cycles, 2U);
+  run(1);
+  EXPECT_NE(out_.drives[2].faults & kFaultSilent, 0U);
+  EXPECT_EQ(out_.drives[2].tpdo1_missed_cycles, 3U);
+}
+
+TEST_F(MasterTest, FollowingErrorBitAndIgnoredTargetAreFaults) {
+  start();
+  run(1);
+  enable_all();
+  bus_.drives[0].extra_status_bits = tau::cia402::kSwFollowingError;
+  run(2);
+  EXPECT_NE(out_.drives[0].faults & kFaultFollowingError, 0U);
+  EXPECT_TRUE(out_.drives[0].following_error);
+  sut_->fault_reset_all();
+  bus_.drives[0].extra_status_bits = 0;
+  run(2);
+  enable_all();
+  bus_.drives[1].ignore_target = true;
+  run(25);
+  EXPECT_NE(out_.drives[1].faults & kFaultNotFollowing, 0U);
+  EXPECT_FALSE(out_.drives[1].following_target);
+}
+
+TEST_F(MasterTest, RebootedDriveIsReportedAndReconfigured) {
+  start();
+  run(1);
+  enable_all();
+  bus_.drives[1].reboot(bus_.rx());
+  run(1);
+  EXPECT_NE(out_.drives[1].faults & kFaultRemoteReset, 0U);
+  EXPECT_EQ(out_.drives[1].boot_ups, 2U);
+  EXPECT_TRUE(out_.drives[1].reconfiguring);
+  for (int i = 0; i < 40 && !out_.drives[1].configured; ++i) run(1);
+  ASSERT_TRUE(out_.drives[1].configured);
+  EXPECT_EQ(bus_.drives[1].od_value(od::kModesOfOperation, 0), 8U);
+  EXPECT_EQ(bus_.drives[1].nmt(), NmtState::kOperational);
+  EXPECT_EQ(bus_.drives[1].nmt_starts(), 2U);
+  run(2);
+  sut_->fault_reset_all();
+  enable_all();
+  EXPECT_FALSE(out_.any_fault);
+}
+
+TEST_F(MasterTest, MalformedAndForeignFramesAreCountedAndIgnored) {
+  start();
+  run(1);
+  enable_all();
+  const std::int32_t pos = out_.drives[0].position_actual_counts;
+  can_frame f{};
+  f.can_id = 0x181;
+  f.len = 5;  // TPDO1 must be 6 bytes
+  f.data[0] = 0x08;
+  bus_.inject(f);
+  f.can_id = 0x701;
+  f.len = 2;  // heartbeat must be 1 byte
+  bus_.inject(f);
+  f.can_id = 0x081;
+  f.len = 3;  // EMCY must be 8
+  bus_.inject(f);
+  f.can_id = 0x185;  // node 5 is not ours
+  f.len = 6;
+  bus_.inject(f);
+  f.can_id = 0x7E5;  // LSS
+  bus_.inject(f);
+  run(1);
+  EXPECT_EQ(out_.bus.malformed_frames, 3U);
+  EXPECT_EQ(out_.drives[0].malformed_frames, 3U);
+  EXPECT_EQ(out_.bus.foreign_frames, 2U);
+  EXPECT_EQ(out_.drives[0].position_actual_counts, pos);
+  EXPECT_FALSE(out_.any_fault);
+  EXPECT_TRUE(out_.all_enabled);
+}
+
+TEST_F(MasterTest, BusOffAndRepeatedTxDropsRaiseABusFault) {
+  start();
+  run(1);
+  enable_all();
+  bus_.drop_tx = true;
+  run(1);  // 3 RPDOs + SYNC dropped: threshold 3 reached
+  bus_.drop_tx = false;
+  EXPECT_TRUE(out_.bus.fault);
+  EXPECT_GE(out_.bus.tx_dropped, 3U);
+  EXPECT_NE(out_.drives[1].faults & kFaultBus, 0U);
+  run(1);
+  sut_->fault_reset_all();
+  run(1);
+  EXPECT_FALSE(out_.bus.fault);
+
+  can_frame e{};
+  e.can_id = CAN_ERR_FLAG | CAN_ERR_BUSOFF;
+  e.len = CAN_ERR_DLC;
+  bus_.inject(e);
+  run(1);
+  EXPECT_EQ(out_.bus.controller, tau::can::ControllerState::kBusOff);
+  EXPECT_TRUE(out_.bus.fault);
+  EXPECT_EQ(out_.bus.error_frames, 1U);
+  sut_->fault_reset_all();
+  EXPECT_TRUE(out_.bus.fault) << "still bus-off: the fault stays";
+  e.can_id = CAN_ERR_FLAG | CAN_ERR_RESTARTED;
+  bus_.inject(e);
+  run(1);
+  EXPECT_TRUE(out_.bus.restarted);
+  EXPECT_EQ(out_.bus.controller, tau::can::ControllerState::kErrorActive);
+  sut_->fault_reset_all();
+  run(1);
+  EXPECT_FALSE(out_.bus.fault);
+}
+
+TEST_F(MasterTest, SyncCounterRunsFromOneToTheOverflowValue) {
+  MasterConfig c = three_drives();
+  c.sync_counter_overflow = 4;
+  start(c);
+  EXPECT_EQ(bus_.drives[0].od_value(od::kSyncCounterOverflow, 0), 4U);
+  run(9);
+  std::vector<int> counters;
+  for (const can_frame& f : bus_.sent) {
+    if (f.can_id == 0x080) {
+      ASSERT_EQ(f.len, 1);
+      counters.push_back(f.data[0]);
+    }
+  }
+  EXPECT_EQ(counters, (std::vector<int>{1, 2, 3, 4, 1, 2, 3, 4, 1}));
+}
+
+TEST_F(MasterTest, CycleDoesNotAllocate) {
+  start();
+  run(1);
+  enable_all();
+  bus_.record = false;
+  for (SimDrive& d : bus_.drives) d.log = false;
+  std::array<std::int32_t, kMaxDrives> t{1000, -2000, 123456};
+  tau::test::AllocationCounter counter;
+  for (int i = 0; i < 2000; ++i) {
+    now_ += kMs;
+    bus_.tick(now_);
+    t[0] += 3;
+    sut_->cycle(t, now_, out_);
+  }
+  EXPECT_EQ(counter.count(), 0U);
+  EXPECT_TRUE(out_.all_enabled);
+  EXPECT_EQ(out_.drives[0].target_sent_counts, t[0]);
+}
+
+// ---- bus budget and units ------------------------------------------------------------------
+TEST(BusBudget, FrameBitsMatchCanframelen) {
+  EXPECT_EQ(frame_bits_worst_case(0), 55U);
+  EXPECT_EQ(frame_bits_worst_case(1), 65U);
+  EXPECT_EQ(frame_bits_worst_case(6), 115U);
+  EXPECT_EQ(frame_bits_worst_case(8), 135U);
+  EXPECT_EQ(frame_bits_no_stuffing(0), 47U);
+  EXPECT_EQ(frame_bits_no_stuffing(6), 95U);
+  EXPECT_EQ(frame_bits_no_stuffing(8), 111U);
+}
+
+TEST(BusBudget, MinimalSetAt1kHzFitsAt62To75Percent) {
+  const BusBudget b = compute_bus_budget(BusBudgetInput{});
+  EXPECT_DOUBLE_EQ(b.critical_bits_worst, 745.0);
+  EXPECT_DOUBLE_EQ(b.critical_bits_no_stuffing, 617.0);
+  EXPECT_DOUBLE_EQ(b.load_worst_percent, 74.5);
+  EXPECT_DOUBLE_EQ(b.load_no_stuffing_percent, 61.7);
+  EXPECT_TRUE(b.fits());
+}
+
+TEST(BusBudget, TpdoTwoEveryCycleDoesNotFitAt1kHz) {
+  BusBudgetInput in;
+  in.tpdo2_every_n_syncs = 1;
+  const BusBudget b = compute_bus_budget(in);
+  EXPECT_DOUBLE_EQ(b.mean_bits_worst, 1150.0);
+  EXPECT_FALSE(b.fits());
+  EXPECT_THROW(check_bus_budget(in), std::invalid_argument);
+  in.tpdo2_every_n_syncs = 10;
+  const BusBudget ten = check_bus_budget(in);
+  EXPECT_NEAR(ten.load_worst_percent, 74.5 + 40.5 / 10, 1e-9);
+  EXPECT_DOUBLE_EQ(ten.peak_load_worst_percent, 115.0);
+  in.cycle_hz = 500;
+  in.tpdo2_every_n_syncs = 1;
+  EXPECT_NEAR(check_bus_budget(in).load_worst_percent, 57.5, 1e-9);
+}
+
+TEST(BusBudget, HeartbeatsAndCounterAreIncluded) {
+  BusBudgetInput in;
+  in.drive_heartbeat_ms = 100;
+  in.master_heartbeat_ms = 100;
+  in.sync_counter = true;
+  const BusBudget b = compute_bus_budget(in);
+  // SYNC with counter 65 instead of 55; 4 heartbeats per 100 ms = 0.04 frames per 1 ms cycle.
+  EXPECT_NEAR(b.mean_bits_worst, 755.0 + 0.04 * 65.0, 1e-9);
+  EXPECT_THROW(check_bus_budget(BusBudgetInput{0}), std::invalid_argument);
+}
+
+TEST(Units, CountsAndRadiansRoundTrip) {
+  AxisScale s;
+  s.counts_per_rad = counts_per_rad_from(1 << 20, 64.0);
+  s.zero_offset_counts = -5000;
+  EXPECT_NEAR(s.counts_per_rad, 10680707.43, 0.01);
+  EXPECT_EQ(to_counts(0.0, s), -5000);
+  EXPECT_EQ(to_counts(1.0, s), -5000 + 10680707);
+  EXPECT_EQ(to_counts(-1.0, s), -5000 - 10680707);
+  for (double th : {-3.1, -0.5, 1e-7, 0.25, 3.1}) {
+    EXPECT_NEAR(to_rad(to_counts(th, s), s), th, 0.5 / s.counts_per_rad);
+  }
+  EXPECT_NEAR(tcp_per_count_m(s.counts_per_rad, 1.35) * 1e6, 0.1264, 1e-4);
+  EXPECT_NEAR(tcp_per_count_m(counts_per_rad_from(1 << 20, 1.0), 1.35) * 1e6, 8.09, 0.01);
+  EXPECT_EQ(to_counts(1e6, s), INT32_MAX);
+  EXPECT_EQ(to_counts(-1e6, s), INT32_MIN);
+  EXPECT_NEAR(to_rad_per_s(10680707, s), 1.0, 1e-7);
+}
+
+}  // namespace

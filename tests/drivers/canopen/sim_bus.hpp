@@ -1,0 +1,255 @@
+#pragma once
+// In-process fake channel for the master's unit tests and benchmark: frames the master sends go
+// straight to small simulated CiA 402 drives (written here independently of the fake-drive
+// library, as a cross-check), whose answers queue up for the master's next receive().
+// Deterministic: no sockets, no threads, time only through tick(now_ns).
+#include <linux/can.h>
+
+#include <array>
+#include <cstdint>
+#include <deque>
+#include <map>
+#include <utility>
+#include <vector>
+
+#include "tau/canopen/channel.hpp"
+#include "tau/canopen/frames.hpp"
+#include "tau/canopen/objects.hpp"
+
+namespace tau::test {
+
+using namespace tau::canopen;
+namespace c402 = tau::cia402;
+
+class SimDrive {
+ public:
+  explicit SimDrive(std::uint8_t node, std::int32_t position = 0) : node_(node), position_(position) {}
+
+  // knobs for tests
+  bool answers = true;                 ///< false: completely silent (no boot-up, no SDO)
+  bool silent_pdo = false;             ///< no TPDOs
+  bool heartbeat_on = true;            ///< produce heartbeats when 0x1017 != 0
+  bool ignore_target = false;          ///< hold position, bit 12 = 0
+  std::uint16_t abort_index = 0;       ///< SDO writes to this index are aborted with abort_code
+  std::uint32_t abort_code = kSdoAbortInvalidValue;
+  std::int8_t mode_display_override = 0;  ///< != 0: 0x6061 reads this
+  std::uint16_t extra_status_bits = 0;    ///< OR-ed into the statusword (e.g. bit 13)
+  bool log = true;                        ///< record controlwords/targets (allocates)
+
+  std::uint8_t node() const { return node_; }
+  std::int32_t position() const { return position_; }
+  NmtState nmt() const { return nmt_; }
+  c402::PowerState power() const { return power_; }
+  const std::map<std::pair<std::uint16_t, std::uint8_t>, std::uint32_t>& od() const { return od_; }
+  std::uint32_t od_value(std::uint16_t index, std::uint8_t sub) const {
+    auto it = od_.find({index, sub});
+    return it == od_.end() ? 0xDEADBEEF : it->second;
+  }
+  const std::vector<std::uint16_t>& controlwords() const { return controlwords_; }
+  const std::vector<std::int32_t>& targets() const { return targets_; }
+  std::uint64_t syncs() const { return syncs_; }
+  std::uint64_t nmt_starts() const { return nmt_starts_; }
+
+  void fault(std::uint16_t code, std::vector<can_frame>& out) {
+    power_ = c402::PowerState::kFault;
+    Emcy e{node_, code, 0x01, {}};
+    can_frame f{};
+    encode(e, f);
+    out.push_back(f);
+  }
+
+  void reboot(std::vector<can_frame>& out) {
+    od_.clear();
+    nmt_ = NmtState::kPreOperational;
+    power_ = c402::PowerState::kSwitchOnDisabled;
+    can_frame f{};
+    encode(Heartbeat{node_, NmtState::kBootUp}, f);
+    out.push_back(f);
+  }
+
+  void on_frame(const can_frame& f, std::vector<can_frame>& out) {
+    if (!answers) return;
+    Nmt nmt{};
+    if (decode(f, nmt)) {
+      if (nmt.node != 0 && nmt.node != node_) return;
+      switch (nmt.command) {
+        case NmtCommand::kResetCommunication:
+        case NmtCommand::kResetNode: {
+          nmt_ = NmtState::kPreOperational;
+          if (power_ == c402::PowerState::kNotReadyToSwitchOn) power_ = c402::PowerState::kSwitchOnDisabled;
+          can_frame b{};
+          encode(Heartbeat{node_, NmtState::kBootUp}, b);
+          out.push_back(b);
+          break;
+        }
+        case NmtCommand::kStart: nmt_ = NmtState::kOperational; ++nmt_starts_; break;
+        case NmtCommand::kStop: nmt_ = NmtState::kStopped; break;
+        case NmtCommand::kEnterPreOperational: nmt_ = NmtState::kPreOperational; break;
+      }
+      return;
+    }
+    Sdo sdo{};
+    if (decode(f, sdo) && sdo.node == node_ &&
+        (sdo.kind == SdoKind::kDownloadRequest || sdo.kind == SdoKind::kUploadRequest)) {
+      Sdo r{node_, SdoKind::kDownloadResponse, sdo.index, sdo.subindex, 0, 0};
+      if (sdo.kind == SdoKind::kDownloadRequest) {
+        if (sdo.index == abort_index) {
+          r.kind = SdoKind::kAbortByServer;
+          r.value = abort_code;
+        } else {
+          od_[{sdo.index, sdo.subindex}] = sdo.value;
+        }
+      } else {
+        r.kind = SdoKind::kUploadResponse;
+        r.size = 4;
+        if (sdo.index == od::kModesOfOperationDisplay) {
+          r.size = 1;
+          r.value = mode_display_override != 0 ? static_cast<std::uint8_t>(mode_display_override)
+                                               : od_value(od::kModesOfOperation, 0) & 0xFF;
+        } else if (auto it = od_.find({sdo.index, sdo.subindex}); it != od_.end()) {
+          r.value = it->second;
+        } else {
+          r.kind = SdoKind::kAbortByServer;
+          r.value = kSdoAbortNoObject;
+        }
+      }
+      can_frame rf{};
+      encode(r, rf);
+      out.push_back(rf);
+      return;
+    }
+    Rpdo1 rpdo{};
+    if (decode(f, rpdo) && rpdo.node == node_ && nmt_ == NmtState::kOperational) {
+      pending_cw_ = rpdo.controlword;
+      pending_target_ = rpdo.target_position;
+      have_pending_ = true;
+      return;
+    }
+    Sync sync{};
+    if (decode(f, sync) && nmt_ == NmtState::kOperational) on_sync(out);
+  }
+
+  void tick(std::int64_t now_ns, std::vector<can_frame>& out) {
+    if (!answers || !heartbeat_on) return;
+    const std::uint32_t period_ms = od_value(od::kProducerHeartbeatTime, 0);
+    if (period_ms == 0 || period_ms == 0xDEADBEEF) return;
+    if (now_ns >= next_heartbeat_ns_) {
+      can_frame f{};
+      encode(Heartbeat{node_, nmt_}, f);
+      out.push_back(f);
+      next_heartbeat_ns_ = now_ns + static_cast<std::int64_t>(period_ms) * 1'000'000;
+    }
+  }
+
+ private:
+  void on_sync(std::vector<can_frame>& out) {
+    ++syncs_;
+    if (have_pending_) {
+      apply(pending_cw_);
+      if (log) {
+        controlwords_.push_back(pending_cw_);
+        targets_.push_back(pending_target_);
+      }
+      if (power_ == c402::PowerState::kOperationEnabled && !ignore_target) position_ = pending_target_;
+      have_pending_ = false;
+    }
+    if (silent_pdo) return;
+    std::uint16_t sw = c402::statusword_bits(power_) | c402::kSwVoltageEnabled | c402::kSwRemote;
+    if (power_ == c402::PowerState::kOperationEnabled && !ignore_target) sw |= c402::kSwFollowingTarget;
+    sw |= extra_status_bits;
+    can_frame f{};
+    encode(Tpdo1{node_, sw, position_}, f);
+    out.push_back(f);
+    const std::uint32_t every = od_value(od::kTpdo2Communication, 2);
+    if (every != 0xDEADBEEF && every != 0 && syncs_ % every == 0) {
+      encode(Tpdo2{node_, 0, 0}, f);
+      out.push_back(f);
+    }
+  }
+
+  void apply(std::uint16_t cw) {
+    using c402::Command;
+    using P = c402::PowerState;
+    if (c402::fault_reset_edge(prev_cw_, cw) && power_ == P::kFault) power_ = P::kSwitchOnDisabled;
+    prev_cw_ = cw;
+    if (power_ == P::kFault) return;
+    switch (c402::decode_command(cw)) {
+      case Command::kDisableVoltage: power_ = P::kSwitchOnDisabled; break;
+      case Command::kQuickStop:
+        power_ = (power_ == P::kOperationEnabled || power_ == P::kQuickStopActive) ? P::kQuickStopActive
+                                                                                  : P::kSwitchOnDisabled;
+        break;
+      case Command::kShutdown:
+        if (power_ == P::kSwitchOnDisabled || power_ == P::kSwitchedOn || power_ == P::kOperationEnabled ||
+            power_ == P::kReadyToSwitchOn) {
+          power_ = P::kReadyToSwitchOn;
+        }
+        break;
+      case Command::kSwitchOn:
+        if (power_ == P::kReadyToSwitchOn || power_ == P::kOperationEnabled) power_ = P::kSwitchedOn;
+        break;
+      case Command::kEnableOperation:
+        if (power_ == P::kSwitchedOn) power_ = P::kOperationEnabled;
+        break;
+    }
+  }
+
+  std::uint8_t node_;
+  std::int32_t position_;
+  NmtState nmt_ = NmtState::kPreOperational;
+  c402::PowerState power_ = c402::PowerState::kSwitchOnDisabled;
+  std::map<std::pair<std::uint16_t, std::uint8_t>, std::uint32_t> od_;
+  std::int64_t next_heartbeat_ns_ = 0;
+  bool have_pending_ = false;
+  std::uint16_t pending_cw_ = 0;
+  std::int32_t pending_target_ = 0;
+  std::uint16_t prev_cw_ = 0;
+  std::uint64_t syncs_ = 0;
+  std::uint64_t nmt_starts_ = 0;
+  std::vector<std::uint16_t> controlwords_;
+  std::vector<std::int32_t> targets_;
+};
+
+/// A Channel that connects the master to SimDrives in-process.
+class SimBus final : public Channel {
+ public:
+  std::vector<SimDrive> drives;
+  std::vector<can_frame> sent;     ///< everything the master sent, in order
+  bool record = true;
+  bool drop_tx = false;            ///< simulate a full TX queue
+  std::size_t capacity_hint = 0;
+
+  SimBus() { rx_.reserve(4096); }
+
+  can::TxStatus send(const can_frame& frame) noexcept override {
+    if (drop_tx) return can::TxStatus::kDropped;
+    if (record) sent.push_back(frame);
+    for (SimDrive& d : drives) d.on_frame(frame, rx_);
+    return can::TxStatus::kSent;
+  }
+  can::RxStatus receive(can::RxFrame& out) noexcept override {
+    if (head_ >= rx_.size()) {
+      rx_.clear();
+      head_ = 0;
+      return can::RxStatus::kNone;
+    }
+    out.frame = rx_[head_++];
+    out.timestamp_ns = 0;
+    return (out.frame.can_id & CAN_ERR_FLAG) != 0 ? can::RxStatus::kError : can::RxStatus::kData;
+  }
+  bool wait_readable(int) noexcept override { return head_ < rx_.size(); }
+
+  /// Advance the drives' timers (heartbeats).
+  void tick(std::int64_t now_ns) {
+    for (SimDrive& d : drives) d.tick(now_ns, rx_);
+  }
+  /// Put a frame on the "bus" towards the master (foreign, malformed, error frames).
+  void inject(const can_frame& f) { rx_.push_back(f); }
+  std::vector<can_frame>& rx() { return rx_; }
+
+ private:
+  std::vector<can_frame> rx_;
+  std::size_t head_ = 0;
+};
+
+}  // namespace tau::test
