@@ -26,3 +26,17 @@ set_target_properties(tau_kinematics PROPERTIES POSITION_INDEPENDENT_CODE ON)
 tau_target_options(tau_kinematics)
 
 install(FILES ${TAU_REF_TOML_FILE} DESTINATION ${CMAKE_INSTALL_DATADIR}/tau)
+
+# The same library built with Eigen's run-time allocation check (EIGEN_RUNTIME_NO_MALLOC, with
+# asserts on) for tests/kinematics: a forbidden heap allocation inside Eigen aborts the test.
+if(TAU_BUILD_TESTS)
+  get_target_property(tau_kin_sources tau_kinematics SOURCES)
+  add_library(tau_kinematics_rtcheck STATIC ${tau_kin_sources})
+  target_include_directories(tau_kinematics_rtcheck
+    PUBLIC ${PROJECT_SOURCE_DIR}/include PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_features(tau_kinematics_rtcheck PUBLIC cxx_std_20)
+  target_compile_definitions(tau_kinematics_rtcheck PUBLIC EIGEN_RUNTIME_NO_MALLOC)
+  target_compile_options(tau_kinematics_rtcheck PUBLIC -UNDEBUG)
+  target_link_libraries(tau_kinematics_rtcheck PUBLIC Eigen3::Eigen PRIVATE tomlplusplus::tomlplusplus)
+  tau_target_options(tau_kinematics_rtcheck)
+endif()

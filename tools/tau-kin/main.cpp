@@ -1,0 +1,518 @@
+// tau-kin: the kinematic model from the command line. A thin layer over tau::kinematics:
+// parse arguments, call the library, print a table or JSON. Any bad input: one line on stderr
+// and a non-zero exit (2 = usage, 1 = the model refused: unreachable, no convergence, bad file).
+#include <array>
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <exception>
+#include <functional>
+#include <iostream>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+#include "tau/kin/kinematics.hpp"
+
+namespace {
+
+using namespace tau::kin;
+
+constexpr double kPi = 3.14159265358979323846;
+
+// ---- errors ---------------------------------------------------------------------------------
+
+struct UsageError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+struct ModelError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// ---- options --------------------------------------------------------------------------------
+
+struct Options {
+  std::string command;
+  std::string geometry_file;                         // empty: the embedded tau-ref-1
+  std::vector<std::pair<std::string, double>> adds;  // --add NAME=DELTA
+  bool json = false;
+  bool help = false;
+  bool paper = false;
+  std::vector<std::string> positional;
+};
+
+double parse_number(std::string_view text, const std::string& what) {
+  double value = 0.0;
+  const char* first = text.data();
+  const char* last = text.data() + text.size();
+  if (!text.empty() && *first == '+') ++first;
+  const auto [ptr, ec] = std::from_chars(first, last, value);
+  if (text.empty() || ec != std::errc() || ptr != last) {
+    throw UsageError(what + ": '" + std::string(text) + "' is not a number");
+  }
+  if (!std::isfinite(value)) {
+    throw UsageError(what + ": '" + std::string(text) + "' must be a finite number");
+  }
+  return value;
+}
+
+// One command-line option. Adding an option = adding a row (and a field in Options).
+struct OptionSpec {
+  std::string_view name;       // "--geometry"
+  std::string_view value_name; // "" for a flag
+  std::string_view help;
+  std::vector<std::string_view> commands;  // where it is allowed; empty = every command
+  std::function<void(Options&, std::string_view)> apply;
+};
+
+const std::vector<OptionSpec>& option_specs() {
+  static const std::vector<OptionSpec> specs = {
+      {"--geometry", "FILE", "geometry file (default: the embedded tau-ref-1)", {},
+       [](Options& o, std::string_view v) { o.geometry_file = std::string(v); }},
+      {"--add", "NAME=DELTA",
+       "add DELTA [m or rad] to the error of parameter NAME (repeatable; the real robot)", {},
+       [](Options& o, std::string_view v) {
+         const std::size_t eq = v.find('=');
+         if (eq == std::string_view::npos || eq == 0) {
+           throw UsageError("--add: expected NAME=DELTA, got '" + std::string(v) + "'");
+         }
+         const std::string name(v.substr(0, eq));
+         if (!param_index(name)) {
+           throw UsageError("--add: unknown parameter '" + name + "' (see `tau-kin params`)");
+         }
+         o.adds.emplace_back(name, parse_number(v.substr(eq + 1), "--add " + name));
+       }},
+      {"--json", "", "print JSON instead of a table", {},
+       [](Options& o, std::string_view) { o.json = true; }},
+      {"--paper", "", "approx: the paper's experiment (1 mm on link1.L, Table 4)", {"approx"},
+       [](Options& o, std::string_view) { o.paper = true; }},
+      {"--help", "", "show help", {}, [](Options& o, std::string_view) { o.help = true; }},
+  };
+  return specs;
+}
+
+struct CommandSpec {
+  std::string_view name;
+  std::string_view args;  // for help
+  int arity;
+  std::string_view help;
+};
+
+const std::vector<CommandSpec>& command_specs() {
+  static const std::vector<CommandSpec> specs = {
+      {"params", "", 0, "the 63 parameters: names, nominal design, errors"},
+      {"ik", "X Y Z", 3, "nominal inverse kinematics: TCP [m] -> joint angles [rad]"},
+      {"fk", "T1 T2 T3", 3, "nominal forward kinematics: joint angles [rad] -> TCP [m]"},
+      {"fk-full", "T1 T2 T3", 3,
+       "full-model forward kinematics (design + errors, Newton-Raphson): TCP and pose"},
+      {"jacobian", "T1 T2 T3", 3,
+       "pose (6x63) and TCP (3x63) sensitivity to the parameters at the full-model pose"},
+      {"approx", "T1 T2 T3", 3,
+       "Jacobian approximation (J at the design) vs Newton-Raphson: TCP difference"},
+  };
+  return specs;
+}
+
+std::string help_text(const std::string& command) {
+  std::ostringstream s;
+  if (command.empty()) {
+    s << "usage: tau-kin COMMAND [ARGS] [--geometry FILE] [--add NAME=DELTA]... [--json]\n\n"
+         "The TAU kinematic model (shared/design/kinematics.md). SI units: m, rad.\n\n"
+         "commands:\n";
+    for (const CommandSpec& c : command_specs()) {
+      std::string head = std::string(c.name) + " " + std::string(c.args);
+      head.resize(20, ' ');
+      s << "  " << head << c.help << "\n";
+    }
+    s << "\n'tau-kin COMMAND --help' shows a command's options.\n";
+  } else {
+    for (const CommandSpec& c : command_specs()) {
+      if (c.name == command) {
+        s << "usage: tau-kin " << c.name << (c.args.empty() ? "" : " ") << c.args
+          << " [options]\n\n" << c.help << "\n";
+      }
+    }
+  }
+  s << "\noptions:\n";
+  for (const OptionSpec& o : option_specs()) {
+    if (!command.empty() && !o.commands.empty() &&
+        std::find(o.commands.begin(), o.commands.end(), command) == o.commands.end()) {
+      continue;
+    }
+    std::string head = std::string(o.name) + (o.value_name.empty() ? "" : " ") + std::string(o.value_name);
+    head.resize(22, ' ');
+    s << "  " << head << o.help << "\n";
+  }
+  return s.str();
+}
+
+const CommandSpec* find_command(std::string_view name) {
+  for (const CommandSpec& c : command_specs()) {
+    if (c.name == name) return &c;
+  }
+  return nullptr;
+}
+
+bool looks_like_number(std::string_view arg) {
+  return arg.size() >= 2 && arg[0] == '-' && (std::isdigit(static_cast<unsigned char>(arg[1])) || arg[1] == '.');
+}
+
+Options parse_args(int argc, char** argv) {
+  Options o;
+  bool options_done = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string_view arg = argv[i];
+    if (!options_done && arg == "--") {
+      options_done = true;
+      continue;
+    }
+    if (!options_done && arg.starts_with("-") && !looks_like_number(arg) && arg != "-") {
+      std::string_view name = arg;
+      std::string_view value;
+      bool inline_value = false;
+      if (const std::size_t eq = arg.find('='); arg.starts_with("--") && eq != std::string_view::npos) {
+        name = arg.substr(0, eq);
+        value = arg.substr(eq + 1);
+        inline_value = true;
+      }
+      const OptionSpec* spec = nullptr;
+      for (const OptionSpec& s : option_specs()) {
+        if (s.name == name) spec = &s;
+      }
+      if (!spec) throw UsageError("unknown option '" + std::string(arg) + "' (see --help)");
+      if (!spec->value_name.empty() && !inline_value) {
+        if (i + 1 >= argc) throw UsageError(std::string(name) + " needs a value " + std::string(spec->value_name));
+        value = argv[++i];
+      } else if (spec->value_name.empty() && inline_value) {
+        throw UsageError(std::string(name) + " takes no value");
+      }
+      if (!spec->commands.empty() && !o.command.empty() &&
+          std::find(spec->commands.begin(), spec->commands.end(), o.command) == spec->commands.end()) {
+        throw UsageError(std::string(name) + " is not an option of '" + o.command + "'");
+      }
+      spec->apply(o, value);
+      continue;
+    }
+    if (o.command.empty()) {
+      if (!find_command(arg)) {
+        throw UsageError("unknown command '" + std::string(arg) +
+                         "' (params, ik, fk, fk-full, jacobian, approx; see --help)");
+      }
+      o.command = std::string(arg);
+    } else {
+      o.positional.emplace_back(arg);
+    }
+  }
+  if (o.help) return o;
+  if (o.command.empty()) throw UsageError("missing command (params, ik, fk, fk-full, jacobian, approx; see --help)");
+  // Options given before the command: check they belong to it.
+  if (o.paper && o.command != "approx") throw UsageError("--paper is an option of 'approx' only");
+  const CommandSpec& c = *find_command(o.command);
+  const int want = (o.command == "approx" && o.paper) ? 0 : c.arity;
+  if (static_cast<int>(o.positional.size()) != want) {
+    std::ostringstream m;
+    m << o.command << " takes " << want << " argument" << (want == 1 ? "" : "s")
+      << (want ? " " + std::string(c.args) : "") << ", got " << o.positional.size();
+    throw UsageError(m.str());
+  }
+  return o;
+}
+
+Vec3 positional_vec3(const Options& o, const char* n0, const char* n1, const char* n2) {
+  const char* names[3] = {n0, n1, n2};
+  Vec3 v;
+  for (int i = 0; i < 3; ++i) {
+    v[i] = parse_number(o.positional[static_cast<std::size_t>(i)], o.command + " " + names[i]);
+  }
+  return v;
+}
+Vec3 joints(const Options& o) { return positional_vec3(o, "T1", "T2", "T3"); }
+
+Geometry geometry_of(const Options& o) {
+  Geometry geo = load_geometry_or_reference(o.geometry_file);
+  for (const auto& [name, delta] : o.adds) geo.add_error(name, delta);
+  validate(geo);  // e.g. an --add that makes a link length <= 0
+  return geo;
+}
+
+// ---- output ---------------------------------------------------------------------------------
+
+std::string num(double v) {
+  std::array<char, 64> buf{};
+  const auto res = std::to_chars(buf.data(), buf.data() + buf.size(), v);
+  return std::string(buf.data(), res.ptr);
+}
+
+template <typename Vector>
+std::string json_array(const Vector& v) {
+  std::string s = "[";
+  for (Eigen::Index i = 0; i < v.size(); ++i) s += (i ? "," : "") + num(v[i]);
+  return s + "]";
+}
+
+template <typename Matrix>
+std::string json_rows(const Matrix& m) {
+  std::string s = "[";
+  for (Eigen::Index r = 0; r < m.rows(); ++r) {
+    s += (r ? "," : "") + json_array(Eigen::Matrix<double, 1, kNumParams>(m.row(r)));
+  }
+  return s + "]";
+}
+
+std::string json_names() {
+  std::string s = "[";
+  for (int i = 0; i < kNumParams; ++i) s += (i ? ",\"" : "\"") + std::string(param_name(i)) + "\"";
+  return s + "]";
+}
+
+std::string fixed(double v, int precision, int width = 0) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%*.*f", width, precision, v);
+  return buf;
+}
+
+const char* kPoseNames[6] = {"px", "py", "pz", "alpha", "beta", "gamma"};
+const char* kPoseUnits[6] = {"m", "m", "m", "rad", "rad", "rad"};
+
+void print_pose_table(std::ostream& out, const Pose& pose) {
+  for (int i = 0; i < 6; ++i) {
+    out << "  " << std::string(kPoseNames[i]) + std::string(8 - std::string(kPoseNames[i]).size(), ' ')
+        << fixed(pose[i], 12, 16) << " " << kPoseUnits[i] << "\n";
+  }
+}
+
+void print_tcp_table(std::ostream& out, const Vec3& tcp) {
+  const char* names[3] = {"x", "y", "z"};
+  for (int i = 0; i < 3; ++i) out << "  " << names[i] << "       " << fixed(tcp[i], 12, 16) << " m\n";
+}
+
+// ---- commands -------------------------------------------------------------------------------
+
+void cmd_params(const Options& o, std::ostream& out) {
+  const Geometry geo = geometry_of(o);
+  if (o.json) {
+    out << "{\"names\":" << json_names() << ",\"nominal\":" << json_array(geo.nominal)
+        << ",\"errors\":" << json_array(geo.errors) << "}\n";
+    return;
+  }
+  out << "geometry " << geo.name << "\n\n  #  name        nominal          error            unit\n";
+  for (int i = 0; i < kNumParams; ++i) {
+    std::string name(param_name(i));
+    name.resize(10, ' ');
+    out << "  " << fixed(i, 0, 2) << " " << name << fixed(geo.nominal[i], 9, 13) << "  "
+        << fixed(geo.errors[i], 9, 15) << "  " << (param_is_angle(i) ? "rad" : "m") << "\n";
+  }
+}
+
+void cmd_ik(const Options& o, std::ostream& out) {
+  const Geometry geo = geometry_of(o);
+  const Vec3 x = positional_vec3(o, "X", "Y", "Z");
+  const IkResult r = nominal_ik(geo, x);
+  if (r.status != Status::kOk) {
+    throw ModelError("ik: target (" + num(x[0]) + ", " + num(x[1]) + ", " + num(x[2]) +
+                     ") m: " + to_string(r.status) +
+                     (r.status == Status::kOutsideJointLimits ? "" : " for the nominal design"));
+  }
+  if (o.json) {
+    out << "{\"theta\":" << json_array(r.theta_rad) << "}\n";
+    return;
+  }
+  out << "nominal IK of TCP (" << num(x[0]) << ", " << num(x[1]) << ", " << num(x[2]) << ") m\n";
+  for (int i = 0; i < 3; ++i) {
+    out << "  theta" << i + 1 << "  " << fixed(r.theta_rad[i], 12, 16) << " rad  "
+        << fixed(r.theta_rad[i] * 180.0 / kPi, 6, 12) << " deg\n";
+  }
+}
+
+void cmd_fk(const Options& o, std::ostream& out) {
+  const Geometry geo = geometry_of(o);
+  const Vec3 theta = joints(o);
+  const FkResult r = nominal_fk(geo, theta);
+  if (r.status != Status::kOk) throw ModelError(std::string("fk: joint angles: ") + to_string(r.status));
+  if (o.json) {
+    out << "{\"tcp\":" << json_array(r.tcp_m) << "}\n";
+    return;
+  }
+  out << "nominal FK, TCP:\n";
+  print_tcp_table(out, r.tcp_m);
+}
+
+FullFkResult solve_full(const Geometry& geo, const Vec3& theta, const std::string& what) {
+  const FullFkResult r = full_fk(geo, theta);
+  if (r.status != Status::kOk) {
+    throw ModelError(what + ": full-model forward kinematics: " + to_string(r.status) +
+                     (r.status == Status::kNoConvergence ? " (residual " + num(r.residual_m) + " m)" : ""));
+  }
+  return r;
+}
+
+void cmd_fk_full(const Options& o, std::ostream& out) {
+  const Geometry geo = geometry_of(o);
+  const FullFkResult r = solve_full(geo, joints(o), "fk-full");
+  if (o.json) {
+    out << "{\"tcp\":" << json_array(r.tcp_m) << ",\"pose\":" << json_array(r.pose)
+        << ",\"iterations\":" << r.iterations << ",\"residual\":" << num(r.residual_m) << "}\n";
+    return;
+  }
+  out << "full-model FK (Newton-Raphson: " << r.iterations << " iterations, residual "
+      << num(r.residual_m) << " m)\nTCP:\n";
+  print_tcp_table(out, r.tcp_m);
+  out << "plate pose:\n";
+  print_pose_table(out, r.pose);
+}
+
+void cmd_jacobian(const Options& o, std::ostream& out) {
+  const Geometry geo = geometry_of(o);
+  const Vec3 theta = joints(o);
+  const FullFkResult r = solve_full(geo, theta, "jacobian");
+  Mat6xP pose_j;
+  Mat3xP tcp_j;
+  const Status s = sensitivity(geo.actual(), theta, r.pose, pose_j, tcp_j);
+  if (s != Status::kOk) throw ModelError(std::string("jacobian: ") + to_string(s));
+  if (o.json) {
+    out << "{\"names\":" << json_names() << ",\"pose\":" << json_rows(pose_j)
+        << ",\"tcp\":" << json_rows(tcp_j) << "}\n";
+    return;
+  }
+  out << "sensitivity at the full-model pose (d pose / d g, d TCP / d g)\n"
+      << "  name           d px        d py        d pz      d alpha      d beta     d gamma"
+         "   |   d tcp.x     d tcp.y     d tcp.z\n";
+  for (int i = 0; i < kNumParams; ++i) {
+    std::string name(param_name(i));
+    name.resize(10, ' ');
+    out << "  " << name;
+    for (int k = 0; k < 6; ++k) out << fixed(pose_j(k, i), 6, 12);
+    out << "   |";
+    for (int k = 0; k < 3; ++k) out << fixed(tcp_j(k, i), 6, 12);
+    out << "\n";
+  }
+}
+
+struct Comparison {
+  Approximation approx;
+  FullFkResult exact;
+  double difference_um;
+};
+
+Comparison compare(const Geometry& geo, const Vec3& theta) {
+  Comparison c{jacobian_approximation(geo, theta), solve_full(geo, theta, "approx"), 0.0};
+  if (c.approx.status != Status::kOk) {
+    throw ModelError(std::string("approx: Jacobian approximation: ") + to_string(c.approx.status));
+  }
+  c.difference_um = (c.approx.tcp_m - c.exact.tcp_m).norm() * 1e6;
+  return c;
+}
+
+void cmd_approx(const Options& o, std::ostream& out) {
+  Geometry geo = geometry_of(o);
+  if (!o.paper) {
+    const Comparison c = compare(geo, joints(o));
+    if (o.json) {
+      out << "{\"difference_um\":" << num(c.difference_um) << ",\"jacobian\":{\"tcp\":"
+          << json_array(c.approx.tcp_m) << ",\"pose\":" << json_array(c.approx.pose)
+          << "},\"newton\":{\"tcp\":" << json_array(c.exact.tcp_m) << ",\"pose\":"
+          << json_array(c.exact.pose) << ",\"iterations\":" << c.exact.iterations << "}}\n";
+      return;
+    }
+    out << "Jacobian approximation (J at the design) vs Newton-Raphson\n"
+        << "            Jacobian          Newton-Raphson    J - N\n";
+    const char* names[3] = {"tcp x", "tcp y", "tcp z"};
+    for (int i = 0; i < 3; ++i) {
+      out << "  " << names[i] << "   " << fixed(c.approx.tcp_m[i], 12, 16) << "  "
+          << fixed(c.exact.tcp_m[i], 12, 16) << "  " << fixed((c.approx.tcp_m[i] - c.exact.tcp_m[i]) * 1e6, 4, 9)
+          << " um\n";
+    }
+    for (int i = 0; i < 6; ++i) {
+      std::string n(kPoseNames[i]);
+      n.resize(7, ' ');
+      out << "  " << n << " " << fixed(c.approx.pose[i], 12, 16) << "  " << fixed(c.exact.pose[i], 12, 16)
+          << "  " << fixed((c.approx.pose[i] - c.exact.pose[i]) * 1e6, 4, 9)
+          << (i < 3 ? " um\n" : " urad\n");
+    }
+    out << "TCP difference: " << fixed(c.difference_um, 4) << " um\n";
+    return;
+  }
+  // The paper's experiment (§7, Appendix C / Table 4): 1 mm on link1.L (on top of the errors
+  // given), three joint configurations.
+  geo.add_error("link1.L", 1e-3);
+  const std::array<Vec3, 3> configs_deg = {Vec3(0.0, 0.0, 0.0), Vec3(3.75, 3.75, 2.0),
+                                           Vec3(7.5, 7.5, 4.0)};
+  std::vector<Comparison> rows;
+  for (const Vec3& deg : configs_deg) rows.push_back(compare(geo, deg * (kPi / 180.0)));
+  if (o.json) {
+    out << "{\"experiment\":\"link1.L += 0.001 m\",\"geometry\":\"" << geo.name << "\",\"rows\":[";
+    for (std::size_t k = 0; k < rows.size(); ++k) {
+      const Comparison& c = rows[k];
+      out << (k ? "," : "") << "{\"theta_deg\":" << json_array(configs_deg[k])
+          << ",\"difference_um\":" << num(c.difference_um) << ",\"jacobian\":{\"tcp\":"
+          << json_array(c.approx.tcp_m) << ",\"pose\":" << json_array(c.approx.pose)
+          << "},\"newton\":{\"tcp\":" << json_array(c.exact.tcp_m) << ",\"pose\":"
+          << json_array(c.exact.pose) << ",\"iterations\":" << c.exact.iterations << "}}";
+    }
+    out << "],\"difference_um\":" << num(rows[0].difference_um) << "}\n";
+    return;
+  }
+  out << "Table 4 at " << geo.name << ": 1 mm error on link1.L, Jacobian approximation vs "
+         "Newton-Raphson\n\n"
+      << "  drive angles [deg]     TCP pose   Jacobian           Newton-Raphson     error J - N\n";
+  const char* comp[6] = {"X [mm]", "Y [mm]", "Z [mm]", "afa [rad]", "bta [rad]", "gma [rad]"};
+  for (std::size_t k = 0; k < rows.size(); ++k) {
+    const Comparison& c = rows[k];
+    for (int i = 0; i < 6; ++i) {
+      std::string label;
+      if (i == 0) {
+        label = "j1=" + fixed(configs_deg[k][0], 2) + " j2=" + fixed(configs_deg[k][1], 2) +
+                " j3=" + fixed(configs_deg[k][2], 2);
+      }
+      label.resize(25, ' ');
+      std::string name(comp[i]);
+      name.resize(10, ' ');
+      const double a = i < 3 ? c.approx.tcp_m[i] * 1e3 : c.approx.pose[i];
+      const double n = i < 3 ? c.exact.tcp_m[i] * 1e3 : c.exact.pose[i];
+      char line[160];
+      std::snprintf(line, sizeof line, "%+.9e   %+.9e   %+.6e", a, n, a - n);
+      out << "  " << label << name << " " << line << "\n";
+    }
+    out << "  " << std::string(25, ' ') << "|TCP J - N| = " << fixed(c.difference_um, 4) << " um\n\n";
+  }
+}
+
+int run(int argc, char** argv) {
+  const Options o = parse_args(argc, argv);
+  if (o.help) {
+    std::cout << help_text(o.command);
+    return 0;
+  }
+  std::ostringstream out;  // print only when the whole command succeeded
+  if (o.command == "params") cmd_params(o, out);
+  else if (o.command == "ik") cmd_ik(o, out);
+  else if (o.command == "fk") cmd_fk(o, out);
+  else if (o.command == "fk-full") cmd_fk_full(o, out);
+  else if (o.command == "jacobian") cmd_jacobian(o, out);
+  else if (o.command == "approx") cmd_approx(o, out);
+  std::cout << out.str() << std::flush;
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    return run(argc, argv);
+  } catch (const UsageError& e) {
+    std::cerr << "tau-kin: " << e.what() << "\n";
+    return 2;
+  } catch (const GeometryError& e) {
+    std::cerr << "tau-kin: " << e.what() << "\n";
+    return 1;
+  } catch (const ModelError& e) {
+    std::cerr << "tau-kin: " << e.what() << "\n";
+    return 1;
+  } catch (const std::exception& e) {
+    std::cerr << "tau-kin: " << e.what() << "\n";
+    return 1;
+  }
+}
