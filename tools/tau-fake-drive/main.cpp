@@ -38,7 +38,7 @@ constexpr const char* kUsage =
     "  --fe-window COUNTS         following-error window 0x6065 (default 100000)\n"
     "  --fe-timeout-ms MS         following-error time-out 0x6066 (default 10)\n"
     "  --abort-option N           0x6007: 0 none, 1 fault, 2 disable voltage, 3 quick stop (default 1)\n"
-    "  --initial-position COUNTS  position actual at power-on (default 0)\n"
+    "  --initial-position C[,C..] position actual at power-on, one value or one per node (default 0)\n"
     "  --boot-delay-ms MS         delay from start to the boot-up message (default 0)\n"
     "\n"
     "motor model (position loop + feed-forward, velocity and acceleration limits):\n"
@@ -183,7 +183,15 @@ int main(int argc, char** argv) {
     } else if (a == "--abort-option") {
       options.drive.abort_connection_option = parse_int<std::int16_t>(a, value(), 0, 3);
     } else if (a == "--initial-position") {
-      options.drive.initial_position_counts = parse_int<std::int32_t>(a, value(), INT32_MIN, INT32_MAX);
+      const std::string_view list = value();
+      options.initial_positions_counts.clear();
+      std::size_t pos = 0;
+      while (pos <= list.size()) {
+        const std::size_t comma = std::min(list.find(',', pos), list.size());
+        options.initial_positions_counts.push_back(
+            parse_int<std::int32_t>(a, list.substr(pos, comma - pos), INT32_MIN, INT32_MAX));
+        pos = comma + 1;
+      }
     } else if (a == "--boot-delay-ms") {
       options.drive.boot_delay_ns = parse_int<std::int64_t>(a, value(), 0, 600'000) * 1'000'000;
     } else if (a == "--gain") {
@@ -208,6 +216,13 @@ int main(int argc, char** argv) {
   }
   if (interface.empty()) die("missing --interface (e.g. --interface vcan0)");
   if (nodes.empty()) die("missing --nodes (e.g. --nodes 1,2,3)");
+  if (options.initial_positions_counts.size() == 1) {
+    options.drive.initial_position_counts = options.initial_positions_counts[0];
+    options.initial_positions_counts.clear();
+  } else if (!options.initial_positions_counts.empty() && options.initial_positions_counts.size() != nodes.size()) {
+    die("--initial-position: " + std::to_string(options.initial_positions_counts.size()) + " values for " +
+        std::to_string(nodes.size()) + " nodes (give one, or one per node)");
+  }
 
   // Block the stop signals before the bus thread starts, so only sigtimedwait sees them.
   sigset_t stop_signals;

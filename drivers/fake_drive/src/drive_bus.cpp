@@ -74,6 +74,10 @@ DriveBus::DriveBus(std::string interface_name, std::vector<std::uint8_t> nodes, 
       if (nodes_[j] == nodes_[i]) throw std::invalid_argument("node ID " + std::to_string(nodes_[i]) + " given twice");
     }
   }
+  if (!options_.initial_positions_counts.empty() && options_.initial_positions_counts.size() != nodes_.size())
+    throw std::invalid_argument(std::to_string(options_.initial_positions_counts.size()) +
+                                " initial positions for " + std::to_string(nodes_.size()) +
+                                " nodes: give one per node or none");
   DriveConfig check = options_.drive;
   check.node_id = nodes_.front();
   validate(check);
@@ -85,9 +89,10 @@ void DriveBus::start() {
   if (running_.load()) return;
   auto impl = std::make_unique<Impl>();
   impl->drives.reserve(nodes_.size());
-  for (std::uint8_t node : nodes_) {
+  for (std::size_t i = 0; i < nodes_.size(); ++i) {
     DriveConfig c = options_.drive;
-    c.node_id = node;
+    c.node_id = nodes_[i];
+    if (!options_.initial_positions_counts.empty()) c.initial_position_counts = options_.initial_positions_counts[i];
     impl->drives.emplace_back(c);
   }
   impl->targets.resize(nodes_.size());

@@ -91,6 +91,9 @@ struct DropOut {
 /// comes back).
 struct ClearInjections {};
 
+/// Short name used in tests: `bus.inject(2, tau::fake::Fault{0x2310})`.
+using Fault = InjectFault;
+
 using Injection = std::variant<InjectFault, StopHeartbeat, Silence, IgnoreTarget, DelayResponses,
                                SendMalformed, DropOut, ClearInjections>;
 

@@ -26,6 +26,9 @@ namespace tau::fake {
 struct BusOptions {
   /// Template for every drive; node_id is replaced by each node's ID.
   DriveConfig drive{};
+  /// Position actual at power-on per node, in the order of the node list [counts]; empty =
+  /// drive.initial_position_counts for all.
+  std::vector<std::int32_t> initial_positions_counts;
   /// CSV of every received target (node,sync_count,sync_counter,rx_time_ns,controlword,
   /// target_counts,superseded); empty = no file (targets() still has them).
   std::string target_log_path;

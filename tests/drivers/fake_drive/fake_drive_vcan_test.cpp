@@ -225,20 +225,24 @@ TEST_F(FakeDriveVcan, NmtStartAndHeartbeatPeriod) {
 TEST_F(FakeDriveVcan, EnableAndFollowATargetWithTheTargetLog) {
   tau::fake::BusOptions options;
   options.target_log_path = temp_path("targets.csv");
+  options.initial_positions_counts = {-1000, 0, 250'000};
   start(options);
+  EXPECT_EQ(static_cast<std::int32_t>(master_.read(1, od::kPositionActual, 0).value), -1000);
+  EXPECT_EQ(static_cast<std::int32_t>(master_.read(3, od::kPositionActual, 0).value), 250'000);
   master_.write(3, od::kModesOfOperation, 0, 1, 8);
   EXPECT_EQ(master_.read(3, od::kModesOfOperationDisplay, 0).value, 8U);
   master_.nmt(co::NmtCommand::kStart, 3);
   std::this_thread::sleep_for(milliseconds(20));
-  std::optional<co::Tpdo1> t = master_.cycle(3, 0x0006, 0);
+  std::int32_t target = 250'000;  // seeded with the actual position: no jump at enable
+  std::optional<co::Tpdo1> t = master_.cycle(3, 0x0006, target);
   ASSERT_TRUE(t);
-  t = master_.cycle(3, 0x0007, 0);
+  EXPECT_EQ(t->position_actual, 250'000);
+  t = master_.cycle(3, 0x0007, target);
   ASSERT_TRUE(t);
   EXPECT_EQ(t->statusword & 0x6F, 0x23);
-  t = master_.cycle(3, 0x000F, 0);
+  t = master_.cycle(3, 0x000F, target);
   ASSERT_TRUE(t);
   EXPECT_EQ(t->statusword, 0x1237);
-  std::int32_t target = 0;
   for (int i = 0; i < 100; ++i) {
     target += 100;
     t = master_.cycle(3, 0x000F, target);
@@ -246,7 +250,7 @@ TEST_F(FakeDriveVcan, EnableAndFollowATargetWithTheTargetLog) {
     std::this_thread::sleep_for(milliseconds(2));
   }
   EXPECT_EQ(t->statusword & 0x3000, 0x1000) << "following, no following error";
-  EXPECT_GT(t->position_actual, 0);
+  EXPECT_GT(t->position_actual, 250'000 + 5'000);
   EXPECT_LT(t->position_actual, target);
   const std::vector<tau::fake::TargetRecord> log = sut_->targets(3);
   ASSERT_EQ(log.size(), 103U);
