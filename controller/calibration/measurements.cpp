@@ -47,6 +47,7 @@ std::vector<Measurement> parse_measurements_csv(std::istream& in, const std::str
       continue;
     }
     Measurement m;
+    m.line = line_no;
     std::size_t start = 0;
     int column = 0;
     for (;;) {

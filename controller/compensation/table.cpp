@@ -22,9 +22,9 @@ namespace {
 constexpr char kMagic[8] = {'T', 'A', 'U', 'C', 'O', 'M', 'P', '\x1a'};
 constexpr std::uint32_t kValueFloat64 = 1;
 constexpr std::uint32_t kComponents = 3;
-// magic 8, version 4, header bytes 4, hash 8, 3 axes x (8+8+4+4), box 6x8, spacing 8,
+// magic 8, version 4, header bytes 4, hash 8, 3 axes x (8+8+4+4), box 6x8, spacings 4x8,
 // components 4, value type 4, payload bytes 8
-constexpr std::size_t kHeaderBytes = 8 + 4 + 4 + 8 + 3 * 24 + 6 * 8 + 8 + 4 + 4 + 8;
+constexpr std::size_t kHeaderBytes = 8 + 4 + 4 + 8 + 3 * 24 + 6 * 8 + 4 * 8 + 4 + 4 + 8;
 constexpr std::size_t kChecksumBytes = 8;
 // The loop holds at most 16 MB of table (issue 4).
 constexpr std::size_t kMaxPayloadBytes = 16ULL * 1024 * 1024;
@@ -126,9 +126,14 @@ void Table::make_axes(const GridSpec& s, Axis& r, Axis& phi, Axis& z) {
   if (!(s.z_max_m > s.z_min_m)) throw std::invalid_argument("compensation table: need z_min < z_max");
   if (!(s.phi_max_rad > s.phi_min_rad))
     throw std::invalid_argument("compensation table: need phi_min < phi_max");
-  r = make_axis(s.r_min_m, s.r_max_m, s.spacing_m);
-  z = make_axis(s.z_min_m, s.z_max_m, s.spacing_m);
-  phi = make_axis(s.phi_min_rad, s.phi_max_rad, s.spacing_m / s.r_max_m);
+  const auto pick = [&](double axis_spacing) {
+    if (!std::isfinite(axis_spacing) || axis_spacing < 0.0)
+      throw std::invalid_argument("compensation table: per-axis spacing must be >= 0");
+    return axis_spacing > 0.0 ? axis_spacing : s.spacing_m;
+  };
+  r = make_axis(s.r_min_m, s.r_max_m, pick(s.spacing_r_m));
+  z = make_axis(s.z_min_m, s.z_max_m, pick(s.spacing_z_m));
+  phi = make_axis(s.phi_min_rad, s.phi_max_rad, pick(s.spacing_phi_m) / s.r_max_m);
   // The ghost nodes must stay on one side of atan2's cut at ±π and off the column axis.
   if (phi.origin <= -3.14159265358979323846 ||
       phi.origin + (phi.count - 1) * phi.step >= 3.14159265358979323846)
@@ -267,6 +272,9 @@ void Table::save(const std::string& path) const {
   w.put(spec_.z_min_m);
   w.put(spec_.z_max_m);
   w.put(spec_.spacing_m);
+  w.put(spec_.spacing_r_m);
+  w.put(spec_.spacing_phi_m);
+  w.put(spec_.spacing_z_m);
   w.put(kComponents);
   w.put(kValueFloat64);
   w.put(static_cast<std::uint64_t>(payload_bytes()));
@@ -316,6 +324,9 @@ Table Table::load(const std::string& path) {
   t.spec_.z_min_m = r.get<double>();
   t.spec_.z_max_m = r.get<double>();
   t.spec_.spacing_m = r.get<double>();
+  t.spec_.spacing_r_m = r.get<double>();
+  t.spec_.spacing_phi_m = r.get<double>();
+  t.spec_.spacing_z_m = r.get<double>();
   const auto components = r.get<std::uint32_t>();
   const auto value_type = r.get<std::uint32_t>();
   const auto payload = r.get<std::uint64_t>();

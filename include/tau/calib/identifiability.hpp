@@ -13,7 +13,7 @@ struct IdentifiabilityOptions {
   /// Singular values below rank_tolerance · σ_max count as zero (numerical rank).
   double rank_tolerance = 1e-8;
   /// Parameters are removed until the remaining columns' condition number is at most this.
-  double condition_limit = 1e4;
+  double condition_limit = 1e6;
 };
 
 struct Identifiability {

@@ -13,6 +13,7 @@ namespace tau::calib {
 struct Measurement {
   Eigen::Vector3d theta_rad = Eigen::Vector3d::Zero();  ///< drive angles [rad]
   Eigen::Vector3d tcp_m = Eigen::Vector3d::Zero();      ///< measured TCP, world frame [m]
+  int line = 0;  ///< line in the source file (0 when not read from a file)
 };
 
 /// A malformed measurement file; what() reads `FILE:LINE: problem`.

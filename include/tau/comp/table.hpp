@@ -28,6 +28,10 @@ struct GridSpec {
   double z_max_m = 0.20;
   /// Node spacing [m]; along the azimuth it is the arc length at r_max_m.
   double spacing_m = 0.020;
+  /// Per-axis spacing [m] overriding spacing_m when > 0 (azimuth: arc length at r_max_m).
+  double spacing_r_m = 0.0;
+  double spacing_phi_m = 0.0;
+  double spacing_z_m = 0.0;
 };
 
 /// One grid axis: node i sits at origin + i·step, i = 0..count-1 (nodes 0 and count-1 are ghosts).

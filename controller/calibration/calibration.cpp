@@ -1,0 +1,268 @@
+#include "tau/calib/calibration.hpp"
+
+#include <Eigen/LU>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <random>
+#include <sstream>
+#include <stdexcept>
+
+#include "tau/comp/compensation.hpp"
+#include "tau/kin/full_model.hpp"
+#include "tau/kin/nominal.hpp"
+#include "tau/kin/params.hpp"
+
+namespace tau::calib {
+
+namespace {
+
+// Latin hypercube over the workspace box: every radius, azimuth and height stratum used once.
+std::vector<kin::Vec3> latin_hypercube(const kin::Workspace& w, int count, std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::vector<int> pr(static_cast<std::size_t>(count));
+  std::vector<int> pp(pr.size());
+  std::vector<int> pz(pr.size());
+  std::iota(pr.begin(), pr.end(), 0);
+  std::iota(pp.begin(), pp.end(), 0);
+  std::iota(pz.begin(), pz.end(), 0);
+  std::shuffle(pp.begin(), pp.end(), rng);
+  std::shuffle(pz.begin(), pz.end(), rng);
+  std::vector<kin::Vec3> out;
+  out.reserve(pr.size());
+  const double n = count;
+  for (std::size_t i = 0; i < pr.size(); ++i) {
+    const double fr = (pr[i] + u(rng)) / n;
+    const double fp = (pp[i] + u(rng)) / n;
+    const double fz = (pz[i] + u(rng)) / n;
+    out.push_back(kin::Workspace::to_cartesian(
+        w.radius_min_m + fr * (w.radius_max_m - w.radius_min_m),
+        w.azimuth_min_rad + fp * (w.azimuth_max_rad - w.azimuth_min_rad),
+        w.z_min_m + fz * (w.z_max_m - w.z_min_m)));
+  }
+  return out;
+}
+
+std::string where(const Measurement& m, std::size_t index) {
+  if (m.line > 0) return "line " + std::to_string(m.line);
+  return "measurement " + std::to_string(index + 1);
+}
+
+}  // namespace
+
+std::vector<kin::Vec3> random_workspace_points(const kin::Geometry& geometry, int count,
+                                               std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const kin::Workspace& w = geometry.workspace;
+  std::vector<kin::Vec3> out;
+  out.reserve(static_cast<std::size_t>(std::max(count, 0)));
+  for (int i = 0; i < count; ++i) {
+    const double r = w.radius_min_m + u(rng) * (w.radius_max_m - w.radius_min_m);
+    const double p = w.azimuth_min_rad + u(rng) * (w.azimuth_max_rad - w.azimuth_min_rad);
+    const double z = w.z_min_m + u(rng) * (w.z_max_m - w.z_min_m);
+    out.push_back(kin::Workspace::to_cartesian(r, p, z));
+  }
+  return out;
+}
+
+std::vector<kin::Vec3> spread_poses(const kin::Geometry& geometry, int count, std::uint64_t seed) {
+  if (count <= 0) throw std::invalid_argument("the number of poses must be positive");
+  std::mt19937_64 rng(seed);
+  std::vector<kin::Vec3> out;
+  out.reserve(static_cast<std::size_t>(count));
+  for (int round = 0; round < 10 && static_cast<int>(out.size()) < count; ++round) {
+    for (const kin::Vec3& x : latin_hypercube(geometry.workspace, count, rng)) {
+      const kin::IkResult ik = kin::nominal_ik(geometry, x);
+      if (ik.status == kin::Status::kOk) out.push_back(ik.theta_rad);
+      if (static_cast<int>(out.size()) == count) break;
+    }
+  }
+  if (static_cast<int>(out.size()) < count)
+    throw std::runtime_error("cannot find " + std::to_string(count) +
+                             " reachable poses in the workspace of " + geometry.name);
+  return out;
+}
+
+Eigen::MatrixXd identification_jacobian(const kin::Geometry& geometry,
+                                        const std::vector<kin::Vec3>& theta_rad, MeasureKind kind) {
+  const int rows = kind == MeasureKind::kPosition ? 3 : 6;
+  Eigen::MatrixXd J(static_cast<Eigen::Index>(theta_rad.size()) * rows, kin::kNumParams);
+  const kin::ParamVector g = geometry.actual();
+  for (std::size_t k = 0; k < theta_rad.size(); ++k) {
+    const kin::FullFkResult fk = kin::full_fk(geometry, theta_rad[k]);
+    if (fk.status != kin::Status::kOk)
+      throw std::runtime_error("forward kinematics failed at pose " + std::to_string(k + 1) + ": " +
+                               kin::to_string(fk.status));
+    kin::Mat6xP pose_j;
+    kin::Mat3xP tcp_j;
+    if (kin::sensitivity(g, theta_rad[k], fk.pose, pose_j, tcp_j) != kin::Status::kOk)
+      throw std::runtime_error("singular configuration at pose " + std::to_string(k + 1));
+    const auto r0 = static_cast<Eigen::Index>(k) * rows;
+    J.block(r0, 0, 3, kin::kNumParams) = tcp_j;
+    if (kind == MeasureKind::kPose) J.block(r0 + 3, 0, 3, kin::kNumParams) = pose_j.bottomRows<3>();
+  }
+  return J;
+}
+
+Identifiability analyze(const kin::Geometry& geometry, int count, std::uint64_t seed,
+                        MeasureKind kind, const IdentifiabilityOptions& options) {
+  return analyze_identifiability(identification_jacobian(geometry, spread_poses(geometry, count, seed), kind),
+                                 options);
+}
+
+void randomize_errors(kin::Geometry& geometry, double sigma_m, double sigma_rad,
+                      std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> n(0.0, 1.0);
+  for (int i = 0; i < kin::kNumParams; ++i)
+    geometry.errors(i) = n(rng) * (kin::param_is_angle(i) ? sigma_rad : sigma_m);
+}
+
+std::vector<Measurement> simulate_measurements(const kin::Geometry& geometry, int count,
+                                               double noise_m, std::uint64_t seed) {
+  if (!(noise_m >= 0.0) || !std::isfinite(noise_m))
+    throw std::invalid_argument("noise must be a non-negative number of metres");
+  const std::vector<kin::Vec3> thetas = spread_poses(geometry, count, seed);
+  std::mt19937_64 rng(seed ^ 0x9e3779b97f4a7c15ULL);
+  std::normal_distribution<double> n(0.0, 1.0);
+  std::vector<Measurement> out;
+  out.reserve(thetas.size());
+  for (std::size_t k = 0; k < thetas.size(); ++k) {
+    const kin::FullFkResult fk = kin::full_fk(geometry, thetas[k]);
+    if (fk.status != kin::Status::kOk)
+      throw std::runtime_error("forward kinematics of the real robot failed at pose " +
+                               std::to_string(k + 1) + ": " + kin::to_string(fk.status));
+    Measurement m;
+    m.theta_rad = thetas[k];
+    m.tcp_m = fk.tcp_m;
+    for (int i = 0; i < 3; ++i) m.tcp_m(i) += noise_m * n(rng);
+    out.push_back(m);
+  }
+  return out;
+}
+
+Identification identify(const kin::Geometry& design, const std::vector<Measurement>& measurements,
+                        const IdentifyOptions& options) {
+  kin::Geometry model = design;
+  model.errors.setZero();
+  std::vector<int> params = options.parameters;
+  if (params.empty()) params = analyze(model).identifiable;
+  const int m = static_cast<int>(params.size());
+  const int k_count = static_cast<int>(measurements.size());
+  const int k_min = (3 * m + 1) / 2 / 3 + 1;  // 3K > 1.5·m: enough redundancy to judge the fit
+  if (k_count < k_min)
+    throw std::runtime_error(std::to_string(k_count) + " poses are too few to identify " +
+                             std::to_string(m) + " parameters; measure at least " +
+                             std::to_string(k_min) + " (50 or more recommended)");
+
+  // Start poses from the design's full FK, and the conditioning at the measured poses.
+  std::vector<kin::Pose> start(measurements.size());
+  std::vector<kin::Vec3> thetas(measurements.size());
+  for (std::size_t k = 0; k < measurements.size(); ++k) {
+    const kin::FullFkResult fk = kin::full_fk(model, measurements[k].theta_rad);
+    if (fk.status != kin::Status::kOk)
+      throw std::runtime_error(where(measurements[k], k) + ": the design cannot reach these joint angles (" +
+                               kin::to_string(fk.status) + ")");
+    start[k] = fk.pose;
+    thetas[k] = measurements[k].theta_rad;
+  }
+  const Eigen::MatrixXd J0 = identification_jacobian(model, thetas);
+  const double cond = condition_number(J0, params);
+  if (!(cond <= options.max_condition)) {
+    std::ostringstream s;
+    s.precision(3);
+    s << "the " << k_count << " poses are badly spread: the identification Jacobian of the "
+      << m << " parameters has condition " << cond << " (limit " << options.max_condition
+      << "); measure poses spread over the whole workspace (tau-calib simulate shows how)";
+    throw std::runtime_error(s.str());
+  }
+
+  if (!(options.prior_sigma >= 0.0) || !(options.noise_m > 0.0))
+    throw std::invalid_argument("identification: prior sigma must be >= 0 and noise > 0");
+  const double w = options.prior_sigma > 0.0 ? options.noise_m / options.prior_sigma : 0.0;
+  const int prior_rows = w > 0.0 ? m : 0;
+  const kin::ParamVector g0 = model.nominal;
+  const auto f = [&](const Eigen::VectorXd& x, Eigen::VectorXd& r, Eigen::MatrixXd* J) {
+    kin::ParamVector g = g0;
+    for (int i = 0; i < m; ++i) g(params[static_cast<std::size_t>(i)]) += x(i);
+    r.resize(3 * k_count + prior_rows);
+    if (J) J->setZero(3 * k_count + prior_rows, m);
+    for (int k = 0; k < k_count; ++k) {
+      const auto ks = static_cast<std::size_t>(k);
+      const kin::FullFkResult fk = kin::full_fk(g, measurements[ks].theta_rad, start[ks]);
+      if (fk.status != kin::Status::kOk) return false;
+      r.segment<3>(3 * k) = fk.tcp_m - measurements[ks].tcp_m;
+      if (J) {
+        kin::Mat6xP pose_j;
+        kin::Mat3xP tcp_j;
+        if (kin::sensitivity(g, measurements[ks].theta_rad, fk.pose, pose_j, tcp_j) !=
+            kin::Status::kOk)
+          return false;
+        for (int i = 0; i < m; ++i) J->block<3, 1>(3 * k, i) = tcp_j.col(params[static_cast<std::size_t>(i)]);
+      }
+    }
+    if (prior_rows > 0) {
+      r.tail(prior_rows) = w * x;
+      if (J) J->bottomRows(prior_rows).diagonal().setConstant(w);
+    }
+    return true;
+  };
+  const LmResult lm = levenberg_marquardt(f, Eigen::VectorXd::Zero(m), options.lm);
+
+  Identification out;
+  out.parameters = params;
+  out.estimate = lm.x;
+  out.condition = cond;
+  out.iterations = lm.iterations;
+  out.converged = lm.converged;
+  {
+    Eigen::VectorXd r0;
+    Eigen::VectorXd r1;
+    Eigen::MatrixXd J1;
+    (void)f(Eigen::VectorXd::Zero(m), r0, nullptr);
+    if (!f(lm.x, r1, &J1)) throw std::runtime_error("identification: model evaluation failed at the estimate");
+    const Eigen::MatrixXd Jm = J1.topRows(3 * k_count);
+    for (int k = 0; k < k_count; ++k) {
+      out.max_before_m = std::max(out.max_before_m, r0.segment<3>(3 * k).norm());
+      out.max_after_m = std::max(out.max_after_m, r1.segment<3>(3 * k).norm());
+    }
+    const double ss0 = r0.head(3 * k_count).squaredNorm();
+    const double ss1 = r1.head(3 * k_count).squaredNorm();
+    out.rms_before_m = std::sqrt(ss0 / (3.0 * k_count));
+    out.rms_after_m = std::sqrt(ss1 / (3.0 * k_count));
+    // Posterior covariance σ²·(JᵀJ + w²I)⁻¹, σ² from the residuals over the effective degrees
+    // of freedom 3K − trace(J (JᵀJ + w²I)⁻¹ Jᵀ).
+    Eigen::MatrixXd N = Jm.transpose() * Jm;
+    N.diagonal().array() += w * w;
+    const Eigen::MatrixXd Ninv = N.inverse();
+    const double hat_trace = (Jm * Ninv * Jm.transpose()).trace();
+    out.dof = 3.0 * k_count - hat_trace;
+    const double sigma2 = ss1 / std::max(out.dof, 1.0);
+    out.stddev = (sigma2 * Ninv).diagonal().cwiseMax(0.0).cwiseSqrt();
+  }
+  out.calibrated = model;
+  for (int i = 0; i < m; ++i) out.calibrated.errors(params[static_cast<std::size_t>(i)]) = lm.x(i);
+  return out;
+}
+
+std::vector<double> compensated_errors(const kin::Geometry& model, const kin::Geometry& real,
+                                       const std::vector<kin::Vec3>& targets) {
+  std::vector<double> out;
+  out.reserve(targets.size());
+  for (const kin::Vec3& x : targets) {
+    kin::Vec3 theta;
+    const kin::Status st = comp::exact_ik(model, x, theta);
+    if (st != kin::Status::kOk)
+      throw std::runtime_error("inverse of the model failed: " + std::string(kin::to_string(st)));
+    const kin::FullFkResult fk = kin::full_fk(real, theta);
+    if (fk.status != kin::Status::kOk)
+      throw std::runtime_error("forward kinematics of the real robot failed: " +
+                               std::string(kin::to_string(fk.status)));
+    out.push_back((fk.tcp_m - x).norm());
+  }
+  return out;
+}
+
+}  // namespace tau::calib

@@ -1,0 +1,574 @@
+// tau-calib: identifiability, error budget, simulated tracker data, identification and the
+// compensation table of a TAU robot (issue 4; paper §5–6, design note §6–7).
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <exception>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <map>
+#include <set>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <unistd.h>
+#include <vector>
+
+#include "tau/calib/calibration.hpp"
+#include "tau/comp/compensation.hpp"
+#include "tau/kin/kinematics.hpp"
+
+namespace {
+
+using namespace tau;
+
+constexpr double kArcsecPerRad = 180.0 / 3.14159265358979323846 * 3600.0;
+
+constexpr const char* kUsage = R"(usage: tau-calib COMMAND [OPTIONS]
+
+Calibration and compensation of a TAU robot (SI units: metres, radians).
+
+commands:
+  analyze  [--poses N] [--seed S] [--measure position|pose] [--condition-limit C]
+           SVD of the identification Jacobian stacked over N spread poses: rank, singular
+           values, the redundant parameters (removed one at a time by the dominant entry of the
+           last right singular vector) and the condition of the identifiable rest.
+  budget   --accuracy METRES [--poses N] [--seed S]
+           error budget (paper eq. 12, Table 3): per identifiable parameter the tolerance that
+           keeps the TCP within the accuracy over the workspace, alone and all at once (RSS).
+  simulate --poses N --noise METRES --seed S --out FILE.csv
+           synthetic laser-tracker data of the real robot (design + errors), CSV
+           theta1,theta2,theta3,x,y,z (noise: standard deviation per coordinate).
+  identify --measurements FILE.csv --out CALIBRATED.toml [--max-condition C]
+           Levenberg-Marquardt on the identifiable parameters from zero errors; writes the
+           design with the estimated errors; prints residuals and estimates with std devs.
+  table    --out FILE [--spacing METRES] [--threads N]
+           precomputed exact joint corrections (full-model Newton) over the workspace of the
+           geometry (use the calibrated one), tricubic interpolation in the loop.
+  verify   --table FILE [--points N] [--seed S] [--plot FILE.png]
+           TCP error on random workspace points against the exact solution: (a) no
+           compensation, (b) the paper's first-order Jacobian correction, (c) the table.
+
+common options:
+  --geometry FILE        geometry TOML (default: the embedded tau-ref-1)
+  --add NAME=DELTA       add DELTA [m or rad] to the error of parameter NAME (repeatable)
+  --random-errors SIGMA  put all 63 parameters in error, normal with SIGMA [m for lengths,
+                         rad for angles], e.g. 0.0005 for 0.5 mm / 0.5 mrad
+  --error-seed S         seed of --random-errors (default 1)
+  --json                 machine-readable output on stdout
+  --help                 this text
+)";
+
+class UsageError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// ---- command line -------------------------------------------------------------------------------
+
+struct Args {
+  std::string command;
+  std::map<std::string, std::string> values;
+  std::vector<std::string> adds;
+  bool json = false;
+
+  [[nodiscard]] bool has(const std::string& k) const { return values.count(k) != 0; }
+  [[nodiscard]] std::string str(const std::string& k, const std::string& def = "") const {
+    const auto it = values.find(k);
+    return it == values.end() ? def : it->second;
+  }
+  [[nodiscard]] std::string required(const std::string& k) const {
+    if (!has(k)) throw UsageError(command + ": " + k + " is required (see tau-calib --help)");
+    return values.at(k);
+  }
+};
+
+double parse_double(const std::string& opt, const std::string& text) {
+  std::size_t used = 0;
+  double v = 0.0;
+  try {
+    v = std::stod(text, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used != text.size() || text.empty() || !std::isfinite(v))
+    throw UsageError(opt + ": '" + text + "' is not a number");
+  return v;
+}
+
+long parse_int(const std::string& opt, const std::string& text, long min, long max) {
+  std::size_t used = 0;
+  long v = 0;
+  try {
+    v = std::stol(text, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used != text.size() || text.empty())
+    throw UsageError(opt + ": '" + text + "' is not an integer");
+  if (v < min || v > max)
+    throw UsageError(opt + ": " + text + " is out of range [" + std::to_string(min) + ", " +
+                     std::to_string(max) + "]");
+  return v;
+}
+
+double positive(const std::string& opt, double v) {
+  if (!(v > 0.0)) throw UsageError(opt + ": must be > 0");
+  return v;
+}
+
+Args parse_args(int argc, char** argv) {
+  static const std::map<std::string, std::set<std::string>> kOptions = {
+      {"analyze", {"--poses", "--seed", "--measure", "--condition-limit"}},
+      {"budget", {"--accuracy", "--poses", "--seed"}},
+      {"simulate", {"--poses", "--noise", "--seed", "--out"}},
+      {"identify", {"--measurements", "--out", "--max-condition"}},
+      {"table", {"--out", "--spacing", "--threads"}},
+      {"verify", {"--table", "--points", "--seed", "--plot"}},
+  };
+  static const std::set<std::string> kCommon = {"--geometry", "--random-errors", "--error-seed"};
+  Args a;
+  std::vector<std::string> words(argv + 1, argv + argc);
+  for (const std::string& w : words)
+    if (w == "--help" || w == "-h") {
+      std::cout << kUsage;
+      std::exit(0);
+    }
+  if (words.empty()) throw UsageError("missing command (see tau-calib --help)");
+  a.command = words[0];
+  const auto opts = kOptions.find(a.command);
+  if (opts == kOptions.end())
+    throw UsageError("unknown command '" + a.command + "' (see tau-calib --help)");
+  for (std::size_t i = 1; i < words.size(); ++i) {
+    std::string key = words[i];
+    std::string value;
+    bool inline_value = false;
+    if (const auto eq = key.find('='); key.rfind("--", 0) == 0 && eq != std::string::npos &&
+                                       key.rfind("--add", 0) != 0) {
+      value = key.substr(eq + 1);
+      key = key.substr(0, eq);
+      inline_value = true;
+    }
+    if (key == "--json") {
+      a.json = true;
+      continue;
+    }
+    const bool known = key == "--add" || kCommon.count(key) || opts->second.count(key);
+    if (!known) throw UsageError(a.command + ": unknown option '" + key + "' (see tau-calib --help)");
+    if (!inline_value) {
+      if (i + 1 >= words.size()) throw UsageError(key + ": missing value");
+      value = words[++i];
+    }
+    if (key == "--add") {
+      a.adds.push_back(value);
+    } else {
+      if (a.values.count(key)) throw UsageError(key + ": given twice");
+      a.values[key] = value;
+    }
+  }
+  return a;
+}
+
+kin::Geometry load_geometry(const Args& a) {
+  kin::Geometry g = kin::load_geometry_or_reference(a.str("--geometry"));
+  for (const std::string& add : a.adds) {
+    const auto eq = add.find('=');
+    if (eq == std::string::npos || eq == 0)
+      throw UsageError("--add: expected NAME=DELTA, got '" + add + "'");
+    const std::string name = add.substr(0, eq);
+    if (!kin::param_index(name))
+      throw UsageError("--add: unknown parameter '" + name + "' (names like arm1.off, link3.L, tcp.z)");
+    g.add_error(name, parse_double("--add " + name, add.substr(eq + 1)));
+  }
+  if (a.has("--random-errors")) {
+    const double sigma = parse_double("--random-errors", a.str("--random-errors"));
+    if (!(sigma >= 0.0)) throw UsageError("--random-errors: must be >= 0");
+    const auto seed = static_cast<std::uint64_t>(
+        parse_int("--error-seed", a.str("--error-seed", "1"), 0, 1L << 62));
+    kin::Geometry r = g;
+    calib::randomize_errors(r, sigma, sigma, seed);
+    g.errors += r.errors;
+  } else if (a.has("--error-seed")) {
+    throw UsageError("--error-seed: only meaningful with --random-errors");
+  }
+  return g;
+}
+
+// ---- output helpers -----------------------------------------------------------------------------
+
+std::string json_string(std::string_view s) {
+  std::string out = "\"";
+  for (char c : s) {
+    if (c == '"' || c == '\\') {
+      out += '\\';
+      out += c;
+    } else if (static_cast<unsigned char>(c) < 0x20) {
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "\\u%04x", c);
+      out += buf;
+    } else {
+      out += c;
+    }
+  }
+  return out + "\"";
+}
+
+std::string json_number(double v) {
+  if (!std::isfinite(v)) return "null";
+  std::ostringstream s;
+  s << std::setprecision(12) << v;
+  return s.str();
+}
+
+template <typename Range, typename F>
+std::string json_array(const Range& r, F f) {
+  std::string out = "[";
+  bool first = true;
+  for (const auto& x : r) {
+    if (!first) out += ",";
+    first = false;
+    out += f(x);
+  }
+  return out + "]";
+}
+
+std::string fmt(double v, int sig = 3) {
+  std::ostringstream s;
+  s << std::setprecision(sig) << v;
+  return s.str();
+}
+
+/// A parameter value in the paper's units: µm/mm for lengths, arcsec for angles.
+std::string fmt_param(int index, double v) {
+  if (!std::isfinite(v)) return "unbounded";
+  if (kin::param_is_angle(index)) return fmt(v * kArcsecPerRad) + " arcsec";
+  if (std::abs(v) >= 1e-3) return fmt(v * 1e3) + " mm";
+  return fmt(v * 1e6) + " um";
+}
+
+std::string unit_of(int index) { return kin::param_is_angle(index) ? "rad" : "m"; }
+
+std::string names_json(const std::vector<int>& idx) {
+  return json_array(idx, [](int i) { return json_string(kin::param_name(i)); });
+}
+
+std::string names_text(const std::vector<int>& idx) {
+  std::string out;
+  for (int i : idx) out += (out.empty() ? "" : " ") + std::string(kin::param_name(i));
+  return out;
+}
+
+struct Stats {
+  double max = 0.0;
+  double rms = 0.0;
+};
+
+Stats stats(const std::vector<double>& v) {
+  Stats s;
+  double sum = 0.0;
+  for (double x : v) {
+    s.max = std::max(s.max, x);
+    sum += x * x;
+  }
+  s.rms = v.empty() ? 0.0 : std::sqrt(sum / static_cast<double>(v.size()));
+  return s;
+}
+
+std::string hash_text(std::uint64_t h) {
+  std::ostringstream s;
+  s << "0x" << std::hex << std::setw(16) << std::setfill('0') << h;
+  return s.str();
+}
+
+// ---- commands -----------------------------------------------------------------------------------
+
+int cmd_analyze(const Args& a) {
+  const kin::Geometry g = load_geometry(a);
+  const int poses = static_cast<int>(parse_int("--poses", a.str("--poses", "100"), 1, 100000));
+  const auto seed = static_cast<std::uint64_t>(parse_int("--seed", a.str("--seed", "1"), 0, 1L << 62));
+  const std::string measure = a.str("--measure", "position");
+  if (measure != "position" && measure != "pose")
+    throw UsageError("--measure: expected position or pose, got '" + measure + "'");
+  calib::IdentifiabilityOptions opt;
+  if (a.has("--condition-limit"))
+    opt.condition_limit = positive("--condition-limit", parse_double("--condition-limit", a.str("--condition-limit")));
+  const auto kind = measure == "pose" ? calib::MeasureKind::kPose : calib::MeasureKind::kPosition;
+  const calib::Identifiability r = calib::analyze(g, poses, seed, kind, opt);
+  const std::vector<double> sv(r.singular_values.data(), r.singular_values.data() + r.singular_values.size());
+  if (a.json) {
+    std::cout << "{\"geometry\":" << json_string(g.name) << ",\"poses\":" << poses
+              << ",\"measure\":" << json_string(measure) << ",\"rank\":" << r.rank
+              << ",\"identifiable\":" << names_json(r.identifiable)
+              << ",\"redundant\":" << names_json(r.redundant)
+              << ",\"singular_values\":" << json_array(sv, json_number)
+              << ",\"condition\":" << json_number(r.condition) << "}\n";
+    return 0;
+  }
+  const int rows = (kind == calib::MeasureKind::kPose ? 6 : 3) * poses;
+  std::cout << "geometry " << g.name << ": " << poses << " spread poses (seed " << seed << "), "
+            << measure << " measurements, " << rows << " x " << kin::kNumParams << " Jacobian\n"
+            << "rank " << r.rank << " of " << kin::kNumParams << " (singular values below "
+            << fmt(opt.rank_tolerance) << " x the largest count as zero)\n"
+            << "identifiable " << r.identifiable.size() << ", condition " << fmt(r.condition, 4)
+            << " (limit " << fmt(opt.condition_limit) << ")\n"
+            << "redundant " << r.redundant.size() << " (in order of removal): "
+            << names_text(r.redundant) << "\n"
+            << "identifiable: " << names_text(r.identifiable) << "\n"
+            << "singular values:";
+  for (double s : sv) std::cout << " " << fmt(s);
+  std::cout << "\n";
+  return 0;
+}
+
+int cmd_budget(const Args& a) {
+  const kin::Geometry g = load_geometry(a);
+  const double accuracy = positive("--accuracy", parse_double("--accuracy", a.required("--accuracy")));
+  const int poses = static_cast<int>(parse_int("--poses", a.str("--poses", "200"), 1, 100000));
+  const auto seed = static_cast<std::uint64_t>(parse_int("--seed", a.str("--seed", "1"), 0, 1L << 62));
+  const std::vector<kin::Vec3> thetas = calib::spread_poses(g, poses, seed);
+  const Eigen::MatrixXd J = calib::identification_jacobian(g, thetas);
+  const calib::Identifiability id = calib::analyze_identifiability(J);
+  const std::vector<calib::BudgetEntry> budget = calib::error_budget(J, id.identifiable, accuracy);
+  std::map<int, const calib::BudgetEntry*> by_param;
+  for (const auto& e : budget) by_param[e.parameter] = &e;
+  if (a.json) {
+    std::cout << "{\"geometry\":" << json_string(g.name) << ",\"accuracy_m\":" << json_number(accuracy)
+              << ",\"poses\":" << poses << ",\"parameters\":"
+              << json_array(budget, [](const calib::BudgetEntry& e) {
+                   return "{\"name\":" + json_string(kin::param_name(e.parameter)) +
+                          ",\"unit\":" + json_string(unit_of(e.parameter)) +
+                          ",\"tolerance\":" + json_number(e.alone) +
+                          ",\"shared_tolerance\":" + json_number(e.shared) +
+                          ",\"sensitivity\":" + json_number(e.worst_sensitivity) + "}";
+                 })
+              << ",\"redundant\":" << names_json(id.redundant) << "}\n";
+    return 0;
+  }
+  std::cout << "error budget of " << g.name << " for a TCP accuracy of " << fmt_param(0, accuracy)
+            << " over " << poses << " spread poses (eq. 12 per parameter; D = dependent, not identifiable)\n";
+  std::cout << std::left << std::setw(5) << "No." << std::setw(12) << "Name" << std::setw(16)
+            << "Budget (alone)" << "Budget (all at once, RSS)\n";
+  for (int i = 0; i < kin::kNumParams; ++i) {
+    std::cout << std::left << std::setw(5) << i + 1 << std::setw(12) << kin::param_name(i);
+    const auto it = by_param.find(i);
+    if (it == by_param.end())
+      std::cout << "D\n";
+    else
+      std::cout << std::setw(16) << fmt_param(i, it->second->alone) << fmt_param(i, it->second->shared) << "\n";
+  }
+  return 0;
+}
+
+int cmd_simulate(const Args& a) {
+  const kin::Geometry g = load_geometry(a);
+  const int poses = static_cast<int>(parse_int("--poses", a.required("--poses"), 1, 1000000));
+  const double noise = parse_double("--noise", a.required("--noise"));
+  if (noise < 0.0) throw UsageError("--noise: must be >= 0");
+  const auto seed = static_cast<std::uint64_t>(parse_int("--seed", a.required("--seed"), 0, 1L << 62));
+  const std::string out = a.required("--out");
+  const std::vector<calib::Measurement> m = calib::simulate_measurements(g, poses, noise, seed);
+  calib::write_measurements_csv(out, m);
+  if (a.json)
+    std::cout << "{\"out\":" << json_string(out) << ",\"poses\":" << poses
+              << ",\"noise_m\":" << json_number(noise) << ",\"seed\":" << seed << "}\n";
+  else
+    std::cout << "wrote " << poses << " poses of " << g.name << " (noise " << fmt_param(0, noise)
+              << " per coordinate, seed " << seed << ") to " << out << "\n";
+  return 0;
+}
+
+int cmd_identify(const Args& a) {
+  const kin::Geometry g = load_geometry(a);
+  const std::string in = a.required("--measurements");
+  const std::string out = a.required("--out");
+  calib::IdentifyOptions opt;
+  if (a.has("--max-condition"))
+    opt.max_condition = positive("--max-condition", parse_double("--max-condition", a.str("--max-condition")));
+  const std::vector<calib::Measurement> m = calib::read_measurements_csv(in);
+  const calib::Identification id = calib::identify(g, m, opt);
+  kin::Geometry cal = id.calibrated;
+  std::ostringstream comment;
+  comment << "calibrated by tau-calib identify from " << in << " (" << m.size()
+          << " poses, residual RMS " << fmt(id.rms_after_m * 1e6) << " um)";
+  kin::save_geometry(cal, out, comment.str());
+  if (a.json) {
+    std::vector<int> idx(id.parameters.size());
+    for (std::size_t i = 0; i < idx.size(); ++i) idx[i] = static_cast<int>(i);
+    std::cout << "{\"out\":" << json_string(out) << ",\"poses\":" << m.size()
+              << ",\"rms_before_m\":" << json_number(id.rms_before_m)
+              << ",\"rms_after_m\":" << json_number(id.rms_after_m)
+              << ",\"max_before_m\":" << json_number(id.max_before_m)
+              << ",\"max_after_m\":" << json_number(id.max_after_m)
+              << ",\"iterations\":" << id.iterations << ",\"converged\":" << (id.converged ? "true" : "false")
+              << ",\"condition\":" << json_number(id.condition) << ",\"estimates\":"
+              << json_array(idx, [&](int i) {
+                   const int p = id.parameters[static_cast<std::size_t>(i)];
+                   return "{\"name\":" + json_string(kin::param_name(p)) + ",\"unit\":" +
+                          json_string(unit_of(p)) + ",\"value\":" + json_number(id.estimate(i)) +
+                          ",\"stddev\":" + json_number(id.stddev(i)) + "}";
+                 })
+              << "}\n";
+    return 0;
+  }
+  std::cout << "identified " << id.parameters.size() << " parameters of " << g.name << " from "
+            << m.size() << " poses in " << id.iterations << " iterations"
+            << (id.converged ? "" : " (NOT converged)") << ", condition " << fmt(id.condition, 4) << "\n"
+            << "residual RMS per coordinate " << fmt(id.rms_before_m * 1e6, 4) << " um -> "
+            << fmt(id.rms_after_m * 1e6, 4) << " um, max |TCP residual| "
+            << fmt(id.max_before_m * 1e6, 4) << " um -> " << fmt(id.max_after_m * 1e6, 4) << " um\n";
+  for (std::size_t i = 0; i < id.parameters.size(); ++i) {
+    const int p = id.parameters[i];
+    std::cout << "  " << std::left << std::setw(10) << kin::param_name(p) << std::right << std::setw(14)
+              << fmt_param(p, id.estimate(static_cast<Eigen::Index>(i))) << "  +- "
+              << fmt_param(p, id.stddev(static_cast<Eigen::Index>(i))) << "\n";
+  }
+  std::cout << "wrote " << out << "\n";
+  return 0;
+}
+
+int cmd_table(const Args& a) {
+  const kin::Geometry g = load_geometry(a);
+  const std::string out = a.required("--out");
+  const double spacing =
+      positive("--spacing", parse_double("--spacing", a.str("--spacing", fmt(comp::kDefaultSpacingM))));
+  const auto threads = static_cast<unsigned>(parse_int("--threads", a.str("--threads", "0"), 0, 256));
+  const auto t0 = std::chrono::steady_clock::now();
+  const comp::Table t = comp::build_table(g, spacing, threads);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  t.save(out);
+  const double mb = static_cast<double>(t.payload_bytes()) / 1e6;
+  if (a.json) {
+    std::cout << "{\"out\":" << json_string(out) << ",\"geometry_hash\":" << json_string(hash_text(t.geometry_hash()))
+              << ",\"spacing_m\":" << json_number(spacing) << ",\"nodes\":" << t.node_count()
+              << ",\"grid\":[" << t.r_axis().count << "," << t.phi_axis().count << "," << t.z_axis().count
+              << "],\"size_mb\":" << json_number(mb) << ",\"build_s\":" << json_number(seconds) << "}\n";
+  } else {
+    std::cout << "built the compensation table of " << g.name << " (hash " << hash_text(t.geometry_hash())
+              << "): " << t.node_count() << " nodes (r x azimuth x z = " << t.r_axis().count << " x "
+              << t.phi_axis().count << " x " << t.z_axis().count << ", spacing " << fmt(spacing * 1e3)
+              << " mm), " << fmt(mb) << " MB, in " << fmt(seconds) << " s\nwrote " << out << "\n";
+  }
+  return 0;
+}
+
+void plot(const std::string& png, const std::vector<kin::Vec3>& pts, const std::vector<double>& e0,
+          const std::vector<double>& e1, const std::vector<double>& e2, const std::string& title) {
+  char dir_template[] = "/tmp/tau-calib-plot-XXXXXX";
+  const char* dir = mkdtemp(dir_template);
+  if (!dir) throw std::runtime_error("--plot: cannot create a temporary directory");
+  const std::string data = std::string(dir) + "/errors.dat";
+  const std::string script = std::string(dir) + "/plot.gp";
+  {
+    std::ofstream d(data);
+    d << std::setprecision(9);
+    for (std::size_t i = 0; i < pts.size(); ++i) {
+      const double az = std::atan2(pts[i].y(), pts[i].x()) * 180.0 / 3.14159265358979323846;
+      d << az << ' ' << std::hypot(pts[i].x(), pts[i].y()) << ' ' << pts[i].z() << ' ' << e0[i] * 1e6
+        << ' ' << e1[i] * 1e6 << ' ' << e2[i] * 1e6 << '\n';
+    }
+  }
+  {
+    std::ofstream s(script);
+    s << "set terminal pngcairo size 1200,900 font 'sans,10'\n"
+      << "set output '" << png << "'\n"
+      << "set multiplot layout 2,1 title '" << title << "'\n"
+      << "set logscale y\nset format y '10^{%L}'\nset grid\nset key outside right\n"
+      << "set xlabel 'azimuth [deg]'\nset ylabel 'TCP error [um]'\n"
+      << "plot '" << data << "' u 1:4 w p pt 7 ps 0.3 t 'no compensation', "
+      << "'' u 1:5 w p pt 7 ps 0.3 t 'first-order (paper)', '' u 1:6 w p pt 7 ps 0.3 t 'table'\n"
+      << "unset logscale y\nset format y '%g'\nset ylabel 'z [m]'\n"
+      << "set cblabel 'table TCP error [um]'\nset palette rgbformulae 33,13,10\n"
+      << "plot '" << data << "' u 1:3:6 w p pt 7 ps 0.6 palette t 'table error over azimuth and height'\n"
+      << "unset multiplot\n";
+  }
+  const std::string cmd = "gnuplot '" + script + "' 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) throw std::runtime_error("--plot: cannot run gnuplot (install gnuplot-nox)");
+  std::string output;
+  char buf[256];
+  while (std::fgets(buf, sizeof buf, p)) output += buf;
+  const int rc = pclose(p);
+  std::filesystem::remove_all(dir);
+  if (rc != 0)
+    throw std::runtime_error("--plot: gnuplot failed (is gnuplot-nox installed?): " + output);
+}
+
+int cmd_verify(const Args& a) {
+  const kin::Geometry g = load_geometry(a);
+  const std::string path = a.required("--table");
+  const int n = static_cast<int>(parse_int("--points", a.str("--points", "2000"), 1, 10000000));
+  const auto seed = static_cast<std::uint64_t>(parse_int("--seed", a.str("--seed", "1"), 0, 1L << 62));
+  const comp::Table table = comp::load_table(path, g);
+  const std::vector<kin::Vec3> pts = calib::random_workspace_points(g, n, seed);
+  std::vector<double> e_none;
+  std::vector<double> e_first;
+  std::vector<double> e_table;
+  for (const kin::Vec3& x : pts) {
+    const kin::IkResult nominal = kin::nominal_ik(g, x);
+    if (nominal.status != kin::Status::kOk)
+      throw std::runtime_error("nominal IK failed inside the workspace: " + std::string(kin::to_string(nominal.status)));
+    kin::Vec3 d;
+    if (!comp::first_order_correction(g, x, d)) throw std::runtime_error("first-order correction failed");
+    kin::Vec3 theta;
+    const comp::CompStatus cs = comp::compensated_ik(table, g, x, theta);
+    if (cs != comp::CompStatus::kOk)
+      throw std::runtime_error(std::string("compensated IK failed inside the workspace: ") + comp::to_string(cs));
+    const kin::Vec3 t1 = nominal.theta_rad + d;
+    const kin::FullFkResult f0 = kin::full_fk(g, nominal.theta_rad);
+    const kin::FullFkResult f1 = kin::full_fk(g, t1);
+    const kin::FullFkResult f2 = kin::full_fk(g, theta);
+    if (f0.status != kin::Status::kOk || f1.status != kin::Status::kOk || f2.status != kin::Status::kOk)
+      throw std::runtime_error("forward kinematics of the real robot failed inside the workspace");
+    e_none.push_back((f0.tcp_m - x).norm());
+    e_first.push_back((f1.tcp_m - x).norm());
+    e_table.push_back((f2.tcp_m - x).norm());
+  }
+  const Stats s0 = stats(e_none);
+  const Stats s1 = stats(e_first);
+  const Stats s2 = stats(e_table);
+  if (a.has("--plot"))
+    plot(a.str("--plot"), pts, e_none, e_first, e_table,
+         g.name + ": compensated TCP error on " + std::to_string(n) + " random workspace points");
+  const auto js = [](const Stats& s) {
+    return "{\"max_m\":" + json_number(s.max) + ",\"rms_m\":" + json_number(s.rms) + "}";
+  };
+  if (a.json) {
+    std::cout << "{\"table\":" << json_string(path) << ",\"points\":" << n << ",\"none\":" << js(s0)
+              << ",\"first_order\":" << js(s1) << ",\"table_compensation\":" << js(s2) << "}\n";
+    return 0;
+  }
+  std::cout << "TCP error of " << g.name << " on " << n << " random workspace points (seed " << seed
+            << ") against the exact full-model solution:\n"
+            << std::left << std::setw(34) << "  (a) no compensation" << "max " << std::setw(12)
+            << fmt_param(0, s0.max) << " RMS " << fmt_param(0, s0.rms) << "\n"
+            << std::setw(34) << "  (b) first-order (paper §4.2)" << "max " << std::setw(12)
+            << fmt_param(0, s1.max) << " RMS " << fmt_param(0, s1.rms) << "\n"
+            << std::setw(34) << "  (c) table (tricubic)" << "max " << std::setw(12)
+            << fmt_param(0, s2.max) << " RMS " << fmt_param(0, s2.rms) << "\n";
+  if (a.has("--plot")) std::cout << "wrote " << a.str("--plot") << "\n";
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    const Args a = parse_args(argc, argv);
+    if (a.command == "analyze") return cmd_analyze(a);
+    if (a.command == "budget") return cmd_budget(a);
+    if (a.command == "simulate") return cmd_simulate(a);
+    if (a.command == "identify") return cmd_identify(a);
+    if (a.command == "table") return cmd_table(a);
+    if (a.command == "verify") return cmd_verify(a);
+    throw UsageError("unknown command '" + a.command + "'");
+  } catch (const UsageError& e) {
+    std::cerr << "tau-calib: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "tau-calib: " << e.what() << "\n";
+    return 1;
+  }
+}
