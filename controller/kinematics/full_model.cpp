@@ -2,6 +2,7 @@
 #include "tau/kin/full_model.hpp"
 
 #include <Eigen/LU>
+#include <array>
 #include <cmath>
 
 #include "tau/kin/nominal.hpp"
@@ -10,8 +11,15 @@
 namespace tau::kin {
 namespace {
 
-// Below this reciprocal condition number J1 (or J_theta) counts as singular.
-constexpr double kMinRcond = 1e-12;
+// J1 (or J_theta) counts as singular when its smallest LU pivot is below this fraction of the
+// largest (exact singularity, e.g. plate points that do not see the orientation, gives 0).
+constexpr double kMinPivotRatio = 1e-12;
+
+template <typename Lu>
+bool is_singular(const Lu& lu) noexcept {
+  const auto diag = lu.matrixLU().diagonal().cwiseAbs();
+  return !(diag.minCoeff() > kMinPivotRatio * diag.maxCoeff());
+}
 
 Mat3 rot_x(double c, double s) noexcept {
   Mat3 m;
@@ -56,8 +64,7 @@ struct ArmFrame {
   Mat3 dr_brx, dr_bry, dr_theta;  // dr_theta is also ∂/∂off
 
   ArmFrame(const ParamVector& g, int arm, double theta, bool derivatives) noexcept {
-    b = Vec3(g[arm_index(arm, ArmParam::kBx)], g[arm_index(arm, ArmParam::kBy)],
-             g[arm_index(arm, ArmParam::kBz)]);
+    b = g.segment<3>(arm_index(arm, ArmParam::kBx));
     const Trig tx(g[arm_index(arm, ArmParam::kBrx)]);
     const Trig ty(g[arm_index(arm, ArmParam::kBry)]);
     const Trig tz(theta + g[arm_index(arm, ArmParam::kOff)]);
@@ -72,24 +79,26 @@ struct ArmFrame {
   }
 };
 
+enum class PlateDerivatives { kNone, kPose, kAll };
+
 // Plate orientation R_P = Rz(θ1)·Rx(α)·Ry(β)·Rz(γ) and its derivatives.
 struct PlateFrame {
   Mat3 r;
   Mat3 dr_alpha, dr_beta, dr_gamma, dr_theta1;
 
-  PlateFrame(double theta1, const Pose& x, bool derivatives) noexcept {
-    const Trig t1(theta1), ta(x[kAlpha]), tb(x[kBeta]), tg(x[kGamma]);
+  PlateFrame(const Trig& t1, const Pose& x, PlateDerivatives derivatives) noexcept {
+    const Trig ta(x[kAlpha]), tb(x[kBeta]), tg(x[kGamma]);
     const Mat3 z1 = rot_z(t1.c, t1.s), ra = rot_x(ta.c, ta.s), rb = rot_y(tb.c, tb.s),
                rg = rot_z(tg.c, tg.s);
     const Mat3 rbg = rb * rg;
     const Mat3 z1a = z1 * ra;
     r = z1a * rbg;
-    if (derivatives) {
+    if (derivatives != PlateDerivatives::kNone) {
       dr_alpha = z1 * drot_x(ta.c, ta.s) * rbg;
       dr_beta = z1a * drot_y(tb.c, tb.s) * rg;
       dr_gamma = z1a * rb * drot_z(tg.c, tg.s);
-      dr_theta1 = drot_z(t1.c, t1.s) * ra * rbg;
     }
+    if (derivatives == PlateDerivatives::kAll) dr_theta1 = drot_z(t1.c, t1.s) * ra * rbg;
   }
 };
 
@@ -100,95 +109,113 @@ Vec3 w_of(const ParamVector& g, int link) noexcept {
   return g.segment<3>(link_index(link, LinkParam::kWx));
 }
 Vec3 t_of(const ParamVector& g) noexcept { return g.segment<3>(kTcpBlock); }
+double length_of(const ParamVector& g, int link) noexcept {
+  return g[link_index(link, LinkParam::kL)];
+}
 
-struct Frames {
-  ArmFrame arm[3];
-  PlateFrame plate;
-  Frames(const ParamVector& g, const Vec3& theta, const Pose& x, bool derivatives) noexcept
-      : arm{ArmFrame(g, 1, theta[0], derivatives), ArmFrame(g, 2, theta[1], derivatives),
-            ArmFrame(g, 3, theta[2], derivatives)},
-        plate(theta[0], x, derivatives) {}
-
-  // d_j = A_j − B_j (world)
-  Vec3 chain(const ParamVector& g, const Pose& x, int link) const noexcept {
-    const ArmFrame& a = arm[arm_of_link(link) - 1];
-    return a.b + a.r * u_of(g, link) - (x.head<3>() + plate.r * w_of(g, link));
+struct Arms {
+  ArmFrame frame[3];
+  Arms(const ParamVector& g, const Vec3& theta, bool derivatives) noexcept
+      : frame{ArmFrame(g, 1, theta[0], derivatives), ArmFrame(g, 2, theta[1], derivatives),
+              ArmFrame(g, 3, theta[2], derivatives)} {}
+  const ArmFrame& of_link(int link) const noexcept { return frame[arm_of_link(link) - 1]; }
+  // A_j: arm-side joint centre, world.
+  Vec3 point(const ParamVector& g, int link) const noexcept {
+    const ArmFrame& a = of_link(link);
+    return a.b + a.r * u_of(g, link);
   }
 };
+
+// f and (optionally) J1 given the arm-side points A_j (constant during a Newton solve).
+void chains(const ParamVector& g, const std::array<Vec3, 6>& arm_points, const PlateFrame& plate,
+            const Pose& x, Vec6& f, Mat6* j1) noexcept {
+  for (int link = 1; link <= kNumLinks; ++link) {
+    const int row = link - 1;
+    const Vec3 w = w_of(g, link);
+    const Vec3 d = arm_points[static_cast<std::size_t>(row)] - x.head<3>() - plate.r * w;
+    const double len = length_of(g, link);
+    f[row] = d.squaredNorm() - len * len;
+    if (j1) {
+      // ∂f/∂p = −2 dᵀ; ∂f/∂angle = −2 d·(∂R_P/∂angle · w)
+      j1->block<1, 3>(row, 0) = -2.0 * d.transpose();
+      (*j1)(row, kAlpha) = -2.0 * d.dot(plate.dr_alpha * w);
+      (*j1)(row, kBeta) = -2.0 * d.dot(plate.dr_beta * w);
+      (*j1)(row, kGamma) = -2.0 * d.dot(plate.dr_gamma * w);
+    }
+  }
+}
+
+std::array<Vec3, 6> arm_points_of(const ParamVector& g, const Arms& arms) noexcept {
+  std::array<Vec3, 6> a;
+  for (int link = 1; link <= kNumLinks; ++link) a[static_cast<std::size_t>(link - 1)] = arms.point(g, link);
+  return a;
+}
 
 }  // namespace
 
 Vec6 residuals(const ParamVector& g, const Vec3& theta_rad, const Pose& x) noexcept {
-  const Frames frames(g, theta_rad, x, false);
+  const Arms arms(g, theta_rad, false);
+  const PlateFrame plate(Trig{theta_rad[0]}, x, PlateDerivatives::kNone);
   Vec6 f;
-  for (int link = 1; link <= kNumLinks; ++link) {
-    const double len = g[link_index(link, LinkParam::kL)];
-    f[link - 1] = frames.chain(g, x, link).squaredNorm() - len * len;
-  }
+  chains(g, arm_points_of(g, arms), plate, x, f, nullptr);
   return f;
+}
+
+Mat6 jacobian_pose(const ParamVector& g, const Vec3& theta_rad, const Pose& x) noexcept {
+  const Arms arms(g, theta_rad, false);
+  const PlateFrame plate(Trig{theta_rad[0]}, x, PlateDerivatives::kPose);
+  Vec6 f;
+  Mat6 j1;
+  chains(g, arm_points_of(g, arms), plate, x, f, &j1);
+  return j1;
 }
 
 namespace {
 
-// f and J1 in one pass (the Newton step needs both).
-void residuals_and_j1(const ParamVector& g, const Vec3& theta, const Pose& x, Vec6& f,
-                      Mat6& j1) noexcept {
-  const Frames frames(g, theta, x, true);
-  for (int link = 1; link <= kNumLinks; ++link) {
-    const int row = link - 1;
-    const double len = g[link_index(link, LinkParam::kL)];
-    const Vec3 d = frames.chain(g, x, link);
-    f[row] = d.squaredNorm() - len * len;
-    const Vec3 w = w_of(g, link);
-    // ∂f/∂p = −2 dᵀ; ∂f/∂angle = −2 d·(∂R_P/∂angle · w)
-    j1.block<1, 3>(row, 0) = -2.0 * d.transpose();
-    j1(row, kAlpha) = -2.0 * d.dot(frames.plate.dr_alpha * w);
-    j1(row, kBeta) = -2.0 * d.dot(frames.plate.dr_beta * w);
-    j1(row, kGamma) = -2.0 * d.dot(frames.plate.dr_gamma * w);
-  }
-}
-
-}  // namespace
-
-Mat6 jacobian_pose(const ParamVector& g, const Vec3& theta_rad, const Pose& x) noexcept {
-  Vec6 f;
-  Mat6 j1;
-  residuals_and_j1(g, theta_rad, x, f, j1);
-  return j1;
-}
-
-Mat6xP jacobian_params(const ParamVector& g, const Vec3& theta_rad, const Pose& x) noexcept {
-  const Frames frames(g, theta_rad, x, true);
-  Mat6xP j2 = Mat6xP::Zero();
+// J2 rows: the nonzero entries of ∂f_j/∂g (arm block of link j's arm, link j's block).
+void fill_j2(const ParamVector& g, const Arms& arms, const PlateFrame& plate, const Pose& x,
+             Mat6xP& j2) noexcept {
+  j2.setZero();
   for (int link = 1; link <= kNumLinks; ++link) {
     const int row = link - 1;
     const int arm = arm_of_link(link);
-    const ArmFrame& a = frames.arm[arm - 1];
-    const Vec3 d = frames.chain(g, x, link);
+    const ArmFrame& a = arms.frame[arm - 1];
     const Vec3 u = u_of(g, link);
+    const Vec3 d = a.b + a.r * u - x.head<3>() - plate.r * w_of(g, link);
     const Eigen::Matrix<double, 1, 3> two_d = 2.0 * d.transpose();
     j2.block<1, 3>(row, arm_index(arm, ArmParam::kBx)) = two_d;
     j2(row, arm_index(arm, ArmParam::kBrx)) = two_d * (a.dr_brx * u);
     j2(row, arm_index(arm, ArmParam::kBry)) = two_d * (a.dr_bry * u);
     j2(row, arm_index(arm, ArmParam::kOff)) = two_d * (a.dr_theta * u);
     j2.block<1, 3>(row, link_index(link, LinkParam::kUx)) = two_d * a.r;
-    j2.block<1, 3>(row, link_index(link, LinkParam::kWx)) = -two_d * frames.plate.r;
-    j2(row, link_index(link, LinkParam::kL)) = -2.0 * g[link_index(link, LinkParam::kL)];
+    j2.block<1, 3>(row, link_index(link, LinkParam::kWx)) = -two_d * plate.r;
+    j2(row, link_index(link, LinkParam::kL)) = -2.0 * length_of(g, link);
   }
+}
+
+}  // namespace
+
+Mat6xP jacobian_params(const ParamVector& g, const Vec3& theta_rad, const Pose& x) noexcept {
+  const Arms arms(g, theta_rad, true);
+  const PlateFrame plate(Trig{theta_rad[0]}, x, PlateDerivatives::kNone);
+  Mat6xP j2;
+  fill_j2(g, arms, plate, x, j2);
   return j2;
 }
 
 Eigen::Matrix<double, 6, 3> jacobian_joints(const ParamVector& g, const Vec3& theta_rad,
                                             const Pose& x) noexcept {
-  const Frames frames(g, theta_rad, x, true);
+  const Arms arms(g, theta_rad, true);
+  const PlateFrame plate(Trig{theta_rad[0]}, x, PlateDerivatives::kAll);
   Eigen::Matrix<double, 6, 3> jt = Eigen::Matrix<double, 6, 3>::Zero();
   for (int link = 1; link <= kNumLinks; ++link) {
     const int row = link - 1;
     const int arm = arm_of_link(link);
-    const Vec3 d = frames.chain(g, x, link);
-    jt(row, arm - 1) += 2.0 * d.dot(frames.arm[arm - 1].dr_theta * u_of(g, link));
+    const Vec3 w = w_of(g, link);
+    const Vec3 d = arms.point(g, link) - x.head<3>() - plate.r * w;
+    jt(row, arm - 1) += 2.0 * d.dot(arms.frame[arm - 1].dr_theta * u_of(g, link));
     // θ1 also turns the plate (R_P = Rz(θ1)·...).
-    jt(row, 0) -= 2.0 * d.dot(frames.plate.dr_theta1 * w_of(g, link));
+    jt(row, 0) -= 2.0 * d.dot(plate.dr_theta1 * w);
   }
   return jt;
 }
@@ -196,23 +223,23 @@ Eigen::Matrix<double, 6, 3> jacobian_joints(const ParamVector& g, const Vec3& th
 double residual_norm_m(const ParamVector& g, const Vec6& f) noexcept {
   double worst = 0.0;
   for (int link = 1; link <= kNumLinks; ++link) {
-    const double r = std::abs(f[link - 1]) / (2.0 * g[link_index(link, LinkParam::kL)]);
+    const double r = std::abs(f[link - 1]) / (2.0 * length_of(g, link));
     if (!(r <= worst)) worst = r;  // also propagates NaN
   }
   return worst;
 }
 
 Mat3 plate_rotation(double theta1_rad, const Pose& x) noexcept {
-  return PlateFrame(theta1_rad, x, false).r;
+  return PlateFrame(Trig{theta1_rad}, x, PlateDerivatives::kNone).r;
 }
 
 Vec3 tcp_of_pose(const ParamVector& g, double theta1_rad, const Pose& x) noexcept {
   return x.head<3>() + plate_rotation(theta1_rad, x) * t_of(g);
 }
 
-Mat3x6 tcp_jacobian_pose(const ParamVector& g, double theta1_rad, const Pose& x) noexcept {
-  const PlateFrame plate(theta1_rad, x, true);
-  const Vec3 t = t_of(g);
+namespace {
+
+Mat3x6 tcp_pose_jacobian(const PlateFrame& plate, const Vec3& t) noexcept {
   Mat3x6 m;
   m.leftCols<3>().setIdentity();
   m.col(kAlpha) = plate.dr_alpha * t;
@@ -221,15 +248,45 @@ Mat3x6 tcp_jacobian_pose(const ParamVector& g, double theta1_rad, const Pose& x)
   return m;
 }
 
+}  // namespace
+
+Mat3x6 tcp_jacobian_pose(const ParamVector& g, double theta1_rad, const Pose& x) noexcept {
+  return tcp_pose_jacobian(PlateFrame(Trig{theta1_rad}, x, PlateDerivatives::kPose), t_of(g));
+}
+
 Status sensitivity(const ParamVector& g, const Vec3& theta_rad, const Pose& x,
                    Mat6xP& pose_jacobian, Mat3xP& tcp_jacobian) noexcept {
   if (!g.allFinite() || !theta_rad.allFinite() || !x.allFinite()) return Status::kInvalidInput;
-  const Eigen::PartialPivLU<Mat6> lu(jacobian_pose(g, theta_rad, x));
-  if (!(lu.rcond() > kMinRcond)) return Status::kSingular;
-  const Mat6xP j2 = jacobian_params(g, theta_rad, x);
-  pose_jacobian.noalias() = -(lu.solve(j2));
-  tcp_jacobian.noalias() = tcp_jacobian_pose(g, theta_rad[0], x) * pose_jacobian;
-  tcp_jacobian.middleCols<3>(kTcpBlock) += plate_rotation(theta_rad[0], x);
+  const Arms arms(g, theta_rad, true);
+  const PlateFrame plate(Trig{theta_rad[0]}, x, PlateDerivatives::kPose);
+  Vec6 f;
+  Mat6 j1;
+  chains(g, arm_points_of(g, arms), plate, x, f, &j1);
+  const Eigen::PartialPivLU<Mat6> lu(j1);
+  if (is_singular(lu)) return Status::kSingular;
+  const Mat6 j1_inv = lu.inverse();
+  Mat6xP j2;
+  fill_j2(g, arms, plate, x, j2);
+  // J = −J1⁻¹·J2 using the sparsity of J2: a link's 7 columns have one nonzero row, an arm's 6
+  // columns one row per link of that arm, the TCP's 3 columns none.
+  pose_jacobian.setZero();
+  for (int link = 1; link <= kNumLinks; ++link) {
+    const int row = link - 1;
+    const Vec6 minus_col = -j1_inv.col(row);
+    for (int c = link_index(link, LinkParam::kUx); c <= link_index(link, LinkParam::kL); ++c) {
+      pose_jacobian.col(c) = minus_col * j2(row, c);
+    }
+    const int arm0 = arm_index(arm_of_link(link), ArmParam::kBx);
+    for (int c = arm0; c < arm0 + 6; ++c) pose_jacobian.col(c) += minus_col * j2(row, c);
+  }
+  // J_tcp,g = [I | ∂R_P/∂(α,β,γ)·t]·J + ∂TCP/∂g (R_P on the tcp.* columns).
+  const Vec3 t = t_of(g);
+  const Vec3 ta = plate.dr_alpha * t, tb = plate.dr_beta * t, tg = plate.dr_gamma * t;
+  tcp_jacobian = pose_jacobian.topRows<3>();
+  tcp_jacobian.noalias() += ta * pose_jacobian.row(kAlpha);
+  tcp_jacobian.noalias() += tb * pose_jacobian.row(kBeta);
+  tcp_jacobian.noalias() += tg * pose_jacobian.row(kGamma);
+  tcp_jacobian.middleCols<3>(kTcpBlock) += plate.r;
   return Status::kOk;
 }
 
@@ -237,11 +294,12 @@ Status joint_jacobian(const ParamVector& g, const Vec3& theta_rad, const Pose& x
                       Mat3& j_theta) noexcept {
   if (!g.allFinite() || !theta_rad.allFinite() || !x.allFinite()) return Status::kInvalidInput;
   const Eigen::PartialPivLU<Mat6> lu(jacobian_pose(g, theta_rad, x));
-  if (!(lu.rcond() > kMinRcond)) return Status::kSingular;
+  if (is_singular(lu)) return Status::kSingular;
   const Eigen::Matrix<double, 6, 3> dx_dtheta = -(lu.solve(jacobian_joints(g, theta_rad, x)));
-  j_theta.noalias() = tcp_jacobian_pose(g, theta_rad[0], x) * dx_dtheta;
+  const PlateFrame plate(Trig{theta_rad[0]}, x, PlateDerivatives::kAll);
+  j_theta.noalias() = tcp_pose_jacobian(plate, t_of(g)) * dx_dtheta;
   // Explicit θ1 dependence of TCP = p + R_P·t.
-  j_theta.col(0) += PlateFrame(theta_rad[0], x, true).dr_theta1 * t_of(g);
+  j_theta.col(0) += plate.dr_theta1 * t_of(g);
   return Status::kOk;
 }
 
@@ -249,11 +307,15 @@ FullFkResult full_fk(const ParamVector& g, const Vec3& theta_rad, const Pose& st
                      const NewtonOptions& options) noexcept {
   FullFkResult result;
   if (!g.allFinite() || !theta_rad.allFinite() || !start.allFinite()) return result;
+  // The arm-side points do not move while the pose is solved.
+  const std::array<Vec3, 6> arm_points = arm_points_of(g, Arms(g, theta_rad, false));
+  const Trig t1(theta_rad[0]);
   Pose x = start;
   Vec6 f;
   Mat6 j1;
   for (int iteration = 0;; ++iteration) {
-    residuals_and_j1(g, theta_rad, x, f, j1);
+    const PlateFrame plate(t1, x, PlateDerivatives::kPose);
+    chains(g, arm_points, plate, x, f, &j1);
     const double r = residual_norm_m(g, f);
     result.pose = x;
     result.iterations = iteration;
@@ -264,14 +326,15 @@ FullFkResult full_fk(const ParamVector& g, const Vec3& theta_rad, const Pose& st
     }
     if (r <= options.tolerance_m) {
       result.status = Status::kOk;
-      break;
+      result.tcp_m = x.head<3>() + plate.r * t_of(g);
+      return result;
     }
     if (iteration >= options.max_iterations) {
       result.status = Status::kNoConvergence;
       break;
     }
     const Eigen::PartialPivLU<Mat6> lu(j1);
-    if (!(lu.rcond() > kMinRcond)) {
+    if (is_singular(lu)) {
       result.status = Status::kSingular;
       break;
     }
@@ -324,7 +387,7 @@ FullIkResult full_ik(const ParamVector& g, const Vec3& tcp_m, const Vec3& theta_
       break;
     }
     const Eigen::PartialPivLU<Mat3> lu(j_theta);
-    if (!(lu.rcond() > kMinRcond)) {
+    if (is_singular(lu)) {
       result.status = Status::kSingular;
       break;
     }

@@ -28,20 +28,31 @@ Vec3 rot_z(double c, double s, const Vec3& v) noexcept {
   return Vec3(c * v.x() - s * v.y(), s * v.x() + c * v.y(), v.z());
 }
 
-// Solves |Rz(theta)·v − c| = L for theta on the given branch.
-Status solve_chain(const Vec3& v, const Vec3& c, double L, Branch branch, double& theta) noexcept {
+// Solves |Rz(theta)·v − c| = L for theta on the given branch: A cos θ + B sin θ = C,
+// θ = atan2(B, A) ± acos(C / h), h = hypot(A, B). Evaluated as one atan2 of
+// (cos θ, sin θ)·h² = (A C ∓ B s, B C ± A s), s = sqrt(h² − C²), which also yields cos θ, sin θ.
+struct ChainAngle {
+  double theta, c, s;
+};
+Status solve_chain(const Vec3& v, const Vec3& c, double L, Branch branch, ChainAngle& out) noexcept {
   const double a = c.x() * v.x() + c.y() * v.y();
   const double b = c.y() * v.x() - c.x() * v.y();
   const double rhs = 0.5 * (v.squaredNorm() + c.squaredNorm() - L * L) - c.z() * v.z();
-  const double h = std::hypot(a, b);
-  if (!(h > 1e-12)) return Status::kSingular;  // target (nearly) on the column axis
-  double ratio = rhs / h;
-  if (std::abs(ratio) > 1.0) {
-    if (std::abs(ratio) > 1.0 + kAcosSlack) return Status::kUnreachable;
-    ratio = ratio > 0.0 ? 1.0 : -1.0;
+  const double h2 = a * a + b * b;
+  if (!(h2 > 1e-24)) return Status::kSingular;  // target (nearly) on the column axis
+  double disc = h2 - rhs * rhs;
+  if (disc < 0.0) {
+    // |C| / h may exceed 1 by rounding at the edge of the reach.
+    if (rhs * rhs > h2 * (1.0 + 2.0 * kAcosSlack)) return Status::kUnreachable;
+    disc = 0.0;
   }
-  const double sign = branch == Branch::kPlus ? 1.0 : -1.0;
-  theta = wrap_angle(std::atan2(b, a) + sign * std::acos(ratio));
+  const double sq = branch == Branch::kPlus ? std::sqrt(disc) : -std::sqrt(disc);
+  const double cos_h2 = a * rhs - b * sq;
+  const double sin_h2 = b * rhs + a * sq;
+  out.theta = std::atan2(sin_h2, cos_h2);
+  if (out.theta <= -kPi) out.theta = kPi;  // atan2(−0, x < 0): keep (−pi, pi]
+  out.c = cos_h2 / h2;
+  out.s = sin_h2 / h2;
   return Status::kOk;
 }
 
@@ -65,20 +76,20 @@ IkResult nominal_ik(const Geometry& geometry, const Vec3& tcp_m,
   const ParamVector& g = geometry.nominal;
   const Vec3 t(g[tcp_index(0)], g[tcp_index(1)], g[tcp_index(2)]);
   // Chain 1 (link 1): |(0,0,bz1) + Rz(θ1)(u1 − w1 + t) − x| = L1, since p = x − Rz(θ1)·t.
-  double theta1 = 0.0;
+  ChainAngle j1{}, j2{}, j3{};
   result.status = solve_chain(u_of(g, 1) - w_of(g, 1) + t, tcp_m - Vec3(0.0, 0.0, height(g, 1)),
-                              length(g, 1), branches[0], theta1);
+                              length(g, 1), branches[0], j1);
   if (result.status != Status::kOk) return result;
-  const double c1 = std::cos(theta1), s1 = std::sin(theta1);
+  const double c1 = j1.c, s1 = j1.s;
   const Vec3 p = tcp_m - rot_z(c1, s1, t);
   // Chains 2 (link 4) and 3 (link 6): |(0,0,bz_k) + Rz(θ_k)·u − (p + Rz(θ1)·w)| = L.
-  double theta2 = 0.0, theta3 = 0.0;
   result.status = solve_chain(u_of(g, 4), p + rot_z(c1, s1, w_of(g, 4)) - Vec3(0.0, 0.0, height(g, 2)),
-                              length(g, 4), branches[1], theta2);
+                              length(g, 4), branches[1], j2);
   if (result.status != Status::kOk) return result;
   result.status = solve_chain(u_of(g, 6), p + rot_z(c1, s1, w_of(g, 6)) - Vec3(0.0, 0.0, height(g, 3)),
-                              length(g, 6), branches[2], theta3);
+                              length(g, 6), branches[2], j3);
   if (result.status != Status::kOk) return result;
+  const double theta1 = j1.theta, theta2 = j2.theta, theta3 = j3.theta;
   result.theta_rad = Vec3(theta1, theta2, theta3);
   result.status = geometry.within_limits(result.theta_rad) ? Status::kOk : Status::kOutsideJointLimits;
   return result;
