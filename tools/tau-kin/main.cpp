@@ -104,8 +104,10 @@ struct CommandSpec {
 const std::vector<CommandSpec>& command_specs() {
   static const std::vector<CommandSpec> specs = {
       {"params", "", 0, "the 63 parameters: names, nominal design, errors"},
-      {"ik", "X Y Z", 3, "nominal inverse kinematics: TCP [m] -> joint angles [rad]"},
-      {"fk", "T1 T2 T3", 3, "nominal forward kinematics: joint angles [rad] -> TCP [m]"},
+      {"ik", "X Y Z", 3,
+       "nominal inverse kinematics: TCP [m] -> joint angles [rad] (design only; errors unused)"},
+      {"fk", "T1 T2 T3", 3,
+       "nominal forward kinematics: joint angles [rad] -> TCP [m] (design only; errors unused)"},
       {"fk-full", "T1 T2 T3", 3,
        "full-model forward kinematics (design + errors, Newton-Raphson): TCP and pose"},
       {"jacobian", "T1 T2 T3", 3,
@@ -457,7 +459,7 @@ void cmd_approx(const Options& o, std::ostream& out) {
   }
   out << "Table 4 at " << geo.name << ": 1 mm error on link1.L, Jacobian approximation vs "
          "Newton-Raphson\n\n"
-      << "  drive angles [deg]     TCP pose   Jacobian           Newton-Raphson     error J - N\n";
+      << "  drive angles [deg]       TCP pose   Jacobian           Newton-Raphson     error J - N\n";
   const char* comp[6] = {"X [mm]", "Y [mm]", "Z [mm]", "afa [rad]", "bta [rad]", "gma [rad]"};
   for (std::size_t k = 0; k < rows.size(); ++k) {
     const Comparison& c = rows[k];
@@ -473,7 +475,8 @@ void cmd_approx(const Options& o, std::ostream& out) {
       const double a = i < 3 ? c.approx.tcp_m[i] * 1e3 : c.approx.pose[i];
       const double n = i < 3 ? c.exact.tcp_m[i] * 1e3 : c.exact.pose[i];
       char line[160];
-      std::snprintf(line, sizeof line, "%+.9e   %+.9e   %+.6e", a, n, a - n);
+      std::snprintf(line, sizeof line, "%+.9e   %+.9e   %+10.4f %s", a, n,
+                    i < 3 ? (a - n) * 1e3 : (a - n) * 1e6, i < 3 ? "um" : "urad");
       out << "  " << label << name << " " << line << "\n";
     }
     out << "  " << std::string(25, ' ') << "|TCP J - N| = " << fixed(c.difference_um, 4) << " um\n\n";
