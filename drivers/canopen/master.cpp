@@ -184,7 +184,7 @@ void Master::build_steps(Axis& axis) const {
   read(od::kModesOfOperationDisplay, 0, static_cast<std::uint8_t>(cia402::kModeCyclicSyncPosition), 1);
   write(od::kInterpolationTimePeriod, 1, interpolation_value_, 1);
   write(od::kInterpolationTimePeriod, 2, static_cast<std::uint8_t>(interpolation_exponent_), 1);
-  write(od::kCommunicationCyclePeriod, 0, period_us, 4);
+  write(od::kCommunicationCyclePeriod, 0, config_.drive_sync_supervision ? period_us : 0U, 4);
   write(od::kFollowingErrorWindow, 0, d.following_error_window_counts, 4);
   write(od::kFollowingErrorTimeout, 0, d.following_error_timeout_ms, 2);
   write(od::kAbortConnectionOption, 0, static_cast<std::uint16_t>(d.abort_connection_option), 2);
@@ -252,7 +252,6 @@ void Master::start() {
   // their boot-up long ago) announce themselves again (ros2_canopen #204/#329).
   for (std::size_t i = 0; i < count_; ++i) {
     Axis& a = axes_[i];
-    a.awaiting_boot = true;
     a.booted = false;
     can_frame f{};
     encode(Nmt{NmtCommand::kResetCommunication, a.config.node_id}, f);
@@ -275,7 +274,6 @@ void Master::start() {
     wait_and_pump(5);
   }
   for (std::size_t i = 0; i < count_; ++i) {
-    axes_[i].awaiting_boot = false;
     // The boot-up above is expected, not a fault.
     axes_[i].faults = 0;
     axes_[i].active = 0;
@@ -463,8 +461,11 @@ void Master::latch_all(std::uint32_t bits) noexcept {
 void Master::on_heartbeat(Axis& a, const Heartbeat& hb, std::int64_t now_ns) noexcept {
   if (hb.state == NmtState::kBootUp) {
     ++a.boot_ups;
-    if (a.awaiting_boot) {
+    if (!started_) {
+      // During start(): expected. A second boot-up (the power-on one crossed our reset
+      // communication) wipes what was configured so far, so the configuration starts over.
       a.booted = true;
+      if (a.sequencing) begin_sequence(a);
       return;
     }
     // Unexpected: the drive reset or came back after dropping out. Its configuration is gone.
@@ -484,10 +485,14 @@ void Master::on_heartbeat(Axis& a, const Heartbeat& hb, std::int64_t now_ns) noe
   a.nmt = hb.state;
   a.last_heartbeat_ns = now_ns;
   a.active &= ~kFaultHeartbeat;
-  if (a.expect_operational && hb.state != NmtState::kOperational) {
-    latch(a, kFaultNmtState);
-  } else if (hb.state == NmtState::kOperational) {
+  if (hb.state == NmtState::kOperational) {
+    a.operational_seen = true;
     a.active &= ~kFaultNmtState;
+  } else if (a.expect_operational &&
+             (a.operational_seen || now_ns > a.nmt_start_ns + static_cast<std::int64_t>(a.config.heartbeat_timeout_ms) * kMs)) {
+    // A heartbeat sent before the drive processed our NMT start is not a fault; one after
+    // Operational was seen (or long after the start) is.
+    latch(a, kFaultNmtState);
   }
 }
 
@@ -712,6 +717,8 @@ void Master::send(const std::array<std::int32_t, kMaxDrives>& target_counts, std
       a.configured = true;
       a.expect_operational = true;
       a.last_heartbeat_ns = now_ns;  // heartbeat supervision starts now
+      a.nmt_start_ns = now_ns;
+      a.operational_seen = false;
       a.tpdo1_missed = 0;
       a.tpdo1_since_sync = true;     // nothing can have answered a SYNC yet
       a.active &= ~(kFaultRemoteReset | kFaultNmtState | kFaultConfig);

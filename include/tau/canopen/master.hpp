@@ -60,6 +60,9 @@ struct MasterConfig {
   std::uint8_t master_node_id = 127;             ///< our heartbeat goes out on 0x700 + this
   std::uint16_t master_heartbeat_ms = 50;        ///< master heartbeat period [ms]
   std::uint16_t drive_consumer_timeout_ms = 200;  ///< 0x1016 on each drive, watching us [ms]
+  /// Write the SYNC period to 0x1006 so the drives supervise SYNC (timeout 1.5 periods on
+  /// CANopenNode-like drives); false writes 0 (no SYNC supervision, e.g. on a loaded test VM).
+  bool drive_sync_supervision = true;
   std::uint32_t boot_timeout_ms = 3000;          ///< start(): wait for boot-up [ms]
   std::uint32_t sdo_timeout_ms = 200;            ///< per SDO request [ms]
   std::uint8_t sdo_retries = 2;                  ///< re-sends after a timeout
@@ -242,12 +245,13 @@ class Master {
     bool nmt_start_pending = false;
     bool configured = false;
     bool expect_operational = false;
-    bool awaiting_boot = false;
     bool booted = false;
     // supervision
     bool heartbeat_seen = false;
     NmtState nmt = NmtState::kBootUp;
     std::int64_t last_heartbeat_ns = 0;
+    std::int64_t nmt_start_ns = 0;
+    bool operational_seen = false;  ///< an Operational heartbeat since the last NMT start
     bool tpdo1_since_sync = false;
     bool tpdo1_fresh = false;
     std::uint32_t tpdo1_missed = 0;

@@ -1,0 +1,598 @@
+// The CANopen master against the fake CiA 402 drives on a real vcan interface (through
+// tools/vcan-run): start-up and SDO configuration, the enable walk, CSP tracking, every
+// injected fault detected and reported, fault reset and re-enable, malformed and foreign
+// frames, a drive dropping out and coming back, and a candump capture compared with what the
+// master meant to send.
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <time.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <iterator>
+#include <numbers>
+#include <functional>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "tau/can/socketcan.hpp"
+#include "tau/canopen/master.hpp"
+#include "tau/canopen/objects.hpp"
+#include "tau/fake/drive_bus.hpp"
+
+namespace {
+
+using namespace tau::canopen;
+using P = tau::cia402::PowerState;
+constexpr std::int64_t kMs = 1'000'000;
+// 20 ms: generous for User-Mode Linux (one virtual CPU for master, fakes and candump) on a
+// shared machine; the fakes' SYNC timeout is 1.5 periods.
+constexpr std::int64_t kPeriodNs = 20 * kMs;
+constexpr std::int32_t kStartCounts = 250'000;
+
+std::string iface() {
+  const char* env = std::getenv("TAU_CAN_IFACE");
+  return env != nullptr ? env : "vcan0";
+}
+
+std::int64_t now_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
+
+void sleep_until(std::int64_t t_ns) {
+  timespec ts{static_cast<time_t>(t_ns / 1'000'000'000), static_cast<long>(t_ns % 1'000'000'000)};
+  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) != 0) {
+  }
+}
+
+MasterConfig master_config() {
+  MasterConfig c;
+  c.cycle_period_ns = kPeriodNs;
+  for (std::uint8_t n = 1; n <= 3; ++n) {
+    DriveConfig d;
+    d.node_id = n;
+    d.heartbeat_producer_ms = 50;
+    d.heartbeat_timeout_ms = 400;
+    d.following_error_window_counts = 100'000;
+    d.following_error_timeout_ms = 20;
+    d.tpdo2_every_n_syncs = 5;
+    c.drives.push_back(d);
+  }
+  c.master_heartbeat_ms = 50;
+  c.drive_consumer_timeout_ms = 1000;
+  // The host running User-Mode Linux is shared: pauses of tens of ms happen. The drives'
+  // SYNC supervision (1.5 periods) would turn those into faults, so it is off here; heartbeat
+  // times are generous for the same reason. Timing is measured in the benchmark, not here.
+  c.drive_sync_supervision = false;
+  c.sdo_timeout_ms = 300;
+  c.boot_timeout_ms = 3000;
+  c.tpdo_timeout_cycles = 4;
+  return c;
+}
+
+tau::fake::BusOptions fake_options() {
+  tau::fake::BusOptions o;
+  o.drive.initial_position_counts = kStartCounts;
+  return o;
+}
+
+std::string why(const DriveStates& s);
+
+/// Channel that records every frame the master sends (for the candump comparison).
+class RecordingChannel final : public Channel {
+ public:
+  explicit RecordingChannel(const tau::can::EndpointConfig& c) : inner_(c) { sent.reserve(1 << 16); }
+  tau::can::TxStatus send(const can_frame& f) noexcept override {
+    const auto s = inner_.send(f);
+    if (s == tau::can::TxStatus::kSent && sent.size() < sent.capacity()) sent.push_back(f);
+    return s;
+  }
+  tau::can::RxStatus receive(tau::can::RxFrame& out) noexcept override { return inner_.receive(out); }
+  bool wait_readable(int ms) noexcept override { return inner_.wait_readable(ms); }
+  std::uint32_t rx_kernel_drops() const noexcept override { return inner_.rx_kernel_drops(); }
+  std::vector<can_frame> sent;
+
+ private:
+  EndpointChannel inner_;
+};
+
+/// Three fake drives and the master on one vcan interface, cycled from the test thread.
+class Rig {
+ public:
+  explicit Rig(MasterConfig config = master_config(), tau::fake::BusOptions options = fake_options())
+      : config_(std::move(config)),
+        fake_(iface(), {1, 2, 3}, std::move(options)),
+        channel_(Master::endpoint_config(config_, iface())),
+        master_(config_, channel_) {
+    fake_.start();
+  }
+  ~Rig() { fake_.stop(); }
+
+  Master& master() { return master_; }
+  tau::fake::DriveBus& fake() { return fake_; }
+  RecordingChannel& channel() { return channel_; }
+  const DriveStates& out() const { return out_; }
+  std::array<std::int32_t, kMaxDrives> targets{};
+  /// Called before each cycle; may change `targets`. Default: hold the actual positions.
+  std::function<void(std::uint64_t)> plan;
+
+  void start() {
+    master_.start();
+    next_ = now_ns();
+  }
+
+  void cycle() {
+    next_ += kPeriodNs;
+    const std::int64_t now = now_ns();
+    if (next_ < now) next_ = now;  // re-phase after a pause
+    sleep_until(next_);
+    if (plan) {
+      plan(out_.cycle);
+    } else {
+      for (std::size_t i = 0; i < 3; ++i) {
+        if (!out_.drives[i].operation_enabled) targets[i] = out_.drives[i].position_actual_counts;
+      }
+    }
+    master_.cycle(targets, now_ns(), out_);
+  }
+
+  /// Cycles until `done` or `max_cycles`; returns whether `done` became true.
+  bool run_until(const std::function<bool(const DriveStates&)>& done, int max_cycles) {
+    for (int i = 0; i < max_cycles; ++i) {
+      cycle();
+      if (done(out_)) return true;
+    }
+    return false;
+  }
+  void run(int cycles) {
+    for (int i = 0; i < cycles; ++i) cycle();
+  }
+
+  ::testing::AssertionResult enable() {
+    master_.enable_all();
+    if (run_until([](const DriveStates& s) { return s.all_enabled; }, 100)) return ::testing::AssertionSuccess();
+    return ::testing::AssertionFailure() << "not all drives enabled: " << why(out_);
+  }
+
+ private:
+  MasterConfig config_;
+  tau::fake::DriveBus fake_;
+  RecordingChannel channel_;
+  Master master_;
+  DriveStates out_{};
+  std::int64_t next_ = 0;
+};
+
+std::string faults_text(std::uint32_t f) {
+  char b[160];
+  describe_faults(f, b, sizeof b);
+  return b;
+}
+
+/// Why a drive is not where a test wants it, for failure messages.
+std::string why(const DriveStates& s) {
+  std::string out;
+  for (std::size_t i = 0; i < s.count; ++i) {
+    const DriveState& d = s.drives[i];
+    char b[200];
+    std::snprintf(b, sizeof b, "[node %u: %s, sw 0x%04X, faults {%s}, EMCY 0x%04X x%u] ", d.node_id,
+                  std::string(tau::cia402::to_string(d.power)).c_str(), d.statusword, faults_text(d.faults).c_str(),
+                  d.last_emcy_code, d.emcy_count);
+    out += b;
+  }
+  return out;
+}
+
+// ---- start-up ------------------------------------------------------------------------------
+TEST(MasterOnVcan, StartUpConfiguresEveryDriveBySdo) {
+  Rig rig;
+  rig.start();  // the fakes booted before the master existed: reset communication finds them
+  for (std::size_t i = 0; i < 3; ++i) {
+    Master& m = rig.master();
+    EXPECT_EQ(m.sdo_read(i, od::kDeviceType, 0), od::kDeviceTypeCia402Servo);
+    EXPECT_EQ(m.sdo_read(i, od::kModesOfOperation, 0), 8U);
+    EXPECT_EQ(m.sdo_read(i, od::kModesOfOperationDisplay, 0), 8U);
+    EXPECT_EQ(m.sdo_read(i, od::kInterpolationTimePeriod, 1), 20U);
+    EXPECT_EQ(m.sdo_read(i, od::kInterpolationTimePeriod, 2), 0xFDU);
+    EXPECT_EQ(m.sdo_read(i, od::kCommunicationCyclePeriod, 0), 0U);  // supervision off, see above
+    EXPECT_EQ(m.sdo_read(i, od::kProducerHeartbeatTime, 0), 50U);
+    EXPECT_EQ(m.sdo_read(i, od::kConsumerHeartbeatTime, 1), (127U << 16) | 1000U);
+    EXPECT_EQ(m.sdo_read(i, od::kAbortConnectionOption, 0), 1U);
+    EXPECT_EQ(m.sdo_read(i, od::kFollowingErrorWindow, 0), 100'000U);
+    EXPECT_EQ(m.sdo_read(i, od::kFollowingErrorTimeout, 0), 20U);
+    EXPECT_EQ(m.sdo_read(i, od::kTpdo2Communication, 2), 5U);
+    const auto snap = rig.fake().snapshot(static_cast<std::uint8_t>(i + 1));
+    EXPECT_EQ(snap.nmt, NmtState::kPreOperational);
+  }
+  // Unknown objects abort with the proper code and the master reports its text.
+  try {
+    rig.master().sdo_read(0, 0x2345, 0);
+    ADD_FAILURE() << "reading a missing object must throw";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("0x06020000 (object does not exist"), std::string::npos) << e.what();
+  }
+  rig.run(3);
+  for (std::uint8_t n = 1; n <= 3; ++n) EXPECT_EQ(rig.fake().snapshot(n).nmt, NmtState::kOperational);
+  rig.run(12);
+  for (const DriveState& d : rig.out().drives) {
+    EXPECT_TRUE(d.configured);
+    EXPECT_TRUE(d.heartbeat_seen);
+    EXPECT_EQ(d.nmt, NmtState::kOperational);
+    EXPECT_EQ(d.position_actual_counts, kStartCounts);
+    EXPECT_TRUE(d.tpdo2_valid);
+    EXPECT_EQ(d.faults, 0U) << faults_text(d.faults) << " EMCY " << std::hex << d.last_emcy_code;
+  }
+}
+
+TEST(MasterOnVcan, StartUpWaitsForADriveThatBootsLate) {
+  tau::fake::BusOptions o = fake_options();
+  o.drive.boot_delay_ns = 800 * kMs;
+  Rig rig(master_config(), o);
+  const std::int64_t t0 = now_ns();
+  rig.start();
+  EXPECT_GE(now_ns() - t0, 500 * kMs);  // it did wait for the boot-up
+  rig.run(5);
+  EXPECT_EQ(rig.fake().snapshot(2).nmt, NmtState::kOperational);
+}
+
+TEST(MasterOnVcan, StartUpFailsNamingAMissingNode) {
+  MasterConfig c = master_config();
+  c.drives[2].node_id = 9;  // not simulated
+  c.boot_timeout_ms = 400;
+  Rig rig(c);
+  try {
+    rig.master().start();
+    ADD_FAILURE() << "start() must fail without node 9";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("no boot-up from drive node(s) 9 within 400 ms"), std::string::npos)
+        << e.what();
+  }
+}
+
+// ---- enable and CSP ------------------------------------------------------------------------
+TEST(MasterOnVcan, EnableAndTrackAMovingTarget) {
+  Rig rig;
+  rig.start();
+  rig.run(3);
+  ASSERT_TRUE(rig.enable()) << "not all drives reached Operation enabled";
+  for (std::uint8_t n = 1; n <= 3; ++n) {
+    EXPECT_EQ(rig.fake().snapshot(n).power, P::kOperationEnabled);
+    // No jump: every target the drive received so far was its own position.
+    for (const auto& r : rig.fake().targets(n)) EXPECT_EQ(r.target_counts, kStartCounts) << int(n);
+  }
+  // A smooth move: 0.5 s of a cosine ramp of 200000 counts (max 630 kcounts/s).
+  std::vector<std::int32_t> sent;
+  const std::uint64_t c0 = rig.out().cycle;
+  rig.plan = [&](std::uint64_t cycle) {
+    const double s = std::min(1.0, static_cast<double>(cycle - c0) / 50.0);
+    const double x = 100'000.0 * (1.0 - std::cos(std::numbers::pi * s));
+    rig.targets = {kStartCounts + static_cast<std::int32_t>(x), kStartCounts - static_cast<std::int32_t>(x),
+                   kStartCounts + static_cast<std::int32_t>(x / 2)};
+    sent.push_back(rig.targets[0]);
+  };
+  std::int32_t worst_lag = 0;
+  for (int i = 0; i < 80; ++i) {
+    rig.cycle();
+    const auto& d = rig.out().drives[0];
+    ASSERT_TRUE(d.operation_enabled) << why(rig.out());
+    EXPECT_EQ(d.target_sent_counts, rig.targets[0]);
+    worst_lag = std::max(worst_lag, std::abs(d.target_sent_counts - d.position_actual_counts));
+  }
+  EXPECT_FALSE(rig.out().any_fault) << faults_text(rig.out().drives[0].faults);
+  const auto& d = rig.out().drives;
+  EXPECT_NEAR(d[0].position_actual_counts, kStartCounts + 200'000, 50);
+  EXPECT_NEAR(d[1].position_actual_counts, kStartCounts - 200'000, 50);
+  EXPECT_NEAR(d[2].position_actual_counts, kStartCounts + 100'000, 50);
+  EXPECT_LT(worst_lag, 30'000);  // one cycle of latency plus the drive's lag, far below the window
+  EXPECT_TRUE(d[0].following_target);
+  // The drive took exactly what the master sent, in order, each latched at a SYNC.
+  rig.plan = nullptr;  // hold the end point; a few more cycles so the last target is latched
+  rig.run(3);
+  const auto log = rig.fake().targets(1);
+  std::vector<std::int32_t> received;
+  for (const auto& r : log) {
+    if (!r.superseded && r.controlword == 0x000F) received.push_back(r.target_counts);
+  }
+  EXPECT_NE(std::search(received.begin(), received.end(), sent.begin(), sent.end()), received.end())
+      << "the drive's target log does not contain the " << sent.size() << " targets in order";
+}
+
+// ---- faults ---------------------------------------------------------------------------------
+TEST(MasterOnVcan, InjectedDriveFaultIsDecodedResetAndReEnabled) {
+  Rig rig;
+  rig.start();
+  rig.run(3);
+  ASSERT_TRUE(rig.enable());
+  rig.fake().inject(2, tau::fake::InjectFault{0x2310, false});
+  ASSERT_TRUE(rig.run_until([](const DriveStates& s) { return (s.drives[1].faults & kFaultDrive) != 0; }, 20));
+  rig.run(2);
+  const DriveState& d = rig.out().drives[1];
+  EXPECT_NE(d.faults & kFaultEmcy, 0U);
+  EXPECT_EQ(d.last_emcy_code, 0x2310);
+  EXPECT_EQ(emcy_code_text(d.last_emcy_code), "continuous over-current");
+  EXPECT_EQ(d.power, P::kFault);
+  EXPECT_EQ(rig.out().drives[0].request, Request::kQuickStop);  // all stop
+  ASSERT_TRUE(rig.run_until([](const DriveStates& s) { return !s.drives[0].operation_enabled; }, 20));
+
+  rig.master().fault_reset_all();
+  ASSERT_TRUE(rig.run_until([](const DriveStates& s) { return s.drives[1].power == P::kSwitchOnDisabled; }, 30));
+  rig.run(3);
+  EXPECT_EQ(rig.out().drives[1].faults, 0U) << faults_text(rig.out().drives[1].faults);
+  // The fault reset was a rising edge of bit 7: a controlword without it, then with it.
+  const auto log = rig.fake().targets(2);
+  bool edge = false;
+  for (std::size_t i = 1; i < log.size(); ++i) {
+    if ((log[i].controlword & 0x80) != 0 && (log[i - 1].controlword & 0x80) == 0) edge = true;
+  }
+  EXPECT_TRUE(edge);
+  ASSERT_TRUE(rig.enable());
+  EXPECT_FALSE(rig.out().any_fault);
+}
+
+TEST(MasterOnVcan, HeartbeatLossIsDetectedWithinTheConsumerTime) {
+  Rig rig;
+  rig.start();
+  rig.run(3);
+  ASSERT_TRUE(rig.enable());
+  rig.fake().inject(3, tau::fake::StopHeartbeat{});
+  const std::int64_t t0 = now_ns();
+  ASSERT_TRUE(rig.run_until([](const DriveStates& s) { return (s.drives[2].faults & kFaultHeartbeat) != 0; }, 60))
+      << why(rig.out());
+  const std::int64_t dt = now_ns() - t0;
+  // The last heartbeat came at most 50 ms before the injection; timeout 400 ms.
+  EXPECT_LE(dt, 400 * kMs + 3 * kPeriodNs) << dt / kMs << " ms";
+  EXPECT_GE(dt, 340 * kMs) << dt / kMs << " ms";
+  EXPECT_EQ(rig.out().drives[0].faults & kFaultHeartbeat, 0U);
+  rig.fake().inject(3, tau::fake::ClearInjections{});
+  rig.run(10);
+  rig.master().fault_reset_all();
+  rig.run(3);
+  EXPECT_EQ(rig.out().drives[2].faults, 0U) << faults_text(rig.out().drives[2].faults);
+}
+
+TEST(MasterOnVcan, SilenceAndIgnoredTargetAreDetected) {
+  Rig rig;
+  rig.start();
+  rig.run(3);
+  ASSERT_TRUE(rig.enable());
+  rig.fake().inject(1, tau::fake::Silence{});
+  ASSERT_TRUE(rig.run_until([](const DriveStates& s) { return (s.drives[0].faults & kFaultSilent) != 0; }, 20));
+  EXPECT_GE(rig.out().drives[0].tpdo1_missed_cycles, 4U);
+  rig.fake().inject(1, tau::fake::ClearInjections{});
+  rig.run(5);
+  rig.master().fault_reset_all();
+  rig.run(5);
+  // The silent drive missed SYNCs and may have reacted to the SYNC timeout itself: reset again.
+  rig.master().fault_reset_all();
+  ASSERT_TRUE(rig.enable()) << faults_text(rig.out().drives[0].faults);
+
+  rig.fake().inject(2, tau::fake::IgnoreTarget{});
+  ASSERT_TRUE(rig.run_until([](const DriveStates& s) { return (s.drives[1].faults & kFaultNotFollowing) != 0; }, 40)) << why(rig.out());
+  EXPECT_FALSE(rig.out().drives[1].following_target);
+}
+
+TEST(MasterOnVcan, FollowingErrorIsDetected) {
+  Rig rig;
+  rig.start();
+  rig.run(3);
+  ASSERT_TRUE(rig.enable());
+  // A jump of 1e6 counts: the axis (2e6 counts/s) needs 0.5 s, the window is 1e5 counts.
+  rig.targets[0] += 1'000'000;
+  ASSERT_TRUE(rig.run_until(
+      [](const DriveStates& s) {
+        return (s.drives[0].faults & (kFaultFollowingError | kFaultDrive)) != 0 && s.drives[0].last_emcy_code == 0x8611;
+      },
+      60));
+  EXPECT_EQ(emcy_code_text(rig.out().drives[0].last_emcy_code), "following error");
+  EXPECT_NE(rig.out().drives[0].faults & kFaultEmcy, 0U);
+}
+
+TEST(MasterOnVcan, MalformedAndForeignFramesAreIgnoredAndCounted) {
+  MasterConfig c = master_config();
+  c.kernel_filter = false;  // let foreign frames reach user space so they are counted
+  Rig rig(c);
+  rig.start();
+  rig.run(3);
+  ASSERT_TRUE(rig.enable());
+  tau::can::EndpointConfig raw;
+  raw.interface = iface();
+  tau::can::Endpoint other(raw);
+  can_frame f{};
+  f.can_id = 0x185;  // TPDO1 of a node we do not have
+  f.len = 6;
+  ASSERT_EQ(other.send(f), tau::can::TxStatus::kSent);
+  f.can_id = 0x181 | CAN_EFF_FLAG;  // 29-bit frame with our TPDO1's low bits
+  ASSERT_EQ(other.send(f), tau::can::TxStatus::kSent);
+  f.can_id = 0x181 | CAN_RTR_FLAG;
+  f.len = 0;
+  ASSERT_EQ(other.send(f), tau::can::TxStatus::kSent);
+  rig.run(3);
+  EXPECT_EQ(rig.out().bus.foreign_frames, 3U);
+  EXPECT_EQ(rig.out().bus.malformed_frames, 0U);
+  EXPECT_TRUE(rig.out().all_enabled);
+  EXPECT_FALSE(rig.out().any_fault);
+
+  const std::int32_t before = rig.out().drives[1].position_actual_counts;
+  rig.fake().inject(2, tau::fake::SendMalformed{});
+  rig.run(10);
+  const DriveState& d = rig.out().drives[1];
+  EXPECT_GE(d.malformed_frames, 8U);  // 5-byte TPDO1s, 7-byte TPDO2s, 2-byte heartbeats
+  EXPECT_EQ(d.position_actual_counts, before);  // nothing of them was used
+  EXPECT_NE(d.faults & kFaultSilent, 0U);       // without a valid TPDO1 the drive is silent
+  EXPECT_EQ(rig.out().drives[0].malformed_frames, 0U);
+}
+
+TEST(MasterOnVcan, KernelFilterKeepsForeignFramesOut) {
+  Rig rig;  // kernel_filter on
+  rig.start();
+  rig.run(3);
+  tau::can::EndpointConfig raw;
+  raw.interface = iface();
+  tau::can::Endpoint other(raw);
+  can_frame f{};
+  f.len = 6;
+  for (canid_t id : {0x185U, 0x205U, 0x181U | CAN_EFF_FLAG, 0x7E5U}) {
+    f.can_id = id;
+    ASSERT_EQ(other.send(f), tau::can::TxStatus::kSent);
+  }
+  rig.run(3);
+  EXPECT_EQ(rig.out().bus.foreign_frames, 0U);
+  EXPECT_EQ(rig.out().bus.malformed_frames, 0U);
+  EXPECT_GT(rig.out().bus.frames_received, 0U);
+}
+
+TEST(MasterOnVcan, DriveDropsOutAndComesBack) {
+  Rig rig;
+  rig.start();
+  rig.run(3);
+  ASSERT_TRUE(rig.enable());
+  const std::uint32_t boots = rig.out().drives[1].boot_ups;
+  rig.fake().inject(2, tau::fake::DropOut{800});
+  ASSERT_TRUE(rig.run_until([](const DriveStates& s) { return (s.drives[1].faults & kFaultSilent) != 0; }, 20));
+  ASSERT_TRUE(rig.run_until([](const DriveStates& s) { return (s.drives[1].faults & kFaultHeartbeat) != 0; }, 40))
+      << why(rig.out());
+  EXPECT_FALSE(rig.out().drives[0].operation_enabled && rig.out().drives[0].request == Request::kEnable);
+  // It boots again: reported, reconfigured by SDO from the cycle and started.
+  ASSERT_TRUE(rig.run_until([](const DriveStates& s) { return (s.drives[1].faults & kFaultRemoteReset) != 0; }, 120));
+  ASSERT_TRUE(rig.run_until([](const DriveStates& s) { return s.drives[1].configured; }, 100));
+  EXPECT_EQ(rig.out().drives[1].boot_ups, boots + 1);
+  rig.run(10);
+  EXPECT_EQ(rig.fake().snapshot(2).nmt, NmtState::kOperational);
+  EXPECT_EQ(rig.master().sdo_read(1, od::kModesOfOperation, 0), 8U);
+  rig.master().fault_reset_all();
+  rig.run(5);
+  rig.master().fault_reset_all();
+  ASSERT_TRUE(rig.enable()) << faults_text(rig.out().drives[1].faults);
+  EXPECT_FALSE(rig.out().any_fault) << faults_text(rig.out().drives[1].faults);
+}
+
+TEST(MasterOnVcan, DrivesWatchTheMasterHeartbeat) {
+  Rig rig;
+  rig.start();
+  rig.run(3);
+  ASSERT_TRUE(rig.enable());
+  tau::can::EndpointConfig raw;
+  raw.interface = iface();
+  raw.filters = {tau::can::exact_sff(0x081), tau::can::exact_sff(0x082), tau::can::exact_sff(0x083)};
+  tau::can::Endpoint listener(raw);
+  // The master stops (no SYNC, no heartbeat): every drive must notice the lost heartbeat.
+  const std::int64_t until = now_ns() + 1600 * kMs;  // consumer time 1000 ms
+  std::array<bool, 3> heartbeat_emcy{};
+  while (now_ns() < until) {
+    listener.wait_readable(50);
+    tau::can::RxFrame rx{};
+    while (listener.receive(rx) == tau::can::RxStatus::kData) {
+      Emcy e{};
+      if (decode(rx.frame, e) && e.error_code == kEmcyHeartbeat) heartbeat_emcy[e.node - 1] = true;
+    }
+  }
+  EXPECT_EQ(heartbeat_emcy, (std::array<bool, 3>{true, true, true}));
+  for (std::uint8_t n = 1; n <= 3; ++n) EXPECT_NE(rig.fake().snapshot(n).power, P::kOperationEnabled);
+}
+
+// ---- candump -------------------------------------------------------------------------------
+struct Logged {
+  canid_t id;
+  std::string data;
+};
+
+std::string hex_data(const can_frame& f) {
+  std::string s;
+  char b[4];
+  for (int i = 0; i < f.len; ++i) {
+    std::snprintf(b, sizeof b, "%02X", f.data[i]);
+    s += b;
+  }
+  return s;
+}
+
+TEST(MasterOnVcan, CandumpCaptureMatchesWhatTheMasterSent) {
+  const std::string log_path = ::testing::TempDir() + "tau_candump_" + std::to_string(::getpid()) + ".log";
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    const int fd = ::open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (fd < 0) ::_exit(126);
+    ::dup2(fd, 1);
+    // Line-buffered, so the marker below shows up in the file at once.
+    ::execlp("stdbuf", "stdbuf", "-oL", "candump", "-L", iface().c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  // Wait until candump is listening: it must log a marker frame.
+  tau::can::EndpointConfig raw;
+  raw.interface = iface();
+  tau::can::Endpoint marker(raw);
+  can_frame m{};
+  m.can_id = 0x7E0;
+  m.len = 1;
+  bool ready = false;
+  for (int i = 0; i < 100 && !ready; ++i) {
+    ASSERT_EQ(marker.send(m), tau::can::TxStatus::kSent);
+    ::usleep(50'000);
+    std::ifstream in(log_path);
+    std::string all((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    ready = all.find("7E0#00") != std::string::npos;
+  }
+  ASSERT_TRUE(ready) << "candump did not start";
+  std::vector<can_frame> sent;
+  {
+    Rig rig;
+    rig.start();
+    rig.run(3);
+    ASSERT_TRUE(rig.enable());
+    rig.plan = [&](std::uint64_t) { rig.targets[0] += 500; };
+    rig.run(20);
+    rig.master().disable_all();
+    rig.run(5);
+    sent = rig.channel().sent;
+  }
+  ::usleep(200'000);
+  ::kill(child, SIGINT);
+  int status = 0;
+  ::waitpid(child, &status, 0);
+
+  // Frames the master sends: NMT, SYNC, RPDO1 (0x201-0x203), SDO requests (0x601-0x603), its
+  // heartbeat (0x77F). The fakes never use these identifiers.
+  auto from_master = [](canid_t id) {
+    return id == 0x000 || id == 0x080 || (id >= 0x201 && id <= 0x203) || (id >= 0x601 && id <= 0x603) ||
+           id == 0x77F;
+  };
+  std::vector<Logged> captured;
+  std::ifstream in(log_path);
+  std::string line;
+  while (std::getline(in, line)) {
+    std::istringstream ls(line);
+    std::string stamp, dev, frame;
+    ls >> stamp >> dev >> frame;
+    const auto hash = frame.find('#');
+    if (hash != 3) continue;  // 11-bit data frames only
+    const canid_t id = static_cast<canid_t>(std::stoul(frame.substr(0, 3), nullptr, 16));
+    if (from_master(id)) captured.push_back({id, frame.substr(4)});
+  }
+  std::remove(log_path.c_str());
+  ASSERT_GT(sent.size(), 50U);
+  ASSERT_EQ(captured.size(), sent.size());
+  std::size_t syncs = 0;
+  std::size_t rpdos = 0;
+  for (std::size_t i = 0; i < sent.size(); ++i) {
+    ASSERT_EQ(captured[i].id, sent[i].can_id) << "frame " << i;
+    ASSERT_EQ(captured[i].data, hex_data(sent[i])) << "frame " << i << " id " << std::hex << sent[i].can_id;
+    if (sent[i].can_id == 0x080) ++syncs;
+    if (sent[i].can_id >= 0x201 && sent[i].can_id <= 0x203) ++rpdos;
+  }
+  EXPECT_GE(syncs, 28U);
+  EXPECT_GE(rpdos, 3 * 25U);
+}
+
+}  // namespace
