@@ -53,3 +53,11 @@ if(TAU_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+
+# ---- deployment files -----------------------------------------------------------------------
+install(FILES systemd/tau-controller.service DESTINATION lib/systemd/system)
+install(FILES systemd/controller.toml systemd/cyclonedds.xml DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/tau)
+install(FILES systemd/80-can0.network systemd/80-can0.link
+              systemd/tau-controller.service.d/10-cpu-isolation.conf.example
+        DESTINATION ${CMAKE_INSTALL_DOCDIR}/examples)
+install(FILES README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})

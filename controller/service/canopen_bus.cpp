@@ -1,0 +1,85 @@
+#include "tau/service/canopen_bus.hpp"
+
+#include "tau/loop/cyclic.hpp"
+
+namespace tau::service {
+namespace {
+
+struct FaultName {
+  std::uint32_t bit;
+  const char* text;
+};
+// Most specific first: the first present one names the fault.
+constexpr FaultName kFaultNames[] = {
+    {canopen::kFaultBus, "CAN bus fault (bus-off or repeated TX drops)"},
+    {canopen::kFaultHeartbeat, "drive heartbeat lost"},
+    {canopen::kFaultRemoteReset, "drive reset unexpectedly (boot-up)"},
+    {canopen::kFaultSilent, "drive silent (no TPDO after SYNC)"},
+    {canopen::kFaultNmtState, "drive left NMT Operational"},
+    {canopen::kFaultConfig, "drive configuration by SDO failed"},
+    {canopen::kFaultFollowingError, "drive reports following error"},
+    {canopen::kFaultEmcy, "drive sent an emergency (EMCY)"},
+    {canopen::kFaultDrive, "drive in CiA 402 Fault"},
+    {canopen::kFaultNotFollowing, "drive does not follow the target"},
+};
+
+}  // namespace
+
+void CanopenDriveBus::describe(const canopen::DriveStates& states, std::uint32_t& code,
+                               const char*& text) noexcept {
+  code = 0;
+  text = "";
+  for (const FaultName& f : kFaultNames) {
+    for (std::size_t i = 0; i < states.count; ++i) {
+      const canopen::DriveState& d = states.drives[i];
+      if ((d.faults & f.bit) != 0) {
+        std::uint32_t bit_index = 0;
+        while (((f.bit >> bit_index) & 1U) == 0) ++bit_index;
+        code = (static_cast<std::uint32_t>(d.node_id) << 24) | (bit_index << 16) | d.last_emcy_code;
+        text = f.text;
+        return;
+      }
+    }
+  }
+  if (states.bus.fault) {
+    code = 0xFF000000U;
+    text = kFaultNames[0].text;
+  }
+}
+
+void CanopenDriveBus::read_feedback(loop::DriveFeedback& out) noexcept {
+  master_.receive(loop::MonotonicClock::now_ns());
+  master_.snapshot(states_);
+  bool valid = states_.count == 3;
+  for (std::size_t i = 0; i < states_.count && i < 3; ++i) {
+    const canopen::DriveState& d = states_.drives[i];
+    out.theta_rad[i] = d.position_rad;
+    out.statusword[i] = d.statusword;
+    valid = valid && d.position_valid && d.tpdo1_fresh;
+  }
+  out.valid = valid;
+  out.enabled = states_.all_enabled;
+  out.fault = states_.any_fault;
+  if (out.fault) describe(states_, out.fault_code, out.fault_text);
+}
+
+void CanopenDriveBus::write_request(const loop::DriveRequest& request) noexcept {
+  canopen::Request r = canopen::Request::kDisable;
+  if (request.quick_stop) {
+    r = canopen::Request::kQuickStop;
+  } else if (request.enable) {
+    r = canopen::Request::kEnable;
+  }
+  if (first_request_ || r != last_request_) {
+    master_.request_all(r);
+    last_request_ = r;
+    first_request_ = false;
+  }
+  if (request.fault_reset && !fault_reset_requested_) master_.fault_reset_all();
+  fault_reset_requested_ = request.fault_reset;
+  std::array<std::int32_t, canopen::kMaxDrives> targets{};
+  for (std::size_t i = 0; i < 3; ++i) targets[i] = canopen::to_counts(request.theta_rad[i], scales_[i]);
+  master_.send(targets, loop::MonotonicClock::now_ns());
+}
+
+}  // namespace tau::service

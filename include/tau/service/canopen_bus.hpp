@@ -1,0 +1,39 @@
+#pragma once
+// The loop's DriveBus over the CANopen master: radians <-> drive counts, the loop's requests
+// -> CiA 402 requests, the master's per-drive supervision -> one feedback with a static fault
+// text. Real-time: both DriveBus calls are noexcept and allocation-free.
+#include <array>
+#include <cstdint>
+
+#include "tau/canopen/master.hpp"
+#include "tau/loop/controller.hpp"
+
+namespace tau::service {
+
+class CanopenDriveBus final : public loop::DriveBus {
+ public:
+  /// `master` must be started and outlive this object; scales are per arm.
+  CanopenDriveBus(canopen::Master& master, const std::array<canopen::AxisScale, 3>& scales) noexcept
+      : master_(master), scales_(scales) {}
+
+  void read_feedback(loop::DriveFeedback& out) noexcept override;
+  void write_request(const loop::DriveRequest& request) noexcept override;
+
+  /// The master's view after the last read (for diagnostics off the loop thread: copy it).
+  [[nodiscard]] const canopen::DriveStates& states() const noexcept { return states_; }
+
+  /// Static text and a code for the first latched fault in `states` (drive index in bits 24..31,
+  /// FaultBit index in 16..23, last EMCY code in 0..15).
+  static void describe(const canopen::DriveStates& states, std::uint32_t& code,
+                       const char*& text) noexcept;
+
+ private:
+  canopen::Master& master_;
+  std::array<canopen::AxisScale, 3> scales_;
+  canopen::DriveStates states_{};
+  bool fault_reset_requested_ = false;
+  canopen::Request last_request_ = canopen::Request::kDisable;
+  bool first_request_ = true;
+};
+
+}  // namespace tau::service

@@ -1,0 +1,243 @@
+// End to end: the real tau-controller binary, three fake CiA 402 drives on a real vcan bus
+// (in-process tau::fake::DriveBus, so faults can be injected), and this test as the cell
+// controller over Cyclone DDS on loopback. Runs through tools/vcan-run (UML here).
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "tau/bridge/dds.hpp"
+#include "tau/fake/drive_bus.hpp"
+#include "tau/kin/nominal.hpp"
+
+extern char** environ;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+std::string interface_name() {
+  const char* env = std::getenv("TAU_CAN_IFACE");
+  return env != nullptr ? env : "vcan0";
+}
+
+// The controller as a child process.
+class ControllerProcess {
+ public:
+  explicit ControllerProcess(const std::vector<std::string>& args) {
+    std::vector<char*> argv;
+    argv.push_back(const_cast<char*>(TAU_CONTROLLER_BIN));
+    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    if (posix_spawn(&pid_, TAU_CONTROLLER_BIN, nullptr, nullptr, argv.data(), environ) != 0) {
+      pid_ = -1;
+    }
+  }
+  ~ControllerProcess() {
+    if (pid_ > 0 && !exited_) {
+      ::kill(pid_, SIGKILL);
+      ::waitpid(pid_, nullptr, 0);
+    }
+  }
+  [[nodiscard]] bool started() const { return pid_ > 0; }
+  void signal(int sig) const { ::kill(pid_, sig); }
+  // Exit status, or nullopt if it did not exit within timeout_ms.
+  std::optional<int> wait_exit(int timeout_ms) {
+    const auto deadline = Clock::now() + std::chrono::milliseconds(timeout_ms);
+    while (Clock::now() < deadline) {
+      int status = 0;
+      const pid_t r = ::waitpid(pid_, &status, WNOHANG);
+      if (r == pid_) {
+        exited_ = true;
+        return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return std::nullopt;
+  }
+  [[nodiscard]] bool running() {
+    int status = 0;
+    return ::waitpid(pid_, &status, WNOHANG) == 0;
+  }
+
+ private:
+  pid_t pid_ = -1;
+  bool exited_ = false;
+};
+
+class CellE2E : public ::testing::Test {
+ protected:
+  static constexpr double kCountsPerRad = 1048576.0 * 64.0 / (2.0 * M_PI);
+
+  void SetUp() override {
+    // A UML guest on a shared 2-core machine is far from real time: 250 Hz and generous
+    // supervision times keep the test about function, not about this host's latency.
+    config_path_ = "/tmp/tau-e2e-" + std::to_string(::getpid()) + ".toml";
+    std::ofstream(config_path_) << "[can]\ninterface = \"" << interface_name() << "\"\n"
+                                << "tpdo_timeout_cycles = 50\nheartbeat_timeout_ms = 2000\n"
+                                << "drive_consumer_timeout_ms = 3000\nsdo_timeout_ms = 1000\n"
+                                << "[loop]\nrate_hz = 250\nrt_priority = 0\n"
+                                << "following_window_rad = 0.05\n"
+                                << "[dds]\nstate_rate_hz = 25\ntopic_prefix = \"" << prefix()
+                                << "\"\n";
+    tau::fake::BusOptions options;
+    options.drive.motor.max_velocity_counts_per_s = 4e7;
+    options.drive.motor.max_acceleration_counts_per_s2 = 4e8;
+    drives_ = std::make_unique<tau::fake::DriveBus>(interface_name(),
+                                                    std::vector<std::uint8_t>{1, 2, 3}, options);
+    drives_->start();
+    controller_ = std::make_unique<ControllerProcess>(std::vector<std::string>{"-c", config_path_});
+    ASSERT_TRUE(controller_->started()) << "could not start " << TAU_CONTROLLER_BIN;
+    tau::dds::BridgeConfig bc;
+    bc.topic_prefix = prefix();
+    cell_ = std::make_unique<tau::dds::CellEndpoint>(bc);
+    ASSERT_TRUE(cell_->wait_for_robot(30000)) << "the controller did not come up on DDS";
+  }
+
+  void TearDown() override {
+    cell_.reset();
+    controller_.reset();
+    if (drives_) drives_->stop();
+    std::remove(config_path_.c_str());
+  }
+
+  std::string prefix() const { return "e2e" + std::to_string(::getpid()); }
+
+  tau_msg_CommandReply command(tau_msg_CommandKind kind, double x = 0, double y = 0, double z = 0,
+                               double speed = 0) {
+    tau_msg_Command c{};
+    c.kind = kind;
+    c.target_m[0] = x;
+    c.target_m[1] = y;
+    c.target_m[2] = z;
+    c.max_speed_m_s = speed;
+    last_seq_ = cell_->send(c);
+    const auto r = cell_->wait_reply(last_seq_, 10000);
+    EXPECT_TRUE(r.has_value()) << "no reply";
+    return r.value_or(tau_msg_CommandReply{});
+  }
+
+  // Waits for a state in `mode` that has seen the last command; nullopt on timeout.
+  std::optional<tau_msg_RobotState> wait_mode(tau_msg_RobotMode mode, int timeout_ms) {
+    const auto deadline = Clock::now() + std::chrono::milliseconds(timeout_ms);
+    std::optional<tau_msg_RobotState> last;
+    while (Clock::now() < deadline) {
+      const auto s = cell_->next_state(200);
+      if (!s) continue;
+      last = s;
+      if (s->last_command_seq >= last_seq_ && s->mode == mode) return s;
+    }
+    if (last) {
+      ADD_FAILURE() << "mode " << last->mode << " instead of " << mode << ", fault '"
+                    << last->fault_text << "'";
+    }
+    return std::nullopt;
+  }
+
+  std::string config_path_;
+  std::unique_ptr<tau::fake::DriveBus> drives_;
+  std::unique_ptr<ControllerProcess> controller_;
+  std::unique_ptr<tau::dds::CellEndpoint> cell_;
+  std::uint64_t last_seq_ = 0;
+};
+
+TEST_F(CellE2E, EnableAndMoveOverDdsAndCan) {
+  ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
+  const auto holding = wait_mode(tau_msg_MODE_HOLDING, 20000);
+  ASSERT_TRUE(holding.has_value());
+  // No jump on enabling: every target the drives got so far equals their power-on position 0.
+  for (std::uint8_t node = 1; node <= 3; ++node) {
+    const auto targets = drives_->targets(node);
+    ASSERT_FALSE(targets.empty()) << "node " << int(node) << " received no target";
+    for (const auto& t : targets) EXPECT_EQ(t.target_counts, 0) << "node " << int(node);
+  }
+
+  const double goal[3] = {1.25, 0.3, -0.15};
+  const auto r = command(tau_msg_COMMAND_MOVE_TO, goal[0], goal[1], goal[2], 0.3);
+  ASSERT_TRUE(r.accepted) << r.reason;
+  const auto done = wait_mode(tau_msg_MODE_HOLDING, 30000);
+  ASSERT_TRUE(done.has_value());
+  // Let the drives settle on the last target, then read the state again.
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  std::optional<tau_msg_RobotState> s;
+  for (int i = 0; i < 5; ++i) s = cell_->next_state(2000);
+  ASSERT_TRUE(s.has_value());
+  double err2 = 0.0;
+  for (int i = 0; i < 3; ++i) {
+    err2 += std::pow(s->tcp_command_m[i] - goal[i], 2);
+  }
+  EXPECT_LT(std::sqrt(err2), 1e-9) << "commanded TCP is not the goal";
+  err2 = 0.0;
+  for (int i = 0; i < 3; ++i) err2 += std::pow(s->tcp_actual_m[i] - goal[i], 2);
+  // One count is 0.13 µm at this radius; the motor model settles on the target exactly.
+  EXPECT_LT(std::sqrt(err2), 1e-6) << "TCP from the drives' actual positions misses the goal";
+  // The drives hold the joint setpoints the controller computed, in counts.
+  const auto theta = tau::kin::nominal_ik(tau::kin::reference_geometry(),
+                                          tau::kin::Vec3(goal[0], goal[1], goal[2]));
+  ASSERT_EQ(theta.status, tau::kin::Status::kOk);
+  for (std::uint8_t node = 1; node <= 3; ++node) {
+    const auto snap = drives_->snapshot(node);
+    EXPECT_NEAR(snap.position_actual_counts, theta.theta_rad[node - 1] * kCountsPerRad, 1.0);
+  }
+
+  // An unsafe move is refused with a reason and nothing moves.
+  const auto bad = command(tau_msg_COMMAND_MOVE_TO, 1.8, 0.0, 0.0);
+  EXPECT_FALSE(bad.accepted);
+  EXPECT_STREQ(bad.reason, "target outside the workspace");
+}
+
+TEST_F(CellE2E, DriveFaultIsReportedAndCleared) {
+  ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
+  drives_->inject(2, tau::fake::InjectFault{0x2310});
+  const auto fault = wait_mode(tau_msg_MODE_FAULT, 10000);
+  ASSERT_TRUE(fault.has_value());
+  EXPECT_NE(fault->fault_code, 0U);
+  EXPECT_STRNE(fault->fault_text, "");
+  EXPECT_EQ(fault->fault_code >> 24, 2U) << "fault attributed to the wrong node: "
+                                         << fault->fault_text;
+  // Enabling is refused until the fault is reset.
+  EXPECT_FALSE(command(tau_msg_COMMAND_ENABLE).accepted);
+  ASSERT_TRUE(command(tau_msg_COMMAND_FAULT_RESET).accepted);
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_DISABLED, 10000).has_value());
+  ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
+}
+
+TEST_F(CellE2E, SigtermStopsTheRobotAndExitsCleanly) {
+  ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
+  ASSERT_TRUE(command(tau_msg_COMMAND_MOVE_TO, 1.35, 0.35, 0.0, 0.1).accepted);
+  std::this_thread::sleep_for(std::chrono::milliseconds(800));
+  controller_->signal(SIGTERM);
+  const auto rc = controller_->wait_exit(15000);
+  ASSERT_TRUE(rc.has_value()) << "tau-controller did not exit after SIGTERM";
+  EXPECT_EQ(*rc, 0);
+  for (std::uint8_t node = 1; node <= 3; ++node) {
+    const auto snap = drives_->snapshot(node);
+    EXPECT_NE(snap.power, tau::cia402::PowerState::kOperationEnabled) << "node " << int(node);
+  }
+}
+
+TEST_F(CellE2E, ControllerRefusesABadConfigurationClearly) {
+  const std::string bad = config_path_ + ".bad";
+  std::ofstream(bad) << "[loop]\nrate_hz = 5000\n";
+  ControllerProcess p({"-c", bad, "--check"});
+  ASSERT_TRUE(p.started());
+  const auto rc = p.wait_exit(10000);
+  std::remove(bad.c_str());
+  ASSERT_TRUE(rc.has_value());
+  EXPECT_EQ(*rc, 1);
+}
+
+}  // namespace
