@@ -290,9 +290,11 @@ void Drive::handle_heartbeat(const can_frame& frame, std::int64_t now_ns) noexce
       c.active = false;  // remote reset: monitoring restarts with the next heartbeat
       continue;
     }
+    const bool was_lost = c.timed_out;
     c.active = true;
     c.timed_out = false;
     c.last_ns = now_ns;
+    if (was_lost) communication_recovered(now_ns);
   }
   if (!watched) ++counters_.frames_ignored;
 }
@@ -312,8 +314,7 @@ void Drive::handle_sync(const can_frame& frame, std::int64_t now_ns) noexcept {
   last_sync_ns_ = now_ns;
   if (sync_timed_out_) {
     sync_timed_out_ = false;
-    if (power_ != PowerState::kFault && power_ != PowerState::kFaultReactionActive)
-      send_emcy(co::kEmcyNoError, now_ns);
+    communication_recovered(now_ns);
   }
   check_following_error(now_ns);
 
@@ -323,14 +324,7 @@ void Drive::handle_sync(const can_frame& frame, std::int64_t now_ns) noexcept {
     pending_record_.sync_counter = sync.has_counter ? static_cast<std::int16_t>(sync.counter) : -1;
     record_target(pending_record_);
     apply_controlword(pending_cw_, now_ns);
-    latched_target_ = pending_target_;
-    od_.set(od::kTargetPosition, 0, static_cast<std::uint32_t>(pending_target_));
-    if (follows_target()) {
-      ramp_from_ = demand_at(now_ns);
-      ramp_to_ = static_cast<double>(pending_target_);
-      ramp_start_ns_ = now_ns;
-      ramp_len_ns_ = interpolation_period_ns();
-    }
+    latch_target(pending_target_, now_ns);
   }
   if (nmt_ == NmtState::kOperational && !inj_silence_) send_tpdos(now_ns);
 }
@@ -359,14 +353,7 @@ void Drive::handle_rpdo1(const can_frame& frame, std::int64_t now_ns) noexcept {
     record_target(rec);
     advance_motor(now_ns);
     apply_controlword(rpdo.controlword, now_ns);
-    latched_target_ = rpdo.target_position;
-    od_.set(od::kTargetPosition, 0, static_cast<std::uint32_t>(rpdo.target_position));
-    if (follows_target()) {
-      ramp_from_ = demand_at(now_ns);
-      ramp_to_ = static_cast<double>(rpdo.target_position);
-      ramp_start_ns_ = now_ns;
-      ramp_len_ns_ = interpolation_period_ns();
-    }
+    latch_target(rpdo.target_position, now_ns);
     return;
   }
   if (rpdo_pending_) {  // the earlier one never takes effect
@@ -604,6 +591,23 @@ void Drive::enter_fault(std::uint16_t code, std::int64_t now_ns) noexcept {
   if (power_ != PowerState::kFault) set_power(PowerState::kFaultReactionActive, now_ns);
 }
 
+void Drive::communication_error(std::uint16_t code, std::int64_t now_ns) noexcept {
+  od_.set(od::kErrorRegister, 0, od_.u32(od::kErrorRegister, 0) | 0x11U);  // generic + communication
+  const bool faults = power_ == PowerState::kOperationEnabled && od_.i32(od::kAbortConnectionOption, 0) == 1;
+  if (!faults) send_emcy(code, now_ns);  // otherwise enter_fault() sends it
+  connection_lost(code, now_ns);
+}
+
+void Drive::communication_recovered(std::int64_t now_ns) noexcept {
+  if (power_ == PowerState::kFault || power_ == PowerState::kFaultReactionActive) return;  // until fault reset
+  for (const Consumer& c : consumers_) {
+    if (c.timed_out) return;
+  }
+  if (sync_timed_out_) return;
+  od_.set(od::kErrorRegister, 0, 0);
+  send_emcy(co::kEmcyNoError, now_ns);
+}
+
 void Drive::connection_lost(std::uint16_t code, std::int64_t now_ns) noexcept {
   if (power_ != PowerState::kOperationEnabled) return;  // 0x6007 acts on a powered drive
   switch (od_.i32(od::kAbortConnectionOption, 0)) {
@@ -640,6 +644,17 @@ double Drive::demand_at(std::int64_t t_ns) const noexcept {
 double Drive::demand_velocity_at(std::int64_t t_ns) const noexcept {
   if (ramp_len_ns_ <= 0 || t_ns < ramp_start_ns_ || t_ns >= ramp_start_ns_ + ramp_len_ns_) return 0.0;
   return (ramp_to_ - ramp_from_) * 1e9 / static_cast<double>(ramp_len_ns_);
+}
+
+void Drive::latch_target(std::int32_t target, std::int64_t now_ns) noexcept {
+  latched_target_ = target;
+  od_.set(od::kTargetPosition, 0, static_cast<std::uint32_t>(target));
+  if (!follows_target()) return;
+  // CSP: interpolate from the present demand to the new target over one period (0x60C2).
+  ramp_from_ = demand_at(now_ns);
+  ramp_to_ = static_cast<double>(target);
+  ramp_start_ns_ = now_ns;
+  ramp_len_ns_ = interpolation_period_ns();
 }
 
 void Drive::hold_here(std::int64_t now_ns) noexcept {
@@ -724,14 +739,7 @@ void Drive::on_tick(std::int64_t now_ns) noexcept {
     if (now_ns - c.last_ns > static_cast<std::int64_t>(c.timeout_ms) * kNsPerMs) {
       c.timed_out = true;
       c.active = false;  // restarts with the next heartbeat
-      od_.set(od::kErrorRegister, 0, od_.u32(od::kErrorRegister, 0) | 0x11U);
-      if (power_ == PowerState::kOperationEnabled &&
-          od_.i32(od::kAbortConnectionOption, 0) == 1) {
-        connection_lost(co::kEmcyHeartbeat, now_ns);  // sends the EMCY itself
-      } else {
-        send_emcy(co::kEmcyHeartbeat, now_ns);
-        connection_lost(co::kEmcyHeartbeat, now_ns);
-      }
+      communication_error(co::kEmcyHeartbeat, now_ns);
       switch (od_.u32(od::kErrorBehaviour, 1)) {
         case 0: if (nmt_ == NmtState::kOperational) set_nmt(NmtState::kPreOperational, now_ns); break;
         case 2: set_nmt(NmtState::kStopped, now_ns); break;
@@ -744,13 +752,7 @@ void Drive::on_tick(std::int64_t now_ns) noexcept {
   if (cycle_us > 0 && last_sync_ns_ >= 0 && !sync_timed_out_ && nmt_ == NmtState::kOperational &&
       (now_ns - last_sync_ns_) * 2 > cycle_us * 1000 * 3) {
     sync_timed_out_ = true;
-    od_.set(od::kErrorRegister, 0, od_.u32(od::kErrorRegister, 0) | 0x11U);
-    if (power_ == PowerState::kOperationEnabled && od_.i32(od::kAbortConnectionOption, 0) == 1) {
-      connection_lost(co::kEmcyCommunication, now_ns);
-    } else {
-      send_emcy(co::kEmcyCommunication, now_ns);
-      connection_lost(co::kEmcyCommunication, now_ns);
-    }
+    communication_error(co::kEmcyCommunication, now_ns);
   }
 }
 

@@ -203,12 +203,18 @@ class Drive {
 
   void apply_controlword(std::uint16_t cw, std::int64_t now_ns) noexcept;
   void enter_fault(std::uint16_t code, std::int64_t now_ns) noexcept;
+  /// Heartbeat or SYNC loss: error register, EMCY `code`, the 0x6007 reaction.
+  void communication_error(std::uint16_t code, std::int64_t now_ns) noexcept;
+  /// The lost heartbeat/SYNC is back: EMCY 0x0000 unless still in Fault or another loss persists.
+  void communication_recovered(std::int64_t now_ns) noexcept;
+  /// The 0x6007 reaction of an enabled drive (fault with `code`, disable voltage, quick stop).
   void connection_lost(std::uint16_t code, std::int64_t now_ns) noexcept;
   void set_power(PowerState state, std::int64_t now_ns) noexcept;
   void advance_motor(std::int64_t now_ns) noexcept;
   void check_following_error(std::int64_t now_ns) noexcept;
   [[nodiscard]] double demand_at(std::int64_t t_ns) const noexcept;
   [[nodiscard]] double demand_velocity_at(std::int64_t t_ns) const noexcept;
+  void latch_target(std::int32_t target, std::int64_t now_ns) noexcept;
   void hold_here(std::int64_t now_ns) noexcept;
   [[nodiscard]] bool follows_target() const noexcept;
   [[nodiscard]] std::int64_t interpolation_period_ns() const noexcept;

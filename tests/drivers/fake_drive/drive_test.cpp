@@ -682,6 +682,10 @@ TEST_F(FakeDriveTest, HeartbeatConsumerTimeoutWithOption0OnlyReports) {
   EXPECT_EQ(emcy_codes(out), std::vector<std::uint16_t>{0x8130});
   EXPECT_EQ(sut_.power_state(), PowerState::kOperationEnabled);
   EXPECT_EQ(sut_.nmt_state(), NmtState::kOperational);
+  EXPECT_EQ(read(od::kErrorRegister, 0).value, 0x11U);
+  // The master's heartbeat is back: error reset.
+  EXPECT_EQ(emcy_codes(feed(hb)), std::vector<std::uint16_t>{0x0000});
+  EXPECT_EQ(read(od::kErrorRegister, 0).value, 0U);
 }
 
 TEST_F(FakeDriveTest, HeartbeatConsumerOption2DisablesVoltage) {

@@ -51,6 +51,7 @@ std::string temp_path(const std::string& name) {
 struct Received {
   can_frame frame{};
   Clock::time_point at{};
+  std::int64_t kernel_ns = 0;  ///< kernel receive timestamp (CLOCK_REALTIME)
 };
 
 /// The test's side of the bus: a raw endpoint and helpers that act like a master.
@@ -73,7 +74,7 @@ class TestMaster {
     for (;;) {
       tau::can::RxFrame rx{};
       while (ep_.receive(rx) == tau::can::RxStatus::kData) {
-        Received r{rx.frame, Clock::now()};
+        Received r{rx.frame, Clock::now(), rx.timestamp_ns};
         seen.push_back(r);
         if (pred(rx.frame)) return r;
       }
@@ -91,7 +92,7 @@ class TestMaster {
     const Clock::time_point end = Clock::now() + duration;
     while (Clock::now() < end) {
       tau::can::RxFrame rx{};
-      while (ep_.receive(rx) == tau::can::RxStatus::kData) out.push_back({rx.frame, Clock::now()});
+      while (ep_.receive(rx) == tau::can::RxStatus::kData) out.push_back({rx.frame, Clock::now(), rx.timestamp_ns});
       ep_.wait_readable(5);
     }
     return out;
@@ -205,18 +206,18 @@ TEST_F(FakeDriveVcan, NmtStartAndHeartbeatPeriod) {
   master_.nmt(co::NmtCommand::kStart, 1);
   ASSERT_TRUE(master_.wait_for(
       [](const can_frame& f) { return f.can_id == 0x701 && f.len == 1 && f.data[0] == 0x05; }, milliseconds(500)));
-  std::vector<Clock::time_point> times;
+  std::vector<std::int64_t> times;  // kernel timestamps: immune to this thread's scheduling
   for (const Received& r : master_.collect(milliseconds(1000))) {
     if (r.frame.can_id == 0x701) {
       EXPECT_EQ(r.frame.data[0], 0x05) << "Operational";
-      times.push_back(r.at);
+      EXPECT_NE(r.kernel_ns, 0);
+      times.push_back(r.kernel_ns);
     }
     EXPECT_NE(r.frame.can_id, 0x702U) << "node 2 has no heartbeat configured";
   }
   ASSERT_GE(times.size(), 17U);
   ASSERT_LE(times.size(), 22U);
-  const double mean_ms =
-      std::chrono::duration<double, std::milli>(times.back() - times.front()).count() / double(times.size() - 1);
+  const double mean_ms = static_cast<double>(times.back() - times.front()) * 1e-6 / double(times.size() - 1);
   EXPECT_NEAR(mean_ms, 50.0, 5.0);
   EXPECT_EQ(sut_->snapshot(1).nmt, tau::fake::NmtState::kOperational);
   EXPECT_EQ(sut_->snapshot(2).nmt, tau::fake::NmtState::kPreOperational);
@@ -320,6 +321,37 @@ TEST_F(FakeDriveVcan, ControlSocketInjectsAFault) {
   EXPECT_GE(Clock::now() - t0, milliseconds(150));
   ::close(fd);
   ::unlink(my_path.c_str());
+}
+
+TEST_F(FakeDriveVcan, DelayNoHeartbeatAndMalformedThroughTheRunner) {
+  start();
+  // Delay: the SDO answer leaves 100 ms late.
+  EXPECT_EQ(sut_->command("delay 1 100").rfind("ok", 0), 0U);
+  can_frame req{};
+  co::encode(co::Sdo{1, co::SdoKind::kUploadRequest, od::kDeviceType, 0, 0, 0}, req);
+  const Clock::time_point t0 = Clock::now();
+  master_.send(req);
+  const std::optional<Received> late = master_.wait_for_id(co::kCobSdoResponseBase + 1, milliseconds(2000));
+  ASSERT_TRUE(late);
+  EXPECT_GE(late->at - t0, milliseconds(95));
+  sut_->inject(1, tau::fake::ClearInjections{});
+  // Heartbeat stop: node 2 at 20 ms goes quiet.
+  master_.write(2, od::kProducerHeartbeatTime, 0, 2, 20);
+  auto count_hb = [](const std::vector<Received>& frames, canid_t id) {
+    return std::count_if(frames.begin(), frames.end(), [id](const Received& r) { return r.frame.can_id == id; });
+  };
+  EXPECT_GE(count_hb(master_.collect(milliseconds(300)), 0x702), 10);
+  sut_->inject(2, tau::fake::StopHeartbeat{});
+  (void)master_.collect(milliseconds(30));  // frames already on their way
+  EXPECT_EQ(count_hb(master_.collect(milliseconds(300)), 0x702), 0);
+  // Malformed: a 2-byte heartbeat is what the master's codec must reject.
+  sut_->inject(2, tau::fake::ClearInjections{});
+  sut_->inject(2, tau::fake::SendMalformed{});
+  const std::optional<Received> bad = master_.wait_for_id(0x702, milliseconds(500));
+  ASSERT_TRUE(bad);
+  EXPECT_EQ(bad->frame.len, 2);
+  co::Heartbeat hb{};
+  EXPECT_FALSE(co::decode(bad->frame, hb));
 }
 
 // ---- the executable --------------------------------------------------------------------------
