@@ -109,6 +109,9 @@ void validate(const ServiceConfig& c) {
   if (std::abs(std::round(1e9 / c.rate_hz) - 1e9 / c.rate_hz) > 1e-6) {
     bad("[loop] rate_hz must give a whole number of nanoseconds per cycle");
   }
+  if (!(c.enable_timeout_s > 0.0 && c.enable_timeout_s <= 60.0)) {
+    bad("[loop] enable_timeout_s must be in (0, 60]");
+  }
   if (c.rt_priority < 0 || c.rt_priority > 99) bad("[loop] rt_priority must be 0 .. 99");
   if (!(c.following_window_rad > 0.0 && c.following_window_rad < 0.5)) {
     bad("[loop] following_window_rad must be in (0, 0.5)");
@@ -176,6 +179,8 @@ ServiceConfig parse_config(std::string_view text, const std::string& source_name
   r.integer("loop", "rt_priority", c.rt_priority, 0, 99);
   r.integer("loop", "cpu", c.cpu, -1, 1023);
   r.number("loop", "following_window_rad", c.following_window_rad);
+  r.integer("loop", "feedback_loss_cycles", c.feedback_loss_cycles, 1, 1000);
+  r.number("loop", "enable_timeout_s", c.enable_timeout_s);
   r.string("robot", "geometry", c.geometry);
   r.string("robot", "table", c.table);
   r.number("motion", "default_speed_m_s", c.default_speed_m_s);

@@ -226,6 +226,8 @@ int run(const Options& options) {
   cc.default_limits = {config.default_speed_m_s, config.default_accel_m_s2};
   cc.max_limits = {config.max_speed_m_s, config.max_accel_m_s2};
   cc.following_window_rad = config.following_window_rad;
+  cc.feedback_loss_cycles = config.feedback_loss_cycles;
+  cc.enable_timeout_s = config.enable_timeout_s;
   cc.snapshot_every = std::max(1, static_cast<int>(std::lround(config.rate_hz / config.state_rate_hz)));
   auto controller = std::make_unique<tau::loop::Controller>(geometry, table ? &*table : nullptr, cc);
 

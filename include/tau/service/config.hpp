@@ -35,6 +35,8 @@ struct ServiceConfig {
   int rt_priority = 80;            ///< SCHED_FIFO 1..99, 0 = do not ask
   int cpu = -1;                    ///< pin the loop to this CPU, -1 = leave
   double following_window_rad = 0.02;  ///< loop-side following-error limit [rad]
+  int feedback_loss_cycles = 5;    ///< cycles in a row without fresh drive feedback -> fault
+  double enable_timeout_s = 3.0;   ///< ENABLE -> all drives in Operation enabled within this
   // [robot]
   std::string geometry;            ///< geometry TOML; empty = the reference tau-ref-1
   std::string table;               ///< compensation table; empty = no compensation
