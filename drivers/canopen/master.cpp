@@ -575,6 +575,7 @@ void Master::process(const can::RxFrame& rx, std::int64_t now_ns) noexcept {
 }
 
 void Master::receive(std::int64_t now_ns) noexcept {
+  for (std::size_t i = 0; i < count_; ++i) axes_[i].tpdo1_fresh = false;  // "since the last receive()"
   can::RxFrame rx{};
   // Bounded: a flooding bus cannot keep the cycle here forever.
   for (int n = 0; n < 256; ++n) {
@@ -807,7 +808,6 @@ void Master::snapshot(DriveStates& out) const noexcept {
 
 void Master::cycle(const std::array<std::int32_t, kMaxDrives>& target_counts, std::int64_t now_ns,
                    DriveStates& out) noexcept {
-  for (std::size_t i = 0; i < count_; ++i) axes_[i].tpdo1_fresh = false;
   receive(now_ns);
   send(target_counts, now_ns);
   snapshot(out);

@@ -111,7 +111,7 @@ struct DriveState {
   std::int32_t position_actual_counts = 0;  ///< 0x6064 [counts]
   double position_rad = 0.0;                ///< the same in arm radians [rad]
   bool position_valid = false;              ///< a TPDO1 has been received
-  bool tpdo1_fresh = false;                 ///< TPDO1 received since the previous cycle
+  bool tpdo1_fresh = false;                 ///< TPDO1 received by the last receive()
   std::uint32_t tpdo1_missed_cycles = 0;
   std::int64_t tpdo1_timestamp_ns = 0;      ///< kernel receive time of the last TPDO1 (REALTIME)
   bool tpdo2_valid = false;

@@ -265,6 +265,25 @@ TEST_F(MasterTest, CspStreamsTheTargetEveryCycle) {
   EXPECT_FALSE(out_.any_fault);
 }
 
+TEST_F(MasterTest, SplitReceiveSendReportsFreshnessPerReceive) {
+  start();
+  run(2);
+  EXPECT_TRUE(out_.drives[0].tpdo1_fresh);
+  sut_->receive(now_ += kMs);  // the answer to the last cycle's SYNC
+  sut_->snapshot(out_);
+  EXPECT_TRUE(out_.drives[0].tpdo1_fresh);
+  sut_->receive(now_ += kMs);  // nothing new since
+  sut_->snapshot(out_);
+  EXPECT_FALSE(out_.drives[0].tpdo1_fresh);
+  EXPECT_TRUE(out_.drives[0].position_valid);
+  std::array<std::int32_t, kMaxDrives> t{1000, -2000, 123456};
+  sut_->send(t, now_);  // SYNC: the drives answer
+  sut_->receive(now_ += kMs);
+  sut_->snapshot(out_);
+  EXPECT_TRUE(out_.drives[0].tpdo1_fresh);
+  EXPECT_TRUE(out_.drives[2].tpdo1_fresh);
+}
+
 TEST_F(MasterTest, StepLimitClampsATargetJump) {
   MasterConfig c = three_drives();
   c.max_target_step_counts = 500;
