@@ -308,6 +308,25 @@ TEST(MasterOnVcan, EnableAndTrackAMovingTarget) {
       << "the drive's target log does not contain the " << sent.size() << " targets in order";
 }
 
+TEST(MasterOnVcan, SyncCounterIsConfiguredAndSent) {
+  MasterConfig c = master_config();
+  c.sync_counter_overflow = 5;
+  Rig rig(c);
+  rig.start();
+  EXPECT_EQ(rig.master().sdo_read(0, od::kSyncCounterOverflow, 0), 5U);
+  rig.run(3);
+  ASSERT_TRUE(rig.enable());
+  rig.run(12);
+  EXPECT_FALSE(rig.out().any_fault) << why(rig.out());  // a wrong SYNC length would be EMCY 0x8240
+  const auto log = rig.fake().targets(3);
+  ASSERT_GE(log.size(), 10U);
+  for (std::size_t i = log.size() - 9; i < log.size(); ++i) {
+    ASSERT_GE(log[i].sync_counter, 1);
+    ASSERT_LE(log[i].sync_counter, 5);
+    EXPECT_EQ(log[i].sync_counter, log[i - 1].sync_counter % 5 + 1) << "record " << i;
+  }
+}
+
 // ---- faults ---------------------------------------------------------------------------------
 TEST(MasterOnVcan, InjectedDriveFaultIsDecodedResetAndReEnabled) {
   Rig rig;
