@@ -44,6 +44,8 @@ GridSpec grid_for(const kin::Geometry& geometry, double spacing_m) {
   s.z_max_m = w.z_max_m;
   s.spacing_m = spacing_m;
   s.spacing_r_m = kRadialSpacingRatio * spacing_m;
+  s.spacing_phi_m = spacing_m;
+  s.spacing_z_m = kHeightSpacingRatio * spacing_m;
   return s;
 }
 

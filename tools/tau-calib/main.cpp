@@ -47,7 +47,9 @@ commands:
            design with the estimated errors; prints residuals and estimates with std devs.
   table    --out FILE [--spacing METRES] [--threads N]
            precomputed exact joint corrections (full-model Newton) over the workspace of the
-           geometry (use the calibrated one), tricubic interpolation in the loop.
+           geometry (use the calibrated one), tricubic interpolation in the loop. --spacing is
+           the node distance along the azimuth (default 0.025); the radius uses 0.3x and z
+           0.4x of it, where the correction field curves most.
   verify   --table FILE [--points N] [--seed S] [--plot FILE.png]
            TCP error on random workspace points against the exact solution: (a) no
            compensation, (b) the paper's first-order Jacobian correction, (c) the table.
@@ -448,8 +450,9 @@ int cmd_table(const Args& a) {
   } else {
     std::cout << "built the compensation table of " << g.name << " (hash " << hash_text(t.geometry_hash())
               << "): " << t.node_count() << " nodes (r x azimuth x z = " << t.r_axis().count << " x "
-              << t.phi_axis().count << " x " << t.z_axis().count << ", spacing " << fmt(spacing * 1e3)
-              << " mm), " << fmt(mb) << " MB, in " << fmt(seconds) << " s\nwrote " << out << "\n";
+              << t.phi_axis().count << " x " << t.z_axis().count << ", spacing r/azimuth/z "
+              << fmt(t.spec().spacing_r_m * 1e3) << " / " << fmt(t.spec().spacing_phi_m * 1e3) << " / "
+              << fmt(t.spec().spacing_z_m * 1e3) << " mm), " << fmt(mb) << " MB, in " << fmt(seconds) << " s\nwrote " << out << "\n";
   }
   return 0;
 }

@@ -12,13 +12,15 @@
 
 namespace tau::comp {
 
-/// Default node spacing along the azimuth and z [m].
-inline constexpr double kDefaultSpacingM = 0.020;
-/// Radial spacing as a fraction of the spacing. The correction field curves most along the
-/// radius (the arms near full extension at r_max): at tau-ref-1 with all 63 errors at
-/// σ = 0.5 mm / 0.5 mrad, 20 mm everywhere leaves 0.18 µm, 7.5 mm radially 0.025 µm (tricubic
-/// error falls with the cube of the spacing). The default grid is 43 × 396 × 23 nodes, 9.4 MB.
-inline constexpr double kRadialSpacingRatio = 0.375;
+/// Default node spacing along the azimuth (arc length at r_max) [m]; the radius and z use
+/// fixed fractions of it. The correction field curves most toward the outer top corner of the
+/// workspace (arms near full extension at r_max, z_max): at tau-ref-1 with all 63 errors at
+/// σ = 0.5 mm / 0.5 mrad, 20 mm on every axis leaves 0.16–0.18 µm; 7.5 mm radially, 25 mm along
+/// the azimuth and 10 mm in z leave ≈ 0.02 µm (tricubic error falls with the cube of the
+/// spacing). Default grid: 43 × 318 × 43 nodes, 14.1 MB.
+inline constexpr double kDefaultSpacingM = 0.025;
+inline constexpr double kRadialSpacingRatio = 0.3;
+inline constexpr double kHeightSpacingRatio = 0.4;
 
 /// Result of the compensated inverse (real-time path).
 enum class CompStatus : std::uint8_t {
@@ -31,8 +33,8 @@ enum class CompStatus : std::uint8_t {
 /// Short lower-case description (static storage).
 [[nodiscard]] const char* to_string(CompStatus status) noexcept;
 
-/// The table's grid over the geometry's workspace: spacing_m along the azimuth (arc at r_max)
-/// and z, kRadialSpacingRatio·spacing_m along the radius.
+/// The table's grid over the geometry's workspace: spacing_m along the azimuth (arc at r_max),
+/// kRadialSpacingRatio·spacing_m along the radius, kHeightSpacingRatio·spacing_m in z.
 [[nodiscard]] GridSpec grid_for(const kin::Geometry& geometry, double spacing_m = kDefaultSpacingM);
 
 /// Exact full-model inverse of the real robot (geometry.actual()) [rad]: Newton on theta
