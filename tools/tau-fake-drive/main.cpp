@@ -37,8 +37,10 @@ constexpr const char* kUsage =
     "  --tpdo2-every N            TPDO2 every N-th SYNC, 0x1801 sub2 (default 10)\n"
     "  --fe-window COUNTS         following-error window 0x6065 (default 100000)\n"
     "  --fe-timeout-ms MS         following-error time-out 0x6066 (default 10)\n"
-    "  --abort-option N           0x6007: 0 none, 1 fault, 2 disable voltage, 3 quick stop (default 1)\n"
-    "  --initial-position C[,C..] position actual at power-on, one value or one per node (default 0)\n"
+    "  --abort-option N           0x6007: 0 none, 1 fault, 2 disable voltage, 3 quick stop "
+    "(default 1)\n"
+    "  --initial-position C[,C..] position actual at power-on, one value or one per node (default "
+    "0)\n"
     "  --boot-delay-ms MS         delay from start to the boot-up message (default 0)\n"
     "\n"
     "motor model (position loop + feed-forward, velocity and acceleration limits):\n"
@@ -73,8 +75,8 @@ T parse_int(std::string_view option, std::string_view text, T min, T max) {
   const auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
   if (ec != std::errc{} || ptr != text.data() + text.size() || v < static_cast<long long>(min) ||
       v > static_cast<long long>(max)) {
-    die(std::string(option) + ": '" + std::string(text) + "' is not an integer in " + std::to_string(min) +
-        ".." + std::to_string(max));
+    die(std::string(option) + ": '" + std::string(text) + "' is not an integer in " +
+        std::to_string(min) + ".." + std::to_string(max));
   }
   return static_cast<T>(v);
 }
@@ -84,7 +86,8 @@ double parse_double(std::string_view option, std::string_view text, double min, 
   char* end = nullptr;
   errno = 0;
   const double v = std::strtod(s.c_str(), &end);
-  if (s.empty() || end != s.c_str() + s.size() || errno != 0 || !std::isfinite(v) || v < min || v > max) {
+  if (s.empty() || end != s.c_str() + s.size() || errno != 0 || !std::isfinite(v) || v < min ||
+      v > max) {
     char range[64];
     std::snprintf(range, sizeof range, "%g..%g", min, max);
     die(std::string(option) + ": '" + s + "' is not a number in " + range);
@@ -98,7 +101,8 @@ std::vector<std::uint8_t> parse_nodes(std::string_view text) {
   while (pos <= text.size()) {
     const std::size_t comma = std::min(text.find(',', pos), text.size());
     const std::string_view item = text.substr(pos, comma - pos);
-    if (item.empty()) die("--nodes: empty entry in '" + std::string(text) + "' (expected e.g. 1,2,3 or 1-3)");
+    if (item.empty())
+      die("--nodes: empty entry in '" + std::string(text) + "' (expected e.g. 1,2,3 or 1-3)");
     const std::size_t dash = item.find('-');
     if (dash == std::string_view::npos) {
       nodes.push_back(parse_int<std::uint8_t>("--nodes", item, 1, 127));
@@ -123,7 +127,8 @@ Scheduled parse_inject(std::string_view text) {
   std::string_view cmd = text;
   if (!cmd.empty() && cmd[0] == '@') {
     const std::size_t space = cmd.find(' ');
-    if (space == std::string_view::npos) die("--inject: '" + std::string(text) + "': expected '@SECONDS COMMAND'");
+    if (space == std::string_view::npos)
+      die("--inject: '" + std::string(text) + "': expected '@SECONDS COMMAND'");
     s.at_s = parse_double("--inject", cmd.substr(1, space - 1), 0.0, 86400.0);
     cmd = cmd.substr(space + 1);
   }
@@ -139,7 +144,8 @@ Scheduled parse_inject(std::string_view text) {
 double seconds_since(const timespec& t0) {
   timespec t{};
   ::clock_gettime(CLOCK_MONOTONIC, &t);
-  return static_cast<double>(t.tv_sec - t0.tv_sec) + static_cast<double>(t.tv_nsec - t0.tv_nsec) * 1e-9;
+  return static_cast<double>(t.tv_sec - t0.tv_sec) +
+         static_cast<double>(t.tv_nsec - t0.tv_nsec) * 1e-9;
 }
 
 }  // namespace
@@ -169,7 +175,8 @@ int main(int argc, char** argv) {
     }
     if (a == "-i" || a == "--interface") {
       interface = std::string(value());
-      if (interface.empty() || interface.size() >= 16) die("--interface: '" + interface + "' is not an interface name");
+      if (interface.empty() || interface.size() >= 16)
+        die("--interface: '" + interface + "' is not an interface name");
     } else if (a == "-n" || a == "--nodes") {
       nodes = parse_nodes(value());
     } else if (a == "--heartbeat-ms") {
@@ -177,7 +184,8 @@ int main(int argc, char** argv) {
     } else if (a == "--tpdo2-every") {
       options.drive.tpdo2_every_n_syncs = parse_int<std::uint8_t>(a, value(), 1, 240);
     } else if (a == "--fe-window") {
-      options.drive.following_error_window_counts = parse_int<std::uint32_t>(a, value(), 0, 0xFFFFFFFFU);
+      options.drive.following_error_window_counts =
+          parse_int<std::uint32_t>(a, value(), 0, 0xFFFFFFFFU);
     } else if (a == "--fe-timeout-ms") {
       options.drive.following_error_timeout_ms = parse_int<std::uint16_t>(a, value(), 0, 65535);
     } else if (a == "--abort-option") {
@@ -219,9 +227,10 @@ int main(int argc, char** argv) {
   if (options.initial_positions_counts.size() == 1) {
     options.drive.initial_position_counts = options.initial_positions_counts[0];
     options.initial_positions_counts.clear();
-  } else if (!options.initial_positions_counts.empty() && options.initial_positions_counts.size() != nodes.size()) {
-    die("--initial-position: " + std::to_string(options.initial_positions_counts.size()) + " values for " +
-        std::to_string(nodes.size()) + " nodes (give one, or one per node)");
+  } else if (!options.initial_positions_counts.empty() &&
+             options.initial_positions_counts.size() != nodes.size()) {
+    die("--initial-position: " + std::to_string(options.initial_positions_counts.size()) +
+        " values for " + std::to_string(nodes.size()) + " nodes (give one, or one per node)");
   }
 
   // Block the stop signals before the bus thread starts, so only sigtimedwait sees them.
@@ -256,7 +265,8 @@ int main(int argc, char** argv) {
       if (next < schedule.size()) wait_s = std::min(wait_s, schedule[next].at_s - now_s);
       if (duration_s >= 0.0) wait_s = std::min(wait_s, duration_s - now_s);
       wait_s = std::max(wait_s, 0.0);
-      const timespec ts{static_cast<time_t>(wait_s), static_cast<long>((wait_s - std::floor(wait_s)) * 1e9)};
+      const timespec ts{static_cast<time_t>(wait_s),
+                        static_cast<long>((wait_s - std::floor(wait_s)) * 1e9)};
       const int sig = sigtimedwait(&stop_signals, nullptr, &ts);
       if (sig > 0) {
         signal_number = sig;
@@ -269,7 +279,8 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "tau-fake-drive: the bus loop stopped on a socket error\n");
       return 1;
     }
-    if (signal_number != 0) std::fprintf(stderr, "tau-fake-drive: %s, stopped\n", strsignal(signal_number));
+    if (signal_number != 0)
+      std::fprintf(stderr, "tau-fake-drive: %s, stopped\n", strsignal(signal_number));
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tau-fake-drive: %s\n", e.what());

@@ -13,15 +13,21 @@ std::vector<std::string_view> split(std::string_view line) {
   std::vector<std::string_view> words;
   std::size_t i = 0;
   while (i < line.size()) {
-    while (i < line.size() && (line[i] == ' ' || line[i] == '\t' || line[i] == '\n' || line[i] == '\r')) ++i;
+    while (i < line.size() &&
+           (line[i] == ' ' || line[i] == '\t' || line[i] == '\n' || line[i] == '\r'))
+      ++i;
     const std::size_t start = i;
-    while (i < line.size() && !(line[i] == ' ' || line[i] == '\t' || line[i] == '\n' || line[i] == '\r')) ++i;
+    while (i < line.size() &&
+           !(line[i] == ' ' || line[i] == '\t' || line[i] == '\n' || line[i] == '\r'))
+      ++i;
     if (i > start) words.push_back(line.substr(start, i - start));
   }
   return words;
 }
 
-[[noreturn]] void fail(const std::string& message) { throw std::invalid_argument(message); }
+[[noreturn]] void fail(const std::string& message) {
+  throw std::invalid_argument(message);
+}
 
 std::uint64_t parse_number(std::string_view word, const char* what, std::uint64_t max) {
   int base = 10;
@@ -32,7 +38,8 @@ std::uint64_t parse_number(std::string_view word, const char* what, std::uint64_
   std::uint64_t value = 0;
   const auto [ptr, ec] = std::from_chars(word.data(), word.data() + word.size(), value, base);
   if (ec != std::errc{} || ptr != word.data() + word.size() || value > max)
-    fail(std::string("bad ") + what + " '" + std::string(word) + "': expected 0.." + std::to_string(max));
+    fail(std::string("bad ") + what + " '" + std::string(word) + "': expected 0.." +
+         std::to_string(max));
   return value;
 }
 
@@ -46,13 +53,16 @@ std::uint8_t parse_node(std::string_view word) {
 }  // namespace
 
 std::string_view control_help() noexcept {
-  return "fault NODE [CODE] [latched]  fault with EMCY CODE (default 0x1000); latched: reset refused until clear\n"
+  return "fault NODE [CODE] [latched]  fault with EMCY CODE (default 0x1000); latched: reset "
+         "refused until clear\n"
          "no-heartbeat NODE            stop producing heartbeats\n"
          "silence NODE                 stop answering SYNC/PDOs (no TPDOs, RPDOs dropped)\n"
          "ignore-target NODE           hold position, statusword bit 12 = 0\n"
          "delay NODE MS                delay every frame the drive sends by MS ms\n"
-         "malformed NODE               send malformed frames (short TPDOs, 2-byte heartbeats, 29-bit/RTR frames)\n"
-         "dropout NODE [MS]            drop off the bus for MS ms (0 or omitted: until clear), then boot up again\n"
+         "malformed NODE               send malformed frames (short TPDOs, 2-byte heartbeats, "
+         "29-bit/RTR frames)\n"
+         "dropout NODE [MS]            drop off the bus for MS ms (0 or omitted: until clear), "
+         "then boot up again\n"
          "clear NODE                   clear every injection\n"
          "status [NODE]                one line per drive\n"
          "help                         this list\n"
@@ -103,13 +113,16 @@ ControlCommand parse_control_command(std::string_view line) {
     c.injection = IgnoreTarget{};
   } else if (verb == "delay") {
     want(3, 3, "delay NODE MS");
-    c.injection = DelayResponses{static_cast<std::uint32_t>(parse_number(w[2], "delay (ms)", 60'000))};
+    c.injection =
+        DelayResponses{static_cast<std::uint32_t>(parse_number(w[2], "delay (ms)", 60'000))};
   } else if (verb == "malformed") {
     want(2, 2, "malformed NODE");
     c.injection = SendMalformed{};
   } else if (verb == "dropout") {
     want(2, 3, "dropout NODE [MS]");
-    c.injection = DropOut{w.size() == 3 ? static_cast<std::uint32_t>(parse_number(w[2], "off time (ms)", 3'600'000)) : 0U};
+    c.injection = DropOut{
+        w.size() == 3 ? static_cast<std::uint32_t>(parse_number(w[2], "off time (ms)", 3'600'000))
+                      : 0U};
   } else if (verb == "clear") {
     want(2, 2, "clear NODE");
     c.injection = ClearInjections{};
@@ -129,10 +142,12 @@ std::string describe(const Injection& injection) {
   if (std::holds_alternative<StopHeartbeat>(injection)) return "no-heartbeat";
   if (std::holds_alternative<Silence>(injection)) return "silence";
   if (std::holds_alternative<IgnoreTarget>(injection)) return "ignore-target";
-  if (const auto* d = std::get_if<DelayResponses>(&injection)) return "delay " + std::to_string(d->delay_ms) + " ms";
+  if (const auto* d = std::get_if<DelayResponses>(&injection))
+    return "delay " + std::to_string(d->delay_ms) + " ms";
   if (std::holds_alternative<SendMalformed>(injection)) return "malformed";
   if (const auto* o = std::get_if<DropOut>(&injection))
-    return o->off_ms == 0 ? std::string("dropout until clear") : "dropout " + std::to_string(o->off_ms) + " ms";
+    return o->off_ms == 0 ? std::string("dropout until clear")
+                          : "dropout " + std::to_string(o->off_ms) + " ms";
   return "clear";
 }
 

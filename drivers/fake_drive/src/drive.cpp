@@ -36,14 +36,23 @@ std::uint8_t error_register_for(std::uint16_t code) noexcept {
   if (code == 0) return 0;
   std::uint8_t reg = 0x01;  // generic
   switch (code >> 12) {
-    case 0x2: reg |= 0x02; break;  // current
-    case 0x3: reg |= 0x04; break;  // voltage
-    case 0x4: reg |= 0x08; break;  // temperature
+    case 0x2:
+      reg |= 0x02;
+      break;  // current
+    case 0x3:
+      reg |= 0x04;
+      break;  // voltage
+    case 0x4:
+      reg |= 0x08;
+      break;  // temperature
     case 0x8:
       reg |= (code & 0x0F00) <= 0x0200 ? 0x10 : 0x20;  // 81xx/82xx communication, else profile
       break;
-    case 0xF: reg |= 0x80; break;  // manufacturer (0xFFxx device specific)
-    default: break;
+    case 0xF:
+      reg |= 0x80;
+      break;  // manufacturer (0xFFxx device specific)
+    default:
+      break;
   }
   return reg;
 }
@@ -66,16 +75,26 @@ void validate(const DriveConfig& c) {
     throw std::invalid_argument("TPDO2 rate 'every " + std::to_string(c.tpdo2_every_n_syncs) +
                                 " SYNCs' is outside 1..240");
   switch (c.abort_connection_option) {
-    case 0: case 1: case 2: case 3: break;
+    case 0:
+    case 1:
+    case 2:
+    case 3:
+      break;
     default:
-      throw std::invalid_argument("abort connection option (0x6007) " +
-                                  std::to_string(c.abort_connection_option) +
-                                  " is not one of 0 (none), 1 (fault), 2 (disable voltage), 3 (quick stop)");
+      throw std::invalid_argument(
+          "abort connection option (0x6007) " + std::to_string(c.abort_connection_option) +
+          " is not one of 0 (none), 1 (fault), 2 (disable voltage), 3 (quick stop)");
   }
   switch (c.quick_stop_option) {
-    case 0: case 1: case 2: case 5: case 6: break;
+    case 0:
+    case 1:
+    case 2:
+    case 5:
+    case 6:
+      break;
     default:
-      throw std::invalid_argument("quick stop option (0x605A) " + std::to_string(c.quick_stop_option) +
+      throw std::invalid_argument("quick stop option (0x605A) " +
+                                  std::to_string(c.quick_stop_option) +
                                   " is not one of 0, 1, 2, 5, 6");
   }
   if (c.boot_delay_ns < 0) throw std::invalid_argument("boot delay must not be negative");
@@ -99,8 +118,10 @@ void Drive::build_od() {
   od_.add(od::kCommunicationCyclePeriod, 0, 4, false, rw, 0);
   od_.add(od::kSyncWindowLength, 0, 4, false, rw, 0);
   od_.add(od::kEmcyCobId, 0, 4, false, ro, co::kCobEmcyBase + n);
-  od_.add(od::kConsumerHeartbeatTime, 0, 1, false, ro, static_cast<std::uint32_t>(consumers_.size()));
-  for (std::uint8_t s = 1; s <= consumers_.size(); ++s) od_.add(od::kConsumerHeartbeatTime, s, 4, false, rw, 0);
+  od_.add(od::kConsumerHeartbeatTime, 0, 1, false, ro,
+          static_cast<std::uint32_t>(consumers_.size()));
+  for (std::uint8_t s = 1; s <= consumers_.size(); ++s)
+    od_.add(od::kConsumerHeartbeatTime, s, 4, false, rw, 0);
   od_.add(od::kProducerHeartbeatTime, 0, 2, false, rw, config_.heartbeat_period_ms);
   od_.add(od::kIdentity, 0, 1, false, ro, 4);
   od_.add(od::kIdentity, 1, 4, false, ro, config_.identity.vendor_id);
@@ -135,7 +156,8 @@ void Drive::build_od() {
   od_.add(od::kErrorCode, 0, 2, false, ro, 0);
   od_.add(od::kControlword, 0, 2, false, rw, 0);
   od_.add(od::kStatusword, 0, 2, false, ro, 0);
-  od_.add(od::kQuickStopOption, 0, 2, true, rw, static_cast<std::uint16_t>(config_.quick_stop_option));
+  od_.add(od::kQuickStopOption, 0, 2, true, rw,
+          static_cast<std::uint16_t>(config_.quick_stop_option));
   od_.add(od::kFaultReactionOption, 0, 2, true, rw, 2);
   od_.add(od::kModesOfOperation, 0, 1, true, rw, 0);
   od_.add(od::kModesOfOperationDisplay, 0, 1, true, ro, 0);
@@ -177,7 +199,6 @@ void Drive::boot_up(std::int64_t now_ns) noexcept {
   if (power_ == PowerState::kNotReadyToSwitchOn) set_power(PowerState::kSwitchOnDisabled, now_ns);
   sync_count_ = 0;
   last_sync_ns_ = -1;
-  prev_sync_interval_ns_ = 0;
   sync_timed_out_ = false;
   rpdo_pending_ = false;
   rpdo_length_error_ = false;
@@ -188,7 +209,8 @@ void Drive::boot_up(std::int64_t now_ns) noexcept {
   send(f, now_ns);
   ++counters_.boot_ups;
   nmt_ = NmtState::kPreOperational;
-  const std::uint16_t period_ms = static_cast<std::uint16_t>(od_.u32(od::kProducerHeartbeatTime, 0));
+  const std::uint16_t period_ms =
+      static_cast<std::uint16_t>(od_.u32(od::kProducerHeartbeatTime, 0));
   next_heartbeat_ns_ = now_ns + period_ms * kNsPerMs;
 }
 
@@ -229,7 +251,9 @@ void Drive::on_frame(const can_frame& frame, std::int64_t now_ns) noexcept {
   ++counters_.frames_received;
   const co::CobId id = co::classify(frame.can_id);
   switch (id.function) {
-    case co::Function::kNmt: handle_nmt(frame, now_ns); break;
+    case co::Function::kNmt:
+      handle_nmt(frame, now_ns);
+      break;
     case co::Function::kSync:
       if (nmt_ == NmtState::kStopped) {
         ++counters_.frames_ignored;
@@ -251,8 +275,12 @@ void Drive::on_frame(const can_frame& frame, std::int64_t now_ns) noexcept {
         ++counters_.frames_ignored;
       }
       break;
-    case co::Function::kHeartbeat: handle_heartbeat(frame, now_ns); break;
-    default: ++counters_.frames_ignored; break;
+    case co::Function::kHeartbeat:
+      handle_heartbeat(frame, now_ns);
+      break;
+    default:
+      ++counters_.frames_ignored;
+      break;
   }
   on_tick(now_ns);
 }
@@ -268,11 +296,21 @@ void Drive::handle_nmt(const can_frame& frame, std::int64_t now_ns) noexcept {
     return;
   }
   switch (nmt.command) {
-    case co::NmtCommand::kStart: set_nmt(NmtState::kOperational, now_ns); break;
-    case co::NmtCommand::kStop: set_nmt(NmtState::kStopped, now_ns); break;
-    case co::NmtCommand::kEnterPreOperational: set_nmt(NmtState::kPreOperational, now_ns); break;
-    case co::NmtCommand::kResetNode: reset_node(now_ns); break;
-    case co::NmtCommand::kResetCommunication: reset_communication(now_ns); break;
+    case co::NmtCommand::kStart:
+      set_nmt(NmtState::kOperational, now_ns);
+      break;
+    case co::NmtCommand::kStop:
+      set_nmt(NmtState::kStopped, now_ns);
+      break;
+    case co::NmtCommand::kEnterPreOperational:
+      set_nmt(NmtState::kPreOperational, now_ns);
+      break;
+    case co::NmtCommand::kResetNode:
+      reset_node(now_ns);
+      break;
+    case co::NmtCommand::kResetCommunication:
+      reset_communication(now_ns);
+      break;
   }
 }
 
@@ -310,7 +348,6 @@ void Drive::handle_sync(const can_frame& frame, std::int64_t now_ns) noexcept {
   advance_motor(now_ns);
   ++sync_count_;
   ++counters_.syncs;
-  if (last_sync_ns_ >= 0) prev_sync_interval_ns_ = now_ns - last_sync_ns_;
   last_sync_ns_ = now_ns;
   if (sync_timed_out_) {
     sync_timed_out_ = false;
@@ -331,7 +368,8 @@ void Drive::handle_sync(const can_frame& frame, std::int64_t now_ns) noexcept {
 
 void Drive::handle_rpdo1(const can_frame& frame, std::int64_t now_ns) noexcept {
   if (nmt_ != NmtState::kOperational || inj_silence_ ||
-      (od_.u32(od::kRpdo1Communication, 1) & kPdoInvalid) != 0 || od_.u32(od::kRpdo1Mapping, 0) == 0) {
+      (od_.u32(od::kRpdo1Communication, 1) & kPdoInvalid) != 0 ||
+      od_.u32(od::kRpdo1Mapping, 0) == 0) {
     ++counters_.frames_ignored;
     return;
   }
@@ -340,14 +378,16 @@ void Drive::handle_rpdo1(const can_frame& frame, std::int64_t now_ns) noexcept {
     ++counters_.malformed_received;
     if (!rpdo_length_error_) {
       rpdo_length_error_ = true;
-      send_emcy(frame.len < co::kRpdo1Length ? co::kEmcyPdoLength : co::kEmcyPdoLengthExceeded, now_ns);
+      send_emcy(frame.len < co::kRpdo1Length ? co::kEmcyPdoLength : co::kEmcyPdoLengthExceeded,
+                now_ns);
     }
     return;
   }
   rpdo_length_error_ = false;
   ++counters_.rpdos;
   const std::uint32_t type = od_.u32(od::kRpdo1Communication, 2);
-  TargetRecord rec{config_.node_id, sync_count_ + 1, -1, now_ns, rpdo.controlword, rpdo.target_position, false};
+  TargetRecord rec{config_.node_id,  sync_count_ + 1,      -1,   now_ns,
+                   rpdo.controlword, rpdo.target_position, false};
   if (type >= 254) {  // event-driven: applies at once
     rec.sync_count = sync_count_;
     record_target(rec);
@@ -381,7 +421,8 @@ void Drive::handle_sdo(const can_frame& frame, std::int64_t now_ns) noexcept {
       const OdEntry* e = od_.find(req.index, req.subindex);
       if (e == nullptr) {
         send_sdo_abort(req.index, req.subindex,
-                       od_.has_index(req.index) ? co::kSdoAbortNoSubindex : co::kSdoAbortNoObject, now_ns);
+                       od_.has_index(req.index) ? co::kSdoAbortNoSubindex : co::kSdoAbortNoObject,
+                       now_ns);
         return;
       }
       can_frame f{};
@@ -393,26 +434,30 @@ void Drive::handle_sdo(const can_frame& frame, std::int64_t now_ns) noexcept {
     }
     case co::SdoKind::kDownloadRequest: {
       const bool size_given = (frame.data[0] & 0x01U) != 0;
-      const std::uint32_t abort = sdo_write(req.index, req.subindex, req.size, size_given, req.value, now_ns);
+      const std::uint32_t abort =
+          sdo_write(req.index, req.subindex, req.size, size_given, req.value, now_ns);
       if (abort != 0) {
         send_sdo_abort(req.index, req.subindex, abort, now_ns);
         return;
       }
       can_frame f{};
-      co::encode(co::Sdo{config_.node_id, co::SdoKind::kDownloadResponse, req.index, req.subindex, 0, 0}, f);
+      co::encode(
+          co::Sdo{config_.node_id, co::SdoKind::kDownloadResponse, req.index, req.subindex, 0, 0},
+          f);
       send(f, now_ns);
       after_write(req.index, req.subindex, now_ns);  // side effects after the confirmation
       return;
     }
-    case co::SdoKind::kAbortByClient: return;  // expedited only: nothing in progress
+    case co::SdoKind::kAbortByClient:
+      return;  // expedited only: nothing in progress
     default:
       send_sdo_abort(req.index, req.subindex, co::kSdoAbortCommand, now_ns);
       return;
   }
 }
 
-std::uint32_t Drive::sdo_write(std::uint16_t index, std::uint8_t sub, std::uint8_t size, bool size_given,
-                               std::uint32_t value, std::int64_t now_ns) noexcept {
+std::uint32_t Drive::sdo_write(std::uint16_t index, std::uint8_t sub, std::uint8_t size,
+                               bool size_given, std::uint32_t value, std::int64_t now_ns) noexcept {
   OdEntry* e = od_.find(index, sub);
   if (e == nullptr) return od_.has_index(index) ? co::kSdoAbortNoSubindex : co::kSdoAbortNoObject;
   if (e->access == Access::kReadOnly) return co::kSdoAbortReadOnly;
@@ -429,8 +474,8 @@ std::uint32_t Drive::sdo_write(std::uint16_t index, std::uint8_t sub, std::uint8
       rpdo_pending_ = true;
       pending_cw_ = latched_cw_;
       pending_target_ = static_cast<std::int32_t>(value);
-      pending_record_ = TargetRecord{config_.node_id, sync_count_ + 1, -1, now_ns, latched_cw_,
-                                     pending_target_, false};
+      pending_record_ = TargetRecord{config_.node_id, sync_count_ + 1, -1,   now_ns,
+                                     latched_cw_,     pending_target_, false};
     }
   }
   e->value = value;
@@ -438,23 +483,34 @@ std::uint32_t Drive::sdo_write(std::uint16_t index, std::uint8_t sub, std::uint8
 }
 
 std::uint32_t Drive::check_write(const OdEntry& e, std::uint32_t value) const noexcept {
-  const bool enabled = power_ == PowerState::kOperationEnabled || power_ == PowerState::kQuickStopActive;
+  const bool enabled =
+      power_ == PowerState::kOperationEnabled || power_ == PowerState::kQuickStopActive;
   const auto as_i8 = static_cast<std::int8_t>(value & 0xFF);
   const auto as_i16 = static_cast<std::int16_t>(value & 0xFFFF);
   switch (e.index) {
     case od::kSyncCobId:
-      return (value & 0x7FF) == co::kCobSync && (value & 0x40000000U) == 0 ? 0 : co::kSdoAbortInvalidValue;
+      return (value & 0x7FF) == co::kCobSync && (value & 0x40000000U) == 0
+                 ? 0
+                 : co::kSdoAbortInvalidValue;
     case od::kSyncCounterOverflow:
       if (od_.u32(od::kCommunicationCyclePeriod, 0) != 0) return co::kSdoAbortDeviceState;
       return value == 0 || (value >= 2 && value <= 240) ? 0 : co::kSdoAbortInvalidValue;
-    case od::kErrorBehaviour: return value <= 2 ? 0 : co::kSdoAbortInvalidValue;
+    case od::kErrorBehaviour:
+      return value <= 2 ? 0 : co::kSdoAbortInvalidValue;
     case od::kConsumerHeartbeatTime:
       return (value & 0xFF000000U) == 0 ? 0 : co::kSdoAbortInvalidValue;
-    case od::kAbortConnectionOption: return as_i16 >= 0 && as_i16 <= 3 ? 0 : co::kSdoAbortInvalidValue;
+    case od::kAbortConnectionOption:
+      return as_i16 >= 0 && as_i16 <= 3 ? 0 : co::kSdoAbortInvalidValue;
     case od::kQuickStopOption:
       switch (as_i16) {
-        case 0: case 1: case 2: case 5: case 6: return 0;
-        default: return co::kSdoAbortInvalidValue;
+        case 0:
+        case 1:
+        case 2:
+        case 5:
+        case 6:
+          return 0;
+        default:
+          return co::kSdoAbortInvalidValue;
       }
     case od::kModesOfOperation:
       if (enabled) return co::kSdoAbortDeviceState;
@@ -463,7 +519,8 @@ std::uint32_t Drive::check_write(const OdEntry& e, std::uint32_t value) const no
       if (enabled) return co::kSdoAbortDeviceState;
       if (e.subindex == 1) return value >= 1 ? 0 : co::kSdoAbortValueTooLow;
       return as_i8 >= -6 && as_i8 <= -1 ? 0 : co::kSdoAbortInvalidValue;
-    default: break;
+    default:
+      break;
   }
   if (is_pdo_communication(e.index) || is_pdo_mapping(e.index)) {
     if (nmt_ == NmtState::kOperational) return co::kSdoAbortDeviceState;
@@ -472,7 +529,8 @@ std::uint32_t Drive::check_write(const OdEntry& e, std::uint32_t value) const no
       return (value & 0x7FF) == (e.default_value & 0x7FF) ? 0 : co::kSdoAbortInvalidValue;
     }
     if (is_pdo_communication(e.index) && e.subindex == 2) {
-      if (e.index == od::kRpdo1Communication) return value <= 240 || value >= 254 ? 0 : co::kSdoAbortInvalidValue;
+      if (e.index == od::kRpdo1Communication)
+        return value <= 240 || value >= 254 ? 0 : co::kSdoAbortInvalidValue;
       return value >= 1 && value <= 240 ? 0 : co::kSdoAbortInvalidValue;
     }
     // Mapping: the fixed default only (disable with sub0 = 0, re-enable with sub0 = 2).
@@ -493,13 +551,20 @@ void Drive::after_write(std::uint16_t index, std::uint8_t sub, std::int64_t now_
       }
       break;
     }
-    case od::kConsumerHeartbeatTime: load_consumers(); break;
+    case od::kConsumerHeartbeatTime:
+      load_consumers();
+      break;
     case od::kModesOfOperation:
       od_.set(od::kModesOfOperationDisplay, 0, od_.u32(od::kModesOfOperation, 0));
       break;
-    case od::kTpdo1Communication: if (sub == 2) tpdo1_countdown_ = 1; break;
-    case od::kTpdo2Communication: if (sub == 2) tpdo2_countdown_ = 1; break;
-    default: break;
+    case od::kTpdo1Communication:
+      if (sub == 2) tpdo1_countdown_ = 1;
+      break;
+    case od::kTpdo2Communication:
+      if (sub == 2) tpdo2_countdown_ = 1;
+      break;
+    default:
+      break;
   }
 }
 
@@ -546,30 +611,40 @@ void Drive::apply_controlword(std::uint16_t cw, std::int64_t now_ns) noexcept {
       if (cmd == Command::kShutdown) set_power(PowerState::kReadyToSwitchOn, now_ns);  // 2
       break;
     case PowerState::kReadyToSwitchOn:
-      if (cmd == Command::kSwitchOn) set_power(PowerState::kSwitchedOn, now_ns);  // 3
-      else if (cmd == Command::kEnableOperation) set_power(PowerState::kOperationEnabled, now_ns);  // 3+4
+      if (cmd == Command::kSwitchOn)
+        set_power(PowerState::kSwitchedOn, now_ns);  // 3
+      else if (cmd == Command::kEnableOperation)
+        set_power(PowerState::kOperationEnabled, now_ns);  // 3+4
       else if (cmd == Command::kDisableVoltage || cmd == Command::kQuickStop)
         set_power(PowerState::kSwitchOnDisabled, now_ns);  // 7
       break;
     case PowerState::kSwitchedOn:
-      if (cmd == Command::kEnableOperation) set_power(PowerState::kOperationEnabled, now_ns);  // 4
-      else if (cmd == Command::kShutdown) set_power(PowerState::kReadyToSwitchOn, now_ns);  // 6
+      if (cmd == Command::kEnableOperation)
+        set_power(PowerState::kOperationEnabled, now_ns);  // 4
+      else if (cmd == Command::kShutdown)
+        set_power(PowerState::kReadyToSwitchOn, now_ns);  // 6
       else if (cmd == Command::kDisableVoltage || cmd == Command::kQuickStop)
         set_power(PowerState::kSwitchOnDisabled, now_ns);  // 10
       break;
     case PowerState::kOperationEnabled:
-      if (cmd == Command::kSwitchOn) set_power(PowerState::kSwitchedOn, now_ns);  // 5
-      else if (cmd == Command::kShutdown) set_power(PowerState::kReadyToSwitchOn, now_ns);  // 8
-      else if (cmd == Command::kDisableVoltage) set_power(PowerState::kSwitchOnDisabled, now_ns);  // 9
+      if (cmd == Command::kSwitchOn)
+        set_power(PowerState::kSwitchedOn, now_ns);  // 5
+      else if (cmd == Command::kShutdown)
+        set_power(PowerState::kReadyToSwitchOn, now_ns);  // 8
+      else if (cmd == Command::kDisableVoltage)
+        set_power(PowerState::kSwitchOnDisabled, now_ns);  // 9
       else if (cmd == Command::kQuickStop)  // 11 (option 0: disable drive function at once)
-        set_power(qs_option == 0 ? PowerState::kSwitchOnDisabled : PowerState::kQuickStopActive, now_ns);
+        set_power(qs_option == 0 ? PowerState::kSwitchOnDisabled : PowerState::kQuickStopActive,
+                  now_ns);
       break;
     case PowerState::kQuickStopActive:
-      if (cmd == Command::kDisableVoltage) set_power(PowerState::kSwitchOnDisabled, now_ns);  // 12
+      if (cmd == Command::kDisableVoltage)
+        set_power(PowerState::kSwitchOnDisabled, now_ns);  // 12
       else if (cmd == Command::kEnableOperation && qs_option >= 5)
         set_power(PowerState::kOperationEnabled, now_ns);  // 16
       break;
-    default: break;
+    default:
+      break;
   }
 }
 
@@ -592,14 +667,17 @@ void Drive::enter_fault(std::uint16_t code, std::int64_t now_ns) noexcept {
 }
 
 void Drive::communication_error(std::uint16_t code, std::int64_t now_ns) noexcept {
-  od_.set(od::kErrorRegister, 0, od_.u32(od::kErrorRegister, 0) | 0x11U);  // generic + communication
-  const bool faults = power_ == PowerState::kOperationEnabled && od_.i32(od::kAbortConnectionOption, 0) == 1;
+  od_.set(od::kErrorRegister, 0,
+          od_.u32(od::kErrorRegister, 0) | 0x11U);  // generic + communication
+  const bool faults =
+      power_ == PowerState::kOperationEnabled && od_.i32(od::kAbortConnectionOption, 0) == 1;
   if (!faults) send_emcy(code, now_ns);  // otherwise enter_fault() sends it
   connection_lost(code, now_ns);
 }
 
 void Drive::communication_recovered(std::int64_t now_ns) noexcept {
-  if (power_ == PowerState::kFault || power_ == PowerState::kFaultReactionActive) return;  // until fault reset
+  if (power_ == PowerState::kFault || power_ == PowerState::kFaultReactionActive)
+    return;  // until fault reset
   for (const Consumer& c : consumers_) {
     if (c.timed_out) return;
   }
@@ -611,14 +689,20 @@ void Drive::communication_recovered(std::int64_t now_ns) noexcept {
 void Drive::connection_lost(std::uint16_t code, std::int64_t now_ns) noexcept {
   if (power_ != PowerState::kOperationEnabled) return;  // 0x6007 acts on a powered drive
   switch (od_.i32(od::kAbortConnectionOption, 0)) {
-    case 1: enter_fault(code, now_ns); break;
-    case 2: set_power(PowerState::kSwitchOnDisabled, now_ns); break;
+    case 1:
+      enter_fault(code, now_ns);
+      break;
+    case 2:
+      set_power(PowerState::kSwitchOnDisabled, now_ns);
+      break;
     case 3: {
       const auto qs_option = od_.i32(od::kQuickStopOption, 0);
-      set_power(qs_option == 0 ? PowerState::kSwitchOnDisabled : PowerState::kQuickStopActive, now_ns);
+      set_power(qs_option == 0 ? PowerState::kSwitchOnDisabled : PowerState::kQuickStopActive,
+                now_ns);
       break;
     }
-    default: break;
+    default:
+      break;
   }
 }
 
@@ -642,7 +726,8 @@ double Drive::demand_at(std::int64_t t_ns) const noexcept {
 }
 
 double Drive::demand_velocity_at(std::int64_t t_ns) const noexcept {
-  if (ramp_len_ns_ <= 0 || t_ns < ramp_start_ns_ || t_ns >= ramp_start_ns_ + ramp_len_ns_) return 0.0;
+  if (ramp_len_ns_ <= 0 || t_ns < ramp_start_ns_ || t_ns >= ramp_start_ns_ + ramp_len_ns_)
+    return 0.0;
   return (ramp_to_ - ramp_from_) * 1e9 / static_cast<double>(ramp_len_ns_);
 }
 
@@ -703,7 +788,8 @@ void Drive::check_following_error(std::int64_t now_ns) noexcept {
     return;
   }
   if (fe_since_ns_ < 0) fe_since_ns_ = now_ns;
-  const auto timeout_ns = static_cast<std::int64_t>(od_.u32(od::kFollowingErrorTimeout, 0)) * kNsPerMs;
+  const auto timeout_ns =
+      static_cast<std::int64_t>(od_.u32(od::kFollowingErrorTimeout, 0)) * kNsPerMs;
   if (now_ns - fe_since_ns_ >= timeout_ns) {
     following_error_ = true;
     enter_fault(co::kEmcyFollowingError, now_ns);
@@ -731,7 +817,8 @@ void Drive::on_tick(std::int64_t now_ns) noexcept {
   if (period_ms > 0 && now_ns >= next_heartbeat_ns_) {
     if (!inj_no_heartbeat_) send_heartbeat(now_ns);
     next_heartbeat_ns_ += period_ms * kNsPerMs;
-    if (next_heartbeat_ns_ <= now_ns) next_heartbeat_ns_ = now_ns + period_ms * kNsPerMs;  // re-phase
+    if (next_heartbeat_ns_ <= now_ns)
+      next_heartbeat_ns_ = now_ns + period_ms * kNsPerMs;  // re-phase
   }
 
   for (Consumer& c : consumers_) {
@@ -741,9 +828,14 @@ void Drive::on_tick(std::int64_t now_ns) noexcept {
       c.active = false;  // restarts with the next heartbeat
       communication_error(co::kEmcyHeartbeat, now_ns);
       switch (od_.u32(od::kErrorBehaviour, 1)) {
-        case 0: if (nmt_ == NmtState::kOperational) set_nmt(NmtState::kPreOperational, now_ns); break;
-        case 2: set_nmt(NmtState::kStopped, now_ns); break;
-        default: break;
+        case 0:
+          if (nmt_ == NmtState::kOperational) set_nmt(NmtState::kPreOperational, now_ns);
+          break;
+        case 2:
+          set_nmt(NmtState::kStopped, now_ns);
+          break;
+        default:
+          break;
       }
     }
   }
@@ -773,9 +865,12 @@ std::int64_t Drive::next_deadline_ns() const noexcept {
   if (cycle_us > 0 && last_sync_ns_ >= 0 && !sync_timed_out_ && nmt_ == NmtState::kOperational)
     t = std::min(t, last_sync_ns_ + cycle_us * 1500 + 1);
   if (fe_since_ns_ >= 0)
-    t = std::min(t, fe_since_ns_ + static_cast<std::int64_t>(od_.u32(od::kFollowingErrorTimeout, 0)) * kNsPerMs);
+    t = std::min(t,
+                 fe_since_ns_ +
+                     static_cast<std::int64_t>(od_.u32(od::kFollowingErrorTimeout, 0)) * kNsPerMs);
   // Motor still moving or a ramp in progress: keep the model (and FE supervision) ticking.
-  if (!motor_.at_rest() || power_ == PowerState::kFaultReactionActive || power_ == PowerState::kQuickStopActive ||
+  if (!motor_.at_rest() || power_ == PowerState::kFaultReactionActive ||
+      power_ == PowerState::kQuickStopActive ||
       (ramp_len_ns_ > 0 && motor_time_ns_ < ramp_start_ns_ + ramp_len_ns_))
     t = std::min(t, motor_time_ns_ + kNsPerMs);
   return t;
@@ -810,7 +905,8 @@ void Drive::inject(const Injection& injection, std::int64_t now_ns) noexcept {
     online_ = false;
     booted_ = false;
     dropped_out_ = true;
-    dropout_until_ns_ = o->off_ms == 0 ? 0 : now_ns + static_cast<std::int64_t>(o->off_ms) * kNsPerMs;
+    dropout_until_ns_ =
+        o->off_ms == 0 ? 0 : now_ns + static_cast<std::int64_t>(o->off_ms) * kNsPerMs;
     tx_count_ = 0;
     rpdo_pending_ = false;
   } else if (std::holds_alternative<ClearInjections>(injection)) {
@@ -872,8 +968,8 @@ void Drive::send_sdo_abort(std::uint16_t index, std::uint8_t sub, std::uint32_t 
 }
 
 void Drive::send_tpdos(std::int64_t now_ns) noexcept {
-  if ((od_.u32(od::kTpdo1Communication, 1) & kPdoInvalid) == 0 && od_.u32(od::kTpdo1Mapping, 0) != 0 &&
-      --tpdo1_countdown_ == 0) {
+  if ((od_.u32(od::kTpdo1Communication, 1) & kPdoInvalid) == 0 &&
+      od_.u32(od::kTpdo1Mapping, 0) != 0 && --tpdo1_countdown_ == 0) {
     tpdo1_countdown_ = od_.u32(od::kTpdo1Communication, 2);
     can_frame f{};
     co::encode(co::Tpdo1{config_.node_id, statusword(), position_actual_counts()}, f);
@@ -881,11 +977,12 @@ void Drive::send_tpdos(std::int64_t now_ns) noexcept {
     send(f, now_ns);
     ++counters_.tpdos_sent;
   }
-  if ((od_.u32(od::kTpdo2Communication, 1) & kPdoInvalid) == 0 && od_.u32(od::kTpdo2Mapping, 0) != 0 &&
-      --tpdo2_countdown_ == 0) {
+  if ((od_.u32(od::kTpdo2Communication, 1) & kPdoInvalid) == 0 &&
+      od_.u32(od::kTpdo2Mapping, 0) != 0 && --tpdo2_countdown_ == 0) {
     tpdo2_countdown_ = od_.u32(od::kTpdo2Communication, 2);
     can_frame f{};
-    co::encode(co::Tpdo2{config_.node_id, velocity_actual_counts_per_s(), following_error_counts()}, f);
+    co::encode(co::Tpdo2{config_.node_id, velocity_actual_counts_per_s(), following_error_counts()},
+               f);
     if (inj_malformed_) f.len = co::kTpdo2Length - 1;
     send(f, now_ns);
     ++counters_.tpdos_sent;
@@ -928,8 +1025,11 @@ std::uint16_t Drive::statusword() const noexcept {
     case PowerState::kSwitchedOn:
     case PowerState::kOperationEnabled:
     case PowerState::kQuickStopActive:
-    case PowerState::kFaultReactionActive: sw |= cia402::kSwVoltageEnabled; break;
-    default: break;
+    case PowerState::kFaultReactionActive:
+      sw |= cia402::kSwVoltageEnabled;
+      break;
+    default:
+      break;
   }
   sw |= cia402::kSwRemote;
   if (follows_target()) sw |= cia402::kSwFollowingTarget;
@@ -947,7 +1047,8 @@ std::int32_t Drive::velocity_actual_counts_per_s() const noexcept {
 
 std::int32_t Drive::following_error_counts() const noexcept {
   if (power_ != PowerState::kOperationEnabled) return 0;
-  return static_cast<std::int32_t>(std::llround(demand_at(motor_time_ns_) - motor_.position_counts()));
+  return static_cast<std::int32_t>(
+      std::llround(demand_at(motor_time_ns_) - motor_.position_counts()));
 }
 
 std::uint16_t Drive::error_code() const noexcept {

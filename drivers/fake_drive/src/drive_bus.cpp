@@ -33,10 +33,14 @@ std::int64_t monotonic_ns() noexcept {
 
 const char* nmt_name(NmtState s) noexcept {
   switch (s) {
-    case NmtState::kBootUp: return "initialising";
-    case NmtState::kStopped: return "stopped";
-    case NmtState::kOperational: return "operational";
-    case NmtState::kPreOperational: return "pre-operational";
+    case NmtState::kBootUp:
+      return "initialising";
+    case NmtState::kStopped:
+      return "stopped";
+    case NmtState::kOperational:
+      return "operational";
+    case NmtState::kPreOperational:
+      return "pre-operational";
   }
   return "?";
 }
@@ -64,17 +68,21 @@ struct DriveBus::Impl {
 };
 
 DriveBus::DriveBus(std::string interface_name, std::vector<std::uint8_t> nodes, BusOptions options)
-    : interface_(std::move(interface_name)), nodes_(std::move(nodes)), options_(std::move(options)) {
+    : interface_(std::move(interface_name)),
+      nodes_(std::move(nodes)),
+      options_(std::move(options)) {
   if (interface_.empty()) throw std::invalid_argument("no CAN interface given");
   if (nodes_.empty()) throw std::invalid_argument("no node IDs given");
   for (std::size_t i = 0; i < nodes_.size(); ++i) {
     if (!canopen::valid_node_id(nodes_[i]))
       throw std::invalid_argument("node ID " + std::to_string(nodes_[i]) + " is outside 1..127");
     for (std::size_t j = 0; j < i; ++j) {
-      if (nodes_[j] == nodes_[i]) throw std::invalid_argument("node ID " + std::to_string(nodes_[i]) + " given twice");
+      if (nodes_[j] == nodes_[i])
+        throw std::invalid_argument("node ID " + std::to_string(nodes_[i]) + " given twice");
     }
   }
-  if (!options_.initial_positions_counts.empty() && options_.initial_positions_counts.size() != nodes_.size())
+  if (!options_.initial_positions_counts.empty() &&
+      options_.initial_positions_counts.size() != nodes_.size())
     throw std::invalid_argument(std::to_string(options_.initial_positions_counts.size()) +
                                 " initial positions for " + std::to_string(nodes_.size()) +
                                 " nodes: give one per node or none");
@@ -83,7 +91,9 @@ DriveBus::DriveBus(std::string interface_name, std::vector<std::uint8_t> nodes, 
   validate(check);
 }
 
-DriveBus::~DriveBus() { stop(); }
+DriveBus::~DriveBus() {
+  stop();
+}
 
 void DriveBus::start() {
   if (running_.load()) return;
@@ -92,7 +102,8 @@ void DriveBus::start() {
   for (std::size_t i = 0; i < nodes_.size(); ++i) {
     DriveConfig c = options_.drive;
     c.node_id = nodes_[i];
-    if (!options_.initial_positions_counts.empty()) c.initial_position_counts = options_.initial_positions_counts[i];
+    if (!options_.initial_positions_counts.empty())
+      c.initial_position_counts = options_.initial_positions_counts[i];
     impl->drives.emplace_back(c);
   }
   impl->targets.resize(nodes_.size());
@@ -113,7 +124,8 @@ void DriveBus::start() {
       throw std::invalid_argument("control socket path '" + path + "' is longer than " +
                                   std::to_string(sizeof addr.sun_path - 1) + " characters");
     impl->control_fd = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
-    if (impl->control_fd < 0) throw std::system_error(errno, std::generic_category(), "control socket");
+    if (impl->control_fd < 0)
+      throw std::system_error(errno, std::generic_category(), "control socket");
     struct stat st {};
     if (::lstat(path.c_str(), &st) == 0 && S_ISSOCK(st.st_mode)) ::unlink(path.c_str());  // stale
     addr.sun_family = AF_UNIX;
@@ -126,7 +138,8 @@ void DriveBus::start() {
     if (impl->log == nullptr)
       throw std::system_error(errno, std::generic_category(),
                               "open target log '" + options_.target_log_path + "'");
-    std::fprintf(impl->log, "node,sync_count,sync_counter,rx_time_ns,controlword,target_counts,superseded\n");
+    std::fprintf(impl->log,
+                 "node,sync_count,sync_counter,rx_time_ns,controlword,target_counts,superseded\n");
     std::fflush(impl->log);
   }
 
@@ -186,9 +199,10 @@ std::string DriveBus::status_line(std::size_t i) const {
                 " vel=%" PRId32 " error=0x%04X syncs=%" PRIu64 " rpdos=%" PRIu64 " tpdos=%" PRIu64,
                 d.node_id(), d.online() ? "online" : "offline", nmt_name(d.nmt_state()),
                 static_cast<int>(cia402::to_string(d.power_state()).size()),
-                cia402::to_string(d.power_state()).data(), d.statusword(), d.position_actual_counts(),
-                d.latched_target_counts(), d.velocity_actual_counts_per_s(), d.error_code(),
-                d.sync_count(), d.counters().rpdos, d.counters().tpdos_sent);
+                cia402::to_string(d.power_state()).data(), d.statusword(),
+                d.position_actual_counts(), d.latched_target_counts(),
+                d.velocity_actual_counts_per_s(), d.error_code(), d.sync_count(),
+                d.counters().rpdos, d.counters().tpdos_sent);
   return buf;
 }
 
@@ -207,7 +221,8 @@ std::string DriveBus::command(std::string_view line) {
       return out;
     }
     inject(c.node, c.injection);
-    return "ok " + describe(c.injection) + " on " + (c.node == 0 ? std::string("all nodes") : "node " + std::to_string(c.node));
+    return "ok " + describe(c.injection) + " on " +
+           (c.node == 0 ? std::string("all nodes") : "node " + std::to_string(c.node));
   } catch (const std::exception& e) {
     return std::string("error: ") + e.what();
   }
@@ -249,7 +264,8 @@ std::uint64_t DriveBus::tx_dropped() const {
 
 void DriveBus::run() noexcept {
   Impl& m = *impl_;
-  pollfd fds[3] = {{m.endpoint->fd(), POLLIN, 0}, {m.wake_fd, POLLIN, 0}, {m.control_fd, POLLIN, 0}};
+  pollfd fds[3] = {
+      {m.endpoint->fd(), POLLIN, 0}, {m.wake_fd, POLLIN, 0}, {m.control_fd, POLLIN, 0}};
   const nfds_t nfds = m.control_fd >= 0 ? 3 : 2;
   char buf[512];
   while (running_.load()) {
@@ -260,7 +276,8 @@ void DriveBus::run() noexcept {
     }
     const std::int64_t now0 = monotonic_ns();
     std::int64_t wait_ns = std::clamp<std::int64_t>(deadline - now0, 0, 100'000'000);
-    const timespec ts{static_cast<time_t>(wait_ns / 1'000'000'000), static_cast<long>(wait_ns % 1'000'000'000)};
+    const timespec ts{static_cast<time_t>(wait_ns / 1'000'000'000),
+                      static_cast<long>(wait_ns % 1'000'000'000)};
     const int rc = ::ppoll(fds, nfds, &ts, nullptr);
     if (rc < 0 && errno != EINTR) break;
     if ((fds[1].revents & POLLIN) != 0) {
@@ -289,8 +306,9 @@ void DriveBus::run() noexcept {
         while (d.pop_target_record(r)) {
           m.targets[i].push_back(r);
           if (m.log != nullptr) {
-            std::fprintf(m.log, "%u,%" PRIu64 ",%d,%" PRId64 ",0x%04X,%" PRId32 ",%d\n", r.node, r.sync_count,
-                         r.sync_counter, r.rx_time_ns, r.controlword, r.target_counts, r.superseded ? 1 : 0);
+            std::fprintf(m.log, "%u,%" PRIu64 ",%d,%" PRId64 ",0x%04X,%" PRId32 ",%d\n", r.node,
+                         r.sync_count, r.sync_counter, r.rx_time_ns, r.controlword, r.target_counts,
+                         r.superseded ? 1 : 0);
             logged = true;
           }
         }
@@ -301,11 +319,13 @@ void DriveBus::run() noexcept {
       for (;;) {
         sockaddr_un from{};
         socklen_t from_len = sizeof from;
-        const ssize_t n = ::recvfrom(m.control_fd, buf, sizeof buf - 1, 0, reinterpret_cast<sockaddr*>(&from), &from_len);
+        const ssize_t n = ::recvfrom(m.control_fd, buf, sizeof buf - 1, 0,
+                                     reinterpret_cast<sockaddr*>(&from), &from_len);
         if (n < 0) break;
         const std::string reply = command(std::string_view(buf, static_cast<std::size_t>(n)));
         if (from_len > sizeof(sa_family_t)) {
-          ::sendto(m.control_fd, reply.data(), reply.size(), MSG_DONTWAIT, reinterpret_cast<sockaddr*>(&from), from_len);
+          ::sendto(m.control_fd, reply.data(), reply.size(), MSG_DONTWAIT,
+                   reinterpret_cast<sockaddr*>(&from), from_len);
         }
       }
     }

@@ -9,8 +9,8 @@ namespace tau::fake {
 
 void validate(const MotorParams& p) {
   auto bad = [](const char* name, double v, const char* rule) {
-    throw std::invalid_argument(std::string("motor parameter '") + name + "' = " +
-                                std::to_string(v) + ": must be " + rule);
+    throw std::invalid_argument(std::string("motor parameter '") + name +
+                                "' = " + std::to_string(v) + ": must be " + rule);
   };
   if (!(p.position_gain_per_s > 0.0) || !std::isfinite(p.position_gain_per_s))
     bad("position_gain_per_s", p.position_gain_per_s, "> 0");
@@ -24,7 +24,8 @@ void validate(const MotorParams& p) {
     bad("max_step_ns", static_cast<double>(p.max_step_ns), "in 1..10000000");
   // Explicit Euler on the position loop is stable only for gain * step < 1.
   if (p.position_gain_per_s * static_cast<double>(p.max_step_ns) * 1e-9 >= 0.5)
-    bad("position_gain_per_s", p.position_gain_per_s, "< 0.5 / max_step (lower the gain or the step)");
+    bad("position_gain_per_s", p.position_gain_per_s,
+        "< 0.5 / max_step (lower the gain or the step)");
 }
 
 MotorModel::MotorModel(const MotorParams& params, double position_counts) noexcept

@@ -15,7 +15,8 @@ void ObjectDictionary::add(std::uint16_t index, std::uint8_t subindex, std::uint
   if (count_ == kCapacity)
     throw std::logic_error(std::string("object dictionary full at ") + name + ": raise kCapacity");
   if (size_bytes != 1 && size_bytes != 2 && size_bytes != 4)
-    throw std::logic_error(std::string("object dictionary: entry ") + name + " must be 1, 2 or 4 bytes");
+    throw std::logic_error(std::string("object dictionary: entry ") + name +
+                           " must be 1, 2 or 4 bytes");
   const std::uint32_t v = mask_to_size(default_value, size_bytes);
   entries_[count_++] = OdEntry{index, subindex, size_bytes, is_signed, access, v, v};
 }

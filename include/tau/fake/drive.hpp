@@ -50,13 +50,13 @@ struct DriveConfig {
   Identity identity{};
   MotorParams motor{};
   std::int32_t initial_position_counts = 0;
-  std::uint16_t heartbeat_period_ms = 0;           ///< 0x1017 default (0 = off)
-  std::uint8_t tpdo2_every_n_syncs = 10;           ///< 0x1801 sub2 default (1..240)
+  std::uint16_t heartbeat_period_ms = 0;                  ///< 0x1017 default (0 = off)
+  std::uint8_t tpdo2_every_n_syncs = 10;                  ///< 0x1801 sub2 default (1..240)
   std::uint32_t following_error_window_counts = 100'000;  ///< 0x6065 default
-  std::uint16_t following_error_timeout_ms = 10;   ///< 0x6066 default
-  std::int16_t abort_connection_option = 1;        ///< 0x6007 default (1 = fault)
-  std::int16_t quick_stop_option = 2;              ///< 0x605A default (2 = ramp, then disabled)
-  std::int64_t boot_delay_ns = 0;                  ///< power-on to boot-up message
+  std::uint16_t following_error_timeout_ms = 10;          ///< 0x6066 default
+  std::int16_t abort_connection_option = 1;               ///< 0x6007 default (1 = fault)
+  std::int16_t quick_stop_option = 2;  ///< 0x605A default (2 = ramp, then disabled)
+  std::int64_t boot_delay_ns = 0;      ///< power-on to boot-up message
 };
 
 /// Throws std::invalid_argument naming the field when the configuration is unusable.
@@ -122,7 +122,7 @@ struct DriveCounters {
   std::uint64_t emcys_sent = 0;
   std::uint64_t heartbeats_sent = 0;
   std::uint64_t boot_ups = 0;
-  std::uint64_t tx_dropped = 0;       ///< TX queue full
+  std::uint64_t tx_dropped = 0;  ///< TX queue full
   std::uint64_t target_log_dropped = 0;
 };
 
@@ -244,7 +244,6 @@ class Drive {
   // SYNC / PDO
   std::uint64_t sync_count_ = 0;
   std::int64_t last_sync_ns_ = -1;
-  std::int64_t prev_sync_interval_ns_ = 0;
   bool sync_timed_out_ = false;
   std::uint64_t tpdo1_countdown_ = 1;
   std::uint64_t tpdo2_countdown_ = 1;

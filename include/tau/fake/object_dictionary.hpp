@@ -53,7 +53,8 @@ class ObjectDictionary {
 };
 
 /// Masks a raw value to `size_bytes`.
-[[nodiscard]] constexpr std::uint32_t mask_to_size(std::uint32_t raw, std::uint8_t size_bytes) noexcept {
+[[nodiscard]] constexpr std::uint32_t mask_to_size(std::uint32_t raw,
+                                                   std::uint8_t size_bytes) noexcept {
   return size_bytes >= 4 ? raw : raw & ((1U << (8U * size_bytes)) - 1U);
 }
 

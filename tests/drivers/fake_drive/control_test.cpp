@@ -23,14 +23,22 @@ TEST(ControlCommand, ParsesEveryInjection) {
   EXPECT_EQ(c.node, 0);
   EXPECT_EQ(std::get<tau::fake::InjectFault>(c.injection).emcy_code, 0x1000);
   EXPECT_FALSE(std::get<tau::fake::InjectFault>(c.injection).latched);
-  EXPECT_TRUE(std::holds_alternative<tau::fake::StopHeartbeat>(parse_control_command("no-heartbeat 1").injection));
-  EXPECT_TRUE(std::holds_alternative<tau::fake::Silence>(parse_control_command("silence 1").injection));
-  EXPECT_TRUE(std::holds_alternative<tau::fake::IgnoreTarget>(parse_control_command(" ignore-target  3\n").injection));
-  EXPECT_EQ(std::get<tau::fake::DelayResponses>(parse_control_command("delay 1 25").injection).delay_ms, 25U);
-  EXPECT_TRUE(std::holds_alternative<tau::fake::SendMalformed>(parse_control_command("malformed 1").injection));
-  EXPECT_EQ(std::get<tau::fake::DropOut>(parse_control_command("dropout 1 500").injection).off_ms, 500U);
+  EXPECT_TRUE(std::holds_alternative<tau::fake::StopHeartbeat>(
+      parse_control_command("no-heartbeat 1").injection));
+  EXPECT_TRUE(
+      std::holds_alternative<tau::fake::Silence>(parse_control_command("silence 1").injection));
+  EXPECT_TRUE(std::holds_alternative<tau::fake::IgnoreTarget>(
+      parse_control_command(" ignore-target  3\n").injection));
+  EXPECT_EQ(
+      std::get<tau::fake::DelayResponses>(parse_control_command("delay 1 25").injection).delay_ms,
+      25U);
+  EXPECT_TRUE(std::holds_alternative<tau::fake::SendMalformed>(
+      parse_control_command("malformed 1").injection));
+  EXPECT_EQ(std::get<tau::fake::DropOut>(parse_control_command("dropout 1 500").injection).off_ms,
+            500U);
   EXPECT_EQ(std::get<tau::fake::DropOut>(parse_control_command("dropout 1").injection).off_ms, 0U);
-  EXPECT_TRUE(std::holds_alternative<tau::fake::ClearInjections>(parse_control_command("clear 127").injection));
+  EXPECT_TRUE(std::holds_alternative<tau::fake::ClearInjections>(
+      parse_control_command("clear 127").injection));
   EXPECT_EQ(parse_control_command("status").kind, ControlCommand::Kind::kStatus);
   EXPECT_EQ(parse_control_command("status 4").node, 4);
   EXPECT_EQ(parse_control_command("help").kind, ControlCommand::Kind::kHelp);
@@ -53,7 +61,8 @@ TEST(ControlCommand, RejectsBadInputWithAMessage) {
   EXPECT_EQ(message("delay 1"), "usage: delay NODE MS");
   EXPECT_EQ(message("delay 1 x"), "bad delay (ms) 'x': expected 0..60000");
   EXPECT_EQ(message("silence"), "usage: silence NODE");
-  EXPECT_EQ(message("fault 1 0x10 sticky"), "bad word 'sticky': usage: fault NODE [CODE] [latched]");
+  EXPECT_EQ(message("fault 1 0x10 sticky"),
+            "bad word 'sticky': usage: fault NODE [CODE] [latched]");
 }
 
 TEST(ControlCommand, DescribesInjections) {

@@ -98,7 +98,9 @@ class FakeDriveTest : public ::testing::Test {
     EXPECT_TRUE(co::decode(out[0], resp));
     return resp;
   }
-  co::Sdo read(std::uint16_t index, std::uint8_t sub) { return sdo(co::SdoKind::kUploadRequest, index, sub); }
+  co::Sdo read(std::uint16_t index, std::uint8_t sub) {
+    return sdo(co::SdoKind::kUploadRequest, index, sub);
+  }
   co::Sdo write(std::uint16_t index, std::uint8_t sub, std::uint8_t size, std::uint32_t value) {
     return sdo(co::SdoKind::kDownloadRequest, index, sub, size, value);
   }
@@ -256,7 +258,8 @@ TEST_F(FakeDriveTest, HeartbeatProducerKeepsItsPeriod) {
   drain();
   const std::vector<can_frame> first = [&] {
     can_frame f{};
-    co::encode(co::Sdo{kNode, co::SdoKind::kDownloadRequest, od::kProducerHeartbeatTime, 0, 2, 20}, f);
+    co::encode(co::Sdo{kNode, co::SdoKind::kDownloadRequest, od::kProducerHeartbeatTime, 0, 2, 20},
+               f);
     sut_.on_frame(f, now_);
     return drain();
   }();
@@ -272,7 +275,8 @@ TEST_F(FakeDriveTest, HeartbeatProducerKeepsItsPeriod) {
     }
   }
   ASSERT_EQ(times.size(), 10U);
-  for (std::size_t i = 0; i < times.size(); ++i) EXPECT_EQ(times[i], static_cast<std::int64_t>(i + 1) * 20 * kMs);
+  for (std::size_t i = 0; i < times.size(); ++i)
+    EXPECT_EQ(times[i], static_cast<std::int64_t>(i + 1) * 20 * kMs);
 }
 
 // ---- SDO server ------------------------------------------------------------------------------

@@ -1,13 +1,12 @@
 // The fake drive on a real vcan interface (through tools/vcan-run): the in-process DriveBus and
 // the tau-fake-drive executable, spoken to with raw frames through the master's endpoint/codec.
 #include <fcntl.h>
+#include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/socket.h>
 #include <sys/un.h>
 #include <sys/wait.h>
 #include <unistd.h>
-
-#include <gtest/gtest.h>
 
 #include <algorithm>
 #include <chrono>
@@ -45,7 +44,8 @@ std::string interface_name() {
 
 std::string temp_path(const std::string& name) {
   const char* dir = std::getenv("TMPDIR");
-  return std::string(dir != nullptr ? dir : "/tmp") + "/tau-fake-" + std::to_string(::getpid()) + "-" + name;
+  return std::string(dir != nullptr ? dir : "/tmp") + "/tau-fake-" + std::to_string(::getpid()) +
+         "-" + name;
 }
 
 struct Received {
@@ -69,7 +69,8 @@ class TestMaster {
   void send(const can_frame& f) { ASSERT_EQ(ep_.send(f), tau::can::TxStatus::kSent); }
 
   /// Next frame matching `pred` within `timeout`; other frames are kept in `seen`.
-  std::optional<Received> wait_for(const std::function<bool(const can_frame&)>& pred, milliseconds timeout) {
+  std::optional<Received> wait_for(const std::function<bool(const can_frame&)>& pred,
+                                   milliseconds timeout) {
     const Clock::time_point end = Clock::now() + timeout;
     for (;;) {
       tau::can::RxFrame rx{};
@@ -92,20 +93,22 @@ class TestMaster {
     const Clock::time_point end = Clock::now() + duration;
     while (Clock::now() < end) {
       tau::can::RxFrame rx{};
-      while (ep_.receive(rx) == tau::can::RxStatus::kData) out.push_back({rx.frame, Clock::now(), rx.timestamp_ns});
+      while (ep_.receive(rx) == tau::can::RxStatus::kData)
+        out.push_back({rx.frame, Clock::now(), rx.timestamp_ns});
       ep_.wait_readable(5);
     }
     return out;
   }
 
-  co::Sdo sdo(std::uint8_t node, co::SdoKind kind, std::uint16_t index, std::uint8_t sub, std::uint8_t size = 0,
-              std::uint32_t value = 0) {
+  co::Sdo sdo(std::uint8_t node, co::SdoKind kind, std::uint16_t index, std::uint8_t sub,
+              std::uint8_t size = 0, std::uint32_t value = 0) {
     can_frame f{};
     co::encode(co::Sdo{node, kind, index, sub, size, value}, f);
     send(f);
     const std::optional<Received> r = wait_for_id(co::kCobSdoResponseBase + node);
     co::Sdo resp{};
-    EXPECT_TRUE(r.has_value()) << "no SDO response from node " << int(node) << " for 0x" << std::hex << index;
+    EXPECT_TRUE(r.has_value()) << "no SDO response from node " << int(node) << " for 0x" << std::hex
+                               << index;
     if (r) {
       EXPECT_TRUE(co::decode(r->frame, resp));
     }
@@ -114,9 +117,11 @@ class TestMaster {
   co::Sdo read(std::uint8_t node, std::uint16_t index, std::uint8_t sub) {
     return sdo(node, co::SdoKind::kUploadRequest, index, sub);
   }
-  void write(std::uint8_t node, std::uint16_t index, std::uint8_t sub, std::uint8_t size, std::uint32_t value) {
+  void write(std::uint8_t node, std::uint16_t index, std::uint8_t sub, std::uint8_t size,
+             std::uint32_t value) {
     const co::Sdo r = sdo(node, co::SdoKind::kDownloadRequest, index, sub, size, value);
-    EXPECT_EQ(r.kind, co::SdoKind::kDownloadResponse) << std::hex << "write 0x" << index << " abort 0x" << r.value;
+    EXPECT_EQ(r.kind, co::SdoKind::kDownloadResponse)
+        << std::hex << "write 0x" << index << " abort 0x" << r.value;
   }
   void nmt(co::NmtCommand cmd, std::uint8_t node) {
     can_frame f{};
@@ -160,7 +165,8 @@ class FakeDriveVcan : public ::testing::Test {
     sut_.emplace(interface_name(), std::vector<std::uint8_t>{1, 2, 3}, options);
     sut_->start();
     for (std::uint8_t n = 1; n <= 3; ++n) {
-      ASSERT_TRUE(master_.wait_for([n](const can_frame& f) { return is_bootup(f, n); }, milliseconds(2000)))
+      ASSERT_TRUE(
+          master_.wait_for([n](const can_frame& f) { return is_bootup(f, n); }, milliseconds(2000)))
           << "no boot-up from node " << int(n);
     }
   }
@@ -205,7 +211,8 @@ TEST_F(FakeDriveVcan, NmtStartAndHeartbeatPeriod) {
   master_.write(1, od::kProducerHeartbeatTime, 0, 2, 50);
   master_.nmt(co::NmtCommand::kStart, 1);
   ASSERT_TRUE(master_.wait_for(
-      [](const can_frame& f) { return f.can_id == 0x701 && f.len == 1 && f.data[0] == 0x05; }, milliseconds(500)));
+      [](const can_frame& f) { return f.can_id == 0x701 && f.len == 1 && f.data[0] == 0x05; },
+      milliseconds(500)));
   std::vector<std::int64_t> times;  // kernel timestamps: immune to this thread's scheduling
   for (const Received& r : master_.collect(milliseconds(1000))) {
     if (r.frame.can_id == 0x701) {
@@ -217,7 +224,8 @@ TEST_F(FakeDriveVcan, NmtStartAndHeartbeatPeriod) {
   }
   ASSERT_GE(times.size(), 17U);
   ASSERT_LE(times.size(), 22U);
-  const double mean_ms = static_cast<double>(times.back() - times.front()) * 1e-6 / double(times.size() - 1);
+  const double mean_ms =
+      static_cast<double>(times.back() - times.front()) * 1e-6 / double(times.size() - 1);
   EXPECT_NEAR(mean_ms, 50.0, 5.0);
   EXPECT_EQ(sut_->snapshot(1).nmt, tau::fake::NmtState::kOperational);
   EXPECT_EQ(sut_->snapshot(2).nmt, tau::fake::NmtState::kPreOperational);
@@ -255,7 +263,8 @@ TEST_F(FakeDriveVcan, EnableAndFollowATargetWithTheTargetLog) {
   EXPECT_LT(t->position_actual, target);
   const std::vector<tau::fake::TargetRecord> log = sut_->targets(3);
   ASSERT_EQ(log.size(), 103U);
-  for (std::size_t i = 1; i < log.size(); ++i) EXPECT_EQ(log[i].sync_count, log[i - 1].sync_count + 1);
+  for (std::size_t i = 1; i < log.size(); ++i)
+    EXPECT_EQ(log[i].sync_count, log[i - 1].sync_count + 1);
   EXPECT_EQ(log.back().target_counts, target);
   sut_->stop();
   std::ifstream csv(options.target_log_path);
@@ -317,7 +326,8 @@ TEST_F(FakeDriveVcan, ControlSocketInjectsAFault) {
   // Drop out and come back: a new boot-up.
   EXPECT_EQ(ask("dropout 1 200").rfind("ok", 0), 0U);
   const Clock::time_point t0 = Clock::now();
-  ASSERT_TRUE(master_.wait_for([](const can_frame& f) { return is_bootup(f, 1); }, milliseconds(2000)));
+  ASSERT_TRUE(
+      master_.wait_for([](const can_frame& f) { return is_bootup(f, 1); }, milliseconds(2000)));
   EXPECT_GE(Clock::now() - t0, milliseconds(150));
   ::close(fd);
   ::unlink(my_path.c_str());
@@ -331,14 +341,16 @@ TEST_F(FakeDriveVcan, DelayNoHeartbeatAndMalformedThroughTheRunner) {
   co::encode(co::Sdo{1, co::SdoKind::kUploadRequest, od::kDeviceType, 0, 0, 0}, req);
   const Clock::time_point t0 = Clock::now();
   master_.send(req);
-  const std::optional<Received> late = master_.wait_for_id(co::kCobSdoResponseBase + 1, milliseconds(2000));
+  const std::optional<Received> late =
+      master_.wait_for_id(co::kCobSdoResponseBase + 1, milliseconds(2000));
   ASSERT_TRUE(late);
   EXPECT_GE(late->at - t0, milliseconds(95));
   sut_->inject(1, tau::fake::ClearInjections{});
   // Heartbeat stop: node 2 at 20 ms goes quiet.
   master_.write(2, od::kProducerHeartbeatTime, 0, 2, 20);
   auto count_hb = [](const std::vector<Received>& frames, canid_t id) {
-    return std::count_if(frames.begin(), frames.end(), [id](const Received& r) { return r.frame.can_id == id; });
+    return std::count_if(frames.begin(), frames.end(),
+                         [id](const Received& r) { return r.frame.can_id == id; });
   };
   EXPECT_GE(count_hb(master_.collect(milliseconds(300)), 0x702), 10);
   sut_->inject(2, tau::fake::StopHeartbeat{});
@@ -347,7 +359,9 @@ TEST_F(FakeDriveVcan, DelayNoHeartbeatAndMalformedThroughTheRunner) {
   // Malformed: a 2-byte heartbeat is what the master's codec must reject.
   sut_->inject(2, tau::fake::ClearInjections{});
   sut_->inject(2, tau::fake::SendMalformed{});
-  const std::optional<Received> bad = master_.wait_for_id(0x702, milliseconds(500));
+  // (a good heartbeat may still slip out between the two injections)
+  const std::optional<Received> bad = master_.wait_for(
+      [](const can_frame& f) { return f.can_id == 0x702 && f.len != 1; }, milliseconds(500));
   ASSERT_TRUE(bad);
   EXPECT_EQ(bad->frame.len, 2);
   co::Heartbeat hb{};
@@ -404,8 +418,8 @@ TEST(FakeDriveExecutable, HelpExitsZeroAndListsTheControlCommands) {
   ASSERT_TRUE(WIFEXITED(r.status));
   EXPECT_EQ(WEXITSTATUS(r.status), 0);
   EXPECT_NE(r.out.find("usage: tau-fake-drive --interface IFACE --nodes LIST"), std::string::npos);
-  for (const char* cmd : {"fault NODE", "no-heartbeat", "silence", "ignore-target", "delay NODE MS", "malformed",
-                          "dropout NODE", "clear NODE"}) {
+  for (const char* cmd : {"fault NODE", "no-heartbeat", "silence", "ignore-target", "delay NODE MS",
+                          "malformed", "dropout NODE", "clear NODE"}) {
     EXPECT_NE(r.out.find(cmd), std::string::npos) << cmd;
   }
 }
@@ -418,10 +432,14 @@ TEST(FakeDriveExecutable, BadOptionsFailWithOneClearLine) {
   const std::vector<Case> cases = {
       {{"--nodes", "1"}, "missing --interface"},
       {{"--interface", interface_name()}, "missing --nodes"},
-      {{"--interface", interface_name(), "--nodes", "0"}, "--nodes: '0' is not an integer in 1..127"},
-      {{"--interface", interface_name(), "--nodes", "1,128"}, "--nodes: '128' is not an integer in 1..127"},
-      {{"--interface", interface_name(), "--nodes", "1", "--frobnicate"}, "unknown option '--frobnicate'"},
-      {{"--interface", interface_name(), "--nodes", "1", "--inject", "fault 1 0x1FFFF"}, "bad EMCY code"},
+      {{"--interface", interface_name(), "--nodes", "0"},
+       "--nodes: '0' is not an integer in 1..127"},
+      {{"--interface", interface_name(), "--nodes", "1,128"},
+       "--nodes: '128' is not an integer in 1..127"},
+      {{"--interface", interface_name(), "--nodes", "1", "--frobnicate"},
+       "unknown option '--frobnicate'"},
+      {{"--interface", interface_name(), "--nodes", "1", "--inject", "fault 1 0x1FFFF"},
+       "bad EMCY code"},
       {{"--interface", "nosuchcan9", "--nodes", "1"}, "nosuchcan9"},
   };
   for (const Case& c : cases) {
@@ -437,27 +455,31 @@ TEST(FakeDriveExecutable, BadOptionsFailWithOneClearLine) {
 TEST(FakeDriveExecutable, RunsOnVcanAndStopsCleanlyOnSigterm) {
   TestMaster master;
   std::vector<Received> frames;
-  const ChildResult r = run_fake_drive(
-      {"--interface", interface_name(), "--nodes", "4,5", "--heartbeat-ms", "100", "--inject", "@0.3 fault 5 0x7300"},
-      [&](pid_t pid) {
-        ASSERT_TRUE(master.wait_for([](const can_frame& f) { return is_bootup(f, 4); }, milliseconds(3000)));
-        const co::Sdo id = master.read(5, od::kDeviceType, 0);
-        EXPECT_EQ(id.value, od::kDeviceTypeCia402Servo);
-        frames = master.collect(milliseconds(600));
-        ::kill(pid, SIGTERM);
-      });
+  const ChildResult r =
+      run_fake_drive({"--interface", interface_name(), "--nodes", "4,5", "--heartbeat-ms", "100",
+                      "--inject", "@0.3 fault 5 0x7300"},
+                     [&](pid_t pid) {
+                       ASSERT_TRUE(master.wait_for(
+                           [](const can_frame& f) { return is_bootup(f, 4); }, milliseconds(3000)));
+                       const co::Sdo id = master.read(5, od::kDeviceType, 0);
+                       EXPECT_EQ(id.value, od::kDeviceTypeCia402Servo);
+                       frames = master.collect(milliseconds(600));
+                       ::kill(pid, SIGTERM);
+                     });
   ASSERT_TRUE(WIFEXITED(r.status)) << r.err;
   EXPECT_EQ(WEXITSTATUS(r.status), 0) << r.err;
   EXPECT_NE(r.err.find("stopped"), std::string::npos) << r.err;
-  int heartbeats4 = 0;
+  std::vector<std::int64_t> heartbeats4;  // kernel timestamps
   bool emcy5 = false;
   for (const Received& f : frames) {
-    if (f.frame.can_id == 0x704 && f.frame.data[0] == 0x7F) ++heartbeats4;
+    if (f.frame.can_id == 0x704 && f.frame.data[0] == 0x7F) heartbeats4.push_back(f.kernel_ns);
     co::Emcy e{};
     if (f.frame.can_id == 0x085 && co::decode(f.frame, e) && e.error_code == 0x7300) emcy5 = true;
   }
-  EXPECT_GE(heartbeats4, 4);
-  EXPECT_LE(heartbeats4, 7);
+  ASSERT_GE(heartbeats4.size(), 4U);
+  const double mean_ms = static_cast<double>(heartbeats4.back() - heartbeats4.front()) * 1e-6 /
+                         double(heartbeats4.size() - 1);
+  EXPECT_NEAR(mean_ms, 100.0, 15.0) << "--heartbeat-ms 100";
   EXPECT_TRUE(emcy5) << "the scheduled --inject fault was not seen";
 }
 
