@@ -651,6 +651,69 @@ TEST_F(FakeDriveTest, NoPdosOutsideOperational) {
   EXPECT_EQ(sut_.power_state(), PowerState::kSwitchOnDisabled) << "RPDO ignored in Pre-operational";
 }
 
+TEST_F(FakeDriveTest, CspJumpIsLimitedByVelocityAndAcceleration) {
+  write_ok(od::kFollowingErrorWindow, 0, 4, 0xFFFFFFFF);
+  enable_csp();
+  const tau::fake::MotorParams p{};
+  const std::int32_t p0 = sut_.position_actual_counts();
+  double v_prev = 0.0;
+  double v_peak = 0.0;
+  for (int i = 0; i < 300; ++i) {
+    cycle(0x000F, p0 + 1'000'000);
+    const double v = sut_.velocity_actual_counts_per_s();
+    EXPECT_LE(v, p.max_velocity_counts_per_s + 1.0);
+    EXPECT_LE(std::abs(v - v_prev), p.max_acceleration_counts_per_s2 * 1e-3 + 1.0);  // per 1 ms
+    v_peak = std::max(v_peak, v);
+    v_prev = v;
+  }
+  EXPECT_NEAR(v_peak, p.max_velocity_counts_per_s, 1.0) << "the limit is reached";
+  advance(500 * kMs);
+  EXPECT_NEAR(sut_.position_actual_counts(), p0 + 1'000'000, 1);
+  EXPECT_EQ(sut_.power_state(), PowerState::kOperationEnabled);
+}
+
+TEST_F(FakeDriveTest, DisabledTpdoAndUnmappedRpdoAreNotUsed) {
+  write_ok(od::kTpdo2Communication, 1, 4, 0x80000000U | (0x280U + kNode));
+  write_ok(od::kTpdo2Communication, 2, 1, 1);
+  EXPECT_EQ(write(od::kTpdo1Communication, 1, 4, 0x181).value, 0x06090030U) << "only 0x180+n";
+  enable_csp();
+  std::vector<can_frame> out;
+  for (int i = 0; i < 5; ++i) {
+    for (const can_frame& f : cycle(0x000F, 0)) out.push_back(f);
+  }
+  EXPECT_EQ(with_id(out, 0x180 + kNode).size(), 5U);
+  EXPECT_TRUE(with_id(out, 0x280 + kNode).empty());
+  nmt(co::NmtCommand::kEnterPreOperational);
+  write_ok(od::kRpdo1Mapping, 0, 1, 0);  // RPDO1 mapping disabled
+  nmt(co::NmtCommand::kStart);
+  cycle(0x0007, 0);
+  EXPECT_EQ(sut_.power_state(), PowerState::kOperationEnabled) << "RPDO without mapping ignored";
+}
+
+TEST_F(FakeDriveTest, NmtStopWhileEnabledAppliesTheAbortConnectionOption) {
+  enable_csp();
+  drain();
+  const std::vector<can_frame> out = nmt(co::NmtCommand::kStop);
+  EXPECT_EQ(emcy_codes(out), std::vector<std::uint16_t>{0x8100});
+  advance(10 * kMs);
+  EXPECT_EQ(sut_.power_state(), PowerState::kFault);
+  EXPECT_EQ(sut_.nmt_state(), NmtState::kStopped);
+}
+
+TEST_F(FakeDriveTest, HeartbeatLossWithErrorBehaviour2StopsTheNode) {
+  write_ok(od::kConsumerHeartbeatTime, 1, 4, (0x7FU << 16) | 100U);
+  write_ok(od::kErrorBehaviour, 1, 1, 2);
+  write_ok(od::kAbortConnectionOption, 0, 2, 3);  // quick stop
+  write_ok(od::kQuickStopOption, 0, 2, 6);        // and stay there
+  enable_csp();
+  can_frame hb{};
+  co::encode(co::Heartbeat{0x7F, NmtState::kOperational}, hb);
+  feed(hb);
+  advance(150 * kMs);
+  EXPECT_EQ(sut_.nmt_state(), NmtState::kStopped);
+  EXPECT_EQ(sut_.power_state(), PowerState::kQuickStopActive);
+}
+
 // ---- supervision -----------------------------------------------------------------------------
 
 TEST_F(FakeDriveTest, HeartbeatConsumerTimeoutFaultsAndDropsToPreOperational) {
