@@ -471,6 +471,46 @@ TEST(MasterOnVcan, KernelFilterKeepsForeignFramesOut) {
   EXPECT_GT(rig.out().bus.frames_received, 0U);
 }
 
+TEST(MasterOnVcan, BusOffAndAFullTxQueueAreSurfaced) {
+  Rig rig;
+  rig.start();
+  rig.run(3);
+  ASSERT_TRUE(rig.enable());
+  tau::can::EndpointConfig raw;
+  raw.interface = iface();
+  tau::can::Endpoint injector(raw);
+  can_frame e{};
+  e.can_id = CAN_ERR_FLAG | CAN_ERR_BUSOFF;  // as a controller driver reports it (canerrsim)
+  e.len = CAN_ERR_DLC;
+  ASSERT_EQ(injector.send(e), tau::can::TxStatus::kSent);
+  ASSERT_TRUE(rig.run_until([](const DriveStates& s) { return s.bus.fault; }, 10));
+  EXPECT_EQ(rig.out().bus.controller, tau::can::ControllerState::kBusOff);
+  for (const DriveState& d : rig.out().drives) EXPECT_NE(d.faults & kFaultBus, 0U);
+  e.can_id = CAN_ERR_FLAG | CAN_ERR_RESTARTED;
+  ASSERT_EQ(injector.send(e), tau::can::TxStatus::kSent);
+  ASSERT_TRUE(rig.run_until([](const DriveStates& s) { return s.bus.restarted; }, 10));
+  EXPECT_EQ(rig.out().bus.controller, tau::can::ControllerState::kErrorActive);
+  rig.master().fault_reset_all();
+  rig.run(3);
+  EXPECT_FALSE(rig.out().bus.fault);
+
+  // A plug qdisc holds every frame: the TX queue fills, sends fail without blocking, and after
+  // tx_drop_fault_threshold drops in a row the bus is in fault.
+  const std::string dev = iface();
+  if (std::system(("tc qdisc add dev " + dev + " root plug limit 400 2>/dev/null").c_str()) != 0) {
+    (void)std::system("insmod /usr/lib/uml/modules/$(uname -r)/kernel/net/sched/sch_plug.ko 2>/dev/null");
+    ASSERT_EQ(std::system(("tc qdisc add dev " + dev + " root plug limit 400").c_str()), 0);
+  }
+  const std::int64_t t0 = now_ns();
+  const bool faulted = rig.run_until([](const DriveStates& s) { return s.bus.fault; }, 50);
+  const std::int64_t dt = now_ns() - t0;
+  const DriveStates held = rig.out();
+  ASSERT_EQ(std::system(("tc qdisc del dev " + dev + " root").c_str()), 0);
+  ASSERT_TRUE(faulted);
+  EXPECT_GE(held.bus.tx_dropped + held.bus.tx_failures, 3U);
+  EXPECT_LT(dt, 50 * kPeriodNs);  // the cycle never blocked on the full queue
+}
+
 TEST(MasterOnVcan, DriveDropsOutAndComesBack) {
   Rig rig;
   rig.start();
