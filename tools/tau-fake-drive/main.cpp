@@ -101,8 +101,9 @@ std::vector<std::uint8_t> parse_nodes(std::string_view text) {
   while (pos <= text.size()) {
     const std::size_t comma = std::min(text.find(',', pos), text.size());
     const std::string_view item = text.substr(pos, comma - pos);
-    if (item.empty())
+    if (item.empty()) {
       die("--nodes: empty entry in '" + std::string(text) + "' (expected e.g. 1,2,3 or 1-3)");
+    }
     const std::size_t dash = item.find('-');
     if (dash == std::string_view::npos) {
       nodes.push_back(parse_int<std::uint8_t>("--nodes", item, 1, 127));
@@ -127,8 +128,9 @@ Scheduled parse_inject(std::string_view text) {
   std::string_view cmd = text;
   if (!cmd.empty() && cmd[0] == '@') {
     const std::size_t space = cmd.find(' ');
-    if (space == std::string_view::npos)
+    if (space == std::string_view::npos) {
       die("--inject: '" + std::string(text) + "': expected '@SECONDS COMMAND'");
+    }
     s.at_s = parse_double("--inject", cmd.substr(1, space - 1), 0.0, 86400.0);
     cmd = cmd.substr(space + 1);
   }
@@ -175,8 +177,9 @@ int main(int argc, char** argv) {
     }
     if (a == "-i" || a == "--interface") {
       interface = std::string(value());
-      if (interface.empty() || interface.size() >= 16)
+      if (interface.empty() || interface.size() >= 16) {
         die("--interface: '" + interface + "' is not an interface name");
+      }
     } else if (a == "-n" || a == "--nodes") {
       nodes = parse_nodes(value());
     } else if (a == "--heartbeat-ms") {
@@ -279,8 +282,9 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "tau-fake-drive: the bus loop stopped on a socket error\n");
       return 1;
     }
-    if (signal_number != 0)
+    if (signal_number != 0) {
       std::fprintf(stderr, "tau-fake-drive: %s, stopped\n", strsignal(signal_number));
+    }
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tau-fake-drive: %s\n", e.what());

@@ -14,12 +14,14 @@ std::vector<std::string_view> split(std::string_view line) {
   std::size_t i = 0;
   while (i < line.size()) {
     while (i < line.size() &&
-           (line[i] == ' ' || line[i] == '\t' || line[i] == '\n' || line[i] == '\r'))
+           (line[i] == ' ' || line[i] == '\t' || line[i] == '\n' || line[i] == '\r')) {
       ++i;
+    }
     const std::size_t start = i;
     while (i < line.size() &&
-           !(line[i] == ' ' || line[i] == '\t' || line[i] == '\n' || line[i] == '\r'))
+           !(line[i] == ' ' || line[i] == '\t' || line[i] == '\n' || line[i] == '\r')) {
       ++i;
+    }
     if (i > start) words.push_back(line.substr(start, i - start));
   }
   return words;
@@ -37,9 +39,10 @@ std::uint64_t parse_number(std::string_view word, const char* what, std::uint64_
   }
   std::uint64_t value = 0;
   const auto [ptr, ec] = std::from_chars(word.data(), word.data() + word.size(), value, base);
-  if (ec != std::errc{} || ptr != word.data() + word.size() || value > max)
+  if (ec != std::errc{} || ptr != word.data() + word.size() || value > max) {
     fail(std::string("bad ") + what + " '" + std::string(word) + "': expected 0.." +
          std::to_string(max));
+  }
   return value;
 }
 
@@ -142,12 +145,14 @@ std::string describe(const Injection& injection) {
   if (std::holds_alternative<StopHeartbeat>(injection)) return "no-heartbeat";
   if (std::holds_alternative<Silence>(injection)) return "silence";
   if (std::holds_alternative<IgnoreTarget>(injection)) return "ignore-target";
-  if (const auto* d = std::get_if<DelayResponses>(&injection))
+  if (const auto* d = std::get_if<DelayResponses>(&injection)) {
     return "delay " + std::to_string(d->delay_ms) + " ms";
+  }
   if (std::holds_alternative<SendMalformed>(injection)) return "malformed";
-  if (const auto* o = std::get_if<DropOut>(&injection))
+  if (const auto* o = std::get_if<DropOut>(&injection)) {
     return o->off_ms == 0 ? std::string("dropout until clear")
                           : "dropout " + std::to_string(o->off_ms) + " ms";
+  }
   return "clear";
 }
 

@@ -68,12 +68,14 @@ bool is_pdo_communication(std::uint16_t index) noexcept {
 }  // namespace
 
 void validate(const DriveConfig& c) {
-  if (!co::valid_node_id(c.node_id))
+  if (!co::valid_node_id(c.node_id)) {
     throw std::invalid_argument("node ID " + std::to_string(c.node_id) + " is outside 1..127");
+  }
   validate(c.motor);
-  if (c.tpdo2_every_n_syncs < 1 || c.tpdo2_every_n_syncs > 240)
+  if (c.tpdo2_every_n_syncs < 1 || c.tpdo2_every_n_syncs > 240) {
     throw std::invalid_argument("TPDO2 rate 'every " + std::to_string(c.tpdo2_every_n_syncs) +
                                 " SYNCs' is outside 1..240");
+  }
   switch (c.abort_connection_option) {
     case 0:
     case 1:
@@ -120,8 +122,9 @@ void Drive::build_od() {
   od_.add(od::kEmcyCobId, 0, 4, false, ro, co::kCobEmcyBase + n);
   od_.add(od::kConsumerHeartbeatTime, 0, 1, false, ro,
           static_cast<std::uint32_t>(consumers_.size()));
-  for (std::uint8_t s = 1; s <= consumers_.size(); ++s)
-    od_.add(od::kConsumerHeartbeatTime, s, 4, false, rw, 0);
+  for (std::size_t s = 1; s <= consumers_.size(); ++s) {
+    od_.add(od::kConsumerHeartbeatTime, static_cast<std::uint8_t>(s), 4, false, rw, 0);
+  }
   od_.add(od::kProducerHeartbeatTime, 0, 2, false, rw, config_.heartbeat_period_ms);
   od_.add(od::kIdentity, 0, 1, false, ro, 4);
   od_.add(od::kIdentity, 1, 4, false, ro, config_.identity.vendor_id);
@@ -185,7 +188,6 @@ void Drive::power_on(std::int64_t now_ns) noexcept {
   tx_count_ = 0;
   boot_at_ns_ = now_ns + config_.boot_delay_ns;
   motor_time_ns_ = now_ns;
-  prev_cw_ = 0;
   latched_cw_ = 0;
   following_error_ = false;
   fe_since_ns_ = -1;
@@ -225,7 +227,6 @@ void Drive::reset_node(std::int64_t now_ns) noexcept {
   advance_motor(now_ns);
   od_.reset_all();
   load_consumers();
-  prev_cw_ = 0;
   latched_cw_ = 0;
   following_error_ = false;
   fault_latched_ = false;
@@ -238,8 +239,9 @@ void Drive::reset_node(std::int64_t now_ns) noexcept {
 
 void Drive::set_nmt(NmtState state, std::int64_t now_ns) noexcept {
   if (state == nmt_) return;
-  if (state == NmtState::kStopped && power_ == PowerState::kOperationEnabled)
+  if (state == NmtState::kStopped && power_ == PowerState::kOperationEnabled) {
     connection_lost(kEmcyNmtStop, now_ns);
+  }
   nmt_ = state;
   if (state != NmtState::kOperational) rpdo_pending_ = false;
 }
@@ -529,8 +531,9 @@ std::uint32_t Drive::check_write(const OdEntry& e, std::uint32_t value) const no
       return (value & 0x7FF) == (e.default_value & 0x7FF) ? 0 : co::kSdoAbortInvalidValue;
     }
     if (is_pdo_communication(e.index) && e.subindex == 2) {
-      if (e.index == od::kRpdo1Communication)
+      if (e.index == od::kRpdo1Communication) {
         return value <= 240 || value >= 254 ? 0 : co::kSdoAbortInvalidValue;
+      }
       return value >= 1 && value <= 240 ? 0 : co::kSdoAbortInvalidValue;
     }
     // Mapping: the fixed default only (disable with sub0 = 0, re-enable with sub0 = 2).
@@ -569,9 +572,9 @@ void Drive::after_write(std::uint16_t index, std::uint8_t sub, std::int64_t now_
 }
 
 void Drive::load_consumers() noexcept {
-  for (std::uint8_t s = 1; s <= consumers_.size(); ++s) {
-    const std::uint32_t v = od_.u32(od::kConsumerHeartbeatTime, s);
-    Consumer& c = consumers_[s - 1U];
+  for (std::size_t s = 1; s <= consumers_.size(); ++s) {
+    const std::uint32_t v = od_.u32(od::kConsumerHeartbeatTime, static_cast<std::uint8_t>(s));
+    Consumer& c = consumers_[s - 1];
     c = Consumer{};
     c.node = static_cast<std::uint8_t>((v >> 16) & 0xFF);
     c.timeout_ms = v & 0xFFFF;
@@ -588,8 +591,7 @@ void Drive::refresh_process_objects() noexcept {
 // ---- CiA 402 --------------------------------------------------------------------------------
 
 void Drive::apply_controlword(std::uint16_t cw, std::int64_t now_ns) noexcept {
-  const bool edge = cia402::fault_reset_edge(prev_cw_, cw);
-  prev_cw_ = cw;
+  const bool edge = cia402::fault_reset_edge(latched_cw_, cw);  // against the last applied one
   latched_cw_ = cw;
   od_.set(od::kControlword, 0, cw);
   if (power_ == PowerState::kFault) {
@@ -611,37 +613,41 @@ void Drive::apply_controlword(std::uint16_t cw, std::int64_t now_ns) noexcept {
       if (cmd == Command::kShutdown) set_power(PowerState::kReadyToSwitchOn, now_ns);  // 2
       break;
     case PowerState::kReadyToSwitchOn:
-      if (cmd == Command::kSwitchOn)
+      if (cmd == Command::kSwitchOn) {
         set_power(PowerState::kSwitchedOn, now_ns);  // 3
-      else if (cmd == Command::kEnableOperation)
+      } else if (cmd == Command::kEnableOperation) {
         set_power(PowerState::kOperationEnabled, now_ns);  // 3+4
-      else if (cmd == Command::kDisableVoltage || cmd == Command::kQuickStop)
+      } else if (cmd == Command::kDisableVoltage || cmd == Command::kQuickStop) {
         set_power(PowerState::kSwitchOnDisabled, now_ns);  // 7
+      }
       break;
     case PowerState::kSwitchedOn:
-      if (cmd == Command::kEnableOperation)
+      if (cmd == Command::kEnableOperation) {
         set_power(PowerState::kOperationEnabled, now_ns);  // 4
-      else if (cmd == Command::kShutdown)
+      } else if (cmd == Command::kShutdown) {
         set_power(PowerState::kReadyToSwitchOn, now_ns);  // 6
-      else if (cmd == Command::kDisableVoltage || cmd == Command::kQuickStop)
+      } else if (cmd == Command::kDisableVoltage || cmd == Command::kQuickStop) {
         set_power(PowerState::kSwitchOnDisabled, now_ns);  // 10
+      }
       break;
     case PowerState::kOperationEnabled:
-      if (cmd == Command::kSwitchOn)
+      if (cmd == Command::kSwitchOn) {
         set_power(PowerState::kSwitchedOn, now_ns);  // 5
-      else if (cmd == Command::kShutdown)
+      } else if (cmd == Command::kShutdown) {
         set_power(PowerState::kReadyToSwitchOn, now_ns);  // 8
-      else if (cmd == Command::kDisableVoltage)
+      } else if (cmd == Command::kDisableVoltage) {
         set_power(PowerState::kSwitchOnDisabled, now_ns);  // 9
-      else if (cmd == Command::kQuickStop)  // 11 (option 0: disable drive function at once)
+      } else if (cmd == Command::kQuickStop) {  // 11 (option 0: disable drive function at once)
         set_power(qs_option == 0 ? PowerState::kSwitchOnDisabled : PowerState::kQuickStopActive,
                   now_ns);
+      }
       break;
     case PowerState::kQuickStopActive:
-      if (cmd == Command::kDisableVoltage)
+      if (cmd == Command::kDisableVoltage) {
         set_power(PowerState::kSwitchOnDisabled, now_ns);  // 12
-      else if (cmd == Command::kEnableOperation && qs_option >= 5)
+      } else if (cmd == Command::kEnableOperation && qs_option >= 5) {
         set_power(PowerState::kOperationEnabled, now_ns);  // 16
+      }
       break;
     default:
       break;
@@ -676,8 +682,9 @@ void Drive::communication_error(std::uint16_t code, std::int64_t now_ns) noexcep
 }
 
 void Drive::communication_recovered(std::int64_t now_ns) noexcept {
-  if (power_ == PowerState::kFault || power_ == PowerState::kFaultReactionActive)
+  if (power_ == PowerState::kFault || power_ == PowerState::kFaultReactionActive) {
     return;  // until fault reset
+  }
   for (const Consumer& c : consumers_) {
     if (c.timed_out) return;
   }
@@ -726,8 +733,9 @@ double Drive::demand_at(std::int64_t t_ns) const noexcept {
 }
 
 double Drive::demand_velocity_at(std::int64_t t_ns) const noexcept {
-  if (ramp_len_ns_ <= 0 || t_ns < ramp_start_ns_ || t_ns >= ramp_start_ns_ + ramp_len_ns_)
+  if (ramp_len_ns_ <= 0 || t_ns < ramp_start_ns_ || t_ns >= ramp_start_ns_ + ramp_len_ns_) {
     return 0.0;
+  }
   return (ramp_to_ - ramp_from_) * 1e9 / static_cast<double>(ramp_len_ns_);
 }
 
@@ -817,8 +825,9 @@ void Drive::on_tick(std::int64_t now_ns) noexcept {
   if (period_ms > 0 && now_ns >= next_heartbeat_ns_) {
     if (!inj_no_heartbeat_) send_heartbeat(now_ns);
     next_heartbeat_ns_ += period_ms * kNsPerMs;
-    if (next_heartbeat_ns_ <= now_ns)
+    if (next_heartbeat_ns_ <= now_ns) {
       next_heartbeat_ns_ = now_ns + period_ms * kNsPerMs;  // re-phase
+    }
   }
 
   for (Consumer& c : consumers_) {
@@ -858,21 +867,25 @@ std::int64_t Drive::next_deadline_ns() const noexcept {
   if (!booted_) return std::min(t, boot_at_ns_);
   if (od_.u32(od::kProducerHeartbeatTime, 0) > 0) t = std::min(t, next_heartbeat_ns_);
   for (const Consumer& c : consumers_) {
-    if (c.active && !c.timed_out)
+    if (c.active && !c.timed_out) {
       t = std::min(t, c.last_ns + static_cast<std::int64_t>(c.timeout_ms) * kNsPerMs + 1);
+    }
   }
   const auto cycle_us = static_cast<std::int64_t>(od_.u32(od::kCommunicationCyclePeriod, 0));
-  if (cycle_us > 0 && last_sync_ns_ >= 0 && !sync_timed_out_ && nmt_ == NmtState::kOperational)
+  if (cycle_us > 0 && last_sync_ns_ >= 0 && !sync_timed_out_ && nmt_ == NmtState::kOperational) {
     t = std::min(t, last_sync_ns_ + cycle_us * 1500 + 1);
-  if (fe_since_ns_ >= 0)
+  }
+  if (fe_since_ns_ >= 0) {
     t = std::min(t,
                  fe_since_ns_ +
                      static_cast<std::int64_t>(od_.u32(od::kFollowingErrorTimeout, 0)) * kNsPerMs);
+  }
   // Motor still moving or a ramp in progress: keep the model (and FE supervision) ticking.
   if (!motor_.at_rest() || power_ == PowerState::kFaultReactionActive ||
       power_ == PowerState::kQuickStopActive ||
-      (ramp_len_ns_ > 0 && motor_time_ns_ < ramp_start_ns_ + ramp_len_ns_))
+      (ramp_len_ns_ > 0 && motor_time_ns_ < ramp_start_ns_ + ramp_len_ns_)) {
     t = std::min(t, motor_time_ns_ + kNsPerMs);
+  }
   return t;
 }
 

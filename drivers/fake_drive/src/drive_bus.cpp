@@ -74,18 +74,21 @@ DriveBus::DriveBus(std::string interface_name, std::vector<std::uint8_t> nodes, 
   if (interface_.empty()) throw std::invalid_argument("no CAN interface given");
   if (nodes_.empty()) throw std::invalid_argument("no node IDs given");
   for (std::size_t i = 0; i < nodes_.size(); ++i) {
-    if (!canopen::valid_node_id(nodes_[i]))
+    if (!canopen::valid_node_id(nodes_[i])) {
       throw std::invalid_argument("node ID " + std::to_string(nodes_[i]) + " is outside 1..127");
+    }
     for (std::size_t j = 0; j < i; ++j) {
-      if (nodes_[j] == nodes_[i])
+      if (nodes_[j] == nodes_[i]) {
         throw std::invalid_argument("node ID " + std::to_string(nodes_[i]) + " given twice");
+      }
     }
   }
   if (!options_.initial_positions_counts.empty() &&
-      options_.initial_positions_counts.size() != nodes_.size())
+      options_.initial_positions_counts.size() != nodes_.size()) {
     throw std::invalid_argument(std::to_string(options_.initial_positions_counts.size()) +
                                 " initial positions for " + std::to_string(nodes_.size()) +
                                 " nodes: give one per node or none");
+  }
   DriveConfig check = options_.drive;
   check.node_id = nodes_.front();
   validate(check);
@@ -102,8 +105,9 @@ void DriveBus::start() {
   for (std::size_t i = 0; i < nodes_.size(); ++i) {
     DriveConfig c = options_.drive;
     c.node_id = nodes_[i];
-    if (!options_.initial_positions_counts.empty())
+    if (!options_.initial_positions_counts.empty()) {
       c.initial_position_counts = options_.initial_positions_counts[i];
+    }
     impl->drives.emplace_back(c);
   }
   impl->targets.resize(nodes_.size());
@@ -120,24 +124,28 @@ void DriveBus::start() {
   if (!options_.control_socket_path.empty()) {
     const std::string& path = options_.control_socket_path;
     sockaddr_un addr{};
-    if (path.size() >= sizeof addr.sun_path)
+    if (path.size() >= sizeof addr.sun_path) {
       throw std::invalid_argument("control socket path '" + path + "' is longer than " +
                                   std::to_string(sizeof addr.sun_path - 1) + " characters");
+    }
     impl->control_fd = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
-    if (impl->control_fd < 0)
+    if (impl->control_fd < 0) {
       throw std::system_error(errno, std::generic_category(), "control socket");
+    }
     struct stat st {};
     if (::lstat(path.c_str(), &st) == 0 && S_ISSOCK(st.st_mode)) ::unlink(path.c_str());  // stale
     addr.sun_family = AF_UNIX;
     std::memcpy(addr.sun_path, path.c_str(), path.size() + 1);
-    if (::bind(impl->control_fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0)
+    if (::bind(impl->control_fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
       throw std::system_error(errno, std::generic_category(), "bind control socket '" + path + "'");
+    }
   }
   if (!options_.target_log_path.empty()) {
     impl->log = std::fopen(options_.target_log_path.c_str(), "w");
-    if (impl->log == nullptr)
+    if (impl->log == nullptr) {
       throw std::system_error(errno, std::generic_category(),
                               "open target log '" + options_.target_log_path + "'");
+    }
     std::fprintf(impl->log,
                  "node,sync_count,sync_counter,rx_time_ns,controlword,target_counts,superseded\n");
     std::fflush(impl->log);
@@ -163,8 +171,9 @@ void DriveBus::stop() noexcept {
   if (thread_.joinable()) thread_.join();
   std::lock_guard<std::mutex> lock(mutex_);
   if (impl_) {
-    if (!options_.control_socket_path.empty() && impl_->control_fd >= 0)
+    if (!options_.control_socket_path.empty() && impl_->control_fd >= 0) {
       ::unlink(options_.control_socket_path.c_str());
+    }
     impl_->close_all();
   }
 }

@@ -12,20 +12,27 @@ void validate(const MotorParams& p) {
     throw std::invalid_argument(std::string("motor parameter '") + name +
                                 "' = " + std::to_string(v) + ": must be " + rule);
   };
-  if (!(p.position_gain_per_s > 0.0) || !std::isfinite(p.position_gain_per_s))
+  if (!(p.position_gain_per_s > 0.0) || !std::isfinite(p.position_gain_per_s)) {
     bad("position_gain_per_s", p.position_gain_per_s, "> 0");
-  if (!(p.velocity_feedforward >= 0.0 && p.velocity_feedforward <= 1.0))
+  }
+  if (!(p.velocity_feedforward >= 0.0 && p.velocity_feedforward <= 1.0)) {
     bad("velocity_feedforward", p.velocity_feedforward, "in 0..1");
-  if (!(p.max_velocity_counts_per_s > 0.0) || !std::isfinite(p.max_velocity_counts_per_s))
+  }
+  if (!(p.max_velocity_counts_per_s > 0.0) || !std::isfinite(p.max_velocity_counts_per_s)) {
     bad("max_velocity_counts_per_s", p.max_velocity_counts_per_s, "> 0");
-  if (!(p.max_acceleration_counts_per_s2 > 0.0) || !std::isfinite(p.max_acceleration_counts_per_s2))
+  }
+  if (!(p.max_acceleration_counts_per_s2 > 0.0) ||
+      !std::isfinite(p.max_acceleration_counts_per_s2)) {
     bad("max_acceleration_counts_per_s2", p.max_acceleration_counts_per_s2, "> 0");
-  if (p.max_step_ns <= 0 || p.max_step_ns > 10'000'000)
+  }
+  if (p.max_step_ns <= 0 || p.max_step_ns > 10'000'000) {
     bad("max_step_ns", static_cast<double>(p.max_step_ns), "in 1..10000000");
+  }
   // Explicit Euler on the position loop is stable only for gain * step < 1.
-  if (p.position_gain_per_s * static_cast<double>(p.max_step_ns) * 1e-9 >= 0.5)
+  if (p.position_gain_per_s * static_cast<double>(p.max_step_ns) * 1e-9 >= 0.5) {
     bad("position_gain_per_s", p.position_gain_per_s,
         "< 0.5 / max_step (lower the gain or the step)");
+  }
 }
 
 MotorModel::MotorModel(const MotorParams& params, double position_counts) noexcept

@@ -10,13 +10,16 @@ void ObjectDictionary::add(std::uint16_t index, std::uint8_t subindex, std::uint
                            bool is_signed, Access access, std::uint32_t default_value) {
   char name[24];
   std::snprintf(name, sizeof name, "0x%04X sub %u", index, subindex);
-  if (find(index, subindex) != nullptr)
+  if (find(index, subindex) != nullptr) {
     throw std::logic_error(std::string("object dictionary: duplicate entry ") + name);
-  if (count_ == kCapacity)
+  }
+  if (count_ == kCapacity) {
     throw std::logic_error(std::string("object dictionary full at ") + name + ": raise kCapacity");
-  if (size_bytes != 1 && size_bytes != 2 && size_bytes != 4)
+  }
+  if (size_bytes != 1 && size_bytes != 2 && size_bytes != 4) {
     throw std::logic_error(std::string("object dictionary: entry ") + name +
                            " must be 1, 2 or 4 bytes");
+  }
   const std::uint32_t v = mask_to_size(default_value, size_bytes);
   entries_[count_++] = OdEntry{index, subindex, size_bytes, is_signed, access, v, v};
 }
@@ -65,8 +68,9 @@ void ObjectDictionary::set(std::uint16_t index, std::uint8_t subindex, std::uint
 
 void ObjectDictionary::reset_communication() noexcept {
   for (std::size_t i = 0; i < count_; ++i) {
-    if (entries_[i].index >= 0x1000 && entries_[i].index <= 0x1FFF)
+    if (entries_[i].index >= 0x1000 && entries_[i].index <= 0x1FFF) {
       entries_[i].value = entries_[i].default_value;
+    }
   }
 }
 

@@ -255,7 +255,6 @@ class Drive {
 
   // CiA 402
   std::uint16_t latched_cw_ = 0;
-  std::uint16_t prev_cw_ = 0;
   std::int32_t latched_target_ = 0;
   double ramp_from_ = 0.0;
   double ramp_to_ = 0.0;
@@ -282,7 +281,6 @@ class Drive {
   std::array<TargetRecord, kTargetLogCapacity> target_log_{};
   std::size_t log_head_ = 0;
   std::size_t log_count_ = 0;
-  std::uint64_t log_written_ = 0;
 
   DriveCounters counters_{};
 };
