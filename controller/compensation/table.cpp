@@ -78,11 +78,12 @@ bool locate(const Axis& a, double x, std::uint32_t& cell, double& t) noexcept {
   const double u = (x - a.origin) / a.step;
   const double last = static_cast<double>(a.count) - 2.0;  // last non-ghost node
   if (!(u >= 1.0 - kIndexSlack && u <= last + kIndexSlack)) return false;  // also catches NaN
-  double fl = std::floor(u);
-  if (fl < 1.0) fl = 1.0;
-  if (fl > last - 1.0) fl = last - 1.0;
-  cell = static_cast<std::uint32_t>(fl);
-  t = u - fl;
+  // u >= 1 - slack here, so truncation is floor for u >= 1 and clamps the slack below 1.
+  std::uint32_t c = u < 1.0 ? 1U : static_cast<std::uint32_t>(u);
+  const auto last_cell = static_cast<std::uint32_t>(a.count - 3);
+  if (c > last_cell) c = last_cell;
+  cell = c;
+  t = u - static_cast<double>(c);
   return true;
 }
 
@@ -233,19 +234,25 @@ LookupResult Table::lookup(const Eigen::Vector3d& tcp_m, Eigen::Vector3d& value)
   catmull_rom_weights(tr, wr);
   catmull_rom_weights(tp, wp);
   catmull_rom_weights(tz, wz);
+  // Stencil origin and strides (z fastest, then r, then phi), 3 values per node.
+  const std::size_t stride_r = kComponents * axes_[2].count;
+  const std::size_t stride_p = stride_r * axes_[0].count;
+  const double* base = nodes_.data() + kComponents * index(cr - 1, cp - 1, cz - 1);
   double a0 = 0.0;
   double a1 = 0.0;
   double a2 = 0.0;
   for (int a = 0; a < 4; ++a) {
+    const double* pa = base + a * stride_p;
     for (int b = 0; b < 4; ++b) {
+      const double* p = pa + b * stride_r;
+      // Along z first (12 contiguous values), then weight by the (phi, r) factor.
+      const double s0 = wz[0] * p[0] + wz[1] * p[3] + wz[2] * p[6] + wz[3] * p[9];
+      const double s1 = wz[0] * p[1] + wz[1] * p[4] + wz[2] * p[7] + wz[3] * p[10];
+      const double s2 = wz[0] * p[2] + wz[1] * p[5] + wz[2] * p[8] + wz[3] * p[11];
       const double wab = wp[a] * wr[b];
-      const double* p = nodes_.data() + kComponents * index(cr - 1 + b, cp - 1 + a, cz - 1);
-      for (int c = 0; c < 4; ++c) {
-        const double w = wab * wz[c];
-        a0 += w * p[3 * c];
-        a1 += w * p[3 * c + 1];
-        a2 += w * p[3 * c + 2];
-      }
+      a0 += wab * s0;
+      a1 += wab * s1;
+      a2 += wab * s2;
     }
   }
   value = Eigen::Vector3d(a0, a1, a2);

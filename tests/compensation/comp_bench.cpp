@@ -1,0 +1,149 @@
+// Benchmarks of the compensation path: table lookup, the compensated inverse (nominal IK +
+// lookup) against an exact full-model inverse per call, and the table build.
+#include <benchmark/benchmark.h>
+
+#include <vector>
+
+#include "tau/calib/calibration.hpp"
+#include "tau/comp/compensation.hpp"
+#include "tau/kin/kinematics.hpp"
+
+namespace {
+
+namespace kin = tau::kin;
+namespace comp = tau::comp;
+
+const kin::Geometry& real_robot() {
+  static const kin::Geometry g = [] {
+    kin::Geometry r = kin::reference_geometry();
+    tau::calib::randomize_errors(r, 0.5e-3, 0.5e-3, 2);
+    return r;
+  }();
+  return g;
+}
+
+const comp::Table& full_table() {
+  static const comp::Table t = comp::build_table(real_robot());
+  return t;
+}
+
+const std::vector<kin::Vec3>& targets() {
+  static const std::vector<kin::Vec3> p = tau::calib::random_workspace_points(real_robot(), 4096, 5);
+  return p;
+}
+
+void BM_TableLookup(benchmark::State& state) {
+  const comp::Table& t = full_table();
+  const auto& p = targets();
+  std::size_t i = 0;
+  Eigen::Vector3d d;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(t.lookup(p[i++ & 4095], d));
+    benchmark::DoNotOptimize(d);
+  }
+  state.counters["table_MB"] = static_cast<double>(t.payload_bytes()) / 1e6;
+}
+BENCHMARK(BM_TableLookup);
+
+// Along a trajectory (what the loop does: successive targets 1 mm apart), the stencil stays
+// in cache; the random case above measures cold lookups all over the 14 MB table.
+const std::vector<kin::Vec3>& path() {
+  static const std::vector<kin::Vec3> p = [] {
+    std::vector<kin::Vec3> out;
+    for (int i = 0; i < 4096; ++i) {
+      const double s = i / 4096.0;
+      out.push_back(kin::Workspace::to_cartesian(1.25 + 0.2 * s, -1.0 + 2.0 * s, -0.15 + 0.3 * s));
+    }
+    return out;
+  }();
+  return p;
+}
+
+void BM_TableLookupPath(benchmark::State& state) {
+  const comp::Table& t = full_table();
+  const auto& p = path();
+  std::size_t i = 0;
+  Eigen::Vector3d d;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(t.lookup(p[i++ & 4095], d));
+    benchmark::DoNotOptimize(d);
+  }
+}
+BENCHMARK(BM_TableLookupPath);
+
+void BM_CompensatedIkPath(benchmark::State& state) {
+  const comp::Table& t = full_table();
+  const auto& p = path();
+  std::size_t i = 0;
+  kin::Vec3 theta;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(comp::compensated_ik(t, real_robot(), p[i++ & 4095], theta));
+    benchmark::DoNotOptimize(theta);
+  }
+}
+BENCHMARK(BM_CompensatedIkPath);
+
+void BM_NominalIk(benchmark::State& state) {
+  const auto& p = targets();
+  std::size_t i = 0;
+  for (auto _ : state) benchmark::DoNotOptimize(kin::nominal_ik(real_robot(), p[i++ & 4095]));
+}
+BENCHMARK(BM_NominalIk);
+
+void BM_CompensatedIk(benchmark::State& state) {
+  const comp::Table& t = full_table();
+  const auto& p = targets();
+  std::size_t i = 0;
+  kin::Vec3 theta;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(comp::compensated_ik(t, real_robot(), p[i++ & 4095], theta));
+    benchmark::DoNotOptimize(theta);
+  }
+}
+BENCHMARK(BM_CompensatedIk);
+
+// The exact alternative the table replaces: Newton on theta over the full-model FK.
+void BM_ExactFullModelIk(benchmark::State& state) {
+  const auto& p = targets();
+  std::size_t i = 0;
+  kin::Vec3 theta;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(comp::exact_ik(real_robot(), p[i++ & 4095], theta));
+    benchmark::DoNotOptimize(theta);
+  }
+}
+BENCHMARK(BM_ExactFullModelIk);
+
+void BM_KinFullIk(benchmark::State& state) {
+  const auto& p = targets();
+  std::size_t i = 0;
+  for (auto _ : state) benchmark::DoNotOptimize(kin::full_ik(real_robot(), p[i++ & 4095]));
+}
+BENCHMARK(BM_KinFullIk);
+
+void BM_FirstOrderCorrection(benchmark::State& state) {
+  const auto& p = targets();
+  std::size_t i = 0;
+  kin::Vec3 d;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(comp::first_order_correction(real_robot(), p[i++ & 4095], d));
+    benchmark::DoNotOptimize(d);
+  }
+}
+BENCHMARK(BM_FirstOrderCorrection);
+
+// The whole default table on both cores (the limit: 60 s on this machine).
+void BM_TableBuild(benchmark::State& state) {
+  std::size_t nodes = 0;
+  std::size_t bytes = 0;
+  for (auto _ : state) {
+    const comp::Table t = comp::build_table(real_robot(), comp::kDefaultSpacingM, 2);
+    nodes = t.node_count();
+    bytes = t.payload_bytes();
+  }
+  state.counters["nodes"] = static_cast<double>(nodes);
+  state.counters["table_MB"] = static_cast<double>(bytes) / 1e6;
+}
+BENCHMARK(BM_TableBuild)->Unit(benchmark::kSecond)->Iterations(1)->UseRealTime();
+
+}  // namespace
