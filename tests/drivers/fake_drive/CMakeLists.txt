@@ -5,3 +5,5 @@ tau_add_vcan_test(fake_drive_vcan_test SOURCES fake_drive_vcan_test.cpp
                   LIBS tau::fake_drive tau::socketcan TIMEOUT 120)
 target_compile_definitions(fake_drive_vcan_test PRIVATE TAU_FAKE_DRIVE_EXE="$<TARGET_FILE:tau-fake-drive>")
 add_dependencies(fake_drive_vcan_test tau-fake-drive)
+
+tau_add_benchmark(fake_drive_bench SOURCES fake_drive_bench.cpp LIBS tau::fake_drive)
