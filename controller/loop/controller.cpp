@@ -123,7 +123,7 @@ const char* Controller::check_move(const Vec3& goal, const motion::PathLimits& l
 void Controller::handle(const Command& cmd, const DriveFeedback& fb) noexcept {
   (void)fb;
   last_seq_ = cmd.seq;
-  const double t = static_cast<double>(now_ns_ - move_start_ns_) * 1e-9;
+  const double t = move_time_s();
   switch (cmd.kind) {
     case CommandKind::kEnable:
       if (mode_ == Mode::kFault) return reply(cmd.seq, false, "fault latched: send FAULT_RESET first");
@@ -159,7 +159,7 @@ void Controller::handle(const Command& cmd, const DriveFeedback& fb) noexcept {
         return reply(cmd.seq, false, "move could not be planned");
       }
       mode_ = Mode::kMoving;
-      move_start_ns_ = now_ns_;
+      move_start_cycle_ = cycle_;
       return reply(cmd.seq, true, "");
     }
     case CommandKind::kStop:
@@ -173,6 +173,12 @@ void Controller::handle(const Command& cmd, const DriveFeedback& fb) noexcept {
       return reply(cmd.seq, true, "");
   }
   reply(cmd.seq, false, "unknown command");
+}
+
+double Controller::move_time_s() const noexcept {
+  // Path time advances one period per cycle, not with the wall clock: after an overrun the
+  // path is late, never a jump of the setpoints.
+  return static_cast<double>(cycle_ - move_start_cycle_) * config_.period_s;
 }
 
 void Controller::step(std::int64_t now_ns, DriveBus& bus) noexcept {
@@ -226,7 +232,7 @@ void Controller::step(std::int64_t now_ns, DriveBus& bus) noexcept {
     case Mode::kMoving:
     case Mode::kStopping: {
       request_.enable = true;
-      const double t = static_cast<double>(now_ns - move_start_ns_) * 1e-9;
+      const double t = move_time_s();
       const Vec3 tcp = move_.position(t);
       Vec3 theta;
       if (!joints_for(tcp, theta)) {

@@ -175,6 +175,10 @@ ServiceConfig parse_config(std::string_view text, const std::string& source_name
   r.integer("can", "drive_consumer_timeout_ms", c.drive_consumer_timeout_ms, 10, 60000);
   r.integer("can", "sdo_timeout_ms", c.sdo_timeout_ms, 10, 10000);
   r.integer("can", "boot_timeout_ms", c.boot_timeout_ms, 100, 600000);
+  if (const toml::node* n = r.get("can", "drive_sync_supervision")) {
+    if (!n->is_boolean()) r.fail(*n, "can", "drive_sync_supervision", "true or false");
+    c.drive_sync_supervision = *n->value<bool>();
+  }
   r.number("loop", "rate_hz", c.rate_hz);
   r.integer("loop", "rt_priority", c.rt_priority, 0, 99);
   r.integer("loop", "cpu", c.cpu, -1, 1023);

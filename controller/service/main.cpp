@@ -209,6 +209,7 @@ int run(const Options& options) {
   mc.drive_consumer_timeout_ms = config.drive_consumer_timeout_ms;
   mc.sdo_timeout_ms = config.sdo_timeout_ms;
   mc.boot_timeout_ms = config.boot_timeout_ms;
+  mc.drive_sync_supervision = config.drive_sync_supervision;
   std::array<tau::canopen::AxisScale, 3> scales{};
   for (std::size_t i = 0; i < 3; ++i) {
     tau::canopen::DriveConfig d;

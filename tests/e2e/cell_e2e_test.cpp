@@ -86,7 +86,8 @@ class CellE2E : public ::testing::Test {
     std::ofstream(config_path_) << "[can]\ninterface = \"" << interface_name() << "\"\n"
                                 << "tpdo_timeout_cycles = 50\nheartbeat_timeout_ms = 2000\n"
                                 << "drive_consumer_timeout_ms = 3000\nsdo_timeout_ms = 1000\n"
-                                << "[loop]\nrate_hz = 250\nrt_priority = 80\n"
+                                << "drive_sync_supervision = false\n"
+                                << "[loop]\nrate_hz = 250\nrt_priority = 0\n"
                                 << "following_window_rad = 0.05\nfeedback_loss_cycles = 50\n"
                                 << "enable_timeout_s = 20\n"
                                 << "[dds]\nstate_rate_hz = 25\ntopic_prefix = \"" << prefix()

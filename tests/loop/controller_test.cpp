@@ -167,6 +167,25 @@ TEST_F(ControllerTest, MoveReachesTheGoalAlongTheLineWithinTheJointSpeedLimit) {
   EXPECT_EQ(bus.last_.theta_rad, held);
 }
 
+TEST_F(ControllerTest, AnOverrunDelaysThePathInsteadOfJumpingTheSetpoints) {
+  FakeBus bus(joints_at(home_tcp()));
+  ControllerConfig config;
+  Controller sut(geometry_, nullptr, config);
+  enable(sut, bus);
+  send(sut, CommandKind::kMoveTo, Vec3(1.35, 0.3, 0.0), 0.3);
+  run(sut, bus, 300);  // cruising
+  ASSERT_EQ(sut.mode(), Mode::kMoving);
+  const auto before = bus.last_.theta_rad;
+  now_ += 80 * kPeriodNs;  // the loop was not scheduled for 80 ms
+  run(sut, bus, 1);
+  double step = 0.0;
+  for (int i = 0; i < 3; ++i) step = std::max(step, std::abs(bus.last_.theta_rad[i] - before[i]));
+  // One period of cruising at 0.3 m/s moves a joint by about 0.3 mrad: 80 periods would be ~18.
+  EXPECT_LT(step, 0.5e-3);
+  EXPECT_GT(step, 0.0);
+  EXPECT_EQ(sut.mode(), Mode::kMoving);
+}
+
 TEST_F(ControllerTest, RejectsMovesThatAreNotSafe) {
   FakeBus bus(joints_at(Vec3(1.21, 0.0, 0.0)));
   Controller sut(geometry_, nullptr, ControllerConfig{});

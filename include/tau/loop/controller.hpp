@@ -144,6 +144,7 @@ class Controller {
   void enter_fault(std::uint32_t code, const char* text) noexcept;
   void enter_holding(const Vec3& theta, const Vec3& tcp) noexcept;
   void reply(std::uint64_t seq, bool accepted, const char* reason) noexcept;
+  [[nodiscard]] double move_time_s() const noexcept;
 
   const kin::Geometry& geometry_;
   const comp::Table* table_;
@@ -157,7 +158,7 @@ class Controller {
   std::uint64_t cycle_ = 0;
   std::int64_t now_ns_ = 0;
   std::int64_t mode_since_ns_ = 0;
-  std::int64_t move_start_ns_ = 0;
+  std::uint64_t move_start_cycle_ = 0;
   motion::LinearMove move_;
   bool disable_after_stop_ = false;
   bool fault_reset_pending_ = false;

@@ -30,6 +30,7 @@ struct ServiceConfig {
   std::uint16_t drive_consumer_timeout_ms = 200;  ///< 0x1016 on each drive, watching us [ms]
   std::uint32_t sdo_timeout_ms = 200;          ///< per SDO request during start-up [ms]
   std::uint32_t boot_timeout_ms = 3000;        ///< wait for each drive's boot-up [ms]
+  bool drive_sync_supervision = true;          ///< 0x1006 = period (drives time out SYNC)
   // [loop]
   double rate_hz = 1000.0;         ///< 250 .. 1000 [Hz]
   int rt_priority = 80;            ///< SCHED_FIFO 1..99, 0 = do not ask
