@@ -35,7 +35,8 @@ commands:
   analyze  [--poses N] [--seed S] [--measure position|pose] [--condition-limit C]
            SVD of the identification Jacobian stacked over N spread poses: rank, singular
            values, the redundant parameters (removed one at a time by the dominant entry of the
-           last right singular vector) and the condition of the identifiable rest.
+           last right singular vector) and the condition of the identifiable rest. Evaluated
+           at the design (errors ignored), like budget.
   budget   --accuracy METRES [--poses N] [--seed S]
            error budget (paper eq. 12, Table 3): per identifiable parameter the tolerance that
            keeps the TCP within the accuracy over the workspace, alone and all at once (RSS).
@@ -259,7 +260,10 @@ std::string names_json(const std::vector<int>& idx) {
 
 std::string names_text(const std::vector<int>& idx) {
   std::string out;
-  for (int i : idx) out += (out.empty() ? "" : " ") + std::string(kin::param_name(i));
+  for (int i : idx) {
+    if (!out.empty()) out += ' ';
+    out.append(kin::param_name(i));
+  }
   return out;
 }
 
@@ -287,8 +291,17 @@ std::string hash_text(std::uint64_t h) {
 
 // ---- commands -----------------------------------------------------------------------------------
 
+// Identifiability is a property of the design: with errors the exact redundancies of design
+// note §3 turn into near-redundancies (singular values ~1e-6 of the largest at 0.5 mm errors)
+// that a rank count would take for identifiable. analyze and budget therefore work at g0.
+kin::Geometry design_of(const Args& a) {
+  kin::Geometry g = load_geometry(a);
+  g.errors.setZero();
+  return g;
+}
+
 int cmd_analyze(const Args& a) {
-  const kin::Geometry g = load_geometry(a);
+  const kin::Geometry g = design_of(a);
   const int poses = static_cast<int>(parse_int("--poses", a.str("--poses", "100"), 1, 100000));
   const auto seed = static_cast<std::uint64_t>(parse_int("--seed", a.str("--seed", "1"), 0, 1L << 62));
   const std::string measure = a.str("--measure", "position");
@@ -310,7 +323,7 @@ int cmd_analyze(const Args& a) {
     return 0;
   }
   const int rows = (kind == calib::MeasureKind::kPose ? 6 : 3) * poses;
-  std::cout << "geometry " << g.name << ": " << poses << " spread poses (seed " << seed << "), "
+  std::cout << "geometry " << g.name << " (design, errors ignored): " << poses << " spread poses (seed " << seed << "), "
             << measure << " measurements, " << rows << " x " << kin::kNumParams << " Jacobian\n"
             << "rank " << r.rank << " of " << kin::kNumParams << " (singular values below "
             << fmt(opt.rank_tolerance) << " x the largest count as zero)\n"
@@ -326,7 +339,7 @@ int cmd_analyze(const Args& a) {
 }
 
 int cmd_budget(const Args& a) {
-  const kin::Geometry g = load_geometry(a);
+  const kin::Geometry g = design_of(a);
   const double accuracy = positive("--accuracy", parse_double("--accuracy", a.required("--accuracy")));
   const int poses = static_cast<int>(parse_int("--poses", a.str("--poses", "200"), 1, 100000));
   const auto seed = static_cast<std::uint64_t>(parse_int("--seed", a.str("--seed", "1"), 0, 1L << 62));

@@ -1,0 +1,93 @@
+#!/usr/bin/env bash
+# End-to-end checks of the tau-calib command line: every command, --json, --help, and a clear
+# one-line error with a non-zero exit status for bad input.
+#   tau_calib_cli_test.sh PATH/TO/tau-calib
+set -uo pipefail
+CALIB="$1"
+WORK="$(mktemp -d)"
+trap 'rm -rf "$WORK"' EXIT
+failures=0
+
+fail() { echo "FAIL: $*" >&2; failures=$((failures + 1)); }
+
+# expect STATUS PATTERN -- ARGS...: run, check the exit status and that stdout+stderr match.
+expect() {
+  local status="$1" pattern="$2"
+  shift 3
+  local out rc
+  out="$("$CALIB" "$@" 2>&1)"
+  rc=$?
+  [ "$rc" = "$status" ] || fail "tau-calib $*: exit $rc, expected $status; output: $out"
+  printf '%s' "$out" | grep -Eq -- "$pattern" || fail "tau-calib $*: output does not match /$pattern/: $out"
+  if [ "$status" != 0 ]; then
+    local lines
+    lines="$("$CALIB" "$@" 2>&1 >/dev/null | wc -l)"
+    [ "$lines" = 1 ] || fail "tau-calib $*: expected one line on stderr, got $lines"
+  fi
+}
+
+expect 0 'usage: tau-calib COMMAND' -- --help
+expect 0 'identify --measurements' -- identify --help
+expect 2 'missing command' --
+expect 2 "unknown command 'frobnicate'" -- frobnicate
+expect 2 "unknown option '--bogus'" -- analyze --bogus 1
+expect 2 "--poses: 'many' is not an integer" -- analyze --poses many
+expect 2 '--accuracy is required' -- budget
+expect 2 "--accuracy: 'x' is not a number" -- budget --accuracy x
+expect 2 '--accuracy: must be > 0' -- budget --accuracy -1
+expect 2 "--add: unknown parameter 'link9.L'" -- analyze --add link9.L=0.001
+expect 2 '--add: expected NAME=DELTA' -- analyze --add link1.L
+expect 2 '--measure: expected position or pose' -- analyze --measure angle
+expect 2 '--poses: missing value' -- analyze --poses
+expect 1 'cannot open|tau-calib: .*no-such.toml' -- analyze --geometry "$WORK/no-such.toml"
+
+# analyze: rank 39 and 24 redundant parameters, found by the SVD.
+expect 0 '"rank":39' -- analyze --json
+json="$("$CALIB" analyze --json)"
+redundant="$(printf '%s' "$json" | sed 's/.*"redundant":\[\([^]]*\)\].*/\1/' | tr ',' '\n' | grep -c '"')"
+[ "$redundant" = 24 ] || fail "analyze: $redundant redundant parameters, expected 24"
+expect 0 'rank 39 of 63' -- analyze --poses 60 --seed 4
+
+# budget: D for dependent parameters, micrometres and arcseconds.
+expect 0 'arm1\.off +D' -- budget --accuracy 10e-6
+expect 0 'arm1\.brx +[0-9.]+ arcsec' -- budget --accuracy 10e-6
+expect 0 '"tolerance":' -- budget --accuracy 10e-6 --json
+
+# simulate + identify.
+expect 0 'wrote 50 poses' -- simulate --poses 50 --noise 10e-6 --seed 7 --random-errors 0.0005 --error-seed 2 --out "$WORK/m.csv"
+head -1 "$WORK/m.csv" | grep -qx 'theta1,theta2,theta3,x,y,z' || fail "simulate: bad CSV header"
+[ "$(wc -l < "$WORK/m.csv")" = 51 ] || fail "simulate: expected 51 lines"
+expect 0 'residual RMS per coordinate' -- identify --measurements "$WORK/m.csv" --out "$WORK/cal.toml"
+expect 0 'link1\.L +-?[0-9.]+ (um|mm) +\+- ' -- identify --measurements "$WORK/m.csv" --out "$WORK/cal.toml"
+expect 0 '"rms_after_m":' -- identify --measurements "$WORK/m.csv" --out "$WORK/cal.toml" --json
+grep -q '^\[errors' "$WORK/cal.toml" || fail "identify: no [errors] in the calibrated geometry"
+expect 0 'rank 39' -- analyze --geometry "$WORK/cal.toml"
+expect 2 '--measurements is required' -- identify --out "$WORK/x.toml"
+head -20 "$WORK/m.csv" > "$WORK/few.csv"
+expect 1 '19 poses are too few' -- identify --measurements "$WORK/few.csv" --out "$WORK/x.toml"
+{ head -5 "$WORK/m.csv"; echo '0.1,0.2,zz,1,2,3'; } > "$WORK/bad.csv"
+expect 1 'bad.csv:6: column theta3' -- identify --measurements "$WORK/bad.csv" --out "$WORK/x.toml"
+expect 1 'm.csv:0: cannot open' -- identify --measurements "$WORK/none/m.csv" --out "$WORK/x.toml"
+
+# table + verify (coarse grid: the accuracy goal is checked by comp_test).
+expect 0 'built the compensation table' -- table --geometry "$WORK/cal.toml" --spacing 0.1 --out "$WORK/t.bin"
+expect 0 '"nodes":' -- table --random-errors 0.0005 --error-seed 2 --spacing 0.1 --out "$WORK/t2.bin" --json
+expect 0 '\(c\) table' -- verify --geometry "$WORK/cal.toml" --table "$WORK/t.bin" --points 200
+expect 0 '"table_compensation":\{"max_m"' -- verify --random-errors 0.0005 --error-seed 2 --table "$WORK/t2.bin" --points 200 --json
+expect 0 'wrote .*plot.png' -- verify --geometry "$WORK/cal.toml" --table "$WORK/t.bin" --points 200 --plot "$WORK/plot.png"
+head -c 4 "$WORK/plot.png" | od -c | grep -q 'P   N   G' || fail "verify --plot: not a PNG"
+expect 1 'built for geometry' -- verify --table "$WORK/t.bin" --points 10
+expect 1 'built for geometry' -- verify --geometry "$WORK/cal.toml" --add tcp.z=1e-6 --table "$WORK/t.bin" --points 10
+head -c 1000 "$WORK/t.bin" > "$WORK/short.bin"
+expect 1 'truncated' -- verify --geometry "$WORK/cal.toml" --table "$WORK/short.bin"
+cp "$WORK/t.bin" "$WORK/bad.bin"
+printf 'X' | dd of="$WORK/bad.bin" bs=1 seek=5000 conv=notrunc status=none
+expect 1 'checksum mismatch' -- verify --geometry "$WORK/cal.toml" --table "$WORK/bad.bin"
+expect 1 'bad magic' -- verify --table "$WORK/m.csv"
+expect 2 '--spacing: must be > 0' -- table --spacing 0 --out "$WORK/t0.bin"
+
+if [ "$failures" != 0 ]; then
+  echo "$failures check(s) failed" >&2
+  exit 1
+fi
+echo "all tau-calib CLI checks passed"
