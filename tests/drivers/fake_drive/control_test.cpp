@@ -5,6 +5,9 @@
 
 #include <stdexcept>
 #include <string>
+#include <vector>
+
+#include "tau/fake/drive_bus.hpp"
 
 namespace {
 
@@ -69,6 +72,41 @@ TEST(ControlCommand, DescribesInjections) {
   EXPECT_EQ(tau::fake::describe(tau::fake::InjectFault{0x8611, true}), "fault 0x8611 latched");
   EXPECT_EQ(tau::fake::describe(tau::fake::DelayResponses{20}), "delay 20 ms");
   EXPECT_EQ(tau::fake::describe(tau::fake::DropOut{0}), "dropout until clear");
+}
+
+}  // namespace
+
+namespace {
+
+TEST(DriveBusConfig, RejectsBadNodeListsBeforeOpeningAnything) {
+  auto message = [](std::vector<std::uint8_t> nodes, tau::fake::BusOptions o = {}) {
+    try {
+      tau::fake::DriveBus bus("vcan0", std::move(nodes), std::move(o));
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("(accepted)");
+  };
+  EXPECT_EQ(message({}), "no node IDs given");
+  EXPECT_EQ(message({1, 0}), "node ID 0 is outside 1..127");
+  EXPECT_EQ(message({1, 200}), "node ID 200 is outside 1..127");
+  EXPECT_EQ(message({2, 3, 2}), "node ID 2 given twice");
+  tau::fake::BusOptions o;
+  o.initial_positions_counts = {1, 2};
+  EXPECT_EQ(message({1, 2, 3}, o), "2 initial positions for 3 nodes: give one per node or none");
+  o = {};
+  o.drive.motor.max_acceleration_counts_per_s2 = 0;
+  EXPECT_EQ(message({1}, o).rfind("motor parameter 'max_acceleration_counts_per_s2'", 0), 0U);
+  EXPECT_EQ(message({1, 2, 3}), "(accepted)");
+  EXPECT_THROW(tau::fake::DriveBus("", {1}), std::invalid_argument);
+}
+
+TEST(DriveBusConfig, CommandsBeforeStartAreReportedNotThrown) {
+  tau::fake::DriveBus sut("vcan0", {1});
+  EXPECT_EQ(sut.command("status"), "error: bus not started");
+  EXPECT_EQ(sut.command("fault 2").rfind("error: node 2 is not simulated", 0), 0U);
+  EXPECT_EQ(sut.command("help"), std::string(tau::fake::control_help()));
+  EXPECT_FALSE(sut.running());
 }
 
 }  // namespace
