@@ -290,17 +290,28 @@ Status sensitivity(const ParamVector& g, const Vec3& theta_rad, const Pose& x,
   return Status::kOk;
 }
 
-Status joint_jacobian(const ParamVector& g, const Vec3& theta_rad, const Pose& x,
-                      Mat3& j_theta) noexcept {
+namespace {
+
+// J_theta and the pose's own joint sensitivity dX/dtheta = −J1⁻¹·∂f/∂theta.
+Status joint_jacobians(const ParamVector& g, const Vec3& theta_rad, const Pose& x, Mat3& j_theta,
+                       Eigen::Matrix<double, 6, 3>& dx_dtheta) noexcept {
   if (!g.allFinite() || !theta_rad.allFinite() || !x.allFinite()) return Status::kInvalidInput;
   const Eigen::PartialPivLU<Mat6> lu(jacobian_pose(g, theta_rad, x));
   if (is_singular(lu)) return Status::kSingular;
-  const Eigen::Matrix<double, 6, 3> dx_dtheta = -(lu.solve(jacobian_joints(g, theta_rad, x)));
+  dx_dtheta = -(lu.solve(jacobian_joints(g, theta_rad, x)));
   const PlateFrame plate(Trig{theta_rad[0]}, x, PlateDerivatives::kAll);
   j_theta.noalias() = tcp_pose_jacobian(plate, t_of(g)) * dx_dtheta;
   // Explicit θ1 dependence of TCP = p + R_P·t.
   j_theta.col(0) += plate.dr_theta1 * t_of(g);
   return Status::kOk;
+}
+
+}  // namespace
+
+Status joint_jacobian(const ParamVector& g, const Vec3& theta_rad, const Pose& x,
+                      Mat3& j_theta) noexcept {
+  Eigen::Matrix<double, 6, 3> dx_dtheta;
+  return joint_jacobians(g, theta_rad, x, j_theta, dx_dtheta);
 }
 
 FullFkResult full_fk(const ParamVector& g, const Vec3& theta_rad, const Pose& start,
@@ -381,7 +392,8 @@ FullIkResult full_ik(const ParamVector& g, const Vec3& tcp_m, const Vec3& theta_
       break;
     }
     Mat3 j_theta;
-    const Status js = joint_jacobian(g, theta, pose, j_theta);
+    Eigen::Matrix<double, 6, 3> dx_dtheta;
+    const Status js = joint_jacobians(g, theta, pose, j_theta, dx_dtheta);
     if (js != Status::kOk) {
       result.status = js;
       break;
@@ -393,6 +405,8 @@ FullIkResult full_ik(const ParamVector& g, const Vec3& tcp_m, const Vec3& theta_
     }
     const Vec3 step = lu.solve(e);
     theta -= step;
+    // First-order prediction of the new pose: the inner Newton then needs fewer steps.
+    pose.noalias() -= dx_dtheta * step;
   }
   return result;
 }

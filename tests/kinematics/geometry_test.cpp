@@ -112,6 +112,16 @@ TEST(Geometry, ErrorsMayBreakTheParallelConditions) {
   EXPECT_EQ(sut.errors[*param_index("link5.wx")], -0.002);
 }
 
+TEST(Geometry, IntegersAndDottedKeysAreAccepted) {
+  std::string text(reference_geometry_toml());
+  text.replace(text.find("bx = 0.0"), 8, "bx = 0");
+  text += "\n[errors]\n\"link3.L\" = 2e-4\ntcp.z = -1\n";
+  const Geometry sut = parse_geometry(text, "geo.toml");
+  EXPECT_EQ(sut.nominal[*param_index("arm1.bx")], 0.0);
+  EXPECT_EQ(sut.errors[*param_index("link3.L")], 2e-4);
+  EXPECT_EQ(sut.errors[*param_index("tcp.z")], -1.0);
+}
+
 TEST(Geometry, AddErrorRejectsUnknownNames) {
   Geometry sut = reference_geometry();
   sut.add_error("link3.L", 0.5e-3);

@@ -119,6 +119,26 @@ TEST(NominalIk, EveryBranchSolvesTheChains) {
   EXPECT_EQ(ok, 1);  // only the working branches stay inside the joint limits
 }
 
+TEST(NominalRoundTrip, TcpOffsetWithAHorizontalPart) {
+  // p depends on θ1 when t has an x/y part; the closed form folds t into chain 1.
+  Geometry geo = reference_geometry();
+  geo.nominal[tcp_index(0)] = 0.05;
+  geo.nominal[tcp_index(1)] = -0.03;
+  validate(geo);
+  std::mt19937_64 rng(13);
+  for (int n = 0; n < 500; ++n) {
+    const Vec3 x = random_workspace_point(geo.workspace, rng);
+    const IkResult ik = nominal_ik(geo, x);
+    ASSERT_EQ(ik.status, Status::kOk) << x.transpose();
+    const FkResult fk = nominal_fk(geo, ik.theta_rad);
+    ASSERT_EQ(fk.status, Status::kOk);
+    EXPECT_LE((fk.tcp_m - x).norm(), 1e-12);
+    const FullFkResult full = full_fk(geo, ik.theta_rad);
+    ASSERT_EQ(full.status, Status::kOk);
+    EXPECT_LE((full.tcp_m - x).norm(), 1e-12);
+  }
+}
+
 TEST(NominalFk, AssemblyModesAreTheTwoMirrorSolutions) {
   const Geometry& geo = reference_geometry();
   const Vec3 theta(0.1, 0.05, 0.12);
