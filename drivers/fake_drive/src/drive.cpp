@@ -1045,6 +1045,11 @@ std::uint16_t Drive::statusword() const noexcept {
       break;
   }
   sw |= cia402::kSwRemote;
+  // Warning: a reported error (e.g. lost heartbeat with 0x6007 = 0) that did not fault the drive.
+  if (od_.u32(od::kErrorRegister, 0) != 0 && power_ != PowerState::kFault &&
+      power_ != PowerState::kFaultReactionActive) {
+    sw |= cia402::kSwWarning;
+  }
   if (follows_target()) sw |= cia402::kSwFollowingTarget;
   if (following_error_) sw |= cia402::kSwFollowingError;
   return sw;

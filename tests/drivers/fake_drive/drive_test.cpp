@@ -750,9 +750,11 @@ TEST_F(FakeDriveTest, HeartbeatConsumerTimeoutWithOption0OnlyReports) {
   EXPECT_EQ(sut_.power_state(), PowerState::kOperationEnabled);
   EXPECT_EQ(sut_.nmt_state(), NmtState::kOperational);
   EXPECT_EQ(read(od::kErrorRegister, 0).value, 0x11U);
+  EXPECT_NE(sut_.statusword() & 0x0080, 0) << "warning bit while the error persists";
   // The master's heartbeat is back: error reset.
   EXPECT_EQ(emcy_codes(feed(hb)), std::vector<std::uint16_t>{0x0000});
   EXPECT_EQ(read(od::kErrorRegister, 0).value, 0U);
+  EXPECT_EQ(sut_.statusword() & 0x0080, 0);
 }
 
 TEST_F(FakeDriveTest, HeartbeatConsumerOption2DisablesVoltage) {
