@@ -190,10 +190,40 @@ void Master::build_steps(Axis& axis) const {
   write(od::kAbortConnectionOption, 0, static_cast<std::uint16_t>(d.abort_connection_option), 2);
   write(od::kConsumerHeartbeatTime, 1,
         (static_cast<std::uint32_t>(config_.master_node_id) << 16) | config_.drive_consumer_timeout_ms, 4);
-  if (d.tpdo2_every_n_syncs > 0) {
-    write(od::kTpdo2Communication, 2, d.tpdo2_every_n_syncs, 1);
-  } else {
-    write(od::kTpdo2Communication, 1, 0x80000000U | (kCobTpdo2Base + d.node_id), 4);
+  // PDOs (CiA 301 procedure): disable (COB-ID bit 31), transmission type, mapping count 0,
+  // entries, count, enable. Synchronous: RPDO1 type 1 (latched at the next SYNC), TPDO1 every
+  // SYNC, TPDO2 every n-th SYNC.
+  constexpr std::uint32_t kInvalid = 0x80000000U;
+  struct Pdo {
+    std::uint16_t communication;
+    std::uint16_t mapping;
+    std::uint32_t cob;
+    std::uint8_t type;
+    std::uint32_t entry1;
+    std::uint32_t entry2;
+  };
+  const Pdo pdos[] = {
+      {od::kRpdo1Communication, od::kRpdo1Mapping, kCobRpdo1Base + d.node_id, 1, 0x60400010, 0x607A0020},
+      {od::kTpdo1Communication, od::kTpdo1Mapping, kCobTpdo1Base + d.node_id, 1, 0x60410010, 0x60640020},
+      {od::kTpdo2Communication, od::kTpdo2Mapping, kCobTpdo2Base + d.node_id, d.tpdo2_every_n_syncs, 0x606C0020,
+       0x60F40020},
+  };
+  for (const Pdo& p : pdos) {
+    if (p.type == 0) {  // TPDO2 off
+      write(p.communication, 1, kInvalid | p.cob, 4);
+      continue;
+    }
+    if (!config_.write_pdo_mapping) {
+      if (p.communication == od::kTpdo2Communication) write(p.communication, 2, p.type, 1);
+      continue;
+    }
+    write(p.communication, 1, kInvalid | p.cob, 4);
+    write(p.communication, 2, p.type, 1);
+    write(p.mapping, 0, 0, 1);
+    write(p.mapping, 1, p.entry1, 4);
+    write(p.mapping, 2, p.entry2, 4);
+    write(p.mapping, 0, 2, 1);
+    write(p.communication, 1, p.cob, 4);
   }
   write(od::kProducerHeartbeatTime, 0, d.heartbeat_producer_ms, 2);
   axis.step_count = n;
@@ -396,6 +426,7 @@ void Master::sdo_write(std::size_t drive, std::uint16_t index, std::uint8_t subi
 // ---- configuration sequencer (start-up and, from the cycle, reconfiguration) -----------------
 void Master::begin_sequence(Axis& a) noexcept {
   a.sequencing = true;
+  a.preop_pending = true;  // SDO needs Pre-operational (a Stopped drive does not answer)
   a.next_step = 0;
   a.sdo = SdoTransfer{};
   a.configured = false;
@@ -405,6 +436,12 @@ void Master::begin_sequence(Axis& a) noexcept {
 
 void Master::step_sequence(Axis& a, std::int64_t now_ns) noexcept {
   if (!a.sequencing) return;
+  if (a.preop_pending) {
+    can_frame f{};
+    encode(Nmt{NmtCommand::kEnterPreOperational, a.config.node_id}, f);
+    transmit(f);
+    a.preop_pending = false;
+  }
   SdoTransfer& t = a.sdo;
   if (t.result == SdoResult::kPending) {
     pump_transfer(a, now_ns);

@@ -7,8 +7,8 @@
 //   budget, 0x60C2 representation) and throws std::invalid_argument naming the field and the
 //   fix; start() resets communication of every drive, waits for its boot-up, configures it by
 //   SDO (0x6060 = 8 read back via 0x6061, 0x60C2 = SYNC period, 0x1006, 0x6065/0x6066, 0x6007,
-//   0x1016 watching the master, TPDO2 rate, 0x1017) and throws on any abort or timeout, naming
-//   node, object and abort text. NMT start is sent by the first cycle, right before the first
+//   0x1016 watching the master, PDO mapping and transmission types, 0x1017) and throws on any
+//   abort or timeout, naming node, object and abort text. NMT start is sent by the first cycle, right before the first
 //   SYNC, so no drive sees a SYNC or heartbeat gap between start-up and streaming.
 // - Real-time: cycle() (= receive() + send()) is noexcept, allocation-free and does only
 //   non-blocking channel I/O. Per cycle it drains the channel (TPDOs, heartbeats, EMCY, SDO
@@ -63,6 +63,9 @@ struct MasterConfig {
   /// Write the SYNC period to 0x1006 so the drives supervise SYNC (timeout 1.5 periods on
   /// CANopenNode-like drives); false writes 0 (no SYNC supervision, e.g. on a loaded test VM).
   bool drive_sync_supervision = true;
+  /// Write the default PDO mapping and transmission types (RPDO1/TPDO1 every SYNC, TPDO2
+  /// every n-th) instead of relying on the drive's defaults.
+  bool write_pdo_mapping = true;
   std::uint32_t boot_timeout_ms = 3000;          ///< start(): wait for boot-up [ms]
   std::uint32_t sdo_timeout_ms = 200;            ///< per SDO request [ms]
   std::uint8_t sdo_retries = 2;                  ///< re-sends after a timeout
@@ -216,7 +219,7 @@ class Master {
     std::uint8_t size = 0;
     std::uint32_t value = 0;
   };
-  static constexpr std::size_t kMaxSteps = 16;
+  static constexpr std::size_t kMaxSteps = 40;
 
   enum class SdoResult : std::uint8_t { kIdle, kPending, kDone, kAborted, kTimedOut, kMismatch };
   struct SdoTransfer {
@@ -240,6 +243,7 @@ class Master {
     std::size_t step_count = 0;
     // configuration sequencer
     bool sequencing = false;
+    bool preop_pending = false;
     std::size_t next_step = 0;
     SdoTransfer sdo{};
     bool nmt_start_pending = false;

@@ -169,9 +169,23 @@ TEST_F(MasterTest, StartResetsAndConfiguresEveryDriveBySdo) {
     EXPECT_EQ(d.od_value(od::kFollowingErrorWindow, 0), 100'000U);
     EXPECT_EQ(d.od_value(od::kFollowingErrorTimeout, 0), 10U);
     EXPECT_EQ(d.od_value(od::kTpdo2Communication, 2), 10U);
+    // Default mapping written and the PDOs enabled again (bit 31 clear), synchronous.
+    const std::uint32_t n = d.node();
+    EXPECT_EQ(d.od_value(od::kRpdo1Mapping, 0), 2U);
+    EXPECT_EQ(d.od_value(od::kRpdo1Mapping, 1), 0x60400010U);
+    EXPECT_EQ(d.od_value(od::kRpdo1Mapping, 2), 0x607A0020U);
+    EXPECT_EQ(d.od_value(od::kRpdo1Communication, 1), 0x200U + n);
+    EXPECT_EQ(d.od_value(od::kRpdo1Communication, 2), 1U);
+    EXPECT_EQ(d.od_value(od::kTpdo1Mapping, 1), 0x60410010U);
+    EXPECT_EQ(d.od_value(od::kTpdo1Mapping, 2), 0x60640020U);
+    EXPECT_EQ(d.od_value(od::kTpdo1Communication, 1), 0x180U + n);
+    EXPECT_EQ(d.od_value(od::kTpdo1Communication, 2), 1U);
+    EXPECT_EQ(d.od_value(od::kTpdo2Mapping, 1), 0x606C0020U);
+    EXPECT_EQ(d.od_value(od::kTpdo2Mapping, 2), 0x60F40020U);
+    EXPECT_EQ(d.od_value(od::kTpdo2Communication, 1), 0x280U + n);
     EXPECT_EQ(d.nmt(), NmtState::kPreOperational);  // NMT start comes with the first cycle
   }
-  EXPECT_EQ(count_sent(0x000), 3U);  // three resets, no start yet
+  EXPECT_EQ(count_sent(0x000), 6U);  // reset communication + enter pre-operational, no start yet
   EXPECT_EQ(count_sent(0x080), 0U);
   run(1);
   for (const SimDrive& d : bus_.drives) EXPECT_EQ(d.nmt(), NmtState::kOperational);

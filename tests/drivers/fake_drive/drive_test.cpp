@@ -656,10 +656,12 @@ TEST_F(FakeDriveTest, CspJumpIsLimitedByVelocityAndAcceleration) {
   enable_csp();
   const tau::fake::MotorParams p{};
   const std::int32_t p0 = sut_.position_actual_counts();
+  // A jump worth 1 s at full speed: reaching v_max takes v_max / a_max = 0.1 s.
+  const auto jump = static_cast<std::int32_t>(p.max_velocity_counts_per_s);
   double v_prev = 0.0;
   double v_peak = 0.0;
   for (int i = 0; i < 300; ++i) {
-    cycle(0x000F, p0 + 1'000'000);
+    cycle(0x000F, p0 + jump);
     const double v = sut_.velocity_actual_counts_per_s();
     EXPECT_LE(v, p.max_velocity_counts_per_s + 1.0);
     EXPECT_LE(std::abs(v - v_prev), p.max_acceleration_counts_per_s2 * 1e-3 + 1.0);  // per 1 ms
@@ -667,8 +669,8 @@ TEST_F(FakeDriveTest, CspJumpIsLimitedByVelocityAndAcceleration) {
     v_prev = v;
   }
   EXPECT_NEAR(v_peak, p.max_velocity_counts_per_s, 1.0) << "the limit is reached";
-  advance(500 * kMs);
-  EXPECT_NEAR(sut_.position_actual_counts(), p0 + 1'000'000, 1);
+  advance(2000 * kMs);
+  EXPECT_NEAR(sut_.position_actual_counts(), p0 + jump, 1);
   EXPECT_EQ(sut_.power_state(), PowerState::kOperationEnabled);
 }
 

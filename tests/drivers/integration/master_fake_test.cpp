@@ -212,6 +212,10 @@ TEST(MasterOnVcan, StartUpConfiguresEveryDriveBySdo) {
     EXPECT_EQ(m.sdo_read(i, od::kFollowingErrorWindow, 0), 100'000U);
     EXPECT_EQ(m.sdo_read(i, od::kFollowingErrorTimeout, 0), 20U);
     EXPECT_EQ(m.sdo_read(i, od::kTpdo2Communication, 2), 5U);
+    EXPECT_EQ(m.sdo_read(i, od::kTpdo1Communication, 1), 0x181U + i);  // enabled again
+    EXPECT_EQ(m.sdo_read(i, od::kTpdo1Mapping, 0), 2U);
+    EXPECT_EQ(m.sdo_read(i, od::kRpdo1Mapping, 2), 0x607A0020U);
+    EXPECT_EQ(m.sdo_read(i, od::kRpdo1Communication, 2), 1U);
     const auto snap = rig.fake().snapshot(static_cast<std::uint8_t>(i + 1));
     EXPECT_EQ(snap.nmt, NmtState::kPreOperational);
   }
