@@ -20,7 +20,7 @@ static_assert(std::endian::native == std::endian::little,
 namespace {
 
 constexpr char kMagic[8] = {'T', 'A', 'U', 'C', 'O', 'M', 'P', '\x1a'};
-constexpr std::uint32_t kValueFloat64 = 1;
+constexpr std::uint32_t kValueFloat32 = 2;  // 1 was float64 (never released)
 constexpr std::uint32_t kComponents = 3;
 // magic 8, version 4, header bytes 4, hash 8, 3 axes x (8+8+4+4), box 6x8, spacings 4x8,
 // components 4, value type 4, payload bytes 8
@@ -143,7 +143,7 @@ void Table::make_axes(const GridSpec& s, Axis& r, Axis& phi, Axis& z) {
   if (r.origin <= 0.0)
     throw std::invalid_argument("compensation table: r_min must exceed the node spacing");
   const double nodes = static_cast<double>(r.count) * phi.count * z.count;
-  if (nodes * kComponents * sizeof(double) > static_cast<double>(kMaxPayloadBytes))
+  if (nodes * kComponents * sizeof(float) > static_cast<double>(kMaxPayloadBytes))
     throw std::invalid_argument("compensation table: spacing " + std::to_string(s.spacing_m) +
                                 " m gives " + std::to_string(static_cast<long long>(nodes)) +
                                 " nodes, more than the 16 MB limit; use a coarser spacing");
@@ -158,7 +158,7 @@ Table Table::build(const GridSpec& spec, std::uint64_t geometry_hash, const Node
   const Axis& ar = t.axes_[0];
   const Axis& ap = t.axes_[1];
   const Axis& az = t.axes_[2];
-  t.nodes_.assign(static_cast<std::size_t>(ar.count) * ap.count * az.count * kComponents, 0.0);
+  t.nodes_.assign(static_cast<std::size_t>(ar.count) * ap.count * az.count * kComponents, 0.0F);
 
   if (threads == 0) threads = std::max(1U, std::thread::hardware_concurrency());
   std::atomic<std::uint32_t> next_slice{0};
@@ -179,10 +179,10 @@ Table Table::build(const GridSpec& spec, std::uint64_t geometry_hash, const Node
           for (std::uint32_t iz = 0; iz < az.count; ++iz) {
             const Eigen::Vector3d x(r * c, r * s, az.origin + iz * az.step);
             const Eigen::Vector3d v = node(x);
-            double* out = t.nodes_.data() + kComponents * t.index(ir, ip, iz);
-            out[0] = v.x();
-            out[1] = v.y();
-            out[2] = v.z();
+            float* out = t.nodes_.data() + kComponents * t.index(ir, ip, iz);
+            out[0] = static_cast<float>(v.x());
+            out[1] = static_cast<float>(v.y());
+            out[2] = static_cast<float>(v.z());
           }
         }
       } catch (...) {
@@ -210,7 +210,7 @@ Eigen::Vector3d Table::node_position(std::uint32_t ir, std::uint32_t iphi,
 
 Eigen::Vector3d Table::node_value(std::uint32_t ir, std::uint32_t iphi,
                                   std::uint32_t iz) const noexcept {
-  const double* p = nodes_.data() + kComponents * index(ir, iphi, iz);
+  const float* p = nodes_.data() + kComponents * index(ir, iphi, iz);
   return {p[0], p[1], p[2]};
 }
 
@@ -237,14 +237,14 @@ LookupResult Table::lookup(const Eigen::Vector3d& tcp_m, Eigen::Vector3d& value)
   // Stencil origin and strides (z fastest, then r, then phi), 3 values per node.
   const std::size_t stride_r = kComponents * axes_[2].count;
   const std::size_t stride_p = stride_r * axes_[0].count;
-  const double* base = nodes_.data() + kComponents * index(cr - 1, cp - 1, cz - 1);
+  const float* base = nodes_.data() + kComponents * index(cr - 1, cp - 1, cz - 1);
   double a0 = 0.0;
   double a1 = 0.0;
   double a2 = 0.0;
   for (int a = 0; a < 4; ++a) {
-    const double* pa = base + a * stride_p;
+    const float* pa = base + a * stride_p;
     for (int b = 0; b < 4; ++b) {
-      const double* p = pa + b * stride_r;
+      const float* p = pa + b * stride_r;
       // Along z first (12 contiguous values), then weight by the (phi, r) factor.
       const double s0 = wz[0] * p[0] + wz[1] * p[3] + wz[2] * p[6] + wz[3] * p[9];
       const double s1 = wz[0] * p[1] + wz[1] * p[4] + wz[2] * p[7] + wz[3] * p[10];
@@ -283,7 +283,7 @@ void Table::save(const std::string& path) const {
   w.put(spec_.spacing_phi_m);
   w.put(spec_.spacing_z_m);
   w.put(kComponents);
-  w.put(kValueFloat64);
+  w.put(kValueFloat32);
   w.put(static_cast<std::uint64_t>(payload_bytes()));
   w.put_raw(nodes_.data(), payload_bytes());
   const std::uint64_t sum = fnv1a64(w.bytes().data(), w.bytes().size());
@@ -362,8 +362,8 @@ Table Table::load(const std::string& path) {
                     az.count == t.axes_[2].count;
   const std::size_t nodes = static_cast<std::size_t>(t.axes_[0].count) * t.axes_[1].count *
                             t.axes_[2].count;
-  if (!same || components != kComponents || value_type != kValueFloat64 ||
-      payload != nodes * kComponents * sizeof(double))
+  if (!same || components != kComponents || value_type != kValueFloat32 ||
+      payload != nodes * kComponents * sizeof(float))
     throw std::runtime_error(path + ": header and payload disagree" + rebuild);
   t.nodes_.resize(nodes * kComponents);
   std::memcpy(t.nodes_.data(), bytes.data() + kHeaderBytes, payload);

@@ -113,7 +113,7 @@ TEST(CompTable, RejectsBadSpecs) {
   EXPECT_THROW((void)Table::build(s, 1, quadratic, 1), std::invalid_argument);
 }
 
-TEST(CompTable, ReproducesQuadraticFieldsExactly) {
+TEST(CompTable, ReproducesQuadraticFieldsToStoragePrecision) {
   const Table sut = Table::build(small_spec(), 7, quadratic, 2);
   std::mt19937_64 rng(1);
   double worst = 0.0;
@@ -123,7 +123,9 @@ TEST(CompTable, ReproducesQuadraticFieldsExactly) {
     ASSERT_EQ(sut.lookup(x, v), LookupResult::kOk);
     worst = std::max(worst, (v - quadratic(x)).cwiseAbs().maxCoeff());
   }
-  EXPECT_LT(worst, 1e-15);
+  // Catmull–Rom reproduces quadratics exactly; what is left is the float32 rounding of the
+  // nodes (|f| < 6e-3 here, ulp 4.7e-10, the weights sum to 1 with Σ|w| < 1.3).
+  EXPECT_LT(worst, 4e-10);
 }
 
 TEST(CompTable, TricubicIsFarMoreAccurateThanTheNodeSpacingSuggests) {
@@ -155,7 +157,8 @@ TEST(CompTable, NodesHoldTheFieldAndBuildIsThreadIndependent) {
     for (std::uint32_t ir = 0; ir < one.r_axis().count; ++ir)
       for (std::uint32_t iz = 0; iz < one.z_axis().count; ++iz) {
         ASSERT_EQ(one.node_value(ir, ip, iz), two.node_value(ir, ip, iz));
-        ASSERT_EQ(one.node_value(ir, ip, iz), smooth(one.node_position(ir, ip, iz)));
+        const Eigen::Vector3d f = smooth(one.node_position(ir, ip, iz));
+        ASSERT_EQ(one.node_value(ir, ip, iz), f.cast<float>().cast<double>());
       }
 }
 

@@ -17,7 +17,7 @@ namespace tau::comp {
 /// workspace (arms near full extension at r_max, z_max): at tau-ref-1 with all 63 errors at
 /// σ = 0.5 mm / 0.5 mrad, 20 mm on every axis leaves 0.16–0.18 µm; 7.5 mm radially, 25 mm along
 /// the azimuth and 10 mm in z leave ≈ 0.02 µm (tricubic error falls with the cube of the
-/// spacing). Default grid: 43 × 318 × 43 nodes, 14.1 MB.
+/// spacing). Default grid: 43 × 318 × 43 nodes, 7.1 MB (float32 nodes).
 inline constexpr double kDefaultSpacingM = 0.025;
 inline constexpr double kRadialSpacingRatio = 0.3;
 inline constexpr double kHeightSpacingRatio = 0.4;

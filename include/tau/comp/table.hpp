@@ -7,7 +7,9 @@
 // tricubic Catmull–Rom interpolation (trilinear leaves up to 1.5 µm at 20 mm, tricubic 0.013 µm).
 //
 // One ghost node lies outside the workspace on every side, so the 4×4×4 stencil exists in every
-// cell of the workspace box. The nodes are stored as float64, z fastest, then r, then φ.
+// cell of the workspace box. The nodes are stored as float32 (a correction of up to 10 mrad
+// rounds to < 1 nrad, < 2 nm at the TCP, far below the 0.05 µm goal; half the memory traffic of
+// float64), z fastest, then r, then φ; the interpolation runs in double.
 #include <Eigen/Core>
 
 #include <cstddef>
@@ -82,7 +84,7 @@ class Table {
   [[nodiscard]] std::uint64_t geometry_hash() const noexcept { return geometry_hash_; }
   [[nodiscard]] std::size_t node_count() const noexcept { return nodes_.size() / 3; }
   /// Size of the node payload [bytes] (the file adds a small header and the checksum).
-  [[nodiscard]] std::size_t payload_bytes() const noexcept { return nodes_.size() * sizeof(double); }
+  [[nodiscard]] std::size_t payload_bytes() const noexcept { return nodes_.size() * sizeof(float); }
   /// World position of node (ir, iphi, iz).
   [[nodiscard]] Eigen::Vector3d node_position(std::uint32_t ir, std::uint32_t iphi,
                                               std::uint32_t iz) const noexcept;
@@ -102,7 +104,7 @@ class Table {
   GridSpec spec_{};
   Axis axes_[3]{};  // r, phi, z
   std::uint64_t geometry_hash_ = 0;
-  std::vector<double> nodes_;  // 3 per node
+  std::vector<float> nodes_;  // 3 per node
 };
 
 /// FNV-1a 64-bit hash of a byte range, continuing from `seed`.
