@@ -10,10 +10,12 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cstdio>
 #include <cstdlib>
 #include <stdexcept>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "tau/can/socketcan.hpp"
@@ -128,6 +130,79 @@ void BM_SyncToLastTpdo(benchmark::State& state) {
   state.counters["lost"] = static_cast<double>(lost);
 }
 BENCHMARK(BM_SyncToLastTpdo)->UseManualTime()->Iterations(2000)->Unit(benchmark::kMicrosecond);
+
+// The floor of the same path: a bare responder thread (one raw socket, poll, three frames back
+// per SYNC) instead of the fake drives, timed the same way. Separates the platform (vcan, the
+// host or User-Mode Linux scheduler) from the fake drive's own processing.
+void BM_SyncToEchoFloor(benchmark::State& state) {
+  const std::string iface = "vcan0";
+  tau::can::EndpointConfig rc;
+  rc.interface = iface;
+  rc.filters = {tau::can::exact_sff(kCobSync)};
+  tau::can::Endpoint responder(rc);
+  tau::can::EndpointConfig mc;
+  mc.interface = iface;
+  mc.filters = {tau::can::exact_sff(0x181), tau::can::exact_sff(0x182), tau::can::exact_sff(0x183)};
+  tau::can::Endpoint master(mc);
+  tau::can::EndpointConfig sc;
+  sc.interface = iface;
+  sc.filters = {tau::can::exact_sff(kCobSync)};
+  tau::can::Endpoint sniffer(sc);
+  std::atomic<bool> stop{false};
+  std::thread echo([&] {
+    tau::can::RxFrame rx{};
+    while (!stop.load()) {
+      if (!responder.wait_readable(20)) continue;
+      while (responder.receive(rx) == tau::can::RxStatus::kData) {
+        for (std::uint8_t n = 1; n <= 3; ++n) {
+          can_frame f{};
+          encode(Tpdo1{n, 0x1237, 0}, f);
+          responder.send(f);
+        }
+      }
+    }
+  });
+  std::vector<double> kernel_us;
+  std::uint64_t lost = 0;
+  for (auto _ : state) {
+    tau::can::RxFrame rx{};
+    can_frame sync{};
+    encode(Sync{}, sync);
+    const std::int64_t t0 = mono_ns();
+    master.send(sync);
+    int got = 0;
+    std::int64_t last = 0;
+    while (got < 3 && mono_ns() - t0 < 50'000'000) {
+      master.wait_readable(5);
+      while (master.receive(rx) == tau::can::RxStatus::kData) {
+        ++got;
+        last = rx.timestamp_ns;
+      }
+    }
+    std::int64_t sync_ts = 0;
+    while (sniffer.receive(rx) == tau::can::RxStatus::kData) sync_ts = rx.timestamp_ns;
+    if (got < 3 || sync_ts == 0) {
+      ++lost;
+      state.SetIterationTime(0.05);
+      continue;
+    }
+    const double us = static_cast<double>(last - sync_ts) / 1e3;
+    kernel_us.push_back(us);
+    state.SetIterationTime(us / 1e6);
+    usleep(1000);
+  }
+  stop.store(true);
+  echo.join();
+  if (kernel_us.empty()) {
+    state.SkipWithError("no complete SYNC/echo round");
+    return;
+  }
+  state.counters["median_us"] = percentile(kernel_us, 0.5);
+  state.counters["p99_us"] = percentile(kernel_us, 0.99);
+  state.counters["max_us"] = percentile(kernel_us, 1.0);
+  state.counters["lost"] = static_cast<double>(lost);
+}
+BENCHMARK(BM_SyncToEchoFloor)->UseManualTime()->Iterations(2000)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 
