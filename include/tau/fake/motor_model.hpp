@@ -13,10 +13,12 @@ struct MotorParams {
   /// Fraction (0..1) of the demand velocity fed forward; below 1 a ramp lags by
   /// (1 - ff) * v / gain.
   double velocity_feedforward = 0.9;
-  /// Velocity limit [counts/s].
-  double max_velocity_counts_per_s = 2.0e6;
-  /// Acceleration limit [counts/s^2]; also the quick-stop and fault-reaction deceleration.
-  double max_acceleration_counts_per_s2 = 4.0e7;
+  /// Velocity limit [counts/s]. Default: a 3000 rpm motor with a 2^20-count encoder behind a
+  /// 64:1 gear (the project's 1.07e7 counts/rad scale), about 4.7 rad/s at the arm.
+  double max_velocity_counts_per_s = 5.0e7;
+  /// Acceleration limit [counts/s^2] (about 47 rad/s^2 at the arm); also the quick-stop and
+  /// fault-reaction deceleration.
+  double max_acceleration_counts_per_s2 = 5.0e8;
   /// Largest integration step [ns].
   std::int64_t max_step_ns = 250'000;
 };

@@ -478,9 +478,9 @@ TEST_F(FakeDriveTest, TargetTakesEffectAtTheNextSync) {
   // The TPDO of this SYNC carries the position sampled at the SYNC (still p0).
   EXPECT_EQ(tpdo1(sync()).position_actual, p0);
   EXPECT_EQ(sut_.latched_target_counts(), p0 + 500);
-  advance(20 * kMs);  // two time constants of the position loop: most of the way
+  advance(20 * kMs);  // feed-forward plus two time constants of the loop: most of the way
   EXPECT_GT(sut_.position_actual_counts(), p0 + 400);
-  EXPECT_LT(sut_.position_actual_counts(), p0 + 490);
+  EXPECT_LE(sut_.position_actual_counts(), p0 + 500) << "no overshoot";
   advance(100 * kMs);
   EXPECT_NEAR(sut_.position_actual_counts(), p0 + 500, 1);
   tau::fake::TargetRecord rec{};
