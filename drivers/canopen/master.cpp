@@ -108,7 +108,7 @@ Master::Master(const MasterConfig& config, Channel& channel) : config_(config), 
   }
   count_ = c.drives.size();
   unsigned tpdo2_every = 0;
-  std::uint32_t slowest_heartbeat_ms = 0;
+  std::uint32_t fastest_heartbeat_ms = 0;
   for (std::size_t i = 0; i < count_; ++i) {
     const DriveConfig& d = c.drives[i];
     const std::string name = "drives[" + std::to_string(i) + "]";
@@ -150,8 +150,8 @@ Master::Master(const MasterConfig& config, Channel& channel) : config_(config), 
     if (d.tpdo2_every_n_syncs > 0 && (tpdo2_every == 0 || d.tpdo2_every_n_syncs < tpdo2_every)) {
       tpdo2_every = d.tpdo2_every_n_syncs;
     }
-    if (slowest_heartbeat_ms == 0 || d.heartbeat_producer_ms < slowest_heartbeat_ms) {
-      slowest_heartbeat_ms = d.heartbeat_producer_ms;
+    if (fastest_heartbeat_ms == 0 || d.heartbeat_producer_ms < fastest_heartbeat_ms) {
+      fastest_heartbeat_ms = d.heartbeat_producer_ms;
     }
     axes_[i].config = d;
     build_steps(axes_[i]);
@@ -161,7 +161,7 @@ Master::Master(const MasterConfig& config, Channel& channel) : config_(config), 
   budget_input_.bitrate = c.bitrate;
   budget_input_.sync_counter = c.sync_counter_overflow != 0;
   budget_input_.tpdo2_every_n_syncs = tpdo2_every;
-  budget_input_.drive_heartbeat_ms = slowest_heartbeat_ms;
+  budget_input_.drive_heartbeat_ms = fastest_heartbeat_ms;
   budget_input_.master_heartbeat_ms = c.master_heartbeat_ms;
   budget_ = check_bus_budget(budget_input_);  // throws with the figure
 }
