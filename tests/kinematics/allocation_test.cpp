@@ -1,11 +1,33 @@
 #include <gtest/gtest.h>
 
+#include <utility>
+
 #include "rt_calls.hpp"
 #include "support/alloc_counter.hpp"
 
 namespace {
 
 using namespace tau::kin;
+
+// The control-path functions are noexcept (checked at compile time).
+static_assert(noexcept(nominal_ik(std::declval<const Geometry&>(), std::declval<const Vec3&>())));
+static_assert(noexcept(nominal_ik(std::declval<const Geometry&>(), std::declval<const Vec3&>(), std::declval<const Geometry&>().branches)));
+static_assert(noexcept(nominal_fk(std::declval<const Geometry&>(), std::declval<const Vec3&>())));
+static_assert(noexcept(nominal_fk(std::declval<const Geometry&>(), std::declval<const Vec3&>(), AssemblyMode::kPlateBelow)));
+static_assert(noexcept(nominal_pose(std::declval<const Geometry&>(), std::declval<const Vec3&>(), std::declval<Pose&>())));
+static_assert(noexcept(residuals(std::declval<const ParamVector&>(), std::declval<const Vec3&>(), std::declval<const Pose&>())));
+static_assert(noexcept(jacobian_pose(std::declval<const ParamVector&>(), std::declval<const Vec3&>(), std::declval<const Pose&>())));
+static_assert(noexcept(jacobian_params(std::declval<const ParamVector&>(), std::declval<const Vec3&>(), std::declval<const Pose&>())));
+static_assert(noexcept(jacobian_joints(std::declval<const ParamVector&>(), std::declval<const Vec3&>(), std::declval<const Pose&>())));
+static_assert(noexcept(sensitivity(std::declval<const ParamVector&>(), std::declval<const Vec3&>(), std::declval<const Pose&>(), std::declval<Mat6xP&>(), std::declval<Mat3xP&>())));
+static_assert(noexcept(joint_jacobian(std::declval<const ParamVector&>(), std::declval<const Vec3&>(), std::declval<const Pose&>(), std::declval<Mat3&>())));
+static_assert(noexcept(full_fk(std::declval<const ParamVector&>(), std::declval<const Vec3&>(), std::declval<const Pose&>())));
+static_assert(noexcept(full_fk(std::declval<const Geometry&>(), std::declval<const Vec3&>())));
+static_assert(noexcept(full_ik(std::declval<const Geometry&>(), std::declval<const Vec3&>())));
+static_assert(noexcept(full_ik(std::declval<const ParamVector&>(), std::declval<const Vec3&>(), std::declval<const Vec3&>(), std::declval<const Pose&>())));
+static_assert(noexcept(jacobian_approximation(std::declval<const Geometry&>(), std::declval<const Vec3&>())));
+static_assert(noexcept(tcp_of_pose(std::declval<const ParamVector&>(), 0.0, std::declval<const Pose&>())));
+static_assert(noexcept(std::declval<const Geometry&>().within_limits(std::declval<const Vec3&>())));
 
 TEST(RealTime, NoFunctionOnTheControlPathAllocates) {
   Geometry geo = reference_geometry();  // loading allocates: before the counter
