@@ -2,6 +2,7 @@
 
 #include <time.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -144,6 +145,37 @@ Master::Master(const MasterConfig& config, Channel& channel) : config_(config), 
           "), e.g. 3x, and the producer must be on");
     }
     if (d.tpdo2_every_n_syncs > 240) bad(name + ".tpdo2_every_n_syncs must be 0..240");
+    for (int k = 1; k <= 2; ++k) {
+      const TpdoMapping& m = k == 1 ? d.tpdo1 : d.tpdo2;
+      const std::string what = name + ".tpdo" + std::to_string(k);
+      if (m.count == 0 || m.count > m.entries.size()) bad(what + ": give 1 to 8 mapped objects");
+      unsigned bits = 0;
+      bool statusword = false;
+      bool position = false;
+      for (std::uint8_t e = 0; e < m.count; ++e) {
+        const PdoEntry& pe = m.entries[e];
+        unsigned want = 0;
+        switch (pe.index) {
+          case 0x6041: want = 16; statusword = true; break;
+          case 0x6064: want = 32; position = true; break;
+          case 0x606C: case 0x60F4: want = 32; break;
+          case 0x6077: case 0x603F: want = 16; break;
+          case 0x6061: want = 8; break;
+          default: break;
+        }
+        if (want == 0 || pe.subindex != 0 || pe.bits != want) {
+          bad(what + " entry " + std::to_string(e) + " " + hex(pe.index, 4) + ":" + std::to_string(pe.subindex) +
+              "/" + std::to_string(pe.bits) +
+              " bits is not an object the master decodes (0x6041/16, 0x6064/32, 0x606C/32, 0x60F4/32, "
+              "0x6077/16, 0x6061/8, 0x603F/16, subindex 0)");
+        }
+        bits += want;
+      }
+      if (bits > 64) bad(what + ": " + std::to_string(bits) + " bits mapped, a classic CAN PDO holds 64");
+      if (k == 1 && (!statusword || !position)) {
+        bad(what + " must carry 0x6041 (statusword) and 0x6064 (position actual): the cycle needs both");
+      }
+    }
     if (d.abort_connection_option > 3) {
       bad(name + ".abort_connection_option must be 0..3 (or negative, manufacturer-specific)");
     }
@@ -161,6 +193,14 @@ Master::Master(const MasterConfig& config, Channel& channel) : config_(config), 
   budget_input_.bitrate = c.bitrate;
   budget_input_.sync_counter = c.sync_counter_overflow != 0;
   budget_input_.tpdo2_every_n_syncs = tpdo2_every;
+  budget_input_.tpdo1_bytes = 0;
+  budget_input_.tpdo2_bytes = 0;
+  for (std::size_t i = 0; i < count_; ++i) {
+    budget_input_.tpdo1_bytes = std::max(budget_input_.tpdo1_bytes, c.drives[i].tpdo1.bytes());
+    if (c.drives[i].tpdo2_every_n_syncs > 0) {
+      budget_input_.tpdo2_bytes = std::max(budget_input_.tpdo2_bytes, c.drives[i].tpdo2.bytes());
+    }
+  }
   budget_input_.drive_heartbeat_ms = fastest_heartbeat_ms;
   budget_input_.master_heartbeat_ms = c.master_heartbeat_ms;
   budget_ = check_bus_budget(budget_input_);  // throws with the figure
@@ -199,14 +239,16 @@ void Master::build_steps(Axis& axis) const {
     std::uint16_t mapping;
     std::uint32_t cob;
     std::uint8_t type;
-    std::uint32_t entry1;
-    std::uint32_t entry2;
+    TpdoMapping map;
   };
+  TpdoMapping rpdo1;  // fixed: the master sends exactly controlword + target
+  rpdo1.entries[0] = {0x6040, 0, 16};
+  rpdo1.entries[1] = {0x607A, 0, 32};
+  rpdo1.count = 2;
   const Pdo pdos[] = {
-      {od::kRpdo1Communication, od::kRpdo1Mapping, kCobRpdo1Base + d.node_id, 1, 0x60400010, 0x607A0020},
-      {od::kTpdo1Communication, od::kTpdo1Mapping, kCobTpdo1Base + d.node_id, 1, 0x60410010, 0x60640020},
-      {od::kTpdo2Communication, od::kTpdo2Mapping, kCobTpdo2Base + d.node_id, d.tpdo2_every_n_syncs, 0x606C0020,
-       0x60F40020},
+      {od::kRpdo1Communication, od::kRpdo1Mapping, kCobRpdo1Base + d.node_id, 1, rpdo1},
+      {od::kTpdo1Communication, od::kTpdo1Mapping, kCobTpdo1Base + d.node_id, 1, d.tpdo1},
+      {od::kTpdo2Communication, od::kTpdo2Mapping, kCobTpdo2Base + d.node_id, d.tpdo2_every_n_syncs, d.tpdo2},
   };
   for (const Pdo& p : pdos) {
     if (p.type == 0) {  // TPDO2 off
@@ -220,9 +262,12 @@ void Master::build_steps(Axis& axis) const {
     write(p.communication, 1, kInvalid | p.cob, 4);
     write(p.communication, 2, p.type, 1);
     write(p.mapping, 0, 0, 1);
-    write(p.mapping, 1, p.entry1, 4);
-    write(p.mapping, 2, p.entry2, 4);
-    write(p.mapping, 0, 2, 1);
+    for (std::uint8_t e = 0; e < p.map.count; ++e) {
+      const PdoEntry& pe = p.map.entries[e];
+      write(p.mapping, static_cast<std::uint8_t>(e + 1),
+            (static_cast<std::uint32_t>(pe.index) << 16) | (static_cast<std::uint32_t>(pe.subindex) << 8) | pe.bits, 4);
+    }
+    write(p.mapping, 0, p.map.count, 1);
     write(p.communication, 1, p.cob, 4);
   }
   write(od::kProducerHeartbeatTime, 0, d.heartbeat_producer_ms, 2);
@@ -562,10 +607,7 @@ void Master::process(const can::RxFrame& rx, std::int64_t now_ns) noexcept {
   };
   switch (id.function) {
     case Function::kTpdo1: {
-      Tpdo1 t{};
-      if (!decode(f, t)) return malformed();
-      a.statusword = t.statusword;
-      a.position = t.position_actual;
+      if (!unpack(f, a.config.tpdo1, a)) return malformed();
       a.position_valid = true;
       a.tpdo1_since_sync = true;
       a.tpdo1_fresh = true;
@@ -573,10 +615,7 @@ void Master::process(const can::RxFrame& rx, std::int64_t now_ns) noexcept {
       return;
     }
     case Function::kTpdo2: {
-      Tpdo2 t{};
-      if (!decode(f, t)) return malformed();
-      a.velocity = t.velocity_actual;
-      a.following_error = t.following_error_actual;
+      if (!unpack(f, a.config.tpdo2, a)) return malformed();
       a.tpdo2_valid = true;
       return;
     }
@@ -609,6 +648,29 @@ void Master::process(const can::RxFrame& rx, std::int64_t now_ns) noexcept {
       ++bus_.foreign_frames;  // RPDO/SDO request/... of our node from someone else
       return;
   }
+}
+
+bool Master::unpack(const can_frame& f, const TpdoMapping& m, Axis& a) noexcept {
+  if ((f.can_id & (CAN_EFF_FLAG | CAN_RTR_FLAG)) != 0 || f.len != m.bytes()) return false;
+  unsigned at = 0;
+  for (std::uint8_t e = 0; e < m.count; ++e) {
+    const PdoEntry& pe = m.entries[e];
+    const unsigned n = pe.bits / 8U;
+    std::uint32_t v = 0;
+    for (unsigned b = 0; b < n; ++b) v |= static_cast<std::uint32_t>(f.data[at + b]) << (8 * b);
+    at += n;
+    switch (pe.index) {
+      case 0x6041: a.statusword = static_cast<std::uint16_t>(v); break;
+      case 0x6064: a.position = static_cast<std::int32_t>(v); break;
+      case 0x606C: a.velocity = static_cast<std::int32_t>(v); break;
+      case 0x60F4: a.following_error = static_cast<std::int32_t>(v); break;
+      case 0x6077: a.torque = static_cast<std::int16_t>(v); break;
+      case 0x6061: a.mode_display = static_cast<std::int8_t>(v); break;
+      case 0x603F: a.error_code = static_cast<std::uint16_t>(v); break;
+      default: break;
+    }
+  }
+  return true;
 }
 
 void Master::receive(std::int64_t now_ns) noexcept {
@@ -825,6 +887,9 @@ void Master::snapshot(DriveStates& out) const noexcept {
     d.tpdo2_valid = a.tpdo2_valid;
     d.velocity_actual_counts_per_s = a.velocity;
     d.following_error_actual_counts = a.following_error;
+    d.torque_actual_permille = a.torque;
+    d.mode_display = a.mode_display;
+    d.error_code = a.error_code;
     d.controlword_sent = a.controlword;
     d.target_sent_counts = a.target;
     d.target_limited = a.target_limited;

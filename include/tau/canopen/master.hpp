@@ -40,6 +40,41 @@ namespace tau::canopen {
 
 inline constexpr std::size_t kMaxDrives = 3;
 
+/// One object mapped into a TPDO (written to 0x1A0x as index << 16 | subindex << 8 | bits).
+struct PdoEntry {
+  std::uint16_t index = 0;
+  std::uint8_t subindex = 0;
+  std::uint8_t bits = 0;
+};
+
+/// What a drive puts into one of its TPDOs, in order. The master decodes these objects:
+/// 0x6041 statusword (16), 0x6064 position actual (32), 0x606C velocity actual (32),
+/// 0x60F4 following error actual (32), 0x6077 torque actual (16), 0x6061 mode display (8),
+/// 0x603F error code (16). TPDO1 must carry 0x6041 and 0x6064 (they are needed every cycle).
+struct TpdoMapping {
+  std::array<PdoEntry, 8> entries{};
+  std::uint8_t count = 0;
+  [[nodiscard]] unsigned bytes() const noexcept {
+    unsigned bits = 0;
+    for (std::uint8_t i = 0; i < count && i < entries.size(); ++i) bits += entries[i].bits;
+    return bits / 8;
+  }
+};
+[[nodiscard]] inline TpdoMapping default_tpdo1_mapping() noexcept {
+  TpdoMapping m;
+  m.entries[0] = {0x6041, 0, 16};
+  m.entries[1] = {0x6064, 0, 32};
+  m.count = 2;
+  return m;
+}
+[[nodiscard]] inline TpdoMapping default_tpdo2_mapping() noexcept {
+  TpdoMapping m;
+  m.entries[0] = {0x606C, 0, 32};
+  m.entries[1] = {0x60F4, 0, 32};
+  m.count = 2;
+  return m;
+}
+
 /// One drive as the master configures and supervises it.
 struct DriveConfig {
   std::uint8_t node_id = 1;
@@ -50,6 +85,8 @@ struct DriveConfig {
   std::uint16_t heartbeat_timeout_ms = 150;        ///< master's consumer time for it [ms]
   std::int16_t abort_connection_option = 1;        ///< 0x6007: 1 fault, 2 disable voltage, 3 quick stop
   std::uint8_t tpdo2_every_n_syncs = 10;           ///< 0x1801 sub2 (1..240); 0 = TPDO2 disabled
+  TpdoMapping tpdo1 = default_tpdo1_mapping();     ///< TPDO1 (0x180 + n), every SYNC
+  TpdoMapping tpdo2 = default_tpdo2_mapping();     ///< TPDO2 (0x280 + n), every n-th SYNC
 };
 
 struct MasterConfig {
@@ -120,6 +157,9 @@ struct DriveState {
   bool tpdo2_valid = false;
   std::int32_t velocity_actual_counts_per_s = 0;  ///< 0x606C [counts/s]
   std::int32_t following_error_actual_counts = 0;  ///< 0x60F4 [counts]
+  std::int16_t torque_actual_permille = 0;  ///< 0x6077 [per mille of rated torque], if mapped
+  std::int8_t mode_display = 0;             ///< 0x6061, if mapped
+  std::uint16_t error_code = 0;             ///< 0x603F, if mapped
   std::uint16_t controlword_sent = 0;
   std::int32_t target_sent_counts = 0;
   bool target_limited = false;              ///< the step limit clamped the target this cycle
@@ -271,6 +311,9 @@ class Master {
     bool tpdo2_valid = false;
     std::int32_t velocity = 0;
     std::int32_t following_error = 0;
+    std::int16_t torque = 0;
+    std::int8_t mode_display = 0;
+    std::uint16_t error_code = 0;
     // CiA 402
     Request request = Request::kDisable;
     ResetPhase reset_phase = ResetPhase::kNone;
@@ -294,6 +337,8 @@ class Master {
   [[nodiscard]] int find(std::uint8_t node) const noexcept;
   void process(const can::RxFrame& frame, std::int64_t now_ns) noexcept;
   void on_sdo(Axis& axis, const Sdo& sdo) noexcept;
+  /// Unpacks a TPDO by its mapping; false when the length does not match it.
+  [[nodiscard]] static bool unpack(const can_frame& frame, const TpdoMapping& mapping, Axis& axis) noexcept;
   void on_heartbeat(Axis& axis, const Heartbeat& hb, std::int64_t now_ns) noexcept;
   void supervise(std::int64_t now_ns) noexcept;
   void latch(Axis& axis, std::uint32_t bits) noexcept;

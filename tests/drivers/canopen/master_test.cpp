@@ -141,6 +141,28 @@ TEST(MasterConfigCheck, RefusesPeriodsThat0x60C2CannotHold) {
   EXPECT_NE(what_of([&] { Master m(c, bus); }).find("sync_counter_overflow"), std::string::npos);
 }
 
+TEST(MasterConfigCheck, RefusesTpdoMappingsTheMasterCannotUse) {
+  SimBus bus;
+  MasterConfig c = three_drives();
+  c.drives[0].tpdo1.entries[2] = {0x2000, 0, 32};
+  c.drives[0].tpdo1.count = 3;
+  std::string w = what_of([&] { Master m(c, bus); });
+  EXPECT_NE(w.find("drives[0].tpdo1 entry 2 0x2000:0/32 bits is not an object the master decodes"),
+            std::string::npos) << w;
+  c = three_drives();
+  c.drives[1].tpdo1.entries[1] = {0x606C, 0, 32};  // no position actual
+  w = what_of([&] { Master m(c, bus); });
+  EXPECT_NE(w.find("drives[1].tpdo1 must carry 0x6041"), std::string::npos) << w;
+  c = three_drives();
+  c.drives[2].tpdo2.entries[2] = {0x6077, 0, 16};
+  c.drives[2].tpdo2.count = 3;  // 80 bits
+  w = what_of([&] { Master m(c, bus); });
+  EXPECT_NE(w.find("drives[2].tpdo2: 80 bits mapped"), std::string::npos) << w;
+  c = three_drives();
+  c.drives[2].tpdo1.entries[0] = {0x6041, 0, 32};  // wrong size
+  EXPECT_NE(what_of([&] { Master m(c, bus); }).find("0x6041:0/32"), std::string::npos);
+}
+
 TEST(MasterConfigCheck, EndpointFiltersCoverOurNodesOnly) {
   const MasterConfig c = three_drives();
   const auto e = Master::endpoint_config(c, "vcan3");
@@ -197,6 +219,37 @@ TEST_F(MasterTest, StartResetsAndConfiguresEveryDriveBySdo) {
   ASSERT_NE(start_it, bus_.sent.end());
   EXPECT_LT(start_it, sync_it);
   EXPECT_EQ(count_sent(0x77F), 1U);  // master heartbeat
+}
+
+TEST_F(MasterTest, ConfiguredTpdoMappingsAreWrittenAndDecoded) {
+  MasterConfig c = three_drives();
+  for (DriveConfig& d : c.drives) {
+    d.tpdo1.entries[2] = {0x6061, 0, 8};  // statusword + position + mode display: 7 bytes
+    d.tpdo1.count = 3;
+    d.tpdo2 = TpdoMapping{};
+    d.tpdo2.entries[0] = {0x6077, 0, 16};
+    d.tpdo2.entries[1] = {0x606C, 0, 32};
+    d.tpdo2.entries[2] = {0x603F, 0, 16};
+    d.tpdo2.count = 3;
+    d.tpdo2_every_n_syncs = 2;
+  }
+  start(c);
+  EXPECT_EQ(sut_->budget_input().tpdo1_bytes, 7U);
+  EXPECT_EQ(sut_->budget_input().tpdo2_bytes, 8U);
+  const SimDrive& d = bus_.drives[1];
+  EXPECT_EQ(d.od_value(od::kTpdo1Mapping, 0), 3U);
+  EXPECT_EQ(d.od_value(od::kTpdo1Mapping, 3), 0x60610008U);
+  EXPECT_EQ(d.od_value(od::kTpdo2Mapping, 1), 0x60770010U);
+  EXPECT_EQ(d.od_value(od::kTpdo2Mapping, 3), 0x603F0010U);
+  run(4);
+  EXPECT_EQ(out_.bus.malformed_frames, 0U);
+  EXPECT_EQ(out_.drives[1].position_actual_counts, -2000);
+  EXPECT_EQ(out_.drives[1].mode_display, 8);
+  EXPECT_TRUE(out_.drives[1].tpdo2_valid);
+  EXPECT_EQ(out_.drives[1].torque_actual_permille, -321);
+  EXPECT_EQ(out_.drives[1].velocity_actual_counts_per_s, 1234);
+  EXPECT_EQ(out_.drives[1].error_code, 0x2310);
+  enable_all();
 }
 
 TEST_F(MasterTest, StartNamesTheAbortedObjectAndItsText) {

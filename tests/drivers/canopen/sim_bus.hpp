@@ -158,14 +158,52 @@ class SimDrive {
     if (power_ == c402::PowerState::kOperationEnabled && !ignore_target) sw |= c402::kSwFollowingTarget;
     sw |= extra_status_bits;
     can_frame f{};
-    encode(Tpdo1{node_, sw, position_}, f);
+    pack(od::kTpdo1Mapping, kCobTpdo1Base, sw, f);
     out.push_back(f);
     const std::uint32_t every = od_value(od::kTpdo2Communication, 2);
     if (every != 0xDEADBEEF && every != 0 && syncs_ % every == 0) {
-      encode(Tpdo2{node_, 0, 0}, f);
+      pack(od::kTpdo2Mapping, kCobTpdo2Base, sw, f);
       out.push_back(f);
     }
   }
+
+  // A TPDO by the mapping written to the OD (the default one if none was written).
+  void pack(std::uint16_t mapping, std::uint32_t base, std::uint16_t sw, can_frame& f) const {
+    f = can_frame{};
+    f.can_id = base + node_;
+    std::uint32_t count = od_value(mapping, 0);
+    std::array<std::uint32_t, 8> entries{};
+    if (count == 0xDEADBEEF) {
+      count = 2;
+      entries = mapping == od::kTpdo1Mapping ? std::array<std::uint32_t, 8>{0x60410010, 0x60640020}
+                                             : std::array<std::uint32_t, 8>{0x606C0020, 0x60F40020};
+    } else {
+      for (std::uint32_t i = 0; i < count && i < 8; ++i) entries[i] = od_value(mapping, static_cast<std::uint8_t>(i + 1));
+    }
+    unsigned at = 0;
+    for (std::uint32_t i = 0; i < count && i < 8; ++i) {
+      const std::uint16_t index = static_cast<std::uint16_t>(entries[i] >> 16);
+      const unsigned bytes = (entries[i] & 0xFF) / 8;
+      std::uint32_t v = 0;
+      switch (index) {
+        case 0x6041: v = sw; break;
+        case 0x6064: v = static_cast<std::uint32_t>(position_); break;
+        case 0x606C: v = static_cast<std::uint32_t>(velocity_); break;
+        case 0x60F4: v = static_cast<std::uint32_t>(-56); break;
+        case 0x6077: v = static_cast<std::uint32_t>(-321); break;
+        case 0x6061: v = od_value(od::kModesOfOperation, 0); break;
+        case 0x603F: v = 0x2310; break;
+        default: break;
+      }
+      for (unsigned b = 0; b < bytes && at < 8; ++b) f.data[at++] = static_cast<std::uint8_t>(v >> (8 * b));
+    }
+    f.len = static_cast<std::uint8_t>(at);
+  }
+
+ public:
+  std::int32_t velocity_ = 1234;
+
+ private:
 
   void apply(std::uint16_t cw) {
     using c402::Command;

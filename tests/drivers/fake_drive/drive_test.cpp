@@ -378,7 +378,17 @@ TEST_F(FakeDriveTest, ConfigurationObjectsTheMasterWritesReadBack) {
   EXPECT_EQ(write(od::kAbortConnectionOption, 0, 2, 7).value, 0x06090030U);
   EXPECT_EQ(write(od::kQuickStopOption, 0, 2, 3).value, 0x06090030U);
   EXPECT_EQ(write(od::kInterpolationTimePeriod, 2, 1, 2).value, 0x06090030U);
-  EXPECT_EQ(write(od::kTpdo1Mapping, 1, 4, 0x606C0020).value, 0x06040043U);
+  // Mapping only by the CiA 301 procedure: disable, sub0 = 0, entries, sub0 = n, enable.
+  EXPECT_EQ(write(od::kTpdo1Mapping, 0, 1, 0).value, 0x06010000U) << "PDO still valid";
+  write_ok(od::kTpdo1Communication, 1, 4, 0x80000000U | (0x180U + kNode));
+  EXPECT_EQ(write(od::kTpdo1Mapping, 1, 4, 0x60410010).value, 0x06010000U) << "sub0 != 0";
+  write_ok(od::kTpdo1Mapping, 0, 1, 0);
+  write_ok(od::kTpdo1Mapping, 1, 4, 0x60410010);
+  write_ok(od::kTpdo1Mapping, 2, 4, 0x60640020);
+  EXPECT_EQ(write(od::kTpdo1Mapping, 1, 4, 0x606C0020).value, 0x06040043U) << "unsupported map";
+  EXPECT_EQ(write(od::kTpdo1Mapping, 0, 1, 3).value, 0x06040042U);
+  write_ok(od::kTpdo1Mapping, 0, 1, 2);
+  write_ok(od::kTpdo1Communication, 1, 4, 0x180U + kNode);
 }
 
 // ---- CiA 402 state machine -------------------------------------------------------------------
@@ -686,7 +696,9 @@ TEST_F(FakeDriveTest, DisabledTpdoAndUnmappedRpdoAreNotUsed) {
   EXPECT_EQ(with_id(out, 0x180 + kNode).size(), 5U);
   EXPECT_TRUE(with_id(out, 0x280 + kNode).empty());
   nmt(co::NmtCommand::kEnterPreOperational);
+  write_ok(od::kRpdo1Communication, 1, 4, 0x80000000U | (0x200U + kNode));
   write_ok(od::kRpdo1Mapping, 0, 1, 0);  // RPDO1 mapping disabled
+  write_ok(od::kRpdo1Communication, 1, 4, 0x200U + kNode);
   nmt(co::NmtCommand::kStart);
   cycle(0x0007, 0);
   EXPECT_EQ(sut_.power_state(), PowerState::kOperationEnabled) << "RPDO without mapping ignored";

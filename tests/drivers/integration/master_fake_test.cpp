@@ -264,6 +264,21 @@ TEST(MasterOnVcan, StartUpFailsNamingAMissingNode) {
   }
 }
 
+TEST(MasterOnVcan, StartUpRefusesAMappingTheDriveDoesNotTake) {
+  MasterConfig c = master_config();
+  c.drives[0].tpdo1.entries[2] = {0x6061, 0, 8};  // the fake supports only the default mapping
+  c.drives[0].tpdo1.count = 3;
+  Rig rig(c);
+  try {
+    rig.master().start();
+    ADD_FAILURE() << "start() must fail when the drive refuses the mapping";
+  } catch (const std::runtime_error& e) {
+    const std::string w = e.what();
+    EXPECT_NE(w.find("drive node 1: SDO write 0x1A00:03"), std::string::npos) << w;
+    EXPECT_NE(w.find("aborted with 0x06"), std::string::npos) << w;
+  }
+}
+
 // ---- enable and CSP ------------------------------------------------------------------------
 TEST(MasterOnVcan, EnableAndTrackAMovingTarget) {
   Rig rig;
