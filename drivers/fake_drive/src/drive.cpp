@@ -536,8 +536,15 @@ std::uint32_t Drive::check_write(const OdEntry& e, std::uint32_t value) const no
       }
       return value >= 1 && value <= 240 ? 0 : co::kSdoAbortInvalidValue;
     }
-    // Mapping: the fixed default only (disable with sub0 = 0, re-enable with sub0 = 2).
+    // Mapping, CiA 301 procedure: only while the PDO is disabled (COB-ID bit 31), entries only
+    // while sub0 = 0 (CANopenNode refuses both with 0x06010000). The fake supports the fixed
+    // default mapping only: disable with sub0 = 0, re-enable with sub0 = 2.
+    const std::uint16_t comm = e.index == od::kRpdo1Mapping   ? od::kRpdo1Communication
+                               : e.index == od::kTpdo1Mapping ? od::kTpdo1Communication
+                                                              : od::kTpdo2Communication;
+    if ((od_.u32(comm, 1) & kPdoInvalid) == 0) return co::kSdoAbortUnsupportedAccess;
     if (e.subindex == 0) return value == 0 || value == e.default_value ? 0 : 0x06040042U;
+    if (od_.u32(e.index, 0) != 0) return co::kSdoAbortUnsupportedAccess;
     return value == e.default_value ? 0 : 0x06040043U;
   }
   return 0;
