@@ -4,6 +4,7 @@
 #include <Eigen/LU>
 #include <array>
 #include <cmath>
+#include <limits>
 
 #include "tau/kin/nominal.hpp"
 #include "tau/kin/params.hpp"
@@ -15,11 +16,64 @@ namespace {
 // largest (exact singularity, e.g. plate points that do not see the orientation, gives 0).
 constexpr double kMinPivotRatio = 1e-12;
 
-template <typename Lu>
-bool is_singular(const Lu& lu) noexcept {
-  const auto diag = lu.matrixLU().diagonal().cwiseAbs();
-  return !(diag.minCoeff() > kMinPivotRatio * diag.maxCoeff());
-}
+// LU with partial pivoting of a small fixed-size matrix, fully unrollable by the compiler
+// (Eigen's PartialPivLU takes a generic path for these sizes). Real-time safe.
+template <int N>
+class SmallLu {
+ public:
+  explicit SmallLu(const Eigen::Matrix<double, N, N>& a) noexcept : lu_(a) {
+    double max_pivot = 0.0, min_pivot = std::numeric_limits<double>::infinity();
+    for (int k = 0; k < N; ++k) {
+      int p = k;
+      double best = std::abs(lu_(k, k));
+      for (int i = k + 1; i < N; ++i) {
+        const double v = std::abs(lu_(i, k));
+        if (v > best) {
+          best = v;
+          p = i;
+        }
+      }
+      perm_[k] = p;
+      if (p != k) lu_.row(k).swap(lu_.row(p));
+      max_pivot = best > max_pivot ? best : max_pivot;
+      min_pivot = best < min_pivot ? best : min_pivot;
+      if (!(best > 0.0)) {
+        singular_ = true;
+        return;
+      }
+      const double inv = 1.0 / lu_(k, k);
+      for (int i = k + 1; i < N; ++i) {
+        const double m = lu_(i, k) * inv;
+        lu_(i, k) = m;
+        for (int j = k + 1; j < N; ++j) lu_(i, j) -= m * lu_(k, j);
+      }
+    }
+    singular_ = !(min_pivot > kMinPivotRatio * max_pivot);
+  }
+
+  [[nodiscard]] bool singular() const noexcept { return singular_; }
+
+  template <int M>
+  [[nodiscard]] Eigen::Matrix<double, N, M> solve(const Eigen::Matrix<double, N, M>& b) const noexcept {
+    Eigen::Matrix<double, N, M> x = b;
+    for (int k = 0; k < N; ++k) {
+      if (perm_[k] != k) x.row(k).swap(x.row(perm_[k]));
+    }
+    for (int i = 1; i < N; ++i) {
+      for (int j = 0; j < i; ++j) x.row(i) -= lu_(i, j) * x.row(j);
+    }
+    for (int i = N - 1; i >= 0; --i) {
+      for (int j = i + 1; j < N; ++j) x.row(i) -= lu_(i, j) * x.row(j);
+      x.row(i) /= lu_(i, i);
+    }
+    return x;
+  }
+
+ private:
+  Eigen::Matrix<double, N, N> lu_;
+  std::array<int, N> perm_{};
+  bool singular_ = false;
+};
 
 Mat3 rot_x(double c, double s) noexcept {
   Mat3 m;
@@ -262,9 +316,9 @@ Status sensitivity(const ParamVector& g, const Vec3& theta_rad, const Pose& x,
   Vec6 f;
   Mat6 j1;
   chains(g, arm_points_of(g, arms), plate, x, f, &j1);
-  const Eigen::PartialPivLU<Mat6> lu(j1);
-  if (is_singular(lu)) return Status::kSingular;
-  const Mat6 j1_inv = lu.inverse();
+  const SmallLu<6> lu(j1);
+  if (lu.singular()) return Status::kSingular;
+  const Mat6 j1_inv = lu.solve<6>(Mat6::Identity());
   Mat6xP j2;
   fill_j2(g, arms, plate, x, j2);
   // J = −J1⁻¹·J2 using the sparsity of J2: a link's 7 columns have one nonzero row, an arm's 6
@@ -296,9 +350,9 @@ namespace {
 Status joint_jacobians(const ParamVector& g, const Vec3& theta_rad, const Pose& x, Mat3& j_theta,
                        Eigen::Matrix<double, 6, 3>& dx_dtheta) noexcept {
   if (!g.allFinite() || !theta_rad.allFinite() || !x.allFinite()) return Status::kInvalidInput;
-  const Eigen::PartialPivLU<Mat6> lu(jacobian_pose(g, theta_rad, x));
-  if (is_singular(lu)) return Status::kSingular;
-  dx_dtheta = -(lu.solve(jacobian_joints(g, theta_rad, x)));
+  const SmallLu<6> lu(jacobian_pose(g, theta_rad, x));
+  if (lu.singular()) return Status::kSingular;
+  dx_dtheta = -lu.solve<3>(jacobian_joints(g, theta_rad, x));
   const PlateFrame plate(Trig{theta_rad[0]}, x, PlateDerivatives::kAll);
   j_theta.noalias() = tcp_pose_jacobian(plate, t_of(g)) * dx_dtheta;
   // Explicit θ1 dependence of TCP = p + R_P·t.
@@ -344,12 +398,12 @@ FullFkResult full_fk(const ParamVector& g, const Vec3& theta_rad, const Pose& st
       result.status = Status::kNoConvergence;
       break;
     }
-    const Eigen::PartialPivLU<Mat6> lu(j1);
-    if (is_singular(lu)) {
+    const SmallLu<6> lu(j1);
+    if (lu.singular()) {
       result.status = Status::kSingular;
       break;
     }
-    x.noalias() -= lu.solve(f);
+    x.noalias() -= lu.solve<1>(f);
   }
   result.tcp_m = tcp_of_pose(g, theta_rad[0], result.pose);
   return result;
@@ -398,12 +452,12 @@ FullIkResult full_ik(const ParamVector& g, const Vec3& tcp_m, const Vec3& theta_
       result.status = js;
       break;
     }
-    const Eigen::PartialPivLU<Mat3> lu(j_theta);
-    if (is_singular(lu)) {
+    const SmallLu<3> lu(j_theta);
+    if (lu.singular()) {
       result.status = Status::kSingular;
       break;
     }
-    const Vec3 step = lu.solve(e);
+    const Vec3 step = lu.solve<1>(e);
     theta -= step;
     // First-order prediction of the new pose: the inner Newton then needs fewer steps.
     pose.noalias() -= dx_dtheta * step;

@@ -29,7 +29,7 @@ static_assert(noexcept(jacobian_approximation(std::declval<const Geometry&>(), s
 static_assert(noexcept(tcp_of_pose(std::declval<const ParamVector&>(), 0.0, std::declval<const Pose&>())));
 static_assert(noexcept(std::declval<const Geometry&>().within_limits(std::declval<const Vec3&>())));
 
-TEST(RealTime, NoFunctionOnTheControlPathAllocates) {
+TEST(KinRealTime, NoFunctionOnTheControlPathAllocates) {
   Geometry geo = reference_geometry();  // loading allocates: before the counter
   geo.add_error("link1.L", 1e-3);
   geo.add_error("arm2.brx", 5e-4);
@@ -46,7 +46,7 @@ TEST(RealTime, NoFunctionOnTheControlPathAllocates) {
   EXPECT_TRUE(std::isfinite(run.checksum));
 }
 
-TEST(RealTime, TheCounterSeesAnAllocation) {
+TEST(KinRealTime, TheCounterSeesAnAllocation) {
   const tau::test::AllocationCounter sut;
   double* p = new double[63];
   asm volatile("" : : "g"(p) : "memory");  // keep the compiler from eliding the pair

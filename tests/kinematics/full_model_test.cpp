@@ -75,7 +75,7 @@ Geometry random_errors(std::mt19937_64& rng, double sigma) {
   return geo;
 }
 
-TEST(FullModel, ResidualsMatchAnIndependentImplementation) {
+TEST(KinFullModel, ResidualsMatchAnIndependentImplementation) {
   std::mt19937_64 rng(3);
   std::uniform_real_distribution<double> u(-0.3, 0.3);
   for (int n = 0; n < 50; ++n) {
@@ -90,7 +90,7 @@ TEST(FullModel, ResidualsMatchAnIndependentImplementation) {
   }
 }
 
-TEST(FullFk, ZeroErrorsReproduceTheClosedForm) {
+TEST(KinFullFk, ZeroErrorsReproduceTheClosedForm) {
   const Geometry& geo = reference_geometry();
   std::mt19937_64 rng(5);
   std::uniform_real_distribution<double> az(-2.5, 2.5), r(1.2, 1.5), z(-0.2, 0.2);
@@ -108,7 +108,7 @@ TEST(FullFk, ZeroErrorsReproduceTheClosedForm) {
   }
 }
 
-TEST(FullFk, MatchesGoldenValues) {
+TEST(KinFullFk, MatchesGoldenValues) {
   for (const golden::FullFkCase& c : golden::kFullFk) {
     const Geometry geo = with_errors(c.add);
     const FullFkResult sut = full_fk(geo, v3(c.theta));
@@ -122,7 +122,7 @@ TEST(FullFk, MatchesGoldenValues) {
   }
 }
 
-TEST(FullFk, ConvergesWithinSixIterationsFor1mmOr1mradInAnyParameter) {
+TEST(KinFullFk, ConvergesWithinSixIterationsFor1mmOr1mradInAnyParameter) {
   const Vec3 thetas[] = {Vec3(0, 0, 0), Vec3(0.3, 0.45, 0.2), Vec3(-1.2, -1.35, -1.1),
                          Vec3(2.4, 2.3, 2.55)};
   int worst = 0;
@@ -144,7 +144,7 @@ TEST(FullFk, ConvergesWithinSixIterationsFor1mmOr1mradInAnyParameter) {
   EXPECT_GE(worst, 2);  // errors really moved the start away from the solution
 }
 
-TEST(FullFk, AgreesWithAnIndependentSolveToBelowANanometre) {
+TEST(KinFullFk, AgreesWithAnIndependentSolveToBelowANanometre) {
   std::mt19937_64 rng(17);
   for (int n = 0; n < 20; ++n) {
     const Geometry geo = random_errors(rng, 0.5e-3);
@@ -159,7 +159,7 @@ TEST(FullFk, AgreesWithAnIndependentSolveToBelowANanometre) {
   }
 }
 
-TEST(FullFk, RotationalSymmetryWithLinkErrors) {
+TEST(KinFullFk, RotationalSymmetryWithLinkErrors) {
   // Errors in links, heights, offsets and TCP keep the mechanism symmetric about the column.
   std::mt19937_64 rng(19);
   std::normal_distribution<double> n(0.0, 1e-3);
@@ -180,7 +180,7 @@ TEST(FullFk, RotationalSymmetryWithLinkErrors) {
   }
 }
 
-TEST(FullFk, FailureStatuses) {
+TEST(KinFullFk, FailureStatuses) {
   Geometry geo = with_errors({{"link1.L", 1e-3}});
   NewtonOptions one;
   one.max_iterations = 1;
@@ -221,7 +221,7 @@ Config random_config(std::mt19937_64& rng) {
   return c;
 }
 
-TEST(Jacobians, J1AgainstFiniteDifferences) {
+TEST(KinJacobians, J1AgainstFiniteDifferences) {
   std::mt19937_64 rng(23);
   for (int n = 0; n < 20; ++n) {
     const Config c = random_config(rng);
@@ -237,7 +237,7 @@ TEST(Jacobians, J1AgainstFiniteDifferences) {
   }
 }
 
-TEST(Jacobians, J2AgainstFiniteDifferences) {
+TEST(KinJacobians, J2AgainstFiniteDifferences) {
   std::mt19937_64 rng(29);
   for (int n = 0; n < 10; ++n) {
     const Config c = random_config(rng);
@@ -254,7 +254,7 @@ TEST(Jacobians, J2AgainstFiniteDifferences) {
   }
 }
 
-TEST(Jacobians, JointJacobianOfTheChainsAgainstFiniteDifferences) {
+TEST(KinJacobians, JointJacobianOfTheChainsAgainstFiniteDifferences) {
   std::mt19937_64 rng(31);
   for (int n = 0; n < 20; ++n) {
     const Config c = random_config(rng);
@@ -270,7 +270,7 @@ TEST(Jacobians, JointJacobianOfTheChainsAgainstFiniteDifferences) {
   }
 }
 
-TEST(Jacobians, PoseAndTcpSensitivityAgainstFiniteDifferencesOfTheSolvedModel) {
+TEST(KinJacobians, PoseAndTcpSensitivityAgainstFiniteDifferencesOfTheSolvedModel) {
   std::mt19937_64 rng(37);
   NewtonOptions tight;
   tight.tolerance_m = 1e-15;
@@ -299,7 +299,7 @@ TEST(Jacobians, PoseAndTcpSensitivityAgainstFiniteDifferencesOfTheSolvedModel) {
   }
 }
 
-TEST(Jacobians, FullModelJThetaAgainstFiniteDifferences) {
+TEST(KinJacobians, FullModelJThetaAgainstFiniteDifferences) {
   std::mt19937_64 rng(41);
   NewtonOptions tight;
   tight.tolerance_m = 1e-15;
@@ -324,7 +324,7 @@ TEST(Jacobians, FullModelJThetaAgainstFiniteDifferences) {
 
 // ---- full-model inverse --------------------------------------------------------------------
 
-TEST(FullIk, PutsTheRealTcpOnTheTarget) {
+TEST(KinFullIk, PutsTheRealTcpOnTheTarget) {
   std::mt19937_64 rng(43);
   std::uniform_real_distribution<double> az(-2.6, 2.6), r(1.2, 1.5), z(-0.2, 0.2);
   for (int n = 0; n < 50; ++n) {
@@ -343,7 +343,7 @@ TEST(FullIk, PutsTheRealTcpOnTheTarget) {
   }
 }
 
-TEST(FullIk, InvertsTheGoldenForwardCases) {
+TEST(KinFullIk, InvertsTheGoldenForwardCases) {
   for (const golden::FullFkCase& c : golden::kFullFk) {
     const FullIkResult sut = full_ik(with_errors(c.add), v3(c.tcp));
     ASSERT_EQ(sut.status, Status::kOk);
@@ -353,7 +353,7 @@ TEST(FullIk, InvertsTheGoldenForwardCases) {
   }
 }
 
-TEST(FullIk, FailureStatuses) {
+TEST(KinFullIk, FailureStatuses) {
   const Geometry geo = with_errors({{"link2.ux", 1e-3}});
   EXPECT_EQ(full_ik(geo, Vec3(3.0, 0.0, 0.0)).status, Status::kUnreachable);
   EXPECT_EQ(full_ik(geo, Vec3(-1.35, 0.0, 0.0)).status, Status::kOutsideJointLimits);
@@ -365,7 +365,7 @@ TEST(FullIk, FailureStatuses) {
 
 // ---- the paper's experiment (§7, Appendix C) -------------------------------------------------
 
-TEST(JacobianApproximation, PaperExperimentAtTheReferenceGeometry) {
+TEST(KinJacobianApproximation, PaperExperimentAtTheReferenceGeometry) {
   const Geometry geo = with_errors({{"link1.L", 1e-3}});
   const Approximation approx = jacobian_approximation(geo, Vec3::Zero());
   const FullFkResult exact = full_fk(geo, Vec3::Zero());
@@ -385,7 +385,7 @@ TEST(JacobianApproximation, PaperExperimentAtTheReferenceGeometry) {
   }
 }
 
-TEST(JacobianApproximation, SingleErrorsStayBelowAbout4um) {
+TEST(KinJacobianApproximation, SingleErrorsStayBelowAbout4um) {
   for (int i = 0; i < kNumParams; ++i) {
     Geometry geo = reference_geometry();
     geo.errors[i] = 1e-3;
@@ -396,7 +396,7 @@ TEST(JacobianApproximation, SingleErrorsStayBelowAbout4um) {
   }
 }
 
-TEST(JacobianApproximation, IsExactForZeroErrorsAndLinearTcpIsFirstOrder) {
+TEST(KinJacobianApproximation, IsExactForZeroErrorsAndLinearTcpIsFirstOrder) {
   const Approximation zero = jacobian_approximation(reference_geometry(), Vec3(0.2, 0.1, 0.3));
   ASSERT_EQ(zero.status, Status::kOk);
   const FkResult closed = nominal_fk(reference_geometry(), Vec3(0.2, 0.1, 0.3));

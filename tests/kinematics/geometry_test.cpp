@@ -50,11 +50,11 @@ std::string error_of(const std::string& text) {
   return "";
 }
 
-TEST(Geometry, EmbeddedReferenceIsTheShippedFile) {
+TEST(KinGeometry, EmbeddedReferenceIsTheShippedFile) {
   EXPECT_EQ(std::string(reference_geometry_toml()), read_file(TAU_REF_TOML_PATH));
 }
 
-TEST(Geometry, ReferenceMatchesDesignNoteSection8) {
+TEST(KinGeometry, ReferenceMatchesDesignNoteSection8) {
   const Geometry& sut = reference_geometry();
   EXPECT_EQ(sut.name, "tau-ref-1");
   EXPECT_EQ(nominal(sut, "arm1.bz"), 0.55);
@@ -82,7 +82,7 @@ TEST(Geometry, ReferenceMatchesDesignNoteSection8) {
   EXPECT_NO_THROW((void)load_geometry(TAU_REF_TOML_PATH));
 }
 
-TEST(Geometry, SaveLoadRoundTripIsExactWithErrors) {
+TEST(KinGeometry, SaveLoadRoundTripIsExactWithErrors) {
   Geometry sut = reference_geometry();
   sut.name = "calibrated \"cell 7\"";
   sut.add_error("link1.L", 1.2345678901234567e-4);
@@ -104,7 +104,7 @@ TEST(Geometry, SaveLoadRoundTripIsExactWithErrors) {
   EXPECT_NE(geometry_hash(back), geometry_hash(reference_geometry()));
 }
 
-TEST(Geometry, ErrorsMayBreakTheParallelConditions) {
+TEST(KinGeometry, ErrorsMayBreakTheParallelConditions) {
   const std::string text =
       std::string(reference_geometry_toml()) + "\n[errors]\nlink2.ux = 0.001\nlink5.wx = -0.002\n";
   const Geometry sut = parse_geometry(text, "geo.toml");
@@ -112,7 +112,7 @@ TEST(Geometry, ErrorsMayBreakTheParallelConditions) {
   EXPECT_EQ(sut.errors[*param_index("link5.wx")], -0.002);
 }
 
-TEST(Geometry, IntegersAndDottedKeysAreAccepted) {
+TEST(KinGeometry, IntegersAndDottedKeysAreAccepted) {
   std::string text(reference_geometry_toml());
   text.replace(text.find("bx = 0.0"), 8, "bx = 0");
   text += "\n[errors]\n\"link3.L\" = 2e-4\ntcp.z = -1\n";
@@ -122,7 +122,7 @@ TEST(Geometry, IntegersAndDottedKeysAreAccepted) {
   EXPECT_EQ(sut.errors[*param_index("tcp.z")], -1.0);
 }
 
-TEST(Geometry, AddErrorRejectsUnknownNames) {
+TEST(KinGeometry, AddErrorRejectsUnknownNames) {
   Geometry sut = reference_geometry();
   sut.add_error("link3.L", 0.5e-3);
   sut.add_error("link3.L", 0.5e-3);
@@ -140,9 +140,9 @@ struct LoaderCase {
 
 void PrintTo(const LoaderCase& c, std::ostream* os) { *os << c.what; }
 
-class LoaderError : public ::testing::TestWithParam<LoaderCase> {};
+class KinLoaderError : public ::testing::TestWithParam<LoaderCase> {};
 
-TEST_P(LoaderError, NamesFileLineAndReason) {
+TEST_P(KinLoaderError, NamesFileLineAndReason) {
   const LoaderCase& c = GetParam();
   const std::string text = edited(c.from, c.to);
   const std::string message = error_of(text);
@@ -157,7 +157,7 @@ TEST_P(LoaderError, NamesFileLineAndReason) {
 }
 
 INSTANTIATE_TEST_SUITE_P(
-    Geometry, LoaderError,
+    KinGeometry, KinLoaderError,
     ::testing::Values(
         LoaderCase{"unknown parameter", "[design.link6]\n", "[design.link6]\nfoo = 1.0\n",
                    "foo = 1.0", "unknown parameter 'link6.foo'"},
@@ -208,7 +208,7 @@ INSTANTIATE_TEST_SUITE_P(
       return name;
     });
 
-TEST(Geometry, LoadOfMissingFileNamesTheFile) {
+TEST(KinGeometry, LoadOfMissingFileNamesTheFile) {
   try {
     (void)load_geometry("/nonexistent/geo.toml");
     FAIL() << "loaded a missing file";
@@ -218,7 +218,7 @@ TEST(Geometry, LoadOfMissingFileNamesTheFile) {
   }
 }
 
-TEST(Geometry, ValidateCatchesCodeBuiltGeometries) {
+TEST(KinGeometry, ValidateCatchesCodeBuiltGeometries) {
   Geometry sut = reference_geometry();
   sut.nominal[*param_index("link2.L")] = 1.0;
   EXPECT_THROW(validate(sut), GeometryError);
@@ -227,7 +227,7 @@ TEST(Geometry, ValidateCatchesCodeBuiltGeometries) {
   EXPECT_THROW(validate(sut), GeometryError);
 }
 
-TEST(Geometry, WorkspaceAndLimits) {
+TEST(KinGeometry, WorkspaceAndLimits) {
   const Geometry& sut = reference_geometry();
   EXPECT_TRUE(sut.workspace.contains(Vec3(1.35, 0.0, 0.0)));
   EXPECT_TRUE(sut.workspace.contains(Workspace::to_cartesian(1.2, -2.6, 0.2)));

@@ -25,7 +25,7 @@ Vec3 random_workspace_point(const Workspace& ws, std::mt19937_64& rng) {
 
 double angle_diff(double a, double b) { return std::abs(wrap_angle(a - b)); }
 
-TEST(NominalIk, MatchesGoldenValues) {
+TEST(KinNominalIk, MatchesGoldenValues) {
   const Geometry& geo = reference_geometry();
   for (const golden::IkCase& c : golden::kIk) {
     const IkResult sut = nominal_ik(geo, v3(c.tcp));
@@ -37,7 +37,7 @@ TEST(NominalIk, MatchesGoldenValues) {
   }
 }
 
-TEST(NominalFk, HomePutsTheTcpNearTheDesignNoteValue) {
+TEST(KinNominalFk, HomePutsTheTcpNearTheDesignNoteValue) {
   const FkResult sut = nominal_fk(reference_geometry(), Vec3::Zero());
   ASSERT_EQ(sut.status, Status::kOk);
   EXPECT_NEAR(sut.tcp_m.x(), 1.350, 0.001);
@@ -46,7 +46,7 @@ TEST(NominalFk, HomePutsTheTcpNearTheDesignNoteValue) {
   EXPECT_NEAR((sut.tcp_m - sut.plate_m - Vec3(0, 0, -0.2)).norm(), 0.0, 1e-15);
 }
 
-TEST(NominalRoundTrip, IkThenFkAndFkThenIkOverTheWorkspace) {
+TEST(KinNominalRoundTrip, IkThenFkAndFkThenIkOverTheWorkspace) {
   const Geometry& geo = reference_geometry();
   std::mt19937_64 rng(20261213);
   double worst_tcp = 0.0, worst_theta = 0.0;
@@ -67,7 +67,7 @@ TEST(NominalRoundTrip, IkThenFkAndFkThenIkOverTheWorkspace) {
   EXPECT_LE(worst_theta, 1e-12);
 }
 
-TEST(NominalFk, SolvesAllSixChainsOfTheFullModel) {
+TEST(KinNominalFk, SolvesAllSixChainsOfTheFullModel) {
   const Geometry& geo = reference_geometry();
   std::mt19937_64 rng(7);
   for (int n = 0; n < 200; ++n) {
@@ -80,7 +80,7 @@ TEST(NominalFk, SolvesAllSixChainsOfTheFullModel) {
   }
 }
 
-TEST(NominalFk, RotationalSymmetryAboutTheColumn) {
+TEST(KinNominalFk, RotationalSymmetryAboutTheColumn) {
   const Geometry& geo = reference_geometry();
   std::mt19937_64 rng(11);
   std::uniform_real_distribution<double> psi_dist(-2.5, 2.5);
@@ -97,7 +97,7 @@ TEST(NominalFk, RotationalSymmetryAboutTheColumn) {
   }
 }
 
-TEST(NominalIk, EveryBranchSolvesTheChains) {
+TEST(KinNominalIk, EveryBranchSolvesTheChains) {
   const Geometry& geo = reference_geometry();
   const Vec3 x(1.3, 0.2, 0.05);
   int ok = 0;
@@ -119,7 +119,7 @@ TEST(NominalIk, EveryBranchSolvesTheChains) {
   EXPECT_EQ(ok, 1);  // only the working branches stay inside the joint limits
 }
 
-TEST(NominalRoundTrip, TcpOffsetWithAHorizontalPart) {
+TEST(KinNominalRoundTrip, TcpOffsetWithAHorizontalPart) {
   // p depends on θ1 when t has an x/y part; the closed form folds t into chain 1.
   Geometry geo = reference_geometry();
   geo.nominal[tcp_index(0)] = 0.05;
@@ -139,7 +139,7 @@ TEST(NominalRoundTrip, TcpOffsetWithAHorizontalPart) {
   }
 }
 
-TEST(NominalFk, AssemblyModesAreTheTwoMirrorSolutions) {
+TEST(KinNominalFk, AssemblyModesAreTheTwoMirrorSolutions) {
   const Geometry& geo = reference_geometry();
   const Vec3 theta(0.1, 0.05, 0.12);
   const FkResult below = nominal_fk(geo, theta, AssemblyMode::kPlateBelow);
@@ -154,7 +154,7 @@ TEST(NominalFk, AssemblyModesAreTheTwoMirrorSolutions) {
   }
 }
 
-TEST(NominalIk, UnreachableOutsideLimitsAndInvalidInputs) {
+TEST(KinNominalIk, UnreachableOutsideLimitsAndInvalidInputs) {
   const Geometry& geo = reference_geometry();
   EXPECT_EQ(nominal_ik(geo, Vec3(3.0, 0.0, 0.0)).status, Status::kUnreachable);
   EXPECT_EQ(nominal_ik(geo, Vec3(0.5, 0.0, 5.0)).status, Status::kUnreachable);
@@ -166,7 +166,7 @@ TEST(NominalIk, UnreachableOutsideLimitsAndInvalidInputs) {
   EXPECT_GT(std::abs(behind.theta_rad[0]), 170.0 * M_PI / 180.0);
 }
 
-TEST(NominalFk, UnreachableSingularAndInvalidInputs) {
+TEST(KinNominalFk, UnreachableSingularAndInvalidInputs) {
   const Geometry& geo = reference_geometry();
   // Arms 120° apart: the three spheres cannot meet.
   EXPECT_EQ(nominal_fk(geo, Vec3(0.0, 2.1, -2.1)).status, Status::kUnreachable);
@@ -183,7 +183,7 @@ TEST(NominalFk, UnreachableSingularAndInvalidInputs) {
   EXPECT_EQ(nominal_ik(degenerate, Vec3(0.0, 0.0, 0.3)).status, Status::kSingular);
 }
 
-TEST(WrapAngle, MapsToHalfOpenInterval) {
+TEST(KinWrapAngle, MapsToHalfOpenInterval) {
   EXPECT_DOUBLE_EQ(wrap_angle(0.5), 0.5);
   EXPECT_DOUBLE_EQ(wrap_angle(M_PI), M_PI);
   EXPECT_DOUBLE_EQ(wrap_angle(-M_PI), M_PI);

@@ -9,7 +9,7 @@ namespace {
 
 using namespace tau::kin;
 
-TEST(Params, SixtyThreeUniqueNamesInTheDesignNoteOrder) {
+TEST(KinParams, SixtyThreeUniqueNamesInTheDesignNoteOrder) {
   const auto& names = param_names();
   ASSERT_EQ(names.size(), 63u);
   EXPECT_EQ(std::set<std::string_view>(names.begin(), names.end()).size(), 63u);
@@ -28,7 +28,7 @@ TEST(Params, SixtyThreeUniqueNamesInTheDesignNoteOrder) {
   for (const char* k : {"tcp.x", "tcp.y", "tcp.z"}) EXPECT_EQ(names[i++], k);
 }
 
-TEST(Params, LookupByNameIsTheInverseOfTheOrder) {
+TEST(KinParams, LookupByNameIsTheInverseOfTheOrder) {
   for (int i = 0; i < kNumParams; ++i) {
     const std::optional<int> index = param_index(param_name(i));
     ASSERT_TRUE(index.has_value()) << param_name(i);
@@ -41,7 +41,7 @@ TEST(Params, LookupByNameIsTheInverseOfTheOrder) {
   EXPECT_TRUE(param_name(-1).empty());
 }
 
-TEST(Params, IndexHelpersAndAngleFlags) {
+TEST(KinParams, IndexHelpersAndAngleFlags) {
   EXPECT_EQ(param_name(arm_index(2, ArmParam::kBrx)), "arm2.brx");
   EXPECT_EQ(param_name(link_index(4, LinkParam::kWy)), "link4.wy");
   EXPECT_EQ(param_name(tcp_index(1)), "tcp.y");

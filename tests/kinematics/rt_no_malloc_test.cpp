@@ -15,7 +15,7 @@ namespace {
 
 using namespace tau::kin;
 
-TEST(RealTimeNoMalloc, EigenNeverAllocatesOnTheControlPath) {
+TEST(KinRealTimeNoMalloc, EigenNeverAllocatesOnTheControlPath) {
   Geometry geo = reference_geometry();
   geo.add_error("link4.uy", 7e-4);
   geo.add_error("arm1.off", 1e-3);
@@ -33,7 +33,7 @@ TEST(RealTimeNoMalloc, EigenNeverAllocatesOnTheControlPath) {
   EXPECT_TRUE(std::isfinite(run.checksum));
 }
 
-TEST(RealTimeNoMallocDeathTest, TheEigenCheckIsLive) {
+TEST(KinRealTimeNoMallocDeathTest, TheEigenCheckIsLive) {
   // Proves the guard above can fail: a dynamic Eigen matrix aborts while malloc is forbidden.
   EXPECT_DEATH(
       {
