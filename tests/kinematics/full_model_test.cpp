@@ -383,16 +383,26 @@ TEST(KinJacobianApproximation, PaperExperimentAtTheReferenceGeometry) {
     EXPECT_GT(d, 0.1e-6);
     EXPECT_LT(d, 10e-6);
   }
+  // Newton–Raphson against the independent solve at all three configurations: < 1 nm.
+  for (const Vec3& deg : {Vec3(0.0, 0.0, 0.0), Vec3(3.75, 3.75, 2.0), Vec3(7.5, 7.5, 4.0)}) {
+    const Vec3 theta = deg * M_PI / 180.0;
+    const FullFkResult nr = full_fk(geo, theta);
+    ASSERT_EQ(nr.status, Status::kOk);
+    Pose start = Pose::Zero();
+    start.head<3>() = nominal_fk(geo, theta).plate_m;
+    const Pose other = reference_solve(geo.actual(), theta, start);
+    EXPECT_LT((nr.tcp_m - reference_tcp(geo.actual(), theta, other)).norm(), 1e-9);
+  }
 }
 
-TEST(KinJacobianApproximation, SingleErrorsStayBelowAbout4um) {
+TEST(KinJacobianApproximation, SingleErrorsStayBelow4um) {
   for (int i = 0; i < kNumParams; ++i) {
     Geometry geo = reference_geometry();
     geo.errors[i] = 1e-3;
     const Approximation approx = jacobian_approximation(geo, Vec3::Zero());
     ASSERT_EQ(approx.status, Status::kOk);
     const FullFkResult exact = full_fk(geo, Vec3::Zero());
-    EXPECT_LT((approx.tcp_m - exact.tcp_m).norm(), 4.5e-6) << param_name(i);
+    EXPECT_LT((approx.tcp_m - exact.tcp_m).norm(), 4.0e-6) << param_name(i);  // worst: link6.L, 3.81 µm
   }
 }
 
