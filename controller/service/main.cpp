@@ -195,6 +195,26 @@ tau_msg_RobotState to_dds(const tau::loop::Snapshot& s) {
   return m;
 }
 
+void log_drive_states(const tau::canopen::DriveStates& d) {
+  std::cerr << "tau-controller: fault at master cycle " << d.cycle << "; bus "
+            << tau::can::to_string(d.bus.controller) << (d.bus.fault ? " (fault)" : "") << ", "
+            << d.bus.tx_dropped << " TX dropped, " << d.bus.malformed_frames << " malformed\n";
+  for (std::size_t i = 0; i < d.count; ++i) {
+    const tau::canopen::DriveState& s = d.drives[i];
+    char faults[160];
+    tau::canopen::describe_faults(s.faults, faults, sizeof faults);
+    char line[400];
+    std::snprintf(line, sizeof line,
+                  "  drive %u: %s, NMT %s, statusword 0x%04x, position %s, TPDO1 missed %u, "
+                  "EMCY 0x%04x (%u), faults [%s]",
+                  s.node_id, std::string(tau::cia402::to_string(s.power)).c_str(),
+                  std::string(tau::canopen::to_string(s.nmt)).c_str(), s.statusword,
+                  s.position_valid ? "valid" : "never received", s.tpdo1_missed_cycles,
+                  s.last_emcy_code, s.emcy_count, faults);
+    std::cerr << line << "\n";
+  }
+}
+
 int run(const Options& options) {
   const tau::service::ServiceConfig config = effective_config(options);
   const tau::kin::Geometry geometry = tau::kin::load_geometry_or_reference(config.geometry);
@@ -261,7 +281,9 @@ int run(const Options& options) {
   std::atomic<std::uint64_t> rt_overruns{0};
   std::atomic<std::int64_t> rt_max_latency{0};
   std::atomic<int> rt_mode{0};
-  std::string rt_report;
+  // On every entry into fault the loop hands a copy of the master's view to this thread,
+  // which logs it (statusword, NMT state, TPDO freshness, latched causes per drive).
+  auto diagnostics = std::make_unique<tau::loop::SpscRing<tau::canopen::DriveStates, 4>>();
 
   std::thread rt([&] {
     tau::loop::RtOptions ro;
@@ -271,9 +293,14 @@ int run(const Options& options) {
     for (const auto& f : report.failed) std::cerr << "tau-controller: real-time: " << f << "\n";
     tau::loop::CyclicTimer<> timer(period_ns);
     timer.start();
+    tau::loop::Mode previous = controller->mode();
     while (!rt_stop.load(std::memory_order_relaxed)) {
       const std::int64_t deadline = timer.wait_next();
       controller->step(deadline, bus);
+      if (controller->mode() == tau::loop::Mode::kFault && previous != tau::loop::Mode::kFault) {
+        (void)diagnostics->try_push(bus.states());
+      }
+      previous = controller->mode();
       rt_cycles.store(timer.stats().cycles, std::memory_order_relaxed);
       rt_overruns.store(timer.stats().overruns, std::memory_order_relaxed);
       rt_max_latency.store(timer.stats().max_latency_ns, std::memory_order_relaxed);
@@ -321,6 +348,8 @@ int run(const Options& options) {
     }
     tau::loop::Reply r;
     while (controller->replies().try_pop(r)) dds.reply(r.seq, r.accepted, r.reason);
+    tau::canopen::DriveStates diag;
+    while (diagnostics->try_pop(diag)) log_drive_states(diag);
     tau::loop::Snapshot s;
     std::optional<tau::loop::Snapshot> latest;
     while (controller->snapshots().try_pop(s)) latest = s;
