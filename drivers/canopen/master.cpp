@@ -821,7 +821,8 @@ void Master::send(const std::array<std::int32_t, kMaxDrives>& target_counts, std
       a.operational_seen = false;
       a.tpdo1_missed = 0;
       a.tpdo1_since_sync = true;     // nothing can have answered a SYNC yet
-      a.active &= ~(kFaultRemoteReset | kFaultNmtState | kFaultConfig);
+      // Supervision starts afresh: the causes below are re-detected if they persist.
+      a.active &= ~(kFaultRemoteReset | kFaultNmtState | kFaultConfig | kFaultSilent | kFaultHeartbeat);
     }
     if (a.clearing) {
       a.faults &= a.active;

@@ -493,6 +493,32 @@ TEST_F(MasterTest, RebootedDriveIsReportedAndReconfigured) {
   EXPECT_FALSE(out_.any_fault);
 }
 
+TEST_F(MasterTest, DriveLeavingOperationalIsAFaultAndFaultResetRestartsIt) {
+  start();
+  run(1);  // NMT start sent
+  can_frame hb{};
+  encode(Heartbeat{1, NmtState::kPreOperational}, hb);
+  bus_.inject(hb);  // sent before the drive processed the NMT start: not a fault
+  run(1);
+  EXPECT_EQ(out_.drives[0].faults & kFaultNmtState, 0U);
+  run(60);  // operational heartbeats by now
+  EXPECT_EQ(out_.drives[0].nmt, NmtState::kOperational);
+  enable_all();
+  can_frame nmt{};
+  encode(Nmt{NmtCommand::kEnterPreOperational, 1}, nmt);
+  bus_.send(nmt);  // someone puts drive 1 into Pre-operational
+  run(60);
+  EXPECT_NE(out_.drives[0].faults & kFaultNmtState, 0U);
+  EXPECT_NE(out_.drives[0].faults & kFaultSilent, 0U);  // no PDOs outside Operational
+  EXPECT_EQ(out_.drives[2].request, Request::kQuickStop);
+  sut_->fault_reset_all();  // reconfigures drive 1 and starts it again
+  for (int i = 0; i < 60 && (out_.drives[0].reconfiguring || out_.drives[0].faults != 0); ++i) run(1);
+  EXPECT_EQ(out_.drives[0].faults, 0U);
+  EXPECT_EQ(bus_.drives[0].nmt(), NmtState::kOperational);
+  EXPECT_EQ(bus_.drives[0].nmt_starts(), 2U);
+  enable_all();
+}
+
 TEST_F(MasterTest, MalformedAndForeignFramesAreCountedAndIgnored) {
   start();
   run(1);
