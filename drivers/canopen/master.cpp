@@ -235,11 +235,11 @@ void Master::build_steps(Axis& axis) const {
   // SYNC, TPDO2 every n-th SYNC.
   constexpr std::uint32_t kInvalid = 0x80000000U;
   struct Pdo {
-    std::uint16_t communication;
-    std::uint16_t mapping;
-    std::uint32_t cob;
-    std::uint8_t type;
-    TpdoMapping map;
+    std::uint16_t communication = 0;
+    std::uint16_t mapping = 0;
+    std::uint32_t cob = 0;
+    std::uint8_t type = 0;
+    TpdoMapping map{};
   };
   TpdoMapping rpdo1;  // fixed: the master sends exactly controlword + target
   rpdo1.entries[0] = {0x6040, 0, 16};

@@ -89,8 +89,9 @@ std::size_t describe(const ErrorFrame& e, char* buffer, std::size_t size) noexce
   auto add = [&](const char* text) {
     if (used + 1 >= size) return;
     const int n = std::snprintf(buffer + used, size - used, "%s%s", used == 0 ? "" : ", ", text);
-    if (n > 0) used += static_cast<std::size_t>(n) < size - used ? static_cast<std::size_t>(n)
-                                                                  : size - used - 1;
+    if (n > 0) {
+      used += static_cast<std::size_t>(n) < size - used ? static_cast<std::size_t>(n) : size - used - 1;
+    }
   };
   if (e.bus_off) add("bus-off");
   if (e.restarted) add("controller restarted");
@@ -108,8 +109,9 @@ std::size_t describe(const ErrorFrame& e, char* buffer, std::size_t size) noexce
   if (e.counters_valid && used + 1 < size) {
     const int n = std::snprintf(buffer + used, size - used, "%sTEC %u REC %u", used == 0 ? "" : ", ",
                                 e.tx_error_count, e.rx_error_count);
-    if (n > 0) used += static_cast<std::size_t>(n) < size - used ? static_cast<std::size_t>(n)
-                                                                  : size - used - 1;
+    if (n > 0) {
+      used += static_cast<std::size_t>(n) < size - used ? static_cast<std::size_t>(n) : size - used - 1;
+    }
   }
   if (used == 0) add("error frame");
   return used;
