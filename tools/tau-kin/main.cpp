@@ -251,7 +251,10 @@ std::string num(double v) {
 template <typename Vector>
 std::string json_array(const Vector& v) {
   std::string s = "[";
-  for (Eigen::Index i = 0; i < v.size(); ++i) s += (i ? "," : "") + num(v[i]);
+  for (Eigen::Index i = 0; i < v.size(); ++i) {
+    if (i) s += ',';
+    s += num(v[i]);
+  }
   return s + "]";
 }
 
@@ -259,14 +262,20 @@ template <typename Matrix>
 std::string json_rows(const Matrix& m) {
   std::string s = "[";
   for (Eigen::Index r = 0; r < m.rows(); ++r) {
-    s += (r ? "," : "") + json_array(Eigen::Matrix<double, 1, kNumParams>(m.row(r)));
+    if (r) s += ',';
+    s += json_array(Eigen::Matrix<double, 1, kNumParams>(m.row(r)));
   }
   return s + "]";
 }
 
 std::string json_names() {
   std::string s = "[";
-  for (int i = 0; i < kNumParams; ++i) s += (i ? ",\"" : "\"") + std::string(param_name(i)) + "\"";
+  for (int i = 0; i < kNumParams; ++i) {
+    if (i) s += ',';
+    s += '"';
+    s += param_name(i);
+    s += '"';
+  }
   return s + "]";
 }
 
