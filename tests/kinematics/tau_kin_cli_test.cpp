@@ -198,6 +198,8 @@ TEST(TauKinCli, BadInputGivesOneLineAndNonZeroExit) {
   expect_one_line_error(tau_kin("fk 0 nan 0"), 2, "must be a finite number");
   expect_one_line_error(tau_kin("ik 1.3 abc 0"), 2, "'abc' is not a number");
   expect_one_line_error(tau_kin("ik 1.3 0.1e 0"), 2, "is not a number");
+  expect_one_line_error(tau_kin("ik 1e400 0 0"), 2, "'1e400' is out of range");
+  expect_one_line_error(tau_kin("ik 1.3 0 inf"), 2, "must be a finite number");
   expect_one_line_error(tau_kin("ik 1.3 0"), 2, "ik takes 3 arguments X Y Z, got 2");
   expect_one_line_error(tau_kin("fk 0 0 0 0"), 2, "got 4");
   expect_one_line_error(tau_kin("ik 3 0 0"), 1, "unreachable");

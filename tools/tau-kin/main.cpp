@@ -50,6 +50,9 @@ double parse_number(std::string_view text, const std::string& what) {
   const char* last = text.data() + text.size();
   if (!text.empty() && *first == '+') ++first;
   const auto [ptr, ec] = std::from_chars(first, last, value);
+  if (ec == std::errc::result_out_of_range && ptr == last) {
+    throw UsageError(what + ": '" + std::string(text) + "' is out of range");
+  }
   if (text.empty() || ec != std::errc() || ptr != last) {
     throw UsageError(what + ": '" + std::string(text) + "' is not a number");
   }
