@@ -10,7 +10,7 @@ namespace tau::kin {
 
 struct IkResult {
   Vec3 theta_rad = Vec3::Zero();  ///< joint angles, each wrapped to (−pi, pi]
-  Status status = Status::kInvalidInput;  ///< kOk, kUnreachable, kOutsideJointLimits (theta filled), kInvalidInput
+  Status status = Status::kInvalidInput;  ///< kOk, kUnreachable, kOutsideJointLimits (theta filled), kSingular (target on the column axis), kInvalidInput
 };
 
 struct FkResult {
