@@ -55,9 +55,7 @@ void CanopenDriveBus::read_feedback(loop::DriveFeedback& out) noexcept {
     const canopen::DriveState& d = states_.drives[i];
     out.theta_rad[i] = d.position_rad;
     out.statusword[i] = d.statusword;
-    // Fresh enough: a TPDO1 answered the last SYNC or the one before (the three drives'
-    // answers may straddle a cycle boundary); longer silence is the master's kFaultSilent.
-    valid = valid && d.position_valid && d.tpdo1_missed_cycles <= 1;
+    valid = valid && d.position_valid && d.tpdo1_missed_cycles <= max_missed_;
   }
   out.valid = valid;
   out.enabled = states_.all_enabled;

@@ -109,6 +109,9 @@ void validate(const ServiceConfig& c) {
   if (std::abs(std::round(1e9 / c.rate_hz) - 1e9 / c.rate_hz) > 1e-6) {
     bad("[loop] rate_hz must give a whole number of nanoseconds per cycle");
   }
+  if (c.feedback_max_missed_syncs >= c.tpdo_timeout_cycles) {
+    bad("[can] feedback_max_missed_syncs must be below tpdo_timeout_cycles");
+  }
   if (!(c.enable_timeout_s > 0.0 && c.enable_timeout_s <= 60.0)) {
     bad("[loop] enable_timeout_s must be in (0, 60]");
   }
@@ -171,6 +174,7 @@ ServiceConfig parse_config(std::string_view text, const std::string& source_name
   r.integer("can", "following_error_window_counts", c.following_error_window_counts, 1,
             0xFFFFFFFFLL);
   r.integer("can", "tpdo_timeout_cycles", c.tpdo_timeout_cycles, 1, 1000);
+  r.integer("can", "feedback_max_missed_syncs", c.feedback_max_missed_syncs, 0, 1000);
   r.integer("can", "heartbeat_timeout_ms", c.heartbeat_timeout_ms, 10, 60000);
   r.integer("can", "drive_consumer_timeout_ms", c.drive_consumer_timeout_ms, 10, 60000);
   r.integer("can", "sdo_timeout_ms", c.sdo_timeout_ms, 10, 10000);

@@ -198,7 +198,9 @@ tau_msg_RobotState to_dds(const tau::loop::Snapshot& s) {
 void log_drive_states(const tau::canopen::DriveStates& d) {
   std::cerr << "tau-controller: fault at master cycle " << d.cycle << "; bus "
             << tau::can::to_string(d.bus.controller) << (d.bus.fault ? " (fault)" : "") << ", "
-            << d.bus.tx_dropped << " TX dropped, " << d.bus.malformed_frames << " malformed\n";
+            << d.bus.frames_received << " frames received, " << d.bus.rx_kernel_drops
+            << " dropped by the kernel, " << d.bus.tx_dropped << " TX dropped, "
+            << d.bus.malformed_frames << " malformed\n";
   for (std::size_t i = 0; i < d.count; ++i) {
     const tau::canopen::DriveState& s = d.drives[i];
     char faults[160];
@@ -275,7 +277,7 @@ int run(const Options& options) {
   bc.topic_prefix = config.topic_prefix;
   tau::dds::RobotEndpoint dds(bc);
 
-  tau::service::CanopenDriveBus bus(master, scales);
+  tau::service::CanopenDriveBus bus(master, scales, config.feedback_max_missed_syncs);
   std::atomic<bool> rt_stop{false};
   std::atomic<std::uint64_t> rt_cycles{0};
   std::atomic<std::uint64_t> rt_overruns{0};

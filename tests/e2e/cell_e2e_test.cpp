@@ -84,7 +84,8 @@ class CellE2E : public ::testing::Test {
     // supervision times keep the test about function, not about this host's latency.
     config_path_ = "/tmp/tau-e2e-" + std::to_string(::getpid()) + ".toml";
     std::ofstream(config_path_) << "[can]\ninterface = \"" << interface_name() << "\"\n"
-                                << "tpdo_timeout_cycles = 50\nheartbeat_timeout_ms = 2000\n"
+                                << "tpdo_timeout_cycles = 50\nfeedback_max_missed_syncs = 10\n"
+                                << "heartbeat_timeout_ms = 2000\n"
                                 << "drive_consumer_timeout_ms = 3000\nsdo_timeout_ms = 1000\n"
                                 << "drive_sync_supervision = false\n"
                                 << "[loop]\nrate_hz = 250\nrt_priority = 0\n"

@@ -13,8 +13,12 @@ namespace tau::service {
 class CanopenDriveBus final : public loop::DriveBus {
  public:
   /// `master` must be started and outlive this object; scales are per arm.
-  CanopenDriveBus(canopen::Master& master, const std::array<canopen::AxisScale, 3>& scales) noexcept
-      : master_(master), scales_(scales) {}
+  /// `max_missed_syncs`: feedback counts as valid while every drive answered one of the last
+  /// max_missed_syncs + 1 SYNCs (1: the last or the one before, since three answers may straddle
+  /// a cycle boundary; longer silence becomes the master's kFaultSilent).
+  CanopenDriveBus(canopen::Master& master, const std::array<canopen::AxisScale, 3>& scales,
+                  std::uint32_t max_missed_syncs = 1) noexcept
+      : master_(master), scales_(scales), max_missed_(max_missed_syncs) {}
 
   void read_feedback(loop::DriveFeedback& out) noexcept override;
   void write_request(const loop::DriveRequest& request) noexcept override;
@@ -30,6 +34,7 @@ class CanopenDriveBus final : public loop::DriveBus {
  private:
   canopen::Master& master_;
   std::array<canopen::AxisScale, 3> scales_;
+  std::uint32_t max_missed_;
   canopen::DriveStates states_{};
   bool fault_reset_requested_ = false;
   canopen::Request last_request_ = canopen::Request::kDisable;

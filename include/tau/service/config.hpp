@@ -26,6 +26,7 @@ struct ServiceConfig {
   std::array<std::int32_t, 3> zero_offset_counts{0, 0, 0};  ///< drive counts at theta = 0
   std::uint32_t following_error_window_counts = 200'000;   ///< 0x6065 [counts]
   std::uint32_t tpdo_timeout_cycles = 3;       ///< TPDO1 missing this many SYNCs -> fault
+  std::uint32_t feedback_max_missed_syncs = 1;  ///< older feedback is not used by the loop
   std::uint16_t heartbeat_timeout_ms = 150;    ///< master's consumer time per drive [ms]
   std::uint16_t drive_consumer_timeout_ms = 200;  ///< 0x1016 on each drive, watching us [ms]
   std::uint32_t sdo_timeout_ms = 200;          ///< per SDO request during start-up [ms]
