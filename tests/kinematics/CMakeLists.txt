@@ -11,7 +11,8 @@ tau_add_unit_test(kinematics_rt_test SOURCES rt_no_malloc_test.cpp LIBS tau_kine
 
 if(TARGET tau-kin)
   tau_add_unit_test(tau_kin_cli_test SOURCES tau_kin_cli_test.cpp LIBS tau::kinematics)
-  target_compile_definitions(tau_kin_cli_test PRIVATE TAU_KIN_EXE="$<TARGET_FILE:tau-kin>")
+  target_compile_definitions(tau_kin_cli_test PRIVATE TAU_KIN_EXE="$<TARGET_FILE:tau-kin>"
+                             TAU_REF_TOML_PATH="${TAU_DATA_DIR_BUILD}/tau-ref-1.toml")
   add_dependencies(tau_kin_cli_test tau-kin)
 endif()
 

@@ -193,6 +193,24 @@ TEST(TauKinCli, GeometryFileAndHelp) {
   EXPECT_NE(sub.out.find("--add NAME=DELTA"), std::string::npos);
 }
 
+TEST(TauKinCli, ErrorsFromTheGeometryFileAndAddAccumulate) {
+  // A geometry file with [errors] link1.L = 0.0006, plus --add link1.L=0.0004: the golden 1 mm case.
+  const std::string path = (std::filesystem::temp_directory_path() /
+                            ("tau_kin_cli_cal_" + std::to_string(::getpid()) + ".toml")).string();
+  {
+    std::ifstream in(TAU_REF_TOML_PATH);
+    std::ofstream out(path);
+    out << in.rdbuf() << "\n[errors]\nlink1.L = 0.0006\n";
+  }
+  const CliRun r = tau_kin("fk-full 0 0 0 --json --geometry " + path + " --add link1.L=0.0004");
+  std::filesystem::remove(path);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::vector<double> tcp = json_numbers(r.out, "tcp");
+  ASSERT_EQ(tcp.size(), 3u);
+  const auto& golden = tau::kin::golden::kFullFk[0];
+  for (std::size_t i = 0; i < 3; ++i) EXPECT_NEAR(tcp[i], golden.tcp[i], 1e-11);
+}
+
 TEST(TauKinCli, BadInputGivesOneLineAndNonZeroExit) {
   expect_one_line_error(tau_kin("fk 0 0 0 --add link7.L=0.001"), 2, "unknown parameter 'link7.L'");
   expect_one_line_error(tau_kin("fk 0 nan 0"), 2, "must be a finite number");
