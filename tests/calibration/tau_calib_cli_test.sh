@@ -67,6 +67,8 @@ head -20 "$WORK/m.csv" > "$WORK/few.csv"
 expect 1 '19 poses are too few' -- identify --measurements "$WORK/few.csv" --out "$WORK/x.toml"
 { head -5 "$WORK/m.csv"; echo '0.1,0.2,zz,1,2,3'; } > "$WORK/bad.csv"
 expect 1 'bad.csv:6: column theta3' -- identify --measurements "$WORK/bad.csv" --out "$WORK/x.toml"
+{ head -3 "$WORK/m.csv"; echo '0.0,2.5,-2.5,1.3,0,0'; tail -n +4 "$WORK/m.csv"; } > "$WORK/far.csv"
+expect 1 'far.csv:4: the design cannot reach' -- identify --measurements "$WORK/far.csv" --out "$WORK/x.toml"
 expect 1 'm.csv:0: cannot open' -- identify --measurements "$WORK/none/m.csv" --out "$WORK/x.toml"
 
 # table + verify (coarse grid: the accuracy goal is checked by comp_test).

@@ -403,7 +403,16 @@ int cmd_identify(const Args& a) {
   if (a.has("--max-condition"))
     opt.max_condition = positive("--max-condition", parse_double("--max-condition", a.str("--max-condition")));
   const std::vector<calib::Measurement> m = calib::read_measurements_csv(in);
-  const calib::Identification id = calib::identify(g, m, opt);
+  const calib::Identification id = [&] {
+    try {
+      return calib::identify(g, m, opt);
+    } catch (const std::runtime_error& e) {
+      const std::string what = e.what();
+      if (what.rfind("line ", 0) == 0)  // "line N: ..." -> "FILE:N: ..."
+        throw std::runtime_error(in + ":" + what.substr(5));
+      throw;
+    }
+  }();
   kin::Geometry cal = id.calibrated;
   std::ostringstream comment;
   comment << "calibrated by tau-calib identify from " << in << " (" << m.size()
