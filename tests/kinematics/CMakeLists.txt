@@ -10,7 +10,8 @@ target_compile_definitions(kinematics_test PRIVATE
 tau_add_unit_test(kinematics_rt_test SOURCES rt_no_malloc_test.cpp LIBS tau_kinematics_rtcheck)
 
 if(TARGET tau-kin)
-  tau_add_unit_test(tau_kin_cli_test SOURCES tau_kin_cli_test.cpp LIBS tau::kinematics)
+  tau_add_unit_test(tau_kin_cli_test SOURCES tau_kin_cli_test.cpp
+                    LIBS tau::kinematics tau::compensation)
   target_compile_definitions(tau_kin_cli_test PRIVATE TAU_KIN_EXE="$<TARGET_FILE:tau-kin>"
                              TAU_REF_TOML_PATH="${TAU_DATA_DIR_BUILD}/tau-ref-1.toml")
   add_dependencies(tau_kin_cli_test tau-kin)

@@ -234,3 +234,62 @@ TEST(TauKinCli, BadInputGivesOneLineAndNonZeroExit) {
 }
 
 }  // namespace
+
+// ---- ik --table: the compensated inverse (issue 4) -------------------------------------------
+#include "tau/comp/compensation.hpp"
+#include "tau/kin/full_model.hpp"
+
+namespace {
+
+TEST(TauKinCli, IkWithTableIsTheCompensatedInverseOfTheRealRobot) {
+  tau::kin::Geometry real = tau::kin::reference_geometry();
+  real.add_error("link1.L", 0.001);
+  real.add_error("arm2.off", 0.0005);
+  // A table over a small box around the target keeps the test fast; the whole-workspace
+  // table is tested in tests/compensation.
+  tau::comp::GridSpec spec;
+  spec.r_min_m = 1.28;
+  spec.r_max_m = 1.34;
+  spec.phi_min_rad = 0.0;
+  spec.phi_max_rad = 0.15;
+  spec.z_min_m = 0.0;
+  spec.z_max_m = 0.1;
+  spec.spacing_m = 0.02;
+  const tau::comp::Table table = tau::comp::Table::build(
+      spec, tau::kin::geometry_hash(real),
+      [&](const Eigen::Vector3d& x) { return tau::comp::exact_correction(real, x); });
+  const std::string path = (std::filesystem::temp_directory_path() /
+                            ("tau_kin_cli_table_" + std::to_string(::getpid()))).string();
+  table.save(path);
+
+  const std::string adds = " --add link1.L=0.001 --add arm2.off=0.0005";
+  const CliRun r = tau_kin("ik 1.3 0.1 0.05 --json --table " + path + adds);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::vector<double> theta = json_numbers(r.out, "theta");
+  ASSERT_EQ(theta.size(), 3U) << r.out;
+  const auto fk = tau::kin::full_fk(real, tau::kin::Vec3(theta[0], theta[1], theta[2]));
+  ASSERT_EQ(fk.status, tau::kin::Status::kOk);
+  EXPECT_LT((fk.tcp_m - tau::kin::Vec3(1.3, 0.1, 0.05)).norm(), 0.05e-6);
+  // The nominal inverse of the same target misses the real robot's TCP by far more.
+  const CliRun nominal = tau_kin("ik 1.3 0.1 0.05 --json" + adds);
+  const std::vector<double> t0 = json_numbers(nominal.out, "theta");
+  ASSERT_EQ(t0.size(), 3U);
+  const auto fk0 = tau::kin::full_fk(real, tau::kin::Vec3(t0[0], t0[1], t0[2]));
+  EXPECT_GT((fk0.tcp_m - tau::kin::Vec3(1.3, 0.1, 0.05)).norm(), 100e-6);
+
+  // A table for another geometry, a point outside the table, a missing file: clear refusals.
+  CliRun bad = tau_kin("ik 1.3 0.1 0.05 --table " + path);
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_NE(bad.err.find("rebuild the table"), std::string::npos) << bad.err;
+  bad = tau_kin("ik 1.45 0.1 0.05 --table " + path + adds);
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_NE(bad.err.find("outside the compensation table"), std::string::npos) << bad.err;
+  bad = tau_kin("ik 1.3 0.1 0.05 --table /nonexistent/t.tab");
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_NE(bad.err.find("/nonexistent/t.tab"), std::string::npos) << bad.err;
+  bad = tau_kin("fk 0 0 0 --table " + path);
+  EXPECT_EQ(bad.exit_code, 2);
+  std::filesystem::remove(path);
+}
+
+}  // namespace

@@ -15,6 +15,7 @@
 #include <utility>
 #include <vector>
 
+#include "tau/comp/compensation.hpp"
 #include "tau/kin/kinematics.hpp"
 
 namespace {
@@ -41,6 +42,7 @@ struct Options {
   bool json = false;
   bool help = false;
   bool paper = false;
+  std::string table_file;  // ik --table: compensated inverse of the real robot
   std::vector<std::string> positional;
 };
 
@@ -92,6 +94,10 @@ const std::vector<OptionSpec>& option_specs() {
        [](Options& o, std::string_view) { o.json = true; }},
       {"--paper", "", "approx: the paper's experiment (1 mm on link1.L, Table 4)", {"approx"},
        [](Options& o, std::string_view) { o.paper = true; }},
+      {"--table", "FILE",
+       "ik: compensated inverse with this table (from `tau-calib table`) for the real robot "
+       "(--geometry + --add); the table must belong to that geometry",
+       {"ik"}, [](Options& o, std::string_view v) { o.table_file = std::string(v); }},
       {"--help", "", "show help", {}, [](Options& o, std::string_view) { o.help = true; }},
   };
   return specs;
@@ -321,9 +327,41 @@ void cmd_params(const Options& o, std::ostream& out) {
   }
 }
 
+void cmd_ik_compensated(const Options& o, const Geometry& geo, const Vec3& x, std::ostream& out) {
+  tau::comp::Table table;
+  try {
+    table = tau::comp::load_table(o.table_file, geo);
+  } catch (const std::exception& e) {
+    throw ModelError(std::string("ik --table: ") + e.what());
+  }
+  Vec3 theta;
+  const tau::comp::CompStatus st = tau::comp::compensated_ik(table, geo, x, theta);
+  if (st != tau::comp::CompStatus::kOk) {
+    throw ModelError("ik --table: target (" + num(x[0]) + ", " + num(x[1]) + ", " + num(x[2]) +
+                     ") m: " + tau::comp::to_string(st));
+  }
+  // Check against the exact model of the real robot: where do these joints put its TCP?
+  const FullFkResult real = full_fk(geo, theta);
+  const double residual_m = real.status == Status::kOk ? (real.tcp_m - x).norm() : NAN;
+  if (o.json) {
+    out << "{\"theta\":" << json_array(theta) << ",\"compensated\":true,\"residual_um\":"
+        << num(residual_m * 1e6) << "}\n";
+    return;
+  }
+  out << "compensated IK of TCP (" << num(x[0]) << ", " << num(x[1]) << ", " << num(x[2])
+      << ") m on the real robot (" << geo.name << " + errors, table " << o.table_file << ")\n";
+  for (int i = 0; i < 3; ++i) {
+    out << "  theta" << i + 1 << "  " << fixed(theta[i], 12, 16) << " rad  "
+        << fixed(theta[i] * 180.0 / kPi, 6, 12) << " deg\n";
+  }
+  out << "  full-model TCP at these joints misses the target by " << fixed(residual_m * 1e6, 4, 0)
+      << " um\n";
+}
+
 void cmd_ik(const Options& o, std::ostream& out) {
   const Geometry geo = geometry_of(o);
   const Vec3 x = positional_vec3(o, "X", "Y", "Z");
+  if (!o.table_file.empty()) return cmd_ik_compensated(o, geo, x, out);
   const IkResult r = nominal_ik(geo, x);
   if (r.status != Status::kOk) {
     throw ModelError("ik: target (" + num(x[0]) + ", " + num(x[1]) + ", " + num(x[2]) +
