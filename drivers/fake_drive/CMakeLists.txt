@@ -10,5 +10,5 @@ add_library(tau_fake_drive STATIC
 add_library(tau::fake_drive ALIAS tau_fake_drive)
 target_include_directories(tau_fake_drive PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_compile_features(tau_fake_drive PUBLIC cxx_std_20)
-target_link_libraries(tau_fake_drive PUBLIC tau::canopen_frames PRIVATE tau::socketcan Threads::Threads)
+target_link_libraries(tau_fake_drive PUBLIC tau::canopen_frames tau::socketcan PRIVATE Threads::Threads)
 tau_target_options(tau_fake_drive)

@@ -6,6 +6,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -207,8 +208,14 @@ TxStatus Endpoint::send(const can_frame& frame) noexcept {
   return TxStatus::kFailed;
 }
 
+namespace {
+
+constexpr std::size_t kControlBytes = CMSG_SPACE(sizeof(timespec)) + CMSG_SPACE(sizeof(std::uint32_t));
+
+}  // namespace
+
 RxStatus Endpoint::receive(RxFrame& out) noexcept {
-  alignas(cmsghdr) char control[CMSG_SPACE(sizeof(timespec)) + CMSG_SPACE(sizeof(std::uint32_t))];
+  alignas(cmsghdr) char control[kControlBytes];
   iovec iov{&out.frame, sizeof out.frame};
   msghdr msg{};
   msg.msg_iov = &iov;
@@ -226,6 +233,10 @@ RxStatus Endpoint::receive(RxFrame& out) noexcept {
     ++stats_.rx_failures;
     return RxStatus::kFailed;
   }
+  return accept(msg, out);
+}
+
+RxStatus Endpoint::accept(msghdr& msg, RxFrame& out) noexcept {
   out.timestamp_ns = 0;
   for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {
     if (c->cmsg_level != SOL_SOCKET) continue;
@@ -246,6 +257,78 @@ RxStatus Endpoint::receive(RxFrame& out) noexcept {
   }
   ++stats_.rx_frames;
   return RxStatus::kData;
+}
+
+std::size_t Endpoint::send_batch(std::span<const can_frame> frames) noexcept {
+  std::size_t sent = 0;
+  std::size_t at = 0;
+  iovec iov[kBatch];
+  mmsghdr msgs[kBatch];
+  while (at < frames.size()) {
+    const std::size_t n = std::min(frames.size() - at, kBatch);
+    for (std::size_t i = 0; i < n; ++i) {
+      iov[i] = iovec{const_cast<can_frame*>(&frames[at + i]), sizeof(can_frame)};
+      msgs[i] = mmsghdr{};
+      msgs[i].msg_hdr.msg_iov = &iov[i];
+      msgs[i].msg_hdr.msg_iovlen = 1;
+    }
+    const int r = ::sendmmsg(fd_, msgs, static_cast<unsigned>(n), MSG_DONTWAIT);
+    if (r > 0) {
+      const auto ok = static_cast<std::size_t>(r);
+      stats_.tx_frames += ok;
+      stats_.tx_consecutive_drops = 0;
+      sent += ok;
+      at += ok;
+      continue;
+    }
+    // The frame at `at` was refused (r < 0; 0 cannot happen for n > 0): count it like send().
+    const int err = r < 0 ? errno : EIO;
+    stats_.last_errno = err;
+    ++stats_.tx_consecutive_drops;
+    if (err == ENOBUFS || err == EAGAIN || err == EWOULDBLOCK) {
+      ++stats_.tx_dropped;
+    } else {
+      ++stats_.tx_failures;
+    }
+    ++at;
+  }
+  return sent;
+}
+
+std::size_t Endpoint::receive_batch(std::span<RxFrame> out) noexcept {
+  std::size_t got = 0;
+  iovec iov[kBatch];
+  mmsghdr msgs[kBatch];
+  alignas(cmsghdr) char control[kBatch][kControlBytes];
+  RxFrame scratch[kBatch];
+  while (got < out.size()) {
+    const std::size_t n = std::min(out.size() - got, kBatch);
+    for (std::size_t i = 0; i < n; ++i) {
+      iov[i] = iovec{&scratch[i].frame, sizeof(can_frame)};
+      msgs[i] = mmsghdr{};
+      msgs[i].msg_hdr.msg_iov = &iov[i];
+      msgs[i].msg_hdr.msg_iovlen = 1;
+      msgs[i].msg_hdr.msg_control = control[i];
+      msgs[i].msg_hdr.msg_controllen = kControlBytes;
+    }
+    const int r = ::recvmmsg(fd_, msgs, static_cast<unsigned>(n), MSG_DONTWAIT, nullptr);
+    if (r <= 0) {
+      if (r < 0 && errno != EAGAIN && errno != EWOULDBLOCK) {
+        stats_.last_errno = errno;
+        ++stats_.rx_failures;
+      }
+      break;
+    }
+    for (int i = 0; i < r; ++i) {
+      if (msgs[i].msg_len != sizeof(can_frame)) {
+        ++stats_.rx_failures;
+        continue;
+      }
+      if (accept(msgs[i].msg_hdr, scratch[i]) == RxStatus::kData) out[got++] = scratch[i];
+    }
+    if (static_cast<std::size_t>(r) < n) break;  // the queue is empty
+  }
+  return got;
 }
 
 bool Endpoint::wait_readable(int timeout_ms) const noexcept {

@@ -47,8 +47,35 @@ const char* nmt_name(NmtState s) noexcept {
 
 }  // namespace
 
+std::size_t pump(std::span<Drive> drives, std::span<const can::RxFrame> frames, std::int64_t now_ns,
+                 std::span<can_frame> out) noexcept {
+  std::size_t n = 0;
+  auto collect = [&] {
+    for (Drive& d : drives) {
+      can_frame f{};
+      while (n < out.size() && d.pop_tx(now_ns, f)) out[n++] = f;
+    }
+  };
+  for (const can::RxFrame& rx : frames) {
+    for (Drive& d : drives) d.on_frame(rx.frame, now_ns);
+    collect();
+  }
+  for (Drive& d : drives) d.on_tick(now_ns);
+  collect();
+  return n;
+}
+
+namespace {
+constexpr std::size_t kRxBatch = can::Endpoint::kBatch;
+constexpr std::int64_t kLogFlushNs = 200'000'000;
+}  // namespace
+
 struct DriveBus::Impl {
   std::vector<Drive> drives;
+  std::vector<can::RxFrame> rx_batch;
+  std::vector<can_frame> tx_batch;
+  std::int64_t log_flushed_ns = 0;
+  bool log_dirty = false;
   std::vector<std::vector<TargetRecord>> targets;
   std::optional<can::Endpoint> endpoint;
   int control_fd = -1;
@@ -111,6 +138,9 @@ void DriveBus::start() {
     impl->drives.emplace_back(c);
   }
   impl->targets.resize(nodes_.size());
+  impl->rx_batch.resize(kRxBatch);
+  // Room for every reply to a full RX batch (a SYNC makes each drive send TPDO1 and TPDO2).
+  impl->tx_batch.resize(kRxBatch * nodes_.size() * 4 + Drive::kTxCapacity);
 
   can::EndpointConfig ec;
   ec.interface = interface_;
@@ -296,32 +326,33 @@ void DriveBus::run() noexcept {
     {
       std::lock_guard<std::mutex> lock(mutex_);
       const std::int64_t now = monotonic_ns();
-      can::RxFrame rx{};
-      for (int k = 0; k < 1024; ++k) {
-        const can::RxStatus st = m.endpoint->receive(rx);
-        if (st == can::RxStatus::kNone || st == can::RxStatus::kFailed) break;
-        if (st != can::RxStatus::kData) continue;
-        for (Drive& d : m.drives) d.on_frame(rx.frame, now);
+      // Bounded like a drain of 1024 frames: a flooding bus cannot keep the thread here.
+      for (int round = 0; round < 16; ++round) {
+        const std::size_t n_rx = m.endpoint->receive_batch(m.rx_batch);
+        const std::size_t n_tx =
+            pump(m.drives, std::span<const can::RxFrame>(m.rx_batch.data(), n_rx), now, m.tx_batch);
+        const std::size_t sent =
+            m.endpoint->send_batch(std::span<const can_frame>(m.tx_batch.data(), n_tx));
+        m.socket_tx_dropped += n_tx - sent;
+        if (n_rx < m.rx_batch.size() && n_tx < m.tx_batch.size()) break;
       }
+      // The log after the frames are out: file I/O never sits between two replies.
       for (std::size_t i = 0; i < m.drives.size(); ++i) {
-        Drive& d = m.drives[i];
-        d.on_tick(now);
-        can_frame f{};
-        while (d.pop_tx(now, f)) {
-          if (m.endpoint->send(f) != can::TxStatus::kSent) ++m.socket_tx_dropped;
-        }
         TargetRecord r{};
-        bool logged = false;
-        while (d.pop_target_record(r)) {
+        while (m.drives[i].pop_target_record(r)) {
           m.targets[i].push_back(r);
           if (m.log != nullptr) {
             std::fprintf(m.log, "%u,%" PRIu64 ",%d,%" PRId64 ",0x%04X,%" PRId32 ",%d\n", r.node,
                          r.sync_count, r.sync_counter, r.rx_time_ns, r.controlword, r.target_counts,
                          r.superseded ? 1 : 0);
-            logged = true;
+            m.log_dirty = true;
           }
         }
-        if (logged) std::fflush(m.log);
+      }
+      if (m.log_dirty && now - m.log_flushed_ns >= kLogFlushNs) {
+        std::fflush(m.log);
+        m.log_flushed_ns = now;
+        m.log_dirty = false;
       }
     }
     if (nfds == 3 && (fds[2].revents & POLLIN) != 0) {

@@ -11,8 +11,11 @@
 // become a fault (consecutive_tx_drops()).
 #include <linux/can.h>
 #include <linux/can/error.h>
+#include <sys/socket.h>
 
+#include <cstddef>
 #include <cstdint>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -120,6 +123,19 @@ class Endpoint {
   TxStatus send(const can_frame& frame) noexcept;
   /// Reads one frame if available. Real-time safe.
   RxStatus receive(RxFrame& out) noexcept;
+
+  /// Most frames one send_batch()/receive_batch() system call moves (sendmmsg/recvmmsg).
+  static constexpr std::size_t kBatch = 64;
+  /// Sends `frames` in order with sendmmsg(), kBatch per system call; a frame the kernel
+  /// refuses is dropped and counted exactly as send() would, the rest still go. Returns the
+  /// number sent. Real-time safe. Where every system call is expensive (User-Mode Linux: each
+  /// one is a ptrace round trip on the host) this is what keeps a burst of replies together.
+  std::size_t send_batch(std::span<const can_frame> frames) noexcept;
+  /// Reads up to out.size() data frames with recvmmsg(), kBatch per system call, with their
+  /// kernel timestamps; error frames on the way are decoded into state()/last_error() as by
+  /// receive() and not returned. Returns the number of data frames in `out` (0 = none waiting).
+  /// Real-time safe.
+  std::size_t receive_batch(std::span<RxFrame> out) noexcept;
   /// Waits up to timeout_ms for a readable socket (poll). Not for the real-time path.
   bool wait_readable(int timeout_ms) const noexcept;
 
@@ -133,6 +149,9 @@ class Endpoint {
   }
 
  private:
+  /// Timestamp, drop counter and error-frame handling of one received message.
+  RxStatus accept(msghdr& msg, RxFrame& out) noexcept;
+
   int fd_ = -1;
   std::string interface_;
   EndpointStats stats_{};

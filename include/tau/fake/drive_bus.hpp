@@ -1,7 +1,11 @@
 #pragma once
 // Runs fake CiA 402 drives on a SocketCAN interface: one thread, one raw socket (tau::can::
 // Endpoint) for all nodes, a ppoll loop that wakes on frames, on the drives' next deadlines and
-// on commands. Usable in-process from tests and by tools/tau-fake-drive:
+// on commands. Each wake-up reads what is queued with one recvmmsg, lets every drive answer
+// every frame in arrival order (pump()) and sends all the answers with one sendmmsg, so the
+// TPDOs of all nodes answering one SYNC leave together, as on a real bus, however late the
+// thread ran; the target log is written after the sends and flushed at most every 200 ms.
+// Usable in-process from tests and by tools/tau-fake-drive:
 //
 //   tau::fake::DriveBus bus("vcan0", {1, 2, 3});
 //   bus.start();                                   // boot-up of every node
@@ -10,18 +14,32 @@
 //   bus.stop();
 //
 // Not real-time: the fake drive only has to be faithful, and it is one mutex-protected loop.
+#include <linux/can.h>
+
 #include <atomic>
+#include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <mutex>
+#include <span>
 #include <string>
 #include <string_view>
 #include <thread>
 #include <vector>
 
+#include "tau/can/socketcan.hpp"
 #include "tau/fake/drive.hpp"
 
 namespace tau::fake {
+
+/// One step of the bus without the socket: every drive gets each of `frames` in order and,
+/// right after each one, what the drives then send at `now_ns` is appended to `out` (node
+/// order, so the replies to one SYNC stay together: 0x181, 0x182, 0x183, then the next SYNC's);
+/// then every drive is ticked and collected once more. Frames that do not fit into `out` stay
+/// queued in their drive for the next call. Returns the number of frames written to `out`.
+/// noexcept and allocation-free.
+std::size_t pump(std::span<Drive> drives, std::span<const can::RxFrame> frames, std::int64_t now_ns,
+                 std::span<can_frame> out) noexcept;
 
 struct BusOptions {
   /// Template for every drive; node_id is replaced by each node's ID.

@@ -9,7 +9,9 @@
 #include <cstdlib>
 #include <cstring>
 #include <ctime>
+#include <span>
 #include <string>
+#include <vector>
 
 #include "tau/can/socketcan.hpp"
 
@@ -98,6 +100,47 @@ TEST(Endpoint, FiltersPassOnlyConfiguredIdsWithTimestamps) {
   EXPECT_EQ(f.frame.can_id, 0x701U);
   EXPECT_EQ(sut.receive(f), RxStatus::kNone);
   EXPECT_EQ(sut.stats().rx_frames, 2U);
+}
+
+TEST(Endpoint, BatchesSendAndReceiveManyFramesInOrderWithTimestamps) {
+  Endpoint tx(config_with({}));
+  EndpointConfig rc = config_with({});
+  rc.receive_buffer_bytes = 1 << 20;
+  rc.error_mask = CAN_ERR_CRTL;
+  Endpoint sut(rc);
+  std::vector<RxFrame> none(4);
+  EXPECT_EQ(sut.receive_batch(none), 0U) << "nothing queued: returns at once";
+
+  // 150 frames: more than one sendmmsg/recvmmsg batch (64), an error frame in the middle.
+  std::vector<can_frame> frames;
+  for (int i = 0; i < 150; ++i) frames.push_back(data_frame(0x181 + i % 3, static_cast<unsigned char>(i)));
+  timespec before{};
+  clock_gettime(CLOCK_REALTIME, &before);
+  ASSERT_EQ(tx.send_batch(std::span<const can_frame>(frames.data(), 100)), 100U);
+  ASSERT_EQ(tx.send(error_frame(CAN_ERR_CRTL, CAN_ERR_CRTL_RX_WARNING)), TxStatus::kSent);
+  ASSERT_EQ(tx.send_batch(std::span<const can_frame>(frames.data() + 100, 50)), 50U);
+  EXPECT_EQ(tx.stats().tx_frames, 151U);
+  EXPECT_EQ(tx.stats().tx_dropped, 0U);
+
+  std::vector<RxFrame> got;
+  std::vector<RxFrame> buffer(70);  // not a multiple of the batch: partial calls too
+  for (int tries = 0; tries < 50 && got.size() < frames.size(); ++tries) {
+    const std::size_t n = sut.receive_batch(buffer);
+    got.insert(got.end(), buffer.begin(), buffer.begin() + static_cast<std::ptrdiff_t>(n));
+    if (n == 0) sut.wait_readable(100);
+  }
+  ASSERT_EQ(got.size(), frames.size());
+  const std::int64_t before_ns =
+      static_cast<std::int64_t>(before.tv_sec) * 1'000'000'000 + before.tv_nsec;
+  for (std::size_t i = 0; i < got.size(); ++i) {
+    EXPECT_EQ(got[i].frame.can_id, frames[i].can_id) << i;
+    EXPECT_EQ(got[i].frame.data[0], frames[i].data[0]) << i;
+    EXPECT_GE(got[i].timestamp_ns, before_ns) << i;
+  }
+  EXPECT_EQ(sut.stats().rx_frames, 150U);
+  EXPECT_EQ(sut.stats().rx_error_frames, 1U) << "the error frame is decoded, not returned";
+  EXPECT_EQ(sut.state(), ControllerState::kErrorWarning);
+  EXPECT_EQ(sut.receive_batch(buffer), 0U);
 }
 
 TEST(Endpoint, LoopbackReachesOtherSocketsButNotItself) {
@@ -193,6 +236,28 @@ TEST(Endpoint, FullTxQueueDropsAndCountsWithoutBlocking) {
   EXPECT_TRUE(stats.last_errno == ENOBUFS || stats.last_errno == EAGAIN) << stats.last_errno;
   // With the queue free again the next send succeeds and resets the consecutive count.
   EXPECT_EQ(sut.send(data_frame(0x201, 1, 6)), TxStatus::kSent);
+  EXPECT_EQ(sut.consecutive_tx_drops(), 0U);
+}
+
+TEST(Endpoint, FullTxQueueDropsAndCountsEachFrameOfABatch) {
+  const std::string dev = interface_name();
+  if (run("tc qdisc add dev " + dev + " root plug limit 2000") != 0) {
+    run("modprobe sch_plug || insmod /usr/lib/uml/modules/$(uname -r)/kernel/net/sched/sch_plug.ko");
+    ASSERT_EQ(run("tc qdisc add dev " + dev + " root plug limit 2000"), 0)
+        << "cannot install a plug qdisc on " << dev << " (needs root and sch_plug)";
+  }
+  Endpoint sut(config_with({}));
+  const std::vector<can_frame> frames(500, data_frame(0x201, 7, 6));
+  const std::size_t sent = sut.send_batch(frames);
+  const EndpointStats stats = sut.stats();
+  run("tc qdisc del dev " + dev + " root");
+  EXPECT_GT(sent, 0U);
+  EXPECT_LT(sent, frames.size()) << "the plugged queue must refuse some";
+  EXPECT_EQ(stats.tx_frames, sent);
+  EXPECT_EQ(stats.tx_dropped, frames.size() - sent) << "every refused frame counted once";
+  EXPECT_TRUE(stats.last_errno == ENOBUFS || stats.last_errno == EAGAIN) << stats.last_errno;
+  EXPECT_GT(stats.tx_consecutive_drops, 0U);
+  EXPECT_EQ(sut.send_batch(std::span<const can_frame>(frames.data(), 3)), 3U);
   EXPECT_EQ(sut.consecutive_tx_drops(), 0U);
 }
 
