@@ -18,11 +18,18 @@ void check_rc(dds_return_t rc, const char* what) {
   if (rc < 0) throw DdsError(std::string(what) + ": " + dds_strretcode(rc));
 }
 
+// Commands are volatile: a controller that (re)starts must never act on an old command.
+// Replies and state are transient-local: a cell client that has just joined still gets the
+// reply written before the robot's writer had discovered its reader, and the latest state.
+enum class Durability { kVolatile, kTransientLocal };
+
 struct Qos {
-  explicit Qos(int depth) : q(dds_create_qos()) {
+  Qos(int depth, Durability durability) : q(dds_create_qos()) {
     dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_SECS(1));
     dds_qset_history(q, DDS_HISTORY_KEEP_LAST, depth);
-    dds_qset_durability(q, DDS_DURABILITY_VOLATILE);
+    dds_qset_durability(q, durability == Durability::kTransientLocal
+                               ? DDS_DURABILITY_TRANSIENT_LOCAL
+                               : DDS_DURABILITY_VOLATILE);
   }
   ~Qos() { dds_delete_qos(q); }
   Qos(const Qos&) = delete;
@@ -95,16 +102,17 @@ Participant::~Participant() {
 // ---- robot side ------------------------------------------------------------------------------
 
 RobotEndpoint::RobotEndpoint(const BridgeConfig& config) : participant_(config) {
-  const Qos queue(config.history_depth);
-  const Qos latest(1);
+  const Qos commands(config.history_depth, Durability::kVolatile);
+  const Qos replies(config.history_depth, Durability::kTransientLocal);
+  const Qos state(1, Durability::kTransientLocal);
   command_reader_ = check(dds_create_reader(participant_.handle(), participant_.command_topic(),
-                                            queue.q, nullptr),
+                                            commands.q, nullptr),
                           "dds_create_reader command");
   reply_writer_ = check(dds_create_writer(participant_.handle(), participant_.reply_topic(),
-                                          queue.q, nullptr),
+                                          replies.q, nullptr),
                         "dds_create_writer command_reply");
   state_writer_ = check(dds_create_writer(participant_.handle(), participant_.state_topic(),
-                                          latest.q, nullptr),
+                                          state.q, nullptr),
                         "dds_create_writer state");
 }
 
@@ -151,16 +159,17 @@ int RobotEndpoint::matched_state_readers() const {
 // ---- cell side -------------------------------------------------------------------------------
 
 CellEndpoint::CellEndpoint(const BridgeConfig& config) : participant_(config) {
-  const Qos queue(config.history_depth);
-  const Qos latest(1);
+  const Qos commands(config.history_depth, Durability::kVolatile);
+  const Qos replies(config.history_depth, Durability::kTransientLocal);
+  const Qos state(1, Durability::kTransientLocal);
   command_writer_ = check(dds_create_writer(participant_.handle(), participant_.command_topic(),
-                                            queue.q, nullptr),
+                                            commands.q, nullptr),
                           "dds_create_writer command");
   reply_reader_ = check(dds_create_reader(participant_.handle(), participant_.reply_topic(),
-                                          queue.q, nullptr),
+                                          replies.q, nullptr),
                         "dds_create_reader command_reply");
   state_reader_ = check(dds_create_reader(participant_.handle(), participant_.state_topic(),
-                                          latest.q, nullptr),
+                                          state.q, nullptr),
                         "dds_create_reader state");
   // Sequence numbers start from the clock so a restarted cell client does not reuse old ones.
   next_seq_ = static_cast<std::uint64_t>(

@@ -371,9 +371,16 @@ int run(const Options& options) {
   }
   rt_stop.store(true);
   rt.join();
+  tau::canopen::DriveStates final_states;
+  master.snapshot(final_states);  // the loop thread has ended: safe to read here
+  const tau::canopen::BusState& b = final_states.bus;
   std::cerr << "tau-controller: stopped after " << rt_cycles.load() << " cycles, "
             << rt_overruns.load() << " overruns, max wake-up latency "
-            << rt_max_latency.load() / 1000 << " us\n";
+            << rt_max_latency.load() / 1000 << " us\n"
+            << "tau-controller: CAN " << b.tx_frames << " frames sent (" << b.tx_dropped
+            << " dropped), " << b.frames_received << " received (" << b.rx_kernel_drops
+            << " lost in the kernel, " << b.malformed_frames << " malformed, " << b.foreign_frames
+            << " foreign, " << b.error_frames << " error frames)\n";
   return exit_code;
 }
 

@@ -94,6 +94,33 @@ TEST(DdsBridge, StateIsPublishedToTheCell) {
   EXPECT_EQ(got->robot_id, config.robot_id);
 }
 
+TEST(DdsBridge, ALateCellGetsTheReplyAndTheLatestStateButOldCommandsAreNotReplayed) {
+  const BridgeConfig config = unique_config("durability");
+  RobotEndpoint robot(config);
+  tau_msg_RobotState s{};
+  s.cycle = 77;
+  robot.publish_state(s);
+  robot.reply(4242, true, "");  // written before any cell reader exists
+  CellEndpoint cell(config);
+  ASSERT_TRUE(cell.wait_for_robot(5000));
+  const auto reply = cell.wait_reply(4242, 5000);
+  ASSERT_TRUE(reply.has_value()) << "a reply must survive the discovery race";
+  EXPECT_TRUE(reply->accepted);
+  const auto state = cell.next_state(5000);
+  ASSERT_TRUE(state.has_value());
+  EXPECT_EQ(state->cycle, 77U);
+
+  // A command sent while no controller runs is not acted on by one that starts later.
+  const BridgeConfig other = unique_config("volatile");
+  CellEndpoint early(other);
+  tau_msg_Command cmd{};
+  cmd.kind = tau_msg_COMMAND_ENABLE;
+  early.send(cmd);
+  RobotEndpoint late(other);
+  ASSERT_TRUE(early.wait_for_robot(5000));
+  EXPECT_FALSE(late.take_command(300).has_value());
+}
+
 TEST(DdsBridge, TakeTimesOutWithoutCommands) {
   RobotEndpoint robot(unique_config("timeout"));
   const auto t0 = std::chrono::steady_clock::now();

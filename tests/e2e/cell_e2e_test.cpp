@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <spawn.h>
+#include <sched.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -88,11 +89,17 @@ class CellE2E : public ::testing::Test {
                                 << "heartbeat_timeout_ms = 2000\n"
                                 << "drive_consumer_timeout_ms = 3000\nsdo_timeout_ms = 1000\n"
                                 << "drive_sync_supervision = false\n"
-                                << "[loop]\nrate_hz = 250\nrt_priority = 0\n"
+                                << "[loop]\nrate_hz = 250\nrt_priority = 20\n"
                                 << "following_window_rad = 0.05\nfeedback_loss_cycles = 50\n"
                                 << "enable_timeout_s = 20\n"
                                 << "[dds]\nstate_rate_hz = 25\ntopic_prefix = \"" << prefix()
                                 << "\"\n";
+    // The fake drives stand in for hardware: their thread (created below, inheriting this
+    // policy) runs above the controller's loop (SCHED_FIFO 30 vs 20), so a starved guest
+    // delays the controller, not the drives. Without the privilege both stay SCHED_OTHER.
+    sched_param param{};
+    param.sched_priority = 30;
+    fifo_ = ::sched_setscheduler(0, SCHED_FIFO, &param) == 0;
     tau::fake::BusOptions options;
     options.drive.motor.max_velocity_counts_per_s = 4e7;
     options.drive.motor.max_acceleration_counts_per_s2 = 4e8;
@@ -111,6 +118,10 @@ class CellE2E : public ::testing::Test {
     cell_.reset();
     controller_.reset();
     if (drives_) drives_->stop();
+    if (fifo_) {
+      sched_param param{};
+      ::sched_setscheduler(0, SCHED_OTHER, &param);
+    }
     std::remove(config_path_.c_str());
   }
 
@@ -152,6 +163,7 @@ class CellE2E : public ::testing::Test {
   std::unique_ptr<ControllerProcess> controller_;
   std::unique_ptr<tau::dds::CellEndpoint> cell_;
   std::uint64_t last_seq_ = 0;
+  bool fifo_ = false;
 };
 
 TEST_F(CellE2E, EnableAndMoveOverDdsAndCan) {

@@ -5,7 +5,10 @@
 //
 // Topics (prefix configurable, default "tau"): <prefix>/command (cell -> robot),
 // <prefix>/command_reply (robot -> cell, one per command), <prefix>/state (robot -> cell).
-// All reliable; command and reply keep all samples up to a bounded depth, state keeps the last.
+// All reliable; command and reply keep samples up to a bounded depth, state keeps the last.
+// Commands are volatile (a restarted controller never acts on an old command); replies and
+// state are transient-local (a cell client that just joined gets them even if the robot's
+// writer had not yet discovered its reader).
 #include <cstdint>
 #include <optional>
 #include <stdexcept>
