@@ -59,6 +59,26 @@ bool take_one(dds_entity_t reader, T& out) {
   return n == 1 && info.valid_data;
 }
 
+// Takes samples from `reader` until `accept` says yes or timeout_ms passes (waiting on the
+// reader's data in between); samples it refuses are consumed.
+template <class T, class Accept>
+std::optional<T> take_until(dds_entity_t participant, dds_entity_t reader, int timeout_ms,
+                            Accept accept) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
+  for (;;) {
+    T sample{};
+    while (take_one(reader, sample)) {
+      if (accept(sample)) return sample;
+    }
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
+                          deadline - std::chrono::steady_clock::now())
+                          .count();
+    if (left <= 0 || !wait_for_data(participant, reader, static_cast<int>(left))) {
+      return std::nullopt;
+    }
+  }
+}
+
 std::string topic_name(const BridgeConfig& c, const char* leaf) {
   return c.topic_prefix + "/" + leaf;
 }
@@ -119,21 +139,13 @@ RobotEndpoint::RobotEndpoint(const BridgeConfig& config) : participant_(config) 
 RobotEndpoint::~RobotEndpoint() = default;
 
 std::optional<tau_msg_Command> RobotEndpoint::take_command(int timeout_ms) {
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
-  for (;;) {
-    tau_msg_Command cmd{};
-    while (take_one(command_reader_, cmd)) {
-      if (cmd.robot_id == participant_.config().robot_id) return cmd;
-      ++foreign_;
-    }
-    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
-                          deadline - std::chrono::steady_clock::now())
-                          .count();
-    if (left <= 0) return std::nullopt;
-    if (!wait_for_data(participant_.handle(), command_reader_, static_cast<int>(left))) {
-      return std::nullopt;
-    }
-  }
+  const std::uint32_t id = participant_.config().robot_id;
+  return take_until<tau_msg_Command>(participant_.handle(), command_reader_, timeout_ms,
+                                     [&](const tau_msg_Command& c) {
+                                       if (c.robot_id == id) return true;
+                                       ++foreign_;
+                                       return false;
+                                     });
 }
 
 void RobotEndpoint::reply(std::uint64_t seq, bool accepted, const std::string& reason) {
@@ -203,37 +215,16 @@ std::uint64_t CellEndpoint::send(tau_msg_Command command) {
 }
 
 std::optional<tau_msg_CommandReply> CellEndpoint::wait_reply(std::uint64_t seq, int timeout_ms) {
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
-  for (;;) {
-    tau_msg_CommandReply r{};
-    while (take_one(reply_reader_, r)) {
-      if (r.robot_id == participant_.config().robot_id && r.seq == seq) return r;
-    }
-    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
-                          deadline - std::chrono::steady_clock::now())
-                          .count();
-    if (left <= 0) return std::nullopt;
-    if (!wait_for_data(participant_.handle(), reply_reader_, static_cast<int>(left))) {
-      return std::nullopt;
-    }
-  }
+  const std::uint32_t id = participant_.config().robot_id;
+  return take_until<tau_msg_CommandReply>(
+      participant_.handle(), reply_reader_, timeout_ms,
+      [&](const tau_msg_CommandReply& r) { return r.robot_id == id && r.seq == seq; });
 }
 
 std::optional<tau_msg_RobotState> CellEndpoint::next_state(int timeout_ms) {
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
-  for (;;) {
-    tau_msg_RobotState s{};
-    while (take_one(state_reader_, s)) {
-      if (s.robot_id == participant_.config().robot_id) return s;
-    }
-    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
-                          deadline - std::chrono::steady_clock::now())
-                          .count();
-    if (left <= 0) return std::nullopt;
-    if (!wait_for_data(participant_.handle(), state_reader_, static_cast<int>(left))) {
-      return std::nullopt;
-    }
-  }
+  const std::uint32_t id = participant_.config().robot_id;
+  return take_until<tau_msg_RobotState>(participant_.handle(), state_reader_, timeout_ms,
+                                        [&](const tau_msg_RobotState& s) { return s.robot_id == id; });
 }
 
 }  // namespace tau::dds
