@@ -1,0 +1,89 @@
+// Cost of one control cycle of the loop logic (feedback in, supervision, motion, IK, setpoint
+// out) with an in-process bus, without and with the compensation table.
+#include <benchmark/benchmark.h>
+
+#include "tau/comp/compensation.hpp"
+#include "tau/kin/nominal.hpp"
+#include "tau/loop/controller.hpp"
+
+namespace {
+
+using tau::loop::Vec3;
+
+class IdealBus : public tau::loop::DriveBus {
+ public:
+  explicit IdealBus(const Vec3& theta) : theta_{theta.x(), theta.y(), theta.z()} {}
+  void read_feedback(tau::loop::DriveFeedback& out) noexcept override {
+    out.theta_rad = theta_;
+    out.valid = true;
+    out.enabled = enabled_;
+  }
+  void write_request(const tau::loop::DriveRequest& r) noexcept override {
+    enabled_ = r.enable;
+    if (enabled_) theta_ = r.theta_rad;
+  }
+
+ private:
+  std::array<double, 3> theta_;
+  bool enabled_ = false;
+};
+
+// Back and forth between two points so every measured cycle is a moving one.
+void run_moving(benchmark::State& state, const tau::kin::Geometry& g, const tau::comp::Table* t) {
+  const Vec3 a(1.25, -0.2, -0.1), b(1.45, 0.3, 0.1);
+  Vec3 theta0;
+  if (t != nullptr) {
+    (void)tau::comp::compensated_ik(*t, g, a, theta0);
+  } else {
+    theta0 = tau::kin::nominal_ik(g, a).theta_rad;
+  }
+  IdealBus bus(theta0);
+  tau::loop::Controller sut(g, t, tau::loop::ControllerConfig{});
+  std::int64_t now = 0;
+  std::uint64_t seq = 0;
+  auto send = [&](tau::loop::CommandKind kind, const Vec3& target) {
+    tau::loop::Command c;
+    c.seq = ++seq;
+    c.kind = kind;
+    c.target_m = {target.x(), target.y(), target.z()};
+    (void)sut.commands().try_push(c);
+  };
+  send(tau::loop::CommandKind::kEnable, a);
+  for (int i = 0; i < 20; ++i) sut.step(now += 1'000'000, bus);
+  bool to_b = true;
+  tau::loop::Reply r;
+  for (auto _ : state) {
+    if (sut.mode() == tau::loop::Mode::kHolding) {
+      state.PauseTiming();
+      send(tau::loop::CommandKind::kMoveTo, to_b ? b : a);
+      to_b = !to_b;
+      sut.step(now += 1'000'000, bus);  // the cycle that checks and plans the move
+      while (sut.replies().try_pop(r)) {
+      }
+      state.ResumeTiming();
+    }
+    sut.step(now += 1'000'000, bus);
+    tau::loop::Snapshot s;
+    while (sut.snapshots().try_pop(s)) benchmark::DoNotOptimize(s);
+  }
+  if (sut.mode() == tau::loop::Mode::kFault) state.SkipWithError("the controller faulted");
+}
+
+void BM_ControllerStepMoving(benchmark::State& state) {
+  run_moving(state, tau::kin::reference_geometry(), nullptr);
+}
+BENCHMARK(BM_ControllerStepMoving);
+
+void BM_ControllerStepMovingCompensated(benchmark::State& state) {
+  static const tau::kin::Geometry g = [] {
+    tau::kin::Geometry x = tau::kin::reference_geometry();
+    x.add_error("link1.L", 0.001);
+    x.add_error("arm2.off", 0.0005);
+    return x;
+  }();
+  static const tau::comp::Table table = tau::comp::build_table(g);
+  run_moving(state, g, &table);
+}
+BENCHMARK(BM_ControllerStepMovingCompensated);
+
+}  // namespace
