@@ -1,5 +1,7 @@
 #include "tau/comp/table.hpp"
 
+#include "tau/comp/azimuth.hpp"
+
 #include <atomic>
 #include <bit>
 #include <cmath>
@@ -74,8 +76,8 @@ void catmull_rom_weights(double t, double w[4]) noexcept {
 }
 
 // Cell index (first of the two inner stencil nodes) and fraction; false outside the box.
-bool locate(const Axis& a, double x, std::uint32_t& cell, double& t) noexcept {
-  const double u = (x - a.origin) / a.step;
+bool locate(const Axis& a, double inv_step, double x, std::uint32_t& cell, double& t) noexcept {
+  const double u = (x - a.origin) * inv_step;
   const double last = static_cast<double>(a.count) - 2.0;  // last non-ghost node
   if (!(u >= 1.0 - kIndexSlack && u <= last + kIndexSlack)) return false;  // also catches NaN
   // u >= 1 - slack here, so truncation is floor for u >= 1 and clamps the slack below 1.
@@ -158,6 +160,7 @@ Table Table::build(const GridSpec& spec, std::uint64_t geometry_hash, const Node
   const Axis& ar = t.axes_[0];
   const Axis& ap = t.axes_[1];
   const Axis& az = t.axes_[2];
+  t.set_inverse_steps();
   t.nodes_.assign(static_cast<std::size_t>(ar.count) * ap.count * az.count * kComponents, 0.0F);
 
   if (threads == 0) threads = std::max(1U, std::thread::hardware_concurrency());
@@ -201,6 +204,10 @@ Table Table::build(const GridSpec& spec, std::uint64_t geometry_hash, const Node
   return t;
 }
 
+void Table::set_inverse_steps() noexcept {
+  for (int i = 0; i < 3; ++i) inv_step_[i] = 1.0 / axes_[i].step;
+}
+
 Eigen::Vector3d Table::node_position(std::uint32_t ir, std::uint32_t iphi,
                                      std::uint32_t iz) const noexcept {
   const double r = axes_[0].origin + ir * axes_[0].step;
@@ -218,15 +225,15 @@ LookupResult Table::lookup(const Eigen::Vector3d& tcp_m, Eigen::Vector3d& value)
   value.setZero();
   if (nodes_.empty()) return LookupResult::kOutside;
   const double r = std::sqrt(tcp_m.x() * tcp_m.x() + tcp_m.y() * tcp_m.y());
-  const double phi = std::atan2(tcp_m.y(), tcp_m.x());
+  const double phi = azimuth(tcp_m.y(), tcp_m.x());
   std::uint32_t cr = 0;
   std::uint32_t cp = 0;
   std::uint32_t cz = 0;
   double tr = 0.0;
   double tp = 0.0;
   double tz = 0.0;
-  if (!locate(axes_[0], r, cr, tr) || !locate(axes_[1], phi, cp, tp) ||
-      !locate(axes_[2], tcp_m.z(), cz, tz))
+  if (!locate(axes_[0], inv_step_[0], r, cr, tr) || !locate(axes_[1], inv_step_[1], phi, cp, tp) ||
+      !locate(axes_[2], inv_step_[2], tcp_m.z(), cz, tz))
     return LookupResult::kOutside;
   double wr[4];
   double wp[4];
@@ -234,28 +241,38 @@ LookupResult Table::lookup(const Eigen::Vector3d& tcp_m, Eigen::Vector3d& value)
   catmull_rom_weights(tr, wr);
   catmull_rom_weights(tp, wp);
   catmull_rom_weights(tz, wz);
-  // Stencil origin and strides (z fastest, then r, then phi), 3 values per node.
+  // The 16 (phi, r) rows of the stencil, each 4 z nodes x 3 values = 12 contiguous floats
+  // (z fastest, then r, then phi), held as three 4-float vectors. Per phi slice, sum its 4 rows
+  // weighted by wr; then sum the slices weighted by wp (4 short independent chains instead of
+  // one of 16), then weight the 12-value row along z in double. Float arithmetic here adds a few
+  // float ulps of a correction (~1e-9 rad, ~2 nm at the TCP; the table tests bound it).
+  using Row4 = Eigen::Array4f;
   const std::size_t stride_r = kComponents * axes_[2].count;
   const std::size_t stride_p = stride_r * axes_[0].count;
   const float* base = nodes_.data() + kComponents * index(cr - 1, cp - 1, cz - 1);
-  double a0 = 0.0;
-  double a1 = 0.0;
-  double a2 = 0.0;
+  const float fr[4] = {static_cast<float>(wr[0]), static_cast<float>(wr[1]),
+                       static_cast<float>(wr[2]), static_cast<float>(wr[3])};
+  Row4 acc0 = Row4::Zero();
+  Row4 acc1 = Row4::Zero();
+  Row4 acc2 = Row4::Zero();
   for (int a = 0; a < 4; ++a) {
-    const float* pa = base + a * stride_p;
-    for (int b = 0; b < 4; ++b) {
-      const float* p = pa + b * stride_r;
-      // Along z first (12 contiguous values), then weight by the (phi, r) factor.
-      const double s0 = wz[0] * p[0] + wz[1] * p[3] + wz[2] * p[6] + wz[3] * p[9];
-      const double s1 = wz[0] * p[1] + wz[1] * p[4] + wz[2] * p[7] + wz[3] * p[10];
-      const double s2 = wz[0] * p[2] + wz[1] * p[5] + wz[2] * p[8] + wz[3] * p[11];
-      const double wab = wp[a] * wr[b];
-      a0 += wab * s0;
-      a1 += wab * s1;
-      a2 += wab * s2;
-    }
+    const float* p = base + a * stride_p;
+    const float* q = p + stride_r;
+    const float* u = q + stride_r;
+    const float* v = u + stride_r;
+    using M = Eigen::Map<const Row4>;
+    const Row4 s0 = fr[0] * M(p) + fr[1] * M(q) + fr[2] * M(u) + fr[3] * M(v);
+    const Row4 s1 = fr[0] * M(p + 4) + fr[1] * M(q + 4) + fr[2] * M(u + 4) + fr[3] * M(v + 4);
+    const Row4 s2 = fr[0] * M(p + 8) + fr[1] * M(q + 8) + fr[2] * M(u + 8) + fr[3] * M(v + 8);
+    const auto w = static_cast<float>(wp[a]);
+    acc0 += w * s0;
+    acc1 += w * s1;
+    acc2 += w * s2;
   }
-  value = Eigen::Vector3d(a0, a1, a2);
+  // acc0 = (n0.x n0.y n0.z n1.x), acc1 = (n1.y n1.z n2.x n2.y), acc2 = (n2.z n3.x n3.y n3.z)
+  value = Eigen::Vector3d(wz[0] * acc0[0] + wz[1] * acc0[3] + wz[2] * acc1[2] + wz[3] * acc2[1],
+                          wz[0] * acc0[1] + wz[1] * acc1[0] + wz[2] * acc1[3] + wz[3] * acc2[2],
+                          wz[0] * acc0[2] + wz[1] * acc1[1] + wz[2] * acc2[0] + wz[3] * acc2[3]);
   return LookupResult::kOk;
 }
 
@@ -365,6 +382,7 @@ Table Table::load(const std::string& path) {
   if (!same || components != kComponents || value_type != kValueFloat32 ||
       payload != nodes * kComponents * sizeof(float))
     throw std::runtime_error(path + ": header and payload disagree" + rebuild);
+  t.set_inverse_steps();
   t.nodes_.resize(nodes * kComponents);
   std::memcpy(t.nodes_.data(), bytes.data() + kHeaderBytes, payload);
   return t;

@@ -45,6 +45,21 @@ void BM_TableLookup(benchmark::State& state) {
 }
 BENCHMARK(BM_TableLookup);
 
+// Latency rather than throughput: the next point depends on the last result (through a term
+// that is always zero but the CPU cannot know), so lookups do not overlap, as in the loop where
+// one lookup runs per cycle.
+void BM_TableLookupLatency(benchmark::State& state) {
+  const comp::Table& t = full_table();
+  const auto& p = targets();
+  std::size_t i = 0;
+  Eigen::Vector3d d = Eigen::Vector3d::Zero();
+  for (auto _ : state) {
+    const auto chain = static_cast<std::size_t>(d.x() * 0.0);
+    benchmark::DoNotOptimize(t.lookup(p[(i++ + chain) & 4095], d));
+  }
+}
+BENCHMARK(BM_TableLookupLatency);
+
 // Along a trajectory (what the loop does: successive targets 1 mm apart), the stencil stays
 // in cache; the random case above measures cold lookups all over the 14 MB table.
 const std::vector<kin::Vec3>& path() {
@@ -70,6 +85,18 @@ void BM_TableLookupPath(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_TableLookupPath);
+
+void BM_TableLookupPathLatency(benchmark::State& state) {
+  const comp::Table& t = full_table();
+  const auto& p = path();
+  std::size_t i = 0;
+  Eigen::Vector3d d = Eigen::Vector3d::Zero();
+  for (auto _ : state) {
+    const auto chain = static_cast<std::size_t>(d.x() * 0.0);
+    benchmark::DoNotOptimize(t.lookup(p[(i++ + chain) & 4095], d));
+  }
+}
+BENCHMARK(BM_TableLookupPathLatency);
 
 void BM_CompensatedIkPath(benchmark::State& state) {
   const comp::Table& t = full_table();

@@ -123,9 +123,10 @@ TEST(CompTable, ReproducesQuadraticFieldsToStoragePrecision) {
     ASSERT_EQ(sut.lookup(x, v), LookupResult::kOk);
     worst = std::max(worst, (v - quadratic(x)).cwiseAbs().maxCoeff());
   }
-  // Catmull–Rom reproduces quadratics exactly; what is left is the float32 rounding of the
-  // nodes (|f| < 6e-3 here, ulp 4.7e-10, the weights sum to 1 with Σ|w| < 1.3).
-  EXPECT_LT(worst, 4e-10);
+  // Catmull–Rom reproduces quadratics exactly; what is left is float32 arithmetic: the nodes'
+  // rounding and the float sum over the stencil's 16 rows (|f| < 6e-3 here, ulp 4.7e-10;
+  // measured 1.3e-9, under 3 ulp). A wrong weight or index costs ~1e-4.
+  EXPECT_LT(worst, 2e-9);
 }
 
 TEST(CompTable, TricubicIsFarMoreAccurateThanTheNodeSpacingSuggests) {

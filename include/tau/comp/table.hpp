@@ -9,7 +9,9 @@
 // One ghost node lies outside the workspace on every side, so the 4×4×4 stencil exists in every
 // cell of the workspace box. The nodes are stored as float32 (a correction of up to 10 mrad
 // rounds to < 1 nrad, < 2 nm at the TCP, far below the 0.05 µm goal; half the memory traffic of
-// float64), z fastest, then r, then φ; the interpolation runs in double.
+// float64), z fastest, then r, then φ. The lookup sums the stencil's 16 (φ, r) rows in float
+// SIMD vectors (a few more float ulps, < 3 nm at the TCP) and the weights and the last step
+// along z in double; the azimuth comes from tau::comp::azimuth, not libm's atan2.
 #include <Eigen/Core>
 
 #include <cstddef>
@@ -101,8 +103,11 @@ class Table {
     return (static_cast<std::size_t>(iphi) * axes_[0].count + ir) * axes_[2].count + iz;
   }
 
+  void set_inverse_steps() noexcept;
+
   GridSpec spec_{};
-  Axis axes_[3]{};  // r, phi, z
+  Axis axes_[3]{};          // r, phi, z
+  double inv_step_[3]{};  // 1 / step per axis: the lookup multiplies instead of dividing
   std::uint64_t geometry_hash_ = 0;
   std::vector<float> nodes_;  // 3 per node
 };
