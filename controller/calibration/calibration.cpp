@@ -79,9 +79,10 @@ std::vector<kin::Vec3> spread_poses(const kin::Geometry& geometry, int count, st
       if (static_cast<int>(out.size()) == count) break;
     }
   }
-  if (static_cast<int>(out.size()) < count)
+  if (static_cast<int>(out.size()) < count) {
     throw std::runtime_error("cannot find " + std::to_string(count) +
                              " reachable poses in the workspace of " + geometry.name);
+  }
   return out;
 }
 
@@ -92,13 +93,15 @@ Eigen::MatrixXd identification_jacobian(const kin::Geometry& geometry,
   const kin::ParamVector g = geometry.actual();
   for (std::size_t k = 0; k < theta_rad.size(); ++k) {
     const kin::FullFkResult fk = kin::full_fk(geometry, theta_rad[k]);
-    if (fk.status != kin::Status::kOk)
+    if (fk.status != kin::Status::kOk) {
       throw std::runtime_error("forward kinematics failed at pose " + std::to_string(k + 1) + ": " +
                                kin::to_string(fk.status));
+    }
     kin::Mat6xP pose_j;
     kin::Mat3xP tcp_j;
-    if (kin::sensitivity(g, theta_rad[k], fk.pose, pose_j, tcp_j) != kin::Status::kOk)
+    if (kin::sensitivity(g, theta_rad[k], fk.pose, pose_j, tcp_j) != kin::Status::kOk) {
       throw std::runtime_error("singular configuration at pose " + std::to_string(k + 1));
+    }
     const auto r0 = static_cast<Eigen::Index>(k) * rows;
     J.block(r0, 0, 3, kin::kNumParams) = tcp_j;
     if (kind == MeasureKind::kPose) J.block(r0 + 3, 0, 3, kin::kNumParams) = pose_j.bottomRows<3>();
@@ -116,14 +119,16 @@ void randomize_errors(kin::Geometry& geometry, double sigma_m, double sigma_rad,
                       std::uint64_t seed) {
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> n(0.0, 1.0);
-  for (int i = 0; i < kin::kNumParams; ++i)
+  for (int i = 0; i < kin::kNumParams; ++i) {
     geometry.errors(i) = n(rng) * (kin::param_is_angle(i) ? sigma_rad : sigma_m);
+  }
 }
 
 std::vector<Measurement> simulate_measurements(const kin::Geometry& geometry, int count,
                                                double noise_m, std::uint64_t seed) {
-  if (!(noise_m >= 0.0) || !std::isfinite(noise_m))
+  if (!(noise_m >= 0.0) || !std::isfinite(noise_m)) {
     throw std::invalid_argument("noise must be a non-negative number of metres");
+  }
   const std::vector<kin::Vec3> thetas = spread_poses(geometry, count, seed);
   std::mt19937_64 rng(seed ^ 0x9e3779b97f4a7c15ULL);
   std::normal_distribution<double> n(0.0, 1.0);
@@ -131,9 +136,10 @@ std::vector<Measurement> simulate_measurements(const kin::Geometry& geometry, in
   out.reserve(thetas.size());
   for (std::size_t k = 0; k < thetas.size(); ++k) {
     const kin::FullFkResult fk = kin::full_fk(geometry, thetas[k]);
-    if (fk.status != kin::Status::kOk)
+    if (fk.status != kin::Status::kOk) {
       throw std::runtime_error("forward kinematics of the real robot failed at pose " +
                                std::to_string(k + 1) + ": " + kin::to_string(fk.status));
+    }
     Measurement m;
     m.theta_rad = thetas[k];
     m.tcp_m = fk.tcp_m;
@@ -152,19 +158,21 @@ Identification identify(const kin::Geometry& design, const std::vector<Measureme
   const int m = static_cast<int>(params.size());
   const int k_count = static_cast<int>(measurements.size());
   const int k_min = (3 * m + 1) / 2 / 3 + 1;  // 3K > 1.5·m: enough redundancy to judge the fit
-  if (k_count < k_min)
+  if (k_count < k_min) {
     throw std::runtime_error(std::to_string(k_count) + " poses are too few to identify " +
                              std::to_string(m) + " parameters; measure at least " +
                              std::to_string(k_min) + " (50 or more recommended)");
+  }
 
   // Start poses from the design's full FK, and the conditioning at the measured poses.
   std::vector<kin::Pose> start(measurements.size());
   std::vector<kin::Vec3> thetas(measurements.size());
   for (std::size_t k = 0; k < measurements.size(); ++k) {
     const kin::FullFkResult fk = kin::full_fk(model, measurements[k].theta_rad);
-    if (fk.status != kin::Status::kOk)
+    if (fk.status != kin::Status::kOk) {
       throw std::runtime_error(where(measurements[k], k) + ": the design cannot reach these joint angles (" +
                                kin::to_string(fk.status) + ")");
+    }
     start[k] = fk.pose;
     thetas[k] = measurements[k].theta_rad;
   }
@@ -179,8 +187,9 @@ Identification identify(const kin::Geometry& design, const std::vector<Measureme
     throw std::runtime_error(s.str());
   }
 
-  if (!(options.prior_sigma >= 0.0) || !(options.noise_m > 0.0))
+  if (!(options.prior_sigma >= 0.0) || !(options.noise_m > 0.0)) {
     throw std::invalid_argument("identification: prior sigma must be >= 0 and noise > 0");
+  }
   const double w = options.prior_sigma > 0.0 ? options.noise_m / options.prior_sigma : 0.0;
   const int prior_rows = w > 0.0 ? m : 0;
   const kin::ParamVector g0 = model.nominal;
@@ -189,7 +198,7 @@ Identification identify(const kin::Geometry& design, const std::vector<Measureme
     for (int i = 0; i < m; ++i) g(params[static_cast<std::size_t>(i)]) += x(i);
     r.resize(3 * k_count + prior_rows);
     if (J) J->setZero(3 * k_count + prior_rows, m);
-    for (int k = 0; k < k_count; ++k) {
+    for (Eigen::Index k = 0; k < k_count; ++k) {
       const auto ks = static_cast<std::size_t>(k);
       const kin::FullFkResult fk = kin::full_fk(g, measurements[ks].theta_rad, start[ks]);
       if (fk.status != kin::Status::kOk) return false;
@@ -198,8 +207,9 @@ Identification identify(const kin::Geometry& design, const std::vector<Measureme
         kin::Mat6xP pose_j;
         kin::Mat3xP tcp_j;
         if (kin::sensitivity(g, measurements[ks].theta_rad, fk.pose, pose_j, tcp_j) !=
-            kin::Status::kOk)
+            kin::Status::kOk) {
           return false;
+        }
         for (int i = 0; i < m; ++i) J->block<3, 1>(3 * k, i) = tcp_j.col(params[static_cast<std::size_t>(i)]);
       }
     }
@@ -224,7 +234,7 @@ Identification identify(const kin::Geometry& design, const std::vector<Measureme
     (void)f(Eigen::VectorXd::Zero(m), r0, nullptr);
     if (!f(lm.x, r1, &J1)) throw std::runtime_error("identification: model evaluation failed at the estimate");
     const Eigen::MatrixXd Jm = J1.topRows(3 * k_count);
-    for (int k = 0; k < k_count; ++k) {
+    for (Eigen::Index k = 0; k < k_count; ++k) {
       out.max_before_m = std::max(out.max_before_m, r0.segment<3>(3 * k).norm());
       out.max_after_m = std::max(out.max_after_m, r1.segment<3>(3 * k).norm());
     }
@@ -254,12 +264,14 @@ std::vector<double> compensated_errors(const kin::Geometry& model, const kin::Ge
   for (const kin::Vec3& x : targets) {
     kin::Vec3 theta;
     const kin::Status st = comp::exact_ik(model, x, theta);
-    if (st != kin::Status::kOk)
+    if (st != kin::Status::kOk) {
       throw std::runtime_error("inverse of the model failed: " + std::string(kin::to_string(st)));
+    }
     const kin::FullFkResult fk = kin::full_fk(real, theta);
-    if (fk.status != kin::Status::kOk)
+    if (fk.status != kin::Status::kOk) {
       throw std::runtime_error("forward kinematics of the real robot failed: " +
                                std::string(kin::to_string(fk.status)));
+    }
     out.push_back((fk.tcp_m - x).norm());
   }
   return out;

@@ -35,8 +35,9 @@ double condition_number(const Eigen::MatrixXd& J, const std::vector<int>& cols) 
 
 Identifiability analyze_identifiability(const Eigen::MatrixXd& J,
                                         const IdentifiabilityOptions& options) {
-  if (J.rows() == 0 || J.cols() == 0)
+  if (J.rows() == 0 || J.cols() == 0) {
     throw std::invalid_argument("identifiability: empty Jacobian");
+  }
   if (!J.allFinite()) throw std::invalid_argument("identifiability: Jacobian is not finite");
   Identifiability out;
   {
@@ -75,10 +76,12 @@ Identifiability analyze_identifiability(const Eigen::MatrixXd& J,
 
 std::vector<BudgetEntry> error_budget(const Eigen::MatrixXd& J, const std::vector<int>& cols,
                                       double accuracy_m) {
-  if (!(accuracy_m > 0.0) || !std::isfinite(accuracy_m))
+  if (!(accuracy_m > 0.0) || !std::isfinite(accuracy_m)) {
     throw std::invalid_argument("error budget: accuracy must be a positive number of metres");
-  if (J.rows() % 3 != 0 || J.rows() == 0)
+  }
+  if (J.rows() % 3 != 0 || J.rows() == 0) {
     throw std::invalid_argument("error budget: expected 3 rows (TCP x, y, z) per pose");
+  }
   const double n = static_cast<double>(cols.size());
   std::vector<BudgetEntry> out;
   out.reserve(cols.size());

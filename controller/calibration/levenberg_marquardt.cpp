@@ -17,9 +17,10 @@ LmResult levenberg_marquardt(const ResidualFunction& f, const Eigen::VectorXd& x
   if (!f(x, r, &J)) throw std::runtime_error("identification: the model cannot be evaluated at the start point");
   const Eigen::Index m = r.size();
   const Eigen::Index n = x.size();
-  if (m <= n)
+  if (m <= n) {
     throw std::runtime_error("identification: " + std::to_string(m) + " residuals for " +
                              std::to_string(n) + " parameters; need more measurements");
+  }
   res.initial_rms = std::sqrt(r.squaredNorm() / static_cast<double>(m));
   double cost = r.squaredNorm();
   double lambda = options.initial_lambda;

@@ -37,12 +37,14 @@ std::vector<Measurement> parse_measurements_csv(std::istream& in, const std::str
     if (line.empty() || line.front() == '#') continue;
     if (!header_seen) {
       std::string compact;
-      for (char c : line)
+      for (char c : line) {
         if (c != ' ' && c != '\t') compact += c;
-      if (compact != kHeader)
+      }
+      if (compact != kHeader) {
         throw CsvError(source, line_no,
                        "expected the header '" + std::string(kHeader) + "', got '" +
                            std::string(line) + "'");
+      }
       header_seen = true;
       continue;
     }
@@ -54,35 +56,41 @@ std::vector<Measurement> parse_measurements_csv(std::istream& in, const std::str
       const std::size_t comma = line.find(',', start);
       const std::string_view field =
           trim(line.substr(start, comma == std::string_view::npos ? line.npos : comma - start));
-      if (column >= 6)
+      if (column >= 6) {
         throw CsvError(source, line_no, "too many columns: expected 6 (" + std::string(kHeader) + ")");
+      }
       double v = 0.0;
       const char* b = field.data();
       const char* e = field.data() + field.size();
       if (!field.empty() && *b == '+') ++b;
       const auto [ptr, ec] = std::from_chars(b, e, v);
-      if (field.empty())
+      if (field.empty()) {
         throw CsvError(source, line_no, std::string("column ") + kColumns[column] + " is empty");
-      if (ec != std::errc() || ptr != e)
+      }
+      if (ec != std::errc() || ptr != e) {
         throw CsvError(source, line_no,
                        std::string("column ") + kColumns[column] + ": '" + std::string(field) +
                            "' is not a number");
-      if (!std::isfinite(v))
+      }
+      if (!std::isfinite(v)) {
         throw CsvError(source, line_no,
                        std::string("column ") + kColumns[column] + ": value is not finite");
+      }
       (column < 3 ? m.theta_rad : m.tcp_m)(column % 3) = v;
       ++column;
       if (comma == std::string_view::npos) break;
       start = comma + 1;
     }
-    if (column != 6)
+    if (column != 6) {
       throw CsvError(source, line_no,
                      "expected 6 columns (" + std::string(kHeader) + "), got " +
                          std::to_string(column));
+    }
     rows.push_back(m);
   }
-  if (!header_seen)
+  if (!header_seen) {
     throw CsvError(source, line_no, "empty file: expected the header '" + std::string(kHeader) + "'");
+  }
   if (rows.empty()) throw CsvError(source, line_no, "no measurement rows after the header");
   return rows;
 }
@@ -95,9 +103,10 @@ std::vector<Measurement> read_measurements_csv(const std::string& path) {
 
 void write_measurements_csv(std::ostream& out, const std::vector<Measurement>& rows) {
   out << kHeader << '\n' << std::setprecision(17);
-  for (const Measurement& m : rows)
+  for (const Measurement& m : rows) {
     out << m.theta_rad(0) << ',' << m.theta_rad(1) << ',' << m.theta_rad(2) << ',' << m.tcp_m(0)
         << ',' << m.tcp_m(1) << ',' << m.tcp_m(2) << '\n';
+  }
 }
 
 void write_measurements_csv(const std::string& path, const std::vector<Measurement>& rows) {

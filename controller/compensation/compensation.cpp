@@ -52,8 +52,9 @@ GridSpec grid_for(const kin::Geometry& geometry, double spacing_m) {
 kin::Status exact_ik(const kin::Geometry& geometry, const kin::Vec3& tcp_m,
                      kin::Vec3& theta_rad) noexcept {
   const kin::IkResult nominal = kin::nominal_ik(geometry, tcp_m);
-  if (nominal.status != kin::Status::kOk && nominal.status != kin::Status::kOutsideJointLimits)
+  if (nominal.status != kin::Status::kOk && nominal.status != kin::Status::kOutsideJointLimits) {
     return nominal.status;
+  }
   kin::Pose start = kin::Pose::Zero();
   const kin::Vec3 t(geometry.nominal(kin::tcp_index(0)), geometry.nominal(kin::tcp_index(1)),
                     geometry.nominal(kin::tcp_index(2)));
@@ -66,16 +67,18 @@ kin::Status exact_ik(const kin::Geometry& geometry, const kin::Vec3& tcp_m,
 
 kin::Vec3 exact_correction(const kin::Geometry& geometry, const kin::Vec3& tcp_m) {
   const kin::IkResult nominal = kin::nominal_ik(geometry, tcp_m);
-  if (nominal.status != kin::Status::kOk && nominal.status != kin::Status::kOutsideJointLimits)
+  if (nominal.status != kin::Status::kOk && nominal.status != kin::Status::kOutsideJointLimits) {
     throw std::runtime_error("nominal IK failed at " + point(tcp_m) + ": " +
                              kin::to_string(nominal.status));
+  }
   // Table nodes just outside the workspace may break the joint limits; the correction is still
   // well defined there and needed for the interpolation stencil.
   kin::Vec3 theta;
   const kin::Status st = exact_ik(geometry, tcp_m, theta);
-  if (st != kin::Status::kOk)
+  if (st != kin::Status::kOk) {
     throw std::runtime_error("full-model inverse failed at " + point(tcp_m) + ": " +
                              kin::to_string(st));
+  }
   kin::Vec3 d = theta - nominal.theta_rad;
   for (int i = 0; i < 3; ++i) d(i) = kin::wrap_angle(d(i));
   return d;
@@ -84,16 +87,19 @@ kin::Vec3 exact_correction(const kin::Geometry& geometry, const kin::Vec3& tcp_m
 bool first_order_correction(const kin::Geometry& geometry, const kin::Vec3& tcp_m,
                             kin::Vec3& dtheta_rad) noexcept {
   const kin::IkResult nominal = kin::nominal_ik(geometry, tcp_m);
-  if (nominal.status != kin::Status::kOk && nominal.status != kin::Status::kOutsideJointLimits)
+  if (nominal.status != kin::Status::kOk && nominal.status != kin::Status::kOutsideJointLimits) {
     return false;
+  }
   kin::Pose pose;
   if (kin::nominal_pose(geometry, nominal.theta_rad, pose) != kin::Status::kOk) return false;
   kin::Mat6xP pose_j;
   kin::Mat3xP tcp_j;
   kin::Mat3 j_theta;
-  if (kin::sensitivity(geometry.nominal, nominal.theta_rad, pose, pose_j, tcp_j) != kin::Status::kOk ||
-      kin::joint_jacobian(geometry.nominal, nominal.theta_rad, pose, j_theta) != kin::Status::kOk)
+  if (kin::sensitivity(geometry.nominal, nominal.theta_rad, pose, pose_j, tcp_j) !=
+          kin::Status::kOk ||
+      kin::joint_jacobian(geometry.nominal, nominal.theta_rad, pose, j_theta) != kin::Status::kOk) {
     return false;
+  }
   const kin::Vec3 dx = tcp_j * geometry.errors;
   const Eigen::PartialPivLU<kin::Mat3> lu(j_theta);
   dtheta_rad = -lu.solve(dx);
@@ -114,8 +120,9 @@ Table load_table(const std::string& path, const kin::Geometry& geometry) {
 CompStatus compensated_ik(const Table& table, const kin::Geometry& geometry, const kin::Vec3& tcp_m,
                           kin::Vec3& theta_rad) noexcept {
   const kin::IkResult nominal = kin::nominal_ik(geometry, tcp_m);
-  if (nominal.status != kin::Status::kOk && nominal.status != kin::Status::kOutsideJointLimits)
+  if (nominal.status != kin::Status::kOk && nominal.status != kin::Status::kOutsideJointLimits) {
     return CompStatus::kUnreachable;
+  }
   theta_rad = nominal.theta_rad;
   Eigen::Vector3d d;
   if (table.lookup(tcp_m, d) != LookupResult::kOk) return CompStatus::kOutsideTable;

@@ -124,14 +124,17 @@ void Table::make_axes(const GridSpec& s, Axis& r, Axis& phi, Axis& z) {
                       std::isfinite(s.spacing_m);
   if (!finite) throw std::invalid_argument("compensation table: workspace box is not finite");
   if (!(s.spacing_m > 0.0)) throw std::invalid_argument("compensation table: spacing must be > 0");
-  if (!(s.r_min_m > 0.0 && s.r_max_m > s.r_min_m))
+  if (!(s.r_min_m > 0.0 && s.r_max_m > s.r_min_m)) {
     throw std::invalid_argument("compensation table: need 0 < r_min < r_max");
+  }
   if (!(s.z_max_m > s.z_min_m)) throw std::invalid_argument("compensation table: need z_min < z_max");
-  if (!(s.phi_max_rad > s.phi_min_rad))
+  if (!(s.phi_max_rad > s.phi_min_rad)) {
     throw std::invalid_argument("compensation table: need phi_min < phi_max");
+  }
   const auto pick = [&](double axis_spacing) {
-    if (!std::isfinite(axis_spacing) || axis_spacing < 0.0)
+    if (!std::isfinite(axis_spacing) || axis_spacing < 0.0) {
       throw std::invalid_argument("compensation table: per-axis spacing must be >= 0");
+    }
     return axis_spacing > 0.0 ? axis_spacing : s.spacing_m;
   };
   r = make_axis(s.r_min_m, s.r_max_m, pick(s.spacing_r_m));
@@ -139,16 +142,19 @@ void Table::make_axes(const GridSpec& s, Axis& r, Axis& phi, Axis& z) {
   phi = make_axis(s.phi_min_rad, s.phi_max_rad, pick(s.spacing_phi_m) / s.r_max_m);
   // The ghost nodes must stay on one side of atan2's cut at ±π and off the column axis.
   if (phi.origin <= -3.14159265358979323846 ||
-      phi.origin + (phi.count - 1) * phi.step >= 3.14159265358979323846)
+      phi.origin + (phi.count - 1) * phi.step >= 3.14159265358979323846) {
     throw std::invalid_argument(
         "compensation table: azimuth range plus one node spacing must stay inside (-180°, 180°)");
-  if (r.origin <= 0.0)
+  }
+  if (r.origin <= 0.0) {
     throw std::invalid_argument("compensation table: r_min must exceed the node spacing");
+  }
   const double nodes = static_cast<double>(r.count) * phi.count * z.count;
-  if (nodes * kComponents * sizeof(float) > static_cast<double>(kMaxPayloadBytes))
+  if (nodes * kComponents * sizeof(float) > static_cast<double>(kMaxPayloadBytes)) {
     throw std::invalid_argument("compensation table: spacing " + std::to_string(s.spacing_m) +
                                 " m gives " + std::to_string(static_cast<long long>(nodes)) +
                                 " nodes, more than the 16 MB limit; use a coarser spacing");
+  }
 }
 
 Table Table::build(const GridSpec& spec, std::uint64_t geometry_hash, const NodeFunction& node,
@@ -233,8 +239,9 @@ LookupResult Table::lookup(const Eigen::Vector3d& tcp_m, Eigen::Vector3d& value)
   double tp = 0.0;
   double tz = 0.0;
   if (!locate(axes_[0], inv_step_[0], r, cr, tr) || !locate(axes_[1], inv_step_[1], phi, cp, tp) ||
-      !locate(axes_[2], inv_step_[2], tcp_m.z(), cz, tz))
+      !locate(axes_[2], inv_step_[2], tcp_m.z(), cz, tz)) {
     return LookupResult::kOutside;
+  }
   double wr[4];
   double wp[4];
   double wz[4];
@@ -247,7 +254,7 @@ LookupResult Table::lookup(const Eigen::Vector3d& tcp_m, Eigen::Vector3d& value)
   // one of 16), then weight the 12-value row along z in double. Float arithmetic here adds a few
   // float ulps of a correction (~1e-9 rad, ~2 nm at the TCP; the table tests bound it).
   using Row4 = Eigen::Array4f;
-  const std::size_t stride_r = kComponents * axes_[2].count;
+  const std::size_t stride_r = std::size_t{kComponents} * axes_[2].count;
   const std::size_t stride_p = stride_r * axes_[0].count;
   const float* base = nodes_.data() + kComponents * index(cr - 1, cp - 1, cz - 1);
   const float fr[4] = {static_cast<float>(wr[0]), static_cast<float>(wr[1]),
@@ -318,21 +325,25 @@ Table Table::load(const std::string& path) {
   if (!in) throw std::runtime_error(path + ": cannot open compensation table");
   std::vector<char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   const std::string rebuild = "; rebuild it with 'tau-calib table'";
-  if (bytes.size() < sizeof kMagic || std::memcmp(bytes.data(), kMagic, sizeof kMagic) != 0)
+  if (bytes.size() < sizeof kMagic || std::memcmp(bytes.data(), kMagic, sizeof kMagic) != 0) {
     throw std::runtime_error(path + ": not a TAU compensation table (bad magic)");
-  if (bytes.size() < kHeaderBytes + kChecksumBytes)
+  }
+  if (bytes.size() < kHeaderBytes + kChecksumBytes) {
     throw std::runtime_error(path + ": truncated: " + std::to_string(bytes.size()) +
                              " bytes is shorter than the header" + rebuild);
+  }
   Reader r(bytes, sizeof kMagic);
   const auto version = r.get<std::uint32_t>();
-  if (version != kFormatVersion)
+  if (version != kFormatVersion) {
     throw std::runtime_error(path + ": table format version " + std::to_string(version) +
                              " is not supported (this build reads version " +
                              std::to_string(kFormatVersion) + ")" + rebuild);
+  }
   const auto header_bytes = r.get<std::uint32_t>();
-  if (header_bytes != kHeaderBytes)
+  if (header_bytes != kHeaderBytes) {
     throw std::runtime_error(path + ": corrupt header (header size " +
                              std::to_string(header_bytes) + ")" + rebuild);
+  }
   Table t;
   t.geometry_hash_ = r.get<std::uint64_t>();
   for (Axis& a : t.axes_) {
@@ -355,17 +366,20 @@ Table Table::load(const std::string& path) {
   const auto value_type = r.get<std::uint32_t>();
   const auto payload = r.get<std::uint64_t>();
   const std::size_t expected_size = kHeaderBytes + payload + kChecksumBytes;
-  if (payload > kMaxPayloadBytes || bytes.size() < expected_size)
+  if (payload > kMaxPayloadBytes || bytes.size() < expected_size) {
     throw std::runtime_error(path + ": truncated: " + std::to_string(bytes.size()) +
                              " bytes, the header announces " + std::to_string(expected_size) +
                              rebuild);
-  if (bytes.size() > expected_size)
+  }
+  if (bytes.size() > expected_size) {
     throw std::runtime_error(path + ": " + std::to_string(bytes.size() - expected_size) +
                              " unexpected bytes after the table" + rebuild);
+  }
   std::uint64_t stored_sum = 0;
   std::memcpy(&stored_sum, bytes.data() + kHeaderBytes + payload, sizeof stored_sum);
-  if (fnv1a64(bytes.data(), kHeaderBytes + payload) != stored_sum)
+  if (fnv1a64(bytes.data(), kHeaderBytes + payload) != stored_sum) {
     throw std::runtime_error(path + ": checksum mismatch, the file is corrupt" + rebuild);
+  }
   // The checksum holds: the header is what we wrote, but check it is one we can use.
   Axis ar;
   Axis ap;
@@ -380,8 +394,9 @@ Table Table::load(const std::string& path) {
   const std::size_t nodes = static_cast<std::size_t>(t.axes_[0].count) * t.axes_[1].count *
                             t.axes_[2].count;
   if (!same || components != kComponents || value_type != kValueFloat32 ||
-      payload != nodes * kComponents * sizeof(float))
+      payload != nodes * kComponents * sizeof(float)) {
     throw std::runtime_error(path + ": header and payload disagree" + rebuild);
+  }
   t.set_inverse_steps();
   t.nodes_.resize(nodes * kComponents);
   std::memcpy(t.nodes_.data(), bytes.data() + kHeaderBytes, payload);
@@ -390,10 +405,11 @@ Table Table::load(const std::string& path) {
 
 Table Table::load(const std::string& path, std::uint64_t expected_geometry_hash) {
   Table t = load(path);
-  if (t.geometry_hash_ != expected_geometry_hash)
+  if (t.geometry_hash_ != expected_geometry_hash) {
     throw std::runtime_error(path + ": built for geometry " + fmt_hash(t.geometry_hash_) +
                              ", but the geometry in use is " + fmt_hash(expected_geometry_hash) +
                              "; rebuild the table for this geometry with 'tau-calib table'");
+  }
   return t;
 }
 

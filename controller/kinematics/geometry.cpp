@@ -12,7 +12,7 @@
 namespace tau::kin {
 namespace {
 
-constexpr double kParallelTolerance_m = 1e-9;
+constexpr double kParallelToleranceM = 1e-9;
 
 std::string key_of(int index) { return "design." + std::string(param_name(index)); }
 
@@ -36,15 +36,15 @@ Vec3 Workspace::to_cartesian(double radius_m, double azimuth_rad, double z_m) no
   return Vec3(radius_m * std::cos(azimuth_rad), radius_m * std::sin(azimuth_rad), z_m);
 }
 
-void Geometry::add_error(std::string_view param_name_, double delta) {
-  const std::optional<int> index = param_index(param_name_);
+void Geometry::add_error(std::string_view parameter, double delta) {
+  const std::optional<int> index = param_index(parameter);
   if (!index) {
-    throw GeometryError("unknown parameter '" + std::string(param_name_) +
+    throw GeometryError("unknown parameter '" + std::string(parameter) +
                         "' (names: arm1.bx .. arm3.off, link1.ux .. link6.L, tcp.x/y/z; "
                         "see `tau-kin params`)");
   }
   if (!std::isfinite(delta)) {
-    throw GeometryError("error of '" + std::string(param_name_) + "' must be a finite number");
+    throw GeometryError("error of '" + std::string(parameter) + "' must be a finite number");
   }
   errors[*index] += delta;
 }
@@ -116,7 +116,7 @@ std::optional<GeometryProblem> find_problem(const Geometry& geometry) {
   for (int link : {2, 3}) {
     const Vec3 dj = u(link) - w(link);
     for (int c = 0; c < 3; ++c) {
-      if (std::abs(dj[c] - d1[c]) > kParallelTolerance_m) {
+      if (std::abs(dj[c] - d1[c]) > kParallelToleranceM) {
         static constexpr const char* kAxis = "xyz";
         const int i = link_index(link, static_cast<LinkParam>(c));
         return GeometryProblem{
@@ -127,7 +127,7 @@ std::optional<GeometryProblem> find_problem(const Geometry& geometry) {
                            "1-3, kinematics.md §4); put the deviation in [errors]"};
       }
     }
-    if (std::abs(length(link) - length(1)) > kParallelTolerance_m) {
+    if (std::abs(length(link) - length(1)) > kParallelToleranceM) {
       return GeometryProblem{key_of(link_index(link, LinkParam::kL)),
                              "design link" + std::to_string(link) + ".L = " + fmt(length(link)) +
                                  " differs from link1.L = " + fmt(length(1)) +
@@ -138,27 +138,27 @@ std::optional<GeometryProblem> find_problem(const Geometry& geometry) {
   {
     const Vec3 du = u(4) - u(5);
     const Vec3 dw = w(4) - w(5);
-    const char* kWhy =
+    constexpr const char* kWhy =
         "; arm 2 needs u4 - u5 = w4 - w5 vertical (kinematics.md §4); put the deviation in "
         "[errors]";
-    if (std::abs(du.x()) > kParallelTolerance_m || std::abs(du.y()) > kParallelTolerance_m) {
-      const int i = link_index(5, std::abs(du.x()) > kParallelTolerance_m ? LinkParam::kUx
-                                                                           : LinkParam::kUy);
+    if (std::abs(du.x()) > kParallelToleranceM || std::abs(du.y()) > kParallelToleranceM) {
+      const int i =
+          link_index(5, std::abs(du.x()) > kParallelToleranceM ? LinkParam::kUx : LinkParam::kUy);
       return GeometryProblem{key_of(i), "design link5.u differs from link4.u horizontally by (" +
                                             fmt(-du.x()) + ", " + fmt(-du.y()) + ") m" + kWhy};
     }
-    if (std::abs(dw.x()) > kParallelTolerance_m || std::abs(dw.y()) > kParallelTolerance_m) {
-      const int i = link_index(5, std::abs(dw.x()) > kParallelTolerance_m ? LinkParam::kWx
-                                                                           : LinkParam::kWy);
+    if (std::abs(dw.x()) > kParallelToleranceM || std::abs(dw.y()) > kParallelToleranceM) {
+      const int i =
+          link_index(5, std::abs(dw.x()) > kParallelToleranceM ? LinkParam::kWx : LinkParam::kWy);
       return GeometryProblem{key_of(i), "design link5.w differs from link4.w horizontally by (" +
                                             fmt(-dw.x()) + ", " + fmt(-dw.y()) + ") m" + kWhy};
     }
-    if (std::abs(du.z() - dw.z()) > kParallelTolerance_m) {
+    if (std::abs(du.z() - dw.z()) > kParallelToleranceM) {
       return GeometryProblem{key_of(link_index(5, LinkParam::kWz)),
                              "design u4z - u5z = " + fmt(du.z()) + " but w4z - w5z = " +
                                  fmt(dw.z()) + kWhy};
     }
-    if (std::abs(length(5) - length(4)) > kParallelTolerance_m) {
+    if (std::abs(length(5) - length(4)) > kParallelToleranceM) {
       return GeometryProblem{key_of(link_index(5, LinkParam::kL)),
                              "design link5.L = " + fmt(length(5)) + " differs from link4.L = " +
                                  fmt(length(4)) + "; the links of arm 2 must be equally long"};

@@ -97,8 +97,9 @@ double parse_double(const std::string& opt, const std::string& text) {
   } catch (const std::exception&) {
     used = 0;
   }
-  if (used != text.size() || text.empty() || !std::isfinite(v))
+  if (used != text.size() || text.empty() || !std::isfinite(v)) {
     throw UsageError(opt + ": '" + text + "' is not a number");
+  }
   return v;
 }
 
@@ -110,11 +111,13 @@ long parse_int(const std::string& opt, const std::string& text, long min, long m
   } catch (const std::exception&) {
     used = 0;
   }
-  if (used != text.size() || text.empty())
+  if (used != text.size() || text.empty()) {
     throw UsageError(opt + ": '" + text + "' is not an integer");
-  if (v < min || v > max)
+  }
+  if (v < min || v > max) {
     throw UsageError(opt + ": " + text + " is out of range [" + std::to_string(min) + ", " +
                      std::to_string(max) + "]");
+  }
   return v;
 }
 
@@ -135,16 +138,18 @@ Args parse_args(int argc, char** argv) {
   static const std::set<std::string> kCommon = {"--geometry", "--random-errors", "--error-seed"};
   Args a;
   std::vector<std::string> words(argv + 1, argv + argc);
-  for (const std::string& w : words)
+  for (const std::string& w : words) {
     if (w == "--help" || w == "-h") {
       std::cout << kUsage;
       std::exit(0);
     }
+  }
   if (words.empty()) throw UsageError("missing command (see tau-calib --help)");
   a.command = words[0];
   const auto opts = kOptions.find(a.command);
-  if (opts == kOptions.end())
+  if (opts == kOptions.end()) {
     throw UsageError("unknown command '" + a.command + "' (see tau-calib --help)");
+  }
   for (std::size_t i = 1; i < words.size(); ++i) {
     std::string key = words[i];
     std::string value;
@@ -179,11 +184,13 @@ kin::Geometry load_geometry(const Args& a) {
   kin::Geometry g = kin::load_geometry_or_reference(a.str("--geometry"));
   for (const std::string& add : a.adds) {
     const auto eq = add.find('=');
-    if (eq == std::string::npos || eq == 0)
+    if (eq == std::string::npos || eq == 0) {
       throw UsageError("--add: expected NAME=DELTA, got '" + add + "'");
+    }
     const std::string name = add.substr(0, eq);
-    if (!kin::param_index(name))
+    if (!kin::param_index(name)) {
       throw UsageError("--add: unknown parameter '" + name + "' (names like arm1.off, link3.L, tcp.z)");
+    }
     g.add_error(name, parse_double("--add " + name, add.substr(eq + 1)));
   }
   if (a.has("--random-errors")) {
@@ -305,11 +312,13 @@ int cmd_analyze(const Args& a) {
   const int poses = static_cast<int>(parse_int("--poses", a.str("--poses", "100"), 1, 100000));
   const auto seed = static_cast<std::uint64_t>(parse_int("--seed", a.str("--seed", "1"), 0, 1L << 62));
   const std::string measure = a.str("--measure", "position");
-  if (measure != "position" && measure != "pose")
+  if (measure != "position" && measure != "pose") {
     throw UsageError("--measure: expected position or pose, got '" + measure + "'");
+  }
   calib::IdentifiabilityOptions opt;
-  if (a.has("--condition-limit"))
+  if (a.has("--condition-limit")) {
     opt.condition_limit = positive("--condition-limit", parse_double("--condition-limit", a.str("--condition-limit")));
+  }
   const auto kind = measure == "pose" ? calib::MeasureKind::kPose : calib::MeasureKind::kPosition;
   const calib::Identifiability r = calib::analyze(g, poses, seed, kind, opt);
   const std::vector<double> sv(r.singular_values.data(), r.singular_values.data() + r.singular_values.size());
@@ -369,10 +378,11 @@ int cmd_budget(const Args& a) {
   for (int i = 0; i < kin::kNumParams; ++i) {
     std::cout << std::left << std::setw(5) << i + 1 << std::setw(12) << kin::param_name(i);
     const auto it = by_param.find(i);
-    if (it == by_param.end())
+    if (it == by_param.end()) {
       std::cout << "D\n";
-    else
+    } else {
       std::cout << std::setw(16) << fmt_param(i, it->second->alone) << fmt_param(i, it->second->shared) << "\n";
+    }
   }
   return 0;
 }
@@ -386,12 +396,13 @@ int cmd_simulate(const Args& a) {
   const std::string out = a.required("--out");
   const std::vector<calib::Measurement> m = calib::simulate_measurements(g, poses, noise, seed);
   calib::write_measurements_csv(out, m);
-  if (a.json)
+  if (a.json) {
     std::cout << "{\"out\":" << json_string(out) << ",\"poses\":" << poses
               << ",\"noise_m\":" << json_number(noise) << ",\"seed\":" << seed << "}\n";
-  else
+  } else {
     std::cout << "wrote " << poses << " poses of " << g.name << " (noise " << fmt_param(0, noise)
               << " per coordinate, seed " << seed << ") to " << out << "\n";
+  }
   return 0;
 }
 
@@ -400,16 +411,18 @@ int cmd_identify(const Args& a) {
   const std::string in = a.required("--measurements");
   const std::string out = a.required("--out");
   calib::IdentifyOptions opt;
-  if (a.has("--max-condition"))
+  if (a.has("--max-condition")) {
     opt.max_condition = positive("--max-condition", parse_double("--max-condition", a.str("--max-condition")));
+  }
   const std::vector<calib::Measurement> m = calib::read_measurements_csv(in);
   const calib::Identification id = [&] {
     try {
       return calib::identify(g, m, opt);
     } catch (const std::runtime_error& e) {
       const std::string what = e.what();
-      if (what.rfind("line ", 0) == 0)  // "line N: ..." -> "FILE:N: ..."
+      if (what.rfind("line ", 0) == 0) {  // "line N: ..." -> "FILE:N: ..."
         throw std::runtime_error(in + ":" + what.substr(5));
+      }
       throw;
     }
   }();
@@ -517,8 +530,9 @@ void plot(const std::string& png, const std::vector<kin::Vec3>& pts, const std::
   while (std::fgets(buf, sizeof buf, p)) output += buf;
   const int rc = pclose(p);
   std::filesystem::remove_all(dir);
-  if (rc != 0)
+  if (rc != 0) {
     throw std::runtime_error("--plot: gnuplot failed (is gnuplot-nox installed?): " + output);
+  }
 }
 
 int cmd_verify(const Args& a) {
@@ -533,20 +547,24 @@ int cmd_verify(const Args& a) {
   std::vector<double> e_table;
   for (const kin::Vec3& x : pts) {
     const kin::IkResult nominal = kin::nominal_ik(g, x);
-    if (nominal.status != kin::Status::kOk)
+    if (nominal.status != kin::Status::kOk) {
       throw std::runtime_error("nominal IK failed inside the workspace: " + std::string(kin::to_string(nominal.status)));
+    }
     kin::Vec3 d;
     if (!comp::first_order_correction(g, x, d)) throw std::runtime_error("first-order correction failed");
     kin::Vec3 theta;
     const comp::CompStatus cs = comp::compensated_ik(table, g, x, theta);
-    if (cs != comp::CompStatus::kOk)
+    if (cs != comp::CompStatus::kOk) {
       throw std::runtime_error(std::string("compensated IK failed inside the workspace: ") + comp::to_string(cs));
+    }
     const kin::Vec3 t1 = nominal.theta_rad + d;
     const kin::FullFkResult f0 = kin::full_fk(g, nominal.theta_rad);
     const kin::FullFkResult f1 = kin::full_fk(g, t1);
     const kin::FullFkResult f2 = kin::full_fk(g, theta);
-    if (f0.status != kin::Status::kOk || f1.status != kin::Status::kOk || f2.status != kin::Status::kOk)
+    if (f0.status != kin::Status::kOk || f1.status != kin::Status::kOk ||
+        f2.status != kin::Status::kOk) {
       throw std::runtime_error("forward kinematics of the real robot failed inside the workspace");
+    }
     e_none.push_back((f0.tcp_m - x).norm());
     e_first.push_back((f1.tcp_m - x).norm());
     e_table.push_back((f2.tcp_m - x).norm());
@@ -554,9 +572,10 @@ int cmd_verify(const Args& a) {
   const Stats s0 = stats(e_none);
   const Stats s1 = stats(e_first);
   const Stats s2 = stats(e_table);
-  if (a.has("--plot"))
+  if (a.has("--plot")) {
     plot(a.str("--plot"), pts, e_none, e_first, e_table,
          g.name + ": compensated TCP error on " + std::to_string(n) + " random workspace points");
+  }
   const auto js = [](const Stats& s) {
     return "{\"max_m\":" + json_number(s.max) + ",\"rms_m\":" + json_number(s.rms) + "}";
   };

@@ -45,7 +45,7 @@ exit status: 0 done; 1 DDS error; 2 bad usage; 3 command rejected (reason printe
 4 timeout (no controller, no reply, or the wait expired); 5 the robot faulted.
 )";
 
-const char* kModes[] = {"disabled", "enabling", "holding", "moving", "stopping", "fault"};
+constexpr const char* kModes[] = {"disabled", "enabling", "holding", "moving", "stopping", "fault"};
 
 [[noreturn]] void usage(const std::string& what) {
   std::cerr << "tau-cell: " << what << " (see --help)\n";
@@ -98,15 +98,15 @@ void print_state(const tau_msg_RobotState& s, bool json) {
                   "  joints cmd   %12.6f %12.6f %12.6f rad\n"
                   "  joints act   %12.6f %12.6f %12.6f rad\n"
                   "  statusword   0x%04x 0x%04x 0x%04x\n"
-                  "  fault        %s%s(0x%08x)\n"
+                  "  fault        %s (0x%08x)\n"
                   "  loop         %llu overruns, max wake-up latency %lld us",
                   static_cast<unsigned long long>(s.cycle), mode, s.tcp_command_m[0],
                   s.tcp_command_m[1], s.tcp_command_m[2], s.tcp_actual_m[0], s.tcp_actual_m[1],
                   s.tcp_actual_m[2], s.joint_command_rad[0], s.joint_command_rad[1],
                   s.joint_command_rad[2], s.joint_actual_rad[0], s.joint_actual_rad[1],
                   s.joint_actual_rad[2], s.drive_state[0], s.drive_state[1], s.drive_state[2],
-                  s.fault_code != 0 ? s.fault_text : "none", s.fault_code != 0 ? " " : " ",
-                  static_cast<unsigned>(s.fault_code), static_cast<unsigned long long>(s.overruns),
+                  s.fault_code != 0 ? s.fault_text : "none", static_cast<unsigned>(s.fault_code),
+                  static_cast<unsigned long long>(s.overruns),
                   static_cast<long long>(s.max_latency_ns / 1000));
   }
   std::cout << buf << "\n";

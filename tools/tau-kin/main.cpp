@@ -74,7 +74,7 @@ struct OptionSpec {
 };
 
 const std::vector<OptionSpec>& option_specs() {
-  static const std::vector<OptionSpec> specs = {
+  static const std::vector<OptionSpec> kSpecs = {
       {"--geometry", "FILE", "geometry file (default: the embedded tau-ref-1)", {},
        [](Options& o, std::string_view v) { o.geometry_file = std::string(v); }},
       {"--add", "NAME=DELTA",
@@ -100,7 +100,7 @@ const std::vector<OptionSpec>& option_specs() {
        {"ik"}, [](Options& o, std::string_view v) { o.table_file = std::string(v); }},
       {"--help", "", "show help", {}, [](Options& o, std::string_view) { o.help = true; }},
   };
-  return specs;
+  return kSpecs;
 }
 
 struct CommandSpec {
@@ -111,7 +111,7 @@ struct CommandSpec {
 };
 
 const std::vector<CommandSpec>& command_specs() {
-  static const std::vector<CommandSpec> specs = {
+  static const std::vector<CommandSpec> kSpecs = {
       {"params", "", 0, "the 63 parameters: names, nominal design, errors"},
       {"ik", "X Y Z", 3,
        "nominal inverse kinematics: TCP [m] -> joint angles [rad] (design only; errors unused)"},
@@ -124,7 +124,7 @@ const std::vector<CommandSpec>& command_specs() {
       {"approx", "T1 T2 T3", 3,
        "Jacobian approximation (J at the design) vs Newton-Raphson: TCP difference"},
   };
-  return specs;
+  return kSpecs;
 }
 
 std::string help_text(const std::string& command) {
@@ -294,8 +294,8 @@ std::string fixed(double v, int precision, int width = 0) {
   return buf;
 }
 
-const char* kPoseNames[6] = {"px", "py", "pz", "alpha", "beta", "gamma"};
-const char* kPoseUnits[6] = {"m", "m", "m", "rad", "rad", "rad"};
+constexpr const char* kPoseNames[6] = {"px", "py", "pz", "alpha", "beta", "gamma"};
+constexpr const char* kPoseUnits[6] = {"m", "m", "m", "rad", "rad", "rad"};
 
 void print_pose_table(std::ostream& out, const Pose& pose) {
   for (int i = 0; i < 6; ++i) {
@@ -393,7 +393,7 @@ void cmd_fk(const Options& o, std::ostream& out) {
 }
 
 FullFkResult solve_full(const Geometry& geo, const Vec3& theta, const std::string& what) {
-  const FullFkResult r = full_fk(geo, theta);
+  FullFkResult r = full_fk(geo, theta);
   if (r.status != Status::kOk) {
     throw ModelError(what + ": full-model forward kinematics: " + to_string(r.status) +
                      (r.status == Status::kNoConvergence ? " (residual " + num(r.residual_m) + " m)" : ""));
@@ -493,6 +493,7 @@ void cmd_approx(const Options& o, std::ostream& out) {
   const std::array<Vec3, 3> configs_deg = {Vec3(0.0, 0.0, 0.0), Vec3(3.75, 3.75, 2.0),
                                            Vec3(7.5, 7.5, 4.0)};
   std::vector<Comparison> rows;
+  rows.reserve(configs_deg.size());
   for (const Vec3& deg : configs_deg) rows.push_back(compare(geo, deg * (kPi / 180.0)));
   if (o.json) {
     out << "{\"experiment\":\"link1.L += 0.001 m\",\"geometry\":\"" << geo.name << "\",\"rows\":[";
@@ -540,12 +541,19 @@ int run(int argc, char** argv) {
     return 0;
   }
   std::ostringstream out;  // print only when the whole command succeeded
-  if (o.command == "params") cmd_params(o, out);
-  else if (o.command == "ik") cmd_ik(o, out);
-  else if (o.command == "fk") cmd_fk(o, out);
-  else if (o.command == "fk-full") cmd_fk_full(o, out);
-  else if (o.command == "jacobian") cmd_jacobian(o, out);
-  else if (o.command == "approx") cmd_approx(o, out);
+  if (o.command == "params") {
+    cmd_params(o, out);
+  } else if (o.command == "ik") {
+    cmd_ik(o, out);
+  } else if (o.command == "fk") {
+    cmd_fk(o, out);
+  } else if (o.command == "fk-full") {
+    cmd_fk_full(o, out);
+  } else if (o.command == "jacobian") {
+    cmd_jacobian(o, out);
+  } else if (o.command == "approx") {
+    cmd_approx(o, out);
+  }
   std::cout << out.str() << std::flush;
   return 0;
 }

@@ -63,7 +63,7 @@ struct Geometry {
   /// The real robot's parameters g0 + dε.
   [[nodiscard]] ParamVector actual() const noexcept { return nominal + errors; }
   /// Adds delta [m or rad] to the error of the named parameter; throws GeometryError when unknown.
-  void add_error(std::string_view param_name, double delta);
+  void add_error(std::string_view parameter, double delta);
   /// True when theta [rad] satisfies the joint limits (absolute and relative).
   [[nodiscard]] bool within_limits(const Vec3& theta_rad) const noexcept;
 };
