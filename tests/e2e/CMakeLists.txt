@@ -1,7 +1,7 @@
 # End to end: tau-controller + fake drives on vcan + a DDS cell client, through tools/vcan-run.
 add_executable(cell_e2e_test cell_e2e_test.cpp)
 target_link_libraries(cell_e2e_test PRIVATE tau::bridge tau::fake_drive tau::kinematics
-                                            GTest::gtest_main)
+                                            tau::compensation tau::calibration GTest::gtest_main)
 target_compile_definitions(cell_e2e_test PRIVATE TAU_CONTROLLER_BIN="$<TARGET_FILE:tau-controller>")
 add_dependencies(cell_e2e_test tau-controller)
 tau_target_options(cell_e2e_test)

@@ -18,7 +18,11 @@
 #include <vector>
 
 #include "tau/bridge/dds.hpp"
+#include "tau/calib/calibration.hpp"
+#include "tau/comp/compensation.hpp"
 #include "tau/fake/drive_bus.hpp"
+#include "tau/kin/full_model.hpp"
+#include "tau/kin/geometry.hpp"
 #include "tau/kin/nominal.hpp"
 
 extern char** environ;
@@ -80,7 +84,11 @@ class CellE2E : public ::testing::Test {
  protected:
   static constexpr double kCountsPerRad = 1048576.0 * 64.0 / (2.0 * M_PI);
 
-  void SetUp() override {
+  void SetUp() override { start(""); }
+
+  // Writes the configuration (plus `extra`, e.g. a [robot] section) and starts the fake
+  // drives, the controller and the DDS cell client.
+  void start(const std::string& extra) {
     // A UML guest on a shared 2-core machine is far from real time: 250 Hz and generous
     // supervision times keep the test about function, not about this host's latency.
     config_path_ = "/tmp/tau-e2e-" + std::to_string(::getpid()) + ".toml";
@@ -93,7 +101,8 @@ class CellE2E : public ::testing::Test {
                                 << "following_window_rad = 0.05\nfeedback_loss_cycles = 50\n"
                                 << "enable_timeout_s = 20\n"
                                 << "[dds]\nstate_rate_hz = 25\ntopic_prefix = \"" << prefix()
-                                << "\"\n";
+                                << "\"\n"
+                                << extra;
     // The fake drives stand in for hardware: their thread (created below, inheriting this
     // policy) runs above the controller's loop (SCHED_FIFO 30 vs 20), so a starved guest
     // delays the controller, not the drives. Without the privilege both stay SCHED_OTHER.
@@ -253,6 +262,81 @@ TEST_F(CellE2E, ControllerRefusesABadConfigurationClearly) {
   std::remove(bad.c_str());
   ASSERT_TRUE(rc.has_value());
   EXPECT_EQ(*rc, 1);
+}
+
+// A calibrated robot: the controller runs the real robot's geometry (all 63 parameters in
+// error, σ = 0.5 mm / 0.5 mrad) with its compensation table, both files as `tau-calib identify`
+// and `tau-calib table` would write them. The drives' final positions must put the *real*
+// robot's TCP on the goal, which the nominal IK misses by millimetres.
+class CompensatedCellE2E : public CellE2E {
+ protected:
+  void SetUp() override {
+    real_ = tau::kin::reference_geometry();
+    tau::calib::randomize_errors(real_, 0.5e-3, 0.5e-3, 2);
+    const std::string stem = "/tmp/tau-e2e-" + std::to_string(::getpid());
+    geometry_path_ = stem + "-geometry.toml";
+    table_path_ = stem + "-table.bin";
+    tau::kin::save_geometry(real_, geometry_path_, "e2e: tau-ref-1 with random errors, seed 2");
+    tau::comp::build_table(real_).save(table_path_);
+    start("[robot]\ngeometry = \"" + geometry_path_ + "\"\ntable = \"" + table_path_ + "\"\n");
+  }
+  void TearDown() override {
+    CellE2E::TearDown();
+    std::remove(geometry_path_.c_str());
+    std::remove(table_path_.c_str());
+  }
+
+  tau::kin::Geometry real_;
+  std::string geometry_path_;
+  std::string table_path_;
+};
+
+TEST_F(CompensatedCellE2E, MovePutsTheRealRobotsTcpOnTheGoal) {
+  ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
+  const tau::kin::Vec3 goal(1.32, -0.25, 0.12);
+  const auto r = command(tau_msg_COMMAND_MOVE_TO, goal.x(), goal.y(), goal.z(), 0.3);
+  ASSERT_TRUE(r.accepted) << r.reason;
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 30000).has_value());
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+
+  // Where the drives stand, through the real robot's full model (independent of the
+  // controller's own state report).
+  tau::kin::Vec3 theta;
+  for (std::uint8_t node = 1; node <= 3; ++node) {
+    theta[node - 1] = static_cast<double>(drives_->snapshot(node).position_actual_counts) /
+                      kCountsPerRad;
+  }
+  const tau::kin::FullFkResult fk = tau::kin::full_fk(real_, theta);
+  ASSERT_EQ(fk.status, tau::kin::Status::kOk);
+  // Table 0.005 µm, rounding to counts up to 0.5 count per joint (~0.1 µm).
+  EXPECT_LT((fk.tcp_m - goal).norm(), 0.5e-6) << "the real TCP misses the goal";
+
+  // The exact full-model inverse agrees to a count; the nominal one is far off, so the
+  // compensation really acted.
+  tau::kin::Vec3 exact;
+  ASSERT_EQ(tau::comp::exact_ik(real_, goal, exact), tau::kin::Status::kOk);
+  const auto nominal = tau::kin::nominal_ik(real_, goal);
+  ASSERT_EQ(nominal.status, tau::kin::Status::kOk);
+  double nominal_off_counts = 0.0;
+  for (int j = 0; j < 3; ++j) {
+    EXPECT_NEAR(theta[j] * kCountsPerRad, exact[j] * kCountsPerRad, 1.0) << "joint " << j + 1;
+    nominal_off_counts =
+        std::max(nominal_off_counts, std::fabs(nominal.theta_rad[j] - exact[j]) * kCountsPerRad);
+  }
+  EXPECT_GT(nominal_off_counts, 1000.0);
+  const tau::kin::FullFkResult nominal_fk = tau::kin::full_fk(real_, nominal.theta_rad);
+  ASSERT_EQ(nominal_fk.status, tau::kin::Status::kOk);
+  EXPECT_GT((nominal_fk.tcp_m - goal).norm(), 100e-6);
+  std::printf("real TCP off the goal: %.4f um compensated, %.1f um with the nominal IK\n",
+              (fk.tcp_m - goal).norm() * 1e6, (nominal_fk.tcp_m - goal).norm() * 1e6);
+
+  // The controller's own report (its full model over the drives' positions) says the same.
+  std::optional<tau_msg_RobotState> s;
+  for (int i = 0; i < 3; ++i) s = cell_->next_state(2000);
+  ASSERT_TRUE(s.has_value());
+  const tau::kin::Vec3 reported(s->tcp_actual_m[0], s->tcp_actual_m[1], s->tcp_actual_m[2]);
+  EXPECT_LT((reported - goal).norm(), 0.5e-6);
 }
 
 }  // namespace
