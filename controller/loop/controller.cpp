@@ -16,7 +16,7 @@ std::array<double, 3> to_array(const Vec3& v) noexcept { return {v.x(), v.y(), v
 
 bool limits_ok(const motion::PathLimits& l) noexcept {
   return std::isfinite(l.max_speed_m_s) && std::isfinite(l.max_accel_m_s2) &&
-         l.max_speed_m_s > 0.0 && l.max_accel_m_s2 > 0.0;
+         l.max_speed_m_s > 0.0 && l.max_accel_m_s2 > 0.0 && l.max_jerk_m_s3 > 0.0;
 }
 
 }  // namespace
@@ -152,7 +152,8 @@ void Controller::handle(const Command& cmd, const DriveFeedback& fb) noexcept {
       }
       motion::PathLimits limits{
           cmd.max_speed_m_s == 0.0 ? config_.default_limits.max_speed_m_s : cmd.max_speed_m_s,
-          cmd.max_accel_m_s2 == 0.0 ? config_.default_limits.max_accel_m_s2 : cmd.max_accel_m_s2};
+          cmd.max_accel_m_s2 == 0.0 ? config_.default_limits.max_accel_m_s2 : cmd.max_accel_m_s2,
+          config_.default_limits.max_jerk_m_s3};
       const Vec3 goal = to_vec(cmd.target_m);
       if (const char* why = check_move(goal, limits)) return reply(cmd.seq, false, why);
       if (move_.plan(tcp_cmd_, goal, limits) != motion::PlanStatus::kOk) {

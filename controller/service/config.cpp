@@ -129,6 +129,9 @@ void validate(const ServiceConfig& c) {
   if (c.max_speed_m_s > 2.0 || c.max_accel_m_s2 > 20.0) {
     bad("[motion] max_speed_m_s ≤ 2 and max_accel_m_s2 ≤ 20 (the drives' envelope)");
   }
+  if (!(c.jerk_m_s3 >= 1.0 && c.jerk_m_s3 <= 10000.0)) {
+    bad("[motion] jerk_m_s3 must be 1 .. 10000 (m/s³; 10000 is close to no jerk limit)");
+  }
   if (!(c.state_rate_hz >= 1.0 && c.state_rate_hz <= c.rate_hz)) {
     bad("[dds] state_rate_hz must be 1 .. [loop] rate_hz");
   }
@@ -195,6 +198,7 @@ ServiceConfig parse_config(std::string_view text, const std::string& source_name
   r.number("motion", "default_accel_m_s2", c.default_accel_m_s2);
   r.number("motion", "max_speed_m_s", c.max_speed_m_s);
   r.number("motion", "max_accel_m_s2", c.max_accel_m_s2);
+  r.number("motion", "jerk_m_s3", c.jerk_m_s3);
   r.integer("dds", "domain", c.domain, 0, 232);
   r.integer("dds", "robot_id", c.robot_id, 0, 0xFFFFFFFFLL);
   r.string("dds", "topic_prefix", c.topic_prefix);

@@ -246,8 +246,8 @@ int run(const Options& options) {
 
   tau::loop::ControllerConfig cc;
   cc.period_s = static_cast<double>(period_ns) * 1e-9;
-  cc.default_limits = {config.default_speed_m_s, config.default_accel_m_s2};
-  cc.max_limits = {config.max_speed_m_s, config.max_accel_m_s2};
+  cc.default_limits = {config.default_speed_m_s, config.default_accel_m_s2, config.jerk_m_s3};
+  cc.max_limits = {config.max_speed_m_s, config.max_accel_m_s2, config.jerk_m_s3};
   cc.following_window_rad = config.following_window_rad;
   cc.feedback_loss_cycles = config.feedback_loss_cycles;
   cc.enable_timeout_s = config.enable_timeout_s;

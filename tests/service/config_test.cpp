@@ -37,6 +37,7 @@ TEST(ServiceConfig, ShippedExampleParsesToTheDefaults) {
   EXPECT_EQ(sut.heartbeat_timeout_ms, defaults.heartbeat_timeout_ms);
   EXPECT_EQ(sut.default_speed_m_s, defaults.default_speed_m_s);
   EXPECT_EQ(sut.max_accel_m_s2, defaults.max_accel_m_s2);
+  EXPECT_EQ(sut.jerk_m_s3, defaults.jerk_m_s3);
   EXPECT_EQ(sut.state_rate_hz, defaults.state_rate_hz);
   EXPECT_EQ(sut.topic_prefix, defaults.topic_prefix);
 }
@@ -85,6 +86,9 @@ TEST(ServiceConfig, ErrorsNameTheLineAndTheFix) {
             "controller.toml: [can] nodes must list exactly three node-IDs (arms 1, 2, 3)");
   EXPECT_EQ(error_of("[motion]\ndefault_speed_m_s = 1.5\n"),
             "controller.toml: [motion] the defaults must not exceed max_speed_m_s / max_accel_m_s2");
+  EXPECT_EQ(error_of("[motion]\njerk_m_s3 = 0.0\n"),
+            "controller.toml: [motion] jerk_m_s3 must be 1 .. 10000 (m/s³; 10000 is close to no "
+            "jerk limit)");
   EXPECT_NE(error_of("[can\n").find("controller.toml:1"), std::string::npos);
 }
 

@@ -106,7 +106,8 @@ enum LoopFault : std::uint32_t {
 
 struct ControllerConfig {
   double period_s = 0.001;                ///< cycle period [s] (250 Hz .. 1 kHz: 0.004 .. 0.001)
-  motion::PathLimits default_limits{};    ///< when a MOVE_TO gives 0
+  /// Speed and acceleration when a MOVE_TO gives 0; the jerk limit of every move and stop.
+  motion::PathLimits default_limits{0.25, 1.0, 20.0};
   motion::PathLimits max_limits{1.0, 5.0};  ///< a MOVE_TO asking for more is rejected
   double enable_timeout_s = 3.0;          ///< ENABLING → FAULT after this long
   double following_window_rad = 0.01;     ///< |command − actual| per joint → FAULT beyond this

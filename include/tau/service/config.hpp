@@ -47,6 +47,7 @@ struct ServiceConfig {
   double default_accel_m_s2 = 1.0;
   double max_speed_m_s = 1.0;
   double max_accel_m_s2 = 5.0;
+  double jerk_m_s3 = 20.0;         ///< path jerk limit of every move and stop
   // [dds]
   std::uint32_t domain = 0;
   std::uint32_t robot_id = 1;
