@@ -32,36 +32,8 @@ const std::vector<kin::Vec3>& targets() {
   return p;
 }
 
-void BM_TableLookup(benchmark::State& state) {
-  const comp::Table& t = full_table();
-  const auto& p = targets();
-  std::size_t i = 0;
-  Eigen::Vector3d d;
-  for (auto _ : state) {
-    benchmark::DoNotOptimize(t.lookup(p[i++ & 4095], d));
-    benchmark::DoNotOptimize(d);
-  }
-  state.counters["table_MB"] = static_cast<double>(t.payload_bytes()) / 1e6;
-}
-BENCHMARK(BM_TableLookup);
-
-// Latency rather than throughput: the next point depends on the last result (through a term
-// that is always zero but the CPU cannot know), so lookups do not overlap, as in the loop where
-// one lookup runs per cycle.
-void BM_TableLookupLatency(benchmark::State& state) {
-  const comp::Table& t = full_table();
-  const auto& p = targets();
-  std::size_t i = 0;
-  Eigen::Vector3d d = Eigen::Vector3d::Zero();
-  for (auto _ : state) {
-    const auto chain = static_cast<std::size_t>(d.x() * 0.0);
-    benchmark::DoNotOptimize(t.lookup(p[(i++ + chain) & 4095], d));
-  }
-}
-BENCHMARK(BM_TableLookupLatency);
-
 // Along a trajectory (what the loop does: successive targets 1 mm apart), the stencil stays
-// in cache; the random case above measures cold lookups all over the 14 MB table.
+// in cache; the random targets() measure cold lookups all over the 7 MB table.
 const std::vector<kin::Vec3>& path() {
   static const std::vector<kin::Vec3> p = [] {
     std::vector<kin::Vec3> out;
@@ -74,21 +46,22 @@ const std::vector<kin::Vec3>& path() {
   return p;
 }
 
-void BM_TableLookupPath(benchmark::State& state) {
+// Throughput: independent lookups, which the CPU may overlap.
+void lookup_throughput(benchmark::State& state, const std::vector<kin::Vec3>& p) {
   const comp::Table& t = full_table();
-  const auto& p = path();
   std::size_t i = 0;
   Eigen::Vector3d d;
   for (auto _ : state) {
     benchmark::DoNotOptimize(t.lookup(p[i++ & 4095], d));
     benchmark::DoNotOptimize(d);
   }
+  state.counters["table_MB"] = static_cast<double>(t.payload_bytes()) / 1e6;
 }
-BENCHMARK(BM_TableLookupPath);
 
-void BM_TableLookupPathLatency(benchmark::State& state) {
+// Latency: the next point depends on the last result (through a term that is always zero but
+// the CPU cannot know), so lookups do not overlap, as in the loop where one runs per cycle.
+void lookup_latency(benchmark::State& state, const std::vector<kin::Vec3>& p) {
   const comp::Table& t = full_table();
-  const auto& p = path();
   std::size_t i = 0;
   Eigen::Vector3d d = Eigen::Vector3d::Zero();
   for (auto _ : state) {
@@ -96,6 +69,14 @@ void BM_TableLookupPathLatency(benchmark::State& state) {
     benchmark::DoNotOptimize(t.lookup(p[(i++ + chain) & 4095], d));
   }
 }
+
+void BM_TableLookup(benchmark::State& state) { lookup_throughput(state, targets()); }
+BENCHMARK(BM_TableLookup);
+void BM_TableLookupLatency(benchmark::State& state) { lookup_latency(state, targets()); }
+BENCHMARK(BM_TableLookupLatency);
+void BM_TableLookupPath(benchmark::State& state) { lookup_throughput(state, path()); }
+BENCHMARK(BM_TableLookupPath);
+void BM_TableLookupPathLatency(benchmark::State& state) { lookup_latency(state, path()); }
 BENCHMARK(BM_TableLookupPathLatency);
 
 void BM_CompensatedIkPath(benchmark::State& state) {
