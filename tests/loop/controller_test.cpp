@@ -246,6 +246,47 @@ TEST_F(ControllerTest, MoveWhileMovingIsRejectedAndStopEndsOnThePath) {
   EXPECT_NEAR(fk.tcp_m.z(), 0.0, 1e-9);
 }
 
+// The TCP setpoints the drives get, cycle by cycle, keep to the path limits including the jerk
+// (third differences of the commanded TCP), through a move and a STOP in the middle of it.
+TEST_F(ControllerTest, SetpointsKeepTheAccelerationAndJerkLimitsThroughMoveAndStop) {
+  FakeBus bus(joints_at(home_tcp()));
+  ControllerConfig config;
+  config.default_limits = {0.3, 1.0, 20.0};
+  Controller sut(geometry_, nullptr, config);
+  enable(sut, bus);
+  std::vector<Vec3> tcp;
+  const auto record = [&](int cycles) {
+    for (int i = 0; i < cycles; ++i) {
+      run(sut, bus, 1);
+      const Vec3 theta(bus.last_.theta_rad[0], bus.last_.theta_rad[1], bus.last_.theta_rad[2]);
+      const auto fk = tau::kin::nominal_fk(geometry_, theta);
+      ASSERT_EQ(fk.status, tau::kin::Status::kOk);
+      tcp.push_back(fk.tcp_m);
+    }
+  };
+  send(sut, CommandKind::kMoveTo, Vec3(1.35, 0.4, 0.05));
+  record(900);  // accelerates (0.35 s), cruises
+  ASSERT_EQ(sut.mode(), Mode::kMoving);
+  send(sut, CommandKind::kStop);
+  record(600);
+  ASSERT_EQ(sut.mode(), Mode::kHolding);
+  const double dt = config.period_s;
+  double max_v = 0.0;
+  double max_a = 0.0;
+  double max_j = 0.0;
+  for (std::size_t k = 3; k < tcp.size(); ++k) {
+    max_v = std::max(max_v, (tcp[k] - tcp[k - 1]).norm() / dt);
+    max_a = std::max(max_a, (tcp[k] - 2 * tcp[k - 1] + tcp[k - 2]).norm() / (dt * dt));
+    max_j = std::max(
+        max_j, (tcp[k] - 3 * tcp[k - 1] + 3 * tcp[k - 2] - tcp[k - 3]).norm() / (dt * dt * dt));
+  }
+  EXPECT_NEAR(max_v, 0.3, 0.003);  // cruised at the limit
+  EXPECT_LE(max_a, 1.0 * 1.001);
+  EXPECT_GT(max_a, 0.95);         // and reached the acceleration limit
+  EXPECT_LE(max_j, 20.0 * 1.01);  // the trapezoid (no jerk limit) shows 500 m/s³ here
+  EXPECT_LT((tcp.back() - tcp[tcp.size() - 2]).norm(), 1e-12);  // at rest
+}
+
 TEST_F(ControllerTest, DisableWhileMovingStopsFirst) {
   FakeBus bus(joints_at(home_tcp()));
   Controller sut(geometry_, nullptr, ControllerConfig{});
