@@ -1,6 +1,6 @@
 #include "tau/comp/table.hpp"
 
-#include "tau/comp/azimuth.hpp"
+#include "tau/kin/fast_atan2.hpp"
 
 #include <atomic>
 #include <bit>
@@ -231,7 +231,7 @@ LookupResult Table::lookup(const Eigen::Vector3d& tcp_m, Eigen::Vector3d& value)
   value.setZero();
   if (nodes_.empty()) return LookupResult::kOutside;
   const double r = std::sqrt(tcp_m.x() * tcp_m.x() + tcp_m.y() * tcp_m.y());
-  const double phi = azimuth(tcp_m.y(), tcp_m.x());
+  const double phi = kin::fast_atan2(tcp_m.y(), tcp_m.x());
   std::uint32_t cr = 0;
   std::uint32_t cp = 0;
   std::uint32_t cz = 0;

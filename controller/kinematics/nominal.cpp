@@ -5,6 +5,7 @@
 #include <Eigen/Geometry>
 #include <cmath>
 
+#include "tau/kin/fast_atan2.hpp"
 #include "tau/kin/params.hpp"
 
 namespace tau::kin {
@@ -49,7 +50,7 @@ Status solve_chain(const Vec3& v, const Vec3& c, double L, Branch branch, ChainA
   const double sq = branch == Branch::kPlus ? std::sqrt(disc) : -std::sqrt(disc);
   const double cos_h2 = a * rhs - b * sq;
   const double sin_h2 = b * rhs + a * sq;
-  out.theta = std::atan2(sin_h2, cos_h2);
+  out.theta = fast_atan2(sin_h2, cos_h2);
   if (out.theta <= -kPi) out.theta = kPi;  // atan2(−0, x < 0): keep (−pi, pi]
   out.c = cos_h2 / h2;
   out.s = sin_h2 / h2;

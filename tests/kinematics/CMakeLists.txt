@@ -1,7 +1,7 @@
 # Tests of tau::kinematics and the tau-kin CLI.
 tau_add_unit_test(kinematics_test
   SOURCES params_test.cpp geometry_test.cpp nominal_test.cpp full_model_test.cpp
-          allocation_test.cpp
+          allocation_test.cpp fast_atan2_test.cpp
   LIBS tau::kinematics)
 target_compile_definitions(kinematics_test PRIVATE
   TAU_REF_TOML_PATH="${TAU_DATA_DIR_BUILD}/tau-ref-1.toml")

@@ -11,7 +11,7 @@
 // rounds to < 1 nrad, < 2 nm at the TCP, far below the 0.05 µm goal; half the memory traffic of
 // float64), z fastest, then r, then φ. The lookup sums the stencil's 16 (φ, r) rows in float
 // SIMD vectors (a few more float ulps, < 3 nm at the TCP) and the weights and the last step
-// along z in double; the azimuth comes from tau::comp::azimuth, not libm's atan2.
+// along z in double; the azimuth comes from tau::kin::fast_atan2, not libm's atan2.
 #include <Eigen/Core>
 
 #include <cstddef>

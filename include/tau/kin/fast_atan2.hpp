@@ -1,9 +1,9 @@
 #pragma once
-// Azimuth atan2(y, x) for the table lookup: one division and a polynomial, no libm call, so its
-// latency is about a third of std::atan2's (the lookup runs once per control cycle, where the
-// latency counts). Absolute error < 3e-14 rad (azimuth_test checks it against std::atan2), far
-// below what the table needs (an azimuth error δ moves the interpolation point by r·δ; the
-// correction changes by ~1e-2 rad/m · r·δ).
+// atan2(y, x) for the real-time path (the nominal IK's joint angles, the compensation table's
+// azimuth): one division and a polynomial, no libm call, so its latency is about a third of
+// std::atan2's. Absolute error < 3e-14 rad (fast_atan2_test checks it against std::atan2): at
+// the TCP < 1e-13 m through the IK; in the table lookup an azimuth error δ moves the
+// interpolation point by r·δ, and the correction changes by ~1e-2 rad/m · r·δ.
 //
 // Reduction: a = min(|x|, |y|), b = max(|x|, |y|), a/b in [0, 1]; above tan(π/8) use
 // atan(t) = π/4 + atan((t − 1)/(t + 1)), so the polynomial's argument s has |s| ≤ tan(π/8).
@@ -11,11 +11,11 @@
 // (mpmath.chebyfit, fit error 2.7e-14), evaluated by Estrin's scheme (short dependency chains).
 #include <cmath>
 
-namespace tau::comp {
+namespace tau::kin {
 
 /// atan2(y, x) in [−π, π] for finite input (±π on the negative x axis, by the sign of y; +π
 /// for y = −0); 0 at the origin; NaN when an input is NaN.
-[[nodiscard]] inline double azimuth(double y, double x) noexcept {
+[[nodiscard]] inline double fast_atan2(double y, double x) noexcept {
   constexpr double kPi = 3.14159265358979323846;
   constexpr double kTanPi8 = 0.41421356237309504880;
   const double ax = std::fabs(x);
@@ -41,4 +41,4 @@ namespace tau::comp {
   return y < 0.0 ? -angle : angle;
 }
 
-}  // namespace tau::comp
+}  // namespace tau::kin

@@ -1,5 +1,5 @@
-// tau::comp::azimuth against std::atan2: accuracy over every octant, the octant seams, the axes.
-#include "tau/comp/azimuth.hpp"
+// tau::kin::fast_atan2 against std::atan2: accuracy over every octant, the octant seams, the axes.
+#include "tau/kin/fast_atan2.hpp"
 
 #include <gtest/gtest.h>
 
@@ -9,12 +9,12 @@
 
 namespace {
 
-using tau::comp::azimuth;
+using tau::kin::fast_atan2;
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kTolerance = 3e-14;  // rad
 
-TEST(Azimuth, MatchesAtan2OnRandomPointsInEveryOctant) {
+TEST(FastAtan2, MatchesAtan2OnRandomPointsInEveryOctant) {
   std::mt19937_64 rng(11);
   std::uniform_real_distribution<double> angle(-kPi, kPi);
   std::uniform_real_distribution<double> radius(1e-3, 3.0);
@@ -24,12 +24,12 @@ TEST(Azimuth, MatchesAtan2OnRandomPointsInEveryOctant) {
     const double r = radius(rng);
     const double x = r * std::cos(phi);
     const double y = r * std::sin(phi);
-    worst = std::max(worst, std::fabs(azimuth(y, x) - std::atan2(y, x)));
+    worst = std::max(worst, std::fabs(fast_atan2(y, x) - std::atan2(y, x)));
   }
   EXPECT_LT(worst, kTolerance);
 }
 
-TEST(Azimuth, IsContinuousAcrossTheReductionSeams) {
+TEST(FastAtan2, IsContinuousAcrossTheReductionSeams) {
   // The seams of the reduction: every multiple of π/8 (π/8 odd multiples switch the
   // polynomial's argument, π/4 multiples swap x and y), approached from both sides.
   for (int k = -8; k <= 8; ++k) {
@@ -38,33 +38,33 @@ TEST(Azimuth, IsContinuousAcrossTheReductionSeams) {
       const double x = 1.3 * std::cos(phi);
       const double y = 1.3 * std::sin(phi);
       if (std::fabs(std::fabs(phi) - kPi) < 1e-6 && std::fabs(y) < 1e-12) continue;  // ±π cut
-      EXPECT_NEAR(azimuth(y, x), std::atan2(y, x), kTolerance) << "phi " << phi;
+      EXPECT_NEAR(fast_atan2(y, x), std::atan2(y, x), kTolerance) << "phi " << phi;
     }
   }
 }
 
-TEST(Azimuth, AxesOriginAndNaN) {
-  EXPECT_EQ(azimuth(0.0, 1.0), 0.0);
-  EXPECT_NEAR(azimuth(1.0, 0.0), kPi / 2, 1e-15);
-  EXPECT_NEAR(azimuth(-1.0, 0.0), -kPi / 2, 1e-15);
-  EXPECT_NEAR(azimuth(0.0, -1.0), kPi, 1e-15);
-  EXPECT_NEAR(azimuth(-1e-300, -1.0), -kPi, 1e-15);
-  EXPECT_NEAR(azimuth(1.0, 1.0), kPi / 4, 1e-15);
-  EXPECT_NEAR(azimuth(-1.0, -1.0), -3 * kPi / 4, 1e-15);
-  EXPECT_EQ(azimuth(0.0, 0.0), 0.0);
+TEST(FastAtan2, AxesOriginAndNaN) {
+  EXPECT_EQ(fast_atan2(0.0, 1.0), 0.0);
+  EXPECT_NEAR(fast_atan2(1.0, 0.0), kPi / 2, 1e-15);
+  EXPECT_NEAR(fast_atan2(-1.0, 0.0), -kPi / 2, 1e-15);
+  EXPECT_NEAR(fast_atan2(0.0, -1.0), kPi, 1e-15);
+  EXPECT_NEAR(fast_atan2(-1e-300, -1.0), -kPi, 1e-15);
+  EXPECT_NEAR(fast_atan2(1.0, 1.0), kPi / 4, 1e-15);
+  EXPECT_NEAR(fast_atan2(-1.0, -1.0), -3 * kPi / 4, 1e-15);
+  EXPECT_EQ(fast_atan2(0.0, 0.0), 0.0);
   const double nan = std::numeric_limits<double>::quiet_NaN();
-  EXPECT_TRUE(std::isnan(azimuth(nan, 1.0)));
-  EXPECT_TRUE(std::isnan(azimuth(1.0, nan)));
-  EXPECT_TRUE(std::isnan(azimuth(nan, 0.0)));
-  EXPECT_TRUE(std::isnan(azimuth(0.0, nan)));
+  EXPECT_TRUE(std::isnan(fast_atan2(nan, 1.0)));
+  EXPECT_TRUE(std::isnan(fast_atan2(1.0, nan)));
+  EXPECT_TRUE(std::isnan(fast_atan2(nan, 0.0)));
+  EXPECT_TRUE(std::isnan(fast_atan2(0.0, nan)));
 }
 
-TEST(Azimuth, TinyAndLargeScales) {
+TEST(FastAtan2, TinyAndLargeScales) {
   for (const double scale : {1e-200, 1e-8, 1.0, 1e8, 1e200}) {
     for (const double phi : {0.3, 1.2, 2.5, -0.7, -2.9}) {
       const double x = scale * std::cos(phi);
       const double y = scale * std::sin(phi);
-      EXPECT_NEAR(azimuth(y, x), std::atan2(y, x), kTolerance) << scale << " " << phi;
+      EXPECT_NEAR(fast_atan2(y, x), std::atan2(y, x), kTolerance) << scale << " " << phi;
     }
   }
 }
