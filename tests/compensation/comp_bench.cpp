@@ -79,64 +79,61 @@ BENCHMARK(BM_TableLookupPath);
 void BM_TableLookupPathLatency(benchmark::State& state) { lookup_latency(state, path()); }
 BENCHMARK(BM_TableLookupPathLatency);
 
-void BM_CompensatedIkPath(benchmark::State& state) {
-  const comp::Table& t = full_table();
-  const auto& p = path();
+// Runs f(x) once per iteration, x cycling through the 4096 points.
+template <typename F>
+void over_points(benchmark::State& state, const std::vector<kin::Vec3>& p, F&& f) {
   std::size_t i = 0;
-  kin::Vec3 theta;
-  for (auto _ : state) {
-    benchmark::DoNotOptimize(comp::compensated_ik(t, real_robot(), p[i++ & 4095], theta));
-    benchmark::DoNotOptimize(theta);
-  }
+  for (auto _ : state) f(p[i++ & 4095]);
 }
+
+void compensated_ik_over(benchmark::State& state, const std::vector<kin::Vec3>& p) {
+  const comp::Table& t = full_table();
+  const kin::Geometry& g = real_robot();
+  kin::Vec3 theta;
+  over_points(state, p, [&](const kin::Vec3& x) {
+    benchmark::DoNotOptimize(comp::compensated_ik(t, g, x, theta));
+    benchmark::DoNotOptimize(theta);
+  });
+}
+
+void BM_CompensatedIkPath(benchmark::State& state) { compensated_ik_over(state, path()); }
 BENCHMARK(BM_CompensatedIkPath);
 
+void BM_CompensatedIk(benchmark::State& state) { compensated_ik_over(state, targets()); }
+BENCHMARK(BM_CompensatedIk);
+
 void BM_NominalIk(benchmark::State& state) {
-  const auto& p = targets();
-  std::size_t i = 0;
-  for (auto _ : state) benchmark::DoNotOptimize(kin::nominal_ik(real_robot(), p[i++ & 4095]));
+  const kin::Geometry& g = real_robot();
+  over_points(state, targets(),
+              [&](const kin::Vec3& x) { benchmark::DoNotOptimize(kin::nominal_ik(g, x)); });
 }
 BENCHMARK(BM_NominalIk);
 
-void BM_CompensatedIk(benchmark::State& state) {
-  const comp::Table& t = full_table();
-  const auto& p = targets();
-  std::size_t i = 0;
-  kin::Vec3 theta;
-  for (auto _ : state) {
-    benchmark::DoNotOptimize(comp::compensated_ik(t, real_robot(), p[i++ & 4095], theta));
-    benchmark::DoNotOptimize(theta);
-  }
-}
-BENCHMARK(BM_CompensatedIk);
-
 // The exact alternative the table replaces: Newton on theta over the full-model FK.
 void BM_ExactFullModelIk(benchmark::State& state) {
-  const auto& p = targets();
-  std::size_t i = 0;
+  const kin::Geometry& g = real_robot();
   kin::Vec3 theta;
-  for (auto _ : state) {
-    benchmark::DoNotOptimize(comp::exact_ik(real_robot(), p[i++ & 4095], theta));
+  over_points(state, targets(), [&](const kin::Vec3& x) {
+    benchmark::DoNotOptimize(comp::exact_ik(g, x, theta));
     benchmark::DoNotOptimize(theta);
-  }
+  });
 }
 BENCHMARK(BM_ExactFullModelIk);
 
 void BM_KinFullIk(benchmark::State& state) {
-  const auto& p = targets();
-  std::size_t i = 0;
-  for (auto _ : state) benchmark::DoNotOptimize(kin::full_ik(real_robot(), p[i++ & 4095]));
+  const kin::Geometry& g = real_robot();
+  over_points(state, targets(),
+              [&](const kin::Vec3& x) { benchmark::DoNotOptimize(kin::full_ik(g, x)); });
 }
 BENCHMARK(BM_KinFullIk);
 
 void BM_FirstOrderCorrection(benchmark::State& state) {
-  const auto& p = targets();
-  std::size_t i = 0;
+  const kin::Geometry& g = real_robot();
   kin::Vec3 d;
-  for (auto _ : state) {
-    benchmark::DoNotOptimize(comp::first_order_correction(real_robot(), p[i++ & 4095], d));
+  over_points(state, targets(), [&](const kin::Vec3& x) {
+    benchmark::DoNotOptimize(comp::first_order_correction(g, x, d));
     benchmark::DoNotOptimize(d);
-  }
+  });
 }
 BENCHMARK(BM_FirstOrderCorrection);
 
