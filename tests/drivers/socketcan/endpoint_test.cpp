@@ -214,7 +214,7 @@ TEST(Endpoint, FullTxQueueDropsAndCountsWithoutBlocking) {
   // socket EAGAIN once its send buffer is full). vcan itself never pushes back (§4.5).
   const std::string dev = interface_name();
   if (run("tc qdisc add dev " + dev + " root plug limit 2000") != 0) {
-    run("modprobe sch_plug || insmod /usr/lib/uml/modules/$(uname -r)/kernel/net/sched/sch_plug.ko");
+    run("modprobe sch_plug");  // vcan-run puts the guest kernel's modules where modprobe looks
     ASSERT_EQ(run("tc qdisc add dev " + dev + " root plug limit 2000"), 0)
         << "cannot install a plug qdisc on " << dev << " (needs root and sch_plug)";
   }
@@ -242,7 +242,7 @@ TEST(Endpoint, FullTxQueueDropsAndCountsWithoutBlocking) {
 TEST(Endpoint, FullTxQueueDropsAndCountsEachFrameOfABatch) {
   const std::string dev = interface_name();
   if (run("tc qdisc add dev " + dev + " root plug limit 2000") != 0) {
-    run("modprobe sch_plug || insmod /usr/lib/uml/modules/$(uname -r)/kernel/net/sched/sch_plug.ko");
+    run("modprobe sch_plug");  // vcan-run puts the guest kernel's modules where modprobe looks
     ASSERT_EQ(run("tc qdisc add dev " + dev + " root plug limit 2000"), 0)
         << "cannot install a plug qdisc on " << dev << " (needs root and sch_plug)";
   }
