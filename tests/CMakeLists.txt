@@ -22,7 +22,7 @@ endfunction()
 
 # tau_add_vcan_test(NAME SOURCES ... [LIBS ...] [INTERFACES vcan0,vcan1] [TIMEOUT s]
 #                   [ARGS ...]): a gtest binary that talks to real SocketCAN interfaces. The
-# whole binary runs through tools/vcan-run (host namespace or User-Mode Linux), label `vcan`.
+# whole binary runs through tools/vcan-run (host namespace, UML or QEMU), label `vcan`.
 function(tau_add_vcan_test name)
   cmake_parse_arguments(T "" "INTERFACES;TIMEOUT" "SOURCES;LIBS;ARGS" ${ARGN})
   if(NOT T_INTERFACES)
@@ -38,7 +38,9 @@ function(tau_add_vcan_test name)
   add_test(NAME ${name}
            COMMAND ${TAU_VCAN_RUN} -i ${T_INTERFACES} -t ${T_TIMEOUT} --
                    $<TARGET_FILE:${name}> ${T_ARGS})
-  set_tests_properties(${name} PROPERTIES LABELS vcan TIMEOUT ${ctest_timeout})
+  # A guest (UML, or QEMU with two virtual CPUs) takes the machine: PROCESSORS 2 keeps
+  # `ctest -j2` from running another test beside it, so timing checks stay meaningful.
+  set_tests_properties(${name} PROPERTIES LABELS vcan TIMEOUT ${ctest_timeout} PROCESSORS 2)
 endfunction()
 
 # tau_add_benchmark(NAME SOURCES ... [LIBS ...]): a Google Benchmark binary (not a test:

@@ -6,7 +6,7 @@ target_compile_definitions(cell_e2e_test PRIVATE TAU_CONTROLLER_BIN="$<TARGET_FI
 add_dependencies(cell_e2e_test tau-controller)
 tau_target_options(cell_e2e_test)
 add_test(NAME cell_e2e_test
-         COMMAND ${TAU_VCAN_RUN} -t 400 -- $<TARGET_FILE:cell_e2e_test>)
+         COMMAND ${TAU_VCAN_RUN} -t 800 -- $<TARGET_FILE:cell_e2e_test>)
 set_tests_properties(cell_e2e_test PROPERTIES
-  LABELS e2e TIMEOUT 500 RUN_SERIAL TRUE
+  LABELS e2e TIMEOUT 900 RUN_SERIAL TRUE
   ENVIRONMENT "CYCLONEDDS_URI=file://${PROJECT_SOURCE_DIR}/tests/bridge/cyclonedds-loopback.xml")

@@ -1,6 +1,6 @@
 // End to end: the real tau-controller binary, three fake CiA 402 drives on a real vcan bus
 // (in-process tau::fake::DriveBus, so faults can be injected), and this test as the cell
-// controller over Cyclone DDS on loopback. Runs through tools/vcan-run (UML here).
+// controller over Cyclone DDS on loopback. Runs through tools/vcan-run (host, UML or QEMU).
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <spawn.h>
@@ -167,6 +167,22 @@ class CellE2E : public ::testing::Test {
     return std::nullopt;
   }
 
+  // True once every drive stands on its last latched target (the motor model settles on it
+  // exactly); a condition, so a slow guest only takes longer.
+  bool wait_settled(int timeout_ms) const {
+    const auto deadline = Clock::now() + std::chrono::milliseconds(timeout_ms);
+    while (Clock::now() < deadline) {
+      bool settled = true;
+      for (std::uint8_t node = 1; node <= 3; ++node) {
+        const auto snap = drives_->snapshot(node);
+        settled = settled && snap.position_actual_counts == snap.latched_target_counts;
+      }
+      if (settled) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return false;
+  }
+
   std::string config_path_;
   std::unique_ptr<tau::fake::DriveBus> drives_;
   std::unique_ptr<ControllerProcess> controller_;
@@ -192,7 +208,7 @@ TEST_F(CellE2E, EnableAndMoveOverDdsAndCan) {
   const auto done = wait_mode(tau_msg_MODE_HOLDING, 30000);
   ASSERT_TRUE(done.has_value());
   // Let the drives settle on the last target, then read the state again.
-  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  ASSERT_TRUE(wait_settled(20000)) << "the drives did not reach their last targets";
   std::optional<tau_msg_RobotState> s;
   for (int i = 0; i < 5; ++i) s = cell_->next_state(2000);
   ASSERT_TRUE(s.has_value());
@@ -242,7 +258,7 @@ TEST_F(CellE2E, SigtermStopsTheRobotAndExitsCleanly) {
   ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
   ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
   ASSERT_TRUE(command(tau_msg_COMMAND_MOVE_TO, 1.35, 0.35, 0.0, 0.1).accepted);
-  std::this_thread::sleep_for(std::chrono::milliseconds(800));
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_MOVING, 20000).has_value()) << "the move did not start";
   controller_->signal(SIGTERM);
   const auto rc = controller_->wait_exit(15000);
   ASSERT_TRUE(rc.has_value()) << "tau-controller did not exit after SIGTERM";
@@ -298,7 +314,7 @@ TEST_F(CompensatedCellE2E, MovePutsTheRealRobotsTcpOnTheGoal) {
   const auto r = command(tau_msg_COMMAND_MOVE_TO, goal.x(), goal.y(), goal.z(), 0.3);
   ASSERT_TRUE(r.accepted) << r.reason;
   ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 30000).has_value());
-  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  ASSERT_TRUE(wait_settled(20000)) << "the drives did not reach their last targets";
 
   // Where the drives stand, through the real robot's full model (independent of the
   // controller's own state report).

@@ -1,51 +1,104 @@
 #!/usr/bin/env bash
-# Self-test of tools/vcan-run: it must carry exit status and output out, have vcan up inside,
-# time out cleanly, and fail loudly (125) when no vcan can be had. Prints one line per check
-# and "N passed, N failed".
+# Self-test of tools/vcan-run, on every backend this machine offers (host namespace, UML, QEMU
+# with KVM, QEMU with TCG): the exit status and output come out, vcan is up inside, a failing
+# test inside fails outside, a timeout gives 124, no vcan gives 125 with the reason, a guest
+# sees only the passed environment in a private run directory. Prints one line per check and
+# "N passed, N failed".
 set -u
 run=${1:?usage: vcan_run_selftest.sh PATH/TO/vcan-run}
 pass=0 fail=0
 check() {  # check NAME CONDITION-RESULT(0/1) DETAIL
   if [ "$2" = 0 ]; then echo "ok   $1"; pass=$((pass + 1)); else echo "FAIL $1: $3"; fail=$((fail + 1)); fi
 }
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp" /tmp/selftest-private-tmp' EXIT
 
-out=$("$run" -q -i vcan0,vcan7 -- sh -c 'ip -o link show vcan7 >/dev/null && echo marker-out; echo marker-err >&2; exit 7' 2>/tmp/vcan-selftest.err.$$)
-rc=$?
-check "exit status of the command comes out (7)" $([ $rc = 7 ]; echo $?) "got $rc"
-check "stdout comes out" $([[ "$out" == *marker-out* ]]; echo $?) "stdout was '$out'"
-check "stderr comes out" $(grep -q marker-err /tmp/vcan-selftest.err.$$; echo $?) "stderr: $(cat /tmp/vcan-selftest.err.$$)"
-rm -f /tmp/vcan-selftest.err.$$
+mapfile -t backends < <("$run" --backends)
+check "the machine offers at least one backend" $([ ${#backends[@]} -gt 0 ]; echo $?) "vcan-run --backends printed nothing"
+echo "backends offered here: ${backends[*]}"
 
-"$run" -q -- sh -c 'exit 0'
-rc=$?
-check "success is success" $([ $rc = 0 ]; echo $?) "got $rc"
+for b in "${backends[@]}"; do
+  case "$b" in
+    host) args=(-m host) ;;
+    uml) args=(-m uml) ;;
+    qemu-kvm) args=(-m qemu --accel kvm) ;;
+    qemu-tcg) args=(-m qemu --accel tcg) ;;
+    *) check "known backend name" 1 "'$b'"; continue ;;
+  esac
+  guest=1; [ "$b" = host ] && guest=0
+  rm -f /tmp/selftest-private-tmp
 
-"$run" -q -- false
-rc=$?
-check "a failing command fails the run" $([ $rc = 1 ]; echo $?) "got $rc"
+  # 1. status, stdout, stderr, a second interface, the report line, the environment passed.
+  out=$(TAU_SELFTEST_PASSED=yes SELFTEST_PRIVATE=leaked "$run" "${args[@]}" -i vcan0,vcan7 -- sh -c '
+      ip -o link show vcan7 >/dev/null && echo marker-out
+      echo "backend=$TAU_VCAN_BACKEND passed=${TAU_SELFTEST_PASSED:-unset} private=${SELFTEST_PRIVATE:-unset}"
+      [ -z "${TAU_VCAN_RUN_DIR:-}" ] || echo "rundir=$(stat -c %a "$TAU_VCAN_RUN_DIR")"
+      : >/tmp/selftest-private-tmp
+      echo marker-err >&2; exit 7' 2>"$tmp/err")
+  rc=$?
+  check "[$b] exit status of the command comes out (7)" $([ $rc = 7 ]; echo $?) "got $rc; stderr: $(tail -n 5 "$tmp/err")"
+  check "[$b] stdout comes out, vcan7 is up inside" $([[ "$out" == *marker-out* ]]; echo $?) "stdout was '$out'"
+  check "[$b] stderr comes out" $(grep -q marker-err "$tmp/err"; echo $?) "stderr: $(cat "$tmp/err")"
+  check "[$b] the report line names the backend" $(grep -q "^vcan-run: backend " "$tmp/err"; echo $?) "stderr: $(cat "$tmp/err")"
+  check "[$b] the command knows its backend" $([[ "$out" == *"backend=${b%%-*}"* ]]; echo $?) "stdout was '$out'"
+  check "[$b] TAU_* variables are passed" $([[ "$out" == *passed=yes* ]]; echo $?) "stdout was '$out'"
+  if [ "$guest" = 1 ]; then
+    check "[$b] other variables stay outside the guest" $([[ "$out" == *private=unset* ]]; echo $?) "stdout was '$out'"
+    check "[$b] the run directory is private (0700)" $([[ "$out" == *"rundir=700"* ]]; echo $?) "stdout was '$out'"
+    check "[$b] the guest's /tmp is its own" $([ ! -e /tmp/selftest-private-tmp ]; echo $?) "a file the guest made in /tmp is on the host"
+  fi
 
-# A test that fails inside makes the outer command fail: a gtest-like failure with output.
-out=$("$run" -q -- sh -c 'cansend vcan0 123#11 && echo "[  FAILED  ] demo"; exit 1' 2>&1)
-rc=$?
-check "a failing test inside fails outside" $([ $rc = 1 ] && [[ "$out" == *FAILED* ]]; echo $?) "rc=$rc out=$out"
+  # 2. success is success, and candump/cansend exchange a frame across the interface.
+  out=$("$run" -q "${args[@]}" -- sh -c 'candump -n 1 -T 20000 vcan0 > "${TMPDIR:-/tmp}/cd.$$" & p=$!
+      for i in $(seq 200); do grep -q vcan0 /proc/net/can/rcvlist_all 2>/dev/null && break; sleep 0.1; done
+      cansend vcan0 1A5#DEADBEEF; wait $p; r=$?; cat "${TMPDIR:-/tmp}/cd.$$"; rm -f "${TMPDIR:-/tmp}/cd.$$"; exit $r' 2>&1)
+  rc=$?
+  check "[$b] cansend/candump exchange a frame, success is 0" $([ $rc = 0 ] && [[ "$out" == *1A5*"DE AD BE EF"* ]]; echo $?) "rc=$rc out=$out"
 
-# candump/cansend across the interface inside.
-out=$("$run" -q -- sh -c 'candump -n 1 -T 3000 vcan0 > /tmp/cd.$$ & sleep 0.5; cansend vcan0 1A5#DEADBEEF; wait; cat /tmp/cd.$$; rm -f /tmp/cd.$$' 2>&1)
-check "cansend/candump exchange a frame" $([[ "$out" == *1A5*"DE AD BE EF"* ]]; echo $?) "out=$out"
+  # 3. A test that fails inside makes the outer command fail: a gtest-like failure with output.
+  out=$("$run" -q "${args[@]}" -- sh -c 'cansend vcan0 123#11 && echo "[  FAILED  ] demo"; exit 1' 2>&1)
+  rc=$?
+  check "[$b] a failing test inside fails outside" $([ $rc = 1 ] && [[ "$out" == *FAILED* ]]; echo $?) "rc=$rc out=$out"
 
-start=$(date +%s)
-"$run" -q -t 3 -- sleep 100
-rc=$?
-elapsed=$(( $(date +%s) - start ))
-check "timeout gives 124 and stops" $([ $rc = 124 ] && [ $elapsed -lt 60 ]; echo $?) "rc=$rc after ${elapsed}s"
+  # 4. Timeout: 124, and the guest is gone soon after.
+  start=$(date +%s)
+  "$run" -q "${args[@]}" -t 3 -- sleep 300 2>"$tmp/err"
+  rc=$?
+  elapsed=$(( $(date +%s) - start ))
+  check "[$b] timeout gives 124 and stops" $([ $rc = 124 ] && [ $elapsed -lt 120 ]; echo $?) "rc=$rc after ${elapsed}s; $(tail -n 3 "$tmp/err")"
+done
 
+# No vcan: each way of getting it, made impossible, fails loudly with the reason (125).
 out=$(TAU_UML=/nonexistent/linux.uml "$run" -m uml -- true 2>&1)
 rc=$?
-check "no way to vcan fails loudly (125)" $([ $rc = 125 ] && [[ "$out" == *"no vcan"* ]]; echo $?) "rc=$rc out=$out"
+check "no UML kernel: 125 with the reason" $([ $rc = 125 ] && [[ "$out" == *"no vcan"*"/nonexistent/linux.uml"* ]]; echo $?) "rc=$rc out=$out"
+out=$(TAU_QEMU=/nonexistent/qemu "$run" -m qemu -- true 2>&1)
+rc=$?
+check "no QEMU: 125 with the reason" $([ $rc = 125 ] && [[ "$out" == *"no vcan"*"/nonexistent/qemu"* ]]; echo $?) "rc=$rc out=$out"
+if [[ " ${backends[*]} " != *" host "* ]]; then
+  out=$("$run" -m host -- true 2>&1)
+  rc=$?
+  check "no vcan in the host kernel: --mode host gives 125 with the reason" $([ $rc = 125 ] && [[ "$out" == *"cannot create vcan"* ]]; echo $?) "rc=$rc out=$out"
+fi
+
+# A UML kernel that cannot run a command (as on hosts where it panics) is probed, found out,
+# left out of the offered backends, and auto mode goes on to the next backend.
+out=$(TAU_UML=/bin/false "$run" --probe 2>&1)
+check "a UML that cannot boot is probed as unusable" $([[ "$out" == *"uml       no:"* ]]; echo $?) "out=$out"
+out=$(TAU_UML=/bin/false "$run" --backends 2>&1)
+check "... and is not offered" $([[ "$out" != *uml* ]]; echo $?) "out=$out"
+if [[ " ${backends[*]} " != *" host "* ]] && [[ " ${backends[*]} " == *" qemu-"* ]]; then
+  out=$(TAU_UML=/bin/false "$run" -- sh -c 'echo "ran on $TAU_VCAN_BACKEND"' 2>&1)
+  rc=$?
+  check "... and auto mode falls back to QEMU" $([ $rc = 0 ] && [[ "$out" == *"ran on qemu"* ]]; echo $?) "rc=$rc out=$out"
+fi
 
 "$run" --bogus -- true 2>/dev/null
 rc=$?
-check "bad option is refused" $([ $rc = 125 ]; echo $?) "rc=$rc"
+check "bad option is refused (125)" $([ $rc = 125 ]; echo $?) "rc=$rc"
+out=$("$run" -m nowhere -- true 2>&1)
+rc=$?
+check "bad mode is refused with the choices (125)" $([ $rc = 125 ] && [[ "$out" == *"auto, host, uml or qemu"* ]]; echo $?) "rc=$rc out=$out"
 
 echo "$pass passed, $fail failed"
 [ "$fail" = 0 ]

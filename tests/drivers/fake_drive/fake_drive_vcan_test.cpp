@@ -354,7 +354,11 @@ TEST_F(FakeDriveVcan, DelayNoHeartbeatAndMalformedThroughTheRunner) {
   };
   EXPECT_GE(count_hb(master_.collect(milliseconds(300)), 0x702), 10);
   sut_->inject(2, tau::fake::StopHeartbeat{});
-  (void)master_.collect(milliseconds(30));  // frames already on their way
+  // Frames already on their way may still arrive (late in a slow guest): wait for a quiet
+  // spell of five periods, then nothing more may come.
+  bool quiet = false;
+  for (int i = 0; i < 20 && !quiet; ++i) quiet = count_hb(master_.collect(milliseconds(100)), 0x702) == 0;
+  ASSERT_TRUE(quiet) << "node 2 kept sending heartbeats for 2 s after StopHeartbeat";
   EXPECT_EQ(count_hb(master_.collect(milliseconds(300)), 0x702), 0);
   // Malformed: a 2-byte heartbeat is what the master's codec must reject.
   sut_->inject(2, tau::fake::ClearInjections{});

@@ -607,22 +607,28 @@ TEST(MasterOnVcan, CandumpCaptureMatchesWhatTheMasterSent) {
     ::execlp("stdbuf", "stdbuf", "-oL", "candump", "-L", iface().c_str(), static_cast<char*>(nullptr));
     ::_exit(127);
   }
-  // Wait until candump is listening: it must log a marker frame.
+  // Conditions, not sleeps: candump is listening once it has logged a start marker, and has
+  // logged everything once an end marker sent after the master's last frame shows up.
   tau::can::EndpointConfig raw;
   raw.interface = iface();
   tau::can::Endpoint marker(raw);
-  can_frame m{};
-  m.can_id = 0x7E0;
-  m.len = 1;
-  bool ready = false;
-  for (int i = 0; i < 100 && !ready; ++i) {
-    ASSERT_EQ(marker.send(m), tau::can::TxStatus::kSent);
-    ::usleep(50'000);
-    std::ifstream in(log_path);
-    std::string all((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    ready = all.find("7E0#00") != std::string::npos;
-  }
-  ASSERT_TRUE(ready) << "candump did not start";
+  auto logged_marker = [&](std::uint8_t tag, int tries) {
+    can_frame m{};
+    m.can_id = 0x7E0;
+    m.len = 1;
+    m.data[0] = tag;
+    char want[16];
+    std::snprintf(want, sizeof want, "7E0#%02X", tag);
+    for (int i = 0; i < tries; ++i) {
+      if (marker.send(m) != tau::can::TxStatus::kSent) return false;
+      ::usleep(50'000);
+      std::ifstream in(log_path);
+      const std::string all((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+      if (all.find(want) != std::string::npos) return true;
+    }
+    return false;
+  };
+  ASSERT_TRUE(logged_marker(0x00, 400)) << "candump did not start within 20 s";
   std::vector<can_frame> sent;
   {
     Rig rig;
@@ -635,7 +641,7 @@ TEST(MasterOnVcan, CandumpCaptureMatchesWhatTheMasterSent) {
     rig.run(5);
     sent = rig.channel().sent;
   }
-  ::usleep(200'000);
+  ASSERT_TRUE(logged_marker(0xFF, 400)) << "candump did not log the end marker within 20 s";
   ::kill(child, SIGINT);
   int status = 0;
   ::waitpid(child, &status, 0);
