@@ -93,6 +93,21 @@ if [[ " ${backends[*]} " != *" host "* ]] && [[ " ${backends[*]} " == *" qemu-"*
   check "... and auto mode falls back to QEMU" $([ $rc = 0 ] && [[ "$out" == *"ran on qemu"* ]]; echo $?) "rc=$rc out=$out"
 fi
 
+# /dev/kvm that exists but whose guest hangs (nested virtualisation off) is found out by the
+# probe within its limit, and not offered. Stand-ins: a character device that is no KVM, and
+# a QEMU that hangs when asked for KVM.
+if [[ " ${backends[*]} " == *" qemu-"* ]]; then
+  real_qemu=$(command -v qemu-system-x86_64)
+  printf '#!/bin/sh\ncase " $* " in *" -accel kvm "*) exec sleep 600 ;; esac\nexec %s "$@"\n' "$real_qemu" >"$tmp/qemu-kvm-hangs"
+  chmod +x "$tmp/qemu-kvm-hangs"
+  start=$(date +%s)
+  out=$(TAU_VCAN_KVM_DEV=/dev/null TAU_QEMU="$tmp/qemu-kvm-hangs" "$run" --probe 2>&1)
+  elapsed=$(( $(date +%s) - start ))
+  check "a KVM whose guest hangs is probed as unusable, quickly" $([[ "$out" == *"qemu-kvm  no: a KVM probe boot did not finish"* ]] && [ $elapsed -lt 90 ]; echo $?) "after ${elapsed}s: $out"
+  out=$(TAU_VCAN_KVM_DEV=/dev/null TAU_QEMU="$tmp/qemu-kvm-hangs" "$run" --backends 2>&1)
+  check "... and is not offered, TCG is" $([[ "$out" != *qemu-kvm* ]] && [[ "$out" == *qemu-tcg* ]]; echo $?) "out=$out"
+fi
+
 "$run" --bogus -- true 2>/dev/null
 rc=$?
 check "bad option is refused (125)" $([ $rc = 125 ]; echo $?) "rc=$rc"

@@ -32,6 +32,13 @@
 
 namespace {
 
+// Where this runs (tools/vcan-run says: host, uml, qemu-kvm, qemu-tcg): every timing check
+// names it, and prints what it measured.
+const char* backend() {
+  const char* b = std::getenv("TAU_VCAN_BACKEND");
+  return b != nullptr ? b : "unknown";
+}
+
 namespace co = tau::canopen;
 namespace od = tau::canopen::od;
 using Clock = std::chrono::steady_clock;
@@ -226,7 +233,10 @@ TEST_F(FakeDriveVcan, NmtStartAndHeartbeatPeriod) {
   ASSERT_LE(times.size(), 22U);
   const double mean_ms =
       static_cast<double>(times.back() - times.front()) * 1e-6 / double(times.size() - 1);
-  EXPECT_NEAR(mean_ms, 50.0, 5.0);
+  // Kernel receive stamps averaged over a second: a late wake-up of the producer shifts one
+  // stamp, not the mean, so the bound holds in an emulated guest too (the mean is printed).
+  std::printf("heartbeat 50 ms: mean %.3f ms over %zu frames (backend %s)\n", mean_ms, times.size(), backend());
+  EXPECT_NEAR(mean_ms, 50.0, 5.0) << "backend " << backend();
   EXPECT_EQ(sut_->snapshot(1).nmt, tau::fake::NmtState::kOperational);
   EXPECT_EQ(sut_->snapshot(2).nmt, tau::fake::NmtState::kPreOperational);
 }
@@ -483,7 +493,8 @@ TEST(FakeDriveExecutable, RunsOnVcanAndStopsCleanlyOnSigterm) {
   ASSERT_GE(heartbeats4.size(), 4U);
   const double mean_ms = static_cast<double>(heartbeats4.back() - heartbeats4.front()) * 1e-6 /
                          double(heartbeats4.size() - 1);
-  EXPECT_NEAR(mean_ms, 100.0, 15.0) << "--heartbeat-ms 100";
+  std::printf("heartbeat 100 ms: mean %.3f ms (backend %s)\n", mean_ms, backend());
+  EXPECT_NEAR(mean_ms, 100.0, 15.0) << "--heartbeat-ms 100, backend " << backend();
   EXPECT_TRUE(emcy5) << "the scheduled --inject fault was not seen";
 }
 
