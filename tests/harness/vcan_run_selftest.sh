@@ -5,7 +5,7 @@
 # sees only the passed environment in a private run directory. Prints one line per check and
 # "N passed, N failed".
 set -u
-run=${1:?usage: vcan_run_selftest.sh PATH/TO/vcan-run}
+run=$(readlink -f "${1:?usage: vcan_run_selftest.sh PATH/TO/vcan-run}")
 pass=0 fail=0
 check() {  # check NAME CONDITION-RESULT(0/1) DETAIL
   if [ "$2" = 0 ]; then echo "ok   $1"; pass=$((pass + 1)); else echo "FAIL $1: $3"; fail=$((fail + 1)); fi
@@ -48,12 +48,16 @@ for b in "${backends[@]}"; do
     check "[$b] the guest's /tmp is its own" $([ ! -e /tmp/selftest-private-tmp ]; echo $?) "a file the guest made in /tmp is on the host"
   fi
 
-  # 2. success is success, and candump/cansend exchange a frame across the interface.
-  out=$("$run" -q "${args[@]}" -- sh -c 'candump -n 1 -T 20000 vcan0 > "${TMPDIR:-/tmp}/cd.$$" & p=$!
+  # 2. success is success, and candump/cansend exchange a frame across the interface; run
+  # from a working directory under the host's /tmp (a project cloned there), which the guest
+  # must still show despite its private /tmp.
+  echo "cwd-marker" >"$tmp/marker"
+  out=$(cd "$tmp" && "$run" -q "${args[@]}" -- sh -c 'cat marker || exit 9; candump -n 1 -T 20000 vcan0 > "${TMPDIR:-/tmp}/cd.$$" & p=$!
       for i in $(seq 200); do grep -q vcan0 /proc/net/can/rcvlist_all 2>/dev/null && break; sleep 0.1; done
       cansend vcan0 1A5#DEADBEEF; wait $p; r=$?; cat "${TMPDIR:-/tmp}/cd.$$"; rm -f "${TMPDIR:-/tmp}/cd.$$"; exit $r' 2>&1)
   rc=$?
   check "[$b] cansend/candump exchange a frame, success is 0" $([ $rc = 0 ] && [[ "$out" == *1A5*"DE AD BE EF"* ]]; echo $?) "rc=$rc out=$out"
+  check "[$b] a working directory under the host's /tmp is there inside" $([[ "$out" == *cwd-marker* ]]; echo $?) "rc=$rc out=$out"
 
   # 3. A test that fails inside makes the outer command fail: a gtest-like failure with output.
   out=$("$run" -q "${args[@]}" -- sh -c 'cansend vcan0 123#11 && echo "[  FAILED  ] demo"; exit 1' 2>&1)
