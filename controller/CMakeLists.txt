@@ -1,6 +1,6 @@
 # The controller's modules, one subdirectory each. Dependencies point one way:
-#   kinematics <- calibration/compensation <- motion/loop <- service
-foreach(module kinematics calibration compensation motion loop bridge service)
+#   kin <- calib/comp <- motion/loop <- service; dds (the middleware bridge) <- service
+foreach(module kin calib comp motion loop dds service)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})
   endif()

@@ -1,5 +1,5 @@
 add_library(tau_loop STATIC rt_setup.cpp controller.cpp)
 add_library(tau::loop ALIAS tau_loop)
 target_include_directories(tau_loop PUBLIC ${PROJECT_SOURCE_DIR}/include)
-target_link_libraries(tau_loop PUBLIC tau::kinematics tau::compensation tau::motion Threads::Threads)
+target_link_libraries(tau_loop PUBLIC tau::kin tau::comp tau::motion Threads::Threads)
 tau_target_options(tau_loop)

@@ -1,5 +1,5 @@
 add_library(tau_motion STATIC linear_move.cpp)
 add_library(tau::motion ALIAS tau_motion)
 target_include_directories(tau_motion PUBLIC ${PROJECT_SOURCE_DIR}/include)
-target_link_libraries(tau_motion PUBLIC Eigen3::Eigen)
+target_link_libraries(tau_motion PUBLIC tau::kin Eigen3::Eigen)
 tau_target_options(tau_motion)

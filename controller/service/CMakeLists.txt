@@ -6,6 +6,6 @@ target_link_libraries(tau_service PUBLIC tau::loop tau::canopen tomlplusplus::to
 tau_target_options(tau_service)
 
 add_executable(tau-controller main.cpp)
-target_link_libraries(tau-controller PRIVATE tau::service tau::bridge PkgConfig::SYSTEMD)
+target_link_libraries(tau-controller PRIVATE tau::service tau::dds PkgConfig::SYSTEMD)
 tau_target_options(tau-controller)
 install(TARGETS tau-controller RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

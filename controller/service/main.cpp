@@ -18,7 +18,7 @@
 #include <string>
 #include <thread>
 
-#include "tau/bridge/dds.hpp"
+#include "tau/dds/dds.hpp"
 #include "tau/canopen/master.hpp"
 #include "tau/comp/compensation.hpp"
 #include "tau/kin/geometry.hpp"

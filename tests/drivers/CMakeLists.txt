@@ -1,5 +1,5 @@
 # Drive-side tests, one subdirectory per owner/module.
-foreach(dir socketcan canopen fake_drive integration)
+foreach(dir can canopen fake integration)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

@@ -1,7 +1,7 @@
 # End to end: tau-controller + fake drives on vcan + a DDS cell client, through tools/vcan-run.
 add_executable(cell_e2e_test cell_e2e_test.cpp)
-target_link_libraries(cell_e2e_test PRIVATE tau::bridge tau::fake_drive tau::kinematics
-                                            tau::compensation tau::calibration GTest::gtest_main)
+target_link_libraries(cell_e2e_test PRIVATE tau::dds tau::fake tau::kin
+                                            tau::comp tau::calib GTest::gtest_main)
 target_compile_definitions(cell_e2e_test PRIVATE TAU_CONTROLLER_BIN="$<TARGET_FILE:tau-controller>")
 add_dependencies(cell_e2e_test tau-controller)
 tau_target_options(cell_e2e_test)
@@ -9,4 +9,4 @@ add_test(NAME cell_e2e_test
          COMMAND ${TAU_VCAN_RUN} -t 800 -- $<TARGET_FILE:cell_e2e_test>)
 set_tests_properties(cell_e2e_test PROPERTIES
   LABELS e2e TIMEOUT 900 RUN_SERIAL TRUE
-  ENVIRONMENT "CYCLONEDDS_URI=file://${PROJECT_SOURCE_DIR}/tests/bridge/cyclonedds-loopback.xml")
+  ENVIRONMENT "CYCLONEDDS_URI=file://${PROJECT_SOURCE_DIR}/tests/dds/cyclonedds-loopback.xml")

@@ -1,7 +1,8 @@
 // End to end: the real tau-controller binary, three fake CiA 402 drives on a real vcan bus
-// (in-process tau::fake::DriveBus, so faults can be injected), and this test as the cell
+// (in-process tau::fake::DriveRunner, so faults can be injected), and this test as the cell
 // controller over Cyclone DDS on loopback. Runs through tools/vcan-run (host, UML or QEMU).
 #include <gtest/gtest.h>
+#include <numbers>
 #include <signal.h>
 #include <spawn.h>
 #include <sched.h>
@@ -17,10 +18,10 @@
 #include <thread>
 #include <vector>
 
-#include "tau/bridge/dds.hpp"
+#include "tau/dds/dds.hpp"
 #include "tau/calib/calibration.hpp"
 #include "tau/comp/compensation.hpp"
-#include "tau/fake/drive_bus.hpp"
+#include "tau/fake/runner.hpp"
 #include "tau/kin/full_model.hpp"
 #include "tau/kin/geometry.hpp"
 #include "tau/kin/nominal.hpp"
@@ -82,7 +83,7 @@ class ControllerProcess {
 
 class CellE2E : public ::testing::Test {
  protected:
-  static constexpr double kCountsPerRad = 1048576.0 * 64.0 / (2.0 * M_PI);
+  static constexpr double kCountsPerRad = 1048576.0 * 64.0 / (2.0 * std::numbers::pi);
 
   void SetUp() override { start(""); }
 
@@ -109,10 +110,10 @@ class CellE2E : public ::testing::Test {
     sched_param param{};
     param.sched_priority = 30;
     fifo_ = ::sched_setscheduler(0, SCHED_FIFO, &param) == 0;
-    tau::fake::BusOptions options;
+    tau::fake::RunnerOptions options;
     options.drive.motor.max_velocity_counts_per_s = 4e7;
     options.drive.motor.max_acceleration_counts_per_s2 = 4e8;
-    drives_ = std::make_unique<tau::fake::DriveBus>(interface_name(),
+    drives_ = std::make_unique<tau::fake::DriveRunner>(interface_name(),
                                                     std::vector<std::uint8_t>{1, 2, 3}, options);
     drives_->start();
     controller_ = std::make_unique<ControllerProcess>(std::vector<std::string>{"-c", config_path_});
@@ -184,7 +185,7 @@ class CellE2E : public ::testing::Test {
   }
 
   std::string config_path_;
-  std::unique_ptr<tau::fake::DriveBus> drives_;
+  std::unique_ptr<tau::fake::DriveRunner> drives_;
   std::unique_ptr<ControllerProcess> controller_;
   std::unique_ptr<tau::dds::CellEndpoint> cell_;
   std::uint64_t last_seq_ = 0;

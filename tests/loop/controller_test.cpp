@@ -1,6 +1,7 @@
 // The control loop's logic against an in-process drive bus (pure logic; the CAN path is tested
 // over vcan in tests/e2e).
 #include <gtest/gtest.h>
+#include <numbers>
 
 #include <cmath>
 #include <vector>
@@ -202,7 +203,7 @@ TEST_F(ControllerTest, RejectsMovesThatAreNotSafe) {
     double speed;
     const char* reason;
   };
-  const double a = 60.0 * M_PI / 180.0;
+  const double a = 60.0 * std::numbers::pi / 180.0;
   const std::vector<Case> cases = {
       {Vec3(1.8, 0.0, 0.0), 0.0, "target outside the workspace"},
       {Vec3(1.3, 0.0, 0.5), 0.0, "target outside the workspace"},
@@ -379,7 +380,7 @@ TEST_F(ControllerTest, CompensatedMovePutsTheRealRobotOnTheGoal) {
   real.add_error("arm2.off", 0.0005);
   real.add_error("link4.uy", -0.0007);
   // A table over a small box around the move (the full-workspace table is tested in
-  // tests/compensation).
+  // tests/comp).
   tau::comp::GridSpec spec;
   spec.r_min_m = 1.30;
   spec.r_max_m = 1.36;

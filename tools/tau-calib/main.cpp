@@ -1,6 +1,7 @@
 // tau-calib: identifiability, error budget, simulated tracker data, identification and the
 // compensation table of a TAU robot (issue 4; paper §5–6, design note §6–7).
 #include <chrono>
+#include <numbers>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -25,7 +26,7 @@ namespace {
 
 using namespace tau;
 
-constexpr double kArcsecPerRad = 180.0 / 3.14159265358979323846 * 3600.0;
+constexpr double kArcsecPerRad = 180.0 / std::numbers::pi * 3600.0;
 
 constexpr const char* kUsage = R"(usage: tau-calib COMMAND [OPTIONS]
 
@@ -503,7 +504,7 @@ void plot(const std::string& png, const std::vector<kin::Vec3>& pts, const std::
     std::ofstream d(data);
     d << std::setprecision(9);
     for (std::size_t i = 0; i < pts.size(); ++i) {
-      const double az = std::atan2(pts[i].y(), pts[i].x()) * 180.0 / 3.14159265358979323846;
+      const double az = std::atan2(pts[i].y(), pts[i].x()) * 180.0 / std::numbers::pi;
       d << az << ' ' << std::hypot(pts[i].x(), pts[i].y()) << ' ' << pts[i].z() << ' ' << e0[i] * 1e6
         << ' ' << e1[i] * 1e6 << ' ' << e2[i] * 1e6 << '\n';
     }

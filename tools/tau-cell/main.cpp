@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "tau/bridge/dds.hpp"
+#include "tau/dds/dds.hpp"
 
 namespace {
 

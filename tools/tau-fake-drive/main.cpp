@@ -15,7 +15,7 @@
 #include <vector>
 
 #include "tau/fake/control.hpp"
-#include "tau/fake/drive_bus.hpp"
+#include "tau/fake/runner.hpp"
 
 namespace {
 
@@ -155,7 +155,7 @@ double seconds_since(const timespec& t0) {
 int main(int argc, char** argv) {
   std::string interface;
   std::vector<std::uint8_t> nodes;
-  tau::fake::BusOptions options;
+  tau::fake::RunnerOptions options;
   std::vector<Scheduled> schedule;
   double duration_s = -1.0;
 
@@ -244,7 +244,7 @@ int main(int argc, char** argv) {
   pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
 
   try {
-    tau::fake::DriveBus bus(interface, nodes, options);
+    tau::fake::DriveRunner bus(interface, nodes, options);
     bus.start();
     std::string list;
     for (std::uint8_t n : nodes) list += (list.empty() ? "" : ",") + std::to_string(n);

@@ -1,7 +1,8 @@
-// tau-kin: the kinematic model from the command line. A thin layer over tau::kinematics:
+// tau-kin: the kinematic model from the command line. A thin layer over tau::kin:
 // parse arguments, call the library, print a table or JSON. Any bad input: one line on stderr
 // and a non-zero exit (2 = usage, 1 = the model refused: unreachable, no convergence, bad file).
 #include <array>
+#include <numbers>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -21,8 +22,6 @@
 namespace {
 
 using namespace tau::kin;
-
-constexpr double kPi = 3.14159265358979323846;
 
 // ---- errors ---------------------------------------------------------------------------------
 
@@ -352,7 +351,7 @@ void cmd_ik_compensated(const Options& o, const Geometry& geo, const Vec3& x, st
       << ") m on the real robot (" << geo.name << " + errors, table " << o.table_file << ")\n";
   for (int i = 0; i < 3; ++i) {
     out << "  theta" << i + 1 << "  " << fixed(theta[i], 12, 16) << " rad  "
-        << fixed(theta[i] * 180.0 / kPi, 6, 12) << " deg\n";
+        << fixed(theta[i] * 180.0 / std::numbers::pi, 6, 12) << " deg\n";
   }
   out << "  full-model TCP at these joints misses the target by " << fixed(residual_m * 1e6, 4, 0)
       << " um\n";
@@ -375,7 +374,7 @@ void cmd_ik(const Options& o, std::ostream& out) {
   out << "nominal IK of TCP (" << num(x[0]) << ", " << num(x[1]) << ", " << num(x[2]) << ") m\n";
   for (int i = 0; i < 3; ++i) {
     out << "  theta" << i + 1 << "  " << fixed(r.theta_rad[i], 12, 16) << " rad  "
-        << fixed(r.theta_rad[i] * 180.0 / kPi, 6, 12) << " deg\n";
+        << fixed(r.theta_rad[i] * 180.0 / std::numbers::pi, 6, 12) << " deg\n";
   }
 }
 
@@ -494,7 +493,7 @@ void cmd_approx(const Options& o, std::ostream& out) {
                                            Vec3(7.5, 7.5, 4.0)};
   std::vector<Comparison> rows;
   rows.reserve(configs_deg.size());
-  for (const Vec3& deg : configs_deg) rows.push_back(compare(geo, deg * (kPi / 180.0)));
+  for (const Vec3& deg : configs_deg) rows.push_back(compare(geo, deg * (std::numbers::pi / 180.0)));
   if (o.json) {
     out << "{\"experiment\":\"link1.L += 0.001 m\",\"geometry\":\"" << geo.name << "\",\"rows\":[";
     for (std::size_t k = 0; k < rows.size(); ++k) {

@@ -13,6 +13,7 @@
 // SIMD vectors (a few more float ulps, < 3 nm at the TCP) and the weights and the last step
 // along z in double; the azimuth comes from tau::kin::fast_atan2, not libm's atan2.
 #include <Eigen/Core>
+#include <numbers>
 
 #include <cstddef>
 #include <cstdint>
@@ -26,8 +27,8 @@ namespace tau::comp {
 struct GridSpec {
   double r_min_m = 1.20;
   double r_max_m = 1.50;
-  double phi_min_rad = -150.0 * 3.14159265358979323846 / 180.0;
-  double phi_max_rad = 150.0 * 3.14159265358979323846 / 180.0;
+  double phi_min_rad = -150.0 * std::numbers::pi / 180.0;
+  double phi_max_rad = 150.0 * std::numbers::pi / 180.0;
   double z_min_m = -0.20;
   double z_max_m = 0.20;
   /// Node spacing [m]; along the azimuth it is the arc length at r_max_m.
@@ -39,7 +40,7 @@ struct GridSpec {
 };
 
 /// One grid axis: node i sits at origin + i·step, i = 0..count-1 (nodes 0 and count-1 are ghosts).
-struct Axis {
+struct GridAxis {
   double origin = 0.0;
   double step = 1.0;
   std::uint32_t count = 0;
@@ -80,9 +81,9 @@ class Table {
 
   [[nodiscard]] bool empty() const noexcept { return nodes_.empty(); }
   [[nodiscard]] const GridSpec& spec() const noexcept { return spec_; }
-  [[nodiscard]] const Axis& r_axis() const noexcept { return axes_[0]; }
-  [[nodiscard]] const Axis& phi_axis() const noexcept { return axes_[1]; }
-  [[nodiscard]] const Axis& z_axis() const noexcept { return axes_[2]; }
+  [[nodiscard]] const GridAxis& r_axis() const noexcept { return axes_[0]; }
+  [[nodiscard]] const GridAxis& phi_axis() const noexcept { return axes_[1]; }
+  [[nodiscard]] const GridAxis& z_axis() const noexcept { return axes_[2]; }
   [[nodiscard]] std::uint64_t geometry_hash() const noexcept { return geometry_hash_; }
   [[nodiscard]] std::size_t node_count() const noexcept { return nodes_.size() / 3; }
   /// Size of the node payload [bytes] (the file adds a small header and the checksum).
@@ -95,7 +96,7 @@ class Table {
                                            std::uint32_t iz) const noexcept;
 
   /// Grid axes a spec produces (used by build and by the tests). Throws for a bad spec.
-  static void make_axes(const GridSpec& spec, Axis& r, Axis& phi, Axis& z);
+  static void make_axes(const GridSpec& spec, GridAxis& r, GridAxis& phi, GridAxis& z);
 
  private:
   [[nodiscard]] std::size_t index(std::uint32_t ir, std::uint32_t iphi,
@@ -106,7 +107,7 @@ class Table {
   void set_inverse_steps() noexcept;
 
   GridSpec spec_{};
-  Axis axes_[3]{};          // r, phi, z
+  GridAxis axes_[3]{};          // r, phi, z
   double inv_step_[3]{};  // 1 / step per axis: the lookup multiplies instead of dividing
   std::uint64_t geometry_hash_ = 0;
   std::vector<float> nodes_;  // 3 per node

@@ -1,12 +1,12 @@
 #pragma once
 // The fake CiA 402 drive: one CANopen node as a pure, steppable state machine.
 //
-// No sockets, no clock reads, no threads: the runner (DriveBus) feeds received frames with
+// No sockets, no clock reads, no threads: the runner (DriveRunner) feeds received frames with
 // on_frame(frame, now_ns), calls on_tick(now_ns) at next_deadline_ns() at the latest, and sends
 // what pop_tx(now_ns, frame) hands out. The same sequence of calls gives the same frames, so the
 // unit tests drive it directly. All methods after construction are noexcept and allocation-free.
 //
-// Behaviour (details in drivers/fake_drive/README.md):
+// Behaviour (details in drivers/fake/README.md):
 // - CiA 301: boot-up on power-on and after reset node/communication; NMT Pre-operational,
 //   Operational, Stopped; heartbeat producer 0x1017; heartbeat consumer 0x1016 (monitoring
 //   starts with the first heartbeat of the watched node; timeout -> EMCY 0x8130, the 0x6007
@@ -45,7 +45,7 @@ struct Identity {
 };
 
 /// Static configuration of one fake drive (defaults of its object dictionary and its axis).
-struct DriveConfig {
+struct DriveSpec {
   std::uint8_t node_id = 1;
   Identity identity{};
   MotorParams motor{};
@@ -60,7 +60,7 @@ struct DriveConfig {
 };
 
 /// Throws std::invalid_argument naming the field when the configuration is unusable.
-void validate(const DriveConfig& config);
+void validate(const DriveSpec& config);
 
 // ---- fault injection ------------------------------------------------------------------------
 /// Enter Fault with this EMCY code (written to 0x603F, sent in an EMCY). With `latched` the
@@ -132,7 +132,7 @@ class Drive {
   static constexpr std::size_t kTargetLogCapacity = 1024;
 
   /// Builds the object dictionary. Throws std::invalid_argument on a bad config.
-  explicit Drive(const DriveConfig& config);
+  explicit Drive(const DriveSpec& config);
 
   /// Power on at `now_ns`: boot-up after boot_delay_ns, then Pre-operational.
   void power_on(std::int64_t now_ns) noexcept;
@@ -167,7 +167,7 @@ class Drive {
   [[nodiscard]] const DriveCounters& counters() const noexcept { return counters_; }
   [[nodiscard]] const ObjectDictionary& od() const noexcept { return od_; }
   [[nodiscard]] const MotorModel& motor() const noexcept { return motor_; }
-  [[nodiscard]] const DriveConfig& config() const noexcept { return config_; }
+  [[nodiscard]] const DriveSpec& config() const noexcept { return config_; }
 
  private:
   struct TxSlot {
@@ -227,7 +227,7 @@ class Drive {
   void send_tpdos(std::int64_t now_ns) noexcept;
   void record_target(const TargetRecord& record) noexcept;
 
-  DriveConfig config_;
+  DriveSpec config_;
   ObjectDictionary od_;
   MotorModel motor_;
 

@@ -10,13 +10,13 @@
 // atan(s) = s·P(s²), P the degree-8 Chebyshev fit of atan(√w)/√w on [0, tan²(π/8)]
 // (mpmath.chebyfit, fit error 2.7e-14), evaluated by Estrin's scheme (short dependency chains).
 #include <cmath>
+#include <numbers>
 
 namespace tau::kin {
 
 /// atan2(y, x) in [−π, π] for finite input (±π on the negative x axis, by the sign of y; +π
 /// for y = −0); 0 at the origin; NaN when an input is NaN.
 [[nodiscard]] inline double fast_atan2(double y, double x) noexcept {
-  constexpr double kPi = 3.14159265358979323846;
   constexpr double kTanPi8 = 0.41421356237309504880;
   const double ax = std::fabs(x);
   const double ay = std::fabs(y);
@@ -35,9 +35,9 @@ namespace tau::kin {
   const double p03 = p01 + p23 * w2;
   const double p47 = p45 + p67 * w2;
   const double p = p03 + (p47 + 0.030662440370424447 * w4) * w4;
-  double angle = s * p + (upper ? 0.25 * kPi : 0.0);  // atan(a/b) in [0, π/4]
-  if (ay > ax) angle = 0.5 * kPi - angle;
-  if (x < 0.0) angle = kPi - angle;
+  double angle = s * p + (upper ? 0.25 * std::numbers::pi : 0.0);  // atan(a/b) in [0, π/4]
+  if (ay > ax) angle = 0.5 * std::numbers::pi - angle;
+  if (x < 0.0) angle = std::numbers::pi - angle;
   return y < 0.0 ? -angle : angle;
 }
 

@@ -1,5 +1,5 @@
 #pragma once
-// Umbrella header of tau::kinematics.
+// Umbrella header of tau::kin.
 #include "tau/kin/full_model.hpp"
 #include "tau/kin/geometry.hpp"
 #include "tau/kin/nominal.hpp"

@@ -16,7 +16,7 @@
 
 namespace tau::loop {
 
-using Vec3 = Eigen::Matrix<double, 3, 1>;
+using kin::Vec3;
 
 /// Operating mode, as published to the cell controller.
 enum class Mode : std::uint8_t { kDisabled, kEnabling, kHolding, kMoving, kStopping, kFault };

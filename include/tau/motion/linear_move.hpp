@@ -11,9 +11,11 @@
 
 #include <limits>
 
+#include "tau/kin/types.hpp"
+
 namespace tau::motion {
 
-using Vec3 = Eigen::Matrix<double, 3, 1>;
+using kin::Vec3;
 
 /// Path limits of a move [m/s, m/s², m/s³]: finite and > 0, except the jerk, which may be
 /// +infinity (no jerk limit: a trapezoidal profile).

@@ -4,6 +4,7 @@
 // validates everything and throws ConfigError "file:line: reason" — the real-time loop only
 // ever sees a checked configuration.
 #include <array>
+#include <numbers>
 #include <cstdint>
 #include <stdexcept>
 #include <string>
@@ -22,7 +23,7 @@ struct ServiceConfig {
   std::string interface = "can0";
   std::uint32_t bitrate = 1'000'000;          ///< [bit/s], for the bus budget
   std::vector<std::uint8_t> nodes{1, 2, 3};   ///< drive node-IDs of arms 1, 2, 3
-  double counts_per_rad = 1048576.0 * 64.0 / 6.283185307179586;  ///< [counts/rad]
+  double counts_per_rad = 1048576.0 * 64.0 / (2.0 * std::numbers::pi);  ///< [counts/rad]
   std::array<std::int32_t, 3> zero_offset_counts{0, 0, 0};  ///< drive counts at theta = 0
   std::uint32_t following_error_window_counts = 200'000;   ///< 0x6065 [counts]
   std::uint32_t tpdo_timeout_cycles = 3;       ///< TPDO1 missing this many SYNCs -> fault

@@ -1,10 +1,10 @@
 # The CANopen master with the fake drives on vcan (one binary: each run boots UML once).
 tau_add_vcan_test(canopen_master_vcan_test SOURCES master_fake_test.cpp
-                  LIBS tau::canopen tau::fake_drive TIMEOUT 240)
+                  LIBS tau::canopen tau::fake TIMEOUT 240)
 
 # Over vcan: SYNC -> last TPDO1 (re-runs itself through tools/vcan-run when there is no vcan0).
 tau_add_benchmark(canopen_sync_latency_bench SOURCES sync_latency_bench.cpp
-                  LIBS tau::canopen tau::fake_drive)
+                  LIBS tau::canopen tau::fake)
 if(TARGET canopen_sync_latency_bench)
   target_compile_definitions(canopen_sync_latency_bench PRIVATE TAU_VCAN_RUN="${TAU_VCAN_RUN}")
 endif()

@@ -27,7 +27,7 @@
 #include "tau/can/socketcan.hpp"
 #include "tau/canopen/master.hpp"
 #include "tau/canopen/objects.hpp"
-#include "tau/fake/drive_bus.hpp"
+#include "tau/fake/runner.hpp"
 
 namespace {
 
@@ -81,8 +81,8 @@ MasterConfig master_config() {
   return c;
 }
 
-tau::fake::BusOptions fake_options() {
-  tau::fake::BusOptions o;
+tau::fake::RunnerOptions fake_options() {
+  tau::fake::RunnerOptions o;
   o.drive.initial_position_counts = kStartCounts;
   return o;
 }
@@ -110,7 +110,7 @@ class RecordingChannel final : public Channel {
 /// Three fake drives and the master on one vcan interface, cycled from the test thread.
 class Rig {
  public:
-  explicit Rig(MasterConfig config = master_config(), tau::fake::BusOptions options = fake_options())
+  explicit Rig(MasterConfig config = master_config(), tau::fake::RunnerOptions options = fake_options())
       : config_(std::move(config)),
         fake_(iface(), {1, 2, 3}, std::move(options)),
         channel_(Master::endpoint_config(config_, iface())),
@@ -120,7 +120,7 @@ class Rig {
   ~Rig() { fake_.stop(); }
 
   Master& master() { return master_; }
-  tau::fake::DriveBus& fake() { return fake_; }
+  tau::fake::DriveRunner& fake() { return fake_; }
   RecordingChannel& channel() { return channel_; }
   const DriveStates& out() const { return out_; }
   std::array<std::int32_t, kMaxDrives> targets{};
@@ -167,7 +167,7 @@ class Rig {
 
  private:
   MasterConfig config_;
-  tau::fake::DriveBus fake_;
+  tau::fake::DriveRunner fake_;
   RecordingChannel channel_;
   Master master_;
   DriveStates out_{};
@@ -240,7 +240,7 @@ TEST(MasterOnVcan, StartUpConfiguresEveryDriveBySdo) {
 }
 
 TEST(MasterOnVcan, StartUpWaitsForADriveThatBootsLate) {
-  tau::fake::BusOptions o = fake_options();
+  tau::fake::RunnerOptions o = fake_options();
   o.drive.boot_delay_ns = 800 * kMs;
   Rig rig(master_config(), o);
   const std::int64_t t0 = now_ns();

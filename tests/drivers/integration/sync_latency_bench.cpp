@@ -20,7 +20,7 @@
 
 #include "tau/can/socketcan.hpp"
 #include "tau/canopen/master.hpp"
-#include "tau/fake/drive_bus.hpp"
+#include "tau/fake/runner.hpp"
 
 #ifndef TAU_VCAN_RUN
 #error "TAU_VCAN_RUN must name tools/vcan-run"
@@ -44,8 +44,8 @@ double percentile(std::vector<double> v, double p) {
 
 void BM_SyncToLastTpdo(benchmark::State& state) {
   const std::string iface = "vcan0";
-  tau::fake::BusOptions options;
-  tau::fake::DriveBus fake(iface, {1, 2, 3}, options);
+  tau::fake::RunnerOptions options;
+  tau::fake::DriveRunner fake(iface, {1, 2, 3}, options);
   fake.start();
   MasterConfig c;
   c.cycle_period_ns = 2'000'000;

@@ -1,5 +1,0 @@
-add_library(tau_bridge STATIC dds.cpp)
-add_library(tau::bridge ALIAS tau_bridge)
-target_include_directories(tau_bridge PUBLIC ${PROJECT_SOURCE_DIR}/include)
-target_link_libraries(tau_bridge PUBLIC tau::idl CycloneDDS::ddsc)
-tau_target_options(tau_bridge)

@@ -1,0 +1,1083 @@
+#include "tau/fake/drive.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#include "tau/canopen/objects.hpp"
+
+namespace tau::fake {
+
+namespace co = tau::canopen;
+namespace od = tau::canopen::od;
+using cia402::Command;
+
+namespace {
+
+constexpr std::int64_t kNsPerMs = 1'000'000;
+constexpr std::int64_t kNever = std::numeric_limits<std::int64_t>::max();
+constexpr std::uint32_t kFollowingErrorOff = 0xFFFFFFFFU;
+constexpr std::uint32_t kPdoInvalid = 0x80000000U;
+constexpr std::uint16_t kEmcyNmtStop = co::kEmcyCommunication;
+
+// Default mappings (object << 16 | subindex << 8 | bits).
+constexpr std::uint32_t kMapControlword = 0x60400010;
+constexpr std::uint32_t kMapTarget = 0x607A0020;
+constexpr std::uint32_t kMapStatusword = 0x60410010;
+constexpr std::uint32_t kMapPosition = 0x60640020;
+constexpr std::uint32_t kMapVelocity = 0x606C0020;
+constexpr std::uint32_t kMapFollowingError = 0x60F40020;
+
+/// CiA 301 error register bits for an emergency error code.
+std::uint8_t error_register_for(std::uint16_t code) noexcept {
+  if (code == 0) return 0;
+  std::uint8_t reg = 0x01;  // generic
+  switch (code >> 12) {
+    case 0x2:
+      reg |= 0x02;
+      break;  // current
+    case 0x3:
+      reg |= 0x04;
+      break;  // voltage
+    case 0x4:
+      reg |= 0x08;
+      break;  // temperature
+    case 0x8:
+      reg |= (code & 0x0F00) <= 0x0200 ? 0x10 : 0x20;  // 81xx/82xx communication, else profile
+      break;
+    case 0xF:
+      reg |= 0x80;
+      break;  // manufacturer (0xFFxx device specific)
+    default:
+      break;
+  }
+  return reg;
+}
+
+bool is_pdo_mapping(std::uint16_t index) noexcept {
+  return index == od::kRpdo1Mapping || index == od::kTpdo1Mapping || index == od::kTpdo2Mapping;
+}
+bool is_pdo_communication(std::uint16_t index) noexcept {
+  return index == od::kRpdo1Communication || index == od::kTpdo1Communication ||
+         index == od::kTpdo2Communication;
+}
+
+}  // namespace
+
+void validate(const DriveSpec& c) {
+  if (!co::valid_node_id(c.node_id)) {
+    throw std::invalid_argument("node ID " + std::to_string(c.node_id) + " is outside 1..127");
+  }
+  validate(c.motor);
+  if (c.tpdo2_every_n_syncs < 1 || c.tpdo2_every_n_syncs > 240) {
+    throw std::invalid_argument("TPDO2 rate 'every " + std::to_string(c.tpdo2_every_n_syncs) +
+                                " SYNCs' is outside 1..240");
+  }
+  switch (c.abort_connection_option) {
+    case 0:
+    case 1:
+    case 2:
+    case 3:
+      break;
+    default:
+      throw std::invalid_argument(
+          "abort connection option (0x6007) " + std::to_string(c.abort_connection_option) +
+          " is not one of 0 (none), 1 (fault), 2 (disable voltage), 3 (quick stop)");
+  }
+  switch (c.quick_stop_option) {
+    case 0:
+    case 1:
+    case 2:
+    case 5:
+    case 6:
+      break;
+    default:
+      throw std::invalid_argument("quick stop option (0x605A) " +
+                                  std::to_string(c.quick_stop_option) +
+                                  " is not one of 0, 1, 2, 5, 6");
+  }
+  if (c.boot_delay_ns < 0) throw std::invalid_argument("boot delay must not be negative");
+}
+
+Drive::Drive(const DriveSpec& config) : config_(config), motor_(config.motor) {
+  validate(config_);
+  if (config_.identity.serial_number == 0) config_.identity.serial_number = 1000U + config_.node_id;
+  build_od();
+  motor_.set_position(static_cast<double>(config_.initial_position_counts));
+}
+
+void Drive::build_od() {
+  const std::uint8_t n = config_.node_id;
+  const auto ro = Access::kReadOnly;
+  const auto rw = Access::kReadWrite;
+  // CiA 301 communication profile
+  od_.add(od::kDeviceType, 0, 4, false, ro, od::kDeviceTypeCia402Servo);
+  od_.add(od::kErrorRegister, 0, 1, false, ro, 0);
+  od_.add(od::kSyncCobId, 0, 4, false, rw, co::kCobSync);
+  od_.add(od::kCommunicationCyclePeriod, 0, 4, false, rw, 0);
+  od_.add(od::kSyncWindowLength, 0, 4, false, rw, 0);
+  od_.add(od::kEmcyCobId, 0, 4, false, ro, co::kCobEmcyBase + n);
+  od_.add(od::kConsumerHeartbeatTime, 0, 1, false, ro,
+          static_cast<std::uint32_t>(consumers_.size()));
+  for (std::size_t s = 1; s <= consumers_.size(); ++s) {
+    od_.add(od::kConsumerHeartbeatTime, static_cast<std::uint8_t>(s), 4, false, rw, 0);
+  }
+  od_.add(od::kProducerHeartbeatTime, 0, 2, false, rw, config_.heartbeat_period_ms);
+  od_.add(od::kIdentity, 0, 1, false, ro, 4);
+  od_.add(od::kIdentity, 1, 4, false, ro, config_.identity.vendor_id);
+  od_.add(od::kIdentity, 2, 4, false, ro, config_.identity.product_code);
+  od_.add(od::kIdentity, 3, 4, false, ro, config_.identity.revision);
+  od_.add(od::kIdentity, 4, 4, false, ro, config_.identity.serial_number);
+  od_.add(od::kSyncCounterOverflow, 0, 1, false, rw, 0);
+  od_.add(od::kErrorBehaviour, 0, 1, false, ro, 1);
+  od_.add(od::kErrorBehaviour, 1, 1, false, rw, 0);  // communication error -> Pre-operational
+  // PDO communication and mapping (default set, synchronous)
+  od_.add(od::kRpdo1Communication, 0, 1, false, ro, 2);
+  od_.add(od::kRpdo1Communication, 1, 4, false, rw, co::kCobRpdo1Base + n);
+  od_.add(od::kRpdo1Communication, 2, 1, false, rw, 1);
+  od_.add(od::kRpdo1Mapping, 0, 1, false, rw, 2);
+  od_.add(od::kRpdo1Mapping, 1, 4, false, rw, kMapControlword);
+  od_.add(od::kRpdo1Mapping, 2, 4, false, rw, kMapTarget);
+  od_.add(od::kTpdo1Communication, 0, 1, false, ro, 2);
+  od_.add(od::kTpdo1Communication, 1, 4, false, rw, co::kCobTpdo1Base + n);
+  od_.add(od::kTpdo1Communication, 2, 1, false, rw, 1);
+  od_.add(od::kTpdo2Communication, 0, 1, false, ro, 2);
+  od_.add(od::kTpdo2Communication, 1, 4, false, rw, co::kCobTpdo2Base + n);
+  od_.add(od::kTpdo2Communication, 2, 1, false, rw, config_.tpdo2_every_n_syncs);
+  od_.add(od::kTpdo1Mapping, 0, 1, false, rw, 2);
+  od_.add(od::kTpdo1Mapping, 1, 4, false, rw, kMapStatusword);
+  od_.add(od::kTpdo1Mapping, 2, 4, false, rw, kMapPosition);
+  od_.add(od::kTpdo2Mapping, 0, 1, false, rw, 2);
+  od_.add(od::kTpdo2Mapping, 1, 4, false, rw, kMapVelocity);
+  od_.add(od::kTpdo2Mapping, 2, 4, false, rw, kMapFollowingError);
+  // CiA 402 drive profile
+  od_.add(od::kAbortConnectionOption, 0, 2, true, rw,
+          static_cast<std::uint16_t>(config_.abort_connection_option));
+  od_.add(od::kErrorCode, 0, 2, false, ro, 0);
+  od_.add(od::kControlword, 0, 2, false, rw, 0);
+  od_.add(od::kStatusword, 0, 2, false, ro, 0);
+  od_.add(od::kQuickStopOption, 0, 2, true, rw,
+          static_cast<std::uint16_t>(config_.quick_stop_option));
+  od_.add(od::kFaultReactionOption, 0, 2, true, rw, 2);
+  od_.add(od::kModesOfOperation, 0, 1, true, rw, 0);
+  od_.add(od::kModesOfOperationDisplay, 0, 1, true, ro, 0);
+  od_.add(od::kPositionActual, 0, 4, true, ro, 0);
+  od_.add(od::kFollowingErrorWindow, 0, 4, false, rw, config_.following_error_window_counts);
+  od_.add(od::kFollowingErrorTimeout, 0, 2, false, rw, config_.following_error_timeout_ms);
+  od_.add(od::kVelocityActual, 0, 4, true, ro, 0);
+  od_.add(od::kTargetPosition, 0, 4, true, rw, 0);
+  od_.add(od::kInterpolationTimePeriod, 0, 1, false, ro, 2);
+  od_.add(od::kInterpolationTimePeriod, 1, 1, false, rw, 1);
+  od_.add(od::kInterpolationTimePeriod, 2, 1, true, rw, static_cast<std::uint8_t>(-3));
+  od_.add(od::kFollowingErrorActual, 0, 4, true, ro, 0);
+  od_.add(od::kSupportedDriveModes, 0, 4, false, ro, 1U << 7);  // bit 7 = CSP
+}
+
+// ---- NMT life cycle -------------------------------------------------------------------------
+
+void Drive::power_on(std::int64_t now_ns) noexcept {
+  online_ = true;
+  booted_ = false;
+  nmt_ = NmtState::kBootUp;
+  power_ = PowerState::kNotReadyToSwitchOn;
+  od_.reset_all();
+  load_consumers();
+  tx_count_ = 0;
+  boot_at_ns_ = now_ns + config_.boot_delay_ns;
+  motor_time_ns_ = now_ns;
+  latched_cw_ = 0;
+  following_error_ = false;
+  fe_since_ns_ = -1;
+  hold_here(now_ns);
+  latched_target_ = position_actual_counts();
+  if (config_.boot_delay_ns == 0) on_tick(now_ns);
+}
+
+void Drive::boot_up(std::int64_t now_ns) noexcept {
+  booted_ = true;
+  if (power_ == PowerState::kNotReadyToSwitchOn) set_power(PowerState::kSwitchOnDisabled, now_ns);
+  sync_count_ = 0;
+  last_sync_ns_ = -1;
+  sync_timed_out_ = false;
+  rpdo_pending_ = false;
+  rpdo_length_error_ = false;
+  tpdo1_countdown_ = 1;
+  tpdo2_countdown_ = 1;
+  can_frame f{};
+  co::encode(co::Heartbeat{config_.node_id, NmtState::kBootUp}, f);
+  send(f, now_ns);
+  ++counters_.boot_ups;
+  nmt_ = NmtState::kPreOperational;
+  const std::uint16_t period_ms =
+      static_cast<std::uint16_t>(od_.u32(od::kProducerHeartbeatTime, 0));
+  next_heartbeat_ns_ = now_ns + period_ms * kNsPerMs;
+}
+
+void Drive::reset_communication(std::int64_t now_ns) noexcept {
+  if (power_ == PowerState::kOperationEnabled) connection_lost(co::kEmcyCommunication, now_ns);
+  od_.reset_communication();
+  load_consumers();
+  boot_up(now_ns);
+}
+
+void Drive::reset_node(std::int64_t now_ns) noexcept {
+  advance_motor(now_ns);
+  od_.reset_all();
+  load_consumers();
+  latched_cw_ = 0;
+  following_error_ = false;
+  fault_latched_ = false;
+  fe_since_ns_ = -1;
+  power_ = PowerState::kNotReadyToSwitchOn;
+  hold_here(now_ns);
+  latched_target_ = position_actual_counts();
+  boot_up(now_ns);
+}
+
+void Drive::set_nmt(NmtState state, std::int64_t now_ns) noexcept {
+  if (state == nmt_) return;
+  if (state == NmtState::kStopped && power_ == PowerState::kOperationEnabled) {
+    connection_lost(kEmcyNmtStop, now_ns);
+  }
+  nmt_ = state;
+  if (state != NmtState::kOperational) rpdo_pending_ = false;
+}
+
+// ---- frame input ----------------------------------------------------------------------------
+
+void Drive::on_frame(const can_frame& frame, std::int64_t now_ns) noexcept {
+  if (!online_ || !booted_) return;
+  ++counters_.frames_received;
+  const co::CobId id = co::classify(frame.can_id);
+  switch (id.function) {
+    case co::Function::kNmt:
+      handle_nmt(frame, now_ns);
+      break;
+    case co::Function::kSync:
+      if (nmt_ == NmtState::kStopped) {
+        ++counters_.frames_ignored;
+      } else {
+        handle_sync(frame, now_ns);
+      }
+      break;
+    case co::Function::kRpdo1:
+      if (id.node == config_.node_id) {
+        handle_rpdo1(frame, now_ns);
+      } else {
+        ++counters_.frames_ignored;
+      }
+      break;
+    case co::Function::kSdoRequest:
+      if (id.node == config_.node_id && nmt_ != NmtState::kStopped) {
+        handle_sdo(frame, now_ns);
+      } else {
+        ++counters_.frames_ignored;
+      }
+      break;
+    case co::Function::kHeartbeat:
+      handle_heartbeat(frame, now_ns);
+      break;
+    default:
+      ++counters_.frames_ignored;
+      break;
+  }
+  on_tick(now_ns);
+}
+
+void Drive::handle_nmt(const can_frame& frame, std::int64_t now_ns) noexcept {
+  co::Nmt nmt{};
+  if (!co::decode(frame, nmt)) {
+    ++counters_.malformed_received;
+    return;
+  }
+  if (nmt.node != 0 && nmt.node != config_.node_id) {
+    ++counters_.frames_ignored;
+    return;
+  }
+  switch (nmt.command) {
+    case co::NmtCommand::kStart:
+      set_nmt(NmtState::kOperational, now_ns);
+      break;
+    case co::NmtCommand::kStop:
+      set_nmt(NmtState::kStopped, now_ns);
+      break;
+    case co::NmtCommand::kEnterPreOperational:
+      set_nmt(NmtState::kPreOperational, now_ns);
+      break;
+    case co::NmtCommand::kResetNode:
+      reset_node(now_ns);
+      break;
+    case co::NmtCommand::kResetCommunication:
+      reset_communication(now_ns);
+      break;
+  }
+}
+
+void Drive::handle_heartbeat(const can_frame& frame, std::int64_t now_ns) noexcept {
+  co::Heartbeat hb{};
+  if (!co::decode(frame, hb)) {
+    ++counters_.malformed_received;
+    return;
+  }
+  bool watched = false;
+  for (Consumer& c : consumers_) {
+    if (c.node == 0 || c.timeout_ms == 0 || c.node != hb.node) continue;
+    watched = true;
+    if (hb.state == NmtState::kBootUp) {
+      c.active = false;  // remote reset: monitoring restarts with the next heartbeat
+      continue;
+    }
+    const bool was_lost = c.timed_out;
+    c.active = true;
+    c.timed_out = false;
+    c.last_ns = now_ns;
+    if (was_lost) communication_recovered(now_ns);
+  }
+  if (!watched) ++counters_.frames_ignored;
+}
+
+void Drive::handle_sync(const can_frame& frame, std::int64_t now_ns) noexcept {
+  co::Sync sync{};
+  const bool want_counter = od_.u32(od::kSyncCounterOverflow, 0) != 0;
+  if (!co::decode(frame, sync) || sync.has_counter != want_counter) {
+    ++counters_.malformed_received;
+    send_emcy(co::kEmcySyncLength, now_ns);
+    return;
+  }
+  advance_motor(now_ns);
+  ++sync_count_;
+  ++counters_.syncs;
+  last_sync_ns_ = now_ns;
+  if (sync_timed_out_) {
+    sync_timed_out_ = false;
+    communication_recovered(now_ns);
+  }
+  check_following_error(now_ns);
+
+  if (rpdo_pending_) {
+    rpdo_pending_ = false;
+    pending_record_.sync_count = sync_count_;
+    pending_record_.sync_counter = sync.has_counter ? static_cast<std::int16_t>(sync.counter) : -1;
+    record_target(pending_record_);
+    apply_controlword(pending_cw_, now_ns);
+    latch_target(pending_target_, now_ns);
+  }
+  if (nmt_ == NmtState::kOperational && !inj_silence_) send_tpdos(now_ns);
+}
+
+void Drive::handle_rpdo1(const can_frame& frame, std::int64_t now_ns) noexcept {
+  if (nmt_ != NmtState::kOperational || inj_silence_ ||
+      (od_.u32(od::kRpdo1Communication, 1) & kPdoInvalid) != 0 ||
+      od_.u32(od::kRpdo1Mapping, 0) == 0) {
+    ++counters_.frames_ignored;
+    return;
+  }
+  co::Rpdo1 rpdo{};
+  if (!co::decode(frame, rpdo)) {
+    ++counters_.malformed_received;
+    if (!rpdo_length_error_) {
+      rpdo_length_error_ = true;
+      send_emcy(frame.len < co::kRpdo1Length ? co::kEmcyPdoLength : co::kEmcyPdoLengthExceeded,
+                now_ns);
+    }
+    return;
+  }
+  rpdo_length_error_ = false;
+  ++counters_.rpdos;
+  const std::uint32_t type = od_.u32(od::kRpdo1Communication, 2);
+  TargetRecord rec{config_.node_id,  sync_count_ + 1,      -1,   now_ns,
+                   rpdo.controlword, rpdo.target_position, false};
+  if (type >= 254) {  // event-driven: applies at once
+    rec.sync_count = sync_count_;
+    record_target(rec);
+    advance_motor(now_ns);
+    apply_controlword(rpdo.controlword, now_ns);
+    latch_target(rpdo.target_position, now_ns);
+    return;
+  }
+  if (rpdo_pending_) {  // the earlier one never takes effect
+    pending_record_.superseded = true;
+    record_target(pending_record_);
+  }
+  rpdo_pending_ = true;
+  pending_cw_ = rpdo.controlword;
+  pending_target_ = rpdo.target_position;
+  pending_record_ = rec;
+}
+
+// ---- SDO server -----------------------------------------------------------------------------
+
+void Drive::handle_sdo(const can_frame& frame, std::int64_t now_ns) noexcept {
+  co::Sdo req{};
+  if (!co::decode(frame, req)) {
+    ++counters_.malformed_received;
+    return;
+  }
+  ++counters_.sdo_requests;
+  switch (req.kind) {
+    case co::SdoKind::kUploadRequest: {
+      refresh_process_objects();
+      const OdEntry* e = od_.find(req.index, req.subindex);
+      if (e == nullptr) {
+        send_sdo_abort(req.index, req.subindex,
+                       od_.has_index(req.index) ? co::kSdoAbortNoSubindex : co::kSdoAbortNoObject,
+                       now_ns);
+        return;
+      }
+      can_frame f{};
+      co::encode(co::Sdo{config_.node_id, co::SdoKind::kUploadResponse, req.index, req.subindex,
+                         e->size_bytes, e->value},
+                 f);
+      send(f, now_ns);
+      return;
+    }
+    case co::SdoKind::kDownloadRequest: {
+      const bool size_given = (frame.data[0] & 0x01U) != 0;
+      const std::uint32_t abort =
+          sdo_write(req.index, req.subindex, req.size, size_given, req.value, now_ns);
+      if (abort != 0) {
+        send_sdo_abort(req.index, req.subindex, abort, now_ns);
+        return;
+      }
+      can_frame f{};
+      co::encode(
+          co::Sdo{config_.node_id, co::SdoKind::kDownloadResponse, req.index, req.subindex, 0, 0},
+          f);
+      send(f, now_ns);
+      after_write(req.index, req.subindex, now_ns);  // side effects after the confirmation
+      return;
+    }
+    case co::SdoKind::kAbortByClient:
+      return;  // expedited only: nothing in progress
+    default:
+      send_sdo_abort(req.index, req.subindex, co::kSdoAbortCommand, now_ns);
+      return;
+  }
+}
+
+std::uint32_t Drive::sdo_write(std::uint16_t index, std::uint8_t sub, std::uint8_t size,
+                               bool size_given, std::uint32_t value, std::int64_t now_ns) noexcept {
+  OdEntry* e = od_.find(index, sub);
+  if (e == nullptr) return od_.has_index(index) ? co::kSdoAbortNoSubindex : co::kSdoAbortNoObject;
+  if (e->access == Access::kReadOnly) return co::kSdoAbortReadOnly;
+  if (size_given && size != e->size_bytes) return co::kSdoAbortTypeMismatch;
+  value = mask_to_size(value, e->size_bytes);
+  if (const std::uint32_t abort = check_write(*e, value); abort != 0) return abort;
+  if (index == od::kControlword) {  // takes effect at once (not PDO-latched)
+    advance_motor(now_ns);
+    apply_controlword(static_cast<std::uint16_t>(value), now_ns);
+    return 0;
+  }
+  if (index == od::kTargetPosition) {  // like an RPDO: latched at the next SYNC
+    if (nmt_ == NmtState::kOperational || nmt_ == NmtState::kPreOperational) {
+      rpdo_pending_ = true;
+      pending_cw_ = latched_cw_;
+      pending_target_ = static_cast<std::int32_t>(value);
+      pending_record_ = TargetRecord{config_.node_id, sync_count_ + 1, -1,   now_ns,
+                                     latched_cw_,     pending_target_, false};
+    }
+  }
+  e->value = value;
+  return 0;
+}
+
+std::uint32_t Drive::check_write(const OdEntry& e, std::uint32_t value) const noexcept {
+  const bool enabled =
+      power_ == PowerState::kOperationEnabled || power_ == PowerState::kQuickStopActive;
+  const auto as_i8 = static_cast<std::int8_t>(value & 0xFF);
+  const auto as_i16 = static_cast<std::int16_t>(value & 0xFFFF);
+  switch (e.index) {
+    case od::kSyncCobId:
+      return (value & 0x7FF) == co::kCobSync && (value & 0x40000000U) == 0
+                 ? 0
+                 : co::kSdoAbortInvalidValue;
+    case od::kSyncCounterOverflow:
+      if (od_.u32(od::kCommunicationCyclePeriod, 0) != 0) return co::kSdoAbortDeviceState;
+      return value == 0 || (value >= 2 && value <= 240) ? 0 : co::kSdoAbortInvalidValue;
+    case od::kErrorBehaviour:
+      return value <= 2 ? 0 : co::kSdoAbortInvalidValue;
+    case od::kConsumerHeartbeatTime:
+      return (value & 0xFF000000U) == 0 ? 0 : co::kSdoAbortInvalidValue;
+    case od::kAbortConnectionOption:
+      return as_i16 >= 0 && as_i16 <= 3 ? 0 : co::kSdoAbortInvalidValue;
+    case od::kQuickStopOption:
+      switch (as_i16) {
+        case 0:
+        case 1:
+        case 2:
+        case 5:
+        case 6:
+          return 0;
+        default:
+          return co::kSdoAbortInvalidValue;
+      }
+    case od::kModesOfOperation:
+      if (enabled) return co::kSdoAbortDeviceState;
+      return as_i8 == 0 || as_i8 == cia402::kModeCyclicSyncPosition ? 0 : co::kSdoAbortInvalidValue;
+    case od::kInterpolationTimePeriod:
+      if (enabled) return co::kSdoAbortDeviceState;
+      if (e.subindex == 1) return value >= 1 ? 0 : co::kSdoAbortValueTooLow;
+      return as_i8 >= -6 && as_i8 <= -1 ? 0 : co::kSdoAbortInvalidValue;
+    default:
+      break;
+  }
+  if (is_pdo_communication(e.index) || is_pdo_mapping(e.index)) {
+    if (nmt_ == NmtState::kOperational) return co::kSdoAbortDeviceState;
+    if (is_pdo_communication(e.index) && e.subindex == 1) {
+      // Only the predefined identifier is supported; bit 31 disables the PDO.
+      return (value & 0x7FF) == (e.default_value & 0x7FF) ? 0 : co::kSdoAbortInvalidValue;
+    }
+    if (is_pdo_communication(e.index) && e.subindex == 2) {
+      if (e.index == od::kRpdo1Communication) {
+        return value <= 240 || value >= 254 ? 0 : co::kSdoAbortInvalidValue;
+      }
+      return value >= 1 && value <= 240 ? 0 : co::kSdoAbortInvalidValue;
+    }
+    // Mapping, CiA 301 procedure: only while the PDO is disabled (COB-ID bit 31), entries only
+    // while sub0 = 0 (CANopenNode refuses both with 0x06010000). The fake supports the fixed
+    // default mapping only: disable with sub0 = 0, re-enable with sub0 = 2.
+    const std::uint16_t comm = e.index == od::kRpdo1Mapping   ? od::kRpdo1Communication
+                               : e.index == od::kTpdo1Mapping ? od::kTpdo1Communication
+                                                              : od::kTpdo2Communication;
+    if ((od_.u32(comm, 1) & kPdoInvalid) == 0) return co::kSdoAbortUnsupportedAccess;
+    if (e.subindex == 0) return value == 0 || value == e.default_value ? 0 : 0x06040042U;
+    if (od_.u32(e.index, 0) != 0) return co::kSdoAbortUnsupportedAccess;
+    return value == e.default_value ? 0 : 0x06040043U;
+  }
+  return 0;
+}
+
+void Drive::after_write(std::uint16_t index, std::uint8_t sub, std::int64_t now_ns) noexcept {
+  switch (index) {
+    case od::kProducerHeartbeatTime: {
+      // Writing 0x1017 sends a heartbeat at once (CANopenNode OD_write_1017).
+      const auto period_ms = static_cast<std::int64_t>(od_.u32(index, 0));
+      if (period_ms > 0) {
+        send_heartbeat(now_ns);
+        next_heartbeat_ns_ = now_ns + period_ms * kNsPerMs;
+      }
+      break;
+    }
+    case od::kConsumerHeartbeatTime:
+      load_consumers();
+      break;
+    case od::kModesOfOperation:
+      od_.set(od::kModesOfOperationDisplay, 0, od_.u32(od::kModesOfOperation, 0));
+      break;
+    case od::kTpdo1Communication:
+      if (sub == 2) tpdo1_countdown_ = 1;
+      break;
+    case od::kTpdo2Communication:
+      if (sub == 2) tpdo2_countdown_ = 1;
+      break;
+    default:
+      break;
+  }
+}
+
+void Drive::load_consumers() noexcept {
+  for (std::size_t s = 1; s <= consumers_.size(); ++s) {
+    const std::uint32_t v = od_.u32(od::kConsumerHeartbeatTime, static_cast<std::uint8_t>(s));
+    Consumer& c = consumers_[s - 1];
+    c = Consumer{};
+    c.node = static_cast<std::uint8_t>((v >> 16) & 0xFF);
+    c.timeout_ms = v & 0xFFFF;
+  }
+}
+
+void Drive::refresh_process_objects() noexcept {
+  od_.set(od::kStatusword, 0, statusword());
+  od_.set(od::kPositionActual, 0, static_cast<std::uint32_t>(position_actual_counts()));
+  od_.set(od::kVelocityActual, 0, static_cast<std::uint32_t>(velocity_actual_counts_per_s()));
+  od_.set(od::kFollowingErrorActual, 0, static_cast<std::uint32_t>(following_error_counts()));
+}
+
+// ---- CiA 402 --------------------------------------------------------------------------------
+
+void Drive::apply_controlword(std::uint16_t cw, std::int64_t now_ns) noexcept {
+  const bool edge = cia402::fault_reset_edge(latched_cw_, cw);  // against the last applied one
+  latched_cw_ = cw;
+  od_.set(od::kControlword, 0, cw);
+  if (power_ == PowerState::kFault) {
+    if (edge && !fault_latched_) {  // transition 15
+      following_error_ = false;
+      fe_since_ns_ = -1;
+      od_.set(od::kErrorCode, 0, 0);
+      od_.set(od::kErrorRegister, 0, 0);
+      set_power(PowerState::kSwitchOnDisabled, now_ns);
+      send_emcy(co::kEmcyNoError, now_ns);
+    }
+    return;
+  }
+  if ((cw & cia402::kCwFaultReset) != 0) return;  // fault reset outside Fault: no command
+  const Command cmd = cia402::decode_command(cw);
+  const std::int16_t qs_option = static_cast<std::int16_t>(od_.i32(od::kQuickStopOption, 0));
+  switch (power_) {
+    case PowerState::kSwitchOnDisabled:
+      if (cmd == Command::kShutdown) set_power(PowerState::kReadyToSwitchOn, now_ns);  // 2
+      break;
+    case PowerState::kReadyToSwitchOn:
+      if (cmd == Command::kSwitchOn) {
+        set_power(PowerState::kSwitchedOn, now_ns);  // 3
+      } else if (cmd == Command::kEnableOperation) {
+        set_power(PowerState::kOperationEnabled, now_ns);  // 3+4
+      } else if (cmd == Command::kDisableVoltage || cmd == Command::kQuickStop) {
+        set_power(PowerState::kSwitchOnDisabled, now_ns);  // 7
+      }
+      break;
+    case PowerState::kSwitchedOn:
+      if (cmd == Command::kEnableOperation) {
+        set_power(PowerState::kOperationEnabled, now_ns);  // 4
+      } else if (cmd == Command::kShutdown) {
+        set_power(PowerState::kReadyToSwitchOn, now_ns);  // 6
+      } else if (cmd == Command::kDisableVoltage || cmd == Command::kQuickStop) {
+        set_power(PowerState::kSwitchOnDisabled, now_ns);  // 10
+      }
+      break;
+    case PowerState::kOperationEnabled:
+      if (cmd == Command::kSwitchOn) {
+        set_power(PowerState::kSwitchedOn, now_ns);  // 5
+      } else if (cmd == Command::kShutdown) {
+        set_power(PowerState::kReadyToSwitchOn, now_ns);  // 8
+      } else if (cmd == Command::kDisableVoltage) {
+        set_power(PowerState::kSwitchOnDisabled, now_ns);  // 9
+      } else if (cmd == Command::kQuickStop) {  // 11 (option 0: disable drive function at once)
+        set_power(qs_option == 0 ? PowerState::kSwitchOnDisabled : PowerState::kQuickStopActive,
+                  now_ns);
+      }
+      break;
+    case PowerState::kQuickStopActive:
+      if (cmd == Command::kDisableVoltage) {
+        set_power(PowerState::kSwitchOnDisabled, now_ns);  // 12
+      } else if (cmd == Command::kEnableOperation && qs_option >= 5) {
+        set_power(PowerState::kOperationEnabled, now_ns);  // 16
+      }
+      break;
+    default:
+      break;
+  }
+}
+
+void Drive::set_power(PowerState state, std::int64_t now_ns) noexcept {
+  if (state == power_) return;
+  power_ = state;
+  if (state == PowerState::kOperationEnabled) {
+    hold_here(now_ns);  // no jump: the demand starts at the actual position
+    latched_target_ = position_actual_counts();
+    fe_since_ns_ = -1;
+  }
+  if (state == PowerState::kFaultReactionActive && motor_.at_rest()) power_ = PowerState::kFault;
+}
+
+void Drive::enter_fault(std::uint16_t code, std::int64_t now_ns) noexcept {
+  od_.set(od::kErrorCode, 0, code);
+  od_.set(od::kErrorRegister, 0, od_.u32(od::kErrorRegister, 0) | error_register_for(code));
+  send_emcy(code, now_ns);
+  if (power_ != PowerState::kFault) set_power(PowerState::kFaultReactionActive, now_ns);
+}
+
+void Drive::communication_error(std::uint16_t code, std::int64_t now_ns) noexcept {
+  od_.set(od::kErrorRegister, 0,
+          od_.u32(od::kErrorRegister, 0) | 0x11U);  // generic + communication
+  const bool faults =
+      power_ == PowerState::kOperationEnabled && od_.i32(od::kAbortConnectionOption, 0) == 1;
+  if (!faults) send_emcy(code, now_ns);  // otherwise enter_fault() sends it
+  connection_lost(code, now_ns);
+}
+
+void Drive::communication_recovered(std::int64_t now_ns) noexcept {
+  if (power_ == PowerState::kFault || power_ == PowerState::kFaultReactionActive) {
+    return;  // until fault reset
+  }
+  for (const Consumer& c : consumers_) {
+    if (c.timed_out) return;
+  }
+  if (sync_timed_out_) return;
+  od_.set(od::kErrorRegister, 0, 0);
+  send_emcy(co::kEmcyNoError, now_ns);
+}
+
+void Drive::connection_lost(std::uint16_t code, std::int64_t now_ns) noexcept {
+  if (power_ != PowerState::kOperationEnabled) return;  // 0x6007 acts on a powered drive
+  switch (od_.i32(od::kAbortConnectionOption, 0)) {
+    case 1:
+      enter_fault(code, now_ns);
+      break;
+    case 2:
+      set_power(PowerState::kSwitchOnDisabled, now_ns);
+      break;
+    case 3: {
+      const auto qs_option = od_.i32(od::kQuickStopOption, 0);
+      set_power(qs_option == 0 ? PowerState::kSwitchOnDisabled : PowerState::kQuickStopActive,
+                now_ns);
+      break;
+    }
+    default:
+      break;
+  }
+}
+
+bool Drive::follows_target() const noexcept {
+  return power_ == PowerState::kOperationEnabled && !inj_ignore_target_ &&
+         od_.i32(od::kModesOfOperationDisplay, 0) == cia402::kModeCyclicSyncPosition;
+}
+
+std::int64_t Drive::interpolation_period_ns() const noexcept {
+  const auto value = static_cast<double>(od_.u32(od::kInterpolationTimePeriod, 1));
+  const auto exponent = od_.i32(od::kInterpolationTimePeriod, 2);
+  const double period_s = value * std::pow(10.0, exponent);
+  return static_cast<std::int64_t>(std::llround(period_s * 1e9));
+}
+
+double Drive::demand_at(std::int64_t t_ns) const noexcept {
+  if (ramp_len_ns_ <= 0 || t_ns >= ramp_start_ns_ + ramp_len_ns_) return ramp_to_;
+  if (t_ns <= ramp_start_ns_) return ramp_from_;
+  const double s = static_cast<double>(t_ns - ramp_start_ns_) / static_cast<double>(ramp_len_ns_);
+  return ramp_from_ + (ramp_to_ - ramp_from_) * s;
+}
+
+double Drive::demand_velocity_at(std::int64_t t_ns) const noexcept {
+  if (ramp_len_ns_ <= 0 || t_ns < ramp_start_ns_ || t_ns >= ramp_start_ns_ + ramp_len_ns_) {
+    return 0.0;
+  }
+  return (ramp_to_ - ramp_from_) * 1e9 / static_cast<double>(ramp_len_ns_);
+}
+
+void Drive::latch_target(std::int32_t target, std::int64_t now_ns) noexcept {
+  latched_target_ = target;
+  od_.set(od::kTargetPosition, 0, static_cast<std::uint32_t>(target));
+  if (!follows_target()) return;
+  // CSP: interpolate from the present demand to the new target over one period (0x60C2).
+  ramp_from_ = demand_at(now_ns);
+  ramp_to_ = static_cast<double>(target);
+  ramp_start_ns_ = now_ns;
+  ramp_len_ns_ = interpolation_period_ns();
+}
+
+void Drive::hold_here(std::int64_t now_ns) noexcept {
+  ramp_from_ = ramp_to_ = motor_.position_counts();
+  ramp_start_ns_ = now_ns;
+  ramp_len_ns_ = 0;
+}
+
+void Drive::advance_motor(std::int64_t now_ns) noexcept {
+  const std::int64_t max_step = motor_.params().max_step_ns;
+  while (motor_time_ns_ < now_ns) {
+    const std::int64_t h = std::min(now_ns - motor_time_ns_, max_step);
+    const std::int64_t t_end = motor_time_ns_ + h;
+    if (power_ == PowerState::kOperationEnabled) {
+      if (follows_target()) {
+        motor_.step(demand_at(motor_time_ns_), demand_velocity_at(motor_time_ns_), h);
+      } else {
+        motor_.step(ramp_to_, 0.0, h);  // hold the demand it had
+      }
+    } else {
+      motor_.brake(h);  // disabled, quick stop, fault reaction: brake at the limit
+      hold_here(t_end);
+    }
+    motor_time_ns_ = t_end;
+    if (motor_.at_rest()) {
+      if (power_ == PowerState::kFaultReactionActive) {
+        power_ = PowerState::kFault;  // 14
+      } else if (power_ == PowerState::kQuickStopActive) {
+        const auto qs_option = od_.i32(od::kQuickStopOption, 0);
+        if (qs_option >= 0 && qs_option <= 4) power_ = PowerState::kSwitchOnDisabled;  // 12
+      }
+    }
+  }
+  if (motor_time_ns_ < now_ns) motor_time_ns_ = now_ns;
+}
+
+void Drive::check_following_error(std::int64_t now_ns) noexcept {
+  if (!follows_target()) {
+    fe_since_ns_ = -1;
+    return;
+  }
+  const std::uint32_t window = od_.u32(od::kFollowingErrorWindow, 0);
+  const double fe = std::abs(demand_at(now_ns) - motor_.position_counts());
+  if (window == kFollowingErrorOff || fe <= static_cast<double>(window)) {
+    fe_since_ns_ = -1;
+    return;
+  }
+  if (fe_since_ns_ < 0) fe_since_ns_ = now_ns;
+  const auto timeout_ns =
+      static_cast<std::int64_t>(od_.u32(od::kFollowingErrorTimeout, 0)) * kNsPerMs;
+  if (now_ns - fe_since_ns_ >= timeout_ns) {
+    following_error_ = true;
+    enter_fault(co::kEmcyFollowingError, now_ns);
+  }
+}
+
+// ---- timers ---------------------------------------------------------------------------------
+
+void Drive::on_tick(std::int64_t now_ns) noexcept {
+  if (!online_) {
+    if (dropped_out_ && dropout_until_ns_ != 0 && now_ns >= dropout_until_ns_) {
+      dropped_out_ = false;
+      power_on(now_ns);
+    }
+    return;
+  }
+  if (!booted_) {
+    if (now_ns < boot_at_ns_) return;
+    boot_up(now_ns);
+  }
+  advance_motor(now_ns);
+  check_following_error(now_ns);
+
+  const auto period_ms = static_cast<std::int64_t>(od_.u32(od::kProducerHeartbeatTime, 0));
+  if (period_ms > 0 && now_ns >= next_heartbeat_ns_) {
+    if (!inj_no_heartbeat_) send_heartbeat(now_ns);
+    next_heartbeat_ns_ += period_ms * kNsPerMs;
+    if (next_heartbeat_ns_ <= now_ns) {
+      next_heartbeat_ns_ = now_ns + period_ms * kNsPerMs;  // re-phase
+    }
+  }
+
+  for (Consumer& c : consumers_) {
+    if (!c.active || c.timed_out) continue;
+    if (now_ns - c.last_ns > static_cast<std::int64_t>(c.timeout_ms) * kNsPerMs) {
+      c.timed_out = true;
+      c.active = false;  // restarts with the next heartbeat
+      communication_error(co::kEmcyHeartbeat, now_ns);
+      switch (od_.u32(od::kErrorBehaviour, 1)) {
+        case 0:
+          if (nmt_ == NmtState::kOperational) set_nmt(NmtState::kPreOperational, now_ns);
+          break;
+        case 2:
+          set_nmt(NmtState::kStopped, now_ns);
+          break;
+        default:
+          break;
+      }
+    }
+  }
+
+  const auto cycle_us = static_cast<std::int64_t>(od_.u32(od::kCommunicationCyclePeriod, 0));
+  if (cycle_us > 0 && last_sync_ns_ >= 0 && !sync_timed_out_ && nmt_ == NmtState::kOperational &&
+      (now_ns - last_sync_ns_) * 2 > cycle_us * 1000 * 3) {
+    sync_timed_out_ = true;
+    communication_error(co::kEmcyCommunication, now_ns);
+  }
+}
+
+std::int64_t Drive::next_deadline_ns() const noexcept {
+  std::int64_t t = kNever;
+  if (tx_count_ > 0) t = std::min(t, tx_[tx_head_].due_ns);
+  if (!online_) {
+    if (dropped_out_ && dropout_until_ns_ != 0) t = std::min(t, dropout_until_ns_);
+    return t;
+  }
+  if (!booted_) return std::min(t, boot_at_ns_);
+  if (od_.u32(od::kProducerHeartbeatTime, 0) > 0) t = std::min(t, next_heartbeat_ns_);
+  for (const Consumer& c : consumers_) {
+    if (c.active && !c.timed_out) {
+      t = std::min(t, c.last_ns + static_cast<std::int64_t>(c.timeout_ms) * kNsPerMs + 1);
+    }
+  }
+  const auto cycle_us = static_cast<std::int64_t>(od_.u32(od::kCommunicationCyclePeriod, 0));
+  if (cycle_us > 0 && last_sync_ns_ >= 0 && !sync_timed_out_ && nmt_ == NmtState::kOperational) {
+    t = std::min(t, last_sync_ns_ + cycle_us * 1500 + 1);
+  }
+  if (fe_since_ns_ >= 0) {
+    t = std::min(t,
+                 fe_since_ns_ +
+                     static_cast<std::int64_t>(od_.u32(od::kFollowingErrorTimeout, 0)) * kNsPerMs);
+  }
+  // Motor still moving or a ramp in progress: keep the model (and FE supervision) ticking.
+  if (!motor_.at_rest() || power_ == PowerState::kFaultReactionActive ||
+      power_ == PowerState::kQuickStopActive ||
+      (ramp_len_ns_ > 0 && motor_time_ns_ < ramp_start_ns_ + ramp_len_ns_)) {
+    t = std::min(t, motor_time_ns_ + kNsPerMs);
+  }
+  return t;
+}
+
+// ---- injection ------------------------------------------------------------------------------
+
+void Drive::inject(const Injection& injection, std::int64_t now_ns) noexcept {
+  if (const auto* f = std::get_if<InjectFault>(&injection)) {
+    if (!online_ || !booted_) return;
+    advance_motor(now_ns);
+    fault_latched_ = f->latched;
+    enter_fault(f->emcy_code, now_ns);
+  } else if (std::holds_alternative<StopHeartbeat>(injection)) {
+    inj_no_heartbeat_ = true;
+  } else if (std::holds_alternative<Silence>(injection)) {
+    inj_silence_ = true;
+    rpdo_pending_ = false;
+  } else if (std::holds_alternative<IgnoreTarget>(injection)) {
+    advance_motor(now_ns);
+    ramp_to_ = ramp_from_ = demand_at(now_ns);
+    ramp_len_ns_ = 0;
+    inj_ignore_target_ = true;
+  } else if (const auto* d = std::get_if<DelayResponses>(&injection)) {
+    inj_delay_ns_ = static_cast<std::int64_t>(d->delay_ms) * kNsPerMs;
+  } else if (std::holds_alternative<SendMalformed>(injection)) {
+    inj_malformed_ = true;
+  } else if (const auto* o = std::get_if<DropOut>(&injection)) {
+    if (!online_) return;
+    advance_motor(now_ns);
+    motor_.set_position(motor_.position_counts());  // power loss: the axis stops
+    online_ = false;
+    booted_ = false;
+    dropped_out_ = true;
+    dropout_until_ns_ =
+        o->off_ms == 0 ? 0 : now_ns + static_cast<std::int64_t>(o->off_ms) * kNsPerMs;
+    tx_count_ = 0;
+    rpdo_pending_ = false;
+  } else if (std::holds_alternative<ClearInjections>(injection)) {
+    inj_no_heartbeat_ = inj_silence_ = inj_ignore_target_ = inj_malformed_ = false;
+    inj_delay_ns_ = 0;
+    fault_latched_ = false;
+    if (dropped_out_) {
+      dropped_out_ = false;
+      power_on(now_ns);
+    }
+  }
+}
+
+// ---- output ---------------------------------------------------------------------------------
+
+void Drive::send(const can_frame& frame, std::int64_t now_ns) noexcept {
+  if (!online_) return;
+  if (tx_count_ == kTxCapacity) {
+    ++counters_.tx_dropped;
+    return;
+  }
+  tx_[(tx_head_ + tx_count_) % kTxCapacity] = TxSlot{frame, now_ns + inj_delay_ns_};
+  ++tx_count_;
+}
+
+bool Drive::pop_tx(std::int64_t now_ns, can_frame& out) noexcept {
+  if (tx_count_ == 0 || tx_[tx_head_].due_ns > now_ns) return false;
+  out = tx_[tx_head_].frame;
+  tx_head_ = (tx_head_ + 1) % kTxCapacity;
+  --tx_count_;
+  return true;
+}
+
+void Drive::send_heartbeat(std::int64_t now_ns) noexcept {
+  can_frame f{};
+  co::encode(co::Heartbeat{config_.node_id, nmt_}, f);
+  if (inj_malformed_) f.len = 2;
+  send(f, now_ns);
+  ++counters_.heartbeats_sent;
+}
+
+void Drive::send_emcy(std::uint16_t code, std::int64_t now_ns) noexcept {
+  can_frame f{};
+  co::Emcy emcy{};
+  emcy.node = config_.node_id;
+  emcy.error_code = code;
+  emcy.error_register = static_cast<std::uint8_t>(od_.u32(od::kErrorRegister, 0));
+  co::encode(emcy, f);
+  send(f, now_ns);
+  ++counters_.emcys_sent;
+}
+
+void Drive::send_sdo_abort(std::uint16_t index, std::uint8_t sub, std::uint32_t code,
+                           std::int64_t now_ns) noexcept {
+  can_frame f{};
+  co::encode(co::Sdo{config_.node_id, co::SdoKind::kAbortByServer, index, sub, 0, code}, f);
+  send(f, now_ns);
+  ++counters_.sdo_aborts;
+}
+
+void Drive::send_tpdos(std::int64_t now_ns) noexcept {
+  if ((od_.u32(od::kTpdo1Communication, 1) & kPdoInvalid) == 0 &&
+      od_.u32(od::kTpdo1Mapping, 0) != 0 && --tpdo1_countdown_ == 0) {
+    tpdo1_countdown_ = od_.u32(od::kTpdo1Communication, 2);
+    can_frame f{};
+    co::encode(co::Tpdo1{config_.node_id, statusword(), position_actual_counts()}, f);
+    if (inj_malformed_) f.len = co::kTpdo1Length - 1;
+    send(f, now_ns);
+    ++counters_.tpdos_sent;
+  }
+  if ((od_.u32(od::kTpdo2Communication, 1) & kPdoInvalid) == 0 &&
+      od_.u32(od::kTpdo2Mapping, 0) != 0 && --tpdo2_countdown_ == 0) {
+    tpdo2_countdown_ = od_.u32(od::kTpdo2Communication, 2);
+    can_frame f{};
+    co::encode(co::Tpdo2{config_.node_id, velocity_actual_counts_per_s(), following_error_counts()},
+               f);
+    if (inj_malformed_) f.len = co::kTpdo2Length - 1;
+    send(f, now_ns);
+    ++counters_.tpdos_sent;
+  }
+  if (inj_malformed_) {
+    can_frame f{};
+    f.can_id = (co::kCobTpdo1Base + config_.node_id) | CAN_EFF_FLAG;
+    f.len = 6;
+    send(f, now_ns);
+    f = can_frame{};
+    f.can_id = (co::kCobTpdo1Base + config_.node_id) | CAN_RTR_FLAG;
+    f.len = 0;
+    send(f, now_ns);
+  }
+}
+
+void Drive::record_target(const TargetRecord& record) noexcept {
+  if (log_count_ == kTargetLogCapacity) {
+    ++counters_.target_log_dropped;
+    return;
+  }
+  target_log_[(log_head_ + log_count_) % kTargetLogCapacity] = record;
+  ++log_count_;
+}
+
+bool Drive::pop_target_record(TargetRecord& out) noexcept {
+  if (log_count_ == 0) return false;
+  out = target_log_[log_head_];
+  log_head_ = (log_head_ + 1) % kTargetLogCapacity;
+  --log_count_;
+  return true;
+}
+
+// ---- observers ------------------------------------------------------------------------------
+
+std::uint16_t Drive::statusword() const noexcept {
+  std::uint16_t sw = cia402::statusword_bits(power_);
+  switch (power_) {
+    case PowerState::kReadyToSwitchOn:
+    case PowerState::kSwitchedOn:
+    case PowerState::kOperationEnabled:
+    case PowerState::kQuickStopActive:
+    case PowerState::kFaultReactionActive:
+      sw |= cia402::kSwVoltageEnabled;
+      break;
+    default:
+      break;
+  }
+  sw |= cia402::kSwRemote;
+  // Warning: a reported error (e.g. lost heartbeat with 0x6007 = 0) that did not fault the drive.
+  if (od_.u32(od::kErrorRegister, 0) != 0 && power_ != PowerState::kFault &&
+      power_ != PowerState::kFaultReactionActive) {
+    sw |= cia402::kSwWarning;
+  }
+  if (follows_target()) sw |= cia402::kSwFollowingTarget;
+  if (following_error_) sw |= cia402::kSwFollowingError;
+  return sw;
+}
+
+std::int32_t Drive::position_actual_counts() const noexcept {
+  return static_cast<std::int32_t>(std::llround(motor_.position_counts()));
+}
+
+std::int32_t Drive::velocity_actual_counts_per_s() const noexcept {
+  return static_cast<std::int32_t>(std::llround(motor_.velocity_counts_per_s()));
+}
+
+std::int32_t Drive::following_error_counts() const noexcept {
+  if (power_ != PowerState::kOperationEnabled) return 0;
+  return static_cast<std::int32_t>(
+      std::llround(demand_at(motor_time_ns_) - motor_.position_counts()));
+}
+
+std::uint16_t Drive::error_code() const noexcept {
+  return static_cast<std::uint16_t>(od_.u32(od::kErrorCode, 0));
+}
+
+}  // namespace tau::fake

@@ -1,0 +1,995 @@
+// Unit tests of the fake drive's pure state machine (tau::fake::Drive): no sockets, explicit time.
+#include "tau/fake/drive.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include "support/alloc_counter.hpp"
+#include "tau/canopen/frames.hpp"
+#include "tau/canopen/objects.hpp"
+
+namespace {
+
+namespace co = tau::canopen;
+namespace od = tau::canopen::od;
+using tau::cia402::PowerState;
+using tau::fake::Drive;
+using tau::fake::DriveSpec;
+using tau::fake::NmtState;
+
+constexpr std::int64_t kMs = 1'000'000;
+constexpr std::uint8_t kNode = 3;
+
+/// A drive on a simulated clock, with helpers that speak to it as a master would.
+class FakeDriveTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    sut_.power_on(now_);
+    boot_frames_ = drain();
+  }
+
+  static DriveSpec config() {
+    DriveSpec c;
+    c.node_id = kNode;
+    return c;
+  }
+
+  /// Delivers a frame at the current time, returns what the drive sends right away.
+  std::vector<can_frame> feed(const can_frame& f) {
+    sut_.on_frame(f, now_);
+    return drain();
+  }
+  std::vector<can_frame> drain() {
+    std::vector<can_frame> out;
+    can_frame f{};
+    while (sut_.pop_tx(now_, f)) out.push_back(f);
+    return out;
+  }
+  /// Advances the clock in 1 ms ticks, collecting the frames sent meanwhile.
+  std::vector<can_frame> advance(std::int64_t dt_ns) {
+    std::vector<can_frame> out;
+    const std::int64_t end = now_ + dt_ns;
+    while (now_ < end) {
+      now_ = std::min(end, now_ + kMs);
+      sut_.on_tick(now_);
+      for (const can_frame& f : drain()) out.push_back(f);
+    }
+    return out;
+  }
+
+  std::vector<can_frame> nmt(co::NmtCommand cmd, std::uint8_t node = kNode) {
+    can_frame f{};
+    co::encode(co::Nmt{cmd, node}, f);
+    return feed(f);
+  }
+  std::vector<can_frame> sync() {
+    can_frame f{};
+    if (sync_overflow_ == 0) {
+      co::encode(co::Sync{}, f);
+    } else {
+      sync_counter_ = sync_counter_ >= sync_overflow_ ? 1 : sync_counter_ + 1;
+      co::encode(co::Sync{true, sync_counter_}, f);
+    }
+    return feed(f);
+  }
+  std::vector<can_frame> rpdo(std::uint16_t cw, std::int32_t target) {
+    can_frame f{};
+    co::encode(co::Rpdo1{kNode, cw, target}, f);
+    return feed(f);
+  }
+  /// One SYNC cycle: RPDO, 1 ms later the SYNC; returns the frames answering the SYNC.
+  std::vector<can_frame> cycle(std::uint16_t cw, std::int32_t target) {
+    std::vector<can_frame> out = rpdo(cw, target);
+    for (const can_frame& f : advance(kMs)) out.push_back(f);
+    for (const can_frame& f : sync()) out.push_back(f);
+    return out;
+  }
+  co::Sdo sdo(co::SdoKind kind, std::uint16_t index, std::uint8_t sub, std::uint8_t size = 0,
+              std::uint32_t value = 0) {
+    can_frame f{};
+    co::encode(co::Sdo{kNode, kind, index, sub, size, value}, f);
+    const std::vector<can_frame> out = with_id(feed(f), co::kCobSdoResponseBase + kNode);
+    EXPECT_EQ(out.size(), 1U) << "one SDO response per request";
+    co::Sdo resp{};
+    if (out.empty()) return resp;
+    EXPECT_TRUE(co::decode(out[0], resp));
+    return resp;
+  }
+  co::Sdo read(std::uint16_t index, std::uint8_t sub) {
+    return sdo(co::SdoKind::kUploadRequest, index, sub);
+  }
+  co::Sdo write(std::uint16_t index, std::uint8_t sub, std::uint8_t size, std::uint32_t value) {
+    return sdo(co::SdoKind::kDownloadRequest, index, sub, size, value);
+  }
+  void write_ok(std::uint16_t index, std::uint8_t sub, std::uint8_t size, std::uint32_t value) {
+    const co::Sdo r = write(index, sub, size, value);
+    ASSERT_EQ(r.kind, co::SdoKind::kDownloadResponse)
+        << std::hex << "write 0x" << index << " sub " << int(sub) << " aborted 0x" << r.value;
+  }
+  /// Pre-operational -> configured for CSP -> Operational -> Operation enabled at `position`.
+  void enable_csp() {
+    write_ok(od::kModesOfOperation, 0, 1, 8);
+    nmt(co::NmtCommand::kStart);
+    const std::int32_t p = sut_.position_actual_counts();
+    cycle(0x0006, p);
+    cycle(0x0007, p);
+    cycle(0x000F, p);
+    ASSERT_EQ(sut_.power_state(), PowerState::kOperationEnabled);
+  }
+  static std::vector<can_frame> with_id(const std::vector<can_frame>& frames, canid_t id) {
+    std::vector<can_frame> out;
+    for (const can_frame& f : frames) {
+      if (f.can_id == id) out.push_back(f);
+    }
+    return out;
+  }
+  static std::vector<std::uint16_t> emcy_codes(const std::vector<can_frame>& frames) {
+    std::vector<std::uint16_t> out;
+    for (const can_frame& f : frames) {
+      co::Emcy e{};
+      if (f.can_id == co::kCobEmcyBase + kNode && co::decode(f, e)) out.push_back(e.error_code);
+    }
+    return out;
+  }
+  static co::Tpdo1 tpdo1(const std::vector<can_frame>& frames) {
+    co::Tpdo1 t{};
+    for (const can_frame& f : frames) {
+      if (co::decode(f, t)) return t;
+    }
+    ADD_FAILURE() << "no TPDO1 among " << frames.size() << " frames";
+    return t;
+  }
+
+  std::int64_t now_ = 1'000 * kMs;
+  Drive sut_{config()};
+  std::vector<can_frame> boot_frames_;
+  std::uint8_t sync_overflow_ = 0;  ///< 0x1019 as configured by the test
+  std::uint8_t sync_counter_ = 0;
+};
+
+// ---- boot-up and NMT ------------------------------------------------------------------------
+
+TEST_F(FakeDriveTest, SendsBootUpOnPowerOnAndEntersPreOperational) {
+  const std::vector<can_frame>& out = boot_frames_;
+  ASSERT_EQ(out.size(), 1U);
+  EXPECT_EQ(out[0].can_id, 0x700U + kNode);
+  ASSERT_EQ(out[0].len, 1);
+  EXPECT_EQ(out[0].data[0], 0x00);
+  EXPECT_EQ(sut_.nmt_state(), NmtState::kPreOperational);
+  EXPECT_EQ(sut_.power_state(), PowerState::kSwitchOnDisabled);
+  EXPECT_EQ(sut_.statusword() & 0x4F, 0x40);
+}
+
+TEST(FakeDriveBoot, BootUpWaitsForTheBootDelay) {
+  DriveSpec c;
+  c.node_id = 5;
+  c.boot_delay_ns = 50 * kMs;
+  Drive sut{c};
+  sut.power_on(0);
+  can_frame f{};
+  EXPECT_FALSE(sut.pop_tx(0, f));
+  EXPECT_EQ(sut.next_deadline_ns(), 50 * kMs);
+  sut.on_tick(49 * kMs);
+  EXPECT_FALSE(sut.pop_tx(49 * kMs, f));
+  sut.on_tick(50 * kMs);
+  ASSERT_TRUE(sut.pop_tx(50 * kMs, f));
+  EXPECT_EQ(f.can_id, 0x705U);
+  EXPECT_EQ(f.data[0], 0x00);
+}
+
+TEST(FakeDriveConfig, RejectsBadNodeIdAndMotorParameters) {
+  DriveSpec c;
+  c.node_id = 0;
+  EXPECT_THROW(Drive{c}, std::invalid_argument);
+  c.node_id = 128;
+  EXPECT_THROW(Drive{c}, std::invalid_argument);
+  c.node_id = 1;
+  c.motor.max_velocity_counts_per_s = -1;
+  EXPECT_THROW(Drive{c}, std::invalid_argument);
+  c.motor = {};
+  c.tpdo2_every_n_syncs = 0;
+  EXPECT_THROW(Drive{c}, std::invalid_argument);
+}
+
+TEST_F(FakeDriveTest, NmtStartStopPreOperationalChangeTheHeartbeatState) {
+  drain();
+  write_ok(od::kProducerHeartbeatTime, 0, 2, 100);
+  nmt(co::NmtCommand::kStart);
+  EXPECT_EQ(sut_.nmt_state(), NmtState::kOperational);
+  std::vector<can_frame> hb = with_id(advance(100 * kMs), 0x700 + kNode);
+  ASSERT_EQ(hb.size(), 1U);
+  EXPECT_EQ(hb[0].data[0], 0x05);
+
+  nmt(co::NmtCommand::kStop);
+  EXPECT_EQ(sut_.nmt_state(), NmtState::kStopped);
+  hb = with_id(advance(100 * kMs), 0x700 + kNode);
+  ASSERT_EQ(hb.size(), 1U);
+  EXPECT_EQ(hb[0].data[0], 0x04);
+  // Stopped: SDO requests are not answered, SYNC gives no TPDO.
+  can_frame req{};
+  co::encode(co::Sdo{kNode, co::SdoKind::kUploadRequest, od::kDeviceType, 0, 0, 0}, req);
+  EXPECT_TRUE(feed(req).empty());
+  EXPECT_TRUE(sync().empty());
+
+  nmt(co::NmtCommand::kEnterPreOperational);
+  EXPECT_EQ(sut_.nmt_state(), NmtState::kPreOperational);
+  hb = with_id(advance(100 * kMs), 0x700 + kNode);
+  ASSERT_EQ(hb.size(), 1U);
+  EXPECT_EQ(hb[0].data[0], 0x7F);
+}
+
+TEST_F(FakeDriveTest, NmtForAnotherNodeIsIgnoredAndBroadcastIsObeyed) {
+  nmt(co::NmtCommand::kStart, kNode + 1);
+  EXPECT_EQ(sut_.nmt_state(), NmtState::kPreOperational);
+  nmt(co::NmtCommand::kStart, 0);
+  EXPECT_EQ(sut_.nmt_state(), NmtState::kOperational);
+}
+
+TEST_F(FakeDriveTest, ResetNodeRestoresEveryDefaultAndBootsAgain) {
+  drain();
+  write_ok(od::kProducerHeartbeatTime, 0, 2, 50);
+  drain();
+  write_ok(od::kModesOfOperation, 0, 1, 8);
+  nmt(co::NmtCommand::kStart);
+  const std::vector<can_frame> out = nmt(co::NmtCommand::kResetNode);
+  ASSERT_EQ(with_id(out, 0x700 + kNode).size(), 1U);
+  EXPECT_EQ(with_id(out, 0x700 + kNode)[0].data[0], 0x00);
+  EXPECT_EQ(sut_.nmt_state(), NmtState::kPreOperational);
+  EXPECT_EQ(read(od::kProducerHeartbeatTime, 0).value, 0U);
+  EXPECT_EQ(read(od::kModesOfOperation, 0).value, 0U);
+  EXPECT_EQ(sut_.counters().boot_ups, 2U);
+}
+
+TEST_F(FakeDriveTest, ResetCommunicationKeepsTheProfileObjects) {
+  write_ok(od::kProducerHeartbeatTime, 0, 2, 50);
+  write_ok(od::kModesOfOperation, 0, 1, 8);
+  drain();
+  const std::vector<can_frame> out = nmt(co::NmtCommand::kResetCommunication);
+  ASSERT_EQ(with_id(out, 0x700 + kNode).size(), 1U);
+  EXPECT_EQ(read(od::kProducerHeartbeatTime, 0).value, 0U);
+  EXPECT_EQ(read(od::kModesOfOperation, 0).value, 8U);
+  EXPECT_EQ(read(od::kModesOfOperationDisplay, 0).value, 8U);
+}
+
+TEST_F(FakeDriveTest, HeartbeatProducerKeepsItsPeriod) {
+  drain();
+  const std::vector<can_frame> first = [&] {
+    can_frame f{};
+    co::encode(co::Sdo{kNode, co::SdoKind::kDownloadRequest, od::kProducerHeartbeatTime, 0, 2, 20},
+               f);
+    sut_.on_frame(f, now_);
+    return drain();
+  }();
+  // The write is answered and a heartbeat goes out at once.
+  ASSERT_EQ(with_id(first, 0x700 + kNode).size(), 1U);
+  const std::int64_t t0 = now_;
+  std::vector<std::int64_t> times;
+  for (int i = 0; i < 200; ++i) {
+    now_ += kMs;
+    sut_.on_tick(now_);
+    for (const can_frame& f : drain()) {
+      if (f.can_id == 0x700U + kNode) times.push_back(now_ - t0);
+    }
+  }
+  ASSERT_EQ(times.size(), 10U);
+  for (std::size_t i = 0; i < times.size(); ++i)
+    EXPECT_EQ(times[i], static_cast<std::int64_t>(i + 1) * 20 * kMs);
+}
+
+// ---- SDO server ------------------------------------------------------------------------------
+
+TEST_F(FakeDriveTest, SdoReadsMandatoryObjects) {
+  co::Sdo r = read(od::kDeviceType, 0);
+  EXPECT_EQ(r.kind, co::SdoKind::kUploadResponse);
+  EXPECT_EQ(r.size, 4);
+  EXPECT_EQ(r.value, 0x00020192U);
+  r = read(od::kErrorRegister, 0);
+  EXPECT_EQ(r.size, 1);
+  EXPECT_EQ(r.value, 0U);
+  EXPECT_EQ(read(od::kIdentity, 0).value, 4U);
+  EXPECT_EQ(read(od::kIdentity, 1).value, DriveSpec{}.identity.vendor_id);
+  EXPECT_EQ(read(od::kIdentity, 2).value, DriveSpec{}.identity.product_code);
+  EXPECT_EQ(read(od::kIdentity, 3).value, DriveSpec{}.identity.revision);
+  EXPECT_EQ(read(od::kIdentity, 4).value, 1000U + kNode);
+  r = read(od::kStatusword, 0);
+  EXPECT_EQ(r.size, 2);
+  EXPECT_EQ(r.value & 0x4F, 0x40U);
+  EXPECT_EQ(read(od::kSupportedDriveModes, 0).value & 0x80, 0x80U);
+}
+
+TEST_F(FakeDriveTest, SdoAbortCodes) {
+  co::Sdo r = read(0x2000, 0);
+  EXPECT_EQ(r.kind, co::SdoKind::kAbortByServer);
+  EXPECT_EQ(r.index, 0x2000);
+  EXPECT_EQ(r.value, 0x06020000U);
+  r = read(od::kIdentity, 9);
+  EXPECT_EQ(r.kind, co::SdoKind::kAbortByServer);
+  EXPECT_EQ(r.value, 0x06090011U);
+  EXPECT_EQ(write(od::kDeviceType, 0, 4, 1).value, 0x06010002U);
+  EXPECT_EQ(write(od::kStatusword, 0, 2, 1).value, 0x06010002U);
+  EXPECT_EQ(write(od::kControlword, 0, 4, 6).value, 0x06070010U);
+  EXPECT_EQ(write(od::kModesOfOperation, 0, 1, 1).value, 0x06090030U);  // PP not supported
+  EXPECT_EQ(write(od::kSyncCounterOverflow, 0, 1, 1).value, 0x06090030U);
+  EXPECT_EQ(write(0x2000, 0, 4, 1).value, 0x06020000U);
+  EXPECT_EQ(sut_.counters().sdo_aborts, 8U);
+  // A command specifier the server does not know: 0x05040001.
+  can_frame f{};
+  f.can_id = co::kCobSdoRequestBase + kNode;
+  f.len = 8;
+  f.data[0] = 0xE0;
+  f.data[1] = 0x00;
+  f.data[2] = 0x10;
+  const std::vector<can_frame> out = feed(f);
+  ASSERT_EQ(out.size(), 1U);
+  co::Sdo abort{};
+  ASSERT_TRUE(co::decode(out[0], abort));
+  EXPECT_EQ(abort.kind, co::SdoKind::kAbortByServer);
+  EXPECT_EQ(abort.value, 0x05040001U);
+}
+
+TEST_F(FakeDriveTest, SdoWriteWithoutSizeIndicatedIsAccepted) {
+  can_frame f{};
+  f.can_id = co::kCobSdoRequestBase + kNode;
+  f.len = 8;
+  f.data[0] = 0x22;  // expedited, size not indicated
+  f.data[1] = 0x17;
+  f.data[2] = 0x10;
+  f.data[4] = 0x64;
+  const std::vector<can_frame> out = feed(f);
+  ASSERT_GE(out.size(), 1U);
+  co::Sdo r{};
+  ASSERT_TRUE(co::decode(out[0], r));
+  EXPECT_EQ(r.kind, co::SdoKind::kDownloadResponse);
+  EXPECT_EQ(read(od::kProducerHeartbeatTime, 0).value, 100U);
+}
+
+TEST_F(FakeDriveTest, ModeOfOperationIsMirroredAndRefusedWhileEnabled) {
+  write_ok(od::kModesOfOperation, 0, 1, 8);
+  EXPECT_EQ(read(od::kModesOfOperationDisplay, 0).value, 8U);
+  enable_csp();
+  EXPECT_EQ(write(od::kModesOfOperation, 0, 1, 8).value, 0x08000022U);
+  EXPECT_EQ(write(od::kInterpolationTimePeriod, 1, 1, 4).value, 0x08000022U);
+  EXPECT_EQ(write(od::kTpdo1Communication, 2, 1, 2).value, 0x08000022U);  // Operational
+}
+
+TEST_F(FakeDriveTest, SyncCounterOverflowOnlyWhileCyclePeriodIsZero) {
+  write_ok(od::kCommunicationCyclePeriod, 0, 4, 1000);
+  EXPECT_EQ(write(od::kSyncCounterOverflow, 0, 1, 10).value, 0x08000022U);
+  write_ok(od::kCommunicationCyclePeriod, 0, 4, 0);
+  write_ok(od::kSyncCounterOverflow, 0, 1, 10);
+}
+
+TEST_F(FakeDriveTest, ConfigurationObjectsTheMasterWritesReadBack) {
+  write_ok(od::kInterpolationTimePeriod, 1, 1, 4);
+  write_ok(od::kInterpolationTimePeriod, 2, 1, static_cast<std::uint8_t>(-3));
+  write_ok(od::kFollowingErrorWindow, 0, 4, 5000);
+  write_ok(od::kFollowingErrorTimeout, 0, 2, 20);
+  write_ok(od::kAbortConnectionOption, 0, 2, 3);
+  write_ok(od::kQuickStopOption, 0, 2, 6);
+  write_ok(od::kConsumerHeartbeatTime, 1, 4, (0x7FU << 16) | 300U);
+  write_ok(od::kTpdo2Communication, 2, 1, 4);
+  EXPECT_EQ(read(od::kInterpolationTimePeriod, 1).value, 4U);
+  EXPECT_EQ(read(od::kInterpolationTimePeriod, 2).value, 0xFDU);
+  EXPECT_EQ(read(od::kFollowingErrorWindow, 0).value, 5000U);
+  EXPECT_EQ(read(od::kConsumerHeartbeatTime, 1).value, (0x7FU << 16) | 300U);
+  EXPECT_EQ(write(od::kAbortConnectionOption, 0, 2, 7).value, 0x06090030U);
+  EXPECT_EQ(write(od::kQuickStopOption, 0, 2, 3).value, 0x06090030U);
+  EXPECT_EQ(write(od::kInterpolationTimePeriod, 2, 1, 2).value, 0x06090030U);
+  // Mapping only by the CiA 301 procedure: disable, sub0 = 0, entries, sub0 = n, enable.
+  EXPECT_EQ(write(od::kTpdo1Mapping, 0, 1, 0).value, 0x06010000U) << "PDO still valid";
+  write_ok(od::kTpdo1Communication, 1, 4, 0x80000000U | (0x180U + kNode));
+  EXPECT_EQ(write(od::kTpdo1Mapping, 1, 4, 0x60410010).value, 0x06010000U) << "sub0 != 0";
+  write_ok(od::kTpdo1Mapping, 0, 1, 0);
+  write_ok(od::kTpdo1Mapping, 1, 4, 0x60410010);
+  write_ok(od::kTpdo1Mapping, 2, 4, 0x60640020);
+  EXPECT_EQ(write(od::kTpdo1Mapping, 1, 4, 0x606C0020).value, 0x06040043U) << "unsupported map";
+  EXPECT_EQ(write(od::kTpdo1Mapping, 0, 1, 3).value, 0x06040042U);
+  write_ok(od::kTpdo1Mapping, 0, 1, 2);
+  write_ok(od::kTpdo1Communication, 1, 4, 0x180U + kNode);
+}
+
+// ---- CiA 402 state machine -------------------------------------------------------------------
+
+TEST_F(FakeDriveTest, EnableSequenceReportsTheTableStatuswords) {
+  write_ok(od::kModesOfOperation, 0, 1, 8);
+  nmt(co::NmtCommand::kStart);
+  drain();
+  EXPECT_EQ(tpdo1(cycle(0x0000, 0)).statusword, 0x0240);  // Switch on disabled + remote
+  EXPECT_EQ(tpdo1(cycle(0x0006, 0)).statusword, 0x0231);  // Ready to switch on
+  EXPECT_EQ(tpdo1(cycle(0x0007, 0)).statusword, 0x0233);  // Switched on
+  EXPECT_EQ(tpdo1(cycle(0x000F, 0)).statusword, 0x1237);  // Operation enabled + following target
+  EXPECT_EQ(tau::cia402::decode_power_state(0x1237), PowerState::kOperationEnabled);
+  EXPECT_EQ(tpdo1(cycle(0x0007, 0)).statusword, 0x0233);  // 5: disable operation
+  EXPECT_EQ(tpdo1(cycle(0x0006, 0)).statusword, 0x0231);  // 6: shutdown
+  EXPECT_EQ(tpdo1(cycle(0x000F, 0)).statusword, 0x1237);  // 3+4 directly
+  EXPECT_EQ(tpdo1(cycle(0x0006, 0)).statusword, 0x0231);  // 8: shutdown from enabled
+  cycle(0x000F, 0);
+  EXPECT_EQ(tpdo1(cycle(0x0000, 0)).statusword, 0x0240);  // 9: disable voltage
+}
+
+TEST_F(FakeDriveTest, WithoutCspModeOperationEnabledDoesNotFollowTheTarget) {
+  nmt(co::NmtCommand::kStart);
+  cycle(0x0006, 0);
+  cycle(0x0007, 0);
+  const co::Tpdo1 t = tpdo1(cycle(0x000F, 0));
+  EXPECT_EQ(t.statusword & 0x6F, 0x27);
+  EXPECT_EQ(t.statusword & 0x1000, 0);
+  cycle(0x000F, 1000);
+  advance(100 * kMs);
+  EXPECT_EQ(sut_.position_actual_counts(), 0);
+}
+
+TEST_F(FakeDriveTest, ControlwordWithoutSyncHasNoEffect) {
+  enable_csp();
+  rpdo(0x0007, 0);
+  advance(50 * kMs);
+  EXPECT_EQ(sut_.power_state(), PowerState::kOperationEnabled);
+  sync();
+  EXPECT_EQ(sut_.power_state(), PowerState::kSwitchedOn);
+}
+
+TEST_F(FakeDriveTest, FaultResetActsOnlyOnTheRisingEdgeOfBit7) {
+  enable_csp();
+  sut_.inject(tau::fake::InjectFault{0x2310, false}, now_);
+  advance(10 * kMs);
+  EXPECT_EQ(sut_.power_state(), PowerState::kFault);
+  EXPECT_EQ(sut_.statusword() & 0x4F, 0x08);
+  // Bit 7 held high: one edge, one reset.
+  cycle(0x0080, 0);
+  EXPECT_EQ(sut_.power_state(), PowerState::kSwitchOnDisabled);
+  sut_.inject(tau::fake::InjectFault{0x2310, false}, now_);
+  advance(10 * kMs);
+  cycle(0x0080, 0);
+  cycle(0x0080, 0);
+  EXPECT_EQ(sut_.power_state(), PowerState::kFault) << "bit 7 never fell: no new edge";
+  cycle(0x0000, 0);
+  EXPECT_EQ(sut_.power_state(), PowerState::kFault);
+  cycle(0x0080, 0);
+  EXPECT_EQ(sut_.power_state(), PowerState::kSwitchOnDisabled);
+  EXPECT_EQ(read(od::kErrorCode, 0).value, 0U);
+}
+
+TEST_F(FakeDriveTest, QuickStopRampsDownThenDisablesWithOption2) {
+  enable_csp();
+  std::int32_t target = sut_.position_actual_counts();
+  for (int i = 0; i < 200; ++i) cycle(0x000F, target += 1000);  // 1e6 counts/s
+  ASSERT_GT(sut_.velocity_actual_counts_per_s(), 500'000);
+  const co::Tpdo1 t = tpdo1(cycle(0x0002, target));
+  EXPECT_EQ(t.statusword & 0x6F, 0x07) << "Quick stop active while braking";
+  advance(100 * kMs);
+  EXPECT_EQ(sut_.velocity_actual_counts_per_s(), 0);
+  EXPECT_EQ(sut_.power_state(), PowerState::kSwitchOnDisabled);
+}
+
+TEST_F(FakeDriveTest, QuickStopOption6StaysAndReenablesWithTransition16) {
+  write_ok(od::kQuickStopOption, 0, 2, 6);
+  enable_csp();
+  cycle(0x0002, sut_.position_actual_counts());
+  advance(50 * kMs);
+  EXPECT_EQ(sut_.power_state(), PowerState::kQuickStopActive);
+  EXPECT_EQ(sut_.statusword() & 0x6F, 0x07);
+  cycle(0x000F, sut_.position_actual_counts());
+  EXPECT_EQ(sut_.power_state(), PowerState::kOperationEnabled);
+}
+
+// ---- CSP and the motor model -----------------------------------------------------------------
+
+TEST_F(FakeDriveTest, TargetTakesEffectAtTheNextSync) {
+  enable_csp();
+  const std::int32_t p0 = sut_.position_actual_counts();
+  rpdo(0x000F, p0 + 500);
+  advance(5 * kMs);
+  EXPECT_EQ(sut_.latched_target_counts(), p0);
+  EXPECT_EQ(sut_.position_actual_counts(), p0) << "the axis must not move before the SYNC";
+  const std::uint64_t n = sut_.sync_count();
+  // The TPDO of this SYNC carries the position sampled at the SYNC (still p0).
+  EXPECT_EQ(tpdo1(sync()).position_actual, p0);
+  EXPECT_EQ(sut_.latched_target_counts(), p0 + 500);
+  advance(20 * kMs);  // feed-forward plus two time constants of the loop: most of the way
+  EXPECT_GT(sut_.position_actual_counts(), p0 + 400);
+  EXPECT_LE(sut_.position_actual_counts(), p0 + 500) << "no overshoot";
+  advance(100 * kMs);
+  EXPECT_NEAR(sut_.position_actual_counts(), p0 + 500, 1);
+  tau::fake::TargetRecord rec{};
+  std::vector<tau::fake::TargetRecord> log;
+  while (sut_.pop_target_record(rec)) log.push_back(rec);
+  ASSERT_FALSE(log.empty());
+  EXPECT_EQ(log.back().target_counts, p0 + 500);
+  EXPECT_EQ(log.back().sync_count, n + 1);
+  EXPECT_FALSE(log.back().superseded);
+}
+
+TEST_F(FakeDriveTest, OnlyTheLastTargetBeforeASyncCounts) {
+  enable_csp();
+  tau::fake::TargetRecord rec{};
+  while (sut_.pop_target_record(rec)) {
+  }
+  const std::int32_t p0 = sut_.position_actual_counts();
+  rpdo(0x000F, p0 + 100);
+  rpdo(0x000F, p0 + 200);
+  sync();
+  EXPECT_EQ(sut_.latched_target_counts(), p0 + 200);
+  ASSERT_TRUE(sut_.pop_target_record(rec));
+  EXPECT_EQ(rec.target_counts, p0 + 100);
+  EXPECT_TRUE(rec.superseded);
+  ASSERT_TRUE(sut_.pop_target_record(rec));
+  EXPECT_EQ(rec.target_counts, p0 + 200);
+  EXPECT_FALSE(rec.superseded);
+  EXPECT_EQ(rec.sync_count, sut_.sync_count());
+}
+
+TEST_F(FakeDriveTest, SyncCounterIsLoggedWithTheTarget) {
+  write_ok(od::kSyncCounterOverflow, 0, 1, 5);
+  sync_overflow_ = 5;
+  enable_csp();  // 3 SYNCs: counters 1, 2, 3
+  rpdo(0x000F, 42);
+  sync();
+  tau::fake::TargetRecord rec{};
+  tau::fake::TargetRecord last{};
+  while (sut_.pop_target_record(rec)) last = rec;
+  EXPECT_EQ(last.target_counts, 42);
+  EXPECT_EQ(last.sync_counter, 4);
+}
+
+TEST_F(FakeDriveTest, TracksARampWithABoundedLag) {
+  write_ok(od::kFollowingErrorWindow, 0, 4, 0xFFFFFFFF);
+  enable_csp();
+  // 200 counts per 1 ms cycle = 200 000 counts/s, well inside the limits.
+  std::int32_t target = sut_.position_actual_counts();
+  for (int i = 0; i < 500; ++i) cycle(0x000F, target += 200);
+  const double v = 200'000.0;
+  const tau::fake::MotorParams p{};
+  // Steady-state lag of the position loop with partial feed-forward: (1 - ff) v / kp,
+  // plus the one-period interpolation delay of the demand.
+  const double lag = static_cast<double>(target - sut_.position_actual_counts());
+  const double expected = (1.0 - p.velocity_feedforward) * v / p.position_gain_per_s + 200.0;
+  EXPECT_NEAR(lag, expected, 0.05 * expected);
+  EXPECT_NEAR(sut_.velocity_actual_counts_per_s(), v, 0.01 * v);
+}
+
+TEST(MotorModel, RespectsVelocityAndAccelerationLimits) {
+  tau::fake::MotorParams p;
+  p.max_velocity_counts_per_s = 100'000;
+  p.max_acceleration_counts_per_s2 = 1'000'000;
+  tau::fake::MotorModel sut{p, 0.0};
+  double v_prev = 0.0;
+  double v_peak = 0.0;
+  for (int i = 0; i < 2000; ++i) {  // 1 s in 0.5 ms steps towards a far target
+    sut.step(1e9, 0.0, 500'000);
+    const double v = sut.velocity_counts_per_s();
+    EXPECT_LE(std::abs(v - v_prev), p.max_acceleration_counts_per_s2 * 0.5e-3 + 1e-6);
+    v_peak = std::max(v_peak, v);
+    v_prev = v;
+  }
+  EXPECT_NEAR(v_peak, p.max_velocity_counts_per_s, 1e-6);
+  // Accelerating to vmax takes 0.1 s (5000 counts); then 0.9 s at vmax.
+  EXPECT_NEAR(sut.position_counts(), 5'000.0 + 90'000.0, 1.0);
+}
+
+TEST(MotorModel, BrakesToRestAtTheAccelerationLimit) {
+  tau::fake::MotorParams p;
+  p.max_velocity_counts_per_s = 100'000;
+  p.max_acceleration_counts_per_s2 = 1'000'000;
+  tau::fake::MotorModel sut{p, 0.0};
+  sut.step(1e9, 0.0, 1'000'000'000);
+  const double x0 = sut.position_counts();
+  sut.brake(50'000'000);  // 50 ms: not yet at rest (needs 100 ms)
+  EXPECT_NEAR(sut.velocity_counts_per_s(), 50'000.0, 1e-6);
+  sut.brake(60'000'000);
+  EXPECT_TRUE(sut.at_rest());
+  EXPECT_NEAR(sut.position_counts() - x0, 100'000.0 * 0.1 / 2.0, 1.0);  // v^2 / 2a
+}
+
+TEST(MotorModel, RejectsAnUnstableGain) {
+  tau::fake::MotorParams p;
+  p.position_gain_per_s = 5000;  // gain * 250 us = 1.25
+  EXPECT_THROW(tau::fake::validate(p), std::invalid_argument);
+  p = {};
+  p.velocity_feedforward = 1.5;
+  EXPECT_THROW(tau::fake::validate(p), std::invalid_argument);
+}
+
+TEST_F(FakeDriveTest, FollowingErrorBeyondTheWindowFaultsWithEmcy8611) {
+  write_ok(od::kFollowingErrorWindow, 0, 4, 1000);
+  write_ok(od::kFollowingErrorTimeout, 0, 2, 0);
+  enable_csp();
+  drain();
+  const std::int32_t p0 = sut_.position_actual_counts();
+  // A jump of 1 000 000 counts: the axis cannot follow within the window.
+  std::vector<can_frame> out = cycle(0x000F, p0 + 1'000'000);
+  for (int i = 0; i < 5; ++i) {
+    for (const can_frame& f : cycle(0x000F, p0 + 1'000'000)) out.push_back(f);
+  }
+  const std::vector<std::uint16_t> codes = emcy_codes(out);
+  ASSERT_EQ(codes.size(), 1U);
+  EXPECT_EQ(codes[0], 0x8611);
+  advance(200 * kMs);
+  EXPECT_EQ(sut_.power_state(), PowerState::kFault);
+  EXPECT_NE(sut_.statusword() & 0x2000, 0) << "bit 13 following error";
+  EXPECT_EQ(read(od::kErrorCode, 0).value, 0x8611U);
+  EXPECT_NE(read(od::kErrorRegister, 0).value, 0U);
+  // Fault reset clears it and sends EMCY 0x0000.
+  cycle(0x0000, 0);
+  out = cycle(0x0080, 0);
+  EXPECT_EQ(sut_.power_state(), PowerState::kSwitchOnDisabled);
+  EXPECT_EQ(sut_.statusword() & 0x2000, 0);
+  EXPECT_EQ(emcy_codes(out), std::vector<std::uint16_t>{0x0000});
+}
+
+TEST_F(FakeDriveTest, FollowingErrorShorterThanTheTimeoutIsTolerated) {
+  write_ok(od::kFollowingErrorWindow, 0, 4, 1000);
+  write_ok(od::kFollowingErrorTimeout, 0, 2, 50);
+  enable_csp();
+  const std::int32_t p0 = sut_.position_actual_counts();
+  // 3000 counts in one cycle exceeds the window for a few ms only.
+  for (int i = 0; i < 100; ++i) cycle(0x000F, p0 + 3000);
+  EXPECT_EQ(sut_.power_state(), PowerState::kOperationEnabled);
+  EXPECT_NEAR(sut_.position_actual_counts(), p0 + 3000, 2);
+  // A sustained error longer than 50 ms faults.
+  for (int i = 0; i < 100; ++i) cycle(0x000F, p0 + 3000 + 1'000'000);
+  EXPECT_NE(sut_.power_state(), PowerState::kOperationEnabled);
+  EXPECT_EQ(sut_.error_code(), 0x8611);
+}
+
+TEST_F(FakeDriveTest, Tpdo2EveryNthSync) {
+  write_ok(od::kTpdo2Communication, 2, 1, 4);
+  enable_csp();
+  int tpdo1_count = 0;
+  int tpdo2_count = 0;
+  for (int i = 0; i < 40; ++i) {
+    for (const can_frame& f : cycle(0x000F, 0)) {
+      if (f.can_id == 0x180U + kNode) ++tpdo1_count;
+      if (f.can_id == 0x280U + kNode) {
+        ++tpdo2_count;
+        EXPECT_EQ(f.len, 8);
+      }
+    }
+  }
+  EXPECT_EQ(tpdo1_count, 40);
+  EXPECT_EQ(tpdo2_count, 10);
+}
+
+TEST_F(FakeDriveTest, NoPdosOutsideOperational) {
+  write_ok(od::kModesOfOperation, 0, 1, 8);
+  drain();
+  EXPECT_TRUE(sync().empty());
+  rpdo(0x0006, 0);
+  sync();
+  EXPECT_EQ(sut_.power_state(), PowerState::kSwitchOnDisabled) << "RPDO ignored in Pre-operational";
+}
+
+TEST_F(FakeDriveTest, CspJumpIsLimitedByVelocityAndAcceleration) {
+  write_ok(od::kFollowingErrorWindow, 0, 4, 0xFFFFFFFF);
+  enable_csp();
+  const tau::fake::MotorParams p{};
+  const std::int32_t p0 = sut_.position_actual_counts();
+  // A jump worth 1 s at full speed: reaching v_max takes v_max / a_max = 0.1 s.
+  const auto jump = static_cast<std::int32_t>(p.max_velocity_counts_per_s);
+  double v_prev = 0.0;
+  double v_peak = 0.0;
+  for (int i = 0; i < 300; ++i) {
+    cycle(0x000F, p0 + jump);
+    const double v = sut_.velocity_actual_counts_per_s();
+    EXPECT_LE(v, p.max_velocity_counts_per_s + 1.0);
+    EXPECT_LE(std::abs(v - v_prev), p.max_acceleration_counts_per_s2 * 1e-3 + 1.0);  // per 1 ms
+    v_peak = std::max(v_peak, v);
+    v_prev = v;
+  }
+  EXPECT_NEAR(v_peak, p.max_velocity_counts_per_s, 1.0) << "the limit is reached";
+  advance(2000 * kMs);
+  EXPECT_NEAR(sut_.position_actual_counts(), p0 + jump, 1);
+  EXPECT_EQ(sut_.power_state(), PowerState::kOperationEnabled);
+}
+
+TEST_F(FakeDriveTest, DisabledTpdoAndUnmappedRpdoAreNotUsed) {
+  write_ok(od::kTpdo2Communication, 1, 4, 0x80000000U | (0x280U + kNode));
+  write_ok(od::kTpdo2Communication, 2, 1, 1);
+  EXPECT_EQ(write(od::kTpdo1Communication, 1, 4, 0x181).value, 0x06090030U) << "only 0x180+n";
+  enable_csp();
+  std::vector<can_frame> out;
+  for (int i = 0; i < 5; ++i) {
+    for (const can_frame& f : cycle(0x000F, 0)) out.push_back(f);
+  }
+  EXPECT_EQ(with_id(out, 0x180 + kNode).size(), 5U);
+  EXPECT_TRUE(with_id(out, 0x280 + kNode).empty());
+  nmt(co::NmtCommand::kEnterPreOperational);
+  write_ok(od::kRpdo1Communication, 1, 4, 0x80000000U | (0x200U + kNode));
+  write_ok(od::kRpdo1Mapping, 0, 1, 0);  // RPDO1 mapping disabled
+  write_ok(od::kRpdo1Communication, 1, 4, 0x200U + kNode);
+  nmt(co::NmtCommand::kStart);
+  cycle(0x0007, 0);
+  EXPECT_EQ(sut_.power_state(), PowerState::kOperationEnabled) << "RPDO without mapping ignored";
+}
+
+TEST_F(FakeDriveTest, NmtStopWhileEnabledAppliesTheAbortConnectionOption) {
+  enable_csp();
+  drain();
+  const std::vector<can_frame> out = nmt(co::NmtCommand::kStop);
+  EXPECT_EQ(emcy_codes(out), std::vector<std::uint16_t>{0x8100});
+  advance(10 * kMs);
+  EXPECT_EQ(sut_.power_state(), PowerState::kFault);
+  EXPECT_EQ(sut_.nmt_state(), NmtState::kStopped);
+}
+
+TEST_F(FakeDriveTest, HeartbeatLossWithErrorBehaviour2StopsTheNode) {
+  write_ok(od::kConsumerHeartbeatTime, 1, 4, (0x7FU << 16) | 100U);
+  write_ok(od::kErrorBehaviour, 1, 1, 2);
+  write_ok(od::kAbortConnectionOption, 0, 2, 3);  // quick stop
+  write_ok(od::kQuickStopOption, 0, 2, 6);        // and stay there
+  enable_csp();
+  can_frame hb{};
+  co::encode(co::Heartbeat{0x7F, NmtState::kOperational}, hb);
+  feed(hb);
+  advance(150 * kMs);
+  EXPECT_EQ(sut_.nmt_state(), NmtState::kStopped);
+  EXPECT_EQ(sut_.power_state(), PowerState::kQuickStopActive);
+}
+
+// ---- supervision -----------------------------------------------------------------------------
+
+TEST_F(FakeDriveTest, HeartbeatConsumerTimeoutFaultsAndDropsToPreOperational) {
+  write_ok(od::kConsumerHeartbeatTime, 1, 4, (0x7FU << 16) | 100U);
+  enable_csp();
+  drain();
+  // Not monitored until the first heartbeat of node 0x7F.
+  std::vector<can_frame> out = advance(300 * kMs);
+  EXPECT_TRUE(emcy_codes(out).empty());
+  can_frame hb{};
+  co::encode(co::Heartbeat{0x7F, NmtState::kOperational}, hb);
+  for (int i = 0; i < 5; ++i) {
+    feed(hb);
+    out = advance(50 * kMs);
+    EXPECT_TRUE(emcy_codes(out).empty());
+  }
+  out = advance(60 * kMs);  // 110 ms since the last heartbeat
+  EXPECT_EQ(emcy_codes(out), std::vector<std::uint16_t>{0x8130});
+  EXPECT_EQ(sut_.nmt_state(), NmtState::kPreOperational);
+  EXPECT_EQ(sut_.power_state(), PowerState::kFault);
+  EXPECT_EQ(sut_.error_code(), 0x8130);
+}
+
+TEST_F(FakeDriveTest, HeartbeatConsumerTimeoutWithOption0OnlyReports) {
+  write_ok(od::kConsumerHeartbeatTime, 1, 4, (0x7FU << 16) | 100U);
+  write_ok(od::kAbortConnectionOption, 0, 2, 0);
+  write_ok(od::kErrorBehaviour, 1, 1, 1);  // no NMT change
+  enable_csp();
+  can_frame hb{};
+  co::encode(co::Heartbeat{0x7F, NmtState::kOperational}, hb);
+  feed(hb);
+  const std::vector<can_frame> out = advance(150 * kMs);
+  EXPECT_EQ(emcy_codes(out), std::vector<std::uint16_t>{0x8130});
+  EXPECT_EQ(sut_.power_state(), PowerState::kOperationEnabled);
+  EXPECT_EQ(sut_.nmt_state(), NmtState::kOperational);
+  EXPECT_EQ(read(od::kErrorRegister, 0).value, 0x11U);
+  EXPECT_NE(sut_.statusword() & 0x0080, 0) << "warning bit while the error persists";
+  // The master's heartbeat is back: error reset.
+  EXPECT_EQ(emcy_codes(feed(hb)), std::vector<std::uint16_t>{0x0000});
+  EXPECT_EQ(read(od::kErrorRegister, 0).value, 0U);
+  EXPECT_EQ(sut_.statusword() & 0x0080, 0);
+}
+
+TEST_F(FakeDriveTest, HeartbeatConsumerOption2DisablesVoltage) {
+  write_ok(od::kConsumerHeartbeatTime, 1, 4, (0x7FU << 16) | 100U);
+  write_ok(od::kAbortConnectionOption, 0, 2, 2);
+  enable_csp();
+  can_frame hb{};
+  co::encode(co::Heartbeat{0x7F, NmtState::kOperational}, hb);
+  feed(hb);
+  advance(150 * kMs);
+  EXPECT_EQ(sut_.power_state(), PowerState::kSwitchOnDisabled);
+}
+
+TEST_F(FakeDriveTest, SyncTimeoutSendsEmcy8100AndResetsAtTheNextSync) {
+  write_ok(od::kCommunicationCyclePeriod, 0, 4, 1000);  // 1 ms -> timeout 1.5 ms
+  write_ok(od::kAbortConnectionOption, 0, 2, 0);
+  enable_csp();
+  drain();
+  std::vector<can_frame> out = advance(1 * kMs);
+  EXPECT_TRUE(emcy_codes(out).empty());
+  out = advance(2 * kMs);
+  EXPECT_EQ(emcy_codes(out), std::vector<std::uint16_t>{0x8100});
+  out = sync();
+  EXPECT_EQ(emcy_codes(out), std::vector<std::uint16_t>{0x0000});
+}
+
+TEST_F(FakeDriveTest, SyncTimeoutFaultsAnEnabledDriveWithOption1) {
+  write_ok(od::kCommunicationCyclePeriod, 0, 4, 1000);
+  enable_csp();
+  advance(5 * kMs);
+  EXPECT_EQ(sut_.power_state(), PowerState::kFault);
+  EXPECT_EQ(sut_.error_code(), 0x8100);
+}
+
+TEST_F(FakeDriveTest, SyncOfTheWrongLengthIsRejectedWithEmcy8240) {
+  enable_csp();
+  drain();
+  can_frame f{};
+  co::encode(co::Sync{true, 1}, f);  // counter byte, but 0x1019 = 0
+  const std::uint64_t n = sut_.sync_count();
+  EXPECT_EQ(emcy_codes(feed(f)), std::vector<std::uint16_t>{0x8240});
+  EXPECT_EQ(sut_.sync_count(), n);
+  EXPECT_EQ(sut_.counters().malformed_received, 1U);
+}
+
+TEST_F(FakeDriveTest, RpdoOfTheWrongLengthIsRejectedWithEmcy8210) {
+  enable_csp();
+  drain();
+  can_frame f{};
+  co::encode(co::Rpdo1{kNode, 0x000F, 100}, f);
+  f.len = 4;
+  EXPECT_EQ(emcy_codes(feed(f)), std::vector<std::uint16_t>{0x8210});
+  EXPECT_TRUE(emcy_codes(feed(f)).empty()) << "reported once until a good RPDO arrives";
+  sync();
+  EXPECT_NE(sut_.latched_target_counts(), 100);
+  EXPECT_EQ(sut_.counters().malformed_received, 2U);
+}
+
+TEST_F(FakeDriveTest, ForeignFramesAreIgnoredAndCounted) {
+  nmt(co::NmtCommand::kStart);
+  drain();
+  const std::uint64_t before = sut_.counters().frames_ignored;
+  can_frame f{};
+  f.can_id = 0x123 | CAN_EFF_FLAG;
+  f.len = 8;
+  EXPECT_TRUE(feed(f).empty());
+  f.can_id = co::kCobRpdo1Base + kNode + 1;  // another node's RPDO
+  f.len = 6;
+  EXPECT_TRUE(feed(f).empty());
+  f.can_id = (co::kCobSdoRequestBase + kNode) | CAN_RTR_FLAG;
+  f.len = 0;
+  EXPECT_TRUE(feed(f).empty());
+  f.can_id = CAN_ERR_FLAG | 0x040;
+  f.len = 8;
+  EXPECT_TRUE(feed(f).empty());
+  EXPECT_EQ(sut_.counters().frames_ignored, before + 4);
+}
+
+// ---- fault injection -------------------------------------------------------------------------
+
+TEST_F(FakeDriveTest, InjectedFaultSendsItsEmcyCode) {
+  enable_csp();
+  drain();
+  sut_.inject(tau::fake::InjectFault{0x5530, false}, now_);
+  EXPECT_EQ(emcy_codes(drain()), std::vector<std::uint16_t>{0x5530});
+  EXPECT_EQ(sut_.power_state(), PowerState::kFault);
+  EXPECT_EQ(tpdo1(sync()).statusword & 0x4F, 0x08);
+}
+
+TEST_F(FakeDriveTest, LatchedFaultRefusesResetUntilCleared) {
+  enable_csp();
+  sut_.inject(tau::fake::InjectFault{0x4310, true}, now_);
+  cycle(0x0000, 0);
+  cycle(0x0080, 0);
+  EXPECT_EQ(sut_.power_state(), PowerState::kFault);
+  sut_.inject(tau::fake::ClearInjections{}, now_);
+  cycle(0x0000, 0);
+  cycle(0x0080, 0);
+  EXPECT_EQ(sut_.power_state(), PowerState::kSwitchOnDisabled);
+}
+
+TEST_F(FakeDriveTest, StopHeartbeatInjection) {
+  write_ok(od::kProducerHeartbeatTime, 0, 2, 10);
+  drain();
+  EXPECT_EQ(with_id(advance(100 * kMs), 0x700 + kNode).size(), 10U);
+  sut_.inject(tau::fake::StopHeartbeat{}, now_);
+  EXPECT_TRUE(with_id(advance(100 * kMs), 0x700 + kNode).empty());
+  sut_.inject(tau::fake::ClearInjections{}, now_);
+  EXPECT_EQ(with_id(advance(100 * kMs), 0x700 + kNode).size(), 10U);
+}
+
+TEST_F(FakeDriveTest, SilenceStopsTpdosAndIgnoresTargets) {
+  enable_csp();
+  const std::int32_t p0 = sut_.position_actual_counts();
+  sut_.inject(tau::fake::Silence{}, now_);
+  EXPECT_TRUE(cycle(0x000F, p0 + 1000).empty());
+  advance(50 * kMs);
+  EXPECT_EQ(sut_.position_actual_counts(), p0);
+  sut_.inject(tau::fake::ClearInjections{}, now_);
+  EXPECT_EQ(with_id(cycle(0x000F, p0 + 1000), 0x180 + kNode).size(), 1U);
+}
+
+TEST_F(FakeDriveTest, IgnoreTargetHoldsPositionAndClearsBit12) {
+  enable_csp();
+  const std::int32_t p0 = sut_.position_actual_counts();
+  sut_.inject(tau::fake::IgnoreTarget{}, now_);
+  for (int i = 0; i < 20; ++i) cycle(0x000F, p0 + 100 * i);
+  const co::Tpdo1 t = tpdo1(cycle(0x000F, p0 + 5000));
+  EXPECT_EQ(t.statusword & 0x1000, 0);
+  EXPECT_EQ(t.statusword & 0x6F, 0x27);
+  EXPECT_EQ(t.position_actual, p0);
+}
+
+TEST_F(FakeDriveTest, DelayHoldsEveryResponseBack) {
+  drain();
+  sut_.inject(tau::fake::DelayResponses{20}, now_);
+  can_frame req{};
+  co::encode(co::Sdo{kNode, co::SdoKind::kUploadRequest, od::kDeviceType, 0, 0, 0}, req);
+  EXPECT_TRUE(feed(req).empty());
+  EXPECT_EQ(sut_.next_deadline_ns(), now_ + 20 * kMs);
+  EXPECT_TRUE(advance(19 * kMs).empty());
+  const std::vector<can_frame> out = advance(1 * kMs);
+  ASSERT_EQ(out.size(), 1U);
+  EXPECT_EQ(out[0].can_id, co::kCobSdoResponseBase + kNode);
+}
+
+TEST_F(FakeDriveTest, MalformedInjectionSendsBadFrames) {
+  write_ok(od::kProducerHeartbeatTime, 0, 2, 10);
+  enable_csp();
+  drain();
+  sut_.inject(tau::fake::SendMalformed{}, now_);
+  const std::vector<can_frame> out = cycle(0x000F, sut_.position_actual_counts());
+  const std::vector<can_frame> t1 = with_id(out, 0x180 + kNode);
+  ASSERT_EQ(t1.size(), 1U);
+  EXPECT_EQ(t1[0].len, 5);
+  EXPECT_EQ(with_id(out, (0x180 + kNode) | CAN_EFF_FLAG).size(), 1U);
+  EXPECT_EQ(with_id(out, (0x180 + kNode) | CAN_RTR_FLAG).size(), 1U);
+  const std::vector<can_frame> hb = with_id(advance(10 * kMs), 0x700 + kNode);
+  ASSERT_FALSE(hb.empty());
+  EXPECT_EQ(hb[0].len, 2);
+  co::Tpdo1 t{};
+  EXPECT_FALSE(co::decode(t1[0], t)) << "the master's codec must reject it";
+}
+
+TEST_F(FakeDriveTest, DropOutAndComeBackWithBootUp) {
+  write_ok(od::kProducerHeartbeatTime, 0, 2, 10);
+  enable_csp();
+  drain();
+  sut_.inject(tau::fake::DropOut{100}, now_);
+  EXPECT_FALSE(sut_.online());
+  can_frame req{};
+  co::encode(co::Sdo{kNode, co::SdoKind::kUploadRequest, od::kDeviceType, 0, 0, 0}, req);
+  EXPECT_TRUE(feed(req).empty());
+  EXPECT_TRUE(sync().empty());
+  EXPECT_TRUE(advance(99 * kMs).empty());
+  const std::vector<can_frame> out = advance(1 * kMs);
+  ASSERT_EQ(out.size(), 1U);
+  EXPECT_EQ(out[0].can_id, 0x700U + kNode);
+  EXPECT_EQ(out[0].data[0], 0x00);
+  EXPECT_TRUE(sut_.online());
+  EXPECT_EQ(sut_.nmt_state(), NmtState::kPreOperational);
+  EXPECT_EQ(sut_.power_state(), PowerState::kSwitchOnDisabled);
+  EXPECT_EQ(read(od::kProducerHeartbeatTime, 0).value, 0U) << "configuration lost";
+}
+
+TEST_F(FakeDriveTest, DropOutUntilCleared) {
+  EXPECT_EQ(sut_.counters().boot_ups, 1U);
+  sut_.inject(tau::fake::DropOut{0}, now_);
+  EXPECT_TRUE(advance(1000 * kMs).empty());
+  sut_.inject(tau::fake::ClearInjections{}, now_);
+  const std::vector<can_frame> out = drain();
+  ASSERT_EQ(out.size(), 1U);
+  EXPECT_EQ(out[0].data[0], 0x00);
+}
+
+// ---- real-time properties --------------------------------------------------------------------
+
+TEST_F(FakeDriveTest, CyclicPathDoesNotAllocate) {
+  write_ok(od::kProducerHeartbeatTime, 0, 2, 10);
+  enable_csp();
+  drain();
+  can_frame rx{};
+  can_frame sy{};
+  co::encode(co::Sync{}, sy);
+  can_frame out{};
+  std::size_t sent = 0;
+  std::int32_t target = sut_.position_actual_counts();
+  tau::test::AllocationCounter counter;
+  for (int i = 0; i < 1000; ++i) {
+    co::encode(co::Rpdo1{kNode, 0x000F, target += 10}, rx);
+    sut_.on_frame(rx, now_);
+    now_ += kMs;
+    sut_.on_tick(now_);
+    sut_.on_frame(sy, now_);
+    while (sut_.pop_tx(now_, out)) ++sent;
+    tau::fake::TargetRecord rec{};
+    while (sut_.pop_target_record(rec)) {
+    }
+  }
+  EXPECT_EQ(counter.count(), 0U);
+  EXPECT_GE(sent, 1100U);  // 1000 TPDO1 + 100 TPDO2 + 100 heartbeats
+}
+
+}  // namespace

@@ -1,0 +1,501 @@
+// The fake drive on a real vcan interface (through tools/vcan-run): the in-process DriveRunner and
+// the tau-fake-drive executable, spoken to with raw frames through the master's endpoint/codec.
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <functional>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "tau/can/socketcan.hpp"
+#include "tau/canopen/frames.hpp"
+#include "tau/canopen/objects.hpp"
+#include "tau/fake/runner.hpp"
+
+#ifndef TAU_FAKE_DRIVE_EXE
+#error "TAU_FAKE_DRIVE_EXE must name the tau-fake-drive binary"
+#endif
+
+namespace {
+
+// Where this runs (tools/vcan-run says: host, uml, qemu-kvm, qemu-tcg): every timing check
+// names it, and prints what it measured.
+const char* backend() {
+  const char* b = std::getenv("TAU_VCAN_BACKEND");
+  return b != nullptr ? b : "unknown";
+}
+
+namespace co = tau::canopen;
+namespace od = tau::canopen::od;
+using Clock = std::chrono::steady_clock;
+using std::chrono::milliseconds;
+
+std::string interface_name() {
+  const char* env = std::getenv("TAU_CAN_IFACE");
+  return env != nullptr ? env : "vcan0";
+}
+
+std::string temp_path(const std::string& name) {
+  const char* dir = std::getenv("TMPDIR");
+  return std::string(dir != nullptr ? dir : "/tmp") + "/tau-fake-" + std::to_string(::getpid()) +
+         "-" + name;
+}
+
+struct Received {
+  can_frame frame{};
+  Clock::time_point at{};
+  std::int64_t kernel_ns = 0;  ///< kernel receive timestamp (CLOCK_REALTIME)
+};
+
+/// The test's side of the bus: a raw endpoint and helpers that act like a master.
+class TestMaster {
+ public:
+  TestMaster() : ep_(config()) {}
+
+  static tau::can::EndpointConfig config() {
+    tau::can::EndpointConfig c;
+    c.interface = interface_name();
+    c.error_mask = 0;
+    return c;
+  }
+
+  void send(const can_frame& f) { ASSERT_EQ(ep_.send(f), tau::can::TxStatus::kSent); }
+
+  /// Next frame matching `pred` within `timeout`; other frames are kept in `seen`.
+  std::optional<Received> wait_for(const std::function<bool(const can_frame&)>& pred,
+                                   milliseconds timeout) {
+    const Clock::time_point end = Clock::now() + timeout;
+    for (;;) {
+      tau::can::RxFrame rx{};
+      while (ep_.receive(rx) == tau::can::RxStatus::kData) {
+        Received r{rx.frame, Clock::now(), rx.timestamp_ns};
+        seen.push_back(r);
+        if (pred(rx.frame)) return r;
+      }
+      const auto left = std::chrono::duration_cast<milliseconds>(end - Clock::now()).count();
+      if (left <= 0) return std::nullopt;
+      ep_.wait_readable(static_cast<int>(std::min<long long>(left, 50)));
+    }
+  }
+  std::optional<Received> wait_for_id(canid_t id, milliseconds timeout = milliseconds(1000)) {
+    return wait_for([id](const can_frame& f) { return f.can_id == id; }, timeout);
+  }
+  /// Every frame within `duration`.
+  std::vector<Received> collect(milliseconds duration) {
+    std::vector<Received> out;
+    const Clock::time_point end = Clock::now() + duration;
+    while (Clock::now() < end) {
+      tau::can::RxFrame rx{};
+      while (ep_.receive(rx) == tau::can::RxStatus::kData)
+        out.push_back({rx.frame, Clock::now(), rx.timestamp_ns});
+      ep_.wait_readable(5);
+    }
+    return out;
+  }
+
+  co::Sdo sdo(std::uint8_t node, co::SdoKind kind, std::uint16_t index, std::uint8_t sub,
+              std::uint8_t size = 0, std::uint32_t value = 0) {
+    can_frame f{};
+    co::encode(co::Sdo{node, kind, index, sub, size, value}, f);
+    send(f);
+    const std::optional<Received> r = wait_for_id(co::kCobSdoResponseBase + node);
+    co::Sdo resp{};
+    EXPECT_TRUE(r.has_value()) << "no SDO response from node " << int(node) << " for 0x" << std::hex
+                               << index;
+    if (r) {
+      EXPECT_TRUE(co::decode(r->frame, resp));
+    }
+    return resp;
+  }
+  co::Sdo read(std::uint8_t node, std::uint16_t index, std::uint8_t sub) {
+    return sdo(node, co::SdoKind::kUploadRequest, index, sub);
+  }
+  void write(std::uint8_t node, std::uint16_t index, std::uint8_t sub, std::uint8_t size,
+             std::uint32_t value) {
+    const co::Sdo r = sdo(node, co::SdoKind::kDownloadRequest, index, sub, size, value);
+    EXPECT_EQ(r.kind, co::SdoKind::kDownloadResponse)
+        << std::hex << "write 0x" << index << " abort 0x" << r.value;
+  }
+  void nmt(co::NmtCommand cmd, std::uint8_t node) {
+    can_frame f{};
+    co::encode(co::Nmt{cmd, node}, f);
+    send(f);
+  }
+  void sync() {
+    can_frame f{};
+    co::encode(co::Sync{}, f);
+    send(f);
+  }
+  void rpdo(std::uint8_t node, std::uint16_t cw, std::int32_t target) {
+    can_frame f{};
+    co::encode(co::Rpdo1{node, cw, target}, f);
+    send(f);
+  }
+  /// RPDO then SYNC, returns node's TPDO1 answering that SYNC.
+  std::optional<co::Tpdo1> cycle(std::uint8_t node, std::uint16_t cw, std::int32_t target) {
+    rpdo(node, cw, target);
+    sync();
+    const std::optional<Received> r = wait_for_id(co::kCobTpdo1Base + node, milliseconds(500));
+    if (!r) return std::nullopt;
+    co::Tpdo1 t{};
+    if (!co::decode(r->frame, t)) return std::nullopt;
+    return t;
+  }
+
+  std::vector<Received> seen;
+
+ private:
+  tau::can::Endpoint ep_;
+};
+
+bool is_bootup(const can_frame& f, std::uint8_t node) {
+  return f.can_id == co::kCobHeartbeatBase + node && f.len == 1 && f.data[0] == 0x00;
+}
+
+class FakeDriveVcan : public ::testing::Test {
+ protected:
+  void start(tau::fake::RunnerOptions options = {}) {
+    sut_.emplace(interface_name(), std::vector<std::uint8_t>{1, 2, 3}, options);
+    sut_->start();
+    for (std::uint8_t n = 1; n <= 3; ++n) {
+      ASSERT_TRUE(
+          master_.wait_for([n](const can_frame& f) { return is_bootup(f, n); }, milliseconds(2000)))
+          << "no boot-up from node " << int(n);
+    }
+  }
+  void TearDown() override {
+    if (sut_) sut_->stop();
+  }
+
+  TestMaster master_;
+  std::optional<tau::fake::DriveRunner> sut_;
+};
+
+TEST_F(FakeDriveVcan, BootUpOfEveryNodeOnStart) {
+  start();
+  EXPECT_EQ(sut_->snapshot(2).nmt, tau::fake::NmtState::kPreOperational);
+}
+
+TEST_F(FakeDriveVcan, SdoReadsDeviceTypeAndIdentity) {
+  start();
+  for (std::uint8_t n = 1; n <= 3; ++n) {
+    const co::Sdo r = master_.read(n, od::kDeviceType, 0);
+    EXPECT_EQ(r.kind, co::SdoKind::kUploadResponse);
+    EXPECT_EQ(r.node, n);
+    EXPECT_EQ(r.value, od::kDeviceTypeCia402Servo);
+  }
+  const tau::fake::Identity id{};
+  EXPECT_EQ(master_.read(2, od::kIdentity, 1).value, id.vendor_id);
+  EXPECT_EQ(master_.read(2, od::kIdentity, 2).value, id.product_code);
+  EXPECT_EQ(master_.read(2, od::kIdentity, 3).value, id.revision);
+  EXPECT_EQ(master_.read(2, od::kIdentity, 4).value, 1002U);
+}
+
+TEST_F(FakeDriveVcan, UnknownObjectIsAbortedWith06020000) {
+  start();
+  const co::Sdo r = master_.read(1, 0x2345, 0);
+  EXPECT_EQ(r.kind, co::SdoKind::kAbortByServer);
+  EXPECT_EQ(r.index, 0x2345);
+  EXPECT_EQ(r.value, 0x06020000U);
+}
+
+TEST_F(FakeDriveVcan, NmtStartAndHeartbeatPeriod) {
+  start();
+  master_.write(1, od::kProducerHeartbeatTime, 0, 2, 50);
+  master_.nmt(co::NmtCommand::kStart, 1);
+  ASSERT_TRUE(master_.wait_for(
+      [](const can_frame& f) { return f.can_id == 0x701 && f.len == 1 && f.data[0] == 0x05; },
+      milliseconds(500)));
+  std::vector<std::int64_t> times;  // kernel timestamps: immune to this thread's scheduling
+  for (const Received& r : master_.collect(milliseconds(1000))) {
+    if (r.frame.can_id == 0x701) {
+      EXPECT_EQ(r.frame.data[0], 0x05) << "Operational";
+      EXPECT_NE(r.kernel_ns, 0);
+      times.push_back(r.kernel_ns);
+    }
+    EXPECT_NE(r.frame.can_id, 0x702U) << "node 2 has no heartbeat configured";
+  }
+  ASSERT_GE(times.size(), 17U);
+  ASSERT_LE(times.size(), 22U);
+  const double mean_ms =
+      static_cast<double>(times.back() - times.front()) * 1e-6 / double(times.size() - 1);
+  // Kernel receive stamps averaged over a second: a late wake-up of the producer shifts one
+  // stamp, not the mean, so the bound holds in an emulated guest too (the mean is printed).
+  std::printf("heartbeat 50 ms: mean %.3f ms over %zu frames (backend %s)\n", mean_ms, times.size(), backend());
+  EXPECT_NEAR(mean_ms, 50.0, 5.0) << "backend " << backend();
+  EXPECT_EQ(sut_->snapshot(1).nmt, tau::fake::NmtState::kOperational);
+  EXPECT_EQ(sut_->snapshot(2).nmt, tau::fake::NmtState::kPreOperational);
+}
+
+TEST_F(FakeDriveVcan, EnableAndFollowATargetWithTheTargetLog) {
+  tau::fake::RunnerOptions options;
+  options.target_log_path = temp_path("targets.csv");
+  options.initial_positions_counts = {-1000, 0, 250'000};
+  start(options);
+  EXPECT_EQ(static_cast<std::int32_t>(master_.read(1, od::kPositionActual, 0).value), -1000);
+  EXPECT_EQ(static_cast<std::int32_t>(master_.read(3, od::kPositionActual, 0).value), 250'000);
+  master_.write(3, od::kModesOfOperation, 0, 1, 8);
+  EXPECT_EQ(master_.read(3, od::kModesOfOperationDisplay, 0).value, 8U);
+  master_.nmt(co::NmtCommand::kStart, 3);
+  std::this_thread::sleep_for(milliseconds(20));
+  std::int32_t target = 250'000;  // seeded with the actual position: no jump at enable
+  std::optional<co::Tpdo1> t = master_.cycle(3, 0x0006, target);
+  ASSERT_TRUE(t);
+  EXPECT_EQ(t->position_actual, 250'000);
+  t = master_.cycle(3, 0x0007, target);
+  ASSERT_TRUE(t);
+  EXPECT_EQ(t->statusword & 0x6F, 0x23);
+  t = master_.cycle(3, 0x000F, target);
+  ASSERT_TRUE(t);
+  EXPECT_EQ(t->statusword, 0x1237);
+  for (int i = 0; i < 100; ++i) {
+    target += 100;
+    t = master_.cycle(3, 0x000F, target);
+    ASSERT_TRUE(t);
+    std::this_thread::sleep_for(milliseconds(2));
+  }
+  EXPECT_EQ(t->statusword & 0x3000, 0x1000) << "following, no following error";
+  EXPECT_GT(t->position_actual, 250'000 + 5'000);
+  EXPECT_LT(t->position_actual, target);
+  const std::vector<tau::fake::TargetRecord> log = sut_->targets(3);
+  ASSERT_EQ(log.size(), 103U);
+  for (std::size_t i = 1; i < log.size(); ++i)
+    EXPECT_EQ(log[i].sync_count, log[i - 1].sync_count + 1);
+  EXPECT_EQ(log.back().target_counts, target);
+  sut_->stop();
+  std::ifstream csv(options.target_log_path);
+  std::string header;
+  std::getline(csv, header);
+  EXPECT_EQ(header, "node,sync_count,sync_counter,rx_time_ns,controlword,target_counts,superseded");
+  int rows = 0;
+  std::string line;
+  std::string last;
+  while (std::getline(csv, line)) {
+    ++rows;
+    last = line;
+  }
+  EXPECT_EQ(rows, 103);
+  std::stringstream expected_tail;
+  expected_tail << ",0x000F," << target << ",0";
+  EXPECT_NE(last.find(expected_tail.str()), std::string::npos) << last;
+  std::remove(options.target_log_path.c_str());
+}
+
+TEST_F(FakeDriveVcan, ControlSocketInjectsAFault) {
+  tau::fake::RunnerOptions options;
+  options.control_socket_path = temp_path("ctl");
+  start(options);
+  const int fd = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  ASSERT_GE(fd, 0);
+  sockaddr_un me{};
+  me.sun_family = AF_UNIX;
+  const std::string my_path = temp_path("client");
+  std::snprintf(me.sun_path, sizeof me.sun_path, "%s", my_path.c_str());
+  ::unlink(my_path.c_str());
+  ASSERT_EQ(::bind(fd, reinterpret_cast<sockaddr*>(&me), sizeof me), 0) << std::strerror(errno);
+  sockaddr_un to{};
+  to.sun_family = AF_UNIX;
+  std::snprintf(to.sun_path, sizeof to.sun_path, "%s", options.control_socket_path.c_str());
+  auto ask = [&](const std::string& cmd) {
+    EXPECT_EQ(::sendto(fd, cmd.data(), cmd.size(), 0, reinterpret_cast<sockaddr*>(&to), sizeof to),
+              static_cast<ssize_t>(cmd.size()));
+    timeval tv{2, 0};
+    ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+    char buf[1024];
+    const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
+    return n > 0 ? std::string(buf, static_cast<std::size_t>(n)) : std::string("(no reply)");
+  };
+  EXPECT_EQ(ask("fault 2 0x2310").rfind("ok", 0), 0U);
+  const std::optional<Received> emcy = master_.wait_for_id(co::kCobEmcyBase + 2);
+  ASSERT_TRUE(emcy);
+  co::Emcy e{};
+  ASSERT_TRUE(co::decode(emcy->frame, e));
+  EXPECT_EQ(e.error_code, 0x2310);
+  EXPECT_NE(e.error_register & 0x02, 0) << "current bit for a 0x23xx code";
+  EXPECT_EQ(sut_->snapshot(2).power, tau::cia402::PowerState::kFault);
+  EXPECT_EQ(sut_->snapshot(1).power, tau::cia402::PowerState::kSwitchOnDisabled);
+  const std::string status = ask("status 2");
+  EXPECT_NE(status.find("node 2"), std::string::npos) << status;
+  EXPECT_NE(status.find("error=0x2310"), std::string::npos) << status;
+  EXPECT_EQ(ask("frobnicate 2").rfind("error: unknown command", 0), 0U);
+  EXPECT_EQ(ask("fault 9").rfind("error: node 9 is not simulated", 0), 0U);
+  // Drop out and come back: a new boot-up.
+  EXPECT_EQ(ask("dropout 1 200").rfind("ok", 0), 0U);
+  const Clock::time_point t0 = Clock::now();
+  ASSERT_TRUE(
+      master_.wait_for([](const can_frame& f) { return is_bootup(f, 1); }, milliseconds(2000)));
+  EXPECT_GE(Clock::now() - t0, milliseconds(150));
+  ::close(fd);
+  ::unlink(my_path.c_str());
+}
+
+TEST_F(FakeDriveVcan, DelayNoHeartbeatAndMalformedThroughTheRunner) {
+  start();
+  // Delay: the SDO answer leaves 100 ms late.
+  EXPECT_EQ(sut_->command("delay 1 100").rfind("ok", 0), 0U);
+  can_frame req{};
+  co::encode(co::Sdo{1, co::SdoKind::kUploadRequest, od::kDeviceType, 0, 0, 0}, req);
+  const Clock::time_point t0 = Clock::now();
+  master_.send(req);
+  const std::optional<Received> late =
+      master_.wait_for_id(co::kCobSdoResponseBase + 1, milliseconds(2000));
+  ASSERT_TRUE(late);
+  EXPECT_GE(late->at - t0, milliseconds(95));
+  sut_->inject(1, tau::fake::ClearInjections{});
+  // Heartbeat stop: node 2 at 20 ms goes quiet.
+  master_.write(2, od::kProducerHeartbeatTime, 0, 2, 20);
+  auto count_hb = [](const std::vector<Received>& frames, canid_t id) {
+    return std::count_if(frames.begin(), frames.end(),
+                         [id](const Received& r) { return r.frame.can_id == id; });
+  };
+  EXPECT_GE(count_hb(master_.collect(milliseconds(300)), 0x702), 10);
+  sut_->inject(2, tau::fake::StopHeartbeat{});
+  // Frames already on their way may still arrive (late in a slow guest): wait for a quiet
+  // spell of five periods, then nothing more may come.
+  bool quiet = false;
+  for (int i = 0; i < 20 && !quiet; ++i) quiet = count_hb(master_.collect(milliseconds(100)), 0x702) == 0;
+  ASSERT_TRUE(quiet) << "node 2 kept sending heartbeats for 2 s after StopHeartbeat";
+  EXPECT_EQ(count_hb(master_.collect(milliseconds(300)), 0x702), 0);
+  // Malformed: a 2-byte heartbeat is what the master's codec must reject.
+  sut_->inject(2, tau::fake::ClearInjections{});
+  sut_->inject(2, tau::fake::SendMalformed{});
+  // (a good heartbeat may still slip out between the two injections)
+  const std::optional<Received> bad = master_.wait_for(
+      [](const can_frame& f) { return f.can_id == 0x702 && f.len != 1; }, milliseconds(500));
+  ASSERT_TRUE(bad);
+  EXPECT_EQ(bad->frame.len, 2);
+  co::Heartbeat hb{};
+  EXPECT_FALSE(co::decode(bad->frame, hb));
+}
+
+// ---- the executable --------------------------------------------------------------------------
+
+struct ChildResult {
+  int status = -1;
+  std::string out;
+  std::string err;
+};
+
+/// Runs the executable; `while_running` is called with its pid after `settle`.
+ChildResult run_fake_drive(const std::vector<std::string>& args,
+                           const std::function<void(pid_t)>& while_running = nullptr) {
+  int out_pipe[2];
+  int err_pipe[2];
+  if (::pipe2(out_pipe, O_CLOEXEC) != 0 || ::pipe2(err_pipe, O_CLOEXEC) != 0) return {};
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    ::dup2(out_pipe[1], 1);
+    ::dup2(err_pipe[1], 2);
+    std::vector<char*> argv;
+    std::string exe = TAU_FAKE_DRIVE_EXE;
+    argv.push_back(exe.data());
+    std::vector<std::string> copy = args;
+    for (std::string& a : copy) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    ::execv(exe.c_str(), argv.data());
+    ::_exit(127);
+  }
+  ::close(out_pipe[1]);
+  ::close(err_pipe[1]);
+  if (while_running) while_running(pid);
+  ChildResult r;
+  auto slurp = [](int fd) {
+    std::string s;
+    char buf[4096];
+    ssize_t n;
+    while ((n = ::read(fd, buf, sizeof buf)) > 0) s.append(buf, static_cast<std::size_t>(n));
+    ::close(fd);
+    return s;
+  };
+  r.out = slurp(out_pipe[0]);
+  r.err = slurp(err_pipe[0]);
+  ::waitpid(pid, &r.status, 0);
+  return r;
+}
+
+TEST(FakeDriveExecutable, HelpExitsZeroAndListsTheControlCommands) {
+  const ChildResult r = run_fake_drive({"--help"});
+  ASSERT_TRUE(WIFEXITED(r.status));
+  EXPECT_EQ(WEXITSTATUS(r.status), 0);
+  EXPECT_NE(r.out.find("usage: tau-fake-drive --interface IFACE --nodes LIST"), std::string::npos);
+  for (const char* cmd : {"fault NODE", "no-heartbeat", "silence", "ignore-target", "delay NODE MS",
+                          "malformed", "dropout NODE", "clear NODE"}) {
+    EXPECT_NE(r.out.find(cmd), std::string::npos) << cmd;
+  }
+}
+
+TEST(FakeDriveExecutable, BadOptionsFailWithOneClearLine) {
+  struct Case {
+    std::vector<std::string> args;
+    std::string message;
+  };
+  const std::vector<Case> cases = {
+      {{"--nodes", "1"}, "missing --interface"},
+      {{"--interface", interface_name()}, "missing --nodes"},
+      {{"--interface", interface_name(), "--nodes", "0"},
+       "--nodes: '0' is not an integer in 1..127"},
+      {{"--interface", interface_name(), "--nodes", "1,128"},
+       "--nodes: '128' is not an integer in 1..127"},
+      {{"--interface", interface_name(), "--nodes", "1", "--frobnicate"},
+       "unknown option '--frobnicate'"},
+      {{"--interface", interface_name(), "--nodes", "1", "--inject", "fault 1 0x1FFFF"},
+       "bad EMCY code"},
+      {{"--interface", "nosuchcan9", "--nodes", "1"}, "nosuchcan9"},
+  };
+  for (const Case& c : cases) {
+    const ChildResult r = run_fake_drive(c.args);
+    ASSERT_TRUE(WIFEXITED(r.status)) << c.message;
+    EXPECT_NE(WEXITSTATUS(r.status), 0) << c.message;
+    EXPECT_NE(r.err.find(c.message), std::string::npos) << "stderr: " << r.err;
+    EXPECT_EQ(r.err.find("tau-fake-drive: "), 0U) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  }
+}
+
+TEST(FakeDriveExecutable, RunsOnVcanAndStopsCleanlyOnSigterm) {
+  TestMaster master;
+  std::vector<Received> frames;
+  const ChildResult r =
+      run_fake_drive({"--interface", interface_name(), "--nodes", "4,5", "--heartbeat-ms", "100",
+                      "--inject", "@0.3 fault 5 0x7300"},
+                     [&](pid_t pid) {
+                       ASSERT_TRUE(master.wait_for(
+                           [](const can_frame& f) { return is_bootup(f, 4); }, milliseconds(3000)));
+                       const co::Sdo id = master.read(5, od::kDeviceType, 0);
+                       EXPECT_EQ(id.value, od::kDeviceTypeCia402Servo);
+                       frames = master.collect(milliseconds(600));
+                       ::kill(pid, SIGTERM);
+                     });
+  ASSERT_TRUE(WIFEXITED(r.status)) << r.err;
+  EXPECT_EQ(WEXITSTATUS(r.status), 0) << r.err;
+  EXPECT_NE(r.err.find("stopped"), std::string::npos) << r.err;
+  std::vector<std::int64_t> heartbeats4;  // kernel timestamps
+  bool emcy5 = false;
+  for (const Received& f : frames) {
+    if (f.frame.can_id == 0x704 && f.frame.data[0] == 0x7F) heartbeats4.push_back(f.kernel_ns);
+    co::Emcy e{};
+    if (f.frame.can_id == 0x085 && co::decode(f.frame, e) && e.error_code == 0x7300) emcy5 = true;
+  }
+  ASSERT_GE(heartbeats4.size(), 4U);
+  const double mean_ms = static_cast<double>(heartbeats4.back() - heartbeats4.front()) * 1e-6 /
+                         double(heartbeats4.size() - 1);
+  std::printf("heartbeat 100 ms: mean %.3f ms (backend %s)\n", mean_ms, backend());
+  EXPECT_NEAR(mean_ms, 100.0, 15.0) << "--heartbeat-ms 100, backend " << backend();
+  EXPECT_TRUE(emcy5) << "the scheduled --inject fault was not seen";
+}
+
+}  // namespace
