@@ -262,12 +262,13 @@ std::vector<double> compensated_errors(const kin::Geometry& model, const kin::Ge
   std::vector<double> out;
   out.reserve(targets.size());
   for (const kin::Vec3& x : targets) {
-    kin::Vec3 theta;
-    const kin::Status st = comp::exact_ik(model, x, theta);
-    if (st != kin::Status::kOk) {
-      throw std::runtime_error("inverse of the model failed: " + std::string(kin::to_string(st)));
+    // The joint limits are not the question here: the model's inverse is commanded as is.
+    const kin::FullIkResult inv = kin::full_ik(model, x, {.start = kin::IkStart::kTcpOffsetPose});
+    if (inv.status != kin::Status::kOk && inv.status != kin::Status::kOutsideJointLimits) {
+      throw std::runtime_error("inverse of the model failed: " +
+                               std::string(kin::to_string(inv.status)));
     }
-    const kin::FullFkResult fk = kin::full_fk(real, theta);
+    const kin::FullFkResult fk = kin::full_fk(real, inv.theta_rad);
     if (fk.status != kin::Status::kOk) {
       throw std::runtime_error("forward kinematics of the real robot failed: " +
                                std::string(kin::to_string(fk.status)));

@@ -49,22 +49,6 @@ GridSpec grid_for(const kin::Geometry& geometry, double spacing_m) {
   return s;
 }
 
-kin::Status exact_ik(const kin::Geometry& geometry, const kin::Vec3& tcp_m,
-                     kin::Vec3& theta_rad) noexcept {
-  const kin::IkResult nominal = kin::nominal_ik(geometry, tcp_m);
-  if (nominal.status != kin::Status::kOk && nominal.status != kin::Status::kOutsideJointLimits) {
-    return nominal.status;
-  }
-  kin::Pose start = kin::Pose::Zero();
-  const kin::Vec3 t(geometry.nominal(kin::tcp_index(0)), geometry.nominal(kin::tcp_index(1)),
-                    geometry.nominal(kin::tcp_index(2)));
-  start.head<3>() = tcp_m - kin::plate_rotation(nominal.theta_rad(0), start) * t;
-  const kin::FullIkResult real = kin::full_ik(geometry.actual(), tcp_m, nominal.theta_rad, start);
-  if (real.status != kin::Status::kOk) return real.status;
-  for (int i = 0; i < 3; ++i) theta_rad(i) = kin::wrap_angle(real.theta_rad(i));
-  return kin::Status::kOk;
-}
-
 kin::Vec3 exact_correction(const kin::Geometry& geometry, const kin::Vec3& tcp_m) {
   const kin::IkResult nominal = kin::nominal_ik(geometry, tcp_m);
   if (nominal.status != kin::Status::kOk && nominal.status != kin::Status::kOutsideJointLimits) {
@@ -73,13 +57,13 @@ kin::Vec3 exact_correction(const kin::Geometry& geometry, const kin::Vec3& tcp_m
   }
   // Table nodes just outside the workspace may break the joint limits; the correction is still
   // well defined there and needed for the interpolation stencil.
-  kin::Vec3 theta;
-  const kin::Status st = exact_ik(geometry, tcp_m, theta);
-  if (st != kin::Status::kOk) {
+  const kin::FullIkResult real =
+      kin::full_ik(geometry, tcp_m, {.start = kin::IkStart::kTcpOffsetPose});
+  if (real.status != kin::Status::kOk && real.status != kin::Status::kOutsideJointLimits) {
     throw std::runtime_error("full-model inverse failed at " + point(tcp_m) + ": " +
-                             kin::to_string(st));
+                             kin::to_string(real.status));
   }
-  kin::Vec3 d = theta - nominal.theta_rad;
+  kin::Vec3 d = real.theta_rad - nominal.theta_rad;
   for (int i = 0; i < 3; ++i) d(i) = kin::wrap_angle(d(i));
   return d;
 }

@@ -473,9 +473,15 @@ FullIkResult full_ik(const Geometry& geometry, const Vec3& tcp_m,
     result.status = ik.status;
     return result;
   }
-  Pose start;
-  result.status = nominal_pose(geometry, ik.theta_rad, start);
-  if (result.status != Status::kOk) return result;
+  Pose start = Pose::Zero();
+  if (options.start == IkStart::kTcpOffsetPose) {
+    const Vec3 t(geometry.nominal(tcp_index(0)), geometry.nominal(tcp_index(1)),
+                 geometry.nominal(tcp_index(2)));
+    start.head<3>() = tcp_m - plate_rotation(ik.theta_rad(0), start) * t;
+  } else {
+    result.status = nominal_pose(geometry, ik.theta_rad, start);
+    if (result.status != Status::kOk) return result;
+  }
   result = full_ik(geometry.actual(), tcp_m, ik.theta_rad, start, options);
   if (result.status == Status::kOk) {
     result.theta_rad = Vec3(wrap_angle(result.theta_rad[0]), wrap_angle(result.theta_rad[1]),

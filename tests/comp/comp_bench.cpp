@@ -109,13 +109,13 @@ void BM_NominalIk(benchmark::State& state) {
 }
 BENCHMARK(BM_NominalIk);
 
-// The exact alternative the table replaces: Newton on theta over the full-model FK.
+// The exact alternative the table replaces: Newton on theta over the full-model FK, started
+// like the table's builder (kin::IkStart::kTcpOffsetPose; formerly comp::exact_ik).
 void BM_ExactFullModelIk(benchmark::State& state) {
   const kin::Geometry& g = real_robot();
-  kin::Vec3 theta;
+  const kin::InverseOptions start{.start = kin::IkStart::kTcpOffsetPose};
   over_points(state, targets(), [&](const kin::Vec3& x) {
-    benchmark::DoNotOptimize(comp::exact_ik(g, x, theta));
-    benchmark::DoNotOptimize(theta);
+    benchmark::DoNotOptimize(kin::full_ik(g, x, start));
   });
 }
 BENCHMARK(BM_ExactFullModelIk);

@@ -50,11 +50,14 @@ double tcp_error(const kin::Geometry& real, const kin::Vec3& theta, const kin::V
   return (fk.tcp_m - target).norm();
 }
 
+const kin::InverseOptions kTcpOffsetStart{.start = kin::IkStart::kTcpOffsetPose};
+
 TEST(Compensation, ExactInverseAgreesWithTheKinematicsAndSolvesTheFullModel) {
   const kin::Geometry real = real_robot();
   for (const kin::Vec3& x : calib::random_workspace_points(real, 200, 1)) {
-    kin::Vec3 theta;
-    ASSERT_EQ(comp::exact_ik(real, x, theta), kin::Status::kOk);
+    const kin::FullIkResult sut = kin::full_ik(real, x, kTcpOffsetStart);
+    ASSERT_EQ(sut.status, kin::Status::kOk);
+    const kin::Vec3 theta = sut.theta_rad;
     EXPECT_LT(tcp_error(real, theta, x), 1e-12);
     const kin::FullIkResult ref = kin::full_ik(real, x);
     ASSERT_EQ(ref.status, kin::Status::kOk);
@@ -63,8 +66,11 @@ TEST(Compensation, ExactInverseAgreesWithTheKinematicsAndSolvesTheFullModel) {
   // Just above the workspace (a table's ghost nodes) the closed-form FK picks the mirror
   // assembly; the exact inverse still finds the real one.
   const kin::Vec3 above = kin::Workspace::to_cartesian(1.46, -2.62, 0.22);
-  kin::Vec3 theta;
-  ASSERT_EQ(comp::exact_ik(real, above, theta), kin::Status::kOk);
+  EXPECT_NE(kin::full_ik(real, above).status, kin::Status::kOk);
+  const kin::FullIkResult sut = kin::full_ik(real, above, kTcpOffsetStart);
+  ASSERT_TRUE(sut.status == kin::Status::kOk || sut.status == kin::Status::kOutsideJointLimits)
+      << kin::to_string(sut.status);
+  const kin::Vec3 theta = sut.theta_rad;
   const kin::Vec3 t(real.nominal(kin::tcp_index(0)), real.nominal(kin::tcp_index(1)),
                     real.nominal(kin::tcp_index(2)));
   kin::Pose start = kin::Pose::Zero();

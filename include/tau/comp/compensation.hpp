@@ -37,16 +37,9 @@ enum class CompStatus : std::uint8_t {
 /// kRadialSpacingRatio·spacing_m along the radius, kHeightSpacingRatio·spacing_m in z.
 [[nodiscard]] GridSpec grid_for(const kin::Geometry& geometry, double spacing_m = kDefaultSpacingM);
 
-/// Exact full-model inverse of the real robot (geometry.actual()) [rad]: Newton on theta
-/// (kin::full_ik) started from the nominal IK and the nominal plate pose p = x − Rz(θ1)·t that
-/// belongs to it. Unlike kin::full_ik(Geometry, ...) it does not start from the closed-form FK,
-/// whose lower-z assembly choice flips just above the workspace (z ≳ 0.21 m at tau-ref-1), so it
-/// also serves the table's ghost nodes. Real-time safe; does not check joint limits.
-[[nodiscard]] kin::Status exact_ik(const kin::Geometry& geometry, const kin::Vec3& tcp_m,
-                                   kin::Vec3& theta_rad) noexcept;
-
-/// Exact correction at one TCP [m, world]: full-model inverse of geometry.actual() minus the
-/// nominal IK of the design [rad]. Throws std::runtime_error naming the point when either fails.
+/// Exact correction at one TCP [m, world]: full-model inverse of geometry.actual()
+/// (kin::full_ik started at kin::IkStart::kTcpOffsetPose, joint limits not enforced, so it also
+/// serves the table's ghost nodes) minus the nominal IK of the design [rad]. Throws std::runtime_error naming the point when either fails.
 [[nodiscard]] kin::Vec3 exact_correction(const kin::Geometry& geometry, const kin::Vec3& tcp_m);
 
 /// The paper's first-order correction dθ = −J_θ⁻¹·J_tcp,g·dε at the nominal design and pose

@@ -6,6 +6,8 @@
 // Every function here is real-time safe: noexcept, no allocation, fixed-size Eigen types.
 // Functions taking `g` evaluate at arbitrary parameters (e.g. geometry.actual(), or g0 + an
 // estimate during identification); those taking a Geometry use geometry.actual() unless noted.
+#include <cstdint>
+
 #include "tau/kin/geometry.hpp"
 #include "tau/kin/types.hpp"
 
@@ -81,14 +83,30 @@ struct FullIkResult {
   Status status = Status::kInvalidInput;  ///< kOk, or the failing step's status; kOutsideJointLimits if the solution breaks the limits
 };
 
+/// Where the Geometry overload of full_ik starts the inner full FK. Both start theta at the
+/// nominal IK of the design; they differ in the start plate pose.
+enum class IkStart : std::uint8_t {
+  /// The nominal closed-form FK at the nominal joints (the geometry's assembly mode). Its
+  /// lower-z choice flips to the mirror assembly just above the workspace (z ≳ 0.21 m at
+  /// tau-ref-1), where the inverse then fails.
+  kClosedFormPose,
+  /// The plate pose p = x − Rz(θ1)·t (angles zero, t the design's TCP offset) that belongs to
+  /// the nominal joints. Also solves just above the workspace (a compensation table's ghost
+  /// nodes); used by the table and by calibration.
+  kTcpOffsetPose,
+};
+
 struct InverseOptions {
   int max_iterations = 20;
   double tolerance_m = 1e-13;  ///< converged when |TCP − target| ≤ this [m]
-  NewtonOptions fk;            ///< for the inner full FK
+  NewtonOptions fk = {};       ///< for the inner full FK
+  IkStart start = IkStart::kClosedFormPose;  ///< start pose (Geometry overload only)
 };
 
 /// Exact inverse of the real robot (geometry.actual()): Newton on theta, theta ← theta −
-/// J_theta⁻¹ (TCP(theta) − target), started from the nominal IK of the design.
+/// J_theta⁻¹ (TCP(theta) − target), started from the nominal IK of the design and the plate
+/// pose chosen by options.start. On success theta_rad is wrapped to (−π, π] and the status is
+/// kOutsideJointLimits (theta_rad filled) when the solution breaks the geometry's limits.
 [[nodiscard]] FullIkResult full_ik(const Geometry& geometry, const Vec3& tcp_m,
                                    const InverseOptions& options = {}) noexcept;
 /// Same at parameters g from a given start theta and start pose (warm start, e.g. a neighbour
