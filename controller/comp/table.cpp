@@ -1,6 +1,7 @@
 #include "tau/comp/table.hpp"
 
 #include "tau/kin/fast_atan2.hpp"
+#include "tau/kin/hash.hpp"
 
 #include <atomic>
 #include <numbers>
@@ -107,16 +108,6 @@ std::string fmt_hash(std::uint64_t h) {
 }
 
 }  // namespace
-
-std::uint64_t fnv1a64(const void* data, std::size_t size, std::uint64_t seed) noexcept {
-  const auto* p = static_cast<const unsigned char*>(data);
-  std::uint64_t h = seed;
-  for (std::size_t i = 0; i < size; ++i) {
-    h ^= p[i];
-    h *= 0x100000001b3ULL;
-  }
-  return h;
-}
 
 void Table::make_axes(const GridSpec& s, GridAxis& r, GridAxis& phi, GridAxis& z) {
   const bool finite = std::isfinite(s.r_min_m) && std::isfinite(s.r_max_m) &&
@@ -311,7 +302,7 @@ void Table::save(const std::string& path) const {
   w.put(kValueFloat32);
   w.put(static_cast<std::uint64_t>(payload_bytes()));
   w.put_raw(nodes_.data(), payload_bytes());
-  const std::uint64_t sum = fnv1a64(w.bytes().data(), w.bytes().size());
+  const std::uint64_t sum = kin::fnv1a64(w.bytes().data(), w.bytes().size());
   w.put(sum);
 
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
@@ -378,7 +369,7 @@ Table Table::load(const std::string& path) {
   }
   std::uint64_t stored_sum = 0;
   std::memcpy(&stored_sum, bytes.data() + kHeaderBytes + payload, sizeof stored_sum);
-  if (fnv1a64(bytes.data(), kHeaderBytes + payload) != stored_sum) {
+  if (kin::fnv1a64(bytes.data(), kHeaderBytes + payload) != stored_sum) {
     throw std::runtime_error(path + ": checksum mismatch, the file is corrupt" + rebuild);
   }
   // The checksum holds: the header is what we wrote, but check it is one we can use.

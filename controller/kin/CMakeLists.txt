@@ -11,6 +11,7 @@ configure_file(reference_geometry.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/reference_g
 
 add_library(tau_kin STATIC
   params.cpp
+  hash.cpp
   geometry.cpp
   geometry_toml.cpp
   nominal.cpp

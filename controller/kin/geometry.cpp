@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "geometry_check.hpp"
+#include "tau/kin/hash.hpp"
 #include "tau/kin/nominal.hpp"
 #include "tau/kin/params.hpp"
 
@@ -203,14 +204,8 @@ void validate(const Geometry& geometry) {
 }
 
 std::uint64_t geometry_hash(const Geometry& geometry) noexcept {
-  std::uint64_t h = 14695981039346656037ULL;
-  auto mix_bytes = [&h](const void* data, std::size_t n) {
-    const auto* bytes = static_cast<const unsigned char*>(data);
-    for (std::size_t i = 0; i < n; ++i) {
-      h ^= bytes[i];
-      h *= 1099511628211ULL;
-    }
-  };
+  std::uint64_t h = kFnv1a64Offset;
+  auto mix_bytes = [&h](const void* data, std::size_t n) { h = fnv1a64(data, n, h); };
   auto mix = [&](double v) {
     const double normalized = v + 0.0;  // -0.0 -> +0.0
     std::uint64_t bits = 0;

@@ -1,7 +1,7 @@
 # Tests of tau::kin and the tau-kin CLI.
 tau_add_unit_test(kin_test
   SOURCES params_test.cpp geometry_test.cpp nominal_test.cpp full_model_test.cpp
-          allocation_test.cpp fast_atan2_test.cpp
+          allocation_test.cpp fast_atan2_test.cpp hash_test.cpp
   LIBS tau::kin)
 target_compile_definitions(kin_test PRIVATE
   TAU_REF_TOML_PATH="${TAU_DATA_DIR_BUILD}/tau-ref-1.toml")

@@ -113,8 +113,4 @@ class Table {
   std::vector<float> nodes_;  // 3 per node
 };
 
-/// FNV-1a 64-bit hash of a byte range, continuing from `seed`.
-std::uint64_t fnv1a64(const void* data, std::size_t size,
-                      std::uint64_t seed = 0xcbf29ce484222325ULL) noexcept;
-
 }  // namespace tau::comp
