@@ -1,4 +1,4 @@
-add_library(tau_dds STATIC dds.cpp)
+add_library(tau_dds STATIC dds.cpp names.cpp)
 add_library(tau::dds ALIAS tau_dds)
 target_include_directories(tau_dds PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_link_libraries(tau_dds PUBLIC tau::idl CycloneDDS::ddsc)
