@@ -44,11 +44,6 @@ std::vector<kin::Vec3> latin_hypercube(const kin::Workspace& w, int count, std::
   return out;
 }
 
-std::string where(const Measurement& m, std::size_t index) {
-  if (m.line > 0) return "line " + std::to_string(m.line);
-  return "measurement " + std::to_string(index + 1);
-}
-
 }  // namespace
 
 std::vector<kin::Vec3> random_workspace_points(const kin::Geometry& geometry, int count,
@@ -170,8 +165,9 @@ Identification identify(const kin::Geometry& design, const std::vector<Measureme
   for (std::size_t k = 0; k < measurements.size(); ++k) {
     const kin::FullFkResult fk = kin::full_fk(model, measurements[k].theta_rad);
     if (fk.status != kin::Status::kOk) {
-      throw std::runtime_error(where(measurements[k], k) + ": the design cannot reach these joint angles (" +
-                               kin::to_string(fk.status) + ")");
+      throw MeasurementError(measurements[k], k,
+                             std::string("the design cannot reach these joint angles (") +
+                                 kin::to_string(fk.status) + ")");
     }
     start[k] = fk.pose;
     thetas[k] = measurements[k].theta_rad;

@@ -26,6 +26,22 @@ std::string_view trim(std::string_view s) {
 CsvError::CsvError(const std::string& source, int line, const std::string& problem)
     : std::runtime_error(source + ":" + std::to_string(line) + ": " + problem), line_(line) {}
 
+namespace {
+
+std::string location(const Measurement& m, std::size_t index) {
+  if (m.line > 0) return "line " + std::to_string(m.line);
+  return "measurement " + std::to_string(index + 1);
+}
+
+}  // namespace
+
+MeasurementError::MeasurementError(const Measurement& measurement, std::size_t index,
+                                   const std::string& problem)
+    : std::runtime_error(location(measurement, index) + ": " + problem),
+      line_(measurement.line),
+      index_(index),
+      problem_(problem) {}
+
 std::vector<Measurement> parse_measurements_csv(std::istream& in, const std::string& source) {
   std::vector<Measurement> rows;
   std::string text;

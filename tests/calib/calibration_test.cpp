@@ -258,8 +258,21 @@ TEST(CalibIdentify, ErrorsNameTheMeasurementLine) {
   try {
     (void)calib::identify(ref, rows);
     FAIL() << "accepted an impossible pose";
-  } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find("line 9:"), std::string::npos) << e.what();
+  } catch (const calib::MeasurementError& e) {
+    EXPECT_EQ(e.line(), 9);
+    EXPECT_EQ(e.index(), 7U);
+    EXPECT_EQ(e.problem().rfind("the design cannot reach these joint angles", 0), 0U) << e.problem();
+    EXPECT_EQ(std::string(e.what()), "line 9: " + e.problem());
+  }
+  // Not read from a file: named by its position.
+  auto unread = m;
+  for (auto& x : unread) x.line = 0;
+  try {
+    (void)calib::identify(ref, unread);
+    FAIL() << "accepted an impossible pose";
+  } catch (const calib::MeasurementError& e) {
+    EXPECT_EQ(e.line(), 0);
+    EXPECT_EQ(std::string(e.what()).rfind("measurement 8: ", 0), 0U) << e.what();
   }
 }
 

@@ -3,6 +3,7 @@
 // `theta1,theta2,theta3,x,y,z` (rad, m; world frame).
 #include <Eigen/Core>
 
+#include <cstddef>
 #include <iosfwd>
 #include <stdexcept>
 #include <string>
@@ -24,6 +25,26 @@ class CsvError : public std::runtime_error {
 
  private:
   int line_;
+};
+
+/// A measurement the model cannot use (e.g. joint angles the design cannot reach). It carries
+/// where the measurement came from, so a tool can name it as `FILE:LINE: problem` without
+/// taking the text apart; what() reads `line N: problem` (or `measurement K: problem` when the
+/// measurement was not read from a file).
+class MeasurementError : public std::runtime_error {
+ public:
+  MeasurementError(const Measurement& measurement, std::size_t index, const std::string& problem);
+  /// Line in the source file; 0 when not read from a file.
+  [[nodiscard]] int line() const noexcept { return line_; }
+  /// Position in the measurement list, 0-based.
+  [[nodiscard]] std::size_t index() const noexcept { return index_; }
+  /// What is wrong, without the location.
+  [[nodiscard]] const std::string& problem() const noexcept { return problem_; }
+
+ private:
+  int line_;
+  std::size_t index_;
+  std::string problem_;
 };
 
 /// Parses CSV from a stream; `source` names it in errors. Empty lines and lines starting with
