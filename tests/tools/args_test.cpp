@@ -143,9 +143,11 @@ TEST(CliParser, CommandsWithTheirOptionsAndArity) {
   EXPECT_TRUE(paper);
 
   EXPECT_EQ(error_of(sut, {"ik", "1", "2"}), "ik takes 3 arguments X Y Z, got 2");
+  sut.command("params", "", 0, "the parameters");
+  EXPECT_EQ(error_of(sut, {"params", "x"}), "params takes no arguments, got 1");
   EXPECT_EQ(error_of(sut, {"--paper", "ik", "1", "2", "3"}), "--paper is not an option of 'ik'");
-  EXPECT_EQ(error_of(sut, {"wobble"}), "unknown command 'wobble'; commands: ik, approx");
-  EXPECT_EQ(error_of(sut, {}), "missing command; commands: ik, approx");
+  EXPECT_EQ(error_of(sut, {"wobble"}), "unknown command 'wobble'; commands: ik, approx, params");
+  EXPECT_EQ(error_of(sut, {}), "missing command; commands: ik, approx, params");
 
   const Parsed help = sut.parse({"approx", "--help"});
   EXPECT_TRUE(help.help);

@@ -277,8 +277,13 @@ Parsed Parser::parse(const std::vector<std::string>& args) {
       c != nullptr && c->arity != kAnyArity &&
       static_cast<int>(out.positional.size()) != c->arity) {
     std::ostringstream m;
-    m << c->name << " takes " << c->arity << " argument" << (c->arity == 1 ? "" : "s")
-      << (c->arity != 0 ? " " + c->args : "") << ", got " << out.positional.size();
+    m << c->name << " takes ";
+    if (c->arity == 0) {
+      m << "no arguments";
+    } else {
+      m << c->arity << " argument" << (c->arity == 1 ? "" : "s") << " " << c->args;
+    }
+    m << ", got " << out.positional.size();
     throw UsageError(m.str());
   }
   for (const Given& g : values) g.option->apply_(g.value);
