@@ -1,4 +1,4 @@
 add_executable(tau-calib main.cpp)
-target_link_libraries(tau-calib PRIVATE tau::calib tau::comp tau::kin)
+target_link_libraries(tau-calib PRIVATE tau::calib tau::cli tau::comp tau::kin)
 tau_target_options(tau-calib)
 install(TARGETS tau-calib RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -11,7 +11,6 @@
 #include <iomanip>
 #include <iostream>
 #include <map>
-#include <set>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -19,6 +18,8 @@
 #include <vector>
 
 #include "tau/calib/calibration.hpp"
+#include "tau/calib/verify.hpp"
+#include "tau/cli/args.hpp"
 #include "tau/comp/compensation.hpp"
 #include "tau/kin/kinematics.hpp"
 
@@ -66,16 +67,13 @@ common options:
   --help                 this text
 )";
 
-class UsageError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
+using UsageError = cli::UsageError;
 
 // ---- command line -------------------------------------------------------------------------------
 
 struct Args {
   std::string command;
-  std::map<std::string, std::string> values;
+  std::map<std::string, std::string> values;  // option -> value, checked by each command
   std::vector<std::string> adds;
   bool json = false;
 
@@ -85,41 +83,17 @@ struct Args {
     return it == values.end() ? def : it->second;
   }
   [[nodiscard]] std::string required(const std::string& k) const {
-    if (!has(k)) throw UsageError(command + ": " + k + " is required (see tau-calib --help)");
+    if (!has(k)) throw UsageError(command + ": " + k + " is required");
     return values.at(k);
   }
 };
 
 double parse_double(const std::string& opt, const std::string& text) {
-  std::size_t used = 0;
-  double v = 0.0;
-  try {
-    v = std::stod(text, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used != text.size() || text.empty() || !std::isfinite(v)) {
-    throw UsageError(opt + ": '" + text + "' is not a number");
-  }
-  return v;
+  return cli::parse_number(opt, text);
 }
 
 long parse_int(const std::string& opt, const std::string& text, long min, long max) {
-  std::size_t used = 0;
-  long v = 0;
-  try {
-    v = std::stol(text, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used != text.size() || text.empty()) {
-    throw UsageError(opt + ": '" + text + "' is not an integer");
-  }
-  if (v < min || v > max) {
-    throw UsageError(opt + ": " + text + " is out of range [" + std::to_string(min) + ", " +
-                     std::to_string(max) + "]");
-  }
-  return v;
+  return static_cast<long>(cli::parse_integer(opt, text, min, max));
 }
 
 double positive(const std::string& opt, double v) {
@@ -127,58 +101,43 @@ double positive(const std::string& opt, double v) {
   return v;
 }
 
-Args parse_args(int argc, char** argv) {
-  static const std::map<std::string, std::set<std::string>> kOptions = {
-      {"analyze", {"--poses", "--seed", "--measure", "--condition-limit"}},
-      {"budget", {"--accuracy", "--poses", "--seed"}},
-      {"simulate", {"--poses", "--noise", "--seed", "--out"}},
-      {"identify", {"--measurements", "--out", "--max-condition"}},
-      {"table", {"--out", "--spacing", "--threads"}},
-      {"verify", {"--table", "--points", "--seed", "--plot"}},
+/// The options, each allowed with its commands; values are kept as text for the command.
+cli::Parser make_parser(Args& a) {
+  cli::Parser p("tau-calib");
+  p.set_help(kUsage);
+  p.command("analyze", "", 0, "identifiability")
+      .command("budget", "", 0, "error budget")
+      .command("simulate", "", 0, "synthetic tracker data")
+      .command("identify", "", 0, "identification")
+      .command("table", "", 0, "compensation table")
+      .command("verify", "", 0, "verification of a table");
+  const auto value = [&](const char* name, const char* value_name,
+                         std::vector<std::string> commands) {
+    cli::Option& o = p.option(name, value_name,
+                              [&a, name](std::string_view v) { a.values[name] = std::string(v); });
+    if (!commands.empty()) o.only_for(std::move(commands));
   };
-  static const std::set<std::string> kCommon = {"--geometry", "--random-errors", "--error-seed"};
-  Args a;
-  std::vector<std::string> words(argv + 1, argv + argc);
-  for (const std::string& w : words) {
-    if (w == "--help" || w == "-h") {
-      std::cout << kUsage;
-      std::exit(0);
-    }
-  }
-  if (words.empty()) throw UsageError("missing command (see tau-calib --help)");
-  a.command = words[0];
-  const auto opts = kOptions.find(a.command);
-  if (opts == kOptions.end()) {
-    throw UsageError("unknown command '" + a.command + "' (see tau-calib --help)");
-  }
-  for (std::size_t i = 1; i < words.size(); ++i) {
-    std::string key = words[i];
-    std::string value;
-    bool inline_value = false;
-    if (const auto eq = key.find('='); key.rfind("--", 0) == 0 && eq != std::string::npos &&
-                                       key.rfind("--add", 0) != 0) {
-      value = key.substr(eq + 1);
-      key = key.substr(0, eq);
-      inline_value = true;
-    }
-    if (key == "--json") {
-      a.json = true;
-      continue;
-    }
-    const bool known = key == "--add" || kCommon.count(key) || opts->second.count(key);
-    if (!known) throw UsageError(a.command + ": unknown option '" + key + "' (see tau-calib --help)");
-    if (!inline_value) {
-      if (i + 1 >= words.size()) throw UsageError(key + ": missing value");
-      value = words[++i];
-    }
-    if (key == "--add") {
-      a.adds.push_back(value);
-    } else {
-      if (a.values.count(key)) throw UsageError(key + ": given twice");
-      a.values[key] = value;
-    }
-  }
-  return a;
+  value("--geometry", "FILE", {});
+  value("--random-errors", "SIGMA", {});
+  value("--error-seed", "S", {});
+  p.option("--add", "NAME=DELTA", [&a](std::string_view v) { a.adds.emplace_back(v); })
+      .repeatable();
+  p.flag("--json", a.json);
+  value("--poses", "N", {"analyze", "budget", "simulate"});
+  value("--seed", "S", {"analyze", "budget", "simulate", "verify"});
+  value("--measure", "KIND", {"analyze"});
+  value("--condition-limit", "C", {"analyze"});
+  value("--accuracy", "METRES", {"budget"});
+  value("--noise", "METRES", {"simulate"});
+  value("--out", "FILE", {"simulate", "identify", "table"});
+  value("--measurements", "FILE", {"identify"});
+  value("--max-condition", "C", {"identify"});
+  value("--spacing", "METRES", {"table"});
+  value("--threads", "N", {"table"});
+  value("--table", "FILE", {"verify"});
+  value("--points", "N", {"verify"});
+  value("--plot", "FILE.png", {"verify"});
+  return p;
 }
 
 kin::Geometry load_geometry(const Args& a) {
@@ -273,22 +232,6 @@ std::string names_text(const std::vector<int>& idx) {
     out.append(kin::param_name(i));
   }
   return out;
-}
-
-struct Stats {
-  double max = 0.0;
-  double rms = 0.0;
-};
-
-Stats stats(const std::vector<double>& v) {
-  Stats s;
-  double sum = 0.0;
-  for (double x : v) {
-    s.max = std::max(s.max, x);
-    sum += x * x;
-  }
-  s.rms = v.empty() ? 0.0 : std::sqrt(sum / static_cast<double>(v.size()));
-  return s;
 }
 
 std::string hash_text(std::uint64_t h) {
@@ -419,10 +362,9 @@ int cmd_identify(const Args& a) {
   const calib::Identification id = [&] {
     try {
       return calib::identify(g, m, opt);
-    } catch (const std::runtime_error& e) {
-      const std::string what = e.what();
-      if (what.rfind("line ", 0) == 0) {  // "line N: ..." -> "FILE:N: ..."
-        throw std::runtime_error(in + ":" + what.substr(5));
+    } catch (const calib::MeasurementError& e) {
+      if (e.line() > 0) {
+        throw std::runtime_error(in + ":" + std::to_string(e.line()) + ": " + e.problem());
       }
       throw;
     }
@@ -542,43 +484,16 @@ int cmd_verify(const Args& a) {
   const int n = static_cast<int>(parse_int("--points", a.str("--points", "2000"), 1, 10000000));
   const auto seed = static_cast<std::uint64_t>(parse_int("--seed", a.str("--seed", "1"), 0, 1L << 62));
   const comp::Table table = comp::load_table(path, g);
-  const std::vector<kin::Vec3> pts = calib::random_workspace_points(g, n, seed);
-  std::vector<double> e_none;
-  std::vector<double> e_first;
-  std::vector<double> e_table;
-  for (const kin::Vec3& x : pts) {
-    const kin::IkResult nominal = kin::nominal_ik(g, x);
-    if (nominal.status != kin::Status::kOk) {
-      throw std::runtime_error("nominal IK failed inside the workspace: " + std::string(kin::to_string(nominal.status)));
-    }
-    kin::Vec3 d;
-    if (!comp::first_order_correction(g, x, d)) throw std::runtime_error("first-order correction failed");
-    kin::Vec3 theta;
-    const comp::CompStatus cs = comp::compensated_ik(table, g, x, theta);
-    if (cs != comp::CompStatus::kOk) {
-      throw std::runtime_error(std::string("compensated IK failed inside the workspace: ") + comp::to_string(cs));
-    }
-    const kin::Vec3 t1 = nominal.theta_rad + d;
-    const kin::FullFkResult f0 = kin::full_fk(g, nominal.theta_rad);
-    const kin::FullFkResult f1 = kin::full_fk(g, t1);
-    const kin::FullFkResult f2 = kin::full_fk(g, theta);
-    if (f0.status != kin::Status::kOk || f1.status != kin::Status::kOk ||
-        f2.status != kin::Status::kOk) {
-      throw std::runtime_error("forward kinematics of the real robot failed inside the workspace");
-    }
-    e_none.push_back((f0.tcp_m - x).norm());
-    e_first.push_back((f1.tcp_m - x).norm());
-    e_table.push_back((f2.tcp_m - x).norm());
-  }
-  const Stats s0 = stats(e_none);
-  const Stats s1 = stats(e_first);
-  const Stats s2 = stats(e_table);
+  const calib::CompensationCheck check = calib::verify_compensation(g, table, n, seed);
+  const calib::ErrorStats& s0 = check.none;
+  const calib::ErrorStats& s1 = check.first_order;
+  const calib::ErrorStats& s2 = check.table;
   if (a.has("--plot")) {
-    plot(a.str("--plot"), pts, e_none, e_first, e_table,
+    plot(a.str("--plot"), check.points, check.none_m, check.first_order_m, check.table_m,
          g.name + ": compensated TCP error on " + std::to_string(n) + " random workspace points");
   }
-  const auto js = [](const Stats& s) {
-    return "{\"max_m\":" + json_number(s.max) + ",\"rms_m\":" + json_number(s.rms) + "}";
+  const auto js = [](const calib::ErrorStats& s) {
+    return "{\"max_m\":" + json_number(s.max_m) + ",\"rms_m\":" + json_number(s.rms_m) + "}";
   };
   if (a.json) {
     std::cout << "{\"table\":" << json_string(path) << ",\"points\":" << n << ",\"none\":" << js(s0)
@@ -588,11 +503,11 @@ int cmd_verify(const Args& a) {
   std::cout << "TCP error of " << g.name << " on " << n << " random workspace points (seed " << seed
             << ") against the exact full-model solution:\n"
             << std::left << std::setw(34) << "  (a) no compensation" << "max " << std::setw(12)
-            << fmt_param(0, s0.max) << " RMS " << fmt_param(0, s0.rms) << "\n"
+            << fmt_param(0, s0.max_m) << " RMS " << fmt_param(0, s0.rms_m) << "\n"
             << std::setw(34) << "  (b) first-order (paper §4.2)" << "max " << std::setw(12)
-            << fmt_param(0, s1.max) << " RMS " << fmt_param(0, s1.rms) << "\n"
+            << fmt_param(0, s1.max_m) << " RMS " << fmt_param(0, s1.rms_m) << "\n"
             << std::setw(34) << "  (c) table (tricubic)" << "max " << std::setw(12)
-            << fmt_param(0, s2.max) << " RMS " << fmt_param(0, s2.rms) << "\n";
+            << fmt_param(0, s2.max_m) << " RMS " << fmt_param(0, s2.rms_m) << "\n";
   if (a.has("--plot")) std::cout << "wrote " << a.str("--plot") << "\n";
   return 0;
 }
@@ -600,18 +515,23 @@ int cmd_verify(const Args& a) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  Args a;
+  cli::Parser parser = make_parser(a);
   try {
-    const Args a = parse_args(argc, argv);
+    const cli::Parsed parsed = parser.parse(argc, argv);
+    if (parsed.help) {
+      std::cout << parser.help();
+      return 0;
+    }
+    a.command = parsed.command;
     if (a.command == "analyze") return cmd_analyze(a);
     if (a.command == "budget") return cmd_budget(a);
     if (a.command == "simulate") return cmd_simulate(a);
     if (a.command == "identify") return cmd_identify(a);
     if (a.command == "table") return cmd_table(a);
-    if (a.command == "verify") return cmd_verify(a);
-    throw UsageError("unknown command '" + a.command + "'");
-  } catch (const UsageError& e) {
-    std::cerr << "tau-calib: " << e.what() << "\n";
-    return 2;
+    return cmd_verify(a);
+  } catch (const cli::UsageError& e) {
+    return cli::usage_error(parser.prog(), e);
   } catch (const std::exception& e) {
     std::cerr << "tau-calib: " << e.what() << "\n";
     return 1;
