@@ -1,16 +1,16 @@
 // tau-cell: the cell controller's command line over DDS (tau/command, tau/command_reply,
 // tau/state): enable, move, stop, reset, disable the robot and read its state.
+#include <algorithm>
 #include <chrono>
-#include <cctype>
-#include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <iostream>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "tau/cli/args.hpp"
 #include "tau/dds/dds.hpp"
+#include "tau/dds/names.hpp"
 
 namespace {
 
@@ -45,34 +45,8 @@ exit status: 0 done; 1 DDS error; 2 bad usage; 3 command rejected (reason printe
 4 timeout (no controller, no reply, or the wait expired); 5 the robot faulted.
 )";
 
-constexpr const char* kModes[] = {"disabled", "enabling", "holding", "moving", "stopping", "fault"};
-
-[[noreturn]] void usage(const std::string& what) {
-  std::cerr << "tau-cell: " << what << " (see --help)\n";
-  std::exit(2);
-}
-
-double number(const std::string& what, const std::string& text) {
-  char* end = nullptr;
-  const double v = std::strtod(text.c_str(), &end);
-  if (text.empty() || end != text.c_str() + text.size() || !std::isfinite(v)) {
-    usage(what + " must be a finite number, not '" + text + "'");
-  }
-  return v;
-}
-
-long integer(const std::string& what, const std::string& text, long lo, long hi) {
-  char* end = nullptr;
-  const long v = std::strtol(text.c_str(), &end, 10);
-  if (text.empty() || end != text.c_str() + text.size() || v < lo || v > hi) {
-    usage(what + " must be an integer " + std::to_string(lo) + ".." + std::to_string(hi) +
-          ", not '" + text + "'");
-  }
-  return v;
-}
-
 void print_state(const tau_msg_RobotState& s, bool json) {
-  const char* mode = static_cast<unsigned>(s.mode) < 6 ? kModes[s.mode] : "unknown";
+  const char* mode = tau::dds::mode_name(s.mode);
   char buf[1024];
   if (json) {
     std::snprintf(buf, sizeof buf,
@@ -112,11 +86,45 @@ void print_state(const tau_msg_RobotState& s, bool json) {
   std::cout << buf << "\n";
 }
 
-int mode_index(const std::string& name) {
-  for (int i = 0; i < 6; ++i) {
-    if (name == kModes[i]) return i;
+struct Request {
+  std::string cmd;
+  tau_msg_Command command{};
+  std::optional<tau_msg_RobotMode> at_rest;  // mode to wait for with --wait
+  tau_msg_RobotMode wait_for = tau_msg_MODE_DISABLED;  // `wait MODE`
+};
+
+Request request_of(const tau::cli::Parsed& args, double speed, double accel) {
+  Request r;
+  r.cmd = args.command;
+  tau_msg_Command& c = r.command;
+  if (r.cmd == "enable") {
+    c.kind = tau_msg_COMMAND_ENABLE;
+    r.at_rest = tau_msg_MODE_HOLDING;
+  } else if (r.cmd == "disable") {
+    c.kind = tau_msg_COMMAND_DISABLE;
+    r.at_rest = tau_msg_MODE_DISABLED;
+  } else if (r.cmd == "stop") {
+    c.kind = tau_msg_COMMAND_STOP;
+    r.at_rest = tau_msg_MODE_HOLDING;
+  } else if (r.cmd == "reset") {
+    c.kind = tau_msg_COMMAND_FAULT_RESET;
+    r.at_rest = tau_msg_MODE_DISABLED;
+  } else if (r.cmd == "move") {
+    c.kind = tau_msg_COMMAND_MOVE_TO;
+    constexpr const char* kAxes[] = {"move X", "move Y", "move Z"};
+    for (std::size_t i = 0; i < 3; ++i) c.target_m[i] = tau::cli::parse_number(kAxes[i], args.positional[i]);
+    c.max_speed_m_s = speed;
+    c.max_accel_m_s2 = accel;
+    r.at_rest = tau_msg_MODE_HOLDING;
+  } else if (r.cmd == "wait") {
+    const std::optional<tau_msg_RobotMode> mode = tau::dds::mode_from_name(args.positional[0]);
+    if (!mode) {
+      throw tau::cli::UsageError("unknown mode '" + args.positional[0] + "' (" +
+                                 tau::dds::mode_names() + ")");
+    }
+    r.wait_for = *mode;
   }
-  usage("unknown mode '" + name + "' (disabled, enabling, holding, moving, stopping, fault)");
+  return r;
 }
 
 }  // namespace
@@ -127,74 +135,41 @@ int main(int argc, char** argv) {
   bool wait = false, json = false;
   double speed = 0.0, accel = 0.0;
   long count = 1;
-  std::vector<std::string> words;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) usage(a + " needs a value");
-      return argv[++i];
-    };
-    if (a == "-h" || a == "--help") {
-      std::cout << kHelp;
+  tau::cli::Parser parser("tau-cell");
+  parser.set_help(kHelp);
+  parser.command("enable", "", 0, "enable")
+      .command("disable", "", 0, "disable")
+      .command("stop", "", 0, "stop")
+      .command("reset", "", 0, "fault reset")
+      .command("move", "X Y Z", 3, "straight-line TCP move")
+      .command("state", "", 0, "print the state")
+      .command("wait", "MODE", 1, "wait for a mode");
+  parser.flag("--wait", wait);
+  parser.flag("--json", json);
+  parser.number("--speed", "V", speed);
+  parser.number("--accel", "A", accel);
+  parser.integer("--count", "N", count, 1, 1000000);
+  parser.number("--timeout", "S", timeout_s);
+  parser.integer("--domain", "N", config.domain_id, 0, 232);
+  parser.integer("--robot-id", "N", config.robot_id, 0, 0xFFFFFFFFLL);
+  parser.string("--prefix", "P", config.topic_prefix);
+  Request req;
+  try {
+    const tau::cli::Parsed args = parser.parse(argc, argv);
+    if (args.help) {
+      std::cout << parser.help();
       return 0;
-    } else if (a == "--wait") {
-      wait = true;
-    } else if (a == "--json") {
-      json = true;
-    } else if (a == "--speed") {
-      speed = number("--speed", value());
-    } else if (a == "--accel") {
-      accel = number("--accel", value());
-    } else if (a == "--count") {
-      count = integer("--count", value(), 1, 1000000);
-    } else if (a == "--timeout") {
-      timeout_s = number("--timeout", value());
-      if (timeout_s <= 0 || timeout_s > 3600) usage("--timeout must be 0 < S <= 3600");
-    } else if (a == "--domain") {
-      config.domain_id = static_cast<std::uint32_t>(integer("--domain", value(), 0, 232));
-    } else if (a == "--robot-id") {
-      config.robot_id = static_cast<std::uint32_t>(integer("--robot-id", value(), 0, 0xFFFFFFFFL));
-    } else if (a == "--prefix") {
-      config.topic_prefix = value();
-    } else if (a.size() > 1 && a[0] == '-' && !(a.size() > 1 && (std::isdigit(a[1]) || a[1] == '.'))) {
-      usage("unknown option '" + a + "'");
-    } else {
-      words.push_back(a);
     }
+    if (!(timeout_s > 0 && timeout_s <= 3600)) {
+      throw tau::cli::UsageError("--timeout must be 0 < S <= 3600");
+    }
+    req = request_of(args, speed, accel);
+  } catch (const tau::cli::UsageError& e) {
+    return tau::cli::usage_error(parser.prog(), e);
   }
-  if (words.empty()) usage("no command given");
-  const std::string cmd = words[0];
+  const std::string& cmd = req.cmd;
+  const tau_msg_Command& c = req.command;
   const int timeout_ms = static_cast<int>(timeout_s * 1000.0);
-  tau_msg_Command c{};
-  int expect_at_rest = -1;  // mode to wait for with --wait
-  if (cmd == "enable") {
-    c.kind = tau_msg_COMMAND_ENABLE;
-    expect_at_rest = 2;
-  } else if (cmd == "disable") {
-    c.kind = tau_msg_COMMAND_DISABLE;
-    expect_at_rest = 0;
-  } else if (cmd == "stop") {
-    c.kind = tau_msg_COMMAND_STOP;
-    expect_at_rest = 2;
-  } else if (cmd == "reset") {
-    c.kind = tau_msg_COMMAND_FAULT_RESET;
-    expect_at_rest = 0;
-  } else if (cmd == "move") {
-    if (words.size() != 4) usage("move takes X Y Z [m]");
-    c.kind = tau_msg_COMMAND_MOVE_TO;
-    for (int i = 0; i < 3; ++i) c.target_m[i] = number("move coordinate", words[1 + i]);
-    c.max_speed_m_s = speed;
-    c.max_accel_m_s2 = accel;
-    expect_at_rest = 2;
-  } else if (cmd == "state" || cmd == "wait") {
-    // handled below
-  } else {
-    usage("unknown command '" + cmd + "'");
-  }
-  if ((cmd == "state" && words.size() != 1) || (cmd == "wait" && words.size() != 2) ||
-      (cmd != "move" && cmd != "wait" && words.size() != 1)) {
-    usage(cmd + ": wrong number of arguments");
-  }
 
   try {
     tau::dds::CellEndpoint cell(config);
@@ -222,14 +197,14 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (cmd == "wait") {
-      const int want = mode_index(words[1]);
       for (;;) {
         const auto s = cell.next_state(left_ms());
         if (!s) {
-          std::cerr << "tau-cell: robot not " << words[1] << " within the timeout\n";
+          std::cerr << "tau-cell: robot not " << tau::dds::mode_name(req.wait_for)
+                    << " within the timeout\n";
           return 4;
         }
-        if (static_cast<int>(s->mode) == want) {
+        if (s->mode == req.wait_for) {
           print_state(*s, json);
           return 0;
         }
@@ -259,7 +234,7 @@ int main(int argc, char** argv) {
         std::cerr << "tau-cell: robot faulted: " << s->fault_text << "\n";
         return 5;
       }
-      if (static_cast<int>(s->mode) == expect_at_rest) {
+      if (req.at_rest && s->mode == *req.at_rest) {
         print_state(*s, json);
         return 0;
       }
