@@ -3,7 +3,7 @@
 
 #include <algorithm>
 #include <cerrno>
-#include <charconv>
+#include <optional>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -14,6 +14,7 @@
 #include <string_view>
 #include <vector>
 
+#include "tau/cli/args.hpp"
 #include "tau/fake/control.hpp"
 #include "tau/fake/runner.hpp"
 
@@ -64,61 +65,16 @@ struct Scheduled {
   std::string command;
 };
 
-[[noreturn]] void die(const std::string& message) {
-  std::fprintf(stderr, "tau-fake-drive: %s\n", message.c_str());
-  std::exit(2);
-}
-
-template <typename T>
-T parse_int(std::string_view option, std::string_view text, T min, T max) {
-  long long v = 0;
-  const auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
-  if (ec != std::errc{} || ptr != text.data() + text.size() || v < static_cast<long long>(min) ||
-      v > static_cast<long long>(max)) {
-    die(std::string(option) + ": '" + std::string(text) + "' is not an integer in " +
-        std::to_string(min) + ".." + std::to_string(max));
-  }
-  return static_cast<T>(v);
-}
-
-double parse_double(std::string_view option, std::string_view text, double min, double max) {
-  const std::string s(text);
-  char* end = nullptr;
-  errno = 0;
-  const double v = std::strtod(s.c_str(), &end);
-  if (s.empty() || end != s.c_str() + s.size() || errno != 0 || !std::isfinite(v) || v < min ||
-      v > max) {
-    char range[64];
-    std::snprintf(range, sizeof range, "%g..%g", min, max);
-    die(std::string(option) + ": '" + s + "' is not a number in " + range);
-  }
-  return v;
-}
+using tau::cli::UsageError;
 
 std::vector<std::uint8_t> parse_nodes(std::string_view text) {
   std::vector<std::uint8_t> nodes;
-  std::size_t pos = 0;
-  while (pos <= text.size()) {
-    const std::size_t comma = std::min(text.find(',', pos), text.size());
-    const std::string_view item = text.substr(pos, comma - pos);
-    if (item.empty()) {
-      die("--nodes: empty entry in '" + std::string(text) + "' (expected e.g. 1,2,3 or 1-3)");
+  for (const long long n : tau::cli::parse_integer_list("--nodes", text, 1, 127, true)) {
+    const auto node = static_cast<std::uint8_t>(n);
+    if (std::find(nodes.begin(), nodes.end(), node) != nodes.end()) {
+      throw UsageError("--nodes: node " + std::to_string(node) + " given twice");
     }
-    const std::size_t dash = item.find('-');
-    if (dash == std::string_view::npos) {
-      nodes.push_back(parse_int<std::uint8_t>("--nodes", item, 1, 127));
-    } else {
-      const auto a = parse_int<std::uint8_t>("--nodes", item.substr(0, dash), 1, 127);
-      const auto b = parse_int<std::uint8_t>("--nodes", item.substr(dash + 1), 1, 127);
-      if (b < a) die("--nodes: range '" + std::string(item) + "' is backwards");
-      for (unsigned n = a; n <= b; ++n) nodes.push_back(static_cast<std::uint8_t>(n));
-    }
-    pos = comma + 1;
-  }
-  for (std::size_t i = 0; i < nodes.size(); ++i) {
-    for (std::size_t j = 0; j < i; ++j) {
-      if (nodes[i] == nodes[j]) die("--nodes: node " + std::to_string(nodes[i]) + " given twice");
-    }
+    nodes.push_back(node);
   }
   return nodes;
 }
@@ -129,15 +85,15 @@ Scheduled parse_inject(std::string_view text) {
   if (!cmd.empty() && cmd[0] == '@') {
     const std::size_t space = cmd.find(' ');
     if (space == std::string_view::npos) {
-      die("--inject: '" + std::string(text) + "': expected '@SECONDS COMMAND'");
+      throw UsageError("--inject: '" + std::string(text) + "': expected '@SECONDS COMMAND'");
     }
-    s.at_s = parse_double("--inject", cmd.substr(1, space - 1), 0.0, 86400.0);
+    s.at_s = tau::cli::parse_number("--inject", cmd.substr(1, space - 1), 0.0, 86400.0);
     cmd = cmd.substr(space + 1);
   }
   try {
     (void)tau::fake::parse_control_command(cmd);
   } catch (const std::exception& e) {
-    die("--inject: '" + std::string(cmd) + "': " + e.what());
+    throw UsageError("--inject: '" + std::string(cmd) + "': " + e.what());
   }
   s.command = std::string(cmd);
   return s;
@@ -159,81 +115,70 @@ int main(int argc, char** argv) {
   std::vector<Scheduled> schedule;
   double duration_s = -1.0;
 
-  const std::vector<std::string_view> args(argv + 1, argv + argc);
-  for (std::size_t i = 0; i < args.size(); ++i) {
-    const std::string_view a = args[i];
-    auto value = [&]() -> std::string_view {
-      if (i + 1 >= args.size()) die(std::string(a) + ": missing value (see --help)");
-      return args[++i];
-    };
-    if (a == "-h" || a == "--help") {
-      std::fputs(kUsage, stdout);
-      for (std::string_view line = tau::fake::control_help(); !line.empty();) {
-        const std::size_t nl = line.find('\n');
-        std::printf("  %.*s\n", static_cast<int>(nl), line.data());
-        line.remove_prefix(nl + 1);
-      }
+  tau::cli::Parser parser("tau-fake-drive");
+  {
+    std::string help = kUsage;
+    for (std::string_view line = tau::fake::control_help(); !line.empty();) {
+      const std::size_t nl = line.find('\n');
+      help += "  " + std::string(line.substr(0, nl)) + "\n";
+      line.remove_prefix(nl + 1);
+    }
+    parser.set_help(help);
+  }
+  tau::fake::DriveSpec& drive = options.drive;
+  std::optional<long long> boot_delay_ms;
+  parser.option("-i, --interface", "IFACE", [&](std::string_view v) {
+    interface = std::string(v);
+    if (interface.empty() || interface.size() >= 16) {
+      throw UsageError("--interface: '" + interface + "' is not an interface name");
+    }
+  });
+  parser.option("-n, --nodes", "LIST", [&](std::string_view v) { nodes = parse_nodes(v); });
+  parser.integer("--heartbeat-ms", "MS", drive.heartbeat_period_ms, 0, 65535);
+  parser.integer("--tpdo2-every", "N", drive.tpdo2_every_n_syncs, 1, 240);
+  parser.integer("--fe-window", "COUNTS", drive.following_error_window_counts, 0, 0xFFFFFFFFLL);
+  parser.integer("--fe-timeout-ms", "MS", drive.following_error_timeout_ms, 0, 65535);
+  parser.integer("--abort-option", "N", drive.abort_connection_option, 0, 3);
+  parser.option("--initial-position", "C[,C..]", [&](std::string_view v) {
+    options.initial_positions_counts.clear();
+    for (const long long c : tau::cli::parse_integer_list("--initial-position", v, INT32_MIN, INT32_MAX)) {
+      options.initial_positions_counts.push_back(static_cast<std::int32_t>(c));
+    }
+  });
+  parser.integer("--boot-delay-ms", "MS", boot_delay_ms, 0, 600'000);
+  parser.number("--gain", "PER_S", drive.motor.position_gain_per_s, {}, 1e-3, 1999.0);
+  parser.number("--feedforward", "F", drive.motor.velocity_feedforward, {}, 0.0, 1.0);
+  parser.number("--max-velocity", "C_PER_S", drive.motor.max_velocity_counts_per_s, {}, 1.0, 1e12);
+  parser.number("--max-accel", "C_PER_S2", drive.motor.max_acceleration_counts_per_s2, {}, 1.0, 1e15);
+  parser.string("--target-log", "FILE", options.target_log_path);
+  parser.string("--control", "PATH", options.control_socket_path);
+  parser.option("--inject", "'[@SEC] COMMAND'", [&](std::string_view v) {
+    schedule.push_back(parse_inject(v));
+  }).repeatable();
+  parser.number("--duration", "SEC", duration_s, {}, 0.0, 1e7);
+  try {
+    const tau::cli::Parsed args = parser.parse(argc, argv);
+    if (args.help) {
+      std::fputs(parser.help().c_str(), stdout);
       return 0;
     }
-    if (a == "-i" || a == "--interface") {
-      interface = std::string(value());
-      if (interface.empty() || interface.size() >= 16) {
-        die("--interface: '" + interface + "' is not an interface name");
-      }
-    } else if (a == "-n" || a == "--nodes") {
-      nodes = parse_nodes(value());
-    } else if (a == "--heartbeat-ms") {
-      options.drive.heartbeat_period_ms = parse_int<std::uint16_t>(a, value(), 0, 65535);
-    } else if (a == "--tpdo2-every") {
-      options.drive.tpdo2_every_n_syncs = parse_int<std::uint8_t>(a, value(), 1, 240);
-    } else if (a == "--fe-window") {
-      options.drive.following_error_window_counts =
-          parse_int<std::uint32_t>(a, value(), 0, 0xFFFFFFFFU);
-    } else if (a == "--fe-timeout-ms") {
-      options.drive.following_error_timeout_ms = parse_int<std::uint16_t>(a, value(), 0, 65535);
-    } else if (a == "--abort-option") {
-      options.drive.abort_connection_option = parse_int<std::int16_t>(a, value(), 0, 3);
-    } else if (a == "--initial-position") {
-      const std::string_view list = value();
-      options.initial_positions_counts.clear();
-      std::size_t pos = 0;
-      while (pos <= list.size()) {
-        const std::size_t comma = std::min(list.find(',', pos), list.size());
-        options.initial_positions_counts.push_back(
-            parse_int<std::int32_t>(a, list.substr(pos, comma - pos), INT32_MIN, INT32_MAX));
-        pos = comma + 1;
-      }
-    } else if (a == "--boot-delay-ms") {
-      options.drive.boot_delay_ns = parse_int<std::int64_t>(a, value(), 0, 600'000) * 1'000'000;
-    } else if (a == "--gain") {
-      options.drive.motor.position_gain_per_s = parse_double(a, value(), 1e-3, 1999.0);
-    } else if (a == "--feedforward") {
-      options.drive.motor.velocity_feedforward = parse_double(a, value(), 0.0, 1.0);
-    } else if (a == "--max-velocity") {
-      options.drive.motor.max_velocity_counts_per_s = parse_double(a, value(), 1.0, 1e12);
-    } else if (a == "--max-accel") {
-      options.drive.motor.max_acceleration_counts_per_s2 = parse_double(a, value(), 1.0, 1e15);
-    } else if (a == "--target-log") {
-      options.target_log_path = std::string(value());
-    } else if (a == "--control") {
-      options.control_socket_path = std::string(value());
-    } else if (a == "--inject") {
-      schedule.push_back(parse_inject(value()));
-    } else if (a == "--duration") {
-      duration_s = parse_double(a, value(), 0.0, 1e7);
-    } else {
-      die("unknown option '" + std::string(a) + "' (see --help)");
+    if (!args.positional.empty()) {
+      throw UsageError("unexpected argument '" + args.positional.front() + "'");
     }
-  }
-  if (interface.empty()) die("missing --interface (e.g. --interface vcan0)");
-  if (nodes.empty()) die("missing --nodes (e.g. --nodes 1,2,3)");
-  if (options.initial_positions_counts.size() == 1) {
-    options.drive.initial_position_counts = options.initial_positions_counts[0];
-    options.initial_positions_counts.clear();
-  } else if (!options.initial_positions_counts.empty() &&
-             options.initial_positions_counts.size() != nodes.size()) {
-    die("--initial-position: " + std::to_string(options.initial_positions_counts.size()) +
-        " values for " + std::to_string(nodes.size()) + " nodes (give one, or one per node)");
+    if (boot_delay_ms) drive.boot_delay_ns = *boot_delay_ms * 1'000'000;
+    if (interface.empty()) throw UsageError("missing --interface (e.g. --interface vcan0)");
+    if (nodes.empty()) throw UsageError("missing --nodes (e.g. --nodes 1,2,3)");
+    if (options.initial_positions_counts.size() == 1) {
+      drive.initial_position_counts = options.initial_positions_counts[0];
+      options.initial_positions_counts.clear();
+    } else if (!options.initial_positions_counts.empty() &&
+               options.initial_positions_counts.size() != nodes.size()) {
+      throw UsageError("--initial-position: " +
+                       std::to_string(options.initial_positions_counts.size()) + " values for " +
+                       std::to_string(nodes.size()) + " nodes (give one, or one per node)");
+    }
+  } catch (const UsageError& e) {
+    return tau::cli::usage_error(parser.prog(), e);
   }
 
   // Block the stop signals before the bus thread starts, so only sigtimedwait sees them.
