@@ -7,7 +7,6 @@
 #include <cmath>
 #include <cstdio>
 #include <exception>
-#include <functional>
 #include <iostream>
 #include <sstream>
 #include <stdexcept>
@@ -16,6 +15,7 @@
 #include <utility>
 #include <vector>
 
+#include "tau/cli/args.hpp"
 #include "tau/comp/compensation.hpp"
 #include "tau/kin/kinematics.hpp"
 
@@ -25,9 +25,7 @@ using namespace tau::kin;
 
 // ---- errors ---------------------------------------------------------------------------------
 
-struct UsageError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
+using tau::cli::UsageError;
 struct ModelError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
@@ -39,196 +37,53 @@ struct Options {
   std::string geometry_file;                         // empty: the embedded tau-ref-1
   std::vector<std::pair<std::string, double>> adds;  // --add NAME=DELTA
   bool json = false;
-  bool help = false;
   bool paper = false;
   std::string table_file;  // ik --table: compensated inverse of the real robot
   std::vector<std::string> positional;
 };
 
 double parse_number(std::string_view text, const std::string& what) {
-  double value = 0.0;
-  const char* first = text.data();
-  const char* last = text.data() + text.size();
-  if (!text.empty() && *first == '+') ++first;
-  const auto [ptr, ec] = std::from_chars(first, last, value);
-  if (ec == std::errc::result_out_of_range && ptr == last) {
-    throw UsageError(what + ": '" + std::string(text) + "' is out of range");
-  }
-  if (text.empty() || ec != std::errc() || ptr != last) {
-    throw UsageError(what + ": '" + std::string(text) + "' is not a number");
-  }
-  if (!std::isfinite(value)) {
-    throw UsageError(what + ": '" + std::string(text) + "' must be a finite number");
-  }
-  return value;
+  return tau::cli::parse_number(what, text);
 }
 
-// One command-line option. Adding an option = adding a row (and a field in Options).
-struct OptionSpec {
-  std::string_view name;       // "--geometry"
-  std::string_view value_name; // "" for a flag
-  std::string_view help;
-  std::vector<std::string_view> commands;  // where it is allowed; empty = every command
-  std::function<void(Options&, std::string_view)> apply;
-};
-
-const std::vector<OptionSpec>& option_specs() {
-  static const std::vector<OptionSpec> kSpecs = {
-      {"--geometry", "FILE", "geometry file (default: the embedded tau-ref-1)", {},
-       [](Options& o, std::string_view v) { o.geometry_file = std::string(v); }},
-      {"--add", "NAME=DELTA",
-       "add DELTA [m or rad] to the error of parameter NAME (repeatable; the real robot)", {},
-       [](Options& o, std::string_view v) {
-         const std::size_t eq = v.find('=');
-         if (eq == std::string_view::npos || eq == 0) {
-           throw UsageError("--add: expected NAME=DELTA, got '" + std::string(v) + "'");
-         }
-         const std::string name(v.substr(0, eq));
-         if (!param_index(name)) {
-           throw UsageError("--add: unknown parameter '" + name + "' (see `tau-kin params`)");
-         }
-         o.adds.emplace_back(name, parse_number(v.substr(eq + 1), "--add " + name));
-       }},
-      {"--json", "", "print JSON instead of a table", {},
-       [](Options& o, std::string_view) { o.json = true; }},
-      {"--paper", "", "approx: the paper's experiment (1 mm on link1.L, Table 4)", {"approx"},
-       [](Options& o, std::string_view) { o.paper = true; }},
-      {"--table", "FILE",
-       "ik: compensated inverse with this table (from `tau-calib table`) for the real robot "
-       "(--geometry + --add); the table must belong to that geometry",
-       {"ik"}, [](Options& o, std::string_view v) { o.table_file = std::string(v); }},
-      {"--help", "", "show help", {}, [](Options& o, std::string_view) { o.help = true; }},
-  };
-  return kSpecs;
-}
-
-struct CommandSpec {
-  std::string_view name;
-  std::string_view args;  // for help
-  int arity;
-  std::string_view help;
-};
-
-const std::vector<CommandSpec>& command_specs() {
-  static const std::vector<CommandSpec> kSpecs = {
-      {"params", "", 0, "the 63 parameters: names, nominal design, errors"},
-      {"ik", "X Y Z", 3,
-       "nominal inverse kinematics: TCP [m] -> joint angles [rad] (design only; errors unused)"},
-      {"fk", "T1 T2 T3", 3,
-       "nominal forward kinematics: joint angles [rad] -> TCP [m] (design only; errors unused)"},
-      {"fk-full", "T1 T2 T3", 3,
-       "full-model forward kinematics (design + errors, Newton-Raphson): TCP and pose"},
-      {"jacobian", "T1 T2 T3", 3,
-       "pose (6x63) and TCP (3x63) sensitivity to the parameters at the full-model pose"},
-      {"approx", "T1 T2 T3", 3,
-       "Jacobian approximation (J at the design) vs Newton-Raphson: TCP difference"},
-  };
-  return kSpecs;
-}
-
-std::string help_text(const std::string& command) {
-  std::ostringstream s;
-  if (command.empty()) {
-    s << "usage: tau-kin COMMAND [ARGS] [--geometry FILE] [--add NAME=DELTA]... [--json]\n\n"
-         "The TAU kinematic model (shared/design/kinematics.md). SI units: m, rad.\n\n"
-         "commands:\n";
-    for (const CommandSpec& c : command_specs()) {
-      std::string head = std::string(c.name) + " " + std::string(c.args);
-      head.resize(20, ' ');
-      s << "  " << head << c.help << "\n";
-    }
-    s << "\n'tau-kin COMMAND --help' shows a command's options.\n";
-  } else {
-    for (const CommandSpec& c : command_specs()) {
-      if (c.name == command) {
-        s << "usage: tau-kin " << c.name << (c.args.empty() ? "" : " ") << c.args
-          << " [options]\n\n" << c.help << "\n";
-      }
-    }
-  }
-  s << "\noptions:\n";
-  for (const OptionSpec& o : option_specs()) {
-    if (!command.empty() && !o.commands.empty() &&
-        std::find(o.commands.begin(), o.commands.end(), command) == o.commands.end()) {
-      continue;
-    }
-    std::string head = std::string(o.name) + (o.value_name.empty() ? "" : " ") + std::string(o.value_name);
-    head.resize(22, ' ');
-    s << "  " << head << o.help << "\n";
-  }
-  return s.str();
-}
-
-const CommandSpec* find_command(std::string_view name) {
-  for (const CommandSpec& c : command_specs()) {
-    if (c.name == name) return &c;
-  }
-  return nullptr;
-}
-
-bool looks_like_number(std::string_view arg) {
-  return arg.size() >= 2 && arg[0] == '-' && (std::isdigit(static_cast<unsigned char>(arg[1])) || arg[1] == '.');
-}
-
-Options parse_args(int argc, char** argv) {
-  Options o;
-  bool options_done = false;
-  for (int i = 1; i < argc; ++i) {
-    const std::string_view arg = argv[i];
-    if (!options_done && arg == "--") {
-      options_done = true;
-      continue;
-    }
-    if (!options_done && arg.starts_with("-") && !looks_like_number(arg) && arg != "-") {
-      std::string_view name = arg;
-      std::string_view value;
-      bool inline_value = false;
-      if (const std::size_t eq = arg.find('='); arg.starts_with("--") && eq != std::string_view::npos) {
-        name = arg.substr(0, eq);
-        value = arg.substr(eq + 1);
-        inline_value = true;
-      }
-      const OptionSpec* spec = nullptr;
-      for (const OptionSpec& s : option_specs()) {
-        if (s.name == name) spec = &s;
-      }
-      if (!spec) throw UsageError("unknown option '" + std::string(arg) + "' (see --help)");
-      if (!spec->value_name.empty() && !inline_value) {
-        if (i + 1 >= argc) throw UsageError(std::string(name) + " needs a value " + std::string(spec->value_name));
-        value = argv[++i];
-      } else if (spec->value_name.empty() && inline_value) {
-        throw UsageError(std::string(name) + " takes no value");
-      }
-      if (!spec->commands.empty() && !o.command.empty() &&
-          std::find(spec->commands.begin(), spec->commands.end(), o.command) == spec->commands.end()) {
-        throw UsageError(std::string(name) + " is not an option of '" + o.command + "'");
-      }
-      spec->apply(o, value);
-      continue;
-    }
-    if (o.command.empty()) {
-      if (!find_command(arg)) {
-        throw UsageError("unknown command '" + std::string(arg) +
-                         "' (params, ik, fk, fk-full, jacobian, approx; see --help)");
-      }
-      o.command = std::string(arg);
-    } else {
-      o.positional.emplace_back(arg);
-    }
-  }
-  if (o.help) return o;
-  if (o.command.empty()) throw UsageError("missing command (params, ik, fk, fk-full, jacobian, approx; see --help)");
-  // Options given before the command: check they belong to it.
-  if (o.paper && o.command != "approx") throw UsageError("--paper is an option of 'approx' only");
-  const CommandSpec& c = *find_command(o.command);
-  const int want = (o.command == "approx" && o.paper) ? 0 : c.arity;
-  if (static_cast<int>(o.positional.size()) != want) {
-    std::ostringstream m;
-    m << o.command << " takes " << want << " argument" << (want == 1 ? "" : "s")
-      << (want ? " " + std::string(c.args) : "") << ", got " << o.positional.size();
-    throw UsageError(m.str());
-  }
-  return o;
+/// The commands and options; values land in `o`.
+tau::cli::Parser make_parser(Options& o) {
+  tau::cli::Parser p("tau-kin", "tau-kin COMMAND [ARGS] [--geometry FILE] [--add NAME=DELTA]... [--json]",
+                     "The TAU kinematic model (shared/design/kinematics.md). SI units: m, rad.");
+  p.command("params", "", 0, "the 63 parameters: names, nominal design, errors")
+      .command("ik", "X Y Z", 3,
+               "nominal inverse kinematics: TCP [m] -> joint angles [rad] (design only; errors unused)")
+      .command("fk", "T1 T2 T3", 3,
+               "nominal forward kinematics: joint angles [rad] -> TCP [m] (design only; errors unused)")
+      .command("fk-full", "T1 T2 T3", 3,
+               "full-model forward kinematics (design + errors, Newton-Raphson): TCP and pose")
+      .command("jacobian", "T1 T2 T3", 3,
+               "pose (6x63) and TCP (3x63) sensitivity to the parameters at the full-model pose")
+      .command("approx", "T1 T2 T3", tau::cli::kAnyArity,  // 3, or none with --paper
+               "Jacobian approximation (J at the design) vs Newton-Raphson: TCP difference");
+  p.string("--geometry", "FILE", o.geometry_file, "geometry file (default: the embedded tau-ref-1)");
+  p.option("--add", "NAME=DELTA",
+           [&o](std::string_view v) {
+             const std::size_t eq = v.find('=');
+             if (eq == std::string_view::npos || eq == 0) {
+               throw UsageError("--add: expected NAME=DELTA, got '" + std::string(v) + "'");
+             }
+             const std::string name(v.substr(0, eq));
+             if (!param_index(name)) {
+               throw UsageError("--add: unknown parameter '" + name + "' (see `tau-kin params`)");
+             }
+             o.adds.emplace_back(name, parse_number(v.substr(eq + 1), "--add " + name));
+           },
+           "add DELTA [m or rad] to the error of parameter NAME (repeatable; the real robot)")
+      .repeatable();
+  p.flag("--json", o.json, "print JSON instead of a table");
+  p.flag("--paper", o.paper, "approx: the paper's experiment (1 mm on link1.L, Table 4)")
+      .only_for({"approx"});
+  p.string("--table", "FILE", o.table_file,
+           "ik: compensated inverse with this table (from `tau-calib table`) for the real robot "
+           "(--geometry + --add); the table must belong to that geometry")
+      .only_for({"ik"});
+  return p;
 }
 
 Vec3 positional_vec3(const Options& o, const char* n0, const char* n1, const char* n2) {
@@ -534,10 +389,21 @@ void cmd_approx(const Options& o, std::ostream& out) {
 }
 
 int run(int argc, char** argv) {
-  const Options o = parse_args(argc, argv);
-  if (o.help) {
-    std::cout << help_text(o.command);
+  Options o;
+  tau::cli::Parser parser = make_parser(o);
+  const tau::cli::Parsed args = parser.parse(argc, argv);
+  if (args.help) {
+    std::cout << parser.help(args.command);
     return 0;
+  }
+  o.command = args.command;
+  o.positional = args.positional;
+  if (o.command == "approx") {
+    const std::size_t want = o.paper ? 0 : 3;
+    if (o.positional.size() != want) {
+      throw UsageError(o.paper ? "approx --paper takes no arguments, got " + std::to_string(o.positional.size())
+                               : "approx takes 3 arguments T1 T2 T3, got " + std::to_string(o.positional.size()));
+    }
   }
   std::ostringstream out;  // print only when the whole command succeeded
   if (o.command == "params") {
@@ -563,8 +429,7 @@ int main(int argc, char** argv) {
   try {
     return run(argc, argv);
   } catch (const UsageError& e) {
-    std::cerr << "tau-kin: " << e.what() << "\n";
-    return 2;
+    return tau::cli::usage_error("tau-kin", e);
   } catch (const GeometryError& e) {
     std::cerr << "tau-kin: " << e.what() << "\n";
     return 1;
