@@ -228,7 +228,7 @@ TEST(TauKinCli, BadInputGivesOneLineAndNonZeroExit) {
   expect_one_line_error(tau_kin("ik 1 2 3 --frobnicate"), 2, "unknown option '--frobnicate'");
   expect_one_line_error(tau_kin("fk 0 0 0 --paper"), 2, "--paper");
   expect_one_line_error(tau_kin("fk 0 0 0 --add link1.L"), 2, "expected NAME=DELTA");
-  expect_one_line_error(tau_kin("fk 0 0 0 --geometry"), 2, "needs a value");
+  expect_one_line_error(tau_kin("fk 0 0 0 --geometry"), 2, "--geometry: missing value FILE");
   expect_one_line_error(tau_kin("fk 0 0 0 --add link6.L=-2"), 1, "link length must be > 0");
   expect_one_line_error(tau_kin("params --geometry /nonexistent.toml"), 1, "/nonexistent.toml: cannot open");
 }
