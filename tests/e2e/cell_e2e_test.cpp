@@ -332,7 +332,7 @@ TEST_F(CompensatedCellE2E, MovePutsTheRealRobotsTcpOnTheGoal) {
   // The exact full-model inverse agrees to a count; the nominal one is far off, so the
   // compensation really acted.
   tau::kin::Vec3 exact;
-  ASSERT_EQ([&] { const auto r = tau::kin::full_ik(real_, goal, {.start = tau::kin::IkStart::kTcpOffsetPose}); exact = r.theta_rad; return r.status; }(), tau::kin::Status::kOk);
+  ASSERT_EQ([&] { const auto solved = tau::kin::full_ik(real_, goal, {.start = tau::kin::IkStart::kTcpOffsetPose}); exact = solved.theta_rad; return solved.status; }(), tau::kin::Status::kOk);
   const auto nominal = tau::kin::nominal_ik(real_, goal);
   ASSERT_EQ(nominal.status, tau::kin::Status::kOk);
   double nominal_off_counts = 0.0;
