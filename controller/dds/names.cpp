@@ -4,12 +4,18 @@ namespace tau::dds {
 
 const char* mode_name(tau_msg_RobotMode mode) noexcept {
   switch (mode) {
-    case tau_msg_MODE_DISABLED: return "disabled";
-    case tau_msg_MODE_ENABLING: return "enabling";
-    case tau_msg_MODE_HOLDING: return "holding";
-    case tau_msg_MODE_MOVING: return "moving";
-    case tau_msg_MODE_STOPPING: return "stopping";
-    case tau_msg_MODE_FAULT: return "fault";
+    case tau_msg_MODE_DISABLED:
+      return "disabled";
+    case tau_msg_MODE_ENABLING:
+      return "enabling";
+    case tau_msg_MODE_HOLDING:
+      return "holding";
+    case tau_msg_MODE_MOVING:
+      return "moving";
+    case tau_msg_MODE_STOPPING:
+      return "stopping";
+    case tau_msg_MODE_FAULT:
+      return "fault";
   }
   return "unknown";
 }
@@ -21,6 +27,8 @@ std::optional<tau_msg_RobotMode> mode_from_name(std::string_view name) noexcept 
   return std::nullopt;
 }
 
-const char* mode_names() noexcept { return "disabled, enabling, holding, moving, stopping, fault"; }
+const char* mode_names() noexcept {
+  return "disabled, enabling, holding, moving, stopping, fault";
+}
 
 }  // namespace tau::dds

@@ -1,10 +1,11 @@
+#include "tau/calib/verify.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <vector>
 
 #include "tau/calib/calibration.hpp"
-#include "tau/calib/verify.hpp"
 #include "tau/comp/compensation.hpp"
 #include "tau/kin/geometry.hpp"
 

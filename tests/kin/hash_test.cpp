@@ -1,16 +1,19 @@
+#include "tau/kin/hash.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cstdint>
 #include <string_view>
 
 #include "tau/kin/geometry.hpp"
-#include "tau/kin/hash.hpp"
 
 namespace {
 
 using tau::kin::fnv1a64;
 
-std::uint64_t hash_of(std::string_view s) { return fnv1a64(s.data(), s.size()); }
+std::uint64_t hash_of(std::string_view s) {
+  return fnv1a64(s.data(), s.size());
+}
 
 TEST(KinFnv1a64, PublishedTestVectors) {
   EXPECT_EQ(hash_of(""), 0xcbf29ce484222325ULL);

@@ -1,3 +1,5 @@
+#include "tau/cli/args.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cstdint>
@@ -5,8 +7,6 @@
 #include <sstream>
 #include <string>
 #include <vector>
-
-#include "tau/cli/args.hpp"
 
 namespace {
 
@@ -86,7 +86,8 @@ TEST(CliParser, BadUsageNamesTheProblem) {
 
 TEST(CliParser, UsageErrorPrintsOneLineAndReturnsTwo) {
   std::ostringstream err;
-  const int rc = tau::cli::usage_error("tau-x", UsageError("--n: 'q' is not an integer in 1..3"), &err);
+  const int rc =
+      tau::cli::usage_error("tau-x", UsageError("--n: 'q' is not an integer in 1..3"), &err);
   EXPECT_EQ(rc, 2);
   EXPECT_EQ(err.str(), "tau-x: --n: 'q' is not an integer in 1..3 (see --help)\n");
 }
@@ -130,9 +131,12 @@ TEST(CliParser, CommandsWithTheirOptionsAndArity) {
   std::string geometry;
   std::vector<std::string> adds;
   Parser sut("tau-kin", "tau-kin COMMAND [ARGS]", "The model.");
-  sut.command("ik", "X Y Z", 3, "inverse").command("approx", "T1 T2 T3", tau::cli::kAnyArity, "approximation");
+  sut.command("ik", "X Y Z", 3, "inverse")
+      .command("approx", "T1 T2 T3", tau::cli::kAnyArity, "approximation");
   sut.string("--geometry", "FILE", geometry, "geometry file");
-  sut.option("--add", "NAME=DELTA", [&](std::string_view v) { adds.emplace_back(v); }, "add").repeatable();
+  sut.option(
+         "--add", "NAME=DELTA", [&](std::string_view v) { adds.emplace_back(v); }, "add")
+      .repeatable();
   sut.flag("--paper", paper, "the paper's case").only_for({"approx"});
 
   const Parsed r = sut.parse({"--add", "a=1", "ik", "1", "-2", "3", "--add=b=2"});
@@ -153,10 +157,12 @@ TEST(CliParser, CommandsWithTheirOptionsAndArity) {
   EXPECT_TRUE(help.help);
   EXPECT_EQ(help.command, "approx");
   const std::string text = sut.help("approx");
-  EXPECT_EQ(text.rfind("usage: tau-kin approx T1 T2 T3 [options]\n\napproximation\n", 0), 0U) << text;
+  EXPECT_EQ(text.rfind("usage: tau-kin approx T1 T2 T3 [options]\n\napproximation\n", 0), 0U)
+      << text;
   EXPECT_NE(text.find("--paper"), std::string::npos);
   EXPECT_EQ(sut.help("ik").find("--paper"), std::string::npos);
-  EXPECT_NE(sut.help().find("'tau-kin COMMAND --help' shows a command's options."), std::string::npos);
+  EXPECT_NE(sut.help().find("'tau-kin COMMAND --help' shows a command's options."),
+            std::string::npos);
 }
 
 TEST(CliValues, Integers) {

@@ -112,7 +112,9 @@ Request request_of(const tau::cli::Parsed& args, double speed, double accel) {
   } else if (r.cmd == "move") {
     c.kind = tau_msg_COMMAND_MOVE_TO;
     constexpr const char* kAxes[] = {"move X", "move Y", "move Z"};
-    for (std::size_t i = 0; i < 3; ++i) c.target_m[i] = tau::cli::parse_number(kAxes[i], args.positional[i]);
+    for (std::size_t i = 0; i < 3; ++i) {
+      c.target_m[i] = tau::cli::parse_number(kAxes[i], args.positional[i]);
+    }
     c.max_speed_m_s = speed;
     c.max_accel_m_s2 = accel;
     r.at_rest = tau_msg_MODE_HOLDING;

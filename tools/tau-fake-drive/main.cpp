@@ -2,14 +2,13 @@
 #include <signal.h>
 
 #include <algorithm>
-#include <cerrno>
-#include <optional>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
-#include <cstdlib>
 #include <cstring>
 #include <ctime>
 #include <exception>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -141,15 +140,18 @@ int main(int argc, char** argv) {
   parser.integer("--abort-option", "N", drive.abort_connection_option, 0, 3);
   parser.option("--initial-position", "C[,C..]", [&](std::string_view v) {
     options.initial_positions_counts.clear();
-    for (const long long c : tau::cli::parse_integer_list("--initial-position", v, INT32_MIN, INT32_MAX)) {
+    for (const long long c :
+         tau::cli::parse_integer_list("--initial-position", v, INT32_MIN, INT32_MAX)) {
       options.initial_positions_counts.push_back(static_cast<std::int32_t>(c));
     }
   });
   parser.integer("--boot-delay-ms", "MS", boot_delay_ms, 0, 600'000);
   parser.number("--gain", "PER_S", drive.motor.position_gain_per_s, {}, 1e-3, 1999.0);
   parser.number("--feedforward", "F", drive.motor.velocity_feedforward, {}, 0.0, 1.0);
-  parser.number("--max-velocity", "C_PER_S", drive.motor.max_velocity_counts_per_s, {}, 1.0, 1e12);
-  parser.number("--max-accel", "C_PER_S2", drive.motor.max_acceleration_counts_per_s2, {}, 1.0, 1e15);
+  parser.number("--max-velocity", "C_PER_S", drive.motor.max_velocity_counts_per_s, {}, 1.0,
+                1e12);
+  parser.number("--max-accel", "C_PER_S2", drive.motor.max_acceleration_counts_per_s2, {}, 1.0,
+                1e15);
   parser.string("--target-log", "FILE", options.target_log_path);
   parser.string("--control", "PATH", options.control_socket_path);
   parser.option("--inject", "'[@SEC] COMMAND'", [&](std::string_view v) {

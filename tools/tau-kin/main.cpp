@@ -48,8 +48,9 @@ double parse_number(std::string_view text, const std::string& what) {
 
 /// The commands and options; values land in `o`.
 tau::cli::Parser make_parser(Options& o) {
-  tau::cli::Parser p("tau-kin", "tau-kin COMMAND [ARGS] [--geometry FILE] [--add NAME=DELTA]... [--json]",
-                     "The TAU kinematic model (shared/design/kinematics.md). SI units: m, rad.");
+  tau::cli::Parser p(
+      "tau-kin", "tau-kin COMMAND [ARGS] [--geometry FILE] [--add NAME=DELTA]... [--json]",
+      "The TAU kinematic model (shared/design/kinematics.md). SI units: m, rad.");
   p.command("params", "", 0, "the 63 parameters: names, nominal design, errors")
       .command("ik", "X Y Z", 3,
                "nominal inverse kinematics: TCP [m] -> joint angles [rad] (design only; errors unused)")
@@ -61,7 +62,8 @@ tau::cli::Parser make_parser(Options& o) {
                "pose (6x63) and TCP (3x63) sensitivity to the parameters at the full-model pose")
       .command("approx", "T1 T2 T3", tau::cli::kAnyArity,  // 3, or none with --paper
                "Jacobian approximation (J at the design) vs Newton-Raphson: TCP difference");
-  p.string("--geometry", "FILE", o.geometry_file, "geometry file (default: the embedded tau-ref-1)");
+  p.string("--geometry", "FILE", o.geometry_file,
+           "geometry file (default: the embedded tau-ref-1)");
   p.option("--add", "NAME=DELTA",
            [&o](std::string_view v) {
              const std::size_t eq = v.find('=');
@@ -401,8 +403,9 @@ int run(int argc, char** argv) {
   if (o.command == "approx") {
     const std::size_t want = o.paper ? 0 : 3;
     if (o.positional.size() != want) {
-      throw UsageError(o.paper ? "approx --paper takes no arguments, got " + std::to_string(o.positional.size())
-                               : "approx takes 3 arguments T1 T2 T3, got " + std::to_string(o.positional.size()));
+      const std::string got = ", got " + std::to_string(o.positional.size());
+      throw UsageError(o.paper ? "approx --paper takes no arguments" + got
+                               : "approx takes 3 arguments T1 T2 T3" + got);
     }
   }
   std::ostringstream out;  // print only when the whole command succeeded

@@ -21,10 +21,10 @@ struct ErrorStats {
 [[nodiscard]] ErrorStats error_stats(const std::vector<double>& errors_m);
 
 struct CompensationCheck {
-  std::vector<kin::Vec3> points;       ///< the targets, uniform in the workspace box [m, world]
-  std::vector<double> none_m;          ///< |TCP − target| with the nominal IK (a) [m]
-  std::vector<double> first_order_m;   ///< with the first-order correction, paper §4.2 (b) [m]
-  std::vector<double> table_m;         ///< with the table, comp::compensated_ik (c) [m]
+  std::vector<kin::Vec3> points;      ///< the targets, uniform in the workspace box [m, world]
+  std::vector<double> none_m;         ///< |TCP − target| with the nominal IK (a) [m]
+  std::vector<double> first_order_m;  ///< with the first-order correction, paper §4.2 (b) [m]
+  std::vector<double> table_m;        ///< with the table, comp::compensated_ik (c) [m]
   ErrorStats none;
   ErrorStats first_order;
   ErrorStats table;

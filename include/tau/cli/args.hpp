@@ -50,8 +50,8 @@ int usage_error(std::string_view prog, const UsageError& error, std::ostream* er
 // ---- value parsers (throw UsageError naming `what`, usually the option) ----------------------
 
 /// A decimal integer in [min, max] ("--nodes: '0' is not an integer in 1..127").
-[[nodiscard]] long long parse_integer(std::string_view what, std::string_view text,
-                                      long long min, long long max);
+[[nodiscard]] long long parse_integer(std::string_view what, std::string_view text, long long min,
+                                      long long max);
 /// A finite number in [min, max] (leading '+' allowed): "'x' is not a number", "'1e400' is out
 /// of range", "'nan' must be a finite number", "'2' is not a number in 0..1".
 [[nodiscard]] double parse_number(std::string_view what, std::string_view text,
@@ -125,8 +125,9 @@ class Parser {
   /// A string value (T = std::string or std::optional<std::string>).
   template <typename T>
   Option& string(std::string_view names, std::string value_name, T& out, std::string help = {}) {
-    return option(names, std::move(value_name),
-                  [&out](std::string_view v) { out = std::string(v); }, std::move(help));
+    return option(
+        names, std::move(value_name), [&out](std::string_view v) { out = std::string(v); },
+        std::move(help));
   }
   /// An integer value in [min, max] (T integral, or std::optional of one).
   template <typename T>
@@ -135,11 +136,12 @@ class Parser {
     using V = typename Unwrap<T>::type;
     static_assert(std::is_integral_v<V>, "integer() stores into an integral type");
     const std::string what = primary(names);
-    return option(names, std::move(value_name),
-                  [&out, what, min, max](std::string_view v) {
-                    out = static_cast<V>(parse_integer(what, v, min, max));
-                  },
-                  std::move(help));
+    return option(
+        names, std::move(value_name),
+        [&out, what, min, max](std::string_view v) {
+          out = static_cast<V>(parse_integer(what, v, min, max));
+        },
+        std::move(help));
   }
   /// A finite number in [min, max] (T = double or std::optional<double>).
   template <typename T>
@@ -147,11 +149,10 @@ class Parser {
                  double min = -std::numeric_limits<double>::infinity(),
                  double max = std::numeric_limits<double>::infinity()) {
     const std::string what = primary(names);
-    return option(names, std::move(value_name),
-                  [&out, what, min, max](std::string_view v) {
-                    out = parse_number(what, v, min, max);
-                  },
-                  std::move(help));
+    return option(
+        names, std::move(value_name),
+        [&out, what, min, max](std::string_view v) { out = parse_number(what, v, min, max); },
+        std::move(help));
   }
 
   /// Parses argv[1..argc): applies each option's value in order and returns the rest. "--" ends
