@@ -186,7 +186,7 @@ void Controller::step(std::int64_t now_ns, DriveBus& bus) noexcept {
   now_ns_ = now_ns;
   ++cycle_;
   DriveFeedback fb{};
-  bus.read_feedback(fb);
+  bus.read_feedback(now_ns, fb);
   const Vec3 actual = to_vec(fb.theta_rad);
   const bool active = mode_ == Mode::kHolding || mode_ == Mode::kMoving || mode_ == Mode::kStopping;
 
@@ -275,7 +275,7 @@ void Controller::step(std::int64_t now_ns, DriveBus& bus) noexcept {
     }
   }
   request_.theta_rad = to_array(theta_cmd_);
-  bus.write_request(request_);
+  bus.write_request(now_ns, request_);
 
   if (cycle_ % static_cast<std::uint64_t>(config_.snapshot_every) == 0 || cycle_ == 1) {
     snapshot_.cycle = cycle_;

@@ -1,7 +1,5 @@
 #include "tau/service/canopen_bus.hpp"
 
-#include "tau/loop/cyclic.hpp"
-
 namespace tau::service {
 namespace {
 
@@ -47,8 +45,8 @@ void CanopenDriveBus::describe(const canopen::DriveStates& states, std::uint32_t
   }
 }
 
-void CanopenDriveBus::read_feedback(loop::DriveFeedback& out) noexcept {
-  master_.receive(loop::MonotonicClock::now_ns());
+void CanopenDriveBus::read_feedback(std::int64_t now_ns, loop::DriveFeedback& out) noexcept {
+  master_.receive(now_ns);
   master_.snapshot(states_);
   bool valid = states_.count == 3;
   for (std::size_t i = 0; i < states_.count && i < 3; ++i) {
@@ -63,7 +61,7 @@ void CanopenDriveBus::read_feedback(loop::DriveFeedback& out) noexcept {
   if (out.fault) describe(states_, out.fault_code, out.fault_text);
 }
 
-void CanopenDriveBus::write_request(const loop::DriveRequest& request) noexcept {
+void CanopenDriveBus::write_request(std::int64_t now_ns, const loop::DriveRequest& request) noexcept {
   canopen::Request r = canopen::Request::kDisable;
   if (request.quick_stop) {
     r = canopen::Request::kQuickStop;
@@ -79,7 +77,7 @@ void CanopenDriveBus::write_request(const loop::DriveRequest& request) noexcept 
   fault_reset_requested_ = request.fault_reset;
   std::array<std::int32_t, canopen::kMaxDrives> targets{};
   for (std::size_t i = 0; i < 3; ++i) targets[i] = canopen::to_counts(request.theta_rad[i], scales_[i]);
-  master_.send(targets, loop::MonotonicClock::now_ns());
+  master_.send(targets, now_ns);
 }
 
 }  // namespace tau::service

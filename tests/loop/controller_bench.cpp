@@ -13,12 +13,12 @@ using tau::loop::Vec3;
 class IdealBus : public tau::loop::DriveBus {
  public:
   explicit IdealBus(const Vec3& theta) : theta_{theta.x(), theta.y(), theta.z()} {}
-  void read_feedback(tau::loop::DriveFeedback& out) noexcept override {
+  void read_feedback(std::int64_t /*now_ns*/, tau::loop::DriveFeedback& out) noexcept override {
     out.theta_rad = theta_;
     out.valid = true;
     out.enabled = enabled_;
   }
-  void write_request(const tau::loop::DriveRequest& r) noexcept override {
+  void write_request(std::int64_t /*now_ns*/, const tau::loop::DriveRequest& r) noexcept override {
     enabled_ = r.enable;
     if (enabled_) theta_ = r.theta_rad;
   }

@@ -31,7 +31,8 @@ class FakeBus : public tau::loop::DriveBus {
  public:
   explicit FakeBus(const Vec3& theta0) : actual_(theta0) {}
 
-  void read_feedback(DriveFeedback& out) noexcept override {
+  void read_feedback(std::int64_t now_ns, DriveFeedback& out) noexcept override {
+    read_now_ns_ = now_ns;
     out.theta_rad = {actual_.x() + offset_, actual_.y(), actual_.z()};
     out.valid = !silent_;
     out.enabled = enabled_;
@@ -40,7 +41,8 @@ class FakeBus : public tau::loop::DriveBus {
     out.fault_text = fault_ ? "following error (EMCY 0x8611)" : "";
     out.statusword = {static_cast<std::uint16_t>(enabled_ ? 0x1237 : 0x0250), 0, 0};
   }
-  void write_request(const DriveRequest& r) noexcept override {
+  void write_request(std::int64_t now_ns, const DriveRequest& r) noexcept override {
+    write_now_ns_ = now_ns;
     last_ = r;
     ++writes_;
     if (fault_) {
@@ -72,6 +74,8 @@ class FakeBus : public tau::loop::DriveBus {
   int enable_counter_ = 0;
   int writes_ = 0;
   double max_step_ = 0.0;
+  std::int64_t read_now_ns_ = 0;   ///< time handed to the last read_feedback()
+  std::int64_t write_now_ns_ = 0;  ///< time handed to the last write_request()
 };
 
 class ControllerTest : public ::testing::Test {
@@ -132,6 +136,14 @@ class ControllerTest : public ::testing::Test {
   std::int64_t now_ = 1'000'000'000;
   std::uint64_t seq_ = 0;
 };
+
+TEST_F(ControllerTest, TheBusGetsTheLoopsCycleTime) {
+  FakeBus bus(joints_at(home_tcp()));
+  Controller sut(geometry_, nullptr, ControllerConfig{});
+  sut.step(1'234'000'000, bus);
+  EXPECT_EQ(bus.read_now_ns_, 1'234'000'000);
+  EXPECT_EQ(bus.write_now_ns_, 1'234'000'000);
+}
 
 TEST_F(ControllerTest, EnablingHoldsTheActualPositionWithoutAJump) {
   const Vec3 theta0 = joints_at(Vec3(1.3, 0.2, -0.05));

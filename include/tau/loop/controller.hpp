@@ -47,10 +47,12 @@ struct DriveFeedback {
 class DriveBus {
  public:
   virtual ~DriveBus() = default;
-  /// Reads what arrived since the last cycle. Real-time: noexcept, non-blocking.
-  virtual void read_feedback(DriveFeedback& out) noexcept = 0;
-  /// Sends this cycle's request (SYNC, setpoints). Real-time: noexcept, non-blocking.
-  virtual void write_request(const DriveRequest& request) noexcept = 0;
+  /// Reads what arrived since the last cycle; `now_ns` is the loop's cycle time
+  /// (CLOCK_MONOTONIC [ns]), the bus reads no clock of its own. Real-time: noexcept, non-blocking.
+  virtual void read_feedback(std::int64_t now_ns, DriveFeedback& out) noexcept = 0;
+  /// Sends this cycle's request (SYNC, setpoints) at the loop's cycle time `now_ns`
+  /// (CLOCK_MONOTONIC [ns]). Real-time: noexcept, non-blocking.
+  virtual void write_request(std::int64_t now_ns, const DriveRequest& request) noexcept = 0;
 };
 
 // ---- mailboxes --------------------------------------------------------------------------------

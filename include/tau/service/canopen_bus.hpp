@@ -1,7 +1,8 @@
 #pragma once
 // The loop's DriveBus over the CANopen master: radians <-> drive counts, the loop's requests
 // -> CiA 402 requests, the master's per-drive supervision -> one feedback with a static fault
-// text. Real-time: both DriveBus calls are noexcept and allocation-free.
+// text. The loop's cycle time is handed down, no clock is read here. Real-time: both DriveBus
+// calls are noexcept and allocation-free.
 #include <array>
 #include <cstdint>
 
@@ -20,8 +21,8 @@ class CanopenDriveBus final : public loop::DriveBus {
                   std::uint32_t max_missed_syncs = 1) noexcept
       : master_(master), scales_(scales), max_missed_(max_missed_syncs) {}
 
-  void read_feedback(loop::DriveFeedback& out) noexcept override;
-  void write_request(const loop::DriveRequest& request) noexcept override;
+  void read_feedback(std::int64_t now_ns, loop::DriveFeedback& out) noexcept override;
+  void write_request(std::int64_t now_ns, const loop::DriveRequest& request) noexcept override;
 
   /// The master's view after the last read (for diagnostics off the loop thread: copy it).
   [[nodiscard]] const canopen::DriveStates& states() const noexcept { return states_; }
