@@ -68,16 +68,10 @@ void CanopenDriveBus::write_request(std::int64_t now_ns, const loop::DriveReques
   } else if (request.enable) {
     r = canopen::Request::kEnable;
   }
-  if (first_request_ || r != last_request_) {
-    master_.request_all(r);
-    last_request_ = r;
-    first_request_ = false;
-  }
+  master_.request_all(r);  // idempotent; the master keeps its own quick stop while faults latch
   if (request.fault_reset && !fault_reset_requested_) master_.fault_reset_all();
   fault_reset_requested_ = request.fault_reset;
-  std::array<std::int32_t, canopen::kMaxDrives> targets{};
-  for (std::size_t i = 0; i < 3; ++i) targets[i] = canopen::to_counts(request.theta_rad[i], scales_[i]);
-  master_.send(targets, now_ns);
+  master_.send(request.theta_rad, now_ns);
 }
 
 }  // namespace tau::service

@@ -277,7 +277,7 @@ int run(const Options& options) {
   bc.topic_prefix = config.topic_prefix;
   tau::dds::RobotEndpoint dds(bc);
 
-  tau::service::CanopenDriveBus bus(master, scales, config.feedback_max_missed_syncs);
+  tau::service::CanopenDriveBus bus(master, config.feedback_max_missed_syncs);
   std::atomic<bool> rt_stop{false};
   std::atomic<std::uint64_t> rt_cycles{0};
   std::atomic<std::uint64_t> rt_overruns{0};

@@ -1,6 +1,16 @@
 # tau::canopen — the pure CANopen / CiA 402 frame codecs (also used by the fake drive), the
-# master with its CiA 402 cyclic-synchronous-position driver, the bus budget and units.
-add_library(tau_canopen STATIC frames.cpp master.cpp bus_budget.cpp)
+# master with its parts (configuration check, SDO client, configurator, supervision, CiA 402
+# step), the bus budget and units.
+add_library(tau_canopen STATIC
+  frames.cpp
+  bus_budget.cpp
+  config.cpp
+  drive_state.cpp
+  sdo_client.cpp
+  configurator.cpp
+  supervision.cpp
+  cia402_step.cpp
+  master.cpp)
 add_library(tau::canopen ALIAS tau_canopen)
 target_include_directories(tau_canopen PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_compile_features(tau_canopen PUBLIC cxx_std_20)

@@ -37,6 +37,7 @@ inline constexpr std::uint16_t kPositionActual = 0x6064;     ///< I32, counts
 inline constexpr std::uint16_t kFollowingErrorWindow = 0x6065;  ///< U32, counts; 0xFFFFFFFF = off
 inline constexpr std::uint16_t kFollowingErrorTimeout = 0x6066;  ///< U16, ms
 inline constexpr std::uint16_t kVelocityActual = 0x606C;     ///< I32, counts/s
+inline constexpr std::uint16_t kTorqueActual = 0x6077;       ///< I16, per mille of rated torque
 inline constexpr std::uint16_t kTargetPosition = 0x607A;     ///< I32, counts
 inline constexpr std::uint16_t kInterpolationTimePeriod = 0x60C2;  ///< sub1 U8 value, sub2 I8 exponent
 inline constexpr std::uint16_t kFollowingErrorActual = 0x60F4;  ///< I32, counts

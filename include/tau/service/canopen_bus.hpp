@@ -1,9 +1,9 @@
 #pragma once
-// The loop's DriveBus over the CANopen master: radians <-> drive counts, the loop's requests
-// -> CiA 402 requests, the master's per-drive supervision -> one feedback with a static fault
-// text. The loop's cycle time is handed down, no clock is read here. Real-time: both DriveBus
-// calls are noexcept and allocation-free.
-#include <array>
+// The loop's DriveBus over the CANopen master: the loop's requests -> CiA 402 requests (every
+// cycle; the master keeps the one per-drive request), the master's per-drive supervision -> one
+// feedback with a static fault text. Radians pass through: the master owns the axis scales. The
+// loop's cycle time is handed down, no clock is read here. Real-time: both DriveBus calls are
+// noexcept and allocation-free.
 #include <cstdint>
 
 #include "tau/canopen/master.hpp"
@@ -13,13 +13,12 @@ namespace tau::service {
 
 class CanopenDriveBus final : public loop::DriveBus {
  public:
-  /// `master` must be started and outlive this object; scales are per arm.
+  /// `master` must be started and outlive this object.
   /// `max_missed_syncs`: feedback counts as valid while every drive answered one of the last
   /// max_missed_syncs + 1 SYNCs (1: the last or the one before, since three answers may straddle
   /// a cycle boundary; longer silence becomes the master's kFaultSilent).
-  CanopenDriveBus(canopen::Master& master, const std::array<canopen::AxisScale, 3>& scales,
-                  std::uint32_t max_missed_syncs = 1) noexcept
-      : master_(master), scales_(scales), max_missed_(max_missed_syncs) {}
+  explicit CanopenDriveBus(canopen::Master& master, std::uint32_t max_missed_syncs = 1) noexcept
+      : master_(master), max_missed_(max_missed_syncs) {}
 
   void read_feedback(std::int64_t now_ns, loop::DriveFeedback& out) noexcept override;
   void write_request(std::int64_t now_ns, const loop::DriveRequest& request) noexcept override;
@@ -34,12 +33,9 @@ class CanopenDriveBus final : public loop::DriveBus {
 
  private:
   canopen::Master& master_;
-  std::array<canopen::AxisScale, 3> scales_;
   std::uint32_t max_missed_;
   canopen::DriveStates states_{};
-  bool fault_reset_requested_ = false;
-  canopen::Request last_request_ = canopen::Request::kDisable;
-  bool first_request_ = true;
+  bool fault_reset_requested_ = false;  ///< for the rising edge of the loop's fault_reset
 };
 
 }  // namespace tau::service

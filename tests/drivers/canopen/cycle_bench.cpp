@@ -41,6 +41,7 @@ class ReplayChannel final : public Channel {
         for (std::uint8_t n = 1; n <= 3; ++n) encode(Heartbeat{n, NmtState::kOperational}, queue_[count_++ % kCap]);
       }
     }
+    ++stats_.tx_frames;
     return tau::can::TxStatus::kSent;
   }
   tau::can::RxStatus receive(tau::can::RxFrame& out) noexcept override {
@@ -49,6 +50,10 @@ class ReplayChannel final : public Channel {
     return tau::can::RxStatus::kData;
   }
   bool wait_readable(int) noexcept override { return head_ != count_; }
+  const tau::can::EndpointStats& stats() const noexcept override { return stats_; }
+  tau::can::ControllerState controller_state() const noexcept override {
+    return tau::can::ControllerState::kErrorActive;
+  }
 
  private:
   static constexpr std::size_t kCap = 64;
@@ -58,6 +63,7 @@ class ReplayChannel final : public Channel {
   std::array<std::uint16_t, 3> state_{0x0250, 0x0250, 0x0250};
   std::array<std::int32_t, 3> pos_{};
   std::uint64_t syncs_ = 0;
+  tau::can::EndpointStats stats_{};
 };
 
 MasterConfig config() {
@@ -76,15 +82,16 @@ void BM_MasterCycle3Drives(benchmark::State& state) {
   Master master(config(), channel);
   master.start();
   DriveStates out{};
-  std::array<std::int32_t, kMaxDrives> targets{};
+  std::array<double, kMaxDrives> targets{};  // [rad]
+  const double count_rad = 1.0 / DriveConfig{}.scale.counts_per_rad;
   std::int64_t now = 1'000'000'000;
   master.enable_all();
   for (int i = 0; i < 20; ++i) master.cycle(targets, now += 1'000'000, out);
   if (!out.all_enabled) throw std::runtime_error("benchmark set-up: drives not enabled");
   for (auto _ : state) {
-    targets[0] += 1;
-    targets[1] -= 1;
-    targets[2] += 2;
+    targets[0] += count_rad;
+    targets[1] -= count_rad;
+    targets[2] += 2 * count_rad;
     master.cycle(targets, now += 1'000'000, out);
     benchmark::DoNotOptimize(out);
   }

@@ -52,15 +52,22 @@ class MasterTest : public ::testing::Test {
     bus_.drives.emplace_back(3, 123456);
   }
 
-  // Runs n cycles of 1 ms with the given targets (empty = hold actual).
+  // Runs n cycles of 1 ms with the given targets in counts (empty = hold actual).
   void run(int n, const std::array<std::int32_t, kMaxDrives>* targets = nullptr) {
     for (int i = 0; i < n; ++i) {
       now_ += kMs;
       bus_.tick(now_);
       std::array<std::int32_t, kMaxDrives> t{};
       for (std::size_t k = 0; k < 3; ++k) t[k] = out_.drives[k].position_actual_counts;
-      sut_->cycle(targets != nullptr ? *targets : t, now_, out_);
+      sut_->cycle(rad(targets != nullptr ? *targets : t), now_, out_);
     }
+  }
+
+  // Targets in counts -> the radians the master takes (exact round trip through each scale).
+  std::array<double, kMaxDrives> rad(const std::array<std::int32_t, kMaxDrives>& counts) const noexcept {
+    std::array<double, kMaxDrives> r{};
+    for (std::size_t k = 0; k < sut_->drive_count(); ++k) r[k] = to_rad(counts[k], sut_->config().drives[k].scale);
+    return r;
   }
 
   void start(const MasterConfig& c = three_drives()) {
@@ -179,7 +186,9 @@ TEST(MasterConfigCheck, EndpointFiltersCoverOurNodesOnly) {
 
 // ---- start-up --------------------------------------------------------------------------------
 TEST_F(MasterTest, StartResetsAndConfiguresEveryDriveBySdo) {
-  start();
+  MasterConfig c = three_drives();
+  for (DriveConfig& d : c.drives) d.following_error_window_counts = 100'000;
+  start(c);
   for (const SimDrive& d : bus_.drives) {
     EXPECT_EQ(d.od_value(od::kModesOfOperation, 0), 8U);
     EXPECT_EQ(d.od_value(od::kInterpolationTimePeriod, 1), 1U);
@@ -344,7 +353,7 @@ TEST_F(MasterTest, SplitReceiveSendReportsFreshnessPerReceive) {
   EXPECT_FALSE(out_.drives[0].tpdo1_fresh);
   EXPECT_TRUE(out_.drives[0].position_valid);
   std::array<std::int32_t, kMaxDrives> t{1000, -2000, 123456};
-  sut_->send(t, now_);  // SYNC: the drives answer
+  sut_->send(rad(t), now_);  // SYNC: the drives answer
   sut_->receive(now_ += kMs);
   sut_->snapshot(out_);
   EXPECT_TRUE(out_.drives[0].tpdo1_fresh);
@@ -612,7 +621,7 @@ TEST_F(MasterTest, CycleDoesNotAllocate) {
     now_ += kMs;
     bus_.tick(now_);
     t[0] += 3;
-    sut_->cycle(t, now_, out_);
+    sut_->cycle(rad(t), now_, out_);
   }
   EXPECT_EQ(counter.count(), 0U);
   EXPECT_TRUE(out_.all_enabled);

@@ -260,7 +260,13 @@ class SimBus final : public Channel {
   SimBus() { rx_.reserve(4096); }
 
   can::TxStatus send(const can_frame& frame) noexcept override {
-    if (drop_tx) return can::TxStatus::kDropped;
+    if (drop_tx) {
+      ++stats_.tx_dropped;
+      ++stats_.tx_consecutive_drops;
+      return can::TxStatus::kDropped;
+    }
+    ++stats_.tx_frames;
+    stats_.tx_consecutive_drops = 0;
     if (record) sent.push_back(frame);
     for (SimDrive& d : drives) d.on_frame(frame, rx_);
     return can::TxStatus::kSent;
@@ -273,9 +279,15 @@ class SimBus final : public Channel {
     }
     out.frame = rx_[head_++];
     out.timestamp_ns = 0;
-    return (out.frame.can_id & CAN_ERR_FLAG) != 0 ? can::RxStatus::kError : can::RxStatus::kData;
+    if ((out.frame.can_id & CAN_ERR_FLAG) == 0) return can::RxStatus::kData;
+    // Like can::Endpoint: the channel follows the controller state.
+    can::ErrorFrame e{};
+    if (can::decode_error_frame(out.frame, e)) state_ = can::next_state(state_, e);
+    return can::RxStatus::kError;
   }
   bool wait_readable(int) noexcept override { return head_ < rx_.size(); }
+  const can::EndpointStats& stats() const noexcept override { return stats_; }
+  can::ControllerState controller_state() const noexcept override { return state_; }
 
   /// Advance the drives' timers (heartbeats).
   void tick(std::int64_t now_ns) {
@@ -288,6 +300,8 @@ class SimBus final : public Channel {
  private:
   std::vector<can_frame> rx_;
   std::size_t head_ = 0;
+  can::EndpointStats stats_{};
+  can::ControllerState state_ = can::ControllerState::kErrorActive;
 };
 
 }  // namespace tau::test

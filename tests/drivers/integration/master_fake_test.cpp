@@ -100,7 +100,8 @@ class RecordingChannel final : public Channel {
   }
   tau::can::RxStatus receive(tau::can::RxFrame& out) noexcept override { return inner_.receive(out); }
   bool wait_readable(int ms) noexcept override { return inner_.wait_readable(ms); }
-  std::uint32_t rx_kernel_drops() const noexcept override { return inner_.rx_kernel_drops(); }
+  const tau::can::EndpointStats& stats() const noexcept override { return inner_.stats(); }
+  tau::can::ControllerState controller_state() const noexcept override { return inner_.controller_state(); }
   std::vector<can_frame> sent;
 
  private:
@@ -127,6 +128,13 @@ class Rig {
   /// Called before each cycle; may change `targets`. Default: hold the actual positions.
   std::function<void(std::uint64_t)> plan;
 
+  /// `targets` [counts] -> the radians the master takes (exact round trip through each scale).
+  std::array<double, kMaxDrives> target_rad() const noexcept {
+    std::array<double, kMaxDrives> r{};
+    for (std::size_t i = 0; i < config_.drives.size(); ++i) r[i] = to_rad(targets[i], config_.drives[i].scale);
+    return r;
+  }
+
   void start() {
     master_.start();
     next_ = now_ns();
@@ -144,7 +152,7 @@ class Rig {
         if (!out_.drives[i].operation_enabled) targets[i] = out_.drives[i].position_actual_counts;
       }
     }
-    master_.cycle(targets, now_ns(), out_);
+    master_.cycle(target_rad(), now_ns(), out_);
   }
 
   /// Cycles until `done` or `max_cycles`; returns whether `done` became true.

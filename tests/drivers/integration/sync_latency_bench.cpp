@@ -67,12 +67,12 @@ void BM_SyncToLastTpdo(benchmark::State& state) {
   tau::can::Endpoint sniffer(sniff_config);
 
   DriveStates out{};
-  std::array<std::int32_t, kMaxDrives> targets{};
+  std::array<double, kMaxDrives> targets{};  // [rad]
   master.enable_all();
   for (int i = 0; i < 200 && !out.all_enabled; ++i) {
     master.cycle(targets, out);
     for (std::size_t k = 0; k < 3; ++k) {
-      if (!out.drives[k].operation_enabled) targets[k] = out.drives[k].position_actual_counts;
+      if (!out.drives[k].operation_enabled) targets[k] = out.drives[k].position_rad;
     }
     usleep(2000);
   }

@@ -1,0 +1,131 @@
+#include "tau/canopen/configurator.hpp"
+
+#include "tau/canopen/frames.hpp"
+#include "tau/canopen/objects.hpp"
+
+namespace tau::canopen {
+namespace {
+
+class StepWriter {
+ public:
+  explicit StepWriter(SdoSteps& steps) noexcept : steps_(steps) {}
+  void write(std::uint16_t index, std::uint8_t sub, std::uint32_t value, std::uint8_t size) noexcept {
+    steps_.steps[steps_.count++] = SdoStep{false, index, sub, size, value};
+  }
+  void read(std::uint16_t index, std::uint8_t sub, std::uint32_t expect, std::uint8_t size) noexcept {
+    steps_.steps[steps_.count++] = SdoStep{true, index, sub, size, expect};
+  }
+
+ private:
+  SdoSteps& steps_;
+};
+
+struct Pdo {
+  std::uint16_t communication = 0;
+  std::uint16_t mapping = 0;
+  std::uint32_t cob = 0;
+  std::uint8_t type = 0;  ///< transmission type; 0 = this PDO is off
+  TpdoMapping map{};
+};
+
+// PDOs (CiA 301 procedure): disable (COB-ID bit 31), transmission type, mapping count 0,
+// entries, count, enable. Synchronous: RPDO1 type 1 (latched at the next SYNC), TPDO1 every
+// SYNC, TPDO2 every n-th SYNC.
+void write_pdo(StepWriter& w, const Pdo& p, bool write_mapping) noexcept {
+  constexpr std::uint32_t kInvalid = 0x80000000U;
+  if (p.type == 0) {  // TPDO2 off
+    w.write(p.communication, 1, kInvalid | p.cob, 4);
+    return;
+  }
+  if (!write_mapping) {
+    if (p.communication == od::kTpdo2Communication) w.write(p.communication, 2, p.type, 1);
+    return;
+  }
+  w.write(p.communication, 1, kInvalid | p.cob, 4);
+  w.write(p.communication, 2, p.type, 1);
+  w.write(p.mapping, 0, 0, 1);
+  for (std::uint8_t e = 0; e < p.map.count; ++e) {
+    const PdoEntry& pe = p.map.entries[e];
+    w.write(p.mapping, static_cast<std::uint8_t>(e + 1),
+            (static_cast<std::uint32_t>(pe.index) << 16) | (static_cast<std::uint32_t>(pe.subindex) << 8) | pe.bits, 4);
+  }
+  w.write(p.mapping, 0, p.map.count, 1);
+  w.write(p.communication, 1, p.cob, 4);
+}
+
+}  // namespace
+
+SdoSteps build_steps(const DriveConfig& d, const MasterConfig& c) {
+  SdoSteps steps;
+  StepWriter w(steps);
+  InterpolationPeriod ip;
+  (void)interpolation_period(c.cycle_period_ns, ip);  // representable: validate() checked it
+  const auto period_us = static_cast<std::uint32_t>(c.cycle_period_ns / 1000);
+  if (c.sync_counter_overflow != 0) {
+    w.write(od::kCommunicationCyclePeriod, 0, 0, 4);  // 0x1019 may only change while 0x1006 = 0
+    w.write(od::kSyncCounterOverflow, 0, c.sync_counter_overflow, 1);
+  }
+  w.write(od::kModesOfOperation, 0, static_cast<std::uint8_t>(cia402::kModeCyclicSyncPosition), 1);
+  w.read(od::kModesOfOperationDisplay, 0, static_cast<std::uint8_t>(cia402::kModeCyclicSyncPosition), 1);
+  w.write(od::kInterpolationTimePeriod, 1, ip.value, 1);
+  w.write(od::kInterpolationTimePeriod, 2, static_cast<std::uint8_t>(ip.exponent), 1);
+  w.write(od::kCommunicationCyclePeriod, 0, c.drive_sync_supervision ? period_us : 0U, 4);
+  w.write(od::kFollowingErrorWindow, 0, d.following_error_window_counts, 4);
+  w.write(od::kFollowingErrorTimeout, 0, d.following_error_timeout_ms, 2);
+  w.write(od::kAbortConnectionOption, 0, static_cast<std::uint16_t>(d.abort_connection_option), 2);
+  w.write(od::kConsumerHeartbeatTime, 1,
+          (static_cast<std::uint32_t>(c.master_node_id) << 16) | c.drive_consumer_timeout_ms, 4);
+  TpdoMapping rpdo1;  // fixed: the master sends exactly controlword + target
+  rpdo1.entries[0] = {od::kControlword, 0, 16};
+  rpdo1.entries[1] = {od::kTargetPosition, 0, 32};
+  rpdo1.count = 2;
+  const Pdo pdos[] = {
+      {od::kRpdo1Communication, od::kRpdo1Mapping, kCobRpdo1Base + d.node_id, 1, rpdo1},
+      {od::kTpdo1Communication, od::kTpdo1Mapping, kCobTpdo1Base + d.node_id, 1, d.tpdo1},
+      {od::kTpdo2Communication, od::kTpdo2Mapping, kCobTpdo2Base + d.node_id, d.tpdo2_every_n_syncs, d.tpdo2},
+  };
+  for (const Pdo& p : pdos) write_pdo(w, p, c.write_pdo_mapping);
+  w.write(od::kProducerHeartbeatTime, 0, d.heartbeat_producer_ms, 2);
+  return steps;
+}
+
+void Configurator::begin(SdoClient& sdo) noexcept {
+  running_ = true;
+  preop_pending_ = true;
+  next_ = 0;
+  sdo.reset();
+}
+
+Configurator::Progress Configurator::step(SdoClient& sdo, std::int64_t now_ns, FrameSink& sink) noexcept {
+  if (!running_) return Progress::kIdle;
+  can_frame f{};
+  if (preop_pending_) {
+    encode(Nmt{NmtCommand::kEnterPreOperational, node_id_}, f);
+    sink.transmit(f);
+    preop_pending_ = false;
+  }
+  if (sdo.pending()) {
+    if (sdo.pump(now_ns, f)) sink.transmit(f);
+    if (sdo.pending()) return Progress::kBusy;
+  }
+  const SdoTransfer& t = sdo.transfer();
+  if (t.result == SdoResult::kDone && t.read && t.value != steps_.steps[next_].value) sdo.mark_mismatch();
+  if (sdo.failed()) {
+    running_ = false;
+    return Progress::kFailed;
+  }
+  if (t.result == SdoResult::kDone) {
+    ++next_;
+    sdo.acknowledge();
+  }
+  if (next_ >= steps_.count) {
+    running_ = false;
+    return Progress::kDone;
+  }
+  const SdoStep& s = steps_.steps[next_];
+  sdo.begin(s.read, s.index, s.subindex, s.read ? 0 : s.value, s.size);
+  if (sdo.pump(now_ns, f)) sink.transmit(f);
+  return Progress::kBusy;
+}
+
+}  // namespace tau::canopen

@@ -1,0 +1,102 @@
+#include "tau/canopen/sdo_client.hpp"
+
+#include <cstdio>
+
+namespace tau::canopen {
+namespace {
+
+constexpr std::int64_t kMs = 1'000'000;
+
+std::string hex(std::uint32_t v, int digits) {
+  char b[16];
+  std::snprintf(b, sizeof b, "0x%0*X", digits, v);
+  return b;
+}
+
+}  // namespace
+
+std::string node_name(std::uint8_t node_id) { return "drive node " + std::to_string(node_id); }
+
+void SdoClient::begin(bool read, std::uint16_t index, std::uint8_t subindex, std::uint32_t value,
+                      std::uint8_t size) noexcept {
+  transfer_ = SdoTransfer{};
+  transfer_.result = SdoResult::kPending;
+  transfer_.read = read;
+  transfer_.index = index;
+  transfer_.subindex = subindex;
+  transfer_.value = value;
+  transfer_.size = size;
+  transfer_.retries_left = retries_;
+}
+
+bool SdoClient::pump(std::int64_t now_ns, can_frame& out) noexcept {
+  SdoTransfer& t = transfer_;
+  if (t.result != SdoResult::kPending) return false;
+  if (t.sent && now_ns < t.deadline_ns) return false;
+  if (t.sent) {  // timed out
+    if (t.retries_left == 0) {
+      t.result = SdoResult::kTimedOut;
+      t.abort_code = kSdoAbortTimeout;
+      encode(Sdo{node_id_, SdoKind::kAbortByClient, t.index, t.subindex, 0, kSdoAbortTimeout}, out);
+      return true;
+    }
+    --t.retries_left;
+  }
+  if (t.read) {
+    encode(Sdo{node_id_, SdoKind::kUploadRequest, t.index, t.subindex, 0, 0}, out);
+  } else {
+    encode(Sdo{node_id_, SdoKind::kDownloadRequest, t.index, t.subindex, t.size, t.value}, out);
+  }
+  t.sent = true;
+  t.deadline_ns = now_ns + static_cast<std::int64_t>(timeout_ms_) * kMs;
+  return true;
+}
+
+bool SdoClient::on_response(const Sdo& sdo, can_frame& out) noexcept {
+  SdoTransfer& t = transfer_;
+  if (t.result != SdoResult::kPending || !t.sent) return false;  // stale or unsolicited
+  if (sdo.index != t.index || sdo.subindex != t.subindex) return false;
+  switch (sdo.kind) {
+    case SdoKind::kAbortByServer:
+      t.result = SdoResult::kAborted;
+      t.abort_code = sdo.value;
+      return false;
+    case SdoKind::kDownloadResponse:
+      if (!t.read) t.result = SdoResult::kDone;
+      return false;
+    case SdoKind::kUploadResponse:
+      if (t.read) {
+        t.value = sdo.value;
+        t.result = SdoResult::kDone;
+      }
+      return false;
+    case SdoKind::kUploadSegmented:
+      // Only expedited transfers are supported: abort the segmented one.
+      t.result = SdoResult::kAborted;
+      t.abort_code = kSdoAbortCommand;
+      encode(Sdo{node_id_, SdoKind::kAbortByClient, t.index, t.subindex, 0, kSdoAbortCommand}, out);
+      return true;
+    default: return false;
+  }
+}
+
+std::string SdoClient::error_text(const char* what) const {
+  const SdoTransfer& t = transfer_;
+  std::string s = node_name(node_id_) + ": SDO " + (t.read ? "read " : "write ") + hex(t.index, 4) + ":" +
+                  hex(t.subindex, 2).substr(2);
+  if (!t.read) s += " = " + std::to_string(t.value);
+  switch (t.result) {
+    case SdoResult::kAborted:
+      s += " aborted with " + hex(t.abort_code, 8) + " (" + std::string(sdo_abort_text(t.abort_code)) + ")";
+      break;
+    case SdoResult::kTimedOut:
+      s += ": no response within " + std::to_string(timeout_ms_) + " ms (" + std::to_string(retries_ + 1) +
+           " tries)";
+      break;
+    case SdoResult::kMismatch: s += ": read back " + std::to_string(t.value) + ", expected another value"; break;
+    default: s += ": failed"; break;
+  }
+  return s + (what != nullptr ? std::string(" ") + what : std::string());
+}
+
+}  // namespace tau::canopen

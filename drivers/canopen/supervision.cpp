@@ -1,0 +1,107 @@
+#include "tau/canopen/supervision.hpp"
+
+namespace tau::canopen {
+namespace {
+
+using cia402::PowerState;
+
+constexpr std::int64_t kMs = 1'000'000;
+
+}  // namespace
+
+bool latch_causes(DriveState& d, std::uint32_t bits) noexcept {
+  d.active_faults |= bits;
+  const std::uint32_t fresh = bits & ~d.faults;
+  d.faults |= bits;
+  return fresh != 0;
+}
+
+bool stop_on_fault(DriveState& d) noexcept {
+  if (d.request != Request::kEnable) return false;
+  d.request = Request::kQuickStop;
+  return true;
+}
+
+void arm(DriveState& d, Watch& w, std::int64_t now_ns) noexcept {
+  w.expect_operational = true;
+  w.last_heartbeat_ns = now_ns;  // heartbeat supervision starts now
+  w.nmt_start_ns = now_ns;
+  w.operational_seen = false;
+  w.tpdo1_since_sync = true;  // nothing can have answered a SYNC yet
+  d.tpdo1_missed_cycles = 0;
+  d.active_faults &= ~(kFaultRemoteReset | kFaultNmtState | kFaultConfig | kFaultSilent | kFaultHeartbeat);
+}
+
+std::uint32_t on_heartbeat(DriveState& d, Watch& w, const DriveConfig& config, NmtState state,
+                           std::int64_t now_ns) noexcept {
+  d.heartbeat_seen = true;
+  d.nmt = state;
+  w.last_heartbeat_ns = now_ns;
+  d.active_faults &= ~kFaultHeartbeat;
+  if (state == NmtState::kOperational) {
+    w.operational_seen = true;
+    d.active_faults &= ~kFaultNmtState;
+    return 0;
+  }
+  // A heartbeat sent before the drive processed our NMT start is not a fault; one after
+  // Operational was seen (or long after the start) is.
+  const std::int64_t grace_ns = static_cast<std::int64_t>(config.heartbeat_timeout_ms) * kMs;
+  if (w.expect_operational && (w.operational_seen || now_ns > w.nmt_start_ns + grace_ns)) return kFaultNmtState;
+  return 0;
+}
+
+std::uint32_t on_emcy(DriveState& d, const Emcy& e) noexcept {
+  ++d.emcy_count;
+  d.last_emcy_code = e.error_code;
+  d.last_emcy_register = e.error_register;
+  if (e.error_code != kEmcyNoError) return kFaultEmcy;
+  d.active_faults &= ~kFaultEmcy;  // "error reset / no error"
+  return 0;
+}
+
+std::uint32_t check_drive(DriveState& d, Watch& w, const DriveConfig& config,
+                          std::uint32_t not_following_fault_cycles, std::int64_t now_ns) noexcept {
+  if (!w.expect_operational) return 0;
+  std::uint32_t found = 0;
+  const std::int64_t timeout = static_cast<std::int64_t>(config.heartbeat_timeout_ms) * kMs;
+  if (now_ns - w.last_heartbeat_ns > timeout) found |= kFaultHeartbeat;
+  if (!d.position_valid) return found;
+  const PowerState p = cia402::decode_power_state(d.statusword);
+  if (p == PowerState::kFault || p == PowerState::kFaultReactionActive) {
+    found |= kFaultDrive;
+  } else {
+    d.active_faults &= ~kFaultDrive;
+  }
+  const bool enabled = p == PowerState::kOperationEnabled;
+  if (enabled && (d.statusword & cia402::kSwFollowingError) != 0) {
+    found |= kFaultFollowingError;
+  } else {
+    d.active_faults &= ~kFaultFollowingError;
+  }
+  if (enabled && (d.statusword & cia402::kSwFollowingTarget) == 0) {
+    if (++w.not_following >= not_following_fault_cycles) found |= kFaultNotFollowing;
+  } else {
+    w.not_following = 0;
+    d.active_faults &= ~kFaultNotFollowing;
+  }
+  return found;
+}
+
+std::uint32_t check_tpdo1(DriveState& d, Watch& w, std::uint32_t tpdo_timeout_cycles) noexcept {
+  const bool answered = w.tpdo1_since_sync;
+  w.tpdo1_since_sync = false;
+  if (answered) {
+    d.tpdo1_missed_cycles = 0;
+    d.active_faults &= ~kFaultSilent;
+    return 0;
+  }
+  return ++d.tpdo1_missed_cycles >= tpdo_timeout_cycles ? kFaultSilent : 0U;
+}
+
+void settle_reset(DriveState& d, Watch& w, bool settled) noexcept {
+  if (!w.clearing) return;
+  d.faults &= d.active_faults;
+  if (settled) w.clearing = false;
+}
+
+}  // namespace tau::canopen

@@ -1,0 +1,69 @@
+#pragma once
+// SDO configuration of one drive: the list of steps built from its DriveConfig and the
+// MasterConfig (modes, 0x60C2, 0x1006, following error, abort option, 0x1016, PDO mapping by
+// the CiA 301 procedure, 0x1017), and the sequencer that runs the list through the drive's
+// SdoClient, one request in flight, after NMT enter pre-operational. build_steps() is off the
+// RT path; begin()/step() are real-time safe (start-up and reconfiguration from the cycle).
+#include <linux/can.h>
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+
+#include "tau/canopen/config.hpp"
+#include "tau/canopen/sdo_client.hpp"
+
+namespace tau::canopen {
+
+/// Where the sequencer's frames go (the master's counted transmit).
+class FrameSink {
+ public:
+  virtual void transmit(const can_frame& frame) noexcept = 0;
+
+ protected:
+  ~FrameSink() = default;
+};
+
+struct SdoStep {
+  bool read = false;  ///< read and compare with `value` instead of writing
+  std::uint16_t index = 0;
+  std::uint8_t subindex = 0;
+  std::uint8_t size = 0;
+  std::uint32_t value = 0;
+};
+
+struct SdoSteps {
+  static constexpr std::size_t kMax = 40;
+  std::array<SdoStep, kMax> steps{};
+  std::size_t count = 0;
+};
+
+/// The configuration of `drive` in order. `master` must have passed validate().
+[[nodiscard]] SdoSteps build_steps(const DriveConfig& drive, const MasterConfig& master);
+
+class Configurator {
+ public:
+  enum class Progress : std::uint8_t { kIdle, kBusy, kDone, kFailed };
+
+  Configurator() = default;
+  Configurator(std::uint8_t node_id, const SdoSteps& steps) noexcept : node_id_(node_id), steps_(steps) {}
+
+  /// Starts the list from the top (again); forgets the SDO transfer in flight.
+  void begin(SdoClient& sdo) noexcept;
+  /// Sends what is due: NMT enter pre-operational first (a Stopped drive does not answer SDO),
+  /// then one step at a time. kDone once, after the last step; kFailed on an abort, a timeout
+  /// or a read-back mismatch (the transfer in `sdo` says which).
+  Progress step(SdoClient& sdo, std::int64_t now_ns, FrameSink& sink) noexcept;
+
+  [[nodiscard]] bool running() const noexcept { return running_; }
+  [[nodiscard]] const SdoSteps& steps() const noexcept { return steps_; }
+
+ private:
+  std::uint8_t node_id_ = 0;
+  SdoSteps steps_{};
+  bool running_ = false;
+  bool preop_pending_ = false;
+  std::size_t next_ = 0;
+};
+
+}  // namespace tau::canopen

@@ -1,0 +1,51 @@
+#pragma once
+// Supervision of one drive, from what arrives and what is due: heartbeat consumer, NMT state,
+// EMCY, TPDO1 freshness per SYNC (silence), statusword faults, following error and "target
+// ignored" (not following), and the latching of FaultBit causes (DriveState::faults keeps a
+// cause until a fault reset finds it gone, active_faults is what is present now). The checks
+// return the causes they found; the master latches them with latch() and, with
+// stop_all_on_fault, quick-stops every drive on a new cause (stop_on_fault()). No I/O, no
+// clock of its own; all real-time safe.
+#include <cstdint>
+
+#include "tau/canopen/config.hpp"
+#include "tau/canopen/drive_state.hpp"
+#include "tau/canopen/frames.hpp"
+
+namespace tau::canopen {
+
+/// What supervision remembers per drive besides the reported DriveState.
+struct Watch {
+  bool expect_operational = false;  ///< NMT start sent: heartbeat, NMT state and PDOs are watched
+  bool operational_seen = false;    ///< an Operational heartbeat since the last NMT start
+  bool tpdo1_since_sync = false;    ///< a TPDO1 arrived since the last SYNC
+  bool clearing = false;            ///< a fault reset runs: causes that disappear are unlatched
+  std::int64_t last_heartbeat_ns = 0;
+  std::int64_t nmt_start_ns = 0;
+  std::uint32_t not_following = 0;  ///< consecutive cycles enabled with bit 12 = 0
+};
+
+/// Latches `bits` (also as active); true when one of them was not latched before.
+bool latch_causes(DriveState& drive, std::uint32_t bits) noexcept;
+/// The master's reaction to a new cause anywhere: a drive asked to enable is quick-stopped
+/// (true when it was).
+bool stop_on_fault(DriveState& drive) noexcept;
+
+/// NMT start sent at `now_ns`: supervision starts afresh (causes that persist come back).
+void arm(DriveState& drive, Watch& watch, std::int64_t now_ns) noexcept;
+/// A heartbeat other than boot-up; returns the causes to latch.
+[[nodiscard]] std::uint32_t on_heartbeat(DriveState& drive, Watch& watch, const DriveConfig& config,
+                                         NmtState state, std::int64_t now_ns) noexcept;
+/// An EMCY; returns the causes to latch.
+[[nodiscard]] std::uint32_t on_emcy(DriveState& drive, const Emcy& emcy) noexcept;
+/// After the frames of a cycle: heartbeat timeout and the statusword; returns the causes to latch.
+[[nodiscard]] std::uint32_t check_drive(DriveState& drive, Watch& watch, const DriveConfig& config,
+                                        std::uint32_t not_following_fault_cycles,
+                                        std::int64_t now_ns) noexcept;
+/// Before a SYNC: did the previous SYNC get its TPDO1? Returns the causes to latch.
+[[nodiscard]] std::uint32_t check_tpdo1(DriveState& drive, Watch& watch,
+                                        std::uint32_t tpdo_timeout_cycles) noexcept;
+/// During a fault reset: unlatches the causes that went away; ends with the reset (`settled`).
+void settle_reset(DriveState& drive, Watch& watch, bool settled) noexcept;
+
+}  // namespace tau::canopen
