@@ -184,6 +184,23 @@ TEST(MasterConfigCheck, EndpointFiltersCoverOurNodesOnly) {
   EXPECT_FALSE(has(0x201));  // our own RPDOs are not received
 }
 
+TEST(MasterConfigCheck, ValidateNeedsNoChannelAndSaysWhatTheConstructorSays) {
+  SimBus bus;
+  MasterConfig c = three_drives();
+  EXPECT_NO_THROW(validate(c));
+  c.drives[2].node_id = 1;
+  const std::string free = what_of([&] { validate(c); });
+  EXPECT_NE(free.find("drives[2].node_id 1 is used twice"), std::string::npos);
+  EXPECT_EQ(free, what_of([&] { Master m(c, bus); }));
+  c = three_drives();
+  c.drives[0].tpdo2_every_n_syncs = 1;  // TPDO2 every SYNC does not fit at 1 kHz
+  EXPECT_THROW(validate(c), std::invalid_argument);
+}
+
+TEST(MasterConfigCheck, FollowingErrorWindowDefaultsToTheDeployedValue) {
+  EXPECT_EQ(DriveConfig{}.following_error_window_counts, 200'000U);
+}
+
 // ---- start-up --------------------------------------------------------------------------------
 TEST_F(MasterTest, StartResetsAndConfiguresEveryDriveBySdo) {
   MasterConfig c = three_drives();
@@ -411,6 +428,34 @@ TEST_F(MasterTest, DriveFaultIsReportedAndResetOnARisingEdge) {
   for (const SimDrive& sd : bus_.drives) EXPECT_EQ(sd.power(), P::kOperationEnabled);
 }
 
+TEST_F(MasterTest, TheMastersQuickStopHoldsAgainstARepeatedEnableWhileFaultsAreLatched) {
+  start();
+  run(1);
+  enable_all();
+  bus_.drives[1].fault(0x2310, bus_.rx());
+  // The loop keeps asking for enable every cycle, as CanopenDriveBus forwards it.
+  for (int i = 0; i < 5; ++i) {
+    sut_->enable_all();
+    run(1);
+  }
+  EXPECT_EQ(out_.drives[0].request, Request::kQuickStop);
+  EXPECT_EQ(out_.drives[2].request, Request::kQuickStop);
+  EXPECT_EQ(bus_.drives[0].power(), P::kQuickStopActive);
+  EXPECT_EQ(bus_.drives[2].power(), P::kQuickStopActive);
+  // Another request ends the hold (the loop reacts to the fault by asking for disable) ...
+  sut_->request(2, Request::kDisable);
+  run(1);
+  EXPECT_EQ(out_.drives[2].request, Request::kDisable);
+  // ... and so does a fault reset that clears every fault.
+  sut_->fault_reset_all();
+  for (int i = 0; i < 40 && !out_.all_enabled; ++i) {
+    sut_->enable_all();
+    run(1);
+  }
+  EXPECT_FALSE(out_.any_fault);
+  EXPECT_TRUE(out_.all_enabled);
+}
+
 TEST_F(MasterTest, QuickStopRequestSendsQuickStop) {
   start();
   run(1);
@@ -591,6 +636,20 @@ TEST_F(MasterTest, BusOffAndRepeatedTxDropsRaiseABusFault) {
   sut_->fault_reset_all();
   run(1);
   EXPECT_FALSE(out_.bus.fault);
+}
+
+TEST_F(MasterTest, BusCountsAreTheChannels) {
+  start();
+  run(1);
+  enable_all();
+  bus_.drop_tx = true;
+  run(1);
+  bus_.drop_tx = false;
+  run(1);
+  EXPECT_EQ(out_.bus.tx_dropped, bus_.stats().tx_dropped);
+  EXPECT_EQ(out_.bus.tx_frames, bus_.stats().tx_frames);
+  EXPECT_EQ(out_.bus.tx_consecutive_drops, 0U);
+  EXPECT_EQ(out_.bus.controller, bus_.controller_state());
 }
 
 TEST_F(MasterTest, SyncCounterRunsFromOneToTheOverflowValue) {
