@@ -56,7 +56,6 @@ class Configurator {
   Progress step(SdoClient& sdo, std::int64_t now_ns, FrameSink& sink) noexcept;
 
   [[nodiscard]] bool running() const noexcept { return running_; }
-  [[nodiscard]] const SdoSteps& steps() const noexcept { return steps_; }
 
  private:
   std::uint8_t node_id_ = 0;
