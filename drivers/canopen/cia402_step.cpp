@@ -52,7 +52,7 @@ std::uint16_t disable(PowerState p) noexcept {
 
 Cia402Output cia402_step(const Cia402Input& in, const Cia402Memory& memory) noexcept {
   using namespace cia402;
-  const PowerState p = decode_power_state(in.statusword);
+  const PowerState p = in.power;
   const bool in_fault = p == PowerState::kFault || p == PowerState::kFaultReactionActive;
   Cia402Output out;
   out.memory = memory;

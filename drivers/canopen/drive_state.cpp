@@ -31,12 +31,4 @@ std::size_t describe_faults(std::uint32_t faults, char* buffer, std::size_t size
   return used;
 }
 
-void refresh_feedback(DriveState& d, const AxisScale& scale) noexcept {
-  d.power = d.position_valid ? cia402::decode_power_state(d.statusword) : cia402::PowerState::kUnknown;
-  d.operation_enabled = d.power == cia402::PowerState::kOperationEnabled;
-  d.following_target = (d.statusword & cia402::kSwFollowingTarget) != 0;
-  d.following_error = (d.statusword & cia402::kSwFollowingError) != 0;
-  d.position_rad = to_rad(d.position_actual_counts, scale);
-}
-
 }  // namespace tau::canopen

@@ -17,11 +17,8 @@ std::int64_t monotonic_ns() noexcept {
   return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
 }
 
-constexpr std::int64_t kMs = 1'000'000;
-
 bool in_fault(const DriveState& d) noexcept {
-  const PowerState p = cia402::decode_power_state(d.statusword);
-  return p == PowerState::kFault || p == PowerState::kFaultReactionActive;
+  return d.power == PowerState::kFault || d.power == PowerState::kFaultReactionActive;
 }
 
 }  // namespace
@@ -90,7 +87,7 @@ void Master::start() {
 }
 
 void Master::wait_for_boot_up() {
-  const std::int64_t boot_deadline = monotonic_ns() + config_.boot_timeout_ms * kMs;
+  const std::int64_t boot_deadline = monotonic_ns() + config_.boot_timeout_ms * kNsPerMs;
   for (;;) {
     bool all = true;
     for (std::size_t i = 0; i < count_; ++i) all = all && axes_[i].booted;
@@ -202,7 +199,7 @@ int Master::find(std::uint8_t node) const noexcept {
 }
 
 void Master::latch(Axis& a, std::uint32_t bits) noexcept {
-  if (!latch_causes(a.state, bits) || !started_ || !config_.stop_all_on_fault) return;
+  if (bits == 0 || !latch_causes(a.state, bits) || !started_ || !config_.stop_all_on_fault) return;
   for (std::size_t i = 0; i < count_; ++i) {
     if (stop_on_fault(axes_[i].state)) axes_[i].fault_stop = true;
   }
@@ -236,7 +233,6 @@ void Master::on_boot_up(Axis& a) noexcept {
   d.configured = false;
   d.position_valid = false;
   d.tpdo2_valid = false;
-  refresh_feedback(d, a.config.scale);
   a.watch.expect_operational = false;
   a.cia402.was_enabled = false;
   a.cia402.reset_phase = ResetPhase::kNone;
@@ -285,13 +281,11 @@ void Master::process(const can::RxFrame& rx, std::int64_t now_ns) noexcept {
       d.tpdo1_fresh = true;
       d.tpdo1_timestamp_ns = rx.timestamp_ns;
       a.watch.tpdo1_since_sync = true;
-      refresh_feedback(d, a.config.scale);
       return;
     }
     case Function::kTpdo2: {
       if (!unpack(f, a.config.tpdo2, d)) return malformed();
       d.tpdo2_valid = true;
-      refresh_feedback(d, a.config.scale);
       return;
     }
     case Function::kHeartbeat: {
@@ -352,6 +346,9 @@ void Master::receive(std::int64_t now_ns) noexcept {
     if (s == can::RxStatus::kFailed) continue;
     process(rx, now_ns);
   }
+  // Once per drive after the frames rather than per TPDO: the divisions of the three drives
+  // then overlap instead of each stalling its frame.
+  for (std::size_t i = 0; i < count_; ++i) refresh_feedback(axes_[i].state, axes_[i].config.scale);
   if (!started_) return;
   for (std::size_t i = 0; i < count_; ++i) {
     Axis& a = axes_[i];
@@ -369,11 +366,14 @@ void Master::transmit(const can_frame& frame) noexcept {
   }
 }
 
-void Master::step_drive(Axis& a, double target_rad) noexcept {
+void Master::step_drive(Axis& a, std::int32_t target_counts) noexcept {
   DriveState& d = a.state;
-  const Cia402Input in{d.statusword,         d.request,
-                       d.position_actual_counts, d.target_sent_counts,
-                       to_counts(target_rad, a.config.scale), config_.max_target_step_counts};
+  const Cia402Input in{d.power,
+                       d.request,
+                       d.position_actual_counts,
+                       d.target_sent_counts,
+                       target_counts,
+                       config_.max_target_step_counts};
   const Cia402Output out = cia402_step(in, a.cia402);
   a.cia402 = out.memory;
   d.controlword_sent = out.controlword;
@@ -388,6 +388,9 @@ void Master::send(const std::array<double, kMaxDrives>& target_rad, std::int64_t
     first_cycle_ = false;
     next_master_heartbeat_ns_ = now_ns;
   }
+  // All conversions first: they do not depend on the drives' state, so they overlap.
+  std::array<std::int32_t, kMaxDrives> target_counts{};
+  for (std::size_t i = 0; i < count_; ++i) target_counts[i] = to_counts(target_rad[i], axes_[i].config.scale);
   can_frame f{};
   for (std::size_t i = 0; i < count_; ++i) {
     Axis& a = axes_[i];
@@ -399,7 +402,7 @@ void Master::send(const std::array<double, kMaxDrives>& target_rad, std::int64_t
     latch(a, check_tpdo1(a.state, a.watch, config_.tpdo_timeout_cycles));  // for the last SYNC
     // No setpoint before the actual position is known: the target would be a guess.
     if (!a.state.position_valid) continue;
-    step_drive(a, target_rad[i]);
+    step_drive(a, target_counts[i]);
     encode(Rpdo1{a.config.node_id, a.state.controlword_sent, a.state.target_sent_counts}, f);
     transmit(f);
   }
@@ -414,7 +417,7 @@ void Master::send(const std::array<double, kMaxDrives>& target_rad, std::int64_t
   if (now_ns >= next_master_heartbeat_ns_) {
     encode(Heartbeat{config_.master_node_id, NmtState::kOperational}, f);
     transmit(f);
-    next_master_heartbeat_ns_ = now_ns + static_cast<std::int64_t>(config_.master_heartbeat_ms) * kMs;
+    next_master_heartbeat_ns_ = now_ns + static_cast<std::int64_t>(config_.master_heartbeat_ms) * kNsPerMs;
   }
 }
 

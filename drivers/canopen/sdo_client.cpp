@@ -2,10 +2,10 @@
 
 #include <cstdio>
 
+#include "tau/canopen/config.hpp"
+
 namespace tau::canopen {
 namespace {
-
-constexpr std::int64_t kMs = 1'000'000;
 
 std::string hex(std::uint32_t v, int digits) {
   char b[16];
@@ -48,7 +48,7 @@ bool SdoClient::pump(std::int64_t now_ns, can_frame& out) noexcept {
     encode(Sdo{node_id_, SdoKind::kDownloadRequest, t.index, t.subindex, t.size, t.value}, out);
   }
   t.sent = true;
-  t.deadline_ns = now_ns + static_cast<std::int64_t>(timeout_ms_) * kMs;
+  t.deadline_ns = now_ns + static_cast<std::int64_t>(timeout_ms_) * kNsPerMs;
   return true;
 }
 

@@ -5,22 +5,7 @@ namespace {
 
 using cia402::PowerState;
 
-constexpr std::int64_t kMs = 1'000'000;
-
 }  // namespace
-
-bool latch_causes(DriveState& d, std::uint32_t bits) noexcept {
-  d.active_faults |= bits;
-  const std::uint32_t fresh = bits & ~d.faults;
-  d.faults |= bits;
-  return fresh != 0;
-}
-
-bool stop_on_fault(DriveState& d) noexcept {
-  if (d.request != Request::kEnable) return false;
-  d.request = Request::kQuickStop;
-  return true;
-}
 
 void arm(DriveState& d, Watch& w, std::int64_t now_ns) noexcept {
   w.expect_operational = true;
@@ -45,7 +30,7 @@ std::uint32_t on_heartbeat(DriveState& d, Watch& w, const DriveConfig& config, N
   }
   // A heartbeat sent before the drive processed our NMT start is not a fault; one after
   // Operational was seen (or long after the start) is.
-  const std::int64_t grace_ns = static_cast<std::int64_t>(config.heartbeat_timeout_ms) * kMs;
+  const std::int64_t grace_ns = static_cast<std::int64_t>(config.heartbeat_timeout_ms) * kNsPerMs;
   if (w.expect_operational && (w.operational_seen || now_ns > w.nmt_start_ns + grace_ns)) return kFaultNmtState;
   return 0;
 }
@@ -63,10 +48,10 @@ std::uint32_t check_drive(DriveState& d, Watch& w, const DriveConfig& config,
                           std::uint32_t not_following_fault_cycles, std::int64_t now_ns) noexcept {
   if (!w.expect_operational) return 0;
   std::uint32_t found = 0;
-  const std::int64_t timeout = static_cast<std::int64_t>(config.heartbeat_timeout_ms) * kMs;
+  const std::int64_t timeout = static_cast<std::int64_t>(config.heartbeat_timeout_ms) * kNsPerMs;
   if (now_ns - w.last_heartbeat_ns > timeout) found |= kFaultHeartbeat;
   if (!d.position_valid) return found;
-  const PowerState p = cia402::decode_power_state(d.statusword);
+  const PowerState p = d.power;  // decoded with the TPDO (refresh_feedback)
   if (p == PowerState::kFault || p == PowerState::kFaultReactionActive) {
     found |= kFaultDrive;
   } else {
@@ -85,23 +70,6 @@ std::uint32_t check_drive(DriveState& d, Watch& w, const DriveConfig& config,
     d.active_faults &= ~kFaultNotFollowing;
   }
   return found;
-}
-
-std::uint32_t check_tpdo1(DriveState& d, Watch& w, std::uint32_t tpdo_timeout_cycles) noexcept {
-  const bool answered = w.tpdo1_since_sync;
-  w.tpdo1_since_sync = false;
-  if (answered) {
-    d.tpdo1_missed_cycles = 0;
-    d.active_faults &= ~kFaultSilent;
-    return 0;
-  }
-  return ++d.tpdo1_missed_cycles >= tpdo_timeout_cycles ? kFaultSilent : 0U;
-}
-
-void settle_reset(DriveState& d, Watch& w, bool settled) noexcept {
-  if (!w.clearing) return;
-  d.faults &= d.active_faults;
-  if (settled) w.clearing = false;
 }
 
 }  // namespace tau::canopen

@@ -1,6 +1,6 @@
 #pragma once
 // One cycle of the CiA 402 power state machine for one drive in CSP, as a pure function: no
-// I/O, no clock. From the statusword, the request, the fault-reset phase and the positions it
+// I/O, no clock. From the power state (statusword), the request, the fault-reset phase and the positions it
 // chooses the controlword and the target to send:
 // - Enable walks Shutdown -> Switch on -> Enable operation with the target seeded to the actual
 //   position (no jump); the caller's target is taken from the second cycle seen enabled, limited
@@ -24,7 +24,7 @@ struct Cia402Memory {
 };
 
 struct Cia402Input {
-  std::uint16_t statusword = 0;
+  cia402::PowerState power = cia402::PowerState::kUnknown;  ///< decoded from the statusword
   Request request = Request::kDisable;
   std::int32_t position_actual_counts = 0;
   std::int32_t previous_target_counts = 0;  ///< what the last cycle sent

@@ -13,6 +13,7 @@
 namespace tau::canopen {
 
 inline constexpr std::size_t kMaxDrives = 3;
+inline constexpr std::int64_t kNsPerMs = 1'000'000;  ///< the configuration's [ms] -> [ns]
 
 /// One object mapped into a TPDO (written to 0x1A0x as index << 16 | subindex << 8 | bits).
 struct PdoEntry {

@@ -69,8 +69,16 @@ struct DriveState {
   std::uint32_t boot_ups = 0;
 };
 
-/// Power state, bits 12/13 and radians from statusword, position and scale (after a TPDO).
-void refresh_feedback(DriveState& state, const AxisScale& scale) noexcept;
+
+/// Power state, bits 12/13 and radians from statusword, position and scale; the master runs it
+/// for every drive at the end of each receive().
+inline void refresh_feedback(DriveState& d, const AxisScale& scale) noexcept {
+  d.power = d.position_valid ? cia402::decode_power_state(d.statusword) : cia402::PowerState::kUnknown;
+  d.operation_enabled = d.power == cia402::PowerState::kOperationEnabled;
+  d.following_target = (d.statusword & cia402::kSwFollowingTarget) != 0;
+  d.following_error = (d.statusword & cia402::kSwFollowingError) != 0;
+  d.position_rad = to_rad(d.position_actual_counts, scale);
+}
 
 struct BusState {
   can::ControllerState controller = can::ControllerState::kErrorActive;  ///< the channel's

@@ -138,7 +138,7 @@ class Master final : private FrameSink {
   void begin_sequence(Axis& axis) noexcept;
   void step_sequence(Axis& axis, std::int64_t now_ns) noexcept;
   void send_nmt_start(Axis& axis, std::int64_t now_ns) noexcept;
-  void step_drive(Axis& axis, double target_rad) noexcept;
+  void step_drive(Axis& axis, std::int32_t target_counts) noexcept;
   void pump_sdo(Axis& axis, std::int64_t now_ns) noexcept;
   void wait_and_pump(int timeout_ms);
   void wait_for_boot_up();

@@ -25,11 +25,22 @@ struct Watch {
   std::uint32_t not_following = 0;  ///< consecutive cycles enabled with bit 12 = 0
 };
 
+// The small ones are inline: they run for every drive in every cycle.
+
 /// Latches `bits` (also as active); true when one of them was not latched before.
-bool latch_causes(DriveState& drive, std::uint32_t bits) noexcept;
+inline bool latch_causes(DriveState& drive, std::uint32_t bits) noexcept {
+  drive.active_faults |= bits;
+  const std::uint32_t fresh = bits & ~drive.faults;
+  drive.faults |= bits;
+  return fresh != 0;
+}
 /// The master's reaction to a new cause anywhere: a drive asked to enable is quick-stopped
 /// (true when it was).
-bool stop_on_fault(DriveState& drive) noexcept;
+inline bool stop_on_fault(DriveState& drive) noexcept {
+  if (drive.request != Request::kEnable) return false;
+  drive.request = Request::kQuickStop;
+  return true;
+}
 
 /// NMT start sent at `now_ns`: supervision starts afresh (causes that persist come back).
 void arm(DriveState& drive, Watch& watch, std::int64_t now_ns) noexcept;
@@ -43,9 +54,22 @@ void arm(DriveState& drive, Watch& watch, std::int64_t now_ns) noexcept;
                                         std::uint32_t not_following_fault_cycles,
                                         std::int64_t now_ns) noexcept;
 /// Before a SYNC: did the previous SYNC get its TPDO1? Returns the causes to latch.
-[[nodiscard]] std::uint32_t check_tpdo1(DriveState& drive, Watch& watch,
-                                        std::uint32_t tpdo_timeout_cycles) noexcept;
+[[nodiscard]] inline std::uint32_t check_tpdo1(DriveState& drive, Watch& watch,
+                                               std::uint32_t tpdo_timeout_cycles) noexcept {
+  const bool answered = watch.tpdo1_since_sync;
+  watch.tpdo1_since_sync = false;
+  if (answered) {
+    drive.tpdo1_missed_cycles = 0;
+    drive.active_faults &= ~kFaultSilent;
+    return 0;
+  }
+  return ++drive.tpdo1_missed_cycles >= tpdo_timeout_cycles ? kFaultSilent : 0U;
+}
 /// During a fault reset: unlatches the causes that went away; ends with the reset (`settled`).
-void settle_reset(DriveState& drive, Watch& watch, bool settled) noexcept;
+inline void settle_reset(DriveState& drive, Watch& watch, bool settled) noexcept {
+  if (!watch.clearing) return;
+  drive.faults &= drive.active_faults;
+  if (settled) watch.clearing = false;
+}
 
 }  // namespace tau::canopen

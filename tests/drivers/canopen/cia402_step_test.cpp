@@ -1,6 +1,6 @@
 // Unit tests of the pure CiA 402 step (cia402_step.hpp): the enable walk with the target
 // seeded to the actual position, quick stop, disable, the fault-reset rising edge and the
-// per-cycle step limit. No bus, no clock: statuswords in, controlwords and targets out.
+// per-cycle step limit. No bus, no clock: power states in, controlwords and targets out.
 #include "tau/canopen/cia402_step.hpp"
 
 #include <gtest/gtest.h>
@@ -13,14 +13,9 @@ using namespace tau::canopen;
 using P = tau::cia402::PowerState;
 namespace c402 = tau::cia402;
 
-std::uint16_t sw(P state, bool following = false) {
-  return static_cast<std::uint16_t>(c402::statusword_bits(state) | c402::kSwVoltageEnabled |
-                                    (following ? c402::kSwFollowingTarget : 0U));
-}
-
 Cia402Input input(P state, Request request, std::int32_t actual, std::int32_t previous, std::int32_t caller,
                   std::int32_t max_step = 0) {
-  return Cia402Input{sw(state, state == P::kOperationEnabled), request, actual, previous, caller, max_step};
+  return Cia402Input{state, request, actual, previous, caller, max_step};
 }
 
 TEST(Cia402Step, EnableWalksShutdownSwitchOnEnableOperationWithTheTargetSeededToActual) {
