@@ -1,8 +1,8 @@
 // The CANopen master against the fake CiA 402 drives on a real vcan interface (through
 // tools/vcan-run): start-up and SDO configuration, the enable walk, CSP tracking, every
 // injected fault detected and reported, fault reset and re-enable, malformed and foreign
-// frames, a drive dropping out and coming back, and a candump capture compared with what the
-// master meant to send.
+// frames, a drive dropping out and coming back, no allocation per cycle on the real socket, and
+// a candump capture compared with what the master meant to send.
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -24,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include "support/alloc_counter.hpp"
 #include "tau/can/socketcan.hpp"
 #include "tau/canopen/master.hpp"
 #include "tau/canopen/objects.hpp"
@@ -333,6 +334,27 @@ TEST(MasterOnVcan, EnableAndTrackAMovingTarget) {
   }
   EXPECT_NE(std::search(received.begin(), received.end(), sent.begin(), sent.end()), received.end())
       << "the drive's target log does not contain the " << sent.size() << " targets in order";
+}
+
+TEST(MasterOnVcan, CyclesOnARealSocketDoNotAllocate) {
+  Rig rig;
+  rig.start();
+  rig.run(3);
+  ASSERT_TRUE(rig.enable());
+  std::size_t allocations = 0;
+  {
+    tau::test::AllocationCounter counter;
+    for (int i = 0; i < 50; ++i) {
+      rig.targets[0] += 100;
+      rig.cycle();
+    }
+    allocations = counter.count();
+  }
+  EXPECT_EQ(allocations, 0U);
+  EXPECT_TRUE(rig.out().all_enabled) << why(rig.out());
+  // The bus figures are the endpoint's own counts, not a second tally.
+  EXPECT_EQ(rig.out().bus.tx_frames, rig.channel().stats().tx_frames);
+  EXPECT_EQ(rig.out().bus.tx_dropped, rig.channel().stats().tx_dropped);
 }
 
 TEST(MasterOnVcan, SyncCounterIsConfiguredAndSent) {
