@@ -1,6 +1,6 @@
 # tau::canopen — the pure CANopen / CiA 402 frame codecs (also used by the fake drive), the
-# master with its parts (configuration check, SDO client, configurator, supervision, CiA 402
-# step), the bus budget and units.
+# master with its parts (configuration check, SDO client, configurator, supervision; the CiA 402
+# step is inline in its header), the bus budget and units.
 add_library(tau_canopen STATIC
   frames.cpp
   bus_budget.cpp
@@ -9,7 +9,6 @@ add_library(tau_canopen STATIC
   sdo_client.cpp
   configurator.cpp
   supervision.cpp
-  cia402_step.cpp
   master.cpp)
 add_library(tau::canopen ALIAS tau_canopen)
 target_include_directories(tau_canopen PUBLIC ${PROJECT_SOURCE_DIR}/include)

@@ -346,13 +346,12 @@ void Master::receive(std::int64_t now_ns) noexcept {
     if (s == can::RxStatus::kFailed) continue;
     process(rx, now_ns);
   }
-  // Once per drive after the frames rather than per TPDO: the divisions of the three drives
-  // then overlap instead of each stalling its frame.
-  for (std::size_t i = 0; i < count_; ++i) refresh_feedback(axes_[i].state, axes_[i].config.scale);
-  if (!started_) return;
   for (std::size_t i = 0; i < count_; ++i) {
     Axis& a = axes_[i];
-    latch(a, check_drive(a.state, a.watch, a.config, config_.not_following_fault_cycles, now_ns));
+    // Once per drive after the frames rather than per TPDO: the divisions of the drives then
+    // overlap instead of each stalling its frame.
+    refresh_feedback(a.state, a.config.scale);
+    if (started_) latch(a, check_drive(a.state, a.watch, a.config, config_.not_following_fault_cycles, now_ns));
   }
 }
 

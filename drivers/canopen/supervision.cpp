@@ -44,32 +44,4 @@ std::uint32_t on_emcy(DriveState& d, const Emcy& e) noexcept {
   return 0;
 }
 
-std::uint32_t check_drive(DriveState& d, Watch& w, const DriveConfig& config,
-                          std::uint32_t not_following_fault_cycles, std::int64_t now_ns) noexcept {
-  if (!w.expect_operational) return 0;
-  std::uint32_t found = 0;
-  const std::int64_t timeout = static_cast<std::int64_t>(config.heartbeat_timeout_ms) * kNsPerMs;
-  if (now_ns - w.last_heartbeat_ns > timeout) found |= kFaultHeartbeat;
-  if (!d.position_valid) return found;
-  const PowerState p = d.power;  // decoded with the TPDO (refresh_feedback)
-  if (p == PowerState::kFault || p == PowerState::kFaultReactionActive) {
-    found |= kFaultDrive;
-  } else {
-    d.active_faults &= ~kFaultDrive;
-  }
-  const bool enabled = p == PowerState::kOperationEnabled;
-  if (enabled && (d.statusword & cia402::kSwFollowingError) != 0) {
-    found |= kFaultFollowingError;
-  } else {
-    d.active_faults &= ~kFaultFollowingError;
-  }
-  if (enabled && (d.statusword & cia402::kSwFollowingTarget) == 0) {
-    if (++w.not_following >= not_following_fault_cycles) found |= kFaultNotFollowing;
-  } else {
-    w.not_following = 0;
-    d.active_faults &= ~kFaultNotFollowing;
-  }
-  return found;
-}
-
 }  // namespace tau::canopen

@@ -50,9 +50,35 @@ void arm(DriveState& drive, Watch& watch, std::int64_t now_ns) noexcept;
 /// An EMCY; returns the causes to latch.
 [[nodiscard]] std::uint32_t on_emcy(DriveState& drive, const Emcy& emcy) noexcept;
 /// After the frames of a cycle: heartbeat timeout and the statusword; returns the causes to latch.
-[[nodiscard]] std::uint32_t check_drive(DriveState& drive, Watch& watch, const DriveConfig& config,
-                                        std::uint32_t not_following_fault_cycles,
-                                        std::int64_t now_ns) noexcept;
+[[nodiscard]] inline std::uint32_t check_drive(DriveState& d, Watch& w, const DriveConfig& config,
+                                               std::uint32_t not_following_fault_cycles,
+                                               std::int64_t now_ns) noexcept {
+  using cia402::PowerState;
+  if (!w.expect_operational) return 0;
+  std::uint32_t found = 0;
+  const std::int64_t timeout = static_cast<std::int64_t>(config.heartbeat_timeout_ms) * kNsPerMs;
+  if (now_ns - w.last_heartbeat_ns > timeout) found |= kFaultHeartbeat;
+  if (!d.position_valid) return found;
+  const PowerState p = d.power;  // decoded with the TPDO (refresh_feedback)
+  if (p == PowerState::kFault || p == PowerState::kFaultReactionActive) {
+    found |= kFaultDrive;
+  } else {
+    d.active_faults &= ~kFaultDrive;
+  }
+  const bool enabled = p == PowerState::kOperationEnabled;
+  if (enabled && (d.statusword & cia402::kSwFollowingError) != 0) {
+    found |= kFaultFollowingError;
+  } else {
+    d.active_faults &= ~kFaultFollowingError;
+  }
+  if (enabled && (d.statusword & cia402::kSwFollowingTarget) == 0) {
+    if (++w.not_following >= not_following_fault_cycles) found |= kFaultNotFollowing;
+  } else {
+    w.not_following = 0;
+    d.active_faults &= ~kFaultNotFollowing;
+  }
+  return found;
+}
 /// Before a SYNC: did the previous SYNC get its TPDO1? Returns the causes to latch.
 [[nodiscard]] inline std::uint32_t check_tpdo1(DriveState& drive, Watch& watch,
                                                std::uint32_t tpdo_timeout_cycles) noexcept {
