@@ -52,15 +52,22 @@ class MasterTest : public ::testing::Test {
     bus_.drives.emplace_back(3, 123456);
   }
 
-  // Runs n cycles of 1 ms with the given targets (empty = hold actual).
+  // Runs n cycles of 1 ms with the given targets in counts (empty = hold actual).
   void run(int n, const std::array<std::int32_t, kMaxDrives>* targets = nullptr) {
     for (int i = 0; i < n; ++i) {
       now_ += kMs;
       bus_.tick(now_);
       std::array<std::int32_t, kMaxDrives> t{};
       for (std::size_t k = 0; k < 3; ++k) t[k] = out_.drives[k].position_actual_counts;
-      sut_->cycle(targets != nullptr ? *targets : t, now_, out_);
+      sut_->cycle(rad(targets != nullptr ? *targets : t), now_, out_);
     }
+  }
+
+  // Targets in counts -> the radians the master takes (exact round trip through each scale).
+  std::array<double, kMaxDrives> rad(const std::array<std::int32_t, kMaxDrives>& counts) const noexcept {
+    std::array<double, kMaxDrives> r{};
+    for (std::size_t k = 0; k < sut_->drive_count(); ++k) r[k] = to_rad(counts[k], sut_->config().drives[k].scale);
+    return r;
   }
 
   void start(const MasterConfig& c = three_drives()) {
@@ -177,9 +184,28 @@ TEST(MasterConfigCheck, EndpointFiltersCoverOurNodesOnly) {
   EXPECT_FALSE(has(0x201));  // our own RPDOs are not received
 }
 
+TEST(MasterConfigCheck, ValidateNeedsNoChannelAndSaysWhatTheConstructorSays) {
+  SimBus bus;
+  MasterConfig c = three_drives();
+  EXPECT_NO_THROW(validate(c));
+  c.drives[2].node_id = 1;
+  const std::string free = what_of([&] { validate(c); });
+  EXPECT_NE(free.find("drives[2].node_id 1 is used twice"), std::string::npos);
+  EXPECT_EQ(free, what_of([&] { Master m(c, bus); }));
+  c = three_drives();
+  c.drives[0].tpdo2_every_n_syncs = 1;  // TPDO2 every SYNC does not fit at 1 kHz
+  EXPECT_THROW(validate(c), std::invalid_argument);
+}
+
+TEST(MasterConfigCheck, FollowingErrorWindowDefaultsToTheDeployedValue) {
+  EXPECT_EQ(DriveConfig{}.following_error_window_counts, 200'000U);
+}
+
 // ---- start-up --------------------------------------------------------------------------------
 TEST_F(MasterTest, StartResetsAndConfiguresEveryDriveBySdo) {
-  start();
+  MasterConfig c = three_drives();
+  for (DriveConfig& d : c.drives) d.following_error_window_counts = 100'000;
+  start(c);
   for (const SimDrive& d : bus_.drives) {
     EXPECT_EQ(d.od_value(od::kModesOfOperation, 0), 8U);
     EXPECT_EQ(d.od_value(od::kInterpolationTimePeriod, 1), 1U);
@@ -344,7 +370,7 @@ TEST_F(MasterTest, SplitReceiveSendReportsFreshnessPerReceive) {
   EXPECT_FALSE(out_.drives[0].tpdo1_fresh);
   EXPECT_TRUE(out_.drives[0].position_valid);
   std::array<std::int32_t, kMaxDrives> t{1000, -2000, 123456};
-  sut_->send(t, now_);  // SYNC: the drives answer
+  sut_->send(rad(t), now_);  // SYNC: the drives answer
   sut_->receive(now_ += kMs);
   sut_->snapshot(out_);
   EXPECT_TRUE(out_.drives[0].tpdo1_fresh);
@@ -400,6 +426,34 @@ TEST_F(MasterTest, DriveFaultIsReportedAndResetOnARisingEdge) {
   enable_all();  // re-enable, seeded again
   EXPECT_FALSE(out_.any_fault);
   for (const SimDrive& sd : bus_.drives) EXPECT_EQ(sd.power(), P::kOperationEnabled);
+}
+
+TEST_F(MasterTest, TheMastersQuickStopHoldsAgainstARepeatedEnableWhileFaultsAreLatched) {
+  start();
+  run(1);
+  enable_all();
+  bus_.drives[1].fault(0x2310, bus_.rx());
+  // The loop keeps asking for enable every cycle, as CanopenDriveBus forwards it.
+  for (int i = 0; i < 5; ++i) {
+    sut_->enable_all();
+    run(1);
+  }
+  EXPECT_EQ(out_.drives[0].request, Request::kQuickStop);
+  EXPECT_EQ(out_.drives[2].request, Request::kQuickStop);
+  EXPECT_EQ(bus_.drives[0].power(), P::kQuickStopActive);
+  EXPECT_EQ(bus_.drives[2].power(), P::kQuickStopActive);
+  // Another request ends the hold (the loop reacts to the fault by asking for disable) ...
+  sut_->request(2, Request::kDisable);
+  run(1);
+  EXPECT_EQ(out_.drives[2].request, Request::kDisable);
+  // ... and so does a fault reset that clears every fault.
+  sut_->fault_reset_all();
+  for (int i = 0; i < 40 && !out_.all_enabled; ++i) {
+    sut_->enable_all();
+    run(1);
+  }
+  EXPECT_FALSE(out_.any_fault);
+  EXPECT_TRUE(out_.all_enabled);
 }
 
 TEST_F(MasterTest, QuickStopRequestSendsQuickStop) {
@@ -584,6 +638,20 @@ TEST_F(MasterTest, BusOffAndRepeatedTxDropsRaiseABusFault) {
   EXPECT_FALSE(out_.bus.fault);
 }
 
+TEST_F(MasterTest, BusCountsAreTheChannels) {
+  start();
+  run(1);
+  enable_all();
+  bus_.drop_tx = true;
+  run(1);
+  bus_.drop_tx = false;
+  run(1);
+  EXPECT_EQ(out_.bus.tx_dropped, bus_.stats().tx_dropped);
+  EXPECT_EQ(out_.bus.tx_frames, bus_.stats().tx_frames);
+  EXPECT_EQ(out_.bus.tx_consecutive_drops, 0U);
+  EXPECT_EQ(out_.bus.controller, bus_.controller_state());
+}
+
 TEST_F(MasterTest, SyncCounterRunsFromOneToTheOverflowValue) {
   MasterConfig c = three_drives();
   c.sync_counter_overflow = 4;
@@ -612,7 +680,7 @@ TEST_F(MasterTest, CycleDoesNotAllocate) {
     now_ += kMs;
     bus_.tick(now_);
     t[0] += 3;
-    sut_->cycle(t, now_, out_);
+    sut_->cycle(rad(t), now_, out_);
   }
   EXPECT_EQ(counter.count(), 0U);
   EXPECT_TRUE(out_.all_enabled);

@@ -1,8 +1,8 @@
 // The CANopen master against the fake CiA 402 drives on a real vcan interface (through
 // tools/vcan-run): start-up and SDO configuration, the enable walk, CSP tracking, every
 // injected fault detected and reported, fault reset and re-enable, malformed and foreign
-// frames, a drive dropping out and coming back, and a candump capture compared with what the
-// master meant to send.
+// frames, a drive dropping out and coming back, no allocation per cycle on the real socket, and
+// a candump capture compared with what the master meant to send.
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -24,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include "support/alloc_counter.hpp"
 #include "tau/can/socketcan.hpp"
 #include "tau/canopen/master.hpp"
 #include "tau/canopen/objects.hpp"
@@ -100,7 +101,8 @@ class RecordingChannel final : public Channel {
   }
   tau::can::RxStatus receive(tau::can::RxFrame& out) noexcept override { return inner_.receive(out); }
   bool wait_readable(int ms) noexcept override { return inner_.wait_readable(ms); }
-  std::uint32_t rx_kernel_drops() const noexcept override { return inner_.rx_kernel_drops(); }
+  const tau::can::EndpointStats& stats() const noexcept override { return inner_.stats(); }
+  tau::can::ControllerState controller_state() const noexcept override { return inner_.controller_state(); }
   std::vector<can_frame> sent;
 
  private:
@@ -127,6 +129,13 @@ class Rig {
   /// Called before each cycle; may change `targets`. Default: hold the actual positions.
   std::function<void(std::uint64_t)> plan;
 
+  /// `targets` [counts] -> the radians the master takes (exact round trip through each scale).
+  std::array<double, kMaxDrives> target_rad() const noexcept {
+    std::array<double, kMaxDrives> r{};
+    for (std::size_t i = 0; i < config_.drives.size(); ++i) r[i] = to_rad(targets[i], config_.drives[i].scale);
+    return r;
+  }
+
   void start() {
     master_.start();
     next_ = now_ns();
@@ -144,7 +153,7 @@ class Rig {
         if (!out_.drives[i].operation_enabled) targets[i] = out_.drives[i].position_actual_counts;
       }
     }
-    master_.cycle(targets, now_ns(), out_);
+    master_.cycle(target_rad(), now_ns(), out_);
   }
 
   /// Cycles until `done` or `max_cycles`; returns whether `done` became true.
@@ -325,6 +334,27 @@ TEST(MasterOnVcan, EnableAndTrackAMovingTarget) {
   }
   EXPECT_NE(std::search(received.begin(), received.end(), sent.begin(), sent.end()), received.end())
       << "the drive's target log does not contain the " << sent.size() << " targets in order";
+}
+
+TEST(MasterOnVcan, CyclesOnARealSocketDoNotAllocate) {
+  Rig rig;
+  rig.start();
+  rig.run(3);
+  ASSERT_TRUE(rig.enable());
+  std::size_t allocations = 0;
+  {
+    tau::test::AllocationCounter counter;
+    for (int i = 0; i < 50; ++i) {
+      rig.targets[0] += 100;
+      rig.cycle();
+    }
+    allocations = counter.count();
+  }
+  EXPECT_EQ(allocations, 0U);
+  EXPECT_TRUE(rig.out().all_enabled) << why(rig.out());
+  // The bus figures are the endpoint's own counts, not a second tally.
+  EXPECT_EQ(rig.out().bus.tx_frames, rig.channel().stats().tx_frames);
+  EXPECT_EQ(rig.out().bus.tx_dropped, rig.channel().stats().tx_dropped);
 }
 
 TEST(MasterOnVcan, SyncCounterIsConfiguredAndSent) {
