@@ -37,15 +37,19 @@ struct Qos {
   dds_qos_t* q;
 };
 
-// Waits until `reader` has data or the timeout passes; true when data is there.
-bool wait_for_data(dds_entity_t participant, dds_entity_t reader, int timeout_ms) {
+// A waitset that triggers when `reader` has data, made once per reader (both are deleted with
+// the participant).
+dds_entity_t make_waitset(dds_entity_t participant, dds_entity_t reader) {
   const dds_entity_t ws = check(dds_create_waitset(participant), "dds_create_waitset");
   const dds_entity_t rc = check(dds_create_readcondition(reader, DDS_ANY_STATE), "readcondition");
   check_rc(dds_waitset_attach(ws, rc, rc), "dds_waitset_attach");
+  return ws;
+}
+
+// Waits on a reader's waitset until it has data or the timeout passes; true when data is there.
+bool wait_for_data(dds_entity_t waitset, int timeout_ms) {
   dds_attach_t triggered = 0;
-  const dds_return_t n = dds_waitset_wait(ws, &triggered, 1, DDS_MSECS(std::max(0, timeout_ms)));
-  dds_delete(rc);
-  dds_delete(ws);
+  const dds_return_t n = dds_waitset_wait(waitset, &triggered, 1, DDS_MSECS(std::max(0, timeout_ms)));
   check_rc(n, "dds_waitset_wait");
   return n > 0;
 }
@@ -62,7 +66,7 @@ bool take_one(dds_entity_t reader, T& out) {
 // Takes samples from `reader` until `accept` says yes or timeout_ms passes (waiting on the
 // reader's data in between); samples it refuses are consumed.
 template <class T, class Accept>
-std::optional<T> take_until(dds_entity_t participant, dds_entity_t reader, int timeout_ms,
+std::optional<T> take_until(dds_entity_t reader, dds_entity_t waitset, int timeout_ms,
                             Accept accept) {
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
   for (;;) {
@@ -73,7 +77,7 @@ std::optional<T> take_until(dds_entity_t participant, dds_entity_t reader, int t
     const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
                           deadline - std::chrono::steady_clock::now())
                           .count();
-    if (left <= 0 || !wait_for_data(participant, reader, static_cast<int>(left))) {
+    if (left <= 0 || !wait_for_data(waitset, static_cast<int>(left))) {
       return std::nullopt;
     }
   }
@@ -92,7 +96,10 @@ void copy_bounded(char* field, std::size_t size, const std::string& text) noexce
   field[n] = '\0';
 }
 
-Participant::Participant(const BridgeConfig& config) : config_(config) {
+void validate(const BridgeConfig& config) {
+  if (config.domain_id > 232) {
+    throw DdsError("domain must be 0..232 (Cyclone DDS), not " + std::to_string(config.domain_id));
+  }
   if (config.topic_prefix.empty() ||
       config.topic_prefix.find_first_of(" \t\n") != std::string::npos) {
     throw DdsError("topic prefix must be a non-empty name without spaces, not '" +
@@ -101,6 +108,10 @@ Participant::Participant(const BridgeConfig& config) : config_(config) {
   if (config.history_depth < 1 || config.history_depth > 1024) {
     throw DdsError("history depth must be 1..1024");
   }
+}
+
+Participant::Participant(const BridgeConfig& config) : config_(config) {
+  validate(config);
   participant_ = check(dds_create_participant(config.domain_id, nullptr, nullptr),
                        "dds_create_participant (check CYCLONEDDS_URI and the domain id)");
   command_topic_ = check(dds_create_topic(participant_, &tau_msg_Command_desc,
@@ -134,13 +145,14 @@ RobotEndpoint::RobotEndpoint(const BridgeConfig& config) : participant_(config) 
   state_writer_ = check(dds_create_writer(participant_.handle(), participant_.state_topic(),
                                           state.q, nullptr),
                         "dds_create_writer state");
+  command_waitset_ = make_waitset(participant_.handle(), command_reader_);
 }
 
 RobotEndpoint::~RobotEndpoint() = default;
 
 std::optional<tau_msg_Command> RobotEndpoint::take_command(int timeout_ms) {
   const std::uint32_t id = participant_.config().robot_id;
-  return take_until<tau_msg_Command>(participant_.handle(), command_reader_, timeout_ms,
+  return take_until<tau_msg_Command>(command_reader_, command_waitset_, timeout_ms,
                                      [&](const tau_msg_Command& c) {
                                        if (c.robot_id == id) return true;
                                        ++foreign_;
@@ -183,6 +195,8 @@ CellEndpoint::CellEndpoint(const BridgeConfig& config) : participant_(config) {
   state_reader_ = check(dds_create_reader(participant_.handle(), participant_.state_topic(),
                                           state.q, nullptr),
                         "dds_create_reader state");
+  reply_waitset_ = make_waitset(participant_.handle(), reply_reader_);
+  state_waitset_ = make_waitset(participant_.handle(), state_reader_);
   // Sequence numbers start from the clock so a restarted cell client does not reuse old ones.
   next_seq_ = static_cast<std::uint64_t>(
       std::chrono::duration_cast<std::chrono::microseconds>(
@@ -217,13 +231,13 @@ std::uint64_t CellEndpoint::send(tau_msg_Command command) {
 std::optional<tau_msg_CommandReply> CellEndpoint::wait_reply(std::uint64_t seq, int timeout_ms) {
   const std::uint32_t id = participant_.config().robot_id;
   return take_until<tau_msg_CommandReply>(
-      participant_.handle(), reply_reader_, timeout_ms,
+      reply_reader_, reply_waitset_, timeout_ms,
       [&](const tau_msg_CommandReply& r) { return r.robot_id == id && r.seq == seq; });
 }
 
 std::optional<tau_msg_RobotState> CellEndpoint::next_state(int timeout_ms) {
   const std::uint32_t id = participant_.config().robot_id;
-  return take_until<tau_msg_RobotState>(participant_.handle(), state_reader_, timeout_ms,
+  return take_until<tau_msg_RobotState>(state_reader_, state_waitset_, timeout_ms,
                                         [&](const tau_msg_RobotState& s) { return s.robot_id == id; });
 }
 

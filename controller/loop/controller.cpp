@@ -33,9 +33,7 @@ const char* to_string(Mode mode) noexcept {
   return "unknown";
 }
 
-Controller::Controller(const kin::Geometry& geometry, const comp::Table* table,
-                       const ControllerConfig& config)
-    : geometry_(geometry), table_(table), config_(config) {
+void validate(const ControllerConfig& config) {
   if (!(config.period_s >= 0.00025 && config.period_s <= 0.02)) {
     throw std::invalid_argument("cycle period must be 0.25 ms .. 20 ms, not " +
                                 std::to_string(config.period_s) + " s");
@@ -53,6 +51,12 @@ Controller::Controller(const kin::Geometry& geometry, const comp::Table* table,
         "enable timeout, following window, joint speed, feedback-loss cycles, snapshot rate and "
         "path check points must all be positive");
   }
+}
+
+Controller::Controller(const kin::Geometry& geometry, const comp::Table* table,
+                       const ControllerConfig& config)
+    : geometry_(geometry), table_(table), config_(config) {
+  validate(config);
   if (table != nullptr && table->geometry_hash() != kin::geometry_hash(geometry)) {
     throw std::invalid_argument(
         "the compensation table was built for another geometry: rebuild it with "
@@ -82,7 +86,7 @@ Vec3 Controller::tcp_of(const Vec3& theta) const noexcept {
 }
 
 void Controller::reply(std::uint64_t seq, bool accepted, const char* reason) noexcept {
-  replies_.try_push(Reply{seq, accepted, accepted ? "" : reason});
+  if (!replies_.try_push(Reply{seq, accepted, accepted ? "" : reason})) ++replies_dropped_;
 }
 
 void Controller::enter_fault(std::uint32_t code, const char* text) noexcept {
@@ -289,6 +293,7 @@ void Controller::step(std::int64_t now_ns, DriveBus& bus) noexcept {
     snapshot_.fault_code = fault_code_;
     snapshot_.fault_text = fault_text_;
     snapshot_.last_command_seq = last_seq_;
+    snapshot_.replies_dropped = replies_dropped_;
     snapshots_.try_push(snapshot_);
   }
 }

@@ -25,7 +25,7 @@ __attribute__((noinline)) void prefault_stack(int kib) {
 
 }  // namespace
 
-RtReport setup_realtime(const RtOptions& options) {
+void validate(const RtOptions& options) {
   if (options.fifo_priority < 0 || options.fifo_priority > 99) {
     throw std::invalid_argument("realtime priority must be 0 (off) or 1..99, not " +
                                 std::to_string(options.fifo_priority));
@@ -33,6 +33,15 @@ RtReport setup_realtime(const RtOptions& options) {
   if (options.prefault_stack_kib < 0 || options.prefault_stack_kib > 64 * 1024) {
     throw std::invalid_argument("stack prefault must be 0..65536 KiB");
   }
+  if (options.cpu < -1 || options.cpu >= CPU_SETSIZE) {
+    throw std::invalid_argument("cpu must be -1 (no pinning) or 0.." +
+                                std::to_string(CPU_SETSIZE - 1) + ", not " +
+                                std::to_string(options.cpu));
+  }
+}
+
+RtReport setup_realtime(const RtOptions& options) {
+  validate(options);
   RtReport report;
   if (options.lock_memory) {
     if (mlockall(MCL_CURRENT | MCL_FUTURE) == 0) {

@@ -7,135 +7,339 @@
 #include <map>
 #include <set>
 #include <sstream>
+#include <vector>
 
 namespace tau::service {
 namespace {
+
+constexpr std::size_t kArms = 3;
+
+// Keys that an older layout had elsewhere: a file that still uses them is told where they went.
+const std::map<std::string, std::string> kMovedKeys = {
+    {"can.nodes", "[drives] nodes"},
+    {"can.counts_per_rad", "[drives] counts_per_rad"},
+    {"can.zero_offset_counts", "[drives] zero_offset_counts"},
+    {"can.following_error_window_counts", "[drives] following_error_window_counts"},
+    {"can.heartbeat_timeout_ms", "[drives] heartbeat_timeout_ms"},
+    {"can.feedback_max_missed_syncs", "[drives] feedback_max_missed_syncs"},
+    {"loop.rt_priority", "[rt] priority"},
+    {"loop.cpu", "[rt] cpu"},
+};
+
+// Every key of the file, once: section, name, where it lives in ServiceConfig, its range and
+// one line of documentation. The reader and the writer below both walk this list, so what is
+// parsed and what is printed cannot differ. `Config` is ServiceConfig or const ServiceConfig.
+template <class Config, class Visitor>
+void visit_keys(Config& c, Visitor& v) {
+  auto& drives = c.master.drives;
+  v.section("can", "the CAN interface and the CANopen master");
+  v.text("interface", c.interface, "SocketCAN interface of the drives' bus");
+  v.integer("bitrate", c.master.bitrate, 10'000, 1'000'000,
+            "[bit/s] for the bus-load check (refused above 100 %)");
+  v.integer("tpdo_timeout_cycles", c.master.tpdo_timeout_cycles, 1, 1000,
+            "TPDO1 missing this many SYNCs -> fault");
+  v.integer("drive_consumer_timeout_ms", c.master.drive_consumer_timeout_ms, 10, 60000,
+            "0x1016 on each drive, watching the master's heartbeat");
+  v.integer("sdo_timeout_ms", c.master.sdo_timeout_ms, 10, 10000,
+            "per SDO request during start-up");
+  v.integer("boot_timeout_ms", c.master.boot_timeout_ms, 100, 600000,
+            "wait this long for each drive's boot-up");
+  v.flag("drive_sync_supervision", c.master.drive_sync_supervision,
+         "write the SYNC period to 0x1006 (the drives time out SYNC)");
+
+  v.section("drives", "the servo drives of arms 1, 2, 3 (CiA 402, cyclic synchronous position)");
+  v.per_drive("nodes", drives, [](auto& d) -> auto& { return d.node_id; }, 1, 127,
+              "node-IDs of arms 1, 2, 3");
+  v.all_drives("counts_per_rad", drives, [](auto& d) -> auto& { return d.scale.counts_per_rad; },
+               "drive counts per arm radian (2^20 counts/rev x gear 64 / 2 pi)");
+  v.per_drive("zero_offset_counts", drives,
+              [](auto& d) -> auto& { return d.scale.zero_offset_counts; }, INT32_MIN, INT32_MAX,
+              "drive position at theta = 0, per arm");
+  v.all_drives("following_error_window_counts", drives,
+               [](auto& d) -> auto& { return d.following_error_window_counts; }, 1, 0xFFFFFFFFLL,
+               "0x6065 on each drive");
+  v.all_drives("heartbeat_timeout_ms", drives,
+               [](auto& d) -> auto& { return d.heartbeat_timeout_ms; }, 10, 60000,
+               "the master's consumer time for each drive's heartbeat");
+  v.integer("feedback_max_missed_syncs", c.bus.feedback_max_missed_syncs, 0, 1000,
+            "positions older than this many SYNCs are not used");
+
+  v.section("loop", "the control loop");
+  v.number("rate_hz", c.rate_hz, "cycles per second, 250 .. 1000");
+  v.number("following_window_rad", c.controller.following_window_rad,
+           "|command - actual| per joint beyond this -> fault");
+  v.integer("feedback_loss_cycles", c.controller.feedback_loss_cycles, 1, 1000,
+            "cycles in a row without fresh drive feedback -> fault");
+  v.number("enable_timeout_s", c.controller.enable_timeout_s,
+           "ENABLE must reach Operation enabled within this");
+
+  v.section("motion", "path limits (a MOVE_TO that gives 0 gets the defaults)");
+  v.number("default_speed_m_s", c.controller.default_limits.max_speed_m_s, "");
+  v.number("default_accel_m_s2", c.controller.default_limits.max_accel_m_s2, "");
+  v.number("max_speed_m_s", c.controller.max_limits.max_speed_m_s,
+           "a MOVE_TO asking for more is rejected");
+  v.number("max_accel_m_s2", c.controller.max_limits.max_accel_m_s2, "");
+  v.number("jerk_m_s3", c.controller.default_limits.max_jerk_m_s3,
+           "path jerk limit of every move and stop (S-curve profile)");
+
+  v.section("robot", "the robot's calibration");
+  v.text("geometry", c.robot.geometry, "calibrated geometry TOML; empty = the reference tau-ref-1");
+  v.text("table", c.robot.table, "compensation table from `tau-calib table`; empty = none");
+
+  v.section("dds", "the cell interface (Cyclone DDS; topics <prefix>/command, ../command_reply, "
+                   "../state)");
+  v.integer("domain", c.dds.domain_id, 0, 232, "DDS domain");
+  v.integer("robot_id", c.dds.robot_id, 0, 0xFFFFFFFFLL, "the key this controller answers to");
+  v.text("topic_prefix", c.dds.topic_prefix, "");
+  v.number("state_rate_hz", c.state_rate_hz, "state samples per second, 1 .. rate_hz");
+
+  v.section("rt", "the real-time loop thread");
+  v.integer("priority", c.rt.fifo_priority, 0, 99, "SCHED_FIFO priority; 0 = do not ask");
+  v.integer("cpu", c.rt.cpu, -1, 1023, "pin the loop thread to this CPU; -1 = no pinning");
+}
 
 std::string where(const std::string& source, const toml::source_region& r) {
   return r.begin.line > 0 ? source + ":" + std::to_string(r.begin.line) : source;
 }
 
+// Reads the keys of visit_keys() from a parsed file into a ServiceConfig.
 class Reader {
  public:
-  Reader(const toml::table& root, std::string source) : root_(root), source_(std::move(source)) {
-    static const std::set<std::string> kSections = {"can", "loop", "robot", "motion", "dds"};
-    for (const auto& [key, node] : root_) {
-      if (!kSections.count(std::string(key.str())) || !node.is_table()) {
-        throw ConfigError(where(source_, node.source()) + ": unknown section '" +
-                          std::string(key.str()) + "' (expected [can], [loop], [robot], " +
-                          "[motion] or [dds])");
-      }
-    }
-  }
+  Reader(const toml::table& root, std::string source) : root_(root), source_(std::move(source)) {}
 
-  // Marks `key` of `section` as known and returns its node (null when absent).
-  const toml::node* get(const char* section, const char* key) {
-    known_[section].insert(key);
-    const toml::table* t = root_[section].as_table();
-    return t == nullptr ? nullptr : t->get(key);
+  void section(const char* name, const char*) {
+    section_ = name;
+    known_[section_];
   }
-
-  void number(const char* section, const char* key, double& out) {
-    if (const toml::node* n = get(section, key)) {
-      const auto v = n->value<double>();
-      if (!v || !std::isfinite(*v)) fail(*n, section, key, "a finite number");
-      out = *v;
-    }
-  }
-  template <class Int>
-  void integer(const char* section, const char* key, Int& out, long long lo, long long hi) {
-    if (const toml::node* n = get(section, key)) {
-      const auto v = n->value<long long>();
-      if (!n->is_integer() || !v || *v < lo || *v > hi) {
-        fail(*n, section, key, "an integer " + std::to_string(lo) + ".." + std::to_string(hi));
-      }
-      out = static_cast<Int>(*v);
-    }
-  }
-  void string(const char* section, const char* key, std::string& out) {
-    if (const toml::node* n = get(section, key)) {
-      if (!n->is_string()) fail(*n, section, key, "a string");
+  void text(const char* key, std::string& out, const char*) {
+    if (const toml::node* n = get(key)) {
+      if (!n->is_string()) fail(*n, key, "a string");
       out = *n->value<std::string>();
     }
   }
-  const toml::array* array(const char* section, const char* key) {
-    const toml::node* n = get(section, key);
-    if (n == nullptr) return nullptr;
-    if (!n->is_array()) fail(*n, section, key, "an array");
-    return n->as_array();
+  void flag(const char* key, bool& out, const char*) {
+    if (const toml::node* n = get(key)) {
+      if (!n->is_boolean()) fail(*n, key, "true or false");
+      out = *n->value<bool>();
+    }
+  }
+  void number(const char* key, double& out, const char*) {
+    if (const toml::node* n = get(key)) out = number_of(*n, key);
+  }
+  template <class Int>
+  void integer(const char* key, Int& out, long long lo, long long hi, const char*) {
+    if (const toml::node* n = get(key)) out = integer_of<Int>(*n, key, lo, hi);
+  }
+  /// One value for every drive.
+  template <class Drives, class Field>
+  void all_drives(const char* key, Drives& drives, Field field, const char*) {
+    if (const toml::node* n = get(key)) {
+      const auto value = number_of(*n, key);
+      for (auto& d : drives) field(d) = value;
+    }
+  }
+  template <class Drives, class Field>
+  void all_drives(const char* key, Drives& drives, Field field, long long lo, long long hi,
+                  const char*) {
+    if (const toml::node* n = get(key)) {
+      using Int = std::remove_reference_t<decltype(field(drives[0]))>;
+      const Int value = integer_of<Int>(*n, key, lo, hi);
+      for (auto& d : drives) field(d) = value;
+    }
+  }
+  /// An array with one value per arm.
+  template <class Drives, class Field>
+  void per_drive(const char* key, Drives& drives, Field field, long long lo, long long hi,
+                 const char*) {
+    const toml::node* n = get(key);
+    if (n == nullptr) return;
+    const toml::array* a = n->as_array();
+    if (a == nullptr || a->size() != kArms) fail(*n, key, "an array of three (arms 1, 2, 3)");
+    for (std::size_t i = 0; i < kArms; ++i) {
+      using Int = std::remove_reference_t<decltype(field(drives[i]))>;
+      field(drives[i]) = integer_of<Int>((*a)[i], key, lo, hi);
+    }
   }
 
-  [[noreturn]] void fail(const toml::node& n, const char* section, const char* key,
-                         const std::string& expected) const {
-    throw ConfigError(where(source_, n.source()) + ": [" + section + "] " + key + " must be " +
-                      expected);
-  }
-
+  // Rejects sections and keys that visit_keys() did not name.
   void reject_unknown() const {
-    for (const auto& [section, node] : root_) {
-      const auto& known = known_.at(std::string(section.str()));
+    for (const auto& [name, node] : root_) {
+      const std::string section(name.str());
+      if (!known_.count(section) || !node.is_table()) {
+        std::string list;
+        for (const auto& [s, keys] : known_) list += (list.empty() ? "[" : ", [") + s + "]";
+        throw ConfigError(where(source_, node.source()) + ": unknown section '" + section +
+                          "' (expected " + list + ")");
+      }
       for (const auto& [key, value] : *node.as_table()) {
-        if (!known.count(std::string(key.str()))) {
-          throw ConfigError(where(source_, value.source()) + ": unknown key '" +
-                            std::string(key.str()) + "' in [" + std::string(section.str()) + "]");
-        }
+        const std::string k(key.str());
+        if (known_.at(section).count(k)) continue;
+        const auto moved = kMovedKeys.find(section + "." + k);
+        throw ConfigError(where(source_, value.source()) + ": unknown key '" + k + "' in [" +
+                          section + "]" +
+                          (moved != kMovedKeys.end() ? " (it is now " + moved->second + ")" : ""));
       }
     }
   }
 
-  std::map<std::string, std::set<std::string>> known_{
-      {"can", {}}, {"loop", {}}, {"robot", {}}, {"motion", {}}, {"dds", {}}};
-
  private:
+  const toml::node* get(const char* key) {
+    known_[section_].insert(key);
+    const toml::table* t = root_[section_].as_table();
+    return t == nullptr ? nullptr : t->get(key);
+  }
+  double number_of(const toml::node& n, const char* key) const {
+    const auto v = n.value<double>();
+    if (!v || !std::isfinite(*v)) fail(n, key, "a finite number");
+    return *v;
+  }
+  template <class Int>
+  Int integer_of(const toml::node& n, const char* key, long long lo, long long hi) const {
+    const auto v = n.value<long long>();
+    if (!n.is_integer() || !v || *v < lo || *v > hi) {
+      fail(n, key, "an integer " + std::to_string(lo) + " .. " + std::to_string(hi));
+    }
+    return static_cast<Int>(*v);
+  }
+  [[noreturn]] void fail(const toml::node& n, const char* key, const std::string& expected) const {
+    throw ConfigError(where(source_, n.source()) + ": [" + section_ + "] " + key + " must be " +
+                      expected);
+  }
+
   const toml::table& root_;
   std::string source_;
+  std::string section_;
+  std::map<std::string, std::set<std::string>> known_;
 };
+
+// Writes the keys of visit_keys() as TOML, one documented line each.
+class Writer {
+ public:
+  void section(const char* name, const char* doc) {
+    if (!out_.str().empty()) out_ << "\n";
+    out_ << "[" << name << "]  # " << doc << "\n";
+  }
+  void text(const char* key, const std::string& value, const char* doc) {
+    line(key, toml::value<std::string>(value), doc);
+  }
+  void flag(const char* key, bool value, const char* doc) { line(key, toml::value<bool>(value), doc); }
+  void number(const char* key, double value, const char* doc) {
+    line(key, toml::value<double>(value), doc);
+  }
+  template <class Int>
+  void integer(const char* key, Int value, long long, long long, const char* doc) {
+    line(key, toml::value<std::int64_t>(static_cast<std::int64_t>(value)), doc);
+  }
+  template <class Drives, class Field>
+  void all_drives(const char* key, const Drives& drives, Field field, const char* doc) {
+    number(key, field(drives[0]), doc);
+  }
+  template <class Drives, class Field>
+  void all_drives(const char* key, const Drives& drives, Field field, long long, long long,
+                  const char* doc) {
+    integer(key, field(drives[0]), 0, 0, doc);
+  }
+  template <class Drives, class Field>
+  void per_drive(const char* key, const Drives& drives, Field field, long long, long long,
+                 const char* doc) {
+    toml::array a;
+    for (std::size_t i = 0; i < kArms; ++i) a.push_back(static_cast<std::int64_t>(field(drives[i])));
+    line(key, a, doc);
+  }
+
+  [[nodiscard]] std::string str() const { return out_.str(); }
+
+ private:
+  template <class Value>
+  void line(const char* key, const Value& value, const char* doc) {
+    std::ostringstream v;
+    v << key << " = " << value;
+    std::string s = v.str();
+    if (*doc != '\0') {
+      s.resize(std::max<std::size_t>(s.size() + 1, 40), ' ');
+      s += std::string("# ") + doc;
+    }
+    out_ << s << "\n";
+  }
+
+  std::ostringstream out_;
+};
+
+// Runs a component's own validation, naming the section(s) its settings come from.
+template <class Check>
+void component(const char* sections, Check check) {
+  try {
+    check();
+  } catch (const std::exception& e) {
+    throw ConfigError(std::string(sections) + " " + e.what());
+  }
+}
 
 }  // namespace
 
+ServiceConfig::ServiceConfig() {
+  master.drives.resize(kArms);
+  for (std::size_t i = 0; i < kArms; ++i) master.drives[i].node_id = static_cast<std::uint8_t>(i + 1);
+  rt.fifo_priority = 80;
+  apply_rates();
+}
+
+void ServiceConfig::apply_rates() {
+  if (!(rate_hz > 0.0) || !(state_rate_hz > 0.0)) return;  // validate() names the key
+  const double period_ns = std::round(1e9 / rate_hz);
+  master.cycle_period_ns = static_cast<std::int64_t>(period_ns);
+  controller.period_s = period_ns * 1e-9;
+  controller.snapshot_every = std::max(1, static_cast<int>(std::lround(rate_hz / state_rate_hz)));
+}
+
 void validate(const ServiceConfig& c) {
   auto bad = [](const std::string& what) { throw ConfigError(what); };
+  // The service's own: the product's envelope and what spans components.
   if (c.interface.empty() || c.interface.size() >= 16) bad("[can] interface must be 1..15 characters");
-  if (c.nodes.size() != 3) bad("[can] nodes must list exactly three node-IDs (arms 1, 2, 3)");
+  if (c.master.drives.size() != kArms) bad("[drives] nodes must list three node-IDs (arms 1, 2, 3)");
   std::set<std::uint8_t> seen;
-  for (auto n : c.nodes) {
-    if (n < 1 || n > 127) bad("[can] nodes: node-IDs are 1..127");
-    if (!seen.insert(n).second) bad("[can] nodes: node-ID " + std::to_string(n) + " appears twice");
-  }
-  if (!(c.counts_per_rad >= 1e3 && c.counts_per_rad <= 1e10)) {
-    bad("[can] counts_per_rad must be 1e3 .. 1e10");
+  for (const auto& d : c.master.drives) {
+    if (!seen.insert(d.node_id).second) {
+      bad("[drives] nodes: node-ID " + std::to_string(d.node_id) + " appears twice");
+    }
   }
   if (!(c.rate_hz >= 250.0 && c.rate_hz <= 1000.0)) bad("[loop] rate_hz must be 250 .. 1000");
-  if (std::abs(std::round(1e9 / c.rate_hz) - 1e9 / c.rate_hz) > 1e-6) {
-    bad("[loop] rate_hz must give a whole number of nanoseconds per cycle");
+  if (std::abs(std::round(1e9 / c.rate_hz) - 1e9 / c.rate_hz) > 1e-6 ||
+      c.master.cycle_period_ns % 1000 != 0) {
+    bad("[loop] rate_hz must give a whole number of microseconds per cycle");
   }
-  if (c.feedback_max_missed_syncs >= c.tpdo_timeout_cycles) {
-    bad("[can] feedback_max_missed_syncs must be below tpdo_timeout_cycles");
+  if (c.bus.feedback_max_missed_syncs >= c.master.tpdo_timeout_cycles) {
+    bad("[drives] feedback_max_missed_syncs must be below [can] tpdo_timeout_cycles");
   }
-  if (!(c.enable_timeout_s > 0.0 && c.enable_timeout_s <= 60.0)) {
+  if (!(c.controller.enable_timeout_s > 0.0 && c.controller.enable_timeout_s <= 60.0)) {
     bad("[loop] enable_timeout_s must be in (0, 60]");
   }
-  if (c.rt_priority < 0 || c.rt_priority > 99) bad("[loop] rt_priority must be 0 .. 99");
-  if (!(c.following_window_rad > 0.0 && c.following_window_rad < 0.5)) {
+  if (!(c.controller.following_window_rad > 0.0 && c.controller.following_window_rad < 0.5)) {
     bad("[loop] following_window_rad must be in (0, 0.5)");
   }
-  if (!(c.default_speed_m_s > 0 && c.default_accel_m_s2 > 0 && c.max_speed_m_s > 0 &&
-        c.max_accel_m_s2 > 0)) {
+  const motion::PathLimits& dflt = c.controller.default_limits;
+  const motion::PathLimits& max = c.controller.max_limits;
+  if (!(dflt.max_speed_m_s > 0 && dflt.max_accel_m_s2 > 0 && max.max_speed_m_s > 0 &&
+        max.max_accel_m_s2 > 0)) {
     bad("[motion] speeds and accelerations must be positive");
   }
-  if (c.default_speed_m_s > c.max_speed_m_s || c.default_accel_m_s2 > c.max_accel_m_s2) {
+  if (dflt.max_speed_m_s > max.max_speed_m_s || dflt.max_accel_m_s2 > max.max_accel_m_s2) {
     bad("[motion] the defaults must not exceed max_speed_m_s / max_accel_m_s2");
   }
-  if (c.max_speed_m_s > 2.0 || c.max_accel_m_s2 > 20.0) {
+  if (max.max_speed_m_s > 2.0 || max.max_accel_m_s2 > 20.0) {
     bad("[motion] max_speed_m_s ≤ 2 and max_accel_m_s2 ≤ 20 (the drives' envelope)");
   }
-  if (!(c.jerk_m_s3 >= 1.0 && c.jerk_m_s3 <= 10000.0)) {
+  if (!(dflt.max_jerk_m_s3 >= 1.0 && dflt.max_jerk_m_s3 <= 10000.0)) {
     bad("[motion] jerk_m_s3 must be 1 .. 10000 (m/s³; 10000 is close to no jerk limit)");
   }
   if (!(c.state_rate_hz >= 1.0 && c.state_rate_hz <= c.rate_hz)) {
     bad("[dds] state_rate_hz must be 1 .. [loop] rate_hz");
   }
-  if (c.topic_prefix.empty()) bad("[dds] topic_prefix must not be empty");
+  // Each component's own checks, the same its constructor makes.
+  component("[can]/[drives]:", [&] { canopen::validate(c.master); });
+  component("[loop]/[motion]:", [&] { loop::validate(c.controller); });
+  component("[dds]:", [&] { dds::validate(c.dds); });
+  component("[rt]:", [&] { loop::validate(c.rt); });
 }
 
 ServiceConfig parse_config(std::string_view text, const std::string& source_name) {
@@ -147,63 +351,9 @@ ServiceConfig parse_config(std::string_view text, const std::string& source_name
   }
   ServiceConfig c;
   Reader r(root, source_name);
-  r.string("can", "interface", c.interface);
-  r.integer("can", "bitrate", c.bitrate, 10'000, 1'000'000);
-  if (const toml::array* a = r.array("can", "nodes")) {
-    c.nodes.clear();
-    for (const auto& n : *a) {
-      const auto v = n.value<long long>();
-      if (!n.is_integer() || !v || *v < 1 || *v > 127) {
-        throw ConfigError(where(source_name, n.source()) + ": [can] nodes: node-IDs are 1..127");
-      }
-      c.nodes.push_back(static_cast<std::uint8_t>(*v));
-    }
-  }
-  r.number("can", "counts_per_rad", c.counts_per_rad);
-  if (const toml::array* a = r.array("can", "zero_offset_counts")) {
-    if (a->size() != 3) {
-      throw ConfigError(where(source_name, a->source()) +
-                        ": [can] zero_offset_counts must have three entries");
-    }
-    for (std::size_t i = 0; i < 3; ++i) {
-      const auto v = (*a)[i].value<long long>();
-      if (!(*a)[i].is_integer() || !v || *v < INT32_MIN || *v > INT32_MAX) {
-        throw ConfigError(where(source_name, (*a)[i].source()) +
-                          ": [can] zero_offset_counts entries are 32-bit integers");
-      }
-      c.zero_offset_counts[i] = static_cast<std::int32_t>(*v);
-    }
-  }
-  r.integer("can", "following_error_window_counts", c.following_error_window_counts, 1,
-            0xFFFFFFFFLL);
-  r.integer("can", "tpdo_timeout_cycles", c.tpdo_timeout_cycles, 1, 1000);
-  r.integer("can", "feedback_max_missed_syncs", c.feedback_max_missed_syncs, 0, 1000);
-  r.integer("can", "heartbeat_timeout_ms", c.heartbeat_timeout_ms, 10, 60000);
-  r.integer("can", "drive_consumer_timeout_ms", c.drive_consumer_timeout_ms, 10, 60000);
-  r.integer("can", "sdo_timeout_ms", c.sdo_timeout_ms, 10, 10000);
-  r.integer("can", "boot_timeout_ms", c.boot_timeout_ms, 100, 600000);
-  if (const toml::node* n = r.get("can", "drive_sync_supervision")) {
-    if (!n->is_boolean()) r.fail(*n, "can", "drive_sync_supervision", "true or false");
-    c.drive_sync_supervision = *n->value<bool>();
-  }
-  r.number("loop", "rate_hz", c.rate_hz);
-  r.integer("loop", "rt_priority", c.rt_priority, 0, 99);
-  r.integer("loop", "cpu", c.cpu, -1, 1023);
-  r.number("loop", "following_window_rad", c.following_window_rad);
-  r.integer("loop", "feedback_loss_cycles", c.feedback_loss_cycles, 1, 1000);
-  r.number("loop", "enable_timeout_s", c.enable_timeout_s);
-  r.string("robot", "geometry", c.geometry);
-  r.string("robot", "table", c.table);
-  r.number("motion", "default_speed_m_s", c.default_speed_m_s);
-  r.number("motion", "default_accel_m_s2", c.default_accel_m_s2);
-  r.number("motion", "max_speed_m_s", c.max_speed_m_s);
-  r.number("motion", "max_accel_m_s2", c.max_accel_m_s2);
-  r.number("motion", "jerk_m_s3", c.jerk_m_s3);
-  r.integer("dds", "domain", c.domain, 0, 232);
-  r.integer("dds", "robot_id", c.robot_id, 0, 0xFFFFFFFFLL);
-  r.string("dds", "topic_prefix", c.topic_prefix);
-  r.number("dds", "state_rate_hz", c.state_rate_hz);
+  visit_keys(c, r);
   r.reject_unknown();
+  c.apply_rates();
   try {
     validate(c);
   } catch (const ConfigError& e) {
@@ -218,6 +368,12 @@ ServiceConfig load_config(const std::string& path) {
   std::ostringstream text;
   text << in.rdbuf();
   return parse_config(text.str(), path);
+}
+
+std::string print_config(const ServiceConfig& config) {
+  Writer w;
+  visit_keys(config, w);
+  return w.str();
 }
 
 }  // namespace tau::service

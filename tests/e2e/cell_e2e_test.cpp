@@ -94,11 +94,13 @@ class CellE2E : public ::testing::Test {
     // supervision times keep the test about function, not about this host's latency.
     config_path_ = "/tmp/tau-e2e-" + std::to_string(::getpid()) + ".toml";
     std::ofstream(config_path_) << "[can]\ninterface = \"" << interface_name() << "\"\n"
-                                << "tpdo_timeout_cycles = 50\nfeedback_max_missed_syncs = 10\n"
-                                << "heartbeat_timeout_ms = 2000\n"
+                                << "tpdo_timeout_cycles = 50\n"
                                 << "drive_consumer_timeout_ms = 3000\nsdo_timeout_ms = 1000\n"
                                 << "drive_sync_supervision = false\n"
-                                << "[loop]\nrate_hz = 250\nrt_priority = 20\n"
+                                << "[drives]\nfeedback_max_missed_syncs = 10\n"
+                                << "heartbeat_timeout_ms = 2000\n"
+                                << "[rt]\npriority = 20\n"
+                                << "[loop]\nrate_hz = 250\n"
                                 << "following_window_rad = 0.05\nfeedback_loss_cycles = 50\n"
                                 << "enable_timeout_s = 20\n"
                                 << "[dds]\nstate_rate_hz = 25\ntopic_prefix = \"" << prefix()

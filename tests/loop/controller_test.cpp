@@ -361,7 +361,7 @@ TEST_F(ControllerTest, LostFeedbackAndFollowingErrorAreFaults) {
     FakeBus bus(joints_at(home_tcp()));
     Controller sut(geometry_, nullptr, ControllerConfig{});
     enable(sut, bus);
-    bus.offset_ = 0.02;  // the drive is 20 mrad away from its setpoint
+    bus.offset_ = 0.03;  // the drive is 30 mrad away from its setpoint (window 20 mrad)
     run(sut, bus, 10);
     EXPECT_EQ(sut.mode(), Mode::kFault);
     EXPECT_EQ(sut.last_snapshot().fault_code, tau::loop::kFaultFollowingError);
@@ -454,6 +454,30 @@ TEST_F(ControllerTest, CyclesDoNotAllocate) {
   EXPECT_EQ(counter.count(), 0U);
   EXPECT_EQ(sut.mode(), Mode::kDisabled);
   EXPECT_GT(sut.cycles(), 3000U);
+}
+
+}  // namespace
+
+namespace {
+
+// A reply the reply ring cannot take is counted and published with the state, never silently
+// lost: the cell can tell that a command's answer went missing.
+TEST_F(ControllerTest, DroppedRepliesAreCountedInTheState) {
+  FakeBus bus(joints_at(home_tcp()));
+  ControllerConfig config;
+  config.snapshot_every = 1;
+  Controller sut(geometry_, nullptr, config);
+  const std::size_t capacity = tau::loop::ReplyRing::capacity();
+  // Nobody pops replies: fill the ring, then two more commands are answered into a full ring.
+  for (std::size_t i = 0; i < capacity + 2; ++i) {
+    send(sut, CommandKind::kStop);  // rejected while disabled, but every command is answered
+    run(sut, bus, 1);
+  }
+  EXPECT_EQ(sut.last_snapshot().replies_dropped, 2U);
+  Reply r;
+  std::size_t kept = 0;
+  while (sut.replies().try_pop(r)) ++kept;
+  EXPECT_EQ(kept, capacity);
 }
 
 }  // namespace

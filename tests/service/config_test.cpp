@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
+#include <toml++/toml.h>
 
 #include <fstream>
+#include <set>
 #include <sstream>
 #include <string>
 
@@ -10,6 +12,7 @@ namespace {
 
 using tau::service::ConfigError;
 using tau::service::parse_config;
+using tau::service::print_config;
 using tau::service::ServiceConfig;
 
 std::string error_of(const std::string& text) {
@@ -21,75 +24,148 @@ std::string error_of(const std::string& text) {
   return "no error";
 }
 
-TEST(ServiceConfig, ShippedExampleParsesToTheDefaults) {
-  std::ifstream in(TAU_EXAMPLE_CONFIG);
-  ASSERT_TRUE(in) << TAU_EXAMPLE_CONFIG;
+std::string read_file(const char* path) {
+  std::ifstream in(path);
   std::stringstream text;
   text << in.rdbuf();
-  const ServiceConfig sut = parse_config(text.str(), TAU_EXAMPLE_CONFIG);
-  const ServiceConfig defaults;
-  EXPECT_EQ(sut.interface, defaults.interface);
-  EXPECT_EQ(sut.nodes, defaults.nodes);
-  EXPECT_NEAR(sut.counts_per_rad, defaults.counts_per_rad, 0.01);
-  EXPECT_EQ(sut.rate_hz, defaults.rate_hz);
-  EXPECT_EQ(sut.rt_priority, defaults.rt_priority);
-  EXPECT_EQ(sut.tpdo_timeout_cycles, defaults.tpdo_timeout_cycles);
-  EXPECT_EQ(sut.heartbeat_timeout_ms, defaults.heartbeat_timeout_ms);
-  EXPECT_EQ(sut.default_speed_m_s, defaults.default_speed_m_s);
-  EXPECT_EQ(sut.max_accel_m_s2, defaults.max_accel_m_s2);
-  EXPECT_EQ(sut.jerk_m_s3, defaults.jerk_m_s3);
-  EXPECT_EQ(sut.state_rate_hz, defaults.state_rate_hz);
-  EXPECT_EQ(sut.topic_prefix, defaults.topic_prefix);
+  return text.str();
 }
 
-TEST(ServiceConfig, ReadsEveryKind) {
-  const ServiceConfig sut = parse_config(R"(
+// "section.key" of every key in a TOML text.
+std::set<std::string> keys_of(const std::string& text) {
+  std::set<std::string> keys;
+  const toml::table root = toml::parse(text);
+  for (const auto& [section, node] : root) {
+    for (const auto& [key, value] : *node.as_table()) {
+      keys.insert(std::string(section.str()) + "." + std::string(key.str()));
+    }
+  }
+  return keys;
+}
+
+TEST(ServiceConfig, DefaultsAreTheComponentsOwn) {
+  const ServiceConfig sut;
+  const tau::canopen::DriveConfig drive;
+  ASSERT_EQ(sut.master.drives.size(), 3U);
+  for (std::size_t i = 0; i < 3; ++i) {
+    EXPECT_EQ(sut.master.drives[i].node_id, i + 1);
+    EXPECT_EQ(sut.master.drives[i].following_error_window_counts,
+              drive.following_error_window_counts);
+    EXPECT_EQ(sut.master.drives[i].scale.counts_per_rad, drive.scale.counts_per_rad);
+  }
+  EXPECT_EQ(sut.controller.following_window_rad, tau::loop::ControllerConfig{}.following_window_rad);
+  EXPECT_EQ(sut.dds.topic_prefix, tau::dds::BridgeConfig{}.topic_prefix);
+  // What follows the 1 kHz default rate and the 50 Hz state rate.
+  EXPECT_EQ(sut.master.cycle_period_ns, 1'000'000);
+  EXPECT_DOUBLE_EQ(sut.controller.period_s, 0.001);
+  EXPECT_EQ(sut.controller.snapshot_every, 20);
+  EXPECT_NO_THROW(tau::service::validate(sut));
+}
+
+TEST(ServiceConfig, ShippedExampleIsThePrintedDefaults) {
+  // The installed example is `tau-controller --print-config` of the defaults below a comment
+  // header: every key, every default, every comment. Regenerate it when this fails.
+  const std::string example = read_file(TAU_EXAMPLE_CONFIG);
+  ASSERT_FALSE(example.empty()) << TAU_EXAMPLE_CONFIG;
+  const std::size_t body = example.find("\n[");
+  ASSERT_NE(body, std::string::npos);
+  EXPECT_EQ(example.substr(body + 1), print_config(ServiceConfig{}));
+  EXPECT_EQ(keys_of(example), keys_of(print_config(ServiceConfig{})));
+  EXPECT_EQ(print_config(parse_config(example, TAU_EXAMPLE_CONFIG)), print_config(ServiceConfig{}));
+}
+
+TEST(ServiceConfig, PrintedConfigurationReadsBackUnchanged) {
+  ServiceConfig c = parse_config(R"(
 [can]
 interface = "vcan3"
+bitrate = 500000
+drive_sync_supervision = false
+[drives]
 nodes = [4, 5, 6]
+counts_per_rad = 20000000.5
 zero_offset_counts = [10, -20, 30]
+heartbeat_timeout_ms = 2000
 [loop]
 rate_hz = 250
-cpu = 1
+following_window_rad = 0.03
+[motion]
+jerk_m_s3 = 35.5
 [robot]
-geometry = "/etc/tau/geometry.toml"
+geometry = "/etc/tau/geometry \"A\".toml"
 [dds]
 robot_id = 7
+state_rate_hz = 25
+[rt]
+priority = 20
+cpu = 1
 )",
-                                         "t.toml");
-  EXPECT_EQ(sut.interface, "vcan3");
-  EXPECT_EQ(sut.nodes, (std::vector<std::uint8_t>{4, 5, 6}));
-  EXPECT_EQ(sut.zero_offset_counts[1], -20);
-  EXPECT_EQ(sut.rate_hz, 250.0);
-  EXPECT_EQ(sut.cpu, 1);
-  EXPECT_EQ(sut.geometry, "/etc/tau/geometry.toml");
-  EXPECT_EQ(sut.robot_id, 7U);
+                                 "t.toml");
+  const std::string printed = print_config(c);
+  const ServiceConfig back = parse_config(printed, "printed.toml");
+  EXPECT_EQ(print_config(back), printed);
+  EXPECT_EQ(back.interface, "vcan3");
+  EXPECT_EQ(back.master.bitrate, 500000U);
+  EXPECT_FALSE(back.master.drive_sync_supervision);
+  EXPECT_EQ(back.master.drives[2].node_id, 6);
+  EXPECT_EQ(back.master.drives[1].scale.counts_per_rad, 20000000.5);
+  EXPECT_EQ(back.master.drives[1].scale.zero_offset_counts, -20);
+  EXPECT_EQ(back.master.drives[0].heartbeat_timeout_ms, 2000);
+  EXPECT_EQ(back.rate_hz, 250.0);
+  EXPECT_EQ(back.master.cycle_period_ns, 4'000'000);
+  EXPECT_DOUBLE_EQ(back.controller.period_s, 0.004);
+  EXPECT_EQ(back.controller.snapshot_every, 10);
+  EXPECT_EQ(back.controller.following_window_rad, 0.03);
+  EXPECT_EQ(back.controller.default_limits.max_jerk_m_s3, 35.5);
+  EXPECT_EQ(back.robot.geometry, "/etc/tau/geometry \"A\".toml");
+  EXPECT_EQ(back.dds.robot_id, 7U);
+  EXPECT_EQ(back.rt.fifo_priority, 20);
+  EXPECT_EQ(back.rt.cpu, 1);
 }
 
 TEST(ServiceConfig, ErrorsNameTheLineAndTheFix) {
   EXPECT_EQ(error_of("[can]\ninterfase = \"can0\"\n"),
             "controller.toml:2: unknown key 'interfase' in [can]");
   EXPECT_EQ(error_of("[servo]\nx = 1\n"),
-            "controller.toml:1: unknown section 'servo' (expected [can], [loop], [robot], "
-            "[motion] or [dds])");
+            "controller.toml:1: unknown section 'servo' (expected [can], [dds], [drives], [loop], "
+            "[motion], [robot], [rt])");
   EXPECT_EQ(error_of("[loop]\n\nrate_hz = \"fast\"\n"),
             "controller.toml:3: [loop] rate_hz must be a finite number");
-  EXPECT_EQ(error_of("[loop]\nrt_priority = 120\n"),
-            "controller.toml:2: [loop] rt_priority must be an integer 0..99");
-  EXPECT_EQ(error_of("[can]\nnodes = [1, 2, 200]\n"),
-            "controller.toml:2: [can] nodes: node-IDs are 1..127");
+  EXPECT_EQ(error_of("[rt]\npriority = 120\n"),
+            "controller.toml:2: [rt] priority must be an integer 0 .. 99");
+  EXPECT_EQ(error_of("[drives]\nnodes = [1, 2, 200]\n"),
+            "controller.toml:2: [drives] nodes must be an integer 1 .. 127");
   EXPECT_EQ(error_of("[loop]\nrate_hz = 2000\n"),
             "controller.toml: [loop] rate_hz must be 250 .. 1000");
-  EXPECT_EQ(error_of("[can]\nnodes = [1, 1, 2]\n"),
-            "controller.toml: [can] nodes: node-ID 1 appears twice");
-  EXPECT_EQ(error_of("[can]\nnodes = [1, 2]\n"),
-            "controller.toml: [can] nodes must list exactly three node-IDs (arms 1, 2, 3)");
+  EXPECT_EQ(error_of("[drives]\nnodes = [1, 1, 2]\n"),
+            "controller.toml: [drives] nodes: node-ID 1 appears twice");
+  EXPECT_EQ(error_of("[drives]\nnodes = [1, 2]\n"),
+            "controller.toml:2: [drives] nodes must be an array of three (arms 1, 2, 3)");
   EXPECT_EQ(error_of("[motion]\ndefault_speed_m_s = 1.5\n"),
             "controller.toml: [motion] the defaults must not exceed max_speed_m_s / max_accel_m_s2");
   EXPECT_EQ(error_of("[motion]\njerk_m_s3 = 0.0\n"),
             "controller.toml: [motion] jerk_m_s3 must be 1 .. 10000 (m/s³; 10000 is close to no "
             "jerk limit)");
+  EXPECT_EQ(error_of("[drives]\nfeedback_max_missed_syncs = 3\n"),
+            "controller.toml: [drives] feedback_max_missed_syncs must be below [can] "
+            "tpdo_timeout_cycles");
   EXPECT_NE(error_of("[can\n").find("controller.toml:1"), std::string::npos);
+}
+
+TEST(ServiceConfig, KeysOfTheOldLayoutSayWhereTheyWent) {
+  EXPECT_EQ(error_of("[can]\nnodes = [1, 2, 3]\n"),
+            "controller.toml:2: unknown key 'nodes' in [can] (it is now [drives] nodes)");
+  EXPECT_EQ(error_of("[loop]\nrt_priority = 80\n"),
+            "controller.toml:2: unknown key 'rt_priority' in [loop] (it is now [rt] priority)");
+}
+
+TEST(ServiceConfig, ComponentChecksAreNamedBySection) {
+  // The counts per radian are the master's to check (the TCP motion of one count).
+  const std::string e = error_of("[drives]\ncounts_per_rad = 1000.0\n");
+  EXPECT_EQ(e.rfind("controller.toml: [can]/[drives]: ", 0), 0U) << e;
+  EXPECT_NE(e.find("counts_per_rad"), std::string::npos) << e;
+  const std::string d = error_of("[dds]\ntopic_prefix = \"a b\"\n");
+  EXPECT_EQ(d, "controller.toml: [dds]: topic prefix must be a non-empty name without spaces, "
+               "not 'a b'");
 }
 
 TEST(ServiceConfig, MissingFileIsAClearError) {

@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <cstring>
+
 #include <string>
 
 #include "tau/dds/names.hpp"
@@ -13,7 +15,12 @@ TEST(DdsNames, EveryModeHasItsLoopName) {
   EXPECT_STREQ(tau::dds::mode_name(tau_msg_MODE_MOVING), "moving");
   EXPECT_STREQ(tau::dds::mode_name(tau_msg_MODE_STOPPING), "stopping");
   EXPECT_STREQ(tau::dds::mode_name(tau_msg_MODE_FAULT), "fault");
-  EXPECT_STREQ(tau::dds::mode_name(static_cast<tau_msg_RobotMode>(17)), "unknown");
+  // A mode from a newer controller: a value this build's IDL does not name.
+  tau_msg_RobotMode newer{};
+  const int raw = 17;
+  static_assert(sizeof newer == sizeof raw);
+  std::memcpy(&newer, &raw, sizeof raw);
+  EXPECT_STREQ(tau::dds::mode_name(newer), "unknown");
 }
 
 TEST(DdsNames, NamesRoundTripAndTheListNamesThemAll) {

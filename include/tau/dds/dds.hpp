@@ -31,6 +31,9 @@ class DdsError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// Throws DdsError naming what is out of range (the participant's constructor calls it).
+void validate(const BridgeConfig& config);
+
 /// RAII DDS participant with the three TAU topics.
 class Participant {
  public:
@@ -78,8 +81,7 @@ class RobotEndpoint {
   int command_reader_ = 0;
   int reply_writer_ = 0;
   int state_writer_ = 0;
-  int waitset_ = 0;
-  int read_condition_ = 0;
+  int command_waitset_ = 0;  ///< made once: take_command() runs ~100 times a second
   std::uint64_t foreign_ = 0;
 };
 
@@ -105,6 +107,8 @@ class CellEndpoint {
   int command_writer_ = 0;
   int reply_reader_ = 0;
   int state_reader_ = 0;
+  int reply_waitset_ = 0;
+  int state_waitset_ = 0;
   std::uint64_t next_seq_ = 1;
 };
 

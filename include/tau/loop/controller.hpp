@@ -88,6 +88,7 @@ struct Snapshot {
   std::uint32_t fault_code = 0;
   const char* fault_text = "";
   std::uint64_t last_command_seq = 0;
+  std::uint64_t replies_dropped = 0;  ///< replies lost because the reply ring was full
 };
 
 using CommandRing = SpscRing<Command, 64>;
@@ -108,16 +109,21 @@ enum LoopFault : std::uint32_t {
 
 struct ControllerConfig {
   double period_s = 0.001;                ///< cycle period [s] (250 Hz .. 1 kHz: 0.004 .. 0.001)
-  /// Speed and acceleration when a MOVE_TO gives 0; the jerk limit of every move and stop.
+  /// Speed and acceleration when a MOVE_TO gives 0; its jerk is the limit of every move and
+  /// stop.
   motion::PathLimits default_limits{0.25, 1.0, 20.0};
-  motion::PathLimits max_limits{1.0, 5.0};  ///< a MOVE_TO asking for more is rejected
+  /// A MOVE_TO asking for more speed or acceleration is rejected (the jerk is not used).
+  motion::PathLimits max_limits{1.0, 5.0};
   double enable_timeout_s = 3.0;          ///< ENABLING → FAULT after this long
-  double following_window_rad = 0.01;     ///< |command − actual| per joint → FAULT beyond this
+  double following_window_rad = 0.02;     ///< |command − actual| per joint → FAULT beyond this
   double max_joint_speed_rad_s = 4.0;     ///< a setpoint step faster than this → FAULT
   int feedback_loss_cycles = 5;           ///< consecutive cycles without valid feedback → FAULT
   int snapshot_every = 10;                ///< push a snapshot every N cycles
   int path_check_points = 64;             ///< samples of a MOVE_TO path checked for reachability
 };
+
+/// Throws std::invalid_argument naming what is out of range (the constructor calls it).
+void validate(const ControllerConfig& config);
 
 class Controller {
  public:
@@ -172,6 +178,7 @@ class Controller {
   std::uint32_t fault_code_ = 0;
   const char* fault_text_ = "";
   std::uint64_t last_seq_ = 0;
+  std::uint64_t replies_dropped_ = 0;
   DriveRequest request_{};
   Snapshot snapshot_{};
 };

@@ -21,6 +21,9 @@ struct RtReport {
   std::vector<std::string> failed;   ///< what could not be had, with the reason
 };
 
+/// Throws std::invalid_argument for out-of-range options.
+void validate(const RtOptions& options);
+
 /// Applies `options` to the process and the calling thread. Not real-time safe (call once,
 /// before the loop). Throws std::invalid_argument for out-of-range options.
 RtReport setup_realtime(const RtOptions& options);

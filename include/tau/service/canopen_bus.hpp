@@ -13,12 +13,16 @@ namespace tau::service {
 
 class CanopenDriveBus final : public loop::DriveBus {
  public:
+  struct Config {
+    /// Feedback counts as valid while every drive answered one of the last
+    /// feedback_max_missed_syncs + 1 SYNCs (1: the last or the one before, since three answers
+    /// may straddle a cycle boundary; longer silence becomes the master's kFaultSilent).
+    std::uint32_t feedback_max_missed_syncs = 1;
+  };
+
   /// `master` must be started and outlive this object.
-  /// `max_missed_syncs`: feedback counts as valid while every drive answered one of the last
-  /// max_missed_syncs + 1 SYNCs (1: the last or the one before, since three answers may straddle
-  /// a cycle boundary; longer silence becomes the master's kFaultSilent).
-  explicit CanopenDriveBus(canopen::Master& master, std::uint32_t max_missed_syncs = 1) noexcept
-      : master_(master), max_missed_(max_missed_syncs) {}
+  CanopenDriveBus(canopen::Master& master, const Config& config) noexcept
+      : master_(master), max_missed_(config.feedback_max_missed_syncs) {}
 
   void read_feedback(std::int64_t now_ns, loop::DriveFeedback& out) noexcept override;
   void write_request(std::int64_t now_ns, const loop::DriveRequest& request) noexcept override;

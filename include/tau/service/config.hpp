@@ -1,15 +1,31 @@
 #pragma once
-// Configuration of the tau-controller service: one TOML file (default /etc/tau/controller.toml;
-// the installed example documents every key), overridable from the command line. Loading
-// validates everything and throws ConfigError "file:line: reason" — the real-time loop only
-// ever sees a checked configuration.
-#include <array>
-#include <numbers>
+// Configuration of the tau-controller service: the composition of its components' own
+// configuration structs, one TOML section each (default /etc/tau/controller.toml; every key is
+// optional). Each component owns its defaults and its validation; this file adds only what is
+// the service's own: which section a key lives in, the product's envelope (rates, speeds) and
+// the checks that span two components.
+//
+//   [can]    interface, and the CANopen master's bus-level settings  -> master (canopen)
+//   [drives] the three drives of arms 1, 2, 3                         -> master.drives, bus
+//   [loop]   rate and supervision of the control loop                 -> rate_hz, controller
+//   [motion] path limits of moves and stops                           -> controller (loop)
+//   [robot]  geometry and compensation table files                    -> robot
+//   [dds]    the cell interface                                       -> dds, state_rate_hz
+//   [rt]     SCHED_FIFO priority and CPU of the loop thread           -> rt (loop)
+//
+// Loading validates everything and throws ConfigError "file[:line]: reason": the real-time loop
+// only ever sees a checked configuration. print_config() writes the effective configuration
+// as TOML that parse_config() reads back to the same configuration.
 #include <cstdint>
 #include <stdexcept>
 #include <string>
 #include <string_view>
-#include <vector>
+
+#include "tau/canopen/master.hpp"
+#include "tau/dds/dds.hpp"
+#include "tau/loop/controller.hpp"
+#include "tau/loop/rt_setup.hpp"
+#include "tau/service/canopen_bus.hpp"
 
 namespace tau::service {
 
@@ -18,49 +34,42 @@ class ConfigError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// [robot]: where the robot's calibration lives.
+struct RobotFiles {
+  std::string geometry;  ///< geometry TOML; empty = the reference tau-ref-1
+  std::string table;     ///< compensation table from `tau-calib table`; empty = none
+};
+
 struct ServiceConfig {
-  // [can]
-  std::string interface = "can0";
-  std::uint32_t bitrate = 1'000'000;          ///< [bit/s], for the bus budget
-  std::vector<std::uint8_t> nodes{1, 2, 3};   ///< drive node-IDs of arms 1, 2, 3
-  double counts_per_rad = 1048576.0 * 64.0 / (2.0 * std::numbers::pi);  ///< [counts/rad]
-  std::array<std::int32_t, 3> zero_offset_counts{0, 0, 0};  ///< drive counts at theta = 0
-  std::uint32_t following_error_window_counts = 200'000;   ///< 0x6065 [counts]
-  std::uint32_t tpdo_timeout_cycles = 3;       ///< TPDO1 missing this many SYNCs -> fault
-  std::uint32_t feedback_max_missed_syncs = 1;  ///< older feedback is not used by the loop
-  std::uint16_t heartbeat_timeout_ms = 150;    ///< master's consumer time per drive [ms]
-  std::uint16_t drive_consumer_timeout_ms = 200;  ///< 0x1016 on each drive, watching us [ms]
-  std::uint32_t sdo_timeout_ms = 200;          ///< per SDO request during start-up [ms]
-  std::uint32_t boot_timeout_ms = 3000;        ///< wait for each drive's boot-up [ms]
-  bool drive_sync_supervision = true;          ///< 0x1006 = period (drives time out SYNC)
-  // [loop]
-  double rate_hz = 1000.0;         ///< 250 .. 1000 [Hz]
-  int rt_priority = 80;            ///< SCHED_FIFO 1..99, 0 = do not ask
-  int cpu = -1;                    ///< pin the loop to this CPU, -1 = leave
-  double following_window_rad = 0.02;  ///< loop-side following-error limit [rad]
-  int feedback_loss_cycles = 5;    ///< cycles in a row without fresh drive feedback -> fault
-  double enable_timeout_s = 3.0;   ///< ENABLE -> all drives in Operation enabled within this
-  // [robot]
-  std::string geometry;            ///< geometry TOML; empty = the reference tau-ref-1
-  std::string table;               ///< compensation table; empty = no compensation
-  // [motion]
-  double default_speed_m_s = 0.25;
-  double default_accel_m_s2 = 1.0;
-  double max_speed_m_s = 1.0;
-  double max_accel_m_s2 = 5.0;
-  double jerk_m_s3 = 20.0;         ///< path jerk limit of every move and stop
-  // [dds]
-  std::uint32_t domain = 0;
-  std::uint32_t robot_id = 1;
-  std::string topic_prefix = "tau";
-  double state_rate_hz = 50.0;     ///< state samples per second (≤ rate_hz)
+  /// The service's defaults: the components' own, with three drives (node-IDs 1, 2, 3),
+  /// SCHED_FIFO priority 80 for the loop and the derived periods set for 1 kHz.
+  ServiceConfig();
+
+  std::string interface = "can0";  ///< [can] SocketCAN interface
+  /// [can] bus-level settings, [drives] per drive. cycle_period_ns follows rate_hz.
+  canopen::MasterConfig master;
+  CanopenDriveBus::Config bus;     ///< [drives] how the loop reads the drives' feedback
+  double rate_hz = 1000.0;         ///< [loop] 250 .. 1000 [Hz]
+  /// [loop] supervision, [motion] limits. period_s and snapshot_every follow the rates.
+  loop::ControllerConfig controller;
+  RobotFiles robot;                ///< [robot]
+  dds::BridgeConfig dds;           ///< [dds]
+  double state_rate_hz = 50.0;     ///< [dds] state samples per second (≤ rate_hz)
+  loop::RtOptions rt;              ///< [rt]
+
+  /// Sets what follows the rates (master SYNC period, loop period, snapshot decimation) from
+  /// rate_hz and state_rate_hz; call after changing either.
+  void apply_rates();
 };
 
 /// Parses TOML text (source_name is used in messages); unknown sections or keys are errors.
 [[nodiscard]] ServiceConfig parse_config(std::string_view text, const std::string& source_name);
 /// Loads a configuration file. Throws ConfigError.
 [[nodiscard]] ServiceConfig load_config(const std::string& path);
-/// Checks ranges and consistency; throws ConfigError naming the key.
+/// Checks ranges and consistency (the service's and every component's); throws ConfigError
+/// naming the section and the key.
 void validate(const ServiceConfig& config);
+/// The configuration as TOML, every key, in section order; parse_config() of it gives `config`.
+[[nodiscard]] std::string print_config(const ServiceConfig& config);
 
 }  // namespace tau::service

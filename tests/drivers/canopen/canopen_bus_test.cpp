@@ -36,7 +36,7 @@ class CanopenDriveBusTest : public ::testing::Test {
     c.sdo_timeout_ms = 20;
     master_ = std::make_unique<Master>(c, bus_);
     master_->start();
-    sut_ = std::make_unique<tau::service::CanopenDriveBus>(*master_);
+    sut_ = std::make_unique<tau::service::CanopenDriveBus>(*master_, tau::service::CanopenDriveBus::Config{});
   }
 
   // One loop cycle: read, then write `request_`.

@@ -1,0 +1,68 @@
+#pragma once
+// The real-time thread's work: Controller::step() on absolute CLOCK_MONOTONIC deadlines over the
+// CANopen drive bus, SCHED_FIFO and CPU pinning when permitted. Other threads see only its
+// counters (atomics) and, on every entry into fault, a copy of the master's view of the drives
+// (an SPSC ring) to log.
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "tau/canopen/master.hpp"
+#include "tau/loop/controller.hpp"
+#include "tau/loop/mailbox.hpp"
+#include "tau/loop/rt_setup.hpp"
+#include "tau/service/canopen_bus.hpp"
+#include "tau/service/middleware.hpp"
+
+namespace tau::service {
+
+class LoopThread {
+ public:
+  /// `controller` and `bus` must outlive this object. Starts the thread.
+  LoopThread(loop::Controller& controller, CanopenDriveBus& bus, std::int64_t period_ns,
+             const loop::RtOptions& rt);
+  /// Stops and joins the thread.
+  ~LoopThread();
+  LoopThread(const LoopThread&) = delete;
+  LoopThread& operator=(const LoopThread&) = delete;
+
+  /// Ends the loop after the current cycle and joins the thread (idempotent).
+  void stop() noexcept;
+
+  [[nodiscard]] std::uint64_t cycles() const noexcept { return cycles_.load(std::memory_order_relaxed); }
+  [[nodiscard]] loop::Mode mode() const noexcept {
+    return static_cast<loop::Mode>(mode_.load(std::memory_order_relaxed));
+  }
+  [[nodiscard]] LoopTiming timing() const noexcept {
+    return {overruns_.load(std::memory_order_relaxed), max_latency_.load(std::memory_order_relaxed)};
+  }
+  /// What the real-time setup could not have (no privileges, ...), once the thread has started.
+  [[nodiscard]] bool take_setup_failures(std::vector<std::string>& out);
+  /// The master's view of the drives at an entry into fault; false when there is none.
+  [[nodiscard]] bool pop_fault_report(canopen::DriveStates& out) noexcept {
+    return fault_reports_->try_pop(out);
+  }
+
+ private:
+  void run() noexcept;
+
+  loop::Controller& controller_;
+  CanopenDriveBus& bus_;
+  std::int64_t period_ns_;
+  loop::RtOptions rt_;
+  std::atomic<bool> stop_{false};
+  std::atomic<std::uint64_t> cycles_{0};
+  std::atomic<std::uint64_t> overruns_{0};
+  std::atomic<std::int64_t> max_latency_{0};
+  std::atomic<int> mode_{0};
+  std::atomic<bool> setup_done_{false};
+  std::vector<std::string> setup_failures_;  ///< written before setup_done_, read after
+  std::unique_ptr<loop::SpscRing<canopen::DriveStates, 4>> fault_reports_ =
+      std::make_unique<loop::SpscRing<canopen::DriveStates, 4>>();
+  std::thread thread_;
+};
+
+}  // namespace tau::service
