@@ -3,8 +3,8 @@
 #include "tau/kin/nominal.hpp"
 
 #include <Eigen/Geometry>
-#include <numbers>
 #include <cmath>
+#include <numbers>
 
 #include "tau/kin/fast_atan2.hpp"
 #include "tau/kin/params.hpp"

@@ -86,7 +86,7 @@ Vec3 Controller::tcp_of(const Vec3& theta) const noexcept {
 }
 
 void Controller::reply(std::uint64_t seq, bool accepted, const char* reason) noexcept {
-  if (!replies_.try_push(Reply{seq, accepted, accepted ? "" : reason})) ++replies_dropped_;
+  (void)replies_.try_push(Reply{seq, accepted, accepted ? "" : reason});  // a refusal is counted
 }
 
 void Controller::enter_fault(std::uint32_t code, const char* text) noexcept {
@@ -293,7 +293,7 @@ void Controller::step(std::int64_t now_ns, DriveBus& bus) noexcept {
     snapshot_.fault_code = fault_code_;
     snapshot_.fault_text = fault_text_;
     snapshot_.last_command_seq = last_seq_;
-    snapshot_.replies_dropped = replies_dropped_;
+    snapshot_.replies_dropped = replies_.rejected();
     snapshots_.try_push(snapshot_);
   }
 }

@@ -48,19 +48,22 @@ void visit_keys(Config& c, Visitor& v) {
          "write the SYNC period to 0x1006 (the drives time out SYNC)");
 
   v.section("drives", "the servo drives of arms 1, 2, 3 (CiA 402, cyclic synchronous position)");
-  v.per_drive("nodes", drives, [](auto& d) -> auto& { return d.node_id; }, 1, 127,
-              "node-IDs of arms 1, 2, 3");
-  v.all_drives("counts_per_rad", drives, [](auto& d) -> auto& { return d.scale.counts_per_rad; },
-               "drive counts per arm radian (2^20 counts/rev x gear 64 / 2 pi)");
-  v.per_drive("zero_offset_counts", drives,
-              [](auto& d) -> auto& { return d.scale.zero_offset_counts; }, INT32_MIN, INT32_MAX,
-              "drive position at theta = 0, per arm");
-  v.all_drives("following_error_window_counts", drives,
-               [](auto& d) -> auto& { return d.following_error_window_counts; }, 1, 0xFFFFFFFFLL,
-               "0x6065 on each drive");
-  v.all_drives("heartbeat_timeout_ms", drives,
-               [](auto& d) -> auto& { return d.heartbeat_timeout_ms; }, 10, 60000,
-               "the master's consumer time for each drive's heartbeat");
+  v.per_drive(
+      "nodes", drives, [](auto& d) -> auto& { return d.node_id; }, 1, 127,
+      "node-IDs of arms 1, 2, 3");
+  v.all_drives(
+      "counts_per_rad", drives, [](auto& d) -> auto& { return d.scale.counts_per_rad; },
+      "drive counts per arm radian (2^20 counts/rev x gear 64 / 2 pi)");
+  v.per_drive(
+      "zero_offset_counts", drives, [](auto& d) -> auto& { return d.scale.zero_offset_counts; },
+      INT32_MIN, INT32_MAX, "drive position at theta = 0, per arm");
+  v.all_drives(
+      "following_error_window_counts", drives,
+      [](auto& d) -> auto& { return d.following_error_window_counts; }, 1, 0xFFFFFFFFLL,
+      "0x6065 on each drive");
+  v.all_drives(
+      "heartbeat_timeout_ms", drives, [](auto& d) -> auto& { return d.heartbeat_timeout_ms; }, 10,
+      60000, "the master's consumer time for each drive's heartbeat");
   v.integer("feedback_max_missed_syncs", c.bus.feedback_max_missed_syncs, 0, 1000,
             "positions older than this many SYNCs are not used");
 
@@ -86,8 +89,9 @@ void visit_keys(Config& c, Visitor& v) {
   v.text("geometry", c.robot.geometry, "calibrated geometry TOML; empty = the reference tau-ref-1");
   v.text("table", c.robot.table, "compensation table from `tau-calib table`; empty = none");
 
-  v.section("dds", "the cell interface (Cyclone DDS; topics <prefix>/command, ../command_reply, "
-                   "../state)");
+  v.section("dds",
+            "the cell interface (Cyclone DDS; topics <prefix>/command, ../command_reply, "
+            "../state)");
   v.integer("domain", c.dds.domain_id, 0, 232, "DDS domain");
   v.integer("robot_id", c.dds.robot_id, 0, 0xFFFFFFFFLL, "the key this controller answers to");
   v.text("topic_prefix", c.dds.topic_prefix, "");
@@ -222,7 +226,9 @@ class Writer {
   void text(const char* key, const std::string& value, const char* doc) {
     line(key, toml::value<std::string>(value), doc);
   }
-  void flag(const char* key, bool value, const char* doc) { line(key, toml::value<bool>(value), doc); }
+  void flag(const char* key, bool value, const char* doc) {
+    line(key, toml::value<bool>(value), doc);
+  }
   void number(const char* key, double value, const char* doc) {
     line(key, toml::value<double>(value), doc);
   }
@@ -243,7 +249,9 @@ class Writer {
   void per_drive(const char* key, const Drives& drives, Field field, long long, long long,
                  const char* doc) {
     toml::array a;
-    for (std::size_t i = 0; i < kArms; ++i) a.push_back(static_cast<std::int64_t>(field(drives[i])));
+    for (std::size_t i = 0; i < kArms; ++i) {
+      a.push_back(static_cast<std::int64_t>(field(drives[i])));
+    }
     line(key, a, doc);
   }
 
@@ -279,7 +287,9 @@ void component(const char* sections, Check check) {
 
 ServiceConfig::ServiceConfig() {
   master.drives.resize(kArms);
-  for (std::size_t i = 0; i < kArms; ++i) master.drives[i].node_id = static_cast<std::uint8_t>(i + 1);
+  for (std::size_t i = 0; i < kArms; ++i) {
+    master.drives[i].node_id = static_cast<std::uint8_t>(i + 1);
+  }
   rt.fifo_priority = 80;
   apply_rates();
 }
@@ -295,8 +305,12 @@ void ServiceConfig::apply_rates() {
 void validate(const ServiceConfig& c) {
   auto bad = [](const std::string& what) { throw ConfigError(what); };
   // The service's own: the product's envelope and what spans components.
-  if (c.interface.empty() || c.interface.size() >= 16) bad("[can] interface must be 1..15 characters");
-  if (c.master.drives.size() != kArms) bad("[drives] nodes must list three node-IDs (arms 1, 2, 3)");
+  if (c.interface.empty() || c.interface.size() >= 16) {
+    bad("[can] interface must be 1..15 characters");
+  }
+  if (c.master.drives.size() != kArms) {
+    bad("[drives] nodes must list three node-IDs (arms 1, 2, 3)");
+  }
   std::set<std::uint8_t> seen;
   for (const auto& d : c.master.drives) {
     if (!seen.insert(d.node_id).second) {

@@ -11,7 +11,9 @@ LoopThread::LoopThread(loop::Controller& controller, CanopenDriveBus& bus, std::
   thread_ = std::thread([this] { run(); });
 }
 
-LoopThread::~LoopThread() { stop(); }
+LoopThread::~LoopThread() {
+  stop();
+}
 
 void LoopThread::stop() noexcept {
   stop_.store(true);

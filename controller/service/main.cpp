@@ -58,7 +58,9 @@ exit status: 0 after a clean stop (SIGTERM/SIGINT: controlled stop, drives disab
 )";
 
 std::atomic<bool> g_stop{false};
-extern "C" void on_signal(int) { g_stop.store(true); }
+extern "C" void on_signal(int) {
+  g_stop.store(true);
+}
 
 struct Options {
   std::string config_path = kDefaultConfig;
@@ -109,8 +111,8 @@ tau::service::ServiceConfig effective_config(const Options& o) {
     std::fclose(probe);
     c = tau::service::load_config(o.config_path);
   } else if (o.config_given) {
-    throw tau::service::ConfigError(o.config_path + ": cannot open the configuration file: " +
-                                    std::strerror(errno));
+    throw tau::service::ConfigError(
+        o.config_path + ": cannot open the configuration file: " + std::strerror(errno));
   }
   if (o.interface) c.interface = *o.interface;
   if (o.rate_hz) c.rate_hz = *o.rate_hz;
@@ -204,16 +206,16 @@ int run(const Options& options) {
   const tau::kin::Geometry geometry = tau::kin::load_geometry_or_reference(config.robot.geometry);
   std::optional<tau::comp::Table> table;
   if (!config.robot.table.empty()) table = tau::comp::load_table(config.robot.table, geometry);
-  auto controller =
-      std::make_unique<tau::loop::Controller>(geometry, table ? &*table : nullptr, config.controller);
+  auto controller = std::make_unique<tau::loop::Controller>(geometry, table ? &*table : nullptr,
+                                                            config.controller);
 
   const auto& nodes = config.master.drives;
   std::cerr << "tau-controller: geometry " << geometry.name << ", "
             << (table ? "compensation table " + config.robot.table
                       : std::string("no compensation table"))
             << ", " << config.rate_hz << " Hz on " << config.interface << ", drives "
-            << int(nodes[0].node_id) << "," << int(nodes[1].node_id) << ","
-            << int(nodes[2].node_id) << "\n";
+            << int(nodes[0].node_id) << "," << int(nodes[1].node_id) << "," << int(nodes[2].node_id)
+            << "\n";
   if (options.check) {
     std::cerr << "tau-controller: configuration OK\n";
     return 0;

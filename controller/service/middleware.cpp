@@ -29,12 +29,23 @@ loop::Command to_loop(const tau_msg_Command& m, bool& known) noexcept {
   c.seq = m.seq;
   known = true;
   switch (m.kind) {
-    case tau_msg_COMMAND_ENABLE: c.kind = CommandKind::kEnable; break;
-    case tau_msg_COMMAND_DISABLE: c.kind = CommandKind::kDisable; break;
-    case tau_msg_COMMAND_MOVE_TO: c.kind = CommandKind::kMoveTo; break;
-    case tau_msg_COMMAND_STOP: c.kind = CommandKind::kStop; break;
-    case tau_msg_COMMAND_FAULT_RESET: c.kind = CommandKind::kFaultReset; break;
-    default: known = false;
+    case tau_msg_COMMAND_ENABLE:
+      c.kind = CommandKind::kEnable;
+      break;
+    case tau_msg_COMMAND_DISABLE:
+      c.kind = CommandKind::kDisable;
+      break;
+    case tau_msg_COMMAND_MOVE_TO:
+      c.kind = CommandKind::kMoveTo;
+      break;
+    case tau_msg_COMMAND_STOP:
+      c.kind = CommandKind::kStop;
+      break;
+    case tau_msg_COMMAND_FAULT_RESET:
+      c.kind = CommandKind::kFaultReset;
+      break;
+    default:
+      known = false;
   }
   c.target_m = {m.target_m[0], m.target_m[1], m.target_m[2]};
   c.max_speed_m_s = m.max_speed_m_s;

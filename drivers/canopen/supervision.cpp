@@ -1,11 +1,6 @@
 #include "tau/canopen/supervision.hpp"
 
 namespace tau::canopen {
-namespace {
-
-using cia402::PowerState;
-
-}  // namespace
 
 void arm(DriveState& d, Watch& w, std::int64_t now_ns) noexcept {
   w.expect_operational = true;

@@ -1,12 +1,12 @@
 // Generic tests of the compensation table: interpolation, file format, refusal of bad files,
 // real-time lookup. The kinematics-backed accuracy tests are in compensation_test.cpp.
 #include <gtest/gtest.h>
-#include <numbers>
 
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <iterator>
+#include <numbers>
 #include <random>
 #include <stdexcept>
 #include <string>

@@ -2,7 +2,6 @@
 // (in-process tau::fake::DriveRunner, so faults can be injected), and this test as the cell
 // controller over Cyclone DDS on loopback. Runs through tools/vcan-run (host, UML or QEMU).
 #include <gtest/gtest.h>
-#include <numbers>
 #include <signal.h>
 #include <spawn.h>
 #include <sched.h>
@@ -20,6 +19,7 @@
 
 #include "tau/dds/dds.hpp"
 #include "tau/calib/calibration.hpp"
+#include "tau/canopen/units.hpp"
 #include "tau/comp/compensation.hpp"
 #include "tau/fake/runner.hpp"
 #include "tau/kin/full_model.hpp"
@@ -83,7 +83,8 @@ class ControllerProcess {
 
 class CellE2E : public ::testing::Test {
  protected:
-  static constexpr double kCountsPerRad = 1048576.0 * 64.0 / (2.0 * std::numbers::pi);
+  // The controller runs with the master's default scale (the test's configuration sets none).
+  static inline const double kCountsPerRad = tau::canopen::AxisScale{}.counts_per_rad;
 
   void SetUp() override { start(""); }
 

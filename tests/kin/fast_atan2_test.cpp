@@ -2,10 +2,10 @@
 #include "tau/kin/fast_atan2.hpp"
 
 #include <gtest/gtest.h>
-#include <numbers>
 
 #include <cmath>
 #include <limits>
+#include <numbers>
 #include <random>
 
 namespace {

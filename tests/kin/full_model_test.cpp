@@ -1,8 +1,8 @@
 #include <gtest/gtest.h>
-#include <numbers>
 
 #include <Eigen/Dense>
 #include <cmath>
+#include <numbers>
 #include <random>
 
 #include "golden.hpp"

@@ -1,9 +1,9 @@
 #include <gtest/gtest.h>
-#include <numbers>
 
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <numbers>
 #include <sstream>
 #include <string>
 

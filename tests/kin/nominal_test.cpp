@@ -1,8 +1,8 @@
 #include <gtest/gtest.h>
-#include <numbers>
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <numbers>
 #include <random>
 
 #include "golden.hpp"

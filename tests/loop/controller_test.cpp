@@ -1,9 +1,9 @@
 // The control loop's logic against an in-process drive bus (pure logic; the CAN path is tested
 // over vcan in tests/e2e).
 #include <gtest/gtest.h>
-#include <numbers>
 
 #include <cmath>
+#include <numbers>
 #include <vector>
 
 #include "support/alloc_counter.hpp"

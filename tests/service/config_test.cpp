@@ -1,3 +1,5 @@
+#include "tau/service/config.hpp"
+
 #include <gtest/gtest.h>
 #include <toml++/toml.h>
 
@@ -5,8 +7,6 @@
 #include <set>
 #include <sstream>
 #include <string>
-
-#include "tau/service/config.hpp"
 
 namespace {
 
@@ -53,7 +53,8 @@ TEST(ServiceConfig, DefaultsAreTheComponentsOwn) {
               drive.following_error_window_counts);
     EXPECT_EQ(sut.master.drives[i].scale.counts_per_rad, drive.scale.counts_per_rad);
   }
-  EXPECT_EQ(sut.controller.following_window_rad, tau::loop::ControllerConfig{}.following_window_rad);
+  EXPECT_EQ(sut.controller.following_window_rad,
+            tau::loop::ControllerConfig{}.following_window_rad);
   EXPECT_EQ(sut.dds.topic_prefix, tau::dds::BridgeConfig{}.topic_prefix);
   // What follows the 1 kHz default rate and the 50 Hz state rate.
   EXPECT_EQ(sut.master.cycle_period_ns, 1'000'000);
@@ -140,8 +141,9 @@ TEST(ServiceConfig, ErrorsNameTheLineAndTheFix) {
             "controller.toml: [drives] nodes: node-ID 1 appears twice");
   EXPECT_EQ(error_of("[drives]\nnodes = [1, 2]\n"),
             "controller.toml:2: [drives] nodes must be an array of three (arms 1, 2, 3)");
-  EXPECT_EQ(error_of("[motion]\ndefault_speed_m_s = 1.5\n"),
-            "controller.toml: [motion] the defaults must not exceed max_speed_m_s / max_accel_m_s2");
+  EXPECT_EQ(
+      error_of("[motion]\ndefault_speed_m_s = 1.5\n"),
+      "controller.toml: [motion] the defaults must not exceed max_speed_m_s / max_accel_m_s2");
   EXPECT_EQ(error_of("[motion]\njerk_m_s3 = 0.0\n"),
             "controller.toml: [motion] jerk_m_s3 must be 1 .. 10000 (m/s³; 10000 is close to no "
             "jerk limit)");
@@ -164,8 +166,9 @@ TEST(ServiceConfig, ComponentChecksAreNamedBySection) {
   EXPECT_EQ(e.rfind("controller.toml: [can]/[drives]: ", 0), 0U) << e;
   EXPECT_NE(e.find("counts_per_rad"), std::string::npos) << e;
   const std::string d = error_of("[dds]\ntopic_prefix = \"a b\"\n");
-  EXPECT_EQ(d, "controller.toml: [dds]: topic prefix must be a non-empty name without spaces, "
-               "not 'a b'");
+  EXPECT_EQ(d,
+            "controller.toml: [dds]: topic prefix must be a non-empty name without spaces, "
+            "not 'a b'");
 }
 
 TEST(ServiceConfig, MissingFileIsAClearError) {

@@ -1,10 +1,10 @@
 // The DDS <-> loop mapping of the middleware thread (pure; the DDS path itself is tested over
 // Cyclone DDS loopback in tests/dds and tests/e2e).
+#include "tau/service/middleware.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cstring>
-
-#include "tau/service/middleware.hpp"
 
 namespace {
 

@@ -77,8 +77,9 @@ double parse_number(std::string_view what, std::string_view text, double min, do
   if (!text.empty() && *first == '+') ++first;
   const auto [ptr, ec] = std::from_chars(first, last, v);
   const std::string head = std::string(what) + ": " + quoted(text);
-  if (ec == std::errc::result_out_of_range && ptr == last)
+  if (ec == std::errc::result_out_of_range && ptr == last) {
     throw UsageError(head + " is out of range");
+  }
   if (text.empty() || ec != std::errc{} || ptr != last) throw UsageError(head + " is not a number");
   if (!std::isfinite(v)) throw UsageError(head + " must be a finite number");
   if (v < min || v > max) {

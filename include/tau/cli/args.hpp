@@ -124,35 +124,36 @@ class Parser {
                  std::function<void(std::string_view)> apply, std::string help = {});
   /// A string value (T = std::string or std::optional<std::string>).
   template <typename T>
-  Option& string(std::string_view names, std::string value_name, T& out, std::string help = {}) {
+  Option& string(std::string_view names, const std::string& value_name, T& out,
+                 const std::string& help = {}) {
     return option(
-        names, std::move(value_name), [&out](std::string_view v) { out = std::string(v); },
-        std::move(help));
+        names, value_name, [&out](std::string_view v) { out = std::string(v); }, help);
   }
   /// An integer value in [min, max] (T integral, or std::optional of one).
   template <typename T>
-  Option& integer(std::string_view names, std::string value_name, T& out, long long min,
-                  long long max, std::string help = {}) {
+  Option& integer(std::string_view names, const std::string& value_name, T& out, long long min,
+                  long long max, const std::string& help = {}) {
     using V = typename Unwrap<T>::type;
     static_assert(std::is_integral_v<V>, "integer() stores into an integral type");
     const std::string what = primary(names);
     return option(
-        names, std::move(value_name),
+        names, value_name,
         [&out, what, min, max](std::string_view v) {
           out = static_cast<V>(parse_integer(what, v, min, max));
         },
-        std::move(help));
+        help);
   }
   /// A finite number in [min, max] (T = double or std::optional<double>).
   template <typename T>
-  Option& number(std::string_view names, std::string value_name, T& out, std::string help = {},
+  Option& number(std::string_view names, const std::string& value_name, T& out,
+                 const std::string& help = {},
                  double min = -std::numeric_limits<double>::infinity(),
                  double max = std::numeric_limits<double>::infinity()) {
     const std::string what = primary(names);
     return option(
-        names, std::move(value_name),
+        names, value_name,
         [&out, what, min, max](std::string_view v) { out = parse_number(what, v, min, max); },
-        std::move(help));
+        help);
   }
 
   /// Parses argv[1..argc): applies each option's value in order and returns the rest. "--" ends

@@ -13,11 +13,11 @@
 // SIMD vectors (a few more float ulps, < 3 nm at the TCP) and the weights and the last step
 // along z in double; the azimuth comes from tau::kin::fast_atan2, not libm's atan2.
 #include <Eigen/Core>
-#include <numbers>
 
 #include <cstddef>
 #include <cstdint>
 #include <functional>
+#include <numbers>
 #include <string>
 #include <vector>
 

@@ -155,32 +155,31 @@ class Controller {
   void reply(std::uint64_t seq, bool accepted, const char* reason) noexcept;
   [[nodiscard]] double move_time_s() const noexcept;
 
+  // The cache-line aligned rings first, then by alignment: no padding to speak of.
+  CommandRing commands_;
+  ReplyRing replies_;  ///< its rejected() count is published as Snapshot::replies_dropped
+  SnapshotRing snapshots_;
+
   const kin::Geometry& geometry_;
   const comp::Table* table_;
   ControllerConfig config_;
-
-  CommandRing commands_;
-  ReplyRing replies_;
-  SnapshotRing snapshots_;
-
-  Mode mode_ = Mode::kDisabled;
+  motion::LinearMove move_;
+  Vec3 theta_cmd_ = Vec3::Zero();
+  Vec3 tcp_cmd_ = Vec3::Zero();
+  DriveRequest request_{};
+  Snapshot snapshot_{};
   std::uint64_t cycle_ = 0;
   std::int64_t now_ns_ = 0;
   std::int64_t mode_since_ns_ = 0;
   std::uint64_t move_start_cycle_ = 0;
-  motion::LinearMove move_;
+  std::uint64_t last_seq_ = 0;
+  const char* fault_text_ = "";
+  int invalid_feedback_cycles_ = 0;
+  std::uint32_t fault_code_ = 0;
+  Mode mode_ = Mode::kDisabled;
   bool disable_after_stop_ = false;
   bool fault_reset_pending_ = false;
-  int invalid_feedback_cycles_ = 0;
-  Vec3 theta_cmd_ = Vec3::Zero();
-  Vec3 tcp_cmd_ = Vec3::Zero();
   bool have_command_ = false;
-  std::uint32_t fault_code_ = 0;
-  const char* fault_text_ = "";
-  std::uint64_t last_seq_ = 0;
-  std::uint64_t replies_dropped_ = 0;
-  DriveRequest request_{};
-  Snapshot snapshot_{};
 };
 
 }  // namespace tau::loop

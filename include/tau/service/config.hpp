@@ -48,14 +48,14 @@ struct ServiceConfig {
   std::string interface = "can0";  ///< [can] SocketCAN interface
   /// [can] bus-level settings, [drives] per drive. cycle_period_ns follows rate_hz.
   canopen::MasterConfig master;
-  CanopenDriveBus::Config bus;     ///< [drives] how the loop reads the drives' feedback
-  double rate_hz = 1000.0;         ///< [loop] 250 .. 1000 [Hz]
+  CanopenDriveBus::Config bus;  ///< [drives] how the loop reads the drives' feedback
+  double rate_hz = 1000.0;      ///< [loop] 250 .. 1000 [Hz]
   /// [loop] supervision, [motion] limits. period_s and snapshot_every follow the rates.
   loop::ControllerConfig controller;
-  RobotFiles robot;                ///< [robot]
-  dds::BridgeConfig dds;           ///< [dds]
-  double state_rate_hz = 50.0;     ///< [dds] state samples per second (≤ rate_hz)
-  loop::RtOptions rt;              ///< [rt]
+  RobotFiles robot;             ///< [robot]
+  dds::BridgeConfig dds;        ///< [dds]
+  double state_rate_hz = 50.0;  ///< [dds] state samples per second (≤ rate_hz)
+  loop::RtOptions rt;           ///< [rt]
 
   /// Sets what follows the rates (master SYNC period, loop period, snapshot decimation) from
   /// rate_hz and state_rate_hz; call after changing either.

@@ -32,12 +32,15 @@ class LoopThread {
   /// Ends the loop after the current cycle and joins the thread (idempotent).
   void stop() noexcept;
 
-  [[nodiscard]] std::uint64_t cycles() const noexcept { return cycles_.load(std::memory_order_relaxed); }
+  [[nodiscard]] std::uint64_t cycles() const noexcept {
+    return cycles_.load(std::memory_order_relaxed);
+  }
   [[nodiscard]] loop::Mode mode() const noexcept {
     return static_cast<loop::Mode>(mode_.load(std::memory_order_relaxed));
   }
   [[nodiscard]] LoopTiming timing() const noexcept {
-    return {overruns_.load(std::memory_order_relaxed), max_latency_.load(std::memory_order_relaxed)};
+    return {overruns_.load(std::memory_order_relaxed),
+            max_latency_.load(std::memory_order_relaxed)};
   }
   /// What the real-time setup could not have (no privileges, ...), once the thread has started.
   [[nodiscard]] bool take_setup_failures(std::vector<std::string>& out);
