@@ -9,14 +9,12 @@
 
 #include "tau/canopen/frames.hpp"
 
+#include "hex.hpp"
+
 namespace tau::canopen {
 namespace {
 
-std::string hex(std::uint32_t v, int digits) {
-  char b[16];
-  std::snprintf(b, sizeof b, "0x%0*X", digits, v);
-  return b;
-}
+using detail::hex;
 
 [[noreturn]] void bad(const std::string& what) { throw std::invalid_argument("master config: " + what); }
 

@@ -4,14 +4,12 @@
 
 #include "tau/canopen/config.hpp"
 
+#include "hex.hpp"
+
 namespace tau::canopen {
 namespace {
 
-std::string hex(std::uint32_t v, int digits) {
-  char b[16];
-  std::snprintf(b, sizeof b, "0x%0*X", digits, v);
-  return b;
-}
+using detail::hex;
 
 }  // namespace
 
