@@ -1,9 +1,16 @@
 #include "tau/dds/names.hpp"
 
+#include <cstring>
+
 namespace tau::dds {
 
 const char* mode_name(tau_msg_RobotMode mode) noexcept {
-  switch (mode) {
+  // A newer controller may publish a mode this build's IDL does not name: switch on the wire
+  // value as the integer it is (loading it as the enum would be undefined behaviour).
+  int value = 0;
+  static_assert(sizeof value == sizeof mode);
+  std::memcpy(&value, &mode, sizeof value);
+  switch (value) {
     case tau_msg_MODE_DISABLED:
       return "disabled";
     case tau_msg_MODE_ENABLING:

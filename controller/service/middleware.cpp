@@ -1,5 +1,6 @@
 #include "tau/service/middleware.hpp"
 
+#include <cstring>
 #include <optional>
 
 namespace tau::service {
@@ -28,7 +29,12 @@ loop::Command to_loop(const tau_msg_Command& m, bool& known) noexcept {
   loop::Command c;
   c.seq = m.seq;
   known = true;
-  switch (m.kind) {
+  // A newer cell controller may send a kind this build's IDL does not name: read the wire value
+  // as the integer it is (loading it as the enum would be undefined behaviour).
+  int kind = 0;
+  static_assert(sizeof kind == sizeof m.kind);
+  std::memcpy(&kind, &m.kind, sizeof kind);
+  switch (kind) {
     case tau_msg_COMMAND_ENABLE:
       c.kind = CommandKind::kEnable;
       break;
