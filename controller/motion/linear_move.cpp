@@ -22,25 +22,28 @@ RampTimes ramp_times(double dv, double a, double j) noexcept {
   if (std::isinf(j)) {
     r.a_peak = a;
     r.ta = dv / a;
-  } else if (dv * j >= a * a) {  // reaches the acceleration limit
+  } else if (dv >= (a / j) * a) {  // reaches the acceleration limit (a·a/j: no underflow of a²)
     r.a_peak = a;
     r.tj = a / j;
     r.ta = dv / a - r.tj;
-  } else {  // the jerk phases alone make dv
-    r.a_peak = std::sqrt(dv * j);
-    r.tj = r.a_peak / j;
+  } else {  // the jerk phases alone make dv (square roots apart: dv·j may underflow)
+    r.a_peak = std::sqrt(dv) * std::sqrt(j);
+    r.tj = std::sqrt(dv / j);
   }
   return r;
 }
 
 // The peak speed for which accelerating from rest and decelerating to rest cover `length`
-// (each ramp covers v·T(v)/2, so the pair covers v·T(v)).
+// (each ramp covers v·T(v)/2, so the pair covers v·T(v)). The jerk-only solution is tried
+// first: it is the answer when it stays below the acceleration limit (v < a²/j); otherwise
+// the root of v² + (a²/j)·v − a·length = 0, written without cancellation and with hypot so
+// that extreme limits (a/j of 1e300) neither overflow nor lose the branch.
 double peak_speed_for(double length, double a, double j) noexcept {
   if (std::isinf(j)) return std::sqrt(length * a);
   const double aj = a / j;
-  const double v = 0.5 * a * (-aj + std::sqrt(aj * aj + 4.0 * length / a));
-  if (v * j >= a * a) return v;
-  return std::cbrt(0.25 * length * length * j);  // 2·v·sqrt(v/j) = length
+  const double v_jerk = std::cbrt(0.25 * length * length * j);  // 2·v·sqrt(v/j) = length
+  if (v_jerk < aj * a) return v_jerk;
+  return 2.0 * length / (aj + std::hypot(aj, 2.0 * std::sqrt(length / a)));
 }
 
 }  // namespace

@@ -188,6 +188,46 @@ TEST(LinearMove, JerkLimitedStopFromEveryPhaseComesToRestSmoothly) {
   EXPECT_NEAR(sut.distance(sut.duration_s()), s_cruise + 0.0375, 1e-12);
 }
 
+TEST(LinearMove, ExtremeLimitsStayOnTheLineAndWithinItsLength) {
+  // Ratios a/j of 1e300 used to overflow the peak-speed formula (a 0.5 m/s cruise planned on a
+  // 1 m line with a 1e-300 jerk), and sqrt(dv·j) underflowed to a zero acceleration.
+  const double length = 1.0;
+  for (const PathLimits& l : {PathLimits{0.5, 1.0, 1e-300}, PathLimits{0.5, 1e-300, 20.0},
+                              PathLimits{1e-300, 0.5, 20.0}, PathLimits{0.5, 1e-300},
+                              PathLimits{0.5, 1e-300, 1e-300}}) {
+    LinearMove sut;
+    ASSERT_EQ(sut.plan(Vec3(0, 0, 0), Vec3(length, 0, 0), l), PlanStatus::kOk);
+    ASSERT_TRUE(std::isfinite(sut.duration_s()));
+    double prev_s = 0.0;
+    double peak = 0.0;
+    double integral = 0.0;  // of the speed, trapezoidal
+    double prev_v = 0.0;
+    for (int i = 0; i <= 2000; ++i) {
+      const double t = sut.duration_s() * i / 2000.0;
+      const double v = sut.speed(t);
+      if (i > 0) integral += 0.5 * (v + prev_v) * sut.duration_s() / 2000.0;
+      prev_v = v;
+      ASSERT_LE(v, l.max_speed_m_s * (1 + 1e-12)) << l.max_accel_m_s2 << " " << l.max_jerk_m_s3;
+      ASSERT_LE(std::abs(sut.acceleration(t)), l.max_accel_m_s2 * (1 + 1e-12));
+      ASSERT_GE(sut.distance(t), prev_s);
+      prev_s = sut.distance(t);
+      peak = std::max(peak, v);
+    }
+    // The profile itself covers the line (not clamped at the goal): the distance integrates
+    // the mid-move speed, and the move ends exactly at the goal.
+    EXPECT_GT(peak, 0.0);
+    EXPECT_NEAR(integral, length, 1e-3);
+    EXPECT_NEAR(sut.distance(sut.duration_s() * (1 - 1e-9)), length, 1e-6);
+    EXPECT_NEAR(sut.end_position().x(), length, 1e-12);
+  }
+  // 1 m with a = 1, j = 1e-300: four jerk phases, v = (L²·j/4)^(1/3), duration 4·sqrt(v/j).
+  LinearMove sut;
+  ASSERT_EQ(sut.plan(Vec3(0, 0, 0), Vec3(1, 0, 0), PathLimits{0.5, 1.0, 1e-300}), PlanStatus::kOk);
+  const double v = std::cbrt(0.25e-300);
+  EXPECT_NEAR(sut.speed(sut.duration_s() / 2) / v, 1.0, 1e-12);
+  EXPECT_NEAR(sut.duration_s() / (4.0 * std::sqrt(v / 1e-300)), 1.0, 1e-12);
+}
+
 TEST(LinearMove, RejectsBadInput) {
   LinearMove sut;
   EXPECT_EQ(sut.plan(Vec3(0, 0, 0), Vec3(1, 0, 0), PathLimits{0.0, 1.0}),
