@@ -80,14 +80,20 @@ PlanStatus LinearMove::plan(const Vec3& start_m, const Vec3& goal_m,
   return PlanStatus::kOk;
 }
 
+LinearMove::State LinearMove::advance(const State& s, double duration, double jerk) noexcept {
+  const double d = duration;
+  State out;
+  out.t = s.t + d;
+  out.s = s.s + s.v * d + 0.5 * s.a * d * d + jerk * d * d * d / 6.0;
+  out.v = s.v + s.a * d + 0.5 * jerk * d * d;
+  out.a = s.a + jerk * d;
+  return out;
+}
+
 void LinearMove::push(double duration, double jerk) noexcept {
   if (!(duration > 0.0) || num_phases_ >= kMaxPhases) return;
   phases_[num_phases_++] = Phase{cursor_.t, cursor_.s, cursor_.v, cursor_.a, jerk};
-  const double d = duration;
-  cursor_.s += cursor_.v * d + 0.5 * cursor_.a * d * d + jerk * d * d * d / 6.0;
-  cursor_.v += cursor_.a * d + 0.5 * jerk * d * d;
-  cursor_.a += jerk * d;
-  cursor_.t += d;
+  cursor_ = advance(cursor_, duration, jerk);
 }
 
 void LinearMove::ramp(double dv, double sign) noexcept {
@@ -133,28 +139,89 @@ Vec3 LinearMove::position(double t_s) const noexcept {
   return start_ + direction_ * distance(t_s);
 }
 
-void LinearMove::stop(double t_s) noexcept {
-  if (num_phases_ == 0 || t_s >= t_end_) return;
-  const double t = std::max(0.0, t_s);
-  const int k = phase_index(t);
-  if (k >= decel_from_) return;  // already on the way to rest
-  cursor_ = state_at(t);
-  // Keep the phases up to the current one (it is overridden from t on), then: bring a
-  // positive acceleration down to zero at the jerk limit (the speed still rises meanwhile),
-  // then decelerate from that speed to rest.
-  num_phases_ = cursor_.t > 0.0 ? k + 1 : 0;
-  decel_from_ = num_phases_;
-  if (cursor_.a > 0.0) {
-    if (std::isinf(jerk_)) {
-      cursor_.a = 0.0;
+LinearMove::Brake LinearMove::brake_from(const State& st, double decel, double jerk) noexcept {
+  Brake b;
+  int n = 0;
+  const auto add = [&b, &n](double a0, double duration, double j) noexcept {
+    if (duration > 0.0) b.segments[n++] = Segment{a0, duration, j};
+  };
+  const bool unlimited_jerk = std::isinf(jerk);
+  State from = st;
+  // A positive acceleration first goes to zero (the speed still rises meanwhile).
+  if (from.a > 0.0) {
+    if (!unlimited_jerk) {
+      add(from.a, from.a / jerk, -jerk);
+      from = advance(from, from.a / jerk, -jerk);
+    }
+    from.a = 0.0;
+  }
+  const double v = std::max(0.0, from.v);
+  const double a_mag = -from.a;  // current deceleration, ≥ 0
+  if (unlimited_jerk) {
+    add(-decel, v / decel, 0.0);  // the deceleration steps to the limit
+  } else if (std::sqrt(2.0 * jerk) * std::sqrt(v) < a_mag) {
+    b.feasible = false;  // v < a²/(2j): the jerk cannot release a before the speed is zero
+  } else if (a_mag >= decel) {
+    // Lower the deceleration to the limit, hold it, release it: the speed lost in the two
+    // jerk phases is (a² − d²)/(2j) + d²/(2j) = a²/(2j).
+    add(from.a, (a_mag - decel) / jerk, jerk);
+    add(-decel, std::max(0.0, v / decel - a_mag * a_mag / (2.0 * jerk * decel)), 0.0);
+    add(-decel, decel / jerk, jerk);
+  } else {
+    // Raise the deceleration to the peak A, hold, release: (A² − a²)/(2j) + A²/(2j) = v gives
+    // A = sqrt(j·v + a²/2) when that is below the limit (no hold), else A = d.
+    const double peak = std::hypot(std::sqrt(jerk) * std::sqrt(v), a_mag * std::sqrt(0.5));
+    if (peak >= decel) {
+      add(from.a, (decel - a_mag) / jerk, -jerk);
+      const double lost = (2.0 * decel * decel - a_mag * a_mag) / (2.0 * jerk);
+      add(-decel, std::max(0.0, (v - lost) / decel), 0.0);
+      add(-decel, decel / jerk, jerk);
     } else {
-      push(cursor_.a / jerk_, -jerk_);
-      cursor_.a = 0.0;
+      add(from.a, (peak - a_mag) / jerk, -jerk);
+      add(-peak, peak / jerk, jerk);
     }
   }
-  ramp(cursor_.v, -1.0);
+  b.count = n;
+  return b;
+}
+
+void LinearMove::stop(double t_s) noexcept { stop(t_s, accel_, jerk_); }
+
+void LinearMove::stop(double t_s, double max_decel_m_s2, double max_jerk_m_s3) noexcept {
+  if (num_phases_ == 0 || !(t_s < t_end_)) return;
+  const double decel =
+      std::isfinite(max_decel_m_s2) && max_decel_m_s2 > 0.0 ? max_decel_m_s2 : accel_;
+  const double jerk =
+      !std::isnan(max_jerk_m_s3) && max_jerk_m_s3 > 0.0 ? max_jerk_m_s3 : jerk_;
+  const double t = std::max(0.0, t_s);
+  const int k = phase_index(t);
+  const bool decelerating = k >= decel_from_;
+  const State now = state_at(t);
+  const Brake brake = brake_from(now, decel, jerk);
+  if (!brake.feasible) return;
+  // Keep the phases up to the current one (it is overridden from t on).
+  const int kept = now.t > 0.0 ? k + 1 : 0;
+  if (kept + brake.count > kMaxPhases) return;
+  State end = now;
+  for (int i = 0; i < brake.count; ++i) {
+    end.a = brake.segments[i].a0;
+    end = advance(end, brake.segments[i].duration, brake.segments[i].j);
+  }
+  // Never beyond the current end (the goal); a deceleration already under way is replaced
+  // only by one that ends earlier (the margin keeps equal stops from swapping on rounding).
+  constexpr double kDistanceTol = 1e-12;  // [m]
+  if (end.s > s_end_ + kDistanceTol) return;
+  if (decelerating && !(end.t < t_end_ - 1e-9 * (t_end_ - t))) return;
+  num_phases_ = kept;
+  decel_from_ = kept;
+  cursor_ = now;
+  for (int i = 0; i < brake.count; ++i) {
+    cursor_.a = brake.segments[i].a0;  // exact, not the rounded integral
+    push(brake.segments[i].duration, brake.segments[i].j);
+  }
+  cursor_.a = 0.0;
   t_end_ = cursor_.t;
-  s_end_ = cursor_.s;
+  s_end_ = std::max(0.0, cursor_.s);
   if (num_phases_ == 0) {  // stopped at rest at the start
     t_end_ = 0.0;
     s_end_ = 0.0;

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include "support/alloc_counter.hpp"
@@ -228,6 +229,224 @@ TEST(LinearMove, ExtremeLimitsStayOnTheLineAndWithinItsLength) {
   EXPECT_NEAR(sut.duration_s() / (4.0 * std::sqrt(v / 1e-300)), 1.0, 1e-12);
 }
 
+// Samples the stop from t_stop to the end: the deceleration never above max_decel, the jerk
+// never above max_jerk (finite differences, skipped for an unlimited jerk), the speed never
+// rising once the acceleration is not positive, at rest at the end.
+void expect_stop_within(const LinearMove& sut, double t_stop, double max_decel, double max_jerk,
+                        const char* what) {
+  const int n = 4000;
+  const double span = sut.duration_s() - t_stop;
+  if (!(span > 0.0)) return;
+  const double dt = span / n;
+  double prev_v = sut.speed(t_stop);
+  double prev_a = sut.acceleration(t_stop);
+  for (int i = 1; i <= n + 2; ++i) {
+    const double t = t_stop + dt * i;
+    const double v = sut.speed(t);
+    const double a = sut.acceleration(t);
+    ASSERT_GE(a, -max_decel * (1 + 1e-12)) << what << " t=" << t;
+    if (std::isfinite(max_jerk)) {
+      ASSERT_LE(std::abs(a - prev_a), max_jerk * dt * (1 + 1e-6) + 1e-12 * max_decel)
+          << what << " t=" << t;
+    }
+    if (prev_a <= 0.0) {
+      ASSERT_LE(v, prev_v) << what << " t=" << t;
+    }
+    prev_v = v;
+    prev_a = a;
+  }
+  EXPECT_EQ(sut.speed(sut.duration_s()), 0.0) << what;
+  EXPECT_EQ(sut.acceleration(sut.duration_s()), 0.0) << what;
+}
+
+TEST(LinearMove, StopWithGivenLimitsIgnoresATinyPlannedAcceleration) {
+  // Moves planned with absurdly low limits (1e-300) take 1e150 s and more; a stop with the
+  // controller's limits must end within v/d + d/j (plus a/j to release a positive
+  // acceleration), whatever phase the plan is in, its own deceleration included.
+  const Vec3 a(0.2, 0.0, 0.0), b(0.2, 1.0, 0.0);
+  for (const PathLimits& l : {PathLimits{0.5, 1e-300}, PathLimits{0.5, 1e-300, 20.0},
+                              PathLimits{1e-300, 0.5, 20.0}, PathLimits{1e-300, 0.5},
+                              PathLimits{0.5, 1.0, 1e-300}}) {
+    LinearMove plan;
+    ASSERT_EQ(plan.plan(a, b, l), PlanStatus::kOk);
+    for (const double stop_decel : {2.0, 0.05}) {
+      for (const double stop_jerk : {50.0, std::numeric_limits<double>::infinity()}) {
+        // At fixed times (seconds into a 1e150 s acceleration) and at fractions of the plan.
+        for (const double f : {0.0, -1e-3, -1.0, -10.0, -1e3, 1e-160, 0.01, 0.3, 0.5, 0.7, 0.9,
+                               0.999}) {
+          const double t_stop = f < 0.0 ? -f : f * plan.duration_s();
+          LinearMove sut = plan;
+          const double s0 = sut.distance(t_stop);
+          const double v0 = sut.speed(t_stop);
+          const double a0 = sut.acceleration(t_stop);
+          sut.stop(t_stop, stop_decel, stop_jerk);
+          const double release = a0 > 0.0 ? a0 / stop_jerk : 0.0;
+          const double bound = release + v0 / stop_decel + stop_decel / stop_jerk;
+          // Beyond t_stop only what the resolution of t_stop (1e134 s at 1e150 s) hides.
+          const double resolution = 4.0 * std::numeric_limits<double>::epsilon() * t_stop;
+          EXPECT_LE(sut.duration_s() - t_stop, bound * (1 + 1e-9) + resolution)
+              << "f=" << f << " a=" << l.max_accel_m_s2 << " v=" << l.max_speed_m_s;
+          EXPECT_EQ(sut.distance(t_stop), s0);
+          EXPECT_LE(sut.distance(sut.duration_s()), (b - a).norm());
+          EXPECT_NEAR(sut.distance(sut.duration_s()), s0, v0 * bound * (1 + 1e-9) + 1e-15);
+          expect_stop_within(sut, t_stop, std::max(stop_decel, std::abs(a0)), stop_jerk, "tiny");
+        }
+      }
+    }
+  }
+  // 1e-300 m/s² with no jerk limit, stopped at t = 1 s with 2 m/s² and 50 m/s³ (v = 1e-300):
+  // 2·sqrt(v/j) to rest.
+  LinearMove sut;
+  ASSERT_EQ(sut.plan(a, b, PathLimits{0.5, 1e-300}), PlanStatus::kOk);
+  sut.stop(1.0, 2.0, 50.0);
+  EXPECT_LE(sut.duration_s(), 1.0 + 2.0 / 50.0);
+  EXPECT_EQ(sut.speed(sut.duration_s()), 0.0);
+}
+
+TEST(LinearMove, StopWithGivenLimitsReplacesASlowerPlannedDeceleration) {
+  // Planned at 0.1 m/s² and 2 m/s³: 0.25 m/s is shed in 2.55 s. Stopped inside that
+  // deceleration with 1 m/s² and 20 m/s³: replaced, continuous, within the given limits.
+  const PathLimits l{0.25, 0.1, 2.0};
+  const Vec3 a(1.2, 0.0, 0.0), b(1.2, 0.9, 0.0);
+  LinearMove plan;
+  ASSERT_EQ(plan.plan(a, b, l), PlanStatus::kOk);
+  const double t_decel = plan.duration_s() - 2.55;  // the planned deceleration starts
+  ASSERT_NEAR(plan.speed(t_decel), 0.25, 1e-12);
+  for (const double into : {0.0, 0.02, 0.05, 1.0, 2.5, 2.53}) {
+    const double t_stop = t_decel + into;
+    LinearMove sut = plan;
+    const double s0 = sut.distance(t_stop);
+    const double v0 = sut.speed(t_stop);
+    const double a0 = sut.acceleration(t_stop);
+    ASSERT_LE(a0, 0.0);
+    sut.stop(t_stop, 1.0, 20.0);
+    EXPECT_LT(sut.duration_s(), plan.duration_s()) << into;
+    EXPECT_LE(sut.duration_s() - t_stop, v0 / 1.0 + 1.0 / 20.0 + 1e-12) << into;
+    EXPECT_NEAR(sut.distance(t_stop), s0, 1e-15);
+    EXPECT_NEAR(sut.speed(t_stop + 1e-9), v0, 1e-9);
+    EXPECT_NEAR(sut.acceleration(t_stop + 1e-9), a0, 1e-7);
+    EXPECT_LE(sut.distance(sut.duration_s()), plan.distance(plan.duration_s()));
+    expect_within_limits(sut, PathLimits{0.25, 1.0, 20.0}, "replaced");
+    expect_stop_within(sut, t_stop, 1.0, 20.0, "replaced");
+    // The same stop again, or one with the planned limits: nothing changes.
+    const double end = sut.duration_s();
+    sut.stop(t_stop + 0.001, 1.0, 20.0);
+    EXPECT_EQ(sut.duration_s(), end);
+    sut.stop(t_stop + 0.002);
+    EXPECT_EQ(sut.duration_s(), end);
+  }
+  // From cruise (2.55 s to 3.6 s) at 0.25 m/s with a = 0: jerk 0.05 s, hold 0.2 s, jerk 0.05 s.
+  LinearMove sut = plan;
+  ASSERT_NEAR(sut.speed(3.0), 0.25, 1e-12);
+  sut.stop(3.0, 1.0, 20.0);
+  EXPECT_NEAR(sut.duration_s(), 3.0 + 0.25 + 0.05, 1e-12);
+  EXPECT_NEAR(sut.acceleration(3.1), -1.0, 1e-12);
+  // A stop with the planned limits during the planned deceleration has no effect.
+  sut = plan;
+  sut.stop(t_decel + 1.0);
+  EXPECT_EQ(sut.duration_s(), plan.duration_s());
+}
+
+TEST(LinearMove, StopWithLowerLimitsThanPlanned) {
+  const PathLimits l{0.25, 2.0, 40.0};
+  const Vec3 a(1.2, 0.0, 0.0), b(1.2, 0.5, 0.0);
+  LinearMove plan;
+  ASSERT_EQ(plan.plan(a, b, l), PlanStatus::kOk);
+  // Cruising: the given 0.5 m/s² and 10 m/s³, not the planned 2 and 40.
+  LinearMove sut = plan;
+  const double s1 = sut.distance(1.0);
+  sut.stop(1.0, 0.5, 10.0);
+  EXPECT_NEAR(sut.duration_s(), 1.0 + 0.25 / 0.5 + 0.5 / 10.0, 1e-12);
+  EXPECT_NEAR(sut.distance(sut.duration_s()), s1 + 0.5 * 0.25 * (0.5 + 0.05), 1e-12);
+  EXPECT_NEAR(sut.acceleration(1.3), -0.5, 1e-12);
+  expect_stop_within(sut, 1.0, 0.5, 10.0, "lower");
+  // While accelerating: the acceleration is brought to zero at the given jerk first.
+  sut = plan;
+  const double a_peak_t = 0.1;  // inside the hold at 2 m/s²
+  ASSERT_NEAR(sut.acceleration(a_peak_t), 2.0, 1e-12);
+  sut.stop(a_peak_t, 0.5, 10.0);
+  EXPECT_NEAR(sut.acceleration(a_peak_t + 0.1), 1.0, 1e-12);
+  EXPECT_NEAR(sut.acceleration(a_peak_t + 0.2), 0.0, 1e-12);
+  expect_stop_within(sut, a_peak_t + 0.2, 0.5, 10.0, "lower, accelerating");
+  // Late in the cruise the lower limits would carry the TCP past the goal: the move goes on to
+  // its goal with its planned deceleration instead.
+  const double t_decel = plan.duration_s() - (0.25 / 2.0 + 2.0 / 40.0);
+  sut = plan;
+  sut.stop(t_decel - 0.01, 0.5, 10.0);
+  EXPECT_EQ(sut.duration_s(), plan.duration_s());
+  EXPECT_LT((sut.end_position() - b).norm(), 1e-12);
+  // During the planned (faster) deceleration: no effect.
+  sut = plan;
+  sut.stop(t_decel + 0.05, 0.5, 10.0);
+  EXPECT_EQ(sut.duration_s(), plan.duration_s());
+}
+
+TEST(LinearMove, StopWithInvalidLimitsUsesThePlannedOnes) {
+  const PathLimits l{0.25, 1.0, 20.0};
+  LinearMove plan;
+  ASSERT_EQ(plan.plan(Vec3(0, 0, 0), Vec3(0.5, 0, 0), l), PlanStatus::kOk);
+  LinearMove reference = plan;
+  reference.stop(1.0);
+  const double inf = std::numeric_limits<double>::infinity();
+  for (const double d : {0.0, -1.0, inf, -inf, double{NAN}}) {
+    for (const double j : {0.0, -5.0, double{NAN}}) {
+      LinearMove sut = plan;
+      sut.stop(1.0, d, j);
+      EXPECT_EQ(sut.duration_s(), reference.duration_s()) << d << " " << j;
+      EXPECT_EQ(sut.end_position(), reference.end_position()) << d << " " << j;
+    }
+  }
+  // Each limit on its own: a valid jerk with an invalid deceleration, and the reverse.
+  LinearMove sut = plan;
+  sut.stop(1.0, NAN, 10.0);  // 1 m/s², 10 m/s³: 0.1 + 0.25 + ... = v/d + d/j
+  EXPECT_NEAR(sut.duration_s(), 1.0 + 0.25 + 0.1, 1e-12);
+  sut = plan;
+  sut.stop(1.0, 0.5, -1.0);  // 0.5 m/s², 20 m/s³
+  EXPECT_NEAR(sut.duration_s(), 1.0 + 0.5 + 0.025, 1e-12);
+  // An infinite jerk is valid: the deceleration steps.
+  sut = plan;
+  sut.stop(1.0, 0.5, inf);
+  EXPECT_NEAR(sut.duration_s(), 1.5, 1e-12);
+  EXPECT_NEAR(sut.acceleration(1.0 + 1e-12), -0.5, 1e-12);
+  // NaN time, and a stop after the end: no effect.
+  sut = plan;
+  sut.stop(NAN, 1.0, 20.0);
+  EXPECT_EQ(sut.duration_s(), plan.duration_s());
+  sut.stop(plan.duration_s(), 1.0, 20.0);
+  EXPECT_EQ(sut.duration_s(), plan.duration_s());
+}
+
+TEST(LinearMove, RepeatedFasterStopsStayContinuousAndBounded) {
+  // Every stop with higher limits than the last replaces the deceleration under way until the
+  // phases run out; the profile stays continuous and within the highest limits throughout.
+  const PathLimits l{0.2, 0.05, 1.0};
+  LinearMove sut;
+  ASSERT_EQ(sut.plan(Vec3(0, 0, 0), Vec3(0, 0, 2.0), l), PlanStatus::kOk);
+  double t = 5.0;  // cruising
+  double decel = 0.05;
+  double jerk = 1.0;
+  double prev_end = sut.duration_s();
+  int replaced = 0;
+  for (int i = 0; i < 12; ++i) {
+    const double s0 = sut.distance(t);
+    const double v0 = sut.speed(t);
+    const double a0 = sut.acceleration(t);
+    sut.stop(t, decel, jerk);
+    EXPECT_LE(sut.duration_s(), prev_end);
+    if (sut.duration_s() < prev_end) ++replaced;
+    EXPECT_NEAR(sut.distance(t), s0, 1e-12);
+    EXPECT_NEAR(sut.speed(t + 1e-9), v0, 1e-8);
+    EXPECT_NEAR(sut.acceleration(t + 1e-9), a0, 1e-7);
+    expect_stop_within(sut, t, decel, jerk, "repeated");
+    prev_end = sut.duration_s();
+    t += 0.3 * (sut.duration_s() - t);
+    decel *= 1.5;
+    jerk *= 1.5;
+  }
+  EXPECT_GE(replaced, 4);   // two are guaranteed room
+  EXPECT_LT(replaced, 12);  // the phases ran out: the deceleration under way was kept
+}
+
 TEST(LinearMove, RejectsBadInput) {
   LinearMove sut;
   EXPECT_EQ(sut.plan(Vec3(0, 0, 0), Vec3(1, 0, 0), PathLimits{0.0, 1.0}),
@@ -254,6 +473,7 @@ TEST(LinearMove, PlanAndSampleDoNotAllocate) {
     (void)sut.plan(Vec3(1.2, 0, 0), Vec3(1.3, 0.1 * i / 1000.0, 0), PathLimits{0.25, 1.0, 20.0});
     acc += sut.position(0.01 * i).sum();
     if (i % 100 == 0) sut.stop(0.05);
+    if (i % 100 == 50) sut.stop(0.05, 2.0, 30.0);
   }
   EXPECT_EQ(counter.count(), 0U);
   EXPECT_TRUE(std::isfinite(acc));

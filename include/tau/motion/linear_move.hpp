@@ -7,6 +7,9 @@
 // speed), 0 (cruise), −j, 0, +j (decelerate to rest). Short moves lower the peak speed, and
 // very short ones also the peak acceleration. With an infinite jerk limit the profile is the
 // classic trapezoid (acceleration steps).
+//
+// A stop uses either the planned limits or given ones (the controller's stop limits): a move
+// planned with absurdly low limits must still stop promptly.
 #include <Eigen/Core>
 
 #include <limits>
@@ -49,13 +52,44 @@ class LinearMove {
   [[nodiscard]] const Vec3& start() const noexcept { return start_; }
   [[nodiscard]] const Vec3& goal() const noexcept { return goal_; }
 
-  /// Controlled stop: from time t_s on, bring the acceleration down and decelerate to rest
-  /// within the planned acceleration and jerk limits. No effect once decelerating to rest
-  /// (the planned end, or an earlier stop) or at rest.
+  /// Controlled stop within the planned limits: stop(t_s, planned acceleration, planned jerk).
+  /// No effect during the planned deceleration to rest, after an earlier stop made with the
+  /// planned limits, or at rest.
   void stop(double t_s) noexcept;
 
+  /// Controlled stop within the given limits [s, m/s², m/s³] (the controller's stop limits,
+  /// not the move's: a move planned with an acceleration of 1e-300 still stops within about
+  /// v/max_decel + max_decel/max_jerk seconds). From t_s on: a positive acceleration is brought
+  /// to zero at −max_jerk (the speed still rises meanwhile by a²/(2·max_jerk)), then the speed
+  /// falls to rest with a deceleration of at most max_decel, changed at most at max_jerk
+  /// (with max_jerk = +infinity the deceleration steps to max_decel at once).
+  ///
+  /// An invalid limit (max_decel not finite or ≤ 0; max_jerk NaN or ≤ 0) is replaced by the
+  /// planned one, each on its own. Before t_s the profile is unchanged; at t_s position, speed
+  /// and acceleration are continuous. The rest of the profile is replaced by the stop unless:
+  ///  - the stop would come to rest beyond where the profile now ends (the goal, by more than
+  ///    1e-12 m): a stop with a lower deceleration than planned, late in the move. The move
+  ///    then goes on to its goal, which is nearer, with its planned deceleration;
+  ///  - the profile is already decelerating to rest (the planned end or an earlier stop) and the
+  ///    stop would not come to rest earlier (by more than 1e-9 of the remaining time): the
+  ///    usual case, e.g. repeated stops with the same limits. A planned deceleration slower
+  ///    than the given limits allow is replaced: from the current deceleration a, the stop
+  ///    raises it to max_decel at max_jerk (or, when a is already above max_decel — planned
+  ///    with a higher acceleration — lowers it to max_decel at max_jerk), holds it, and brings
+  ///    it to zero at max_jerk as the speed reaches zero. When max_jerk cannot bring a to zero
+  ///    before the speed reaches zero (v < a²/(2·max_jerk)), the profile is kept;
+  ///  - the profile would need more than kMaxPhases phases: only after at least two
+  ///    replacements of a deceleration by faster ones (stops with ever higher limits); the
+  ///    deceleration under way is kept.
+  /// No effect at rest or once t_s ≥ duration_s().
+  void stop(double t_s, double max_decel_m_s2, double max_jerk_m_s3) noexcept;
+
+  /// Phases of constant jerk a profile can hold: 7 planned; a stop before the deceleration
+  /// keeps at most 4 and adds at most 4; each replacement of a deceleration keeps the phases up
+  /// to t and adds at most 4.
+  static constexpr int kMaxPhases = 16;
+
  private:
-  static constexpr int kMaxPhases = 8;  // 4 kept (accelerate, cruise) + 4 of a stop
   struct Phase {
     double t0 = 0.0;  // phase start [s]
     double s0 = 0.0;  // distance at t0 [m]
@@ -69,6 +103,21 @@ class LinearMove {
     double v = 0.0;
     double a = 0.0;
   };
+  // A piece of a deceleration to rest: the acceleration is set to a0 (exact, or a step when
+  // the jerk is unlimited), then the jerk j acts for the duration.
+  struct Segment {
+    double a0 = 0.0;
+    double duration = 0.0;
+    double j = 0.0;
+  };
+  // A deceleration to rest from a given speed and acceleration, at most 4 segments.
+  struct Brake {
+    Segment segments[4]{};
+    int count = 0;  // segments of positive duration
+    bool feasible = true;
+  };
+  [[nodiscard]] static State advance(const State& s, double duration, double jerk) noexcept;
+  [[nodiscard]] static Brake brake_from(const State& s, double decel, double jerk) noexcept;
   [[nodiscard]] int phase_index(double t) const noexcept;
   [[nodiscard]] State state_at(double t) const noexcept;
   // Appends a phase of constant jerk from the cursor and advances the cursor.
