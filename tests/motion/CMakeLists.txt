@@ -1,1 +1,2 @@
-tau_add_unit_test(motion_test SOURCES linear_move_test.cpp LIBS tau::motion)
+tau_add_unit_test(motion_test SOURCES linear_move_test.cpp velocity_ramp_test.cpp
+                  LIBS tau::motion)
