@@ -1,2 +1,3 @@
-tau_add_unit_test(motion_test SOURCES linear_move_test.cpp velocity_ramp_test.cpp
+tau_add_unit_test(motion_test
+                  SOURCES linear_move_test.cpp velocity_ramp_test.cpp time_scale_test.cpp
                   LIBS tau::motion)
