@@ -1,4 +1,4 @@
-add_library(tau_motion STATIC linear_move.cpp velocity_ramp.cpp)
+add_library(tau_motion STATIC linear_move.cpp stream_interpolator.cpp velocity_ramp.cpp)
 add_library(tau::motion ALIAS tau_motion)
 target_include_directories(tau_motion PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_link_libraries(tau_motion PUBLIC tau::kin Eigen3::Eigen)
