@@ -7,6 +7,8 @@
 #include <cstring>
 #include <thread>
 
+#include <unistd.h>
+
 namespace tau::dds {
 namespace {
 
@@ -18,24 +20,64 @@ void check_rc(dds_return_t rc, const char* what) {
   if (rc < 0) throw DdsError(std::string(what) + ": " + dds_strretcode(rc));
 }
 
-// Commands are volatile: a controller that (re)starts must never act on an old command.
-// Replies and state are transient-local: a cell client that has just joined still gets the
-// reply written before the robot's writer had discovered its reader, and the latest state.
-enum class Durability { kVolatile, kTransientLocal };
-
+// The QoS of one reader or writer (see the table in dds.hpp and README "The cell interface").
 struct Qos {
-  Qos(int depth, Durability durability) : q(dds_create_qos()) {
-    dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_SECS(1));
-    dds_qset_history(q, DDS_HISTORY_KEEP_LAST, depth);
-    dds_qset_durability(q, durability == Durability::kTransientLocal
-                               ? DDS_DURABILITY_TRANSIENT_LOCAL
-                               : DDS_DURABILITY_VOLATILE);
-  }
+  Qos() : q(dds_create_qos()) {}
   ~Qos() { dds_delete_qos(q); }
   Qos(const Qos&) = delete;
   Qos& operator=(const Qos&) = delete;
+  // `blocking_ms`: how long a write may wait for room in a KEEP_ALL history.
+  Qos& reliable(int blocking_ms = 1000) {
+    dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_MSECS(blocking_ms));
+    return *this;
+  }
+  Qos& best_effort() {
+    dds_qset_reliability(q, DDS_RELIABILITY_BEST_EFFORT, 0);
+    return *this;
+  }
+  Qos& keep_last(int depth) {
+    dds_qset_history(q, DDS_HISTORY_KEEP_LAST, depth);
+    return *this;
+  }
+  // KEEP_ALL with at most `max_samples` held: a reliable writer blocks (up to its blocking
+  // time) instead of a sample being dropped.
+  Qos& keep_all(int max_samples) {
+    dds_qset_history(q, DDS_HISTORY_KEEP_ALL, 0);
+    dds_qset_resource_limits(q, max_samples, DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED);
+    return *this;
+  }
+  Qos& transient_local() {
+    dds_qset_durability(q, DDS_DURABILITY_TRANSIENT_LOCAL);
+    return *this;
+  }
+  Qos& volatile_() {
+    dds_qset_durability(q, DDS_DURABILITY_VOLATILE);
+    return *this;
+  }
+  // What a robot writer offers: readers may ask for any deadline/lease at or above these.
+  Qos& offer(int deadline_ms) {
+    if (deadline_ms > 0) dds_qset_deadline(q, DDS_MSECS(deadline_ms));
+    dds_qset_liveliness(q, DDS_LIVELINESS_AUTOMATIC, DDS_MSECS(kLivelinessLeaseMs));
+    return *this;
+  }
   dds_qos_t* q;
 };
+
+constexpr int kEventDepth = 64;
+constexpr int kSetpointDepth = 64;
+constexpr int kReplyBuffer = 1024;
+// A robot writer waits at most this long for a cell reader that does not acknowledge (a
+// stuck client must not stall the others); the reply is then counted as dropped.
+constexpr int kRobotBlockingMs = 20;
+
+dds_entity_t make_reader(dds_entity_t participant, dds_entity_t topic, const Qos& qos,
+                         const char* what) {
+  return check(dds_create_reader(participant, topic, qos.q, nullptr), what);
+}
+dds_entity_t make_writer(dds_entity_t participant, dds_entity_t topic, const Qos& qos,
+                         const char* what) {
+  return check(dds_create_writer(participant, topic, qos.q, nullptr), what);
+}
 
 // A waitset that triggers when `reader` has data, made once per reader (both are deleted with
 // the participant).
@@ -54,13 +96,20 @@ bool wait_for_data(dds_entity_t waitset, int timeout_ms) {
   return n > 0;
 }
 
+// Takes one sample; false when none is left. Invalid samples (instance state changes) are
+// consumed and skipped.
 template <class T>
-bool take_one(dds_entity_t reader, T& out) {
-  void* samples[1] = {&out};
-  dds_sample_info_t info{};
-  const dds_return_t n = dds_take(reader, samples, &info, 1, 1);
-  check_rc(n, "dds_take");
-  return n == 1 && info.valid_data;
+bool take_one(dds_entity_t reader, T& out, dds_instance_handle_t* writer = nullptr) {
+  for (;;) {
+    void* samples[1] = {&out};
+    dds_sample_info_t info{};
+    const dds_return_t n = dds_take(reader, samples, &info, 1, 1);
+    check_rc(n, "dds_take");
+    if (n != 1) return false;
+    if (!info.valid_data) continue;
+    if (writer != nullptr) *writer = info.publication_handle;
+    return true;
+  }
 }
 
 // Takes samples from `reader` until `accept` says yes or timeout_ms passes (waiting on the
@@ -87,6 +136,16 @@ std::string topic_name(const BridgeConfig& c, const char* leaf) {
   return c.topic_prefix + "/" + leaf;
 }
 
+dds_entity_t make_topic(dds_entity_t participant, const dds_topic_descriptor_t* desc,
+                        const BridgeConfig& c, const char* leaf) {
+  return check(dds_create_topic(participant, desc, topic_name(c, leaf).c_str(), nullptr, nullptr),
+               (std::string("dds_create_topic ") + leaf).c_str());
+}
+
+bool same_guid(const dds_guid_t& a, const dds_guid_t& b) {
+  return std::memcmp(a.v, b.v, sizeof a.v) == 0;
+}
+
 }  // namespace
 
 void copy_bounded(char* field, std::size_t size, const std::string& text) noexcept {
@@ -105,8 +164,13 @@ void validate(const BridgeConfig& config) {
     throw DdsError("topic prefix must be a non-empty name without spaces, not '" +
                    config.topic_prefix + "'");
   }
-  if (config.history_depth < 1 || config.history_depth > 1024) {
-    throw DdsError("history depth must be 1..1024");
+  if (config.command_buffer < 16 || config.command_buffer > 65536) {
+    throw DdsError("command buffer must be 16..65536 samples, not " +
+                   std::to_string(config.command_buffer));
+  }
+  if (config.link_timeout_ms < 0 || config.link_timeout_ms > 60000) {
+    throw DdsError("link timeout must be 0 (off) .. 60000 ms, not " +
+                   std::to_string(config.link_timeout_ms));
   }
 }
 
@@ -114,16 +178,14 @@ Participant::Participant(const BridgeConfig& config) : config_(config) {
   validate(config);
   participant_ = check(dds_create_participant(config.domain_id, nullptr, nullptr),
                        "dds_create_participant (check CYCLONEDDS_URI and the domain id)");
-  command_topic_ = check(dds_create_topic(participant_, &tau_msg_Command_desc,
-                                          topic_name(config, "command").c_str(), nullptr, nullptr),
-                         "dds_create_topic command");
-  reply_topic_ = check(dds_create_topic(participant_, &tau_msg_CommandReply_desc,
-                                        topic_name(config, "command_reply").c_str(), nullptr,
-                                        nullptr),
-                       "dds_create_topic command_reply");
-  state_topic_ = check(dds_create_topic(participant_, &tau_msg_RobotState_desc,
-                                        topic_name(config, "state").c_str(), nullptr, nullptr),
-                       "dds_create_topic state");
+  command_topic_ = make_topic(participant_, &tau_msg_Command_desc, config, "command");
+  reply_topic_ = make_topic(participant_, &tau_msg_CommandReply_desc, config, "command_reply");
+  setpoint_topic_ = make_topic(participant_, &tau_msg_Setpoint_desc, config, "setpoint");
+  heartbeat_topic_ = make_topic(participant_, &tau_msg_CellHeartbeat_desc, config, "heartbeat");
+  state_topic_ = make_topic(participant_, &tau_msg_RobotState_desc, config, "state");
+  event_topic_ = make_topic(participant_, &tau_msg_Event_desc, config, "event");
+  diagnostics_topic_ =
+      make_topic(participant_, &tau_msg_Diagnostics_desc, config, "diagnostics");
 }
 
 Participant::~Participant() {
@@ -133,45 +195,129 @@ Participant::~Participant() {
 // ---- robot side ------------------------------------------------------------------------------
 
 RobotEndpoint::RobotEndpoint(const BridgeConfig& config) : participant_(config) {
-  const Qos commands(config.history_depth, Durability::kVolatile);
-  const Qos replies(config.history_depth, Durability::kTransientLocal);
-  const Qos state(1, Durability::kTransientLocal);
-  command_reader_ = check(dds_create_reader(participant_.handle(), participant_.command_topic(),
-                                            commands.q, nullptr),
-                          "dds_create_reader command");
-  reply_writer_ = check(dds_create_writer(participant_.handle(), participant_.reply_topic(),
-                                          replies.q, nullptr),
-                        "dds_create_writer command_reply");
-  state_writer_ = check(dds_create_writer(participant_.handle(), participant_.state_topic(),
-                                          state.q, nullptr),
-                        "dds_create_writer state");
-  command_waitset_ = make_waitset(participant_.handle(), command_reader_);
+  const dds_entity_t p = participant_.handle();
+  command_reader_ = make_reader(p, participant_.command_topic(),
+                                Qos().reliable().keep_all(config.command_buffer).volatile_(),
+                                "dds_create_reader command");
+  setpoint_reader_ = make_reader(p, participant_.setpoint_topic(),
+                                 Qos().reliable().keep_last(kSetpointDepth).volatile_(),
+                                 "dds_create_reader setpoint");
+  heartbeat_reader_ = make_reader(p, participant_.heartbeat_topic(),
+                                  Qos().best_effort().keep_last(1).volatile_(),
+                                  "dds_create_reader heartbeat");
+  reply_writer_ = make_writer(p, participant_.reply_topic(),
+                              Qos().reliable(kRobotBlockingMs).keep_all(kReplyBuffer).volatile_().offer(0),
+                              "dds_create_writer command_reply");
+  state_writer_ = make_writer(p, participant_.state_topic(),
+                              Qos().reliable().keep_last(1).transient_local().offer(kStateDeadlineMs),
+                              "dds_create_writer state");
+  event_writer_ = make_writer(p, participant_.event_topic(),
+                              Qos().reliable().keep_last(kEventDepth).transient_local().offer(0),
+                              "dds_create_writer event");
+  diagnostics_writer_ = make_writer(p, participant_.diagnostics_topic(),
+                                    Qos().reliable().keep_last(1).transient_local().offer(0),
+                                    "dds_create_writer diagnostics");
+  waitset_ = check(dds_create_waitset(p), "dds_create_waitset");
+  for (const dds_entity_t reader : {command_reader_, setpoint_reader_, heartbeat_reader_}) {
+    const dds_entity_t rc =
+        check(dds_create_readcondition(reader, DDS_ANY_STATE), "readcondition");
+    check_rc(dds_waitset_attach(waitset_, rc, rc), "dds_waitset_attach");
+  }
 }
 
 RobotEndpoint::~RobotEndpoint() = default;
 
-std::optional<tau_msg_Command> RobotEndpoint::take_command(int timeout_ms) {
+bool RobotEndpoint::wait(int timeout_ms) { return wait_for_data(waitset_, timeout_ms); }
+
+bool RobotEndpoint::take_command(ReceivedCommand& out) {
   const std::uint32_t id = participant_.config().robot_id;
-  return take_until<tau_msg_Command>(command_reader_, command_waitset_, timeout_ms,
-                                     [&](const tau_msg_Command& c) {
-                                       if (c.robot_id == id) return true;
-                                       ++foreign_;
-                                       return false;
-                                     });
+  dds_instance_handle_t writer = 0;
+  while (take_one(command_reader_, out.command, &writer)) {
+    if (out.command.robot_id == id) {
+      out.writer = writer;
+      return true;
+    }
+    ++foreign_;
+  }
+  return false;
 }
 
-void RobotEndpoint::reply(std::uint64_t seq, bool accepted, const std::string& reason) {
+bool RobotEndpoint::take_setpoint(tau_msg_Setpoint& out) {
+  const std::uint32_t id = participant_.config().robot_id;
+  while (take_one(setpoint_reader_, out)) {
+    if (out.robot_id == id) return true;
+    ++foreign_;
+  }
+  return false;
+}
+
+bool RobotEndpoint::take_heartbeat(tau_msg_CellHeartbeat& out) {
+  const std::uint32_t id = participant_.config().robot_id;
+  while (take_one(heartbeat_reader_, out)) {
+    if (out.robot_id == id) return true;
+    ++foreign_;
+  }
+  return false;
+}
+
+bool RobotEndpoint::wait_reply_route(std::uint64_t writer, int timeout_ms) {
+  if (std::find(routed_writers_.begin(), routed_writers_.end(), writer) != routed_writers_.end()) {
+    return true;
+  }
+  dds_builtintopic_endpoint_t* pub = dds_get_matched_publication_data(command_reader_, writer);
+  if (pub == nullptr) return false;  // the writer is gone
+  const dds_guid_t participant = pub->participant_key;
+  dds_builtintopic_free_endpoint(pub);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
+  for (;;) {
+    dds_instance_handle_t readers[64];
+    const dds_return_t n = dds_get_matched_subscriptions(reply_writer_, readers, 64);
+    check_rc(n, "dds_get_matched_subscriptions");
+    for (dds_return_t i = 0; i < std::min<dds_return_t>(n, 64); ++i) {
+      dds_builtintopic_endpoint_t* sub = dds_get_matched_subscription_data(reply_writer_, readers[i]);
+      if (sub == nullptr) continue;
+      const bool same = same_guid(sub->participant_key, participant);
+      dds_builtintopic_free_endpoint(sub);
+      if (same) {
+        if (routed_writers_.size() >= 256) routed_writers_.erase(routed_writers_.begin());
+        routed_writers_.push_back(writer);
+        return true;
+      }
+    }
+    if (std::chrono::steady_clock::now() >= deadline) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+}
+
+bool RobotEndpoint::reply(std::uint32_t client_id, std::uint64_t seq, bool accepted, bool busy,
+                          const std::string& reason) {
   tau_msg_CommandReply r{};
   r.robot_id = participant_.config().robot_id;
+  r.client_id = client_id;
   r.seq = seq;
   r.accepted = accepted;
+  r.busy = busy;
   copy_bounded(r.reason, sizeof r.reason, reason);
-  check_rc(dds_write(reply_writer_, &r), "dds_write command_reply");
+  const dds_return_t rc = dds_write(reply_writer_, &r);
+  if (rc == DDS_RETCODE_TIMEOUT) return false;
+  check_rc(rc, "dds_write command_reply");
+  return true;
 }
 
 void RobotEndpoint::publish_state(tau_msg_RobotState state) {
   state.robot_id = participant_.config().robot_id;
+  state.protocol_version = tau_msg_PROTOCOL_VERSION;
   check_rc(dds_write(state_writer_, &state), "dds_write state");
+}
+
+void RobotEndpoint::publish_event(tau_msg_Event event) {
+  event.robot_id = participant_.config().robot_id;
+  check_rc(dds_write(event_writer_, &event), "dds_write event");
+}
+
+void RobotEndpoint::publish_diagnostics(tau_msg_Diagnostics diagnostics) {
+  diagnostics.robot_id = participant_.config().robot_id;
+  check_rc(dds_write(diagnostics_writer_, &diagnostics), "dds_write diagnostics");
 }
 
 int RobotEndpoint::matched_state_readers() const {
@@ -183,25 +329,45 @@ int RobotEndpoint::matched_state_readers() const {
 // ---- cell side -------------------------------------------------------------------------------
 
 CellEndpoint::CellEndpoint(const BridgeConfig& config) : participant_(config) {
-  const Qos commands(config.history_depth, Durability::kVolatile);
-  const Qos replies(config.history_depth, Durability::kTransientLocal);
-  const Qos state(1, Durability::kTransientLocal);
-  command_writer_ = check(dds_create_writer(participant_.handle(), participant_.command_topic(),
-                                            commands.q, nullptr),
-                          "dds_create_writer command");
-  reply_reader_ = check(dds_create_reader(participant_.handle(), participant_.reply_topic(),
-                                          replies.q, nullptr),
-                        "dds_create_reader command_reply");
-  state_reader_ = check(dds_create_reader(participant_.handle(), participant_.state_topic(),
-                                          state.q, nullptr),
-                        "dds_create_reader state");
-  reply_waitset_ = make_waitset(participant_.handle(), reply_reader_);
-  state_waitset_ = make_waitset(participant_.handle(), state_reader_);
+  const dds_entity_t p = participant_.handle();
+  // Readers first, so the robot discovers where to send replies before our first command.
+  reply_reader_ = make_reader(p, participant_.reply_topic(),
+                              Qos().reliable().keep_all(kReplyBuffer).volatile_(),
+                              "dds_create_reader command_reply");
+  state_reader_ = make_reader(p, participant_.state_topic(),
+                              Qos().reliable().keep_last(1).transient_local(),
+                              "dds_create_reader state");
+  event_reader_ = make_reader(p, participant_.event_topic(),
+                              Qos().reliable().keep_last(kEventDepth).transient_local(),
+                              "dds_create_reader event");
+  diagnostics_reader_ = make_reader(p, participant_.diagnostics_topic(),
+                                    Qos().reliable().keep_last(1).transient_local(),
+                                    "dds_create_reader diagnostics");
+  command_writer_ = make_writer(p, participant_.command_topic(),
+                                Qos().reliable().keep_all(config.command_buffer).volatile_(),
+                                "dds_create_writer command");
+  setpoint_writer_ = make_writer(p, participant_.setpoint_topic(),
+                                 Qos().reliable().keep_last(kSetpointDepth).volatile_(),
+                                 "dds_create_writer setpoint");
+  heartbeat_writer_ = make_writer(p, participant_.heartbeat_topic(),
+                                  Qos().best_effort().keep_last(1).volatile_(),
+                                  "dds_create_writer heartbeat");
+  reply_waitset_ = make_waitset(p, reply_reader_);
+  state_waitset_ = make_waitset(p, state_reader_);
+  event_waitset_ = make_waitset(p, event_reader_);
+  diagnostics_waitset_ = make_waitset(p, diagnostics_reader_);
   // Sequence numbers start from the clock so a restarted cell client does not reuse old ones.
-  next_seq_ = static_cast<std::uint64_t>(
+  const auto now_us = static_cast<std::uint64_t>(
       std::chrono::duration_cast<std::chrono::microseconds>(
           std::chrono::system_clock::now().time_since_epoch())
           .count());
+  next_seq_ = now_us;
+  client_id_ = config.client_id;
+  if (client_id_ == 0) {
+    const auto mixed = (static_cast<std::uint64_t>(::getpid()) << 20) ^ now_us;
+    client_id_ = static_cast<std::uint32_t>(mixed ^ (mixed >> 32));
+    if (client_id_ == 0) client_id_ = 1;
+  }
 }
 
 CellEndpoint::~CellEndpoint() = default;
@@ -221,9 +387,11 @@ bool CellEndpoint::wait_for_robot(int timeout_ms) {
   }
 }
 
-std::uint64_t CellEndpoint::send(tau_msg_Command command) {
+std::uint64_t CellEndpoint::send(tau_msg_Command command, bool keep_seq) {
   command.robot_id = participant_.config().robot_id;
-  command.seq = next_seq_++;
+  command.client_id = client_id_;
+  command.protocol_version = tau_msg_PROTOCOL_VERSION;
+  if (!keep_seq) command.seq = next_seq_++;
   check_rc(dds_write(command_writer_, &command), "dds_write command");
   return command.seq;
 }
@@ -231,14 +399,54 @@ std::uint64_t CellEndpoint::send(tau_msg_Command command) {
 std::optional<tau_msg_CommandReply> CellEndpoint::wait_reply(std::uint64_t seq, int timeout_ms) {
   const std::uint32_t id = participant_.config().robot_id;
   return take_until<tau_msg_CommandReply>(
-      reply_reader_, reply_waitset_, timeout_ms,
-      [&](const tau_msg_CommandReply& r) { return r.robot_id == id && r.seq == seq; });
+      reply_reader_, reply_waitset_, timeout_ms, [&](const tau_msg_CommandReply& r) {
+        return r.robot_id == id && r.client_id == client_id_ && r.seq == seq;
+      });
+}
+
+std::optional<tau_msg_CommandReply> CellEndpoint::next_reply(int timeout_ms) {
+  const std::uint32_t id = participant_.config().robot_id;
+  return take_until<tau_msg_CommandReply>(
+      reply_reader_, reply_waitset_, timeout_ms, [&](const tau_msg_CommandReply& r) {
+        return r.robot_id == id && r.client_id == client_id_;
+      });
+}
+
+void CellEndpoint::send_setpoint(double t_s, const double (&target_m)[3]) {
+  tau_msg_Setpoint s{};
+  s.robot_id = participant_.config().robot_id;
+  s.client_id = client_id_;
+  s.seq = ++setpoint_seq_;
+  s.t_s = t_s;
+  for (int i = 0; i < 3; ++i) s.target_m[i] = target_m[i];
+  check_rc(dds_write(setpoint_writer_, &s), "dds_write setpoint");
+}
+
+void CellEndpoint::heartbeat() {
+  tau_msg_CellHeartbeat h{};
+  h.robot_id = participant_.config().robot_id;
+  h.client_id = client_id_;
+  h.count = ++heartbeats_;
+  check_rc(dds_write(heartbeat_writer_, &h), "dds_write heartbeat");
 }
 
 std::optional<tau_msg_RobotState> CellEndpoint::next_state(int timeout_ms) {
   const std::uint32_t id = participant_.config().robot_id;
   return take_until<tau_msg_RobotState>(state_reader_, state_waitset_, timeout_ms,
                                         [&](const tau_msg_RobotState& s) { return s.robot_id == id; });
+}
+
+std::optional<tau_msg_Event> CellEndpoint::next_event(int timeout_ms) {
+  const std::uint32_t id = participant_.config().robot_id;
+  return take_until<tau_msg_Event>(event_reader_, event_waitset_, timeout_ms,
+                                   [&](const tau_msg_Event& e) { return e.robot_id == id; });
+}
+
+std::optional<tau_msg_Diagnostics> CellEndpoint::next_diagnostics(int timeout_ms) {
+  const std::uint32_t id = participant_.config().robot_id;
+  return take_until<tau_msg_Diagnostics>(
+      diagnostics_reader_, diagnostics_waitset_, timeout_ms,
+      [&](const tau_msg_Diagnostics& d) { return d.robot_id == id; });
 }
 
 }  // namespace tau::dds

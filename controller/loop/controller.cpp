@@ -14,6 +14,8 @@ namespace {
 Vec3 to_vec(const std::array<double, 3>& a) noexcept { return Vec3(a[0], a[1], a[2]); }
 std::array<double, 3> to_array(const Vec3& v) noexcept { return {v.x(), v.y(), v.z()}; }
 
+constexpr double kPausedFactor = 1e-6;  // an override below this counts as paused
+
 bool limits_ok(const motion::PathLimits& l) noexcept {
   return std::isfinite(l.max_speed_m_s) && std::isfinite(l.max_accel_m_s2) &&
          l.max_speed_m_s > 0.0 && l.max_accel_m_s2 > 0.0 && l.max_jerk_m_s3 > 0.0;
@@ -29,27 +31,57 @@ const char* to_string(Mode mode) noexcept {
     case Mode::kMoving: return "moving";
     case Mode::kStopping: return "stopping";
     case Mode::kFault: return "fault";
+    case Mode::kJogging: return "jogging";
+    case Mode::kStreaming: return "streaming";
   }
   return "unknown";
 }
 
-void validate(const ControllerConfig& config) {
-  if (!(config.period_s >= 0.00025 && config.period_s <= 0.02)) {
+void validate(const ControllerConfig& c) {
+  if (!(c.period_s >= 0.00025 && c.period_s <= 0.02)) {
     throw std::invalid_argument("cycle period must be 0.25 ms .. 20 ms, not " +
-                                std::to_string(config.period_s) + " s");
+                                std::to_string(c.period_s) + " s");
   }
-  if (!limits_ok(config.default_limits) || !limits_ok(config.max_limits) ||
-      config.default_limits.max_speed_m_s > config.max_limits.max_speed_m_s ||
-      config.default_limits.max_accel_m_s2 > config.max_limits.max_accel_m_s2) {
+  if (!limits_ok(c.default_limits) || !limits_ok(c.max_limits) ||
+      c.default_limits.max_speed_m_s > c.max_limits.max_speed_m_s ||
+      c.default_limits.max_accel_m_s2 > c.max_limits.max_accel_m_s2) {
     throw std::invalid_argument(
         "path limits must be positive and the defaults within the maxima");
   }
-  if (!(config.enable_timeout_s > 0.0) || !(config.following_window_rad > 0.0) ||
-      !(config.max_joint_speed_rad_s > 0.0) || config.feedback_loss_cycles < 1 ||
-      config.snapshot_every < 1 || config.path_check_points < 2) {
+  if (!(c.min_speed_m_s > 0.0) || !(c.min_accel_m_s2 > 0.0) ||
+      c.min_speed_m_s > c.default_limits.max_speed_m_s ||
+      c.min_accel_m_s2 > c.default_limits.max_accel_m_s2 || !(c.max_move_duration_s > 0.0)) {
     throw std::invalid_argument(
-        "enable timeout, following window, joint speed, feedback-loss cycles, snapshot rate and "
-        "path check points must all be positive");
+        "minimum speed and acceleration must be positive and at most the defaults, and the "
+        "longest move duration positive");
+  }
+  if (!(c.stop_decel_m_s2 > 0.0) || !std::isfinite(c.stop_decel_m_s2) || !(c.stop_jerk_m_s3 > 0.0)) {
+    throw std::invalid_argument("stop deceleration and jerk must be positive");
+  }
+  if (!(c.joint_speed_rad_s > 0.0) || !(c.joint_accel_rad_s2 > 0.0) ||
+      c.joint_speed_rad_s > c.max_joint_speed_rad_s ||
+      c.joint_accel_rad_s2 > c.joint_max_accel_rad_s2 || !std::isfinite(c.joint_max_accel_rad_s2)) {
+    throw std::invalid_argument(
+        "joint speed and acceleration must be positive and within the joint maxima");
+  }
+  if (!(c.jog_max_speed_m_s > 0.0) || !(c.jog_accel_m_s2 > 0.0) || !(c.jog_max_timeout_s > 0.0) ||
+      !std::isfinite(c.jog_accel_m_s2) || c.jog_max_speed_m_s > c.max_limits.max_speed_m_s) {
+    throw std::invalid_argument(
+        "jog speed (at most the path maximum), acceleration and timeout must be positive");
+  }
+  if (!(c.stream_delay_s >= c.period_s) || !(c.stream_delay_s <= 1.0) ||
+      !(c.stream_max_accel_m_s2 > 0.0) || !(c.stream_start_tolerance_m >= 0.0)) {
+    throw std::invalid_argument(
+        "stream delay must be one cycle .. 1 s, its acceleration limit positive, its start "
+        "tolerance not negative");
+  }
+  if (!(c.override_rate_per_s > 0.0) || !(c.fault_reset_timeout_s > 0.0) ||
+      !(c.enable_timeout_s > 0.0) || !(c.following_window_rad > 0.0) ||
+      !(c.max_joint_speed_rad_s > 0.0) || c.feedback_loss_cycles < 1 || c.snapshot_every < 1 ||
+      c.path_check_points < 2) {
+    throw std::invalid_argument(
+        "override rate, fault reset timeout, enable timeout, following window, joint speed, "
+        "feedback-loss cycles, snapshot rate and path check points must all be positive");
   }
 }
 
@@ -62,6 +94,7 @@ Controller::Controller(const kin::Geometry& geometry, const comp::Table* table,
         "the compensation table was built for another geometry: rebuild it with "
         "`tau-calib table` for this geometry");
   }
+  override_ = motion::TimeScale(config.override_rate_per_s);
 }
 
 bool Controller::joints_for(const Vec3& tcp, Vec3& theta) const noexcept {
@@ -85,106 +118,538 @@ Vec3 Controller::tcp_of(const Vec3& theta) const noexcept {
   return Vec3::Constant(std::nan(""));
 }
 
-void Controller::reply(std::uint64_t seq, bool accepted, const char* reason) noexcept {
-  (void)replies_.try_push(Reply{seq, accepted, accepted ? "" : reason});  // a refusal is counted
+// ---- replies, events, modes -------------------------------------------------------------------
+
+void Controller::reply(const Command& cmd, bool accepted, const char* reason) noexcept {
+  if (cmd.kind == CommandKind::kLinkLost || cmd.client_id == 0) return;  // our own
+  // Room was checked before the command was taken; a refusal is still counted.
+  (void)replies_.try_push(Reply{cmd.client_id, cmd.seq, accepted, accepted ? "" : reason});
+  if (!accepted) event(EventKind::kRejected, cmd.client_id, cmd.seq, 0, reason);
+}
+
+void Controller::event(EventKind kind, std::uint32_t client, std::uint64_t seq, std::uint32_t code,
+                       const char* text) noexcept {
+  (void)events_.try_push(Event{kind, mode_, now_ns_, client, seq, code, text});  // counted if full
+}
+
+void Controller::set_mode(Mode mode) noexcept {
+  if (mode == mode_) return;
+  mode_ = mode;
+  mode_since_ns_ = now_ns_;
+  event(EventKind::kMode, owner_, active_.seq, 0, to_string(mode));
 }
 
 void Controller::enter_fault(std::uint32_t code, const char* text) noexcept {
   if (mode_ == Mode::kFault) return;
-  mode_ = Mode::kFault;
   fault_code_ = code;
   fault_text_ = text;
-  fault_reset_pending_ = false;
+  if (motion_ != Motion::kNone && active_.seq != 0) {
+    event(EventKind::kMoveCancelled, active_.client_id, active_.seq, code, text);
+  }
+  queue_size_ = 0;
+  motion_ = Motion::kNone;
+  active_ = Move{};
+  owner_ = 0;
   disable_after_stop_ = false;
+  set_mode(Mode::kFault);
+  event(EventKind::kFault, 0, 0, code, text);
 }
 
-void Controller::enter_holding(const Vec3& theta, const Vec3& tcp) noexcept {
-  mode_ = Mode::kHolding;
-  theta_cmd_ = theta;
-  tcp_cmd_ = tcp;
+void Controller::enter_holding() noexcept {
+  motion_ = Motion::kNone;
+  active_ = Move{};
+  owner_ = 0;
   have_command_ = true;
+  if (disable_after_stop_) {
+    disable_after_stop_ = false;
+    set_mode(Mode::kDisabled);
+  } else {
+    set_mode(Mode::kHolding);
+  }
 }
 
-const char* Controller::check_move(const Vec3& goal, const motion::PathLimits& limits) const noexcept {
-  if (!goal.allFinite()) return "target is not a finite position";
-  if (!limits_ok(limits)) return "speed and acceleration must be finite and positive";
-  if (limits.max_speed_m_s > config_.max_limits.max_speed_m_s ||
-      limits.max_accel_m_s2 > config_.max_limits.max_accel_m_s2) {
+// ---- checks -----------------------------------------------------------------------------------
+
+Vec3 Controller::goal_tcp_of(const Move& move) const noexcept {
+  return move.joint_space ? tcp_of(move.goal) : move.goal;
+}
+
+const char* Controller::check_limits(const Command& cmd, Move& move) const noexcept {
+  const bool joint = cmd.kind == CommandKind::kMoveJoints;
+  const double speed = cmd.max_speed == 0.0
+                           ? (joint ? config_.joint_speed_rad_s : config_.default_limits.max_speed_m_s)
+                           : cmd.max_speed;
+  const double accel = cmd.max_accel == 0.0
+                           ? (joint ? config_.joint_accel_rad_s2 : config_.default_limits.max_accel_m_s2)
+                           : cmd.max_accel;
+  if (!std::isfinite(speed) || !std::isfinite(accel) || speed <= 0.0 || accel <= 0.0) {
+    return "speed and acceleration must be finite and positive (0 = default)";
+  }
+  if (speed < config_.min_speed_m_s || accel < config_.min_accel_m_s2) {
+    return "speed or acceleration below the configured minimum";
+  }
+  const double max_speed = joint ? config_.max_joint_speed_rad_s : config_.max_limits.max_speed_m_s;
+  const double max_accel = joint ? config_.joint_max_accel_rad_s2 : config_.max_limits.max_accel_m_s2;
+  if (speed > max_speed || accel > max_accel) {
     return "speed or acceleration above the configured maximum";
   }
-  if (!geometry_.workspace.contains(goal)) return "target outside the workspace";
-  Vec3 theta;
-  if (!joints_for(goal, theta)) return "target unreachable or outside the joint limits";
+  move.client_id = cmd.client_id;
+  move.seq = cmd.seq;
+  move.joint_space = joint;
+  move.goal = to_vec(cmd.target);
+  // Joint moves: the jerk scales with the acceleration as the TCP's does.
+  move.limits = motion::PathLimits{
+      speed, accel,
+      joint ? config_.default_limits.max_jerk_m_s3 * (config_.joint_accel_rad_s2 /
+                                                      config_.default_limits.max_accel_m_s2)
+            : config_.default_limits.max_jerk_m_s3};
+  return nullptr;
+}
+
+const char* Controller::check_path(const Move& move, const Vec3& from) const noexcept {
+  if (!move.goal.allFinite()) return "target is not a finite position";
+  motion::LinearMove probe;
+  if (probe.plan(from, move.goal, move.limits) != motion::PlanStatus::kOk) {
+    return "move could not be planned";
+  }
+  if (probe.duration_s() > config_.max_move_duration_s) {
+    return "move would take longer than the configured maximum duration";
+  }
   const int n = config_.path_check_points;
-  for (int i = 1; i < n; ++i) {
-    const Vec3 p = tcp_cmd_ + (goal - tcp_cmd_) * (static_cast<double>(i) / n);
-    if (!geometry_.workspace.contains(p)) return "straight path leaves the workspace";
-    if (!joints_for(p, theta)) return "straight path leaves the reachable joint range";
+  Vec3 theta;
+  if (!move.joint_space) {
+    if (!geometry_.workspace.contains(move.goal)) return "target outside the workspace";
+    if (!joints_for(move.goal, theta)) return "target unreachable or outside the joint limits";
+    for (int i = 1; i < n; ++i) {
+      const Vec3 p = from + (move.goal - from) * (static_cast<double>(i) / n);
+      if (!geometry_.workspace.contains(p)) return "straight path leaves the workspace";
+      if (!joints_for(p, theta)) return "straight path leaves the reachable joint range";
+    }
+    return nullptr;
+  }
+  if (!geometry_.within_limits(move.goal)) return "joint target outside the joint limits";
+  // Every sample's TCP inside the workspace, and on the solution branch the TCP moves use (so a
+  // MOVE_TO after it starts where this one ended).
+  for (int i = 1; i <= n; ++i) {
+    const Vec3 q = from + (move.goal - from) * (static_cast<double>(i) / n);
+    const Vec3 tcp = tcp_of(q);
+    if (!tcp.allFinite() || !geometry_.workspace.contains(tcp)) {
+      return "joint path takes the TCP outside the workspace";
+    }
+    if (!joints_for(tcp, theta) || (theta - q).cwiseAbs().maxCoeff() > 1e-6) {
+      return "joint path leaves the solution branch of the TCP moves";
+    }
   }
   return nullptr;
 }
 
-void Controller::handle(const Command& cmd, const DriveFeedback& fb) noexcept {
-  (void)fb;
-  last_seq_ = cmd.seq;
-  const double t = move_time_s();
+// ---- commands ---------------------------------------------------------------------------------
+
+void Controller::handle(const Command& cmd) noexcept {
+  if (cmd.client_id != 0 && cmd.kind != CommandKind::kLinkLost) last_seq_ = cmd.seq;
+  const bool moving = mode_ == Mode::kMoving || mode_ == Mode::kJogging ||
+                      mode_ == Mode::kStreaming || mode_ == Mode::kStopping;
   switch (cmd.kind) {
     case CommandKind::kEnable:
-      if (mode_ == Mode::kFault) return reply(cmd.seq, false, "fault latched: send FAULT_RESET first");
-      if (mode_ == Mode::kDisabled) {
-        mode_ = Mode::kEnabling;
-        mode_since_ns_ = now_ns_;
-      }
-      return reply(cmd.seq, true, "");
+      if (mode_ == Mode::kFault) return reply(cmd, false, "fault latched: send FAULT_RESET first");
+      if (mode_ == Mode::kDisabled) set_mode(Mode::kEnabling);
+      return reply(cmd, true, "");
     case CommandKind::kDisable:
-      if (mode_ == Mode::kMoving || mode_ == Mode::kStopping) {
-        move_.stop(t);
-        mode_ = Mode::kStopping;
+      if (moving) {
         disable_after_stop_ = true;
+        stop_motion();
       } else if (mode_ == Mode::kHolding || mode_ == Mode::kEnabling) {
-        mode_ = Mode::kDisabled;
+        set_mode(Mode::kDisabled);
       }
-      return reply(cmd.seq, true, "");
-    case CommandKind::kMoveTo: {
-      switch (mode_) {
-        case Mode::kDisabled:
-        case Mode::kEnabling: return reply(cmd.seq, false, "robot is not enabled: send ENABLE and wait for holding");
-        case Mode::kMoving:
-        case Mode::kStopping: return reply(cmd.seq, false, "robot is moving: wait for holding or send STOP");
-        case Mode::kFault: return reply(cmd.seq, false, "fault latched: send FAULT_RESET first");
-        case Mode::kHolding: break;
-      }
-      motion::PathLimits limits{
-          cmd.max_speed_m_s == 0.0 ? config_.default_limits.max_speed_m_s : cmd.max_speed_m_s,
-          cmd.max_accel_m_s2 == 0.0 ? config_.default_limits.max_accel_m_s2 : cmd.max_accel_m_s2,
-          config_.default_limits.max_jerk_m_s3};
-      const Vec3 goal = to_vec(cmd.target_m);
-      if (const char* why = check_move(goal, limits)) return reply(cmd.seq, false, why);
-      if (move_.plan(tcp_cmd_, goal, limits) != motion::PlanStatus::kOk) {
-        return reply(cmd.seq, false, "move could not be planned");
-      }
-      mode_ = Mode::kMoving;
-      move_start_cycle_ = cycle_;
-      return reply(cmd.seq, true, "");
-    }
+      return reply(cmd, true, "");
+    case CommandKind::kMoveTo:
+    case CommandKind::kMoveJoints: return handle_move(cmd);
     case CommandKind::kStop:
-      if (mode_ == Mode::kMoving) {
-        move_.stop(t);
-        mode_ = Mode::kStopping;
-      }
-      return reply(cmd.seq, true, "");
+      if (moving) stop_motion();
+      return reply(cmd, true, "");
     case CommandKind::kFaultReset:
-      if (mode_ == Mode::kFault) fault_reset_pending_ = true;
-      return reply(cmd.seq, true, "");
+      if (mode_ != Mode::kFault) return reply(cmd, true, "");  // nothing latched
+      if (reset_pending_) return reply(cmd, false, "a fault reset is already running");
+      reset_pending_ = true;
+      reset_edge_ = true;
+      reset_until_ns_ = now_ns_ + static_cast<std::int64_t>(config_.fault_reset_timeout_s * 1e9);
+      reset_client_ = cmd.client_id;
+      reset_seq_ = cmd.seq;
+      return;  // answered with the outcome (step_fault_reset)
+    case CommandKind::kJog: return handle_jog(cmd);
+    case CommandKind::kStreamStart: return handle_stream_start(cmd);
+    case CommandKind::kStreamStop:
+      if (mode_ != Mode::kStreaming || owner_ != cmd.client_id) {
+        return reply(cmd, false, "no stream of this client is running");
+      }
+      stream_ending_ = true;
+      return reply(cmd, true, "");
+    case CommandKind::kSetOverride:
+      if (!std::isfinite(cmd.fraction) || cmd.fraction < 0.0 || cmd.fraction > 1.0) {
+        return reply(cmd, false, "speed override must be 0..1");
+      }
+      override_target_ = cmd.fraction;
+      if (mode_ != Mode::kStopping) (void)override_.set_target(cmd.fraction);
+      return reply(cmd, true, "");
+    case CommandKind::kCancel: return handle_cancel(cmd);
+    case CommandKind::kLinkLost:
+      if (moving && mode_ != Mode::kStopping && owner_ == cmd.client_id) {
+        event(EventKind::kLinkLost, cmd.client_id, active_.seq, 0,
+              "cell link lost: no command, setpoint or heartbeat within the link timeout");
+        stop_motion();
+      }
+      return;
   }
-  reply(cmd.seq, false, "unknown command");
+  reply(cmd, false, "unknown command kind");
 }
 
-double Controller::move_time_s() const noexcept {
-  // Path time advances one period per cycle, not with the wall clock: after an overrun the
-  // path is late, never a jump of the setpoints.
-  return static_cast<double>(cycle_ - move_start_cycle_) * config_.period_s;
+void Controller::handle_move(const Command& cmd) noexcept {
+  switch (mode_) {
+    case Mode::kDisabled:
+    case Mode::kEnabling:
+      return reply(cmd, false, "robot is not enabled: send ENABLE and wait for holding");
+    case Mode::kFault: return reply(cmd, false, "fault latched: send FAULT_RESET first");
+    case Mode::kStopping: return reply(cmd, false, "robot is stopping: wait for holding");
+    case Mode::kJogging: return reply(cmd, false, "robot is jogging: wait for holding or send STOP");
+    case Mode::kStreaming:
+      return reply(cmd, false, "robot is streaming: send STREAM_STOP or STOP first");
+    case Mode::kMoving:
+      if (owner_ != cmd.client_id) {
+        return reply(cmd, false, "robot is moving on another client's command");
+      }
+      if (queue_size_ == kQueueCapacity) return reply(cmd, false, "move queue full: retry later");
+      break;
+    case Mode::kHolding: break;
+  }
+  Move move;
+  if (const char* why = check_limits(cmd, move)) return reply(cmd, false, why);
+  // Start where the move before it ends, in its own space.
+  Vec3 from_tcp = tcp_cmd_;
+  Vec3 from_theta = theta_cmd_;
+  if (mode_ == Mode::kMoving) {
+    const Move& last = queue_size_ > 0
+                           ? queue_[(queue_head_ + queue_size_ - 1) % kQueueCapacity]
+                           : active_;
+    from_tcp = goal_tcp_of(last);
+    if (last.joint_space) {
+      from_theta = last.goal;
+    } else if (!joints_for(from_tcp, from_theta)) {
+      return reply(cmd, false, "target unreachable or outside the joint limits");
+    }
+  }
+  if (const char* why = check_path(move, move.joint_space ? from_theta : from_tcp)) {
+    return reply(cmd, false, why);
+  }
+  if (mode_ == Mode::kMoving) {
+    queue_[(queue_head_ + queue_size_) % kQueueCapacity] = move;
+    ++queue_size_;
+  } else {
+    start_move(move);
+  }
+  reply(cmd, true, "");
 }
+
+void Controller::handle_jog(const Command& cmd) noexcept {
+  if (mode_ != Mode::kHolding && !(mode_ == Mode::kJogging && owner_ == cmd.client_id)) {
+    return reply(cmd, false, mode_ == Mode::kJogging ? "robot is jogging for another client"
+                                                     : "jog needs the robot holding");
+  }
+  const Vec3 v = to_vec(cmd.target);
+  if (!v.allFinite() || !std::isfinite(cmd.timeout_s)) return reply(cmd, false, "jog velocity and timeout must be finite");
+  if (v.norm() > config_.jog_max_speed_m_s) return reply(cmd, false, "jog speed above the configured maximum");
+  if (!(cmd.timeout_s > 0.0) || cmd.timeout_s > config_.jog_max_timeout_s) {
+    return reply(cmd, false, "jog timeout must be positive and at most the configured maximum");
+  }
+  if (mode_ == Mode::kHolding) {
+    ramp_.reset(tcp_cmd_, Vec3::Zero());
+    owner_ = cmd.client_id;
+    active_ = Move{cmd.client_id, cmd.seq, false, tcp_cmd_, {}};
+    motion_ = Motion::kJog;
+    set_mode(Mode::kJogging);
+  }
+  ramp_.set_limits(motion::VelocityLimits{config_.jog_max_speed_m_s, config_.jog_accel_m_s2});
+  jog_velocity_ = v;
+  jog_until_ns_ = now_ns_ + static_cast<std::int64_t>(cmd.timeout_s * 1e9);
+  reply(cmd, true, "");
+}
+
+void Controller::handle_stream_start(const Command& cmd) noexcept {
+  if (mode_ != Mode::kHolding) return reply(cmd, false, "stream needs the robot holding");
+  stream_.clear();
+  stream_points_ = 0;
+  stream_ending_ = false;
+  owner_ = cmd.client_id;
+  active_ = Move{cmd.client_id, cmd.seq, false, tcp_cmd_, {}};
+  motion_ = Motion::kStream;
+  tcp_prev_ = tcp_cmd_;
+  set_mode(Mode::kStreaming);
+  reply(cmd, true, "");
+}
+
+void Controller::handle_cancel(const Command& cmd) noexcept {
+  if (cmd.ref_seq != 0 && active_.seq == cmd.ref_seq && active_.client_id == cmd.client_id &&
+      mode_ == Mode::kMoving) {
+    // The running move: stop it, then the queue goes on.
+    cancel_continues_ = true;
+    stop_motion(/*keep_queue=*/true);
+    return reply(cmd, true, "");
+  }
+  for (std::size_t i = 0; i < queue_size_; ++i) {
+    const std::size_t at = (queue_head_ + i) % kQueueCapacity;
+    if (queue_[at].seq == cmd.ref_seq && queue_[at].client_id == cmd.client_id) {
+      event(EventKind::kMoveCancelled, queue_[at].client_id, queue_[at].seq, 0, "cancelled");
+      for (std::size_t j = i; j + 1 < queue_size_; ++j) {
+        queue_[(queue_head_ + j) % kQueueCapacity] = queue_[(queue_head_ + j + 1) % kQueueCapacity];
+      }
+      --queue_size_;
+      return reply(cmd, true, "");
+    }
+  }
+  reply(cmd, false, "no running or queued move of this client has that seq");
+}
+
+// ---- motion -----------------------------------------------------------------------------------
+
+void Controller::start_move(const Move& move) noexcept {
+  active_ = move;
+  owner_ = move.client_id;
+  (void)path_.plan(move.joint_space ? theta_cmd_ : tcp_cmd_, move.goal, move.limits);  // checked
+  path_time_s_ = 0.0;
+  motion_ = Motion::kPath;
+  set_mode(Mode::kMoving);
+}
+
+void Controller::stop_motion(bool keep_queue) noexcept {
+  if (!keep_queue) {
+    for (std::size_t i = 0; i < queue_size_; ++i) {
+      const Move& m = queue_[(queue_head_ + i) % kQueueCapacity];
+      event(EventKind::kMoveCancelled, m.client_id, m.seq, 0, "dropped from the queue by a stop");
+    }
+    queue_size_ = 0;
+    cancel_continues_ = false;
+  }
+  if (mode_ == Mode::kStopping) return;  // already on the way to rest
+  switch (motion_) {
+    case Motion::kNone: return;
+    case Motion::kPath: {
+      // Path time runs at the override factor k: a real deceleration a is a/k² in path time.
+      const double k = override_.factor();
+      (void)override_.set_target(k);  // frozen while stopping
+      if (k < kPausedFactor) {  // paused: at rest already, where it stands
+        finish_path(false);
+        return;
+      }
+      const double scale = active_.joint_space
+                               ? config_.joint_accel_rad_s2 / config_.default_limits.max_accel_m_s2
+                               : 1.0;
+      path_.stop(path_time_s_, scale * config_.stop_decel_m_s2 / (k * k),
+                 scale * config_.stop_jerk_m_s3 / (k * k * k));
+      set_mode(Mode::kStopping);
+      return;
+    }
+    case Motion::kJog:
+    case Motion::kBrake:
+      brake(ramp_.velocity());
+      return;
+    case Motion::kStream:
+      brake((tcp_cmd_ - tcp_prev_) / config_.period_s);
+      return;
+  }
+}
+
+void Controller::brake(const Vec3& velocity) noexcept {
+  ramp_.reset(tcp_cmd_, velocity.allFinite() ? velocity : Vec3::Zero());
+  ramp_.set_limits(motion::VelocityLimits{std::max(config_.max_limits.max_speed_m_s, velocity.norm()),
+                                          config_.stop_decel_m_s2});
+  ramp_.set_target(Vec3::Zero());
+  motion_ = Motion::kBrake;
+  set_mode(Mode::kStopping);
+}
+
+void Controller::finish_path(bool reached) noexcept {
+  const Move done = active_;
+  if (reached) {
+    event(EventKind::kMoveDone, done.client_id, done.seq, 0, "");
+  } else {
+    event(EventKind::kMoveCancelled, done.client_id, done.seq, 0, "stopped before its goal");
+  }
+  const bool go_on = reached || cancel_continues_;
+  cancel_continues_ = false;
+  if (go_on && queue_size_ > 0 && !disable_after_stop_) {
+    const Move next = queue_[queue_head_];
+    queue_head_ = (queue_head_ + 1) % kQueueCapacity;
+    --queue_size_;
+    (void)override_.set_target(override_target_);
+    start_move(next);
+    return;
+  }
+  queue_size_ = 0;
+  (void)override_.set_target(override_target_);
+  enter_holding();
+}
+
+bool Controller::apply_theta(const Vec3& theta, const Vec3& tcp) noexcept {
+  const double max_step = config_.max_joint_speed_rad_s * config_.period_s * 1.5;
+  if ((theta - theta_cmd_).cwiseAbs().maxCoeff() > max_step) {
+    enter_fault(kFaultJointStep, "joint setpoint step above the joint speed limit");
+    return false;
+  }
+  theta_cmd_ = theta;
+  tcp_prev_ = tcp_cmd_;
+  tcp_cmd_ = tcp;
+  return true;
+}
+
+bool Controller::apply_tcp(const Vec3& tcp) noexcept {
+  Vec3 theta;
+  if (!geometry_.workspace.contains(tcp) || !joints_for(tcp, theta)) {
+    enter_fault(kFaultIkFailed, "no joint solution on the path");
+    return false;
+  }
+  return apply_theta(theta, tcp);
+}
+
+void Controller::step_path(double dt) noexcept {
+  path_time_s_ += override_.step(dt);
+  const Vec3 p = path_.position(path_time_s_);
+  const bool ok = active_.joint_space ? apply_theta(p, tcp_of(p)) : apply_tcp(p);
+  if (!ok) return;
+  if (path_time_s_ >= path_.duration_s()) finish_path(mode_ == Mode::kMoving);
+}
+
+void Controller::step_ramp(double dt) noexcept {
+  if (motion_ == Motion::kJog) {
+    if (now_ns_ >= jog_until_ns_) jog_velocity_ = Vec3::Zero();
+    ramp_.set_target(jog_velocity_ * override_.factor());
+    // Never jog past the workspace: brake when the stopping point would leave it.
+    motion::VelocityRamp next = ramp_;
+    next.step(dt);
+    Vec3 theta;
+    const Vec3 stop_at = next.stopping_point();
+    if (!geometry_.workspace.contains(stop_at) || !joints_for(stop_at, theta)) {
+      jog_velocity_ = Vec3::Zero();
+      ramp_.set_target(Vec3::Zero());
+    }
+  }
+  ramp_.step(dt);
+  if (!apply_tcp(ramp_.position())) return;
+  if (ramp_.at_rest() && (motion_ == Motion::kBrake || jog_velocity_.isZero())) {
+    if (motion_ == Motion::kBrake && active_.seq != 0 && mode_ == Mode::kStopping &&
+        active_.client_id != 0) {
+      event(EventKind::kMoveCancelled, active_.client_id, active_.seq, 0, "stopped");
+    }
+    enter_holding();
+  }
+}
+
+void Controller::take_setpoints() noexcept {
+  Setpoint sp;
+  while (setpoints_.try_pop(sp)) {
+    if (mode_ != Mode::kStreaming || sp.client_id != owner_ || motion_ != Motion::kStream ||
+        stream_ending_) {
+      ++setpoints_ignored_;
+      continue;
+    }
+    const Vec3 p = to_vec(sp.target_m);
+    const char* why = nullptr;
+    Vec3 theta;
+    if (!p.allFinite() || !std::isfinite(sp.t_s)) {
+      why = "stream ended: a setpoint is not finite";
+    } else if (!geometry_.workspace.contains(p) || !joints_for(p, theta)) {
+      why = "stream ended: a setpoint is outside the workspace or unreachable";
+    } else if (stream_points_ == 0 && (p - tcp_cmd_).norm() > config_.stream_start_tolerance_m) {
+      why = "stream ended: the first setpoint is not at the TCP";
+    } else if (stream_points_ > 0) {
+      const double dt = sp.t_s - stream_last_t_;
+      if (!(dt > 0.0)) {
+        why = "stream ended: setpoint times must increase";
+      } else {
+        const Vec3 v = (p - stream_last_p_) / dt;
+        if (v.norm() > config_.max_limits.max_speed_m_s) {
+          why = "stream ended: a setpoint is faster than the path speed limit";
+        } else if (stream_points_ > 1 &&
+                   (v - stream_last_v_).norm() / dt > config_.stream_max_accel_m_s2) {
+          why = "stream ended: a setpoint exceeds the stream acceleration limit";
+        }
+        stream_last_v_ = v;
+      }
+    }
+    if (why == nullptr) {
+      using Push = motion::StreamInterpolator::PushStatus;
+      const Push st = stream_.push(sp.t_s, p);
+      if (st == Push::kFull) why = "stream ended: more setpoints than it buffers";
+      if (st != Push::kOk && why == nullptr) why = "stream ended: setpoint refused";
+    }
+    if (why != nullptr) {
+      event(EventKind::kStreamEnded, owner_, active_.seq, 0, why);
+      stop_motion();
+      continue;
+    }
+    if (stream_points_ == 0) stream_.start(static_cast<double>(now_ns_) * 1e-9, config_.stream_delay_s);
+    if (stream_points_ < 1000000) ++stream_points_;
+    stream_last_t_ = sp.t_s;
+    stream_last_p_ = p;
+  }
+}
+
+void Controller::step_stream() noexcept {
+  if (stream_points_ == 0) {  // waiting for the first point: hold
+    if (stream_ending_) {
+      event(EventKind::kStreamEnded, owner_, active_.seq, 0, "stream ended before any setpoint");
+      enter_holding();
+    }
+    tcp_prev_ = tcp_cmd_;
+    return;
+  }
+  Vec3 p;
+  using Sample = motion::StreamInterpolator::SampleStatus;
+  const Sample st = stream_.sample(static_cast<double>(now_ns_) * 1e-9, p);
+  if (st == Sample::kStarved) {
+    const Vec3 v = (tcp_cmd_ - tcp_prev_) / config_.period_s;
+    if (stream_ending_ && v.norm() <= config_.stop_decel_m_s2 * config_.period_s) {
+      event(EventKind::kStreamEnded, owner_, active_.seq, 0, "stream ended at its last setpoint");
+      enter_holding();
+      return;
+    }
+    event(EventKind::kStreamEnded, owner_, active_.seq, 0,
+          stream_ending_ ? "stream ended moving: braking from its last setpoint"
+                         : "stream starved: no setpoint within the stream delay, braking");
+    brake(v);
+    step_ramp(config_.period_s);
+    return;
+  }
+  if (st != Sample::kOk) {  // before the first point's play time: hold
+    tcp_prev_ = tcp_cmd_;
+    return;
+  }
+  (void)apply_tcp(p);
+}
+
+void Controller::step_fault_reset(const DriveFeedback& fb) noexcept {
+  if (!reset_pending_) return;
+  if (mode_ != Mode::kFault) {  // cleared (or left fault otherwise)
+    reset_pending_ = false;
+    return;
+  }
+  request_.fault_reset = reset_edge_;  // one edge per FAULT_RESET command
+  request_.quick_stop = false;
+  const bool edge_sent = !reset_edge_;
+  reset_edge_ = false;
+  const Command who{reset_client_, reset_seq_, CommandKind::kFaultReset};
+  if (edge_sent && !fb.fault) {
+    fault_code_ = 0;
+    fault_text_ = "";
+    reset_pending_ = false;
+    set_mode(Mode::kDisabled);
+    event(EventKind::kFaultCleared, reset_client_, reset_seq_, 0, "");
+    reply(who, true, "");
+  } else if (now_ns_ >= reset_until_ns_) {
+    reset_pending_ = false;
+    reply(who, false, "the fault is still present after the reset: clear its cause first");
+  }
+}
+
+// ---- the cycle --------------------------------------------------------------------------------
 
 void Controller::step(std::int64_t now_ns, DriveBus& bus) noexcept {
   now_ns_ = now_ns;
@@ -192,7 +657,9 @@ void Controller::step(std::int64_t now_ns, DriveBus& bus) noexcept {
   DriveFeedback fb{};
   bus.read_feedback(now_ns, fb);
   const Vec3 actual = to_vec(fb.theta_rad);
-  const bool active = mode_ == Mode::kHolding || mode_ == Mode::kMoving || mode_ == Mode::kStopping;
+  const bool active = mode_ == Mode::kHolding || mode_ == Mode::kMoving ||
+                      mode_ == Mode::kStopping || mode_ == Mode::kJogging ||
+                      mode_ == Mode::kStreaming;
 
   // Supervision first: a fault outranks any command of this cycle.
   invalid_feedback_cycles_ = fb.valid ? 0 : invalid_feedback_cycles_ + 1;
@@ -209,8 +676,10 @@ void Controller::step(std::int64_t now_ns, DriveBus& bus) noexcept {
     enter_fault(kFaultFollowingError, "following error: actual joints too far from the setpoint");
   }
 
+  // Commands, while their replies (and a deferred one) have room: none is lost in here.
   Command cmd;
-  while (commands_.try_pop(cmd)) handle(cmd, fb);
+  while (replies_.capacity() - replies_.size() >= 2 && commands_.try_pop(cmd)) handle(cmd);
+  take_setpoints();
 
   request_ = DriveRequest{};
   switch (mode_) {
@@ -223,7 +692,10 @@ void Controller::step(std::int64_t now_ns, DriveBus& bus) noexcept {
       if (fb.valid && fb.enabled) {
         const Vec3 tcp = tcp_of(actual);
         if (tcp.allFinite()) {
-          enter_holding(actual, tcp);
+          theta_cmd_ = actual;
+          tcp_cmd_ = tcp;
+          tcp_prev_ = tcp;
+          enter_holding();
         } else {
           enter_fault(kFaultIkFailed, "actual joints have no forward solution");
         }
@@ -233,33 +705,21 @@ void Controller::step(std::int64_t now_ns, DriveBus& bus) noexcept {
       break;
     case Mode::kHolding:
       request_.enable = true;
+      tcp_prev_ = tcp_cmd_;
       break;
     case Mode::kMoving:
-    case Mode::kStopping: {
+    case Mode::kStopping:
+    case Mode::kJogging:
+    case Mode::kStreaming:
       request_.enable = true;
-      const double t = move_time_s();
-      const Vec3 tcp = move_.position(t);
-      Vec3 theta;
-      if (!joints_for(tcp, theta)) {
-        enter_fault(kFaultIkFailed, "no joint solution on the path");
-        break;
-      }
-      const double max_step = config_.max_joint_speed_rad_s * config_.period_s * 1.5;
-      if ((theta - theta_cmd_).cwiseAbs().maxCoeff() > max_step) {
-        enter_fault(kFaultJointStep, "joint setpoint step above the joint speed limit");
-        break;
-      }
-      theta_cmd_ = theta;
-      tcp_cmd_ = tcp;
-      if (t >= move_.duration_s()) {
-        enter_holding(theta_cmd_, tcp_cmd_);
-        if (disable_after_stop_) {
-          mode_ = Mode::kDisabled;
-          disable_after_stop_ = false;
-        }
+      switch (motion_) {
+        case Motion::kPath: step_path(config_.period_s); break;
+        case Motion::kJog:
+        case Motion::kBrake: step_ramp(config_.period_s); break;
+        case Motion::kStream: step_stream(); break;
+        case Motion::kNone: enter_holding(); break;
       }
       break;
-    }
     case Mode::kFault:
       break;
   }
@@ -267,17 +727,11 @@ void Controller::step(std::int64_t now_ns, DriveBus& bus) noexcept {
     request_.enable = false;
     request_.quick_stop = !fb.fault;  // a drive in fault reacts by itself
     if (fb.valid) theta_cmd_ = actual;
-    if (fault_reset_pending_) {
-      request_.fault_reset = true;
-      request_.quick_stop = false;
-      if (!fb.fault) {
-        mode_ = Mode::kDisabled;
-        fault_code_ = 0;
-        fault_text_ = "";
-        fault_reset_pending_ = false;
-      }
-    }
+    step_fault_reset(fb);
+  } else if (mode_ == Mode::kDisabled) {
+    request_.enable = false;
   }
+  if (mode_ != Mode::kFault) reset_pending_ = false;
   request_.theta_rad = to_array(theta_cmd_);
   bus.write_request(now_ns, request_);
 
@@ -293,6 +747,10 @@ void Controller::step(std::int64_t now_ns, DriveBus& bus) noexcept {
     snapshot_.fault_code = fault_code_;
     snapshot_.fault_text = fault_text_;
     snapshot_.last_command_seq = last_seq_;
+    snapshot_.motion_owner = owner_;
+    snapshot_.active_seq = active_.seq;
+    snapshot_.queue_length = static_cast<std::uint16_t>(queue_size_);
+    snapshot_.speed_override = override_target_;
     snapshot_.replies_dropped = replies_.rejected();
     snapshots_.try_push(snapshot_);
   }

@@ -75,6 +75,8 @@ void visit_keys(Config& c, Visitor& v) {
             "cycles in a row without fresh drive feedback -> fault");
   v.number("enable_timeout_s", c.controller.enable_timeout_s,
            "ENABLE must reach Operation enabled within this");
+  v.number("fault_reset_timeout_s", c.controller.fault_reset_timeout_s,
+           "a FAULT_RESET whose fault is still there after this is answered rejected");
 
   v.section("motion", "path limits (a MOVE_TO that gives 0 gets the defaults)");
   v.number("default_speed_m_s", c.controller.default_limits.max_speed_m_s, "");
@@ -83,7 +85,36 @@ void visit_keys(Config& c, Visitor& v) {
            "a MOVE_TO asking for more is rejected");
   v.number("max_accel_m_s2", c.controller.max_limits.max_accel_m_s2, "");
   v.number("jerk_m_s3", c.controller.default_limits.max_jerk_m_s3,
-           "path jerk limit of every move and stop (S-curve profile)");
+           "path jerk limit of every move (S-curve profile)");
+  v.number("min_speed_m_s", c.controller.min_speed_m_s,
+           "a move asking for less speed is rejected (also rad/s for MOVE_JOINTS)");
+  v.number("min_accel_m_s2", c.controller.min_accel_m_s2,
+           "a move asking for less acceleration is rejected (also rad/s^2)");
+  v.number("max_move_duration_s", c.controller.max_move_duration_s,
+           "a move planned to take longer is rejected");
+  v.number("stop_decel_m_s2", c.controller.stop_decel_m_s2,
+           "every stop decelerates with this, whatever the move asked for");
+  v.number("stop_jerk_m_s3", c.controller.stop_jerk_m_s3, "jerk limit of every stop");
+  v.number("joint_speed_rad_s", c.controller.joint_speed_rad_s,
+           "MOVE_JOINTS default speed (when it gives 0)");
+  v.number("joint_accel_rad_s2", c.controller.joint_accel_rad_s2,
+           "MOVE_JOINTS default acceleration");
+  v.number("max_joint_speed_rad_s", c.controller.max_joint_speed_rad_s,
+           "MOVE_JOINTS maximum; a setpoint step faster than this -> fault");
+  v.number("joint_max_accel_rad_s2", c.controller.joint_max_accel_rad_s2,
+           "MOVE_JOINTS maximum acceleration");
+  v.number("jog_max_speed_m_s", c.controller.jog_max_speed_m_s, "a faster JOG is rejected");
+  v.number("jog_accel_m_s2", c.controller.jog_accel_m_s2, "JOG acceleration and deceleration");
+  v.number("jog_max_timeout_s", c.controller.jog_max_timeout_s,
+           "the longest timeout a JOG may ask for");
+  v.number("stream_delay_s", c.controller.stream_delay_s,
+           "streamed setpoints are played this long after the first arrives");
+  v.number("stream_max_accel_m_s2", c.controller.stream_max_accel_m_s2,
+           "a streamed setpoint accelerating more ends the stream");
+  v.number("stream_start_tolerance_m", c.controller.stream_start_tolerance_m,
+           "the first streamed setpoint must be this close to the TCP");
+  v.number("override_rate_per_s", c.controller.override_rate_per_s,
+           "how fast a new speed override takes effect (fraction per second)");
 
   v.section("robot", "the robot's calibration");
   v.text("geometry", c.robot.geometry, "calibrated geometry TOML; empty = the reference tau-ref-1");
@@ -91,11 +122,16 @@ void visit_keys(Config& c, Visitor& v) {
 
   v.section("dds",
             "the cell interface (Cyclone DDS; topics <prefix>/command, ../command_reply, "
-            "../state)");
+            "../setpoint, ../heartbeat, ../state, ../event, ../diagnostics)");
   v.integer("domain", c.dds.domain_id, 0, 232, "DDS domain");
   v.integer("robot_id", c.dds.robot_id, 0, 0xFFFFFFFFLL, "the key this controller answers to");
   v.text("topic_prefix", c.dds.topic_prefix, "");
-  v.number("state_rate_hz", c.state_rate_hz, "state samples per second, 1 .. rate_hz");
+  v.number("state_rate_hz", c.state_rate_hz,
+           "state samples per second, 10 .. rate_hz (the state offers a 100 ms deadline)");
+  v.integer("link_timeout_ms", c.dds.link_timeout_ms, 0, 60000,
+            "the client moving the robot must be heard within this, or the robot stops; 0 = off");
+  v.integer("command_buffer", c.dds.command_buffer, 16, 65536,
+            "commands the reader holds before the cell's writer blocks");
 
   v.section("rt", "the real-time loop thread");
   v.integer("priority", c.rt.fifo_priority, 0, 99, "SCHED_FIFO priority; 0 = do not ask");
@@ -346,8 +382,8 @@ void validate(const ServiceConfig& c) {
   if (!(dflt.max_jerk_m_s3 >= 1.0 && dflt.max_jerk_m_s3 <= 10000.0)) {
     bad("[motion] jerk_m_s3 must be 1 .. 10000 (m/s³; 10000 is close to no jerk limit)");
   }
-  if (!(c.state_rate_hz >= 1.0 && c.state_rate_hz <= c.rate_hz)) {
-    bad("[dds] state_rate_hz must be 1 .. [loop] rate_hz");
+  if (!(c.state_rate_hz >= 10.0 && c.state_rate_hz <= c.rate_hz)) {
+    bad("[dds] state_rate_hz must be 10 .. [loop] rate_hz (the state topic offers a 100 ms deadline)");
   }
   // Each component's own checks, the same its constructor makes.
   component("[can]/[drives]:", [&] { canopen::validate(c.master); });

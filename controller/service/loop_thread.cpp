@@ -37,9 +37,37 @@ void LoopThread::run() noexcept {
   loop::CyclicTimer<> timer(period_ns_);
   timer.start();
   loop::Mode previous = controller_.mode();
+  LoopDiagnostics& diag = *collecting_;
+  std::int64_t second_start = loop::MonotonicClock::now_ns();
+  std::array<std::uint32_t, canopen::kMaxDrives> emcy_seen{};
   while (!stop_.load(std::memory_order_relaxed)) {
     const std::int64_t deadline = timer.wait_next();
+    if (timer.stats().cycles > 1) diag.compute.record(timer.stats().last_compute_ns);
+    diag.latency.record(timer.stats().last_latency_ns);
     controller_.step(deadline, bus_);
+    const canopen::DriveStates& states = bus_.states();
+    for (std::size_t i = 0; i < states.count; ++i) {
+      const canopen::DriveState& d = states.drives[i];
+      if (d.emcy_count != emcy_seen[i]) {
+        emcy_seen[i] = d.emcy_count;
+        auto& h = diag.emcy_history[i];
+        for (std::size_t k = h.size() - 1; k > 0; --k) h[k] = h[k - 1];
+        h[0] = d.last_emcy_code;
+      }
+    }
+    if (deadline - second_start >= 1'000'000'000) {
+      diag.drives = states;
+      diag.stamp_ns = deadline;
+      diag.period_ns = deadline - second_start;
+      diag.cycles = timer.stats().cycles;
+      diag.overruns = timer.stats().overruns;
+      (void)diagnostics_->try_push(diag);  // the middleware takes one a second; else skipped
+      const auto history = diag.emcy_history;
+      diag.latency.clear();
+      diag.compute.clear();
+      diag.emcy_history = history;
+      second_start = deadline;
+    }
     const loop::Mode mode = controller_.mode();
     if (mode == loop::Mode::kFault && previous != loop::Mode::kFault) {
       (void)fault_reports_->try_push(bus_.states());

@@ -6,6 +6,7 @@
 // controller's SPSC rings and a few atomics.
 #include <systemd/sd-daemon.h>
 
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <csignal>
@@ -155,32 +156,78 @@ void log_bus_totals(const tau::canopen::BusState& b) {
             << " foreign, " << b.error_frames << " error frames)\n";
 }
 
-// The main thread after start-up: the cell interface, the systemd watchdog, the controlled stop
-// on SIGTERM/SIGINT. Returns the exit status.
+// Whatever ends the service after the drives were started (a clean stop, a stop that timed
+// out, an exception), the drives end disabled: with the loop thread gone, this thread cycles
+// the master asking every drive to disable, holding their actual positions, until none is
+// enabled (or 2 s pass).
+class DriveShutdown {
+ public:
+  DriveShutdown(tau::canopen::Master& master, std::int64_t period_ns)
+      : master_(master), period_ns_(period_ns) {}
+  ~DriveShutdown() {
+    using tau::cia402::PowerState;
+    tau::canopen::DriveStates states;
+    master_.snapshot(states);
+    std::array<double, tau::canopen::kMaxDrives> hold{};
+    for (std::size_t i = 0; i < states.count; ++i) hold[i] = states.drives[i].position_rad;
+    master_.disable_all();
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(2);
+    for (;;) {
+      master_.cycle(hold, states);
+      bool any_enabled = false;
+      for (std::size_t i = 0; i < states.count; ++i) {
+        const PowerState p = states.drives[i].power;
+        any_enabled = any_enabled || p == PowerState::kOperationEnabled ||
+                      p == PowerState::kQuickStopActive;
+      }
+      if (!any_enabled) return;
+      if (std::chrono::steady_clock::now() > deadline) {
+        std::cerr << "tau-controller: a drive is still enabled 2 s after the disable request\n";
+        return;
+      }
+      std::this_thread::sleep_for(std::chrono::nanoseconds(period_ns_));
+    }
+  }
+  DriveShutdown(const DriveShutdown&) = delete;
+  DriveShutdown& operator=(const DriveShutdown&) = delete;
+
+ private:
+  tau::canopen::Master& master_;
+  std::int64_t period_ns_;
+};
+
+// The main thread after start-up: the cell interface, the diagnostics, the systemd watchdog,
+// the controlled stop on SIGTERM/SIGINT. Returns the exit status.
 int serve(tau::service::Middleware& middleware, tau::service::LoopThread& loop,
           tau::loop::Controller& controller) {
   using Clock = std::chrono::steady_clock;
+  using tau::loop::Mode;
   std::uint64_t watched_cycles = 0;
   auto last_watch = Clock::now();
   std::optional<Clock::time_point> stopping_since;
+  auto diagnostics = std::make_unique<tau::service::LoopDiagnostics>();
   for (;;) {
     if (g_stop.load() && !stopping_since) {
       stopping_since = Clock::now();
       sd_notify(0, "STOPPING=1\nSTATUS=controlled stop");
-      tau::loop::Command c;
+      tau::loop::Command c;  // client 0: the controller's own, no reply goes out
       c.kind = tau::loop::CommandKind::kDisable;
       (void)controller.commands().try_push(c);
     }
     if (stopping_since) {
-      const tau::loop::Mode mode = loop.mode();
-      const bool settled = mode == tau::loop::Mode::kDisabled || mode == tau::loop::Mode::kFault;
-      if (settled) return 0;
+      const Mode mode = loop.mode();
+      const bool settled = mode == Mode::kDisabled || mode == Mode::kFault;
+      // Done once the cell has been sent a state that shows the robot at rest.
+      const Mode shown = middleware.last_published().mode;
+      if (settled && middleware.published_any() && shown == mode) return 0;
       if (Clock::now() - *stopping_since > std::chrono::seconds(5)) {
-        std::cerr << "tau-controller: the robot did not come to rest within 5 s\n";
+        std::cerr << "tau-controller: the robot did not come to rest within 5 s; disabling the "
+                     "drives\n";
         return 1;
       }
     }
     middleware.poll(10, !stopping_since, loop.timing());
+    if (loop.pop_diagnostics(*diagnostics)) middleware.publish_diagnostics(*diagnostics);
     std::vector<std::string> failures;
     if (loop.take_setup_failures(failures)) {
       for (const auto& f : failures) std::cerr << "tau-controller: real-time: " << f << "\n";
@@ -230,14 +277,19 @@ int run(const Options& options) {
   std::cerr << "tau-controller: drives configured (CSP, SYNC "
             << config.master.cycle_period_ns / 1000 << " us)\n";
 
+  DriveShutdown shutdown(master, config.master.cycle_period_ns);
   tau::dds::RobotEndpoint endpoint(config.dds);
-  tau::service::Middleware middleware(endpoint, *controller);
+  tau::service::Middleware middleware(endpoint, *controller, config.dds, config.master.bitrate);
   tau::service::CanopenDriveBus bus(master, config.bus);
   tau::service::LoopThread loop(*controller, bus, config.master.cycle_period_ns, config.rt);
   sd_notify(0, "READY=1\nSTATUS=drives configured, loop running, waiting for commands");
   std::cerr << "tau-controller: ready; DDS domain " << config.dds.domain_id << ", robot "
             << config.dds.robot_id << ", topics " << config.dds.topic_prefix
-            << "/{command,command_reply,state}\n";
+            << "/{command,command_reply,setpoint,heartbeat,state,event,diagnostics}, link "
+            << (config.dds.link_timeout_ms > 0
+                    ? "timeout " + std::to_string(config.dds.link_timeout_ms) + " ms"
+                    : std::string("not supervised"))
+            << "\n";
 
   const int exit_code = serve(middleware, loop, *controller);
   loop.stop();

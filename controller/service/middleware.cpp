@@ -1,21 +1,37 @@
 #include "tau/service/middleware.hpp"
 
+#include <algorithm>
+#include <cstdio>
 #include <cstring>
 #include <optional>
+#include <thread>
+
+#include "tau/service/loop_thread.hpp"
 
 namespace tau::service {
 namespace {
 
 using loop::CommandKind;
 using loop::Mode;
+using Clock = std::chrono::steady_clock;
 
-// The loop's modes are published as the IDL's RobotMode by value.
+// The loop's modes and event kinds are published as the IDL's MODE_* and EVENT_* by value.
 static_assert(static_cast<int>(Mode::kDisabled) == tau_msg_MODE_DISABLED);
 static_assert(static_cast<int>(Mode::kEnabling) == tau_msg_MODE_ENABLING);
 static_assert(static_cast<int>(Mode::kHolding) == tau_msg_MODE_HOLDING);
 static_assert(static_cast<int>(Mode::kMoving) == tau_msg_MODE_MOVING);
 static_assert(static_cast<int>(Mode::kStopping) == tau_msg_MODE_STOPPING);
 static_assert(static_cast<int>(Mode::kFault) == tau_msg_MODE_FAULT);
+static_assert(static_cast<int>(Mode::kJogging) == tau_msg_MODE_JOGGING);
+static_assert(static_cast<int>(Mode::kStreaming) == tau_msg_MODE_STREAMING);
+static_assert(static_cast<int>(loop::EventKind::kMode) == tau_msg_EVENT_MODE);
+static_assert(static_cast<int>(loop::EventKind::kFault) == tau_msg_EVENT_FAULT);
+static_assert(static_cast<int>(loop::EventKind::kFaultCleared) == tau_msg_EVENT_FAULT_CLEARED);
+static_assert(static_cast<int>(loop::EventKind::kRejected) == tau_msg_EVENT_REJECTED);
+static_assert(static_cast<int>(loop::EventKind::kMoveDone) == tau_msg_EVENT_MOVE_DONE);
+static_assert(static_cast<int>(loop::EventKind::kMoveCancelled) == tau_msg_EVENT_MOVE_CANCELLED);
+static_assert(static_cast<int>(loop::EventKind::kLinkLost) == tau_msg_EVENT_LINK_LOST);
+static_assert(static_cast<int>(loop::EventKind::kStreamEnded) == tau_msg_EVENT_STREAM_ENDED);
 
 template <std::size_t N>
 void copy3(double (&to)[N], const std::array<double, 3>& from) noexcept {
@@ -23,79 +39,323 @@ void copy3(double (&to)[N], const std::array<double, 3>& from) noexcept {
   for (std::size_t i = 0; i < 3; ++i) to[i] = from[i];
 }
 
+bool moves_robot(Mode mode) {
+  return mode == Mode::kMoving || mode == Mode::kJogging || mode == Mode::kStreaming;
+}
+
 }  // namespace
 
 loop::Command to_loop(const tau_msg_Command& m, bool& known) noexcept {
   loop::Command c;
+  c.client_id = m.client_id;
   c.seq = m.seq;
   known = true;
-  // A newer cell controller may send a kind this build's IDL does not name: read the wire value
-  // as the integer it is (loading it as the enum would be undefined behaviour).
-  int kind = 0;
-  static_assert(sizeof kind == sizeof m.kind);
-  std::memcpy(&kind, &m.kind, sizeof kind);
-  switch (kind) {
-    case tau_msg_COMMAND_ENABLE:
-      c.kind = CommandKind::kEnable;
-      break;
-    case tau_msg_COMMAND_DISABLE:
-      c.kind = CommandKind::kDisable;
-      break;
-    case tau_msg_COMMAND_MOVE_TO:
-      c.kind = CommandKind::kMoveTo;
-      break;
-    case tau_msg_COMMAND_STOP:
-      c.kind = CommandKind::kStop;
-      break;
-    case tau_msg_COMMAND_FAULT_RESET:
-      c.kind = CommandKind::kFaultReset;
-      break;
-    default:
-      known = false;
+  switch (m.kind) {
+    case tau_msg_COMMAND_ENABLE: c.kind = CommandKind::kEnable; break;
+    case tau_msg_COMMAND_DISABLE: c.kind = CommandKind::kDisable; break;
+    case tau_msg_COMMAND_MOVE_TO: c.kind = CommandKind::kMoveTo; break;
+    case tau_msg_COMMAND_STOP: c.kind = CommandKind::kStop; break;
+    case tau_msg_COMMAND_FAULT_RESET: c.kind = CommandKind::kFaultReset; break;
+    case tau_msg_COMMAND_MOVE_JOINTS: c.kind = CommandKind::kMoveJoints; break;
+    case tau_msg_COMMAND_JOG: c.kind = CommandKind::kJog; break;
+    case tau_msg_COMMAND_STREAM_START: c.kind = CommandKind::kStreamStart; break;
+    case tau_msg_COMMAND_STREAM_STOP: c.kind = CommandKind::kStreamStop; break;
+    case tau_msg_COMMAND_SET_OVERRIDE: c.kind = CommandKind::kSetOverride; break;
+    case tau_msg_COMMAND_CANCEL: c.kind = CommandKind::kCancel; break;
+    default: known = false;
   }
-  c.target_m = {m.target_m[0], m.target_m[1], m.target_m[2]};
-  c.max_speed_m_s = m.max_speed_m_s;
-  c.max_accel_m_s2 = m.max_accel_m_s2;
+  c.target = {m.target[0], m.target[1], m.target[2]};
+  c.max_speed = m.max_speed;
+  c.max_accel = m.max_accel;
+  c.timeout_s = m.timeout_s;
+  c.fraction = m.fraction;
+  c.ref_seq = m.ref_seq;
   return c;
+}
+
+std::string describe_fault(std::uint32_t code, const char* text) {
+  const std::uint32_t node = code >> 24;
+  if (code != 0 && node >= 1 && node <= 127) return "node " + std::to_string(node) + ": " + text;
+  return text;
 }
 
 tau_msg_RobotState to_dds(const loop::Snapshot& s, const LoopTiming& timing) noexcept {
   tau_msg_RobotState m{};
   m.cycle = s.cycle;
   m.stamp_ns = s.stamp_ns;
-  m.mode = static_cast<tau_msg_RobotMode>(s.mode);
+  m.mode = static_cast<std::int32_t>(s.mode);
   copy3(m.tcp_command_m, s.tcp_command_m);
   copy3(m.tcp_actual_m, s.tcp_actual_m);
   copy3(m.joint_command_rad, s.joint_command_rad);
   copy3(m.joint_actual_rad, s.joint_actual_rad);
   for (std::size_t i = 0; i < 3; ++i) m.drive_state[i] = s.statusword[i];
   m.fault_code = s.fault_code;
-  dds::copy_bounded(m.fault_text, sizeof m.fault_text, s.fault_text);
+  char text[sizeof m.fault_text];
+  const std::uint32_t node = s.fault_code >> 24;
+  if (s.fault_code != 0 && node >= 1 && node <= 127) {
+    std::snprintf(text, sizeof text, "node %u: %s", node, s.fault_text);
+  } else {
+    std::snprintf(text, sizeof text, "%s", s.fault_text);
+  }
+  std::memcpy(m.fault_text, text, sizeof text);
   m.overruns = timing.overruns;
   m.max_latency_ns = timing.max_latency_ns;
   m.last_command_seq = s.last_command_seq;
+  m.motion_owner = s.motion_owner;
+  m.active_seq = s.active_seq;
+  m.queue_length = s.queue_length;
+  m.speed_override = s.speed_override;
   m.replies_dropped = s.replies_dropped;
   return m;
 }
 
-void Middleware::poll(int timeout_ms, bool accepting, const LoopTiming& timing) {
-  if (auto cmd = endpoint_.take_command(timeout_ms)) {
-    bool known = false;
-    const loop::Command c = to_loop(*cmd, known);
-    if (!known) {
-      endpoint_.reply(cmd->seq, false, "unknown command kind");
-    } else if (!accepting) {
-      endpoint_.reply(cmd->seq, false, "controller is shutting down");
-    } else if (!controller_.commands().try_push(c)) {
-      endpoint_.reply(cmd->seq, false, "command queue full: retry");
+ClientRecord* Middleware::client(std::uint32_t id, bool create) {
+  ClientRecord* oldest = nullptr;
+  for (ClientRecord& c : clients_) {
+    if (c.id == id) return &c;
+    if (oldest == nullptr || c.last_heard < oldest->last_heard) oldest = &c;
+  }
+  if (!create || id == 0) return nullptr;
+  // A new client takes the slot heard from longest ago (never the one moving the robot: with
+  // 16 slots and one owner, another is always older).
+  if (oldest->id == published_.motion_owner && oldest->id != 0) {
+    for (ClientRecord& c : clients_) {
+      if (c.id != published_.motion_owner && c.last_heard <= oldest->last_heard) oldest = &c;
     }
   }
+  *oldest = ClientRecord{};
+  oldest->id = id;
+  oldest->last_heard = Clock::now();
+  return oldest;
+}
+
+void Middleware::publish_event(tau_msg_Event e) {
+  e.number = ++event_number_;
+  endpoint_.publish_event(e);
+  ++counters_.events;
+}
+
+void Middleware::reject(ClientRecord* c, std::uint32_t client_id, std::uint64_t seq, bool busy,
+                        const std::string& reason) {
+  ++counters_.rejected;
+  if (c != nullptr) {
+    ++c->rejected;
+    if (busy) ++c->busy;
+  }
+  if (!endpoint_.reply(client_id, seq, false, busy, reason)) ++counters_.replies_lost;
+  if (busy) return;  // no event per busy refusal: a flood would flood the events too
+  tau_msg_Event e{};
+  e.stamp_ns = published_.stamp_ns;
+  e.kind = tau_msg_EVENT_REJECTED;
+  e.mode = static_cast<std::int32_t>(published_.mode);
+  e.client_id = client_id;
+  e.seq = seq;
+  dds::copy_bounded(e.text, sizeof e.text, reason);
+  publish_event(e);
+}
+
+void Middleware::take_commands(bool accepting) {
+  dds::ReceivedCommand in;
+  // Take only what the loop's ring can hold: the rest waits in the DDS reader (KEEP_ALL), and
+  // when that is full the cell's writer waits (flow control), so nothing is lost and a flood
+  // is answered command by command instead of with "busy".
+  loop::CommandRing& ring = controller_.commands();
+  while (ring.size() < ring.capacity() - 1 && endpoint_.take_command(in)) {
+    const tau_msg_Command& m = in.command;
+    ++counters_.commands;
+    // Replies are volatile: make sure this sender's reply reader is matched before answering.
+    (void)endpoint_.wait_reply_route(in.writer, 1000);
+    if (m.protocol_version != tau_msg_PROTOCOL_VERSION) {
+      reject(client(m.client_id, true), m.client_id, m.seq, false,
+             "protocol version " + std::to_string(m.protocol_version) + " not supported (this "
+             "controller speaks " + std::to_string(tau_msg_PROTOCOL_VERSION) + ")");
+      continue;
+    }
+    if (m.client_id == 0) {
+      reject(nullptr, 0, m.seq, false, "client_id 0 is reserved: pick a non-zero client id");
+      continue;
+    }
+    ClientRecord* c = client(m.client_id, true);
+    ++c->commands;
+    c->last_heard = Clock::now();
+    bool known = false;
+    const loop::Command cmd = to_loop(m, known);
+    if (!known) {
+      reject(c, m.client_id, m.seq, false, "unknown command kind " + std::to_string(m.kind));
+      continue;
+    }
+    if (m.seq <= c->last_seq) {
+      reject(c, m.client_id, m.seq, false,
+             "seq " + std::to_string(m.seq) + " repeats or precedes this client's last seq " +
+                 std::to_string(c->last_seq));
+      continue;
+    }
+    c->last_seq = m.seq;
+    if (!accepting) {
+      reject(c, m.client_id, m.seq, false, "controller is shutting down");
+    } else if (!ring.try_push(cmd)) {
+      reject(c, m.client_id, m.seq, true, "controller busy: command queue full, retry");
+    } else {
+      ++outstanding_;
+    }
+  }
+}
+
+void Middleware::take_setpoints() {
+  tau_msg_Setpoint m{};
+  while (endpoint_.take_setpoint(m)) {
+    ++counters_.setpoints;
+    if (ClientRecord* c = client(m.client_id, false)) c->last_heard = Clock::now();
+    loop::Setpoint s;
+    s.client_id = m.client_id;
+    s.t_s = m.t_s;
+    s.target_m = {m.target_m[0], m.target_m[1], m.target_m[2]};
+    if (!controller_.setpoints().try_push(s)) ++counters_.setpoints_dropped;
+  }
+}
+
+void Middleware::take_heartbeats() {
+  tau_msg_CellHeartbeat m{};
+  while (endpoint_.take_heartbeat(m)) {
+    ++counters_.heartbeats;
+    if (ClientRecord* c = client(m.client_id, true)) c->last_heard = Clock::now();
+  }
+}
+
+void Middleware::supervise_link() {
+  if (config_.link_timeout_ms <= 0 || !published_any_) return;
+  const loop::Snapshot& s = published_;
+  if (!moves_robot(s.mode) || s.motion_owner == 0) return;
+  if (link_lost_client_ == s.motion_owner && link_lost_seq_ == s.active_seq) return;  // told
+  const ClientRecord* c = client(s.motion_owner, false);
+  const auto quiet = c == nullptr ? std::chrono::milliseconds::max()
+                                  : std::chrono::duration_cast<std::chrono::milliseconds>(
+                                        Clock::now() - c->last_heard);
+  if (quiet.count() < config_.link_timeout_ms) return;
+  loop::Command lost;
+  lost.kind = CommandKind::kLinkLost;
+  lost.client_id = s.motion_owner;
+  if (controller_.commands().try_push(lost)) {
+    link_lost_client_ = s.motion_owner;
+    link_lost_seq_ = s.active_seq;
+  }
+}
+
+void Middleware::drain_loop(const LoopTiming& timing) {
   loop::Reply r;
-  while (controller_.replies().try_pop(r)) endpoint_.reply(r.seq, r.accepted, r.reason);
+  while (controller_.replies().try_pop(r)) {
+    if (outstanding_ > 0) --outstanding_;
+    if (r.client_id == 0) continue;  // the controller's own commands
+    ClientRecord* c = client(r.client_id, false);
+    if (!r.accepted) {
+      ++counters_.rejected;
+      if (c != nullptr) ++c->rejected;
+    }
+    if (!endpoint_.reply(r.client_id, r.seq, r.accepted, false, r.reason)) ++counters_.replies_lost;
+  }
+  // Events the loop could not queue leave a gap in the numbers, so the cell sees the loss.
+  const std::uint64_t lost = controller_.events().rejected();
+  event_number_ += lost - loop_events_lost_seen_;
+  loop_events_lost_seen_ = lost;
+  loop::Event ev;
+  while (controller_.events().try_pop(ev)) {
+    tau_msg_Event e{};
+    e.stamp_ns = ev.stamp_ns;
+    e.kind = static_cast<std::int32_t>(ev.kind);
+    e.mode = static_cast<std::int32_t>(ev.mode);
+    e.client_id = ev.client_id;
+    e.seq = ev.seq;
+    e.code = ev.code;
+    dds::copy_bounded(e.text, sizeof e.text,
+                      ev.kind == loop::EventKind::kFault ? describe_fault(ev.code, ev.text)
+                                                         : std::string(ev.text));
+    publish_event(e);
+  }
   loop::Snapshot s;
   std::optional<loop::Snapshot> latest;
   while (controller_.snapshots().try_pop(s)) latest = s;
-  if (latest) endpoint_.publish_state(to_dds(*latest, timing));
+  if (!latest) return;
+  published_ = *latest;
+  published_any_ = true;
+  tau_msg_RobotState m = to_dds(*latest, timing);
+  m.replies_dropped += counters_.replies_lost;
+  // The most recently heard clients first.
+  std::array<const ClientRecord*, kMaxClients> order{};
+  std::size_t n = 0;
+  for (const ClientRecord& c : clients_) {
+    if (c.id != 0) order[n++] = &c;
+  }
+  std::sort(order.begin(), order.begin() + static_cast<std::ptrdiff_t>(n),
+            [](const ClientRecord* a, const ClientRecord* b) { return a->last_heard > b->last_heard; });
+  const std::size_t shown = std::min<std::size_t>(n, std::size(m.clients));
+  m.client_count = static_cast<std::uint16_t>(shown);
+  for (std::size_t i = 0; i < shown; ++i) {
+    m.clients[i].client_id = order[i]->id;
+    m.clients[i].commands = order[i]->commands;
+    m.clients[i].rejected = order[i]->rejected;
+    m.clients[i].busy = order[i]->busy;
+    m.clients[i].last_seq = order[i]->last_seq;
+  }
+  endpoint_.publish_state(m);
+}
+
+void Middleware::poll(int timeout_ms, bool accepting, const LoopTiming& timing) {
+  const loop::CommandRing& ring = controller_.commands();
+  if (ring.size() >= ring.capacity() - 1) {
+    // The loop has a full ring to work through: commands wait in the reader meanwhile.
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  } else {
+    // While the loop owes replies, look again within a cycle: a reply goes out ~1 ms after
+    // the loop wrote it, not at the end of a long wait.
+    (void)endpoint_.wait(outstanding_ > 0 ? std::min(timeout_ms, 1) : timeout_ms);
+  }
+  take_heartbeats();
+  take_setpoints();
+  take_commands(accepting);
+  supervise_link();
+  drain_loop(timing);
+}
+
+void Middleware::publish_diagnostics(const LoopDiagnostics& loop) {
+  static constexpr double kBitsPerFrame = 135.0;  // 8-byte frame, 29-bit stuffing worst case
+  tau_msg_Diagnostics d{};
+  d.stamp_ns = loop.stamp_ns;
+  d.cycles = loop.cycles;
+  d.latency_p50_ns = loop.latency.quantile_ns(0.5);
+  d.latency_p99_ns = loop.latency.quantile_ns(0.99);
+  d.latency_max_ns = loop.latency.max_ns();
+  d.compute_p50_ns = loop.compute.quantile_ns(0.5);
+  d.compute_p99_ns = loop.compute.quantile_ns(0.99);
+  d.compute_max_ns = loop.compute.max_ns();
+  d.overruns = loop.overruns;
+  const canopen::BusState& b = loop.drives.bus;
+  d.can_tx_frames = b.tx_frames;
+  d.can_tx_dropped = b.tx_dropped;
+  d.can_rx_frames = b.frames_received;
+  d.can_rx_kernel_drops = b.rx_kernel_drops;
+  d.can_error_frames = b.error_frames;
+  d.can_malformed = b.malformed_frames;
+  const std::uint64_t frames = b.tx_frames + b.frames_received;
+  if (bitrate_ > 0 && loop.period_ns > 0 && frames_seen_ > 0) {
+    d.bus_load_percent = 100.0 * static_cast<double>(frames - frames_seen_) * kBitsPerFrame /
+                         (static_cast<double>(bitrate_) * static_cast<double>(loop.period_ns) * 1e-9);
+  }
+  frames_seen_ = frames;
+  d.commands = counters_.commands;
+  d.commands_rejected = counters_.rejected;
+  d.foreign_commands = endpoint_.foreign_samples();
+  d.setpoints = counters_.setpoints;
+  d.heartbeats = counters_.heartbeats;
+  d.events = counters_.events;
+  for (std::size_t i = 0; i < loop.drives.count && i < std::size(d.drives); ++i) {
+    const canopen::DriveState& s = loop.drives.drives[i];
+    d.drives[i].node_id = s.node_id;
+    d.drives[i].statusword = s.statusword;
+    d.drives[i].faults = s.faults;
+    d.drives[i].emcy_count = s.emcy_count;
+    for (std::size_t k = 0; k < 4; ++k) d.drives[i].emcy_history[k] = loop.emcy_history[i][k];
+  }
+  endpoint_.publish_diagnostics(d);
 }
 
 }  // namespace tau::service

@@ -8,6 +8,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -140,14 +141,18 @@ class CellE2E : public ::testing::Test {
 
   std::string prefix() const { return "e2e" + std::to_string(::getpid()); }
 
-  tau_msg_CommandReply command(tau_msg_CommandKind kind, double x = 0, double y = 0, double z = 0,
-                               double speed = 0) {
+  tau_msg_CommandReply command(std::int32_t kind, double x = 0, double y = 0, double z = 0,
+                               double speed = 0, double accel = 0) {
     tau_msg_Command c{};
     c.kind = kind;
-    c.target_m[0] = x;
-    c.target_m[1] = y;
-    c.target_m[2] = z;
-    c.max_speed_m_s = speed;
+    c.target[0] = x;
+    c.target[1] = y;
+    c.target[2] = z;
+    c.max_speed = speed;
+    c.max_accel = accel;
+    return command(c);
+  }
+  tau_msg_CommandReply command(tau_msg_Command c) {
     last_seq_ = cell_->send(c);
     const auto r = cell_->wait_reply(last_seq_, 10000);
     EXPECT_TRUE(r.has_value()) << "no reply";
@@ -155,11 +160,13 @@ class CellE2E : public ::testing::Test {
   }
 
   // Waits for a state in `mode` that has seen the last command; nullopt on timeout.
-  std::optional<tau_msg_RobotState> wait_mode(tau_msg_RobotMode mode, int timeout_ms) {
+  // The cell heartbeats meanwhile, as a cell must while the robot moves on its command.
+  std::optional<tau_msg_RobotState> wait_mode(std::int32_t mode, int timeout_ms) {
     const auto deadline = Clock::now() + std::chrono::milliseconds(timeout_ms);
     std::optional<tau_msg_RobotState> last;
     while (Clock::now() < deadline) {
-      const auto s = cell_->next_state(200);
+      cell_->heartbeat();
+      const auto s = cell_->next_state(100);
       if (!s) continue;
       last = s;
       if (s->last_command_seq >= last_seq_ && s->mode == mode) return s;
@@ -214,7 +221,10 @@ TEST_F(CellE2E, EnableAndMoveOverDdsAndCan) {
   // Let the drives settle on the last target, then read the state again.
   ASSERT_TRUE(wait_settled(20000)) << "the drives did not reach their last targets";
   std::optional<tau_msg_RobotState> s;
-  for (int i = 0; i < 5; ++i) s = cell_->next_state(2000);
+  for (int i = 0; i < 5; ++i) {
+    cell_->heartbeat();
+    s = cell_->next_state(2000);
+  }
   ASSERT_TRUE(s.has_value());
   double err2 = 0.0;
   for (int i = 0; i < 3; ++i) {
@@ -238,6 +248,10 @@ TEST_F(CellE2E, EnableAndMoveOverDdsAndCan) {
   const auto bad = command(tau_msg_COMMAND_MOVE_TO, 1.8, 0.0, 0.0);
   EXPECT_FALSE(bad.accepted);
   EXPECT_STREQ(bad.reason, "target outside the workspace");
+  // A kind this controller does not know is answered, not dropped.
+  const auto unknown = command(99);
+  EXPECT_FALSE(unknown.accepted);
+  EXPECT_STREQ(unknown.reason, "unknown command kind 99");
 }
 
 TEST_F(CellE2E, DriveFaultIsReportedAndCleared) {
@@ -247,7 +261,7 @@ TEST_F(CellE2E, DriveFaultIsReportedAndCleared) {
   const auto fault = wait_mode(tau_msg_MODE_FAULT, 10000);
   ASSERT_TRUE(fault.has_value());
   EXPECT_NE(fault->fault_code, 0U);
-  EXPECT_STRNE(fault->fault_text, "");
+  EXPECT_EQ(std::string(fault->fault_text).rfind("node 2: ", 0), 0U) << fault->fault_text;
   EXPECT_EQ(fault->fault_code >> 24, 2U) << "fault attributed to the wrong node: "
                                          << fault->fault_text;
   // Enabling is refused until the fault is reset.
@@ -258,19 +272,118 @@ TEST_F(CellE2E, DriveFaultIsReportedAndCleared) {
   ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
 }
 
-TEST_F(CellE2E, SigtermStopsTheRobotAndExitsCleanly) {
+// Issue 11, defect 1: a latched drive fault is recovered without restarting the controller.
+TEST_F(CellE2E, ALatchedDriveFaultIsClearedOnceItsCauseIsGone) {
   ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
   ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
-  ASSERT_TRUE(command(tau_msg_COMMAND_MOVE_TO, 1.35, 0.35, 0.0, 0.1).accepted);
+  tau::fake::InjectFault latched{0x5530};
+  latched.latched = true;
+  drives_->inject(3, latched);
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_FAULT, 10000).has_value());
+  // The drive refuses the reset while its cause is there: the reply says so, after trying.
+  const auto refused = command(tau_msg_COMMAND_FAULT_RESET);
+  EXPECT_FALSE(refused.accepted);
+  EXPECT_NE(std::string(refused.reason).find("still present"), std::string::npos)
+      << refused.reason;
+  EXPECT_EQ(drives_->snapshot(3).power, tau::cia402::PowerState::kFault);
+  drives_->inject(3, tau::fake::ClearInjections{});
+  const auto cleared = command(tau_msg_COMMAND_FAULT_RESET);
+  EXPECT_TRUE(cleared.accepted) << cleared.reason;
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_DISABLED, 10000).has_value());
+  ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
+}
+
+// Issue 11, defect 5: SIGTERM during a slow move ends with the robot stopped (configured stop
+// deceleration), the drives disabled, the final DISABLED state published and no reply to the
+// controller's own DISABLE.
+TEST_F(CellE2E, SigtermDuringASlowMoveStopsDisablesAndPublishesTheFinalState) {
+  ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
+  const auto r = command(tau_msg_COMMAND_MOVE_TO, 1.35, 0.35, 0.0, 0.02, 0.01);
+  ASSERT_TRUE(r.accepted) << r.reason;
   ASSERT_TRUE(wait_mode(tau_msg_MODE_MOVING, 20000).has_value()) << "the move did not start";
   controller_->signal(SIGTERM);
-  const auto rc = controller_->wait_exit(15000);
+  std::optional<tau_msg_RobotState> last;
+  std::optional<int> rc;
+  const auto deadline = Clock::now() + std::chrono::seconds(15);
+  while (!rc && Clock::now() < deadline) {
+    cell_->heartbeat();
+    if (auto st = cell_->next_state(50)) last = st;
+    rc = controller_->wait_exit(1);
+  }
   ASSERT_TRUE(rc.has_value()) << "tau-controller did not exit after SIGTERM";
   EXPECT_EQ(*rc, 0);
+  while (auto st = cell_->next_state(200)) last = st;
+  ASSERT_TRUE(last.has_value());
+  EXPECT_EQ(last->mode, tau_msg_MODE_DISABLED) << "the last state published is not DISABLED";
   for (std::uint8_t node = 1; node <= 3; ++node) {
     const auto snap = drives_->snapshot(node);
     EXPECT_NE(snap.power, tau::cia402::PowerState::kOperationEnabled) << "node " << int(node);
   }
+  EXPECT_FALSE(cell_->next_reply(200).has_value()) << "a reply to the controller's own DISABLE";
+}
+
+// A cell that goes quiet mid-move (killed, or its network gone): the robot stops within the
+// link timeout and says why.
+TEST_F(CellE2E, ACellThatGoesQuietMidMoveStopsTheRobot) {
+  ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
+  ASSERT_TRUE(command(tau_msg_COMMAND_MOVE_TO, 1.35, 0.35, 0.0, 0.05).accepted);
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_MOVING, 20000).has_value());
+  const auto quiet_from = Clock::now();
+  // No heartbeat from here on: just read the state.
+  std::optional<tau_msg_RobotState> s;
+  while (Clock::now() - quiet_from < std::chrono::seconds(20)) {
+    s = cell_->next_state(100);
+    if (s && s->mode == tau_msg_MODE_HOLDING) break;
+  }
+  ASSERT_TRUE(s.has_value());
+  EXPECT_EQ(s->mode, tau_msg_MODE_HOLDING) << "the robot went on moving without its cell";
+  EXPECT_GT(std::abs(s->tcp_command_m[1] - 0.35), 0.05) << "it finished the move instead";
+  bool link_lost = false;
+  while (auto e = cell_->next_event(500)) {
+    link_lost = link_lost || e->kind == tau_msg_EVENT_LINK_LOST;
+  }
+  EXPECT_TRUE(link_lost) << "no LINK_LOST event";
+}
+
+// Command -> reply and command -> first setpoint of the move at the drive, over DDS loopback
+// and vcan. Printed, not asserted (timing is not a test here; the guest is not real time).
+TEST_F(CellE2E, CommandLatencies) {
+  ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
+  std::vector<double> reply_us;
+  std::vector<double> setpoint_us;
+  for (int i = 0; i < 20; ++i) {
+    const double y = (i % 2 == 0) ? 0.05 : -0.05;
+    const auto before = drives_->targets(1).size();
+    const auto t0 = Clock::now();
+    const std::int64_t t0_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                   t0.time_since_epoch()).count();
+    const auto r = command(tau_msg_COMMAND_MOVE_TO, 1.35, y, 0.0, 0.5);
+    const auto t1 = Clock::now();
+    ASSERT_TRUE(r.accepted) << r.reason;
+    reply_us.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+    ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
+    const auto targets = drives_->targets(1);
+    const std::int32_t held = before > 0 ? targets[before - 1].target_counts : 0;
+    for (std::size_t k = before; k < targets.size(); ++k) {
+      if (targets[k].target_counts != held && targets[k].rx_time_ns > t0_ns) {
+        setpoint_us.push_back(static_cast<double>(targets[k].rx_time_ns - t0_ns) * 1e-3);
+        break;
+      }
+    }
+  }
+  ASSERT_EQ(setpoint_us.size(), reply_us.size());
+  const auto pct = [](std::vector<double> v, double q) {
+    std::sort(v.begin(), v.end());
+    return v[static_cast<std::size_t>(q * static_cast<double>(v.size() - 1))];
+  };
+  std::printf("command -> reply: median %.0f us, p95 %.0f us; command -> first setpoint at the "
+              "drive: median %.0f us, p95 %.0f us (20 moves, 250 Hz loop)\n",
+              pct(reply_us, 0.5), pct(reply_us, 0.95), pct(setpoint_us, 0.5),
+              pct(setpoint_us, 0.95));
 }
 
 TEST_F(CellE2E, ControllerRefusesABadConfigurationClearly) {

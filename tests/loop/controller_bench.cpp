@@ -43,9 +43,10 @@ void run_moving(benchmark::State& state, const tau::kin::Geometry& g, const tau:
   std::uint64_t seq = 0;
   auto send = [&](tau::loop::CommandKind kind, const Vec3& target) {
     tau::loop::Command c;
+    c.client_id = 1;
     c.seq = ++seq;
     c.kind = kind;
-    c.target_m = {target.x(), target.y(), target.z()};
+    c.target = {target.x(), target.y(), target.z()};
     (void)sut.commands().try_push(c);
   };
   send(tau::loop::CommandKind::kEnable, a);
@@ -60,11 +61,16 @@ void run_moving(benchmark::State& state, const tau::kin::Geometry& g, const tau:
       sut.step(now += 1'000'000, bus);  // the cycle that checks and plans the move
       while (sut.replies().try_pop(r)) {
       }
+      tau::loop::Event e;
+      while (sut.events().try_pop(e)) {
+      }
       state.ResumeTiming();
     }
     sut.step(now += 1'000'000, bus);
     tau::loop::Snapshot s;
     while (sut.snapshots().try_pop(s)) benchmark::DoNotOptimize(s);
+    tau::loop::Event e;
+    while (sut.events().try_pop(e)) benchmark::DoNotOptimize(e);
   }
   if (sut.mode() == tau::loop::Mode::kFault) state.SkipWithError("the controller faulted");
 }

@@ -80,6 +80,8 @@ class FakeBus : public tau::loop::DriveBus {
 
 class ControllerTest : public ::testing::Test {
  protected:
+  static constexpr std::uint32_t kClient = 5;
+  std::vector<tau::loop::Event> events_;
   const tau::kin::Geometry& geometry_ = tau::kin::reference_geometry();
   static Vec3 home_tcp() { return Vec3(1.35, 0.0, 0.0); }
   Vec3 joints_at(const Vec3& tcp) const {
@@ -97,12 +99,35 @@ class ControllerTest : public ::testing::Test {
   std::uint64_t send(Controller& sut, CommandKind kind, const Vec3& target = Vec3::Zero(),
                      double speed = 0.0) {
     Command c;
+    c.client_id = kClient;
     c.seq = ++seq_;
     c.kind = kind;
-    c.target_m = {target.x(), target.y(), target.z()};
-    c.max_speed_m_s = speed;
+    c.target = {target.x(), target.y(), target.z()};
+    c.max_speed = speed;
     EXPECT_TRUE(sut.commands().try_push(c));
     return c.seq;
+  }
+  std::uint64_t send(Controller& sut, Command c) {
+    if (c.client_id == 0) c.client_id = kClient;
+    c.seq = ++seq_;
+    EXPECT_TRUE(sut.commands().try_push(c));
+    return c.seq;
+  }
+  // Events so far, oldest first.
+  std::vector<tau::loop::Event> events(Controller& sut) {
+    tau::loop::Event e;
+    while (sut.events().try_pop(e)) events_.push_back(e);
+    return events_;
+  }
+  bool saw_event(Controller& sut, tau::loop::EventKind kind, std::uint64_t seq) {
+    for (const auto& e : events(sut)) {
+      if (e.kind == kind && e.seq == seq) return true;
+    }
+    return false;
+  }
+  Vec3 tcp_sent(const FakeBus& bus) const {
+    const Vec3 theta(bus.last_.theta_rad[0], bus.last_.theta_rad[1], bus.last_.theta_rad[2]);
+    return tau::kin::nominal_fk(geometry_, theta).tcp_m;
   }
   Reply reply_of(Controller& sut, std::uint64_t seq) {
     Reply r;
@@ -220,7 +245,10 @@ TEST_F(ControllerTest, RejectsMovesThatAreNotSafe) {
       {Vec3(1.8, 0.0, 0.0), 0.0, "target outside the workspace"},
       {Vec3(1.3, 0.0, 0.5), 0.0, "target outside the workspace"},
       {Vec3(NAN, 0.0, 0.0), 0.0, "target is not a finite position"},
-      {Vec3(1.3, 0.0, 0.0), -1.0, "speed and acceleration must be finite and positive"},
+      {Vec3(1.3, 0.0, 0.0), -1.0, "speed and acceleration must be finite and positive (0 = default)"},
+      {Vec3(1.3, 0.0, 0.0), 1e-300, "speed or acceleration below the configured minimum"},
+      // 0.05 m at the minimum speed 1 mm/s: 50 s, fine; 0.3 m: 300 s > 120 s.
+      {Vec3(1.35, 0.3, 0.0), 0.001, "move would take longer than the configured maximum duration"},
       {Vec3(1.3, 0.0, 0.0), 50.0, "speed or acceleration above the configured maximum"},
       // From azimuth 0 at r = 1.21 to azimuth 120°: the chord passes inside r_min.
       {Vec3(1.21 * std::cos(2 * a), 1.21 * std::sin(2 * a), 0.0), 0.0,
@@ -236,27 +264,341 @@ TEST_F(ControllerTest, RejectsMovesThatAreNotSafe) {
   }
 }
 
-TEST_F(ControllerTest, MoveWhileMovingIsRejectedAndStopEndsOnThePath) {
+TEST_F(ControllerTest, MoveWhileMovingIsQueuedAndStopEndsOnThePathAndDropsTheQueue) {
   FakeBus bus(joints_at(home_tcp()));
   Controller sut(geometry_, nullptr, ControllerConfig{});
   enable(sut, bus);
   const Vec3 goal(1.35, 0.3, 0.0);
-  send(sut, CommandKind::kMoveTo, goal, 0.2);
+  const auto first = send(sut, CommandKind::kMoveTo, goal, 0.2);
   run(sut, bus, 500);
   ASSERT_EQ(sut.mode(), Mode::kMoving);
-  auto seq = send(sut, CommandKind::kMoveTo, Vec3(1.3, 0, 0));
+  const auto queued = send(sut, CommandKind::kMoveTo, Vec3(1.3, 0, 0));
+  run(sut, bus, 10);
+  EXPECT_TRUE(reply_of(sut, queued).accepted);
+  EXPECT_EQ(sut.last_snapshot().queue_length, 1U);
+  EXPECT_EQ(sut.last_snapshot().active_seq, first);
+  EXPECT_EQ(sut.last_snapshot().motion_owner, kClient);
+  // Another client may not queue behind this client's move.
+  Command other;
+  other.client_id = kClient + 1;
+  other.kind = CommandKind::kMoveTo;
+  other.target = {1.3, 0.0, 0.0};
+  auto seq = send(sut, other);
   run(sut, bus, 1);
-  EXPECT_FALSE(reply_of(sut, seq).accepted);
+  Reply r = reply_of(sut, seq);
+  EXPECT_FALSE(r.accepted);
+  EXPECT_STREQ(r.reason, "robot is moving on another client's command");
   seq = send(sut, CommandKind::kStop);
   run(sut, bus, 1);
   EXPECT_TRUE(reply_of(sut, seq).accepted);
   EXPECT_EQ(sut.mode(), Mode::kStopping);
   run(sut, bus, 2000);
   EXPECT_EQ(sut.mode(), Mode::kHolding);
+  EXPECT_EQ(sut.last_snapshot().queue_length, 0U);  // the stop dropped the queued move
+  EXPECT_TRUE(saw_event(sut, tau::loop::EventKind::kMoveCancelled, first));
+  EXPECT_TRUE(saw_event(sut, tau::loop::EventKind::kMoveCancelled, queued));
   const auto fk = tau::kin::nominal_fk(geometry_, bus.actual_);
   EXPECT_LT(fk.tcp_m.y(), goal.y() - 0.05);  // stopped well before the goal
   EXPECT_NEAR(fk.tcp_m.x(), 1.35, 1e-9);     // on the line
   EXPECT_NEAR(fk.tcp_m.z(), 0.0, 1e-9);
+}
+
+TEST_F(ControllerTest, QueuedMovesRunOneAfterTheOtherEachWithItsDoneEvent) {
+  FakeBus bus(joints_at(home_tcp()));
+  Controller sut(geometry_, nullptr, ControllerConfig{});
+  enable(sut, bus);
+  const std::vector<Vec3> goals = {Vec3(1.35, 0.05, 0.0), Vec3(1.3, 0.05, 0.05),
+                                   Vec3(1.3, -0.05, 0.0)};
+  std::vector<std::uint64_t> seqs;
+  for (const Vec3& g : goals) seqs.push_back(send(sut, CommandKind::kMoveTo, g, 0.5));
+  run(sut, bus, 1);
+  for (const auto seq : seqs) EXPECT_TRUE(reply_of(sut, seq).accepted);
+  const auto cancelled = send(sut, CommandKind::kMoveTo, Vec3(1.25, 0.0, 0.0), 0.5);
+  Command cancel;
+  cancel.kind = CommandKind::kCancel;
+  run(sut, bus, 1);
+  EXPECT_TRUE(reply_of(sut, cancelled).accepted);
+  cancel.ref_seq = cancelled;
+  const auto cancel_seq = send(sut, cancel);
+  run(sut, bus, 1);
+  EXPECT_TRUE(reply_of(sut, cancel_seq).accepted);
+  int cycles = 0;
+  while (sut.mode() != Mode::kHolding && cycles < 10000) {
+    run(sut, bus, 1);
+    ++cycles;
+  }
+  ASSERT_EQ(sut.mode(), Mode::kHolding);
+  EXPECT_LT((tcp_sent(bus) - goals.back()).norm(), 1e-9);
+  for (const auto seq : seqs) EXPECT_TRUE(saw_event(sut, tau::loop::EventKind::kMoveDone, seq));
+  EXPECT_TRUE(saw_event(sut, tau::loop::EventKind::kMoveCancelled, cancelled));
+  EXPECT_FALSE(saw_event(sut, tau::loop::EventKind::kMoveDone, cancelled));
+  EXPECT_LE(bus.max_step_, ControllerConfig{}.max_joint_speed_rad_s * 1e-3);
+}
+
+TEST_F(ControllerTest, CancellingTheRunningMoveStopsItAndTheQueueGoesOn) {
+  FakeBus bus(joints_at(home_tcp()));
+  Controller sut(geometry_, nullptr, ControllerConfig{});
+  enable(sut, bus);
+  const auto running = send(sut, CommandKind::kMoveTo, Vec3(1.35, 0.3, 0.0), 0.2);
+  const Vec3 next_goal(1.3, 0.0, 0.0);
+  const auto next = send(sut, CommandKind::kMoveTo, next_goal, 0.2);
+  run(sut, bus, 300);
+  Command cancel;
+  cancel.kind = CommandKind::kCancel;
+  cancel.ref_seq = running;
+  const auto seq = send(sut, cancel);
+  run(sut, bus, 1);
+  EXPECT_TRUE(reply_of(sut, seq).accepted);
+  EXPECT_EQ(sut.mode(), Mode::kStopping);
+  int cycles = 0;
+  while (sut.mode() != Mode::kHolding && cycles < 20000) {
+    run(sut, bus, 1);
+    ++cycles;
+  }
+  EXPECT_TRUE(saw_event(sut, tau::loop::EventKind::kMoveCancelled, running));
+  EXPECT_TRUE(saw_event(sut, tau::loop::EventKind::kMoveDone, next));
+  EXPECT_LT((tcp_sent(bus) - next_goal).norm(), 1e-9);
+  Command unknown;
+  unknown.kind = CommandKind::kCancel;
+  unknown.ref_seq = 424242;
+  const auto bad = send(sut, unknown);
+  run(sut, bus, 1);
+  EXPECT_FALSE(reply_of(sut, bad).accepted);
+}
+
+// Issue 11, defect 4: a move asking for a tiny acceleration is refused, and a STOP decelerates
+// with the configured stop limits, not with the move's acceleration.
+TEST_F(ControllerTest, StopUsesTheConfiguredDecelerationWhateverTheMoveAskedFor) {
+  FakeBus bus(joints_at(home_tcp()));
+  ControllerConfig config;
+  Controller sut(geometry_, nullptr, config);
+  enable(sut, bus);
+  Command crawl;
+  crawl.kind = CommandKind::kMoveTo;
+  crawl.target = {1.35, 0.1, 0.0};
+  crawl.max_speed = 0.05;
+  crawl.max_accel = 1e-300;
+  auto seq = send(sut, crawl);
+  run(sut, bus, 1);
+  Reply r = reply_of(sut, seq);
+  EXPECT_FALSE(r.accepted);
+  EXPECT_STREQ(r.reason, "speed or acceleration below the configured minimum");
+  crawl.max_accel = config.min_accel_m_s2;  // the gentlest allowed: 5 s to reach 0.05 m/s
+  seq = send(sut, crawl);
+  run(sut, bus, 1);
+  ASSERT_TRUE(reply_of(sut, seq).accepted);
+  run(sut, bus, 3000);  // 3 s: 0.03 m/s and still accelerating
+  ASSERT_EQ(sut.mode(), Mode::kMoving);
+  send(sut, CommandKind::kStop);
+  int cycles = 0;
+  while (sut.mode() != Mode::kHolding && cycles < 10000) {
+    run(sut, bus, 1);
+    ++cycles;
+  }
+  // v/a + a/j of the stop limits: 0.03/2 + 2/40 s = 65 ms (the move's own: 3 s).
+  EXPECT_LT(cycles, 100);
+  EXPECT_EQ(sut.mode(), Mode::kHolding);
+}
+
+TEST_F(ControllerTest, JointMoveEndsOnTheJointTargetAndATcpMoveFollowsWithoutAJump) {
+  FakeBus bus(joints_at(home_tcp()));
+  Controller sut(geometry_, nullptr, ControllerConfig{});
+  enable(sut, bus);
+  const Vec3 target_tcp(1.3, 0.1, 0.05);
+  const Vec3 target = joints_at(target_tcp);
+  Command c;
+  c.kind = CommandKind::kMoveJoints;
+  c.target = {target.x(), target.y(), target.z()};
+  c.max_speed = 0.5;
+  const auto seq = send(sut, c);
+  run(sut, bus, 1);
+  ASSERT_TRUE(reply_of(sut, seq).accepted) << reply_of(sut, seq).reason;
+  EXPECT_EQ(sut.mode(), Mode::kMoving);
+  int cycles = 0;
+  while (sut.mode() == Mode::kMoving && cycles < 20000) {
+    run(sut, bus, 1);
+    ++cycles;
+  }
+  ASSERT_EQ(sut.mode(), Mode::kHolding);
+  EXPECT_TRUE(saw_event(sut, tau::loop::EventKind::kMoveDone, seq));
+  for (int j = 0; j < 3; ++j) EXPECT_NEAR(bus.last_.theta_rad[j], target[j], 1e-12);
+  EXPECT_LE(bus.max_step_, 0.5 * 1e-3 * 1.001);  // joint speed limit per cycle
+  move_to(sut, bus, Vec3(1.32, 0.1, 0.05), 0.3);
+  EXPECT_EQ(sut.mode(), Mode::kHolding);
+  EXPECT_LE(bus.max_step_, ControllerConfig{}.max_joint_speed_rad_s * 1e-3);
+  // Outside the joint limits: refused.
+  c.target = {10.0, 0.0, 0.0};
+  const auto bad = send(sut, c);
+  run(sut, bus, 1);
+  EXPECT_FALSE(reply_of(sut, bad).accepted);
+}
+
+TEST_F(ControllerTest, JogMovesWhileRepeatedAndStopsAtItsTimeoutAndBeforeTheWorkspaceEdge) {
+  FakeBus bus(joints_at(home_tcp()));
+  ControllerConfig config;
+  Controller sut(geometry_, nullptr, config);
+  enable(sut, bus);
+  Command jog;
+  jog.kind = CommandKind::kJog;
+  jog.target = {0.0, 0.0, 0.1};
+  jog.timeout_s = 0.1;
+  for (int i = 0; i < 10; ++i) {  // 0.5 s of jogging, repeated every 50 ms
+    const auto seq = send(sut, jog);
+    run(sut, bus, 50);
+    ASSERT_TRUE(reply_of(sut, seq).accepted);
+    EXPECT_EQ(sut.mode(), Mode::kJogging);
+  }
+  const double z_moving = tcp_sent(bus).z();
+  EXPECT_GT(z_moving, 0.035);  // ~0.1 m/s for ~0.45 s after the ramp
+  run(sut, bus, 300);          // not repeated: the timeout (0.1 s) ends it
+  EXPECT_EQ(sut.mode(), Mode::kHolding);
+  const double z_rest = tcp_sent(bus).z();
+  EXPECT_LT(z_rest - z_moving, 0.1 * 0.1 + 0.1 * 0.1 / (2 * config.jog_accel_m_s2) + 1e-6);
+  // Jogging up for long never takes the TCP past the workspace's top.
+  jog.timeout_s = 1.0;
+  jog.target = {0.0, 0.0, 0.25};
+  for (int i = 0; i < 40; ++i) {
+    send(sut, jog);
+    run(sut, bus, 100);
+    EXPECT_NE(sut.mode(), Mode::kFault) << sut.last_snapshot().fault_text;
+  }
+  EXPECT_LE(tcp_sent(bus).z(), geometry_.workspace.z_max_m + 1e-9);
+  EXPECT_GT(tcp_sent(bus).z(), geometry_.workspace.z_max_m - 0.01);
+  // Too fast: refused.
+  jog.target = {0.0, 0.0, 5.0};
+  const auto bad = send(sut, jog);
+  run(sut, bus, 1);
+  EXPECT_FALSE(reply_of(sut, bad).accepted);
+}
+
+TEST_F(ControllerTest, AStreamedCircleIsFollowedAndAStreamThatStopsEndsInAControlledStop) {
+  FakeBus bus(joints_at(home_tcp()));
+  ControllerConfig config;
+  Controller sut(geometry_, nullptr, config);
+  enable(sut, bus);
+  const auto start = send(sut, CommandKind::kStreamStart);
+  run(sut, bus, 1);
+  ASSERT_TRUE(reply_of(sut, start).accepted);
+  EXPECT_EQ(sut.mode(), Mode::kStreaming);
+  // A 5 cm circle at 100 Hz, starting at the TCP, speeding up smoothly.
+  const Vec3 c0 = home_tcp() - Vec3(0.05, 0.0, 0.0);
+  const auto circle = [&](double t) {
+    const double w = 2.0;  // rad/s at full speed: 0.1 m/s
+    const double phase = t < 1.0 ? 0.5 * w * t * t : w * (t - 0.5);
+    return Vec3(c0.x() + 0.05 * std::cos(phase), c0.y() + 0.05 * std::sin(phase), 0.0);
+  };
+  double worst = 0.0;
+  for (int k = 0; k <= 300; ++k) {  // 3 s of points, one every 10 ms
+    const double t = 0.01 * k;
+    const Vec3 p = circle(t);
+    tau::loop::Setpoint sp{kClient, t, {p.x(), p.y(), p.z()}};
+    ASSERT_TRUE(sut.setpoints().try_push(sp));
+    run(sut, bus, 10);
+    ASSERT_EQ(sut.mode(), Mode::kStreaming) << sut.last_snapshot().fault_text;
+    // The setpoint follows the circle, 20 ms behind.
+    if (k > 3) {
+      const Vec3 at = tcp_sent(bus);
+      worst = std::max(worst, std::abs((Vec3(at.x(), at.y(), 0) - Vec3(c0.x(), c0.y(), 0)).norm() - 0.05));
+    }
+  }
+  EXPECT_LT(worst, 2e-5);  // chords of a 5 cm circle at 1 mm spacing: 2.5 µm sagitta
+  // The cell stops sending without STREAM_STOP: the robot brakes and holds.
+  int cycles = 0;
+  while (sut.mode() != Mode::kHolding && cycles < 2000) {
+    run(sut, bus, 1);
+    ++cycles;
+  }
+  EXPECT_EQ(sut.mode(), Mode::kHolding);
+  EXPECT_LT(cycles, 200);  // delay 20 ms + 0.1 m/s / 2 m/s^2 = 50 ms
+  bool starved = false;
+  for (const auto& e : events(sut)) {
+    starved = starved || (e.kind == tau::loop::EventKind::kStreamEnded &&
+                          std::string(e.text).find("starved") != std::string::npos);
+  }
+  EXPECT_TRUE(starved);
+  EXPECT_LE(bus.max_step_, config.max_joint_speed_rad_s * 1e-3);
+}
+
+TEST_F(ControllerTest, ABadStreamedSetpointEndsTheStreamWithAStop) {
+  FakeBus bus(joints_at(home_tcp()));
+  Controller sut(geometry_, nullptr, ControllerConfig{});
+  enable(sut, bus);
+  send(sut, CommandKind::kStreamStart);
+  run(sut, bus, 1);
+  const Vec3 p = home_tcp();
+  ASSERT_TRUE(sut.setpoints().try_push({kClient, 0.0, {p.x(), p.y(), p.z()}}));
+  run(sut, bus, 10);
+  // 10 cm in 10 ms: 10 m/s, far above the path limit.
+  ASSERT_TRUE(sut.setpoints().try_push({kClient, 0.01, {p.x(), p.y() + 0.1, p.z()}}));
+  run(sut, bus, 1);
+  EXPECT_NE(sut.mode(), Mode::kStreaming);
+  run(sut, bus, 100);
+  EXPECT_EQ(sut.mode(), Mode::kHolding);
+  EXPECT_LT((tcp_sent(bus) - p).norm(), 1e-9);  // it never went there
+}
+
+TEST_F(ControllerTest, SpeedOverrideSlowsPausesAndResumesAMove) {
+  FakeBus bus(joints_at(home_tcp()));
+  ControllerConfig config;
+  Controller sut(geometry_, nullptr, config);
+  enable(sut, bus);
+  const Vec3 goal(1.35, 0.3, 0.0);
+  const auto seq = send(sut, CommandKind::kMoveTo, goal, 0.2);
+  run(sut, bus, 400);  // cruising at 0.2 m/s
+  const auto speed_now = [&] {
+    const Vec3 a = tcp_sent(bus);
+    run(sut, bus, 1);
+    return (tcp_sent(bus) - a).norm() / config.period_s;
+  };
+  EXPECT_NEAR(speed_now(), 0.2, 1e-6);
+  Command ov;
+  ov.kind = CommandKind::kSetOverride;
+  ov.fraction = 0.5;
+  send(sut, ov);
+  run(sut, bus, 400);  // the factor ramps at 2/s: there after 0.25 s
+  EXPECT_NEAR(speed_now(), 0.1, 1e-6);
+  EXPECT_NEAR(sut.last_snapshot().speed_override, 0.5, 1e-12);
+  ov.fraction = 0.0;
+  send(sut, ov);
+  run(sut, bus, 400);
+  EXPECT_LT(speed_now(), 1e-12);  // paused on the path
+  EXPECT_EQ(sut.mode(), Mode::kMoving);
+  ov.fraction = 1.0;
+  send(sut, ov);
+  int cycles = 0;
+  while (sut.mode() == Mode::kMoving && cycles < 20000) {
+    run(sut, bus, 1);
+    ++cycles;
+  }
+  EXPECT_TRUE(saw_event(sut, tau::loop::EventKind::kMoveDone, seq));
+  EXPECT_LT((tcp_sent(bus) - goal).norm(), 1e-9);
+  ov.fraction = 1.5;
+  const auto bad = send(sut, ov);
+  run(sut, bus, 1);
+  EXPECT_FALSE(reply_of(sut, bad).accepted);
+}
+
+TEST_F(ControllerTest, ALostCellLinkStopsTheRobotItWasMoving) {
+  FakeBus bus(joints_at(home_tcp()));
+  Controller sut(geometry_, nullptr, ControllerConfig{});
+  enable(sut, bus);
+  const auto seq = send(sut, CommandKind::kMoveTo, Vec3(1.35, 0.3, 0.0), 0.2);
+  run(sut, bus, 300);
+  Command lost;
+  lost.kind = CommandKind::kLinkLost;
+  lost.client_id = kClient + 1;  // not the owner: nothing happens
+  ASSERT_TRUE(sut.commands().try_push(lost));
+  run(sut, bus, 1);
+  EXPECT_EQ(sut.mode(), Mode::kMoving);
+  lost.client_id = kClient;
+  ASSERT_TRUE(sut.commands().try_push(lost));
+  run(sut, bus, 1);
+  EXPECT_EQ(sut.mode(), Mode::kStopping);
+  run(sut, bus, 500);
+  EXPECT_EQ(sut.mode(), Mode::kHolding);
+  EXPECT_TRUE(saw_event(sut, tau::loop::EventKind::kLinkLost, seq));
+  Reply r;
+  while (sut.replies().try_pop(r)) EXPECT_NE(r.seq, 0U) << "a reply to the internal command";
 }
 
 // The TCP setpoints the drives get, cycle by cycle, keep to the path limits including the jerk
@@ -265,6 +607,8 @@ TEST_F(ControllerTest, SetpointsKeepTheAccelerationAndJerkLimitsThroughMoveAndSt
   FakeBus bus(joints_at(home_tcp()));
   ControllerConfig config;
   config.default_limits = {0.3, 1.0, 20.0};
+  config.stop_decel_m_s2 = 0.8;  // the stop has its own limits, here below the move's
+  config.stop_jerk_m_s3 = 16.0;
   Controller sut(geometry_, nullptr, config);
   enable(sut, bus);
   std::vector<Vec3> tcp;
@@ -280,10 +624,21 @@ TEST_F(ControllerTest, SetpointsKeepTheAccelerationAndJerkLimitsThroughMoveAndSt
   send(sut, CommandKind::kMoveTo, Vec3(1.35, 0.4, 0.05));
   record(900);  // accelerates (0.35 s), cruises
   ASSERT_EQ(sut.mode(), Mode::kMoving);
+  const std::size_t stop_at = tcp.size();
   send(sut, CommandKind::kStop);
   record(600);
   ASSERT_EQ(sut.mode(), Mode::kHolding);
   const double dt = config.period_s;
+  double stop_a = 0.0;
+  double stop_j = 0.0;
+  for (std::size_t k = stop_at + 3; k < tcp.size(); ++k) {
+    stop_a = std::max(stop_a, (tcp[k] - 2 * tcp[k - 1] + tcp[k - 2]).norm() / (dt * dt));
+    stop_j = std::max(
+        stop_j, (tcp[k] - 3 * tcp[k - 1] + 3 * tcp[k - 2] - tcp[k - 3]).norm() / (dt * dt * dt));
+  }
+  EXPECT_LE(stop_a, 0.8 * 1.001);
+  EXPECT_GT(stop_a, 0.75);  // the stop decelerated at its own limit
+  EXPECT_LE(stop_j, 16.0 * 1.01);
   double max_v = 0.0;
   double max_a = 0.0;
   double max_j = 0.0;
@@ -315,9 +670,13 @@ TEST_F(ControllerTest, DisableWhileMovingStopsFirst) {
   EXPECT_FALSE(bus.last_.enable);
 }
 
-TEST_F(ControllerTest, DriveFaultLatchesUntilResetAndClears) {
+// Issue 11, defect 1: a latched fault the drive refuses to reset, then its cause cleared: a
+// second FAULT_RESET must send a new reset edge and recover, without a restart.
+TEST_F(ControllerTest, ALatchedFaultIsClearedByASecondResetOnceItsCauseIsGone) {
   FakeBus bus(joints_at(home_tcp()));
-  Controller sut(geometry_, nullptr, ControllerConfig{});
+  ControllerConfig config;
+  config.fault_reset_timeout_s = 0.05;
+  Controller sut(geometry_, nullptr, config);
   enable(sut, bus);
   bus.fault_ = true;
   bus.clear_on_reset_ = false;
@@ -330,14 +689,33 @@ TEST_F(ControllerTest, DriveFaultLatchesUntilResetAndClears) {
   auto seq = send(sut, CommandKind::kEnable);
   run(sut, bus, 1);
   EXPECT_FALSE(reply_of(sut, seq).accepted);
+  // Count the reset edges the bus is asked for.
+  int edges = 0;
+  const auto run_counting = [&](int cycles) {
+    for (int i = 0; i < cycles; ++i) {
+      run(sut, bus, 1);
+      if (bus.last_.fault_reset) ++edges;
+    }
+  };
   seq = send(sut, CommandKind::kFaultReset);
-  run(sut, bus, 5);
+  run_counting(30);
+  Reply none;
+  EXPECT_FALSE(sut.replies().try_pop(none)) << "answered before the outcome was known";
+  run_counting(40);  // past the reset timeout
+  Reply r = reply_of(sut, seq);
+  EXPECT_FALSE(r.accepted);
+  EXPECT_STREQ(r.reason, "the fault is still present after the reset: clear its cause first");
+  EXPECT_EQ(sut.mode(), Mode::kFault);
+  EXPECT_EQ(edges, 1);
+  bus.clear_on_reset_ = true;  // the cause is gone now
+  run_counting(20);
+  EXPECT_EQ(sut.mode(), Mode::kFault);  // no reset without a command
+  seq = send(sut, CommandKind::kFaultReset);
+  run_counting(5);
+  EXPECT_EQ(edges, 2);
   EXPECT_TRUE(reply_of(sut, seq).accepted);
-  EXPECT_TRUE(bus.last_.fault_reset);
-  EXPECT_EQ(sut.mode(), Mode::kFault);  // the drive has not cleared yet
-  bus.clear_on_reset_ = true;
-  run(sut, bus, 3);
   EXPECT_EQ(sut.mode(), Mode::kDisabled);
+  EXPECT_TRUE(saw_event(sut, tau::loop::EventKind::kFaultCleared, seq));
   enable(sut, bus);
 }
 
@@ -443,41 +821,78 @@ TEST_F(ControllerTest, CyclesDoNotAllocate) {
   tau::test::AllocationCounter counter;
   run(sut, bus, 10);
   Command c;
+  c.client_id = kClient;
   c.seq = 99;
   c.kind = CommandKind::kMoveTo;
-  c.target_m = {1.3, 0.2, 0.1};
+  c.target = {1.3, 0.2, 0.1};
   (void)sut.commands().try_push(c);
-  run(sut, bus, 3000);  // the whole move, then holding
+  c.seq = 100;
+  c.target = {1.3, 0.0, 0.0};
+  (void)sut.commands().try_push(c);  // queued
+  run(sut, bus, 6000);  // both moves, then holding
+  c.seq = 101;
+  c.kind = CommandKind::kJog;
+  c.target = {0.0, 0.05, 0.0};
+  c.timeout_s = 0.2;
+  (void)sut.commands().try_push(c);
+  run(sut, bus, 600);  // jog, its timeout, holding
+  c.seq = 102;
+  c.kind = CommandKind::kStreamStart;
+  (void)sut.commands().try_push(c);
+  run(sut, bus, 1);
+  const Vec3 p = tcp_sent(bus);
+  for (int k = 0; k < 50; ++k) {
+    (void)sut.setpoints().try_push({kClient, 0.01 * k, {p.x(), p.y() + 1e-4 * k, p.z()}});
+    run(sut, bus, 10);
+  }
+  run(sut, bus, 300);  // starved: braked, holding
+  c.seq = 103;
   c.kind = CommandKind::kDisable;
   (void)sut.commands().try_push(c);
   run(sut, bus, 10);
   EXPECT_EQ(counter.count(), 0U);
   EXPECT_EQ(sut.mode(), Mode::kDisabled);
-  EXPECT_GT(sut.cycles(), 3000U);
+  EXPECT_GT(sut.cycles(), 7000U);
 }
 
 }  // namespace
 
 namespace {
 
-// A reply the reply ring cannot take is counted and published with the state, never silently
-// lost: the cell can tell that a command's answer went missing.
-TEST_F(ControllerTest, DroppedRepliesAreCountedInTheState) {
+// Issue 11, defect 2: the loop takes a command only when its reply has room, so a cell that
+// does not read replies fast enough gets every one of them late, none lost; the commands wait
+// in their ring (the middleware answers "busy" when that is full).
+TEST_F(ControllerTest, NoReplyIsLostWhenTheReplyRingFills) {
   FakeBus bus(joints_at(home_tcp()));
   ControllerConfig config;
   config.snapshot_every = 1;
   Controller sut(geometry_, nullptr, config);
-  const std::size_t capacity = tau::loop::ReplyRing::capacity();
-  // Nobody pops replies: fill the ring, then two more commands are answered into a full ring.
-  for (std::size_t i = 0; i < capacity + 2; ++i) {
-    send(sut, CommandKind::kStop);  // rejected while disabled, but every command is answered
+  std::size_t sent = 0;
+  Command c;
+  c.client_id = kClient;
+  c.kind = CommandKind::kStop;
+  // Nobody pops replies; push until the command ring refuses.
+  for (int i = 0; i < 1000; ++i) {
+    c.seq = ++seq_;
+    if (!sut.commands().try_push(c)) break;
+    ++sent;
     run(sut, bus, 1);
   }
-  EXPECT_EQ(sut.last_snapshot().replies_dropped, 2U);
+  EXPECT_EQ(sut.last_snapshot().replies_dropped, 0U);
+  EXPECT_GT(sent, tau::loop::ReplyRing::capacity());
   Reply r;
-  std::size_t kept = 0;
-  while (sut.replies().try_pop(r)) ++kept;
-  EXPECT_EQ(kept, capacity);
+  std::size_t answered = 0;
+  std::uint64_t last = 0;
+  for (int round = 0; round < 100 && answered < sent; ++round) {
+    while (sut.replies().try_pop(r)) {
+      EXPECT_EQ(r.seq, last + 1) << "replies out of order or missing";
+      last = r.seq;
+      ++answered;
+    }
+    run(sut, bus, 1);
+  }
+  EXPECT_EQ(answered, sent);
+  EXPECT_EQ(sut.last_snapshot().replies_dropped, 0U);
 }
 
 }  // namespace

@@ -8,3 +8,12 @@ add_test(NAME systemd_unit_verify
 set_tests_properties(systemd_unit_verify PROPERTIES LABELS unit TIMEOUT 60)
 
 tau_add_unit_test(service_middleware_test SOURCES middleware_test.cpp LIBS tau::service)
+
+# The cell interface over real Cyclone DDS on loopback (the loop in-process, ideal drives).
+add_executable(cell_interface_test cell_interface_test.cpp)
+target_link_libraries(cell_interface_test PRIVATE tau::service GTest::gtest_main)
+tau_target_options(cell_interface_test)
+gtest_discover_tests(cell_interface_test
+  PROPERTIES LABELS dds RUN_SERIAL TRUE
+  ENVIRONMENT "CYCLONEDDS_URI=file://${PROJECT_SOURCE_DIR}/tests/dds/cyclonedds-loopback.xml"
+  DISCOVERY_TIMEOUT 60)

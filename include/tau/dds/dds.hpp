@@ -3,29 +3,48 @@
 // types of idl/tau.idl. Not real-time: the controller runs these on its own non-RT thread and
 // exchanges plain structs with the loop through SPSC rings (tau/loop/mailbox.hpp).
 //
-// Topics (prefix configurable, default "tau"): <prefix>/command (cell -> robot),
-// <prefix>/command_reply (robot -> cell, one per command), <prefix>/state (robot -> cell).
-// All reliable; command and reply keep samples up to a bounded depth, state keeps the last.
-// Commands are volatile (a restarted controller never acts on an old command); replies and
-// state are transient-local (a cell client that just joined gets them even if the robot's
-// writer had not yet discovered its reader).
+// Topics (prefix configurable, default "tau") and their QoS (why: README "The cell interface"):
+//   <prefix>/command        cell -> robot  reliable, KEEP_ALL, volatile; the robot's reader holds
+//                                          up to command_buffer samples, then the writer blocks
+//                                          (flow control): no command is ever dropped unseen
+//   <prefix>/command_reply  robot -> cell  reliable, KEEP_ALL, volatile, keyed by client
+//   <prefix>/setpoint       cell -> robot  reliable, KEEP_LAST 64, volatile
+//   <prefix>/heartbeat      cell -> robot  best-effort reader (any writer matches), KEEP_LAST 1
+//   <prefix>/state          robot -> cell  reliable, KEEP_LAST 1, transient-local; offers a
+//                                          deadline (kStateDeadlineMs) and an automatic
+//                                          liveliness lease (kLivelinessLeaseMs)
+//   <prefix>/event          robot -> cell  reliable, KEEP_LAST 64, transient-local
+//   <prefix>/diagnostics    robot -> cell  reliable, KEEP_LAST 1, transient-local, 1 Hz
+// The robot's readers ask for no deadline or lease, so a client with default QoS matches.
 #include <cstdint>
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "tau.h"  // generated from idl/tau.idl
 
 namespace tau::dds {
 
+/// The state writer promises a sample at least this often: readers may ask for any deadline
+/// at or above it (state at ≥ 10 Hz).
+inline constexpr int kStateDeadlineMs = 100;
+/// Automatic liveliness lease offered by every robot writer: readers may ask for ≥ this.
+inline constexpr int kLivelinessLeaseMs = 250;
+
 struct BridgeConfig {
   std::uint32_t domain_id = 0;     ///< DDS domain; the default 0 unless the cell uses another
   std::uint32_t robot_id = 1;      ///< the key this controller answers to
   std::string topic_prefix = "tau";
-  int history_depth = 32;          ///< command/reply queue depth per writer
+  int command_buffer = 256;        ///< commands the robot's reader holds before writers block
+  /// Robot side: a client moving the robot must be heard from (command, setpoint or
+  /// heartbeat) at least this often, or the robot stops. 0 = no supervision.
+  int link_timeout_ms = 1000;
+  /// Cell side: this client's id (0 = one picked from the process id and the clock).
+  std::uint32_t client_id = 0;
 };
 
-/// Thrown for any DDS call that fails during setup: what() names the call and Cyclone's reason.
+/// Thrown for any DDS call that fails: what() names the call and Cyclone's reason.
 class DdsError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
@@ -34,7 +53,7 @@ class DdsError : public std::runtime_error {
 /// Throws DdsError naming what is out of range (the participant's constructor calls it).
 void validate(const BridgeConfig& config);
 
-/// RAII DDS participant with the three TAU topics.
+/// RAII DDS participant with the TAU topics.
 class Participant {
  public:
   explicit Participant(const BridgeConfig& config);
@@ -43,20 +62,35 @@ class Participant {
   Participant& operator=(const Participant&) = delete;
 
   [[nodiscard]] int handle() const noexcept { return participant_; }
+  [[nodiscard]] const BridgeConfig& config() const noexcept { return config_; }
   [[nodiscard]] int command_topic() const noexcept { return command_topic_; }
   [[nodiscard]] int reply_topic() const noexcept { return reply_topic_; }
+  [[nodiscard]] int setpoint_topic() const noexcept { return setpoint_topic_; }
+  [[nodiscard]] int heartbeat_topic() const noexcept { return heartbeat_topic_; }
   [[nodiscard]] int state_topic() const noexcept { return state_topic_; }
-  [[nodiscard]] const BridgeConfig& config() const noexcept { return config_; }
+  [[nodiscard]] int event_topic() const noexcept { return event_topic_; }
+  [[nodiscard]] int diagnostics_topic() const noexcept { return diagnostics_topic_; }
 
  private:
   BridgeConfig config_;
   int participant_ = 0;
   int command_topic_ = 0;
   int reply_topic_ = 0;
+  int setpoint_topic_ = 0;
+  int heartbeat_topic_ = 0;
   int state_topic_ = 0;
+  int event_topic_ = 0;
+  int diagnostics_topic_ = 0;
 };
 
-/// The robot's side: takes commands addressed to its robot_id, replies, publishes state.
+/// A command with the DDS handle of the writer that sent it.
+struct ReceivedCommand {
+  tau_msg_Command command{};
+  std::uint64_t writer = 0;  ///< dds_instance_handle_t of the sending writer
+};
+
+/// The robot's side: takes commands, setpoints and heartbeats addressed to its robot_id,
+/// replies, publishes state, events and diagnostics.
 class RobotEndpoint {
  public:
   explicit RobotEndpoint(const BridgeConfig& config);
@@ -64,28 +98,47 @@ class RobotEndpoint {
   RobotEndpoint(const RobotEndpoint&) = delete;
   RobotEndpoint& operator=(const RobotEndpoint&) = delete;
 
-  /// Waits up to timeout_ms for a command for this robot; commands for other robot_ids are
-  /// taken and dropped (counted). Returns nullopt on timeout.
-  std::optional<tau_msg_Command> take_command(int timeout_ms);
-  /// Publishes the reply to command `seq`; `reason` is truncated to the IDL bound.
-  void reply(std::uint64_t seq, bool accepted, const std::string& reason);
-  /// Publishes a state sample (robot_id is filled in).
+  /// Waits up to timeout_ms until a command, setpoint or heartbeat is there; true if one is.
+  bool wait(int timeout_ms);
+  /// Takes the next command for this robot (others are taken, dropped and counted); false
+  /// when there is none. Never waits.
+  bool take_command(ReceivedCommand& out);
+  bool take_setpoint(tau_msg_Setpoint& out);
+  bool take_heartbeat(tau_msg_CellHeartbeat& out);
+  /// True once the reply writer has matched a reader in the participant of `writer` (the
+  /// command's sender), waiting up to timeout_ms for discovery to get there: a reply written
+  /// before that match would not reach the client (replies are volatile).
+  bool wait_reply_route(std::uint64_t writer, int timeout_ms);
+  /// Publishes the reply to command `seq` of `client_id`; `reason` is truncated to the bound.
+  /// False when the reply could not be sent because a client's reader did not acknowledge
+  /// in time (the caller counts it as dropped).
+  bool reply(std::uint32_t client_id, std::uint64_t seq, bool accepted, bool busy,
+             const std::string& reason);
+  /// Publish a sample (robot_id and the protocol version are filled in).
   void publish_state(tau_msg_RobotState state);
-  /// Commands seen for other robots.
-  [[nodiscard]] std::uint64_t foreign_commands() const noexcept { return foreign_; }
+  void publish_event(tau_msg_Event event);
+  void publish_diagnostics(tau_msg_Diagnostics diagnostics);
+  /// Commands, setpoints and heartbeats seen for other robots.
+  [[nodiscard]] std::uint64_t foreign_samples() const noexcept { return foreign_; }
   /// Number of matched cell-side readers of the state topic (discovery finished).
   [[nodiscard]] int matched_state_readers() const;
 
  private:
   Participant participant_;
   int command_reader_ = 0;
+  int setpoint_reader_ = 0;
+  int heartbeat_reader_ = 0;
   int reply_writer_ = 0;
   int state_writer_ = 0;
-  int command_waitset_ = 0;  ///< made once: take_command() runs ~100 times a second
+  int event_writer_ = 0;
+  int diagnostics_writer_ = 0;
+  int waitset_ = 0;  ///< made once: wait() runs ~100 times a second
+  std::vector<std::uint64_t> routed_writers_;  ///< command writers whose replies can go out
   std::uint64_t foreign_ = 0;
 };
 
-/// The cell controller's side: sends commands, waits for replies, reads state.
+/// The cell controller's side: sends commands, setpoints and heartbeats; reads replies, state,
+/// events and diagnostics.
 class CellEndpoint {
  public:
   explicit CellEndpoint(const BridgeConfig& config);
@@ -93,23 +146,45 @@ class CellEndpoint {
   CellEndpoint(const CellEndpoint&) = delete;
   CellEndpoint& operator=(const CellEndpoint&) = delete;
 
-  /// Waits until the robot's command reader is matched (discovery); false on timeout.
+  /// Waits until the robot's command reader, reply writer and state writer are matched
+  /// (discovery); false on timeout.
   bool wait_for_robot(int timeout_ms);
-  /// Sends a command; fills robot_id and a fresh seq, returns that seq.
-  std::uint64_t send(tau_msg_Command command);
-  /// Waits up to timeout_ms for the reply to `seq` (other replies are skipped).
+  /// Sends a command; fills robot_id, client_id, protocol version and a fresh seq (unless
+  /// `keep_seq`: the caller's seq goes out unchanged); returns the seq.
+  std::uint64_t send(tau_msg_Command command, bool keep_seq = false);
+  /// Waits up to timeout_ms for the reply to `seq` of this client (other replies are skipped).
   std::optional<tau_msg_CommandReply> wait_reply(std::uint64_t seq, int timeout_ms);
-  /// Waits up to timeout_ms for the next state sample of this robot.
+  /// Takes any reply to this client that has arrived, waiting up to timeout_ms for one.
+  std::optional<tau_msg_CommandReply> next_reply(int timeout_ms);
+  /// Streams one setpoint (robot_id, client_id and seq are filled in).
+  void send_setpoint(double t_s, const double (&target_m)[3]);
+  /// Tells the robot this client is alive.
+  void heartbeat();
+  /// Waits up to timeout_ms for the next sample of this robot.
   std::optional<tau_msg_RobotState> next_state(int timeout_ms);
+  std::optional<tau_msg_Event> next_event(int timeout_ms);
+  std::optional<tau_msg_Diagnostics> next_diagnostics(int timeout_ms);
+
+  [[nodiscard]] std::uint32_t client_id() const noexcept { return client_id_; }
+  [[nodiscard]] std::uint32_t robot_id() const noexcept { return participant_.config().robot_id; }
 
  private:
   Participant participant_;
-  int command_writer_ = 0;
   int reply_reader_ = 0;
   int state_reader_ = 0;
+  int event_reader_ = 0;
+  int diagnostics_reader_ = 0;
+  int command_writer_ = 0;
+  int setpoint_writer_ = 0;
+  int heartbeat_writer_ = 0;
   int reply_waitset_ = 0;
   int state_waitset_ = 0;
+  int event_waitset_ = 0;
+  int diagnostics_waitset_ = 0;
+  std::uint32_t client_id_ = 0;
   std::uint64_t next_seq_ = 1;
+  std::uint64_t setpoint_seq_ = 0;
+  std::uint64_t heartbeats_ = 0;
 };
 
 /// Copies `text` into a bounded IDL string field of capacity `size` (including the NUL).

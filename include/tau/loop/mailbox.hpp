@@ -39,6 +39,11 @@ class SpscRing {
     return true;
   }
 
+  /// Messages in the ring now (exact for the calling side's own end, a bound for the other's).
+  [[nodiscard]] std::size_t size() const noexcept {
+    return head_.load(std::memory_order_acquire) - tail_.load(std::memory_order_acquire);
+  }
+
   /// Pushes refused because the ring was full (any thread may read it).
   [[nodiscard]] std::uint64_t rejected() const noexcept {
     return rejected_.load(std::memory_order_relaxed);

@@ -3,6 +3,7 @@
 // CANopen drive bus, SCHED_FIFO and CPU pinning when permitted. Other threads see only its
 // counters (atomics) and, on every entry into fault, a copy of the master's view of the drives
 // (an SPSC ring) to log.
+#include <array>
 #include <atomic>
 #include <cstdint>
 #include <memory>
@@ -12,12 +13,26 @@
 
 #include "tau/canopen/master.hpp"
 #include "tau/loop/controller.hpp"
+#include "tau/loop/histogram.hpp"
 #include "tau/loop/mailbox.hpp"
 #include "tau/loop/rt_setup.hpp"
 #include "tau/service/canopen_bus.hpp"
 #include "tau/service/middleware.hpp"
 
 namespace tau::service {
+
+/// What the loop thread hands the middleware once a second for the diagnostics topic.
+struct LoopDiagnostics {
+  loop::DurationHistogram latency;  ///< wake-up latency over the second
+  loop::DurationHistogram compute;  ///< compute time (wake-up to the next wait) over the second
+  canopen::DriveStates drives{};    ///< the master's view at the end of the second
+  std::int64_t stamp_ns = 0;
+  std::int64_t period_ns = 0;       ///< how long the second really was [ns]
+  std::uint64_t cycles = 0;
+  std::uint64_t overruns = 0;
+  /// The last EMCY codes per drive, newest first (seen cycle by cycle).
+  std::array<std::array<std::uint16_t, 4>, canopen::kMaxDrives> emcy_history{};
+};
 
 class LoopThread {
  public:
@@ -48,6 +63,10 @@ class LoopThread {
   [[nodiscard]] bool pop_fault_report(canopen::DriveStates& out) noexcept {
     return fault_reports_->try_pop(out);
   }
+  /// The diagnostics of the last second, once per second; false when none is new.
+  [[nodiscard]] bool pop_diagnostics(LoopDiagnostics& out) noexcept {
+    return diagnostics_->try_pop(out);
+  }
 
  private:
   void run() noexcept;
@@ -65,6 +84,9 @@ class LoopThread {
   std::vector<std::string> setup_failures_;  ///< written before setup_done_, read after
   std::unique_ptr<loop::SpscRing<canopen::DriveStates, 4>> fault_reports_ =
       std::make_unique<loop::SpscRing<canopen::DriveStates, 4>>();
+  std::unique_ptr<loop::SpscRing<LoopDiagnostics, 2>> diagnostics_ =
+      std::make_unique<loop::SpscRing<LoopDiagnostics, 2>>();
+  std::unique_ptr<LoopDiagnostics> collecting_ = std::make_unique<LoopDiagnostics>();
   std::thread thread_;
 };
 

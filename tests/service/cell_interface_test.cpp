@@ -1,0 +1,298 @@
+// The cell interface as an integrator's client sees it: the real Middleware and Controller (its
+// loop stepped by a thread at 1 kHz over ideal in-process drives) behind real Cyclone DDS on
+// loopback, and CellEndpoint clients. The CAN side is covered over vcan in tests/e2e.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <memory>
+#include <set>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <dds/dds.h>
+
+#include "tau/kin/nominal.hpp"
+#include "tau/service/middleware.hpp"
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using tau::loop::Vec3;
+
+// Three ideal drives: enabled three cycles after being asked, actual = the last setpoint.
+class IdealBus : public tau::loop::DriveBus {
+ public:
+  explicit IdealBus(const Vec3& theta) : theta_(theta) {}
+  void read_feedback(std::int64_t, tau::loop::DriveFeedback& out) noexcept override {
+    out.theta_rad = {theta_.x(), theta_.y(), theta_.z()};
+    out.valid = true;
+    out.enabled = enabled_ >= 3;
+  }
+  void write_request(std::int64_t, const tau::loop::DriveRequest& r) noexcept override {
+    enabled_ = r.enable && !r.quick_stop ? enabled_ + 1 : 0;
+    if (enabled_ >= 3) theta_ = Vec3(r.theta_rad[0], r.theta_rad[1], r.theta_rad[2]);
+  }
+
+ private:
+  Vec3 theta_;
+  int enabled_ = 0;
+};
+
+// One robot: controller + loop thread + middleware thread, on its own robot id.
+class Robot {
+ public:
+  Robot(const tau::dds::BridgeConfig& dds, int link_timeout_ms)
+      : bus_(tau::kin::nominal_ik(tau::kin::reference_geometry(), Vec3(1.35, 0, 0)).theta_rad),
+        controller_(tau::kin::reference_geometry(), nullptr, controller_config()),
+        config_(with_timeout(dds, link_timeout_ms)),
+        endpoint_(config_),
+        middleware_(endpoint_, controller_, config_, 1'000'000) {
+    loop_ = std::thread([this] {
+      auto next = Clock::now();
+      while (!stop_.load()) {
+        next += std::chrono::milliseconds(1);
+        std::this_thread::sleep_until(next);
+        const auto now = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                             Clock::now().time_since_epoch()).count();
+        controller_.step(now, bus_);
+        mode_.store(static_cast<int>(controller_.mode()));
+      }
+    });
+    middleware_thread_ = std::thread([this] {
+      while (!stop_.load()) middleware_.poll(10, true, {});
+    });
+  }
+  ~Robot() {
+    stop_.store(true);
+    loop_.join();
+    middleware_thread_.join();
+  }
+  [[nodiscard]] tau::loop::Mode mode() const { return static_cast<tau::loop::Mode>(mode_.load()); }
+
+ private:
+  static tau::loop::ControllerConfig controller_config() {
+    tau::loop::ControllerConfig c;
+    c.snapshot_every = 20;  // 50 Hz state
+    return c;
+  }
+  static tau::dds::BridgeConfig with_timeout(tau::dds::BridgeConfig c, int ms) {
+    c.link_timeout_ms = ms;
+    return c;
+  }
+  IdealBus bus_;
+  tau::loop::Controller controller_;
+  tau::dds::BridgeConfig config_;
+  tau::dds::RobotEndpoint endpoint_;
+  tau::service::Middleware middleware_;
+  std::atomic<bool> stop_{false};
+  std::atomic<int> mode_{0};
+  std::thread loop_;
+  std::thread middleware_thread_;
+};
+
+tau::dds::BridgeConfig unique_config(const char* test, std::uint32_t robot_id = 1) {
+  tau::dds::BridgeConfig c;
+  c.robot_id = robot_id;
+  c.topic_prefix = std::string("taucell_") + test + "_" + std::to_string(::getpid());
+  return c;
+}
+
+tau_msg_Command make(std::int32_t kind, double x = 0, double y = 0, double z = 0,
+                     double speed = 0) {
+  tau_msg_Command c{};
+  c.kind = kind;
+  c.target[0] = x;
+  c.target[1] = y;
+  c.target[2] = z;
+  c.max_speed = speed;
+  return c;
+}
+
+tau_msg_CommandReply ask(tau::dds::CellEndpoint& cell, const tau_msg_Command& c) {
+  const auto seq = cell.send(c);
+  const auto r = cell.wait_reply(seq, 10000);
+  EXPECT_TRUE(r.has_value()) << "no reply to seq " << seq;
+  return r.value_or(tau_msg_CommandReply{});
+}
+
+// Waits for a state in `mode`, heartbeating meanwhile.
+std::optional<tau_msg_RobotState> wait_mode(tau::dds::CellEndpoint& cell, std::int32_t mode,
+                                            int timeout_ms, bool heartbeat = true) {
+  const auto deadline = Clock::now() + std::chrono::milliseconds(timeout_ms);
+  while (Clock::now() < deadline) {
+    if (heartbeat) cell.heartbeat();
+    const auto s = cell.next_state(50);
+    if (s && s->mode == mode) return s;
+  }
+  return std::nullopt;
+}
+
+class CellInterface : public ::testing::Test {
+ protected:
+  void start(const char* name, int link_timeout_ms = 1000) {
+    config_ = unique_config(name);
+    robot_ = std::make_unique<Robot>(config_, link_timeout_ms);
+    cell_ = std::make_unique<tau::dds::CellEndpoint>(config_);
+    ASSERT_TRUE(cell_->wait_for_robot(10000));
+  }
+  void enable() {
+    ASSERT_TRUE(ask(*cell_, make(tau_msg_COMMAND_ENABLE)).accepted);
+    ASSERT_TRUE(wait_mode(*cell_, tau_msg_MODE_HOLDING, 10000).has_value());
+  }
+  tau::dds::BridgeConfig config_;
+  std::unique_ptr<Robot> robot_;
+  std::unique_ptr<tau::dds::CellEndpoint> cell_;
+};
+
+// Issue 11, defect 2: 1000 commands back to back, every one answered exactly once (accepted,
+// or rejected as busy), none lost.
+TEST_F(CellInterface, ThousandBackToBackCommandsAreEachAnsweredOnce) {
+  start("flood");
+  constexpr int kCommands = 1000;
+  std::set<std::uint64_t> sent;
+  for (int i = 0; i < kCommands; ++i) sent.insert(cell_->send(make(tau_msg_COMMAND_STOP)));
+  std::set<std::uint64_t> answered;
+  int accepted = 0;
+  int busy = 0;
+  int other = 0;
+  while (answered.size() < sent.size()) {
+    const auto r = cell_->next_reply(10000);
+    if (!r) break;
+    EXPECT_TRUE(answered.insert(r->seq).second) << "a second reply to " << r->seq;
+    if (r->accepted) {
+      ++accepted;
+    } else if (r->busy) {
+      ++busy;
+    } else {
+      ++other;
+      ADD_FAILURE() << r->reason;
+    }
+  }
+  EXPECT_EQ(answered, sent);
+  EXPECT_EQ(other, 0);
+  EXPECT_FALSE(cell_->next_reply(300).has_value()) << "more replies than commands";
+  std::printf("1000 commands: %d accepted, %d busy\n", accepted, busy);
+}
+
+TEST_F(CellInterface, BadCommandsAreRejectedWithAReason) {
+  start("bad");
+  auto r = ask(*cell_, make(99));
+  EXPECT_FALSE(r.accepted);
+  EXPECT_STREQ(r.reason, "unknown command kind 99");
+  // A repeated and a stale seq (defect 6).
+  tau_msg_Command c = make(tau_msg_COMMAND_STOP);
+  const auto seq = cell_->send(c);
+  ASSERT_TRUE(cell_->wait_reply(seq, 5000).has_value());
+  c.seq = seq;
+  cell_->send(c, /*keep_seq=*/true);
+  r = cell_->wait_reply(seq, 5000).value_or(tau_msg_CommandReply{});
+  EXPECT_FALSE(r.accepted);
+  EXPECT_NE(std::string(r.reason).find("repeats or precedes"), std::string::npos) << r.reason;
+  c.seq = seq - 1000;
+  cell_->send(c, true);
+  r = cell_->wait_reply(seq - 1000, 5000).value_or(tau_msg_CommandReply{});
+  EXPECT_FALSE(r.accepted);
+  // Another protocol version, from a writer of its own (CellEndpoint always sends its own
+  // version); the reply is addressed to the client id it names.
+  tau::dds::Participant raw(config_);
+  dds_qos_t* q = dds_create_qos();
+  dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_SECS(1));
+  const dds_entity_t writer = dds_create_writer(raw.handle(), raw.command_topic(), q, nullptr);
+  dds_delete_qos(q);
+  ASSERT_GT(writer, 0);
+  tau_msg_Command old = make(tau_msg_COMMAND_ENABLE);
+  old.robot_id = config_.robot_id;
+  old.client_id = cell_->client_id();
+  old.protocol_version = 1;
+  old.seq = seq + 5;
+  dds_publication_matched_status_t st{};
+  for (int i = 0; i < 500 && st.current_count == 0; ++i) {
+    dds_get_publication_matched_status(writer, &st);
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_EQ(dds_write(writer, &old), DDS_RETCODE_OK);
+  r = cell_->wait_reply(old.seq, 5000).value_or(tau_msg_CommandReply{});
+  EXPECT_FALSE(r.accepted);
+  EXPECT_NE(std::string(r.reason).find("protocol version 1"), std::string::npos) << r.reason;
+  // Rejections are events too.
+  bool saw = false;
+  while (auto e = cell_->next_event(500)) {
+    saw = saw || (e->kind == tau_msg_EVENT_REJECTED && e->client_id == cell_->client_id());
+  }
+  EXPECT_TRUE(saw);
+}
+
+// A cell that goes quiet while the robot moves on its command: stopped within the timeout.
+TEST_F(CellInterface, ALinkThatGoesQuietMidMoveStopsTheRobotWithinTheTimeout) {
+  start("link", 300);
+  enable();
+  ASSERT_TRUE(ask(*cell_, make(tau_msg_COMMAND_MOVE_TO, 1.35, 0.3, 0.0, 0.05)).accepted);
+  ASSERT_TRUE(wait_mode(*cell_, tau_msg_MODE_MOVING, 5000).has_value());
+  const auto quiet = Clock::now();
+  const auto stopping = wait_mode(*cell_, tau_msg_MODE_STOPPING, 5000, /*heartbeat=*/false);
+  const auto detected = Clock::now();
+  ASSERT_TRUE(stopping.has_value());
+  ASSERT_TRUE(wait_mode(*cell_, tau_msg_MODE_HOLDING, 5000, false).has_value());
+  const double ms = std::chrono::duration<double, std::milli>(detected - quiet).count();
+  EXPECT_GE(ms, 250.0);
+  EXPECT_LT(ms, 3000.0);
+  std::printf("link timeout 300 ms: stop seen by the cell %.0f ms after it went quiet\n", ms);
+  // While the cell heartbeats, a long move is not stopped.
+  ASSERT_TRUE(ask(*cell_, make(tau_msg_COMMAND_MOVE_TO, 1.35, 0.0, 0.0, 0.05)).accepted);
+  const auto moving_until = Clock::now() + std::chrono::milliseconds(1500);
+  while (Clock::now() < moving_until) {
+    cell_->heartbeat();
+    const auto s = cell_->next_state(50);
+    if (s) {
+      ASSERT_NE(s->mode, tau_msg_MODE_STOPPING) << "stopped although the cell heartbeats";
+    }
+  }
+}
+
+TEST_F(CellInterface, TwoRobotsInOneDomainAnswerOnlyTheirOwnCommands) {
+  config_ = unique_config("two", 1);
+  tau::dds::BridgeConfig second = config_;
+  second.robot_id = 2;
+  Robot robot1(config_, 1000);
+  Robot robot2(second, 1000);
+  tau::dds::CellEndpoint cell1(config_);
+  tau::dds::CellEndpoint cell2(second);
+  ASSERT_TRUE(cell1.wait_for_robot(10000));
+  ASSERT_TRUE(cell2.wait_for_robot(10000));
+  ASSERT_TRUE(ask(cell1, make(tau_msg_COMMAND_ENABLE)).accepted);
+  ASSERT_TRUE(wait_mode(cell1, tau_msg_MODE_HOLDING, 10000).has_value());
+  // Robot 2 was not enabled by robot 1's command.
+  const auto s2 = cell2.next_state(2000);
+  ASSERT_TRUE(s2.has_value());
+  EXPECT_EQ(s2->robot_id, 2U);
+  EXPECT_EQ(s2->mode, tau_msg_MODE_DISABLED);
+  EXPECT_EQ(robot2.mode(), tau::loop::Mode::kDisabled);
+  EXPECT_EQ(robot1.mode(), tau::loop::Mode::kHolding);
+  const auto r = ask(cell2, make(tau_msg_COMMAND_MOVE_TO, 1.3, 0.0, 0.0));
+  EXPECT_FALSE(r.accepted);  // robot 2 is not enabled
+  EXPECT_STREQ(r.reason, "robot is not enabled: send ENABLE and wait for holding");
+}
+
+// Command -> reply over loopback, median and p99 (printed; a test asserts no timing).
+TEST_F(CellInterface, CommandToReplyLatency) {
+  start("latency");
+  std::vector<double> us;
+  for (int i = 0; i < 500; ++i) {
+    const auto t0 = Clock::now();
+    const auto r = ask(*cell_, make(tau_msg_COMMAND_STOP));
+    us.push_back(std::chrono::duration<double, std::micro>(Clock::now() - t0).count());
+    ASSERT_TRUE(r.accepted);
+  }
+  std::sort(us.begin(), us.end());
+  std::printf("command -> reply (in-process loop at 1 kHz, DDS loopback): median %.0f us, "
+              "p99 %.0f us, max %.0f us (500 commands)\n",
+              us[us.size() / 2], us[us.size() * 99 / 100], us.back());
+  EXPECT_EQ(us.size(), 500U);
+}
+
+}  // namespace
