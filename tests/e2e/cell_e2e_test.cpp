@@ -244,6 +244,33 @@ TEST_F(CellE2E, EnableAndMoveOverDdsAndCan) {
     EXPECT_NEAR(snap.position_actual_counts, theta.theta_rad[node - 1] * kCountsPerRad, 1.0);
   }
 
+  // Diagnostics once a second: the loop's timing and the bus, per drive (the third sample: the
+  // first seconds include the start-up).
+  std::optional<tau_msg_Diagnostics> d;
+  for (int i = 0; i < 3; ++i) {
+    cell_->heartbeat();
+    d = cell_->next_diagnostics(5000);
+    ASSERT_TRUE(d.has_value()) << "no diagnostics";
+  }
+  EXPECT_GT(d->cycles, 0U);
+  EXPECT_GT(d->latency_max_ns, 0);
+  EXPECT_GE(d->latency_p99_ns, d->latency_p50_ns);
+  EXPECT_GE(d->latency_max_ns, d->latency_p99_ns);
+  EXPECT_GT(d->compute_p50_ns, 0);
+  EXPECT_GT(d->can_tx_frames, 0U);
+  EXPECT_GT(d->can_rx_frames, 0U);
+  EXPECT_GT(d->bus_load_percent, 0.0);
+  EXPECT_LT(d->bus_load_percent, 100.0);
+  EXPECT_GT(d->commands, 0U);
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(d->drives[i].node_id, i + 1);
+  std::printf("diagnostics: latency p50 %lld us p99 %lld us max %lld us, compute p50 %lld us "
+              "p99 %lld us, bus load %.1f %%\n",
+              static_cast<long long>(d->latency_p50_ns / 1000),
+              static_cast<long long>(d->latency_p99_ns / 1000),
+              static_cast<long long>(d->latency_max_ns / 1000),
+              static_cast<long long>(d->compute_p50_ns / 1000),
+              static_cast<long long>(d->compute_p99_ns / 1000), d->bus_load_percent);
+
   // An unsafe move is refused with a reason and nothing moves.
   const auto bad = command(tau_msg_COMMAND_MOVE_TO, 1.8, 0.0, 0.0);
   EXPECT_FALSE(bad.accepted);
@@ -264,6 +291,15 @@ TEST_F(CellE2E, DriveFaultIsReportedAndCleared) {
   EXPECT_EQ(std::string(fault->fault_text).rfind("node 2: ", 0), 0U) << fault->fault_text;
   EXPECT_EQ(fault->fault_code >> 24, 2U) << "fault attributed to the wrong node: "
                                          << fault->fault_text;
+  // The diagnostics name the EMCY (the newest first) of node 2.
+  bool emcy_seen = false;
+  for (int i = 0; i < 5 && !emcy_seen; ++i) {
+    const auto d = cell_->next_diagnostics(3000);
+    ASSERT_TRUE(d.has_value()) << "no diagnostics within 3 s";
+    emcy_seen = d->drives[1].node_id == 2 && d->drives[1].emcy_history[0] == 0x2310 &&
+                d->drives[1].emcy_count >= 1;
+  }
+  EXPECT_TRUE(emcy_seen) << "the EMCY 0x2310 of node 2 is not in the diagnostics";
   // Enabling is refused until the fault is reset.
   EXPECT_FALSE(command(tau_msg_COMMAND_ENABLE).accepted);
   ASSERT_TRUE(command(tau_msg_COMMAND_FAULT_RESET).accepted);

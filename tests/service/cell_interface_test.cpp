@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
@@ -276,6 +277,41 @@ TEST_F(CellInterface, TwoRobotsInOneDomainAnswerOnlyTheirOwnCommands) {
   const auto r = ask(cell2, make(tau_msg_COMMAND_MOVE_TO, 1.3, 0.0, 0.0));
   EXPECT_FALSE(r.accepted);  // robot 2 is not enabled
   EXPECT_STREQ(r.reason, "robot is not enabled: send ENABLE and wait for holding");
+}
+
+// A circle streamed over DDS at 100 Hz is followed; a stream that stops (no STREAM_STOP, the
+// cell just goes silent) ends in a controlled stop.
+TEST_F(CellInterface, AStreamedCircleIsFollowedAndADroppedStreamStops) {
+  start("stream");
+  enable();
+  const auto held = cell_->next_state(2000);
+  ASSERT_TRUE(held.has_value());
+  const Vec3 p0(held->tcp_command_m[0], held->tcp_command_m[1], held->tcp_command_m[2]);
+  const Vec3 c0 = p0 - Vec3(0.05, 0.0, 0.0);
+  ASSERT_TRUE(ask(*cell_, make(tau_msg_COMMAND_STREAM_START)).accepted);
+  const auto t0 = Clock::now();
+  double worst = 0.0;
+  int states = 0;
+  for (int k = 0; k <= 200; ++k) {  // 2 s at 100 Hz, 0.5 rad/s^2 up to 1 rad/s (5 cm/s)
+    const double t = 0.01 * k;
+    const double phase = t < 2.0 ? 0.25 * t * t : 0.0;
+    const double p[3] = {c0.x() + 0.05 * std::cos(phase), c0.y() + 0.05 * std::sin(phase), p0.z()};
+    std::this_thread::sleep_until(t0 + std::chrono::microseconds(static_cast<long>(t * 1e6)));
+    cell_->send_setpoint(t, p);
+    while (auto s = cell_->next_state(0)) {
+      ASSERT_EQ(s->mode, tau_msg_MODE_STREAMING) << "the stream ended early";
+      const double r = std::hypot(s->tcp_command_m[0] - c0.x(), s->tcp_command_m[1] - c0.y());
+      worst = std::max(worst, std::abs(r - 0.05));
+      ++states;
+    }
+  }
+  EXPECT_GT(states, 20);
+  EXPECT_LT(worst, 5e-6) << "the commanded TCP left the streamed circle";
+  // Silence: the robot brakes to holding and says why.
+  ASSERT_TRUE(wait_mode(*cell_, tau_msg_MODE_HOLDING, 5000, false).has_value());
+  bool ended = false;
+  while (auto e = cell_->next_event(300)) ended = ended || e->kind == tau_msg_EVENT_STREAM_ENDED;
+  EXPECT_TRUE(ended);
 }
 
 // Command -> reply over loopback, median and p99 (printed; a test asserts no timing).
