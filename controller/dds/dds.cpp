@@ -260,6 +260,11 @@ bool RobotEndpoint::take_heartbeat(tau_msg_CellHeartbeat& out) {
   return false;
 }
 
+void RobotEndpoint::remember(std::uint64_t writer) {
+  if (routed_writers_.size() >= 256) routed_writers_.erase(routed_writers_.begin());
+  routed_writers_.push_back(writer);
+}
+
 bool RobotEndpoint::wait_reply_route(std::uint64_t writer, int timeout_ms) {
   if (std::find(routed_writers_.begin(), routed_writers_.end(), writer) != routed_writers_.end()) {
     return true;
@@ -279,12 +284,14 @@ bool RobotEndpoint::wait_reply_route(std::uint64_t writer, int timeout_ms) {
       const bool same = same_guid(sub->participant_key, participant);
       dds_builtintopic_free_endpoint(sub);
       if (same) {
-        if (routed_writers_.size() >= 256) routed_writers_.erase(routed_writers_.begin());
-        routed_writers_.push_back(writer);
+        remember(writer);
         return true;
       }
     }
-    if (std::chrono::steady_clock::now() >= deadline) return false;
+    if (std::chrono::steady_clock::now() >= deadline) {
+      remember(writer);  // a sender without a reply reader costs one wait, not one per command
+      return false;
+    }
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
 }

@@ -164,7 +164,7 @@ void Middleware::take_commands(bool accepting) {
     const tau_msg_Command& m = in.command;
     ++counters_.commands;
     // Replies are volatile: make sure this sender's reply reader is matched before answering.
-    (void)endpoint_.wait_reply_route(in.writer, 1000);
+    (void)endpoint_.wait_reply_route(in.writer, 500);
     if (m.protocol_version != tau_msg_PROTOCOL_VERSION) {
       reject(client(m.client_id, true), m.client_id, m.seq, false,
              "protocol version " + std::to_string(m.protocol_version) + " not supported (this "

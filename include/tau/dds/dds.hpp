@@ -107,7 +107,8 @@ class RobotEndpoint {
   bool take_heartbeat(tau_msg_CellHeartbeat& out);
   /// True once the reply writer has matched a reader in the participant of `writer` (the
   /// command's sender), waiting up to timeout_ms for discovery to get there: a reply written
-  /// before that match would not reach the client (replies are volatile).
+  /// before that match would not reach the client (replies are volatile). Each writer is
+  /// waited for once (a sender that has no reply reader at all costs one timeout).
   bool wait_reply_route(std::uint64_t writer, int timeout_ms);
   /// Publishes the reply to command `seq` of `client_id`; `reason` is truncated to the bound.
   /// False when the reply could not be sent because a client's reader did not acknowledge
@@ -124,6 +125,8 @@ class RobotEndpoint {
   [[nodiscard]] int matched_state_readers() const;
 
  private:
+  void remember(std::uint64_t writer);
+
   Participant participant_;
   int command_reader_ = 0;
   int setpoint_reader_ = 0;
