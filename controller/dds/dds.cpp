@@ -50,7 +50,7 @@ struct Qos {
     dds_qset_durability(q, DDS_DURABILITY_TRANSIENT_LOCAL);
     return *this;
   }
-  Qos& volatile_() {
+  Qos& not_durable() {  // VOLATILE durability
     dds_qset_durability(q, DDS_DURABILITY_VOLATILE);
     return *this;
   }
@@ -197,16 +197,16 @@ Participant::~Participant() {
 RobotEndpoint::RobotEndpoint(const BridgeConfig& config) : participant_(config) {
   const dds_entity_t p = participant_.handle();
   command_reader_ = make_reader(p, participant_.command_topic(),
-                                Qos().reliable().keep_all(config.command_buffer).volatile_(),
+                                Qos().reliable().keep_all(config.command_buffer).not_durable(),
                                 "dds_create_reader command");
   setpoint_reader_ = make_reader(p, participant_.setpoint_topic(),
-                                 Qos().reliable().keep_last(kSetpointDepth).volatile_(),
+                                 Qos().reliable().keep_last(kSetpointDepth).not_durable(),
                                  "dds_create_reader setpoint");
   heartbeat_reader_ = make_reader(p, participant_.heartbeat_topic(),
-                                  Qos().best_effort().keep_last(1).volatile_(),
+                                  Qos().best_effort().keep_last(1).not_durable(),
                                   "dds_create_reader heartbeat");
   reply_writer_ = make_writer(p, participant_.reply_topic(),
-                              Qos().reliable(kRobotBlockingMs).keep_all(kReplyBuffer).volatile_().offer(0),
+                              Qos().reliable(kRobotBlockingMs).keep_all(kReplyBuffer).not_durable().offer(0),
                               "dds_create_writer command_reply");
   state_writer_ = make_writer(p, participant_.state_topic(),
                               Qos().reliable().keep_last(1).transient_local().offer(kStateDeadlineMs),
@@ -339,7 +339,7 @@ CellEndpoint::CellEndpoint(const BridgeConfig& config) : participant_(config) {
   const dds_entity_t p = participant_.handle();
   // Readers first, so the robot discovers where to send replies before our first command.
   reply_reader_ = make_reader(p, participant_.reply_topic(),
-                              Qos().reliable().keep_all(kReplyBuffer).volatile_(),
+                              Qos().reliable().keep_all(kReplyBuffer).not_durable(),
                               "dds_create_reader command_reply");
   state_reader_ = make_reader(p, participant_.state_topic(),
                               Qos().reliable().keep_last(1).transient_local(),
@@ -351,13 +351,13 @@ CellEndpoint::CellEndpoint(const BridgeConfig& config) : participant_(config) {
                                     Qos().reliable().keep_last(1).transient_local(),
                                     "dds_create_reader diagnostics");
   command_writer_ = make_writer(p, participant_.command_topic(),
-                                Qos().reliable().keep_all(config.command_buffer).volatile_(),
+                                Qos().reliable().keep_all(config.command_buffer).not_durable(),
                                 "dds_create_writer command");
   setpoint_writer_ = make_writer(p, participant_.setpoint_topic(),
-                                 Qos().reliable().keep_last(kSetpointDepth).volatile_(),
+                                 Qos().reliable().keep_last(kSetpointDepth).not_durable(),
                                  "dds_create_writer setpoint");
   heartbeat_writer_ = make_writer(p, participant_.heartbeat_topic(),
-                                  Qos().best_effort().keep_last(1).volatile_(),
+                                  Qos().best_effort().keep_last(1).not_durable(),
                                   "dds_create_writer heartbeat");
   reply_waitset_ = make_waitset(p, reply_reader_);
   state_waitset_ = make_waitset(p, state_reader_);

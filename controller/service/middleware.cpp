@@ -110,10 +110,10 @@ tau_msg_RobotState to_dds(const loop::Snapshot& s, const LoopTiming& timing) noe
 }
 
 ClientRecord* Middleware::client(std::uint32_t id, bool create) {
-  ClientRecord* oldest = nullptr;
+  ClientRecord* oldest = clients_.data();
   for (ClientRecord& c : clients_) {
     if (c.id == id) return &c;
-    if (oldest == nullptr || c.last_heard < oldest->last_heard) oldest = &c;
+    if (c.last_heard < oldest->last_heard) oldest = &c;
   }
   if (!create || id == 0) return nullptr;
   // A new client takes the slot heard from longest ago (never the one moving the robot: with
