@@ -8,9 +8,8 @@ namespace tau::motion {
 bool StreamInterpolator::set_config(const StreamConfig& c) noexcept {
   const bool ok = std::isfinite(c.max_rate_deviation) && c.max_rate_deviation >= 0.0 &&
                   c.max_rate_deviation <= 0.1 && std::isfinite(c.gain_per_s) &&
-                  c.gain_per_s >= 0.0 && std::isfinite(c.filter_time_s) &&
-                  c.filter_time_s > 0.0 && std::isfinite(c.max_rate_change_per_s) &&
-                  c.max_rate_change_per_s > 0.0;
+                  c.gain_per_s >= 0.0 && std::isfinite(c.filter_time_s) && c.filter_time_s > 0.0 &&
+                  std::isfinite(c.max_rate_change_per_s) && c.max_rate_change_per_s > 0.0;
   if (!ok) return false;
   config_ = c;
   rate_ = std::clamp(rate_, 1.0 - c.max_rate_deviation, 1.0 + c.max_rate_deviation);

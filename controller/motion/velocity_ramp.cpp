@@ -6,7 +6,9 @@ namespace tau::motion {
 
 namespace {
 
-bool valid_limit(double x) noexcept { return std::isfinite(x) && x > 0.0; }
+bool valid_limit(double x) noexcept {
+  return std::isfinite(x) && x > 0.0;
+}
 
 // v scaled down to the speed limit along its direction (finite v).
 Vec3 clamp_speed(const Vec3& v, double max_speed) noexcept {

@@ -293,8 +293,9 @@ TEST(StreamInterpolator, RefusesBadPointsAndOverflow) {
   EXPECT_FALSE(sut.started());
   EXPECT_EQ(sut.lead_s(), 0.0);
   EXPECT_EQ(sut.push(0.0, Vec3(0, 0, 0)), Push::kOk);  // any time after clear()
-  for (const StreamConfig& c : {StreamConfig{-0.001}, StreamConfig{0.2}, StreamConfig{0.002, NAN},
-                                StreamConfig{0.002, 0.1, 0.0}, StreamConfig{0.002, 0.1, 1.0, 0.0}}) {
+  for (const StreamConfig& c :
+       {StreamConfig{-0.001}, StreamConfig{0.2}, StreamConfig{0.002, NAN},
+        StreamConfig{0.002, 0.1, 0.0}, StreamConfig{0.002, 0.1, 1.0, 0.0}}) {
     EXPECT_FALSE(sut.set_config(c));
   }
   EXPECT_EQ(sut.config().max_rate_deviation, StreamConfig{}.max_rate_deviation);

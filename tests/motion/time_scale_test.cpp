@@ -30,7 +30,7 @@ TEST(TimeScale, RampsAtTheRateAndThePathTimeIsTheIntegralOfTheFactor) {
     tau += dtau;
     prev = sut.factor();
   }
-  EXPECT_EQ(sut.factor(), 0.0);  // exactly
+  EXPECT_EQ(sut.factor(), 0.0);   // exactly
   EXPECT_NEAR(tau, 0.25, 1e-12);  // ∫ (1 − 2t) over 0.5 s, then nothing
   // Back up to 0.6: 0.3 s, path time 0.09 s over it, then 0.6 per second.
   ASSERT_TRUE(sut.set_target(0.6));

@@ -99,10 +99,10 @@ class StreamInterpolator {
   int head_ = 0;
   int count_ = 0;
   bool started_ = false;
-  bool arrived_ = false;     // a point was pushed since the last sample
-  double tau_ = 0.0;         // playback time [s, sender clock]
-  double last_now_ = 0.0;    // loop time of the last sample [s]
-  double delay_ = 0.0;       // [s]
+  bool arrived_ = false;   // a point was pushed since the last sample
+  double tau_ = 0.0;       // playback time [s, sender clock]
+  double last_now_ = 0.0;  // loop time of the last sample [s]
+  double delay_ = 0.0;     // [s]
   double rate_ = 1.0;
   double lead_error_ = 0.0;  // lead − delay at the last arrival [s]
   double filtered_error_ = 0.0;

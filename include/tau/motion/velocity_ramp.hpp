@@ -27,8 +27,8 @@ using kin::Vec3;
 
 /// Limits of a VelocityRamp [m/s, m/s²]: finite and > 0.
 struct VelocityLimits {
-  double max_speed_m_s = 0.25;   ///< the target is scaled down to this speed
-  double max_accel_m_s2 = 1.0;   ///< |Δv| ≤ max_accel·dt per step
+  double max_speed_m_s = 0.25;  ///< the target is scaled down to this speed
+  double max_accel_m_s2 = 1.0;  ///< |Δv| ≤ max_accel·dt per step
 };
 
 class VelocityRamp {
