@@ -46,8 +46,12 @@ struct Qos {
     dds_qset_resource_limits(q, max_samples, DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED);
     return *this;
   }
-  Qos& transient_local() {
+  // A late joiner gets the last `depth` samples per instance: Cyclone takes that depth from
+  // the durability service QoS (default 1), not from the history.
+  Qos& transient_local(int depth = 1) {
     dds_qset_durability(q, DDS_DURABILITY_TRANSIENT_LOCAL);
+    dds_qset_durability_service(q, 0, DDS_HISTORY_KEEP_LAST, depth, DDS_LENGTH_UNLIMITED,
+                                DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED);
     return *this;
   }
   Qos& not_durable() {  // VOLATILE durability
@@ -212,7 +216,7 @@ RobotEndpoint::RobotEndpoint(const BridgeConfig& config) : participant_(config) 
                               Qos().reliable().keep_last(1).transient_local().offer(kStateDeadlineMs),
                               "dds_create_writer state");
   event_writer_ = make_writer(p, participant_.event_topic(),
-                              Qos().reliable().keep_last(kEventDepth).transient_local().offer(0),
+                              Qos().reliable().keep_last(kEventDepth).transient_local(kEventDepth).offer(0),
                               "dds_create_writer event");
   diagnostics_writer_ = make_writer(p, participant_.diagnostics_topic(),
                                     Qos().reliable().keep_last(1).transient_local().offer(0),
@@ -345,7 +349,7 @@ CellEndpoint::CellEndpoint(const BridgeConfig& config) : participant_(config) {
                               Qos().reliable().keep_last(1).transient_local(),
                               "dds_create_reader state");
   event_reader_ = make_reader(p, participant_.event_topic(),
-                              Qos().reliable().keep_last(kEventDepth).transient_local(),
+                              Qos().reliable().keep_last(kEventDepth).transient_local(kEventDepth),
                               "dds_create_reader event");
   diagnostics_reader_ = make_reader(p, participant_.diagnostics_topic(),
                                     Qos().reliable().keep_last(1).transient_local(),

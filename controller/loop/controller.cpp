@@ -500,9 +500,11 @@ bool Controller::apply_theta(const Vec3& theta, const Vec3& tcp) noexcept {
   return true;
 }
 
+// The workspace is checked where the TCP targets come from (a move's whole path when it is
+// planned, each streamed point on arrival, a jog's stopping point every cycle), not again here.
 bool Controller::apply_tcp(const Vec3& tcp) noexcept {
   Vec3 theta;
-  if (!geometry_.workspace.contains(tcp) || !joints_for(tcp, theta)) {
+  if (!joints_for(tcp, theta)) {
     enter_fault(kFaultIkFailed, "no joint solution on the path");
     return false;
   }

@@ -226,6 +226,12 @@ TEST(DdsBridge, ALateCellGetsStateAndEventsButNoOldRepliesOrCommands) {
   e.kind = tau_msg_EVENT_FAULT;
   tau::dds::copy_bounded(e.text, sizeof e.text, "node 3: drive in CiA 402 Fault");
   robot.publish_event(e);
+  for (std::uint64_t n = 2; n <= 5; ++n) {  // the recent events, not only the last one
+    tau_msg_Event later{};
+    later.number = n;
+    later.kind = tau_msg_EVENT_MODE;
+    robot.publish_event(later);
+  }
   (void)robot.reply(12345, 4242, true, false, "");  // to another client, before we exist
   CellEndpoint cell(config);
   ASSERT_TRUE(cell.wait_for_robot(5000));
@@ -234,8 +240,14 @@ TEST(DdsBridge, ALateCellGetsStateAndEventsButNoOldRepliesOrCommands) {
   EXPECT_EQ(state->cycle, 77U);
   const auto event = cell.next_event(5000);
   ASSERT_TRUE(event.has_value()) << "a late joiner must see the current fault";
+  EXPECT_EQ(event->number, 1U);
   EXPECT_EQ(event->kind, tau_msg_EVENT_FAULT);
   EXPECT_STREQ(event->text, "node 3: drive in CiA 402 Fault");
+  for (std::uint64_t n = 2; n <= 5; ++n) {
+    const auto next = cell.next_event(5000);
+    ASSERT_TRUE(next.has_value()) << "event " << n << " missing for the late joiner";
+    EXPECT_EQ(next->number, n);
+  }
   EXPECT_FALSE(cell.next_reply(300).has_value()) << "an old reply reached a new client";
 
   // A command sent while no controller runs is not acted on by one that starts later.
