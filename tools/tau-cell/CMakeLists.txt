@@ -1,4 +1,12 @@
-add_executable(tau-cell main.cpp)
-target_link_libraries(tau-cell PRIVATE tau::cli tau::dds)
+# tau-cell: the cell controller's command line over DDS. The parts without DDS traffic (the
+# command line, the stream file, the printed forms, the watch screen) are a library of their
+# own, so tests/tools/tau_cell_test.cpp tests them.
+add_library(tau_cell_core STATIC request.cpp csv.cpp format.cpp view.cpp)
+target_include_directories(tau_cell_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
+target_link_libraries(tau_cell_core PUBLIC tau::cli tau::dds)
+tau_target_options(tau_cell_core)
+
+add_executable(tau-cell main.cpp session.cpp motion.cpp monitor.cpp)
+target_link_libraries(tau-cell PRIVATE tau_cell_core tau::cli tau::dds)
 tau_target_options(tau-cell)
 install(TARGETS tau-cell RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

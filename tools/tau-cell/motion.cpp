@@ -1,0 +1,367 @@
+// The commands that send commands: one command and its reply (then --wait), jog, stream.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <iostream>
+#include <optional>
+#include <string>
+
+#include "tau-cell/format.hpp"
+#include "tau-cell/run.hpp"
+#include "tau/dds/names.hpp"
+
+namespace tau::cell {
+namespace {
+
+using std::chrono::milliseconds;
+
+/// How long after reaching rest a --wait still waits for the move's MOVE_DONE or
+/// MOVE_CANCELLED event (state and events are different topics: either may come first).
+constexpr milliseconds kOutcomeGrace{1000};
+/// The controller's default [motion] stream_delay_s: a longer step between points starves.
+constexpr double kStreamDelayDefaultS = 0.02;
+/// How often the stream checks events and state between its points.
+constexpr milliseconds kStreamPollPeriod{20};
+
+bool is_move(std::int32_t kind) {
+  return kind == tau_msg_COMMAND_MOVE_TO || kind == tau_msg_COMMAND_MOVE_JOINTS;
+}
+
+std::string text_of(const char* bounded_text, std::size_t size) {
+  return {bounded_text, strnlen(bounded_text, size)};
+}
+
+void print_reply(const std::string& what, std::uint64_t seq, std::uint32_t client,
+                 const tau_msg_CommandReply& r, bool json, bool show_seq) {
+  if (json) {
+    std::printf(
+        "{\"command\":\"%s\",\"seq\":%llu,\"client_id\":%u,\"accepted\":%s,"
+        "\"busy\":%s,\"reason\":\"%s\"}\n",
+        what.c_str(), static_cast<unsigned long long>(seq), static_cast<unsigned>(client),
+        r.accepted ? "true" : "false", r.busy ? "true" : "false",
+        json_escape(text_of(r.reason, sizeof r.reason)).c_str());
+  } else if (r.accepted) {
+    if (show_seq) {
+      std::printf("%s: accepted (seq %llu, client %u)\n", what.c_str(),
+                  static_cast<unsigned long long>(seq), static_cast<unsigned>(client));
+    } else {
+      std::printf("%s: accepted\n", what.c_str());
+    }
+  }
+  std::fflush(stdout);
+  if (!r.accepted) {
+    const std::string reason = text_of(r.reason, sizeof r.reason);
+    if (r.busy) {
+      std::cerr << "tau-cell: " << what << ": busy: " << reason << "\n";
+    } else {
+      std::cerr << "tau-cell: " << what << " rejected: " << reason << "\n";
+    }
+  }
+}
+
+/// Ctrl-C while a motion may run: if it is this client's (`ours`, or the latest state says
+/// so), a STOP, so the robot does not wait for the link timeout.
+int interrupted_exit(Session& s, bool ours) {
+  const auto& st = s.last_state();
+  if (ours || (st && st->motion_owner == s.client_id())) {
+    tau_msg_Command stop{};
+    stop.kind = tau_msg_COMMAND_STOP;
+    const std::uint64_t seq = s.send(stop);
+    // Not a sliced wait: those end at once after Ctrl-C.
+    const auto reply = s.cell().wait_reply(seq, 1000);
+    std::cerr << "tau-cell: interrupted: STOP sent"
+              << (reply ? (reply->accepted ? " and accepted" : " but rejected") : ", no reply")
+              << "\n";
+  } else {
+    std::cerr << "tau-cell: interrupted\n";
+  }
+  return kExitInterrupted;
+}
+
+/// Sends `c` and waits for its reply. Returns the exit status when it was not accepted (or
+/// no reply came); nullopt when accepted, with its seq in `seq`.
+std::optional<int> exchange(Context& ctx, const tau_msg_Command& c, const std::string& what,
+                            std::uint64_t& seq, bool show_seq) {
+  Session& s = ctx.session;
+  seq = s.send(c);
+  const auto reply = s.reply(seq, ctx.deadline);
+  if (!reply) {
+    if (interrupted()) return interrupted_exit(s, false);
+    std::cerr << "tau-cell: no reply to '" << what << "' within the timeout\n";
+    return kExitTimeout;
+  }
+  print_reply(what, seq, s.client_id(), *reply, ctx.req.options.json, show_seq);
+  if (!reply->accepted) return kExitRejected;
+  return std::nullopt;
+}
+
+int faulted(const tau_msg_RobotState& st, bool json) {
+  print_state(st, json);
+  std::cerr << "tau-cell: robot faulted: " << text_of(st.fault_text, sizeof st.fault_text) << "\n";
+  return kExitFault;
+}
+
+/// After the accepted command `seq` of `kind`: waits until the robot is at rest in `at_rest`
+/// (STOP: disabled is at rest too), and for a move until its MOVE_DONE / MOVE_CANCELLED.
+int wait_at_rest(Context& ctx, std::uint64_t seq, std::int32_t kind, std::int32_t at_rest,
+                 bool motion_ours) {
+  Session& s = ctx.session;
+  const bool json = ctx.req.options.json;
+  const bool move = is_move(kind);
+  bool done = false;
+  std::optional<std::string> cancelled;
+  std::optional<tau_msg_RobotState> rest;
+  Clock::time_point rest_at{};
+  bool after = false;  // a state sample after the command has been seen
+  for (;;) {
+    if (interrupted()) return interrupted_exit(s, motion_ours);
+    while (const auto e = s.event(Clock::now())) {
+      if (e->client_id != s.client_id() || e->seq != seq) continue;
+      if (e->kind == tau_msg_EVENT_MOVE_DONE) done = true;
+      if (e->kind == tau_msg_EVENT_MOVE_CANCELLED || e->kind == tau_msg_EVENT_LINK_LOST) {
+        cancelled =
+            std::string(tau::dds::event_name(e->kind)) + ": " + text_of(e->text, sizeof e->text);
+      }
+    }
+    const auto st = s.state(std::min(ctx.deadline, Clock::now() + milliseconds(kHeartbeatMs)));
+    // Samples come in order: once one shows the command, every later one is after it too
+    // (another client's command may lower last_command_seq again: its seqs have another base).
+    if (st && (st->last_command_seq >= seq || st->active_seq == seq)) {
+      after = true;
+    }
+    if (st && after) {
+      if (st->mode == tau_msg_MODE_FAULT && kind != tau_msg_COMMAND_FAULT_RESET) {
+        return faulted(*st, json);
+      }
+      const bool at = st->mode == at_rest ||
+                      (kind == tau_msg_COMMAND_STOP && st->mode == tau_msg_MODE_DISABLED);
+      if (!at) {
+        rest.reset();
+      } else if (!rest) {
+        rest = st;
+        rest_at = Clock::now();
+      }
+    }
+    if (rest && (!move || done || cancelled || Clock::now() - rest_at >= kOutcomeGrace)) break;
+    if (Clock::now() >= ctx.deadline) {
+      if (interrupted()) continue;
+      std::cerr << "tau-cell: robot not " << tau::dds::mode_name(at_rest)
+                << " within the timeout\n";
+      return kExitTimeout;
+    }
+  }
+  print_state(*rest, json);
+  if (cancelled) {
+    std::cerr << "tau-cell: move " << seq << " did not reach its goal: " << *cancelled << "\n";
+    return kExitRejected;
+  }
+  return kExitOk;
+}
+
+double distance(const double (&a)[3], const double (&b)[3]) {
+  return std::sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) +
+                   (a[2] - b[2]) * (a[2] - b[2]));
+}
+
+}  // namespace
+
+int run_command(Context& ctx) {
+  const Request& r = ctx.req;
+  if (r.command.kind == tau_msg_COMMAND_FAULT_RESET) {
+    // Answered once the outcome is known (up to ~1 s on the robot): give it the time.
+    ctx.deadline = std::max(ctx.deadline, deadline_in(kResetReplyMinS));
+  }
+  std::uint64_t seq = 0;
+  if (const auto exit = exchange(ctx, r.command, r.cmd, seq, is_move(r.command.kind))) {
+    return *exit;
+  }
+  if (!r.options.wait || !r.at_rest) return kExitOk;
+  return wait_at_rest(ctx, seq, r.command.kind, *r.at_rest, is_move(r.command.kind));
+}
+
+int run_jog(Context& ctx) {
+  Session& s = ctx.session;
+  const Request& r = ctx.req;
+  std::uint64_t seq = 0;
+  if (const auto exit = exchange(ctx, r.command, r.cmd, seq, true)) return *exit;
+  const Clock::time_point end = deadline_in(r.options.jog_for_s);
+  std::size_t outstanding = 0;
+  std::size_t repeats = 0;
+  bool told_busy = false;
+  std::optional<tau_msg_CommandReply> refused;
+  auto take = [&](const tau_msg_CommandReply& reply) {
+    if (outstanding > 0) --outstanding;
+    if (reply.accepted) return;
+    if (reply.busy) {  // a missed repeat: the next one (50 ms later) still comes in time
+      if (!told_busy) {
+        std::cerr << "tau-cell: jog: busy: " << text_of(reply.reason, sizeof reply.reason)
+                  << " (repeating)\n";
+      }
+      told_busy = true;
+      return;
+    }
+    refused = reply;
+  };
+  // Repeat the JOG every 50 ms for --for seconds: each carries a 0.2 s timeout, so the robot
+  // stops by itself once the repeats stop, whatever ends them.
+  Clock::time_point next = Clock::now() + milliseconds(kJogRepeatMs);
+  while (!refused && next < end) {
+    while (!interrupted() && Clock::now() < next) {
+      if (const auto reply = s.any_reply(next)) take(*reply);
+    }
+    if (interrupted()) return interrupted_exit(s, true);
+    if (refused) break;
+    seq = s.send(r.command);
+    ++outstanding;
+    ++repeats;
+    next = std::max(next + milliseconds(kJogRepeatMs), Clock::now());
+  }
+  ctx.deadline = deadline_in(run_time_s(r));
+  while (!refused && outstanding > 0) {
+    const auto reply = s.any_reply(ctx.deadline);
+    if (!reply) {
+      if (interrupted()) return interrupted_exit(s, true);
+      std::cerr << "tau-cell: no reply to " << outstanding << " jog commands within the timeout\n";
+      return kExitTimeout;
+    }
+    take(*reply);
+  }
+  if (refused) {
+    std::cerr << "tau-cell: jog rejected: " << text_of(refused->reason, sizeof refused->reason)
+              << "\n";
+    // Rejected on the way: a fault says more than the reason.
+    const auto st = s.state(Clock::now() + milliseconds(200));
+    if (st && st->mode == tau_msg_MODE_FAULT) return faulted(*st, r.options.json);
+    return kExitRejected;
+  }
+  if (!r.options.json) std::printf("jog: %zu repeats sent\n", repeats);
+  if (!r.options.wait) return kExitOk;
+  return wait_at_rest(ctx, seq, tau_msg_COMMAND_JOG, tau_msg_MODE_HOLDING, true);
+}
+
+int run_stream(Context& ctx, std::vector<StreamPoint> points) {
+  Session& s = ctx.session;
+  const Request& r = ctx.req;
+  const bool json = r.options.json;
+  const auto here = s.state(ctx.deadline);
+  if (!here) {
+    if (interrupted()) return interrupted_exit(s, false);
+    std::cerr << "tau-cell: no state sample within the timeout\n";
+    return kExitTimeout;
+  }
+  if (r.options.from_here) {
+    shift_to_start(points, here->tcp_command_m);
+  } else if (const double d = distance(points.front().p, here->tcp_command_m); d > 1e-3) {
+    std::fprintf(stderr,
+                 "tau-cell: warning: the first point (%s:%d) is %.1f mm from the TCP command "
+                 "(%.6f, %.6f, %.6f) m; the controller ends a stream that does not start at "
+                 "the TCP (--from-here shifts the path there)\n",
+                 r.file.c_str(), points.front().line, d * 1e3, here->tcp_command_m[0],
+                 here->tcp_command_m[1], here->tcp_command_m[2]);
+  }
+  if (const StreamGap g = stream_max_gap(points); g.gap_s > kStreamDelayDefaultS) {
+    std::fprintf(stderr,
+                 "tau-cell: warning: %s:%d comes %.3f s after the point before it; the "
+                 "controller plays each point its stream delay (default %.3f s) after it "
+                 "arrives, so a longer step starves the stream (50..250 points a second)\n",
+                 r.file.c_str(), points[g.after].line, g.gap_s, kStreamDelayDefaultS);
+  }
+  tau_msg_Command start{};
+  start.kind = tau_msg_COMMAND_STREAM_START;
+  std::uint64_t start_seq = 0;
+  if (const auto exit = exchange(ctx, start, "stream", start_seq, true)) return *exit;
+
+  // Why the stream ended (EVENT_STREAM_ENDED of this stream), and whether it ended before
+  // this client asked it to.
+  std::optional<tau_msg_Event> ended;
+  bool ended_early = false;
+  auto poll = [&]() -> std::optional<int> {
+    while (const auto e = s.event(Clock::now())) {
+      if (e->kind == tau_msg_EVENT_STREAM_ENDED && e->client_id == s.client_id() &&
+          e->seq == start_seq && !ended) {
+        ended = e;
+      }
+    }
+    const auto st = s.state(Clock::now());
+    if (st && st->mode == tau_msg_MODE_FAULT) return faulted(*st, json);
+    return std::nullopt;
+  };
+
+  // The points at their times, relative to the first.
+  const Clock::time_point t0 = Clock::now();
+  Clock::time_point polled = t0;
+  std::size_t sent = 0;
+  for (const StreamPoint& pt : points) {
+    s.sleep_until(t0 + std::chrono::duration_cast<Clock::duration>(
+                           std::chrono::duration<double>(pt.t_s - points.front().t_s)));
+    if (interrupted()) return interrupted_exit(s, true);
+    if (Clock::now() - polled >= kStreamPollPeriod) {
+      polled = Clock::now();
+      if (const auto exit = poll()) return *exit;
+      if (ended) break;
+    }
+    s.cell().send_setpoint(pt.t_s, pt.p);
+    ++sent;
+  }
+  if (!json) {
+    std::printf("stream: %zu of %zu points sent over %.3f s\n", sent, points.size(),
+                std::chrono::duration<double>(Clock::now() - t0).count());
+    std::fflush(stdout);
+  }
+
+  // The end: STREAM_STOP (unless the stream has ended already), then the robot holding.
+  ctx.deadline = deadline_in(run_time_s(r));
+  std::uint64_t last_seq = start_seq;
+  if (ended) {
+    ended_early = true;
+  } else {
+    tau_msg_Command stop{};
+    stop.kind = tau_msg_COMMAND_STREAM_STOP;
+    std::uint64_t stop_seq = 0;
+    if (const auto exit = exchange(ctx, stop, "stream_stop", stop_seq, false)) {
+      if (*exit != kExitRejected) return *exit;
+      ended_early = true;  // "no stream of this client is running": it ended before
+    }
+    last_seq = stop_seq;
+  }
+  std::optional<tau_msg_RobotState> rest;
+  Clock::time_point rest_at{};
+  bool after = false;
+  for (;;) {
+    if (interrupted()) return interrupted_exit(s, true);
+    if (const auto exit = poll()) return *exit;
+    const auto& st = s.last_state();
+    // As in wait_at_rest: a sample of the stream, or one after the last command, starts "after".
+    if (st && (st->last_command_seq >= last_seq || st->active_seq == start_seq ||
+               st->mode == tau_msg_MODE_STREAMING)) {
+      after = true;
+    }
+    if (st && after && st->mode == tau_msg_MODE_HOLDING) {
+      if (!rest) rest_at = Clock::now();
+      rest = st;
+    } else {
+      rest.reset();
+    }
+    if (rest && (ended || Clock::now() - rest_at >= kOutcomeGrace)) break;
+    if (Clock::now() >= ctx.deadline) {
+      std::cerr << "tau-cell: robot not holding within the timeout after the stream\n";
+      return kExitTimeout;
+    }
+    s.sleep_until(Clock::now() + milliseconds(10));
+  }
+  const std::string why = ended ? text_of(ended->text, sizeof ended->text) : "(no stream event)";
+  if (json) {
+    if (ended) std::printf("%s\n", event_json(*ended).c_str());
+  } else {
+    std::printf("stream: %s\n", why.c_str());
+  }
+  print_state(*rest, json);
+  if (ended_early) {
+    std::cerr << "tau-cell: the stream ended before its last point: " << why << "\n";
+    return kExitRejected;
+  }
+  return kExitOk;
+}
+
+}  // namespace tau::cell

@@ -1,0 +1,221 @@
+#include "tau-cell/request.hpp"
+
+#include <limits>
+
+#include "tau/cli/args.hpp"
+#include "tau/dds/names.hpp"
+
+namespace tau::cell {
+namespace {
+
+constexpr const char* kHelp = R"(usage: tau-cell [options] COMMAND [ARGS]
+
+Commands a TAU controller over DDS (protocol version 2) and prints its answers.
+
+commands:
+  enable              bring the drives to Operation enabled and hold
+  disable             controlled stop, then drives disabled
+  stop                controlled stop, move queue cleared, stay enabled
+  reset               fault reset, answered once the outcome is known (then `enable` again)
+  move X Y Z          straight-line TCP move to (X, Y, Z) [m, world frame]; queued behind a
+                      running move of the same client
+  move-joints T1 T2 T3
+                      joint-space move to (T1, T2, T3) [rad]
+  jog VX VY VZ        jog the TCP at (VX, VY, VZ) [m/s]: repeats the jog every 50 ms for --for
+                      seconds, each with a 0.2 s timeout, so the robot brakes at most 0.2 s
+                      after tau-cell stops repeating it (end of --for, Ctrl-C, a crash)
+  override F          speed override F in 0..1, applied on the fly
+  cancel SEQ          cancel move SEQ (running: controlled stop, then the queue goes on); SEQ
+                      is printed by `move`. Only the move's client may cancel it: give both
+                      tau-cells the same --client-id (and the move --wait, so that it runs)
+  stream FILE.csv     stream a TCP path at its times (50..250 points a second): header line
+                      `t,x,y,z`, then a point a line, t [s] strictly increasing, x y z [m]; '#'
+                      starts a comment. The file is checked first (file:line of a bad line).
+                      The first point must be the TCP (see --from-here). Ends with a
+                      STREAM_STOP, waits until the robot holds and prints why the stream ended.
+  state               print the robot's state (--count N samples)
+  wait MODE           wait until the robot is in MODE: disabled, enabling, holding, moving,
+                      stopping, fault, jogging or streaming
+  watch               live view (10 Hz) of the state, the diagnostics and the last 5 events;
+                      with --json one JSON line per state sample instead
+  record FILE.csv     write every state sample to FILE.csv: stamp_ns, cycle, mode, TCP
+                      command and actual, joint command and actual, fault_code
+  events              print the robot's events as they arrive; says how many were lost
+
+options:
+  --wait              enable, disable, stop, reset, move, move-joints, jog: then wait until the
+                      robot is at rest (holding; disabled after disable and reset). A fault on
+                      the way fails (exit 5), so does a move stopped before its goal (exit 3)
+  --speed V           move: path speed [m/s]; move-joints: joint speed [rad/s]
+                      (default: the controller's)
+  --accel A           move: path acceleration [m/s^2]; move-joints: [rad/s^2]
+                      (default: the controller's)
+  --for S             jog: how long to jog [s] (default 1)
+  --from-here         stream: shift the whole path so that its first point is the TCP's
+                      current command
+  --force             record: overwrite FILE.csv if it exists (otherwise refused)
+  --count N           state: print N samples (default 1)
+  --timeout S         give up after S seconds (default 10): waiting for the controller, a
+                      reply, a mode, --wait (a jog's --for time and a stream's duration come on
+                      top). watch, record, events: run S seconds (default: until Ctrl-C)
+  --client-id N       this client's id, 1..4294967295 (default: one from the process id and
+                      the clock); `cancel` needs the client id of the move's tau-cell
+  --domain N          DDS domain (default 0)
+  --robot-id N        robot to address (default 1)
+  --prefix P          topic prefix (default tau)
+  --json              print JSON, one object a line, instead of text (not with record)
+  -h, --help          this text
+
+An option given with a command it does not apply to is a usage error.
+
+Link supervision: while the robot moves on tau-cell's command, tau-cell must be heard from at
+least every link timeout of the controller (default 1 s) or the robot stops; every wait of
+tau-cell heartbeats every 50 ms. A move or move-joints without --wait returns right after the
+reply, and then nobody heartbeats: the robot stops after the link timeout. Use --wait for the
+whole move; that the robot stops when its client goes away is intended. Ctrl-C while a motion
+of this client runs sends a STOP.
+
+exit status: 0 done (watch, record, events: at --timeout or Ctrl-C); 1 DDS or file error;
+2 bad usage or a bad stream file; 3 command rejected (reason printed; "busy: <reason>" when the
+controller was only busy: retry), or the motion ended before its goal (--wait, jog, stream);
+4 timeout (no controller, no reply, or the wait expired); 5 the robot faulted;
+130 interrupted by Ctrl-C while waiting.
+)";
+
+const std::vector<std::string> kWaitCommands = {"enable", "disable",     "stop", "reset",
+                                                "move",   "move-joints", "jog"};
+
+void fill_xyz(const tau::cli::Parsed& args, const char* const (&names)[3], double (&out)[3]) {
+  for (std::size_t i = 0; i < 3; ++i) out[i] = tau::cli::parse_number(names[i], args.positional[i]);
+}
+
+}  // namespace
+
+const char* help_text() noexcept {
+  return kHelp;
+}
+
+bool observes_only(Verb verb) noexcept {
+  return verb == Verb::kWatch || verb == Verb::kRecord || verb == Verb::kEvents;
+}
+
+std::optional<double> run_time_s(const Request& r) {
+  if (r.options.timeout_s) return r.options.timeout_s;
+  if (observes_only(r.verb)) return std::nullopt;
+  return kDefaultTimeoutS;
+}
+
+Request parse_request(const std::vector<std::string>& args) {
+  Request r;
+  Options& o = r.options;
+  tau::cli::Parser p("tau-cell");
+  p.set_help(kHelp);
+  p.command("enable", "", 0, "enable")
+      .command("disable", "", 0, "disable")
+      .command("stop", "", 0, "stop")
+      .command("reset", "", 0, "fault reset")
+      .command("move", "X Y Z", 3, "straight-line TCP move")
+      .command("move-joints", "T1 T2 T3", 3, "joint-space move")
+      .command("jog", "VX VY VZ", 3, "jog the TCP")
+      .command("override", "F", 1, "speed override")
+      .command("cancel", "SEQ", 1, "cancel a move")
+      .command("stream", "FILE.csv", 1, "stream a TCP path")
+      .command("state", "", 0, "print the state")
+      .command("wait", "MODE", 1, "wait for a mode")
+      .command("watch", "", 0, "live view")
+      .command("record", "FILE.csv", 1, "record the state")
+      .command("events", "", 0, "print the events");
+  p.flag("--wait", o.wait).only_for(kWaitCommands);
+  p.flag("--json", o.json)
+      .only_for({"enable", "disable", "stop", "reset", "move", "move-joints", "jog", "override",
+                 "cancel", "stream", "state", "wait", "watch", "events"});
+  p.flag("--from-here", o.from_here).only_for({"stream"});
+  p.flag("--force", o.force).only_for({"record"});
+  p.number("--speed", "V", o.speed, {}, 0.0).only_for({"move", "move-joints"});
+  p.number("--accel", "A", o.accel, {}, 0.0).only_for({"move", "move-joints"});
+  p.number("--for", "S", o.jog_for_s, {}, 0.0, 600.0).only_for({"jog"});
+  p.integer("--count", "N", o.count, 1, 1000000).only_for({"state"});
+  p.number("--timeout", "S", o.timeout_s);
+  p.integer("--client-id", "N", o.config.client_id, 1, 0xFFFFFFFFLL);
+  p.integer("--domain", "N", o.config.domain_id, 0, 232);
+  p.integer("--robot-id", "N", o.config.robot_id, 0, 0xFFFFFFFFLL);
+  p.string("--prefix", "P", o.config.topic_prefix);
+
+  const tau::cli::Parsed args_in = p.parse(args);
+  if (args_in.help) {
+    r.help = true;
+    r.cmd = args_in.command;
+    return r;
+  }
+  if (o.timeout_s && !(*o.timeout_s > 0 && *o.timeout_s <= 3600)) {
+    throw tau::cli::UsageError("--timeout must be 0 < S <= 3600");
+  }
+  if (!(o.jog_for_s > 0)) throw tau::cli::UsageError("--for must be 0 < S <= 600");
+  if (o.config.topic_prefix.empty()) throw tau::cli::UsageError("--prefix must not be empty");
+
+  r.cmd = args_in.command;
+  tau_msg_Command& c = r.command;
+  const std::string& cmd = r.cmd;
+  auto sends = [&](Verb verb, std::int32_t kind, std::optional<std::int32_t> at_rest) {
+    r.verb = verb;
+    r.sends_command = true;
+    c.kind = kind;
+    r.at_rest = at_rest;
+  };
+  if (cmd == "enable") {
+    sends(Verb::kEnable, tau_msg_COMMAND_ENABLE, tau_msg_MODE_HOLDING);
+  } else if (cmd == "disable") {
+    sends(Verb::kDisable, tau_msg_COMMAND_DISABLE, tau_msg_MODE_DISABLED);
+  } else if (cmd == "stop") {
+    sends(Verb::kStop, tau_msg_COMMAND_STOP, tau_msg_MODE_HOLDING);
+  } else if (cmd == "reset") {
+    sends(Verb::kReset, tau_msg_COMMAND_FAULT_RESET, tau_msg_MODE_DISABLED);
+  } else if (cmd == "move") {
+    sends(Verb::kMove, tau_msg_COMMAND_MOVE_TO, tau_msg_MODE_HOLDING);
+    fill_xyz(args_in, {"move X", "move Y", "move Z"}, c.target);
+    c.max_speed = o.speed;
+    c.max_accel = o.accel;
+  } else if (cmd == "move-joints") {
+    sends(Verb::kMoveJoints, tau_msg_COMMAND_MOVE_JOINTS, tau_msg_MODE_HOLDING);
+    fill_xyz(args_in, {"move-joints T1", "move-joints T2", "move-joints T3"}, c.target);
+    c.max_speed = o.speed;
+    c.max_accel = o.accel;
+  } else if (cmd == "jog") {
+    sends(Verb::kJog, tau_msg_COMMAND_JOG, tau_msg_MODE_HOLDING);
+    fill_xyz(args_in, {"jog VX", "jog VY", "jog VZ"}, c.target);
+    c.timeout_s = kJogTimeoutS;
+  } else if (cmd == "override") {
+    sends(Verb::kOverride, tau_msg_COMMAND_SET_OVERRIDE, std::nullopt);
+    c.fraction = tau::cli::parse_number("override F", args_in.positional[0], 0.0, 1.0);
+  } else if (cmd == "cancel") {
+    sends(Verb::kCancel, tau_msg_COMMAND_CANCEL, std::nullopt);
+    c.ref_seq = static_cast<std::uint64_t>(tau::cli::parse_integer(
+        "cancel SEQ", args_in.positional[0], 1, std::numeric_limits<long long>::max()));
+  } else if (cmd == "stream") {
+    r.verb = Verb::kStream;
+    r.file = args_in.positional[0];
+  } else if (cmd == "state") {
+    r.verb = Verb::kState;
+  } else if (cmd == "wait") {
+    r.verb = Verb::kWait;
+    const std::optional<std::int32_t> mode = tau::dds::mode_from_name(args_in.positional[0]);
+    if (!mode) {
+      throw tau::cli::UsageError("unknown mode '" + args_in.positional[0] + "' (" +
+                                 tau::dds::mode_names() + ")");
+    }
+    r.wait_for = *mode;
+  } else if (cmd == "watch") {
+    r.verb = Verb::kWatch;
+  } else if (cmd == "record") {
+    r.verb = Verb::kRecord;
+    r.file = args_in.positional[0];
+  } else if (cmd == "events") {
+    r.verb = Verb::kEvents;
+  }
+  if ((r.verb == Verb::kStream || r.verb == Verb::kRecord) && r.file.empty()) {
+    throw tau::cli::UsageError(cmd + ": FILE.csv must not be empty");
+  }
+  return r;
+}
+
+}  // namespace tau::cell
