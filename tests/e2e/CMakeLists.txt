@@ -2,8 +2,9 @@
 add_executable(cell_e2e_test cell_e2e_test.cpp)
 target_link_libraries(cell_e2e_test PRIVATE tau::dds tau::fake tau::kin
                                             tau::comp tau::calib GTest::gtest_main)
-target_compile_definitions(cell_e2e_test PRIVATE TAU_CONTROLLER_BIN="$<TARGET_FILE:tau-controller>")
-add_dependencies(cell_e2e_test tau-controller)
+target_compile_definitions(cell_e2e_test PRIVATE TAU_CONTROLLER_BIN="$<TARGET_FILE:tau-controller>"
+                                                 TAU_CELL_BIN="$<TARGET_FILE:tau-cell>")
+add_dependencies(cell_e2e_test tau-controller tau-cell)
 tau_target_options(cell_e2e_test)
 add_test(NAME cell_e2e_test
          COMMAND ${TAU_VCAN_RUN} -t 800 -- $<TARGET_FILE:cell_e2e_test>)

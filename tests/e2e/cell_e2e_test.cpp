@@ -38,15 +38,16 @@ std::string interface_name() {
   return env != nullptr ? env : "vcan0";
 }
 
-// The controller as a child process.
+// The controller (or another program: tau-cell) as a child process.
 class ControllerProcess {
  public:
-  explicit ControllerProcess(const std::vector<std::string>& args) {
+  explicit ControllerProcess(const std::vector<std::string>& args,
+                             const char* program = TAU_CONTROLLER_BIN) {
     std::vector<char*> argv;
-    argv.push_back(const_cast<char*>(TAU_CONTROLLER_BIN));
+    argv.push_back(const_cast<char*>(program));
     for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
     argv.push_back(nullptr);
-    if (posix_spawn(&pid_, TAU_CONTROLLER_BIN, nullptr, nullptr, argv.data(), environ) != 0) {
+    if (posix_spawn(&pid_, program, nullptr, nullptr, argv.data(), environ) != 0) {
       pid_ = -1;
     }
   }
@@ -382,6 +383,75 @@ TEST_F(CellE2E, ACellThatGoesQuietMidMoveStopsTheRobot) {
     link_lost = link_lost || e->kind == tau_msg_EVENT_LINK_LOST;
   }
   EXPECT_TRUE(link_lost) << "no LINK_LOST event";
+}
+
+// The cell controller is a real tau-cell process, SIGKILLed in the middle of `move --wait`: the
+// robot stops within the link timeout (1 s) instead of finishing the move.
+TEST_F(CellE2E, ACellControllerKilledMidMoveStopsTheRobot) {
+  ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
+  ControllerProcess cell({"--prefix", prefix(), "--timeout", "120", "move", "1.35", "0.35", "0",
+                          "--speed", "0.05", "--wait"},
+                         TAU_CELL_BIN);
+  ASSERT_TRUE(cell.started());
+  std::optional<tau_msg_RobotState> s;
+  const auto deadline = Clock::now() + std::chrono::seconds(30);
+  while (Clock::now() < deadline) {
+    s = cell_->next_state(100);  // this test's own client stays silent: it moves nothing
+    if (s && s->mode == tau_msg_MODE_MOVING) break;
+  }
+  ASSERT_TRUE(s && s->mode == tau_msg_MODE_MOVING) << "tau-cell's move did not start";
+  cell.signal(SIGKILL);
+  ASSERT_TRUE(cell.wait_exit(5000).has_value());
+  while (Clock::now() < deadline + std::chrono::seconds(20)) {
+    s = cell_->next_state(100);
+    if (s && s->mode == tau_msg_MODE_HOLDING) break;
+  }
+  ASSERT_TRUE(s.has_value());
+  EXPECT_EQ(s->mode, tau_msg_MODE_HOLDING);
+  EXPECT_GT(0.35 - s->tcp_command_m[1], 0.1) << "the robot finished the killed cell's move";
+}
+
+// tau-cell's jog and stream against the real controller and drives.
+TEST_F(CellE2E, TauCellJogsAndStreamsAPath) {
+  ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
+  const auto before = cell_->next_state(2000);
+  ASSERT_TRUE(before.has_value());
+  ControllerProcess jog({"--prefix", prefix(), "--timeout", "60", "jog", "0", "0.05", "0",
+                         "--for", "1", "--wait"},
+                        TAU_CELL_BIN);
+  ASSERT_TRUE(jog.started());
+  const auto jog_rc = jog.wait_exit(90000);
+  ASSERT_TRUE(jog_rc.has_value());
+  EXPECT_EQ(*jog_rc, 0);
+  auto after = wait_mode(tau_msg_MODE_HOLDING, 20000);
+  ASSERT_TRUE(after.has_value());
+  const double moved = after->tcp_command_m[1] - before->tcp_command_m[1];
+  EXPECT_GT(moved, 0.02) << "the jog did not move the TCP along +y";
+  EXPECT_LT(moved, 0.07);
+  // A quarter of a 2 cm circle at 100 Hz in 2 s, at rest at both ends, from wherever the TCP
+  // is (--from-here).
+  const std::string csv = config_path_ + ".csv";
+  {
+    std::ofstream out(csv);
+    out << "t,x,y,z\n";
+    for (int k = 0; k <= 200; ++k) {
+      const double t = 0.01 * k;
+      const double pi = 3.14159265358979;
+      const double phase = pi / 2.0 * (t / 2.0 - std::sin(pi * t) / (2.0 * pi));
+      out << t << "," << 1.33 + 0.02 * std::cos(phase) << "," << 0.02 * std::sin(phase) << ",0\n";
+    }
+  }
+  ControllerProcess stream({"--prefix", prefix(), "--timeout", "60", "stream", csv,
+                            "--from-here"},
+                           TAU_CELL_BIN);
+  ASSERT_TRUE(stream.started());
+  const auto stream_rc = stream.wait_exit(90000);
+  std::remove(csv.c_str());
+  ASSERT_TRUE(stream_rc.has_value());
+  EXPECT_EQ(*stream_rc, 0);
+  EXPECT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
 }
 
 // Command -> reply and command -> first setpoint of the move at the drive, over DDS loopback
