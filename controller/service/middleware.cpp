@@ -1,8 +1,6 @@
 #include "tau/service/middleware.hpp"
 
 #include <algorithm>
-#include <cstdio>
-#include <cstring>
 #include <optional>
 #include <thread>
 
@@ -79,7 +77,7 @@ std::string describe_fault(std::uint32_t code, const char* text) {
   return text;
 }
 
-tau_msg_RobotState to_dds(const loop::Snapshot& s, const LoopTiming& timing) noexcept {
+tau_msg_RobotState to_dds(const loop::Snapshot& s, const LoopTiming& timing) {
   tau_msg_RobotState m{};
   m.cycle = s.cycle;
   m.stamp_ns = s.stamp_ns;
@@ -90,14 +88,7 @@ tau_msg_RobotState to_dds(const loop::Snapshot& s, const LoopTiming& timing) noe
   copy3(m.joint_actual_rad, s.joint_actual_rad);
   for (std::size_t i = 0; i < 3; ++i) m.drive_state[i] = s.statusword[i];
   m.fault_code = s.fault_code;
-  char text[sizeof m.fault_text];
-  const std::uint32_t node = s.fault_code >> 24;
-  if (s.fault_code != 0 && node >= 1 && node <= 127) {
-    std::snprintf(text, sizeof text, "node %u: %s", node, s.fault_text);
-  } else {
-    std::snprintf(text, sizeof text, "%s", s.fault_text);
-  }
-  std::memcpy(m.fault_text, text, sizeof text);
+  dds::copy_bounded(m.fault_text, sizeof m.fault_text, describe_fault(s.fault_code, s.fault_text));
   m.overruns = timing.overruns;
   m.max_latency_ns = timing.max_latency_ns;
   m.last_command_seq = s.last_command_seq;

@@ -13,14 +13,6 @@ namespace {
 using ull = unsigned long long;
 using ll = long long;
 
-[[gnu::format(printf, 2, 3)]] void append(std::string& out, const char* fmt, ...) {
-  char buf[512];
-  va_list ap;
-  va_start(ap, fmt);
-  const int n = std::vsnprintf(buf, sizeof buf, fmt, ap);
-  va_end(ap);
-  if (n > 0) out.append(buf, std::min<std::size_t>(static_cast<std::size_t>(n), sizeof buf - 1));
-}
 
 void json_number(std::string& out, double v) {
   if (std::isfinite(v)) {
@@ -63,6 +55,29 @@ std::string_view bounded(const char (&field)[N]) {
 }
 
 }  // namespace
+
+namespace {
+[[gnu::format(printf, 2, 0)]] void vappend(std::string& out, const char* fmt, va_list ap) {
+  char buf[512];
+  const int n = std::vsnprintf(buf, sizeof buf, fmt, ap);
+  if (n > 0) out.append(buf, std::min<std::size_t>(static_cast<std::size_t>(n), sizeof buf - 1));
+}
+}  // namespace
+
+void append(std::string& out, const char* fmt, ...) {
+  va_list ap;
+  va_start(ap, fmt);
+  vappend(out, fmt, ap);
+  va_end(ap);
+}
+
+void append_line(std::string& out, const char* fmt, ...) {
+  va_list ap;
+  va_start(ap, fmt);
+  vappend(out, fmt, ap);
+  va_end(ap);
+  out += '\n';
+}
 
 std::string json_escape(std::string_view text) {
   std::string out;

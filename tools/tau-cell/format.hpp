@@ -10,6 +10,11 @@
 
 namespace tau::cell {
 
+/// Appends printf-formatted text to `out` (at most 511 characters per call); append_line()
+/// adds a newline.
+[[gnu::format(printf, 2, 3)]] void append(std::string& out, const char* fmt, ...);
+[[gnu::format(printf, 2, 3)]] void append_line(std::string& out, const char* fmt, ...);
+
 /// `text` as the inside of a JSON string (quotes, backslashes and control characters escaped).
 [[nodiscard]] std::string json_escape(std::string_view text);
 

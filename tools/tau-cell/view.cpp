@@ -11,33 +11,25 @@ namespace {
 
 using ull = unsigned long long;
 
-[[gnu::format(printf, 2, 3)]] void line(std::string& out, const char* fmt, ...) {
-  char buf[512];
-  va_list ap;
-  va_start(ap, fmt);
-  const int n = std::vsnprintf(buf, sizeof buf, fmt, ap);
-  va_end(ap);
-  if (n > 0) out.append(buf, std::min<std::size_t>(static_cast<std::size_t>(n), sizeof buf - 1));
-  out += '\n';
-}
+
 
 double us(long long ns) {
   return static_cast<double>(ns) * 1e-3;
 }
 
 void diagnostics_lines(std::string& out, const tau_msg_Diagnostics& d, double age_s) {
-  line(out, "diagnostics (%.1f s ago), %llu cycles", age_s, static_cast<ull>(d.cycles));
-  line(out, "  latency     p50 %8.1f  p99 %8.1f  max %8.1f us", us(d.latency_p50_ns),
+  append_line(out, "diagnostics (%.1f s ago), %llu cycles", age_s, static_cast<ull>(d.cycles));
+  append_line(out, "  latency     p50 %8.1f  p99 %8.1f  max %8.1f us", us(d.latency_p50_ns),
        us(d.latency_p99_ns), us(d.latency_max_ns));
-  line(out, "  compute     p50 %8.1f  p99 %8.1f  max %8.1f us   overruns %llu",
+  append_line(out, "  compute     p50 %8.1f  p99 %8.1f  max %8.1f us   overruns %llu",
        us(d.compute_p50_ns), us(d.compute_p99_ns), us(d.compute_max_ns),
        static_cast<ull>(d.overruns));
-  line(out, "  CAN tx      %llu frames, %llu dropped   bus load %.1f %%",
+  append_line(out, "  CAN tx      %llu frames, %llu dropped   bus load %.1f %%",
        static_cast<ull>(d.can_tx_frames), static_cast<ull>(d.can_tx_dropped), d.bus_load_percent);
-  line(out, "  CAN rx      %llu frames, %llu kernel drops, %llu error frames, %llu malformed",
+  append_line(out, "  CAN rx      %llu frames, %llu kernel drops, %llu error frames, %llu malformed",
        static_cast<ull>(d.can_rx_frames), static_cast<ull>(d.can_rx_kernel_drops),
        static_cast<ull>(d.can_error_frames), static_cast<ull>(d.can_malformed));
-  line(out,
+  append_line(out,
        "  DDS         %llu commands (%llu rejected, %llu foreign), %llu setpoints, "
        "%llu heartbeats, %llu events",
        static_cast<ull>(d.commands), static_cast<ull>(d.commands_rejected),
@@ -51,7 +43,7 @@ void diagnostics_lines(std::string& out, const tau_msg_Diagnostics& d, double ag
       std::snprintf(buf, sizeof buf, " 0x%04x", code);
       emcy += buf;
     }
-    line(out, "  node %-3u    statusword 0x%04x  faults 0x%08x  EMCY %u:%s",
+    append_line(out, "  node %-3u    statusword 0x%04x  faults 0x%08x  EMCY %u:%s",
          static_cast<unsigned>(drive.node_id), static_cast<unsigned>(drive.statusword),
          static_cast<unsigned>(drive.faults), static_cast<unsigned>(drive.emcy_count),
          emcy.empty() ? " none" : emcy.c_str());
@@ -67,30 +59,30 @@ void WatchView::add_event(const tau_msg_Event& e) {
 
 std::string render_watch(const WatchView& view) {
   std::string out;
-  line(out, "tau-cell watch: %s   (Ctrl-C ends)", view.title.c_str());
+  append_line(out, "tau-cell watch: %s   (Ctrl-C ends)", view.title.c_str());
   out += '\n';
   if (view.state) {
-    line(out, "state (%.1f s ago)", view.state_age_s);
+    append_line(out, "state (%.1f s ago)", view.state_age_s);
     out += state_text(*view.state);
     out += '\n';
   } else {
-    line(out, "state: none yet");
+    append_line(out, "state: none yet");
   }
   out += '\n';
   if (view.diagnostics) {
     diagnostics_lines(out, *view.diagnostics, view.diagnostics_age_s);
   } else {
-    line(out, "diagnostics: none yet");
+    append_line(out, "diagnostics: none yet");
   }
   out += '\n';
   if (view.events_lost > 0) {
-    line(out, "events (last %zu; %llu lost):", WatchView::kEvents,
+    append_line(out, "events (last %zu; %llu lost):", WatchView::kEvents,
          static_cast<ull>(view.events_lost));
   } else {
-    line(out, "events (last %zu):", WatchView::kEvents);
+    append_line(out, "events (last %zu):", WatchView::kEvents);
   }
-  if (view.events.empty()) line(out, "  none");
-  for (const tau_msg_Event& e : view.events) line(out, "  %s", event_text(e).c_str());
+  if (view.events.empty()) append_line(out, "  none");
+  for (const tau_msg_Event& e : view.events) append_line(out, "  %s", event_text(e).c_str());
   return out;
 }
 

@@ -28,8 +28,7 @@ struct LoopTiming {
 /// IDL command -> loop command; `known` is false for a kind the loop does not have.
 [[nodiscard]] loop::Command to_loop(const tau_msg_Command& command, bool& known) noexcept;
 /// Loop snapshot -> IDL state (robot_id and protocol version are filled in by the endpoint).
-[[nodiscard]] tau_msg_RobotState to_dds(const loop::Snapshot& snapshot,
-                                        const LoopTiming& timing) noexcept;
+[[nodiscard]] tau_msg_RobotState to_dds(const loop::Snapshot& snapshot, const LoopTiming& timing);
 /// The fault text as published: drive faults name their node ("node 3: drive in CiA 402
 /// Fault"), from the code's top byte.
 [[nodiscard]] std::string describe_fault(std::uint32_t code, const char* text);
