@@ -452,7 +452,7 @@ void Controller::stop_motion(bool keep_queue) noexcept {
       brake(ramp_.velocity());
       return;
     case Motion::kStream:
-      brake((tcp_cmd_ - tcp_prev_) / config_.period_s);
+      brake((tcp_cmd_ - tcp_prev_) / cycle_dt_s());
       return;
   }
 }
@@ -605,9 +605,12 @@ void Controller::step_stream() noexcept {
   }
   Vec3 p;
   using Sample = motion::StreamInterpolator::SampleStatus;
+  // A stream plays in the cell's time (the loop clock), not per cycle like a planned path: the
+  // cell is the time master. After an overrun the setpoint catches up, bounded by the joint step
+  // check; the velocity estimates below divide by the real time between the cycles.
   const Sample st = stream_.sample(static_cast<double>(now_ns_) * 1e-9, p);
   if (st == Sample::kStarved) {
-    const Vec3 v = (tcp_cmd_ - tcp_prev_) / config_.period_s;
+    const Vec3 v = (tcp_cmd_ - tcp_prev_) / cycle_dt_s();
     if (stream_ending_ && v.norm() <= config_.stop_decel_m_s2 * config_.period_s) {
       event(EventKind::kStreamEnded, owner_, active_.seq, 0, "stream ended at its last setpoint");
       enter_holding();
@@ -651,9 +654,15 @@ void Controller::step_fault_reset(const DriveFeedback& fb) noexcept {
   }
 }
 
+double Controller::cycle_dt_s() const noexcept {
+  const double dt = static_cast<double>(now_ns_ - previous_now_ns_) * 1e-9;
+  return std::max(dt, config_.period_s);
+}
+
 // ---- the cycle --------------------------------------------------------------------------------
 
 void Controller::step(std::int64_t now_ns, DriveBus& bus) noexcept {
+  previous_now_ns_ = cycle_ == 0 ? now_ns : now_ns_;
   now_ns_ = now_ns;
   ++cycle_;
   DriveFeedback fb{};

@@ -268,6 +268,8 @@ class Controller {
   void event(EventKind kind, std::uint32_t client, std::uint64_t seq, std::uint32_t code,
              const char* text) noexcept;
   [[nodiscard]] Vec3 goal_tcp_of(const Move& move) const noexcept;
+  /// Time since the previous cycle [s], at least one period.
+  [[nodiscard]] double cycle_dt_s() const noexcept;
 
   // The cache-line aligned rings first, then by alignment: no padding to speak of.
   CommandRing commands_;
@@ -295,6 +297,7 @@ class Controller {
   Snapshot snapshot_{};
   std::uint64_t cycle_ = 0;
   std::int64_t now_ns_ = 0;
+  std::int64_t previous_now_ns_ = 0;   ///< the cycle before (velocity estimates of a stream)
   std::int64_t mode_since_ns_ = 0;
   std::int64_t jog_until_ns_ = 0;
   std::int64_t reset_until_ns_ = 0;
