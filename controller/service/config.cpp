@@ -64,6 +64,15 @@ void visit_keys(Config& c, Visitor& v) {
   v.all_drives(
       "heartbeat_timeout_ms", drives, [](auto& d) -> auto& { return d.heartbeat_timeout_ms; }, 10,
       60000, "the master's consumer time for each drive's heartbeat");
+  v.per_drive(
+      "vendor_id", drives, [](auto& d) -> auto& { return d.vendor_id; }, 0, 0xFFFFFFFFLL,
+      "0x1018:1 each drive must report (checked before anything is written); 0 = any");
+  v.per_drive(
+      "product_code", drives, [](auto& d) -> auto& { return d.product_code; }, 0, 0xFFFFFFFFLL,
+      "0x1018:2 each drive must report; 0 = any");
+  v.per_drive(
+      "revision", drives, [](auto& d) -> auto& { return d.revision; }, 0, 0xFFFFFFFFLL,
+      "0x1018:3 each drive must report; 0 = any");
   v.integer("feedback_max_missed_syncs", c.bus.feedback_max_missed_syncs, 0, 1000,
             "positions older than this many SYNCs are not used");
 

@@ -159,7 +159,7 @@ void log_bus_totals(const tau::canopen::BusState& b) {
 // Whatever ends the service after the drives were started (a clean stop, a stop that timed
 // out, an exception), the drives end disabled: with the loop thread gone, this thread cycles
 // the master asking every drive to disable, holding their actual positions, until none is
-// enabled (or 2 s pass).
+// enabled (or 2 s pass); then it releases them (Master::release()).
 class DriveShutdown {
  public:
   DriveShutdown(tau::canopen::Master& master, std::int64_t period_ns)
@@ -180,12 +180,19 @@ class DriveShutdown {
         any_enabled = any_enabled || p == PowerState::kOperationEnabled ||
                       p == PowerState::kQuickStopActive;
       }
-      if (!any_enabled) return;
+      if (!any_enabled) break;
       if (std::chrono::steady_clock::now() > deadline) {
         std::cerr << "tau-controller: a drive is still enabled 2 s after the disable request\n";
-        return;
+        break;
       }
       std::this_thread::sleep_for(std::chrono::nanoseconds(period_ns_));
+    }
+    // Pre-operational, and no drive watching our heartbeat or SYNC any more: none faults
+    // (EMCY 0x8130) when this process is gone.
+    try {
+      master_.release();
+    } catch (const std::exception& e) {
+      std::cerr << "tau-controller: " << e.what() << "\n";
     }
   }
   DriveShutdown(const DriveShutdown&) = delete;
@@ -276,6 +283,13 @@ int run(const Options& options) {
   master.start();
   std::cerr << "tau-controller: drives configured (CSP, SYNC "
             << config.master.cycle_period_ns / 1000 << " us)\n";
+  for (std::size_t i = 0; i < master.drive_count(); ++i) {
+    const auto& info = master.device_info(i);
+    const auto shown = [](const std::string& s) { return s.empty() ? std::string("-") : s; };
+    std::cerr << "tau-controller: drive node " << int(config.master.drives[i].node_id) << ": "
+              << shown(info.name) << ", hardware " << shown(info.hardware) << ", software "
+              << shown(info.software) << "\n";
+  }
 
   DriveShutdown shutdown(master, config.master.cycle_period_ns);
   tau::dds::RobotEndpoint endpoint(config.dds);

@@ -12,13 +12,16 @@ class StepWriter {
   void write(std::uint16_t index, std::uint8_t sub, std::uint32_t value, std::uint8_t size) noexcept {
     steps_.steps[steps_.count++] = SdoStep{false, index, sub, size, value};
   }
-  void read(std::uint16_t index, std::uint8_t sub, std::uint32_t expect, std::uint8_t size) noexcept {
-    steps_.steps[steps_.count++] = SdoStep{true, index, sub, size, expect};
+  void read(std::uint16_t index, std::uint8_t sub, std::uint32_t expect, std::uint8_t size,
+            std::uint32_t mask = 0xFFFFFFFFU, const char* what = "") noexcept {
+    steps_.steps[steps_.count++] = SdoStep{true, index, sub, size, expect, mask, what};
   }
 
  private:
   SdoSteps& steps_;
 };
+
+constexpr std::uint32_t kNoRtr = 1U << 30;  ///< PDO COB-ID bit 30: no RTR allowed
 
 struct Pdo {
   std::uint16_t communication = 0;
@@ -31,6 +34,8 @@ struct Pdo {
 // PDOs (CiA 301 procedure): disable (COB-ID bit 31), transmission type, mapping count 0,
 // entries, count, enable. Synchronous: RPDO1 type 1 (latched at the next SYNC), TPDO1 every
 // SYNC, TPDO2 every n-th SYNC.
+// A TPDO's COB-ID keeps bit 30 set (no RTR: we never poll a TPDO, and a device without RTR
+// support refuses it cleared); an RPDO's bit 30 is reserved (0).
 void write_pdo(StepWriter& w, const Pdo& p, bool write_mapping) noexcept {
   constexpr std::uint32_t kInvalid = 0x80000000U;
   if (p.type == 0) {  // TPDO2 off
@@ -61,6 +66,14 @@ SdoSteps build_steps(const DriveConfig& d, const MasterConfig& c) {
   InterpolationPeriod ip;
   (void)interpolation_period(c.cycle_period_ns, ip);  // representable: validate() checked it
   const auto period_us = static_cast<std::uint32_t>(c.cycle_period_ns / 1000);
+  // What the node is, before anything is written to it (CiA 302-2 boot-up checks).
+  w.read(od::kDeviceType, 0, od::kDeviceTypeCia402Servo & 0xFFFFU, 4, 0xFFFFU,
+         "device type: the low 16 bits must be 402, a CiA 402 drive");
+  if (d.vendor_id != 0) w.read(od::kIdentity, 1, d.vendor_id, 4, 0xFFFFFFFFU, "vendor-ID");
+  if (d.product_code != 0) w.read(od::kIdentity, 2, d.product_code, 4, 0xFFFFFFFFU, "product code");
+  if (d.revision != 0) w.read(od::kIdentity, 3, d.revision, 4, 0xFFFFFFFFU, "revision number");
+  w.read(od::kSupportedDriveModes, 0, 1U << 7, 4, 1U << 7,
+         "supported drive modes: bit 7, cyclic synchronous position");
   if (c.sync_counter_overflow != 0) {
     w.write(od::kCommunicationCyclePeriod, 0, 0, 4);  // 0x1019 may only change while 0x1006 = 0
     w.write(od::kSyncCounterOverflow, 0, c.sync_counter_overflow, 1);
@@ -81,8 +94,9 @@ SdoSteps build_steps(const DriveConfig& d, const MasterConfig& c) {
   rpdo1.count = 2;
   const Pdo pdos[] = {
       {od::kRpdo1Communication, od::kRpdo1Mapping, kCobRpdo1Base + d.node_id, 1, rpdo1},
-      {od::kTpdo1Communication, od::kTpdo1Mapping, kCobTpdo1Base + d.node_id, 1, d.tpdo1},
-      {od::kTpdo2Communication, od::kTpdo2Mapping, kCobTpdo2Base + d.node_id, d.tpdo2_every_n_syncs, d.tpdo2},
+      {od::kTpdo1Communication, od::kTpdo1Mapping, kNoRtr | (kCobTpdo1Base + d.node_id), 1, d.tpdo1},
+      {od::kTpdo2Communication, od::kTpdo2Mapping, kNoRtr | (kCobTpdo2Base + d.node_id),
+       d.tpdo2_every_n_syncs, d.tpdo2},
   };
   for (const Pdo& p : pdos) write_pdo(w, p, c.write_pdo_mapping);
   w.write(od::kProducerHeartbeatTime, 0, d.heartbeat_producer_ms, 2);
@@ -109,7 +123,13 @@ Configurator::Progress Configurator::step(SdoClient& sdo, std::int64_t now_ns, F
     if (sdo.pending()) return Progress::kBusy;
   }
   const SdoTransfer& t = sdo.transfer();
-  if (t.result == SdoResult::kDone && t.read && t.value != steps_.steps[next_].value) sdo.mark_mismatch();
+  if (t.result == SdoResult::kDone && t.read) {
+    // A server may answer an expedited upload without the size (CiA 301): the object's own
+    // size says which bytes count.
+    const SdoStep& s = steps_.steps[next_];
+    const std::uint32_t bytes = s.size >= 4 ? 0xFFFFFFFFU : (1U << (8U * s.size)) - 1U;
+    if ((t.value & bytes & s.mask) != (s.value & s.mask)) sdo.mark_mismatch(s.value, s.mask, s.what);
+  }
   if (sdo.failed()) {
     running_ = false;
     return Progress::kFailed;

@@ -307,6 +307,44 @@ bool decode(const can_frame& frame, Sdo& out) noexcept {
   return true;
 }
 
+void encode_segment_request(const SdoSegment& msg, can_frame& frame) noexcept {
+  start(frame, kCobSdoRequestBase + msg.node, 8);
+  frame.data[0] = static_cast<std::uint8_t>(0x60 | (msg.toggle ? 0x10 : 0x00));
+}
+
+void encode_segment_response(const SdoSegment& msg, can_frame& frame) noexcept {
+  start(frame, kCobSdoResponseBase + msg.node, 8);
+  const std::uint8_t length = msg.length > 7 ? 7 : msg.length;
+  frame.data[0] = static_cast<std::uint8_t>((msg.toggle ? 0x10 : 0x00) | ((7 - length) << 1) |
+                                            (msg.last ? 0x01 : 0x00));
+  for (std::uint8_t i = 0; i < length; ++i) frame.data[1 + i] = msg.data[i];
+}
+
+bool decode_segment_request(const can_frame& frame, SdoSegment& out) noexcept {
+  std::uint8_t node = 0;
+  if (!per_node(frame, kCobSdoRequestBase, node) || frame.len != 8) return false;
+  const std::uint8_t cmd = frame.data[0];
+  if ((cmd & 0xEF) != 0x60) return false;  // ccs 3, only the toggle bit may be set
+  out = SdoSegment{};
+  out.node = node;
+  out.toggle = (cmd & 0x10) != 0;
+  return true;
+}
+
+bool decode_segment_response(const can_frame& frame, SdoSegment& out) noexcept {
+  std::uint8_t node = 0;
+  if (!per_node(frame, kCobSdoResponseBase, node) || frame.len != 8) return false;
+  const std::uint8_t cmd = frame.data[0];
+  if ((cmd >> 5) != 0) return false;  // scs 0: upload segment
+  out = SdoSegment{};
+  out.node = node;
+  out.toggle = (cmd & 0x10) != 0;
+  out.last = (cmd & 0x01) != 0;
+  out.length = static_cast<std::uint8_t>(7 - ((cmd >> 1) & 0x07));
+  for (std::uint8_t i = 0; i < out.length; ++i) out.data[i] = frame.data[1 + i];
+  return true;
+}
+
 std::string_view sdo_abort_text(std::uint32_t code) noexcept {
   switch (code) {
     case 0x05030000: return "toggle bit not altered";

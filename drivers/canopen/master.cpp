@@ -82,8 +82,28 @@ void Master::start() {
     begin_sequence(axes_[i]);
   }
   configure_all();
+  read_device_info();
   started_ = true;
   first_cycle_ = true;
+}
+
+void Master::read_device_info() {
+  const auto text = [&](std::size_t i, std::uint16_t index) -> std::string {
+    try {
+      std::string s = sdo_read_bytes(i, index, 0);
+      while (!s.empty() && (s.back() == '\0' || s.back() == ' ')) s.pop_back();
+      return s;
+    } catch (const std::exception& e) {
+      const SdoTransfer& t = axes_[i].sdo.transfer();
+      if (t.result == SdoResult::kAborted && t.abort_code == kSdoAbortNoObject) return "";
+      return std::string("? (") + e.what() + ")";
+    }
+  };
+  for (std::size_t i = 0; i < count_; ++i) {
+    info_[i].name = text(i, od::kDeviceName);
+    info_[i].hardware = text(i, od::kHardwareVersion);
+    info_[i].software = text(i, od::kSoftwareVersion);
+  }
 }
 
 void Master::wait_for_boot_up() {
@@ -123,6 +143,29 @@ void Master::configure_all() {
   }
 }
 
+void Master::release() {
+  can_frame f{};
+  encode(Heartbeat{config_.master_node_id, NmtState::kOperational}, f);
+  transmit(f);  // a fresh heartbeat: the consumers' time starts again before the SDOs
+  for (std::size_t i = 0; i < count_; ++i) {
+    Axis& a = axes_[i];
+    a.watch.expect_operational = false;
+    a.nmt_start_pending = false;
+    encode(Nmt{NmtCommand::kEnterPreOperational, a.config.node_id}, f);
+    transmit(f);
+  }
+  std::string failed;
+  for (std::size_t i = 0; i < count_; ++i) {
+    try {
+      sdo_write(i, od::kConsumerHeartbeatTime, 1, 0, 4);
+      sdo_write(i, od::kCommunicationCyclePeriod, 0, 0, 4);
+    } catch (const std::exception& e) {
+      failed += (failed.empty() ? "" : "; ") + std::string(e.what());
+    }
+  }
+  if (!failed.empty()) throw std::runtime_error("CANopen release: " + failed);
+}
+
 // ---- SDO (off the RT path) ---------------------------------------------------------------------
 void Master::pump_sdo(Axis& a, std::int64_t now_ns) noexcept {
   can_frame f{};
@@ -143,6 +186,11 @@ std::uint32_t Master::sdo_read(std::size_t drive, std::uint16_t index, std::uint
   a.sdo.begin(true, index, subindex, 0, 0);
   run_transfer(a);
   return a.sdo.transfer().value;
+}
+
+std::string Master::sdo_read_bytes(std::size_t drive, std::uint16_t index, std::uint8_t subindex) {
+  (void)sdo_read(drive, index, subindex);
+  return std::string(axes_[drive].sdo.data());
 }
 
 void Master::sdo_write(std::size_t drive, std::uint16_t index, std::uint8_t subindex, std::uint32_t value,
@@ -302,6 +350,12 @@ void Master::process(const can::RxFrame& rx, std::int64_t now_ns) noexcept {
       return;
     }
     case Function::kSdoResponse: {
+      SdoSegment seg{};
+      if (decode_segment_response(f, seg)) {
+        can_frame reply{};
+        if (a.sdo.on_segment(seg, now_ns, reply)) transmit(reply);
+        return;
+      }
       Sdo s{};
       if (!decode(f, s)) return malformed();
       on_sdo(a, s);

@@ -31,16 +31,20 @@ bool SdoClient::pump(std::int64_t now_ns, can_frame& out) noexcept {
   SdoTransfer& t = transfer_;
   if (t.result != SdoResult::kPending) return false;
   if (t.sent && now_ns < t.deadline_ns) return false;
-  if (t.sent) {  // timed out
+  if (t.sent) {  // timed out: abort this request first, the retry goes out with the next pump
+    encode(Sdo{node_id_, SdoKind::kAbortByClient, t.index, t.subindex, 0, kSdoAbortTimeout}, out);
     if (t.retries_left == 0) {
       t.result = SdoResult::kTimedOut;
       t.abort_code = kSdoAbortTimeout;
-      encode(Sdo{node_id_, SdoKind::kAbortByClient, t.index, t.subindex, 0, kSdoAbortTimeout}, out);
-      return true;
+    } else {
+      --t.retries_left;
+      t.sent = false;
     }
-    --t.retries_left;
+    return true;
   }
   if (t.read) {
+    t.segmented = false;  // a retry starts the upload from the top
+    t.length = 0;
     encode(Sdo{node_id_, SdoKind::kUploadRequest, t.index, t.subindex, 0, 0}, out);
   } else {
     encode(Sdo{node_id_, SdoKind::kDownloadRequest, t.index, t.subindex, t.size, t.value}, out);
@@ -54,6 +58,7 @@ bool SdoClient::on_response(const Sdo& sdo, can_frame& out) noexcept {
   SdoTransfer& t = transfer_;
   if (t.result != SdoResult::kPending || !t.sent) return false;  // stale or unsolicited
   if (sdo.index != t.index || sdo.subindex != t.subindex) return false;
+  if (t.segmented && sdo.kind != SdoKind::kAbortByServer) return false;  // segments come apart
   switch (sdo.kind) {
     case SdoKind::kAbortByServer:
       t.result = SdoResult::kAborted;
@@ -65,17 +70,52 @@ bool SdoClient::on_response(const Sdo& sdo, can_frame& out) noexcept {
     case SdoKind::kUploadResponse:
       if (t.read) {
         t.value = sdo.value;
+        t.length = sdo.size;
+        for (std::uint8_t i = 0; i < sdo.size; ++i) {
+          t.data[i] = static_cast<char>((sdo.value >> (8 * i)) & 0xFF);
+        }
         t.result = SdoResult::kDone;
       }
       return false;
-    case SdoKind::kUploadSegmented:
-      // Only expedited transfers are supported: abort the segmented one.
-      t.result = SdoResult::kAborted;
-      t.abort_code = kSdoAbortCommand;
-      encode(Sdo{node_id_, SdoKind::kAbortByClient, t.index, t.subindex, 0, kSdoAbortCommand}, out);
+    case SdoKind::kUploadSegmented: {
+      if (!t.read) return false;
+      t.segmented = true;
+      t.toggle = false;
+      t.announced = sdo.value;
+      t.length = 0;
+      // The first segment has what is left of the request's time; each next one its own.
+      encode_segment_request(SdoSegment{node_id_, t.toggle}, out);
       return true;
+    }
     default: return false;
   }
+}
+
+bool SdoClient::on_segment(const SdoSegment& seg, std::int64_t now_ns, can_frame& out) noexcept {
+  SdoTransfer& t = transfer_;
+  if (t.result != SdoResult::kPending || !t.segmented) return false;  // stale or unsolicited
+  const auto abort = [&](std::uint32_t code) {
+    t.result = SdoResult::kAborted;
+    t.abort_code = code;
+    encode(Sdo{node_id_, SdoKind::kAbortByClient, t.index, t.subindex, 0, code}, out);
+    return true;
+  };
+  if (seg.toggle != t.toggle) return abort(kSdoAbortToggle);
+  if (t.length + seg.length > t.data.size() ||
+      (t.announced != 0 && t.length + seg.length > t.announced)) {
+    return abort(kSdoAbortOutOfMemory);
+  }
+  for (std::uint8_t i = 0; i < seg.length; ++i) t.data[t.length++] = static_cast<char>(seg.data[i]);
+  if (seg.last) {
+    if (t.announced != 0 && t.length != t.announced) return abort(kSdoAbortTypeMismatch);
+    t.value = t.length;
+    t.result = SdoResult::kDone;
+    return false;
+  }
+  t.toggle = !t.toggle;
+  encode_segment_request(SdoSegment{node_id_, t.toggle}, out);
+  t.deadline_ns = now_ns + static_cast<std::int64_t>(timeout_ms_) * kNsPerMs;
+  return true;
 }
 
 std::string SdoClient::error_text(const char* what) const {
@@ -91,7 +131,11 @@ std::string SdoClient::error_text(const char* what) const {
       s += ": no response within " + std::to_string(timeout_ms_) + " ms (" + std::to_string(retries_ + 1) +
            " tries)";
       break;
-    case SdoResult::kMismatch: s += ": read back " + std::to_string(t.value) + ", expected another value"; break;
+    case SdoResult::kMismatch:
+      s += ": read back " + hex(t.value, 8) + ", expected " + hex(t.expected, 8) +
+           (t.mask != 0xFFFFFFFFU ? " in the bits " + hex(t.mask, 8) : std::string()) +
+           (t.what[0] != '\0' ? " (" + std::string(t.what) + ")" : std::string());
+      break;
     default: s += ": failed"; break;
   }
   return s + (what != nullptr ? std::string(" ") + what : std::string());

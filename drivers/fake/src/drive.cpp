@@ -100,6 +100,12 @@ void validate(const DriveSpec& c) {
                                   " is not one of 0, 1, 2, 5, 6");
   }
   if (c.boot_delay_ns < 0) throw std::invalid_argument("boot delay must not be negative");
+  for (const auto* text : {&c.identity.device_name, &c.identity.hardware_version,
+                           &c.identity.software_version}) {
+    if (std::memchr(text->data(), '\0', text->size()) == nullptr) {
+      throw std::invalid_argument("device name and versions must be at most 63 characters");
+    }
+  }
 }
 
 Drive::Drive(const DriveSpec& config) : config_(config), motor_(config.motor) {
@@ -410,15 +416,81 @@ void Drive::handle_rpdo1(const can_frame& frame, std::int64_t now_ns) noexcept {
 
 // ---- SDO server -----------------------------------------------------------------------------
 
+const char* Drive::string_object(std::uint16_t index, std::uint8_t sub) const noexcept {
+  if (sub != 0) return nullptr;
+  switch (index) {
+    case od::kDeviceName: return config_.identity.device_name.data();
+    case od::kHardwareVersion: return config_.identity.hardware_version.data();
+    case od::kSoftwareVersion: return config_.identity.software_version.data();
+    default: return nullptr;
+  }
+}
+
+// CiA 301 segmented upload, server side: each request (toggle t) gets the next up to 7 bytes
+// with the same toggle; a wrong toggle aborts with 0x05030000.
+void Drive::upload_segment(const can_frame& frame, std::int64_t now_ns) noexcept {
+  co::SdoSegment req{};
+  if (!co::decode_segment_request(frame, req)) return;
+  if (upload_text_ == nullptr) {
+    send_sdo_abort(0, 0, co::kSdoAbortCommand, now_ns);  // no segmented transfer in progress
+    return;
+  }
+  if (req.toggle != upload_toggle_) {
+    send_sdo_abort(upload_index_, 0, co::kSdoAbortToggle, now_ns);
+    upload_text_ = nullptr;
+    return;
+  }
+  co::SdoSegment r{config_.node_id, upload_toggle_};
+  r.length = static_cast<std::uint8_t>(std::min<std::size_t>(7, upload_length_ - upload_offset_));
+  for (std::uint8_t i = 0; i < r.length; ++i) {
+    r.data[i] = static_cast<std::uint8_t>(upload_text_[upload_offset_ + i]);
+  }
+  upload_offset_ += r.length;
+  r.last = upload_offset_ >= upload_length_;
+  if (r.last) upload_text_ = nullptr;
+  upload_toggle_ = !upload_toggle_;
+  can_frame f{};
+  co::encode_segment_response(r, f);
+  send(f, now_ns);
+}
+
 void Drive::handle_sdo(const can_frame& frame, std::int64_t now_ns) noexcept {
+  if (frame.len == 8 && (frame.data[0] >> 5) == 3) {  // upload segment request
+    ++counters_.sdo_requests;
+    upload_segment(frame, now_ns);
+    return;
+  }
   co::Sdo req{};
   if (!co::decode(frame, req)) {
     ++counters_.malformed_received;
     return;
   }
   ++counters_.sdo_requests;
+  if (req.kind != co::SdoKind::kAbortByClient) upload_text_ = nullptr;  // a new request ends it
   switch (req.kind) {
     case co::SdoKind::kUploadRequest: {
+      if (const char* text = string_object(req.index, req.subindex)) {
+        const std::size_t length = std::strlen(text);
+        can_frame f{};
+        if (length <= 4) {
+          std::uint32_t v = 0;
+          for (std::size_t i = 0; i < length; ++i) v |= static_cast<std::uint32_t>(static_cast<std::uint8_t>(text[i])) << (8 * i);
+          co::encode(co::Sdo{config_.node_id, co::SdoKind::kUploadResponse, req.index, 0,
+                             static_cast<std::uint8_t>(length == 0 ? 1 : length), v},
+                     f);
+        } else {
+          upload_text_ = text;
+          upload_index_ = req.index;
+          upload_offset_ = 0;
+          upload_length_ = length;
+          upload_toggle_ = false;
+          co::encode(co::Sdo{config_.node_id, co::SdoKind::kUploadSegmented, req.index, 0, 0,
+                             static_cast<std::uint32_t>(length)},
+                     f);
+        }
+        send(f, now_ns);
+        return;
+      }
       refresh_process_objects();
       const OdEntry* e = od_.find(req.index, req.subindex);
       if (e == nullptr) {
@@ -451,7 +523,8 @@ void Drive::handle_sdo(const can_frame& frame, std::int64_t now_ns) noexcept {
       return;
     }
     case co::SdoKind::kAbortByClient:
-      return;  // expedited only: nothing in progress
+      upload_text_ = nullptr;  // ends a segmented upload; nothing else is in progress
+      return;
     default:
       send_sdo_abort(req.index, req.subindex, co::kSdoAbortCommand, now_ns);
       return;

@@ -62,6 +62,12 @@ struct DriveConfig {
   std::uint8_t tpdo2_every_n_syncs = 10;           ///< 0x1801 sub2 (1..240); 0 = TPDO2 disabled
   TpdoMapping tpdo1 = default_tpdo1_mapping();     ///< TPDO1 (0x180 + n), every SYNC
   TpdoMapping tpdo2 = default_tpdo2_mapping();     ///< TPDO2 (0x280 + n), every n-th SYNC
+  /// The identity the node must have (0x1018:1..3), checked at start-up before anything is
+  /// written; 0 = not checked. The device type (0x1000, CiA 402) and CSP support (0x6502 bit 7)
+  /// are always checked.
+  std::uint32_t vendor_id = 0;
+  std::uint32_t product_code = 0;
+  std::uint32_t revision = 0;
 };
 
 struct MasterConfig {

@@ -1,7 +1,9 @@
 #pragma once
 // SDO configuration of one drive: the list of steps built from its DriveConfig and the
-// MasterConfig (modes, 0x60C2, 0x1006, following error, abort option, 0x1016, PDO mapping by
-// the CiA 301 procedure, 0x1017), and the sequencer that runs the list through the drive's
+// MasterConfig: first the checks of what the node is, before anything is written (0x1000 a
+// CiA 402 device, 0x6502 bit 7 cyclic synchronous position, 0x1018 vendor/product/revision
+// where the configuration names them), then modes, 0x60C2, 0x1006, following error, abort
+// option, 0x1016, PDO mapping by the CiA 301 procedure, 0x1017; and the sequencer that runs the list through the drive's
 // SdoClient, one request in flight, after NMT enter pre-operational. build_steps() is off the
 // RT path; begin()/step() are real-time safe (start-up and reconfiguration from the cycle).
 #include <linux/can.h>
@@ -25,15 +27,17 @@ class FrameSink {
 };
 
 struct SdoStep {
-  bool read = false;  ///< read and compare with `value` instead of writing
+  bool read = false;  ///< read and compare with `value` (in the bits of `mask`) instead of writing
   std::uint16_t index = 0;
   std::uint8_t subindex = 0;
-  std::uint8_t size = 0;
+  std::uint8_t size = 0;  ///< the object's size: a read answered without a size uses these bytes
   std::uint32_t value = 0;
+  std::uint32_t mask = 0xFFFFFFFFU;
+  const char* what = "";  ///< a read: what it checks, for the error (static text)
 };
 
 struct SdoSteps {
-  static constexpr std::size_t kMax = 40;
+  static constexpr std::size_t kMax = 48;
   std::array<SdoStep, kMax> steps{};
   std::size_t count = 0;
 };

@@ -174,9 +174,28 @@ void encode(const Sdo& msg, can_frame& frame) noexcept;
 /// with 0x05040001 naming index/subindex).
 [[nodiscard]] bool decode(const can_frame& frame, Sdo& out) noexcept;
 
+// ---- SDO, segmented upload (CiA 301: upload segment request ccs 3, response scs 0) ------------
+/// One segment: the client's request (toggle) or the server's response (toggle, 1..7 data
+/// bytes, last). Segments carry no index: they belong to the transfer in progress.
+struct SdoSegment {
+  std::uint8_t node = 0;
+  bool toggle = false;
+  bool last = false;
+  std::uint8_t length = 0;  ///< data bytes of a response, 0..7
+  std::array<std::uint8_t, 7> data{};
+};
+
+void encode_segment_request(const SdoSegment& msg, can_frame& frame) noexcept;
+void encode_segment_response(const SdoSegment& msg, can_frame& frame) noexcept;
+/// An upload segment request on 0x600+n (DLC 8, command 0x60/0x70).
+[[nodiscard]] bool decode_segment_request(const can_frame& frame, SdoSegment& out) noexcept;
+/// An upload segment response on 0x580+n (DLC 8, scs 0).
+[[nodiscard]] bool decode_segment_response(const can_frame& frame, SdoSegment& out) noexcept;
+
 inline constexpr std::uint32_t kSdoAbortToggle = 0x05030000;
 inline constexpr std::uint32_t kSdoAbortTimeout = 0x05040000;
 inline constexpr std::uint32_t kSdoAbortCommand = 0x05040001;
+inline constexpr std::uint32_t kSdoAbortOutOfMemory = 0x05040005;
 inline constexpr std::uint32_t kSdoAbortUnsupportedAccess = 0x06010000;
 inline constexpr std::uint32_t kSdoAbortWriteOnly = 0x06010001;
 inline constexpr std::uint32_t kSdoAbortReadOnly = 0x06010002;

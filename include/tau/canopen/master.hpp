@@ -15,7 +15,7 @@
 //   every drive, waits for its boot-up, configures it by SDO (0x6060 = 8 read back via 0x6061,
 //   0x60C2 = SYNC period, 0x1006, 0x6065/0x6066, 0x6007, 0x1016 watching the master, PDO
 //   mapping and transmission types, 0x1017) and throws on any abort or timeout, naming node,
-//   object and abort text. NMT start is sent by the first cycle, right before the first SYNC,
+//   object and abort text; it reads 0x1008/0x1009/0x100A (segmented SDO) for device_info(). NMT start is sent by the first cycle, right before the first SYNC,
 //   so no drive sees a SYNC or heartbeat gap between start-up and streaming.
 // - Real-time: cycle() (= receive() + send()) is noexcept, allocation-free and does only
 //   non-blocking channel I/O. Per cycle it drains the channel (TPDOs, heartbeats, EMCY, SDO
@@ -96,12 +96,30 @@ class Master final : private FrameSink {
   void fault_reset(std::size_t drive) noexcept;
   void fault_reset_all() noexcept;
 
+  /// Off the RT path, after the last cycle (the drives disabled): hands the drives back so that
+  /// none faults when the master goes quiet. NMT enter pre-operational (PDOs and SYNC no longer
+  /// expected), then by SDO each drive's heartbeat consumer of the master (0x1016:1) and SYNC
+  /// supervision (0x1006) set to 0; the master heartbeat goes on meanwhile. Every drive is tried;
+  /// throws std::runtime_error naming the drives whose SDO failed.
+  void release();
+
   // ---- off the RT path, only while cycle() is not being called ----
   /// Expedited SDO upload; throws std::runtime_error on abort (with its text) or timeout.
   std::uint32_t sdo_read(std::size_t drive, std::uint16_t index, std::uint8_t subindex);
+  /// SDO upload of a string or byte object (segmented when the server chooses, up to 256 bytes).
+  std::string sdo_read_bytes(std::size_t drive, std::uint16_t index, std::uint8_t subindex);
   /// Expedited SDO download of `size` bytes (1..4).
   void sdo_write(std::size_t drive, std::uint16_t index, std::uint8_t subindex, std::uint32_t value,
                  std::uint8_t size);
+
+  /// What start() read of each drive: 0x1008 device name, 0x1009 hardware and 0x100A software
+  /// version (empty when the drive has no such object; "?" with the reason when the read failed).
+  struct DeviceInfo {
+    std::string name;
+    std::string hardware;
+    std::string software;
+  };
+  [[nodiscard]] const DeviceInfo& device_info(std::size_t drive) const { return info_.at(drive); }
 
   [[nodiscard]] const MasterConfig& config() const noexcept { return config_; }
   [[nodiscard]] const BusBudget& budget() const noexcept { return budget_; }
@@ -143,6 +161,7 @@ class Master final : private FrameSink {
   void wait_and_pump(int timeout_ms);
   void wait_for_boot_up();
   void configure_all();
+  void read_device_info();
   void run_transfer(Axis& axis);
 
   MasterConfig config_;
@@ -158,6 +177,7 @@ class Master final : private FrameSink {
   std::uint8_t sync_counter_ = 0;
   std::int64_t next_master_heartbeat_ns_ = 0;
   BusState bus_{};  ///< the master's own figures; the channel's are added by snapshot()
+  std::array<DeviceInfo, kMaxDrives> info_{};  ///< off the RT path (start())
 };
 
 }  // namespace tau::canopen

@@ -1,13 +1,17 @@
 #pragma once
-// Expedited SDO client for one drive: at most one transfer in flight. begin() arms it, pump()
-// sends the request (again after each timeout, up to the retries, then gives up with an abort
-// to the server), on_response() matches the server's answer. No I/O and no clock of its own:
+// SDO client for one drive (expedited transfers, and segmented uploads when the server answers
+// with one; block transfers are not used): at most one transfer in flight. begin() arms it, pump()
+// sends the request; after a timeout it aborts that request (so the server never sees two
+// copies of one transfer) and sends it again, up to the retries, then gives up with an abort;
+// on_response() matches the server's answer. No I/O and no clock of its own:
 // the frames to send come back to the caller, the time comes in. Real-time safe, except
 // error_text() (off the RT path).
 #include <linux/can.h>
 
+#include <array>
 #include <cstdint>
 #include <string>
+#include <string_view>
 
 #include "tau/canopen/frames.hpp"
 
@@ -23,9 +27,18 @@ struct SdoTransfer {
   std::uint8_t subindex = 0;
   std::uint8_t size = 0;
   std::uint32_t value = 0;      ///< written value, or the value read
+  std::uint32_t expected = 0;   ///< kMismatch: what the read should have given (under `mask`)
+  std::uint32_t mask = 0;       ///< kMismatch: the bits compared
+  const char* what = "";        ///< kMismatch: what the object says (static text)
   std::uint32_t abort_code = 0;
   std::int64_t deadline_ns = 0;
   std::uint8_t retries_left = 0;
+  // A segmented upload (the server chose it: an object longer than 4 bytes, e.g. 0x1008).
+  bool segmented = false;
+  bool toggle = false;               ///< toggle of the next segment request
+  std::uint32_t announced = 0;       ///< size the server announced (0 = not indicated)
+  std::uint16_t length = 0;          ///< bytes received
+  std::array<char, 256> data{};      ///< the bytes of a segmented (or expedited) upload
 };
 
 class SdoClient {
@@ -41,10 +54,26 @@ class SdoClient {
   void reset() noexcept { transfer_ = SdoTransfer{}; }
   /// Sends the request when due (first time, or after a timeout): true with the frame in `out`.
   [[nodiscard]] bool pump(std::int64_t now_ns, can_frame& out) noexcept;
-  /// Matches a server answer; true when `out` holds a frame to send (abort of a segmented upload).
+  /// Matches a server answer; true when `out` holds a frame to send (the first segment request
+  /// of a segmented upload).
   [[nodiscard]] bool on_response(const Sdo& response, can_frame& out) noexcept;
-  /// A read that came back with another value than expected (set by whoever compares it).
-  void mark_mismatch() noexcept { transfer_.result = SdoResult::kMismatch; }
+  /// A segment of the segmented upload in progress; true when `out` holds a frame to send (the
+  /// next segment request, or an abort: wrong toggle 0x05030000, more than the buffer or than
+  /// announced 0x05040005, a last segment short of the announced size 0x06070010).
+  [[nodiscard]] bool on_segment(const SdoSegment& segment, std::int64_t now_ns,
+                                can_frame& out) noexcept;
+  /// The bytes an upload returned: a segmented upload's data, an expedited one's `size` bytes.
+  [[nodiscard]] std::string_view data() const noexcept {
+    return {transfer_.data.data(), transfer_.length};
+  }
+  /// A read that came back with another value than `expected` in the bits of `mask` (set by
+  /// whoever compares it); `what` names the check in the error text (static).
+  void mark_mismatch(std::uint32_t expected, std::uint32_t mask, const char* what) noexcept {
+    transfer_.result = SdoResult::kMismatch;
+    transfer_.expected = expected;
+    transfer_.mask = mask;
+    transfer_.what = what;
+  }
   /// Done with the result: back to idle.
   void acknowledge() noexcept { transfer_.result = SdoResult::kIdle; }
 

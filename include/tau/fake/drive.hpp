@@ -42,6 +42,11 @@ struct Identity {
   std::uint32_t product_code = 0x00000402;
   std::uint32_t revision = 0x00010000;
   std::uint32_t serial_number = 0;  ///< 0 = 1000 + node-ID
+  /// 0x1008 / 0x1009 / 0x100A (VISIBLE_STRING, read-only; uploaded segmented when longer than
+  /// 4 bytes). Fixed-size so the spec stays trivially copyable; at most 63 characters.
+  std::array<char, 64> device_name{"TAU fake CiA 402 servo drive"};
+  std::array<char, 64> hardware_version{"sim-1"};
+  std::array<char, 64> software_version{"tau-fake-drive 0.1"};
 };
 
 /// Static configuration of one fake drive (defaults of its object dictionary and its axis).
@@ -192,6 +197,9 @@ class Drive {
   void handle_sync(const can_frame& frame, std::int64_t now_ns) noexcept;
   void handle_rpdo1(const can_frame& frame, std::int64_t now_ns) noexcept;
   void handle_sdo(const can_frame& frame, std::int64_t now_ns) noexcept;
+  /// A visible-string object (0x1008/9/A) of the identity, or nullptr.
+  [[nodiscard]] const char* string_object(std::uint16_t index, std::uint8_t sub) const noexcept;
+  void upload_segment(const can_frame& frame, std::int64_t now_ns) noexcept;
   void handle_heartbeat(const can_frame& frame, std::int64_t now_ns) noexcept;
 
   std::uint32_t sdo_write(std::uint16_t index, std::uint8_t sub, std::uint8_t size, bool size_given,
@@ -264,6 +272,12 @@ class Drive {
   std::int64_t fe_since_ns_ = -1;
   bool following_error_ = false;
   bool fault_latched_ = false;
+  // The segmented upload in progress (one at a time, like the SDO channel itself).
+  const char* upload_text_ = nullptr;
+  std::uint16_t upload_index_ = 0;
+  std::size_t upload_offset_ = 0;
+  std::size_t upload_length_ = 0;
+  bool upload_toggle_ = false;
 
   // injections
   bool inj_no_heartbeat_ = false;

@@ -226,11 +226,11 @@ TEST_F(MasterTest, StartResetsAndConfiguresEveryDriveBySdo) {
     EXPECT_EQ(d.od_value(od::kRpdo1Communication, 2), 1U);
     EXPECT_EQ(d.od_value(od::kTpdo1Mapping, 1), 0x60410010U);
     EXPECT_EQ(d.od_value(od::kTpdo1Mapping, 2), 0x60640020U);
-    EXPECT_EQ(d.od_value(od::kTpdo1Communication, 1), 0x180U + n);
+    EXPECT_EQ(d.od_value(od::kTpdo1Communication, 1), 0x40000180U + n);  // bit 30: no RTR
     EXPECT_EQ(d.od_value(od::kTpdo1Communication, 2), 1U);
     EXPECT_EQ(d.od_value(od::kTpdo2Mapping, 1), 0x606C0020U);
     EXPECT_EQ(d.od_value(od::kTpdo2Mapping, 2), 0x60F40020U);
-    EXPECT_EQ(d.od_value(od::kTpdo2Communication, 1), 0x280U + n);
+    EXPECT_EQ(d.od_value(od::kTpdo2Communication, 1), 0x40000280U + n);
     EXPECT_EQ(d.nmt(), NmtState::kPreOperational);  // NMT start comes with the first cycle
   }
   EXPECT_EQ(count_sent(0x000), 6U);  // reset communication + enter pre-operational, no start yet
@@ -293,6 +293,117 @@ TEST_F(MasterTest, StartRefusesAModeReadBackOtherThanCsp) {
   sut_ = std::make_unique<Master>(three_drives(), bus_);
   const std::string w = what_of([&] { sut_->start(); });
   EXPECT_NE(w.find("drive node 3: SDO read 0x6061:00"), std::string::npos) << w;
+}
+
+// Issue 12: the master checks what it talks to (CiA 302-2 boot-up) before writing anything.
+TEST_F(MasterTest, StartRefusesANodeThatIsNotACia402DriveBeforeWritingToIt) {
+  bus_.drives[1].device_type = 0;  // a CiA 301 device, no profile
+  sut_ = std::make_unique<Master>(three_drives(), bus_);
+  const std::string w = what_of([&] { sut_->start(); });
+  EXPECT_NE(w.find("drive node 2: SDO read 0x1000:00: read back 0x00000000, expected "
+                   "0x00000192 in the bits 0x0000FFFF (device type"),
+            std::string::npos)
+      << w;
+  for (const auto& [download, index, sub] : bus_.drives[1].sdo_log) {
+    EXPECT_FALSE(download) << "wrote " << std::hex << index << ":" << int(sub)
+                           << " to a node that is not a CiA 402 drive";
+  }
+}
+
+TEST_F(MasterTest, StartChecksTheConfiguredIdentity) {
+  MasterConfig c = three_drives();
+  c.drives[2].vendor_id = 0x00000A1D;  // right
+  c.drives[2].product_code = 0x00000999;  // wrong
+  sut_ = std::make_unique<Master>(c, bus_);
+  const std::string w = what_of([&] { sut_->start(); });
+  EXPECT_NE(w.find("drive node 3: SDO read 0x1018:02: read back 0x00000402, expected 0x00000999 "
+                   "(product code)"),
+            std::string::npos)
+      << w;
+}
+
+TEST_F(MasterTest, StartRefusesADriveWithoutCyclicSynchronousPosition) {
+  bus_.drives[0].supported_modes = 0x01;  // profile position only
+  sut_ = std::make_unique<Master>(three_drives(), bus_);
+  const std::string w = what_of([&] { sut_->start(); });
+  EXPECT_NE(w.find("drive node 1: SDO read 0x6502:00"), std::string::npos) << w;
+  EXPECT_NE(w.find("cyclic synchronous position"), std::string::npos) << w;
+}
+
+// CiA 301 allows an expedited upload without the size: the object's size says which bytes count.
+TEST_F(MasterTest, AnUploadWithoutTheSizeIsReadByTheObjectsSize) {
+  for (SimDrive& d : bus_.drives) d.upload_without_size = true;
+  start(three_drives());
+  for (const SimDrive& d : bus_.drives) EXPECT_EQ(d.od_value(od::kModesOfOperation, 0), 8U);
+}
+
+// A request that timed out is aborted before it is sent again: the server never sees two
+// copies of one transfer.
+TEST_F(MasterTest, ATimedOutSdoRequestIsAbortedBeforeTheRetry) {
+  bus_.drives[0].drop_sdo_requests = 1;
+  start(three_drives());
+  std::vector<std::uint8_t> commands;  // command bytes of node 1's SDO requests, in order
+  for (const can_frame& f : bus_.sent) {
+    if (f.can_id == 0x601) commands.push_back(f.data[0]);
+  }
+  ASSERT_GE(commands.size(), 3U);
+  EXPECT_EQ(commands[0], 0x40);  // upload 0x1000 (dropped)
+  EXPECT_EQ(commands[1], 0x80);  // abort it
+  EXPECT_EQ(commands[2], 0x40);  // then the retry
+}
+
+// Issue 12: after a controlled stop the drives must not fault when the master goes quiet.
+TEST_F(MasterTest, ReleaseHandsTheDrivesBackWithoutTheirSupervisionOfTheMaster) {
+  start(three_drives());
+  enable_all();
+  run(10);
+  sut_->disable_all();
+  run(20);
+  sut_->release();
+  for (const SimDrive& d : bus_.drives) {
+    EXPECT_EQ(d.nmt(), NmtState::kPreOperational) << "node " << int(d.node());
+    EXPECT_EQ(d.od_value(od::kConsumerHeartbeatTime, 1), 0U) << "node " << int(d.node());
+    EXPECT_EQ(d.od_value(od::kCommunicationCyclePeriod, 0), 0U) << "node " << int(d.node());
+  }
+  // A drive that does not answer is named; the others are still released.
+  bus_.drives[1].drop_sdo_requests = 1000;
+  bus_.drives[0].sdo_log.clear();
+  const std::string w = what_of([&] { sut_->release(); });
+  EXPECT_NE(w.find("drive node 2"), std::string::npos) << w;
+  EXPECT_FALSE(bus_.drives[0].sdo_log.empty());
+  EXPECT_FALSE(bus_.drives[2].sdo_log.empty());
+}
+
+TEST_F(MasterTest, StartReadsTheDeviceNameBySegmentedUpload) {
+  bus_.drives[0].device_name = "TAU sim servo, a name longer than one segment";
+  start(three_drives());
+  EXPECT_EQ(sut_->device_info(0).name, "TAU sim servo, a name longer than one segment");
+  EXPECT_EQ(sut_->device_info(1).name, "");  // no 0x1008 on that drive: not an error
+  EXPECT_EQ(sut_->device_info(0).software, "");
+  // The frames: initiate (0x40), then segment requests with alternating toggles.
+  std::vector<std::uint8_t> commands;
+  for (const can_frame& f : bus_.sent) {
+    if (f.can_id == 0x601 && (f.data[0] == 0x60 || f.data[0] == 0x70)) commands.push_back(f.data[0]);
+  }
+  ASSERT_EQ(commands.size(), 7U);  // 45 bytes: 7 segments
+  for (std::size_t i = 0; i < commands.size(); ++i) {
+    EXPECT_EQ(commands[i], i % 2 == 0 ? 0x60 : 0x70) << "segment " << i;
+  }
+}
+
+TEST_F(MasterTest, ASegmentWithTheWrongToggleIsAborted) {
+  bus_.drives[1].device_name = "a name that needs three segments";
+  bus_.drives[1].bad_toggle = true;
+  start(three_drives());
+  EXPECT_EQ(sut_->device_info(1).name.rfind("? (", 0), 0U) << sut_->device_info(1).name;
+  EXPECT_NE(sut_->device_info(1).name.find("0x05030000"), std::string::npos)
+      << sut_->device_info(1).name;
+  bool aborted = false;
+  for (const can_frame& f : bus_.sent) {
+    aborted = aborted || (f.can_id == 0x602 && f.data[0] == 0x80 && f.data[4] == 0x00 &&
+                          f.data[7] == 0x05 && f.data[6] == 0x03);
+  }
+  EXPECT_TRUE(aborted) << "no abort 0x05030000 sent";
 }
 
 TEST_F(MasterTest, StartNamesDrivesWithoutBootUp) {

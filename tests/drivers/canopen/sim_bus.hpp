@@ -5,10 +5,13 @@
 // Deterministic: no sockets, no threads, time only through tick(now_ns).
 #include <linux/can.h>
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <deque>
 #include <map>
+#include <string>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -35,6 +38,29 @@ class SimDrive {
   std::int8_t mode_display_override = 0;  ///< != 0: 0x6061 reads this
   std::uint16_t extra_status_bits = 0;    ///< OR-ed into the statusword (e.g. bit 13)
   bool log = true;                        ///< record controlwords/targets (allocates)
+  // What the node says it is (read-only objects).
+  std::uint32_t device_type = od::kDeviceTypeCia402Servo;
+  std::uint32_t vendor_id = 0x00000A1D;
+  std::uint32_t product_code = 0x00000402;
+  std::uint32_t revision = 0x00010000;
+  std::uint32_t supported_modes = 1U << 7;  ///< 0x6502: bit 7 CSP
+  bool upload_without_size = false;         ///< expedited upload answers without the size bit
+  int drop_sdo_requests = 0;                ///< ignore this many SDO requests (a lost frame)
+  std::string device_name;                  ///< 0x1008 (uploaded segmented); empty = no object
+  bool bad_toggle = false;                  ///< answer the second segment with the wrong toggle
+
+  // The identity objects answer from the knobs above (set them any time before start()).
+  [[nodiscard]] bool identity_object(std::uint16_t index, std::uint8_t sub, std::uint32_t& v) const {
+    if (index == od::kDeviceType && sub == 0) v = device_type;
+    else if (index == od::kIdentity && sub == 1) v = vendor_id;
+    else if (index == od::kIdentity && sub == 2) v = product_code;
+    else if (index == od::kIdentity && sub == 3) v = revision;
+    else if (index == od::kSupportedDriveModes && sub == 0) v = supported_modes;
+    else return false;
+    return true;
+  }
+  /// SDO requests received, in order: (download?, index, subindex).
+  std::vector<std::tuple<bool, std::uint16_t, std::uint8_t>> sdo_log;
 
   std::uint8_t node() const { return node_; }
   std::int32_t position() const { return position_; }
@@ -88,9 +114,41 @@ class SimDrive {
       }
       return;
     }
+    SdoSegment seg{};
+    if (decode_segment_request(f, seg) && seg.node == node_) {
+      if (log) sdo_log.emplace_back(false, od::kDeviceName, 0);
+      SdoSegment r{node_, seg.toggle};
+      if (bad_toggle && segment_offset_ > 0) r.toggle = !seg.toggle;
+      r.length = static_cast<std::uint8_t>(std::min<std::size_t>(7, device_name.size() - segment_offset_));
+      for (std::uint8_t i = 0; i < r.length; ++i) {
+        r.data[i] = static_cast<std::uint8_t>(device_name[segment_offset_ + i]);
+      }
+      segment_offset_ += r.length;
+      r.last = segment_offset_ >= device_name.size();
+      can_frame rf{};
+      encode_segment_response(r, rf);
+      out.push_back(rf);
+      return;
+    }
     Sdo sdo{};
+    if (decode(f, sdo) && sdo.node == node_ && sdo.kind == SdoKind::kUploadRequest &&
+        sdo.index == od::kDeviceName && !device_name.empty()) {
+      if (log) sdo_log.emplace_back(false, sdo.index, sdo.subindex);
+      segment_offset_ = 0;
+      can_frame rf{};
+      encode(Sdo{node_, SdoKind::kUploadSegmented, sdo.index, 0, 0,
+                 static_cast<std::uint32_t>(device_name.size())},
+             rf);
+      out.push_back(rf);
+      return;
+    }
     if (decode(f, sdo) && sdo.node == node_ &&
         (sdo.kind == SdoKind::kDownloadRequest || sdo.kind == SdoKind::kUploadRequest)) {
+      if (log) sdo_log.emplace_back(sdo.kind == SdoKind::kDownloadRequest, sdo.index, sdo.subindex);
+      if (drop_sdo_requests > 0) {
+        --drop_sdo_requests;
+        return;
+      }
       Sdo r{node_, SdoKind::kDownloadResponse, sdo.index, sdo.subindex, 0, 0};
       if (sdo.kind == SdoKind::kDownloadRequest) {
         if (sdo.index == abort_index) {
@@ -106,6 +164,8 @@ class SimDrive {
           r.size = 1;
           r.value = mode_display_override != 0 ? static_cast<std::uint8_t>(mode_display_override)
                                                : od_value(od::kModesOfOperation, 0) & 0xFF;
+        } else if (identity_object(sdo.index, sdo.subindex, r.value)) {
+          // answered from the knobs
         } else if (auto it = od_.find({sdo.index, sdo.subindex}); it != od_.end()) {
           r.value = it->second;
         } else {
@@ -115,6 +175,12 @@ class SimDrive {
       }
       can_frame rf{};
       encode(r, rf);
+      if (upload_without_size && r.kind == SdoKind::kUploadResponse) {
+        rf.data[0] = 0x42;  // expedited, size not indicated: all four bytes carry data
+        if (r.size < 4) {
+          for (std::size_t b = 4 + r.size; b < 8; ++b) rf.data[b] = 0xFF;  // junk past the object
+        }
+      }
       out.push_back(rf);
       return;
     }
@@ -237,6 +303,7 @@ class SimDrive {
   NmtState nmt_ = NmtState::kPreOperational;
   c402::PowerState power_ = c402::PowerState::kSwitchOnDisabled;
   std::map<std::pair<std::uint16_t, std::uint8_t>, std::uint32_t> od_;
+  std::size_t segment_offset_ = 0;  ///< next byte of device_name to upload
   std::int64_t next_heartbeat_ns_ = 0;
   bool have_pending_ = false;
   std::uint16_t pending_cw_ = 0;

@@ -300,6 +300,41 @@ TEST_F(FakeDriveTest, SdoReadsMandatoryObjects) {
   EXPECT_EQ(read(od::kSupportedDriveModes, 0).value & 0x80, 0x80U);
 }
 
+// The device name (0x1008) is longer than 4 bytes: a segmented upload, 7 bytes a segment with
+// alternating toggles; a wrong toggle is aborted with 0x05030000.
+TEST_F(FakeDriveTest, SdoUploadsTheDeviceNameInSegments) {
+  const co::Sdo init = read(od::kDeviceName, 0);
+  ASSERT_EQ(init.kind, co::SdoKind::kUploadSegmented);
+  const std::string expected = DriveSpec{}.identity.device_name.data();
+  EXPECT_EQ(init.value, expected.size());  // size indicated
+  std::string got;
+  bool toggle = false;
+  for (int i = 0; i < 20; ++i) {
+    can_frame f{};
+    co::encode_segment_request(co::SdoSegment{kNode, toggle}, f);
+    const auto out = with_id(feed(f), co::kCobSdoResponseBase + kNode);
+    ASSERT_EQ(out.size(), 1U);
+    co::SdoSegment seg{};
+    ASSERT_TRUE(co::decode_segment_response(out[0], seg));
+    EXPECT_EQ(seg.toggle, toggle);
+    got.append(reinterpret_cast<const char*>(seg.data.data()), seg.length);
+    if (seg.last) break;
+    EXPECT_EQ(seg.length, 7U);
+    toggle = !toggle;
+  }
+  EXPECT_EQ(got, expected);
+  // A segment out of turn is aborted.
+  EXPECT_EQ(read(od::kDeviceName, 0).kind, co::SdoKind::kUploadSegmented);
+  can_frame f{};
+  co::encode_segment_request(co::SdoSegment{kNode, true}, f);  // the first must be toggle 0
+  const auto out = with_id(feed(f), co::kCobSdoResponseBase + kNode);
+  ASSERT_EQ(out.size(), 1U);
+  co::Sdo abort{};
+  ASSERT_TRUE(co::decode(out[0], abort));
+  EXPECT_EQ(abort.kind, co::SdoKind::kAbortByServer);
+  EXPECT_EQ(abort.value, co::kSdoAbortToggle);
+}
+
 TEST_F(FakeDriveTest, SdoAbortCodes) {
   co::Sdo r = read(0x2000, 0);
   EXPECT_EQ(r.kind, co::SdoKind::kAbortByServer);

@@ -22,6 +22,7 @@
 #include <memory>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "support/alloc_counter.hpp"
@@ -221,7 +222,7 @@ TEST(MasterOnVcan, StartUpConfiguresEveryDriveBySdo) {
     EXPECT_EQ(m.sdo_read(i, od::kFollowingErrorWindow, 0), 100'000U);
     EXPECT_EQ(m.sdo_read(i, od::kFollowingErrorTimeout, 0), 20U);
     EXPECT_EQ(m.sdo_read(i, od::kTpdo2Communication, 2), 5U);
-    EXPECT_EQ(m.sdo_read(i, od::kTpdo1Communication, 1), 0x181U + i);  // enabled again
+    EXPECT_EQ(m.sdo_read(i, od::kTpdo1Communication, 1), 0x40000181U + i);  // enabled, no RTR
     EXPECT_EQ(m.sdo_read(i, od::kTpdo1Mapping, 0), 2U);
     EXPECT_EQ(m.sdo_read(i, od::kRpdo1Mapping, 2), 0x607A0020U);
     EXPECT_EQ(m.sdo_read(i, od::kRpdo1Communication, 2), 1U);
@@ -245,6 +246,82 @@ TEST(MasterOnVcan, StartUpConfiguresEveryDriveBySdo) {
     EXPECT_EQ(d.position_actual_counts, kStartCounts);
     EXPECT_TRUE(d.tpdo2_valid);
     EXPECT_EQ(d.faults, 0U) << faults_text(d.faults) << " EMCY " << std::hex << d.last_emcy_code;
+  }
+}
+
+// Issue 12: the master checks what it talks to before writing to it, and reads the device
+// name (a segmented upload: it is longer than 4 bytes).
+TEST(MasterOnVcan, StartUpRefusesAnotherProductBeforeWritingToIt) {
+  MasterConfig c = master_config();
+  c.drives[1].vendor_id = 0x00000A1D;
+  c.drives[1].product_code = 0x00000999;  // the fake reports 0x402
+  Rig rig(c);
+  try {
+    rig.master().start();
+    ADD_FAILURE() << "start() must refuse node 2";
+  } catch (const std::runtime_error& e) {
+    const std::string w = e.what();
+    EXPECT_NE(w.find("drive node 2: SDO read 0x1018:02: read back 0x00000402, expected 0x00000999 "
+                     "(product code)"),
+              std::string::npos)
+        << w;
+  }
+  // What went to node 2: reads (0x40) only, 0x1000, then 0x1018:1, 0x1018:2, no download
+  // (a request that timed out on the loaded guest is aborted and sent again: counted once).
+  std::vector<std::pair<std::uint16_t, std::uint8_t>> reads;
+  for (const can_frame& f : rig.channel().sent) {
+    if (f.can_id != 0x602) continue;
+    EXPECT_NE(f.data[0] & 0xE0, 0x20) << "a download to a node whose identity is wrong";
+    if (f.data[0] != 0x40) continue;
+    const std::pair<std::uint16_t, std::uint8_t> object{
+        static_cast<std::uint16_t>(f.data[1] | (f.data[2] << 8)), f.data[3]};
+    if (reads.empty() || reads.back() != object) reads.push_back(object);  // a retry: once
+  }
+  ASSERT_GE(reads.size(), 3U);
+  EXPECT_EQ(reads[0], std::make_pair(od::kDeviceType, std::uint8_t{0}));
+  EXPECT_EQ(reads[1], std::make_pair(od::kIdentity, std::uint8_t{1}));
+  EXPECT_EQ(reads[2], std::make_pair(od::kIdentity, std::uint8_t{2}));
+}
+
+TEST(MasterOnVcan, StartUpReadsTheDeviceNameAndVersionsBySegmentedUpload) {
+  Rig rig;
+  rig.start();
+  const tau::fake::Identity id{};
+  for (std::size_t i = 0; i < 3; ++i) {
+    EXPECT_EQ(rig.master().device_info(i).name, id.device_name.data());
+    EXPECT_EQ(rig.master().device_info(i).hardware, id.hardware_version.data());
+    EXPECT_EQ(rig.master().device_info(i).software, id.software_version.data());
+  }
+  EXPECT_EQ(rig.master().sdo_read_bytes(0, od::kDeviceName, 0), id.device_name.data());
+}
+
+// After a controlled stop the master releases the drives: none faults (EMCY 0x8130, heartbeat
+// consumer) when its heartbeat stops.
+TEST(MasterOnVcan, ReleasedDrivesDoNotFaultWhenTheMasterGoesQuiet) {
+  Rig rig;
+  rig.start();
+  ASSERT_TRUE(rig.enable());
+  rig.master().disable_all();
+  ASSERT_TRUE(rig.run_until([](const DriveStates& s) {
+    for (std::size_t i = 0; i < s.count; ++i) {
+      if (s.drives[i].power == tau::cia402::PowerState::kOperationEnabled) return false;
+    }
+    return true;
+  }, 500));
+  rig.master().release();
+  std::array<std::uint64_t, 3> emcys{};
+  for (std::uint8_t n = 1; n <= 3; ++n) {
+    const auto snap = rig.fake().snapshot(n);
+    EXPECT_EQ(snap.nmt, NmtState::kPreOperational) << "node " << int(n);
+    emcys[n - 1] = snap.counters.emcys_sent;
+  }
+  // The consumer time here is 1 s: watch twice that long for an EMCY that must not come.
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+  for (std::uint8_t n = 1; n <= 3; ++n) {
+    const auto snap = rig.fake().snapshot(n);
+    EXPECT_EQ(snap.counters.emcys_sent, emcys[n - 1])
+        << "node " << int(n) << " sent EMCY 0x" << std::hex << snap.error_code;
+    EXPECT_EQ(snap.nmt, NmtState::kPreOperational) << "node " << int(n);
   }
 }
 
