@@ -241,6 +241,7 @@ class Drive {
 
   bool online_ = false;
   bool booted_ = false;
+  std::uint16_t upload_index_ = 0;  ///< of the segmented upload (below, with its text)
   std::int64_t boot_at_ns_ = 0;
   NmtState nmt_ = NmtState::kBootUp;
   PowerState power_ = PowerState::kNotReadyToSwitchOn;
@@ -270,14 +271,13 @@ class Drive {
   std::int64_t ramp_len_ns_ = 0;
   std::int64_t motor_time_ns_ = 0;
   std::int64_t fe_since_ns_ = -1;
-  bool following_error_ = false;
-  bool fault_latched_ = false;
   // The segmented upload in progress (one at a time, like the SDO channel itself).
   const char* upload_text_ = nullptr;
-  std::uint16_t upload_index_ = 0;
   std::size_t upload_offset_ = 0;
   std::size_t upload_length_ = 0;
-  bool upload_toggle_ = false;
+  bool following_error_ = false;
+  bool fault_latched_ = false;
+  bool upload_toggle_ = false;  ///< of the segmented upload below
 
   // injections
   bool inj_no_heartbeat_ = false;
