@@ -549,8 +549,7 @@ void Controller::take_setpoints() noexcept {
   while (setpoints_.try_pop(sp)) {
     if (mode_ != Mode::kStreaming || sp.client_id != owner_ || motion_ != Motion::kStream ||
         stream_ending_) {
-      ++setpoints_ignored_;
-      continue;
+      continue;  // not of the running stream: dropped
     }
     const Vec3 p = to_vec(sp.target_m);
     const char* why = nullptr;

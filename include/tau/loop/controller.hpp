@@ -306,7 +306,6 @@ class Controller {
   double path_time_s_ = 0.0;
   double stream_last_t_ = 0.0;
   double override_target_ = 1.0;       ///< the cell's speed override (a stop freezes the factor)
-  std::uint64_t setpoints_ignored_ = 0;  ///< not of the running stream
   const char* fault_text_ = "";
   std::size_t queue_head_ = 0;
   std::size_t queue_size_ = 0;
