@@ -55,9 +55,17 @@ if(TAU_BUILD_TESTS)
 endif()
 
 # ---- deployment files -----------------------------------------------------------------------
-install(FILES systemd/tau-controller.service DESTINATION lib/systemd/system)
-install(FILES systemd/controller.toml systemd/cyclonedds.xml DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/tau)
+# The units run /usr/bin/tau-controller and read /etc/tau: install with the prefix /usr (the
+# package does, tools/package; then CMAKE_INSTALL_FULL_SYSCONFDIR is /etc).
+set(TAU_DOC_DIR ${CMAKE_INSTALL_DATAROOTDIR}/doc/tau-controller)
+install(FILES systemd/tau-controller.service systemd/tau-fake-drive@.service
+        DESTINATION lib/systemd/system)
+install(FILES systemd/tau-controller.sysusers DESTINATION lib/sysusers.d RENAME tau-controller.conf)
+install(FILES systemd/controller.toml systemd/cyclonedds.xml
+        DESTINATION ${CMAKE_INSTALL_FULL_SYSCONFDIR}/tau)
 install(FILES systemd/80-can0.network systemd/80-can0.link
               systemd/tau-controller.service.d/10-cpu-isolation.conf.example
-        DESTINATION ${CMAKE_INSTALL_DOCDIR}/examples)
-install(FILES README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
+              systemd/tau-controller.service.d/20-dds-subnet.conf.example
+        DESTINATION ${TAU_DOC_DIR}/examples)
+install(FILES README.md DESTINATION ${TAU_DOC_DIR})
+include(cmake/packaging.cmake)

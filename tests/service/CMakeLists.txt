@@ -17,3 +17,30 @@ gtest_discover_tests(cell_interface_test
   PROPERTIES LABELS dds RUN_SERIAL TRUE
   ENVIRONMENT "CYCLONEDDS_URI=file://${PROJECT_SOURCE_DIR}/tests/dds/cyclonedds-loopback.xml"
   DISCOVERY_TIMEOUT 60)
+
+# The units' exposure (systemd-analyze security --offline=true) at most 1.5, and the needs the
+# hardening keeps (limits, syscalls, CAN, no capabilities); the fake drives' template unit.
+add_test(NAME systemd_unit_security
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/systemd_security.sh
+                 ${PROJECT_SOURCE_DIR}/systemd/tau-controller.service 1.5
+                 ${PROJECT_SOURCE_DIR}/systemd/controller.toml)
+add_test(NAME systemd_fake_drive_unit_security
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/systemd_security.sh
+                 ${PROJECT_SOURCE_DIR}/systemd/tau-fake-drive@.service 1.5)
+add_test(NAME systemd_fake_drive_unit_verify
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/systemd_verify.sh
+                 ${PROJECT_SOURCE_DIR}/systemd/tau-fake-drive@.service $<TARGET_FILE:tau-fake-drive>)
+set_tests_properties(systemd_unit_security systemd_fake_drive_unit_security
+                     systemd_fake_drive_unit_verify PROPERTIES LABELS unit TIMEOUT 60)
+
+# The privilege model without systemd, in the vcan guest: the real controller as an unprivileged
+# user with only the unit's limits gets SCHED_FIFO and locked memory (refused without them),
+# and its system calls, socket families and IP destinations stay within the unit's lists.
+# (The script runs itself through tools/vcan-run and checks the traces on the host.)
+add_test(NAME service_unit_limits
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/unit_limits_vcan.sh
+                 ${PROJECT_SOURCE_DIR}/systemd/tau-controller.service $<TARGET_FILE:tau-controller>
+                 $<TARGET_FILE:tau-fake-drive> $<TARGET_FILE:tau-cell>)
+set_tests_properties(service_unit_limits PROPERTIES
+  LABELS e2e TIMEOUT 990 RUN_SERIAL TRUE
+  ENVIRONMENT "CYCLONEDDS_URI=file://${PROJECT_SOURCE_DIR}/tests/dds/cyclonedds-loopback.xml")
