@@ -107,6 +107,10 @@ class CellE2E : public ::testing::Test {
                                 << "[loop]\nrate_hz = 250\n"
                                 << "following_window_rad = 0.05\nfeedback_loss_cycles = 50\n"
                                 << "enable_timeout_s = 20\n"
+                                // tau-cell's pacing in an emulated guest (QEMU without KVM,
+                                // the other core busy) stalls for 0.1 s and more: a stream
+                                // needs that much buffer not to starve.
+                                << "[motion]\nstream_delay_s = 0.5\n"
                                 << "[dds]\nstate_rate_hz = 25\ntopic_prefix = \"" << prefix()
                                 << "\"\n"
                                 << extra;
