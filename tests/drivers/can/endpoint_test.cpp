@@ -1,5 +1,5 @@
 // tau::can::Endpoint on a real vcan interface (run through tools/vcan-run): filters, error
-// frames, kernel timestamps, the SO_RXQ_OVFL drop counter and TX-full handling.
+// frames, the link kind (rtnetlink), kernel timestamps, the SO_RXQ_OVFL drop counter and TX-full handling.
 #include <gtest/gtest.h>
 #include <sys/socket.h>
 #include <unistd.h>
@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "tau/can/link_info.hpp"
 #include "tau/can/socketcan.hpp"
 
 namespace {
@@ -68,6 +69,20 @@ TEST(Endpoint, OpeningAMissingInterfaceNamesIt) {
   } catch (const std::system_error& e) {
     EXPECT_NE(std::string(e.what()).find("nosuchcan7"), std::string::npos) << e.what();
   }
+}
+
+// The kernel's own word on the interface (rtnetlink): a vcan link, which has no bit timing, so
+// the configured bitrate is accepted and said to be an estimate's only.
+TEST(Endpoint, TheInterfaceIsAVcanLinkWithoutBitTiming) {
+  const LinkInfo link = read_link_info(interface_name());
+  EXPECT_EQ(link.kind, "vcan");
+  EXPECT_TRUE(link.up);
+  EXPECT_FALSE(link.has_bittiming);
+  const BitrateCheck check = check_bitrate(interface_name(), link, 1'000'000);
+  EXPECT_TRUE(check.ok);
+  EXPECT_NE(check.message.find("virtual CAN interface (vcan): it has no bit timing"),
+            std::string::npos)
+      << check.message;
 }
 
 TEST(Endpoint, ReceiveIsNonBlockingWhenEmpty) {
