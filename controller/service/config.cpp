@@ -9,6 +9,8 @@
 #include <sstream>
 #include <vector>
 
+#include "drive_tables.hpp"
+
 namespace tau::service {
 namespace {
 
@@ -75,6 +77,10 @@ void visit_keys(Config& c, Visitor& v) {
       "0x1018:3 each drive must report; 0 = any");
   v.integer("feedback_max_missed_syncs", c.bus.feedback_max_missed_syncs, 0, 1000,
             "positions older than this many SYNCs are not used");
+  v.flag("clear_stored_errors", c.master.clear_stored_errors,
+         "a drive with 0x1001 set at start-up: clear its 0x1003 history (false: refuse it)");
+  v.flag("write_pdo_mapping", c.master.write_pdo_mapping,
+         "write the PDO mappings ([drives.N] rpdo1/tpdo1/tpdo2); false: the drives' own must match");
 
   v.section("loop", "the control loop");
   v.number("rate_hz", c.rate_hz, "cycles per second, 250 .. 1000");
@@ -209,6 +215,9 @@ class Reader {
       field(drives[i]) = integer_of<Int>((*a)[i], key, lo, hi);
     }
   }
+
+  /// `key` of [section] was read elsewhere (the per-drive tables).
+  void allow(const std::string& section, const std::string& key) { known_[section].insert(key); }
 
   // Rejects sections and keys that visit_keys() did not name.
   void reject_unknown() const {
@@ -411,6 +420,7 @@ ServiceConfig parse_config(std::string_view text, const std::string& source_name
   ServiceConfig c;
   Reader r(root, source_name);
   visit_keys(c, r);
+  for (const std::string& key : detail::read_drive_tables(root, source_name, c)) r.allow("drives", key);
   r.reject_unknown();
   c.apply_rates();
   try {
@@ -432,7 +442,7 @@ ServiceConfig load_config(const std::string& path) {
 std::string print_config(const ServiceConfig& config) {
   Writer w;
   visit_keys(config, w);
-  return w.str();
+  return w.str() + detail::print_drive_tables(config);
 }
 
 }  // namespace tau::service

@@ -16,9 +16,11 @@
 #include <iostream>
 #include <memory>
 #include <optional>
+#include <stdexcept>
 #include <string>
 #include <thread>
 
+#include "tau/can/link_info.hpp"
 #include "tau/canopen/master.hpp"
 #include "tau/cli/args.hpp"
 #include "tau/comp/compensation.hpp"
@@ -275,6 +277,12 @@ int run(const Options& options) {
     return 0;
   }
 
+  // The bus runs at the interface's bitrate, not the configuration's: a real CAN link set to
+  // another one is refused (vcan has none; then the configured one is only an estimate's).
+  const tau::can::BitrateCheck bitrate = tau::can::check_bitrate(
+      config.interface, tau::can::read_link_info(config.interface), config.master.bitrate);
+  std::cerr << "tau-controller: " << bitrate.message << "\n";
+  if (!bitrate.ok) throw std::runtime_error(bitrate.message);
   tau::canopen::EndpointChannel channel(
       tau::canopen::Master::endpoint_config(config.master, config.interface));
   tau::canopen::Master master(config.master, channel);
@@ -289,6 +297,13 @@ int run(const Options& options) {
     std::cerr << "tau-controller: drive node " << int(config.master.drives[i].node_id) << ": "
               << shown(info.name) << ", hardware " << shown(info.hardware) << ", software "
               << shown(info.software) << "\n";
+    if (info.error_register != 0 || !info.stored_errors.empty()) {
+      std::cerr << "tau-controller: drive node " << int(config.master.drives[i].node_id)
+                << ": error register 0x" << std::hex << int(info.error_register)
+                << " at start-up, error history (newest first):";
+      for (const std::uint32_t e : info.stored_errors) std::cerr << " 0x" << (e & 0xFFFFU);
+      std::cerr << std::dec << (info.errors_cleared ? "; cleared (0x1003:0 = 0)" : "") << "\n";
+    }
   }
 
   DriveShutdown shutdown(master, config.master.cycle_period_ns);

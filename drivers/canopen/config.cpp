@@ -7,6 +7,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "tau/canopen/configurator.hpp"
 #include "tau/canopen/frames.hpp"
 
 #include "hex.hpp"
@@ -114,6 +115,65 @@ void validate_mapping(const TpdoMapping& m, int k, const std::string& name) {
   }
 }
 
+void validate_rpdo_mapping(const PdoMapping& m, const std::string& name) {
+  const std::string what = name + ".rpdo1";
+  if (m.count == 0 || m.count > m.entries.size()) bad(what + ": give 2 to 8 mapped objects");
+  unsigned bits = 0;
+  unsigned controlword = 0;
+  unsigned target = 0;
+  for (std::uint8_t e = 0; e < m.count; ++e) {
+    const PdoEntry& pe = m.entries[e];
+    unsigned want = 0;
+    switch (pe.index) {
+      case od::kControlword: want = 16; ++controlword; break;
+      case od::kTargetPosition: want = 32; ++target; break;
+      case od::kVelocityOffset: want = 32; break;
+      case od::kTorqueOffset: want = 16; break;
+      default: break;
+    }
+    if (want == 0 || pe.subindex != 0 || pe.bits != want) {
+      bad(what + " entry " + std::to_string(e) + " " + hex(pe.index, 4) + ":" + std::to_string(pe.subindex) +
+          "/" + std::to_string(pe.bits) +
+          " bits is not an object the master sends (0x6040/16, 0x607A/32, 0x60B1/32, 0x60B2/16, "
+          "subindex 0)");
+    }
+    bits += want;
+  }
+  if (bits > 64) bad(what + ": " + std::to_string(bits) + " bits mapped, a classic CAN PDO holds 64");
+  if (controlword != 1 || target != 1) {
+    bad(what + " must carry 0x6040 (controlword) and 0x607A (target position) once each");
+  }
+}
+
+void validate_parameters(const MasterConfig& c, const DriveConfig& d, const std::string& name) {
+  if (d.parameters.size() > kMaxParameterWrites) {
+    bad(name + ": " + std::to_string(d.parameters.size()) + " parameter writes, at most " +
+        std::to_string(kMaxParameterWrites));
+  }
+  DriveConfig own = d;  // what the master itself writes, without the parameters
+  own.parameters.clear();
+  const SdoSteps steps = build_steps(own, c);
+  for (const ParameterWrite& p : d.parameters) {
+    const std::string object = hex(p.index, 4) + ":" + std::to_string(p.subindex);
+    const std::string at = p.origin.empty() ? name : p.origin;
+    if (p.size < 1 || p.size > 4) bad(at + ": " + object + " must be 1..4 bytes (expedited SDO)");
+    if (p.size < 4 && (p.value >> (8U * p.size)) != 0) {
+      bad(at + ": " + object + " = " + std::to_string(p.value) + " does not fit in " +
+          std::to_string(p.size) + " bytes");
+    }
+    if (p.index >= 0x1400 && p.index <= 0x1BFF) {
+      bad(at + ": " + object + " is a PDO object: give the mapping as rpdo1/tpdo1/tpdo2 instead");
+    }
+    for (std::size_t k = 0; k < steps.count; ++k) {
+      const SdoStep& s = steps.steps[k];
+      if (!s.read && s.index == p.index && s.subindex == p.subindex) {
+        bad(at + ": " + object + " is written by the master itself (from its own settings); "
+            "remove it here");
+      }
+    }
+  }
+}
+
 void validate_drive(const MasterConfig& c, std::size_t i) {
   const DriveConfig& d = c.drives[i];
   const std::string name = "drives[" + std::to_string(i) + "]";
@@ -133,8 +193,10 @@ void validate_drive(const MasterConfig& c, std::size_t i) {
         "), e.g. 3x, and the producer must be on");
   }
   if (d.tpdo2_every_n_syncs > 240) bad(name + ".tpdo2_every_n_syncs must be 0..240");
+  validate_rpdo_mapping(d.rpdo1, name);
   validate_mapping(d.tpdo1, 1, name);
   validate_mapping(d.tpdo2, 2, name);
+  validate_parameters(c, d, name);
   if (d.abort_connection_option > 3) {
     bad(name + ".abort_connection_option must be 0..3 (or negative, manufacturer-specific)");
   }
@@ -164,6 +226,7 @@ BusBudgetInput budget_input(const MasterConfig& c) {
   in.tpdo2_every_n_syncs = 0;
   in.tpdo1_bytes = 0;
   in.tpdo2_bytes = 0;
+  in.rpdo_bytes = 0;
   std::uint32_t fastest_heartbeat_ms = 0;
   for (const DriveConfig& d : c.drives) {
     // The fastest TPDO2 and heartbeat producer load the bus most.
@@ -173,6 +236,7 @@ BusBudgetInput budget_input(const MasterConfig& c) {
     if (fastest_heartbeat_ms == 0 || d.heartbeat_producer_ms < fastest_heartbeat_ms) {
       fastest_heartbeat_ms = d.heartbeat_producer_ms;
     }
+    in.rpdo_bytes = std::max(in.rpdo_bytes, d.rpdo1.bytes());
     in.tpdo1_bytes = std::max(in.tpdo1_bytes, d.tpdo1.bytes());
     if (d.tpdo2_every_n_syncs > 0) in.tpdo2_bytes = std::max(in.tpdo2_bytes, d.tpdo2.bytes());
   }
@@ -186,5 +250,32 @@ void validate(const MasterConfig& config) {
   for (std::size_t i = 0; i < config.drives.size(); ++i) validate_drive(config, i);
   (void)check_bus_budget(budget_input(config));  // throws with the figure
 }
+
+namespace od {
+std::uint8_t profile_object_size(std::uint16_t index, std::uint8_t sub) noexcept {
+  struct Known {
+    std::uint16_t index;
+    std::uint8_t first_sub;
+    std::uint8_t last_sub;
+    std::uint8_t size;
+  };
+  // CiA 402-2 object sizes (UNSIGNED32/INTEGER32 = 4, UNSIGNED16/INTEGER16 = 2, *8 = 1).
+  static constexpr Known kKnown[] = {
+      {0x6007, 0, 0, 2}, {0x605A, 0, 0, 2}, {0x605B, 0, 0, 2}, {0x605C, 0, 0, 2},
+      {0x605D, 0, 0, 2}, {0x605E, 0, 0, 2}, {0x6065, 0, 0, 4}, {0x6066, 0, 0, 2},
+      {0x6067, 0, 0, 4}, {0x6068, 0, 0, 2}, {0x6071, 0, 0, 2}, {0x6072, 0, 0, 2},
+      {0x6073, 0, 0, 2}, {0x6075, 0, 0, 4}, {0x6076, 0, 0, 4}, {0x607C, 0, 0, 4},
+      {0x607D, 1, 2, 4}, {0x607E, 0, 0, 1}, {0x607F, 0, 0, 4}, {0x6080, 0, 0, 4},
+      {0x6081, 0, 0, 4}, {0x6083, 0, 0, 4}, {0x6084, 0, 0, 4}, {0x6085, 0, 0, 4},
+      {0x6086, 0, 0, 2}, {0x6087, 0, 0, 4}, {0x608F, 1, 2, 4}, {0x6091, 1, 2, 4},
+      {0x6092, 1, 2, 4}, {0x60C5, 0, 0, 4}, {0x60C6, 0, 0, 4}, {0x60E0, 0, 0, 2},
+      {0x60E1, 0, 0, 2}, {0x60F2, 0, 0, 2},
+  };
+  for (const Known& k : kKnown) {
+    if (k.index == index && sub >= k.first_sub && sub <= k.last_sub) return k.size;
+  }
+  return 0;
+}
+}  // namespace od
 
 }  // namespace tau::canopen

@@ -74,6 +74,9 @@ SdoSteps build_steps(const DriveConfig& d, const MasterConfig& c) {
   if (d.revision != 0) w.read(od::kIdentity, 3, d.revision, 4, 0xFFFFFFFFU, "revision number");
   w.read(od::kSupportedDriveModes, 0, 1U << 7, 4, 1U << 7,
          "supported drive modes: bit 7, cyclic synchronous position");
+  // The drive's own parameters (its DCF, [drives.N.sdo]), in their order, before the master's
+  // objects: a factor or limit they set is in force when the mode and the window are written.
+  for (const ParameterWrite& p : d.parameters) w.write(p.index, p.subindex, p.value, p.size);
   if (c.sync_counter_overflow != 0) {
     w.write(od::kCommunicationCyclePeriod, 0, 0, 4);  // 0x1019 may only change while 0x1006 = 0
     w.write(od::kSyncCounterOverflow, 0, c.sync_counter_overflow, 1);
@@ -88,12 +91,8 @@ SdoSteps build_steps(const DriveConfig& d, const MasterConfig& c) {
   w.write(od::kAbortConnectionOption, 0, static_cast<std::uint16_t>(d.abort_connection_option), 2);
   w.write(od::kConsumerHeartbeatTime, 1,
           (static_cast<std::uint32_t>(c.master_node_id) << 16) | c.drive_consumer_timeout_ms, 4);
-  TpdoMapping rpdo1;  // fixed: the master sends exactly controlword + target
-  rpdo1.entries[0] = {od::kControlword, 0, 16};
-  rpdo1.entries[1] = {od::kTargetPosition, 0, 32};
-  rpdo1.count = 2;
   const Pdo pdos[] = {
-      {od::kRpdo1Communication, od::kRpdo1Mapping, kCobRpdo1Base + d.node_id, 1, rpdo1},
+      {od::kRpdo1Communication, od::kRpdo1Mapping, kCobRpdo1Base + d.node_id, 1, d.rpdo1},
       {od::kTpdo1Communication, od::kTpdo1Mapping, kNoRtr | (kCobTpdo1Base + d.node_id), 1, d.tpdo1},
       {od::kTpdo2Communication, od::kTpdo2Mapping, kNoRtr | (kCobTpdo2Base + d.node_id),
        d.tpdo2_every_n_syncs, d.tpdo2},

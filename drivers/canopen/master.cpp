@@ -2,6 +2,7 @@
 
 #include <time.h>
 
+#include <cstdio>
 #include <stdexcept>
 
 #include "tau/canopen/objects.hpp"
@@ -82,6 +83,7 @@ void Master::start() {
     begin_sequence(axes_[i]);
   }
   configure_all();
+  check_stored_errors();
   read_device_info();
   started_ = true;
   first_cycle_ = true;
@@ -103,6 +105,66 @@ void Master::read_device_info() {
     info_[i].name = text(i, od::kDeviceName);
     info_[i].hardware = text(i, od::kHardwareVersion);
     info_[i].software = text(i, od::kSoftwareVersion);
+  }
+}
+
+// Errors a drive has at start-up (an EMCY right after its boot-up, 0x1001 set): CiA 301 keeps
+// them in 0x1003 (sub0 the count, sub1 the newest). They are reported; a drive whose error
+// register is still set would refuse NMT start, so it is cleared (0x1003:0 = 0) when the
+// configuration allows and checked again, or refused naming the errors.
+void Master::check_stored_errors() {
+  constexpr std::size_t kMaxHistory = 16;
+  const auto hex = [](std::uint32_t v, int digits) {
+    char b[16];
+    std::snprintf(b, sizeof b, "0x%0*X", digits, static_cast<unsigned>(v));
+    return std::string(b);
+  };
+  for (std::size_t i = 0; i < count_; ++i) {
+    Axis& a = axes_[i];
+    DeviceInfo& info = info_[i];
+    info.error_register = static_cast<std::uint8_t>(sdo_read(i, od::kErrorRegister, 0) & 0xFFU);
+    info.stored_errors.clear();
+    std::uint32_t count = 0;
+    try {
+      count = sdo_read(i, od::kPreDefinedErrorField, 0) & 0xFFU;
+    } catch (const std::runtime_error&) {
+      const SdoTransfer& t = a.sdo.transfer();
+      if (t.result != SdoResult::kAborted || t.abort_code != kSdoAbortNoObject) throw;
+      a.sdo.acknowledge();  // 0x1003 is optional: no history kept
+    }
+    for (std::uint32_t k = 1; k <= count && k <= kMaxHistory; ++k) {
+      info.stored_errors.push_back(sdo_read(i, od::kPreDefinedErrorField, static_cast<std::uint8_t>(k)));
+    }
+    if (info.error_register == 0) continue;
+    std::string errors;
+    for (std::uint32_t e : info.stored_errors) {
+      errors += (errors.empty() ? "" : ", ") + hex(e & 0xFFFFU, 4);
+      if ((e >> 16) != 0) errors += " (info " + hex(e >> 16, 4) + ")";
+    }
+    const std::string what = node_name(a.config.node_id) + " has error register 0x1001 = " +
+                             hex(info.error_register, 2) + " at start-up (stored errors, newest first: " +
+                             (errors.empty() ? std::string("none in 0x1003") : errors) + ")";
+    if (!config_.clear_stored_errors) {
+      throw std::runtime_error("CANopen start-up: " + what +
+                               "; it would refuse NMT start. Find the cause, then clear the errors "
+                               "with the drive's tool, or set [drives] clear_stored_errors = true");
+    }
+    if (count == 0) {
+      throw std::runtime_error("CANopen start-up: " + what + "; it has no error history (0x1003) to clear");
+    }
+    sdo_write(i, od::kPreDefinedErrorField, 0, 0, 1);
+    info.errors_cleared = true;
+    const auto after = static_cast<std::uint8_t>(sdo_read(i, od::kErrorRegister, 0) & 0xFFU);
+    if (after != 0) {
+      throw std::runtime_error("CANopen start-up: " + what + "; after clearing 0x1003 the error register is still " +
+                               hex(after, 2) + ": the error is present, not only stored");
+    }
+  }
+  // The EMCYs those errors sent at boot-up were reported here: they are not faults of this run.
+  wait_and_pump(2);
+  for (std::size_t i = 0; i < count_; ++i) {
+    axes_[i].state.faults &= ~kFaultEmcy;
+    axes_[i].state.active_faults &= ~kFaultEmcy;
   }
 }
 
@@ -390,6 +452,23 @@ bool Master::unpack(const can_frame& f, const TpdoMapping& m, DriveState& d) noe
   return true;
 }
 
+void Master::pack_rpdo1(const Axis& a, can_frame& f) noexcept {
+  f = can_frame{};
+  f.can_id = kCobRpdo1Base + a.config.node_id;
+  const PdoMapping& m = a.config.rpdo1;
+  unsigned at = 0;
+  for (std::uint8_t e = 0; e < m.count; ++e) {
+    const PdoEntry& pe = m.entries[e];
+    std::uint32_t v = 0;
+    if (pe.index == od::kControlword) v = a.state.controlword_sent;
+    if (pe.index == od::kTargetPosition) v = static_cast<std::uint32_t>(a.state.target_sent_counts);
+    const unsigned n = pe.bits / 8U;  // validate(): whole bytes, 8 at most in all
+    for (unsigned b = 0; b < n; ++b) f.data[at + b] = static_cast<std::uint8_t>(v >> (8 * b));
+    at += n;
+  }
+  f.len = static_cast<std::uint8_t>(at);
+}
+
 void Master::receive(std::int64_t now_ns) noexcept {
   for (std::size_t i = 0; i < count_; ++i) axes_[i].state.tpdo1_fresh = false;  // "since the last receive()"
   can::RxFrame rx{};
@@ -456,7 +535,7 @@ void Master::send(const std::array<double, kMaxDrives>& target_rad, std::int64_t
     // No setpoint before the actual position is known: the target would be a guess.
     if (!a.state.position_valid) continue;
     step_drive(a, target_counts[i]);
-    encode(Rpdo1{a.config.node_id, a.state.controlword_sent, a.state.target_sent_counts}, f);
+    pack_rpdo1(a, f);
     transmit(f);
   }
   Sync sync{};

@@ -180,4 +180,75 @@ TEST(ServiceConfig, MissingFileIsAClearError) {
   }
 }
 
+// [drives.N]: the PDO mappings and the drive's own parameters, in the file's order.
+TEST(ServiceConfig, PerDriveTablesGiveMappingsAndParametersInFileOrder) {
+  const ServiceConfig c = parse_config(R"([drives]
+write_pdo_mapping = false
+[drives.2]
+rpdo1 = ["0x607A", "0x6040"]
+tpdo1 = ["0x6041", "0x6064", "0x6077"]
+[drives.2.sdo]
+0x6083 = 200000
+"0x608F:1" = 4096
+0x6081 = 100000
+0x2001 = { value = -3, bytes = 2 }
+"0x607D:0x02" = -5000
+)",
+                                       "t.toml");
+  EXPECT_FALSE(c.master.write_pdo_mapping);
+  const auto& d = c.master.drives[1];
+  ASSERT_EQ(d.rpdo1.count, 2);
+  EXPECT_EQ(d.rpdo1.entries[0].index, 0x607A);
+  EXPECT_EQ(d.rpdo1.entries[0].bits, 32);
+  EXPECT_EQ(d.rpdo1.entries[1].index, 0x6040);
+  ASSERT_EQ(d.tpdo1.count, 3);
+  EXPECT_EQ(d.tpdo1.entries[2].index, 0x6077);
+  EXPECT_EQ(d.tpdo1.entries[2].bits, 16);
+  ASSERT_EQ(d.parameters.size(), 5U);
+  // File order, not the key order of the table.
+  EXPECT_EQ(d.parameters[0].index, 0x6083);
+  EXPECT_EQ(d.parameters[0].value, 200000U);
+  EXPECT_EQ(d.parameters[0].size, 4);
+  EXPECT_EQ(d.parameters[0].origin, "t.toml:7");
+  EXPECT_EQ(d.parameters[1].index, 0x608F);
+  EXPECT_EQ(d.parameters[1].subindex, 1);
+  EXPECT_EQ(d.parameters[2].index, 0x6081);
+  EXPECT_EQ(d.parameters[3].index, 0x2001);
+  EXPECT_EQ(d.parameters[3].size, 2);
+  EXPECT_EQ(d.parameters[3].value, 0xFFFDU);  // -3 on 16 bits
+  EXPECT_EQ(d.parameters[4].subindex, 2);
+  EXPECT_EQ(d.parameters[4].value, static_cast<std::uint32_t>(-5000));
+  EXPECT_TRUE(c.master.drives[0].parameters.empty());
+  // Printed and read back the same.
+  const std::string printed = print_config(c);
+  EXPECT_NE(printed.find("[drives.2.sdo]"), std::string::npos) << printed;
+  const ServiceConfig back = parse_config(printed, "printed.toml");
+  EXPECT_EQ(print_config(back), printed);
+  ASSERT_EQ(back.master.drives[1].parameters.size(), 5U);
+  EXPECT_EQ(back.master.drives[1].parameters[2].index, 0x6081);
+  EXPECT_EQ(back.master.drives[1].rpdo1.entries[0].index, 0x607A);
+}
+
+TEST(ServiceConfig, PerDriveTableErrorsNameTheLine) {
+  EXPECT_EQ(error_of("[drives.2]\nrpdo1 = [\"0x6040\", \"0x6071\"]\n"),
+            "controller.toml:2: rpdo1: '0x6071' is not an object the master sends (one of 0x6040, "
+            "0x607A, 0x60B1, 0x60B2, as strings)");
+  EXPECT_EQ(error_of("[drives.1]\nrpdo1 = [\"0x607A\"]\n"),
+            "controller.toml: [can]/[drives]: master config: drives[0].rpdo1 must carry 0x6040 "
+            "(controlword) and 0x607A (target position) once each");
+  EXPECT_EQ(error_of("[drives.1.sdo]\n0x2001 = 5\n"),
+            "controller.toml:2: the size of 0x2001 is not known: give it as { value = .., bytes = "
+            "1..4 } or name the drive's EDS/DCF with dcf =");
+  EXPECT_EQ(error_of("[drives.1.sdo]\n0x6073 = 70000\n"),
+            "controller.toml:2: 0x6073 must be an integer that fits in 2 bytes (-32768 .. 65535)");
+  EXPECT_EQ(error_of("[drives.1.sdo]\nx6073 = 1\n"),
+            "controller.toml:2: 'x6073' is not an object (\"0x6081\" or \"0x608F:1\", index in hex)");
+  EXPECT_EQ(error_of("[drives.3.sdo]\n0x6065 = 1000\n"),
+            "controller.toml: [can]/[drives]: master config: controller.toml:2: 0x6065:0 is "
+            "written by the master itself (from its own settings); remove it here");
+  EXPECT_EQ(error_of("[drives.4]\ntpdo1 = []\n"), "controller.toml:1: unknown key '4' in [drives]");
+  EXPECT_EQ(error_of("[drives.1]\ntpdo3 = []\n"),
+            "controller.toml:2: unknown key 'tpdo3' in [drives.1] (expected rpdo1, tpdo1, tpdo2, sdo)");
+}
+
 }  // namespace

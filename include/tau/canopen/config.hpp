@@ -4,6 +4,7 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "tau/canopen/bus_budget.hpp"
@@ -15,18 +16,22 @@ namespace tau::canopen {
 inline constexpr std::size_t kMaxDrives = 3;
 inline constexpr std::int64_t kNsPerMs = 1'000'000;  ///< the configuration's [ms] -> [ns]
 
-/// One object mapped into a TPDO (written to 0x1A0x as index << 16 | subindex << 8 | bits).
+/// One object mapped into a PDO (written to 0x1600/0x1A0x as index << 16 | subindex << 8 | bits).
 struct PdoEntry {
   std::uint16_t index = 0;
   std::uint8_t subindex = 0;
   std::uint8_t bits = 0;
 };
 
-/// What a drive puts into one of its TPDOs, in order. The master decodes these objects:
-/// 0x6041 statusword (16), 0x6064 position actual (32), 0x606C velocity actual (32),
-/// 0x60F4 following error actual (32), 0x6077 torque actual (16), 0x6061 mode display (8),
-/// 0x603F error code (16). TPDO1 must carry 0x6041 and 0x6064 (they are needed every cycle).
-struct TpdoMapping {
+/// The objects of one PDO, in order.
+/// A TPDO (what a drive sends): the master decodes 0x6041 statusword (16), 0x6064 position
+/// actual (32), 0x606C velocity actual (32), 0x60F4 following error actual (32), 0x6077 torque
+/// actual (16), 0x6061 mode display (8), 0x603F error code (16). TPDO1 must carry 0x6041 and
+/// 0x6064 (they are needed every cycle).
+/// RPDO1 (what the master sends every cycle): 0x6040 controlword (16) and 0x607A target
+/// position (32), both required, in any order; 0x60B1 velocity offset (32) and 0x60B2 torque
+/// offset (16) may be mapped too, for a drive whose fixed mapping has them (sent as 0).
+struct PdoMapping {
   std::array<PdoEntry, 8> entries{};
   std::uint8_t count = 0;
   [[nodiscard]] unsigned bytes() const noexcept {
@@ -35,6 +40,14 @@ struct TpdoMapping {
     return bits / 8;
   }
 };
+using TpdoMapping = PdoMapping;
+[[nodiscard]] inline PdoMapping default_rpdo1_mapping() noexcept {
+  PdoMapping m;
+  m.entries[0] = {od::kControlword, 0, 16};
+  m.entries[1] = {od::kTargetPosition, 0, 32};
+  m.count = 2;
+  return m;
+}
 [[nodiscard]] inline TpdoMapping default_tpdo1_mapping() noexcept {
   TpdoMapping m;
   m.entries[0] = {od::kStatusword, 0, 16};
@@ -50,6 +63,17 @@ struct TpdoMapping {
   return m;
 }
 
+/// One of a drive's own parameters, written by SDO at start-up after the identity checks and
+/// before the master's own objects (profile limits, factors, current limits...), in the order
+/// given: a [drives.N.sdo] entry of the controller's file or a ParameterValue of the drive's DCF.
+struct ParameterWrite {
+  std::uint16_t index = 0;
+  std::uint8_t subindex = 0;
+  std::uint8_t size = 4;  ///< bytes, 1..4 (expedited download)
+  std::uint32_t value = 0;
+  std::string origin;  ///< where it was given ("controller.toml:42"), for messages
+};
+
 /// One drive as the master configures and supervises it.
 struct DriveConfig {
   std::uint8_t node_id = 1;
@@ -60,6 +84,7 @@ struct DriveConfig {
   std::uint16_t heartbeat_timeout_ms = 150;        ///< master's consumer time for it [ms]
   std::int16_t abort_connection_option = 1;        ///< 0x6007: 1 fault, 2 disable voltage, 3 quick stop
   std::uint8_t tpdo2_every_n_syncs = 10;           ///< 0x1801 sub2 (1..240); 0 = TPDO2 disabled
+  PdoMapping rpdo1 = default_rpdo1_mapping();      ///< RPDO1 (0x200 + n), every SYNC
   TpdoMapping tpdo1 = default_tpdo1_mapping();     ///< TPDO1 (0x180 + n), every SYNC
   TpdoMapping tpdo2 = default_tpdo2_mapping();     ///< TPDO2 (0x280 + n), every n-th SYNC
   /// The identity the node must have (0x1018:1..3), checked at start-up before anything is
@@ -68,7 +93,10 @@ struct DriveConfig {
   std::uint32_t vendor_id = 0;
   std::uint32_t product_code = 0;
   std::uint32_t revision = 0;
+  /// The drive's own parameters, in order (at most kMaxParameterWrites).
+  std::vector<ParameterWrite> parameters;
 };
+inline constexpr std::size_t kMaxParameterWrites = 64;
 
 struct MasterConfig {
   std::vector<DriveConfig> drives;               ///< 1..3; index = position in cycle arrays
@@ -84,6 +112,10 @@ struct MasterConfig {
   /// Write the default PDO mapping and transmission types (RPDO1/TPDO1 every SYNC, TPDO2
   /// every n-th) instead of relying on the drive's defaults.
   bool write_pdo_mapping = true;
+  /// A drive whose error register (0x1001) is set at start-up has its error history (0x1003)
+  /// cleared (0x1003:0 = 0) and is checked again; false refuses such a drive. The history is
+  /// reported (Master::device_info()) either way.
+  bool clear_stored_errors = false;
   std::uint32_t boot_timeout_ms = 3000;          ///< start(): wait for boot-up [ms]
   std::uint32_t sdo_timeout_ms = 200;            ///< per SDO request [ms]
   std::uint8_t sdo_retries = 2;                  ///< re-sends after a timeout

@@ -2,7 +2,8 @@
 // SDO configuration of one drive: the list of steps built from its DriveConfig and the
 // MasterConfig: first the checks of what the node is, before anything is written (0x1000 a
 // CiA 402 device, 0x6502 bit 7 cyclic synchronous position, 0x1018 vendor/product/revision
-// where the configuration names them), then modes, 0x60C2, 0x1006, following error, abort
+// where the configuration names them), then the drive's own parameters (DriveConfig::parameters,
+// in order), then modes, 0x60C2, 0x1006, following error, abort
 // option, 0x1016, PDO mapping by the CiA 301 procedure, 0x1017; and the sequencer that runs the list through the drive's
 // SdoClient, one request in flight, after NMT enter pre-operational. build_steps() is off the
 // RT path; begin()/step() are real-time safe (start-up and reconfiguration from the cycle).
@@ -37,7 +38,8 @@ struct SdoStep {
 };
 
 struct SdoSteps {
-  static constexpr std::size_t kMax = 48;
+  /// The master's own steps (at most 56: 5 checks, 14 objects, 3 PDOs of 13) + the drive's own.
+  static constexpr std::size_t kMax = 64 + kMaxParameterWrites;
   std::array<SdoStep, kMax> steps{};
   std::size_t count = 0;
 };

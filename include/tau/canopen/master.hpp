@@ -15,7 +15,9 @@
 //   every drive, waits for its boot-up, configures it by SDO (0x6060 = 8 read back via 0x6061,
 //   0x60C2 = SYNC period, 0x1006, 0x6065/0x6066, 0x6007, 0x1016 watching the master, PDO
 //   mapping and transmission types, 0x1017) and throws on any abort or timeout, naming node,
-//   object and abort text; it reads 0x1008/0x1009/0x100A (segmented SDO) for device_info(). NMT start is sent by the first cycle, right before the first SYNC,
+//   object and abort text; it reads 0x1001/0x1003 (stored errors: reported, cleared or refused
+//   by clear_stored_errors) and 0x1008/0x1009/0x100A (segmented SDO) for device_info(). NMT
+//   start is sent by the first cycle, right before the first SYNC,
 //   so no drive sees a SYNC or heartbeat gap between start-up and streaming.
 // - Real-time: cycle() (= receive() + send()) is noexcept, allocation-free and does only
 //   non-blocking channel I/O. Per cycle it drains the channel (TPDOs, heartbeats, EMCY, SDO
@@ -38,6 +40,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "tau/can/socketcan.hpp"
 #include "tau/canopen/bus_budget.hpp"
@@ -118,6 +121,9 @@ class Master final : private FrameSink {
     std::string name;
     std::string hardware;
     std::string software;
+    std::uint8_t error_register = 0;          ///< 0x1001 at start-up, before any clearing
+    std::vector<std::uint32_t> stored_errors;  ///< 0x1003:1.. at start-up, newest first
+    bool errors_cleared = false;              ///< start() cleared 0x1003 (clear_stored_errors)
   };
   [[nodiscard]] const DeviceInfo& device_info(std::size_t drive) const { return info_.at(drive); }
 
@@ -148,6 +154,8 @@ class Master final : private FrameSink {
   void on_sdo(Axis& axis, const Sdo& sdo) noexcept;
   /// Unpacks a TPDO by its mapping; false when the length does not match it.
   [[nodiscard]] static bool unpack(const can_frame& frame, const TpdoMapping& mapping, DriveState& state) noexcept;
+  /// Packs RPDO1 of `axis` by its mapping (controlword and target sent; offsets 0).
+  static void pack_rpdo1(const Axis& axis, can_frame& frame) noexcept;
   void on_boot_up(Axis& axis) noexcept;
   void latch(Axis& axis, std::uint32_t bits) noexcept;
   void latch_all(std::uint32_t bits) noexcept;
@@ -162,6 +170,7 @@ class Master final : private FrameSink {
   void wait_for_boot_up();
   void configure_all();
   void read_device_info();
+  void check_stored_errors();
   void run_transfer(Axis& axis);
 
   MasterConfig config_;

@@ -7,6 +7,7 @@ namespace tau::canopen::od {
 // CiA 301 communication profile
 inline constexpr std::uint16_t kDeviceType = 0x1000;         ///< U32; 0x00020192 = CiA 402 servo
 inline constexpr std::uint16_t kErrorRegister = 0x1001;      ///< U8
+inline constexpr std::uint16_t kPreDefinedErrorField = 0x1003;  ///< U32 array: sub0 count (write 0 clears), sub1 newest
 inline constexpr std::uint16_t kSyncCobId = 0x1005;          ///< U32
 inline constexpr std::uint16_t kCommunicationCyclePeriod = 0x1006;  ///< U32, us
 inline constexpr std::uint16_t kSyncWindowLength = 0x1007;   ///< U32, us
@@ -42,10 +43,17 @@ inline constexpr std::uint16_t kFollowingErrorTimeout = 0x6066;  ///< U16, ms
 inline constexpr std::uint16_t kVelocityActual = 0x606C;     ///< I32, counts/s
 inline constexpr std::uint16_t kTorqueActual = 0x6077;       ///< I16, per mille of rated torque
 inline constexpr std::uint16_t kTargetPosition = 0x607A;     ///< I32, counts
+inline constexpr std::uint16_t kVelocityOffset = 0x60B1;     ///< I32, counts/s (an RPDO may carry it)
+inline constexpr std::uint16_t kTorqueOffset = 0x60B2;       ///< I16, per mille (an RPDO may carry it)
 inline constexpr std::uint16_t kInterpolationTimePeriod = 0x60C2;  ///< sub1 U8 value, sub2 I8 exponent
 inline constexpr std::uint16_t kFollowingErrorActual = 0x60F4;  ///< I32, counts
 inline constexpr std::uint16_t kSupportedDriveModes = 0x6502;  ///< U32
 
 inline constexpr std::uint32_t kDeviceTypeCia402Servo = 0x00020192;
+
+/// The size in bytes of a CiA 301/402 object a drive's parameters commonly set (0x6065 U32,
+/// 0x6081 U32, 0x608F:1 U32, 0x6073 U16, 0x605A I16...); 0 when it is not one of them (then
+/// the drive's EDS or the entry itself must say).
+[[nodiscard]] std::uint8_t profile_object_size(std::uint16_t index, std::uint8_t subindex) noexcept;
 
 }  // namespace tau::canopen::od

@@ -278,6 +278,90 @@ TEST_F(MasterTest, ConfiguredTpdoMappingsAreWrittenAndDecoded) {
   enable_all();
 }
 
+// A drive whose fixed RPDO mapping is target first, controlword second, torque offset last.
+TEST_F(MasterTest, AConfiguredRpdoMappingIsWrittenAndSentInItsOrder) {
+  MasterConfig c = three_drives();
+  for (DriveConfig& d : c.drives) {
+    d.rpdo1 = PdoMapping{};
+    d.rpdo1.entries[0] = {od::kTargetPosition, 0, 32};
+    d.rpdo1.entries[1] = {od::kControlword, 0, 16};
+    d.rpdo1.entries[2] = {od::kTorqueOffset, 0, 16};
+    d.rpdo1.count = 3;
+  }
+  start(c);
+  EXPECT_EQ(sut_->budget_input().rpdo_bytes, 8U);
+  const SimDrive& d = bus_.drives[2];
+  EXPECT_EQ(d.od_value(od::kRpdo1Mapping, 0), 3U);
+  EXPECT_EQ(d.od_value(od::kRpdo1Mapping, 1), 0x607A0020U);
+  EXPECT_EQ(d.od_value(od::kRpdo1Mapping, 2), 0x60400010U);
+  EXPECT_EQ(d.od_value(od::kRpdo1Mapping, 3), 0x60B20010U);
+  enable_all();  // the drive decodes the controlword from byte 4: it enables
+  const std::array<std::int32_t, kMaxDrives> targets{1500, -1500, 123556};
+  run(30, &targets);
+  for (const SimDrive& sd : bus_.drives) {
+    EXPECT_EQ(sd.rpdo_length_errors, 0U);
+    EXPECT_EQ(sd.last_rpdo_other(), 0U) << "the torque offset is sent as 0";
+  }
+  EXPECT_EQ(bus_.drives[2].position(), 123556);
+  EXPECT_EQ(bus_.drives[0].position(), 1500);
+}
+
+TEST(MasterConfigCheck, RefusesRpdoMappingsTheMasterCannotFill) {
+  MasterConfig c = three_drives();
+  c.drives[0].rpdo1 = PdoMapping{};
+  c.drives[0].rpdo1.entries[0] = {od::kTargetPosition, 0, 32};
+  c.drives[0].rpdo1.count = 1;
+  EXPECT_NE(what_of([&] { validate(c); }).find("rpdo1 must carry 0x6040 (controlword) and 0x607A"),
+            std::string::npos);
+  c.drives[0].rpdo1.entries[1] = {0x6071, 0, 16};  // target torque: not sent by the master
+  c.drives[0].rpdo1.count = 2;
+  EXPECT_NE(what_of([&] { validate(c); }).find("0x6071:0/16 bits is not an object the master sends"),
+            std::string::npos);
+}
+
+// The drive's own parameters: after the identity checks, before the master's objects, in order.
+TEST_F(MasterTest, ParameterWritesGoOutAfterTheChecksInTheirOrder) {
+  MasterConfig c = three_drives();
+  c.drives[1].parameters = {{0x6081, 0, 4, 100000, "t.toml:3"},
+                            {0x608F, 1, 4, 4096, "t.toml:4"},
+                            {0x6073, 0, 2, 1500, "t.toml:5"}};
+  start(c);
+  const SimDrive& d = bus_.drives[1];
+  EXPECT_EQ(d.od_value(0x6081, 0), 100000U);
+  EXPECT_EQ(d.od_value(0x608F, 1), 4096U);
+  EXPECT_EQ(d.od_value(0x6073, 0), 1500U);
+  std::vector<std::pair<std::uint16_t, std::uint8_t>> downloads;
+  std::size_t last_read = 0;
+  for (std::size_t k = 0; k < d.sdo_log.size(); ++k) {
+    const auto& [download, index, sub] = d.sdo_log[k];
+    if (download) downloads.emplace_back(index, sub);
+    if (!download && index == od::kSupportedDriveModes) last_read = k;
+  }
+  ASSERT_GE(downloads.size(), 4U);
+  EXPECT_EQ(downloads[0], std::make_pair(std::uint16_t{0x6081}, std::uint8_t{0}));
+  EXPECT_EQ(downloads[1], std::make_pair(std::uint16_t{0x608F}, std::uint8_t{1}));
+  EXPECT_EQ(downloads[2], std::make_pair(std::uint16_t{0x6073}, std::uint8_t{0}));
+  EXPECT_EQ(downloads[3], std::make_pair(od::kModesOfOperation, std::uint8_t{0}));
+  EXPECT_TRUE(std::get<0>(d.sdo_log[last_read + 1])) << "the first write follows the 0x6502 check";
+  EXPECT_EQ(std::get<1>(d.sdo_log[last_read + 1]), 0x6081);
+}
+
+TEST(MasterConfigCheck, RefusesParameterWritesThatCollideOrDoNotFit) {
+  MasterConfig c = three_drives();
+  c.drives[2].parameters = {{0x6065, 0, 4, 1000, "t.toml:9"}};
+  EXPECT_NE(what_of([&] { validate(c); })
+                .find("t.toml:9: 0x6065:0 is written by the master itself (from its own settings)"),
+            std::string::npos);
+  c.drives[2].parameters = {{0x1A00, 1, 4, 0x60410010, "t.toml:10"}};
+  EXPECT_NE(what_of([&] { validate(c); }).find("t.toml:10: 0x1A00:1 is a PDO object"),
+            std::string::npos);
+  c.drives[2].parameters = {{0x6073, 0, 2, 70000, "t.toml:11"}};
+  EXPECT_NE(what_of([&] { validate(c); }).find("t.toml:11: 0x6073:0 = 70000 does not fit in 2 bytes"),
+            std::string::npos);
+  c.drives[2].parameters.assign(kMaxParameterWrites + 1, ParameterWrite{0x6081, 0, 4, 1, ""});
+  EXPECT_NE(what_of([&] { validate(c); }).find("parameter writes, at most 64"), std::string::npos);
+}
+
 TEST_F(MasterTest, StartNamesTheAbortedObjectAndItsText) {
   bus_.drives[1].abort_index = od::kInterpolationTimePeriod;
   bus_.drives[1].abort_code = kSdoAbortValueTooHigh;
@@ -372,6 +456,65 @@ TEST_F(MasterTest, ReleaseHandsTheDrivesBackWithoutTheirSupervisionOfTheMaster) 
   EXPECT_NE(w.find("drive node 2"), std::string::npos) << w;
   EXPECT_FALSE(bus_.drives[0].sdo_log.empty());
   EXPECT_FALSE(bus_.drives[2].sdo_log.empty());
+}
+
+// ---- errors stored in a drive at start-up (0x1001, 0x1003) ----------------------------------
+TEST_F(MasterTest, StoredErrorsAtStartUpAreReportedAndClearedWhenTheConfigurationAllows) {
+  bus_.drives[0].error_register = 0x11;  // generic + communication
+  bus_.drives[0].error_history = {0x8130, 0x00018210};
+  bus_.drives[2].error_history = {0x2310};  // history only: the error is gone
+  MasterConfig c = three_drives();
+  c.clear_stored_errors = true;
+  start(c);
+  const auto& info = sut_->device_info(0);
+  EXPECT_EQ(info.error_register, 0x11);
+  EXPECT_EQ(info.stored_errors, (std::vector<std::uint32_t>{0x8130, 0x00018210}));
+  EXPECT_TRUE(info.errors_cleared);
+  EXPECT_EQ(bus_.drives[0].error_register, 0);
+  EXPECT_TRUE(bus_.drives[0].error_history.empty());
+  // A drive whose register is clear keeps its history: reported, not cleared.
+  EXPECT_EQ(sut_->device_info(2).stored_errors, (std::vector<std::uint32_t>{0x2310}));
+  EXPECT_FALSE(sut_->device_info(2).errors_cleared);
+  EXPECT_EQ(bus_.drives[2].error_history.size(), 1U);
+  EXPECT_TRUE(sut_->device_info(1).stored_errors.empty());
+  // The boot-up EMCY was the stored error, reported above: no fault at cycle 0, and the drive
+  // takes NMT start and enables.
+  run(1);
+  EXPECT_EQ(out_.drives[0].faults & kFaultEmcy, 0U);
+  enable_all();
+  EXPECT_EQ(bus_.drives[0].nmt(), NmtState::kOperational);
+  EXPECT_EQ(out_.drives[0].faults, 0U);
+}
+
+TEST_F(MasterTest, AStoredErrorIsRefusedNamingItWhenTheConfigurationDoesNotClear) {
+  bus_.drives[1].error_register = 0x11;
+  bus_.drives[1].error_history = {0x8130, 0x00018210};
+  const std::string w = what_of([&] { start(three_drives()); });
+  EXPECT_NE(w.find("drive node 2 has error register 0x1001 = 0x11 at start-up (stored errors, "
+                   "newest first: 0x8130, 0x8210 (info 0x0001))"),
+            std::string::npos)
+      << w;
+  EXPECT_NE(w.find("clear_stored_errors = true"), std::string::npos) << w;
+  for (const auto& [download, index, sub] : bus_.drives[1].sdo_log) {
+    EXPECT_FALSE(download && index == od::kPreDefinedErrorField) << "0x1003 written";
+  }
+  EXPECT_EQ(bus_.drives[1].error_register, 0x11);
+}
+
+TEST_F(MasterTest, AnErrorStillPresentAfterClearingIsRefused) {
+  bus_.drives[0].error_register = 0x01;
+  bus_.drives[0].error_history = {0x5530};
+  bus_.drives[0].error_persists = true;
+  MasterConfig c = three_drives();
+  c.clear_stored_errors = true;
+  const std::string w = what_of([&] { start(c); });
+  EXPECT_NE(w.find("after clearing 0x1003 the error register is still 0x01"), std::string::npos) << w;
+  // Without a history object there is nothing to clear: refused too.
+  bus_.drives[0].error_persists = false;
+  bus_.drives[0].has_error_history = false;
+  const std::string w2 = what_of([&] { start(c); });
+  EXPECT_NE(w2.find("none in 0x1003"), std::string::npos) << w2;
+  EXPECT_NE(w2.find("no error history (0x1003) to clear"), std::string::npos) << w2;
 }
 
 TEST_F(MasterTest, StartReadsTheDeviceNameBySegmentedUpload) {

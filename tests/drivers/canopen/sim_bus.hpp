@@ -48,6 +48,13 @@ class SimDrive {
   int drop_sdo_requests = 0;                ///< ignore this many SDO requests (a lost frame)
   std::string device_name;                  ///< 0x1008 (uploaded segmented); empty = no object
   bool bad_toggle = false;                  ///< answer the second segment with the wrong toggle
+  // Errors kept from before the boot (CiA 301): 0x1001 and the 0x1003 history, newest first.
+  // While the register is set the node refuses NMT start; writing 0x1003:0 = 0 clears the
+  // history and, unless error_persists, the register.
+  std::uint8_t error_register = 0;
+  std::vector<std::uint32_t> error_history;
+  bool error_persists = false;  ///< the error is present, not only stored
+  bool has_error_history = true;  ///< false: no 0x1003 object
 
   // The identity objects answer from the knobs above (set them any time before start()).
   [[nodiscard]] bool identity_object(std::uint16_t index, std::uint8_t sub, std::uint32_t& v) const {
@@ -56,9 +63,14 @@ class SimDrive {
     else if (index == od::kIdentity && sub == 2) v = product_code;
     else if (index == od::kIdentity && sub == 3) v = revision;
     else if (index == od::kSupportedDriveModes && sub == 0) v = supported_modes;
+    else if (index == od::kErrorRegister && sub == 0) v = error_register;
+    else if (index == od::kPreDefinedErrorField && has_error_history && sub == 0) v = static_cast<std::uint32_t>(error_history.size());
+    else if (index == od::kPreDefinedErrorField && has_error_history && sub <= error_history.size()) v = error_history[sub - 1U];
     else return false;
     return true;
   }
+  std::uint64_t rpdo_length_errors = 0;  ///< RPDO1s whose length was not the mapping's
+  [[nodiscard]] std::uint32_t last_rpdo_other() const { return last_rpdo_other_; }
   /// SDO requests received, in order: (download?, index, subindex).
   std::vector<std::tuple<bool, std::uint16_t, std::uint8_t>> sdo_log;
 
@@ -106,9 +118,17 @@ class SimDrive {
           can_frame b{};
           encode(Heartbeat{node_, NmtState::kBootUp}, b);
           out.push_back(b);
+          if (error_register != 0 && !error_history.empty()) {  // the stored error, announced
+            encode(Emcy{node_, static_cast<std::uint16_t>(error_history.front()), error_register, {}}, b);
+            out.push_back(b);
+          }
           break;
         }
-        case NmtCommand::kStart: nmt_ = NmtState::kOperational; ++nmt_starts_; break;
+        case NmtCommand::kStart:
+          if (error_register != 0) break;  // a node in error stays pre-operational
+          nmt_ = NmtState::kOperational;
+          ++nmt_starts_;
+          break;
         case NmtCommand::kStop: nmt_ = NmtState::kStopped; break;
         case NmtCommand::kEnterPreOperational: nmt_ = NmtState::kPreOperational; break;
       }
@@ -154,6 +174,14 @@ class SimDrive {
         if (sdo.index == abort_index) {
           r.kind = SdoKind::kAbortByServer;
           r.value = abort_code;
+        } else if (sdo.index == od::kPreDefinedErrorField && has_error_history) {
+          if (sdo.subindex != 0 || sdo.value != 0) {
+            r.kind = SdoKind::kAbortByServer;
+            r.value = kSdoAbortInvalidValue;
+          } else {
+            error_history.clear();
+            if (!error_persists) error_register = 0;
+          }
         } else {
           od_[{sdo.index, sdo.subindex}] = sdo.value;
         }
@@ -184,10 +212,33 @@ class SimDrive {
       out.push_back(rf);
       return;
     }
-    Rpdo1 rpdo{};
-    if (decode(f, rpdo) && rpdo.node == node_ && nmt_ == NmtState::kOperational) {
-      pending_cw_ = rpdo.controlword;
-      pending_target_ = rpdo.target_position;
+    if (f.can_id == kCobRpdo1Base + node_ && nmt_ == NmtState::kOperational) {
+      // By the mapping written to 0x1600 (CiA 301: entries index << 16 | sub << 8 | bits), or
+      // the default controlword + target.
+      // (No allocation here: the master's allocation test counts the simulated bus too.)
+      const std::uint32_t n = od_value(od::kRpdo1Mapping, 0);
+      std::array<std::uint32_t, 8> entries{0x60400010U, 0x607A0020U};
+      std::size_t count = 2;
+      if (n != 0xDEADBEEF) {
+        count = std::min<std::size_t>(n, entries.size());
+        for (std::size_t e = 0; e < count; ++e) entries[e] = od_value(od::kRpdo1Mapping, static_cast<std::uint8_t>(e + 1));
+      }
+      unsigned at = 0;
+      for (std::size_t e = 0; e < count; ++e) at += (entries[e] & 0xFFU) / 8U;
+      if (f.len != at) {
+        ++rpdo_length_errors;
+        return;
+      }
+      at = 0;
+      for (std::size_t k = 0; k < count; ++k) {
+        const std::uint32_t e = entries[k];
+        std::uint32_t v = 0;
+        for (unsigned b = 0; b < (e & 0xFFU) / 8U; ++b) v |= static_cast<std::uint32_t>(f.data[at + b]) << (8 * b);
+        at += (e & 0xFFU) / 8U;
+        if ((e >> 16) == od::kControlword) pending_cw_ = static_cast<std::uint16_t>(v);
+        if ((e >> 16) == od::kTargetPosition) pending_target_ = static_cast<std::int32_t>(v);
+        if ((e >> 16) != od::kControlword && (e >> 16) != od::kTargetPosition) last_rpdo_other_ = v;
+      }
       have_pending_ = true;
       return;
     }
@@ -306,6 +357,7 @@ class SimDrive {
   std::size_t segment_offset_ = 0;  ///< next byte of device_name to upload
   std::int64_t next_heartbeat_ns_ = 0;
   bool have_pending_ = false;
+  std::uint32_t last_rpdo_other_ = 0xFFFFFFFFU;  ///< the last value of a mapped offset object
   std::uint16_t pending_cw_ = 0;
   std::int32_t pending_target_ = 0;
   std::uint16_t prev_cw_ = 0;

@@ -1,0 +1,243 @@
+#include "drive_tables.hpp"
+
+#include <algorithm>
+#include <cstdio>
+#include <sstream>
+
+#include "tau/canopen/objects.hpp"
+
+namespace tau::service::detail {
+namespace {
+
+constexpr std::size_t kArms = 3;
+
+std::string where(const std::string& source, const toml::node& n) {
+  return source + ":" + std::to_string(n.source().begin.line);
+}
+
+std::string hex4(std::uint32_t v) {
+  char b[16];
+  std::snprintf(b, sizeof b, "0x%04X", static_cast<unsigned>(v));
+  return b;
+}
+
+/// "0x6081" or "0x608F:1" (sub-index decimal or 0x hex); false when it is neither.
+bool parse_object(const std::string& text, std::uint16_t& index, std::uint8_t& sub) {
+  const auto number = [](const std::string& s, unsigned long max, unsigned long& out) {
+    if (s.empty()) return false;
+    const bool is_hex = s.size() > 2 && s[0] == '0' && (s[1] == 'x' || s[1] == 'X');
+    const std::string digits = is_hex ? s.substr(2) : s;
+    if (digits.empty() || digits.size() > 8) return false;
+    for (const char c : digits) {
+      if (is_hex ? std::isxdigit(static_cast<unsigned char>(c)) == 0
+                 : std::isdigit(static_cast<unsigned char>(c)) == 0) {
+        return false;
+      }
+    }
+    out = std::stoul(digits, nullptr, is_hex ? 16 : 10);
+    return out <= max;
+  };
+  const std::size_t colon = text.find(':');
+  const std::string i = text.substr(0, colon);
+  if (i.size() < 3 || i[0] != '0' || (i[1] != 'x' && i[1] != 'X')) return false;
+  unsigned long iv = 0;
+  unsigned long sv = 0;
+  if (!number(i, 0xFFFF, iv)) return false;
+  if (colon != std::string::npos && !number(text.substr(colon + 1), 0xFF, sv)) return false;
+  index = static_cast<std::uint16_t>(iv);
+  sub = static_cast<std::uint8_t>(sv);
+  return true;
+}
+
+/// Bits of an object a PDO of this role may carry (0: none).
+unsigned pdo_object_bits(std::uint16_t index, bool rpdo) {
+  namespace od = canopen::od;
+  if (rpdo) {
+    switch (index) {
+      case od::kControlword: return 16;
+      case od::kTargetPosition: return 32;
+      case od::kVelocityOffset: return 32;
+      case od::kTorqueOffset: return 16;
+      default: return 0;
+    }
+  }
+  switch (index) {
+    case od::kStatusword: return 16;
+    case od::kPositionActual: return 32;
+    case od::kVelocityActual: return 32;
+    case od::kFollowingErrorActual: return 32;
+    case od::kTorqueActual: return 16;
+    case od::kModesOfOperationDisplay: return 8;
+    case od::kErrorCode: return 16;
+    default: return 0;
+  }
+}
+
+canopen::PdoMapping read_mapping(const toml::node& n, const std::string& source,
+                                 const std::string& key, bool rpdo) {
+  const toml::array* a = n.as_array();
+  const std::string allowed = rpdo ? "0x6040, 0x607A, 0x60B1, 0x60B2"
+                                   : "0x6041, 0x6064, 0x606C, 0x60F4, 0x6077, 0x6061, 0x603F";
+  if (a == nullptr || a->empty() || a->size() > 8) {
+    throw ConfigError(where(source, n) + ": " + key + " must be an array of 1 to 8 objects (" +
+                      allowed + ")");
+  }
+  canopen::PdoMapping m;
+  for (const toml::node& e : *a) {
+    std::uint16_t index = 0;
+    std::uint8_t sub = 0;
+    const auto text = e.value<std::string>();
+    if (!text || !parse_object(*text, index, sub) || sub != 0 ||
+        pdo_object_bits(index, rpdo) == 0) {
+      throw ConfigError(where(source, e) + ": " + key + ": " +
+                        (text ? "'" + *text + "'" : std::string("an entry")) +
+                        " is not an object the master " + (rpdo ? "sends" : "decodes") +
+                        " (one of " + allowed + ", as strings)");
+    }
+    m.entries[m.count++] = {index, 0, static_cast<std::uint8_t>(pdo_object_bits(index, rpdo))};
+  }
+  return m;
+}
+
+/// One [drives.N.sdo] entry.
+canopen::ParameterWrite read_parameter(const std::string& key, const toml::node& n,
+                                       const std::string& source) {
+  canopen::ParameterWrite p;
+  p.origin = where(source, n);
+  if (!parse_object(key, p.index, p.subindex)) {
+    throw ConfigError(p.origin + ": '" + key +
+                      "' is not an object (\"0x6081\" or \"0x608F:1\", index in hex)");
+  }
+  const toml::node* value = &n;
+  long long bytes = 0;
+  if (const toml::table* t = n.as_table()) {
+    for (const auto& [k, v] : *t) {
+      if (k.str() != "value" && k.str() != "bytes") {
+        throw ConfigError(where(source, v) + ": '" + std::string(k.str()) + "' in " + key +
+                          " (expected value and bytes)");
+      }
+    }
+    value = t->get("value");
+    const toml::node* b = t->get("bytes");
+    if (value == nullptr) throw ConfigError(p.origin + ": " + key + " has no value");
+    if (b != nullptr) {
+      const auto bv = b->value<long long>();
+      if (!b->is_integer() || !bv || *bv < 1 || *bv > 4) {
+        throw ConfigError(where(source, *b) + ": " + key + " bytes must be 1 .. 4 (expedited SDO)");
+      }
+      bytes = *bv;
+    }
+  }
+  if (bytes == 0) bytes = canopen::od::profile_object_size(p.index, p.subindex);
+  if (bytes == 0) {
+    throw ConfigError(p.origin + ": the size of " + key +
+                      " is not known: give it as { value = .., bytes = 1..4 } or name the "
+                      "drive's EDS/DCF with dcf =");
+  }
+  p.size = static_cast<std::uint8_t>(bytes);
+  const auto v = value->value<long long>();
+  const long long lo = -(1LL << (8 * bytes - 1));
+  const long long hi = (1LL << (8 * bytes)) - 1;
+  if (!value->is_integer() || !v || *v < lo || *v > hi) {
+    throw ConfigError(where(source, *value) + ": " + key + " must be an integer that fits in " +
+                      std::to_string(bytes) + " bytes (" + std::to_string(lo) + " .. " +
+                      std::to_string(hi) + ")");
+  }
+  const std::uint64_t mask = bytes >= 4 ? 0xFFFFFFFFULL : (1ULL << (8 * bytes)) - 1ULL;
+  p.value = static_cast<std::uint32_t>(static_cast<std::uint64_t>(*v) & mask);
+  return p;
+}
+
+void read_drive(const toml::table& t, const std::string& source, canopen::DriveConfig& d,
+                const std::string& name) {
+  for (const auto& [k, v] : t) {
+    const std::string key(k.str());
+    if (key == "rpdo1") {
+      d.rpdo1 = read_mapping(v, source, key, true);
+    } else if (key == "tpdo1") {
+      d.tpdo1 = read_mapping(v, source, key, false);
+    } else if (key == "tpdo2") {
+      d.tpdo2 = read_mapping(v, source, key, false);
+    } else if (key == "sdo") {
+      const toml::table* sdo = v.as_table();
+      if (sdo == nullptr) throw ConfigError(where(source, v) + ": [" + name + ".sdo] must be a table");
+      // In the order of the file (a TOML table is not ordered).
+      std::vector<std::pair<std::string, const toml::node*>> entries;
+      for (const auto& [ek, ev] : *sdo) entries.emplace_back(std::string(ek.str()), &ev);
+      std::stable_sort(entries.begin(), entries.end(), [](const auto& a, const auto& b) {
+        const auto& x = a.second->source().begin;
+        const auto& y = b.second->source().begin;
+        return x.line != y.line ? x.line < y.line : x.column < y.column;
+      });
+      for (const auto& [ek, ev] : entries) d.parameters.push_back(read_parameter(ek, *ev, source));
+    } else {
+      throw ConfigError(where(source, v) + ": unknown key '" + key + "' in [" + name +
+                        "] (expected rpdo1, tpdo1, tpdo2, sdo)");
+    }
+  }
+}
+
+void print_mapping(std::ostringstream& out, const char* key, const canopen::PdoMapping& m) {
+  out << key << " = [";
+  for (std::uint8_t e = 0; e < m.count; ++e) {
+    out << (e == 0 ? " \"" : ", \"") << hex4(m.entries[e].index) << "\"";
+  }
+  out << " ]\n";
+}
+
+bool same(const canopen::PdoMapping& a, const canopen::PdoMapping& b) {
+  if (a.count != b.count) return false;
+  for (std::uint8_t e = 0; e < a.count; ++e) {
+    if (a.entries[e].index != b.entries[e].index || a.entries[e].subindex != b.entries[e].subindex ||
+        a.entries[e].bits != b.entries[e].bits) {
+      return false;
+    }
+  }
+  return true;
+}
+
+}  // namespace
+
+std::vector<std::string> read_drive_tables(const toml::table& root, const std::string& source,
+                                           ServiceConfig& config) {
+  std::vector<std::string> taken;
+  const toml::table* drives = root["drives"].as_table();
+  if (drives == nullptr) return taken;
+  for (std::size_t arm = 1; arm <= kArms; ++arm) {
+    const std::string key = std::to_string(arm);
+    const toml::node* n = drives->get(key);
+    if (n == nullptr) continue;
+    const std::string name = "drives." + key;
+    const toml::table* t = n->as_table();
+    if (t == nullptr) throw ConfigError(where(source, *n) + ": [" + name + "] must be a table");
+    read_drive(*t, source, config.master.drives.at(arm - 1), name);
+    taken.push_back(key);
+  }
+  return taken;
+}
+
+std::string print_drive_tables(const ServiceConfig& config) {
+  std::ostringstream out;
+  const canopen::DriveConfig defaults;
+  for (std::size_t i = 0; i < kArms && i < config.master.drives.size(); ++i) {
+    const canopen::DriveConfig& d = config.master.drives[i];
+    const bool mappings = !same(d.rpdo1, defaults.rpdo1) || !same(d.tpdo1, defaults.tpdo1) ||
+                          !same(d.tpdo2, defaults.tpdo2);
+    if (mappings) {
+      out << "\n[drives." << i + 1 << "]  # arm " << i + 1 << ": PDO mappings\n";
+      print_mapping(out, "rpdo1", d.rpdo1);
+      print_mapping(out, "tpdo1", d.tpdo1);
+      print_mapping(out, "tpdo2", d.tpdo2);
+    }
+    if (!d.parameters.empty()) {
+      out << "\n[drives." << i + 1 << ".sdo]  # arm " << i + 1 << ": its parameters, in order\n";
+      for (const canopen::ParameterWrite& p : d.parameters) {
+        out << "\"" << hex4(p.index) << ":" << int(p.subindex) << "\" = { value = " << p.value
+            << ", bytes = " << int(p.size) << " }\n";
+      }
+    }
+  }
+  return out.str();
+}
+
+}  // namespace tau::service::detail
