@@ -8,6 +8,7 @@ add_library(tau_canopen STATIC
   drive_state.cpp
   sdo_client.cpp
   configurator.cpp
+  eds.cpp
   supervision.cpp
   master.cpp)
 add_library(tau::canopen ALIAS tau_canopen)
