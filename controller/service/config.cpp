@@ -420,9 +420,11 @@ ServiceConfig parse_config(std::string_view text, const std::string& source_name
   ServiceConfig c;
   Reader r(root, source_name);
   visit_keys(c, r);
-  for (const std::string& key : detail::read_drive_tables(root, source_name, c)) r.allow("drives", key);
+  const detail::DriveTables tables = detail::read_drive_tables(root, source_name, c);
+  for (const std::string& key : tables.keys) r.allow("drives", key);
   r.reject_unknown();
   c.apply_rates();
+  detail::apply_drive_files(tables, c);
   try {
     validate(c);
   } catch (const ConfigError& e) {

@@ -101,7 +101,8 @@ canopen::PdoMapping read_mapping(const toml::node& n, const std::string& source,
 
 /// One [drives.N.sdo] entry.
 canopen::ParameterWrite read_parameter(const std::string& key, const toml::node& n,
-                                       const std::string& source) {
+                                       const std::string& source,
+                                       const canopen::ObjectDictionaryFile* file) {
   canopen::ParameterWrite p;
   p.origin = where(source, n);
   if (!parse_object(key, p.index, p.subindex)) {
@@ -128,6 +129,15 @@ canopen::ParameterWrite read_parameter(const std::string& key, const toml::node&
       bytes = *bv;
     }
   }
+  if (bytes == 0 && file != nullptr) {
+    if (const canopen::OdEntry* e = file->find(p.index, p.subindex)) {
+      bytes = canopen::data_type_size(e->data_type);
+      if (bytes < 1 || bytes > 4) {
+        throw ConfigError(p.origin + ": " + key + " is " + canopen::data_type_name(e->data_type) +
+                          " in " + file->source + ": only 1..4-byte objects can be written");
+      }
+    }
+  }
   if (bytes == 0) bytes = canopen::od::profile_object_size(p.index, p.subindex);
   if (bytes == 0) {
     throw ConfigError(p.origin + ": the size of " + key +
@@ -148,11 +158,41 @@ canopen::ParameterWrite read_parameter(const std::string& key, const toml::node&
   return p;
 }
 
+/// The file named by `dcf`, relative to the directory of `source`.
+std::string resolve(const std::string& path, const std::string& source) {
+  if (path.empty() || path.front() == '/') return path;
+  const std::size_t slash = source.rfind('/');
+  return slash == std::string::npos ? path : source.substr(0, slash + 1) + path;
+}
+
+std::string joined(const std::vector<std::string>& lines, std::size_t max = 8) {
+  std::string out;
+  for (std::size_t i = 0; i < lines.size() && i < max; ++i) out += "\n  " + lines[i];
+  if (lines.size() > max) out += "\n  (and " + std::to_string(lines.size() - max) + " more)";
+  return out;
+}
+
 void read_drive(const toml::table& t, const std::string& source, canopen::DriveConfig& d,
-                const std::string& name) {
+                const std::string& name, std::string& file_path,
+                std::optional<canopen::ObjectDictionaryFile>& file) {
+  // The file first: [drives.N.sdo] takes sizes from it.
+  if (const toml::node* n = t.get("dcf")) {
+    const auto path = n->value<std::string>();
+    if (!n->is_string() || path->empty()) {
+      throw ConfigError(where(source, *n) + ": [" + name + "] dcf must be the path of the drive's EDS or DCF");
+    }
+    file_path = resolve(*path, source);
+    canopen::OdLoad load = canopen::load_object_dictionary(file_path, d.node_id);
+    if (!load.ok()) {
+      throw ConfigError(where(source, *n) + ": [" + name + "] dcf " + file_path + ":" + joined(load.errors));
+    }
+    file = std::move(load.file);
+  }
   for (const auto& [k, v] : t) {
     const std::string key(k.str());
-    if (key == "rpdo1") {
+    if (key == "dcf") {
+      continue;
+    } else if (key == "rpdo1") {
       d.rpdo1 = read_mapping(v, source, key, true);
     } else if (key == "tpdo1") {
       d.tpdo1 = read_mapping(v, source, key, false);
@@ -169,10 +209,12 @@ void read_drive(const toml::table& t, const std::string& source, canopen::DriveC
         const auto& y = b.second->source().begin;
         return x.line != y.line ? x.line < y.line : x.column < y.column;
       });
-      for (const auto& [ek, ev] : entries) d.parameters.push_back(read_parameter(ek, *ev, source));
+      for (const auto& [ek, ev] : entries) {
+        d.parameters.push_back(read_parameter(ek, *ev, source, file ? &*file : nullptr));
+      }
     } else {
       throw ConfigError(where(source, v) + ": unknown key '" + key + "' in [" + name +
-                        "] (expected rpdo1, tpdo1, tpdo2, sdo)");
+                        "] (expected dcf, rpdo1, tpdo1, tpdo2, sdo)");
     }
   }
 }
@@ -198,9 +240,9 @@ bool same(const canopen::PdoMapping& a, const canopen::PdoMapping& b) {
 
 }  // namespace
 
-std::vector<std::string> read_drive_tables(const toml::table& root, const std::string& source,
-                                           ServiceConfig& config) {
-  std::vector<std::string> taken;
+DriveTables read_drive_tables(const toml::table& root, const std::string& source,
+                              ServiceConfig& config) {
+  DriveTables taken;
   const toml::table* drives = root["drives"].as_table();
   if (drives == nullptr) return taken;
   for (std::size_t arm = 1; arm <= kArms; ++arm) {
@@ -210,10 +252,43 @@ std::vector<std::string> read_drive_tables(const toml::table& root, const std::s
     const std::string name = "drives." + key;
     const toml::table* t = n->as_table();
     if (t == nullptr) throw ConfigError(where(source, *n) + ": [" + name + "] must be a table");
-    read_drive(*t, source, config.master.drives.at(arm - 1), name);
-    taken.push_back(key);
+    canopen::DriveConfig& d = config.master.drives.at(arm - 1);
+    read_drive(*t, source, d, name, config.drive_files.at(arm - 1), taken.files.at(arm - 1));
+    taken.own_parameters.at(arm - 1) = d.parameters.size();
+    taken.keys.push_back(key);
   }
   return taken;
+}
+
+void apply_drive_files(const DriveTables& tables, ServiceConfig& config) {
+  for (std::size_t i = 0; i < kArms; ++i) {
+    if (!tables.files.at(i)) continue;
+    const canopen::ObjectDictionaryFile& file = *tables.files.at(i);
+    canopen::DriveConfig& d = config.master.drives.at(i);
+    const std::string name = "[drives." + std::to_string(i + 1) + "] dcf " + config.drive_files.at(i);
+    if (d.parameters.size() > canopen::kMaxParameterWrites) continue;  // validate() says so
+    // The DCF's values the master does not own, in file order, before [drives.N.sdo]'s.
+    canopen::DriveConfig own = d;
+    own.parameters.clear();
+    const canopen::ParameterWrites from_file =
+        canopen::parameter_writes(file, canopen::build_steps(own, config.master));
+    std::vector<std::string> problems = from_file.conflicts;
+    problems.insert(problems.end(), from_file.errors.begin(), from_file.errors.end());
+    if (!problems.empty()) throw ConfigError(name + ":" + joined(problems));
+    std::vector<canopen::ParameterWrite> all;
+    for (const canopen::SdoStep& step : from_file.steps) {
+      const canopen::OdEntry* e = file.find(step.index, step.subindex);
+      all.push_back({step.index, step.subindex, step.size, step.value,
+                     file.source + ":" + std::to_string(e != nullptr ? e->parameter_value.line : 0)});
+    }
+    all.insert(all.end(), d.parameters.begin(), d.parameters.end());
+    d.parameters = std::move(all);
+    if (d.parameters.size() > canopen::kMaxParameterWrites) continue;  // validate() says so
+    // Everything the master will write and read, against the drive's dictionary.
+    const std::vector<std::string> wrong =
+        canopen::validate_writes(file, canopen::build_steps(d, config.master));
+    if (!wrong.empty()) throw ConfigError(name + ":" + joined(wrong));
+  }
 }
 
 std::string print_drive_tables(const ServiceConfig& config) {
@@ -221,17 +296,26 @@ std::string print_drive_tables(const ServiceConfig& config) {
   const canopen::DriveConfig defaults;
   for (std::size_t i = 0; i < kArms && i < config.master.drives.size(); ++i) {
     const canopen::DriveConfig& d = config.master.drives[i];
+    const std::string& file = config.drive_files.at(i);
     const bool mappings = !same(d.rpdo1, defaults.rpdo1) || !same(d.tpdo1, defaults.tpdo1) ||
                           !same(d.tpdo2, defaults.tpdo2);
-    if (mappings) {
-      out << "\n[drives." << i + 1 << "]  # arm " << i + 1 << ": PDO mappings\n";
+    if (mappings || !file.empty()) {
+      out << "\n[drives." << i + 1 << "]  # arm " << i + 1 << "'s drive\n";
+      if (!file.empty()) out << "dcf = " << toml::value<std::string>(file) << "\n";
       print_mapping(out, "rpdo1", d.rpdo1);
       print_mapping(out, "tpdo1", d.tpdo1);
       print_mapping(out, "tpdo2", d.tpdo2);
     }
-    if (!d.parameters.empty()) {
+    // The file's own writes come from the file again when this is read back.
+    const std::string prefix = file.empty() ? std::string() : file + ":";
+    std::vector<const canopen::ParameterWrite*> own;
+    for (const canopen::ParameterWrite& p : d.parameters) {
+      if (prefix.empty() || p.origin.compare(0, prefix.size(), prefix) != 0) own.push_back(&p);
+    }
+    if (!own.empty()) {
       out << "\n[drives." << i + 1 << ".sdo]  # arm " << i + 1 << ": its parameters, in order\n";
-      for (const canopen::ParameterWrite& p : d.parameters) {
+      for (const canopen::ParameterWrite* pp : own) {
+        const canopen::ParameterWrite& p = *pp;
         out << "\"" << hex4(p.index) << ":" << int(p.subindex) << "\" = { value = " << p.value
             << ", bytes = " << int(p.size) << " }\n";
       }

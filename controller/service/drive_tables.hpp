@@ -17,18 +17,30 @@
 #include <toml++/toml.h>
 
 #include <array>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "tau/canopen/config.hpp"
+#include "tau/canopen/eds.hpp"
 #include "tau/service/config.hpp"
 
 namespace tau::service::detail {
 
-/// Reads the tables into `config` (mappings, parameter writes). Returns the keys of [drives]
-/// it took ("1", "2", "3"), so they are not unknown keys.
-std::vector<std::string> read_drive_tables(const toml::table& root, const std::string& source,
-                                           ServiceConfig& config);
+/// What read_drive_tables() took: the keys of [drives] ("1", "2", "3"), so they are not
+/// unknown keys, and the drives' files, applied once the master's settings are complete.
+struct DriveTables {
+  std::vector<std::string> keys;
+  std::array<std::optional<canopen::ObjectDictionaryFile>, 3> files;
+  std::array<std::size_t, 3> own_parameters{};  ///< [drives.N.sdo] entries (after the DCF's)
+};
+/// Reads the tables into `config` (mappings, [drives.N.sdo], the files' paths and contents).
+DriveTables read_drive_tables(const toml::table& root, const std::string& source,
+                              ServiceConfig& config);
+/// After the rates are applied: each file's ParameterValues go first into the drive's
+/// parameters, then every object the master writes is checked against the file (exists,
+/// writable, its size, within limits). Throws ConfigError with the file's messages.
+void apply_drive_files(const DriveTables& tables, ServiceConfig& config);
 /// The tables as TOML (only what differs from the defaults); print_config() appends them.
 [[nodiscard]] std::string print_drive_tables(const ServiceConfig& config);
 

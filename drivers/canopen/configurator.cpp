@@ -9,12 +9,13 @@ namespace {
 class StepWriter {
  public:
   explicit StepWriter(SdoSteps& steps) noexcept : steps_(steps) {}
+  // Past the list's room nothing is added (validate() refuses more parameters than it holds).
   void write(std::uint16_t index, std::uint8_t sub, std::uint32_t value, std::uint8_t size) noexcept {
-    steps_.steps[steps_.count++] = SdoStep{false, index, sub, size, value};
+    if (steps_.count < SdoSteps::kMax) steps_.steps[steps_.count++] = SdoStep{false, index, sub, size, value};
   }
   void read(std::uint16_t index, std::uint8_t sub, std::uint32_t expect, std::uint8_t size,
             std::uint32_t mask = 0xFFFFFFFFU, const char* what = "") noexcept {
-    steps_.steps[steps_.count++] = SdoStep{true, index, sub, size, expect, mask, what};
+    if (steps_.count < SdoSteps::kMax) steps_.steps[steps_.count++] = SdoStep{true, index, sub, size, expect, mask, what};
   }
 
  private:

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <toml++/toml.h>
 
+#include <cstdio>
 #include <fstream>
 #include <set>
 #include <sstream>
@@ -248,7 +249,63 @@ TEST(ServiceConfig, PerDriveTableErrorsNameTheLine) {
             "written by the master itself (from its own settings); remove it here");
   EXPECT_EQ(error_of("[drives.4]\ntpdo1 = []\n"), "controller.toml:1: unknown key '4' in [drives]");
   EXPECT_EQ(error_of("[drives.1]\ntpdo3 = []\n"),
-            "controller.toml:2: unknown key 'tpdo3' in [drives.1] (expected rpdo1, tpdo1, tpdo2, sdo)");
+            "controller.toml:2: unknown key 'tpdo3' in [drives.1] (expected dcf, rpdo1, tpdo1, tpdo2, sdo)");
+}
+
+// [drives.N] dcf: the drive's EDS (the fake drive's own) checks what the master writes; a DCF's
+// ParameterValues go first, in the file's order, then [drives.N.sdo].
+TEST(ServiceConfig, ADrivesFileChecksTheMastersWritesAndGivesItsParameters) {
+  const std::string eds = TAU_FAKE_DRIVE_EDS;
+  const ServiceConfig c = parse_config("[drives.1]\ndcf = \"" + eds +
+                                           "\"\n[drives.1.sdo]\n0x6073 = 2000\n",
+                                       "t.toml");
+  EXPECT_EQ(c.drive_files[0], eds);
+  ASSERT_EQ(c.master.drives[0].parameters.size(), 1U);  // an EDS has no ParameterValue
+  EXPECT_EQ(c.master.drives[0].parameters[0].index, 0x6073);
+  const std::string printed = print_config(c);
+  EXPECT_EQ(print_config(parse_config(printed, "printed.toml")), printed);
+
+  // A DCF made from it: two parameters, NodeID 2 for arm 2.
+  std::string dcf = read_file(TAU_FAKE_DRIVE_EDS);
+  const auto set = [&](const std::string& section, const std::string& value) {
+    const std::size_t at = dcf.find("\n[" + section + "]\n");
+    ASSERT_NE(at, std::string::npos) << section;
+    dcf.insert(at + section.size() + 4, "ParameterValue=" + value + "\n");
+  };
+  set("6083", "250000");
+  set("6081", "120000");
+  dcf += "\n[DeviceComissioning]\nNodeID=2\nBaudrate=1000\n";
+  const std::string path = ::testing::TempDir() + "tau-drive2.dcf";
+  std::ofstream(path) << dcf;
+  const ServiceConfig d = parse_config("[drives.2]\ndcf = \"" + path +
+                                           "\"\n[drives.2.sdo]\n0x6073 = 1500\n",
+                                       "t.toml");
+  const auto& p = d.master.drives[1].parameters;
+  ASSERT_EQ(p.size(), 3U);
+  // In the order of the file's ParameterValue lines (0x6081 comes before 0x6083 there).
+  EXPECT_EQ(p[0].index, 0x6081);
+  EXPECT_EQ(p[0].value, 120000U);
+  EXPECT_EQ(p[0].size, 4);
+  EXPECT_EQ(p[0].origin.rfind(path + ":", 0), 0U) << p[0].origin;
+  EXPECT_EQ(p[1].index, 0x6083);
+  EXPECT_EQ(p[2].index, 0x6073);
+  EXPECT_EQ(p[2].origin, "t.toml:4");
+  // Printed: the file again, and only [drives.2.sdo]'s own entry.
+  const std::string printed2 = print_config(d);
+  EXPECT_EQ(print_config(parse_config(printed2, "printed.toml")), printed2);
+
+  // A DCF for another node, or one whose value collides with the master's own.
+  const std::string wrong_node = "[drives.1]\ndcf = \"" + path + "\"\n";
+  EXPECT_NE(error_of(wrong_node).find("controller.toml:2: [drives.1] dcf " + path), std::string::npos)
+      << error_of(wrong_node);
+  set("6065", "1000");
+  std::ofstream(path) << dcf;
+  const std::string collide = error_of("[drives.2]\ndcf = \"" + path + "\"\n");
+  EXPECT_NE(collide.find("[drives.2] dcf " + path + ":"), std::string::npos) << collide;
+  EXPECT_NE(collide.find("6065"), std::string::npos) << collide;
+  std::remove(path.c_str());
+  EXPECT_NE(error_of("[drives.1]\ndcf = \"/nonexistent/x.eds\"\n").find("cannot open the EDS/DCF file"),
+            std::string::npos);
 }
 
 }  // namespace

@@ -7,6 +7,7 @@
 //
 //   [can]    interface, and the CANopen master's bus-level settings  -> master (canopen)
 //   [drives] the three drives of arms 1, 2, 3                         -> master.drives, bus
+//   [drives.N] arm N's drive: EDS/DCF, PDO mappings, [drives.N.sdo]   -> master.drives[N-1]
 //   [loop]   rate and supervision of the control loop                 -> rate_hz, controller
 //   [motion] path limits of moves and stops                           -> controller (loop)
 //   [robot]  geometry and compensation table files                    -> robot
@@ -16,6 +17,7 @@
 // Loading validates everything and throws ConfigError "file[:line]: reason": the real-time loop
 // only ever sees a checked configuration. print_config() writes the effective configuration
 // as TOML that parse_config() reads back to the same configuration.
+#include <array>
 #include <cstdint>
 #include <stdexcept>
 #include <string>
@@ -53,6 +55,9 @@ struct ServiceConfig {
   /// [loop] supervision, [motion] limits. period_s and snapshot_every follow the rates.
   loop::ControllerConfig controller;
   RobotFiles robot;             ///< [robot]
+  /// [drives.N] dcf: each arm's drive's EDS/DCF (absolute path; empty = none). The master's
+  /// writes were checked against it and its ParameterValues are in master.drives[i].parameters.
+  std::array<std::string, 3> drive_files;
   dds::BridgeConfig dds;        ///< [dds]
   double state_rate_hz = 50.0;  ///< [dds] state samples per second (≤ rate_hz)
   loop::RtOptions rt;           ///< [rt]
