@@ -272,6 +272,14 @@ int run(const Options& options) {
             << ", " << config.rate_hz << " Hz on " << config.interface << ", drives "
             << int(nodes[0].node_id) << "," << int(nodes[1].node_id) << "," << int(nodes[2].node_id)
             << "\n";
+  for (std::size_t i = 0; i < nodes.size(); ++i) {
+    if (config.drive_files.at(i).empty() && nodes[i].parameters.empty()) continue;
+    std::cerr << "tau-controller: drive node " << int(nodes[i].node_id) << ": "
+              << (config.drive_files.at(i).empty()
+                      ? std::string("no EDS/DCF")
+                      : "the master's writes checked against " + config.drive_files.at(i))
+              << ", " << nodes[i].parameters.size() << " parameter writes at start-up\n";
+  }
   if (options.check) {
     std::cerr << "tau-controller: configuration OK\n";
     return 0;
