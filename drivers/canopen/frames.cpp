@@ -230,6 +230,7 @@ std::string_view emcy_code_text(std::uint16_t code) noexcept {
 // ---- SDO ------------------------------------------------------------------------------------
 void encode(const Sdo& msg, can_frame& frame) noexcept {
   const bool to_server = msg.kind == SdoKind::kDownloadRequest ||
+                         msg.kind == SdoKind::kDownloadSegmented ||
                          msg.kind == SdoKind::kUploadRequest || msg.kind == SdoKind::kAbortByClient ||
                          msg.kind == SdoKind::kUnsupported;
   start(frame, (to_server ? kCobSdoRequestBase : kCobSdoResponseBase) + msg.node, 8);
@@ -243,6 +244,7 @@ void encode(const Sdo& msg, can_frame& frame) noexcept {
     case SdoKind::kUploadRequest: frame.data[0] = 0x40; data = 0; break;
     case SdoKind::kUploadResponse: frame.data[0] = static_cast<std::uint8_t>(0x43 | n); break;
     case SdoKind::kUploadSegmented: frame.data[0] = 0x41; break;
+    case SdoKind::kDownloadSegmented: frame.data[0] = 0x21; break;
     case SdoKind::kAbortByClient:
     case SdoKind::kAbortByServer: frame.data[0] = 0x80; break;
     case SdoKind::kUnsupported: frame.data[0] = 0x80; data = kSdoAbortCommand; break;
@@ -283,6 +285,8 @@ bool decode(const can_frame& frame, Sdo& out) noexcept {
     if (ccs == 1 && expedited) {  // initiate download, expedited
       out.kind = SdoKind::kDownloadRequest;
       out.size = size;
+    } else if (ccs == 1 && (cmd & 0x1F) == 0x01) {  // initiate download, segmented, size given
+      out.kind = SdoKind::kDownloadSegmented;
     } else if (ccs == 2 && (cmd & 0x1F) == 0) {  // initiate upload
       out.kind = SdoKind::kUploadRequest;
       out.value = 0;
@@ -342,6 +346,44 @@ bool decode_segment_response(const can_frame& frame, SdoSegment& out) noexcept {
   out.last = (cmd & 0x01) != 0;
   out.length = static_cast<std::uint8_t>(7 - ((cmd >> 1) & 0x07));
   for (std::uint8_t i = 0; i < out.length; ++i) out.data[i] = frame.data[1 + i];
+  return true;
+}
+
+void encode_download_segment(const SdoSegment& msg, can_frame& frame) noexcept {
+  start(frame, kCobSdoRequestBase + msg.node, 8);
+  const std::uint8_t length = msg.length > 7 ? 7 : msg.length;
+  frame.data[0] = static_cast<std::uint8_t>((msg.toggle ? 0x10 : 0x00) | ((7 - length) << 1) |
+                                            (msg.last ? 0x01 : 0x00));  // ccs 0
+  for (std::uint8_t i = 0; i < length; ++i) frame.data[1 + i] = msg.data[i];
+}
+
+void encode_download_segment_response(const SdoSegment& msg, can_frame& frame) noexcept {
+  start(frame, kCobSdoResponseBase + msg.node, 8);
+  frame.data[0] = static_cast<std::uint8_t>(0x20 | (msg.toggle ? 0x10 : 0x00));  // scs 1
+}
+
+bool decode_download_segment(const can_frame& frame, SdoSegment& out) noexcept {
+  std::uint8_t node = 0;
+  if (!per_node(frame, kCobSdoRequestBase, node) || frame.len != 8) return false;
+  const std::uint8_t cmd = frame.data[0];
+  if ((cmd >> 5) != 0) return false;  // ccs 0: download segment
+  out = SdoSegment{};
+  out.node = node;
+  out.toggle = (cmd & 0x10) != 0;
+  out.last = (cmd & 0x01) != 0;
+  out.length = static_cast<std::uint8_t>(7 - ((cmd >> 1) & 0x07));
+  for (std::uint8_t i = 0; i < out.length; ++i) out.data[i] = frame.data[1 + i];
+  return true;
+}
+
+bool decode_download_segment_response(const can_frame& frame, SdoSegment& out) noexcept {
+  std::uint8_t node = 0;
+  if (!per_node(frame, kCobSdoResponseBase, node) || frame.len != 8) return false;
+  const std::uint8_t cmd = frame.data[0];
+  if ((cmd & 0xEF) != 0x20) return false;  // scs 1, only the toggle bit may be set
+  out = SdoSegment{};
+  out.node = node;
+  out.toggle = (cmd & 0x10) != 0;
   return true;
 }
 

@@ -255,6 +255,17 @@ std::string Master::sdo_read_bytes(std::size_t drive, std::uint16_t index, std::
   return std::string(axes_[drive].sdo.data());
 }
 
+void Master::sdo_write_bytes(std::size_t drive, std::uint16_t index, std::uint8_t subindex,
+                             std::string_view bytes) {
+  if (drive >= count_) throw std::out_of_range("sdo_write_bytes: no drive " + std::to_string(drive));
+  Axis& a = axes_[drive];
+  if (a.configurator.running()) throw std::logic_error(node_name(a.config.node_id) + ": SDO busy with the configuration");
+  if (!a.sdo.begin_bytes(index, subindex, bytes)) {
+    throw std::invalid_argument("sdo_write_bytes: 1 .. 256 bytes, not " + std::to_string(bytes.size()));
+  }
+  run_transfer(a);
+}
+
 void Master::sdo_write(std::size_t drive, std::uint16_t index, std::uint8_t subindex, std::uint32_t value,
                        std::uint8_t size) {
   if (drive >= count_) throw std::out_of_range("sdo_write: no drive " + std::to_string(drive));
@@ -416,6 +427,11 @@ void Master::process(const can::RxFrame& rx, std::int64_t now_ns) noexcept {
       if (decode_segment_response(f, seg)) {
         can_frame reply{};
         if (a.sdo.on_segment(seg, now_ns, reply)) transmit(reply);
+        return;
+      }
+      if (decode_download_segment_response(f, seg)) {
+        can_frame reply{};
+        if (a.sdo.on_download_segment_response(seg, now_ns, reply)) transmit(reply);
         return;
       }
       Sdo s{};

@@ -27,6 +27,36 @@ void SdoClient::begin(bool read, std::uint16_t index, std::uint8_t subindex, std
   transfer_.retries_left = retries_;
 }
 
+bool SdoClient::begin_bytes(std::uint16_t index, std::uint8_t subindex, std::string_view bytes) noexcept {
+  if (bytes.empty() || bytes.size() > transfer_.data.size()) return false;
+  if (bytes.size() <= 4) {
+    std::uint32_t value = 0;
+    for (std::size_t i = 0; i < bytes.size(); ++i) {
+      value |= static_cast<std::uint32_t>(static_cast<std::uint8_t>(bytes[i])) << (8 * i);
+    }
+    begin(false, index, subindex, value, static_cast<std::uint8_t>(bytes.size()));
+    return true;
+  }
+  begin(false, index, subindex, 0, 0);
+  transfer_.bytes = true;
+  transfer_.length = static_cast<std::uint16_t>(bytes.size());
+  for (std::size_t i = 0; i < bytes.size(); ++i) transfer_.data[i] = bytes[i];
+  return true;
+}
+
+namespace {
+/// The next download segment of `t` (at most 7 bytes from offset); advances the offset.
+SdoSegment next_download_segment(std::uint8_t node, SdoTransfer& t) noexcept {
+  SdoSegment seg{node, t.toggle};
+  const int left = t.length - t.offset;
+  seg.length = static_cast<std::uint8_t>(left > 7 ? 7 : left);
+  for (std::uint8_t i = 0; i < seg.length; ++i) seg.data[i] = static_cast<std::uint8_t>(t.data[t.offset + i]);
+  t.offset = static_cast<std::uint16_t>(t.offset + seg.length);
+  seg.last = t.offset >= t.length;
+  return seg;
+}
+}  // namespace
+
 bool SdoClient::pump(std::int64_t now_ns, can_frame& out) noexcept {
   SdoTransfer& t = transfer_;
   if (t.result != SdoResult::kPending) return false;
@@ -46,6 +76,10 @@ bool SdoClient::pump(std::int64_t now_ns, can_frame& out) noexcept {
     t.segmented = false;  // a retry starts the upload from the top
     t.length = 0;
     encode(Sdo{node_id_, SdoKind::kUploadRequest, t.index, t.subindex, 0, 0}, out);
+  } else if (t.bytes) {
+    t.segmented = false;  // a retry starts the download from the top
+    t.offset = 0;
+    encode(Sdo{node_id_, SdoKind::kDownloadSegmented, t.index, t.subindex, 0, t.length}, out);
   } else {
     encode(Sdo{node_id_, SdoKind::kDownloadRequest, t.index, t.subindex, t.size, t.value}, out);
   }
@@ -65,8 +99,16 @@ bool SdoClient::on_response(const Sdo& sdo, can_frame& out) noexcept {
       t.abort_code = sdo.value;
       return false;
     case SdoKind::kDownloadResponse:
-      if (!t.read) t.result = SdoResult::kDone;
-      return false;
+      if (t.read) return false;
+      if (!t.bytes) {
+        t.result = SdoResult::kDone;
+        return false;
+      }
+      t.segmented = true;  // the server takes the segmented download: the first segment
+      t.toggle = false;
+      t.offset = 0;
+      encode_download_segment(next_download_segment(node_id_, t), out);
+      return true;
     case SdoKind::kUploadResponse:
       if (t.read) {
         t.value = sdo.value;
@@ -118,11 +160,32 @@ bool SdoClient::on_segment(const SdoSegment& seg, std::int64_t now_ns, can_frame
   return true;
 }
 
+bool SdoClient::on_download_segment_response(const SdoSegment& seg, std::int64_t now_ns,
+                                             can_frame& out) noexcept {
+  SdoTransfer& t = transfer_;
+  if (t.result != SdoResult::kPending || !t.segmented || t.read) return false;  // stale
+  if (seg.toggle != t.toggle) {
+    t.result = SdoResult::kAborted;
+    t.abort_code = kSdoAbortToggle;
+    encode(Sdo{node_id_, SdoKind::kAbortByClient, t.index, t.subindex, 0, kSdoAbortToggle}, out);
+    return true;
+  }
+  if (t.offset >= t.length) {
+    t.result = SdoResult::kDone;
+    return false;
+  }
+  t.toggle = !t.toggle;
+  encode_download_segment(next_download_segment(node_id_, t), out);
+  t.deadline_ns = now_ns + static_cast<std::int64_t>(timeout_ms_) * kNsPerMs;
+  return true;
+}
+
 std::string SdoClient::error_text(const char* what) const {
   const SdoTransfer& t = transfer_;
   std::string s = node_name(node_id_) + ": SDO " + (t.read ? "read " : "write ") + hex(t.index, 4) + ":" +
                   hex(t.subindex, 2).substr(2);
-  if (!t.read) s += " = " + std::to_string(t.value);
+  if (!t.read && t.bytes) s += " of " + std::to_string(t.length) + " bytes (segmented)";
+  if (!t.read && !t.bytes) s += " = " + std::to_string(t.value);
   switch (t.result) {
     case SdoResult::kAborted:
       s += " aborted with " + hex(t.abort_code, 8) + " (" + std::string(sdo_abort_text(t.abort_code)) + ")";

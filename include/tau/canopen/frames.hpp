@@ -153,6 +153,7 @@ enum class SdoKind : std::uint8_t {
   kUploadRequest,     ///< client reads index/subindex
   kUploadResponse,    ///< server answers with `value` (`size` bytes), expedited
   kUploadSegmented,   ///< server starts a segmented upload; `value` = size if indicated
+  kDownloadSegmented,  ///< client starts a segmented download; `value` = size (indicated)
   kAbortByClient,     ///< abort on the request COB-ID, `value` = abort code
   kAbortByServer,     ///< abort on the response COB-ID, `value` = abort code
   kUnsupported,       ///< a well-formed SDO frame with a command this codec does not handle
@@ -175,8 +176,9 @@ void encode(const Sdo& msg, can_frame& frame) noexcept;
 [[nodiscard]] bool decode(const can_frame& frame, Sdo& out) noexcept;
 
 // ---- SDO, segmented upload (CiA 301: upload segment request ccs 3, response scs 0) ------------
-/// One segment: the client's request (toggle) or the server's response (toggle, 1..7 data
-/// bytes, last). Segments carry no index: they belong to the transfer in progress.
+/// One segment: a request (toggle; a download segment also carries data) or a response
+/// (toggle; an upload segment response carries 1..7 data bytes and `last`). Segments carry no
+/// index: they belong to the transfer in progress.
 struct SdoSegment {
   std::uint8_t node = 0;
   bool toggle = false;
@@ -191,6 +193,16 @@ void encode_segment_response(const SdoSegment& msg, can_frame& frame) noexcept;
 [[nodiscard]] bool decode_segment_request(const can_frame& frame, SdoSegment& out) noexcept;
 /// An upload segment response on 0x580+n (DLC 8, scs 0).
 [[nodiscard]] bool decode_segment_response(const can_frame& frame, SdoSegment& out) noexcept;
+
+// ---- SDO, segmented download (CiA 301: download segment request ccs 0, response scs 1) --------
+/// The client's download segment (toggle, 1..7 data bytes, last) on 0x600+n.
+void encode_download_segment(const SdoSegment& msg, can_frame& frame) noexcept;
+/// The server's download segment response (toggle) on 0x580+n.
+void encode_download_segment_response(const SdoSegment& msg, can_frame& frame) noexcept;
+/// A download segment on 0x600+n (DLC 8, ccs 0).
+[[nodiscard]] bool decode_download_segment(const can_frame& frame, SdoSegment& out) noexcept;
+/// A download segment response on 0x580+n (DLC 8, command 0x20/0x30).
+[[nodiscard]] bool decode_download_segment_response(const can_frame& frame, SdoSegment& out) noexcept;
 
 inline constexpr std::uint32_t kSdoAbortToggle = 0x05030000;
 inline constexpr std::uint32_t kSdoAbortTimeout = 0x05040000;

@@ -40,6 +40,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "tau/can/socketcan.hpp"
@@ -111,6 +112,9 @@ class Master final : private FrameSink {
   std::uint32_t sdo_read(std::size_t drive, std::uint16_t index, std::uint8_t subindex);
   /// SDO upload of a string or byte object (segmented when the server chooses, up to 256 bytes).
   std::string sdo_read_bytes(std::size_t drive, std::uint16_t index, std::uint8_t subindex);
+  /// SDO download of a string or byte object (1..256 bytes; segmented above 4).
+  void sdo_write_bytes(std::size_t drive, std::uint16_t index, std::uint8_t subindex,
+                       std::string_view bytes);
   /// Expedited SDO download of `size` bytes (1..4).
   void sdo_write(std::size_t drive, std::uint16_t index, std::uint8_t subindex, std::uint32_t value,
                  std::uint8_t size);

@@ -1,6 +1,6 @@
 #pragma once
-// SDO client for one drive (expedited transfers, and segmented uploads when the server answers
-// with one; block transfers are not used): at most one transfer in flight. begin() arms it, pump()
+// SDO client for one drive (expedited transfers, segmented uploads when the server answers
+// with one, segmented downloads of more than 4 bytes; block transfers are not used): at most one transfer in flight. begin() arms it, pump()
 // sends the request; after a timeout it aborts that request (so the server never sees two
 // copies of one transfer) and sends it again, up to the retries, then gives up with an abort;
 // on_response() matches the server's answer. No I/O and no clock of its own:
@@ -33,12 +33,15 @@ struct SdoTransfer {
   std::uint32_t abort_code = 0;
   std::int64_t deadline_ns = 0;
   std::uint8_t retries_left = 0;
-  // A segmented upload (the server chose it: an object longer than 4 bytes, e.g. 0x1008).
-  bool segmented = false;
-  bool toggle = false;               ///< toggle of the next segment request
+  // A segmented upload (the server chose it: an object longer than 4 bytes, e.g. 0x1008), or a
+  // segmented download (begin_bytes() of more than 4 bytes).
+  bool segmented = false;            ///< in the segment phase
+  bool toggle = false;               ///< toggle of the next segment (request or download segment)
+  bool bytes = false;                ///< a download of data[0..length) (begin_bytes())
   std::uint32_t announced = 0;       ///< size the server announced (0 = not indicated)
-  std::uint16_t length = 0;          ///< bytes received
-  std::array<char, 256> data{};      ///< the bytes of a segmented (or expedited) upload
+  std::uint16_t length = 0;          ///< bytes received; a download: bytes to send
+  std::uint16_t offset = 0;          ///< a segmented download: bytes sent so far
+  std::array<char, 256> data{};      ///< the bytes of an upload, or of a download to send
 };
 
 class SdoClient {
@@ -50,6 +53,11 @@ class SdoClient {
   /// Arms a read of index:subindex, or a write of `value` in `size` bytes (1..4).
   void begin(bool read, std::uint16_t index, std::uint8_t subindex, std::uint32_t value,
              std::uint8_t size) noexcept;
+  /// Arms a write of `bytes` (1..256): expedited up to 4 bytes, else a segmented download
+  /// (initiate with the size, then 7-byte segments with alternating toggles). False when
+  /// `bytes` is empty or too long (nothing armed).
+  [[nodiscard]] bool begin_bytes(std::uint16_t index, std::uint8_t subindex,
+                                 std::string_view bytes) noexcept;
   /// Forgets the transfer (a late answer to it is then ignored).
   void reset() noexcept { transfer_ = SdoTransfer{}; }
   /// Sends the request when due (first time, or after a timeout): true with the frame in `out`.
@@ -62,6 +70,10 @@ class SdoClient {
   /// announced 0x05040005, a last segment short of the announced size 0x06070010).
   [[nodiscard]] bool on_segment(const SdoSegment& segment, std::int64_t now_ns,
                                 can_frame& out) noexcept;
+  /// A download segment response; true when `out` holds a frame to send (the next segment, or
+  /// an abort: wrong toggle 0x05030000).
+  [[nodiscard]] bool on_download_segment_response(const SdoSegment& segment, std::int64_t now_ns,
+                                                  can_frame& out) noexcept;
   /// The bytes an upload returned: a segmented upload's data, an expedited one's `size` bytes.
   [[nodiscard]] std::string_view data() const noexcept {
     return {transfer_.data.data(), transfer_.length};

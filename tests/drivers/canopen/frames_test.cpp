@@ -188,7 +188,7 @@ TEST(Sdo, UploadMatchesRealTrace) {
 
 TEST(Sdo, EveryKindRoundTrips) {
   std::mt19937 rng(1234);
-  for (SdoKind kind : {SdoKind::kDownloadRequest, SdoKind::kDownloadResponse,
+  for (SdoKind kind : {SdoKind::kDownloadRequest, SdoKind::kDownloadResponse, SdoKind::kDownloadSegmented,
                        SdoKind::kUploadRequest, SdoKind::kUploadResponse, SdoKind::kAbortByClient,
                        SdoKind::kAbortByServer}) {
     for (int i = 0; i < 200; ++i) {
@@ -198,7 +198,8 @@ TEST(Sdo, EveryKindRoundTrips) {
       in.index = static_cast<std::uint16_t>(rng());
       in.subindex = static_cast<std::uint8_t>(rng());
       const bool sized = kind == SdoKind::kDownloadRequest || kind == SdoKind::kUploadResponse;
-      const bool valued = sized || kind == SdoKind::kAbortByClient || kind == SdoKind::kAbortByServer;
+      const bool valued = sized || kind == SdoKind::kAbortByClient || kind == SdoKind::kAbortByServer ||
+                          kind == SdoKind::kDownloadSegmented;
       in.size = sized ? static_cast<std::uint8_t>(1 + rng() % 4) : 0;
       in.value = valued ? static_cast<std::uint32_t>(rng()) : 0;
       if (sized && in.size < 4) in.value &= (1U << (8 * in.size)) - 1U;
@@ -225,14 +226,41 @@ TEST(Sdo, AbortsAndUnsupportedCommands) {
             "data cannot be transferred or stored because of the present device state");
   EXPECT_EQ(sdo_abort_text(0x12345678), "unknown abort code");
   Sdo out{};
-  // Segmented download initiate (0x21) and block upload (0xA0) are not expedited SDO.
+  // Segmented download initiate (0x21, size 10); without the size (0x20) and block upload
+  // (0xA0) are not handled.
   ASSERT_TRUE(decode(make(0x602, {0x21, 0x08, 0x10, 0x00, 10, 0, 0, 0}), out));
-  EXPECT_EQ(out.kind, SdoKind::kUnsupported);
+  EXPECT_EQ(out.kind, SdoKind::kDownloadSegmented);
   EXPECT_EQ(out.index, 0x1008);
+  EXPECT_EQ(out.value, 10U);
+  ASSERT_TRUE(decode(make(0x602, {0x20, 0x08, 0x10, 0x00, 0, 0, 0, 0}), out));
+  EXPECT_EQ(out.kind, SdoKind::kUnsupported);
   ASSERT_TRUE(decode(make(0x602, {0xA0, 0x08, 0x10, 0x00, 0, 0, 0, 0}), out));
   EXPECT_EQ(out.kind, SdoKind::kUnsupported);
   EXPECT_FALSE(decode(make(0x602, {0x40, 0x08, 0x10, 0x00}), out));  // DLC must be 8
   EXPECT_FALSE(decode(make(0x600, {0x40, 0, 0, 0, 0, 0, 0, 0}), out));
+}
+
+TEST(Sdo, DownloadSegmentsMatchCia301) {
+  can_frame f{};
+  SdoSegment seg{3, true};
+  seg.length = 3;
+  seg.data = {'a', 'b', 'c'};
+  seg.last = true;
+  encode_download_segment(seg, f);  // ccs 0, t = 1, n = 4 unused bytes, c = 1
+  expect_bytes(f, 0x603, {0x19, 'a', 'b', 'c', 0, 0, 0, 0});
+  SdoSegment back{};
+  ASSERT_TRUE(decode_download_segment(f, back));
+  EXPECT_TRUE(back.toggle);
+  EXPECT_TRUE(back.last);
+  ASSERT_EQ(back.length, 3);
+  EXPECT_EQ(back.data[2], 'c');
+  EXPECT_FALSE(decode_segment_request(f, back));  // not an upload segment request
+  encode_download_segment_response(SdoSegment{3, true}, f);
+  expect_bytes(f, 0x583, {0x30, 0, 0, 0, 0, 0, 0, 0});
+  ASSERT_TRUE(decode_download_segment_response(f, back));
+  EXPECT_TRUE(back.toggle);
+  EXPECT_FALSE(decode_segment_response(f, back));  // scs 1 is not an upload segment
+  EXPECT_FALSE(decode_download_segment_response(make(0x583, {0x60, 0, 0, 0, 0, 0, 0, 0}), back));
 }
 
 TEST(Pdo, DefaultMappingLayouts) {

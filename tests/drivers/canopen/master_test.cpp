@@ -534,6 +534,38 @@ TEST_F(MasterTest, StartReadsTheDeviceNameBySegmentedUpload) {
   }
 }
 
+TEST_F(MasterTest, ALongWriteGoesBySegmentedDownload) {
+  start(three_drives());
+  const std::string text = "arm 2, left cell, serial 4711-B";  // 31 bytes: 5 segments
+  sut_->sdo_write_bytes(1, 0x2002, 0, text);
+  EXPECT_EQ(bus_.drives[1].downloaded.at({0x2002, 0}), text);
+  EXPECT_EQ(bus_.drives[1].download_announced(), text.size());
+  // The frames: initiate 0x21 with the size, then segments with alternating toggles, the last
+  // with c = 1 and n = 7 - 3 unused bytes.
+  std::vector<std::uint8_t> commands;
+  for (const can_frame& f : bus_.sent) {
+    if (f.can_id == 0x602 && ((f.data[0] >> 5) == 0 || f.data[0] == 0x21)) commands.push_back(f.data[0]);
+  }
+  ASSERT_EQ(commands.size(), 6U);
+  EXPECT_EQ(commands[0], 0x21);
+  EXPECT_EQ(commands[1], 0x00);
+  EXPECT_EQ(commands[2], 0x10);
+  EXPECT_EQ(commands[3], 0x00);
+  EXPECT_EQ(commands[4], 0x10);
+  EXPECT_EQ(commands[5], 0x00 | (4 << 1) | 0x01);  // 3 data bytes, last
+  // Four bytes or fewer go expedited.
+  sut_->sdo_write_bytes(1, 0x2003, 0, "abc");
+  EXPECT_EQ(bus_.drives[1].od_value(0x2003, 0), 0x636261U);
+  // A server answering with the wrong toggle: aborted 0x05030000 and named.
+  bus_.drives[1].bad_download_toggle = true;
+  const std::string w = what_of([&] { sut_->sdo_write_bytes(1, 0x2002, 0, text); });
+  EXPECT_NE(w.find("drive node 2: SDO write 0x2002:00 of 31 bytes (segmented) aborted with 0x05030000"),
+            std::string::npos)
+      << w;
+  EXPECT_NE(what_of([&] { sut_->sdo_write_bytes(1, 0x2002, 0, ""); }).find("1 .. 256 bytes"),
+            std::string::npos);
+}
+
 TEST_F(MasterTest, ASegmentWithTheWrongToggleIsAborted) {
   bus_.drives[1].device_name = "a name that needs three segments";
   bus_.drives[1].bad_toggle = true;

@@ -70,6 +70,10 @@ class SimDrive {
     return true;
   }
   std::uint64_t rpdo_length_errors = 0;  ///< RPDO1s whose length was not the mapping's
+  bool bad_download_toggle = false;      ///< answer download segments with the wrong toggle
+  /// What segmented downloads wrote, by (index, subindex).
+  std::map<std::pair<std::uint16_t, std::uint8_t>, std::string> downloaded;
+  [[nodiscard]] std::uint32_t download_announced() const { return download_announced_; }
   [[nodiscard]] std::uint32_t last_rpdo_other() const { return last_rpdo_other_; }
   /// SDO requests received, in order: (download?, index, subindex).
   std::vector<std::tuple<bool, std::uint16_t, std::uint8_t>> sdo_log;
@@ -135,6 +139,25 @@ class SimDrive {
       return;
     }
     SdoSegment seg{};
+    if (decode_download_segment(f, seg) && seg.node == node_ && download_index_ != 0) {
+      if (log) sdo_log.emplace_back(true, download_index_, download_sub_);
+      can_frame rf{};
+      if (seg.toggle != download_toggle_) {
+        encode(Sdo{node_, SdoKind::kAbortByServer, download_index_, download_sub_, 0, kSdoAbortToggle}, rf);
+        download_index_ = 0;
+      } else {
+        download_.append(reinterpret_cast<const char*>(seg.data.data()), seg.length);  // NOLINT
+        SdoSegment r{node_, bad_download_toggle ? !seg.toggle : seg.toggle};
+        encode_download_segment_response(r, rf);
+        download_toggle_ = !download_toggle_;
+        if (seg.last) {
+          downloaded[{download_index_, download_sub_}] = download_;
+          download_index_ = 0;
+        }
+      }
+      out.push_back(rf);
+      return;
+    }
     if (decode_segment_request(f, seg) && seg.node == node_) {
       if (log) sdo_log.emplace_back(false, od::kDeviceName, 0);
       SdoSegment r{node_, seg.toggle};
@@ -163,14 +186,21 @@ class SimDrive {
       return;
     }
     if (decode(f, sdo) && sdo.node == node_ &&
-        (sdo.kind == SdoKind::kDownloadRequest || sdo.kind == SdoKind::kUploadRequest)) {
+        (sdo.kind == SdoKind::kDownloadRequest || sdo.kind == SdoKind::kUploadRequest ||
+         sdo.kind == SdoKind::kDownloadSegmented)) {
       if (log) sdo_log.emplace_back(sdo.kind == SdoKind::kDownloadRequest, sdo.index, sdo.subindex);
       if (drop_sdo_requests > 0) {
         --drop_sdo_requests;
         return;
       }
       Sdo r{node_, SdoKind::kDownloadResponse, sdo.index, sdo.subindex, 0, 0};
-      if (sdo.kind == SdoKind::kDownloadRequest) {
+      if (sdo.kind == SdoKind::kDownloadSegmented) {  // a segmented download begins
+        download_index_ = sdo.index;
+        download_sub_ = sdo.subindex;
+        download_announced_ = sdo.value;
+        download_.clear();
+        download_toggle_ = false;
+      } else if (sdo.kind == SdoKind::kDownloadRequest) {
         if (sdo.index == abort_index) {
           r.kind = SdoKind::kAbortByServer;
           r.value = abort_code;
@@ -357,6 +387,11 @@ class SimDrive {
   std::size_t segment_offset_ = 0;  ///< next byte of device_name to upload
   std::int64_t next_heartbeat_ns_ = 0;
   bool have_pending_ = false;
+  bool download_toggle_ = false;
+  std::uint8_t download_sub_ = 0;
+  std::uint16_t download_index_ = 0;  ///< != 0: a segmented download in progress
+  std::uint32_t download_announced_ = 0;
+  std::string download_;
   std::uint32_t last_rpdo_other_ = 0xFFFFFFFFU;  ///< the last value of a mapped offset object
   std::uint16_t pending_cw_ = 0;
   std::int32_t pending_target_ = 0;
