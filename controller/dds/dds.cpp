@@ -1,13 +1,19 @@
 #include "tau/dds/dds.hpp"
 
 #include <dds/dds.h>
+#include <dds/security/dds_security_api_defs.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <thread>
 
-#include <unistd.h>
+#ifndef TAU_DDS_SECURITY_PLUGIN_DIR
+#error "TAU_DDS_SECURITY_PLUGIN_DIR must name the directory of libdds_security_auth.so"
+#endif
 
 namespace tau::dds {
 namespace {
@@ -95,7 +101,8 @@ dds_entity_t make_waitset(dds_entity_t participant, dds_entity_t reader) {
 // Waits on a reader's waitset until it has data or the timeout passes; true when data is there.
 bool wait_for_data(dds_entity_t waitset, int timeout_ms) {
   dds_attach_t triggered = 0;
-  const dds_return_t n = dds_waitset_wait(waitset, &triggered, 1, DDS_MSECS(std::max(0, timeout_ms)));
+  const dds_return_t n =
+      dds_waitset_wait(waitset, &triggered, 1, DDS_MSECS(std::max(0, timeout_ms)));
   check_rc(n, "dds_waitset_wait");
   return n > 0;
 }
@@ -146,6 +153,38 @@ dds_entity_t make_topic(dds_entity_t participant, const dds_topic_descriptor_t* 
                (std::string("dds_create_topic ") + leaf).c_str());
 }
 
+// Identities name files: no path separators, no leading dot.
+bool valid_identity(const std::string& name) {
+  if (name.empty() || name.size() > 64 || name.front() == '.') return false;
+  return std::all_of(name.begin(), name.end(), [](char ch) {
+    return (ch >= 'a' && ch <= 'z') || (ch >= 'A' && ch <= 'Z') || (ch >= '0' && ch <= '9') ||
+           ch == '_' || ch == '-' || ch == '.';
+  });
+}
+
+// The participant QoS that loads the security plugins with `files`: the "dds.sec.*"
+// properties of DDS Security 1.1 as Cyclone 0.10 reads them (dds_security_api_defs.h).
+dds_qos_t* security_qos(const SecurityFiles& f) {
+  dds_qos_t* q = dds_create_qos();
+  const auto uri = [](const std::string& path) { return "file:" + path; };
+  dds_qset_prop(q, DDS_SEC_PROP_AUTH_LIBRARY_PATH, f.auth_plugin.c_str());
+  dds_qset_prop(q, DDS_SEC_PROP_AUTH_LIBRARY_INIT, "init_authentication");
+  dds_qset_prop(q, DDS_SEC_PROP_AUTH_LIBRARY_FINALIZE, "finalize_authentication");
+  dds_qset_prop(q, DDS_SEC_PROP_ACCESS_LIBRARY_PATH, f.access_plugin.c_str());
+  dds_qset_prop(q, DDS_SEC_PROP_ACCESS_LIBRARY_INIT, "init_access_control");
+  dds_qset_prop(q, DDS_SEC_PROP_ACCESS_LIBRARY_FINALIZE, "finalize_access_control");
+  dds_qset_prop(q, DDS_SEC_PROP_CRYPTO_LIBRARY_PATH, f.crypto_plugin.c_str());
+  dds_qset_prop(q, DDS_SEC_PROP_CRYPTO_LIBRARY_INIT, "init_crypto");
+  dds_qset_prop(q, DDS_SEC_PROP_CRYPTO_LIBRARY_FINALIZE, "finalize_crypto");
+  dds_qset_prop(q, DDS_SEC_PROP_AUTH_IDENTITY_CA, uri(f.identity_ca).c_str());
+  dds_qset_prop(q, DDS_SEC_PROP_AUTH_IDENTITY_CERT, uri(f.identity_certificate).c_str());
+  dds_qset_prop(q, DDS_SEC_PROP_AUTH_PRIV_KEY, uri(f.private_key).c_str());
+  dds_qset_prop(q, DDS_SEC_PROP_ACCESS_PERMISSIONS_CA, uri(f.permissions_ca).c_str());
+  dds_qset_prop(q, DDS_SEC_PROP_ACCESS_GOVERNANCE, uri(f.governance).c_str());
+  dds_qset_prop(q, DDS_SEC_PROP_ACCESS_PERMISSIONS, uri(f.permissions).c_str());
+  return q;
+}
+
 bool same_guid(const dds_guid_t& a, const dds_guid_t& b) {
   return std::memcmp(a.v, b.v, sizeof a.v) == 0;
 }
@@ -157,6 +196,68 @@ void copy_bounded(char* field, std::size_t size, const std::string& text) noexce
   const std::size_t n = std::min(size - 1, text.size());
   std::memcpy(field, text.data(), n);
   field[n] = '\0';
+}
+
+SecurityFiles security_files(const SecurityConfig& security) {
+  if (!valid_identity(security.identity)) {
+    throw DdsError("security identity must be a file name (letters, digits, '_', '-', '.'), not '" +
+                   security.identity + "'");
+  }
+  if (security.dir.empty()) throw DdsError("security directory must not be empty");
+  const std::string dir = std::filesystem::absolute(security.dir).lexically_normal().string();
+  const std::string id = dir + "/" + security.identity;
+  const std::string plugins = TAU_DDS_SECURITY_PLUGIN_DIR;
+  return SecurityFiles{dir + "/ca.pem",
+                       id + ".pem",
+                       id + ".key",
+                       dir + "/ca.pem",
+                       dir + "/governance.p7s",
+                       id + ".permissions.p7s",
+                       plugins + "/libdds_security_auth.so",
+                       plugins + "/libdds_security_ac.so",
+                       plugins + "/libdds_security_crypto.so"};
+}
+
+void check_security_files(const SecurityConfig& security) {
+  if (!security.enabled) return;
+  const SecurityFiles f = security_files(security);
+  for (const std::string* plugin : {&f.auth_plugin, &f.access_plugin, &f.crypto_plugin}) {
+    if (!std::filesystem::is_regular_file(*plugin)) {
+      throw DdsError(
+          "security: " + *plugin +
+          " is missing (Cyclone DDS's security plugins: apt-get install libddsc0debian)");
+    }
+  }
+  for (const std::string* file :
+       {&f.identity_ca, &f.governance, &f.identity_certificate, &f.private_key, &f.permissions}) {
+    std::error_code ec;
+    const bool regular = std::filesystem::is_regular_file(*file, ec);
+    if (!regular || !std::ifstream(*file).good()) {
+      throw DdsError("security: " + *file + (regular ? " cannot be read" : " is missing") +
+                     " (tools/dds-certs makes it; identity '" + security.identity + "' in " +
+                     security.dir + ")");
+    }
+  }
+}
+
+int create_participant(const BridgeConfig& config) {
+  if (!config.security.enabled) {
+    return check(dds_create_participant(config.domain_id, nullptr, nullptr),
+                 "dds_create_participant (check CYCLONEDDS_URI and the domain id)");
+  }
+  check_security_files(config.security);
+  dds_qos_t* qos = security_qos(security_files(config.security));
+  const dds_entity_t p = dds_create_participant(config.domain_id, qos, nullptr);
+  dds_delete_qos(qos);
+  if (p < 0) {
+    throw DdsError(std::string("dds_create_participant with DDS Security (identity '") +
+                   config.security.identity + "' in " + config.security.dir +
+                   "): " + dds_strretcode(p) +
+                   "; the files must come from one tools/dds-certs run, with the certificate "
+                   "and permissions still valid and the permissions granting domain " +
+                   std::to_string(config.domain_id) + " (Cyclone's log above says which)");
+  }
+  return p;
 }
 
 void validate(const BridgeConfig& config) {
@@ -176,20 +277,32 @@ void validate(const BridgeConfig& config) {
     throw DdsError("link timeout must be 0 (off) .. 60000 ms, not " +
                    std::to_string(config.link_timeout_ms));
   }
+  if (config.security.enabled) {
+    (void)security_files(config.security);  // names a bad identity
+    if (config.domain_id > 230) {
+      throw DdsError("domain must be 0..230 with DDS Security (its access control), not " +
+                     std::to_string(config.domain_id));
+    }
+  }
 }
 
 Participant::Participant(const BridgeConfig& config) : config_(config) {
   validate(config);
-  participant_ = check(dds_create_participant(config.domain_id, nullptr, nullptr),
-                       "dds_create_participant (check CYCLONEDDS_URI and the domain id)");
-  command_topic_ = make_topic(participant_, &tau_msg_Command_desc, config, "command");
-  reply_topic_ = make_topic(participant_, &tau_msg_CommandReply_desc, config, "command_reply");
-  setpoint_topic_ = make_topic(participant_, &tau_msg_Setpoint_desc, config, "setpoint");
-  heartbeat_topic_ = make_topic(participant_, &tau_msg_CellHeartbeat_desc, config, "heartbeat");
-  state_topic_ = make_topic(participant_, &tau_msg_RobotState_desc, config, "state");
-  event_topic_ = make_topic(participant_, &tau_msg_Event_desc, config, "event");
-  diagnostics_topic_ =
-      make_topic(participant_, &tau_msg_Diagnostics_desc, config, "diagnostics");
+  participant_ = create_participant(config);
+  try {
+    command_topic_ = make_topic(participant_, &tau_msg_Command_desc, config, "command");
+    reply_topic_ = make_topic(participant_, &tau_msg_CommandReply_desc, config, "command_reply");
+    setpoint_topic_ = make_topic(participant_, &tau_msg_Setpoint_desc, config, "setpoint");
+    heartbeat_topic_ = make_topic(participant_, &tau_msg_CellHeartbeat_desc, config, "heartbeat");
+    state_topic_ = make_topic(participant_, &tau_msg_RobotState_desc, config, "state");
+    event_topic_ = make_topic(participant_, &tau_msg_Event_desc, config, "event");
+    diagnostics_topic_ = make_topic(participant_, &tau_msg_Diagnostics_desc, config, "diagnostics");
+  } catch (...) {
+    // With security a topic the permissions do not grant is refused: the destructor does not
+    // run for a constructor that throws.
+    dds_delete(participant_);
+    throw;
+  }
 }
 
 Participant::~Participant() {
@@ -206,32 +319,36 @@ RobotEndpoint::RobotEndpoint(const BridgeConfig& config) : participant_(config) 
   setpoint_reader_ = make_reader(p, participant_.setpoint_topic(),
                                  Qos().reliable().keep_last(kSetpointDepth).not_durable(),
                                  "dds_create_reader setpoint");
-  heartbeat_reader_ = make_reader(p, participant_.heartbeat_topic(),
-                                  Qos().best_effort().keep_last(1).not_durable(),
-                                  "dds_create_reader heartbeat");
-  reply_writer_ = make_writer(p, participant_.reply_topic(),
-                              Qos().reliable(kRobotBlockingMs).keep_all(kReplyBuffer).not_durable().offer(0),
-                              "dds_create_writer command_reply");
-  state_writer_ = make_writer(p, participant_.state_topic(),
-                              Qos().reliable().keep_last(1).transient_local().offer(kStateDeadlineMs),
-                              "dds_create_writer state");
-  event_writer_ = make_writer(p, participant_.event_topic(),
-                              Qos().reliable().keep_last(kEventDepth).transient_local(kEventDepth).offer(0),
-                              "dds_create_writer event");
+  heartbeat_reader_ =
+      make_reader(p, participant_.heartbeat_topic(), Qos().best_effort().keep_last(1).not_durable(),
+                  "dds_create_reader heartbeat");
+  reply_writer_ =
+      make_writer(p, participant_.reply_topic(),
+                  Qos().reliable(kRobotBlockingMs).keep_all(kReplyBuffer).not_durable().offer(0),
+                  "dds_create_writer command_reply");
+  state_writer_ =
+      make_writer(p, participant_.state_topic(),
+                  Qos().reliable().keep_last(1).transient_local().offer(kStateDeadlineMs),
+                  "dds_create_writer state");
+  event_writer_ =
+      make_writer(p, participant_.event_topic(),
+                  Qos().reliable().keep_last(kEventDepth).transient_local(kEventDepth).offer(0),
+                  "dds_create_writer event");
   diagnostics_writer_ = make_writer(p, participant_.diagnostics_topic(),
                                     Qos().reliable().keep_last(1).transient_local().offer(0),
                                     "dds_create_writer diagnostics");
   waitset_ = check(dds_create_waitset(p), "dds_create_waitset");
   for (const dds_entity_t reader : {command_reader_, setpoint_reader_, heartbeat_reader_}) {
-    const dds_entity_t rc =
-        check(dds_create_readcondition(reader, DDS_ANY_STATE), "readcondition");
+    const dds_entity_t rc = check(dds_create_readcondition(reader, DDS_ANY_STATE), "readcondition");
     check_rc(dds_waitset_attach(waitset_, rc, rc), "dds_waitset_attach");
   }
 }
 
 RobotEndpoint::~RobotEndpoint() = default;
 
-bool RobotEndpoint::wait(int timeout_ms) { return wait_for_data(waitset_, timeout_ms); }
+bool RobotEndpoint::wait(int timeout_ms) {
+  return wait_for_data(waitset_, timeout_ms);
+}
 
 bool RobotEndpoint::take_command(ReceivedCommand& out) {
   const std::uint32_t id = participant_.config().robot_id;
@@ -283,7 +400,8 @@ bool RobotEndpoint::wait_reply_route(std::uint64_t writer, int timeout_ms) {
     const dds_return_t n = dds_get_matched_subscriptions(reply_writer_, readers, 64);
     check_rc(n, "dds_get_matched_subscriptions");
     for (dds_return_t i = 0; i < std::min<dds_return_t>(n, 64); ++i) {
-      dds_builtintopic_endpoint_t* sub = dds_get_matched_subscription_data(reply_writer_, readers[i]);
+      dds_builtintopic_endpoint_t* sub =
+          dds_get_matched_subscription_data(reply_writer_, readers[i]);
       if (sub == nullptr) continue;
       const bool same = same_guid(sub->participant_key, participant);
       dds_builtintopic_free_endpoint(sub);
@@ -345,33 +463,33 @@ CellEndpoint::CellEndpoint(const BridgeConfig& config) : participant_(config) {
   reply_reader_ = make_reader(p, participant_.reply_topic(),
                               Qos().reliable().keep_all(kReplyBuffer).not_durable(),
                               "dds_create_reader command_reply");
-  state_reader_ = make_reader(p, participant_.state_topic(),
-                              Qos().reliable().keep_last(1).transient_local(),
-                              "dds_create_reader state");
+  state_reader_ =
+      make_reader(p, participant_.state_topic(), Qos().reliable().keep_last(1).transient_local(),
+                  "dds_create_reader state");
   event_reader_ = make_reader(p, participant_.event_topic(),
                               Qos().reliable().keep_last(kEventDepth).transient_local(kEventDepth),
                               "dds_create_reader event");
-  diagnostics_reader_ = make_reader(p, participant_.diagnostics_topic(),
-                                    Qos().reliable().keep_last(1).transient_local(),
-                                    "dds_create_reader diagnostics");
+  diagnostics_reader_ =
+      make_reader(p, participant_.diagnostics_topic(),
+                  Qos().reliable().keep_last(1).transient_local(), "dds_create_reader diagnostics");
   command_writer_ = make_writer(p, participant_.command_topic(),
                                 Qos().reliable().keep_all(config.command_buffer).not_durable(),
                                 "dds_create_writer command");
   setpoint_writer_ = make_writer(p, participant_.setpoint_topic(),
                                  Qos().reliable().keep_last(kSetpointDepth).not_durable(),
                                  "dds_create_writer setpoint");
-  heartbeat_writer_ = make_writer(p, participant_.heartbeat_topic(),
-                                  Qos().best_effort().keep_last(1).not_durable(),
-                                  "dds_create_writer heartbeat");
+  heartbeat_writer_ =
+      make_writer(p, participant_.heartbeat_topic(), Qos().best_effort().keep_last(1).not_durable(),
+                  "dds_create_writer heartbeat");
   reply_waitset_ = make_waitset(p, reply_reader_);
   state_waitset_ = make_waitset(p, state_reader_);
   event_waitset_ = make_waitset(p, event_reader_);
   diagnostics_waitset_ = make_waitset(p, diagnostics_reader_);
   // Sequence numbers start from the clock so a restarted cell client does not reuse old ones.
-  const auto now_us = static_cast<std::uint64_t>(
-      std::chrono::duration_cast<std::chrono::microseconds>(
-          std::chrono::system_clock::now().time_since_epoch())
-          .count());
+  const auto now_us =
+      static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::microseconds>(
+                                     std::chrono::system_clock::now().time_since_epoch())
+                                     .count());
   next_seq_ = now_us;
   client_id_ = config.client_id;
   if (client_id_ == 0) {
@@ -418,9 +536,8 @@ std::optional<tau_msg_CommandReply> CellEndpoint::wait_reply(std::uint64_t seq, 
 std::optional<tau_msg_CommandReply> CellEndpoint::next_reply(int timeout_ms) {
   const std::uint32_t id = participant_.config().robot_id;
   return take_until<tau_msg_CommandReply>(
-      reply_reader_, reply_waitset_, timeout_ms, [&](const tau_msg_CommandReply& r) {
-        return r.robot_id == id && r.client_id == client_id_;
-      });
+      reply_reader_, reply_waitset_, timeout_ms,
+      [&](const tau_msg_CommandReply& r) { return r.robot_id == id && r.client_id == client_id_; });
 }
 
 void CellEndpoint::send_setpoint(double t_s, const double (&target_m)[3]) {
@@ -443,8 +560,9 @@ void CellEndpoint::heartbeat() {
 
 std::optional<tau_msg_RobotState> CellEndpoint::next_state(int timeout_ms) {
   const std::uint32_t id = participant_.config().robot_id;
-  return take_until<tau_msg_RobotState>(state_reader_, state_waitset_, timeout_ms,
-                                        [&](const tau_msg_RobotState& s) { return s.robot_id == id; });
+  return take_until<tau_msg_RobotState>(
+      state_reader_, state_waitset_, timeout_ms,
+      [&](const tau_msg_RobotState& s) { return s.robot_id == id; });
 }
 
 std::optional<tau_msg_Event> CellEndpoint::next_event(int timeout_ms) {

@@ -16,6 +16,11 @@
 //   <prefix>/event          robot -> cell  reliable, KEEP_LAST 64, transient-local
 //   <prefix>/diagnostics    robot -> cell  reliable, KEEP_LAST 1, transient-local, 1 Hz
 // The robot's readers ask for no deadline or lease, so a client with default QoS matches.
+//
+// DDS Security (SecurityConfig): the participant gets Cyclone's authentication, access-control
+// and crypto plugins and the files of tools/dds-certs as QoS properties ("dds.sec.*"), so
+// CYCLONEDDS_URI keeps only the network configuration. A participant that asks for security
+// and cannot have it is an error, never an insecure participant.
 #include <cstdint>
 #include <optional>
 #include <stdexcept>
@@ -32,16 +37,40 @@ inline constexpr int kStateDeadlineMs = 100;
 /// Automatic liveliness lease offered by every robot writer: readers may ask for ≥ this.
 inline constexpr int kLivelinessLeaseMs = 250;
 
+/// [dds] security: the participant authenticates with a certificate of the cell's CA, may read
+/// and write only what its signed permissions grant, and encrypts what it sends. The files are
+/// those of tools/dds-certs, in `dir`: ca.pem (identity and permissions CA), governance.p7s,
+/// and <identity>.pem, <identity>.key, <identity>.permissions.p7s.
+struct SecurityConfig {
+  bool enabled = false;
+  std::string dir = "/etc/tau/dds-security";
+  std::string identity = "controller";  ///< the controller; a cell controller "cell"
+};
+
+/// The files one participant loads, as absolute paths (plugins included).
+struct SecurityFiles {
+  std::string identity_ca;
+  std::string identity_certificate;
+  std::string private_key;
+  std::string permissions_ca;
+  std::string governance;
+  std::string permissions;
+  std::string auth_plugin;    ///< libdds_security_auth.so (Debian: libddsc0debian)
+  std::string access_plugin;  ///< libdds_security_ac.so
+  std::string crypto_plugin;  ///< libdds_security_crypto.so
+};
+
 struct BridgeConfig {
-  std::uint32_t domain_id = 0;     ///< DDS domain; the default 0 unless the cell uses another
-  std::uint32_t robot_id = 1;      ///< the key this controller answers to
+  std::uint32_t domain_id = 0;  ///< DDS domain; the default 0 unless the cell uses another
+  std::uint32_t robot_id = 1;   ///< the key this controller answers to
   std::string topic_prefix = "tau";
-  int command_buffer = 256;        ///< commands the robot's reader holds before writers block
+  int command_buffer = 256;  ///< commands the robot's reader holds before writers block
   /// Robot side: a client moving the robot must be heard from (command, setpoint or
   /// heartbeat) at least this often, or the robot stops. 0 = no supervision.
   int link_timeout_ms = 1000;
   /// Cell side: this client's id (0 = one picked from the process id and the clock).
   std::uint32_t client_id = 0;
+  SecurityConfig security;  ///< off by default: any participant of the domain is trusted
 };
 
 /// Thrown for any DDS call that fails: what() names the call and Cyclone's reason.
@@ -52,6 +81,15 @@ class DdsError : public std::runtime_error {
 
 /// Throws DdsError naming what is out of range (the participant's constructor calls it).
 void validate(const BridgeConfig& config);
+
+/// The files `security` names (whether enabled or not). Throws DdsError for a bad identity.
+[[nodiscard]] SecurityFiles security_files(const SecurityConfig& security);
+/// With security enabled: throws DdsError naming the first file (plugins included) that is
+/// missing or unreadable, and how to make it. Without: does nothing.
+void check_security_files(const SecurityConfig& security);
+/// Creates the DDS participant of `config`, with DDS Security when it is enabled (the files
+/// checked first); the caller owns the handle (dds_delete). Throws DdsError.
+[[nodiscard]] int create_participant(const BridgeConfig& config);
 
 /// RAII DDS participant with the TAU topics.
 class Participant {
@@ -135,7 +173,7 @@ class RobotEndpoint {
   int state_writer_ = 0;
   int event_writer_ = 0;
   int diagnostics_writer_ = 0;
-  int waitset_ = 0;  ///< made once: wait() runs ~100 times a second
+  int waitset_ = 0;                            ///< made once: wait() runs ~100 times a second
   std::vector<std::uint64_t> routed_writers_;  ///< command writers whose replies can go out
   std::uint64_t foreign_ = 0;
 };
