@@ -141,6 +141,12 @@ void visit_keys(Config& c, Visitor& v) {
             "the client moving the robot must be heard within this, or the robot stops; 0 = off");
   v.integer("command_buffer", c.dds.command_buffer, 16, 65536,
             "commands the reader holds before the cell's writer blocks");
+  v.flag("security", c.dds.security.enabled,
+         "DDS Security: authenticated, access-controlled, encrypted (README \"Securing the cell "
+         "network\"); the controller refuses to start without its files");
+  v.text("security_dir", c.dds.security.dir,
+         "ca.pem, governance.p7s, IDENTITY.{pem,key,permissions.p7s} from tools/dds-certs");
+  v.text("identity", c.dds.security.identity, "whose certificate and permissions (security_dir)");
 
   v.section("rt", "the real-time loop thread");
   v.integer("priority", c.rt.fifo_priority, 0, 99, "SCHED_FIFO priority; 0 = do not ask");
@@ -392,7 +398,8 @@ void validate(const ServiceConfig& c) {
     bad("[motion] jerk_m_s3 must be 1 .. 10000 (m/s³; 10000 is close to no jerk limit)");
   }
   if (!(c.state_rate_hz >= 10.0 && c.state_rate_hz <= c.rate_hz)) {
-    bad("[dds] state_rate_hz must be 10 .. [loop] rate_hz (the state topic offers a 100 ms deadline)");
+    bad("[dds] state_rate_hz must be 10 .. [loop] rate_hz (the state topic offers a 100 ms "
+        "deadline)");
   }
   // Each component's own checks, the same its constructor makes.
   component("[can]/[drives]:", [&] { canopen::validate(c.master); });

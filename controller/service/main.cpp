@@ -177,8 +177,8 @@ class DriveShutdown {
       bool any_enabled = false;
       for (std::size_t i = 0; i < states.count; ++i) {
         const PowerState p = states.drives[i].power;
-        any_enabled = any_enabled || p == PowerState::kOperationEnabled ||
-                      p == PowerState::kQuickStopActive;
+        any_enabled =
+            any_enabled || p == PowerState::kOperationEnabled || p == PowerState::kQuickStopActive;
       }
       if (!any_enabled) break;
       if (std::chrono::steady_clock::now() > deadline) {
@@ -270,6 +270,8 @@ int run(const Options& options) {
             << ", " << config.rate_hz << " Hz on " << config.interface << ", drives "
             << int(nodes[0].node_id) << "," << int(nodes[1].node_id) << "," << int(nodes[2].node_id)
             << "\n";
+  // Before the drives are touched: a secured controller without its files does not start.
+  tau::dds::check_security_files(config.dds.security);
   if (options.check) {
     std::cerr << "tau-controller: configuration OK\n";
     return 0;
@@ -303,6 +305,9 @@ int run(const Options& options) {
             << (config.dds.link_timeout_ms > 0
                     ? "timeout " + std::to_string(config.dds.link_timeout_ms) + " ms"
                     : std::string("not supervised"))
+            << (config.dds.security.enabled ? ", DDS Security as '" + config.dds.security.identity +
+                                                  "' (" + config.dds.security.dir + ")"
+                                            : std::string(", no DDS Security"))
             << "\n";
 
   const int exit_code = serve(middleware, loop, *controller);

@@ -99,8 +99,11 @@ int main(int argc, char** argv) {
     if (!session.wait_for_robot(run_time ? deadline : deadline_in(find_s))) {
       if (interrupted()) return observes_only(req.verb) ? kExitOk : kExitInterrupted;
       std::cerr << "tau-cell: no controller for robot " << req.options.config.robot_id
-                << " on DDS domain " << req.options.config.domain_id << " within " << find_s
-                << " s\n";
+                << " on DDS domain " << req.options.config.domain_id << " within " << find_s << " s"
+                << (req.options.config.security.enabled
+                        ? " (DDS Security: is the controller secured with the same CA?)"
+                        : "")
+                << "\n";
       return kExitTimeout;
     }
     Context ctx{req, session, deadline};

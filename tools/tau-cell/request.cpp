@@ -63,6 +63,10 @@ options:
   --domain N          DDS domain (default 0)
   --robot-id N        robot to address (default 1)
   --prefix P          topic prefix (default tau)
+  --security DIR      DDS Security with the files of tools/dds-certs in DIR (ca.pem,
+                      governance.p7s, NAME.pem, NAME.key, NAME.permissions.p7s), like the
+                      controller's [dds] security = true, security_dir = DIR
+  --identity NAME     with --security: whose certificate and permissions (default cell)
   --json              print JSON, one object a line, instead of text (not with record)
   -h, --help          this text
 
@@ -140,6 +144,10 @@ Request parse_request(const std::vector<std::string>& args) {
   p.integer("--domain", "N", o.config.domain_id, 0, 232);
   p.integer("--robot-id", "N", o.config.robot_id, 0, 0xFFFFFFFFLL);
   p.string("--prefix", "P", o.config.topic_prefix);
+  std::optional<std::string> security_dir;
+  std::optional<std::string> identity;
+  p.string("--security", "DIR", security_dir);
+  p.string("--identity", "NAME", identity);
 
   const tau::cli::Parsed args_in = p.parse(args);
   if (args_in.help) {
@@ -152,6 +160,18 @@ Request parse_request(const std::vector<std::string>& args) {
   }
   if (!(o.jog_for_s > 0)) throw tau::cli::UsageError("--for must be 0 < S <= 600");
   if (o.config.topic_prefix.empty()) throw tau::cli::UsageError("--prefix must not be empty");
+  if (identity && !security_dir) throw tau::cli::UsageError("--identity needs --security DIR");
+  if (security_dir) {
+    if (security_dir->empty()) throw tau::cli::UsageError("--security needs a directory");
+    o.config.security.enabled = true;
+    o.config.security.dir = *security_dir;
+    o.config.security.identity = identity.value_or("cell");
+    try {
+      (void)tau::dds::security_files(o.config.security);
+    } catch (const tau::dds::DdsError& e) {
+      throw tau::cli::UsageError(std::string("--identity: ") + e.what());
+    }
+  }
 
   r.cmd = args_in.command;
   tau_msg_Command& c = r.command;

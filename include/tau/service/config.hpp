@@ -10,7 +10,7 @@
 //   [loop]   rate and supervision of the control loop                 -> rate_hz, controller
 //   [motion] path limits of moves and stops                           -> controller (loop)
 //   [robot]  geometry and compensation table files                    -> robot
-//   [dds]    the cell interface                                       -> dds, state_rate_hz
+//   [dds]    the cell interface (and its DDS Security)                -> dds, state_rate_hz
 //   [rt]     SCHED_FIFO priority and CPU of the loop thread           -> rt (loop)
 //
 // Loading validates everything and throws ConfigError "file[:line]: reason": the real-time loop
