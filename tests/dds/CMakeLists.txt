@@ -6,3 +6,32 @@ gtest_discover_tests(dds_test
   PROPERTIES LABELS dds
   ENVIRONMENT "CYCLONEDDS_URI=file://${CMAKE_CURRENT_SOURCE_DIR}/cyclonedds-loopback.xml"
   DISCOVERY_TIMEOUT 60)
+
+# DDS Security: the robot in the test, the cell / intruder / monitor in dds_security_peer (a
+# second process: Cyclone does not run the security plugins between endpoints of one
+# process); certificates made per test by tools/dds-certs.
+add_executable(dds_security_peer security_peer.cpp)
+target_link_libraries(dds_security_peer PRIVATE tau::dds)
+tau_target_options(dds_security_peer)
+add_executable(dds_security_test security_test.cpp)
+target_link_libraries(dds_security_test PRIVATE tau::dds GTest::gtest_main)
+target_compile_definitions(dds_security_test PRIVATE
+  TAU_DDS_PEER="$<TARGET_FILE:dds_security_peer>"
+  TAU_DDS_CERTS="${PROJECT_SOURCE_DIR}/tools/dds-certs"
+  TAU_SECURE_XML="${PROJECT_SOURCE_DIR}/systemd/dds-security/cyclonedds-secure.xml")
+add_dependencies(dds_security_test dds_security_peer)
+tau_target_options(dds_security_test)
+gtest_discover_tests(dds_security_test
+  PROPERTIES LABELS dds TIMEOUT 120
+  ENVIRONMENT "CYCLONEDDS_URI=file://${CMAKE_CURRENT_SOURCE_DIR}/cyclonedds-loopback.xml"
+  DISCOVERY_TIMEOUT 60)
+
+# The cost of DDS Security on the state topic (tools/run-benchmarks runs it).
+tau_add_benchmark(dds_security_bench SOURCES security_bench.cpp LIBS tau::dds)
+if(TARGET dds_security_bench)
+  target_compile_definitions(dds_security_bench PRIVATE
+    TAU_DDS_PEER="$<TARGET_FILE:dds_security_peer>"
+    TAU_DDS_CERTS="${PROJECT_SOURCE_DIR}/tools/dds-certs"
+    TAU_DDS_LOOPBACK_URI="file://${CMAKE_CURRENT_SOURCE_DIR}/cyclonedds-loopback.xml")
+  add_dependencies(dds_security_bench dds_security_peer)
+endif()

@@ -1,4 +1,7 @@
 // The DDS bridge over real Cyclone DDS on loopback (CYCLONEDDS_URI set by ctest).
+#include "tau/dds/dds.hpp"
+
+#include <dds/dds.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -8,10 +11,6 @@
 #include <string>
 #include <thread>
 #include <vector>
-
-#include <dds/dds.h>
-
-#include "tau/dds/dds.hpp"
 
 namespace {
 
@@ -265,9 +264,9 @@ TEST(DdsBridge, WaitTimesOutWithoutInput) {
   RobotEndpoint robot(unique_config("timeout"));
   const auto t0 = std::chrono::steady_clock::now();
   EXPECT_FALSE(robot.wait(200));
-  const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(
-                      std::chrono::steady_clock::now() - t0)
-                      .count();
+  const auto ms =
+      std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now() - t0)
+          .count();
   EXPECT_GE(ms, 150);
   EXPECT_LT(ms, 5000);
 }
