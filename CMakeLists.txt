@@ -60,4 +60,13 @@ install(FILES systemd/controller.toml systemd/cyclonedds.xml DESTINATION ${CMAKE
 install(FILES systemd/80-can0.network systemd/80-can0.link
               systemd/tau-controller.service.d/10-cpu-isolation.conf.example
         DESTINATION ${CMAKE_INSTALL_DOCDIR}/examples)
+# DDS Security: the templates tau-dds-certs fills in and signs (it looks in ../share/tau beside
+# itself), and the secure Cyclone configuration as an example.
+install(FILES systemd/dds-security/governance.xml
+              systemd/dds-security/permissions-controller.xml.in
+              systemd/dds-security/permissions-cell.xml.in
+              systemd/dds-security/permissions-monitor.xml.in
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/tau/dds-security)
+install(FILES systemd/dds-security/cyclonedds-secure.xml DESTINATION ${CMAKE_INSTALL_DOCDIR}/examples)
+install(PROGRAMS tools/dds-certs DESTINATION ${CMAKE_INSTALL_BINDIR} RENAME tau-dds-certs)
 install(FILES README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})

@@ -14,6 +14,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <memory>
@@ -42,7 +43,7 @@ using tau::test::PeerProcess;
 
 // The certificates of one benchmark run (made once, removed at exit).
 const std::string& cert_dir() {
-  static const std::string dir = [] {
+  static const std::string kDir = [] {
     std::string templ = "/tmp/tau-dds-bench.XXXXXX";
     if (::mkdtemp(templ.data()) == nullptr) throw std::runtime_error("mkdtemp failed");
     const std::string cmd =
@@ -52,7 +53,7 @@ const std::string& cert_dir() {
         [] { std::filesystem::remove_all(std::filesystem::path(cert_dir()).parent_path()); });
     return templ + "/cell";
   }();
-  return dir;
+  return kDir;
 }
 
 // A robot endpoint and an echoing cell process, matched.
@@ -118,13 +119,13 @@ struct Link {
 
 double percentile(std::vector<double> v, double p) {
   std::sort(v.begin(), v.end());
-  return v[static_cast<std::size_t>(p * static_cast<double>(v.size() - 1) + 0.5)];
+  return v[static_cast<std::size_t>(std::lround(p * static_cast<double>(v.size() - 1)))];
 }
 
-void BM_StateRoundTrip(benchmark::State& state) {
+void BM_StateRoundTrip(benchmark::State& state) {  // NOLINT(readability-identifier-naming)
   Link link(state.range(0) != 0);
   std::vector<double> us;
-  for (auto _ : state) {
+  for (auto _ : state) {  // NOLINT(clang-analyzer-deadcode.DeadStores)
     const auto t0 = Clock::now();
     if (!link.round_trip(2000)) {
       state.SkipWithError("a state was not answered within 2 s");
@@ -140,13 +141,13 @@ void BM_StateRoundTrip(benchmark::State& state) {
   state.SetLabel(state.range(0) != 0 ? "DDS Security" : "no security");
 }
 
-void BM_StateThroughput(benchmark::State& state) {
+void BM_StateThroughput(benchmark::State& state) {  // NOLINT(readability-identifier-naming)
   constexpr int kBatch = 1000;
   Link link(state.range(0) != 0);
   double delivered = 0;
   double seconds = 0;
   double last = link.round_trip(2000).value_or(0.0);
-  for (auto _ : state) {
+  for (auto _ : state) {  // NOLINT(clang-analyzer-deadcode.DeadStores)
     const auto t0 = Clock::now();
     for (int i = 0; i < kBatch; ++i) link.publish(tau_msg_MODE_HOLDING);
     const auto got = link.round_trip(5000);
