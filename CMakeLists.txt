@@ -67,5 +67,14 @@ install(FILES systemd/80-can0.network systemd/80-can0.link
               systemd/tau-controller.service.d/10-cpu-isolation.conf.example
               systemd/tau-controller.service.d/20-dds-subnet.conf.example
         DESTINATION ${TAU_DOC_DIR}/examples)
+# DDS Security: the templates tau-dds-certs fills in and signs (it looks in ../share/tau beside
+# itself), and the secure Cyclone configuration as an example.
+install(FILES systemd/dds-security/governance.xml
+              systemd/dds-security/permissions-controller.xml.in
+              systemd/dds-security/permissions-cell.xml.in
+              systemd/dds-security/permissions-monitor.xml.in
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/tau/dds-security)
+install(FILES systemd/dds-security/cyclonedds-secure.xml DESTINATION ${TAU_DOC_DIR}/examples)
+install(PROGRAMS tools/dds-certs DESTINATION ${CMAKE_INSTALL_BINDIR} RENAME tau-dds-certs)
 install(FILES README.md DESTINATION ${TAU_DOC_DIR})
 include(cmake/packaging.cmake)

@@ -179,8 +179,8 @@ class DriveShutdown {
       bool any_enabled = false;
       for (std::size_t i = 0; i < states.count; ++i) {
         const PowerState p = states.drives[i].power;
-        any_enabled = any_enabled || p == PowerState::kOperationEnabled ||
-                      p == PowerState::kQuickStopActive;
+        any_enabled =
+            any_enabled || p == PowerState::kOperationEnabled || p == PowerState::kQuickStopActive;
       }
       if (!any_enabled) break;
       if (std::chrono::steady_clock::now() > deadline) {
@@ -280,6 +280,8 @@ int run(const Options& options) {
                       : "the master's writes checked against " + config.drive_files.at(i))
               << ", " << nodes[i].parameters.size() << " parameter writes at start-up\n";
   }
+  // Before the drives are touched: a secured controller without its files does not start.
+  tau::dds::check_security_files(config.dds.security);
   if (options.check) {
     std::cerr << "tau-controller: configuration OK\n";
     return 0;
@@ -326,6 +328,9 @@ int run(const Options& options) {
             << (config.dds.link_timeout_ms > 0
                     ? "timeout " + std::to_string(config.dds.link_timeout_ms) + " ms"
                     : std::string("not supervised"))
+            << (config.dds.security.enabled ? ", DDS Security as '" + config.dds.security.identity +
+                                                  "' (" + config.dds.security.dir + ")"
+                                            : std::string(", no DDS Security"))
             << "\n";
 
   const int exit_code = serve(middleware, loop, *controller);
