@@ -22,6 +22,22 @@ constexpr std::int64_t kNever = std::numeric_limits<std::int64_t>::max();
 constexpr std::uint32_t kFollowingErrorOff = 0xFFFFFFFFU;
 constexpr std::uint32_t kPdoInvalid = 0x80000000U;
 constexpr std::uint16_t kEmcyNmtStop = co::kEmcyCommunication;
+constexpr std::uint8_t kErrorRegisterCommunication = 0x11;  // generic + communication
+
+// Objects of this drive that the master's object list (tau/canopen/objects.hpp) does not name.
+constexpr std::uint16_t kErrorHistory = 0x1003;               // pre-defined error field, U32 array
+constexpr std::uint16_t kMaxTorque = 0x6072;                  // U16, per mille of rated torque
+constexpr std::uint16_t kMaxCurrent = 0x6073;                 // U16, per mille of rated current
+constexpr std::uint16_t kSoftwarePositionLimit = 0x607D;      // sub1 min, sub2 max, I32 counts
+constexpr std::uint16_t kProfileVelocity = 0x6081;            // U32, counts/s
+constexpr std::uint16_t kProfileAcceleration = 0x6083;        // U32, counts/s^2
+constexpr std::uint16_t kPositionEncoderResolution = 0x608F;  // sub1 increments, sub2 motor revs
+constexpr std::uint16_t kGearRatio = 0x6091;                  // sub1 motor revs, sub2 shaft revs
+
+constexpr std::uint8_t kMapEntries = 8;  // sub-indices 1..8 of every mapping object
+constexpr std::uint32_t kMaxPdoBits = 64;
+constexpr std::uint32_t kSdoAbortNotMappable = 0x06040041;
+constexpr std::uint32_t kSdoAbortMappingLength = 0x06040042;
 
 // Default mappings (object << 16 | subindex << 8 | bits).
 constexpr std::uint32_t kMapControlword = 0x60400010;
@@ -59,6 +75,14 @@ std::uint8_t error_register_for(std::uint16_t code) noexcept {
 
 bool is_pdo_mapping(std::uint16_t index) noexcept {
   return index == od::kRpdo1Mapping || index == od::kTpdo1Mapping || index == od::kTpdo2Mapping;
+}
+std::uint16_t communication_of(std::uint16_t mapping) noexcept {
+  return mapping == od::kRpdo1Mapping   ? od::kRpdo1Communication
+         : mapping == od::kTpdo1Mapping ? od::kTpdo1Communication
+                                        : od::kTpdo2Communication;
+}
+bool valid_mode(std::int8_t mode) noexcept {
+  return mode == 0 || mode == tau::cia402::kModeCyclicSyncPosition;
 }
 bool is_pdo_communication(std::uint16_t index) noexcept {
   return index == od::kRpdo1Communication || index == od::kTpdo1Communication ||
@@ -100,8 +124,8 @@ void validate(const DriveSpec& c) {
                                   " is not one of 0, 1, 2, 5, 6");
   }
   if (c.boot_delay_ns < 0) throw std::invalid_argument("boot delay must not be negative");
-  for (const auto* text : {&c.identity.device_name, &c.identity.hardware_version,
-                           &c.identity.software_version}) {
+  for (const auto* text :
+       {&c.identity.device_name, &c.identity.hardware_version, &c.identity.software_version}) {
     if (std::memchr(text->data(), '\0', text->size()) == nullptr) {
       throw std::invalid_argument("device name and versions must be at most 63 characters");
     }
@@ -121,7 +145,9 @@ void Drive::build_od() {
   const auto rw = Access::kReadWrite;
   // CiA 301 communication profile
   od_.add(od::kDeviceType, 0, 4, false, ro, od::kDeviceTypeCia402Servo);
-  od_.add(od::kErrorRegister, 0, 1, false, ro, 0);
+  od_.add(od::kErrorRegister, 0, 1, false, ro, 0, true);
+  od_.add(kErrorHistory, 0, 1, false, rw, 0);  // number of errors; writing 0 clears the history
+  for (std::uint8_t s = 1; s <= kErrorHistoryDepth; ++s) od_.add(kErrorHistory, s, 4, false, ro, 0);
   od_.add(od::kSyncCobId, 0, 4, false, rw, co::kCobSync);
   od_.add(od::kCommunicationCyclePeriod, 0, 4, false, rw, 0);
   od_.add(od::kSyncWindowLength, 0, 4, false, rw, 0);
@@ -144,41 +170,54 @@ void Drive::build_od() {
   od_.add(od::kRpdo1Communication, 0, 1, false, ro, 2);
   od_.add(od::kRpdo1Communication, 1, 4, false, rw, co::kCobRpdo1Base + n);
   od_.add(od::kRpdo1Communication, 2, 1, false, rw, 1);
-  od_.add(od::kRpdo1Mapping, 0, 1, false, rw, 2);
-  od_.add(od::kRpdo1Mapping, 1, 4, false, rw, kMapControlword);
-  od_.add(od::kRpdo1Mapping, 2, 4, false, rw, kMapTarget);
+  const auto add_mapping = [&](std::uint16_t index, std::uint32_t first, std::uint32_t second) {
+    od_.add(index, 0, 1, false, rw, 2);
+    od_.add(index, 1, 4, false, rw, first);
+    od_.add(index, 2, 4, false, rw, second);
+    for (std::uint8_t s = 3; s <= kMapEntries; ++s) od_.add(index, s, 4, false, rw, 0);
+  };
+  add_mapping(od::kRpdo1Mapping, kMapControlword, kMapTarget);
   od_.add(od::kTpdo1Communication, 0, 1, false, ro, 2);
   od_.add(od::kTpdo1Communication, 1, 4, false, rw, co::kCobTpdo1Base + n);
   od_.add(od::kTpdo1Communication, 2, 1, false, rw, 1);
   od_.add(od::kTpdo2Communication, 0, 1, false, ro, 2);
   od_.add(od::kTpdo2Communication, 1, 4, false, rw, co::kCobTpdo2Base + n);
   od_.add(od::kTpdo2Communication, 2, 1, false, rw, config_.tpdo2_every_n_syncs);
-  od_.add(od::kTpdo1Mapping, 0, 1, false, rw, 2);
-  od_.add(od::kTpdo1Mapping, 1, 4, false, rw, kMapStatusword);
-  od_.add(od::kTpdo1Mapping, 2, 4, false, rw, kMapPosition);
-  od_.add(od::kTpdo2Mapping, 0, 1, false, rw, 2);
-  od_.add(od::kTpdo2Mapping, 1, 4, false, rw, kMapVelocity);
-  od_.add(od::kTpdo2Mapping, 2, 4, false, rw, kMapFollowingError);
+  add_mapping(od::kTpdo1Mapping, kMapStatusword, kMapPosition);
+  add_mapping(od::kTpdo2Mapping, kMapVelocity, kMapFollowingError);
   // CiA 402 drive profile
   od_.add(od::kAbortConnectionOption, 0, 2, true, rw,
           static_cast<std::uint16_t>(config_.abort_connection_option));
-  od_.add(od::kErrorCode, 0, 2, false, ro, 0);
-  od_.add(od::kControlword, 0, 2, false, rw, 0);
-  od_.add(od::kStatusword, 0, 2, false, ro, 0);
+  od_.add(od::kErrorCode, 0, 2, false, ro, 0, true);
+  od_.add(od::kControlword, 0, 2, false, rw, 0, true);
+  od_.add(od::kStatusword, 0, 2, false, ro, 0, true);
   od_.add(od::kQuickStopOption, 0, 2, true, rw,
           static_cast<std::uint16_t>(config_.quick_stop_option));
   od_.add(od::kFaultReactionOption, 0, 2, true, rw, 2);
-  od_.add(od::kModesOfOperation, 0, 1, true, rw, 0);
-  od_.add(od::kModesOfOperationDisplay, 0, 1, true, ro, 0);
-  od_.add(od::kPositionActual, 0, 4, true, ro, 0);
+  od_.add(od::kModesOfOperation, 0, 1, true, rw, 0, true);
+  od_.add(od::kModesOfOperationDisplay, 0, 1, true, ro, 0, true);
+  od_.add(od::kPositionActual, 0, 4, true, ro, 0, true);
   od_.add(od::kFollowingErrorWindow, 0, 4, false, rw, config_.following_error_window_counts);
   od_.add(od::kFollowingErrorTimeout, 0, 2, false, rw, config_.following_error_timeout_ms);
-  od_.add(od::kVelocityActual, 0, 4, true, ro, 0);
-  od_.add(od::kTargetPosition, 0, 4, true, rw, 0);
+  od_.add(od::kVelocityActual, 0, 4, true, ro, 0, true);
+  od_.add(kMaxTorque, 0, 2, false, rw, 1000, true);
+  od_.add(kMaxCurrent, 0, 2, false, rw, 1000, true);
+  od_.add(od::kTargetPosition, 0, 4, true, rw, 0, true);
+  od_.add(kSoftwarePositionLimit, 0, 1, false, ro, 2);
+  od_.add(kSoftwarePositionLimit, 1, 4, true, rw, static_cast<std::uint32_t>(INT32_MIN));
+  od_.add(kSoftwarePositionLimit, 2, 4, true, rw, static_cast<std::uint32_t>(INT32_MAX));
+  od_.add(kProfileVelocity, 0, 4, false, rw, 0, true);
+  od_.add(kProfileAcceleration, 0, 4, false, rw, 0, true);
+  od_.add(kPositionEncoderResolution, 0, 1, false, ro, 2);
+  od_.add(kPositionEncoderResolution, 1, 4, false, rw, 1U << 20);  // increments
+  od_.add(kPositionEncoderResolution, 2, 4, false, rw, 1);         // per motor revolution
+  od_.add(kGearRatio, 0, 1, false, ro, 2);
+  od_.add(kGearRatio, 1, 4, false, rw, 1);  // motor revolutions
+  od_.add(kGearRatio, 2, 4, false, rw, 1);  // per shaft revolution
   od_.add(od::kInterpolationTimePeriod, 0, 1, false, ro, 2);
   od_.add(od::kInterpolationTimePeriod, 1, 1, false, rw, 1);
   od_.add(od::kInterpolationTimePeriod, 2, 1, true, rw, static_cast<std::uint8_t>(-3));
-  od_.add(od::kFollowingErrorActual, 0, 4, true, ro, 0);
+  od_.add(od::kFollowingErrorActual, 0, 4, true, ro, 0, true);
   od_.add(od::kSupportedDriveModes, 0, 4, false, ro, 1U << 7);  // bit 7 = CSP
 }
 
@@ -197,6 +236,12 @@ void Drive::power_on(std::int64_t now_ns) noexcept {
   latched_cw_ = 0;
   following_error_ = false;
   fe_since_ns_ = -1;
+  fault_register_ = 0;
+  internal_limit_ = false;
+  stored_errors_present_ = false;
+  for (const std::uint16_t code : config_.stored_errors) {
+    stored_errors_present_ = stored_errors_present_ || code != 0;
+  }
   hold_here(now_ns);
   latched_target_ = position_actual_counts();
   if (config_.boot_delay_ns == 0) on_tick(now_ns);
@@ -208,15 +253,29 @@ void Drive::boot_up(std::int64_t now_ns) noexcept {
   sync_count_ = 0;
   last_sync_ns_ = -1;
   sync_timed_out_ = false;
-  rpdo_pending_ = false;
-  rpdo_length_error_ = false;
+  pending_.valid = false;
+  comm_errors_ = 0;  // supervision restarts (consumers reloaded, no SYNC seen yet)
   tpdo1_countdown_ = 1;
   tpdo2_countdown_ = 1;
+  compile_maps();
+  clear_error_history();
+  stored_register_ = 0;
+  if (stored_errors_present_) {
+    for (const std::uint16_t code : config_.stored_errors) {
+      stored_register_ = static_cast<std::uint8_t>(stored_register_ | error_register_for(code));
+    }
+  }
+  update_error_register();
   can_frame f{};
   co::encode(co::Heartbeat{config_.node_id, NmtState::kBootUp}, f);
   send(f, now_ns);
   ++counters_.boot_ups;
   nmt_ = NmtState::kPreOperational;
+  if (stored_errors_present_) {  // one EMCY per stored error, oldest first: 0x1003 sub1 = newest
+    for (const std::uint16_t code : config_.stored_errors) {
+      if (code != 0) send_emcy(code, now_ns);
+    }
+  }
   const std::uint16_t period_ms =
       static_cast<std::uint16_t>(od_.u32(od::kProducerHeartbeatTime, 0));
   next_heartbeat_ns_ = now_ns + period_ms * kNsPerMs;
@@ -237,6 +296,8 @@ void Drive::reset_node(std::int64_t now_ns) noexcept {
   following_error_ = false;
   fault_latched_ = false;
   fe_since_ns_ = -1;
+  fault_register_ = 0;
+  internal_limit_ = false;
   power_ = PowerState::kNotReadyToSwitchOn;
   hold_here(now_ns);
   latched_target_ = position_actual_counts();
@@ -249,7 +310,7 @@ void Drive::set_nmt(NmtState state, std::int64_t now_ns) noexcept {
     connection_lost(kEmcyNmtStop, now_ns);
   }
   nmt_ = state;
-  if (state != NmtState::kOperational) rpdo_pending_ = false;
+  if (state != NmtState::kOperational) pending_.valid = false;
 }
 
 // ---- frame input ----------------------------------------------------------------------------
@@ -305,6 +366,10 @@ void Drive::handle_nmt(const can_frame& frame, std::int64_t now_ns) noexcept {
   }
   switch (nmt.command) {
     case co::NmtCommand::kStart:
+      if (stored_errors_present_) {  // as real devices do: no Operational with a stored error
+        ++counters_.nmt_start_refused;
+        break;
+      }
       set_nmt(NmtState::kOperational, now_ns);
       break;
     case co::NmtCommand::kStop:
@@ -340,7 +405,10 @@ void Drive::handle_heartbeat(const can_frame& frame, std::int64_t now_ns) noexce
     c.active = true;
     c.timed_out = false;
     c.last_ns = now_ns;
-    if (was_lost) communication_recovered(now_ns);
+    if (was_lost && std::none_of(consumers_.begin(), consumers_.end(),
+                                 [](const Consumer& k) { return k.timed_out; })) {
+      clear_error(kErrHeartbeat, now_ns);
+    }
   }
   if (!watched) ++counters_.frames_ignored;
 }
@@ -350,68 +418,189 @@ void Drive::handle_sync(const can_frame& frame, std::int64_t now_ns) noexcept {
   const bool want_counter = od_.u32(od::kSyncCounterOverflow, 0) != 0;
   if (!co::decode(frame, sync) || sync.has_counter != want_counter) {
     ++counters_.malformed_received;
-    send_emcy(co::kEmcySyncLength, now_ns);
+    raise_error(kErrSyncLength, co::kEmcySyncLength, true, now_ns);  // once per occurrence
     return;
   }
+  clear_error(kErrSyncLength, now_ns);
   advance_motor(now_ns);
   ++sync_count_;
   ++counters_.syncs;
   last_sync_ns_ = now_ns;
   if (sync_timed_out_) {
     sync_timed_out_ = false;
-    communication_recovered(now_ns);
+    clear_error(kErrSyncTimeout, now_ns);  // stays set in Fault: one EMCY per occurrence
   }
   check_following_error(now_ns);
 
-  if (rpdo_pending_) {
-    rpdo_pending_ = false;
-    pending_record_.sync_count = sync_count_;
-    pending_record_.sync_counter = sync.has_counter ? static_cast<std::int16_t>(sync.counter) : -1;
-    record_target(pending_record_);
-    apply_controlword(pending_cw_, now_ns);
-    latch_target(pending_target_, now_ns);
+  if (pending_.valid) {
+    pending_.valid = false;
+    pending_.record.sync_count = sync_count_;
+    pending_.record.sync_counter = sync.has_counter ? static_cast<std::int16_t>(sync.counter) : -1;
+    record_target(pending_.record);
+    apply_rpdo(pending_, now_ns);
   }
   if (nmt_ == NmtState::kOperational && !inj_silence_) send_tpdos(now_ns);
 }
 
 void Drive::handle_rpdo1(const can_frame& frame, std::int64_t now_ns) noexcept {
+  const PdoMap& map = maps_[kRpdo1];
   if (nmt_ != NmtState::kOperational || inj_silence_ ||
-      (od_.u32(od::kRpdo1Communication, 1) & kPdoInvalid) != 0 ||
-      od_.u32(od::kRpdo1Mapping, 0) == 0) {
+      (od_.u32(od::kRpdo1Communication, 1) & kPdoInvalid) != 0 || map.count == 0) {
     ++counters_.frames_ignored;
     return;
   }
-  co::Rpdo1 rpdo{};
-  if (!co::decode(frame, rpdo)) {
+  if ((frame.can_id & (CAN_EFF_FLAG | CAN_RTR_FLAG)) != 0) {
     ++counters_.malformed_received;
-    if (!rpdo_length_error_) {
-      rpdo_length_error_ = true;
-      send_emcy(frame.len < co::kRpdo1Length ? co::kEmcyPdoLength : co::kEmcyPdoLengthExceeded,
-                now_ns);
-    }
     return;
   }
-  rpdo_length_error_ = false;
-  ++counters_.rpdos;
+  if (frame.len < map.length) {  // CiA 301: not processed, EMCY 0x8210
+    ++counters_.malformed_received;
+    raise_error(kErrRpdoShort, co::kEmcyPdoLength, true, now_ns);
+    return;
+  }
+  if (frame.len > map.length) {  // CiA 301 allows using the first bytes: EMCY 0x8220
+    ++counters_.malformed_received;
+    raise_error(kErrRpdoLong, co::kEmcyPdoLengthExceeded, true, now_ns);
+  } else {
+    clear_error(kErrRpdoShort, now_ns);
+    clear_error(kErrRpdoLong, now_ns);
+  }
   const std::uint32_t type = od_.u32(od::kRpdo1Communication, 2);
-  TargetRecord rec{config_.node_id,  sync_count_ + 1,      -1,   now_ns,
-                   rpdo.controlword, rpdo.target_position, false};
-  if (type >= 254) {  // event-driven: applies at once
-    rec.sync_count = sync_count_;
-    record_target(rec);
-    advance_motor(now_ns);
-    apply_controlword(rpdo.controlword, now_ns);
-    latch_target(rpdo.target_position, now_ns);
+  const std::int64_t window_ns = sync_window_ns();
+  if (type <= 240 && window_ns > 0 && last_sync_ns_ >= 0 && now_ns - last_sync_ns_ > window_ns) {
+    ++counters_.rpdos_outside_window;  // CiA 301 0x1007: discarded until the next SYNC
     return;
   }
-  if (rpdo_pending_) {  // the earlier one never takes effect
-    pending_record_.superseded = true;
-    record_target(pending_record_);
+  ++counters_.rpdos;
+  PendingRpdo p{};
+  p.valid = true;
+  std::size_t at = 0;
+  for (std::uint8_t i = 0; i < map.count; ++i) {
+    std::uint32_t v = 0;
+    for (std::uint8_t b = 0; b < map.bytes[i]; ++b) {
+      v |= static_cast<std::uint32_t>(frame.data[at + b]) << (8U * b);
+    }
+    at += map.bytes[i];
+    const OdEntry& e = od_.at(map.slot[i]);
+    if (e.index == od::kControlword) {
+      p.has_cw = true;
+      p.cw = static_cast<std::uint16_t>(v);
+    } else if (e.index == od::kTargetPosition) {
+      p.has_target = true;
+      p.target = static_cast<std::int32_t>(v);
+    } else {
+      p.other_slot[p.n_other] = map.slot[i];
+      p.other_value[p.n_other] = v;
+      ++p.n_other;
+    }
   }
-  rpdo_pending_ = true;
-  pending_cw_ = rpdo.controlword;
-  pending_target_ = rpdo.target_position;
-  pending_record_ = rec;
+  p.record = TargetRecord{config_.node_id,
+                          sync_count_ + 1,
+                          -1,
+                          now_ns,
+                          p.has_cw ? p.cw : latched_cw_,
+                          p.has_target ? p.target : latched_target_,
+                          false};
+  if (type >= 254) {  // event-driven: applies at once
+    p.record.sync_count = sync_count_;
+    record_target(p.record);
+    advance_motor(now_ns);
+    apply_rpdo(p, now_ns);
+    return;
+  }
+  if (pending_.valid) {  // the earlier one never takes effect
+    pending_.record.superseded = true;
+    record_target(pending_.record);
+    if (!p.has_target && pending_.has_target) {  // but a target written by SDO still does
+      p.has_target = true;
+      p.target = pending_.target;
+      p.record.target_counts = p.target;
+    }
+  }
+  pending_ = p;
+}
+
+void Drive::apply_rpdo(const PendingRpdo& p, std::int64_t now_ns) noexcept {
+  for (std::uint8_t i = 0; i < p.n_other; ++i) {
+    OdEntry& e = od_.at(p.other_slot[i]);
+    if (e.index == od::kModesOfOperation) {
+      const auto mode = static_cast<std::int8_t>(p.other_value[i] & 0xFF);
+      if (valid_mode(mode))
+        set_mode(mode, now_ns);  // an invalid mode is ignored (no abort in a PDO)
+    } else {
+      e.value = mask_to_size(p.other_value[i], e.size_bytes);
+    }
+  }
+  if (p.has_cw) apply_controlword(p.cw, now_ns);
+  if (p.has_target) latch_target(p.target, now_ns);
+}
+
+void Drive::compile_maps() noexcept {
+  constexpr std::array<std::uint16_t, 3> kMappings{od::kRpdo1Mapping, od::kTpdo1Mapping,
+                                                   od::kTpdo2Mapping};
+  for (std::size_t k = 0; k < kMappings.size(); ++k) {
+    PdoMap m{};
+    const auto n = std::min<std::uint32_t>(od_.u32(kMappings[k], 0), kMapEntries);
+    for (std::uint32_t s = 1; s <= n; ++s) {
+      const std::uint32_t raw = od_.u32(kMappings[k], static_cast<std::uint8_t>(s));
+      const std::size_t slot = od_.slot(static_cast<std::uint16_t>(raw >> 16),
+                                        static_cast<std::uint8_t>((raw >> 8) & 0xFF));
+      if (slot == ObjectDictionary::kNoSlot) {  // cannot happen: writes are checked
+        m = PdoMap{};
+        break;
+      }
+      m.slot[m.count] = static_cast<std::uint8_t>(slot);
+      m.bytes[m.count] = od_.at(slot).size_bytes;
+      m.length = static_cast<std::uint8_t>(m.length + od_.at(slot).size_bytes);
+      ++m.count;
+    }
+    maps_[k] = m;
+  }
+}
+
+std::uint32_t Drive::check_map_entry(std::uint32_t raw, bool rpdo) const noexcept {
+  const auto index = static_cast<std::uint16_t>(raw >> 16);
+  const auto sub = static_cast<std::uint8_t>((raw >> 8) & 0xFF);
+  const std::uint32_t bits = raw & 0xFF;
+  if (string_object(index, sub) != nullptr) return kSdoAbortNotMappable;
+  const OdEntry* e = od_.find(index, sub);
+  if (e == nullptr) return co::kSdoAbortNoObject;
+  if (!e->pdo_mappable || (rpdo && e->access != Access::kReadWrite)) return kSdoAbortNotMappable;
+  if (bits != 8U * e->size_bytes) return kSdoAbortNotMappable;  // whole objects only
+  return 0;
+}
+
+std::uint32_t Drive::check_mapping_count(std::uint16_t mapping, std::uint32_t n) const noexcept {
+  if (n > kMapEntries) return kSdoAbortMappingLength;
+  std::uint32_t bits = 0;
+  for (std::uint32_t s = 1; s <= n; ++s) {
+    const std::uint32_t raw = od_.u32(mapping, static_cast<std::uint8_t>(s));
+    if (const std::uint32_t abort = check_map_entry(raw, mapping == od::kRpdo1Mapping);
+        abort != 0) {
+      return abort;
+    }
+    bits += raw & 0xFF;
+  }
+  return bits <= kMaxPdoBits ? 0 : kSdoAbortMappingLength;
+}
+
+std::int64_t Drive::sync_window_ns() const noexcept {
+  return static_cast<std::int64_t>(od_.u32(od::kSyncWindowLength, 0)) * 1000;
+}
+
+void Drive::set_mode(std::int8_t mode, std::int64_t now_ns) noexcept {
+  advance_motor(now_ns);
+  const auto raw = static_cast<std::uint8_t>(mode);
+  od_.set(od::kModesOfOperation, 0, raw);
+  if (od_.i32(od::kModesOfOperationDisplay, 0) == mode) return;
+  // CiA 402 allows the change in any state, also Operation enabled (0x6061 shows the mode in
+  // force): the demand stays where it is now, so the switch itself moves nothing.
+  const double demand = demand_at(now_ns);
+  od_.set(od::kModesOfOperationDisplay, 0, raw);
+  ramp_from_ = ramp_to_ = demand;
+  ramp_start_ns_ = now_ns;
+  ramp_len_ns_ = 0;
+  fe_since_ns_ = -1;
 }
 
 // ---- SDO server -----------------------------------------------------------------------------
@@ -419,10 +608,14 @@ void Drive::handle_rpdo1(const can_frame& frame, std::int64_t now_ns) noexcept {
 const char* Drive::string_object(std::uint16_t index, std::uint8_t sub) const noexcept {
   if (sub != 0) return nullptr;
   switch (index) {
-    case od::kDeviceName: return config_.identity.device_name.data();
-    case od::kHardwareVersion: return config_.identity.hardware_version.data();
-    case od::kSoftwareVersion: return config_.identity.software_version.data();
-    default: return nullptr;
+    case od::kDeviceName:
+      return config_.identity.device_name.data();
+    case od::kHardwareVersion:
+      return config_.identity.hardware_version.data();
+    case od::kSoftwareVersion:
+      return config_.identity.software_version.data();
+    default:
+      return nullptr;
   }
 }
 
@@ -474,7 +667,8 @@ void Drive::handle_sdo(const can_frame& frame, std::int64_t now_ns) noexcept {
         can_frame f{};
         if (length <= 4) {
           std::uint32_t v = 0;
-          for (std::size_t i = 0; i < length; ++i) v |= static_cast<std::uint32_t>(static_cast<std::uint8_t>(text[i])) << (8 * i);
+          for (std::size_t i = 0; i < length; ++i)
+            v |= static_cast<std::uint32_t>(static_cast<std::uint8_t>(text[i])) << (8 * i);
           co::encode(co::Sdo{config_.node_id, co::SdoKind::kUploadResponse, req.index, 0,
                              static_cast<std::uint8_t>(length == 0 ? 1 : length), v},
                      f);
@@ -546,11 +740,15 @@ std::uint32_t Drive::sdo_write(std::uint16_t index, std::uint8_t sub, std::uint8
   }
   if (index == od::kTargetPosition) {  // like an RPDO: latched at the next SYNC
     if (nmt_ == NmtState::kOperational || nmt_ == NmtState::kPreOperational) {
-      rpdo_pending_ = true;
-      pending_cw_ = latched_cw_;
-      pending_target_ = static_cast<std::int32_t>(value);
-      pending_record_ = TargetRecord{config_.node_id, sync_count_ + 1, -1,   now_ns,
-                                     latched_cw_,     pending_target_, false};
+      if (!pending_.valid) {
+        pending_ = PendingRpdo{};
+        pending_.valid = true;
+        pending_.record =
+            TargetRecord{config_.node_id, sync_count_ + 1, -1, now_ns, latched_cw_, 0, false};
+      }
+      pending_.has_target = true;  // merged with an RPDO waiting for the same SYNC
+      pending_.target = static_cast<std::int32_t>(value);
+      pending_.record.target_counts = pending_.target;
     }
   }
   e->value = value;
@@ -587,9 +785,10 @@ std::uint32_t Drive::check_write(const OdEntry& e, std::uint32_t value) const no
         default:
           return co::kSdoAbortInvalidValue;
       }
-    case od::kModesOfOperation:
-      if (enabled) return co::kSdoAbortDeviceState;
-      return as_i8 == 0 || as_i8 == cia402::kModeCyclicSyncPosition ? 0 : co::kSdoAbortInvalidValue;
+    case kErrorHistory:  // CiA 301: only 0 may be written (clears the history)
+      return value == 0 ? 0 : co::kSdoAbortInvalidValue;
+    case od::kModesOfOperation:  // any PDS state, also Operation enabled (README)
+      return valid_mode(as_i8) ? 0 : co::kSdoAbortInvalidValue;
     case od::kInterpolationTimePeriod:
       if (enabled) return co::kSdoAbortDeviceState;
       if (e.subindex == 1) return value >= 1 ? 0 : co::kSdoAbortValueTooLow;
@@ -610,15 +809,15 @@ std::uint32_t Drive::check_write(const OdEntry& e, std::uint32_t value) const no
       return value >= 1 && value <= 240 ? 0 : co::kSdoAbortInvalidValue;
     }
     // Mapping, CiA 301 procedure: only while the PDO is disabled (COB-ID bit 31), entries only
-    // while sub0 = 0 (CANopenNode refuses both with 0x06010000). The fake supports the fixed
-    // default mapping only: disable with sub0 = 0, re-enable with sub0 = 2.
-    const std::uint16_t comm = e.index == od::kRpdo1Mapping   ? od::kRpdo1Communication
-                               : e.index == od::kTpdo1Mapping ? od::kTpdo1Communication
-                                                              : od::kTpdo2Communication;
-    if ((od_.u32(comm, 1) & kPdoInvalid) == 0) return co::kSdoAbortUnsupportedAccess;
-    if (e.subindex == 0) return value == 0 || value == e.default_value ? 0 : 0x06040042U;
+    // while sub0 = 0 (CANopenNode refuses both with 0x06010000). An entry must name an
+    // existing (0x06020000), mappable (0x06040041; an RPDO needs a writable object) whole
+    // object; sub0 = n checks entries 1..n again and their total of at most 64 bits (0x06040042).
+    if ((od_.u32(communication_of(e.index), 1) & kPdoInvalid) == 0) {
+      return co::kSdoAbortUnsupportedAccess;
+    }
+    if (e.subindex == 0) return check_mapping_count(e.index, value);
     if (od_.u32(e.index, 0) != 0) return co::kSdoAbortUnsupportedAccess;
-    return value == e.default_value ? 0 : 0x06040043U;
+    return check_map_entry(value, e.index == od::kRpdo1Mapping);
   }
   return 0;
 }
@@ -638,13 +837,32 @@ void Drive::after_write(std::uint16_t index, std::uint8_t sub, std::int64_t now_
       load_consumers();
       break;
     case od::kModesOfOperation:
-      od_.set(od::kModesOfOperationDisplay, 0, od_.u32(od::kModesOfOperation, 0));
+      set_mode(static_cast<std::int8_t>(od_.u32(od::kModesOfOperation, 0)), now_ns);
+      break;
+    case kErrorHistory:  // 0x1003:0 = 0: history and the stored errors are cleared
+      clear_error_history();
+      if (stored_errors_present_) {
+        stored_errors_present_ = false;
+        stored_register_ = 0;
+        update_error_register();
+        send_emcy(co::kEmcyNoError, now_ns);
+      }
+      break;
+    case od::kRpdo1Mapping:
+    case od::kTpdo1Mapping:
+    case od::kTpdo2Mapping:
+      if (sub == 0) compile_maps();
+      break;
+    case od::kRpdo1Communication:
+      if (sub == 1) compile_maps();
       break;
     case od::kTpdo1Communication:
       if (sub == 2) tpdo1_countdown_ = 1;
+      if (sub == 1) compile_maps();
       break;
     case od::kTpdo2Communication:
       if (sub == 2) tpdo2_countdown_ = 1;
+      if (sub == 1) compile_maps();
       break;
     default:
       break;
@@ -679,7 +897,16 @@ void Drive::apply_controlword(std::uint16_t cw, std::int64_t now_ns) noexcept {
       following_error_ = false;
       fe_since_ns_ = -1;
       od_.set(od::kErrorCode, 0, 0);
-      od_.set(od::kErrorRegister, 0, 0);
+      fault_register_ = 0;
+      // Errors whose cause is gone are reset with the fault; a lost SYNC or heartbeat that is
+      // still lost stays (and is reset when it comes back).
+      std::uint8_t persisting = sync_timed_out_ ? kErrSyncTimeout : 0;
+      if (std::any_of(consumers_.begin(), consumers_.end(),
+                      [](const Consumer& c) { return c.timed_out; })) {
+        persisting = static_cast<std::uint8_t>(persisting | kErrHeartbeat);
+      }
+      comm_errors_ &= persisting;
+      update_error_register();
       set_power(PowerState::kSwitchOnDisabled, now_ns);
       send_emcy(co::kEmcyNoError, now_ns);
     }
@@ -741,36 +968,62 @@ void Drive::set_power(PowerState state, std::int64_t now_ns) noexcept {
     hold_here(now_ns);  // no jump: the demand starts at the actual position
     latched_target_ = position_actual_counts();
     fe_since_ns_ = -1;
+    internal_limit_ = false;
   }
   if (state == PowerState::kFaultReactionActive && motor_.at_rest()) power_ = PowerState::kFault;
 }
 
 void Drive::enter_fault(std::uint16_t code, std::int64_t now_ns) noexcept {
   od_.set(od::kErrorCode, 0, code);
-  od_.set(od::kErrorRegister, 0, od_.u32(od::kErrorRegister, 0) | error_register_for(code));
+  fault_register_ = static_cast<std::uint8_t>(fault_register_ | error_register_for(code));
+  update_error_register();
   send_emcy(code, now_ns);
   if (power_ != PowerState::kFault) set_power(PowerState::kFaultReactionActive, now_ns);
 }
 
-void Drive::communication_error(std::uint16_t code, std::int64_t now_ns) noexcept {
-  od_.set(od::kErrorRegister, 0,
-          od_.u32(od::kErrorRegister, 0) | 0x11U);  // generic + communication
+void Drive::communication_error(std::uint8_t error, std::uint16_t code,
+                                std::int64_t now_ns) noexcept {
   const bool faults =
       power_ == PowerState::kOperationEnabled && od_.i32(od::kAbortConnectionOption, 0) == 1;
-  if (!faults) send_emcy(code, now_ns);  // otherwise enter_fault() sends it
+  raise_error(error, code, !faults, now_ns);  // when it faults, enter_fault() sends the EMCY
   connection_lost(code, now_ns);
 }
 
-void Drive::communication_recovered(std::int64_t now_ns) noexcept {
+void Drive::raise_error(std::uint8_t error, std::uint16_t code, bool emcy,
+                        std::int64_t now_ns) noexcept {
+  const bool fresh = (comm_errors_ & error) == 0;
+  comm_errors_ = static_cast<std::uint8_t>(comm_errors_ | error);
+  update_error_register();
+  if (fresh && emcy) send_emcy(code, now_ns);
+}
+
+void Drive::clear_error(std::uint8_t error, std::int64_t now_ns) noexcept {
+  if ((comm_errors_ & error) == 0) return;
   if (power_ == PowerState::kFault || power_ == PowerState::kFaultReactionActive) {
-    return;  // until fault reset
+    return;  // the occurrence lasts until fault reset
   }
-  for (const Consumer& c : consumers_) {
-    if (c.timed_out) return;
+  comm_errors_ = static_cast<std::uint8_t>(comm_errors_ & ~error);
+  update_error_register();
+  send_emcy(co::kEmcyNoError, now_ns);  // CiA 301 "error reset", with what remains in 0x1001
+}
+
+void Drive::update_error_register() noexcept {
+  const std::uint8_t comm = comm_errors_ != 0 ? kErrorRegisterCommunication : 0;
+  od_.set(od::kErrorRegister, 0, fault_register_ | stored_register_ | comm);
+}
+
+void Drive::push_error_history(std::uint16_t code) noexcept {
+  const std::uint32_t n = od_.u32(kErrorHistory, 0);
+  for (auto s = static_cast<std::uint8_t>(std::min<std::uint32_t>(n + 1, kErrorHistoryDepth));
+       s > 1; --s) {
+    od_.set(kErrorHistory, s, od_.u32(kErrorHistory, static_cast<std::uint8_t>(s - 1)));
   }
-  if (sync_timed_out_) return;
-  od_.set(od::kErrorRegister, 0, 0);
-  send_emcy(co::kEmcyNoError, now_ns);
+  od_.set(kErrorHistory, 1, code);  // bits 16..31 (manufacturer-specific information) = 0
+  od_.set(kErrorHistory, 0, std::min<std::uint32_t>(n + 1, kErrorHistoryDepth));
+}
+
+void Drive::clear_error_history() noexcept {
+  for (std::uint8_t s = 0; s <= kErrorHistoryDepth; ++s) od_.set(kErrorHistory, s, 0);
 }
 
 void Drive::connection_lost(std::uint16_t code, std::int64_t now_ns) noexcept {
@@ -820,8 +1073,14 @@ double Drive::demand_velocity_at(std::int64_t t_ns) const noexcept {
 }
 
 void Drive::latch_target(std::int32_t target, std::int64_t now_ns) noexcept {
-  latched_target_ = target;
   od_.set(od::kTargetPosition, 0, static_cast<std::uint32_t>(target));
+  // Software position limits 0x607D (active when min < max): the axis stops at the limit and
+  // statusword bit 11 (internal limit active) says so.
+  const std::int32_t lo = od_.i32(kSoftwarePositionLimit, 1);
+  const std::int32_t hi = od_.i32(kSoftwarePositionLimit, 2);
+  internal_limit_ = lo < hi && (target < lo || target > hi);
+  if (internal_limit_) target = std::clamp(target, lo, hi);
+  latched_target_ = target;
   if (!follows_target()) return;
   // CSP: interpolate from the present demand to the new target over one period (0x60C2).
   ramp_from_ = demand_at(now_ns);
@@ -915,7 +1174,7 @@ void Drive::on_tick(std::int64_t now_ns) noexcept {
     if (now_ns - c.last_ns > static_cast<std::int64_t>(c.timeout_ms) * kNsPerMs) {
       c.timed_out = true;
       c.active = false;  // restarts with the next heartbeat
-      communication_error(co::kEmcyHeartbeat, now_ns);
+      communication_error(kErrHeartbeat, co::kEmcyHeartbeat, now_ns);
       switch (od_.u32(od::kErrorBehaviour, 1)) {
         case 0:
           if (nmt_ == NmtState::kOperational) set_nmt(NmtState::kPreOperational, now_ns);
@@ -933,7 +1192,7 @@ void Drive::on_tick(std::int64_t now_ns) noexcept {
   if (cycle_us > 0 && last_sync_ns_ >= 0 && !sync_timed_out_ && nmt_ == NmtState::kOperational &&
       (now_ns - last_sync_ns_) * 2 > cycle_us * 1000 * 3) {
     sync_timed_out_ = true;
-    communication_error(co::kEmcyCommunication, now_ns);
+    communication_error(kErrSyncTimeout, co::kEmcyCommunication, now_ns);
   }
 }
 
@@ -981,7 +1240,7 @@ void Drive::inject(const Injection& injection, std::int64_t now_ns) noexcept {
     inj_no_heartbeat_ = true;
   } else if (std::holds_alternative<Silence>(injection)) {
     inj_silence_ = true;
-    rpdo_pending_ = false;
+    pending_.valid = false;
   } else if (std::holds_alternative<IgnoreTarget>(injection)) {
     advance_motor(now_ns);
     ramp_to_ = ramp_from_ = demand_at(now_ns);
@@ -1001,7 +1260,7 @@ void Drive::inject(const Injection& injection, std::int64_t now_ns) noexcept {
     dropout_until_ns_ =
         o->off_ms == 0 ? 0 : now_ns + static_cast<std::int64_t>(o->off_ms) * kNsPerMs;
     tx_count_ = 0;
-    rpdo_pending_ = false;
+    pending_.valid = false;
   } else if (std::holds_alternative<ClearInjections>(injection)) {
     inj_no_heartbeat_ = inj_silence_ = inj_ignore_target_ = inj_malformed_ = false;
     inj_delay_ns_ = 0;
@@ -1015,22 +1274,29 @@ void Drive::inject(const Injection& injection, std::int64_t now_ns) noexcept {
 
 // ---- output ---------------------------------------------------------------------------------
 
-void Drive::send(const can_frame& frame, std::int64_t now_ns) noexcept {
+void Drive::send(const can_frame& frame, std::int64_t now_ns, std::int64_t expires_ns) noexcept {
   if (!online_) return;
   if (tx_count_ == kTxCapacity) {
     ++counters_.tx_dropped;
     return;
   }
-  tx_[(tx_head_ + tx_count_) % kTxCapacity] = TxSlot{frame, now_ns + inj_delay_ns_};
+  tx_[(tx_head_ + tx_count_) % kTxCapacity] = TxSlot{frame, now_ns + inj_delay_ns_, expires_ns};
   ++tx_count_;
 }
 
 bool Drive::pop_tx(std::int64_t now_ns, can_frame& out) noexcept {
-  if (tx_count_ == 0 || tx_[tx_head_].due_ns > now_ns) return false;
-  out = tx_[tx_head_].frame;
-  tx_head_ = (tx_head_ + 1) % kTxCapacity;
-  --tx_count_;
-  return true;
+  while (tx_count_ > 0 && tx_[tx_head_].due_ns <= now_ns) {
+    const TxSlot& slot = tx_[tx_head_];
+    tx_head_ = (tx_head_ + 1) % kTxCapacity;
+    --tx_count_;
+    if (now_ns > slot.expires_ns) {  // a synchronous TPDO past the window: not sent this cycle
+      ++counters_.tpdos_outside_window;
+      continue;
+    }
+    out = slot.frame;
+    return true;
+  }
+  return false;
 }
 
 void Drive::send_heartbeat(std::int64_t now_ns) noexcept {
@@ -1048,6 +1314,7 @@ void Drive::send_emcy(std::uint16_t code, std::int64_t now_ns) noexcept {
   emcy.error_code = code;
   emcy.error_register = static_cast<std::uint8_t>(od_.u32(od::kErrorRegister, 0));
   co::encode(emcy, f);
+  if (code != co::kEmcyNoError) push_error_history(code);
   send(f, now_ns);
   ++counters_.emcys_sent;
 }
@@ -1061,24 +1328,16 @@ void Drive::send_sdo_abort(std::uint16_t index, std::uint8_t sub, std::uint32_t 
 }
 
 void Drive::send_tpdos(std::int64_t now_ns) noexcept {
-  if ((od_.u32(od::kTpdo1Communication, 1) & kPdoInvalid) == 0 &&
-      od_.u32(od::kTpdo1Mapping, 0) != 0 && --tpdo1_countdown_ == 0) {
+  refresh_process_objects();
+  if ((od_.u32(od::kTpdo1Communication, 1) & kPdoInvalid) == 0 && maps_[kTpdo1].count != 0 &&
+      --tpdo1_countdown_ == 0) {
     tpdo1_countdown_ = od_.u32(od::kTpdo1Communication, 2);
-    can_frame f{};
-    co::encode(co::Tpdo1{config_.node_id, statusword(), position_actual_counts()}, f);
-    if (inj_malformed_) f.len = co::kTpdo1Length - 1;
-    send(f, now_ns);
-    ++counters_.tpdos_sent;
+    send_tpdo(kTpdo1, od::kTpdo1Communication, now_ns);
   }
-  if ((od_.u32(od::kTpdo2Communication, 1) & kPdoInvalid) == 0 &&
-      od_.u32(od::kTpdo2Mapping, 0) != 0 && --tpdo2_countdown_ == 0) {
+  if ((od_.u32(od::kTpdo2Communication, 1) & kPdoInvalid) == 0 && maps_[kTpdo2].count != 0 &&
+      --tpdo2_countdown_ == 0) {
     tpdo2_countdown_ = od_.u32(od::kTpdo2Communication, 2);
-    can_frame f{};
-    co::encode(co::Tpdo2{config_.node_id, velocity_actual_counts_per_s(), following_error_counts()},
-               f);
-    if (inj_malformed_) f.len = co::kTpdo2Length - 1;
-    send(f, now_ns);
-    ++counters_.tpdos_sent;
+    send_tpdo(kTpdo2, od::kTpdo2Communication, now_ns);
   }
   if (inj_malformed_) {
     can_frame f{};
@@ -1090,6 +1349,27 @@ void Drive::send_tpdos(std::int64_t now_ns) noexcept {
     f.len = 0;
     send(f, now_ns);
   }
+}
+
+// One synchronous TPDO packed by its mapping in force (values sampled at this SYNC); with a
+// sync window (0x1007) it expires at its end.
+void Drive::send_tpdo(PdoIndex pdo, std::uint16_t communication, std::int64_t now_ns) noexcept {
+  const PdoMap& map = maps_[pdo];
+  can_frame f{};
+  f.can_id = od_.u32(communication, 1) & CAN_SFF_MASK;
+  std::size_t at = 0;
+  for (std::uint8_t i = 0; i < map.count; ++i) {
+    const std::uint32_t v = od_.at(map.slot[i]).value;
+    for (std::uint8_t b = 0; b < map.bytes[i]; ++b) {
+      f.data[at + b] = static_cast<std::uint8_t>(v >> (8U * b));
+    }
+    at += map.bytes[i];
+  }
+  f.len = map.length;
+  if (inj_malformed_ && f.len > 0) --f.len;
+  const std::int64_t window_ns = sync_window_ns();
+  send(f, now_ns, window_ns > 0 ? last_sync_ns_ + window_ns : INT64_MAX);
+  ++counters_.tpdos_sent;
 }
 
 void Drive::record_target(const TargetRecord& record) noexcept {
@@ -1130,6 +1410,7 @@ std::uint16_t Drive::statusword() const noexcept {
       power_ != PowerState::kFaultReactionActive) {
     sw |= cia402::kSwWarning;
   }
+  if (internal_limit_ && power_ == PowerState::kOperationEnabled) sw |= cia402::kSwInternalLimit;
   if (follows_target()) sw |= cia402::kSwFollowingTarget;
   if (following_error_) sw |= cia402::kSwFollowingError;
   return sw;

@@ -7,7 +7,8 @@
 namespace tau::fake {
 
 void ObjectDictionary::add(std::uint16_t index, std::uint8_t subindex, std::uint8_t size_bytes,
-                           bool is_signed, Access access, std::uint32_t default_value) {
+                           bool is_signed, Access access, std::uint32_t default_value,
+                           bool pdo_mappable) {
   char name[24];
   std::snprintf(name, sizeof name, "0x%04X sub %u", index, subindex);
   if (find(index, subindex) != nullptr) {
@@ -21,7 +22,7 @@ void ObjectDictionary::add(std::uint16_t index, std::uint8_t subindex, std::uint
                            " must be 1, 2 or 4 bytes");
   }
   const std::uint32_t v = mask_to_size(default_value, size_bytes);
-  entries_[count_++] = OdEntry{index, subindex, size_bytes, is_signed, access, v, v};
+  entries_[count_++] = OdEntry{index, subindex, size_bytes, is_signed, access, v, v, pdo_mappable};
 }
 
 OdEntry* ObjectDictionary::find(std::uint16_t index, std::uint8_t subindex) noexcept {
@@ -43,6 +44,13 @@ bool ObjectDictionary::has_index(std::uint16_t index) const noexcept {
     if (entries_[i].index == index) return true;
   }
   return false;
+}
+
+std::size_t ObjectDictionary::slot(std::uint16_t index, std::uint8_t subindex) const noexcept {
+  for (std::size_t i = 0; i < count_; ++i) {
+    if (entries_[i].index == index && entries_[i].subindex == subindex) return i;
+  }
+  return kNoSlot;
 }
 
 std::uint32_t ObjectDictionary::u32(std::uint16_t index, std::uint8_t subindex) const noexcept {

@@ -49,6 +49,9 @@ struct Identity {
   std::array<char, 64> software_version{"tau-fake-drive 0.1"};
 };
 
+/// Depth of the pre-defined error field 0x1003 (and the most stored errors a drive boots with).
+inline constexpr std::size_t kErrorHistoryDepth = 8;
+
 /// Static configuration of one fake drive (defaults of its object dictionary and its axis).
 struct DriveSpec {
   std::uint8_t node_id = 1;
@@ -62,6 +65,10 @@ struct DriveSpec {
   std::int16_t abort_connection_option = 1;               ///< 0x6007 default (1 = fault)
   std::int16_t quick_stop_option = 2;  ///< 0x605A default (2 = ramp, then disabled)
   std::int64_t boot_delay_ns = 0;      ///< power-on to boot-up message
+  /// Errors the drive has stored when it boots (EMCY codes, oldest first, 0 = unused): after
+  /// each boot-up they are in 0x1003 (newest at sub1), 0x1001 is set, one EMCY per code follows
+  /// the boot-up message, and NMT Start is refused until 0x1003:0 = 0 clears them.
+  std::array<std::uint16_t, kErrorHistoryDepth> stored_errors{};
 };
 
 /// Throws std::invalid_argument naming the field when the configuration is unusable.
@@ -129,6 +136,9 @@ struct DriveCounters {
   std::uint64_t boot_ups = 0;
   std::uint64_t tx_dropped = 0;  ///< TX queue full
   std::uint64_t target_log_dropped = 0;
+  std::uint64_t rpdos_outside_window = 0;  ///< synchronous RPDOs after the 0x1007 window: dropped
+  std::uint64_t tpdos_outside_window = 0;  ///< synchronous TPDOs not sent within the window
+  std::uint64_t nmt_start_refused = 0;     ///< NMT Start while a stored error is present
 };
 
 class Drive {
@@ -173,12 +183,45 @@ class Drive {
   [[nodiscard]] const ObjectDictionary& od() const noexcept { return od_; }
   [[nodiscard]] const MotorModel& motor() const noexcept { return motor_; }
   [[nodiscard]] const DriveSpec& config() const noexcept { return config_; }
+  /// True while errors stored at boot (DriveSpec::stored_errors) are present (until 0x1003:0 = 0).
+  [[nodiscard]] bool stored_errors_present() const noexcept { return stored_errors_present_; }
+  /// The visible-string objects (sub 0, read-only, outside od()): 0x1008, 0x1009, 0x100A.
+  static constexpr std::array<std::uint16_t, 3> kStringObjects{0x1008, 0x1009, 0x100A};
 
  private:
   struct TxSlot {
     can_frame frame;
     std::int64_t due_ns;
+    std::int64_t expires_ns;  ///< a synchronous TPDO not sent by then is dropped (0x1007)
   };
+  /// A PDO's mapping in force, compiled from 0x1600/0x1A0x into OD slots.
+  struct PdoMap {
+    std::array<std::uint8_t, 8> slot{};
+    std::array<std::uint8_t, 8> bytes{};
+    std::uint8_t count = 0;
+    std::uint8_t length = 0;  ///< bytes of the PDO
+  };
+  /// An RPDO received and waiting for its SYNC (or an SDO target write).
+  struct PendingRpdo {
+    bool valid = false;
+    bool has_cw = false;
+    bool has_target = false;
+    std::uint8_t n_other = 0;
+    std::uint16_t cw = 0;
+    std::int32_t target = 0;
+    std::array<std::uint8_t, 8> other_slot{};
+    std::array<std::uint32_t, 8> other_value{};
+    TargetRecord record{};
+  };
+  /// Communication errors (CiA 301): each raises EMCY once per occurrence and sets 0x1001 bit 4.
+  enum CommError : std::uint8_t {
+    kErrHeartbeat = 1U << 0,
+    kErrSyncTimeout = 1U << 1,
+    kErrRpdoShort = 1U << 2,
+    kErrRpdoLong = 1U << 3,
+    kErrSyncLength = 1U << 4,
+  };
+  enum PdoIndex : std::uint8_t { kRpdo1 = 0, kTpdo1 = 1, kTpdo2 = 2 };
   struct Consumer {
     std::uint8_t node = 0;
     std::uint32_t timeout_ms = 0;
@@ -196,6 +239,19 @@ class Drive {
   void handle_nmt(const can_frame& frame, std::int64_t now_ns) noexcept;
   void handle_sync(const can_frame& frame, std::int64_t now_ns) noexcept;
   void handle_rpdo1(const can_frame& frame, std::int64_t now_ns) noexcept;
+  void apply_rpdo(const PendingRpdo& p, std::int64_t now_ns) noexcept;
+  void compile_maps() noexcept;
+  /// 0 when `raw` (index << 16 | sub << 8 | bits) may be mapped, else the SDO abort code.
+  [[nodiscard]] std::uint32_t check_map_entry(std::uint32_t raw, bool rpdo) const noexcept;
+  [[nodiscard]] std::uint32_t check_mapping_count(std::uint16_t mapping,
+                                                  std::uint32_t n) const noexcept;
+  [[nodiscard]] std::int64_t sync_window_ns() const noexcept;
+  void set_mode(std::int8_t mode, std::int64_t now_ns) noexcept;
+  void raise_error(std::uint8_t error, std::uint16_t code, bool emcy, std::int64_t now_ns) noexcept;
+  void clear_error(std::uint8_t error, std::int64_t now_ns) noexcept;
+  void update_error_register() noexcept;
+  void push_error_history(std::uint16_t code) noexcept;
+  void clear_error_history() noexcept;
   void handle_sdo(const can_frame& frame, std::int64_t now_ns) noexcept;
   /// A visible-string object (0x1008/9/A) of the identity, or nullptr.
   [[nodiscard]] const char* string_object(std::uint16_t index, std::uint8_t sub) const noexcept;
@@ -212,9 +268,7 @@ class Drive {
   void apply_controlword(std::uint16_t cw, std::int64_t now_ns) noexcept;
   void enter_fault(std::uint16_t code, std::int64_t now_ns) noexcept;
   /// Heartbeat or SYNC loss: error register, EMCY `code`, the 0x6007 reaction.
-  void communication_error(std::uint16_t code, std::int64_t now_ns) noexcept;
-  /// The lost heartbeat/SYNC is back: EMCY 0x0000 unless still in Fault or another loss persists.
-  void communication_recovered(std::int64_t now_ns) noexcept;
+  void communication_error(std::uint8_t error, std::uint16_t code, std::int64_t now_ns) noexcept;
   /// The 0x6007 reaction of an enabled drive (fault with `code`, disable voltage, quick stop).
   void connection_lost(std::uint16_t code, std::int64_t now_ns) noexcept;
   void set_power(PowerState state, std::int64_t now_ns) noexcept;
@@ -227,12 +281,14 @@ class Drive {
   [[nodiscard]] bool follows_target() const noexcept;
   [[nodiscard]] std::int64_t interpolation_period_ns() const noexcept;
 
-  void send(const can_frame& frame, std::int64_t now_ns) noexcept;
+  void send(const can_frame& frame, std::int64_t now_ns,
+            std::int64_t expires_ns = INT64_MAX) noexcept;
   void send_heartbeat(std::int64_t now_ns) noexcept;
   void send_emcy(std::uint16_t code, std::int64_t now_ns) noexcept;
   void send_sdo_abort(std::uint16_t index, std::uint8_t sub, std::uint32_t code,
                       std::int64_t now_ns) noexcept;
   void send_tpdos(std::int64_t now_ns) noexcept;
+  void send_tpdo(PdoIndex pdo, std::uint16_t communication, std::int64_t now_ns) noexcept;
   void record_target(const TargetRecord& record) noexcept;
 
   DriveSpec config_;
@@ -256,11 +312,15 @@ class Drive {
   bool sync_timed_out_ = false;
   std::uint64_t tpdo1_countdown_ = 1;
   std::uint64_t tpdo2_countdown_ = 1;
-  bool rpdo_pending_ = false;
-  std::uint16_t pending_cw_ = 0;
-  std::int32_t pending_target_ = 0;
-  TargetRecord pending_record_{};
-  bool rpdo_length_error_ = false;
+  PendingRpdo pending_{};
+  std::array<PdoMap, 3> maps_{};  ///< by PdoIndex
+
+  // errors: 0x1001 = fault bits | stored-error bits | (communication errors ? 0x11 : 0)
+  std::uint8_t comm_errors_ = 0;     ///< CommError bits
+  std::uint8_t fault_register_ = 0;  ///< of the fault's code, until fault reset
+  std::uint8_t stored_register_ = 0;
+  bool stored_errors_present_ = false;
+  bool internal_limit_ = false;  ///< the last target was outside 0x607D: statusword bit 11
 
   // CiA 402
   std::uint16_t latched_cw_ = 0;

@@ -10,6 +10,17 @@ namespace tau::fake {
 
 enum class Access : std::uint8_t { kReadOnly, kReadWrite };
 
+/// CiA 301 data type codes (the EDS DataType field) of the entries the dictionary holds.
+enum class DataType : std::uint16_t {
+  kInteger8 = 0x0002,
+  kInteger16 = 0x0003,
+  kInteger32 = 0x0004,
+  kUnsigned8 = 0x0005,
+  kUnsigned16 = 0x0006,
+  kUnsigned32 = 0x0007,
+  kVisibleString = 0x0009,
+};
+
 struct OdEntry {
   std::uint16_t index = 0;
   std::uint8_t subindex = 0;
@@ -18,19 +29,36 @@ struct OdEntry {
   Access access = Access::kReadOnly;
   std::uint32_t value = 0;          ///< raw bit pattern, only the low size_bytes are used
   std::uint32_t default_value = 0;  ///< restored by reset node / reset communication
+  /// May be mapped into a PDO (a TPDO if readable, an RPDO only if also writable).
+  bool pdo_mappable = false;
 };
+
+/// The CiA 301 data type of an entry (from its size and signedness).
+[[nodiscard]] constexpr DataType data_type(const OdEntry& e) noexcept {
+  switch (e.size_bytes) {
+    case 1:
+      return e.is_signed ? DataType::kInteger8 : DataType::kUnsigned8;
+    case 2:
+      return e.is_signed ? DataType::kInteger16 : DataType::kUnsigned16;
+    default:
+      return e.is_signed ? DataType::kInteger32 : DataType::kUnsigned32;
+  }
+}
 
 class ObjectDictionary {
  public:
-  static constexpr std::size_t kCapacity = 96;
+  static constexpr std::size_t kCapacity = 160;
+  static constexpr std::size_t kNoSlot = kCapacity;
 
   /// Adds an entry (configuration time). Throws std::logic_error on a duplicate or overflow.
   void add(std::uint16_t index, std::uint8_t subindex, std::uint8_t size_bytes, bool is_signed,
-           Access access, std::uint32_t default_value);
+           Access access, std::uint32_t default_value, bool pdo_mappable = false);
 
   [[nodiscard]] OdEntry* find(std::uint16_t index, std::uint8_t subindex) noexcept;
   [[nodiscard]] const OdEntry* find(std::uint16_t index, std::uint8_t subindex) const noexcept;
   [[nodiscard]] bool has_index(std::uint16_t index) const noexcept;
+  /// Position of an entry in the table (stable after configuration), kNoSlot when absent.
+  [[nodiscard]] std::size_t slot(std::uint16_t index, std::uint8_t subindex) const noexcept;
 
   /// Raw value (0 when absent: a programming error, the drive only reads its own objects).
   [[nodiscard]] std::uint32_t u32(std::uint16_t index, std::uint8_t subindex) const noexcept;
@@ -46,6 +74,7 @@ class ObjectDictionary {
 
   [[nodiscard]] std::size_t size() const noexcept { return count_; }
   [[nodiscard]] const OdEntry& at(std::size_t i) const noexcept { return entries_[i]; }
+  [[nodiscard]] OdEntry& at(std::size_t i) noexcept { return entries_[i]; }
 
  private:
   std::array<OdEntry, kCapacity> entries_{};

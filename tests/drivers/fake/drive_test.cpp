@@ -134,6 +134,26 @@ class FakeDriveTest : public ::testing::Test {
     }
     return out;
   }
+  /// Writes a mapping by the CiA 301 procedure: disable (COB-ID bit 31), sub0 = 0, entries,
+  /// sub0 = n, enable with `cob`.
+  void map_pdo(std::uint16_t communication, std::uint16_t mapping, std::uint32_t cob,
+               const std::vector<std::uint32_t>& entries) {
+    write_ok(communication, 1, 4, 0x80000000U | cob);
+    write_ok(mapping, 0, 1, 0);
+    for (std::size_t i = 0; i < entries.size(); ++i) {
+      write_ok(mapping, static_cast<std::uint8_t>(i + 1), 4, entries[i]);
+    }
+    write_ok(mapping, 0, 1, static_cast<std::uint8_t>(entries.size()));
+    write_ok(communication, 1, 4, cob);
+  }
+  static std::vector<std::uint8_t> emcy_registers(const std::vector<can_frame>& frames) {
+    std::vector<std::uint8_t> out;
+    for (const can_frame& f : frames) {
+      co::Emcy e{};
+      if (f.can_id == co::kCobEmcyBase + kNode && co::decode(f, e)) out.push_back(e.error_register);
+    }
+    return out;
+  }
   static co::Tpdo1 tpdo1(const std::vector<can_frame>& frames) {
     co::Tpdo1 t{};
     for (const can_frame& f : frames) {
@@ -381,11 +401,25 @@ TEST_F(FakeDriveTest, SdoWriteWithoutSizeIndicatedIsAccepted) {
   EXPECT_EQ(read(od::kProducerHeartbeatTime, 0).value, 100U);
 }
 
-TEST_F(FakeDriveTest, ModeOfOperationIsMirroredAndRefusedWhileEnabled) {
+// CiA 402 lets 0x6060 change in any state, also Operation enabled (README): the axis holds
+// where it is, statusword bit 12 follows the mode.
+TEST_F(FakeDriveTest, ModeOfOperationIsMirroredAndMayChangeWhileEnabled) {
   write_ok(od::kModesOfOperation, 0, 1, 8);
   EXPECT_EQ(read(od::kModesOfOperationDisplay, 0).value, 8U);
   enable_csp();
-  EXPECT_EQ(write(od::kModesOfOperation, 0, 1, 8).value, 0x08000022U);
+  const std::int32_t p0 = sut_.position_actual_counts();
+  write_ok(od::kModesOfOperation, 0, 1, 0);
+  EXPECT_EQ(read(od::kModesOfOperationDisplay, 0).value, 0U);
+  EXPECT_EQ(tpdo1(cycle(0x000F, p0 + 5000)).statusword & 0x1000, 0) << "not following";
+  advance(50 * kMs);
+  EXPECT_EQ(sut_.position_actual_counts(), p0) << "no CSP target without CSP";
+  EXPECT_EQ(sut_.power_state(), PowerState::kOperationEnabled);
+  write_ok(od::kModesOfOperation, 0, 1, 8);
+  EXPECT_EQ(sut_.position_actual_counts(), p0) << "the switch itself moves nothing";
+  EXPECT_NE(tpdo1(cycle(0x000F, p0 + 500)).statusword & 0x1000, 0);
+  advance(200 * kMs);
+  EXPECT_NEAR(sut_.position_actual_counts(), p0 + 500, 1);
+  EXPECT_EQ(write(od::kModesOfOperation, 0, 1, 1).value, 0x06090030U) << "PP not supported";
   EXPECT_EQ(write(od::kInterpolationTimePeriod, 1, 1, 4).value, 0x08000022U);
   EXPECT_EQ(write(od::kTpdo1Communication, 2, 1, 2).value, 0x08000022U);  // Operational
 }
@@ -420,10 +454,23 @@ TEST_F(FakeDriveTest, ConfigurationObjectsTheMasterWritesReadBack) {
   write_ok(od::kTpdo1Mapping, 0, 1, 0);
   write_ok(od::kTpdo1Mapping, 1, 4, 0x60410010);
   write_ok(od::kTpdo1Mapping, 2, 4, 0x60640020);
-  EXPECT_EQ(write(od::kTpdo1Mapping, 1, 4, 0x606C0020).value, 0x06040043U) << "unsupported map";
-  EXPECT_EQ(write(od::kTpdo1Mapping, 0, 1, 3).value, 0x06040042U);
+  EXPECT_EQ(write(od::kTpdo1Mapping, 3, 4, 0x20000020).value, 0x06020000U) << "no such object";
+  EXPECT_EQ(write(od::kTpdo1Mapping, 3, 4, 0x60650020).value, 0x06040041U) << "not mappable";
+  EXPECT_EQ(write(od::kTpdo1Mapping, 3, 4, 0x100A0000).value, 0x06040041U) << "a string";
+  EXPECT_EQ(write(od::kTpdo1Mapping, 3, 4, 0x60410020).value, 0x06040041U) << "wrong length";
+  EXPECT_EQ(write(od::kTpdo1Mapping, 0, 1, 3).value, 0x06020000U) << "sub3 is empty";
+  write_ok(od::kTpdo1Mapping, 3, 4, 0x606C0020);
+  EXPECT_EQ(write(od::kTpdo1Mapping, 0, 1, 3).value, 0x06040042U) << "80 bits";
+  EXPECT_EQ(write(od::kTpdo1Mapping, 0, 1, 9).value, 0x06040042U) << "8 entries at most";
   write_ok(od::kTpdo1Mapping, 0, 1, 2);
   write_ok(od::kTpdo1Communication, 1, 4, 0x180U + kNode);
+  // An RPDO takes writable mappable objects only.
+  write_ok(od::kRpdo1Communication, 1, 4, 0x80000000U | (0x200U + kNode));
+  write_ok(od::kRpdo1Mapping, 0, 1, 0);
+  EXPECT_EQ(write(od::kRpdo1Mapping, 1, 4, 0x60410010).value, 0x06040041U) << "statusword";
+  EXPECT_EQ(write(od::kRpdo1Mapping, 1, 4, 0x60640020).value, 0x06040041U) << "position actual";
+  write_ok(od::kRpdo1Mapping, 0, 1, 1);  // the case: controlword only
+  write_ok(od::kRpdo1Communication, 1, 4, 0x200U + kNode);
 }
 
 // ---- CiA 402 state machine -------------------------------------------------------------------
@@ -844,9 +891,18 @@ TEST_F(FakeDriveTest, SyncOfTheWrongLengthIsRejectedWithEmcy8240) {
   can_frame f{};
   co::encode(co::Sync{true, 1}, f);  // counter byte, but 0x1019 = 0
   const std::uint64_t n = sut_.sync_count();
-  EXPECT_EQ(emcy_codes(feed(f)), std::vector<std::uint16_t>{0x8240});
+  std::vector<can_frame> out = feed(f);
+  EXPECT_EQ(emcy_codes(out), std::vector<std::uint16_t>{0x8240});
+  EXPECT_EQ(emcy_registers(out), std::vector<std::uint8_t>{0x11}) << "generic + communication";
+  EXPECT_EQ(read(od::kErrorRegister, 0).value, 0x11U);
+  EXPECT_TRUE(emcy_codes(feed(f)).empty()) << "one EMCY per occurrence";
   EXPECT_EQ(sut_.sync_count(), n);
-  EXPECT_EQ(sut_.counters().malformed_received, 1U);
+  EXPECT_EQ(sut_.counters().malformed_received, 2U);
+  out = sync();  // a good SYNC: the error is gone
+  EXPECT_EQ(emcy_codes(out), std::vector<std::uint16_t>{0x0000});
+  EXPECT_EQ(emcy_registers(out), std::vector<std::uint8_t>{0x00});
+  EXPECT_EQ(read(od::kErrorRegister, 0).value, 0U);
+  EXPECT_EQ(sut_.sync_count(), n + 1);
 }
 
 TEST_F(FakeDriveTest, RpdoOfTheWrongLengthIsRejectedWithEmcy8210) {
@@ -855,11 +911,36 @@ TEST_F(FakeDriveTest, RpdoOfTheWrongLengthIsRejectedWithEmcy8210) {
   can_frame f{};
   co::encode(co::Rpdo1{kNode, 0x000F, 100}, f);
   f.len = 4;
-  EXPECT_EQ(emcy_codes(feed(f)), std::vector<std::uint16_t>{0x8210});
+  std::vector<can_frame> out = feed(f);
+  EXPECT_EQ(emcy_codes(out), std::vector<std::uint16_t>{0x8210});
+  EXPECT_EQ(emcy_registers(out), std::vector<std::uint8_t>{0x11});
+  EXPECT_EQ(read(od::kErrorRegister, 0).value, 0x11U);
   EXPECT_TRUE(emcy_codes(feed(f)).empty()) << "reported once until a good RPDO arrives";
   sync();
   EXPECT_NE(sut_.latched_target_counts(), 100);
   EXPECT_EQ(sut_.counters().malformed_received, 2U);
+  out = rpdo(0x000F, sut_.position_actual_counts());
+  EXPECT_EQ(emcy_codes(out), std::vector<std::uint16_t>{0x0000}) << "error reset";
+  EXPECT_EQ(read(od::kErrorRegister, 0).value, 0U);
+}
+
+// CiA 301 allows a device to use the first bytes of a too-long RPDO: it does, with EMCY 0x8220.
+TEST_F(FakeDriveTest, RpdoTooLongIsUsedWithEmcy8220) {
+  enable_csp();
+  drain();
+  const std::int32_t p0 = sut_.position_actual_counts();
+  can_frame f{};
+  co::encode(co::Rpdo1{kNode, 0x000F, p0 + 300}, f);
+  f.len = 8;
+  std::vector<can_frame> out = feed(f);
+  EXPECT_EQ(emcy_codes(out), std::vector<std::uint16_t>{0x8220});
+  EXPECT_EQ(emcy_registers(out), std::vector<std::uint8_t>{0x11});
+  sync();
+  EXPECT_EQ(sut_.latched_target_counts(), p0 + 300) << "its first 6 bytes are used";
+  EXPECT_TRUE(emcy_codes(feed(f)).empty()) << "one EMCY per occurrence";
+  out = rpdo(0x000F, p0 + 300);
+  EXPECT_EQ(emcy_codes(out), std::vector<std::uint16_t>{0x0000});
+  EXPECT_EQ(read(od::kErrorRegister, 0).value, 0U);
 }
 
 TEST_F(FakeDriveTest, ForeignFramesAreIgnoredAndCounted) {
@@ -997,6 +1078,333 @@ TEST_F(FakeDriveTest, DropOutUntilCleared) {
   const std::vector<can_frame> out = drain();
   ASSERT_EQ(out.size(), 1U);
   EXPECT_EQ(out[0].data[0], 0x00);
+}
+
+// ---- PDO mapping in force ------------------------------------------------------------------
+
+TEST_F(FakeDriveTest, NonDefaultMappingsAreUsedByThePdos) {
+  write_ok(od::kModesOfOperation, 0, 1, 8);
+  // RPDO1 = controlword + target + mode (7 bytes), TPDO1 = statusword + position + mode
+  // display (7 bytes), TPDO2 = error register + error code (3 bytes, every SYNC).
+  map_pdo(od::kRpdo1Communication, od::kRpdo1Mapping, 0x200U + kNode,
+          {0x60400010, 0x607A0020, 0x60600008});
+  map_pdo(od::kTpdo1Communication, od::kTpdo1Mapping, 0x40000000U | (0x180U + kNode),
+          {0x60410010, 0x60640020, 0x60610008});
+  write_ok(od::kTpdo2Communication, 2, 1, 1);
+  map_pdo(od::kTpdo2Communication, od::kTpdo2Mapping, 0x280U + kNode, {0x10010008, 0x603F0010});
+  nmt(co::NmtCommand::kStart);
+  const std::int32_t p0 = sut_.position_actual_counts();
+  const auto rpdo7 = [&](std::uint16_t cw, std::int32_t target, std::int8_t mode) {
+    can_frame f{};
+    f.can_id = 0x200U + kNode;
+    f.len = 7;
+    co::put_u16(&f.data[0], cw);
+    co::put_u32(&f.data[2], static_cast<std::uint32_t>(target));
+    f.data[6] = static_cast<std::uint8_t>(mode);
+    std::vector<can_frame> out = feed(f);
+    for (const can_frame& g : advance(kMs)) out.push_back(g);
+    for (const can_frame& g : sync()) out.push_back(g);
+    return out;
+  };
+  rpdo7(0x0006, p0, 8);
+  rpdo7(0x0007, p0, 8);
+  std::vector<can_frame> out = rpdo7(0x000F, p0, 8);
+  EXPECT_TRUE(emcy_codes(out).empty()) << "7 bytes is the length in force";
+  ASSERT_EQ(sut_.power_state(), PowerState::kOperationEnabled);
+  std::vector<can_frame> t1 = with_id(out, 0x180 + kNode);
+  ASSERT_EQ(t1.size(), 1U);
+  ASSERT_EQ(t1[0].len, 7);
+  EXPECT_EQ(co::get_u16(&t1[0].data[0]), 0x1237);
+  EXPECT_EQ(static_cast<std::int32_t>(co::get_u32(&t1[0].data[2])), p0);
+  EXPECT_EQ(t1[0].data[6], 8);
+  std::vector<can_frame> t2 = with_id(out, 0x280 + kNode);
+  ASSERT_EQ(t2.size(), 1U);
+  ASSERT_EQ(t2[0].len, 3);
+  EXPECT_EQ(t2[0].data[0], 0);
+  // The mode through the RPDO: 0 leaves CSP (bit 12 off, 0x6061 = 0 in the TPDO).
+  rpdo7(0x000F, p0, 0);
+  t1 = with_id(rpdo7(0x000F, p0 + 1000, 0), 0x180 + kNode);
+  ASSERT_EQ(t1.size(), 1U);
+  EXPECT_EQ(t1[0].data[6], 0);
+  EXPECT_EQ(co::get_u16(&t1[0].data[0]) & 0x1000, 0);
+  // The default 6-byte RPDO is now too short: not processed.
+  EXPECT_EQ(emcy_codes(rpdo(0x000F, p0)), std::vector<std::uint16_t>{0x8210});
+  // An injected fault shows in TPDO2 (0x1001, 0x603F) at the next SYNC.
+  sut_.inject(tau::fake::InjectFault{0x2310, false}, now_);
+  t2 = with_id(sync(), 0x280 + kNode);
+  ASSERT_EQ(t2.size(), 1U);
+  EXPECT_NE(t2[0].data[0], 0);
+  EXPECT_EQ(co::get_u16(&t2[0].data[1]), 0x2310);
+}
+
+TEST_F(FakeDriveTest, ControlwordOnlyRpdoKeepsTheTarget) {
+  map_pdo(od::kRpdo1Communication, od::kRpdo1Mapping, 0x200U + kNode, {0x60400010});
+  write_ok(od::kModesOfOperation, 0, 1, 8);
+  nmt(co::NmtCommand::kStart);
+  const auto cw_only = [&](std::uint16_t cw) {
+    can_frame f{};
+    f.can_id = 0x200U + kNode;
+    f.len = 2;
+    co::put_u16(&f.data[0], cw);
+    feed(f);
+    advance(kMs);
+    return sync();
+  };
+  cw_only(0x0006);
+  cw_only(0x0007);
+  EXPECT_TRUE(emcy_codes(cw_only(0x000F)).empty());
+  EXPECT_EQ(sut_.power_state(), PowerState::kOperationEnabled);
+  const std::int32_t p0 = sut_.position_actual_counts();
+  write_ok(od::kTargetPosition, 0, 4, static_cast<std::uint32_t>(p0 + 700));  // by SDO
+  cw_only(0x000F);
+  EXPECT_EQ(sut_.latched_target_counts(), p0 + 700);
+  advance(200 * kMs);
+  cw_only(0x000F);
+  EXPECT_EQ(sut_.latched_target_counts(), p0 + 700) << "a controlword-only RPDO keeps it";
+  EXPECT_NEAR(sut_.position_actual_counts(), p0 + 700, 1);
+}
+
+TEST_F(FakeDriveTest, RemappedCyclicPathDoesNotAllocate) {
+  write_ok(od::kModesOfOperation, 0, 1, 8);
+  map_pdo(od::kRpdo1Communication, od::kRpdo1Mapping, 0x200U + kNode,
+          {0x60400010, 0x607A0020, 0x60600008});
+  map_pdo(od::kTpdo1Communication, od::kTpdo1Mapping, 0x180U + kNode,
+          {0x60410010, 0x60640020, 0x60610008});
+  nmt(co::NmtCommand::kStart);
+  drain();
+  can_frame rx{};
+  rx.can_id = 0x200U + kNode;
+  rx.len = 7;
+  rx.data[6] = 8;
+  can_frame sy{};
+  co::encode(co::Sync{}, sy);
+  can_frame out{};
+  std::size_t sent = 0;
+  tau::test::AllocationCounter counter;
+  for (int i = 0; i < 300; ++i) {
+    co::put_u16(&rx.data[0], i < 10 ? 0x0006 : 0x000F);
+    sut_.on_frame(rx, now_);
+    now_ += kMs;
+    sut_.on_tick(now_);
+    sut_.on_frame(sy, now_);
+    while (sut_.pop_tx(now_, out)) ++sent;
+    tau::fake::TargetRecord rec{};
+    while (sut_.pop_target_record(rec)) {
+    }
+  }
+  EXPECT_EQ(counter.count(), 0U);
+  EXPECT_GE(sent, 300U);
+}
+
+// ---- synchronous window 0x1007 -----------------------------------------------------------------
+
+TEST_F(FakeDriveTest, RpdoOutsideTheSyncWindowIsDiscarded) {
+  write_ok(od::kSyncWindowLength, 0, 4, 500);  // us
+  enable_csp();
+  const std::int32_t p0 = sut_.position_actual_counts();
+  sync();
+  advance(kMs);  // 1 ms after the SYNC: the window closed at 0.5 ms
+  rpdo(0x000F, p0 + 100);
+  sync();
+  EXPECT_EQ(sut_.latched_target_counts(), p0) << "discarded";
+  EXPECT_EQ(sut_.counters().rpdos_outside_window, 1U);
+  now_ += 200'000;  // 0.2 ms after the SYNC: inside
+  sut_.on_tick(now_);
+  rpdo(0x000F, p0 + 100);
+  advance(kMs);
+  sync();
+  EXPECT_EQ(sut_.latched_target_counts(), p0 + 100);
+  EXPECT_EQ(sut_.counters().rpdos_outside_window, 1U);
+}
+
+TEST_F(FakeDriveTest, TpdoNotSentWithinTheSyncWindowIsDropped) {
+  write_ok(od::kSyncWindowLength, 0, 4, 500);
+  enable_csp();
+  drain();
+  sut_.inject(tau::fake::DelayResponses{1}, now_);  // every frame 1 ms late: past the window
+  sync();
+  const std::vector<can_frame> late = advance(5 * kMs);
+  EXPECT_TRUE(with_id(late, 0x180 + kNode).empty());
+  EXPECT_EQ(sut_.counters().tpdos_outside_window, 1U);
+  sut_.inject(tau::fake::ClearInjections{}, now_);
+  write_ok(od::kSyncWindowLength, 0, 4, 0);  // no window: the late TPDO goes out
+  sut_.inject(tau::fake::DelayResponses{1}, now_);
+  sync();
+  EXPECT_EQ(with_id(advance(5 * kMs), 0x180 + kNode).size(), 1U);
+}
+
+// A SYNC timeout that faulted the drive is one occurrence: further gaps while the error
+// persists (in Fault) send no further EMCY 0x8100; after fault reset a new gap is a new one.
+TEST_F(FakeDriveTest, SyncTimeoutIsReportedOncePerOccurrence) {
+  write_ok(od::kCommunicationCyclePeriod, 0, 4, 1000);
+  enable_csp();
+  drain();
+  std::vector<std::uint16_t> codes = emcy_codes(advance(5 * kMs));
+  EXPECT_EQ(codes, std::vector<std::uint16_t>{0x8100});
+  ASSERT_EQ(sut_.power_state(), PowerState::kFault);
+  codes.clear();
+  for (int gap = 0; gap < 6; ++gap) {  // SYNC, then a gap, six times
+    for (const std::uint16_t c : emcy_codes(sync())) codes.push_back(c);
+    for (const std::uint16_t c : emcy_codes(advance(500 * kMs))) codes.push_back(c);
+  }
+  EXPECT_TRUE(codes.empty()) << codes.size() << " EMCYs for one occurrence";
+  EXPECT_EQ(read(od::kErrorRegister, 0).value & 0x11, 0x11U);
+  // SYNC back, fault reset: EMCY 0x0000 and a clean error register.
+  cycle(0x0000, 0);
+  std::vector<can_frame> out = cycle(0x0080, 0);
+  EXPECT_EQ(emcy_codes(out), std::vector<std::uint16_t>{0x0000});
+  EXPECT_EQ(read(od::kErrorRegister, 0).value, 0U);
+  // A new gap is a new occurrence.
+  codes = emcy_codes(advance(5 * kMs));
+  EXPECT_EQ(codes, std::vector<std::uint16_t>{0x8100});
+}
+
+// ---- stored errors, 0x1003 ----------------------------------------------------------------------
+
+TEST(FakeDriveStoredError, BootsWithTheStoredErrorsAndRefusesNmtStartUntilCleared) {
+  DriveSpec c;
+  c.node_id = kNode;
+  c.stored_errors = {0x5530, 0x3210};  // 0x3210 is the newer one
+  Drive sut{c};
+  sut.power_on(0);
+  std::vector<can_frame> out;
+  can_frame f{};
+  while (sut.pop_tx(0, f)) out.push_back(f);
+  ASSERT_EQ(out.size(), 3U);
+  EXPECT_EQ(out[0].can_id, 0x700U + kNode) << "boot-up first";
+  co::Emcy e{};
+  ASSERT_TRUE(co::decode(out[1], e));
+  EXPECT_EQ(e.error_code, 0x5530);
+  EXPECT_NE(e.error_register, 0);
+  ASSERT_TRUE(co::decode(out[2], e));
+  EXPECT_EQ(e.error_code, 0x3210);
+  EXPECT_EQ(e.error_register, 0x01 | 0x04) << "generic + voltage";
+  EXPECT_TRUE(sut.stored_errors_present());
+
+  const auto sdo = [&](co::SdoKind kind, std::uint16_t index, std::uint8_t sub, std::uint8_t size,
+                       std::uint32_t value) {
+    can_frame req{};
+    co::encode(co::Sdo{kNode, kind, index, sub, size, value}, req);
+    sut.on_frame(req, 0);
+    co::Sdo r{};
+    can_frame g{};
+    while (sut.pop_tx(0, g)) {
+      if (g.can_id == co::kCobSdoResponseBase + kNode) EXPECT_TRUE(co::decode(g, r));
+    }
+    return r;
+  };
+  const auto read = [&](std::uint16_t index, std::uint8_t sub) {
+    return sdo(co::SdoKind::kUploadRequest, index, sub, 0, 0).value;
+  };
+  EXPECT_EQ(read(0x1003, 0), 2U);
+  EXPECT_EQ(read(0x1003, 1), 0x3210U) << "newest at sub 1";
+  EXPECT_EQ(read(0x1003, 2), 0x5530U);
+  EXPECT_EQ(read(od::kErrorRegister, 0), 0x05U);
+
+  can_frame start{};
+  co::encode(co::Nmt{co::NmtCommand::kStart, 0}, start);
+  sut.on_frame(start, 0);
+  EXPECT_EQ(sut.nmt_state(), NmtState::kPreOperational) << "NMT Start refused";
+  EXPECT_EQ(sut.counters().nmt_start_refused, 1U);
+  // Reset node: still stored, reported again after the boot-up.
+  can_frame reset{};
+  co::encode(co::Nmt{co::NmtCommand::kResetNode, kNode}, reset);
+  sut.on_frame(reset, 0);
+  out.clear();
+  while (sut.pop_tx(0, f)) out.push_back(f);
+  ASSERT_EQ(out.size(), 3U);
+  EXPECT_EQ(read(0x1003, 0), 2U);
+
+  EXPECT_EQ(sdo(co::SdoKind::kDownloadRequest, 0x1003, 0, 1, 1).value, 0x06090030U);
+  EXPECT_EQ(sdo(co::SdoKind::kDownloadRequest, 0x1003, 1, 4, 0).value, 0x06010002U);
+  // Writing 0 clears the history and the stored errors: EMCY 0x0000 after the confirmation.
+  can_frame clear{};
+  co::encode(co::Sdo{kNode, co::SdoKind::kDownloadRequest, 0x1003, 0, 1, 0}, clear);
+  sut.on_frame(clear, 0);
+  out.clear();
+  while (sut.pop_tx(0, f)) out.push_back(f);
+  ASSERT_EQ(out.size(), 2U);
+  EXPECT_EQ(out[0].can_id, co::kCobSdoResponseBase + kNode);
+  ASSERT_TRUE(co::decode(out[1], e));
+  EXPECT_EQ(e.error_code, 0x0000);
+  EXPECT_EQ(e.error_register, 0);
+  EXPECT_FALSE(sut.stored_errors_present());
+  EXPECT_EQ(read(0x1003, 0), 0U);
+  EXPECT_EQ(read(0x1003, 1), 0U);
+  EXPECT_EQ(read(od::kErrorRegister, 0), 0U);
+  sut.on_frame(start, 0);
+  EXPECT_EQ(sut.nmt_state(), NmtState::kOperational);
+  // The clear is kept over NMT resets (only a power cycle brings the stored errors back).
+  sut.on_frame(reset, 0);
+  out.clear();
+  while (sut.pop_tx(0, f)) out.push_back(f);
+  EXPECT_EQ(out.size(), 1U) << "boot-up only";
+  sut.power_on(0);
+  EXPECT_TRUE(sut.stored_errors_present());
+}
+
+TEST_F(FakeDriveTest, ErrorHistoryHoldsEveryEmcyNewestFirst) {
+  EXPECT_EQ(read(0x1003, 0).value, 0U);
+  enable_csp();
+  sut_.inject(tau::fake::InjectFault{0x2310, false}, now_);
+  advance(10 * kMs);
+  cycle(0x0000, 0);
+  cycle(0x0080, 0);  // EMCY 0x0000 is no error: not in the history
+  sut_.inject(tau::fake::InjectFault{0x4310, false}, now_);
+  EXPECT_EQ(read(0x1003, 0).value, 2U);
+  EXPECT_EQ(read(0x1003, 1).value, 0x4310U);
+  EXPECT_EQ(read(0x1003, 2).value, 0x2310U);
+  for (int i = 0; i < 10; ++i) sut_.inject(tau::fake::InjectFault{0x5000, false}, now_);
+  EXPECT_EQ(read(0x1003, 0).value, 8U) << "8 entries deep";
+  drain();
+  write_ok(0x1003, 0, 1, 0);
+  EXPECT_TRUE(emcy_codes(drain()).empty()) << "no stored error: nothing to reset";
+  EXPECT_EQ(read(0x1003, 0).value, 0U);
+  EXPECT_EQ(sut_.power_state(), PowerState::kFault) << "the history is not the fault";
+}
+
+// ---- objects a DCF writes --------------------------------------------------------------------
+
+TEST_F(FakeDriveTest, DcfObjectsAreStoredWithTheirTypes) {
+  struct W {
+    std::uint16_t index;
+    std::uint8_t sub;
+    std::uint8_t size;
+    std::uint32_t value;
+  };
+  for (const W w :
+       {W{0x6065, 0, 4, 20000}, W{0x6081, 0, 4, 100000}, W{0x6083, 0, 4, 500000},
+        W{0x608F, 1, 4, 4096}, W{0x608F, 2, 4, 1}, W{0x6091, 1, 4, 64}, W{0x6091, 2, 4, 1},
+        W{0x6073, 0, 2, 1500}, W{0x6072, 0, 2, 2000},
+        W{0x607D, 1, 4, static_cast<std::uint32_t>(-100000)}, W{0x607D, 2, 4, 100000}}) {
+    write_ok(w.index, w.sub, w.size, w.value);
+    const co::Sdo r = read(w.index, w.sub);
+    EXPECT_EQ(r.size, w.size) << std::hex << w.index;
+    EXPECT_EQ(r.value, w.value) << std::hex << w.index;
+    EXPECT_EQ(write(w.index, w.sub, w.size == 4 ? 2 : 4, w.value).value, 0x06070010U);
+  }
+  for (const std::uint16_t index : {0x607D, 0x608F, 0x6091}) {
+    EXPECT_EQ(read(index, 0).value, 2U);
+    EXPECT_EQ(write(index, 0, 1, 2).value, 0x06010002U);
+  }
+}
+
+TEST_F(FakeDriveTest, SoftwarePositionLimitsStopTheTargetAndSetBit11) {
+  enable_csp();
+  const std::int32_t p0 = sut_.position_actual_counts();
+  nmt(co::NmtCommand::kEnterPreOperational);
+  write_ok(0x607D, 1, 4, static_cast<std::uint32_t>(p0 - 1000));
+  write_ok(0x607D, 2, 4, static_cast<std::uint32_t>(p0 + 1000));
+  nmt(co::NmtCommand::kStart);
+  EXPECT_EQ(tpdo1(cycle(0x000F, p0 + 500)).statusword & 0x0800, 0) << "inside";
+  EXPECT_NE(tpdo1(cycle(0x000F, p0 + 5000)).statusword & 0x0800, 0) << "outside: bit 11";
+  EXPECT_EQ(sut_.latched_target_counts(), p0 + 1000);
+  advance(300 * kMs);
+  EXPECT_NEAR(sut_.position_actual_counts(), p0 + 1000, 1);
+  cycle(0x000F, p0 - 3000);
+  EXPECT_EQ(sut_.latched_target_counts(), p0 - 1000);
+  cycle(0x000F, p0);
+  EXPECT_EQ(tpdo1(cycle(0x000F, p0)).statusword & 0x0800, 0) << "inside again";
 }
 
 // ---- real-time properties --------------------------------------------------------------------
