@@ -42,6 +42,10 @@ constexpr const char* kUsage =
     "  --initial-position C[,C..] position actual at power-on, one value or one per node (default "
     "0)\n"
     "  --boot-delay-ms MS         delay from start to the boot-up message (default 0)\n"
+    "  --stored-error [NODE:]CODE[,CODE..]\n"
+    "                             errors stored at boot (EMCY codes, oldest first; no NODE =\n"
+    "                             every node): in 0x1003, 0x1001 set, an EMCY after the boot-up,\n"
+    "                             NMT Start refused until 0x1003:0 = 0 clears them; repeatable\n"
     "\n"
     "motor model (position loop + feed-forward, velocity and acceleration limits):\n"
     "  --gain PER_S               position-loop gain (default 100 /s)\n"
@@ -146,17 +150,29 @@ int main(int argc, char** argv) {
     }
   });
   parser.integer("--boot-delay-ms", "MS", boot_delay_ms, 0, 600'000);
+  parser
+      .option("--stored-error", "[NODE:]CODE[,CODE..]",
+              [&](std::string_view v) {
+                try {
+                  for (const tau::fake::StoredError& e : tau::fake::parse_stored_errors(v)) {
+                    options.stored_errors.push_back(e);
+                  }
+                } catch (const std::invalid_argument& e) {
+                  throw UsageError(std::string("--stored-error: ") + e.what());
+                }
+              })
+      .repeatable();
   parser.number("--gain", "PER_S", drive.motor.position_gain_per_s, {}, 1e-3, 1999.0);
   parser.number("--feedforward", "F", drive.motor.velocity_feedforward, {}, 0.0, 1.0);
-  parser.number("--max-velocity", "C_PER_S", drive.motor.max_velocity_counts_per_s, {}, 1.0,
-                1e12);
+  parser.number("--max-velocity", "C_PER_S", drive.motor.max_velocity_counts_per_s, {}, 1.0, 1e12);
   parser.number("--max-accel", "C_PER_S2", drive.motor.max_acceleration_counts_per_s2, {}, 1.0,
                 1e15);
   parser.string("--target-log", "FILE", options.target_log_path);
   parser.string("--control", "PATH", options.control_socket_path);
-  parser.option("--inject", "'[@SEC] COMMAND'", [&](std::string_view v) {
-    schedule.push_back(parse_inject(v));
-  }).repeatable();
+  parser
+      .option("--inject", "'[@SEC] COMMAND'",
+              [&](std::string_view v) { schedule.push_back(parse_inject(v)); })
+      .repeatable();
   parser.number("--duration", "SEC", duration_s, {}, 0.0, 1e7);
   try {
     const tau::cli::Parsed args = parser.parse(argc, argv);
@@ -170,14 +186,19 @@ int main(int argc, char** argv) {
     if (boot_delay_ms) drive.boot_delay_ns = *boot_delay_ms * 1'000'000;
     if (interface.empty()) throw UsageError("missing --interface (e.g. --interface vcan0)");
     if (nodes.empty()) throw UsageError("missing --nodes (e.g. --nodes 1,2,3)");
+    for (const tau::fake::StoredError& e : options.stored_errors) {
+      if (e.node != 0 && std::find(nodes.begin(), nodes.end(), e.node) == nodes.end()) {
+        throw UsageError("--stored-error: node " + std::to_string(e.node) + " is not in --nodes");
+      }
+    }
     if (options.initial_positions_counts.size() == 1) {
       drive.initial_position_counts = options.initial_positions_counts[0];
       options.initial_positions_counts.clear();
     } else if (!options.initial_positions_counts.empty() &&
                options.initial_positions_counts.size() != nodes.size()) {
-      throw UsageError("--initial-position: " +
-                       std::to_string(options.initial_positions_counts.size()) + " values for " +
-                       std::to_string(nodes.size()) + " nodes (give one, or one per node)");
+      throw UsageError(
+          "--initial-position: " + std::to_string(options.initial_positions_counts.size()) +
+          " values for " + std::to_string(nodes.size()) + " nodes (give one, or one per node)");
     }
   } catch (const UsageError& e) {
     return tau::cli::usage_error(parser.prog(), e);

@@ -55,6 +55,25 @@ std::uint8_t parse_node(std::string_view word) {
 
 }  // namespace
 
+std::vector<StoredError> parse_stored_errors(std::string_view text) {
+  std::uint8_t node = 0;
+  if (const std::size_t colon = text.find(':'); colon != std::string_view::npos) {
+    node = parse_node(text.substr(0, colon));
+    text.remove_prefix(colon + 1);
+  }
+  std::vector<StoredError> out;
+  while (true) {
+    const std::size_t comma = text.find(',');
+    const std::string_view word = text.substr(0, comma);
+    const auto code = static_cast<std::uint16_t>(parse_number(word, "EMCY code", 0xFFFF));
+    if (code == 0) fail("bad EMCY code '" + std::string(word) + "': 0x0000 means no error");
+    out.push_back(StoredError{node, code});
+    if (comma == std::string_view::npos) break;
+    text.remove_prefix(comma + 1);
+  }
+  return out;
+}
+
 std::string_view control_help() noexcept {
   return "fault NODE [CODE] [latched]  fault with EMCY CODE (default 0x1000); latched: reset "
          "refused until clear\n"

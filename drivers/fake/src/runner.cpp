@@ -94,7 +94,8 @@ struct DriveRunner::Impl {
   }
 };
 
-DriveRunner::DriveRunner(std::string interface_name, std::vector<std::uint8_t> nodes, RunnerOptions options)
+DriveRunner::DriveRunner(std::string interface_name, std::vector<std::uint8_t> nodes,
+                         RunnerOptions options)
     : interface_(std::move(interface_name)),
       nodes_(std::move(nodes)),
       options_(std::move(options)) {
@@ -116,9 +117,34 @@ DriveRunner::DriveRunner(std::string interface_name, std::vector<std::uint8_t> n
                                 " initial positions for " + std::to_string(nodes_.size()) +
                                 " nodes: give one per node or none");
   }
-  DriveSpec check = options_.drive;
-  check.node_id = nodes_.front();
-  validate(check);
+  for (const StoredError& e : options_.stored_errors) {
+    if (e.code == 0) throw std::invalid_argument("stored error 0x0000 is \"no error\"");
+    if (e.node != 0 && std::find(nodes_.begin(), nodes_.end(), e.node) == nodes_.end()) {
+      throw std::invalid_argument("stored error for node " + std::to_string(e.node) +
+                                  ", which is not simulated");
+    }
+  }
+  for (const std::uint8_t node : nodes_) {
+    DriveSpec check = spec_for(node);
+    validate(check);
+  }
+}
+
+DriveSpec DriveRunner::spec_for(std::uint8_t node) const {
+  DriveSpec c = options_.drive;
+  c.node_id = node;
+  std::size_t n = 0;
+  while (n < c.stored_errors.size() && c.stored_errors[n] != 0) ++n;
+  for (const StoredError& e : options_.stored_errors) {
+    if (e.node != 0 && e.node != node) continue;
+    if (n == c.stored_errors.size()) {
+      throw std::invalid_argument("node " + std::to_string(node) + ": more than " +
+                                  std::to_string(c.stored_errors.size()) +
+                                  " stored errors (the depth of 0x1003)");
+    }
+    c.stored_errors[n++] = e.code;
+  }
+  return c;
 }
 
 DriveRunner::~DriveRunner() {
@@ -130,8 +156,7 @@ void DriveRunner::start() {
   auto impl = std::make_unique<Impl>();
   impl->drives.reserve(nodes_.size());
   for (std::size_t i = 0; i < nodes_.size(); ++i) {
-    DriveSpec c = options_.drive;
-    c.node_id = nodes_[i];
+    DriveSpec c = spec_for(nodes_[i]);
     if (!options_.initial_positions_counts.empty()) {
       c.initial_position_counts = options_.initial_positions_counts[i];
     }

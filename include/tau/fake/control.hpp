@@ -18,6 +18,7 @@
 #include <cstdint>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "tau/fake/drive.hpp"
 
@@ -33,6 +34,11 @@ struct ControlCommand {
 /// Parses one command line. Throws std::invalid_argument with a message naming the bad word
 /// and the expected form.
 [[nodiscard]] ControlCommand parse_control_command(std::string_view line);
+
+/// Parses "[NODE:]CODE[,CODE...]" (the value of `tau-fake-drive --stored-error`): EMCY codes
+/// 0x0001..0xFFFF (hex 0x.... or decimal) stored by NODE (1..127; omitted or `all`: every
+/// node), oldest first. Throws std::invalid_argument naming the bad part.
+[[nodiscard]] std::vector<StoredError> parse_stored_errors(std::string_view text);
 
 /// The command list above, one command per line.
 [[nodiscard]] std::string_view control_help() noexcept;

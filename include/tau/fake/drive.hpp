@@ -74,6 +74,12 @@ struct DriveSpec {
 /// Throws std::invalid_argument naming the field when the configuration is unusable.
 void validate(const DriveSpec& config);
 
+/// An EMCY error code a node has stored at boot (RunnerOptions, `--stored-error [NODE:]CODE`).
+struct StoredError {
+  std::uint8_t node = 0;  ///< 0 = every node
+  std::uint16_t code = 0;
+};
+
 // ---- fault injection ------------------------------------------------------------------------
 /// Enter Fault with this EMCY code (written to 0x603F, sent in an EMCY). With `latched` the
 /// cause persists: fault reset is refused until the injection is cleared.

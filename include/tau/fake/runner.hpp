@@ -52,6 +52,9 @@ struct RunnerOptions {
   std::string target_log_path;
   /// Unix datagram control socket (commands in tau/fake/control.hpp); empty = none.
   std::string control_socket_path;
+  /// Errors a node has stored when it boots (DriveSpec::stored_errors), in order of
+  /// occurrence, appended to drive.stored_errors; node 0 = every node.
+  std::vector<StoredError> stored_errors;
 };
 
 /// What a test can see of one drive, copied under the bus lock.
@@ -73,7 +76,8 @@ struct DriveSnapshot {
 class DriveRunner {
  public:
   /// Validates the nodes (1..127, no duplicates) and the options; throws std::invalid_argument.
-  DriveRunner(std::string interface_name, std::vector<std::uint8_t> nodes, RunnerOptions options = {});
+  DriveRunner(std::string interface_name, std::vector<std::uint8_t> nodes,
+              RunnerOptions options = {});
   ~DriveRunner();
   DriveRunner(const DriveRunner&) = delete;
   DriveRunner& operator=(const DriveRunner&) = delete;
@@ -105,6 +109,8 @@ class DriveRunner {
   struct Impl;
   void run() noexcept;
   [[nodiscard]] std::size_t index_of(std::uint8_t node) const;
+  /// The drive template for `node` with its stored errors; throws std::invalid_argument.
+  [[nodiscard]] DriveSpec spec_for(std::uint8_t node) const;
   std::string status_line(std::size_t i) const;
 
   std::string interface_;

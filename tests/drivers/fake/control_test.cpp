@@ -68,6 +68,32 @@ TEST(ControlCommand, RejectsBadInputWithAMessage) {
             "bad word 'sticky': usage: fault NODE [CODE] [latched]");
 }
 
+TEST(StoredErrorOption, ParsesNodeAndCodeLists) {
+  using tau::fake::parse_stored_errors;
+  const auto all = parse_stored_errors("0x5530");
+  ASSERT_EQ(all.size(), 1U);
+  EXPECT_EQ(all[0].node, 0);
+  EXPECT_EQ(all[0].code, 0x5530);
+  const auto two = parse_stored_errors("2:0x3210,8720");
+  ASSERT_EQ(two.size(), 2U);
+  EXPECT_EQ(two[0].node, 2);
+  EXPECT_EQ(two[0].code, 0x3210);
+  EXPECT_EQ(two[1].node, 2);
+  EXPECT_EQ(two[1].code, 8720);
+  auto message = [](const char* text) {
+    try {
+      (void)parse_stored_errors(text);
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("(accepted)");
+  };
+  EXPECT_EQ(message("0"), "bad EMCY code '0': 0x0000 means no error");
+  EXPECT_EQ(message("0x10000"), "bad EMCY code '10000': expected 0..65535");
+  EXPECT_EQ(message("0:0x5530"), "bad node '0': expected a node-ID 1..127 or 'all'");
+  EXPECT_EQ(message("1:0x5530,"), "bad EMCY code '': expected 0..65535");
+}
+
 TEST(ControlCommand, DescribesInjections) {
   EXPECT_EQ(tau::fake::describe(tau::fake::InjectFault{0x8611, true}), "fault 0x8611 latched");
   EXPECT_EQ(tau::fake::describe(tau::fake::DelayResponses{20}), "delay 20 ms");
@@ -97,6 +123,11 @@ TEST(DriveBusConfig, RejectsBadNodeListsBeforeOpeningAnything) {
   o = {};
   o.drive.motor.max_acceleration_counts_per_s2 = 0;
   EXPECT_EQ(message({1}, o).rfind("motor parameter 'max_acceleration_counts_per_s2'", 0), 0U);
+  o = {};
+  o.stored_errors = {{4, 0x5530}};
+  EXPECT_EQ(message({1, 2}, o), "stored error for node 4, which is not simulated");
+  o.stored_errors.assign(9, tau::fake::StoredError{0, 0x5530});
+  EXPECT_EQ(message({1}, o), "node 1: more than 8 stored errors (the depth of 0x1003)");
   EXPECT_EQ(message({1, 2, 3}), "(accepted)");
   EXPECT_THROW(tau::fake::DriveRunner("", {1}), std::invalid_argument);
 }

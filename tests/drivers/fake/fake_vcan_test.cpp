@@ -235,7 +235,8 @@ TEST_F(FakeDriveVcan, NmtStartAndHeartbeatPeriod) {
       static_cast<double>(times.back() - times.front()) * 1e-6 / double(times.size() - 1);
   // Kernel receive stamps averaged over a second: a late wake-up of the producer shifts one
   // stamp, not the mean, so the bound holds in an emulated guest too (the mean is printed).
-  std::printf("heartbeat 50 ms: mean %.3f ms over %zu frames (backend %s)\n", mean_ms, times.size(), backend());
+  std::printf("heartbeat 50 ms: mean %.3f ms over %zu frames (backend %s)\n", mean_ms, times.size(),
+              backend());
   EXPECT_NEAR(mean_ms, 50.0, 5.0) << "backend " << backend();
   EXPECT_EQ(sut_->snapshot(1).nmt, tau::fake::NmtState::kOperational);
   EXPECT_EQ(sut_->snapshot(2).nmt, tau::fake::NmtState::kPreOperational);
@@ -367,7 +368,8 @@ TEST_F(FakeDriveVcan, DelayNoHeartbeatAndMalformedThroughTheRunner) {
   // Frames already on their way may still arrive (late in a slow guest): wait for a quiet
   // spell of five periods, then nothing more may come.
   bool quiet = false;
-  for (int i = 0; i < 20 && !quiet; ++i) quiet = count_hb(master_.collect(milliseconds(100)), 0x702) == 0;
+  for (int i = 0; i < 20 && !quiet; ++i)
+    quiet = count_hb(master_.collect(milliseconds(100)), 0x702) == 0;
   ASSERT_TRUE(quiet) << "node 2 kept sending heartbeats for 2 s after StopHeartbeat";
   EXPECT_EQ(count_hb(master_.collect(milliseconds(300)), 0x702), 0);
   // Malformed: a 2-byte heartbeat is what the master's codec must reject.
@@ -427,6 +429,92 @@ ChildResult run_fake_drive(const std::vector<std::string>& args,
   return r;
 }
 
+// A stored error at boot (RunnerOptions::stored_errors): EMCY right after the boot-up, 0x1003
+// and 0x1001 set, NMT Start refused until 0x1003:0 = 0 (then EMCY 0x0000 and Operational).
+TEST_F(FakeDriveVcan, StoredErrorAtBootRefusesStartUntilCleared) {
+  tau::fake::RunnerOptions o;
+  o.stored_errors = {{2, 0x5530}};
+  sut_.emplace(interface_name(), std::vector<std::uint8_t>{1, 2, 3}, o);
+  sut_->start();
+  const auto boot =
+      master_.wait_for([](const can_frame& f) { return is_bootup(f, 2); }, milliseconds(2000));
+  ASSERT_TRUE(boot);
+  const auto emcy = master_.wait_for_id(co::kCobEmcyBase + 2);
+  ASSERT_TRUE(emcy) << "no EMCY after the boot-up of node 2";
+  co::Emcy e{};
+  ASSERT_TRUE(co::decode(emcy->frame, e));
+  EXPECT_EQ(e.error_code, 0x5530);
+  EXPECT_NE(e.error_register, 0);
+  EXPECT_EQ(master_.read(2, 0x1003, 0).value, 1U);
+  EXPECT_EQ(master_.read(2, 0x1003, 1).value, 0x5530U);
+  EXPECT_NE(master_.read(2, od::kErrorRegister, 0).value, 0U);
+  EXPECT_EQ(master_.read(1, 0x1003, 0).value, 0U) << "node 1 has none";
+  master_.nmt(co::NmtCommand::kStart, 0);
+  master_.write(2, od::kProducerHeartbeatTime, 0, 2, 50);  // heartbeat state byte
+  auto hb = master_.wait_for([](const can_frame& f) { return f.can_id == 0x702 && f.len == 1; },
+                             milliseconds(1000));
+  ASSERT_TRUE(hb);
+  EXPECT_EQ(hb->frame.data[0], 0x7F) << "node 2 stays Pre-operational";
+  EXPECT_EQ(sut_->snapshot(1).nmt, tau::fake::NmtState::kOperational);
+  const co::Sdo refused = master_.sdo(2, co::SdoKind::kDownloadRequest, 0x1003, 0, 1, 1);
+  EXPECT_EQ(refused.kind, co::SdoKind::kAbortByServer);
+  EXPECT_EQ(refused.value, 0x06090030U);
+  master_.write(2, 0x1003, 0, 1, 0);
+  const auto reset = master_.wait_for_id(co::kCobEmcyBase + 2);
+  ASSERT_TRUE(reset);
+  ASSERT_TRUE(co::decode(reset->frame, e));
+  EXPECT_EQ(e.error_code, 0x0000);
+  EXPECT_EQ(e.error_register, 0);
+  master_.nmt(co::NmtCommand::kStart, 2);
+  hb = master_.wait_for([](const can_frame& f) { return f.can_id == 0x702 && f.data[0] == 0x05; },
+                        milliseconds(1000));
+  EXPECT_TRUE(hb) << "node 2 Operational after the clear";
+}
+
+// A non-default mapping written by SDO on the bus is what the PDOs then carry.
+TEST_F(FakeDriveVcan, NonDefaultMappingIsUsedOnTheBus) {
+  start();
+  const std::uint8_t n = 1;
+  const auto map = [&](std::uint16_t comm, std::uint16_t mapping, std::uint32_t cob,
+                       std::initializer_list<std::uint32_t> entries) {
+    master_.write(n, comm, 1, 4, 0x80000000U | cob);
+    master_.write(n, mapping, 0, 1, 0);
+    std::uint8_t sub = 1;
+    for (const std::uint32_t e : entries) master_.write(n, mapping, sub++, 4, e);
+    master_.write(n, mapping, 0, 1, static_cast<std::uint8_t>(entries.size()));
+    master_.write(n, comm, 1, 4, cob);
+  };
+  master_.write(n, od::kModesOfOperation, 0, 1, 8);
+  map(od::kRpdo1Communication, od::kRpdo1Mapping, 0x201, {0x60400010, 0x607A0020, 0x60600008});
+  map(od::kTpdo1Communication, od::kTpdo1Mapping, 0x40000181, {0x60410010, 0x60640020, 0x60610008});
+  const co::Sdo refused = master_.sdo(n, co::SdoKind::kDownloadRequest, od::kRpdo1Mapping, 1, 4,
+                                      0x60410010);  // PDO enabled again: refused
+  EXPECT_EQ(refused.value, 0x06010000U);
+  master_.nmt(co::NmtCommand::kStart, n);
+  const auto cycle7 = [&](std::uint16_t cw, std::int32_t target) -> std::optional<can_frame> {
+    can_frame f{};
+    f.can_id = 0x201;
+    f.len = 7;
+    co::put_u16(&f.data[0], cw);
+    co::put_u32(&f.data[2], static_cast<std::uint32_t>(target));
+    f.data[6] = 8;
+    master_.send(f);
+    master_.sync();
+    const auto r = master_.wait_for_id(0x181, milliseconds(500));
+    if (!r) return std::nullopt;
+    return r->frame;
+  };
+  std::optional<can_frame> t;
+  for (const std::uint16_t cw : {0x0006, 0x0007, 0x000F, 0x000F}) t = cycle7(cw, 0);
+  ASSERT_TRUE(t);
+  ASSERT_EQ(t->len, 7);
+  EXPECT_EQ(co::get_u16(&t->data[0]) & 0x106F, 0x1027) << "Operation enabled, following";
+  EXPECT_EQ(t->data[6], 8) << "0x6061 in the TPDO";
+  for (int i = 0; i < 50; ++i) t = cycle7(0x000F, 400);
+  ASSERT_TRUE(t);
+  EXPECT_EQ(sut_->snapshot(n).latched_target_counts, 400);
+}
+
 TEST(FakeDriveExecutable, HelpExitsZeroAndListsTheControlCommands) {
   const ChildResult r = run_fake_drive({"--help"});
   ASSERT_TRUE(WIFEXITED(r.status));
@@ -454,6 +542,8 @@ TEST(FakeDriveExecutable, BadOptionsFailWithOneClearLine) {
        "unknown option '--frobnicate'"},
       {{"--interface", interface_name(), "--nodes", "1", "--inject", "fault 1 0x1FFFF"},
        "bad EMCY code"},
+      {{"--interface", interface_name(), "--nodes", "1", "--stored-error", "2:0x5530"},
+       "--stored-error: node 2 is not in --nodes"},
       {{"--interface", "nosuchcan9", "--nodes", "1"}, "nosuchcan9"},
   };
   for (const Case& c : cases) {
@@ -464,6 +554,28 @@ TEST(FakeDriveExecutable, BadOptionsFailWithOneClearLine) {
     EXPECT_EQ(r.err.find("tau-fake-drive: "), 0U) << r.err;
     EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
   }
+}
+
+TEST(FakeDriveExecutable, StoredErrorOptionSendsTheEmcyAfterTheBootUp) {
+  TestMaster master;
+  std::optional<Received> emcy;
+  std::uint32_t history = 0;
+  const ChildResult r = run_fake_drive(
+      {"--interface", interface_name(), "--nodes", "6", "--stored-error", "6:0x5530"},
+      [&](pid_t pid) {
+        EXPECT_TRUE(master.wait_for([](const can_frame& f) { return is_bootup(f, 6); },
+                                    milliseconds(3000)));
+        emcy = master.wait_for_id(co::kCobEmcyBase + 6);
+        history = master.read(6, 0x1003, 1).value;
+        ::kill(pid, SIGTERM);
+      });
+  ASSERT_TRUE(WIFEXITED(r.status)) << r.err;
+  EXPECT_EQ(WEXITSTATUS(r.status), 0) << r.err;
+  ASSERT_TRUE(emcy);
+  co::Emcy e{};
+  ASSERT_TRUE(co::decode(emcy->frame, e));
+  EXPECT_EQ(e.error_code, 0x5530);
+  EXPECT_EQ(history, 0x5530U);
 }
 
 TEST(FakeDriveExecutable, RunsOnVcanAndStopsCleanlyOnSigterm) {
