@@ -1,5 +1,8 @@
 # Tests of the fake drive itself: the pure state machine (unit) and the runner + executable on vcan.
-tau_add_unit_test(fake_test SOURCES drive_test.cpp control_test.cpp pump_test.cpp LIBS tau::fake)
+tau_add_unit_test(fake_test SOURCES drive_test.cpp control_test.cpp pump_test.cpp eds_test.cpp
+                  LIBS tau::fake)
+target_compile_definitions(fake_test PRIVATE
+                           TAU_FAKE_EDS="${PROJECT_SOURCE_DIR}/drivers/fake/tau-fake-drive.eds")
 
 tau_add_vcan_test(fake_vcan_test SOURCES fake_vcan_test.cpp
                   LIBS tau::fake tau::can TIMEOUT 120)

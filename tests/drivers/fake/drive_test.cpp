@@ -1289,7 +1289,9 @@ TEST(FakeDriveStoredError, BootsWithTheStoredErrorsAndRefusesNmtStartUntilCleare
     co::Sdo r{};
     can_frame g{};
     while (sut.pop_tx(0, g)) {
-      if (g.can_id == co::kCobSdoResponseBase + kNode) EXPECT_TRUE(co::decode(g, r));
+      if (g.can_id == co::kCobSdoResponseBase + kNode) {
+        EXPECT_TRUE(co::decode(g, r));
+      }
     }
     return r;
   };
@@ -1383,7 +1385,8 @@ TEST_F(FakeDriveTest, DcfObjectsAreStoredWithTheirTypes) {
     EXPECT_EQ(r.value, w.value) << std::hex << w.index;
     EXPECT_EQ(write(w.index, w.sub, w.size == 4 ? 2 : 4, w.value).value, 0x06070010U);
   }
-  for (const std::uint16_t index : {0x607D, 0x608F, 0x6091}) {
+  for (const std::uint16_t index :
+       {std::uint16_t{0x607D}, std::uint16_t{0x608F}, std::uint16_t{0x6091}}) {
     EXPECT_EQ(read(index, 0).value, 2U);
     EXPECT_EQ(write(index, 0, 1, 2).value, 0x06010002U);
   }
