@@ -352,7 +352,7 @@ TEST(MasterOnVcan, StartUpFailsNamingAMissingNode) {
 
 TEST(MasterOnVcan, StartUpRefusesAMappingTheDriveDoesNotTake) {
   MasterConfig c = master_config();
-  c.drives[0].tpdo1.entries[2] = {0x6061, 0, 8};  // the fake supports only the default mapping
+  c.drives[0].tpdo1.entries[2] = {0x6077, 0, 16};  // the fake has no torque actual value
   c.drives[0].tpdo1.count = 3;
   Rig rig(c);
   try {
