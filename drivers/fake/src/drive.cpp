@@ -525,8 +525,9 @@ void Drive::apply_rpdo(const PendingRpdo& p, std::int64_t now_ns) noexcept {
     OdEntry& e = od_.at(p.other_slot[i]);
     if (e.index == od::kModesOfOperation) {
       const auto mode = static_cast<std::int8_t>(p.other_value[i] & 0xFF);
-      if (valid_mode(mode))
+      if (valid_mode(mode)) {
         set_mode(mode, now_ns);  // an invalid mode is ignored (no abort in a PDO)
+      }
     } else {
       e.value = mask_to_size(p.other_value[i], e.size_bytes);
     }
@@ -667,8 +668,9 @@ void Drive::handle_sdo(const can_frame& frame, std::int64_t now_ns) noexcept {
         can_frame f{};
         if (length <= 4) {
           std::uint32_t v = 0;
-          for (std::size_t i = 0; i < length; ++i)
+          for (std::size_t i = 0; i < length; ++i) {
             v |= static_cast<std::uint32_t>(static_cast<std::uint8_t>(text[i])) << (8 * i);
+          }
           co::encode(co::Sdo{config_.node_id, co::SdoKind::kUploadResponse, req.index, 0,
                              static_cast<std::uint8_t>(length == 0 ? 1 : length), v},
                      f);

@@ -12,9 +12,12 @@
 //   starts with the first heartbeat of the watched node; timeout -> EMCY 0x8130, the 0x6007
 //   reaction and the 0x1029 NMT reaction); SYNC timeout after 1.5 x 0x1006 (EMCY 0x8100 and the
 //   0x6007 reaction); SDO server, expedited, with CiA 301 abort codes; EMCY producer.
-// - Default PDO mapping, synchronous: RPDO1 (0x200+n) = 0x6040 + 0x607A, latched at the next
-//   SYNC; TPDO1 (0x180+n) = 0x6041 + 0x6064 every 0x1800 sub2 SYNCs (default 1); TPDO2 (0x280+n)
-//   = 0x606C + 0x60F4 every 0x1801 sub2 SYNCs.
+// - Synchronous PDOs packed by the mapping in force (CiA 301 mapping procedure, up to 8 entries
+//   and 64 bits); default RPDO1 (0x200+n) = 0x6040 + 0x607A, latched at the next SYNC; TPDO1
+//   (0x180+n) = 0x6041 + 0x6064 every 0x1800 sub2 SYNCs (default 1); TPDO2 (0x280+n) = 0x606C +
+//   0x60F4 every 0x1801 sub2 SYNCs; sync window 0x1007.
+// - Errors: one EMCY per occurrence with 0x1001, EMCY 0x0000 when it goes away; history 0x1003;
+//   errors stored at boot (DriveSpec::stored_errors) refuse NMT Start until 0x1003:0 = 0.
 // - CiA 402 power state machine per canopen-reference.md §2 (fault reset on the rising edge of
 //   controlword bit 7 only; quick stop per 0x605A); CSP (0x6060 = 8): the target latched at
 //   SYNC k is interpolated linearly over the interpolation period 0x60C2 and followed by the
@@ -315,18 +318,9 @@ class Drive {
   // SYNC / PDO
   std::uint64_t sync_count_ = 0;
   std::int64_t last_sync_ns_ = -1;
-  bool sync_timed_out_ = false;
   std::uint64_t tpdo1_countdown_ = 1;
   std::uint64_t tpdo2_countdown_ = 1;
   PendingRpdo pending_{};
-  std::array<PdoMap, 3> maps_{};  ///< by PdoIndex
-
-  // errors: 0x1001 = fault bits | stored-error bits | (communication errors ? 0x11 : 0)
-  std::uint8_t comm_errors_ = 0;     ///< CommError bits
-  std::uint8_t fault_register_ = 0;  ///< of the fault's code, until fault reset
-  std::uint8_t stored_register_ = 0;
-  bool stored_errors_present_ = false;
-  bool internal_limit_ = false;  ///< the last target was outside 0x607D: statusword bit 11
 
   // CiA 402
   std::uint16_t latched_cw_ = 0;
@@ -343,15 +337,23 @@ class Drive {
   std::size_t upload_length_ = 0;
   bool following_error_ = false;
   bool fault_latched_ = false;
-  bool upload_toggle_ = false;  ///< of the segmented upload below
+  bool upload_toggle_ = false;   ///< of the segmented upload below
+  bool internal_limit_ = false;  ///< the last target was outside 0x607D: statusword bit 11
+  // errors: 0x1001 = fault bits | stored-error bits | (communication errors ? 0x11 : 0)
+  std::uint8_t comm_errors_ = 0;     ///< CommError bits
+  std::uint8_t fault_register_ = 0;  ///< of the fault's code, until fault reset
+  std::uint8_t stored_register_ = 0;
+  bool stored_errors_present_ = false;
+  std::array<PdoMap, 3> maps_{};  ///< the mappings in force, by PdoIndex
 
   // injections
   bool inj_no_heartbeat_ = false;
   bool inj_silence_ = false;
   bool inj_ignore_target_ = false;
   bool inj_malformed_ = false;
-  std::int64_t inj_delay_ns_ = 0;
   bool dropped_out_ = false;
+  bool sync_timed_out_ = false;  ///< (SYNC supervision; here for the packing)
+  std::int64_t inj_delay_ns_ = 0;
   std::int64_t dropout_until_ns_ = 0;  ///< 0 = until cleared
 
   // output

@@ -505,7 +505,8 @@ TEST_F(FakeDriveVcan, NonDefaultMappingIsUsedOnTheBus) {
     return r->frame;
   };
   std::optional<can_frame> t;
-  for (const std::uint16_t cw : {0x0006, 0x0007, 0x000F, 0x000F}) t = cycle7(cw, 0);
+  for (const int cw : {0x0006, 0x0007, 0x000F, 0x000F})
+    t = cycle7(static_cast<std::uint16_t>(cw), 0);
   ASSERT_TRUE(t);
   ASSERT_EQ(t->len, 7);
   EXPECT_EQ(co::get_u16(&t->data[0]) & 0x106F, 0x1027) << "Operation enabled, following";
