@@ -1,6 +1,8 @@
 # The CANopen master with the fake drives on vcan (one binary: each run boots UML once).
 tau_add_vcan_test(canopen_master_vcan_test SOURCES master_fake_test.cpp
-                  LIBS tau::canopen tau::fake TIMEOUT 240)
+                  LIBS tau::canopen tau::fake tau::service TIMEOUT 300)
+target_compile_definitions(canopen_master_vcan_test PRIVATE
+  TAU_FAKE_DRIVE_EDS="${PROJECT_SOURCE_DIR}/drivers/fake/tau-fake-drive.eds")
 
 # Over vcan: SYNC -> last TPDO1 (re-runs itself through tools/vcan-run when there is no vcan0).
 tau_add_benchmark(canopen_sync_latency_bench SOURCES sync_latency_bench.cpp

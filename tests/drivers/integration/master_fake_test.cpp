@@ -30,6 +30,7 @@
 #include "tau/canopen/master.hpp"
 #include "tau/canopen/objects.hpp"
 #include "tau/fake/runner.hpp"
+#include "tau/service/config.hpp"
 
 namespace {
 
@@ -281,6 +282,165 @@ TEST(MasterOnVcan, StartUpRefusesAnotherProductBeforeWritingToIt) {
   EXPECT_EQ(reads[0], std::make_pair(od::kDeviceType, std::uint8_t{0}));
   EXPECT_EQ(reads[1], std::make_pair(od::kIdentity, std::uint8_t{1}));
   EXPECT_EQ(reads[2], std::make_pair(od::kIdentity, std::uint8_t{2}));
+}
+
+// Issue 12: a drive configured from its DCF (the fake drive's EDS with ParameterValues, read
+// through the controller's configuration): the SDO downloads on the bus, captured by another
+// socket, are the file's values in the file's order, right after the identity checks and
+// before the master's own objects.
+TEST(MasterOnVcan, ADcfDrivenStartUpWritesTheFilesParametersInItsOrder) {
+  std::ifstream in(TAU_FAKE_DRIVE_EDS);
+  ASSERT_TRUE(in) << TAU_FAKE_DRIVE_EDS;
+  std::string dcf((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const auto set = [&](const std::string& section, const std::string& value) {
+    const std::size_t at = dcf.find("\n[" + section + "]\n");
+    ASSERT_NE(at, std::string::npos) << section;
+    dcf.insert(at + section.size() + 4, "ParameterValue=" + value + "\n");
+  };
+  // Written in the order of the ParameterValue lines (the sections' order in the file).
+  set("6073", "1800");
+  set("607Dsub1", "-900000");
+  set("607Dsub2", "900000");
+  set("6081", "150000");
+  set("6083", "2500000");
+  dcf += "\n[DeviceComissioning]\nNodeID=2\nBaudrate=1000\n";
+  const std::string path = "/tmp/tau-master-vcan-" + std::to_string(::getpid()) + ".dcf";
+  std::ofstream(path) << dcf;
+  const tau::service::ServiceConfig service = tau::service::parse_config(
+      "[drives.2]\ndcf = \"" + path + "\"\n[drives.2.sdo]\n0x6072 = 900\n", "cell.toml");
+  std::remove(path.c_str());
+  MasterConfig c = master_config();
+  c.drives[1].parameters = service.master.drives[1].parameters;
+  c.drives[1].vendor_id = 0x00000A1D;  // the fake's: 0x1018:1 is checked too
+  ASSERT_EQ(c.drives[1].parameters.size(), 6U);
+
+  // The capture: every frame on the bus, from a socket of its own (loopback shows it ours).
+  tau::can::EndpointConfig capture_config;
+  capture_config.interface = iface();
+  capture_config.error_mask = 0;
+  capture_config.receive_buffer_bytes = 1 << 20;
+  tau::can::Endpoint capture(capture_config);
+  Rig rig(c);
+  rig.start();
+  std::vector<std::pair<std::uint16_t, std::uint8_t>> downloads;  // to node 2, retries once
+  std::vector<std::uint32_t> values;
+  std::size_t checks_before = 0;  // identity reads before the first download
+  tau::can::RxFrame rx{};
+  while (capture.receive(rx) == tau::can::RxStatus::kData) {
+    const can_frame& f = rx.frame;
+    if (f.can_id != 0x602) continue;
+    const std::pair<std::uint16_t, std::uint8_t> object{
+        static_cast<std::uint16_t>(f.data[1] | (f.data[2] << 8)), f.data[3]};
+    if ((f.data[0] & 0xE3) == 0x23) {  // expedited download, size indicated
+      if (!downloads.empty() && downloads.back() == object) continue;
+      downloads.push_back(object);
+      values.push_back(static_cast<std::uint32_t>(f.data[4] | (f.data[5] << 8) | (f.data[6] << 16) |
+                                                  (static_cast<std::uint32_t>(f.data[7]) << 24)));
+    } else if (f.data[0] == 0x40 && downloads.empty()) {
+      ++checks_before;
+    }
+  }
+  ASSERT_GE(downloads.size(), 7U);
+  const std::vector<std::pair<std::uint16_t, std::uint8_t>> expected{
+      {0x6073, 0}, {0x607D, 1}, {0x607D, 2}, {0x6081, 0}, {0x6083, 0}, {0x6072, 0}};
+  for (std::size_t i = 0; i < expected.size(); ++i) {
+    EXPECT_EQ(downloads[i], expected[i]) << "download " << i;
+  }
+  EXPECT_EQ(values[0], 1800U);
+  EXPECT_EQ(values[1], static_cast<std::uint32_t>(-900000));
+  EXPECT_EQ(values[3], 150000U);
+  EXPECT_EQ(values[5], 900U);
+  EXPECT_EQ(downloads[6], std::make_pair(od::kModesOfOperation, std::uint8_t{0}))
+      << "the master's own objects follow the drive's";
+  EXPECT_EQ(checks_before, 3U) << "0x1000, 0x1018:1 and 0x6502 are read before the first write";
+  // And the drive holds them.
+  EXPECT_EQ(rig.master().sdo_read(1, 0x6081, 0), 150000U);
+  EXPECT_EQ(static_cast<std::int32_t>(rig.master().sdo_read(1, 0x607D, 1)), -900000);
+  EXPECT_EQ(rig.master().sdo_read(0, 0x6081, 0), rig.master().sdo_read(2, 0x6081, 0))
+      << "the other drives keep their defaults";
+}
+
+// Issue 12: non-default mappings end to end: RPDO1 target first, TPDO1 position first with the
+// mode display, TPDO2 the other way round; the drives take them and the master packs and
+// decodes them (no malformed frame, the move tracked).
+TEST(MasterOnVcan, NonDefaultPdoMappingsWorkEndToEnd) {
+  MasterConfig c = master_config();
+  for (DriveConfig& d : c.drives) {
+    d.rpdo1 = PdoMapping{};
+    d.rpdo1.entries[0] = {od::kTargetPosition, 0, 32};
+    d.rpdo1.entries[1] = {od::kControlword, 0, 16};
+    d.rpdo1.count = 2;
+    d.tpdo1 = PdoMapping{};
+    d.tpdo1.entries[0] = {od::kPositionActual, 0, 32};
+    d.tpdo1.entries[1] = {od::kStatusword, 0, 16};
+    d.tpdo1.entries[2] = {od::kModesOfOperationDisplay, 0, 8};
+    d.tpdo1.count = 3;
+    d.tpdo2 = PdoMapping{};
+    d.tpdo2.entries[0] = {od::kFollowingErrorActual, 0, 32};
+    d.tpdo2.entries[1] = {od::kVelocityActual, 0, 32};
+    d.tpdo2.count = 2;
+  }
+  Rig rig(c);
+  rig.start();
+  EXPECT_EQ(rig.master().budget_input().tpdo1_bytes, 7U);
+  EXPECT_EQ(rig.master().sdo_read(0, od::kRpdo1Mapping, 1), 0x607A0020U);
+  EXPECT_EQ(rig.master().sdo_read(0, od::kTpdo1Mapping, 3), 0x60610008U);
+  rig.run(3);
+  ASSERT_TRUE(rig.enable());
+  const std::uint64_t c0 = rig.out().cycle;
+  rig.plan = [&](std::uint64_t cycle) {
+    const double s = std::min(1.0, static_cast<double>(cycle - c0) / 40.0);
+    const auto x = static_cast<std::int32_t>(50'000.0 * (1.0 - std::cos(std::numbers::pi * s)));
+    rig.targets = {kStartCounts + x, kStartCounts - x, kStartCounts};
+  };
+  rig.run(60);
+  const auto& d = rig.out().drives;
+  EXPECT_FALSE(rig.out().any_fault) << why(rig.out());
+  EXPECT_EQ(rig.out().bus.malformed_frames, 0U);
+  EXPECT_NEAR(d[0].position_actual_counts, kStartCounts + 100'000, 50);
+  EXPECT_NEAR(d[1].position_actual_counts, kStartCounts - 100'000, 50);
+  EXPECT_EQ(d[0].mode_display, 8);
+  EXPECT_TRUE(d[0].tpdo2_valid);
+  for (std::uint8_t n = 1; n <= 3; ++n) {
+    EXPECT_EQ(rig.fake().snapshot(n).power, P::kOperationEnabled);
+    EXPECT_EQ(rig.fake().snapshot(n).counters.emcys_sent, 0U) << "node " << int(n) << " sent an EMCY (PDO length?)";
+    EXPECT_EQ(rig.fake().snapshot(n).counters.malformed_received, 0U) << "node " << int(n);
+  }
+}
+
+// Issue 12: a drive with an error stored before this boot (it sends an EMCY after its
+// boot-up, 0x1001 is set, it refuses NMT start): reported and refused, or cleared.
+TEST(MasterOnVcan, AStoredErrorAtBootIsReportedAndClearedOrRefused) {
+  tau::fake::RunnerOptions o = fake_options();
+  o.stored_errors = {{3, 0x3210}, {3, 0x5530}};
+  {
+    Rig rig(master_config(), o);
+    try {
+      rig.master().start();
+      ADD_FAILURE() << "start() must refuse node 3 with its stored errors";
+    } catch (const std::runtime_error& e) {
+      const std::string w = e.what();
+      EXPECT_NE(w.find("drive node 3 has error register 0x1001 = 0x"), std::string::npos) << w;
+      EXPECT_NE(w.find("0x5530, 0x3210"), std::string::npos) << w;  // newest first
+    }
+  }
+  MasterConfig c = master_config();
+  c.clear_stored_errors = true;
+  Rig rig(c, o);
+  rig.start();
+  const auto& info = rig.master().device_info(2);
+  EXPECT_NE(info.error_register, 0);
+  ASSERT_GE(info.stored_errors.size(), 2U);
+  EXPECT_EQ(info.stored_errors[0] & 0xFFFFU, 0x5530U);
+  EXPECT_EQ(info.stored_errors[1] & 0xFFFFU, 0x3210U);
+  EXPECT_TRUE(info.errors_cleared);
+  EXPECT_EQ(rig.master().sdo_read(2, od::kErrorRegister, 0) & 0xFFU, 0U);
+  EXPECT_EQ(rig.master().sdo_read(2, od::kPreDefinedErrorField, 0) & 0xFFU, 0U);
+  EXPECT_TRUE(rig.master().device_info(0).stored_errors.empty());
+  rig.run(3);
+  EXPECT_EQ(rig.fake().snapshot(3).nmt, NmtState::kOperational);
+  ASSERT_TRUE(rig.enable());
+  EXPECT_EQ(rig.out().drives[2].faults, 0U) << why(rig.out());
 }
 
 TEST(MasterOnVcan, StartUpReadsTheDeviceNameAndVersionsBySegmentedUpload) {
