@@ -54,22 +54,29 @@ unsigned pdo_object_bits(std::uint16_t index, bool rpdo) {
   namespace od = canopen::od;
   if (rpdo) {
     switch (index) {
-      case od::kControlword: return 16;
-      case od::kTargetPosition: return 32;
-      case od::kVelocityOffset: return 32;
-      case od::kTorqueOffset: return 16;
-      default: return 0;
+      case od::kControlword:
+      case od::kTorqueOffset:
+        return 16;
+      case od::kTargetPosition:
+      case od::kVelocityOffset:
+        return 32;
+      default:
+        return 0;
     }
   }
   switch (index) {
-    case od::kStatusword: return 16;
-    case od::kPositionActual: return 32;
-    case od::kVelocityActual: return 32;
-    case od::kFollowingErrorActual: return 32;
-    case od::kTorqueActual: return 16;
-    case od::kModesOfOperationDisplay: return 8;
-    case od::kErrorCode: return 16;
-    default: return 0;
+    case od::kStatusword:
+    case od::kTorqueActual:
+    case od::kErrorCode:
+      return 16;
+    case od::kPositionActual:
+    case od::kVelocityActual:
+    case od::kFollowingErrorActual:
+      return 32;
+    case od::kModesOfOperationDisplay:
+      return 8;
+    default:
+      return 0;
   }
 }
 
@@ -179,12 +186,14 @@ void read_drive(const toml::table& t, const std::string& source, canopen::DriveC
   if (const toml::node* n = t.get("dcf")) {
     const auto path = n->value<std::string>();
     if (!n->is_string() || path->empty()) {
-      throw ConfigError(where(source, *n) + ": [" + name + "] dcf must be the path of the drive's EDS or DCF");
+      throw ConfigError(where(source, *n) + ": [" + name +
+                        "] dcf must be the path of the drive's EDS or DCF");
     }
     file_path = resolve(*path, source);
     canopen::OdLoad load = canopen::load_object_dictionary(file_path, d.node_id);
     if (!load.ok()) {
-      throw ConfigError(where(source, *n) + ": [" + name + "] dcf " + file_path + ":" + joined(load.errors));
+      throw ConfigError(where(source, *n) + ": [" + name + "] dcf " + file_path + ":" +
+                        joined(load.errors));
     }
     file = std::move(load.file);
   }
@@ -200,7 +209,8 @@ void read_drive(const toml::table& t, const std::string& source, canopen::DriveC
       d.tpdo2 = read_mapping(v, source, key, false);
     } else if (key == "sdo") {
       const toml::table* sdo = v.as_table();
-      if (sdo == nullptr) throw ConfigError(where(source, v) + ": [" + name + ".sdo] must be a table");
+      if (sdo == nullptr)
+        throw ConfigError(where(source, v) + ": [" + name + ".sdo] must be a table");
       // In the order of the file (a TOML table is not ordered).
       std::vector<std::pair<std::string, const toml::node*>> entries;
       for (const auto& [ek, ev] : *sdo) entries.emplace_back(std::string(ek.str()), &ev);
@@ -230,8 +240,8 @@ void print_mapping(std::ostringstream& out, const char* key, const canopen::PdoM
 bool same(const canopen::PdoMapping& a, const canopen::PdoMapping& b) {
   if (a.count != b.count) return false;
   for (std::uint8_t e = 0; e < a.count; ++e) {
-    if (a.entries[e].index != b.entries[e].index || a.entries[e].subindex != b.entries[e].subindex ||
-        a.entries[e].bits != b.entries[e].bits) {
+    if (a.entries[e].index != b.entries[e].index ||
+        a.entries[e].subindex != b.entries[e].subindex || a.entries[e].bits != b.entries[e].bits) {
       return false;
     }
   }
@@ -265,7 +275,8 @@ void apply_drive_files(const DriveTables& tables, ServiceConfig& config) {
     if (!tables.files.at(i)) continue;
     const canopen::ObjectDictionaryFile& file = *tables.files.at(i);
     canopen::DriveConfig& d = config.master.drives.at(i);
-    const std::string name = "[drives." + std::to_string(i + 1) + "] dcf " + config.drive_files.at(i);
+    const std::string name =
+        "[drives." + std::to_string(i + 1) + "] dcf " + config.drive_files.at(i);
     if (d.parameters.size() > canopen::kMaxParameterWrites) continue;  // validate() says so
     // The DCF's values the master does not own, in file order, before [drives.N.sdo]'s.
     canopen::DriveConfig own = d;
@@ -278,8 +289,9 @@ void apply_drive_files(const DriveTables& tables, ServiceConfig& config) {
     std::vector<canopen::ParameterWrite> all;
     for (const canopen::SdoStep& step : from_file.steps) {
       const canopen::OdEntry* e = file.find(step.index, step.subindex);
-      all.push_back({step.index, step.subindex, step.size, step.value,
-                     file.source + ":" + std::to_string(e != nullptr ? e->parameter_value.line : 0)});
+      all.push_back(
+          {step.index, step.subindex, step.size, step.value,
+           file.source + ":" + std::to_string(e != nullptr ? e->parameter_value.line : 0)});
     }
     all.insert(all.end(), d.parameters.begin(), d.parameters.end());
     d.parameters = std::move(all);

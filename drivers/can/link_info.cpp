@@ -21,7 +21,9 @@ namespace {
                           "CAN interface '" + interface + "': " + step);
 }
 
-constexpr std::size_t align4(std::size_t n) noexcept { return (n + 3U) & ~std::size_t{3}; }
+constexpr std::size_t align4(std::size_t n) noexcept {
+  return (n + 3U) & ~std::size_t{3};
+}
 
 /// The attributes (struct rtattr, 4-byte aligned) of one block, one at a time.
 class Attributes {
@@ -54,7 +56,8 @@ void parse_link_info(std::span<const std::byte> block, LinkInfo& out) noexcept {
     if (type == IFLA_INFO_KIND) {
       std::size_t n = 0;
       while (n < payload.size() && payload[n] != std::byte{0}) ++n;
-      out.kind.assign(reinterpret_cast<const char*>(payload.data()), n);  // NOLINT(cppcoreguidelines-pro-type-reinterpret-cast)
+      out.kind.assign(reinterpret_cast<const char*>(payload.data()),
+                      n);  // NOLINT(cppcoreguidelines-pro-type-reinterpret-cast)
     } else if (type == IFLA_INFO_DATA) {
       data = payload;
     }
@@ -113,7 +116,9 @@ LinkInfo read_link_info(const std::string& interface) {
   request.info.ifi_index = static_cast<int>(index);
   sockaddr_nl kernel{};
   kernel.nl_family = AF_NETLINK;
-  if (::sendto(fd, &request, sizeof request, 0, reinterpret_cast<const sockaddr*>(&kernel),  // NOLINT(cppcoreguidelines-pro-type-reinterpret-cast)
+  if (::sendto(fd, &request, sizeof request, 0,
+               reinterpret_cast<const sockaddr*>(
+                   &kernel),  // NOLINT(cppcoreguidelines-pro-type-reinterpret-cast)
                sizeof kernel) < 0) {
     const int error = errno;
     ::close(fd);

@@ -14,10 +14,10 @@
 namespace tau::can {
 
 struct LinkInfo {
-  std::string kind;             ///< IFLA_INFO_KIND: "can", "vcan", ...; empty when none
-  bool up = false;              ///< IFF_UP
-  bool has_bittiming = false;   ///< IFLA_CAN_BITTIMING present (a "can" link)
-  std::uint32_t bitrate = 0;    ///< [bit/s], when has_bittiming
+  std::string kind;                ///< IFLA_INFO_KIND: "can", "vcan", ...; empty when none
+  bool up = false;                 ///< IFF_UP
+  bool has_bittiming = false;      ///< IFLA_CAN_BITTIMING present (a "can" link)
+  std::uint32_t bitrate = 0;       ///< [bit/s], when has_bittiming
   std::uint32_t sample_point = 0;  ///< [tenths of a percent], when has_bittiming
 };
 

@@ -1,6 +1,8 @@
 // tau::can link info: the RTM_NEWLINK decoder on made-up kernel answers (a "can" link with bit
 // timing, a "vcan" link, malformed ones), the bitrate policy, and one real netlink request
 // (loopback, which every machine has; vcan0 is asked in can_endpoint_test, inside the guest).
+#include "tau/can/link_info.hpp"
+
 #include <gtest/gtest.h>
 #include <linux/can/netlink.h>
 #include <linux/if_link.h>
@@ -13,8 +15,6 @@
 #include <string>
 #include <system_error>
 #include <vector>
-
-#include "tau/can/link_info.hpp"
 
 namespace {
 
@@ -48,7 +48,9 @@ class Message {
     append(data, size);
     bytes_.resize((bytes_.size() + 3U) & ~std::size_t{3});
   }
-  void string(std::uint16_t type, const std::string& s) { attribute(type, s.c_str(), s.size() + 1); }
+  void string(std::uint16_t type, const std::string& s) {
+    attribute(type, s.c_str(), s.size() + 1);
+  }
   std::span<const std::byte> done() {
     header().nlmsg_len = static_cast<std::uint32_t>(bytes_.size());
     return {bytes_.data(), bytes_.size()};
