@@ -69,6 +69,17 @@ if(TAU_BUILD_MAN_PAGES)
       VERBATIM)
     list(APPEND tau_man_pages ${page})
   endforeach()
+  # tau-dds-certs is a script (tools/dds-certs): its page from its --help the same way.
+  set(page ${tau_deb_build}/man/tau-dds-certs.1.gz)
+  add_custom_command(OUTPUT ${page}
+    COMMAND ${TAU_HELP2MAN} --no-info --no-discard-stderr --version-string=${PROJECT_VERSION}
+            "--name=make the DDS Security CA, identities and signed permissions of a TAU cell"
+            --output=${tau_deb_build}/man/tau-dds-certs.1 ${PROJECT_SOURCE_DIR}/tools/dds-certs
+    COMMAND gzip -9 -n -f ${tau_deb_build}/man/tau-dds-certs.1
+    DEPENDS ${PROJECT_SOURCE_DIR}/tools/dds-certs
+    COMMENT "help2man tau-dds-certs"
+    VERBATIM)
+  list(APPEND tau_man_pages ${page})
   file(MAKE_DIRECTORY ${tau_deb_build}/man)
   add_custom_target(tau_man_pages ALL DEPENDS ${tau_man_pages})
   install(FILES ${tau_man_pages} DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)
