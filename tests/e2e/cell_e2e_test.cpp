@@ -456,14 +456,15 @@ TEST_F(CellE2E, TauCellJogsAndStreamsAPath) {
   EXPECT_LT(moved, 0.05 * 1.2 + 0.01);
   EXPECT_NEAR(after->tcp_command_m[0], before->tcp_command_m[0], 1e-9);
   EXPECT_NEAR(after->tcp_command_m[2], before->tcp_command_m[2], 1e-9);
-  // A quarter of a 2 cm circle at 100 Hz in 2 s, at rest at both ends, from wherever the TCP
-  // is (--from-here).
+  // A quarter of a 2 cm circle at 50 Hz in 2 s, at rest at both ends, from wherever the TCP
+  // is (--from-here). 50 Hz: the controller's 64-point buffer then spans 1.28 s, so with the
+  // 0.5 s stream delay above a starved guest's stalls of either side (up to ~0.5 s) fit.
   const std::string csv = config_path_ + ".csv";
   {
     std::ofstream out(csv);
     out << "t,x,y,z\n";
-    for (int k = 0; k <= 200; ++k) {
-      const double t = 0.01 * k;
+    for (int k = 0; k <= 100; ++k) {
+      const double t = 0.02 * k;
       const double pi = 3.14159265358979;
       const double phase = pi / 2.0 * (t / 2.0 - std::sin(pi * t) / (2.0 * pi));
       out << t << "," << 1.33 + 0.02 * std::cos(phase) << "," << 0.02 * std::sin(phase) << ",0\n";

@@ -224,6 +224,8 @@ void Drive::build_od() {
 // ---- NMT life cycle -------------------------------------------------------------------------
 
 void Drive::power_on(std::int64_t now_ns) noexcept {
+  label_ = {};  // 0x2100 is not stored across power cycles
+  download_active_ = false;
   online_ = true;
   booted_ = false;
   nmt_ = NmtState::kBootUp;
@@ -615,6 +617,8 @@ const char* Drive::string_object(std::uint16_t index, std::uint8_t sub) const no
       return config_.identity.hardware_version.data();
     case od::kSoftwareVersion:
       return config_.identity.software_version.data();
+    case kLabelObject:
+      return label_.data();
     default:
       return nullptr;
   }
@@ -648,10 +652,53 @@ void Drive::upload_segment(const can_frame& frame, std::int64_t now_ns) noexcept
   send(f, now_ns);
 }
 
+// CiA 301 segmented download, server side (the label 0x2100 only): the initiate announced the
+// size; each segment (toggle t, alternating from 0) is confirmed with t; the last one commits
+// the text if the sizes agree.
+void Drive::download_segment(const can_frame& frame, std::int64_t now_ns) noexcept {
+  co::SdoSegment seg{};
+  if (!co::decode_download_segment(frame, seg)) return;
+  if (!download_active_) {
+    send_sdo_abort(0, 0, co::kSdoAbortCommand, now_ns);  // no segmented download in progress
+    return;
+  }
+  if (seg.toggle != download_toggle_) {
+    download_active_ = false;
+    send_sdo_abort(kLabelObject, 0, co::kSdoAbortToggle, now_ns);
+    return;
+  }
+  if (download_length_ + seg.length > download_announced_) {
+    download_active_ = false;
+    send_sdo_abort(kLabelObject, 0, co::kSdoAbortLengthTooHigh, now_ns);
+    return;
+  }
+  for (std::uint8_t i = 0; i < seg.length; ++i) {
+    download_[download_length_++] = static_cast<char>(seg.data[i]);
+  }
+  if (seg.last) {
+    download_active_ = false;
+    if (download_length_ != download_announced_) {
+      send_sdo_abort(kLabelObject, 0, co::kSdoAbortLengthTooLow, now_ns);
+      return;
+    }
+    download_[download_length_] = '\0';
+    label_ = download_;
+  }
+  can_frame f{};
+  co::encode_download_segment_response(co::SdoSegment{config_.node_id, seg.toggle}, f);
+  download_toggle_ = !download_toggle_;
+  send(f, now_ns);
+}
+
 void Drive::handle_sdo(const can_frame& frame, std::int64_t now_ns) noexcept {
   if (frame.len == 8 && (frame.data[0] >> 5) == 3) {  // upload segment request
     ++counters_.sdo_requests;
     upload_segment(frame, now_ns);
+    return;
+  }
+  if (frame.len == 8 && (frame.data[0] >> 5) == 0) {  // download segment
+    ++counters_.sdo_requests;
+    download_segment(frame, now_ns);
     return;
   }
   co::Sdo req{};
@@ -660,19 +707,47 @@ void Drive::handle_sdo(const can_frame& frame, std::int64_t now_ns) noexcept {
     return;
   }
   ++counters_.sdo_requests;
-  if (req.kind != co::SdoKind::kAbortByClient) upload_text_ = nullptr;  // a new request ends it
+  if (req.kind != co::SdoKind::kAbortByClient) {  // a new request ends a segmented transfer
+    upload_text_ = nullptr;
+    download_active_ = false;
+  }
   switch (req.kind) {
+    case co::SdoKind::kDownloadSegmented: {
+      if (req.index != kLabelObject || req.subindex != 0) {
+        // Every other object of this drive is 1..4 bytes (or a read-only string).
+        const bool exists = string_object(req.index, req.subindex) != nullptr ||
+                            od_.find(req.index, req.subindex) != nullptr;
+        send_sdo_abort(req.index, req.subindex,
+                       !exists                                  ? co::kSdoAbortNoObject
+                       : string_object(req.index, 0) != nullptr ? co::kSdoAbortReadOnly
+                                                                : co::kSdoAbortLengthTooHigh,
+                       now_ns);
+        return;
+      }
+      if (req.value > kLabelBytes) {
+        send_sdo_abort(req.index, 0, co::kSdoAbortLengthTooHigh, now_ns);
+        return;
+      }
+      download_active_ = true;
+      download_toggle_ = false;
+      download_length_ = 0;
+      download_announced_ = req.value;
+      can_frame f{};
+      co::encode(co::Sdo{config_.node_id, co::SdoKind::kDownloadResponse, req.index, 0, 0, 0}, f);
+      send(f, now_ns);
+      return;
+    }
     case co::SdoKind::kUploadRequest: {
       if (const char* text = string_object(req.index, req.subindex)) {
         const std::size_t length = std::strlen(text);
         can_frame f{};
-        if (length <= 4) {
+        if (length >= 1 && length <= 4) {  // an empty string goes segmented: size 0, no data
           std::uint32_t v = 0;
           for (std::size_t i = 0; i < length; ++i) {
             v |= static_cast<std::uint32_t>(static_cast<std::uint8_t>(text[i])) << (8 * i);
           }
           co::encode(co::Sdo{config_.node_id, co::SdoKind::kUploadResponse, req.index, 0,
-                             static_cast<std::uint8_t>(length == 0 ? 1 : length), v},
+                             static_cast<std::uint8_t>(length), v},
                      f);
         } else {
           upload_text_ = text;
@@ -703,6 +778,14 @@ void Drive::handle_sdo(const can_frame& frame, std::int64_t now_ns) noexcept {
       return;
     }
     case co::SdoKind::kDownloadRequest: {
+      if (req.index == kLabelObject && req.subindex == 0) {  // a label of up to 4 bytes
+        for (std::size_t i = 0; i < 4; ++i) label_[i] = static_cast<char>(req.value >> (8 * i));
+        label_[req.size] = '\0';
+        can_frame f{};
+        co::encode(co::Sdo{config_.node_id, co::SdoKind::kDownloadResponse, req.index, 0, 0, 0}, f);
+        send(f, now_ns);
+        return;
+      }
       const bool size_given = (frame.data[0] & 0x01U) != 0;
       const std::uint32_t abort =
           sdo_write(req.index, req.subindex, req.size, size_given, req.value, now_ns);
@@ -719,7 +802,8 @@ void Drive::handle_sdo(const can_frame& frame, std::int64_t now_ns) noexcept {
       return;
     }
     case co::SdoKind::kAbortByClient:
-      upload_text_ = nullptr;  // ends a segmented upload; nothing else is in progress
+      upload_text_ = nullptr;  // ends a segmented transfer; nothing else is in progress
+      download_active_ = false;
       return;
     default:
       send_sdo_abort(req.index, req.subindex, co::kSdoAbortCommand, now_ns);

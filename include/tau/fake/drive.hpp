@@ -195,7 +195,11 @@ class Drive {
   /// True while errors stored at boot (DriveSpec::stored_errors) are present (until 0x1003:0 = 0).
   [[nodiscard]] bool stored_errors_present() const noexcept { return stored_errors_present_; }
   /// The visible-string objects (sub 0, read-only, outside od()): 0x1008, 0x1009, 0x100A.
-  static constexpr std::array<std::uint16_t, 3> kStringObjects{0x1008, 0x1009, 0x100A};
+  static constexpr std::array<std::uint16_t, 4> kStringObjects{0x1008, 0x1009, 0x100A, 0x2100};
+  /// 0x2100 "axis label": VISIBLE_STRING, rw, up to kLabelBytes (written by segmented download
+  /// when longer than 4 bytes; empty at power-on).
+  static constexpr std::uint16_t kLabelObject = 0x2100;
+  static constexpr std::size_t kLabelBytes = 32;
 
  private:
   struct TxSlot {
@@ -265,6 +269,7 @@ class Drive {
   /// A visible-string object (0x1008/9/A) of the identity, or nullptr.
   [[nodiscard]] const char* string_object(std::uint16_t index, std::uint8_t sub) const noexcept;
   void upload_segment(const can_frame& frame, std::int64_t now_ns) noexcept;
+  void download_segment(const can_frame& frame, std::int64_t now_ns) noexcept;
   void handle_heartbeat(const can_frame& frame, std::int64_t now_ns) noexcept;
 
   std::uint32_t sdo_write(std::uint16_t index, std::uint8_t sub, std::uint8_t size, bool size_given,
@@ -338,6 +343,8 @@ class Drive {
   bool following_error_ = false;
   bool fault_latched_ = false;
   bool upload_toggle_ = false;   ///< of the segmented upload below
+  bool download_active_ = false;  ///< a segmented download of the label in progress
+  bool download_toggle_ = false;  ///< the toggle the next download segment must carry
   bool internal_limit_ = false;  ///< the last target was outside 0x607D: statusword bit 11
   // errors: 0x1001 = fault bits | stored-error bits | (communication errors ? 0x11 : 0)
   std::uint8_t comm_errors_ = 0;     ///< CommError bits
@@ -345,6 +352,10 @@ class Drive {
   std::uint8_t stored_register_ = 0;
   bool stored_errors_present_ = false;
   std::array<PdoMap, 3> maps_{};  ///< the mappings in force, by PdoIndex
+  std::array<char, kLabelBytes + 1> label_{};     ///< 0x2100, NUL-terminated
+  std::array<char, kLabelBytes + 1> download_{};  ///< the label being downloaded
+  std::size_t download_length_ = 0;
+  std::size_t download_announced_ = 0;
 
   // injections
   bool inj_no_heartbeat_ = false;

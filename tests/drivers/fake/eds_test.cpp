@@ -229,8 +229,13 @@ TEST_F(FakeDriveEds, EveryEdsEntryIsInTheDrive) {
         Drive::kStringObjects.end()) {
       EXPECT_EQ(sub, 0) << name;
       EXPECT_EQ(eds_number(key(eds_, name, "datatype"), c.node_id), 0x0009) << name;
-      EXPECT_EQ(key(eds_, name, "accesstype"), "ro") << name;
       EXPECT_EQ(eds_number(key(eds_, name, "pdomapping"), c.node_id), 0) << name;
+      if (index == Drive::kLabelObject) {  // the one writable string, empty at power-on
+        EXPECT_EQ(key(eds_, name, "accesstype"), "rw") << name;
+        EXPECT_EQ(key(eds_, name, "defaultvalue"), "") << name;
+        continue;
+      }
+      EXPECT_EQ(key(eds_, name, "accesstype"), "ro") << name;
       const tau::fake::Identity& id = c.identity;
       const char* text = index == 0x1008   ? id.device_name.data()
                          : index == 0x1009 ? id.hardware_version.data()

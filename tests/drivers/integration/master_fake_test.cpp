@@ -20,6 +20,7 @@
 #include <numbers>
 #include <functional>
 #include <memory>
+#include <set>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -29,6 +30,7 @@
 #include "tau/can/socketcan.hpp"
 #include "tau/canopen/master.hpp"
 #include "tau/canopen/objects.hpp"
+#include "tau/fake/drive.hpp"
 #include "tau/fake/runner.hpp"
 #include "tau/service/config.hpp"
 
@@ -324,7 +326,7 @@ TEST(MasterOnVcan, ADcfDrivenStartUpWritesTheFilesParametersInItsOrder) {
   rig.start();
   std::vector<std::pair<std::uint16_t, std::uint8_t>> downloads;  // to node 2, retries once
   std::vector<std::uint32_t> values;
-  std::size_t checks_before = 0;  // identity reads before the first download
+  std::set<std::pair<std::uint16_t, std::uint8_t>> checks_before;  // reads before the first download
   tau::can::RxFrame rx{};
   while (capture.receive(rx) == tau::can::RxStatus::kData) {
     const can_frame& f = rx.frame;
@@ -337,7 +339,7 @@ TEST(MasterOnVcan, ADcfDrivenStartUpWritesTheFilesParametersInItsOrder) {
       values.push_back(static_cast<std::uint32_t>(f.data[4] | (f.data[5] << 8) | (f.data[6] << 16) |
                                                   (static_cast<std::uint32_t>(f.data[7]) << 24)));
     } else if (f.data[0] == 0x40 && downloads.empty()) {
-      ++checks_before;
+      checks_before.insert(object);  // a retry on the loaded guest: once
     }
   }
   ASSERT_GE(downloads.size(), 7U);
@@ -352,7 +354,9 @@ TEST(MasterOnVcan, ADcfDrivenStartUpWritesTheFilesParametersInItsOrder) {
   EXPECT_EQ(values[5], 900U);
   EXPECT_EQ(downloads[6], std::make_pair(od::kModesOfOperation, std::uint8_t{0}))
       << "the master's own objects follow the drive's";
-  EXPECT_EQ(checks_before, 3U) << "0x1000, 0x1018:1 and 0x6502 are read before the first write";
+  const std::set<std::pair<std::uint16_t, std::uint8_t>> identity{
+      {od::kDeviceType, 0}, {od::kIdentity, 1}, {od::kSupportedDriveModes, 0}};
+  EXPECT_EQ(checks_before, identity) << "0x1000, 0x1018:1 and 0x6502 are read before the first write";
   // And the drive holds them.
   EXPECT_EQ(rig.master().sdo_read(1, 0x6081, 0), 150000U);
   EXPECT_EQ(static_cast<std::int32_t>(rig.master().sdo_read(1, 0x607D, 1)), -900000);
@@ -453,6 +457,34 @@ TEST(MasterOnVcan, StartUpReadsTheDeviceNameAndVersionsBySegmentedUpload) {
     EXPECT_EQ(rig.master().device_info(i).software, id.software_version.data());
   }
   EXPECT_EQ(rig.master().sdo_read_bytes(0, od::kDeviceName, 0), id.device_name.data());
+}
+
+// Issue 12: segmented download, both sides (the master's client, the fake drive's server) on
+// the bus: the fake drive's writable string 0x2100 (axis label).
+TEST(MasterOnVcan, ALongStringGoesBySegmentedDownloadAndReadsBack) {
+  Rig rig;
+  rig.start();
+  const std::string label = "arm 1, left cell 7, s/n 4711";  // 28 bytes: 4 segments
+  rig.master().sdo_write_bytes(0, tau::fake::Drive::kLabelObject, 0, label);
+  EXPECT_EQ(rig.master().sdo_read_bytes(0, tau::fake::Drive::kLabelObject, 0), label);
+  EXPECT_EQ(rig.master().sdo_read_bytes(1, tau::fake::Drive::kLabelObject, 0), "")
+      << "only node 1 was written";
+  rig.master().sdo_write_bytes(1, tau::fake::Drive::kLabelObject, 0, "ab");  // expedited
+  EXPECT_EQ(rig.master().sdo_read_bytes(1, tau::fake::Drive::kLabelObject, 0), "ab");
+  const auto refused = [&](std::uint16_t index, const std::string& text) {
+    try {
+      rig.master().sdo_write_bytes(2, index, 0, text);
+    } catch (const std::runtime_error& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  const std::string too_long = refused(tau::fake::Drive::kLabelObject, std::string(33, 'x'));
+  EXPECT_NE(too_long.find("aborted with 0x06070012"), std::string::npos) << too_long;
+  const std::string read_only = refused(od::kDeviceName, "another name");
+  EXPECT_NE(read_only.find("aborted with 0x06010002"), std::string::npos) << read_only;
+  // The SDO channel is clean afterwards.
+  EXPECT_EQ(rig.master().sdo_read(2, od::kDeviceType, 0), od::kDeviceTypeCia402Servo);
 }
 
 // After a controlled stop the master releases the drives: none faults (EMCY 0x8130, heartbeat
