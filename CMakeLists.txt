@@ -6,6 +6,9 @@ set(TAU_SANITIZER "" CACHE STRING "Sanitizers for our targets, e.g. address,unde
 option(TAU_CLANG_TIDY "Run clang-tidy on our targets while building" OFF)
 option(TAU_BUILD_TESTS "Build the tests" ON)
 option(TAU_BUILD_BENCHMARKS "Build the Google Benchmark binaries" ON)
+# libFuzzer targets (tests/fuzz, clang only; the `fuzz` preset). Without it the same targets are
+# built as plain regression runners over their corpus, part of the unit tests.
+option(TAU_FUZZ "Build the libFuzzer targets (clang)" OFF)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -35,6 +38,10 @@ function(tau_target_options target)
                                              -fno-sanitize-recover=all)
     target_link_options(${target} PRIVATE -fsanitize=${TAU_SANITIZER})
   endif()
+  if(TAU_FUZZ)
+    # Coverage feedback for libFuzzer in everything the fuzz targets reach.
+    target_compile_options(${target} PRIVATE -fsanitize=fuzzer-no-link)
+  endif()
   if(TAU_CLANG_TIDY)
     set_target_properties(${target} PROPERTIES CXX_CLANG_TIDY clang-tidy)
   endif()
@@ -52,6 +59,8 @@ add_subdirectory(tools)
 if(TAU_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+elseif(TAU_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()
 
 # ---- deployment files -----------------------------------------------------------------------
