@@ -11,6 +11,7 @@
 #include <exception>
 #include <fstream>
 #include <iterator>
+#include <limits>
 #include <mutex>
 #include <sstream>
 #include <stdexcept>
@@ -180,6 +181,10 @@ Table Table::build(const GridSpec& spec, std::uint64_t geometry_hash, const Node
           for (std::uint32_t iz = 0; iz < az.count; ++iz) {
             const Eigen::Vector3d x(r * c, r * s, az.origin + iz * az.step);
             const Eigen::Vector3d v = node(x);
+            if (!(v.cwiseAbs().maxCoeff() <= std::numeric_limits<float>::max())) {  // also NaN
+              throw std::invalid_argument("compensation table: the correction at a node is not "
+                                          "finite or does not fit a float");
+            }
             float* out = t.nodes_.data() + kComponents * t.index(ir, ip, iz);
             out[0] = static_cast<float>(v.x());
             out[1] = static_cast<float>(v.y());
@@ -392,6 +397,14 @@ Table Table::load(const std::string& path) {
   t.set_inverse_steps();
   t.nodes_.resize(nodes * kComponents);
   std::memcpy(t.nodes_.data(), bytes.data() + kHeaderBytes, payload);
+  // A NaN or infinite correction would reach the drives as a setpoint: refuse the table.
+  for (std::size_t i = 0; i < t.nodes_.size(); ++i) {
+    if (!std::isfinite(t.nodes_[i])) {
+      throw std::runtime_error(path + ": node value at byte offset " +
+                               std::to_string(kHeaderBytes + i * sizeof(float)) +
+                               " is not finite" + rebuild);
+    }
+  }
   return t;
 }
 
