@@ -386,14 +386,23 @@ Table Table::load(const std::string& path) {
   } catch (const std::exception& e) {
     throw std::runtime_error(path + ": invalid grid: " + e.what());
   }
-  const bool same = ar.count == t.axes_[0].count && ap.count == t.axes_[1].count &&
-                    az.count == t.axes_[2].count;
+  // The axes in the file are redundant with the box and spacing: they must be the ones
+  // make_axes() gives (the lookup uses them), else the table would be read on a shifted grid.
+  const auto same_axis = [](const GridAxis& want, const GridAxis& got) {
+    return want.count == got.count && std::abs(got.origin - want.origin) <= 1e-9 * want.step &&
+           std::abs(got.step - want.step) <= 1e-9 * want.step;
+  };
+  const bool same = same_axis(ar, t.axes_[0]) && same_axis(ap, t.axes_[1]) &&
+                    same_axis(az, t.axes_[2]);
   const std::size_t nodes = static_cast<std::size_t>(t.axes_[0].count) * t.axes_[1].count *
                             t.axes_[2].count;
   if (!same || components != kComponents || value_type != kValueFloat32 ||
       payload != nodes * kComponents * sizeof(float)) {
     throw std::runtime_error(path + ": header and payload disagree" + rebuild);
   }
+  t.axes_[0] = ar;
+  t.axes_[1] = ap;
+  t.axes_[2] = az;
   t.set_inverse_steps();
   t.nodes_.resize(nodes * kComponents);
   std::memcpy(t.nodes_.data(), bytes.data() + kHeaderBytes, payload);
