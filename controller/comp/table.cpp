@@ -94,7 +94,16 @@ bool locate(const GridAxis& a, double inv_step, double x, std::uint32_t& cell, d
 
 GridAxis make_axis(double lo, double hi, double step_wanted) {
   const double span = hi - lo;
-  const auto cells = static_cast<std::uint32_t>(std::max(1.0, std::ceil(span / step_wanted - 1e-9)));
+  const double wanted = std::max(1.0, std::ceil(span / step_wanted - 1e-9));
+  // More cells than the payload limit holds nodes (also an infinite span): refused before the
+  // count is converted (out of the uint32 range that conversion was undefined).
+  constexpr double kMaxCells = static_cast<double>(kMaxPayloadBytes / (kComponents * sizeof(float)));
+  if (!(wanted <= kMaxCells)) {
+    throw std::invalid_argument("compensation table: spacing " + std::to_string(step_wanted) +
+                                " gives more nodes along one axis than the 16 MB limit holds; "
+                                "use a coarser spacing or a smaller box");
+  }
+  const auto cells = static_cast<std::uint32_t>(wanted);
   GridAxis a;
   a.step = span / cells;
   a.origin = lo - a.step;
