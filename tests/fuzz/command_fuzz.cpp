@@ -17,6 +17,8 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <cstdio>
+#include <cstdlib>
 #include <map>
 #include <set>
 #include <utility>
@@ -292,6 +294,11 @@ class Harness {
       } else {
         TAU_FUZZ_CHECK(reply.reason != nullptr && reply.reason[0] != '\0', "a rejection says why");
       }
+      if (verbose_) {
+        std::fprintf(stderr, "reply client %u seq %llu kind %d: %s %s\n", reply.client_id,
+                     static_cast<unsigned long long>(reply.seq), static_cast<int>(it->second.kind),
+                     reply.accepted ? "accepted" : "rejected:", reply.reason);
+      }
       pending_.erase(it);
     }
     tau::loop::Event e;
@@ -316,6 +323,7 @@ class Harness {
   std::map<std::uint32_t, std::uint64_t> seq_;
   std::int64_t now_ = 1'000 * kPeriodNs;
   int cycles_ = 0;
+  bool verbose_ = std::getenv("TAU_FUZZ_VERBOSE") != nullptr;  ///< print every reply
 };
 
 }  // namespace

@@ -18,6 +18,7 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <memory>
 
@@ -162,6 +163,16 @@ class Harness {
       }
     }
     for (int i = 0; i < 5; ++i) cycle(hold());  // what was injected last is processed too
+    if (std::getenv("TAU_FUZZ_VERBOSE") != nullptr) {
+      std::fprintf(
+          stderr,
+          "cycles %llu, enabled %d, rx %llu, malformed %llu, foreign %llu, faults %x %x %x\n",
+          static_cast<unsigned long long>(out_.cycle), enabled_cycles_,
+          static_cast<unsigned long long>(out_.bus.frames_received),
+          static_cast<unsigned long long>(out_.bus.malformed_frames),
+          static_cast<unsigned long long>(out_.bus.foreign_frames), out_.drives[0].faults,
+          out_.drives[1].faults, out_.drives[2].faults);
+    }
   }
 
  private:
@@ -267,6 +278,7 @@ class Harness {
     ch_.bus.tick(now_);
     ch_.rpdo_this_cycle = {};
     sut_->cycle(target, now_, out_);
+    if (out_.all_enabled) ++enabled_cycles_;
     check(before);
   }
 
@@ -333,6 +345,7 @@ class Harness {
   DriveStates out_{};
   std::array<CountingChannel::Rpdo, kDrives> last_rpdo_{};
   std::int64_t now_ = 1'000 * kMs;
+  int enabled_cycles_ = 0;
 };
 
 }  // namespace
