@@ -232,8 +232,7 @@ class Harness {
                    cfg_.jog_max_speed_m_s * (1 + 1e-12);
       case CommandKind::kSetOverride:
         return !std::isfinite(c.fraction) || c.fraction < 0.0 || c.fraction > 1.0;
-      case CommandKind::kCancel:
-        return false;  // judged by its reply: see step()
+      case CommandKind::kCancel:  // judged by its reply: see step()
       case CommandKind::kEnable:
       case CommandKind::kDisable:
       case CommandKind::kStop:
@@ -260,8 +259,9 @@ class Harness {
     const std::uint8_t how = in.u8();
     s.t_s = how < 200 ? static_cast<double>(now_) * 1e-9 + 0.001 * (how % 40) : in.real(1e9);
     const double home[3] = {1.35, 0.0, 0.0};
-    for (int i = 0; i < 3; ++i)
+    for (int i = 0; i < 3; ++i) {
       s.target_m[i] = how % 2 == 0 ? home[i] + in.real(0.002) : in.real(1.6);
+    }
     (void)sut_.setpoints().try_push(s);  // a full ring: the middleware counts the drop
   }
 
@@ -328,6 +328,7 @@ class Harness {
 
 }  // namespace
 
+// NOLINTNEXTLINE(readability-identifier-naming): the name libFuzzer calls
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   Input in(data, size);
   Harness h;

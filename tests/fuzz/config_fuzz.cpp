@@ -45,10 +45,12 @@ bool same_value(const toml::node& given, const toml::node& printed) {
     }
     return given.value<double>() == printed.value<double>();
   }
-  if (given.is_string() && printed.is_string())
+  if (given.is_string() && printed.is_string()) {
     return given.value<std::string>() == printed.value<std::string>();
-  if (given.is_boolean() && printed.is_boolean())
+  }
+  if (given.is_boolean() && printed.is_boolean()) {
     return given.value<bool>() == printed.value<bool>();
+  }
   return false;
 }
 
@@ -75,6 +77,7 @@ void check_values_kept(std::string_view text, const std::string& printed) {
 
 }  // namespace
 
+// NOLINTNEXTLINE(readability-identifier-naming): the name libFuzzer calls
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string_view text(reinterpret_cast<const char*>(data), size);
   tau::service::ServiceConfig c;

@@ -158,8 +158,9 @@ class Harness {
     f.len = 6;
     f.data[0] = static_cast<std::uint8_t>(cw);
     f.data[1] = static_cast<std::uint8_t>(cw >> 8);
-    for (int b = 0; b < 4; ++b)
+    for (int b = 0; b < 4; ++b) {
       f.data[2 + b] = static_cast<std::uint8_t>(static_cast<std::uint32_t>(target) >> (8 * b));
+    }
     deliver(f);
     advance(kMs);
     can_frame s{};
@@ -266,6 +267,7 @@ class Harness {
 
 }  // namespace
 
+// NOLINTNEXTLINE(readability-identifier-naming): the name libFuzzer calls
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   Input in(data, size);
   Harness h;

@@ -15,6 +15,7 @@ namespace {
 constexpr std::string_view kSource = "fuzz.toml";
 }  // namespace
 
+// NOLINTNEXTLINE(readability-identifier-naming): the name libFuzzer calls
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string_view text(reinterpret_cast<const char*>(data), size);
   tau::kin::Geometry g;

@@ -129,9 +129,10 @@ class Harness {
           const int n = 1 + in.u8() % 8;
           const std::uint8_t mode = in.u8();
           std::array<std::int32_t, kDrives> delta{};
-          for (auto& d : delta)
+          for (auto& d : delta) {
             d = (mode & 1U) != 0 ? static_cast<std::int32_t>(in.u32())
                                  : static_cast<std::int16_t>(in.u16());
+          }
           for (int i = 0; i < n; ++i, ++cycles) {
             std::array<double, kMaxDrives> t = hold();
             if ((mode & 2U) != 0) {
@@ -214,8 +215,9 @@ class Harness {
     f.len = 6;
     f.data[0] = static_cast<std::uint8_t>(sw);
     f.data[1] = static_cast<std::uint8_t>(sw >> 8);
-    for (int b = 0; b < 4; ++b)
+    for (int b = 0; b < 4; ++b) {
       f.data[2 + b] = static_cast<std::uint8_t>(static_cast<std::uint32_t>(pos) >> (8 * b));
+    }
     ch_.bus.inject(f);
   }
 
@@ -336,8 +338,9 @@ class Harness {
     TAU_FUZZ_CHECK(malformed == o.bus.malformed_frames,
                    "per-drive malformed counts add up to the bus's");
     TAU_FUZZ_CHECK(o.any_fault == any_fault, "any_fault == a fault latched somewhere");
-    if (o.all_enabled)
+    if (o.all_enabled) {
       TAU_FUZZ_CHECK(all_enabled, "all_enabled only when every statusword says Operation enabled");
+    }
   }
 
   CountingChannel ch_;
@@ -350,6 +353,7 @@ class Harness {
 
 }  // namespace
 
+// NOLINTNEXTLINE(readability-identifier-naming): the name libFuzzer calls
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   Input in(data, size);
   Harness h;

@@ -33,8 +33,9 @@ std::vector<int> data_lines(std::string_view text) {
     start = end + 1;
     ++line;
     while (!l.empty() && (l.front() == ' ' || l.front() == '\t')) l.remove_prefix(1);
-    while (!l.empty() && (l.back() == ' ' || l.back() == '\t' || l.back() == '\r'))
+    while (!l.empty() && (l.back() == ' ' || l.back() == '\t' || l.back() == '\r')) {
       l.remove_suffix(1);
+    }
     if (l.empty() || l.front() == '#') continue;
     if (!header) {
       header = true;
@@ -47,6 +48,7 @@ std::vector<int> data_lines(std::string_view text) {
 
 }  // namespace
 
+// NOLINTNEXTLINE(readability-identifier-naming): the name libFuzzer calls
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);
   std::vector<tau::calib::Measurement> rows;

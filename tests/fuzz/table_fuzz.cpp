@@ -53,20 +53,21 @@ void check_axis(const tau::comp::GridAxis& got, const tau::comp::GridAxis& want)
 
 }  // namespace
 
+// NOLINTNEXTLINE(readability-identifier-naming): the name libFuzzer calls
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
-  static const MemFile file;
+  static const MemFile kFile;
   if (size == 0) return 0;
   std::vector<std::uint8_t> bytes(data + 1, data + size);
   if ((data[0] & 1U) != 0 && bytes.size() >= 8) {
     const std::uint64_t sum = tau::kin::fnv1a64(bytes.data(), bytes.size() - 8);
     std::memcpy(bytes.data() + bytes.size() - 8, &sum, sizeof sum);
   }
-  file.write(bytes.data(), bytes.size());
+  kFile.write(bytes.data(), bytes.size());
   tau::comp::Table t;
   try {
-    t = tau::comp::Table::load(file.path());
+    t = tau::comp::Table::load(kFile.path());
   } catch (const std::runtime_error& e) {
-    TAU_FUZZ_CHECK(tau::fuzz::names_source(e.what(), file.path(), false),
+    TAU_FUZZ_CHECK(tau::fuzz::names_source(e.what(), kFile.path(), false),
                    "the error names the file");
     return 0;
   }
