@@ -13,6 +13,8 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <cstdio>
+#include <cstdlib>
 
 #include "fuzz_input.hpp"
 #include "tau/canopen/frames.hpp"
@@ -198,6 +200,7 @@ class Harness {
 
   /// One frame in, what the drive sends right away out, and the checks.
   void deliver(const can_frame& f) {
+    if (verbose_) print("in ", f);
     const tau::fake::DriveCounters before = sut_.counters();
     sut_.on_frame(f, now_);
     int sdo_frames = 0;
@@ -228,6 +231,7 @@ class Harness {
   void drain(int* sdo_frames) {
     can_frame f{};
     while (sut_.pop_tx(now_, f)) {
+      if (verbose_) print("out", f);
       TAU_FUZZ_CHECK(f.len <= 8, "at most 8 bytes");
       TAU_FUZZ_CHECK((f.can_id & CAN_ERR_FLAG) == 0, "no error frame");
       if (malformed_ && (f.can_id & (CAN_EFF_FLAG | CAN_RTR_FLAG)) != 0) continue;  // injected
@@ -259,7 +263,16 @@ class Harness {
     last_ = c;
   }
 
+  void print(const char* dir, const can_frame& f) const {
+    std::fprintf(stderr, "%lld ms %s %03X [%u]", static_cast<long long>(now_ / kMs), dir,
+                 static_cast<unsigned>(f.can_id), f.len);
+    for (int i = 0; i < f.len && i < 8; ++i) std::fprintf(stderr, " %02X", f.data[i]);
+    std::fprintf(stderr, "  nmt %d power %d\n", static_cast<int>(sut_.nmt_state()),
+                 static_cast<int>(sut_.power_state()));
+  }
+
   Drive sut_;
+  bool verbose_ = std::getenv("TAU_FUZZ_VERBOSE") != nullptr;  ///< print every frame
   std::int64_t now_ = 1'000 * kMs;
   tau::fake::DriveCounters last_{};
   bool malformed_ = false;  ///< SendMalformed is on: 29-bit and RTR frames are sent on purpose
