@@ -430,7 +430,13 @@ const char* Drive::string_object(std::uint16_t index, std::uint8_t sub) const no
 // with the same toggle; a wrong toggle aborts with 0x05030000.
 void Drive::upload_segment(const can_frame& frame, std::int64_t now_ns) noexcept {
   co::SdoSegment req{};
-  if (!co::decode_segment_request(frame, req)) return;
+  if (!co::decode_segment_request(frame, req)) {
+    // ccs 3 with reserved bits set: counted as a request, so answered (CiA 301: command
+    // specifier not valid), and a segmented upload in progress ends.
+    send_sdo_abort(upload_text_ != nullptr ? upload_index_ : 0, 0, co::kSdoAbortCommand, now_ns);
+    upload_text_ = nullptr;
+    return;
+  }
   if (upload_text_ == nullptr) {
     send_sdo_abort(0, 0, co::kSdoAbortCommand, now_ns);  // no segmented transfer in progress
     return;
