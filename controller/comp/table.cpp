@@ -97,7 +97,8 @@ GridAxis make_axis(double lo, double hi, double step_wanted) {
   const double wanted = std::max(1.0, std::ceil(span / step_wanted - 1e-9));
   // More cells than the payload limit holds nodes (also an infinite span): refused before the
   // count is converted (out of the uint32 range that conversion was undefined).
-  constexpr double kMaxCells = static_cast<double>(kMaxPayloadBytes / (kComponents * sizeof(float)));
+  constexpr std::size_t kMaxNodes = kMaxPayloadBytes / (kComponents * sizeof(float));  // whole nodes
+  constexpr auto kMaxCells = static_cast<double>(kMaxNodes);
   if (!(wanted <= kMaxCells)) {
     throw std::invalid_argument("compensation table: spacing " + std::to_string(step_wanted) +
                                 " gives more nodes along one axis than the 16 MB limit holds; "
