@@ -11,6 +11,7 @@
 #include <exception>
 #include <fstream>
 #include <iterator>
+#include <limits>
 #include <mutex>
 #include <sstream>
 #include <stdexcept>
@@ -93,7 +94,17 @@ bool locate(const GridAxis& a, double inv_step, double x, std::uint32_t& cell, d
 
 GridAxis make_axis(double lo, double hi, double step_wanted) {
   const double span = hi - lo;
-  const auto cells = static_cast<std::uint32_t>(std::max(1.0, std::ceil(span / step_wanted - 1e-9)));
+  const double wanted = std::max(1.0, std::ceil(span / step_wanted - 1e-9));
+  // More cells than the payload limit holds nodes (also an infinite span): refused before the
+  // count is converted (out of the uint32 range that conversion was undefined).
+  constexpr std::size_t kMaxNodes = kMaxPayloadBytes / (kComponents * sizeof(float));  // whole nodes
+  constexpr auto kMaxCells = static_cast<double>(kMaxNodes);
+  if (!(wanted <= kMaxCells)) {
+    throw std::invalid_argument("compensation table: spacing " + std::to_string(step_wanted) +
+                                " gives more nodes along one axis than the 16 MB limit holds; "
+                                "use a coarser spacing or a smaller box");
+  }
+  const auto cells = static_cast<std::uint32_t>(wanted);
   GridAxis a;
   a.step = span / cells;
   a.origin = lo - a.step;
@@ -180,6 +191,10 @@ Table Table::build(const GridSpec& spec, std::uint64_t geometry_hash, const Node
           for (std::uint32_t iz = 0; iz < az.count; ++iz) {
             const Eigen::Vector3d x(r * c, r * s, az.origin + iz * az.step);
             const Eigen::Vector3d v = node(x);
+            if (!(v.cwiseAbs().maxCoeff() <= std::numeric_limits<float>::max())) {  // also NaN
+              throw std::invalid_argument("compensation table: the correction at a node is not "
+                                          "finite or does not fit a float");
+            }
             float* out = t.nodes_.data() + kComponents * t.index(ir, ip, iz);
             out[0] = static_cast<float>(v.x());
             out[1] = static_cast<float>(v.y());
@@ -381,17 +396,34 @@ Table Table::load(const std::string& path) {
   } catch (const std::exception& e) {
     throw std::runtime_error(path + ": invalid grid: " + e.what());
   }
-  const bool same = ar.count == t.axes_[0].count && ap.count == t.axes_[1].count &&
-                    az.count == t.axes_[2].count;
+  // The axes in the file are redundant with the box and spacing: they must be the ones
+  // make_axes() gives (the lookup uses them), else the table would be read on a shifted grid.
+  const auto same_axis = [](const GridAxis& want, const GridAxis& got) {
+    return want.count == got.count && std::abs(got.origin - want.origin) <= 1e-9 * want.step &&
+           std::abs(got.step - want.step) <= 1e-9 * want.step;
+  };
+  const bool same = same_axis(ar, t.axes_[0]) && same_axis(ap, t.axes_[1]) &&
+                    same_axis(az, t.axes_[2]);
   const std::size_t nodes = static_cast<std::size_t>(t.axes_[0].count) * t.axes_[1].count *
                             t.axes_[2].count;
   if (!same || components != kComponents || value_type != kValueFloat32 ||
       payload != nodes * kComponents * sizeof(float)) {
     throw std::runtime_error(path + ": header and payload disagree" + rebuild);
   }
+  t.axes_[0] = ar;
+  t.axes_[1] = ap;
+  t.axes_[2] = az;
   t.set_inverse_steps();
   t.nodes_.resize(nodes * kComponents);
   std::memcpy(t.nodes_.data(), bytes.data() + kHeaderBytes, payload);
+  // A NaN or infinite correction would reach the drives as a setpoint: refuse the table.
+  for (std::size_t i = 0; i < t.nodes_.size(); ++i) {
+    if (!std::isfinite(t.nodes_[i])) {
+      throw std::runtime_error(path + ": node value at byte offset " +
+                               std::to_string(kHeaderBytes + i * sizeof(float)) +
+                               " is not finite" + rebuild);
+    }
+  }
   return t;
 }
 
