@@ -214,6 +214,8 @@ int serve(tau::service::Middleware& middleware, tau::service::LoopThread& loop,
   std::uint64_t watched_cycles = 0;
   auto last_watch = Clock::now();
   std::optional<Clock::time_point> stopping_since;
+  // STATUS= follows the loop's mode (systemctl status shows it), once per change.
+  std::optional<Mode> status_mode;
   auto diagnostics = std::make_unique<tau::service::LoopDiagnostics>();
   for (;;) {
     if (g_stop.load() && !stopping_since) {
@@ -234,6 +236,10 @@ int serve(tau::service::Middleware& middleware, tau::service::LoopThread& loop,
                      "drives\n";
         return 1;
       }
+    }
+    if (const Mode m = loop.mode(); !stopping_since && m != status_mode) {
+      sd_notifyf(0, "STATUS=mode %s; drives configured, loop running", tau::loop::to_string(m));
+      status_mode = m;
     }
     middleware.poll(10, !stopping_since, loop.timing());
     if (loop.pop_diagnostics(*diagnostics)) middleware.publish_diagnostics(*diagnostics);
