@@ -311,80 +311,82 @@ bool decode(const can_frame& frame, Sdo& out) noexcept {
   return true;
 }
 
-void encode_segment_request(const SdoSegment& msg, can_frame& frame) noexcept {
-  start(frame, kCobSdoRequestBase + msg.node, 8);
-  frame.data[0] = static_cast<std::uint8_t>(0x60 | (msg.toggle ? 0x10 : 0x00));
-}
+// The segments that carry data (upload segment response scs 0, download segment ccs 0): command
+// 000t nnnc (toggle, 7 - bytes used, last), then up to 7 bytes; and the ones that only carry
+// the toggle (upload segment request ccs 3, download segment response scs 1).
+namespace {
 
-void encode_segment_response(const SdoSegment& msg, can_frame& frame) noexcept {
-  start(frame, kCobSdoResponseBase + msg.node, 8);
+void encode_data_segment(const SdoSegment& msg, canid_t base, can_frame& frame) noexcept {
+  start(frame, base + msg.node, 8);
   const std::uint8_t length = msg.length > 7 ? 7 : msg.length;
   frame.data[0] = static_cast<std::uint8_t>((msg.toggle ? 0x10 : 0x00) | ((7 - length) << 1) |
                                             (msg.last ? 0x01 : 0x00));
   for (std::uint8_t i = 0; i < length; ++i) frame.data[1 + i] = msg.data[i];
 }
 
-bool decode_segment_request(const can_frame& frame, SdoSegment& out) noexcept {
+void encode_toggle_segment(const SdoSegment& msg, canid_t base, std::uint8_t command,
+                           can_frame& frame) noexcept {
+  start(frame, base + msg.node, 8);
+  frame.data[0] = static_cast<std::uint8_t>(command | (msg.toggle ? 0x10 : 0x00));
+}
+
+bool decode_data_segment(const can_frame& frame, canid_t base, SdoSegment& out) noexcept {
   std::uint8_t node = 0;
-  if (!per_node(frame, kCobSdoRequestBase, node) || frame.len != 8) return false;
+  if (!per_node(frame, base, node) || frame.len != 8) return false;
   const std::uint8_t cmd = frame.data[0];
-  if ((cmd & 0xEF) != 0x60) return false;  // ccs 3, only the toggle bit may be set
+  if ((cmd >> 5) != 0) return false;  // specifier 0
   out = SdoSegment{};
   out.node = node;
   out.toggle = (cmd & 0x10) != 0;
+  out.last = (cmd & 0x01) != 0;
+  out.length = static_cast<std::uint8_t>(7 - ((cmd >> 1) & 0x07));
+  for (std::uint8_t i = 0; i < out.length; ++i) out.data[i] = frame.data[1 + i];
   return true;
+}
+
+bool decode_toggle_segment(const can_frame& frame, canid_t base, std::uint8_t command,
+                           SdoSegment& out) noexcept {
+  std::uint8_t node = 0;
+  if (!per_node(frame, base, node) || frame.len != 8) return false;
+  if ((frame.data[0] & 0xEF) != command) return false;  // only the toggle bit may be set
+  out = SdoSegment{};
+  out.node = node;
+  out.toggle = (frame.data[0] & 0x10) != 0;
+  return true;
+}
+
+}  // namespace
+
+void encode_segment_request(const SdoSegment& msg, can_frame& frame) noexcept {
+  encode_toggle_segment(msg, kCobSdoRequestBase, 0x60, frame);  // ccs 3
+}
+
+void encode_segment_response(const SdoSegment& msg, can_frame& frame) noexcept {
+  encode_data_segment(msg, kCobSdoResponseBase, frame);  // scs 0
+}
+
+bool decode_segment_request(const can_frame& frame, SdoSegment& out) noexcept {
+  return decode_toggle_segment(frame, kCobSdoRequestBase, 0x60, out);
 }
 
 bool decode_segment_response(const can_frame& frame, SdoSegment& out) noexcept {
-  std::uint8_t node = 0;
-  if (!per_node(frame, kCobSdoResponseBase, node) || frame.len != 8) return false;
-  const std::uint8_t cmd = frame.data[0];
-  if ((cmd >> 5) != 0) return false;  // scs 0: upload segment
-  out = SdoSegment{};
-  out.node = node;
-  out.toggle = (cmd & 0x10) != 0;
-  out.last = (cmd & 0x01) != 0;
-  out.length = static_cast<std::uint8_t>(7 - ((cmd >> 1) & 0x07));
-  for (std::uint8_t i = 0; i < out.length; ++i) out.data[i] = frame.data[1 + i];
-  return true;
+  return decode_data_segment(frame, kCobSdoResponseBase, out);
 }
 
 void encode_download_segment(const SdoSegment& msg, can_frame& frame) noexcept {
-  start(frame, kCobSdoRequestBase + msg.node, 8);
-  const std::uint8_t length = msg.length > 7 ? 7 : msg.length;
-  frame.data[0] = static_cast<std::uint8_t>((msg.toggle ? 0x10 : 0x00) | ((7 - length) << 1) |
-                                            (msg.last ? 0x01 : 0x00));  // ccs 0
-  for (std::uint8_t i = 0; i < length; ++i) frame.data[1 + i] = msg.data[i];
+  encode_data_segment(msg, kCobSdoRequestBase, frame);  // ccs 0
 }
 
 void encode_download_segment_response(const SdoSegment& msg, can_frame& frame) noexcept {
-  start(frame, kCobSdoResponseBase + msg.node, 8);
-  frame.data[0] = static_cast<std::uint8_t>(0x20 | (msg.toggle ? 0x10 : 0x00));  // scs 1
+  encode_toggle_segment(msg, kCobSdoResponseBase, 0x20, frame);  // scs 1
 }
 
 bool decode_download_segment(const can_frame& frame, SdoSegment& out) noexcept {
-  std::uint8_t node = 0;
-  if (!per_node(frame, kCobSdoRequestBase, node) || frame.len != 8) return false;
-  const std::uint8_t cmd = frame.data[0];
-  if ((cmd >> 5) != 0) return false;  // ccs 0: download segment
-  out = SdoSegment{};
-  out.node = node;
-  out.toggle = (cmd & 0x10) != 0;
-  out.last = (cmd & 0x01) != 0;
-  out.length = static_cast<std::uint8_t>(7 - ((cmd >> 1) & 0x07));
-  for (std::uint8_t i = 0; i < out.length; ++i) out.data[i] = frame.data[1 + i];
-  return true;
+  return decode_data_segment(frame, kCobSdoRequestBase, out);
 }
 
 bool decode_download_segment_response(const can_frame& frame, SdoSegment& out) noexcept {
-  std::uint8_t node = 0;
-  if (!per_node(frame, kCobSdoResponseBase, node) || frame.len != 8) return false;
-  const std::uint8_t cmd = frame.data[0];
-  if ((cmd & 0xEF) != 0x20) return false;  // scs 1, only the toggle bit may be set
-  out = SdoSegment{};
-  out.node = node;
-  out.toggle = (cmd & 0x10) != 0;
-  return true;
+  return decode_toggle_segment(frame, kCobSdoResponseBase, 0x20, out);
 }
 
 std::string_view sdo_abort_text(std::uint32_t code) noexcept {
