@@ -209,8 +209,9 @@ void read_drive(const toml::table& t, const std::string& source, canopen::DriveC
       d.tpdo2 = read_mapping(v, source, key, false);
     } else if (key == "sdo") {
       const toml::table* sdo = v.as_table();
-      if (sdo == nullptr)
+      if (sdo == nullptr) {
         throw ConfigError(where(source, v) + ": [" + name + ".sdo] must be a table");
+      }
       // In the order of the file (a TOML table is not ordered).
       std::vector<std::pair<std::string, const toml::node*>> entries;
       for (const auto& [ek, ev] : *sdo) entries.emplace_back(std::string(ek.str()), &ev);
