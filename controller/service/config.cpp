@@ -259,11 +259,12 @@ class Reader {
   }
   template <class Int>
   Int integer_of(const toml::node& n, const char* key, long long lo, long long hi) const {
-    const auto v = n.value<long long>();
-    if (!n.is_integer() || !v || *v < lo || *v > hi) {
+    // as_integer(): value<long long>() of a float converts it (undefined when out of range).
+    const toml::value<std::int64_t>* v = n.as_integer();
+    if (v == nullptr || v->get() < lo || v->get() > hi) {
       fail(n, key, "an integer " + std::to_string(lo) + " .. " + std::to_string(hi));
     }
-    return static_cast<Int>(*v);
+    return static_cast<Int>(v->get());
   }
   [[noreturn]] void fail(const toml::node& n, const char* key, const std::string& expected) const {
     throw ConfigError(where(source_, n.source()) + ": [" + section_ + "] " + key + " must be " +

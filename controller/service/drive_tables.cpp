@@ -1,6 +1,7 @@
 #include "drive_tables.hpp"
 
 #include <algorithm>
+#include <optional>
 #include <cstdio>
 #include <sstream>
 
@@ -129,11 +130,12 @@ canopen::ParameterWrite read_parameter(const std::string& key, const toml::node&
     const toml::node* b = t->get("bytes");
     if (value == nullptr) throw ConfigError(p.origin + ": " + key + " has no value");
     if (b != nullptr) {
-      const auto bv = b->value<long long>();
-      if (!b->is_integer() || !bv || *bv < 1 || *bv > 4) {
+      // as_integer(): value<long long>() of a float converts it (undefined when out of range).
+      const toml::value<std::int64_t>* bv = b->as_integer();
+      if (bv == nullptr || bv->get() < 1 || bv->get() > 4) {
         throw ConfigError(where(source, *b) + ": " + key + " bytes must be 1 .. 4 (expedited SDO)");
       }
-      bytes = *bv;
+      bytes = bv->get();
     }
   }
   if (bytes == 0 && file != nullptr) {
@@ -152,10 +154,12 @@ canopen::ParameterWrite read_parameter(const std::string& key, const toml::node&
                       "drive's EDS/DCF with dcf =");
   }
   p.size = static_cast<std::uint8_t>(bytes);
-  const auto v = value->value<long long>();
+  const toml::value<std::int64_t>* integer = value->as_integer();
   const long long lo = -(1LL << (8 * bytes - 1));
   const long long hi = (1LL << (8 * bytes)) - 1;
-  if (!value->is_integer() || !v || *v < lo || *v > hi) {
+  const std::optional<long long> v =
+      integer != nullptr ? std::optional<long long>(integer->get()) : std::nullopt;
+  if (!v || *v < lo || *v > hi) {
     throw ConfigError(where(source, *value) + ": " + key + " must be an integer that fits in " +
                       std::to_string(bytes) + " bytes (" + std::to_string(lo) + " .. " +
                       std::to_string(hi) + ")");

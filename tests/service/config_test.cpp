@@ -248,6 +248,14 @@ TEST(ServiceConfig, PerDriveTableErrorsNameTheLine) {
             "controller.toml: [can]/[drives]: master config: controller.toml:2: 0x6065:0 is "
             "written by the master itself (from its own settings); remove it here");
   EXPECT_EQ(error_of("[drives.4]\ntpdo1 = []\n"), "controller.toml:1: unknown key '4' in [drives]");
+  // A float where an integer belongs is refused, even one no integer type holds (fuzz_config).
+  EXPECT_EQ(error_of("[drives.1.sdo]\n0x6081 = 1.5e300\n"),
+            "controller.toml:2: 0x6081 must be an integer that fits in 4 bytes (-2147483648 .. "
+            "4294967295)");
+  EXPECT_EQ(error_of("[drives.1.sdo]\n0x2001 = { value = 1, bytes = 2e300 }\n"),
+            "controller.toml:2: 0x2001 bytes must be 1 .. 4 (expedited SDO)");
+  EXPECT_EQ(error_of("[rt]\npriority = 1e300\n"),
+            "controller.toml:2: [rt] priority must be an integer 0 .. 99");
   EXPECT_EQ(error_of("[drives.1]\ntpdo3 = []\n"),
             "controller.toml:2: unknown key 'tpdo3' in [drives.1] (expected dcf, rpdo1, tpdo1, tpdo2, sdo)");
 }
