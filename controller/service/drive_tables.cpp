@@ -50,37 +50,6 @@ bool parse_object(const std::string& text, std::uint16_t& index, std::uint8_t& s
   return true;
 }
 
-/// Bits of an object a PDO of this role may carry (0: none).
-unsigned pdo_object_bits(std::uint16_t index, bool rpdo) {
-  namespace od = canopen::od;
-  if (rpdo) {
-    switch (index) {
-      case od::kControlword:
-      case od::kTorqueOffset:
-        return 16;
-      case od::kTargetPosition:
-      case od::kVelocityOffset:
-        return 32;
-      default:
-        return 0;
-    }
-  }
-  switch (index) {
-    case od::kStatusword:
-    case od::kTorqueActual:
-    case od::kErrorCode:
-      return 16;
-    case od::kPositionActual:
-    case od::kVelocityActual:
-    case od::kFollowingErrorActual:
-      return 32;
-    case od::kModesOfOperationDisplay:
-      return 8;
-    default:
-      return 0;
-  }
-}
-
 canopen::PdoMapping read_mapping(const toml::node& n, const std::string& source,
                                  const std::string& key, bool rpdo) {
   const toml::array* a = n.as_array();
@@ -96,13 +65,13 @@ canopen::PdoMapping read_mapping(const toml::node& n, const std::string& source,
     std::uint8_t sub = 0;
     const auto text = e.value<std::string>();
     if (!text || !parse_object(*text, index, sub) || sub != 0 ||
-        pdo_object_bits(index, rpdo) == 0) {
+        canopen::pdo_object_bits(index, rpdo) == 0) {
       throw ConfigError(where(source, e) + ": " + key + ": " +
                         (text ? "'" + *text + "'" : std::string("an entry")) +
                         " is not an object the master " + (rpdo ? "sends" : "decodes") +
                         " (one of " + allowed + ", as strings)");
     }
-    m.entries[m.count++] = {index, 0, static_cast<std::uint8_t>(pdo_object_bits(index, rpdo))};
+    m.entries[m.count++] = {index, 0, static_cast<std::uint8_t>(canopen::pdo_object_bits(index, rpdo))};
   }
   return m;
 }

@@ -19,20 +19,6 @@ using detail::hex;
 
 [[noreturn]] void bad(const std::string& what) { throw std::invalid_argument("master config: " + what); }
 
-/// Width [bits] of an object the master decodes from a TPDO; 0 for any other object.
-unsigned decoded_bits(std::uint16_t index) noexcept {
-  switch (index) {
-    case od::kStatusword: return 16;
-    case od::kPositionActual:
-    case od::kVelocityActual:
-    case od::kFollowingErrorActual: return 32;
-    case od::kTorqueActual:
-    case od::kErrorCode: return 16;
-    case od::kModesOfOperationDisplay: return 8;
-    default: return 0;
-  }
-}
-
 void validate_timing(const MasterConfig& c) {
   if (c.drives.empty() || c.drives.size() > kMaxDrives) {
     bad("drives: " + std::to_string(c.drives.size()) + " configured, give 1 to " +
@@ -98,7 +84,7 @@ void validate_mapping(const TpdoMapping& m, int k, const std::string& name) {
   bool position = false;
   for (std::uint8_t e = 0; e < m.count; ++e) {
     const PdoEntry& pe = m.entries[e];
-    const unsigned want = decoded_bits(pe.index);
+    const unsigned want = pdo_object_bits(pe.index, false);
     if (want == 0 || pe.subindex != 0 || pe.bits != want) {
       bad(what + " entry " + std::to_string(e) + " " + hex(pe.index, 4) + ":" + std::to_string(pe.subindex) +
           "/" + std::to_string(pe.bits) +
@@ -123,14 +109,9 @@ void validate_rpdo_mapping(const PdoMapping& m, const std::string& name) {
   unsigned target = 0;
   for (std::uint8_t e = 0; e < m.count; ++e) {
     const PdoEntry& pe = m.entries[e];
-    unsigned want = 0;
-    switch (pe.index) {
-      case od::kControlword: want = 16; ++controlword; break;
-      case od::kTargetPosition: want = 32; ++target; break;
-      case od::kVelocityOffset: want = 32; break;
-      case od::kTorqueOffset: want = 16; break;
-      default: break;
-    }
+    const unsigned want = pdo_object_bits(pe.index, true);
+    controlword += pe.index == od::kControlword ? 1U : 0U;
+    target += pe.index == od::kTargetPosition ? 1U : 0U;
     if (want == 0 || pe.subindex != 0 || pe.bits != want) {
       bad(what + " entry " + std::to_string(e) + " " + hex(pe.index, 4) + ":" + std::to_string(pe.subindex) +
           "/" + std::to_string(pe.bits) +
@@ -249,6 +230,28 @@ void validate(const MasterConfig& config) {
   validate_timing(config);
   for (std::size_t i = 0; i < config.drives.size(); ++i) validate_drive(config, i);
   (void)check_bus_budget(budget_input(config));  // throws with the figure
+}
+
+unsigned pdo_object_bits(std::uint16_t index, bool rpdo) noexcept {
+  if (rpdo) {
+    switch (index) {
+      case od::kControlword:
+      case od::kTorqueOffset: return 16;
+      case od::kTargetPosition:
+      case od::kVelocityOffset: return 32;
+      default: return 0;
+    }
+  }
+  switch (index) {
+    case od::kStatusword:
+    case od::kTorqueActual:
+    case od::kErrorCode: return 16;
+    case od::kPositionActual:
+    case od::kVelocityActual:
+    case od::kFollowingErrorActual: return 32;
+    case od::kModesOfOperationDisplay: return 8;
+    default: return 0;
+  }
 }
 
 namespace od {

@@ -41,6 +41,9 @@ struct PdoMapping {
   }
 };
 using TpdoMapping = PdoMapping;
+/// Width [bits] of an object the master sends in RPDO1 (`rpdo`) or decodes from a TPDO (the
+/// lists above); 0 for any other object.
+[[nodiscard]] unsigned pdo_object_bits(std::uint16_t index, bool rpdo) noexcept;
 [[nodiscard]] inline PdoMapping default_rpdo1_mapping() noexcept {
   PdoMapping m;
   m.entries[0] = {od::kControlword, 0, 16};
