@@ -233,6 +233,51 @@ TEST(TauKinCli, BadInputGivesOneLineAndNonZeroExit) {
   expect_one_line_error(tau_kin("params --geometry /nonexistent.toml"), 1, "/nonexistent.toml: cannot open");
 }
 
+// --batch: the same numbers as one point at a time, in order, and a bad line named by file:line.
+TEST(TauKinCli, BatchGivesTheSameValuesAsSinglePointsAndNamesABadLine) {
+  const std::string in = (std::filesystem::temp_directory_path() /
+                          ("tau_kin_batch_" + std::to_string(::getpid()) + ".csv")).string();
+  {
+    std::ofstream f(in);
+    f << "theta1,theta2,theta3\n0.1,0.05,0.12\n\n# a comment\n-0.2 0.1 0.3\n";
+  }
+  const CliRun batch = tau_kin("fk-full --batch " + in + " --add link1.L=0.001");
+  ASSERT_EQ(batch.exit_code, 0) << batch.err;
+  std::istringstream rows(batch.out);
+  std::string header, row1, row2, extra;
+  std::getline(rows, header);
+  std::getline(rows, row1);
+  std::getline(rows, row2);
+  EXPECT_EQ(header, "x,y,z");
+  EXPECT_FALSE(std::getline(rows, extra)) << extra;
+  const std::string points[2][3] = {{"0.1", "0.05", "0.12"}, {"-0.2", "0.1", "0.3"}};
+  const std::string* got[2] = {&row1, &row2};
+  for (int k = 0; k < 2; ++k) {
+    const CliRun one = tau_kin("fk-full " + points[k][0] + " " + points[k][1] + " " + points[k][2] +
+                               " --add link1.L=0.001 --json");
+    ASSERT_EQ(one.exit_code, 0) << one.err;
+    const std::vector<double> tcp = json_numbers(one.out, "tcp");
+    ASSERT_EQ(tcp.size(), 3u);
+    std::stringstream s(*got[k]);
+    for (std::size_t i = 0; i < 3; ++i) {
+      std::string item;
+      std::getline(s, item, ',');
+      EXPECT_EQ(std::stod(item), tcp[i]) << "row " << k + 1;
+    }
+  }
+  const CliRun ik = tau_kin("ik --batch " + in);  // these are joints, not TCPs: unreachable
+  expect_one_line_error(ik, 1, in + ":2: ");
+  {
+    std::ofstream f(in);
+    f << "0.1,0.05,0.12\n0.1,zz,0.1\n";
+  }
+  expect_one_line_error(tau_kin("fk --batch " + in), 1, in + ":2: 'zz' is not a number");
+  expect_one_line_error(tau_kin("fk --batch " + in + " 1 2 3"), 2, "--batch takes no point arguments");
+  expect_one_line_error(tau_kin("fk --batch /nonexistent.csv"), 1, "cannot open '/nonexistent.csv'");
+  expect_one_line_error(tau_kin("params --batch " + in), 2, "--batch");
+  std::filesystem::remove(in);
+}
+
 }  // namespace
 
 // ---- ik --table: the compensated inverse (issue 4) -------------------------------------------

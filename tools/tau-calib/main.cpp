@@ -42,9 +42,10 @@ commands:
   budget   --accuracy METRES [--poses N] [--seed S]
            error budget (paper eq. 12, Table 3): per identifiable parameter the tolerance that
            keeps the TCP within the accuracy over the workspace, alone and all at once (RSS).
-  simulate --poses N --noise METRES --seed S --out FILE.csv
+  simulate --poses N --noise METRES --seed S --out FILE.csv [--truth-out REAL.toml]
            synthetic laser-tracker data of the real robot (design + errors), CSV
-           theta1,theta2,theta3,x,y,z (noise: standard deviation per coordinate).
+           theta1,theta2,theta3,x,y,z (noise: standard deviation per coordinate);
+           --truth-out also writes that real robot's geometry (to judge a calibration by).
   identify --measurements FILE.csv --out CALIBRATED.toml [--max-condition C]
            Levenberg-Marquardt on the identifiable parameters from zero errors; writes the
            design with the estimated errors; prints residuals and estimates with std devs.
@@ -130,6 +131,7 @@ cli::Parser make_parser(Args& a) {
   value("--accuracy", "METRES", {"budget"});
   value("--noise", "METRES", {"simulate"});
   value("--out", "FILE", {"simulate", "identify", "table"});
+  value("--truth-out", "REAL.toml", {"simulate"});
   value("--measurements", "FILE", {"identify"});
   value("--max-condition", "C", {"identify"});
   value("--spacing", "METRES", {"table"});
@@ -340,6 +342,10 @@ int cmd_simulate(const Args& a) {
   const std::string out = a.required("--out");
   const std::vector<calib::Measurement> m = calib::simulate_measurements(g, poses, noise, seed);
   calib::write_measurements_csv(out, m);
+  if (a.has("--truth-out")) {
+    kin::save_geometry(g, a.str("--truth-out"),
+                       "the simulated real robot of tau-calib simulate (design + its errors)");
+  }
   if (a.json) {
     std::cout << "{\"out\":" << json_string(out) << ",\"poses\":" << poses
               << ",\"noise_m\":" << json_number(noise) << ",\"seed\":" << seed << "}\n";

@@ -7,7 +7,9 @@
 #include <cmath>
 #include <cstdio>
 #include <exception>
+#include <fstream>
 #include <iostream>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -39,6 +41,7 @@ struct Options {
   bool json = false;
   bool paper = false;
   std::string table_file;  // ik --table: compensated inverse of the real robot
+  std::string batch_file;  // ik, fk, fk-full --batch: one point a line, CSV out
   std::vector<std::string> positional;
 };
 
@@ -52,11 +55,11 @@ tau::cli::Parser make_parser(Options& o) {
       "tau-kin", "tau-kin COMMAND [ARGS] [--geometry FILE] [--add NAME=DELTA]... [--json]",
       "The TAU kinematic model (shared/design/kinematics.md). SI units: m, rad.");
   p.command("params", "", 0, "the 63 parameters: names, nominal design, errors")
-      .command("ik", "X Y Z", 3,
+      .command("ik", "X Y Z", tau::cli::kAnyArity,  // 3, or none with --batch
                "nominal inverse kinematics: TCP [m] -> joint angles [rad] (design only; errors unused)")
-      .command("fk", "T1 T2 T3", 3,
+      .command("fk", "T1 T2 T3", tau::cli::kAnyArity,
                "nominal forward kinematics: joint angles [rad] -> TCP [m] (design only; errors unused)")
-      .command("fk-full", "T1 T2 T3", 3,
+      .command("fk-full", "T1 T2 T3", tau::cli::kAnyArity,
                "full-model forward kinematics (design + errors, Newton-Raphson): TCP and pose")
       .command("jacobian", "T1 T2 T3", 3,
                "pose (6x63) and TCP (3x63) sensitivity to the parameters at the full-model pose")
@@ -85,6 +88,13 @@ tau::cli::Parser make_parser(Options& o) {
            "ik: compensated inverse with this table (from `tau-calib table`) for the real robot "
            "(--geometry + --add); the table must belong to that geometry")
       .only_for({"ik"});
+  p.string("--batch", "FILE", o.batch_file,
+           "ik, fk, fk-full: instead of one point, every line of FILE ('-' = stdin): three "
+           "numbers separated by commas or blanks; a first line that is not numbers (a header), "
+           "empty lines and '#' comments are skipped. Prints CSV, a row per point in order: "
+           "theta1,theta2,theta3 (ik) or x,y,z (fk, fk-full); a point that fails stops with "
+           "FILE:LINE and the reason")
+      .only_for({"ik", "fk", "fk-full"});
   return p;
 }
 
@@ -390,6 +400,82 @@ void cmd_approx(const Options& o, std::ostream& out) {
   }
 }
 
+/// One point of a --batch file, or nothing for a line to skip (header, empty, comment).
+std::optional<Vec3> batch_point(std::string line, bool first, const std::string& where) {
+  if (const std::size_t hash = line.find('#'); hash != std::string::npos) line.erase(hash);
+  for (char& c : line) {
+    if (c == ',' || c == '\t' || c == '\r') c = ' ';
+  }
+  std::vector<std::string> fields;
+  std::istringstream in(line);
+  for (std::string f; in >> f;) fields.push_back(f);
+  if (fields.empty()) return std::nullopt;
+  const auto numeric = [](const std::string& f) {
+    double v = 0.0;
+    const auto [ptr, ec] = std::from_chars(f.data(), f.data() + f.size(), v);
+    return ec == std::errc() && ptr == f.data() + f.size();
+  };
+  if (first && !numeric(fields[0])) return std::nullopt;  // a header line
+  if (fields.size() != 3) {
+    throw ModelError(where + ": expected 3 numbers, got " + std::to_string(fields.size()) +
+                     " fields");
+  }
+  Vec3 v;
+  for (int i = 0; i < 3; ++i) {
+    const std::string& f = fields[static_cast<std::size_t>(i)];
+    if (!numeric(f)) throw ModelError(where + ": '" + f + "' is not a number");
+    std::from_chars(f.data(), f.data() + f.size(), v[i]);
+    if (!std::isfinite(v[i])) throw ModelError(where + ": '" + f + "' is not finite");
+  }
+  return v;
+}
+
+/// ik, fk, fk-full over every point of --batch FILE: CSV rows in input order.
+void cmd_batch(const Options& o, std::ostream& out) {
+  const Geometry geo = geometry_of(o);
+  std::ifstream file;
+  if (o.batch_file != "-") {
+    file.open(o.batch_file);
+    if (!file) throw ModelError("--batch: cannot open '" + o.batch_file + "'");
+  }
+  std::istream& in = o.batch_file == "-" ? std::cin : file;
+  const std::string name = o.batch_file == "-" ? std::string("<stdin>") : o.batch_file;
+  std::optional<tau::comp::Table> table;
+  if (!o.table_file.empty()) {
+    try {
+      table = tau::comp::load_table(o.table_file, geo);
+    } catch (const std::exception& e) {
+      throw ModelError(std::string("ik --table: ") + e.what());
+    }
+  }
+  out << (o.command == "ik" ? "theta1,theta2,theta3\n" : "x,y,z\n");
+  std::string line;
+  bool first = true;
+  for (long number = 1; std::getline(in, line); ++number) {
+    const std::string where = name + ":" + std::to_string(number);
+    const std::optional<Vec3> p = batch_point(line, first, where);
+    first = false;
+    if (!p) continue;
+    Vec3 r;
+    if (o.command == "ik" && table) {
+      const tau::comp::CompStatus st = tau::comp::compensated_ik(*table, geo, *p, r);
+      if (st != tau::comp::CompStatus::kOk) throw ModelError(where + ": " + tau::comp::to_string(st));
+    } else if (o.command == "ik") {
+      const IkResult k = nominal_ik(geo, *p);
+      if (k.status != Status::kOk) throw ModelError(where + ": " + to_string(k.status));
+      r = k.theta_rad;
+    } else if (o.command == "fk") {
+      const FkResult k = nominal_fk(geo, *p);
+      if (k.status != Status::kOk) throw ModelError(where + ": " + to_string(k.status));
+      r = k.tcp_m;
+    } else {
+      r = solve_full(geo, *p, where).tcp_m;
+    }
+    out << num(r[0]) << ',' << num(r[1]) << ',' << num(r[2]) << '\n';
+  }
+  if (in.bad()) throw ModelError("--batch: read error on '" + name + "'");
+}
+
 int run(int argc, char** argv) {
   Options o;
   tau::cli::Parser parser = make_parser(o);
@@ -400,6 +486,16 @@ int run(int argc, char** argv) {
   }
   o.command = args.command;
   o.positional = args.positional;
+  if (o.command == "ik" || o.command == "fk" || o.command == "fk-full") {
+    const std::size_t want = o.batch_file.empty() ? 3 : 0;
+    if (o.positional.size() != want) {
+      const std::string got = ", got " + std::to_string(o.positional.size());
+      throw UsageError(o.batch_file.empty()
+                           ? o.command + " takes 3 arguments " +
+                                 (o.command == "ik" ? "X Y Z" : "T1 T2 T3") + got
+                           : o.command + " --batch takes no point arguments" + got);
+    }
+  }
   if (o.command == "approx") {
     const std::size_t want = o.paper ? 0 : 3;
     if (o.positional.size() != want) {
@@ -409,7 +505,9 @@ int run(int argc, char** argv) {
     }
   }
   std::ostringstream out;  // print only when the whole command succeeded
-  if (o.command == "params") {
+  if (!o.batch_file.empty()) {
+    cmd_batch(o, out);
+  } else if (o.command == "params") {
     cmd_params(o, out);
   } else if (o.command == "ik") {
     cmd_ik(o, out);

@@ -438,6 +438,7 @@ void Drive::handle_sync(const can_frame& frame, std::int64_t now_ns) noexcept {
     pending_.valid = false;
     pending_.record.sync_count = sync_count_;
     pending_.record.sync_counter = sync.has_counter ? static_cast<std::int16_t>(sync.counter) : -1;
+    pending_.record.actual_counts = position_actual_counts();
     record_target(pending_.record);
     apply_rpdo(pending_, now_ns);
   }
@@ -505,8 +506,9 @@ void Drive::handle_rpdo1(const can_frame& frame, std::int64_t now_ns) noexcept {
                           false};
   if (type >= 254) {  // event-driven: applies at once
     p.record.sync_count = sync_count_;
-    record_target(p.record);
     advance_motor(now_ns);
+    p.record.actual_counts = position_actual_counts();
+    record_target(p.record);
     apply_rpdo(p, now_ns);
     return;
   }

@@ -202,7 +202,8 @@ void DriveRunner::start() {
                               "open target log '" + options_.target_log_path + "'");
     }
     std::fprintf(impl->log,
-                 "node,sync_count,sync_counter,rx_time_ns,controlword,target_counts,superseded\n");
+                 "node,sync_count,sync_counter,rx_time_ns,controlword,target_counts,superseded,"
+                 "actual_counts\n");
     std::fflush(impl->log);
   }
 
@@ -367,9 +368,9 @@ void DriveRunner::run() noexcept {
         while (m.drives[i].pop_target_record(r)) {
           m.targets[i].push_back(r);
           if (m.log != nullptr) {
-            std::fprintf(m.log, "%u,%" PRIu64 ",%d,%" PRId64 ",0x%04X,%" PRId32 ",%d\n", r.node,
-                         r.sync_count, r.sync_counter, r.rx_time_ns, r.controlword, r.target_counts,
-                         r.superseded ? 1 : 0);
+            std::fprintf(m.log, "%u,%" PRIu64 ",%d,%" PRId64 ",0x%04X,%" PRId32 ",%d,%" PRId32 "\n",
+                         r.node, r.sync_count, r.sync_counter, r.rx_time_ns, r.controlword,
+                         r.target_counts, r.superseded ? 1 : 0, r.actual_counts);
             m.log_dirty = true;
           }
         }

@@ -128,6 +128,9 @@ struct TargetRecord {
   std::int32_t target_counts = 0;
   /// Another RPDO arrived before that SYNC, so this one never took effect (sync_counter -1).
   bool superseded = false;
+  /// Position actual (0x6064) [counts] at the SYNC that latched it, before it takes effect: where
+  /// the axis really was then (0 when superseded).
+  std::int32_t actual_counts = 0;
 };
 
 /// Counters of what the drive saw and did.

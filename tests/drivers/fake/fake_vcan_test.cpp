@@ -277,11 +277,19 @@ TEST_F(FakeDriveVcan, EnableAndFollowATargetWithTheTargetLog) {
   for (std::size_t i = 1; i < log.size(); ++i)
     EXPECT_EQ(log[i].sync_count, log[i - 1].sync_count + 1);
   EXPECT_EQ(log.back().target_counts, target);
+  // Where the axis was at each latching SYNC: at power-on first, then rising along the ramp.
+  EXPECT_EQ(log.front().actual_counts, 250'000);
+  for (std::size_t i = 1; i < log.size(); ++i)
+    EXPECT_GE(log[i].actual_counts, log[i - 1].actual_counts) << "row " << i;
+  EXPECT_GT(log.back().actual_counts, 250'000);
+  EXPECT_LE(log.back().actual_counts, t->position_actual);
   sut_->stop();
   std::ifstream csv(options.target_log_path);
   std::string header;
   std::getline(csv, header);
-  EXPECT_EQ(header, "node,sync_count,sync_counter,rx_time_ns,controlword,target_counts,superseded");
+  EXPECT_EQ(header,
+            "node,sync_count,sync_counter,rx_time_ns,controlword,target_counts,superseded,"
+            "actual_counts");
   int rows = 0;
   std::string line;
   std::string last;
@@ -291,7 +299,7 @@ TEST_F(FakeDriveVcan, EnableAndFollowATargetWithTheTargetLog) {
   }
   EXPECT_EQ(rows, 103);
   std::stringstream expected_tail;
-  expected_tail << ",0x000F," << target << ",0";
+  expected_tail << ",0x000F," << target << ",0," << log.back().actual_counts;
   EXPECT_NE(last.find(expected_tail.str()), std::string::npos) << last;
   std::remove(options.target_log_path.c_str());
 }
