@@ -38,12 +38,17 @@ void LoopThread::run() noexcept {
   timer.start();
   loop::Mode previous = controller_.mode();
   LoopDiagnostics& diag = *collecting_;
+  LoopDiagnostics& run_diag = *whole_run_;
   std::int64_t second_start = loop::MonotonicClock::now_ns();
   std::array<std::uint32_t, canopen::kMaxDrives> emcy_seen{};
   while (!stop_.load(std::memory_order_relaxed)) {
     const std::int64_t deadline = timer.wait_next();
-    if (timer.stats().cycles > 1) diag.compute.record(timer.stats().last_compute_ns);
+    if (timer.stats().cycles > 1) {
+      diag.compute.record(timer.stats().last_compute_ns);
+      run_diag.compute.record(timer.stats().last_compute_ns);
+    }
     diag.latency.record(timer.stats().last_latency_ns);
+    run_diag.latency.record(timer.stats().last_latency_ns);
     controller_.step(deadline, bus_);
     const canopen::DriveStates& states = bus_.states();
     for (std::size_t i = 0; i < states.count; ++i) {

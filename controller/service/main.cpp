@@ -151,6 +151,23 @@ void log_drive_states(const tau::canopen::DriveStates& d) {
   }
 }
 
+// One line per histogram: percentiles, then every non-empty 1 µs bucket as `us:count`
+// (`>=4096:count` for the overflow), so a report can draw the whole distribution.
+void log_histogram(const char* what, const tau::loop::DurationHistogram& h) {
+  std::cerr << "tau-controller: " << what << " over the run [us]: " << h.count() << " samples, p50 "
+            << h.quantile_ns(0.5) / 1000 << ", p99 " << h.quantile_ns(0.99) / 1000 << ", p99.9 "
+            << h.quantile_ns(0.999) / 1000 << ", max " << h.max_ns() / 1000 << "; histogram";
+  const char* sep = " ";
+  for (std::size_t i = 0; i <= tau::loop::DurationHistogram::kBuckets; ++i) {
+    if (h.bucket(i) == 0) continue;
+    std::cerr << sep;
+    if (i == tau::loop::DurationHistogram::kBuckets) std::cerr << ">=";
+    std::cerr << i << ':' << h.bucket(i);
+    sep = ",";
+  }
+  std::cerr << "\n";
+}
+
 void log_bus_totals(const tau::canopen::BusState& b) {
   std::cerr << "tau-controller: CAN " << b.tx_frames << " frames sent (" << b.tx_dropped
             << " dropped), " << b.frames_received << " received (" << b.rx_kernel_drops
@@ -346,6 +363,8 @@ int run(const Options& options) {
   const tau::service::LoopTiming timing = loop.timing();
   std::cerr << "tau-controller: stopped after " << loop.cycles() << " cycles, " << timing.overruns
             << " overruns, max wake-up latency " << timing.max_latency_ns / 1000 << " us\n";
+  log_histogram("wake-up latency", loop.run_latency());
+  log_histogram("compute time", loop.run_compute());
   log_bus_totals(final_states.bus);
   return exit_code;
 }

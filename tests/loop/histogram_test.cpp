@@ -20,6 +20,10 @@ TEST(DurationHistogram, QuantilesToTheMicrosecondAndTheOverflowKeepsItsMaximum) 
   EXPECT_EQ(h.quantile_ns(0.99), 51'000);
   EXPECT_EQ(h.quantile_ns(1.0), 9'000'000);
   EXPECT_EQ(h.max_ns(), 9'000'000);
+  EXPECT_EQ(h.bucket(50), 99U);  // [50, 51) us
+  EXPECT_EQ(h.bucket(51), 0U);
+  EXPECT_EQ(h.bucket(DurationHistogram::kBuckets), 1U);  // the overflow
+  EXPECT_EQ(h.bucket(DurationHistogram::kBuckets + 1), 0U);  // past the end: none, no UB
   h.record(-5);  // a clock step backwards counts as 0
   EXPECT_EQ(h.count(), 101U);
   h.clear();

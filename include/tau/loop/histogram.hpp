@@ -23,6 +23,10 @@ class DurationHistogram {
 
   [[nodiscard]] std::uint64_t count() const noexcept { return count_; }
   [[nodiscard]] std::int64_t max_ns() const noexcept { return max_ns_; }
+  /// Samples in [i, i + 1) µs; i = kBuckets is the overflow bucket (>= kBuckets µs).
+  [[nodiscard]] std::uint32_t bucket(std::size_t i) const noexcept {
+    return i <= kBuckets ? counts_[i] : 0;
+  }
   /// The smallest bucket bound [ns] at or below which a fraction `q` (0..1) of the samples lie;
   /// the largest value for the overflow bucket; 0 when empty.
   [[nodiscard]] std::int64_t quantile_ns(double q) const noexcept {

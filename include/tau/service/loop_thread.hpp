@@ -63,6 +63,14 @@ class LoopThread {
   [[nodiscard]] bool pop_fault_report(canopen::DriveStates& out) noexcept {
     return fault_reports_->try_pop(out);
   }
+  /// Wake-up latency and compute time over the whole run, for the log at the end: read only
+  /// after stop() (the loop thread writes them without synchronisation).
+  [[nodiscard]] const loop::DurationHistogram& run_latency() const noexcept {
+    return whole_run_->latency;
+  }
+  [[nodiscard]] const loop::DurationHistogram& run_compute() const noexcept {
+    return whole_run_->compute;
+  }
   /// The diagnostics of the last second, once per second; false when none is new.
   [[nodiscard]] bool pop_diagnostics(LoopDiagnostics& out) noexcept {
     return diagnostics_->try_pop(out);
@@ -87,6 +95,7 @@ class LoopThread {
   std::unique_ptr<loop::SpscRing<LoopDiagnostics, 2>> diagnostics_ =
       std::make_unique<loop::SpscRing<LoopDiagnostics, 2>>();
   std::unique_ptr<LoopDiagnostics> collecting_ = std::make_unique<LoopDiagnostics>();
+  std::unique_ptr<LoopDiagnostics> whole_run_ = std::make_unique<LoopDiagnostics>();
   std::thread thread_;
 };
 
