@@ -146,6 +146,13 @@ TEST(TauCellRequest, OptionsOfAnotherCommandAreRefused) {
             "--from-here is not an option of 'move'");
   EXPECT_EQ(usage_error_of({"stream", "p.csv", "--force"}), "--force is not an option of 'stream'");
   EXPECT_EQ(usage_error_of({"record", "r.csv", "--json"}), "--json is not an option of 'record'");
+  EXPECT_EQ(usage_error_of({"state", "--diagnostics", "d.csv"}),
+            "--diagnostics is not an option of 'state'");
+  EXPECT_EQ(usage_error_of({"record", "r.csv", "--diagnostics", "r.csv"}),
+            "record: --diagnostics needs a file name other than FILE.csv");
+  EXPECT_EQ(
+      parse_request({"record", "r.csv", "--diagnostics", "d.csv"}).options.diagnostics_file.value_or(""),
+      "d.csv");
   EXPECT_EQ(usage_error_of({"events", "--count", "3"}), "--count is not an option of 'events'");
   EXPECT_EQ(usage_error_of({"enable", "--accel", "1"}), "--accel is not an option of 'enable'");
   // ...and accepted where they apply.
@@ -445,6 +452,24 @@ TEST(TauCellFormat, RecordRowsMatchTheHeader) {
   EXPECT_EQ(row.rfind("987654321,1234,jogging,1.350000000,", 0), 0U) << row;
   EXPECT_NE(row.find(",-0.500000000,"), std::string::npos) << row;
   EXPECT_EQ(row.substr(row.size() - 11), ",0x01810000");
+}
+
+TEST(TauCellFormat, DiagnosticsRowsMatchTheHeader) {
+  tau_msg_Diagnostics d{};
+  d.stamp_ns = 5'000'000'000;
+  d.cycles = 1250;
+  d.latency_p99_ns = 81'000;
+  d.can_tx_frames = 5000;
+  d.bus_load_percent = 12.5;
+  d.drives[2].emcy_count = 7;
+  const std::string header = tau::cell::diagnostics_header();
+  const std::string row = tau::cell::diagnostics_row(d);
+  auto commas = [](const std::string& s) { return std::count(s.begin(), s.end(), ','); };
+  EXPECT_EQ(commas(header), 24);
+  EXPECT_EQ(commas(row), commas(header)) << row;
+  EXPECT_EQ(row.rfind("5000000000,1250,0,81000,", 0), 0U) << row;
+  EXPECT_NE(row.find(",5000,0,0,0,0,0,12.500,"), std::string::npos) << row;
+  EXPECT_EQ(row.substr(row.size() - 6), ",0,0,7");
 }
 
 TEST(TauCellFormat, EventGapsCountLostEvents) {

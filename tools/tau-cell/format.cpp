@@ -221,6 +221,34 @@ std::string record_row(const tau_msg_RobotState& s) {
   return out;
 }
 
+std::string diagnostics_header() {
+  return "stamp_ns,cycles,latency_p50_ns,latency_p99_ns,latency_max_ns,compute_p50_ns,"
+         "compute_p99_ns,compute_max_ns,overruns,can_tx_frames,can_tx_dropped,can_rx_frames,"
+         "can_rx_kernel_drops,can_error_frames,can_malformed,bus_load_percent,commands,"
+         "commands_rejected,foreign_commands,setpoints,heartbeats,events,emcy_1,emcy_2,emcy_3";
+}
+
+std::string diagnostics_row(const tau_msg_Diagnostics& d) {
+  std::string out;
+  append(out, "%lld,%llu,%lld,%lld,%lld,%lld,%lld,%lld,%llu", static_cast<ll>(d.stamp_ns),
+         static_cast<ull>(d.cycles), static_cast<ll>(d.latency_p50_ns),
+         static_cast<ll>(d.latency_p99_ns), static_cast<ll>(d.latency_max_ns),
+         static_cast<ll>(d.compute_p50_ns), static_cast<ll>(d.compute_p99_ns),
+         static_cast<ll>(d.compute_max_ns), static_cast<ull>(d.overruns));
+  append(out, ",%llu,%llu,%llu,%llu,%llu,%llu,%.3f", static_cast<ull>(d.can_tx_frames),
+         static_cast<ull>(d.can_tx_dropped), static_cast<ull>(d.can_rx_frames),
+         static_cast<ull>(d.can_rx_kernel_drops), static_cast<ull>(d.can_error_frames),
+         static_cast<ull>(d.can_malformed), d.bus_load_percent);
+  append(out, ",%llu,%llu,%llu,%llu,%llu,%llu", static_cast<ull>(d.commands),
+         static_cast<ull>(d.commands_rejected), static_cast<ull>(d.foreign_commands),
+         static_cast<ull>(d.setpoints), static_cast<ull>(d.heartbeats),
+         static_cast<ull>(d.events));
+  for (const tau_msg_DriveDiagnostics& drive : d.drives) {
+    append(out, ",%lu", static_cast<unsigned long>(drive.emcy_count));
+  }
+  return out;
+}
+
 EventGaps::Seen EventGaps::see(std::uint64_t number) noexcept {
   Seen seen;
   if (last_) {

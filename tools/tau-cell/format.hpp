@@ -31,6 +31,9 @@ namespace tau::cell {
 /// The record file's header row and one row per state (no newline).
 [[nodiscard]] std::string record_header();
 [[nodiscard]] std::string record_row(const tau_msg_RobotState& s);
+/// record --diagnostics: the header and one row of a diagnostics sample.
+[[nodiscard]] std::string diagnostics_header();
+[[nodiscard]] std::string diagnostics_row(const tau_msg_Diagnostics& d);
 
 /// Watches the events' `number` (increasing, no gaps): a gap means events were lost.
 class EventGaps {

@@ -47,17 +47,29 @@ int dispatch(Context& ctx, std::vector<StreamPoint>& points) {
     case Verb::kRecord: {
       // Created only now that the controller is there; "x": never over a file that appeared
       // since the check before.
-      std::FILE* out = std::fopen(req.file.c_str(), req.options.force ? "w" : "wx");
-      if (out == nullptr) {
+      const auto create = [&](const std::string& path, std::FILE*& f) {
+        f = std::fopen(path.c_str(), req.options.force ? "w" : "wx");
+        if (f != nullptr) return kExitOk;
         if (errno == EEXIST) {
           return tau::cli::usage_error(
               "tau-cell",
-              tau::cli::UsageError("record: '" + req.file + "' exists (--force overwrites it)"));
+              tau::cli::UsageError("record: '" + path + "' exists (--force overwrites it)"));
         }
-        std::cerr << "tau-cell: cannot create " << req.file << ": " << std::strerror(errno) << "\n";
+        std::cerr << "tau-cell: cannot create " << path << ": " << std::strerror(errno) << "\n";
         return kExitDds;
+      };
+      std::FILE* out = nullptr;
+      std::FILE* diag = nullptr;
+      const std::string diag_path = req.options.diagnostics_file.value_or("");
+      if (const int rc = create(req.file, out); rc != kExitOk) return rc;
+      if (!diag_path.empty()) {
+        if (const int rc = create(diag_path, diag); rc != kExitOk) {
+          std::fclose(out);
+          std::remove(req.file.c_str());  // nothing half-done
+          return rc;
+        }
       }
-      return run_record(ctx, out, req.file);
+      return run_record(ctx, out, req.file, diag, diag_path);
     }
   }
   return kExitUsage;
@@ -77,10 +89,13 @@ int main(int argc, char** argv) {
     // Everything that can be checked without the robot is, before it is contacted.
     if (req.verb == Verb::kStream) points = read_stream_file(req.file);
     std::error_code ec;
-    if (req.verb == Verb::kRecord && !req.options.force &&
-        std::filesystem::symlink_status(req.file, ec).type() !=
-            std::filesystem::file_type::not_found) {
-      throw tau::cli::UsageError("record: '" + req.file + "' exists (--force overwrites it)");
+    if (req.verb == Verb::kRecord && !req.options.force) {
+      for (const std::string& f : {req.file, req.options.diagnostics_file.value_or("")}) {
+        if (!f.empty() && std::filesystem::symlink_status(f, ec).type() !=
+                              std::filesystem::file_type::not_found) {
+          throw tau::cli::UsageError("record: '" + f + "' exists (--force overwrites it)");
+        }
+      }
     }
   } catch (const tau::cli::UsageError& e) {
     return tau::cli::usage_error("tau-cell", e);

@@ -104,23 +104,46 @@ int run_watch(Context& ctx) {
   return kExitOk;
 }
 
-int run_record(Context& ctx, std::FILE* out, const std::string& path) {
+namespace {
+
+/// Flushes and closes a recorded file; false (with the reason on stderr) if any write failed.
+bool close_recording(std::FILE* f, const std::string& path) {
+  const bool write_failed = std::fflush(f) != 0 || std::ferror(f) != 0;
+  const int saved = errno;
+  if (std::fclose(f) != 0 || write_failed) {
+    std::cerr << "tau-cell: writing " << path << ": " << std::strerror(write_failed ? saved : errno)
+              << "\n";
+    return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+int run_record(Context& ctx, std::FILE* out, const std::string& path, std::FILE* diag,
+               const std::string& diag_path) {
   std::fprintf(out, "%s\n", record_header().c_str());
+  if (diag != nullptr) std::fprintf(diag, "%s\n", diagnostics_header().c_str());
   unsigned long long rows = 0;
+  unsigned long long diag_rows = 0;
   while (!interrupted() && Clock::now() < ctx.deadline) {
     const auto st = ctx.session.state(ctx.deadline);
+    if (diag != nullptr) {
+      while (const auto d = ctx.session.diagnostics(Clock::now())) {
+        std::fprintf(diag, "%s\n", diagnostics_row(*d).c_str());
+        ++diag_rows;
+      }
+    }
     if (!st) continue;
     std::fprintf(out, "%s\n", record_row(*st).c_str());
     ++rows;
   }
-  const bool write_failed = std::fflush(out) != 0 || std::ferror(out) != 0;
-  const int saved = errno;
-  if (std::fclose(out) != 0 || write_failed) {
-    std::cerr << "tau-cell: writing " << path << ": " << std::strerror(write_failed ? saved : errno)
-              << "\n";
-    return kExitDds;
-  }
-  std::cout << "record: wrote " << rows << " rows to " << path << "\n";
+  const bool ok = close_recording(out, path);
+  const bool diag_ok = diag == nullptr || close_recording(diag, diag_path);
+  if (!ok || !diag_ok) return kExitDds;
+  std::cout << "record: wrote " << rows << " rows to " << path;
+  if (diag != nullptr) std::cout << ", " << diag_rows << " to " << diag_path;
+  std::cout << "\n";
   return kExitOk;
 }
 

@@ -53,7 +53,11 @@ options:
   --for S             jog: how long to jog [s] (default 1)
   --from-here         stream: shift the whole path so that its first point is the TCP's
                       current command
-  --force             record: overwrite FILE.csv if it exists (otherwise refused)
+  --force             record: overwrite FILE.csv (and DIAG.csv) if it exists (otherwise refused)
+  --diagnostics DIAG.csv
+                      record: also write every diagnostics sample (one a second) to DIAG.csv:
+                      stamp_ns, cycles, latency and compute p50/p99/max [ns], overruns, CAN
+                      frame counters, bus load [%], DDS counters, EMCY count per drive
   --count N           state: print N samples (default 1)
   --timeout S         give up after S seconds (default 10): waiting for the controller, a
                       reply, a mode, --wait (a jog's --for time and a stream's duration come on
@@ -135,6 +139,7 @@ Request parse_request(const std::vector<std::string>& args) {
                  "cancel", "stream", "state", "wait", "watch", "events"});
   p.flag("--from-here", o.from_here).only_for({"stream"});
   p.flag("--force", o.force).only_for({"record"});
+  p.string("--diagnostics", "DIAG.csv", o.diagnostics_file).only_for({"record"});
   p.number("--speed", "V", o.speed, {}, 0.0).only_for({"move", "move-joints"});
   p.number("--accel", "A", o.accel, {}, 0.0).only_for({"move", "move-joints"});
   p.number("--for", "S", o.jog_for_s, {}, 0.0, 600.0).only_for({"jog"});
@@ -234,6 +239,10 @@ Request parse_request(const std::vector<std::string>& args) {
   }
   if ((r.verb == Verb::kStream || r.verb == Verb::kRecord) && r.file.empty()) {
     throw tau::cli::UsageError(cmd + ": FILE.csv must not be empty");
+  }
+  if (r.options.diagnostics_file && (r.options.diagnostics_file->empty() ||
+                                     *r.options.diagnostics_file == r.file)) {
+    throw tau::cli::UsageError("record: --diagnostics needs a file name other than FILE.csv");
   }
   return r;
 }

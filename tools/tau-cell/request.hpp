@@ -54,6 +54,7 @@ struct Options {
   bool json = false;
   bool from_here = false;
   bool force = false;
+  std::optional<std::string> diagnostics_file;  ///< record --diagnostics
   double speed = 0.0;  ///< 0 = the controller's default
   double accel = 0.0;
   long count = 1;

@@ -29,7 +29,9 @@ int run_stream(Context& ctx, std::vector<StreamPoint> points);
 int run_state(Context& ctx);
 int run_wait(Context& ctx);
 int run_watch(Context& ctx);
-int run_record(Context& ctx, std::FILE* out, const std::string& path);
+/// `diag` (may be null): record --diagnostics, its path `diag_path`.
+int run_record(Context& ctx, std::FILE* out, const std::string& path, std::FILE* diag,
+               const std::string& diag_path);
 int run_events(Context& ctx);
 
 }  // namespace tau::cell
