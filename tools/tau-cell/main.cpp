@@ -7,6 +7,7 @@
 #include <cstring>
 #include <filesystem>
 #include <iostream>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -44,6 +45,8 @@ int dispatch(Context& ctx, std::vector<StreamPoint>& points) {
       return run_watch(ctx);
     case Verb::kEvents:
       return run_events(ctx);
+    case Verb::kShell:
+      return kExitUsage;  // run_shell() handles it
     case Verb::kRecord: {
       // Created only now that the controller is there; "x": never over a file that appeared
       // since the check before.
@@ -73,6 +76,61 @@ int dispatch(Context& ctx, std::vector<StreamPoint>& points) {
     }
   }
   return kExitUsage;
+}
+
+/// One line of `tau-cell shell` as a request, or a usage error for what a shell cannot run.
+Request shell_request(const std::vector<std::string>& words, const Request& shell) {
+  Request r = parse_request(words);
+  if (r.help) return r;
+  if (r.verb == Verb::kShell || observes_only(r.verb)) {
+    throw tau::cli::UsageError("'" + r.cmd + "' does not run inside a shell (use another tau-cell)");
+  }
+  const tau::dds::BridgeConfig& a = r.options.config;
+  const tau::dds::BridgeConfig defaults = parse_request({"state"}).options.config;
+  if (a.domain_id != defaults.domain_id || a.robot_id != defaults.robot_id ||
+      a.topic_prefix != defaults.topic_prefix || a.security.enabled || a.client_id != 0) {
+    throw tau::cli::UsageError(
+        "connection options (--domain, --robot-id, --prefix, --security, --client-id) belong on "
+        "the shell line");
+  }
+  r.options.config = shell.options.config;
+  return r;
+}
+
+/// tau-cell shell: the commands on stdin in one session, each followed by `= STATUS`.
+int run_shell(const Request& shell, Session& session) {
+  std::string line;
+  while (!interrupted() && std::getline(std::cin, line)) {
+    if (const std::size_t hash = line.find('#'); hash != std::string::npos) line.erase(hash);
+    std::vector<std::string> words;
+    std::istringstream in(line);
+    for (std::string w; in >> w;) words.push_back(w);
+    if (words.empty()) continue;
+    int rc = kExitOk;
+    try {
+      const Request req = shell_request(words, shell);
+      if (req.help) {
+        std::cout << help_text();
+      } else {
+        std::vector<StreamPoint> points;
+        if (req.verb == Verb::kStream) points = read_stream_file(req.file);
+        Context ctx{req, session, deadline_in(run_time_s(req))};
+        rc = dispatch(ctx, points);
+      }
+    } catch (const tau::cli::UsageError& e) {
+      std::cout << std::flush;
+      std::cerr << "tau-cell: " << e.what() << std::endl;
+      rc = kExitUsage;
+    } catch (const StreamFileError& e) {
+      std::cout << std::flush;
+      std::cerr << "tau-cell: " << e.what() << std::endl;
+      rc = kExitUsage;
+    }
+    std::cerr << std::flush;
+    std::cout << "= " << rc << std::endl;
+    if (rc == kExitInterrupted) break;
+  }
+  return interrupted() ? kExitInterrupted : kExitOk;
 }
 
 }  // namespace
@@ -121,6 +179,7 @@ int main(int argc, char** argv) {
                 << "\n";
       return kExitTimeout;
     }
+    if (req.verb == Verb::kShell) return run_shell(req, session);
     Context ctx{req, session, deadline};
     return dispatch(ctx, points);
   } catch (const std::exception& e) {

@@ -260,7 +260,8 @@ int run_stream(Context& ctx, std::vector<StreamPoint> points) {
                  r.file.c_str(), points.front().line, d * 1e3, here->tcp_command_m[0],
                  here->tcp_command_m[1], here->tcp_command_m[2]);
   }
-  if (const StreamGap g = stream_max_gap(points); g.gap_s > kStreamDelayDefaultS) {
+  // (1 µs of slack: times written with a few decimals, 0.16 - 0.14 is 0.020000000000000018.)
+  if (const StreamGap g = stream_max_gap(points); g.gap_s > kStreamDelayDefaultS + 1e-6) {
     std::fprintf(stderr,
                  "tau-cell: warning: %s:%d comes %.3f s after the point before it; the "
                  "controller plays each point its stream delay (default %.3f s) after it "

@@ -41,6 +41,13 @@ commands:
   record FILE.csv     write every state sample to FILE.csv: stamp_ns, cycle, mode, TCP
                       command and actual, joint command and actual, fault_code
   events              print the robot's events as they arrive; says how many were lost
+  shell               read commands from stdin, one a line (a tau-cell command line without
+                      the connection options --domain, --robot-id, --prefix, --security,
+                      --identity, --client-id, which the shell line sets), and run them in one
+                      DDS session: the controller is found once, every command has the same
+                      client id. After each command a line `= N` with its exit status; '#'
+                      starts a comment; ends at the end of input (exit 0) or Ctrl-C (130).
+                      For programs that drive a cell (tools/run-cell)
 
 options:
   --wait              enable, disable, stop, reset, move, move-joints, jog: then wait until the
@@ -132,7 +139,8 @@ Request parse_request(const std::vector<std::string>& args) {
       .command("wait", "MODE", 1, "wait for a mode")
       .command("watch", "", 0, "live view")
       .command("record", "FILE.csv", 1, "record the state")
-      .command("events", "", 0, "print the events");
+      .command("events", "", 0, "print the events")
+      .command("shell", "", 0, "commands from stdin");
   p.flag("--wait", o.wait).only_for(kWaitCommands);
   p.flag("--json", o.json)
       .only_for({"enable", "disable", "stop", "reset", "move", "move-joints", "jog", "override",
@@ -236,6 +244,8 @@ Request parse_request(const std::vector<std::string>& args) {
     r.file = args_in.positional[0];
   } else if (cmd == "events") {
     r.verb = Verb::kEvents;
+  } else if (cmd == "shell") {
+    r.verb = Verb::kShell;
   }
   if ((r.verb == Verb::kStream || r.verb == Verb::kRecord) && r.file.empty()) {
     throw tau::cli::UsageError(cmd + ": FILE.csv must not be empty");

@@ -43,7 +43,8 @@ enum class Verb {
   kWait,
   kWatch,
   kRecord,
-  kEvents
+  kEvents,
+  kShell
 };
 
 /// The option values, as parsed.

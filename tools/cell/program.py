@@ -1,0 +1,430 @@
+#!/usr/bin/env python3
+"""The cell program of tools/run-cell, run inside the vcan environment (tools/vcan-run).
+
+Starts three fake CiA 402 drives and tau-controller on vcan0, then acts as the cell controller
+over DDS (tau-cell): enable, a pick-and-place cycle at several speeds, a streamed figure eight,
+a drive fault injected mid-move and its recovery, refused unsafe commands, a stop during a move,
+home and disable. Everything the report needs lands in --out: the fake drives' target log (with
+their actual positions), the recorded state and diagnostics, the events, the controller's log,
+the commands with their answers and the program's timeline (CLOCK_MONOTONIC, the clock of the
+controller's stamps).
+
+Not a user entry point: tools/run-cell calls it. Exits non-zero on the first step that fails,
+after stopping every process it started.
+"""
+import argparse
+import json
+import math
+import os
+import re
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import tomllib
+
+EXIT_OK, EXIT_REJECTED, EXIT_TIMEOUT, EXIT_FAULT = 0, 3, 4, 5
+ANSWERED = {EXIT_OK, EXIT_REJECTED, EXIT_FAULT}  # tau-cell got a reply (and, with --wait, an end)
+
+
+class StepFailed(Exception):
+    pass
+
+
+def log(msg):
+    print(f"run-cell: {msg}", flush=True)
+
+
+class Cell:
+    def __init__(self, args):
+        self.args = args
+        self.build = args.build
+        self.work = tempfile.mkdtemp(prefix="tau-cell.", dir="/run" if os.path.isdir("/run") else None)
+        self.procs = {}  # name -> Popen, stopped in reverse order by close()
+        self.timeline = []  # {"t_ns", "what", ...}
+        self.commands = []  # one per tau-cell command: argv, exit, answered, output
+        self.step_no = 0
+
+    # ---- files and processes ------------------------------------------------------------
+    def path(self, name):
+        return os.path.join(self.work, name)
+
+    def exe(self, name):
+        sub = {"tau-controller": "controller/service"}.get(name, f"tools/{name}")
+        return os.path.join(self.build, sub, name)
+
+    def start(self, name, argv, log_name, prio=None):
+        if prio is not None:
+            argv = ["chrt", "-f", str(prio)] + argv
+        out = open(self.path(log_name), "w")
+        self.procs[name] = subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT,
+                                            stdin=subprocess.DEVNULL)
+        out.close()
+
+    def stop(self, name, sig=signal.SIGTERM, timeout=30):
+        p = self.procs.pop(name, None)
+        if p is None:
+            return None
+        if p.poll() is None:
+            p.send_signal(sig)
+        try:
+            return p.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+            raise StepFailed(f"{name} did not end within {timeout} s of signal {sig}: killed")
+
+    def close(self):
+        """After a failure: the recorders end as on Ctrl-C (their files complete), the shells
+        at the end of their input, the controller and the drives on SIGTERM (a controlled
+        stop); whatever is still there after 15 s is killed."""
+        gentle = {"record": signal.SIGINT, "events": signal.SIGINT}
+        for name in reversed(list(self.procs)):
+            p = self.procs[name]
+            if p.poll() is not None:
+                continue
+            if p.stdin is not None:
+                p.stdin.close()
+            else:
+                p.send_signal(gentle.get(name, signal.SIGTERM))
+        deadline = time.monotonic() + 15
+        for name in reversed(list(self.procs)):
+            p = self.procs.pop(name)
+            try:
+                p.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+    def mark(self, what, **extra):
+        self.timeline.append({"t_ns": time.monotonic_ns(), "what": what, **extra})
+
+    # ---- the cell controller --------------------------------------------------------------
+    # Two long-lived `tau-cell shell` sessions (a DDS participant each, found once: starting
+    # one per command costs seconds in an emulated guest): "cell" sends the program's commands,
+    # "aside" waits and stops while a move of "cell" runs.
+    def open_shells(self):
+        for name in ("cell", "aside"):
+            p = subprocess.Popen([self.exe("tau-cell"), "--timeout", "90", "shell"],
+                                 stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                 stderr=subprocess.STDOUT, text=True, bufsize=1)
+            self.procs[name] = p
+
+    def cell(self, *argv, expect=(EXIT_OK,), timeout=60, background=False, shell="cell"):
+        words = [str(a) for a in argv]
+        shown = "tau-cell " + " ".join(words)
+        p = self.procs[shell]
+        log(f"  $ {shown}{' &' if background else ''}")
+        t0 = time.monotonic_ns()
+        try:
+            p.stdin.write(" ".join(words + ["--timeout", str(timeout)]) + "\n")
+            p.stdin.flush()
+        except BrokenPipeError:
+            raise StepFailed(f"tau-cell shell '{shell}' has ended (exit {p.wait()})")
+        handle = (shell, shown, expect, t0)
+        return handle if background else self.finish(handle)
+
+    def finish(self, handle):
+        shell, shown, expect, t0 = handle
+        p = self.procs[shell]
+        out = []
+        for line in p.stdout:  # every command ends with '= STATUS' (or the shell ends)
+            line = line.rstrip("\n")
+            m = re.fullmatch(r"= (\d+)", line)
+            if m:
+                return self._done(shown, int(m.group(1)), "\n".join(out), expect, t0)
+            out.append(line)
+            if not line.startswith(" ") and not line.startswith("cycle "):
+                log(f"    {line}")  # the answers, not the state tables of --wait
+        raise StepFailed(f"tau-cell shell '{shell}' ended during '{shown}' (exit {p.wait()})")
+
+    def _done(self, shown, rc, out, expect, t0):
+        self.commands.append({"command": shown, "exit": rc, "answered": rc in ANSWERED,
+                              "expected": list(expect), "t_ns": t0, "output": out.strip()})
+        if rc not in expect:
+            raise StepFailed(f"'{shown}' exited {rc}, expected {' or '.join(map(str, expect))}")
+        return rc
+
+    def control(self, command):
+        """One datagram to the fake drives' control socket: (time sent, reply)."""
+        s = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+        me = self.path("control-client.sock")
+        if os.path.exists(me):
+            os.unlink(me)
+        s.bind(me)
+        s.settimeout(10)
+        t = time.monotonic_ns()
+        try:
+            s.sendto(command.encode(), self.path("drives.sock"))
+            reply = s.recv(65536).decode().strip()
+        except OSError as e:
+            raise StepFailed(f"the fake drives' control socket: '{command}': {e}")
+        finally:
+            s.close()
+        return t, reply
+
+    def inject(self, command):
+        """A fault injection; the drives must answer 'ok ...'."""
+        t, reply = self.control(command)
+        log(f"  fake drives <- '{command}': {reply}")
+        if not reply.startswith("ok"):
+            raise StepFailed(f"fault injection '{command}' refused: {reply}")
+        self.mark("inject", command=command)
+        self.timeline[-1]["t_ns"] = t  # when it was sent
+        return t
+
+    def settle(self, timeout=60):
+        """Waits until every drive stands on its target (position actual = latched target,
+        velocity 0): the robot has arrived, not only its path. Marks the moment: the report
+        measures the real TCP there."""
+        deadline = time.monotonic() + timeout
+        while True:
+            _, reply = self.control("status")
+            drives = [dict(kv.split("=", 1) for kv in line.split() if "=" in kv)
+                      for line in reply.splitlines() if line.startswith("node ")]
+            if drives and all(d.get("pos") == d.get("target") and d.get("vel") == "0"
+                              for d in drives):
+                self.mark("settled")
+                return
+            if time.monotonic() > deadline:
+                raise StepFailed(f"the drives did not settle on their targets within {timeout} s: "
+                                 f"{reply}")
+            time.sleep(0.02)  # polling period of the condition
+
+    def step(self, text):
+        self.step_no += 1
+        log(f"[cell {self.step_no}/{self.total_steps}] {text}")
+        self.mark("step", text=text)
+
+
+def workspace_poses(geometry_file):
+    """Pick, place and home from the geometry's workspace box and its home (theta = 0)."""
+    with open(geometry_file, "rb") as f:
+        g = tomllib.load(f)
+    ws = g["workspace"]
+    r0, r1 = ws["radius_m"]
+    z0, z1 = ws["z_m"]
+    a0, a1 = (math.radians(v) for v in ws["azimuth_deg"])
+    return {"r": (r0, r1), "z": (z0, z1), "azimuth": (a0, a1)}
+
+
+def cyl(r, az, z):
+    return (round(r * math.cos(az), 6), round(r * math.sin(az), 6), round(z, 6))
+
+
+def figure_eight(home, size, period, rate, path):
+    """A figure eight (lemniscate of Gerono) about `home` in the horizontal plane, played once
+    in `period` seconds at `rate` points a second, starting and ending at rest (the phase
+    follows a smooth ramp), written as a tau-cell stream file."""
+    n = int(round(period * rate))
+    with open(path, "w") as f:
+        f.write("t,x,y,z\n")
+        for i in range(n + 1):
+            t = i / rate
+            s = t / period
+            phase = 2 * math.pi * (s - math.sin(2 * math.pi * s) / (2 * math.pi))
+            x = home[0] + size * 0.5 * math.sin(2 * phase)
+            y = home[1] + size * math.sin(phase)
+            f.write(f"{t:.4f},{x:.7f},{y:.7f},{home[2]:.7f}\n")
+    return n + 1
+
+
+def realtime_here():
+    """SCHED_FIFO for the drives and the loop only where the cell's machines have CPUs of their
+    own to share. In an emulated guest (UML, QEMU) one CPU runs the drives, the controller and
+    the cell controller, which are separate machines in a real cell; there the real-time
+    threads would starve the DDS side of the controller and the cell controller whenever the
+    host is busy, and the guest is not real time anyway. So everything runs SCHED_OTHER there:
+    a late cycle is an overrun (the path waits; it does not jump)."""
+    backend = os.environ.get("TAU_VCAN_BACKEND", "host")
+    if backend == "host":
+        return True
+    log(f"{backend} guest: one CPU for drives, controller and cell, so no SCHED_FIFO "
+        "(tau-controller --rt-priority 0, drives without chrt)")
+    return False
+
+
+def run(args):
+    c = Cell(args)
+    try:
+        return program(c, args)
+    finally:
+        c.close()
+        if args.out:
+            os.makedirs(args.out, exist_ok=True)
+            with open(os.path.join(c.work, "timeline.json"), "w") as f:
+                json.dump({"timeline": c.timeline, "commands": c.commands,
+                           "backend": os.environ.get("TAU_VCAN_BACKEND", "unknown"),
+                           "guest_cpus": os.cpu_count()}, f, indent=1)
+            for name in os.listdir(c.work):
+                if not name.endswith(".sock"):
+                    shutil.copy(os.path.join(c.work, name), args.out)
+        shutil.rmtree(c.work, ignore_errors=True)
+
+
+def program(c, args):
+    cfg = c.path("controller.toml")
+    with open(args.config) as src, open(cfg, "w") as dst:
+        dst.write(src.read())
+    with open(cfg, "rb") as f:
+        interface = tomllib.load(f)["can"]["interface"]
+    eff = subprocess.run([c.exe("tau-controller"), "-c", cfg, "--print-config"], check=True,
+                         stdout=subprocess.PIPE, text=True).stdout
+    nodes = tomllib.loads(eff)["drives"]["nodes"]
+    geometry = args.nominal_geometry
+    ws = workspace_poses(geometry)
+    home = tuple(json.loads(subprocess.run(
+        [c.exe("tau-kin"), "fk", "0", "0", "0", "--geometry", geometry, "--json"], check=True,
+        stdout=subprocess.PIPE, text=True).stdout)["tcp"])
+    (r0, r1), (z0, z1), (a0, a1) = ws["r"], ws["z"], ws["azimuth"]
+    # The pick-and-place cycle inside the workspace box: two stations either side of home.
+    r_mid, dz = (r0 + r1) / 2, z1 - z0
+    above_pick = cyl(r0 + 0.25 * (r1 - r0), a0 * 0.15, z0 + 0.75 * dz)
+    pick = cyl(r0 + 0.25 * (r1 - r0), a0 * 0.15, z0 + 0.2 * dz)
+    above_place = cyl(r0 + 0.75 * (r1 - r0), a1 * 0.15, z0 + 0.75 * dz)
+    place = cyl(r0 + 0.75 * (r1 - r0), a1 * 0.15, z0 + 0.3 * dz)
+    outside = cyl(r1 + 0.3, 0.0, 0.0)  # beyond the workspace radius
+    # A goal on the far side: the straight line from home would leave the workspace toward
+    # the column.
+    far_side = cyl(r_mid, math.pi * 0.75 if a1 > math.pi * 0.75 else a1, 0.0)
+    c.total_steps = 10 if not args.short else 9
+    log(f"home {home} m; workspace radius {r0}..{r1} m, z {z0}..{z1} m, azimuth "
+        f"{math.degrees(a0):.0f}..{math.degrees(a1):.0f} deg (from {os.path.basename(geometry)})")
+
+    c.step(f"three fake CiA 402 drives on {interface} (nodes {nodes}), tau-controller at "
+           f"{args.rate_hz:g} Hz")
+    node_list = ",".join(str(n) for n in nodes)
+    rt = realtime_here()
+    # The fake drives stand in for hardware: above the controller's loop (SCHED_FIFO 30 vs the
+    # configuration's priority), so a busy CPU delays the controller, not the drives.
+    c.start("drives", [c.exe("tau-fake-drive"), "-i", interface, "-n", node_list,
+                       "--control", c.path("drives.sock"), "--target-log", c.path("targets.csv"),
+                       "--max-velocity", "40000000", "--max-accel", "400000000"],
+            "drives.log", prio=30 if rt else None)
+    c.start("controller", [c.exe("tau-controller"), "-c", cfg] +
+            ([] if rt else ["--rt-priority", "0"]), "controller.log")
+    c.open_shells()
+    c.cell("state", timeout=90)  # the controller is up and publishing
+    c.cell("state", timeout=90, shell="aside")
+    c.start("record", [c.exe("tau-cell"), "record", c.path("state.csv"), "--diagnostics",
+                       c.path("diagnostics.csv")], "record.log")
+    c.start("events", [c.exe("tau-cell"), "events", "--json"], "events.jsonl")
+    c.mark("started")
+
+    c.step("enable the drives; the robot holds where it stands")
+    c.cell("enable", "--wait")
+    c.cell("move", *home, "--speed", 0.1, "--wait")
+
+    speeds = [0.1, 0.25, 0.5] if not args.short else [0.25]
+    c.step(f"pick-and-place cycle, straight lines at {', '.join(f'{v:g}' for v in speeds)} m/s")
+    for v in speeds:
+        for p in (above_pick, pick, above_pick, above_place, place, above_place, home):
+            c.cell("move", *p, "--speed", v, "--wait")
+            c.settle()
+
+    c.step("a figure eight streamed at the cell's own rate (50 points/s)")
+    stream = c.path("figure-eight.csv")
+    n = figure_eight(home, 0.08, 4.0 if args.short else 6.0, 50, stream)
+    log(f"  {n} points, 0.08 m wide, about home")
+    c.cell("stream", stream, "--from-here", timeout=60)
+    c.settle()
+
+    c.step("a drive fault injected mid-move (node 2, EMCY 0x2310 over-current), then recovery")
+    bg = c.cell("move", *place, "--speed", 0.1, "--wait", expect=(EXIT_FAULT,), background=True)
+    c.cell("wait", "moving", timeout=60, shell="aside")
+    c.inject(f"fault {nodes[1]} 0x2310")
+    c.finish(bg)
+    c.cell("wait", "fault")
+    c.mark("fault-seen")
+    c.inject(f"clear {nodes[1]}")
+    c.cell("reset", "--wait")
+    c.cell("enable", "--wait")
+    c.mark("recovered")
+    c.cell("move", *place, "--speed", 0.25, "--wait")
+    c.cell("move", *home, "--speed", 0.25, "--wait")
+    c.settle()
+
+    if not args.short:
+        c.step("a silent drive (node 3 stops answering SYNC): lost feedback, then recovery")
+        bg = c.cell("move", *above_pick, "--speed", 0.1, "--wait", expect=(EXIT_FAULT,),
+                    background=True)
+        c.cell("wait", "moving", timeout=60, shell="aside")
+        c.inject(f"silence {nodes[2]}")
+        c.finish(bg)
+        c.inject(f"clear {nodes[2]}")
+        c.cell("reset", "--wait")
+        c.cell("enable", "--wait")
+        c.mark("recovered")
+        c.cell("move", *home, "--speed", 0.25, "--wait")
+        c.settle()
+
+    c.step("unsafe commands are refused with the reason (tau-cell exit 3): outside the "
+           "workspace, a straight path toward the column, too fast")
+    c.cell("move", *outside, expect=(EXIT_REJECTED,))
+    c.cell("move", *far_side, expect=(EXIT_REJECTED,))
+    c.cell("move", *home, "--speed", 5.0, expect=(EXIT_REJECTED,))
+
+    c.step("stop during a move: a controlled stop on the path")
+    bg = c.cell("move", *above_place, "--speed", 0.05, "--wait", expect=(EXIT_REJECTED,),
+                background=True)
+    c.cell("wait", "moving", timeout=60, shell="aside")
+    c.cell("stop", "--wait", shell="aside")
+    c.finish(bg)
+    c.cell("move", *home, "--speed", 0.25, "--wait")
+    c.settle()
+
+    c.step("disable; the controller and the drives stop")
+    c.cell("disable", "--wait")
+    for name in ("cell", "aside"):
+        p = c.procs.pop(name)
+        p.stdin.close()  # end of input: the shell ends
+        try:
+            rc = p.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+            raise StepFailed(f"tau-cell shell '{name}' did not end at the end of its input")
+        if rc != 0:
+            raise StepFailed(f"tau-cell shell '{name}' exited {rc}")
+    c.stop("record", signal.SIGINT)
+    c.stop("events", signal.SIGINT)
+    rc = c.stop("controller")
+    if rc != 0:
+        raise StepFailed(f"tau-controller exited {rc} after SIGTERM (see controller.log)")
+    c.stop("drives")
+    c.mark("stopped")
+
+    c.step("the cell ran as programmed")
+    unanswered = [x["command"] for x in c.commands if not x["answered"]]
+    if unanswered:
+        raise StepFailed(f"commands without an answer: {unanswered}")
+    log(f"  {len(c.commands)} tau-cell commands, every one answered")
+    return 0
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--build", required=True, help="build folder (build/dev)")
+    ap.add_argument("--config", required=True, help="the controller's configuration")
+    ap.add_argument("--nominal-geometry", required=True, help="the design's geometry TOML")
+    ap.add_argument("--rate-hz", type=float, required=True)
+    ap.add_argument("--out", required=True, help="where the raw files go")
+    ap.add_argument("--short", action="store_true", help="one speed, no silent drive")
+    args = ap.parse_args()
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
+    signal.signal(signal.SIGHUP, lambda *_: sys.exit(129))
+    try:
+        return run(args)
+    except StepFailed as e:
+        log(f"FAILED: {e}")
+        return 1
+    except KeyboardInterrupt:
+        log("interrupted")
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,582 @@
+#!/usr/bin/env python3
+"""The report of tools/run-cell: what the simulated cell did, measured as a user would.
+
+Reads the raw files of tools/cell/program.py (the fake drives' target log with their actual
+positions, the recorded state and diagnostics, the events, the controller's log, the program's
+timeline) and the calibration (the real robot's true geometry, the identified one), and writes
+report.md, a self-contained report.html, PNG plots (gnuplot) and CSVs, plus summary.json with
+the headline numbers (tests check them).
+
+The real TCP is the true robot's full model (tau-kin fk-full --geometry truth.toml) at the
+drives' actual positions; "nominal" is what the design's closed-form IK alone would have
+commanded (tau-kin ik) put through the same true model. Counts per radian, zero offsets and
+node-IDs come from the controller's effective configuration (tau-controller --print-config).
+"""
+import argparse
+import base64
+import bisect
+import csv
+import html
+import io
+import json
+import math
+import os
+import platform
+import re
+import statistics
+import subprocess
+import sys
+import tomllib
+
+
+class ReportError(Exception):
+    pass
+
+
+# ---- inputs -------------------------------------------------------------------------------------
+
+def read_csv(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def tau_kin(build, command, points, geometry=None):
+    """tau-kin COMMAND --batch over `points` (3-tuples); rows of 3 floats in order."""
+    argv = [os.path.join(build, "tools/tau-kin/tau-kin"), command, "--batch", "-"]
+    if geometry:
+        argv += ["--geometry", geometry]
+    text = "\n".join(f"{p[0]!r},{p[1]!r},{p[2]!r}" for p in points) + "\n"
+    r = subprocess.run(argv, input=text, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    if r.returncode != 0:
+        raise ReportError(f"tau-kin {command} --batch: {r.stderr.strip()}")
+    rows = r.stdout.strip().splitlines()[1:]
+    return [tuple(float(v) for v in row.split(",")) for row in rows]
+
+
+def norm(a, b):
+    return math.sqrt(sum((x - y) ** 2 for x, y in zip(a, b)))
+
+
+def cpu_model():
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+def parse_histogram(log_text, what):
+    """The controller's end-of-run line 'WHAT over the run [us]: ...; histogram us:count,...'."""
+    m = re.search(re.escape(what) + r" over the run \[us\]: (\d+) samples, p50 (\d+), p99 (\d+), "
+                  r"p99\.9 (\d+), max (\d+); histogram ?(.*)", log_text)
+    if not m:
+        return None
+    buckets = []
+    for item in m.group(6).split(","):
+        if ":" in item:
+            k, v = item.split(":")
+            buckets.append((int(k.lstrip(">=")), int(v)))
+    return {"samples": int(m.group(1)), "p50_us": int(m.group(2)), "p99_us": int(m.group(3)),
+            "p999_us": int(m.group(4)), "max_us": int(m.group(5)), "buckets": buckets}
+
+
+# ---- plots ----------------------------------------------------------------------------------------
+
+def gnuplot(script, out_png, data_files):
+    """Runs a gnuplot script (pngcairo) writing out_png; data_files are {name: rows}."""
+    out_png = os.path.abspath(out_png)
+    base = os.path.dirname(out_png)
+    for name, rows in data_files.items():
+        with open(os.path.join(base, name), "w") as f:
+            for row in rows:
+                f.write(" ".join(repr(v) if isinstance(v, float) else str(v) for v in row) + "\n")
+    head = (f"set terminal pngcairo size 1100,620 font 'DejaVu Sans,11' noenhanced\n"
+            f"set output '{out_png}'\nset grid\nset key outside right top\n")
+    r = subprocess.run(["gnuplot"], input=(head + script).encode(), cwd=base,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    for name in data_files:
+        os.remove(os.path.join(base, name))
+    if r.returncode != 0 or not os.path.exists(out_png):
+        raise ReportError(f"gnuplot for {os.path.basename(out_png)}: "
+                          f"{r.stderr.decode(errors='replace').strip()}")
+
+
+# ---- the analysis ---------------------------------------------------------------------------------
+
+def analyse(args):
+    raw = args.raw
+    eff = subprocess.run([os.path.join(args.build, "controller/service/tau-controller"), "-c",
+                          os.path.join(raw, "controller.toml"), "--print-config"], check=True,
+                         stdout=subprocess.PIPE, text=True).stdout
+    config = tomllib.loads(eff)
+    cpr = config["drives"]["counts_per_rad"]
+    zero = config["drives"]["zero_offset_counts"]
+    nodes = config["drives"]["nodes"]
+    rate = config["loop"]["rate_hz"]
+    truth = os.path.join(raw, "truth.toml")
+    calibrated = None if args.nominal else os.path.join(raw, "calibrated.toml")
+
+    state = read_csv(os.path.join(raw, "state.csv"))
+    if not state:
+        raise ReportError("state.csv has no samples")
+    t0 = int(state[0]["stamp_ns"])
+    drive_rows = read_csv(os.path.join(raw, "targets.csv"))
+    by_node = {n: {} for n in nodes}
+    for r in drive_rows:
+        n = int(r["node"])
+        if n in by_node and r["superseded"] == "0":
+            by_node[n][int(r["sync_count"])] = (int(r["target_counts"]), int(r["actual_counts"]))
+
+    def counts(i, rad):
+        return round(rad * cpr + zero[i])
+
+    # The controller's cycle k sends its setpoints before SYNC k + d: find d from the moves,
+    # where every target is different.
+    n1 = nodes[0]
+    target_syncs = {}
+    for s, (tgt, _) in by_node[n1].items():
+        target_syncs.setdefault(tgt, []).append(s)
+    votes = {}
+    for row in state:
+        if row["mode"] not in ("moving", "streaming"):
+            continue
+        want = counts(0, float(row["joint_command_1"]))
+        for tgt in (want - 1, want, want + 1):
+            for s in target_syncs.get(tgt, []):
+                votes[s - int(row["cycle"])] = votes.get(s - int(row["cycle"]), 0) + 1
+    if not votes:
+        raise ReportError("cannot match the state samples to the drives' target log (no move?)")
+    offset = max(votes, key=votes.get)
+
+    samples = []  # state rows with the drives' own record of the same SYNC
+    for row in state:
+        s = int(row["cycle"]) + offset
+        recs = [by_node[n].get(s) for n in nodes]
+        if any(r is None for r in recs):
+            continue
+        samples.append({
+            "t": (int(row["stamp_ns"]) - t0) * 1e-9, "mode": row["mode"],
+            "tcp_cmd": tuple(float(row[f"tcp_command_{a}"]) for a in "xyz"),
+            "jc": tuple(float(row[f"joint_command_{i}"]) for i in (1, 2, 3)),
+            "ja_ctl": tuple(float(row[f"joint_actual_{i}"]) for i in (1, 2, 3)),
+            "target": tuple(r[0] for r in recs), "actual": tuple(r[1] for r in recs)})
+    if len(samples) < len(state) // 2:
+        raise ReportError(f"only {len(samples)} of {len(state)} state samples found in the drives' "
+                          f"log (SYNC offset {offset})")
+    for s in samples:
+        s["ja"] = tuple((s["actual"][i] - zero[i]) / cpr for i in range(3))
+        s["jt"] = tuple((s["target"][i] - zero[i]) / cpr for i in range(3))
+
+    enabled = [s for s in samples if s["mode"] in ("holding", "moving", "streaming", "stopping")]
+    real = tau_kin(args.build, "fk-full", [s["ja"] for s in enabled], truth)
+    told = tau_kin(args.build, "fk-full", [s["jt"] for s in enabled], truth)
+    nominal_q = tau_kin(args.build, "ik", [s["tcp_cmd"] for s in enabled], args.design)
+    nominal = tau_kin(args.build, "fk-full", nominal_q, truth)
+    believed = tau_kin(args.build, "fk-full", [s["ja"] for s in enabled],
+                       calibrated or args.design)
+    for s, r, t, n, b in zip(enabled, real, told, nominal, believed):
+        s["real"], s["err_real"] = r, norm(r, s["tcp_cmd"])
+        s["err_told"] = norm(t, s["tcp_cmd"])
+        s["err_nominal"] = norm(n, s["tcp_cmd"])
+        s["err_model"] = norm(r, b)  # the identified model against the truth, same joints
+        s["track"] = max(abs(s["jc"][i] - s["ja"][i]) for i in range(3))
+
+    # Standstill: where the program saw every drive stand on its target (the robot arrived):
+    # the drives' last record before that moment and the command of the state sample before.
+    with open(os.path.join(raw, "timeline.json")) as f:
+        tl = json.load(f)
+    rx = {n: sorted((int(r["rx_time_ns"]), int(r["target_counts"]), int(r["actual_counts"]))
+                    for r in drive_rows if int(r["node"]) == n and r["superseded"] == "0")
+          for n in nodes}
+    rx_times = {n: [r[0] for r in rx[n]] for n in nodes}
+    stamps = [int(r["stamp_ns"]) for r in state]
+    standstill = []
+    for mark in tl["timeline"]:
+        if mark["what"] != "settled":
+            continue
+        t = mark["t_ns"]
+        k = bisect.bisect_right(stamps, t) - 1
+        if k < 0 or state[k]["mode"] != "holding":
+            continue
+        recs = []
+        for n in nodes:
+            i = bisect.bisect_right(rx_times[n], t) - 1
+            recs.append(rx[n][i] if i >= 0 else None)
+        if any(r is None or r[1] != r[2] for r in recs):
+            raise ReportError(f"at the settled mark {(t - t0) * 1e-9:.2f} s the drives' log does "
+                              f"not show them on their targets: {recs}")
+        standstill.append({
+            "t": (t - t0) * 1e-9,
+            "tcp_cmd": tuple(float(state[k][f"tcp_command_{a}"]) for a in "xyz"),
+            "ja": tuple((recs[i][2] - zero[i]) / cpr for i in range(3))})
+    if standstill:
+        st_real = tau_kin(args.build, "fk-full", [s["ja"] for s in standstill], truth)
+        st_nom = tau_kin(args.build, "fk-full", tau_kin(
+            args.build, "ik", [s["tcp_cmd"] for s in standstill], args.design), truth)
+        st_model = tau_kin(args.build, "fk-full", [s["ja"] for s in standstill],
+                           calibrated or args.design)
+        for s, r, n, b in zip(standstill, st_real, st_nom, st_model):
+            s["real"], s["err_real"] = r, norm(r, s["tcp_cmd"])
+            s["err_nominal"] = norm(n, s["tcp_cmd"])
+            s["err_model"] = norm(r, b)
+
+    # Faults: each injection against the first fault event after it, and the recovery.
+    events = []
+    with open(os.path.join(raw, "events.jsonl")) as f:
+        for line in f:
+            line = line.strip()
+            if line.startswith("{"):
+                events.append(json.loads(line))
+    faults = []
+    for mark in tl["timeline"]:
+        if mark["what"] != "inject" or mark["command"].startswith("clear"):
+            continue
+        t_inj = mark["t_ns"]
+        det = next((e for e in events if e["kind"] == "fault" and e["stamp_ns"] >= t_inj), None)
+        rec = next((m for m in tl["timeline"] if m["what"] == "recovered" and m["t_ns"] > t_inj),
+                   None)
+        faults.append({
+            "injected": mark["command"], "t_s": (t_inj - t0) * 1e-9,
+            "detected_ms": (det["stamp_ns"] - t_inj) * 1e-6 if det else None,
+            "fault": det["text"] if det else "not detected",
+            "recovered_s": (rec["t_ns"] - t_inj) * 1e-9 if rec else None})
+
+    diag = read_csv(os.path.join(raw, "diagnostics.csv"))
+    with open(os.path.join(raw, "controller.log")) as f:
+        log_text = f.read()
+    latency = parse_histogram(log_text, "wake-up latency")
+    compute = parse_histogram(log_text, "compute time")
+    m = re.search(r"stopped after (\d+) cycles, (\d+) overruns", log_text)
+    cycles, overruns = (int(m.group(1)), int(m.group(2))) if m else (None, None)
+    m = re.search(r"CAN (\d+) frames sent \((\d+) dropped\), (\d+) received", log_text)
+    can = {"tx": int(m.group(1)), "tx_dropped": int(m.group(2)), "rx": int(m.group(3))} if m else {}
+    loads = [float(d["bus_load_percent"]) for d in diag if float(d["bus_load_percent"]) > 0]
+    can["bus_load_mean_percent"] = statistics.mean(loads) if loads else None
+    can["bus_load_max_percent"] = max(loads) if loads else None
+
+    commands = tl["commands"]
+    ident = None
+    if calibrated and os.path.exists(os.path.join(raw, "identify.json")):
+        with open(os.path.join(raw, "identify.json")) as f:
+            ident = json.load(f)
+    return {"config": config, "rate": rate, "nodes": nodes, "cpr": cpr, "offset": offset,
+            "state": state, "samples": samples, "enabled": enabled, "standstill": standstill,
+            "faults": faults, "events": events, "diag": diag, "latency": latency,
+            "compute": compute, "cycles": cycles, "overruns": overruns, "can": can,
+            "commands": commands, "ident": ident, "t0": t0, "timeline": tl["timeline"],
+            "backend": f"{tl.get('backend', 'unknown')} backend, {tl.get('guest_cpus')} guest CPU(s)"}
+
+
+def summary_of(a, args):
+    st = a["standstill"]
+    if not st:
+        raise ReportError("no standstill of the robot found in the run")
+    moving = [s for s in a["enabled"] if s["mode"] in ("moving", "streaming")]
+    rms = lambda v: math.sqrt(sum(x * x for x in v) / len(v))
+    comp = [s["err_real"] for s in st]
+    nomi = [s["err_nominal"] for s in st]
+    model = [s["err_model"] for s in st]
+    return {
+        "seed": args.seed, "nominal_run": bool(args.nominal), "rate_hz": a["rate"],
+        "standstill_poses": len(st),
+        "standstill_error_um": {"max": max(comp) * 1e6, "rms": rms(comp) * 1e6},
+        "identification_error_um": {"max": max(model) * 1e6, "rms": rms(model) * 1e6},
+        "nominal_error_um": {"min": min(nomi) * 1e6, "max": max(nomi) * 1e6,
+                             "rms": rms(nomi) * 1e6},
+        "standstill_excess_um": max((s["err_real"] - s["err_model"]) * 1e6 for s in st),
+        "path_error_um": {"commanded_max": max(s["err_told"] for s in moving) * 1e6 if moving else None,
+                          "nominal_max": max(s["err_nominal"] for s in moving) * 1e6 if moving else None},
+        "tracking_max_urad": max(s["track"] for s in moving) * 1e6 if moving else None,
+        "tracking_tcp_max_um": max(s["err_real"] for s in moving) * 1e6 if moving else None,
+        "faults": a["faults"],
+        "commands": len(a["commands"]),
+        "commands_answered": sum(1 for c in a["commands"] if c["answered"]),
+        "commands_rejected": sum(1 for c in a["commands"] if c["exit"] == 3),
+        "cycles": a["cycles"], "overruns": a["overruns"],
+        "latency_us": {k: a["latency"][k] for k in ("p50_us", "p99_us", "p999_us", "max_us")}
+        if a["latency"] else None,
+        "compute_us": {k: a["compute"][k] for k in ("p50_us", "p99_us", "p999_us", "max_us")}
+        if a["compute"] else None,
+        "can": a["can"], "events": len(a["events"]),
+        "events_lost": sum(1 for i in range(1, len(a["events"]))
+                           if a["events"][i]["number"] != a["events"][i - 1]["number"] + 1),
+        "state_samples": len(a["state"]), "samples_matched": len(a["samples"]),
+    }
+
+
+MODES = ["disabled", "enabling", "holding", "moving", "stopping", "fault", "jogging", "streaming"]
+
+
+def plots(a, out):
+    files = {}
+    en = a["enabled"]
+    # 1. the TCP path, top view and side view: commanded against the real robot.
+    path = [(s["tcp_cmd"][0], s["tcp_cmd"][1], s["tcp_cmd"][2], s["real"][0], s["real"][1],
+             s["real"][2]) for s in en]
+    gnuplot("""set multiplot layout 1,2 title "TCP path: commanded and the real robot's (its true model at the drives' actual positions)"
+set size ratio -1
+set xlabel 'x [m]'; set ylabel 'y [m]'; set title 'top view'
+set key bottom right inside
+plot 'p.dat' u 1:2 w l lw 2 lc rgb '#1f77b4' t 'commanded', '' u 4:5 w l lw 1 dt 2 lc rgb '#d62728' t 'real TCP'
+set xlabel 'x [m]'; set ylabel 'z [m]'; set title 'side view'
+plot 'p.dat' u 1:3 w l lw 2 lc rgb '#1f77b4' t 'commanded', '' u 4:6 w l lw 1 dt 2 lc rgb '#d62728' t 'real TCP'
+unset multiplot
+""", os.path.join(out, "tcp-path.png"), {"p.dat": path})
+    files["tcp-path.png"] = "The TCP path, commanded (blue) and the real robot's (red, dashed)"
+
+    # 2. TCP error along the run, log scale.
+    err = [(s["t"], max(s["err_told"], 1e-9) * 1e6, max(s["err_nominal"], 1e-9) * 1e6,
+            max(s["err_real"], 1e-9) * 1e6) for s in en]
+    gnuplot("""set title 'TCP error of the real robot against the commanded TCP'
+set xlabel 'time [s]'; set ylabel 'TCP error [um] (log scale)'; set logscale y
+set format y '10^{%L}'
+set format y '%g'
+plot 'e.dat' u 1:3 w l lw 2 lc rgb '#ff7f0e' t 'nominal IK alone', \\
+     '' u 1:2 w l lw 2 lc rgb '#2ca02c' t 'compensated (calibration + table), at the targets', \\
+     '' u 1:4 w l lw 1 lc rgb '#7f7f7f' t 'real TCP at the actual positions (incl. tracking lag)'
+""", os.path.join(out, "tcp-error.png"), {"e.dat": err})
+    files["tcp-error.png"] = ("TCP error along the run, log scale: the nominal IK alone, the "
+                              "compensated targets, and the real TCP with the tracking lag")
+
+    # 3. joint targets and actuals.
+    j = [(s["t"],) + tuple(math.degrees(v) for v in s["jt"]) +
+         tuple(math.degrees(v) for v in s["ja"]) for s in a["samples"]]
+    gnuplot("""set multiplot layout 3,1 title "Joint targets and actual positions (the drives' own log)"
+set ylabel 'joint [deg]'; set key outside right top
+do for [i=1:3] {
+  if (i == 3) { set xlabel 'time [s]' } else { unset xlabel }
+  plot 'j.dat' u 1:(column(i+1)) w l lw 2 lc rgb '#1f77b4' t sprintf('arm %d target', i), \\
+       '' u 1:(column(i+4)) w l lw 1 dt 2 lc rgb '#d62728' t sprintf('arm %d actual', i)
+}
+unset multiplot
+""", os.path.join(out, "joints.png"), {"j.dat": j})
+    files["joints.png"] = "Joint targets and actual positions per arm"
+
+    # 4. loop latency histogram.
+    if a["latency"]:
+        h = a["latency"]["buckets"]
+        c = a["compute"]["buckets"] if a["compute"] else []
+        gnuplot(f"""set title 'Control loop: wake-up latency and compute time per cycle ({a["rate"]:g} Hz)'
+set xlabel 'time [us] (1 us bins)'; set ylabel 'cycles (log scale)'; set logscale y
+set logscale x; set xrange [1:*]
+plot 'h.dat' u ($1+1):2 w steps lw 2 lc rgb '#1f77b4' t 'wake-up latency', \\
+     'c.dat' u ($1+1):2 w steps lw 2 lc rgb '#2ca02c' t 'compute time'
+""", os.path.join(out, "loop-latency.png"), {"h.dat": h or [(0, 1)], "c.dat": c or [(0, 1)]})
+        files["loop-latency.png"] = "Histogram of the loop's wake-up latency and compute time"
+
+    # 5. fault timeline: the mode over time, with the injections.
+    modes = [((int(r["stamp_ns"]) - a["t0"]) * 1e-9, MODES.index(r["mode"]))
+             for r in a["state"] if r["mode"] in MODES]
+    arrows = ""
+    for k, f in enumerate(a["faults"]):
+        arrows += (f"set arrow {k + 1} from {f['t_s']},-0.5 to {f['t_s']},7.5 nohead lw 2 "
+                   f"lc rgb '#d62728'\nset label {k + 1} '{f['injected']}' at {f['t_s']},7.2 "
+                   f"left offset 0.5,0 tc rgb '#d62728'\n")
+    ytics = ", ".join(f"'{m}' {i}" for i, m in enumerate(MODES))
+    gnuplot(f"""set title 'Robot mode over the run; red lines: faults injected'
+set xlabel 'time [s]'; set ylabel 'mode'; set yrange [-0.5:7.5]; set ytics ({ytics})
+{arrows}
+plot 'm.dat' u 1:2 w steps lw 2 lc rgb '#1f77b4' t 'mode (state topic)'
+""", os.path.join(out, "timeline.png"), {"m.dat": modes})
+    files["timeline.png"] = "The robot's mode over the run with the injected faults"
+    return files
+
+
+def write_csvs(a, out):
+    with open(os.path.join(out, "path.csv"), "w") as f:
+        f.write("t_s,mode,tcp_cmd_x,tcp_cmd_y,tcp_cmd_z,real_x,real_y,real_z,err_compensated_um,"
+                "err_nominal_um,err_real_um,tracking_urad\n")
+        for s in a["enabled"]:
+            f.write(f"{s['t']:.4f},{s['mode']},{s['tcp_cmd'][0]:.9f},{s['tcp_cmd'][1]:.9f},"
+                    f"{s['tcp_cmd'][2]:.9f},{s['real'][0]:.9f},{s['real'][1]:.9f},"
+                    f"{s['real'][2]:.9f},{s['err_told'] * 1e6:.3f},{s['err_nominal'] * 1e6:.3f},"
+                    f"{s['err_real'] * 1e6:.3f},{s['track'] * 1e6:.2f}\n")
+    with open(os.path.join(out, "standstill.csv"), "w") as f:
+        f.write("t_s,x,y,z,err_compensated_um,err_identification_um,err_nominal_um\n")
+        for s in a["standstill"]:
+            f.write(f"{s['t']:.3f},{s['tcp_cmd'][0]:.6f},{s['tcp_cmd'][1]:.6f},"
+                    f"{s['tcp_cmd'][2]:.6f},{s['err_real'] * 1e6:.3f},{s['err_model'] * 1e6:.3f},"
+                    f"{s['err_nominal'] * 1e6:.3f}\n")
+    with open(os.path.join(out, "faults.csv"), "w") as f:
+        f.write("t_s,injected,detected_ms,fault,recovered_s\n")
+        for x in a["faults"]:
+            f.write(f"{x['t_s']:.3f},{x['injected']},{x['detected_ms']},\"{x['fault']}\","
+                    f"{x['recovered_s']}\n")
+
+
+def fmt(v, unit="", digits=1):
+    if v is None:
+        return "n/a"
+    return f"{v:.{digits}f}{(' ' + unit) if unit else ''}"
+
+
+def markdown(a, s, figures, args):
+    backend = args.backend or a["backend"]
+    L = []
+    L.append(f"# TAU cell run, seed {s['seed']}")
+    L.append("")
+    L.append(f"{'Nominal (uncalibrated) controller' if s['nominal_run'] else 'Calibrated controller with its compensation table'}"
+             f", loop {s['rate_hz']:g} Hz, three simulated CiA 402 drives on vcan ({backend}); "
+             f"CPU: {cpu_model()}. An emulated guest is not a real-time host: the timing figures "
+             f"below are this machine's, not a controller's.")
+    L.append("")
+    L.append("## Accuracy of the real robot")
+    L.append("")
+    L.append("The simulated real robot has all 63 geometric parameters in error (0.2 mm / 0.2 mrad, "
+             f"seed {s['seed']}). Its TCP is its true model at the drives' actual positions.")
+    if a["ident"]:
+        i = a["ident"]
+        L.append(f"Calibration: {i['poses']} simulated laser-tracker poses (10 um noise), "
+                 f"{len(i['estimates'])} identifiable parameters, residual RMS per coordinate "
+                 f"{i['rms_before_m'] * 1e6:.1f} -> {i['rms_after_m'] * 1e6:.2f} um.")
+    L.append("")
+    L.append("| at standstill | poses | max | RMS |")
+    L.append("|---|---|---|---|")
+    L.append(f"| real TCP error, this controller | {s['standstill_poses']} | "
+             f"{fmt(s['standstill_error_um']['max'], 'um', 2)} | {fmt(s['standstill_error_um']['rms'], 'um', 2)} |")
+    L.append(f"| the identified model's own error there | | "
+             f"{fmt(s['identification_error_um']['max'], 'um', 2)} | {fmt(s['identification_error_um']['rms'], 'um', 2)} |")
+    L.append(f"| nominal IK alone (no calibration) | | "
+             f"{fmt(s['nominal_error_um']['max'], 'um', 1)} | {fmt(s['nominal_error_um']['rms'], 'um', 1)} |")
+    L.append("")
+    ratio = (s['nominal_error_um']['rms'] / s['standstill_error_um']['rms']
+             if s['standstill_error_um']['rms'] > 0 else float('inf'))
+    L.append(f"The compensated robot stands {ratio:.0f}x closer to where it was sent than the "
+             f"uncalibrated one. Beyond the identified model's own error it loses at most "
+             f"{s['standstill_excess_um']:.2f} um (table interpolation, whole drive counts).")
+    L.append("")
+    L.append(f"While moving: compensated targets within {fmt(s['path_error_um']['commanded_max'], 'um', 2)} "
+             f"of the path (the nominal IK: {fmt(s['path_error_um']['nominal_max'], 'um')}); "
+             f"tracking error up to {fmt(s['tracking_max_urad'], 'urad')} per joint "
+             f"({fmt(s['tracking_tcp_max_um'], 'um')} at the TCP: the drives' lag behind the path).")
+    L.append("")
+    L.append("## Faults")
+    L.append("")
+    L.append("| injected at | fault | detected after | named in the state | recovered (reset + enable) after |")
+    L.append("|---|---|---|---|---|")
+    for f in s["faults"]:
+        L.append(f"| {f['t_s']:.1f} s | `{f['injected']}` | {fmt(f['detected_ms'], 'ms')} | "
+                 f"{f['fault']} | {fmt(f['recovered_s'], 's')} |")
+    L.append("")
+    L.append("## Commands")
+    L.append("")
+    L.append(f"{s['commands']} commands from the cell, {s['commands_answered']} answered, "
+             f"{s['commands_rejected']} of them refused as they should be:")
+    L.append("")
+    for c in a["commands"]:
+        if c["exit"] == 3 and "stop" not in c["command"]:
+            reason = c["output"].splitlines()[-1] if c["output"] else ""
+            L.append(f"- `{c['command']}`: {reason}")
+    L.append("")
+    L.append(f"Events: {s['events']} received, {s['events_lost']} gaps.")
+    L.append("")
+    L.append("## Loop and bus")
+    L.append("")
+    if s["latency_us"]:
+        lat, com = s["latency_us"], s["compute_us"]
+        L.append(f"| per cycle | p50 | p99 | p99.9 | max |")
+        L.append("|---|---|---|---|---|")
+        L.append(f"| wake-up latency | {lat['p50_us']} us | {lat['p99_us']} us | {lat['p999_us']} us | {lat['max_us']} us |")
+        if com:
+            L.append(f"| compute time | {com['p50_us']} us | {com['p99_us']} us | {com['p999_us']} us | {com['max_us']} us |")
+        L.append("")
+    L.append(f"{s['cycles']} cycles, {s['overruns']} overruns (deadline missed; the path waits, "
+             f"it does not jump). CAN: {s['can'].get('tx')} frames sent "
+             f"({s['can'].get('tx_dropped')} dropped), {s['can'].get('rx')} received; bus load "
+             f"{fmt(s['can'].get('bus_load_mean_percent'), '%')} mean, "
+             f"{fmt(s['can'].get('bus_load_max_percent'), '%')} max of 1 Mbit/s.")
+    L.append("")
+    L.append("## Plots")
+    L.append("")
+    for name, caption in figures.items():
+        L.append(f"![{caption}]({name})")
+        L.append("")
+    L.append("Raw data: `raw/` (the drives' target log, state, diagnostics, events, controller "
+             "log, calibration); derived: `path.csv`, `standstill.csv`, `faults.csv`, `summary.json`.")
+    return "\n".join(L) + "\n"
+
+
+def to_html(md, out):
+    """A small Markdown subset (headings, tables, lists, images, code) to one HTML file with
+    the images inlined."""
+    body = []
+    lines = md.splitlines()
+    i = 0
+
+    def inline(t):
+        t = html.escape(t)
+        return re.sub(r"`([^`]+)`", r"<code>\1</code>", t)
+    while i < len(lines):
+        line = lines[i]
+        if line.startswith("# "):
+            body.append(f"<h1>{inline(line[2:])}</h1>")
+        elif line.startswith("## "):
+            body.append(f"<h2>{inline(line[3:])}</h2>")
+        elif line.startswith("|"):
+            rows = []
+            while i < len(lines) and lines[i].startswith("|"):
+                rows.append([c.strip() for c in lines[i].strip("|").split("|")])
+                i += 1
+            body.append("<table><tr>" + "".join(f"<th>{inline(c)}</th>" for c in rows[0]) + "</tr>")
+            for r in rows[2:]:
+                body.append("<tr>" + "".join(f"<td>{inline(c)}</td>" for c in r) + "</tr>")
+            body.append("</table>")
+            continue
+        elif line.startswith("- "):
+            body.append("<ul>")
+            while i < len(lines) and lines[i].startswith("- "):
+                body.append(f"<li>{inline(lines[i][2:])}</li>")
+                i += 1
+            body.append("</ul>")
+            continue
+        elif line.startswith("!["):
+            m = re.match(r"!\[(.*)\]\((.*)\)", line)
+            with open(os.path.join(out, m.group(2)), "rb") as f:
+                data = base64.b64encode(f.read()).decode()
+            body.append(f"<figure><img alt=\"{html.escape(m.group(1))}\" src=\"data:image/png;base64,"
+                        f"{data}\"><figcaption>{inline(m.group(1))}</figcaption></figure>")
+        elif line.strip():
+            body.append(f"<p>{inline(line)}</p>")
+        i += 1
+    style = ("body{font-family:sans-serif;max-width:1150px;margin:2em auto;line-height:1.45;"
+             "color:#222}table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;"
+             "padding:4px 10px;text-align:left}th{background:#eee}img{max-width:100%;"
+             "border:1px solid #ddd}figcaption{color:#555;font-size:90%}code{background:#f3f3f3}")
+    return (f"<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>TAU cell run"
+            f"</title><style>{style}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
+
+
+def main():
+    ap = argparse.ArgumentParser(description="the report of tools/run-cell")
+    ap.add_argument("--raw", required=True)
+    ap.add_argument("--build", required=True)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--design", required=True, help="the design's geometry TOML (nominal IK)")
+    ap.add_argument("--seed", type=int, required=True)
+    ap.add_argument("--nominal", action="store_true")
+    ap.add_argument("--backend", default=None)
+    args = ap.parse_args()
+    try:
+        a = analyse(args)
+        s = summary_of(a, args)
+        figures = plots(a, args.out)
+        write_csvs(a, args.out)
+        with open(os.path.join(args.out, "summary.json"), "w") as f:
+            json.dump(s, f, indent=1)
+        md = markdown(a, s, figures, args)
+        with open(os.path.join(args.out, "report.md"), "w") as f:
+            f.write(md)
+        with open(os.path.join(args.out, "report.html"), "w") as f:
+            f.write(to_html(md, args.out))
+    except (ReportError, OSError, KeyError, ValueError, subprocess.CalledProcessError) as e:
+        print(f"run-cell: report: {e}", file=sys.stderr)
+        return 1
+    print(md, end="")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
