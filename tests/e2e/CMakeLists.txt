@@ -11,3 +11,10 @@ add_test(NAME cell_e2e_test
 set_tests_properties(cell_e2e_test PROPERTIES
   LABELS e2e TIMEOUT 900 RUN_SERIAL TRUE
   ENVIRONMENT "CYCLONEDDS_URI=file://${PROJECT_SOURCE_DIR}/tests/dds/cyclonedds-loopback.xml")
+
+# tools/run-cell, shortened, from calibration to report; the report's numbers against thresholds.
+add_test(NAME run_cell_report
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run_cell_e2e.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/run-cell-report)
+set_tests_properties(run_cell_report PROPERTIES
+  LABELS e2e TIMEOUT 1200 RUN_SERIAL TRUE)

@@ -276,7 +276,7 @@ def program(c, args):
     nodes = tomllib.loads(eff)["drives"]["nodes"]
     geometry = args.nominal_geometry
     ws = workspace_poses(geometry)
-    home = tuple(json.loads(subprocess.run(
+    home = tuple(round(v, 7) for v in json.loads(subprocess.run(
         [c.exe("tau-kin"), "fk", "0", "0", "0", "--geometry", geometry, "--json"], check=True,
         stdout=subprocess.PIPE, text=True).stdout)["tcp"])
     (r0, r1), (z0, z1), (a0, a1) = ws["r"], ws["z"], ws["azimuth"]

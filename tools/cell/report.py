@@ -85,7 +85,7 @@ def parse_histogram(log_text, what):
 
 # ---- plots ----------------------------------------------------------------------------------------
 
-def gnuplot(script, out_png, data_files):
+def gnuplot(script, out_png, data_files, size=(1100, 620)):
     """Runs a gnuplot script (pngcairo) writing out_png; data_files are {name: rows}."""
     out_png = os.path.abspath(out_png)
     base = os.path.dirname(out_png)
@@ -93,8 +93,9 @@ def gnuplot(script, out_png, data_files):
         with open(os.path.join(base, name), "w") as f:
             for row in rows:
                 f.write(" ".join(repr(v) if isinstance(v, float) else str(v) for v in row) + "\n")
-    head = (f"set terminal pngcairo size 1100,620 font 'DejaVu Sans,11' noenhanced\n"
-            f"set output '{out_png}'\nset grid\nset key outside right top\n")
+    head = (f"set terminal pngcairo size {size[0]},{size[1]} font 'DejaVu Sans,11' noenhanced\n"
+            f"set output '{os.path.basename(out_png)}'\nset grid\n"
+            f"set key outside below center horizontal\n")
     r = subprocess.run(["gnuplot"], input=(head + script).encode(), cwd=base,
                        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     for name in data_files:
@@ -184,14 +185,21 @@ def analyse(args):
         s["err_model"] = norm(r, b)  # the identified model against the truth, same joints
         s["track"] = max(abs(s["jc"][i] - s["ja"][i]) for i in range(3))
 
-    # Standstill: where the program saw every drive stand on its target (the robot arrived):
-    # the drives' last record before that moment and the command of the state sample before.
+    # Standstill: where the program saw every drive stand on its target (the robot arrived).
+    # The drives' records of the SYNCs around that moment (their actual position is taken at
+    # the SYNC, and the program sends the next move right after it has looked) that show every
+    # drive on its target, that target being the command of the state sample before: the one
+    # nearest in time.
     with open(os.path.join(raw, "timeline.json")) as f:
         tl = json.load(f)
-    rx = {n: sorted((int(r["rx_time_ns"]), int(r["target_counts"]), int(r["actual_counts"]))
-                    for r in drive_rows if int(r["node"]) == n and r["superseded"] == "0")
-          for n in nodes}
-    rx_times = {n: [r[0] for r in rx[n]] for n in nodes}
+    by_sync = {n: {} for n in nodes}
+    for r in drive_rows:
+        n = int(r["node"])
+        if n in by_sync and r["superseded"] == "0":
+            by_sync[n][int(r["sync_count"])] = (int(r["rx_time_ns"]), int(r["target_counts"]),
+                                                int(r["actual_counts"]))
+    syncs = sorted(by_sync[n1])
+    sync_rx = [by_sync[n1][s][0] for s in syncs]
     stamps = [int(r["stamp_ns"]) for r in state]
     standstill = []
     for mark in tl["timeline"]:
@@ -201,17 +209,22 @@ def analyse(args):
         k = bisect.bisect_right(stamps, t) - 1
         if k < 0 or state[k]["mode"] != "holding":
             continue
-        recs = []
-        for n in nodes:
-            i = bisect.bisect_right(rx_times[n], t) - 1
-            recs.append(rx[n][i] if i >= 0 else None)
-        if any(r is None or r[1] != r[2] for r in recs):
-            raise ReportError(f"at the settled mark {(t - t0) * 1e-9:.2f} s the drives' log does "
-                              f"not show them on their targets: {recs}")
+        want = [counts(i, float(state[k][f"joint_command_{i + 1}"])) for i in range(3)]
+        i0 = bisect.bisect_right(sync_rx, t)
+        best = None
+        for s in syncs[max(0, i0 - 20):i0 + 20]:
+            recs = [by_sync[n].get(s) for n in nodes]
+            if any(r is None or r[1] != r[2] or abs(r[1] - w) > 1 for r, w in zip(recs, want)):
+                continue
+            if best is None or abs(recs[0][0] - t) < abs(best[0][0] - t):
+                best = recs
+        if best is None:
+            raise ReportError(f"at the settled mark {(t - t0) * 1e-9:.2f} s no SYNC nearby shows "
+                              f"the drives on the commanded targets {want}")
         standstill.append({
             "t": (t - t0) * 1e-9,
             "tcp_cmd": tuple(float(state[k][f"tcp_command_{a}"]) for a in "xyz"),
-            "ja": tuple((recs[i][2] - zero[i]) / cpr for i in range(3))})
+            "ja": tuple((best[i][2] - zero[i]) / cpr for i in range(3))})
     if standstill:
         st_real = tau_kin(args.build, "fk-full", [s["ja"] for s in standstill], truth)
         st_nom = tau_kin(args.build, "fk-full", tau_kin(
@@ -270,6 +283,25 @@ def analyse(args):
             "backend": f"{tl.get('backend', 'unknown')} backend, {tl.get('guest_cpus')} guest CPU(s)"}
 
 
+def rejection(command):
+    """The controller's reason when it refused the command (tau-cell exit 3), else None."""
+    if command["exit"] != 3:
+        return None
+    for line in command["output"].splitlines():
+        m = re.match(r"tau-cell: \S+ rejected: (.*)", line)
+        if m:
+            return m.group(1)
+    return None
+
+
+def quantiles(values):
+    """p50, p99 and max of a list, or None."""
+    if not values:
+        return None
+    v = sorted(values)
+    return {"p50": v[len(v) // 2], "p99": v[min(len(v) - 1, int(0.99 * len(v)))], "max": v[-1]}
+
+
 def summary_of(a, args):
     st = a["standstill"]
     if not st:
@@ -289,12 +321,12 @@ def summary_of(a, args):
         "standstill_excess_um": max((s["err_real"] - s["err_model"]) * 1e6 for s in st),
         "path_error_um": {"commanded_max": max(s["err_told"] for s in moving) * 1e6 if moving else None,
                           "nominal_max": max(s["err_nominal"] for s in moving) * 1e6 if moving else None},
-        "tracking_max_urad": max(s["track"] for s in moving) * 1e6 if moving else None,
-        "tracking_tcp_max_um": max(s["err_real"] for s in moving) * 1e6 if moving else None,
+        "tracking_urad": quantiles([s["track"] * 1e6 for s in moving]),
+        "tracking_tcp_um": quantiles([s["err_real"] * 1e6 for s in moving]),
         "faults": a["faults"],
         "commands": len(a["commands"]),
         "commands_answered": sum(1 for c in a["commands"] if c["answered"]),
-        "commands_rejected": sum(1 for c in a["commands"] if c["exit"] == 3),
+        "commands_rejected": sum(1 for c in a["commands"] if rejection(c)),
         "cycles": a["cycles"], "overruns": a["overruns"],
         "latency_us": {k: a["latency"][k] for k in ("p50_us", "p99_us", "p999_us", "max_us")}
         if a["latency"] else None,
@@ -316,28 +348,29 @@ def plots(a, out):
     # 1. the TCP path, top view and side view: commanded against the real robot.
     path = [(s["tcp_cmd"][0], s["tcp_cmd"][1], s["tcp_cmd"][2], s["real"][0], s["real"][1],
              s["real"][2]) for s in en]
-    gnuplot("""set multiplot layout 1,2 title "TCP path: commanded and the real robot's (its true model at the drives' actual positions)"
+    gnuplot("""set multiplot layout 2,1 title "TCP path: commanded, and the real robot's (its true model at the drives' actual positions)"
 set size ratio -1
-set xlabel 'x [m]'; set ylabel 'y [m]'; set title 'top view'
-set key bottom right inside
-plot 'p.dat' u 1:2 w l lw 2 lc rgb '#1f77b4' t 'commanded', '' u 4:5 w l lw 1 dt 2 lc rgb '#d62728' t 'real TCP'
-set xlabel 'x [m]'; set ylabel 'z [m]'; set title 'side view'
-plot 'p.dat' u 1:3 w l lw 2 lc rgb '#1f77b4' t 'commanded', '' u 4:6 w l lw 1 dt 2 lc rgb '#d62728' t 'real TCP'
+set xlabel 'y [m]'; set ylabel 'x [m]'; set title 'top view (the column is at x = y = 0)'
+plot 'p.dat' u 2:1 w l lw 2 lc rgb '#1f77b4' t 'commanded', '' u 5:4 w l lw 1 dt 2 lc rgb '#d62728' t 'real TCP'
+set size noratio
+set xlabel 'y [m]'; set ylabel 'z [m]'; set title 'side view (seen from the column)'
+plot 'p.dat' u 2:3 w l lw 2 lc rgb '#1f77b4' t 'commanded', '' u 5:6 w l lw 1 dt 2 lc rgb '#d62728' t 'real TCP'
 unset multiplot
-""", os.path.join(out, "tcp-path.png"), {"p.dat": path})
+""", os.path.join(out, "tcp-path.png"), {"p.dat": path}, size=(1100, 900))
     files["tcp-path.png"] = "The TCP path, commanded (blue) and the real robot's (red, dashed)"
 
     # 2. TCP error along the run, log scale.
     err = [(s["t"], max(s["err_told"], 1e-9) * 1e6, max(s["err_nominal"], 1e-9) * 1e6,
             max(s["err_real"], 1e-9) * 1e6) for s in en]
+    still = [(s["t"], max(s["err_real"], 1e-9) * 1e6) for s in a["standstill"]] or [(0.0, 1.0)]
     gnuplot("""set title 'TCP error of the real robot against the commanded TCP'
 set xlabel 'time [s]'; set ylabel 'TCP error [um] (log scale)'; set logscale y
-set format y '10^{%L}'
 set format y '%g'
-plot 'e.dat' u 1:3 w l lw 2 lc rgb '#ff7f0e' t 'nominal IK alone', \\
-     '' u 1:2 w l lw 2 lc rgb '#2ca02c' t 'compensated (calibration + table), at the targets', \\
-     '' u 1:4 w l lw 1 lc rgb '#7f7f7f' t 'real TCP at the actual positions (incl. tracking lag)'
-""", os.path.join(out, "tcp-error.png"), {"e.dat": err})
+plot 'e.dat' u 1:3 w l lw 2 lc rgb '#ff7f0e' t 'nominal IK alone (at its targets)', \\
+     '' u 1:4 w l lw 1 lc rgb '#b0b0b0' t "real TCP while moving (includes the drives' lag)", \\
+     '' u 1:2 w l lw 2 lc rgb '#2ca02c' t 'compensated (calibration + table, at its targets)', \\
+     's.dat' u 1:2 w p pt 7 ps 1.2 lc rgb '#000000' t 'real TCP at standstill'
+""", os.path.join(out, "tcp-error.png"), {"e.dat": err, "s.dat": still})
     files["tcp-error.png"] = ("TCP error along the run, log scale: the nominal IK alone, the "
                               "compensated targets, and the real TCP with the tracking lag")
 
@@ -357,14 +390,25 @@ unset multiplot
 
     # 4. loop latency histogram.
     if a["latency"]:
-        h = a["latency"]["buckets"]
-        c = a["compute"]["buckets"] if a["compute"] else []
-        gnuplot(f"""set title 'Control loop: wake-up latency and compute time per cycle ({a["rate"]:g} Hz)'
-set xlabel 'time [us] (1 us bins)'; set ylabel 'cycles (log scale)'; set logscale y
-set logscale x; set xrange [1:*]
-plot 'h.dat' u ($1+1):2 w steps lw 2 lc rgb '#1f77b4' t 'wake-up latency', \\
-     'c.dat' u ($1+1):2 w steps lw 2 lc rgb '#2ca02c' t 'compute time'
-""", os.path.join(out, "loop-latency.png"), {"h.dat": h or [(0, 1)], "c.dat": c or [(0, 1)]})
+        period_us = 1e6 / a["rate"]
+
+        def log_bins(buckets):
+            """The 1 us buckets summed into 10 bins a decade: (lower edge [us], cycles)."""
+            bins = {}
+            for us, n in buckets:
+                k = math.floor(10 * math.log10(max(us, 1)))
+                bins[k] = bins.get(k, 0) + n
+            return [(10 ** (k / 10), n) for k, n in sorted(bins.items())] or [(1, 0)]
+        h = log_bins(a["latency"]["buckets"])
+        c = log_bins(a["compute"]["buckets"] if a["compute"] else [])
+        gnuplot(f"""set title 'Control loop, {a["rate"]:g} Hz: wake-up latency and compute time of every cycle (the last bin holds all from 4096 us)'
+set xlabel 'time [us] (log scale, 10 bins a decade)'; set ylabel 'cycles (log scale)'
+set logscale y; set logscale x; set xrange [1:20000]; set yrange [0.8:*]
+set arrow 1 from {period_us},0.8 to {period_us},graph 1 nohead dt 2 lw 2 lc rgb '#d62728'
+set label 1 'cycle period {period_us:g} us' at {period_us},graph 0.95 left offset 0.5,0 tc rgb '#d62728'
+plot 'h.dat' u 1:2 w histeps lw 2 lc rgb '#1f77b4' t 'wake-up latency', \\
+     'c.dat' u 1:2 w histeps lw 2 lc rgb '#2ca02c' t 'compute time'
+""", os.path.join(out, "loop-latency.png"), {"h.dat": h, "c.dat": c})
         files["loop-latency.png"] = "Histogram of the loop's wake-up latency and compute time"
 
     # 5. fault timeline: the mode over time, with the injections.
@@ -448,10 +492,16 @@ def markdown(a, s, figures, args):
              f"uncalibrated one. Beyond the identified model's own error it loses at most "
              f"{s['standstill_excess_um']:.2f} um (table interpolation, whole drive counts).")
     L.append("")
-    L.append(f"While moving: compensated targets within {fmt(s['path_error_um']['commanded_max'], 'um', 2)} "
-             f"of the path (the nominal IK: {fmt(s['path_error_um']['nominal_max'], 'um')}); "
-             f"tracking error up to {fmt(s['tracking_max_urad'], 'urad')} per joint "
-             f"({fmt(s['tracking_tcp_max_um'], 'um')} at the TCP: the drives' lag behind the path).")
+    L.append(f"While moving, the compensated targets stay within "
+             f"{fmt(s['path_error_um']['commanded_max'], 'um', 2)} of the path (the nominal IK's: "
+             f"{fmt(s['path_error_um']['nominal_max'], 'um')}).")
+    tr, tt = s["tracking_urad"], s["tracking_tcp_um"]
+    if tr:
+        L.append("")
+        L.append("| tracking while moving (the drives' lag behind the path) | p50 | p99 | max |")
+        L.append("|---|---|---|---|")
+        L.append(f"| largest joint error, command - actual | {tr['p50']:.0f} urad | {tr['p99']:.0f} urad | {tr['max']:.0f} urad |")
+        L.append(f"| real TCP - commanded TCP | {tt['p50']:.0f} um | {tt['p99']:.0f} um | {tt['max']:.0f} um |")
     L.append("")
     L.append("## Faults")
     L.append("")
@@ -467,9 +517,8 @@ def markdown(a, s, figures, args):
              f"{s['commands_rejected']} of them refused as they should be:")
     L.append("")
     for c in a["commands"]:
-        if c["exit"] == 3 and "stop" not in c["command"]:
-            reason = c["output"].splitlines()[-1] if c["output"] else ""
-            L.append(f"- `{c['command']}`: {reason}")
+        if rejection(c):
+            L.append(f"- `{c['command']}`: {rejection(c)}")
     L.append("")
     L.append(f"Events: {s['events']} received, {s['events_lost']} gaps.")
     L.append("")
