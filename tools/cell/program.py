@@ -47,6 +47,8 @@ class Cell:
         self.timeline = []  # {"t_ns", "what", ...}
         self.commands = []  # one per tau-cell command: argv, exit, answered, output
         self.step_no = 0
+        self.cpu = {}  # name -> CPU seconds used, read just before it was stopped
+        self.t_start = time.monotonic()
 
     # ---- files and processes ------------------------------------------------------------
     def path(self, name):
@@ -64,10 +66,20 @@ class Cell:
                                             stdin=subprocess.DEVNULL)
         out.close()
 
+    def cpu_seconds(self, p):
+        """User + system CPU time of a child so far (the process and its threads) [s]."""
+        try:
+            with open(f"/proc/{p.pid}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        except (OSError, IndexError, ValueError):
+            return None
+
     def stop(self, name, sig=signal.SIGTERM, timeout=30):
         p = self.procs.pop(name, None)
         if p is None:
             return None
+        self.cpu[name] = self.cpu_seconds(p)
         if p.poll() is None:
             p.send_signal(sig)
         try:
@@ -232,18 +244,21 @@ def figure_eight(home, size, period, rate, path):
     return n + 1
 
 
-def realtime_here():
-    """SCHED_FIFO for the drives and the loop only where the cell's machines have CPUs of their
-    own to share. In an emulated guest (UML, QEMU) one CPU runs the drives, the controller and
-    the cell controller, which are separate machines in a real cell; there the real-time
-    threads would starve the DDS side of the controller and the cell controller whenever the
-    host is busy, and the guest is not real time anyway. So everything runs SCHED_OTHER there:
-    a late cycle is an overrun (the path waits; it does not jump)."""
+def loop_realtime():
+    """Whether the controller's loop gets its configured SCHED_FIFO priority. The fake drives
+    stand in for hardware and run SCHED_FIFO 30 everywhere. In an emulated guest (UML, QEMU)
+    one CPU runs the drives, the controller and the cell controller, which are separate
+    machines in a real cell, and a system call costs so much that the drives and the loop take
+    most of it: a real-time loop there starves the DDS side (the controller's and the cell's)
+    whenever the host is busy, and the guest is not real time anyway. So there the loop runs
+    SCHED_OTHER: a late cycle is an overrun (a planned path waits; a stream, played in the
+    cell's time, catches up within the joint step limit, so the streamed figure eight is slow).
+    On a host network namespace the loop runs as configured."""
     backend = os.environ.get("TAU_VCAN_BACKEND", "host")
     if backend == "host":
         return True
-    log(f"{backend} guest: one CPU for drives, controller and cell, so no SCHED_FIFO "
-        "(tau-controller --rt-priority 0, drives without chrt)")
+    log(f"{backend} guest: one CPU for the drives, the controller and the cell: the loop runs "
+        "SCHED_OTHER (tau-controller --rt-priority 0), the drives SCHED_FIFO 30")
     return False
 
 
@@ -258,7 +273,8 @@ def run(args):
             with open(os.path.join(c.work, "timeline.json"), "w") as f:
                 json.dump({"timeline": c.timeline, "commands": c.commands,
                            "backend": os.environ.get("TAU_VCAN_BACKEND", "unknown"),
-                           "guest_cpus": os.cpu_count()}, f, indent=1)
+                           "guest_cpus": os.cpu_count(), "cpu_s": c.cpu,
+                           "wall_s": time.monotonic() - c.t_start}, f, indent=1)
             for name in os.listdir(c.work):
                 if not name.endswith(".sock"):
                     shutil.copy(os.path.join(c.work, name), args.out)
@@ -297,21 +313,33 @@ def program(c, args):
     c.step(f"three fake CiA 402 drives on {interface} (nodes {nodes}), tau-controller at "
            f"{args.rate_hz:g} Hz")
     node_list = ",".join(str(n) for n in nodes)
-    rt = realtime_here()
-    # The fake drives stand in for hardware: above the controller's loop (SCHED_FIFO 30 vs the
-    # configuration's priority), so a busy CPU delays the controller, not the drives.
+    rt = loop_realtime()
     c.start("drives", [c.exe("tau-fake-drive"), "-i", interface, "-n", node_list,
                        "--control", c.path("drives.sock"), "--target-log", c.path("targets.csv"),
                        "--max-velocity", "40000000", "--max-accel", "400000000"],
-            "drives.log", prio=30 if rt else None)
+            "drives.log", prio=30)
     c.start("controller", [c.exe("tau-controller"), "-c", cfg] +
             ([] if rt else ["--rt-priority", "0"]), "controller.log")
     c.open_shells()
     c.cell("state", timeout=90)  # the controller is up and publishing
     c.cell("state", timeout=90, shell="aside")
-    c.start("record", [c.exe("tau-cell"), "record", c.path("state.csv"), "--diagnostics",
-                       c.path("diagnostics.csv")], "record.log")
-    c.start("events", [c.exe("tau-cell"), "events", "--json"], "events.jsonl")
+    # The recorders run until they are stopped (SIGINT), however long they take to find the
+    # controller.
+    c.start("record", [c.exe("tau-cell"), "--timeout", "3600", "record", c.path("state.csv"),
+                       "--diagnostics", c.path("diagnostics.csv")], "record.log")
+    c.start("events", [c.exe("tau-cell"), "--timeout", "3600", "events", "--json"],
+            "events.jsonl")
+    def recorded_rows():
+        try:
+            with open(c.path("state.csv")) as f:
+                return sum(1 for _ in f) - 1
+        except OSError:
+            return 0
+    deadline = time.monotonic() + 120
+    while recorded_rows() < 1:  # the recorder has found the controller and writes
+        if time.monotonic() > deadline:
+            raise StepFailed("the state recorder has no sample after 120 s (see record.log)")
+        time.sleep(0.05)  # polling period of the condition
     c.mark("started")
 
     c.step("enable the drives; the robot holds where it stands")
@@ -327,8 +355,8 @@ def program(c, args):
 
     c.step("a figure eight streamed at the cell's own rate (50 points/s)")
     stream = c.path("figure-eight.csv")
-    n = figure_eight(home, 0.08, 4.0 if args.short else 6.0, 50, stream)
-    log(f"  {n} points, 0.08 m wide, about home")
+    n = figure_eight(home, 0.06, 8.0, 50, stream)
+    log(f"  {n} points, 0.06 m wide, 8 s, about home")
     c.cell("stream", stream, "--from-here", timeout=60)
     c.settle()
 
@@ -380,6 +408,7 @@ def program(c, args):
     c.cell("disable", "--wait")
     for name in ("cell", "aside"):
         p = c.procs.pop(name)
+        c.cpu[name] = c.cpu_seconds(p)
         p.stdin.close()  # end of input: the shell ends
         try:
             rc = p.wait(timeout=30)
