@@ -403,7 +403,7 @@ unset multiplot
         c = log_bins(a["compute"]["buckets"] if a["compute"] else [])
         gnuplot(f"""set title 'Control loop, {a["rate"]:g} Hz: wake-up latency and compute time of every cycle (the last bin holds all from 4096 us)'
 set xlabel 'time [us] (log scale, 10 bins a decade)'; set ylabel 'cycles (log scale)'
-set logscale y; set logscale x; set xrange [1:20000]; set yrange [0.8:*]
+set logscale y; set logscale x; set xrange [10:20000]; set yrange [0.8:*]
 set arrow 1 from {period_us},0.8 to {period_us},graph 1 nohead dt 2 lw 2 lc rgb '#d62728'
 set label 1 'cycle period {period_us:g} us' at {period_us},graph 0.95 left offset 0.5,0 tc rgb '#d62728'
 plot 'h.dat' u 1:2 w histeps lw 2 lc rgb '#1f77b4' t 'wake-up latency', \\
@@ -429,26 +429,31 @@ plot 'm.dat' u 1:2 w steps lw 2 lc rgb '#1f77b4' t 'mode (state topic)'
     return files
 
 
+def write_table(path, header, rows):
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        w.writerows(rows)
+
+
 def write_csvs(a, out):
-    with open(os.path.join(out, "path.csv"), "w") as f:
-        f.write("t_s,mode,tcp_cmd_x,tcp_cmd_y,tcp_cmd_z,real_x,real_y,real_z,err_compensated_um,"
-                "err_nominal_um,err_real_um,tracking_urad\n")
-        for s in a["enabled"]:
-            f.write(f"{s['t']:.4f},{s['mode']},{s['tcp_cmd'][0]:.9f},{s['tcp_cmd'][1]:.9f},"
-                    f"{s['tcp_cmd'][2]:.9f},{s['real'][0]:.9f},{s['real'][1]:.9f},"
-                    f"{s['real'][2]:.9f},{s['err_told'] * 1e6:.3f},{s['err_nominal'] * 1e6:.3f},"
-                    f"{s['err_real'] * 1e6:.3f},{s['track'] * 1e6:.2f}\n")
-    with open(os.path.join(out, "standstill.csv"), "w") as f:
-        f.write("t_s,x,y,z,err_compensated_um,err_identification_um,err_nominal_um\n")
-        for s in a["standstill"]:
-            f.write(f"{s['t']:.3f},{s['tcp_cmd'][0]:.6f},{s['tcp_cmd'][1]:.6f},"
-                    f"{s['tcp_cmd'][2]:.6f},{s['err_real'] * 1e6:.3f},{s['err_model'] * 1e6:.3f},"
-                    f"{s['err_nominal'] * 1e6:.3f}\n")
-    with open(os.path.join(out, "faults.csv"), "w") as f:
-        f.write("t_s,injected,detected_ms,fault,recovered_s\n")
-        for x in a["faults"]:
-            f.write(f"{x['t_s']:.3f},{x['injected']},{x['detected_ms']},\"{x['fault']}\","
-                    f"{x['recovered_s']}\n")
+    um = lambda v: f"{v * 1e6:.3f}"
+    m = lambda v: f"{v:.9f}"
+    write_table(os.path.join(out, "path.csv"),
+                ["t_s", "mode", "tcp_cmd_x", "tcp_cmd_y", "tcp_cmd_z", "real_x", "real_y", "real_z",
+                 "err_compensated_um", "err_nominal_um", "err_real_um", "tracking_urad"],
+                [[f"{s['t']:.4f}", s["mode"], *map(m, s["tcp_cmd"]), *map(m, s["real"]),
+                  um(s["err_told"]), um(s["err_nominal"]), um(s["err_real"]),
+                  f"{s['track'] * 1e6:.2f}"] for s in a["enabled"]])
+    write_table(os.path.join(out, "standstill.csv"),
+                ["t_s", "x", "y", "z", "err_compensated_um", "err_identification_um",
+                 "err_nominal_um"],
+                [[f"{s['t']:.3f}", *map(m, s["tcp_cmd"]), um(s["err_real"]), um(s["err_model"]),
+                  um(s["err_nominal"])] for s in a["standstill"]])
+    write_table(os.path.join(out, "faults.csv"),
+                ["t_s", "injected", "detected_ms", "fault", "recovered_s"],
+                [[f"{x['t_s']:.3f}", x["injected"], x["detected_ms"], x["fault"], x["recovered_s"]]
+                 for x in a["faults"]])
 
 
 def fmt(v, unit="", digits=1):
