@@ -355,8 +355,8 @@ def program(c, args):
 
     c.step("a figure eight streamed at the cell's own rate (50 points/s)")
     stream = c.path("figure-eight.csv")
-    n = figure_eight(home, 0.06, 8.0, 50, stream)
-    log(f"  {n} points, 0.06 m wide, 8 s, about home")
+    n = figure_eight(home, 0.05, 10.0, 50, stream)
+    log(f"  {n} points, 0.05 m wide, 10 s, about home")
     c.cell("stream", stream, "--from-here", timeout=60)
     c.settle()
 

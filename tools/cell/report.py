@@ -486,16 +486,22 @@ def markdown(a, s, figures, args):
     L.append("|---|---|---|---|")
     L.append(f"| real TCP error, this controller | {s['standstill_poses']} | "
              f"{fmt(s['standstill_error_um']['max'], 'um', 2)} | {fmt(s['standstill_error_um']['rms'], 'um', 2)} |")
-    L.append(f"| the identified model's own error there | | "
+    model = "the design model's" if s["nominal_run"] else "the identified model's"
+    L.append(f"| {model} own error there | | "
              f"{fmt(s['identification_error_um']['max'], 'um', 2)} | {fmt(s['identification_error_um']['rms'], 'um', 2)} |")
     L.append(f"| nominal IK alone (no calibration) | | "
              f"{fmt(s['nominal_error_um']['max'], 'um', 1)} | {fmt(s['nominal_error_um']['rms'], 'um', 1)} |")
     L.append("")
     ratio = (s['nominal_error_um']['rms'] / s['standstill_error_um']['rms']
              if s['standstill_error_um']['rms'] > 0 else float('inf'))
-    L.append(f"The compensated robot stands {ratio:.0f}x closer to where it was sent than the "
-             f"uncalibrated one. Beyond the identified model's own error it loses at most "
-             f"{s['standstill_excess_um']:.2f} um (table interpolation, whole drive counts).")
+    if s["nominal_run"]:
+        L.append("This run's controller is uncalibrated (`--nominal`): the design geometry, no "
+                 "table, so it stands where the nominal IK puts the real robot. Run without "
+                 "`--nominal` to see what calibration and compensation do.")
+    else:
+        L.append(f"The compensated robot stands {ratio:.0f}x closer to where it was sent than the "
+                 f"uncalibrated one. Beyond the identified model's own error it loses at most "
+                 f"{s['standstill_excess_um']:.2f} um (table interpolation, whole drive counts).")
     L.append("")
     L.append(f"While moving, the compensated targets stay within "
              f"{fmt(s['path_error_um']['commanded_max'], 'um', 2)} of the path (the nominal IK's: "
