@@ -324,11 +324,12 @@ def program(c, args):
     c.cell("state", timeout=90)  # the controller is up and publishing
     c.cell("state", timeout=90, shell="aside")
     # The recorders run until they are stopped (SIGINT), however long they take to find the
-    # controller.
-    c.start("record", [c.exe("tau-cell"), "--timeout", "3600", "record", c.path("state.csv"),
-                       "--diagnostics", c.path("diagnostics.csv")], "record.log")
-    c.start("events", [c.exe("tau-cell"), "--timeout", "3600", "events", "--json"],
-            "events.jsonl")
+    # controller; they only watch, so they yield the CPU to the cell and the controller (nice).
+    c.start("record", ["nice", "-n", "10", c.exe("tau-cell"), "--timeout", "3600", "record",
+                       c.path("state.csv"), "--diagnostics", c.path("diagnostics.csv")],
+            "record.log")
+    c.start("events", ["nice", "-n", "10", c.exe("tau-cell"), "--timeout", "3600", "events",
+                       "--json"], "events.jsonl")
     def recorded_rows():
         try:
             with open(c.path("state.csv")) as f:
