@@ -1,0 +1,376 @@
+#!/usr/bin/env bash
+# tau-controller.service under a real systemd (issue 13): systemd as PID 1 in the vcan guest
+# (tools/vcan-run --root DIR --init systemd) on a Debian 12 root made by
+#   debootstrap --variant=minbase --include=systemd,systemd-sysv,udev,iproute2,kmod,<the .deb's Depends>
+# (cached per machine, keyed by that list), with the built .deb installed (chroot dpkg -i),
+# simulation timings in /etc/tau/controller.toml, tau-fake-drive@can0 and tau-controller
+# enabled, can0 a vcan made before network-pre.target.
+#   unit_systemd_vcan.sh [VCAN-RUN OPTIONS...]      (as root; TAU_VCAN_MODE=qemu for QEMU)
+# The .deb: $TAU_SYSTEMD_DEB, else built now with tools/package (incremental in build/pkg).
+# In the guest, with evidence from systemctl show, the journal and /proc (printed as "E key
+# value" lines, checked here on the host):
+#  1. READY=1 only once the drives are configured (ActiveEnterTimestamp after the journal's
+#     "drives configured"), STATUS= carries the mode (disabled, holding, moving);
+#  2. the loop thread SCHED_FIFO at [rt] priority (chrt -p, /proc/TID/sched), VmLck > 0, the
+#     unit's limits, no capabilities, seccomp, NoNewPrivs, its own user namespace, / read-only;
+#  3. systemctl stop during a move: controlled stop (exit 0, Result=success), drives disabled
+#     (last controlword in the fake drives' target log), no target step beyond a cycle's;
+#  4. SIGSTOP: watchdog -> restart; SIGSEGV during a move and SIGKILL: restart, and enabling
+#     again starts at the drives' actual positions (tau-cell state vs the first targets);
+#  5. a bad /etc/tau/controller.toml: the start fails with file:line in the journal, and
+#     StartLimitBurst ends the restart loop (Result=start-limit-hit).
+# Never skipped: a failing debootstrap, package build or boot fails the test with the reason.
+set -uo pipefail
+here=$(cd "$(dirname "$0")" && pwd)
+root=$(cd "$here/../.." && pwd)
+start_s=$(date +%s)
+say() { echo "systemd-e2e: [$(($(date +%s) - start_s)) s] $*"; }
+
+# ================================ inside the guest (systemd is PID 1) =========================
+inside() {
+  export CYCLONEDDS_URI=file:///etc/tau/cyclonedds.xml
+  ev() { echo "E $*"; }
+  prop() { systemctl show -P "$1" tau-controller.service; }
+  active() { [ "$(prop ActiveState)" = active ]; }
+  wait_for() {  # wait_for SECONDS COMMAND...: until COMMAND succeeds
+    local deadline=$((SECONDS + $1)); shift
+    until "$@"; do [ "$SECONDS" -lt "$deadline" ] || return 1; sleep 0.5; done
+  }
+  cell() { timeout 200 tau-cell --timeout 150 "$@" 2>&1 | sed 's/^/  tau-cell: /'; return "${PIPESTATUS[0]}"; }
+  status_has() { [[ "$(prop StatusText)" == *"$1"* ]]; }
+  show() { systemctl show -p "$1" tau-controller.service | sed 's/^/  /'; }
+  journal_since() { journalctl -b -u tau-controller.service -o short-monotonic --no-pager --since "@$1" 2>/dev/null; }
+  tlog=/run/tau-fake-drive-can0/t.csv
+  tlines() { wc -l <"$tlog"; }
+  # The joints' actual positions [counts] from a state sample (counts_per_rad, zero offset 0).
+  actual_counts() {
+    cell state | awk '/joints act/ {for (i = 4; i <= 6; i++) printf "%.0f ", $i * 10680707.430881744; exit}'
+  }
+  # Per node, from target log line FROM on: the first target with controlword Enable operation
+  # (0x000F) and the largest step between consecutive targets. Prints "node first maxstep".
+  enable_targets() {
+    tail -n +"$1" "$tlog" | awk -F, '$1 ~ /^[0-9]+$/ {
+        n = $1; t = $6 + 0
+        if (n in last) { d = t - last[n]; if (d < 0) d = -d; if (d > step[n]) step[n] = d }
+        last[n] = t
+        if (!(n in first) && ($5 + 0) % 16 == 15) first[n] = t
+      } END {for (n in last) print n, (n in first ? first[n] : "none"), step[n] + 0}' | sort -n
+  }
+  # A slow move, its tau-cell in the background: the controller stops a move whose client is
+  # no longer heard ([dds] link_timeout_ms), so tau-cell must keep running (--wait) during it.
+  move_bg() {
+    timeout 200 tau-cell --timeout 150 move 1.25 0.30 -0.15 --speed 0.05 --wait >/run/move.log 2>&1 &
+    mover=$!
+  }
+  move_end() {  # move_end NAME: the background move's tau-cell exit status as evidence NAME
+    wait "$mover"; ev "$1" $?; tr '\n' ' ' </run/move.log | cut -c1-300 | sed 's/^/  move: /'; echo
+  }
+
+  echo "== boot: $(systemctl is-system-running 2>&1); $(systemctl --version | head -n 1)"
+  ev boot_state "$(systemctl is-system-running 2>&1)"
+  # ---- 1. READY only once the drives are configured; STATUS= the mode ------------------------
+  wait_for 240 active || echo "  (tau-controller not active after 240 s)"
+  show Type,ActiveState,SubState,Result,StatusText,MainPID,NRestarts,ExecMainStartTimestampMonotonic,ActiveEnterTimestampMonotonic
+  journalctl -b -u tau-controller.service -u tau-fake-drive@can0.service -o short-monotonic --no-pager | sed 's/^/  journal: /'
+  ev active "$(prop ActiveState)"
+  ev type "$(prop Type)"
+  ev ready_us "$(prop ActiveEnterTimestampMonotonic)"
+  ev exec_us "$(prop ExecMainStartTimestampMonotonic)"
+  ev configured_us "$(journalctl -b -u tau-controller.service -o short-monotonic --no-pager |
+    awk -F'[][]' '/tau-controller: drives configured/ {printf "%.0f", $2 * 1e6; exit}')"
+  ev status_ready "$(prop StatusText)"
+
+  # ---- 2. real time under the unit's limits and sandbox -------------------------------------
+  pid=$(prop MainPID)
+  fifo=""
+  for t in /proc/"$pid"/task/*; do
+    tid=${t##*/}
+    pol=$(awk '$1 == "policy" {print $3}' "$t/sched")
+    pr=$(awk '$1 == "prio" {print $3}' "$t/sched")
+    echo "  tid $tid ($(cat "$t/comm")): /proc/$tid/sched policy $pol prio $pr; $(chrt -p "$tid" | tr '\n' ' ')"
+    [ "$pol" = 1 ] && fifo+="$tid:$(chrt -p "$tid" | awk '/priority/ {print $NF}'):$pr "
+  done
+  ev fifo_threads "${fifo:-none}"
+  ev vmlck_kb "$(awk '/^VmLck/ {print $2}' /proc/"$pid"/status)"
+  grep -E '^(Uid|Gid|CapPrm|CapEff|CapBnd|CapAmb|NoNewPrivs|Seccomp|Seccomp_filters|VmLck):' /proc/"$pid"/status | sed 's/^/  status: /'
+  for f in CapEff CapBnd CapAmb NoNewPrivs Seccomp; do
+    ev "$f" "$(awk -v k="$f:" '$1 == k {print $2}' /proc/"$pid"/status)"
+  done
+  ev uid "$(awk '/^Uid/ {print $3}' /proc/"$pid"/status)"
+  ev user "$(stat -c %U /proc/"$pid")"
+  ev rtprio_limit "$(awk '/^Max realtime priority/ {print $4}' /proc/"$pid"/limits)"
+  ev memlock_limit "$(awk '/^Max locked memory/ {print $4}' /proc/"$pid"/limits)"
+  ev own_userns "$([ "$(readlink /proc/"$pid"/ns/user)" != "$(readlink /proc/1/ns/user)" ] && echo yes || echo no)"
+  ev own_mntns "$([ "$(readlink /proc/"$pid"/ns/mnt)" != "$(readlink /proc/1/ns/mnt)" ] && echo yes || echo no)"
+  ev root_ro "$(awk '$5 == "/" {print ($6 ~ /(^|,)ro(,|$)/) ? "yes" : "no"; exit}' /proc/"$pid"/mountinfo)"
+  ev etc_tau_ro "$(awk '$5 == "/etc/tau" {print ($6 ~ /(^|,)ro(,|$)/) ? "yes" : "no"; exit}' /proc/"$pid"/mountinfo)"
+  show LimitRTPRIO,LimitMEMLOCK,User,DynamicUser,PrivateUsers,ProtectSystem,CapabilityBoundingSet,RestrictRealtime,NoNewPrivileges,WatchdogUSec
+  journalctl -b -u tau-controller.service --no-pager | grep -c 'real-time:' | sed 's/^/E rt_failures /'
+
+  # ---- 3. systemctl stop during a move ----------------------------------------------------------
+  echo "== 3. systemctl stop during a move"
+  cell enable --wait
+  ev status_enabled "$(prop StatusText)"
+  move_bg
+  wait_for 60 status_has "mode moving"
+  ev status_moving "$(prop StatusText)"
+  sleep 1
+  n0=$(tlines); t0=$(date +%s)
+  systemctl stop tau-controller.service
+  ev stop_rc $?
+  move_end stop_move_rc
+  ev stop_s $(($(date +%s) - t0))
+  show ActiveState,Result,ExecMainCode,ExecMainStatus
+  ev stop_result "$(prop Result)/$(prop ExecMainCode)/$(prop ExecMainStatus)"
+  journal_since "$t0" | sed 's/^/  journal: /'
+  ev stop_logged "$(journal_since "$t0" | grep -c 'tau-controller: stopped after')"
+  sleep 1
+  # the last controlword each node received, and the largest target step since the stop began
+  ev stop_last_cw "$(awk -F, '$1 ~ /^[0-9]+$/ {cw[$1] = $5} END {for (n in cw) printf "%s:%s ", n, cw[n]}' "$tlog")"
+  ev stop_steps "$(tail -n +"$n0" "$tlog" | awk -F, '$1 ~ /^[0-9]+$/ {t = $6 + 0; if ($1 in l) {d = t - l[$1]; if (d < 0) d = -d; if (d > s[$1]) s[$1] = d}; l[$1] = t} END {for (n in s) printf "%s:%d ", n, s[n]}')"
+  systemctl reset-failed tau-controller.service
+  systemctl start tau-controller.service; wait_for 120 active
+  ev restarted_after_stop "$(prop ActiveState)"
+
+  # ---- 4a. a hung loop: SIGSTOP -> watchdog -> restart ---------------------------------------
+  echo "== 4a. SIGSTOP"
+  systemctl reset-failed tau-controller.service
+  pid=$(prop MainPID); r0=$(prop NRestarts); t0=$(date +%s)
+  kill -STOP "$pid"
+  wait_for 120 bash -c "[ \"\$(systemctl show -P MainPID tau-controller)\" != $pid ] && [ \"\$(systemctl show -P ActiveState tau-controller)\" = active ]"
+  ev hang_restart_s $(($(date +%s) - t0))
+  ev hang_restarts "$r0->$(prop NRestarts)"
+  journal_since "$t0" | sed 's/^/  journal: /'
+  ev hang_watchdog "$(journal_since "$t0" | grep -c 'Watchdog timeout')"
+  ev hang_result "$(journal_since "$t0" | grep -c "Failed with result 'watchdog'")"
+
+  # ---- 4b. a crash during a move: SIGSEGV -> restart, enable from the actual positions --------
+  echo "== 4b. SIGSEGV during a move"
+  systemctl reset-failed tau-controller.service
+  cell enable --wait
+  move_bg
+  wait_for 60 status_has "mode moving"
+  ev status_moving2 "$(prop StatusText)"
+  sleep 1
+  pid=$(prop MainPID); r0=$(prop NRestarts); t0=$(date +%s)
+  kill -SEGV "$pid"
+  move_end crash_move_rc
+  wait_for 120 bash -c "[ \"\$(systemctl show -P MainPID tau-controller)\" != $pid ] && [ \"\$(systemctl show -P ActiveState tau-controller)\" = active ]"
+  ev crash_restart_s $(($(date +%s) - t0))
+  ev crash_restarts "$r0->$(prop NRestarts)"
+  journal_since "$t0" | sed 's/^/  journal: /'
+  ev crash_segv "$(journal_since "$t0" | grep -c 'status=11/SEGV')"
+  ev status_after_crash "$(prop StatusText)"
+  sleep 2
+  n1=$(tlines)
+  ev actual_before_enable "$(actual_counts)"
+  cell enable --wait
+  sleep 1
+  ev actual_after_enable "$(actual_counts)"
+  enable_targets "$n1" | while read -r n first step; do ev enable_node "$n $first $step"; done
+  cell disable --wait
+
+  # ---- 4c. SIGKILL -> restart -------------------------------------------------------------------
+  echo "== 4c. SIGKILL"
+  systemctl reset-failed tau-controller.service
+  pid=$(prop MainPID); r0=$(prop NRestarts); t0=$(date +%s)
+  kill -KILL "$pid"
+  wait_for 120 bash -c "[ \"\$(systemctl show -P MainPID tau-controller)\" != $pid ] && [ \"\$(systemctl show -P ActiveState tau-controller)\" = active ]"
+  ev kill_restart_s $(($(date +%s) - t0))
+  ev kill_restarts "$r0->$(prop NRestarts)"
+  ev kill_logged "$(journal_since "$t0" | grep -c 'status=9/KILL')"
+  journal_since "$t0" | sed 's/^/  journal: /'
+
+  # ---- 5. a bad configuration: file:line, StartLimitBurst ends the loop --------------------
+  echo "== 5. a bad /etc/tau/controller.toml"
+  cp /etc/tau/controller.toml /run/controller.toml.good
+  sed -i 's/^rate_hz = /rate_hzz = /' /etc/tau/controller.toml
+  grep -n 'rate_hzz' /etc/tau/controller.toml | sed 's/^/  bad line: /'
+  ev bad_line "$(grep -n '^rate_hzz' /etc/tau/controller.toml | cut -d: -f1)"
+  systemctl reset-failed tau-controller.service
+  t0=$(date +%s)
+  systemctl restart tau-controller.service
+  ev bad_start_rc $?
+  wait_for 180 bash -c '[ "$(systemctl show -P Result tau-controller)" = start-limit-hit ]'
+  sleep 5  # no further start after the limit
+  show ActiveState,Result,NRestarts,StartLimitBurst,StartLimitIntervalUSec
+  ev bad_result "$(prop ActiveState)/$(prop Result)"
+  ev bad_restarts "$(prop NRestarts)"
+  journal_since "$t0" | sed 's/^/  journal: /'
+  ev bad_fileline "$(journal_since "$t0" | grep -c "/etc/tau/controller.toml:$(grep -n '^rate_hzz' /etc/tau/controller.toml | cut -d: -f1): unknown key 'rate_hzz'")"
+  ev bad_checks "$(journal_since "$t0" | grep -c 'Control process exited, code=exited, status=1')"
+  ev bad_limit "$(journal_since "$t0" | grep -c 'Start request repeated too quickly')"
+  ev bad_main_started "$(journal_since "$t0" | grep -c 'tau-controller: bus load')"
+  cp /run/controller.toml.good /etc/tau/controller.toml
+  echo "== done"
+}
+if [ "${1:-}" = --inside ]; then
+  inside
+  exit 0
+fi
+
+# ================================ on the host =================================================
+failures=0
+fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
+die() { echo "FAIL: $*"; echo "0 passed, 1 failed"; exit 1; }
+[ "$(id -u)" = 0 ] || die "needs root (debootstrap, chroot dpkg -i, the guest's overlay)"
+for tool in debootstrap mkfs.ext4 dpkg-deb chroot flock; do
+  command -v "$tool" >/dev/null || die "$tool is missing (run tools/deps)"
+done
+work=$(mktemp -d /var/tmp/tau-systemd-e2e.XXXXXX)
+trap 'rm -rf "$work"' EXIT
+
+# ---- the .deb -------------------------------------------------------------------------------
+deb=${TAU_SYSTEMD_DEB:-}
+if [ -z "$deb" ]; then
+  say "building the .deb: tools/package (incremental in ${TAU_PACKAGE_BUILD_DIR:-build/pkg})"
+  mkdir -p "$work/pkg"
+  "$root/tools/package" --jobs "$(nproc)" "$work/pkg" >"$work/package.log" 2>&1 ||
+    { tail -n 30 "$work/package.log"; die "tools/package failed"; }
+  deb=$(ls "$work"/pkg/tau-controller_*.deb 2>/dev/null | head -n 1)
+fi
+[ -f "$deb" ] || die "no .deb ($deb)"
+say "package $(basename "$deb") ($(($(date +%s) - start_s)) s)"
+
+# ---- the Debian root, cached per machine and package list -----------------------------------
+# The .deb's dependencies (first alternative, no versions) join debootstrap's list: dpkg -i
+# needs them in the root, and no apt run is needed afterwards.
+depends=$(dpkg-deb -f "$deb" Depends | tr ',' '\n' | sed 's/|.*//; s/(.*)//; s/[[:space:]]//g' | grep . | sort -u | tr '\n' ,)
+include="systemd,systemd-sysv,udev,iproute2,kmod,${depends%,}"
+suite=bookworm
+mirror=${TAU_DEBIAN_MIRROR:-http://deb.debian.org/debian}
+key=$(printf '%s minbase %s\n' "$suite" "$include" | sha256sum | cut -c1-16)
+cache=${TAU_VCAN_CACHE:-${XDG_CACHE_HOME:-${HOME:-/root}/.cache}/tau-vcan-run}
+rootfs=$cache/debian-root-$key
+mkdir -p "$cache" || die "cannot create $cache"
+(
+  flock 9
+  [ -f "$rootfs/.tau-complete" ] && exit 0
+  say "debootstrap --variant=minbase --include=$include $suite (once per machine; cached in $rootfs)"
+  t=$(date +%s)
+  rm -rf "$rootfs.tmp"
+  if ! debootstrap --variant=minbase --include="$include" "$suite" "$rootfs.tmp" "$mirror" \
+       >"$cache/debootstrap-$key.log" 2>&1; then
+    tail -n 20 "$cache/debootstrap-$key.log"
+    echo "(also $rootfs.tmp/debootstrap/debootstrap.log)"
+    exit 1
+  fi
+  rm -f "$rootfs.tmp"/var/cache/apt/archives/*.deb
+  printf '%s\n' "$suite $include" >"$rootfs.tmp/.tau-complete"
+  rm -rf "$rootfs"; mv "$rootfs.tmp" "$rootfs"
+  say "debootstrap took $(($(date +%s) - t)) s"
+) 9>"$cache/.debootstrap.lock" || die "debootstrap of the Debian root failed (see above)"
+
+# ---- this run's root: a copy with the .deb installed and the cell configured ------------------
+r=$work/root
+cp -a "$rootfs" "$r" || die "cannot copy the root"
+cp "$deb" "$r/tmp/tau-controller.deb"
+chroot "$r" dpkg -i /tmp/tau-controller.deb >"$work/dpkg.log" 2>&1 ||
+  { cat "$work/dpkg.log"; die "dpkg -i of the .deb in the root failed"; }
+rm -f "$r/tmp/tau-controller.deb"
+say "installed: $(chroot "$r" dpkg-query -W -f='${Package} ${Version}' tau-controller); user $(chroot "$r" getent passwd tau)"
+# Simulation timings (an emulated guest is not real time; tests/e2e/cell_e2e_test.cpp), can0,
+# the shipped real-time priority.
+priority=$(sed -n '/^\[rt\]/,/^\[/s/^priority *= *\([0-9]*\).*/\1/p' "$root/systemd/controller.toml")
+cat >"$r/etc/tau/controller.toml" <<EOF
+# tau-controller in the systemd test guest: simulation timings, the shipped [rt] priority.
+[can]
+interface = 'can0'
+tpdo_timeout_cycles = 50
+drive_consumer_timeout_ms = 3000
+sdo_timeout_ms = 1000
+drive_sync_supervision = false
+[drives]
+feedback_max_missed_syncs = 10
+heartbeat_timeout_ms = 2000
+[loop]
+rate_hz = 250
+following_window_rad = 0.05
+feedback_loss_cycles = 50
+enable_timeout_s = 20
+[motion]
+stream_delay_s = 0.5
+[dds]
+state_rate_hz = 25
+[rt]
+priority = $priority
+EOF
+cp "$root/tests/dds/cyclonedds-loopback.xml" "$r/etc/tau/cyclonedds.xml"
+cat >"$r/etc/tau/fake-drive-can0.env" <<'EOF'
+TAU_FAKE_DRIVE_NODES=1,2,3
+TAU_FAKE_DRIVE_OPTIONS=--target-log /run/tau-fake-drive-can0/t.csv --max-velocity 40000000 --max-accel 400000000
+EOF
+# Enabled as an administrator would; units a test guest does not need are masked (boot time).
+systemctl --root="$r" enable tau-controller.service tau-fake-drive@can0.service >/dev/null 2>&1 ||
+  die "systemctl --root enable failed"
+systemctl --root="$r" mask getty@tty1.service getty-static.service e2scrub_reap.service \
+  apt-daily.timer apt-daily-upgrade.timer dpkg-db-backup.timer e2scrub_all.timer fstrim.timer \
+  systemd-tmpfiles-clean.timer >/dev/null 2>&1
+install -D -m 755 "$0" "$r/usr/local/lib/tau-test/unit_systemd_vcan.sh"
+say "root ready ($(du -sm "$r" | cut -f1) MB)"
+
+# ---- boot ------------------------------------------------------------------------------------
+"$root/tools/vcan-run" -t 1500 --root "$r" --init systemd -i can0 "$@" -- \
+  /usr/local/lib/tau-test/unit_systemd_vcan.sh --inside >"$work/guest.log" 2>"$work/guest.err"
+rc=$?
+cat "$work/guest.err" "$work/guest.log"
+[ "$rc" = 0 ] || fail "the guest part ended with exit $rc (see above)"
+say "guest done"
+
+# ---- the evidence ----------------------------------------------------------------------------
+e() { awk -v k="$1" '$1 == "E" && $2 == k {sub(/^E [^ ]+ ?/, ""); v = $0} END {print v}' "$work/guest.log"; }
+check() {  # check WHAT CONDITION...
+  local what=$1; shift
+  if "$@"; then echo "ok: $what"; else fail "$what"; fi
+}
+num() { [[ "$1" =~ ^-?[0-9]+$ ]]; }
+lt() { num "$1" && num "$2" && [ "$1" -lt "$2" ]; }
+[ -n "$(e active)" ] || die "no evidence came back from the guest"
+check "1. Type=notify, active after boot ($(e active))" [ "$(e type)/$(e active)" = notify/active ]
+check "1. READY=1 ($(e ready_us) us) after 'drives configured' ($(e configured_us) us), after exec ($(e exec_us) us)" \
+  bash -c "$(declare -f num lt); lt $(e exec_us) $(e configured_us) && lt $(e configured_us) $(e ready_us)"
+check "1. STATUS= the mode: ready '$(e status_ready)'" bash -c "[[ '$(e status_ready)' == 'mode disabled'* ]]"
+check "1. STATUS= the mode: enabled '$(e status_enabled)'" bash -c "[[ '$(e status_enabled)' == 'mode holding'* ]]"
+check "1. STATUS= the mode: moving '$(e status_moving)'" bash -c "[[ '$(e status_moving)' == 'mode moving'* ]]"
+fifo=$(e fifo_threads)
+check "2. exactly one SCHED_FIFO thread, chrt priority $priority (tid:chrt:sched-prio $fifo)" \
+  bash -c "[[ '$fifo' =~ ^[0-9]+:$priority:$((99 - priority))\ $ ]]"
+check "2. memory locked (VmLck $(e vmlck_kb) kB)" lt 0 "$(e vmlck_kb)"
+check "2. limits RTPRIO $(e rtprio_limit), MEMLOCK $(e memlock_limit)" [ "$(e rtprio_limit)/$(e memlock_limit)" = 95/unlimited ]
+check "2. no real-time set-up failure logged ($(e rt_failures))" [ "$(e rt_failures)" = 0 ]
+check "2. no capabilities (CapEff $(e CapEff), CapAmb $(e CapAmb))" [ "$(e CapEff)/$(e CapAmb)" = 0000000000000000/0000000000000000 ]
+check "2. NoNewPrivs $(e NoNewPrivs), Seccomp $(e Seccomp) (filter)" [ "$(e NoNewPrivs)/$(e Seccomp)" = 1/2 ]
+check "2. not root (uid $(e uid), user $(e user)), own user namespace ($(e own_userns)), own mount namespace ($(e own_mntns))" \
+  bash -c "[ '$(e uid)' != 0 ] && [ '$(e own_userns)/$(e own_mntns)' = yes/yes ]"
+check "2. / read-only ($(e root_ro)) for the service" [ "$(e root_ro)" = yes ]
+check "3. systemctl stop during a move: exit 0, Result=success ($(e stop_rc), $(e stop_result), $(e stop_s) s)" \
+  [ "$(e stop_rc)/$(e stop_result)" = 0/success/1/0 ]
+check "3. the controller logged its stop ($(e stop_logged))" [ "$(e stop_logged)" = 1 ]
+cws=$(e stop_last_cw)
+check "3. the robot was moving at the stop ('$(e status_moving)', largest steps $(e stop_steps)) and stopped short of the goal (tau-cell move --wait exit $(e stop_move_rc): 3 = stopped before its goal)" \
+  bash -c "[[ '$(e status_moving)' == 'mode moving'* ]] && [ '$(e stop_move_rc)' != 0 ] && for c in $(e stop_steps); do [ \${c#*:} -gt 0 ] && exit 0; done; exit 1"
+check "3. drives disabled: last controlword per node not Enable operation ($cws)" \
+  bash -c "for c in $cws; do v=\${c#*:}; [ \$((v & 15)) != 15 ] || exit 1; done; [ -n '$cws' ]"
+steps=$(e stop_steps)
+# A cycle's step at 0.05 m/s is a few hundred counts; a jump to the goal would be ~1e6.
+check "3. no jump while stopping: largest target step per node ($steps) below 20000 counts" \
+  bash -c "for c in $steps; do [ \${c#*:} -lt 20000 ] || exit 1; done; [ -n '$steps' ]"
+check "4a. SIGSTOP: 'Watchdog timeout' logged ($(e hang_watchdog)), result watchdog ($(e hang_result)), restarts $(e hang_restarts) in $(e hang_restart_s) s" \
+  bash -c "[ '$(e hang_watchdog)' -ge 1 ] && [ '$(e hang_result)' -ge 1 ] && r='$(e hang_restarts)' && [ \$((\${r#*->} - \${r%->*})) = 1 ]"
+check "4b. SIGSEGV: logged ($(e crash_segv)), restarts $(e crash_restarts) in $(e crash_restart_s) s, then '$(e status_after_crash)'" \
+  bash -c "[ '$(e crash_segv)' -ge 1 ] && r='$(e crash_restarts)' && [ \$((\${r#*->} - \${r%->*})) = 1 ]"
+read -r -a act <<<"$(e actual_before_enable)"
+nodes=$(awk '$1 == "E" && $2 == "enable_node" {print $3 ":" $4 ":" $5}' "$work/guest.log" | tr '\n' ' ')
+echo "  actual before enable [counts] ${act[*]:-?}; per node node:first-enable-target:largest-step $nodes"
+check "4b. re-enabled from the actual positions: |first target - actual| < 2000 counts, no step >= 20000" \
+  bash -c "a=(${act[*]:-x x x}); ok=0; for c in $nodes; do IFS=: read -r n f s <<<\"\$c\"; [ \"\$f\" != none ] || exit 1; d=\$((f - a[n-1])); d=\${d#-}; echo \"  node \$n: jump \$d counts, largest step \$s\"; [ \$d -lt 2000 ] && [ \$s -lt 20000 ] || exit 1; ok=\$((ok + 1)); done; [ \$ok = 3 ]"
+check "4c. SIGKILL: logged ($(e kill_logged)), restarts $(e kill_restarts) in $(e kill_restart_s) s" \
+  bash -c "[ '$(e kill_logged)' -ge 1 ] && r='$(e kill_restarts)' && [ \$((\${r#*->} - \${r%->*})) = 1 ]"
+check "5. bad configuration: start fails ($(e bad_start_rc)), $(e bad_result), file:line in the journal ($(e bad_fileline))" \
+  bash -c "[ '$(e bad_start_rc)' != 0 ] && [ '$(e bad_result)' = failed/start-limit-hit ] && [ '$(e bad_fileline)' -ge 1 ]"
+check "5. StartLimitBurst=5 ends the loop: $(e bad_checks) failed --check runs, NRestarts $(e bad_restarts), 'repeated too quickly' $(e bad_limit), main process never started ($(e bad_main_started))" \
+  bash -c "[ '$(e bad_checks)' = 5 ] && [ '$(e bad_limit)' -ge 1 ] && [ '$(e bad_main_started)' = 0 ]"
+
+say "done"
+if [ "$failures" -eq 0 ]; then echo "1 passed, 0 failed"; exit 0; fi
+echo "0 passed, 1 failed ($failures checks)"; exit 1
