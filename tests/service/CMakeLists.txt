@@ -45,3 +45,15 @@ add_test(NAME service_unit_limits
 set_tests_properties(service_unit_limits PROPERTIES
   LABELS e2e TIMEOUT 990 RUN_SERIAL TRUE
   ENVIRONMENT "CYCLONEDDS_URI=file://${PROJECT_SOURCE_DIR}/tests/dds/cyclonedds-loopback.xml")
+
+# The unit under a real systemd (issue 13): systemd as PID 1 in the vcan guest (tools/vcan-run
+# --root DIR --init systemd) on a debootstrapped Debian 12 root (cached per machine) with the
+# .deb (tools/package, incremental in build/pkg; or $TAU_SYSTEMD_DEB) installed: READY/STATUS,
+# SCHED_FIFO and locked memory under the sandbox, watchdog and crash restarts (enable from the
+# actual positions), systemctl stop during a move, a bad configuration and StartLimitBurst.
+# TIMEOUT: the first run on a fresh machine builds the package (12 min here) and the root
+# (debootstrap 4 min here), then the guest run (about 10 min with UML on this loaded 2-core host).
+add_test(NAME service_unit_systemd
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/unit_systemd_vcan.sh)
+set_tests_properties(service_unit_systemd PROPERTIES
+  LABELS e2e TIMEOUT 3000 RUN_SERIAL TRUE PROCESSORS 2)
