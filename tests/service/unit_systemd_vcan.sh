@@ -76,8 +76,10 @@ inside() {
   ev type "$(prop Type)"
   ev ready_us "$(prop ActiveEnterTimestampMonotonic)"
   ev exec_us "$(prop ExecMainStartTimestampMonotonic)"
-  ev configured_us "$(journalctl -b -u tau-controller.service -o short-monotonic --no-pager |
+  # (the main process's own line: a restart during boot leaves earlier ones)
+  ev configured_us "$(journalctl -b _PID="$(prop MainPID)" -o short-monotonic --no-pager |
     awk -F'[][]' '/tau-controller: drives configured/ {printf "%.0f", $2 * 1e6; exit}')"
+  ev boot_restarts "$(prop NRestarts)"
   ev status_ready "$(prop StatusText)"
 
   # ---- 2. real time under the unit's limits and sandbox -------------------------------------
@@ -104,7 +106,7 @@ inside() {
   ev own_mntns "$([ "$(readlink /proc/"$pid"/ns/mnt)" != "$(readlink /proc/1/ns/mnt)" ] && echo yes || echo no)"
   ev root_ro "$(awk '$5 == "/" {print ($6 ~ /(^|,)ro(,|$)/) ? "yes" : "no"; exit}' /proc/"$pid"/mountinfo)"
   ev etc_tau_ro "$(awk '$5 == "/etc/tau" {print ($6 ~ /(^|,)ro(,|$)/) ? "yes" : "no"; exit}' /proc/"$pid"/mountinfo)"
-  show LimitRTPRIO,LimitMEMLOCK,User,DynamicUser,PrivateUsers,ProtectSystem,CapabilityBoundingSet,RestrictRealtime,NoNewPrivileges,WatchdogUSec
+  show DropInPaths,LimitRTPRIO,LimitMEMLOCK,User,DynamicUser,PrivateUsers,ProtectSystem,CapabilityBoundingSet,RestrictRealtime,NoNewPrivileges,WatchdogUSec
   journalctl -b -u tau-controller.service --no-pager | grep -c 'real-time:' | sed 's/^/E rt_failures /'
 
   # ---- 3. systemctl stop during a move ----------------------------------------------------------
@@ -300,6 +302,12 @@ cat >"$r/etc/tau/fake-drive-can0.env" <<'EOF'
 TAU_FAKE_DRIVE_NODES=1,2,3
 TAU_FAKE_DRIVE_OPTIONS=--target-log /run/tau-fake-drive-can0/t.csv --max-velocity 40000000 --max-accel 400000000
 EOF
+# The watchdog for an emulated guest: under UML on a loaded host the SCHED_FIFO loop, catching
+# up on overruns, starves the main thread (which pets the watchdog) of the one guest CPU for
+# seconds, and the shipped WatchdogSec=2s then kills a healthy controller. A drop-in, as an
+# administrator would write one: 10 s (a SIGSTOPped loop is still caught).
+mkdir -p "$r/etc/systemd/system/tau-controller.service.d"
+printf '[Service]\nWatchdogSec=10s\n' >"$r/etc/systemd/system/tau-controller.service.d/50-simulation.conf"
 # Enabled as an administrator would; units a test guest does not need are masked (boot time).
 systemctl --root="$r" enable tau-controller.service tau-fake-drive@can0.service >/dev/null 2>&1 ||
   die "systemctl --root enable failed"
@@ -329,6 +337,7 @@ lt() { num "$1" && num "$2" && [ "$1" -lt "$2" ]; }
 check "1. Type=notify, active after boot ($(e active))" [ "$(e type)/$(e active)" = notify/active ]
 check "1. READY=1 ($(e ready_us) us) after 'drives configured' ($(e configured_us) us), after exec ($(e exec_us) us)" \
   bash -c "$(declare -f num lt); lt $(e exec_us) $(e configured_us) && lt $(e configured_us) $(e ready_us)"
+check "1. no restart before the first ready (NRestarts $(e boot_restarts))" [ "$(e boot_restarts)" = 0 ]
 check "1. STATUS= the mode: ready '$(e status_ready)'" bash -c "[[ '$(e status_ready)' == 'mode disabled'* ]]"
 check "1. STATUS= the mode: enabled '$(e status_enabled)'" bash -c "[[ '$(e status_enabled)' == 'mode holding'* ]]"
 check "1. STATUS= the mode: moving '$(e status_moving)'" bash -c "[[ '$(e status_moving)' == 'mode moving'* ]]"
