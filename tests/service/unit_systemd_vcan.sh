@@ -59,7 +59,7 @@ inside() {
   # A slow move, its tau-cell in the background: the controller stops a move whose client is
   # no longer heard ([dds] link_timeout_ms), so tau-cell must keep running (--wait) during it.
   move_bg() {
-    timeout 200 tau-cell --timeout 150 move 1.25 0.30 -0.15 --speed 0.05 --wait >/run/move.log 2>&1 &
+    timeout 200 tau-cell --timeout 150 move 1.25 0.30 -0.15 --speed 0.01 --wait >/run/move.log 2>&1 &
     mover=$!
   }
   move_end() {  # move_end NAME: the background move's tau-cell exit status as evidence NAME
@@ -164,6 +164,9 @@ inside() {
   ev crash_segv "$(journal_since "$t0" | grep -c 'status=11/SEGV')"
   ev status_after_crash "$(prop StatusText)"
   sleep 2
+  # The drives faulted when the dead master's heartbeat stopped (0x1016, drive_consumer_timeout_ms):
+  # the restarted controller finds them in Fault; the operator's reset, then enable.
+  if status_has "mode fault"; then cell reset --wait; ev reset_rc $?; fi
   n1=$(tlines)
   ev actual_before_enable "$(actual_counts)"
   cell enable --wait
@@ -294,6 +297,7 @@ enable_timeout_s = 20
 stream_delay_s = 0.5
 [dds]
 state_rate_hz = 25
+link_timeout_ms = 10000
 [rt]
 priority = $priority
 EOF
@@ -308,6 +312,8 @@ EOF
 # administrator would write one: 10 s (a SIGSTOPped loop is still caught).
 mkdir -p "$r/etc/systemd/system/tau-controller.service.d"
 printf '[Service]\nWatchdogSec=10s\n' >"$r/etc/systemd/system/tau-controller.service.d/50-simulation.conf"
+# ([dds] link_timeout_ms = 10000 and a slow move: in the guest the SCHED_FIFO loop and fake
+# drives catching up on overruns leave the rest (tau-cell, systemctl, PID 1) little CPU.)
 # Enabled as an administrator would; units a test guest does not need are masked (boot time).
 systemctl --root="$r" enable tau-controller.service tau-fake-drive@can0.service >/dev/null 2>&1 ||
   die "systemctl --root enable failed"
