@@ -136,6 +136,18 @@ void Master::check_stored_errors() {
       info.stored_errors.push_back(sdo_read(i, od::kPreDefinedErrorField, static_cast<std::uint8_t>(k)));
     }
     if (info.error_register == 0) continue;
+    // A drive in CiA 402 Fault sets 0x1001 for that present fault (e.g. the heartbeat of a
+    // master that crashed, 0x1016): not a stored error. It is reported, and the loop starts in
+    // fault, cleared by the operator's FAULT_RESET (a drive that refuses NMT start while in
+    // Fault shows in its heartbeat state there).
+    try {
+      info.in_fault = (sdo_read(i, od::kStatusword, 0) & cia402::kSwFault) != 0;
+    } catch (const std::runtime_error&) {
+      const SdoTransfer& t = a.sdo.transfer();
+      if (t.result != SdoResult::kAborted) throw;
+      a.sdo.acknowledge();  // no statusword by SDO: judged by the register alone
+    }
+    if (info.in_fault) continue;
     std::string errors;
     for (std::uint32_t e : info.stored_errors) {
       errors += (errors.empty() ? "" : ", ") + hex(e & 0xFFFFU, 4);

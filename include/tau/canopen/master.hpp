@@ -128,6 +128,7 @@ class Master final : private FrameSink {
     std::uint8_t error_register = 0;          ///< 0x1001 at start-up, before any clearing
     std::vector<std::uint32_t> stored_errors;  ///< 0x1003:1.. at start-up, newest first
     bool errors_cleared = false;              ///< start() cleared 0x1003 (clear_stored_errors)
+    bool in_fault = false;                    ///< 0x1001 set by a present CiA 402 Fault
   };
   [[nodiscard]] const DeviceInfo& device_info(std::size_t drive) const { return info_.at(drive); }
 

@@ -517,6 +517,24 @@ TEST_F(MasterTest, AnErrorStillPresentAfterClearingIsRefused) {
   EXPECT_NE(w2.find("no error history (0x1003) to clear"), std::string::npos) << w2;
 }
 
+// A drive in CiA 402 Fault at start-up (e.g. its heartbeat consumer saw a crashed master) sets
+// 0x1001 for that present fault: reported, not refused as a stored error, nothing cleared.
+TEST_F(MasterTest, ADriveInFaultAtStartUpIsNotRefusedAsAStoredError) {
+  std::vector<can_frame> emcy;
+  bus_.drives[1].fault(0x8130, emcy);  // heartbeat lost
+  bus_.drives[1].error_register = 0x11;
+  start(three_drives());  // clear_stored_errors = false: a stored error would be refused
+  const auto& info = sut_->device_info(1);
+  EXPECT_TRUE(info.in_fault);
+  EXPECT_EQ(info.error_register, 0x11);
+  EXPECT_FALSE(info.errors_cleared);
+  EXPECT_FALSE(sut_->device_info(0).in_fault);
+  for (const auto& [download, index, sub] : bus_.drives[1].sdo_log) {
+    EXPECT_FALSE(download && index == od::kPreDefinedErrorField) << "0x1003 written";
+  }
+  EXPECT_EQ(bus_.drives[1].power(), P::kFault);
+}
+
 TEST_F(MasterTest, StartReadsTheDeviceNameBySegmentedUpload) {
   bus_.drives[0].device_name = "TAU sim servo, a name longer than one segment";
   start(three_drives());

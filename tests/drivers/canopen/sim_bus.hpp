@@ -222,6 +222,9 @@ class SimDrive {
           r.size = 1;
           r.value = mode_display_override != 0 ? static_cast<std::uint8_t>(mode_display_override)
                                                : od_value(od::kModesOfOperation, 0) & 0xFF;
+        } else if (sdo.index == od::kStatusword && sdo.subindex == 0) {
+          r.size = 2;
+          r.value = c402::statusword_bits(power_) | c402::kSwVoltageEnabled | c402::kSwRemote;
         } else if (identity_object(sdo.index, sdo.subindex, r.value)) {
           // answered from the knobs
         } else if (auto it = od_.find({sdo.index, sdo.subindex}); it != od_.end()) {
