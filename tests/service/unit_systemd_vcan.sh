@@ -94,6 +94,8 @@ inside() {
   done
   ev fifo_threads "${fifo:-none}"
   ev vmlck_kb "$(awk '/^VmLck/ {print $2}' /proc/"$pid"/status)"
+  ev rt_budget "$(cat /run/tau-rt-budget 2>/dev/null)"
+  journalctl -b -u tau-test-rt-budget.service -o short-monotonic --no-pager | sed 's/^/  journal: /'
   grep -E '^(Uid|Gid|CapPrm|CapEff|CapBnd|CapAmb|NoNewPrivs|Seccomp|Seccomp_filters|VmLck):' /proc/"$pid"/status | sed 's/^/  status: /'
   for f in CapEff CapBnd CapAmb NoNewPrivs Seccomp; do
     ev "$f" "$(awk -v k="$f:" '$1 == k {print $2}' /proc/"$pid"/status)"
@@ -306,16 +308,54 @@ cat >"$r/etc/tau/fake-drive-can0.env" <<'EOF'
 TAU_FAKE_DRIVE_NODES=1,2,3
 TAU_FAKE_DRIVE_OPTIONS=--target-log /run/tau-fake-drive-can0/t.csv --max-velocity 40000000 --max-accel 400000000
 EOF
-# The watchdog for an emulated guest: under UML on a loaded host the SCHED_FIFO loop, catching
-# up on overruns, starves the main thread (which pets the watchdog) of the one guest CPU for
-# seconds, and the shipped WatchdogSec=2s then kills a healthy controller. A drop-in, as an
-# administrator would write one: 10 s (a SIGSTOPped loop is still caught).
+# The real-time budget of an emulated guest: its one CPU is slow (a system call costs tens to
+# hundreds of microseconds under UML or TCG), so the 250 Hz SCHED_FIFO loop overruns most
+# cycles, re-phases and hardly sleeps, and the kernel's default budget (950 ms of each second
+# for real-time threads) left the fake drives, tau-cell, journald and PID 1 about 5 %: a run
+# took 25+ minutes and timed out. Here half of each 100 ms for real-time threads, set before
+# the drives and the controller start (the loop still runs SCHED_FIFO at its priority; it only
+# gets fewer cycles per second, which the simulation timings above allow). Debian's kernels:
+# the sysctl. The UML kernel has CONFIG_RT_GROUP_SCHED, where the sysctl cannot go below the
+# root task group's budget (EINVAL): that is set through a cgroup v1 cpu hierarchy, mounted
+# for the moment (systemd leaves the cpu controller off the unified hierarchy). Runtime first:
+# it may never exceed the period.
+install -D -m 755 /dev/stdin "$r/usr/local/lib/tau-test/rt-budget" <<'EOF2'
+#!/bin/sh
+if echo 50000 >/proc/sys/kernel/sched_rt_runtime_us 2>/dev/null; then
+  echo 100000 >/proc/sys/kernel/sched_rt_period_us || exit 1
+  how=sysctl; budget="$(cat /proc/sys/kernel/sched_rt_runtime_us)/$(cat /proc/sys/kernel/sched_rt_period_us)"
+else
+  d=/run/tau-rt-cpu
+  mkdir -p $d && mount -t cgroup -o cpu none $d || exit 1
+  echo 50000 >$d/cpu.rt_runtime_us && echo 100000 >$d/cpu.rt_period_us || { umount $d; exit 1; }
+  how="root task group (cgroup v1 cpu)"; budget="$(cat $d/cpu.rt_runtime_us)/$(cat $d/cpu.rt_period_us)"
+  umount $d && rmdir $d
+fi
+echo "$budget" >/run/tau-rt-budget
+echo "real-time budget $budget us via $how"
+EOF2
+cat >"$r/etc/systemd/system/tau-test-rt-budget.service" <<'EOF2'
+[Unit]
+Description=Real-time budget of the emulated test guest (half of each 100 ms)
+DefaultDependencies=no
+Before=tau-fake-drive@can0.service tau-controller.service
+[Service]
+Type=oneshot
+RemainAfterExit=yes
+ExecStart=/usr/local/lib/tau-test/rt-budget
+[Install]
+WantedBy=multi-user.target
+EOF2
+# The watchdog for an emulated guest: the main thread pets it; starved of the one guest CPU by
+# the loop for seconds at a time (before the budget above), the shipped WatchdogSec=2s killed a
+# healthy controller at boot. A drop-in, as an administrator would write one: 10 s, a margin
+# for the slow guest (a SIGSTOPped loop is still caught).
 mkdir -p "$r/etc/systemd/system/tau-controller.service.d"
 printf '[Service]\nWatchdogSec=10s\n' >"$r/etc/systemd/system/tau-controller.service.d/50-simulation.conf"
 # ([dds] link_timeout_ms = 10000 and a slow move: in the guest the SCHED_FIFO loop and fake
 # drives catching up on overruns leave the rest (tau-cell, systemctl, PID 1) little CPU.)
 # Enabled as an administrator would; units a test guest does not need are masked (boot time).
-systemctl --root="$r" enable tau-controller.service tau-fake-drive@can0.service >/dev/null 2>&1 ||
+systemctl --root="$r" enable tau-test-rt-budget.service tau-controller.service tau-fake-drive@can0.service >/dev/null 2>&1 ||
   die "systemctl --root enable failed"
 systemctl --root="$r" mask getty@tty1.service getty-static.service e2scrub_reap.service \
   apt-daily.timer apt-daily-upgrade.timer dpkg-db-backup.timer e2scrub_all.timer fstrim.timer \
@@ -351,6 +391,7 @@ fifo=$(e fifo_threads)
 check "2. exactly one SCHED_FIFO thread, chrt priority $priority (tid:chrt:sched-prio $fifo)" \
   bash -c "[[ '$fifo' =~ ^[0-9]+:$priority:$((99 - priority))\ $ ]]"
 check "2. memory locked (VmLck $(e vmlck_kb) kB)" lt 0 "$(e vmlck_kb)"
+check "2. the emulated guest's real-time budget applied (runtime/period $(e rt_budget) us)" [ "$(e rt_budget)" = 50000/100000 ]
 check "2. limits RTPRIO $(e rtprio_limit), MEMLOCK $(e memlock_limit)" [ "$(e rtprio_limit)/$(e memlock_limit)" = 95/unlimited ]
 check "2. no real-time set-up failure logged ($(e rt_failures))" [ "$(e rt_failures)" = 0 ]
 check "2. no capabilities (CapEff $(e CapEff), CapAmb $(e CapAmb))" [ "$(e CapEff)/$(e CapAmb)" = 0000000000000000/0000000000000000 ]
