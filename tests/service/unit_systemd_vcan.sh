@@ -13,17 +13,22 @@
 #     "drives configured"), STATUS= carries the mode (disabled, holding, moving);
 #  2. the loop thread SCHED_FIFO at [rt] priority (chrt -p, /proc/TID/sched), VmLck > 0, the
 #     unit's limits, no capabilities, seccomp, NoNewPrivs, its own user namespace, / read-only;
-#  3. systemctl stop during a move: controlled stop (exit 0, Result=success), drives disabled
-#     (last controlword in the fake drives' target log), no target step beyond a cycle's;
+#  3. systemctl stop during a move: controlled stop (exit 0, Result=success) on the path (the
+#     TCP where the robot stands is on the line from the move's start to its goal, short of
+#     it), drives disabled (last controlword in the fake drives' target log), no target step
+#     beyond a cycle's;
 #  4. SIGSTOP: watchdog -> restart; SIGSEGV during a move and SIGKILL: restart, and enabling
-#     again starts at the drives' actual positions (tau-cell state vs the first targets);
+#     again (after FAULT_RESET: the drives' heartbeat consumer saw the master die) starts at
+#     the drives' actual positions (tau-cell state vs the first targets);
 #  5. a bad /etc/tau/controller.toml: the start fails with file:line in the journal, and
-#     StartLimitBurst ends the restart loop (Result=start-limit-hit).
+#     StartLimitBurst ends the restart loop ("Start request repeated too quickly", the unit
+#     failed, an operator's start refused too).
 # Never skipped: a failing debootstrap, package build or boot fails the test with the reason.
 set -uo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/../.." && pwd)
 start_s=$(date +%s)
+move_goal="1.25 0.30 -0.15"  # [m]: the moves' goal, far enough that no move reaches it
 say() { echo "systemd-e2e: [$(($(date +%s) - start_s)) s] $*"; }
 
 # ================================ inside the guest (systemd is PID 1) =========================
@@ -59,12 +64,19 @@ inside() {
   # A slow move, its tau-cell in the background: the controller stops a move whose client is
   # no longer heard ([dds] link_timeout_ms), so tau-cell must keep running (--wait) during it.
   move_bg() {
-    timeout 200 tau-cell --timeout 150 move 1.25 0.30 -0.15 --speed 0.01 --wait >/run/move.log 2>&1 &
+    # shellcheck disable=SC2086 # the goal's three coordinates
+    tau-cell --timeout 150 move $move_goal --speed 0.01 --wait >/run/move.log 2>&1 &
     mover=$!
   }
-  move_end() {  # move_end NAME: the background move's tau-cell exit status as evidence NAME
-    wait "$mover"; ev "$1" $?; tr '\n' ' ' </run/move.log | cut -c1-300 | sed 's/^/  move: /'; echo
+  # move_end NAME: the controller the move's tau-cell talked to is gone (stopped or crashed);
+  # it would wait out its --timeout for a robot at rest: killed here (SIGKILL: it sends nothing
+  # more, as a SIGTERMed one would its STOP), its output as evidence.
+  move_end() {
+    kill -KILL "$mover" 2>/dev/null; wait "$mover" 2>/dev/null; ev "$1" $?
+    tr '\n' ' ' </run/move.log | cut -c1-300 | sed 's/^/  move: /'; echo
   }
+  # The TCP's actual position [m] from a state sample (the drives' actual positions).
+  tcp_actual() { cell state | awk '/tcp actual/ {print $4, $5, $6; exit}'; }
 
   echo "== boot: $(systemctl is-system-running 2>&1); $(systemctl --version | head -n 1)"
   ev boot_state "$(systemctl is-system-running 2>&1)"
@@ -115,6 +127,7 @@ inside() {
   echo "== 3. systemctl stop during a move"
   cell enable --wait
   ev status_enabled "$(prop StatusText)"
+  ev move_from "$(tcp_actual)"
   move_bg
   wait_for 60 status_has "mode moving"
   ev status_moving "$(prop StatusText)"
@@ -128,13 +141,16 @@ inside() {
   ev stop_result "$(prop Result)/$(prop ExecMainCode)/$(prop ExecMainStatus)"
   journal_since "$t0" | sed 's/^/  journal: /'
   ev stop_logged "$(journal_since "$t0" | grep -c 'tau-controller: stopped after')"
-  sleep 1
+  # the controller is gone: once the fake drives' log (flushed lazily) stops growing it is complete
+  log_settled() { local a; a=$(tlines); sleep 1; [ "$a" = "$(tlines)" ]; }
+  wait_for 30 log_settled
   # the last controlword each node received, and the largest target step since the stop began
   ev stop_last_cw "$(awk -F, '$1 ~ /^[0-9]+$/ {cw[$1] = $5} END {for (n in cw) printf "%s:%s ", n, cw[n]}' "$tlog")"
   ev stop_steps "$(tail -n +"$n0" "$tlog" | awk -F, '$1 ~ /^[0-9]+$/ {t = $6 + 0; if ($1 in l) {d = t - l[$1]; if (d < 0) d = -d; if (d > s[$1]) s[$1] = d}; l[$1] = t} END {for (n in s) printf "%s:%d ", n, s[n]}')"
   systemctl reset-failed tau-controller.service
   systemctl start tau-controller.service; wait_for 120 active
   ev restarted_after_stop "$(prop ActiveState)"
+  ev stop_at "$(tcp_actual)"
 
   # ---- 4a. a hung loop: SIGSTOP -> watchdog -> restart ---------------------------------------
   echo "== 4a. SIGSTOP"
@@ -165,14 +181,20 @@ inside() {
   journal_since "$t0" | sed 's/^/  journal: /'
   ev crash_segv "$(journal_since "$t0" | grep -c 'status=11/SEGV')"
   ev status_after_crash "$(prop StatusText)"
-  sleep 2
-  # The drives faulted when the dead master's heartbeat stopped (0x1016, drive_consumer_timeout_ms):
-  # the restarted controller finds them in Fault; the operator's reset, then enable.
-  if status_has "mode fault"; then cell reset --wait; ev reset_rc $?; fi
+  # The drives fault once the dead master's heartbeat is missed (0x1016, drive_consumer_timeout_ms),
+  # before or after the new controller is up (how fast the restart is decides): an enable the
+  # controller refuses for a latched fault gets the operator's reset, then enable again.
   n1=$(tlines)
   ev actual_before_enable "$(actual_counts)"
-  cell enable --wait
-  sleep 1
+  if ! cell enable --wait; then
+    cell reset --wait; ev reset_rc $?
+    ev actual_before_enable "$(actual_counts)"
+    cell enable --wait
+  fi
+  ev enable_rc $?
+  # until the fake drives' log holds each node's first Enable-operation target (flushed lazily)
+  all_enabled_logged() { [ "$(enable_targets "$n1" | awk '$2 != "none"' | wc -l)" = 3 ]; }
+  wait_for 60 all_enabled_logged || echo "  (not every node's Enable-operation target logged)"
   ev actual_after_enable "$(actual_counts)"
   enable_targets "$n1" | while read -r n first step; do ev enable_node "$n $first $step"; done
   cell disable --wait
@@ -198,11 +220,16 @@ inside() {
   t0=$(date +%s)
   systemctl restart tau-controller.service
   ev bad_start_rc $?
-  wait_for 180 bash -c '[ "$(systemctl show -P Result tau-controller)" = start-limit-hit ]'
-  sleep 5  # no further start after the limit
+  # systemd 252 keeps Result=exit-code (the failure before the limit) when an automatic restart
+  # hits the limit; the journal says so, and the unit stays failed.
+  limit_hit() { [ "$(prop ActiveState)" = failed ] && journal_since "$t0" | grep -q 'Start request repeated too quickly'; }
+  wait_for 180 limit_hit || echo "  (no start limit hit within 180 s)"
   show ActiveState,Result,NRestarts,StartLimitBurst,StartLimitIntervalUSec
   ev bad_result "$(prop ActiveState)/$(prop Result)"
   ev bad_restarts "$(prop NRestarts)"
+  # Within StartLimitIntervalSec an operator's start is refused too, without running anything.
+  systemctl start tau-controller.service
+  ev bad_manual_start_rc $?
   journal_since "$t0" | sed 's/^/  journal: /'
   ev bad_fileline "$(journal_since "$t0" | grep -c "/etc/tau/controller.toml:$(grep -n '^rate_hzz' /etc/tau/controller.toml | cut -d: -f1): unknown key 'rate_hzz'")"
   ev bad_checks "$(journal_since "$t0" | grep -c 'Control process exited, code=exited, status=1')"
@@ -403,8 +430,18 @@ check "3. systemctl stop during a move: exit 0, Result=success ($(e stop_rc), $(
   [ "$(e stop_rc)/$(e stop_result)" = 0/success/1/0 ]
 check "3. the controller logged its stop ($(e stop_logged))" [ "$(e stop_logged)" = 1 ]
 cws=$(e stop_last_cw)
-check "3. the robot was moving at the stop ('$(e status_moving)', largest steps $(e stop_steps)) and stopped short of the goal (tau-cell move --wait exit $(e stop_move_rc): 3 = stopped before its goal)" \
-  bash -c "[[ '$(e status_moving)' == 'mode moving'* ]] && [ '$(e stop_move_rc)' != 0 ] && for c in $(e stop_steps); do [ \${c#*:} -gt 0 ] && exit 0; done; exit 1"
+check "3. the robot was moving at the stop ('$(e status_moving)', largest target steps since $(e stop_steps))" \
+  bash -c "[[ '$(e status_moving)' == 'mode moving'* ]] && for c in $(e stop_steps); do [ \${c#*:} -gt 0 ] && exit 0; done; exit 1"
+# On the path: the TCP where the stopped robot stands (read by the next controller from the
+# drives) lies on the segment from where the move began to its goal, short of the goal.
+onpath=$(awk -v a="$(e move_from)" -v b="$move_goal" -v p="$(e stop_at)" 'BEGIN {
+    if (split(a, A, " ") != 3 || split(b, B, " ") != 3 || split(p, P, " ") != 3) {print "? ? "; exit}
+    for (i = 1; i <= 3; i++) {d[i] = B[i] - A[i]; dd += d[i] * d[i]; t += (P[i] - A[i]) * d[i]}
+    t /= dd
+    for (i = 1; i <= 3; i++) {o = P[i] - A[i] - t * d[i]; off += o * o}
+    printf "%.4f %.6f", t, sqrt(off)}')
+check "3. stopped on the path short of the goal: from ($(e move_from)) toward ($move_goal), stopped at ($(e stop_at)): fraction ${onpath% *} of the way, ${onpath#* } m off the line" \
+  bash -c "awk -v t='${onpath% *}' -v o='${onpath#* }' 'BEGIN {exit !(t > 0 && t < 0.95 && o < 0.001)}'"
 check "3. drives disabled: last controlword per node not Enable operation ($cws)" \
   bash -c "for c in $cws; do v=\${c#*:}; [ \$((v & 15)) != 15 ] || exit 1; done; [ -n '$cws' ]"
 steps=$(e stop_steps)
@@ -413,6 +450,7 @@ check "3. no jump while stopping: largest target step per node ($steps) below 20
   bash -c "for c in $steps; do [ \${c#*:} -lt 20000 ] || exit 1; done; [ -n '$steps' ]"
 check "4a. SIGSTOP: 'Watchdog timeout' logged ($(e hang_watchdog)), result watchdog ($(e hang_result)), restarts $(e hang_restarts) in $(e hang_restart_s) s" \
   bash -c "[ '$(e hang_watchdog)' -ge 1 ] && [ '$(e hang_result)' -ge 1 ] && r='$(e hang_restarts)' && [ \$((\${r#*->} - \${r%->*})) = 1 ]"
+check "4b. moving at the crash ('$(e status_moving2)')" bash -c "[[ '$(e status_moving2)' == 'mode moving'* ]]"
 check "4b. SIGSEGV: logged ($(e crash_segv)), restarts $(e crash_restarts) in $(e crash_restart_s) s, then '$(e status_after_crash)'" \
   bash -c "[ '$(e crash_segv)' -ge 1 ] && r='$(e crash_restarts)' && [ \$((\${r#*->} - \${r%->*})) = 1 ]"
 read -r -a act <<<"$(e actual_before_enable)"
@@ -422,10 +460,10 @@ check "4b. re-enabled from the actual positions: |first target - actual| < 2000 
   bash -c "a=(${act[*]:-x x x}); ok=0; for c in $nodes; do IFS=: read -r n f s <<<\"\$c\"; [ \"\$f\" != none ] || exit 1; d=\$((f - a[n-1])); d=\${d#-}; echo \"  node \$n: jump \$d counts, largest step \$s\"; [ \$d -lt 2000 ] && [ \$s -lt 20000 ] || exit 1; ok=\$((ok + 1)); done; [ \$ok = 3 ]"
 check "4c. SIGKILL: logged ($(e kill_logged)), restarts $(e kill_restarts) in $(e kill_restart_s) s" \
   bash -c "[ '$(e kill_logged)' -ge 1 ] && r='$(e kill_restarts)' && [ \$((\${r#*->} - \${r%->*})) = 1 ]"
-check "5. bad configuration: start fails ($(e bad_start_rc)), $(e bad_result), file:line in the journal ($(e bad_fileline))" \
-  bash -c "[ '$(e bad_start_rc)' != 0 ] && [ '$(e bad_result)' = failed/start-limit-hit ] && [ '$(e bad_fileline)' -ge 1 ]"
-check "5. StartLimitBurst=5 ends the loop: $(e bad_checks) failed --check runs, NRestarts $(e bad_restarts), 'repeated too quickly' $(e bad_limit), main process never started ($(e bad_main_started))" \
-  bash -c "[ '$(e bad_checks)' = 5 ] && [ '$(e bad_limit)' -ge 1 ] && [ '$(e bad_main_started)' = 0 ]"
+check "5. bad configuration: start fails ($(e bad_start_rc)), $(e bad_result), file:line in the journal ($(e bad_fileline) times)" \
+  bash -c "[ '$(e bad_start_rc)' != 0 ] && [[ '$(e bad_result)' == failed/@(exit-code|start-limit-hit) ]] && [ '$(e bad_fileline)' -ge 1 ]"
+check "5. StartLimitBurst=5 ends the loop: $(e bad_checks) failed --check runs, NRestarts $(e bad_restarts), 'repeated too quickly' $(e bad_limit) (the restarts', then an operator's start: exit $(e bad_manual_start_rc)), main process never started ($(e bad_main_started))" \
+  bash -c "[ '$(e bad_checks)' = 5 ] && [ '$(e bad_restarts)' = 5 ] && [ '$(e bad_limit)' -ge 2 ] && [ '$(e bad_manual_start_rc)' != 0 ] && [ '$(e bad_main_started)' = 0 ]"
 
 say "done"
 if [ "$failures" -eq 0 ]; then echo "1 passed, 0 failed"; exit 0; fi
