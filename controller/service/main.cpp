@@ -318,6 +318,7 @@ int run(const Options& options) {
                 << ": error register 0x" << std::hex << int(info.error_register)
                 << " at start-up, error history (newest first):";
       for (const std::uint32_t e : info.stored_errors) std::cerr << " 0x" << (e & 0xFFFFU);
+      if (info.stored_errors.empty()) std::cerr << " none";
       std::cerr << std::dec << (info.errors_cleared ? "; cleared (0x1003:0 = 0)" : "")
                 << (info.in_fault
                         ? "; the drive is in Fault (its present fault, not a stored error): "
