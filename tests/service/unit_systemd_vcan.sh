@@ -53,8 +53,10 @@ inside() {
   }
   # Per node, from target log line FROM on: the first target with controlword Enable operation
   # (0x000F) and the largest step between consecutive targets. Prints "node first maxstep".
+  # The drives append the log while it is read: a last line cut short (fewer than 7 fields, its
+  # target missing) is not a record (it once read as a step from target 0).
   enable_targets() {
-    tail -n +"$1" "$tlog" | awk -F, '$1 ~ /^[0-9]+$/ {
+    tail -n +"$1" "$tlog" | awk -F, '$1 ~ /^[0-9]+$/ && NF >= 7 {
         n = $1; t = $6 + 0
         if (n in last) { d = t - last[n]; if (d < 0) d = -d; if (d > step[n]) step[n] = d }
         last[n] = t
