@@ -248,12 +248,16 @@ def analyse(args):
         if mark["what"] != "inject" or mark["command"].startswith("clear"):
             continue
         t_inj = mark["t_ns"]
-        det = next((e for e in events if e["kind"] == "fault" and e["stamp_ns"] >= t_inj), None)
+        # An event carries its cycle's deadline, which a late cycle puts before the moment it
+        # ran: a fault stamped up to 100 ms before the injection (the robot was moving, with no
+        # fault, then) is this one, detected within that cycle (0 ms).
+        det = next((e for e in events
+                    if e["kind"] == "fault" and e["stamp_ns"] >= t_inj - 100_000_000), None)
         rec = next((m for m in tl["timeline"] if m["what"] == "recovered" and m["t_ns"] > t_inj),
                    None)
         faults.append({
             "injected": mark["command"], "t_s": (t_inj - t0) * 1e-9,
-            "detected_ms": (det["stamp_ns"] - t_inj) * 1e-6 if det else None,
+            "detected_ms": max(0.0, (det["stamp_ns"] - t_inj) * 1e-6) if det else None,
             "fault": det["text"] if det else "not detected",
             "recovered_s": (rec["t_ns"] - t_inj) * 1e-9 if rec else None})
 
@@ -521,6 +525,9 @@ def markdown(a, s, figures, args):
     for f in s["faults"]:
         L.append(f"| {f['t_s']:.1f} s | `{f['injected']}` | {fmt(f['detected_ms'], 'ms')} | "
                  f"{f['fault']} | {fmt(f['recovered_s'], 's')} |")
+    L.append("")
+    L.append("Detected after: from the injection to the fault event's stamp, which is its cycle's "
+             "deadline; a late cycle stamps before the injection (shown as 0 ms).")
     L.append("")
     L.append("## Commands")
     L.append("")
