@@ -117,6 +117,12 @@ TEST(TauCellRequest, ReadersAndFiles) {
   EXPECT_TRUE(record.options.force);
 
   EXPECT_EQ(parse_request({"state", "--count", "3"}).options.count, 3);
+  EXPECT_EQ(parse_request({"override", "0.5", "--repeat", "200"}).options.repeat, 200);
+  EXPECT_EQ(parse_request({"enable"}).options.repeat, 1);
+  EXPECT_EQ(usage_error_of({"state", "--repeat", "2"}), "--repeat is not an option of 'state'");
+  EXPECT_EQ(usage_error_of({"enable", "--repeat", "2", "--wait"}),
+            "--repeat and --wait exclude each other");
+  EXPECT_NE(usage_error_of({"stop", "--repeat", "0"}), "");
   EXPECT_EQ(parse_request({"watch", "--json"}).verb, Verb::kWatch);
   EXPECT_EQ(parse_request({"events"}).verb, Verb::kEvents);
 }

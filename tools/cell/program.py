@@ -34,8 +34,11 @@ class StepFailed(Exception):
     pass
 
 
+PREFIX = "run-cell"  # the tool whose lines these are (tools/cell/campaign.py sets its own)
+
+
 def log(msg):
-    print(f"run-cell: {msg}", flush=True)
+    print(f"{PREFIX}: {msg}", flush=True)
 
 
 class Cell:
@@ -120,10 +123,12 @@ class Cell:
     # "aside" waits and stops while a move of "cell" runs.
     def open_shells(self):
         for name in ("cell", "aside"):
-            p = subprocess.Popen([self.exe("tau-cell"), "--timeout", "90", "shell"],
-                                 stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                 stderr=subprocess.STDOUT, text=True, bufsize=1)
-            self.procs[name] = p
+            self.open_shell(name)
+
+    def open_shell(self, name):
+        self.procs[name] = subprocess.Popen([self.exe("tau-cell"), "--timeout", "90", "shell"],
+                                            stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                            stderr=subprocess.STDOUT, text=True, bufsize=1)
 
     def cell(self, *argv, expect=(EXIT_OK,), timeout=60, background=False, shell="cell"):
         words = [str(a) for a in argv]

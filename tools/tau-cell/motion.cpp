@@ -6,6 +6,7 @@
 #include <iostream>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "tau-cell/format.hpp"
 #include "tau-cell/run.hpp"
@@ -166,12 +167,72 @@ double distance(const double (&a)[3], const double (&b)[3]) {
 
 }  // namespace
 
+/// --repeat N: N copies of the command back to back, then every reply collected. Each copy has
+/// its own seq; a reply is matched to it by seq, so one answered twice or not at all shows.
+int run_repeated(Context& ctx) {
+  Session& s = ctx.session;
+  const Request& r = ctx.req;
+  const auto n = static_cast<std::size_t>(r.options.repeat);
+  std::vector<std::uint64_t> seqs;
+  seqs.reserve(n);
+  const Clock::time_point t0 = Clock::now();
+  for (std::size_t i = 0; i < n && !interrupted(); ++i) seqs.push_back(s.send(r.command));
+  const double send_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  std::sort(seqs.begin(), seqs.end());
+  std::vector<bool> answered(seqs.size(), false);
+  std::size_t accepted = 0, busy = 0, rejected = 0, duplicates = 0, left = seqs.size();
+  std::string first_reason;
+  while (left > 0) {
+    const auto reply = s.any_reply(ctx.deadline);
+    if (!reply) break;
+    const auto it = std::lower_bound(seqs.begin(), seqs.end(), reply->seq);
+    if (it == seqs.end() || *it != reply->seq) continue;  // an earlier command's
+    const auto i = static_cast<std::size_t>(it - seqs.begin());
+    if (answered[i]) {
+      ++duplicates;
+      continue;
+    }
+    answered[i] = true;
+    --left;
+    if (reply->accepted) {
+      ++accepted;
+    } else {
+      ++(reply->busy ? busy : rejected);
+      if (first_reason.empty()) first_reason = text_of(reply->reason, sizeof reply->reason);
+    }
+  }
+  const double all_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  if (r.options.json) {
+    std::printf(
+        "{\"command\":\"%s\",\"sent\":%zu,\"accepted\":%zu,\"busy\":%zu,\"rejected\":%zu,"
+        "\"unanswered\":%zu,\"answered_twice\":%zu,\"send_s\":%.3f,\"all_s\":%.3f,"
+        "\"first_reason\":\"%s\"}\n",
+        r.cmd.c_str(), seqs.size(), accepted, busy, rejected, left, duplicates, send_s, all_s,
+        json_escape(first_reason).c_str());
+  } else {
+    std::printf("%s x %zu: %zu accepted, %zu busy, %zu rejected, %zu unanswered (sent in %.3f s, "
+                "answered in %.3f s)%s%s\n",
+                r.cmd.c_str(), seqs.size(), accepted, busy, rejected, left, send_s, all_s,
+                first_reason.empty() ? "" : "; first refusal: ", first_reason.c_str());
+  }
+  std::fflush(stdout);
+  if (duplicates > 0) std::cerr << "tau-cell: " << duplicates << " commands answered twice\n";
+  if (interrupted()) return kExitInterrupted;
+  if (left > 0) {
+    std::cerr << "tau-cell: " << left << " of " << seqs.size()
+              << " commands without a reply within the timeout\n";
+    return kExitTimeout;
+  }
+  return duplicates > 0 ? kExitDds : kExitOk;
+}
+
 int run_command(Context& ctx) {
   const Request& r = ctx.req;
   if (r.command.kind == tau_msg_COMMAND_FAULT_RESET) {
     // Answered once the outcome is known (up to ~1 s on the robot): give it the time.
     ctx.deadline = std::max(ctx.deadline, deadline_in(kResetReplyMinS));
   }
+  if (r.options.repeat > 1) return run_repeated(ctx);
   std::uint64_t seq = 0;
   if (const auto exit = exchange(ctx, r.command, r.cmd, seq, is_move(r.command.kind))) {
     return *exit;

@@ -66,6 +66,10 @@ options:
                       stamp_ns, cycles, latency and compute p50/p99/max [ns], overruns, CAN
                       frame counters, bus load [%], DDS counters, EMCY count per drive
   --count N           state: print N samples (default 1)
+  --repeat N          enable, disable, stop, reset, move, move-joints, override, cancel: send
+                      the command N times back to back without waiting (a load test of the
+                      cell link), then collect every reply and print how many were accepted,
+                      busy, rejected and unanswered; exit 0 when every one was answered
   --timeout S         give up after S seconds (default 10): waiting for the controller, a
                       reply, a mode, --wait (a jog's --for time and a stream's duration come on
                       top). watch, record, events: run S seconds (default: until Ctrl-C)
@@ -152,6 +156,9 @@ Request parse_request(const std::vector<std::string>& args) {
   p.number("--accel", "A", o.accel, {}, 0.0).only_for({"move", "move-joints"});
   p.number("--for", "S", o.jog_for_s, {}, 0.0, 600.0).only_for({"jog"});
   p.integer("--count", "N", o.count, 1, 1000000).only_for({"state"});
+  p.integer("--repeat", "N", o.repeat, 1, 100000)
+      .only_for({"enable", "disable", "stop", "reset", "move", "move-joints", "override",
+                 "cancel"});
   p.number("--timeout", "S", o.timeout_s);
   p.integer("--client-id", "N", o.config.client_id, 1, 0xFFFFFFFFLL);
   p.integer("--domain", "N", o.config.domain_id, 0, 232);
@@ -171,6 +178,7 @@ Request parse_request(const std::vector<std::string>& args) {
   if (o.timeout_s && !(*o.timeout_s > 0 && *o.timeout_s <= 3600)) {
     throw tau::cli::UsageError("--timeout must be 0 < S <= 3600");
   }
+  if (o.repeat > 1 && o.wait) throw tau::cli::UsageError("--repeat and --wait exclude each other");
   if (!(o.jog_for_s > 0)) throw tau::cli::UsageError("--for must be 0 < S <= 600");
   if (o.config.topic_prefix.empty()) throw tau::cli::UsageError("--prefix must not be empty");
   if (identity && !security_dir) throw tau::cli::UsageError("--identity needs --security DIR");

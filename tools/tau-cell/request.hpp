@@ -59,6 +59,7 @@ struct Options {
   double speed = 0.0;  ///< 0 = the controller's default
   double accel = 0.0;
   long count = 1;
+  long repeat = 1;  ///< --repeat: the command sent this many times back to back (a load test)
   double jog_for_s = 1.0;
 };
 
