@@ -459,6 +459,21 @@ int RobotEndpoint::matched_state_readers() const {
 
 CellEndpoint::CellEndpoint(const BridgeConfig& config) : participant_(config) {
   const dds_entity_t p = participant_.handle();
+  // Sequence numbers start from the clock so a restarted cell client does not reuse old ones.
+  const auto now_us =
+      static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::microseconds>(
+                                     std::chrono::system_clock::now().time_since_epoch())
+                                     .count());
+  next_seq_ = now_us;
+  client_id_ = config.client_id;
+  if (client_id_ == 0) {
+    const auto mixed = (static_cast<std::uint64_t>(::getpid()) << 20) ^ now_us;
+    client_id_ = static_cast<std::uint32_t>(mixed ^ (mixed >> 32));
+    if (client_id_ == 0) client_id_ = 1;
+  }
+  // The filter before the reader (the topic entity is this participant's own).
+  check_rc(dds_set_topic_filter_and_arg(participant_.reply_topic(), &CellEndpoint::own_reply, this),
+           "dds_set_topic_filter_and_arg command_reply");
   // Readers first, so the robot discovers where to send replies before our first command.
   reply_reader_ = make_reader(p, participant_.reply_topic(),
                               Qos().reliable().keep_all(kReplyBuffer).not_durable(),
@@ -485,21 +500,15 @@ CellEndpoint::CellEndpoint(const BridgeConfig& config) : participant_(config) {
   state_waitset_ = make_waitset(p, state_reader_);
   event_waitset_ = make_waitset(p, event_reader_);
   diagnostics_waitset_ = make_waitset(p, diagnostics_reader_);
-  // Sequence numbers start from the clock so a restarted cell client does not reuse old ones.
-  const auto now_us =
-      static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::microseconds>(
-                                     std::chrono::system_clock::now().time_since_epoch())
-                                     .count());
-  next_seq_ = now_us;
-  client_id_ = config.client_id;
-  if (client_id_ == 0) {
-    const auto mixed = (static_cast<std::uint64_t>(::getpid()) << 20) ^ now_us;
-    client_id_ = static_cast<std::uint32_t>(mixed ^ (mixed >> 32));
-    if (client_id_ == 0) client_id_ = 1;
-  }
 }
 
 CellEndpoint::~CellEndpoint() = default;
+
+bool CellEndpoint::own_reply(const void* sample, void* self) {
+  const auto& r = *static_cast<const tau_msg_CommandReply*>(sample);
+  const auto& cell = *static_cast<const CellEndpoint*>(self);
+  return r.robot_id == cell.participant_.config().robot_id && r.client_id == cell.client_id_;
+}
 
 bool CellEndpoint::wait_for_robot(int timeout_ms) {
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);

@@ -122,6 +122,47 @@ TEST(DdsBridge, ABurstOfCommandsIsTakenWithoutLossWhileTheRobotReadsSlowly) {
   EXPECT_EQ(got, sent) << "commands lost or reordered";
 }
 
+// The fault campaign found it: a monitor (tau-cell record / events) never asks anything, so it
+// never took the replies to the other clients; at 1024 (its reply history) it stopped
+// receiving anything at all, state and events included.
+TEST(DdsBridge, AMonitorThatNeverReadsRepliesKeepsReceivingStateAfterThousandsOfReplies) {
+  const BridgeConfig config = unique_config("monitor_replies");
+  RobotEndpoint robot(config);
+  CellEndpoint cell(config);
+  CellEndpoint monitor(config);
+  ASSERT_TRUE(cell.wait_for_robot(5000));
+  ASSERT_TRUE(monitor.wait_for_robot(5000));
+  tau_msg_Command cmd{};
+  cmd.kind = tau_msg_COMMAND_SET_OVERRIDE;
+  cmd.fraction = 1.0;
+  const std::uint64_t first = cell.send(cmd);
+  const auto got = take(robot, 5000);
+  ASSERT_TRUE(got.has_value());
+  ASSERT_TRUE(robot.wait_reply_route(got->writer, 5000));
+  ASSERT_TRUE(robot.reply(cell.client_id(), first, true, false, ""));
+  ASSERT_TRUE(cell.wait_reply(first, 5000).has_value());
+  constexpr int kReplies = 3000;  // well past the reply history of 1024
+  for (int i = 0; i < kReplies; ++i) {
+    ASSERT_TRUE(robot.reply(cell.client_id(), first + 1 + static_cast<std::uint64_t>(i), true,
+                            false, ""));
+    if (i % 100 == 0) {  // the cell client takes its own, as tau-cell does
+      while (cell.next_reply(0)) {
+      }
+    }
+  }
+  tau_msg_RobotState s{};
+  s.cycle = 4242;
+  robot.publish_state(s);
+  bool seen = false;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (!seen && std::chrono::steady_clock::now() < deadline) {
+    const auto st = monitor.next_state(200);
+    seen = st && st->cycle == 4242;
+  }
+  EXPECT_TRUE(seen) << "the monitor stopped receiving state after the replies to another client";
+  EXPECT_FALSE(monitor.next_reply(100).has_value()) << "another client's reply reached the monitor";
+}
+
 TEST(DdsBridge, CommandsForAnotherRobotAreDroppedAndCounted) {
   BridgeConfig robot_config = unique_config("foreign", 1);
   BridgeConfig other_config = robot_config;

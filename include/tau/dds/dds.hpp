@@ -223,6 +223,10 @@ class CellEndpoint {
   int event_waitset_ = 0;
   int diagnostics_waitset_ = 0;
   std::uint32_t client_id_ = 0;
+  /// The reply reader's filter (arg: this endpoint): only this client's replies enter its
+  /// history. Without it a monitor that never asks anything (record, events) filled its
+  /// KEEP_ALL history with the replies to other clients and, at 1024, stopped receiving.
+  static bool own_reply(const void* sample, void* self);
   std::uint64_t next_seq_ = 1;
   std::uint64_t setpoint_seq_ = 0;
   std::uint64_t heartbeats_ = 0;
