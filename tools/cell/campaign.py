@@ -122,8 +122,13 @@ class Memory(threading.Thread):
                 fds = len(os.listdir(f"/proc/{p.pid}/fd"))
             except (OSError, AttributeError):
                 continue
+            try:
+                with open("/proc/meminfo") as f:
+                    avail = int(re.search(r"MemAvailable:\s+(\d+)", f.read()).group(1))
+            except (OSError, AttributeError):
+                avail = None
             self.samples.append({"t_ns": time.monotonic_ns(), "pid": p.pid, "rss_kb": rss,
-                                 "fds": fds})
+                                 "fds": fds, "guest_available_kb": avail})
 
 
 class Campaign:
@@ -246,7 +251,11 @@ class Campaign:
                 c.cell("reset", "--wait", timeout=30, expect=ANSWERED | {EXIT_TIMEOUT})
             rc = c.cell("enable", "--wait", timeout=40, expect=ANSWERED | {EXIT_TIMEOUT})
             if rc == EXIT_OK:
-                c.cell("move", *goal, "--speed", 0.25, "--wait", timeout=60)
+                # Recovered when the robot moves on to its goal, not only when it enables: a
+                # cause that comes back (a drive still booting) faults the move.
+                rc = c.cell("move", *goal, "--speed", 0.25, "--wait", timeout=60,
+                            expect=ANSWERED | {EXIT_TIMEOUT})
+            if rc == EXIT_OK:
                 c.settle()
                 c.mark("recovered")
                 return attempt, (time.monotonic_ns() - t0) / 1e9
@@ -298,8 +307,9 @@ class Campaign:
         elif kind == "ifdown":
             hold = rng.uniform(1.0, 2.0)
             rec["down_s"] = round(hold, 3)
-            t = time.monotonic_ns()
+            rec["t_cmd_ns"] = time.monotonic_ns()
             sh("ip", "link", "set", self.interface, "down")
+            t = time.monotonic_ns()  # the interface is down by the end of the command
             c.mark("inject", command=f"ip link set {self.interface} down")
             self.later(hold, lambda: (
                 sh("ip", "link", "set", self.interface, "up"),
@@ -316,11 +326,12 @@ class Campaign:
         elif kind == "txfull":
             hold = rng.uniform(1.0, 2.0)
             rec["full_s"] = round(hold, 3)
-            t = time.monotonic_ns()
+            rec["t_cmd_ns"] = time.monotonic_ns()
             # A token bucket that lets out less than a frame a second: the queue is full at
             # once and every send fails with ENOBUFS, as on a bus nobody acknowledges.
             sh("tc", "qdisc", "add", "dev", self.interface, "root", "tbf", "rate", "100bit",
                "burst", "32", "limit", "32")
+            t = time.monotonic_ns()  # the qdisc is there by the end of the command
             c.mark("inject", command="tc qdisc add ... tbf rate 100bit")
             self.later(hold, lambda: (
                 sh("tc", "qdisc", "del", "dev", self.interface, "root"),
@@ -413,6 +424,7 @@ class Campaign:
             c.cell("move", *goal, "--speed", 0.25, "--wait", timeout=60)
             c.settle()
         rnd["t_end_ns"] = time.monotonic_ns()
+        self.recorders_alive()
 
     def cell_killed(self, rnd, goal):
         c = self.c
@@ -520,8 +532,17 @@ class Campaign:
                 log(f"  {cycles} cycles, {(t_end - time.monotonic()) / 60:.1f} min to go")
         self.soak_cycles = cycles
 
+    def recorders_alive(self):
+        """The recorders must see the whole run: one that ended early is a campaign error."""
+        for name in ("record", "events", "capture", "drives"):
+            p = self.c.procs.get(name)
+            if p is not None and p.poll() is not None:
+                raise StepFailed(f"{name} ended during the campaign (exit {p.returncode}; "
+                                 f"guest-dmesg.log may say why)")
+
     def stop_all(self):
         c = self.c
+        self.recorders_alive()
         self.memory.stopped.set()
         c.cell("disable", "--wait", timeout=60)
         for name in ("cell", "aside"):
@@ -573,6 +594,8 @@ def main():
     finally:
         c.close()
         camp.memory.stopped.set()
+        with open(os.path.join(args.out, "guest-dmesg.log"), "w") as f:
+            subprocess.run(["dmesg"], stdout=f, stderr=subprocess.STDOUT)
         os.makedirs(args.out, exist_ok=True)
         with open(os.path.join(args.out, "campaign-run.json"), "w") as f:
             json.dump({"seed": args.seed, "soak": args.soak, "minutes": args.minutes,

@@ -213,6 +213,8 @@ def round_invariants(run, events, states, chk, out):
             chk.ok(False, f"round {rnd['round']} ({'+'.join(kinds)}) did not run to its end")
             continue
         t0, t_end = inj[0]["t_ns"], rnd["t_end_ns"]
+        # ip/tc: the fault starts somewhere during the command; detection counts from its end.
+        t_early = min(inj[0].get("t_cmd_ns", t0), t0) - EARLY_STAMP_NS
         expected = set()
         injected_nodes = {i["node"] for i in inj if i.get("node") is not None}
         for k in kinds:
@@ -240,7 +242,7 @@ def round_invariants(run, events, states, chk, out):
             ok = chk.ok(not stray, f"round {rnd['round']} cell-killed: no fault"
                         + "".join(f"; {e['text']}" for e in stray[:2])) and ok
         elif expected:
-            hit = [e for e in faults if t0 - EARLY_STAMP_NS <= e["stamp_ns"] <= t_end]
+            hit = [e for e in faults if t_early <= e["stamp_ns"] <= t_end]
             if not hit:
                 ok = chk.ok(False, f"round {rnd['round']} {'+'.join(kinds)}: fault not detected")
             else:
@@ -263,7 +265,7 @@ def round_invariants(run, events, states, chk, out):
                 ok = chk.ok(named, f"round {rnd['round']}: the state names the fault "
                             f"(fault_code 0x{e['code']:08X} with mode fault)") and ok
         else:
-            stray = [e for e in faults if t0 - EARLY_STAMP_NS <= e["stamp_ns"] <= t_end]
+            stray = [e for e in faults if t_early <= e["stamp_ns"] <= t_end]
             ok = chk.ok(not stray and rnd.get("move_exit") == 0,
                         f"round {rnd['round']} {'+'.join(kinds)}: tolerated, the move reached "
                         f"its goal (tau-cell exit {rnd.get('move_exit')})"
