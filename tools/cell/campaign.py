@@ -13,6 +13,7 @@ Not a user entry point: tools/fault-campaign calls it. Exit status 0 when every 
 held, 1 on a violation (each one printed), 2 when the campaign itself could not run.
 """
 import argparse
+import errno
 import json
 import math
 import os
@@ -47,7 +48,9 @@ KINDS = {
                       causes={"heartbeat"}, bound="heartbeat"),
     "silent": dict(what="a silent drive (no TPDO, RPDOs dropped)",
                    causes={"silent", "feedback"}, bound="tpdo"),
-    "delay-long": dict(what="a drive answers 300..600 ms late (every frame)",
+    # Supervision counts cycles: 50 cycles of a loop that overruns in an emulated guest can
+    # take 300 ms and more, so a long delay is longer than that.
+    "delay-long": dict(what="a drive answers 600..1000 ms late (every frame)",
                        causes={"silent", "feedback", "heartbeat"}, bound="tpdo"),
     "delay-short": dict(what="a drive answers 1..3 ms late (inside the cycle): tolerated",
                         causes=None),
@@ -87,13 +90,23 @@ def decode_cause(code):
     return code >> 24, FAULT_CAUSES.get((code >> 16) & 0xFF, f"bit{(code >> 16) & 0xFF}")
 
 
-def can_send(interface, frames):
-    """Raw frames onto the bus from a socket of its own (a foreign node)."""
+def can_send(interface, frames, patience_s=10.0):
+    """Raw frames onto the bus from a socket of its own (a foreign node). A full TX queue (an
+    overlapping txfull) is waited out, up to `patience_s`."""
     s = socket.socket(socket.PF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
+    deadline = time.monotonic() + patience_s
     try:
         s.bind((interface,))
         for can_id, data in frames:
-            s.send(struct.pack("=IB3x8s", can_id, len(data), bytes(data).ljust(8, b"\0")))
+            frame = struct.pack("=IB3x8s", can_id, len(data), bytes(data).ljust(8, b"\0"))
+            while True:
+                try:
+                    s.send(frame)
+                    break
+                except OSError as e:
+                    if e.errno != errno.ENOBUFS or time.monotonic() > deadline:
+                        raise
+                    time.sleep(0.01)  # polling period of the queue
     finally:
         s.close()
 
@@ -217,13 +230,17 @@ class Campaign:
             return 0
 
     # ---- the cell controller's side -------------------------------------------------------
-    def mode(self, shell="aside"):
+    def state(self, shell="aside"):
+        """The next state sample as the cell controller sees it (tau-cell state --json)."""
         self.c.cell("state", "--json", timeout=60, shell=shell)
         out = self.c.commands[-1]["output"].splitlines()
         for line in reversed(out):
             if line.startswith("{"):
-                return json.loads(line)["mode"]
+                return json.loads(line)
         raise StepFailed(f"no state in the output of 'state --json': {out}")
+
+    def mode(self, shell="aside"):
+        return self.state(shell)["mode"]
 
     def next_goal(self):
         self.station = (self.station + 1) % len(self.stations)
@@ -278,7 +295,7 @@ class Campaign:
         elif kind == "silent":
             t = c.inject(f"silence {node}")
         elif kind in ("delay-long", "delay-short"):
-            ms = rng.randint(300, 600) if kind == "delay-long" else rng.randint(1, 3)
+            ms = rng.randint(600, 1000) if kind == "delay-long" else rng.randint(1, 3)
             rec["delay_ms"] = ms
             t = c.inject(f"delay {node} {ms}")
         elif kind == "malformed":
@@ -415,7 +432,9 @@ class Campaign:
         if self.timer_errors:
             raise StepFailed(f"ending a timed fault failed: {self.timer_errors}")
         self.clear()
-        rnd["mode_after"] = self.mode()
+        st = self.state()
+        rnd["mode_after"] = st["mode"]
+        rnd["state_after"] = {k: st[k] for k in ("mode", "fault_code", "fault_text")}
         if not expect_fault and rnd["mode_after"] == "fault":
             self.violation(rnd, f"a fault under '{'+'.join(kinds)}', which should be tolerated")
         if rnd["mode_after"] == "fault" or rnd["mode_after"] == "disabled":

@@ -195,8 +195,6 @@ def round_invariants(run, events, states, chk, out):
     bounds = run["bounds_ms"]
     faults = [e for e in events if e.get("kind") == "fault"]
     links = [e for e in events if e.get("kind") == "link_lost"]
-    fault_states = [(int(r["stamp_ns"]), int(r["fault_code"], 16)) for r in states
-                    if r.get("mode") == "fault"]
     table = {k: {"injected": 0, "alone": 0, "detected": 0, "worst_ms": None, "recovered": 0,
                  "tolerated": 0, "overlapping": 0, "overlap_ok": 0} for k in KINDS}
     results = []
@@ -260,10 +258,14 @@ def round_invariants(run, events, states, chk, out):
                 ok = chk.ok(detection <= bound + slack,
                             f"round {rnd['round']} {'+'.join(kinds)}: detected after "
                             f"{detection:.1f} ms (bound {bound:.0f} + {slack:.0f} ms)") and ok
-                named = any(e["stamp_ns"] - EARLY_STAMP_NS <= ts <= t_end and code == e["code"]
-                            for ts, code in fault_states)
-                ok = chk.ok(named, f"round {rnd['round']}: the state names the fault "
-                            f"(fault_code 0x{e['code']:08X} with mode fault)") and ok
+                # The state the cell controller read after the fault (before its reset).
+                st = rnd.get("state_after", {})
+                st_cause = decode_cause(st.get("fault_code", 0))[1] if st else None
+                ok = chk.ok(st.get("mode") == "fault" and st.get("fault_text") and
+                            st_cause in expected,
+                            f"round {rnd['round']}: the state names the fault (mode "
+                            f"{st.get('mode')}, 0x{st.get('fault_code', 0):08X} "
+                            f"'{st.get('fault_text')}')") and ok
         else:
             stray = [e for e in faults if t_early <= e["stamp_ns"] <= t_end]
             ok = chk.ok(not stray and rnd.get("move_exit") == 0,
