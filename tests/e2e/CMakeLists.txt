@@ -18,3 +18,10 @@ add_test(NAME run_cell_report
                  ${CMAKE_CURRENT_BINARY_DIR}/run-cell-report)
 set_tests_properties(run_cell_report PROPERTIES
   LABELS e2e TIMEOUT 1200 RUN_SERIAL TRUE)
+
+# tools/fault-campaign, short: every fault kind alone, then overlapping ones; its invariants.
+add_test(NAME fault_campaign_short
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fault_campaign_e2e.sh ${PROJECT_SOURCE_DIR}
+                 ${CMAKE_BINARY_DIR} ${CMAKE_CURRENT_BINARY_DIR}/fault-campaign-short)
+set_tests_properties(fault_campaign_short PROPERTIES
+  LABELS e2e TIMEOUT 1500 RUN_SERIAL TRUE)

@@ -5,3 +5,9 @@ tau_add_unit_test(dds_names_test SOURCES dds_names_test.cpp LIBS tau::dds)
 if(TARGET tau_cell_core)
   tau_add_unit_test(tau_cell_test SOURCES tau_cell_test.cpp LIBS tau_cell_core)
 endif()
+
+# tools/cell/campaign_check.py (the fault campaign's invariants) on synthetic runs.
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_test(NAME campaign_check_test
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/campaign_check_test.py)
+set_tests_properties(campaign_check_test PROPERTIES LABELS unit TIMEOUT 120)

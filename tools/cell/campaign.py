@@ -194,7 +194,9 @@ class Campaign:
         self.controller_argv = [c.exe("tau-controller"), "-c", cfg] + \
             ([] if rt else ["--rt-priority", "0"])
         # The capture first: it sees every frame from the drives' boot-up on.
-        c.start("capture", ["candump", "-L", "-D", "-d", "-r", "8388608", self.interface],
+        # Every data frame and every error frame (#mask), timestamps, drops counted (-d).
+        c.start("capture", ["candump", "-L", "-D", "-d", "-r", "8388608",
+                            f"{self.interface},0:0,#1FFFFFFF"],
                 os.path.join(os.path.abspath(args.out), "capture.log"))
         c.start("drives", [c.exe("tau-fake-drive"), "-i", self.interface,
                            "-n", ",".join(map(str, self.nodes)), "--control", c.path("drives.sock"),

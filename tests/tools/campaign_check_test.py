@@ -1,0 +1,121 @@
+#!/usr/bin/env python3
+"""tools/cell/campaign_check.py against synthetic runs: a clean one passes, and each invariant
+fails on the run that breaks it (a target jump on the bus, a target outside the joint limits,
+an enabled target far from the actual position, a fault never reported, a lost command, a
+growing memory)."""
+import copy
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import unittest
+
+CHECK = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tools", "cell",
+                     "campaign_check.py")
+CPR = 10680707.430881744
+RATE = 250.0
+STEP = 1.5 * 4.0 / RATE * CPR  # the loop's joint step limit [counts a cycle]
+
+
+def frame(t, can_id, data):
+    return f"({t:.6f}) vcan0 {can_id:03X}#{data.hex().upper()}"
+
+
+def pdo(word, value):
+    return word.to_bytes(2, "little") + value.to_bytes(4, "little", signed=True)
+
+
+def capture(targets):
+    """SYNC, three TPDO1 (the drive at the last target), three RPDO1 enabled, per cycle."""
+    lines, pos = [], [0, 0, 0]
+    for k, triple in enumerate(targets):
+        t = 100.0 + k / RATE
+        lines.append(frame(t, 0x080, b""))
+        for n in range(3):
+            lines.append(frame(t + 1e-4, 0x181 + n, pdo(0x1237, pos[n])))
+        for n in range(3):
+            lines.append(frame(t + 2e-4, 0x201 + n, pdo(0x000F, triple[n])))
+        pos = list(triple)
+    return "\n".join(lines) + "\n"
+
+
+BASE = {
+    "seed": 0, "soak": False, "minutes": 0, "backend": "test", "wall_s": 1.0,
+    "nodes": [1, 2, 3], "counts_per_rad": CPR, "zero_offset_counts": [0, 0, 0], "rate_hz": RATE,
+    "theta_limits_deg": [-170.0, 170.0], "relative_limits_deg": [-25.0, 25.0],
+    "max_joint_speed_rad_s": 4.0, "slack_ms": 20.0,
+    "bounds_ms": {"cycle": 8.0, "tpdo": 200.0, "heartbeat": 2000.0, "link": 5000.0},
+    "violations": [], "timeline": [],
+    "commands": [{"command": "tau-cell enable --wait", "answered": True, "exit": 0}],
+    "memory": [{"t_ns": i * 2_000_000_000, "pid": 7, "rss_kb": 80000, "fds": 9}
+               for i in range(12)],
+    "rounds": [],
+}
+SMOOTH = [(1000 * k, 1000 * k, 1000 * k) for k in range(50)]
+
+
+class CampaignCheck(unittest.TestCase):
+    def run_check(self, run, targets=SMOOTH, events=()):
+        with tempfile.TemporaryDirectory() as d:
+            with open(os.path.join(d, "campaign-run.json"), "w") as f:
+                json.dump(run, f)
+            with open(os.path.join(d, "capture.log"), "w") as f:
+                f.write(capture(targets))
+            with open(os.path.join(d, "events.jsonl"), "w") as f:
+                f.writelines(json.dumps(e) + "\n" for e in events)
+            with open(os.path.join(d, "state.csv"), "w") as f:
+                f.write("stamp_ns,cycle,mode,fault_code\n1,1,holding,0x0\n2,2,holding,0x0\n")
+            r = subprocess.run([sys.executable, CHECK, d], stdout=subprocess.PIPE,
+                               stderr=subprocess.STDOUT, text=True)
+            return r.returncode, r.stdout
+
+    def test_a_clean_run_passes(self):
+        rc, out = self.run_check(BASE)
+        self.assertEqual(rc, 0, out)
+        self.assertIn("every invariant held", out)
+
+    def test_a_target_jump_fails(self):
+        jump = SMOOTH[:20] + [(SMOOTH[19][0] + int(2 * STEP), SMOOTH[19][1], SMOOTH[19][2])]
+        rc, out = self.run_check(BASE, jump)
+        self.assertEqual(rc, 1, out)
+        self.assertIn("FAIL no enabled target step above the joint speed limit", out)
+
+    def test_a_target_outside_the_joint_limits_fails(self):
+        far = int(3.0 * CPR)  # 172 deg, reached in small steps
+        ramp = [(far * k // 400, far * k // 400, far * k // 400) for k in range(401)]
+        rc, out = self.run_check(BASE, ramp)
+        self.assertEqual(rc, 1, out)
+        self.assertIn("FAIL no target outside the joint limits", out)
+
+    def test_an_undetected_fault_and_an_unanswered_command_fail(self):
+        run = copy.deepcopy(BASE)
+        run["rounds"] = [{"round": 1, "kinds": ["emcy"], "t_start_ns": 0, "t_end_ns": 10**10,
+                          "injections": [{"kind": "emcy", "node": 2, "t_ns": 10**9}],
+                          "bound_ms": 8.0, "recovery_attempts": 1, "recovery_s": 1.0}]
+        run["commands"].append({"command": "tau-cell reset --wait", "answered": False})
+        rc, out = self.run_check(run)
+        self.assertEqual(rc, 1, out)
+        self.assertIn("round 1 emcy: fault not detected", out)
+        self.assertIn("FAIL every command answered", out)
+        # Reported, named and in time: passes.
+        run["commands"].pop()
+        run["rounds"][0]["state_after"] = {"mode": "fault", "fault_code": 0x02012310,
+                                           "fault_text": "node 2: drive sent an emergency"}
+        event = {"kind": "fault", "stamp_ns": 10**9 + 4_000_000, "code": 0x02012310,
+                 "text": "node 2: drive sent an emergency (EMCY)"}
+        rc, out = self.run_check(run, events=[event])
+        self.assertEqual(rc, 0, out)
+        self.assertIn("detected after 4.0 ms", out)
+
+    def test_growing_memory_fails(self):
+        run = copy.deepcopy(BASE)
+        for i, s in enumerate(run["memory"]):
+            s["rss_kb"] = 80000 + 1000 * i
+        rc, out = self.run_check(run)
+        self.assertEqual(rc, 1, out)
+        self.assertIn("FAIL controller pid 7: memory flat", out)
+
+
+if __name__ == "__main__":
+    unittest.main()
