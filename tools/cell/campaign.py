@@ -194,10 +194,11 @@ class Campaign:
         self.controller_argv = [c.exe("tau-controller"), "-c", cfg] + \
             ([] if rt else ["--rt-priority", "0"])
         # The capture first: it sees every frame from the drives' boot-up on.
-        # Every data frame and every error frame (#mask), timestamps, drops counted (-d).
+        # Every data frame and every error frame (#mask), timestamps, drops counted (-d). Into
+        # the guest's tmpfs (copied out at the end): written over QEMU's 9p it lost frames. At
+        # the drives' priority: it must keep up with them.
         c.start("capture", ["candump", "-L", "-D", "-d", "-r", "8388608",
-                            f"{self.interface},0:0,#1FFFFFFF"],
-                os.path.join(os.path.abspath(args.out), "capture.log"))
+                            f"{self.interface},0:0,#1FFFFFFF"], "capture.log", prio=30)
         c.start("drives", [c.exe("tau-fake-drive"), "-i", self.interface,
                            "-n", ",".join(map(str, self.nodes)), "--control", c.path("drives.sock"),
                            "--target-log", c.path("targets.csv"), "--max-velocity", "40000000",
