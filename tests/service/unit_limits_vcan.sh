@@ -47,29 +47,9 @@ inside() {
   work=$(mktemp -d /run/tau-unit-limits.XXXXXX)
   chmod 755 "$work"
   prefix="tau_limits_$$"
-  cat >"$work/controller.toml" <<EOF
-# Simulation timings (an emulated guest is not real time), the shipped real-time priority.
-[can]
-interface = "vcan0"
-tpdo_timeout_cycles = 50
-drive_consumer_timeout_ms = 3000
-sdo_timeout_ms = 1000
-drive_sync_supervision = false
-[drives]
-feedback_max_missed_syncs = 10
-heartbeat_timeout_ms = 2000
-[rt]
-priority = $priority
-[loop]
-rate_hz = 250
-following_window_rad = 0.05
-feedback_loss_cycles = 50
-enable_timeout_s = 20
-[dds]
-state_rate_hz = 25
-link_timeout_ms = 5000
-topic_prefix = "$prefix"
-EOF
+  # shellcheck source=../../tools/cell/common.sh
+  . "$root/tools/cell/common.sh"
+  cell_sim_config "$work/controller.toml" --priority "$priority" --topic-prefix "$prefix"
   chmod 644 "$work/controller.toml"
 
   chrt -f 90 "$fake" -i vcan0 -n 1,2,3 --max-velocity 40000000 --max-accel 400000000 \

@@ -308,30 +308,10 @@ say "installed: $(chroot "$r" dpkg-query -W -f='${Package} ${Version}' tau-contr
 # Simulation timings (an emulated guest is not real time; tests/e2e/cell_e2e_test.cpp), can0,
 # the shipped real-time priority.
 priority=$(sed -n '/^\[rt\]/,/^\[/s/^priority *= *\([0-9]*\).*/\1/p' "$root/systemd/controller.toml")
-cat >"$r/etc/tau/controller.toml" <<EOF
-# tau-controller in the systemd test guest: simulation timings, the shipped [rt] priority.
-[can]
-interface = 'can0'
-tpdo_timeout_cycles = 50
-drive_consumer_timeout_ms = 3000
-sdo_timeout_ms = 1000
-drive_sync_supervision = false
-[drives]
-feedback_max_missed_syncs = 10
-heartbeat_timeout_ms = 2000
-[loop]
-rate_hz = 250
-following_window_rad = 0.05
-feedback_loss_cycles = 50
-enable_timeout_s = 20
-[motion]
-stream_delay_s = 0.5
-[dds]
-state_rate_hz = 25
-link_timeout_ms = 10000
-[rt]
-priority = $priority
-EOF
+# shellcheck source=../../tools/cell/common.sh
+. "$root/tools/cell/common.sh"
+cell_sim_config "$r/etc/tau/controller.toml" --interface can0 --priority "$priority" \
+  --link-timeout-ms 10000
 cp "$root/tests/dds/cyclonedds-loopback.xml" "$r/etc/tau/cyclonedds.xml"
 cat >"$r/etc/tau/fake-drive-can0.env" <<'EOF'
 TAU_FAKE_DRIVE_NODES=1,2,3

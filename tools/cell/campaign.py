@@ -210,27 +210,10 @@ class Campaign:
         c.open_shells()
         c.cell("state", timeout=90)
         c.cell("state", timeout=90, shell="aside")
-        c.start("record", ["nice", "-n", "10", c.exe("tau-cell"), "--timeout", "3600", "record",
-                           c.path("state.csv"), "--diagnostics", c.path("diagnostics.csv")],
-                "record.log")
-        c.start("events", ["nice", "-n", "10", c.exe("tau-cell"), "--timeout", "3600", "events",
-                           "--json"], "events.jsonl")
-        deadline = time.monotonic() + 120
-        while self.rows("state.csv") < 1:  # the recorder has found the controller and writes
-            if time.monotonic() > deadline:
-                raise StepFailed("the state recorder has no sample after 120 s (see record.log)")
-            time.sleep(0.05)  # polling period of the condition
-        c.mark("started")
+        c.start_recorders()
         c.cell("enable", "--wait", timeout=60)
         c.cell("move", *home, "--speed", 0.1, "--wait")
         c.settle()
-
-    def rows(self, name):
-        try:
-            with open(self.c.path(name)) as f:
-                return sum(1 for _ in f) - 1
-        except OSError:
-            return 0
 
     # ---- the cell controller's side -------------------------------------------------------
     def state(self, shell="aside"):
@@ -265,7 +248,11 @@ class Campaign:
         Returns the attempts it took; a violation after 5."""
         c = self.c
         t0 = time.monotonic_ns()
-        for attempt in range(1, 6):
+        for attempt in range(1, 7):
+            if attempt > 1:
+                # A cell controller's retry policy, backing off: a drive that rebooted is
+                # configured again after the reset, and until then the reset is refused.
+                time.sleep(attempt - 1)
             mode = self.mode()
             if mode == "fault":
                 c.cell("reset", "--wait", timeout=30, expect=ANSWERED | {EXIT_TIMEOUT})
@@ -280,7 +267,10 @@ class Campaign:
                 c.mark("recovered")
                 return attempt, (time.monotonic_ns() - t0) / 1e9
             self.drives_online()
-        raise StepFailed(f"not recovered after 5 reset + enable attempts (last mode {self.mode()})")
+        st = self.state()
+        raise StepFailed(f"not recovered after 6 reset + enable attempts in "
+                         f"{(time.monotonic_ns() - t0) / 1e9:.0f} s (mode {st['mode']}, "
+                         f"'{st['fault_text']}')")
 
     # ---- injections ------------------------------------------------------------------------
     def inject(self, kind, node, timers):
@@ -448,19 +438,25 @@ class Campaign:
         rnd["t_end_ns"] = time.monotonic_ns()
         self.recorders_alive()
 
+    def kill_mid_move(self, rnd, name, what):
+        """SIGKILL of process `name` once the robot moves (at a seeded point of the path)."""
+        c = self.c
+        c.cell("wait", "moving", timeout=60, shell="aside")
+        time.sleep(self.rng.uniform(0.0, 0.3))  # the schedule
+        p = c.procs.pop(name)
+        t = time.monotonic_ns()
+        p.kill()
+        p.wait()
+        c.mark("inject", command=f"SIGKILL {what}")
+        rnd["injections"].append({"kind": rnd["kinds"][0], "node": None, "t_ns": t})
+        return t
+
     def cell_killed(self, rnd, goal):
         c = self.c
         # A move long enough to outlast the link timeout (0.02 m/s).
         c.cell("move", *goal, "--speed", 0.02, "--wait", expect=ANSWERED, background=True,
                timeout=300)
-        c.cell("wait", "moving", timeout=60, shell="aside")
-        time.sleep(self.rng.uniform(0.0, 0.3))  # the schedule
-        p = c.procs.pop("cell")
-        t = time.monotonic_ns()
-        p.kill()
-        p.wait()
-        c.mark("inject", command="SIGKILL tau-cell (the cell controller)")
-        rnd["injections"].append({"kind": "cell-killed", "node": None, "t_ns": t})
+        t = self.kill_mid_move(rnd, "cell", "tau-cell (the cell controller)")
         c.commands.append({"command": "(the cell killed during its move)", "exit": None,
                            "answered": True, "killed": True, "expected": [], "t_ns": t,
                            "output": ""})
@@ -486,14 +482,7 @@ class Campaign:
         c = self.c
         bg = c.cell("move", *goal, "--speed", 0.1, "--wait", expect=ANSWERED | {EXIT_TIMEOUT},
                     background=True, timeout=30)
-        c.cell("wait", "moving", timeout=60, shell="aside")
-        time.sleep(self.rng.uniform(0.0, 0.3))  # the schedule
-        p = c.procs.pop("controller")
-        t = time.monotonic_ns()
-        p.kill()
-        p.wait()
-        c.mark("inject", command="SIGKILL tau-controller")
-        rnd["injections"].append({"kind": "controller-killed", "node": None, "t_ns": t})
+        t = self.kill_mid_move(rnd, "controller", "tau-controller")
         self.controllers += 1
         c.start("controller", self.controller_argv, f"controller-{self.controllers}.log")
         c.mark("restart", command="tau-controller started again")

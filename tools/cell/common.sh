@@ -31,17 +31,33 @@ cell_check_built() {
   done
 }
 
-# cell_sim_config FILE RATE_HZ [GEOMETRY TABLE]: the unit's configuration
+# cell_sim_config FILE [--rate HZ] [--interface IF] [--priority P] [--link-timeout-ms MS]
+#                 [--topic-prefix P] [--geometry TOML] [--table BIN]: the unit's configuration
 # (/etc/tau/controller.toml) with supervision times and following windows for an emulated guest
 # (UML: every system call a ptrace round trip; QEMU/TCG: every instruction translated), which
 # schedules far less precisely than a PREEMPT_RT controller host: a guest stalled by a busy
-# host catches a stream up in one step when it runs again. Without GEOMETRY, the design
-# geometry and no table.
+# host catches a stream up in one step when it runs again. Defaults: 250 Hz, vcan0, real-time
+# priority 20, link timeout 5000 ms, the design geometry and no table.
 cell_sim_config() {
-  local file=$1 rate=$2 geometry=${3:-} table=${4:-}
+  local file=$1 rate=250 interface=vcan0 priority=20 link=5000 prefix="" geometry="" table=""
+  shift
+  while [ $# -gt 0 ]; do
+    case "$1" in
+      --rate) rate=$2 ;;
+      --interface) interface=$2 ;;
+      --priority) priority=$2 ;;
+      --link-timeout-ms) link=$2 ;;
+      --topic-prefix) prefix=$2 ;;
+      --geometry) geometry=$2 ;;
+      --table) table=$2 ;;
+      *) echo "cell_sim_config: unknown option '$1'" >&2; return 2 ;;
+    esac
+    shift 2
+  done
   cat >"$file" <<CONF
+# Simulation timings (an emulated guest is not real time; tools/cell/common.sh).
 [can]
-interface = "vcan0"
+interface = "$interface"
 tpdo_timeout_cycles = 50
 drive_consumer_timeout_ms = 3000
 sdo_timeout_ms = 1000
@@ -51,7 +67,7 @@ feedback_max_missed_syncs = 10
 heartbeat_timeout_ms = 2000
 following_error_window_counts = 1000000
 [rt]
-priority = 20
+priority = $priority
 [loop]
 rate_hz = $rate
 following_window_rad = 0.1
@@ -61,9 +77,12 @@ enable_timeout_s = 20
 stream_delay_s = 1.0
 [dds]
 state_rate_hz = 25
-link_timeout_ms = 5000
-[robot]
+link_timeout_ms = $link
 CONF
+  if [ -n "$prefix" ]; then
+    printf 'topic_prefix = "%s"\n' "$prefix" >>"$file"
+  fi
+  printf '[robot]\n' >>"$file"
   if [ -n "$geometry" ]; then
     printf 'geometry = "%s"\n' "$geometry" >>"$file"
   fi

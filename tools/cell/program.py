@@ -114,6 +114,30 @@ class Cell:
                 p.kill()
                 p.wait()
 
+    def start_recorders(self):
+        """The state (with diagnostics) and event recorders; returns once the state recorder
+        writes. They run until they are stopped (SIGINT), however long they take to find the
+        controller; they only watch, so they yield the CPU to the cell and the controller
+        (nice)."""
+        self.start("record", ["nice", "-n", "10", self.exe("tau-cell"), "--timeout", "3600",
+                              "record", self.path("state.csv"), "--diagnostics",
+                              self.path("diagnostics.csv")], "record.log")
+        self.start("events", ["nice", "-n", "10", self.exe("tau-cell"), "--timeout", "3600",
+                              "events", "--json"], "events.jsonl")
+
+        def recorded_rows():
+            try:
+                with open(self.path("state.csv")) as f:
+                    return sum(1 for _ in f) - 1
+            except OSError:
+                return 0
+        deadline = time.monotonic() + 120
+        while recorded_rows() < 1:  # the recorder has found the controller and writes
+            if time.monotonic() > deadline:
+                raise StepFailed("the state recorder has no sample after 120 s (see record.log)")
+            time.sleep(0.05)  # polling period of the condition
+        self.mark("started")
+
     def mark(self, what, **extra):
         self.timeline.append({"t_ns": time.monotonic_ns(), "what": what, **extra})
 
@@ -328,25 +352,7 @@ def program(c, args):
     c.open_shells()
     c.cell("state", timeout=90)  # the controller is up and publishing
     c.cell("state", timeout=90, shell="aside")
-    # The recorders run until they are stopped (SIGINT), however long they take to find the
-    # controller; they only watch, so they yield the CPU to the cell and the controller (nice).
-    c.start("record", ["nice", "-n", "10", c.exe("tau-cell"), "--timeout", "3600", "record",
-                       c.path("state.csv"), "--diagnostics", c.path("diagnostics.csv")],
-            "record.log")
-    c.start("events", ["nice", "-n", "10", c.exe("tau-cell"), "--timeout", "3600", "events",
-                       "--json"], "events.jsonl")
-    def recorded_rows():
-        try:
-            with open(c.path("state.csv")) as f:
-                return sum(1 for _ in f) - 1
-        except OSError:
-            return 0
-    deadline = time.monotonic() + 120
-    while recorded_rows() < 1:  # the recorder has found the controller and writes
-        if time.monotonic() > deadline:
-            raise StepFailed("the state recorder has no sample after 120 s (see record.log)")
-        time.sleep(0.05)  # polling period of the condition
-    c.mark("started")
+    c.start_recorders()
 
     c.step("enable the drives; the robot holds where it stands")
     c.cell("enable", "--wait")
