@@ -647,9 +647,13 @@ void Master::fault_reset(std::size_t drive) noexcept {
   d.active_faults &= ~kFaultEmcy;  // an EMCY is acknowledged by the reset
   d.faults = d.active_faults;      // keep only the causes still present ...
   a.watch.clearing = true;         // ... and drop those that go away while the reset runs
-  // A drive that reset, left Operational or failed its configuration is configured again.
+  // A drive that reset, left Operational or failed its configuration is configured again; so
+  // is one whose heartbeat is lost: it may have rebooted with its boot-up lost (a full TX queue,
+  // a disturbed bus) and sit in Pre-operational with its producer time back at 0, saying
+  // nothing (CiA 302: an error-control event boots the slave again). The sequence starts with
+  // NMT enter pre-operational, so it is safe for a drive that is still there.
   if (!a.configurator.running() && !a.nmt_start_pending &&
-      (!d.configured || (d.faults & (kFaultNmtState | kFaultConfig)) != 0)) {
+      (!d.configured || (d.faults & (kFaultNmtState | kFaultConfig | kFaultHeartbeat)) != 0)) {
     begin_sequence(a);
     d.faults &= ~kFaultConfig;
     d.active_faults &= ~kFaultConfig;

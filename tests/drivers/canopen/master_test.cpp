@@ -851,6 +851,31 @@ TEST_F(MasterTest, RebootedDriveIsReportedAndReconfigured) {
   EXPECT_FALSE(out_.any_fault);
 }
 
+// Found by tools/fault-campaign (a reboot overlapping a full TX queue): the drive rebooted, its
+// boot-up never reached the bus, and with its heartbeat producer back at 0 it said nothing at all
+// in Pre-operational. Every fault reset was refused ("still present") and nothing configured it.
+TEST_F(MasterTest, ADriveThatRebootedUnseenIsConfiguredAgainByTheFaultReset) {
+  start();
+  run(1);
+  enable_all();
+  std::vector<can_frame> lost;
+  bus_.drives[1].reboot(lost);  // its boot-up is lost
+  for (int i = 0; i < 400 && (out_.drives[1].faults & kFaultHeartbeat) == 0; ++i) run(1);
+  ASSERT_NE(out_.drives[1].faults & kFaultHeartbeat, 0U);
+  EXPECT_NE(out_.drives[1].faults & kFaultSilent, 0U);
+  EXPECT_EQ(out_.drives[1].boot_ups, 1U);  // the master never saw it reboot
+  EXPECT_EQ(bus_.drives[1].nmt(), NmtState::kPreOperational);
+  sut_->fault_reset_all();
+  for (int i = 0; i < 80 && (out_.drives[1].reconfiguring || out_.drives[1].faults != 0); ++i) run(1);
+  EXPECT_EQ(out_.drives[1].faults, 0U);
+  EXPECT_TRUE(out_.drives[1].configured);
+  EXPECT_EQ(bus_.drives[1].nmt(), NmtState::kOperational);
+  EXPECT_EQ(bus_.drives[1].nmt_starts(), 2U);
+  EXPECT_EQ(bus_.drives[1].od_value(od::kModesOfOperation, 0), 8U);
+  enable_all();
+  EXPECT_FALSE(out_.any_fault);
+}
+
 TEST_F(MasterTest, DriveLeavingOperationalIsAFaultAndFaultResetRestartsIt) {
   start();
   run(1);  // NMT start sent
