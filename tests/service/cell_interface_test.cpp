@@ -79,6 +79,10 @@ class Robot {
   static tau::loop::ControllerConfig controller_config() {
     tau::loop::ControllerConfig c;
     c.snapshot_every = 20;  // 50 Hz state
+    // The stream test's sender is a test thread on a loaded CI machine (a VM may run beside
+    // it): a 250 ms playback delay rides out its stalls, where the default 20 ms ended the
+    // stream early in one CI run. The point of that test is the path and the stop on silence.
+    c.stream_delay_s = 0.25;
     return c;
   }
   static tau::dds::BridgeConfig with_timeout(tau::dds::BridgeConfig c, int ms) {
