@@ -120,10 +120,12 @@ Vec3 Controller::tcp_of(const Vec3& theta) const noexcept {
 
 // ---- replies, events, modes -------------------------------------------------------------------
 
-void Controller::reply(const Command& cmd, bool accepted, const char* reason) noexcept {
+void Controller::reply(const Command& cmd, bool accepted, const char* reason,
+                       std::uint32_t fault_code, const char* fault_text) noexcept {
   if (cmd.kind == CommandKind::kLinkLost || cmd.client_id == 0) return;  // our own
   // Room was checked before the command was taken; a refusal is still counted.
-  (void)replies_.try_push(Reply{cmd.client_id, cmd.seq, accepted, accepted ? "" : reason});
+  (void)replies_.try_push(
+      Reply{cmd.client_id, cmd.seq, accepted, accepted ? "" : reason, fault_code, fault_text});
   if (!accepted) event(EventKind::kRejected, cmd.client_id, cmd.seq, 0, reason);
 }
 
@@ -649,7 +651,9 @@ void Controller::step_fault_reset(const DriveFeedback& fb) noexcept {
     reply(who, true, "");
   } else if (now_ns_ >= reset_until_ns_) {
     reset_pending_ = false;
-    reply(who, false, "the fault is still present after the reset: clear its cause first");
+    // Named as the drives report it now: with overlapping faults, not always the first cause.
+    reply(who, false, "the fault is still present after the reset; clear its cause",
+          fb.fault ? fb.fault_code : 0, fb.fault ? fb.fault_text : "");
   }
 }
 

@@ -242,7 +242,11 @@ void Middleware::drain_loop(const LoopTiming& timing) {
       ++counters_.rejected;
       if (c != nullptr) ++c->rejected;
     }
-    if (!endpoint_.reply(r.client_id, r.seq, r.accepted, false, r.reason)) ++counters_.replies_lost;
+    const std::string reason =
+        r.fault_text[0] == '\0'
+            ? std::string(r.reason)
+            : std::string(r.reason) + " (" + describe_fault(r.fault_code, r.fault_text) + ")";
+    if (!endpoint_.reply(r.client_id, r.seq, r.accepted, false, reason)) ++counters_.replies_lost;
   }
   // Events the loop could not queue leave a gap in the numbers, so the cell sees the loss.
   const std::uint64_t lost = controller_.events().rejected();

@@ -327,6 +327,8 @@ TEST_F(CellE2E, ALatchedDriveFaultIsClearedOnceItsCauseIsGone) {
   EXPECT_FALSE(refused.accepted);
   EXPECT_NE(std::string(refused.reason).find("still present"), std::string::npos)
       << refused.reason;
+  EXPECT_NE(std::string(refused.reason).find("(node 3: "), std::string::npos)
+      << "the refusal does not name the drive whose fault is present: " << refused.reason;
   EXPECT_EQ(drives_->snapshot(3).power, tau::cia402::PowerState::kFault);
   drives_->inject(3, tau::fake::ClearInjections{});
   const auto cleared = command(tau_msg_COMMAND_FAULT_RESET);

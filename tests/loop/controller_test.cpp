@@ -704,7 +704,9 @@ TEST_F(ControllerTest, ALatchedFaultIsClearedByASecondResetOnceItsCauseIsGone) {
   run_counting(40);  // past the reset timeout
   Reply r = reply_of(sut, seq);
   EXPECT_FALSE(r.accepted);
-  EXPECT_STREQ(r.reason, "the fault is still present after the reset: clear its cause first");
+  EXPECT_STREQ(r.reason, "the fault is still present after the reset; clear its cause");
+  EXPECT_EQ(r.fault_code, 0x8611U);  // the cause present now, for the cell to read
+  EXPECT_STREQ(r.fault_text, "following error (EMCY 0x8611)");
   EXPECT_EQ(sut.mode(), Mode::kFault);
   EXPECT_EQ(edges, 1);
   bus.clear_on_reset_ = true;  // the cause is gone now

@@ -104,6 +104,9 @@ struct Reply {
   std::uint64_t seq = 0;
   bool accepted = false;
   const char* reason = "";
+  /// A refused FAULT_RESET: the cause still present, as DriveFeedback names it (code 0: none).
+  std::uint32_t fault_code = 0;
+  const char* fault_text = "";  ///< static text
 };
 
 enum class EventKind : std::uint8_t {
@@ -264,7 +267,8 @@ class Controller {
   void enter_fault(std::uint32_t code, const char* text) noexcept;
   void enter_holding() noexcept;
   void step_fault_reset(const DriveFeedback& fb) noexcept;
-  void reply(const Command& cmd, bool accepted, const char* reason) noexcept;
+  void reply(const Command& cmd, bool accepted, const char* reason, std::uint32_t fault_code = 0,
+             const char* fault_text = "") noexcept;
   void event(EventKind kind, std::uint32_t client, std::uint64_t seq, std::uint32_t code,
              const char* text) noexcept;
   [[nodiscard]] Vec3 goal_tcp_of(const Move& move) const noexcept;
