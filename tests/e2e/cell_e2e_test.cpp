@@ -329,6 +329,7 @@ TEST_F(CellE2E, ALatchedDriveFaultIsClearedOnceItsCauseIsGone) {
       << refused.reason;
   EXPECT_NE(std::string(refused.reason).find("(node 3: "), std::string::npos)
       << "the refusal does not name the drive whose fault is present: " << refused.reason;
+  std::printf("fault reset refused: %s\n", refused.reason);
   EXPECT_EQ(drives_->snapshot(3).power, tau::cia402::PowerState::kFault);
   drives_->inject(3, tau::fake::ClearInjections{});
   const auto cleared = command(tau_msg_COMMAND_FAULT_RESET);
