@@ -190,7 +190,7 @@ def read_csv(path):
         return []
 
 
-def round_invariants(run, events, states, chk, out):
+def round_invariants(run, events, chk, out):
     slack = run["slack_ms"]
     bounds = run["bounds_ms"]
     faults = [e for e in events if e.get("kind") == "fault"]
@@ -439,7 +439,7 @@ def main():
     states = read_csv(os.path.join(d, "state.csv"))
     diags = read_csv(os.path.join(d, "diagnostics.csv"))
     if not run["soak"]:
-        round_invariants(run, events, states, chk, out)
+        round_invariants(run, events, chk, out)
     process_invariants(run, states, diags, chk, out)
     lines = write_md(run, out, chk, os.path.join(d, "campaign.md"))
     out["violations"] = chk.violations
