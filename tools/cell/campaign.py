@@ -77,6 +77,9 @@ KINDS = {
 }
 # Kinds that change the processes (not overlapped with others) or the whole bus.
 ALONE_ONLY = {"cell-killed", "controller-killed", "ifdown"}
+# Kinds that hit the bus or a process, not one drive (their drawn node is not used).
+NOT_ONE_NODE = {"foreign", "ifdown", "busoff", "txfull", "flood", "cell-killed",
+                "controller-killed"}
 
 CAN_ERR_FLAG, CAN_ERR_BUSOFF, CAN_ERR_RESTARTED = 0x20000000, 0x00000040, 0x00000100
 CAN_EFF_FLAG, CAN_RTR_FLAG = 0x80000000, 0x40000000
@@ -380,9 +383,7 @@ class Campaign:
         number = len(self.rounds) + 1
         nodes = rng.sample(self.nodes, len(kinds))
         goal = self.next_goal()
-        text = " + ".join(f"{k}" + (f" (node {n})" if k not in ("foreign", "ifdown", "busoff",
-                                                                  "txfull", "flood", "cell-killed",
-                                                                  "controller-killed") else "")
+        text = " + ".join(k if k in NOT_ONE_NODE else f"{k} (node {n})"
                           for k, n in zip(kinds, nodes))
         log(f"[round {number}] {text}")
         c.mark("step", text=f"round {number}: {text}")
