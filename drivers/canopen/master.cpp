@@ -133,7 +133,17 @@ void Master::check_stored_errors() {
       a.sdo.acknowledge();  // 0x1003 is optional: no history kept
     }
     for (std::uint32_t k = 1; k <= count && k <= kMaxHistory; ++k) {
-      info.stored_errors.push_back(sdo_read(i, od::kPreDefinedErrorField, static_cast<std::uint8_t>(k)));
+      try {
+        info.stored_errors.push_back(
+            sdo_read(i, od::kPreDefinedErrorField, static_cast<std::uint8_t>(k)));
+      } catch (const std::runtime_error&) {
+        // CiA 301: a sub-index past the present count has no data (0x08000024); the history
+        // shrank since sub0 was read (cleared meanwhile): what was read is all there is.
+        const SdoTransfer& t = a.sdo.transfer();
+        if (t.result != SdoResult::kAborted || t.abort_code != kSdoAbortNoData) throw;
+        a.sdo.acknowledge();
+        break;
+      }
     }
     if (info.error_register == 0) continue;
     // A drive in CiA 402 Fault sets 0x1001 for that present fault (e.g. the heartbeat of a

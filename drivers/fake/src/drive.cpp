@@ -778,6 +778,10 @@ void Drive::handle_sdo(const can_frame& frame, std::int64_t now_ns) noexcept {
                        now_ns);
         return;
       }
+      if (req.index == kErrorHistory && req.subindex > od_.u32(kErrorHistory, 0)) {
+        send_sdo_abort(req.index, req.subindex, co::kSdoAbortNoData, now_ns);  // past the count
+        return;
+      }
       can_frame f{};
       co::encode(co::Sdo{config_.node_id, co::SdoKind::kUploadResponse, req.index, req.subindex,
                          e->size_bytes, e->value},

@@ -221,6 +221,7 @@ inline constexpr std::uint32_t kSdoAbortValueTooHigh = 0x06090031;
 inline constexpr std::uint32_t kSdoAbortValueTooLow = 0x06090032;
 inline constexpr std::uint32_t kSdoAbortGeneral = 0x08000000;
 inline constexpr std::uint32_t kSdoAbortDeviceState = 0x08000022;
+inline constexpr std::uint32_t kSdoAbortNoData = 0x08000024;
 
 /// Text for an SDO abort code (CiA 301 table); unknown codes give "unknown abort code".
 [[nodiscard]] std::string_view sdo_abort_text(std::uint32_t abort_code) noexcept;

@@ -486,6 +486,24 @@ TEST_F(MasterTest, StoredErrorsAtStartUpAreReportedAndClearedWhenTheConfiguratio
   EXPECT_EQ(out_.drives[0].faults, 0U);
 }
 
+// 0x1003 shrank between the read of its count and of its entries (CiA 301: no data past the
+// count): the entries read are reported and the start goes on.
+TEST_F(MasterTest, AnErrorHistoryThatShrinksWhileReadIsReportedAsFarAsItWasRead) {
+  bus_.drives[2].error_history = {0x2310};
+  bus_.drives[2].error_count_extra = 2;  // sub0 says 3
+  start(three_drives());
+  EXPECT_EQ(sut_->device_info(2).stored_errors, (std::vector<std::uint32_t>{0x2310}));
+  const auto& log = bus_.drives[2].sdo_log;
+  EXPECT_EQ(std::count(log.begin(), log.end(), std::make_tuple(false, od::kPreDefinedErrorField,
+                                                               std::uint8_t{2})),
+            1) << "sub 2 was asked once, sub 3 not after its abort";
+  EXPECT_EQ(std::count(log.begin(), log.end(), std::make_tuple(false, od::kPreDefinedErrorField,
+                                                               std::uint8_t{3})),
+            0);
+  enable_all();
+  EXPECT_EQ(bus_.drives[2].nmt(), NmtState::kOperational);
+}
+
 TEST_F(MasterTest, AStoredErrorIsRefusedNamingItWhenTheConfigurationDoesNotClear) {
   bus_.drives[1].error_register = 0x11;
   bus_.drives[1].error_history = {0x8130, 0x00018210};

@@ -55,6 +55,9 @@ class SimDrive {
   std::vector<std::uint32_t> error_history;
   bool error_persists = false;  ///< the error is present, not only stored
   bool has_error_history = true;  ///< false: no 0x1003 object
+  /// 0x1003:0 reports this many more than the history holds (a history cleared between the
+  /// master's reads); a sub-index past the history is aborted with 0x08000024, no data.
+  std::uint32_t error_count_extra = 0;
 
   // The identity objects answer from the knobs above (set them any time before start()).
   [[nodiscard]] bool identity_object(std::uint16_t index, std::uint8_t sub, std::uint32_t& v) const {
@@ -64,7 +67,7 @@ class SimDrive {
     else if (index == od::kIdentity && sub == 3) v = revision;
     else if (index == od::kSupportedDriveModes && sub == 0) v = supported_modes;
     else if (index == od::kErrorRegister && sub == 0) v = error_register;
-    else if (index == od::kPreDefinedErrorField && has_error_history && sub == 0) v = static_cast<std::uint32_t>(error_history.size());
+    else if (index == od::kPreDefinedErrorField && has_error_history && sub == 0) v = static_cast<std::uint32_t>(error_history.size()) + error_count_extra;
     else if (index == od::kPreDefinedErrorField && has_error_history && sub <= error_history.size()) v = error_history[sub - 1U];
     else return false;
     return true;
@@ -227,6 +230,9 @@ class SimDrive {
           r.value = c402::statusword_bits(power_) | c402::kSwVoltageEnabled | c402::kSwRemote;
         } else if (identity_object(sdo.index, sdo.subindex, r.value)) {
           // answered from the knobs
+        } else if (sdo.index == od::kPreDefinedErrorField && has_error_history) {
+          r.kind = SdoKind::kAbortByServer;  // past the count
+          r.value = kSdoAbortNoData;
         } else if (auto it = od_.find({sdo.index, sdo.subindex}); it != od_.end()) {
           r.value = it->second;
         } else {

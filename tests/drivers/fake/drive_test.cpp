@@ -1332,7 +1332,10 @@ TEST(FakeDriveStoredError, BootsWithTheStoredErrorsAndRefusesNmtStartUntilCleare
   EXPECT_EQ(e.error_register, 0);
   EXPECT_FALSE(sut.stored_errors_present());
   EXPECT_EQ(read(0x1003, 0), 0U);
-  EXPECT_EQ(read(0x1003, 1), 0U);
+  // CiA 301: a sub-index past the count has no data.
+  const co::Sdo past = sdo(co::SdoKind::kUploadRequest, 0x1003, 1, 0, 0);
+  EXPECT_EQ(past.kind, co::SdoKind::kAbortByServer);
+  EXPECT_EQ(past.value, co::kSdoAbortNoData);
   EXPECT_EQ(read(od::kErrorRegister, 0), 0U);
   sut.on_frame(start, 0);
   EXPECT_EQ(sut.nmt_state(), NmtState::kOperational);
