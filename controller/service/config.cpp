@@ -5,6 +5,7 @@
 #include <cmath>
 #include <fstream>
 #include <map>
+#include <regex>
 #include <set>
 #include <sstream>
 #include <vector>
@@ -161,6 +162,19 @@ void visit_keys(Config& c, Visitor& v) {
 
 std::string where(const std::string& source, const toml::source_region& r) {
   return r.begin.line > 0 ? source + ":" + std::to_string(r.begin.line) : source;
+}
+
+// Where the first "[section] key" that a message of validate() names is set in the file (none:
+// only defaults are involved, or the message names no key).
+toml::source_region line_of_first_key(const toml::table& root, const std::string& message) {
+  static const std::regex kKey(R"(\[([a-z]+)\] ([a-z0-9_]+))");
+  for (auto it = std::sregex_iterator(message.begin(), message.end(), kKey);
+       it != std::sregex_iterator(); ++it) {
+    const toml::table* section = root[(*it)[1].str()].as_table();
+    const toml::node* key = section != nullptr ? section->get((*it)[2].str()) : nullptr;
+    if (key != nullptr) return key->source();
+  }
+  return {};
 }
 
 // Reads the keys of visit_keys() from a parsed file into a ServiceConfig.
@@ -436,7 +450,7 @@ ServiceConfig parse_config(std::string_view text, const std::string& source_name
   try {
     validate(c);
   } catch (const ConfigError& e) {
-    throw ConfigError(source_name + ": " + e.what());
+    throw ConfigError(where(source_name, line_of_first_key(root, e.what())) + ": " + e.what());
   }
   return c;
 }

@@ -137,20 +137,28 @@ TEST(ServiceConfig, ErrorsNameTheLineAndTheFix) {
   EXPECT_EQ(error_of("[drives]\nnodes = [1, 2, 200]\n"),
             "controller.toml:2: [drives] nodes must be an integer 1 .. 127");
   EXPECT_EQ(error_of("[loop]\nrate_hz = 2000\n"),
-            "controller.toml: [loop] rate_hz must be 250 .. 1000");
+            "controller.toml:2: [loop] rate_hz must be 250 .. 1000");
   EXPECT_EQ(error_of("[drives]\nnodes = [1, 1, 2]\n"),
-            "controller.toml: [drives] nodes: node-ID 1 appears twice");
+            "controller.toml:2: [drives] nodes: node-ID 1 appears twice");
   EXPECT_EQ(error_of("[drives]\nnodes = [1, 2]\n"),
             "controller.toml:2: [drives] nodes must be an array of three (arms 1, 2, 3)");
   EXPECT_EQ(
       error_of("[motion]\ndefault_speed_m_s = 1.5\n"),
       "controller.toml: [motion] the defaults must not exceed max_speed_m_s / max_accel_m_s2");
   EXPECT_EQ(error_of("[motion]\njerk_m_s3 = 0.0\n"),
-            "controller.toml: [motion] jerk_m_s3 must be 1 .. 10000 (m/s³; 10000 is close to no "
-            "jerk limit)");
+            "controller.toml:2: [motion] jerk_m_s3 must be 1 .. 10000 (m/s³; 10000 is close to "
+            "no jerk limit)");
   EXPECT_EQ(error_of("[drives]\nfeedback_max_missed_syncs = 3\n"),
-            "controller.toml: [drives] feedback_max_missed_syncs must be below [can] "
+            "controller.toml:2: [drives] feedback_max_missed_syncs must be below [can] "
             "tpdo_timeout_cycles");
+  // A check across two keys names the line of the first one set in the file.
+  EXPECT_EQ(error_of("[can]\ntpdo_timeout_cycles = 1\n"),
+            "controller.toml:2: [drives] feedback_max_missed_syncs must be below [can] "
+            "tpdo_timeout_cycles");
+  // The line of the key named, in whichever section (the defaults case above has none).
+  EXPECT_EQ(error_of("[loop]\n[dds]\nstate_rate_hz = 5.0\n"),
+            "controller.toml:3: [dds] state_rate_hz must be 10 .. [loop] rate_hz (the state "
+            "topic offers a 100 ms deadline)");
   EXPECT_NE(error_of("[can\n").find("controller.toml:1"), std::string::npos);
 }
 
