@@ -286,14 +286,16 @@ void validate(const BridgeConfig& config) {
   }
 }
 
-Participant::Participant(const BridgeConfig& config) : config_(config) {
+Participant::Participant(const BridgeConfig& config, Role role) : config_(config) {
   validate(config);
   participant_ = create_participant(config);
   try {
-    command_topic_ = make_topic(participant_, &tau_msg_Command_desc, config, "command");
-    reply_topic_ = make_topic(participant_, &tau_msg_CommandReply_desc, config, "command_reply");
-    setpoint_topic_ = make_topic(participant_, &tau_msg_Setpoint_desc, config, "setpoint");
-    heartbeat_topic_ = make_topic(participant_, &tau_msg_CellHeartbeat_desc, config, "heartbeat");
+    if (role == Role::kFull) {
+      command_topic_ = make_topic(participant_, &tau_msg_Command_desc, config, "command");
+      reply_topic_ = make_topic(participant_, &tau_msg_CommandReply_desc, config, "command_reply");
+      setpoint_topic_ = make_topic(participant_, &tau_msg_Setpoint_desc, config, "setpoint");
+      heartbeat_topic_ = make_topic(participant_, &tau_msg_CellHeartbeat_desc, config, "heartbeat");
+    }
     state_topic_ = make_topic(participant_, &tau_msg_RobotState_desc, config, "state");
     event_topic_ = make_topic(participant_, &tau_msg_Event_desc, config, "event");
     diagnostics_topic_ = make_topic(participant_, &tau_msg_Diagnostics_desc, config, "diagnostics");
@@ -457,7 +459,8 @@ int RobotEndpoint::matched_state_readers() const {
 
 // ---- cell side -------------------------------------------------------------------------------
 
-CellEndpoint::CellEndpoint(const BridgeConfig& config) : participant_(config) {
+CellEndpoint::CellEndpoint(const BridgeConfig& config, Role role)
+    : participant_(config, role), monitor_(role == Role::kMonitor) {
   const dds_entity_t p = participant_.handle();
   // Sequence numbers start from the clock so a restarted cell client does not reuse old ones.
   const auto now_us =
@@ -471,13 +474,16 @@ CellEndpoint::CellEndpoint(const BridgeConfig& config) : participant_(config) {
     client_id_ = static_cast<std::uint32_t>(mixed ^ (mixed >> 32));
     if (client_id_ == 0) client_id_ = 1;
   }
-  // The filter before the reader (the topic entity is this participant's own).
-  check_rc(dds_set_topic_filter_and_arg(participant_.reply_topic(), &CellEndpoint::own_reply, this),
-           "dds_set_topic_filter_and_arg command_reply");
-  // Readers first, so the robot discovers where to send replies before our first command.
-  reply_reader_ = make_reader(p, participant_.reply_topic(),
-                              Qos().reliable().keep_all(kReplyBuffer).not_durable(),
-                              "dds_create_reader command_reply");
+  if (!monitor_) {
+    // The filter before the reader (the topic entity is this participant's own).
+    check_rc(
+        dds_set_topic_filter_and_arg(participant_.reply_topic(), &CellEndpoint::own_reply, this),
+        "dds_set_topic_filter_and_arg command_reply");
+    // Readers first, so the robot discovers where to send replies before our first command.
+    reply_reader_ = make_reader(p, participant_.reply_topic(),
+                                Qos().reliable().keep_all(kReplyBuffer).not_durable(),
+                                "dds_create_reader command_reply");
+  }
   state_reader_ =
       make_reader(p, participant_.state_topic(), Qos().reliable().keep_last(1).transient_local(),
                   "dds_create_reader state");
@@ -487,16 +493,18 @@ CellEndpoint::CellEndpoint(const BridgeConfig& config) : participant_(config) {
   diagnostics_reader_ =
       make_reader(p, participant_.diagnostics_topic(),
                   Qos().reliable().keep_last(1).transient_local(), "dds_create_reader diagnostics");
-  command_writer_ = make_writer(p, participant_.command_topic(),
-                                Qos().reliable().keep_all(config.command_buffer).not_durable(),
-                                "dds_create_writer command");
-  setpoint_writer_ = make_writer(p, participant_.setpoint_topic(),
-                                 Qos().reliable().keep_last(kSetpointDepth).not_durable(),
-                                 "dds_create_writer setpoint");
-  heartbeat_writer_ =
-      make_writer(p, participant_.heartbeat_topic(), Qos().best_effort().keep_last(1).not_durable(),
-                  "dds_create_writer heartbeat");
-  reply_waitset_ = make_waitset(p, reply_reader_);
+  if (!monitor_) {
+    command_writer_ = make_writer(p, participant_.command_topic(),
+                                  Qos().reliable().keep_all(config.command_buffer).not_durable(),
+                                  "dds_create_writer command");
+    setpoint_writer_ = make_writer(p, participant_.setpoint_topic(),
+                                   Qos().reliable().keep_last(kSetpointDepth).not_durable(),
+                                   "dds_create_writer setpoint");
+    heartbeat_writer_ = make_writer(p, participant_.heartbeat_topic(),
+                                    Qos().best_effort().keep_last(1).not_durable(),
+                                    "dds_create_writer heartbeat");
+    reply_waitset_ = make_waitset(p, reply_reader_);
+  }
   state_waitset_ = make_waitset(p, state_reader_);
   event_waitset_ = make_waitset(p, event_reader_);
   diagnostics_waitset_ = make_waitset(p, diagnostics_reader_);
@@ -516,16 +524,25 @@ bool CellEndpoint::wait_for_robot(int timeout_ms) {
     dds_publication_matched_status_t pub{};
     dds_subscription_matched_status_t rep{};
     dds_subscription_matched_status_t sta{};
-    check_rc(dds_get_publication_matched_status(command_writer_, &pub), "matched status");
-    check_rc(dds_get_subscription_matched_status(reply_reader_, &rep), "matched status");
     check_rc(dds_get_subscription_matched_status(state_reader_, &sta), "matched status");
-    if (pub.current_count > 0 && rep.current_count > 0 && sta.current_count > 0) return true;
+    if (!monitor_) {
+      check_rc(dds_get_publication_matched_status(command_writer_, &pub), "matched status");
+      check_rc(dds_get_subscription_matched_status(reply_reader_, &rep), "matched status");
+    }
+    if (sta.current_count > 0 && (monitor_ || (pub.current_count > 0 && rep.current_count > 0))) {
+      return true;
+    }
     if (std::chrono::steady_clock::now() >= deadline) return false;
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
 }
 
+void CellEndpoint::check_sends(const char* what) const {
+  if (monitor_) throw DdsError(std::string("a monitor sends nothing (") + what + ")");
+}
+
 std::uint64_t CellEndpoint::send(tau_msg_Command command, bool keep_seq) {
+  check_sends("command");
   command.robot_id = participant_.config().robot_id;
   command.client_id = client_id_;
   command.protocol_version = tau_msg_PROTOCOL_VERSION;
@@ -535,6 +552,7 @@ std::uint64_t CellEndpoint::send(tau_msg_Command command, bool keep_seq) {
 }
 
 std::optional<tau_msg_CommandReply> CellEndpoint::wait_reply(std::uint64_t seq, int timeout_ms) {
+  check_sends("it has no replies to wait for");
   const std::uint32_t id = participant_.config().robot_id;
   return take_until<tau_msg_CommandReply>(
       reply_reader_, reply_waitset_, timeout_ms, [&](const tau_msg_CommandReply& r) {
@@ -543,6 +561,7 @@ std::optional<tau_msg_CommandReply> CellEndpoint::wait_reply(std::uint64_t seq, 
 }
 
 std::optional<tau_msg_CommandReply> CellEndpoint::next_reply(int timeout_ms) {
+  check_sends("it has no replies to wait for");
   const std::uint32_t id = participant_.config().robot_id;
   return take_until<tau_msg_CommandReply>(
       reply_reader_, reply_waitset_, timeout_ms,
@@ -550,6 +569,7 @@ std::optional<tau_msg_CommandReply> CellEndpoint::next_reply(int timeout_ms) {
 }
 
 void CellEndpoint::send_setpoint(double t_s, const double (&target_m)[3]) {
+  check_sends("setpoint");
   tau_msg_Setpoint s{};
   s.robot_id = participant_.config().robot_id;
   s.client_id = client_id_;
@@ -560,6 +580,7 @@ void CellEndpoint::send_setpoint(double t_s, const double (&target_m)[3]) {
 }
 
 void CellEndpoint::heartbeat() {
+  if (monitor_) return;  // nothing to keep alive: a monitor owns no motion
   tau_msg_CellHeartbeat h{};
   h.robot_id = participant_.config().robot_id;
   h.client_id = client_id_;

@@ -230,6 +230,44 @@ TEST(DdsBridge, StateIsPublishedToTheCell) {
   EXPECT_EQ(got->robot_id, config.robot_id);
 }
 
+// A monitor endpoint (tau-cell state, wait, watch, record, events): readers only. It reads the
+// state, events and diagnostics, never creates the command topics, and sends nothing.
+TEST(DdsBridge, AMonitorReadsStateEventsAndDiagnosticsAndSendsNothing) {
+  const BridgeConfig config = unique_config("monitor_role");
+  RobotEndpoint robot(config);
+  CellEndpoint monitor(config, tau::dds::Role::kMonitor);
+  EXPECT_TRUE(monitor.monitor());
+  ASSERT_TRUE(monitor.wait_for_robot(5000)) << "a monitor needs the state writer only";
+  tau_msg_RobotState s{};
+  s.cycle = 77;
+  robot.publish_state(s);
+  tau_msg_Event e{};
+  e.kind = tau_msg_EVENT_FAULT;
+  robot.publish_event(e);
+  tau_msg_Diagnostics d{};
+  d.cycles = 125;
+  robot.publish_diagnostics(d);
+  const auto state = monitor.next_state(5000);
+  ASSERT_TRUE(state.has_value());
+  EXPECT_EQ(state->cycle, 77U);
+  const auto event = monitor.next_event(5000);
+  ASSERT_TRUE(event.has_value());
+  EXPECT_EQ(event->kind, tau_msg_EVENT_FAULT);
+  const auto diagnostics = monitor.next_diagnostics(5000);
+  ASSERT_TRUE(diagnostics.has_value());
+  EXPECT_EQ(diagnostics->cycles, 125U);
+  EXPECT_THROW((void)monitor.send(tau_msg_Command{}), tau::dds::DdsError);
+  const double p[3] = {1.3, 0.0, 0.0};
+  EXPECT_THROW(monitor.send_setpoint(0.0, p), tau::dds::DdsError);
+  EXPECT_THROW((void)monitor.next_reply(0), tau::dds::DdsError);
+  monitor.heartbeat();  // nothing to keep alive: no error, and nothing reaches the robot
+  tau_msg_CellHeartbeat hb{};
+  robot.wait(200);
+  EXPECT_FALSE(robot.take_heartbeat(hb));
+  tau::dds::ReceivedCommand in;
+  EXPECT_FALSE(robot.take_command(in));
+}
+
 // A cell that supervises the robot asks for a deadline and a liveliness lease on the state; the
 // robot's writer offers both, so the reader matches (it was refused as incompatible before).
 TEST(DdsBridge, AStateReaderAskingForDeadlineAndLivelinessMatches) {

@@ -7,7 +7,10 @@
 //                 "matched 0|1", "reply accepted|rejected|none", "state CYCLE|none"
 //   MODE monitor  a state reader only, then try to make a command writer:
 //                 "state_reader ok|ERROR", "state CYCLE|none", "command_writer ok|ERROR",
-//                 "cell_endpoint ok|ERROR"
+//                 "cell_endpoint ok|ERROR"; then a monitor CellEndpoint (Role::kMonitor):
+//                 "monitor_endpoint ok|ERROR", "monitor_state CYCLE|none",
+//                 "monitor_event KIND|none", "monitor_diagnostics ok|none",
+//                 "monitor_send sent|ERROR"
 //   MODE echo     for the benchmark: answer every state whose mode is kEchoMode with a
 //                 setpoint (t_s = its cycle, target_m[0] = states received so far); ends at
 //                 a state of mode kQuitMode
@@ -88,6 +91,24 @@ int monitor(const BridgeConfig& config, int timeout_ms) {
     say("cell_endpoint", "ok");
   } catch (const std::exception& e) {
     say("cell_endpoint", e.what());
+  }
+  try {
+    tau::dds::CellEndpoint watcher(config, tau::dds::Role::kMonitor);
+    say("monitor_endpoint", "ok");
+    const auto s = watcher.next_state(timeout_ms);
+    say("monitor_state", s ? std::to_string(s->cycle) : "none");
+    const auto e = watcher.next_event(timeout_ms);
+    say("monitor_event", e ? std::to_string(e->kind) : "none");
+    say("monitor_diagnostics", watcher.next_diagnostics(timeout_ms) ? "ok" : "none");
+    watcher.heartbeat();  // nothing to send: no error
+    try {
+      (void)watcher.send(tau_msg_Command{});
+      say("monitor_send", "sent");
+    } catch (const std::exception& ex) {
+      say("monitor_send", ex.what());
+    }
+  } catch (const std::exception& e) {
+    say("monitor_endpoint", e.what());
   }
   return 0;
 }

@@ -98,12 +98,16 @@ class Robot {
   void run() {
     std::uint64_t cycle = 0;
     auto next_state = std::chrono::steady_clock::now();
+    tau_msg_Event started{};  // transient-local: a reader that comes later still gets it
+    started.kind = tau_msg_EVENT_MODE;
+    sut_.publish_event(started);
     while (!stop_) {
       if (std::chrono::steady_clock::now() >= next_state) {
         tau_msg_RobotState s{};
         s.cycle = ++cycle;
         s.mode = tau_msg_MODE_DISABLED;
         sut_.publish_state(s);
+        sut_.publish_diagnostics(tau_msg_Diagnostics{});
         next_state += std::chrono::milliseconds(50);
       }
       sut_.wait(10);
@@ -197,7 +201,7 @@ TEST(DdsSecurity, ACellWithACertificateOfAnotherCaSeesNothingAndMovesNothing) {
   expect_authorised_cell_gets_through(robot, prefix, cell.dir);
 }
 
-TEST(DdsSecurity, AMonitorReadsTheStateButCannotCreateACommandWriter) {
+TEST(DdsSecurity, AMonitorReadsStateEventsAndDiagnosticsButCannotCreateACommandWriter) {
   const std::string prefix = unique_prefix("monitor");
   const Cell cell(prefix);
   Robot robot(secured(prefix, cell.dir, "controller"));
@@ -212,6 +216,12 @@ TEST(DdsSecurity, AMonitorReadsTheStateButCannotCreateACommandWriter) {
   EXPECT_EQ(r["command_writer"], "Not Allowed By Security");
   EXPECT_NE(r["cell_endpoint"].find("Not Allowed By Security"), std::string::npos)
       << r["cell_endpoint"];
+  // What tau-cell state, wait, watch, record and events use: granted, and sends nothing.
+  EXPECT_EQ(r["monitor_endpoint"], "ok");
+  EXPECT_NE(r["monitor_state"], "none");
+  EXPECT_EQ(r["monitor_event"], std::to_string(tau_msg_EVENT_MODE));
+  EXPECT_EQ(r["monitor_diagnostics"], "ok");
+  EXPECT_EQ(r["monitor_send"], "a monitor sends nothing (command)");
   EXPECT_EQ(monitor.wait_exit(5000), 0);
   EXPECT_TRUE(robot.commands().empty());
 }

@@ -223,6 +223,29 @@ TEST(TauCellRequest, RunTime) {
   EXPECT_EQ(tau::cell::run_time_s(parse_request({"events", "--timeout", "3"})), 3.0);
 }
 
+// The verbs that send nothing run as a DDS monitor (the `monitor` identity is enough for them);
+// every other verb sends commands, setpoints or heartbeats.
+TEST(TauCellRequest, OnlyTheVerbsThatSendNothingRunAsAMonitor) {
+  using tau::cell::sends_nothing;
+  for (const auto& args : std::vector<std::vector<std::string>>{
+           {"state"}, {"wait", "holding"}, {"watch"}, {"record", "r.csv"}, {"events"}}) {
+    EXPECT_TRUE(sends_nothing(parse_request(args).verb)) << args[0];
+  }
+  for (const auto& args : std::vector<std::vector<std::string>>{{"enable"},
+                                                                {"disable"},
+                                                                {"stop"},
+                                                                {"reset"},
+                                                                {"move", "1.3", "0", "0"},
+                                                                {"move-joints", "0", "0", "0"},
+                                                                {"jog", "0.01", "0", "0"},
+                                                                {"override", "0.5"},
+                                                                {"cancel", "7"},
+                                                                {"stream", "p.csv"},
+                                                                {"shell"}}) {
+    EXPECT_FALSE(sends_nothing(parse_request(args).verb)) << args[0];
+  }
+}
+
 // ---- the stream file ----------------------------------------------------------------------------
 
 std::vector<StreamPoint> parse(const std::string& text) {

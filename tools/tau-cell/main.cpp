@@ -163,7 +163,9 @@ int main(int argc, char** argv) {
   }
   install_interrupt_handlers();
   try {
-    tau::dds::CellEndpoint cell(req.options.config);
+    tau::dds::CellEndpoint cell(req.options.config, sends_nothing(req.verb)
+                                                         ? tau::dds::Role::kMonitor
+                                                         : tau::dds::Role::kFull);
     Session session(cell);
     const std::optional<double> run_time = run_time_s(req);
     const Clock::time_point deadline = deadline_in(run_time);

@@ -81,7 +81,9 @@ options:
   --security DIR      DDS Security with the files of tools/dds-certs in DIR (ca.pem,
                       governance.p7s, NAME.pem, NAME.key, NAME.permissions.p7s), like the
                       controller's [dds] security = true, security_dir = DIR
-  --identity NAME     with --security: whose certificate and permissions (default cell)
+  --identity NAME     with --security: whose certificate and permissions (default cell);
+                      state, wait, watch, record and events send nothing and need only the
+                      permissions of `monitor`
   --json              print JSON, one object a line, instead of text (not with record)
   -h, --help          this text
 
@@ -116,6 +118,10 @@ const char* help_text() noexcept {
 
 bool observes_only(Verb verb) noexcept {
   return verb == Verb::kWatch || verb == Verb::kRecord || verb == Verb::kEvents;
+}
+
+bool sends_nothing(Verb verb) noexcept {
+  return observes_only(verb) || verb == Verb::kState || verb == Verb::kWait;
 }
 
 std::optional<double> run_time_s(const Request& r) {

@@ -96,4 +96,9 @@ struct Request {
 /// they run, and reaching it is success.
 [[nodiscard]] bool observes_only(Verb verb) noexcept;
 
+/// True for the verbs that send nothing (state, wait, watch, record, events): they run as a
+/// DDS monitor (readers of state, event and diagnostics only), so the `monitor` identity of
+/// tools/dds-certs is enough for them.
+[[nodiscard]] bool sends_nothing(Verb verb) noexcept;
+
 }  // namespace tau::cell

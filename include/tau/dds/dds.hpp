@@ -91,10 +91,16 @@ void check_security_files(const SecurityConfig& security);
 /// checked first); the caller owns the handle (dds_delete). Throws DdsError.
 [[nodiscard]] int create_participant(const BridgeConfig& config);
 
-/// RAII DDS participant with the TAU topics.
+/// What a participant does: a robot or a cell controller use every topic; a monitor only
+/// reads state, event and diagnostics (its DDS Security permissions grant nothing else, and
+/// a topic not granted cannot even be created).
+enum class Role { kFull, kMonitor };
+
+/// RAII DDS participant with the TAU topics (kMonitor: only state, event and diagnostics;
+/// the others are 0).
 class Participant {
  public:
-  explicit Participant(const BridgeConfig& config);
+  explicit Participant(const BridgeConfig& config, Role role = Role::kFull);
   ~Participant();
   Participant(const Participant&) = delete;
   Participant& operator=(const Participant&) = delete;
@@ -182,7 +188,11 @@ class RobotEndpoint {
 /// events and diagnostics.
 class CellEndpoint {
  public:
-  explicit CellEndpoint(const BridgeConfig& config);
+  /// Role::kMonitor: readers of state, event and diagnostics only, for a client that observes
+  /// (tau-cell watch, record, events, state, wait) and for the `monitor` identity of
+  /// tools/dds-certs. A monitor sends nothing: send() and send_setpoint() throw DdsError,
+  /// heartbeat() does nothing, and it has no replies.
+  explicit CellEndpoint(const BridgeConfig& config, Role role = Role::kFull);
   ~CellEndpoint();
   CellEndpoint(const CellEndpoint&) = delete;
   CellEndpoint& operator=(const CellEndpoint&) = delete;
@@ -208,9 +218,13 @@ class CellEndpoint {
 
   [[nodiscard]] std::uint32_t client_id() const noexcept { return client_id_; }
   [[nodiscard]] std::uint32_t robot_id() const noexcept { return participant_.config().robot_id; }
+  [[nodiscard]] bool monitor() const noexcept { return monitor_; }
 
  private:
+  void check_sends(const char* what) const;
+
   Participant participant_;
+  bool monitor_ = false;
   int reply_reader_ = 0;
   int state_reader_ = 0;
   int event_reader_ = 0;
