@@ -185,7 +185,14 @@ int main(int argc, char** argv) {
     Context ctx{req, session, deadline};
     return dispatch(ctx, points);
   } catch (const std::exception& e) {
-    std::cerr << "tau-cell: " << e.what() << "\n";
+    const bool denied = std::string(e.what()).find("Not Allowed By Security") != std::string::npos;
+    std::cerr << "tau-cell: " << e.what()
+              << (denied ? " (the permissions of identity '" +
+                               req.options.config.security.identity + "' do not grant '" +
+                               req.cmd + "'; those of a monitor grant state, wait, watch, record "
+                               "and events)"
+                         : std::string())
+              << "\n";
     return kExitDds;
   }
 }
