@@ -17,6 +17,13 @@ class StepWriter {
             std::uint32_t mask = 0xFFFFFFFFU, const char* what = "") noexcept {
     if (steps_.count < SdoSteps::kMax) steps_.steps[steps_.count++] = SdoStep{true, index, sub, size, expect, mask, what};
   }
+  // A read asked again until it holds, for up to `ms`; past that it fails, or (quietly) goes on.
+  void poll(std::uint16_t index, std::uint8_t sub, std::uint32_t expect, std::uint8_t size,
+            std::uint32_t mask, std::uint16_t ms, bool quietly, const char* what) noexcept {
+    if (steps_.count < SdoSteps::kMax) {
+      steps_.steps[steps_.count++] = SdoStep{true, index, sub, size, expect, mask, what, ms, quietly};
+    }
+  }
 
  private:
   SdoSteps& steps_;
@@ -75,6 +82,20 @@ SdoSteps build_steps(const DriveConfig& d, const MasterConfig& c) {
   if (d.revision != 0) w.read(od::kIdentity, 3, d.revision, 4, 0xFFFFFFFFU, "revision number");
   w.read(od::kSupportedDriveModes, 0, 1U << 7, 4, 1U << 7,
          "supported drive modes: bit 7, cyclic synchronous position");
+  // Its power stage down, by SDO (the drive is in Pre-operational: PDOs do not reach it): a
+  // drive still enabled (its master lost, its PDOs gone while the bus was down) would refuse
+  // parameters (0x60C2, mappings) and hold its last target with nobody watching. Quick stop
+  // first: a drive still moving brakes on its quick-stop ramp (0x605A 1..3 end in Switch on
+  // disabled by themselves); then disable voltage, which also ends a Quick stop active that
+  // holds (0x605A 5..7). In any other state both are no-ops (Fault stays Fault).
+  constexpr std::uint16_t kQuickStopCommand = cia402::kCwEnableVoltage;  // bits 2, 1 = 0, 1
+  w.write(od::kControlword, 0, kQuickStopCommand, 2);
+  w.poll(od::kStatusword, 0, 0, 2, cia402::kSwOperationEnabled, c.quick_stop_wait_ms, true,
+         "statusword bit 2 (operation enabled) after quick stop");
+  w.write(od::kControlword, 0, 0, 2);  // disable voltage
+  w.poll(od::kStatusword, 0, 0, 2, cia402::kSwOperationEnabled, c.quick_stop_wait_ms, false,
+         "statusword bit 2 (operation enabled): the drive stays enabled after quick stop and "
+         "disable voltage (controlword 0x0002, 0x0000 by SDO)");
   // The drive's own parameters (its DCF, [drives.N.sdo]), in their order, before the master's
   // objects: a factor or limit they set is in force when the mode and the window are written.
   for (const ParameterWrite& p : d.parameters) w.write(p.index, p.subindex, p.value, p.size);
@@ -107,6 +128,8 @@ void Configurator::begin(SdoClient& sdo) noexcept {
   running_ = true;
   preop_pending_ = true;
   next_ = 0;
+  step_begun_ = false;
+  poll_at_ns_ = 0;
   sdo.reset();
 }
 
@@ -128,7 +151,15 @@ Configurator::Progress Configurator::step(SdoClient& sdo, std::int64_t now_ns, F
     // size says which bytes count.
     const SdoStep& s = steps_.steps[next_];
     const std::uint32_t bytes = s.size >= 4 ? 0xFFFFFFFFU : (1U << (8U * s.size)) - 1U;
-    if ((t.value & bytes & s.mask) != (s.value & s.mask)) sdo.mark_mismatch(s.value, s.mask, s.what);
+    if ((t.value & bytes & s.mask) != (s.value & s.mask)) {
+      const bool waiting = s.poll_ms > 0 && now_ns - step_began_ns_ < s.poll_ms * kNsPerMs;
+      if (waiting) {
+        sdo.acknowledge();  // asked again after the poll period
+        poll_at_ns_ = now_ns + kPollPeriodNs;
+        return Progress::kBusy;
+      }
+      if (!s.give_up_quietly) sdo.mark_mismatch(s.value, s.mask, s.what);
+    }
   }
   if (sdo.failed()) {
     running_ = false;
@@ -136,11 +167,17 @@ Configurator::Progress Configurator::step(SdoClient& sdo, std::int64_t now_ns, F
   }
   if (t.result == SdoResult::kDone) {
     ++next_;
+    step_begun_ = false;
     sdo.acknowledge();
   }
   if (next_ >= steps_.count) {
     running_ = false;
     return Progress::kDone;
+  }
+  if (now_ns < poll_at_ns_) return Progress::kBusy;
+  if (!step_begun_) {
+    step_begun_ = true;
+    step_began_ns_ = now_ns;
   }
   const SdoStep& s = steps_.steps[next_];
   sdo.begin(s.read, s.index, s.subindex, s.read ? 0 : s.value, s.size);

@@ -241,6 +241,9 @@ void Master::release() {
   std::string failed;
   for (std::size_t i = 0; i < count_; ++i) {
     try {
+      // Disable voltage by SDO (PDOs no longer reach it): a drive the cycle could not disable
+      // is not left powered with nobody commanding it. A no-op for a disabled one.
+      sdo_write(i, od::kControlword, 0, 0, 2);
       sdo_write(i, od::kConsumerHeartbeatTime, 1, 0, 4);
       sdo_write(i, od::kCommunicationCyclePeriod, 0, 0, 4);
     } catch (const std::exception& e) {

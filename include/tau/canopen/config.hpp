@@ -120,6 +120,11 @@ struct MasterConfig {
   /// reported (Master::device_info()) either way.
   bool clear_stored_errors = false;
   std::uint32_t boot_timeout_ms = 3000;          ///< start(): wait for boot-up [ms]
+  /// The (re)configuration of a drive starts by bringing its power stage down by SDO: quick
+  /// stop (0x6040 = 0x0002), then up to this long for it to leave Operation enabled / Quick stop
+  /// active (its quick-stop ramp), then disable voltage (0x6040 = 0); after as long again still
+  /// enabled, the configuration fails [ms].
+  std::uint16_t quick_stop_wait_ms = 2000;
   std::uint32_t sdo_timeout_ms = 200;            ///< per SDO request [ms]
   std::uint8_t sdo_retries = 2;                  ///< re-sends after a timeout
   std::uint32_t tpdo_timeout_cycles = 3;         ///< TPDO1 missing this many SYNCs -> silent

@@ -102,7 +102,8 @@ class Master final : private FrameSink {
 
   /// Off the RT path, after the last cycle (the drives disabled): hands the drives back so that
   /// none faults when the master goes quiet. NMT enter pre-operational (PDOs and SYNC no longer
-  /// expected), then by SDO each drive's heartbeat consumer of the master (0x1016:1) and SYNC
+  /// expected), then by SDO each drive's controlword 0 (disable voltage: one the cycle could
+  /// not disable is not left powered), heartbeat consumer of the master (0x1016:1) and SYNC
   /// supervision (0x1006) set to 0; the master heartbeat goes on meanwhile. Every drive is tried;
   /// throws std::runtime_error naming the drives whose SDO failed.
   void release();

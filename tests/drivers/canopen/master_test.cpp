@@ -337,13 +337,22 @@ TEST_F(MasterTest, ParameterWritesGoOutAfterTheChecksInTheirOrder) {
     if (download) downloads.emplace_back(index, sub);
     if (!download && index == od::kSupportedDriveModes) last_read = k;
   }
-  ASSERT_GE(downloads.size(), 4U);
-  EXPECT_EQ(downloads[0], std::make_pair(std::uint16_t{0x6081}, std::uint8_t{0}));
-  EXPECT_EQ(downloads[1], std::make_pair(std::uint16_t{0x608F}, std::uint8_t{1}));
-  EXPECT_EQ(downloads[2], std::make_pair(std::uint16_t{0x6073}, std::uint8_t{0}));
-  EXPECT_EQ(downloads[3], std::make_pair(od::kModesOfOperation, std::uint8_t{0}));
+  // After the checks the power stage goes down (quick stop, statusword, disable voltage,
+  // statusword), then the drive's parameters, then the master's objects.
+  ASSERT_GE(downloads.size(), 6U);
+  EXPECT_EQ(downloads[0], std::make_pair(od::kControlword, std::uint8_t{0}));
+  EXPECT_EQ(downloads[1], std::make_pair(od::kControlword, std::uint8_t{0}));
+  EXPECT_EQ(downloads[2], std::make_pair(std::uint16_t{0x6081}, std::uint8_t{0}));
+  EXPECT_EQ(downloads[3], std::make_pair(std::uint16_t{0x608F}, std::uint8_t{1}));
+  EXPECT_EQ(downloads[4], std::make_pair(std::uint16_t{0x6073}, std::uint8_t{0}));
+  EXPECT_EQ(downloads[5], std::make_pair(od::kModesOfOperation, std::uint8_t{0}));
+  ASSERT_GT(d.sdo_log.size(), last_read + 5);
   EXPECT_TRUE(std::get<0>(d.sdo_log[last_read + 1])) << "the first write follows the 0x6502 check";
-  EXPECT_EQ(std::get<1>(d.sdo_log[last_read + 1]), 0x6081);
+  EXPECT_EQ(std::get<1>(d.sdo_log[last_read + 1]), od::kControlword);
+  EXPECT_EQ(d.sdo_log[last_read + 2], std::make_tuple(false, od::kStatusword, std::uint8_t{0}));
+  EXPECT_EQ(d.sdo_log[last_read + 4], std::make_tuple(false, od::kStatusword, std::uint8_t{0}));
+  EXPECT_EQ(d.sdo_log[last_read + 5], std::make_tuple(true, std::uint16_t{0x6081}, std::uint8_t{0}));
+  EXPECT_EQ(d.od_value(od::kControlword, 0), 0U) << "disable voltage last";
 }
 
 TEST(MasterConfigCheck, RefusesParameterWritesThatCollideOrDoNotFit) {
@@ -456,6 +465,17 @@ TEST_F(MasterTest, ReleaseHandsTheDrivesBackWithoutTheirSupervisionOfTheMaster) 
   EXPECT_NE(w.find("drive node 2"), std::string::npos) << w;
   EXPECT_FALSE(bus_.drives[0].sdo_log.empty());
   EXPECT_FALSE(bus_.drives[2].sdo_log.empty());
+}
+
+TEST_F(MasterTest, ReleaseDisablesADriveTheCycleDidNotDisable) {
+  start(three_drives());
+  enable_all();
+  run(5);
+  sut_->release();  // no disable request first: the drives are still enabled
+  for (const SimDrive& d : bus_.drives) {
+    EXPECT_EQ(d.power(), P::kSwitchOnDisabled) << "node " << int(d.node());
+    EXPECT_EQ(d.nmt(), NmtState::kPreOperational) << "node " << int(d.node());
+  }
 }
 
 // ---- errors stored in a drive at start-up (0x1001, 0x1003) ----------------------------------
@@ -912,12 +932,70 @@ TEST_F(MasterTest, DriveLeavingOperationalIsAFaultAndFaultResetRestartsIt) {
   EXPECT_NE(out_.drives[0].faults & kFaultNmtState, 0U);
   EXPECT_NE(out_.drives[0].faults & kFaultSilent, 0U);  // no PDOs outside Operational
   EXPECT_EQ(out_.drives[2].request, Request::kQuickStop);
+  // Drive 1 never saw the quick stop: RPDOs do not reach a Pre-operational drive. It is still
+  // enabled, and refuses 0x60C2 so (campaign seed 12: every reset's reconfiguration refused).
+  EXPECT_EQ(bus_.drives[0].power(), P::kOperationEnabled);
+  bus_.drives[0].sdo_log.clear();
   sut_->fault_reset_all();  // reconfigures drive 1 and starts it again
   for (int i = 0; i < 60 && (out_.drives[0].reconfiguring || out_.drives[0].faults != 0); ++i) run(1);
   EXPECT_EQ(out_.drives[0].faults, 0U);
   EXPECT_EQ(bus_.drives[0].nmt(), NmtState::kOperational);
   EXPECT_EQ(bus_.drives[0].nmt_starts(), 2U);
+  // The reconfiguration brought it down by SDO before it wrote the drive's objects.
+  EXPECT_NE(bus_.drives[0].power(), P::kOperationEnabled);
+  const auto& log = bus_.drives[0].sdo_log;
+  const auto first = [&](std::uint16_t index) {
+    return std::find_if(log.begin(), log.end(), [&](const auto& e) { return std::get<1>(e) == index; });
+  };
+  ASSERT_NE(first(od::kInterpolationTimePeriod), log.end());
+  EXPECT_LT(first(od::kControlword), first(od::kInterpolationTimePeriod));
   enable_all();
+}
+
+TEST_F(MasterTest, AQuickStopThatHoldsIsEndedByDisableVoltageBeforeTheConfiguration) {
+  MasterConfig c = three_drives();
+  c.quick_stop_wait_ms = 30;
+  start(c);
+  run(60);  // operational heartbeats seen: leaving Operational is a fault now
+  enable_all();
+  bus_.drives[1].quick_stop_holds = true;  // 0x605A 5..7: Quick stop active until told
+  can_frame nmt{};
+  encode(Nmt{NmtCommand::kEnterPreOperational, 2}, nmt);
+  bus_.send(nmt);
+  run(60);
+  ASSERT_NE(out_.drives[1].faults & kFaultNmtState, 0U);
+  ASSERT_EQ(bus_.drives[1].power(), P::kOperationEnabled);
+  sut_->fault_reset_all();
+  int cycles = 0;
+  for (; cycles < 200 && (out_.drives[1].reconfiguring || out_.drives[1].faults != 0); ++cycles) run(1);
+  EXPECT_EQ(out_.drives[1].faults, 0U);
+  EXPECT_GE(cycles, 30) << "it waited the quick-stop time first";
+  EXPECT_EQ(bus_.drives[1].nmt(), NmtState::kOperational);
+  enable_all();
+}
+
+TEST_F(MasterTest, ADriveThatStaysEnabledFailsItsConfigurationNamingTheStatusword) {
+  MasterConfig c = three_drives();
+  c.quick_stop_wait_ms = 20;
+  start(c);
+  run(60);  // operational heartbeats seen: leaving Operational is a fault now
+  enable_all();
+  bus_.drives[2].quick_stop_holds = true;
+  bus_.drives[2].ignore_sdo_controlword = true;
+  can_frame nmt{};
+  encode(Nmt{NmtCommand::kEnterPreOperational, 3}, nmt);
+  bus_.send(nmt);
+  run(60);
+  ASSERT_NE(out_.drives[2].faults & kFaultNmtState, 0U);
+  sut_->fault_reset_all();
+  run(1);
+  ASSERT_TRUE(out_.drives[2].reconfiguring);
+  for (int i = 0; i < 200 && out_.drives[2].reconfiguring; ++i) run(1);
+  EXPECT_FALSE(out_.drives[2].reconfiguring);
+  EXPECT_NE(out_.drives[2].faults & kFaultConfig, 0U);
+  EXPECT_EQ(out_.drives[2].last_sdo_index, od::kStatusword);
+  EXPECT_EQ(bus_.drives[2].nmt(), NmtState::kPreOperational) << "not started while enabled";
+  EXPECT_EQ(bus_.drives[2].od_value(od::kInterpolationTimePeriod, 1), 1U) << "written at start-up only";
 }
 
 TEST_F(MasterTest, MalformedAndForeignFramesAreCountedAndIgnored) {

@@ -58,6 +58,12 @@ class SimDrive {
   /// 0x1003:0 reports this many more than the history holds (a history cleared between the
   /// master's reads); a sub-index past the history is aborted with 0x08000024, no data.
   std::uint32_t error_count_extra = 0;
+  /// An SDO write of 0x6040 takes effect at once. A quick stop from Operation enabled enters
+  /// Quick stop active, which the next SDO read of 0x6041 finds ended in Switch on disabled (the
+  /// ramp done, 0x605A 1..3); true: it holds there (0x605A 5..7) until disable voltage.
+  bool quick_stop_holds = false;
+  bool ignore_sdo_controlword = false;  ///< SDO writes of 0x6040 are taken but do nothing
+  /// SDO writes of 0x60C2 are refused (0x08000022, device state) while the drive is enabled.
 
   // The identity objects answer from the knobs above (set them any time before start()).
   [[nodiscard]] bool identity_object(std::uint16_t index, std::uint8_t sub, std::uint32_t& v) const {
@@ -215,8 +221,14 @@ class SimDrive {
             error_history.clear();
             if (!error_persists) error_register = 0;
           }
+        } else if (sdo.index == od::kInterpolationTimePeriod && enabled()) {
+          r.kind = SdoKind::kAbortByServer;
+          r.value = kSdoAbortDeviceState;
         } else {
           od_[{sdo.index, sdo.subindex}] = sdo.value;
+          if (sdo.index == od::kControlword && sdo.subindex == 0 && !ignore_sdo_controlword) {
+            apply(static_cast<std::uint16_t>(sdo.value));
+          }
         }
       } else {
         r.kind = SdoKind::kUploadResponse;
@@ -226,6 +238,9 @@ class SimDrive {
           r.value = mode_display_override != 0 ? static_cast<std::uint8_t>(mode_display_override)
                                                : od_value(od::kModesOfOperation, 0) & 0xFF;
         } else if (sdo.index == od::kStatusword && sdo.subindex == 0) {
+          if (power_ == c402::PowerState::kQuickStopActive && !quick_stop_holds) {
+            power_ = c402::PowerState::kSwitchOnDisabled;
+          }
           r.size = 2;
           r.value = c402::statusword_bits(power_) | c402::kSwVoltageEnabled | c402::kSwRemote;
         } else if (identity_object(sdo.index, sdo.subindex, r.value)) {
@@ -360,6 +375,10 @@ class SimDrive {
   std::int32_t velocity_ = 1234;
 
  private:
+
+  [[nodiscard]] bool enabled() const {
+    return power_ == c402::PowerState::kOperationEnabled || power_ == c402::PowerState::kQuickStopActive;
+  }
 
   void apply(std::uint16_t cw) {
     using c402::Command;
