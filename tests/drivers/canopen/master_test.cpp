@@ -81,6 +81,22 @@ class MasterTest : public ::testing::Test {
     ASSERT_TRUE(out_.all_enabled);
   }
 
+  // Starts with `quick_stop_wait_ms`, enables, and puts drive `i` into Pre-operational from
+  // outside: a fault (NMT state), and the drive stays enabled (RPDOs no longer reach it).
+  void enabled_then_preoperational(std::size_t i, std::uint16_t quick_stop_wait_ms) {
+    MasterConfig c = three_drives();
+    c.quick_stop_wait_ms = quick_stop_wait_ms;
+    start(c);
+    run(60);  // operational heartbeats seen: leaving Operational is a fault now
+    enable_all();
+    can_frame nmt{};
+    encode(Nmt{NmtCommand::kEnterPreOperational, bus_.drives[i].node()}, nmt);
+    bus_.send(nmt);
+    run(60);
+    ASSERT_NE(out_.drives[i].faults & kFaultNmtState, 0U);
+    ASSERT_EQ(bus_.drives[i].power(), P::kOperationEnabled);
+  }
+
   std::size_t count_sent(canid_t id) const {
     return static_cast<std::size_t>(std::count_if(bus_.sent.begin(), bus_.sent.end(),
                                                   [&](const can_frame& f) { return f.can_id == id; }));
@@ -984,18 +1000,8 @@ TEST_F(MasterTest, DriveLeavingOperationalIsAFaultAndFaultResetRestartsIt) {
 }
 
 TEST_F(MasterTest, AQuickStopThatHoldsIsEndedByDisableVoltageBeforeTheConfiguration) {
-  MasterConfig c = three_drives();
-  c.quick_stop_wait_ms = 30;
-  start(c);
-  run(60);  // operational heartbeats seen: leaving Operational is a fault now
-  enable_all();
   bus_.drives[1].quick_stop_holds = true;  // 0x605A 5..7: Quick stop active until told
-  can_frame nmt{};
-  encode(Nmt{NmtCommand::kEnterPreOperational, 2}, nmt);
-  bus_.send(nmt);
-  run(60);
-  ASSERT_NE(out_.drives[1].faults & kFaultNmtState, 0U);
-  ASSERT_EQ(bus_.drives[1].power(), P::kOperationEnabled);
+  enabled_then_preoperational(1, 30);
   sut_->fault_reset_all();
   int cycles = 0;
   for (; cycles < 200 && (out_.drives[1].reconfiguring || out_.drives[1].faults != 0); ++cycles) run(1);
@@ -1006,18 +1012,9 @@ TEST_F(MasterTest, AQuickStopThatHoldsIsEndedByDisableVoltageBeforeTheConfigurat
 }
 
 TEST_F(MasterTest, ADriveThatStaysEnabledFailsItsConfigurationNamingTheStatusword) {
-  MasterConfig c = three_drives();
-  c.quick_stop_wait_ms = 20;
-  start(c);
-  run(60);  // operational heartbeats seen: leaving Operational is a fault now
-  enable_all();
   bus_.drives[2].quick_stop_holds = true;
   bus_.drives[2].ignore_sdo_controlword = true;
-  can_frame nmt{};
-  encode(Nmt{NmtCommand::kEnterPreOperational, 3}, nmt);
-  bus_.send(nmt);
-  run(60);
-  ASSERT_NE(out_.drives[2].faults & kFaultNmtState, 0U);
+  enabled_then_preoperational(2, 20);
   sut_->fault_reset_all();
   run(1);
   ASSERT_TRUE(out_.drives[2].reconfiguring);
