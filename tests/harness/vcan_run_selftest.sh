@@ -102,12 +102,16 @@ fi
 # a QEMU that hangs when asked for KVM.
 if [[ " ${backends[*]} " == *" qemu-"* ]]; then
   real_qemu=$(command -v qemu-system-x86_64)
-  printf '#!/bin/sh\ncase " $* " in *" -accel kvm "*) exec sleep 600 ;; esac\nexec %s "$@"\n' "$real_qemu" >"$tmp/qemu-kvm-hangs"
+  printf '#!/bin/sh\ncase " $* " in *" -accel kvm "*) echo $$ >>%s/hung.pids; exec sleep 600 ;; esac\nexec %s "$@"\n' "$tmp" "$real_qemu" >"$tmp/qemu-kvm-hangs"
   chmod +x "$tmp/qemu-kvm-hangs"
   start=$(date +%s)
   out=$(TAU_VCAN_KVM_DEV=/dev/null TAU_QEMU="$tmp/qemu-kvm-hangs" "$run" --probe 2>&1)
   elapsed=$(( $(date +%s) - start ))
   check "a KVM whose guest hangs is probed as unusable, quickly" $([[ "$out" == *"qemu-kvm  no: a KVM probe boot did not finish"* ]] && [ $elapsed -lt 90 ]; echo $?) "after ${elapsed}s: $out"
+  left=""
+  for p in $(cat "$tmp/hung.pids" 2>/dev/null); do kill -0 "$p" 2>/dev/null && left="$left $p"; done
+  check "... and the hanging guest is not left running" $([ -s "$tmp/hung.pids" ] && [ -z "$left" ]; echo $?) "still running:$left (pids: $(cat "$tmp/hung.pids" 2>/dev/null))"
+  for p in $left; do kill -KILL "$p" 2>/dev/null; done
   out=$(TAU_VCAN_KVM_DEV=/dev/null TAU_QEMU="$tmp/qemu-kvm-hangs" "$run" --backends 2>&1)
   check "... and is not offered, TCG is" $([[ "$out" != *qemu-kvm* ]] && [[ "$out" == *qemu-tcg* ]]; echo $?) "out=$out"
 fi
