@@ -334,25 +334,30 @@ TEST(MasterOnVcan, ADcfDrivenStartUpWritesTheFilesParametersInItsOrder) {
     const std::pair<std::uint16_t, std::uint8_t> object{
         static_cast<std::uint16_t>(f.data[1] | (f.data[2] << 8)), f.data[3]};
     if ((f.data[0] & 0xE3) == 0x23) {  // expedited download, size indicated
-      if (!downloads.empty() && downloads.back() == object) continue;
+      const auto value = static_cast<std::uint32_t>(f.data[4] | (f.data[5] << 8) | (f.data[6] << 16) |
+                                                    (static_cast<std::uint32_t>(f.data[7]) << 24));
+      if (!downloads.empty() && downloads.back() == object && values.back() == value) continue;  // a retry
       downloads.push_back(object);
-      values.push_back(static_cast<std::uint32_t>(f.data[4] | (f.data[5] << 8) | (f.data[6] << 16) |
-                                                  (static_cast<std::uint32_t>(f.data[7]) << 24)));
+      values.push_back(value);
     } else if (f.data[0] == 0x40 && downloads.empty()) {
       checks_before.insert(object);  // a retry on the loaded guest: once
     }
   }
-  ASSERT_GE(downloads.size(), 7U);
+  // First the power stage down (quick stop 0x0002, disable voltage 0), then the drive's own.
+  ASSERT_GE(downloads.size(), 9U);
   const std::vector<std::pair<std::uint16_t, std::uint8_t>> expected{
-      {0x6073, 0}, {0x607D, 1}, {0x607D, 2}, {0x6081, 0}, {0x6083, 0}, {0x6072, 0}};
+      {od::kControlword, 0}, {od::kControlword, 0}, {0x6073, 0}, {0x607D, 1},
+      {0x607D, 2},           {0x6081, 0},           {0x6083, 0}, {0x6072, 0}};
   for (std::size_t i = 0; i < expected.size(); ++i) {
     EXPECT_EQ(downloads[i], expected[i]) << "download " << i;
   }
-  EXPECT_EQ(values[0], 1800U);
-  EXPECT_EQ(values[1], static_cast<std::uint32_t>(-900000));
-  EXPECT_EQ(values[3], 150000U);
-  EXPECT_EQ(values[5], 900U);
-  EXPECT_EQ(downloads[6], std::make_pair(od::kModesOfOperation, std::uint8_t{0}))
+  EXPECT_EQ(values[0], 2U);
+  EXPECT_EQ(values[1], 0U);
+  EXPECT_EQ(values[2], 1800U);
+  EXPECT_EQ(values[3], static_cast<std::uint32_t>(-900000));
+  EXPECT_EQ(values[5], 150000U);
+  EXPECT_EQ(values[7], 900U);
+  EXPECT_EQ(downloads[8], std::make_pair(od::kModesOfOperation, std::uint8_t{0}))
       << "the master's own objects follow the drive's";
   const std::set<std::pair<std::uint16_t, std::uint8_t>> identity{
       {od::kDeviceType, 0}, {od::kIdentity, 1}, {od::kSupportedDriveModes, 0}};
