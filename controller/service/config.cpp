@@ -40,7 +40,7 @@ void visit_keys(Config& c, Visitor& v) {
   v.integer("bitrate", c.master.bitrate, 10'000, 1'000'000,
             "[bit/s] for the bus-load check (refused above 100 %)");
   v.integer("tpdo_timeout_cycles", c.master.tpdo_timeout_cycles, 1, 1000,
-            "TPDO1 missing this many SYNCs (or periods) -> fault");
+            "TPDO1 missing this many SYNCs -> fault");
   v.integer("drive_consumer_timeout_ms", c.master.drive_consumer_timeout_ms, 10, 60000,
             "0x1016 on each drive, watching the master's heartbeat");
   v.integer("sdo_timeout_ms", c.master.sdo_timeout_ms, 10, 10000,

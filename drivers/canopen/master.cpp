@@ -427,7 +427,6 @@ void Master::process(const can::RxFrame& rx, std::int64_t now_ns) noexcept {
       d.tpdo1_fresh = true;
       d.tpdo1_timestamp_ns = rx.timestamp_ns;
       a.watch.tpdo1_since_sync = true;
-      a.watch.last_tpdo1_ns = now_ns;
       return;
     }
     case Function::kTpdo2: {
@@ -573,8 +572,7 @@ void Master::send(const std::array<double, kMaxDrives>& target_rad, std::int64_t
     settle_reset(a.state, a.watch,
                  a.cia402.reset_phase == ResetPhase::kNone && !a.configurator.running() && !a.nmt_start_pending);
     if (!a.watch.expect_operational) continue;
-    latch(a, check_tpdo1(a.state, a.watch, config_.tpdo_timeout_cycles, config_.cycle_period_ns,
-                         now_ns));  // for the last SYNC
+    latch(a, check_tpdo1(a.state, a.watch, config_.tpdo_timeout_cycles));  // for the last SYNC
     // No setpoint before the actual position is known: the target would be a guess.
     if (!a.state.position_valid) continue;
     step_drive(a, target_counts[i]);

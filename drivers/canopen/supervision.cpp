@@ -5,7 +5,6 @@ namespace tau::canopen {
 void arm(DriveState& d, Watch& w, std::int64_t now_ns) noexcept {
   w.expect_operational = true;
   w.last_heartbeat_ns = now_ns;  // heartbeat supervision starts now
-  w.last_tpdo1_ns = now_ns;
   w.nmt_start_ns = now_ns;
   w.operational_seen = false;
   w.tpdo1_since_sync = true;  // nothing can have answered a SYNC yet

@@ -127,9 +127,7 @@ struct MasterConfig {
   std::uint16_t quick_stop_wait_ms = 2000;
   std::uint32_t sdo_timeout_ms = 200;            ///< per SDO request [ms]
   std::uint8_t sdo_retries = 2;                  ///< re-sends after a timeout
-  /// TPDO1 missing this many SYNCs -> silent; also after this many periods of time without
-  /// one once two SYNCs in a row went unanswered (a late loop sends fewer SYNCs).
-  std::uint32_t tpdo_timeout_cycles = 3;
+  std::uint32_t tpdo_timeout_cycles = 3;         ///< TPDO1 missing this many SYNCs -> silent
   std::uint32_t not_following_fault_cycles = 20;  ///< OE with bit 12 = 0 this long -> fault
   std::uint32_t tx_drop_fault_threshold = 3;     ///< consecutive TX drops -> bus fault
   std::int32_t max_target_step_counts = 0;       ///< per-cycle target step limit; 0 = none

@@ -21,7 +21,6 @@ struct Watch {
   bool tpdo1_since_sync = false;    ///< a TPDO1 arrived since the last SYNC
   bool clearing = false;            ///< a fault reset runs: causes that disappear are unlatched
   std::int64_t last_heartbeat_ns = 0;
-  std::int64_t last_tpdo1_ns = 0;  ///< the receive() that last brought a TPDO1 (or the NMT start)
   std::int64_t nmt_start_ns = 0;
   std::uint32_t not_following = 0;  ///< consecutive cycles enabled with bit 12 = 0
 };
@@ -80,15 +79,9 @@ void arm(DriveState& drive, Watch& watch, std::int64_t now_ns) noexcept;
   }
   return found;
 }
-/// Before a SYNC: did the previous SYNC get its TPDO1? Returns the causes to latch: silent
-/// after `tpdo_timeout_cycles` SYNCs in a row without one, or, once two in a row went
-/// unanswered, after that many periods of time (`period_ns`) without one: a loop that runs late
-/// sends fewer SYNCs than periods pass, and a drive whose answers come that late must not be
-/// taken for one that answers. A late loop alone cannot trip it: a drive that answers each SYNC
-/// within its period has answered by the next check.
+/// Before a SYNC: did the previous SYNC get its TPDO1? Returns the causes to latch.
 [[nodiscard]] inline std::uint32_t check_tpdo1(DriveState& drive, Watch& watch,
-                                               std::uint32_t tpdo_timeout_cycles,
-                                               std::int64_t period_ns, std::int64_t now_ns) noexcept {
+                                               std::uint32_t tpdo_timeout_cycles) noexcept {
   const bool answered = watch.tpdo1_since_sync;
   watch.tpdo1_since_sync = false;
   if (answered) {
@@ -96,9 +89,7 @@ void arm(DriveState& drive, Watch& watch, std::int64_t now_ns) noexcept;
     drive.active_faults &= ~kFaultSilent;
     return 0;
   }
-  if (++drive.tpdo1_missed_cycles >= tpdo_timeout_cycles) return kFaultSilent;
-  const std::int64_t bound_ns = static_cast<std::int64_t>(tpdo_timeout_cycles) * period_ns;
-  return drive.tpdo1_missed_cycles >= 2 && now_ns - watch.last_tpdo1_ns > bound_ns ? kFaultSilent : 0U;
+  return ++drive.tpdo1_missed_cycles >= tpdo_timeout_cycles ? kFaultSilent : 0U;
 }
 /// During a fault reset: unlatches the causes that went away; ends with the reset (`settled`).
 inline void settle_reset(DriveState& drive, Watch& watch, bool settled) noexcept {

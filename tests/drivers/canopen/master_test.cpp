@@ -867,37 +867,6 @@ TEST_F(MasterTest, TpdoSilenceIsDetectedAfterTheConfiguredCycles) {
   EXPECT_EQ(out_.drives[2].tpdo1_missed_cycles, 3U);
 }
 
-// A loop that runs late (cycles 20 ms apart at a 1 ms period) sends fewer SYNCs than periods
-// pass: the silence bound of 50 periods holds in time, after two unanswered SYNCs, not after
-// 50 of them (a second). A drive that answers every SYNC is not silent however late the loop.
-TEST_F(MasterTest, TpdoSilenceIsDetectedInTimeWhenTheLoopRunsLate) {
-  MasterConfig c = three_drives();
-  c.tpdo_timeout_cycles = 50;
-  for (DriveConfig& d : c.drives) d.heartbeat_timeout_ms = 5000;  // only the TPDO check here
-  start(c);
-  run(60);
-  enable_all();
-  const auto late_cycle = [&](std::int64_t gap_ns) {
-    now_ += gap_ns;
-    bus_.tick(now_);
-    std::array<std::int32_t, kMaxDrives> t{};
-    for (std::size_t k = 0; k < 3; ++k) t[k] = out_.drives[k].position_actual_counts;
-    sut_->cycle(rad(t), now_, out_);
-  };
-  for (int i = 0; i < 10; ++i) late_cycle(300 * kMs);
-  EXPECT_EQ(out_.drives[0].faults & kFaultSilent, 0U) << "answered every SYNC, 300 ms apart";
-  EXPECT_EQ(out_.drives[0].tpdo1_missed_cycles, 0U);
-  bus_.drives[1].silent_pdo = true;
-  late_cycle(20 * kMs);  // reads the answer to the last SYNC before the silence
-  late_cycle(20 * kMs);  // 1 missed, 20 ms
-  late_cycle(20 * kMs);  // 2 missed, 40 ms
-  EXPECT_EQ(out_.drives[1].faults & kFaultSilent, 0U);
-  late_cycle(20 * kMs);  // 3 missed, 60 ms > 50 periods
-  EXPECT_NE(out_.drives[1].faults & kFaultSilent, 0U);
-  EXPECT_EQ(out_.drives[1].tpdo1_missed_cycles, 3U);
-  EXPECT_EQ(out_.drives[0].faults & kFaultSilent, 0U);
-}
-
 TEST_F(MasterTest, FollowingErrorBitAndIgnoredTargetAreFaults) {
   start();
   run(1);
