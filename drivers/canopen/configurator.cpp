@@ -88,11 +88,10 @@ SdoSteps build_steps(const DriveConfig& d, const MasterConfig& c) {
   // first: a drive still moving brakes on its quick-stop ramp (0x605A 1..3 end in Switch on
   // disabled by themselves); then disable voltage, which also ends a Quick stop active that
   // holds (0x605A 5..7). In any other state both are no-ops (Fault stays Fault).
-  constexpr std::uint16_t kQuickStopCommand = cia402::kCwEnableVoltage;  // bits 2, 1 = 0, 1
-  w.write(od::kControlword, 0, kQuickStopCommand, 2);
+  w.write(od::kControlword, 0, cia402::kCmdQuickStop, 2);
   w.poll(od::kStatusword, 0, 0, 2, cia402::kSwOperationEnabled, c.quick_stop_wait_ms, true,
          "statusword bit 2 (operation enabled) after quick stop");
-  w.write(od::kControlword, 0, 0, 2);  // disable voltage
+  w.write(od::kControlword, 0, cia402::kCmdDisableVoltage, 2);
   w.poll(od::kStatusword, 0, 0, 2, cia402::kSwOperationEnabled, c.quick_stop_wait_ms, false,
          "statusword bit 2 (operation enabled): the drive stays enabled after quick stop and "
          "disable voltage (controlword 0x0002, 0x0000 by SDO)");

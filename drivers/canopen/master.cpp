@@ -243,7 +243,7 @@ void Master::release() {
     try {
       // Disable voltage by SDO (PDOs no longer reach it): a drive the cycle could not disable
       // is not left powered with nobody commanding it. A no-op for a disabled one.
-      sdo_write(i, od::kControlword, 0, 0, 2);
+      sdo_write(i, od::kControlword, 0, cia402::kCmdDisableVoltage, 2);
       sdo_write(i, od::kConsumerHeartbeatTime, 1, 0, 4);
       sdo_write(i, od::kCommunicationCyclePeriod, 0, 0, 4);
     } catch (const std::exception& e) {
