@@ -291,6 +291,40 @@ def loop_realtime():
     return False
 
 
+def stream_figure_eight(c, stream, delay_s, spacing_s, attempts=3):
+    """Streams the figure eight. A point the controller gets later than the stream delay after
+    its time starves the stream (or, when the late points then come at once, overflows its
+    buffer); the controller brakes and holds, as it must. In an emulated guest the host can
+    stall the guest for longer than that (seen in CI: a point sent 1.03 s late, delay 1 s).
+    tau-cell measures how late it sent its points: a stream that ended so while this cell was
+    late by the delay less one point spacing or more is the guest's stall, not the
+    controller's, and it is streamed again, at most `attempts` times in all. A stream that
+    ends early with its points sent in time fails the step (the controller's or the DDS
+    path's fault), and on a host namespace nothing is streamed again."""
+    emulated = os.environ.get("TAU_VCAN_BACKEND", "host") != "host"
+    for attempt in range(1, attempts + 1):
+        rc = c.cell("stream", stream, "--from-here", timeout=60,
+                    expect=(EXIT_OK, EXIT_REJECTED) if emulated else (EXIT_OK,))
+        if rc == EXIT_OK:
+            return
+        out = c.commands[-1]["output"]
+        m = re.search(r"the latest ([0-9.]+) s after its time", out)
+        late_s = float(m.group(1)) if m else 0.0
+        # Late by the delay, the stream starves (the loop runs before the late points come)
+        # or overflows (they come at once, on top of the delay's worth buffered).
+        doomed = "stream starved" in out or "more setpoints than it buffers" in out
+        cell_late = doomed and late_s >= delay_s - spacing_s
+        if not cell_late or attempt == attempts:
+            raise StepFailed(f"the stream ended early (attempt {attempt} of {attempts}); this "
+                             f"cell sent its latest point {late_s:.3f} s after its time, the "
+                             f"stream delay is {delay_s:g} s")
+        log(f"  the guest held this cell {late_s:.3f} s behind its points (stream delay "
+            f"{delay_s:g} s): the stream ended and the robot braked and holds, as it must; "
+            f"streaming again ({attempt + 1} of {attempts})")
+        c.mark("stream-starved-by-guest", late_s=late_s)
+        c.settle()
+
+
 def run(args):
     c = Cell(args)
     try:
@@ -318,7 +352,9 @@ def program(c, args):
         interface = tomllib.load(f)["can"]["interface"]
     eff = subprocess.run([c.exe("tau-controller"), "-c", cfg, "--print-config"], check=True,
                          stdout=subprocess.PIPE, text=True).stdout
-    nodes = tomllib.loads(eff)["drives"]["nodes"]
+    eff = tomllib.loads(eff)
+    nodes = eff["drives"]["nodes"]
+    stream_delay_s = eff["motion"]["stream_delay_s"]
     geometry = args.nominal_geometry
     ws = workspace_poses(geometry)
     home = tuple(round(v, 7) for v in json.loads(subprocess.run(
@@ -369,7 +405,7 @@ def program(c, args):
     stream = c.path("figure-eight.csv")
     n = figure_eight(home, 0.05, 10.0, 50, stream)
     log(f"  {n} points, 0.05 m wide, 10 s, about home")
-    c.cell("stream", stream, "--from-here", timeout=60)
+    stream_figure_eight(c, stream, stream_delay_s, 1.0 / 50)
     c.settle()
 
     c.step("a drive fault injected mid-move (node 2, EMCY 0x2310 over-current), then recovery")

@@ -332,6 +332,8 @@ def summary_of(a, args):
         "commands_answered": sum(1 for c in a["commands"] if c["answered"]),
         "commands_rejected": sum(1 for c in a["commands"] if rejection(c)),
         "cycles": a["cycles"], "overruns": a["overruns"],
+        "streams_starved_by_guest": [m["late_s"] for m in a["timeline"]
+                                     if m["what"] == "stream-starved-by-guest"],
         "latency_us": {k: a["latency"][k] for k in ("p50_us", "p99_us", "p999_us", "max_us")}
         if a["latency"] else None,
         "compute_us": {k: a["compute"][k] for k in ("p50_us", "p99_us", "p999_us", "max_us")}
@@ -555,6 +557,12 @@ def markdown(a, s, figures, args):
              f"({s['can'].get('tx_dropped')} dropped), {s['can'].get('rx')} received; bus load "
              f"{fmt(s['can'].get('bus_load_mean_percent'), '%')} mean, "
              f"{fmt(s['can'].get('bus_load_max_percent'), '%')} max of 1 Mbit/s.")
+    if s["streams_starved_by_guest"]:
+        late = ", ".join(f"{v:.3f} s" for v in s["streams_starved_by_guest"])
+        L.append("")
+        L.append(f"The figure eight was streamed {len(s['streams_starved_by_guest']) + 1} times: "
+                 f"the guest held the cell's process behind its points by more than the stream "
+                 f"delay ({late}), the stream ended (starved, or overflowed when the late points came at once) and the robot braked to a hold, as it must.")
     L.append("")
     L.append("## Plots")
     L.append("")

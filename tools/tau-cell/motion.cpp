@@ -350,13 +350,21 @@ int run_stream(Context& ctx, std::vector<StreamPoint> points) {
     return std::nullopt;
   };
 
-  // The points at their times, relative to the first.
+  // The points at their times, relative to the first. How late this cell sent a point (after
+  // its time) is its own share of a starved stream: the controller plays each point its
+  // stream delay after its time, so a point sent later than that is missing when it is due.
   const Clock::time_point t0 = Clock::now();
   Clock::time_point polled = t0;
   std::size_t sent = 0;
+  Clock::duration latest{};
   for (const StreamPoint& pt : points) {
-    s.sleep_until(t0 + std::chrono::duration_cast<Clock::duration>(
-                           std::chrono::duration<double>(pt.t_s - points.front().t_s)));
+    const Clock::time_point due =
+        t0 + std::chrono::duration_cast<Clock::duration>(
+                 std::chrono::duration<double>(pt.t_s - points.front().t_s));
+    s.sleep_until(due);
+    // Before the poll: the point this cell was too late to send counts (it is the one the
+    // controller missed, and its end of the stream may be what the poll finds).
+    latest = std::max(latest, Clock::now() - due);
     if (interrupted()) return interrupted_exit(s, true);
     if (Clock::now() - polled >= kStreamPollPeriod) {
       polled = Clock::now();
@@ -366,11 +374,16 @@ int run_stream(Context& ctx, std::vector<StreamPoint> points) {
     s.cell().send_setpoint(pt.t_s, pt.p);
     ++sent;
   }
-  if (!json) {
-    std::printf("stream: %zu of %zu points sent over %.3f s\n", sent, points.size(),
-                std::chrono::duration<double>(Clock::now() - t0).count());
-    std::fflush(stdout);
+  const double late_s = std::chrono::duration<double>(latest).count();
+  const double took_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  if (json) {
+    std::printf("{\"stream_points\":%zu,\"sent\":%zu,\"seconds\":%.3f,\"latest_s\":%.3f}\n",
+                points.size(), sent, took_s, late_s);
+  } else {
+    std::printf("stream: %zu of %zu points sent over %.3f s, the latest %.3f s after its time\n",
+                sent, points.size(), took_s, late_s);
   }
+  std::fflush(stdout);
 
   // The end: STREAM_STOP (unless the stream has ended already), then the robot holding.
   ctx.deadline = deadline_in(run_time_s(r));
@@ -421,6 +434,16 @@ int run_stream(Context& ctx, std::vector<StreamPoint> points) {
   print_state(*rest, json);
   if (ended_early) {
     std::cerr << "tau-cell: the stream ended before its last point: " << why << "\n";
+    // Both follow from a cell later than the stream delay: the point is missing when it is
+    // due, or the late points arrive at once on top of the ones buffered for the delay.
+    if (why.find("starved") != std::string::npos || why.find("buffers") != std::string::npos) {
+      std::fprintf(stderr,
+                   "tau-cell: this cell sent its latest point %.3f s after its time; the "
+                   "controller plays each point its [motion] stream_delay_s after its time: "
+                   "a point later than that is missing when it is due, and the late points "
+                   "then come at once\n",
+                   late_s);
+    }
     return kExitRejected;
   }
   return kExitOk;
