@@ -23,9 +23,12 @@ check(not s["violations"], f"no violation ({len(s['violations'])})")
 for kind, row in s["table"].items():
     check(row["alone"] >= 1, f"{kind}: injected alone ({row['alone']})")
     if KINDS[kind]["causes"]:
-        check(row["detected"] == row["alone"] and row["recovered"] == row["alone"],
+        # A late drive is a fault only once tpdo_timeout_cycles SYNCs went unanswered; a loop
+        # the guest slows sends fewer (counted on the capture, campaign_check.py): tolerated.
+        below = row["below_rule"]
+        check(row["detected"] + below == row["alone"] and row["recovered"] + below == row["alone"],
               f"{kind}: detected and recovered ({row['detected']}/{row['recovered']} of "
-              f"{row['alone']})")
+              f"{row['alone']}{f', {below} late by too few SYNCs to be a fault' if below else ''})")
 check(set(s["table"]) == set(KINDS), "the table has every kind")
 overlapping = [r for r in s["rounds"] if len(r["kinds"]) > 1]
 check(len(overlapping) >= 3 and all(r["ok"] for r in overlapping),

@@ -202,6 +202,10 @@ class Campaign:
         # the drives' priority: it must keep up with them.
         c.start("capture", ["candump", "-L", "-D", "-d", "-r", "8388608",
                             f"{self.interface},0:0,#1FFFFFFF"], "capture.log", prio=30)
+        # candump stamps frames with CLOCK_REALTIME, the campaign with CLOCK_MONOTONIC: the
+        # offset between them puts the capture on the rounds' time line (the checker counts
+        # SYNCs in a round from it).
+        self.clock_offset_ns = time.time_ns() - time.monotonic_ns()
         c.start("drives", [c.exe("tau-fake-drive"), "-i", self.interface,
                            "-n", ",".join(map(str, self.nodes)), "--control", c.path("drives.sock"),
                            "--target-log", c.path("targets.csv"), "--max-velocity", "40000000",
@@ -414,7 +418,7 @@ class Campaign:
             rc = c.cell("wait", "fault", timeout=max(5.0, (bound + self.slack_ms) / 1000 + 5),
                         shell="aside", expect=(EXIT_OK, EXIT_TIMEOUT))
             rnd["fault_seen"] = rc == EXIT_OK
-            c.finish(bg)
+            rnd["move_exit"] = c.finish(bg)
         else:
             rc = c.finish(bg)
             rnd["move_exit"] = rc
@@ -625,6 +629,9 @@ def main():
                        "theta_limits_deg": getattr(camp, "theta_limits", None),
                        "relative_limits_deg": getattr(camp, "relative_limits", None),
                        "soak_cycles": getattr(camp, "soak_cycles", None),
+                       "tpdo_timeout_cycles": camp.eff["can"]["tpdo_timeout_cycles"]
+                       if hasattr(camp, "eff") else None,
+                       "clock_offset_ns": getattr(camp, "clock_offset_ns", None),
                        "backend": os.environ.get("TAU_VCAN_BACKEND", "unknown"),
                        "wall_s": time.monotonic() - c.t_start}, f, indent=1)
         import shutil

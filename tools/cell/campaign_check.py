@@ -8,6 +8,7 @@ controller's memory samples and the campaign's own log of rounds and commands.
 Writes DIR/campaign.md and DIR/campaign.json and prints the table per fault kind and every
 violation. Exit status 0 when every invariant held, 1 otherwise.
 """
+import bisect
 import csv
 import json
 import math
@@ -190,13 +191,42 @@ def read_csv(path):
         return []
 
 
-def round_invariants(run, events, chk, out):
+class SyncRuns:
+    """The master's TPDO1 supervision counts SYNCs without a node's TPDO1 (tpdo_timeout_cycles);
+    this counts the same on the capture. A drive that answers late is a fault by that rule only
+    when enough SYNCs go out unanswered: a loop that runs slow (an emulated guest starved by its
+    host) sends fewer of them in the same time."""
+
+    def __init__(self, frames, offset_ns):
+        self.frames = frames
+        self.t_ns = [t * 1e9 - offset_ns for t, _, _ in frames]  # on CLOCK_MONOTONIC
+
+    def longest(self, node, t_from_ns, t_to_ns):
+        """The longest run of SYNCs with no 6-byte TPDO1 of `node` between them, and the
+        SYNCs in all, from t_from_ns to t_to_ns [CLOCK_MONOTONIC ns]."""
+        run = worst = syncs = 0
+        for i in range(bisect.bisect_left(self.t_ns, t_from_ns), len(self.frames)):
+            if self.t_ns[i] > t_to_ns:
+                break
+            _, can_id, data = self.frames[i]
+            if can_id == 0x080:
+                run += 1
+                syncs += 1
+                worst = max(worst, run)
+            elif can_id == 0x180 + node and data is not None and len(data) == 6:
+                run = 0
+        return worst, syncs
+
+
+def round_invariants(run, events, chk, out, sync_runs=None):
     slack = run["slack_ms"]
     bounds = run["bounds_ms"]
+    cycles = run.get("tpdo_timeout_cycles")
     faults = [e for e in events if e.get("kind") == "fault"]
     links = [e for e in events if e.get("kind") == "link_lost"]
     table = {k: {"injected": 0, "alone": 0, "detected": 0, "worst_ms": None, "recovered": 0,
-                 "tolerated": 0, "overlapping": 0, "overlap_ok": 0} for k in KINDS}
+                 "tolerated": 0, "below_rule": 0, "overlapping": 0, "overlap_ok": 0}
+             for k in KINDS}
     results = []
     for rnd in run["rounds"]:
         kinds = rnd["kinds"]
@@ -219,6 +249,7 @@ def round_invariants(run, events, chk, out):
             expected |= KINDS[k]["causes"] or set()
         ok = True
         detection = None
+        below_rule = False  # a late drive, not late by enough SYNCs to be a fault by the rule
         if kinds == ["controller-killed"]:
             # Detected by the drives (their consumer time of the master's heartbeat) and
             # reported by the new controller at its start; what counts is the recovery.
@@ -241,8 +272,26 @@ def round_invariants(run, events, chk, out):
                         + "".join(f"; {e['text']}" for e in stray[:2])) and ok
         elif expected:
             hit = [e for e in faults if t_early <= e["stamp_ns"] <= t_end]
-            if not hit:
-                ok = chk.ok(False, f"round {rnd['round']} {'+'.join(kinds)}: fault not detected")
+            # A late drive's unanswered SYNCs, by the capture (what the supervision counts).
+            late = [i for i in inj if KINDS[i["kind"]]["causes"]]
+            runs = {}
+            if sync_runs and cycles and all(i["kind"] == "delay-long" for i in late):
+                runs = {i["node"]: sync_runs.longest(i["node"], i["t_ns"], t_end) for i in late}
+            if not hit and runs and max(r for r, _ in runs.values()) < cycles:
+                below_rule = True
+                seen = ", ".join(f"node {n}: {r} in a row ({a} SYNCs in {(t_end - t0) / 1e9:.1f} s)"
+                                 for n, (r, a) in runs.items())
+                ok = chk.ok(rnd.get("move_exit") == 0 and rnd.get("mode_after") == "holding",
+                            f"round {rnd['round']} {'+'.join(kinds)}: no fault, and none by the "
+                            f"configured supervision ({cycles} SYNCs without TPDO1): the loop "
+                            f"sent too few SYNCs while the drive was late ({seen}); the move "
+                            f"reached its goal (tau-cell exit {rnd.get('move_exit')}, mode "
+                            f"{rnd.get('mode_after')})")
+            elif not hit:
+                seen = "".join(f"; node {n}: {r} SYNCs in a row without its TPDO1"
+                               for n, (r, _) in runs.items())
+                ok = chk.ok(False, f"round {rnd['round']} {'+'.join(kinds)}: fault not detected"
+                            + seen)
             else:
                 e = hit[0]
                 node, cause = decode_cause(e["code"])
@@ -282,7 +331,8 @@ def round_invariants(run, events, chk, out):
                                     f"rejected, {f['busy']} busy, {f['unanswered']} unanswered, "
                                     f"answered in {f['all_s']:.2f} s") and ok
         recovered = "recovery_attempts" in rnd or (not expected and kinds != ["controller-killed"])
-        if expected or kinds == ["controller-killed"]:
+        res["below_rule"] = below_rule
+        if (expected and not below_rule) or kinds == ["controller-killed"]:
             ok = chk.ok("recovery_attempts" in rnd,
                         f"round {rnd['round']} {'+'.join(kinds)}: recovered by reset + enable "
                         f"({rnd.get('recovery_attempts', 0)} attempt(s), "
@@ -296,6 +346,8 @@ def round_invariants(run, events, chk, out):
                     row["worst_ms"] = max(row["worst_ms"] or 0.0, detection)
                 if ok and not expected and k != "controller-killed" and k != "cell-killed":
                     row["tolerated"] += 1
+                if ok and below_rule:
+                    row["below_rule"] += 1
                 if recovered and ok:
                     row["recovered"] += 1
             elif ok:
@@ -394,7 +446,8 @@ def write_md(run, out, chk, path):
                   "recovered | overlapping: ok / rounds |", "|---|---|---|---|---|---|"]
         for k, r in out["table"].items():
             worst = f"{r['worst_ms']:.1f}" if r["worst_ms"] is not None else "-"
-            alone = (f"{r['detected']} / {r['alone']} detected" if KINDS[k]["causes"] or
+            below = f", {r['below_rule']} too few SYNCs late" if r["below_rule"] else ""
+            alone = (f"{r['detected']} / {r['alone']} detected{below}" if KINDS[k]["causes"] or
                      k == "cell-killed" else
                      (f"{r['tolerated']} / {r['alone']} tolerated" if k != "controller-killed"
                       else f"{r['recovered']} / {r['alone']} restarted"))
@@ -430,16 +483,19 @@ def main():
     chk, out = Check(), {}
     for v in run["violations"]:
         chk.ok(False, v)
+    sync_runs = None
     if run.get("nodes"):
         frames, lost, other = read_capture(os.path.join(d, "capture.log"))
         chk.ok(lost == 0, f"the bus capture is complete ({len(frames)} frames, {lost} lost)")
         out["capture_notes"] = other[:10]
         bus_invariants(run, frames, chk, out)
+        if run.get("clock_offset_ns") is not None:
+            sync_runs = SyncRuns(frames, run["clock_offset_ns"])
     events = read_events(os.path.join(d, "events.jsonl"))
     states = read_csv(os.path.join(d, "state.csv"))
     diags = read_csv(os.path.join(d, "diagnostics.csv"))
     if not run["soak"]:
-        round_invariants(run, events, chk, out)
+        round_invariants(run, events, chk, out, sync_runs)
     process_invariants(run, states, diags, chk, out)
     lines = write_md(run, out, chk, os.path.join(d, "campaign.md"))
     out["violations"] = chk.violations
