@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """tools/cell/campaign_check.py against synthetic runs: a clean one passes, and each invariant
 fails on the run that breaks it (a target jump on the bus, a target outside the joint limits,
-an enabled target far from the actual position, a fault never reported, a lost command, a
-growing memory)."""
+an enabled target far from the actual position, a fault never reported, a late drive judged
+by the SYNCs it left unanswered, a lost command, a growing memory)."""
 import copy
 import json
 import os
@@ -26,13 +26,17 @@ def pdo(word, value):
     return word.to_bytes(2, "little") + value.to_bytes(4, "little", signed=True)
 
 
-def capture(targets):
-    """SYNC, three TPDO1 (the drive at the last target), three RPDO1 enabled, per cycle."""
+def capture(targets, late=None):
+    """SYNC, three TPDO1 (the drive at the last target), three RPDO1 enabled, per cycle; `late`
+    (node, first cycle, cycles): that node's TPDO1 missing in those cycles. Stamped 100 s on,
+    as candump's CLOCK_REALTIME (CLOCK_OFFSET_NS puts cycle 0 at CLOCK_MONOTONIC 0)."""
     lines, pos = [], [0, 0, 0]
     for k, triple in enumerate(targets):
         t = 100.0 + k / RATE
         lines.append(frame(t, 0x080, b""))
         for n in range(3):
+            if late and late[0] == n + 1 and late[1] <= k < late[1] + late[2]:
+                continue
             lines.append(frame(t + 1e-4, 0x181 + n, pdo(0x1237, pos[n])))
         for n in range(3):
             lines.append(frame(t + 2e-4, 0x201 + n, pdo(0x000F, triple[n])))
@@ -53,15 +57,16 @@ BASE = {
     "rounds": [],
 }
 SMOOTH = [(1000 * k, 1000 * k, 1000 * k) for k in range(50)]
+CLOCK_OFFSET_NS = 100_000_000_000
 
 
 class CampaignCheck(unittest.TestCase):
-    def run_check(self, run, targets=SMOOTH, events=()):
+    def run_check(self, run, targets=SMOOTH, events=(), late=None):
         with tempfile.TemporaryDirectory() as d:
             with open(os.path.join(d, "campaign-run.json"), "w") as f:
                 json.dump(run, f)
             with open(os.path.join(d, "capture.log"), "w") as f:
-                f.write(capture(targets))
+                f.write(capture(targets, late))
             with open(os.path.join(d, "events.jsonl"), "w") as f:
                 f.writelines(json.dumps(e) + "\n" for e in events)
             with open(os.path.join(d, "state.csv"), "w") as f:
@@ -107,6 +112,40 @@ class CampaignCheck(unittest.TestCase):
         rc, out = self.run_check(run, events=[event])
         self.assertEqual(rc, 0, out)
         self.assertIn("detected after 4.0 ms", out)
+
+    def test_a_late_drive_is_a_fault_only_by_the_supervision_rule(self):
+        # tpdo_timeout_cycles 10; node 2 answers no SYNC from cycle 10 on for a while.
+        run = copy.deepcopy(BASE)
+        run.update(tpdo_timeout_cycles=10, clock_offset_ns=CLOCK_OFFSET_NS)
+        run["rounds"] = [{"round": 1, "kinds": ["delay-long"], "t_start_ns": 0,
+                          "t_end_ns": 49 * 4_000_000, "bound_ms": 200.0, "move_exit": 0,
+                          "mode_after": "holding",
+                          "state_after": {"mode": "holding", "fault_code": 0, "fault_text": ""},
+                          "injections": [{"kind": "delay-long", "node": 2, "t_ns": 9 * 4_000_000,
+                                          "delay_ms": 700}]}]
+        # 9 SYNCs unanswered (cycles 10..18), the rule needs 10: no fault, and the move went on.
+        rc, out = self.run_check(run, late=(2, 10, 9))
+        self.assertEqual(rc, 0, out)
+        self.assertIn("no fault, and none by the configured supervision (10 SYNCs without "
+                      "TPDO1): the loop sent too few SYNCs while the drive was late (node 2: "
+                      "9 in a row", out)
+        self.assertIn("| delay-long | 1 | 0 / 1 detected, 1 too few SYNCs late |", out)
+        # The same, but the move did not reach its goal: fails.
+        stopped = copy.deepcopy(run)
+        stopped["rounds"][0]["move_exit"] = 5
+        rc, out = self.run_check(stopped, late=(2, 10, 9))
+        self.assertEqual(rc, 1, out)
+        self.assertIn("FAIL round 1 delay-long: no fault, and none", out)
+        # 10 SYNCs unanswered and no fault: a detection missed by the controller.
+        rc, out = self.run_check(run, late=(2, 10, 10))
+        self.assertEqual(rc, 1, out)
+        self.assertIn("FAIL round 1 delay-long: fault not detected; node 2: 10 SYNCs in a row "
+                      "without its TPDO1", out)
+        # Without the clock offset the capture cannot be placed: no fault is a violation.
+        del run["clock_offset_ns"]
+        rc, out = self.run_check(run, late=(2, 10, 9))
+        self.assertEqual(rc, 1, out)
+        self.assertIn("FAIL round 1 delay-long: fault not detected", out)
 
     def test_growing_memory_fails(self):
         run = copy.deepcopy(BASE)

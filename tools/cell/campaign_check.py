@@ -202,18 +202,22 @@ class SyncRuns:
         self.t_ns = [t * 1e9 - offset_ns for t, _, _ in frames]  # on CLOCK_MONOTONIC
 
     def longest(self, node, t_from_ns, t_to_ns):
-        """The longest run of SYNCs with no 6-byte TPDO1 of `node` between them, and the
-        SYNCs in all, from t_from_ns to t_to_ns [CLOCK_MONOTONIC ns]."""
+        """The most SYNCs in a row that `node` left unanswered (no 6-byte TPDO1 before the next
+        SYNC), and the SYNCs in all, from t_from_ns to t_to_ns [CLOCK_MONOTONIC ns]."""
         run = worst = syncs = 0
+        pending = False  # a SYNC out, not answered yet
         for i in range(bisect.bisect_left(self.t_ns, t_from_ns), len(self.frames)):
             if self.t_ns[i] > t_to_ns:
                 break
             _, can_id, data = self.frames[i]
             if can_id == 0x080:
-                run += 1
                 syncs += 1
-                worst = max(worst, run)
+                if pending:
+                    run += 1
+                    worst = max(worst, run)
+                pending = True
             elif can_id == 0x180 + node and data is not None and len(data) == 6:
+                pending = False
                 run = 0
         return worst, syncs
 
