@@ -26,13 +26,13 @@ def pdo(word, value):
     return word.to_bytes(2, "little") + value.to_bytes(4, "little", signed=True)
 
 
-def capture(targets, late=None):
+def capture(targets, late=None, period_s=1 / RATE):
     """SYNC, three TPDO1 (the drive at the last target), three RPDO1 enabled, per cycle; `late`
     (node, first cycle, cycles): that node's TPDO1 missing in those cycles. Stamped 100 s on,
     as candump's CLOCK_REALTIME (CLOCK_OFFSET_NS puts cycle 0 at CLOCK_MONOTONIC 0)."""
     lines, pos = [], [0, 0, 0]
     for k, triple in enumerate(targets):
-        t = 100.0 + k / RATE
+        t = 100.0 + k * period_s
         lines.append(frame(t, 0x080, b""))
         for n in range(3):
             if late and late[0] == n + 1 and late[1] <= k < late[1] + late[2]:
@@ -61,12 +61,12 @@ CLOCK_OFFSET_NS = 100_000_000_000
 
 
 class CampaignCheck(unittest.TestCase):
-    def run_check(self, run, targets=SMOOTH, events=(), late=None):
+    def run_check(self, run, targets=SMOOTH, events=(), late=None, period_s=1 / RATE):
         with tempfile.TemporaryDirectory() as d:
             with open(os.path.join(d, "campaign-run.json"), "w") as f:
                 json.dump(run, f)
             with open(os.path.join(d, "capture.log"), "w") as f:
-                f.write(capture(targets, late))
+                f.write(capture(targets, late, period_s))
             with open(os.path.join(d, "events.jsonl"), "w") as f:
                 f.writelines(json.dumps(e) + "\n" for e in events)
             with open(os.path.join(d, "state.csv"), "w") as f:
@@ -146,6 +146,38 @@ class CampaignCheck(unittest.TestCase):
         rc, out = self.run_check(run, late=(2, 10, 9))
         self.assertEqual(rc, 1, out)
         self.assertIn("FAIL round 1 delay-long: fault not detected", out)
+
+    def test_a_silence_bound_counts_the_syncs_of_a_slow_loop(self):
+        # tpdo_timeout_cycles 10: 40 ms at 250 Hz; this loop sends a SYNC every 20 ms.
+        run = copy.deepcopy(BASE)
+        run.update(tpdo_timeout_cycles=10, clock_offset_ns=CLOCK_OFFSET_NS,
+                   bounds_ms={"cycle": 8.0, "tpdo": 40.0, "heartbeat": 2000.0, "link": 5000.0})
+        run["rounds"] = [{"round": 1, "kinds": ["silent"], "t_start_ns": 0,
+                          "t_end_ns": 49 * 20_000_000, "bound_ms": 40.0,
+                          "recovery_attempts": 1, "recovery_s": 1.0,
+                          "state_after": {"mode": "fault", "fault_code": 0x02030000,
+                                          "fault_text": "node 2: drive silent"},
+                          "injections": [{"kind": "silent", "node": 2,
+                                          "t_ns": 9 * 20_000_000 + 1_000_000}]}]
+
+        def detected_at(cycle):
+            return [{"kind": "fault", "stamp_ns": cycle * 20_000_000, "code": 0x02030000,
+                     "text": "node 2: drive silent (no TPDO after SYNC)"}]
+        # Injected after cycle 9's frames, silent from cycle 10: the 10th unanswered SYNC is
+        # cycle 19's (counted at 20), the fault at 21: 239 ms after the injection, 6x the
+        # nominal bound, at the SYNC count + 2.
+        rc, out = self.run_check(run, events=detected_at(21), late=(2, 10, 40), period_s=0.02)
+        self.assertEqual(rc, 0, out)
+        self.assertIn("round 1 silent: detected after 239.0 ms (bound 239 + 20 ms)", out)
+        # Ten SYNCs later than the rule: a late detection.
+        rc, out = self.run_check(run, events=detected_at(31), late=(2, 10, 40), period_s=0.02)
+        self.assertEqual(rc, 1, out)
+        self.assertIn("FAIL round 1 silent: detected after 439.0 ms (bound 239 + 20 ms)", out)
+        # Without the capture's clock the bound is the nominal one.
+        del run["clock_offset_ns"]
+        rc, out = self.run_check(run, events=detected_at(21), late=(2, 10, 40), period_s=0.02)
+        self.assertEqual(rc, 1, out)
+        self.assertIn("FAIL round 1 silent: detected after 239.0 ms (bound 40 + 20 ms)", out)
 
     def test_growing_memory_fails(self):
         run = copy.deepcopy(BASE)

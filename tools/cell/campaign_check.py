@@ -221,6 +221,43 @@ class SyncRuns:
                 run = 0
         return worst, syncs
 
+    def nth_sync_ns(self, t_from_ns, n):
+        """When the n-th SYNC after t_from_ns went out [CLOCK_MONOTONIC ns], None if fewer did."""
+        seen = 0
+        for i in range(bisect.bisect_left(self.t_ns, t_from_ns), len(self.frames)):
+            if self.frames[i][1] == 0x080:
+                seen += 1
+                if seen == n:
+                    return self.t_ns[i]
+        return None
+
+
+# A supervision counted in SYNCs fires at the check after the last one it counts: its stamp is
+# that cycle's deadline, at most this many SYNCs later.
+RULE_MARGIN_SYNCS = 2
+
+
+def detection_bound_ms(rnd, bounds, sync_runs, cycles):
+    """The round's detection bound from its first injection [ms]: the earliest of its
+    injections' offsets plus their kinds' bounds. A bound of TPDO1 silence ("tpdo") is
+    tpdo_timeout_cycles SYNCs, at the nominal rate bounds["tpdo"] ms; a loop that runs slow
+    (an emulated guest) sends them later, so with the capture it is the time of the SYNC that
+    completes the count (RULE_MARGIN_SYNCS more), if that is later."""
+    inj = rnd["injections"]
+    t0 = inj[0]["t_ns"]
+    best = math.inf
+    for i in inj:
+        kind = KINDS[i["kind"]]
+        if not kind["causes"]:
+            continue
+        b = bounds[kind["bound"]]
+        if kind["bound"] == "tpdo" and sync_runs and cycles:
+            t_rule = sync_runs.nth_sync_ns(i["t_ns"], cycles + RULE_MARGIN_SYNCS)
+            if t_rule is not None:
+                b = max(b, (t_rule - i["t_ns"]) / 1e6)
+        best = min(best, (i["t_ns"] - t0) / 1e6 + b)
+    return best
+
 
 def round_invariants(run, events, chk, out, sync_runs=None):
     slack = run["slack_ms"]
@@ -300,7 +337,7 @@ def round_invariants(run, events, chk, out, sync_runs=None):
                 e = hit[0]
                 node, cause = decode_cause(e["code"])
                 detection = max(0.0, (e["stamp_ns"] - t0) / 1e6)
-                bound = rnd.get("bound_ms", math.inf)
+                bound = detection_bound_ms(rnd, bounds, sync_runs, cycles)
                 res.update(detected_ms=round(detection, 1), cause=cause, node=node, text=e["text"])
                 node_ok = node is None or not injected_nodes or node in injected_nodes or \
                     cause == "bus"
@@ -443,7 +480,9 @@ def write_md(run, out, chk, path):
              f"{run['minutes']:g} min, {run['backend']} backend", ""]
     lines.append(f"Wall time {run['wall_s']:.0f} s; {len(run['rounds'])} rounds; "
                  f"detection bounds {json.dumps(run['bounds_ms'])} ms plus {run['slack_ms']:g} ms "
-                 "slack (an emulated guest is not real time: no figure here is a real-time one).")
+                 "slack; the TPDO1-silence bound is tpdo_timeout_cycles SYNCs, so a round's "
+                 "bound is at least until its SYNCs went out on the capture (an emulated guest "
+                 "is not real time: no figure here is a real-time one).")
     lines.append("")
     if not run["soak"]:
         lines += ["| fault kind | injected | alone: detected / tolerated | worst detection [ms] | "

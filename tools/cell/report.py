@@ -562,7 +562,8 @@ def markdown(a, s, figures, args):
         L.append("")
         L.append(f"The figure eight was streamed {len(s['streams_starved_by_guest']) + 1} times: "
                  f"the guest held the cell's process behind its points by more than the stream "
-                 f"delay ({late}), the stream ended (starved, or overflowed when the late points came at once) and the robot braked to a hold, as it must.")
+                 f"delay ({late}), the stream ended (starved, or overflowed when the late "
+                 f"points came at once) and the robot braked to a hold, as it must.")
     L.append("")
     L.append("## Plots")
     L.append("")
