@@ -18,7 +18,7 @@ import statistics
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from campaign import KINDS, decode_cause  # noqa: E402
+from campaign import KINDS, NOT_ONE_NODE, decode_cause  # noqa: E402
 
 # A fault event stamped with a late cycle's deadline may precede the injection's send time:
 # it counts for that injection if it is at most this much older.
@@ -242,7 +242,9 @@ def detection_bound_ms(rnd, bounds, sync_runs, cycles):
     injections' offsets plus their kinds' bounds. A bound of TPDO1 silence ("tpdo") is
     tpdo_timeout_cycles SYNCs, at the nominal rate bounds["tpdo"] ms; a loop that runs slow
     (an emulated guest) sends them later, so with the capture it is the time of the SYNC that
-    completes the count (RULE_MARGIN_SYNCS more), if that is later."""
+    completes the count (RULE_MARGIN_SYNCS more), if that is later. Only for one drive's
+    silence: a fault of the whole bus (ifdown, txfull) keeps SYNCs off the bus, and the
+    master must see it as a bus fault in its nominal time."""
     inj = rnd["injections"]
     t0 = inj[0]["t_ns"]
     best = math.inf
@@ -251,7 +253,7 @@ def detection_bound_ms(rnd, bounds, sync_runs, cycles):
         if not kind["causes"]:
             continue
         b = bounds[kind["bound"]]
-        if kind["bound"] == "tpdo" and sync_runs and cycles:
+        if kind["bound"] == "tpdo" and i["kind"] not in NOT_ONE_NODE and sync_runs and cycles:
             t_rule = sync_runs.nth_sync_ns(i["t_ns"], cycles + RULE_MARGIN_SYNCS)
             if t_rule is not None:
                 b = max(b, (t_rule - i["t_ns"]) / 1e6)
