@@ -123,9 +123,13 @@ class CampaignCheck(unittest.TestCase):
                           "state_after": {"mode": "holding", "fault_code": 0, "fault_text": ""},
                           "injections": [{"kind": "delay-long", "node": 2, "t_ns": 9 * 4_000_000,
                                           "delay_ms": 700}]}]
+        # The campaign's 'wait fault' timed out (exit 4, which it expects): a watch, no command.
+        run["commands"].append({"command": "tau-cell wait fault --timeout 6.2", "answered": False,
+                                "exit": 4, "expected": [0, 4]})
         # 9 SYNCs unanswered (cycles 10..18), the rule needs 10: no fault, and the move went on.
         rc, out = self.run_check(run, late=(2, 10, 9))
         self.assertEqual(rc, 0, out)
+        self.assertIn("every command answered (1 tau-cell commands, 1 waits and killed apart)", out)
         self.assertIn("no fault, and none by the configured supervision (10 SYNCs without "
                       "TPDO1): the loop sent too few SYNCs while the drive was late (node 2: "
                       "9 in a row", out)

@@ -401,9 +401,15 @@ def round_invariants(run, events, chk, out, sync_runs=None):
 
 
 def process_invariants(run, states, diags, chk, out):
-    answered = [c for c in run["commands"] if not c.get("killed")]
+    # `tau-cell wait` sends no command: it watches the state until a mode or its timeout, and
+    # its outcome is judged where it is used ('wait fault' timing out when no fault came: the
+    # round's check; an exit it did not expect stops the campaign).
+    def watch(c):
+        return c["command"].startswith("tau-cell wait ") and c["exit"] in c.get("expected", [])
+    answered = [c for c in run["commands"] if not c.get("killed") and not watch(c)]
     unanswered = [c["command"] for c in answered if not c["answered"]]
-    chk.ok(not unanswered, f"every command answered ({len(answered)} tau-cell commands"
+    chk.ok(not unanswered, f"every command answered ({len(answered)} tau-cell commands, "
+           f"{len(run['commands']) - len(answered)} waits and killed apart"
            + (f"; unanswered: {unanswered[:3]}" if unanswered else "") + ")")
     stamps = [int(r["stamp_ns"]) for r in states]
     cycles = [int(r["cycle"]) for r in states]
