@@ -401,11 +401,12 @@ def program(c, args):
             c.cell("move", *p, "--speed", v, "--wait")
             c.settle()
 
-    c.step("a figure eight streamed at the cell's own rate (50 points/s)")
+    points_per_s = 50
+    c.step(f"a figure eight streamed at the cell's own rate ({points_per_s} points/s)")
     stream = c.path("figure-eight.csv")
-    n = figure_eight(home, 0.05, 10.0, 50, stream)
+    n = figure_eight(home, 0.05, 10.0, points_per_s, stream)
     log(f"  {n} points, 0.05 m wide, 10 s, about home")
-    stream_figure_eight(c, stream, stream_delay_s, 1.0 / 50)
+    stream_figure_eight(c, stream, stream_delay_s, 1.0 / points_per_s)
     c.settle()
 
     c.step("a drive fault injected mid-move (node 2, EMCY 0x2310 over-current), then recovery")
