@@ -73,12 +73,17 @@ struct Qos {
   dds_qos_t* q;
 };
 
+// What a late joiner gets of the event history (the current situation: the status topic).
 constexpr int kEventDepth = 64;
+// A cell's event reader holds this many before it overwrites its oldest: a reader that takes
+// its events as they come never loses one, even behind a burst of rejections.
+constexpr int kEventReaderDepth = 4096;
 constexpr int kSetpointDepth = 64;
 constexpr int kReplyBuffer = 1024;
-// A robot writer waits at most this long for a cell reader that does not acknowledge (a
-// stuck client must not stall the others); the reply is then counted as dropped.
-constexpr int kRobotBlockingMs = 20;
+constexpr int kEventBuffer = 8192;
+// Robot writes of replies and events never wait (the middleware keeps what it could not write
+// and writes it again: back-pressure, not loss), so a stuck client stalls nobody else.
+constexpr int kNoBlocking = 0;
 
 dds_entity_t make_reader(dds_entity_t participant, dds_entity_t topic, const Qos& qos,
                          const char* what) {
@@ -185,6 +190,14 @@ dds_qos_t* security_qos(const SecurityFiles& f) {
   return q;
 }
 
+// A publisher or subscriber in one partition.
+dds_qos_t* partition_qos(const std::string& partition) {
+  dds_qos_t* q = dds_create_qos();
+  const char* names[1] = {partition.c_str()};
+  dds_qset_partition(q, 1, names);
+  return q;
+}
+
 bool same_guid(const dds_guid_t& a, const dds_guid_t& b) {
   return std::memcmp(a.v, b.v, sizeof a.v) == 0;
 }
@@ -260,6 +273,10 @@ int create_participant(const BridgeConfig& config) {
   return p;
 }
 
+std::string reply_partition(std::uint32_t robot_id, std::uint32_t client_id) {
+  return "reply." + std::to_string(robot_id) + "." + std::to_string(client_id);
+}
+
 void validate(const BridgeConfig& config) {
   if (config.domain_id > 232) {
     throw DdsError("domain must be 0..232 (Cyclone DDS), not " + std::to_string(config.domain_id));
@@ -298,6 +315,7 @@ Participant::Participant(const BridgeConfig& config, Role role) : config_(config
     }
     state_topic_ = make_topic(participant_, &tau_msg_RobotState_desc, config, "state");
     event_topic_ = make_topic(participant_, &tau_msg_Event_desc, config, "event");
+    status_topic_ = make_topic(participant_, &tau_msg_Status_desc, config, "status");
     diagnostics_topic_ = make_topic(participant_, &tau_msg_Diagnostics_desc, config, "diagnostics");
   } catch (...) {
     // With security a topic the permissions do not grant is refused: the destructor does not
@@ -324,18 +342,18 @@ RobotEndpoint::RobotEndpoint(const BridgeConfig& config) : participant_(config) 
   heartbeat_reader_ =
       make_reader(p, participant_.heartbeat_topic(), Qos().best_effort().keep_last(1).not_durable(),
                   "dds_create_reader heartbeat");
-  reply_writer_ =
-      make_writer(p, participant_.reply_topic(),
-                  Qos().reliable(kRobotBlockingMs).keep_all(kReplyBuffer).not_durable().offer(0),
-                  "dds_create_writer command_reply");
   state_writer_ =
       make_writer(p, participant_.state_topic(),
                   Qos().reliable().keep_last(1).transient_local().offer(kStateDeadlineMs),
                   "dds_create_writer state");
-  event_writer_ =
-      make_writer(p, participant_.event_topic(),
-                  Qos().reliable().keep_last(kEventDepth).transient_local(kEventDepth).offer(0),
-                  "dds_create_writer event");
+  event_writer_ = make_writer(
+      p, participant_.event_topic(),
+      Qos().reliable(kNoBlocking).keep_all(kEventBuffer).transient_local(kEventDepth).offer(0),
+      "dds_create_writer event");
+  status_writer_ =
+      make_writer(p, participant_.status_topic(),
+                  Qos().reliable().keep_last(1).transient_local().offer(0),
+                  "dds_create_writer status");
   diagnostics_writer_ = make_writer(p, participant_.diagnostics_topic(),
                                     Qos().reliable().keep_last(1).transient_local().offer(0),
                                     "dds_create_writer diagnostics");
@@ -383,15 +401,49 @@ bool RobotEndpoint::take_heartbeat(tau_msg_CellHeartbeat& out) {
   return false;
 }
 
-void RobotEndpoint::remember(std::uint64_t writer) {
-  if (routed_writers_.size() >= 256) routed_writers_.erase(routed_writers_.begin());
-  routed_writers_.push_back(writer);
+RobotEndpoint::ReplyRoute& RobotEndpoint::route(std::uint32_t client_id) {
+  ++use_counter_;
+  for (ReplyRoute& r : routes_) {
+    if (r.client_id == client_id) {
+      r.used = use_counter_;
+      return r;
+    }
+  }
+  if (routes_.size() >= kMaxReplyRoutes) {
+    // The client heard from longest ago gives up its writer (deleting it lingers until its
+    // replies are acknowledged, Cyclone's writer linger duration).
+    const auto oldest = std::min_element(routes_.begin(), routes_.end(),
+        [](const ReplyRoute& a, const ReplyRoute& b) { return a.used < b.used; });
+    dds_delete(oldest->publisher);
+    routes_.erase(oldest);
+  }
+  ReplyRoute r;
+  r.client_id = client_id;
+  r.used = use_counter_;
+  dds_qos_t* pq = partition_qos(reply_partition(participant_.config().robot_id, client_id));
+  r.publisher = dds_create_publisher(participant_.handle(), pq, nullptr);
+  dds_delete_qos(pq);
+  check(r.publisher, "dds_create_publisher command_reply (partition of the client)");
+  Qos qos;
+  qos.reliable(kNoBlocking).keep_all(kReplyBuffer).not_durable().offer(0);
+  r.writer = dds_create_writer(r.publisher, participant_.reply_topic(), qos.q, nullptr);
+  if (r.writer < 0) {
+    dds_delete(r.publisher);
+    check(r.writer, "dds_create_writer command_reply");
+  }
+  routes_.push_back(std::move(r));
+  return routes_.back();
 }
 
-bool RobotEndpoint::wait_reply_route(std::uint64_t writer, int timeout_ms) {
-  if (std::find(routed_writers_.begin(), routed_writers_.end(), writer) != routed_writers_.end()) {
-    return true;
-  }
+bool RobotEndpoint::wait_reply_route(std::uint32_t client_id, std::uint64_t writer,
+                                     int timeout_ms) {
+  ReplyRoute& rt = route(client_id);
+  auto& routed = rt.routed_writers;
+  if (std::find(routed.begin(), routed.end(), writer) != routed.end()) return true;
+  const auto remember = [&routed](std::uint64_t w) {
+    if (routed.size() >= 16) routed.erase(routed.begin());
+    routed.push_back(w);
+  };
   dds_builtintopic_endpoint_t* pub = dds_get_matched_publication_data(command_reader_, writer);
   if (pub == nullptr) return false;  // the writer is gone
   const dds_guid_t participant = pub->participant_key;
@@ -399,11 +451,10 @@ bool RobotEndpoint::wait_reply_route(std::uint64_t writer, int timeout_ms) {
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
   for (;;) {
     dds_instance_handle_t readers[64];
-    const dds_return_t n = dds_get_matched_subscriptions(reply_writer_, readers, 64);
+    const dds_return_t n = dds_get_matched_subscriptions(rt.writer, readers, 64);
     check_rc(n, "dds_get_matched_subscriptions");
     for (dds_return_t i = 0; i < std::min<dds_return_t>(n, 64); ++i) {
-      dds_builtintopic_endpoint_t* sub =
-          dds_get_matched_subscription_data(reply_writer_, readers[i]);
+      dds_builtintopic_endpoint_t* sub = dds_get_matched_subscription_data(rt.writer, readers[i]);
       if (sub == nullptr) continue;
       const bool same = same_guid(sub->participant_key, participant);
       dds_builtintopic_free_endpoint(sub);
@@ -429,7 +480,7 @@ bool RobotEndpoint::reply(std::uint32_t client_id, std::uint64_t seq, bool accep
   r.accepted = accepted;
   r.busy = busy;
   copy_bounded(r.reason, sizeof r.reason, reason);
-  const dds_return_t rc = dds_write(reply_writer_, &r);
+  const dds_return_t rc = dds_write(route(client_id).writer, &r);
   if (rc == DDS_RETCODE_TIMEOUT) return false;
   check_rc(rc, "dds_write command_reply");
   return true;
@@ -441,9 +492,17 @@ void RobotEndpoint::publish_state(tau_msg_RobotState state) {
   check_rc(dds_write(state_writer_, &state), "dds_write state");
 }
 
-void RobotEndpoint::publish_event(tau_msg_Event event) {
+bool RobotEndpoint::publish_event(tau_msg_Event event) {
   event.robot_id = participant_.config().robot_id;
-  check_rc(dds_write(event_writer_, &event), "dds_write event");
+  const dds_return_t rc = dds_write(event_writer_, &event);
+  if (rc == DDS_RETCODE_TIMEOUT) return false;
+  check_rc(rc, "dds_write event");
+  return true;
+}
+
+void RobotEndpoint::publish_status(tau_msg_Status status) {
+  status.robot_id = participant_.config().robot_id;
+  check_rc(dds_write(status_writer_, &status), "dds_write status");
 }
 
 void RobotEndpoint::publish_diagnostics(tau_msg_Diagnostics diagnostics) {
@@ -479,17 +538,26 @@ CellEndpoint::CellEndpoint(const BridgeConfig& config, Role role)
     check_rc(
         dds_set_topic_filter_and_arg(participant_.reply_topic(), &CellEndpoint::own_reply, this),
         "dds_set_topic_filter_and_arg command_reply");
-    // Readers first, so the robot discovers where to send replies before our first command.
-    reply_reader_ = make_reader(p, participant_.reply_topic(),
+    // Readers first, so the robot discovers where to send replies before our first command;
+    // in this client's partition only, where the robot writes its replies and no others.
+    dds_qos_t* sq = partition_qos(reply_partition(config.robot_id, client_id_));
+    const dds_entity_t subscriber = dds_create_subscriber(p, sq, nullptr);
+    dds_delete_qos(sq);
+    check(subscriber, "dds_create_subscriber command_reply (partition of this client)");
+    reply_reader_ = make_reader(subscriber, participant_.reply_topic(),
                                 Qos().reliable().keep_all(kReplyBuffer).not_durable(),
                                 "dds_create_reader command_reply");
   }
   state_reader_ =
       make_reader(p, participant_.state_topic(), Qos().reliable().keep_last(1).transient_local(),
                   "dds_create_reader state");
-  event_reader_ = make_reader(p, participant_.event_topic(),
-                              Qos().reliable().keep_last(kEventDepth).transient_local(kEventDepth),
-                              "dds_create_reader event");
+  event_reader_ =
+      make_reader(p, participant_.event_topic(),
+                  Qos().reliable().keep_last(kEventReaderDepth).transient_local(kEventDepth),
+                  "dds_create_reader event");
+  status_reader_ =
+      make_reader(p, participant_.status_topic(), Qos().reliable().keep_last(1).transient_local(),
+                  "dds_create_reader status");
   diagnostics_reader_ =
       make_reader(p, participant_.diagnostics_topic(),
                   Qos().reliable().keep_last(1).transient_local(), "dds_create_reader diagnostics");
@@ -507,6 +575,7 @@ CellEndpoint::CellEndpoint(const BridgeConfig& config, Role role)
   }
   state_waitset_ = make_waitset(p, state_reader_);
   event_waitset_ = make_waitset(p, event_reader_);
+  status_waitset_ = make_waitset(p, status_reader_);
   diagnostics_waitset_ = make_waitset(p, diagnostics_reader_);
 }
 
@@ -521,15 +590,15 @@ bool CellEndpoint::own_reply(const void* sample, void* self) {
 bool CellEndpoint::wait_for_robot(int timeout_ms) {
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
   for (;;) {
+    // Not the reply reader: the robot makes this client's reply writer when it first hears
+    // from it, and waits for that match itself before the first reply.
     dds_publication_matched_status_t pub{};
-    dds_subscription_matched_status_t rep{};
     dds_subscription_matched_status_t sta{};
     check_rc(dds_get_subscription_matched_status(state_reader_, &sta), "matched status");
     if (!monitor_) {
       check_rc(dds_get_publication_matched_status(command_writer_, &pub), "matched status");
-      check_rc(dds_get_subscription_matched_status(reply_reader_, &rep), "matched status");
     }
-    if (sta.current_count > 0 && (monitor_ || (pub.current_count > 0 && rep.current_count > 0))) {
+    if (sta.current_count > 0 && (monitor_ || pub.current_count > 0)) {
       return true;
     }
     if (std::chrono::steady_clock::now() >= deadline) return false;
@@ -599,6 +668,12 @@ std::optional<tau_msg_Event> CellEndpoint::next_event(int timeout_ms) {
   const std::uint32_t id = participant_.config().robot_id;
   return take_until<tau_msg_Event>(event_reader_, event_waitset_, timeout_ms,
                                    [&](const tau_msg_Event& e) { return e.robot_id == id; });
+}
+
+std::optional<tau_msg_Status> CellEndpoint::next_status(int timeout_ms) {
+  const std::uint32_t id = participant_.config().robot_id;
+  return take_until<tau_msg_Status>(status_reader_, status_waitset_, timeout_ms,
+                                    [&](const tau_msg_Status& s) { return s.robot_id == id; });
 }
 
 std::optional<tau_msg_Diagnostics> CellEndpoint::next_diagnostics(int timeout_ms) {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <optional>
+#include <string_view>
 #include <thread>
 
 #include "tau/service/loop_thread.hpp"
@@ -107,12 +108,19 @@ ClientRecord* Middleware::client(std::uint32_t id, bool create) {
     if (c.last_heard < oldest->last_heard) oldest = &c;
   }
   if (!create || id == 0) return nullptr;
-  // A new client takes the slot heard from longest ago (never the one moving the robot: with
-  // 16 slots and one owner, another is always older).
-  if (oldest->id == published_.motion_owner && oldest->id != 0) {
+  // A new client takes the slot heard from longest ago, never the one moving the robot nor one
+  // whose replies or commands still wait here.
+  const auto keep = [this](const ClientRecord& c) {
+    return c.id != 0 && (c.id == published_.motion_owner || !c.replies.empty() ||
+                         !c.deferred.empty());
+  };
+  if (keep(*oldest)) {
+    ClientRecord* free = nullptr;
     for (ClientRecord& c : clients_) {
-      if (c.id != published_.motion_owner && c.last_heard <= oldest->last_heard) oldest = &c;
+      if (!keep(c) && (free == nullptr || c.last_heard < free->last_heard)) free = &c;
     }
+    if (free == nullptr) return nullptr;  // 16 clients all waiting: not remembered
+    oldest = free;
   }
   *oldest = ClientRecord{};
   oldest->id = id;
@@ -120,10 +128,47 @@ ClientRecord* Middleware::client(std::uint32_t id, bool create) {
   return oldest;
 }
 
+std::size_t Middleware::replies_waiting() const noexcept {
+  std::size_t n = orphan_replies_.size();
+  for (const ClientRecord& c : clients_) n += c.replies.size();
+  return n;
+}
+
 void Middleware::publish_event(tau_msg_Event e) {
   e.number = ++event_number_;
-  endpoint_.publish_event(e);
   ++counters_.events;
+  if (e.kind == tau_msg_EVENT_FAULT) fault_event_ = e.number;
+  // In order: behind those that wait, or now if DDS takes it.
+  if (pending_events_.empty() && endpoint_.publish_event(e)) return;
+  ++counters_.events_deferred;
+  if (pending_events_.size() >= kMaxPendingEvents) {
+    pending_events_.pop_front();
+    ++counters_.events_dropped;
+  }
+  pending_events_.push_back(e);
+}
+
+void Middleware::send_reply(ClientRecord* c, std::uint32_t client_id, std::uint64_t seq,
+                            bool accepted, bool busy, const std::string& reason) {
+  std::deque<PendingReply>& waiting = c != nullptr ? c->replies : orphan_replies_;
+  if (waiting.empty() && endpoint_.reply(client_id, seq, accepted, busy, reason)) return;
+  ++counters_.replies_deferred;
+  waiting.push_back(PendingReply{client_id, seq, accepted, busy, reason});
+}
+
+void Middleware::flush() {
+  const auto drain = [this](std::deque<PendingReply>& q) {
+    while (!q.empty()) {
+      const PendingReply& r = q.front();
+      if (!endpoint_.reply(r.client_id, r.seq, r.accepted, r.busy, r.reason)) return;
+      q.pop_front();
+    }
+  };
+  for (ClientRecord& c : clients_) drain(c.replies);
+  drain(orphan_replies_);
+  while (!pending_events_.empty() && endpoint_.publish_event(pending_events_.front())) {
+    pending_events_.pop_front();
+  }
 }
 
 void Middleware::reject(ClientRecord* c, std::uint32_t client_id, std::uint64_t seq, bool busy,
@@ -133,7 +178,7 @@ void Middleware::reject(ClientRecord* c, std::uint32_t client_id, std::uint64_t 
     ++c->rejected;
     if (busy) ++c->busy;
   }
-  if (!endpoint_.reply(client_id, seq, false, busy, reason)) ++counters_.replies_lost;
+  send_reply(c, client_id, seq, false, busy, reason);
   if (busy) return;  // no event per busy refusal: a flood would flood the events too
   tau_msg_Event e{};
   e.stamp_ns = published_.stamp_ns;
@@ -145,50 +190,80 @@ void Middleware::reject(ClientRecord* c, std::uint32_t client_id, std::uint64_t 
   publish_event(e);
 }
 
+bool Middleware::room_for_command() const noexcept {
+  const loop::CommandRing& ring = controller_.commands();
+  return ring.size() < ring.capacity() - 1 && outstanding_ < kMaxInFlight &&
+         pending_events_.size() < kEventsHoldCommands;
+}
+
 void Middleware::take_commands(bool accepting) {
+  // First the commands held for clients whose replies are now all out, in their order.
+  for (ClientRecord& c : clients_) {
+    while (c.replies.empty() && !c.deferred.empty() && room_for_command()) {
+      const dds::ReceivedCommand in = c.deferred.front();
+      c.deferred.pop_front();
+      --deferred_;
+      handle_command(in, accepting);
+    }
+  }
+  // Then new ones, only as many as the loop can take and its events can follow: the rest
+  // waits in the DDS reader (KEEP_ALL), and when that is full the cell's writer waits (flow
+  // control), so nothing is lost and a flood is answered command by command.
   dds::ReceivedCommand in;
-  // Take only what the loop's ring can hold: the rest waits in the DDS reader (KEEP_ALL), and
-  // when that is full the cell's writer waits (flow control), so nothing is lost and a flood
-  // is answered command by command instead of with "busy".
-  loop::CommandRing& ring = controller_.commands();
-  while (ring.size() < ring.capacity() - 1 && endpoint_.take_command(in)) {
-    const tau_msg_Command& m = in.command;
-    ++counters_.commands;
-    // Replies are volatile: make sure this sender's reply reader is matched before answering.
-    (void)endpoint_.wait_reply_route(in.writer, 500);
-    if (m.protocol_version != tau_msg_PROTOCOL_VERSION) {
-      reject(client(m.client_id, true), m.client_id, m.seq, false,
-             "protocol version " + std::to_string(m.protocol_version) + " not supported (this "
-             "controller speaks " + std::to_string(tau_msg_PROTOCOL_VERSION) + ")");
+  while (room_for_command() && deferred_ < kMaxDeferred && endpoint_.take_command(in)) {
+    ClientRecord* c = in.command.client_id != 0 ? client(in.command.client_id, false) : nullptr;
+    if (c != nullptr && (!c->replies.empty() || !c->deferred.empty())) {
+      // Back-pressure: this client's replies wait for its reader; its commands wait for them.
+      c->last_heard = Clock::now();
+      c->deferred.push_back(in);
+      ++deferred_;
+      ++counters_.commands_deferred;
       continue;
     }
-    if (m.client_id == 0) {
-      reject(nullptr, 0, m.seq, false, "client_id 0 is reserved: pick a non-zero client id");
-      continue;
-    }
-    ClientRecord* c = client(m.client_id, true);
+    handle_command(in, accepting);
+  }
+}
+
+void Middleware::handle_command(const dds::ReceivedCommand& in, bool accepting) {
+  const tau_msg_Command& m = in.command;
+  ++counters_.commands;
+  // Replies are volatile: make sure this sender's reply reader is matched before answering.
+  (void)endpoint_.wait_reply_route(m.client_id, in.writer, 500);
+  if (m.protocol_version != tau_msg_PROTOCOL_VERSION) {
+    reject(client(m.client_id, true), m.client_id, m.seq, false,
+           "protocol version " + std::to_string(m.protocol_version) + " not supported (this "
+           "controller speaks " + std::to_string(tau_msg_PROTOCOL_VERSION) + ")");
+    return;
+  }
+  if (m.client_id == 0) {
+    reject(nullptr, 0, m.seq, false, "client_id 0 is reserved: pick a non-zero client id");
+    return;
+  }
+  ClientRecord* c = client(m.client_id, true);
+  if (c != nullptr) {
     ++c->commands;
     c->last_heard = Clock::now();
-    bool known = false;
-    const loop::Command cmd = to_loop(m, known);
-    if (!known) {
-      reject(c, m.client_id, m.seq, false, "unknown command kind " + std::to_string(m.kind));
-      continue;
-    }
-    if (m.seq <= c->last_seq) {
-      reject(c, m.client_id, m.seq, false,
-             "seq " + std::to_string(m.seq) + " repeats or precedes this client's last seq " +
-                 std::to_string(c->last_seq));
-      continue;
-    }
-    c->last_seq = m.seq;
-    if (!accepting) {
-      reject(c, m.client_id, m.seq, false, "controller is shutting down");
-    } else if (!ring.try_push(cmd)) {
-      reject(c, m.client_id, m.seq, true, "controller busy: command queue full, retry");
-    } else {
-      ++outstanding_;
-    }
+  }
+  bool known = false;
+  const loop::Command cmd = to_loop(m, known);
+  if (!known) {
+    reject(c, m.client_id, m.seq, false, "unknown command kind " + std::to_string(m.kind));
+    return;
+  }
+  const std::uint64_t last_seq = c != nullptr ? c->last_seq : 0;
+  if (m.seq <= last_seq) {
+    reject(c, m.client_id, m.seq, false,
+           "seq " + std::to_string(m.seq) + " repeats or precedes this client's last seq " +
+               std::to_string(last_seq));
+    return;
+  }
+  if (c != nullptr) c->last_seq = m.seq;
+  if (!accepting) {
+    reject(c, m.client_id, m.seq, false, "controller is shutting down");
+  } else if (!controller_.commands().try_push(cmd)) {
+    reject(c, m.client_id, m.seq, true, "controller busy: command queue full, retry");
+  } else {
+    ++outstanding_;
   }
 }
 
@@ -246,7 +321,7 @@ void Middleware::drain_loop(const LoopTiming& timing) {
         r.fault_text[0] == '\0'
             ? std::string(r.reason)
             : std::string(r.reason) + " (" + describe_fault(r.fault_code, r.fault_text) + ")";
-    if (!endpoint_.reply(r.client_id, r.seq, r.accepted, false, reason)) ++counters_.replies_lost;
+    send_reply(c, r.client_id, r.seq, r.accepted, false, reason);
   }
   // Events the loop could not queue leave a gap in the numbers, so the cell sees the loss.
   const std::uint64_t lost = controller_.events().rejected();
@@ -270,10 +345,10 @@ void Middleware::drain_loop(const LoopTiming& timing) {
   std::optional<loop::Snapshot> latest;
   while (controller_.snapshots().try_pop(s)) latest = s;
   if (!latest) return;
+  if (latest->fault_code == 0) fault_event_ = 0;
   published_ = *latest;
   published_any_ = true;
   tau_msg_RobotState m = to_dds(*latest, timing);
-  m.replies_dropped += counters_.replies_lost;
   // The most recently heard clients first.
   std::array<const ClientRecord*, kMaxClients> order{};
   std::size_t n = 0;
@@ -292,23 +367,53 @@ void Middleware::drain_loop(const LoopTiming& timing) {
     m.clients[i].last_seq = order[i]->last_seq;
   }
   endpoint_.publish_state(m);
+  publish_status();
+}
+
+void Middleware::publish_status() {
+  const loop::Snapshot& s = published_;
+  tau_msg_Status st{};
+  st.stamp_ns = s.stamp_ns;
+  st.mode = static_cast<std::int32_t>(s.mode);
+  st.fault_code = s.fault_code;
+  const std::uint32_t node = s.fault_code >> 24;
+  st.fault_node = s.fault_code != 0 && node >= 1 && node <= 127 ? static_cast<std::uint16_t>(node)
+                                                                : 0;
+  dds::copy_bounded(st.fault_text, sizeof st.fault_text,
+                    s.fault_code != 0 ? describe_fault(s.fault_code, s.fault_text) : "");
+  st.fault_event = s.fault_code != 0 ? fault_event_ : 0;
+  st.motion_owner = s.motion_owner;
+  st.active_seq = s.active_seq;
+  const bool same = status_any_ && st.mode == status_.mode && st.fault_code == status_.fault_code &&
+                    st.fault_event == status_.fault_event &&
+                    std::string_view(st.fault_text) == status_.fault_text &&
+                    st.motion_owner == status_.motion_owner && st.active_seq == status_.active_seq;
+  if (same) return;
+  st.last_event = event_number_;
+  endpoint_.publish_status(st);
+  status_ = st;
+  status_any_ = true;
+  ++counters_.statuses;
 }
 
 void Middleware::poll(int timeout_ms, bool accepting, const LoopTiming& timing) {
-  const loop::CommandRing& ring = controller_.commands();
-  if (ring.size() >= ring.capacity() - 1) {
-    // The loop has a full ring to work through: commands wait in the reader meanwhile.
+  const bool waiting = deferred_ > 0 || !pending_events_.empty() || replies_waiting() > 0;
+  if (!room_for_command() || waiting) {
+    // The loop has commands to work through, or DDS has replies and events to take: look
+    // again within a cycle (commands wait in the reader meanwhile).
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
   } else {
     // While the loop owes replies, look again within a cycle: a reply goes out ~1 ms after
     // the loop wrote it, not at the end of a long wait.
     (void)endpoint_.wait(outstanding_ > 0 ? std::min(timeout_ms, 1) : timeout_ms);
   }
+  flush();
   take_heartbeats();
   take_setpoints();
   take_commands(accepting);
   supervise_link();
   drain_loop(timing);
+  flush();
 }
 
 void Middleware::publish_diagnostics(const LoopDiagnostics& loop) {

@@ -69,7 +69,7 @@ TEST(DdsBridge, CommandReachesRobotAndTheReplyReachesOnlyItsClient) {
   EXPECT_DOUBLE_EQ(c.target[2], 0.05);
   EXPECT_DOUBLE_EQ(c.max_speed, 0.25);
 
-  ASSERT_TRUE(robot.wait_reply_route(got->writer, 5000))
+  ASSERT_TRUE(robot.wait_reply_route(got->command.client_id, got->writer, 5000))
       << "the robot's reply writer never matched the sender's reply reader";
   ASSERT_TRUE(robot.reply(c.client_id, seq, false, false,
                           "target outside the workspace: radius 1.80 m > 1.50 m"));
@@ -138,13 +138,19 @@ TEST(DdsBridge, AMonitorThatNeverReadsRepliesKeepsReceivingStateAfterThousandsOf
   const std::uint64_t first = cell.send(cmd);
   const auto got = take(robot, 5000);
   ASSERT_TRUE(got.has_value());
-  ASSERT_TRUE(robot.wait_reply_route(got->writer, 5000));
+  ASSERT_TRUE(robot.wait_reply_route(got->command.client_id, got->writer, 5000));
   ASSERT_TRUE(robot.reply(cell.client_id(), first, true, false, ""));
   ASSERT_TRUE(cell.wait_reply(first, 5000).has_value());
   constexpr int kReplies = 3000;  // well past the reply history of 1024
   for (int i = 0; i < kReplies; ++i) {
-    ASSERT_TRUE(robot.reply(cell.client_id(), first + 1 + static_cast<std::uint64_t>(i), true,
-                            false, ""));
+    // A reply the writer cannot take now (the reader has not acknowledged enough) is
+    // written again, as the middleware does: false means later, never lost.
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+    while (!robot.reply(cell.client_id(), first + 1 + static_cast<std::uint64_t>(i), true,
+                        false, "")) {
+      ASSERT_LT(std::chrono::steady_clock::now(), deadline) << "reply " << i << " never taken";
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
     if (i % 100 == 0) {  // the cell client takes its own, as tau-cell does
       while (cell.next_reply(0)) {
       }

@@ -117,7 +117,7 @@ class Robot {
           const std::lock_guard<std::mutex> lock(mutex_);
           commands_.push_back(in.command);
         }
-        (void)sut_.wait_reply_route(in.writer, 2000);
+        (void)sut_.wait_reply_route(in.command.client_id, in.writer, 2000);
         (void)sut_.reply(in.command.client_id, in.command.seq, true, false, "");
       }
     }

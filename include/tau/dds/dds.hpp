@@ -7,15 +7,22 @@
 //   <prefix>/command        cell -> robot  reliable, KEEP_ALL, volatile; the robot's reader holds
 //                                          up to command_buffer samples, then the writer blocks
 //                                          (flow control): no command is ever dropped unseen
-//   <prefix>/command_reply  robot -> cell  reliable, KEEP_ALL, volatile, keyed by client
+//   <prefix>/command_reply  robot -> cell  reliable, KEEP_ALL, volatile, keyed by client; one
+//                                          writer per client, in that client's partition
+//                                          (reply_partition): a client receives only its own
 //   <prefix>/setpoint       cell -> robot  reliable, KEEP_LAST 64, volatile
 //   <prefix>/heartbeat      cell -> robot  best-effort reader (any writer matches), KEEP_LAST 1
 //   <prefix>/state          robot -> cell  reliable, KEEP_LAST 1, transient-local; offers a
 //                                          deadline (kStateDeadlineMs) and an automatic
 //                                          liveliness lease (kLivelinessLeaseMs)
-//   <prefix>/event          robot -> cell  reliable, KEEP_LAST 64, transient-local
+//   <prefix>/event          robot -> cell  reliable, KEEP_ALL writer (never overwrites an event a
+//                                          reader lacks), transient-local (the last 64)
+//   <prefix>/status         robot -> cell  reliable, KEEP_LAST 1, transient-local, on change:
+//                                          the current mode, fault and motion owner
 //   <prefix>/diagnostics    robot -> cell  reliable, KEEP_LAST 1, transient-local, 1 Hz
 // The robot's readers ask for no deadline or lease, so a client with default QoS matches.
+// Robot writes of replies and events never wait: a write the middleware cannot make now (a
+// reader has not acknowledged enough) returns false and is made again later (back-pressure).
 //
 // DDS Security (SecurityConfig): the participant gets Cyclone's authentication, access-control
 // and crypto plugins and the files of tools/dds-certs as QoS properties ("dds.sec.*"), so
@@ -82,6 +89,10 @@ class DdsError : public std::runtime_error {
 /// Throws DdsError naming what is out of range (the participant's constructor calls it).
 void validate(const BridgeConfig& config);
 
+/// The partition of the replies to `client_id` of robot `robot_id`: "reply.<robot>.<client>"
+/// (decimal). The robot writes a client's replies there only; the client reads there only.
+[[nodiscard]] std::string reply_partition(std::uint32_t robot_id, std::uint32_t client_id);
+
 /// The files `security` names (whether enabled or not). Throws DdsError for a bad identity.
 [[nodiscard]] SecurityFiles security_files(const SecurityConfig& security);
 /// With security enabled: throws DdsError naming the first file (plugins included) that is
@@ -92,11 +103,11 @@ void check_security_files(const SecurityConfig& security);
 [[nodiscard]] int create_participant(const BridgeConfig& config);
 
 /// What a participant does: a robot or a cell controller use every topic; a monitor only
-/// reads state, event and diagnostics (its DDS Security permissions grant nothing else, and
+/// reads state, event, status and diagnostics (its DDS Security permissions grant nothing else, and
 /// a topic not granted cannot even be created).
 enum class Role { kFull, kMonitor };
 
-/// RAII DDS participant with the TAU topics (kMonitor: only state, event and diagnostics;
+/// RAII DDS participant with the TAU topics (kMonitor: only state, event, status, diagnostics;
 /// the others are 0).
 class Participant {
  public:
@@ -113,6 +124,7 @@ class Participant {
   [[nodiscard]] int heartbeat_topic() const noexcept { return heartbeat_topic_; }
   [[nodiscard]] int state_topic() const noexcept { return state_topic_; }
   [[nodiscard]] int event_topic() const noexcept { return event_topic_; }
+  [[nodiscard]] int status_topic() const noexcept { return status_topic_; }
   [[nodiscard]] int diagnostics_topic() const noexcept { return diagnostics_topic_; }
 
  private:
@@ -124,6 +136,7 @@ class Participant {
   int heartbeat_topic_ = 0;
   int state_topic_ = 0;
   int event_topic_ = 0;
+  int status_topic_ = 0;
   int diagnostics_topic_ = 0;
 };
 
@@ -149,38 +162,55 @@ class RobotEndpoint {
   bool take_command(ReceivedCommand& out);
   bool take_setpoint(tau_msg_Setpoint& out);
   bool take_heartbeat(tau_msg_CellHeartbeat& out);
-  /// True once the reply writer has matched a reader in the participant of `writer` (the
-  /// command's sender), waiting up to timeout_ms for discovery to get there: a reply written
-  /// before that match would not reach the client (replies are volatile). Each writer is
-  /// waited for once (a sender that has no reply reader at all costs one timeout).
-  bool wait_reply_route(std::uint64_t writer, int timeout_ms);
-  /// Publishes the reply to command `seq` of `client_id`; `reason` is truncated to the bound.
-  /// False when the reply could not be sent because a client's reader did not acknowledge
-  /// in time (the caller counts it as dropped).
+  /// True once the reply writer of `client_id` (made on first use, in the client's partition)
+  /// has matched a reader in the participant of `writer` (the command's sender), waiting up to
+  /// timeout_ms for discovery to get there: a reply written before that match would not reach
+  /// the client (replies are volatile). Each writer is waited for once (a sender that has no
+  /// reply reader at all costs one timeout).
+  bool wait_reply_route(std::uint32_t client_id, std::uint64_t writer, int timeout_ms);
+  /// Publishes the reply to command `seq` of `client_id` (in its partition); `reason` is
+  /// truncated to the bound. Never waits: false when it cannot be written now because that
+  /// client's reader has not acknowledged its earlier replies (the caller keeps it and writes
+  /// it again later; nothing is lost).
   bool reply(std::uint32_t client_id, std::uint64_t seq, bool accepted, bool busy,
              const std::string& reason);
   /// Publish a sample (robot_id and the protocol version are filled in).
   void publish_state(tau_msg_RobotState state);
-  void publish_event(tau_msg_Event event);
+  /// Never waits: false when a reader has not acknowledged enough earlier events (the caller
+  /// keeps it, in order, and publishes it again later).
+  bool publish_event(tau_msg_Event event);
+  void publish_status(tau_msg_Status status);
   void publish_diagnostics(tau_msg_Diagnostics diagnostics);
+  /// Reply writers made so far (one per client, the oldest deleted past kMaxReplyRoutes).
+  [[nodiscard]] std::size_t reply_routes() const noexcept { return routes_.size(); }
+  static constexpr std::size_t kMaxReplyRoutes = 32;
   /// Commands, setpoints and heartbeats seen for other robots.
   [[nodiscard]] std::uint64_t foreign_samples() const noexcept { return foreign_; }
   /// Number of matched cell-side readers of the state topic (discovery finished).
   [[nodiscard]] int matched_state_readers() const;
 
  private:
-  void remember(std::uint64_t writer);
+  /// One client's reply writer, in a publisher of its partition.
+  struct ReplyRoute {
+    std::uint32_t client_id = 0;
+    int publisher = 0;
+    int writer = 0;
+    std::uint64_t used = 0;                      ///< use_counter_ at the last use (LRU)
+    std::vector<std::uint64_t> routed_writers;   ///< command writers whose replies can go out
+  };
+  ReplyRoute& route(std::uint32_t client_id);
 
   Participant participant_;
   int command_reader_ = 0;
   int setpoint_reader_ = 0;
   int heartbeat_reader_ = 0;
-  int reply_writer_ = 0;
   int state_writer_ = 0;
   int event_writer_ = 0;
+  int status_writer_ = 0;
   int diagnostics_writer_ = 0;
   int waitset_ = 0;                            ///< made once: wait() runs ~100 times a second
-  std::vector<std::uint64_t> routed_writers_;  ///< command writers whose replies can go out
+  std::vector<ReplyRoute> routes_;
+  std::uint64_t use_counter_ = 0;
   std::uint64_t foreign_ = 0;
 };
 
@@ -197,7 +227,7 @@ class CellEndpoint {
   CellEndpoint(const CellEndpoint&) = delete;
   CellEndpoint& operator=(const CellEndpoint&) = delete;
 
-  /// Waits until the robot's command reader, reply writer and state writer are matched
+  /// Waits until the robot's command reader and state writer are matched
   /// (discovery); false on timeout.
   bool wait_for_robot(int timeout_ms);
   /// Sends a command; fills robot_id, client_id, protocol version and a fresh seq (unless
@@ -214,6 +244,8 @@ class CellEndpoint {
   /// Waits up to timeout_ms for the next sample of this robot.
   std::optional<tau_msg_RobotState> next_state(int timeout_ms);
   std::optional<tau_msg_Event> next_event(int timeout_ms);
+  /// The latched status (a late joiner gets the current one at once).
+  std::optional<tau_msg_Status> next_status(int timeout_ms);
   std::optional<tau_msg_Diagnostics> next_diagnostics(int timeout_ms);
 
   [[nodiscard]] std::uint32_t client_id() const noexcept { return client_id_; }
@@ -228,6 +260,7 @@ class CellEndpoint {
   int reply_reader_ = 0;
   int state_reader_ = 0;
   int event_reader_ = 0;
+  int status_reader_ = 0;
   int diagnostics_reader_ = 0;
   int command_writer_ = 0;
   int setpoint_writer_ = 0;
@@ -235,11 +268,12 @@ class CellEndpoint {
   int reply_waitset_ = 0;
   int state_waitset_ = 0;
   int event_waitset_ = 0;
+  int status_waitset_ = 0;
   int diagnostics_waitset_ = 0;
   std::uint32_t client_id_ = 0;
   /// The reply reader's filter (arg: this endpoint): only this client's replies enter its
-  /// history. Without it a monitor that never asks anything (record, events) filled its
-  /// KEEP_ALL history with the replies to other clients and, at 1024, stopped receiving.
+  /// history (the partition already keeps other clients' replies off the wire; the filter
+  /// guards against a peer that writes into it anyway).
   static bool own_reply(const void* sample, void* self);
   std::uint64_t next_seq_ = 1;
   std::uint64_t setpoint_seq_ = 0;

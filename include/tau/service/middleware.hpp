@@ -4,12 +4,17 @@
 // Not real-time; it shares only the loop's SPSC rings and the loop thread's counters.
 //
 // Every command gets exactly one reply: rejected here (wrong protocol version, client id 0,
-// unknown kind, repeated or stale seq, busy, shutting down) or answered by the loop. The
+// unknown kind, repeated or stale seq, busy, shutting down) or answered by the loop. No reply
+// and no event is dropped: one that DDS cannot take now (a reader has not acknowledged enough)
+// waits here, in order, and goes out later; meanwhile no further command of that client is
+// handled (its commands wait here, then in the DDS reader, and at last its writer waits). The
 // middleware also supervises the cell link: the client that moves the robot must be heard from
-// within [dds] link_timeout_ms, or the loop is told to stop (kLinkLost).
+// within [dds] link_timeout_ms, or the loop is told to stop (kLinkLost); and it keeps the
+// latched status topic (mode, fault, motion owner) current.
 #include <array>
 #include <chrono>
 #include <cstdint>
+#include <deque>
 #include <string>
 
 #include "tau/dds/dds.hpp"
@@ -33,6 +38,15 @@ struct LoopTiming {
 /// Fault"), from the code's top byte.
 [[nodiscard]] std::string describe_fault(std::uint32_t code, const char* text);
 
+/// A reply that DDS could not take yet.
+struct PendingReply {
+  std::uint32_t client_id = 0;
+  std::uint64_t seq = 0;
+  bool accepted = false;
+  bool busy = false;
+  std::string reason;
+};
+
 /// What the middleware remembers of one cell client.
 struct ClientRecord {
   std::uint32_t id = 0;
@@ -41,6 +55,8 @@ struct ClientRecord {
   std::uint64_t rejected = 0;
   std::uint64_t busy = 0;
   std::chrono::steady_clock::time_point last_heard{};
+  std::deque<PendingReply> replies;           ///< its replies not written yet, oldest first
+  std::deque<dds::ReceivedCommand> deferred;  ///< its commands held until those are out
 };
 
 /// The middleware's own counters (published in the diagnostics).
@@ -51,12 +67,28 @@ struct MiddlewareCounters {
   std::uint64_t setpoints_dropped = 0;  ///< setpoint ring full
   std::uint64_t heartbeats = 0;
   std::uint64_t events = 0;
-  std::uint64_t replies_lost = 0;       ///< a client's reader did not acknowledge in time
+  std::uint64_t replies_deferred = 0;   ///< replies that had to wait for their client's reader
+  std::uint64_t commands_deferred = 0;  ///< commands held while their client's replies waited
+  std::uint64_t events_deferred = 0;    ///< events that had to wait for a reader
+  std::uint64_t events_dropped = 0;     ///< past kMaxPendingEvents (a gap in the numbers)
+  std::uint64_t statuses = 0;           ///< status samples written
 };
 
 class Middleware {
  public:
   static constexpr std::size_t kMaxClients = 16;
+  /// Commands in the loop's ring or being handled by it, at most: each makes at most a few
+  /// events (a rejection; a STOP cancels at most the 17 moves there are), so the loop's event
+  /// ring (64) cannot overflow however long this thread is kept from draining it.
+  static constexpr std::uint64_t kMaxInFlight = 16;
+  /// Commands held for clients whose replies wait; past it no command is taken from DDS (the
+  /// reader fills, then the cell writers wait: flow control).
+  static constexpr std::size_t kMaxDeferred = 1024;
+  /// Events waiting for a reader past which no command is taken ...
+  static constexpr std::size_t kEventsHoldCommands = 1024;
+  /// ... and past which the oldest is dropped (the gap in the numbers tells; a reader that
+  /// acknowledges nothing for this long is not one that keeps up).
+  static constexpr std::size_t kMaxPendingEvents = 16384;
 
   /// Both must outlive this object. `bitrate` [bit/s] of the CAN bus, for its measured load.
   Middleware(dds::RobotEndpoint& endpoint, loop::Controller& controller,
@@ -74,9 +106,18 @@ class Middleware {
   [[nodiscard]] const loop::Snapshot& last_published() const noexcept { return published_; }
   [[nodiscard]] bool published_any() const noexcept { return published_any_; }
   [[nodiscard]] const MiddlewareCounters& counters() const noexcept { return counters_; }
+  /// Replies and events waiting for DDS now.
+  [[nodiscard]] std::size_t replies_waiting() const noexcept;
+  [[nodiscard]] std::size_t events_waiting() const noexcept { return pending_events_.size(); }
 
  private:
   void take_commands(bool accepting);
+  void handle_command(const dds::ReceivedCommand& in, bool accepting);
+  [[nodiscard]] bool room_for_command() const noexcept;
+  void send_reply(ClientRecord* client, std::uint32_t client_id, std::uint64_t seq, bool accepted,
+                  bool busy, const std::string& reason);
+  void flush();
+  void publish_status();
   void take_setpoints();
   void take_heartbeats();
   void supervise_link();
@@ -96,6 +137,12 @@ class Middleware {
   std::uint64_t frames_seen_ = 0;
   std::uint64_t event_number_ = 0;
   std::uint64_t outstanding_ = 0;       ///< commands pushed whose loop reply is not yet out
+  std::deque<PendingReply> orphan_replies_;  ///< waiting replies to client 0 (no record)
+  std::deque<tau_msg_Event> pending_events_;  ///< numbered, waiting for the event writer
+  std::size_t deferred_ = 0;            ///< commands held in all clients' records
+  tau_msg_Status status_{};             ///< the last status written
+  bool status_any_ = false;
+  std::uint64_t fault_event_ = 0;       ///< number of the EVENT_FAULT of the current fault
   std::uint64_t loop_events_lost_seen_ = 0;
   std::uint32_t link_lost_client_ = 0;  ///< kLinkLost sent for this owner's motion ...
   std::uint64_t link_lost_seq_ = 0;     ///< ... and this move
