@@ -40,9 +40,13 @@ void LoopThread::run() noexcept {
   LoopDiagnostics& diag = *collecting_;
   LoopDiagnostics& run_diag = *whole_run_;
   std::int64_t second_start = loop::MonotonicClock::now_ns();
+  std::int64_t first_deadline = 0;
+  std::int64_t last_deadline = 0;
   std::array<std::uint32_t, canopen::kMaxDrives> emcy_seen{};
   while (!stop_.load(std::memory_order_relaxed)) {
     const std::int64_t deadline = timer.wait_next();
+    if (first_deadline == 0) first_deadline = deadline;
+    last_deadline = deadline;
     if (timer.stats().cycles > 1) {
       diag.compute.record(timer.stats().last_compute_ns);
       run_diag.compute.record(timer.stats().last_compute_ns);
@@ -83,6 +87,11 @@ void LoopThread::run() noexcept {
     max_latency_.store(timer.stats().max_latency_ns, std::memory_order_relaxed);
     mode_.store(static_cast<int>(mode), std::memory_order_relaxed);
   }
+  // For the run's summary (read after stop()): how long the loop ran, its cycles and overruns.
+  run_diag.stamp_ns = last_deadline;
+  run_diag.period_ns = last_deadline - first_deadline;
+  run_diag.cycles = timer.stats().cycles;
+  run_diag.overruns = timer.stats().overruns;
 }
 
 }  // namespace tau::service

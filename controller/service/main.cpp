@@ -11,6 +11,7 @@
 #include <chrono>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <exception>
 #include <iostream>
@@ -30,6 +31,7 @@
 #include "tau/service/config.hpp"
 #include "tau/service/loop_thread.hpp"
 #include "tau/service/middleware.hpp"
+#include "tau/service/summary.hpp"
 
 namespace {
 
@@ -54,6 +56,9 @@ options:
       --check           load and check the configuration, geometry and table, then exit
       --print-config    print the effective configuration (file, then options) as TOML and
                         exit; the output is a valid configuration file
+      --summary FILE    at exit, write the run's figures (cycles, overruns, wake-up latency
+                        and compute time percentiles and histograms, CAN totals) to FILE as
+                        JSON, atomically (default: $TAU_CONTROLLER_SUMMARY if set)
   -h, --help            this text
 
 exit status: 0 after a clean stop (SIGTERM/SIGINT: controlled stop, drives disabled),
@@ -71,6 +76,7 @@ struct Options {
   std::optional<double> rate_hz;
   std::optional<std::uint32_t> domain, robot_id;
   std::optional<int> rt_priority;
+  std::optional<std::string> summary;
   bool check = false;
   bool print_config = false;
   bool config_given = false;
@@ -91,6 +97,7 @@ Options parse_args(int argc, char** argv) {
   p.integer("--rt-priority", "N", o.rt_priority, 0, 99);
   p.flag("--check", o.check);
   p.flag("--print-config", o.print_config);
+  p.string("--summary", "FILE", o.summary);
   try {
     const tau::cli::Parsed args = p.parse(argc, argv);
     if (args.help) {
@@ -104,6 +111,9 @@ Options parse_args(int argc, char** argv) {
     std::exit(tau::cli::usage_error(p.prog(), e));
   }
   o.config_given = p.given("--config");
+  if (const char* env = std::getenv("TAU_CONTROLLER_SUMMARY"); !o.summary && env && *env) {
+    o.summary = env;
+  }
   return o;
 }
 
@@ -149,23 +159,6 @@ void log_drive_states(const tau::canopen::DriveStates& d) {
                   s.last_emcy_code, s.emcy_count, faults);
     std::cerr << line << "\n";
   }
-}
-
-// One line per histogram: percentiles, then every non-empty 1 µs bucket as `us:count`
-// (`>=4096:count` for the overflow), so a report can draw the whole distribution.
-void log_histogram(const char* what, const tau::loop::DurationHistogram& h) {
-  std::cerr << "tau-controller: " << what << " over the run [us]: " << h.count() << " samples, p50 "
-            << h.quantile_ns(0.5) / 1000 << ", p99 " << h.quantile_ns(0.99) / 1000 << ", p99.9 "
-            << h.quantile_ns(0.999) / 1000 << ", max " << h.max_ns() / 1000 << "; histogram";
-  const char* sep = " ";
-  for (std::size_t i = 0; i <= tau::loop::DurationHistogram::kBuckets; ++i) {
-    if (h.bucket(i) == 0) continue;
-    std::cerr << sep;
-    if (i == tau::loop::DurationHistogram::kBuckets) std::cerr << ">=";
-    std::cerr << i << ':' << h.bucket(i);
-    sep = ",";
-  }
-  std::cerr << "\n";
 }
 
 void log_bus_totals(const tau::canopen::BusState& b) {
@@ -309,6 +302,7 @@ int run(const Options& options) {
     std::cerr << "tau-controller: configuration OK\n";
     return 0;
   }
+  if (options.summary) tau::service::check_writable(*options.summary);
 
   // The bus runs at the interface's bitrate, not the configuration's: a real CAN link set to
   // another one is refused (vcan has none; then the configured one is only an estimate's).
@@ -369,9 +363,21 @@ int run(const Options& options) {
   const tau::service::LoopTiming timing = loop.timing();
   std::cerr << "tau-controller: stopped after " << loop.cycles() << " cycles, " << timing.overruns
             << " overruns, max wake-up latency " << timing.max_latency_ns / 1000 << " us\n";
-  log_histogram("wake-up latency", loop.run_latency());
-  log_histogram("compute time", loop.run_compute());
+  tau::service::log_histogram(std::cerr, "wake-up latency", loop.run_latency());
+  tau::service::log_histogram(std::cerr, "compute time", loop.run_compute());
   log_bus_totals(final_states.bus);
+  if (options.summary) {
+    tau::service::RunFigures figures;
+    figures.exit_status = exit_code;
+    figures.rate_hz = config.rate_hz;
+    figures.cycles = loop.cycles();
+    figures.overruns = timing.overruns;
+    figures.loop_time_ns = loop.run_time_ns();
+    figures.latency = &loop.run_latency();
+    figures.compute = &loop.run_compute();
+    figures.bus = final_states.bus;
+    tau::service::write_file_atomically(*options.summary, tau::service::summary_json(figures));
+  }
   return exit_code;
 }
 

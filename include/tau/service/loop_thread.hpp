@@ -71,6 +71,8 @@ class LoopThread {
   [[nodiscard]] const loop::DurationHistogram& run_compute() const noexcept {
     return whole_run_->compute;
   }
+  /// From the first cycle's deadline to the last's [ns]; read only after stop().
+  [[nodiscard]] std::int64_t run_time_ns() const noexcept { return whole_run_->period_ns; }
   /// The diagnostics of the last second, once per second; false when none is new.
   [[nodiscard]] bool pop_diagnostics(LoopDiagnostics& out) noexcept {
     return diagnostics_->try_pop(out);
