@@ -22,6 +22,15 @@ cell_build() {
   rm -f "$blog"
 }
 
+# cell_host_load FILE: the host's load for the report (tools/cell/report.py): the time, the
+# load averages, the CPU count and /proc/stat's aggregate CPU times twice, 1 s apart (busy and
+# steal time over that second).
+cell_host_load() {
+  { echo "time $(date +%s.%N)"; echo "loadavg $(cat /proc/loadavg)"; echo "cpus $(nproc)"
+    sed -n 's/^cpu  */stat /p' /proc/stat; sleep 1; sed -n 's/^cpu  */stat /p' /proc/stat
+  } >"$1"
+}
+
 # cell_check_built BUILD: every program the cell runs is there.
 cell_check_built() {
   local exe

@@ -2,10 +2,12 @@
 """The report of tools/run-cell: what the simulated cell did, measured as a user would.
 
 Reads the raw files of tools/cell/program.py (the fake drives' target log with their actual
-positions, the recorded state and diagnostics, the events, the controller's log, the program's
-timeline) and the calibration (the real robot's true geometry, the identified one), and writes
-report.md, a self-contained report.html, PNG plots (gnuplot) and CSVs, plus summary.json with
-the headline numbers (tests check them).
+positions, the recorded state and diagnostics, the events, the program's timeline), the
+controller's own run summary (controller-summary.json, `tau-controller --summary`: never its
+log's prose), the host's load at the start and the end of the cell (host-load-start.txt,
+host-load-end.txt, written by tools/run-cell) and the calibration (the real robot's true
+geometry, the identified one), and writes report.md, a self-contained report.html, PNG plots
+(gnuplot) and CSVs, plus summary.json with the headline numbers (tests check them).
 
 The real TCP is the true robot's full model (tau-kin fk-full --geometry truth.toml) at the
 drives' actual positions; "nominal" is what the design's closed-form IK alone would have
@@ -68,19 +70,119 @@ def cpu_model():
     return platform.processor() or "unknown CPU"
 
 
-def parse_histogram(log_text, what):
-    """The controller's end-of-run line 'WHAT over the run [us]: ...; histogram us:count,...'."""
-    m = re.search(re.escape(what) + r" over the run \[us\]: (\d+) samples, p50 (\d+), p99 (\d+), "
-                  r"p99\.9 (\d+), max (\d+); histogram ?(.*)", log_text)
-    if not m:
+def read_controller_summary(path):
+    """The controller's run summary (tau-controller --summary FILE, format 1; the README's "The
+    run summary"): cycles, overruns, the loop's time, both histograms, the CAN totals."""
+    try:
+        with open(path) as f:
+            d = json.load(f)
+    except FileNotFoundError:
+        raise ReportError(f"{path} is missing: the controller wrote no run summary (it is "
+                          f"started with TAU_CONTROLLER_SUMMARY or --summary; did it exit "
+                          f"cleanly? see controller.log)")
+    except json.JSONDecodeError as e:
+        raise ReportError(f"{path}: not JSON ({e})")
+    if d.get("format") != "tau-controller summary 1":
+        raise ReportError(f"{path}: format {d.get('format')!r}, this report reads "
+                          f"'tau-controller summary 1'")
+    return d
+
+
+def histogram_of(h):
+    """A histogram of the summary in microseconds: samples, max, percentiles (value, at_least)
+    and the non-empty buckets (lower [us], upper [us] or None for the overflow, count)."""
+    pct = {k: (v["ns"] / 1000, bool(v["at_least"])) for k, v in h["percentiles"].items()}
+    return {"samples": h["samples"], "max_us": h["max_ns"] / 1000, "pct": pct,
+            "overflow_from_us": h["overflow_from_ns"] / 1000,
+            "buckets": [(lo / 1000, None if hi is None else hi / 1000, n)
+                        for lo, hi, n in h["buckets"]]}
+
+
+def us_text(value_us, at_least=False):
+    """A duration as the report shows it: 51 us, 10.4 ms, 1.2 s; '>= ...' when only a lower
+    bound is known."""
+    if value_us < 1000:
+        text = f"{value_us:.0f} us"
+    elif value_us < 1e6:
+        text = f"{value_us / 1e3:.1f} ms"
+    else:
+        text = f"{value_us / 1e6:.3g} s"
+    return (">= " if at_least else "") + text
+
+
+def read_host_load(path):
+    """tools/run-cell's snapshot of the host (cell_host_load): its load averages, CPUs, and the
+    aggregate CPU times of /proc/stat twice 1 s apart. None if run-cell did not write it."""
+    try:
+        with open(path) as f:
+            lines = [line.split() for line in f if line.strip()]
+    except FileNotFoundError:
         return None
-    buckets = []
-    for item in m.group(6).split(","):
-        if ":" in item:
-            k, v = item.split(":")
-            buckets.append((int(k.lstrip(">=")), int(v)))
-    return {"samples": int(m.group(1)), "p50_us": int(m.group(2)), "p99_us": int(m.group(3)),
-            "p999_us": int(m.group(4)), "max_us": int(m.group(5)), "buckets": buckets}
+    d = {"stat": []}
+    for w in lines:
+        if w[0] == "time":
+            d["time"] = float(w[1])
+        elif w[0] == "loadavg":
+            d["loadavg"] = [float(v) for v in w[1:4]]
+        elif w[0] == "cpus":
+            d["cpus"] = int(w[1])
+        elif w[0] == "stat":
+            d["stat"].append([int(v) for v in w[1:]])
+    if "loadavg" not in d or len(d["stat"]) != 2:
+        raise ReportError(f"{path}: expected a loadavg line and two stat lines")
+    return d
+
+
+def cpu_shares(a, b):
+    """Between two /proc/stat 'cpu' lines: the share of all CPU time that was stolen by the
+    hypervisor (the 8th column, steal) and that was busy (not idle or iowait) [%]."""
+    delta = [y - x for x, y in zip(a, b)]
+    total = sum(delta[:8])  # user nice system idle iowait irq softirq steal (guest is in user)
+    if total <= 0:
+        return {"steal_percent": None, "busy_percent": None}
+    steal = delta[7] if len(delta) > 7 else 0
+    return {"steal_percent": 100.0 * steal / total,
+            "busy_percent": 100.0 * (total - delta[3] - delta[4]) / total}
+
+
+def host_load(raw):
+    """The host's load at the start and the end of the cell, and its steal time over the run."""
+    start = read_host_load(os.path.join(raw, "host-load-start.txt"))
+    end = read_host_load(os.path.join(raw, "host-load-end.txt"))
+    if start is None or end is None:
+        return None
+    out = {"cpus": start.get("cpus")}
+    for name, d in (("start", start), ("end", end)):
+        out[name] = {"loadavg_1_5_15": d["loadavg"], **cpu_shares(d["stat"][0], d["stat"][1])}
+    out["run"] = cpu_shares(start["stat"][1], end["stat"][0])
+    out["run"]["seconds"] = end.get("time", 0) - start.get("time", 0)
+    return out
+
+
+def diagnostics_series(diag, t0):
+    """The per-second diagnostics as series over the run: time [s], cycles per second, wake-up
+    latency p99 and compute time p99 [ms], bus load [%]."""
+    rows = []
+    for prev, cur in zip(diag, diag[1:]):
+        dt = (int(cur["stamp_ns"]) - int(prev["stamp_ns"])) * 1e-9
+        if dt <= 0:
+            continue
+        rows.append(((int(cur["stamp_ns"]) - t0) * 1e-9,
+                     (int(cur["cycles"]) - int(prev["cycles"])) / dt,
+                     int(cur["latency_p99_ns"]) * 1e-6, int(cur["compute_p99_ns"]) * 1e-6,
+                     float(cur["bus_load_percent"])))
+    return rows
+
+
+def slow_seconds(series, rate):
+    """How the loop kept its rate: the seconds below 90 % of it, and the slowest second."""
+    if not series:
+        return None
+    slow = [r for r in series if r[1] < 0.9 * rate]
+    worst = min(series, key=lambda r: r[1])
+    return {"seconds": len(series), "below_90_percent": len(slow),
+            "slowest_cycles_per_s": worst[1], "slowest_at_s": worst[0],
+            "mean_cycles_per_s": statistics.mean(r[1] for r in series)}
 
 
 # ---- plots ----------------------------------------------------------------------------------------
@@ -262,14 +364,13 @@ def analyse(args):
             "recovered_s": (rec["t_ns"] - t_inj) * 1e-9 if rec else None})
 
     diag = read_csv(os.path.join(raw, "diagnostics.csv"))
-    with open(os.path.join(raw, "controller.log")) as f:
-        log_text = f.read()
-    latency = parse_histogram(log_text, "wake-up latency")
-    compute = parse_histogram(log_text, "compute time")
-    m = re.search(r"stopped after (\d+) cycles, (\d+) overruns", log_text)
-    cycles, overruns = (int(m.group(1)), int(m.group(2))) if m else (None, None)
-    m = re.search(r"CAN (\d+) frames sent \((\d+) dropped\), (\d+) received", log_text)
-    can = {"tx": int(m.group(1)), "tx_dropped": int(m.group(2)), "rx": int(m.group(3))} if m else {}
+    run = read_controller_summary(os.path.join(raw, "controller-summary.json"))
+    latency = histogram_of(run["wake_up_latency"])
+    compute = histogram_of(run["compute_time"])
+    cycles, overruns = run["cycles"], run["overruns"]
+    can = {"tx": run["can"]["tx_frames"], "tx_dropped": run["can"]["tx_dropped"],
+           "rx": run["can"]["rx_frames"]}
+    series = diagnostics_series(diag, t0)
     loads = [float(d["bus_load_percent"]) for d in diag if float(d["bus_load_percent"]) > 0]
     can["bus_load_mean_percent"] = statistics.mean(loads) if loads else None
     can["bus_load_max_percent"] = max(loads) if loads else None
@@ -283,6 +384,8 @@ def analyse(args):
             "state": state, "samples": samples, "enabled": enabled, "standstill": standstill,
             "faults": faults, "events": events, "diag": diag, "latency": latency,
             "compute": compute, "cycles": cycles, "overruns": overruns, "can": can,
+            "loop_time_s": run["loop_time_ns"] * 1e-9, "series": series,
+            "host": host_load(raw),
             "commands": commands, "ident": ident, "t0": t0, "timeline": tl["timeline"],
             "backend": f"{tl.get('backend', 'unknown')} backend, {tl.get('guest_cpus')} guest CPU(s)"}
 
@@ -304,6 +407,17 @@ def quantiles(values):
         return None
     v = sorted(values)
     return {"p50": v[len(v) // 2], "p99": v[min(len(v) - 1, int(0.99 * len(v)))], "max": v[-1]}
+
+
+def loop_figures(h):
+    """A histogram's percentiles for summary.json [us]; 'at_least' names those in the overflow
+    (their value is then only the overflow's lower bound)."""
+    names = {"p50": "p50_us", "p99": "p99_us", "p99.9": "p999_us"}
+    out = {names[k]: v for k, (v, _) in h["pct"].items() if k in names}
+    out["max_us"] = h["max_us"]
+    out["at_least"] = [names[k] for k, (_, least) in h["pct"].items() if least and k in names]
+    out["samples"] = h["samples"]
+    return out
 
 
 def summary_of(a, args):
@@ -334,10 +448,13 @@ def summary_of(a, args):
         "cycles": a["cycles"], "overruns": a["overruns"],
         "streams_starved_by_guest": [m["late_s"] for m in a["timeline"]
                                      if m["what"] == "stream-starved-by-guest"],
-        "latency_us": {k: a["latency"][k] for k in ("p50_us", "p99_us", "p999_us", "max_us")}
-        if a["latency"] else None,
-        "compute_us": {k: a["compute"][k] for k in ("p50_us", "p99_us", "p999_us", "max_us")}
-        if a["compute"] else None,
+        "loop_time_s": a["loop_time_s"],
+        "mean_cycles_per_s": a["cycles"] / a["loop_time_s"] if a["loop_time_s"] > 0 else None,
+        "loop_rate_per_second": slow_seconds(a["series"], a["rate"]),
+        "latency_us": loop_figures(a["latency"]),
+        "compute_us": loop_figures(a["compute"]),
+        "figures_from": "raw/controller-summary.json",
+        "host": a["host"],
         "can": a["can"], "events": len(a["events"]),
         "events_lost": sum(1 for i in range(1, len(a["events"]))
                            if a["events"][i]["number"] != a["events"][i - 1]["number"] + 1),
@@ -399,17 +516,23 @@ unset multiplot
         period_us = 1e6 / a["rate"]
 
         def log_bins(buckets):
-            """The 1 us buckets summed into 10 bins a decade: (lower edge [us], cycles)."""
+            """The controller's buckets (1 us, then 1/64 of an octave) summed into 10 bins a
+            decade by their lower edge: (lower edge [us], cycles)."""
             bins = {}
-            for us, n in buckets:
-                k = math.floor(10 * math.log10(max(us, 1)))
+            for lo, _, n in buckets:
+                k = math.floor(10 * math.log10(max(lo, 1)))
                 bins[k] = bins.get(k, 0) + n
             return [(10 ** (k / 10), n) for k, n in sorted(bins.items())] or [(1, 0)]
         h = log_bins(a["latency"]["buckets"])
-        c = log_bins(a["compute"]["buckets"] if a["compute"] else [])
-        gnuplot(f"""set title 'Control loop, {a["rate"]:g} Hz: wake-up latency and compute time of every cycle (the last bin holds all from 4096 us)'
+        c = log_bins(a["compute"]["buckets"])
+        top = max([a["latency"]["max_us"], a["compute"]["max_us"], 2 * period_us])
+        over = sum(n for hist in (a["latency"], a["compute"]) for lo, hi, n in hist["buckets"]
+                   if hi is None)
+        note = (f" ({over} past {us_text(a['latency']['overflow_from_us'])}, in the last bin)"
+                if over else "")
+        gnuplot(f"""set title 'Control loop, {a["rate"]:g} Hz: wake-up latency and compute time of every cycle{note}'
 set xlabel 'time [us] (log scale, 10 bins a decade)'; set ylabel 'cycles (log scale)'
-set logscale y; set logscale x; set xrange [10:20000]; set yrange [0.8:*]
+set logscale y; set logscale x; set xrange [10:{top * 2:.0f}]; set yrange [0.8:*]
 set arrow 1 from {period_us},0.8 to {period_us},graph 1 nohead dt 2 lw 2 lc rgb '#d62728'
 set label 1 'cycle period {period_us:g} us' at {period_us},graph 0.95 left offset 0.5,0 tc rgb '#d62728'
 plot 'h.dat' u 1:2 w histeps lw 2 lc rgb '#1f77b4' t 'wake-up latency', \\
@@ -417,7 +540,30 @@ plot 'h.dat' u 1:2 w histeps lw 2 lc rgb '#1f77b4' t 'wake-up latency', \\
 """, os.path.join(out, "loop-latency.png"), {"h.dat": h, "c.dat": c})
         files["loop-latency.png"] = "Histogram of the loop's wake-up latency and compute time"
 
-    # 5. fault timeline: the mode over time, with the injections.
+    # 5. the per-second diagnostics over the run: did the machine keep the loop's rate?
+    if a["series"]:
+        rate = a["rate"]
+        gnuplot(f"""set multiplot layout 4,1 title "The loop second by second (diagnostics topic): where the machine slowed the run"
+set lmargin 12; set key inside right top; set autoscale xfix
+set ylabel 'cycles / s'; set yrange [0:{rate * 1.15:g}]
+plot 'd.dat' u 1:2 w steps lw 2 lc rgb '#1f77b4' t 'cycles in the second', \\
+     {rate:g} w l dt 2 lw 1 lc rgb '#d62728' t '{rate:g} Hz configured', \\
+     {0.9 * rate:g} w l dt 3 lw 1 lc rgb '#ff7f0e' t '90 %'
+set ylabel 'wake-up p99 [ms]'; set logscale y; set yrange [*:*]; set format y '%g'
+plot 'd.dat' u 1:($3 > 0.001 ? $3 : 0.001) w steps lw 2 lc rgb '#9467bd' t 'wake-up latency p99', \\
+     {1e3 / rate:g} w l dt 2 lw 1 lc rgb '#d62728' t 'cycle period'
+set ylabel 'compute p99 [ms]'
+plot 'd.dat' u 1:($4 > 0.001 ? $4 : 0.001) w steps lw 2 lc rgb '#2ca02c' t 'compute time p99', \\
+     {1e3 / rate:g} w l dt 2 lw 1 lc rgb '#d62728' t 'cycle period'
+unset logscale y; set yrange [0:*]
+set ylabel 'bus load [%]'; set xlabel 'time [s]'
+plot 'd.dat' u 1:5 w steps lw 2 lc rgb '#8c564b' t 'CAN bus load (1 Mbit/s)'
+unset multiplot
+""", os.path.join(out, "run-diagnostics.png"), {"d.dat": a["series"]}, size=(1100, 1000))
+        files["run-diagnostics.png"] = ("The loop second by second: cycles per second, wake-up "
+                                        "latency p99, compute time p99, CAN bus load")
+
+    # 6. fault timeline: the mode over time, with the injections.
     modes = [((int(r["stamp_ns"]) - a["t0"]) * 1e-9, MODES.index(r["mode"]))
              for r in a["state"] if r["mode"] in MODES]
     arrows = ""
@@ -544,19 +690,56 @@ def markdown(a, s, figures, args):
     L.append("")
     L.append("## Loop and bus")
     L.append("")
-    if s["latency_us"]:
-        lat, com = s["latency_us"], s["compute_us"]
-        L.append(f"| per cycle | p50 | p99 | p99.9 | max |")
-        L.append("|---|---|---|---|---|")
-        L.append(f"| wake-up latency | {lat['p50_us']} us | {lat['p99_us']} us | {lat['p999_us']} us | {lat['max_us']} us |")
-        if com:
-            L.append(f"| compute time | {com['p50_us']} us | {com['p99_us']} us | {com['p999_us']} us | {com['max_us']} us |")
-        L.append("")
-    L.append(f"{s['cycles']} cycles, {s['overruns']} overruns (deadline missed; the path waits, "
-             f"it does not jump). CAN: {s['can'].get('tx')} frames sent "
+    L.append(f"| per cycle (the controller's run summary) | p50 | p99 | p99.9 | max |")
+    L.append("|---|---|---|---|---|")
+    for name, h in (("wake-up latency", a["latency"]), ("compute time", a["compute"])):
+        cells = " | ".join(us_text(*h["pct"][k]) for k in ("p50", "p99", "p99.9"))
+        L.append(f"| {name} | {cells} | {us_text(h['max_us'])} |")
+    L.append("")
+    L.append(f"Percentiles are read off the controller's histogram (1 us buckets to 1 ms, then "
+             f"at most 1.6 % wide, to {us_text(a['latency']['overflow_from_us'])}), as the upper "
+             f"bound of the bucket holding it; one shown with '>=' lies beyond that range, where "
+             f"only its lower bound is known.")
+    L.append("")
+    mean = s["mean_cycles_per_s"]
+    L.append(f"{s['cycles']} cycles in {s['loop_time_s']:.1f} s ({fmt(mean, 'a second')} on "
+             f"average, {s['rate_hz']:g} configured), {s['overruns']} overruns (deadline missed; "
+             f"the path waits, it does not jump). CAN: {s['can'].get('tx')} frames sent "
              f"({s['can'].get('tx_dropped')} dropped), {s['can'].get('rx')} received; bus load "
              f"{fmt(s['can'].get('bus_load_mean_percent'), '%')} mean, "
              f"{fmt(s['can'].get('bus_load_max_percent'), '%')} max of 1 Mbit/s.")
+    L.append("")
+    L.append("## Did the machine slow the run?")
+    L.append("")
+    r = s["loop_rate_per_second"]
+    if r:
+        verdict = ("yes" if r["below_90_percent"] else "no")
+        L.append(f"{verdict.capitalize()}: in {r['below_90_percent']} of {r['seconds']} seconds the "
+                 f"loop ran below 90 % of its {s['rate_hz']:g} cycles a second (slowest "
+                 f"{r['slowest_cycles_per_s']:.0f} at {r['slowest_at_s']:.0f} s; see the plot "
+                 f"'The loop second by second').")
+    else:
+        L.append("The diagnostics recorded no two seconds: no rate can be given.")
+    host = s["host"]
+    if host:
+        L.append("")
+        L.append(f"The host ({host['cpus']} CPUs, {cpu_model()}), measured by run-cell around the "
+                 f"cell (over 1 s at either end; steal: CPU time the hypervisor gave elsewhere):")
+        L.append("")
+        L.append("| host | load average 1 / 5 / 15 min | CPU busy | CPU steal |")
+        L.append("|---|---|---|---|")
+        for name in ("start", "end"):
+            h = host[name]
+            la = " / ".join(f"{v:.2f}" for v in h["loadavg_1_5_15"])
+            L.append(f"| at the {name} | {la} | {fmt(h['busy_percent'], '%')} | "
+                     f"{fmt(h['steal_percent'], '%', 2)} |")
+        L.append(f"| over the run ({host['run']['seconds']:.0f} s) | | "
+                 f"{fmt(host['run']['busy_percent'], '%')} | "
+                 f"{fmt(host['run']['steal_percent'], '%', 2)} |")
+    else:
+        L.append("")
+        L.append("The host's load was not recorded (raw/host-load-start.txt, host-load-end.txt "
+                 "missing: not a run of tools/run-cell).")
     if s["streams_starved_by_guest"]:
         late = ", ".join(f"{v:.3f} s" for v in s["streams_starved_by_guest"])
         L.append("")
@@ -570,8 +753,8 @@ def markdown(a, s, figures, args):
     for name, caption in figures.items():
         L.append(f"![{caption}]({name})")
         L.append("")
-    L.append("Raw data: `raw/` (the drives' target log, state, diagnostics, events, controller "
-             "log, calibration); derived: `path.csv`, `standstill.csv`, `faults.csv`, `summary.json`.")
+    L.append("Raw data: `raw/` (the drives' target log, state, diagnostics, events, the "
+             "controller's log and run summary, the host's load, calibration); derived: `path.csv`, `standstill.csv`, `faults.csv`, `summary.json`.")
     return "\n".join(L) + "\n"
 
 
