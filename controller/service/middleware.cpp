@@ -308,6 +308,12 @@ void Middleware::supervise_link() {
 }
 
 void Middleware::drain_loop(const LoopTiming& timing) {
+  // The newest snapshot first, then the replies and events: the loop pushed every event of
+  // that snapshot's cycle before it, so all of them are drained below, and the status written
+  // from it names the event of its fault.
+  loop::Snapshot s;
+  std::optional<loop::Snapshot> latest;
+  while (controller_.snapshots().try_pop(s)) latest = s;
   loop::Reply r;
   while (controller_.replies().try_pop(r)) {
     if (outstanding_ > 0) --outstanding_;
@@ -341,11 +347,7 @@ void Middleware::drain_loop(const LoopTiming& timing) {
                                                          : std::string(ev.text));
     publish_event(e);
   }
-  loop::Snapshot s;
-  std::optional<loop::Snapshot> latest;
-  while (controller_.snapshots().try_pop(s)) latest = s;
   if (!latest) return;
-  if (latest->fault_code == 0) fault_event_ = 0;
   published_ = *latest;
   published_any_ = true;
   tau_msg_RobotState m = to_dds(*latest, timing);

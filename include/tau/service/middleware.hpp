@@ -142,7 +142,8 @@ class Middleware {
   std::size_t deferred_ = 0;            ///< commands held in all clients' records
   tau_msg_Status status_{};             ///< the last status written
   bool status_any_ = false;
-  std::uint64_t fault_event_ = 0;       ///< number of the EVENT_FAULT of the current fault
+  std::uint64_t fault_event_ = 0;       ///< number of the last EVENT_FAULT (the status names
+                                        ///< it while the snapshot shows a fault)
   std::uint64_t loop_events_lost_seen_ = 0;
   std::uint32_t link_lost_client_ = 0;  ///< kLinkLost sent for this owner's motion ...
   std::uint64_t link_lost_seq_ = 0;     ///< ... and this move
