@@ -1,7 +1,9 @@
-add_library(tau_dds STATIC dds.cpp names.cpp)
+# OpenSSL (libssl-dev): the security files are verified before the participant is made.
+find_package(OpenSSL REQUIRED COMPONENTS Crypto)
+add_library(tau_dds STATIC dds.cpp names.cpp security_check.cpp)
 add_library(tau::dds ALIAS tau_dds)
 target_include_directories(tau_dds PUBLIC ${PROJECT_SOURCE_DIR}/include)
-target_link_libraries(tau_dds PUBLIC tau::idl CycloneDDS::ddsc)
+target_link_libraries(tau_dds PUBLIC tau::idl CycloneDDS::ddsc PRIVATE OpenSSL::Crypto)
 tau_target_options(tau_dds)
 
 # Cyclone DDS's security plugins, named by absolute path (Debian puts them in a directory of

@@ -1,5 +1,7 @@
 #include "tau/dds/dds.hpp"
 
+#include "tau/dds/security_check.hpp"
+
 #include <dds/dds.h>
 #include <dds/security/dds_security_api_defs.h>
 #include <unistd.h>
@@ -7,6 +9,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstring>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <thread>
@@ -251,6 +254,9 @@ void check_security_files(const SecurityConfig& security) {
                      security.dir + ")");
     }
   }
+  // What the plugins will check at the participant's creation, checked now with a message
+  // that names the file (Cyclone only logs a reason and fails).
+  verify_security_files(f, static_cast<std::int64_t>(std::time(nullptr)));
 }
 
 int create_participant(const BridgeConfig& config) {

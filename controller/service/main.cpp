@@ -296,13 +296,23 @@ int run(const Options& options) {
                       : "the master's writes checked against " + config.drive_files.at(i))
               << ", " << nodes[i].parameters.size() << " parameter writes at start-up\n";
   }
-  // Before the drives are touched: a secured controller without its files does not start.
+  // Before the drives are touched: a secured controller whose files are missing or would be
+  // refused (chain, dates, signatures, subject) does not start, and --check says so.
   tau::dds::check_security_files(config.dds.security);
   if (options.check) {
     std::cerr << "tau-controller: configuration OK\n";
     return 0;
   }
   if (options.summary) tau::service::check_writable(*options.summary);
+
+  // The DDS participant (with DDS Security: the plugins check the files again) before the
+  // CANopen master: files the plugins refuse stop the start before any CAN frame is sent.
+  tau::dds::RobotEndpoint endpoint(config.dds);
+  std::cerr << "tau-controller: DDS participant up (domain " << config.dds.domain_id
+            << (config.dds.security.enabled
+                    ? ", DDS Security as '" + config.dds.security.identity + "')"
+                    : std::string(", no DDS Security)"))
+            << "\n";
 
   // The bus runs at the interface's bitrate, not the configuration's: a real CAN link set to
   // another one is refused (vcan has none; then the configured one is only an estimate's).
@@ -340,14 +350,13 @@ int run(const Options& options) {
   }
 
   DriveShutdown shutdown(master, config.master.cycle_period_ns);
-  tau::dds::RobotEndpoint endpoint(config.dds);
   tau::service::Middleware middleware(endpoint, *controller, config.dds, config.master.bitrate);
   tau::service::CanopenDriveBus bus(master, config.bus);
   tau::service::LoopThread loop(*controller, bus, config.master.cycle_period_ns, config.rt);
   sd_notify(0, "READY=1\nSTATUS=drives configured, loop running, waiting for commands");
   std::cerr << "tau-controller: ready; DDS domain " << config.dds.domain_id << ", robot "
             << config.dds.robot_id << ", topics " << config.dds.topic_prefix
-            << "/{command,command_reply,setpoint,heartbeat,state,event,diagnostics}, link "
+            << "/{command,command_reply,setpoint,heartbeat,state,event,status,diagnostics}, link "
             << (config.dds.link_timeout_ms > 0
                     ? "timeout " + std::to_string(config.dds.link_timeout_ms) + " ms"
                     : std::string("not supervised"))

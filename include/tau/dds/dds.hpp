@@ -96,7 +96,8 @@ void validate(const BridgeConfig& config);
 /// The files `security` names (whether enabled or not). Throws DdsError for a bad identity.
 [[nodiscard]] SecurityFiles security_files(const SecurityConfig& security);
 /// With security enabled: throws DdsError naming the first file (plugins included) that is
-/// missing or unreadable, and how to make it. Without: does nothing.
+/// missing or unreadable, and how to make it, then what verify_security_files finds wrong
+/// (chain, dates, signatures, subject; tau/dds/security_check.hpp). Without: does nothing.
 void check_security_files(const SecurityConfig& security);
 /// Creates the DDS participant of `config`, with DDS Security when it is enabled (the files
 /// checked first); the caller owns the handle (dds_delete). Throws DdsError.
