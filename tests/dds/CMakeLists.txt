@@ -45,3 +45,18 @@ gtest_discover_tests(cell_load_test
   PROPERTIES LABELS dds RUN_SERIAL TRUE TIMEOUT 300
   ENVIRONMENT "CYCLONEDDS_URI=file://${CMAKE_CURRENT_SOURCE_DIR}/cyclonedds-loopback.xml"
   DISCOVERY_TIMEOUT 60)
+
+# The DDS Security files verified before the drives: each bad kind made from tools/dds-certs'
+# files, refused by the check and by tau-controller --check; a real start stops before CAN.
+find_package(OpenSSL REQUIRED COMPONENTS Crypto)
+add_executable(dds_security_check_test security_check_test.cpp)
+target_link_libraries(dds_security_check_test PRIVATE tau::dds OpenSSL::Crypto GTest::gtest_main)
+target_compile_definitions(dds_security_check_test PRIVATE
+  TAU_DDS_CERTS="${PROJECT_SOURCE_DIR}/tools/dds-certs"
+  TAU_CONTROLLER_BIN="$<TARGET_FILE:tau-controller>")
+add_dependencies(dds_security_check_test tau-controller)
+tau_target_options(dds_security_check_test)
+gtest_discover_tests(dds_security_check_test
+  PROPERTIES LABELS dds TIMEOUT 120
+  ENVIRONMENT "CYCLONEDDS_URI=file://${CMAKE_CURRENT_SOURCE_DIR}/cyclonedds-loopback.xml"
+  DISCOVERY_TIMEOUT 60)
