@@ -228,7 +228,8 @@ TEST(TauCellRequest, RunTime) {
 TEST(TauCellRequest, OnlyTheVerbsThatSendNothingRunAsAMonitor) {
   using tau::cell::sends_nothing;
   for (const auto& args : std::vector<std::vector<std::string>>{
-           {"state"}, {"wait", "holding"}, {"watch"}, {"record", "r.csv"}, {"events"}}) {
+           {"state"}, {"status"}, {"wait", "holding"}, {"watch"}, {"record", "r.csv"},
+           {"events"}}) {
     EXPECT_TRUE(sends_nothing(parse_request(args).verb)) << args[0];
   }
   for (const auto& args : std::vector<std::vector<std::string>>{{"enable"},
@@ -499,6 +500,28 @@ TEST(TauCellFormat, DiagnosticsRowsMatchTheHeader) {
   EXPECT_EQ(row.rfind("5000000000,1250,0,81000,", 0), 0U) << row;
   EXPECT_NE(row.find(",5000,0,0,0,0,0,12.500,"), std::string::npos) << row;
   EXPECT_EQ(row.substr(row.size() - 6), ",0,0,7");
+}
+
+TEST(TauCellFormat, StatusTextAndJson) {
+  tau_msg_Status s{};
+  s.mode = tau_msg_MODE_FAULT;
+  s.fault_code = 0x02018611;
+  s.fault_node = 2;
+  s.fault_event = 805;
+  s.last_event = 885;
+  std::snprintf(s.fault_text, sizeof s.fault_text, "node 2: EMCY 0x8611");
+  EXPECT_EQ(tau::cell::status_text(s),
+            "mode=fault  fault=0x02018611 node=2 (event #805)  node 2: EMCY 0x8611  owner=-  "
+            "last event #885");
+  const std::string j = tau::cell::status_json(s);
+  EXPECT_NE(j.find("\"mode\":\"fault\""), std::string::npos) << j;
+  EXPECT_NE(j.find("\"fault_code\":33654289,\"fault_node\":2"), std::string::npos) << j;
+  EXPECT_NE(j.find("\"fault_event\":805"), std::string::npos) << j;
+  s = tau_msg_Status{};
+  s.mode = tau_msg_MODE_MOVING;
+  s.motion_owner = 7;
+  s.active_seq = 42;
+  EXPECT_EQ(tau::cell::status_text(s), "mode=moving  owner=7 seq=42  last event #0");
 }
 
 TEST(TauCellFormat, EventGapsCountLostEvents) {

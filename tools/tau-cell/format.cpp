@@ -203,6 +203,43 @@ std::string event_json(const tau_msg_Event& e) {
   return out;
 }
 
+std::string status_text(const tau_msg_Status& s) {
+  std::string out;
+  append(out, "mode=%s", tau::dds::mode_name(s.mode));
+  if (s.fault_code != 0) {
+    append(out, "  fault=0x%08x", static_cast<unsigned>(s.fault_code));
+    if (s.fault_node != 0) append(out, " node=%u", static_cast<unsigned>(s.fault_node));
+    if (s.fault_event != 0) append(out, " (event #%llu)", static_cast<ull>(s.fault_event));
+    const std::string_view text = bounded(s.fault_text);
+    if (!text.empty()) {
+      out += "  ";
+      out += text;
+    }
+  }
+  if (s.motion_owner != 0) {
+    append(out, "  owner=%u seq=%llu", static_cast<unsigned>(s.motion_owner),
+           static_cast<ull>(s.active_seq));
+  } else {
+    out += "  owner=-";
+  }
+  append(out, "  last event #%llu", static_cast<ull>(s.last_event));
+  return out;
+}
+
+std::string status_json(const tau_msg_Status& s) {
+  std::string out;
+  append(out, "{\"stamp_ns\":%lld", static_cast<ll>(s.stamp_ns));
+  json_string(out, "mode", tau::dds::mode_name(s.mode));
+  append(out, ",\"fault_code\":%u,\"fault_node\":%u", static_cast<unsigned>(s.fault_code),
+         static_cast<unsigned>(s.fault_node));
+  json_string(out, "fault_text", bounded(s.fault_text));
+  append(out, ",\"fault_event\":%llu,\"motion_owner\":%u,\"active_seq\":%llu,"
+              "\"last_event\":%llu}",
+         static_cast<ull>(s.fault_event), static_cast<unsigned>(s.motion_owner),
+         static_cast<ull>(s.active_seq), static_cast<ull>(s.last_event));
+  return out;
+}
+
 std::string record_header() {
   return "stamp_ns,cycle,mode,tcp_command_x,tcp_command_y,tcp_command_z,tcp_actual_x,"
          "tcp_actual_y,tcp_actual_z,joint_command_1,joint_command_2,joint_command_3,"

@@ -28,6 +28,11 @@ namespace tau::cell {
 [[nodiscard]] std::string event_text(const tau_msg_Event& e);
 [[nodiscard]] std::string event_json(const tau_msg_Event& e);
 
+/// "mode=fault  fault=0x02018611 node=2 (event #805)  node 2: ...  owner=-  last event #885"
+/// (fault and owner only when set).
+[[nodiscard]] std::string status_text(const tau_msg_Status& s);
+[[nodiscard]] std::string status_json(const tau_msg_Status& s);
+
 /// The record file's header row and one row per state (no newline).
 [[nodiscard]] std::string record_header();
 [[nodiscard]] std::string record_row(const tau_msg_RobotState& s);

@@ -39,6 +39,8 @@ int dispatch(Context& ctx, std::vector<StreamPoint>& points) {
       return run_stream(ctx, std::move(points));
     case Verb::kState:
       return run_state(ctx);
+    case Verb::kStatus:
+      return run_status(ctx);
     case Verb::kWait:
       return run_wait(ctx);
     case Verb::kWatch:
@@ -189,8 +191,8 @@ int main(int argc, char** argv) {
     std::cerr << "tau-cell: " << e.what()
               << (denied ? " (the permissions of identity '" +
                                req.options.config.security.identity + "' do not grant '" +
-                               req.cmd + "'; those of a monitor grant state, wait, watch, record "
-                               "and events)"
+                               req.cmd + "'; those of a monitor grant state, status, wait, watch, "
+                               "record and events)"
                          : std::string())
               << "\n";
     return kExitDds;

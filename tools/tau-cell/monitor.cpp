@@ -1,4 +1,4 @@
-// The commands that only read: state, wait, watch, record, events. Their waits heartbeat like
+// The commands that only read: state, status, wait, watch, record, events. Their waits heartbeat like
 // every wait of tau-cell (harmless when this client moves nothing).
 #include <algorithm>
 #include <cerrno>
@@ -38,6 +38,18 @@ int run_state(Context& ctx) {
     }
     print_state(*s, ctx.req.options.json);
   }
+  return kExitOk;
+}
+
+int run_status(Context& ctx) {
+  const auto s = ctx.session.status(ctx.deadline);
+  if (!s) {
+    if (interrupted()) return kExitInterrupted;
+    std::cerr << "tau-cell: no status sample within the timeout (a controller older than "
+                 "protocol 3 has none)\n";
+    return kExitTimeout;
+  }
+  std::cout << (ctx.req.options.json ? status_json(*s) : status_text(*s)) << std::endl;
   return kExitOk;
 }
 

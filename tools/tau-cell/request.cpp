@@ -34,6 +34,9 @@ commands:
                       The first point must be the TCP (see --from-here). Ends with a
                       STREAM_STOP, waits until the robot holds and prints why the stream ended.
   state               print the robot's state (--count N samples)
+  status              print the robot's current situation at once: mode, the latched fault
+                      (code, node, text, its event number) and who moves the robot (the
+                      latched status topic: what a late joiner needs, whatever events it missed)
   wait MODE           wait until the robot is in MODE: disabled, enabling, holding, moving,
                       stopping, fault, jogging or streaming
   watch               live view (10 Hz) of the state, the diagnostics and the last 5 events;
@@ -82,7 +85,7 @@ options:
                       governance.p7s, NAME.pem, NAME.key, NAME.permissions.p7s), like the
                       controller's [dds] security = true, security_dir = DIR
   --identity NAME     with --security: whose certificate and permissions (default cell);
-                      state, wait, watch, record and events send nothing and need only the
+                      state, status, wait, watch, record and events send nothing and need only the
                       permissions of `monitor`
   --json              print JSON, one object a line, instead of text (not with record)
   -h, --help          this text
@@ -121,7 +124,8 @@ bool observes_only(Verb verb) noexcept {
 }
 
 bool sends_nothing(Verb verb) noexcept {
-  return observes_only(verb) || verb == Verb::kState || verb == Verb::kWait;
+  return observes_only(verb) || verb == Verb::kState || verb == Verb::kStatus ||
+         verb == Verb::kWait;
 }
 
 std::optional<double> run_time_s(const Request& r) {
@@ -146,6 +150,7 @@ Request parse_request(const std::vector<std::string>& args) {
       .command("cancel", "SEQ", 1, "cancel a move")
       .command("stream", "FILE.csv", 1, "stream a TCP path")
       .command("state", "", 0, "print the state")
+      .command("status", "", 0, "print the current mode, fault and motion owner")
       .command("wait", "MODE", 1, "wait for a mode")
       .command("watch", "", 0, "live view")
       .command("record", "FILE.csv", 1, "record the state")
@@ -154,7 +159,7 @@ Request parse_request(const std::vector<std::string>& args) {
   p.flag("--wait", o.wait).only_for(kWaitCommands);
   p.flag("--json", o.json)
       .only_for({"enable", "disable", "stop", "reset", "move", "move-joints", "jog", "override",
-                 "cancel", "stream", "state", "wait", "watch", "events"});
+                 "cancel", "stream", "state", "status", "wait", "watch", "events"});
   p.flag("--from-here", o.from_here).only_for({"stream"});
   p.flag("--force", o.force).only_for({"record"});
   p.string("--diagnostics", "DIAG.csv", o.diagnostics_file).only_for({"record"});
@@ -243,6 +248,8 @@ Request parse_request(const std::vector<std::string>& args) {
     r.file = args_in.positional[0];
   } else if (cmd == "state") {
     r.verb = Verb::kState;
+  } else if (cmd == "status") {
+    r.verb = Verb::kStatus;
   } else if (cmd == "wait") {
     r.verb = Verb::kWait;
     const std::optional<std::int32_t> mode = tau::dds::mode_from_name(args_in.positional[0]);

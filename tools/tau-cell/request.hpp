@@ -40,6 +40,7 @@ enum class Verb {
   kCancel,
   kStream,
   kState,
+  kStatus,
   kWait,
   kWatch,
   kRecord,

@@ -27,6 +27,7 @@ int run_stream(Context& ctx, std::vector<StreamPoint> points);
 
 // monitor.cpp: the commands that only read.
 int run_state(Context& ctx);
+int run_status(Context& ctx);
 int run_wait(Context& ctx);
 int run_watch(Context& ctx);
 /// `diag` (may be null): record --diagnostics, its path `diag_path`.

@@ -103,6 +103,10 @@ std::optional<tau_msg_Event> Session::event(Clock::time_point until) {
   return sliced<tau_msg_Event>(until, [&](int ms) { return cell_.next_event(ms); });
 }
 
+std::optional<tau_msg_Status> Session::status(Clock::time_point until) {
+  return sliced<tau_msg_Status>(until, [&](int ms) { return cell_.next_status(ms); });
+}
+
 std::optional<tau_msg_Diagnostics> Session::diagnostics(Clock::time_point until) {
   return sliced<tau_msg_Diagnostics>(until, [&](int ms) { return cell_.next_diagnostics(ms); });
 }

@@ -37,6 +37,7 @@ class Session {
   /// The next state sample; nullopt at `until` or on Ctrl-C. Remembered as last_state().
   std::optional<tau_msg_RobotState> state(Clock::time_point until);
   std::optional<tau_msg_Event> event(Clock::time_point until);
+  std::optional<tau_msg_Status> status(Clock::time_point until);
   std::optional<tau_msg_Diagnostics> diagnostics(Clock::time_point until);
   /// Sleeps until `t`, heartbeating; returns early on Ctrl-C.
   void sleep_until(Clock::time_point t);
