@@ -52,9 +52,10 @@ std::string make_temp_dir() {
 
 // A cell's security files, made by tools/dds-certs into a fresh directory.
 struct Cell {
-  explicit Cell(const std::string& prefix) : dir(make_temp_dir() + "/cell") {
-    const std::string cmd =
-        std::string(TAU_DDS_CERTS) + " --prefix " + prefix + " " + dir + " >/dev/null";
+  explicit Cell(const std::string& prefix, const std::string& options = "")
+      : dir(make_temp_dir() + "/cell") {
+    const std::string cmd = std::string(TAU_DDS_CERTS) + " --prefix " + prefix + " " + options +
+                            " " + dir + " >/dev/null";
     if (std::system(cmd.c_str()) != 0) throw std::runtime_error("tools/dds-certs failed: " + cmd);
   }
   ~Cell() { std::filesystem::remove_all(std::filesystem::path(dir).parent_path()); }
@@ -285,9 +286,29 @@ TEST(DdsSecurity, ASecuredEndpointWhosePermissionsComeFromAnotherCaRefusesToStar
     RobotEndpoint sut(secured(prefix, cell.dir, "controller"));
     ADD_FAILURE() << "a participant with permissions signed by another CA was created";
   } catch (const tau::dds::DdsError& e) {
-    EXPECT_NE(std::string(e.what()).find("dds_create_participant with DDS Security"),
+    // Refused by the check before the participant, naming the file (security_check_test).
+    EXPECT_NE(std::string(e.what()).find(cell.dir + "/controller.permissions.p7s: its signature "
+                                         "does not verify"),
               std::string::npos)
         << e.what();
+  }
+}
+
+// tools/dds-certs --cell-client-id: the cell may read the replies of its own client id only;
+// a reply reader in another client's partition is refused by the access control.
+TEST(DdsSecurity, ACellRestrictedToItsClientIdCannotReadAnotherClientsReplies) {
+  const std::string prefix = unique_prefix("clientid");
+  const Cell cell(prefix, "--cell-client-id 77");
+  BridgeConfig own = secured(prefix, cell.dir, "cell");
+  own.client_id = 77;
+  EXPECT_NO_THROW(tau::dds::CellEndpoint sut(own));
+  BridgeConfig other = own;
+  other.client_id = 78;
+  try {
+    tau::dds::CellEndpoint sut(other);
+    ADD_FAILURE() << "a reply reader in another client's partition was created";
+  } catch (const tau::dds::DdsError& e) {
+    EXPECT_NE(std::string(e.what()).find("command_reply"), std::string::npos) << e.what();
   }
 }
 
