@@ -426,6 +426,9 @@ RobotEndpoint::ReplyRoute& RobotEndpoint::route(std::uint32_t client_id) {
   ReplyRoute r;
   r.client_id = client_id;
   r.used = use_counter_;
+  r.created_ms = std::chrono::duration_cast<std::chrono::milliseconds>(
+                     std::chrono::steady_clock::now().time_since_epoch())
+                     .count();
   dds_qos_t* pq = partition_qos(reply_partition(participant_.config().robot_id, client_id));
   r.publisher = dds_create_publisher(participant_.handle(), pq, nullptr);
   dds_delete_qos(pq);
@@ -466,6 +469,7 @@ bool RobotEndpoint::wait_reply_route(std::uint32_t client_id, std::uint64_t writ
       dds_builtintopic_free_endpoint(sub);
       if (same) {
         remember(writer);
+        rt.matched = true;
         return true;
       }
     }
@@ -486,7 +490,20 @@ bool RobotEndpoint::reply(std::uint32_t client_id, std::uint64_t seq, bool accep
   r.accepted = accepted;
   r.busy = busy;
   copy_bounded(r.reason, sizeof r.reason, reason);
-  const dds_return_t rc = dds_write(route(client_id).writer, &r);
+  ReplyRoute& rt = route(client_id);
+  if (!rt.matched) {
+    dds_publication_matched_status_t st{};
+    check_rc(dds_get_publication_matched_status(rt.writer, &st), "matched status command_reply");
+    const std::int64_t now_ms = std::chrono::duration_cast<std::chrono::milliseconds>(
+                                    std::chrono::steady_clock::now().time_since_epoch())
+                                    .count();
+    if (st.current_count > 0) {
+      rt.matched = true;
+    } else if (now_ms - rt.created_ms < kReplyRouteWaitMs) {
+      return false;  // not discovered yet: later
+    }
+  }
+  const dds_return_t rc = dds_write(rt.writer, &r);
   if (rc == DDS_RETCODE_TIMEOUT) return false;
   check_rc(rc, "dds_write command_reply");
   return true;

@@ -227,8 +227,10 @@ void Middleware::take_commands(bool accepting) {
 void Middleware::handle_command(const dds::ReceivedCommand& in, bool accepting) {
   const tau_msg_Command& m = in.command;
   ++counters_.commands;
-  // Replies are volatile: make sure this sender's reply reader is matched before answering.
-  (void)endpoint_.wait_reply_route(m.client_id, in.writer, 500);
+  // Replies are volatile: this client's reply writer must have matched its reader before the
+  // reply goes out. A short wait covers discovery in the usual case; a longer one is waited
+  // for by the reply itself (it waits here, see send_reply), not by this thread.
+  (void)endpoint_.wait_reply_route(m.client_id, in.writer, 50);
   if (m.protocol_version != tau_msg_PROTOCOL_VERSION) {
     reject(client(m.client_id, true), m.client_id, m.seq, false,
            "protocol version " + std::to_string(m.protocol_version) + " not supported (this "

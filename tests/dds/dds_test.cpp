@@ -316,7 +316,9 @@ TEST(DdsBridge, ALateCellGetsStateAndEventsButNoOldRepliesOrCommands) {
     later.kind = tau_msg_EVENT_MODE;
     robot.publish_event(later);
   }
-  (void)robot.reply(12345, 4242, true, false, "");  // to another client, before we exist
+  // To a client whose reply reader is not there (yet): not written into the void, but kept
+  // for later by the caller (the middleware).
+  EXPECT_FALSE(robot.reply(12345, 4242, true, false, ""));
   CellEndpoint cell(config);
   ASSERT_TRUE(cell.wait_for_robot(5000));
   const auto state = cell.next_state(5000);

@@ -170,9 +170,11 @@ class RobotEndpoint {
   /// reply reader at all costs one timeout).
   bool wait_reply_route(std::uint32_t client_id, std::uint64_t writer, int timeout_ms);
   /// Publishes the reply to command `seq` of `client_id` (in its partition); `reason` is
-  /// truncated to the bound. Never waits: false when it cannot be written now because that
-  /// client's reader has not acknowledged its earlier replies (the caller keeps it and writes
-  /// it again later; nothing is lost).
+  /// truncated to the bound. Never waits: false when it cannot be written now, because that
+  /// client's reader has not acknowledged its earlier replies, or because its reply writer
+  /// (made at the client's first command) has matched no reader yet, for up to
+  /// kReplyRouteWaitMs after it was made (discovery under load: a reply written before the
+  /// match would reach nobody). The caller keeps it and writes it again later.
   bool reply(std::uint32_t client_id, std::uint64_t seq, bool accepted, bool busy,
              const std::string& reason);
   /// Publish a sample (robot_id and the protocol version are filled in).
@@ -185,6 +187,9 @@ class RobotEndpoint {
   /// Reply writers made so far (one per client, the oldest deleted past kMaxReplyRoutes).
   [[nodiscard]] std::size_t reply_routes() const noexcept { return routes_.size(); }
   static constexpr std::size_t kMaxReplyRoutes = 32;
+  /// How long a new client's replies wait for its reply reader to be discovered; after it a
+  /// client that has none (a bare command writer) gets its replies written to nobody.
+  static constexpr int kReplyRouteWaitMs = 5000;
   /// Commands, setpoints and heartbeats seen for other robots.
   [[nodiscard]] std::uint64_t foreign_samples() const noexcept { return foreign_; }
   /// Number of matched cell-side readers of the state topic (discovery finished).
@@ -197,6 +202,8 @@ class RobotEndpoint {
     int publisher = 0;
     int writer = 0;
     std::uint64_t used = 0;                      ///< use_counter_ at the last use (LRU)
+    std::int64_t created_ms = 0;                 ///< steady clock [ms] when it was made
+    bool matched = false;                        ///< a reply reader was matched once
     std::vector<std::uint64_t> routed_writers;   ///< command writers whose replies can go out
   };
   ReplyRoute& route(std::uint32_t client_id);
