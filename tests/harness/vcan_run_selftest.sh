@@ -64,6 +64,47 @@ for b in "${backends[@]}"; do
   rc=$?
   check "[$b] a failing test inside fails outside" $([ $rc = 1 ] && [[ "$out" == *FAILED* ]]; echo $?) "rc=$rc out=$out"
 
+  # 3b. The guest's host priority (as root): what the report line says is what the emulator's
+  # threads have on the host, and auto chose by the rule (SCHED_RR 10 for UML, and for QEMU's
+  # vCPU threads when it has fewer than the host's CPUs, with real-time throttling on; else
+  # nice -10); --host-priority none leaves them at the caller's.
+  if [ "$guest" = 1 ] && [ "$(id -u)" = 0 ]; then
+    rt=$(cat /proc/sys/kernel/sched_rt_runtime_us) period=$(cat /proc/sys/kernel/sched_rt_period_us)
+    vcpus=$(( $(nproc) < 2 ? $(nproc) : 2 ))
+    busy=1; [ "$b" = uml ] || busy=$vcpus
+    want="host priority nice -10"
+    [ "$rt" -ge 0 ] && [ "$rt" -lt "$period" ] && [ "$busy" -lt "$(nproc)" ] && want="host priority SCHED_RR 10"
+    for prio in auto none; do
+      "$run" "${args[@]}" --host-priority "$prio" -- sleep 6 2>"$tmp/prio.err" >/dev/null &
+      v=$!
+      for i in $(seq 900); do grep -q '^vcan-run: backend' "$tmp/prio.err" && break; sleep 0.1; done
+      line=$(grep '^vcan-run: backend' "$tmp/prio.err")
+      guest_sid=""
+      for c in $(ps -o pid= --ppid "$v"); do
+        [ "$(ps -o sid= -p "$c" | tr -d ' ')" = "$c" ] && guest_sid=$c
+      done
+      threads=$(ps -eLo sid=,cls=,rtprio=,ni=,comm= | awk -v s="$guest_sid" '$1 == s')
+      wait "$v"
+      if [ "$prio" = auto ]; then
+        check "[$b] auto host priority by the rule: '$want'" $([[ "$line" == *"$want"* ]]; echo $?) "report line: $line"
+        case "$line" in
+          *"SCHED_RR 10 ("*"vCPU thread"*)  # QEMU: its vCPU threads SCHED_RR 10, the rest nice -10
+            ok=$(echo "$threads" | awk '$5 ~ /^CPU/ {v++; if ($2 != "RR" || $3 != 10) bad++; next}
+                                        {if ($4 != -10) bad++} END {exit !(v > 0 && bad == 0)}'; echo $?) ;;
+          *"SCHED_RR 10"*)
+            ok=$(echo "$threads" | awk '{n++; if ($2 != "RR" || $3 != 10) bad++} END {exit !(n > 0 && bad == 0)}'; echo $?) ;;
+          *"nice -10"*)
+            ok=$(echo "$threads" | awk '{n++; if ($2 != "TS" || $4 != -10) bad++} END {exit !(n > 0 && bad == 0)}'; echo $?) ;;
+          *) ok=1 ;;
+        esac
+        check "[$b] the emulator's threads have the priority the report line names" "$ok" "line: $line; threads (sid cls rtprio ni comm): $(echo "$threads" | sort | uniq -c | head -n 8 | tr '\n' ';')"
+      else
+        ok=$(echo "$threads" | awk '{n++; if ($2 != "TS" || $4 != 0) bad++} END {exit !(n > 0 && bad == 0)}'; echo $?)
+        check "[$b] --host-priority none: said, and the threads keep the caller's" $([ "$ok" = 0 ] && [[ "$line" == *"host priority none"* ]]; echo $?) "line: $line; threads: $(echo "$threads" | sort | uniq -c | head -n 8 | tr '\n' ';')"
+      fi
+    done
+  fi
+
   # 4. Timeout: 124, and the guest is gone soon after.
   start=$(date +%s)
   "$run" -q "${args[@]}" -t 3 -- sleep 300 2>"$tmp/err"
@@ -122,6 +163,13 @@ check "bad option is refused (125)" $([ $rc = 125 ]; echo $?) "rc=$rc"
 out=$("$run" -m nowhere -- true 2>&1)
 rc=$?
 check "bad mode is refused with the choices (125)" $([ $rc = 125 ] && [[ "$out" == *"auto, host, uml or qemu"* ]]; echo $?) "rc=$rc out=$out"
+
+out=$("$run" --host-priority rr:100 -- true 2>&1)
+rc=$?
+check "a bad host priority is refused with the choices (125)" $([ $rc = 125 ] && [[ "$out" == *"rr:N takes N in 1..99"* ]]; echo $?) "rc=$rc out=$out"
+out=$("$run" --host-priority fast -- true 2>&1)
+rc=$?
+check "... and an unknown one" $([ $rc = 125 ] && [[ "$out" == *"auto, none, rr:N or nice:N"* ]]; echo $?) "rc=$rc out=$out"
 
 echo "$pass passed, $fail failed"
 [ "$fail" = 0 ]
