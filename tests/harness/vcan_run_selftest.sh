@@ -65,15 +65,19 @@ for b in "${backends[@]}"; do
   check "[$b] a failing test inside fails outside" $([ $rc = 1 ] && [[ "$out" == *FAILED* ]]; echo $?) "rc=$rc out=$out"
 
   # 3b. The guest's host priority (as root): what the report line says is what the emulator's
-  # threads have on the host, and auto chose by the rule (SCHED_RR 10 for UML, and for QEMU's
-  # vCPU threads when it has fewer than the host's CPUs, with real-time throttling on; else
-  # nice -10); --host-priority none leaves them at the caller's.
+  # threads have on the host, and auto chose by the rule (with real-time throttling on and 2
+  # CPUs or more: SCHED_RR 10 for UML, and for QEMU's vCPU threads, at most one fewer than the
+  # host's CPUs, the rest of QEMU nice -10; else nice -10); --host-priority none leaves them
+  # at the caller's.
   if [ "$guest" = 1 ] && [ "$(id -u)" = 0 ]; then
     rt=$(cat /proc/sys/kernel/sched_rt_runtime_us) period=$(cat /proc/sys/kernel/sched_rt_period_us)
     vcpus=$(( $(nproc) < 2 ? $(nproc) : 2 ))
-    busy=1; [ "$b" = uml ] || busy=$vcpus
+    raised=$(( vcpus < $(nproc) - 1 ? vcpus : $(nproc) - 1 ))
     want="host priority nice -10"
-    [ "$rt" -ge 0 ] && [ "$rt" -lt "$period" ] && [ "$busy" -lt "$(nproc)" ] && want="host priority SCHED_RR 10"
+    if [ "$rt" -ge 0 ] && [ "$rt" -lt "$period" ] && [ "$(nproc)" -ge 2 ]; then
+      want="host priority SCHED_RR 10"
+      [ "$b" = uml ] || want="host priority SCHED_RR 10 ($raised of $vcpus vCPU threads"
+    fi
     for prio in auto none; do
       "$run" "${args[@]}" --host-priority "$prio" -- sleep 6 2>"$tmp/prio.err" >/dev/null &
       v=$!
@@ -88,9 +92,10 @@ for b in "${backends[@]}"; do
       if [ "$prio" = auto ]; then
         check "[$b] auto host priority by the rule: '$want'" $([[ "$line" == *"$want"* ]]; echo $?) "report line: $line"
         case "$line" in
-          *"SCHED_RR 10 ("*"vCPU thread"*)  # QEMU: its vCPU threads SCHED_RR 10, the rest nice -10
-            ok=$(echo "$threads" | awk '$5 ~ /^CPU/ {v++; if ($2 != "RR" || $3 != 10) bad++; next}
-                                        {if ($4 != -10) bad++} END {exit !(v > 0 && bad == 0)}'; echo $?) ;;
+          *"SCHED_RR 10 ("*"vCPU threads"*)  # QEMU: so many vCPU threads SCHED_RR 10, the rest nice -10
+            k=$(echo "$line" | sed -E 's/.*SCHED_RR 10 \(([0-9]+) of.*/\1/')
+            ok=$(echo "$threads" | awk -v k="$k" '$5 ~ /^CPU/ && $2 == "RR" && $3 == 10 {rr++; next}
+                                        {if ($2 != "TS" || $4 != -10) bad++} END {exit !(rr == k && k > 0 && bad == 0)}'; echo $?) ;;
           *"SCHED_RR 10"*)
             ok=$(echo "$threads" | awk '{n++; if ($2 != "RR" || $3 != 10) bad++} END {exit !(n > 0 && bad == 0)}'; echo $?) ;;
           *"nice -10"*)
