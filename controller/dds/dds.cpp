@@ -504,7 +504,9 @@ bool RobotEndpoint::reply(std::uint32_t client_id, std::uint64_t seq, bool accep
     }
   }
   const dds_return_t rc = dds_write(rt.writer, &r);
-  if (rc == DDS_RETCODE_TIMEOUT) return false;
+  // Timeout: the writer's history is over its high-water mark; out of resources: it holds
+  // kReplyBuffer unacknowledged replies. Either way: later.
+  if (rc == DDS_RETCODE_TIMEOUT || rc == DDS_RETCODE_OUT_OF_RESOURCES) return false;
   check_rc(rc, "dds_write command_reply");
   return true;
 }
@@ -518,7 +520,7 @@ void RobotEndpoint::publish_state(tau_msg_RobotState state) {
 bool RobotEndpoint::publish_event(tau_msg_Event event) {
   event.robot_id = participant_.config().robot_id;
   const dds_return_t rc = dds_write(event_writer_, &event);
-  if (rc == DDS_RETCODE_TIMEOUT) return false;
+  if (rc == DDS_RETCODE_TIMEOUT || rc == DDS_RETCODE_OUT_OF_RESOURCES) return false;
   check_rc(rc, "dds_write event");
   return true;
 }

@@ -192,8 +192,7 @@ void Middleware::reject(ClientRecord* c, std::uint32_t client_id, std::uint64_t 
 
 bool Middleware::room_for_command() const noexcept {
   const loop::CommandRing& ring = controller_.commands();
-  return ring.size() < ring.capacity() - 1 && outstanding_ < kMaxInFlight &&
-         pending_events_.size() < kEventsHoldCommands;
+  return ring.size() < ring.capacity() - 1 && outstanding_ < kMaxInFlight;
 }
 
 void Middleware::take_commands(bool accepting) {
@@ -206,21 +205,34 @@ void Middleware::take_commands(bool accepting) {
       handle_command(in, accepting);
     }
   }
-  // Then new ones, only as many as the loop can take and its events can follow: the rest
-  // waits in the DDS reader (KEEP_ALL), and when that is full the cell's writer waits (flow
-  // control), so nothing is lost and a flood is answered command by command.
+  // Take what DDS holds, whatever waits here: the command reader must not stay full while
+  // this thread waits for acknowledgements, because Cyclone's receive thread stalls on a full
+  // KEEP_ALL reader and then handles no acknowledgement either (the replies and events that
+  // wait for them would never go out). Past kMaxHeld the reader fills and the cells' writers
+  // wait (flow control).
   dds::ReceivedCommand in;
-  while (room_for_command() && deferred_ < kMaxDeferred && endpoint_.take_command(in)) {
-    ClientRecord* c = in.command.client_id != 0 ? client(in.command.client_id, false) : nullptr;
+  while (inbox_.size() + deferred_ < kMaxHeld && endpoint_.take_command(in)) {
+    inbox_.push_back(in);
+  }
+  // Then in their order: a command of a client whose replies wait is held with it
+  // (back-pressure); the others go to the loop as fast as it takes them and its events can
+  // follow (room_for_command), so a flood is answered command by command.
+  while (!inbox_.empty()) {
+    const dds::ReceivedCommand& next = inbox_.front();
+    const std::uint32_t id = next.command.client_id;
+    ClientRecord* c = id != 0 ? client(id, false) : nullptr;
     if (c != nullptr && (!c->replies.empty() || !c->deferred.empty())) {
-      // Back-pressure: this client's replies wait for its reader; its commands wait for them.
       c->last_heard = Clock::now();
-      c->deferred.push_back(in);
+      c->deferred.push_back(next);
       ++deferred_;
       ++counters_.commands_deferred;
+      inbox_.pop_front();
       continue;
     }
-    handle_command(in, accepting);
+    if (!room_for_command()) break;
+    const dds::ReceivedCommand taken = next;
+    inbox_.pop_front();
+    handle_command(taken, accepting);
   }
 }
 
@@ -401,7 +413,8 @@ void Middleware::publish_status() {
 }
 
 void Middleware::poll(int timeout_ms, bool accepting, const LoopTiming& timing) {
-  const bool waiting = deferred_ > 0 || !pending_events_.empty() || replies_waiting() > 0;
+  const bool waiting =
+      deferred_ > 0 || !inbox_.empty() || !pending_events_.empty() || replies_waiting() > 0;
   if (!room_for_command() || waiting) {
     // The loop has commands to work through, or DDS has replies and events to take: look
     // again within a cycle (commands wait in the reader meanwhile).

@@ -7,8 +7,10 @@
 // the current fault at once. Every wait is on a condition, with a generous deadline (a loaded
 // 2-core machine).
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
+#include <csignal>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
@@ -109,6 +111,88 @@ class Robot {
   std::atomic<bool> stop_{false};
   std::thread loop_;
   std::thread middleware_thread_;
+};
+
+// The robot of the load test, in this process or in a child process (then its replies and
+// events cross loopback UDP, where a reader's acknowledgements can fall behind).
+class RobotHandle {
+ public:
+  virtual ~RobotHandle() = default;
+  virtual void inject_fault() = 0;
+  /// Stops the robot; its middleware's counters then.
+  virtual tau::service::MiddlewareCounters stop() = 0;
+};
+
+class InProcessRobot : public RobotHandle {
+ public:
+  explicit InProcessRobot(const tau::dds::BridgeConfig& config) : robot_(config) {}
+  void inject_fault() override { robot_.bus.fault.store(true); }
+  tau::service::MiddlewareCounters stop() override {
+    robot_.stop();
+    return robot_.counters();
+  }
+
+ private:
+  Robot robot_;
+};
+
+// Forked before this process has any DDS entity (its test runs first); commands over a pipe:
+// 'f' injects the fault, 'q' stops it and has its counters written back.
+class ForkedRobot : public RobotHandle {
+ public:
+  explicit ForkedRobot(const tau::dds::BridgeConfig& config) {
+    int to_child[2];
+    int from_child[2];
+    if (::pipe(to_child) != 0 || ::pipe(from_child) != 0) return;
+    pid_ = ::fork();
+    if (pid_ == 0) {
+      ::close(to_child[1]);
+      ::close(from_child[0]);
+      tau::service::MiddlewareCounters counters{};
+      {
+        Robot robot(config);
+        char c = 0;
+        while (::read(to_child[0], &c, 1) == 1 && c != 'q') {
+          if (c == 'f') robot.bus.fault.store(true);
+        }
+        robot.stop();
+        counters = robot.counters();
+      }
+      (void)!::write(from_child[1], &counters, sizeof counters);
+      ::_exit(0);
+    }
+    ::close(to_child[0]);
+    ::close(from_child[1]);
+    to_child_ = to_child[1];
+    from_child_ = from_child[0];
+  }
+  ~ForkedRobot() override {
+    if (pid_ > 0) {
+      ::kill(pid_, SIGKILL);
+      ::waitpid(pid_, nullptr, 0);
+    }
+    if (to_child_ >= 0) ::close(to_child_);
+    if (from_child_ >= 0) ::close(from_child_);
+  }
+  ForkedRobot(const ForkedRobot&) = delete;
+  ForkedRobot& operator=(const ForkedRobot&) = delete;
+  [[nodiscard]] bool started() const { return pid_ > 0; }
+  void inject_fault() override { (void)!::write(to_child_, "f", 1); }
+  tau::service::MiddlewareCounters stop() override {
+    tau::service::MiddlewareCounters counters{};
+    (void)!::write(to_child_, "q", 1);
+    if (::read(from_child_, &counters, sizeof counters) != sizeof counters) {
+      ADD_FAILURE() << "the robot process ended without its counters";
+    }
+    ::waitpid(pid_, nullptr, 0);
+    pid_ = -1;
+    return counters;
+  }
+
+ private:
+  pid_t pid_ = -1;
+  int to_child_ = -1;
+  int from_child_ = -1;
 };
 
 tau::dds::BridgeConfig unique_config(const char* test) {
@@ -268,9 +352,7 @@ bool wait_status(tau::dds::CellEndpoint& cell, std::int32_t mode, tau_msg_Status
   return false;
 }
 
-TEST(CellLoad, FourMixedClientsAndAFlooderEveryReplyNoEventGapLateJoinerSeesTheFault) {
-  const tau::dds::BridgeConfig config = unique_config("mixed");
-  Robot robot(config);
+void mixed_load(const tau::dds::BridgeConfig& config, RobotHandle& robot) {
   EventCollector monitor(config);
   constexpr int kClients = 4;
   constexpr int kCommands = 1000;
@@ -400,7 +482,7 @@ TEST(CellLoad, FourMixedClientsAndAFlooderEveryReplyNoEventGapLateJoinerSeesTheF
   EXPECT_EQ(gaps, 0U);
 
   // A fault, then 1000 rejections: a participant that joins now gets the current fault at once.
-  robot.bus.fault.store(true);
+  robot.inject_fault();
   ASSERT_TRUE(wait_status(monitor.cell(), tau_msg_MODE_FAULT, st, std::chrono::seconds(30)));
   const std::uint64_t fault_event = st.fault_event;
   EXPECT_NE(fault_event, 0U);
@@ -438,7 +520,7 @@ TEST(CellLoad, FourMixedClientsAndAFlooderEveryReplyNoEventGapLateJoinerSeesTheF
   ASSERT_TRUE(first_late.has_value());
   EXPECT_GT(first_late->number, fault_event);
 
-  robot.stop();
+  const tau::service::MiddlewareCounters n = robot.stop();
   const std::size_t flood = sent[kClients].size();
   std::printf("load: %d clients x %d mixed + %zu flooded: %d accepted, %d rejected, %zu moves "
               "accepted and ended, %zu events without a gap; late joiner: fault #%llu after "
@@ -446,13 +528,27 @@ TEST(CellLoad, FourMixedClientsAndAFlooderEveryReplyNoEventGapLateJoinerSeesTheF
               kClients, kCommands, flood, accepted, rejected, accepted_moves.size(),
               events.size(), static_cast<unsigned long long>(fault_event),
               static_cast<unsigned long long>(first_late->number));
-  const auto& n = robot.counters();
   std::printf("middleware: %llu replies and %llu events had to wait for a reader, %llu "
               "commands held meanwhile, %llu events dropped\n",
               static_cast<unsigned long long>(n.replies_deferred),
               static_cast<unsigned long long>(n.events_deferred),
               static_cast<unsigned long long>(n.commands_deferred),
               static_cast<unsigned long long>(n.events_dropped));
+  EXPECT_EQ(n.events_dropped, 0U);
+}
+
+// First in this file: it forks before the process has any DDS entity.
+TEST(CellLoad, FourMixedClientsAndAFlooderAgainstARobotInAnotherProcess) {
+  const tau::dds::BridgeConfig config = unique_config("mixed_ipc");
+  ForkedRobot robot(config);
+  ASSERT_TRUE(robot.started());
+  mixed_load(config, robot);
+}
+
+TEST(CellLoad, FourMixedClientsAndAFlooderEveryReplyNoEventGapLateJoinerSeesTheFault) {
+  const tau::dds::BridgeConfig config = unique_config("mixed");
+  InProcessRobot robot(config);
+  mixed_load(config, robot);
 }
 
 // A client that does not take its replies: the robot's writes to it wait (its reader is full),

@@ -81,13 +81,13 @@ class Middleware {
   /// events (a rejection; a STOP cancels at most the 17 moves there are), so the loop's event
   /// ring (64) cannot overflow however long this thread is kept from draining it.
   static constexpr std::uint64_t kMaxInFlight = 16;
-  /// Commands held for clients whose replies wait; past it no command is taken from DDS (the
-  /// reader fills, then the cell writers wait: flow control).
-  static constexpr std::size_t kMaxDeferred = 1024;
-  /// Events waiting for a reader past which no command is taken ...
-  static constexpr std::size_t kEventsHoldCommands = 1024;
-  /// ... and past which the oldest is dropped (the gap in the numbers tells; a reader that
-  /// acknowledges nothing for this long is not one that keeps up).
+  /// Commands taken from DDS and not yet handled (waiting for the loop's ring, or held for
+  /// clients whose replies wait); past it no command is taken (the reader fills, then the
+  /// cells' writers wait: flow control). A client whose replies wait is self-limiting: its own
+  /// full reply reader stalls its receive thread, so its command writer soon waits too.
+  static constexpr std::size_t kMaxHeld = 65536;
+  /// Events waiting for a reader past which the oldest is dropped (the gap in the numbers
+  /// tells; a reader that acknowledges nothing for this long is not one that keeps up).
   static constexpr std::size_t kMaxPendingEvents = 16384;
 
   /// Both must outlive this object. `bitrate` [bit/s] of the CAN bus, for its measured load.
@@ -139,6 +139,7 @@ class Middleware {
   std::uint64_t outstanding_ = 0;       ///< commands pushed whose loop reply is not yet out
   std::deque<PendingReply> orphan_replies_;  ///< waiting replies to client 0 (no record)
   std::deque<tau_msg_Event> pending_events_;  ///< numbered, waiting for the event writer
+  std::deque<dds::ReceivedCommand> inbox_;  ///< taken from DDS, not handled yet, in order
   std::size_t deferred_ = 0;            ///< commands held in all clients' records
   tau_msg_Status status_{};             ///< the last status written
   bool status_any_ = false;
