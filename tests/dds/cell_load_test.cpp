@@ -1,5 +1,7 @@
 // The cell interface under load (issue 25): the real Middleware and Controller (its loop stepped
-// at 1 kHz over ideal in-process drives) behind real Cyclone DDS on loopback. Four clients send
+// at 1 kHz over ideal in-process drives) behind real Cyclone DDS on loopback, in this process
+// or in a child process (then replies and events cross loopback UDP and do wait for
+// acknowledgements, the middleware's back-pressure path). Four clients send
 // 1000 mixed commands each (queued MOVE_TO, SET_OVERRIDE, an unknown kind) while a fifth floods
 // bad ones; a monitor takes the events as they come. Invariants: exactly one reply per command,
 // to its client only; no gap in the event numbers at the monitor; every accepted move ends in
