@@ -569,10 +569,19 @@ void Master::send(const std::array<double, kMaxDrives>& target_rad, std::int64_t
     Axis& a = axes_[i];
     if (a.configurator.running()) step_sequence(a, now_ns);
     if (a.nmt_start_pending) send_nmt_start(a, now_ns);
+    const bool watched = a.watch.expect_operational;
+    if (watched) {
+      latch(a, check_tpdo1(a.state, a.watch, config_.tpdo_timeout_cycles));  // for the last SYNC
+      count_reset_sync(a.watch);
+    }
+    // A reset settles once the drive's own reset and configuration are done and, for a drive
+    // whose PDOs are watched, the answer to a SYNC sent after the reset has been checked: a
+    // cause removed just before the reset (a silent drive answering again) is unlatched, not
+    // kept because the reset ended before the drive's first answer arrived.
     settle_reset(a.state, a.watch,
-                 a.cia402.reset_phase == ResetPhase::kNone && !a.configurator.running() && !a.nmt_start_pending);
-    if (!a.watch.expect_operational) continue;
-    latch(a, check_tpdo1(a.state, a.watch, config_.tpdo_timeout_cycles));  // for the last SYNC
+                 a.cia402.reset_phase == ResetPhase::kNone && !a.configurator.running() && !a.nmt_start_pending &&
+                     (!watched || reset_saw_a_sync(a.watch)));
+    if (!watched) continue;
     // No setpoint before the actual position is known: the target would be a guess.
     if (!a.state.position_valid) continue;
     step_drive(a, target_counts[i]);
@@ -658,8 +667,7 @@ void Master::fault_reset(std::size_t drive) noexcept {
     bus_.restarted = false;
   }
   d.active_faults &= ~kFaultEmcy;  // an EMCY is acknowledged by the reset
-  d.faults = d.active_faults;      // keep only the causes still present ...
-  a.watch.clearing = true;         // ... and drop those that go away while the reset runs
+  begin_reset(d, a.watch);
   // A drive that reset, left Operational or failed its configuration is configured again; so
   // is one whose heartbeat is lost: it may have rebooted with its boot-up lost (a full TX queue,
   // a disturbed bus) and sit in Pre-operational with its producer time back at 0, saying

@@ -20,6 +20,7 @@ struct Watch {
   bool operational_seen = false;    ///< an Operational heartbeat since the last NMT start
   bool tpdo1_since_sync = false;    ///< a TPDO1 arrived since the last SYNC
   bool clearing = false;            ///< a fault reset runs: causes that disappear are unlatched
+  std::uint8_t syncs_checked = 0;   ///< TPDO1 checks since the fault reset began (saturates)
   std::int64_t last_heartbeat_ns = 0;
   std::int64_t nmt_start_ns = 0;
   std::uint32_t not_following = 0;  ///< consecutive cycles enabled with bit 12 = 0
@@ -91,6 +92,19 @@ void arm(DriveState& drive, Watch& watch, std::int64_t now_ns) noexcept;
   }
   return ++drive.tpdo1_missed_cycles >= tpdo_timeout_cycles ? kFaultSilent : 0U;
 }
+/// A fault reset begins: causes that go away while it runs are unlatched (settle_reset).
+inline void begin_reset(DriveState& drive, Watch& watch) noexcept {
+  drive.faults = drive.active_faults;  // keep only the causes still present ...
+  watch.clearing = true;               // ... and drop those that go away while the reset runs
+  watch.syncs_checked = 0;
+}
+/// After the TPDO1 check of a cycle (check_tpdo1), for a drive whose PDOs are watched.
+inline void count_reset_sync(Watch& watch) noexcept {
+  if (watch.clearing && watch.syncs_checked < 2) ++watch.syncs_checked;
+}
+/// The TPDO1 check of the SYNC sent in the reset's own cycle has run: a drive that answers
+/// again only now (its cause removed just before the reset) has been seen answering.
+[[nodiscard]] inline bool reset_saw_a_sync(const Watch& watch) noexcept { return watch.syncs_checked >= 2; }
 /// During a fault reset: unlatches the causes that went away; ends with the reset (`settled`).
 inline void settle_reset(DriveState& drive, Watch& watch, bool settled) noexcept {
   if (!watch.clearing) return;

@@ -867,6 +867,32 @@ TEST_F(MasterTest, TpdoSilenceIsDetectedAfterTheConfiguredCycles) {
   EXPECT_EQ(out_.drives[2].tpdo1_missed_cycles, 3U);
 }
 
+// Issue 24: the reset runs until the answer to a SYNC sent after it has been checked, so a
+// drive that answers again right at the reset is cleared by that one reset; one still silent
+// stays latched.
+TEST_F(MasterTest, OneResetClearsADriveThatAnswersAgainRightAtTheReset) {
+  start();
+  run(1);
+  enable_all();
+  bus_.drives[2].silent_pdo = true;
+  run(6);
+  ASSERT_NE(out_.drives[2].faults & kFaultSilent, 0U);
+  bus_.drives[2].silent_pdo = false;
+  sut_->fault_reset_all();  // no cycle between: the master has not seen it answer yet
+  run(1);
+  EXPECT_NE(out_.drives[2].faults & kFaultSilent, 0U);  // its first answer is still due
+  run(1);
+  EXPECT_EQ(out_.drives[2].faults, 0U) << out_.drives[2].faults;
+  EXPECT_EQ(out_.drives[2].tpdo1_missed_cycles, 0U);
+
+  bus_.drives[2].silent_pdo = true;
+  run(6);
+  ASSERT_NE(out_.drives[2].faults & kFaultSilent, 0U);
+  sut_->fault_reset_all();  // the cause is still there
+  run(10);
+  EXPECT_NE(out_.drives[2].faults & kFaultSilent, 0U);
+}
+
 TEST_F(MasterTest, FollowingErrorBitAndIgnoredTargetAreFaults) {
   start();
   run(1);

@@ -724,6 +724,45 @@ TEST(MasterOnVcan, SilenceAndIgnoredTargetAreDetected) {
   EXPECT_FALSE(rig.out().drives[1].following_target);
 }
 
+// Issue 24: a drive that went silent mid-move and answers again is cleared by ONE fault reset
+// sent right after its cause went away (as a cell does: "clear", then FAULT_RESET), with no
+// cycle in between for the master to see the drive's first answer before the reset.
+TEST(MasterOnVcan, ASilentDriveIsClearedByOneResetRightAfterItAnswersAgain) {
+  Rig rig;
+  rig.start();
+  rig.run(3);
+  ASSERT_TRUE(rig.enable());
+  std::int64_t step = 0;
+  rig.plan = [&](std::uint64_t) {
+    ++step;
+    for (std::size_t i = 0; i < 3; ++i) {
+      if (rig.out().drives[i].operation_enabled) {
+        rig.targets[i] = kStartCounts + static_cast<std::int32_t>(200 * step);
+      } else {
+        rig.targets[i] = rig.out().drives[i].position_actual_counts;
+      }
+    }
+  };
+  rig.run(5);
+  rig.fake().inject(3, tau::fake::Silence{});
+  ASSERT_TRUE(rig.run_until([](const DriveStates& s) { return (s.drives[2].faults & kFaultSilent) != 0; }, 40))
+      << why(rig.out());
+  rig.run(3);
+  rig.fake().inject(3, tau::fake::ClearInjections{});
+  rig.master().fault_reset_all();  // no cycle between: the drive has not answered yet
+  ASSERT_TRUE(rig.run_until(
+      [](const DriveStates& s) {
+        for (std::size_t i = 0; i < s.count; ++i) {
+          if (s.drives[i].faults != 0) return false;
+        }
+        return true;
+      },
+      100))
+      << "still latched after one reset: " << why(rig.out());
+  EXPECT_EQ(rig.out().drives[2].tpdo1_missed_cycles, 0U);
+  ASSERT_TRUE(rig.enable()) << why(rig.out());
+}
+
 TEST(MasterOnVcan, FollowingErrorIsDetected) {
   Rig rig;
   rig.start();
