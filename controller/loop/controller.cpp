@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <stdexcept>
 #include <string>
 
@@ -35,6 +36,18 @@ const char* to_string(Mode mode) noexcept {
     case Mode::kStreaming: return "streaming";
   }
   return "unknown";
+}
+
+int stream_buffer_needed(const ControllerConfig& c) noexcept {
+  const double points = std::ceil(kStreamBufferMargin * c.stream_delay_s * c.stream_max_rate_hz);
+  if (!(points >= 0.0)) return 2;
+  return points > motion::StreamInterpolator::kMaxCapacity
+             ? motion::StreamInterpolator::kMaxCapacity + 1
+             : static_cast<int>(points) + 2;
+}
+
+int stream_buffer_points(const ControllerConfig& c) noexcept {
+  return c.stream_buffer_points != 0 ? c.stream_buffer_points : stream_buffer_needed(c);
 }
 
 void validate(const ControllerConfig& c) {
@@ -75,6 +88,25 @@ void validate(const ControllerConfig& c) {
         "stream delay must be one cycle .. 1 s, its acceleration limit positive, its start "
         "tolerance not negative");
   }
+  if (!(c.stream_max_rate_hz >= 1.0 && c.stream_max_rate_hz <= 1000.0)) {
+    throw std::invalid_argument("[motion] stream_max_rate_hz must be 1 .. 1000 points a second");
+  }
+  const int needed = stream_buffer_needed(c);
+  if (c.stream_buffer_points < 0 || c.stream_buffer_points > motion::StreamInterpolator::kMaxCapacity ||
+      (c.stream_buffer_points != 0 && c.stream_buffer_points < needed) ||
+      needed > motion::StreamInterpolator::kMaxCapacity) {
+    char b[400];
+    std::snprintf(b, sizeof b,
+                  "[motion] stream_buffer_points %d cannot hold [motion] stream_delay_s %g s at "
+                  "[motion] stream_max_rate_hz %g: it needs %d (%.1f x delay x rate + 2), at most "
+                  "%d; 0 sizes it so",
+                  c.stream_buffer_points, c.stream_delay_s, c.stream_max_rate_hz, needed,
+                  kStreamBufferMargin, motion::StreamInterpolator::kMaxCapacity);
+    throw std::invalid_argument(b);
+  }
+  if (!(c.max_catch_up_periods >= 0.0 && c.max_catch_up_periods <= 100.0)) {
+    throw std::invalid_argument("[loop] max_catch_up_periods must be 0 .. 100");
+  }
   if (!(c.override_rate_per_s > 0.0) || !(c.fault_reset_timeout_s > 0.0) ||
       !(c.enable_timeout_s > 0.0) || !(c.following_window_rad > 0.0) ||
       !(c.max_joint_speed_rad_s > 0.0) || c.feedback_loss_cycles < 1 || c.snapshot_every < 1 ||
@@ -87,8 +119,10 @@ void validate(const ControllerConfig& c) {
 
 Controller::Controller(const kin::Geometry& geometry, const comp::Table* table,
                        const ControllerConfig& config)
-    : geometry_(geometry), table_(table), config_(config) {
-  validate(config);
+    : geometry_(geometry),
+      table_(table),
+      config_((validate(config), config)),
+      stream_(stream_buffer_points(config)) {
   if (table != nullptr && table->geometry_hash() != kin::geometry_hash(geometry)) {
     throw std::invalid_argument(
         "the compensation table was built for another geometry: rebuild it with "
@@ -491,7 +525,7 @@ void Controller::finish_path(bool reached) noexcept {
 }
 
 bool Controller::apply_theta(const Vec3& theta, const Vec3& tcp) noexcept {
-  const double max_step = config_.max_joint_speed_rad_s * config_.period_s * 1.5;
+  const double max_step = config_.max_joint_speed_rad_s * motion_dt_s_ * 1.5;
   if ((theta - theta_cmd_).cwiseAbs().maxCoeff() > max_step) {
     enter_fault(kFaultJointStep, "joint setpoint step above the joint speed limit");
     return false;
@@ -588,7 +622,7 @@ void Controller::take_setpoints() noexcept {
       stop_motion();
       continue;
     }
-    if (stream_points_ == 0) stream_.start(static_cast<double>(now_ns_) * 1e-9, config_.stream_delay_s);
+    if (stream_points_ == 0) stream_.start(static_cast<double>(motion_clock_ns_) * 1e-9, config_.stream_delay_s);
     if (stream_points_ < 1000000) ++stream_points_;
     stream_last_t_ = sp.t_s;
     stream_last_p_ = p;
@@ -606,10 +640,11 @@ void Controller::step_stream() noexcept {
   }
   Vec3 p;
   using Sample = motion::StreamInterpolator::SampleStatus;
-  // A stream plays in the cell's time (the loop clock), not per cycle like a planned path: the
-  // cell is the time master. After an overrun the setpoint catches up, bounded by the joint step
-  // check; the velocity estimates below divide by the real time between the cycles.
-  const Sample st = stream_.sample(static_cast<double>(now_ns_) * 1e-9, p);
+  // A stream plays in the cell's time, on the motion clock: after a late cycle it catches up by
+  // at most max_catch_up_periods; a longer stall plays the rest later (the ring holds it, or
+  // the stream ends "more setpoints than it buffers"). The velocity estimates below divide by
+  // the motion clock's advance.
+  const Sample st = stream_.sample(static_cast<double>(motion_clock_ns_) * 1e-9, p);
   if (st == Sample::kStarved) {
     const Vec3 v = (tcp_cmd_ - tcp_prev_) / cycle_dt_s();
     if (stream_ending_ && v.norm() <= config_.stop_decel_m_s2 * config_.period_s) {
@@ -621,7 +656,7 @@ void Controller::step_stream() noexcept {
           stream_ending_ ? "stream ended moving: braking from its last setpoint"
                          : "stream starved: no setpoint within the stream delay, braking");
     brake(v);
-    step_ramp(config_.period_s);
+    step_ramp(motion_dt_s_);
     return;
   }
   if (st != Sample::kOk) {  // before the first point's play time: hold
@@ -657,9 +692,15 @@ void Controller::step_fault_reset(const DriveFeedback& fb) noexcept {
   }
 }
 
-double Controller::cycle_dt_s() const noexcept {
-  const double dt = static_cast<double>(now_ns_ - previous_now_ns_) * 1e-9;
-  return std::max(dt, config_.period_s);
+double Controller::cycle_dt_s() const noexcept { return motion_dt_s_; }
+
+// The time base: the motion advances by the cycle's measured time, at least one period (the
+// first cycle, a clock that stood still) and at most 1 + max_catch_up_periods periods.
+void Controller::advance_motion_clock() noexcept {
+  const double measured = static_cast<double>(now_ns_ - previous_now_ns_) * 1e-9;
+  const double most = config_.period_s * (1.0 + config_.max_catch_up_periods);
+  motion_dt_s_ = std::clamp(measured, config_.period_s, most);
+  motion_clock_ns_ += static_cast<std::int64_t>(std::llround(motion_dt_s_ * 1e9));
 }
 
 // ---- the cycle --------------------------------------------------------------------------------
@@ -667,7 +708,9 @@ double Controller::cycle_dt_s() const noexcept {
 void Controller::step(std::int64_t now_ns, DriveBus& bus) noexcept {
   previous_now_ns_ = cycle_ == 0 ? now_ns : now_ns_;
   now_ns_ = now_ns;
+  if (cycle_ == 0) motion_clock_ns_ = now_ns;
   ++cycle_;
+  advance_motion_clock();
   DriveFeedback fb{};
   bus.read_feedback(now_ns, fb);
   const Vec3 actual = to_vec(fb.theta_rad);
@@ -727,9 +770,9 @@ void Controller::step(std::int64_t now_ns, DriveBus& bus) noexcept {
     case Mode::kStreaming:
       request_.enable = true;
       switch (motion_) {
-        case Motion::kPath: step_path(config_.period_s); break;
+        case Motion::kPath: step_path(motion_dt_s_); break;
         case Motion::kJog:
-        case Motion::kBrake: step_ramp(config_.period_s); break;
+        case Motion::kBrake: step_ramp(motion_dt_s_); break;
         case Motion::kStream: step_stream(); break;
         case Motion::kNone: enter_holding(); break;
       }

@@ -5,6 +5,11 @@
 
 namespace tau::motion {
 
+StreamInterpolator::StreamInterpolator(int capacity)
+    : capacity_(std::clamp(capacity, 2, kMaxCapacity)),
+      t_(static_cast<std::size_t>(capacity_), 0.0),
+      p_(static_cast<std::size_t>(capacity_), Vec3::Zero()) {}
+
 bool StreamInterpolator::set_config(const StreamConfig& c) noexcept {
   const bool ok = std::isfinite(c.max_rate_deviation) && c.max_rate_deviation >= 0.0 &&
                   c.max_rate_deviation <= 0.1 && std::isfinite(c.gain_per_s) &&
@@ -19,7 +24,7 @@ bool StreamInterpolator::set_config(const StreamConfig& c) noexcept {
 StreamInterpolator::PushStatus StreamInterpolator::push(double t_s, const Vec3& p_m) noexcept {
   if (!std::isfinite(t_s) || !p_m.allFinite()) return PushStatus::kNonFinite;
   if (count_ > 0 && !(t_s > newest_t())) return PushStatus::kNotIncreasing;
-  if (count_ >= kCapacity) return PushStatus::kFull;
+  if (count_ >= capacity_) return PushStatus::kFull;
   const int s = slot(count_);
   t_[s] = t_s;
   p_[s] = p_m;

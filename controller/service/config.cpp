@@ -93,6 +93,8 @@ void visit_keys(Config& c, Visitor& v) {
            "ENABLE must reach Operation enabled within this");
   v.number("fault_reset_timeout_s", c.controller.fault_reset_timeout_s,
            "a FAULT_RESET whose fault is still there after this is answered rejected");
+  v.number("max_catch_up_periods", c.controller.max_catch_up_periods,
+           "a late cycle advances the motion by its measured time, at most 1 + this periods");
 
   v.section("motion", "path limits (a MOVE_TO that gives 0 gets the defaults)");
   v.number("default_speed_m_s", c.controller.default_limits.max_speed_m_s, "");
@@ -129,6 +131,10 @@ void visit_keys(Config& c, Visitor& v) {
            "a streamed setpoint accelerating more ends the stream");
   v.number("stream_start_tolerance_m", c.controller.stream_start_tolerance_m,
            "the first streamed setpoint must be this close to the TCP");
+  v.number("stream_max_rate_hz", c.controller.stream_max_rate_hz,
+           "the highest rate a cell streams at [points/s]; the ring is sized for it");
+  v.integer("stream_buffer_points", c.controller.stream_buffer_points, 0, 65536,
+            "points the stream ring holds; 0 = 1.5 x stream_delay_s x stream_max_rate_hz + 2");
   v.number("override_rate_per_s", c.controller.override_rate_per_s,
            "how fast a new speed override takes effect (fraction per second)");
 

@@ -205,23 +205,66 @@ TEST_F(ControllerTest, MoveReachesTheGoalAlongTheLineWithinTheJointSpeedLimit) {
   EXPECT_EQ(bus.last_.theta_rad, held);
 }
 
-TEST_F(ControllerTest, AnOverrunDelaysThePathInsteadOfJumpingTheSetpoints) {
+// Issue 24, the time base: a late cycle advances the path by its measured time, at most by
+// 1 + max_catch_up_periods periods; a longer stall delays the path by the rest.
+TEST_F(ControllerTest, AStallMakesUpAtMostTheCatchUpAndDelaysThePathByTheRest) {
   FakeBus bus(joints_at(home_tcp()));
-  ControllerConfig config;
+  ControllerConfig config;  // max_catch_up_periods 1
   Controller sut(geometry_, nullptr, config);
   enable(sut, bus);
   send(sut, CommandKind::kMoveTo, Vec3(1.35, 0.3, 0.0), 0.3);
-  run(sut, bus, 300);  // cruising
+  run(sut, bus, 500);  // cruising
   ASSERT_EQ(sut.mode(), Mode::kMoving);
-  const auto before = bus.last_.theta_rad;
-  now_ += 80 * kPeriodNs;  // the loop was not scheduled for 80 ms
+  auto step_of = [&](const std::array<double, 3>& before) {
+    double step = 0.0;
+    for (int i = 0; i < 3; ++i) step = std::max(step, std::abs(bus.last_.theta_rad[i] - before[i]));
+    return step;
+  };
+  auto before = bus.last_.theta_rad;
   run(sut, bus, 1);
-  double step = 0.0;
-  for (int i = 0; i < 3; ++i) step = std::max(step, std::abs(bus.last_.theta_rad[i] - before[i]));
-  // One period of cruising at 0.3 m/s moves a joint by about 0.3 mrad: 80 periods would be ~18.
-  EXPECT_LT(step, 0.5e-3);
-  EXPECT_GT(step, 0.0);
+  const double one = step_of(before);  // one period of cruising: about 0.3 mrad
+  ASSERT_GT(one, 1e-4);
+  before = bus.last_.theta_rad;
+  now_ += kPeriodNs;  // one cycle missed: made up
+  run(sut, bus, 1);
+  EXPECT_NEAR(step_of(before), 2 * one, 0.03 * one);
+  before = bus.last_.theta_rad;
+  now_ += 1500 * kPeriodNs;  // the loop was not scheduled for 1.5 s: 2 periods, not 1501
+  run(sut, bus, 1);
+  EXPECT_NEAR(step_of(before), 2 * one, 0.03 * one);
   EXPECT_EQ(sut.mode(), Mode::kMoving);
+  before = bus.last_.theta_rad;
+  run(sut, bus, 1);
+  EXPECT_NEAR(step_of(before), one, 0.03 * one);  // and on as before
+}
+
+// A loop that runs only every 5th period (an emulated guest on a busy host) keeps a move's
+// duration with max_catch_up_periods 4; with 0 (per cycle) the move takes 5 times as long.
+TEST_F(ControllerTest, ASlowLoopKeepsTheMovesDurationWithinItsCatchUp) {
+  auto wall_time_of_move = [&](double catch_up) {
+    FakeBus bus(joints_at(home_tcp()));
+    ControllerConfig config;
+    config.max_catch_up_periods = catch_up;
+    Controller sut(geometry_, nullptr, config);
+    enable(sut, bus);
+    const std::int64_t t0 = now_;
+    send(sut, CommandKind::kMoveTo, Vec3(1.35, 0.3, 0.0), 0.3);
+    int cycles = 0;
+    while ((cycles == 0 || sut.mode() != Mode::kHolding) && cycles < 100000) {
+      now_ += 4 * kPeriodNs;  // and run() adds the fifth
+      run(sut, bus, 1);
+      ++cycles;
+    }
+    EXPECT_EQ(sut.mode(), Mode::kHolding);
+    EXPECT_LE(bus.max_step_, config.max_joint_speed_rad_s * config.period_s * 5 * 1.5);
+    return static_cast<double>(now_ - t0) * 1e-9;
+  };
+  const double caught_up = wall_time_of_move(4.0);
+  const double per_cycle = wall_time_of_move(0.0);
+  // 0.3 m at 0.3 m/s with the default acceleration and jerk: about 1.3 s.
+  EXPECT_GT(caught_up, 1.0);
+  EXPECT_LT(caught_up, 2.0);
+  EXPECT_NEAR(per_cycle / caught_up, 5.0, 0.1);
 }
 
 TEST_F(ControllerTest, RejectsMovesThatAreNotSafe) {
@@ -517,6 +560,80 @@ TEST_F(ControllerTest, AStreamedCircleIsFollowedAndAStreamThatStopsEndsInAContro
   }
   EXPECT_TRUE(starved);
   EXPECT_LE(bus.max_step_, config.max_joint_speed_rad_s * 1e-3);
+}
+
+// Issue 24: a guest stalled for 1.5 s mid-stream (the loop and the cell both stop, then the
+// cell sends its overdue points at once). The stream plays on, later by the stall less the
+// catch-up, with no setpoint step above the catch-up's; a ring too small for that ends the
+// stream in a controlled stop with the reason. A cell late by less than the delay is no
+// fault at all.
+TEST_F(ControllerTest, AStreamSurvivesAStallItsRingHoldsAndEndsSafelyWhenItCannot) {
+  auto stream_through_a_stall = [&](int buffer_points, double max_rate_hz, double late_cell_s,
+                                    double stall_s, std::string& ended) {
+    FakeBus bus(joints_at(home_tcp()));
+    ControllerConfig config;
+    config.period_s = 0.004;
+    config.stream_delay_s = 1.0;
+    config.stream_max_rate_hz = max_rate_hz;
+    config.stream_buffer_points = buffer_points;
+    Controller sut(geometry_, nullptr, config);
+    constexpr std::int64_t kPeriod = 4'000'000;
+    auto cycle = [&](std::int64_t late_ns = 0) {
+      now_ += kPeriod + late_ns;
+      sut.step(now_, bus);
+    };
+    const auto start = send(sut, CommandKind::kEnable);
+    for (int i = 0; i < 10; ++i) cycle();
+    EXPECT_TRUE(reply_of(sut, start).accepted);
+    const auto stream = send(sut, CommandKind::kStreamStart);
+    cycle();
+    EXPECT_TRUE(reply_of(sut, stream).accepted);
+    // 8 s of a 2 cm/s line in +y at 50 points/s (every 5th cycle).
+    const Vec3 p0 = home_tcp();
+    double worst_step = 0.0;
+    auto push = [&](int k) {
+      const double t = 0.02 * k;
+      const Vec3 p = p0 + Vec3(0.0, 0.02 * t, 0.0);
+      EXPECT_TRUE(sut.setpoints().try_push({kClient, t, {p.x(), p.y(), p.z()}}));
+    };
+    int k = 0;
+    for (int c = 0; c < 2000; ++c) {
+      const auto before = bus.last_.theta_rad;
+      if (c == 500 && late_cell_s > 0.0) {  // the cell alone is late: its points come at once
+        const int late_points = static_cast<int>(late_cell_s / 0.02);
+        for (int i = 0; i < static_cast<int>(late_cell_s / 0.004); ++i) cycle();
+        for (int i = 0; i < late_points; ++i) push(k++);
+      }
+      if (c == 1000 && stall_s > 0.0) {  // the whole guest stops: the loop and the cell
+        cycle(static_cast<std::int64_t>(stall_s * 1e9));
+        for (int i = 0; i < static_cast<int>(stall_s / 0.02); ++i) push(k++);
+      }
+      if (c % 5 == 0 && k <= 400) push(k++);
+      cycle();
+      if (sut.mode() != Mode::kStreaming) break;
+      for (int i = 0; i < 3; ++i) worst_step = std::max(worst_step, std::abs(bus.last_.theta_rad[i] - before[i]));
+    }
+    ended.clear();
+    for (const auto& e : events(sut)) {
+      if (e.kind == tau::loop::EventKind::kStreamEnded) ended = e.text;
+    }
+    for (int c = 0; c < 1000 && sut.mode() != Mode::kHolding; ++c) cycle();
+    EXPECT_EQ(sut.mode(), Mode::kHolding) << sut.last_snapshot().fault_text;
+    return worst_step;
+  };
+  std::string ended;
+  // The ring sized for 250 points/s (377 points) holds the 1.5 s stall at 50 points/s.
+  const double step = stream_through_a_stall(0, 250.0, 0.0, 1.5, ended);
+  EXPECT_EQ(ended, "");  // still streaming at the end of the loop above: no stream event
+  // 2 cm/s: 80 µm of TCP per 4 ms cycle; the stall makes up one more cycle, never the 1.5 s.
+  const double one_cycle_rad = 0.02 * 0.004 / 0.3;  // at about 0.3 m from the joint axes
+  EXPECT_LT(step, 3 * one_cycle_rad);
+  // A cell 0.6 s late (within the 1 s delay): no fault, no stream end.
+  (void)stream_through_a_stall(0, 250.0, 0.6, 0.0, ended);
+  EXPECT_EQ(ended, "");
+  // A ring sized for 50 points/s (77 points) cannot hold 1.5 s more: a controlled stop.
+  (void)stream_through_a_stall(77, 50.0, 0.0, 1.5, ended);
+  EXPECT_EQ(ended, "stream ended: more setpoints than it buffers");
 }
 
 TEST_F(ControllerTest, ABadStreamedSetpointEndsTheStreamWithAStop) {

@@ -268,11 +268,11 @@ TEST(StreamInterpolator, RefusesBadPointsAndOverflow) {
   EXPECT_EQ(sut.push(1.0, Vec3(0, 0, 1)), Push::kNotIncreasing);
   EXPECT_EQ(sut.push(0.5, Vec3(0, 0, 1)), Push::kNotIncreasing);
   EXPECT_EQ(sut.size(), 1);
-  for (int i = 1; i < StreamInterpolator::kCapacity; ++i) {
+  for (int i = 1; i < StreamInterpolator::kDefaultCapacity; ++i) {
     ASSERT_EQ(sut.push(1.0 + 0.01 * i, Vec3(0, 0, i)), Push::kOk);
   }
   EXPECT_EQ(sut.push(5.0, Vec3(0, 0, 0)), Push::kFull);
-  EXPECT_EQ(sut.size(), StreamInterpolator::kCapacity);
+  EXPECT_EQ(sut.size(), StreamInterpolator::kDefaultCapacity);
   EXPECT_FALSE(sut.start(0.0, -0.01));
   EXPECT_FALSE(sut.start(NAN, 0.01));
   EXPECT_FALSE(sut.start(0.0, INFINITY));
@@ -281,7 +281,7 @@ TEST(StreamInterpolator, RefusesBadPointsAndOverflow) {
   ASSERT_TRUE(sut.start(0.0, 0.0));
   EXPECT_EQ(sut.sample(0.105, p), Sample::kOk);
   EXPECT_NEAR(p.z(), 10.5, 1e-9);
-  EXPECT_EQ(sut.size(), StreamInterpolator::kCapacity - 10);
+  EXPECT_EQ(sut.size(), StreamInterpolator::kDefaultCapacity - 10);
   EXPECT_EQ(sut.push(5.0, Vec3(0, 0, 0)), Push::kOk);
   // Time going backwards or NaN does not move playback.
   const double tau = sut.playback_time_s();
@@ -318,3 +318,23 @@ TEST(StreamInterpolator, PushAndSampleDoNotAllocate) {
 }
 
 }  // namespace
+
+// Issue 24: the ring's size is the configuration's (sized from the stream delay and the
+// highest cell rate), allocated once by the constructor; it wraps around correctly.
+TEST(StreamInterpolatorCapacity, ARingOfTheConfiguredSizeHoldsThatManyAndWraps) {
+  StreamInterpolator sut(377);
+  EXPECT_EQ(sut.capacity(), 377);
+  for (int i = 0; i < 377; ++i) ASSERT_EQ(sut.push(0.004 * i, Vec3(0, 0, i)), Push::kOk) << i;
+  EXPECT_EQ(sut.push(0.004 * 377, Vec3(0, 0, 377)), Push::kFull);
+  ASSERT_TRUE(sut.start(0.0, 0.0));
+  Vec3 p;
+  // Play 100 points' worth, then refill past the end of the storage: the ring wraps.
+  EXPECT_EQ(sut.sample(0.4, p), Sample::kOk);
+  EXPECT_NEAR(p.z(), 100.0, 1e-9);
+  for (int i = 377; i < 477; ++i) ASSERT_EQ(sut.push(0.004 * i, Vec3(0, 0, i)), Push::kOk) << i;
+  EXPECT_EQ(sut.size(), 377);
+  EXPECT_EQ(sut.sample(1.802, p), Sample::kOk);
+  EXPECT_NEAR(p.z(), 450.5, 1e-9);
+  EXPECT_EQ(StreamInterpolator(1).capacity(), 2);
+  EXPECT_EQ(StreamInterpolator(1 << 30).capacity(), StreamInterpolator::kMaxCapacity);
+}

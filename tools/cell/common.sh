@@ -44,9 +44,11 @@ cell_check_built() {
 #                 [--topic-prefix P] [--geometry TOML] [--table BIN]: the unit's configuration
 # (/etc/tau/controller.toml) with supervision times and following windows for an emulated guest
 # (UML: every system call a ptrace round trip; QEMU/TCG: every instruction translated), which
-# schedules far less precisely than a PREEMPT_RT controller host: a guest stalled by a busy
-# host catches a stream up in one step when it runs again. Defaults: 250 Hz, vcan0, real-time
-# priority 20, link timeout 5000 ms, the design geometry and no table.
+# schedules far less precisely than a PREEMPT_RT controller host: the loop may run 30..100 of
+# its 250 cycles a second there, so a late cycle makes up to 9 periods (40 ms) of motion
+# (max_catch_up_periods; 1 on a real cell) and moves keep their planned duration.
+# Defaults: 250 Hz, vcan0, real-time priority 20, link timeout 5000 ms, the design geometry and
+# no table.
 cell_sim_config() {
   local file=$1 rate=250 interface=vcan0 priority=20 link=5000 prefix="" geometry="" table=""
   shift
@@ -79,6 +81,7 @@ following_error_window_counts = 1000000
 priority = $priority
 [loop]
 rate_hz = $rate
+max_catch_up_periods = 9
 following_window_rad = 0.1
 feedback_loss_cycles = 50
 enable_timeout_s = 20

@@ -145,7 +145,9 @@ struct Snapshot {
 };
 
 using CommandRing = SpscRing<Command, 64>;
-using SetpointRing = SpscRing<Setpoint, 64>;
+// Streamed points wait here between the middleware and the loop: room for a stall's worth (1024
+// points: 4 s at 250 points/s), so the stream ring ([motion] stream_buffer_points) decides.
+using SetpointRing = SpscRing<Setpoint, 1024>;
 using ReplyRing = SpscRing<Reply, 128>;
 using EventRing = SpscRing<Event, 64>;
 using SnapshotRing = SpscRing<Snapshot, 16>;
@@ -191,6 +193,15 @@ struct ControllerConfig {
   double stream_delay_s = 0.02;
   double stream_max_accel_m_s2 = 20.0;
   double stream_start_tolerance_m = 1e-4;   ///< the first point's distance from the TCP [m]
+  /// The highest rate a cell streams at [points/s]: the ring is sized for it.
+  double stream_max_rate_hz = 250.0;
+  /// Points the stream's ring holds; 0 = stream_buffer_needed() (the delay's worth at the
+  /// highest rate with kStreamBufferMargin). A value below that is refused.
+  int stream_buffer_points = 0;
+  /// When a cycle comes late, paths, jogs, stops and streams advance by the cycle's measured
+  /// time, but at most by (1 + this) periods in one cycle: one missed cycle is made up, a
+  /// longer stall delays the motion by the rest instead of jumping (README "Time base").
+  double max_catch_up_periods = 1.0;
   double override_rate_per_s = 2.0;         ///< how fast the speed override changes [1/s]
   double fault_reset_timeout_s = 1.0;       ///< a FAULT_RESET that has not cleared by then fails
   double enable_timeout_s = 3.0;            ///< ENABLING → FAULT after this long
@@ -199,6 +210,15 @@ struct ControllerConfig {
   int snapshot_every = 10;                  ///< push a snapshot every N cycles
   int path_check_points = 64;               ///< samples of a move's path checked for reachability
 };
+
+/// The stream ring's margin over the delay's worth of points at the highest rate: half as many
+/// again, for a cell (or a guest) late by half the delay.
+inline constexpr double kStreamBufferMargin = 1.5;
+/// Points the stream ring needs: ceil(margin × delay × highest rate) + 2 (the pair around the
+/// playback time).
+[[nodiscard]] int stream_buffer_needed(const ControllerConfig& config) noexcept;
+/// The ring's size in effect: stream_buffer_points, or stream_buffer_needed() when that is 0.
+[[nodiscard]] int stream_buffer_points(const ControllerConfig& config) noexcept;
 
 /// Throws std::invalid_argument naming what is out of range (the constructor calls it).
 void validate(const ControllerConfig& config);
@@ -274,6 +294,7 @@ class Controller {
   [[nodiscard]] Vec3 goal_tcp_of(const Move& move) const noexcept;
   /// Time since the previous cycle [s], at least one period.
   [[nodiscard]] double cycle_dt_s() const noexcept;
+  void advance_motion_clock() noexcept;
 
   // The cache-line aligned rings first, then by alignment: no padding to speak of.
   CommandRing commands_;
@@ -302,6 +323,10 @@ class Controller {
   std::uint64_t cycle_ = 0;
   std::int64_t now_ns_ = 0;
   std::int64_t previous_now_ns_ = 0;   ///< the cycle before (velocity estimates of a stream)
+  /// The motion's time base: advanced each cycle by motion_dt_s_ (the measured cycle time, at
+  /// most 1 + max_catch_up_periods periods); streams play in it.
+  std::int64_t motion_clock_ns_ = 0;
+  double motion_dt_s_ = 0.0;           ///< this cycle's advance of the motion [s]
   std::int64_t mode_since_ns_ = 0;
   std::int64_t jog_until_ns_ = 0;
   std::int64_t reset_until_ns_ = 0;

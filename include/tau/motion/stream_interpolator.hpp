@@ -2,8 +2,8 @@
 // Playback of streamed TCP setpoints: a cell controller sends points {t, p} stamped with its own
 // clock at 50–250 Hz; the control loop samples them each cycle, interpolated linearly in the
 // sender's time, a fixed delay behind the newest point so that late points (arrival jitter)
-// are already there when they are needed. noexcept, no allocation, constant time: a ring of
-// kCapacity points, loops bounded by it.
+// are already there when they are needed. noexcept, no allocation after construction, constant
+// time: a ring of capacity() points (allocated once, by the constructor), loops bounded by it.
 //
 // Playback time τ runs in the sender's clock: start(now, delay) sets τ = t_first − delay at
 // loop time now, and each sample(now') advances it by r·(now' − now). Arrival times never
@@ -25,6 +25,7 @@
 // late) the output holds the newest point and τ waits there (it does not run ahead: a late
 // point continues the path where it stopped, not with a jump).
 #include <Eigen/Core>
+#include <vector>
 
 #include "tau/kin/types.hpp"
 
@@ -42,13 +43,19 @@ struct StreamConfig {
 
 class StreamInterpolator {
  public:
-  static constexpr int kCapacity = 64;
+  static constexpr int kDefaultCapacity = 64;
+  static constexpr int kMaxCapacity = 65536;
+
+  /// A ring of `capacity` points (2 .. kMaxCapacity; clamped into that range), allocated here
+  /// and never again.
+  explicit StreamInterpolator(int capacity = kDefaultCapacity);
+  [[nodiscard]] int capacity() const noexcept { return capacity_; }
 
   enum class PushStatus {
     kOk,
     kNonFinite,      ///< t or a coordinate not finite
     kNotIncreasing,  ///< t not strictly above the newest point's
-    kFull,           ///< kCapacity points buffered (playback not started or far behind)
+    kFull,           ///< capacity() points buffered (playback not started or far behind)
   };
   enum class SampleStatus {
     kNotStarted,  ///< start() not called (or cleared): p_out unchanged
@@ -89,13 +96,14 @@ class StreamInterpolator {
   [[nodiscard]] double delay_s() const noexcept { return delay_; }
 
  private:
-  [[nodiscard]] int slot(int i) const noexcept { return (head_ + i) % kCapacity; }
+  [[nodiscard]] int slot(int i) const noexcept { return (head_ + i) % capacity_; }
   [[nodiscard]] double newest_t() const noexcept { return t_[slot(count_ - 1)]; }
   void adapt_rate(double dt) noexcept;
 
   StreamConfig config_{};
-  double t_[kCapacity]{};
-  Vec3 p_[kCapacity];
+  int capacity_;
+  std::vector<double> t_;
+  std::vector<Vec3> p_;
   int head_ = 0;
   int count_ = 0;
   bool started_ = false;
