@@ -4,6 +4,7 @@ tau_add_unit_test(cli_test SOURCES args_test.cpp LIBS tau::cli)
 tau_add_unit_test(dds_names_test SOURCES dds_names_test.cpp LIBS tau::dds)
 if(TARGET tau_cell_core)
   tau_add_unit_test(tau_cell_test SOURCES tau_cell_test.cpp LIBS tau_cell_core)
+  tau_add_unit_test(tau_cell_progress_test SOURCES progress_test.cpp LIBS tau_cell_core)
 endif()
 
 # tools/cell/campaign_check.py (the fault campaign's invariants) on synthetic runs.

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "tau-cell/format.hpp"
+#include "tau-cell/progress.hpp"
 #include "tau-cell/run.hpp"
 #include "tau/dds/names.hpp"
 
@@ -103,8 +104,14 @@ int faulted(const tau_msg_RobotState& st, bool json) {
   return kExitFault;
 }
 
+Clock::duration stall_time(const Context& ctx) {
+  return std::chrono::duration_cast<Clock::duration>(
+      std::chrono::duration<double>(run_time_s(ctx.req).value_or(kDefaultTimeoutS)));
+}
+
 /// After the accepted command `seq` of `kind`: waits until the robot is at rest in `at_rest`
-/// (STOP: disabled is at rest too), and for a move until its MOVE_DONE / MOVE_CANCELLED.
+/// (STOP: disabled is at rest too), and for a move until its MOVE_DONE / MOVE_CANCELLED, for
+/// as long as the robot makes progress (Progress; --timeout is the stall time).
 int wait_at_rest(Context& ctx, std::uint64_t seq, std::int32_t kind, std::int32_t at_rest,
                  bool motion_ours) {
   Session& s = ctx.session;
@@ -115,6 +122,7 @@ int wait_at_rest(Context& ctx, std::uint64_t seq, std::int32_t kind, std::int32_
   std::optional<tau_msg_RobotState> rest;
   Clock::time_point rest_at{};
   bool after = false;  // a state sample after the command has been seen
+  Progress progress(ctx.req.command, seq, stall_time(ctx), Clock::now());
   for (;;) {
     if (interrupted()) return interrupted_exit(s, motion_ours);
     while (const auto e = s.event(Clock::now())) {
@@ -125,12 +133,13 @@ int wait_at_rest(Context& ctx, std::uint64_t seq, std::int32_t kind, std::int32_
             std::string(tau::dds::event_name(e->kind)) + ": " + text_of(e->text, sizeof e->text);
       }
     }
-    const auto st = s.state(std::min(ctx.deadline, Clock::now() + milliseconds(kHeartbeatMs)));
+    const auto st = s.state(Clock::now() + milliseconds(kHeartbeatMs));
     // Samples come in order: once one shows the command, every later one is after it too
     // (another client's command may lower last_command_seq again: its seqs have another base).
     if (st && (st->last_command_seq >= seq || st->active_seq == seq)) {
       after = true;
     }
+    if (st && after) progress.see(*st, Clock::now());
     if (st && after) {
       if (st->mode == tau_msg_MODE_FAULT && kind != tau_msg_COMMAND_FAULT_RESET) {
         return faulted(*st, json);
@@ -145,10 +154,10 @@ int wait_at_rest(Context& ctx, std::uint64_t seq, std::int32_t kind, std::int32_
       }
     }
     if (rest && (!move || done || cancelled || Clock::now() - rest_at >= kOutcomeGrace)) break;
-    if (Clock::now() >= ctx.deadline) {
+    if (progress.stalled(Clock::now()) && !rest) {
       if (interrupted()) continue;
-      std::cerr << "tau-cell: robot not " << tau::dds::mode_name(at_rest)
-                << " within the timeout\n";
+      std::cerr << "tau-cell: robot not " << tau::dds::mode_name(at_rest) << ": "
+                << progress.what_stopped(tau::dds::mode_name(at_rest), Clock::now()) << "\n";
       return kExitTimeout;
     }
   }
@@ -158,11 +167,6 @@ int wait_at_rest(Context& ctx, std::uint64_t seq, std::int32_t kind, std::int32_
     return kExitRejected;
   }
   return kExitOk;
-}
-
-double distance(const double (&a)[3], const double (&b)[3]) {
-  return std::sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) +
-                   (a[2] - b[2]) * (a[2] - b[2]));
 }
 
 }  // namespace
@@ -403,6 +407,10 @@ int run_stream(Context& ctx, std::vector<StreamPoint> points) {
   std::optional<tau_msg_RobotState> rest;
   Clock::time_point rest_at{};
   bool after = false;
+  tau_msg_Command stop_command{};
+  stop_command.kind = tau_msg_COMMAND_STREAM_STOP;
+  Progress progress(stop_command, last_seq, stall_time(ctx), Clock::now());
+  std::uint64_t seen_cycle = 0;
   for (;;) {
     if (interrupted()) return interrupted_exit(s, true);
     if (const auto exit = poll()) return *exit;
@@ -412,6 +420,10 @@ int run_stream(Context& ctx, std::vector<StreamPoint> points) {
                st->mode == tau_msg_MODE_STREAMING)) {
       after = true;
     }
+    if (st && after && st->cycle != seen_cycle) {
+      seen_cycle = st->cycle;
+      progress.see(*st, Clock::now());
+    }
     if (st && after && st->mode == tau_msg_MODE_HOLDING) {
       if (!rest) rest_at = Clock::now();
       rest = st;
@@ -419,8 +431,9 @@ int run_stream(Context& ctx, std::vector<StreamPoint> points) {
       rest.reset();
     }
     if (rest && (ended || Clock::now() - rest_at >= kOutcomeGrace)) break;
-    if (Clock::now() >= ctx.deadline) {
-      std::cerr << "tau-cell: robot not holding within the timeout after the stream\n";
+    if (!rest && progress.stalled(Clock::now())) {
+      std::cerr << "tau-cell: robot not holding after the stream: "
+                << progress.what_stopped("holding", Clock::now()) << "\n";
       return kExitTimeout;
     }
     s.sleep_until(Clock::now() + milliseconds(10));

@@ -74,8 +74,11 @@ options:
                       cell link), then collect every reply and print how many were accepted,
                       busy, rejected and unanswered; exit 0 when every one was answered
   --timeout S         give up after S seconds (default 10): waiting for the controller, a
-                      reply, a mode, --wait (a jog's --for time and a stream's duration come on
-                      top). watch, record, events: run S seconds (default: until Ctrl-C)
+                      reply, a mode. --wait (and the end of a stream) lasts while the robot
+                      makes progress toward its goal (closer to it, the mode changing, a stop
+                      braking) and gives up after S seconds without progress, saying what
+                      stopped (the state, the loop, or the path). watch, record, events: run S
+                      seconds (default: until Ctrl-C)
   --client-id N       this client's id, 1..4294967295 (default: one from the process id and
                       the clock); `cancel` needs the client id of the move's tau-cell
   --domain N          DDS domain (default 0)
