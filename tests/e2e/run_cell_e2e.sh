@@ -13,6 +13,12 @@
 #   tests/e2e/run_cell_e2e.sh SOURCE_DIR BUILD_DIR REPORT_DIR
 set -euo pipefail
 root=$1 build=$2 report=$3
+# One host core kept busy for the whole run (issue 24): the main job must hold beside other
+# work, as on a shared CI machine or a desktop with a build running.
+( exec nice -n 0 sh -c 'while :; do :; done' ) &
+spinner=$!
+trap 'kill "$spinner" 2>/dev/null' EXIT
+echo "run_cell_report: one host core kept busy by a spinning process (pid $spinner)"
 TAU_BUILD_DIR=$build "$root/tools/run-cell" --short --no-build --seed 7 --report "$report"
 python3 - "$report" <<'EOF'
 import json, os, sys
@@ -75,7 +81,7 @@ check(s["standstill_excess_um"] <= 1.0,
 ratio = s["nominal_error_um"]["rms"] / max(s["standstill_error_um"]["rms"], 1e-9)
 check(ratio >= 100, f"nominal IK {ratio:.0f}x worse than compensated (>= 100x; RMS "
       f"{s['nominal_error_um']['rms']:.0f} um vs {s['standstill_error_um']['rms']:.2f} um)")
-check(len(s["faults"]) >= 1, f"{len(s['faults'])} fault(s) injected")
+check(len(s["faults"]) >= 2, f"{len(s['faults'])} faults injected (>= 2: a drive's EMCY, a silent drive)")
 for f in s["faults"]:
     check(f["detected_ms"] is not None and f["detected_ms"] >= 0,
           f"'{f['injected']}' detected after {f['detected_ms']} ms")

@@ -217,22 +217,35 @@ class Cell:
         self.timeline[-1]["t_ns"] = t  # when it was sent
         return t
 
-    def settle(self, timeout=60):
+    def settle(self, stall=30):
         """Waits until every drive stands on its target (position actual = latched target,
         velocity 0): the robot has arrived, not only its path. Marks the moment: the report
-        measures the real TCP there."""
-        deadline = time.monotonic() + timeout
+        measures the real TCP there. Lasts while the drives come closer to their targets (a
+        slow guest only takes longer) and fails after `stall` seconds without that, naming
+        the drives that stopped short."""
+        best = None
+        since = time.monotonic()
         while True:
             _, reply = self.control("status")
-            drives = [dict(kv.split("=", 1) for kv in line.split() if "=" in kv)
+            drives = [dict([("node", line.split()[1])] +
+                           [kv.split("=", 1) for kv in line.split() if "=" in kv])
                       for line in reply.splitlines() if line.startswith("node ")]
             if drives and all(d.get("pos") == d.get("target") and d.get("vel") == "0"
                               for d in drives):
                 self.mark("settled")
                 return
-            if time.monotonic() > deadline:
-                raise StepFailed(f"the drives did not settle on their targets within {timeout} s: "
-                                 f"{reply}")
+            try:
+                left = sum(abs(int(d["pos"]) - int(d["target"])) for d in drives)
+            except (KeyError, ValueError):
+                left = None
+            if left is not None and (best is None or left < best):
+                best, since = left, time.monotonic()
+            if time.monotonic() - since > stall:
+                short = [f"node {d.get('node', '?')}: pos {d.get('pos')} target {d.get('target')} "
+                         f"vel {d.get('vel')}" for d in drives
+                         if d.get("pos") != d.get("target") or d.get("vel") != "0"]
+                raise StepFailed(f"the drives stopped settling on their targets: no count closer "
+                                 f"for {stall} s ({'; '.join(short) or reply})")
             time.sleep(0.02)  # polling period of the condition
 
     def step(self, text):
@@ -371,7 +384,7 @@ def program(c, args):
     # A goal on the far side: the straight line from home would leave the workspace toward
     # the column.
     far_side = cyl(r_mid, math.pi * 0.75 if a1 > math.pi * 0.75 else a1, 0.0)
-    c.total_steps = 10 if not args.short else 9
+    c.total_steps = 10
     log(f"home {home} m; workspace radius {r0}..{r1} m, z {z0}..{z1} m, azimuth "
         f"{math.degrees(a0):.0f}..{math.degrees(a1):.0f} deg (from {os.path.basename(geometry)})")
 
@@ -424,19 +437,19 @@ def program(c, args):
     c.cell("move", *home, "--speed", 0.25, "--wait")
     c.settle()
 
-    if not args.short:
-        c.step("a silent drive (node 3 stops answering SYNC): lost feedback, then recovery")
-        bg = c.cell("move", *above_pick, "--speed", 0.1, "--wait", expect=(EXIT_FAULT,),
-                    background=True)
-        c.cell("wait", "moving", timeout=60, shell="aside")
-        c.inject(f"silence {nodes[2]}")
-        c.finish(bg)
-        c.inject(f"clear {nodes[2]}")
-        c.cell("reset", "--wait")
-        c.cell("enable", "--wait")
-        c.mark("recovered")
-        c.cell("move", *home, "--speed", 0.25, "--wait")
-        c.settle()
+    c.step("a silent drive (node 3 stops answering SYNC): lost feedback, then recovery "
+           "with one FAULT_RESET")
+    bg = c.cell("move", *above_pick, "--speed", 0.1, "--wait", expect=(EXIT_FAULT,),
+                background=True)
+    c.cell("wait", "moving", timeout=60, shell="aside")
+    c.inject(f"silence {nodes[2]}")
+    c.finish(bg)
+    c.inject(f"clear {nodes[2]}")
+    c.cell("reset", "--wait")
+    c.cell("enable", "--wait")
+    c.mark("recovered")
+    c.cell("move", *home, "--speed", 0.25, "--wait")
+    c.settle()
 
     c.step("unsafe commands are refused with the reason (tau-cell exit 3): outside the "
            "workspace, a straight path toward the column, too fast")
@@ -490,7 +503,7 @@ def main():
     ap.add_argument("--nominal-geometry", required=True, help="the design's geometry TOML")
     ap.add_argument("--rate-hz", type=float, required=True)
     ap.add_argument("--out", required=True, help="where the raw files go")
-    ap.add_argument("--short", action="store_true", help="one speed, no silent drive")
+    ap.add_argument("--short", action="store_true", help="pick and place at one speed only")
     args = ap.parse_args()
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     signal.signal(signal.SIGHUP, lambda *_: sys.exit(129))
