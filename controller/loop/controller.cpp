@@ -677,6 +677,12 @@ void Controller::step_fault_reset(const DriveFeedback& fb) noexcept {
   const bool edge_sent = !reset_edge_;
   reset_edge_ = false;
   const Command who{reset_client_, reset_seq_, CommandKind::kFaultReset};
+  // A drive configured again by the reset (SDO, bounded by the master's SDO timeouts): the
+  // outcome comes when that is done; the timeout runs from there.
+  if (fb.recovering) {
+    reset_until_ns_ = std::max(reset_until_ns_,
+                               now_ns_ + static_cast<std::int64_t>(config_.fault_reset_timeout_s * 1e9));
+  }
   if (edge_sent && !fb.fault) {
     fault_code_ = 0;
     fault_text_ = "";

@@ -49,15 +49,18 @@ void CanopenDriveBus::read_feedback(std::int64_t now_ns, loop::DriveFeedback& ou
   master_.receive(now_ns);
   master_.snapshot(states_);
   bool valid = states_.count == 3;
+  bool recovering = false;
   for (std::size_t i = 0; i < states_.count && i < 3; ++i) {
     const canopen::DriveState& d = states_.drives[i];
     out.theta_rad[i] = d.position_rad;
     out.statusword[i] = d.statusword;
     valid = valid && d.position_valid && d.tpdo1_missed_cycles <= max_missed_;
+    recovering = recovering || d.reconfiguring;
   }
   out.valid = valid;
   out.enabled = states_.all_enabled;
   out.fault = states_.any_fault;
+  out.recovering = recovering;
   if (out.fault) describe(states_, out.fault_code, out.fault_text);
 }
 

@@ -40,6 +40,7 @@ class FakeBus : public tau::loop::DriveBus {
     out.fault_code = fault_ ? 0x8611 : 0;
     out.fault_text = fault_ ? "following error (EMCY 0x8611)" : "";
     out.statusword = {static_cast<std::uint16_t>(enabled_ ? 0x1237 : 0x0250), 0, 0};
+    out.recovering = recovering_;
   }
   void write_request(std::int64_t now_ns, const DriveRequest& r) noexcept override {
     write_now_ns_ = now_ns;
@@ -70,6 +71,7 @@ class FakeBus : public tau::loop::DriveBus {
   bool fault_ = false;
   bool silent_ = false;
   bool clear_on_reset_ = true;
+  bool recovering_ = false;  ///< as a drive being configured again after a reset
   double offset_ = 0.0;
   int enable_counter_ = 0;
   int writes_ = 0;
@@ -836,6 +838,31 @@ TEST_F(ControllerTest, ALatchedFaultIsClearedByASecondResetOnceItsCauseIsGone) {
   EXPECT_EQ(sut.mode(), Mode::kDisabled);
   EXPECT_TRUE(saw_event(sut, tau::loop::EventKind::kFaultCleared, seq));
   enable(sut, bus);
+}
+
+// Issue 24: a reset that configures a drive again (it lost the master's heartbeat on a starved
+// host, say) is answered when that is done and the fault is gone, however long the SDO
+// configuration took; the reset timeout runs from there.
+TEST_F(ControllerTest, AResetWaitsForTheDrivesReconfigurationBeforeItsOutcome) {
+  FakeBus bus(joints_at(home_tcp()));
+  ControllerConfig config;
+  config.fault_reset_timeout_s = 0.05;
+  Controller sut(geometry_, nullptr, config);
+  enable(sut, bus);
+  bus.fault_ = true;
+  bus.clear_on_reset_ = false;
+  run(sut, bus, 2);
+  ASSERT_EQ(sut.mode(), Mode::kFault);
+  const auto seq = send(sut, CommandKind::kFaultReset);
+  bus.recovering_ = true;
+  run(sut, bus, 500);  // 0.5 s of reconfiguration: ten reset timeouts
+  Reply none;
+  EXPECT_FALSE(sut.replies().try_pop(none)) << "answered while the drive was still configured";
+  bus.recovering_ = false;
+  bus.fault_ = false;  // configured and Operational again: the cause is gone
+  run(sut, bus, 5);
+  EXPECT_TRUE(reply_of(sut, seq).accepted);
+  EXPECT_EQ(sut.mode(), Mode::kDisabled);
 }
 
 TEST_F(ControllerTest, LostFeedbackAndFollowingErrorAreFaults) {
