@@ -13,6 +13,7 @@ Not a user entry point: tools/run-cell calls it. Exits non-zero on the first ste
 after stopping every process it started.
 """
 import argparse
+import csv
 import json
 import math
 import os
@@ -496,6 +497,39 @@ def program(c, args):
     return 0
 
 
+def starvation(diagnostics_csv, rate_hz):
+    """When the controller's own diagnostics show that the machine starved the guest (a loop
+    running at less than half its rate, or one cycle late by a second or more), the sentence
+    that says so with the measured figures; otherwise None."""
+    try:
+        with open(diagnostics_csv) as f:
+            rows = [r for r in csv.DictReader(f)]
+    except OSError:
+        return None
+    if len(rows) < 2:
+        return None
+    rates, gaps = [], []
+    for a, b in zip(rows, rows[1:]):
+        dt = (int(b["stamp_ns"]) - int(a["stamp_ns"])) * 1e-9
+        if dt > 0:
+            rates.append((int(b["cycles"]) - int(a["cycles"])) / dt)
+            gaps.append(dt)
+    if not rates:
+        return None
+    late_s = max(int(r["latency_max_ns"]) for r in rows) * 1e-9
+    longest_s = max(int(r["compute_max_ns"]) for r in rows) * 1e-9
+    slowest = min(rates)
+    mean = sum(rates) / len(rates)
+    if slowest >= 0.5 * rate_hz and late_s < 1.0 and max(gaps) < 2.0:
+        return None
+    return (f"the machine did not give the guest the CPU it needs: the loop ran {mean:.0f} of its "
+            f"{rate_hz:.0f} cycles a second on average and {slowest:.0f} in its slowest second, "
+            f"woke up to {late_s:.3f} s late, one cycle took up to {longest_s:.3f} s, and the "
+            f"diagnostics (1 a second) paused up to {max(gaps):.1f} s; supervision times "
+            f"(heartbeats, SYNC counts) expire when the guest stops that long. Run it again with "
+            f"less beside it (load average now {os.getloadavg()[0]:.1f})")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--build", required=True, help="build folder (build/dev)")
@@ -511,6 +545,9 @@ def main():
         return run(args)
     except StepFailed as e:
         log(f"FAILED: {e}")
+        why = starvation(os.path.join(args.out, "diagnostics.csv"), args.rate_hz)
+        if why:
+            log(why)
         return 1
     except KeyboardInterrupt:
         log("interrupted")
