@@ -339,6 +339,26 @@ TEST_F(CellE2E, ALatchedDriveFaultIsClearedOnceItsCauseIsGone) {
   ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
 }
 
+// Issue 24: a drive that goes silent mid-move and answers again is cleared by ONE FAULT_RESET
+// sent right after its cause went away, as a cell does it (no retry).
+TEST_F(CellE2E, ASilentDriveIsRecoveredByOneFaultReset) {
+  ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
+  const auto move = command(tau_msg_COMMAND_MOVE_TO, 1.25, 0.3, -0.15, 0.05);
+  ASSERT_TRUE(move.accepted) << move.reason;
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_MOVING, 10000).has_value());
+  drives_->inject(3, tau::fake::Silence{});
+  const auto fault = wait_mode(tau_msg_MODE_FAULT, 30000);
+  ASSERT_TRUE(fault.has_value());
+  EXPECT_EQ(fault->fault_code >> 24, 3U) << fault->fault_text;
+  drives_->inject(3, tau::fake::ClearInjections{});
+  const auto reset = command(tau_msg_COMMAND_FAULT_RESET);
+  EXPECT_TRUE(reset.accepted) << reset.reason;
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_DISABLED, 10000).has_value());
+  ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
+}
+
 // Issue 11, defect 5: SIGTERM during a slow move ends with the robot stopped (configured stop
 // deceleration), the drives disabled, the final DISABLED state published and no reply to the
 // controller's own DISABLE.
