@@ -46,6 +46,16 @@ inside() {
   # Files written while the guest runs go to its tmpfs; the traces are copied out at the end.
   work=$(mktemp -d /run/tau-unit-limits.XXXXXX)
   chmod 755 "$work"
+  # The unprivileged user must reach what it runs and reads: a clone under a 0700 folder (root's
+  # home on Debian, mktemp -d) hides the build tree from uid 65534. The controller (its project
+  # libraries are static) and Cyclone's configuration are copied where it can, as an installed
+  # tree would have them.
+  cp "$ctl" "$work/tau-controller" && chmod 755 "$work/tau-controller" || { echo "FAIL: cannot copy $ctl"; exit 1; }
+  ctl=$work/tau-controller
+  if [ -n "${CYCLONEDDS_URI:-}" ] && [ -f "${CYCLONEDDS_URI#file://}" ]; then
+    cp "${CYCLONEDDS_URI#file://}" "$work/cyclonedds.xml" && chmod 644 "$work/cyclonedds.xml"
+    export CYCLONEDDS_URI=file://$work/cyclonedds.xml
+  fi
   prefix="tau_limits_$$"
   # shellcheck source=../../tools/cell/common.sh
   . "$root/tools/cell/common.sh"
