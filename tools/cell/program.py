@@ -294,9 +294,9 @@ def loop_realtime():
     machines in a real cell, and a system call costs so much that the drives and the loop take
     most of it: a real-time loop there starves the DDS side (the controller's and the cell's)
     whenever the host is busy, and the guest is not real time anyway. So there the loop runs
-    SCHED_OTHER: a late cycle is an overrun (a planned path waits; a stream, played in the
-    cell's time, catches up within the joint step limit, so the streamed figure eight is slow).
-    On a host network namespace the loop runs as configured."""
+    SCHED_OTHER: a late cycle is an overrun, and the motion makes up at most
+    [loop] max_catch_up_periods of it (README "Time base"). On a host network namespace the
+    loop runs as configured."""
     backend = os.environ.get("TAU_VCAN_BACKEND", "host")
     if backend == "host":
         return True

@@ -704,7 +704,7 @@ def markdown(a, s, figures, args):
     mean = s["mean_cycles_per_s"]
     L.append(f"{s['cycles']} cycles in {s['loop_time_s']:.1f} s ({fmt(mean, 'a second')} on "
              f"average, {s['rate_hz']:g} configured), {s['overruns']} overruns (deadline missed; "
-             f"the path waits, it does not jump). CAN: {s['can'].get('tx')} frames sent "
+             f"the motion makes up at most [loop] max_catch_up_periods of each, the rest delays it). CAN: {s['can'].get('tx')} frames sent "
              f"({s['can'].get('tx_dropped')} dropped), {s['can'].get('rx')} received; bus load "
              f"{fmt(s['can'].get('bus_load_mean_percent'), '%')} mean, "
              f"{fmt(s['can'].get('bus_load_max_percent'), '%')} max of 1 Mbit/s.")
