@@ -145,6 +145,13 @@ class ControllerTest : public ::testing::Test {
     ASSERT_TRUE(reply_of(sut, seq).accepted);
     ASSERT_EQ(sut.mode(), Mode::kHolding);
   }
+  // A drive fault that a reset does not clear (until the test clears it): the loop in fault.
+  void latch_drive_fault(Controller& sut, FakeBus& bus) {
+    bus.fault_ = true;
+    bus.clear_on_reset_ = false;
+    run(sut, bus, 1);
+    ASSERT_EQ(sut.mode(), Mode::kFault);
+  }
   // Drives a move to completion (bounded); returns the cycles it took.
   int move_to(Controller& sut, FakeBus& bus, const Vec3& goal, double speed = 0.5) {
     const auto seq = send(sut, CommandKind::kMoveTo, goal, speed);
@@ -797,10 +804,7 @@ TEST_F(ControllerTest, ALatchedFaultIsClearedByASecondResetOnceItsCauseIsGone) {
   config.fault_reset_timeout_s = 0.05;
   Controller sut(geometry_, nullptr, config);
   enable(sut, bus);
-  bus.fault_ = true;
-  bus.clear_on_reset_ = false;
-  run(sut, bus, 1);
-  EXPECT_EQ(sut.mode(), Mode::kFault);
+  latch_drive_fault(sut, bus);
   run(sut, bus, 10);  // past the next snapshot
   EXPECT_EQ(sut.last_snapshot().fault_code, 0x8611U);
   EXPECT_STREQ(sut.last_snapshot().fault_text, "following error (EMCY 0x8611)");
@@ -849,10 +853,7 @@ TEST_F(ControllerTest, AResetWaitsForTheDrivesReconfigurationBeforeItsOutcome) {
   config.fault_reset_timeout_s = 0.05;
   Controller sut(geometry_, nullptr, config);
   enable(sut, bus);
-  bus.fault_ = true;
-  bus.clear_on_reset_ = false;
-  run(sut, bus, 2);
-  ASSERT_EQ(sut.mode(), Mode::kFault);
+  latch_drive_fault(sut, bus);
   const auto seq = send(sut, CommandKind::kFaultReset);
   bus.recovering_ = true;
   run(sut, bus, 500);  // 0.5 s of reconfiguration: ten reset timeouts
