@@ -58,7 +58,7 @@ options:
                         exit; the output is a valid configuration file
       --summary FILE    at exit, write the run's figures (cycles, overruns, wake-up latency
                         and compute time percentiles and histograms, CAN totals) to FILE as
-                        JSON, atomically (default: $TAU_CONTROLLER_SUMMARY if set)
+                        JSON, atomically
   -h, --help            this text
 
 exit status: 0 after a clean stop (SIGTERM/SIGINT: controlled stop, drives disabled),
@@ -111,9 +111,6 @@ Options parse_args(int argc, char** argv) {
     std::exit(tau::cli::usage_error(p.prog(), e));
   }
   o.config_given = p.given("--config");
-  if (const char* env = std::getenv("TAU_CONTROLLER_SUMMARY"); !o.summary && env && *env) {
-    o.summary = env;
-  }
   return o;
 }
 

@@ -397,7 +397,8 @@ def program(c, args):
                        "--control", c.path("drives.sock"), "--target-log", c.path("targets.csv"),
                        "--max-velocity", "40000000", "--max-accel", "400000000"],
             "drives.log", prio=30)
-    c.start("controller", [c.exe("tau-controller"), "-c", cfg] +
+    summary = os.path.join(os.path.abspath(args.out), "controller-summary.json")
+    c.start("controller", [c.exe("tau-controller"), "-c", cfg, "--summary", summary] +
             ([] if rt else ["--rt-priority", "0"]), "controller.log")
     c.open_shells()
     c.cell("state", timeout=90)  # the controller is up and publishing

@@ -78,7 +78,7 @@ def read_controller_summary(path):
             d = json.load(f)
     except FileNotFoundError:
         raise ReportError(f"{path} is missing: the controller wrote no run summary (it is "
-                          f"started with TAU_CONTROLLER_SUMMARY or --summary; did it exit "
+                          f"started with --summary; did it exit "
                           f"cleanly? see controller.log)")
     except json.JSONDecodeError as e:
         raise ReportError(f"{path}: not JSON ({e})")
@@ -314,11 +314,19 @@ def analyse(args):
         want = [counts(i, float(state[k][f"joint_command_{i + 1}"])) for i in range(3)]
         i0 = bisect.bisect_right(sync_rx, t)
         best = None
+        # Preferably a SYNC whose target is that command and that every drive stands on; else
+        # (a starved guest can leave no SYNC between a drive settling and the next move's first
+        # target) the first SYNC after the mark, whose actual positions are where the drives
+        # stood when the program saw them settled, if they are on the command.
         for s in syncs[max(0, i0 - 20):i0 + 20]:
             recs = [by_sync[n].get(s) for n in nodes]
             if any(r is None or r[1] != r[2] or abs(r[1] - w) > 1 for r, w in zip(recs, want)):
                 continue
             if best is None or abs(recs[0][0] - t) < abs(best[0][0] - t):
+                best = recs
+        if best is None and i0 < len(syncs):
+            recs = [by_sync[n].get(syncs[i0]) for n in nodes]
+            if all(r is not None and abs(r[2] - w) <= 1 for r, w in zip(recs, want)):
                 best = recs
         if best is None:
             raise ReportError(f"at the settled mark {(t - t0) * 1e-9:.2f} s no SYNC nearby shows "
