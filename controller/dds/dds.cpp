@@ -81,7 +81,9 @@ constexpr int kEventDepth = 64;
 // A cell's event reader holds this many before it overwrites its oldest: a reader that takes
 // its events as they come never loses one, even behind a burst of rejections.
 constexpr int kEventReaderDepth = 4096;
-constexpr int kSetpointDepth = 64;
+// As many as the loop's setpoint mailbox (loop::SetpointRing, 1024: 4 s at 250 points/s): the
+// points a stalled controller host has not taken yet are kept, not overwritten.
+constexpr int kSetpointDepth = 1024;
 constexpr int kReplyBuffer = 1024;
 constexpr int kEventBuffer = 8192;
 // Robot writes of replies and events never wait (the middleware keeps what it could not write

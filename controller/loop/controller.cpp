@@ -182,7 +182,7 @@ void Controller::enter_fault(std::uint32_t code, const char* text) noexcept {
   if (motion_ != Motion::kNone && active_.seq != 0) {
     event(EventKind::kMoveCancelled, active_.client_id, active_.seq, code, text);
   }
-  queue_size_ = 0;
+  drop_queue(code, text);
   motion_ = Motion::kNone;
   active_ = Move{};
   owner_ = 0;
@@ -455,13 +455,19 @@ void Controller::start_move(const Move& move) noexcept {
   set_mode(Mode::kMoving);
 }
 
+// Every queued move that will not run gets its MOVE_CANCELLED (at most kQueueCapacity events:
+// the event ring has room, see the middleware's in-flight limit).
+void Controller::drop_queue(std::uint32_t code, const char* why) noexcept {
+  for (std::size_t i = 0; i < queue_size_; ++i) {
+    const Move& m = queue_[(queue_head_ + i) % kQueueCapacity];
+    event(EventKind::kMoveCancelled, m.client_id, m.seq, code, why);
+  }
+  queue_size_ = 0;
+}
+
 void Controller::stop_motion(bool keep_queue) noexcept {
   if (!keep_queue) {
-    for (std::size_t i = 0; i < queue_size_; ++i) {
-      const Move& m = queue_[(queue_head_ + i) % kQueueCapacity];
-      event(EventKind::kMoveCancelled, m.client_id, m.seq, 0, "dropped from the queue by a stop");
-    }
-    queue_size_ = 0;
+    drop_queue(0, "dropped from the queue by a stop");
     cancel_continues_ = false;
   }
   if (mode_ == Mode::kStopping) return;  // already on the way to rest
@@ -519,7 +525,7 @@ void Controller::finish_path(bool reached) noexcept {
     start_move(next);
     return;
   }
-  queue_size_ = 0;
+  drop_queue(0, "dropped from the queue: the move before it did not reach its goal");
   (void)override_.set_target(override_target_);
   enter_holding();
 }

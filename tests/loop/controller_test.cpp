@@ -387,6 +387,30 @@ TEST_F(ControllerTest, QueuedMovesRunOneAfterTheOtherEachWithItsDoneEvent) {
   EXPECT_LE(bus.max_step_, ControllerConfig{}.max_joint_speed_rad_s * 1e-3);
 }
 
+// Every accepted move ends in MOVE_DONE or MOVE_CANCELLED: a fault cancels the running move
+// and each queued one, naming the fault (found by the cell interface's load test).
+TEST_F(ControllerTest, AFaultCancelsTheRunningAndEveryQueuedMoveWithItsEvent) {
+  FakeBus bus(joints_at(home_tcp()));
+  Controller sut(geometry_, nullptr, ControllerConfig{});
+  enable(sut, bus);
+  std::vector<std::uint64_t> seqs;
+  for (const Vec3& g : {Vec3(1.35, 0.05, 0.0), Vec3(1.3, 0.05, 0.05), Vec3(1.3, -0.05, 0.0)}) {
+    seqs.push_back(send(sut, CommandKind::kMoveTo, g, 0.5));
+  }
+  run(sut, bus, 5);
+  for (const auto seq : seqs) ASSERT_TRUE(reply_of(sut, seq).accepted);
+  ASSERT_EQ(sut.mode(), Mode::kMoving);
+  latch_drive_fault(sut, bus);
+  for (const auto seq : seqs) {
+    bool cancelled = false;
+    for (const auto& e : events(sut)) {
+      cancelled = cancelled || (e.kind == tau::loop::EventKind::kMoveCancelled && e.seq == seq &&
+                                e.code == 0x8611U);
+    }
+    EXPECT_TRUE(cancelled) << "move " << seq << " has no MOVE_CANCELLED naming the fault";
+  }
+}
+
 TEST_F(ControllerTest, CancellingTheRunningMoveStopsItAndTheQueueGoesOn) {
   FakeBus bus(joints_at(home_tcp()));
   Controller sut(geometry_, nullptr, ControllerConfig{});

@@ -298,6 +298,7 @@ class Controller {
   /// Time since the previous cycle [s], at least one period.
   [[nodiscard]] double cycle_dt_s() const noexcept;
   void advance_motion_clock() noexcept;
+  void drop_queue(std::uint32_t code, const char* why) noexcept;
 
   // The cache-line aligned rings first, then by alignment: no padding to speak of.
   CommandRing commands_;
