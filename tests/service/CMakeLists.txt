@@ -58,3 +58,12 @@ add_test(NAME service_unit_systemd
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/unit_systemd_vcan.sh)
 set_tests_properties(service_unit_systemd PROPERTIES
   LABELS e2e TIMEOUT 3000 RUN_SERIAL TRUE PROCESSORS 2)
+
+# Security before the drives (issue 25), on a real vcan bus: DDS Security files the start
+# refuses stop tau-controller before the master sends any CAN frame (candump sees none); good
+# files reach the bus.
+add_test(NAME service_security_before_can
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/security_before_can_vcan.sh $<TARGET_FILE:tau-controller>)
+set_tests_properties(service_security_before_can PROPERTIES
+  LABELS vcan TIMEOUT 700 RUN_SERIAL TRUE PROCESSORS 2
+  ENVIRONMENT "CYCLONEDDS_URI=file://${PROJECT_SOURCE_DIR}/tests/dds/cyclonedds-loopback.xml")
