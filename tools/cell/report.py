@@ -304,33 +304,44 @@ def analyse(args):
     sync_rx = [by_sync[n1][s][0] for s in syncs]
     stamps = [int(r["stamp_ns"]) for r in state]
     standstill = []
+
+    def state_at_pose(pose, t):
+        """The state sample nearest t (within 5 s, any mode) whose joint command is `pose`
+        [counts]: the recorder (niced, KEEP_LAST 1) may miss a starved guest's samples, so
+        the one before the mark can be of the previous standstill."""
+        lo, hi = bisect.bisect_left(stamps, t - 5_000_000_000), bisect.bisect_right(stamps, t + 5_000_000_000)
+        for j in sorted(range(lo, hi), key=lambda j: abs(stamps[j] - t)):
+            cmd = [counts(i, float(state[j][f"joint_command_{i + 1}"])) for i in range(3)]
+            if all(abs(c - p) <= 1 for c, p in zip(cmd, pose)):
+                return j
+        return None
+
     for mark in tl["timeline"]:
         if mark["what"] != "settled":
             continue
         t = mark["t_ns"]
-        k = bisect.bisect_right(stamps, t) - 1
-        if k < 0 or state[k]["mode"] != "holding":
-            continue
-        want = [counts(i, float(state[k][f"joint_command_{i + 1}"])) for i in range(3)]
         i0 = bisect.bisect_right(sync_rx, t)
-        best = None
-        # Preferably a SYNC whose target is that command and that every drive stands on; else
-        # (a starved guest can leave no SYNC between a drive settling and the next move's first
-        # target) the first SYNC after the mark, whose actual positions are where the drives
-        # stood when the program saw them settled, if they are on the command.
+        # The drives' own records: the SYNC nearest the mark that shows every drive standing on
+        # its target; else (a starved guest can leave no SYNC between the drives settling and
+        # the next move's first target) the first SYNC after the mark, whose actual positions
+        # are where the drives stood when the program saw them settled.
+        best, pose = None, None
         for s in syncs[max(0, i0 - 20):i0 + 20]:
             recs = [by_sync[n].get(s) for n in nodes]
-            if any(r is None or r[1] != r[2] or abs(r[1] - w) > 1 for r, w in zip(recs, want)):
+            if any(r is None or r[1] != r[2] for r in recs):
                 continue
             if best is None or abs(recs[0][0] - t) < abs(best[0][0] - t):
-                best = recs
+                best, pose = recs, [r[1] for r in recs]
         if best is None and i0 < len(syncs):
             recs = [by_sync[n].get(syncs[i0]) for n in nodes]
-            if all(r is not None and abs(r[2] - w) <= 1 for r, w in zip(recs, want)):
-                best = recs
+            if all(r is not None for r in recs):
+                best, pose = recs, [r[2] for r in recs]
         if best is None:
-            raise ReportError(f"at the settled mark {(t - t0) * 1e-9:.2f} s no SYNC nearby shows "
-                              f"the drives on the commanded targets {want}")
+            raise ReportError(f"at the settled mark {(t - t0) * 1e-9:.2f} s no SYNC nearby "
+                              f"shows the drives standing on their targets")
+        k = state_at_pose(pose, t)
+        if k is None:  # the recorder missed every sample of this standstill: not measured
+            continue
         standstill.append({
             "t": (t - t0) * 1e-9,
             "tcp_cmd": tuple(float(state[k][f"tcp_command_{a}"]) for a in "xyz"),
