@@ -55,7 +55,7 @@ void CanopenDriveBus::read_feedback(std::int64_t now_ns, loop::DriveFeedback& ou
     out.theta_rad[i] = d.position_rad;
     out.statusword[i] = d.statusword;
     valid = valid && d.position_valid && d.tpdo1_missed_cycles <= max_missed_;
-    recovering = recovering || d.reconfiguring;
+    recovering = recovering || d.reconfiguring || d.resetting;
   }
   out.valid = valid;
   out.enabled = states_.all_enabled;

@@ -575,12 +575,14 @@ void Master::send(const std::array<double, kMaxDrives>& target_rad, std::int64_t
       count_reset_sync(a.watch);
     }
     // A reset settles once the drive's own reset and configuration are done and, for a drive
-    // whose PDOs are watched, the answer to a SYNC sent after the reset has been checked: a
-    // cause removed just before the reset (a silent drive answering again) is unlatched, not
-    // kept because the reset ended before the drive's first answer arrived.
+    // whose PDOs are watched, enough SYNCs after it have been checked (reset_saw_enough_syncs):
+    // a cause removed just before the reset (a silent drive answering again) is unlatched, not
+    // kept because the reset ended before the drive's first answer arrived. Bounded: the CiA 402
+    // reset and the SDO sequence end by themselves, the SYNC count with tpdo_timeout_cycles.
     settle_reset(a.state, a.watch,
                  a.cia402.reset_phase == ResetPhase::kNone && !a.configurator.running() && !a.nmt_start_pending &&
-                     (!watched || reset_saw_a_sync(a.watch)));
+                     (!watched || reset_saw_enough_syncs(a.state, a.watch, config_.tpdo_timeout_cycles)));
+    a.state.resetting = a.watch.clearing;
     if (!watched) continue;
     // No setpoint before the actual position is known: the target would be a guess.
     if (!a.state.position_valid) continue;

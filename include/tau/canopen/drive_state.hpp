@@ -37,6 +37,7 @@ struct DriveState {
   bool heartbeat_seen = false;
   bool configured = false;           ///< SDO configuration done and NMT start sent
   bool reconfiguring = false;        ///< an SDO (re)configuration is running
+  bool resetting = false;            ///< a fault reset runs: its outcome is not known yet
   Request request = Request::kDisable;
   bool operation_enabled = false;    ///< power == Operation enabled
   bool following_target = false;     ///< statusword bit 12

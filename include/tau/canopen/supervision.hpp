@@ -20,7 +20,7 @@ struct Watch {
   bool operational_seen = false;    ///< an Operational heartbeat since the last NMT start
   bool tpdo1_since_sync = false;    ///< a TPDO1 arrived since the last SYNC
   bool clearing = false;            ///< a fault reset runs: causes that disappear are unlatched
-  std::uint8_t syncs_checked = 0;   ///< TPDO1 checks since the fault reset began (saturates)
+  std::uint32_t syncs_checked = 0;  ///< TPDO1 checks since the fault reset began (saturates)
   std::int64_t last_heartbeat_ns = 0;
   std::int64_t nmt_start_ns = 0;
   std::uint32_t not_following = 0;  ///< consecutive cycles enabled with bit 12 = 0
@@ -100,11 +100,18 @@ inline void begin_reset(DriveState& drive, Watch& watch) noexcept {
 }
 /// After the TPDO1 check of a cycle (check_tpdo1), for a drive whose PDOs are watched.
 inline void count_reset_sync(Watch& watch) noexcept {
-  if (watch.clearing && watch.syncs_checked < 2) ++watch.syncs_checked;
+  if (watch.clearing && watch.syncs_checked < 0xFFFFU) ++watch.syncs_checked;
 }
-/// The TPDO1 check of the SYNC sent in the reset's own cycle has run: a drive that answers
-/// again only now (its cause removed just before the reset) has been seen answering.
-[[nodiscard]] inline bool reset_saw_a_sync(const Watch& watch) noexcept { return watch.syncs_checked >= 2; }
+/// Whether a reset of a drive whose PDOs are watched has seen enough SYNCs to settle: the TPDO1
+/// check of the SYNC sent in the reset's own cycle has run and, while the drive is latched
+/// silent, as many SYNCs as made it silent (`tpdo_timeout_cycles`): a drive that answers again
+/// only now (its cause removed just before the reset, its answers late behind a busy host) gets
+/// the chance that silence itself was given before the reset settles.
+[[nodiscard]] inline bool reset_saw_enough_syncs(const DriveState& drive, const Watch& watch,
+                                                 std::uint32_t tpdo_timeout_cycles) noexcept {
+  if (watch.syncs_checked < 2) return false;
+  return (drive.faults & kFaultSilent) == 0 || watch.syncs_checked >= tpdo_timeout_cycles;
+}
 /// During a fault reset: unlatches the causes that went away; ends with the reset (`settled`).
 inline void settle_reset(DriveState& drive, Watch& watch, bool settled) noexcept {
   if (!watch.clearing) return;

@@ -44,8 +44,9 @@ struct DriveFeedback {
   bool valid = false;         ///< all three drives reported fresh data this cycle
   bool enabled = false;       ///< all three in Operation enabled and following the target
   bool fault = false;         ///< any drive or the bus in fault (latched by the driver)
-  /// A drive is being configured again (after a reset that found it rebooted, out of
-  /// Operational or without heartbeat): a fault reset's outcome is not known until it is done.
+  /// The drives' own part of a fault reset still runs (a drive configured again after it
+  /// rebooted, left Operational or lost its heartbeat; a silent drive given its SYNCs to answer
+  /// again): the reset's outcome is not known until it is done. The bus bounds it.
   bool recovering = false;
   std::uint32_t fault_code = 0;     ///< first fault (e.g. EMCY code, or a bus fault code)
   const char* fault_text = "";      ///< static text for fault_code

@@ -891,6 +891,18 @@ TEST_F(MasterTest, OneResetClearsADriveThatAnswersAgainRightAtTheReset) {
   sut_->fault_reset_all();  // the cause is still there
   run(10);
   EXPECT_NE(out_.drives[2].faults & kFaultSilent, 0U);
+  EXPECT_FALSE(out_.drives[2].resetting);  // the reset has ended: the cell gets its answer
+
+  // Behind a busy host the drive answers again only after the reset: within the SYNCs that
+  // made it silent (tpdo_timeout_cycles = 3 here) the same reset still clears it.
+  sut_->fault_reset_all();
+  run(1);
+  EXPECT_TRUE(out_.drives[2].resetting);
+  bus_.drives[2].silent_pdo = false;
+  run(2);
+  EXPECT_EQ(out_.drives[2].faults, 0U) << out_.drives[2].faults;
+  run(1);
+  EXPECT_FALSE(out_.drives[2].resetting);
 }
 
 TEST_F(MasterTest, FollowingErrorBitAndIgnoredTargetAreFaults) {
