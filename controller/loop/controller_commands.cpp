@@ -1,0 +1,165 @@
+// The controller's commands: each checked (command_checks.hpp) and handed to its part, with one
+// reply (a FAULT_RESET's when its outcome is known).
+#include <cstdint>
+
+#include "tau/loop/command_checks.hpp"
+#include "tau/loop/controller.hpp"
+
+namespace tau::loop {
+
+void Controller::handle(const Command& cmd) noexcept {
+  if (cmd.client_id != 0 && cmd.kind != CommandKind::kLinkLost) last_seq_ = cmd.seq;
+  switch (cmd.kind) {
+    case CommandKind::kEnable: return handle_enable(cmd);
+    case CommandKind::kDisable: return handle_disable(cmd);
+    case CommandKind::kMoveTo:
+    case CommandKind::kMoveJoints: return handle_move(cmd);
+    case CommandKind::kStop:
+      if (moving()) stop_motion();
+      return reply(cmd, true, "");
+    case CommandKind::kFaultReset: return handle_fault_reset(cmd);
+    case CommandKind::kJog: return handle_jog(cmd);
+    case CommandKind::kStreamStart: return handle_stream_start(cmd);
+    case CommandKind::kStreamStop: return handle_stream_stop(cmd);
+    case CommandKind::kSetOverride: return handle_override(cmd);
+    case CommandKind::kCancel: return handle_cancel(cmd);
+    case CommandKind::kLinkLost: return handle_link_lost(cmd);
+  }
+  reply(cmd, false, "unknown command kind");
+}
+
+void Controller::handle_enable(const Command& cmd) noexcept {
+  if (mode_ == Mode::kFault) return reply(cmd, false, "fault latched: send FAULT_RESET first");
+  if (mode_ == Mode::kDisabled) set_mode(Mode::kEnabling);
+  reply(cmd, true, "");
+}
+
+void Controller::handle_disable(const Command& cmd) noexcept {
+  if (moving()) {
+    after_stop_.disable = true;
+    stop_motion();
+  } else if (mode_ == Mode::kHolding || mode_ == Mode::kEnabling) {
+    set_mode(Mode::kDisabled);
+  }
+  reply(cmd, true, "");
+}
+
+void Controller::handle_fault_reset(const Command& cmd) noexcept {
+  if (mode_ != Mode::kFault) return reply(cmd, true, "");  // nothing latched
+  if (!reset_.begin(cmd, clock_.now_ns())) {
+    return reply(cmd, false, "a fault reset is already running");
+  }
+  // answered with the outcome (step_fault_reset)
+}
+
+const char* Controller::refuse_move_in_mode(const Command& cmd) const noexcept {
+  switch (mode_) {
+    case Mode::kDisabled:
+    case Mode::kEnabling: return "robot is not enabled: send ENABLE and wait for holding";
+    case Mode::kFault: return "fault latched: send FAULT_RESET first";
+    case Mode::kStopping: return "robot is stopping: wait for holding";
+    case Mode::kJogging: return "robot is jogging: wait for holding or send STOP";
+    case Mode::kStreaming: return "robot is streaming: send STREAM_STOP or STOP first";
+    case Mode::kMoving:
+      if (active_.client_id != cmd.client_id) return "robot is moving on another client's command";
+      if (queue_.full()) return "move queue full: retry later";
+      return nullptr;
+    case Mode::kHolding: return nullptr;
+  }
+  return "unknown mode";
+}
+
+void Controller::handle_move(const Command& cmd) noexcept {
+  if (const char* why = refuse_move_in_mode(cmd)) return reply(cmd, false, why);
+  Move move;
+  if (const char* why = check_limits(config_, cmd, move)) return reply(cmd, false, why);
+  // Start where the move before it ends, in its own space.
+  Vec3 from_tcp = pose_.tcp;
+  Vec3 from_theta = pose_.theta;
+  if (mode_ == Mode::kMoving) {
+    const Move& last = queue_.empty() ? active_ : queue_.back();
+    from_tcp = goal_tcp_of(last);
+    if (last.joint_space) {
+      from_theta = last.goal;
+    } else if (!arm_.joints_for(from_tcp, from_theta)) {
+      return reply(cmd, false, "target unreachable or outside the joint limits");
+    }
+  }
+  if (const char* why =
+          check_path(config_, arm_, move, move.joint_space ? from_theta : from_tcp)) {
+    return reply(cmd, false, why);
+  }
+  if (mode_ == Mode::kMoving) {
+    (void)queue_.push(move);  // not full: refuse_move_in_mode
+  } else {
+    start_move(move);
+  }
+  reply(cmd, true, "");
+}
+
+void Controller::handle_jog(const Command& cmd) noexcept {
+  if (mode_ != Mode::kHolding && !(mode_ == Mode::kJogging && active_.client_id == cmd.client_id)) {
+    return reply(cmd, false, mode_ == Mode::kJogging ? "robot is jogging for another client"
+                                                     : "jog needs the robot holding");
+  }
+  if (const char* why = check_jog(config_, cmd)) return reply(cmd, false, why);
+  if (mode_ == Mode::kHolding) {
+    ramp_.start_jog(pose_.tcp);
+    active_ = Move{cmd.client_id, cmd.seq, false, pose_.tcp, {}};
+    motion_ = Motion::kJog;
+    set_mode(Mode::kJogging);
+  }
+  ramp_.jog(Vec3(cmd.target[0], cmd.target[1], cmd.target[2]),
+            clock_.now_ns() + static_cast<std::int64_t>(cmd.timeout_s * 1e9),
+            motion::VelocityLimits{config_.jog_max_speed_m_s, config_.jog_accel_m_s2});
+  reply(cmd, true, "");
+}
+
+void Controller::handle_stream_start(const Command& cmd) noexcept {
+  if (mode_ != Mode::kHolding) return reply(cmd, false, "stream needs the robot holding");
+  stream_.begin();
+  active_ = Move{cmd.client_id, cmd.seq, false, pose_.tcp, {}};
+  motion_ = Motion::kStream;
+  pose_.tcp_prev = pose_.tcp;
+  set_mode(Mode::kStreaming);
+  reply(cmd, true, "");
+}
+
+void Controller::handle_stream_stop(const Command& cmd) noexcept {
+  if (mode_ != Mode::kStreaming || active_.client_id != cmd.client_id) {
+    return reply(cmd, false, "no stream of this client is running");
+  }
+  stream_.request_end();
+  reply(cmd, true, "");
+}
+
+void Controller::handle_override(const Command& cmd) noexcept {
+  if (const char* why = check_override(cmd)) return reply(cmd, false, why);
+  override_.set(cmd.fraction, /*frozen=*/mode_ == Mode::kStopping);
+  reply(cmd, true, "");
+}
+
+void Controller::handle_cancel(const Command& cmd) noexcept {
+  if (cmd.ref_seq != 0 && active_.seq == cmd.ref_seq && active_.client_id == cmd.client_id &&
+      mode_ == Mode::kMoving) {
+    // The running move: stop it, then the queue goes on.
+    after_stop_.queue_goes_on = true;
+    stop_motion(/*keep_queue=*/true);
+    return reply(cmd, true, "");
+  }
+  if (queue_.remove(cmd.client_id, cmd.ref_seq)) {
+    event(EventKind::kMoveCancelled, cmd.client_id, cmd.ref_seq, 0, "cancelled");
+    return reply(cmd, true, "");
+  }
+  reply(cmd, false, "no running or queued move of this client has that seq");
+}
+
+void Controller::handle_link_lost(const Command& cmd) noexcept {
+  if (moving() && mode_ != Mode::kStopping && active_.client_id == cmd.client_id) {
+    event(EventKind::kLinkLost, cmd.client_id, active_.seq, 0,
+          "cell link lost: no command, setpoint or heartbeat within the link timeout");
+    stop_motion();
+  }
+}
+
+}  // namespace tau::loop
