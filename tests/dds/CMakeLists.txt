@@ -39,7 +39,7 @@ endif()
 # The cell interface under load (issue 25): the real middleware and loop over ideal in-process
 # drives behind Cyclone DDS on loopback; four mixed clients, a flooder, a monitor, a late joiner.
 add_executable(cell_load_test cell_load_test.cpp)
-target_link_libraries(cell_load_test PRIVATE tau::service GTest::gtest_main)
+target_link_libraries(cell_load_test PRIVATE tau::service tau::test_support GTest::gtest_main)
 tau_target_options(cell_load_test)
 gtest_discover_tests(cell_load_test
   PROPERTIES LABELS dds RUN_SERIAL TRUE TIMEOUT 300

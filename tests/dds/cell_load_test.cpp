@@ -27,6 +27,7 @@
 
 #include <dds/dds.h>
 
+#include "support/ideal_drives.hpp"
 #include "tau/kin/nominal.hpp"
 #include "tau/service/middleware.hpp"
 
@@ -39,29 +40,7 @@ constexpr std::uint32_t kInjectedFault = (2U << 24) | (1U << 16) | 0x8611U;  // 
 
 // Three ideal drives (enabled three cycles after being asked, actual = the last setpoint) that
 // report a drive fault of node 2 while `fault` is set.
-class IdealBus : public tau::loop::DriveBus {
- public:
-  explicit IdealBus(const Vec3& theta) : theta_(theta) {}
-  void read_feedback(std::int64_t, tau::loop::DriveFeedback& out) noexcept override {
-    out.theta_rad = {theta_.x(), theta_.y(), theta_.z()};
-    out.valid = true;
-    out.enabled = enabled_ >= 3;
-    if (fault.load()) {
-      out.fault = true;
-      out.fault_code = kInjectedFault;
-      out.fault_text = "EMCY 0x8611 following error";
-    }
-  }
-  void write_request(std::int64_t, const tau::loop::DriveRequest& r) noexcept override {
-    enabled_ = r.enable && !r.quick_stop ? enabled_ + 1 : 0;
-    if (enabled_ >= 3) theta_ = Vec3(r.theta_rad[0], r.theta_rad[1], r.theta_rad[2]);
-  }
-  std::atomic<bool> fault{false};
-
- private:
-  Vec3 theta_;
-  int enabled_ = 0;
-};
+using IdealBus = tau::test::IdealDrives;  // tests/support/ideal_drives.hpp
 
 // One robot: controller + loop thread + middleware thread.
 class Robot {
@@ -71,6 +50,9 @@ class Robot {
         controller_(tau::kin::reference_geometry(), nullptr, controller_config()),
         endpoint_(dds),
         middleware_(endpoint_, controller_, dds, 1'000'000) {
+    bus.fault_code = kInjectedFault;  // reported while set: no fault reset clears it
+    bus.fault_text = "EMCY 0x8611 following error";
+    bus.clear_on_reset = false;
     loop_ = std::thread([this] {
       auto next = Clock::now();
       while (!stop_.load()) {

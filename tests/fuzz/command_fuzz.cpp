@@ -24,6 +24,7 @@
 #include <utility>
 
 #include "fuzz_input.hpp"
+#include "support/ideal_drives.hpp"
 #include "tau/kin/nominal.hpp"
 #include "tau/loop/controller.hpp"
 #include "tau/service/middleware.hpp"
@@ -43,49 +44,7 @@ using tau::loop::Vec3;
 constexpr std::int64_t kPeriodNs = 1'000'000;
 constexpr int kMaxCycles = 20'000;
 
-/// Three ideal drives: enable after three requests, actual = last setpoint.
-class IdealDrives final : public tau::loop::DriveBus {
- public:
-  explicit IdealDrives(const Vec3& theta0) : actual_(theta0) {}
-
-  void read_feedback(std::int64_t, DriveFeedback& out) noexcept override {
-    out.theta_rad = {actual_.x(), actual_.y(), actual_.z()};
-    out.valid = !silent;
-    out.enabled = enabled_;
-    out.fault = fault;
-    out.fault_code = fault ? 0x03008611U : 0;
-    out.fault_text = fault ? "following error (EMCY 0x8611)" : "";
-    const auto sw = static_cast<std::uint16_t>(enabled_ ? 0x1237 : 0x0250);
-    out.statusword = {sw, sw, sw};
-  }
-  void write_request(std::int64_t, const DriveRequest& r) noexcept override {
-    last = r;
-    if (fault) {
-      if (r.fault_reset && clear_on_reset) fault = false;
-      enabled_ = false;
-      enable_counter_ = 0;
-      return;
-    }
-    if (r.enable && !r.quick_stop) {
-      if (++enable_counter_ >= 3) enabled_ = true;
-    } else {
-      enabled_ = false;
-      enable_counter_ = 0;
-    }
-    if (enabled_) actual_ = Vec3(r.theta_rad[0], r.theta_rad[1], r.theta_rad[2]);
-  }
-  [[nodiscard]] bool enabled() const noexcept { return enabled_; }
-
-  DriveRequest last{};
-  bool fault = false;
-  bool silent = false;
-  bool clear_on_reset = true;
-
- private:
-  Vec3 actual_;
-  bool enabled_ = false;
-  int enable_counter_ = 0;
-};
+using tau::test::IdealDrives;  // tests/support/ideal_drives.hpp
 
 ControllerConfig config() {
   ControllerConfig c;
@@ -110,7 +69,9 @@ bool finite3(const double (&v)[3]) noexcept {
 
 class Harness {
  public:
-  Harness() : sut_(geometry(), nullptr, cfg_), drives_(home_joints()) {}
+  Harness() : sut_(geometry(), nullptr, cfg_), drives_(home_joints()) {
+    drives_.fault_code = 0x03008611U;  // a packed drive fault (node 3, EMCY 0x8611)
+  }
 
   void run(Input& in) {
     while (!in.empty() && cycles_ < kMaxCycles) {

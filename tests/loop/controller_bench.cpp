@@ -2,6 +2,7 @@
 // out) with an in-process bus, without and with the compensation table.
 #include <benchmark/benchmark.h>
 
+#include "support/ideal_drives.hpp"
 #include "tau/comp/compensation.hpp"
 #include "tau/kin/nominal.hpp"
 #include "tau/loop/controller.hpp"
@@ -10,23 +11,7 @@ namespace {
 
 using tau::loop::Vec3;
 
-class IdealBus : public tau::loop::DriveBus {
- public:
-  explicit IdealBus(const Vec3& theta) : theta_{theta.x(), theta.y(), theta.z()} {}
-  void read_feedback(std::int64_t /*now_ns*/, tau::loop::DriveFeedback& out) noexcept override {
-    out.theta_rad = theta_;
-    out.valid = true;
-    out.enabled = enabled_;
-  }
-  void write_request(std::int64_t /*now_ns*/, const tau::loop::DriveRequest& r) noexcept override {
-    enabled_ = r.enable;
-    if (enabled_) theta_ = r.theta_rad;
-  }
-
- private:
-  std::array<double, 3> theta_;
-  bool enabled_ = false;
-};
+using IdealBus = tau::test::IdealDrives;  // tests/support/ideal_drives.hpp
 
 // Back and forth between two points so every measured cycle is a moving one.
 void run_moving(benchmark::State& state, const tau::kin::Geometry& g, const tau::comp::Table* t) {

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "support/alloc_counter.hpp"
+#include "support/ideal_drives.hpp"
 #include "tau/comp/compensation.hpp"
 #include "tau/kin/full_model.hpp"
 #include "tau/kin/nominal.hpp"
@@ -27,58 +28,7 @@ using tau::loop::Vec3;
 constexpr std::int64_t kPeriodNs = 1'000'000;
 
 // Three ideal drives: enable after a few cycles, actual = last setpoint one cycle later.
-class FakeBus : public tau::loop::DriveBus {
- public:
-  explicit FakeBus(const Vec3& theta0) : actual_(theta0) {}
-
-  void read_feedback(std::int64_t now_ns, DriveFeedback& out) noexcept override {
-    read_now_ns_ = now_ns;
-    out.theta_rad = {actual_.x() + offset_, actual_.y(), actual_.z()};
-    out.valid = !silent_;
-    out.enabled = enabled_;
-    out.fault = fault_;
-    out.fault_code = fault_ ? 0x8611 : 0;
-    out.fault_text = fault_ ? "following error (EMCY 0x8611)" : "";
-    out.statusword = {static_cast<std::uint16_t>(enabled_ ? 0x1237 : 0x0250), 0, 0};
-    out.recovering = recovering_;
-  }
-  void write_request(std::int64_t now_ns, const DriveRequest& r) noexcept override {
-    write_now_ns_ = now_ns;
-    last_ = r;
-    ++writes_;
-    if (fault_) {
-      if (r.fault_reset && clear_on_reset_) fault_ = false;
-      enabled_ = false;
-      enable_counter_ = 0;
-      return;
-    }
-    if (r.enable && !r.quick_stop) {
-      if (++enable_counter_ >= 3) enabled_ = true;
-    } else {
-      enabled_ = false;
-      enable_counter_ = 0;
-    }
-    if (enabled_) {
-      const Vec3 next(r.theta_rad[0], r.theta_rad[1], r.theta_rad[2]);
-      max_step_ = std::max(max_step_, (next - actual_).cwiseAbs().maxCoeff());
-      actual_ = next;
-    }
-  }
-
-  Vec3 actual_;
-  DriveRequest last_{};
-  bool enabled_ = false;
-  bool fault_ = false;
-  bool silent_ = false;
-  bool clear_on_reset_ = true;
-  bool recovering_ = false;  ///< as a drive being configured again after a reset
-  double offset_ = 0.0;
-  int enable_counter_ = 0;
-  int writes_ = 0;
-  double max_step_ = 0.0;
-  std::int64_t read_now_ns_ = 0;   ///< time handed to the last read_feedback()
-  std::int64_t write_now_ns_ = 0;  ///< time handed to the last write_request()
-};
+using FakeBus = tau::test::IdealDrives;
 
 class ControllerTest : public ::testing::Test {
  protected:
@@ -128,7 +78,7 @@ class ControllerTest : public ::testing::Test {
     return false;
   }
   Vec3 tcp_sent(const FakeBus& bus) const {
-    const Vec3 theta(bus.last_.theta_rad[0], bus.last_.theta_rad[1], bus.last_.theta_rad[2]);
+    const Vec3 theta(bus.last.theta_rad[0], bus.last.theta_rad[1], bus.last.theta_rad[2]);
     return tau::kin::nominal_fk(geometry_, theta).tcp_m;
   }
   Reply reply_of(Controller& sut, std::uint64_t seq) {
@@ -147,8 +97,8 @@ class ControllerTest : public ::testing::Test {
   }
   // A drive fault that a reset does not clear (until the test clears it): the loop in fault.
   void latch_drive_fault(Controller& sut, FakeBus& bus) {
-    bus.fault_ = true;
-    bus.clear_on_reset_ = false;
+    bus.fault = true;
+    bus.clear_on_reset = false;
     run(sut, bus, 1);
     ASSERT_EQ(sut.mode(), Mode::kFault);
   }
@@ -175,8 +125,8 @@ TEST_F(ControllerTest, TheBusGetsTheLoopsCycleTime) {
   FakeBus bus(joints_at(home_tcp()));
   Controller sut(geometry_, nullptr, ControllerConfig{});
   sut.step(1'234'000'000, bus);
-  EXPECT_EQ(bus.read_now_ns_, 1'234'000'000);
-  EXPECT_EQ(bus.write_now_ns_, 1'234'000'000);
+  EXPECT_EQ(bus.read_now_ns, 1'234'000'000);
+  EXPECT_EQ(bus.write_now_ns, 1'234'000'000);
 }
 
 TEST_F(ControllerTest, EnablingHoldsTheActualPositionWithoutAJump) {
@@ -185,11 +135,11 @@ TEST_F(ControllerTest, EnablingHoldsTheActualPositionWithoutAJump) {
   Controller sut(geometry_, nullptr, ControllerConfig{});
   run(sut, bus, 3);
   EXPECT_EQ(sut.mode(), Mode::kDisabled);
-  EXPECT_FALSE(bus.last_.enable);
+  EXPECT_FALSE(bus.last.enable);
   enable(sut, bus);
-  EXPECT_TRUE(bus.last_.enable);
-  EXPECT_EQ(bus.max_step_, 0.0);  // every setpoint equalled the actual position
-  for (int i = 0; i < 3; ++i) EXPECT_EQ(bus.last_.theta_rad[i], theta0[i]);
+  EXPECT_TRUE(bus.last.enable);
+  EXPECT_EQ(bus.max_step, 0.0);  // every setpoint equalled the actual position
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(bus.last.theta_rad[i], theta0[i]);
   const auto& s = sut.last_snapshot();
   EXPECT_NEAR(s.tcp_command_m[0], 1.3, 1e-9);
   EXPECT_NEAR(s.tcp_command_m[1], 0.2, 1e-9);
@@ -204,14 +154,14 @@ TEST_F(ControllerTest, MoveReachesTheGoalAlongTheLineWithinTheJointSpeedLimit) {
   const int cycles = move_to(sut, bus, goal, 0.5);
   EXPECT_EQ(sut.mode(), Mode::kHolding);
   EXPECT_GT(cycles, 100);
-  const auto fk = tau::kin::nominal_fk(geometry_, bus.actual_);
+  const auto fk = tau::kin::nominal_fk(geometry_, bus.actual);
   ASSERT_EQ(fk.status, tau::kin::Status::kOk);
   EXPECT_LT((fk.tcp_m - goal).norm(), 1e-9);
-  EXPECT_LE(bus.max_step_, config.max_joint_speed_rad_s * config.period_s * 1.5);
+  EXPECT_LE(bus.max_step, config.max_joint_speed_rad_s * config.period_s * 1.5);
   // Holding keeps the last setpoint.
-  const auto held = bus.last_.theta_rad;
+  const auto held = bus.last.theta_rad;
   run(sut, bus, 50);
-  EXPECT_EQ(bus.last_.theta_rad, held);
+  EXPECT_EQ(bus.last.theta_rad, held);
 }
 
 // Issue 24, the time base: a late cycle advances the path by its measured time, at most by
@@ -226,23 +176,23 @@ TEST_F(ControllerTest, AStallMakesUpAtMostTheCatchUpAndDelaysThePathByTheRest) {
   ASSERT_EQ(sut.mode(), Mode::kMoving);
   auto step_of = [&](const std::array<double, 3>& before) {
     double step = 0.0;
-    for (int i = 0; i < 3; ++i) step = std::max(step, std::abs(bus.last_.theta_rad[i] - before[i]));
+    for (int i = 0; i < 3; ++i) step = std::max(step, std::abs(bus.last.theta_rad[i] - before[i]));
     return step;
   };
-  auto before = bus.last_.theta_rad;
+  auto before = bus.last.theta_rad;
   run(sut, bus, 1);
   const double one = step_of(before);  // one period of cruising: about 0.3 mrad
   ASSERT_GT(one, 1e-4);
-  before = bus.last_.theta_rad;
+  before = bus.last.theta_rad;
   now_ += kPeriodNs;  // one cycle missed: made up
   run(sut, bus, 1);
   EXPECT_NEAR(step_of(before), 2 * one, 0.03 * one);
-  before = bus.last_.theta_rad;
+  before = bus.last.theta_rad;
   now_ += 1500 * kPeriodNs;  // the loop was not scheduled for 1.5 s: 2 periods, not 1501
   run(sut, bus, 1);
   EXPECT_NEAR(step_of(before), 2 * one, 0.03 * one);
   EXPECT_EQ(sut.mode(), Mode::kMoving);
-  before = bus.last_.theta_rad;
+  before = bus.last.theta_rad;
   run(sut, bus, 1);
   EXPECT_NEAR(step_of(before), one, 0.03 * one);  // and on as before
 }
@@ -265,7 +215,7 @@ TEST_F(ControllerTest, ASlowLoopKeepsTheMovesDurationWithinItsCatchUp) {
       ++cycles;
     }
     EXPECT_EQ(sut.mode(), Mode::kHolding);
-    EXPECT_LE(bus.max_step_, config.max_joint_speed_rad_s * config.period_s * 5 * 1.5);
+    EXPECT_LE(bus.max_step, config.max_joint_speed_rad_s * config.period_s * 5 * 1.5);
     return static_cast<double>(now_ - t0) * 1e-9;
   };
   const double caught_up = wall_time_of_move(4.0);
@@ -349,7 +299,7 @@ TEST_F(ControllerTest, MoveWhileMovingIsQueuedAndStopEndsOnThePathAndDropsTheQue
   EXPECT_EQ(sut.last_snapshot().queue_length, 0U);  // the stop dropped the queued move
   EXPECT_TRUE(saw_event(sut, tau::loop::EventKind::kMoveCancelled, first));
   EXPECT_TRUE(saw_event(sut, tau::loop::EventKind::kMoveCancelled, queued));
-  const auto fk = tau::kin::nominal_fk(geometry_, bus.actual_);
+  const auto fk = tau::kin::nominal_fk(geometry_, bus.actual);
   EXPECT_LT(fk.tcp_m.y(), goal.y() - 0.05);  // stopped well before the goal
   EXPECT_NEAR(fk.tcp_m.x(), 1.35, 1e-9);     // on the line
   EXPECT_NEAR(fk.tcp_m.z(), 0.0, 1e-9);
@@ -384,7 +334,7 @@ TEST_F(ControllerTest, QueuedMovesRunOneAfterTheOtherEachWithItsDoneEvent) {
   for (const auto seq : seqs) EXPECT_TRUE(saw_event(sut, tau::loop::EventKind::kMoveDone, seq));
   EXPECT_TRUE(saw_event(sut, tau::loop::EventKind::kMoveCancelled, cancelled));
   EXPECT_FALSE(saw_event(sut, tau::loop::EventKind::kMoveDone, cancelled));
-  EXPECT_LE(bus.max_step_, ControllerConfig{}.max_joint_speed_rad_s * 1e-3);
+  EXPECT_LE(bus.max_step, ControllerConfig{}.max_joint_speed_rad_s * 1e-3);
 }
 
 // Every accepted move ends in MOVE_DONE or MOVE_CANCELLED: a fault cancels the running move
@@ -497,11 +447,11 @@ TEST_F(ControllerTest, JointMoveEndsOnTheJointTargetAndATcpMoveFollowsWithoutAJu
   }
   ASSERT_EQ(sut.mode(), Mode::kHolding);
   EXPECT_TRUE(saw_event(sut, tau::loop::EventKind::kMoveDone, seq));
-  for (int j = 0; j < 3; ++j) EXPECT_NEAR(bus.last_.theta_rad[j], target[j], 1e-12);
-  EXPECT_LE(bus.max_step_, 0.5 * 1e-3 * 1.001);  // joint speed limit per cycle
+  for (int j = 0; j < 3; ++j) EXPECT_NEAR(bus.last.theta_rad[j], target[j], 1e-12);
+  EXPECT_LE(bus.max_step, 0.5 * 1e-3 * 1.001);  // joint speed limit per cycle
   move_to(sut, bus, Vec3(1.32, 0.1, 0.05), 0.3);
   EXPECT_EQ(sut.mode(), Mode::kHolding);
-  EXPECT_LE(bus.max_step_, ControllerConfig{}.max_joint_speed_rad_s * 1e-3);
+  EXPECT_LE(bus.max_step, ControllerConfig{}.max_joint_speed_rad_s * 1e-3);
   // Outside the joint limits: refused.
   c.target = {10.0, 0.0, 0.0};
   const auto bad = send(sut, c);
@@ -592,7 +542,7 @@ TEST_F(ControllerTest, AStreamedCircleIsFollowedAndAStreamThatStopsEndsInAContro
                           std::string(e.text).find("starved") != std::string::npos);
   }
   EXPECT_TRUE(starved);
-  EXPECT_LE(bus.max_step_, config.max_joint_speed_rad_s * 1e-3);
+  EXPECT_LE(bus.max_step, config.max_joint_speed_rad_s * 1e-3);
 }
 
 // Issue 24: a guest stalled for 1.5 s mid-stream (the loop and the cell both stop, then the
@@ -631,7 +581,7 @@ TEST_F(ControllerTest, AStreamSurvivesAStallItsRingHoldsAndEndsSafelyWhenItCanno
     };
     int k = 0;
     for (int c = 0; c < 2000; ++c) {
-      const auto before = bus.last_.theta_rad;
+      const auto before = bus.last.theta_rad;
       if (c == 500 && late_cell_s > 0.0) {  // the cell alone is late: its points come at once
         const int late_points = static_cast<int>(late_cell_s / 0.02);
         for (int i = 0; i < static_cast<int>(late_cell_s / 0.004); ++i) cycle();
@@ -644,7 +594,7 @@ TEST_F(ControllerTest, AStreamSurvivesAStallItsRingHoldsAndEndsSafelyWhenItCanno
       if (c % 5 == 0 && k <= 400) push(k++);
       cycle();
       if (sut.mode() != Mode::kStreaming) break;
-      for (int i = 0; i < 3; ++i) worst_step = std::max(worst_step, std::abs(bus.last_.theta_rad[i] - before[i]));
+      for (int i = 0; i < 3; ++i) worst_step = std::max(worst_step, std::abs(bus.last.theta_rad[i] - before[i]));
     }
     ended.clear();
     for (const auto& e : events(sut)) {
@@ -765,7 +715,7 @@ TEST_F(ControllerTest, SetpointsKeepTheAccelerationAndJerkLimitsThroughMoveAndSt
   const auto record = [&](int cycles) {
     for (int i = 0; i < cycles; ++i) {
       run(sut, bus, 1);
-      const Vec3 theta(bus.last_.theta_rad[0], bus.last_.theta_rad[1], bus.last_.theta_rad[2]);
+      const Vec3 theta(bus.last.theta_rad[0], bus.last.theta_rad[1], bus.last.theta_rad[2]);
       const auto fk = tau::kin::nominal_fk(geometry_, theta);
       ASSERT_EQ(fk.status, tau::kin::Status::kOk);
       tcp.push_back(fk.tcp_m);
@@ -814,10 +764,10 @@ TEST_F(ControllerTest, DisableWhileMovingStopsFirst) {
   send(sut, CommandKind::kDisable);
   run(sut, bus, 1);
   EXPECT_EQ(sut.mode(), Mode::kStopping);
-  EXPECT_TRUE(bus.last_.enable);
+  EXPECT_TRUE(bus.last.enable);
   run(sut, bus, 2000);
   EXPECT_EQ(sut.mode(), Mode::kDisabled);
-  EXPECT_FALSE(bus.last_.enable);
+  EXPECT_FALSE(bus.last.enable);
 }
 
 // Issue 11, defect 1: a latched fault the drive refuses to reset, then its cause cleared: a
@@ -832,7 +782,7 @@ TEST_F(ControllerTest, ALatchedFaultIsClearedByASecondResetOnceItsCauseIsGone) {
   run(sut, bus, 10);  // past the next snapshot
   EXPECT_EQ(sut.last_snapshot().fault_code, 0x8611U);
   EXPECT_STREQ(sut.last_snapshot().fault_text, "following error (EMCY 0x8611)");
-  EXPECT_FALSE(bus.last_.enable);
+  EXPECT_FALSE(bus.last.enable);
   auto seq = send(sut, CommandKind::kEnable);
   run(sut, bus, 1);
   EXPECT_FALSE(reply_of(sut, seq).accepted);
@@ -841,7 +791,7 @@ TEST_F(ControllerTest, ALatchedFaultIsClearedByASecondResetOnceItsCauseIsGone) {
   const auto run_counting = [&](int cycles) {
     for (int i = 0; i < cycles; ++i) {
       run(sut, bus, 1);
-      if (bus.last_.fault_reset) ++edges;
+      if (bus.last.fault_reset) ++edges;
     }
   };
   seq = send(sut, CommandKind::kFaultReset);
@@ -856,7 +806,7 @@ TEST_F(ControllerTest, ALatchedFaultIsClearedByASecondResetOnceItsCauseIsGone) {
   EXPECT_STREQ(r.fault_text, "following error (EMCY 0x8611)");
   EXPECT_EQ(sut.mode(), Mode::kFault);
   EXPECT_EQ(edges, 1);
-  bus.clear_on_reset_ = true;  // the cause is gone now
+  bus.clear_on_reset = true;  // the cause is gone now
   run_counting(20);
   EXPECT_EQ(sut.mode(), Mode::kFault);  // no reset without a command
   seq = send(sut, CommandKind::kFaultReset);
@@ -879,12 +829,12 @@ TEST_F(ControllerTest, AResetWaitsForTheDrivesReconfigurationBeforeItsOutcome) {
   enable(sut, bus);
   latch_drive_fault(sut, bus);
   const auto seq = send(sut, CommandKind::kFaultReset);
-  bus.recovering_ = true;
+  bus.recovering = true;
   run(sut, bus, 500);  // 0.5 s of reconfiguration: ten reset timeouts
   Reply none;
   EXPECT_FALSE(sut.replies().try_pop(none)) << "answered while the drive was still configured";
-  bus.recovering_ = false;
-  bus.fault_ = false;  // configured and Operational again: the cause is gone
+  bus.recovering = false;
+  bus.fault = false;  // configured and Operational again: the cause is gone
   run(sut, bus, 5);
   EXPECT_TRUE(reply_of(sut, seq).accepted);
   EXPECT_EQ(sut.mode(), Mode::kDisabled);
@@ -897,20 +847,20 @@ TEST_F(ControllerTest, LostFeedbackAndFollowingErrorAreFaults) {
     config.feedback_loss_cycles = 4;
     Controller sut(geometry_, nullptr, config);
     enable(sut, bus);
-    bus.silent_ = true;
+    bus.silent = true;
     run(sut, bus, 3);
     EXPECT_EQ(sut.mode(), Mode::kHolding);
     run(sut, bus, 1);
     EXPECT_EQ(sut.mode(), Mode::kFault);
     run(sut, bus, 10);
     EXPECT_EQ(sut.last_snapshot().fault_code, tau::loop::kFaultFeedbackLost);
-    EXPECT_TRUE(bus.last_.quick_stop);
+    EXPECT_TRUE(bus.last.quick_stop);
   }
   {
     FakeBus bus(joints_at(home_tcp()));
     Controller sut(geometry_, nullptr, ControllerConfig{});
     enable(sut, bus);
-    bus.offset_ = 0.03;  // the drive is 30 mrad away from its setpoint (window 20 mrad)
+    bus.offset = 0.03;  // the drive is 30 mrad away from its setpoint (window 20 mrad)
     run(sut, bus, 10);
     EXPECT_EQ(sut.mode(), Mode::kFault);
     EXPECT_EQ(sut.last_snapshot().fault_code, tau::loop::kFaultFollowingError);
@@ -922,13 +872,13 @@ TEST_F(ControllerTest, EnableTimesOutWhenDrivesNeverEnable) {
   ControllerConfig config;
   config.enable_timeout_s = 0.05;
   Controller sut(geometry_, nullptr, config);
-  bus.silent_ = false;
-  bus.clear_on_reset_ = true;
-  bus.fault_ = false;
+  bus.silent = false;
+  bus.clear_on_reset = true;
+  bus.fault = false;
   // A drive that never reports enabled: keep resetting its counter.
   send(sut, CommandKind::kEnable);
   for (int i = 0; i < 60; ++i) {
-    bus.enable_counter_ = -1000;
+    bus.enable_counter = -1000;
     run(sut, bus, 1);
   }
   EXPECT_EQ(sut.mode(), Mode::kFault);
@@ -962,7 +912,7 @@ TEST_F(ControllerTest, CompensatedMovePutsTheRealRobotOnTheGoal) {
   const Vec3 goal(1.34, 0.1, 0.03);
   move_to(sut, bus, goal, 0.3);
   ASSERT_EQ(sut.mode(), Mode::kHolding);
-  const auto fk = tau::kin::full_fk(real, bus.actual_);
+  const auto fk = tau::kin::full_fk(real, bus.actual);
   ASSERT_EQ(fk.status, tau::kin::Status::kOk);
   EXPECT_LT((fk.tcp_m - goal).norm(), 0.05e-6);  // the real robot's TCP, to 0.05 µm
   // Without compensation the same robot misses by about a millimetre.

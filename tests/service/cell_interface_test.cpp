@@ -17,6 +17,7 @@
 
 #include <dds/dds.h>
 
+#include "support/ideal_drives.hpp"
 #include "tau/kin/nominal.hpp"
 #include "tau/service/middleware.hpp"
 
@@ -26,23 +27,7 @@ using Clock = std::chrono::steady_clock;
 using tau::loop::Vec3;
 
 // Three ideal drives: enabled three cycles after being asked, actual = the last setpoint.
-class IdealBus : public tau::loop::DriveBus {
- public:
-  explicit IdealBus(const Vec3& theta) : theta_(theta) {}
-  void read_feedback(std::int64_t, tau::loop::DriveFeedback& out) noexcept override {
-    out.theta_rad = {theta_.x(), theta_.y(), theta_.z()};
-    out.valid = true;
-    out.enabled = enabled_ >= 3;
-  }
-  void write_request(std::int64_t, const tau::loop::DriveRequest& r) noexcept override {
-    enabled_ = r.enable && !r.quick_stop ? enabled_ + 1 : 0;
-    if (enabled_ >= 3) theta_ = Vec3(r.theta_rad[0], r.theta_rad[1], r.theta_rad[2]);
-  }
-
- private:
-  Vec3 theta_;
-  int enabled_ = 0;
-};
+using IdealBus = tau::test::IdealDrives;  // tests/support/ideal_drives.hpp
 
 // One robot: controller + loop thread + middleware thread, on its own robot id.
 class Robot {
