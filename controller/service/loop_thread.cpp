@@ -4,9 +4,10 @@
 
 namespace tau::service {
 
-LoopThread::LoopThread(loop::Controller& controller, CanopenDriveBus& bus, std::int64_t period_ns,
+LoopThread::LoopThread(loop::Controller& controller, loop::DriveBus& bus,
+                       const DriveStatesSource& drives, std::int64_t period_ns,
                        const loop::RtOptions& rt)
-    : controller_(controller), bus_(bus), period_ns_(period_ns), rt_(rt) {
+    : controller_(controller), bus_(bus), drives_(drives), period_ns_(period_ns), rt_(rt) {
   mode_.store(static_cast<int>(controller.mode()));
   thread_ = std::thread([this] { run(); });
 }
@@ -54,7 +55,7 @@ void LoopThread::run() noexcept {
     diag.latency.record(timer.stats().last_latency_ns);
     run_diag.latency.record(timer.stats().last_latency_ns);
     controller_.step(deadline, bus_);
-    const canopen::DriveStates& states = bus_.states();
+    const canopen::DriveStates& states = drives_.states();
     for (std::size_t i = 0; i < states.count; ++i) {
       const canopen::DriveState& d = states.drives[i];
       if (d.emcy_count != emcy_seen[i]) {
@@ -79,7 +80,7 @@ void LoopThread::run() noexcept {
     }
     const loop::Mode mode = controller_.mode();
     if (mode == loop::Mode::kFault && previous != loop::Mode::kFault) {
-      (void)fault_reports_->try_push(bus_.states());
+      (void)fault_reports_->try_push(drives_.states());
     }
     previous = mode;
     cycles_.store(timer.stats().cycles, std::memory_order_relaxed);

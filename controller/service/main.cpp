@@ -349,7 +349,7 @@ int run(const Options& options) {
   DriveShutdown shutdown(master, config.master.cycle_period_ns);
   tau::service::Middleware middleware(endpoint, *controller, config.dds, config.master.bitrate);
   tau::service::CanopenDriveBus bus(master, config.bus);
-  tau::service::LoopThread loop(*controller, bus, config.master.cycle_period_ns, config.rt);
+  tau::service::LoopThread loop(*controller, bus, bus, config.master.cycle_period_ns, config.rt);
   sd_notify(0, "READY=1\nSTATUS=drives configured, loop running, waiting for commands");
   std::cerr << "tau-controller: ready; DDS domain " << config.dds.domain_id << ", robot "
             << config.dds.robot_id << ", topics " << config.dds.topic_prefix

@@ -7,11 +7,12 @@
 #include <cstdint>
 
 #include "tau/canopen/master.hpp"
-#include "tau/loop/controller.hpp"
+#include "tau/loop/drive_bus.hpp"
+#include "tau/service/drive_states_source.hpp"
 
 namespace tau::service {
 
-class CanopenDriveBus final : public loop::DriveBus {
+class CanopenDriveBus final : public loop::DriveBus, public DriveStatesSource {
  public:
   struct Config {
     /// Feedback counts as valid while every drive answered one of the last
@@ -28,7 +29,7 @@ class CanopenDriveBus final : public loop::DriveBus {
   void write_request(std::int64_t now_ns, const loop::DriveRequest& request) noexcept override;
 
   /// The master's view after the last read (for diagnostics off the loop thread: copy it).
-  [[nodiscard]] const canopen::DriveStates& states() const noexcept { return states_; }
+  [[nodiscard]] const canopen::DriveStates& states() const noexcept override { return states_; }
 
   /// Static text and a code for the first latched fault in `states` (drive index in bits 24..31,
   /// FaultBit index in 16..23, last EMCY code in 0..15).

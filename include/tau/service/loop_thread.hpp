@@ -1,6 +1,6 @@
 #pragma once
-// The real-time thread's work: Controller::step() on absolute CLOCK_MONOTONIC deadlines over the
-// CANopen drive bus, SCHED_FIFO and CPU pinning when permitted. Other threads see only its
+// The real-time thread's work: Controller::step() on absolute CLOCK_MONOTONIC deadlines over a
+// drive bus (the CANopen one in the service), SCHED_FIFO and CPU pinning when permitted. Other threads see only its
 // counters (atomics) and, on every entry into fault, a copy of the master's view of the drives
 // (an SPSC ring) to log.
 #include <array>
@@ -16,7 +16,7 @@
 #include "tau/loop/histogram.hpp"
 #include "tau/loop/mailbox.hpp"
 #include "tau/loop/rt_setup.hpp"
-#include "tau/service/canopen_bus.hpp"
+#include "tau/service/drive_states_source.hpp"
 #include "tau/service/middleware.hpp"
 
 namespace tau::service {
@@ -36,9 +36,10 @@ struct LoopDiagnostics {
 
 class LoopThread {
  public:
-  /// `controller` and `bus` must outlive this object. Starts the thread.
-  LoopThread(loop::Controller& controller, CanopenDriveBus& bus, std::int64_t period_ns,
-             const loop::RtOptions& rt);
+  /// `controller`, `bus` and `drives` must outlive this object; `drives` is read after each
+  /// cycle for the diagnostics and the fault reports (often the bus itself). Starts the thread.
+  LoopThread(loop::Controller& controller, loop::DriveBus& bus, const DriveStatesSource& drives,
+             std::int64_t period_ns, const loop::RtOptions& rt);
   /// Stops and joins the thread.
   ~LoopThread();
   LoopThread(const LoopThread&) = delete;
@@ -82,7 +83,8 @@ class LoopThread {
   void run() noexcept;
 
   loop::Controller& controller_;
-  CanopenDriveBus& bus_;
+  loop::DriveBus& bus_;
+  const DriveStatesSource& drives_;
   std::int64_t period_ns_;
   loop::RtOptions rt_;
   std::atomic<bool> stop_{false};
