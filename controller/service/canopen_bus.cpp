@@ -1,5 +1,9 @@
 #include "tau/service/canopen_bus.hpp"
 
+#include <bit>
+
+#include "tau/service/fault_code.hpp"
+
 namespace tau::service {
 namespace {
 
@@ -31,16 +35,15 @@ void CanopenDriveBus::describe(const canopen::DriveStates& states, std::uint32_t
     for (std::size_t i = 0; i < states.count; ++i) {
       const canopen::DriveState& d = states.drives[i];
       if ((d.faults & f.bit) != 0) {
-        std::uint32_t bit_index = 0;
-        while (((f.bit >> bit_index) & 1U) == 0) ++bit_index;
-        code = (static_cast<std::uint32_t>(d.node_id) << 24) | (bit_index << 16) | d.last_emcy_code;
+        code = fault_code::drive(d.node_id, static_cast<std::uint32_t>(std::countr_zero(f.bit)),
+                                 d.last_emcy_code);
         text = f.text;
         return;
       }
     }
   }
   if (states.bus.fault) {
-    code = 0xFF000000U;
+    code = fault_code::kBus;
     text = kFaultNames[0].text;
   }
 }

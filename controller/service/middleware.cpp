@@ -1,10 +1,13 @@
 #include "tau/service/middleware.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <optional>
 #include <string_view>
 #include <thread>
 
+#include "tau/canopen/drive_state.hpp"
+#include "tau/service/fault_code.hpp"
 #include "tau/service/loop_thread.hpp"
 
 namespace tau::service {
@@ -31,6 +34,33 @@ static_assert(static_cast<int>(loop::EventKind::kMoveDone) == tau_msg_EVENT_MOVE
 static_assert(static_cast<int>(loop::EventKind::kMoveCancelled) == tau_msg_EVENT_MOVE_CANCELLED);
 static_assert(static_cast<int>(loop::EventKind::kLinkLost) == tau_msg_EVENT_LINK_LOST);
 static_assert(static_cast<int>(loop::EventKind::kStreamEnded) == tau_msg_EVENT_STREAM_ENDED);
+
+// The fault codes' layout and values are the IDL's FAULT_* (the one definition; the Python
+// tools read the same constants from the IDL).
+static_assert(fault_code::kNodeShift == tau_msg_FAULT_NODE_SHIFT);
+static_assert(fault_code::kCauseShift == tau_msg_FAULT_CAUSE_SHIFT);
+static_assert(fault_code::kEmcyMask == tau_msg_FAULT_EMCY_MASK);
+static_assert(fault_code::kBus == tau_msg_FAULT_BUS);
+static_assert(std::countr_zero(std::uint32_t{canopen::kFaultDrive}) == tau_msg_FAULT_CAUSE_DRIVE);
+static_assert(std::countr_zero(std::uint32_t{canopen::kFaultEmcy}) == tau_msg_FAULT_CAUSE_EMCY);
+static_assert(std::countr_zero(std::uint32_t{canopen::kFaultHeartbeat}) ==
+              tau_msg_FAULT_CAUSE_HEARTBEAT);
+static_assert(std::countr_zero(std::uint32_t{canopen::kFaultSilent}) == tau_msg_FAULT_CAUSE_SILENT);
+static_assert(std::countr_zero(std::uint32_t{canopen::kFaultFollowingError}) ==
+              tau_msg_FAULT_CAUSE_FOLLOWING);
+static_assert(std::countr_zero(std::uint32_t{canopen::kFaultNmtState}) == tau_msg_FAULT_CAUSE_NMT);
+static_assert(std::countr_zero(std::uint32_t{canopen::kFaultRemoteReset}) ==
+              tau_msg_FAULT_CAUSE_REMOTE_RESET);
+static_assert(std::countr_zero(std::uint32_t{canopen::kFaultConfig}) == tau_msg_FAULT_CAUSE_CONFIG);
+static_assert(std::countr_zero(std::uint32_t{canopen::kFaultBus}) == tau_msg_FAULT_CAUSE_BUS);
+static_assert(std::countr_zero(std::uint32_t{canopen::kFaultNotFollowing}) ==
+              tau_msg_FAULT_CAUSE_NOT_FOLLOWING);
+static_assert(loop::kFaultEnableTimeout == tau_msg_FAULT_LOOP_ENABLE_TIMEOUT);
+static_assert(loop::kFaultFollowingError == tau_msg_FAULT_LOOP_FOLLOWING_ERROR);
+static_assert(loop::kFaultFeedbackLost == tau_msg_FAULT_LOOP_FEEDBACK_LOST);
+static_assert(loop::kFaultIkFailed == tau_msg_FAULT_LOOP_IK_FAILED);
+static_assert(loop::kFaultJointStep == tau_msg_FAULT_LOOP_JOINT_STEP);
+static_assert(loop::kFaultDriveDisabled == tau_msg_FAULT_LOOP_DRIVE_DISABLED);
 
 template <std::size_t N>
 void copy3(double (&to)[N], const std::array<double, 3>& from) noexcept {
@@ -73,8 +103,8 @@ loop::Command to_loop(const tau_msg_Command& m, bool& known) noexcept {
 }
 
 std::string describe_fault(std::uint32_t code, const char* text) {
-  const std::uint32_t node = code >> 24;
-  if (code != 0 && node >= 1 && node <= 127) return "node " + std::to_string(node) + ": " + text;
+  const std::uint32_t node = fault_code::node_of(code);
+  if (node != 0) return "node " + std::to_string(node) + ": " + text;
   return text;
 }
 
@@ -392,9 +422,7 @@ void Middleware::publish_status() {
   st.stamp_ns = s.stamp_ns;
   st.mode = static_cast<std::int32_t>(s.mode);
   st.fault_code = s.fault_code;
-  const std::uint32_t node = s.fault_code >> 24;
-  st.fault_node = s.fault_code != 0 && node >= 1 && node <= 127 ? static_cast<std::uint16_t>(node)
-                                                                : 0;
+  st.fault_node = static_cast<std::uint16_t>(fault_code::node_of(s.fault_code));
   dds::copy_bounded(st.fault_text, sizeof st.fault_text,
                     s.fault_code != 0 ? describe_fault(s.fault_code, s.fault_text) : "");
   st.fault_event = s.fault_code != 0 ? fault_event_ : 0;

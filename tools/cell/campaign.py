@@ -28,6 +28,7 @@ import threading
 import time
 import tomllib
 
+import contract
 import program
 from program import (ANSWERED, EXIT_FAULT, EXIT_OK, EXIT_REJECTED, EXIT_TIMEOUT, Cell,
                      StepFailed, cyl, log, loop_realtime, workspace_poses)
@@ -35,39 +36,36 @@ from program import (ANSWERED, EXIT_FAULT, EXIT_OK, EXIT_REJECTED, EXIT_TIMEOUT,
 program.PREFIX = "fault-campaign"
 
 # ---- the fault kinds ------------------------------------------------------------------------
-# causes: the fault causes the controller may name first (decoded from the event's code);
+# causes: the fault causes the controller may name first (decoded from the event's code: the
+# names are the IDL's FAULT_CAUSE_* and FAULT_LOOP_*, see contract.py);
 # bound: which configured supervision time applies ("cycle": within a cycle or two).
-FAULT_CAUSES = {0: "drive", 1: "emcy", 2: "heartbeat", 3: "silent", 4: "following", 5: "nmt",
-                6: "reset", 7: "config", 8: "bus", 9: "not-following"}
-LOOP_CAUSES = {0xF0000001: "enable-timeout", 0xF0000002: "following", 0xF0000003: "feedback",
-               0xF0000004: "ik", 0xF0000005: "joint-step", 0xF0000006: "drive-disabled"}
 KINDS = {
     "emcy": dict(what="drive fault with EMCY (0x2310 over-current, 0x4310 temperature...)",
                  causes={"emcy", "drive"}, bound="cycle"),
     "heartbeat": dict(what="a drive's heartbeat stops (everything else goes on)",
                       causes={"heartbeat"}, bound="heartbeat"),
     "silent": dict(what="a silent drive (no TPDO, RPDOs dropped)",
-                   causes={"silent", "feedback"}, bound="tpdo"),
+                   causes={"silent", "feedback-lost"}, bound="tpdo"),
     # Supervision counts cycles: 50 cycles of a loop that overruns in an emulated guest can
     # take 300 ms and more, so a long delay is longer than that.
     "delay-long": dict(what="a drive answers 600..1000 ms late (every frame)",
-                       causes={"silent", "feedback", "heartbeat"}, bound="tpdo"),
+                       causes={"silent", "feedback-lost", "heartbeat"}, bound="tpdo"),
     "delay-short": dict(what="a drive answers 1..3 ms late (inside the cycle): tolerated",
                         causes=None),
     "malformed": dict(what="malformed frames from a drive (short TPDOs and heartbeats, 29-bit "
                            "and RTR frames on its COB-ID)",
-                      causes={"silent", "feedback"}, bound="tpdo"),
+                      causes={"silent", "feedback-lost"}, bound="tpdo"),
     "foreign": dict(what="foreign frames (other nodes' COB-IDs, 29-bit, RTR, unknown IDs): "
                          "ignored", causes=None),
     "reboot": dict(what="a drive reboots (off the bus 0.3..1 s, back in Pre-operational)",
-                   causes={"silent", "feedback", "heartbeat", "reset"}, bound="tpdo"),
+                   causes={"silent", "feedback-lost", "heartbeat", "remote-reset"}, bound="tpdo"),
     "ifdown": dict(what="the CAN interface down for 1..2 s, then up",
-                   causes={"silent", "feedback", "bus", "heartbeat"}, bound="tpdo"),
+                   causes={"silent", "feedback-lost", "bus", "heartbeat"}, bound="tpdo"),
     "busoff": dict(what="an error frame: bus-off, restarted 0.3..1 s later",
                    causes={"bus"}, bound="cycle"),
     "txfull": dict(what="the TX queue full for 1..2 s (a qdisc that lets out less than a frame "
                         "a second)",
-                   causes={"bus", "silent", "feedback"}, bound="tpdo"),
+                   causes={"bus", "silent", "feedback-lost"}, bound="tpdo"),
     "flood": dict(what="a command flood (300 overrides, 50 moves back to back) from a second "
                        "client: every one answered", causes=None),
     "cell-killed": dict(what="the cell controller killed (SIGKILL) mid-move: the link timeout "
@@ -85,12 +83,7 @@ CAN_ERR_FLAG, CAN_ERR_BUSOFF, CAN_ERR_RESTARTED = 0x20000000, 0x00000040, 0x0000
 CAN_EFF_FLAG, CAN_RTR_FLAG = 0x80000000, 0x40000000
 
 
-def decode_cause(code):
-    if code in LOOP_CAUSES:
-        return None, LOOP_CAUSES[code]
-    if code == 0xFF000000:
-        return None, "bus"
-    return code >> 24, FAULT_CAUSES.get((code >> 16) & 0xFF, f"bit{(code >> 16) & 0xFF}")
+decode_cause = contract.decode_fault
 
 
 def can_send(interface, frames, patience_s=10.0):
