@@ -5,6 +5,8 @@ add_library(tau_fake STATIC
   src/motor_model.cpp
   src/object_dictionary.cpp
   src/drive.cpp
+  src/sdo_server.cpp
+  src/cia402.cpp
   src/control.cpp
   src/runner.cpp)
 add_library(tau::fake ALIAS tau_fake)
