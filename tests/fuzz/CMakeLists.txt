@@ -27,6 +27,8 @@ function(tau_add_fuzz_target name)
              COMMAND ${exe} ${TAU_FUZZ_DIR}/corpus/${name} ${TAU_FUZZ_DIR}/regressions/${name})
     set_tests_properties(fuzz_${name}_regression PROPERTIES LABELS unit TIMEOUT 300)
   endif()
+  # tests/ for the shared test doubles in tests/support/ (sim_bus.hpp), included as
+  # "support/...", as the unit tests do; no other test folder is reached from here.
   target_include_directories(${exe} PRIVATE ${TAU_FUZZ_DIR} ${PROJECT_SOURCE_DIR}/tests)
   target_link_libraries(${exe} PRIVATE ${T_LIBS})
   target_compile_definitions(${exe} PRIVATE TAU_FUZZ_SOURCE_DIR="${TAU_FUZZ_DIR}")

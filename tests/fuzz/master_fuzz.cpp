@@ -1,6 +1,6 @@
 // Fuzz target: the CANopen master's receive path (Master::receive/process) with three simulated
-// CiA 402 drives on the in-process bus of the master's unit tests (tests/drivers/canopen/
-// sim_bus.hpp). The master is started and enabled, then the input is read as a sequence of
+// CiA 402 drives on the in-process bus of the master's unit tests (tests/support/sim_bus.hpp,
+// the shared test double). The master is started and enabled, then the input is read as a sequence of
 // records, each one of: an arbitrary frame on an arbitrary COB-ID (any function code, node,
 // length, 29-bit/RTR/error flag), a TPDO1 with a chosen statusword and position, cycles to run
 // (holding or with a chosen target), a request (enable, disable, quick stop, fault reset), a
@@ -22,8 +22,8 @@
 #include <cstdlib>
 #include <memory>
 
-#include "drivers/canopen/sim_bus.hpp"
 #include "fuzz_input.hpp"
+#include "support/sim_bus.hpp"
 #include "tau/canopen/master.hpp"
 #include "tau/canopen/objects.hpp"
 

@@ -8,8 +8,8 @@
 
 #include <memory>
 
-#include "sim_bus.hpp"
 #include "support/alloc_counter.hpp"
+#include "support/sim_bus.hpp"
 
 namespace {
 

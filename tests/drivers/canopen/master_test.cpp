@@ -1,6 +1,8 @@
 // Unit tests of the CANopen master + CiA 402 driver against in-process simulated drives
-// (sim_bus.hpp): configuration checks, start-up by SDO, the enable walk, CSP streaming,
-// supervision (EMCY, heartbeat, silence, following error, reset, bus) and no allocation.
+// (tests/support/sim_bus.hpp): configuration checks, start-up by SDO, the enable walk, CSP
+// streaming, supervision (EMCY, heartbeat, silence, following error, reset, bus) and no
+// allocation. The master's parts have their own tests (sdo_client_test.cpp,
+// configurator_test.cpp, supervision_test.cpp).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -9,8 +11,8 @@
 #include <stdexcept>
 #include <string>
 
-#include "sim_bus.hpp"
 #include "support/alloc_counter.hpp"
+#include "support/sim_bus.hpp"
 #include "tau/canopen/master.hpp"
 #include "tau/canopen/objects.hpp"
 

@@ -1,7 +1,8 @@
 #pragma once
-// In-process fake channel for the master's unit tests and benchmark: frames the master sends go
-// straight to small simulated CiA 402 drives (written here independently of the fake-drive
-// library, as a cross-check), whose answers queue up for the master's next receive().
+// In-process fake channel, shared by the master's unit tests, the CanopenDriveBus test and the
+// master fuzz target (include "support/sim_bus.hpp"; header-only over tau::canopen): frames the
+// master sends go straight to small simulated CiA 402 drives (written here independently of the
+// fake-drive library, as a cross-check), whose answers queue up for the master's next receive().
 // Deterministic: no sockets, no threads, time only through tick(now_ns).
 #include <linux/can.h>
 
