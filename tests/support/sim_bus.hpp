@@ -119,182 +119,11 @@ class SimDrive {
     out.push_back(f);
   }
 
+  /// A frame the master sent: each protocol's handler in turn takes it or passes it on.
   void on_frame(const can_frame& f, std::vector<can_frame>& out) {
     if (!answers) return;
-    Nmt nmt{};
-    if (decode(f, nmt)) {
-      if (nmt.node != 0 && nmt.node != node_) return;
-      switch (nmt.command) {
-        case NmtCommand::kResetCommunication:
-        case NmtCommand::kResetNode: {
-          nmt_ = NmtState::kPreOperational;
-          if (power_ == c402::PowerState::kNotReadyToSwitchOn) power_ = c402::PowerState::kSwitchOnDisabled;
-          can_frame b{};
-          encode(Heartbeat{node_, NmtState::kBootUp}, b);
-          out.push_back(b);
-          if (error_register != 0 && !error_history.empty()) {  // the stored error, announced
-            encode(Emcy{node_, static_cast<std::uint16_t>(error_history.front()), error_register, {}}, b);
-            out.push_back(b);
-          }
-          break;
-        }
-        case NmtCommand::kStart:
-          if (error_register != 0) break;  // a node in error stays pre-operational
-          nmt_ = NmtState::kOperational;
-          ++nmt_starts_;
-          break;
-        case NmtCommand::kStop: nmt_ = NmtState::kStopped; break;
-        case NmtCommand::kEnterPreOperational: nmt_ = NmtState::kPreOperational; break;
-      }
-      return;
-    }
-    SdoSegment seg{};
-    if (decode_download_segment(f, seg) && seg.node == node_ && download_index_ != 0) {
-      if (log) sdo_log.emplace_back(true, download_index_, download_sub_);
-      can_frame rf{};
-      if (seg.toggle != download_toggle_) {
-        encode(Sdo{node_, SdoKind::kAbortByServer, download_index_, download_sub_, 0, kSdoAbortToggle}, rf);
-        download_index_ = 0;
-      } else {
-        download_.append(reinterpret_cast<const char*>(seg.data.data()), seg.length);  // NOLINT
-        SdoSegment r{node_, bad_download_toggle ? !seg.toggle : seg.toggle};
-        encode_download_segment_response(r, rf);
-        download_toggle_ = !download_toggle_;
-        if (seg.last) {
-          downloaded[{download_index_, download_sub_}] = download_;
-          download_index_ = 0;
-        }
-      }
-      out.push_back(rf);
-      return;
-    }
-    if (decode_segment_request(f, seg) && seg.node == node_) {
-      if (log) sdo_log.emplace_back(false, od::kDeviceName, 0);
-      SdoSegment r{node_, seg.toggle};
-      if (bad_toggle && segment_offset_ > 0) r.toggle = !seg.toggle;
-      r.length = static_cast<std::uint8_t>(std::min<std::size_t>(7, device_name.size() - segment_offset_));
-      for (std::uint8_t i = 0; i < r.length; ++i) {
-        r.data[i] = static_cast<std::uint8_t>(device_name[segment_offset_ + i]);
-      }
-      segment_offset_ += r.length;
-      r.last = segment_offset_ >= device_name.size();
-      can_frame rf{};
-      encode_segment_response(r, rf);
-      out.push_back(rf);
-      return;
-    }
-    Sdo sdo{};
-    if (decode(f, sdo) && sdo.node == node_ && sdo.kind == SdoKind::kUploadRequest &&
-        sdo.index == od::kDeviceName && !device_name.empty()) {
-      if (log) sdo_log.emplace_back(false, sdo.index, sdo.subindex);
-      segment_offset_ = 0;
-      can_frame rf{};
-      encode(Sdo{node_, SdoKind::kUploadSegmented, sdo.index, 0, 0,
-                 static_cast<std::uint32_t>(device_name.size())},
-             rf);
-      out.push_back(rf);
-      return;
-    }
-    if (decode(f, sdo) && sdo.node == node_ &&
-        (sdo.kind == SdoKind::kDownloadRequest || sdo.kind == SdoKind::kUploadRequest ||
-         sdo.kind == SdoKind::kDownloadSegmented)) {
-      if (log) sdo_log.emplace_back(sdo.kind == SdoKind::kDownloadRequest, sdo.index, sdo.subindex);
-      if (drop_sdo_requests > 0) {
-        --drop_sdo_requests;
-        return;
-      }
-      Sdo r{node_, SdoKind::kDownloadResponse, sdo.index, sdo.subindex, 0, 0};
-      if (sdo.kind == SdoKind::kDownloadSegmented) {  // a segmented download begins
-        download_index_ = sdo.index;
-        download_sub_ = sdo.subindex;
-        download_announced_ = sdo.value;
-        download_.clear();
-        download_toggle_ = false;
-      } else if (sdo.kind == SdoKind::kDownloadRequest) {
-        if (sdo.index == abort_index) {
-          r.kind = SdoKind::kAbortByServer;
-          r.value = abort_code;
-        } else if (sdo.index == od::kPreDefinedErrorField && has_error_history) {
-          if (sdo.subindex != 0 || sdo.value != 0) {
-            r.kind = SdoKind::kAbortByServer;
-            r.value = kSdoAbortInvalidValue;
-          } else {
-            error_history.clear();
-            if (!error_persists) error_register = 0;
-          }
-        } else if (sdo.index == od::kInterpolationTimePeriod && enabled()) {
-          r.kind = SdoKind::kAbortByServer;
-          r.value = kSdoAbortDeviceState;
-        } else {
-          od_[{sdo.index, sdo.subindex}] = sdo.value;
-          if (sdo.index == od::kControlword && sdo.subindex == 0 && !ignore_sdo_controlword) {
-            apply(static_cast<std::uint16_t>(sdo.value));
-          }
-        }
-      } else {
-        r.kind = SdoKind::kUploadResponse;
-        r.size = 4;
-        if (sdo.index == od::kModesOfOperationDisplay) {
-          r.size = 1;
-          r.value = mode_display_override != 0 ? static_cast<std::uint8_t>(mode_display_override)
-                                               : od_value(od::kModesOfOperation, 0) & 0xFF;
-        } else if (sdo.index == od::kStatusword && sdo.subindex == 0) {
-          if (power_ == c402::PowerState::kQuickStopActive && !quick_stop_holds) {
-            power_ = c402::PowerState::kSwitchOnDisabled;
-          }
-          r.size = 2;
-          r.value = c402::statusword_bits(power_) | c402::kSwVoltageEnabled | c402::kSwRemote;
-        } else if (identity_object(sdo.index, sdo.subindex, r.value)) {
-          // answered from the knobs
-        } else if (sdo.index == od::kPreDefinedErrorField && has_error_history) {
-          r.kind = SdoKind::kAbortByServer;  // past the count
-          r.value = kSdoAbortNoData;
-        } else if (auto it = od_.find({sdo.index, sdo.subindex}); it != od_.end()) {
-          r.value = it->second;
-        } else {
-          r.kind = SdoKind::kAbortByServer;
-          r.value = kSdoAbortNoObject;
-        }
-      }
-      can_frame rf{};
-      encode(r, rf);
-      if (upload_without_size && r.kind == SdoKind::kUploadResponse) {
-        rf.data[0] = 0x42;  // expedited, size not indicated: all four bytes carry data
-        if (r.size < 4) {
-          for (std::size_t b = 4 + r.size; b < 8; ++b) rf.data[b] = 0xFF;  // junk past the object
-        }
-      }
-      out.push_back(rf);
-      return;
-    }
-    if (f.can_id == kCobRpdo1Base + node_ && nmt_ == NmtState::kOperational) {
-      // By the mapping written to 0x1600 (CiA 301: entries index << 16 | sub << 8 | bits), or
-      // the default controlword + target.
-      // (No allocation here: the master's allocation test counts the simulated bus too.)
-      const std::uint32_t n = od_value(od::kRpdo1Mapping, 0);
-      std::array<std::uint32_t, 8> entries{0x60400010U, 0x607A0020U};
-      std::size_t count = 2;
-      if (n != 0xDEADBEEF) {
-        count = std::min<std::size_t>(n, entries.size());
-        for (std::size_t e = 0; e < count; ++e) entries[e] = od_value(od::kRpdo1Mapping, static_cast<std::uint8_t>(e + 1));
-      }
-      unsigned at = 0;
-      for (std::size_t e = 0; e < count; ++e) at += (entries[e] & 0xFFU) / 8U;
-      if (f.len != at) {
-        ++rpdo_length_errors;
-        return;
-      }
-      at = 0;
-      for (std::size_t k = 0; k < count; ++k) {
-        const std::uint32_t e = entries[k];
-        std::uint32_t v = 0;
-        for (unsigned b = 0; b < (e & 0xFFU) / 8U; ++b) v |= static_cast<std::uint32_t>(f.data[at + b]) << (8 * b);
-        at += (e & 0xFFU) / 8U;
-        if ((e >> 16) == od::kControlword) pending_cw_ = static_cast<std::uint16_t>(v);
-        if ((e >> 16) == od::kTargetPosition) pending_target_ = static_cast<std::int32_t>(v);
-        if ((e >> 16) != od::kControlword && (e >> 16) != od::kTargetPosition) last_rpdo_other_ = v;
-      }
-      have_pending_ = true;
+    if (on_nmt(f, out) || on_download_segment(f, out) || on_upload_segment_request(f, out) ||
+        on_sdo_request(f, out) || on_rpdo1(f)) {
       return;
     }
     Sync sync{};
@@ -314,6 +143,217 @@ class SimDrive {
   }
 
  private:
+  // ---- on_frame's handlers: true when the frame was theirs ----
+
+  bool on_nmt(const can_frame& f, std::vector<can_frame>& out) {
+    Nmt nmt{};
+    if (!decode(f, nmt)) return false;
+    if (nmt.node != 0 && nmt.node != node_) return true;
+    switch (nmt.command) {
+      case NmtCommand::kResetCommunication:
+      case NmtCommand::kResetNode: {
+        nmt_ = NmtState::kPreOperational;
+        if (power_ == c402::PowerState::kNotReadyToSwitchOn) power_ = c402::PowerState::kSwitchOnDisabled;
+        can_frame b{};
+        encode(Heartbeat{node_, NmtState::kBootUp}, b);
+        out.push_back(b);
+        if (error_register != 0 && !error_history.empty()) {  // the stored error, announced
+          encode(Emcy{node_, static_cast<std::uint16_t>(error_history.front()), error_register, {}}, b);
+          out.push_back(b);
+        }
+        break;
+      }
+      case NmtCommand::kStart:
+        if (error_register != 0) break;  // a node in error stays pre-operational
+        nmt_ = NmtState::kOperational;
+        ++nmt_starts_;
+        break;
+      case NmtCommand::kStop: nmt_ = NmtState::kStopped; break;
+      case NmtCommand::kEnterPreOperational: nmt_ = NmtState::kPreOperational; break;
+    }
+    return true;
+  }
+
+  // A segment of the segmented download in progress (begun by on_sdo_request).
+  bool on_download_segment(const can_frame& f, std::vector<can_frame>& out) {
+    SdoSegment seg{};
+    if (!decode_download_segment(f, seg) || seg.node != node_ || download_index_ == 0) return false;
+    if (log) sdo_log.emplace_back(true, download_index_, download_sub_);
+    can_frame rf{};
+    if (seg.toggle != download_toggle_) {
+      encode(Sdo{node_, SdoKind::kAbortByServer, download_index_, download_sub_, 0, kSdoAbortToggle}, rf);
+      download_index_ = 0;
+    } else {
+      download_.append(reinterpret_cast<const char*>(seg.data.data()), seg.length);  // NOLINT
+      SdoSegment r{node_, bad_download_toggle ? !seg.toggle : seg.toggle};
+      encode_download_segment_response(r, rf);
+      download_toggle_ = !download_toggle_;
+      if (seg.last) {
+        downloaded[{download_index_, download_sub_}] = download_;
+        download_index_ = 0;
+      }
+    }
+    out.push_back(rf);
+    return true;
+  }
+
+  // The next segment of the segmented upload of 0x1008 (begun by on_sdo_request).
+  bool on_upload_segment_request(const can_frame& f, std::vector<can_frame>& out) {
+    SdoSegment seg{};
+    if (!decode_segment_request(f, seg) || seg.node != node_) return false;
+    if (log) sdo_log.emplace_back(false, od::kDeviceName, 0);
+    SdoSegment r{node_, seg.toggle};
+    if (bad_toggle && segment_offset_ > 0) r.toggle = !seg.toggle;
+    r.length = static_cast<std::uint8_t>(std::min<std::size_t>(7, device_name.size() - segment_offset_));
+    for (std::uint8_t i = 0; i < r.length; ++i) {
+      r.data[i] = static_cast<std::uint8_t>(device_name[segment_offset_ + i]);
+    }
+    segment_offset_ += r.length;
+    r.last = segment_offset_ >= device_name.size();
+    can_frame rf{};
+    encode_segment_response(r, rf);
+    out.push_back(rf);
+    return true;
+  }
+
+  // An SDO initiate request: the upload of 0x1008 goes segmented, the rest expedited (or a
+  // segmented download's initiate).
+  bool on_sdo_request(const can_frame& f, std::vector<can_frame>& out) {
+    Sdo sdo{};
+    if (!decode(f, sdo) || sdo.node != node_) return false;
+    if (sdo.kind == SdoKind::kUploadRequest && sdo.index == od::kDeviceName && !device_name.empty()) {
+      begin_name_upload(sdo, out);
+      return true;
+    }
+    if (sdo.kind != SdoKind::kDownloadRequest && sdo.kind != SdoKind::kUploadRequest &&
+        sdo.kind != SdoKind::kDownloadSegmented) {
+      return false;
+    }
+    if (log) sdo_log.emplace_back(sdo.kind == SdoKind::kDownloadRequest, sdo.index, sdo.subindex);
+    if (drop_sdo_requests > 0) {
+      --drop_sdo_requests;
+      return true;
+    }
+    Sdo r{node_, SdoKind::kDownloadResponse, sdo.index, sdo.subindex, 0, 0};
+    if (sdo.kind == SdoKind::kDownloadSegmented) {
+      begin_download(sdo);
+    } else if (sdo.kind == SdoKind::kDownloadRequest) {
+      download(sdo, r);
+    } else {
+      upload(sdo, r);
+    }
+    can_frame rf{};
+    encode(r, rf);
+    if (upload_without_size && r.kind == SdoKind::kUploadResponse) {
+      rf.data[0] = 0x42;  // expedited, size not indicated: all four bytes carry data
+      if (r.size < 4) {
+        for (std::size_t b = 4 + r.size; b < 8; ++b) rf.data[b] = 0xFF;  // junk past the object
+      }
+    }
+    out.push_back(rf);
+    return true;
+  }
+
+  void begin_name_upload(const Sdo& sdo, std::vector<can_frame>& out) {
+    if (log) sdo_log.emplace_back(false, sdo.index, sdo.subindex);
+    segment_offset_ = 0;
+    can_frame rf{};
+    encode(Sdo{node_, SdoKind::kUploadSegmented, sdo.index, 0, 0, static_cast<std::uint32_t>(device_name.size())},
+           rf);
+    out.push_back(rf);
+  }
+
+  void begin_download(const Sdo& sdo) {
+    download_index_ = sdo.index;
+    download_sub_ = sdo.subindex;
+    download_announced_ = sdo.value;
+    download_.clear();
+    download_toggle_ = false;
+  }
+
+  // An expedited download: `r` is the download response, or the abort.
+  void download(const Sdo& sdo, Sdo& r) {
+    if (sdo.index == abort_index) {
+      r.kind = SdoKind::kAbortByServer;
+      r.value = abort_code;
+    } else if (sdo.index == od::kPreDefinedErrorField && has_error_history) {
+      if (sdo.subindex != 0 || sdo.value != 0) {
+        r.kind = SdoKind::kAbortByServer;
+        r.value = kSdoAbortInvalidValue;
+      } else {
+        error_history.clear();
+        if (!error_persists) error_register = 0;
+      }
+    } else if (sdo.index == od::kInterpolationTimePeriod && enabled()) {
+      r.kind = SdoKind::kAbortByServer;
+      r.value = kSdoAbortDeviceState;
+    } else {
+      od_[{sdo.index, sdo.subindex}] = sdo.value;
+      if (sdo.index == od::kControlword && sdo.subindex == 0 && !ignore_sdo_controlword) {
+        apply(static_cast<std::uint16_t>(sdo.value));
+      }
+    }
+  }
+
+  // An expedited upload: `r` becomes the upload response, or the abort.
+  void upload(const Sdo& sdo, Sdo& r) {
+    r.kind = SdoKind::kUploadResponse;
+    r.size = 4;
+    if (sdo.index == od::kModesOfOperationDisplay) {
+      r.size = 1;
+      r.value = mode_display_override != 0 ? static_cast<std::uint8_t>(mode_display_override)
+                                           : od_value(od::kModesOfOperation, 0) & 0xFF;
+    } else if (sdo.index == od::kStatusword && sdo.subindex == 0) {
+      if (power_ == c402::PowerState::kQuickStopActive && !quick_stop_holds) {
+        power_ = c402::PowerState::kSwitchOnDisabled;
+      }
+      r.size = 2;
+      r.value = c402::statusword_bits(power_) | c402::kSwVoltageEnabled | c402::kSwRemote;
+    } else if (identity_object(sdo.index, sdo.subindex, r.value)) {
+      // answered from the knobs
+    } else if (sdo.index == od::kPreDefinedErrorField && has_error_history) {
+      r.kind = SdoKind::kAbortByServer;  // past the count
+      r.value = kSdoAbortNoData;
+    } else if (auto it = od_.find({sdo.index, sdo.subindex}); it != od_.end()) {
+      r.value = it->second;
+    } else {
+      r.kind = SdoKind::kAbortByServer;
+      r.value = kSdoAbortNoObject;
+    }
+  }
+
+  bool on_rpdo1(const can_frame& f) {
+    if (f.can_id != kCobRpdo1Base + node_ || nmt_ != NmtState::kOperational) return false;
+    // By the mapping written to 0x1600 (CiA 301: entries index << 16 | sub << 8 | bits), or
+    // the default controlword + target.
+    // (No allocation here: the master's allocation test counts the simulated bus too.)
+    const std::uint32_t n = od_value(od::kRpdo1Mapping, 0);
+    std::array<std::uint32_t, 8> entries{0x60400010U, 0x607A0020U};
+    std::size_t count = 2;
+    if (n != 0xDEADBEEF) {
+      count = std::min<std::size_t>(n, entries.size());
+      for (std::size_t e = 0; e < count; ++e) entries[e] = od_value(od::kRpdo1Mapping, static_cast<std::uint8_t>(e + 1));
+    }
+    unsigned at = 0;
+    for (std::size_t e = 0; e < count; ++e) at += (entries[e] & 0xFFU) / 8U;
+    if (f.len != at) {
+      ++rpdo_length_errors;
+      return true;
+    }
+    at = 0;
+    for (std::size_t k = 0; k < count; ++k) {
+      const std::uint32_t e = entries[k];
+      std::uint32_t v = 0;
+      for (unsigned b = 0; b < (e & 0xFFU) / 8U; ++b) v |= static_cast<std::uint32_t>(f.data[at + b]) << (8 * b);
+      at += (e & 0xFFU) / 8U;
+      if ((e >> 16) == od::kControlword) pending_cw_ = static_cast<std::uint16_t>(v);
+      if ((e >> 16) == od::kTargetPosition) pending_target_ = static_cast<std::int32_t>(v);
+      if ((e >> 16) != od::kControlword && (e >> 16) != od::kTargetPosition) last_rpdo_other_ = v;
+    }
+    have_pending_ = true;
+    return true;
+  }
+
   void on_sync(std::vector<can_frame>& out) {
     ++syncs_;
     if (have_pending_) {
