@@ -1,11 +1,12 @@
 # tau::canopen — the pure CANopen / CiA 402 frame codecs (also used by the fake drive), the
-# master with its parts (configuration check, SDO client, configurator, supervision; the CiA 402
-# step is inline in its header), the bus budget and units.
+# master with its parts (configuration check, SDO client and its typed error, configurator,
+# supervision; the CiA 402 step is inline in its header), the bus budget and units.
 add_library(tau_canopen STATIC
   frames.cpp
   bus_budget.cpp
   config.cpp
   drive_state.cpp
+  sdo_error.cpp
   sdo_client.cpp
   configurator.cpp
   eds.cpp

@@ -22,6 +22,12 @@ bool in_fault(const DriveState& d) noexcept {
   return d.power == PowerState::kFault || d.power == PowerState::kFaultReactionActive;
 }
 
+/// An abort by either side (the server's, or ours for a protocol error).
+bool aborted(const SdoError& e) noexcept {
+  return e.kind == SdoError::Kind::kAbort || e.kind == SdoError::Kind::kProtocol;
+}
+bool aborted_with(const SdoError& e, std::uint32_t code) noexcept { return aborted(e) && e.abort_code == code; }
+
 }  // namespace
 
 // ---- configuration ---------------------------------------------------------------------------
@@ -95,9 +101,10 @@ void Master::read_device_info() {
       std::string s = sdo_read_bytes(i, index, 0);
       while (!s.empty() && (s.back() == '\0' || s.back() == ' ')) s.pop_back();
       return s;
+    } catch (const SdoFailure& e) {
+      if (aborted_with(e.error(), kSdoAbortNoObject)) return "";
+      return std::string("? (") + e.what() + ")";
     } catch (const std::exception& e) {
-      const SdoTransfer& t = axes_[i].sdo.transfer();
-      if (t.result == SdoResult::kAborted && t.abort_code == kSdoAbortNoObject) return "";
       return std::string("? (") + e.what() + ")";
     }
   };
@@ -127,20 +134,18 @@ void Master::check_stored_errors() {
     std::uint32_t count = 0;
     try {
       count = sdo_read(i, od::kPreDefinedErrorField, 0) & 0xFFU;
-    } catch (const std::runtime_error&) {
-      const SdoTransfer& t = a.sdo.transfer();
-      if (t.result != SdoResult::kAborted || t.abort_code != kSdoAbortNoObject) throw;
+    } catch (const SdoFailure& e) {
+      if (!aborted_with(e.error(), kSdoAbortNoObject)) throw;
       a.sdo.acknowledge();  // 0x1003 is optional: no history kept
     }
     for (std::uint32_t k = 1; k <= count && k <= kMaxHistory; ++k) {
       try {
         info.stored_errors.push_back(
             sdo_read(i, od::kPreDefinedErrorField, static_cast<std::uint8_t>(k)));
-      } catch (const std::runtime_error&) {
+      } catch (const SdoFailure& e) {
         // CiA 301: a sub-index past the present count has no data (0x08000024); the history
         // shrank since sub0 was read (cleared meanwhile): what was read is all there is.
-        const SdoTransfer& t = a.sdo.transfer();
-        if (t.result != SdoResult::kAborted || t.abort_code != kSdoAbortNoData) throw;
+        if (!aborted_with(e.error(), kSdoAbortNoData)) throw;
         a.sdo.acknowledge();
         break;
       }
@@ -152,9 +157,8 @@ void Master::check_stored_errors() {
     // Fault shows in its heartbeat state there).
     try {
       info.in_fault = (sdo_read(i, od::kStatusword, 0) & cia402::kSwFault) != 0;
-    } catch (const std::runtime_error&) {
-      const SdoTransfer& t = a.sdo.transfer();
-      if (t.result != SdoResult::kAborted) throw;
+    } catch (const SdoFailure& e) {
+      if (!aborted(e.error())) throw;
       a.sdo.acknowledge();  // no statusword by SDO: judged by the register alone
     }
     if (info.in_fault) continue;
@@ -219,7 +223,7 @@ void Master::configure_all() {
       step_sequence(a, now);
       if (a.configurator.running()) busy = true;
       if (!a.configurator.running() && (a.state.faults & kFaultConfig) != 0) {
-        throw std::runtime_error("CANopen start-up: " + a.sdo.error_text("(configuration refused)"));
+        throw SdoFailure(a.sdo.error(), "CANopen start-up: " + a.sdo.error_text("(configuration refused)"));
       }
     }
     if (!busy) return;
@@ -262,7 +266,7 @@ void Master::pump_sdo(Axis& a, std::int64_t now_ns) noexcept {
 void Master::run_transfer(Axis& a) {
   pump_sdo(a, monotonic_ns());
   while (a.sdo.pending()) wait_and_pump(2);
-  if (a.sdo.result() != SdoResult::kDone) throw std::runtime_error(a.sdo.error_text(nullptr));
+  if (a.sdo.result() != SdoResult::kDone) throw SdoFailure(a.sdo.error(), a.sdo.error_text(nullptr));
   a.sdo.acknowledge();
 }
 

@@ -139,6 +139,7 @@ bool SdoClient::on_segment(const SdoSegment& seg, std::int64_t now_ns, can_frame
   const auto abort = [&](std::uint32_t code) {
     t.result = SdoResult::kAborted;
     t.abort_code = code;
+    t.client_abort = true;
     encode(Sdo{node_id_, SdoKind::kAbortByClient, t.index, t.subindex, 0, code}, out);
     return true;
   };
@@ -167,6 +168,7 @@ bool SdoClient::on_download_segment_response(const SdoSegment& seg, std::int64_t
   if (seg.toggle != t.toggle) {
     t.result = SdoResult::kAborted;
     t.abort_code = kSdoAbortToggle;
+    t.client_abort = true;
     encode(Sdo{node_id_, SdoKind::kAbortByClient, t.index, t.subindex, 0, kSdoAbortToggle}, out);
     return true;
   }
@@ -178,6 +180,33 @@ bool SdoClient::on_download_segment_response(const SdoSegment& seg, std::int64_t
   encode_download_segment(next_download_segment(node_id_, t), out);
   t.deadline_ns = now_ns + static_cast<std::int64_t>(timeout_ms_) * kNsPerMs;
   return true;
+}
+
+SdoError SdoClient::error() const noexcept {
+  const SdoTransfer& t = transfer_;
+  SdoError e;
+  e.node = node_id_;
+  e.index = t.index;
+  e.subindex = t.subindex;
+  e.read = t.read;
+  switch (t.result) {
+    case SdoResult::kAborted:
+      e.kind = t.client_abort ? SdoError::Kind::kProtocol : SdoError::Kind::kAbort;
+      e.abort_code = t.abort_code;
+      break;
+    case SdoResult::kTimedOut:
+      e.kind = SdoError::Kind::kTimeout;
+      e.abort_code = t.abort_code;
+      break;
+    case SdoResult::kMismatch:
+      e.kind = SdoError::Kind::kReadBack;
+      e.value = t.value;
+      e.expected = t.expected;
+      e.mask = t.mask;
+      break;
+    default: break;  // not failed: nothing to tell
+  }
+  return e;
 }
 
 std::string SdoClient::error_text(const char* what) const {

@@ -14,8 +14,8 @@
 //   throws std::invalid_argument naming the field and the fix; start() resets communication of
 //   every drive, waits for its boot-up, configures it by SDO (0x6060 = 8 read back via 0x6061,
 //   0x60C2 = SYNC period, 0x1006, 0x6065/0x6066, 0x6007, 0x1016 watching the master, PDO
-//   mapping and transmission types, 0x1017) and throws on any abort or timeout, naming node,
-//   object and abort text; it reads 0x1001/0x1003 (stored errors: reported, cleared or refused
+//   mapping and transmission types, 0x1017) and throws SdoFailure (sdo_error.hpp) on any abort,
+//   timeout or read-back mismatch, naming node, object and abort text; it reads 0x1001/0x1003 (stored errors: reported, cleared or refused
 //   by clear_stored_errors) and 0x1008/0x1009/0x100A (segmented SDO) for device_info(). NMT
 //   start is sent by the first cycle, right before the first SYNC,
 //   so no drive sees a SYNC or heartbeat gap between start-up and streaming.
@@ -52,6 +52,7 @@
 #include "tau/canopen/drive_state.hpp"
 #include "tau/canopen/frames.hpp"
 #include "tau/canopen/sdo_client.hpp"
+#include "tau/canopen/sdo_error.hpp"
 #include "tau/canopen/supervision.hpp"
 #include "tau/canopen/units.hpp"
 
@@ -69,7 +70,8 @@ class Master final : private FrameSink {
                                                            const std::string& interface);
 
   /// Off the RT path: boot-up / reset communication, SDO configuration of every drive. Throws
-  /// std::runtime_error naming the node and the object.
+  /// SdoFailure (a std::runtime_error) for a failed SDO transfer, std::runtime_error for the
+  /// rest (no boot-up, stored errors), each naming the node and the object.
   void start();
 
   // ---- real-time ----
@@ -109,7 +111,8 @@ class Master final : private FrameSink {
   void release();
 
   // ---- off the RT path, only while cycle() is not being called ----
-  /// Expedited SDO upload; throws std::runtime_error on abort (with its text) or timeout.
+  /// Expedited SDO upload; throws SdoFailure on abort (with its text) or timeout. The same for
+  /// the three below.
   std::uint32_t sdo_read(std::size_t drive, std::uint16_t index, std::uint8_t subindex);
   /// SDO upload of a string or byte object (segmented when the server chooses, up to 256 bytes).
   std::string sdo_read_bytes(std::size_t drive, std::uint16_t index, std::uint8_t subindex);

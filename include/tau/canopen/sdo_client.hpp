@@ -4,7 +4,8 @@
 // sends the request; after a timeout it aborts that request (so the server never sees two
 // copies of one transfer) and sends it again, up to the retries, then gives up with an abort;
 // on_response() matches the server's answer. No I/O and no clock of its own:
-// the frames to send come back to the caller, the time comes in. Real-time safe, except
+// the frames to send come back to the caller, the time comes in. A failed transfer is told as
+// data by error() (sdo_error.hpp) and as text by error_text(). Real-time safe, except
 // error_text() (off the RT path).
 #include <linux/can.h>
 
@@ -14,6 +15,7 @@
 #include <string_view>
 
 #include "tau/canopen/frames.hpp"
+#include "tau/canopen/sdo_error.hpp"
 
 namespace tau::canopen {
 
@@ -31,6 +33,7 @@ struct SdoTransfer {
   std::uint32_t mask = 0;       ///< kMismatch: the bits compared
   const char* what = "";        ///< kMismatch: what the object says (static text)
   std::uint32_t abort_code = 0;
+  bool client_abort = false;    ///< kAborted by us: the server broke the protocol (toggle, size)
   std::int64_t deadline_ns = 0;
   std::uint8_t retries_left = 0;
   // A segmented upload (the server chose it: an object longer than 4 bytes, e.g. 0x1008), or a
@@ -97,6 +100,9 @@ class SdoClient {
            transfer_.result == SdoResult::kMismatch;
   }
 
+  /// The failed transfer as data (node, object, kind, abort code or read-back values); meant
+  /// for a transfer that failed().
+  [[nodiscard]] SdoError error() const noexcept;
   /// "drive node 2: SDO write 0x6060:00 = 8 aborted with 0x06090030 (...)" + " " + what. Off RT.
   [[nodiscard]] std::string error_text(const char* what) const;
 

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <stdexcept>
 #include <string>
 
@@ -15,6 +16,7 @@
 #include "support/sim_bus.hpp"
 #include "tau/canopen/master.hpp"
 #include "tau/canopen/objects.hpp"
+#include "tau/canopen/sdo_error.hpp"
 
 namespace {
 
@@ -22,6 +24,7 @@ using namespace tau::canopen;
 using tau::test::SimBus;
 using tau::test::SimDrive;
 using P = tau::cia402::PowerState;
+using Kind = SdoError::Kind;
 constexpr std::int64_t kMs = 1'000'000;
 
 MasterConfig three_drives() {
@@ -44,6 +47,21 @@ std::string what_of(const std::function<void()>& fn) {
     return e.what();
   }
   return "";
+}
+
+/// What `fn` threw as SdoFailure; a test failure (and nothing) when it threw something else or
+/// nothing.
+std::optional<SdoError> sdo_error_of(const std::function<void()>& fn) {
+  try {
+    fn();
+  } catch (const SdoFailure& e) {
+    return e.error();
+  } catch (const std::exception& e) {
+    ADD_FAILURE() << "not an SdoFailure: " << e.what();
+    return std::nullopt;
+  }
+  ADD_FAILURE() << "nothing thrown";
+  return std::nullopt;
 }
 
 class MasterTest : public ::testing::Test {
@@ -389,32 +407,54 @@ TEST(MasterConfigCheck, RefusesParameterWritesThatCollideOrDoNotFit) {
   EXPECT_NE(what_of([&] { validate(c); }).find("parameter writes, at most 64"), std::string::npos);
 }
 
-TEST_F(MasterTest, StartNamesTheAbortedObjectAndItsText) {
+TEST_F(MasterTest, StartNamesTheAbortedObjectAndItsCode) {
   bus_.drives[1].abort_index = od::kInterpolationTimePeriod;
   bus_.drives[1].abort_code = kSdoAbortValueTooHigh;
   sut_ = std::make_unique<Master>(three_drives(), bus_);
-  const std::string w = what_of([&] { sut_->start(); });
-  EXPECT_NE(w.find("drive node 2: SDO write 0x60C2:01"), std::string::npos) << w;
-  EXPECT_NE(w.find("0x06090031"), std::string::npos) << w;
-  EXPECT_NE(w.find("value of parameter written too high"), std::string::npos) << w;
+  EXPECT_EQ(sdo_error_of([&] { sut_->start(); }), (SdoError{.node = 2,
+                                                          .index = od::kInterpolationTimePeriod,
+                                                          .subindex = 1,
+                                                          .read = false,
+                                                          .kind = Kind::kAbort,
+                                                          .abort_code = kSdoAbortValueTooHigh}));
+}
+
+// The one line a user sees for a refused configuration (the SDO client's text, composed in
+// sdo_client_test.cpp, with the start-up's frame around it).
+TEST_F(MasterTest, AFailedStartSaysWhatFailedInOneLine) {
+  bus_.drives[1].abort_index = od::kInterpolationTimePeriod;
+  bus_.drives[1].abort_code = kSdoAbortValueTooHigh;
+  sut_ = std::make_unique<Master>(three_drives(), bus_);
+  EXPECT_EQ(what_of([&] { sut_->start(); }),
+            "CANopen start-up: drive node 2: SDO write 0x60C2:01 = 1 aborted with 0x06090031 (value "
+            "of parameter written too high (download only)) (configuration refused)");
 }
 
 TEST_F(MasterTest, StartRefusesAModeReadBackOtherThanCsp) {
   bus_.drives[2].mode_display_override = 1;
   sut_ = std::make_unique<Master>(three_drives(), bus_);
-  const std::string w = what_of([&] { sut_->start(); });
-  EXPECT_NE(w.find("drive node 3: SDO read 0x6061:00"), std::string::npos) << w;
+  EXPECT_EQ(sdo_error_of([&] { sut_->start(); }), (SdoError{.node = 3,
+                                                          .index = od::kModesOfOperationDisplay,
+                                                          .subindex = 0,
+                                                          .read = true,
+                                                          .kind = Kind::kReadBack,
+                                                          .value = 1,
+                                                          .expected = 8,
+                                                          .mask = 0xFFFFFFFFU}));
 }
 
 // Issue 12: the master checks what it talks to (CiA 302-2 boot-up) before writing anything.
 TEST_F(MasterTest, StartRefusesANodeThatIsNotACia402DriveBeforeWritingToIt) {
   bus_.drives[1].device_type = 0;  // a CiA 301 device, no profile
   sut_ = std::make_unique<Master>(three_drives(), bus_);
-  const std::string w = what_of([&] { sut_->start(); });
-  EXPECT_NE(w.find("drive node 2: SDO read 0x1000:00: read back 0x00000000, expected "
-                   "0x00000192 in the bits 0x0000FFFF (device type"),
-            std::string::npos)
-      << w;
+  EXPECT_EQ(sdo_error_of([&] { sut_->start(); }), (SdoError{.node = 2,
+                                                          .index = od::kDeviceType,
+                                                          .subindex = 0,
+                                                          .read = true,
+                                                          .kind = Kind::kReadBack,
+                                                          .value = 0,
+                                                          .expected = 402,
+                                                          .mask = 0xFFFF}));
   for (const auto& [download, index, sub] : bus_.drives[1].sdo_log) {
     EXPECT_FALSE(download) << "wrote " << std::hex << index << ":" << int(sub)
                            << " to a node that is not a CiA 402 drive";
@@ -426,19 +466,27 @@ TEST_F(MasterTest, StartChecksTheConfiguredIdentity) {
   c.drives[2].vendor_id = 0x00000A1D;  // right
   c.drives[2].product_code = 0x00000999;  // wrong
   sut_ = std::make_unique<Master>(c, bus_);
-  const std::string w = what_of([&] { sut_->start(); });
-  EXPECT_NE(w.find("drive node 3: SDO read 0x1018:02: read back 0x00000402, expected 0x00000999 "
-                   "(product code)"),
-            std::string::npos)
-      << w;
+  EXPECT_EQ(sdo_error_of([&] { sut_->start(); }), (SdoError{.node = 3,
+                                                          .index = od::kIdentity,
+                                                          .subindex = 2,
+                                                          .read = true,
+                                                          .kind = Kind::kReadBack,
+                                                          .value = 0x402,
+                                                          .expected = 0x999,
+                                                          .mask = 0xFFFFFFFFU}));
 }
 
 TEST_F(MasterTest, StartRefusesADriveWithoutCyclicSynchronousPosition) {
   bus_.drives[0].supported_modes = 0x01;  // profile position only
   sut_ = std::make_unique<Master>(three_drives(), bus_);
-  const std::string w = what_of([&] { sut_->start(); });
-  EXPECT_NE(w.find("drive node 1: SDO read 0x6502:00"), std::string::npos) << w;
-  EXPECT_NE(w.find("cyclic synchronous position"), std::string::npos) << w;
+  EXPECT_EQ(sdo_error_of([&] { sut_->start(); }), (SdoError{.node = 1,
+                                                          .index = od::kSupportedDriveModes,
+                                                          .subindex = 0,
+                                                          .read = true,
+                                                          .kind = Kind::kReadBack,
+                                                          .value = 0x01,
+                                                          .expected = 1U << 7,
+                                                          .mask = 1U << 7}));
 }
 
 // CiA 301 allows an expedited upload without the size: the object's size says which bytes count.
@@ -630,12 +678,15 @@ TEST_F(MasterTest, ALongWriteGoesBySegmentedDownload) {
   // Four bytes or fewer go expedited.
   sut_->sdo_write_bytes(1, 0x2003, 0, "abc");
   EXPECT_EQ(bus_.drives[1].od_value(0x2003, 0), 0x636261U);
-  // A server answering with the wrong toggle: aborted 0x05030000 and named.
+  // A server answering with the wrong toggle: aborted 0x05030000 by the master and named.
   bus_.drives[1].bad_download_toggle = true;
-  const std::string w = what_of([&] { sut_->sdo_write_bytes(1, 0x2002, 0, text); });
-  EXPECT_NE(w.find("drive node 2: SDO write 0x2002:00 of 31 bytes (segmented) aborted with 0x05030000"),
-            std::string::npos)
-      << w;
+  EXPECT_EQ(sdo_error_of([&] { sut_->sdo_write_bytes(1, 0x2002, 0, text); }),
+            (SdoError{.node = 2,
+                      .index = 0x2002,
+                      .subindex = 0,
+                      .read = false,
+                      .kind = Kind::kProtocol,
+                      .abort_code = kSdoAbortToggle}));
   EXPECT_NE(what_of([&] { sut_->sdo_write_bytes(1, 0x2002, 0, ""); }).find("1 .. 256 bytes"),
             std::string::npos);
 }
@@ -667,11 +718,21 @@ TEST_F(MasterTest, SdoReadAndWriteOffTheCycle) {
   sut_->sdo_write(0, 0x2000, 3, 0xCAFE, 2);
   EXPECT_EQ(bus_.drives[0].od_value(0x2000, 3), 0xCAFEU);
   EXPECT_EQ(sut_->sdo_read(0, 0x2000, 3), 0xCAFEU);
-  const std::string w = what_of([&] { sut_->sdo_read(2, 0x2345, 0); });
-  EXPECT_NE(w.find("0x06020000 (object does not exist"), std::string::npos) << w;
+  EXPECT_EQ(sdo_error_of([&] { sut_->sdo_read(2, 0x2345, 0); }),
+            (SdoError{.node = 3,
+                      .index = 0x2345,
+                      .subindex = 0,
+                      .read = true,
+                      .kind = Kind::kAbort,
+                      .abort_code = kSdoAbortNoObject}));
   bus_.drives[0].answers = false;
-  const std::string t = what_of([&] { sut_->sdo_read(0, 0x2000, 3); });
-  EXPECT_NE(t.find("no response within 20 ms (3 tries)"), std::string::npos) << t;
+  EXPECT_EQ(sdo_error_of([&] { sut_->sdo_read(0, 0x2000, 3); }),
+            (SdoError{.node = 1,
+                      .index = 0x2000,
+                      .subindex = 3,
+                      .read = true,
+                      .kind = Kind::kTimeout,
+                      .abort_code = kSdoAbortTimeout}));
 }
 
 // ---- CiA 402 ---------------------------------------------------------------------------------

@@ -232,12 +232,18 @@ TEST(MasterOnVcan, StartUpConfiguresEveryDriveBySdo) {
     const auto snap = rig.fake().snapshot(static_cast<std::uint8_t>(i + 1));
     EXPECT_EQ(snap.nmt, NmtState::kPreOperational);
   }
-  // Unknown objects abort with the proper code and the master reports its text.
+  // Unknown objects abort with the proper code, which the master reports.
   try {
     rig.master().sdo_read(0, 0x2345, 0);
     ADD_FAILURE() << "reading a missing object must throw";
-  } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find("0x06020000 (object does not exist"), std::string::npos) << e.what();
+  } catch (const SdoFailure& e) {
+    EXPECT_EQ(e.error(), (SdoError{.node = 1,
+                                   .index = 0x2345,
+                                   .subindex = 0,
+                                   .read = true,
+                                   .kind = SdoError::Kind::kAbort,
+                                   .abort_code = kSdoAbortNoObject}))
+        << e.what();
   }
   rig.run(3);
   for (std::uint8_t n = 1; n <= 3; ++n) EXPECT_EQ(rig.fake().snapshot(n).nmt, NmtState::kOperational);
