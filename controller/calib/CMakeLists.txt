@@ -1,6 +1,6 @@
 # tau::calib — identification Jacobian, SVD identifiability, error budget, simulated
 # tracker data and Levenberg–Marquardt identification (paper §5–6).
-add_library(tau_calib measurements.cpp identifiability.cpp levenberg_marquardt.cpp
+add_library(tau_calib measurements.cpp identifiability.cpp levenberg_marquardt.cpp frame.cpp pose_selection.cpp
                             calibration.cpp verify.cpp)
 add_library(tau::calib ALIAS tau_calib)
 target_include_directories(tau_calib PUBLIC ${PROJECT_SOURCE_DIR}/include)

@@ -1,6 +1,7 @@
 #include "tau/calib/calibration.hpp"
 
 #include <Eigen/LU>
+#include <Eigen/SVD>
 
 #include <algorithm>
 #include <cmath>
@@ -124,7 +125,17 @@ std::vector<Measurement> simulate_measurements(const kin::Geometry& geometry, in
   if (!(noise_m >= 0.0) || !std::isfinite(noise_m)) {
     throw std::invalid_argument("noise must be a non-negative number of metres");
   }
-  const std::vector<kin::Vec3> thetas = spread_poses(geometry, count, seed);
+  return simulate_measurements_at(geometry, spread_poses(geometry, count, seed), noise_m, seed);
+}
+
+std::vector<Measurement> simulate_measurements_at(const kin::Geometry& geometry,
+                                                  const std::vector<kin::Vec3>& thetas,
+                                                  double noise_m, std::uint64_t seed,
+                                                  const RigidTransform* tracker) {
+  if (!(noise_m >= 0.0) || !std::isfinite(noise_m)) {
+    throw std::invalid_argument("noise must be a non-negative number of metres");
+  }
+  const RigidTransform to_tracker = tracker ? tracker->inverse() : RigidTransform{};
   std::mt19937_64 rng(seed ^ 0x9e3779b97f4a7c15ULL);
   std::normal_distribution<double> n(0.0, 1.0);
   std::vector<Measurement> out;
@@ -137,9 +148,102 @@ std::vector<Measurement> simulate_measurements(const kin::Geometry& geometry, in
     }
     Measurement m;
     m.theta_rad = thetas[k];
-    m.tcp_m = fk.tcp_m;
+    m.tcp_m = to_tracker.apply(fk.tcp_m);
     for (int i = 0; i < 3; ++i) m.tcp_m(i) += noise_m * n(rng);
     out.push_back(m);
+  }
+  return out;
+}
+
+namespace {
+
+constexpr int kFrameDof = 6;
+
+// ∂y/∂δ (3×6) of y = (T0·from_pose6(δ))⁻¹·x at δ (central differences of a closed form).
+Eigen::Matrix<double, 3, 6> frame_rows(const RigidTransform& T0, const FramePose6& delta,
+                                       const kin::Vec3& x_base) {
+  Eigen::Matrix<double, 3, 6> out;
+  constexpr double h = 1e-6;
+  for (int i = 0; i < kFrameDof; ++i) {
+    FramePose6 a = delta;
+    FramePose6 b = delta;
+    a(i) += h;
+    b(i) -= h;
+    out.col(i) = ((T0 * from_pose6(a)).inverse().apply(x_base) -
+                  (T0 * from_pose6(b)).inverse().apply(x_base)) / (2.0 * h);
+  }
+  return out;
+}
+
+Eigen::MatrixXd tracker_jacobian(const kin::Geometry& design, const std::vector<kin::Vec3>& thetas) {
+  const Eigen::MatrixXd J = identification_jacobian(design, thetas);
+  Eigen::MatrixXd A(J.rows(), kin::kNumParams + kFrameDof);
+  A.leftCols(kin::kNumParams) = J;
+  for (std::size_t k = 0; k < thetas.size(); ++k) {
+    const kin::FullFkResult fk = kin::full_fk(design, thetas[k]);
+    A.block(3 * static_cast<Eigen::Index>(k), kin::kNumParams, 3, kFrameDof) =
+        frame_rows(RigidTransform{}, FramePose6::Zero(), fk.tcp_m);
+  }
+  return A;
+}
+
+std::vector<int> frame_columns() {
+  std::vector<int> keep;
+  for (int i = 0; i < kFrameDof; ++i) keep.push_back(kin::kNumParams + i);
+  return keep;
+}
+
+}  // namespace
+
+const char* frame_column_name(int i) noexcept {
+  static constexpr const char* kNames[kFrameDof] = {"tracker.x",  "tracker.y",  "tracker.z",
+                                                    "tracker.rx", "tracker.ry", "tracker.rz"};
+  return i >= 0 && i < kFrameDof ? kNames[i] : "?";
+}
+
+Identifiability analyze_tracker_frame(const kin::Geometry& geometry, int count, std::uint64_t seed) {
+  kin::Geometry design = geometry;
+  design.errors.setZero();
+  const std::vector<kin::Vec3> thetas = spread_poses(design, count, seed);
+  const Eigen::MatrixXd A = tracker_jacobian(design, thetas);
+  const Identifiability base = analyze_identifiability(A.leftCols(kin::kNumParams));
+  // The frame on top of the base frame's identifiable set: exactly the directions it absorbs go.
+  std::vector<int> cols = base.identifiable;
+  for (int c : frame_columns()) cols.push_back(c);
+  Eigen::MatrixXd B(A.rows(), static_cast<Eigen::Index>(cols.size()));
+  for (std::size_t i = 0; i < cols.size(); ++i) B.col(static_cast<Eigen::Index>(i)) = A.col(cols[i]);
+  IdentifiabilityOptions opt;
+  for (int i = 0; i < kFrameDof; ++i) opt.keep.push_back(static_cast<int>(base.identifiable.size()) + i);
+  const Identifiability framed = analyze_identifiability(B, opt);
+  Identifiability out;
+  {
+    const Eigen::JacobiSVD<Eigen::MatrixXd> svd(A);
+    out.singular_values = svd.singularValues();
+    const double zero = IdentifiabilityOptions{}.rank_tolerance * out.singular_values(0);
+    out.rank = static_cast<int>((out.singular_values.array() > zero).count());
+  }
+  out.redundant = base.redundant;
+  for (int c : framed.redundant) out.redundant.push_back(cols[static_cast<std::size_t>(c)]);
+  for (int c : framed.identifiable) out.identifiable.push_back(cols[static_cast<std::size_t>(c)]);
+  out.identifiable_singular_values = framed.identifiable_singular_values;
+  out.condition = framed.condition;
+  return out;
+}
+
+std::vector<int> identifiable_parameters(const kin::Geometry& geometry, MeasurementFrame frame,
+                                         std::vector<int>* absorbed) {
+  kin::Geometry design = geometry;
+  design.errors.setZero();
+  if (absorbed) absorbed->clear();
+  if (frame == MeasurementFrame::kBase) return analyze(design).identifiable;
+  const Identifiability a = analyze_tracker_frame(design);
+  std::vector<int> out;
+  for (int c : a.identifiable) {
+    if (c < kin::kNumParams) out.push_back(c);
+  }
+  if (absorbed) {
+    // The last 6 removed: those the frame took on top of the base frame's 24.
+    absorbed->assign(a.redundant.end() - kFrameDof, a.redundant.end());
   }
   return out;
 }
@@ -148,21 +252,35 @@ Identification identify(const kin::Geometry& design, const std::vector<Measureme
                         const IdentifyOptions& options) {
   kin::Geometry model = design;
   model.errors.setZero();
+  const bool tracker = options.frame == MeasurementFrame::kTracker;
+  Identification out;
+  out.frame = options.frame;
   std::vector<int> params = options.parameters;
-  if (params.empty()) params = analyze(model).identifiable;
+  if (params.empty()) params = identifiable_parameters(model, options.frame, &out.absorbed);
   const int m = static_cast<int>(params.size());
+  const int n_frame = tracker ? kFrameDof : 0;
+  const int n_x = m + n_frame;
   const int k_count = static_cast<int>(measurements.size());
-  const int k_min = (3 * m + 1) / 2 / 3 + 1;  // 3K > 1.5·m: enough redundancy to judge the fit
+  const int k_min = (3 * n_x + 1) / 2 / 3 + 1;  // 3K > 1.5·unknowns: enough redundancy to judge the fit
   if (k_count < k_min) {
     throw std::runtime_error(std::to_string(k_count) + " poses are too few to identify " +
-                             std::to_string(m) + " parameters; measure at least " +
+                             std::to_string(n_x) + " parameters; measure at least " +
                              std::to_string(k_min) + " (50 or more recommended)");
   }
 
   // Start poses from the design's full FK, and the conditioning at the measured poses.
   std::vector<kin::Pose> start(measurements.size());
   std::vector<kin::Vec3> thetas(measurements.size());
+  std::vector<kin::Vec3> design_tcp(measurements.size());
+  std::vector<kin::Vec3> measured(measurements.size());
   for (std::size_t k = 0; k < measurements.size(); ++k) {
+    for (std::size_t i = 0; i < k; ++i) {
+      if ((measurements[i].theta_rad - measurements[k].theta_rad).cwiseAbs().maxCoeff() < 1e-9) {
+        const std::string first = measurements[i].line > 0 ? "line " + std::to_string(measurements[i].line)
+                                                           : "measurement " + std::to_string(i + 1);
+        throw MeasurementError(measurements[k], k, "duplicate pose: the same joint angles as " + first);
+      }
+    }
     const kin::FullFkResult fk = kin::full_fk(model, measurements[k].theta_rad);
     if (fk.status != kin::Status::kOk) {
       throw MeasurementError(measurements[k], k,
@@ -171,15 +289,62 @@ Identification identify(const kin::Geometry& design, const std::vector<Measureme
     }
     start[k] = fk.pose;
     thetas[k] = measurements[k].theta_rad;
+    design_tcp[k] = fk.tcp_m;
+    measured[k] = measurements[k].tcp_m;
   }
-  const Eigen::MatrixXd J0 = identification_jacobian(model, thetas);
-  const double cond = condition_number(J0, params);
+  // The tracker's start: rigid registration of the measured TCPs onto the design's.
+  RigidTransform T0;
+  if (tracker) {
+    T0 = fit_rigid_transform(measured, design_tcp);
+    if (!(T0.p.norm() <= kMaxTrackerDistanceM)) {
+      std::ostringstream s;
+      s.precision(3);
+      s << "the measurements put the tracker " << T0.p.norm() << " m from the robot's base (limit "
+        << kMaxTrackerDistanceM << " m, a laser tracker's range): too far to converge; check the units (metres)";
+      throw std::runtime_error(s.str());
+    }
+  }
+  {
+    double ss = 0.0;
+    std::size_t worst = 0;
+    double worst_d = -1.0;
+    for (std::size_t k = 0; k < measured.size(); ++k) {
+      const double d = (T0.apply(measured[k]) - design_tcp[k]).norm();
+      ss += d * d;
+      if (d > worst_d) {
+        worst_d = d;
+        worst = k;
+      }
+    }
+    out.registration_rms_m = std::sqrt(ss / static_cast<double>(measured.size()));
+    if (worst_d > kMaxMeasurementMisfitM) {
+      std::ostringstream s;
+      s.precision(3);
+      s << "the measured TCP is " << worst_d * 1e3 << " mm from the design's at these joints"
+        << (tracker ? " after the tracker's registration" : "") << " (limit " << kMaxMeasurementMisfitM * 1e3
+        << " mm): wrong units, joints or frame"
+        << (tracker ? "" : " (measurements in the tracker's frame need --frame tracker)");
+      throw MeasurementError(measurements[worst], worst, s.str());
+    }
+  }
+  const Eigen::MatrixXd Jt = identification_jacobian(model, thetas);
+  Eigen::MatrixXd J0(Jt.rows(), n_x);
+  for (int i = 0; i < m; ++i) {
+    const Eigen::MatrixXd turned = T0.R.transpose() * Jt.col(params[static_cast<std::size_t>(i)]).reshaped(3, k_count);
+    J0.col(i) = turned.reshaped();
+  }
+  for (Eigen::Index k = 0; k < k_count && tracker; ++k) {
+    J0.block(3 * k, m, 3, kFrameDof) = frame_rows(T0, FramePose6::Zero(), design_tcp[static_cast<std::size_t>(k)]);
+  }
+  std::vector<int> all(static_cast<std::size_t>(n_x));
+  std::iota(all.begin(), all.end(), 0);
+  const double cond = condition_number(J0, all);
   if (!(cond <= options.max_condition)) {
     std::ostringstream s;
     s.precision(3);
     s << "the " << k_count << " poses are badly spread: the identification Jacobian of the "
-      << m << " parameters has condition " << cond << " (limit " << options.max_condition
-      << "); measure poses spread over the whole workspace (tau-calib simulate shows how)";
+      << n_x << " parameters has condition " << cond << " (limit " << options.max_condition
+      << "); measure poses spread over the whole workspace (tau-calib poses chooses them)";
     throw std::runtime_error(s.str());
   }
 
@@ -192,13 +357,17 @@ Identification identify(const kin::Geometry& design, const std::vector<Measureme
   const auto f = [&](const Eigen::VectorXd& x, Eigen::VectorXd& r, Eigen::MatrixXd* J) {
     kin::ParamVector g = g0;
     for (int i = 0; i < m; ++i) g(params[static_cast<std::size_t>(i)]) += x(i);
+    FramePose6 delta = FramePose6::Zero();
+    if (tracker) delta = x.segment<kFrameDof>(m);
+    const RigidTransform T = T0 * from_pose6(delta);
+    const RigidTransform Tinv = T.inverse();
     r.resize(3 * k_count + prior_rows);
-    if (J) J->setZero(3 * k_count + prior_rows, m);
+    if (J) J->setZero(3 * k_count + prior_rows, n_x);
     for (Eigen::Index k = 0; k < k_count; ++k) {
       const auto ks = static_cast<std::size_t>(k);
       const kin::FullFkResult fk = kin::full_fk(g, measurements[ks].theta_rad, start[ks]);
       if (fk.status != kin::Status::kOk) return false;
-      r.segment<3>(3 * k) = fk.tcp_m - measurements[ks].tcp_m;
+      r.segment<3>(3 * k) = Tinv.apply(fk.tcp_m) - measurements[ks].tcp_m;
       if (J) {
         kin::Mat6xP pose_j;
         kin::Mat3xP tcp_j;
@@ -206,20 +375,22 @@ Identification identify(const kin::Geometry& design, const std::vector<Measureme
             kin::Status::kOk) {
           return false;
         }
-        for (int i = 0; i < m; ++i) J->block<3, 1>(3 * k, i) = tcp_j.col(params[static_cast<std::size_t>(i)]);
+        for (int i = 0; i < m; ++i) {
+          J->block<3, 1>(3 * k, i) = Tinv.R * tcp_j.col(params[static_cast<std::size_t>(i)]);
+        }
+        if (tracker) J->block(3 * k, m, 3, kFrameDof) = frame_rows(T0, delta, fk.tcp_m);
       }
     }
     if (prior_rows > 0) {
-      r.tail(prior_rows) = w * x;
-      if (J) J->bottomRows(prior_rows).diagonal().setConstant(w);
+      r.tail(prior_rows) = w * x.head(m);
+      if (J) J->bottomRows(prior_rows).leftCols(m).diagonal().setConstant(w);
     }
     return true;
   };
-  const LmResult lm = levenberg_marquardt(f, Eigen::VectorXd::Zero(m), options.lm);
+  const LmResult lm = levenberg_marquardt(f, Eigen::VectorXd::Zero(n_x), options.lm);
 
-  Identification out;
   out.parameters = params;
-  out.estimate = lm.x;
+  out.estimate = lm.x.head(m);
   out.condition = cond;
   out.iterations = lm.iterations;
   out.converged = lm.converged;
@@ -227,7 +398,7 @@ Identification identify(const kin::Geometry& design, const std::vector<Measureme
     Eigen::VectorXd r0;
     Eigen::VectorXd r1;
     Eigen::MatrixXd J1;
-    (void)f(Eigen::VectorXd::Zero(m), r0, nullptr);
+    (void)f(Eigen::VectorXd::Zero(n_x), r0, nullptr);
     if (!f(lm.x, r1, &J1)) throw std::runtime_error("identification: model evaluation failed at the estimate");
     const Eigen::MatrixXd Jm = J1.topRows(3 * k_count);
     for (Eigen::Index k = 0; k < k_count; ++k) {
@@ -238,16 +409,19 @@ Identification identify(const kin::Geometry& design, const std::vector<Measureme
     const double ss1 = r1.head(3 * k_count).squaredNorm();
     out.rms_before_m = std::sqrt(ss0 / (3.0 * k_count));
     out.rms_after_m = std::sqrt(ss1 / (3.0 * k_count));
-    // Posterior covariance σ²·(JᵀJ + w²I)⁻¹, σ² from the residuals over the effective degrees
-    // of freedom 3K − trace(J (JᵀJ + w²I)⁻¹ Jᵀ).
+    // Posterior covariance σ²·(JᵀJ + w²I)⁻¹ (no prior on the tracker's pose), σ² from the
+    // residuals over the effective degrees of freedom 3K − trace(J (JᵀJ + w²I)⁻¹ Jᵀ).
     Eigen::MatrixXd N = Jm.transpose() * Jm;
-    N.diagonal().array() += w * w;
+    N.diagonal().head(m).array() += w * w;
     const Eigen::MatrixXd Ninv = N.inverse();
     const double hat_trace = (Jm * Ninv * Jm.transpose()).trace();
     out.dof = 3.0 * k_count - hat_trace;
     const double sigma2 = ss1 / std::max(out.dof, 1.0);
-    out.stddev = (sigma2 * Ninv).diagonal().cwiseMax(0.0).cwiseSqrt();
+    const Eigen::VectorXd sd = (sigma2 * Ninv).diagonal().cwiseMax(0.0).cwiseSqrt();
+    out.stddev = sd.head(m);
+    if (tracker) out.tracker_stddev = sd.tail(kFrameDof);
   }
+  out.tracker = tracker ? T0 * from_pose6(lm.x.tail(kFrameDof)) : RigidTransform{};
   out.calibrated = model;
   for (int i = 0; i < m; ++i) out.calibrated.errors(params[static_cast<std::size_t>(i)]) = lm.x(i);
   return out;

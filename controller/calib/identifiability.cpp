@@ -65,8 +65,17 @@ Identifiability analyze_identifiability(const Eigen::MatrixXd& J,
     }
     // The paper's "last column of V": its dominant entry names the most dependent parameter.
     const Eigen::VectorXd v = svd.matrixV().col(A.cols() - 1);
-    Eigen::Index dominant = 0;
-    v.cwiseAbs().maxCoeff(&dominant);
+    Eigen::Index dominant = -1;
+    for (Eigen::Index i = 0; i < v.size(); ++i) {
+      const int col = kept[static_cast<std::size_t>(i)];
+      if (std::find(options.keep.begin(), options.keep.end(), col) != options.keep.end()) continue;
+      if (dominant < 0 || std::abs(v(i)) > std::abs(v(dominant))) dominant = i;
+    }
+    if (dominant < 0) {
+      out.identifiable_singular_values = s;
+      out.condition = cond;
+      break;
+    }
     out.redundant.push_back(kept[static_cast<std::size_t>(dominant)]);
     kept.erase(kept.begin() + dominant);
   }

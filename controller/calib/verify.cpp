@@ -64,4 +64,47 @@ CompensationCheck verify_compensation(const kin::Geometry& geometry, const comp:
   return out;
 }
 
+HeldOutCheck verify_heldout(const kin::Geometry& model, const std::vector<Measurement>& measurements,
+                            const RigidTransform& tracker, const comp::Table* table) {
+  HeldOutCheck out;
+  const RigidTransform to_tracker = tracker.inverse();
+  const kin::ParamVector g = model.actual();
+  for (std::size_t k = 0; k < measurements.size(); ++k) {
+    const Measurement& m = measurements[k];
+    const kin::FullFkResult fk = kin::full_fk(model, m.theta_rad);
+    if (fk.status != kin::Status::kOk) {
+      throw MeasurementError(m, k, std::string("the calibrated model cannot reach these joint angles (") +
+                                       kin::to_string(fk.status) + ")");
+    }
+    out.residual_m.push_back((to_tracker.apply(fk.tcp_m) - m.tcp_m).norm());
+    if (table) {
+      const kin::Vec3 x = tracker.apply(m.tcp_m);
+      kin::Vec3 theta;
+      const comp::CompStatus cs = comp::compensated_ik(*table, model, x, theta);
+      if (cs != comp::CompStatus::kOk) {
+        throw MeasurementError(m, k, std::string("the table cannot command the measured TCP (") +
+                                         comp::to_string(cs) + ")");
+      }
+      kin::Mat3 jt;
+      if (kin::joint_jacobian(g, m.theta_rad, fk.pose, jt) != kin::Status::kOk) {
+        throw MeasurementError(m, k, "singular configuration");
+      }
+      out.table_m.push_back((jt * (theta - m.theta_rad)).norm());
+    }
+  }
+  out.residual = error_stats(out.residual_m);
+  out.table = error_stats(out.table_m);
+  return out;
+}
+
+std::vector<int> histogram(const std::vector<double>& values, int bins, double max_value) {
+  if (bins <= 0 || !(max_value > 0.0)) throw std::invalid_argument("histogram: bins and range must be positive");
+  std::vector<int> out(static_cast<std::size_t>(bins), 0);
+  for (double v : values) {
+    const auto i = static_cast<long>(std::floor(v / max_value * bins));
+    ++out[static_cast<std::size_t>(std::clamp(i, 0L, static_cast<long>(bins) - 1))];
+  }
+  return out;
+}
+
 }  // namespace tau::calib

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "tau/calib/frame.hpp"
 #include "tau/calib/identifiability.hpp"
 #include "tau/calib/levenberg_marquardt.hpp"
 #include "tau/calib/measurements.hpp"
@@ -52,7 +53,42 @@ void randomize_errors(kin::Geometry& geometry, double sigma_m, double sigma_rad,
                                                              int count, double noise_m,
                                                              std::uint64_t seed);
 
+/// Same at given joint angles (e.g. chosen by select_poses). With a tracker pose
+/// T_base_tracker the TCPs are given in the tracker's frame (T⁻¹·TCP, then the noise).
+[[nodiscard]] std::vector<Measurement> simulate_measurements_at(
+    const kin::Geometry& geometry, const std::vector<kin::Vec3>& theta_rad, double noise_m,
+    std::uint64_t seed, const RigidTransform* tracker = nullptr);
+
+/// Frame of the measured TCPs.
+enum class MeasurementFrame : std::uint8_t {
+  kBase,     ///< the robot's base (world) frame
+  kTracker,  ///< the tracker's own frame: its pose T_base_tracker is estimated with the model
+};
+
+/// A measured TCP farther than this from the design's TCP at its joints (after the tracker's
+/// registration, in the tracker frame) is refused: wrong units, frame or joint angles [m].
+inline constexpr double kMaxMeasurementMisfitM = 0.01;
+/// A tracker farther than this from the robot's base is refused as beyond a laser tracker's
+/// range (the registration would still fit, but such data are not a cell's) [m].
+inline constexpr double kMaxTrackerDistanceM = 60.0;
+
+/// The identifiable parameters for a measurement frame: analyze(design) for kBase; for
+/// kTracker the same SVD elimination over the 63 parameters and the tracker's 6 (which are
+/// always kept), so the 6 parameter directions the tracker frame absorbs are removed too.
+/// `absorbed` receives those (identifiable in the base frame, not with the tracker).
+[[nodiscard]] std::vector<int> identifiable_parameters(const kin::Geometry& design,
+                                                       MeasurementFrame frame,
+                                                       std::vector<int>* absorbed = nullptr);
+
+/// The identifiability analysis with the tracker's 6 frame columns appended (columns 63–68,
+/// named by frame_column_name), at `count` spread poses of the design.
+[[nodiscard]] Identifiability analyze_tracker_frame(const kin::Geometry& design, int count = 100,
+                                                    std::uint64_t seed = 1);
+/// "tracker.x" … "tracker.rz" for the frame columns 0..5.
+[[nodiscard]] const char* frame_column_name(int i) noexcept;
+
 struct IdentifyOptions {
+  MeasurementFrame frame = MeasurementFrame::kBase;
   /// Columns to estimate (parameter indices); empty = analyze(design) decides.
   std::vector<int> parameters;
   /// Refuse when the identification Jacobian at the measured poses is worse conditioned.
@@ -82,11 +118,18 @@ struct Identification {
   double dof = 0.0;                ///< residual degrees of freedom, 3K − trace(hat matrix)
   int iterations = 0;
   bool converged = false;
+  MeasurementFrame frame = MeasurementFrame::kBase;
+  RigidTransform tracker;          ///< estimated T_base_tracker (identity for kBase)
+  FramePose6 tracker_stddev = FramePose6::Zero();  ///< posterior σ of (x, y, z, rx, ry, rz)
+  double registration_rms_m = 0.0; ///< RMS misfit of the rigid start of the tracker frame
+  std::vector<int> absorbed;       ///< parameters the tracker frame absorbs (kTracker)
 };
 
 /// Levenberg–Marquardt on the identifiable parameters of `design` (its errors are ignored: the
-/// fit starts from zero errors). Throws std::runtime_error with a clear reason for too few or
-/// badly spread poses, or measurements the model cannot reach.
+/// fit starts from zero errors), with kTracker also the tracker's pose, started from the rigid
+/// registration of the measured TCPs to the design's. Throws std::runtime_error with a clear
+/// reason for too few or badly spread poses or a tracker beyond range; MeasurementError for a
+/// measurement the model cannot reach, a duplicate pose or a TCP that fits no frame.
 [[nodiscard]] Identification identify(const kin::Geometry& design,
                                       const std::vector<Measurement>& measurements,
                                       const IdentifyOptions& options = {});

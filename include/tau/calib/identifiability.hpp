@@ -14,6 +14,9 @@ struct IdentifiabilityOptions {
   double rank_tolerance = 1e-8;
   /// Parameters are removed until the remaining columns' condition number is at most this.
   double condition_limit = 1e6;
+  /// Columns never removed (e.g. a tracker frame that must be estimated): when the dominant
+  /// entry of the last right singular vector is one of them, the largest other entry goes.
+  std::vector<int> keep;
 };
 
 struct Identifiability {

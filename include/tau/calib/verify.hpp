@@ -5,6 +5,8 @@
 #include <cstdint>
 #include <vector>
 
+#include "tau/calib/frame.hpp"
+#include "tau/calib/measurements.hpp"
 #include "tau/comp/table.hpp"
 #include "tau/kin/geometry.hpp"
 #include "tau/kin/types.hpp"
@@ -39,5 +41,29 @@ struct CompensationCheck {
 [[nodiscard]] CompensationCheck verify_compensation(const kin::Geometry& geometry,
                                                     const comp::Table& table, int count,
                                                     std::uint64_t seed);
+
+/// The held-out check of a calibration (tau-calib verify --measurements): on poses not used
+/// for the identification, how far the calibrated model's TCP lies from the measured one.
+struct HeldOutCheck {
+  /// |T⁻¹·TCP_model(θ_k) − measured_k| per measurement, T = the tracker pose (identity for
+  /// base-frame data) [m]; includes the measurement noise (√3·σ for σ per coordinate).
+  std::vector<double> residual_m;
+  /// With a table: |J_θ·(θ_table − θ_k)|, the TCP distance between where the table commands the
+  /// robot for the measured TCP and where the robot was when it was measured [m]; else empty.
+  std::vector<double> table_m;
+  ErrorStats residual;
+  ErrorStats table;
+};
+
+/// Held-out residuals of `model` (the calibrated geometry) at the measurements, given in the
+/// frame of `tracker` (T_base_tracker). Throws MeasurementError for a pose the model cannot
+/// reach or a measured TCP outside the table; `table` (optional) must belong to `model`.
+[[nodiscard]] HeldOutCheck verify_heldout(const kin::Geometry& model,
+                                          const std::vector<Measurement>& measurements,
+                                          const RigidTransform& tracker = {},
+                                          const comp::Table* table = nullptr);
+
+/// Counts of `values` in `bins` equal bins from 0 to `max_value` (the last also holds larger).
+[[nodiscard]] std::vector<int> histogram(const std::vector<double>& values, int bins, double max_value);
 
 }  // namespace tau::calib

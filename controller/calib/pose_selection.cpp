@@ -1,0 +1,371 @@
+#include "tau/calib/pose_selection.hpp"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <Eigen/LU>
+#include <Eigen/SVD>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <stdexcept>
+
+#include "tau/calib/calibration.hpp"
+#include "tau/calib/measurements.hpp"
+#include "tau/kin/full_model.hpp"
+#include "tau/kin/nominal.hpp"
+
+namespace tau::calib {
+
+namespace {
+
+constexpr const char* kPosesHeader = "theta1,theta2,theta3";
+
+double wrap(double a) { return std::remainder(a, 2.0 * 3.14159265358979323846); }
+
+bool within_margin(const kin::Geometry& g, const kin::Vec3& t, double m) {
+  const kin::JointLimits& l = g.limits;
+  for (int i = 0; i < 3; ++i) {
+    if (!(t(i) >= l.theta_min_rad + m && t(i) <= l.theta_max_rad - m)) return false;
+  }
+  for (int i = 1; i < 3; ++i) {
+    const double rel = wrap(t(i) - t(0));
+    if (!(rel >= l.relative_min_rad + m && rel <= l.relative_max_rad - m)) return false;
+  }
+  return true;
+}
+
+// Rows of the identification Jacobian at one pose over the chosen columns (3 × m).
+Eigen::MatrixXd pose_rows(const kin::Geometry& design, const kin::Vec3& theta,
+                          const std::vector<int>& cols) {
+  const Eigen::MatrixXd full = identification_jacobian(design, {theta});
+  Eigen::MatrixXd out(3, static_cast<Eigen::Index>(cols.size()));
+  for (std::size_t i = 0; i < cols.size(); ++i) out.col(static_cast<Eigen::Index>(i)) = full.col(cols[i]);
+  return out;
+}
+
+// Index of the information matrix M = JᵀJ of K poses (eigenvalues λ = σ²).
+double index_of(const Eigen::MatrixXd& M, int poses, ObservabilityIndex index) {
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(M, Eigen::EigenvaluesOnly);
+  const Eigen::VectorXd lam = es.eigenvalues().cwiseMax(0.0);  // ascending
+  const double smin = std::sqrt(lam(0));
+  const double smax = std::sqrt(lam(lam.size() - 1));
+  switch (index) {
+    case ObservabilityIndex::kO3:
+      return smin;
+    case ObservabilityIndex::kO4:
+      return smax > 0.0 ? smin * smin / smax : 0.0;
+    case ObservabilityIndex::kO1:
+    case ObservabilityIndex::kPredictionVariance:
+      break;
+  }
+  double log_sum = 0.0;
+  for (Eigen::Index i = 0; i < lam.size(); ++i) log_sum += 0.5 * std::log(std::max(lam(i), 1e-300));
+  return std::exp(log_sum / static_cast<double>(lam.size())) / std::sqrt(static_cast<double>(poses));
+}
+
+}  // namespace
+
+ObservabilityIndex parse_observability_index(const std::string& text) {
+  if (text == "o1") return ObservabilityIndex::kO1;
+  if (text == "o3") return ObservabilityIndex::kO3;
+  if (text == "o4") return ObservabilityIndex::kO4;
+  if (text == "pv") return ObservabilityIndex::kPredictionVariance;
+  throw std::invalid_argument("--index: expected o1, o3, o4 or pv, got '" + text + "'");
+}
+
+const char* to_string(ObservabilityIndex index) noexcept {
+  switch (index) {
+    case ObservabilityIndex::kO1: return "o1";
+    case ObservabilityIndex::kO3: return "o3";
+    case ObservabilityIndex::kO4: return "o4";
+    case ObservabilityIndex::kPredictionVariance: return "pv";
+  }
+  return "?";
+}
+
+double Observability::value(ObservabilityIndex index) const noexcept {
+  switch (index) {
+    case ObservabilityIndex::kO1: return o1;
+    case ObservabilityIndex::kO3: return o3;
+    case ObservabilityIndex::kO4: return o4;
+    case ObservabilityIndex::kPredictionVariance: return 0.0;
+  }
+  return 0.0;
+}
+
+Observability observability(const Eigen::MatrixXd& J) {
+  if (J.rows() == 0 || J.cols() == 0) throw std::invalid_argument("observability: empty Jacobian");
+  const Eigen::MatrixXd M = J.transpose() * J;
+  const int poses = static_cast<int>(J.rows() / 3);
+  Observability o;
+  o.o1 = index_of(M, poses, ObservabilityIndex::kO1);
+  o.o3 = index_of(M, poses, ObservabilityIndex::kO3);
+  o.o4 = index_of(M, poses, ObservabilityIndex::kO4);
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(M, Eigen::EigenvaluesOnly);
+  const double lmin = std::max(es.eigenvalues()(0), 0.0);
+  const double lmax = es.eigenvalues()(es.eigenvalues().size() - 1);
+  o.condition = lmin > 0.0 ? std::sqrt(lmax / lmin) : std::numeric_limits<double>::infinity();
+  return o;
+}
+
+std::vector<kin::Vec3> candidate_poses(const kin::Geometry& geometry, const PoseSelectionOptions& options) {
+  if (options.candidates <= 0) throw std::invalid_argument("the number of candidates must be positive");
+  kin::Geometry design = geometry;
+  design.errors.setZero();
+  std::vector<kin::Vec3> out;
+  for (const kin::Vec3& x : random_workspace_points(design, options.candidates, options.seed)) {
+    const kin::IkResult ik = kin::nominal_ik(design, x);
+    if (ik.status != kin::Status::kOk || !within_margin(design, ik.theta_rad, options.limit_margin_rad)) continue;
+    const kin::FullFkResult fk = kin::full_fk(design, ik.theta_rad);
+    if (fk.status != kin::Status::kOk) continue;
+    kin::Mat3 jt;
+    if (kin::joint_jacobian(design.actual(), ik.theta_rad, fk.pose, jt) != kin::Status::kOk) continue;
+    const Eigen::JacobiSVD<kin::Mat3> svd(jt);
+    const double c = svd.singularValues()(0) / svd.singularValues()(2);
+    if (!(c <= options.max_joint_condition)) continue;
+    out.push_back(ik.theta_rad);
+  }
+  return out;
+}
+
+PoseSelection select_poses(const kin::Geometry& geometry, int count, const PoseSelectionOptions& options) {
+  kin::Geometry design = geometry;
+  design.errors.setZero();
+  PoseSelection out;
+  out.parameters = analyze(design).identifiable;
+  const int m = static_cast<int>(out.parameters.size());
+  const int k_min = (m + 2) / 3;
+  if (count < k_min) {
+    throw std::invalid_argument(std::to_string(count) + " poses cannot identify " + std::to_string(m) +
+                                " parameters (3 coordinates each): choose at least " + std::to_string(k_min) +
+                                " (identify wants " + std::to_string((3 * m + 1) / 2 / 3 + 1) + ")");
+  }
+  const std::vector<kin::Vec3> cand = candidate_poses(design, options);
+  out.candidates = static_cast<int>(cand.size());
+  if (count > out.candidates) {
+    throw std::invalid_argument("only " + std::to_string(out.candidates) + " usable candidate poses for " +
+                                std::to_string(count) + ": raise --candidates");
+  }
+  std::vector<Eigen::MatrixXd> rows;
+  rows.reserve(cand.size());
+  for (const kin::Vec3& t : cand) rows.push_back(pose_rows(design, t, out.parameters));
+
+  // Greedy on the regularised information: gain of adding pose c to M is
+  // log det(I + J_c·M⁻¹·J_cᵀ) (matrix determinant lemma), M⁻¹ kept up to date by Woodbury.
+  const double w = options.prior_sigma > 0.0 ? options.noise_m / options.prior_sigma : 1e-6;
+  Eigen::MatrixXd P = Eigen::MatrixXd::Identity(m, m) / (w * w);
+  std::vector<int> chosen;
+  std::vector<char> used(cand.size(), 0);
+  const bool pv = options.index == ObservabilityIndex::kPredictionVariance;
+  // kPredictionVariance: A = mean J_xᵀJ_x over workspace points; adding c lowers trace(A·M⁻¹)
+  // by trace(S⁻¹·J_c·Q·J_cᵀ), Q = M⁻¹·A·M⁻¹, S = I + J_c·M⁻¹·J_cᵀ.
+  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(m, m);
+  if (pv) {
+    int n = 0;
+    for (const kin::Vec3& x : random_workspace_points(design, options.workspace_points, options.seed + 7)) {
+      const kin::IkResult ik = kin::nominal_ik(design, x);
+      if (ik.status != kin::Status::kOk && ik.status != kin::Status::kOutsideJointLimits) continue;
+      const Eigen::MatrixXd r = pose_rows(design, ik.theta_rad, out.parameters);
+      A += r.transpose() * r;
+      ++n;
+    }
+    A /= std::max(n, 1);
+  }
+  Eigen::MatrixXd Q;
+  const auto refresh = [&](const Eigen::MatrixXd& Pm) {
+    if (pv) Q = Pm * A * Pm;
+  };
+  const auto gain = [&](const Eigen::MatrixXd& Pm, std::size_t c) {
+    const Eigen::Matrix3d S = Eigen::Matrix3d::Identity() + rows[c] * Pm * rows[c].transpose();
+    if (pv) return (S.inverse() * (rows[c] * Q * rows[c].transpose())).trace();
+    return std::log(S.determinant());
+  };
+  const auto add = [&](Eigen::MatrixXd& Pm, std::size_t c, double sign) {
+    const Eigen::MatrixXd PJt = Pm * rows[c].transpose();  // m × 3
+    const Eigen::Matrix3d S = sign * Eigen::Matrix3d::Identity() + rows[c] * PJt;
+    Pm -= PJt * S.inverse() * PJt.transpose();
+  };
+  for (int k = 0; k < count; ++k) {
+    refresh(P);
+    double best = -1.0;
+    std::size_t best_c = 0;
+    for (std::size_t c = 0; c < cand.size(); ++c) {
+      if (used[c]) continue;
+      const double gc = gain(P, c);
+      if (gc > best) {
+        best = gc;
+        best_c = c;
+      }
+    }
+    used[best_c] = 1;
+    chosen.push_back(static_cast<int>(best_c));
+    add(P, best_c, 1.0);
+  }
+
+  // Exchange: for each chosen pose, the candidate that most improves the index in its place.
+  Eigen::MatrixXd M = Eigen::MatrixXd::Zero(m, m);
+  for (int c : chosen) M += rows[static_cast<std::size_t>(c)].transpose() * rows[static_cast<std::size_t>(c)];
+  for (int pass = 0; pass < options.exchange_passes; ++pass) {
+    int swaps = 0;
+    for (std::size_t slot = 0; slot < chosen.size(); ++slot) {
+      const auto old_c = static_cast<std::size_t>(chosen[slot]);
+      std::size_t best_c = old_c;
+      if (options.index == ObservabilityIndex::kO1 || pv) {
+        // Both are additive in the pose: compare the gains against M without this pose.
+        Eigen::MatrixXd Pm = P;
+        add(Pm, old_c, -1.0);
+        refresh(Pm);
+        double best = gain(Pm, old_c) * (1.0 + 1e-9) + 1e-12;
+        for (std::size_t c = 0; c < cand.size(); ++c) {
+          if (used[c]) continue;
+          const double gc = gain(Pm, c);
+          if (gc > best) {
+            best = gc;
+            best_c = c;
+          }
+        }
+        if (best_c != old_c) {
+          P = Pm;
+          add(P, best_c, 1.0);
+        }
+      } else {
+        const Eigen::MatrixXd Mm = M - rows[old_c].transpose() * rows[old_c];
+        double best = index_of(M, count, options.index) * (1.0 + 1e-9);
+        for (std::size_t c = 0; c < cand.size(); ++c) {
+          if (used[c]) continue;
+          const double v = index_of(Mm + rows[c].transpose() * rows[c], count, options.index);
+          if (v > best) {
+            best = v;
+            best_c = c;
+          }
+        }
+      }
+      if (best_c != old_c) {
+        M += rows[best_c].transpose() * rows[best_c] - rows[old_c].transpose() * rows[old_c];
+        used[old_c] = 0;
+        used[best_c] = 1;
+        chosen[slot] = static_cast<int>(best_c);
+        ++swaps;
+      }
+    }
+    out.exchanges += swaps;
+    if (swaps == 0) break;
+  }
+
+  Eigen::MatrixXd J(3 * count, m);
+  for (int k = 0; k < count; ++k) {
+    out.theta_rad.push_back(cand[static_cast<std::size_t>(chosen[static_cast<std::size_t>(k)])]);
+    J.middleRows(3 * k, 3) = rows[static_cast<std::size_t>(chosen[static_cast<std::size_t>(k)])];
+  }
+  out.chosen = observability(J);
+  return out;
+}
+
+std::vector<kin::Vec3> read_poses_csv(const std::string& path, std::vector<int>* lines_out) {
+  std::ifstream in(path);
+  if (!in) throw CsvError(path, 0, "cannot open the poses file");
+  std::vector<kin::Vec3> out;
+  std::vector<int> lines;
+  std::string text;
+  int line_no = 0;
+  bool header = false;
+  while (std::getline(in, text)) {
+    ++line_no;
+    const auto b = text.find_first_not_of(" \t\r");
+    if (b == std::string::npos || text[b] == '#') continue;
+    std::string line = text.substr(b);
+    while (!line.empty() && (line.back() == '\r' || line.back() == ' ' || line.back() == '\t')) line.pop_back();
+    if (!header) {
+      std::string compact;
+      for (char c : line) {
+        if (c != ' ' && c != '\t') compact += c;
+      }
+      if (compact != kPosesHeader) {
+        throw CsvError(path, line_no, std::string("expected the header '") + kPosesHeader + "', got '" + line + "'");
+      }
+      header = true;
+      continue;
+    }
+    kin::Vec3 t;
+    int col = 0;
+    std::size_t start = 0;
+    for (;;) {
+      const std::size_t comma = line.find(',', start);
+      std::string field = line.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+      const auto fb = field.find_first_not_of(" \t");
+      const auto fe = field.find_last_not_of(" \t");
+      field = fb == std::string::npos ? std::string() : field.substr(fb, fe - fb + 1);
+      if (col >= 3) throw CsvError(path, line_no, std::string("too many columns: expected 3 (") + kPosesHeader + ")");
+      std::size_t used = 0;
+      double v = 0.0;
+      try {
+        v = std::stod(field, &used);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      const std::string name = "theta" + std::to_string(col + 1);
+      if (field.empty() || used != field.size()) {
+        throw CsvError(path, line_no, "column " + name + ": '" + field + "' is not a number");
+      }
+      if (!std::isfinite(v)) throw CsvError(path, line_no, "column " + name + ": value is not finite");
+      t(col++) = v;
+      if (comma == std::string::npos) break;
+      start = comma + 1;
+    }
+    if (col != 3) {
+      throw CsvError(path, line_no, std::string("expected 3 columns (") + kPosesHeader + "), got " + std::to_string(col));
+    }
+    for (std::size_t i = 0; i < out.size(); ++i) {
+      if ((out[i] - t).cwiseAbs().maxCoeff() < 1e-9) {
+        throw CsvError(path, line_no, "duplicate pose: the same joint angles as line " + std::to_string(lines[i]));
+      }
+    }
+    out.push_back(t);
+    lines.push_back(line_no);
+  }
+  if (!header) throw CsvError(path, line_no, std::string("empty file: expected the header '") + kPosesHeader + "'");
+  if (out.empty()) throw CsvError(path, line_no, "no poses after the header");
+  if (lines_out) *lines_out = lines;
+  return out;
+}
+
+void write_poses_csv(const std::string& path, const std::vector<kin::Vec3>& theta_rad) {
+  std::ofstream out(path, std::ios::trunc);
+  if (!out) throw std::runtime_error(path + ": cannot open for writing");
+  out << kPosesHeader << '\n';
+  out.precision(17);
+  for (const kin::Vec3& t : theta_rad) out << t(0) << ',' << t(1) << ',' << t(2) << '\n';
+  out.close();
+  if (!out) throw std::runtime_error(path + ": write failed");
+}
+
+std::vector<double> predicted_errors(const kin::Geometry& geometry, const std::vector<kin::Vec3>& theta_rad,
+                                     const std::vector<int>& parameters, const std::vector<kin::Vec3>& targets,
+                                     double noise_m, double prior_sigma) {
+  kin::Geometry design = geometry;
+  design.errors.setZero();
+  const auto m = static_cast<Eigen::Index>(parameters.size());
+  Eigen::MatrixXd N = Eigen::MatrixXd::Zero(m, m);
+  for (const kin::Vec3& t : theta_rad) {
+    const Eigen::MatrixXd r = pose_rows(design, t, parameters);
+    N += r.transpose() * r;
+  }
+  if (prior_sigma > 0.0) N.diagonal().array() += (noise_m / prior_sigma) * (noise_m / prior_sigma);
+  const Eigen::LDLT<Eigen::MatrixXd> ldlt(N);
+  std::vector<double> out;
+  out.reserve(targets.size());
+  for (const kin::Vec3& x : targets) {
+    const kin::IkResult ik = kin::nominal_ik(design, x);
+    if (ik.status != kin::Status::kOk && ik.status != kin::Status::kOutsideJointLimits) {
+      throw std::runtime_error("predicted_errors: nominal IK failed inside the workspace");
+    }
+    const Eigen::MatrixXd Jx = pose_rows(design, ik.theta_rad, parameters);
+    const Eigen::MatrixXd X = ldlt.solve(Jx.transpose());
+    out.push_back(noise_m * std::sqrt(std::max((Jx * X).trace(), 0.0)));
+  }
+  return out;
+}
+
+}  // namespace tau::calib
