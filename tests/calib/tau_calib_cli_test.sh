@@ -88,6 +88,62 @@ expect 1 'checksum mismatch' -- verify --geometry "$WORK/cal.toml" --table "$WOR
 expect 1 'bad magic' -- verify --table "$WORK/m.csv"
 expect 2 '--spacing: must be > 0' -- table --spacing 0 --out "$WORK/t0.bin"
 
+
+# poses: chosen for observability, then measured there (issue 29).
+expect 0 'chose 40 poses of tau-ref-1 among' -- poses --count 40 --candidates 400 --out "$WORK/p.csv"
+head -1 "$WORK/p.csv" | grep -qx 'theta1,theta2,theta3' || fail "poses: bad CSV header"
+[ "$(wc -l < "$WORK/p.csv")" = 41 ] || fail "poses: expected 41 lines"
+expect 0 'spread \(random\)' -- poses --count 40 --candidates 400 --out "$WORK/p.csv"
+expect 0 '"chosen":\{"o1":' -- poses --count 40 --candidates 400 --index o1 --out "$WORK/p.csv" --json
+expect 2 '5 poses cannot identify 39 parameters' -- poses --count 5 --out "$WORK/p5.csv"
+[ -e "$WORK/p5.csv" ] && fail "poses: wrote a file for a refused count"
+expect 2 "--index: expected o1, o3, o4 or pv, got 'o2'" -- poses --count 40 --index o2 --out "$WORK/p2.csv"
+expect 2 'either --poses N or --poses-file' -- simulate --noise 1e-5 --seed 1 --out "$WORK/x.csv"
+expect 0 'wrote 40 poses .*base frame' -- simulate --poses-file "$WORK/p.csv" --noise 10e-6 --seed 3 --random-errors 0.0002 --error-seed 3 --out "$WORK/mp.csv"
+expect 0 'identified 39 parameters' -- identify --measurements "$WORK/mp.csv" --out "$WORK/calp.toml"
+
+# The tracker's frame: 2.5 m away, turned 30 degrees about each axis.
+TP=2.0,1.5,0.0,0.5235987755982988,0.5235987755982988,0.5235987755982988
+expect 0 'absorbed by the tracker frame' -- analyze --frame tracker
+expect 0 'rank 39 of 69' -- analyze --frame tracker
+expect 0 'tracker frame\) to' -- simulate --poses-file "$WORK/p.csv" --noise 10e-6 --seed 3 --random-errors 0.0002 --error-seed 3 --tracker-pose "$TP" --out "$WORK/mt.csv"
+expect 0 'tracker pose in the base frame' -- identify --measurements "$WORK/mt.csv" --frame tracker --out "$WORK/calt.toml" --tracker-out "$WORK/tr.csv"
+head -1 "$WORK/tr.csv" | grep -qx 'x,y,z,rx,ry,rz' || fail "identify --tracker-out: bad header"
+expect 0 '"absorbed_by_frame":\[' -- identify --measurements "$WORK/mt.csv" --frame tracker --out "$WORK/calt.toml" --json
+expect 1 'mt.csv:[0-9]+: the measured TCP is .* need --frame tracker' -- identify --measurements "$WORK/mt.csv" --out "$WORK/wrong.toml"
+[ -e "$WORK/wrong.toml" ] && fail "identify: wrote a geometry for refused data"
+expect 2 "--tracker-pose: expected 6 values" -- simulate --poses 30 --noise 0 --seed 1 --tracker-pose 1,2,3 --out "$WORK/x.csv"
+expect 0 'tracker frame' -- simulate --poses 30 --noise 10e-6 --seed 1 --tracker-pose 300,400,0,0,0,0 --out "$WORK/far.csv"
+expect 1 'too far to converge' -- identify --measurements "$WORK/far.csv" --frame tracker --out "$WORK/far.toml"
+[ -e "$WORK/far.toml" ] && fail "identify: wrote a geometry for a tracker too far"
+
+# verify --measurements: the held-out check, in the base and in the tracker frame.
+expect 0 'wrote 30 poses' -- simulate --poses 30 --noise 10e-6 --seed 77 --random-errors 0.0002 --error-seed 3 --out "$WORK/held.csv"
+expect 0 'held-out check .* residual \|model - measured\| RMS [0-9.]+ um' -- verify --measurements "$WORK/held.csv" --geometry "$WORK/calp.toml" --plot "$WORK/hist.png" --histogram-out "$WORK/hist.csv"
+head -c 4 "$WORK/hist.png" | od -c | grep -q 'P   N   G' || fail "verify --plot: not a PNG"
+head -1 "$WORK/hist.csv" | grep -qx 'bin_low_um,bin_high_um,poses' || fail "verify --histogram-out: bad header"
+expect 0 '"rms_m":' -- verify --measurements "$WORK/held.csv" --geometry "$WORK/calp.toml" --json
+expect 0 'tracker frame' -- simulate --poses 30 --noise 10e-6 --seed 77 --random-errors 0.0002 --error-seed 3 --tracker-pose "$TP" --out "$WORK/heldt.csv"
+expect 0 'held-out check .*tracker frame' -- verify --measurements "$WORK/heldt.csv" --geometry "$WORK/calt.toml" --tracker "$WORK/tr.csv"
+expect 2 'is required' -- verify --measurements "$WORK/held.csv"
+expect 2 '--tracker is for the held-out check' -- verify --table "$WORK/t.bin" --tracker "$WORK/tr.csv"
+
+# Bad measurement and poses files: one line naming file, line and reason; nothing written.
+{ head -3 "$WORK/m.csv"; echo '0.1,0.2,0.3,nan,0,0'; tail -n +5 "$WORK/m.csv"; } > "$WORK/nan.csv"
+expect 1 'nan.csv:4: column x: value is not finite' -- identify --measurements "$WORK/nan.csv" --out "$WORK/y.toml"
+{ cat "$WORK/m.csv"; sed -n 3p "$WORK/m.csv"; } > "$WORK/dup.csv"
+expect 1 'dup.csv:52: duplicate pose: the same joint angles as line 3' -- identify --measurements "$WORK/dup.csv" --out "$WORK/y.toml"
+{ head -3 "$WORK/m.csv"; echo '0.1,0.2,0.3,1,2'; } > "$WORK/cols.csv"
+expect 1 'cols.csv:4: expected 6 columns' -- identify --measurements "$WORK/cols.csv" --out "$WORK/y.toml"
+[ -e "$WORK/y.toml" ] && fail "identify: wrote a geometry for a bad file"
+{ head -3 "$WORK/p.csv"; echo '0.1,inf,0'; } > "$WORK/pnan.csv"
+expect 1 'pnan.csv:4: column theta2: value is not finite' -- simulate --poses-file "$WORK/pnan.csv" --noise 0 --seed 1 --out "$WORK/z.csv"
+{ head -3 "$WORK/p.csv"; echo '0.0,0.9,0.0'; } > "$WORK/plim.csv"
+expect 1 'plim.csv:4: the pose is outside the joint limits' -- simulate --poses-file "$WORK/plim.csv" --noise 0 --seed 1 --out "$WORK/z.csv"
+{ head -3 "$WORK/p.csv"; sed -n 2p "$WORK/p.csv"; } > "$WORK/pdup.csv"
+expect 1 'pdup.csv:4: duplicate pose: the same joint angles as line 2' -- simulate --poses-file "$WORK/pdup.csv" --noise 0 --seed 1 --out "$WORK/z.csv"
+[ -e "$WORK/z.csv" ] && fail "simulate: wrote measurements for a bad poses file"
+
 if [ "$failures" != 0 ]; then
   echo "$failures check(s) failed" >&2
   exit 1

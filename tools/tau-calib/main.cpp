@@ -1,5 +1,6 @@
 // tau-calib: identifiability, error budget, simulated tracker data, identification and the
 // compensation table of a TAU robot (issue 4; paper §5–6, design note §6–7).
+#include <algorithm>
 #include <chrono>
 #include <numbers>
 #include <cmath>
@@ -11,6 +12,7 @@
 #include <iomanip>
 #include <iostream>
 #include <map>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -18,6 +20,7 @@
 #include <vector>
 
 #include "tau/calib/calibration.hpp"
+#include "tau/calib/pose_selection.hpp"
 #include "tau/calib/verify.hpp"
 #include "tau/cli/args.hpp"
 #include "tau/comp/compensation.hpp"
@@ -35,20 +38,35 @@ Calibration and compensation of a TAU robot (SI units: metres, radians).
 
 commands:
   analyze  [--poses N] [--seed S] [--measure position|pose] [--condition-limit C]
+           [--frame base|tracker]
            SVD of the identification Jacobian stacked over N spread poses: rank, singular
            values, the redundant parameters (removed one at a time by the dominant entry of the
            last right singular vector) and the condition of the identifiable rest. Evaluated
-           at the design (errors ignored), like budget.
+           at the design (errors ignored), like budget. --frame tracker appends the tracker's
+           6 frame columns (always kept) and names the parameters the frame absorbs.
+  poses    --count N --out POSES.csv [--index o1|o3|o4|pv] [--seed S] [--candidates C]
+           chooses N calibration poses among C random workspace candidates (away from the
+           joint limits and singular configurations): greedy on the information of the
+           identifiable parameters, then exchange maximising the index (default o1; pv
+           minimises the predicted TCP error over the workspace instead); writes CSV
+           theta1,theta2,theta3 and prints the indices, the condition and the predicted TCP
+           error from 10 um noise against N spread poses.
   budget   --accuracy METRES [--poses N] [--seed S]
            error budget (paper eq. 12, Table 3): per identifiable parameter the tolerance that
            keeps the TCP within the accuracy over the workspace, alone and all at once (RSS).
-  simulate --poses N --noise METRES --seed S --out FILE.csv [--truth-out REAL.toml]
+  simulate (--poses N | --poses-file POSES.csv) --noise METRES --seed S --out FILE.csv
+           [--truth-out REAL.toml] [--tracker-pose x,y,z,rx,ry,rz]
            synthetic laser-tracker data of the real robot (design + errors), CSV
-           theta1,theta2,theta3,x,y,z (noise: standard deviation per coordinate);
+           theta1,theta2,theta3,x,y,z (noise: standard deviation per coordinate), at N spread
+           poses or at the poses of the file; --tracker-pose gives the TCPs in the frame of a
+           tracker at that pose in the base frame (m; rad, R = Rz(rz)·Ry(ry)·Rx(rx));
            --truth-out also writes that real robot's geometry (to judge a calibration by).
   identify --measurements FILE.csv --out CALIBRATED.toml [--max-condition C]
+           [--frame base|tracker] [--tracker-out TRACKER.csv]
            Levenberg-Marquardt on the identifiable parameters from zero errors; writes the
            design with the estimated errors; prints residuals and estimates with std devs.
+           --frame tracker: the TCPs are in the tracker's frame; its pose is estimated too
+           (written by --tracker-out as x,y,z,rx,ry,rz).
   table    --out FILE [--spacing METRES] [--threads N]
            precomputed exact joint corrections (full-model Newton) over the workspace of the
            geometry (use the calibrated one), tricubic interpolation in the loop. --spacing is
@@ -57,6 +75,11 @@ commands:
   verify   --table FILE [--points N] [--seed S] [--plot FILE.png]
            TCP error on random workspace points against the exact solution: (a) no
            compensation, (b) the paper's first-order Jacobian correction, (c) the table.
+  verify   --measurements HELDOUT.csv --geometry CALIBRATED.toml [--tracker TRACKER.csv]
+           [--table FILE] [--plot HIST.png] [--histogram-out HIST.csv]
+           held-out check: residuals of the calibrated model at measured poses not used for
+           the identification (RMS, max, histogram); with --table also where the table sends
+           the robot for each measured TCP.
 
 common options:
   --geometry FILE        geometry TOML (default: the embedded tau-ref-1)
@@ -110,6 +133,7 @@ cli::Parser make_parser(Args& a) {
       .command("budget", "", 0, "error budget")
       .command("simulate", "", 0, "synthetic tracker data")
       .command("identify", "", 0, "identification")
+      .command("poses", "", 0, "pose selection")
       .command("table", "", 0, "compensation table")
       .command("verify", "", 0, "verification of a table");
   const auto value = [&](const char* name, const char* value_name,
@@ -125,14 +149,23 @@ cli::Parser make_parser(Args& a) {
       .repeatable();
   p.flag("--json", a.json);
   value("--poses", "N", {"analyze", "budget", "simulate"});
-  value("--seed", "S", {"analyze", "budget", "simulate", "verify"});
+  value("--seed", "S", {"analyze", "budget", "simulate", "verify", "poses"});
+  value("--count", "N", {"poses"});
+  value("--index", "o1|o3|o4|pv", {"poses"});
+  value("--candidates", "C", {"poses"});
+  value("--poses-file", "POSES.csv", {"simulate"});
+  value("--tracker-pose", "x,y,z,rx,ry,rz", {"simulate"});
+  value("--frame", "base|tracker", {"analyze", "identify"});
+  value("--tracker-out", "TRACKER.csv", {"identify"});
+  value("--tracker", "TRACKER.csv", {"verify"});
+  value("--histogram-out", "HIST.csv", {"verify"});
   value("--measure", "KIND", {"analyze"});
   value("--condition-limit", "C", {"analyze"});
   value("--accuracy", "METRES", {"budget"});
   value("--noise", "METRES", {"simulate"});
-  value("--out", "FILE", {"simulate", "identify", "table"});
+  value("--out", "FILE", {"simulate", "identify", "table", "poses"});
   value("--truth-out", "REAL.toml", {"simulate"});
-  value("--measurements", "FILE", {"identify"});
+  value("--measurements", "FILE", {"identify", "verify"});
   value("--max-condition", "C", {"identify"});
   value("--spacing", "METRES", {"table"});
   value("--threads", "N", {"table"});
@@ -242,6 +275,55 @@ std::string hash_text(std::uint64_t h) {
   return s.str();
 }
 
+// ---- files --------------------------------------------------------------------------------------
+
+/// Writes through `write(tmp)` to a temporary file beside `path`, then renames it into place:
+/// a failure leaves no partial file (and an older file untouched).
+template <typename F>
+void write_atomically(const std::string& path, F write) {
+  const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
+  try {
+    write(tmp);
+    std::filesystem::rename(tmp, path);
+  } catch (...) {
+    std::error_code ec;
+    std::filesystem::remove(tmp, ec);
+    throw;
+  }
+}
+
+/// Runs f, turning a MeasurementError read from `file` into `file:line: problem`.
+template <typename F>
+auto naming_file(const std::string& file, F f) {
+  try {
+    return f();
+  } catch (const calib::MeasurementError& e) {
+    if (e.line() > 0) throw std::runtime_error(file + ":" + std::to_string(e.line()) + ": " + e.problem());
+    throw;
+  }
+}
+
+calib::MeasurementFrame frame_of(const Args& a) {
+  const std::string f = a.str("--frame", "base");
+  if (f == "base") return calib::MeasurementFrame::kBase;
+  if (f == "tracker") return calib::MeasurementFrame::kTracker;
+  throw UsageError("--frame: expected base or tracker, got '" + f + "'");
+}
+
+std::string column_name(int c) {
+  return c < kin::kNumParams ? std::string(kin::param_name(c)) : calib::frame_column_name(c - kin::kNumParams);
+}
+
+std::string columns_text(const std::vector<int>& idx) {
+  std::string out;
+  for (int i : idx) out += (out.empty() ? "" : " ") + column_name(i);
+  return out;
+}
+
+std::string columns_json(const std::vector<int>& idx) {
+  return json_array(idx, [](int i) { return json_string(column_name(i)); });
+}
+
 // ---- commands -----------------------------------------------------------------------------------
 
 // Identifiability is a property of the design: with errors the exact redundancies of design
@@ -251,6 +333,38 @@ kin::Geometry design_of(const Args& a) {
   kin::Geometry g = load_geometry(a);
   g.errors.setZero();
   return g;
+}
+
+// analyze --frame tracker: the 63 parameters and the tracker's 6 frame columns.
+int analyze_tracker(const Args& a, const kin::Geometry& g, int poses, std::uint64_t seed) {
+  const calib::Identifiability r = calib::analyze_tracker_frame(g, poses, seed);
+  std::vector<int> absorbed;
+  (void)calib::identifiable_parameters(g, calib::MeasurementFrame::kTracker, &absorbed);
+  const std::vector<double> sv(r.singular_values.data(), r.singular_values.data() + r.singular_values.size());
+  if (a.json) {
+    std::cout << "{\"geometry\":" << json_string(g.name) << ",\"poses\":" << poses
+              << ",\"frame\":\"tracker\",\"rank\":" << r.rank
+              << ",\"identifiable\":" << columns_json(r.identifiable)
+              << ",\"redundant\":" << columns_json(r.redundant)
+              << ",\"absorbed_by_frame\":" << names_json(absorbed)
+              << ",\"singular_values\":" << json_array(sv, json_number)
+              << ",\"condition\":" << json_number(r.condition) << "}\n";
+    return 0;
+  }
+  std::cout << "geometry " << g.name << " (design, errors ignored): " << poses << " spread poses (seed " << seed
+            << "), positions in the tracker's frame, " << 3 * poses << " x " << kin::kNumParams + 6
+            << " Jacobian (63 parameters + the tracker's x y z rx ry rz, always kept)\n"
+            << "rank " << r.rank << " of " << kin::kNumParams + 6 << "\n"
+            << "identifiable " << r.identifiable.size() << " (" << r.identifiable.size() - 6
+            << " parameters + 6 frame), condition " << fmt(r.condition, 4) << "\n"
+            << "redundant " << r.redundant.size() << " (in order of removal): " << columns_text(r.redundant) << "\n"
+            << "absorbed by the tracker frame (identifiable in the base frame, not here): "
+            << names_text(absorbed) << "\n"
+            << "identifiable: " << columns_text(r.identifiable) << "\n"
+            << "singular values:";
+  for (double x : sv) std::cout << " " << fmt(x);
+  std::cout << "\n";
+  return 0;
 }
 
 int cmd_analyze(const Args& a) {
@@ -266,6 +380,10 @@ int cmd_analyze(const Args& a) {
     opt.condition_limit = positive("--condition-limit", parse_double("--condition-limit", a.str("--condition-limit")));
   }
   const auto kind = measure == "pose" ? calib::MeasureKind::kPose : calib::MeasureKind::kPosition;
+  if (frame_of(a) == calib::MeasurementFrame::kTracker) {
+    if (kind == calib::MeasureKind::kPose) throw UsageError("--frame tracker: only with --measure position");
+    return analyze_tracker(a, g, poses, seed);
+  }
   const calib::Identifiability r = calib::analyze(g, poses, seed, kind, opt);
   const std::vector<double> sv(r.singular_values.data(), r.singular_values.data() + r.singular_values.size());
   if (a.json) {
@@ -335,24 +453,115 @@ int cmd_budget(const Args& a) {
 
 int cmd_simulate(const Args& a) {
   const kin::Geometry g = load_geometry(a);
-  const int poses = static_cast<int>(parse_int("--poses", a.required("--poses"), 1, 1000000));
+  if (a.has("--poses") == a.has("--poses-file")) {
+    throw UsageError("simulate: give either --poses N or --poses-file POSES.csv");
+  }
   const double noise = parse_double("--noise", a.required("--noise"));
   if (noise < 0.0) throw UsageError("--noise: must be >= 0");
   const auto seed = static_cast<std::uint64_t>(parse_int("--seed", a.required("--seed"), 0, 1L << 62));
   const std::string out = a.required("--out");
-  const std::vector<calib::Measurement> m = calib::simulate_measurements(g, poses, noise, seed);
-  calib::write_measurements_csv(out, m);
-  if (a.has("--truth-out")) {
-    kin::save_geometry(g, a.str("--truth-out"),
-                       "the simulated real robot of tau-calib simulate (design + its errors)");
+  std::optional<calib::RigidTransform> tracker;
+  if (a.has("--tracker-pose")) {
+    try {
+      tracker = calib::from_pose6(calib::parse_pose6(a.str("--tracker-pose"), "--tracker-pose"));
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());
+    }
   }
-  if (a.json) {
-    std::cout << "{\"out\":" << json_string(out) << ",\"poses\":" << poses
-              << ",\"noise_m\":" << json_number(noise) << ",\"seed\":" << seed << "}\n";
+  std::vector<kin::Vec3> thetas;
+  if (a.has("--poses-file")) {
+    const std::string file = a.str("--poses-file");
+    std::vector<int> lines;
+    thetas = calib::read_poses_csv(file, &lines);
+    // Every pose must be one the real robot reaches within its limits: name the first that is not.
+    for (std::size_t k = 0; k < thetas.size(); ++k) {
+      const int line = lines[k];
+      if (!g.within_limits(thetas[k])) {
+        throw std::runtime_error(file + ":" + std::to_string(line) + ": the pose is outside the joint limits");
+      }
+      if (kin::full_fk(g, thetas[k]).status != kin::Status::kOk) {
+        throw std::runtime_error(file + ":" + std::to_string(line) + ": the robot cannot reach these joint angles");
+      }
+    }
   } else {
-    std::cout << "wrote " << poses << " poses of " << g.name << " (noise " << fmt_param(0, noise)
-              << " per coordinate, seed " << seed << ") to " << out << "\n";
+    const int poses = static_cast<int>(parse_int("--poses", a.required("--poses"), 1, 1000000));
+    thetas = calib::spread_poses(g, poses, seed);
   }
+  const std::vector<calib::Measurement> m =
+      calib::simulate_measurements_at(g, thetas, noise, seed, tracker ? &*tracker : nullptr);
+  write_atomically(out, [&](const std::string& tmp) { calib::write_measurements_csv(tmp, m); });
+  if (a.has("--truth-out")) {
+    write_atomically(a.str("--truth-out"), [&](const std::string& tmp) {
+      kin::save_geometry(g, tmp, "the simulated real robot of tau-calib simulate (design + its errors)");
+    });
+  }
+  const std::string frame = tracker ? "tracker" : "base";
+  if (a.json) {
+    std::cout << "{\"out\":" << json_string(out) << ",\"poses\":" << m.size()
+              << ",\"noise_m\":" << json_number(noise) << ",\"seed\":" << seed
+              << ",\"frame\":" << json_string(frame) << "}\n";
+  } else {
+    std::cout << "wrote " << m.size() << " poses of " << g.name << " (noise " << fmt_param(0, noise)
+              << " per coordinate, seed " << seed << ", " << frame << " frame) to " << out << "\n";
+  }
+  return 0;
+}
+
+int cmd_poses(const Args& a) {
+  const kin::Geometry g = design_of(a);
+  const int count = static_cast<int>(parse_int("--count", a.required("--count"), 1, 100000));
+  const std::string out = a.required("--out");
+  calib::PoseSelectionOptions opt;
+  try {
+    opt.index = calib::parse_observability_index(a.str("--index", "o1"));
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
+  }
+  opt.seed = static_cast<std::uint64_t>(parse_int("--seed", a.str("--seed", "1"), 0, 1L << 62));
+  opt.candidates = static_cast<int>(parse_int("--candidates", a.str("--candidates", "1500"), 1, 1000000));
+  const calib::PoseSelection sel = [&] {
+    try {
+      return calib::select_poses(g, count, opt);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(std::string("poses: ") + e.what());
+    }
+  }();
+  // The comparison: as many spread poses (what simulate --poses draws), same seed.
+  const std::vector<kin::Vec3> spread = calib::spread_poses(g, count, opt.seed);
+  Eigen::MatrixXd Js = calib::identification_jacobian(g, spread);
+  Eigen::MatrixXd Jr(Js.rows(), static_cast<Eigen::Index>(sel.parameters.size()));
+  for (std::size_t i = 0; i < sel.parameters.size(); ++i) Jr.col(static_cast<Eigen::Index>(i)) = Js.col(sel.parameters[i]);
+  const calib::Observability rnd = calib::observability(Jr);
+  const std::vector<kin::Vec3> targets = calib::random_workspace_points(g, 1000, opt.seed + 1000);
+  const calib::ErrorStats pc = calib::error_stats(calib::predicted_errors(g, sel.theta_rad, sel.parameters, targets));
+  const calib::ErrorStats pr = calib::error_stats(calib::predicted_errors(g, spread, sel.parameters, targets));
+  write_atomically(out, [&](const std::string& tmp) { calib::write_poses_csv(tmp, sel.theta_rad); });
+  const auto js = [](const calib::Observability& o, const calib::ErrorStats& p) {
+    return "{\"o1\":" + json_number(o.o1) + ",\"o3\":" + json_number(o.o3) + ",\"o4\":" + json_number(o.o4) +
+           ",\"condition\":" + json_number(o.condition) + ",\"predicted_rms_m\":" + json_number(p.rms_m) +
+           ",\"predicted_max_m\":" + json_number(p.max_m) + "}";
+  };
+  if (a.json) {
+    std::cout << "{\"out\":" << json_string(out) << ",\"count\":" << count << ",\"index\":"
+              << json_string(calib::to_string(opt.index)) << ",\"seed\":" << opt.seed
+              << ",\"candidates\":" << sel.candidates << ",\"exchanges\":" << sel.exchanges
+              << ",\"parameters\":" << sel.parameters.size() << ",\"chosen\":" << js(sel.chosen, pc)
+              << ",\"spread\":" << js(rnd, pr) << "}\n";
+    return 0;
+  }
+  std::cout << "chose " << count << " poses of " << g.name << " among " << sel.candidates
+            << " candidates (seed " << opt.seed << ") maximising " << calib::to_string(opt.index) << " of the "
+            << sel.parameters.size() << " identifiable parameters (" << sel.exchanges << " exchanges)\n"
+            << std::left << std::setw(22) << "" << std::setw(12) << "O1" << std::setw(12) << "O3" << std::setw(12)
+            << "O4" << std::setw(12) << "condition" << "predicted TCP error from 10 um noise, RMS / max\n";
+  const auto row = [](const char* name, const calib::Observability& o, const calib::ErrorStats& p) {
+    std::cout << std::left << std::setw(22) << name << std::setw(12) << fmt(o.o1) << std::setw(12) << fmt(o.o3)
+              << std::setw(12) << fmt(o.o4) << std::setw(12) << fmt(o.condition) << fmt(p.rms_m * 1e6) << " / "
+              << fmt(p.max_m * 1e6) << " um\n";
+  };
+  row("  chosen", sel.chosen, pc);
+  row("  spread (random)", rnd, pr);
+  std::cout << "wrote " << out << "\n";
   return 0;
 }
 
@@ -364,22 +573,22 @@ int cmd_identify(const Args& a) {
   if (a.has("--max-condition")) {
     opt.max_condition = positive("--max-condition", parse_double("--max-condition", a.str("--max-condition")));
   }
+  opt.frame = frame_of(a);
+  if (a.has("--tracker-out") && opt.frame != calib::MeasurementFrame::kTracker) {
+    throw UsageError("--tracker-out: only with --frame tracker");
+  }
   const std::vector<calib::Measurement> m = calib::read_measurements_csv(in);
-  const calib::Identification id = [&] {
-    try {
-      return calib::identify(g, m, opt);
-    } catch (const calib::MeasurementError& e) {
-      if (e.line() > 0) {
-        throw std::runtime_error(in + ":" + std::to_string(e.line()) + ": " + e.problem());
-      }
-      throw;
-    }
-  }();
+  const calib::Identification id = naming_file(in, [&] { return calib::identify(g, m, opt); });
   kin::Geometry cal = id.calibrated;
   std::ostringstream comment;
   comment << "calibrated by tau-calib identify from " << in << " (" << m.size()
-          << " poses, residual RMS " << fmt(id.rms_after_m * 1e6) << " um)";
-  kin::save_geometry(cal, out, comment.str());
+          << " poses, residual RMS " << fmt(id.rms_after_m * 1e6) << " um"
+          << (opt.frame == calib::MeasurementFrame::kTracker ? ", tracker frame" : "") << ")";
+  const calib::FramePose6 tp = calib::to_pose6(id.tracker);
+  if (a.has("--tracker-out")) {
+    write_atomically(a.str("--tracker-out"), [&](const std::string& tmp) { calib::write_pose6_csv(tmp, tp); });
+  }
+  write_atomically(out, [&](const std::string& tmp) { kin::save_geometry(cal, tmp, comment.str()); });
   if (a.json) {
     std::vector<int> idx(id.parameters.size());
     for (std::size_t i = 0; i < idx.size(); ++i) idx[i] = static_cast<int>(i);
@@ -389,7 +598,12 @@ int cmd_identify(const Args& a) {
               << ",\"max_before_m\":" << json_number(id.max_before_m)
               << ",\"max_after_m\":" << json_number(id.max_after_m)
               << ",\"iterations\":" << id.iterations << ",\"converged\":" << (id.converged ? "true" : "false")
-              << ",\"condition\":" << json_number(id.condition) << ",\"estimates\":"
+              << ",\"condition\":" << json_number(id.condition)
+              << ",\"frame\":" << json_string(opt.frame == calib::MeasurementFrame::kTracker ? "tracker" : "base")
+              << ",\"tracker_pose\":" << json_array(std::vector<double>(tp.data(), tp.data() + 6), json_number)
+              << ",\"tracker_stddev\":"
+              << json_array(std::vector<double>(id.tracker_stddev.data(), id.tracker_stddev.data() + 6), json_number)
+              << ",\"absorbed_by_frame\":" << names_json(id.absorbed) << ",\"estimates\":"
               << json_array(idx, [&](int i) {
                    const int p = id.parameters[static_cast<std::size_t>(i)];
                    return "{\"name\":" + json_string(kin::param_name(p)) + ",\"unit\":" +
@@ -405,12 +619,22 @@ int cmd_identify(const Args& a) {
             << "residual RMS per coordinate " << fmt(id.rms_before_m * 1e6, 4) << " um -> "
             << fmt(id.rms_after_m * 1e6, 4) << " um, max |TCP residual| "
             << fmt(id.max_before_m * 1e6, 4) << " um -> " << fmt(id.max_after_m * 1e6, 4) << " um\n";
+  if (opt.frame == calib::MeasurementFrame::kTracker) {
+    std::cout << "tracker pose in the base frame (x y z, rx ry rz):";
+    for (int i = 0; i < 3; ++i) std::cout << " " << fmt(tp(i), 7) << " m";
+    for (int i = 3; i < 6; ++i) std::cout << " " << fmt(tp(i) * 180.0 / std::numbers::pi, 7) << " deg";
+    std::cout << "\n  +- " << fmt(id.tracker_stddev.head<3>().maxCoeff() * 1e6) << " um, "
+              << fmt(id.tracker_stddev.tail<3>().maxCoeff() * kArcsecPerRad) << " arcsec (largest); rigid start misfit RMS "
+              << fmt(id.registration_rms_m * 1e6) << " um\n"
+              << "absorbed by the tracker frame (held at the design): " << names_text(id.absorbed) << "\n";
+  }
   for (std::size_t i = 0; i < id.parameters.size(); ++i) {
     const int p = id.parameters[i];
     std::cout << "  " << std::left << std::setw(10) << kin::param_name(p) << std::right << std::setw(14)
               << fmt_param(p, id.estimate(static_cast<Eigen::Index>(i))) << "  +- "
               << fmt_param(p, id.stddev(static_cast<Eigen::Index>(i))) << "\n";
   }
+  if (a.has("--tracker-out")) std::cout << "wrote " << a.str("--tracker-out") << "\n";
   std::cout << "wrote " << out << "\n";
   return 0;
 }
@@ -484,7 +708,109 @@ void plot(const std::string& png, const std::vector<kin::Vec3>& pts, const std::
   }
 }
 
+void plot_histogram(const std::string& png, const std::vector<double>& residual_m, const std::string& title) {
+  char dir_template[] = "/tmp/tau-calib-plot-XXXXXX";
+  const char* dir = mkdtemp(dir_template);
+  if (!dir) throw std::runtime_error("--plot: cannot create a temporary directory");
+  const std::string data = std::string(dir) + "/residuals.dat";
+  const std::string script = std::string(dir) + "/plot.gp";
+  {
+    std::ofstream d(data);
+    d << std::setprecision(9);
+    for (double r : residual_m) d << r * 1e6 << '\n';
+  }
+  const double top = *std::max_element(residual_m.begin(), residual_m.end()) * 1e6;
+  const double width = std::max(top / 20.0, 1e-3);
+  {
+    std::ofstream s(script);
+    s << "set terminal pngcairo size 900,600 font 'sans,10'\n"
+      << "set output '" << png << "'\nset title '" << title << "'\n"
+      << "set xlabel 'held-out TCP residual [um]'\nset ylabel 'poses'\nset grid\n"
+      << "set style fill solid 0.6 border -1\nbw = " << width << "\n"
+      << "bin(x) = bw * floor(x / bw) + bw / 2\nset boxwidth bw\nset xrange [0:*]\n"
+      << "plot '" << data << "' u (bin($1)):(1.0) smooth freq w boxes lc rgb '#1f77b4' notitle\n";
+  }
+  const std::string cmd = "gnuplot '" + script + "' 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) throw std::runtime_error("--plot: cannot run gnuplot (install gnuplot-nox)");
+  std::string output;
+  char buf[256];
+  while (std::fgets(buf, sizeof buf, p)) output += buf;
+  const int rc = pclose(p);
+  std::filesystem::remove_all(dir);
+  if (rc != 0) throw std::runtime_error("--plot: gnuplot failed (is gnuplot-nox installed?): " + output);
+}
+
+int cmd_verify_heldout(const Args& a) {
+  if (!a.has("--geometry")) throw UsageError("verify --measurements: --geometry CALIBRATED.toml is required");
+  for (const char* o : {"--points", "--seed"}) {
+    if (a.has(o)) throw UsageError(std::string("verify --measurements: ") + o + " is for the table check");
+  }
+  const kin::Geometry g = load_geometry(a);
+  const std::string in = a.str("--measurements");
+  const std::vector<calib::Measurement> m = calib::read_measurements_csv(in);
+  calib::RigidTransform tracker;
+  if (a.has("--tracker")) tracker = calib::from_pose6(calib::read_pose6_csv(a.str("--tracker")));
+  std::optional<comp::Table> table;
+  if (a.has("--table")) table = comp::load_table(a.str("--table"), g);
+  const calib::HeldOutCheck c =
+      naming_file(in, [&] { return calib::verify_heldout(g, m, tracker, table ? &*table : nullptr); });
+  constexpr int kBins = 20;
+  const double top = c.residual.max_m > 0.0 ? c.residual.max_m : 1e-6;
+  const std::vector<int> hist = calib::histogram(c.residual_m, kBins, top * (1.0 + 1e-9));
+  if (a.has("--histogram-out")) {
+    write_atomically(a.str("--histogram-out"), [&](const std::string& tmp) {
+      std::ofstream o(tmp);
+      o << "bin_low_um,bin_high_um,poses\n";
+      for (int i = 0; i < kBins; ++i) {
+        o << top * 1e6 * i / kBins << ',' << top * 1e6 * (i + 1) / kBins << ',' << hist[static_cast<std::size_t>(i)] << '\n';
+      }
+      o.close();
+      if (!o) throw std::runtime_error(a.str("--histogram-out") + ": write failed");
+    });
+  }
+  if (a.has("--plot")) {
+    const std::string png = a.str("--plot");
+    write_atomically(png, [&](const std::string& tmp) {
+      plot_histogram(tmp, c.residual_m, g.name + ": held-out residuals at " + std::to_string(m.size()) + " poses");
+    });
+  }
+  if (a.json) {
+    std::cout << "{\"measurements\":" << json_string(in) << ",\"poses\":" << m.size()
+              << ",\"frame\":" << json_string(a.has("--tracker") ? "tracker" : "base")
+              << ",\"rms_m\":" << json_number(c.residual.rms_m) << ",\"max_m\":" << json_number(c.residual.max_m)
+              << ",\"histogram\":{\"bin_width_m\":" << json_number(top / kBins)
+              << ",\"counts\":" << json_array(hist, [](int n) { return std::to_string(n); }) << "}";
+    if (table) {
+      std::cout << ",\"table\":{\"rms_m\":" << json_number(c.table.rms_m)
+                << ",\"max_m\":" << json_number(c.table.max_m) << "}";
+    }
+    std::cout << "}\n";
+    return 0;
+  }
+  std::cout << "held-out check of " << a.str("--geometry") << " on " << m.size() << " poses of " << in << " ("
+            << (a.has("--tracker") ? "tracker" : "base") << " frame): residual |model - measured| RMS "
+            << fmt_param(0, c.residual.rms_m) << ", max " << fmt_param(0, c.residual.max_m)
+            << " (includes the tracker's noise)\n";
+  if (table) {
+    std::cout << "with the table: where it sends the robot for each measured TCP, RMS " << fmt_param(0, c.table.rms_m)
+              << ", max " << fmt_param(0, c.table.max_m) << "\n";
+  }
+  std::cout << "histogram (um: poses):";
+  for (int i = 0; i < kBins; ++i) {
+    if (hist[static_cast<std::size_t>(i)] > 0) std::cout << " " << fmt(top * 1e6 * (i + 0.5) / kBins) << ":" << hist[static_cast<std::size_t>(i)];
+  }
+  std::cout << "\n";
+  if (a.has("--histogram-out")) std::cout << "wrote " << a.str("--histogram-out") << "\n";
+  if (a.has("--plot")) std::cout << "wrote " << a.str("--plot") << "\n";
+  return 0;
+}
+
 int cmd_verify(const Args& a) {
+  if (a.has("--measurements")) return cmd_verify_heldout(a);
+  for (const char* o : {"--tracker", "--histogram-out"}) {
+    if (a.has(o)) throw UsageError(std::string("verify: ") + o + " is for the held-out check (--measurements)");
+  }
   const kin::Geometry g = load_geometry(a);
   const std::string path = a.required("--table");
   const int n = static_cast<int>(parse_int("--points", a.str("--points", "2000"), 1, 10000000));
@@ -535,6 +861,7 @@ int main(int argc, char** argv) {
     if (a.command == "simulate") return cmd_simulate(a);
     if (a.command == "identify") return cmd_identify(a);
     if (a.command == "table") return cmd_table(a);
+    if (a.command == "poses") return cmd_poses(a);
     return cmd_verify(a);
   } catch (const cli::UsageError& e) {
     return cli::usage_error(parser.prog(), e);
