@@ -125,6 +125,14 @@ head -1 "$WORK/hist.csv" | grep -qx 'bin_low_um,bin_high_um,poses' || fail "veri
 expect 0 '"rms_m":' -- verify --measurements "$WORK/held.csv" --geometry "$WORK/calp.toml" --json
 expect 0 'tracker frame' -- simulate --poses 30 --noise 10e-6 --seed 77 --random-errors 0.0002 --error-seed 3 --tracker-pose "$TP" --out "$WORK/heldt.csv"
 expect 0 'held-out check .*tracker frame' -- verify --measurements "$WORK/heldt.csv" --geometry "$WORK/calt.toml" --tracker "$WORK/tr.csv"
+# reframe: the real robot seen from the base frame the tracker calibration defines.
+printf 'x,y,z,rx,ry,rz\n%s\n' "$TP" > "$WORK/tr-true.csv"
+expect 0 'wrote 40 poses' -- simulate --poses-file "$WORK/p.csv" --noise 0 --seed 1 --random-errors 0.0002 --error-seed 3 --out "$WORK/unused.csv" --truth-out "$WORK/truth.toml"
+expect 0 'moved tau-ref-1 by (0|[0-9.]+e-[0-9]+) um and 0 arcsec' -- reframe --geometry "$WORK/truth.toml" --from "$WORK/tr-true.csv" --to "$WORK/tr-true.csv" --out "$WORK/same.toml"
+expect 0 'moved tau-ref-1 by [0-9.]+ um' -- reframe --geometry "$WORK/truth.toml" --from "$WORK/tr-true.csv" --to "$WORK/tr.csv" --out "$WORK/truth-cal.toml"
+expect 2 'reframe: --geometry is required' -- reframe --from "$WORK/tr.csv" --to "$WORK/tr.csv" --out "$WORK/r.toml"
+expect 1 'm.csv:1: expected the header .x,y,z,rx,ry,rz.' -- reframe --geometry "$WORK/truth.toml" --from "$WORK/m.csv" --to "$WORK/tr.csv" --out "$WORK/r.toml"
+[ -e "$WORK/r.toml" ] && fail "reframe: wrote a geometry for a bad tracker file"
 expect 2 'is required' -- verify --measurements "$WORK/held.csv"
 expect 2 '--tracker is for the held-out check' -- verify --table "$WORK/t.bin" --tracker "$WORK/tr.csv"
 

@@ -17,6 +17,8 @@
 #include <stdexcept>
 #include <string>
 #include <unistd.h>
+
+#include <Eigen/Geometry>
 #include <vector>
 
 #include "tau/calib/calibration.hpp"
@@ -81,6 +83,12 @@ commands:
            the identification (RMS, max, histogram); with --table also where the table sends
            the robot for each measured TCP.
 
+  reframe  --geometry G.toml --from TRACKER_A.csv --to TRACKER_B.csv --out G2.toml
+           the same robot described in another base frame: G is given in a base frame in
+           which a tracker stands at pose A; G2 in the one in which that tracker stands at B
+           (e.g. B as identify --frame tracker estimated it: the frame the calibration
+           defines). Only arm positions, tilts and drive offsets change; the TCP moves rigidly.
+
 common options:
   --geometry FILE        geometry TOML (default: the embedded tau-ref-1)
   --add NAME=DELTA       add DELTA [m or rad] to the error of parameter NAME (repeatable)
@@ -134,6 +142,7 @@ cli::Parser make_parser(Args& a) {
       .command("simulate", "", 0, "synthetic tracker data")
       .command("identify", "", 0, "identification")
       .command("poses", "", 0, "pose selection")
+      .command("reframe", "", 0, "a geometry in another base frame")
       .command("table", "", 0, "compensation table")
       .command("verify", "", 0, "verification of a table");
   const auto value = [&](const char* name, const char* value_name,
@@ -159,11 +168,13 @@ cli::Parser make_parser(Args& a) {
   value("--tracker-out", "TRACKER.csv", {"identify"});
   value("--tracker", "TRACKER.csv", {"verify"});
   value("--histogram-out", "HIST.csv", {"verify"});
+  value("--from", "TRACKER_A.csv", {"reframe"});
+  value("--to", "TRACKER_B.csv", {"reframe"});
   value("--measure", "KIND", {"analyze"});
   value("--condition-limit", "C", {"analyze"});
   value("--accuracy", "METRES", {"budget"});
   value("--noise", "METRES", {"simulate"});
-  value("--out", "FILE", {"simulate", "identify", "table", "poses"});
+  value("--out", "FILE", {"simulate", "identify", "table", "poses", "reframe"});
   value("--truth-out", "REAL.toml", {"simulate"});
   value("--measurements", "FILE", {"identify", "verify"});
   value("--max-condition", "C", {"identify"});
@@ -503,6 +514,30 @@ int cmd_simulate(const Args& a) {
   } else {
     std::cout << "wrote " << m.size() << " poses of " << g.name << " (noise " << fmt_param(0, noise)
               << " per coordinate, seed " << seed << ", " << frame << " frame) to " << out << "\n";
+  }
+  return 0;
+}
+
+int cmd_reframe(const Args& a) {
+  if (!a.has("--geometry")) throw UsageError("reframe: --geometry is required");
+  const kin::Geometry g = load_geometry(a);
+  const calib::RigidTransform from = calib::from_pose6(calib::read_pose6_csv(a.required("--from")));
+  const calib::RigidTransform to = calib::from_pose6(calib::read_pose6_csv(a.required("--to")));
+  const std::string out = a.required("--out");
+  // A point x in G's frame is from⁻¹·x in the tracker's, and to·from⁻¹·x in the new frame.
+  const calib::RigidTransform T = to * from.inverse();
+  const kin::Geometry moved = calib::transform_geometry(g, T);
+  const calib::FramePose6 d = calib::to_pose6(T);
+  write_atomically(out, [&](const std::string& tmp) {
+    kin::save_geometry(moved, tmp, "tau-calib reframe of " + a.str("--geometry") + ": the same robot in the base frame of " +
+                                       a.str("--to"));
+  });
+  if (a.json) {
+    std::cout << "{\"out\":" << json_string(out) << ",\"transform\":"
+              << json_array(std::vector<double>(d.data(), d.data() + 6), json_number) << "}\n";
+  } else {
+    std::cout << "moved " << g.name << " by " << fmt(T.p.norm() * 1e6) << " um and "
+              << fmt(Eigen::AngleAxisd(T.R).angle() * kArcsecPerRad) << " arcsec; wrote " << out << "\n";
   }
   return 0;
 }
@@ -862,6 +897,7 @@ int main(int argc, char** argv) {
     if (a.command == "identify") return cmd_identify(a);
     if (a.command == "table") return cmd_table(a);
     if (a.command == "poses") return cmd_poses(a);
+    if (a.command == "reframe") return cmd_reframe(a);
     return cmd_verify(a);
   } catch (const cli::UsageError& e) {
     return cli::usage_error(parser.prog(), e);
