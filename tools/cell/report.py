@@ -10,7 +10,8 @@ geometry, the identified one), and writes report.md, a self-contained report.htm
 (gnuplot) and CSVs, plus summary.json with the headline numbers (tests check them).
 
 The real TCP is the true robot's full model (tau-kin fk-full --geometry truth.toml) at the
-drives' actual positions; "nominal" is what the design's closed-form IK alone would have
+drives' actual positions (with a tracker-frame calibration truth.toml is the real robot in the
+base frame the calibration defines, tau-calib reframe; truth-base.toml in its own); "nominal" is what the design's closed-form IK alone would have
 commanded (tau-kin ik) put through the same true model. Counts per radian, zero offsets and
 node-IDs come from the controller's effective configuration (tau-controller --print-config).
 """
@@ -399,6 +400,12 @@ def analyse(args):
     if calibrated and os.path.exists(os.path.join(raw, "identify.json")):
         with open(os.path.join(raw, "identify.json")) as f:
             ident = json.load(f)
+        # The chosen poses and the held-out check (tau-calib poses / verify --measurements).
+        for key, name in (("pose_selection", "poses.json"), ("heldout", "heldout.json")):
+            path = os.path.join(raw, name)
+            if os.path.exists(path):
+                with open(path) as f:
+                    ident[key] = json.load(f)
     return {"config": config, "rate": rate, "nodes": nodes, "cpr": cpr, "offset": offset,
             "state": state, "samples": samples, "enabled": enabled, "standstill": standstill,
             "faults": faults, "events": events, "diag": diag, "latency": latency,
@@ -649,9 +656,36 @@ def markdown(a, s, figures, args):
              f"seed {s['seed']}). Its TCP is its true model at the drives' actual positions.")
     if a["ident"]:
         i = a["ident"]
-        L.append(f"Calibration: {i['poses']} simulated laser-tracker poses (10 um noise), "
-                 f"{len(i['estimates'])} identifiable parameters, residual RMS per coordinate "
+        tracker = i.get("frame") == "tracker"
+        L.append(f"Calibration: {i['poses']} simulated laser-tracker poses (10 um noise"
+                 f"{', in the tracker' + chr(39) + 's own frame' if tracker else ''}), "
+                 f"{len(i['estimates'])} identifiable parameters"
+                 f"{' and the tracker pose' if tracker else ''}, residual RMS per coordinate "
                  f"{i['rms_before_m'] * 1e6:.1f} -> {i['rms_after_m'] * 1e6:.2f} um.")
+        if "pose_selection" in i:
+            ps = i["pose_selection"]
+            c, r = ps["chosen"], ps["spread"]
+            L.append(f"The poses were chosen for observability (`tau-calib poses`, index "
+                     f"{ps['index'].upper()}, {ps['candidates']} candidates): "
+                     f"O1 {c['o1']:.4g} against {r['o1']:.4g} for as many spread poses, O3 {c['o3']:.3g} "
+                     f"({r['o3']:.3g}), condition {c['condition']:.3g} ({r['condition']:.3g}); the noise "
+                     f"alone predicts {c['predicted_rms_m'] * 1e6:.1f} um RMS TCP error over the workspace "
+                     f"({r['predicted_rms_m'] * 1e6:.1f} um with spread poses).")
+        if tracker:
+            tp = i["tracker_pose"]
+            L.append(f"Tracker pose estimated at ({tp[0]:.4f}, {tp[1]:.4f}, {tp[2]:.4f}) m, "
+                     f"({math.degrees(tp[3]):.3f}, {math.degrees(tp[4]):.3f}, {math.degrees(tp[5]):.3f}) deg; "
+                     f"the frame absorbs {', '.join(i['absorbed_by_frame'])} (held at the design), so the "
+                     f"cell's frame is the one the calibration defines and the real robot is judged in it "
+                     f"(`raw/truth.toml`; `raw/truth-base.toml` is the same robot in its own base frame).")
+        if "heldout" in i:
+            h = i["heldout"]
+            noise = math.sqrt(3) * 10.0
+            model = math.sqrt(max((h["rms_m"] * 1e6) ** 2 - noise ** 2, 0.0))
+            L.append(f"Held-out check (`tau-calib verify --measurements`, {h['poses']} poses the "
+                     f"identification did not use): residual RMS {h['rms_m'] * 1e6:.1f} um, max "
+                     f"{h['max_m'] * 1e6:.1f} um; the tracker noise alone gives {noise:.1f} um RMS, which "
+                     f"leaves about {model:.1f} um RMS for the model (`raw/heldout-histogram.csv`).")
     L.append("")
     L.append("| at standstill | poses | max | RMS |")
     L.append("|---|---|---|---|")
