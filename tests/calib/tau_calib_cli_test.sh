@@ -123,6 +123,9 @@ expect 0 'held-out check .* residual \|model - measured\| RMS [0-9.]+ um' -- ver
 head -c 4 "$WORK/hist.png" | od -c | grep -q 'P   N   G' || fail "verify --plot: not a PNG"
 head -1 "$WORK/hist.csv" | grep -qx 'bin_low_um,bin_high_um,poses' || fail "verify --histogram-out: bad header"
 expect 0 '"rms_m":' -- verify --measurements "$WORK/held.csv" --geometry "$WORK/calp.toml" --json
+expect 0 'built the compensation table' -- table --geometry "$WORK/calp.toml" --spacing 0.1 --out "$WORK/tp.bin"
+expect 0 'with the table: where it sends the robot for each measured TCP, RMS [0-9.]+ um' -- verify --measurements "$WORK/held.csv" --geometry "$WORK/calp.toml" --table "$WORK/tp.bin"
+expect 1 'built for geometry' -- verify --measurements "$WORK/held.csv" --geometry "$WORK/cal.toml" --table "$WORK/tp.bin"
 expect 0 'tracker frame' -- simulate --poses 30 --noise 10e-6 --seed 77 --random-errors 0.0002 --error-seed 3 --tracker-pose "$TP" --out "$WORK/heldt.csv"
 expect 0 'held-out check .*tracker frame' -- verify --measurements "$WORK/heldt.csv" --geometry "$WORK/calt.toml" --tracker "$WORK/tr.csv"
 # reframe: the real robot seen from the base frame the tracker calibration defines.
