@@ -18,7 +18,7 @@ expect() {
   out="$("$CALIB" "$@" 2>&1)"
   rc=$?
   [ "$rc" = "$status" ] || fail "tau-calib $*: exit $rc, expected $status; output: $out"
-  printf '%s' "$out" | grep -Eq -- "$pattern" || fail "tau-calib $*: output does not match /$pattern/: $out"
+  grep -Eq -- "$pattern" <<<"$out" || fail "tau-calib $*: output does not match /$pattern/: $out"
   if [ "$status" != 0 ]; then
     local lines
     lines="$("$CALIB" "$@" 2>&1 >/dev/null | wc -l)"
