@@ -1,38 +1,27 @@
 // tau-calib: identifiability, error budget, simulated tracker data, identification and the
-// compensation table of a TAU robot (issue 4; paper §5–6, design note §6–7).
-#include <algorithm>
-#include <chrono>
-#include <numbers>
-#include <cmath>
-#include <cstdio>
-#include <cstdlib>
+// compensation table of a TAU robot (issue 4; paper §5–6, design note §6–7). The commands of
+// issue 29 (poses, verify --measurements, the tracker frame) live in their own files
+// (commands.hpp); the helpers they share in common.hpp.#include <chrono>
 #include <exception>
-#include <filesystem>
-#include <fstream>
 #include <iomanip>
 #include <iostream>
-#include <map>
 #include <optional>
-#include <sstream>
-#include <stdexcept>
 #include <string>
-#include <unistd.h>
-
-#include <Eigen/Geometry>
 #include <vector>
 
+#include "commands.hpp"
+#include "common.hpp"
+#include "plots.hpp"
 #include "tau/calib/calibration.hpp"
 #include "tau/calib/pose_selection.hpp"
 #include "tau/calib/verify.hpp"
-#include "tau/cli/args.hpp"
 #include "tau/comp/compensation.hpp"
 #include "tau/kin/kinematics.hpp"
 
 namespace {
 
 using namespace tau;
-
-constexpr double kArcsecPerRad = 180.0 / std::numbers::pi * 3600.0;
+using namespace tau::calib_tool;
 
 constexpr const char* kUsage = R"(usage: tau-calib COMMAND [OPTIONS]
 
@@ -99,40 +88,6 @@ common options:
   --help                 this text
 )";
 
-using UsageError = cli::UsageError;
-
-// ---- command line -------------------------------------------------------------------------------
-
-struct Args {
-  std::string command;
-  std::map<std::string, std::string> values;  // option -> value, checked by each command
-  std::vector<std::string> adds;
-  bool json = false;
-
-  [[nodiscard]] bool has(const std::string& k) const { return values.count(k) != 0; }
-  [[nodiscard]] std::string str(const std::string& k, const std::string& def = "") const {
-    const auto it = values.find(k);
-    return it == values.end() ? def : it->second;
-  }
-  [[nodiscard]] std::string required(const std::string& k) const {
-    if (!has(k)) throw UsageError(command + ": " + k + " is required");
-    return values.at(k);
-  }
-};
-
-double parse_double(const std::string& opt, const std::string& text) {
-  return cli::parse_number(opt, text);
-}
-
-long parse_int(const std::string& opt, const std::string& text, long min, long max) {
-  return static_cast<long>(cli::parse_integer(opt, text, min, max));
-}
-
-double positive(const std::string& opt, double v) {
-  if (!(v > 0.0)) throw UsageError(opt + ": must be > 0");
-  return v;
-}
-
 /// The options, each allowed with its commands; values are kept as text for the command.
 cli::Parser make_parser(Args& a) {
   cli::Parser p("tau-calib");
@@ -184,198 +139,6 @@ cli::Parser make_parser(Args& a) {
   value("--points", "N", {"verify"});
   value("--plot", "FILE.png", {"verify"});
   return p;
-}
-
-kin::Geometry load_geometry(const Args& a) {
-  kin::Geometry g = kin::load_geometry_or_reference(a.str("--geometry"));
-  for (const std::string& add : a.adds) {
-    const auto eq = add.find('=');
-    if (eq == std::string::npos || eq == 0) {
-      throw UsageError("--add: expected NAME=DELTA, got '" + add + "'");
-    }
-    const std::string name = add.substr(0, eq);
-    if (!kin::param_index(name)) {
-      throw UsageError("--add: unknown parameter '" + name + "' (names like arm1.off, link3.L, tcp.z)");
-    }
-    g.add_error(name, parse_double("--add " + name, add.substr(eq + 1)));
-  }
-  if (a.has("--random-errors")) {
-    const double sigma = parse_double("--random-errors", a.str("--random-errors"));
-    if (!(sigma >= 0.0)) throw UsageError("--random-errors: must be >= 0");
-    const auto seed = static_cast<std::uint64_t>(
-        parse_int("--error-seed", a.str("--error-seed", "1"), 0, 1L << 62));
-    kin::Geometry r = g;
-    calib::randomize_errors(r, sigma, sigma, seed);
-    g.errors += r.errors;
-  } else if (a.has("--error-seed")) {
-    throw UsageError("--error-seed: only meaningful with --random-errors");
-  }
-  return g;
-}
-
-// ---- output helpers -----------------------------------------------------------------------------
-
-std::string json_string(std::string_view s) {
-  std::string out = "\"";
-  for (char c : s) {
-    if (c == '"' || c == '\\') {
-      out += '\\';
-      out += c;
-    } else if (static_cast<unsigned char>(c) < 0x20) {
-      char buf[8];
-      std::snprintf(buf, sizeof buf, "\\u%04x", c);
-      out += buf;
-    } else {
-      out += c;
-    }
-  }
-  return out + "\"";
-}
-
-std::string json_number(double v) {
-  if (!std::isfinite(v)) return "null";
-  std::ostringstream s;
-  s << std::setprecision(12) << v;
-  return s.str();
-}
-
-template <typename Range, typename F>
-std::string json_array(const Range& r, F f) {
-  std::string out = "[";
-  bool first = true;
-  for (const auto& x : r) {
-    if (!first) out += ",";
-    first = false;
-    out += f(x);
-  }
-  return out + "]";
-}
-
-std::string fmt(double v, int sig = 3) {
-  std::ostringstream s;
-  s << std::setprecision(sig) << v;
-  return s.str();
-}
-
-/// A parameter value in the paper's units: µm/mm for lengths, arcsec for angles.
-std::string fmt_param(int index, double v) {
-  if (!std::isfinite(v)) return "unbounded";
-  if (kin::param_is_angle(index)) return fmt(v * kArcsecPerRad) + " arcsec";
-  if (std::abs(v) >= 1e-3) return fmt(v * 1e3) + " mm";
-  return fmt(v * 1e6) + " um";
-}
-
-std::string unit_of(int index) { return kin::param_is_angle(index) ? "rad" : "m"; }
-
-std::string names_json(const std::vector<int>& idx) {
-  return json_array(idx, [](int i) { return json_string(kin::param_name(i)); });
-}
-
-std::string names_text(const std::vector<int>& idx) {
-  std::string out;
-  for (int i : idx) {
-    if (!out.empty()) out += ' ';
-    out.append(kin::param_name(i));
-  }
-  return out;
-}
-
-std::string hash_text(std::uint64_t h) {
-  std::ostringstream s;
-  s << "0x" << std::hex << std::setw(16) << std::setfill('0') << h;
-  return s.str();
-}
-
-// ---- files --------------------------------------------------------------------------------------
-
-/// Writes through `write(tmp)` to a temporary file beside `path`, then renames it into place:
-/// a failure leaves no partial file (and an older file untouched).
-template <typename F>
-void write_atomically(const std::string& path, F write) {
-  const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
-  try {
-    write(tmp);
-    std::filesystem::rename(tmp, path);
-  } catch (...) {
-    std::error_code ec;
-    std::filesystem::remove(tmp, ec);
-    throw;
-  }
-}
-
-/// Runs f, turning a MeasurementError read from `file` into `file:line: problem`.
-template <typename F>
-auto naming_file(const std::string& file, F f) {
-  try {
-    return f();
-  } catch (const calib::MeasurementError& e) {
-    if (e.line() > 0) throw std::runtime_error(file + ":" + std::to_string(e.line()) + ": " + e.problem());
-    throw;
-  }
-}
-
-calib::MeasurementFrame frame_of(const Args& a) {
-  const std::string f = a.str("--frame", "base");
-  if (f == "base") return calib::MeasurementFrame::kBase;
-  if (f == "tracker") return calib::MeasurementFrame::kTracker;
-  throw UsageError("--frame: expected base or tracker, got '" + f + "'");
-}
-
-std::string column_name(int c) {
-  return c < kin::kNumParams ? std::string(kin::param_name(c)) : calib::frame_column_name(c - kin::kNumParams);
-}
-
-std::string columns_text(const std::vector<int>& idx) {
-  std::string out;
-  for (int i : idx) out += (out.empty() ? "" : " ") + column_name(i);
-  return out;
-}
-
-std::string columns_json(const std::vector<int>& idx) {
-  return json_array(idx, [](int i) { return json_string(column_name(i)); });
-}
-
-// ---- commands -----------------------------------------------------------------------------------
-
-// Identifiability is a property of the design: with errors the exact redundancies of design
-// note §3 turn into near-redundancies (singular values ~1e-6 of the largest at 0.5 mm errors)
-// that a rank count would take for identifiable. analyze and budget therefore work at g0.
-kin::Geometry design_of(const Args& a) {
-  kin::Geometry g = load_geometry(a);
-  g.errors.setZero();
-  return g;
-}
-
-// analyze --frame tracker: the 63 parameters and the tracker's 6 frame columns.
-int analyze_tracker(const Args& a, const kin::Geometry& g, int poses, std::uint64_t seed) {
-  const calib::Identifiability r = calib::analyze_tracker_frame(g, poses, seed);
-  std::vector<int> absorbed;
-  (void)calib::identifiable_parameters(g, calib::MeasurementFrame::kTracker, &absorbed);
-  const std::vector<double> sv(r.singular_values.data(), r.singular_values.data() + r.singular_values.size());
-  if (a.json) {
-    std::cout << "{\"geometry\":" << json_string(g.name) << ",\"poses\":" << poses
-              << ",\"frame\":\"tracker\",\"rank\":" << r.rank
-              << ",\"identifiable\":" << columns_json(r.identifiable)
-              << ",\"redundant\":" << columns_json(r.redundant)
-              << ",\"absorbed_by_frame\":" << names_json(absorbed)
-              << ",\"singular_values\":" << json_array(sv, json_number)
-              << ",\"condition\":" << json_number(r.condition) << "}\n";
-    return 0;
-  }
-  std::cout << "geometry " << g.name << " (design, errors ignored): " << poses << " spread poses (seed " << seed
-            << "), positions in the tracker's frame, " << 3 * poses << " x " << kin::kNumParams + 6
-            << " Jacobian (63 parameters + the tracker's x y z rx ry rz, always kept)\n"
-            << "rank " << r.rank << " of " << kin::kNumParams + 6 << "\n"
-            << "identifiable " << r.identifiable.size() << " (" << r.identifiable.size() - 6
-            << " parameters + 6 frame), condition " << fmt(r.condition, 4) << "\n"
-            << "redundant " << r.redundant.size() << " (in order of removal): " << columns_text(r.redundant) << "\n"
-            << "absorbed by the tracker frame (identifiable in the base frame, not here): "
-            << names_text(absorbed) << "\n"
-            << "identifiable: " << columns_text(r.identifiable) << "\n"
-            << "singular values:";
-  for (double x : sv) std::cout << " " << fmt(x);
-  std::cout << "\n";
-  return 0;
 }
 
 int cmd_analyze(const Args& a) {
@@ -518,88 +281,6 @@ int cmd_simulate(const Args& a) {
   return 0;
 }
 
-int cmd_reframe(const Args& a) {
-  if (!a.has("--geometry")) throw UsageError("reframe: --geometry is required");
-  const kin::Geometry g = load_geometry(a);
-  const calib::RigidTransform from = calib::from_pose6(calib::read_pose6_csv(a.required("--from")));
-  const calib::RigidTransform to = calib::from_pose6(calib::read_pose6_csv(a.required("--to")));
-  const std::string out = a.required("--out");
-  // A point x in G's frame is from⁻¹·x in the tracker's, and to·from⁻¹·x in the new frame.
-  const calib::RigidTransform T = to * from.inverse();
-  const kin::Geometry moved = calib::transform_geometry(g, T);
-  const calib::FramePose6 d = calib::to_pose6(T);
-  write_atomically(out, [&](const std::string& tmp) {
-    kin::save_geometry(moved, tmp, "tau-calib reframe of " + a.str("--geometry") + ": the same robot in the base frame of " +
-                                       a.str("--to"));
-  });
-  if (a.json) {
-    std::cout << "{\"out\":" << json_string(out) << ",\"transform\":"
-              << json_array(std::vector<double>(d.data(), d.data() + 6), json_number) << "}\n";
-  } else {
-    std::cout << "moved " << g.name << " by " << fmt(T.p.norm() * 1e6) << " um and "
-              << fmt(Eigen::AngleAxisd(T.R).angle() * kArcsecPerRad) << " arcsec; wrote " << out << "\n";
-  }
-  return 0;
-}
-
-int cmd_poses(const Args& a) {
-  const kin::Geometry g = design_of(a);
-  const int count = static_cast<int>(parse_int("--count", a.required("--count"), 1, 100000));
-  const std::string out = a.required("--out");
-  calib::PoseSelectionOptions opt;
-  try {
-    opt.index = calib::parse_observability_index(a.str("--index", "o1"));
-  } catch (const std::invalid_argument& e) {
-    throw UsageError(e.what());
-  }
-  opt.seed = static_cast<std::uint64_t>(parse_int("--seed", a.str("--seed", "1"), 0, 1L << 62));
-  opt.candidates = static_cast<int>(parse_int("--candidates", a.str("--candidates", "1500"), 1, 1000000));
-  const calib::PoseSelection sel = [&] {
-    try {
-      return calib::select_poses(g, count, opt);
-    } catch (const std::invalid_argument& e) {
-      throw UsageError(std::string("poses: ") + e.what());
-    }
-  }();
-  // The comparison: as many spread poses (what simulate --poses draws), same seed.
-  const std::vector<kin::Vec3> spread = calib::spread_poses(g, count, opt.seed);
-  Eigen::MatrixXd Js = calib::identification_jacobian(g, spread);
-  Eigen::MatrixXd Jr(Js.rows(), static_cast<Eigen::Index>(sel.parameters.size()));
-  for (std::size_t i = 0; i < sel.parameters.size(); ++i) Jr.col(static_cast<Eigen::Index>(i)) = Js.col(sel.parameters[i]);
-  const calib::Observability rnd = calib::observability(Jr);
-  const std::vector<kin::Vec3> targets = calib::random_workspace_points(g, 1000, opt.seed + 1000);
-  const calib::ErrorStats pc = calib::error_stats(calib::predicted_errors(g, sel.theta_rad, sel.parameters, targets));
-  const calib::ErrorStats pr = calib::error_stats(calib::predicted_errors(g, spread, sel.parameters, targets));
-  write_atomically(out, [&](const std::string& tmp) { calib::write_poses_csv(tmp, sel.theta_rad); });
-  const auto js = [](const calib::Observability& o, const calib::ErrorStats& p) {
-    return "{\"o1\":" + json_number(o.o1) + ",\"o3\":" + json_number(o.o3) + ",\"o4\":" + json_number(o.o4) +
-           ",\"condition\":" + json_number(o.condition) + ",\"predicted_rms_m\":" + json_number(p.rms_m) +
-           ",\"predicted_max_m\":" + json_number(p.max_m) + "}";
-  };
-  if (a.json) {
-    std::cout << "{\"out\":" << json_string(out) << ",\"count\":" << count << ",\"index\":"
-              << json_string(calib::to_string(opt.index)) << ",\"seed\":" << opt.seed
-              << ",\"candidates\":" << sel.candidates << ",\"exchanges\":" << sel.exchanges
-              << ",\"parameters\":" << sel.parameters.size() << ",\"chosen\":" << js(sel.chosen, pc)
-              << ",\"spread\":" << js(rnd, pr) << "}\n";
-    return 0;
-  }
-  std::cout << "chose " << count << " poses of " << g.name << " among " << sel.candidates
-            << " candidates (seed " << opt.seed << ") maximising " << calib::to_string(opt.index) << " of the "
-            << sel.parameters.size() << " identifiable parameters (" << sel.exchanges << " exchanges)\n"
-            << std::left << std::setw(22) << "" << std::setw(12) << "O1" << std::setw(12) << "O3" << std::setw(12)
-            << "O4" << std::setw(12) << "condition" << "predicted TCP error from 10 um noise, RMS / max\n";
-  const auto row = [](const char* name, const calib::Observability& o, const calib::ErrorStats& p) {
-    std::cout << std::left << std::setw(22) << name << std::setw(12) << fmt(o.o1) << std::setw(12) << fmt(o.o3)
-              << std::setw(12) << fmt(o.o4) << std::setw(12) << fmt(o.condition) << fmt(p.rms_m * 1e6) << " / "
-              << fmt(p.max_m * 1e6) << " um\n";
-  };
-  row("  chosen", sel.chosen, pc);
-  row("  spread (random)", rnd, pr);
-  std::cout << "wrote " << out << "\n";
-  return 0;
-}
-
 int cmd_identify(const Args& a) {
   const kin::Geometry g = load_geometry(a);
   const std::string in = a.required("--measurements");
@@ -697,147 +378,6 @@ int cmd_table(const Args& a) {
               << fmt(t.spec().spacing_r_m * 1e3) << " / " << fmt(t.spec().spacing_phi_m * 1e3) << " / "
               << fmt(t.spec().spacing_z_m * 1e3) << " mm), " << fmt(mb) << " MB, in " << fmt(seconds) << " s\nwrote " << out << "\n";
   }
-  return 0;
-}
-
-void plot(const std::string& png, const std::vector<kin::Vec3>& pts, const std::vector<double>& e0,
-          const std::vector<double>& e1, const std::vector<double>& e2, const std::string& title) {
-  char dir_template[] = "/tmp/tau-calib-plot-XXXXXX";
-  const char* dir = mkdtemp(dir_template);
-  if (!dir) throw std::runtime_error("--plot: cannot create a temporary directory");
-  const std::string data = std::string(dir) + "/errors.dat";
-  const std::string script = std::string(dir) + "/plot.gp";
-  {
-    std::ofstream d(data);
-    d << std::setprecision(9);
-    for (std::size_t i = 0; i < pts.size(); ++i) {
-      const double az = std::atan2(pts[i].y(), pts[i].x()) * 180.0 / std::numbers::pi;
-      d << az << ' ' << std::hypot(pts[i].x(), pts[i].y()) << ' ' << pts[i].z() << ' ' << e0[i] * 1e6
-        << ' ' << e1[i] * 1e6 << ' ' << e2[i] * 1e6 << '\n';
-    }
-  }
-  {
-    std::ofstream s(script);
-    s << "set terminal pngcairo size 1200,900 font 'sans,10'\n"
-      << "set output '" << png << "'\n"
-      << "set multiplot layout 2,1 title '" << title << "'\n"
-      << "set logscale y\nset format y '10^{%L}'\nset grid\nset key outside right\n"
-      << "set xlabel 'azimuth [deg]'\nset ylabel 'TCP error [um]'\n"
-      << "plot '" << data << "' u 1:4 w p pt 7 ps 0.3 t 'no compensation', "
-      << "'' u 1:5 w p pt 7 ps 0.3 t 'first-order (paper)', '' u 1:6 w p pt 7 ps 0.3 t 'table'\n"
-      << "unset logscale y\nset format y '%g'\nset ylabel 'z [m]'\n"
-      << "set cblabel 'table TCP error [um]'\nset palette rgbformulae 33,13,10\n"
-      << "plot '" << data << "' u 1:3:6 w p pt 7 ps 0.6 palette t 'table error over azimuth and height'\n"
-      << "unset multiplot\n";
-  }
-  const std::string cmd = "gnuplot '" + script + "' 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) throw std::runtime_error("--plot: cannot run gnuplot (install gnuplot-nox)");
-  std::string output;
-  char buf[256];
-  while (std::fgets(buf, sizeof buf, p)) output += buf;
-  const int rc = pclose(p);
-  std::filesystem::remove_all(dir);
-  if (rc != 0) {
-    throw std::runtime_error("--plot: gnuplot failed (is gnuplot-nox installed?): " + output);
-  }
-}
-
-void plot_histogram(const std::string& png, const std::vector<double>& residual_m, const std::string& title) {
-  char dir_template[] = "/tmp/tau-calib-plot-XXXXXX";
-  const char* dir = mkdtemp(dir_template);
-  if (!dir) throw std::runtime_error("--plot: cannot create a temporary directory");
-  const std::string data = std::string(dir) + "/residuals.dat";
-  const std::string script = std::string(dir) + "/plot.gp";
-  {
-    std::ofstream d(data);
-    d << std::setprecision(9);
-    for (double r : residual_m) d << r * 1e6 << '\n';
-  }
-  const double top = *std::max_element(residual_m.begin(), residual_m.end()) * 1e6;
-  const double width = std::max(top / 20.0, 1e-3);
-  {
-    std::ofstream s(script);
-    s << "set terminal pngcairo size 900,600 font 'sans,10'\n"
-      << "set output '" << png << "'\nset title '" << title << "'\n"
-      << "set xlabel 'held-out TCP residual [um]'\nset ylabel 'poses'\nset grid\n"
-      << "set style fill solid 0.6 border -1\nbw = " << width << "\n"
-      << "bin(x) = bw * floor(x / bw) + bw / 2\nset boxwidth bw\nset xrange [0:*]\n"
-      << "plot '" << data << "' u (bin($1)):(1.0) smooth freq w boxes lc rgb '#1f77b4' notitle\n";
-  }
-  const std::string cmd = "gnuplot '" + script + "' 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) throw std::runtime_error("--plot: cannot run gnuplot (install gnuplot-nox)");
-  std::string output;
-  char buf[256];
-  while (std::fgets(buf, sizeof buf, p)) output += buf;
-  const int rc = pclose(p);
-  std::filesystem::remove_all(dir);
-  if (rc != 0) throw std::runtime_error("--plot: gnuplot failed (is gnuplot-nox installed?): " + output);
-}
-
-int cmd_verify_heldout(const Args& a) {
-  if (!a.has("--geometry")) throw UsageError("verify --measurements: --geometry CALIBRATED.toml is required");
-  for (const char* o : {"--points", "--seed"}) {
-    if (a.has(o)) throw UsageError(std::string("verify --measurements: ") + o + " is for the table check");
-  }
-  const kin::Geometry g = load_geometry(a);
-  const std::string in = a.str("--measurements");
-  const std::vector<calib::Measurement> m = calib::read_measurements_csv(in);
-  calib::RigidTransform tracker;
-  if (a.has("--tracker")) tracker = calib::from_pose6(calib::read_pose6_csv(a.str("--tracker")));
-  std::optional<comp::Table> table;
-  if (a.has("--table")) table = comp::load_table(a.str("--table"), g);
-  const calib::HeldOutCheck c =
-      naming_file(in, [&] { return calib::verify_heldout(g, m, tracker, table ? &*table : nullptr); });
-  constexpr int kBins = 20;
-  const double top = c.residual.max_m > 0.0 ? c.residual.max_m : 1e-6;
-  const std::vector<int> hist = calib::histogram(c.residual_m, kBins, top * (1.0 + 1e-9));
-  if (a.has("--histogram-out")) {
-    write_atomically(a.str("--histogram-out"), [&](const std::string& tmp) {
-      std::ofstream o(tmp);
-      o << "bin_low_um,bin_high_um,poses\n";
-      for (int i = 0; i < kBins; ++i) {
-        o << top * 1e6 * i / kBins << ',' << top * 1e6 * (i + 1) / kBins << ',' << hist[static_cast<std::size_t>(i)] << '\n';
-      }
-      o.close();
-      if (!o) throw std::runtime_error(a.str("--histogram-out") + ": write failed");
-    });
-  }
-  if (a.has("--plot")) {
-    const std::string png = a.str("--plot");
-    write_atomically(png, [&](const std::string& tmp) {
-      plot_histogram(tmp, c.residual_m, g.name + ": held-out residuals at " + std::to_string(m.size()) + " poses");
-    });
-  }
-  if (a.json) {
-    std::cout << "{\"measurements\":" << json_string(in) << ",\"poses\":" << m.size()
-              << ",\"frame\":" << json_string(a.has("--tracker") ? "tracker" : "base")
-              << ",\"rms_m\":" << json_number(c.residual.rms_m) << ",\"max_m\":" << json_number(c.residual.max_m)
-              << ",\"histogram\":{\"bin_width_m\":" << json_number(top / kBins)
-              << ",\"counts\":" << json_array(hist, [](int n) { return std::to_string(n); }) << "}";
-    if (table) {
-      std::cout << ",\"table\":{\"rms_m\":" << json_number(c.table.rms_m)
-                << ",\"max_m\":" << json_number(c.table.max_m) << "}";
-    }
-    std::cout << "}\n";
-    return 0;
-  }
-  std::cout << "held-out check of " << a.str("--geometry") << " on " << m.size() << " poses of " << in << " ("
-            << (a.has("--tracker") ? "tracker" : "base") << " frame): residual |model - measured| RMS "
-            << fmt_param(0, c.residual.rms_m) << ", max " << fmt_param(0, c.residual.max_m)
-            << " (includes the tracker's noise)\n";
-  if (table) {
-    std::cout << "with the table: where it sends the robot for each measured TCP, RMS " << fmt_param(0, c.table.rms_m)
-              << ", max " << fmt_param(0, c.table.max_m) << "\n";
-  }
-  std::cout << "histogram (um: poses):";
-  for (int i = 0; i < kBins; ++i) {
-    if (hist[static_cast<std::size_t>(i)] > 0) std::cout << " " << fmt(top * 1e6 * (i + 0.5) / kBins) << ":" << hist[static_cast<std::size_t>(i)];
-  }
-  std::cout << "\n";
-  if (a.has("--histogram-out")) std::cout << "wrote " << a.str("--histogram-out") << "\n";
-  if (a.has("--plot")) std::cout << "wrote " << a.str("--plot") << "\n";
   return 0;
 }
 
