@@ -64,7 +64,7 @@ grep -q '^\[errors' "$WORK/cal.toml" || fail "identify: no [errors] in the calib
 expect 0 'rank 39' -- analyze --geometry "$WORK/cal.toml"
 expect 2 '--measurements is required' -- identify --out "$WORK/x.toml"
 head -20 "$WORK/m.csv" > "$WORK/few.csv"
-expect 1 '19 poses are too few' -- identify --measurements "$WORK/few.csv" --out "$WORK/x.toml"
+expect 1 'few.csv: 19 poses are too few' -- identify --measurements "$WORK/few.csv" --out "$WORK/x.toml"
 { head -5 "$WORK/m.csv"; echo '0.1,0.2,zz,1,2,3'; } > "$WORK/bad.csv"
 expect 1 'bad.csv:6: column theta3' -- identify --measurements "$WORK/bad.csv" --out "$WORK/x.toml"
 { head -3 "$WORK/m.csv"; echo '0.0,2.5,-2.5,1.3,0,0'; tail -n +4 "$WORK/m.csv"; } > "$WORK/far.csv"
@@ -113,9 +113,9 @@ expect 0 '"absorbed_by_frame":\[' -- identify --measurements "$WORK/mt.csv" --fr
 expect 1 'mt.csv:[0-9]+: the measured TCP is .* need --frame tracker' -- identify --measurements "$WORK/mt.csv" --out "$WORK/wrong.toml"
 [ -e "$WORK/wrong.toml" ] && fail "identify: wrote a geometry for refused data"
 expect 2 "--tracker-pose: expected 6 values" -- simulate --poses 30 --noise 0 --seed 1 --tracker-pose 1,2,3 --out "$WORK/x.csv"
-expect 0 'tracker frame' -- simulate --poses 30 --noise 10e-6 --seed 1 --tracker-pose 300,400,0,0,0,0 --out "$WORK/far.csv"
-expect 1 'too far to converge' -- identify --measurements "$WORK/far.csv" --frame tracker --out "$WORK/far.toml"
-[ -e "$WORK/far.toml" ] && fail "identify: wrote a geometry for a tracker too far"
+expect 0 'tracker frame' -- simulate --poses 30 --noise 10e-6 --seed 1 --tracker-pose 300,400,0,0,0,0 --out "$WORK/distant.csv"
+expect 1 'distant.csv: the measurements put the tracker 500 m from the robot.s base .*too far to converge' -- identify --measurements "$WORK/distant.csv" --frame tracker --out "$WORK/distant.toml"
+[ -e "$WORK/distant.toml" ] && fail "identify: wrote a geometry for a tracker too far"
 
 # verify --measurements: the held-out check, in the base and in the tracker frame.
 expect 0 'wrote 30 poses' -- simulate --poses 30 --noise 10e-6 --seed 77 --random-errors 0.0002 --error-seed 3 --out "$WORK/held.csv"

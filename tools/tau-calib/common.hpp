@@ -175,14 +175,19 @@ void write_atomically(const std::string& path, F write) {
   }
 }
 
-/// Runs f, turning a MeasurementError read from `file` into `file:line: problem`.
+/// Runs f on the measurements read from `file`: a MeasurementError becomes `file:line: problem`,
+/// any other refusal (too few poses, badly spread, a tracker too far) `file: problem`.
 template <typename F>
 auto naming_file(const std::string& file, F f) {
   try {
     return f();
   } catch (const calib::MeasurementError& e) {
     if (e.line() > 0) throw std::runtime_error(file + ":" + std::to_string(e.line()) + ": " + e.problem());
+    throw std::runtime_error(file + ": " + e.what());
+  } catch (const calib::CsvError&) {
     throw;
+  } catch (const std::runtime_error& e) {
+    throw std::runtime_error(file + ": " + e.what());
   }
 }
 
