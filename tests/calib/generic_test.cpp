@@ -113,6 +113,27 @@ TEST(Identifiability, FindsPlantedDependenciesAndRemovesOnePerDirection) {
   EXPECT_GT(tau::calib::condition_number(J, {0, 7}), 1e12);
 }
 
+TEST(Identifiability, KeptColumnsAreNeverRemoved) {
+  // col 4 = col 0 + col 1 + col 2 + col 3 (col 4 dominates the null vector); keeping col 4 —
+  // like a tracker frame that must be estimated — removes one of cols 0..3 instead.
+  std::mt19937_64 rng(8);
+  std::normal_distribution<double> n(0.0, 1.0);
+  Eigen::MatrixXd J(30, 6);
+  for (Eigen::Index i = 0; i < J.rows(); ++i)
+    for (Eigen::Index j = 0; j < J.cols(); ++j) J(i, j) = n(rng);
+  J.col(4) = 4.0 * (J.col(0) + J.col(1) + J.col(2) + J.col(3));
+  const auto free = tau::calib::analyze_identifiability(J);
+  ASSERT_EQ(free.redundant.size(), 1U);
+  tau::calib::IdentifiabilityOptions opt;
+  opt.keep = {free.redundant.front()};
+  const auto sut = tau::calib::analyze_identifiability(J, opt);
+  ASSERT_EQ(sut.redundant.size(), 1U);
+  EXPECT_NE(sut.redundant.front(), free.redundant.front());
+  EXPECT_NE(std::find(sut.identifiable.begin(), sut.identifiable.end(), free.redundant.front()),
+            sut.identifiable.end());
+  EXPECT_LT(sut.condition, 1e3);
+}
+
 TEST(Identifiability, RemovesPoorlyObservableColumnsUntilWellConditioned) {
   std::mt19937_64 rng(7);
   std::normal_distribution<double> n(0.0, 1.0);
