@@ -9,6 +9,7 @@
 #include <cmath>
 #include <fstream>
 #include <limits>
+#include <utility>
 #include <stdexcept>
 
 #include "tau/calib/calibration.hpp"
@@ -232,9 +233,32 @@ PoseSelection select_poses(const kin::Geometry& geometry, int count, const PoseS
         }
       } else {
         const Eigen::MatrixXd Mm = M - rows[old_c].transpose() * rows[old_c];
+        // Screen the candidates to first order (the smallest eigenvalues λ_i of M without this
+        // pose rise by |J_c·v_i|²), then evaluate the index exactly for the best few only: an
+        // eigen solver per candidate is what makes o3/o4 slow.
+        std::vector<std::size_t> shortlist;
+        if (options.screen > 0) {
+          const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(Mm);
+          const int k = std::min<int>(3, m);
+          std::vector<std::pair<double, std::size_t>> scored;
+          for (std::size_t c = 0; c < cand.size(); ++c) {
+            if (used[c]) continue;
+            double score = std::numeric_limits<double>::infinity();
+            for (int i = 0; i < k; ++i) {
+              score = std::min(score, es.eigenvalues()(i) + (rows[c] * es.eigenvectors().col(i)).squaredNorm());
+            }
+            scored.emplace_back(-score, c);
+          }
+          const std::size_t keep = std::min<std::size_t>(static_cast<std::size_t>(options.screen), scored.size());
+          std::partial_sort(scored.begin(), scored.begin() + static_cast<std::ptrdiff_t>(keep), scored.end());
+          for (std::size_t i = 0; i < keep; ++i) shortlist.push_back(scored[i].second);
+        } else {
+          for (std::size_t c = 0; c < cand.size(); ++c) {
+            if (!used[c]) shortlist.push_back(c);
+          }
+        }
         double best = index_of(M, count, options.index) * (1.0 + 1e-9);
-        for (std::size_t c = 0; c < cand.size(); ++c) {
-          if (used[c]) continue;
+        for (std::size_t c : shortlist) {
           const double v = index_of(Mm + rows[c].transpose() * rows[c], count, options.index);
           if (v > best) {
             best = v;

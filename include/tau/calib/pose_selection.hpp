@@ -55,6 +55,9 @@ struct PoseSelectionOptions {
   double prior_sigma = 1e-3;
   int exchange_passes = 4;    ///< passes of the exchange over all chosen poses (stops early)
   int workspace_points = 400; ///< workspace sample of kPredictionVariance (seed + 7)
+  /// o3/o4 exchange: candidates evaluated exactly per slot, the best by a first-order screen
+  /// of the smallest eigenvalues; 0 = all (slow: an eigen solver per candidate).
+  int screen = 40;
 };
 
 struct PoseSelection {
