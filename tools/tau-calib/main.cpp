@@ -1,33 +1,27 @@
 // tau-calib: identifiability, error budget, simulated tracker data, identification and the
-// compensation table of a TAU robot (issue 4; paper §5–6, design note §6–7).
-#include <chrono>
-#include <numbers>
-#include <cmath>
-#include <cstdio>
-#include <cstdlib>
+// compensation table of a TAU robot (issue 4; paper §5–6, design note §6–7). The commands of
+// issue 29 (poses, verify --measurements, the tracker frame) live in their own files
+// (commands.hpp); the helpers they share in common.hpp.#include <chrono>
 #include <exception>
-#include <filesystem>
-#include <fstream>
 #include <iomanip>
 #include <iostream>
-#include <map>
-#include <sstream>
-#include <stdexcept>
+#include <optional>
 #include <string>
-#include <unistd.h>
 #include <vector>
 
+#include "commands.hpp"
+#include "common.hpp"
+#include "plots.hpp"
 #include "tau/calib/calibration.hpp"
+#include "tau/calib/pose_selection.hpp"
 #include "tau/calib/verify.hpp"
-#include "tau/cli/args.hpp"
 #include "tau/comp/compensation.hpp"
 #include "tau/kin/kinematics.hpp"
 
 namespace {
 
 using namespace tau;
-
-constexpr double kArcsecPerRad = 180.0 / std::numbers::pi * 3600.0;
+using namespace tau::calib_tool;
 
 constexpr const char* kUsage = R"(usage: tau-calib COMMAND [OPTIONS]
 
@@ -35,20 +29,35 @@ Calibration and compensation of a TAU robot (SI units: metres, radians).
 
 commands:
   analyze  [--poses N] [--seed S] [--measure position|pose] [--condition-limit C]
+           [--frame base|tracker]
            SVD of the identification Jacobian stacked over N spread poses: rank, singular
            values, the redundant parameters (removed one at a time by the dominant entry of the
            last right singular vector) and the condition of the identifiable rest. Evaluated
-           at the design (errors ignored), like budget.
+           at the design (errors ignored), like budget. --frame tracker appends the tracker's
+           6 frame columns (always kept) and names the parameters the frame absorbs.
+  poses    --count N --out POSES.csv [--index o1|o3|o4|pv] [--seed S] [--candidates C]
+           chooses N calibration poses among C random workspace candidates (away from the
+           joint limits and singular configurations): greedy on the information of the
+           identifiable parameters, then exchange maximising the index (default o1; pv
+           minimises the predicted TCP error over the workspace instead); writes CSV
+           theta1,theta2,theta3 and prints the indices, the condition and the predicted TCP
+           error from 10 um noise against N spread poses.
   budget   --accuracy METRES [--poses N] [--seed S]
            error budget (paper eq. 12, Table 3): per identifiable parameter the tolerance that
            keeps the TCP within the accuracy over the workspace, alone and all at once (RSS).
-  simulate --poses N --noise METRES --seed S --out FILE.csv [--truth-out REAL.toml]
+  simulate (--poses N | --poses-file POSES.csv) --noise METRES --seed S --out FILE.csv
+           [--truth-out REAL.toml] [--tracker-pose x,y,z,rx,ry,rz]
            synthetic laser-tracker data of the real robot (design + errors), CSV
-           theta1,theta2,theta3,x,y,z (noise: standard deviation per coordinate);
+           theta1,theta2,theta3,x,y,z (noise: standard deviation per coordinate), at N spread
+           poses or at the poses of the file; --tracker-pose gives the TCPs in the frame of a
+           tracker at that pose in the base frame (m; rad, R = Rz(rz)·Ry(ry)·Rx(rx));
            --truth-out also writes that real robot's geometry (to judge a calibration by).
   identify --measurements FILE.csv --out CALIBRATED.toml [--max-condition C]
+           [--frame base|tracker] [--tracker-out TRACKER.csv]
            Levenberg-Marquardt on the identifiable parameters from zero errors; writes the
            design with the estimated errors; prints residuals and estimates with std devs.
+           --frame tracker: the TCPs are in the tracker's frame; its pose is estimated too
+           (written by --tracker-out as x,y,z,rx,ry,rz).
   table    --out FILE [--spacing METRES] [--threads N]
            precomputed exact joint corrections (full-model Newton) over the workspace of the
            geometry (use the calibrated one), tricubic interpolation in the loop. --spacing is
@@ -57,6 +66,17 @@ commands:
   verify   --table FILE [--points N] [--seed S] [--plot FILE.png]
            TCP error on random workspace points against the exact solution: (a) no
            compensation, (b) the paper's first-order Jacobian correction, (c) the table.
+  verify   --measurements HELDOUT.csv --geometry CALIBRATED.toml [--tracker TRACKER.csv]
+           [--table FILE] [--plot HIST.png] [--histogram-out HIST.csv]
+           held-out check: residuals of the calibrated model at measured poses not used for
+           the identification (RMS, max, histogram); with --table also where the table sends
+           the robot for each measured TCP.
+
+  reframe  --geometry G.toml --from TRACKER_A.csv --to TRACKER_B.csv --out G2.toml
+           the same robot described in another base frame: G is given in a base frame in
+           which a tracker stands at pose A; G2 in the one in which that tracker stands at B
+           (e.g. B as identify --frame tracker estimated it: the frame the calibration
+           defines). Only arm positions, tilts and drive offsets change; the TCP moves rigidly.
 
 common options:
   --geometry FILE        geometry TOML (default: the embedded tau-ref-1)
@@ -68,40 +88,6 @@ common options:
   --help                 this text
 )";
 
-using UsageError = cli::UsageError;
-
-// ---- command line -------------------------------------------------------------------------------
-
-struct Args {
-  std::string command;
-  std::map<std::string, std::string> values;  // option -> value, checked by each command
-  std::vector<std::string> adds;
-  bool json = false;
-
-  [[nodiscard]] bool has(const std::string& k) const { return values.count(k) != 0; }
-  [[nodiscard]] std::string str(const std::string& k, const std::string& def = "") const {
-    const auto it = values.find(k);
-    return it == values.end() ? def : it->second;
-  }
-  [[nodiscard]] std::string required(const std::string& k) const {
-    if (!has(k)) throw UsageError(command + ": " + k + " is required");
-    return values.at(k);
-  }
-};
-
-double parse_double(const std::string& opt, const std::string& text) {
-  return cli::parse_number(opt, text);
-}
-
-long parse_int(const std::string& opt, const std::string& text, long min, long max) {
-  return static_cast<long>(cli::parse_integer(opt, text, min, max));
-}
-
-double positive(const std::string& opt, double v) {
-  if (!(v > 0.0)) throw UsageError(opt + ": must be > 0");
-  return v;
-}
-
 /// The options, each allowed with its commands; values are kept as text for the command.
 cli::Parser make_parser(Args& a) {
   cli::Parser p("tau-calib");
@@ -110,6 +96,8 @@ cli::Parser make_parser(Args& a) {
       .command("budget", "", 0, "error budget")
       .command("simulate", "", 0, "synthetic tracker data")
       .command("identify", "", 0, "identification")
+      .command("poses", "", 0, "pose selection")
+      .command("reframe", "", 0, "a geometry in another base frame")
       .command("table", "", 0, "compensation table")
       .command("verify", "", 0, "verification of a table");
   const auto value = [&](const char* name, const char* value_name,
@@ -125,14 +113,25 @@ cli::Parser make_parser(Args& a) {
       .repeatable();
   p.flag("--json", a.json);
   value("--poses", "N", {"analyze", "budget", "simulate"});
-  value("--seed", "S", {"analyze", "budget", "simulate", "verify"});
+  value("--seed", "S", {"analyze", "budget", "simulate", "verify", "poses"});
+  value("--count", "N", {"poses"});
+  value("--index", "o1|o3|o4|pv", {"poses"});
+  value("--candidates", "C", {"poses"});
+  value("--poses-file", "POSES.csv", {"simulate"});
+  value("--tracker-pose", "x,y,z,rx,ry,rz", {"simulate"});
+  value("--frame", "base|tracker", {"analyze", "identify"});
+  value("--tracker-out", "TRACKER.csv", {"identify"});
+  value("--tracker", "TRACKER.csv", {"verify"});
+  value("--histogram-out", "HIST.csv", {"verify"});
+  value("--from", "TRACKER_A.csv", {"reframe"});
+  value("--to", "TRACKER_B.csv", {"reframe"});
   value("--measure", "KIND", {"analyze"});
   value("--condition-limit", "C", {"analyze"});
   value("--accuracy", "METRES", {"budget"});
   value("--noise", "METRES", {"simulate"});
-  value("--out", "FILE", {"simulate", "identify", "table"});
+  value("--out", "FILE", {"simulate", "identify", "table", "poses", "reframe"});
   value("--truth-out", "REAL.toml", {"simulate"});
-  value("--measurements", "FILE", {"identify"});
+  value("--measurements", "FILE", {"identify", "verify"});
   value("--max-condition", "C", {"identify"});
   value("--spacing", "METRES", {"table"});
   value("--threads", "N", {"table"});
@@ -140,117 +139,6 @@ cli::Parser make_parser(Args& a) {
   value("--points", "N", {"verify"});
   value("--plot", "FILE.png", {"verify"});
   return p;
-}
-
-kin::Geometry load_geometry(const Args& a) {
-  kin::Geometry g = kin::load_geometry_or_reference(a.str("--geometry"));
-  for (const std::string& add : a.adds) {
-    const auto eq = add.find('=');
-    if (eq == std::string::npos || eq == 0) {
-      throw UsageError("--add: expected NAME=DELTA, got '" + add + "'");
-    }
-    const std::string name = add.substr(0, eq);
-    if (!kin::param_index(name)) {
-      throw UsageError("--add: unknown parameter '" + name + "' (names like arm1.off, link3.L, tcp.z)");
-    }
-    g.add_error(name, parse_double("--add " + name, add.substr(eq + 1)));
-  }
-  if (a.has("--random-errors")) {
-    const double sigma = parse_double("--random-errors", a.str("--random-errors"));
-    if (!(sigma >= 0.0)) throw UsageError("--random-errors: must be >= 0");
-    const auto seed = static_cast<std::uint64_t>(
-        parse_int("--error-seed", a.str("--error-seed", "1"), 0, 1L << 62));
-    kin::Geometry r = g;
-    calib::randomize_errors(r, sigma, sigma, seed);
-    g.errors += r.errors;
-  } else if (a.has("--error-seed")) {
-    throw UsageError("--error-seed: only meaningful with --random-errors");
-  }
-  return g;
-}
-
-// ---- output helpers -----------------------------------------------------------------------------
-
-std::string json_string(std::string_view s) {
-  std::string out = "\"";
-  for (char c : s) {
-    if (c == '"' || c == '\\') {
-      out += '\\';
-      out += c;
-    } else if (static_cast<unsigned char>(c) < 0x20) {
-      char buf[8];
-      std::snprintf(buf, sizeof buf, "\\u%04x", c);
-      out += buf;
-    } else {
-      out += c;
-    }
-  }
-  return out + "\"";
-}
-
-std::string json_number(double v) {
-  if (!std::isfinite(v)) return "null";
-  std::ostringstream s;
-  s << std::setprecision(12) << v;
-  return s.str();
-}
-
-template <typename Range, typename F>
-std::string json_array(const Range& r, F f) {
-  std::string out = "[";
-  bool first = true;
-  for (const auto& x : r) {
-    if (!first) out += ",";
-    first = false;
-    out += f(x);
-  }
-  return out + "]";
-}
-
-std::string fmt(double v, int sig = 3) {
-  std::ostringstream s;
-  s << std::setprecision(sig) << v;
-  return s.str();
-}
-
-/// A parameter value in the paper's units: µm/mm for lengths, arcsec for angles.
-std::string fmt_param(int index, double v) {
-  if (!std::isfinite(v)) return "unbounded";
-  if (kin::param_is_angle(index)) return fmt(v * kArcsecPerRad) + " arcsec";
-  if (std::abs(v) >= 1e-3) return fmt(v * 1e3) + " mm";
-  return fmt(v * 1e6) + " um";
-}
-
-std::string unit_of(int index) { return kin::param_is_angle(index) ? "rad" : "m"; }
-
-std::string names_json(const std::vector<int>& idx) {
-  return json_array(idx, [](int i) { return json_string(kin::param_name(i)); });
-}
-
-std::string names_text(const std::vector<int>& idx) {
-  std::string out;
-  for (int i : idx) {
-    if (!out.empty()) out += ' ';
-    out.append(kin::param_name(i));
-  }
-  return out;
-}
-
-std::string hash_text(std::uint64_t h) {
-  std::ostringstream s;
-  s << "0x" << std::hex << std::setw(16) << std::setfill('0') << h;
-  return s.str();
-}
-
-// ---- commands -----------------------------------------------------------------------------------
-
-// Identifiability is a property of the design: with errors the exact redundancies of design
-// note §3 turn into near-redundancies (singular values ~1e-6 of the largest at 0.5 mm errors)
-// that a rank count would take for identifiable. analyze and budget therefore work at g0.
-kin::Geometry design_of(const Args& a) {
-  kin::Geometry g = load_geometry(a);
-  g.errors.setZero();
-  return g;
 }
 
 int cmd_analyze(const Args& a) {
@@ -266,6 +154,10 @@ int cmd_analyze(const Args& a) {
     opt.condition_limit = positive("--condition-limit", parse_double("--condition-limit", a.str("--condition-limit")));
   }
   const auto kind = measure == "pose" ? calib::MeasureKind::kPose : calib::MeasureKind::kPosition;
+  if (frame_of(a) == calib::MeasurementFrame::kTracker) {
+    if (kind == calib::MeasureKind::kPose) throw UsageError("--frame tracker: only with --measure position");
+    return analyze_tracker(a, g, poses, seed);
+  }
   const calib::Identifiability r = calib::analyze(g, poses, seed, kind, opt);
   const std::vector<double> sv(r.singular_values.data(), r.singular_values.data() + r.singular_values.size());
   if (a.json) {
@@ -335,23 +227,56 @@ int cmd_budget(const Args& a) {
 
 int cmd_simulate(const Args& a) {
   const kin::Geometry g = load_geometry(a);
-  const int poses = static_cast<int>(parse_int("--poses", a.required("--poses"), 1, 1000000));
+  if (a.has("--poses") == a.has("--poses-file")) {
+    throw UsageError("simulate: give either --poses N or --poses-file POSES.csv");
+  }
   const double noise = parse_double("--noise", a.required("--noise"));
   if (noise < 0.0) throw UsageError("--noise: must be >= 0");
   const auto seed = static_cast<std::uint64_t>(parse_int("--seed", a.required("--seed"), 0, 1L << 62));
   const std::string out = a.required("--out");
-  const std::vector<calib::Measurement> m = calib::simulate_measurements(g, poses, noise, seed);
-  calib::write_measurements_csv(out, m);
-  if (a.has("--truth-out")) {
-    kin::save_geometry(g, a.str("--truth-out"),
-                       "the simulated real robot of tau-calib simulate (design + its errors)");
+  std::optional<calib::RigidTransform> tracker;
+  if (a.has("--tracker-pose")) {
+    try {
+      tracker = calib::from_pose6(calib::parse_pose6(a.str("--tracker-pose"), "--tracker-pose"));
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());
+    }
   }
-  if (a.json) {
-    std::cout << "{\"out\":" << json_string(out) << ",\"poses\":" << poses
-              << ",\"noise_m\":" << json_number(noise) << ",\"seed\":" << seed << "}\n";
+  std::vector<kin::Vec3> thetas;
+  if (a.has("--poses-file")) {
+    const std::string file = a.str("--poses-file");
+    std::vector<int> lines;
+    thetas = calib::read_poses_csv(file, &lines);
+    // Every pose must be one the real robot reaches within its limits: name the first that is not.
+    for (std::size_t k = 0; k < thetas.size(); ++k) {
+      const int line = lines[k];
+      if (!g.within_limits(thetas[k])) {
+        throw std::runtime_error(file + ":" + std::to_string(line) + ": the pose is outside the joint limits");
+      }
+      if (kin::full_fk(g, thetas[k]).status != kin::Status::kOk) {
+        throw std::runtime_error(file + ":" + std::to_string(line) + ": the robot cannot reach these joint angles");
+      }
+    }
   } else {
-    std::cout << "wrote " << poses << " poses of " << g.name << " (noise " << fmt_param(0, noise)
-              << " per coordinate, seed " << seed << ") to " << out << "\n";
+    const int poses = static_cast<int>(parse_int("--poses", a.required("--poses"), 1, 1000000));
+    thetas = calib::spread_poses(g, poses, seed);
+  }
+  const std::vector<calib::Measurement> m =
+      calib::simulate_measurements_at(g, thetas, noise, seed, tracker ? &*tracker : nullptr);
+  write_atomically(out, [&](const std::string& tmp) { calib::write_measurements_csv(tmp, m); });
+  if (a.has("--truth-out")) {
+    write_atomically(a.str("--truth-out"), [&](const std::string& tmp) {
+      kin::save_geometry(g, tmp, "the simulated real robot of tau-calib simulate (design + its errors)");
+    });
+  }
+  const std::string frame = tracker ? "tracker" : "base";
+  if (a.json) {
+    std::cout << "{\"out\":" << json_string(out) << ",\"poses\":" << m.size()
+              << ",\"noise_m\":" << json_number(noise) << ",\"seed\":" << seed
+              << ",\"frame\":" << json_string(frame) << "}\n";
+  } else {
+    std::cout << "wrote " << m.size() << " poses of " << g.name << " (noise " << fmt_param(0, noise)
+              << " per coordinate, seed " << seed << ", " << frame << " frame) to " << out << "\n";
   }
   return 0;
 }
@@ -364,22 +289,22 @@ int cmd_identify(const Args& a) {
   if (a.has("--max-condition")) {
     opt.max_condition = positive("--max-condition", parse_double("--max-condition", a.str("--max-condition")));
   }
+  opt.frame = frame_of(a);
+  if (a.has("--tracker-out") && opt.frame != calib::MeasurementFrame::kTracker) {
+    throw UsageError("--tracker-out: only with --frame tracker");
+  }
   const std::vector<calib::Measurement> m = calib::read_measurements_csv(in);
-  const calib::Identification id = [&] {
-    try {
-      return calib::identify(g, m, opt);
-    } catch (const calib::MeasurementError& e) {
-      if (e.line() > 0) {
-        throw std::runtime_error(in + ":" + std::to_string(e.line()) + ": " + e.problem());
-      }
-      throw;
-    }
-  }();
+  const calib::Identification id = naming_file(in, [&] { return calib::identify(g, m, opt); });
   kin::Geometry cal = id.calibrated;
   std::ostringstream comment;
   comment << "calibrated by tau-calib identify from " << in << " (" << m.size()
-          << " poses, residual RMS " << fmt(id.rms_after_m * 1e6) << " um)";
-  kin::save_geometry(cal, out, comment.str());
+          << " poses, residual RMS " << fmt(id.rms_after_m * 1e6) << " um"
+          << (opt.frame == calib::MeasurementFrame::kTracker ? ", tracker frame" : "") << ")";
+  const calib::FramePose6 tp = calib::to_pose6(id.tracker);
+  if (a.has("--tracker-out")) {
+    write_atomically(a.str("--tracker-out"), [&](const std::string& tmp) { calib::write_pose6_csv(tmp, tp); });
+  }
+  write_atomically(out, [&](const std::string& tmp) { kin::save_geometry(cal, tmp, comment.str()); });
   if (a.json) {
     std::vector<int> idx(id.parameters.size());
     for (std::size_t i = 0; i < idx.size(); ++i) idx[i] = static_cast<int>(i);
@@ -389,7 +314,12 @@ int cmd_identify(const Args& a) {
               << ",\"max_before_m\":" << json_number(id.max_before_m)
               << ",\"max_after_m\":" << json_number(id.max_after_m)
               << ",\"iterations\":" << id.iterations << ",\"converged\":" << (id.converged ? "true" : "false")
-              << ",\"condition\":" << json_number(id.condition) << ",\"estimates\":"
+              << ",\"condition\":" << json_number(id.condition)
+              << ",\"frame\":" << json_string(opt.frame == calib::MeasurementFrame::kTracker ? "tracker" : "base")
+              << ",\"tracker_pose\":" << json_array(std::vector<double>(tp.data(), tp.data() + 6), json_number)
+              << ",\"tracker_stddev\":"
+              << json_array(std::vector<double>(id.tracker_stddev.data(), id.tracker_stddev.data() + 6), json_number)
+              << ",\"absorbed_by_frame\":" << names_json(id.absorbed) << ",\"estimates\":"
               << json_array(idx, [&](int i) {
                    const int p = id.parameters[static_cast<std::size_t>(i)];
                    return "{\"name\":" + json_string(kin::param_name(p)) + ",\"unit\":" +
@@ -405,12 +335,22 @@ int cmd_identify(const Args& a) {
             << "residual RMS per coordinate " << fmt(id.rms_before_m * 1e6, 4) << " um -> "
             << fmt(id.rms_after_m * 1e6, 4) << " um, max |TCP residual| "
             << fmt(id.max_before_m * 1e6, 4) << " um -> " << fmt(id.max_after_m * 1e6, 4) << " um\n";
+  if (opt.frame == calib::MeasurementFrame::kTracker) {
+    std::cout << "tracker pose in the base frame (x y z, rx ry rz):";
+    for (int i = 0; i < 3; ++i) std::cout << " " << fmt(tp(i), 7) << " m";
+    for (int i = 3; i < 6; ++i) std::cout << " " << fmt(tp(i) * 180.0 / std::numbers::pi, 7) << " deg";
+    std::cout << "\n  +- " << fmt(id.tracker_stddev.head<3>().maxCoeff() * 1e6) << " um, "
+              << fmt(id.tracker_stddev.tail<3>().maxCoeff() * kArcsecPerRad) << " arcsec (largest); rigid start misfit RMS "
+              << fmt(id.registration_rms_m * 1e6) << " um\n"
+              << "absorbed by the tracker frame (held at the design): " << names_text(id.absorbed) << "\n";
+  }
   for (std::size_t i = 0; i < id.parameters.size(); ++i) {
     const int p = id.parameters[i];
     std::cout << "  " << std::left << std::setw(10) << kin::param_name(p) << std::right << std::setw(14)
               << fmt_param(p, id.estimate(static_cast<Eigen::Index>(i))) << "  +- "
               << fmt_param(p, id.stddev(static_cast<Eigen::Index>(i))) << "\n";
   }
+  if (a.has("--tracker-out")) std::cout << "wrote " << a.str("--tracker-out") << "\n";
   std::cout << "wrote " << out << "\n";
   return 0;
 }
@@ -441,50 +381,11 @@ int cmd_table(const Args& a) {
   return 0;
 }
 
-void plot(const std::string& png, const std::vector<kin::Vec3>& pts, const std::vector<double>& e0,
-          const std::vector<double>& e1, const std::vector<double>& e2, const std::string& title) {
-  char dir_template[] = "/tmp/tau-calib-plot-XXXXXX";
-  const char* dir = mkdtemp(dir_template);
-  if (!dir) throw std::runtime_error("--plot: cannot create a temporary directory");
-  const std::string data = std::string(dir) + "/errors.dat";
-  const std::string script = std::string(dir) + "/plot.gp";
-  {
-    std::ofstream d(data);
-    d << std::setprecision(9);
-    for (std::size_t i = 0; i < pts.size(); ++i) {
-      const double az = std::atan2(pts[i].y(), pts[i].x()) * 180.0 / std::numbers::pi;
-      d << az << ' ' << std::hypot(pts[i].x(), pts[i].y()) << ' ' << pts[i].z() << ' ' << e0[i] * 1e6
-        << ' ' << e1[i] * 1e6 << ' ' << e2[i] * 1e6 << '\n';
-    }
-  }
-  {
-    std::ofstream s(script);
-    s << "set terminal pngcairo size 1200,900 font 'sans,10'\n"
-      << "set output '" << png << "'\n"
-      << "set multiplot layout 2,1 title '" << title << "'\n"
-      << "set logscale y\nset format y '10^{%L}'\nset grid\nset key outside right\n"
-      << "set xlabel 'azimuth [deg]'\nset ylabel 'TCP error [um]'\n"
-      << "plot '" << data << "' u 1:4 w p pt 7 ps 0.3 t 'no compensation', "
-      << "'' u 1:5 w p pt 7 ps 0.3 t 'first-order (paper)', '' u 1:6 w p pt 7 ps 0.3 t 'table'\n"
-      << "unset logscale y\nset format y '%g'\nset ylabel 'z [m]'\n"
-      << "set cblabel 'table TCP error [um]'\nset palette rgbformulae 33,13,10\n"
-      << "plot '" << data << "' u 1:3:6 w p pt 7 ps 0.6 palette t 'table error over azimuth and height'\n"
-      << "unset multiplot\n";
-  }
-  const std::string cmd = "gnuplot '" + script + "' 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) throw std::runtime_error("--plot: cannot run gnuplot (install gnuplot-nox)");
-  std::string output;
-  char buf[256];
-  while (std::fgets(buf, sizeof buf, p)) output += buf;
-  const int rc = pclose(p);
-  std::filesystem::remove_all(dir);
-  if (rc != 0) {
-    throw std::runtime_error("--plot: gnuplot failed (is gnuplot-nox installed?): " + output);
-  }
-}
-
 int cmd_verify(const Args& a) {
+  if (a.has("--measurements")) return cmd_verify_heldout(a);
+  for (const char* o : {"--tracker", "--histogram-out"}) {
+    if (a.has(o)) throw UsageError(std::string("verify: ") + o + " is for the held-out check (--measurements)");
+  }
   const kin::Geometry g = load_geometry(a);
   const std::string path = a.required("--table");
   const int n = static_cast<int>(parse_int("--points", a.str("--points", "2000"), 1, 10000000));
@@ -535,6 +436,8 @@ int main(int argc, char** argv) {
     if (a.command == "simulate") return cmd_simulate(a);
     if (a.command == "identify") return cmd_identify(a);
     if (a.command == "table") return cmd_table(a);
+    if (a.command == "poses") return cmd_poses(a);
+    if (a.command == "reframe") return cmd_reframe(a);
     return cmd_verify(a);
   } catch (const cli::UsageError& e) {
     return cli::usage_error(parser.prog(), e);
