@@ -95,8 +95,9 @@ const char* check_path(const ControllerConfig& config, const Arm& arm, const Mov
 
 const char* check_jog(const ControllerConfig& c, const Command& cmd) noexcept {
   const Vec3 v = to_vec(cmd.target);
-  if (!v.allFinite() || !std::isfinite(cmd.timeout_s))
+  if (!v.allFinite() || !std::isfinite(cmd.timeout_s)) {
     return "jog velocity and timeout must be finite";
+  }
   if (v.norm() > c.jog_max_speed_m_s) return "jog speed above the configured maximum";
   if (!(cmd.timeout_s > 0.0) || cmd.timeout_s > c.jog_max_timeout_s) {
     return "jog timeout must be positive and at most the configured maximum";

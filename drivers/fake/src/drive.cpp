@@ -14,7 +14,6 @@ namespace tau::fake {
 
 namespace co = tau::canopen;
 namespace od = tau::canopen::od;
-using cia402::Command;
 
 using namespace internal;  // this drive's own constants (drive_internal.hpp)
 
