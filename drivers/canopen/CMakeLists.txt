@@ -10,6 +10,7 @@ add_library(tau_canopen STATIC
   sdo_client.cpp
   configurator.cpp
   eds.cpp
+  eds_check.cpp
   supervision.cpp
   master.cpp)
 add_library(tau::canopen ALIAS tau_canopen)

@@ -1,3 +1,6 @@
+# The topic and partition names (no DDS needed).
+tau_add_unit_test(dds_names_test SOURCES names_test.cpp LIBS tau::dds)
+
 # DDS tests: real Cyclone DDS on loopback, unique topics per test, label dds.
 add_executable(dds_test dds_test.cpp)
 target_link_libraries(dds_test PRIVATE tau::dds GTest::gtest_main)

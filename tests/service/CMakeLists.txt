@@ -10,6 +10,8 @@ set_tests_properties(systemd_unit_verify PROPERTIES LABELS unit TIMEOUT 60)
 
 tau_add_unit_test(service_middleware_test SOURCES middleware_test.cpp LIBS tau::service)
 tau_add_unit_test(service_summary_test SOURCES summary_test.cpp LIBS tau::service)
+# The loop's DriveBus over the CANopen master (the simulated bus of tests/support).
+tau_add_unit_test(canopen_drive_bus_test SOURCES canopen_bus_test.cpp LIBS tau::service)
 
 # The cell interface over real Cyclone DDS on loopback (the loop in-process, ideal drives).
 add_executable(cell_interface_test cell_interface_test.cpp)

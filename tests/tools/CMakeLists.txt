@@ -1,7 +1,6 @@
 # Tests of the tools' shared code: the command-line parser (tools/cli) and the IDL names; and
 # tau-cell's parts without DDS traffic (tools/tau-cell, library tau_cell_core).
 tau_add_unit_test(cli_test SOURCES args_test.cpp LIBS tau::cli)
-tau_add_unit_test(dds_names_test SOURCES dds_names_test.cpp LIBS tau::dds)
 if(TARGET tau_cell_core)
   tau_add_unit_test(tau_cell_test SOURCES tau_cell_test.cpp LIBS tau_cell_core)
   tau_add_unit_test(tau_cell_progress_test SOURCES progress_test.cpp LIBS tau_cell_core)

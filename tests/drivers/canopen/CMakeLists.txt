@@ -6,7 +6,6 @@ tau_add_unit_test(canopen_configurator_test SOURCES configurator_test.cpp LIBS t
 tau_add_unit_test(canopen_supervision_test SOURCES supervision_test.cpp LIBS tau::canopen)
 tau_add_benchmark(canopen_cycle_bench SOURCES cycle_bench.cpp LIBS tau::canopen)
 tau_add_unit_test(canopen_cia402_step_test SOURCES cia402_step_test.cpp LIBS tau::canopen)
-tau_add_unit_test(canopen_drive_bus_test SOURCES canopen_bus_test.cpp LIBS tau::service)
 tau_add_unit_test(canopen_eds_test SOURCES eds_test.cpp LIBS tau::canopen)
 target_compile_definitions(canopen_eds_test PRIVATE
   TAU_EDS_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
