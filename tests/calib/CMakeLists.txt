@@ -3,10 +3,6 @@ tau_add_unit_test(calib_test SOURCES calibration_test.cpp verify_test.cpp pose_s
                   frame_test.cpp
                   LIBS tau::calib tau::comp tau::kin)
 
-add_test(NAME tau_calib_cli_test
-         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tau_calib_cli_test.sh $<TARGET_FILE:tau-calib>)
-set_tests_properties(tau_calib_cli_test PROPERTIES LABELS unit TIMEOUT 300)
-
 # The 10-seed accuracy measurement of issue 29 (minutes; not a test): run it by hand.
 add_executable(calib_accuracy_study accuracy_study.cpp)
 target_link_libraries(calib_accuracy_study PRIVATE tau::calib tau::kin)

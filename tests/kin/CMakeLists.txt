@@ -1,4 +1,4 @@
-# Tests of tau::kin and the tau-kin CLI.
+# Tests of tau::kin (the tau-kin CLI: tests/tools).
 tau_add_unit_test(kin_test
   SOURCES params_test.cpp geometry_test.cpp nominal_test.cpp full_model_test.cpp
           allocation_test.cpp fast_atan2_test.cpp hash_test.cpp
@@ -8,13 +8,5 @@ target_compile_definitions(kin_test PRIVATE
 
 # The real-time functions again, against the library built with EIGEN_RUNTIME_NO_MALLOC.
 tau_add_unit_test(kin_rt_test SOURCES rt_no_malloc_test.cpp LIBS tau_kin_rtcheck)
-
-if(TARGET tau-kin)
-  tau_add_unit_test(tau_kin_cli_test SOURCES tau_kin_cli_test.cpp
-                    LIBS tau::kin tau::comp)
-  target_compile_definitions(tau_kin_cli_test PRIVATE TAU_KIN_EXE="$<TARGET_FILE:tau-kin>"
-                             TAU_REF_TOML_PATH="${TAU_DATA_DIR_BUILD}/tau-ref-1.toml")
-  add_dependencies(tau_kin_cli_test tau-kin)
-endif()
 
 tau_add_benchmark(kin_bench SOURCES kin_bench.cpp LIBS tau::kin)

@@ -5,7 +5,7 @@
 #include <numbers>
 #include <random>
 
-#include "golden.hpp"
+#include "support/kin_golden.hpp"
 #include "tau/kin/full_model.hpp"
 #include "tau/kin/nominal.hpp"
 #include "tau/kin/params.hpp"

@@ -1,5 +1,5 @@
-# Tests of the tools' shared code: the command-line parser (tools/cli) and the IDL names; and
-# tau-cell's parts without DDS traffic (tools/tau-cell, library tau_cell_core).
+# Tests of the tools: their shared command-line parser (tools/cli), tau-cell's parts without DDS
+# traffic (tools/tau-cell, library tau_cell_core), and tau-kin's and tau-calib's command lines.
 tau_add_unit_test(cli_test SOURCES args_test.cpp LIBS tau::cli)
 if(TARGET tau_cell_core)
   tau_add_unit_test(tau_cell_test SOURCES tau_cell_test.cpp LIBS tau_cell_core)
@@ -11,3 +11,15 @@ find_package(Python3 REQUIRED COMPONENTS Interpreter)
 add_test(NAME campaign_check_test
          COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/campaign_check_test.py)
 set_tests_properties(campaign_check_test PROPERTIES LABELS unit TIMEOUT 120)
+
+if(TARGET tau-kin)
+  tau_add_unit_test(tau_kin_cli_test SOURCES tau_kin_cli_test.cpp
+                    LIBS tau::kin tau::comp)
+  target_compile_definitions(tau_kin_cli_test PRIVATE TAU_KIN_EXE="$<TARGET_FILE:tau-kin>"
+                             TAU_REF_TOML_PATH="${TAU_DATA_DIR_BUILD}/tau-ref-1.toml")
+  add_dependencies(tau_kin_cli_test tau-kin)
+endif()
+
+add_test(NAME tau_calib_cli_test
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tau_calib_cli_test.sh $<TARGET_FILE:tau-calib>)
+set_tests_properties(tau_calib_cli_test PROPERTIES LABELS unit TIMEOUT 300)

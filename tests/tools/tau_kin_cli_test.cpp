@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "golden.hpp"
+#include "support/kin_golden.hpp"
 
 namespace {
 
