@@ -159,18 +159,18 @@ namespace {
 
 constexpr int kFrameDof = 6;
 
-// ∂y/∂δ (3×6) of y = (T0·from_pose6(δ))⁻¹·x at δ (central differences of a closed form).
-Eigen::Matrix<double, 3, 6> frame_rows(const RigidTransform& T0, const FramePose6& delta,
+// ∂y/∂δ (3×6) of y = (t0·from_pose6(δ))⁻¹·x at δ (central differences of a closed form).
+Eigen::Matrix<double, 3, 6> frame_rows(const RigidTransform& t0, const FramePose6& delta,
                                        const kin::Vec3& x_base) {
   Eigen::Matrix<double, 3, 6> out;
-  constexpr double h = 1e-6;
+  constexpr double kStep = 1e-6;
   for (int i = 0; i < kFrameDof; ++i) {
     FramePose6 a = delta;
     FramePose6 b = delta;
-    a(i) += h;
-    b(i) -= h;
-    out.col(i) = ((T0 * from_pose6(a)).inverse().apply(x_base) -
-                  (T0 * from_pose6(b)).inverse().apply(x_base)) / (2.0 * h);
+    a(i) += kStep;
+    b(i) -= kStep;
+    out.col(i) = ((t0 * from_pose6(a)).inverse().apply(x_base) -
+                  (t0 * from_pose6(b)).inverse().apply(x_base)) / (2.0 * kStep);
   }
   return out;
 }
@@ -189,6 +189,7 @@ Eigen::MatrixXd tracker_jacobian(const kin::Geometry& design, const std::vector<
 
 std::vector<int> frame_columns() {
   std::vector<int> keep;
+  keep.reserve(kFrameDof);
   for (int i = 0; i < kFrameDof; ++i) keep.push_back(kin::kNumParams + i);
   return keep;
 }
@@ -293,13 +294,13 @@ Identification identify(const kin::Geometry& design, const std::vector<Measureme
     measured[k] = measurements[k].tcp_m;
   }
   // The tracker's start: rigid registration of the measured TCPs onto the design's.
-  RigidTransform T0;
+  RigidTransform t0;
   if (tracker) {
-    T0 = fit_rigid_transform(measured, design_tcp);
-    if (!(T0.p.norm() <= kMaxTrackerDistanceM)) {
+    t0 = fit_rigid_transform(measured, design_tcp);
+    if (!(t0.p.norm() <= kMaxTrackerDistanceM)) {
       std::ostringstream s;
       s.precision(3);
-      s << "the measurements put the tracker " << T0.p.norm() << " m from the robot's base (limit "
+      s << "the measurements put the tracker " << t0.p.norm() << " m from the robot's base (limit "
         << kMaxTrackerDistanceM << " m, a laser tracker's range): too far to converge; check the units (metres)";
       throw std::runtime_error(s.str());
     }
@@ -309,7 +310,7 @@ Identification identify(const kin::Geometry& design, const std::vector<Measureme
     std::size_t worst = 0;
     double worst_d = -1.0;
     for (std::size_t k = 0; k < measured.size(); ++k) {
-      const double d = (T0.apply(measured[k]) - design_tcp[k]).norm();
+      const double d = (t0.apply(measured[k]) - design_tcp[k]).norm();
       ss += d * d;
       if (d > worst_d) {
         worst_d = d;
@@ -330,11 +331,11 @@ Identification identify(const kin::Geometry& design, const std::vector<Measureme
   const Eigen::MatrixXd Jt = identification_jacobian(model, thetas);
   Eigen::MatrixXd J0(Jt.rows(), n_x);
   for (int i = 0; i < m; ++i) {
-    const Eigen::MatrixXd turned = T0.R.transpose() * Jt.col(params[static_cast<std::size_t>(i)]).reshaped(3, k_count);
+    const Eigen::MatrixXd turned = t0.R.transpose() * Jt.col(params[static_cast<std::size_t>(i)]).reshaped(3, k_count);
     J0.col(i) = turned.reshaped();
   }
   for (Eigen::Index k = 0; k < k_count && tracker; ++k) {
-    J0.block(3 * k, m, 3, kFrameDof) = frame_rows(T0, FramePose6::Zero(), design_tcp[static_cast<std::size_t>(k)]);
+    J0.block(3 * k, m, 3, kFrameDof) = frame_rows(t0, FramePose6::Zero(), design_tcp[static_cast<std::size_t>(k)]);
   }
   std::vector<int> all(static_cast<std::size_t>(n_x));
   std::iota(all.begin(), all.end(), 0);
@@ -359,15 +360,15 @@ Identification identify(const kin::Geometry& design, const std::vector<Measureme
     for (int i = 0; i < m; ++i) g(params[static_cast<std::size_t>(i)]) += x(i);
     FramePose6 delta = FramePose6::Zero();
     if (tracker) delta = x.segment<kFrameDof>(m);
-    const RigidTransform T = T0 * from_pose6(delta);
-    const RigidTransform Tinv = T.inverse();
+    const RigidTransform T = t0 * from_pose6(delta);
+    const RigidTransform t_inv = T.inverse();
     r.resize(3 * k_count + prior_rows);
     if (J) J->setZero(3 * k_count + prior_rows, n_x);
     for (Eigen::Index k = 0; k < k_count; ++k) {
       const auto ks = static_cast<std::size_t>(k);
       const kin::FullFkResult fk = kin::full_fk(g, measurements[ks].theta_rad, start[ks]);
       if (fk.status != kin::Status::kOk) return false;
-      r.segment<3>(3 * k) = Tinv.apply(fk.tcp_m) - measurements[ks].tcp_m;
+      r.segment<3>(3 * k) = t_inv.apply(fk.tcp_m) - measurements[ks].tcp_m;
       if (J) {
         kin::Mat6xP pose_j;
         kin::Mat3xP tcp_j;
@@ -376,9 +377,9 @@ Identification identify(const kin::Geometry& design, const std::vector<Measureme
           return false;
         }
         for (int i = 0; i < m; ++i) {
-          J->block<3, 1>(3 * k, i) = Tinv.R * tcp_j.col(params[static_cast<std::size_t>(i)]);
+          J->block<3, 1>(3 * k, i) = t_inv.R * tcp_j.col(params[static_cast<std::size_t>(i)]);
         }
-        if (tracker) J->block(3 * k, m, 3, kFrameDof) = frame_rows(T0, delta, fk.tcp_m);
+        if (tracker) J->block(3 * k, m, 3, kFrameDof) = frame_rows(t0, delta, fk.tcp_m);
       }
     }
     if (prior_rows > 0) {
@@ -421,7 +422,7 @@ Identification identify(const kin::Geometry& design, const std::vector<Measureme
     out.stddev = sd.head(m);
     if (tracker) out.tracker_stddev = sd.tail(kFrameDof);
   }
-  out.tracker = tracker ? T0 * from_pose6(lm.x.tail(kFrameDof)) : RigidTransform{};
+  out.tracker = tracker ? t0 * from_pose6(lm.x.tail(kFrameDof)) : RigidTransform{};
   out.calibrated = model;
   for (int i = 0; i < m; ++i) out.calibrated.errors(params[static_cast<std::size_t>(i)]) = lm.x(i);
   return out;

@@ -101,13 +101,7 @@ FramePose6 read_pose6_csv(const std::string& path) {
     const std::string t = trim(line);
     if (t.empty() || t.front() == '#') continue;
     if (!header) {
-      std::string compact;
-      for (char c : t) {
-        if (c != ' ' && c != '\t') compact += c;
-      }
-      if (compact != kPoseHeader) {
-        throw CsvError(path, line_no, std::string("expected the header '") + kPoseHeader + "', got '" + t + "'");
-      }
+      check_csv_header(path, line_no, t, kPoseHeader);
       header = true;
       continue;
     }
@@ -168,14 +162,14 @@ kin::Geometry transform_geometry(const kin::Geometry& geometry, const RigidTrans
     const kin::Vec3 b(g(b0), g(b0 + 1), g(b0 + 2));
     const kin::Vec3 b_new = T.apply(b);
     // T_arm = Trans(b)·Rx(brx)·Ry(bry)·Rz(θ + off); T·T_arm = Trans(R b + p)·R·Rx·Ry·Rz(off)·Rz(θ).
-    const kin::Mat3 Rn = T.R * rx(g(kin::arm_index(arm, kin::ArmParam::kBrx))) *
+    const kin::Mat3 r_n = T.R * rx(g(kin::arm_index(arm, kin::ArmParam::kBrx))) *
                          ry(g(kin::arm_index(arm, kin::ArmParam::kBry))) *
                          rz(g(kin::arm_index(arm, kin::ArmParam::kOff)));
-    // Rn = Rx(a)·Ry(b)·Rz(c): R02 = sin b, R12 = −sin a cos b, R22 = cos a cos b,
+    // r_n = Rx(a)·Ry(b)·Rz(c): R02 = sin b, R12 = −sin a cos b, R22 = cos a cos b,
     // R01 = −cos b sin c, R00 = cos b cos c.
-    const double a = std::atan2(-Rn(1, 2), Rn(2, 2));
-    const double bb = std::asin(std::clamp(Rn(0, 2), -1.0, 1.0));
-    const double c = std::atan2(-Rn(0, 1), Rn(0, 0));
+    const double a = std::atan2(-r_n(1, 2), r_n(2, 2));
+    const double bb = std::asin(std::clamp(r_n(0, 2), -1.0, 1.0));
+    const double c = std::atan2(-r_n(0, 1), r_n(0, 0));
     for (int i = 0; i < 3; ++i) moved(b0 + i) = b_new(i);
     moved(kin::arm_index(arm, kin::ArmParam::kBrx)) = a;
     moved(kin::arm_index(arm, kin::ArmParam::kBry)) = bb;

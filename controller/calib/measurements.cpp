@@ -35,6 +35,19 @@ std::string location(const Measurement& m, std::size_t index) {
 
 }  // namespace
 
+void check_csv_header(const std::string& source, int line, std::string_view text,
+                      std::string_view expected) {
+  std::string compact;
+  for (char c : text) {
+    if (c != ' ' && c != '\t') compact += c;
+  }
+  if (compact != expected) {
+    throw CsvError(source, line,
+                   "expected the header '" + std::string(expected) + "', got '" +
+                       std::string(text) + "'");
+  }
+}
+
 MeasurementError::MeasurementError(const Measurement& measurement, std::size_t index,
                                    const std::string& problem)
     : std::runtime_error(location(measurement, index) + ": " + problem),
@@ -52,15 +65,7 @@ std::vector<Measurement> parse_measurements_csv(std::istream& in, const std::str
     const std::string_view line = trim(text);
     if (line.empty() || line.front() == '#') continue;
     if (!header_seen) {
-      std::string compact;
-      for (char c : line) {
-        if (c != ' ' && c != '\t') compact += c;
-      }
-      if (compact != kHeader) {
-        throw CsvError(source, line_no,
-                       "expected the header '" + std::string(kHeader) + "', got '" +
-                           std::string(line) + "'");
-      }
+      check_csv_header(source, line_no, line, kHeader);
       header_seen = true;
       continue;
     }

@@ -175,18 +175,18 @@ PoseSelection select_poses(const kin::Geometry& geometry, int count, const PoseS
     A /= std::max(n, 1);
   }
   Eigen::MatrixXd Q;
-  const auto refresh = [&](const Eigen::MatrixXd& Pm) {
-    if (pv) Q = Pm * A * Pm;
+  const auto refresh = [&](const Eigen::MatrixXd& p_m) {
+    if (pv) Q = p_m * A * p_m;
   };
-  const auto gain = [&](const Eigen::MatrixXd& Pm, std::size_t c) {
-    const Eigen::Matrix3d S = Eigen::Matrix3d::Identity() + rows[c] * Pm * rows[c].transpose();
+  const auto gain = [&](const Eigen::MatrixXd& p_m, std::size_t c) {
+    const Eigen::Matrix3d S = Eigen::Matrix3d::Identity() + rows[c] * p_m * rows[c].transpose();
     if (pv) return (S.inverse() * (rows[c] * Q * rows[c].transpose())).trace();
     return std::log(S.determinant());
   };
-  const auto add = [&](Eigen::MatrixXd& Pm, std::size_t c, double sign) {
-    const Eigen::MatrixXd PJt = Pm * rows[c].transpose();  // m × 3
-    const Eigen::Matrix3d S = sign * Eigen::Matrix3d::Identity() + rows[c] * PJt;
-    Pm -= PJt * S.inverse() * PJt.transpose();
+  const auto add = [&](Eigen::MatrixXd& p_m, std::size_t c, double sign) {
+    const Eigen::MatrixXd pj_t = p_m * rows[c].transpose();  // m × 3
+    const Eigen::Matrix3d S = sign * Eigen::Matrix3d::Identity() + rows[c] * pj_t;
+    p_m -= pj_t * S.inverse() * pj_t.transpose();
   };
   for (int k = 0; k < count; ++k) {
     refresh(P);
@@ -215,30 +215,30 @@ PoseSelection select_poses(const kin::Geometry& geometry, int count, const PoseS
       std::size_t best_c = old_c;
       if (options.index == ObservabilityIndex::kO1 || pv) {
         // Both are additive in the pose: compare the gains against M without this pose.
-        Eigen::MatrixXd Pm = P;
-        add(Pm, old_c, -1.0);
-        refresh(Pm);
-        double best = gain(Pm, old_c) * (1.0 + 1e-9) + 1e-12;
+        Eigen::MatrixXd p_m = P;
+        add(p_m, old_c, -1.0);
+        refresh(p_m);
+        double best = gain(p_m, old_c) * (1.0 + 1e-9) + 1e-12;
         for (std::size_t c = 0; c < cand.size(); ++c) {
           if (used[c]) continue;
-          const double gc = gain(Pm, c);
+          const double gc = gain(p_m, c);
           if (gc > best) {
             best = gc;
             best_c = c;
           }
         }
         if (best_c != old_c) {
-          P = Pm;
+          P = p_m;
           add(P, best_c, 1.0);
         }
       } else {
-        const Eigen::MatrixXd Mm = M - rows[old_c].transpose() * rows[old_c];
+        const Eigen::MatrixXd m_m = M - rows[old_c].transpose() * rows[old_c];
         // Screen the candidates to first order (the smallest eigenvalues λ_i of M without this
         // pose rise by |J_c·v_i|²), then evaluate the index exactly for the best few only: an
         // eigen solver per candidate is what makes o3/o4 slow.
         std::vector<std::size_t> shortlist;
         if (options.screen > 0) {
-          const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(Mm);
+          const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(m_m);
           const int k = std::min<int>(3, m);
           std::vector<std::pair<double, std::size_t>> scored;
           for (std::size_t c = 0; c < cand.size(); ++c) {
@@ -259,7 +259,7 @@ PoseSelection select_poses(const kin::Geometry& geometry, int count, const PoseS
         }
         double best = index_of(M, count, options.index) * (1.0 + 1e-9);
         for (std::size_t c : shortlist) {
-          const double v = index_of(Mm + rows[c].transpose() * rows[c], count, options.index);
+          const double v = index_of(m_m + rows[c].transpose() * rows[c], count, options.index);
           if (v > best) {
             best = v;
             best_c = c;
@@ -281,7 +281,7 @@ PoseSelection select_poses(const kin::Geometry& geometry, int count, const PoseS
   Eigen::MatrixXd J(3 * count, m);
   for (int k = 0; k < count; ++k) {
     out.theta_rad.push_back(cand[static_cast<std::size_t>(chosen[static_cast<std::size_t>(k)])]);
-    J.middleRows(3 * k, 3) = rows[static_cast<std::size_t>(chosen[static_cast<std::size_t>(k)])];
+    J.middleRows(3 * static_cast<Eigen::Index>(k), 3) = rows[static_cast<std::size_t>(chosen[static_cast<std::size_t>(k)])];
   }
   out.chosen = observability(J);
   return out;
@@ -302,13 +302,7 @@ std::vector<kin::Vec3> read_poses_csv(const std::string& path, std::vector<int>*
     std::string line = text.substr(b);
     while (!line.empty() && (line.back() == '\r' || line.back() == ' ' || line.back() == '\t')) line.pop_back();
     if (!header) {
-      std::string compact;
-      for (char c : line) {
-        if (c != ' ' && c != '\t') compact += c;
-      }
-      if (compact != kPosesHeader) {
-        throw CsvError(path, line_no, std::string("expected the header '") + kPosesHeader + "', got '" + line + "'");
-      }
+      check_csv_header(path, line_no, line, kPosesHeader);
       header = true;
       continue;
     }

@@ -7,6 +7,7 @@
 #include <iosfwd>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace tau::calib {
@@ -26,6 +27,11 @@ class CsvError : public std::runtime_error {
  private:
   int line_;
 };
+
+/// Checks a CSV file's header line (blanks ignored) against `expected`, e.g.
+/// "theta1,theta2,theta3"; throws CsvError naming what it got.
+void check_csv_header(const std::string& source, int line, std::string_view text,
+                      std::string_view expected);
 
 /// A measurement the model cannot use (e.g. joint angles the design cannot reach). It carries
 /// where the measurement came from, so a tool can name it as `FILE:LINE: problem` without
