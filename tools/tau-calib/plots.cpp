@@ -1,5 +1,6 @@
 #include "plots.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -8,17 +9,56 @@
 #include <iomanip>
 #include <numbers>
 #include <stdexcept>
-#include <algorithm>
+#include <string>
 
 namespace tau::calib_tool {
+namespace {
+
+// A private temporary folder for one plot's data and script (under $TMPDIR, else /tmp), removed
+// however the plot ends.
+class PlotDir {
+ public:
+  PlotDir() {
+    const char* tmp = std::getenv("TMPDIR");
+    std::string pattern = std::string(tmp != nullptr && *tmp != '\0' ? tmp : "/tmp") +
+                          "/tau-calib-plot-XXXXXX";
+    if (mkdtemp(pattern.data()) == nullptr) {
+      throw std::runtime_error("--plot: cannot create a temporary directory");
+    }
+    path_ = pattern;
+  }
+  ~PlotDir() {
+    std::error_code ec;
+    std::filesystem::remove_all(path_, ec);
+  }
+  PlotDir(const PlotDir&) = delete;
+  PlotDir& operator=(const PlotDir&) = delete;
+  [[nodiscard]] std::string file(const char* name) const { return path_ + "/" + name; }
+
+ private:
+  std::string path_;
+};
+
+// Runs gnuplot on `script`; throws with its output when it fails.
+void run_gnuplot(const std::string& script) {
+  const std::string cmd = "gnuplot '" + script + "' 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  if (p == nullptr) throw std::runtime_error("--plot: cannot run gnuplot (install gnuplot-nox)");
+  std::string output;
+  char buf[256];
+  while (std::fgets(buf, sizeof buf, p) != nullptr) output += buf;
+  if (pclose(p) != 0) {
+    throw std::runtime_error("--plot: gnuplot failed (is gnuplot-nox installed?): " + output);
+  }
+}
+
+}  // namespace
 
 void plot(const std::string& png, const std::vector<kin::Vec3>& pts, const std::vector<double>& e0,
           const std::vector<double>& e1, const std::vector<double>& e2, const std::string& title) {
-  char dir_template[] = "/tmp/tau-calib-plot-XXXXXX";
-  const char* dir = mkdtemp(dir_template);
-  if (!dir) throw std::runtime_error("--plot: cannot create a temporary directory");
-  const std::string data = std::string(dir) + "/errors.dat";
-  const std::string script = std::string(dir) + "/plot.gp";
+  const PlotDir dir;
+  const std::string data = dir.file("errors.dat");
+  const std::string script = dir.file("plot.gp");
   {
     std::ofstream d(data);
     d << std::setprecision(9);
@@ -42,25 +82,13 @@ void plot(const std::string& png, const std::vector<kin::Vec3>& pts, const std::
       << "plot '" << data << "' u 1:3:6 w p pt 7 ps 0.6 palette t 'table error over azimuth and height'\n"
       << "unset multiplot\n";
   }
-  const std::string cmd = "gnuplot '" + script + "' 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) throw std::runtime_error("--plot: cannot run gnuplot (install gnuplot-nox)");
-  std::string output;
-  char buf[256];
-  while (std::fgets(buf, sizeof buf, p)) output += buf;
-  const int rc = pclose(p);
-  std::filesystem::remove_all(dir);
-  if (rc != 0) {
-    throw std::runtime_error("--plot: gnuplot failed (is gnuplot-nox installed?): " + output);
-  }
+  run_gnuplot(script);
 }
 
 void plot_histogram(const std::string& png, const std::vector<double>& residual_m, const std::string& title) {
-  char dir_template[] = "/tmp/tau-calib-plot-XXXXXX";
-  const char* dir = mkdtemp(dir_template);
-  if (!dir) throw std::runtime_error("--plot: cannot create a temporary directory");
-  const std::string data = std::string(dir) + "/residuals.dat";
-  const std::string script = std::string(dir) + "/plot.gp";
+  const PlotDir dir;
+  const std::string data = dir.file("residuals.dat");
+  const std::string script = dir.file("plot.gp");
   {
     std::ofstream d(data);
     d << std::setprecision(9);
@@ -77,15 +105,7 @@ void plot_histogram(const std::string& png, const std::vector<double>& residual_
       << "bin(x) = bw * floor(x / bw) + bw / 2\nset boxwidth bw\nset xrange [0:*]\n"
       << "plot '" << data << "' u (bin($1)):(1.0) smooth freq w boxes lc rgb '#1f77b4' notitle\n";
   }
-  const std::string cmd = "gnuplot '" + script + "' 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) throw std::runtime_error("--plot: cannot run gnuplot (install gnuplot-nox)");
-  std::string output;
-  char buf[256];
-  while (std::fgets(buf, sizeof buf, p)) output += buf;
-  const int rc = pclose(p);
-  std::filesystem::remove_all(dir);
-  if (rc != 0) throw std::runtime_error("--plot: gnuplot failed (is gnuplot-nox installed?): " + output);
+  run_gnuplot(script);
 }
 
 }  // namespace tau::calib_tool
