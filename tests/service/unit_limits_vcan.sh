@@ -333,8 +333,11 @@ check_trace() {
   opened=$(tagged P)
   # /proc/net/wireless: Cyclone DDS's guess whether an interface is Wi-Fi; ProcSubset=pid hides
   # it, so every interface is "unknown" (harmless when cyclonedds.xml names the interface).
+  # /proc/sys/vm/overcommit_memory: glibc's malloc reads it before it shrinks a thread's heap
+  # (check_may_shrink_heap), only when such a heap shrinks (seen under QEMU/TCG beside a busy
+  # core); hidden, glibc keeps the pages mapped, which is harmless.
   proc=$(printf '%s\n' "$opened" | grep '^/proc/' | grep -vE '^/proc/(self|thread-self|[0-9]+)(/|$)' |
-         grep -vx /proc/net/wireless || true)
+         grep -vxE '/proc/net/wireless|/proc/sys/vm/overcommit_memory' || true)
   devices=$(printf '%s\n' "$opened" | grep '^/dev/' |
             grep -vxE '/dev/(null|zero|full|random|urandom|tty|ptmx|pts/.*|shm/.*|log|stdin|stdout|stderr|fd/.*)' || true)
   say "paths in /proc: $(printf '%s\n' "$opened" | grep '^/proc/' | tr '\n' ' ')"
