@@ -154,7 +154,7 @@ class Harness {
     const std::uint8_t t = in.u8();
     const std::int32_t target =
         (t & 1U) != 0 ? static_cast<std::int32_t>(in.u32())
-                      : sut_.position_actual_counts() + static_cast<std::int16_t>(in.u16());
+                      : in.near(sut_.position_actual_counts());
     can_frame f{};
     f.can_id = co::kCobRpdo1Base + kNode;
     f.len = 6;

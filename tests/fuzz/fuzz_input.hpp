@@ -37,6 +37,13 @@ class Input {
   std::uint32_t u32() noexcept { return u16() | (static_cast<std::uint32_t>(u16()) << 16); }
   std::uint64_t u64() noexcept { return u32() | (static_cast<std::uint64_t>(u32()) << 32); }
   bool flag() noexcept { return (u8() & 1U) != 0; }
+  /// `base` moved by a small signed step off the input, wrapping at the int32 ends as a 32-bit
+  /// position counter does (never signed overflow: a count can sit at INT32_MAX).
+  std::int32_t near(std::int32_t base) noexcept {
+    const auto step = static_cast<std::int16_t>(u16());
+    return static_cast<std::int32_t>(static_cast<std::uint32_t>(base) +
+                                     static_cast<std::uint32_t>(step));
+  }
   /// Bytes into `out` (zeros past the end).
   void bytes(std::uint8_t* out, std::size_t n) noexcept {
     for (std::size_t i = 0; i < n; ++i) out[i] = u8();

@@ -208,8 +208,7 @@ class Harness {
     const std::uint16_t sw =
         s < 192 ? static_cast<std::uint16_t>(kStatus[s % std::size(kStatus)] | 0x0210) : in.u16();
     const std::int32_t pos = (s & 1U) != 0 ? static_cast<std::int32_t>(in.u32())
-                                           : out_.drives[node - 1].position_actual_counts +
-                                                 static_cast<std::int16_t>(in.u16());
+                                           : in.near(out_.drives[node - 1].position_actual_counts);
     can_frame f{};
     f.can_id = kCobTpdo1Base + static_cast<canid_t>(node);
     f.len = 6;
