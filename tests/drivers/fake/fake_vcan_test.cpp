@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -61,6 +62,62 @@ struct Received {
   std::int64_t kernel_ns = 0;  ///< kernel receive timestamp (CLOCK_REALTIME)
 };
 
+/// The `count`-th frame with `id` is in `frames` (and which of them match `also`).
+auto has_frames(canid_t id, std::size_t count,
+                const std::function<bool(const can_frame&)>& also = nullptr) {
+  return [=](const std::vector<Received>& frames) {
+    const auto n = static_cast<std::size_t>(std::count_if(
+        frames.begin(), frames.end(),
+        [&](const Received& r) { return r.frame.can_id == id && (!also || also(r.frame)); }));
+    return n >= count;
+  };
+}
+
+/// What a heartbeat producer's schedule looks like from its kernel receive stamps.
+///
+/// The fake drive's schedule does not drift: a wake-up late by L < P (the period) lengthens one
+/// gap by L and shortens the next, and one later than a period re-phases the schedule (that gap
+/// is longer, nothing is caught up). In a starved emulated guest both happen often (gaps of
+/// 2 ms and 172 ms at 50 ms, QEMU/TCG beside a busy core), so neither a mean over a fixed window
+/// nor the share of gaps near P is the period there. Two bounds hold on any machine:
+///  (1) every run of k gaps spans more than (k - 1) periods: a producer never sends early, so
+///      the mean gap is at least (N-1)/N of the period over all N gaps;
+///  (2) a run of k gaps without a re-phase spans k periods plus the difference of two
+///      latenesses below P: its mean is within P/k of P. The smallest k-run mean is the one that
+///      must show the period (k = 4: within 25 %, which still tells 50 ms from 100 or 5 ms).
+struct HeartbeatGaps {
+  std::size_t gaps = 0;
+  double mean_ms = 0.0;
+  double min_mean_ms = 0.0;      ///< (1)'s bound for the whole run
+  double min_run_mean_ms = 0.0;  ///< (2): the smallest mean of kRun consecutive gaps
+  static constexpr std::size_t kRun = 4;
+  std::string text;  ///< every gap, for the log
+};
+
+HeartbeatGaps heartbeat_gaps(const std::vector<std::int64_t>& stamps_ns, double period_ms) {
+  HeartbeatGaps g;
+  if (stamps_ns.size() < HeartbeatGaps::kRun + 1) return g;
+  g.gaps = stamps_ns.size() - 1;
+  for (std::size_t i = 1; i < stamps_ns.size(); ++i) {
+    char b[16];
+    std::snprintf(b, sizeof b, "%.1f ",
+                  static_cast<double>(stamps_ns[i] - stamps_ns[i - 1]) * 1e-6);
+    g.text += b;
+  }
+  const auto span_ms = [&](std::size_t from, std::size_t to) {
+    return static_cast<double>(stamps_ns[to] - stamps_ns[from]) * 1e-6;
+  };
+  g.mean_ms = span_ms(0, g.gaps) / static_cast<double>(g.gaps);
+  // Less 1 ms for the stamps' own jitter.
+  g.min_mean_ms = period_ms * static_cast<double>(g.gaps - 1) / static_cast<double>(g.gaps) - 1.0;
+  g.min_run_mean_ms = g.mean_ms * 1e9;
+  for (std::size_t i = 0; i + HeartbeatGaps::kRun <= g.gaps; ++i) {
+    g.min_run_mean_ms = std::min(g.min_run_mean_ms,
+                                 span_ms(i, i + HeartbeatGaps::kRun) / double(HeartbeatGaps::kRun));
+  }
+  return g;
+}
+
 /// The test's side of the bus: a raw endpoint and helpers that act like a master.
 class TestMaster {
  public:
@@ -103,6 +160,21 @@ class TestMaster {
       while (ep_.receive(rx) == tau::can::RxStatus::kData)
         out.push_back({rx.frame, Clock::now(), rx.timestamp_ns});
       ep_.wait_readable(5);
+    }
+    return out;
+  }
+
+  /// Every frame until `done(frames so far)` holds or `timeout` passes: a condition, not a
+  /// window sized for a fast machine (a slow guest just takes longer to get there).
+  std::vector<Received> collect_until(const std::function<bool(const std::vector<Received>&)>& done,
+                                      milliseconds timeout) {
+    std::vector<Received> out;
+    const Clock::time_point end = Clock::now() + timeout;
+    while (!done(out) && Clock::now() < end) {
+      tau::can::RxFrame rx{};
+      while (ep_.receive(rx) == tau::can::RxStatus::kData)
+        out.push_back({rx.frame, Clock::now(), rx.timestamp_ns});
+      if (!done(out)) ep_.wait_readable(5);
     }
     return out;
   }
@@ -220,8 +292,9 @@ TEST_F(FakeDriveVcan, NmtStartAndHeartbeatPeriod) {
   ASSERT_TRUE(master_.wait_for(
       [](const can_frame& f) { return f.can_id == 0x701 && f.len == 1 && f.data[0] == 0x05; },
       milliseconds(500)));
+  // 21 heartbeats, however long a slow guest takes to send them (10 s is 10 times the need).
   std::vector<std::int64_t> times;  // kernel timestamps: immune to this thread's scheduling
-  for (const Received& r : master_.collect(milliseconds(1000))) {
+  for (const Received& r : master_.collect_until(has_frames(0x701, 21), milliseconds(10000))) {
     if (r.frame.can_id == 0x701) {
       EXPECT_EQ(r.frame.data[0], 0x05) << "Operational";
       EXPECT_NE(r.kernel_ns, 0);
@@ -229,15 +302,15 @@ TEST_F(FakeDriveVcan, NmtStartAndHeartbeatPeriod) {
     }
     EXPECT_NE(r.frame.can_id, 0x702U) << "node 2 has no heartbeat configured";
   }
-  ASSERT_GE(times.size(), 17U);
-  ASSERT_LE(times.size(), 22U);
-  const double mean_ms =
-      static_cast<double>(times.back() - times.front()) * 1e-6 / double(times.size() - 1);
-  // Kernel receive stamps averaged over a second: a late wake-up of the producer shifts one
-  // stamp, not the mean, so the bound holds in an emulated guest too (the mean is printed).
-  std::printf("heartbeat 50 ms: mean %.3f ms over %zu frames (backend %s)\n", mean_ms, times.size(),
-              backend());
-  EXPECT_NEAR(mean_ms, 50.0, 5.0) << "backend " << backend();
+  ASSERT_EQ(times.size(), 21U) << "node 1 stopped sending heartbeats (backend " << backend() << ")";
+  const HeartbeatGaps g = heartbeat_gaps(times, 50.0);
+  std::printf(
+      "heartbeat 50 ms: smallest mean of %zu gaps %.3f ms, mean %.3f ms over %zu (backend "
+      "%s): %s\n",
+      HeartbeatGaps::kRun, g.min_run_mean_ms, g.mean_ms, g.gaps, backend(), g.text.c_str());
+  EXPECT_GE(g.mean_ms, g.min_mean_ms) << "sent faster than every 50 ms, backend " << backend();
+  EXPECT_NEAR(g.min_run_mean_ms, 50.0, 50.0 / HeartbeatGaps::kRun)
+      << "backend " << backend() << ", gaps " << g.text;
   EXPECT_EQ(sut_->snapshot(1).nmt, tau::fake::NmtState::kOperational);
   EXPECT_EQ(sut_->snapshot(2).nmt, tau::fake::NmtState::kPreOperational);
 }
@@ -371,7 +444,8 @@ TEST_F(FakeDriveVcan, DelayNoHeartbeatAndMalformedThroughTheRunner) {
     return std::count_if(frames.begin(), frames.end(),
                          [id](const Received& r) { return r.frame.can_id == id; });
   };
-  EXPECT_GE(count_hb(master_.collect(milliseconds(300)), 0x702), 10);
+  EXPECT_GE(count_hb(master_.collect_until(has_frames(0x702, 10), milliseconds(5000)), 0x702), 10)
+      << "node 2 did not start its 20 ms heartbeat (backend " << backend() << ")";
   sut_->inject(2, tau::fake::StopHeartbeat{});
   // Frames already on their way may still arrive (late in a slow guest): wait for a quiet
   // spell of five periods, then nothing more may come.
@@ -590,17 +664,27 @@ TEST(FakeDriveExecutable, StoredErrorOptionSendsTheEmcyAfterTheBootUp) {
 TEST(FakeDriveExecutable, RunsOnVcanAndStopsCleanlyOnSigterm) {
   TestMaster master;
   std::vector<Received> frames;
-  const ChildResult r =
-      run_fake_drive({"--interface", interface_name(), "--nodes", "4,5", "--heartbeat-ms", "100",
-                      "--inject", "@0.3 fault 5 0x7300"},
-                     [&](pid_t pid) {
-                       ASSERT_TRUE(master.wait_for(
-                           [](const can_frame& f) { return is_bootup(f, 4); }, milliseconds(3000)));
-                       const co::Sdo id = master.read(5, od::kDeviceType, 0);
-                       EXPECT_EQ(id.value, od::kDeviceTypeCia402Servo);
-                       frames = master.collect(milliseconds(600));
-                       ::kill(pid, SIGTERM);
-                     });
+  const ChildResult r = run_fake_drive(
+      {"--interface", interface_name(), "--nodes", "4,5", "--heartbeat-ms", "100", "--inject",
+       "@0.3 fault 5 0x7300"},
+      [&](pid_t pid) {
+        ASSERT_TRUE(master.wait_for([](const can_frame& f) { return is_bootup(f, 4); },
+                                    milliseconds(3000)));
+        const co::Sdo id = master.read(5, od::kDeviceType, 0);
+        EXPECT_EQ(id.value, od::kDeviceTypeCia402Servo);
+        // 11 heartbeats of node 4 and the fault injected at 0.3 s.
+        frames = master.collect_until(
+            [](const std::vector<Received>& got) {
+              return has_frames(0x704, 11,
+                                [](const can_frame& f) { return f.data[0] == 0x7F; })(got) &&
+                     has_frames(0x085, 1, [](const can_frame& f) {
+                       co::Emcy e{};
+                       return co::decode(f, e) && e.error_code == 0x7300;
+                     })(got);
+            },
+            milliseconds(10000));
+        ::kill(pid, SIGTERM);
+      });
   ASSERT_TRUE(WIFEXITED(r.status)) << r.err;
   EXPECT_EQ(WEXITSTATUS(r.status), 0) << r.err;
   EXPECT_NE(r.err.find("stopped"), std::string::npos) << r.err;
@@ -611,11 +695,15 @@ TEST(FakeDriveExecutable, RunsOnVcanAndStopsCleanlyOnSigterm) {
     co::Emcy e{};
     if (f.frame.can_id == 0x085 && co::decode(f.frame, e) && e.error_code == 0x7300) emcy5 = true;
   }
-  ASSERT_GE(heartbeats4.size(), 4U);
-  const double mean_ms = static_cast<double>(heartbeats4.back() - heartbeats4.front()) * 1e-6 /
-                         double(heartbeats4.size() - 1);
-  std::printf("heartbeat 100 ms: mean %.3f ms (backend %s)\n", mean_ms, backend());
-  EXPECT_NEAR(mean_ms, 100.0, 15.0) << "--heartbeat-ms 100, backend " << backend();
+  ASSERT_GE(heartbeats4.size(), 11U);
+  const HeartbeatGaps g = heartbeat_gaps(heartbeats4, 100.0);
+  std::printf(
+      "heartbeat 100 ms: smallest mean of %zu gaps %.3f ms, mean %.3f ms over %zu "
+      "(backend %s): %s\n",
+      HeartbeatGaps::kRun, g.min_run_mean_ms, g.mean_ms, g.gaps, backend(), g.text.c_str());
+  EXPECT_GE(g.mean_ms, g.min_mean_ms) << "--heartbeat-ms 100, backend " << backend();
+  EXPECT_NEAR(g.min_run_mean_ms, 100.0, 100.0 / HeartbeatGaps::kRun)
+      << "--heartbeat-ms 100, backend " << backend() << ", gaps " << g.text;
   EXPECT_TRUE(emcy5) << "the scheduled --inject fault was not seen";
 }
 
