@@ -126,12 +126,15 @@ inside() {
     fi
   }
   # The first child of PID (/proc/*/stat: after the last ')' the 2nd field is the parent).
+  # child_of PID NAME: the child of PID whose command is NAME. strace forks short-lived probe
+  # children of its own (its ptrace and seccomp checks) before the tracee: in a slow guest the
+  # first child seen was one of those, gone at once ("did not become ready under strace").
   child_of() {
     local stat f
     for stat in /proc/[0-9]*/stat; do
       read -r stat <"$stat" 2>/dev/null || continue
       read -r -a f <<<"${stat##*) }"
-      [ "${f[1]}" = "$1" ] && { echo "${stat%% *}"; return; }
+      [ "${f[1]}" = "$1" ] && [[ "$stat" == *" ($2) "* ]] && { echo "${stat%% *}"; return; }
     done
   }
 
@@ -250,7 +253,7 @@ inside() {
   "${traced[@]}" "$work/run.strace" -- "$ctl" -c "$work/traced.toml" >"$work/ctl3.log" 2>&1 &
   strace_pid=$!
   deadline=$((SECONDS + 30))
-  while ctl_pid=$(child_of "$strace_pid"); [ -z "$ctl_pid" ] && [ "$SECONDS" -lt "$deadline" ]; do
+  while ctl_pid=$(child_of "$strace_pid" tau-controller); [ -z "$ctl_pid" ] && [ "$SECONDS" -lt "$deadline" ]; do
     nap 0.2
   done
   if [ -n "$ctl_pid" ] && wait_ready "$work/ctl3.log" "$ctl_pid"; then
@@ -262,16 +265,24 @@ inside() {
       sed 's/^/  cell: /' "$work/cell.log" | tail -n 12
     fi
   else
-    fail "the controller did not become ready under strace"
+    fail "the controller did not become ready under strace (traced pid ${ctl_pid:-none})"
+    ps -eo pid,ppid,stat,etime,comm | sed 's/^/  ps: /'
+    tail -n 20 "$work/ctl3.log" | sed 's/^/  ctl: /'
+    tail -n 5 "$work/run.strace" | sed 's/^/  strace: /'
   fi
   [ -n "$ctl_pid" ] && kill -TERM "$ctl_pid" 2>/dev/null
   deadline=$((SECONDS + 120))
   while kill -0 "$strace_pid" 2>/dev/null && [ "$SECONDS" -lt "$deadline" ]; do nap 0.5; done
-  kill -0 "$strace_pid" 2>/dev/null && { kill -KILL "$ctl_pid" 2>/dev/null; fail "the traced controller did not stop within 120 s"; }
+  if kill -0 "$strace_pid" 2>/dev/null; then
+    fail "the traced controller did not stop within 120 s"
+    ps -eo pid,ppid,stat,etime,comm | sed 's/^/  ps: /'
+    # strace too: a tracee it still holds would keep the wait below from ever returning
+    kill -KILL "$ctl_pid" "$strace_pid" 2>/dev/null
+  fi
   wait "$strace_pid" 2>/dev/null; ctl_pid=
   grep -q 'tau-controller: stopped after [1-9]' "$work/ctl3.log" || fail "the traced loop never ran"
   sed 's/^/  ctl: /' "$work/ctl3.log"
-  fake_child=$(child_of "$fake_pid")
+  fake_child=$(child_of "$fake_pid" tau-fake-drive)
   [ -n "$fake_child" ] && kill -TERM "$fake_child"
   deadline=$((SECONDS + 60))
   while kill -0 "$fake_pid" 2>/dev/null && [ "$SECONDS" -lt "$deadline" ]; do nap 0.5; done
