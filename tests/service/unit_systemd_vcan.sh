@@ -127,7 +127,10 @@ inside() {
 
   # ---- 3. systemctl stop during a move ----------------------------------------------------------
   echo "== 3. systemctl stop during a move"
-  cell enable --wait
+  if ! cell enable --wait; then  # the controller's own account of why (a fault's line and its drives')
+    journalctl -b -u tau-controller.service -o short-monotonic --no-pager | grep -A4 -E 'fault|overrun|late' | tail -n 40 | sed 's/^/  journal: /'
+    cell state
+  fi
   ev status_enabled "$(prop StatusText)"
   ev move_from "$(tcp_actual)"
   move_bg
