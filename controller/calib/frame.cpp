@@ -2,7 +2,6 @@
 
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
-
 #include <algorithm>
 #include <cmath>
 #include <fstream>
@@ -16,9 +15,15 @@ namespace tau::calib {
 
 namespace {
 
-kin::Mat3 rx(double a) { return Eigen::AngleAxisd(a, kin::Vec3::UnitX()).toRotationMatrix(); }
-kin::Mat3 ry(double a) { return Eigen::AngleAxisd(a, kin::Vec3::UnitY()).toRotationMatrix(); }
-kin::Mat3 rz(double a) { return Eigen::AngleAxisd(a, kin::Vec3::UnitZ()).toRotationMatrix(); }
+kin::Mat3 rx(double a) {
+  return Eigen::AngleAxisd(a, kin::Vec3::UnitX()).toRotationMatrix();
+}
+kin::Mat3 ry(double a) {
+  return Eigen::AngleAxisd(a, kin::Vec3::UnitY()).toRotationMatrix();
+}
+kin::Mat3 rz(double a) {
+  return Eigen::AngleAxisd(a, kin::Vec3::UnitZ()).toRotationMatrix();
+}
 
 constexpr const char* kPoseHeader = "x,y,z,rx,ry,rz";
 
@@ -64,24 +69,17 @@ FramePose6 to_pose6(const RigidTransform& t) {
 
 FramePose6 parse_pose6(const std::string& text, const std::string& what) {
   FramePose6 out;
-  std::stringstream s(text);
-  std::string field;
+  const std::vector<std::string_view> fields = csv_fields(text);
+  if (fields.size() > 6) {
+    throw std::invalid_argument(what + ": expected 6 values x,y,z,rx,ry,rz, got more");
+  }
   int n = 0;
-  while (std::getline(s, field, ',')) {
-    if (n >= 6) throw std::invalid_argument(what + ": expected 6 values x,y,z,rx,ry,rz, got more");
-    field = trim(field);
-    std::size_t used = 0;
-    double v = 0.0;
-    try {
-      v = std::stod(field, &used);
-    } catch (const std::exception&) {
-      used = 0;
+  for (const std::string_view field : fields) {
+    const CsvNumber v = parse_csv_number(field);
+    if (!v.problem.empty()) {
+      throw std::invalid_argument(what + ", value " + std::to_string(n + 1) + v.problem);
     }
-    if (field.empty() || used != field.size()) {
-      throw std::invalid_argument(what + ": '" + field + "' is not a number");
-    }
-    if (!std::isfinite(v)) throw std::invalid_argument(what + ": value " + std::to_string(n + 1) + " is not finite");
-    out(n++) = v;
+    out(n++) = v.value;
   }
   if (n != 6) {
     throw std::invalid_argument(what + ": expected 6 values x,y,z,rx,ry,rz (m, rad), got " +
@@ -111,8 +109,9 @@ FramePose6 read_pose6_csv(const std::string& path) {
       throw CsvError(path, line_no, e.what());
     }
   }
-  throw CsvError(path, line_no, header ? "no tracker pose row after the header"
-                                       : std::string("empty file: expected the header '") + kPoseHeader + "'");
+  throw CsvError(path, line_no,
+                 header ? "no tracker pose row after the header"
+                        : std::string("empty file: expected the header '") + kPoseHeader + "'");
 }
 
 void write_pose6_csv(const std::string& path, const FramePose6& pose) {
@@ -126,7 +125,8 @@ void write_pose6_csv(const std::string& path, const FramePose6& pose) {
   if (!out) throw std::runtime_error(path + ": write failed");
 }
 
-RigidTransform fit_rigid_transform(const std::vector<kin::Vec3>& from, const std::vector<kin::Vec3>& to) {
+RigidTransform fit_rigid_transform(const std::vector<kin::Vec3>& from,
+                                   const std::vector<kin::Vec3>& to) {
   if (from.size() != to.size() || from.size() < 3) {
     throw std::invalid_argument("rigid registration needs at least 3 point pairs");
   }
@@ -163,8 +163,8 @@ kin::Geometry transform_geometry(const kin::Geometry& geometry, const RigidTrans
     const kin::Vec3 b_new = T.apply(b);
     // T_arm = Trans(b)·Rx(brx)·Ry(bry)·Rz(θ + off); T·T_arm = Trans(R b + p)·R·Rx·Ry·Rz(off)·Rz(θ).
     const kin::Mat3 r_n = T.R * rx(g(kin::arm_index(arm, kin::ArmParam::kBrx))) *
-                         ry(g(kin::arm_index(arm, kin::ArmParam::kBry))) *
-                         rz(g(kin::arm_index(arm, kin::ArmParam::kOff)));
+                          ry(g(kin::arm_index(arm, kin::ArmParam::kBry))) *
+                          rz(g(kin::arm_index(arm, kin::ArmParam::kOff)));
     // r_n = Rx(a)·Ry(b)·Rz(c): R02 = sin b, R12 = −sin a cos b, R22 = cos a cos b,
     // R01 = −cos b sin c, R00 = cos b cos c.
     const double a = std::atan2(-r_n(1, 2), r_n(2, 2));

@@ -17,7 +17,9 @@ constexpr const char* kColumns[6] = {"theta1", "theta2", "theta3", "x", "y", "z"
 
 std::string_view trim(std::string_view s) {
   while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) s.remove_suffix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) {
+    s.remove_suffix(1);
+  }
   return s;
 }
 
@@ -25,6 +27,39 @@ std::string_view trim(std::string_view s) {
 
 CsvError::CsvError(const std::string& source, int line, const std::string& problem)
     : std::runtime_error(source + ":" + std::to_string(line) + ": " + problem), line_(line) {}
+
+std::vector<std::string_view> csv_fields(std::string_view line) {
+  std::vector<std::string_view> fields;
+  std::size_t start = 0;
+  for (;;) {
+    const std::size_t comma = line.find(',', start);
+    fields.push_back(
+        trim(line.substr(start, comma == std::string_view::npos ? line.npos : comma - start)));
+    if (comma == std::string_view::npos) return fields;
+    start = comma + 1;
+  }
+}
+
+CsvNumber parse_csv_number(std::string_view field) {
+  CsvNumber n;
+  field = trim(field);
+  if (field.empty()) {
+    n.problem = " is empty";
+    return n;
+  }
+  const char* b = field.data();
+  const char* e = field.data() + field.size();
+  if (*b == '+') ++b;
+  const auto [ptr, ec] = std::from_chars(b, e, n.value);
+  if (ec == std::errc::result_out_of_range && ptr == e) {
+    n.problem = ": '" + std::string(field) + "' is out of range";
+  } else if (ec != std::errc() || ptr != e) {
+    n.problem = ": '" + std::string(field) + "' is not a number";
+  } else if (!std::isfinite(n.value)) {
+    n.problem = ": value is not finite";
+  }
+  return n;
+}
 
 namespace {
 
@@ -42,9 +77,9 @@ void check_csv_header(const std::string& source, int line, std::string_view text
     if (c != ' ' && c != '\t') compact += c;
   }
   if (compact != expected) {
-    throw CsvError(source, line,
-                   "expected the header '" + std::string(expected) + "', got '" +
-                       std::string(text) + "'");
+    throw CsvError(
+        source, line,
+        "expected the header '" + std::string(expected) + "', got '" + std::string(text) + "'");
   }
 }
 
@@ -71,46 +106,30 @@ std::vector<Measurement> parse_measurements_csv(std::istream& in, const std::str
     }
     Measurement m;
     m.line = line_no;
-    std::size_t start = 0;
+    const std::vector<std::string_view> fields = csv_fields(line);
+    if (fields.size() > 6) {
+      throw CsvError(source, line_no,
+                     "too many columns: expected 6 (" + std::string(kHeader) + ")");
+    }
     int column = 0;
-    for (;;) {
-      const std::size_t comma = line.find(',', start);
-      const std::string_view field =
-          trim(line.substr(start, comma == std::string_view::npos ? line.npos : comma - start));
-      if (column >= 6) {
-        throw CsvError(source, line_no, "too many columns: expected 6 (" + std::string(kHeader) + ")");
+    for (const std::string_view field : fields) {
+      const CsvNumber n = parse_csv_number(field);
+      if (!n.problem.empty()) {
+        throw CsvError(source, line_no, std::string("column ") + kColumns[column] + n.problem);
       }
-      double v = 0.0;
-      const char* b = field.data();
-      const char* e = field.data() + field.size();
-      if (!field.empty() && *b == '+') ++b;
-      const auto [ptr, ec] = std::from_chars(b, e, v);
-      if (field.empty()) {
-        throw CsvError(source, line_no, std::string("column ") + kColumns[column] + " is empty");
-      }
-      if (ec != std::errc() || ptr != e) {
-        throw CsvError(source, line_no,
-                       std::string("column ") + kColumns[column] + ": '" + std::string(field) +
-                           "' is not a number");
-      }
-      if (!std::isfinite(v)) {
-        throw CsvError(source, line_no,
-                       std::string("column ") + kColumns[column] + ": value is not finite");
-      }
-      (column < 3 ? m.theta_rad : m.tcp_m)(column % 3) = v;
+      (column < 3 ? m.theta_rad : m.tcp_m)(column % 3) = n.value;
       ++column;
-      if (comma == std::string_view::npos) break;
-      start = comma + 1;
     }
     if (column != 6) {
-      throw CsvError(source, line_no,
-                     "expected 6 columns (" + std::string(kHeader) + "), got " +
-                         std::to_string(column));
+      throw CsvError(
+          source, line_no,
+          "expected 6 columns (" + std::string(kHeader) + "), got " + std::to_string(column));
     }
     rows.push_back(m);
   }
   if (!header_seen) {
-    throw CsvError(source, line_no, "empty file: expected the header '" + std::string(kHeader) + "'");
+    throw CsvError(source, line_no,
+                   "empty file: expected the header '" + std::string(kHeader) + "'");
   }
   if (rows.empty()) throw CsvError(source, line_no, "no measurement rows after the header");
   return rows;

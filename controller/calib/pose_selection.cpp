@@ -3,14 +3,12 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
-#include <Eigen/SVD>
-
 #include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <limits>
-#include <utility>
 #include <stdexcept>
+#include <utility>
 
 #include "tau/calib/calibration.hpp"
 #include "tau/calib/measurements.hpp"
@@ -23,7 +21,9 @@ namespace {
 
 constexpr const char* kPosesHeader = "theta1,theta2,theta3";
 
-double wrap(double a) { return std::remainder(a, 2.0 * 3.14159265358979323846); }
+double wrap(double a) {
+  return std::remainder(a, 2.0 * 3.14159265358979323846);
+}
 
 bool within_margin(const kin::Geometry& g, const kin::Vec3& t, double m) {
   const kin::JointLimits& l = g.limits;
@@ -42,7 +42,9 @@ Eigen::MatrixXd pose_rows(const kin::Geometry& design, const kin::Vec3& theta,
                           const std::vector<int>& cols) {
   const Eigen::MatrixXd full = identification_jacobian(design, {theta});
   Eigen::MatrixXd out(3, static_cast<Eigen::Index>(cols.size()));
-  for (std::size_t i = 0; i < cols.size(); ++i) out.col(static_cast<Eigen::Index>(i)) = full.col(cols[i]);
+  for (std::size_t i = 0; i < cols.size(); ++i) {
+    out.col(static_cast<Eigen::Index>(i)) = full.col(cols[i]);
+  }
   return out;
 }
 
@@ -63,7 +65,8 @@ double index_of(const Eigen::MatrixXd& M, int poses, ObservabilityIndex index) {
   }
   double log_sum = 0.0;
   for (Eigen::Index i = 0; i < lam.size(); ++i) log_sum += 0.5 * std::log(std::max(lam(i), 1e-300));
-  return std::exp(log_sum / static_cast<double>(lam.size())) / std::sqrt(static_cast<double>(poses));
+  return std::exp(log_sum / static_cast<double>(lam.size())) /
+         std::sqrt(static_cast<double>(poses));
 }
 
 }  // namespace
@@ -78,20 +81,28 @@ ObservabilityIndex parse_observability_index(const std::string& text) {
 
 const char* to_string(ObservabilityIndex index) noexcept {
   switch (index) {
-    case ObservabilityIndex::kO1: return "o1";
-    case ObservabilityIndex::kO3: return "o3";
-    case ObservabilityIndex::kO4: return "o4";
-    case ObservabilityIndex::kPredictionVariance: return "pv";
+    case ObservabilityIndex::kO1:
+      return "o1";
+    case ObservabilityIndex::kO3:
+      return "o3";
+    case ObservabilityIndex::kO4:
+      return "o4";
+    case ObservabilityIndex::kPredictionVariance:
+      return "pv";
   }
   return "?";
 }
 
 double Observability::value(ObservabilityIndex index) const noexcept {
   switch (index) {
-    case ObservabilityIndex::kO1: return o1;
-    case ObservabilityIndex::kO3: return o3;
-    case ObservabilityIndex::kO4: return o4;
-    case ObservabilityIndex::kPredictionVariance: return 0.0;
+    case ObservabilityIndex::kO1:
+      return o1;
+    case ObservabilityIndex::kO3:
+      return o3;
+    case ObservabilityIndex::kO4:
+      return o4;
+    case ObservabilityIndex::kPredictionVariance:
+      return 0.0;
   }
   return 0.0;
 }
@@ -111,27 +122,38 @@ Observability observability(const Eigen::MatrixXd& J) {
   return o;
 }
 
-std::vector<kin::Vec3> candidate_poses(const kin::Geometry& geometry, const PoseSelectionOptions& options) {
-  if (options.candidates <= 0) throw std::invalid_argument("the number of candidates must be positive");
+std::vector<kin::Vec3> candidate_poses(const kin::Geometry& geometry,
+                                       const PoseSelectionOptions& options) {
+  if (options.candidates <= 0) {
+    throw std::invalid_argument("the number of candidates must be positive");
+  }
   kin::Geometry design = geometry;
   design.errors.setZero();
   std::vector<kin::Vec3> out;
   for (const kin::Vec3& x : random_workspace_points(design, options.candidates, options.seed)) {
     const kin::IkResult ik = kin::nominal_ik(design, x);
-    if (ik.status != kin::Status::kOk || !within_margin(design, ik.theta_rad, options.limit_margin_rad)) continue;
+    if (ik.status != kin::Status::kOk ||
+        !within_margin(design, ik.theta_rad, options.limit_margin_rad)) {
+      continue;
+    }
     const kin::FullFkResult fk = kin::full_fk(design, ik.theta_rad);
     if (fk.status != kin::Status::kOk) continue;
     kin::Mat3 jt;
-    if (kin::joint_jacobian(design.actual(), ik.theta_rad, fk.pose, jt) != kin::Status::kOk) continue;
-    const Eigen::JacobiSVD<kin::Mat3> svd(jt);
-    const double c = svd.singularValues()(0) / svd.singularValues()(2);
+    if (kin::joint_jacobian(design.actual(), ik.theta_rad, fk.pose, jt) != kin::Status::kOk) {
+      continue;
+    }
+    // The condition number from JᵀJ's eigenvalues (ascending): σmax/σmin = √(λmax/λmin). (A
+    // fixed-size JacobiSVD here drew GCC 12's -Wmaybe-uninitialized from inside Eigen.)
+    const Eigen::SelfAdjointEigenSolver<kin::Mat3> eig(jt.transpose() * jt, Eigen::EigenvaluesOnly);
+    const double c = std::sqrt(eig.eigenvalues()(2) / eig.eigenvalues()(0));
     if (!(c <= options.max_joint_condition)) continue;
     out.push_back(ik.theta_rad);
   }
   return out;
 }
 
-PoseSelection select_poses(const kin::Geometry& geometry, int count, const PoseSelectionOptions& options) {
+PoseSelection select_poses(const kin::Geometry& geometry, int count,
+                           const PoseSelectionOptions& options) {
   kin::Geometry design = geometry;
   design.errors.setZero();
   PoseSelection out;
@@ -139,15 +161,17 @@ PoseSelection select_poses(const kin::Geometry& geometry, int count, const PoseS
   const int m = static_cast<int>(out.parameters.size());
   const int k_min = (m + 2) / 3;
   if (count < k_min) {
-    throw std::invalid_argument(std::to_string(count) + " poses cannot identify " + std::to_string(m) +
-                                " parameters (3 coordinates each): choose at least " + std::to_string(k_min) +
-                                " (identify wants " + std::to_string((3 * m + 1) / 2 / 3 + 1) + ")");
+    throw std::invalid_argument(
+        std::to_string(count) + " poses cannot identify " + std::to_string(m) +
+        " parameters (3 coordinates each): choose at least " + std::to_string(k_min) +
+        " (identify wants " + std::to_string((3 * m + 1) / 2 / 3 + 1) + ")");
   }
   const std::vector<kin::Vec3> cand = candidate_poses(design, options);
   out.candidates = static_cast<int>(cand.size());
   if (count > out.candidates) {
-    throw std::invalid_argument("only " + std::to_string(out.candidates) + " usable candidate poses for " +
-                                std::to_string(count) + ": raise --candidates");
+    throw std::invalid_argument("only " + std::to_string(out.candidates) +
+                                " usable candidate poses for " + std::to_string(count) +
+                                ": raise --candidates");
   }
   std::vector<Eigen::MatrixXd> rows;
   rows.reserve(cand.size());
@@ -165,7 +189,8 @@ PoseSelection select_poses(const kin::Geometry& geometry, int count, const PoseS
   Eigen::MatrixXd A = Eigen::MatrixXd::Zero(m, m);
   if (pv) {
     int n = 0;
-    for (const kin::Vec3& x : random_workspace_points(design, options.workspace_points, options.seed + 7)) {
+    for (const kin::Vec3& x :
+         random_workspace_points(design, options.workspace_points, options.seed + 7)) {
       const kin::IkResult ik = kin::nominal_ik(design, x);
       if (ik.status != kin::Status::kOk && ik.status != kin::Status::kOutsideJointLimits) continue;
       const Eigen::MatrixXd r = pose_rows(design, ik.theta_rad, out.parameters);
@@ -207,7 +232,9 @@ PoseSelection select_poses(const kin::Geometry& geometry, int count, const PoseS
 
   // Exchange: for each chosen pose, the candidate that most improves the index in its place.
   Eigen::MatrixXd M = Eigen::MatrixXd::Zero(m, m);
-  for (int c : chosen) M += rows[static_cast<std::size_t>(c)].transpose() * rows[static_cast<std::size_t>(c)];
+  for (int c : chosen) {
+    M += rows[static_cast<std::size_t>(c)].transpose() * rows[static_cast<std::size_t>(c)];
+  }
   for (int pass = 0; pass < options.exchange_passes; ++pass) {
     int swaps = 0;
     for (std::size_t slot = 0; slot < chosen.size(); ++slot) {
@@ -245,12 +272,15 @@ PoseSelection select_poses(const kin::Geometry& geometry, int count, const PoseS
             if (used[c]) continue;
             double score = std::numeric_limits<double>::infinity();
             for (int i = 0; i < k; ++i) {
-              score = std::min(score, es.eigenvalues()(i) + (rows[c] * es.eigenvectors().col(i)).squaredNorm());
+              score = std::min(
+                  score, es.eigenvalues()(i) + (rows[c] * es.eigenvectors().col(i)).squaredNorm());
             }
             scored.emplace_back(-score, c);
           }
-          const std::size_t keep = std::min<std::size_t>(static_cast<std::size_t>(options.screen), scored.size());
-          std::partial_sort(scored.begin(), scored.begin() + static_cast<std::ptrdiff_t>(keep), scored.end());
+          const std::size_t keep =
+              std::min<std::size_t>(static_cast<std::size_t>(options.screen), scored.size());
+          std::partial_sort(scored.begin(), scored.begin() + static_cast<std::ptrdiff_t>(keep),
+                            scored.end());
           for (std::size_t i = 0; i < keep; ++i) shortlist.push_back(scored[i].second);
         } else {
           for (std::size_t c = 0; c < cand.size(); ++c) {
@@ -281,7 +311,8 @@ PoseSelection select_poses(const kin::Geometry& geometry, int count, const PoseS
   Eigen::MatrixXd J(3 * count, m);
   for (int k = 0; k < count; ++k) {
     out.theta_rad.push_back(cand[static_cast<std::size_t>(chosen[static_cast<std::size_t>(k)])]);
-    J.middleRows(3 * static_cast<Eigen::Index>(k), 3) = rows[static_cast<std::size_t>(chosen[static_cast<std::size_t>(k)])];
+    J.middleRows(3 * static_cast<Eigen::Index>(k), 3) =
+        rows[static_cast<std::size_t>(chosen[static_cast<std::size_t>(k)])];
   }
   out.chosen = observability(J);
   return out;
@@ -300,50 +331,46 @@ std::vector<kin::Vec3> read_poses_csv(const std::string& path, std::vector<int>*
     const auto b = text.find_first_not_of(" \t\r");
     if (b == std::string::npos || text[b] == '#') continue;
     std::string line = text.substr(b);
-    while (!line.empty() && (line.back() == '\r' || line.back() == ' ' || line.back() == '\t')) line.pop_back();
+    while (!line.empty() && (line.back() == '\r' || line.back() == ' ' || line.back() == '\t')) {
+      line.pop_back();
+    }
     if (!header) {
       check_csv_header(path, line_no, line, kPosesHeader);
       header = true;
       continue;
     }
+    const std::vector<std::string_view> fields = csv_fields(line);
+    if (fields.size() > 3) {
+      throw CsvError(path, line_no,
+                     std::string("too many columns: expected 3 (") + kPosesHeader + ")");
+    }
     kin::Vec3 t;
     int col = 0;
-    std::size_t start = 0;
-    for (;;) {
-      const std::size_t comma = line.find(',', start);
-      std::string field = line.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
-      const auto fb = field.find_first_not_of(" \t");
-      const auto fe = field.find_last_not_of(" \t");
-      field = fb == std::string::npos ? std::string() : field.substr(fb, fe - fb + 1);
-      if (col >= 3) throw CsvError(path, line_no, std::string("too many columns: expected 3 (") + kPosesHeader + ")");
-      std::size_t used = 0;
-      double v = 0.0;
-      try {
-        v = std::stod(field, &used);
-      } catch (const std::exception&) {
-        used = 0;
+    for (const std::string_view field : fields) {
+      const CsvNumber n = parse_csv_number(field);
+      if (!n.problem.empty()) {
+        throw CsvError(path, line_no, "column theta" + std::to_string(col + 1) + n.problem);
       }
-      const std::string name = "theta" + std::to_string(col + 1);
-      if (field.empty() || used != field.size()) {
-        throw CsvError(path, line_no, "column " + name + ": '" + field + "' is not a number");
-      }
-      if (!std::isfinite(v)) throw CsvError(path, line_no, "column " + name + ": value is not finite");
-      t(col++) = v;
-      if (comma == std::string::npos) break;
-      start = comma + 1;
+      t(col++) = n.value;
     }
     if (col != 3) {
-      throw CsvError(path, line_no, std::string("expected 3 columns (") + kPosesHeader + "), got " + std::to_string(col));
+      throw CsvError(
+          path, line_no,
+          std::string("expected 3 columns (") + kPosesHeader + "), got " + std::to_string(col));
     }
     for (std::size_t i = 0; i < out.size(); ++i) {
       if ((out[i] - t).cwiseAbs().maxCoeff() < 1e-9) {
-        throw CsvError(path, line_no, "duplicate pose: the same joint angles as line " + std::to_string(lines[i]));
+        throw CsvError(path, line_no,
+                       "duplicate pose: the same joint angles as line " + std::to_string(lines[i]));
       }
     }
     out.push_back(t);
     lines.push_back(line_no);
   }
-  if (!header) throw CsvError(path, line_no, std::string("empty file: expected the header '") + kPosesHeader + "'");
+  if (!header) {
+    throw CsvError(path, line_no,
+                   std::string("empty file: expected the header '") + kPosesHeader + "'");
+  }
   if (out.empty()) throw CsvError(path, line_no, "no poses after the header");
   if (lines_out) *lines_out = lines;
   return out;
@@ -359,9 +386,11 @@ void write_poses_csv(const std::string& path, const std::vector<kin::Vec3>& thet
   if (!out) throw std::runtime_error(path + ": write failed");
 }
 
-std::vector<double> predicted_errors(const kin::Geometry& geometry, const std::vector<kin::Vec3>& theta_rad,
-                                     const std::vector<int>& parameters, const std::vector<kin::Vec3>& targets,
-                                     double noise_m, double prior_sigma) {
+std::vector<double> predicted_errors(const kin::Geometry& geometry,
+                                     const std::vector<kin::Vec3>& theta_rad,
+                                     const std::vector<int>& parameters,
+                                     const std::vector<kin::Vec3>& targets, double noise_m,
+                                     double prior_sigma) {
   kin::Geometry design = geometry;
   design.errors.setZero();
   const auto m = static_cast<Eigen::Index>(parameters.size());

@@ -6,7 +6,6 @@
 
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
-
 #include <algorithm>
 #include <cmath>
 #include <numbers>
@@ -48,6 +47,19 @@ TEST(CalibFrame, Pose6RoundTripsAndComposes) {
   EXPECT_THROW((void)calib::parse_pose6("1,2,3,4,5", "--tracker-pose"), std::invalid_argument);
   EXPECT_THROW((void)calib::parse_pose6("1,2,3,4,5,x", "--tracker-pose"), std::invalid_argument);
   EXPECT_EQ(calib::parse_pose6("1, 2,3,4,5,6", "t")(1), 2.0);
+  EXPECT_EQ(calib::parse_pose6("+1,2,3,4,5,-6e-1", "t")(5), -0.6);
+  const auto message = [](const std::string& text) {
+    try {
+      (void)calib::parse_pose6(text, "--tracker-pose");
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  EXPECT_EQ(message("1,2,x,4,5,6"), "--tracker-pose, value 3: 'x' is not a number");
+  EXPECT_EQ(message("1,2,3,4,5,"), "--tracker-pose, value 6 is empty");
+  EXPECT_EQ(message("1,2,3,nan,5,6"), "--tracker-pose, value 4: value is not finite");
+  EXPECT_EQ(message("1,2,3,4,5,6,7"), "--tracker-pose: expected 6 values x,y,z,rx,ry,rz, got more");
 }
 
 TEST(CalibFrame, RegistrationRecoversARigidTransform) {
@@ -86,19 +98,22 @@ TEST(CalibTrackerFrame, TheFrameAbsorbsExactlySixDirections) {
   const kin::Geometry& ref = kin::reference_geometry();
   const calib::Identifiability sut = calib::analyze_tracker_frame(ref);
   std::vector<int> absorbed;
-  const std::vector<int> params = calib::identifiable_parameters(ref, calib::MeasurementFrame::kTracker, &absorbed);
+  const std::vector<int> params =
+      calib::identifiable_parameters(ref, calib::MeasurementFrame::kTracker, &absorbed);
 
   EXPECT_EQ(sut.rank, 39);  // the frame's 6 columns add no rank to the 63
   EXPECT_EQ(sut.identifiable.size(), 39u);
   EXPECT_EQ(params.size(), 33u);
   EXPECT_EQ(absorbed.size(), 6u);
   for (int i = 0; i < 6; ++i) {
-    EXPECT_NE(std::find(sut.identifiable.begin(), sut.identifiable.end(), kin::kNumParams + i), sut.identifiable.end());
+    EXPECT_NE(std::find(sut.identifiable.begin(), sut.identifiable.end(), kin::kNumParams + i),
+              sut.identifiable.end());
   }
   EXPECT_LT(sut.condition, 1e6);
   // The absorbed ones are identifiable in the base frame.
   const std::vector<int> base = calib::analyze(ref).identifiable;
-  for (int c : absorbed) EXPECT_NE(std::find(base.begin(), base.end(), c), base.end()) << kin::param_name(c);
+  for (int c : absorbed)
+    EXPECT_NE(std::find(base.begin(), base.end(), c), base.end()) << kin::param_name(c);
 }
 
 TEST(CalibTrackerFrame, ATrackerFarAndTurnedGivesTheAccuracyOfTheBaseFrame) {
@@ -110,11 +125,12 @@ TEST(CalibTrackerFrame, ATrackerFarAndTurnedGivesTheAccuracyOfTheBaseFrame) {
     calib::randomize_errors(truth, 0.2e-3, 0.2e-3, seed);
     const auto poses = calib::spread_poses(ref, 60, seed);
     const auto targets = calib::random_workspace_points(ref, 300, 200 + seed);
-    const calib::Identification base = calib::identify(ref, calib::simulate_measurements_at(truth, poses, 10e-6, seed));
+    const calib::Identification base =
+        calib::identify(ref, calib::simulate_measurements_at(truth, poses, 10e-6, seed));
     calib::IdentifyOptions opt;
     opt.frame = calib::MeasurementFrame::kTracker;
-    const calib::Identification sut =
-        calib::identify(ref, calib::simulate_measurements_at(truth, poses, 10e-6, seed, &tracker), opt);
+    const calib::Identification sut = calib::identify(
+        ref, calib::simulate_measurements_at(truth, poses, 10e-6, seed, &tracker), opt);
 
     EXPECT_EQ(sut.parameters.size(), 33u);
     EXPECT_TRUE(sut.converged);
@@ -127,8 +143,10 @@ TEST(CalibTrackerFrame, ATrackerFarAndTurnedGivesTheAccuracyOfTheBaseFrame) {
     EXPECT_LT(Eigen::AngleAxisd(d.R).angle(), 2e-3);
     // Accuracy in the frame the tracker defines: the real robot seen from the model's base.
     const kin::Geometry real = calib::transform_geometry(truth, d);
-    const calib::ErrorStats e = calib::error_stats(calib::compensated_errors(sut.calibrated, real, targets));
-    const calib::ErrorStats eb = calib::error_stats(calib::compensated_errors(base.calibrated, truth, targets));
+    const calib::ErrorStats e =
+        calib::error_stats(calib::compensated_errors(sut.calibrated, real, targets));
+    const calib::ErrorStats eb =
+        calib::error_stats(calib::compensated_errors(base.calibrated, truth, targets));
     RecordProperty("tracker_rms_um_seed" + std::to_string(seed), std::to_string(e.rms_m * 1e6));
     RecordProperty("base_rms_um_seed" + std::to_string(seed), std::to_string(eb.rms_m * 1e6));
     EXPECT_LT(e.rms_m, 1.15 * eb.rms_m) << "seed " << seed;
@@ -136,12 +154,14 @@ TEST(CalibTrackerFrame, ATrackerFarAndTurnedGivesTheAccuracyOfTheBaseFrame) {
     // And the held-out check through the estimated tracker pose sees the same model error.
     const auto fresh = calib::spread_poses(ref, 100, 50 + seed);
     const calib::HeldOutCheck h = calib::verify_heldout(
-        sut.calibrated, calib::simulate_measurements_at(truth, fresh, 0.0, 1, &tracker), sut.tracker);
+        sut.calibrated, calib::simulate_measurements_at(truth, fresh, 0.0, 1, &tracker),
+        sut.tracker);
     EXPECT_LT(h.residual.rms_m, 1.5 * e.rms_m + 1e-6);
   }
 }
 
-std::string identify_error(const std::vector<calib::Measurement>& m, calib::MeasurementFrame frame) {
+std::string identify_error(const std::vector<calib::Measurement>& m,
+                           calib::MeasurementFrame frame) {
   calib::IdentifyOptions opt;
   opt.frame = frame;
   try {
@@ -160,25 +180,31 @@ TEST(CalibTrackerFrame, BadInputIsRefusedWithTheReason) {
   // Tracker-frame data read as base-frame data.
   auto in_tracker = m;
   for (auto& x : in_tracker) x.tcp_m = tracker.inverse().apply(x.tcp_m);
-  EXPECT_NE(identify_error(in_tracker, calib::MeasurementFrame::kBase).find("need --frame tracker"), std::string::npos);
+  EXPECT_NE(identify_error(in_tracker, calib::MeasurementFrame::kBase).find("need --frame tracker"),
+            std::string::npos);
   // A duplicate pose.
   auto dup = m;
   dup[7].theta_rad = dup[3].theta_rad;
-  EXPECT_NE(identify_error(dup, calib::MeasurementFrame::kBase).find("line 9: duplicate pose: the same joint angles as line 5"),
+  EXPECT_NE(identify_error(dup, calib::MeasurementFrame::kBase)
+                .find("line 9: duplicate pose: the same joint angles as line 5"),
             std::string::npos);
   // One measurement 5 cm off: it fits no tracker pose.
   auto off = in_tracker;
   off[10].tcp_m.x() += 0.05;
-  EXPECT_NE(identify_error(off, calib::MeasurementFrame::kTracker).find("line 12: the measured TCP is"), std::string::npos);
+  EXPECT_NE(
+      identify_error(off, calib::MeasurementFrame::kTracker).find("line 12: the measured TCP is"),
+      std::string::npos);
   // A tracker 500 m away.
   calib::FramePose6 far;
   far << 300.0, 400.0, 0.0, 0.0, 0.0, 0.0;
   auto distant = m;
   for (auto& x : distant) x.tcp_m = calib::from_pose6(far).inverse().apply(x.tcp_m);
-  EXPECT_NE(identify_error(distant, calib::MeasurementFrame::kTracker).find("too far to converge"), std::string::npos);
+  EXPECT_NE(identify_error(distant, calib::MeasurementFrame::kTracker).find("too far to converge"),
+            std::string::npos);
   // Fewer poses than the 39 unknowns (33 + 6) allow.
   const std::vector<calib::Measurement> few(in_tracker.begin(), in_tracker.begin() + 15);
-  EXPECT_NE(identify_error(few, calib::MeasurementFrame::kTracker).find("15 poses are too few"), std::string::npos);
+  EXPECT_NE(identify_error(few, calib::MeasurementFrame::kTracker).find("15 poses are too few"),
+            std::string::npos);
 }
 
 }  // namespace

@@ -14,6 +14,7 @@
 
 namespace {
 
+namespace calib = tau::calib;
 using tau::calib::CsvError;
 using tau::calib::parse_measurements_csv;
 
@@ -40,6 +41,25 @@ TEST(MeasurementsCsv, ParsesRowsCommentsAndBlankLines) {
   EXPECT_EQ(rows[1].tcp_m, Eigen::Vector3d(4, 5, 6));
 }
 
+TEST(MeasurementsCsv, FieldsAndNumbers) {
+  const std::vector<std::string_view> f = calib::csv_fields(" 1 ,\t2,,3\r");
+  ASSERT_EQ(f.size(), 4U);
+  EXPECT_EQ(f[0], "1");
+  EXPECT_EQ(f[1], "2");
+  EXPECT_EQ(f[2], "");
+  EXPECT_EQ(f[3], "3");
+  EXPECT_EQ(calib::csv_fields("").size(), 1U);
+  EXPECT_EQ(calib::parse_csv_number(" +2.5e-3 ").value, 2.5e-3);
+  EXPECT_EQ(calib::parse_csv_number("-7").value, -7.0);
+  EXPECT_EQ(calib::parse_csv_number("-7").problem, "");
+  EXPECT_EQ(calib::parse_csv_number("").problem, " is empty");
+  EXPECT_EQ(calib::parse_csv_number("1,5").problem, ": '1,5' is not a number");
+  EXPECT_EQ(calib::parse_csv_number("0x10").problem, ": '0x10' is not a number");
+  EXPECT_EQ(calib::parse_csv_number("++1").problem, ": '++1' is not a number");
+  EXPECT_EQ(calib::parse_csv_number("-inf").problem, ": value is not finite");
+  EXPECT_EQ(calib::parse_csv_number("1e999").problem, ": '1e999' is out of range");
+}
+
 TEST(MeasurementsCsv, ErrorsNameTheLineAndTheProblem) {
   int line = 0;
   EXPECT_EQ(csv_error("theta1,theta2,theta3,x,y,z\n1,2,3,4,5,6\n1,2,3,4,5\n", &line),
@@ -49,14 +69,17 @@ TEST(MeasurementsCsv, ErrorsNameTheLineAndTheProblem) {
             "m.csv:3: column y: 'abc' is not a number");
   EXPECT_EQ(csv_error("theta1,theta2,theta3,x,y,z\n1,2,3,4,5,6,7\n", &line),
             "m.csv:2: too many columns: expected 6 (theta1,theta2,theta3,x,y,z)");
-  EXPECT_EQ(csv_error("theta1,theta2,theta3,x,y,z\n1,,3,4,5,6\n"), "m.csv:2: column theta2 is empty");
+  EXPECT_EQ(csv_error("theta1,theta2,theta3,x,y,z\n1,,3,4,5,6\n"),
+            "m.csv:2: column theta2 is empty");
   EXPECT_EQ(csv_error("theta1,theta2,theta3,x,y,z\n1,2,3,inf,5,6\n"),
             "m.csv:2: column x: value is not finite");
   EXPECT_EQ(csv_error("theta1,theta2,theta3,x,y,z\n1,2,3,4,5,6e\n"),
             "m.csv:2: column z: '6e' is not a number");
   EXPECT_EQ(csv_error("x,y,z,theta1,theta2,theta3\n1,2,3,4,5,6\n"),
-            "m.csv:1: expected the header 'theta1,theta2,theta3,x,y,z', got 'x,y,z,theta1,theta2,theta3'");
-  EXPECT_EQ(csv_error("theta1,theta2,theta3,x,y,z\n"), "m.csv:1: no measurement rows after the header");
+            "m.csv:1: expected the header 'theta1,theta2,theta3,x,y,z', got "
+            "'x,y,z,theta1,theta2,theta3'");
+  EXPECT_EQ(csv_error("theta1,theta2,theta3,x,y,z\n"),
+            "m.csv:1: no measurement rows after the header");
   EXPECT_EQ(csv_error(""), "m.csv:0: empty file: expected the header 'theta1,theta2,theta3,x,y,z'");
 }
 
@@ -151,11 +174,11 @@ TEST(Identifiability, RemovesPoorlyObservableColumnsUntilWellConditioned) {
 
 TEST(ErrorBudget, ToleranceKeepsTheWorstPoseWithinTheAccuracy) {
   Eigen::MatrixXd J(6, 2);  // two poses
-  J << 1.0, 0.0,  //
-      0.0, 2.0,   //
-      0.0, 0.0,   //
-      3.0, 0.0,   //
-      4.0, 0.5,   //
+  J << 1.0, 0.0,            //
+      0.0, 2.0,             //
+      0.0, 0.0,             //
+      3.0, 0.0,             //
+      4.0, 0.5,             //
       0.0, 0.0;
   const auto sut = tau::calib::error_budget(J, {0, 1}, 10e-6);
   ASSERT_EQ(sut.size(), 2U);

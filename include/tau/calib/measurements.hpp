@@ -2,7 +2,6 @@
 // Laser-tracker measurements: joint angles and the measured TCP position, as CSV with the header
 // `theta1,theta2,theta3,x,y,z` (rad, m; world frame).
 #include <Eigen/Core>
-
 #include <cstddef>
 #include <iosfwd>
 #include <stdexcept>
@@ -32,6 +31,19 @@ class CsvError : public std::runtime_error {
 /// "theta1,theta2,theta3"; throws CsvError naming what it got.
 void check_csv_header(const std::string& source, int line, std::string_view text,
                       std::string_view expected);
+
+/// The fields of one CSV line, split at every comma, blanks (and a CR) around each removed.
+std::vector<std::string_view> csv_fields(std::string_view line);
+
+/// One CSV field read as a number (locale-independent, a leading '+' allowed, nothing after it).
+struct CsvNumber {
+  double value = 0.0;
+  /// Empty when the field is a finite number, else what is wrong, written to follow the field's
+  /// name: " is empty", ": 'abc' is not a number", ": '1e999' is out of range",
+  /// ": value is not finite".
+  std::string problem;
+};
+CsvNumber parse_csv_number(std::string_view field);
 
 /// A measurement the model cannot use (e.g. joint angles the design cannot reach). It carries
 /// where the measurement came from, so a tool can name it as `FILE:LINE: problem` without
