@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "peer_process.hpp"
+#include "support/benchmark_smoke.hpp"
 #include "tau/dds/dds.hpp"
 
 #ifndef TAU_DDS_PEER
@@ -171,14 +172,14 @@ BENCHMARK(BM_StateRoundTrip)
     ->ArgName("secure")
     ->Arg(0)
     ->Arg(1)
-    ->Iterations(3000)
+    ->Iterations(tau::test::smoke_iterations(3000))
     ->UseManualTime()
     ->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_StateThroughput)
     ->ArgName("secure")
     ->Arg(0)
     ->Arg(1)
-    ->Iterations(30)
+    ->Iterations(tau::test::smoke_iterations(30))
     ->UseManualTime()
     ->Unit(benchmark::kMillisecond);
 

@@ -18,6 +18,7 @@
 #include <thread>
 #include <vector>
 
+#include "support/benchmark_smoke.hpp"
 #include "tau/can/socketcan.hpp"
 #include "tau/canopen/master.hpp"
 #include "tau/fake/runner.hpp"
@@ -129,7 +130,10 @@ void BM_SyncToLastTpdo(benchmark::State& state) {
   state.counters["user_max_us"] = percentile(user_us, 1.0);
   state.counters["lost"] = static_cast<double>(lost);
 }
-BENCHMARK(BM_SyncToLastTpdo)->UseManualTime()->Iterations(2000)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_SyncToLastTpdo)
+    ->UseManualTime()
+    ->Iterations(tau::test::smoke_iterations(2000))
+    ->Unit(benchmark::kMicrosecond);
 
 // The floor of the same path: a bare responder thread (one raw socket, poll, three frames back
 // per SYNC) instead of the fake drives, timed the same way. Separates the platform (vcan, the
@@ -202,7 +206,10 @@ void BM_SyncToEchoFloor(benchmark::State& state) {
   state.counters["max_us"] = percentile(kernel_us, 1.0);
   state.counters["lost"] = static_cast<double>(lost);
 }
-BENCHMARK(BM_SyncToEchoFloor)->UseManualTime()->Iterations(2000)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_SyncToEchoFloor)
+    ->UseManualTime()
+    ->Iterations(tau::test::smoke_iterations(2000))
+    ->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 
