@@ -44,7 +44,7 @@ function(tau_add_vcan_test name)
 endfunction()
 
 # tau_add_benchmark(NAME SOURCES ... [LIBS ...]): a Google Benchmark binary (not a test:
-# tests check correctness, benchmarks measure; tools/run-benchmarks runs them all).
+# tests check correctness, benchmarks measure; tools/run-benchmarks runs them all, see the end).
 function(tau_add_benchmark name)
   if(NOT TAU_BUILD_BENCHMARKS)
     return()
@@ -65,3 +65,16 @@ foreach(dir kin calib comp motion loop dds service drivers tools e2e fuzz)
   endif()
 endforeach()
 
+
+# Every benchmark: the target `benchmarks` builds them, benchmarks.txt in the build folder lists
+# their binaries one a line (tools/run-benchmarks runs that list).
+get_property(tau_benchmarks GLOBAL PROPERTY TAU_BENCHMARKS)
+if(tau_benchmarks)
+  add_custom_target(benchmarks)
+  add_dependencies(benchmarks ${tau_benchmarks})
+  set(tau_benchmark_files "")
+  foreach(b IN LISTS tau_benchmarks)
+    string(APPEND tau_benchmark_files "$<TARGET_FILE:${b}>\n")
+  endforeach()
+  file(GENERATE OUTPUT "${CMAKE_BINARY_DIR}/benchmarks.txt" CONTENT "${tau_benchmark_files}")
+endif()
