@@ -118,6 +118,18 @@ HeartbeatGaps heartbeat_gaps(const std::vector<std::int64_t>& stamps_ns, double 
   return g;
 }
 
+/// (1) and (2) above for the stamps of one producer configured to `period_ms` (`what`).
+void expect_heartbeat_period(const std::vector<std::int64_t>& stamps_ns, double period_ms,
+                             const char* what) {
+  const HeartbeatGaps g = heartbeat_gaps(stamps_ns, period_ms);
+  std::printf(
+      "heartbeat %s: smallest mean of %zu gaps %.3f ms, mean %.3f ms over %zu (backend %s): %s\n",
+      what, HeartbeatGaps::kRun, g.min_run_mean_ms, g.mean_ms, g.gaps, backend(), g.text.c_str());
+  EXPECT_GE(g.mean_ms, g.min_mean_ms) << what << ": sent early, backend " << backend();
+  EXPECT_NEAR(g.min_run_mean_ms, period_ms, period_ms / HeartbeatGaps::kRun)
+      << what << ", backend " << backend() << ", gaps " << g.text;
+}
+
 /// The test's side of the bus: a raw endpoint and helpers that act like a master.
 class TestMaster {
  public:
@@ -303,14 +315,7 @@ TEST_F(FakeDriveVcan, NmtStartAndHeartbeatPeriod) {
     EXPECT_NE(r.frame.can_id, 0x702U) << "node 2 has no heartbeat configured";
   }
   ASSERT_EQ(times.size(), 21U) << "node 1 stopped sending heartbeats (backend " << backend() << ")";
-  const HeartbeatGaps g = heartbeat_gaps(times, 50.0);
-  std::printf(
-      "heartbeat 50 ms: smallest mean of %zu gaps %.3f ms, mean %.3f ms over %zu (backend "
-      "%s): %s\n",
-      HeartbeatGaps::kRun, g.min_run_mean_ms, g.mean_ms, g.gaps, backend(), g.text.c_str());
-  EXPECT_GE(g.mean_ms, g.min_mean_ms) << "sent faster than every 50 ms, backend " << backend();
-  EXPECT_NEAR(g.min_run_mean_ms, 50.0, 50.0 / HeartbeatGaps::kRun)
-      << "backend " << backend() << ", gaps " << g.text;
+  expect_heartbeat_period(times, 50.0, "0x1017 = 50 ms");
   EXPECT_EQ(sut_->snapshot(1).nmt, tau::fake::NmtState::kOperational);
   EXPECT_EQ(sut_->snapshot(2).nmt, tau::fake::NmtState::kPreOperational);
 }
@@ -696,14 +701,7 @@ TEST(FakeDriveExecutable, RunsOnVcanAndStopsCleanlyOnSigterm) {
     if (f.frame.can_id == 0x085 && co::decode(f.frame, e) && e.error_code == 0x7300) emcy5 = true;
   }
   ASSERT_GE(heartbeats4.size(), 11U);
-  const HeartbeatGaps g = heartbeat_gaps(heartbeats4, 100.0);
-  std::printf(
-      "heartbeat 100 ms: smallest mean of %zu gaps %.3f ms, mean %.3f ms over %zu "
-      "(backend %s): %s\n",
-      HeartbeatGaps::kRun, g.min_run_mean_ms, g.mean_ms, g.gaps, backend(), g.text.c_str());
-  EXPECT_GE(g.mean_ms, g.min_mean_ms) << "--heartbeat-ms 100, backend " << backend();
-  EXPECT_NEAR(g.min_run_mean_ms, 100.0, 100.0 / HeartbeatGaps::kRun)
-      << "--heartbeat-ms 100, backend " << backend() << ", gaps " << g.text;
+  expect_heartbeat_period(heartbeats4, 100.0, "--heartbeat-ms 100");
   EXPECT_TRUE(emcy5) << "the scheduled --inject fault was not seen";
 }
 
