@@ -319,6 +319,15 @@ priority=$(sed -n '/^\[rt\]/,/^\[/s/^priority *= *\([0-9]*\).*/\1/p' "$root/syst
 . "$root/tools/cell/common.sh"
 cell_sim_config "$r/etc/tau/controller.toml" --interface can0 --priority "$priority" \
   --link-timeout-ms 10000
+# TPDO1 supervision at 1 s (250 SYNCs), not the simulation's 200 ms: in QEMU/TCG beside a busy
+# core, right after each restart of the controller all three simulated drives (one process)
+# went unanswered for 50 SYNCs at once, and the robot was in fault before this test's enable.
+# The drives answered again by themselves: the guest, not the drive or the master, had stopped.
+# This test is about the unit; the fault campaign tests the supervision's timing.
+sed -i -e 's/^tpdo_timeout_cycles = .*/tpdo_timeout_cycles = 250/' \
+  -e 's/^feedback_max_missed_syncs = .*/feedback_max_missed_syncs = 50/' \
+  -e 's/^feedback_loss_cycles = .*/feedback_loss_cycles = 250/' "$r/etc/tau/controller.toml"
+grep -q '^tpdo_timeout_cycles = 250$' "$r/etc/tau/controller.toml" || die "cannot set the supervision times"
 cp "$root/tests/dds/cyclonedds-loopback.xml" "$r/etc/tau/cyclonedds.xml"
 cat >"$r/etc/tau/fake-drive-can0.env" <<'EOF'
 TAU_FAKE_DRIVE_NODES=1,2,3
