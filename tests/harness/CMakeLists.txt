@@ -1,7 +1,11 @@
 tau_add_unit_test(alloc_counter_test SOURCES alloc_counter_test.cpp)
 
-tau_add_vcan_test(socketcan_raw_test SOURCES socketcan_raw_test.cpp TIMEOUT 60)
+# Timeouts here only stop a hung run. Measured on the 2-core AMD EPYC kind: socketcan_raw_test
+# 7 s idle (UML), 135 s in QEMU/TCG beside a -j2 ASan build (load average 11-13);
+# vcan_run_selftest (every backend the machine offers, several boots each) 174 s idle, 270 s in
+# QEMU/TCG beside a spinning core, over 600 s beside that build.
+tau_add_vcan_test(socketcan_raw_test SOURCES socketcan_raw_test.cpp TIMEOUT 120)
 
 add_test(NAME vcan_run_selftest
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/vcan_run_selftest.sh ${TAU_VCAN_RUN})
-set_tests_properties(vcan_run_selftest PROPERTIES LABELS vcan TIMEOUT 600 PROCESSORS 2)
+set_tests_properties(vcan_run_selftest PROPERTIES LABELS vcan TIMEOUT 1500 PROCESSORS 2)
