@@ -135,7 +135,7 @@ class Harness {
     const std::uint8_t cs = in.u8();
     can_frame f{};
     f.can_id = co::kCobSdoRequestBase + kNode;
-    f.len = (cs & 0x80U) != 0 ? static_cast<std::uint8_t>(in.u8() % 9) : 8;
+    f.len = static_cast<std::uint8_t>((cs & 0x80U) != 0 ? in.u8() % 9 : 8);
     f.data[0] = cs < 208 ? kCommands[cs % std::size(kCommands)] : in.u8();
     const std::uint8_t pick = in.u8();
     const std::uint16_t index = pick < 224 ? kIndices[pick % std::size(kIndices)] : in.u16();
