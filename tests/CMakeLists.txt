@@ -59,7 +59,7 @@ function(tau_add_benchmark name)
 endfunction()
 
 add_subdirectory(harness)
-foreach(dir kin calib comp motion loop dds service drivers tools e2e fuzz)
+foreach(dir cli kin calib comp motion loop dds service drivers tools e2e fuzz)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

@@ -1,6 +1,6 @@
-# Tests of the tools: their shared command-line parser (tools/cli), tau-cell's parts without DDS
-# traffic (tools/tau-cell, library tau_cell_core), and tau-kin's and tau-calib's command lines.
-tau_add_unit_test(cli_test SOURCES args_test.cpp LIBS tau::cli)
+# Tests of the tools: tau-cell's parts without DDS traffic (tools/tau-cell, library
+# tau_cell_core), and tau-kin's and tau-calib's command lines. Their shared command-line parser
+# (controller/cli) is tested in tests/cli.
 if(TARGET tau_cell_core)
   tau_add_unit_test(tau_cell_test SOURCES tau_cell_test.cpp LIBS tau_cell_core)
   tau_add_unit_test(tau_cell_progress_test SOURCES progress_test.cpp LIBS tau_cell_core)

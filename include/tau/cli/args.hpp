@@ -194,6 +194,21 @@ class Parser {
   [[nodiscard]] const Command* find_command(std::string_view name) const;
   [[nodiscard]] std::string command_list() const;
 
+  /// One option as given on the command line, applied once the whole line is checked.
+  struct Given {
+    Option* option;
+    std::string name;
+    std::string value;
+  };
+  /// The steps of parse(): split `args` into options (with their values) and words; take the
+  /// command from the words; check each option against the command and repeats; check the
+  /// command's argument count.
+  void scan(const std::vector<std::string>& args, bool help, std::vector<Given>& values,
+            std::vector<std::string>& words);
+  void take_command(std::vector<std::string>& words, Parsed& out) const;
+  void check_given(const std::vector<Given>& values, const std::string& command);
+  void check_arity(const Parsed& out) const;
+
   std::string prog_;
   std::string usage_;
   std::string description_;

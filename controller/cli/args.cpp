@@ -202,20 +202,27 @@ Parsed Parser::parse(int argc, const char* const* argv) {
 }
 
 Parsed Parser::parse(const std::vector<std::string>& args) {
-  struct Given {
-    Option* option;
-    std::string name;
-    std::string value;
-  };
   Parsed out;
-  std::vector<Given> values;
-  std::vector<std::string> words;
   given_.clear();
   // -h/--help anywhere before "--" wins over every other problem.
   for (const std::string& arg : args) {
     if (arg == "--") break;
     if (arg == "-h" || arg == "--help") out.help = true;
   }
+  std::vector<Given> values;
+  std::vector<std::string> words;
+  scan(args, out.help, values, words);
+  take_command(words, out);
+  if (out.help) return out;
+  out.positional = std::move(words);
+  check_given(values, out.command);
+  check_arity(out);
+  for (const Given& g : values) g.option->apply_(g.value);
+  return out;
+}
+
+void Parser::scan(const std::vector<std::string>& args, bool help, std::vector<Given>& values,
+                  std::vector<std::string>& words) {
   bool options_done = false;
   for (std::size_t i = 0; i < args.size(); ++i) {
     const std::string& arg = args[i];
@@ -236,21 +243,23 @@ Parsed Parser::parse(const std::vector<std::string>& args) {
     }
     Option* o = find(name);
     if (o == nullptr) {
-      if (out.help) continue;
+      if (help) continue;
       throw UsageError("unknown option " + quoted(name));
     }
     if (o->value_name_.empty()) {
-      if (value && !out.help) throw UsageError(name + " takes no value");
+      if (value && !help) throw UsageError(name + " takes no value");
     } else if (!value) {
       if (i + 1 >= args.size()) {
-        if (out.help) continue;
+        if (help) continue;
         throw UsageError(name + ": missing value " + o->value_name_);
       }
       value = args[++i];
     }
     values.push_back({o, name, value.value_or("")});
   }
-  std::size_t first_positional = 0;
+}
+
+void Parser::take_command(std::vector<std::string>& words, Parsed& out) const {
   if (!commands_.empty() && !words.empty()) {
     if (find_command(words[0]) == nullptr) {
       if (!out.help) {
@@ -258,18 +267,19 @@ Parsed Parser::parse(const std::vector<std::string>& args) {
       }
     } else {
       out.command = words[0];
-      first_positional = 1;
+      words.erase(words.begin());
     }
   }
-  if (out.help) return out;
-  if (!commands_.empty() && out.command.empty()) {
+  if (!out.help && !commands_.empty() && out.command.empty()) {
     throw UsageError("missing command; commands: " + command_list());
   }
-  out.positional.assign(words.begin() + static_cast<std::ptrdiff_t>(first_positional), words.end());
+}
+
+void Parser::check_given(const std::vector<Given>& values, const std::string& command) {
   for (const Given& g : values) {
     const std::vector<std::string>& only = g.option->commands_;
-    if (!only.empty() && std::find(only.begin(), only.end(), out.command) == only.end()) {
-      throw UsageError(g.name + " is not an option of " + quoted(out.command));
+    if (!only.empty() && std::find(only.begin(), only.end(), command) == only.end()) {
+      throw UsageError(g.name + " is not an option of " + quoted(command));
     }
     if (!g.option->repeatable_ &&
         std::find(given_.begin(), given_.end(), g.option) != given_.end()) {
@@ -277,21 +287,23 @@ Parsed Parser::parse(const std::vector<std::string>& args) {
     }
     given_.push_back(g.option);
   }
-  if (const Command* c = find_command(out.command);
-      c != nullptr && c->arity != kAnyArity &&
-      static_cast<int>(out.positional.size()) != c->arity) {
-    std::ostringstream m;
-    m << c->name << " takes ";
-    if (c->arity == 0) {
-      m << "no arguments";
-    } else {
-      m << c->arity << " argument" << (c->arity == 1 ? "" : "s") << " " << c->args;
-    }
-    m << ", got " << out.positional.size();
-    throw UsageError(m.str());
+}
+
+void Parser::check_arity(const Parsed& out) const {
+  const Command* c = find_command(out.command);
+  if (c == nullptr || c->arity == kAnyArity ||
+      static_cast<int>(out.positional.size()) == c->arity) {
+    return;
   }
-  for (const Given& g : values) g.option->apply_(g.value);
-  return out;
+  std::ostringstream m;
+  m << c->name << " takes ";
+  if (c->arity == 0) {
+    m << "no arguments";
+  } else {
+    m << c->arity << " argument" << (c->arity == 1 ? "" : "s") << " " << c->args;
+  }
+  m << ", got " << out.positional.size();
+  throw UsageError(m.str());
 }
 
 bool Parser::given(std::string_view name) const {

@@ -1,4 +1,4 @@
-# tau::cli — the command-line parser of the tools (and of tau-controller).
+# tau::cli — the command-line parser of tau-controller and of the tools.
 add_library(tau_cli STATIC args.cpp)
 add_library(tau::cli ALIAS tau_cli)
 target_include_directories(tau_cli PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>)
