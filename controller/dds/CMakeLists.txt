@@ -1,7 +1,7 @@
 # OpenSSL (libssl-dev): the security files are verified before the participant is made.
 find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 add_library(tau_dds STATIC
-  participant.cpp security.cpp robot_endpoint.cpp cell_endpoint.cpp names.cpp security_check.cpp)
+  participant.cpp security.cpp robot_endpoint.cpp names.cpp security_check.cpp)
 add_library(tau::dds ALIAS tau_dds)
 target_include_directories(tau_dds PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_link_libraries(tau_dds PUBLIC tau::idl CycloneDDS::ddsc PRIVATE OpenSSL::Crypto)

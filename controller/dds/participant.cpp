@@ -5,7 +5,7 @@
 #include <cstring>
 #include <string>
 
-#include "entities.hpp"
+#include "tau/dds/entities.hpp"
 #include "tau/dds/dds.hpp"
 
 namespace tau::dds {

@@ -6,7 +6,7 @@
 #include <chrono>
 #include <thread>
 
-#include "entities.hpp"
+#include "tau/dds/entities.hpp"
 #include "tau/dds/dds.hpp"
 
 namespace tau::dds {

@@ -8,7 +8,7 @@
 #include <filesystem>
 #include <fstream>
 
-#include "entities.hpp"
+#include "tau/dds/entities.hpp"
 #include "tau/dds/dds.hpp"
 #include "tau/dds/security_check.hpp"
 

@@ -3,7 +3,7 @@ tau_add_unit_test(dds_names_test SOURCES names_test.cpp LIBS tau::dds)
 
 # DDS tests: real Cyclone DDS on loopback, unique topics per test, label dds.
 add_executable(dds_test dds_test.cpp)
-target_link_libraries(dds_test PRIVATE tau::dds GTest::gtest_main)
+target_link_libraries(dds_test PRIVATE tau::cell_endpoint GTest::gtest_main)
 tau_target_options(dds_test)
 gtest_discover_tests(dds_test
   PROPERTIES LABELS dds
@@ -14,10 +14,10 @@ gtest_discover_tests(dds_test
 # second process: Cyclone does not run the security plugins between endpoints of one
 # process); certificates made per test by tools/dds-certs.
 add_executable(dds_security_peer security_peer.cpp)
-target_link_libraries(dds_security_peer PRIVATE tau::dds)
+target_link_libraries(dds_security_peer PRIVATE tau::cell_endpoint)
 tau_target_options(dds_security_peer)
 add_executable(dds_security_test security_test.cpp)
-target_link_libraries(dds_security_test PRIVATE tau::dds GTest::gtest_main)
+target_link_libraries(dds_security_test PRIVATE tau::cell_endpoint GTest::gtest_main)
 target_compile_definitions(dds_security_test PRIVATE
   TAU_DDS_PEER="$<TARGET_FILE:dds_security_peer>"
   TAU_DDS_CERTS="${PROJECT_SOURCE_DIR}/tools/dds-certs"
@@ -30,7 +30,7 @@ gtest_discover_tests(dds_security_test
   DISCOVERY_TIMEOUT 60)
 
 # The cost of DDS Security on the state topic (tools/run-benchmarks runs it).
-tau_add_benchmark(dds_security_bench SOURCES security_bench.cpp LIBS tau::dds)
+tau_add_benchmark(dds_security_bench SOURCES security_bench.cpp LIBS tau::cell_endpoint)
 if(TARGET dds_security_bench)
   target_compile_definitions(dds_security_bench PRIVATE
     TAU_DDS_PEER="$<TARGET_FILE:dds_security_peer>"
@@ -42,7 +42,7 @@ endif()
 # The cell interface under load (issue 25): the real middleware and loop over ideal in-process
 # drives behind Cyclone DDS on loopback; four mixed clients, a flooder, a monitor, a late joiner.
 add_executable(cell_load_test cell_load_test.cpp)
-target_link_libraries(cell_load_test PRIVATE tau::service tau::test_support GTest::gtest_main)
+target_link_libraries(cell_load_test PRIVATE tau::service tau::cell_endpoint tau::test_support GTest::gtest_main)
 tau_target_options(cell_load_test)
 gtest_discover_tests(cell_load_test
   PROPERTIES LABELS dds RUN_SERIAL TRUE TIMEOUT 300

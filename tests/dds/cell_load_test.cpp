@@ -28,6 +28,7 @@
 #include <dds/dds.h>
 
 #include "support/ideal_drives.hpp"
+#include "tau-cell/endpoint.hpp"
 #include "tau/kin/nominal.hpp"
 #include "tau/service/middleware.hpp"
 
@@ -195,7 +196,7 @@ tau_msg_Command make(std::int32_t kind) {
 
 // Sends with the caller's seq; a write that timed out (the robot's reader full: flow control)
 // was not made and is made again.
-void send(tau::dds::CellEndpoint& cell, tau_msg_Command c) {
+void send(tau::cell::CellEndpoint& cell, tau_msg_Command c) {
   const auto deadline = Clock::now() + std::chrono::seconds(60);
   for (;;) {
     try {
@@ -210,7 +211,7 @@ void send(tau::dds::CellEndpoint& cell, tau_msg_Command c) {
 // One client's replies, taken by a thread of its own while it sends.
 class ReplyCollector {
  public:
-  explicit ReplyCollector(tau::dds::CellEndpoint& cell) : cell_(cell) {
+  explicit ReplyCollector(tau::cell::CellEndpoint& cell) : cell_(cell) {
     thread_ = std::thread([this] {
       while (!stop_.load()) {
         const auto r = cell_.next_reply(50);
@@ -246,7 +247,7 @@ class ReplyCollector {
   }
 
  private:
-  tau::dds::CellEndpoint& cell_;
+  tau::cell::CellEndpoint& cell_;
   std::atomic<bool> stop_{false};
   std::mutex mutex_;
   std::vector<tau_msg_CommandReply> replies_;
@@ -277,10 +278,10 @@ class EventCollector {
     const std::lock_guard<std::mutex> lock(mutex_);
     return events_;
   }
-  tau::dds::CellEndpoint& cell() { return cell_; }
+  tau::cell::CellEndpoint& cell() { return cell_; }
 
  private:
-  tau::dds::CellEndpoint cell_;
+  tau::cell::CellEndpoint cell_;
   std::atomic<bool> stop_{false};
   std::mutex mutex_;
   std::vector<tau_msg_Event> events_;
@@ -323,7 +324,7 @@ class PartitionTap {
   std::map<std::uint32_t, int> seen_;
 };
 
-bool wait_status(tau::dds::CellEndpoint& cell, std::int32_t mode, tau_msg_Status& out,
+bool wait_status(tau::cell::CellEndpoint& cell, std::int32_t mode, tau_msg_Status& out,
                  std::chrono::seconds timeout) {
   const auto deadline = Clock::now() + timeout;
   while (Clock::now() < deadline) {
@@ -340,13 +341,13 @@ void mixed_load(const tau::dds::BridgeConfig& config, RobotHandle& robot) {
   EventCollector monitor(config);
   constexpr int kClients = 4;
   constexpr int kCommands = 1000;
-  std::vector<std::unique_ptr<tau::dds::CellEndpoint>> cells;
+  std::vector<std::unique_ptr<tau::cell::CellEndpoint>> cells;
   for (int i = 0; i < kClients + 1; ++i) {  // the last one floods
-    cells.push_back(std::make_unique<tau::dds::CellEndpoint>(config));
+    cells.push_back(std::make_unique<tau::cell::CellEndpoint>(config));
     ASSERT_TRUE(cells.back()->wait_for_robot(20000));
   }
   ASSERT_TRUE(monitor.cell().wait_for_robot(20000));
-  tau::dds::CellEndpoint& owner = *cells[0];
+  tau::cell::CellEndpoint& owner = *cells[0];
   PartitionTap tap(config, tau::dds::reply_partition(config.robot_id, owner.client_id()));
   ASSERT_TRUE(tap.ok());
   std::vector<std::unique_ptr<ReplyCollector>> collectors;
@@ -478,7 +479,7 @@ void mixed_load(const tau::dds::BridgeConfig& config, RobotHandle& robot) {
     send(*cells[kClients], c);
   }
   EXPECT_TRUE(flood_replies.wait_for(1000, std::chrono::seconds(60)));
-  tau::dds::CellEndpoint late(config, tau::dds::Role::kMonitor);
+  tau::cell::CellEndpoint late(config, tau::dds::Role::kMonitor);
   const auto status = late.next_status(10000);
   ASSERT_TRUE(status.has_value()) << "a late joiner got no status";
   EXPECT_EQ(status->mode, tau_msg_MODE_FAULT);
@@ -563,7 +564,7 @@ TEST(CellLoad, AClientThatDoesNotReadItsRepliesHoldsUpOnlyItselfAndLosesNone) {
   const dds_entity_t writer = dds_create_writer(slow.handle(), slow.command_topic(), wq, nullptr);
   dds_delete_qos(wq);
   ASSERT_GT(writer, 0);
-  tau::dds::CellEndpoint other(config);
+  tau::cell::CellEndpoint other(config);
   ASSERT_TRUE(other.wait_for_robot(20000));
   dds_publication_matched_status_t pm{};
   const auto match_deadline = Clock::now() + std::chrono::seconds(20);
@@ -620,9 +621,9 @@ TEST(CellLoad, EachOfEightClientsReceivesOnlyItsOwnReplies) {
   Robot robot(config);
   constexpr int kClients = 8;
   constexpr int kCommands = 100;
-  std::vector<std::unique_ptr<tau::dds::CellEndpoint>> cells;
+  std::vector<std::unique_ptr<tau::cell::CellEndpoint>> cells;
   for (int i = 0; i < kClients; ++i) {
-    cells.push_back(std::make_unique<tau::dds::CellEndpoint>(config));
+    cells.push_back(std::make_unique<tau::cell::CellEndpoint>(config));
     ASSERT_TRUE(cells.back()->wait_for_robot(20000));
   }
   PartitionTap own(config, tau::dds::reply_partition(config.robot_id, cells[0]->client_id()));

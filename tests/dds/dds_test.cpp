@@ -1,4 +1,5 @@
 // The DDS bridge over real Cyclone DDS on loopback (CYCLONEDDS_URI set by ctest).
+#include "tau-cell/endpoint.hpp"
 #include "tau/dds/dds.hpp"
 
 #include <dds/dds.h>
@@ -15,7 +16,7 @@
 namespace {
 
 using tau::dds::BridgeConfig;
-using tau::dds::CellEndpoint;
+using tau::cell::CellEndpoint;
 using tau::dds::RobotEndpoint;
 
 BridgeConfig unique_config(const char* test, std::uint32_t robot_id = 1) {

@@ -25,6 +25,7 @@
 
 #include "peer_process.hpp"
 #include "support/benchmark_smoke.hpp"
+#include "tau-cell/endpoint.hpp"
 #include "tau/dds/dds.hpp"
 
 #ifndef TAU_DDS_PEER

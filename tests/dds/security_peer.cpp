@@ -22,6 +22,7 @@
 #include <string>
 
 #include "peer_process.hpp"
+#include "tau-cell/endpoint.hpp"
 #include "tau/dds/dds.hpp"
 
 namespace {
@@ -33,7 +34,7 @@ void say(const std::string& key, const std::string& value) {
 }
 
 int command(const BridgeConfig& config, int timeout_ms) {
-  tau::dds::CellEndpoint cell(config);
+  tau::cell::CellEndpoint cell(config);
   say("matched", cell.wait_for_robot(timeout_ms) ? "1" : "0");
   tau_msg_Command cmd{};
   cmd.kind = tau_msg_COMMAND_ENABLE;
@@ -87,13 +88,13 @@ int monitor(const BridgeConfig& config, int timeout_ms) {
   }
   dds_delete(p);
   try {
-    tau::dds::CellEndpoint cell(config);
+    tau::cell::CellEndpoint cell(config);
     say("cell_endpoint", "ok");
   } catch (const std::exception& e) {
     say("cell_endpoint", e.what());
   }
   try {
-    tau::dds::CellEndpoint watcher(config, tau::dds::Role::kMonitor);
+    tau::cell::CellEndpoint watcher(config, tau::dds::Role::kMonitor);
     say("monitor_endpoint", "ok");
     const auto s = watcher.next_state(timeout_ms);
     say("monitor_state", s ? std::to_string(s->cycle) : "none");
@@ -114,7 +115,7 @@ int monitor(const BridgeConfig& config, int timeout_ms) {
 }
 
 int echo(const BridgeConfig& config, int timeout_ms) {
-  tau::dds::CellEndpoint cell(config);
+  tau::cell::CellEndpoint cell(config);
   say("matched", cell.wait_for_robot(timeout_ms) ? "1" : "0");
   double received = 0;
   for (;;) {

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "peer_process.hpp"
+#include "tau-cell/endpoint.hpp"
 #include "tau/dds/dds.hpp"
 
 #ifndef TAU_DDS_PEER
@@ -301,11 +302,11 @@ TEST(DdsSecurity, ACellRestrictedToItsClientIdCannotReadAnotherClientsReplies) {
   const Cell cell(prefix, "--cell-client-id 77");
   BridgeConfig own = secured(prefix, cell.dir, "cell");
   own.client_id = 77;
-  EXPECT_NO_THROW(tau::dds::CellEndpoint sut(own));
+  EXPECT_NO_THROW(tau::cell::CellEndpoint sut(own));
   BridgeConfig other = own;
   other.client_id = 78;
   try {
-    tau::dds::CellEndpoint sut(other);
+    tau::cell::CellEndpoint sut(other);
     ADD_FAILURE() << "a reply reader in another client's partition was created";
   } catch (const tau::dds::DdsError& e) {
     EXPECT_NE(std::string(e.what()).find("command_reply"), std::string::npos) << e.what();

@@ -1,6 +1,6 @@
 # End to end: tau-controller + fake drives on vcan + a DDS cell client, through tools/vcan-run.
 add_executable(cell_e2e_test cell_e2e_test.cpp)
-target_link_libraries(cell_e2e_test PRIVATE tau::dds tau::fake tau::kin
+target_link_libraries(cell_e2e_test PRIVATE tau::cell_endpoint tau::fake tau::kin
                                             tau::comp tau::calib GTest::gtest_main)
 target_compile_definitions(cell_e2e_test PRIVATE TAU_CONTROLLER_BIN="$<TARGET_FILE:tau-controller>"
                                                  TAU_CELL_BIN="$<TARGET_FILE:tau-cell>")

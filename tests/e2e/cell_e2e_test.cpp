@@ -19,6 +19,7 @@
 #include <thread>
 #include <vector>
 
+#include "tau-cell/endpoint.hpp"
 #include "tau/dds/dds.hpp"
 #include "tau/calib/calibration.hpp"
 #include "tau/canopen/units.hpp"
@@ -130,7 +131,7 @@ class CellE2E : public ::testing::Test {
     ASSERT_TRUE(controller_->started()) << "could not start " << TAU_CONTROLLER_BIN;
     tau::dds::BridgeConfig bc;
     bc.topic_prefix = prefix();
-    cell_ = std::make_unique<tau::dds::CellEndpoint>(bc);
+    cell_ = std::make_unique<tau::cell::CellEndpoint>(bc);
     ASSERT_TRUE(cell_->wait_for_robot(30000)) << "the controller did not come up on DDS";
   }
 
@@ -203,7 +204,7 @@ class CellE2E : public ::testing::Test {
   std::string config_path_;
   std::unique_ptr<tau::fake::DriveRunner> drives_;
   std::unique_ptr<ControllerProcess> controller_;
-  std::unique_ptr<tau::dds::CellEndpoint> cell_;
+  std::unique_ptr<tau::cell::CellEndpoint> cell_;
   std::uint64_t last_seq_ = 0;
   bool fifo_ = false;
 };

@@ -15,7 +15,7 @@ tau_add_unit_test(canopen_drive_bus_test SOURCES canopen_bus_test.cpp LIBS tau::
 
 # The cell interface over real Cyclone DDS on loopback (the loop in-process, ideal drives).
 add_executable(cell_interface_test cell_interface_test.cpp)
-target_link_libraries(cell_interface_test PRIVATE tau::service tau::test_support GTest::gtest_main)
+target_link_libraries(cell_interface_test PRIVATE tau::service tau::cell_endpoint tau::test_support GTest::gtest_main)
 tau_target_options(cell_interface_test)
 gtest_discover_tests(cell_interface_test
   PROPERTIES LABELS dds RUN_SERIAL TRUE

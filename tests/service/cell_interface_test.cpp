@@ -18,6 +18,7 @@
 #include <dds/dds.h>
 
 #include "support/ideal_drives.hpp"
+#include "tau-cell/endpoint.hpp"
 #include "tau/kin/nominal.hpp"
 #include "tau/service/middleware.hpp"
 
@@ -103,7 +104,7 @@ tau_msg_Command make(std::int32_t kind, double x = 0, double y = 0, double z = 0
   return c;
 }
 
-tau_msg_CommandReply ask(tau::dds::CellEndpoint& cell, const tau_msg_Command& c) {
+tau_msg_CommandReply ask(tau::cell::CellEndpoint& cell, const tau_msg_Command& c) {
   const auto seq = cell.send(c);
   const auto r = cell.wait_reply(seq, 10000);
   EXPECT_TRUE(r.has_value()) << "no reply to seq " << seq;
@@ -111,7 +112,7 @@ tau_msg_CommandReply ask(tau::dds::CellEndpoint& cell, const tau_msg_Command& c)
 }
 
 // Waits for a state in `mode`, heartbeating meanwhile.
-std::optional<tau_msg_RobotState> wait_mode(tau::dds::CellEndpoint& cell, std::int32_t mode,
+std::optional<tau_msg_RobotState> wait_mode(tau::cell::CellEndpoint& cell, std::int32_t mode,
                                             int timeout_ms, bool heartbeat = true) {
   const auto deadline = Clock::now() + std::chrono::milliseconds(timeout_ms);
   while (Clock::now() < deadline) {
@@ -127,7 +128,7 @@ class CellInterface : public ::testing::Test {
   void start(const char* name, int link_timeout_ms = 1000) {
     config_ = unique_config(name);
     robot_ = std::make_unique<Robot>(config_, link_timeout_ms);
-    cell_ = std::make_unique<tau::dds::CellEndpoint>(config_);
+    cell_ = std::make_unique<tau::cell::CellEndpoint>(config_);
     ASSERT_TRUE(cell_->wait_for_robot(10000));
   }
   void enable() {
@@ -136,7 +137,7 @@ class CellInterface : public ::testing::Test {
   }
   tau::dds::BridgeConfig config_;
   std::unique_ptr<Robot> robot_;
-  std::unique_ptr<tau::dds::CellEndpoint> cell_;
+  std::unique_ptr<tau::cell::CellEndpoint> cell_;
 };
 
 // Issue 11, defect 2: 1000 commands back to back, every one answered exactly once (accepted,
@@ -250,8 +251,8 @@ TEST_F(CellInterface, TwoRobotsInOneDomainAnswerOnlyTheirOwnCommands) {
   second.robot_id = 2;
   Robot robot1(config_, 1000);
   Robot robot2(second, 1000);
-  tau::dds::CellEndpoint cell1(config_);
-  tau::dds::CellEndpoint cell2(second);
+  tau::cell::CellEndpoint cell1(config_);
+  tau::cell::CellEndpoint cell2(second);
   ASSERT_TRUE(cell1.wait_for_robot(10000));
   ASSERT_TRUE(cell2.wait_for_robot(10000));
   ASSERT_TRUE(ask(cell1, make(tau_msg_COMMAND_ENABLE)).accepted);

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "tau-cell/csv.hpp"
+#include "tau-cell/endpoint.hpp"
 #include "tau-cell/request.hpp"
 #include "tau-cell/run.hpp"
 #include "tau-cell/session.hpp"
@@ -85,7 +86,8 @@ Request shell_request(const std::vector<std::string>& words, const Request& shel
   Request r = parse_request(words);
   if (r.help) return r;
   if (r.verb == Verb::kShell || observes_only(r.verb)) {
-    throw tau::cli::UsageError("'" + r.cmd + "' does not run inside a shell (use another tau-cell)");
+    throw tau::cli::UsageError("'" + r.cmd +
+                               "' does not run inside a shell (use another tau-cell)");
   }
   const tau::dds::BridgeConfig& a = r.options.config;
   const tau::dds::BridgeConfig defaults = parse_request({"state"}).options.config;
@@ -165,7 +167,7 @@ int main(int argc, char** argv) {
   }
   install_interrupt_handlers();
   try {
-    tau::dds::CellEndpoint cell(req.options.config, sends_nothing(req.verb)
+    tau::cell::CellEndpoint cell(req.options.config, sends_nothing(req.verb)
                                                          ? tau::dds::Role::kMonitor
                                                          : tau::dds::Role::kFull);
     Session session(cell);
@@ -190,8 +192,8 @@ int main(int argc, char** argv) {
     const bool denied = std::string(e.what()).find("Not Allowed By Security") != std::string::npos;
     std::cerr << "tau-cell: " << e.what()
               << (denied ? " (the permissions of identity '" +
-                               req.options.config.security.identity + "' do not grant '" +
-                               req.cmd + "'; those of a monitor grant state, status, wait, watch, "
+                               req.options.config.security.identity + "' do not grant '" + req.cmd +
+                               "'; those of a monitor grant state, status, wait, watch, "
                                "record and events)"
                          : std::string())
               << "\n";

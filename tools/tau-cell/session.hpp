@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <optional>
 
+#include "tau-cell/endpoint.hpp"
 #include "tau-cell/request.hpp"
 #include "tau/dds/dds.hpp"
 
@@ -19,9 +20,9 @@ void install_interrupt_handlers();
 
 class Session {
  public:
-  explicit Session(dds::CellEndpoint& cell) : cell_(cell) {}
+  explicit Session(CellEndpoint& cell) : cell_(cell) {}
 
-  [[nodiscard]] dds::CellEndpoint& cell() noexcept { return cell_; }
+  [[nodiscard]] CellEndpoint& cell() noexcept { return cell_; }
   [[nodiscard]] std::uint32_t client_id() const noexcept { return cell_.client_id(); }
 
   /// Heartbeats when the last heartbeat is kHeartbeatMs old.
@@ -53,7 +54,7 @@ class Session {
   template <class T, class Take>
   std::optional<T> sliced(Clock::time_point until, Take take);
 
-  dds::CellEndpoint& cell_;
+  CellEndpoint& cell_;
   Clock::time_point last_beat_{};
   std::optional<tau_msg_RobotState> last_state_;
 };

@@ -1,7 +1,9 @@
 #pragma once
 // The middleware bridge: Cyclone DDS participants, topics, readers and writers for the TAU
-// types of idl/tau.idl. Not real-time: the controller runs these on its own non-RT thread and
-// exchanges plain structs with the loop through SPSC rings (tau/loop/mailbox.hpp).
+// types of idl/tau.idl. Here: the participant (both ends) and the robot's endpoint; the cell's
+// endpoint is tools/tau-cell/endpoint.hpp. Not real-time: the controller runs these on its own
+// non-RT thread and exchanges plain structs with the loop through SPSC rings
+// (tau/loop/mailbox.hpp).
 //
 // Topics (prefix configurable, default "tau") and their QoS (why: README "The cell interface"):
 //   <prefix>/command        cell -> robot  reliable, KEEP_ALL, volatile; the robot's reader holds
@@ -201,10 +203,10 @@ class RobotEndpoint {
     std::uint32_t client_id = 0;
     int publisher = 0;
     int writer = 0;
-    std::uint64_t used = 0;                      ///< use_counter_ at the last use (LRU)
-    std::int64_t created_ms = 0;                 ///< steady clock [ms] when it was made
-    bool matched = false;                        ///< a reply reader was matched once
-    std::vector<std::uint64_t> routed_writers;   ///< command writers whose replies can go out
+    std::uint64_t used = 0;                     ///< use_counter_ at the last use (LRU)
+    std::int64_t created_ms = 0;                ///< steady clock [ms] when it was made
+    bool matched = false;                       ///< a reply reader was matched once
+    std::vector<std::uint64_t> routed_writers;  ///< command writers whose replies can go out
   };
   ReplyRoute& route(std::uint32_t client_id);
 
@@ -216,76 +218,10 @@ class RobotEndpoint {
   int event_writer_ = 0;
   int status_writer_ = 0;
   int diagnostics_writer_ = 0;
-  int waitset_ = 0;                            ///< made once: wait() runs ~100 times a second
+  int waitset_ = 0;  ///< made once: wait() runs ~100 times a second
   std::vector<ReplyRoute> routes_;
   std::uint64_t use_counter_ = 0;
   std::uint64_t foreign_ = 0;
-};
-
-/// The cell controller's side: sends commands, setpoints and heartbeats; reads replies, state,
-/// events and diagnostics.
-class CellEndpoint {
- public:
-  /// Role::kMonitor: readers of state, event and diagnostics only, for a client that observes
-  /// (tau-cell watch, record, events, state, wait) and for the `monitor` identity of
-  /// tools/dds-certs. A monitor sends nothing: send() and send_setpoint() throw DdsError,
-  /// heartbeat() does nothing, and it has no replies.
-  explicit CellEndpoint(const BridgeConfig& config, Role role = Role::kFull);
-  ~CellEndpoint();
-  CellEndpoint(const CellEndpoint&) = delete;
-  CellEndpoint& operator=(const CellEndpoint&) = delete;
-
-  /// Waits until the robot's command reader and state writer are matched
-  /// (discovery); false on timeout.
-  bool wait_for_robot(int timeout_ms);
-  /// Sends a command; fills robot_id, client_id, protocol version and a fresh seq (unless
-  /// `keep_seq`: the caller's seq goes out unchanged); returns the seq.
-  std::uint64_t send(tau_msg_Command command, bool keep_seq = false);
-  /// Waits up to timeout_ms for the reply to `seq` of this client (other replies are skipped).
-  std::optional<tau_msg_CommandReply> wait_reply(std::uint64_t seq, int timeout_ms);
-  /// Takes any reply to this client that has arrived, waiting up to timeout_ms for one.
-  std::optional<tau_msg_CommandReply> next_reply(int timeout_ms);
-  /// Streams one setpoint (robot_id, client_id and seq are filled in).
-  void send_setpoint(double t_s, const double (&target_m)[3]);
-  /// Tells the robot this client is alive.
-  void heartbeat();
-  /// Waits up to timeout_ms for the next sample of this robot.
-  std::optional<tau_msg_RobotState> next_state(int timeout_ms);
-  std::optional<tau_msg_Event> next_event(int timeout_ms);
-  /// The latched status (a late joiner gets the current one at once).
-  std::optional<tau_msg_Status> next_status(int timeout_ms);
-  std::optional<tau_msg_Diagnostics> next_diagnostics(int timeout_ms);
-
-  [[nodiscard]] std::uint32_t client_id() const noexcept { return client_id_; }
-  [[nodiscard]] std::uint32_t robot_id() const noexcept { return participant_.config().robot_id; }
-  [[nodiscard]] bool monitor() const noexcept { return monitor_; }
-
- private:
-  void check_sends(const char* what) const;
-
-  Participant participant_;
-  bool monitor_ = false;
-  int reply_reader_ = 0;
-  int state_reader_ = 0;
-  int event_reader_ = 0;
-  int status_reader_ = 0;
-  int diagnostics_reader_ = 0;
-  int command_writer_ = 0;
-  int setpoint_writer_ = 0;
-  int heartbeat_writer_ = 0;
-  int reply_waitset_ = 0;
-  int state_waitset_ = 0;
-  int event_waitset_ = 0;
-  int status_waitset_ = 0;
-  int diagnostics_waitset_ = 0;
-  std::uint32_t client_id_ = 0;
-  /// The reply reader's filter (arg: this endpoint): only this client's replies enter its
-  /// history (the partition already keeps other clients' replies off the wire; the filter
-  /// guards against a peer that writes into it anyway).
-  static bool own_reply(const void* sample, void* self);
-  std::uint64_t next_seq_ = 1;
-  std::uint64_t setpoint_seq_ = 0;
-  std::uint64_t heartbeats_ = 0;
 };
 
 /// Copies `text` into a bounded IDL string field of capacity `size` (including the NUL).

@@ -1,6 +1,7 @@
 #pragma once
-// The DDS module's own helpers (not a public header): checked entity creation, the QoS builder,
-// waitsets and takes, shared by the participant, the robot endpoint and the cell endpoint.
+// The cell interface's DDS helpers: checked entity creation, the QoS builder, waitsets and
+// takes. Both ends make their readers and writers with these, so their QoS match: the robot's
+// side (controller/dds) and the cell's (tools/tau-cell/endpoint.hpp). Not for the loop.
 #include <dds/dds.h>
 
 #include <algorithm>
@@ -83,11 +84,11 @@ inline constexpr int kEventBuffer = 8192;
 inline constexpr int kNoBlocking = 0;
 
 inline dds_entity_t make_reader(dds_entity_t participant, dds_entity_t topic, const Qos& qos,
-                         const char* what) {
+                                const char* what) {
   return check(dds_create_reader(participant, topic, qos.q, nullptr), what);
 }
 inline dds_entity_t make_writer(dds_entity_t participant, dds_entity_t topic, const Qos& qos,
-                         const char* what) {
+                                const char* what) {
   return check(dds_create_writer(participant, topic, qos.q, nullptr), what);
 }
 
@@ -150,7 +151,7 @@ inline std::string topic_name(const BridgeConfig& c, const char* leaf) {
 }
 
 inline dds_entity_t make_topic(dds_entity_t participant, const dds_topic_descriptor_t* desc,
-                        const BridgeConfig& c, const char* leaf) {
+                               const BridgeConfig& c, const char* leaf) {
   return check(dds_create_topic(participant, desc, topic_name(c, leaf).c_str(), nullptr, nullptr),
                (std::string("dds_create_topic ") + leaf).c_str());
 }
