@@ -9,21 +9,33 @@
 namespace tau::loop {
 namespace {
 
-Vec3 to_vec(const std::array<double, 3>& a) noexcept { return Vec3(a[0], a[1], a[2]); }
-std::array<double, 3> to_array(const Vec3& v) noexcept { return {v.x(), v.y(), v.z()}; }
+Vec3 to_vec(const std::array<double, 3>& a) noexcept {
+  return Vec3(a[0], a[1], a[2]);
+}
+std::array<double, 3> to_array(const Vec3& v) noexcept {
+  return {v.x(), v.y(), v.z()};
+}
 
 }  // namespace
 
 const char* to_string(Mode mode) noexcept {
   switch (mode) {
-    case Mode::kDisabled: return "disabled";
-    case Mode::kEnabling: return "enabling";
-    case Mode::kHolding: return "holding";
-    case Mode::kMoving: return "moving";
-    case Mode::kStopping: return "stopping";
-    case Mode::kFault: return "fault";
-    case Mode::kJogging: return "jogging";
-    case Mode::kStreaming: return "streaming";
+    case Mode::kDisabled:
+      return "disabled";
+    case Mode::kEnabling:
+      return "enabling";
+    case Mode::kHolding:
+      return "holding";
+    case Mode::kMoving:
+      return "moving";
+    case Mode::kStopping:
+      return "stopping";
+    case Mode::kFault:
+      return "fault";
+    case Mode::kJogging:
+      return "jogging";
+    case Mode::kStreaming:
+      return "streaming";
   }
   return "unknown";
 }
@@ -33,7 +45,7 @@ Controller::Controller(const kin::Geometry& geometry, const comp::Table* table,
     : arm_(geometry, table),
       config_((validate(config), config)),
       clock_(config.period_s, config.max_catch_up_periods),
-      stream_(stream_buffer_points(config)),
+      motion_(stream_buffer_points(config)),
       override_(config.override_rate_per_s),
       reset_(config.fault_reset_timeout_s) {
   if (table != nullptr && table->geometry_hash() != kin::geometry_hash(geometry)) {
@@ -64,7 +76,7 @@ void Controller::set_mode(Mode mode) noexcept {
   if (mode == mode_) return;
   mode_ = mode;
   mode_since_ns_ = clock_.now_ns();
-  event(EventKind::kMode, active_.client_id, active_.seq, 0, to_string(mode));
+  event(EventKind::kMode, motion_.move.client_id, motion_.move.seq, 0, to_string(mode));
 }
 
 bool Controller::moving() const noexcept {
@@ -75,23 +87,23 @@ bool Controller::moving() const noexcept {
 void Controller::enter_fault(std::uint32_t code, const char* text) noexcept {
   if (mode_ == Mode::kFault) return;
   fault_ = Fault{code, text};
-  if (motion_ != Motion::kNone && active_.seq != 0) {
-    event(EventKind::kMoveCancelled, active_.client_id, active_.seq, code, text);
+  if (motion_.source != Source::kNone && motion_.move.seq != 0) {
+    event(EventKind::kMoveCancelled, motion_.move.client_id, motion_.move.seq, code, text);
   }
   drop_queue(code, text);
-  motion_ = Motion::kNone;
-  active_ = Move{};
-  after_stop_.disable = false;
+  motion_.source = Source::kNone;
+  motion_.move = Move{};
+  motion_.after_stop.disable = false;
   set_mode(Mode::kFault);
   event(EventKind::kFault, 0, 0, code, text);
 }
 
 void Controller::enter_holding() noexcept {
-  motion_ = Motion::kNone;
-  active_ = Move{};
+  motion_.source = Source::kNone;
+  motion_.move = Move{};
   pose_.tcp_known = true;
-  if (after_stop_.disable) {
-    after_stop_.disable = false;
+  if (motion_.after_stop.disable) {
+    motion_.after_stop.disable = false;
     set_mode(Mode::kDisabled);
   } else {
     set_mode(Mode::kHolding);
@@ -101,7 +113,8 @@ void Controller::enter_holding() noexcept {
 void Controller::step_fault_reset(const DriveFeedback& fb, DriveRequest& request) noexcept {
   if (!reset_.pending()) return;
   switch (reset_.step(clock_.now_ns(), fb, request)) {
-    case FaultReset::Outcome::kRunning: return;
+    case FaultReset::Outcome::kRunning:
+      return;
     case FaultReset::Outcome::kCleared:
       fault_ = Fault{};
       set_mode(Mode::kDisabled);
@@ -195,8 +208,8 @@ void Controller::publish_snapshot(const DriveFeedback& fb, const Vec3& actual) n
   snapshot_.fault_code = fault_.code;
   snapshot_.fault_text = fault_.text;
   snapshot_.last_command_seq = last_seq_;
-  snapshot_.motion_owner = active_.client_id;
-  snapshot_.active_seq = active_.seq;
+  snapshot_.motion_owner = motion_.move.client_id;
+  snapshot_.active_seq = motion_.move.seq;
   snapshot_.queue_length = static_cast<std::uint16_t>(queue_.size());
   snapshot_.speed_override = override_.target();
   snapshot_.replies_dropped = io_.replies.rejected();

@@ -10,20 +10,30 @@ namespace tau::loop {
 void Controller::handle(const Command& cmd) noexcept {
   if (cmd.client_id != 0 && cmd.kind != CommandKind::kLinkLost) last_seq_ = cmd.seq;
   switch (cmd.kind) {
-    case CommandKind::kEnable: return handle_enable(cmd);
-    case CommandKind::kDisable: return handle_disable(cmd);
+    case CommandKind::kEnable:
+      return handle_enable(cmd);
+    case CommandKind::kDisable:
+      return handle_disable(cmd);
     case CommandKind::kMoveTo:
-    case CommandKind::kMoveJoints: return handle_move(cmd);
+    case CommandKind::kMoveJoints:
+      return handle_move(cmd);
     case CommandKind::kStop:
       if (moving()) stop_motion();
       return reply(cmd, true, "");
-    case CommandKind::kFaultReset: return handle_fault_reset(cmd);
-    case CommandKind::kJog: return handle_jog(cmd);
-    case CommandKind::kStreamStart: return handle_stream_start(cmd);
-    case CommandKind::kStreamStop: return handle_stream_stop(cmd);
-    case CommandKind::kSetOverride: return handle_override(cmd);
-    case CommandKind::kCancel: return handle_cancel(cmd);
-    case CommandKind::kLinkLost: return handle_link_lost(cmd);
+    case CommandKind::kFaultReset:
+      return handle_fault_reset(cmd);
+    case CommandKind::kJog:
+      return handle_jog(cmd);
+    case CommandKind::kStreamStart:
+      return handle_stream_start(cmd);
+    case CommandKind::kStreamStop:
+      return handle_stream_stop(cmd);
+    case CommandKind::kSetOverride:
+      return handle_override(cmd);
+    case CommandKind::kCancel:
+      return handle_cancel(cmd);
+    case CommandKind::kLinkLost:
+      return handle_link_lost(cmd);
   }
   reply(cmd, false, "unknown command kind");
 }
@@ -36,7 +46,7 @@ void Controller::handle_enable(const Command& cmd) noexcept {
 
 void Controller::handle_disable(const Command& cmd) noexcept {
   if (moving()) {
-    after_stop_.disable = true;
+    motion_.after_stop.disable = true;
     stop_motion();
   } else if (mode_ == Mode::kHolding || mode_ == Mode::kEnabling) {
     set_mode(Mode::kDisabled);
@@ -55,16 +65,23 @@ void Controller::handle_fault_reset(const Command& cmd) noexcept {
 const char* Controller::refuse_move_in_mode(const Command& cmd) const noexcept {
   switch (mode_) {
     case Mode::kDisabled:
-    case Mode::kEnabling: return "robot is not enabled: send ENABLE and wait for holding";
-    case Mode::kFault: return "fault latched: send FAULT_RESET first";
-    case Mode::kStopping: return "robot is stopping: wait for holding";
-    case Mode::kJogging: return "robot is jogging: wait for holding or send STOP";
-    case Mode::kStreaming: return "robot is streaming: send STREAM_STOP or STOP first";
+    case Mode::kEnabling:
+      return "robot is not enabled: send ENABLE and wait for holding";
+    case Mode::kFault:
+      return "fault latched: send FAULT_RESET first";
+    case Mode::kStopping:
+      return "robot is stopping: wait for holding";
+    case Mode::kJogging:
+      return "robot is jogging: wait for holding or send STOP";
+    case Mode::kStreaming:
+      return "robot is streaming: send STREAM_STOP or STOP first";
     case Mode::kMoving:
-      if (active_.client_id != cmd.client_id) return "robot is moving on another client's command";
+      if (motion_.move.client_id != cmd.client_id)
+        return "robot is moving on another client's command";
       if (queue_.full()) return "move queue full: retry later";
       return nullptr;
-    case Mode::kHolding: return nullptr;
+    case Mode::kHolding:
+      return nullptr;
   }
   return "unknown mode";
 }
@@ -77,7 +94,7 @@ void Controller::handle_move(const Command& cmd) noexcept {
   Vec3 from_tcp = pose_.tcp;
   Vec3 from_theta = pose_.theta;
   if (mode_ == Mode::kMoving) {
-    const Move& last = queue_.empty() ? active_ : queue_.back();
+    const Move& last = queue_.empty() ? motion_.move : queue_.back();
     from_tcp = goal_tcp_of(last);
     if (last.joint_space) {
       from_theta = last.goal;
@@ -85,8 +102,7 @@ void Controller::handle_move(const Command& cmd) noexcept {
       return reply(cmd, false, "target unreachable or outside the joint limits");
     }
   }
-  if (const char* why =
-          check_path(config_, arm_, move, move.joint_space ? from_theta : from_tcp)) {
+  if (const char* why = check_path(config_, arm_, move, move.joint_space ? from_theta : from_tcp)) {
     return reply(cmd, false, why);
   }
   if (mode_ == Mode::kMoving) {
@@ -98,38 +114,40 @@ void Controller::handle_move(const Command& cmd) noexcept {
 }
 
 void Controller::handle_jog(const Command& cmd) noexcept {
-  if (mode_ != Mode::kHolding && !(mode_ == Mode::kJogging && active_.client_id == cmd.client_id)) {
-    return reply(cmd, false, mode_ == Mode::kJogging ? "robot is jogging for another client"
-                                                     : "jog needs the robot holding");
+  if (mode_ != Mode::kHolding &&
+      !(mode_ == Mode::kJogging && motion_.move.client_id == cmd.client_id)) {
+    return reply(cmd, false,
+                 mode_ == Mode::kJogging ? "robot is jogging for another client"
+                                         : "jog needs the robot holding");
   }
   if (const char* why = check_jog(config_, cmd)) return reply(cmd, false, why);
   if (mode_ == Mode::kHolding) {
-    ramp_.start_jog(pose_.tcp);
-    active_ = Move{cmd.client_id, cmd.seq, false, pose_.tcp, {}};
-    motion_ = Motion::kJog;
+    motion_.ramp.start_jog(pose_.tcp);
+    motion_.move = Move{cmd.client_id, cmd.seq, false, pose_.tcp, {}};
+    motion_.source = Source::kJog;
     set_mode(Mode::kJogging);
   }
-  ramp_.jog(Vec3(cmd.target[0], cmd.target[1], cmd.target[2]),
-            clock_.now_ns() + static_cast<std::int64_t>(cmd.timeout_s * 1e9),
-            motion::VelocityLimits{config_.jog_max_speed_m_s, config_.jog_accel_m_s2});
+  motion_.ramp.jog(Vec3(cmd.target[0], cmd.target[1], cmd.target[2]),
+                   clock_.now_ns() + static_cast<std::int64_t>(cmd.timeout_s * 1e9),
+                   motion::VelocityLimits{config_.jog_max_speed_m_s, config_.jog_accel_m_s2});
   reply(cmd, true, "");
 }
 
 void Controller::handle_stream_start(const Command& cmd) noexcept {
   if (mode_ != Mode::kHolding) return reply(cmd, false, "stream needs the robot holding");
-  stream_.begin();
-  active_ = Move{cmd.client_id, cmd.seq, false, pose_.tcp, {}};
-  motion_ = Motion::kStream;
+  motion_.stream.begin();
+  motion_.move = Move{cmd.client_id, cmd.seq, false, pose_.tcp, {}};
+  motion_.source = Source::kStream;
   pose_.tcp_prev = pose_.tcp;
   set_mode(Mode::kStreaming);
   reply(cmd, true, "");
 }
 
 void Controller::handle_stream_stop(const Command& cmd) noexcept {
-  if (mode_ != Mode::kStreaming || active_.client_id != cmd.client_id) {
+  if (mode_ != Mode::kStreaming || motion_.move.client_id != cmd.client_id) {
     return reply(cmd, false, "no stream of this client is running");
   }
-  stream_.request_end();
+  motion_.stream.request_end();
   reply(cmd, true, "");
 }
 
@@ -140,10 +158,10 @@ void Controller::handle_override(const Command& cmd) noexcept {
 }
 
 void Controller::handle_cancel(const Command& cmd) noexcept {
-  if (cmd.ref_seq != 0 && active_.seq == cmd.ref_seq && active_.client_id == cmd.client_id &&
-      mode_ == Mode::kMoving) {
+  if (cmd.ref_seq != 0 && motion_.move.seq == cmd.ref_seq &&
+      motion_.move.client_id == cmd.client_id && mode_ == Mode::kMoving) {
     // The running move: stop it, then the queue goes on.
-    after_stop_.queue_goes_on = true;
+    motion_.after_stop.queue_goes_on = true;
     stop_motion(/*keep_queue=*/true);
     return reply(cmd, true, "");
   }
@@ -155,8 +173,8 @@ void Controller::handle_cancel(const Command& cmd) noexcept {
 }
 
 void Controller::handle_link_lost(const Command& cmd) noexcept {
-  if (moving() && mode_ != Mode::kStopping && active_.client_id == cmd.client_id) {
-    event(EventKind::kLinkLost, cmd.client_id, active_.seq, 0,
+  if (moving() && mode_ != Mode::kStopping && motion_.move.client_id == cmd.client_id) {
+    event(EventKind::kLinkLost, cmd.client_id, motion_.move.seq, 0,
           "cell link lost: no command, setpoint or heartbeat within the link timeout");
     stop_motion();
   }

@@ -11,29 +11,29 @@ Vec3 Controller::goal_tcp_of(const Move& move) const noexcept {
 }
 
 void Controller::start_move(const Move& move) noexcept {
-  active_ = move;
-  path_.start(move.joint_space ? pose_.theta : pose_.tcp, move);
-  motion_ = Motion::kPath;
+  motion_.move = move;
+  motion_.path.start(move.joint_space ? pose_.theta : pose_.tcp, move);
+  motion_.source = Source::kPath;
   set_mode(Mode::kMoving);
 }
 
 // Every queued move that will not run gets its MOVE_CANCELLED (at most kQueueCapacity events:
 // the event ring has room, see the middleware's in-flight limit).
 void Controller::drop_queue(std::uint32_t code, const char* why) noexcept {
-  queue_.drain([&](const Move& m) {
-    event(EventKind::kMoveCancelled, m.client_id, m.seq, code, why);
-  });
+  queue_.drain(
+      [&](const Move& m) { event(EventKind::kMoveCancelled, m.client_id, m.seq, code, why); });
 }
 
 void Controller::stop_motion(bool keep_queue) noexcept {
   if (!keep_queue) {
     drop_queue(0, "dropped from the queue by a stop");
-    after_stop_.queue_goes_on = false;
+    motion_.after_stop.queue_goes_on = false;
   }
   if (mode_ == Mode::kStopping) return;  // already on the way to rest
-  switch (motion_) {
-    case Motion::kNone: return;
-    case Motion::kPath: {
+  switch (motion_.source) {
+    case Source::kNone:
+      return;
+    case Source::kPath: {
       // Path time runs at the override factor k: a real deceleration a is a/k² in path time.
       const double k = override_.factor();
       override_.freeze();
@@ -41,42 +41,43 @@ void Controller::stop_motion(bool keep_queue) noexcept {
         finish_path(false);
         return;
       }
-      const double scale = active_.joint_space
+      const double scale = motion_.move.joint_space
                                ? config_.joint_accel_rad_s2 / config_.default_limits.max_accel_m_s2
                                : 1.0;
-      path_.stop(scale * config_.stop_decel_m_s2 / (k * k),
-                 scale * config_.stop_jerk_m_s3 / (k * k * k));
+      motion_.path.stop(scale * config_.stop_decel_m_s2 / (k * k),
+                        scale * config_.stop_jerk_m_s3 / (k * k * k));
       set_mode(Mode::kStopping);
       return;
     }
-    case Motion::kJog:
-    case Motion::kBrake:
-      brake(ramp_.velocity());
+    case Source::kJog:
+    case Source::kBrake:
+      brake(motion_.ramp.velocity());
       return;
-    case Motion::kStream:
+    case Source::kStream:
       brake((pose_.tcp - pose_.tcp_prev) / clock_.motion_dt_s());
       return;
   }
 }
 
 void Controller::brake(const Vec3& velocity) noexcept {
-  ramp_.brake(pose_.tcp, velocity, config_.max_limits.max_speed_m_s, config_.stop_decel_m_s2);
-  motion_ = Motion::kBrake;
+  motion_.ramp.brake(pose_.tcp, velocity, config_.max_limits.max_speed_m_s,
+                     config_.stop_decel_m_s2);
+  motion_.source = Source::kBrake;
   set_mode(Mode::kStopping);
 }
 
 void Controller::finish_path(bool reached) noexcept {
-  const Move done = active_;
+  const Move done = motion_.move;
   if (reached) {
     event(EventKind::kMoveDone, done.client_id, done.seq, 0, "");
   } else {
     event(EventKind::kMoveCancelled, done.client_id, done.seq, 0, "stopped before its goal");
   }
-  const bool go_on = reached || after_stop_.queue_goes_on;
-  after_stop_.queue_goes_on = false;
+  const bool go_on = reached || motion_.after_stop.queue_goes_on;
+  motion_.after_stop.queue_goes_on = false;
   override_.release();
   Move next;
-  if (go_on && !after_stop_.disable && queue_.pop(next)) {
+  if (go_on && !motion_.after_stop.disable && queue_.pop(next)) {
     start_move(next);
     return;
   }
@@ -108,28 +109,36 @@ bool Controller::apply_tcp(const Vec3& tcp) noexcept {
 }
 
 void Controller::step_motion() noexcept {
-  switch (motion_) {
-    case Motion::kPath: step_path(clock_.motion_dt_s()); break;
-    case Motion::kJog:
-    case Motion::kBrake: step_ramp(clock_.motion_dt_s()); break;
-    case Motion::kStream: step_stream(); break;
-    case Motion::kNone: enter_holding(); break;
+  switch (motion_.source) {
+    case Source::kPath:
+      step_path(clock_.motion_dt_s());
+      break;
+    case Source::kJog:
+    case Source::kBrake:
+      step_ramp(clock_.motion_dt_s());
+      break;
+    case Source::kStream:
+      step_stream();
+      break;
+    case Source::kNone:
+      enter_holding();
+      break;
   }
 }
 
 void Controller::step_path(double dt) noexcept {
-  const Vec3 p = path_.advance(override_.step(dt));
-  const bool ok = active_.joint_space ? apply_theta(p, arm_.tcp_of(p)) : apply_tcp(p);
+  const Vec3 p = motion_.path.advance(override_.step(dt));
+  const bool ok = motion_.move.joint_space ? apply_theta(p, arm_.tcp_of(p)) : apply_tcp(p);
   if (!ok) return;
-  if (path_.finished()) finish_path(mode_ == Mode::kMoving);
+  if (motion_.path.finished()) finish_path(mode_ == Mode::kMoving);
 }
 
 void Controller::step_ramp(double dt) noexcept {
-  if (!apply_tcp(ramp_.step(dt, clock_.now_ns(), override_.factor(), arm_))) return;
-  if (!ramp_.done()) return;
-  if (motion_ == Motion::kBrake && active_.seq != 0 && mode_ == Mode::kStopping &&
-      active_.client_id != 0) {
-    event(EventKind::kMoveCancelled, active_.client_id, active_.seq, 0, "stopped");
+  if (!apply_tcp(motion_.ramp.step(dt, clock_.now_ns(), override_.factor(), arm_))) return;
+  if (!motion_.ramp.done()) return;
+  if (motion_.source == Source::kBrake && motion_.move.seq != 0 && mode_ == Mode::kStopping &&
+      motion_.move.client_id != 0) {
+    event(EventKind::kMoveCancelled, motion_.move.client_id, motion_.move.seq, 0, "stopped");
   }
   enter_holding();
 }
@@ -137,21 +146,21 @@ void Controller::step_ramp(double dt) noexcept {
 void Controller::take_setpoints() noexcept {
   Setpoint sp;
   while (io_.setpoints.try_pop(sp)) {
-    if (mode_ != Mode::kStreaming || sp.client_id != active_.client_id ||
-        motion_ != Motion::kStream || stream_.ending()) {
+    if (mode_ != Mode::kStreaming || sp.client_id != motion_.move.client_id ||
+        motion_.source != Source::kStream || motion_.stream.ending()) {
       continue;  // not of the running stream: dropped
     }
-    if (const char* why = stream_.accept(sp, config_, arm_, pose_.tcp, clock_.motion_s())) {
-      event(EventKind::kStreamEnded, active_.client_id, active_.seq, 0, why);
+    if (const char* why = motion_.stream.accept(sp, config_, arm_, pose_.tcp, clock_.motion_s())) {
+      event(EventKind::kStreamEnded, motion_.move.client_id, motion_.move.seq, 0, why);
       stop_motion();
     }
   }
 }
 
 void Controller::step_stream() noexcept {
-  if (stream_.points() == 0) {  // waiting for the first point: hold
-    if (stream_.ending()) {
-      event(EventKind::kStreamEnded, active_.client_id, active_.seq, 0,
+  if (motion_.stream.points() == 0) {  // waiting for the first point: hold
+    if (motion_.stream.ending()) {
+      event(EventKind::kStreamEnded, motion_.move.client_id, motion_.move.seq, 0,
             "stream ended before any setpoint");
       enter_holding();
     }
@@ -164,18 +173,18 @@ void Controller::step_stream() noexcept {
   // at most max_catch_up_periods; a longer stall plays the rest later (the ring holds it, or
   // the stream ends "more setpoints than it buffers"). The velocity estimates below divide by
   // the motion clock's advance.
-  const Sample st = stream_.sample(clock_.motion_s(), p);
+  const Sample st = motion_.stream.sample(clock_.motion_s(), p);
   if (st == Sample::kStarved) {
     const Vec3 v = (pose_.tcp - pose_.tcp_prev) / clock_.motion_dt_s();
-    if (stream_.ending() && v.norm() <= config_.stop_decel_m_s2 * config_.period_s) {
-      event(EventKind::kStreamEnded, active_.client_id, active_.seq, 0,
+    if (motion_.stream.ending() && v.norm() <= config_.stop_decel_m_s2 * config_.period_s) {
+      event(EventKind::kStreamEnded, motion_.move.client_id, motion_.move.seq, 0,
             "stream ended at its last setpoint");
       enter_holding();
       return;
     }
-    event(EventKind::kStreamEnded, active_.client_id, active_.seq, 0,
-          stream_.ending() ? "stream ended moving: braking from its last setpoint"
-                           : "stream starved: no setpoint within the stream delay, braking");
+    event(EventKind::kStreamEnded, motion_.move.client_id, motion_.move.seq, 0,
+          motion_.stream.ending() ? "stream ended moving: braking from its last setpoint"
+                                  : "stream starved: no setpoint within the stream delay, braking");
     brake(v);
     step_ramp(clock_.motion_dt_s());
     return;

@@ -56,7 +56,7 @@ class Controller {
 
  private:
   /// What produces the setpoints while the robot moves.
-  enum class Motion : std::uint8_t { kNone, kPath, kJog, kStream, kBrake };
+  enum class Source : std::uint8_t { kNone, kPath, kJog, kStream, kBrake };
   /// The setpoint the loop sends, and the TCP setpoint of the cycle before (a stream's velocity).
   struct Pose {
     Vec3 theta = Vec3::Zero();
@@ -72,6 +72,17 @@ class Controller {
   struct Fault {
     std::uint32_t code = 0;
     const char* text = "";
+  };
+  /// What moves the robot: the part that produces its setpoints (source) and the parts
+  /// themselves, on whose command (move), and what follows its stop.
+  struct Motion {
+    explicit Motion(int stream_capacity) : stream(stream_capacity) {}
+    Source source = Source::kNone;
+    Move move{};            ///< its client (0 = none) and seq
+    PathFollower path;      ///< a move (TCP or joint space)
+    VelocityFollower ramp;  ///< jog, and the brake of a jog or stream
+    StreamFollower stream;  ///< streamed setpoints
+    AfterStop after_stop{};
   };
 
   // Supervision and the mode machine (controller.cpp).
@@ -123,13 +134,10 @@ class Controller {
   Arm arm_;
   ControllerConfig config_;
   CycleClock clock_;
-  PathFollower path_;        ///< the running move (TCP or joint space)
-  VelocityFollower ramp_;    ///< jog, and the brake of a jog or stream
-  StreamFollower stream_;    ///< streamed setpoints
+  Motion motion_;
   SpeedOverride override_;
   MoveQueue queue_;
   FaultReset reset_;
-  Move active_{};            ///< what moves the robot: its client (0 = none) and seq
   Pose pose_{};
   Snapshot snapshot_{};
   Fault fault_{};
@@ -137,8 +145,6 @@ class Controller {
   std::uint64_t last_seq_ = 0;
   int invalid_feedback_cycles_ = 0;
   Mode mode_ = Mode::kDisabled;
-  Motion motion_ = Motion::kNone;
-  AfterStop after_stop_{};
 };
 
 }  // namespace tau::loop
