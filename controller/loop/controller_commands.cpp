@@ -76,8 +76,9 @@ const char* Controller::refuse_move_in_mode(const Command& cmd) const noexcept {
     case Mode::kStreaming:
       return "robot is streaming: send STREAM_STOP or STOP first";
     case Mode::kMoving:
-      if (motion_.move.client_id != cmd.client_id)
+      if (motion_.move.client_id != cmd.client_id) {
         return "robot is moving on another client's command";
+      }
       if (queue_.full()) return "move queue full: retry later";
       return nullptr;
     case Mode::kHolding:
