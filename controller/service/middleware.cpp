@@ -80,18 +80,41 @@ loop::Command to_loop(const tau_msg_Command& m, bool& known) noexcept {
   c.seq = m.seq;
   known = true;
   switch (m.kind) {
-    case tau_msg_COMMAND_ENABLE: c.kind = CommandKind::kEnable; break;
-    case tau_msg_COMMAND_DISABLE: c.kind = CommandKind::kDisable; break;
-    case tau_msg_COMMAND_MOVE_TO: c.kind = CommandKind::kMoveTo; break;
-    case tau_msg_COMMAND_STOP: c.kind = CommandKind::kStop; break;
-    case tau_msg_COMMAND_FAULT_RESET: c.kind = CommandKind::kFaultReset; break;
-    case tau_msg_COMMAND_MOVE_JOINTS: c.kind = CommandKind::kMoveJoints; break;
-    case tau_msg_COMMAND_JOG: c.kind = CommandKind::kJog; break;
-    case tau_msg_COMMAND_STREAM_START: c.kind = CommandKind::kStreamStart; break;
-    case tau_msg_COMMAND_STREAM_STOP: c.kind = CommandKind::kStreamStop; break;
-    case tau_msg_COMMAND_SET_OVERRIDE: c.kind = CommandKind::kSetOverride; break;
-    case tau_msg_COMMAND_CANCEL: c.kind = CommandKind::kCancel; break;
-    default: known = false;
+    case tau_msg_COMMAND_ENABLE:
+      c.kind = CommandKind::kEnable;
+      break;
+    case tau_msg_COMMAND_DISABLE:
+      c.kind = CommandKind::kDisable;
+      break;
+    case tau_msg_COMMAND_MOVE_TO:
+      c.kind = CommandKind::kMoveTo;
+      break;
+    case tau_msg_COMMAND_STOP:
+      c.kind = CommandKind::kStop;
+      break;
+    case tau_msg_COMMAND_FAULT_RESET:
+      c.kind = CommandKind::kFaultReset;
+      break;
+    case tau_msg_COMMAND_MOVE_JOINTS:
+      c.kind = CommandKind::kMoveJoints;
+      break;
+    case tau_msg_COMMAND_JOG:
+      c.kind = CommandKind::kJog;
+      break;
+    case tau_msg_COMMAND_STREAM_START:
+      c.kind = CommandKind::kStreamStart;
+      break;
+    case tau_msg_COMMAND_STREAM_STOP:
+      c.kind = CommandKind::kStreamStop;
+      break;
+    case tau_msg_COMMAND_SET_OVERRIDE:
+      c.kind = CommandKind::kSetOverride;
+      break;
+    case tau_msg_COMMAND_CANCEL:
+      c.kind = CommandKind::kCancel;
+      break;
+    default:
+      known = false;
   }
   c.target = {m.target[0], m.target[1], m.target[2]};
   c.max_speed = m.max_speed;
@@ -141,8 +164,8 @@ ClientRecord* Middleware::client(std::uint32_t id, bool create) {
   // A new client takes the slot heard from longest ago, never the one moving the robot nor one
   // whose replies or commands still wait here.
   const auto keep = [this](const ClientRecord& c) {
-    return c.id != 0 && (c.id == published_.motion_owner || !c.replies.empty() ||
-                         !c.deferred.empty());
+    return c.id != 0 &&
+           (c.id == published_.motion_owner || !c.replies.empty() || !c.deferred.empty());
   };
   if (keep(*oldest)) {
     ClientRecord* free = nullptr;
@@ -165,17 +188,17 @@ std::size_t Middleware::replies_waiting() const noexcept {
 }
 
 void Middleware::publish_event(tau_msg_Event e) {
-  e.number = ++event_number_;
+  e.number = ++events_.number;
   ++counters_.events;
-  if (e.kind == tau_msg_EVENT_FAULT) fault_event_ = e.number;
+  if (e.kind == tau_msg_EVENT_FAULT) status_.last_fault_event = e.number;
   // In order: behind those that wait, or now if DDS takes it.
-  if (pending_events_.empty() && endpoint_.publish_event(e)) return;
+  if (events_.pending.empty() && endpoint_.publish_event(e)) return;
   ++counters_.events_deferred;
-  if (pending_events_.size() >= kMaxPendingEvents) {
-    pending_events_.pop_front();
+  if (events_.pending.size() >= kMaxPendingEvents) {
+    events_.pending.pop_front();
     ++counters_.events_dropped;
   }
-  pending_events_.push_back(e);
+  events_.pending.push_back(e);
 }
 
 void Middleware::send_reply(ClientRecord* c, std::uint32_t client_id, std::uint64_t seq,
@@ -196,8 +219,8 @@ void Middleware::flush() {
   };
   for (ClientRecord& c : clients_) drain(c.replies);
   drain(orphan_replies_);
-  while (!pending_events_.empty() && endpoint_.publish_event(pending_events_.front())) {
-    pending_events_.pop_front();
+  while (!events_.pending.empty() && endpoint_.publish_event(events_.pending.front())) {
+    events_.pending.pop_front();
   }
 }
 
@@ -275,8 +298,10 @@ void Middleware::handle_command(const dds::ReceivedCommand& in, bool accepting) 
   (void)endpoint_.wait_reply_route(m.client_id, in.writer, 50);
   if (m.protocol_version != tau_msg_PROTOCOL_VERSION) {
     reject(client(m.client_id, true), m.client_id, m.seq, false,
-           "protocol version " + std::to_string(m.protocol_version) + " not supported (this "
-           "controller speaks " + std::to_string(tau_msg_PROTOCOL_VERSION) + ")");
+           "protocol version " + std::to_string(m.protocol_version) +
+               " not supported (this "
+               "controller speaks " +
+               std::to_string(tau_msg_PROTOCOL_VERSION) + ")");
     return;
   }
   if (m.client_id == 0) {
@@ -336,18 +361,19 @@ void Middleware::supervise_link() {
   if (config_.link_timeout_ms <= 0 || !published_any_) return;
   const loop::Snapshot& s = published_;
   if (!moves_robot(s.mode) || s.motion_owner == 0) return;
-  if (link_lost_client_ == s.motion_owner && link_lost_seq_ == s.active_seq) return;  // told
+  if (link_lost_.client == s.motion_owner && link_lost_.seq == s.active_seq) return;  // told
   const ClientRecord* c = client(s.motion_owner, false);
-  const auto quiet = c == nullptr ? std::chrono::milliseconds::max()
-                                  : std::chrono::duration_cast<std::chrono::milliseconds>(
-                                        Clock::now() - c->last_heard);
+  const auto quiet =
+      c == nullptr
+          ? std::chrono::milliseconds::max()
+          : std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - c->last_heard);
   if (quiet.count() < config_.link_timeout_ms) return;
   loop::Command lost;
   lost.kind = CommandKind::kLinkLost;
   lost.client_id = s.motion_owner;
   if (controller_.commands().try_push(lost)) {
-    link_lost_client_ = s.motion_owner;
-    link_lost_seq_ = s.active_seq;
+    link_lost_.client = s.motion_owner;
+    link_lost_.seq = s.active_seq;
   }
 }
 
@@ -375,8 +401,8 @@ void Middleware::drain_loop(const LoopTiming& timing) {
   }
   // Events the loop could not queue leave a gap in the numbers, so the cell sees the loss.
   const std::uint64_t lost = controller_.events().rejected();
-  event_number_ += lost - loop_events_lost_seen_;
-  loop_events_lost_seen_ = lost;
+  events_.number += lost - events_.loop_lost_seen;
+  events_.loop_lost_seen = lost;
   loop::Event ev;
   while (controller_.events().try_pop(ev)) {
     tau_msg_Event e{};
@@ -401,8 +427,9 @@ void Middleware::drain_loop(const LoopTiming& timing) {
   for (const ClientRecord& c : clients_) {
     if (c.id != 0) order[n++] = &c;
   }
-  std::sort(order.begin(), order.begin() + static_cast<std::ptrdiff_t>(n),
-            [](const ClientRecord* a, const ClientRecord* b) { return a->last_heard > b->last_heard; });
+  std::sort(
+      order.begin(), order.begin() + static_cast<std::ptrdiff_t>(n),
+      [](const ClientRecord* a, const ClientRecord* b) { return a->last_heard > b->last_heard; });
   const std::size_t shown = std::min<std::size_t>(n, std::size(m.clients));
   m.client_count = static_cast<std::uint16_t>(shown);
   for (std::size_t i = 0; i < shown; ++i) {
@@ -425,24 +452,25 @@ void Middleware::publish_status() {
   st.fault_node = static_cast<std::uint16_t>(fault_code::node_of(s.fault_code));
   dds::copy_bounded(st.fault_text, sizeof st.fault_text,
                     s.fault_code != 0 ? describe_fault(s.fault_code, s.fault_text) : "");
-  st.fault_event = s.fault_code != 0 ? fault_event_ : 0;
+  st.fault_event = s.fault_code != 0 ? status_.last_fault_event : 0;
   st.motion_owner = s.motion_owner;
   st.active_seq = s.active_seq;
-  const bool same = status_any_ && st.mode == status_.mode && st.fault_code == status_.fault_code &&
-                    st.fault_event == status_.fault_event &&
-                    std::string_view(st.fault_text) == status_.fault_text &&
-                    st.motion_owner == status_.motion_owner && st.active_seq == status_.active_seq;
+  const bool same =
+      status_.any && st.mode == status_.last.mode && st.fault_code == status_.last.fault_code &&
+      st.fault_event == status_.last.fault_event &&
+      std::string_view(st.fault_text) == status_.last.fault_text &&
+      st.motion_owner == status_.last.motion_owner && st.active_seq == status_.last.active_seq;
   if (same) return;
-  st.last_event = event_number_;
+  st.last_event = events_.number;
   endpoint_.publish_status(st);
-  status_ = st;
-  status_any_ = true;
+  status_.last = st;
+  status_.any = true;
   ++counters_.statuses;
 }
 
 void Middleware::poll(int timeout_ms, bool accepting, const LoopTiming& timing) {
   const bool waiting =
-      deferred_ > 0 || !inbox_.empty() || !pending_events_.empty() || replies_waiting() > 0;
+      deferred_ > 0 || !inbox_.empty() || !events_.pending.empty() || replies_waiting() > 0;
   if (!room_for_command() || waiting) {
     // The loop has commands to work through, or DDS has replies and events to take: look
     // again within a cycle (commands wait in the reader meanwhile).
@@ -482,8 +510,9 @@ void Middleware::publish_diagnostics(const LoopDiagnostics& loop) {
   d.can_malformed = b.malformed_frames;
   const std::uint64_t frames = b.tx_frames + b.frames_received;
   if (bitrate_ > 0 && loop.period_ns > 0 && frames_seen_ > 0) {
-    d.bus_load_percent = 100.0 * static_cast<double>(frames - frames_seen_) * kBitsPerFrame /
-                         (static_cast<double>(bitrate_) * static_cast<double>(loop.period_ns) * 1e-9);
+    d.bus_load_percent =
+        100.0 * static_cast<double>(frames - frames_seen_) * kBitsPerFrame /
+        (static_cast<double>(bitrate_) * static_cast<double>(loop.period_ns) * 1e-9);
   }
   frames_seen_ = frames;
   d.commands = counters_.commands;

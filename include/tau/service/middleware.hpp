@@ -108,7 +108,7 @@ class Middleware {
   [[nodiscard]] const MiddlewareCounters& counters() const noexcept { return counters_; }
   /// Replies and events waiting for DDS now.
   [[nodiscard]] std::size_t replies_waiting() const noexcept;
-  [[nodiscard]] std::size_t events_waiting() const noexcept { return pending_events_.size(); }
+  [[nodiscard]] std::size_t events_waiting() const noexcept { return events_.pending.size(); }
 
  private:
   void take_commands(bool accepting);
@@ -127,28 +127,41 @@ class Middleware {
   void publish_event(tau_msg_Event event);
   ClientRecord* client(std::uint32_t id, bool create);
 
+  /// The events for the event writer: numbered here, waiting until it takes them.
+  struct EventOutbox {
+    std::deque<tau_msg_Event> pending;  ///< numbered, waiting for the event writer
+    std::uint64_t number = 0;           ///< of the last one numbered
+    std::uint64_t loop_lost_seen = 0;   ///< the loop's lost-event count already reported
+  };
+  /// The latched status topic as last written.
+  struct StatusLatch {
+    tau_msg_Status last{};
+    bool any = false;
+    std::uint64_t last_fault_event = 0;  ///< number of the last EVENT_FAULT (the status names it
+                                         ///< while the snapshot shows a fault)
+  };
+  /// The motion kLinkLost was sent for: this owner's, on this move.
+  struct LinkLoss {
+    std::uint32_t client = 0;
+    std::uint64_t seq = 0;
+  };
+
   dds::RobotEndpoint& endpoint_;
   loop::Controller& controller_;
   dds::BridgeConfig config_;
   std::array<ClientRecord, kMaxClients> clients_{};
   MiddlewareCounters counters_{};
   loop::Snapshot published_{};
+  bool published_any_ = false;
   std::uint32_t bitrate_ = 0;
   std::uint64_t frames_seen_ = 0;
-  std::uint64_t event_number_ = 0;
-  std::uint64_t outstanding_ = 0;       ///< commands pushed whose loop reply is not yet out
+  std::uint64_t outstanding_ = 0;            ///< commands pushed whose loop reply is not yet out
   std::deque<PendingReply> orphan_replies_;  ///< waiting replies to client 0 (no record)
-  std::deque<tau_msg_Event> pending_events_;  ///< numbered, waiting for the event writer
-  std::deque<dds::ReceivedCommand> inbox_;  ///< taken from DDS, not handled yet, in order
-  std::size_t deferred_ = 0;            ///< commands held in all clients' records
-  tau_msg_Status status_{};             ///< the last status written
-  bool status_any_ = false;
-  std::uint64_t fault_event_ = 0;       ///< number of the last EVENT_FAULT (the status names
-                                        ///< it while the snapshot shows a fault)
-  std::uint64_t loop_events_lost_seen_ = 0;
-  std::uint32_t link_lost_client_ = 0;  ///< kLinkLost sent for this owner's motion ...
-  std::uint64_t link_lost_seq_ = 0;     ///< ... and this move
-  bool published_any_ = false;
+  std::deque<dds::ReceivedCommand> inbox_;   ///< taken from DDS, not handled yet, in order
+  std::size_t deferred_ = 0;                 ///< commands held in all clients' records
+  EventOutbox events_;
+  StatusLatch status_;
+  LinkLoss link_lost_;
 };
 
 }  // namespace tau::service
