@@ -11,7 +11,7 @@
 #include <thread>
 #include <vector>
 
-#include "tau/canopen/master.hpp"
+#include "tau/canopen/drive_state.hpp"
 #include "tau/loop/controller.hpp"
 #include "tau/loop/histogram.hpp"
 #include "tau/loop/mailbox.hpp"
