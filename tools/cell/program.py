@@ -305,6 +305,19 @@ def loop_realtime():
     return False
 
 
+def json_lines(output):
+    """The JSON objects tau-cell printed (--json), one a line; its other lines are skipped."""
+    objects = []
+    for line in output.splitlines():
+        try:
+            value = json.loads(line)
+        except ValueError:
+            continue
+        if isinstance(value, dict):
+            objects.append(value)
+    return objects
+
+
 def stream_figure_eight(c, stream, delay_s, spacing_s, attempts=3):
     """Streams the figure eight. A point the controller gets later than the stream delay after
     its time starves the stream (or, when the late points then come at once, overflows its
@@ -317,16 +330,16 @@ def stream_figure_eight(c, stream, delay_s, spacing_s, attempts=3):
     path's fault), and on a host namespace nothing is streamed again."""
     emulated = os.environ.get("TAU_VCAN_BACKEND", "host") != "host"
     for attempt in range(1, attempts + 1):
-        rc = c.cell("stream", stream, "--from-here", timeout=60,
+        rc = c.cell("stream", stream, "--from-here", "--json", timeout=60,
                     expect=(EXIT_OK, EXIT_REJECTED) if emulated else (EXIT_OK,))
         if rc == EXIT_OK:
             return
-        out = c.commands[-1]["output"]
-        m = re.search(r"the latest ([0-9.]+) s after its time", out)
-        late_s = float(m.group(1)) if m else 0.0
+        answers = json_lines(c.commands[-1]["output"])
+        late_s = next((a["latest_s"] for a in answers if "latest_s" in a), 0.0)
+        ended = [a["text"] for a in answers if a.get("kind") == "stream_ended"]
         # Late by the delay, the stream starves (the loop runs before the late points come)
         # or overflows (they come at once, on top of the delay's worth buffered).
-        doomed = "stream starved" in out or "more setpoints than it buffers" in out
+        doomed = any("stream starved" in t or "more setpoints than it buffers" in t for t in ended)
         cell_late = doomed and late_s >= delay_s - spacing_s
         if not cell_late or attempt == attempts:
             raise StepFailed(f"the stream ended early (attempt {attempt} of {attempts}); this "
@@ -455,9 +468,10 @@ def program(c, args):
 
     c.step("unsafe commands are refused with the reason (tau-cell exit 3): outside the "
            "workspace, a straight path toward the column, too fast")
-    c.cell("move", *outside, expect=(EXIT_REJECTED,))
-    c.cell("move", *far_side, expect=(EXIT_REJECTED,))
-    c.cell("move", *home, "--speed", 5.0, expect=(EXIT_REJECTED,))
+    # --json: the report takes each reason from the reply's data (report.py rejection()).
+    c.cell("move", *outside, "--json", expect=(EXIT_REJECTED,))
+    c.cell("move", *far_side, "--json", expect=(EXIT_REJECTED,))
+    c.cell("move", *home, "--speed", 5.0, "--json", expect=(EXIT_REJECTED,))
 
     c.step("stop during a move: a controlled stop on the path")
     bg = c.cell("move", *above_place, "--speed", 0.05, "--wait", expect=(EXIT_REJECTED,),

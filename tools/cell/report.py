@@ -417,13 +417,17 @@ def analyse(args):
 
 
 def rejection(command):
-    """The controller's reason when it refused the command (tau-cell exit 3), else None."""
+    """The controller's reason when it refused the command (tau-cell exit 3 and, from --json,
+    a reply with accepted false), else None."""
     if command["exit"] != 3:
         return None
     for line in command["output"].splitlines():
-        m = re.match(r"tau-cell: \S+ rejected: (.*)", line)
-        if m:
-            return m.group(1)
+        try:
+            reply = json.loads(line)
+        except ValueError:
+            continue
+        if isinstance(reply, dict) and "command" in reply and reply.get("accepted") is False:
+            return reply.get("reason", "")
     return None
 
 
