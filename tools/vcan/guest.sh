@@ -1,0 +1,105 @@
+# shellcheck shell=bash
+# tools/vcan/guest.sh: a guest run (uml or qemu), on the host: the run directory it gets its
+# command from and hands the results back through, the wait for it (under a deadline, its
+# output streamed), its exit status, and the report line. Sourced by tools/vcan-run.
+
+# The run directory: what the guest needs, 0700, on the host file system under the cache (the
+# guest's /tmp, /run, /proc, /sys and /dev are its own).
+make_run_dir() {
+  mkdir -p "$cache/runs" || die "cannot create $cache/runs"
+  # Run directories of runs that were killed outright (SIGKILL) are gone after a day.
+  find "$cache/runs" -mindepth 1 -maxdepth 1 -name 'run.*' -mmin +1440 -exec rm -rf {} + 2>/dev/null
+  rundir=$(mktemp -d "$cache/runs/run.XXXXXX") || die "cannot create a run directory in $cache/runs"
+  case "$rundir" in /run/*|/proc/*|/sys/*|/dev/*|/tmp/*) rm -rf "$rundir"; die "run directory $rundir would be hidden inside the guest; set TAU_VCAN_CACHE" ;; esac
+  chmod 700 "$rundir"
+  local n
+  {
+    for n in $(compgen -e); do
+      case "$n" in
+        PATH|HOME|USER|LOGNAME|SHELL|TERM|LANG|LC_*|TZ|TMPDIR|CI|TAU_*|GTEST_*|CYCLONEDDS_*|ASAN_*|UBSAN_*|LSAN_*|TSAN_*|CTEST_*)
+          printf 'export %s=%q\n' "$n" "${!n}" ;;
+      esac
+    done
+    if [ -n "$root_dir" ] || [ -n "$init" ]; then
+  [ -n "$root_dir" ] && [ -n "$init" ] || die "--root DIR and --init systemd go together"
+  [ "$init" = systemd ] || die "--init is systemd, not '$init'"
+  root_dir=$(readlink -f "$root_dir")
+  [ -e "$root_dir/lib/systemd/systemd" ] || [ -e "$root_dir/usr/lib/systemd/systemd" ] ||
+    die "--root $root_dir has no systemd (lib/systemd/systemd)"
+  [ "$(id -u)" -eq 0 ] || die "--root needs root (an overlay mount in a private mount namespace)"
+  [ "$mode" != host ] || die "--root needs a guest: --mode uml or qemu"
+  [ "$fs" = 9p ] || die "--root with qemu uses 9p, not '$fs'"
+fi
+for n in "${extra_env[@]}"; do
+      [ -n "${!n+x}" ] && printf 'export %s=%q\n' "$n" "${!n}"
+    done
+  } >"$rundir/env"
+  pwd >"$rundir/cwd"
+  {  # what the guest's private /tmp must still show of the host's
+    pwd; dirname "$self"
+    readlink -f "$(command -v "$1" 2>/dev/null || echo "$1")" 2>/dev/null
+    for arg in "$@"; do  # and files or folders under /tmp the command is given
+      case "$arg" in /tmp/?*) [ -e "$arg" ] && echo "$arg" ;; esac
+    done
+  } >"$rundir/keep"
+  printf '%s\0' "$@" >"$rundir/cmd"
+  echo "$interfaces" >"$rundir/interfaces"
+  echo "$timeout_s" >"$rundir/timeout"
+  : >"$rundir/stdout"; : >"$rundir/stderr"
+}
+
+guest_pid=""
+cleanup_guest() {
+  [ -n "$guest_pid" ] && kill -KILL -- -"$guest_pid" 2>/dev/null
+  [ -n "${virtiofsd_pid:-}" ] && kill -KILL "$virtiofsd_pid" 2>/dev/null
+  [ -n "${rundir:-}" ] && rm -rf "$rundir"
+}
+
+# wait_guest NAME T0: stream the command's output while the guest runs, report where it ran,
+# then exit with the command's status (or 125 with the console's tail).
+wait_guest() {
+  local name=$1 t0=$2
+  tail -n +1 -q -f --pid="$guest_pid" "$rundir/stdout" &
+  local tail_out=$!
+  tail -n +1 -q -f --pid="$guest_pid" "$rundir/stderr" >&2 &
+  local tail_err=$!
+  local hard=${hard_s:-$((timeout_s + 120))} deadline reported=0 boot=""
+  deadline=$(( $(date +%s) + hard ))
+  while kill -0 "$guest_pid" 2>/dev/null; do
+    if [ "$reported" = 0 ] && [ -s "$rundir/info" ]; then
+      boot=$(secs_since "$t0"); report_guest "$name" "$boot"; reported=1
+    fi
+    sleep 0.2
+    if [ "$(date +%s)" -gt "$deadline" ]; then
+      echo "vcan-run: the $name guest did not finish within ${hard} s; killing it" >&2
+      kill -KILL -- -"$guest_pid" 2>/dev/null
+      break
+    fi
+  done
+  wait "$guest_pid" 2>/dev/null
+  guest_pid=""
+  wait "$tail_out" "$tail_err" 2>/dev/null
+  [ "$reported" = 1 ] || [ ! -s "$rundir/info" ] || report_guest "$name" ""
+  if [ ! -f "$rundir/rc" ]; then
+    echo "vcan-run: the command's exit status never came out of the $name guest (kernel did not boot or crashed); console:" >&2
+    tail -n 20 "$rundir/console" >&2
+    return 125
+  fi
+  return "$(cat "$rundir/rc")"
+}
+
+report_guest() {  # report_guest NAME BOOT_SECONDS
+  local k
+  if [ -n "${vcpu_rr:-}" ]; then
+    k=$(cat "$rundir/vcpu-prio" 2>/dev/null)
+    if [ -n "$k" ] && [ "$k" != 0 ]; then
+      prio_desc="host priority SCHED_RR $vcpu_rr ($k of $n_vcpus vCPU threads; nice -10 for the rest)"
+    else
+      prio_desc="host priority nice -10 (no vCPU thread raised to SCHED_RR yet)"
+    fi
+  fi
+  say "$(awk -F= -v name="$1" -v boot="$2" '
+    /^kernel=/ {k = $2} /^rt=/ {rt = " (" $2 ")"} /^cpus=/ {c = $2} /^link=/ {l = l " " $2}
+    END {printf "backend %s, kernel %s%s, %s CPU(s), interfaces%s", name, k, rt, c, l
+         if (boot != "") printf ", booted in %s s", boot}' "$rundir/info"), $prio_desc"
+}
