@@ -22,6 +22,7 @@ run_qemu() {  # run_qemu ACCEL CMD... ; returns the command's status
   n=${cpus:-$(( $(nproc) < 2 ? $(nproc) : 2 ))}
   make_run_dir "$@"
   echo "$kdir/modules" >"$rundir/modules"
+  # shellcheck disable=SC2054  # (commas: QEMU's option syntax, here and below)
   local accel_args=(-accel tcg,thread=multi,tb-size=256 -cpu max)
   [ "$acc" = kvm ] && accel_args=(-accel kvm -cpu host)
   local fs_args=() cache_mode
@@ -32,6 +33,7 @@ run_qemu() {  # run_qemu ACCEL CMD... ; returns the command's status
     virtiofsd_pid=$!
     local i
     for i in $(seq 50); do [ -S "$rundir/vfs.sock" ] && break; sleep 0.1; done
+    # shellcheck disable=SC2054
     fs_args=(-object "memory-backend-memfd,id=mem,size=$m,share=on" -numa node,memdev=mem
              -chardev "socket,id=vfs,path=$rundir/vfs.sock"
              -device vhost-user-fs-pci,chardev=vfs,tag=hostroot)
