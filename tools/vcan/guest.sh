@@ -20,17 +20,7 @@ make_run_dir() {
           printf 'export %s=%q\n' "$n" "${!n}" ;;
       esac
     done
-    if [ -n "$root_dir" ] || [ -n "$init" ]; then
-  [ -n "$root_dir" ] && [ -n "$init" ] || die "--root DIR and --init systemd go together"
-  [ "$init" = systemd ] || die "--init is systemd, not '$init'"
-  root_dir=$(readlink -f "$root_dir")
-  [ -e "$root_dir/lib/systemd/systemd" ] || [ -e "$root_dir/usr/lib/systemd/systemd" ] ||
-    die "--root $root_dir has no systemd (lib/systemd/systemd)"
-  [ "$(id -u)" -eq 0 ] || die "--root needs root (an overlay mount in a private mount namespace)"
-  [ "$mode" != host ] || die "--root needs a guest: --mode uml or qemu"
-  [ "$fs" = 9p ] || die "--root with qemu uses 9p, not '$fs'"
-fi
-for n in "${extra_env[@]}"; do
+    for n in "${extra_env[@]}"; do
       [ -n "${!n+x}" ] && printf 'export %s=%q\n' "$n" "${!n}"
     done
   } >"$rundir/env"
