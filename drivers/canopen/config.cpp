@@ -174,6 +174,11 @@ void validate_drive(const MasterConfig& c, std::size_t i) {
         "), e.g. 3x, and the producer must be on");
   }
   if (d.tpdo2_every_n_syncs > 240) bad(name + ".tpdo2_every_n_syncs must be 0..240");
+  if ((d.position_limit_min_counts != 0 || d.position_limit_max_counts != 0) &&
+      !(d.position_limit_min_counts < d.position_limit_max_counts)) {
+    bad(name + ".position limits (0x607D): min " + std::to_string(d.position_limit_min_counts) +
+        " must be below max " + std::to_string(d.position_limit_max_counts) + " counts");
+  }
   validate_rpdo_mapping(d.rpdo1, name);
   validate_mapping(d.tpdo1, 1, name);
   validate_mapping(d.tpdo2, 2, name);

@@ -98,6 +98,18 @@ SdoSteps build_steps(const DriveConfig& d, const MasterConfig& c) {
   // The drive's own parameters (its DCF, [drives.N.sdo]), in their order, before the master's
   // objects: a factor or limit they set is in force when the mode and the window are written.
   for (const ParameterWrite& p : d.parameters) w.write(p.index, p.subindex, p.value, p.size);
+  // The drive's own stop at the arm's limits (and a DCF's 0x607D is overridden): read back,
+  // so a drive that clamps or ignores them is refused before it moves.
+  if (d.position_limit_min_counts != 0 || d.position_limit_max_counts != 0) {
+    const auto lo = static_cast<std::uint32_t>(d.position_limit_min_counts);
+    const auto hi = static_cast<std::uint32_t>(d.position_limit_max_counts);
+    w.write(od::kSoftwarePositionLimit, 1, lo, 4);
+    w.write(od::kSoftwarePositionLimit, 2, hi, 4);
+    w.read(od::kSoftwarePositionLimit, 1, lo, 4, 0xFFFFFFFFU,
+           "software position limit min (0x607D:1) as written");
+    w.read(od::kSoftwarePositionLimit, 2, hi, 4, 0xFFFFFFFFU,
+           "software position limit max (0x607D:2) as written");
+  }
   if (c.sync_counter_overflow != 0) {
     w.write(od::kCommunicationCyclePeriod, 0, 0, 4);  // 0x1019 may only change while 0x1006 = 0
     w.write(od::kSyncCounterOverflow, 0, c.sync_counter_overflow, 1);

@@ -10,6 +10,7 @@ set_tests_properties(systemd_unit_verify PROPERTIES LABELS unit TIMEOUT 60)
 
 tau_add_unit_test(service_middleware_test SOURCES middleware_test.cpp LIBS tau::service)
 tau_add_unit_test(service_summary_test SOURCES summary_test.cpp LIBS tau::service)
+tau_add_unit_test(service_drive_limits_test SOURCES drive_limits_test.cpp LIBS tau::service)
 # The loop's DriveBus over the CANopen master (the simulated bus of tests/support).
 tau_add_unit_test(canopen_drive_bus_test SOURCES canopen_bus_test.cpp LIBS tau::service)
 

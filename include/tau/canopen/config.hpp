@@ -98,6 +98,11 @@ struct DriveConfig {
   std::uint32_t revision = 0;
   /// The drive's own parameters, in order (at most kMaxParameterWrites).
   std::vector<ParameterWrite> parameters;
+  /// Software position limits (0x607D:1 min, :2 max) [counts]: written after the parameters
+  /// and read back at start-up, so the drive itself stops its axis outside them whatever
+  /// target it is sent. Both 0: not written (the drive's own stay in force).
+  std::int32_t position_limit_min_counts = 0;
+  std::int32_t position_limit_max_counts = 0;
 };
 inline constexpr std::size_t kMaxParameterWrites = 64;
 

@@ -43,6 +43,7 @@ inline constexpr std::uint16_t kFollowingErrorTimeout = 0x6066;  ///< U16, ms
 inline constexpr std::uint16_t kVelocityActual = 0x606C;     ///< I32, counts/s
 inline constexpr std::uint16_t kTorqueActual = 0x6077;       ///< I16, per mille of rated torque
 inline constexpr std::uint16_t kTargetPosition = 0x607A;     ///< I32, counts
+inline constexpr std::uint16_t kSoftwarePositionLimit = 0x607D;  ///< sub1 min, sub2 max: I32, counts
 inline constexpr std::uint16_t kVelocityOffset = 0x60B1;     ///< I32, counts/s (an RPDO may carry it)
 inline constexpr std::uint16_t kTorqueOffset = 0x60B2;       ///< I16, per mille (an RPDO may carry it)
 inline constexpr std::uint16_t kInterpolationTimePeriod = 0x60C2;  ///< sub1 U8 value, sub2 I8 exponent

@@ -131,6 +131,42 @@ TEST(BuildSteps, WritesTheDrivesOwnParametersInOrderBeforeTheMastersObjects) {
   EXPECT_LT(first + 2, position(sut, od::kModesOfOperation)) << "before the master's objects";
 }
 
+TEST(BuildSteps, WritesThePositionLimitsAfterTheParametersAndReadsThemBack) {
+  MasterConfig c = one_drive();
+  c.drives[0].parameters = {{0x607D, 1, 4, 0xFFF24460, "a.toml:4"}};
+  c.drives[0].position_limit_min_counts = -2'000'000;
+  c.drives[0].position_limit_max_counts = 3'000'000;
+  const std::vector<SdoStep> sut = steps_of(c.drives[0], c);
+  const std::size_t dcf = position(sut, 0x607D, 1);
+  ASSERT_LT(dcf + 4, sut.size());
+
+  // The DCF's own 0x607D:1 first, then the master's limits over it, then both read back.
+  const auto as_u32 = [](std::int32_t v) { return static_cast<std::uint32_t>(v); };
+  EXPECT_EQ(sut[dcf].value, 0xFFF24460U);
+  EXPECT_FALSE(sut[dcf + 1].read);
+  EXPECT_EQ(Key(sut[dcf + 1].index, sut[dcf + 1].subindex), Key(0x607D, 1));
+  EXPECT_EQ(sut[dcf + 1].value, as_u32(-2'000'000));
+  EXPECT_EQ(Key(sut[dcf + 2].index, sut[dcf + 2].subindex), Key(0x607D, 2));
+  EXPECT_EQ(sut[dcf + 2].value, 3'000'000U);
+  for (std::size_t k : {dcf + 3, dcf + 4}) {
+    EXPECT_TRUE(sut[k].read);
+    EXPECT_EQ(sut[k].index, 0x607D);
+    EXPECT_EQ(sut[k].size, 4);
+    EXPECT_EQ(sut[k].mask, 0xFFFFFFFFU);
+  }
+  EXPECT_EQ(sut[dcf + 3].value, as_u32(-2'000'000));
+  EXPECT_EQ(sut[dcf + 4].value, 3'000'000U);
+  EXPECT_LT(dcf + 4, position(sut, od::kModesOfOperation));
+
+  c.drives[0].position_limit_min_counts = 0;
+  c.drives[0].position_limit_max_counts = 0;
+  const std::vector<SdoStep> none = steps_of(c.drives[0], c);
+  EXPECT_EQ(std::count_if(none.begin(), none.end(),
+                          [](const SdoStep& st) { return st.index == 0x607D; }),
+            1)
+      << "no limits configured: only the DCF's write";
+}
+
 TEST(BuildSteps, WritesCspAndReadsItBackThenTheMastersObjects) {
   MasterConfig c = one_drive();
   c.cycle_period_ns = 2'000'000;

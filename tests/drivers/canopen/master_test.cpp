@@ -233,6 +233,20 @@ TEST(MasterConfigCheck, ValidateNeedsNoChannelAndSaysWhatTheConstructorSays) {
   EXPECT_THROW(validate(c), std::invalid_argument);
 }
 
+TEST(MasterConfigCheck, RefusesPositionLimitsThatAreNotARange) {
+  MasterConfig c = three_drives();
+  c.drives[1].position_limit_min_counts = 5000;
+  c.drives[1].position_limit_max_counts = 5000;
+  EXPECT_EQ(what_of([&] { validate(c); }),
+            "master config: drives[1].position limits (0x607D): min 5000 must be below max 5000 "
+            "counts");
+  c.drives[1].position_limit_max_counts = 5001;
+  EXPECT_NO_THROW(validate(c));
+  c.drives[1].position_limit_min_counts = 0;
+  c.drives[1].position_limit_max_counts = 0;
+  EXPECT_NO_THROW(validate(c)) << "0 and 0: not written";
+}
+
 TEST(MasterConfigCheck, FollowingErrorWindowDefaultsToTheDeployedValue) {
   EXPECT_EQ(DriveConfig{}.following_error_window_counts, 200'000U);
 }
