@@ -616,6 +616,47 @@ TEST(MasterOnVcan, EnableAndTrackAMovingTarget) {
       << "the drive's target log does not contain the " << sent.size() << " targets in order";
 }
 
+TEST(MasterOnVcan, ADriveStopsAtTheSoftwarePositionLimitsTheMasterWrote) {
+  MasterConfig c = master_config();
+  constexpr std::int32_t kLo = kStartCounts - 50'000;
+  constexpr std::int32_t kHi = kStartCounts + 50'000;
+  c.drives[0].position_limit_min_counts = kLo;
+  c.drives[0].position_limit_max_counts = kHi;
+  Rig rig(c);
+  rig.start();
+  // Written at start-up (and read back by the master itself, or start() would have failed).
+  EXPECT_EQ(static_cast<std::int32_t>(rig.master().sdo_read(0, od::kSoftwarePositionLimit, 1)), kLo);
+  EXPECT_EQ(static_cast<std::int32_t>(rig.master().sdo_read(0, od::kSoftwarePositionLimit, 2)), kHi);
+  EXPECT_EQ(rig.master().sdo_read(1, od::kSoftwarePositionLimit, 2), 0x7FFFFFFFU)
+      << "drive 2 has none configured: its own (the fake's INT32_MAX) stays";
+  rig.run(3);
+  ASSERT_TRUE(rig.enable()) << "not all drives reached Operation enabled";
+  // Straight to the drive, past its limit by 100000 counts: a smooth 1 s ramp, then hold it.
+  const std::uint64_t c0 = rig.out().cycle;
+  rig.plan = [&](std::uint64_t cycle) {
+    const double s = std::min(1.0, static_cast<double>(cycle - c0) / 50.0);
+    rig.targets[0] = kStartCounts + static_cast<std::int32_t>(75'000.0 * (1.0 - std::cos(std::numbers::pi * s)));
+    for (std::size_t i = 1; i < 3; ++i) rig.targets[i] = kStartCounts;
+  };
+  const bool limited = rig.run_until(
+      [&](const DriveStates& s) {
+        return rig.targets[0] == kStartCounts + 150'000 &&
+               (s.drives[0].statusword & tau::cia402::kSwInternalLimit) != 0 &&
+               s.drives[0].position_actual_counts >= kHi - 100;
+      },
+      400);
+  ASSERT_TRUE(limited) << "drive 1 at " << rig.out().drives[0].position_actual_counts
+                       << " counts, statusword 0x" << std::hex << rig.out().drives[0].statusword
+                       << "; " << why(rig.out());
+  rig.run(10);
+  const DriveState& d = rig.out().drives[0];
+  EXPECT_EQ(d.target_sent_counts, kStartCounts + 150'000) << "the master sent it unclamped";
+  EXPECT_LE(d.position_actual_counts, kHi) << "the drive stopped at its limit";
+  EXPECT_GE(d.position_actual_counts, kHi - 100);
+  EXPECT_NE(d.statusword & tau::cia402::kSwInternalLimit, 0) << "statusword bit 11: internal limit active";
+  EXPECT_EQ(rig.out().drives[1].statusword & tau::cia402::kSwInternalLimit, 0);
+}
+
 TEST(MasterOnVcan, CyclesOnARealSocketDoNotAllocate) {
   Rig rig;
   rig.start();
