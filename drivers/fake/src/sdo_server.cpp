@@ -129,99 +129,15 @@ void Drive::handle_sdo(const can_frame& frame, std::int64_t now_ns) noexcept {
     download_active_ = false;
   }
   switch (req.kind) {
-    case co::SdoKind::kDownloadSegmented: {
-      if (req.index != kLabelObject || req.subindex != 0) {
-        // Every other object of this drive is 1..4 bytes (or a read-only string).
-        const bool exists = string_object(req.index, req.subindex) != nullptr ||
-                            od_.find(req.index, req.subindex) != nullptr;
-        send_sdo_abort(req.index, req.subindex,
-                       !exists                                  ? co::kSdoAbortNoObject
-                       : string_object(req.index, 0) != nullptr ? co::kSdoAbortReadOnly
-                                                                : co::kSdoAbortLengthTooHigh,
-                       now_ns);
-        return;
-      }
-      if (req.value > kLabelBytes) {
-        send_sdo_abort(req.index, 0, co::kSdoAbortLengthTooHigh, now_ns);
-        return;
-      }
-      download_active_ = true;
-      download_toggle_ = false;
-      download_length_ = 0;
-      download_announced_ = req.value;
-      can_frame f{};
-      co::encode(co::Sdo{config_.node_id, co::SdoKind::kDownloadResponse, req.index, 0, 0, 0}, f);
-      send(f, now_ns);
+    case co::SdoKind::kDownloadSegmented:
+      sdo_download_initiate_segmented(req, now_ns);
       return;
-    }
-    case co::SdoKind::kUploadRequest: {
-      if (const char* text = string_object(req.index, req.subindex)) {
-        const std::size_t length = std::strlen(text);
-        can_frame f{};
-        if (length >= 1 && length <= 4) {  // an empty string goes segmented: size 0, no data
-          std::uint32_t v = 0;
-          for (std::size_t i = 0; i < length; ++i) {
-            v |= static_cast<std::uint32_t>(static_cast<std::uint8_t>(text[i])) << (8 * i);
-          }
-          co::encode(co::Sdo{config_.node_id, co::SdoKind::kUploadResponse, req.index, 0,
-                             static_cast<std::uint8_t>(length), v},
-                     f);
-        } else {
-          upload_text_ = text;
-          upload_index_ = req.index;
-          upload_offset_ = 0;
-          upload_length_ = length;
-          upload_toggle_ = false;
-          co::encode(co::Sdo{config_.node_id, co::SdoKind::kUploadSegmented, req.index, 0, 0,
-                             static_cast<std::uint32_t>(length)},
-                     f);
-        }
-        send(f, now_ns);
-        return;
-      }
-      refresh_process_objects();
-      const OdEntry* e = od_.find(req.index, req.subindex);
-      if (e == nullptr) {
-        send_sdo_abort(req.index, req.subindex,
-                       od_.has_index(req.index) ? co::kSdoAbortNoSubindex : co::kSdoAbortNoObject,
-                       now_ns);
-        return;
-      }
-      if (req.index == kErrorHistory && req.subindex > od_.u32(kErrorHistory, 0)) {
-        send_sdo_abort(req.index, req.subindex, co::kSdoAbortNoData, now_ns);  // past the count
-        return;
-      }
-      can_frame f{};
-      co::encode(co::Sdo{config_.node_id, co::SdoKind::kUploadResponse, req.index, req.subindex,
-                         e->size_bytes, e->value},
-                 f);
-      send(f, now_ns);
+    case co::SdoKind::kUploadRequest:
+      sdo_upload(req, now_ns);
       return;
-    }
-    case co::SdoKind::kDownloadRequest: {
-      if (req.index == kLabelObject && req.subindex == 0) {  // a label of up to 4 bytes
-        for (std::size_t i = 0; i < 4; ++i) label_[i] = static_cast<char>(req.value >> (8 * i));
-        label_[req.size] = '\0';
-        can_frame f{};
-        co::encode(co::Sdo{config_.node_id, co::SdoKind::kDownloadResponse, req.index, 0, 0, 0}, f);
-        send(f, now_ns);
-        return;
-      }
-      const bool size_given = (frame.data[0] & 0x01U) != 0;
-      const std::uint32_t abort =
-          sdo_write(req.index, req.subindex, req.size, size_given, req.value, now_ns);
-      if (abort != 0) {
-        send_sdo_abort(req.index, req.subindex, abort, now_ns);
-        return;
-      }
-      can_frame f{};
-      co::encode(
-          co::Sdo{config_.node_id, co::SdoKind::kDownloadResponse, req.index, req.subindex, 0, 0},
-          f);
-      send(f, now_ns);
-      after_write(req.index, req.subindex, now_ns);  // side effects after the confirmation
+    case co::SdoKind::kDownloadRequest:
+      sdo_download(frame, req, now_ns);
       return;
-    }
     case co::SdoKind::kAbortByClient:
       upload_text_ = nullptr;  // ends a segmented transfer; nothing else is in progress
       download_active_ = false;
@@ -230,6 +146,105 @@ void Drive::handle_sdo(const can_frame& frame, std::int64_t now_ns) noexcept {
       send_sdo_abort(req.index, req.subindex, co::kSdoAbortCommand, now_ns);
       return;
   }
+}
+
+// Initiate of a segmented download: only the label 0x2100 takes one.
+void Drive::sdo_download_initiate_segmented(const co::Sdo& req, std::int64_t now_ns) noexcept {
+  if (req.index != kLabelObject || req.subindex != 0) {
+    // Every other object of this drive is 1..4 bytes (or a read-only string).
+    const bool exists = string_object(req.index, req.subindex) != nullptr ||
+                        od_.find(req.index, req.subindex) != nullptr;
+    send_sdo_abort(req.index, req.subindex,
+                   !exists                                  ? co::kSdoAbortNoObject
+                   : string_object(req.index, 0) != nullptr ? co::kSdoAbortReadOnly
+                                                            : co::kSdoAbortLengthTooHigh,
+                   now_ns);
+    return;
+  }
+  if (req.value > kLabelBytes) {
+    send_sdo_abort(req.index, 0, co::kSdoAbortLengthTooHigh, now_ns);
+    return;
+  }
+  download_active_ = true;
+  download_toggle_ = false;
+  download_length_ = 0;
+  download_announced_ = req.value;
+  can_frame f{};
+  co::encode(co::Sdo{config_.node_id, co::SdoKind::kDownloadResponse, req.index, 0, 0, 0}, f);
+  send(f, now_ns);
+}
+
+// Initiate of an upload: a string (expedited up to 4 bytes, else segmented) or a table entry.
+void Drive::sdo_upload(const co::Sdo& req, std::int64_t now_ns) noexcept {
+  if (const char* text = string_object(req.index, req.subindex)) {
+    sdo_upload_string(req, text, now_ns);
+    return;
+  }
+  refresh_process_objects();
+  const OdEntry* e = od_.find(req.index, req.subindex);
+  if (e == nullptr) {
+    send_sdo_abort(req.index, req.subindex,
+                   od_.has_index(req.index) ? co::kSdoAbortNoSubindex : co::kSdoAbortNoObject,
+                   now_ns);
+    return;
+  }
+  if (req.index == kErrorHistory && req.subindex > od_.u32(kErrorHistory, 0)) {
+    send_sdo_abort(req.index, req.subindex, co::kSdoAbortNoData, now_ns);  // past the count
+    return;
+  }
+  can_frame f{};
+  co::encode(co::Sdo{config_.node_id, co::SdoKind::kUploadResponse, req.index, req.subindex,
+                     e->size_bytes, e->value},
+             f);
+  send(f, now_ns);
+}
+
+void Drive::sdo_upload_string(const co::Sdo& req, const char* text, std::int64_t now_ns) noexcept {
+  const std::size_t length = std::strlen(text);
+  can_frame f{};
+  if (length >= 1 && length <= 4) {  // an empty string goes segmented: size 0, no data
+    std::uint32_t v = 0;
+    for (std::size_t i = 0; i < length; ++i) {
+      v |= static_cast<std::uint32_t>(static_cast<std::uint8_t>(text[i])) << (8 * i);
+    }
+    co::encode(co::Sdo{config_.node_id, co::SdoKind::kUploadResponse, req.index, 0,
+                       static_cast<std::uint8_t>(length), v},
+               f);
+  } else {
+    upload_text_ = text;
+    upload_index_ = req.index;
+    upload_offset_ = 0;
+    upload_length_ = length;
+    upload_toggle_ = false;
+    co::encode(co::Sdo{config_.node_id, co::SdoKind::kUploadSegmented, req.index, 0, 0,
+                       static_cast<std::uint32_t>(length)},
+               f);
+  }
+  send(f, now_ns);
+}
+
+// Expedited download: the label (up to 4 bytes) or a table entry through sdo_write().
+void Drive::sdo_download(const can_frame& frame, const co::Sdo& req, std::int64_t now_ns) noexcept {
+  if (req.index == kLabelObject && req.subindex == 0) {  // a label of up to 4 bytes
+    for (std::size_t i = 0; i < 4; ++i) label_[i] = static_cast<char>(req.value >> (8 * i));
+    label_[req.size] = '\0';
+    can_frame f{};
+    co::encode(co::Sdo{config_.node_id, co::SdoKind::kDownloadResponse, req.index, 0, 0, 0}, f);
+    send(f, now_ns);
+    return;
+  }
+  const bool size_given = (frame.data[0] & 0x01U) != 0;
+  const std::uint32_t abort =
+      sdo_write(req.index, req.subindex, req.size, size_given, req.value, now_ns);
+  if (abort != 0) {
+    send_sdo_abort(req.index, req.subindex, abort, now_ns);
+    return;
+  }
+  can_frame f{};
+  co::encode(
+      co::Sdo{config_.node_id, co::SdoKind::kDownloadResponse, req.index, req.subindex, 0, 0}, f);
+  send(f, now_ns);
+  after_write(req.index, req.subindex, now_ns);  // side effects after the confirmation
 }
 
 std::uint32_t Drive::sdo_write(std::uint16_t index, std::uint8_t sub, std::uint8_t size,

@@ -269,6 +269,10 @@ class Drive {
   void push_error_history(std::uint16_t code) noexcept;
   void clear_error_history() noexcept;
   void handle_sdo(const can_frame& frame, std::int64_t now_ns) noexcept;
+  void sdo_download_initiate_segmented(const canopen::Sdo& req, std::int64_t now_ns) noexcept;
+  void sdo_upload(const canopen::Sdo& req, std::int64_t now_ns) noexcept;
+  void sdo_upload_string(const canopen::Sdo& req, const char* text, std::int64_t now_ns) noexcept;
+  void sdo_download(const can_frame& frame, const canopen::Sdo& req, std::int64_t now_ns) noexcept;
   /// A visible-string object (0x1008/9/A) of the identity, or nullptr.
   [[nodiscard]] const char* string_object(std::uint16_t index, std::uint8_t sub) const noexcept;
   void upload_segment(const can_frame& frame, std::int64_t now_ns) noexcept;
@@ -345,16 +349,16 @@ class Drive {
   std::size_t upload_length_ = 0;
   bool following_error_ = false;
   bool fault_latched_ = false;
-  bool upload_toggle_ = false;   ///< of the segmented upload below
+  bool upload_toggle_ = false;    ///< of the segmented upload below
   bool download_active_ = false;  ///< a segmented download of the label in progress
   bool download_toggle_ = false;  ///< the toggle the next download segment must carry
-  bool internal_limit_ = false;  ///< the last target was outside 0x607D: statusword bit 11
+  bool internal_limit_ = false;   ///< the last target was outside 0x607D: statusword bit 11
   // errors: 0x1001 = fault bits | stored-error bits | (communication errors ? 0x11 : 0)
   std::uint8_t comm_errors_ = 0;     ///< CommError bits
   std::uint8_t fault_register_ = 0;  ///< of the fault's code, until fault reset
   std::uint8_t stored_register_ = 0;
   bool stored_errors_present_ = false;
-  std::array<PdoMap, 3> maps_{};  ///< the mappings in force, by PdoIndex
+  std::array<PdoMap, 3> maps_{};                  ///< the mappings in force, by PdoIndex
   std::array<char, kLabelBytes + 1> label_{};     ///< 0x2100, NUL-terminated
   std::array<char, kLabelBytes + 1> download_{};  ///< the label being downloaded
   std::size_t download_length_ = 0;
