@@ -110,53 +110,55 @@ double seconds_since(const timespec& t0) {
          static_cast<double>(t.tv_nsec - t0.tv_nsec) * 1e-9;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
+/// What the command line asks for.
+struct Options {
   std::string interface;
   std::vector<std::uint8_t> nodes;
-  tau::fake::RunnerOptions options;
+  tau::fake::RunnerOptions runner;
   std::vector<Scheduled> schedule;
-  double duration_s = -1.0;
-
-  tau::cli::Parser parser("tau-fake-drive");
-  {
-    std::string help = kUsage;
-    for (std::string_view line = tau::fake::control_help(); !line.empty();) {
-      const std::size_t nl = line.find('\n');
-      help += "  " + std::string(line.substr(0, nl)) + "\n";
-      line.remove_prefix(nl + 1);
-    }
-    parser.set_help(help);
-  }
-  tau::fake::DriveSpec& drive = options.drive;
+  double duration_s = -1.0;  ///< < 0: until SIGINT/SIGTERM
   std::optional<long long> boot_delay_ms;
+};
+
+std::string help_text() {
+  std::string help = kUsage;
+  for (std::string_view line = tau::fake::control_help(); !line.empty();) {
+    const std::size_t nl = line.find('\n');
+    help += "  " + std::string(line.substr(0, nl)) + "\n";
+    line.remove_prefix(nl + 1);
+  }
+  return help;
+}
+
+/// The options, bound to `o` (which must outlive the parse).
+void add_options(tau::cli::Parser& parser, Options& o) {
+  tau::fake::DriveSpec& drive = o.runner.drive;
   parser.option("-i, --interface", "IFACE", [&](std::string_view v) {
-    interface = std::string(v);
-    if (interface.empty() || interface.size() >= 16) {
-      throw UsageError("--interface: '" + interface + "' is not an interface name");
+    o.interface = std::string(v);
+    if (o.interface.empty() || o.interface.size() >= 16) {
+      throw UsageError("--interface: '" + o.interface + "' is not an interface name");
     }
   });
-  parser.option("-n, --nodes", "LIST", [&](std::string_view v) { nodes = parse_nodes(v); });
+  parser.option("-n, --nodes", "LIST", [&](std::string_view v) { o.nodes = parse_nodes(v); });
   parser.integer("--heartbeat-ms", "MS", drive.heartbeat_period_ms, 0, 65535);
   parser.integer("--tpdo2-every", "N", drive.tpdo2_every_n_syncs, 1, 240);
   parser.integer("--fe-window", "COUNTS", drive.following_error_window_counts, 0, 0xFFFFFFFFLL);
   parser.integer("--fe-timeout-ms", "MS", drive.following_error_timeout_ms, 0, 65535);
   parser.integer("--abort-option", "N", drive.abort_connection_option, 0, 3);
   parser.option("--initial-position", "C[,C..]", [&](std::string_view v) {
-    options.initial_positions_counts.clear();
+    o.runner.initial_positions_counts.clear();
     for (const long long c :
          tau::cli::parse_integer_list("--initial-position", v, INT32_MIN, INT32_MAX)) {
-      options.initial_positions_counts.push_back(static_cast<std::int32_t>(c));
+      o.runner.initial_positions_counts.push_back(static_cast<std::int32_t>(c));
     }
   });
-  parser.integer("--boot-delay-ms", "MS", boot_delay_ms, 0, 600'000);
+  parser.integer("--boot-delay-ms", "MS", o.boot_delay_ms, 0, 600'000);
   parser
       .option("--stored-error", "[NODE:]CODE[,CODE..]",
               [&](std::string_view v) {
                 try {
                   for (const tau::fake::StoredError& e : tau::fake::parse_stored_errors(v)) {
-                    options.stored_errors.push_back(e);
+                    o.runner.stored_errors.push_back(e);
                   }
                 } catch (const std::invalid_argument& e) {
                   throw UsageError(std::string("--stored-error: ") + e.what());
@@ -168,43 +170,68 @@ int main(int argc, char** argv) {
   parser.number("--max-velocity", "C_PER_S", drive.motor.max_velocity_counts_per_s, {}, 1.0, 1e12);
   parser.number("--max-accel", "C_PER_S2", drive.motor.max_acceleration_counts_per_s2, {}, 1.0,
                 1e15);
-  parser.string("--target-log", "FILE", options.target_log_path);
-  parser.string("--control", "PATH", options.control_socket_path);
+  parser.string("--target-log", "FILE", o.runner.target_log_path);
+  parser.string("--control", "PATH", o.runner.control_socket_path);
   parser
       .option("--inject", "'[@SEC] COMMAND'",
-              [&](std::string_view v) { schedule.push_back(parse_inject(v)); })
+              [&](std::string_view v) { o.schedule.push_back(parse_inject(v)); })
       .repeatable();
-  parser.number("--duration", "SEC", duration_s, {}, 0.0, 1e7);
-  try {
-    const tau::cli::Parsed args = parser.parse(argc, argv);
-    if (args.help) {
-      std::fputs(parser.help().c_str(), stdout);
-      return 0;
-    }
-    if (!args.positional.empty()) {
-      throw UsageError("unexpected argument '" + args.positional.front() + "'");
-    }
-    if (boot_delay_ms) drive.boot_delay_ns = *boot_delay_ms * 1'000'000;
-    if (interface.empty()) throw UsageError("missing --interface (e.g. --interface vcan0)");
-    if (nodes.empty()) throw UsageError("missing --nodes (e.g. --nodes 1,2,3)");
-    for (const tau::fake::StoredError& e : options.stored_errors) {
-      if (e.node != 0 && std::find(nodes.begin(), nodes.end(), e.node) == nodes.end()) {
-        throw UsageError("--stored-error: node " + std::to_string(e.node) + " is not in --nodes");
-      }
-    }
-    if (options.initial_positions_counts.size() == 1) {
-      drive.initial_position_counts = options.initial_positions_counts[0];
-      options.initial_positions_counts.clear();
-    } else if (!options.initial_positions_counts.empty() &&
-               options.initial_positions_counts.size() != nodes.size()) {
-      throw UsageError(
-          "--initial-position: " + std::to_string(options.initial_positions_counts.size()) +
-          " values for " + std::to_string(nodes.size()) + " nodes (give one, or one per node)");
-    }
-  } catch (const UsageError& e) {
-    return tau::cli::usage_error(parser.prog(), e);
-  }
+  parser.number("--duration", "SEC", o.duration_s, {}, 0.0, 1e7);
+}
 
+/// What the options say together (after the parse); throws UsageError.
+void check(const tau::cli::Parsed& args, Options& o) {
+  if (!args.positional.empty()) {
+    throw UsageError("unexpected argument '" + args.positional.front() + "'");
+  }
+  tau::fake::DriveSpec& drive = o.runner.drive;
+  if (o.boot_delay_ms) drive.boot_delay_ns = *o.boot_delay_ms * 1'000'000;
+  if (o.interface.empty()) throw UsageError("missing --interface (e.g. --interface vcan0)");
+  if (o.nodes.empty()) throw UsageError("missing --nodes (e.g. --nodes 1,2,3)");
+  for (const tau::fake::StoredError& e : o.runner.stored_errors) {
+    if (e.node != 0 && std::find(o.nodes.begin(), o.nodes.end(), e.node) == o.nodes.end()) {
+      throw UsageError("--stored-error: node " + std::to_string(e.node) + " is not in --nodes");
+    }
+  }
+  std::vector<std::int32_t>& initial = o.runner.initial_positions_counts;
+  if (initial.size() == 1) {
+    drive.initial_position_counts = initial[0];
+    initial.clear();
+  } else if (!initial.empty() && initial.size() != o.nodes.size()) {
+    throw UsageError("--initial-position: " + std::to_string(initial.size()) + " values for " +
+                     std::to_string(o.nodes.size()) + " nodes (give one, or one per node)");
+  }
+}
+
+/// Runs the schedule until the duration ends, a stop signal comes or the bus loop stops.
+/// Returns the signal (0 = none).
+int serve(tau::fake::DriveRunner& bus, std::vector<Scheduled> schedule, double duration_s,
+          const sigset_t& stop_signals) {
+  std::stable_sort(schedule.begin(), schedule.end(),
+                   [](const Scheduled& a, const Scheduled& b) { return a.at_s < b.at_s; });
+  timespec t0{};
+  ::clock_gettime(CLOCK_MONOTONIC, &t0);
+  std::size_t next = 0;
+  while (bus.running()) {
+    const double now_s = seconds_since(t0);
+    while (next < schedule.size() && schedule[next].at_s <= now_s) {
+      std::fprintf(stderr, "tau-fake-drive: %s\n", bus.command(schedule[next].command).c_str());
+      ++next;
+    }
+    if (duration_s >= 0.0 && now_s >= duration_s) break;
+    double wait_s = 0.2;
+    if (next < schedule.size()) wait_s = std::min(wait_s, schedule[next].at_s - now_s);
+    if (duration_s >= 0.0) wait_s = std::min(wait_s, duration_s - now_s);
+    wait_s = std::max(wait_s, 0.0);
+    const timespec ts{static_cast<time_t>(wait_s),
+                      static_cast<long>((wait_s - std::floor(wait_s)) * 1e9)};
+    const int sig = sigtimedwait(&stop_signals, nullptr, &ts);
+    if (sig > 0) return sig;
+  }
+  return 0;
+}
+
+int run(const Options& o) {
   // Block the stop signals before the bus thread starts, so only sigtimedwait sees them.
   sigset_t stop_signals;
   sigemptyset(&stop_signals);
@@ -213,39 +240,15 @@ int main(int argc, char** argv) {
   pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
 
   try {
-    tau::fake::DriveRunner bus(interface, nodes, options);
+    tau::fake::DriveRunner bus(o.interface, o.nodes, o.runner);
     bus.start();
     std::string list;
-    for (std::uint8_t n : nodes) list += (list.empty() ? "" : ",") + std::to_string(n);
-    std::fprintf(stderr, "tau-fake-drive: nodes %s on %s%s%s\n", list.c_str(), interface.c_str(),
-                 options.control_socket_path.empty() ? "" : ", control socket ",
-                 options.control_socket_path.c_str());
-    std::stable_sort(schedule.begin(), schedule.end(),
-                     [](const Scheduled& a, const Scheduled& b) { return a.at_s < b.at_s; });
-    timespec t0{};
-    ::clock_gettime(CLOCK_MONOTONIC, &t0);
-    std::size_t next = 0;
-    int signal_number = 0;
-    while (bus.running()) {
-      const double now_s = seconds_since(t0);
-      while (next < schedule.size() && schedule[next].at_s <= now_s) {
-        std::fprintf(stderr, "tau-fake-drive: %s\n", bus.command(schedule[next].command).c_str());
-        ++next;
-      }
-      if (duration_s >= 0.0 && now_s >= duration_s) break;
-      double wait_s = 0.2;
-      if (next < schedule.size()) wait_s = std::min(wait_s, schedule[next].at_s - now_s);
-      if (duration_s >= 0.0) wait_s = std::min(wait_s, duration_s - now_s);
-      wait_s = std::max(wait_s, 0.0);
-      const timespec ts{static_cast<time_t>(wait_s),
-                        static_cast<long>((wait_s - std::floor(wait_s)) * 1e9)};
-      const int sig = sigtimedwait(&stop_signals, nullptr, &ts);
-      if (sig > 0) {
-        signal_number = sig;
-        break;
-      }
-    }
-    const bool failed = !bus.running() && signal_number == 0 && !(duration_s >= 0.0);
+    for (std::uint8_t n : o.nodes) list += (list.empty() ? "" : ",") + std::to_string(n);
+    std::fprintf(stderr, "tau-fake-drive: nodes %s on %s%s%s\n", list.c_str(), o.interface.c_str(),
+                 o.runner.control_socket_path.empty() ? "" : ", control socket ",
+                 o.runner.control_socket_path.c_str());
+    const int signal_number = serve(bus, o.schedule, o.duration_s, stop_signals);
+    const bool failed = !bus.running() && signal_number == 0 && !(o.duration_s >= 0.0);
     bus.stop();
     if (failed) {
       std::fprintf(stderr, "tau-fake-drive: the bus loop stopped on a socket error\n");
@@ -259,4 +262,24 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "tau-fake-drive: %s\n", e.what());
     return 1;
   }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options options;
+  tau::cli::Parser parser("tau-fake-drive");
+  parser.set_help(help_text());
+  add_options(parser, options);
+  try {
+    const tau::cli::Parsed args = parser.parse(argc, argv);
+    if (args.help) {
+      std::fputs(parser.help().c_str(), stdout);
+      return 0;
+    }
+    check(args, options);
+  } catch (const UsageError& e) {
+    return tau::cli::usage_error(parser.prog(), e);
+  }
+  return run(options);
 }
