@@ -1,11 +1,13 @@
 #include "tau/fake/drive.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <tuple>
 
 #include "drive_internal.hpp"
 #include "tau/canopen/objects.hpp"
@@ -60,91 +62,164 @@ void validate(const DriveSpec& c) {
 
 Drive::Drive(const DriveSpec& config) : config_(config), motor_(config.motor) {
   validate(config_);
-  if (config_.identity.serial_number == 0) config_.identity.serial_number = 1000U + config_.node_id;
   build_od();
   motor_.set_position(static_cast<double>(config_.initial_position_counts));
 }
 
+namespace {
+// Shorthands of the object dictionary's definition below.
+constexpr auto kRo = Access::kReadOnly;
+constexpr auto kRw = Access::kReadWrite;
+constexpr auto kU8 = DataType::kUnsigned8;
+constexpr auto kU16 = DataType::kUnsigned16;
+constexpr auto kU32 = DataType::kUnsigned32;
+constexpr auto kI8 = DataType::kInteger8;
+constexpr auto kI16 = DataType::kInteger16;
+constexpr auto kI32 = DataType::kInteger32;
+constexpr auto kArray = ObjectKind::kArray;
+constexpr auto kRecord = ObjectKind::kRecord;
+constexpr const char* kHighestSub = "Highest sub-index supported";
+}  // namespace
+
+// The object dictionary, with the names and kinds the EDS (eds_writer.cpp) gives them: this is
+// the one definition of the drive's objects (its EDS is generated from it at build time).
 void Drive::build_od() {
+  build_communication_od();
+  build_pdo_od();
+  build_profile_od();
+}
+
+// CiA 301 communication profile
+void Drive::build_communication_od() {
   const std::uint8_t n = config_.node_id;
-  const auto ro = Access::kReadOnly;
-  const auto rw = Access::kReadWrite;
-  // CiA 301 communication profile
-  od_.add(od::kDeviceType, 0, 4, false, ro, od::kDeviceTypeCia402Servo);
-  od_.add(od::kErrorRegister, 0, 1, false, ro, 0, true);
-  od_.add(kErrorHistory, 0, 1, false, rw, 0);  // number of errors; writing 0 clears the history
-  for (std::uint8_t s = 1; s <= kErrorHistoryDepth; ++s) od_.add(kErrorHistory, s, 4, false, ro, 0);
-  od_.add(od::kSyncCobId, 0, 4, false, rw, co::kCobSync);
-  od_.add(od::kCommunicationCyclePeriod, 0, 4, false, rw, 0);
-  od_.add(od::kSyncWindowLength, 0, 4, false, rw, 0);
-  od_.add(od::kEmcyCobId, 0, 4, false, ro, co::kCobEmcyBase + n);
-  od_.add(od::kConsumerHeartbeatTime, 0, 1, false, ro,
-          static_cast<std::uint32_t>(consumers_.size()));
-  for (std::size_t s = 1; s <= consumers_.size(); ++s) {
-    od_.add(od::kConsumerHeartbeatTime, static_cast<std::uint8_t>(s), 4, false, rw, 0);
+  const bool serial_from_node = config_.identity.serial_number == 0;
+  if (serial_from_node) config_.identity.serial_number = 1000U + n;
+  od_.add(od::kDeviceType, 0, kU32, kRo, od::kDeviceTypeCia402Servo, "Device type");
+  od_.add(od::kErrorRegister, 0, kU8, kRo, 0, "Error register", kPdoMappable);
+  od_.add_object(kErrorHistory, "Pre-defined error field", kArray);
+  od_.add(kErrorHistory, 0, kU8, kRw, 0, "Number of errors");  // writing 0 clears the history
+  static constexpr std::array<const char*, kErrorHistoryDepth> kErrorFields{
+      "Standard error field 1", "Standard error field 2", "Standard error field 3",
+      "Standard error field 4", "Standard error field 5", "Standard error field 6",
+      "Standard error field 7", "Standard error field 8"};
+  for (std::uint8_t s = 1; s <= kErrorHistoryDepth; ++s) {
+    od_.add(kErrorHistory, s, kU32, kRo, 0, kErrorFields[s - 1]);
   }
-  od_.add(od::kProducerHeartbeatTime, 0, 2, false, rw, config_.heartbeat_period_ms);
-  od_.add(od::kIdentity, 0, 1, false, ro, 4);
-  od_.add(od::kIdentity, 1, 4, false, ro, config_.identity.vendor_id);
-  od_.add(od::kIdentity, 2, 4, false, ro, config_.identity.product_code);
-  od_.add(od::kIdentity, 3, 4, false, ro, config_.identity.revision);
-  od_.add(od::kIdentity, 4, 4, false, ro, config_.identity.serial_number);
-  od_.add(od::kSyncCounterOverflow, 0, 1, false, rw, 0);
-  od_.add(od::kErrorBehaviour, 0, 1, false, ro, 1);
-  od_.add(od::kErrorBehaviour, 1, 1, false, rw, 0);  // communication error -> Pre-operational
-  // PDO communication and mapping (default set, synchronous)
-  od_.add(od::kRpdo1Communication, 0, 1, false, ro, 2);
-  od_.add(od::kRpdo1Communication, 1, 4, false, rw, co::kCobRpdo1Base + n);
-  od_.add(od::kRpdo1Communication, 2, 1, false, rw, 1);
-  const auto add_mapping = [&](std::uint16_t index, std::uint32_t first, std::uint32_t second) {
-    od_.add(index, 0, 1, false, rw, 2);
-    od_.add(index, 1, 4, false, rw, first);
-    od_.add(index, 2, 4, false, rw, second);
-    for (std::uint8_t s = 3; s <= kMapEntries; ++s) od_.add(index, s, 4, false, rw, 0);
+  od_.add(od::kSyncCobId, 0, kU32, kRw, co::kCobSync, "COB-ID SYNC");
+  od_.add(od::kCommunicationCyclePeriod, 0, kU32, kRw, 0, "Communication cycle period");
+  od_.add(od::kSyncWindowLength, 0, kU32, kRw, 0, "Synchronous window length");
+  od_.add_string(od::kDeviceName, "Manufacturer device name", kRo);
+  od_.add_string(od::kHardwareVersion, "Manufacturer hardware version", kRo);
+  od_.add_string(od::kSoftwareVersion, "Manufacturer software version", kRo);
+  od_.add(od::kEmcyCobId, 0, kU32, kRo, co::kCobEmcyBase + n, "COB-ID EMCY", kNodeRelative);
+  static constexpr std::array<const char*, 4> kConsumerNames{
+      "Consumer heartbeat time 1", "Consumer heartbeat time 2", "Consumer heartbeat time 3",
+      "Consumer heartbeat time 4"};
+  static_assert(kConsumerNames.size() == std::tuple_size_v<decltype(consumers_)>);
+  od_.add_object(od::kConsumerHeartbeatTime, "Consumer heartbeat time", kArray);
+  od_.add(od::kConsumerHeartbeatTime, 0, kU8, kRo, static_cast<std::uint32_t>(consumers_.size()),
+          kHighestSub);
+  for (std::size_t s = 1; s <= consumers_.size(); ++s) {
+    od_.add(od::kConsumerHeartbeatTime, static_cast<std::uint8_t>(s), kU32, kRw, 0,
+            kConsumerNames[s - 1]);
+  }
+  od_.add(od::kProducerHeartbeatTime, 0, kU16, kRw, config_.heartbeat_period_ms,
+          "Producer heartbeat time");
+  od_.add_object(od::kIdentity, "Identity object", kRecord);
+  od_.add(od::kIdentity, 0, kU8, kRo, 4, kHighestSub);
+  od_.add(od::kIdentity, 1, kU32, kRo, config_.identity.vendor_id, "Vendor-ID");
+  od_.add(od::kIdentity, 2, kU32, kRo, config_.identity.product_code, "Product code");
+  od_.add(od::kIdentity, 3, kU32, kRo, config_.identity.revision, "Revision number");
+  od_.add(od::kIdentity, 4, kU32, kRo, config_.identity.serial_number, "Serial number",
+          static_cast<std::uint8_t>(serial_from_node ? kNodeRelative : 0));
+  od_.add(od::kSyncCounterOverflow, 0, kU8, kRw, 0, "Synchronous counter overflow value");
+  od_.add_object(od::kErrorBehaviour, "Error behavior", kArray);
+  od_.add(od::kErrorBehaviour, 0, kU8, kRo, 1, kHighestSub);
+  // communication error -> Pre-operational
+  od_.add(od::kErrorBehaviour, 1, kU8, kRw, 0, "Communication error");
+  od_.add_string(kLabelObject, "Axis label", kRw);
+}
+
+// PDO communication and mapping (default set, synchronous)
+void Drive::build_pdo_od() {
+  const std::uint8_t n = config_.node_id;
+  const auto add_communication = [&](std::uint16_t index, const char* name, const char* cob_name,
+                                     std::uint32_t cob_id, std::uint32_t transmission) {
+    od_.add_object(index, name, kRecord);
+    od_.add(index, 0, kU8, kRo, 2, kHighestSub);
+    od_.add(index, 1, kU32, kRw, cob_id, cob_name, kNodeRelative);
+    od_.add(index, 2, kU8, kRw, transmission, "Transmission type");
   };
-  add_mapping(od::kRpdo1Mapping, kMapControlword, kMapTarget);
-  od_.add(od::kTpdo1Communication, 0, 1, false, ro, 2);
-  od_.add(od::kTpdo1Communication, 1, 4, false, rw, co::kCobTpdo1Base + n);
-  od_.add(od::kTpdo1Communication, 2, 1, false, rw, 1);
-  od_.add(od::kTpdo2Communication, 0, 1, false, ro, 2);
-  od_.add(od::kTpdo2Communication, 1, 4, false, rw, co::kCobTpdo2Base + n);
-  od_.add(od::kTpdo2Communication, 2, 1, false, rw, config_.tpdo2_every_n_syncs);
-  add_mapping(od::kTpdo1Mapping, kMapStatusword, kMapPosition);
-  add_mapping(od::kTpdo2Mapping, kMapVelocity, kMapFollowingError);
-  // CiA 402 drive profile
-  od_.add(od::kAbortConnectionOption, 0, 2, true, rw,
-          static_cast<std::uint16_t>(config_.abort_connection_option));
-  od_.add(od::kErrorCode, 0, 2, false, ro, 0, true);
-  od_.add(od::kControlword, 0, 2, false, rw, 0, true);
-  od_.add(od::kStatusword, 0, 2, false, ro, 0, true);
-  od_.add(od::kQuickStopOption, 0, 2, true, rw,
-          static_cast<std::uint16_t>(config_.quick_stop_option));
-  od_.add(od::kFaultReactionOption, 0, 2, true, rw, 2);
-  od_.add(od::kModesOfOperation, 0, 1, true, rw, 0, true);
-  od_.add(od::kModesOfOperationDisplay, 0, 1, true, ro, 0, true);
-  od_.add(od::kPositionActual, 0, 4, true, ro, 0, true);
-  od_.add(od::kFollowingErrorWindow, 0, 4, false, rw, config_.following_error_window_counts);
-  od_.add(od::kFollowingErrorTimeout, 0, 2, false, rw, config_.following_error_timeout_ms);
-  od_.add(od::kVelocityActual, 0, 4, true, ro, 0, true);
-  od_.add(kMaxTorque, 0, 2, false, rw, 1000, true);
-  od_.add(kMaxCurrent, 0, 2, false, rw, 1000, true);
-  od_.add(od::kTargetPosition, 0, 4, true, rw, 0, true);
-  od_.add(kSoftwarePositionLimit, 0, 1, false, ro, 2);
-  od_.add(kSoftwarePositionLimit, 1, 4, true, rw, static_cast<std::uint32_t>(INT32_MIN));
-  od_.add(kSoftwarePositionLimit, 2, 4, true, rw, static_cast<std::uint32_t>(INT32_MAX));
-  od_.add(kProfileVelocity, 0, 4, false, rw, 0, true);
-  od_.add(kProfileAcceleration, 0, 4, false, rw, 0, true);
-  od_.add(kPositionEncoderResolution, 0, 1, false, ro, 2);
-  od_.add(kPositionEncoderResolution, 1, 4, false, rw, 1U << 20);  // increments
-  od_.add(kPositionEncoderResolution, 2, 4, false, rw, 1);         // per motor revolution
-  od_.add(kGearRatio, 0, 1, false, ro, 2);
-  od_.add(kGearRatio, 1, 4, false, rw, 1);  // motor revolutions
-  od_.add(kGearRatio, 2, 4, false, rw, 1);  // per shaft revolution
-  od_.add(od::kInterpolationTimePeriod, 0, 1, false, ro, 2);
-  od_.add(od::kInterpolationTimePeriod, 1, 1, false, rw, 1);
-  od_.add(od::kInterpolationTimePeriod, 2, 1, true, rw, static_cast<std::uint8_t>(-3));
-  od_.add(od::kFollowingErrorActual, 0, 4, true, ro, 0, true);
-  od_.add(od::kSupportedDriveModes, 0, 4, false, ro, 1U << 7);  // bit 7 = CSP
+  static constexpr std::array<const char*, kMapEntries> kMapNames{
+      "Application object 1", "Application object 2", "Application object 3",
+      "Application object 4", "Application object 5", "Application object 6",
+      "Application object 7", "Application object 8"};
+  const auto add_mapping = [&](std::uint16_t index, const char* name, std::uint32_t first,
+                               std::uint32_t second) {
+    od_.add_object(index, name, kRecord);
+    od_.add(index, 0, kU8, kRw, 2, "Number of mapped application objects in PDO");
+    od_.add(index, 1, kU32, kRw, first, kMapNames[0]);
+    od_.add(index, 2, kU32, kRw, second, kMapNames[1]);
+    for (std::uint8_t s = 3; s <= kMapEntries; ++s) {
+      od_.add(index, s, kU32, kRw, 0, kMapNames[s - 1]);
+    }
+  };
+  add_communication(od::kRpdo1Communication, "RPDO communication parameter 1",
+                    "COB-ID used by RPDO", co::kCobRpdo1Base + n, 1);
+  add_mapping(od::kRpdo1Mapping, "RPDO mapping parameter 1", kMapControlword, kMapTarget);
+  add_communication(od::kTpdo1Communication, "TPDO communication parameter 1",
+                    "COB-ID used by TPDO", co::kCobTpdo1Base + n, 1);
+  add_communication(od::kTpdo2Communication, "TPDO communication parameter 2",
+                    "COB-ID used by TPDO", co::kCobTpdo2Base + n, config_.tpdo2_every_n_syncs);
+  add_mapping(od::kTpdo1Mapping, "TPDO mapping parameter 1", kMapStatusword, kMapPosition);
+  add_mapping(od::kTpdo2Mapping, "TPDO mapping parameter 2", kMapVelocity, kMapFollowingError);
+}
+
+// CiA 402 drive profile
+void Drive::build_profile_od() {
+  const auto add_pair = [&](std::uint16_t index, const char* name, ObjectKind kind, DataType type,
+                            const char* first, std::uint32_t first_value, const char* second,
+                            std::uint32_t second_value) {
+    od_.add_object(index, name, kind);
+    od_.add(index, 0, kU8, kRo, 2, kHighestSub);
+    od_.add(index, 1, type, kRw, first_value, first);
+    od_.add(index, 2, type, kRw, second_value, second);
+  };
+  od_.add(od::kAbortConnectionOption, 0, kI16, kRw,
+          static_cast<std::uint16_t>(config_.abort_connection_option),
+          "Abort connection option code");
+  od_.add(od::kErrorCode, 0, kU16, kRo, 0, "Error code", kPdoMappable);
+  od_.add(od::kControlword, 0, kU16, kRw, 0, "Controlword", kPdoMappable);
+  od_.add(od::kStatusword, 0, kU16, kRo, 0, "Statusword", kPdoMappable);
+  od_.add(od::kQuickStopOption, 0, kI16, kRw, static_cast<std::uint16_t>(config_.quick_stop_option),
+          "Quick stop option code");
+  od_.add(od::kFaultReactionOption, 0, kI16, kRw, 2, "Fault reaction option code");
+  od_.add(od::kModesOfOperation, 0, kI8, kRw, 0, "Modes of operation", kPdoMappable);
+  od_.add(od::kModesOfOperationDisplay, 0, kI8, kRo, 0, "Modes of operation display", kPdoMappable);
+  od_.add(od::kPositionActual, 0, kI32, kRo, 0, "Position actual value", kPdoMappable);
+  od_.add(od::kFollowingErrorWindow, 0, kU32, kRw, config_.following_error_window_counts,
+          "Following error window");
+  od_.add(od::kFollowingErrorTimeout, 0, kU16, kRw, config_.following_error_timeout_ms,
+          "Following error time out");
+  od_.add(od::kVelocityActual, 0, kI32, kRo, 0, "Velocity actual value", kPdoMappable);
+  od_.add(kMaxTorque, 0, kU16, kRw, 1000, "Max torque", kPdoMappable);
+  od_.add(kMaxCurrent, 0, kU16, kRw, 1000, "Max current", kPdoMappable);
+  od_.add(od::kTargetPosition, 0, kI32, kRw, 0, "Target position", kPdoMappable);
+  add_pair(kSoftwarePositionLimit, "Software position limit", kArray, kI32, "Min position limit",
+           static_cast<std::uint32_t>(INT32_MIN), "Max position limit",
+           static_cast<std::uint32_t>(INT32_MAX));
+  od_.add(kProfileVelocity, 0, kU32, kRw, 0, "Profile velocity", kPdoMappable);
+  od_.add(kProfileAcceleration, 0, kU32, kRw, 0, "Profile acceleration", kPdoMappable);
+  add_pair(kPositionEncoderResolution, "Position encoder resolution", kArray, kU32,
+           "Encoder increments", 1U << 20, "Motor revolutions", 1);
+  add_pair(kGearRatio, "Gear ratio", kArray, kU32, "Motor revolutions", 1, "Shaft revolutions", 1);
+  od_.add_object(od::kInterpolationTimePeriod, "Interpolation time period", kRecord);
+  od_.add(od::kInterpolationTimePeriod, 0, kU8, kRo, 2, kHighestSub);
+  od_.add(od::kInterpolationTimePeriod, 1, kU8, kRw, 1, "Interpolation time period value");
+  od_.add(od::kInterpolationTimePeriod, 2, kI8, kRw, static_cast<std::uint8_t>(-3),
+          "Interpolation time index");
+  od_.add(od::kFollowingErrorActual, 0, kI32, kRo, 0, "Following error actual value", kPdoMappable);
+  od_.add(od::kSupportedDriveModes, 0, kU32, kRo, 1U << 7, "Supported drive modes");  // bit 7 = CSP
 }
 
 // ---- NMT life cycle -------------------------------------------------------------------------

@@ -3,26 +3,98 @@
 #include <cstdio>
 #include <stdexcept>
 #include <string>
+#include <utility>
 
 namespace tau::fake {
 
-void ObjectDictionary::add(std::uint16_t index, std::uint8_t subindex, std::uint8_t size_bytes,
-                           bool is_signed, Access access, std::uint32_t default_value,
-                           bool pdo_mappable) {
+namespace {
+
+std::string entry_name(std::uint16_t index, std::uint8_t subindex) {
   char name[24];
   std::snprintf(name, sizeof name, "0x%04X sub %u", index, subindex);
+  return name;
+}
+
+/// Size [bytes] and signedness of a numeric type; size 0 for the others.
+std::pair<std::uint8_t, bool> layout(DataType type) noexcept {
+  switch (type) {
+    case DataType::kInteger8:
+      return {1, true};
+    case DataType::kInteger16:
+      return {2, true};
+    case DataType::kInteger32:
+      return {4, true};
+    case DataType::kUnsigned8:
+      return {1, false};
+    case DataType::kUnsigned16:
+      return {2, false};
+    case DataType::kUnsigned32:
+      return {4, false};
+    default:
+      return {0, false};
+  }
+}
+
+}  // namespace
+
+void ObjectDictionary::add(std::uint16_t index, std::uint8_t subindex, DataType type, Access access,
+                           std::uint32_t default_value, const char* name, std::uint8_t flags) {
+  const std::string what = entry_name(index, subindex);
   if (find(index, subindex) != nullptr) {
-    throw std::logic_error(std::string("object dictionary: duplicate entry ") + name);
+    throw std::logic_error("object dictionary: duplicate entry " + what);
   }
   if (count_ == kCapacity) {
-    throw std::logic_error(std::string("object dictionary full at ") + name + ": raise kCapacity");
+    throw std::logic_error("object dictionary full at " + what + ": raise kCapacity");
   }
-  if (size_bytes != 1 && size_bytes != 2 && size_bytes != 4) {
-    throw std::logic_error(std::string("object dictionary: entry ") + name +
-                           " must be 1, 2 or 4 bytes");
+  const auto [size_bytes, is_signed] = layout(type);
+  if (size_bytes == 0) {
+    throw std::logic_error("object dictionary: entry " + what +
+                           " must be a 1, 2 or 4 byte integer");
+  }
+  if (subindex != 0 && object(index) == nullptr) {
+    throw std::logic_error("object dictionary: entry " + what +
+                           " of an object not declared with add_object()");
   }
   const std::uint32_t v = mask_to_size(default_value, size_bytes);
+  const bool pdo_mappable = (flags & kPdoMappable) != 0;
+  info_[count_] = OdEntryInfo{name, (flags & kNodeRelative) != 0};
   entries_[count_++] = OdEntry{index, subindex, size_bytes, is_signed, access, v, v, pdo_mappable};
+}
+
+void ObjectDictionary::add_object(std::uint16_t index, const char* name, ObjectKind kind) {
+  const std::string what = entry_name(index, 0);
+  if (object(index) != nullptr || has_index(index)) {
+    throw std::logic_error("object dictionary: object " + what + " declared twice or too late");
+  }
+  if (object_count_ == kObjectCapacity) {
+    throw std::logic_error("object dictionary: objects full at " + what +
+                           ": raise kObjectCapacity");
+  }
+  if (kind == ObjectKind::kVar) {
+    throw std::logic_error("object dictionary: " + what + ": a VAR needs no declaration");
+  }
+  objects_[object_count_++] = OdObjectInfo{index, name, kind};
+}
+
+void ObjectDictionary::add_string(std::uint16_t index, const char* name, Access access) {
+  for (std::size_t i = 0; i < string_count_; ++i) {
+    if (strings_[i].index == index) {
+      throw std::logic_error("object dictionary: string " + entry_name(index, 0) +
+                             " declared twice");
+    }
+  }
+  if (string_count_ == kStringCapacity) {
+    throw std::logic_error("object dictionary: strings full at " + entry_name(index, 0) +
+                           ": raise kStringCapacity");
+  }
+  strings_[string_count_++] = OdStringInfo{index, name, access};
+}
+
+const OdObjectInfo* ObjectDictionary::object(std::uint16_t index) const noexcept {
+  for (std::size_t i = 0; i < object_count_; ++i) {
+    if (objects_[i].index == index) return &objects_[i];
+  }
+  return nullptr;
 }
 
 OdEntry* ObjectDictionary::find(std::uint16_t index, std::uint8_t subindex) noexcept {

@@ -197,7 +197,10 @@ class Drive {
   [[nodiscard]] const DriveSpec& config() const noexcept { return config_; }
   /// True while errors stored at boot (DriveSpec::stored_errors) are present (until 0x1003:0 = 0).
   [[nodiscard]] bool stored_errors_present() const noexcept { return stored_errors_present_; }
-  /// The visible-string objects (sub 0, read-only, outside od()): 0x1008, 0x1009, 0x100A.
+  /// The text of a visible-string object (0x1008/9/A of the identity, the label 0x2100) at
+  /// sub-index `sub`, or nullptr when it is not one.
+  [[nodiscard]] const char* string_object(std::uint16_t index, std::uint8_t sub) const noexcept;
+  /// The visible-string objects (sub 0, outside the table; od().string_at() describes them).
   static constexpr std::array<std::uint16_t, 4> kStringObjects{0x1008, 0x1009, 0x100A, 0x2100};
   /// 0x2100 "axis label": VISIBLE_STRING, rw, up to kLabelBytes (written by segmented download
   /// when longer than 4 bytes; empty at power-on).
@@ -247,6 +250,9 @@ class Drive {
   };
 
   void build_od();
+  void build_communication_od();
+  void build_pdo_od();
+  void build_profile_od();
   void boot_up(std::int64_t now_ns) noexcept;
   void reset_communication(std::int64_t now_ns) noexcept;
   void reset_node(std::int64_t now_ns) noexcept;
@@ -273,8 +279,6 @@ class Drive {
   void sdo_upload(const canopen::Sdo& req, std::int64_t now_ns) noexcept;
   void sdo_upload_string(const canopen::Sdo& req, const char* text, std::int64_t now_ns) noexcept;
   void sdo_download(const can_frame& frame, const canopen::Sdo& req, std::int64_t now_ns) noexcept;
-  /// A visible-string object (0x1008/9/A) of the identity, or nullptr.
-  [[nodiscard]] const char* string_object(std::uint16_t index, std::uint8_t sub) const noexcept;
   void upload_segment(const can_frame& frame, std::int64_t now_ns) noexcept;
   void download_segment(const can_frame& frame, std::int64_t now_ns) noexcept;
   void handle_heartbeat(const can_frame& frame, std::int64_t now_ns) noexcept;

@@ -2,6 +2,9 @@
 // The fake drive's object dictionary: a fixed table of (index, subindex) entries of at most
 // 4 bytes (everything the SDO server serves expedited). Values are stored as their raw
 // little-endian bit pattern in a uint32_t; signed objects are sign-extended on read.
+// It also describes itself for the EDS (eds_writer.hpp, generated at build time): each entry's
+// name, the name and kind of each ARRAY/RECORD object, and the visible-string objects the drive
+// serves outside the table.
 #include <array>
 #include <cstddef>
 #include <cstdint>
@@ -19,6 +22,35 @@ enum class DataType : std::uint16_t {
   kUnsigned16 = 0x0006,
   kUnsigned32 = 0x0007,
   kVisibleString = 0x0009,
+};
+
+/// CiA 301 object code of an object (the EDS ObjectType).
+enum class ObjectKind : std::uint8_t { kVar = 0x7, kArray = 0x8, kRecord = 0x9 };
+
+/// Flags of ObjectDictionary::add().
+enum OdFlag : std::uint8_t {
+  kPdoMappable = 1U << 0,   ///< OdEntry::pdo_mappable
+  kNodeRelative = 1U << 1,  ///< the default is node-ID + a constant (EDS "$NODEID+0x180")
+};
+
+/// What the EDS says of an entry beyond its value (kept beside the table, off the hot path).
+struct OdEntryInfo {
+  const char* name = "";  ///< ParameterName (a string literal)
+  bool node_relative = false;
+};
+
+/// An ARRAY or RECORD object: the name of the object as a whole (its entries have their own).
+struct OdObjectInfo {
+  std::uint16_t index = 0;
+  const char* name = "";  ///< a string literal
+  ObjectKind kind = ObjectKind::kRecord;
+};
+
+/// A VISIBLE_STRING object at sub-index 0, served by the drive itself (not in the table).
+struct OdStringInfo {
+  std::uint16_t index = 0;
+  const char* name = "";  ///< a string literal
+  Access access = Access::kReadOnly;
 };
 
 struct OdEntry {
@@ -49,10 +81,19 @@ class ObjectDictionary {
  public:
   static constexpr std::size_t kCapacity = 160;
   static constexpr std::size_t kNoSlot = kCapacity;
+  static constexpr std::size_t kObjectCapacity = 32;
+  static constexpr std::size_t kStringCapacity = 8;
 
-  /// Adds an entry (configuration time). Throws std::logic_error on a duplicate or overflow.
-  void add(std::uint16_t index, std::uint8_t subindex, std::uint8_t size_bytes, bool is_signed,
-           Access access, std::uint32_t default_value, bool pdo_mappable = false);
+  /// Adds an entry of a numeric `type` (configuration time), `flags` from OdFlag. An entry
+  /// other than sub-index 0 belongs to an object declared with add_object() first. Throws
+  /// std::logic_error on a duplicate, an overflow or an undeclared object.
+  void add(std::uint16_t index, std::uint8_t subindex, DataType type, Access access,
+           std::uint32_t default_value, const char* name, std::uint8_t flags = 0);
+  /// Declares the ARRAY or RECORD object `index` (configuration time). Throws std::logic_error
+  /// on a duplicate, an overflow or an object whose entries were added already.
+  void add_object(std::uint16_t index, const char* name, ObjectKind kind);
+  /// Declares a visible-string object the drive serves itself (configuration time).
+  void add_string(std::uint16_t index, const char* name, Access access);
 
   [[nodiscard]] OdEntry* find(std::uint16_t index, std::uint8_t subindex) noexcept;
   [[nodiscard]] const OdEntry* find(std::uint16_t index, std::uint8_t subindex) const noexcept;
@@ -75,10 +116,21 @@ class ObjectDictionary {
   [[nodiscard]] std::size_t size() const noexcept { return count_; }
   [[nodiscard]] const OdEntry& at(std::size_t i) const noexcept { return entries_[i]; }
   [[nodiscard]] OdEntry& at(std::size_t i) noexcept { return entries_[i]; }
+  [[nodiscard]] const OdEntryInfo& info(std::size_t i) const noexcept { return info_[i]; }
+
+  /// The ARRAY/RECORD declaration of `index`, or nullptr for a VAR (or no such object).
+  [[nodiscard]] const OdObjectInfo* object(std::uint16_t index) const noexcept;
+  [[nodiscard]] std::size_t string_count() const noexcept { return string_count_; }
+  [[nodiscard]] const OdStringInfo& string_at(std::size_t i) const noexcept { return strings_[i]; }
 
  private:
   std::array<OdEntry, kCapacity> entries_{};
   std::size_t count_ = 0;
+  std::array<OdEntryInfo, kCapacity> info_{};
+  std::array<OdObjectInfo, kObjectCapacity> objects_{};
+  std::size_t object_count_ = 0;
+  std::array<OdStringInfo, kStringCapacity> strings_{};
+  std::size_t string_count_ = 0;
 };
 
 /// Masks a raw value to `size_bytes`.
