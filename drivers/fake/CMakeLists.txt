@@ -4,6 +4,7 @@
 add_library(tau_fake STATIC
   src/motor_model.cpp
   src/object_dictionary.cpp
+  src/eds_writer.cpp
   src/drive.cpp
   src/sdo_server.cpp
   src/cia402.cpp

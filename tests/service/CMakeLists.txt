@@ -1,7 +1,8 @@
 tau_add_unit_test(service_config_test SOURCES config_test.cpp LIBS tau::service tomlplusplus::tomlplusplus)
 target_compile_definitions(service_config_test PRIVATE
   TAU_EXAMPLE_CONFIG="${PROJECT_SOURCE_DIR}/systemd/controller.toml"
-  TAU_FAKE_DRIVE_EDS="${PROJECT_SOURCE_DIR}/drivers/fake/tau-fake-drive.eds")
+  TAU_FAKE_DRIVE_EDS="$<TARGET_PROPERTY:tau_fake_drive_eds,EDS_FILE>")
+add_dependencies(service_config_test tau_fake_drive_eds)
 
 add_test(NAME systemd_unit_verify
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/systemd_verify.sh

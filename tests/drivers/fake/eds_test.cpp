@@ -1,122 +1,75 @@
-// The fake drive's EDS (drivers/fake/tau-fake-drive.eds) describes exactly its object
-// dictionary: every entry with the same data type, access, PDO mapping and default value, and
-// nothing else. The INI is read by a small parser here (the project's EDS parser is separate).
+// The fake drive's EDS, generated at build time from its object dictionary
+// (tools/tau-fake-drive, tau::fake::write_eds), read back with the master's own EDS parser
+// (tau::canopen::load_object_dictionary): it parses without a message and describes exactly
+// the drive's object dictionary, both ways (every entry with the same name, object type, data
+// type, access, PDO mapping and default value, and nothing else), and the master's start-up
+// writes and reads fit it (tau::canopen::validate_writes).
+#include "tau/canopen/eds.hpp"
+
 #include <gtest/gtest.h>
 
-#include <algorithm>
-#include <cctype>
 #include <cstdint>
+#include <cstdio>
 #include <fstream>
-#include <map>
-#include <set>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 
+#include "tau/canopen/config.hpp"
+#include "tau/canopen/configurator.hpp"
 #include "tau/fake/drive.hpp"
+#include "tau/fake/eds_writer.hpp"
 
 #ifndef TAU_FAKE_EDS
-#error "TAU_FAKE_EDS must name drivers/fake/tau-fake-drive.eds"
+#error "TAU_FAKE_EDS must name the generated tau-fake-drive.eds"
 #endif
 
 namespace {
 
+namespace co = tau::canopen;
 using tau::fake::Drive;
 using tau::fake::DriveSpec;
+using tau::fake::ObjectDictionary;
 using tau::fake::OdEntry;
 
-using Section = std::map<std::string, std::string>;  // key (lower case) -> value
-using Ini = std::map<std::string, Section>;          // section (upper case) -> keys
-
-std::string trim(const std::string& s) {
-  const std::size_t b = s.find_first_not_of(" \t\r");
-  if (b == std::string::npos) return {};
-  const std::size_t e = s.find_last_not_of(" \t\r");
-  return s.substr(b, e - b + 1);
+std::string read_text(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream text;
+  text << in.rdbuf();
+  return text.str();
 }
 
-std::string upper(std::string s) {
-  for (char& c : s) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
-  return s;
+/// The keys of section [name] as written (from its header to the next one), "" when absent.
+std::string section_text(const std::string& text, const std::string& name) {
+  const std::string header = "\n[" + name + "]\n";
+  const std::size_t at = text.find(header);
+  if (at == std::string::npos) return {};
+  const std::size_t begin = at + header.size();
+  const std::size_t end = text.find("\n[", begin);
+  return text.substr(begin, end == std::string::npos ? std::string::npos : end - begin);
 }
 
-std::string lower(std::string s) {
-  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return s;
+bool has_line(const std::string& section, const std::string& line) {
+  return ("\n" + section).find("\n" + line + "\n") != std::string::npos;
 }
 
-/// CiA 306 INI: [section], key=value, ';' comments; section and key names are case-insensitive.
-/// A duplicate section or key is a test failure.
-Ini parse_ini(const std::string& path) {
-  std::ifstream in(path);
-  EXPECT_TRUE(in.good()) << "cannot read " << path;
-  Ini ini;
-  Section* current = nullptr;
-  std::string line;
-  int number = 0;
-  while (std::getline(in, line)) {
-    ++number;
-    line = trim(line);
-    if (line.empty() || line[0] == ';') continue;
-    if (line.front() == '[') {
-      EXPECT_EQ(line.back(), ']') << path << ":" << number << ": " << line;
-      const std::string name = upper(trim(line.substr(1, line.size() - 2)));
-      EXPECT_EQ(ini.count(name), 0U) << path << ":" << number << ": duplicate [" << name << "]";
-      current = &ini[name];
-      continue;
-    }
-    const std::size_t eq = line.find('=');
-    EXPECT_NE(eq, std::string::npos) << path << ":" << number << ": " << line;
-    EXPECT_NE(current, nullptr) << path << ":" << number << ": key outside a section";
-    if (eq == std::string::npos || current == nullptr) continue;
-    const std::string key = lower(trim(line.substr(0, eq)));
-    EXPECT_EQ(current->count(key), 0U) << path << ":" << number << ": duplicate key " << key;
-    (*current)[key] = trim(line.substr(eq + 1));
-  }
-  return ini;
-}
-
-/// An EDS number: decimal, 0x hex or $NODEID+number.
-long long eds_number(const std::string& text, unsigned node) {
-  std::string t = text;
-  long long base = 0;
-  if (upper(t).rfind("$NODEID", 0) == 0) {
-    base = node;
-    t = trim(t.substr(7));
-    if (t.empty()) return base;
-    EXPECT_EQ(t[0], '+') << text;
-    t = trim(t.substr(1));
-  }
-  std::size_t used = 0;
-  const long long v = std::stoll(t, &used, 0);
-  EXPECT_EQ(used, t.size()) << "not a number: '" << text << "'";
-  return base + v;
-}
-
-std::string hex4(unsigned v) {
-  char b[8];
-  std::snprintf(b, sizeof b, "%04X", v);
+std::string hex8(std::uint32_t v) {
+  char b[16];
+  std::snprintf(b, sizeof b, "0x%08X", v);
   return b;
 }
 
-const std::string& key(const Ini& ini, const std::string& section, const std::string& k) {
-  static const std::string missing = "(missing)";
-  const auto s = ini.find(section);
-  if (s == ini.end()) return missing;
-  const auto v = s->second.find(k);
-  return v == s->second.end() ? missing : v->second;
-}
-
-/// The value an entry holds after power-on, sign-extended for signed entries.
-long long default_of(const OdEntry& e) {
-  if (!e.is_signed) return e.default_value;
-  const unsigned bits = 8U * e.size_bytes;
-  const long long v = e.default_value;
-  return bits < 64 && v >= (1LL << (bits - 1)) ? v - (1LL << bits) : v;
+std::string name_of(const co::OdEntry& e) {
+  char b[24];
+  std::snprintf(b, sizeof b, "0x%04X sub %u", e.index, e.subindex);
+  return b;
 }
 
 class FakeDriveEds : public ::testing::Test {
  protected:
-  static constexpr std::uint8_t kNode = 5;  // $NODEID in the defaults
+  // The file is generated for the default DriveSpec (node 1); parsing it for node 5 checks that
+  // what depends on the node-ID is written as $NODEID+offset.
+  static constexpr std::uint8_t kNode = 5;
 
   static DriveSpec spec() {
     DriveSpec c;
@@ -124,128 +77,167 @@ class FakeDriveEds : public ::testing::Test {
     return c;
   }
 
-  Ini eds_ = parse_ini(TAU_FAKE_EDS);
+  std::string text_ = read_text(TAU_FAKE_EDS);
+  co::OdLoad eds_ = co::load_object_dictionary(TAU_FAKE_EDS, kNode);
   Drive sut_{spec()};
+
+  [[nodiscard]] const tau::fake::OdStringInfo* string_info(std::uint16_t index) const {
+    for (std::size_t i = 0; i < sut_.od().string_count(); ++i) {
+      if (sut_.od().string_at(i).index == index) return &sut_.od().string_at(i);
+    }
+    return nullptr;
+  }
 };
 
+TEST_F(FakeDriveEds, ParsesWithoutAMessage) {
+  ASSERT_FALSE(text_.empty()) << "cannot read " << TAU_FAKE_EDS;
+  for (const std::string& e : eds_.errors) ADD_FAILURE() << e;
+  EXPECT_FALSE(eds_.file.dcf);
+  EXPECT_GT(eds_.file.entries.size(), 50U);
+}
+
+// The file is the generator's output for the default drive, byte for byte: nothing in it
+// depends on the build (no date, no time, no path).
+TEST_F(FakeDriveEds, IsTheWritersTextForTheDefaultDrive) {
+  std::ostringstream again;
+  tau::fake::write_eds(again, Drive{DriveSpec{}});
+  EXPECT_EQ(again.str(), text_);
+}
+
 TEST_F(FakeDriveEds, HasTheFileAndDeviceInfo) {
-  EXPECT_EQ(key(eds_, "FILEINFO", "edsversion"), "4.0");
-  EXPECT_EQ(key(eds_, "FILEINFO", "filename"), "tau-fake-drive.eds");
+  const std::string file_info = section_text(text_, "FileInfo");
+  EXPECT_TRUE(has_line(file_info, "EDSVersion=4.0")) << file_info;
+  EXPECT_TRUE(has_line(file_info, "FileName=tau-fake-drive.eds")) << file_info;
+  const std::string device = section_text(text_, "DeviceInfo");
   const tau::fake::Identity id{};
-  EXPECT_EQ(eds_number(key(eds_, "DEVICEINFO", "vendornumber"), kNode), id.vendor_id);
-  EXPECT_EQ(eds_number(key(eds_, "DEVICEINFO", "productnumber"), kNode), id.product_code);
-  EXPECT_EQ(eds_number(key(eds_, "DEVICEINFO", "revisionnumber"), kNode), id.revision);
-  EXPECT_EQ(key(eds_, "DEVICEINFO", "nrofrxpdo"), "1");
-  EXPECT_EQ(key(eds_, "DEVICEINFO", "nroftxpdo"), "2");
-  EXPECT_EQ(key(eds_, "DEVICEINFO", "simplebootupslave"), "1");
+  EXPECT_TRUE(has_line(device, "VendorNumber=" + hex8(id.vendor_id))) << device;
+  EXPECT_TRUE(has_line(device, "ProductNumber=" + hex8(id.product_code))) << device;
+  EXPECT_TRUE(has_line(device, "RevisionNumber=" + hex8(id.revision))) << device;
+  EXPECT_TRUE(has_line(device, "ProductName=" + std::string(id.device_name.data()))) << device;
+  EXPECT_TRUE(has_line(device, "NrOfRXPDO=1")) << device;
+  EXPECT_TRUE(has_line(device, "NrOfTXPDO=2")) << device;
+  EXPECT_TRUE(has_line(device, "SimpleBootUpSlave=1")) << device;
 }
 
-// The object lists name every object of the drive once, and nothing else.
-TEST_F(FakeDriveEds, ObjectListsNameEveryObjectOnce) {
-  std::set<unsigned> drive_objects(Drive::kStringObjects.begin(), Drive::kStringObjects.end());
-  for (std::size_t i = 0; i < sut_.od().size(); ++i) drive_objects.insert(sut_.od().at(i).index);
-  std::multiset<unsigned> listed;
-  for (const char* list : {"MANDATORYOBJECTS", "OPTIONALOBJECTS", "MANUFACTUREROBJECTS"}) {
-    ASSERT_EQ(eds_.count(list), 1U) << "[" << list << "] missing";
-    const long long n = eds_number(key(eds_, list, "supportedobjects"), kNode);
-    EXPECT_EQ(static_cast<long long>(eds_.at(list).size()), n + 1) << list << " count";
-    for (long long k = 1; k <= n; ++k) {
-      const unsigned index =
-          static_cast<unsigned>(eds_number(key(eds_, list, std::to_string(k)), kNode));
-      listed.insert(index);
-      const bool mandatory = std::string(list) == "MANDATORYOBJECTS";
-      const bool manufacturer = std::string(list) == "MANUFACTUREROBJECTS";
-      if (mandatory) {
-        EXPECT_TRUE(index == 0x1000 || index == 0x1001 || index == 0x1018) << hex4(index);
-      }
-      if (manufacturer) {
-        EXPECT_TRUE(index >= 0x2000 && index < 0x6000) << hex4(index);
-      }
-    }
-  }
-  EXPECT_EQ(std::set<unsigned>(listed.begin(), listed.end()), drive_objects);
-  EXPECT_EQ(listed.size(), drive_objects.size()) << "an object listed twice";
+// The parser checks that every object is listed once and every listed object has a section;
+// here, which list: CiA 306's mandatory three, the manufacturer's 0x2000-0x5FFF, the rest
+// optional.
+TEST_F(FakeDriveEds, ListsTheMandatoryAndManufacturerObjects) {
+  EXPECT_EQ(section_text(text_, "MandatoryObjects"),
+            "SupportedObjects=3\n1=0x1000\n2=0x1001\n3=0x1018\n");
+  EXPECT_EQ(section_text(text_, "ManufacturerObjects"), "SupportedObjects=1\n1=0x2100\n");
+  const std::string optional = section_text(text_, "OptionalObjects");
+  EXPECT_TRUE(has_line(optional, "SupportedObjects=41")) << optional;
+  EXPECT_FALSE(has_line(optional, "1=0x1000")) << optional;
 }
 
-// Every OD entry is in the EDS with the same type, access, PDO mapping and default.
+// Every OD entry is in the EDS with the same name, object type, data type, access, PDO mapping
+// and default (for node kNode).
 TEST_F(FakeDriveEds, EveryDriveEntryIsDescribedExactly) {
-  const auto& od = sut_.od();
+  const ObjectDictionary& od = sut_.od();
   ASSERT_GT(od.size(), 50U);
   for (std::size_t i = 0; i < od.size(); ++i) {
     const OdEntry& e = od.at(i);
-    std::size_t subs = 0;
-    for (std::size_t j = 0; j < od.size(); ++j) subs += od.at(j).index == e.index ? 1 : 0;
-    const std::string object = hex4(e.index);
-    ASSERT_EQ(eds_.count(object), 1U) << "[" << object << "] missing";
-    std::string section = object;
-    if (subs == 1 && e.subindex == 0) {
-      EXPECT_EQ(eds_number(key(eds_, object, "objecttype"), kNode), 0x7) << object << " is a VAR";
-    } else {
-      const long long type = eds_number(key(eds_, object, "objecttype"), kNode);
-      EXPECT_TRUE(type == 0x8 || type == 0x9) << object << " is an ARRAY or RECORD";
-      EXPECT_EQ(eds_number(key(eds_, object, "subnumber"), kNode), static_cast<long long>(subs))
-          << object;
-      char s[16];
-      std::snprintf(s, sizeof s, "%sSUB%X", object.c_str(), e.subindex);
-      section = s;
-    }
-    ASSERT_EQ(eds_.count(section), 1U) << "[" << section << "] missing";
-    EXPECT_FALSE(key(eds_, section, "parametername").empty()) << section;
-    EXPECT_EQ(eds_number(key(eds_, section, "datatype"), kNode),
-              static_cast<long long>(tau::fake::data_type(e)))
-        << section;
-    EXPECT_EQ(key(eds_, section, "accesstype"),
-              e.access == tau::fake::Access::kReadWrite ? "rw" : "ro")
-        << section;
-    EXPECT_EQ(eds_number(key(eds_, section, "pdomapping"), kNode), e.pdo_mappable ? 1 : 0)
-        << section;
-    EXPECT_EQ(eds_number(key(eds_, section, "defaultvalue"), kNode), default_of(e)) << section;
+    char what[32];
+    std::snprintf(what, sizeof what, "0x%04X sub %u", e.index, e.subindex);
+    const co::OdEntry* f = eds_.file.find(e.index, e.subindex);
+    ASSERT_NE(f, nullptr) << what << " is not in the EDS";
+    EXPECT_EQ(f->name, od.info(i).name) << what;
+    EXPECT_FALSE(f->name.empty()) << what;
+    const auto* object = od.object(e.index);
+    EXPECT_EQ(f->object_type, object != nullptr ? static_cast<std::uint8_t>(object->kind) : 0x7)
+        << what;
+    EXPECT_EQ(f->data_type, static_cast<std::uint16_t>(tau::fake::data_type(e))) << what;
+    EXPECT_EQ(f->access,
+              e.access == tau::fake::Access::kReadWrite ? co::Access::kRw : co::Access::kRo)
+        << what;
+    EXPECT_EQ(f->pdo_mapping, e.pdo_mappable) << what;
+    ASSERT_TRUE(f->has_default) << what;
+    EXPECT_EQ(f->default_value.bits, e.default_value) << what << " " << f->default_value.text;
+    EXPECT_FALSE(f->has_low || f->has_high) << what << ": the drive declares no limits";
   }
 }
 
-// ... and every object section of the EDS is an entry of the drive (or one of its strings).
-TEST_F(FakeDriveEds, EveryEdsEntryIsInTheDrive) {
-  const DriveSpec c = spec();
-  std::size_t entries = 0;
-  for (const auto& [name, section] : eds_) {
-    if (name.size() < 4 || !std::all_of(name.begin(), name.begin() + 4, ::isxdigit)) continue;
-    const auto index = static_cast<std::uint16_t>(std::stoul(name.substr(0, 4), nullptr, 16));
-    if (name.size() == 4 && section.count("subnumber") != 0) {  // an ARRAY/RECORD header
-      std::size_t subs = 0;
-      for (const auto& [other, unused] : eds_) {
-        subs += other.size() > 4 && other.rfind(name + "SUB", 0) == 0 ? 1 : 0;
-      }
-      EXPECT_EQ(eds_number(section.at("subnumber"), c.node_id), static_cast<long long>(subs))
-          << name;
-      continue;
-    }
-    std::uint8_t sub = 0;
-    if (name.size() > 4) {
-      ASSERT_EQ(name.substr(4, 3), "SUB") << name;
-      sub = static_cast<std::uint8_t>(std::stoul(name.substr(7), nullptr, 16));
-    }
-    ++entries;
-    if (std::find(Drive::kStringObjects.begin(), Drive::kStringObjects.end(), index) !=
-        Drive::kStringObjects.end()) {
-      EXPECT_EQ(sub, 0) << name;
-      EXPECT_EQ(eds_number(key(eds_, name, "datatype"), c.node_id), 0x0009) << name;
-      EXPECT_EQ(eds_number(key(eds_, name, "pdomapping"), c.node_id), 0) << name;
-      if (index == Drive::kLabelObject) {  // the one writable string, empty at power-on
-        EXPECT_EQ(key(eds_, name, "accesstype"), "rw") << name;
-        EXPECT_EQ(key(eds_, name, "defaultvalue"), "") << name;
-        continue;
-      }
-      EXPECT_EQ(key(eds_, name, "accesstype"), "ro") << name;
-      const tau::fake::Identity& id = c.identity;
-      const char* text = index == 0x1008   ? id.device_name.data()
-                         : index == 0x1009 ? id.hardware_version.data()
-                                           : id.software_version.data();
-      EXPECT_EQ(key(eds_, name, "defaultvalue"), text) << name;
-      continue;
-    }
-    EXPECT_NE(sut_.od().find(index, sub), nullptr) << "[" << name << "] is not in the drive";
+// ... and the visible strings the drive serves itself: 0x1008/9/A with the identity's text,
+// the label 0x2100 writable and empty at power-on.
+TEST_F(FakeDriveEds, EveryStringObjectIsDescribedExactly) {
+  ASSERT_EQ(sut_.od().string_count(), Drive::kStringObjects.size());
+  for (const std::uint16_t index : Drive::kStringObjects) {
+    const tau::fake::OdStringInfo* s = string_info(index);
+    ASSERT_NE(s, nullptr) << index;
+    const co::OdEntry* f = eds_.file.find(index, 0);
+    ASSERT_NE(f, nullptr) << index;
+    EXPECT_EQ(f->object_type, 0x7) << index;
+    EXPECT_EQ(f->name, s->name) << index;
+    EXPECT_EQ(f->data_type, co::dt::kVisibleString) << index;
+    EXPECT_FALSE(f->pdo_mapping) << index;
+    const bool label = index == Drive::kLabelObject;
+    EXPECT_EQ(f->access, label ? co::Access::kRw : co::Access::kRo) << index;
+    EXPECT_EQ(s->access, label ? tau::fake::Access::kReadWrite : tau::fake::Access::kReadOnly);
+    EXPECT_EQ(f->default_value.text, sut_.string_object(index, 0)) << index;
   }
-  EXPECT_EQ(entries, sut_.od().size() + Drive::kStringObjects.size());
+  const tau::fake::Identity& id = spec().identity;
+  EXPECT_EQ(eds_.file.find(0x1008, 0)->default_value.text, id.device_name.data());
+  EXPECT_EQ(eds_.file.find(0x1009, 0)->default_value.text, id.hardware_version.data());
+  EXPECT_EQ(eds_.file.find(0x100A, 0)->default_value.text, id.software_version.data());
+  EXPECT_EQ(eds_.file.find(Drive::kLabelObject, 0)->default_value.text, "");
+}
+
+// ... and every entry of the EDS is one of the drive's.
+TEST_F(FakeDriveEds, EveryEdsEntryIsInTheDrive) {
+  for (const co::OdEntry& f : eds_.file.entries) {
+    const bool in_table = sut_.od().find(f.index, f.subindex) != nullptr;
+    const bool a_string = f.subindex == 0 && string_info(f.index) != nullptr;
+    EXPECT_TRUE(in_table || a_string) << name_of(f) << " (" << f.name << ") is not in the drive";
+  }
+  EXPECT_EQ(eds_.file.entries.size(), sut_.od().size() + sut_.od().string_count());
+}
+
+// What the master reads and writes at start-up (default mapping, SYNC supervision, the
+// identity check) exists in the EDS with that size and access.
+TEST_F(FakeDriveEds, TheMastersStartUpFitsIt) {
+  co::DriveConfig drive;
+  drive.node_id = kNode;
+  const tau::fake::Identity id{};
+  drive.vendor_id = id.vendor_id;
+  drive.product_code = id.product_code;
+  drive.revision = id.revision;
+  co::MasterConfig master;
+  master.drives.push_back(drive);
+  master.sync_counter_overflow = 10;
+  co::validate(master);
+  const co::SdoSteps steps = co::build_steps(master.drives[0], master);
+  ASSERT_GT(steps.count, 10U);
+  for (const std::string& e : co::validate_writes(eds_.file, steps)) ADD_FAILURE() << e;
+}
+
+// The dictionary's own declarations: an entry of an ARRAY/RECORD needs its object declared, a
+// VAR none; nothing twice.
+TEST(FakeObjectDictionary, RefusesUndeclaredObjectsAndDuplicates) {
+  using tau::fake::Access;
+  using tau::fake::DataType;
+  using tau::fake::ObjectKind;
+  ObjectDictionary sut;
+  sut.add(0x2000, 0, DataType::kUnsigned8, Access::kReadOnly, 0, "A VAR");
+  EXPECT_EQ(sut.object(0x2000), nullptr);
+  EXPECT_THROW(sut.add(0x2001, 1, DataType::kUnsigned8, Access::kReadOnly, 0, "x"),
+               std::logic_error);
+  EXPECT_THROW(sut.add_object(0x2000, "too late", ObjectKind::kRecord), std::logic_error);
+  sut.add_object(0x2001, "A record", ObjectKind::kRecord);
+  EXPECT_THROW(sut.add_object(0x2001, "again", ObjectKind::kArray), std::logic_error);
+  sut.add(0x2001, 1, DataType::kInteger16, Access::kReadWrite, 0xFFFF, "B",
+          tau::fake::kPdoMappable);
+  ASSERT_NE(sut.find(0x2001, 1), nullptr);
+  EXPECT_TRUE(sut.find(0x2001, 1)->is_signed);
+  EXPECT_EQ(sut.find(0x2001, 1)->size_bytes, 2);
+  EXPECT_TRUE(sut.find(0x2001, 1)->pdo_mappable);
+  EXPECT_STREQ(sut.info(1).name, "B");
+  EXPECT_THROW(sut.add(0x2001, 1, DataType::kInteger16, Access::kReadWrite, 0, "B"),
+               std::logic_error);
+  EXPECT_THROW(sut.add(0x2002, 0, DataType::kVisibleString, Access::kReadOnly, 0, "S"),
+               std::logic_error);
+  sut.add_string(0x2003, "S", Access::kReadOnly);
+  EXPECT_THROW(sut.add_string(0x2003, "S", Access::kReadOnly), std::logic_error);
 }
 
 }  // namespace

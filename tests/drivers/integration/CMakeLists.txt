@@ -2,7 +2,8 @@
 tau_add_vcan_test(canopen_master_vcan_test SOURCES master_fake_test.cpp
                   LIBS tau::canopen tau::fake tau::service TIMEOUT 300)
 target_compile_definitions(canopen_master_vcan_test PRIVATE
-  TAU_FAKE_DRIVE_EDS="${PROJECT_SOURCE_DIR}/drivers/fake/tau-fake-drive.eds")
+  TAU_FAKE_DRIVE_EDS="$<TARGET_PROPERTY:tau_fake_drive_eds,EDS_FILE>")
+add_dependencies(canopen_master_vcan_test tau_fake_drive_eds)
 
 # Over vcan: SYNC -> last TPDO1 (re-runs itself through tools/vcan-run when there is no vcan0).
 tau_add_benchmark(canopen_sync_latency_bench SOURCES sync_latency_bench.cpp
