@@ -197,7 +197,10 @@ class Drive {
   [[nodiscard]] const DriveSpec& config() const noexcept { return config_; }
   /// True while errors stored at boot (DriveSpec::stored_errors) are present (until 0x1003:0 = 0).
   [[nodiscard]] bool stored_errors_present() const noexcept { return stored_errors_present_; }
-  /// The visible-string objects (sub 0, read-only, outside od()): 0x1008, 0x1009, 0x100A.
+  /// The text of a visible-string object (0x1008/9/A of the identity, the label 0x2100) at
+  /// sub-index `sub`, or nullptr when it is not one.
+  [[nodiscard]] const char* string_object(std::uint16_t index, std::uint8_t sub) const noexcept;
+  /// The visible-string objects (sub 0, outside the table; od().string_at() describes them).
   static constexpr std::array<std::uint16_t, 4> kStringObjects{0x1008, 0x1009, 0x100A, 0x2100};
   /// 0x2100 "axis label": VISIBLE_STRING, rw, up to kLabelBytes (written by segmented download
   /// when longer than 4 bytes; empty at power-on).
@@ -247,6 +250,9 @@ class Drive {
   };
 
   void build_od();
+  void build_communication_od();
+  void build_pdo_od();
+  void build_profile_od();
   void boot_up(std::int64_t now_ns) noexcept;
   void reset_communication(std::int64_t now_ns) noexcept;
   void reset_node(std::int64_t now_ns) noexcept;
@@ -269,8 +275,10 @@ class Drive {
   void push_error_history(std::uint16_t code) noexcept;
   void clear_error_history() noexcept;
   void handle_sdo(const can_frame& frame, std::int64_t now_ns) noexcept;
-  /// A visible-string object (0x1008/9/A) of the identity, or nullptr.
-  [[nodiscard]] const char* string_object(std::uint16_t index, std::uint8_t sub) const noexcept;
+  void sdo_download_initiate_segmented(const canopen::Sdo& req, std::int64_t now_ns) noexcept;
+  void sdo_upload(const canopen::Sdo& req, std::int64_t now_ns) noexcept;
+  void sdo_upload_string(const canopen::Sdo& req, const char* text, std::int64_t now_ns) noexcept;
+  void sdo_download(const can_frame& frame, const canopen::Sdo& req, std::int64_t now_ns) noexcept;
   void upload_segment(const can_frame& frame, std::int64_t now_ns) noexcept;
   void download_segment(const can_frame& frame, std::int64_t now_ns) noexcept;
   void handle_heartbeat(const can_frame& frame, std::int64_t now_ns) noexcept;
@@ -345,16 +353,16 @@ class Drive {
   std::size_t upload_length_ = 0;
   bool following_error_ = false;
   bool fault_latched_ = false;
-  bool upload_toggle_ = false;   ///< of the segmented upload below
+  bool upload_toggle_ = false;    ///< of the segmented upload below
   bool download_active_ = false;  ///< a segmented download of the label in progress
   bool download_toggle_ = false;  ///< the toggle the next download segment must carry
-  bool internal_limit_ = false;  ///< the last target was outside 0x607D: statusword bit 11
+  bool internal_limit_ = false;   ///< the last target was outside 0x607D: statusword bit 11
   // errors: 0x1001 = fault bits | stored-error bits | (communication errors ? 0x11 : 0)
   std::uint8_t comm_errors_ = 0;     ///< CommError bits
   std::uint8_t fault_register_ = 0;  ///< of the fault's code, until fault reset
   std::uint8_t stored_register_ = 0;
   bool stored_errors_present_ = false;
-  std::array<PdoMap, 3> maps_{};  ///< the mappings in force, by PdoIndex
+  std::array<PdoMap, 3> maps_{};                  ///< the mappings in force, by PdoIndex
   std::array<char, kLabelBytes + 1> label_{};     ///< 0x2100, NUL-terminated
   std::array<char, kLabelBytes + 1> download_{};  ///< the label being downloaded
   std::size_t download_length_ = 0;
