@@ -2,8 +2,8 @@
 #include "tau/kin/geometry.hpp"
 
 #include <cmath>
-#include <numbers>
 #include <cstring>
+#include <numbers>
 #include <sstream>
 
 #include "geometry_check.hpp"
@@ -16,7 +16,9 @@ namespace {
 
 constexpr double kParallelToleranceM = 1e-9;
 
-std::string key_of(int index) { return "design." + std::string(param_name(index)); }
+std::string key_of(int index) {
+  return "design." + std::string(param_name(index));
+}
 
 std::string fmt(double v) {
   std::ostringstream s;
@@ -65,23 +67,46 @@ bool Geometry::within_limits(const Vec3& theta_rad) const noexcept {
 }
 
 namespace detail {
+namespace {
 
-std::optional<GeometryProblem> find_problem(const Geometry& geometry) {
+using Problem = std::optional<GeometryProblem>;
+
+Vec3 u_of(const ParamVector& g, int link) {
+  return Vec3(g[link_index(link, LinkParam::kUx)], g[link_index(link, LinkParam::kUy)],
+              g[link_index(link, LinkParam::kUz)]);
+}
+
+Vec3 w_of(const ParamVector& g, int link) {
+  return Vec3(g[link_index(link, LinkParam::kWx)], g[link_index(link, LinkParam::kWy)],
+              g[link_index(link, LinkParam::kWz)]);
+}
+
+double length_of(const ParamVector& g, int link) {
+  return g[link_index(link, LinkParam::kL)];
+}
+
+// Every design value and every error a finite number.
+Problem finite_parameters(const Geometry& geometry) {
   const ParamVector& g = geometry.nominal;
   for (int i = 0; i < kNumParams; ++i) {
     if (!std::isfinite(g[i])) {
-      return GeometryProblem{key_of(i), "design " + std::string(param_name(i)) +
-                                            " is not a finite number"};
+      return GeometryProblem{key_of(i),
+                             "design " + std::string(param_name(i)) + " is not a finite number"};
     }
     if (!std::isfinite(geometry.errors[i])) {
       return GeometryProblem{"errors." + std::string(param_name(i)),
                              "error of " + std::string(param_name(i)) + " is not a finite number"};
     }
   }
-  // Arm axes on the column: the closed forms (and the rotational symmetry) assume it.
+  return std::nullopt;
+}
+
+// Arm axes on the column: the closed forms (and the rotational symmetry) assume it.
+Problem arm_axes_on_column(const Geometry& geometry) {
+  const ParamVector& g = geometry.nominal;
   for (int arm = 1; arm <= kNumArms; ++arm) {
-    for (ArmParam p : {ArmParam::kBx, ArmParam::kBy, ArmParam::kBrx, ArmParam::kBry,
-                       ArmParam::kOff}) {
+    for (ArmParam p :
+         {ArmParam::kBx, ArmParam::kBy, ArmParam::kBrx, ArmParam::kBry, ArmParam::kOff}) {
       const int i = arm_index(arm, p);
       if (g[i] != 0.0) {
         return GeometryProblem{
@@ -91,12 +116,17 @@ std::optional<GeometryProblem> find_problem(const Geometry& geometry) {
       }
     }
   }
-  // Links of zero (or negative) length, in the design and in the real robot.
+  return std::nullopt;
+}
+
+// Links of zero (or negative) length, in the design and in the real robot.
+Problem positive_link_lengths(const Geometry& geometry) {
+  const ParamVector& g = geometry.nominal;
   for (int link = 1; link <= kNumLinks; ++link) {
     const int i = link_index(link, LinkParam::kL);
     if (!(g[i] > 0.0)) {
-      return GeometryProblem{key_of(i), "design " + std::string(param_name(i)) + " = " +
-                                            fmt(g[i]) + ": a link length must be > 0"};
+      return GeometryProblem{key_of(i), "design " + std::string(param_name(i)) + " = " + fmt(g[i]) +
+                                            ": a link length must be > 0"};
     }
     if (!(g[i] + geometry.errors[i] > 0.0)) {
       return GeometryProblem{"errors." + std::string(param_name(i)),
@@ -104,19 +134,15 @@ std::optional<GeometryProblem> find_problem(const Geometry& geometry) {
                                  fmt(g[i] + geometry.errors[i]) + ": a link length must be > 0"};
     }
   }
-  auto u = [&](int link) {
-    return Vec3(g[link_index(link, LinkParam::kUx)], g[link_index(link, LinkParam::kUy)],
-                g[link_index(link, LinkParam::kUz)]);
-  };
-  auto w = [&](int link) {
-    return Vec3(g[link_index(link, LinkParam::kWx)], g[link_index(link, LinkParam::kWy)],
-                g[link_index(link, LinkParam::kWz)]);
-  };
-  auto length = [&](int link) { return g[link_index(link, LinkParam::kL)]; };
-  // Arm 1: links 1..3 parallel (u_j − w_j equal) and equally long.
-  const Vec3 d1 = u(1) - w(1);
+  return std::nullopt;
+}
+
+// Arm 1: links 1..3 parallel (u_j − w_j equal) and equally long.
+Problem arm1_links_parallel(const Geometry& geometry) {
+  const ParamVector& g = geometry.nominal;
+  const Vec3 d1 = u_of(g, 1) - w_of(g, 1);
   for (int link : {2, 3}) {
-    const Vec3 dj = u(link) - w(link);
+    const Vec3 dj = u_of(g, link) - w_of(g, link);
     for (int c = 0; c < 3; ++c) {
       if (std::abs(dj[c] - d1[c]) > kParallelToleranceM) {
         static constexpr const char* kAxis = "xyz";
@@ -129,43 +155,51 @@ std::optional<GeometryProblem> find_problem(const Geometry& geometry) {
                            "1-3, kinematics.md §4); put the deviation in [errors]"};
       }
     }
-    if (std::abs(length(link) - length(1)) > kParallelToleranceM) {
+    if (std::abs(length_of(g, link) - length_of(g, 1)) > kParallelToleranceM) {
       return GeometryProblem{key_of(link_index(link, LinkParam::kL)),
-                             "design link" + std::to_string(link) + ".L = " + fmt(length(link)) +
-                                 " differs from link1.L = " + fmt(length(1)) +
+                             "design link" + std::to_string(link) +
+                                 ".L = " + fmt(length_of(g, link)) +
+                                 " differs from link1.L = " + fmt(length_of(g, 1)) +
                                  "; the links of arm 1 must be equally long"};
     }
   }
-  // Arm 2: u4 − u5 = w4 − w5, vertical, equal lengths.
-  {
-    const Vec3 du = u(4) - u(5);
-    const Vec3 dw = w(4) - w(5);
-    constexpr const char* kWhy =
-        "; arm 2 needs u4 - u5 = w4 - w5 vertical (kinematics.md §4); put the deviation in "
-        "[errors]";
-    if (std::abs(du.x()) > kParallelToleranceM || std::abs(du.y()) > kParallelToleranceM) {
-      const int i =
-          link_index(5, std::abs(du.x()) > kParallelToleranceM ? LinkParam::kUx : LinkParam::kUy);
-      return GeometryProblem{key_of(i), "design link5.u differs from link4.u horizontally by (" +
-                                            fmt(-du.x()) + ", " + fmt(-du.y()) + ") m" + kWhy};
-    }
-    if (std::abs(dw.x()) > kParallelToleranceM || std::abs(dw.y()) > kParallelToleranceM) {
-      const int i =
-          link_index(5, std::abs(dw.x()) > kParallelToleranceM ? LinkParam::kWx : LinkParam::kWy);
-      return GeometryProblem{key_of(i), "design link5.w differs from link4.w horizontally by (" +
-                                            fmt(-dw.x()) + ", " + fmt(-dw.y()) + ") m" + kWhy};
-    }
-    if (std::abs(du.z() - dw.z()) > kParallelToleranceM) {
-      return GeometryProblem{key_of(link_index(5, LinkParam::kWz)),
-                             "design u4z - u5z = " + fmt(du.z()) + " but w4z - w5z = " +
-                                 fmt(dw.z()) + kWhy};
-    }
-    if (std::abs(length(5) - length(4)) > kParallelToleranceM) {
-      return GeometryProblem{key_of(link_index(5, LinkParam::kL)),
-                             "design link5.L = " + fmt(length(5)) + " differs from link4.L = " +
-                                 fmt(length(4)) + "; the links of arm 2 must be equally long"};
-    }
+  return std::nullopt;
+}
+
+// Arm 2: u4 − u5 = w4 − w5, vertical, equal lengths.
+Problem arm2_links_parallel(const Geometry& geometry) {
+  const ParamVector& g = geometry.nominal;
+  const Vec3 du = u_of(g, 4) - u_of(g, 5);
+  const Vec3 dw = w_of(g, 4) - w_of(g, 5);
+  constexpr const char* kWhy =
+      "; arm 2 needs u4 - u5 = w4 - w5 vertical (kinematics.md §4); put the deviation in "
+      "[errors]";
+  if (std::abs(du.x()) > kParallelToleranceM || std::abs(du.y()) > kParallelToleranceM) {
+    const int i =
+        link_index(5, std::abs(du.x()) > kParallelToleranceM ? LinkParam::kUx : LinkParam::kUy);
+    return GeometryProblem{key_of(i), "design link5.u differs from link4.u horizontally by (" +
+                                          fmt(-du.x()) + ", " + fmt(-du.y()) + ") m" + kWhy};
   }
+  if (std::abs(dw.x()) > kParallelToleranceM || std::abs(dw.y()) > kParallelToleranceM) {
+    const int i =
+        link_index(5, std::abs(dw.x()) > kParallelToleranceM ? LinkParam::kWx : LinkParam::kWy);
+    return GeometryProblem{key_of(i), "design link5.w differs from link4.w horizontally by (" +
+                                          fmt(-dw.x()) + ", " + fmt(-dw.y()) + ") m" + kWhy};
+  }
+  if (std::abs(du.z() - dw.z()) > kParallelToleranceM) {
+    return GeometryProblem{
+        key_of(link_index(5, LinkParam::kWz)),
+        "design u4z - u5z = " + fmt(du.z()) + " but w4z - w5z = " + fmt(dw.z()) + kWhy};
+  }
+  if (std::abs(length_of(g, 5) - length_of(g, 4)) > kParallelToleranceM) {
+    return GeometryProblem{key_of(link_index(5, LinkParam::kL)),
+                           "design link5.L = " + fmt(length_of(g, 5)) + " differs from link4.L = " +
+                               fmt(length_of(g, 4)) + "; the links of arm 2 must be equally long"};
+  }
+  return std::nullopt;
+}
+
+Problem joint_limits_ordered(const Geometry& geometry) {
   const JointLimits& lim = geometry.limits;
   if (!std::isfinite(lim.theta_min_rad) || !std::isfinite(lim.theta_max_rad) ||
       !(lim.theta_min_rad < lim.theta_max_rad)) {
@@ -176,6 +210,10 @@ std::optional<GeometryProblem> find_problem(const Geometry& geometry) {
     return GeometryProblem{"limits.relative_deg",
                            "relative joint limits must be finite with min < max"};
   }
+  return std::nullopt;
+}
+
+Problem workspace_box_ordered(const Geometry& geometry) {
   const Workspace& ws = geometry.workspace;
   if (!std::isfinite(ws.radius_min_m) || !std::isfinite(ws.radius_max_m) ||
       !(ws.radius_min_m >= 0.0 && ws.radius_min_m < ws.radius_max_m)) {
@@ -190,6 +228,21 @@ std::optional<GeometryProblem> find_problem(const Geometry& geometry) {
       ws.azimuth_max_rad > std::numbers::pi) {
     return GeometryProblem{"workspace.azimuth_deg",
                            "workspace azimuth must be finite with -180 <= min < max <= 180"};
+  }
+  return std::nullopt;
+}
+
+// The checks in the order they run: the first one that fails is the problem reported.
+constexpr Problem (*kChecks[])(const Geometry&) = {
+    finite_parameters,   arm_axes_on_column,   positive_link_lengths, arm1_links_parallel,
+    arm2_links_parallel, joint_limits_ordered, workspace_box_ordered,
+};
+
+}  // namespace
+
+std::optional<GeometryProblem> find_problem(const Geometry& geometry) {
+  for (const auto check : kChecks) {
+    if (Problem problem = check(geometry)) return problem;
   }
   return std::nullopt;
 }

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <numbers>
 #include <sstream>
 #include <string>
@@ -226,6 +227,63 @@ TEST(KinGeometry, ValidateCatchesCodeBuiltGeometries) {
   sut = reference_geometry();
   sut.errors[*param_index("tcp.y")] = std::nan("");
   EXPECT_THROW(validate(sut), GeometryError);
+}
+
+// Every check of validate() on a code-built geometry (the loader's cases above reach only some,
+// and only through the TOML), in the order they run: the message names the value and the rule.
+TEST(KinGeometry, ValidateNamesEachProblem) {
+  struct Case {
+    const char* what;
+    void (*edit)(Geometry&);
+    std::string message_start;  // the message begins so
+  };
+  const Case cases[] = {
+      {"design not finite", [](Geometry& g) { g.nominal[*param_index("link2.L")] = std::nan(""); },
+       "tau-ref-1: design link2.L is not a finite number"},
+      {"error not finite",
+       [](Geometry& g) {
+         g.errors[*param_index("tcp.y")] = std::numeric_limits<double>::infinity();
+       },
+       "tau-ref-1: error of tcp.y is not a finite number"},
+      {"arm axis off the column", [](Geometry& g) { g.nominal[*param_index("arm2.off")] = 0.5; },
+       "tau-ref-1: design arm2.off = 0.5 must be 0: the design's arm axes lie on the column"},
+      {"zero-length link", [](Geometry& g) { g.nominal[*param_index("link3.L")] = 0.0; },
+       "tau-ref-1: design link3.L = 0: a link length must be > 0"},
+      {"zero-length real link", [](Geometry& g) { g.errors[*param_index("link6.L")] = -2.0; },
+       "tau-ref-1: design + error of link6.L = -0.958: a link length must be > 0"},
+      {"arm-1 links not parallel", [](Geometry& g) { g.nominal[*param_index("link3.wz")] += 0.5; },
+       "tau-ref-1: design link3: uz - wz = "},
+      {"arm-1 links unequal", [](Geometry& g) { g.nominal[*param_index("link2.L")] += 0.5; },
+       "tau-ref-1: design link2.L = 1.624 differs from link1.L = 1.124"},
+      {"arm-2 u not vertical", [](Geometry& g) { g.nominal[*param_index("link5.uy")] += 0.5; },
+       "tau-ref-1: design link5.u differs from link4.u horizontally by ("},
+      {"arm-2 w not vertical", [](Geometry& g) { g.nominal[*param_index("link5.wx")] += 0.5; },
+       "tau-ref-1: design link5.w differs from link4.w horizontally by ("},
+      {"arm-2 unequal heights", [](Geometry& g) { g.nominal[*param_index("link5.uz")] += 0.5; },
+       "tau-ref-1: design u4z - u5z = "},
+      {"arm-2 links unequal", [](Geometry& g) { g.nominal[*param_index("link5.L")] += 0.5; },
+       "tau-ref-1: design link5.L = 1.712 differs from link4.L = 1.212; the links of arm 2"},
+      {"joint limits", [](Geometry& g) { g.limits.theta_max_rad = g.limits.theta_min_rad; },
+       "tau-ref-1: joint limits must be finite with min < max"},
+      {"relative limits", [](Geometry& g) { g.limits.relative_min_rad = std::nan(""); },
+       "tau-ref-1: relative joint limits must be finite with min < max"},
+      {"workspace radius", [](Geometry& g) { g.workspace.radius_min_m = -0.1; },
+       "tau-ref-1: workspace radius must be finite with 0 <= min < max"},
+      {"workspace z", [](Geometry& g) { g.workspace.z_max_m = g.workspace.z_min_m; },
+       "tau-ref-1: workspace z must be finite with min < max"},
+      {"workspace azimuth", [](Geometry& g) { g.workspace.azimuth_max_rad = 4.0; },
+       "tau-ref-1: workspace azimuth must be finite with -180 <= min < max <= 180"},
+  };
+  for (const Case& c : cases) {
+    Geometry sut = reference_geometry();
+    c.edit(sut);
+    try {
+      validate(sut);
+      ADD_FAILURE() << c.what << ": valid";
+    } catch (const GeometryError& e) {
+      EXPECT_EQ(std::string(e.what()).rfind(c.message_start, 0), 0u) << c.what << ": " << e.what();
+    }
+  }
 }
 
 TEST(KinGeometry, WorkspaceAndLimits) {
