@@ -1,10 +1,6 @@
 #include "tau/comp/table.hpp"
 
-#include "tau/kin/fast_atan2.hpp"
-#include "tau/kin/hash.hpp"
-
 #include <atomic>
-#include <numbers>
 #include <bit>
 #include <cmath>
 #include <cstring>
@@ -13,9 +9,13 @@
 #include <iterator>
 #include <limits>
 #include <mutex>
+#include <numbers>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
+
+#include "tau/kin/fast_atan2.hpp"
+#include "tau/kin/hash.hpp"
 
 namespace tau::comp {
 
@@ -81,7 +81,7 @@ void catmull_rom_weights(double t, double w[4]) noexcept {
 // Cell index (first of the two inner stencil nodes) and fraction; false outside the box.
 bool locate(const GridAxis& a, double inv_step, double x, std::uint32_t& cell, double& t) noexcept {
   const double u = (x - a.origin) * inv_step;
-  const double last = static_cast<double>(a.count) - 2.0;  // last non-ghost node
+  const double last = static_cast<double>(a.count) - 2.0;                  // last non-ghost node
   if (!(u >= 1.0 - kIndexSlack && u <= last + kIndexSlack)) return false;  // also catches NaN
   // u >= 1 - slack here, so truncation is floor for u >= 1 and clamps the slack below 1.
   std::uint32_t c = u < 1.0 ? 1U : static_cast<std::uint32_t>(u);
@@ -97,7 +97,8 @@ GridAxis make_axis(double lo, double hi, double step_wanted) {
   const double wanted = std::max(1.0, std::ceil(span / step_wanted - 1e-9));
   // More cells than the payload limit holds nodes (also an infinite span): refused before the
   // count is converted (out of the uint32 range that conversion was undefined).
-  constexpr std::size_t kMaxNodes = kMaxPayloadBytes / (kComponents * sizeof(float));  // whole nodes
+  constexpr std::size_t kMaxNodes =
+      kMaxPayloadBytes / (kComponents * sizeof(float));  // whole nodes
   constexpr auto kMaxCells = static_cast<double>(kMaxNodes);
   if (!(wanted <= kMaxCells)) {
     throw std::invalid_argument("compensation table: spacing " + std::to_string(step_wanted) +
@@ -130,7 +131,9 @@ void Table::make_axes(const GridSpec& s, GridAxis& r, GridAxis& phi, GridAxis& z
   if (!(s.r_min_m > 0.0 && s.r_max_m > s.r_min_m)) {
     throw std::invalid_argument("compensation table: need 0 < r_min < r_max");
   }
-  if (!(s.z_max_m > s.z_min_m)) throw std::invalid_argument("compensation table: need z_min < z_max");
+  if (!(s.z_max_m > s.z_min_m)) {
+    throw std::invalid_argument("compensation table: need z_min < z_max");
+  }
   if (!(s.phi_max_rad > s.phi_min_rad)) {
     throw std::invalid_argument("compensation table: need phi_min < phi_max");
   }
@@ -192,8 +195,9 @@ Table Table::build(const GridSpec& spec, std::uint64_t geometry_hash, const Node
             const Eigen::Vector3d x(r * c, r * s, az.origin + iz * az.step);
             const Eigen::Vector3d v = node(x);
             if (!(v.cwiseAbs().maxCoeff() <= std::numeric_limits<float>::max())) {  // also NaN
-              throw std::invalid_argument("compensation table: the correction at a node is not "
-                                          "finite or does not fit a float");
+              throw std::invalid_argument(
+                  "compensation table: the correction at a node is not "
+                  "finite or does not fit a float");
             }
             float* out = t.nodes_.data() + kComponents * t.index(ir, ip, iz);
             out[0] = static_cast<float>(v.x());
@@ -327,103 +331,143 @@ void Table::save(const std::string& path) const {
   if (!out) throw std::runtime_error(path + ": write failed (disk full?)");
 }
 
-Table Table::load(const std::string& path) {
+namespace {
+
+constexpr const char* kRebuild = "; rebuild it with 'tau-calib table'";
+
+// What a table file's header holds after the magic, the version and the header size.
+struct FileHeader {
+  std::uint64_t geometry_hash = 0;
+  GridAxis axes[3]{};  // r, phi, z
+  GridSpec spec{};
+  std::uint32_t components = 0;
+  std::uint32_t value_type = 0;
+  std::uint64_t payload = 0;  // bytes
+};
+
+std::vector<char> read_file(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw std::runtime_error(path + ": cannot open compensation table");
-  std::vector<char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  const std::string rebuild = "; rebuild it with 'tau-calib table'";
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+// The magic, the size of a header, the version and the header size; then the header's fields.
+FileHeader read_header(const std::string& path, const std::vector<char>& bytes) {
   if (bytes.size() < sizeof kMagic || std::memcmp(bytes.data(), kMagic, sizeof kMagic) != 0) {
     throw std::runtime_error(path + ": not a TAU compensation table (bad magic)");
   }
   if (bytes.size() < kHeaderBytes + kChecksumBytes) {
     throw std::runtime_error(path + ": truncated: " + std::to_string(bytes.size()) +
-                             " bytes is shorter than the header" + rebuild);
+                             " bytes is shorter than the header" + kRebuild);
   }
   Reader r(bytes, sizeof kMagic);
   const auto version = r.get<std::uint32_t>();
-  if (version != kFormatVersion) {
+  if (version != Table::kFormatVersion) {
     throw std::runtime_error(path + ": table format version " + std::to_string(version) +
                              " is not supported (this build reads version " +
-                             std::to_string(kFormatVersion) + ")" + rebuild);
+                             std::to_string(Table::kFormatVersion) + ")" + kRebuild);
   }
   const auto header_bytes = r.get<std::uint32_t>();
   if (header_bytes != kHeaderBytes) {
     throw std::runtime_error(path + ": corrupt header (header size " +
-                             std::to_string(header_bytes) + ")" + rebuild);
+                             std::to_string(header_bytes) + ")" + kRebuild);
   }
-  Table t;
-  t.geometry_hash_ = r.get<std::uint64_t>();
-  for (GridAxis& a : t.axes_) {
+  FileHeader h;
+  h.geometry_hash = r.get<std::uint64_t>();
+  for (GridAxis& a : h.axes) {
     a.origin = r.get<double>();
     a.step = r.get<double>();
     a.count = r.get<std::uint32_t>();
     (void)r.get<std::uint32_t>();
   }
-  t.spec_.r_min_m = r.get<double>();
-  t.spec_.r_max_m = r.get<double>();
-  t.spec_.phi_min_rad = r.get<double>();
-  t.spec_.phi_max_rad = r.get<double>();
-  t.spec_.z_min_m = r.get<double>();
-  t.spec_.z_max_m = r.get<double>();
-  t.spec_.spacing_m = r.get<double>();
-  t.spec_.spacing_r_m = r.get<double>();
-  t.spec_.spacing_phi_m = r.get<double>();
-  t.spec_.spacing_z_m = r.get<double>();
-  const auto components = r.get<std::uint32_t>();
-  const auto value_type = r.get<std::uint32_t>();
-  const auto payload = r.get<std::uint64_t>();
+  // The box and the spacings, in file order.
+  for (double* v : {&h.spec.r_min_m, &h.spec.r_max_m, &h.spec.phi_min_rad, &h.spec.phi_max_rad,
+                    &h.spec.z_min_m, &h.spec.z_max_m, &h.spec.spacing_m, &h.spec.spacing_r_m,
+                    &h.spec.spacing_phi_m, &h.spec.spacing_z_m}) {
+    *v = r.get<double>();
+  }
+  h.components = r.get<std::uint32_t>();
+  h.value_type = r.get<std::uint32_t>();
+  h.payload = r.get<std::uint64_t>();
+  return h;
+}
+
+// The file is as long as the header announces, and its checksum holds.
+void check_size_and_checksum(const std::string& path, const std::vector<char>& bytes,
+                             std::uint64_t payload) {
   const std::size_t expected_size = kHeaderBytes + payload + kChecksumBytes;
   if (payload > kMaxPayloadBytes || bytes.size() < expected_size) {
     throw std::runtime_error(path + ": truncated: " + std::to_string(bytes.size()) +
                              " bytes, the header announces " + std::to_string(expected_size) +
-                             rebuild);
+                             kRebuild);
   }
   if (bytes.size() > expected_size) {
     throw std::runtime_error(path + ": " + std::to_string(bytes.size() - expected_size) +
-                             " unexpected bytes after the table" + rebuild);
+                             " unexpected bytes after the table" + kRebuild);
   }
   std::uint64_t stored_sum = 0;
   std::memcpy(&stored_sum, bytes.data() + kHeaderBytes + payload, sizeof stored_sum);
   if (kin::fnv1a64(bytes.data(), kHeaderBytes + payload) != stored_sum) {
-    throw std::runtime_error(path + ": checksum mismatch, the file is corrupt" + rebuild);
+    throw std::runtime_error(path + ": checksum mismatch, the file is corrupt" + kRebuild);
   }
-  // The checksum holds: the header is what we wrote, but check it is one we can use.
+}
+
+// The checksum holds: the header is what we wrote, but check it is one we can use. The axes in
+// the file are redundant with the box and spacing: they must be the ones make_axes() gives
+// (the lookup uses them), else the table would be read on a shifted grid. Sets `axes` to
+// those and returns the number of nodes.
+std::size_t check_grid(const std::string& path, const FileHeader& h, GridAxis (&axes)[3]) {
   GridAxis ar;
   GridAxis ap;
   GridAxis az;
   try {
-    make_axes(t.spec_, ar, ap, az);
+    Table::make_axes(h.spec, ar, ap, az);
   } catch (const std::exception& e) {
     throw std::runtime_error(path + ": invalid grid: " + e.what());
   }
-  // The axes in the file are redundant with the box and spacing: they must be the ones
-  // make_axes() gives (the lookup uses them), else the table would be read on a shifted grid.
   const auto same_axis = [](const GridAxis& want, const GridAxis& got) {
     return want.count == got.count && std::abs(got.origin - want.origin) <= 1e-9 * want.step &&
            std::abs(got.step - want.step) <= 1e-9 * want.step;
   };
-  const bool same = same_axis(ar, t.axes_[0]) && same_axis(ap, t.axes_[1]) &&
-                    same_axis(az, t.axes_[2]);
-  const std::size_t nodes = static_cast<std::size_t>(t.axes_[0].count) * t.axes_[1].count *
-                            t.axes_[2].count;
-  if (!same || components != kComponents || value_type != kValueFloat32 ||
-      payload != nodes * kComponents * sizeof(float)) {
-    throw std::runtime_error(path + ": header and payload disagree" + rebuild);
+  const bool same =
+      same_axis(ar, h.axes[0]) && same_axis(ap, h.axes[1]) && same_axis(az, h.axes[2]);
+  const std::size_t nodes =
+      static_cast<std::size_t>(h.axes[0].count) * h.axes[1].count * h.axes[2].count;
+  if (!same || h.components != kComponents || h.value_type != kValueFloat32 ||
+      h.payload != nodes * kComponents * sizeof(float)) {
+    throw std::runtime_error(path + ": header and payload disagree" + kRebuild);
   }
-  t.axes_[0] = ar;
-  t.axes_[1] = ap;
-  t.axes_[2] = az;
-  t.set_inverse_steps();
-  t.nodes_.resize(nodes * kComponents);
-  std::memcpy(t.nodes_.data(), bytes.data() + kHeaderBytes, payload);
-  // A NaN or infinite correction would reach the drives as a setpoint: refuse the table.
-  for (std::size_t i = 0; i < t.nodes_.size(); ++i) {
-    if (!std::isfinite(t.nodes_[i])) {
+  axes[0] = ar;
+  axes[1] = ap;
+  axes[2] = az;
+  return nodes;
+}
+
+// A NaN or infinite correction would reach the drives as a setpoint: refuse the table.
+void check_finite(const std::string& path, const std::vector<float>& nodes) {
+  for (std::size_t i = 0; i < nodes.size(); ++i) {
+    if (!std::isfinite(nodes[i])) {
       throw std::runtime_error(path + ": node value at byte offset " +
-                               std::to_string(kHeaderBytes + i * sizeof(float)) +
-                               " is not finite" + rebuild);
+                               std::to_string(kHeaderBytes + i * sizeof(float)) + " is not finite" +
+                               kRebuild);
     }
   }
+}
+
+}  // namespace
+
+Table Table::load(const std::string& path) {
+  const std::vector<char> bytes = read_file(path);
+  const FileHeader header = read_header(path, bytes);
+  check_size_and_checksum(path, bytes, header.payload);
+  Table t;
+  t.geometry_hash_ = header.geometry_hash;
+  t.spec_ = header.spec;
+  const std::size_t nodes = check_grid(path, header, t.axes_);
+  t.set_inverse_steps();
+  t.nodes_.resize(nodes * kComponents);
+  std::memcpy(t.nodes_.data(), bytes.data() + kHeaderBytes, header.payload);
+  check_finite(path, t.nodes_);
   return t;
 }
 

@@ -4,8 +4,10 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <iterator>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <stdexcept>
@@ -14,6 +16,7 @@
 
 #include "support/alloc_counter.hpp"
 #include "tau/comp/table.hpp"
+#include "tau/kin/hash.hpp"
 
 namespace {
 
@@ -233,6 +236,39 @@ TEST(CompTable, RefusesCorruptTruncatedForeignAndMismatchedFiles) {
   // Missing file.
   std::remove(path.c_str());
   EXPECT_NE(load_error(path, 0xabcdef).find("cannot open"), std::string::npos);
+}
+
+// A header the checksum vouches for but load() cannot use: each field edited and the file
+// resealed with a fresh checksum (what a writer with another idea of the format would make).
+TEST(CompTable, RefusesSealedFilesWithAnUnusableHeader) {
+  const Table built = Table::build(small_spec(), 0xabcdef, smooth, 2);
+  const std::string path = temp_path("sealed");
+  built.save(path);
+  const std::vector<char> good = slurp(path);
+  // Offsets in the header (Table::save): axes from 24 (r origin, step, count, pad), box and
+  // spacings from 96 (spacing_m at 144), components 176, value type 180, payload from 192.
+  const auto sealed = [&](std::size_t at, auto value) {
+    std::vector<char> bytes = good;
+    std::memcpy(bytes.data() + at, &value, sizeof value);
+    const std::uint64_t sum = tau::kin::fnv1a64(bytes.data(), bytes.size() - sizeof sum);
+    std::memcpy(bytes.data() + bytes.size() - sizeof sum, &sum, sizeof sum);
+    spit(path, bytes);
+    return load_error(path, 0xabcdef);
+  };
+  EXPECT_EQ(sealed(0, good[0]), "");  // the unedited file, resealed, loads
+  EXPECT_NE(sealed(12, std::uint32_t{100}).find("corrupt header (header size 100)"),
+            std::string::npos);
+  EXPECT_NE(sealed(144, -0.05).find(": invalid grid: compensation table: spacing must be > 0"),
+            std::string::npos);
+  double origin = 0.0;
+  std::memcpy(&origin, good.data() + 24, sizeof origin);
+  EXPECT_NE(sealed(24, origin + 1e-6).find("header and payload disagree"), std::string::npos);
+  EXPECT_NE(sealed(176, std::uint32_t{4}).find("header and payload disagree"), std::string::npos);
+  EXPECT_NE(sealed(180, std::uint32_t{1}).find("header and payload disagree"), std::string::npos);
+  EXPECT_NE(sealed(192 + 5 * sizeof(float), std::numeric_limits<float>::quiet_NaN())
+                .find("node value at byte offset 212 is not finite; rebuild it"),
+            std::string::npos);
+  std::remove(path.c_str());
 }
 
 TEST(CompTable, LookupDoesNotAllocate) {
