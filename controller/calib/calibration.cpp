@@ -2,7 +2,6 @@
 
 #include <Eigen/LU>
 #include <Eigen/SVD>
-
 #include <algorithm>
 #include <cmath>
 #include <numeric>
@@ -107,8 +106,8 @@ Eigen::MatrixXd identification_jacobian(const kin::Geometry& geometry,
 
 Identifiability analyze(const kin::Geometry& geometry, int count, std::uint64_t seed,
                         MeasureKind kind, const IdentifiabilityOptions& options) {
-  return analyze_identifiability(identification_jacobian(geometry, spread_poses(geometry, count, seed), kind),
-                                 options);
+  return analyze_identifiability(
+      identification_jacobian(geometry, spread_poses(geometry, count, seed), kind), options);
 }
 
 void randomize_errors(kin::Geometry& geometry, double sigma_m, double sigma_rad,
@@ -170,12 +169,14 @@ Eigen::Matrix<double, 3, 6> frame_rows(const RigidTransform& t0, const FramePose
     a(i) += kStep;
     b(i) -= kStep;
     out.col(i) = ((t0 * from_pose6(a)).inverse().apply(x_base) -
-                  (t0 * from_pose6(b)).inverse().apply(x_base)) / (2.0 * kStep);
+                  (t0 * from_pose6(b)).inverse().apply(x_base)) /
+                 (2.0 * kStep);
   }
   return out;
 }
 
-Eigen::MatrixXd tracker_jacobian(const kin::Geometry& design, const std::vector<kin::Vec3>& thetas) {
+Eigen::MatrixXd tracker_jacobian(const kin::Geometry& design,
+                                 const std::vector<kin::Vec3>& thetas) {
   const Eigen::MatrixXd J = identification_jacobian(design, thetas);
   Eigen::MatrixXd A(J.rows(), kin::kNumParams + kFrameDof);
   A.leftCols(kin::kNumParams) = J;
@@ -202,7 +203,8 @@ const char* frame_column_name(int i) noexcept {
   return i >= 0 && i < kFrameDof ? kNames[i] : "?";
 }
 
-Identifiability analyze_tracker_frame(const kin::Geometry& geometry, int count, std::uint64_t seed) {
+Identifiability analyze_tracker_frame(const kin::Geometry& geometry, int count,
+                                      std::uint64_t seed) {
   kin::Geometry design = geometry;
   design.errors.setZero();
   const std::vector<kin::Vec3> thetas = spread_poses(design, count, seed);
@@ -212,9 +214,13 @@ Identifiability analyze_tracker_frame(const kin::Geometry& geometry, int count, 
   std::vector<int> cols = base.identifiable;
   for (int c : frame_columns()) cols.push_back(c);
   Eigen::MatrixXd B(A.rows(), static_cast<Eigen::Index>(cols.size()));
-  for (std::size_t i = 0; i < cols.size(); ++i) B.col(static_cast<Eigen::Index>(i)) = A.col(cols[i]);
+  for (std::size_t i = 0; i < cols.size(); ++i) {
+    B.col(static_cast<Eigen::Index>(i)) = A.col(cols[i]);
+  }
   IdentifiabilityOptions opt;
-  for (int i = 0; i < kFrameDof; ++i) opt.keep.push_back(static_cast<int>(base.identifiable.size()) + i);
+  for (int i = 0; i < kFrameDof; ++i) {
+    opt.keep.push_back(static_cast<int>(base.identifiable.size()) + i);
+  }
   const Identifiability framed = analyze_identifiability(B, opt);
   Identifiability out;
   {
@@ -249,6 +255,247 @@ std::vector<int> identifiable_parameters(const kin::Geometry& geometry, Measurem
   return out;
 }
 
+namespace {
+
+// 3K > 1.5·unknowns: enough redundancy to judge the fit.
+void check_pose_count(int k_count, int n_x) {
+  const int k_min = (3 * n_x + 1) / 2 / 3 + 1;
+  if (k_count < k_min) {
+    throw std::runtime_error(std::to_string(k_count) + " poses are too few to identify " +
+                             std::to_string(n_x) + " parameters; measure at least " +
+                             std::to_string(k_min) + " (50 or more recommended)");
+  }
+}
+
+// The measured poses at the design: the full FK's start poses and TCPs at the measured joints.
+struct DesignPoses {
+  std::vector<kin::Pose> start;
+  std::vector<kin::Vec3> thetas;
+  std::vector<kin::Vec3> design_tcp;
+  std::vector<kin::Vec3> measured;
+};
+
+// Throws MeasurementError when measurement k has the joint angles of an earlier one.
+void check_distinct(const std::vector<Measurement>& measurements, std::size_t k) {
+  for (std::size_t i = 0; i < k; ++i) {
+    if ((measurements[i].theta_rad - measurements[k].theta_rad).cwiseAbs().maxCoeff() < 1e-9) {
+      const std::string first = measurements[i].line > 0
+                                    ? "line " + std::to_string(measurements[i].line)
+                                    : "measurement " + std::to_string(i + 1);
+      throw MeasurementError(measurements[k], k,
+                             "duplicate pose: the same joint angles as " + first);
+    }
+  }
+}
+
+DesignPoses design_poses(const kin::Geometry& model, const std::vector<Measurement>& measurements) {
+  DesignPoses out;
+  out.start.resize(measurements.size());
+  out.thetas.resize(measurements.size());
+  out.design_tcp.resize(measurements.size());
+  out.measured.resize(measurements.size());
+  for (std::size_t k = 0; k < measurements.size(); ++k) {
+    check_distinct(measurements, k);
+    const kin::FullFkResult fk = kin::full_fk(model, measurements[k].theta_rad);
+    if (fk.status != kin::Status::kOk) {
+      throw MeasurementError(measurements[k], k,
+                             std::string("the design cannot reach these joint angles (") +
+                                 kin::to_string(fk.status) + ")");
+    }
+    out.start[k] = fk.pose;
+    out.thetas[k] = measurements[k].theta_rad;
+    out.design_tcp[k] = fk.tcp_m;
+    out.measured[k] = measurements[k].tcp_m;
+  }
+  return out;
+}
+
+// The tracker's start: rigid registration of the measured TCPs onto the design's.
+RigidTransform tracker_start(const DesignPoses& poses) {
+  RigidTransform t0 = fit_rigid_transform(poses.measured, poses.design_tcp);
+  if (!(t0.p.norm() <= kMaxTrackerDistanceM)) {
+    std::ostringstream s;
+    s.precision(3);
+    s << "the measurements put the tracker " << t0.p.norm() << " m from the robot's base (limit "
+      << kMaxTrackerDistanceM
+      << " m, a laser tracker's range): too far to converge; check the units (metres)";
+    throw std::runtime_error(s.str());
+  }
+  return t0;
+}
+
+// RMS distance of the measured TCPs (through t0) from the design's; throws MeasurementError
+// for the worst one when it is too far for a measurement of this robot.
+double registration_rms(const RigidTransform& t0, const DesignPoses& poses,
+                        const std::vector<Measurement>& measurements, bool tracker) {
+  double ss = 0.0;
+  std::size_t worst = 0;
+  double worst_d = -1.0;
+  for (std::size_t k = 0; k < poses.measured.size(); ++k) {
+    const double d = (t0.apply(poses.measured[k]) - poses.design_tcp[k]).norm();
+    ss += d * d;
+    if (d > worst_d) {
+      worst_d = d;
+      worst = k;
+    }
+  }
+  if (worst_d > kMaxMeasurementMisfitM) {
+    std::ostringstream s;
+    s.precision(3);
+    s << "the measured TCP is " << worst_d * 1e3 << " mm from the design's at these joints"
+      << (tracker ? " after the tracker's registration" : "") << " (limit "
+      << kMaxMeasurementMisfitM * 1e3 << " mm): wrong units, joints or frame"
+      << (tracker ? "" : " (measurements in the tracker's frame need --frame tracker)");
+    throw MeasurementError(measurements[worst], worst, s.str());
+  }
+  return std::sqrt(ss / static_cast<double>(poses.measured.size()));
+}
+
+// Condition of the identification Jacobian at the start (design, t0) over the unknowns: the
+// parameters' columns turned into the tracker's frame, then the frame's 6 (tracker only).
+// Throws when the poses are too badly spread for the limit.
+double start_condition(const kin::Geometry& model, const DesignPoses& poses,
+                       const std::vector<int>& params, const RigidTransform& t0, bool tracker,
+                       double max_condition) {
+  const int m = static_cast<int>(params.size());
+  const int n_x = m + (tracker ? kFrameDof : 0);
+  const int k_count = static_cast<int>(poses.thetas.size());
+  const Eigen::MatrixXd Jt = identification_jacobian(model, poses.thetas);
+  Eigen::MatrixXd J0(Jt.rows(), n_x);
+  for (int i = 0; i < m; ++i) {
+    const Eigen::MatrixXd turned =
+        t0.R.transpose() * Jt.col(params[static_cast<std::size_t>(i)]).reshaped(3, k_count);
+    J0.col(i) = turned.reshaped();
+  }
+  for (Eigen::Index k = 0; k < k_count && tracker; ++k) {
+    J0.block(3 * k, m, 3, kFrameDof) =
+        frame_rows(t0, FramePose6::Zero(), poses.design_tcp[static_cast<std::size_t>(k)]);
+  }
+  std::vector<int> all(static_cast<std::size_t>(n_x));
+  std::iota(all.begin(), all.end(), 0);
+  const double cond = condition_number(J0, all);
+  if (!(cond <= max_condition)) {
+    std::ostringstream s;
+    s.precision(3);
+    s << "the " << k_count << " poses are badly spread: the identification Jacobian of the " << n_x
+      << " parameters has condition " << cond << " (limit " << max_condition
+      << "); measure poses spread over the whole workspace (tau-calib poses chooses them)";
+    throw std::runtime_error(s.str());
+  }
+  return cond;
+}
+
+// The residual identify minimises over x = (the parameters' errors, with a tracker also the
+// frame's δ about t0): the model's TCPs in the measuring frame minus the measured ones (3 per
+// pose), then with a prior (w > 0) w·x over the parameters.
+class TcpResidual {
+ public:
+  TcpResidual(const kin::ParamVector& g0, const std::vector<int>& params,
+              const std::vector<Measurement>& measurements, const std::vector<kin::Pose>& start,
+              const RigidTransform& t0, bool tracker, double w)
+      : g0_(g0),
+        params_(params),
+        measurements_(measurements),
+        start_(start),
+        t0_(t0),
+        tracker_(tracker),
+        w_(w),
+        m_(static_cast<int>(params.size())),
+        n_x_(m_ + (tracker ? kFrameDof : 0)),
+        k_count_(static_cast<int>(measurements.size())),
+        prior_rows_(w > 0.0 ? m_ : 0) {}
+
+  bool operator()(const Eigen::VectorXd& x, Eigen::VectorXd& r, Eigen::MatrixXd* J) const {
+    kin::ParamVector g = g0_;
+    for (int i = 0; i < m_; ++i) g(params_[static_cast<std::size_t>(i)]) += x(i);
+    FramePose6 delta = FramePose6::Zero();
+    if (tracker_) delta = x.segment<kFrameDof>(m_);
+    const RigidTransform T = t0_ * from_pose6(delta);
+    const RigidTransform t_inv = T.inverse();
+    r.resize(3 * k_count_ + prior_rows_);
+    if (J) J->setZero(3 * k_count_ + prior_rows_, n_x_);
+    for (Eigen::Index k = 0; k < k_count_; ++k) {
+      const auto ks = static_cast<std::size_t>(k);
+      const kin::FullFkResult fk = kin::full_fk(g, measurements_[ks].theta_rad, start_[ks]);
+      if (fk.status != kin::Status::kOk) return false;
+      r.segment<3>(3 * k) = t_inv.apply(fk.tcp_m) - measurements_[ks].tcp_m;
+      if (J) {
+        kin::Mat6xP pose_j;
+        kin::Mat3xP tcp_j;
+        if (kin::sensitivity(g, measurements_[ks].theta_rad, fk.pose, pose_j, tcp_j) !=
+            kin::Status::kOk) {
+          return false;
+        }
+        for (int i = 0; i < m_; ++i) {
+          J->block<3, 1>(3 * k, i) = t_inv.R * tcp_j.col(params_[static_cast<std::size_t>(i)]);
+        }
+        if (tracker_) J->block(3 * k, m_, 3, kFrameDof) = frame_rows(t0_, delta, fk.tcp_m);
+      }
+    }
+    if (prior_rows_ > 0) {
+      r.tail(prior_rows_) = w_ * x.head(m_);
+      if (J) J->bottomRows(prior_rows_).leftCols(m_).diagonal().setConstant(w_);
+    }
+    return true;
+  }
+
+  [[nodiscard]] int parameters() const { return m_; }
+  [[nodiscard]] int unknowns() const { return n_x_; }
+  [[nodiscard]] int poses() const { return k_count_; }
+  [[nodiscard]] double prior_weight() const { return w_; }
+  [[nodiscard]] bool tracker() const { return tracker_; }
+
+ private:
+  kin::ParamVector g0_;
+  const std::vector<int>& params_;
+  const std::vector<Measurement>& measurements_;
+  const std::vector<kin::Pose>& start_;
+  RigidTransform t0_;
+  bool tracker_;
+  double w_;
+  int m_;
+  int n_x_;
+  int k_count_;
+  int prior_rows_;
+};
+
+// The residuals before (x = 0) and after (the estimate x), the residual degrees of freedom and
+// the posterior standard deviations, into `out`.
+void add_fit_statistics(const TcpResidual& f, const Eigen::VectorXd& x, Identification& out) {
+  const int m = f.parameters();
+  const int k_count = f.poses();
+  const double w = f.prior_weight();
+  Eigen::VectorXd r0;
+  Eigen::VectorXd r1;
+  Eigen::MatrixXd J1;
+  (void)f(Eigen::VectorXd::Zero(f.unknowns()), r0, nullptr);
+  if (!f(x, r1, &J1)) {
+    throw std::runtime_error("identification: model evaluation failed at the estimate");
+  }
+  const Eigen::MatrixXd Jm = J1.topRows(3 * k_count);
+  for (Eigen::Index k = 0; k < k_count; ++k) {
+    out.max_before_m = std::max(out.max_before_m, r0.segment<3>(3 * k).norm());
+    out.max_after_m = std::max(out.max_after_m, r1.segment<3>(3 * k).norm());
+  }
+  const double ss0 = r0.head(3 * k_count).squaredNorm();
+  const double ss1 = r1.head(3 * k_count).squaredNorm();
+  out.rms_before_m = std::sqrt(ss0 / (3.0 * k_count));
+  out.rms_after_m = std::sqrt(ss1 / (3.0 * k_count));
+  // Posterior covariance σ²·(JᵀJ + w²I)⁻¹ (no prior on the tracker's pose), σ² from the
+  // residuals over the effective degrees of freedom 3K − trace(J (JᵀJ + w²I)⁻¹ Jᵀ).
+  Eigen::MatrixXd N = Jm.transpose() * Jm;
+  N.diagonal().head(m).array() += w * w;
+  const Eigen::MatrixXd Ninv = N.inverse();
+  const double hat_trace = (Jm * Ninv * Jm.transpose()).trace();
+  out.dof = 3.0 * k_count - hat_trace;
+  const double sigma2 = ss1 / std::max(out.dof, 1.0);
+  const Eigen::VectorXd sd = (sigma2 * Ninv).diagonal().cwiseMax(0.0).cwiseSqrt();
+  out.stddev = sd.head(m);
+  if (f.tracker()) out.tracker_stddev = sd.tail(kFrameDof);
+}
+
+}  // namespace
+
 Identification identify(const kin::Geometry& design, const std::vector<Measurement>& measurements,
                         const IdentifyOptions& options) {
   kin::Geometry model = design;
@@ -259,135 +506,19 @@ Identification identify(const kin::Geometry& design, const std::vector<Measureme
   std::vector<int> params = options.parameters;
   if (params.empty()) params = identifiable_parameters(model, options.frame, &out.absorbed);
   const int m = static_cast<int>(params.size());
-  const int n_frame = tracker ? kFrameDof : 0;
-  const int n_x = m + n_frame;
-  const int k_count = static_cast<int>(measurements.size());
-  const int k_min = (3 * n_x + 1) / 2 / 3 + 1;  // 3K > 1.5·unknowns: enough redundancy to judge the fit
-  if (k_count < k_min) {
-    throw std::runtime_error(std::to_string(k_count) + " poses are too few to identify " +
-                             std::to_string(n_x) + " parameters; measure at least " +
-                             std::to_string(k_min) + " (50 or more recommended)");
-  }
+  const int n_x = m + (tracker ? kFrameDof : 0);
+  check_pose_count(static_cast<int>(measurements.size()), n_x);
 
-  // Start poses from the design's full FK, and the conditioning at the measured poses.
-  std::vector<kin::Pose> start(measurements.size());
-  std::vector<kin::Vec3> thetas(measurements.size());
-  std::vector<kin::Vec3> design_tcp(measurements.size());
-  std::vector<kin::Vec3> measured(measurements.size());
-  for (std::size_t k = 0; k < measurements.size(); ++k) {
-    for (std::size_t i = 0; i < k; ++i) {
-      if ((measurements[i].theta_rad - measurements[k].theta_rad).cwiseAbs().maxCoeff() < 1e-9) {
-        const std::string first = measurements[i].line > 0 ? "line " + std::to_string(measurements[i].line)
-                                                           : "measurement " + std::to_string(i + 1);
-        throw MeasurementError(measurements[k], k, "duplicate pose: the same joint angles as " + first);
-      }
-    }
-    const kin::FullFkResult fk = kin::full_fk(model, measurements[k].theta_rad);
-    if (fk.status != kin::Status::kOk) {
-      throw MeasurementError(measurements[k], k,
-                             std::string("the design cannot reach these joint angles (") +
-                                 kin::to_string(fk.status) + ")");
-    }
-    start[k] = fk.pose;
-    thetas[k] = measurements[k].theta_rad;
-    design_tcp[k] = fk.tcp_m;
-    measured[k] = measurements[k].tcp_m;
-  }
-  // The tracker's start: rigid registration of the measured TCPs onto the design's.
-  RigidTransform t0;
-  if (tracker) {
-    t0 = fit_rigid_transform(measured, design_tcp);
-    if (!(t0.p.norm() <= kMaxTrackerDistanceM)) {
-      std::ostringstream s;
-      s.precision(3);
-      s << "the measurements put the tracker " << t0.p.norm() << " m from the robot's base (limit "
-        << kMaxTrackerDistanceM << " m, a laser tracker's range): too far to converge; check the units (metres)";
-      throw std::runtime_error(s.str());
-    }
-  }
-  {
-    double ss = 0.0;
-    std::size_t worst = 0;
-    double worst_d = -1.0;
-    for (std::size_t k = 0; k < measured.size(); ++k) {
-      const double d = (t0.apply(measured[k]) - design_tcp[k]).norm();
-      ss += d * d;
-      if (d > worst_d) {
-        worst_d = d;
-        worst = k;
-      }
-    }
-    out.registration_rms_m = std::sqrt(ss / static_cast<double>(measured.size()));
-    if (worst_d > kMaxMeasurementMisfitM) {
-      std::ostringstream s;
-      s.precision(3);
-      s << "the measured TCP is " << worst_d * 1e3 << " mm from the design's at these joints"
-        << (tracker ? " after the tracker's registration" : "") << " (limit " << kMaxMeasurementMisfitM * 1e3
-        << " mm): wrong units, joints or frame"
-        << (tracker ? "" : " (measurements in the tracker's frame need --frame tracker)");
-      throw MeasurementError(measurements[worst], worst, s.str());
-    }
-  }
-  const Eigen::MatrixXd Jt = identification_jacobian(model, thetas);
-  Eigen::MatrixXd J0(Jt.rows(), n_x);
-  for (int i = 0; i < m; ++i) {
-    const Eigen::MatrixXd turned = t0.R.transpose() * Jt.col(params[static_cast<std::size_t>(i)]).reshaped(3, k_count);
-    J0.col(i) = turned.reshaped();
-  }
-  for (Eigen::Index k = 0; k < k_count && tracker; ++k) {
-    J0.block(3 * k, m, 3, kFrameDof) = frame_rows(t0, FramePose6::Zero(), design_tcp[static_cast<std::size_t>(k)]);
-  }
-  std::vector<int> all(static_cast<std::size_t>(n_x));
-  std::iota(all.begin(), all.end(), 0);
-  const double cond = condition_number(J0, all);
-  if (!(cond <= options.max_condition)) {
-    std::ostringstream s;
-    s.precision(3);
-    s << "the " << k_count << " poses are badly spread: the identification Jacobian of the "
-      << n_x << " parameters has condition " << cond << " (limit " << options.max_condition
-      << "); measure poses spread over the whole workspace (tau-calib poses chooses them)";
-    throw std::runtime_error(s.str());
-  }
+  const DesignPoses poses = design_poses(model, measurements);
+  const RigidTransform t0 = tracker ? tracker_start(poses) : RigidTransform{};
+  out.registration_rms_m = registration_rms(t0, poses, measurements, tracker);
+  const double cond = start_condition(model, poses, params, t0, tracker, options.max_condition);
 
   if (!(options.prior_sigma >= 0.0) || !(options.noise_m > 0.0)) {
     throw std::invalid_argument("identification: prior sigma must be >= 0 and noise > 0");
   }
   const double w = options.prior_sigma > 0.0 ? options.noise_m / options.prior_sigma : 0.0;
-  const int prior_rows = w > 0.0 ? m : 0;
-  const kin::ParamVector g0 = model.nominal;
-  const auto f = [&](const Eigen::VectorXd& x, Eigen::VectorXd& r, Eigen::MatrixXd* J) {
-    kin::ParamVector g = g0;
-    for (int i = 0; i < m; ++i) g(params[static_cast<std::size_t>(i)]) += x(i);
-    FramePose6 delta = FramePose6::Zero();
-    if (tracker) delta = x.segment<kFrameDof>(m);
-    const RigidTransform T = t0 * from_pose6(delta);
-    const RigidTransform t_inv = T.inverse();
-    r.resize(3 * k_count + prior_rows);
-    if (J) J->setZero(3 * k_count + prior_rows, n_x);
-    for (Eigen::Index k = 0; k < k_count; ++k) {
-      const auto ks = static_cast<std::size_t>(k);
-      const kin::FullFkResult fk = kin::full_fk(g, measurements[ks].theta_rad, start[ks]);
-      if (fk.status != kin::Status::kOk) return false;
-      r.segment<3>(3 * k) = t_inv.apply(fk.tcp_m) - measurements[ks].tcp_m;
-      if (J) {
-        kin::Mat6xP pose_j;
-        kin::Mat3xP tcp_j;
-        if (kin::sensitivity(g, measurements[ks].theta_rad, fk.pose, pose_j, tcp_j) !=
-            kin::Status::kOk) {
-          return false;
-        }
-        for (int i = 0; i < m; ++i) {
-          J->block<3, 1>(3 * k, i) = t_inv.R * tcp_j.col(params[static_cast<std::size_t>(i)]);
-        }
-        if (tracker) J->block(3 * k, m, 3, kFrameDof) = frame_rows(t0, delta, fk.tcp_m);
-      }
-    }
-    if (prior_rows > 0) {
-      r.tail(prior_rows) = w * x.head(m);
-      if (J) J->bottomRows(prior_rows).leftCols(m).diagonal().setConstant(w);
-    }
-    return true;
-  };
+  const TcpResidual f(model.nominal, params, measurements, poses.start, t0, tracker, w);
   const LmResult lm = levenberg_marquardt(f, Eigen::VectorXd::Zero(n_x), options.lm);
 
   out.parameters = params;
@@ -395,33 +526,7 @@ Identification identify(const kin::Geometry& design, const std::vector<Measureme
   out.condition = cond;
   out.iterations = lm.iterations;
   out.converged = lm.converged;
-  {
-    Eigen::VectorXd r0;
-    Eigen::VectorXd r1;
-    Eigen::MatrixXd J1;
-    (void)f(Eigen::VectorXd::Zero(n_x), r0, nullptr);
-    if (!f(lm.x, r1, &J1)) throw std::runtime_error("identification: model evaluation failed at the estimate");
-    const Eigen::MatrixXd Jm = J1.topRows(3 * k_count);
-    for (Eigen::Index k = 0; k < k_count; ++k) {
-      out.max_before_m = std::max(out.max_before_m, r0.segment<3>(3 * k).norm());
-      out.max_after_m = std::max(out.max_after_m, r1.segment<3>(3 * k).norm());
-    }
-    const double ss0 = r0.head(3 * k_count).squaredNorm();
-    const double ss1 = r1.head(3 * k_count).squaredNorm();
-    out.rms_before_m = std::sqrt(ss0 / (3.0 * k_count));
-    out.rms_after_m = std::sqrt(ss1 / (3.0 * k_count));
-    // Posterior covariance σ²·(JᵀJ + w²I)⁻¹ (no prior on the tracker's pose), σ² from the
-    // residuals over the effective degrees of freedom 3K − trace(J (JᵀJ + w²I)⁻¹ Jᵀ).
-    Eigen::MatrixXd N = Jm.transpose() * Jm;
-    N.diagonal().head(m).array() += w * w;
-    const Eigen::MatrixXd Ninv = N.inverse();
-    const double hat_trace = (Jm * Ninv * Jm.transpose()).trace();
-    out.dof = 3.0 * k_count - hat_trace;
-    const double sigma2 = ss1 / std::max(out.dof, 1.0);
-    const Eigen::VectorXd sd = (sigma2 * Ninv).diagonal().cwiseMax(0.0).cwiseSqrt();
-    out.stddev = sd.head(m);
-    if (tracker) out.tracker_stddev = sd.tail(kFrameDof);
-  }
+  add_fit_statistics(f, lm.x, out);
   out.tracker = tracker ? t0 * from_pose6(lm.x.tail(kFrameDof)) : RigidTransform{};
   out.calibrated = model;
   for (int i = 0; i < m; ++i) out.calibrated.errors(params[static_cast<std::size_t>(i)]) = lm.x(i);

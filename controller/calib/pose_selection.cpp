@@ -152,13 +152,10 @@ std::vector<kin::Vec3> candidate_poses(const kin::Geometry& geometry,
   return out;
 }
 
-PoseSelection select_poses(const kin::Geometry& geometry, int count,
-                           const PoseSelectionOptions& options) {
-  kin::Geometry design = geometry;
-  design.errors.setZero();
-  PoseSelection out;
-  out.parameters = analyze(design).identifiable;
-  const int m = static_cast<int>(out.parameters.size());
+namespace {
+
+// Enough poses for m parameters of 3 coordinates each.
+void check_pose_count(int count, int m) {
   const int k_min = (m + 2) / 3;
   if (count < k_min) {
     throw std::invalid_argument(
@@ -166,6 +163,209 @@ PoseSelection select_poses(const kin::Geometry& geometry, int count,
         " parameters (3 coordinates each): choose at least " + std::to_string(k_min) +
         " (identify wants " + std::to_string((3 * m + 1) / 2 / 3 + 1) + ")");
   }
+}
+
+// kPredictionVariance: A = mean J_xᵀJ_x over workspace points (m × m); zero for the others.
+Eigen::MatrixXd prediction_weights(const kin::Geometry& design, const std::vector<int>& parameters,
+                                   const PoseSelectionOptions& options) {
+  const auto m = static_cast<Eigen::Index>(parameters.size());
+  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(m, m);
+  if (options.index != ObservabilityIndex::kPredictionVariance) return A;
+  int n = 0;
+  for (const kin::Vec3& x :
+       random_workspace_points(design, options.workspace_points, options.seed + 7)) {
+    const kin::IkResult ik = kin::nominal_ik(design, x);
+    if (ik.status != kin::Status::kOk && ik.status != kin::Status::kOutsideJointLimits) continue;
+    const Eigen::MatrixXd r = pose_rows(design, ik.theta_rad, parameters);
+    A += r.transpose() * r;
+    ++n;
+  }
+  A /= std::max(n, 1);
+  return A;
+}
+
+// The choice of select_poses among candidates given by their Jacobian rows (3 × m each).
+//
+// Greedy on the regularised information: gain of adding pose c to M is
+// log det(I + J_c·M⁻¹·J_cᵀ) (matrix determinant lemma), M⁻¹ kept up to date by Woodbury.
+// kPredictionVariance: A = mean J_xᵀJ_x over workspace points; adding c lowers trace(A·M⁻¹)
+// by trace(S⁻¹·J_c·Q·J_cᵀ), Q = M⁻¹·A·M⁻¹, S = I + J_c·M⁻¹·J_cᵀ.
+// Then exchange: for each chosen pose, the candidate that most improves the index in its place.
+class PoseChooser {
+ public:
+  PoseChooser(const std::vector<Eigen::MatrixXd>& rows, int m, int count,
+              const PoseSelectionOptions& options, Eigen::MatrixXd A)
+      : rows_(rows),
+        options_(options),
+        count_(count),
+        pv_(options.index == ObservabilityIndex::kPredictionVariance),
+        A_(std::move(A)),
+        used_(rows.size(), 0) {
+    const double w = options.prior_sigma > 0.0 ? options.noise_m / options.prior_sigma : 1e-6;
+    P_ = Eigen::MatrixXd::Identity(m, m) / (w * w);
+  }
+
+  // Chooses count poses one by one, each the candidate of the largest gain.
+  void choose_greedily() {
+    for (int k = 0; k < count_; ++k) {
+      refresh(P_);
+      double best = -1.0;
+      std::size_t best_c = 0;
+      for (std::size_t c = 0; c < rows_.size(); ++c) {
+        if (used_[c]) continue;
+        const double gc = gain(P_, c);
+        if (gc > best) {
+          best = gc;
+          best_c = c;
+        }
+      }
+      used_[best_c] = 1;
+      chosen_.push_back(static_cast<int>(best_c));
+      add(P_, best_c, 1.0);
+    }
+  }
+
+  // Up to options.exchange_passes passes over the chosen poses (stops at a pass without a
+  // swap); returns the number of swaps.
+  int exchange() {
+    const auto m = static_cast<Eigen::Index>(P_.rows());
+    M_ = Eigen::MatrixXd::Zero(m, m);
+    for (int c : chosen_) {
+      M_ += rows_[static_cast<std::size_t>(c)].transpose() * rows_[static_cast<std::size_t>(c)];
+    }
+    int exchanges = 0;
+    for (int pass = 0; pass < options_.exchange_passes; ++pass) {
+      int swaps = 0;
+      for (std::size_t slot = 0; slot < chosen_.size(); ++slot) {
+        const auto old_c = static_cast<std::size_t>(chosen_[slot]);
+        const std::size_t best_c = options_.index == ObservabilityIndex::kO1 || pv_
+                                       ? best_by_gain(old_c)
+                                       : best_by_index(old_c);
+        if (best_c != old_c) {
+          M_ += rows_[best_c].transpose() * rows_[best_c] - rows_[old_c].transpose() * rows_[old_c];
+          used_[old_c] = 0;
+          used_[best_c] = 1;
+          chosen_[slot] = static_cast<int>(best_c);
+          ++swaps;
+        }
+      }
+      exchanges += swaps;
+      if (swaps == 0) break;
+    }
+    return exchanges;
+  }
+
+  [[nodiscard]] const std::vector<int>& chosen() const { return chosen_; }
+
+ private:
+  void refresh(const Eigen::MatrixXd& p_m) {
+    if (pv_) Q_ = p_m * A_ * p_m;
+  }
+
+  [[nodiscard]] double gain(const Eigen::MatrixXd& p_m, std::size_t c) const {
+    const Eigen::Matrix3d S = Eigen::Matrix3d::Identity() + rows_[c] * p_m * rows_[c].transpose();
+    if (pv_) return (S.inverse() * (rows_[c] * Q_ * rows_[c].transpose())).trace();
+    return std::log(S.determinant());
+  }
+
+  // p_m = M⁻¹ after adding (sign 1) or removing (sign −1) candidate c (Woodbury).
+  void add(Eigen::MatrixXd& p_m, std::size_t c, double sign) const {
+    const Eigen::MatrixXd pj_t = p_m * rows_[c].transpose();  // m × 3
+    const Eigen::Matrix3d S = sign * Eigen::Matrix3d::Identity() + rows_[c] * pj_t;
+    p_m -= pj_t * S.inverse() * pj_t.transpose();
+  }
+
+  // o1 and pv are additive in the pose: compare the gains against M without this pose; on a
+  // swap P follows.
+  std::size_t best_by_gain(std::size_t old_c) {
+    std::size_t best_c = old_c;
+    Eigen::MatrixXd p_m = P_;
+    add(p_m, old_c, -1.0);
+    refresh(p_m);
+    double best = gain(p_m, old_c) * (1.0 + 1e-9) + 1e-12;
+    for (std::size_t c = 0; c < rows_.size(); ++c) {
+      if (used_[c]) continue;
+      const double gc = gain(p_m, c);
+      if (gc > best) {
+        best = gc;
+        best_c = c;
+      }
+    }
+    if (best_c != old_c) {
+      P_ = p_m;
+      add(P_, best_c, 1.0);
+    }
+    return best_c;
+  }
+
+  // o3, o4: the index evaluated exactly with each shortlisted candidate in place of old_c.
+  std::size_t best_by_index(std::size_t old_c) const {
+    std::size_t best_c = old_c;
+    const Eigen::MatrixXd m_m = M_ - rows_[old_c].transpose() * rows_[old_c];
+    double best = index_of(M_, count_, options_.index) * (1.0 + 1e-9);
+    for (std::size_t c : shortlist(m_m)) {
+      const double v = index_of(m_m + rows_[c].transpose() * rows_[c], count_, options_.index);
+      if (v > best) {
+        best = v;
+        best_c = c;
+      }
+    }
+    return best_c;
+  }
+
+  // The unused candidates worth an exact evaluation against m_m (M without one pose). Screens
+  // them to first order (the smallest eigenvalues λ_i of m_m rise by |J_c·v_i|²) and keeps the
+  // best options.screen: an eigen solver per candidate is what makes o3/o4 slow. 0: all.
+  [[nodiscard]] std::vector<std::size_t> shortlist(const Eigen::MatrixXd& m_m) const {
+    std::vector<std::size_t> out;
+    if (options_.screen <= 0) {
+      for (std::size_t c = 0; c < rows_.size(); ++c) {
+        if (!used_[c]) out.push_back(c);
+      }
+      return out;
+    }
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(m_m);
+    const int k = std::min<int>(3, static_cast<int>(m_m.rows()));
+    std::vector<std::pair<double, std::size_t>> scored;
+    for (std::size_t c = 0; c < rows_.size(); ++c) {
+      if (used_[c]) continue;
+      double score = std::numeric_limits<double>::infinity();
+      for (int i = 0; i < k; ++i) {
+        score = std::min(score,
+                         es.eigenvalues()(i) + (rows_[c] * es.eigenvectors().col(i)).squaredNorm());
+      }
+      scored.emplace_back(-score, c);
+    }
+    const std::size_t keep =
+        std::min<std::size_t>(static_cast<std::size_t>(options_.screen), scored.size());
+    std::partial_sort(scored.begin(), scored.begin() + static_cast<std::ptrdiff_t>(keep),
+                      scored.end());
+    for (std::size_t i = 0; i < keep; ++i) out.push_back(scored[i].second);
+    return out;
+  }
+
+  const std::vector<Eigen::MatrixXd>& rows_;
+  const PoseSelectionOptions& options_;
+  int count_;
+  bool pv_;
+  Eigen::MatrixXd A_;  // kPredictionVariance: mean J_xᵀJ_x over the workspace
+  Eigen::MatrixXd P_;  // M⁻¹ (regularised) of the chosen poses
+  Eigen::MatrixXd Q_;  // kPredictionVariance: M⁻¹·A·M⁻¹ of the last refresh
+  Eigen::MatrixXd M_;  // JᵀJ of the chosen poses (exchange)
+  std::vector<char> used_;
+  std::vector<int> chosen_;
+};
+
+}  // namespace
+
+PoseSelection select_poses(const kin::Geometry& geometry, int count,
+                           const PoseSelectionOptions& options) {
+  kin::Geometry design = geometry;
+  design.errors.setZero();
+  PoseSelection out;
+  out.parameters = analyze(design).identifiable;
+  const int m = static_cast<int>(out.parameters.size());
+  check_pose_count(count, m);
   const std::vector<kin::Vec3> cand = candidate_poses(design, options);
   out.candidates = static_cast<int>(cand.size());
   if (count > out.candidates) {
@@ -177,137 +377,11 @@ PoseSelection select_poses(const kin::Geometry& geometry, int count,
   rows.reserve(cand.size());
   for (const kin::Vec3& t : cand) rows.push_back(pose_rows(design, t, out.parameters));
 
-  // Greedy on the regularised information: gain of adding pose c to M is
-  // log det(I + J_c·M⁻¹·J_cᵀ) (matrix determinant lemma), M⁻¹ kept up to date by Woodbury.
-  const double w = options.prior_sigma > 0.0 ? options.noise_m / options.prior_sigma : 1e-6;
-  Eigen::MatrixXd P = Eigen::MatrixXd::Identity(m, m) / (w * w);
-  std::vector<int> chosen;
-  std::vector<char> used(cand.size(), 0);
-  const bool pv = options.index == ObservabilityIndex::kPredictionVariance;
-  // kPredictionVariance: A = mean J_xᵀJ_x over workspace points; adding c lowers trace(A·M⁻¹)
-  // by trace(S⁻¹·J_c·Q·J_cᵀ), Q = M⁻¹·A·M⁻¹, S = I + J_c·M⁻¹·J_cᵀ.
-  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(m, m);
-  if (pv) {
-    int n = 0;
-    for (const kin::Vec3& x :
-         random_workspace_points(design, options.workspace_points, options.seed + 7)) {
-      const kin::IkResult ik = kin::nominal_ik(design, x);
-      if (ik.status != kin::Status::kOk && ik.status != kin::Status::kOutsideJointLimits) continue;
-      const Eigen::MatrixXd r = pose_rows(design, ik.theta_rad, out.parameters);
-      A += r.transpose() * r;
-      ++n;
-    }
-    A /= std::max(n, 1);
-  }
-  Eigen::MatrixXd Q;
-  const auto refresh = [&](const Eigen::MatrixXd& p_m) {
-    if (pv) Q = p_m * A * p_m;
-  };
-  const auto gain = [&](const Eigen::MatrixXd& p_m, std::size_t c) {
-    const Eigen::Matrix3d S = Eigen::Matrix3d::Identity() + rows[c] * p_m * rows[c].transpose();
-    if (pv) return (S.inverse() * (rows[c] * Q * rows[c].transpose())).trace();
-    return std::log(S.determinant());
-  };
-  const auto add = [&](Eigen::MatrixXd& p_m, std::size_t c, double sign) {
-    const Eigen::MatrixXd pj_t = p_m * rows[c].transpose();  // m × 3
-    const Eigen::Matrix3d S = sign * Eigen::Matrix3d::Identity() + rows[c] * pj_t;
-    p_m -= pj_t * S.inverse() * pj_t.transpose();
-  };
-  for (int k = 0; k < count; ++k) {
-    refresh(P);
-    double best = -1.0;
-    std::size_t best_c = 0;
-    for (std::size_t c = 0; c < cand.size(); ++c) {
-      if (used[c]) continue;
-      const double gc = gain(P, c);
-      if (gc > best) {
-        best = gc;
-        best_c = c;
-      }
-    }
-    used[best_c] = 1;
-    chosen.push_back(static_cast<int>(best_c));
-    add(P, best_c, 1.0);
-  }
+  PoseChooser chooser(rows, m, count, options, prediction_weights(design, out.parameters, options));
+  chooser.choose_greedily();
+  out.exchanges = chooser.exchange();
 
-  // Exchange: for each chosen pose, the candidate that most improves the index in its place.
-  Eigen::MatrixXd M = Eigen::MatrixXd::Zero(m, m);
-  for (int c : chosen) {
-    M += rows[static_cast<std::size_t>(c)].transpose() * rows[static_cast<std::size_t>(c)];
-  }
-  for (int pass = 0; pass < options.exchange_passes; ++pass) {
-    int swaps = 0;
-    for (std::size_t slot = 0; slot < chosen.size(); ++slot) {
-      const auto old_c = static_cast<std::size_t>(chosen[slot]);
-      std::size_t best_c = old_c;
-      if (options.index == ObservabilityIndex::kO1 || pv) {
-        // Both are additive in the pose: compare the gains against M without this pose.
-        Eigen::MatrixXd p_m = P;
-        add(p_m, old_c, -1.0);
-        refresh(p_m);
-        double best = gain(p_m, old_c) * (1.0 + 1e-9) + 1e-12;
-        for (std::size_t c = 0; c < cand.size(); ++c) {
-          if (used[c]) continue;
-          const double gc = gain(p_m, c);
-          if (gc > best) {
-            best = gc;
-            best_c = c;
-          }
-        }
-        if (best_c != old_c) {
-          P = p_m;
-          add(P, best_c, 1.0);
-        }
-      } else {
-        const Eigen::MatrixXd m_m = M - rows[old_c].transpose() * rows[old_c];
-        // Screen the candidates to first order (the smallest eigenvalues λ_i of M without this
-        // pose rise by |J_c·v_i|²), then evaluate the index exactly for the best few only: an
-        // eigen solver per candidate is what makes o3/o4 slow.
-        std::vector<std::size_t> shortlist;
-        if (options.screen > 0) {
-          const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(m_m);
-          const int k = std::min<int>(3, m);
-          std::vector<std::pair<double, std::size_t>> scored;
-          for (std::size_t c = 0; c < cand.size(); ++c) {
-            if (used[c]) continue;
-            double score = std::numeric_limits<double>::infinity();
-            for (int i = 0; i < k; ++i) {
-              score = std::min(
-                  score, es.eigenvalues()(i) + (rows[c] * es.eigenvectors().col(i)).squaredNorm());
-            }
-            scored.emplace_back(-score, c);
-          }
-          const std::size_t keep =
-              std::min<std::size_t>(static_cast<std::size_t>(options.screen), scored.size());
-          std::partial_sort(scored.begin(), scored.begin() + static_cast<std::ptrdiff_t>(keep),
-                            scored.end());
-          for (std::size_t i = 0; i < keep; ++i) shortlist.push_back(scored[i].second);
-        } else {
-          for (std::size_t c = 0; c < cand.size(); ++c) {
-            if (!used[c]) shortlist.push_back(c);
-          }
-        }
-        double best = index_of(M, count, options.index) * (1.0 + 1e-9);
-        for (std::size_t c : shortlist) {
-          const double v = index_of(m_m + rows[c].transpose() * rows[c], count, options.index);
-          if (v > best) {
-            best = v;
-            best_c = c;
-          }
-        }
-      }
-      if (best_c != old_c) {
-        M += rows[best_c].transpose() * rows[best_c] - rows[old_c].transpose() * rows[old_c];
-        used[old_c] = 0;
-        used[best_c] = 1;
-        chosen[slot] = static_cast<int>(best_c);
-        ++swaps;
-      }
-    }
-    out.exchanges += swaps;
-    if (swaps == 0) break;
-  }
-
+  const std::vector<int>& chosen = chooser.chosen();
   Eigen::MatrixXd J(3 * count, m);
   for (int k = 0; k < count; ++k) {
     out.theta_rad.push_back(cand[static_cast<std::size_t>(chosen[static_cast<std::size_t>(k)])]);

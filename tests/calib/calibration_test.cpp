@@ -10,6 +10,7 @@
 #include <cmath>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "tau/calib/calibration.hpp"
@@ -273,6 +274,33 @@ TEST(CalibIdentify, ErrorsNameTheMeasurementLine) {
   } catch (const calib::MeasurementError& e) {
     EXPECT_EQ(e.line(), 0);
     EXPECT_EQ(std::string(e.what()).rfind("measurement 8: ", 0), 0U) << e.what();
+  }
+}
+
+TEST(CalibIdentify, RefusesDuplicatesByPositionAndABadPrior) {
+  const kin::Geometry& ref = kin::reference_geometry();
+  auto m = calib::simulate_measurements(ref, 50, 10e-6, 3);
+  // A duplicate pose not read from a file: both named by their position.
+  auto dup = m;
+  dup[7].theta_rad = dup[3].theta_rad;
+  try {
+    (void)calib::identify(ref, dup);
+    FAIL() << "accepted a duplicate pose";
+  } catch (const calib::MeasurementError& e) {
+    EXPECT_EQ(std::string(e.what()),
+              "measurement 8: duplicate pose: the same joint angles as measurement 4");
+  }
+  // The prior's weight needs sigma >= 0 and noise > 0.
+  for (const auto& [sigma, noise] : {std::pair{-1e-3, 10e-6}, std::pair{1e-3, 0.0}}) {
+    calib::IdentifyOptions options;
+    options.prior_sigma = sigma;
+    options.noise_m = noise;
+    try {
+      (void)calib::identify(ref, m, options);
+      FAIL() << "accepted prior sigma " << sigma << ", noise " << noise;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_EQ(std::string(e.what()), "identification: prior sigma must be >= 0 and noise > 0");
+    }
   }
 }
 

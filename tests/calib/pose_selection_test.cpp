@@ -86,6 +86,27 @@ TEST(CalibPoseSelection, O3ExchangeRaisesTheSmallestSingularValue) {
   EXPECT_GT(sut.chosen.o3, d.chosen.o3);
 }
 
+// o3/o4 exchange without the first-order screen (screen = 0) evaluates every unused
+// candidate exactly: the same choice as a screen that keeps them all, and better than greedy.
+TEST(CalibPoseSelection, UnscreenedExchangeEvaluatesEveryCandidate) {
+  const kin::Geometry& ref = kin::reference_geometry();
+  calib::PoseSelectionOptions opt;
+  opt.candidates = 150;
+  opt.index = calib::ObservabilityIndex::kO4;
+  opt.exchange_passes = 0;
+  const calib::PoseSelection greedy = calib::select_poses(ref, 20, opt);
+  opt.exchange_passes = 1;
+  opt.screen = 0;
+  const calib::PoseSelection sut = calib::select_poses(ref, 20, opt);
+  opt.screen = 1000000;
+  const calib::PoseSelection all = calib::select_poses(ref, 20, opt);
+  EXPECT_EQ(greedy.exchanges, 0);
+  EXPECT_GT(sut.exchanges, 0);
+  EXPECT_GT(sut.chosen.o4, greedy.chosen.o4);
+  EXPECT_EQ(sut.exchanges, all.exchanges);
+  EXPECT_TRUE(sut.theta_rad == all.theta_rad);
+}
+
 TEST(CalibPoseSelection, RefusesFewerPosesThanTheParametersNeed) {
   const kin::Geometry& ref = kin::reference_geometry();
   EXPECT_THROW((void)calib::select_poses(ref, 12), std::invalid_argument);  // 36 rows < 39
