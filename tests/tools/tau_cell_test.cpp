@@ -137,6 +137,23 @@ TEST(TauCellRequest, ConnectionOptions) {
   EXPECT_EQ(parse_request({"state"}).options.config.client_id, 0U);  // picked by the endpoint
 }
 
+TEST(TauCellRequest, SecurityOptions) {
+  EXPECT_FALSE(parse_request({"state"}).options.config.security.enabled);
+  const Request cell = parse_request({"enable", "--security", "certs"});
+  EXPECT_TRUE(cell.options.config.security.enabled);
+  EXPECT_EQ(cell.options.config.security.dir, "certs");
+  EXPECT_EQ(cell.options.config.security.identity, "cell");
+  const Request monitor =
+      parse_request({"watch", "--security", "/etc/tau/dds", "--identity", "monitor"});
+  EXPECT_EQ(monitor.options.config.security.dir, "/etc/tau/dds");
+  EXPECT_EQ(monitor.options.config.security.identity, "monitor");
+  EXPECT_EQ(usage_error_of({"state", "--identity", "monitor"}), "--identity needs --security DIR");
+  EXPECT_EQ(usage_error_of({"state", "--security", ""}), "--security needs a directory");
+  EXPECT_EQ(usage_error_of({"state", "--security", "certs", "--identity", "../cell"})
+                .rfind("--identity: security identity must be a file name", 0),
+            0U);
+}
+
 TEST(TauCellRequest, OptionsOfAnotherCommandAreRefused) {
   EXPECT_EQ(usage_error_of({"stop", "--speed", "0.1"}), "--speed is not an option of 'stop'");
   EXPECT_EQ(usage_error_of({"move", "1", "0", "0", "--count", "2"}),

@@ -214,10 +214,11 @@ int run_repeated(Context& ctx) {
         r.cmd.c_str(), seqs.size(), accepted, busy, rejected, left, duplicates, send_s, all_s,
         json_escape(first_reason).c_str());
   } else {
-    std::printf("%s x %zu: %zu accepted, %zu busy, %zu rejected, %zu unanswered (sent in %.3f s, "
-                "answered in %.3f s)%s%s\n",
-                r.cmd.c_str(), seqs.size(), accepted, busy, rejected, left, send_s, all_s,
-                first_reason.empty() ? "" : "; first refusal: ", first_reason.c_str());
+    std::printf(
+        "%s x %zu: %zu accepted, %zu busy, %zu rejected, %zu unanswered (sent in %.3f s, "
+        "answered in %.3f s)%s%s\n",
+        r.cmd.c_str(), seqs.size(), accepted, busy, rejected, left, send_s, all_s,
+        first_reason.empty() ? "" : "; first refusal: ", first_reason.c_str());
   }
   std::fflush(stdout);
   if (duplicates > 0) std::cerr << "tau-cell: " << duplicates << " commands answered twice\n";
@@ -305,25 +306,21 @@ int run_jog(Context& ctx) {
   return wait_at_rest(ctx, seq, tau_msg_COMMAND_JOG, tau_msg_MODE_HOLDING, true);
 }
 
-int run_stream(Context& ctx, std::vector<StreamPoint> points) {
-  Session& s = ctx.session;
-  const Request& r = ctx.req;
-  const bool json = r.options.json;
-  const auto here = s.state(ctx.deadline);
-  if (!here) {
-    if (interrupted()) return interrupted_exit(s, false);
-    std::cerr << "tau-cell: no state sample within the timeout\n";
-    return kExitTimeout;
-  }
+namespace {
+
+/// Before a stream: with --from-here shifts the path to the TCP command `here`, else warns
+/// when it does not start there; warns about a step longer than the stream delay.
+void prepare_stream(const Request& r, std::vector<StreamPoint>& points,
+                    const tau_msg_RobotState& here) {
   if (r.options.from_here) {
-    shift_to_start(points, here->tcp_command_m);
-  } else if (const double d = distance(points.front().p, here->tcp_command_m); d > 1e-3) {
+    shift_to_start(points, here.tcp_command_m);
+  } else if (const double d = distance(points.front().p, here.tcp_command_m); d > 1e-3) {
     std::fprintf(stderr,
                  "tau-cell: warning: the first point (%s:%d) is %.1f mm from the TCP command "
                  "(%.6f, %.6f, %.6f) m; the controller ends a stream that does not start at "
                  "the TCP (--from-here shifts the path there)\n",
-                 r.file.c_str(), points.front().line, d * 1e3, here->tcp_command_m[0],
-                 here->tcp_command_m[1], here->tcp_command_m[2]);
+                 r.file.c_str(), points.front().line, d * 1e3, here.tcp_command_m[0],
+                 here.tcp_command_m[1], here.tcp_command_m[2]);
   }
   // (1 µs of slack: times written with a few decimals, 0.16 - 0.14 is 0.020000000000000018.)
   if (const StreamGap g = stream_max_gap(points); g.gap_s > kStreamDelayDefaultS + 1e-6) {
@@ -333,33 +330,45 @@ int run_stream(Context& ctx, std::vector<StreamPoint> points) {
                  "arrives, so a longer step starves the stream (50..250 points a second)\n",
                  r.file.c_str(), points[g.after].line, g.gap_s, kStreamDelayDefaultS);
   }
-  tau_msg_Command start{};
-  start.kind = tau_msg_COMMAND_STREAM_START;
-  std::uint64_t start_seq = 0;
-  if (const auto exit = exchange(ctx, start, "stream", start_seq, true)) return *exit;
+}
 
-  // Why the stream ended (EVENT_STREAM_ENDED of this stream), and whether it ended before
-  // this client asked it to.
+/// This client's running stream: the seq of its STREAM_START and why it ended
+/// (EVENT_STREAM_ENDED of this stream), once that came.
+struct StreamRun {
+  Session& session;
+  std::uint64_t start_seq = 0;
+  bool json = false;
   std::optional<tau_msg_Event> ended;
-  bool ended_early = false;
-  auto poll = [&]() -> std::optional<int> {
-    while (const auto e = s.event(Clock::now())) {
-      if (e->kind == tau_msg_EVENT_STREAM_ENDED && e->client_id == s.client_id() &&
+
+  /// Takes the waiting events and the latest state: the exit status when the robot faulted.
+  std::optional<int> poll() {
+    while (const auto e = session.event(Clock::now())) {
+      if (e->kind == tau_msg_EVENT_STREAM_ENDED && e->client_id == session.client_id() &&
           e->seq == start_seq && !ended) {
         ended = e;
       }
     }
-    const auto st = s.state(Clock::now());
+    const auto st = session.state(Clock::now());
     if (st && st->mode == tau_msg_MODE_FAULT) return faulted(*st, json);
     return std::nullopt;
-  };
+  }
+};
 
-  // The points at their times, relative to the first. How late this cell sent a point (after
-  // its time) is its own share of a starved stream: the controller plays each point its
-  // stream delay after its time, so a point sent later than that is missing when it is due.
+/// How the points went out: how many, and how late the latest one was after its time [s].
+struct StreamSent {
+  std::size_t points = 0;
+  double late_s = 0.0;
+};
+
+/// The points at their times, relative to the first, until the last or the stream's end. How
+/// late this cell sent a point (after its time) is its own share of a starved stream: the
+/// controller plays each point its stream delay after its time, so a point sent later than
+/// that is missing when it is due. The exit status on Ctrl-C or a fault, else nullopt.
+std::optional<int> send_points(StreamRun& run, const std::vector<StreamPoint>& points,
+                               StreamSent& sent) {
+  Session& s = run.session;
   const Clock::time_point t0 = Clock::now();
   Clock::time_point polled = t0;
-  std::size_t sent = 0;
   Clock::duration latest{};
   for (const StreamPoint& pt : points) {
     const Clock::time_point due =
@@ -372,39 +381,51 @@ int run_stream(Context& ctx, std::vector<StreamPoint> points) {
     if (interrupted()) return interrupted_exit(s, true);
     if (Clock::now() - polled >= kStreamPollPeriod) {
       polled = Clock::now();
-      if (const auto exit = poll()) return *exit;
-      if (ended) break;
+      if (const auto exit = run.poll()) return *exit;
+      if (run.ended) break;
     }
     s.cell().send_setpoint(pt.t_s, pt.p);
-    ++sent;
+    ++sent.points;
   }
-  const double late_s = std::chrono::duration<double>(latest).count();
+  sent.late_s = std::chrono::duration<double>(latest).count();
   const double took_s = std::chrono::duration<double>(Clock::now() - t0).count();
-  if (json) {
+  if (run.json) {
     std::printf("{\"stream_points\":%zu,\"sent\":%zu,\"seconds\":%.3f,\"latest_s\":%.3f}\n",
-                points.size(), sent, took_s, late_s);
+                points.size(), sent.points, took_s, sent.late_s);
   } else {
     std::printf("stream: %zu of %zu points sent over %.3f s, the latest %.3f s after its time\n",
-                sent, points.size(), took_s, late_s);
+                sent.points, points.size(), took_s, sent.late_s);
   }
   std::fflush(stdout);
+  return std::nullopt;
+}
 
-  // The end: STREAM_STOP (unless the stream has ended already), then the robot holding.
-  ctx.deadline = deadline_in(run_time_s(r));
-  std::uint64_t last_seq = start_seq;
-  if (ended) {
+/// The end: STREAM_STOP unless the stream has ended already (then, or when the controller
+/// says no stream of this client runs, `ended_early`). `last_seq`: the last command's seq.
+std::optional<int> stop_stream(Context& ctx, const StreamRun& run, std::uint64_t& last_seq,
+                               bool& ended_early) {
+  last_seq = run.start_seq;
+  if (run.ended) {
     ended_early = true;
-  } else {
-    tau_msg_Command stop{};
-    stop.kind = tau_msg_COMMAND_STREAM_STOP;
-    std::uint64_t stop_seq = 0;
-    if (const auto exit = exchange(ctx, stop, "stream_stop", stop_seq, false)) {
-      if (*exit != kExitRejected) return *exit;
-      ended_early = true;  // "no stream of this client is running": it ended before
-    }
-    last_seq = stop_seq;
+    return std::nullopt;
   }
-  std::optional<tau_msg_RobotState> rest;
+  tau_msg_Command stop{};
+  stop.kind = tau_msg_COMMAND_STREAM_STOP;
+  std::uint64_t stop_seq = 0;
+  if (const auto exit = exchange(ctx, stop, "stream_stop", stop_seq, false)) {
+    if (*exit != kExitRejected) return *exit;
+    ended_early = true;  // "no stream of this client is running": it ended before
+  }
+  last_seq = stop_seq;
+  return std::nullopt;
+}
+
+/// Waits until the robot holds after the stream (and its end event came, or the outcome grace
+/// passed), for as long as it makes progress. The exit status when it does not, else nullopt
+/// with the holding state in `rest`.
+std::optional<int> wait_holding(Context& ctx, StreamRun& run, std::uint64_t last_seq,
+                                std::optional<tau_msg_RobotState>& rest) {
+  Session& s = run.session;
   Clock::time_point rest_at{};
   bool after = false;
   tau_msg_Command stop_command{};
@@ -413,10 +434,10 @@ int run_stream(Context& ctx, std::vector<StreamPoint> points) {
   std::uint64_t seen_cycle = 0;
   for (;;) {
     if (interrupted()) return interrupted_exit(s, true);
-    if (const auto exit = poll()) return *exit;
+    if (const auto exit = run.poll()) return *exit;
     const auto& st = s.last_state();
     // As in wait_at_rest: a sample of the stream, or one after the last command, starts "after".
-    if (st && (st->last_command_seq >= last_seq || st->active_seq == start_seq ||
+    if (st && (st->last_command_seq >= last_seq || st->active_seq == run.start_seq ||
                st->mode == tau_msg_MODE_STREAMING)) {
       after = true;
     }
@@ -430,7 +451,7 @@ int run_stream(Context& ctx, std::vector<StreamPoint> points) {
     } else {
       rest.reset();
     }
-    if (rest && (ended || Clock::now() - rest_at >= kOutcomeGrace)) break;
+    if (rest && (run.ended || Clock::now() - rest_at >= kOutcomeGrace)) return std::nullopt;
     if (!rest && progress.stalled(Clock::now())) {
       std::cerr << "tau-cell: robot not holding after the stream: "
                 << progress.what_stopped("holding", Clock::now()) << "\n";
@@ -438,28 +459,61 @@ int run_stream(Context& ctx, std::vector<StreamPoint> points) {
     }
     s.sleep_until(Clock::now() + milliseconds(10));
   }
+}
+
+/// Prints why the stream ended and the state at rest; an early end fails (with the cell's
+/// lateness when the controller starved or overflowed).
+int report_stream_end(const StreamRun& run, const tau_msg_RobotState& rest, bool ended_early,
+                      double late_s) {
+  const auto& ended = run.ended;
   const std::string why = ended ? text_of(ended->text, sizeof ended->text) : "(no stream event)";
-  if (json) {
+  if (run.json) {
     if (ended) std::printf("%s\n", event_json(*ended).c_str());
   } else {
     std::printf("stream: %s\n", why.c_str());
   }
-  print_state(*rest, json);
-  if (ended_early) {
-    std::cerr << "tau-cell: the stream ended before its last point: " << why << "\n";
-    // Both follow from a cell later than the stream delay: the point is missing when it is
-    // due, or the late points arrive at once on top of the ones buffered for the delay.
-    if (why.find("starved") != std::string::npos || why.find("buffers") != std::string::npos) {
-      std::fprintf(stderr,
-                   "tau-cell: this cell sent its latest point %.3f s after its time; the "
-                   "controller plays each point its [motion] stream_delay_s after its time: "
-                   "a point later than that is missing when it is due, and the late points "
-                   "then come at once\n",
-                   late_s);
-    }
-    return kExitRejected;
+  print_state(rest, run.json);
+  if (!ended_early) return kExitOk;
+  std::cerr << "tau-cell: the stream ended before its last point: " << why << "\n";
+  // Both follow from a cell later than the stream delay: the point is missing when it is
+  // due, or the late points arrive at once on top of the ones buffered for the delay.
+  if (why.find("starved") != std::string::npos || why.find("buffers") != std::string::npos) {
+    std::fprintf(stderr,
+                 "tau-cell: this cell sent its latest point %.3f s after its time; the "
+                 "controller plays each point its [motion] stream_delay_s after its time: "
+                 "a point later than that is missing when it is due, and the late points "
+                 "then come at once\n",
+                 late_s);
   }
-  return kExitOk;
+  return kExitRejected;
+}
+
+}  // namespace
+
+int run_stream(Context& ctx, std::vector<StreamPoint> points) {
+  Session& s = ctx.session;
+  const Request& r = ctx.req;
+  const auto here = s.state(ctx.deadline);
+  if (!here) {
+    if (interrupted()) return interrupted_exit(s, false);
+    std::cerr << "tau-cell: no state sample within the timeout\n";
+    return kExitTimeout;
+  }
+  prepare_stream(r, points, *here);
+  tau_msg_Command start{};
+  start.kind = tau_msg_COMMAND_STREAM_START;
+  StreamRun run{s, 0, r.options.json, std::nullopt};
+  if (const auto exit = exchange(ctx, start, "stream", run.start_seq, true)) return *exit;
+
+  StreamSent sent;
+  if (const auto exit = send_points(run, points, sent)) return *exit;
+  ctx.deadline = deadline_in(run_time_s(r));
+  std::uint64_t last_seq = 0;
+  bool ended_early = false;
+  if (const auto exit = stop_stream(ctx, run, last_seq, ended_early)) return *exit;
+  std::optional<tau_msg_RobotState> rest;
+  if (const auto exit = wait_holding(ctx, run, last_seq, rest)) return *exit;
+  return report_stream_end(run, *rest, ended_early, sent.late_s);
 }
 
 }  // namespace tau::cell

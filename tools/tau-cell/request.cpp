@@ -116,32 +116,13 @@ void fill_xyz(const tau::cli::Parsed& args, const char* const (&names)[3], doubl
   for (std::size_t i = 0; i < 3; ++i) out[i] = tau::cli::parse_number(names[i], args.positional[i]);
 }
 
-}  // namespace
+/// --security and --identity as given (they become Options::config.security once checked).
+struct SecurityArgs {
+  std::optional<std::string> dir;
+  std::optional<std::string> identity;
+};
 
-const char* help_text() noexcept {
-  return kHelp;
-}
-
-bool observes_only(Verb verb) noexcept {
-  return verb == Verb::kWatch || verb == Verb::kRecord || verb == Verb::kEvents;
-}
-
-bool sends_nothing(Verb verb) noexcept {
-  return observes_only(verb) || verb == Verb::kState || verb == Verb::kStatus ||
-         verb == Verb::kWait;
-}
-
-std::optional<double> run_time_s(const Request& r) {
-  if (r.options.timeout_s) return r.options.timeout_s;
-  if (observes_only(r.verb)) return std::nullopt;
-  return kDefaultTimeoutS;
-}
-
-Request parse_request(const std::vector<std::string>& args) {
-  Request r;
-  Options& o = r.options;
-  tau::cli::Parser p("tau-cell");
-  p.set_help(kHelp);
+void declare_commands(tau::cli::Parser& p) {
   p.command("enable", "", 0, "enable")
       .command("disable", "", 0, "disable")
       .command("stop", "", 0, "stop")
@@ -159,6 +140,10 @@ Request parse_request(const std::vector<std::string>& args) {
       .command("record", "FILE.csv", 1, "record the state")
       .command("events", "", 0, "print the events")
       .command("shell", "", 0, "commands from stdin");
+}
+
+/// Every option, bound to its field of `o` (or of `security`), and the commands it applies to.
+void declare_options(tau::cli::Parser& p, Options& o, SecurityArgs& security) {
   p.flag("--wait", o.wait).only_for(kWaitCommands);
   p.flag("--json", o.json)
       .only_for({"enable", "disable", "stop", "reset", "move", "move-joints", "jog", "override",
@@ -171,44 +156,74 @@ Request parse_request(const std::vector<std::string>& args) {
   p.number("--for", "S", o.jog_for_s, {}, 0.0, 600.0).only_for({"jog"});
   p.integer("--count", "N", o.count, 1, 1000000).only_for({"state"});
   p.integer("--repeat", "N", o.repeat, 1, 100000)
-      .only_for({"enable", "disable", "stop", "reset", "move", "move-joints", "override",
-                 "cancel"});
+      .only_for(
+          {"enable", "disable", "stop", "reset", "move", "move-joints", "override", "cancel"});
   p.number("--timeout", "S", o.timeout_s);
   p.integer("--client-id", "N", o.config.client_id, 1, 0xFFFFFFFFLL);
   p.integer("--domain", "N", o.config.domain_id, 0, 232);
   p.integer("--robot-id", "N", o.config.robot_id, 0, 0xFFFFFFFFLL);
   p.string("--prefix", "P", o.config.topic_prefix);
-  std::optional<std::string> security_dir;
-  std::optional<std::string> identity;
-  p.string("--security", "DIR", security_dir);
-  p.string("--identity", "NAME", identity);
+  p.string("--security", "DIR", security.dir);
+  p.string("--identity", "NAME", security.identity);
+}
 
-  const tau::cli::Parsed args_in = p.parse(args);
-  if (args_in.help) {
-    r.help = true;
-    r.cmd = args_in.command;
-    return r;
-  }
+/// The checks across options, then --security and --identity into o.config.security.
+void check_options(Options& o, const SecurityArgs& security) {
   if (o.timeout_s && !(*o.timeout_s > 0 && *o.timeout_s <= 3600)) {
     throw tau::cli::UsageError("--timeout must be 0 < S <= 3600");
   }
   if (o.repeat > 1 && o.wait) throw tau::cli::UsageError("--repeat and --wait exclude each other");
   if (!(o.jog_for_s > 0)) throw tau::cli::UsageError("--for must be 0 < S <= 600");
   if (o.config.topic_prefix.empty()) throw tau::cli::UsageError("--prefix must not be empty");
-  if (identity && !security_dir) throw tau::cli::UsageError("--identity needs --security DIR");
-  if (security_dir) {
-    if (security_dir->empty()) throw tau::cli::UsageError("--security needs a directory");
+  if (security.identity && !security.dir) {
+    throw tau::cli::UsageError("--identity needs --security DIR");
+  }
+  if (security.dir) {
+    if (security.dir->empty()) throw tau::cli::UsageError("--security needs a directory");
     o.config.security.enabled = true;
-    o.config.security.dir = *security_dir;
-    o.config.security.identity = identity.value_or("cell");
+    o.config.security.dir = *security.dir;
+    o.config.security.identity = security.identity.value_or("cell");
     try {
       (void)tau::dds::security_files(o.config.security);
     } catch (const tau::dds::DdsError& e) {
       throw tau::cli::UsageError(std::string("--identity: ") + e.what());
     }
   }
+}
 
-  r.cmd = args_in.command;
+/// The verbs that send no command (stream sends setpoints, shell its lines' commands).
+void fill_observer(Request& r, const tau::cli::Parsed& args_in) {
+  const std::string& cmd = r.cmd;
+  if (cmd == "stream") {
+    r.verb = Verb::kStream;
+    r.file = args_in.positional[0];
+  } else if (cmd == "state") {
+    r.verb = Verb::kState;
+  } else if (cmd == "status") {
+    r.verb = Verb::kStatus;
+  } else if (cmd == "wait") {
+    r.verb = Verb::kWait;
+    const std::optional<std::int32_t> mode = tau::dds::mode_from_name(args_in.positional[0]);
+    if (!mode) {
+      throw tau::cli::UsageError("unknown mode '" + args_in.positional[0] + "' (" +
+                                 tau::dds::mode_names() + ")");
+    }
+    r.wait_for = *mode;
+  } else if (cmd == "watch") {
+    r.verb = Verb::kWatch;
+  } else if (cmd == "record") {
+    r.verb = Verb::kRecord;
+    r.file = args_in.positional[0];
+  } else if (cmd == "events") {
+    r.verb = Verb::kEvents;
+  } else if (cmd == "shell") {
+    r.verb = Verb::kShell;
+  }
+}
+
+/// The verb of r.cmd and, for the verbs that send one, the command with its arguments.
+void fill_command(Request& r, const tau::cli::Parsed& args_in) {
+  const Options& o = r.options;
   tau_msg_Command& c = r.command;
   const std::string& cmd = r.cmd;
   auto sends = [&](Verb verb, std::int32_t kind, std::optional<std::int32_t> at_rest) {
@@ -246,36 +261,54 @@ Request parse_request(const std::vector<std::string>& args) {
     sends(Verb::kCancel, tau_msg_COMMAND_CANCEL, std::nullopt);
     c.ref_seq = static_cast<std::uint64_t>(tau::cli::parse_integer(
         "cancel SEQ", args_in.positional[0], 1, std::numeric_limits<long long>::max()));
-  } else if (cmd == "stream") {
-    r.verb = Verb::kStream;
-    r.file = args_in.positional[0];
-  } else if (cmd == "state") {
-    r.verb = Verb::kState;
-  } else if (cmd == "status") {
-    r.verb = Verb::kStatus;
-  } else if (cmd == "wait") {
-    r.verb = Verb::kWait;
-    const std::optional<std::int32_t> mode = tau::dds::mode_from_name(args_in.positional[0]);
-    if (!mode) {
-      throw tau::cli::UsageError("unknown mode '" + args_in.positional[0] + "' (" +
-                                 tau::dds::mode_names() + ")");
-    }
-    r.wait_for = *mode;
-  } else if (cmd == "watch") {
-    r.verb = Verb::kWatch;
-  } else if (cmd == "record") {
-    r.verb = Verb::kRecord;
-    r.file = args_in.positional[0];
-  } else if (cmd == "events") {
-    r.verb = Verb::kEvents;
-  } else if (cmd == "shell") {
-    r.verb = Verb::kShell;
+  } else {
+    fill_observer(r, args_in);
   }
+}
+
+}  // namespace
+
+const char* help_text() noexcept {
+  return kHelp;
+}
+
+bool observes_only(Verb verb) noexcept {
+  return verb == Verb::kWatch || verb == Verb::kRecord || verb == Verb::kEvents;
+}
+
+bool sends_nothing(Verb verb) noexcept {
+  return observes_only(verb) || verb == Verb::kState || verb == Verb::kStatus ||
+         verb == Verb::kWait;
+}
+
+std::optional<double> run_time_s(const Request& r) {
+  if (r.options.timeout_s) return r.options.timeout_s;
+  if (observes_only(r.verb)) return std::nullopt;
+  return kDefaultTimeoutS;
+}
+
+Request parse_request(const std::vector<std::string>& args) {
+  Request r;
+  SecurityArgs security;
+  tau::cli::Parser p("tau-cell");
+  p.set_help(kHelp);
+  declare_commands(p);
+  declare_options(p, r.options, security);
+
+  const tau::cli::Parsed args_in = p.parse(args);
+  if (args_in.help) {
+    r.help = true;
+    r.cmd = args_in.command;
+    return r;
+  }
+  check_options(r.options, security);
+  r.cmd = args_in.command;
+  fill_command(r, args_in);
   if ((r.verb == Verb::kStream || r.verb == Verb::kRecord) && r.file.empty()) {
-    throw tau::cli::UsageError(cmd + ": FILE.csv must not be empty");
+    throw tau::cli::UsageError(r.cmd + ": FILE.csv must not be empty");
   }
-  if (r.options.diagnostics_file && (r.options.diagnostics_file->empty() ||
-                                     *r.options.diagnostics_file == r.file)) {
+  if (r.options.diagnostics_file &&
+      (r.options.diagnostics_file->empty() || *r.options.diagnostics_file == r.file)) {
     throw tau::cli::UsageError("record: --diagnostics needs a file name other than FILE.csv");
   }
   return r;
