@@ -6,6 +6,9 @@
 # The run directory: what the guest needs, 0700, on the host file system under the cache (the
 # guest's /tmp, /run, /proc, /sys and /dev are its own).
 make_run_dir() {
+  # The guest re-creates the caller's working directory by its path: a deleted one (or one
+  # replaced since) has none. (A --root guest takes the path in DIR, if DIR has it.)
+  [ -n "$root_dir" ] || pwd -P >/dev/null 2>&1 || die "the working directory $PWD was deleted: a guest cannot run the command there; cd to one that exists"
   mkdir -p "$cache/runs" || die "cannot create $cache/runs"
   # Run directories of runs that were killed outright (SIGKILL) are gone after a day.
   find "$cache/runs" -mindepth 1 -maxdepth 1 -name 'run.*' -mmin +1440 -exec rm -rf {} + 2>/dev/null
@@ -24,18 +27,32 @@ make_run_dir() {
       [ -n "${!n+x}" ] && printf 'export %s=%q\n' "$n" "${!n}"
     done
   } >"$rundir/env"
-  pwd >"$rundir/cwd"
-  {  # what the guest's private /tmp must still show of the host's
-    pwd; dirname "$self"
-    readlink -f "$(command -v "$1" 2>/dev/null || echo "$1")" 2>/dev/null
-    for arg in "$@"; do  # and files or folders under /tmp the command is given
-      case "$arg" in /tmp/?*) [ -e "$arg" ] && echo "$arg" ;; esac
-    done
+  printf '%s\0' "$PWD" >"$rundir/cwd"
+  {  # what the guest's private /tmp must still show of the host's (NUL-separated paths)
+    keep_path "$PWD"; keep_path "${self%/*}"
+    keep_path "$(command_file "$1")"
+    for arg in "$@"; do keep_path "$arg"; done  # the files or folders the command is given
   } >"$rundir/keep"
   printf '%s\0' "$@" >"$rundir/cmd"
   echo "$interfaces" >"$rundir/interfaces"
   echo "$timeout_s" >"$rundir/timeout"
   : >"$rundir/stdout"; : >"$rundir/stderr"
+}
+
+# command_file NAME: the file the guest's exec of NAME runs (timeout execs it: a shell builtin
+# such as true runs from PATH too), or nothing if there is none (the command then fails inside
+# as it would outside, 127).
+command_file() {
+  case "$1" in */*) [ -e "$1" ] && printf '%s\n' "$1" ;; *) type -P -- "$1" ;; esac
+  return 0
+}
+
+# keep_path PATH: for the run's keep list, PATH (relative: to the working directory) and the
+# file it resolves to, if it exists; nothing else (a name is not a path).
+keep_path() {
+  [ -n "$1" ] && [ -e "$1" ] || return 0
+  case "$1" in /*) printf '%s\0' "$1" ;; *) printf '%s\0' "${PWD%/}/$1" ;; esac
+  printf '%s\0' "$(readlink -f -- "$1")"
 }
 
 guest_pid=""

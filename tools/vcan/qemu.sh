@@ -89,8 +89,8 @@ kvm_works() {
       # The guest's own deadline (20 s from its start) ends a hanging probe: wait_guest kills
       # the guest's whole process group. (A watchdog that killed this subshell instead left the
       # hanging QEMU running, a core spinning for the rest of the run: a subshell does not keep
-      # the caller's traps.)
-      ( root_dir="" quiet=1 timeout_s=10 hard_s=20 run_qemu kvm true ) >/dev/null 2>&1
+      # the caller's traps.) From /, with a plain program, as the UML probe (uml_works).
+      ( cd / && root_dir="" quiet=1 timeout_s=10 hard_s=20 run_qemu kvm /bin/true ) >/dev/null 2>&1
       rc=$?
       if [ "$rc" = 0 ]; then v="ok (probe $(secs_since "$t0") s)"; else v="no: a KVM probe boot did not finish within 20 s (exit $rc)"; fi
     fi

@@ -47,7 +47,9 @@ uml_works() {
     if [ -n "$(uml_missing)" ]; then echo "no: $(uml_missing)"; return 1; fi
     local t0 rc
     t0=$(now_ns)
-    ( root_dir="" quiet=1 timeout_s=20 run_uml true ) >/dev/null 2>&1
+    # From /, with a plain program: the verdict is about the backend, never about the
+    # caller's working directory or command.
+    ( cd / && root_dir="" quiet=1 timeout_s=20 run_uml /bin/true ) >/dev/null 2>&1
     rc=$?
     if [ "$rc" = 0 ]; then v="ok (probe $(secs_since "$t0") s)"; else v="no: the probe boot did not run a command (exit $rc; the kernel panics or hangs on this host)"; fi
     verdict_set uml "$v"
