@@ -2,7 +2,9 @@
 # Self-test of tools/vcan-run, on every backend this machine offers (host namespace, UML, QEMU
 # with KVM, QEMU with TCG): the exit status and output come out, vcan is up inside, a failing
 # test inside fails outside, a timeout gives 124, no vcan gives 125 with the reason, a guest
-# sees only the passed environment in a private run directory. Prints one line per check and
+# sees only the passed environment in a private run directory, any working directory and
+# command work (under /tmp, /tmp itself, spaces; a deleted one refused), and the probe's
+# verdicts do not depend on where it runs. Prints one line per check and
 # "N passed, N failed".
 set -u
 run=$(readlink -f "${1:?usage: vcan_run_selftest.sh PATH/TO/vcan-run}")
@@ -58,6 +60,27 @@ for b in "${backends[@]}"; do
   rc=$?
   check "[$b] cansend/candump exchange a frame, success is 0" $([ $rc = 0 ] && [[ "$out" == *1A5*"DE AD BE EF"* ]]; echo $?) "rc=$rc out=$out"
   check "[$b] a working directory under the host's /tmp is there inside" $([[ "$out" == *cwd-marker* ]]; echo $?) "rc=$rc out=$out"
+
+  # 2b. Whatever the working directory and the command: from /tmp itself, a shell builtin
+  # (true) runs from PATH and a command on no PATH fails as itself (127), not the guest's
+  # setup; a path with spaces is there inside; a deleted one is refused, saying so.
+  out=$(cd /tmp && "$run" -q "${args[@]}" -- true 2>&1)
+  rc=$?
+  check "[$b] from /tmp itself, true (a shell builtin) runs and exits 0" $([ $rc = 0 ]; echo $?) "rc=$rc out=$out"
+  out=$(cd /tmp && "$run" -q "${args[@]}" -- vcan-run-selftest-no-such-command 2>&1)
+  rc=$?
+  check "[$b] from /tmp, a command on no PATH fails as the command (127)" $([ $rc = 127 ] && [[ "$out" != *"setup"* ]]; echo $?) "rc=$rc out=$out"
+  mkdir -p "$tmp/a dir/with spaces"
+  echo "space-marker" >"$tmp/a dir/with spaces/marker"
+  out=$(cd "$tmp/a dir/with spaces" && "$run" -q "${args[@]}" -- sh -c 'pwd; cat marker' 2>&1)
+  rc=$?
+  check "[$b] a working directory with spaces is there inside" $([ $rc = 0 ] && [[ "$out" == *"$tmp/a dir/with spaces"*space-marker* ]]; echo $?) "rc=$rc out=$out"
+  if [ "$guest" = 1 ]; then
+    mkdir -p "$tmp/gone"
+    out=$(cd "$tmp/gone" && rmdir "$tmp/gone" && "$run" -q "${args[@]}" -- true 2>&1)
+    rc=$?
+    check "[$b] a deleted working directory is refused (125), saying so" $([ $rc = 125 ] && [[ "$out" == *"$tmp/gone was deleted"* ]]; echo $?) "rc=$rc out=$out"
+  fi
 
   # 3. A test that fails inside makes the outer command fail: a gtest-like failure with output.
   out=$("$run" -q "${args[@]}" -- sh -c 'cansend vcan0 123#11 && echo "[  FAILED  ] demo"; exit 1' 2>&1)
@@ -141,6 +164,28 @@ if [[ " ${backends[*]} " != *" host "* ]] && [[ " ${backends[*]} " == *" qemu-"*
   out=$(TAU_UML=/bin/false "$run" -- sh -c 'echo "ran on $TAU_VCAN_BACKEND"' 2>&1)
   rc=$?
   check "... and auto mode falls back to QEMU" $([ $rc = 0 ] && [[ "$out" == *"ran on qemu"* ]]; echo $?) "rc=$rc out=$out"
+fi
+
+# The probe's verdicts are about the backends, never about where it runs from: probed from /,
+# from /tmp itself and from a deleted directory, every backend gets the same verdict, and the
+# one from / agrees with the backends offered. (Verdicts of their own: the UML kernel's path
+# spelled with /./ is another machine key, so a wrong verdict here cannot stick to real runs.)
+uml_path=$(command -v "${TAU_UML:-linux.uml}")
+if [ -n "$uml_path" ]; then
+  probe_from() {  # probe_from DIR [rmdir]: each backend's verdict, ok or no:, one per line
+    (cd "$1" && { [ -z "${2:-}" ] || rmdir "$1"; } &&
+      TAU_UML="${uml_path%/*}/./${uml_path##*/}" "$run" --probe 2>&1) |
+      awk '/^(host|uml|qemu-kvm|qemu-tcg) / {print $1, $2}'
+  }
+  ref=$(probe_from /)
+  from_tmp=$(probe_from /tmp)
+  mkdir -p "$tmp/gone"
+  from_gone=$(probe_from "$tmp/gone" rmdir)
+  offered_ref=$(echo "$ref" | awk '$2 == "ok" && $1 != "host" {print $1}' | sort | tr '\n' ' ')
+  offered=$(printf '%s\n' "${backends[@]}" | grep -v '^host$' | sort | tr '\n' ' ')
+  check "the probe from / agrees with the backends offered" $([ "$offered_ref" = "$offered" ]; echo $?) "probe: $(echo "$ref" | tr '\n' ';') offered: ${backends[*]}"
+  check "the probe's verdicts do not depend on the working directory (/tmp)" $([ -n "$ref" ] && [ "$from_tmp" = "$ref" ]; echo $?) "from /: $(echo "$ref" | tr '\n' ';') from /tmp: $(echo "$from_tmp" | tr '\n' ';')"
+  check "... nor on a deleted one" $([ -n "$ref" ] && [ "$from_gone" = "$ref" ]; echo $?) "from /: $(echo "$ref" | tr '\n' ';') from a deleted directory: $(echo "$from_gone" | tr '\n' ';')"
 fi
 
 # /dev/kvm that exists but whose guest hangs (nested virtualisation off) is found out by the
