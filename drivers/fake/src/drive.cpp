@@ -225,47 +225,50 @@ void Drive::build_profile_od() {
 // ---- NMT life cycle -------------------------------------------------------------------------
 
 void Drive::power_on(std::int64_t now_ns) noexcept {
-  label_ = {};  // 0x2100 is not stored across power cycles
-  download_active_ = false;
-  online_ = true;
-  booted_ = false;
-  nmt_ = NmtState::kBootUp;
-  power_ = PowerState::kNotReadyToSwitchOn;
+  sdo_.label = {};  // 0x2100 is not stored across power cycles
+  sdo_.download.active = false;
+  nmt_.online = true;
+  nmt_.booted = false;
+  nmt_.state = NmtState::kBootUp;
+  cia402_.power = PowerState::kNotReadyToSwitchOn;
   od_.reset_all();
   load_consumers();
-  tx_count_ = 0;
-  boot_at_ns_ = now_ns + config_.boot_delay_ns;
-  motor_time_ns_ = now_ns;
-  latched_cw_ = 0;
-  following_error_ = false;
-  fe_since_ns_ = -1;
-  fault_register_ = 0;
-  internal_limit_ = false;
-  stored_errors_present_ = false;
+  tx_.clear();
+  nmt_.boot_at_ns = now_ns + config_.boot_delay_ns;
+  demand_.motor_time_ns = now_ns;
+  cia402_.latched_cw = 0;
+  cia402_.following_error = false;
+  cia402_.fe_since_ns = -1;
+  errors_.fault_register = 0;
+  cia402_.internal_limit = false;
+  errors_.stored_present = false;
   for (const std::uint16_t code : config_.stored_errors) {
-    stored_errors_present_ = stored_errors_present_ || code != 0;
+    errors_.stored_present = errors_.stored_present || code != 0;
   }
   hold_here(now_ns);
-  latched_target_ = position_actual_counts();
+  cia402_.latched_target = position_actual_counts();
   if (config_.boot_delay_ns == 0) on_tick(now_ns);
 }
 
 void Drive::boot_up(std::int64_t now_ns) noexcept {
-  booted_ = true;
-  if (power_ == PowerState::kNotReadyToSwitchOn) set_power(PowerState::kSwitchOnDisabled, now_ns);
-  sync_count_ = 0;
-  last_sync_ns_ = -1;
-  sync_timed_out_ = false;
-  pending_.valid = false;
-  comm_errors_ = 0;  // supervision restarts (consumers reloaded, no SYNC seen yet)
-  tpdo1_countdown_ = 1;
-  tpdo2_countdown_ = 1;
+  nmt_.booted = true;
+  if (cia402_.power == PowerState::kNotReadyToSwitchOn) {
+    set_power(PowerState::kSwitchOnDisabled, now_ns);
+  }
+  sync_.count = 0;
+  sync_.last_ns = -1;
+  sync_.timed_out = false;
+  pdo_.pending.valid = false;
+  errors_.comm = 0;  // supervision restarts (consumers reloaded, no SYNC seen yet)
+  pdo_.tpdo1_countdown = 1;
+  pdo_.tpdo2_countdown = 1;
   compile_maps();
   clear_error_history();
-  stored_register_ = 0;
-  if (stored_errors_present_) {
+  errors_.stored_register = 0;
+  if (errors_.stored_present) {
     for (const std::uint16_t code : config_.stored_errors) {
-      stored_register_ = static_cast<std::uint8_t>(stored_register_ | error_register_for(code));
+      errors_.stored_register =
+          static_cast<std::uint8_t>(errors_.stored_register | error_register_for(code));
     }
   }
   update_error_register();
@@ -273,19 +276,21 @@ void Drive::boot_up(std::int64_t now_ns) noexcept {
   co::encode(co::Heartbeat{config_.node_id, NmtState::kBootUp}, f);
   send(f, now_ns);
   ++counters_.boot_ups;
-  nmt_ = NmtState::kPreOperational;
-  if (stored_errors_present_) {  // one EMCY per stored error, oldest first: 0x1003 sub1 = newest
+  nmt_.state = NmtState::kPreOperational;
+  if (errors_.stored_present) {  // one EMCY per stored error, oldest first: 0x1003 sub1 = newest
     for (const std::uint16_t code : config_.stored_errors) {
       if (code != 0) send_emcy(code, now_ns);
     }
   }
   const std::uint16_t period_ms =
       static_cast<std::uint16_t>(od_.u32(od::kProducerHeartbeatTime, 0));
-  next_heartbeat_ns_ = now_ns + period_ms * kNsPerMs;
+  nmt_.next_heartbeat_ns = now_ns + period_ms * kNsPerMs;
 }
 
 void Drive::reset_communication(std::int64_t now_ns) noexcept {
-  if (power_ == PowerState::kOperationEnabled) connection_lost(co::kEmcyCommunication, now_ns);
+  if (cia402_.power == PowerState::kOperationEnabled) {
+    connection_lost(co::kEmcyCommunication, now_ns);
+  }
   od_.reset_communication();
   load_consumers();
   boot_up(now_ns);
@@ -295,31 +300,31 @@ void Drive::reset_node(std::int64_t now_ns) noexcept {
   advance_motor(now_ns);
   od_.reset_all();
   load_consumers();
-  latched_cw_ = 0;
-  following_error_ = false;
-  fault_latched_ = false;
-  fe_since_ns_ = -1;
-  fault_register_ = 0;
-  internal_limit_ = false;
-  power_ = PowerState::kNotReadyToSwitchOn;
+  cia402_.latched_cw = 0;
+  cia402_.following_error = false;
+  cia402_.fault_latched = false;
+  cia402_.fe_since_ns = -1;
+  errors_.fault_register = 0;
+  cia402_.internal_limit = false;
+  cia402_.power = PowerState::kNotReadyToSwitchOn;
   hold_here(now_ns);
-  latched_target_ = position_actual_counts();
+  cia402_.latched_target = position_actual_counts();
   boot_up(now_ns);
 }
 
 void Drive::set_nmt(NmtState state, std::int64_t now_ns) noexcept {
-  if (state == nmt_) return;
-  if (state == NmtState::kStopped && power_ == PowerState::kOperationEnabled) {
+  if (state == nmt_.state) return;
+  if (state == NmtState::kStopped && cia402_.power == PowerState::kOperationEnabled) {
     connection_lost(kEmcyNmtStop, now_ns);
   }
-  nmt_ = state;
-  if (state != NmtState::kOperational) pending_.valid = false;
+  nmt_.state = state;
+  if (state != NmtState::kOperational) pdo_.pending.valid = false;
 }
 
 // ---- frame input ----------------------------------------------------------------------------
 
 void Drive::on_frame(const can_frame& frame, std::int64_t now_ns) noexcept {
-  if (!online_ || !booted_) return;
+  if (!nmt_.online || !nmt_.booted) return;
   ++counters_.frames_received;
   const co::CobId id = co::classify(frame.can_id);
   switch (id.function) {
@@ -327,7 +332,7 @@ void Drive::on_frame(const can_frame& frame, std::int64_t now_ns) noexcept {
       handle_nmt(frame, now_ns);
       break;
     case co::Function::kSync:
-      if (nmt_ == NmtState::kStopped) {
+      if (nmt_.state == NmtState::kStopped) {
         ++counters_.frames_ignored;
       } else {
         handle_sync(frame, now_ns);
@@ -341,7 +346,7 @@ void Drive::on_frame(const can_frame& frame, std::int64_t now_ns) noexcept {
       }
       break;
     case co::Function::kSdoRequest:
-      if (id.node == config_.node_id && nmt_ != NmtState::kStopped) {
+      if (id.node == config_.node_id && nmt_.state != NmtState::kStopped) {
         handle_sdo(frame, now_ns);
       } else {
         ++counters_.frames_ignored;
@@ -369,7 +374,7 @@ void Drive::handle_nmt(const can_frame& frame, std::int64_t now_ns) noexcept {
   }
   switch (nmt.command) {
     case co::NmtCommand::kStart:
-      if (stored_errors_present_) {  // as real devices do: no Operational with a stored error
+      if (errors_.stored_present) {  // as real devices do: no Operational with a stored error
         ++counters_.nmt_start_refused;
         break;
       }
@@ -426,29 +431,30 @@ void Drive::handle_sync(const can_frame& frame, std::int64_t now_ns) noexcept {
   }
   clear_error(kErrSyncLength, now_ns);
   advance_motor(now_ns);
-  ++sync_count_;
+  ++sync_.count;
   ++counters_.syncs;
-  last_sync_ns_ = now_ns;
-  if (sync_timed_out_) {
-    sync_timed_out_ = false;
+  sync_.last_ns = now_ns;
+  if (sync_.timed_out) {
+    sync_.timed_out = false;
     clear_error(kErrSyncTimeout, now_ns);  // stays set in Fault: one EMCY per occurrence
   }
   check_following_error(now_ns);
 
-  if (pending_.valid) {
-    pending_.valid = false;
-    pending_.record.sync_count = sync_count_;
-    pending_.record.sync_counter = sync.has_counter ? static_cast<std::int16_t>(sync.counter) : -1;
-    pending_.record.actual_counts = position_actual_counts();
-    record_target(pending_.record);
-    apply_rpdo(pending_, now_ns);
+  if (pdo_.pending.valid) {
+    pdo_.pending.valid = false;
+    pdo_.pending.record.sync_count = sync_.count;
+    pdo_.pending.record.sync_counter =
+        sync.has_counter ? static_cast<std::int16_t>(sync.counter) : -1;
+    pdo_.pending.record.actual_counts = position_actual_counts();
+    record_target(pdo_.pending.record);
+    apply_rpdo(pdo_.pending, now_ns);
   }
-  if (nmt_ == NmtState::kOperational && !inj_silence_) send_tpdos(now_ns);
+  if (nmt_.state == NmtState::kOperational && !injected_.silence) send_tpdos(now_ns);
 }
 
 void Drive::handle_rpdo1(const can_frame& frame, std::int64_t now_ns) noexcept {
-  const PdoMap& map = maps_[kRpdo1];
-  if (nmt_ != NmtState::kOperational || inj_silence_ ||
+  const PdoMap& map = pdo_.maps[kRpdo1];
+  if (nmt_.state != NmtState::kOperational || injected_.silence ||
       (od_.u32(od::kRpdo1Communication, 1) & kPdoInvalid) != 0 || map.count == 0) {
     ++counters_.frames_ignored;
     return;
@@ -471,7 +477,7 @@ void Drive::handle_rpdo1(const can_frame& frame, std::int64_t now_ns) noexcept {
   }
   const std::uint32_t type = od_.u32(od::kRpdo1Communication, 2);
   const std::int64_t window_ns = sync_window_ns();
-  if (type <= 240 && window_ns > 0 && last_sync_ns_ >= 0 && now_ns - last_sync_ns_ > window_ns) {
+  if (type <= 240 && window_ns > 0 && sync_.last_ns >= 0 && now_ns - sync_.last_ns > window_ns) {
     ++counters_.rpdos_outside_window;  // CiA 301 0x1007: discarded until the next SYNC
     return;
   }
@@ -499,30 +505,30 @@ void Drive::handle_rpdo1(const can_frame& frame, std::int64_t now_ns) noexcept {
     }
   }
   p.record = TargetRecord{config_.node_id,
-                          sync_count_ + 1,
+                          sync_.count + 1,
                           -1,
                           now_ns,
-                          p.has_cw ? p.cw : latched_cw_,
-                          p.has_target ? p.target : latched_target_,
+                          p.has_cw ? p.cw : cia402_.latched_cw,
+                          p.has_target ? p.target : cia402_.latched_target,
                           false};
   if (type >= 254) {  // event-driven: applies at once
-    p.record.sync_count = sync_count_;
+    p.record.sync_count = sync_.count;
     advance_motor(now_ns);
     p.record.actual_counts = position_actual_counts();
     record_target(p.record);
     apply_rpdo(p, now_ns);
     return;
   }
-  if (pending_.valid) {  // the earlier one never takes effect
-    pending_.record.superseded = true;
-    record_target(pending_.record);
-    if (!p.has_target && pending_.has_target) {  // but a target written by SDO still does
+  if (pdo_.pending.valid) {  // the earlier one never takes effect
+    pdo_.pending.record.superseded = true;
+    record_target(pdo_.pending.record);
+    if (!p.has_target && pdo_.pending.has_target) {  // but a target written by SDO still does
       p.has_target = true;
-      p.target = pending_.target;
+      p.target = pdo_.pending.target;
       p.record.target_counts = p.target;
     }
   }
-  pending_ = p;
+  pdo_.pending = p;
 }
 
 void Drive::apply_rpdo(const PendingRpdo& p, std::int64_t now_ns) noexcept {
@@ -560,7 +566,7 @@ void Drive::compile_maps() noexcept {
       m.length = static_cast<std::uint8_t>(m.length + od_.at(slot).size_bytes);
       ++m.count;
     }
-    maps_[k] = m;
+    pdo_.maps[k] = m;
   }
 }
 
@@ -601,37 +607,38 @@ void Drive::set_mode(std::int8_t mode, std::int64_t now_ns) noexcept {
   if (od_.i32(od::kModesOfOperationDisplay, 0) == mode) return;
   // CiA 402 allows the change in any state, also Operation enabled (0x6061 shows the mode in
   // force): the demand stays where it is now, so the switch itself moves nothing.
-  const double demand = demand_at(now_ns);
+  const double demand = demand_.at(now_ns);
   od_.set(od::kModesOfOperationDisplay, 0, raw);
-  ramp_from_ = ramp_to_ = demand;
-  ramp_start_ns_ = now_ns;
-  ramp_len_ns_ = 0;
-  fe_since_ns_ = -1;
+  demand_.from = demand_.to = demand;
+  demand_.start_ns = now_ns;
+  demand_.len_ns = 0;
+  cia402_.fe_since_ns = -1;
 }
 
 // ---- timers ---------------------------------------------------------------------------------
 
 void Drive::on_tick(std::int64_t now_ns) noexcept {
-  if (!online_) {
-    if (dropped_out_ && dropout_until_ns_ != 0 && now_ns >= dropout_until_ns_) {
-      dropped_out_ = false;
+  if (!nmt_.online) {
+    if (injected_.dropped_out && injected_.dropout_until_ns != 0 &&
+        now_ns >= injected_.dropout_until_ns) {
+      injected_.dropped_out = false;
       power_on(now_ns);
     }
     return;
   }
-  if (!booted_) {
-    if (now_ns < boot_at_ns_) return;
+  if (!nmt_.booted) {
+    if (now_ns < nmt_.boot_at_ns) return;
     boot_up(now_ns);
   }
   advance_motor(now_ns);
   check_following_error(now_ns);
 
   const auto period_ms = static_cast<std::int64_t>(od_.u32(od::kProducerHeartbeatTime, 0));
-  if (period_ms > 0 && now_ns >= next_heartbeat_ns_) {
-    if (!inj_no_heartbeat_) send_heartbeat(now_ns);
-    next_heartbeat_ns_ += period_ms * kNsPerMs;
-    if (next_heartbeat_ns_ <= now_ns) {
-      next_heartbeat_ns_ = now_ns + period_ms * kNsPerMs;  // re-phase
+  if (period_ms > 0 && now_ns >= nmt_.next_heartbeat_ns) {
+    if (!injected_.no_heartbeat) send_heartbeat(now_ns);
+    nmt_.next_heartbeat_ns += period_ms * kNsPerMs;
+    if (nmt_.next_heartbeat_ns <= now_ns) {
+      nmt_.next_heartbeat_ns = now_ns + period_ms * kNsPerMs;  // re-phase
     }
   }
 
@@ -643,7 +650,7 @@ void Drive::on_tick(std::int64_t now_ns) noexcept {
       communication_error(kErrHeartbeat, co::kEmcyHeartbeat, now_ns);
       switch (od_.u32(od::kErrorBehaviour, 1)) {
         case 0:
-          if (nmt_ == NmtState::kOperational) set_nmt(NmtState::kPreOperational, now_ns);
+          if (nmt_.state == NmtState::kOperational) set_nmt(NmtState::kPreOperational, now_ns);
           break;
         case 2:
           set_nmt(NmtState::kStopped, now_ns);
@@ -655,41 +662,43 @@ void Drive::on_tick(std::int64_t now_ns) noexcept {
   }
 
   const auto cycle_us = static_cast<std::int64_t>(od_.u32(od::kCommunicationCyclePeriod, 0));
-  if (cycle_us > 0 && last_sync_ns_ >= 0 && !sync_timed_out_ && nmt_ == NmtState::kOperational &&
-      (now_ns - last_sync_ns_) * 2 > cycle_us * 1000 * 3) {
-    sync_timed_out_ = true;
+  if (cycle_us > 0 && sync_.last_ns >= 0 && !sync_.timed_out &&
+      nmt_.state == NmtState::kOperational && (now_ns - sync_.last_ns) * 2 > cycle_us * 1000 * 3) {
+    sync_.timed_out = true;
     communication_error(kErrSyncTimeout, co::kEmcyCommunication, now_ns);
   }
 }
 
 std::int64_t Drive::next_deadline_ns() const noexcept {
   std::int64_t t = kNever;
-  if (tx_count_ > 0) t = std::min(t, tx_[tx_head_].due_ns);
-  if (!online_) {
-    if (dropped_out_ && dropout_until_ns_ != 0) t = std::min(t, dropout_until_ns_);
+  if (!tx_.empty()) t = std::min(t, tx_.front().due_ns);
+  if (!nmt_.online) {
+    if (injected_.dropped_out && injected_.dropout_until_ns != 0) {
+      t = std::min(t, injected_.dropout_until_ns);
+    }
     return t;
   }
-  if (!booted_) return std::min(t, boot_at_ns_);
-  if (od_.u32(od::kProducerHeartbeatTime, 0) > 0) t = std::min(t, next_heartbeat_ns_);
+  if (!nmt_.booted) return std::min(t, nmt_.boot_at_ns);
+  if (od_.u32(od::kProducerHeartbeatTime, 0) > 0) t = std::min(t, nmt_.next_heartbeat_ns);
   for (const Consumer& c : consumers_) {
     if (c.active && !c.timed_out) {
       t = std::min(t, c.last_ns + static_cast<std::int64_t>(c.timeout_ms) * kNsPerMs + 1);
     }
   }
   const auto cycle_us = static_cast<std::int64_t>(od_.u32(od::kCommunicationCyclePeriod, 0));
-  if (cycle_us > 0 && last_sync_ns_ >= 0 && !sync_timed_out_ && nmt_ == NmtState::kOperational) {
-    t = std::min(t, last_sync_ns_ + cycle_us * 1500 + 1);
+  if (cycle_us > 0 && sync_.last_ns >= 0 && !sync_.timed_out &&
+      nmt_.state == NmtState::kOperational) {
+    t = std::min(t, sync_.last_ns + cycle_us * 1500 + 1);
   }
-  if (fe_since_ns_ >= 0) {
+  if (cia402_.fe_since_ns >= 0) {
     t = std::min(t,
-                 fe_since_ns_ +
+                 cia402_.fe_since_ns +
                      static_cast<std::int64_t>(od_.u32(od::kFollowingErrorTimeout, 0)) * kNsPerMs);
   }
   // Motor still moving or a ramp in progress: keep the model (and FE supervision) ticking.
-  if (!motor_.at_rest() || power_ == PowerState::kFaultReactionActive ||
-      power_ == PowerState::kQuickStopActive ||
-      (ramp_len_ns_ > 0 && motor_time_ns_ < ramp_start_ns_ + ramp_len_ns_)) {
-    t = std::min(t, motor_time_ns_ + kNsPerMs);
+  if (!motor_.at_rest() || cia402_.power == PowerState::kFaultReactionActive ||
+      cia402_.power == PowerState::kQuickStopActive || demand_.ramping()) {
+    t = std::min(t, demand_.motor_time_ns + kNsPerMs);
   }
   return t;
 }
@@ -698,41 +707,42 @@ std::int64_t Drive::next_deadline_ns() const noexcept {
 
 void Drive::inject(const Injection& injection, std::int64_t now_ns) noexcept {
   if (const auto* f = std::get_if<InjectFault>(&injection)) {
-    if (!online_ || !booted_) return;
+    if (!nmt_.online || !nmt_.booted) return;
     advance_motor(now_ns);
-    fault_latched_ = f->latched;
+    cia402_.fault_latched = f->latched;
     enter_fault(f->emcy_code, now_ns);
   } else if (std::holds_alternative<StopHeartbeat>(injection)) {
-    inj_no_heartbeat_ = true;
+    injected_.no_heartbeat = true;
   } else if (std::holds_alternative<Silence>(injection)) {
-    inj_silence_ = true;
-    pending_.valid = false;
+    injected_.silence = true;
+    pdo_.pending.valid = false;
   } else if (std::holds_alternative<IgnoreTarget>(injection)) {
     advance_motor(now_ns);
-    ramp_to_ = ramp_from_ = demand_at(now_ns);
-    ramp_len_ns_ = 0;
-    inj_ignore_target_ = true;
+    demand_.to = demand_.from = demand_.at(now_ns);
+    demand_.len_ns = 0;
+    injected_.ignore_target = true;
   } else if (const auto* d = std::get_if<DelayResponses>(&injection)) {
-    inj_delay_ns_ = static_cast<std::int64_t>(d->delay_ms) * kNsPerMs;
+    injected_.delay_ns = static_cast<std::int64_t>(d->delay_ms) * kNsPerMs;
   } else if (std::holds_alternative<SendMalformed>(injection)) {
-    inj_malformed_ = true;
+    injected_.malformed = true;
   } else if (const auto* o = std::get_if<DropOut>(&injection)) {
-    if (!online_) return;
+    if (!nmt_.online) return;
     advance_motor(now_ns);
     motor_.set_position(motor_.position_counts());  // power loss: the axis stops
-    online_ = false;
-    booted_ = false;
-    dropped_out_ = true;
-    dropout_until_ns_ =
+    nmt_.online = false;
+    nmt_.booted = false;
+    injected_.dropped_out = true;
+    injected_.dropout_until_ns =
         o->off_ms == 0 ? 0 : now_ns + static_cast<std::int64_t>(o->off_ms) * kNsPerMs;
-    tx_count_ = 0;
-    pending_.valid = false;
+    tx_.clear();
+    pdo_.pending.valid = false;
   } else if (std::holds_alternative<ClearInjections>(injection)) {
-    inj_no_heartbeat_ = inj_silence_ = inj_ignore_target_ = inj_malformed_ = false;
-    inj_delay_ns_ = 0;
-    fault_latched_ = false;
-    if (dropped_out_) {
-      dropped_out_ = false;
+    injected_.no_heartbeat = injected_.silence = injected_.ignore_target = injected_.malformed =
+        false;
+    injected_.delay_ns = 0;
+    cia402_.fault_latched = false;
+    if (injected_.dropped_out) {
+      injected_.dropped_out = false;
       power_on(now_ns);
     }
   }
@@ -741,20 +751,14 @@ void Drive::inject(const Injection& injection, std::int64_t now_ns) noexcept {
 // ---- output ---------------------------------------------------------------------------------
 
 void Drive::send(const can_frame& frame, std::int64_t now_ns, std::int64_t expires_ns) noexcept {
-  if (!online_) return;
-  if (tx_count_ == kTxCapacity) {
-    ++counters_.tx_dropped;
-    return;
-  }
-  tx_[(tx_head_ + tx_count_) % kTxCapacity] = TxSlot{frame, now_ns + inj_delay_ns_, expires_ns};
-  ++tx_count_;
+  if (!nmt_.online) return;
+  if (!tx_.push(TxSlot{frame, now_ns + injected_.delay_ns, expires_ns})) ++counters_.tx_dropped;
 }
 
 bool Drive::pop_tx(std::int64_t now_ns, can_frame& out) noexcept {
-  while (tx_count_ > 0 && tx_[tx_head_].due_ns <= now_ns) {
-    const TxSlot& slot = tx_[tx_head_];
-    tx_head_ = (tx_head_ + 1) % kTxCapacity;
-    --tx_count_;
+  while (!tx_.empty() && tx_.front().due_ns <= now_ns) {
+    const TxSlot& slot = tx_.front();  // intact until the next push
+    tx_.pop();
     if (now_ns > slot.expires_ns) {  // a synchronous TPDO past the window: not sent this cycle
       ++counters_.tpdos_outside_window;
       continue;
@@ -767,8 +771,8 @@ bool Drive::pop_tx(std::int64_t now_ns, can_frame& out) noexcept {
 
 void Drive::send_heartbeat(std::int64_t now_ns) noexcept {
   can_frame f{};
-  co::encode(co::Heartbeat{config_.node_id, nmt_}, f);
-  if (inj_malformed_) f.len = 2;
+  co::encode(co::Heartbeat{config_.node_id, nmt_.state}, f);
+  if (injected_.malformed) f.len = 2;
   send(f, now_ns);
   ++counters_.heartbeats_sent;
 }
@@ -795,17 +799,17 @@ void Drive::send_sdo_abort(std::uint16_t index, std::uint8_t sub, std::uint32_t 
 
 void Drive::send_tpdos(std::int64_t now_ns) noexcept {
   refresh_process_objects();
-  if ((od_.u32(od::kTpdo1Communication, 1) & kPdoInvalid) == 0 && maps_[kTpdo1].count != 0 &&
-      --tpdo1_countdown_ == 0) {
-    tpdo1_countdown_ = od_.u32(od::kTpdo1Communication, 2);
+  if ((od_.u32(od::kTpdo1Communication, 1) & kPdoInvalid) == 0 && pdo_.maps[kTpdo1].count != 0 &&
+      --pdo_.tpdo1_countdown == 0) {
+    pdo_.tpdo1_countdown = od_.u32(od::kTpdo1Communication, 2);
     send_tpdo(kTpdo1, od::kTpdo1Communication, now_ns);
   }
-  if ((od_.u32(od::kTpdo2Communication, 1) & kPdoInvalid) == 0 && maps_[kTpdo2].count != 0 &&
-      --tpdo2_countdown_ == 0) {
-    tpdo2_countdown_ = od_.u32(od::kTpdo2Communication, 2);
+  if ((od_.u32(od::kTpdo2Communication, 1) & kPdoInvalid) == 0 && pdo_.maps[kTpdo2].count != 0 &&
+      --pdo_.tpdo2_countdown == 0) {
+    pdo_.tpdo2_countdown = od_.u32(od::kTpdo2Communication, 2);
     send_tpdo(kTpdo2, od::kTpdo2Communication, now_ns);
   }
-  if (inj_malformed_) {
+  if (injected_.malformed) {
     can_frame f{};
     f.can_id = (co::kCobTpdo1Base + config_.node_id) | CAN_EFF_FLAG;
     f.len = 6;
@@ -820,7 +824,7 @@ void Drive::send_tpdos(std::int64_t now_ns) noexcept {
 // One synchronous TPDO packed by its mapping in force (values sampled at this SYNC); with a
 // sync window (0x1007) it expires at its end.
 void Drive::send_tpdo(PdoIndex pdo, std::uint16_t communication, std::int64_t now_ns) noexcept {
-  const PdoMap& map = maps_[pdo];
+  const PdoMap& map = pdo_.maps[pdo];
   can_frame f{};
   f.can_id = od_.u32(communication, 1) & CAN_SFF_MASK;
   std::size_t at = 0;
@@ -832,34 +836,28 @@ void Drive::send_tpdo(PdoIndex pdo, std::uint16_t communication, std::int64_t no
     at += map.bytes[i];
   }
   f.len = map.length;
-  if (inj_malformed_ && f.len > 0) --f.len;
+  if (injected_.malformed && f.len > 0) --f.len;
   const std::int64_t window_ns = sync_window_ns();
-  send(f, now_ns, window_ns > 0 ? last_sync_ns_ + window_ns : INT64_MAX);
+  send(f, now_ns, window_ns > 0 ? sync_.last_ns + window_ns : INT64_MAX);
   ++counters_.tpdos_sent;
 }
 
 void Drive::record_target(const TargetRecord& record) noexcept {
-  if (log_count_ == kTargetLogCapacity) {
-    ++counters_.target_log_dropped;
-    return;
-  }
-  target_log_[(log_head_ + log_count_) % kTargetLogCapacity] = record;
-  ++log_count_;
+  if (!target_log_.push(record)) ++counters_.target_log_dropped;
 }
 
 bool Drive::pop_target_record(TargetRecord& out) noexcept {
-  if (log_count_ == 0) return false;
-  out = target_log_[log_head_];
-  log_head_ = (log_head_ + 1) % kTargetLogCapacity;
-  --log_count_;
+  if (target_log_.empty()) return false;
+  out = target_log_.front();
+  target_log_.pop();
   return true;
 }
 
 // ---- observers ------------------------------------------------------------------------------
 
 std::uint16_t Drive::statusword() const noexcept {
-  std::uint16_t sw = cia402::statusword_bits(power_);
-  switch (power_) {
+  std::uint16_t sw = cia402::statusword_bits(cia402_.power);
+  switch (cia402_.power) {
     case PowerState::kReadyToSwitchOn:
     case PowerState::kSwitchedOn:
     case PowerState::kOperationEnabled:
@@ -872,13 +870,15 @@ std::uint16_t Drive::statusword() const noexcept {
   }
   sw |= cia402::kSwRemote;
   // Warning: a reported error (e.g. lost heartbeat with 0x6007 = 0) that did not fault the drive.
-  if (od_.u32(od::kErrorRegister, 0) != 0 && power_ != PowerState::kFault &&
-      power_ != PowerState::kFaultReactionActive) {
+  if (od_.u32(od::kErrorRegister, 0) != 0 && cia402_.power != PowerState::kFault &&
+      cia402_.power != PowerState::kFaultReactionActive) {
     sw |= cia402::kSwWarning;
   }
-  if (internal_limit_ && power_ == PowerState::kOperationEnabled) sw |= cia402::kSwInternalLimit;
+  if (cia402_.internal_limit && cia402_.power == PowerState::kOperationEnabled) {
+    sw |= cia402::kSwInternalLimit;
+  }
   if (follows_target()) sw |= cia402::kSwFollowingTarget;
-  if (following_error_) sw |= cia402::kSwFollowingError;
+  if (cia402_.following_error) sw |= cia402::kSwFollowingError;
   return sw;
 }
 
@@ -891,9 +891,9 @@ std::int32_t Drive::velocity_actual_counts_per_s() const noexcept {
 }
 
 std::int32_t Drive::following_error_counts() const noexcept {
-  if (power_ != PowerState::kOperationEnabled) return 0;
+  if (cia402_.power != PowerState::kOperationEnabled) return 0;
   return static_cast<std::int32_t>(
-      std::llround(demand_at(motor_time_ns_) - motor_.position_counts()));
+      std::llround(demand_.at(demand_.motor_time_ns) - motor_.position_counts()));
 }
 
 std::uint16_t Drive::error_code() const noexcept {

@@ -29,7 +29,7 @@ const char* Drive::string_object(std::uint16_t index, std::uint8_t sub) const no
     case od::kSoftwareVersion:
       return config_.identity.software_version.data();
     case kLabelObject:
-      return label_.data();
+      return sdo_.label.data();
     default:
       return nullptr;
   }
@@ -42,28 +42,30 @@ void Drive::upload_segment(const can_frame& frame, std::int64_t now_ns) noexcept
   if (!co::decode_segment_request(frame, req)) {
     // ccs 3 with reserved bits set: counted as a request, so answered (CiA 301: command
     // specifier not valid), and a segmented upload in progress ends.
-    send_sdo_abort(upload_text_ != nullptr ? upload_index_ : 0, 0, co::kSdoAbortCommand, now_ns);
-    upload_text_ = nullptr;
+    send_sdo_abort(sdo_.upload.text != nullptr ? sdo_.upload.index : 0, 0, co::kSdoAbortCommand,
+                   now_ns);
+    sdo_.upload.text = nullptr;
     return;
   }
-  if (upload_text_ == nullptr) {
+  if (sdo_.upload.text == nullptr) {
     send_sdo_abort(0, 0, co::kSdoAbortCommand, now_ns);  // no segmented transfer in progress
     return;
   }
-  if (req.toggle != upload_toggle_) {
-    send_sdo_abort(upload_index_, 0, co::kSdoAbortToggle, now_ns);
-    upload_text_ = nullptr;
+  if (req.toggle != sdo_.upload.toggle) {
+    send_sdo_abort(sdo_.upload.index, 0, co::kSdoAbortToggle, now_ns);
+    sdo_.upload.text = nullptr;
     return;
   }
-  co::SdoSegment r{config_.node_id, upload_toggle_};
-  r.length = static_cast<std::uint8_t>(std::min<std::size_t>(7, upload_length_ - upload_offset_));
+  co::SdoSegment r{config_.node_id, sdo_.upload.toggle};
+  r.length =
+      static_cast<std::uint8_t>(std::min<std::size_t>(7, sdo_.upload.length - sdo_.upload.offset));
   for (std::uint8_t i = 0; i < r.length; ++i) {
-    r.data[i] = static_cast<std::uint8_t>(upload_text_[upload_offset_ + i]);
+    r.data[i] = static_cast<std::uint8_t>(sdo_.upload.text[sdo_.upload.offset + i]);
   }
-  upload_offset_ += r.length;
-  r.last = upload_offset_ >= upload_length_;
-  if (r.last) upload_text_ = nullptr;
-  upload_toggle_ = !upload_toggle_;
+  sdo_.upload.offset += r.length;
+  r.last = sdo_.upload.offset >= sdo_.upload.length;
+  if (r.last) sdo_.upload.text = nullptr;
+  sdo_.upload.toggle = !sdo_.upload.toggle;
   can_frame f{};
   co::encode_segment_response(r, f);
   send(f, now_ns);
@@ -75,35 +77,35 @@ void Drive::upload_segment(const can_frame& frame, std::int64_t now_ns) noexcept
 void Drive::download_segment(const can_frame& frame, std::int64_t now_ns) noexcept {
   co::SdoSegment seg{};
   if (!co::decode_download_segment(frame, seg)) return;
-  if (!download_active_) {
+  if (!sdo_.download.active) {
     send_sdo_abort(0, 0, co::kSdoAbortCommand, now_ns);  // no segmented download in progress
     return;
   }
-  if (seg.toggle != download_toggle_) {
-    download_active_ = false;
+  if (seg.toggle != sdo_.download.toggle) {
+    sdo_.download.active = false;
     send_sdo_abort(kLabelObject, 0, co::kSdoAbortToggle, now_ns);
     return;
   }
-  if (download_length_ + seg.length > download_announced_) {
-    download_active_ = false;
+  if (sdo_.download.length + seg.length > sdo_.download.announced) {
+    sdo_.download.active = false;
     send_sdo_abort(kLabelObject, 0, co::kSdoAbortLengthTooHigh, now_ns);
     return;
   }
   for (std::uint8_t i = 0; i < seg.length; ++i) {
-    download_[download_length_++] = static_cast<char>(seg.data[i]);
+    sdo_.download.text[sdo_.download.length++] = static_cast<char>(seg.data[i]);
   }
   if (seg.last) {
-    download_active_ = false;
-    if (download_length_ != download_announced_) {
+    sdo_.download.active = false;
+    if (sdo_.download.length != sdo_.download.announced) {
       send_sdo_abort(kLabelObject, 0, co::kSdoAbortLengthTooLow, now_ns);
       return;
     }
-    download_[download_length_] = '\0';
-    label_ = download_;
+    sdo_.download.text[sdo_.download.length] = '\0';
+    sdo_.label = sdo_.download.text;
   }
   can_frame f{};
   co::encode_download_segment_response(co::SdoSegment{config_.node_id, seg.toggle}, f);
-  download_toggle_ = !download_toggle_;
+  sdo_.download.toggle = !sdo_.download.toggle;
   send(f, now_ns);
 }
 
@@ -125,8 +127,8 @@ void Drive::handle_sdo(const can_frame& frame, std::int64_t now_ns) noexcept {
   }
   ++counters_.sdo_requests;
   if (req.kind != co::SdoKind::kAbortByClient) {  // a new request ends a segmented transfer
-    upload_text_ = nullptr;
-    download_active_ = false;
+    sdo_.upload.text = nullptr;
+    sdo_.download.active = false;
   }
   switch (req.kind) {
     case co::SdoKind::kDownloadSegmented:
@@ -139,8 +141,8 @@ void Drive::handle_sdo(const can_frame& frame, std::int64_t now_ns) noexcept {
       sdo_download(frame, req, now_ns);
       return;
     case co::SdoKind::kAbortByClient:
-      upload_text_ = nullptr;  // ends a segmented transfer; nothing else is in progress
-      download_active_ = false;
+      sdo_.upload.text = nullptr;  // ends a segmented transfer; nothing else is in progress
+      sdo_.download.active = false;
       return;
     default:
       send_sdo_abort(req.index, req.subindex, co::kSdoAbortCommand, now_ns);
@@ -165,10 +167,10 @@ void Drive::sdo_download_initiate_segmented(const co::Sdo& req, std::int64_t now
     send_sdo_abort(req.index, 0, co::kSdoAbortLengthTooHigh, now_ns);
     return;
   }
-  download_active_ = true;
-  download_toggle_ = false;
-  download_length_ = 0;
-  download_announced_ = req.value;
+  sdo_.download.active = true;
+  sdo_.download.toggle = false;
+  sdo_.download.length = 0;
+  sdo_.download.announced = req.value;
   can_frame f{};
   co::encode(co::Sdo{config_.node_id, co::SdoKind::kDownloadResponse, req.index, 0, 0, 0}, f);
   send(f, now_ns);
@@ -211,11 +213,11 @@ void Drive::sdo_upload_string(const co::Sdo& req, const char* text, std::int64_t
                        static_cast<std::uint8_t>(length), v},
                f);
   } else {
-    upload_text_ = text;
-    upload_index_ = req.index;
-    upload_offset_ = 0;
-    upload_length_ = length;
-    upload_toggle_ = false;
+    sdo_.upload.text = text;
+    sdo_.upload.index = req.index;
+    sdo_.upload.offset = 0;
+    sdo_.upload.length = length;
+    sdo_.upload.toggle = false;
     co::encode(co::Sdo{config_.node_id, co::SdoKind::kUploadSegmented, req.index, 0, 0,
                        static_cast<std::uint32_t>(length)},
                f);
@@ -226,8 +228,8 @@ void Drive::sdo_upload_string(const co::Sdo& req, const char* text, std::int64_t
 // Expedited download: the label (up to 4 bytes) or a table entry through sdo_write().
 void Drive::sdo_download(const can_frame& frame, const co::Sdo& req, std::int64_t now_ns) noexcept {
   if (req.index == kLabelObject && req.subindex == 0) {  // a label of up to 4 bytes
-    for (std::size_t i = 0; i < 4; ++i) label_[i] = static_cast<char>(req.value >> (8 * i));
-    label_[req.size] = '\0';
+    for (std::size_t i = 0; i < 4; ++i) sdo_.label[i] = static_cast<char>(req.value >> (8 * i));
+    sdo_.label[req.size] = '\0';
     can_frame f{};
     co::encode(co::Sdo{config_.node_id, co::SdoKind::kDownloadResponse, req.index, 0, 0, 0}, f);
     send(f, now_ns);
@@ -261,16 +263,16 @@ std::uint32_t Drive::sdo_write(std::uint16_t index, std::uint8_t sub, std::uint8
     return 0;
   }
   if (index == od::kTargetPosition) {  // like an RPDO: latched at the next SYNC
-    if (nmt_ == NmtState::kOperational || nmt_ == NmtState::kPreOperational) {
-      if (!pending_.valid) {
-        pending_ = PendingRpdo{};
-        pending_.valid = true;
-        pending_.record =
-            TargetRecord{config_.node_id, sync_count_ + 1, -1, now_ns, latched_cw_, 0, false};
+    if (nmt_.state == NmtState::kOperational || nmt_.state == NmtState::kPreOperational) {
+      if (!pdo_.pending.valid) {
+        pdo_.pending = PendingRpdo{};
+        pdo_.pending.valid = true;
+        pdo_.pending.record = TargetRecord{
+            config_.node_id, sync_.count + 1, -1, now_ns, cia402_.latched_cw, 0, false};
       }
-      pending_.has_target = true;  // merged with an RPDO waiting for the same SYNC
-      pending_.target = static_cast<std::int32_t>(value);
-      pending_.record.target_counts = pending_.target;
+      pdo_.pending.has_target = true;  // merged with an RPDO waiting for the same SYNC
+      pdo_.pending.target = static_cast<std::int32_t>(value);
+      pdo_.pending.record.target_counts = pdo_.pending.target;
     }
   }
   e->value = value;
@@ -278,8 +280,8 @@ std::uint32_t Drive::sdo_write(std::uint16_t index, std::uint8_t sub, std::uint8
 }
 
 std::uint32_t Drive::check_write(const OdEntry& e, std::uint32_t value) const noexcept {
-  const bool enabled =
-      power_ == PowerState::kOperationEnabled || power_ == PowerState::kQuickStopActive;
+  const bool enabled = cia402_.power == PowerState::kOperationEnabled ||
+                       cia402_.power == PowerState::kQuickStopActive;
   const auto as_i8 = static_cast<std::int8_t>(value & 0xFF);
   const auto as_i16 = static_cast<std::int16_t>(value & 0xFFFF);
   switch (e.index) {
@@ -319,7 +321,7 @@ std::uint32_t Drive::check_write(const OdEntry& e, std::uint32_t value) const no
       break;
   }
   if (is_pdo_communication(e.index) || is_pdo_mapping(e.index)) {
-    if (nmt_ == NmtState::kOperational) return co::kSdoAbortDeviceState;
+    if (nmt_.state == NmtState::kOperational) return co::kSdoAbortDeviceState;
     if (is_pdo_communication(e.index) && e.subindex == 1) {
       // Only the predefined identifier is supported; bit 31 disables the PDO.
       return (value & 0x7FF) == (e.default_value & 0x7FF) ? 0 : co::kSdoAbortInvalidValue;
@@ -351,7 +353,7 @@ void Drive::after_write(std::uint16_t index, std::uint8_t sub, std::int64_t now_
       const auto period_ms = static_cast<std::int64_t>(od_.u32(index, 0));
       if (period_ms > 0) {
         send_heartbeat(now_ns);
-        next_heartbeat_ns_ = now_ns + period_ms * kNsPerMs;
+        nmt_.next_heartbeat_ns = now_ns + period_ms * kNsPerMs;
       }
       break;
     }
@@ -363,9 +365,9 @@ void Drive::after_write(std::uint16_t index, std::uint8_t sub, std::int64_t now_
       break;
     case kErrorHistory:  // 0x1003:0 = 0: history and the stored errors are cleared
       clear_error_history();
-      if (stored_errors_present_) {
-        stored_errors_present_ = false;
-        stored_register_ = 0;
+      if (errors_.stored_present) {
+        errors_.stored_present = false;
+        errors_.stored_register = 0;
         update_error_register();
         send_emcy(co::kEmcyNoError, now_ns);
       }
@@ -379,11 +381,11 @@ void Drive::after_write(std::uint16_t index, std::uint8_t sub, std::int64_t now_
       if (sub == 1) compile_maps();
       break;
     case od::kTpdo1Communication:
-      if (sub == 2) tpdo1_countdown_ = 1;
+      if (sub == 2) pdo_.tpdo1_countdown = 1;
       if (sub == 1) compile_maps();
       break;
     case od::kTpdo2Communication:
-      if (sub == 2) tpdo2_countdown_ = 1;
+      if (sub == 2) pdo_.tpdo2_countdown = 1;
       if (sub == 1) compile_maps();
       break;
     default:

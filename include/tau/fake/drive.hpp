@@ -178,25 +178,27 @@ class Drive {
 
   // ---- observers ----
   [[nodiscard]] std::uint8_t node_id() const noexcept { return config_.node_id; }
-  [[nodiscard]] NmtState nmt_state() const noexcept { return nmt_; }
-  [[nodiscard]] bool online() const noexcept { return online_; }
-  [[nodiscard]] PowerState power_state() const noexcept { return power_; }
+  [[nodiscard]] NmtState nmt_state() const noexcept { return nmt_.state; }
+  [[nodiscard]] bool online() const noexcept { return nmt_.online; }
+  [[nodiscard]] PowerState power_state() const noexcept { return cia402_.power; }
   [[nodiscard]] std::uint16_t statusword() const noexcept;
   [[nodiscard]] std::int32_t position_actual_counts() const noexcept;
   [[nodiscard]] std::int32_t velocity_actual_counts_per_s() const noexcept;
   /// Position demand minus position actual [counts] (0x60F4).
   [[nodiscard]] std::int32_t following_error_counts() const noexcept;
   /// The target latched at the last SYNC (what the axis is moving to).
-  [[nodiscard]] std::int32_t latched_target_counts() const noexcept { return latched_target_; }
-  [[nodiscard]] std::uint16_t latched_controlword() const noexcept { return latched_cw_; }
+  [[nodiscard]] std::int32_t latched_target_counts() const noexcept {
+    return cia402_.latched_target;
+  }
+  [[nodiscard]] std::uint16_t latched_controlword() const noexcept { return cia402_.latched_cw; }
   [[nodiscard]] std::uint16_t error_code() const noexcept;  ///< 0x603F
-  [[nodiscard]] std::uint64_t sync_count() const noexcept { return sync_count_; }
+  [[nodiscard]] std::uint64_t sync_count() const noexcept { return sync_.count; }
   [[nodiscard]] const DriveCounters& counters() const noexcept { return counters_; }
   [[nodiscard]] const ObjectDictionary& od() const noexcept { return od_; }
   [[nodiscard]] const MotorModel& motor() const noexcept { return motor_; }
   [[nodiscard]] const DriveSpec& config() const noexcept { return config_; }
   /// True while errors stored at boot (DriveSpec::stored_errors) are present (until 0x1003:0 = 0).
-  [[nodiscard]] bool stored_errors_present() const noexcept { return stored_errors_present_; }
+  [[nodiscard]] bool stored_errors_present() const noexcept { return errors_.stored_present; }
   /// The text of a visible-string object (0x1008/9/A of the identity, the label 0x2100) at
   /// sub-index `sub`, or nullptr when it is not one.
   [[nodiscard]] const char* string_object(std::uint16_t index, std::uint8_t sub) const noexcept;
@@ -249,6 +251,115 @@ class Drive {
     std::int64_t last_ns = 0;
   };
 
+  // ---- the drive's state, one struct per concern (defaults = the state at construction) ----
+  /// NMT life cycle (power, boot-up, the NMT state) and the heartbeat producer (0x1017).
+  struct Nmt {
+    bool online = false;  ///< powered and on the bus (false after a drop-out)
+    bool booted = false;  ///< the boot-up message is sent
+    NmtState state = NmtState::kBootUp;
+    std::int64_t boot_at_ns = 0;         ///< when the boot-up message is due
+    std::int64_t next_heartbeat_ns = 0;  ///< when the producer sends its next heartbeat
+  };
+  /// SYNC consumer and its supervision (timeout 1.5 x 0x1006).
+  struct Sync {
+    std::uint64_t count = 0;    ///< SYNCs since boot-up
+    std::int64_t last_ns = -1;  ///< when the last one arrived (-1 = none since boot-up)
+    bool timed_out = false;
+  };
+  /// CiA 402 power state machine and what it latched at the last SYNC.
+  struct Cia402 {
+    PowerState power = PowerState::kNotReadyToSwitchOn;
+    std::uint16_t latched_cw = 0;
+    std::int32_t latched_target = 0;
+    std::int64_t fe_since_ns = -1;  ///< following error outside 0x6065 since (-1 = inside)
+    bool following_error = false;   ///< statusword bit 13
+    bool fault_latched = false;     ///< an injected latched fault: fault reset is refused
+    bool internal_limit = false;    ///< the last target was outside 0x607D: statusword bit 11
+  };
+  /// The CSP position demand [counts]: a linear ramp from `from` at start_ns to `to` over
+  /// len_ns (0 = holding `to`), and the time up to which the motor model has followed it.
+  struct Demand {
+    double from = 0.0;
+    double to = 0.0;
+    std::int64_t start_ns = 0;
+    std::int64_t len_ns = 0;
+    std::int64_t motor_time_ns = 0;
+    [[nodiscard]] double at(std::int64_t t_ns) const noexcept;
+    [[nodiscard]] double velocity_at(std::int64_t t_ns) const noexcept;  ///< [counts/s]
+    /// The ramp has not ended at motor_time_ns.
+    [[nodiscard]] bool ramping() const noexcept;
+  };
+  /// What makes up the error register 0x1001: fault bits | stored-error bits |
+  /// (communication errors ? 0x11 : 0).
+  struct Errors {
+    std::uint8_t comm = 0;            ///< CommError bits
+    std::uint8_t fault_register = 0;  ///< of the fault's code, until fault reset
+    std::uint8_t stored_register = 0;
+    bool stored_present = false;  ///< DriveSpec::stored_errors present (until 0x1003:0 = 0)
+  };
+  /// The injections in force (Injection); an InjectFault lives in Cia402::fault_latched.
+  struct Injections {
+    bool no_heartbeat = false;
+    bool silence = false;
+    bool ignore_target = false;
+    bool malformed = false;
+    bool dropped_out = false;
+    std::int64_t delay_ns = 0;
+    std::int64_t dropout_until_ns = 0;  ///< 0 = until cleared
+  };
+  /// The PDOs: the mappings in force, the RPDO waiting for its SYNC, the TPDO rate countdowns.
+  struct Pdos {
+    std::array<PdoMap, 3> maps{};  ///< by PdoIndex
+    PendingRpdo pending{};
+    std::uint64_t tpdo1_countdown = 1;  ///< SYNCs to the next TPDO1
+    std::uint64_t tpdo2_countdown = 1;
+  };
+  /// A segmented SDO upload in progress (of a visible string; text == nullptr = none).
+  struct SegmentedUpload {
+    const char* text = nullptr;
+    std::size_t offset = 0;
+    std::size_t length = 0;
+    std::uint16_t index = 0;
+    bool toggle = false;  ///< the toggle the next request must carry
+  };
+  /// A segmented SDO download of the label in progress.
+  struct SegmentedDownload {
+    bool active = false;
+    bool toggle = false;  ///< the toggle the next segment must carry
+    std::size_t length = 0;
+    std::size_t announced = 0;
+    std::array<char, kLabelBytes + 1> text{};  ///< the label being downloaded
+  };
+  /// The SDO server's segmented transfers (one at a time, like the SDO channel itself) and the
+  /// label they write.
+  struct SdoServer {
+    SegmentedUpload upload{};
+    SegmentedDownload download{};
+    std::array<char, kLabelBytes + 1> label{};  ///< 0x2100, NUL-terminated
+  };
+  /// A fixed-capacity FIFO (no allocation): push() refuses an item when full.
+  template <typename T, std::size_t N>
+  struct Ring {
+    std::array<T, N> items{};
+    std::size_t head = 0;
+    std::size_t count = 0;
+    [[nodiscard]] bool empty() const noexcept { return count == 0; }
+    [[nodiscard]] const T& front() const noexcept { return items[head]; }
+    /// False (and nothing stored) when full.
+    bool push(const T& item) noexcept {
+      if (count == N) return false;
+      items[(head + count) % N] = item;
+      ++count;
+      return true;
+    }
+    /// Drops the front item; its slot keeps its value until the next push.
+    void pop() noexcept {
+      head = (head + 1) % N;
+      --count;
+    }
+    void clear() noexcept { count = 0; }
+  };
+
   void build_od();
   void build_communication_od();
   void build_pdo_od();
@@ -299,8 +410,6 @@ class Drive {
   void set_power(PowerState state, std::int64_t now_ns) noexcept;
   void advance_motor(std::int64_t now_ns) noexcept;
   void check_following_error(std::int64_t now_ns) noexcept;
-  [[nodiscard]] double demand_at(std::int64_t t_ns) const noexcept;
-  [[nodiscard]] double demand_velocity_at(std::int64_t t_ns) const noexcept;
   void latch_target(std::int32_t target, std::int64_t now_ns) noexcept;
   void hold_here(std::int64_t now_ns) noexcept;
   [[nodiscard]] bool follows_target() const noexcept;
@@ -319,73 +428,17 @@ class Drive {
   DriveSpec config_;
   ObjectDictionary od_;
   MotorModel motor_;
-
-  bool online_ = false;
-  bool booted_ = false;
-  std::uint16_t upload_index_ = 0;  ///< of the segmented upload (below, with its text)
-  std::int64_t boot_at_ns_ = 0;
-  NmtState nmt_ = NmtState::kBootUp;
-  PowerState power_ = PowerState::kNotReadyToSwitchOn;
-
-  // heartbeat producer / consumer
-  std::int64_t next_heartbeat_ns_ = 0;
+  Nmt nmt_{};
+  Sync sync_{};
+  Cia402 cia402_{};
+  Demand demand_{};
+  Errors errors_{};
+  Injections injected_{};
+  Pdos pdo_{};
   std::array<Consumer, 4> consumers_{};
-
-  // SYNC / PDO
-  std::uint64_t sync_count_ = 0;
-  std::int64_t last_sync_ns_ = -1;
-  std::uint64_t tpdo1_countdown_ = 1;
-  std::uint64_t tpdo2_countdown_ = 1;
-  PendingRpdo pending_{};
-
-  // CiA 402
-  std::uint16_t latched_cw_ = 0;
-  std::int32_t latched_target_ = 0;
-  double ramp_from_ = 0.0;
-  double ramp_to_ = 0.0;
-  std::int64_t ramp_start_ns_ = 0;
-  std::int64_t ramp_len_ns_ = 0;
-  std::int64_t motor_time_ns_ = 0;
-  std::int64_t fe_since_ns_ = -1;
-  // The segmented upload in progress (one at a time, like the SDO channel itself).
-  const char* upload_text_ = nullptr;
-  std::size_t upload_offset_ = 0;
-  std::size_t upload_length_ = 0;
-  bool following_error_ = false;
-  bool fault_latched_ = false;
-  bool upload_toggle_ = false;    ///< of the segmented upload below
-  bool download_active_ = false;  ///< a segmented download of the label in progress
-  bool download_toggle_ = false;  ///< the toggle the next download segment must carry
-  bool internal_limit_ = false;   ///< the last target was outside 0x607D: statusword bit 11
-  // errors: 0x1001 = fault bits | stored-error bits | (communication errors ? 0x11 : 0)
-  std::uint8_t comm_errors_ = 0;     ///< CommError bits
-  std::uint8_t fault_register_ = 0;  ///< of the fault's code, until fault reset
-  std::uint8_t stored_register_ = 0;
-  bool stored_errors_present_ = false;
-  std::array<PdoMap, 3> maps_{};                  ///< the mappings in force, by PdoIndex
-  std::array<char, kLabelBytes + 1> label_{};     ///< 0x2100, NUL-terminated
-  std::array<char, kLabelBytes + 1> download_{};  ///< the label being downloaded
-  std::size_t download_length_ = 0;
-  std::size_t download_announced_ = 0;
-
-  // injections
-  bool inj_no_heartbeat_ = false;
-  bool inj_silence_ = false;
-  bool inj_ignore_target_ = false;
-  bool inj_malformed_ = false;
-  bool dropped_out_ = false;
-  bool sync_timed_out_ = false;  ///< (SYNC supervision; here for the packing)
-  std::int64_t inj_delay_ns_ = 0;
-  std::int64_t dropout_until_ns_ = 0;  ///< 0 = until cleared
-
-  // output
-  std::array<TxSlot, kTxCapacity> tx_{};
-  std::size_t tx_head_ = 0;
-  std::size_t tx_count_ = 0;
-  std::array<TargetRecord, kTargetLogCapacity> target_log_{};
-  std::size_t log_head_ = 0;
-  std::size_t log_count_ = 0;
-
+  SdoServer sdo_{};
+  Ring<TxSlot, kTxCapacity> tx_{};
+  Ring<TargetRecord, kTargetLogCapacity> target_log_{};
   DriveCounters counters_{};
 };
 
