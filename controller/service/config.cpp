@@ -32,9 +32,9 @@ const std::map<std::string, std::string> kMovedKeys = {
 // Every key of the file, once: section, name, where it lives in ServiceConfig, its range and
 // one line of documentation. The reader and the writer below both walk this list, so what is
 // parsed and what is printed cannot differ. `Config` is ServiceConfig or const ServiceConfig.
+// One function per section; visit_keys() walks them in the file's order.
 template <class Config, class Visitor>
-void visit_keys(Config& c, Visitor& v) {
-  auto& drives = c.master.drives;
+void visit_can(Config& c, Visitor& v) {
   v.section("can", "the CAN interface and the CANopen master");
   v.text("interface", c.interface, "SocketCAN interface of the drives' bus");
   v.integer("bitrate", c.master.bitrate, 10'000, 1'000'000,
@@ -49,7 +49,11 @@ void visit_keys(Config& c, Visitor& v) {
             "wait this long for each drive's boot-up");
   v.flag("drive_sync_supervision", c.master.drive_sync_supervision,
          "write the SYNC period to 0x1006 (the drives time out SYNC)");
+}
 
+template <class Config, class Visitor>
+void visit_drives(Config& c, Visitor& v) {
+  auto& drives = c.master.drives;
   v.section("drives", "the servo drives of arms 1, 2, 3 (CiA 402, cyclic synchronous position)");
   v.per_drive(
       "nodes", drives, [](auto& d) -> auto& { return d.node_id; }, 1, 127,
@@ -80,9 +84,13 @@ void visit_keys(Config& c, Visitor& v) {
             "positions older than this many SYNCs are not used");
   v.flag("clear_stored_errors", c.master.clear_stored_errors,
          "a drive with 0x1001 set at start-up: clear its 0x1003 history (false: refuse it)");
-  v.flag("write_pdo_mapping", c.master.write_pdo_mapping,
-         "write the PDO mappings ([drives.N] rpdo1/tpdo1/tpdo2); false: the drives' own must match");
+  v.flag(
+      "write_pdo_mapping", c.master.write_pdo_mapping,
+      "write the PDO mappings ([drives.N] rpdo1/tpdo1/tpdo2); false: the drives' own must match");
+}
 
+template <class Config, class Visitor>
+void visit_loop(Config& c, Visitor& v) {
   v.section("loop", "the control loop");
   v.number("rate_hz", c.rate_hz, "cycles per second, 250 .. 1000");
   v.number("following_window_rad", c.controller.following_window_rad,
@@ -95,7 +103,10 @@ void visit_keys(Config& c, Visitor& v) {
            "a FAULT_RESET whose fault is still there after this is answered rejected");
   v.number("max_catch_up_periods", c.controller.max_catch_up_periods,
            "a late cycle advances the motion by its measured time, at most 1 + this periods");
+}
 
+template <class Config, class Visitor>
+void visit_motion(Config& c, Visitor& v) {
   v.section("motion", "path limits (a MOVE_TO that gives 0 gets the defaults)");
   v.number("default_speed_m_s", c.controller.default_limits.max_speed_m_s, "");
   v.number("default_accel_m_s2", c.controller.default_limits.max_accel_m_s2, "");
@@ -137,11 +148,17 @@ void visit_keys(Config& c, Visitor& v) {
             "points the stream ring holds; 0 = 1.5 x stream_delay_s x stream_max_rate_hz + 2");
   v.number("override_rate_per_s", c.controller.override_rate_per_s,
            "how fast a new speed override takes effect (fraction per second)");
+}
 
+template <class Config, class Visitor>
+void visit_robot(Config& c, Visitor& v) {
   v.section("robot", "the robot's calibration");
   v.text("geometry", c.robot.geometry, "calibrated geometry TOML; empty = the reference tau-ref-1");
   v.text("table", c.robot.table, "compensation table from `tau-calib table`; empty = none");
+}
 
+template <class Config, class Visitor>
+void visit_dds(Config& c, Visitor& v) {
   v.section("dds",
             "the cell interface (Cyclone DDS; topics <prefix>/command, ../command_reply, "
             "../setpoint, ../heartbeat, ../state, ../event, ../diagnostics)");
@@ -160,13 +177,32 @@ void visit_keys(Config& c, Visitor& v) {
   v.text("security_dir", c.dds.security.dir,
          "ca.pem, governance.p7s, IDENTITY.{pem,key,permissions.p7s} from tools/dds-certs");
   v.text("identity", c.dds.security.identity, "whose certificate and permissions (security_dir)");
+}
 
+template <class Config, class Visitor>
+void visit_rt(Config& c, Visitor& v) {
   v.section("rt", "the real-time loop thread");
   v.integer("priority", c.rt.fifo_priority, 0, 99, "SCHED_FIFO priority; 0 = do not ask");
   v.integer("cpu", c.rt.cpu, -1, 1023, "pin the loop thread to this CPU; -1 = no pinning");
 }
 
+template <class Config, class Visitor>
+void visit_keys(Config& c, Visitor& v) {
+  visit_can(c, v);
+  visit_drives(c, v);
+  visit_loop(c, v);
+  visit_motion(c, v);
+  visit_robot(c, v);
+  visit_dds(c, v);
+  visit_rt(c, v);
+}
+
+// Values given on the command line are parsed with this in front of the argument as their
+// source's name (toml::source_region::path), so every message about them names the argument.
+constexpr std::string_view kSetOption = "--set ";
+
 std::string where(const std::string& source, const toml::source_region& r) {
+  if (r.path && r.path->starts_with(kSetOption)) return *r.path;
   return r.begin.line > 0 ? source + ":" + std::to_string(r.begin.line) : source;
 }
 
@@ -354,6 +390,53 @@ class Writer {
   std::ostringstream out_;
 };
 
+// One --set argument, split: [section] key and its value (the only key of `value`, "v", whose
+// source is named "--set ARGUMENT").
+struct Override {
+  std::string section;
+  std::string key;
+  toml::table value;
+};
+
+// VALUE as TOML; text that is not a TOML value and does not begin like one (a quote, '[', '{')
+// is the string as written, so `--set can.interface=vcan1` needs no quotes.
+toml::table parse_override_value(const std::string& text, const std::string& name) {
+  try {
+    toml::table t = toml::parse("v = " + text, name);
+    if (t.size() != 1) throw ConfigError(name + ": VALUE must be one TOML value");
+    return t;
+  } catch (const toml::parse_error& e) {
+    if (!text.empty() && std::string_view("\"'[{").find(text.front()) != std::string_view::npos) {
+      throw ConfigError(name + ": '" + text + "' is not a TOML value (" +
+                        std::string(e.description()) + ")");
+    }
+  }
+  std::ostringstream quoted;
+  quoted << toml::value<std::string>(text);
+  return toml::parse("v = " + quoted.str(), name);
+}
+
+// "SECTION.KEY=VALUE" into its parts. Throws ConfigError "--set ARGUMENT: reason".
+Override split_override(std::string_view argument) {
+  const std::string name = std::string(kSetOption) + std::string(argument);
+  const std::size_t eq = argument.find('=');
+  const std::size_t dot = argument.substr(0, eq).find('.');
+  if (eq == std::string_view::npos || dot == std::string_view::npos || dot == 0 || dot + 1 == eq) {
+    throw ConfigError(name + ": expected SECTION.KEY=VALUE (e.g. loop.rate_hz=500)");
+  }
+  return {std::string(argument.substr(0, dot)), std::string(argument.substr(dot + 1, eq - dot - 1)),
+          parse_override_value(std::string(argument.substr(eq + 1)), name)};
+}
+
+// Puts the override's value into the parsed file, over the file's own. A section the file has
+// as something else than a table is left to Reader::reject_unknown() to report.
+void insert_override(toml::table& root, Override o) {
+  if (!root.contains(o.section)) root.insert(o.section, toml::table{});
+  if (toml::table* section = root[o.section].as_table()) {
+    section->insert_or_assign(o.key, std::move(*o.value.get("v")));
+  }
+}
+
 // Runs a component's own validation, naming the section(s) its settings come from.
 template <class Check>
 void component(const char* sections, Check check) {
@@ -438,12 +521,26 @@ void validate(const ServiceConfig& c) {
   component("[rt]:", [&] { loop::validate(c.rt); });
 }
 
-ServiceConfig parse_config(std::string_view text, const std::string& source_name) {
+void check_override(std::string_view argument) {
+  toml::table root;
+  insert_override(root, split_override(argument));
+  ServiceConfig c;
+  Reader r(root, std::string(kSetOption) + std::string(argument));
+  visit_keys(c, r);
+  r.reject_unknown();
+}
+
+ServiceConfig parse_config(std::string_view text, const std::string& source_name,
+                           const std::vector<std::string>& overrides) {
   toml::table root;
   try {
     root = toml::parse(text, source_name);
   } catch (const toml::parse_error& e) {
     throw ConfigError(where(source_name, e.source()) + ": " + std::string(e.description()));
+  }
+  for (const std::string& o : overrides) {
+    check_override(o);  // on its own first: a [drives.N] table is not one of its keys
+    insert_override(root, split_override(o));
   }
   ServiceConfig c;
   Reader r(root, source_name);
@@ -461,12 +558,12 @@ ServiceConfig parse_config(std::string_view text, const std::string& source_name
   return c;
 }
 
-ServiceConfig load_config(const std::string& path) {
+ServiceConfig load_config(const std::string& path, const std::vector<std::string>& overrides) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw ConfigError(path + ": cannot open the configuration file");
   std::ostringstream text;
   text << in.rdbuf();
-  return parse_config(text.str(), path);
+  return parse_config(text.str(), path, overrides);
 }
 
 std::string print_config(const ServiceConfig& config) {

@@ -19,7 +19,9 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <thread>
+#include <vector>
 
 #include "tau/can/link_info.hpp"
 #include "tau/canopen/master.hpp"
@@ -53,6 +55,12 @@ options:
       --domain N        DDS domain, overrides [dds] domain
       --robot-id N      DDS robot id, overrides [dds] robot_id
       --rt-priority N   SCHED_FIFO priority 1..99, 0 = none; overrides [rt] priority
+      --set SECTION.KEY=VALUE
+                        overrides any key of the file (repeatable, in order; the options
+                        above win over it): VALUE is a TOML value (500, 0.1, true, "vcan1",
+                        [1, 2, 3]), or else, unless it begins with a quote, [ or {, the string
+                        as written (--set can.interface=vcan1). The [drives.N] tables are
+                        set in the file only
       --check           load and check the configuration, geometry and table, then exit
       --print-config    print the effective configuration (file, then options) as TOML and
                         exit; the output is a valid configuration file
@@ -77,6 +85,7 @@ struct Options {
   std::optional<std::uint32_t> domain, robot_id;
   std::optional<int> rt_priority;
   std::optional<std::string> summary;
+  std::vector<std::string> overrides;  ///< --set, each checked on its own
   bool check = false;
   bool print_config = false;
   bool config_given = false;
@@ -95,6 +104,14 @@ Options parse_args(int argc, char** argv) {
   p.integer("--domain", "N", o.domain, 0, 232);
   p.integer("--robot-id", "N", o.robot_id, 0, 0xFFFFFFFFLL);
   p.integer("--rt-priority", "N", o.rt_priority, 0, 99);
+  p.option("--set", "SECTION.KEY=VALUE", [&o](std::string_view v) {
+     try {
+       tau::service::check_override(v);
+     } catch (const tau::service::ConfigError& e) {
+       throw tau::cli::UsageError(e.what());
+     }
+     o.overrides.emplace_back(v);
+   }).repeatable();
   p.flag("--check", o.check);
   p.flag("--print-config", o.print_config);
   p.string("--summary", "FILE", o.summary);
@@ -119,10 +136,12 @@ tau::service::ServiceConfig effective_config(const Options& o) {
   std::FILE* probe = std::fopen(o.config_path.c_str(), "r");
   if (probe != nullptr) {
     std::fclose(probe);
-    c = tau::service::load_config(o.config_path);
+    c = tau::service::load_config(o.config_path, o.overrides);
   } else if (o.config_given) {
     throw tau::service::ConfigError(
         o.config_path + ": cannot open the configuration file: " + std::strerror(errno));
+  } else if (!o.overrides.empty()) {
+    c = tau::service::parse_config("", "built-in defaults", o.overrides);
   }
   if (o.interface) c.interface = *o.interface;
   if (o.rate_hz) c.rate_hz = *o.rate_hz;
@@ -266,22 +285,14 @@ int serve(tau::service::Middleware& middleware, tau::service::LoopThread& loop,
   }
 }
 
-int run(const Options& options) {
-  const tau::service::ServiceConfig config = effective_config(options);
-  if (options.print_config) {
-    std::cout << tau::service::print_config(config);
-    return 0;
-  }
-  const tau::kin::Geometry geometry = tau::kin::load_geometry_or_reference(config.robot.geometry);
-  std::optional<tau::comp::Table> table;
-  if (!config.robot.table.empty()) table = tau::comp::load_table(config.robot.table, geometry);
-  auto controller = std::make_unique<tau::loop::Controller>(geometry, table ? &*table : nullptr,
-                                                            config.controller);
-
+// What the controller runs with: the geometry, the table, the rate, the bus and each drive's
+// EDS/DCF and parameter writes.
+void log_configuration(const tau::service::ServiceConfig& config,
+                       const tau::kin::Geometry& geometry, bool has_table) {
   const auto& nodes = config.master.drives;
   std::cerr << "tau-controller: geometry " << geometry.name << ", "
-            << (table ? "compensation table " + config.robot.table
-                      : std::string("no compensation table"))
+            << (has_table ? "compensation table " + config.robot.table
+                          : std::string("no compensation table"))
             << ", " << config.rate_hz << " Hz on " << config.interface << ", drives "
             << int(nodes[0].node_id) << "," << int(nodes[1].node_id) << "," << int(nodes[2].node_id)
             << "\n";
@@ -293,38 +304,20 @@ int run(const Options& options) {
                       : "the master's writes checked against " + config.drive_files.at(i))
               << ", " << nodes[i].parameters.size() << " parameter writes at start-up\n";
   }
-  // Before the drives are touched: a secured controller whose files are missing or would be
-  // refused (chain, dates, signatures, subject) does not start, and --check says so.
-  tau::dds::check_security_files(config.dds.security);
-  if (options.check) {
-    std::cerr << "tau-controller: configuration OK\n";
-    return 0;
-  }
-  if (options.summary) tau::service::check_writable(*options.summary);
+}
 
-  // The DDS participant (with DDS Security: the plugins check the files again) before the
-  // CANopen master: files the plugins refuse stop the start before any CAN frame is sent.
-  tau::dds::RobotEndpoint endpoint(config.dds);
-  std::cerr << "tau-controller: DDS participant up (domain " << config.dds.domain_id
-            << (config.dds.security.enabled
-                    ? ", DDS Security as '" + config.dds.security.identity + "')"
-                    : std::string(", no DDS Security)"))
-            << "\n";
-
-  // The bus runs at the interface's bitrate, not the configuration's: a real CAN link set to
-  // another one is refused (vcan has none; then the configured one is only an estimate's).
+// The bus runs at the interface's bitrate, not the configuration's: a real CAN link set to
+// another one is refused (vcan has none; then the configured one is only an estimate's).
+void check_bitrate(const tau::service::ServiceConfig& config) {
   const tau::can::BitrateCheck bitrate = tau::can::check_bitrate(
       config.interface, tau::can::read_link_info(config.interface), config.master.bitrate);
   std::cerr << "tau-controller: " << bitrate.message << "\n";
   if (!bitrate.ok) throw std::runtime_error(bitrate.message);
-  tau::canopen::EndpointChannel channel(
-      tau::canopen::Master::endpoint_config(config.master, config.interface));
-  tau::canopen::Master master(config.master, channel);
-  std::cerr << "tau-controller: bus load " << master.budget().load_worst_percent
-            << " % worst case; starting the drives\n";
-  master.start();
-  std::cerr << "tau-controller: drives configured (CSP, SYNC "
-            << config.master.cycle_period_ns / 1000 << " us)\n";
+}
+
+// Each started drive's identity, and its error register and history when it had errors.
+void log_device_info(const tau::canopen::Master& master,
+                     const tau::service::ServiceConfig& config) {
   for (std::size_t i = 0; i < master.drive_count(); ++i) {
     const auto& info = master.device_info(i);
     const auto shown = [](const std::string& s) { return s.empty() ? std::string("-") : s; };
@@ -345,12 +338,9 @@ int run(const Options& options) {
                 << "\n";
     }
   }
+}
 
-  DriveShutdown shutdown(master, config.master.cycle_period_ns);
-  tau::service::Middleware middleware(endpoint, *controller, config.dds, config.master.bitrate);
-  tau::service::CanopenDriveBus bus(master, config.bus);
-  tau::service::LoopThread loop(*controller, bus, bus, config.master.cycle_period_ns, config.rt);
-  sd_notify(0, "READY=1\nSTATUS=drives configured, loop running, waiting for commands");
+void log_ready(const tau::service::ServiceConfig& config) {
   std::cerr << "tau-controller: ready; DDS domain " << config.dds.domain_id << ", robot "
             << config.dds.robot_id << ", topics " << config.dds.topic_prefix
             << "/{command,command_reply,setpoint,heartbeat,state,event,status,diagnostics}, link "
@@ -361,8 +351,12 @@ int run(const Options& options) {
                                                   "' (" + config.dds.security.dir + ")"
                                             : std::string(", no DDS Security"))
             << "\n";
+}
 
-  const int exit_code = serve(middleware, loop, *controller);
+// After serve(): the loop thread stopped, the run's figures logged and, with --summary,
+// written as JSON.
+void finish_run(tau::service::LoopThread& loop, tau::canopen::Master& master,
+                const tau::service::ServiceConfig& config, const Options& options, int exit_code) {
   loop.stop();
   tau::canopen::DriveStates final_states;
   master.snapshot(final_states);  // the loop thread has ended: safe to read here
@@ -384,6 +378,58 @@ int run(const Options& options) {
     figures.bus = final_states.bus;
     tau::service::write_file_atomically(*options.summary, tau::service::summary_json(figures));
   }
+}
+
+int run(const Options& options) {
+  const tau::service::ServiceConfig config = effective_config(options);
+  if (options.print_config) {
+    std::cout << tau::service::print_config(config);
+    return 0;
+  }
+  const tau::kin::Geometry geometry = tau::kin::load_geometry_or_reference(config.robot.geometry);
+  std::optional<tau::comp::Table> table;
+  if (!config.robot.table.empty()) table = tau::comp::load_table(config.robot.table, geometry);
+  auto controller = std::make_unique<tau::loop::Controller>(geometry, table ? &*table : nullptr,
+                                                            config.controller);
+  log_configuration(config, geometry, table.has_value());
+  // Before the drives are touched: a secured controller whose files are missing or would be
+  // refused (chain, dates, signatures, subject) does not start, and --check says so.
+  tau::dds::check_security_files(config.dds.security);
+  if (options.check) {
+    std::cerr << "tau-controller: configuration OK\n";
+    return 0;
+  }
+  if (options.summary) tau::service::check_writable(*options.summary);
+
+  // The DDS participant (with DDS Security: the plugins check the files again) before the
+  // CANopen master: files the plugins refuse stop the start before any CAN frame is sent.
+  tau::dds::RobotEndpoint endpoint(config.dds);
+  std::cerr << "tau-controller: DDS participant up (domain " << config.dds.domain_id
+            << (config.dds.security.enabled
+                    ? ", DDS Security as '" + config.dds.security.identity + "')"
+                    : std::string(", no DDS Security)"))
+            << "\n";
+
+  check_bitrate(config);
+  tau::canopen::EndpointChannel channel(
+      tau::canopen::Master::endpoint_config(config.master, config.interface));
+  tau::canopen::Master master(config.master, channel);
+  std::cerr << "tau-controller: bus load " << master.budget().load_worst_percent
+            << " % worst case; starting the drives\n";
+  master.start();
+  std::cerr << "tau-controller: drives configured (CSP, SYNC "
+            << config.master.cycle_period_ns / 1000 << " us)\n";
+  log_device_info(master, config);
+
+  DriveShutdown shutdown(master, config.master.cycle_period_ns);
+  tau::service::Middleware middleware(endpoint, *controller, config.dds, config.master.bitrate);
+  tau::service::CanopenDriveBus bus(master, config.bus);
+  tau::service::LoopThread loop(*controller, bus, bus, config.master.cycle_period_ns, config.rt);
+  sd_notify(0, "READY=1\nSTATUS=drives configured, loop running, waiting for commands");
+  log_ready(config);
+
+  const int exit_code = serve(middleware, loop, *controller);
+  finish_run(loop, master, config, options, exit_code);
   return exit_code;
 }
 

@@ -8,6 +8,7 @@
 #include <set>
 #include <sstream>
 #include <string>
+#include <vector>
 
 namespace {
 
@@ -180,6 +181,120 @@ TEST(ServiceConfig, ComponentChecksAreNamedBySection) {
             "not 'a b'");
 }
 
+// ---- --set SECTION.KEY=VALUE ------------------------------------------------------------------
+
+std::string override_error_of(const std::string& argument) {
+  try {
+    tau::service::check_override(argument);
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "no error";
+}
+
+std::string error_with(const std::string& text, const std::vector<std::string>& overrides) {
+  try {
+    (void)parse_config(text, "controller.toml", overrides);
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "no error";
+}
+
+TEST(ServiceConfigOverride, ReplacesTheFilesValueBeforeTheChecks) {
+  // The file alone would be refused (rate_hz above 1000); the override comes before the check.
+  const ServiceConfig sut = parse_config("[loop]\nrate_hz = 2000\n[can]\ninterface = \"can0\"\n",
+                                         "controller.toml", {"loop.rate_hz=500"});
+  EXPECT_EQ(sut.rate_hz, 500.0);
+  EXPECT_EQ(sut.master.cycle_period_ns, 2'000'000);  // the rates are applied after it
+  EXPECT_EQ(sut.interface, "can0");
+  EXPECT_NE(print_config(sut).find("\nrate_hz = 500.0 "), std::string::npos);
+}
+
+TEST(ServiceConfigOverride, ValuesAreTomlOrElseTheStringAsWritten) {
+  const ServiceConfig sut =
+      parse_config("", "controller.toml",
+                   {"can.interface=vcan1", "dds.topic_prefix=\"cell_2\"", "drives.nodes=[4, 5, 6]",
+                    "can.drive_sync_supervision=false", "rt.cpu=-1", "robot.table=/tmp/t.bin",
+                    "robot.geometry=", "loop.max_catch_up_periods=9", "dds.identity='a\\b'"});
+  EXPECT_EQ(sut.interface, "vcan1");  // a bare word: the string
+  EXPECT_EQ(sut.dds.topic_prefix, "cell_2");
+  EXPECT_EQ(sut.master.drives[0].node_id, 4);
+  EXPECT_EQ(sut.master.drives[2].node_id, 6);
+  EXPECT_FALSE(sut.master.drive_sync_supervision);
+  EXPECT_EQ(sut.rt.cpu, -1);
+  EXPECT_EQ(sut.robot.table, "/tmp/t.bin");
+  EXPECT_EQ(sut.robot.geometry, "");                    // empty: the empty string
+  EXPECT_EQ(sut.controller.max_catch_up_periods, 9.0);  // an integer for a number key
+  EXPECT_EQ(sut.dds.security.identity, "a\\b");         // a TOML literal string
+}
+
+TEST(ServiceConfigOverride, TheLastOfTheSameKeyWins) {
+  const ServiceConfig sut = parse_config("[rt]\npriority = 30\n", "controller.toml",
+                                         {"rt.priority=10", "rt.priority=20"});
+  EXPECT_EQ(sut.rt.fifo_priority, 20);
+}
+
+TEST(ServiceConfigOverride, MalformedArgumentsSayWhatIsExpected) {
+  const std::string expected = ": expected SECTION.KEY=VALUE (e.g. loop.rate_hz=500)";
+  EXPECT_EQ(override_error_of("loop.rate_hz"), "--set loop.rate_hz" + expected);
+  EXPECT_EQ(override_error_of("rate_hz=500"), "--set rate_hz=500" + expected);
+  EXPECT_EQ(override_error_of(".rate_hz=500"), "--set .rate_hz=500" + expected);
+  EXPECT_EQ(override_error_of("loop.=500"), "--set loop.=500" + expected);
+  EXPECT_EQ(override_error_of("=500"), "--set =500" + expected);
+  const std::string quote = override_error_of("can.interface=\"vcan1");
+  EXPECT_EQ(quote.rfind("--set can.interface=\"vcan1: '\"vcan1' is not a TOML value (", 0), 0U)
+      << quote;
+  const std::string array = override_error_of("drives.nodes=[1, 2");
+  EXPECT_EQ(array.rfind("--set drives.nodes=[1, 2: '[1, 2' is not a TOML value (", 0), 0U) << array;
+  EXPECT_EQ(override_error_of("loop.rate_hz=500\nfoo = 1"),
+            "--set loop.rate_hz=500\nfoo = 1: VALUE must be one TOML value");
+}
+
+TEST(ServiceConfigOverride, UnknownSectionsAndKeysAreNamed) {
+  EXPECT_EQ(override_error_of("servo.gain=1"),
+            "--set servo.gain=1: unknown section 'servo' (expected [can], [dds], [drives], [loop], "
+            "[motion], [robot], [rt])");
+  EXPECT_EQ(override_error_of("loop.rate=500"),
+            "--set loop.rate=500: unknown key 'rate' in [loop]");
+  EXPECT_EQ(override_error_of("loop.rt_priority=5"),
+            "--set loop.rt_priority=5: unknown key 'rt_priority' in [loop] (it is now [rt] "
+            "priority)");
+  // The per-drive tables are the file's.
+  EXPECT_EQ(override_error_of("drives.1.dcf=drive1.dcf"),
+            "--set drives.1.dcf=drive1.dcf: unknown key '1.dcf' in [drives]");
+}
+
+TEST(ServiceConfigOverride, ValuesOfTheWrongTypeOrRangeAreNamed) {
+  EXPECT_EQ(override_error_of("loop.rate_hz=fast"),
+            "--set loop.rate_hz=fast: [loop] rate_hz must be a finite number");
+  EXPECT_EQ(override_error_of("can.interface=5"),
+            "--set can.interface=5: [can] interface must be a string");
+  EXPECT_EQ(override_error_of("rt.priority=100"),
+            "--set rt.priority=100: [rt] priority must be an integer 0 .. 99");
+  EXPECT_EQ(override_error_of("rt.priority=2.5"),
+            "--set rt.priority=2.5: [rt] priority must be an integer 0 .. 99");
+  EXPECT_EQ(override_error_of("dds.security=yes"),
+            "--set dds.security=yes: [dds] security must be true or false");
+  EXPECT_EQ(override_error_of("drives.nodes=[1, 2]"),
+            "--set drives.nodes=[1, 2]: [drives] nodes must be an array of three (arms 1, 2, 3)");
+  EXPECT_EQ(override_error_of("loop.rate_hz=500"), "no error");
+}
+
+TEST(ServiceConfigOverride, ChecksOfTheWholeConfigurationNameTheArgument) {
+  EXPECT_EQ(error_with("", {"loop.rate_hz=2000"}),
+            "--set loop.rate_hz=2000: [loop] rate_hz must be 250 .. 1000");
+  EXPECT_EQ(error_with("[drives]\nfeedback_max_missed_syncs = 3\n", {"can.tpdo_timeout_cycles=2"}),
+            "controller.toml:2: [drives] feedback_max_missed_syncs must be below [can] "
+            "tpdo_timeout_cycles");
+  EXPECT_EQ(error_with("", {"drives.nodes=[1, 1, 2]"}),
+            "--set drives.nodes=[1, 1, 2]: [drives] nodes: node-ID 1 appears twice");
+  // The file's own errors still name the file.
+  EXPECT_EQ(error_with("[loop]\nrate = 1\n", {"loop.rate_hz=500"}),
+            "controller.toml:2: unknown key 'rate' in [loop]");
+  EXPECT_EQ(error_with("", {"loop.rate=1"}), "--set loop.rate=1: unknown key 'rate' in [loop]");
+}
+
 TEST(ServiceConfig, MissingFileIsAClearError) {
   try {
     (void)tau::service::load_config("/nonexistent/controller.toml");
@@ -250,8 +365,9 @@ TEST(ServiceConfig, PerDriveTableErrorsNameTheLine) {
             "1..4 } or name the drive's EDS/DCF with dcf =");
   EXPECT_EQ(error_of("[drives.1.sdo]\n0x6073 = 70000\n"),
             "controller.toml:2: 0x6073 must be an integer that fits in 2 bytes (-32768 .. 65535)");
-  EXPECT_EQ(error_of("[drives.1.sdo]\nx6073 = 1\n"),
-            "controller.toml:2: 'x6073' is not an object (\"0x6081\" or \"0x608F:1\", index in hex)");
+  EXPECT_EQ(
+      error_of("[drives.1.sdo]\nx6073 = 1\n"),
+      "controller.toml:2: 'x6073' is not an object (\"0x6081\" or \"0x608F:1\", index in hex)");
   EXPECT_EQ(error_of("[drives.3.sdo]\n0x6065 = 1000\n"),
             "controller.toml: [can]/[drives]: master config: controller.toml:2: 0x6065:0 is "
             "written by the master itself (from its own settings); remove it here");
@@ -265,16 +381,16 @@ TEST(ServiceConfig, PerDriveTableErrorsNameTheLine) {
   EXPECT_EQ(error_of("[rt]\npriority = 1e300\n"),
             "controller.toml:2: [rt] priority must be an integer 0 .. 99");
   EXPECT_EQ(error_of("[drives.1]\ntpdo3 = []\n"),
-            "controller.toml:2: unknown key 'tpdo3' in [drives.1] (expected dcf, rpdo1, tpdo1, tpdo2, sdo)");
+            "controller.toml:2: unknown key 'tpdo3' in [drives.1] (expected dcf, rpdo1, tpdo1, "
+            "tpdo2, sdo)");
 }
 
 // [drives.N] dcf: the drive's EDS (the fake drive's own) checks what the master writes; a DCF's
 // ParameterValues go first, in the file's order, then [drives.N.sdo].
 TEST(ServiceConfig, ADrivesFileChecksTheMastersWritesAndGivesItsParameters) {
   const std::string eds = TAU_FAKE_DRIVE_EDS;
-  const ServiceConfig c = parse_config("[drives.1]\ndcf = \"" + eds +
-                                           "\"\n[drives.1.sdo]\n0x6073 = 2000\n",
-                                       "t.toml");
+  const ServiceConfig c =
+      parse_config("[drives.1]\ndcf = \"" + eds + "\"\n[drives.1.sdo]\n0x6073 = 2000\n", "t.toml");
   EXPECT_EQ(c.drive_files[0], eds);
   ASSERT_EQ(c.master.drives[0].parameters.size(), 1U);  // an EDS has no ParameterValue
   EXPECT_EQ(c.master.drives[0].parameters[0].index, 0x6073);
@@ -293,9 +409,8 @@ TEST(ServiceConfig, ADrivesFileChecksTheMastersWritesAndGivesItsParameters) {
   dcf += "\n[DeviceComissioning]\nNodeID=2\nBaudrate=1000\n";
   const std::string path = ::testing::TempDir() + "tau-drive2.dcf";
   std::ofstream(path) << dcf;
-  const ServiceConfig d = parse_config("[drives.2]\ndcf = \"" + path +
-                                           "\"\n[drives.2.sdo]\n0x6073 = 1500\n",
-                                       "t.toml");
+  const ServiceConfig d =
+      parse_config("[drives.2]\ndcf = \"" + path + "\"\n[drives.2.sdo]\n0x6073 = 1500\n", "t.toml");
   const auto& p = d.master.drives[1].parameters;
   ASSERT_EQ(p.size(), 3U);
   // In the order of the file's ParameterValue lines (0x6081 comes before 0x6083 there).
@@ -312,7 +427,8 @@ TEST(ServiceConfig, ADrivesFileChecksTheMastersWritesAndGivesItsParameters) {
 
   // A DCF for another node, or one whose value collides with the master's own.
   const std::string wrong_node = "[drives.1]\ndcf = \"" + path + "\"\n";
-  EXPECT_NE(error_of(wrong_node).find("controller.toml:2: [drives.1] dcf " + path), std::string::npos)
+  EXPECT_NE(error_of(wrong_node).find("controller.toml:2: [drives.1] dcf " + path),
+            std::string::npos)
       << error_of(wrong_node);
   set("6065", "1000");
   std::ofstream(path) << dcf;
@@ -320,8 +436,9 @@ TEST(ServiceConfig, ADrivesFileChecksTheMastersWritesAndGivesItsParameters) {
   EXPECT_NE(collide.find("[drives.2] dcf " + path + ":"), std::string::npos) << collide;
   EXPECT_NE(collide.find("6065"), std::string::npos) << collide;
   std::remove(path.c_str());
-  EXPECT_NE(error_of("[drives.1]\ndcf = \"/nonexistent/x.eds\"\n").find("cannot open the EDS/DCF file"),
-            std::string::npos);
+  EXPECT_NE(
+      error_of("[drives.1]\ndcf = \"/nonexistent/x.eds\"\n").find("cannot open the EDS/DCF file"),
+      std::string::npos);
 }
 
 }  // namespace

@@ -14,14 +14,16 @@
 //   [dds]    the cell interface (and its DDS Security)                -> dds, state_rate_hz
 //   [rt]     SCHED_FIFO priority and CPU of the loop thread           -> rt (loop)
 //
-// Loading validates everything and throws ConfigError "file[:line]: reason": the real-time loop
-// only ever sees a checked configuration. print_config() writes the effective configuration
+// Loading validates everything and throws ConfigError "file[:line]: reason" (or "--set
+// ARGUMENT: reason" for a key given on the command line): the real-time loop only ever sees a
+// checked configuration. print_config() writes the effective configuration
 // as TOML that parse_config() reads back to the same configuration.
 #include <array>
 #include <cstdint>
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "tau/canopen/master.hpp"
 #include "tau/dds/dds.hpp"
@@ -54,7 +56,7 @@ struct ServiceConfig {
   double rate_hz = 1000.0;      ///< [loop] 250 .. 1000 [Hz]
   /// [loop] supervision, [motion] limits. period_s and snapshot_every follow the rates.
   loop::ControllerConfig controller;
-  RobotFiles robot;             ///< [robot]
+  RobotFiles robot;  ///< [robot]
   /// [drives.N] dcf: each arm's drive's EDS/DCF (absolute path; empty = none). The master's
   /// writes were checked against it and its ParameterValues are in master.drives[i].parameters.
   std::array<std::string, 3> drive_files;
@@ -67,10 +69,20 @@ struct ServiceConfig {
   void apply_rates();
 };
 
+/// Checks one override "SECTION.KEY=VALUE" (tau-controller --set) on its own: KEY is a key of
+/// [SECTION] (the [drives.N] tables are not), VALUE a TOML value of the key's type and range.
+/// VALUE text that is not a TOML value and does not begin with a quote, '[' or '{' is the
+/// string as written (`can.interface=vcan1`, `robot.table=/etc/tau/table.bin`); an empty one
+/// is the empty string. Throws ConfigError "--set ARGUMENT: reason".
+void check_override(std::string_view argument);
 /// Parses TOML text (source_name is used in messages); unknown sections or keys are errors.
-[[nodiscard]] ServiceConfig parse_config(std::string_view text, const std::string& source_name);
-/// Loads a configuration file. Throws ConfigError.
-[[nodiscard]] ServiceConfig load_config(const std::string& path);
+/// `overrides` (check_override()) replace the text's values before anything is checked;
+/// messages about them name the argument ("--set loop.rate_hz=2000: [loop] rate_hz ...").
+[[nodiscard]] ServiceConfig parse_config(std::string_view text, const std::string& source_name,
+                                         const std::vector<std::string>& overrides = {});
+/// Loads a configuration file, with `overrides` as parse_config(). Throws ConfigError.
+[[nodiscard]] ServiceConfig load_config(const std::string& path,
+                                        const std::vector<std::string>& overrides = {});
 /// Checks ranges and consistency (the service's and every component's); throws ConfigError
 /// naming the section and the key.
 void validate(const ServiceConfig& config);
