@@ -69,3 +69,10 @@ add_test(NAME service_security_before_can
 set_tests_properties(service_security_before_can PROPERTIES
   LABELS vcan TIMEOUT 700 RUN_SERIAL TRUE PROCESSORS 2
   ENVIRONMENT "CYCLONEDDS_URI=file://${PROJECT_SOURCE_DIR}/tests/dds/cyclonedds-loopback.xml")
+
+# tau-controller --set on the real binary (messages and exit statuses, --print-config) and the
+# simulated cell's configuration (tools/cell/sim-controller.toml passes --check;
+# tools/cell/common.sh cell_sim_config writes it with its options as --set).
+add_test(NAME service_controller_set_cli
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/controller_set_cli.sh $<TARGET_FILE:tau-controller>)
+set_tests_properties(service_controller_set_cli PROPERTIES LABELS unit TIMEOUT 120)

@@ -59,7 +59,8 @@ inside() {
   prefix="tau_limits_$$"
   # shellcheck source=../../tools/cell/common.sh
   . "$root/tools/cell/common.sh"
-  cell_sim_config "$work/controller.toml" --priority "$priority" --topic-prefix "$prefix"
+  cell_sim_config "$ctl" "$work/controller.toml" --priority "$priority" --topic-prefix "$prefix" ||
+    { echo "FAIL: cannot write the simulation's configuration"; exit 1; }
   chmod 644 "$work/controller.toml"
 
   chrt -f 90 "$fake" -i vcan0 -n 1,2,3 --max-velocity 40000000 --max-accel 400000000 \

@@ -312,22 +312,21 @@ chroot "$r" dpkg -i /tmp/tau-controller.deb >"$work/dpkg.log" 2>&1 ||
   { cat "$work/dpkg.log"; die "dpkg -i of the .deb in the root failed"; }
 rm -f "$r/tmp/tau-controller.deb"
 say "installed: $(chroot "$r" dpkg-query -W -f='${Package} ${Version}' tau-controller); user $(chroot "$r" getent passwd tau)"
-# Simulation timings (an emulated guest is not real time; tests/e2e/cell_e2e_test.cpp), can0,
-# the shipped real-time priority.
-priority=$(sed -n '/^\[rt\]/,/^\[/s/^priority *= *\([0-9]*\).*/\1/p' "$root/systemd/controller.toml")
-# shellcheck source=../../tools/cell/common.sh
-. "$root/tools/cell/common.sh"
-cell_sim_config "$r/etc/tau/controller.toml" --interface can0 --priority "$priority" \
-  --link-timeout-ms 10000
+# Simulation timings (an emulated guest is not real time; tools/cell/sim-controller.toml), can0,
+# the shipped real-time priority; written by the installed controller (run here, on the host).
 # TPDO1 supervision at 1 s (250 SYNCs), not the simulation's 200 ms: in QEMU/TCG beside a busy
 # core, right after each restart of the controller all three simulated drives (one process)
 # went unanswered for 50 SYNCs at once, and the robot was in fault before this test's enable.
 # The drives answered again by themselves: the guest, not the drive or the master, had stopped.
 # This test is about the unit; the fault campaign tests the supervision's timing.
-sed -i -e 's/^tpdo_timeout_cycles = .*/tpdo_timeout_cycles = 250/' \
-  -e 's/^feedback_max_missed_syncs = .*/feedback_max_missed_syncs = 50/' \
-  -e 's/^feedback_loss_cycles = .*/feedback_loss_cycles = 250/' "$r/etc/tau/controller.toml"
-grep -q '^tpdo_timeout_cycles = 250$' "$r/etc/tau/controller.toml" || die "cannot set the supervision times"
+priority=$(sed -n '/^\[rt\]/,/^\[/s/^priority *= *\([0-9]*\).*/\1/p' "$root/systemd/controller.toml")
+# shellcheck source=../../tools/cell/common.sh
+. "$root/tools/cell/common.sh"
+cell_sim_config "$r/usr/bin/tau-controller" "$r/etc/tau/controller.toml" --interface can0 \
+  --priority "$priority" --link-timeout-ms 10000 --set can.tpdo_timeout_cycles=250 \
+  --set drives.feedback_max_missed_syncs=50 --set loop.feedback_loss_cycles=250 ||
+  die "cannot write the simulation's configuration with $r/usr/bin/tau-controller"
+grep -q '^tpdo_timeout_cycles = 250 ' "$r/etc/tau/controller.toml" || die "cannot set the supervision times"
 cp "$root/tests/dds/cyclonedds-loopback.xml" "$r/etc/tau/cyclonedds.xml"
 cat >"$r/etc/tau/fake-drive-can0.env" <<'EOF'
 TAU_FAKE_DRIVE_NODES=1,2,3

@@ -40,65 +40,47 @@ cell_check_built() {
   done
 }
 
-# cell_sim_config FILE [--rate HZ] [--interface IF] [--priority P] [--link-timeout-ms MS]
-#                 [--topic-prefix P] [--geometry TOML] [--table BIN]: the unit's configuration
-# (/etc/tau/controller.toml) with supervision times and following windows for an emulated guest
-# (UML: every system call a ptrace round trip; QEMU/TCG: every instruction translated), which
-# schedules far less precisely than a PREEMPT_RT controller host: the loop may run 30..100 of
-# its 250 cycles a second there, so a late cycle makes up to 9 periods (40 ms) of motion
-# (max_catch_up_periods; 1 on a real cell) and moves keep their planned duration.
-# Defaults: 250 Hz, vcan0, real-time priority 20, link timeout 5000 ms, the design geometry and
-# no table.
+# The simulated cell's controller configuration (the timings of an emulated guest, explained
+# there), next to this file: callers source it from the source tree, which the guests mount.
+cell_sim_toml=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)/sim-controller.toml
+
+# cell_sim_config TAU_CONTROLLER FILE [--rate HZ] [--interface IF] [--priority P]
+#                 [--link-timeout-ms MS] [--topic-prefix P] [--geometry TOML] [--table BIN]
+#                 [--set SECTION.KEY=VALUE]...: the unit's configuration (/etc/tau/controller.toml)
+# for a simulated cell, written to FILE by TAU_CONTROLLER: tools/cell/sim-controller.toml with
+# the options as tau-controller --set overrides, printed with --print-config (every key, as
+# the controller reads it). Defaults (the TOML's): 250 Hz, vcan0, real-time priority 20, link
+# timeout 5000 ms, the design geometry and no table; an empty value leaves the default.
 cell_sim_config() {
-  local file=$1 rate=250 interface=vcan0 priority=20 link=5000 prefix="" geometry="" table=""
-  shift
+  local ctl=$1 file=$2 set=() key
+  shift 2
   while [ $# -gt 0 ]; do
     case "$1" in
-      --rate) rate=$2 ;;
-      --interface) interface=$2 ;;
-      --priority) priority=$2 ;;
-      --link-timeout-ms) link=$2 ;;
-      --topic-prefix) prefix=$2 ;;
-      --geometry) geometry=$2 ;;
-      --table) table=$2 ;;
+      --rate) key=loop.rate_hz ;;
+      --interface) key=can.interface ;;
+      --priority) key=rt.priority ;;
+      --link-timeout-ms) key=dds.link_timeout_ms ;;
+      --topic-prefix) key=dds.topic_prefix ;;
+      --geometry) key=robot.geometry ;;
+      --table) key=robot.table ;;
+      --set) set+=(--set "$2"); shift 2; continue ;;
       *) echo "cell_sim_config: unknown option '$1'" >&2; return 2 ;;
+    esac
+    # Strings as TOML strings (numbers are TOML already): a path is never read as a number.
+    case "$key" in
+      can.interface|dds.topic_prefix|robot.*) [ -z "$2" ] || set+=(--set "$key=$(cell_toml_string "$2")") ;;
+      *) [ -z "$2" ] || set+=(--set "$key=$2") ;;
     esac
     shift 2
   done
-  cat >"$file" <<CONF
-# Simulation timings (an emulated guest is not real time; tools/cell/common.sh).
-[can]
-interface = "$interface"
-tpdo_timeout_cycles = 50
-drive_consumer_timeout_ms = 3000
-sdo_timeout_ms = 1000
-drive_sync_supervision = false
-[drives]
-feedback_max_missed_syncs = 10
-heartbeat_timeout_ms = 2000
-following_error_window_counts = 1000000
-[rt]
-priority = $priority
-[loop]
-rate_hz = $rate
-max_catch_up_periods = 9
-following_window_rad = 0.1
-feedback_loss_cycles = 50
-enable_timeout_s = 20
-[motion]
-stream_delay_s = 1.0
-[dds]
-state_rate_hz = 25
-link_timeout_ms = $link
-CONF
-  if [ -n "$prefix" ]; then
-    printf 'topic_prefix = "%s"\n' "$prefix" >>"$file"
-  fi
-  printf '[robot]\n' >>"$file"
-  if [ -n "$geometry" ]; then
-    printf 'geometry = "%s"\n' "$geometry" >>"$file"
-  fi
-  if [ -n "$table" ]; then
-    printf 'table = "%s"\n' "$table" >>"$file"
-  fi
+  { echo "# Simulation timings (an emulated guest is not real time): tools/cell/sim-controller.toml"
+    echo "# with ${set[*]:-no overrides} (tools/cell/common.sh cell_sim_config)."
+    "$ctl" --config "$cell_sim_toml" "${set[@]}" --print-config
+  } >"$file"
+}
+
+# cell_toml_string TEXT: TEXT as a TOML basic string (quotes and backslashes escaped).
+cell_toml_string() {
+  local s=${1//\\/\\\\}
+  printf '"%s"' "${s//\"/\\\"}"
 }
