@@ -413,7 +413,12 @@ toml::table parse_override_value(const std::string& text, const std::string& nam
   }
   std::ostringstream quoted;
   quoted << toml::value<std::string>(text);
-  return toml::parse("v = " + quoted.str(), name);
+  try {
+    return toml::parse("v = " + quoted.str(), name);
+  } catch (const toml::parse_error& e) {  // not expected: toml++ printed it
+    throw ConfigError(name + ": '" + text + "' is not a TOML string (" +
+                      std::string(e.description()) + ")");
+  }
 }
 
 // "SECTION.KEY=VALUE" into its parts. Throws ConfigError "--set ARGUMENT: reason".
