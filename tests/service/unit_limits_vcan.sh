@@ -227,17 +227,13 @@ inside() {
   say "== 3. the unit's limits again, under strace -f -u nobody (and the ExecStartPre --check)"
   # strace stops the controller at every system call: far more generous supervision times;
   # and the loop thread pins itself ([rt] cpu = 0: sched_setaffinity).
-  sed -e 's/^tpdo_timeout_cycles = .*/tpdo_timeout_cycles = 250/' \
-      -e 's/^priority = \(.*\)/priority = \1\ncpu = 0/' \
-      -e 's/^drive_consumer_timeout_ms = .*/drive_consumer_timeout_ms = 10000/' \
-      -e 's/^sdo_timeout_ms = .*/sdo_timeout_ms = 3000/' \
-      -e 's/^feedback_max_missed_syncs = .*/feedback_max_missed_syncs = 50/' \
-      -e 's/^heartbeat_timeout_ms = .*/heartbeat_timeout_ms = 10000/' \
-      -e 's/^following_window_rad = .*/following_window_rad = 0.2/' \
-      -e 's/^feedback_loss_cycles = .*/feedback_loss_cycles = 250/' \
-      -e 's/^enable_timeout_s = .*/enable_timeout_s = 60/' \
-      -e 's/^link_timeout_ms = .*/link_timeout_ms = 10000/' \
-      "$work/controller.toml" >"$work/traced.toml"
+  cell_sim_config "$ctl" "$work/traced.toml" --priority "$priority" --topic-prefix "$prefix" \
+    --link-timeout-ms 10000 --set can.tpdo_timeout_cycles=250 --set rt.cpu=0 \
+    --set can.drive_consumer_timeout_ms=10000 --set can.sdo_timeout_ms=3000 \
+    --set drives.feedback_max_missed_syncs=50 --set drives.heartbeat_timeout_ms=10000 \
+    --set loop.following_window_rad=0.2 --set loop.feedback_loss_cycles=250 \
+    --set loop.enable_timeout_s=60 ||
+    { echo "FAIL: cannot write the traced run's configuration"; exit 1; }
   chmod 644 "$work/traced.toml"
   traced=(prlimit --rtprio="$rtprio:$rtprio" --memlock="$memlock:$memlock" --
            strace -f -qq -u nobody -o)
