@@ -422,6 +422,11 @@ class Campaign:
             timer.join()
         if self.timer_errors:
             raise StepFailed(f"ending a timed fault failed: {self.timer_errors}")
+        if any(inj.get("move_flood", {}).get("accepted") for inj in rnd["injections"]):
+            # The cell's move ended before the flood did (a host that slows the guest): the
+            # flood's moves were accepted and run, on the second client's command. The round
+            # goes on once they are done, as a cell would wait for another client's motion.
+            c.cell("wait", "holding", timeout=120, shell="aside")
         self.clear()
         st = self.state()
         rnd["mode_after"] = st["mode"]
