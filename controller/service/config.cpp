@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "drive_tables.hpp"
+#include "tau/canopen/objects.hpp"
 
 namespace tau::service {
 namespace {
@@ -82,6 +83,9 @@ void visit_drives(Config& c, Visitor& v) {
       "0x1018:3 each drive must report; 0 = any");
   v.integer("feedback_max_missed_syncs", c.bus.feedback_max_missed_syncs, 0, 1000,
             "positions older than this many SYNCs are not used");
+  v.number("position_limit_margin_deg", c.position_limit_margin_deg,
+           "each drive's own position limits (0x607D) this far outside the joint limits; "
+           "negative: not written");
   v.flag("clear_stored_errors", c.master.clear_stored_errors,
          "a drive with 0x1001 set at start-up: clear its 0x1003 history (false: refuse it)");
   v.flag(
@@ -490,6 +494,18 @@ void validate(const ServiceConfig& c) {
   if (std::abs(std::round(1e9 / c.rate_hz) - 1e9 / c.rate_hz) > 1e-6 ||
       c.master.cycle_period_ns % 1000 != 0) {
     bad("[loop] rate_hz must give a whole number of microseconds per cycle");
+  }
+  if (!(c.position_limit_margin_deg <= 30.0)) {
+    bad("[drives] position_limit_margin_deg must be at most 30 (negative: no limits written)");
+  }
+  for (std::size_t i = 0; i < c.master.drives.size() && c.position_limit_margin_deg >= 0.0; ++i) {
+    for (const canopen::ParameterWrite& p : c.master.drives[i].parameters) {
+      if (p.index != canopen::od::kSoftwarePositionLimit) continue;
+      bad("[drives." + std::to_string(i + 1) + "] 0x607D:" + std::to_string(p.subindex) +
+          " (" + p.origin + ") sets a position limit, and the master writes each drive's position limits from "
+          "the joint limits ([drives] position_limit_margin_deg): remove it, or set "
+          "position_limit_margin_deg negative to keep the drive's own");
+    }
   }
   if (c.bus.feedback_max_missed_syncs >= c.master.tpdo_timeout_cycles) {
     bad("[drives] feedback_max_missed_syncs must be below [can] tpdo_timeout_cycles");

@@ -270,9 +270,16 @@ void apply_drive_files(const DriveTables& tables, ServiceConfig& config) {
     all.insert(all.end(), d.parameters.begin(), d.parameters.end());
     d.parameters = std::move(all);
     if (d.parameters.size() > canopen::kMaxParameterWrites) continue;  // validate() says so
-    // Everything the master will write and read, against the drive's dictionary.
+    // Everything the master will write and read, against the drive's dictionary. The
+    // position limits (0x607D) come from the geometry at start-up: here stand-in values, so
+    // that the drive's dictionary is checked to have them, writable, of their size.
+    canopen::DriveConfig checked = d;
+    if (config.position_limit_margin_deg >= 0.0) {
+      checked.position_limit_min_counts = -1;
+      checked.position_limit_max_counts = 1;
+    }
     const std::vector<std::string> wrong =
-        canopen::validate_writes(file, canopen::build_steps(d, config.master));
+        canopen::validate_writes(file, canopen::build_steps(checked, config.master));
     if (!wrong.empty()) throw ConfigError(name + ":" + joined(wrong));
   }
 }

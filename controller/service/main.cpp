@@ -16,6 +16,7 @@
 #include <exception>
 #include <iostream>
 #include <memory>
+#include <numbers>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -31,6 +32,7 @@
 #include "tau/loop/controller.hpp"
 #include "tau/service/canopen_bus.hpp"
 #include "tau/service/config.hpp"
+#include "tau/service/drive_limits.hpp"
 #include "tau/service/loop_thread.hpp"
 #include "tau/service/middleware.hpp"
 #include "tau/service/summary.hpp"
@@ -304,6 +306,15 @@ void log_configuration(const tau::service::ServiceConfig& config,
                       : "the master's writes checked against " + config.drive_files.at(i))
               << ", " << nodes[i].parameters.size() << " parameter writes at start-up\n";
   }
+  if (config.position_limit_margin_deg < 0.0) {
+    std::cerr << "tau-controller: drives' position limits (0x607D): not written, their own "
+                 "stay ([drives] position_limit_margin_deg < 0)\n";
+  } else {
+    std::cerr << "tau-controller: drives' position limits (0x607D): the joint limits ["
+              << geometry.limits.theta_min_rad * 180.0 / std::numbers::pi << ", "
+              << geometry.limits.theta_max_rad * 180.0 / std::numbers::pi << "] deg widened by "
+              << config.position_limit_margin_deg << " deg, written and read back at start-up\n";
+  }
 }
 
 // The bus runs at the interface's bitrate, not the configuration's: a real CAN link set to
@@ -381,12 +392,15 @@ void finish_run(tau::service::LoopThread& loop, tau::canopen::Master& master,
 }
 
 int run(const Options& options) {
-  const tau::service::ServiceConfig config = effective_config(options);
+  tau::service::ServiceConfig config = effective_config(options);
   if (options.print_config) {
     std::cout << tau::service::print_config(config);
     return 0;
   }
   const tau::kin::Geometry geometry = tau::kin::load_geometry_or_reference(config.robot.geometry);
+  tau::service::set_position_limits(config.master, geometry.limits,
+                                    config.position_limit_margin_deg * std::numbers::pi / 180.0);
+  tau::canopen::validate(config.master);
   std::optional<tau::comp::Table> table;
   if (!config.robot.table.empty()) table = tau::comp::load_table(config.robot.table, geometry);
   auto controller = std::make_unique<tau::loop::Controller>(geometry, table ? &*table : nullptr,

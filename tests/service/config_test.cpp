@@ -304,10 +304,33 @@ TEST(ServiceConfig, MissingFileIsAClearError) {
   }
 }
 
+// [drives] position_limit_margin_deg: the drives' own position limits (0x607D) come from the
+// joint limits; a parameter that sets one too is refused while they do.
+TEST(ServiceConfig, PositionLimitMarginAndTheParametersItOwns) {
+  EXPECT_DOUBLE_EQ(parse_config("", "t.toml").position_limit_margin_deg, 2.0);
+  EXPECT_DOUBLE_EQ(
+      parse_config("[drives]\nposition_limit_margin_deg = 0.5\n", "t.toml").position_limit_margin_deg,
+      0.5);
+  EXPECT_EQ(error_of("[drives]\nposition_limit_margin_deg = 31\n"),
+            "controller.toml:2: [drives] position_limit_margin_deg must be at most 30 (negative: "
+            "no limits written)");
+  EXPECT_EQ(error_of("[drives.1.sdo]\n\"0x607D:1\" = -5000\n"),
+            "controller.toml: [drives.1] 0x607D:1 (controller.toml:2) sets a position limit, and "
+            "the master writes each "
+            "drive's position limits from the joint limits ([drives] position_limit_margin_deg): "
+            "remove it, or set position_limit_margin_deg negative to keep the drive's own");
+  const ServiceConfig own =
+      parse_config("[drives]\nposition_limit_margin_deg = -1\n[drives.1.sdo]\n\"0x607D:1\" = -5000\n",
+                   "t.toml");
+  ASSERT_EQ(own.master.drives[0].parameters.size(), 1U);
+  EXPECT_EQ(own.master.drives[0].parameters[0].index, 0x607D);
+}
+
 // [drives.N]: the PDO mappings and the drive's own parameters, in the file's order.
 TEST(ServiceConfig, PerDriveTablesGiveMappingsAndParametersInFileOrder) {
   const ServiceConfig c = parse_config(R"([drives]
 write_pdo_mapping = false
+position_limit_margin_deg = -1
 [drives.2]
 rpdo1 = ["0x607A", "0x6040"]
 tpdo1 = ["0x6041", "0x6064", "0x6077"]
@@ -333,7 +356,7 @@ tpdo1 = ["0x6041", "0x6064", "0x6077"]
   EXPECT_EQ(d.parameters[0].index, 0x6083);
   EXPECT_EQ(d.parameters[0].value, 200000U);
   EXPECT_EQ(d.parameters[0].size, 4);
-  EXPECT_EQ(d.parameters[0].origin, "t.toml:7");
+  EXPECT_EQ(d.parameters[0].origin, "t.toml:8");
   EXPECT_EQ(d.parameters[1].index, 0x608F);
   EXPECT_EQ(d.parameters[1].subindex, 1);
   EXPECT_EQ(d.parameters[2].index, 0x6081);

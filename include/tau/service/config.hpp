@@ -62,6 +62,9 @@ struct ServiceConfig {
   std::array<std::string, 3> drive_files;
   dds::BridgeConfig dds;        ///< [dds]
   double state_rate_hz = 50.0;  ///< [dds] state samples per second (≤ rate_hz)
+  /// [drives] the drives' own software position limits (0x607D) lie this far outside the
+  /// geometry's joint limits [deg]; negative: none written (set_position_limits()).
+  double position_limit_margin_deg = 2.0;
   loop::RtOptions rt;           ///< [rt]
 
   /// Sets what follows the rates (master SYNC period, loop period, snapshot decimation) from
