@@ -314,8 +314,11 @@ TEST(MasterOnVcan, ADcfDrivenStartUpWritesTheFilesParametersInItsOrder) {
   dcf += "\n[DeviceComissioning]\nNodeID=2\nBaudrate=1000\n";
   const std::string path = "/tmp/tau-master-vcan-" + std::to_string(::getpid()) + ".dcf";
   std::ofstream(path) << dcf;
+  // position_limit_margin_deg < 0: the DCF's own 0x607D values are written, not the master's.
   const tau::service::ServiceConfig service = tau::service::parse_config(
-      "[drives.2]\ndcf = \"" + path + "\"\n[drives.2.sdo]\n0x6072 = 900\n", "cell.toml");
+      "[drives]\nposition_limit_margin_deg = -1\n[drives.2]\ndcf = \"" + path +
+          "\"\n[drives.2.sdo]\n0x6072 = 900\n",
+      "cell.toml");
   std::remove(path.c_str());
   MasterConfig c = master_config();
   c.drives[1].parameters = service.master.drives[1].parameters;
