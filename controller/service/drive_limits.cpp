@@ -1,7 +1,8 @@
 #include "tau/service/drive_limits.hpp"
 
-#include <cmath>
+#include <climits>
 #include <cstdio>
+#include <numbers>
 #include <string>
 #include <utility>
 
@@ -11,20 +12,21 @@
 namespace tau::service {
 namespace {
 
-// theta [rad] -> counts, refusing what int32 counts cannot hold (to_counts() saturates).
+// theta [rad] -> counts (to_counts()), refusing what int32 counts cannot hold: to_counts()
+// saturates there.
 std::int32_t counts_of(double theta_rad, const canopen::AxisScale& scale, std::size_t drive) {
-  const double c = std::nearbyint(theta_rad * scale.counts_per_rad) + scale.zero_offset_counts;
-  if (!(c > -2147483648.0 && c < 2147483647.0)) {
+  const std::int32_t c = canopen::to_counts(theta_rad, scale);
+  if (c == INT32_MIN || c == INT32_MAX) {
     char b[256];
     std::snprintf(b, sizeof b,
-                  "[drives] drive %zu: its position limit at %.4f deg is %.0f counts, outside "
-                  "int32 (counts_per_rad %.6g, zero_offset_counts %d); lower "
+                  "[drives] drive %zu: its position limit at %.4f deg is outside int32 counts "
+                  "(counts_per_rad %.6g, zero_offset_counts %d); lower "
                   "position_limit_margin_deg or check the scale",
-                  drive + 1, theta_rad * 180.0 / 3.14159265358979323846, c, scale.counts_per_rad,
+                  drive + 1, theta_rad * 180.0 / std::numbers::pi, scale.counts_per_rad,
                   static_cast<int>(scale.zero_offset_counts));
     throw ConfigError(b);
   }
-  return static_cast<std::int32_t>(c);
+  return c;
 }
 
 }  // namespace

@@ -72,7 +72,7 @@ TEST(DriveLimits, ALimitOutsideInt32CountsIsRefusedNamingTheDrive) {
     const std::string what = e.what();
     EXPECT_NE(what.find("[drives] drive 3: its position limit at 82.0000 deg"), std::string::npos)
         << what;
-    EXPECT_NE(what.find("outside int32"), std::string::npos) << what;
+    EXPECT_NE(what.find("outside int32 counts"), std::string::npos) << what;
   }
 }
 
