@@ -10,7 +10,9 @@ add_library(tau_loop STATIC
   fault_reset.cpp
   controller.cpp
   controller_commands.cpp
-  controller_motion.cpp)
+  controller_motion.cpp
+  controller_stops.cpp
+  stops.cpp)
 add_library(tau::loop ALIAS tau_loop)
 target_include_directories(tau_loop PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_link_libraries(tau_loop PUBLIC tau::kin tau::comp tau::motion Threads::Threads)

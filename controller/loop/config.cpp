@@ -94,6 +94,12 @@ void validate(const ControllerConfig& c) {
         "override rate, fault reset timeout, enable timeout, following window, joint speed, "
         "feedback-loss cycles, snapshot rate and path check points must all be positive");
   }
+  if (c.overrun_burst < 0 || c.overrun_burst > 64) {
+    throw std::invalid_argument(
+        "[loop] overrun_burst must be 0 .. 64 (late cycles among the last "
+        "64; 0 = not supervised)");
+  }
+  validate(c.stops);
 }
 
 }  // namespace tau::loop

@@ -69,7 +69,9 @@ void Controller::reply(const Command& cmd, bool accepted, const char* reason,
 void Controller::event(EventKind kind, std::uint32_t client, std::uint64_t seq, std::uint32_t code,
                        const char* text) noexcept {
   // Counted by the ring if full.
-  (void)io_.events.try_push(Event{kind, mode_, clock_.now_ns(), client, seq, code, text});
+  const bool names_a_stop = kind != EventKind::kRejected && kind != EventKind::kMoveDone;
+  (void)io_.events.try_push(Event{kind, mode_, clock_.now_ns(), client, seq, code, text,
+                                  names_a_stop ? motion_.after_stop.category : kNoStop});
 }
 
 void Controller::set_mode(Mode mode) noexcept {
@@ -87,6 +89,7 @@ bool Controller::moving() const noexcept {
 void Controller::enter_fault(std::uint32_t code, const char* text) noexcept {
   if (mode_ == Mode::kFault) return;
   fault_ = Fault{code, text};
+  note_stop(StopCategory::k0);  // every fault: power off at once (stops.hpp)
   if (motion_.source != Source::kNone && motion_.move.seq != 0) {
     event(EventKind::kMoveCancelled, motion_.move.client_id, motion_.move.seq, code, text);
   }
@@ -117,6 +120,7 @@ void Controller::step_fault_reset(const DriveFeedback& fb, DriveRequest& request
       return;
     case FaultReset::Outcome::kCleared:
       fault_ = Fault{};
+      motion_.after_stop.category = kNoStop;
       set_mode(Mode::kDisabled);
       event(EventKind::kFaultCleared, reset_.command().client_id, reset_.command().seq, 0, "");
       return reply(reset_.command(), true, "");
@@ -133,12 +137,12 @@ void Controller::step_fault_reset(const DriveFeedback& fb, DriveRequest& request
 // Supervision first: a fault outranks any command of this cycle.
 void Controller::supervise(const DriveFeedback& fb, const Vec3& actual) noexcept {
   const bool active = mode_ == Mode::kHolding || moving();
-  invalid_feedback_cycles_ = fb.valid ? 0 : invalid_feedback_cycles_ + 1;
+  watch_.invalid_feedback_cycles = fb.valid ? 0 : watch_.invalid_feedback_cycles + 1;
   if (fb.fault) {
     enter_fault(fb.fault_code != 0 ? fb.fault_code : kFaultDriveDisabled,
                 fb.fault_text[0] != '\0' ? fb.fault_text : "drive fault");
   } else if ((active || mode_ == Mode::kEnabling) &&
-             invalid_feedback_cycles_ >= config_.feedback_loss_cycles) {
+             watch_.invalid_feedback_cycles >= config_.feedback_loss_cycles) {
     enter_fault(kFaultFeedbackLost, "drive feedback lost");
   } else if (active && fb.valid && !fb.enabled) {
     enter_fault(kFaultDriveDisabled, "a drive left Operation enabled");
@@ -186,8 +190,9 @@ void Controller::run_mode(const DriveFeedback& fb, const Vec3& actual,
       break;
   }
   if (mode_ == Mode::kFault) {
+    // Every fault is a category 0 stop (stops.hpp): Disable voltage to every drive at once.
     request.enable = false;
-    request.quick_stop = !fb.fault;  // a drive in fault reacts by itself
+    request.power_off = true;
     if (fb.valid) pose_.theta = actual;
     step_fault_reset(fb, request);
   } else if (mode_ == Mode::kDisabled) {
@@ -213,6 +218,7 @@ void Controller::publish_snapshot(const DriveFeedback& fb, const Vec3& actual) n
   snapshot_.queue_length = static_cast<std::uint16_t>(queue_.size());
   snapshot_.speed_override = override_.target();
   snapshot_.replies_dropped = io_.replies.rejected();
+  snapshot_.stop_category = motion_.after_stop.category;
   io_.snapshots.try_push(snapshot_);
 }
 
@@ -222,6 +228,7 @@ void Controller::step(std::int64_t now_ns, DriveBus& bus) noexcept {
   bus.read_feedback(now_ns, fb);
   const Vec3 actual = to_vec(fb.theta_rad);
   supervise(fb, actual);
+  supervise_timing();
 
   // Commands, while their replies (and a deferred one) have room: none is lost in here.
   Command cmd;

@@ -18,7 +18,10 @@ void Controller::handle(const Command& cmd) noexcept {
     case CommandKind::kMoveJoints:
       return handle_move(cmd);
     case CommandKind::kStop:
-      if (moving()) stop_motion();
+      if (moving()) {
+        note_stop(config_.stops[StopCause::kStop]);
+        controlled_stop(config_.stops[StopCause::kStop]);
+      }
       return reply(cmd, true, "");
     case CommandKind::kFaultReset:
       return handle_fault_reset(cmd);
@@ -34,22 +37,25 @@ void Controller::handle(const Command& cmd) noexcept {
       return handle_cancel(cmd);
     case CommandKind::kLinkLost:
       return handle_link_lost(cmd);
+    case CommandKind::kShutdown:
+      return handle_shutdown();
   }
   reply(cmd, false, "unknown command kind");
 }
 
 void Controller::handle_enable(const Command& cmd) noexcept {
   if (mode_ == Mode::kFault) return reply(cmd, false, "fault latched: send FAULT_RESET first");
-  if (mode_ == Mode::kDisabled) set_mode(Mode::kEnabling);
+  if (mode_ == Mode::kDisabled) {
+    motion_.after_stop.category = kNoStop;
+    set_mode(Mode::kEnabling);
+  }
   reply(cmd, true, "");
 }
 
 void Controller::handle_disable(const Command& cmd) noexcept {
-  if (moving()) {
-    motion_.after_stop.disable = true;
-    stop_motion();
-  } else if (mode_ == Mode::kHolding || mode_ == Mode::kEnabling) {
-    set_mode(Mode::kDisabled);
+  if (moving() || mode_ == Mode::kHolding || mode_ == Mode::kEnabling) {
+    note_stop(config_.stops[StopCause::kDisable]);
+    controlled_stop(config_.stops[StopCause::kDisable]);
   }
   reply(cmd, true, "");
 }
@@ -126,6 +132,7 @@ void Controller::handle_jog(const Command& cmd) noexcept {
     motion_.ramp.start_jog(pose_.tcp);
     motion_.move = Move{cmd.client_id, cmd.seq, false, pose_.tcp, {}};
     motion_.source = Source::kJog;
+    motion_.after_stop.category = kNoStop;
     set_mode(Mode::kJogging);
   }
   motion_.ramp.jog(Vec3(cmd.target[0], cmd.target[1], cmd.target[2]),
@@ -139,6 +146,7 @@ void Controller::handle_stream_start(const Command& cmd) noexcept {
   motion_.stream.begin();
   motion_.move = Move{cmd.client_id, cmd.seq, false, pose_.tcp, {}};
   motion_.source = Source::kStream;
+  motion_.after_stop.category = kNoStop;
   pose_.tcp_prev = pose_.tcp;
   set_mode(Mode::kStreaming);
   reply(cmd, true, "");
@@ -175,9 +183,8 @@ void Controller::handle_cancel(const Command& cmd) noexcept {
 
 void Controller::handle_link_lost(const Command& cmd) noexcept {
   if (moving() && mode_ != Mode::kStopping && motion_.move.client_id == cmd.client_id) {
-    event(EventKind::kLinkLost, cmd.client_id, motion_.move.seq, 0,
-          "cell link lost: no command, setpoint or heartbeat within the link timeout");
-    stop_motion();
+    stop_for(StopCause::kLinkLost, EventKind::kLinkLost,
+             "cell link lost: no command, setpoint or heartbeat within the link timeout");
   }
 }
 

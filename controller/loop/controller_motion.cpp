@@ -14,6 +14,7 @@ void Controller::start_move(const Move& move) noexcept {
   motion_.move = move;
   motion_.path.start(move.joint_space ? pose_.theta : pose_.tcp, move);
   motion_.source = Source::kPath;
+  motion_.after_stop.category = kNoStop;
   set_mode(Mode::kMoving);
 }
 
@@ -151,8 +152,7 @@ void Controller::take_setpoints() noexcept {
       continue;  // not of the running stream: dropped
     }
     if (const char* why = motion_.stream.accept(sp, config_, arm_, pose_.tcp, clock_.motion_s())) {
-      event(EventKind::kStreamEnded, motion_.move.client_id, motion_.move.seq, 0, why);
-      stop_motion();
+      stop_for(StopCause::kStaleStream, EventKind::kStreamEnded, why);
     }
   }
 }
@@ -182,6 +182,12 @@ void Controller::step_stream() noexcept {
       enter_holding();
       return;
     }
+    // Ending on the cell's STREAM_STOP is its stop (category of [stops] stop); starving is a
+    // stale stream's.
+    const StopCategory category =
+        config_.stops[motion_.stream.ending() ? StopCause::kStop : StopCause::kStaleStream];
+    note_stop(category);
+    if (category == StopCategory::k1) motion_.after_stop.disable = true;
     event(EventKind::kStreamEnded, motion_.move.client_id, motion_.move.seq, 0,
           motion_.stream.ending() ? "stream ended moving: braking from its last setpoint"
                                   : "stream starved: no setpoint within the stream delay, braking");

@@ -17,7 +17,7 @@ bool FaultReset::begin(const Command& cmd, std::int64_t now_ns) noexcept {
 FaultReset::Outcome FaultReset::step(std::int64_t now_ns, const DriveFeedback& fb,
                                      DriveRequest& request) noexcept {
   request.fault_reset = edge_;  // one edge per FAULT_RESET command
-  request.quick_stop = false;
+  request.power_off = false;    // the reset walks the drives down itself
   const bool edge_sent = !edge_;
   edge_ = false;
   // A drive configured again by the reset (SDO, bounded by the master's SDO timeouts): the

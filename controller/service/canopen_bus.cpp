@@ -69,8 +69,8 @@ void CanopenDriveBus::read_feedback(std::int64_t now_ns, loop::DriveFeedback& ou
 
 void CanopenDriveBus::write_request(std::int64_t now_ns, const loop::DriveRequest& request) noexcept {
   canopen::Request r = canopen::Request::kDisable;
-  if (request.quick_stop) {
-    r = canopen::Request::kQuickStop;
+  if (request.power_off) {
+    r = canopen::Request::kDisableVoltage;  // a category 0 stop
   } else if (request.enable) {
     r = canopen::Request::kEnable;
   }

@@ -107,6 +107,33 @@ void visit_loop(Config& c, Visitor& v) {
            "a FAULT_RESET whose fault is still there after this is answered rejected");
   v.number("max_catch_up_periods", c.controller.max_catch_up_periods,
            "a late cycle advances the motion by its measured time, at most 1 + this periods");
+  v.integer("overrun_burst", c.controller.overrun_burst, 0, 64,
+            "late cycles (1.5 periods after the one before) among the last 64 that stop the "
+            "robot ([stops] overrun_burst); 0 = not supervised");
+}
+
+// One line per [stops] key: its categories and why (from the table, tau/loop/stops.hpp).
+const char* stop_doc(const loop::StopRule& r) {
+  static const std::array<std::string, loop::kStopCauseCount> docs = [] {
+    std::array<std::string, loop::kStopCauseCount> d;
+    for (const loop::StopRule& row : loop::kStopRules) {
+      const std::string allowed = loop::allowed_categories(row.allowed);
+      d[static_cast<std::size_t>(row.cause)] =
+          (allowed.size() == 1 ? "only " : "") + allowed + ": " + row.why;
+    }
+    return d;
+  }();
+  return docs[static_cast<std::size_t>(r.cause)].c_str();
+}
+
+template <class Config, class Visitor>
+void visit_stops(Config& c, Visitor& v) {
+  v.section("stops",
+            "the stop category of each cause (IEC 60204-1): 0 = power off at once, 1 = stop on "
+            "the path then power off, 2 = stop on the path and hold (README \"Stop categories\")");
+  for (const loop::StopRule& r : loop::kStopRules) {
+    v.integer(r.key, c.controller.stops.of[static_cast<std::size_t>(r.cause)], 0, 2, stop_doc(r));
+  }
 }
 
 template <class Config, class Visitor>
@@ -195,6 +222,7 @@ void visit_keys(Config& c, Visitor& v) {
   visit_can(c, v);
   visit_drives(c, v);
   visit_loop(c, v);
+  visit_stops(c, v);
   visit_motion(c, v);
   visit_robot(c, v);
   visit_dds(c, v);
@@ -537,7 +565,7 @@ void validate(const ServiceConfig& c) {
   }
   // Each component's own checks, the same its constructor makes.
   component("[can]/[drives]:", [&] { canopen::validate(c.master); });
-  component("[loop]/[motion]:", [&] { loop::validate(c.controller); });
+  component("[loop]/[motion]/[stops]:", [&] { loop::validate(c.controller); });
   component("[dds]:", [&] { dds::validate(c.dds); });
   component("[rt]:", [&] { loop::validate(c.rt); });
 }

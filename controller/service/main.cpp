@@ -250,7 +250,7 @@ int serve(tau::service::Middleware& middleware, tau::service::LoopThread& loop,
       stopping_since = Clock::now();
       sd_notify(0, "STOPPING=1\nSTATUS=controlled stop");
       tau::loop::Command c;  // client 0: the controller's own, no reply goes out
-      c.kind = tau::loop::CommandKind::kDisable;
+      c.kind = tau::loop::CommandKind::kShutdown;  // [stops] shutdown: a category 1 stop
       (void)controller.commands().try_push(c);
     }
     if (stopping_since) {

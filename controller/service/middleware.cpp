@@ -34,6 +34,9 @@ static_assert(static_cast<int>(loop::EventKind::kMoveDone) == tau_msg_EVENT_MOVE
 static_assert(static_cast<int>(loop::EventKind::kMoveCancelled) == tau_msg_EVENT_MOVE_CANCELLED);
 static_assert(static_cast<int>(loop::EventKind::kLinkLost) == tau_msg_EVENT_LINK_LOST);
 static_assert(static_cast<int>(loop::EventKind::kStreamEnded) == tau_msg_EVENT_STREAM_ENDED);
+static_assert(static_cast<int>(loop::EventKind::kStop) == tau_msg_EVENT_STOP);
+static_assert(loop::kNoStop == tau_msg_STOP_NONE);
+static_assert(loop::kFaultOverrunBurst == tau_msg_FAULT_LOOP_OVERRUN_BURST);
 
 // The fault codes' layout and values are the IDL's FAULT_* (the one definition; the Python
 // tools read the same constants from the IDL).
@@ -151,6 +154,7 @@ tau_msg_RobotState to_dds(const loop::Snapshot& s, const LoopTiming& timing) {
   m.queue_length = s.queue_length;
   m.speed_override = s.speed_override;
   m.replies_dropped = s.replies_dropped;
+  m.stop_category = s.stop_category;
   return m;
 }
 
@@ -412,6 +416,7 @@ void Middleware::drain_loop(const LoopTiming& timing) {
     e.client_id = ev.client_id;
     e.seq = ev.seq;
     e.code = ev.code;
+    e.stop_category = ev.stop_category;
     dds::copy_bounded(e.text, sizeof e.text,
                       ev.kind == loop::EventKind::kFault ? describe_fault(ev.code, ev.text)
                                                          : std::string(ev.text));
@@ -455,11 +460,13 @@ void Middleware::publish_status() {
   st.fault_event = s.fault_code != 0 ? status_.last_fault_event : 0;
   st.motion_owner = s.motion_owner;
   st.active_seq = s.active_seq;
+  st.stop_category = s.stop_category;
   const bool same =
       status_.any && st.mode == status_.last.mode && st.fault_code == status_.last.fault_code &&
       st.fault_event == status_.last.fault_event &&
       std::string_view(st.fault_text) == status_.last.fault_text &&
-      st.motion_owner == status_.last.motion_owner && st.active_seq == status_.last.active_seq;
+      st.motion_owner == status_.last.motion_owner && st.active_seq == status_.last.active_seq &&
+      st.stop_category == status_.last.stop_category;
   if (same) return;
   st.last_event = events_.number;
   endpoint_.publish_status(st);

@@ -88,6 +88,9 @@ class Robot {
   static tau::loop::ControllerConfig controller_config() {
     tau::loop::ControllerConfig c;
     c.snapshot_every = 20;  // 50 Hz state
+    // A test thread on a shared CI machine, not a real-time loop: late cycles are not its
+    // subject ([stops] overrun_burst is tested in tests/loop).
+    c.overrun_burst = 0;
     return c;
   }
   tau::loop::Controller controller_;

@@ -71,11 +71,12 @@ TEST(DdsNames, EventKinds) {
   EXPECT_STREQ(tau::dds::event_name(tau_msg_EVENT_MOVE_CANCELLED), "move_cancelled");
   EXPECT_STREQ(tau::dds::event_name(tau_msg_EVENT_LINK_LOST), "link_lost");
   EXPECT_STREQ(tau::dds::event_name(tau_msg_EVENT_STREAM_ENDED), "stream_ended");
-  EXPECT_STREQ(tau::dds::event_name(8), "unknown");
+  EXPECT_STREQ(tau::dds::event_name(tau_msg_EVENT_STOP), "stop");
+  EXPECT_STREQ(tau::dds::event_name(9), "unknown");
   EXPECT_STREQ(tau::dds::event_name(-3), "unknown");
   std::set<std::string> names;
-  for (std::int32_t k = 0; k <= 7; ++k) names.insert(tau::dds::event_name(k));
-  EXPECT_EQ(names.size(), 8U);
+  for (std::int32_t k = 0; k <= 8; ++k) names.insert(tau::dds::event_name(k));
+  EXPECT_EQ(names.size(), 9U);
   EXPECT_EQ(names.count("unknown"), 0U);
 }
 

@@ -107,11 +107,15 @@ class CellE2E : public ::testing::Test {
                                 << "[rt]\npriority = 20\n"
                                 << "[loop]\nrate_hz = 250\n"
                                 << "following_window_rad = 0.05\nfeedback_loss_cycles = 50\n"
+                                << "overrun_burst = 0\n"  // a guest's loop is late on most cycles
                                 << "enable_timeout_s = 20\n"
                                 // tau-cell's pacing in an emulated guest (QEMU without KVM,
                                 // the other core busy) stalls for 0.1 s and more: a stream
                                 // needs that much buffer not to starve.
                                 << "[motion]\nstream_delay_s = 0.5\n"
+                                // A stop from 0.05 m/s takes 0.2 s (50 cycles): long enough
+                                // to see its ramp in the drives' target log.
+                                << "stop_decel_m_s2 = 0.25\n"
                                 << "[dds]\nstate_rate_hz = 25\ntopic_prefix = \"" << prefix()
                                 << "\"\n"
                                 << extra;
@@ -199,6 +203,88 @@ class CellE2E : public ::testing::Test {
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
     }
     return false;
+  }
+
+  // What `node` latched since `since_ns` (CLOCK_MONOTONIC, the drives' and this test's clock),
+  // in order; superseded RPDOs (never in effect) are left out.
+  std::vector<tau::fake::TargetRecord> latched_since(std::uint8_t node, std::int64_t since_ns) const {
+    std::vector<tau::fake::TargetRecord> out;
+    for (const auto& r : drives_->targets(node)) {
+      if (!r.superseded && r.rx_time_ns >= since_ns) out.push_back(r);
+    }
+    return out;
+  }
+  static std::int64_t monotonic_ns() {
+    timespec ts{};
+    ::clock_gettime(CLOCK_MONOTONIC, &ts);
+    return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+  }
+  // How a stop looks in node 1's target log (README "Stop categories"): the target's step per
+  // latched RPDO while cruising (the median of those from `cruise_ns` to `stop_ns`), the last
+  // step before the first controlword other than Enable operation (0x000F) and that
+  // controlword (0x000F: none), and the steps after `stop_ns` that moved, slower than cruising.
+  struct StopShape {
+    double cruise_step = 0.0;
+    double last_step = 0.0;
+    unsigned first_other_controlword = 0x000F;
+    int slowing_steps = 0;
+    std::string around;  ///< the records from the stop on, for a failure's message
+  };
+  StopShape stop_shape(std::int64_t cruise_ns, std::int64_t stop_ns) const {
+    const std::vector<tau::fake::TargetRecord> log = latched_since(1, cruise_ns);
+    StopShape s;
+    std::vector<double> cruise;
+    for (std::size_t i = 1; i < log.size(); ++i) {
+      if ((log[i].controlword & 0x008F) != 0x000F) {
+        s.first_other_controlword = log[i].controlword;
+        break;
+      }
+      const double step =
+          std::abs(static_cast<double>(log[i].target_counts) - log[i - 1].target_counts);
+      if (log[i].rx_time_ns < stop_ns) cruise.push_back(step);
+      s.last_step = step;
+    }
+    if (!cruise.empty()) {
+      std::sort(cruise.begin(), cruise.end());
+      s.cruise_step = cruise[cruise.size() / 2];
+    }
+    int slowing = 0;  // of the moving steps after the stop, those slower than cruising
+    for (std::size_t i = 1; i < log.size() && (log[i].controlword & 0x008F) == 0x000F; ++i) {
+      const double step =
+          std::abs(static_cast<double>(log[i].target_counts) - log[i - 1].target_counts);
+      if (log[i].rx_time_ns >= stop_ns && step > 0.0 && step < 0.7 * s.cruise_step) ++slowing;
+    }
+    s.slowing_steps = slowing;
+    for (std::size_t i = 0; i < log.size() && s.around.size() < 2000; ++i) {
+      if (log[i].rx_time_ns + 40'000'000 < stop_ns) continue;
+      char line[96];
+      std::snprintf(line, sizeof line, "\n  %+.1f ms cw 0x%04X target %d actual %d",
+                    static_cast<double>(log[i].rx_time_ns - stop_ns) * 1e-6, log[i].controlword,
+                    log[i].target_counts, log[i].actual_counts);
+      s.around += line;
+    }
+    return s;
+  }
+  // A move along y at 0.05 m/s, cruising: returns the time from which node 1 cruised for at
+  // least 6 latched RPDOs (conditions, so a slow guest only takes longer).
+  std::int64_t cruise_to(double y) {
+    const auto r = command(tau_msg_COMMAND_MOVE_TO, 1.35, y, 0.0, 0.05);
+    EXPECT_TRUE(r.accepted) << r.reason;
+    const auto moving = wait_mode(tau_msg_MODE_MOVING, 20000);
+    EXPECT_TRUE(moving.has_value());
+    const double y0 = moving ? moving->tcp_command_m[1] : 0.0;
+    const auto deadline = Clock::now() + std::chrono::seconds(30);
+    while (Clock::now() < deadline) {  // past the acceleration (1.25 mm at 1 m/s²)
+      cell_->heartbeat();
+      const auto st = cell_->next_state(100);
+      if (st && std::abs(st->tcp_command_m[1] - y0) > 0.01) break;
+    }
+    const std::int64_t from = monotonic_ns();
+    while (Clock::now() < deadline && latched_since(1, from).size() < 7) {
+      cell_->heartbeat();
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return from;
   }
 
   std::string config_path_;
@@ -315,6 +401,67 @@ TEST_F(CellE2E, DriveFaultIsReportedAndCleared) {
   ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
 }
 
+// Issue 28 item 1: each stop category as the drives see it (README "Stop categories"), in node
+// 1's target log: STOP (category 2) decelerates on the path and keeps Enable operation;
+// DISABLE (1) decelerates, then Disable operation; a drive's EMCY (0) cuts the power at speed
+// with Disable voltage in the next RPDO, no ramp. The state and the events name the category.
+TEST_F(CellE2E, EachStopCategoryIsWhatTheDrivesSee) {
+  ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
+  {
+    SCOPED_TRACE("STOP: category 2");
+    const std::int64_t cruise = cruise_to(0.3);
+    const std::int64_t stop = monotonic_ns();
+    ASSERT_TRUE(command(tau_msg_COMMAND_STOP).accepted);
+    const auto held = wait_mode(tau_msg_MODE_HOLDING, 20000);
+    ASSERT_TRUE(held.has_value());
+    ASSERT_TRUE(wait_settled(20000));
+    EXPECT_EQ(held->stop_category, 2);
+    const StopShape s = stop_shape(cruise, stop);
+    EXPECT_GT(s.cruise_step, 0.0);
+    EXPECT_EQ(s.first_other_controlword, 0x000FU)
+        << "power kept: Enable operation throughout" << s.around;
+    EXPECT_GE(s.slowing_steps, 3) << "no ramp on the path" << s.around;
+    EXPECT_EQ(s.last_step, 0.0) << "not at rest";
+  }
+  {
+    SCOPED_TRACE("DISABLE: category 1");
+    const std::int64_t cruise = cruise_to(-0.1);
+    const std::int64_t stop = monotonic_ns();
+    ASSERT_TRUE(command(tau_msg_COMMAND_DISABLE).accepted);
+    const auto disabled = wait_mode(tau_msg_MODE_DISABLED, 20000);
+    ASSERT_TRUE(disabled.has_value());
+    EXPECT_EQ(disabled->stop_category, 1);
+    const StopShape s = stop_shape(cruise, stop);
+    EXPECT_EQ(s.first_other_controlword, 0x0007U) << "Disable operation, once at rest" << s.around;
+    EXPECT_GE(s.slowing_steps, 3) << "no ramp on the path before the power went" << s.around;
+    EXPECT_LT(s.last_step, 0.2 * s.cruise_step) << "power removed before the arm was at rest";
+  }
+  {
+    SCOPED_TRACE("a drive's EMCY: category 0");
+    ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
+    ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
+    const std::int64_t cruise = cruise_to(0.3);
+    const std::int64_t stop = monotonic_ns();
+    drives_->inject(2, tau::fake::InjectFault{0x2310});
+    const auto fault = wait_mode(tau_msg_MODE_FAULT, 20000);
+    ASSERT_TRUE(fault.has_value());
+    EXPECT_EQ(fault->stop_category, 0);
+    const StopShape s = stop_shape(cruise, stop);
+    EXPECT_EQ(s.first_other_controlword, 0x0000U) << "Disable voltage at once" << s.around;
+    EXPECT_GT(s.last_step, 0.3 * s.cruise_step)
+        << "a ramp before the power went: not category 0" << s.around;
+    bool fault_event = false;
+    while (auto e = cell_->next_event(500)) {
+      if (e->kind == tau_msg_EVENT_FAULT) {
+        fault_event = true;
+        EXPECT_EQ(e->stop_category, 0);
+      }
+    }
+    EXPECT_TRUE(fault_event);
+  }
+}
+
 // Issue 11, defect 1: a latched drive fault is recovered without restarting the controller.
 TEST_F(CellE2E, ALatchedDriveFaultIsClearedOnceItsCauseIsGone) {
   ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
@@ -383,6 +530,7 @@ TEST_F(CellE2E, SigtermDuringASlowMoveStopsDisablesAndPublishesTheFinalState) {
   while (auto st = cell_->next_state(200)) last = st;
   ASSERT_TRUE(last.has_value());
   EXPECT_EQ(last->mode, tau_msg_MODE_DISABLED) << "the last state published is not DISABLED";
+  EXPECT_EQ(last->stop_category, 1) << "[stops] shutdown: category 1";
   for (std::uint8_t node = 1; node <= 3; ++node) {
     const auto snap = drives_->snapshot(node);
     EXPECT_NE(snap.power, tau::cia402::PowerState::kOperationEnabled) << "node " << int(node);
@@ -423,9 +571,12 @@ TEST_F(CellE2E, ACellThatGoesQuietMidMoveStopsTheRobot) {
   ASSERT_TRUE(s.has_value());
   EXPECT_EQ(s->mode, tau_msg_MODE_HOLDING) << "the robot went on moving without its cell";
   EXPECT_GT(std::abs(s->tcp_command_m[1] - 0.35), 0.05) << "it finished the move instead";
+  EXPECT_EQ(s->stop_category, 2) << "[stops] link_lost: category 2 by default";
   bool link_lost = false;
   while (auto e = cell_->next_event(500)) {
-    link_lost = link_lost || e->kind == tau_msg_EVENT_LINK_LOST;
+    if (e->kind != tau_msg_EVENT_LINK_LOST) continue;
+    link_lost = true;
+    EXPECT_EQ(e->stop_category, 2);
   }
   EXPECT_TRUE(link_lost) << "no LINK_LOST event";
 }

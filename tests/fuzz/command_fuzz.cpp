@@ -201,6 +201,7 @@ class Harness {
       case CommandKind::kStreamStart:
       case CommandKind::kStreamStop:
       case CommandKind::kLinkLost:
+      case CommandKind::kShutdown:
         return false;
     }
     return true;  // a kind the loop does not have

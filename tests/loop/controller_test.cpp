@@ -204,6 +204,7 @@ TEST_F(ControllerTest, ASlowLoopKeepsTheMovesDurationWithinItsCatchUp) {
     FakeBus bus(joints_at(home_tcp()));
     ControllerConfig config;
     config.max_catch_up_periods = catch_up;
+    config.overrun_burst = 0;  // every cycle late by design: the timing, not its supervision
     Controller sut(geometry_, nullptr, config);
     enable(sut, bus);
     const std::int64_t t0 = now_;
@@ -854,7 +855,7 @@ TEST_F(ControllerTest, LostFeedbackAndFollowingErrorAreFaults) {
     EXPECT_EQ(sut.mode(), Mode::kFault);
     run(sut, bus, 10);
     EXPECT_EQ(sut.last_snapshot().fault_code, tau::loop::kFaultFeedbackLost);
-    EXPECT_TRUE(bus.last.quick_stop);
+    EXPECT_TRUE(bus.last.power_off) << "a fault is a category 0 stop: power off at once";
   }
   {
     FakeBus bus(joints_at(home_tcp()));
@@ -1014,6 +1015,251 @@ TEST_F(ControllerTest, NoReplyIsLostWhenTheReplyRingFills) {
   }
   EXPECT_EQ(answered, sent);
   EXPECT_EQ(sut.last_snapshot().replies_dropped, 0U);
+}
+
+}  // namespace
+
+// ---- stop categories (tau/loop/stops.hpp, README "Stop categories") ---------------------------
+namespace {
+
+using tau::loop::EventKind;
+using tau::loop::StopCategory;
+using tau::loop::StopCause;
+
+class StopCategoryTest : public ControllerTest {
+ protected:
+  // The TCP speed of the setpoints over the next `cycles` cycles; `allocations` counts what the
+  // loop allocated meanwhile.
+  std::vector<double> speeds(Controller& sut, FakeBus& bus, int cycles,
+                             std::size_t* allocations = nullptr) {
+    std::vector<double> out;
+    out.reserve(static_cast<std::size_t>(cycles));
+    tau::test::AllocationCounter counter;
+    Vec3 before = tcp_sent(bus);
+    for (int i = 0; i < cycles; ++i) {
+      run(sut, bus, 1);
+      const Vec3 now = tcp_sent(bus);
+      out.push_back((now - before).norm() / (kPeriodNs * 1e-9));
+      before = now;
+    }
+    if (allocations != nullptr) *allocations = counter.count();
+    return out;
+  }
+  const tau::loop::Event* last_event(Controller& sut, EventKind kind) {
+    events(sut);
+    for (auto it = events_.rbegin(); it != events_.rend(); ++it) {
+      if (it->kind == kind) return &*it;
+    }
+    return nullptr;
+  }
+  void lose_link(Controller& sut) {
+    Command lost;
+    lost.kind = CommandKind::kLinkLost;
+    lost.client_id = kClient;
+    ASSERT_TRUE(sut.commands().try_push(lost));
+  }
+  // Moving at 0.2 m/s in the middle of a long move.
+  void cruise(Controller& sut, FakeBus& bus) {
+    enable(sut, bus);
+    send(sut, CommandKind::kMoveTo, Vec3(1.35, 0.3, 0.0), 0.2);
+    run(sut, bus, 500);
+    ASSERT_EQ(sut.mode(), Mode::kMoving);
+    ASSERT_EQ(sut.last_snapshot().stop_category, tau::loop::kNoStop);
+  }
+  // The speeds slow down to rest without a jump: a controlled stop on the path.
+  static void expect_decelerating(const std::vector<double>& v) {
+    ASSERT_GT(v.size(), 20U);
+    EXPECT_GT(v.front(), 0.15) << "still at speed when the stop began";
+    EXPECT_LT(v.back(), 1e-6) << "at rest in the end";
+    // 2 m/s² (the stop deceleration) at 1 kHz: at most 2 mm/s less per cycle, plus rounding.
+    for (std::size_t i = 1; i < v.size(); ++i) EXPECT_LT(v[i - 1] - v[i], 0.0025) << i;
+  }
+};
+
+TEST(StopTable, KeysAreUniqueAndTheConfigurableOnesAreChecked) {
+  for (std::size_t i = 0; i < tau::loop::kStopRules.size(); ++i) {
+    for (std::size_t j = i + 1; j < tau::loop::kStopRules.size(); ++j) {
+      EXPECT_STRNE(tau::loop::kStopRules[i].key, tau::loop::kStopRules[j].key);
+    }
+    StopCause found{};
+    ASSERT_TRUE(tau::loop::find_stop_cause(tau::loop::kStopRules[i].key, found));
+    EXPECT_EQ(found, tau::loop::kStopRules[i].cause);
+  }
+  StopCause none{};
+  EXPECT_FALSE(tau::loop::find_stop_cause("heartbeat", none));
+  tau::loop::StopCategories stops;
+  EXPECT_NO_THROW(tau::loop::validate(stops));
+  stops.set(StopCause::kLinkLost, StopCategory::k1);
+  stops.set(StopCause::kOverrunBurst, StopCategory::k0);
+  EXPECT_NO_THROW(tau::loop::validate(stops));
+  try {
+    stops.set(StopCause::kDriveFault, StopCategory::k2);
+    tau::loop::validate(stops);
+    ADD_FAILURE() << "a drive fault set to category 2 was taken";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_STREQ(e.what(),
+                 "[stops] drive_fault = 2: must be 0 (a drive in fault has no power stage the "
+                 "path could rely on)");
+  }
+  stops = {};
+  stops.set(StopCause::kLinkLost, StopCategory::k0);
+  EXPECT_THROW(tau::loop::validate(stops), std::invalid_argument) << "link loss: 1 or 2";
+  stops = {};
+  stops.set(StopCause::kStop, StopCategory::k1);
+  EXPECT_THROW(tau::loop::validate(stops), std::invalid_argument) << "STOP holds: 2 only";
+}
+
+TEST_F(StopCategoryTest, AFaultIsCategory0PowerOffAtOnceWithoutAPath) {
+  FakeBus bus(joints_at(home_tcp()));
+  Controller sut(geometry_, nullptr, ControllerConfig{});
+  cruise(sut, bus);
+  const auto theta_before = bus.last.theta_rad;
+  bus.fault = true;
+  run(sut, bus, 1);
+  EXPECT_EQ(sut.mode(), Mode::kFault);
+  EXPECT_TRUE(bus.last.power_off) << "Disable voltage in the cycle the fault came";
+  EXPECT_FALSE(bus.last.enable);
+  // No stopping path: the setpoint is the drives' actual position, not a step further on.
+  const Vec3 moved = Vec3(bus.last.theta_rad[0], bus.last.theta_rad[1], bus.last.theta_rad[2]) -
+                     Vec3(theta_before[0], theta_before[1], theta_before[2]);
+  EXPECT_LT(moved.norm(), 1e-12);
+  run(sut, bus, 10);
+  EXPECT_EQ(sut.last_snapshot().stop_category, 0);
+  const tau::loop::Event* fault = last_event(sut, EventKind::kFault);
+  ASSERT_NE(fault, nullptr);
+  EXPECT_EQ(fault->stop_category, 0);
+}
+
+TEST_F(StopCategoryTest, ALostLinkIsCategory2ByDefaultAnd1WhenConfigured) {
+  for (const StopCategory category : {StopCategory::k2, StopCategory::k1}) {
+    SCOPED_TRACE(static_cast<int>(category));
+    FakeBus bus(joints_at(home_tcp()));
+    ControllerConfig config;
+    if (category == StopCategory::k1) config.stops.set(StopCause::kLinkLost, category);
+    Controller sut(geometry_, nullptr, config);
+    events_.clear();
+    cruise(sut, bus);
+    lose_link(sut);
+    std::size_t allocations = 1;
+    const std::vector<double> v = speeds(sut, bus, 400, &allocations);
+    EXPECT_EQ(allocations, 0U) << "the stop allocated";
+    expect_decelerating(v);
+    const tau::loop::Event* lost = last_event(sut, EventKind::kLinkLost);
+    ASSERT_NE(lost, nullptr);
+    EXPECT_EQ(lost->stop_category, static_cast<int>(category));
+    EXPECT_EQ(sut.last_snapshot().stop_category, static_cast<int>(category));
+    if (category == StopCategory::k2) {
+      EXPECT_EQ(sut.mode(), Mode::kHolding);
+      EXPECT_TRUE(bus.last.enable) << "power kept";
+    } else {
+      EXPECT_EQ(sut.mode(), Mode::kDisabled);
+      EXPECT_FALSE(bus.last.enable) << "power removed once at rest";
+      EXPECT_FALSE(bus.last.power_off) << "by the normal way down, not Disable voltage";
+    }
+  }
+}
+
+TEST_F(StopCategoryTest, ShutdownStopsOnThePathThenRemovesPower) {
+  FakeBus bus(joints_at(home_tcp()));
+  Controller sut(geometry_, nullptr, ControllerConfig{});
+  cruise(sut, bus);
+  Command c;  // client 0: the service's own
+  c.kind = CommandKind::kShutdown;
+  ASSERT_TRUE(sut.commands().try_push(c));
+  expect_decelerating(speeds(sut, bus, 400));
+  EXPECT_EQ(sut.mode(), Mode::kDisabled);
+  const tau::loop::Event* stop = last_event(sut, EventKind::kStop);
+  ASSERT_NE(stop, nullptr);
+  EXPECT_EQ(stop->stop_category, 1);
+  Reply r;
+  while (sut.replies().try_pop(r)) EXPECT_NE(r.seq, 0U) << "a reply to the service's own command";
+}
+
+TEST_F(StopCategoryTest, StopHoldsDisableRemovesPowerAndANewMoveClearsTheCategory) {
+  FakeBus bus(joints_at(home_tcp()));
+  Controller sut(geometry_, nullptr, ControllerConfig{});
+  cruise(sut, bus);
+  send(sut, CommandKind::kStop);
+  expect_decelerating(speeds(sut, bus, 400));
+  EXPECT_EQ(sut.mode(), Mode::kHolding);
+  EXPECT_EQ(sut.last_snapshot().stop_category, 2);
+  send(sut, CommandKind::kMoveTo, Vec3(1.35, 0.0, 0.05), 0.2);
+  run(sut, bus, 10);
+  EXPECT_EQ(sut.last_snapshot().stop_category, tau::loop::kNoStop);
+  send(sut, CommandKind::kDisable);
+  run(sut, bus, 2000);
+  EXPECT_EQ(sut.mode(), Mode::kDisabled);
+  EXPECT_EQ(sut.last_snapshot().stop_category, 1);
+}
+
+TEST_F(StopCategoryTest, AnOverrunBurstStopsWithItsCategoryAndNotBelowTheThreshold) {
+  // Cycles of 2 periods are late (1.5 periods is the mark); overrun_burst of them in 64 stop.
+  const auto late_cycles = [&](Controller& sut, FakeBus& bus, int n) {
+    for (int i = 0; i < n; ++i) {
+      now_ += 2 * kPeriodNs;
+      sut.step(now_, bus);
+    }
+  };
+  {
+    FakeBus bus(joints_at(home_tcp()));
+    ControllerConfig config;
+    config.overrun_burst = 4;
+    Controller sut(geometry_, nullptr, config);
+    cruise(sut, bus);
+    late_cycles(sut, bus, 3);
+    run(sut, bus, 70);  // three late ones, then they age out of the 64
+    late_cycles(sut, bus, 3);
+    EXPECT_EQ(sut.mode(), Mode::kMoving) << "3 of 64 late: below the burst";
+    late_cycles(sut, bus, 1);
+    EXPECT_EQ(sut.mode(), Mode::kStopping) << "4 of 64: a burst";
+    run(sut, bus, 1000);
+    EXPECT_EQ(sut.mode(), Mode::kDisabled) << "category 1 by default: power off at rest";
+    const tau::loop::Event* stop = last_event(sut, EventKind::kStop);
+    ASSERT_NE(stop, nullptr);
+    EXPECT_EQ(stop->stop_category, 1);
+  }
+  {
+    FakeBus bus(joints_at(home_tcp()));
+    ControllerConfig config;
+    config.overrun_burst = 4;
+    config.stops.set(StopCause::kOverrunBurst, StopCategory::k0);
+    Controller sut(geometry_, nullptr, config);
+    cruise(sut, bus);
+    late_cycles(sut, bus, 4);
+    EXPECT_EQ(sut.mode(), Mode::kFault);
+    EXPECT_TRUE(bus.last.power_off);
+    run(sut, bus, 10);
+    EXPECT_EQ(sut.last_snapshot().fault_code, tau::loop::kFaultOverrunBurst);
+  }
+  {
+    FakeBus bus(joints_at(home_tcp()));
+    ControllerConfig config;
+    config.overrun_burst = 0;  // not supervised
+    Controller sut(geometry_, nullptr, config);
+    cruise(sut, bus);
+    late_cycles(sut, bus, 64);
+    EXPECT_EQ(sut.mode(), Mode::kMoving);
+  }
+}
+
+TEST_F(StopCategoryTest, AStarvedStreamBrakesAndWithCategory1RemovesPower) {
+  FakeBus bus(joints_at(home_tcp()));
+  ControllerConfig config;
+  config.stops.set(StopCause::kStaleStream, StopCategory::k1);
+  Controller sut(geometry_, nullptr, config);
+  enable(sut, bus);
+  send(sut, CommandKind::kStreamStart);
+  run(sut, bus, 1);
+  const Vec3 p = tcp_sent(bus);
+  for (int k = 0; k < 50; ++k) {
+    ASSERT_TRUE(sut.setpoints().try_push({kClient, 0.01 * k, {p.x(), p.y() + 1e-3 * k, p.z()}}));
+    run(sut, bus, 10);
+  }
+  run(sut, bus, 600);  // no more points: starved, braked
+  EXPECT_EQ(sut.mode(), Mode::kDisabled);
+  const tau::loop::Event* ended = last_event(sut, EventKind::kStreamEnded);
+  ASSERT_NE(ended, nullptr);
+  EXPECT_EQ(ended->stop_category, 1);
 }
 
 }  // namespace

@@ -29,10 +29,10 @@ TEST(FaultReset, SendsOneEdgeAndClearsWhenTheDrivesReportNoFault) {
   DriveFeedback fb;
   fb.fault = true;
   DriveRequest r;
-  r.quick_stop = true;
+  r.power_off = true;
   EXPECT_EQ(reset.step(1 * kMs, fb, r), Outcome::kRunning);
   EXPECT_TRUE(r.fault_reset);
-  EXPECT_FALSE(r.quick_stop);
+  EXPECT_FALSE(r.power_off);
   r = DriveRequest{};
   EXPECT_EQ(reset.step(2 * kMs, fb, r), Outcome::kRunning);
   EXPECT_FALSE(r.fault_reset);  // one edge per command

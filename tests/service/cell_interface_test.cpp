@@ -69,6 +69,9 @@ class Robot {
     // it): a 250 ms playback delay rides out its stalls, where the default 20 ms ended the
     // stream early in one CI run. The point of that test is the path and the stop on silence.
     c.stream_delay_s = 0.25;
+    // A test thread on a shared CI machine, not a real-time loop: late cycles are not its
+    // subject ([stops] overrun_burst is tested in tests/loop).
+    c.overrun_burst = 0;
     return c;
   }
   static tau::dds::BridgeConfig with_timeout(tau::dds::BridgeConfig c, int ms) {

@@ -130,7 +130,7 @@ TEST(ServiceConfig, ErrorsNameTheLineAndTheFix) {
             "controller.toml:2: unknown key 'interfase' in [can]");
   EXPECT_EQ(error_of("[servo]\nx = 1\n"),
             "controller.toml:1: unknown section 'servo' (expected [can], [dds], [drives], [loop], "
-            "[motion], [robot], [rt])");
+            "[motion], [robot], [rt], [stops])");
   EXPECT_EQ(error_of("[loop]\n\nrate_hz = \"fast\"\n"),
             "controller.toml:3: [loop] rate_hz must be a finite number");
   EXPECT_EQ(error_of("[rt]\npriority = 120\n"),
@@ -254,7 +254,7 @@ TEST(ServiceConfigOverride, MalformedArgumentsSayWhatIsExpected) {
 TEST(ServiceConfigOverride, UnknownSectionsAndKeysAreNamed) {
   EXPECT_EQ(override_error_of("servo.gain=1"),
             "--set servo.gain=1: unknown section 'servo' (expected [can], [dds], [drives], [loop], "
-            "[motion], [robot], [rt])");
+            "[motion], [robot], [rt], [stops])");
   EXPECT_EQ(override_error_of("loop.rate=500"),
             "--set loop.rate=500: unknown key 'rate' in [loop]");
   EXPECT_EQ(override_error_of("loop.rt_priority=5"),
@@ -306,6 +306,37 @@ TEST(ServiceConfig, MissingFileIsAClearError) {
 
 // [drives] position_limit_margin_deg: the drives' own position limits (0x607D) come from the
 // joint limits; a parameter that sets one too is refused while they do.
+TEST(ServiceConfig, StopCategoriesAreReadAndTheOnesACauseMayNotHaveRefused) {
+  using tau::loop::StopCategory;
+  using tau::loop::StopCause;
+  const ServiceConfig d = parse_config("", "t.toml");
+  EXPECT_EQ(d.controller.stops[StopCause::kLinkLost], StopCategory::k2);
+  EXPECT_EQ(d.controller.stops[StopCause::kShutdown], StopCategory::k1);
+  EXPECT_EQ(d.controller.overrun_burst, 32);
+  const ServiceConfig c =
+      parse_config("[loop]\noverrun_burst = 8\n[stops]\nlink_lost = 1\noverrun_burst = 0\n", "t.toml");
+  EXPECT_EQ(c.controller.stops[StopCause::kLinkLost], StopCategory::k1);
+  EXPECT_EQ(c.controller.stops[StopCause::kOverrunBurst], StopCategory::k0);
+  EXPECT_EQ(c.controller.overrun_burst, 8);
+  EXPECT_EQ(error_of("[stops]\n\ndrive_fault = 2\n"),
+            "controller.toml:3: [loop]/[motion]/[stops]: [stops] drive_fault = 2: must be 0 (a "
+            "drive in fault has no power stage the path could rely on)");
+  EXPECT_EQ(error_of("[stops]\nlink_lost = 0\n"),
+            "controller.toml:2: [loop]/[motion]/[stops]: [stops] link_lost = 0: must be 1 or 2 "
+            "(the drives are sound: stop on the path; the cell decides whether power stays)");
+  EXPECT_EQ(error_of("[stops]\nstop = 3\n"),
+            "controller.toml:2: [stops] stop must be an integer 0 .. 2");
+  EXPECT_EQ(error_of("[stops]\nheartbeat = 0\n"),
+            "controller.toml:2: unknown key 'heartbeat' in [stops]");
+  EXPECT_EQ(error_of("[loop]\noverrun_burst = 65\n"),
+            "controller.toml:2: [loop] overrun_burst must be an integer 0 .. 64");
+  // Printed with their categories and reasons, and read back.
+  const std::string printed = print_config(c);
+  EXPECT_NE(printed.find("link_lost = 1"), std::string::npos) << printed;
+  EXPECT_NE(printed.find("only 0: a drive in fault"), std::string::npos) << printed;
+  EXPECT_EQ(print_config(parse_config(printed, "printed.toml")), printed);
+}
+
 TEST(ServiceConfig, PositionLimitMarginAndTheParametersItOwns) {
   EXPECT_DOUBLE_EQ(parse_config("", "t.toml").position_limit_margin_deg, 2.0);
   EXPECT_DOUBLE_EQ(

@@ -45,7 +45,7 @@ class IdealDrives final : public loop::DriveBus {
       enable_counter = 0;
       return;
     }
-    if (r.enable && !r.quick_stop) {
+    if (r.enable && !r.power_off) {
       if (++enable_counter >= kEnableCycles) enabled = true;
     } else {
       enabled = false;

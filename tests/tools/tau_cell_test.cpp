@@ -464,10 +464,16 @@ TEST(TauCellFormat, StateTextNamesModeFaultOwnerAndClients) {
   EXPECT_NE(t.find("owner 77, active seq 5000, 2 queued, override 0.500"), std::string::npos) << t;
   EXPECT_NE(t.find("client 77"), std::string::npos) << t;
   EXPECT_NE(t.find("3 rejected (1 busy)"), std::string::npos) << t;
+  EXPECT_NE(t.find("stop         category 0"), std::string::npos) << t;  // zero-initialised: 0
+  tau_msg_RobotState none = sample_state();
+  none.stop_category = tau_msg_STOP_NONE;
+  EXPECT_EQ(tau::cell::state_text(none).find("stop "), std::string::npos);
+  EXPECT_NE(tau::cell::state_json(none).find("\"stop_category\":-1"), std::string::npos);
 }
 
 TEST(TauCellFormat, EventText) {
   tau_msg_Event e{};
+  e.stop_category = tau_msg_STOP_NONE;
   e.number = 12;
   e.kind = tau_msg_EVENT_STREAM_ENDED;
   e.mode = tau_msg_MODE_STOPPING;
@@ -481,6 +487,12 @@ TEST(TauCellFormat, EventText) {
   e.client_id = 0;
   e.seq = 0;
   EXPECT_EQ(tau::cell::event_text(e), "#12 fault  mode=stopping  code=0xf0000002  stream starved");
+  e.stop_category = 0;  // a fault: category 0
+  EXPECT_EQ(tau::cell::event_text(e),
+            "#12 fault  mode=stopping  stop=0  code=0xf0000002  stream starved");
+  EXPECT_NE(tau::cell::event_json(e).find("\"stop_category\":0"), std::string::npos);
+  e.kind = tau_msg_EVENT_STOP;
+  EXPECT_EQ(tau::cell::event_text(e).rfind("#12 stop  mode=stopping  stop=0", 0), 0U);
   e.kind = 42;  // a kind from a newer controller
   EXPECT_EQ(tau::cell::event_text(e).rfind("#12 unknown", 0), 0U);
   const std::string j = tau::cell::event_json(e);
@@ -521,6 +533,7 @@ TEST(TauCellFormat, DiagnosticsRowsMatchTheHeader) {
 
 TEST(TauCellFormat, StatusTextAndJson) {
   tau_msg_Status s{};
+  s.stop_category = tau_msg_STOP_NONE;
   s.mode = tau_msg_MODE_FAULT;
   s.fault_code = 0x02018611;
   s.fault_node = 2;
@@ -535,10 +548,15 @@ TEST(TauCellFormat, StatusTextAndJson) {
   EXPECT_NE(j.find("\"fault_code\":33654289,\"fault_node\":2"), std::string::npos) << j;
   EXPECT_NE(j.find("\"fault_event\":805"), std::string::npos) << j;
   s = tau_msg_Status{};
+  s.stop_category = tau_msg_STOP_NONE;
   s.mode = tau_msg_MODE_MOVING;
   s.motion_owner = 7;
   s.active_seq = 42;
   EXPECT_EQ(tau::cell::status_text(s), "mode=moving  owner=7 seq=42  last event #0");
+  s.mode = tau_msg_MODE_HOLDING;
+  s.stop_category = 2;
+  EXPECT_EQ(tau::cell::status_text(s), "mode=holding  owner=7 seq=42  stop=2  last event #0");
+  EXPECT_NE(tau::cell::status_json(s).find("\"stop_category\":2"), std::string::npos);
 }
 
 TEST(TauCellFormat, EventGapsCountLostEvents) {

@@ -130,6 +130,9 @@ std::string state_text(const tau_msg_RobotState& s) {
   append(out, "  motion       owner %u, active seq %llu, %u queued, override %.3f\n",
          static_cast<unsigned>(s.motion_owner), static_cast<ull>(s.active_seq),
          static_cast<unsigned>(s.queue_length), s.speed_override);
+  if (s.stop_category >= 0) {
+    append(out, "  stop         category %d (README \"Stop categories\")\n", s.stop_category);
+  }
   append(out, "  commands     last seq %llu, %llu replies dropped\n",
          static_cast<ull>(s.last_command_seq), static_cast<ull>(s.replies_dropped));
   for (std::uint16_t i = 0; i < client_count(s); ++i) {
@@ -162,7 +165,8 @@ std::string state_json(const tau_msg_RobotState& s) {
          static_cast<ull>(s.last_command_seq), static_cast<unsigned>(s.motion_owner),
          static_cast<ull>(s.active_seq), static_cast<unsigned>(s.queue_length));
   json_number(out, s.speed_override);
-  append(out, ",\"replies_dropped\":%llu,\"clients\":[", static_cast<ull>(s.replies_dropped));
+  append(out, ",\"replies_dropped\":%llu,\"stop_category\":%d,\"clients\":[",
+         static_cast<ull>(s.replies_dropped), s.stop_category);
   for (std::uint16_t i = 0; i < client_count(s); ++i) {
     const tau_msg_ClientStats& c = s.clients[i];
     append(out,
@@ -179,6 +183,7 @@ std::string event_text(const tau_msg_Event& e) {
   std::string out;
   append(out, "#%llu %s", static_cast<ull>(e.number), tau::dds::event_name(e.kind));
   append(out, "  mode=%s", tau::dds::mode_name(e.mode));
+  if (e.stop_category >= 0) append(out, "  stop=%d", e.stop_category);
   if (e.client_id != 0) append(out, "  client=%u", static_cast<unsigned>(e.client_id));
   if (e.seq != 0) append(out, "  seq=%llu", static_cast<ull>(e.seq));
   if (e.code != 0) append(out, "  code=0x%08x", static_cast<unsigned>(e.code));
@@ -196,8 +201,9 @@ std::string event_json(const tau_msg_Event& e) {
          static_cast<ll>(e.stamp_ns));
   json_string(out, "kind", tau::dds::event_name(e.kind));
   json_string(out, "mode", tau::dds::mode_name(e.mode));
-  append(out, ",\"client_id\":%u,\"seq\":%llu,\"code\":%u", static_cast<unsigned>(e.client_id),
-         static_cast<ull>(e.seq), static_cast<unsigned>(e.code));
+  append(out, ",\"client_id\":%u,\"seq\":%llu,\"code\":%u,\"stop_category\":%d",
+         static_cast<unsigned>(e.client_id), static_cast<ull>(e.seq), static_cast<unsigned>(e.code),
+         e.stop_category);
   json_string(out, "text", bounded(e.text));
   out += '}';
   return out;
@@ -222,6 +228,7 @@ std::string status_text(const tau_msg_Status& s) {
   } else {
     out += "  owner=-";
   }
+  if (s.stop_category >= 0) append(out, "  stop=%d", s.stop_category);
   append(out, "  last event #%llu", static_cast<ull>(s.last_event));
   return out;
 }
@@ -233,10 +240,11 @@ std::string status_json(const tau_msg_Status& s) {
   append(out, ",\"fault_code\":%u,\"fault_node\":%u", static_cast<unsigned>(s.fault_code),
          static_cast<unsigned>(s.fault_node));
   json_string(out, "fault_text", bounded(s.fault_text));
-  append(out, ",\"fault_event\":%llu,\"motion_owner\":%u,\"active_seq\":%llu,"
-              "\"last_event\":%llu}",
+  append(out,
+         ",\"fault_event\":%llu,\"motion_owner\":%u,\"active_seq\":%llu,"
+         "\"last_event\":%llu,\"stop_category\":%d}",
          static_cast<ull>(s.fault_event), static_cast<unsigned>(s.motion_owner),
-         static_cast<ull>(s.active_seq), static_cast<ull>(s.last_event));
+         static_cast<ull>(s.active_seq), static_cast<ull>(s.last_event), s.stop_category);
   return out;
 }
 

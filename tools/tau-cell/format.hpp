@@ -23,8 +23,9 @@ namespace tau::cell {
 /// The state as one JSON object (no newline); a number that is not finite is null.
 [[nodiscard]] std::string state_json(const tau_msg_RobotState& s);
 
-/// "#12 stream_ended  mode=stopping  client=7  seq=42  code=0x00000001  text" (the number,
-/// kind and mode names; client, seq, code and text only when not zero / empty).
+/// "#12 stream_ended  mode=stopping  stop=2  client=7  seq=42  code=0x00000001  text" (the
+/// number, kind and mode names; the stop category when the event names one (not STOP_NONE);
+/// client, seq, code and text only when not zero / empty).
 [[nodiscard]] std::string event_text(const tau_msg_Event& e);
 [[nodiscard]] std::string event_json(const tau_msg_Event& e);
 

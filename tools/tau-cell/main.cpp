@@ -1,4 +1,4 @@
-// tau-cell: the cell controller's command line over DDS (idl/tau.idl, protocol version 3):
+// tau-cell: the cell controller's command line over DDS (idl/tau.idl, protocol version 4):
 // enable, move, jog, stream, stop, reset, disable the robot; read its state, events and
 // diagnostics. The command line is request.cpp, the commands motion.cpp and monitor.cpp, the
 // heartbeating waits session.cpp.

@@ -9,10 +9,10 @@ namespace tau::cell {
 namespace {
 
 // The version the help names is the IDL's (a new one fails here until the text says it).
-static_assert(tau_msg_PROTOCOL_VERSION == 3, "kHelp names protocol version 3");
+static_assert(tau_msg_PROTOCOL_VERSION == 4, "kHelp names protocol version 4");
 constexpr const char* kHelp = R"(usage: tau-cell [options] COMMAND [ARGS]
 
-Commands a TAU controller over DDS (protocol version 3) and prints its answers.
+Commands a TAU controller over DDS (protocol version 4) and prints its answers.
 
 commands:
   enable              bring the drives to Operation enabled and hold

@@ -27,8 +27,9 @@ enum FaultBit : std::uint32_t {
 /// Comma-separated names of the bits in `faults`, into `buffer`; returns the used length.
 std::size_t describe_faults(std::uint32_t faults, char* buffer, std::size_t size) noexcept;
 
-/// What the application asks of one drive.
-enum class Request : std::uint8_t { kDisable, kEnable, kQuickStop };
+/// What the application asks of one drive. kDisableVoltage removes the power at once from any
+/// state (a category 0 stop); kQuickStop leaves the stop to the drive's 0x605A.
+enum class Request : std::uint8_t { kDisable, kEnable, kQuickStop, kDisableVoltage };
 
 struct DriveState {
   std::uint8_t node_id = 0;

@@ -1,6 +1,7 @@
 #pragma once
 // The loop's configuration ([motion], [loop] and [supervision] of the controller's TOML) and its
 // checks. validate() throws; nothing here runs in the cycle.
+#include "tau/loop/stops.hpp"
 #include "tau/motion/linear_move.hpp"
 
 namespace tau::loop {
@@ -50,6 +51,10 @@ struct ControllerConfig {
   int feedback_loss_cycles = 5;             ///< consecutive cycles without valid feedback → FAULT
   int snapshot_every = 10;                  ///< push a snapshot every N cycles
   int path_check_points = 64;               ///< samples of a move's path checked for reachability
+  /// Late cycles (more than 1.5 periods after the one before) among the last 64 that stop the
+  /// robot with [stops] overrun_burst's category; 0 = not supervised.
+  int overrun_burst = 32;
+  StopCategories stops{};  ///< the category of each cause ([stops])
 };
 
 /// The stream ring's margin over the delay's worth of points at the highest rate: half as many

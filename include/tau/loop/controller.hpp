@@ -64,10 +64,18 @@ class Controller {
     Vec3 tcp_prev = Vec3::Zero();
     bool tcp_known = false;  ///< tcp set by a motion (else the snapshot shows FK of theta)
   };
-  /// What follows the stop under way.
+  /// What follows the stop under way, and its category (stops.hpp).
   struct AfterStop {
-    bool disable = false;        ///< a DISABLE while moving: disabled at rest
+    bool disable = false;        ///< a category 1 stop while moving: disabled at rest
     bool queue_goes_on = false;  ///< the running move was cancelled: the queue goes on
+    /// The stop under way or the one that left the robot where it is (kNoStop: none since the
+    /// last motion, enable or fault reset); published in the snapshot and every event.
+    std::int8_t category = kNoStop;
+  };
+  /// What supervision counts from cycle to cycle.
+  struct Watch {
+    int invalid_feedback_cycles = 0;
+    std::uint64_t late_cycles = 0;  ///< bit k: the cycle k cycles ago was late
   };
   struct Fault {
     std::uint32_t code = 0;
@@ -87,6 +95,7 @@ class Controller {
 
   // Supervision and the mode machine (controller.cpp).
   void supervise(const DriveFeedback& fb, const Vec3& actual) noexcept;
+  void supervise_timing() noexcept;
   void run_mode(const DriveFeedback& fb, const Vec3& actual, DriveRequest& request) noexcept;
   void publish_snapshot(const DriveFeedback& fb, const Vec3& actual) noexcept;
   void set_mode(Mode mode) noexcept;
@@ -111,6 +120,7 @@ class Controller {
   void handle_override(const Command& cmd) noexcept;
   void handle_cancel(const Command& cmd) noexcept;
   void handle_link_lost(const Command& cmd) noexcept;
+  void handle_shutdown() noexcept;
   [[nodiscard]] const char* refuse_move_in_mode(const Command& cmd) const noexcept;
 
   // Motion (controller_motion.cpp).
@@ -130,6 +140,16 @@ class Controller {
   [[nodiscard]] Vec3 goal_tcp_of(const Move& move) const noexcept;
   void drop_queue(std::uint32_t code, const char* why) noexcept;
 
+  // Stops by category (controller_stops.cpp).
+  /// A stop for `cause` with its configured category, announced by an event of `kind` naming
+  /// it: category 0 latches a fault, 1 stops on the path and then removes power, 2 stops on
+  /// the path and holds.
+  void stop_for(StopCause cause, EventKind kind, const char* text) noexcept;
+  /// Records `category` as the stop under way (events and snapshots name it from here on).
+  void note_stop(StopCategory category) noexcept;
+  /// A category 1 or 2 stop of whatever runs: at rest already, 1 removes power at once.
+  void controlled_stop(StopCategory category) noexcept;
+
   Mailboxes io_;  ///< the cache-line aligned rings first
   Arm arm_;
   ControllerConfig config_;
@@ -143,7 +163,7 @@ class Controller {
   Fault fault_{};
   std::int64_t mode_since_ns_ = 0;
   std::uint64_t last_seq_ = 0;
-  int invalid_feedback_cycles_ = 0;
+  Watch watch_{};
   Mode mode_ = Mode::kDisabled;
 };
 

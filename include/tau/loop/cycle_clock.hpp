@@ -20,11 +20,14 @@ class CycleClock {
     now_ns_ = now_ns;
     ++cycle_;
     const double measured = static_cast<double>(now_ns_ - previous) * 1e-9;
+    late_ = measured > 1.5 * period_s_;
     motion_dt_s_ = std::clamp(measured, period_s_, most_s_);
     motion_ns_ += static_cast<std::int64_t>(std::llround(motion_dt_s_ * 1e9));
   }
   [[nodiscard]] std::uint64_t cycle() const noexcept { return cycle_; }
   [[nodiscard]] std::int64_t now_ns() const noexcept { return now_ns_; }
+  /// This cycle came more than 1.5 periods after the one before (an overrun).
+  [[nodiscard]] bool late() const noexcept { return late_; }
   /// This cycle's advance of the motion [s].
   [[nodiscard]] double motion_dt_s() const noexcept { return motion_dt_s_; }
   /// The motion's clock [s] (streams play in it).
@@ -37,6 +40,7 @@ class CycleClock {
   std::int64_t now_ns_ = 0;
   std::int64_t motion_ns_ = 0;
   double motion_dt_s_ = 0.0;
+  bool late_ = false;
 };
 
 }  // namespace tau::loop

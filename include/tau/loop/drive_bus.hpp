@@ -11,7 +11,8 @@ namespace tau::loop {
 struct DriveRequest {
   std::array<double, 3> theta_rad{};  ///< joint setpoints [rad] (arm angle, not drive counts)
   bool enable = false;                ///< reach / stay in Operation enabled
-  bool quick_stop = false;            ///< quick stop now
+  /// A category 0 stop: Disable voltage to every drive now (power removed at once, no ramp).
+  bool power_off = false;
   bool fault_reset = false;           ///< request a fault reset (the driver makes the edge)
 };
 

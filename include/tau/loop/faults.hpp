@@ -11,6 +11,7 @@ enum LoopFault : std::uint32_t {
   kFaultIkFailed = 0xF0000004,
   kFaultJointStep = 0xF0000005,
   kFaultDriveDisabled = 0xF0000006,
+  kFaultOverrunBurst = 0xF0000008,  ///< [stops] overrun_burst = 0: a category 0 stop
 };
 
 }  // namespace tau::loop

@@ -5,6 +5,7 @@
 #include <cstdint>
 
 #include "tau/loop/mailbox.hpp"
+#include "tau/loop/stops.hpp"
 
 namespace tau::loop {
 
@@ -27,6 +28,7 @@ enum class CommandKind : std::uint8_t {
   kSetOverride,  ///< speed override `fraction` (0..1)
   kCancel,       ///< cancel move `ref_seq` (running: stop, then the queue goes on)
   kLinkLost,     ///< internal (the middleware): client `client_id` went quiet: stop
+  kShutdown,     ///< internal (SIGTERM/SIGINT): stop ([stops] shutdown), then power off
 };
 
 /// A command from the cell controller (trivially copyable, through an SPSC ring). Commands of
@@ -62,7 +64,15 @@ struct Reply {
 };
 
 enum class EventKind : std::uint8_t {
-  kMode, kFault, kFaultCleared, kRejected, kMoveDone, kMoveCancelled, kLinkLost, kStreamEnded
+  kMode,
+  kFault,
+  kFaultCleared,
+  kRejected,
+  kMoveDone,
+  kMoveCancelled,
+  kLinkLost,
+  kStreamEnded,
+  kStop,  ///< a stop the controller made on its own (overrun burst, shutdown): `text` says why
 };
 
 /// Something the cell should hear about once (published on the event topic).
@@ -74,6 +84,8 @@ struct Event {
   std::uint64_t seq = 0;
   std::uint32_t code = 0;
   const char* text = "";  ///< static text
+  /// The category of the stop under way or last made (0, 1, 2; kNoStop = -1: none).
+  std::int8_t stop_category = kNoStop;
 };
 
 /// A snapshot of the loop for the cell controller.
@@ -94,6 +106,9 @@ struct Snapshot {
   std::uint16_t queue_length = 0;     ///< moves waiting behind it
   double speed_override = 1.0;
   std::uint64_t replies_dropped = 0;  ///< replies lost because the reply ring was full
+  /// The stop under way or the one that left the robot where it is (kNoStop = -1: none since
+  /// the last motion, enable or fault reset).
+  std::int8_t stop_category = kNoStop;
 };
 
 using CommandRing = SpscRing<Command, 64>;
