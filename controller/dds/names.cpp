@@ -54,8 +54,7 @@ const char* event_name(std::int32_t kind) noexcept {
     case tau_msg_EVENT_MOVE_CANCELLED: return "move_cancelled";
     case tau_msg_EVENT_LINK_LOST: return "link_lost";
     case tau_msg_EVENT_STREAM_ENDED: return "stream_ended";
-    case tau_msg_EVENT_STOP:
-      return "stop";
+    case tau_msg_EVENT_STOP: return "stop";
     default: return "unknown";
   }
 }
