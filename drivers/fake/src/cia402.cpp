@@ -96,6 +96,13 @@ void Drive::apply_controlword(std::uint16_t cw, std::int64_t now_ns) noexcept {
 
 void Drive::set_power(PowerState state, std::int64_t now_ns) noexcept {
   if (state == cia402_.power) return;
+  // Safe torque off: no state with the power stage on (Switch on and Enable operation are not
+  // honoured; Ready to switch on, the drive function off, is still reached).
+  if (injected_.sto &&
+      (state == PowerState::kSwitchedOn || state == PowerState::kOperationEnabled ||
+       state == PowerState::kQuickStopActive)) {
+    return;
+  }
   cia402_.power = state;
   if (state == PowerState::kOperationEnabled) {
     hold_here(now_ns);  // no jump: the demand starts at the actual position
@@ -105,6 +112,27 @@ void Drive::set_power(PowerState state, std::int64_t now_ns) noexcept {
   }
   if (state == PowerState::kFaultReactionActive && motor_.at_rest()) {
     cia402_.power = PowerState::kFault;
+  }
+}
+
+// STO removes the power stage at once: the drive leaves Switched on / Operation enabled /
+// Quick stop active for Switch on disabled, as KEB (COMBIVERT F6: "Switch on disabled is
+// reached when ... the release at the safety module (STO) is not present", transitions 9, 10)
+// and Lenze (i700: STO -> "Switch on disabled" with a warning, STO in statusword bit 15)
+// document. No torque: the fake stops the axis where it is (its holding brake; a real axis
+// coasts to rest).
+void Drive::set_sto(bool active, std::int64_t now_ns) noexcept {
+  if (active == injected_.sto) return;
+  if (active && nmt_.online) {
+    advance_motor(now_ns);
+    motor_.set_position(motor_.position_counts());
+    hold_here(now_ns);
+  }
+  injected_.sto = active;
+  if (active &&
+      (cia402_.power == PowerState::kSwitchedOn || cia402_.power == PowerState::kOperationEnabled ||
+       cia402_.power == PowerState::kQuickStopActive)) {
+    set_power(PowerState::kSwitchOnDisabled, now_ns);
   }
 }
 

@@ -85,7 +85,9 @@ std::string_view control_help() noexcept {
          "29-bit/RTR frames)\n"
          "dropout NODE [MS]            drop off the bus for MS ms (0 or omitted: until clear), "
          "then boot up again\n"
-         "clear NODE                   clear every injection\n"
+         "sto NODE on|off              safe torque off: power stage off, statusword bit 4 low "
+         "and bit 15 high, enabling refused; off: enable again\n"
+         "clear NODE                   clear every injection (and release STO)\n"
          "status [NODE]                one line per drive\n"
          "help                         this list\n"
          "NODE is a node-ID 1..127 or 'all'\n";
@@ -145,6 +147,12 @@ ControlCommand parse_control_command(std::string_view line) {
     c.injection = DropOut{
         w.size() == 3 ? static_cast<std::uint32_t>(parse_number(w[2], "off time (ms)", 3'600'000))
                       : 0U};
+  } else if (verb == "sto") {
+    want(3, 3, "sto NODE on|off");
+    if (w[2] != "on" && w[2] != "off") {
+      fail("bad word '" + std::string(w[2]) + "': usage: sto NODE on|off");
+    }
+    c.injection = SafeTorqueOff{w[2] == "on"};
   } else if (verb == "clear") {
     want(2, 2, "clear NODE");
     c.injection = ClearInjections{};
@@ -168,6 +176,9 @@ std::string describe(const Injection& injection) {
     return "delay " + std::to_string(d->delay_ms) + " ms";
   }
   if (std::holds_alternative<SendMalformed>(injection)) return "malformed";
+  if (const auto* s = std::get_if<SafeTorqueOff>(&injection)) {
+    return s->active ? "sto on" : "sto off";
+  }
   if (const auto* o = std::get_if<DropOut>(&injection)) {
     return o->off_ms == 0 ? std::string("dropout until clear")
                           : "dropout " + std::to_string(o->off_ms) + " ms";

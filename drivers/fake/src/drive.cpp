@@ -736,11 +736,14 @@ void Drive::inject(const Injection& injection, std::int64_t now_ns) noexcept {
         o->off_ms == 0 ? 0 : now_ns + static_cast<std::int64_t>(o->off_ms) * kNsPerMs;
     tx_.clear();
     pdo_.pending.valid = false;
+  } else if (const auto* sto = std::get_if<SafeTorqueOff>(&injection)) {
+    set_sto(sto->active, now_ns);
   } else if (std::holds_alternative<ClearInjections>(injection)) {
     injected_.no_heartbeat = injected_.silence = injected_.ignore_target = injected_.malformed =
         false;
     injected_.delay_ns = 0;
     cia402_.fault_latched = false;
+    set_sto(false, now_ns);
     if (injected_.dropped_out) {
       injected_.dropped_out = false;
       power_on(now_ns);
@@ -867,6 +870,9 @@ std::uint16_t Drive::statusword() const noexcept {
       break;
     default:
       break;
+  }
+  if (injected_.sto) {  // no power stage: voltage enabled low, the vendor's STO bit high
+    sw = static_cast<std::uint16_t>((sw & ~cia402::kSwVoltageEnabled) | (1U << kStatuswordStoBit));
   }
   sw |= cia402::kSwRemote;
   // Warning: a reported error (e.g. lost heartbeat with 0x6007 = 0) that did not fault the drive.

@@ -259,15 +259,15 @@ void DriveRunner::inject(std::uint8_t node, const Injection& injection) {
 std::string DriveRunner::status_line(std::size_t i) const {
   const Drive& d = impl_->drives[i];
   char buf[256];
-  std::snprintf(buf, sizeof buf,
-                "node %u %s nmt=%s state=%.*s sw=0x%04X pos=%" PRId32 " target=%" PRId32
-                " vel=%" PRId32 " error=0x%04X syncs=%" PRIu64 " rpdos=%" PRIu64 " tpdos=%" PRIu64,
-                d.node_id(), d.online() ? "online" : "offline", nmt_name(d.nmt_state()),
-                static_cast<int>(cia402::to_string(d.power_state()).size()),
-                cia402::to_string(d.power_state()).data(), d.statusword(),
-                d.position_actual_counts(), d.latched_target_counts(),
-                d.velocity_actual_counts_per_s(), d.error_code(), d.sync_count(),
-                d.counters().rpdos, d.counters().tpdos_sent);
+  std::snprintf(
+      buf, sizeof buf,
+      "node %u %s nmt=%s state=%.*s sw=0x%04X pos=%" PRId32 " target=%" PRId32 " vel=%" PRId32
+      " error=0x%04X syncs=%" PRIu64 " rpdos=%" PRIu64 " tpdos=%" PRIu64 " sto=%s",
+      d.node_id(), d.online() ? "online" : "offline", nmt_name(d.nmt_state()),
+      static_cast<int>(cia402::to_string(d.power_state()).size()),
+      cia402::to_string(d.power_state()).data(), d.statusword(), d.position_actual_counts(),
+      d.latched_target_counts(), d.velocity_actual_counts_per_s(), d.error_code(), d.sync_count(),
+      d.counters().rpdos, d.counters().tpdos_sent, d.sto_active() ? "on" : "off");
   return buf;
 }
 
@@ -309,6 +309,7 @@ DriveSnapshot DriveRunner::snapshot(std::uint8_t node) const {
   s.latched_target_counts = d.latched_target_counts();
   s.error_code = d.error_code();
   s.sync_count = d.sync_count();
+  s.sto = d.sto_active();
   s.counters = d.counters();
   return s;
 }

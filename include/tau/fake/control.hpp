@@ -11,7 +11,9 @@
 //                                 29-bit and RTR frames on the TPDO1 identifier)
 //   dropout NODE [MS]             drop off the bus for MS ms (0/omitted: until `clear`), then
 //                                 boot up again
-//   clear NODE                    clear every injection
+//   sto NODE on|off               safe torque off on/off (SafeTorqueOff: power stage off,
+//                                 statusword bit 4 low, bit 15 high, enabling refused)
+//   clear NODE                    clear every injection (and release STO)
 //   status [NODE]                 one line per drive (state, position, counters)
 //   help                          this list
 // NODE is a node-ID 1..127 or `all`.

@@ -23,6 +23,7 @@
 //   SYNC k is interpolated linearly over the interpolation period 0x60C2 and followed by the
 //   MotorModel; statusword bit 12 = following the target, bit 13 = following error (window
 //   0x6065 exceeded for longer than 0x6066 -> Fault, EMCY 0x8611).
+// - Safe torque off (SafeTorqueOff): power stage off, statusword bit 4 low, bit 15 high.
 #include <linux/can.h>
 
 #include <array>
@@ -108,15 +109,28 @@ struct SendMalformed {};
 struct DropOut {
   std::uint32_t off_ms = 0;
 };
+/// Safe torque off (the drive's STO input, as a safety controller drives it after an emergency
+/// stop): on, the power stage cannot be enabled (no torque; the axis stays where it is, as its
+/// holding brake would keep it), statusword bit 4 "voltage enabled" is low and the vendor STO
+/// bit (kStatuswordStoBit) high; a drive in Switched on, Operation enabled or Quick stop active
+/// drops to Switch on disabled, Shutdown still reaches Ready to switch on, Switch on and Enable
+/// operation are not honoured. Off: the normal CiA 402 sequence enables it again. The input
+/// outlives power cycles (a drop-out); `clear` releases it.
+struct SafeTorqueOff {
+  bool active = true;
+};
+/// The manufacturer-specific statusword bit the fake sets while STO is on (as the Lenze i700
+/// reports STO in bit 15 of 0x6041).
+inline constexpr unsigned kStatuswordStoBit = 15;
 /// Clear every injection (a latched fault becomes resettable; a drive that dropped out
-/// comes back).
+/// comes back; STO is released).
 struct ClearInjections {};
 
 /// Short name used in tests: `bus.inject(2, tau::fake::Fault{0x2310})`.
 using Fault = InjectFault;
 
 using Injection = std::variant<InjectFault, StopHeartbeat, Silence, IgnoreTarget, DelayResponses,
-                               SendMalformed, DropOut, ClearInjections>;
+                               SendMalformed, DropOut, SafeTorqueOff, ClearInjections>;
 
 /// One received RPDO1 (target) and the SYNC at which it takes effect.
 struct TargetRecord {
@@ -199,6 +213,8 @@ class Drive {
   [[nodiscard]] const DriveSpec& config() const noexcept { return config_; }
   /// True while errors stored at boot (DriveSpec::stored_errors) are present (until 0x1003:0 = 0).
   [[nodiscard]] bool stored_errors_present() const noexcept { return errors_.stored_present; }
+  /// True while safe torque off is on (SafeTorqueOff).
+  [[nodiscard]] bool sto_active() const noexcept { return injected_.sto; }
   /// The text of a visible-string object (0x1008/9/A of the identity, the label 0x2100) at
   /// sub-index `sub`, or nullptr when it is not one.
   [[nodiscard]] const char* string_object(std::uint16_t index, std::uint8_t sub) const noexcept;
@@ -304,6 +320,7 @@ class Drive {
     bool ignore_target = false;
     bool malformed = false;
     bool dropped_out = false;
+    bool sto = false;  ///< safe torque off (SafeTorqueOff)
     std::int64_t delay_ns = 0;
     std::int64_t dropout_until_ns = 0;  ///< 0 = until cleared
   };
@@ -402,6 +419,7 @@ class Drive {
   void load_consumers() noexcept;
 
   void apply_controlword(std::uint16_t cw, std::int64_t now_ns) noexcept;
+  void set_sto(bool active, std::int64_t now_ns) noexcept;
   void enter_fault(std::uint16_t code, std::int64_t now_ns) noexcept;
   /// Heartbeat or SYNC loss: error register, EMCY `code`, the 0x6007 reaction.
   void communication_error(std::uint8_t error, std::uint16_t code, std::int64_t now_ns) noexcept;

@@ -70,6 +70,7 @@ struct DriveSnapshot {
   std::int32_t latched_target_counts = 0;
   std::uint16_t error_code = 0;  ///< 0x603F
   std::uint64_t sync_count = 0;
+  bool sto = false;  ///< safe torque off is on
   DriveCounters counters{};
 };
 

@@ -42,6 +42,12 @@ TEST(ControlCommand, ParsesEveryInjection) {
   EXPECT_EQ(std::get<tau::fake::DropOut>(parse_control_command("dropout 1").injection).off_ms, 0U);
   EXPECT_TRUE(std::holds_alternative<tau::fake::ClearInjections>(
       parse_control_command("clear 127").injection));
+  c = parse_control_command("sto 2 on");
+  EXPECT_EQ(c.node, 2);
+  EXPECT_TRUE(std::get<tau::fake::SafeTorqueOff>(c.injection).active);
+  c = parse_control_command("sto all off");
+  EXPECT_EQ(c.node, 0);
+  EXPECT_FALSE(std::get<tau::fake::SafeTorqueOff>(c.injection).active);
   EXPECT_EQ(parse_control_command("status").kind, ControlCommand::Kind::kStatus);
   EXPECT_EQ(parse_control_command("status 4").node, 4);
   EXPECT_EQ(parse_control_command("help").kind, ControlCommand::Kind::kHelp);
@@ -64,6 +70,8 @@ TEST(ControlCommand, RejectsBadInputWithAMessage) {
   EXPECT_EQ(message("delay 1"), "usage: delay NODE MS");
   EXPECT_EQ(message("delay 1 x"), "bad delay (ms) 'x': expected 0..60000");
   EXPECT_EQ(message("silence"), "usage: silence NODE");
+  EXPECT_EQ(message("sto 1"), "usage: sto NODE on|off");
+  EXPECT_EQ(message("sto 1 yes"), "bad word 'yes': usage: sto NODE on|off");
   EXPECT_EQ(message("fault 1 0x10 sticky"),
             "bad word 'sticky': usage: fault NODE [CODE] [latched]");
 }
@@ -98,6 +106,8 @@ TEST(ControlCommand, DescribesInjections) {
   EXPECT_EQ(tau::fake::describe(tau::fake::InjectFault{0x8611, true}), "fault 0x8611 latched");
   EXPECT_EQ(tau::fake::describe(tau::fake::DelayResponses{20}), "delay 20 ms");
   EXPECT_EQ(tau::fake::describe(tau::fake::DropOut{0}), "dropout until clear");
+  EXPECT_EQ(tau::fake::describe(tau::fake::SafeTorqueOff{true}), "sto on");
+  EXPECT_EQ(tau::fake::describe(tau::fake::SafeTorqueOff{false}), "sto off");
 }
 
 }  // namespace

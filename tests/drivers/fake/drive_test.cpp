@@ -557,6 +557,66 @@ TEST_F(FakeDriveTest, QuickStopOption6StaysAndReenablesWithTransition16) {
   EXPECT_EQ(sut_.power_state(), PowerState::kOperationEnabled);
 }
 
+// ---- safe torque off -------------------------------------------------------------------------
+
+constexpr std::uint16_t kStoBit = 1U << tau::fake::kStatuswordStoBit;
+
+TEST_F(FakeDriveTest, StoRefusesSwitchOnAndReportsVoltageDisabledInReadyToSwitchOn) {
+  write_ok(od::kModesOfOperation, 0, 1, 8);
+  nmt(co::NmtCommand::kStart);
+  sut_.inject(tau::fake::SafeTorqueOff{true}, now_);
+  EXPECT_TRUE(sut_.sto_active());
+  EXPECT_EQ(tpdo1(cycle(0x0006, 0)).statusword, 0x0221 | kStoBit)
+      << "Ready to switch on, bit 4 (voltage enabled) low, STO bit high";
+  EXPECT_EQ(tpdo1(cycle(0x0007, 0)).statusword, 0x0221 | kStoBit) << "Switch on not honoured";
+  EXPECT_EQ(tpdo1(cycle(0x000F, 0)).statusword, 0x0221 | kStoBit) << "Enable operation neither";
+  EXPECT_EQ(sut_.power_state(), PowerState::kReadyToSwitchOn);
+  // Released: the normal sequence enables again.
+  sut_.inject(tau::fake::SafeTorqueOff{false}, now_);
+  EXPECT_EQ(tpdo1(cycle(0x0006, 0)).statusword, 0x0231);
+  EXPECT_EQ(tpdo1(cycle(0x0007, 0)).statusword, 0x0233);
+  EXPECT_EQ(tpdo1(cycle(0x000F, 0)).statusword, 0x1237);
+}
+
+TEST_F(FakeDriveTest, StoWhileEnabledDropsToSwitchOnDisabledAndTheAxisStaysWhereItIs) {
+  enable_csp();
+  std::int32_t target = sut_.position_actual_counts();
+  for (int i = 0; i < 200; ++i) cycle(0x000F, target += 1000);  // 1e6 counts/s
+  ASSERT_GT(sut_.velocity_actual_counts_per_s(), 500'000);
+  sut_.inject(tau::fake::SafeTorqueOff{true}, now_);
+  const std::int32_t at_sto = sut_.position_actual_counts();
+  EXPECT_EQ(sut_.power_state(), PowerState::kSwitchOnDisabled);
+  EXPECT_EQ(sut_.velocity_actual_counts_per_s(), 0) << "no torque: no motion";
+  EXPECT_EQ(sut_.statusword() & (0x4F | tau::cia402::kSwVoltageEnabled), 0x40);
+  EXPECT_NE(sut_.statusword() & kStoBit, 0);
+  // The master keeps asking for enable and moving the target: nothing follows.
+  for (int i = 0; i < 50; ++i) {
+    const std::uint16_t cw = i % 3 == 0 ? 0x0006 : (i % 3 == 1 ? 0x0007 : 0x000F);
+    cycle(cw, target += 1000);
+  }
+  EXPECT_EQ(sut_.position_actual_counts(), at_sto);
+  EXPECT_NE(sut_.power_state(), PowerState::kSwitchedOn);
+  EXPECT_NE(sut_.power_state(), PowerState::kOperationEnabled);
+  // Released: enabled again from where it stands, no jump.
+  sut_.inject(tau::fake::SafeTorqueOff{false}, now_);
+  cycle(0x0006, at_sto);
+  cycle(0x0007, at_sto);
+  EXPECT_EQ(tpdo1(cycle(0x000F, at_sto)).statusword, 0x1237);
+  advance(20 * kMs);
+  EXPECT_EQ(sut_.position_actual_counts(), at_sto);
+}
+
+TEST_F(FakeDriveTest, StoSurvivesADropOutAndClearReleasesIt) {
+  sut_.inject(tau::fake::SafeTorqueOff{true}, now_);
+  sut_.inject(tau::fake::DropOut{20}, now_);
+  advance(30 * kMs);
+  EXPECT_TRUE(sut_.online());
+  EXPECT_TRUE(sut_.sto_active()) << "an external input: power cycling the drive keeps it";
+  sut_.inject(tau::fake::ClearInjections{}, now_);
+  EXPECT_FALSE(sut_.sto_active());
+  EXPECT_EQ(sut_.statusword() & kStoBit, 0);
+}
+
 // ---- CSP and the motor model -----------------------------------------------------------------
 
 TEST_F(FakeDriveTest, TargetTakesEffectAtTheNextSync) {
