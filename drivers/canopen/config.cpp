@@ -179,6 +179,12 @@ void validate_drive(const MasterConfig& c, std::size_t i) {
     bad(name + ".position limits (0x607D): min " + std::to_string(d.position_limit_min_counts) +
         " must be below max " + std::to_string(d.position_limit_max_counts) + " counts");
   }
+  if (d.sto_statusword_bit != -1 && d.sto_statusword_bit != 8 && d.sto_statusword_bit != 14 &&
+      d.sto_statusword_bit != 15) {
+    bad(name + ".sto_statusword_bit " + std::to_string(d.sto_statusword_bit) +
+        " is not a manufacturer-specific statusword bit: give 8, 14 or 15 (the drive's manual), "
+        "or -1 for none");
+  }
   validate_rpdo_mapping(d.rpdo1, name);
   validate_mapping(d.tpdo1, 1, name);
   validate_mapping(d.tpdo2, 2, name);

@@ -40,7 +40,7 @@ Master::Master(const MasterConfig& config, Channel& channel) : config_(config), 
     a.state.node_id = a.config.node_id;
     a.sdo = SdoClient(a.config.node_id, config_.sdo_timeout_ms, config_.sdo_retries);
     a.configurator = Configurator(a.config.node_id, build_steps(a.config, config_));
-    refresh_feedback(a.state, a.config.scale);
+    refresh_feedback(a.state, a.config.scale, a.config.sto_statusword_bit);
   }
   budget_input_ = canopen::budget_input(config_);
   budget_ = check_bus_budget(budget_input_);
@@ -528,7 +528,7 @@ void Master::receive(std::int64_t now_ns) noexcept {
     Axis& a = axes_[i];
     // Once per drive after the frames rather than per TPDO: the divisions of the drives then
     // overlap instead of each stalling its frame.
-    refresh_feedback(a.state, a.config.scale);
+    refresh_feedback(a.state, a.config.scale, a.config.sto_statusword_bit);
     if (started_) latch(a, check_drive(a.state, a.watch, a.config, config_.not_following_fault_cycles, now_ns));
   }
 }

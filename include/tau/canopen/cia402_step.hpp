@@ -1,11 +1,12 @@
 #pragma once
 // One cycle of the CiA 402 power state machine for one drive in CSP, as a pure function: no
-// I/O, no clock. From the power state (statusword), the request, the fault-reset phase and the positions it
-// chooses the controlword and the target to send:
+// I/O, no clock. From the power state (statusword), the request, the fault-reset phase and the
+// positions it chooses the controlword and the target to send:
 // - Enable walks Shutdown -> Switch on -> Enable operation with the target seeded to the actual
 //   position (no jump); the caller's target is taken from the second cycle seen enabled, limited
 //   to `max_step_counts` per cycle when > 0.
-// - Quick stop sends Quick stop (Disable voltage from Fault); Disable walks down.
+// - Quick stop sends Quick stop (Disable voltage from Fault); Disable walks down; Disable voltage
+//   sends Disable voltage in every state (power removed at once, stop category 0).
 // - A fault reset holds bit 7 low for one cycle, then high until the drive leaves Fault (at
 //   most kResetCycles), so the drive sees a rising edge.
 #include <cstdint>
@@ -117,6 +118,9 @@ inline void enable(const Cia402Input& in, bool was_enabled, Cia402Output& out) n
       case Request::kDisable: out.controlword = detail::disable(in.power); break;
       case Request::kQuickStop:
         out.controlword = in_fault ? cia402::kCmdDisableVoltage : cia402::kCmdQuickStop;
+        break;
+      case Request::kDisableVoltage:
+        out.controlword = cia402::kCmdDisableVoltage;
         break;
     }
   }

@@ -103,6 +103,11 @@ struct DriveConfig {
   /// target it is sent. Both 0: not written (the drive's own stay in force).
   std::int32_t position_limit_min_counts = 0;
   std::int32_t position_limit_max_counts = 0;
+  /// The drive's own safe-torque-off bit in the statusword, where its manual names one (a
+  /// manufacturer-specific bit: 8, 14 or 15; e.g. 15 on the Lenze i700 and the fake drive);
+  /// -1 = none. Without it STO is recognised only by voltage enabled (bit 4) low in Ready to
+  /// switch on / Switched on (DriveState::sto).
+  std::int8_t sto_statusword_bit = -1;
 };
 inline constexpr std::size_t kMaxParameterWrites = 64;
 

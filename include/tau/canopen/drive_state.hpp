@@ -28,7 +28,8 @@ enum FaultBit : std::uint32_t {
 std::size_t describe_faults(std::uint32_t faults, char* buffer, std::size_t size) noexcept;
 
 /// What the application asks of one drive.
-enum class Request : std::uint8_t { kDisable, kEnable, kQuickStop };
+/// kDisableVoltage: power removed at once (controlword 0x0000 in every state; stop category 0).
+enum class Request : std::uint8_t { kDisable, kEnable, kQuickStop, kDisableVoltage };
 
 struct DriveState {
   std::uint8_t node_id = 0;
@@ -42,6 +43,10 @@ struct DriveState {
   bool operation_enabled = false;    ///< power == Operation enabled
   bool following_target = false;     ///< statusword bit 12
   bool following_error = false;      ///< statusword bit 13
+  /// Safe torque off active: voltage enabled (bit 4) low in Ready to switch on / Switched on, or
+  /// the drive's own STO bit (DriveConfig::sto_statusword_bit) set. Not a fault: the drive cannot
+  /// be enabled until it is released.
+  bool sto = false;
   std::uint16_t statusword = 0;
   std::int32_t position_actual_counts = 0;  ///< 0x6064 [counts]
   double position_rad = 0.0;                ///< the same in arm radians [rad]
@@ -70,12 +75,17 @@ struct DriveState {
   std::uint32_t boot_ups = 0;
 };
 
-
-/// Power state, bits 12/13 and radians from statusword, position and scale; the master runs it
-/// for every drive at the end of each receive().
-inline void refresh_feedback(DriveState& d, const AxisScale& scale) noexcept {
+/// Power state, bits 12/13, STO and radians from statusword, position and scale; the master runs
+/// it for every drive at the end of each receive(). `sto_bit`: DriveConfig::sto_statusword_bit.
+inline void refresh_feedback(DriveState& d, const AxisScale& scale,
+                             std::int8_t sto_bit = -1) noexcept {
   d.power = d.position_valid ? cia402::decode_power_state(d.statusword) : cia402::PowerState::kUnknown;
   d.operation_enabled = d.power == cia402::PowerState::kOperationEnabled;
+  const bool voltage = (d.statusword & cia402::kSwVoltageEnabled) != 0;
+  const bool vendor_bit = sto_bit >= 0 && ((d.statusword >> sto_bit) & 1U) != 0;
+  d.sto = d.position_valid &&
+          (vendor_bit || (!voltage && (d.power == cia402::PowerState::kReadyToSwitchOn ||
+                                       d.power == cia402::PowerState::kSwitchedOn)));
   d.following_target = (d.statusword & cia402::kSwFollowingTarget) != 0;
   d.following_error = (d.statusword & cia402::kSwFollowingError) != 0;
   d.position_rad = to_rad(d.position_actual_counts, scale);

@@ -111,4 +111,14 @@ TEST(Cia402Step, StepLimitClampsTheCallersTargetBothWays) {
   EXPECT_EQ(out.target_counts, INT32_MAX - 110);
 }
 
+TEST(Cia402Step, DisableVoltageRemovesPowerAtOnceInEveryState) {
+  for (const P p : {P::kOperationEnabled, P::kSwitchedOn, P::kReadyToSwitchOn, P::kQuickStopActive,
+                    P::kSwitchOnDisabled, P::kFault}) {
+    const Cia402Output out =
+        cia402_step(input(p, Request::kDisableVoltage, 700, 650, 9999), Cia402Memory{});
+    EXPECT_EQ(out.controlword, c402::kCmdDisableVoltage) << static_cast<int>(p);
+    EXPECT_EQ(out.target_counts, 700) << "holds the actual position";
+  }
+}
+
 }  // namespace

@@ -247,6 +247,45 @@ TEST(MasterConfigCheck, RefusesPositionLimitsThatAreNotARange) {
   EXPECT_NO_THROW(validate(c)) << "0 and 0: not written";
 }
 
+TEST(MasterConfigCheck, RefusesAnStoBitThatIsNotManufacturerSpecific) {
+  MasterConfig c = three_drives();
+  for (const int ok : {-1, 8, 14, 15}) {
+    c.drives[2].sto_statusword_bit = static_cast<std::int8_t>(ok);
+    EXPECT_NO_THROW(validate(c)) << ok;
+  }
+  c.drives[2].sto_statusword_bit = 4;
+  EXPECT_EQ(what_of([&] { validate(c); }),
+            "master config: drives[2].sto_statusword_bit 4 is not a manufacturer-specific "
+            "statusword bit: give 8, 14 or 15 (the drive's manual), or -1 for none");
+}
+
+TEST(DriveStoDetection, VoltageDisabledWhenReadyOrSwitchedOnOrTheVendorBit) {
+  DriveState d;
+  d.position_valid = true;
+  const AxisScale scale{};
+  d.statusword = 0x0221;  // Ready to switch on, bit 4 low
+  refresh_feedback(d, scale);
+  EXPECT_TRUE(d.sto);
+  d.statusword = 0x0223;  // Switched on, bit 4 low
+  refresh_feedback(d, scale);
+  EXPECT_TRUE(d.sto);
+  d.statusword = 0x0231;  // Ready to switch on with voltage: no STO
+  refresh_feedback(d, scale);
+  EXPECT_FALSE(d.sto);
+  d.statusword = 0x0240;  // Switch on disabled: bit 4 is low anyway, nothing to tell from it
+  refresh_feedback(d, scale);
+  EXPECT_FALSE(d.sto);
+  d.statusword = 0x8240;  // ... unless the drive's own STO bit says so
+  refresh_feedback(d, scale, 15);
+  EXPECT_TRUE(d.sto);
+  refresh_feedback(d, scale, 14);
+  EXPECT_FALSE(d.sto);
+  d.position_valid = false;  // no TPDO yet: nothing known
+  d.statusword = 0x0221;
+  refresh_feedback(d, scale);
+  EXPECT_FALSE(d.sto);
+}
+
 TEST(MasterConfigCheck, FollowingErrorWindowDefaultsToTheDeployedValue) {
   EXPECT_EQ(DriveConfig{}.following_error_window_counts, 200'000U);
 }
