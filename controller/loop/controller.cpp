@@ -134,7 +134,10 @@ void Controller::step_fault_reset(const DriveFeedback& fb, DriveRequest& request
 void Controller::supervise(const DriveFeedback& fb, const Vec3& actual) noexcept {
   const bool active = mode_ == Mode::kHolding || moving();
   invalid_feedback_cycles_ = fb.valid ? 0 : invalid_feedback_cycles_ + 1;
-  if (fb.fault) {
+  sto_mask_ = fb.sto_mask;
+  if ((active || mode_ == Mode::kEnabling) && fb.sto_mask != 0) {
+    enter_fault(kFaultSafeTorqueOff, sto_text(fb.sto_mask));  // category 0 (run_mode)
+  } else if (fb.fault) {
     enter_fault(fb.fault_code != 0 ? fb.fault_code : kFaultDriveDisabled,
                 fb.fault_text[0] != '\0' ? fb.fault_text : "drive fault");
   } else if ((active || mode_ == Mode::kEnabling) &&
@@ -187,7 +190,9 @@ void Controller::run_mode(const DriveFeedback& fb, const Vec3& actual,
   }
   if (mode_ == Mode::kFault) {
     request.enable = false;
-    request.quick_stop = !fb.fault;  // a drive in fault reacts by itself
+    // STO: the drive's power is gone; the others' goes at once too, no ramp (category 0).
+    request.power_off = fault_.code == kFaultSafeTorqueOff;
+    request.quick_stop = !fb.fault && !request.power_off;  // a drive in fault reacts by itself
     if (fb.valid) pose_.theta = actual;
     step_fault_reset(fb, request);
   } else if (mode_ == Mode::kDisabled) {

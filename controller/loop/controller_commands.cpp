@@ -40,6 +40,7 @@ void Controller::handle(const Command& cmd) noexcept {
 
 void Controller::handle_enable(const Command& cmd) noexcept {
   if (mode_ == Mode::kFault) return reply(cmd, false, "fault latched: send FAULT_RESET first");
+  if (sto_mask_ != 0) return reply(cmd, false, sto_text(sto_mask_));
   if (mode_ == Mode::kDisabled) set_mode(Mode::kEnabling);
   reply(cmd, true, "");
 }

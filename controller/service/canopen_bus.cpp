@@ -53,10 +53,12 @@ void CanopenDriveBus::read_feedback(std::int64_t now_ns, loop::DriveFeedback& ou
   master_.snapshot(states_);
   bool valid = states_.count == 3;
   bool recovering = false;
+  std::uint8_t sto = 0;
   for (std::size_t i = 0; i < states_.count && i < 3; ++i) {
     const canopen::DriveState& d = states_.drives[i];
     out.theta_rad[i] = d.position_rad;
     out.statusword[i] = d.statusword;
+    if (d.sto) sto = static_cast<std::uint8_t>(sto | (1U << i));
     valid = valid && d.position_valid && d.tpdo1_missed_cycles <= max_missed_;
     recovering = recovering || d.reconfiguring || d.resetting;
   }
@@ -64,12 +66,15 @@ void CanopenDriveBus::read_feedback(std::int64_t now_ns, loop::DriveFeedback& ou
   out.enabled = states_.all_enabled;
   out.fault = states_.any_fault;
   out.recovering = recovering;
+  out.sto_mask = sto;
   if (out.fault) describe(states_, out.fault_code, out.fault_text);
 }
 
 void CanopenDriveBus::write_request(std::int64_t now_ns, const loop::DriveRequest& request) noexcept {
   canopen::Request r = canopen::Request::kDisable;
-  if (request.quick_stop) {
+  if (request.power_off) {
+    r = canopen::Request::kDisableVoltage;
+  } else if (request.quick_stop) {
     r = canopen::Request::kQuickStop;
   } else if (request.enable) {
     r = canopen::Request::kEnable;

@@ -81,6 +81,9 @@ void visit_drives(Config& c, Visitor& v) {
   v.per_drive(
       "revision", drives, [](auto& d) -> auto& { return d.revision; }, 0, 0xFFFFFFFFLL,
       "0x1018:3 each drive must report; 0 = any");
+  v.per_drive(
+      "sto_statusword_bit", drives, [](auto& d) -> auto& { return d.sto_statusword_bit; }, -1, 15,
+      "the drive's own safe-torque-off bit of 0x6041 (8, 14 or 15, its manual); -1 = none");
   v.integer("feedback_max_missed_syncs", c.bus.feedback_max_missed_syncs, 0, 1000,
             "positions older than this many SYNCs are not used");
   v.number("position_limit_margin_deg", c.position_limit_margin_deg,

@@ -61,6 +61,7 @@ static_assert(loop::kFaultFeedbackLost == tau_msg_FAULT_LOOP_FEEDBACK_LOST);
 static_assert(loop::kFaultIkFailed == tau_msg_FAULT_LOOP_IK_FAILED);
 static_assert(loop::kFaultJointStep == tau_msg_FAULT_LOOP_JOINT_STEP);
 static_assert(loop::kFaultDriveDisabled == tau_msg_FAULT_LOOP_DRIVE_DISABLED);
+static_assert(loop::kFaultSafeTorqueOff == tau_msg_FAULT_LOOP_SAFE_TORQUE_OFF);
 
 template <std::size_t N>
 void copy3(double (&to)[N], const std::array<double, 3>& from) noexcept {

@@ -840,6 +840,83 @@ TEST_F(ControllerTest, AResetWaitsForTheDrivesReconfigurationBeforeItsOutcome) {
   EXPECT_EQ(sut.mode(), Mode::kDisabled);
 }
 
+// ---- safe torque off --------------------------------------------------------------------------
+
+TEST_F(ControllerTest, EnableIsRefusedNamingTheDriveInStoAndWorksOnceItIsReleased) {
+  FakeBus bus(joints_at(home_tcp()));
+  Controller sut(geometry_, nullptr, ControllerConfig{});
+  bus.sto_mask = 0b110;  // drives 2 and 3
+  run(sut, bus, 3);
+  EXPECT_EQ(sut.mode(), Mode::kDisabled) << "STO while disabled is no fault";
+  auto seq = send(sut, CommandKind::kEnable);
+  run(sut, bus, 1);
+  const Reply refused = reply_of(sut, seq);
+  EXPECT_FALSE(refused.accepted);
+  EXPECT_STREQ(refused.reason, "drive 2: safe torque off (STO) is active");
+  EXPECT_EQ(sut.mode(), Mode::kDisabled);
+  bus.sto_mask = 0b100;
+  run(sut, bus, 1);
+  seq = send(sut, CommandKind::kEnable);
+  run(sut, bus, 1);
+  EXPECT_STREQ(reply_of(sut, seq).reason, "drive 3: safe torque off (STO) is active");
+  bus.sto_mask = 0;  // released: no restart, no reset needed
+  run(sut, bus, 1);
+  enable(sut, bus);
+}
+
+TEST_F(ControllerTest, StoWhileMovingIsACategory0StopNamedStoThenResetAndEnableAgain) {
+  FakeBus bus(joints_at(home_tcp()));
+  Controller sut(geometry_, nullptr, ControllerConfig{});
+  enable(sut, bus);
+  const auto move = send(sut, CommandKind::kMoveTo, Vec3(1.25, 0.3, -0.15), 0.5);
+  run(sut, bus, 50);
+  ASSERT_EQ(sut.mode(), Mode::kMoving);
+  bus.sto_mask = 0b001;
+  bus.enabled = false;  // the drive dropped out of Operation enabled with its STO
+  run(sut, bus, 1);
+  EXPECT_EQ(sut.mode(), Mode::kFault);
+  EXPECT_TRUE(bus.last.power_off) << "power removed at once";
+  EXPECT_FALSE(bus.last.enable);
+  EXPECT_FALSE(bus.last.quick_stop) << "no controlled stop: category 0";
+  bool fault_event = false;
+  for (const auto& e : events(sut)) {
+    if (e.kind == tau::loop::EventKind::kFault) {
+      fault_event = true;
+      EXPECT_EQ(e.code, tau::loop::kFaultSafeTorqueOff);
+      EXPECT_STREQ(e.text, "drive 1: safe torque off (STO) is active");
+    }
+  }
+  EXPECT_TRUE(fault_event);
+  EXPECT_TRUE(saw_event(sut, tau::loop::EventKind::kMoveCancelled, move));
+  run(sut, bus, 20);
+  EXPECT_TRUE(bus.last.power_off) << "kept off while the fault is latched";
+  // Released: FAULT_RESET, then ENABLE, without restarting anything.
+  bus.sto_mask = 0;
+  auto seq = send(sut, CommandKind::kFaultReset);
+  run(sut, bus, 5);
+  EXPECT_TRUE(reply_of(sut, seq).accepted);
+  EXPECT_EQ(sut.mode(), Mode::kDisabled);
+  EXPECT_FALSE(bus.last.power_off);
+  enable(sut, bus);
+}
+
+TEST_F(ControllerTest, StoWhileEnablingIsTheStoFaultNotAnEnableTimeout) {
+  FakeBus bus(joints_at(home_tcp()));
+  Controller sut(geometry_, nullptr, ControllerConfig{});
+  send(sut, CommandKind::kEnable);
+  run(sut, bus, 1);
+  ASSERT_EQ(sut.mode(), Mode::kEnabling);
+  bus.sto_mask = 0b010;
+  run(sut, bus, 1);
+  EXPECT_EQ(sut.mode(), Mode::kFault);
+  bool named = false;
+  for (const auto& e : events(sut)) {
+    named = named ||
+            (e.kind == tau::loop::EventKind::kFault && e.code == tau::loop::kFaultSafeTorqueOff);
+  }
+  EXPECT_TRUE(named);
+}
+
 TEST_F(ControllerTest, LostFeedbackAndFollowingErrorAreFaults) {
   {
     FakeBus bus(joints_at(home_tcp()));

@@ -3,7 +3,8 @@
 // reach Operation enabled after kEnableCycles cycles asked to enable (without quick stop), then
 // are at every setpoint at once. A fault set by the test (also from another thread: `fault` is
 // atomic) is reported with fault_code / fault_text until a fault reset clears it (when
-// clear_on_reset). The CANopen-level double is tests/support/sim_bus.hpp.
+// clear_on_reset). Drives in STO (sto_mask) report it and do not enable. The CANopen-level double
+// is tests/support/sim_bus.hpp.
 #include <algorithm>
 #include <atomic>
 #include <cstdint>
@@ -33,6 +34,7 @@ class IdealDrives final : public loop::DriveBus {
     const std::uint16_t sw = enabled ? kStatusEnabled : kStatusDisabled;
     out.statusword = {sw, sw, sw};
     out.recovering = recovering;
+    out.sto_mask = sto_mask;
   }
 
   void write_request(std::int64_t now_ns, const loop::DriveRequest& r) noexcept override {
@@ -45,7 +47,7 @@ class IdealDrives final : public loop::DriveBus {
       enable_counter = 0;
       return;
     }
-    if (r.enable && !r.quick_stop) {
+    if (r.enable && !r.quick_stop && !r.power_off && sto_mask == 0) {
       if (++enable_counter >= kEnableCycles) enabled = true;
     } else {
       enabled = false;
@@ -67,6 +69,7 @@ class IdealDrives final : public loop::DriveBus {
   bool silent = false;         ///< no valid feedback
   bool clear_on_reset = true;  ///< a fault reset clears the fault
   bool recovering = false;     ///< as a drive configured again after a reset
+  std::uint8_t sto_mask = 0;   ///< drives in safe torque off (bit i = drive i): cannot enable
   double offset = 0.0;         ///< added to joint 1's reported position (a following error)
   int enable_counter = 0;
   int writes = 0;

@@ -144,6 +144,7 @@ class Controller {
   std::int64_t mode_since_ns_ = 0;
   std::uint64_t last_seq_ = 0;
   int invalid_feedback_cycles_ = 0;
+  std::uint8_t sto_mask_ = 0;  ///< DriveFeedback::sto_mask of this cycle (ENABLE is refused)
   Mode mode_ = Mode::kDisabled;
 };
 

@@ -13,6 +13,9 @@ struct DriveRequest {
   bool enable = false;                ///< reach / stay in Operation enabled
   bool quick_stop = false;            ///< quick stop now
   bool fault_reset = false;           ///< request a fault reset (the driver makes the edge)
+  /// Remove the drives' power at once (disable voltage, no ramp: stop category 0); outranks
+  /// quick_stop and enable.
+  bool power_off = false;
 };
 
 /// What the drives reported in this cycle.
@@ -22,6 +25,9 @@ struct DriveFeedback {
   bool valid = false;         ///< all three drives reported fresh data this cycle
   bool enabled = false;       ///< all three in Operation enabled and following the target
   bool fault = false;         ///< any drive or the bus in fault (latched by the driver)
+  /// Bit i: drive i (arm i + 1) reports safe torque off (its power stage cannot be enabled).
+  /// Not a fault of the bus: present while the drive's STO input is.
+  std::uint8_t sto_mask = 0;
   /// The drives' own part of a fault reset still runs (a drive configured again after it
   /// rebooted, left Operational or lost its heartbeat; a silent drive given its SYNCs to answer
   /// again): the reset's outcome is not known until it is done. The bus bounds it.
