@@ -5,6 +5,11 @@ target_compile_definitions(canopen_master_vcan_test PRIVATE
   TAU_FAKE_DRIVE_EDS="$<TARGET_PROPERTY:tau_fake_drive_eds,EDS_FILE>")
 add_dependencies(canopen_master_vcan_test tau_fake_drive_eds)
 
+# Safe torque off end to end: the loop over the master against the fake drives' STO, switched
+# through the fake's control socket (its own binary: one UML boot).
+tau_add_vcan_test(sto_vcan_test SOURCES sto_vcan_test.cpp
+                  LIBS tau::canopen tau::fake tau::service tau::loop TIMEOUT 300)
+
 # Over vcan: SYNC -> last TPDO1 (re-runs itself through tools/vcan-run when there is no vcan0).
 tau_add_benchmark(canopen_sync_latency_bench SOURCES sync_latency_bench.cpp
                   LIBS tau::canopen tau::fake)
