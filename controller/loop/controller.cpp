@@ -138,7 +138,10 @@ void Controller::step_fault_reset(const DriveFeedback& fb, DriveRequest& request
 void Controller::supervise(const DriveFeedback& fb, const Vec3& actual) noexcept {
   const bool active = mode_ == Mode::kHolding || moving();
   watch_.invalid_feedback_cycles = fb.valid ? 0 : watch_.invalid_feedback_cycles + 1;
-  if (fb.fault) {
+  watch_.sto_mask = fb.sto_mask;
+  if ((active || mode_ == Mode::kEnabling) && fb.sto_mask != 0) {
+    enter_fault(kFaultSafeTorqueOff, sto_text(fb.sto_mask));  // category 0, named STO
+  } else if (fb.fault) {
     enter_fault(fb.fault_code != 0 ? fb.fault_code : kFaultDriveDisabled,
                 fb.fault_text[0] != '\0' ? fb.fault_text : "drive fault");
   } else if ((active || mode_ == Mode::kEnabling) &&

@@ -45,6 +45,7 @@ void Controller::handle(const Command& cmd) noexcept {
 
 void Controller::handle_enable(const Command& cmd) noexcept {
   if (mode_ == Mode::kFault) return reply(cmd, false, "fault latched: send FAULT_RESET first");
+  if (watch_.sto_mask != 0) return reply(cmd, false, sto_text(watch_.sto_mask));
   if (mode_ == Mode::kDisabled) {
     motion_.after_stop.category = kNoStop;
     set_mode(Mode::kEnabling);

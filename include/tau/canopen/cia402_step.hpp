@@ -5,8 +5,8 @@
 // - Enable walks Shutdown -> Switch on -> Enable operation with the target seeded to the actual
 //   position (no jump); the caller's target is taken from the second cycle seen enabled, limited
 //   to `max_step_counts` per cycle when > 0.
-// - Quick stop sends Quick stop (Disable voltage from Fault); Disable walks down; Disable
-//   voltage is sent as such from every state (power off at once).
+// - Quick stop sends Quick stop (Disable voltage from Fault); Disable walks down; Disable voltage
+//   sends Disable voltage in every state (power removed at once, stop category 0).
 // - A fault reset holds bit 7 low for one cycle, then high until the drive leaves Fault (at
 //   most kResetCycles), so the drive sees a rising edge.
 #include <cstdint>

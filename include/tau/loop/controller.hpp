@@ -76,6 +76,7 @@ class Controller {
   struct Watch {
     int invalid_feedback_cycles = 0;
     std::uint64_t late_cycles = 0;  ///< bit k: the cycle k cycles ago was late
+    std::uint8_t sto_mask = 0;      ///< DriveFeedback::sto_mask of this cycle (ENABLE is refused)
   };
   struct Fault {
     std::uint32_t code = 0;

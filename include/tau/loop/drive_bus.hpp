@@ -11,7 +11,8 @@ namespace tau::loop {
 struct DriveRequest {
   std::array<double, 3> theta_rad{};  ///< joint setpoints [rad] (arm angle, not drive counts)
   bool enable = false;                ///< reach / stay in Operation enabled
-  /// A category 0 stop: Disable voltage to every drive now (power removed at once, no ramp).
+  /// A category 0 stop: Disable voltage to every drive now (power removed at once, no ramp);
+  /// outranks enable.
   bool power_off = false;
   bool fault_reset = false;           ///< request a fault reset (the driver makes the edge)
 };
@@ -23,6 +24,9 @@ struct DriveFeedback {
   bool valid = false;         ///< all three drives reported fresh data this cycle
   bool enabled = false;       ///< all three in Operation enabled and following the target
   bool fault = false;         ///< any drive or the bus in fault (latched by the driver)
+  /// Bit i: drive i (arm i + 1) reports safe torque off (its power stage cannot be enabled).
+  /// Not a fault of the bus: present while the drive's STO input is.
+  std::uint8_t sto_mask = 0;
   /// The drives' own part of a fault reset still runs (a drive configured again after it
   /// rebooted, left Operational or lost its heartbeat; a silent drive given its SYNCs to answer
   /// again): the reset's outcome is not known until it is done. The bus bounds it.
