@@ -177,12 +177,13 @@ for b in "${backends[@]}"; do
   # D. A path with spaces is there inside; the command then outlives its timeout (-t 6): 124,
   # its output still out, and the guest gone soon after. Meanwhile, as root, with
   # --host-priority none, the emulator's threads keep the caller's priority (the 6 s are the
-  # window to look at them). The QEMU backend auto mode would pick gets there in auto mode,
-  # with a UML that cannot boot (TAU_UML=/bin/false): the fallback.
+  # window to look at them). The QEMU backend auto mode would pick gets there in auto mode
+  # (-m auto, whatever TAU_VCAN_MODE says) with a UML that cannot boot (TAU_UML=/bin/false):
+  # the fallback.
   mkdir -p "$tmp/a dir/with spaces"
   echo "space-marker" >"$tmp/a dir/with spaces/marker"
   dargs=("${args[@]}"); denv=()
-  [ "$b" = "$fallback" ] && dargs=() denv=(TAU_UML=/bin/false)
+  [ "$b" = "$fallback" ] && dargs=(-m auto --accel auto) denv=(TAU_UML=/bin/false)
   [ "$guest" = 1 ] && [ "$is_root" = 1 ] && dargs+=(--host-priority none)
   start=$(date +%s)
   ( cd "$tmp/a dir/with spaces" && exec env "${denv[@]}" "$run" "${dargs[@]}" -t 6 -- sh -c 'pwd; cat marker; echo "ran on $TAU_VCAN_BACKEND"; exec sleep 300' ) \
