@@ -7,7 +7,7 @@
 namespace tau::loop {
 
 void Controller::note_stop(StopCategory category) noexcept {
-  motion_.after_stop.category = static_cast<std::int8_t>(category);
+  motion_.after_stop.category = static_cast<std::int16_t>(category);
 }
 
 void Controller::controlled_stop(StopCategory category) noexcept {

@@ -117,7 +117,7 @@ void visit_loop(Config& c, Visitor& v) {
 
 // One line per [stops] key: its categories and why (from the table, tau/loop/stops.hpp).
 const char* stop_doc(const loop::StopRule& r) {
-  static const std::array<std::string, loop::kStopCauseCount> docs = [] {
+  static const std::array<std::string, loop::kStopCauseCount> kDocs = [] {
     std::array<std::string, loop::kStopCauseCount> d;
     for (const loop::StopRule& row : loop::kStopRules) {
       const std::string allowed = loop::allowed_categories(row.allowed);
@@ -126,7 +126,7 @@ const char* stop_doc(const loop::StopRule& r) {
     }
     return d;
   }();
-  return docs[static_cast<std::size_t>(r.cause)].c_str();
+  return kDocs[static_cast<std::size_t>(r.cause)].c_str();
 }
 
 template <class Config, class Visitor>

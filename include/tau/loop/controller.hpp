@@ -70,7 +70,7 @@ class Controller {
     bool queue_goes_on = false;  ///< the running move was cancelled: the queue goes on
     /// The stop under way or the one that left the robot where it is (kNoStop: none since the
     /// last motion, enable or fault reset); published in the snapshot and every event.
-    std::int8_t category = kNoStop;
+    std::int16_t category = kNoStop;
   };
   /// What supervision counts from cycle to cycle.
   struct Watch {

@@ -85,7 +85,7 @@ struct Event {
   std::uint32_t code = 0;
   const char* text = "";  ///< static text
   /// The category of the stop under way or last made (0, 1, 2; kNoStop = -1: none).
-  std::int8_t stop_category = kNoStop;
+  std::int16_t stop_category = kNoStop;
 };
 
 /// A snapshot of the loop for the cell controller.
@@ -108,7 +108,7 @@ struct Snapshot {
   std::uint64_t replies_dropped = 0;  ///< replies lost because the reply ring was full
   /// The stop under way or the one that left the robot where it is (kNoStop = -1: none since
   /// the last motion, enable or fault reset).
-  std::int8_t stop_category = kNoStop;
+  std::int16_t stop_category = kNoStop;
 };
 
 using CommandRing = SpscRing<Command, 64>;

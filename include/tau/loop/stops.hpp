@@ -16,7 +16,7 @@ namespace tau::loop {
 
 enum class StopCategory : std::uint8_t { k0 = 0, k1 = 1, k2 = 2 };
 /// Published where no stop applies (state, event): -1.
-inline constexpr std::int8_t kNoStop = -1;
+inline constexpr std::int16_t kNoStop = -1;  // the IDL's STOP_NONE (a short)
 
 enum class StopCause : std::uint8_t {
   kDriveFault,      ///< a drive in CiA 402 Fault or its EMCY, NMT, boot-up or SDO fault
