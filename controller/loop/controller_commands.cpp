@@ -37,7 +37,8 @@ void Controller::handle(const Command& cmd) noexcept {
       return handle_cancel(cmd);
     case CommandKind::kLinkLost:
       return handle_link_lost(cmd);
-    case CommandKind::kShutdown:
+    case CommandKind::kShutdown:  // the service's own (client 0), never a cell's
+      if (cmd.client_id != 0) return reply(cmd, false, "not a cell command: the service's own stop");
       return handle_shutdown();
   }
   reply(cmd, false, "unknown command kind");

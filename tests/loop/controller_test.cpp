@@ -1249,6 +1249,13 @@ TEST_F(StopCategoryTest, ShutdownStopsOnThePathThenRemovesPower) {
   EXPECT_EQ(stop->stop_category, 1);
   Reply r;
   while (sut.replies().try_pop(r)) EXPECT_NE(r.seq, 0U) << "a reply to the service's own command";
+  // From a client (a faulty mapping could make one) it is refused, with its reply.
+  c.client_id = kClient;
+  const auto seq = send(sut, c);
+  run(sut, bus, 1);
+  const Reply refused = reply_of(sut, seq);
+  EXPECT_FALSE(refused.accepted);
+  EXPECT_STREQ(refused.reason, "not a cell command: the service's own stop");
 }
 
 TEST_F(StopCategoryTest, StopHoldsDisableRemovesPowerAndANewMoveClearsTheCategory) {

@@ -31,6 +31,7 @@
 #include "tau/canopen/master.hpp"
 #include "tau/canopen/objects.hpp"
 #include "tau/fake/drive.hpp"
+#include "support/vcan_rig.hpp"
 #include "tau/fake/runner.hpp"
 #include "tau/service/config.hpp"
 
@@ -44,22 +45,9 @@ constexpr std::int64_t kMs = 1'000'000;
 constexpr std::int64_t kPeriodNs = 20 * kMs;
 constexpr std::int32_t kStartCounts = 250'000;
 
-std::string iface() {
-  const char* env = std::getenv("TAU_CAN_IFACE");
-  return env != nullptr ? env : "vcan0";
-}
-
-std::int64_t now_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
-
-void sleep_until(std::int64_t t_ns) {
-  timespec ts{static_cast<time_t>(t_ns / 1'000'000'000), static_cast<long>(t_ns % 1'000'000'000)};
-  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) != 0) {
-  }
-}
+std::string iface() { return tau::test::vcan_interface(); }
+std::int64_t now_ns() { return tau::test::monotonic_now_ns(); }
+void sleep_until(std::int64_t t_ns) { tau::test::sleep_until_ns(t_ns); }
 
 MasterConfig master_config() {
   MasterConfig c;

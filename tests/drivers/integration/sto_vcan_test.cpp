@@ -27,6 +27,7 @@
 #include "tau/canopen/channel.hpp"
 #include "tau/canopen/master.hpp"
 #include "tau/fake/drive.hpp"
+#include "support/vcan_rig.hpp"
 #include "tau/fake/runner.hpp"
 #include "tau/kin/geometry.hpp"
 #include "tau/kin/nominal.hpp"
@@ -45,22 +46,9 @@ constexpr std::int64_t kPeriodNs = 20 * kMs;
 constexpr int kMaxWaitCycles = 500;  // 10 s at 20 ms: generous for QEMU/TCG
 constexpr double kCountsPerRad = 64.0 * 1048576.0 / (2.0 * 3.141592653589793);
 
-std::string iface() {
-  const char* env = std::getenv("TAU_CAN_IFACE");
-  return env != nullptr ? env : "vcan0";
-}
-
-std::int64_t now_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
-
-void sleep_until(std::int64_t t_ns) {
-  timespec ts{static_cast<time_t>(t_ns / 1'000'000'000), static_cast<long>(t_ns % 1'000'000'000)};
-  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) != 0) {
-  }
-}
+std::string iface() { return tau::test::vcan_interface(); }
+std::int64_t now_ns() { return tau::test::monotonic_now_ns(); }
+void sleep_until(std::int64_t t_ns) { tau::test::sleep_until_ns(t_ns); }
 
 std::string temp_path(const char* what) {
   return "/tmp/tau-sto-" + std::to_string(::getpid()) + "-" + what;
