@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "tau/kin/nominal.hpp"
+
 namespace tau::loop {
 namespace {
 
@@ -108,6 +110,37 @@ const char* check_jog(const ControllerConfig& c, const Command& cmd) noexcept {
 const char* check_override(const Command& cmd) noexcept {
   if (!std::isfinite(cmd.fraction) || cmd.fraction < 0.0 || cmd.fraction > 1.0) {
     return "speed override must be 0..1";
+  }
+  return nullptr;
+}
+
+const char* check_actual_pose(const ControllerConfig& config, const Arm& arm,
+                              const Vec3& actual) noexcept {
+  const kin::JointLimits& lim = arm.geometry().limits;
+  const double tol = config.following_window_rad;
+  for (int i = 0; i < 3; ++i) {
+    if (!(actual[i] >= lim.theta_min_rad - tol && actual[i] <= lim.theta_max_rad + tol)) {
+      return "actual joints outside the joint limits: check [drives] zero_offset_counts";
+    }
+  }
+  for (int i = 1; i < 3; ++i) {
+    const double rel = kin::wrap_angle(actual[i] - actual[0]);
+    if (!(rel >= lim.relative_min_rad - 2 * tol && rel <= lim.relative_max_rad + 2 * tol)) {
+      return "actual joints outside the joint limits: check [drives] zero_offset_counts";
+    }
+  }
+  const Vec3 tcp = arm.tcp_of(actual);
+  if (!tcp.allFinite()) return "actual joints have no forward solution";
+  kin::Workspace ws = arm.geometry().workspace;
+  const double margin_m = tol * ws.radius_max_m;
+  ws.radius_min_m -= margin_m;
+  ws.radius_max_m += margin_m;
+  ws.z_min_m -= margin_m;
+  ws.z_max_m += margin_m;
+  ws.azimuth_min_rad -= margin_m / ws.radius_min_m;
+  ws.azimuth_max_rad += margin_m / ws.radius_min_m;
+  if (!ws.contains(tcp)) {
+    return "actual TCP outside the workspace: check [drives] zero_offset_counts";
   }
   return nullptr;
 }

@@ -6,6 +6,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "tau/loop/command_checks.hpp"
+
 namespace tau::loop {
 namespace {
 
@@ -58,11 +60,16 @@ Controller::Controller(const kin::Geometry& geometry, const comp::Table* table,
 // ---- replies, events, modes -------------------------------------------------------------------
 
 void Controller::reply(const Command& cmd, bool accepted, const char* reason,
-                       std::uint32_t fault_code, const char* fault_text) noexcept {
+                       std::uint32_t fault_code, const char* fault_text,
+                       const Vec3* joints) noexcept {
   if (cmd.kind == CommandKind::kLinkLost || cmd.client_id == 0) return;  // our own
+  Reply r{cmd.client_id, cmd.seq, accepted, accepted ? "" : reason, fault_code, fault_text};
+  if (joints != nullptr) {
+    r.has_joints = true;
+    r.joint_actual_rad = to_array(*joints);
+  }
   // Room was checked before the command was taken; a refusal is still counted.
-  (void)io_.replies.try_push(
-      Reply{cmd.client_id, cmd.seq, accepted, accepted ? "" : reason, fault_code, fault_text});
+  (void)io_.replies.try_push(r);
   if (!accepted) event(EventKind::kRejected, cmd.client_id, cmd.seq, 0, reason);
 }
 
@@ -139,6 +146,8 @@ void Controller::supervise(const DriveFeedback& fb, const Vec3& actual) noexcept
   const bool active = mode_ == Mode::kHolding || moving();
   watch_.invalid_feedback_cycles = fb.valid ? 0 : watch_.invalid_feedback_cycles + 1;
   watch_.sto_mask = fb.sto_mask;
+  watch_.actual_valid = fb.valid;
+  watch_.actual = actual;
   if ((active || mode_ == Mode::kEnabling) && fb.sto_mask != 0) {
     enter_fault(kFaultSafeTorqueOff, sto_text(fb.sto_mask));  // category 0, named STO
   } else if (fb.fault) {
@@ -165,13 +174,13 @@ void Controller::run_mode(const DriveFeedback& fb, const Vec3& actual,
       request.enable = true;
       if (fb.valid) pose_.theta = actual;  // seed: enabling never makes a jump
       if (fb.valid && fb.enabled) {
-        const Vec3 tcp = arm_.tcp_of(actual);
-        if (tcp.allFinite()) {
-          pose_.tcp = tcp;
-          pose_.tcp_prev = tcp;
-          enter_holding();
+        // ENABLE checked them when it came with valid feedback; this catches the rest.
+        if (const char* why = check_actual_pose(config_, arm_, actual)) {
+          enter_fault(kFaultIkFailed, why);
         } else {
-          enter_fault(kFaultIkFailed, "actual joints have no forward solution");
+          pose_.tcp = arm_.tcp_of(actual);
+          pose_.tcp_prev = pose_.tcp;
+          enter_holding();
         }
       } else if (static_cast<double>(clock_.now_ns() - mode_since_ns_) * 1e-9 >
                  config_.enable_timeout_s) {

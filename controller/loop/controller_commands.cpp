@@ -46,6 +46,11 @@ void Controller::handle(const Command& cmd) noexcept {
 void Controller::handle_enable(const Command& cmd) noexcept {
   if (mode_ == Mode::kFault) return reply(cmd, false, "fault latched: send FAULT_RESET first");
   if (watch_.sto_mask != 0) return reply(cmd, false, sto_text(watch_.sto_mask));
+  if (mode_ == Mode::kDisabled && watch_.actual_valid) {
+    if (const char* why = check_actual_pose(config_, arm_, watch_.actual)) {
+      return reply(cmd, false, why, 0, "", &watch_.actual);
+    }
+  }
   if (mode_ == Mode::kDisabled) {
     motion_.after_stop.category = kNoStop;
     set_mode(Mode::kEnabling);

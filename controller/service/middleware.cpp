@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <bit>
+#include <cstdio>
+#include <numbers>
 #include <optional>
 #include <string_view>
 #include <thread>
@@ -132,6 +134,19 @@ loop::Command to_loop(const tau_msg_Command& m, bool& known) noexcept {
 std::string describe_fault(std::uint32_t code, const char* text) {
   const std::uint32_t node = fault_code::node_of(code);
   if (node != 0) return "node " + std::to_string(node) + ": " + text;
+  return text;
+}
+
+std::string reply_text(const loop::Reply& r) {
+  std::string text = r.reason;
+  if (r.fault_text[0] != '\0') text += " (" + describe_fault(r.fault_code, r.fault_text) + ")";
+  if (r.has_joints) {
+    const auto& q = r.joint_actual_rad;
+    char b[96];
+    std::snprintf(b, sizeof b, " (joints %.1f, %.1f, %.1f deg)", q[0] * 180.0 / std::numbers::pi,
+                  q[1] * 180.0 / std::numbers::pi, q[2] * 180.0 / std::numbers::pi);
+    text += b;
+  }
   return text;
 }
 
@@ -398,11 +413,7 @@ void Middleware::drain_loop(const LoopTiming& timing) {
       ++counters_.rejected;
       if (c != nullptr) ++c->rejected;
     }
-    const std::string reason =
-        r.fault_text[0] == '\0'
-            ? std::string(r.reason)
-            : std::string(r.reason) + " (" + describe_fault(r.fault_code, r.fault_text) + ")";
-    send_reply(c, r.client_id, r.seq, r.accepted, false, reason);
+    send_reply(c, r.client_id, r.seq, r.accepted, false, reply_text(r));
   }
   // Events the loop could not queue leave a gap in the numbers, so the cell sees the loss.
   const std::uint64_t lost = controller_.events().rejected();

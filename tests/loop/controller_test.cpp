@@ -944,6 +944,86 @@ TEST_F(ControllerTest, LostFeedbackAndFollowingErrorAreFaults) {
   }
 }
 
+// A zero offset wrong by more than the loop tolerates (issue 28 item 5): the drives report
+// joints no motion could have left the robot at; ENABLE is refused with them, nothing enabled.
+TEST_F(ControllerTest, EnableIsRefusedWithTheActualJointsWhenAZeroOffsetIsWrong) {
+  const Vec3 home = joints_at(home_tcp());
+  constexpr double kDeg = std::numbers::pi / 180.0;
+  struct Case {
+    Vec3 actual;
+    const char* reason;
+  };
+  const Case cases[] = {
+      // arm 2 read 40 deg off: theta2 - theta1 beyond the relative limit (25 deg)
+      {home + Vec3(0.0, 40.0 * kDeg, 0.0),
+       "actual joints outside the joint limits: check [drives] zero_offset_counts"},
+      // every arm 175 deg off: beyond the absolute limit (170 deg)
+      {home + Vec3::Constant(175.0 * kDeg),
+       "actual joints outside the joint limits: check [drives] zero_offset_counts"},
+      // every arm 160 deg off: within the limits, but the TCP at azimuth 160 deg (max 150)
+      {home + Vec3::Constant(160.0 * kDeg),
+       "actual TCP outside the workspace: check [drives] zero_offset_counts"},
+  };
+  for (const Case& c : cases) {
+    FakeBus bus(c.actual);
+    Controller sut(geometry_, nullptr, ControllerConfig{});
+    run(sut, bus, 3);
+    const auto seq = send(sut, CommandKind::kEnable);
+    run(sut, bus, 10);
+    const Reply r = reply_of(sut, seq);
+    EXPECT_FALSE(r.accepted);
+    EXPECT_STREQ(r.reason, c.reason);
+    ASSERT_TRUE(r.has_joints);
+    for (int i = 0; i < 3; ++i) EXPECT_DOUBLE_EQ(r.joint_actual_rad[i], c.actual[i]);
+    EXPECT_EQ(sut.mode(), Mode::kDisabled);
+    EXPECT_FALSE(bus.last.enable);
+    EXPECT_FALSE(bus.enabled);
+    // The offset corrected (the controller restarted): the same robot enables.
+    bus.actual = home;
+    run(sut, bus, 1);
+    enable(sut, bus);
+  }
+}
+
+// Every pose a motion may end at passes: at the edge of the limits and of the workspace, with
+// the actual joints a following window's worth away from where the motion ended.
+TEST_F(ControllerTest, EnableAcceptsPosesAtTheEdgeOfTheLimitsAndTheWorkspace) {
+  const tau::kin::Workspace& ws = geometry_.workspace;
+  const double w = ControllerConfig{}.following_window_rad * 0.9;
+  const Vec3 edges[] = {
+      joints_at(Vec3(ws.radius_max_m, 0.0, 0.0)) + Vec3(w, -w, w),
+      joints_at(Vec3(ws.radius_min_m, 0.0, ws.z_max_m)) + Vec3(-w, w, -w),
+      joints_at(
+          tau::kin::Workspace::to_cartesian(ws.radius_max_m, ws.azimuth_max_rad, ws.z_min_m)) +
+          Vec3::Constant(w),
+  };
+  for (const Vec3& theta : edges) {
+    FakeBus bus(theta);
+    Controller sut(geometry_, nullptr, ControllerConfig{});
+    run(sut, bus, 3);
+    enable(sut, bus);
+  }
+}
+
+// ENABLE before the drives' first valid feedback cannot check it: the check runs when the
+// drives are enabled, and a wrong offset then is a fault (power off at once), not a hold.
+TEST_F(ControllerTest, AWrongOffsetSeenOnlyWhileEnablingIsAFault) {
+  FakeBus bus(joints_at(home_tcp()) + Vec3(0.0, 0.7, 0.0));
+  Controller sut(geometry_, nullptr, ControllerConfig{});
+  bus.silent = true;
+  run(sut, bus, 3);
+  const auto seq = send(sut, CommandKind::kEnable);
+  run(sut, bus, 1);
+  EXPECT_TRUE(reply_of(sut, seq).accepted);
+  bus.silent = false;
+  run(sut, bus, 10);
+  EXPECT_EQ(sut.mode(), Mode::kFault);
+  EXPECT_EQ(sut.last_snapshot().fault_code, tau::loop::kFaultIkFailed);
+  EXPECT_STREQ(sut.last_snapshot().fault_text,
+               "actual joints outside the joint limits: check [drives] zero_offset_counts");
+  EXPECT_FALSE(bus.last.enable);
+}
+
 TEST_F(ControllerTest, EnableTimesOutWhenDrivesNeverEnable) {
   FakeBus bus(joints_at(home_tcp()));
   ControllerConfig config;

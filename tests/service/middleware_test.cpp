@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <cstring>
+#include <numbers>
 
 namespace {
 
@@ -105,6 +106,25 @@ TEST(Middleware, ADriveFaultNamesItsNode) {
   EXPECT_STREQ(m.fault_text, "node 3: drive in CiA 402 Fault");
   EXPECT_EQ(tau::service::describe_fault(0xFF000000U, "CAN bus fault"), "CAN bus fault");
   EXPECT_EQ(tau::service::describe_fault(0xF0000001U, "enable timeout"), "enable timeout");
+}
+
+TEST(Middleware, ARepliesTextNamesTheFaultStillPresentOrTheActualJoints) {
+  tau::loop::Reply r;
+  r.reason = "the fault is still present after the reset; clear its cause";
+  r.fault_code = (2U << 24) | 0x8611;
+  r.fault_text = "following error";
+  EXPECT_EQ(tau::service::reply_text(r),
+            "the fault is still present after the reset; clear its cause (node 2: following "
+            "error)");
+  tau::loop::Reply e;
+  e.reason = "actual joints outside the joint limits: check [drives] zero_offset_counts";
+  e.has_joints = true;
+  e.joint_actual_rad = {0.0, std::numbers::pi / 4.0, -3.0 * std::numbers::pi};
+  const std::string text = tau::service::reply_text(e);
+  EXPECT_EQ(text,
+            "actual joints outside the joint limits: check [drives] zero_offset_counts (joints "
+            "0.0, 45.0, -540.0 deg)");
+  EXPECT_LT(text.size(), 120U) << "fits the reply's string<120>";
 }
 
 }  // namespace

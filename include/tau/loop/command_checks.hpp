@@ -22,5 +22,11 @@ namespace tau::loop {
 [[nodiscard]] const char* check_jog(const ControllerConfig& config, const Command& cmd) noexcept;
 /// SET_OVERRIDE fraction: 0..1.
 [[nodiscard]] const char* check_override(const Command& cmd) noexcept;
+/// The drives' actual joints [rad] at ENABLE: within the joint limits and with their TCP in the
+/// workspace, both widened by what the loop tolerates between command and actual
+/// (following_window_rad; the TCP's margin that angle at the workspace's largest radius), so a
+/// robot left anywhere a motion may end passes and a wrong [drives] zero_offset_counts does not.
+[[nodiscard]] const char* check_actual_pose(const ControllerConfig& config, const Arm& arm,
+                                            const Vec3& actual) noexcept;
 
 }  // namespace tau::loop

@@ -77,6 +77,8 @@ class Controller {
     int invalid_feedback_cycles = 0;
     std::uint64_t late_cycles = 0;  ///< bit k: the cycle k cycles ago was late
     std::uint8_t sto_mask = 0;      ///< DriveFeedback::sto_mask of this cycle (ENABLE is refused)
+    bool actual_valid = false;      ///< DriveFeedback::valid of this cycle
+    Vec3 actual = Vec3::Zero();     ///< its actual joints [rad] (ENABLE checks them)
   };
   struct Fault {
     std::uint32_t code = 0;
@@ -103,8 +105,9 @@ class Controller {
   void enter_fault(std::uint32_t code, const char* text) noexcept;
   void enter_holding() noexcept;
   void step_fault_reset(const DriveFeedback& fb, DriveRequest& request) noexcept;
+  /// `joints`: the actual joints a refused ENABLE names (Reply::joint_actual_rad), or null.
   void reply(const Command& cmd, bool accepted, const char* reason, std::uint32_t fault_code = 0,
-             const char* fault_text = "") noexcept;
+             const char* fault_text = "", const Vec3* joints = nullptr) noexcept;
   void event(EventKind kind, std::uint32_t client, std::uint64_t seq, std::uint32_t code,
              const char* text) noexcept;
   [[nodiscard]] bool moving() const noexcept;

@@ -61,6 +61,10 @@ struct Reply {
   /// A refused FAULT_RESET: the cause still present, as DriveFeedback names it (code 0: none).
   std::uint32_t fault_code = 0;
   const char* fault_text = "";  ///< static text
+  /// A refused ENABLE whose actual joints fail check_actual_pose(): those joints [rad], for the
+  /// middleware to print after `reason`.
+  bool has_joints = false;
+  std::array<double, 3> joint_actual_rad{};
 };
 
 enum class EventKind : std::uint8_t {

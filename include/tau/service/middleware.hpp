@@ -37,6 +37,9 @@ struct LoopTiming {
 /// The fault text as published: drive faults name their node ("node 3: drive in CiA 402
 /// Fault"), from the code's top byte.
 [[nodiscard]] std::string describe_fault(std::uint32_t code, const char* text);
+/// A loop reply's text as published: its reason, then the fault still present (a refused
+/// FAULT_RESET) or the actual joints in degrees (an ENABLE refused for them).
+[[nodiscard]] std::string reply_text(const loop::Reply& reply);
 
 /// A reply that DDS could not take yet.
 struct PendingReply {
