@@ -4,6 +4,9 @@
 if(TARGET tau_cell_core)
   tau_add_unit_test(tau_cell_test SOURCES tau_cell_test.cpp LIBS tau_cell_core)
   tau_add_unit_test(tau_cell_progress_test SOURCES progress_test.cpp LIBS tau_cell_core)
+  tau_add_unit_test(tau_cell_zero_test SOURCES zero_test.cpp LIBS tau_cell_core tau::service)
+  target_compile_definitions(tau_cell_zero_test PRIVATE
+                             TAU_EXAMPLE_CONFIG="${PROJECT_SOURCE_DIR}/systemd/controller.toml")
 endif()
 
 # tools/cell/campaign_check.py (the fault campaign's invariants) on synthetic runs.

@@ -50,6 +50,8 @@ int dispatch(Context& ctx, std::vector<StreamPoint>& points) {
       return run_events(ctx);
     case Verb::kShell:
       return kExitUsage;  // run_shell() handles it
+    case Verb::kZero:
+      return run_zero(ctx);
     case Verb::kRecord: {
       // Created only now that the controller is there; "x": never over a file that appeared
       // since the check before.

@@ -1,6 +1,7 @@
 #include "tau-cell/request.hpp"
 
 #include <limits>
+#include <numbers>
 
 #include "tau/cli/args.hpp"
 #include "tau/dds/names.hpp"
@@ -46,6 +47,16 @@ commands:
   record FILE.csv     write every state sample to FILE.csv: stamp_ns, cycle, mode, TCP
                       command and actual, joint command and actual, fault_code
   events              print the robot's events as they arrive; says how many were lost
+  zero CONTROLLER.toml
+                      commissioning (README "Homing and zero offsets"): with the robot at rest
+                      (disabled or holding) in its reference pose (--pose-deg, default the
+                      design's home pose 0, 0, 0), read the arms' positions (10 state samples),
+                      compute the [drives] zero_offset_counts that make them read as that pose
+                      and write them into CONTROLLER.toml, the file tau-controller runs with
+                      (only that line changes; comments stay). Refused, nothing written, when
+                      the robot may move, a drive has no valid position, the pose would be
+                      refused at ENABLE or the file cannot be edited safely. Restart
+                      tau-controller to use the new offsets
   shell               read commands from stdin, one a line (a tau-cell command line without
                       the connection options --domain, --robot-id, --prefix, --security,
                       --identity, --client-id, which the shell line sets), and run them in one
@@ -70,6 +81,8 @@ options:
                       record: also write every diagnostics sample (one a second) to DIAG.csv:
                       stamp_ns, cycles, latency and compute p50/p99/max [ns], overruns, CAN
                       frame counters, bus load [%], DDS counters, EMCY count per drive
+  --pose-deg T1,T2,T3 zero: the reference pose's joint angles [deg] (default 0,0,0)
+  --dry-run           zero: print the offsets, write nothing
   --count N           state: print N samples (default 1)
   --repeat N          enable, disable, stop, reset, move, move-joints, override, cancel: send
                       the command N times back to back without waiting (a load test of the
@@ -118,10 +131,12 @@ void fill_xyz(const tau::cli::Parsed& args, const char* const (&names)[3], doubl
   for (std::size_t i = 0; i < 3; ++i) out[i] = tau::cli::parse_number(names[i], args.positional[i]);
 }
 
-/// --security and --identity as given (they become Options::config.security once checked).
-struct SecurityArgs {
+/// The options checked after parsing, as given: --security and --identity (they become
+/// Options::config.security), --pose-deg (Request::zero_pose_rad).
+struct TextArgs {
   std::optional<std::string> dir;
   std::optional<std::string> identity;
+  std::optional<std::string> pose_deg;  ///< zero --pose-deg, parsed by fill_observer()
 };
 
 void declare_commands(tau::cli::Parser& p) {
@@ -141,17 +156,20 @@ void declare_commands(tau::cli::Parser& p) {
       .command("watch", "", 0, "live view")
       .command("record", "FILE.csv", 1, "record the state")
       .command("events", "", 0, "print the events")
-      .command("shell", "", 0, "commands from stdin");
+      .command("shell", "", 0, "commands from stdin")
+      .command("zero", "CONTROLLER.toml", 1, "zero offsets at a reference pose");
 }
 
 /// Every option, bound to its field of `o` (or of `security`), and the commands it applies to.
-void declare_options(tau::cli::Parser& p, Options& o, SecurityArgs& security) {
+void declare_options(tau::cli::Parser& p, Options& o, TextArgs& security) {
   p.flag("--wait", o.wait).only_for(kWaitCommands);
   p.flag("--json", o.json)
       .only_for({"enable", "disable", "stop", "reset", "move", "move-joints", "jog", "override",
                  "cancel", "stream", "state", "status", "wait", "watch", "events"});
   p.flag("--from-here", o.from_here).only_for({"stream"});
   p.flag("--force", o.force).only_for({"record"});
+  p.flag("--dry-run", o.dry_run).only_for({"zero"});
+  p.string("--pose-deg", "T1,T2,T3", security.pose_deg).only_for({"zero"});
   p.string("--diagnostics", "DIAG.csv", o.diagnostics_file).only_for({"record"});
   p.number("--speed", "V", o.speed, {}, 0.0).only_for({"move", "move-joints"});
   p.number("--accel", "A", o.accel, {}, 0.0).only_for({"move", "move-joints"});
@@ -170,7 +188,7 @@ void declare_options(tau::cli::Parser& p, Options& o, SecurityArgs& security) {
 }
 
 /// The checks across options, then --security and --identity into o.config.security.
-void check_options(Options& o, const SecurityArgs& security) {
+void check_options(Options& o, const TextArgs& security) {
   if (o.timeout_s && !(*o.timeout_s > 0 && *o.timeout_s <= 3600)) {
     throw tau::cli::UsageError("--timeout must be 0 < S <= 3600");
   }
@@ -220,7 +238,26 @@ void fill_observer(Request& r, const tau::cli::Parsed& args_in) {
     r.verb = Verb::kEvents;
   } else if (cmd == "shell") {
     r.verb = Verb::kShell;
+  } else if (cmd == "zero") {
+    r.verb = Verb::kZero;
+    r.file = args_in.positional[0];
   }
+}
+
+/// zero --pose-deg "T1,T2,T3" [deg] -> Request::zero_pose_rad.
+std::array<double, 3> parse_pose_deg(const std::string& text) {
+  std::array<double, 3> rad{};
+  std::size_t start = 0;
+  for (std::size_t i = 0; i < 3; ++i) {
+    const std::size_t comma = text.find(',', start);
+    if ((i < 2) != (comma != std::string::npos)) {
+      throw tau::cli::UsageError("--pose-deg needs three angles T1,T2,T3 [deg]");
+    }
+    const std::string word = text.substr(start, i < 2 ? comma - start : std::string::npos);
+    rad[i] = tau::cli::parse_number("--pose-deg", word, -360.0, 360.0) * std::numbers::pi / 180.0;
+    start = comma + 1;
+  }
+  return rad;
 }
 
 /// The verb of r.cmd and, for the verbs that send one, the command with its arguments.
@@ -280,7 +317,7 @@ bool observes_only(Verb verb) noexcept {
 
 bool sends_nothing(Verb verb) noexcept {
   return observes_only(verb) || verb == Verb::kState || verb == Verb::kStatus ||
-         verb == Verb::kWait;
+         verb == Verb::kWait || verb == Verb::kZero;
 }
 
 std::optional<double> run_time_s(const Request& r) {
@@ -291,7 +328,7 @@ std::optional<double> run_time_s(const Request& r) {
 
 Request parse_request(const std::vector<std::string>& args) {
   Request r;
-  SecurityArgs security;
+  TextArgs security;
   tau::cli::Parser p("tau-cell");
   p.set_help(kHelp);
   declare_commands(p);
@@ -306,6 +343,10 @@ Request parse_request(const std::vector<std::string>& args) {
   check_options(r.options, security);
   r.cmd = args_in.command;
   fill_command(r, args_in);
+  if (security.pose_deg) r.zero_pose_rad = parse_pose_deg(*security.pose_deg);
+  if (r.verb == Verb::kZero && r.file.empty()) {
+    throw tau::cli::UsageError("zero: CONTROLLER.toml must not be empty");
+  }
   if ((r.verb == Verb::kStream || r.verb == Verb::kRecord) && r.file.empty()) {
     throw tau::cli::UsageError(r.cmd + ": FILE.csv must not be empty");
   }

@@ -1,6 +1,7 @@
 #pragma once
 // tau-cell's command line: the commands, which options each takes, and what a command line
 // asks for (a Request). Pure: no DDS traffic, so tests/tools/tau_cell_test.cpp checks it.
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -45,7 +46,8 @@ enum class Verb {
   kWatch,
   kRecord,
   kEvents,
-  kShell
+  kShell,
+  kZero
 };
 
 /// The option values, as parsed.
@@ -62,6 +64,7 @@ struct Options {
   long count = 1;
   long repeat = 1;  ///< --repeat: the command sent this many times back to back (a load test)
   double jog_for_s = 1.0;
+  bool dry_run = false;  ///< zero: print, write nothing
 };
 
 inline constexpr double kDefaultTimeoutS = 10.0;
@@ -78,7 +81,9 @@ struct Request {
   /// With --wait: the mode that means "at rest" after the command.
   std::optional<std::int32_t> at_rest;
   std::int32_t wait_for = 0;  ///< `wait MODE`
-  std::string file;           ///< stream / record
+  std::string file;           ///< stream / record / zero (the controller's TOML)
+  /// zero --pose-deg: the reference pose [rad] (default the design's home pose, 0, 0, 0)
+  std::array<double, 3> zero_pose_rad{};
 };
 
 /// Parses the words after the program name. Throws tau::cli::UsageError with the message

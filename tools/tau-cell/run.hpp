@@ -35,4 +35,7 @@ int run_record(Context& ctx, std::FILE* out, const std::string& path, std::FILE*
                const std::string& diag_path);
 int run_events(Context& ctx);
 
+// zero_cmd.cpp: the arms' zero offsets at a reference pose, written into the controller's TOML.
+int run_zero(Context& ctx);
+
 }  // namespace tau::cell
