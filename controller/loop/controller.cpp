@@ -171,16 +171,25 @@ void Controller::run_mode(const DriveFeedback& fb, const Vec3& actual,
       if (fb.valid) pose_.theta = actual;
       break;
     case Mode::kEnabling:
-      request.enable = true;
-      if (fb.valid) pose_.theta = actual;  // seed: enabling never makes a jump
-      if (fb.valid && fb.enabled) {
-        // ENABLE checked them when it came with valid feedback; this catches the rest.
+      // No power before the actual joints passed the check (ENABLE did, when it came with
+      // valid feedback): a wrong zero offset never enables a drive.
+      if (!watch_.pose_checked && fb.valid) {
         if (const char* why = check_actual_pose(config_, arm_, actual)) {
           enter_fault(kFaultIkFailed, why);
-        } else {
-          pose_.tcp = arm_.tcp_of(actual);
-          pose_.tcp_prev = pose_.tcp;
+          break;
+        }
+        watch_.pose_checked = true;
+      }
+      request.enable = watch_.pose_checked;
+      if (fb.valid) pose_.theta = actual;  // seed: enabling never makes a jump
+      if (fb.valid && fb.enabled) {
+        const Vec3 tcp = arm_.tcp_of(actual);
+        if (tcp.allFinite()) {
+          pose_.tcp = tcp;
+          pose_.tcp_prev = tcp;
           enter_holding();
+        } else {
+          enter_fault(kFaultIkFailed, "actual joints have no forward solution");
         }
       } else if (static_cast<double>(clock_.now_ns() - mode_since_ns_) * 1e-9 >
                  config_.enable_timeout_s) {

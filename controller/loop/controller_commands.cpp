@@ -53,6 +53,7 @@ void Controller::handle_enable(const Command& cmd) noexcept {
   }
   if (mode_ == Mode::kDisabled) {
     motion_.after_stop.category = kNoStop;
+    watch_.pose_checked = watch_.actual_valid;  // and passed above
     set_mode(Mode::kEnabling);
   }
   reply(cmd, true, "");

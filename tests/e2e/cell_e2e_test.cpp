@@ -14,6 +14,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <iterator>
 #include <optional>
 #include <string>
 #include <thread>
@@ -94,7 +95,9 @@ class CellE2E : public ::testing::Test {
 
   // Writes the configuration (plus `extra`, e.g. a [robot] section) and starts the fake
   // drives, the controller and the DDS cell client.
-  void start(const std::string& extra) {
+  /// `drives_extra`: more [drives] keys; `initial_counts`: the fake drives' positions at start.
+  void start(const std::string& extra, const std::string& drives_extra = "",
+             const std::vector<std::int32_t>& initial_counts = {}) {
     // A UML guest on a shared 2-core machine is far from real time: 250 Hz and generous
     // supervision times keep the test about function, not about this host's latency.
     config_path_ = "/tmp/tau-e2e-" + std::to_string(::getpid()) + ".toml";
@@ -104,6 +107,7 @@ class CellE2E : public ::testing::Test {
                                 << "drive_sync_supervision = false\n"
                                 << "[drives]\nfeedback_max_missed_syncs = 10\n"
                                 << "heartbeat_timeout_ms = 2000\n"
+                                << drives_extra
                                 << "[rt]\npriority = 20\n"
                                 << "[loop]\nrate_hz = 250\n"
                                 << "following_window_rad = 0.05\nfeedback_loss_cycles = 50\n"
@@ -128,6 +132,7 @@ class CellE2E : public ::testing::Test {
     tau::fake::RunnerOptions options;
     options.drive.motor.max_velocity_counts_per_s = 4e7;
     options.drive.motor.max_acceleration_counts_per_s2 = 4e8;
+    options.initial_positions_counts = initial_counts;
     drives_ = std::make_unique<tau::fake::DriveRunner>(interface_name(),
                                                     std::vector<std::uint8_t>{1, 2, 3}, options);
     drives_->start();
@@ -703,6 +708,60 @@ TEST_F(CellE2E, ControllerRefusesABadConfigurationClearly) {
   std::remove(bad.c_str());
   ASSERT_TRUE(rc.has_value());
   EXPECT_EQ(*rc, 1);
+}
+
+// Homing (issue 28 item 5): arms mounted off their design zero read outside the joint limits,
+// ENABLE is refused with the joints; `tau-cell zero` at the home pose writes the offsets into the
+// controller's file; the controller restarted with it enables and reads the home pose.
+class ZeroOffsetCellE2E : public CellE2E {
+ protected:
+  void SetUp() override {}
+};
+
+TEST_F(ZeroOffsetCellE2E, AWrongOffsetIsRefusedAtEnableAndTauCellZeroWritesTheRightOnes) {
+  const std::vector<std::int32_t> counts = {1'000'000, 7'000'000, -2'000'000};
+  start("", "", counts);
+  const auto refused = command(tau_msg_COMMAND_ENABLE);
+  EXPECT_FALSE(refused.accepted);
+  char joints[64];
+  std::snprintf(joints, sizeof joints, " (joints %.1f, %.1f, %.1f deg)",
+                counts[0] / kCountsPerRad * 180 / M_PI, counts[1] / kCountsPerRad * 180 / M_PI,
+                counts[2] / kCountsPerRad * 180 / M_PI);
+  EXPECT_EQ(std::string(refused.reason),
+            std::string("actual joints outside the joint limits: check [drives] "
+                        "zero_offset_counts") + joints);
+  const auto still = cell_->next_state(5000);
+  ASSERT_TRUE(still.has_value());
+  EXPECT_EQ(still->mode, tau_msg_MODE_DISABLED);
+
+  ControllerProcess zero({"--prefix", prefix(), "--timeout", "60", "zero", config_path_},
+                         TAU_CELL_BIN);
+  ASSERT_TRUE(zero.started());
+  const auto rc = zero.wait_exit(90000);
+  ASSERT_TRUE(rc.has_value());
+  ASSERT_EQ(*rc, 0);
+  std::ifstream in(config_path_);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("[drives]\nzero_offset_counts = [ 1000000, 7000000, -2000000 ]\n"
+                      "feedback_max_missed_syncs = 10\n"),
+            std::string::npos)
+      << text;
+
+  // The controller restarted with the file (SIGTERM: the drives are left disabled, quiet).
+  controller_->signal(SIGTERM);
+  ASSERT_TRUE(controller_->wait_exit(30000).has_value());
+  cell_.reset();
+  controller_ = std::make_unique<ControllerProcess>(std::vector<std::string>{"-c", config_path_});
+  ASSERT_TRUE(controller_->started());
+  tau::dds::BridgeConfig bc;
+  bc.topic_prefix = prefix();
+  cell_ = std::make_unique<tau::cell::CellEndpoint>(bc);
+  ASSERT_TRUE(cell_->wait_for_robot(30000)) << "the controller did not come up again";
+  const auto accepted = command(tau_msg_COMMAND_ENABLE);
+  EXPECT_TRUE(accepted.accepted) << accepted.reason;
+  const auto holding = wait_mode(tau_msg_MODE_HOLDING, 20000);
+  ASSERT_TRUE(holding.has_value());
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(holding->joint_actual_rad[i], 0.0, 1.0 / kCountsPerRad);
 }
 
 // A calibrated robot: the controller runs the real robot's geometry (all 63 parameters in

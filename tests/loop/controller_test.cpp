@@ -1005,18 +1005,24 @@ TEST_F(ControllerTest, EnableAcceptsPosesAtTheEdgeOfTheLimitsAndTheWorkspace) {
   }
 }
 
-// ENABLE before the drives' first valid feedback cannot check it: the check runs when the
-// drives are enabled, and a wrong offset then is a fault (power off at once), not a hold.
+// ENABLE before the drives' first valid feedback cannot check it: the drives are not asked to
+// enable until the feedback is valid and passes, and a wrong offset then is a fault.
 TEST_F(ControllerTest, AWrongOffsetSeenOnlyWhileEnablingIsAFault) {
   FakeBus bus(joints_at(home_tcp()) + Vec3(0.0, 0.7, 0.0));
   Controller sut(geometry_, nullptr, ControllerConfig{});
   bus.silent = true;
-  run(sut, bus, 3);
+  run(sut, bus, 2);
   const auto seq = send(sut, CommandKind::kEnable);
   run(sut, bus, 1);
   EXPECT_TRUE(reply_of(sut, seq).accepted);
+  run(sut, bus, 1);  // 4 cycles without feedback (a fault at 5)
+  EXPECT_EQ(sut.mode(), Mode::kEnabling);
+  EXPECT_FALSE(bus.last.enable) << "no power before the joints are known";
   bus.silent = false;
+  run(sut, bus, 1);
+  EXPECT_FALSE(bus.enabled);
   run(sut, bus, 10);
+  EXPECT_FALSE(bus.enabled);
   EXPECT_EQ(sut.mode(), Mode::kFault);
   EXPECT_EQ(sut.last_snapshot().fault_code, tau::loop::kFaultIkFailed);
   EXPECT_STREQ(sut.last_snapshot().fault_text,

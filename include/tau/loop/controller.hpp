@@ -79,6 +79,7 @@ class Controller {
     std::uint8_t sto_mask = 0;      ///< DriveFeedback::sto_mask of this cycle (ENABLE is refused)
     bool actual_valid = false;      ///< DriveFeedback::valid of this cycle
     Vec3 actual = Vec3::Zero();     ///< its actual joints [rad] (ENABLE checks them)
+    bool pose_checked = false;      ///< enabling: the actual joints passed check_actual_pose()
   };
   struct Fault {
     std::uint32_t code = 0;
