@@ -2,9 +2,9 @@
 // (in-process tau::fake::DriveRunner, so faults can be injected), and this test as the cell
 // controller over Cyclone DDS on loopback. Runs through tools/vcan-run (host, UML or QEMU).
 #include <gtest/gtest.h>
+#include <sched.h>
 #include <signal.h>
 #include <spawn.h>
-#include <sched.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -21,10 +21,10 @@
 #include <vector>
 
 #include "tau-cell/endpoint.hpp"
-#include "tau/dds/dds.hpp"
 #include "tau/calib/calibration.hpp"
 #include "tau/canopen/units.hpp"
 #include "tau/comp/compensation.hpp"
+#include "tau/dds/dds.hpp"
 #include "tau/fake/runner.hpp"
 #include "tau/kin/full_model.hpp"
 #include "tau/kin/geometry.hpp"
@@ -107,8 +107,7 @@ class CellE2E : public ::testing::Test {
                                 << "drive_sync_supervision = false\n"
                                 << "[drives]\nfeedback_max_missed_syncs = 10\n"
                                 << "heartbeat_timeout_ms = 2000\n"
-                                << drives_extra
-                                << "[rt]\npriority = 20\n"
+                                << drives_extra << "[rt]\npriority = 20\n"
                                 << "[loop]\nrate_hz = 250\n"
                                 << "following_window_rad = 0.05\nfeedback_loss_cycles = 50\n"
                                 << "overrun_burst = 0\n"  // a guest's loop is late on most cycles
@@ -721,6 +720,16 @@ class ZeroOffsetCellE2E : public CellE2E {
 TEST_F(ZeroOffsetCellE2E, AWrongOffsetIsRefusedAtEnableAndTauCellZeroWritesTheRightOnes) {
   const std::vector<std::int32_t> counts = {1'000'000, 7'000'000, -2'000'000};
   start("", "", counts);
+  // Once the drives' positions are in the state (an ENABLE before would be checked while
+  // enabling, a fault without power: tests/loop).
+  const auto deadline = Clock::now() + std::chrono::seconds(30);
+  bool known = false;
+  while (!known && Clock::now() < deadline) {
+    const auto s = cell_->next_state(100);
+    known = s && std::abs(s->joint_actual_rad[1] - counts[1] / kCountsPerRad) < 1e-6 &&
+            s->drive_state[0] != 0 && s->drive_state[1] != 0 && s->drive_state[2] != 0;
+  }
+  ASSERT_TRUE(known) << "the drives' positions never reached the state";
   const auto refused = command(tau_msg_COMMAND_ENABLE);
   EXPECT_FALSE(refused.accepted);
   char joints[64];
@@ -729,7 +738,8 @@ TEST_F(ZeroOffsetCellE2E, AWrongOffsetIsRefusedAtEnableAndTauCellZeroWritesTheRi
                 counts[2] / kCountsPerRad * 180 / M_PI);
   EXPECT_EQ(std::string(refused.reason),
             std::string("actual joints outside the joint limits: check [drives] "
-                        "zero_offset_counts") + joints);
+                        "zero_offset_counts") +
+                joints);
   const auto still = cell_->next_state(5000);
   ASSERT_TRUE(still.has_value());
   EXPECT_EQ(still->mode, tau_msg_MODE_DISABLED);
