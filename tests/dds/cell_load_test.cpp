@@ -309,14 +309,29 @@ class PartitionTap {
     dds_delete_qos(q);
   }
   [[nodiscard]] bool ok() const { return reader_ > 0; }
-  // Takes what arrived; returns the client ids seen (with counts).
-  std::map<std::uint32_t, int> take_all() {
+  // Whether the robot's reply writer has matched this reader within `timeout`. The robot
+  // creates a client's reply writer at its first command and waits only for that client's own
+  // reader, so this volatile tap can miss that first reply (it did with the robot in another
+  // process under TSan): the replies counted are those after the match.
+  [[nodiscard]] bool wait_matched(std::chrono::seconds timeout) const {
+    const auto deadline = Clock::now() + timeout;
+    dds_subscription_matched_status_t m{};
+    while (dds_get_subscription_matched_status(reader_, &m) == DDS_RETCODE_OK &&
+           m.current_count == 0) {
+      if (Clock::now() > deadline) return false;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return m.current_count > 0;
+  }
+  // Takes what arrived; returns the client ids seen (with counts), not counting replies to
+  // `ignored_seq`.
+  std::map<std::uint32_t, int> take_all(std::uint64_t ignored_seq = ~std::uint64_t{0}) {
     for (;;) {
       tau_msg_CommandReply r{};
       void* samples[1] = {&r};
       dds_sample_info_t info{};
       if (dds_take(reader_, samples, &info, 1, 1) != 1) break;
-      if (info.valid_data) ++seen_[r.client_id];
+      if (info.valid_data && r.seq != ignored_seq) ++seen_[r.client_id];
     }
     return seen_;
   }
@@ -359,6 +374,7 @@ void mixed_load(const tau::dds::BridgeConfig& config, RobotHandle& robot) {
   // The owner enables; its moves are the ones that run.
   const std::uint64_t enable_seq = owner.send(make(tau_msg_COMMAND_ENABLE));
   ASSERT_TRUE(collectors[0]->wait_for(1, std::chrono::seconds(30)));
+  ASSERT_TRUE(tap.wait_matched(std::chrono::seconds(30)));  // the owner's writer exists now
   tau_msg_Status st{};
   ASSERT_TRUE(wait_status(monitor.cell(), tau_msg_MODE_HOLDING, st, std::chrono::seconds(30)));
   const auto home = monitor.cell().next_state(5000);
@@ -432,13 +448,14 @@ void mixed_load(const tau::dds::BridgeConfig& config, RobotHandle& robot) {
   }
   // On the wire: the owner's partition carried the owner's replies and no other's.
   const auto wire_deadline = Clock::now() + std::chrono::seconds(30);
-  std::map<std::uint32_t, int> wire = tap.take_all();
-  while (wire[owner.client_id()] < kCommands + 1 && Clock::now() < wire_deadline) {
+  // (The ENABLE's reply may precede the tap's match: not counted.)
+  std::map<std::uint32_t, int> wire = tap.take_all(enable_seq);
+  while (wire[owner.client_id()] < kCommands && Clock::now() < wire_deadline) {
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    wire = tap.take_all();
+    wire = tap.take_all(enable_seq);
   }
   EXPECT_EQ(wire.size(), 1U) << "replies to other clients in the owner's partition";
-  EXPECT_EQ(wire[owner.client_id()], kCommands + 1);
+  EXPECT_EQ(wire[owner.client_id()], kCommands);
 
   // Every accepted move ends in MOVE_DONE or MOVE_CANCELLED; no gap at the monitor.
   std::vector<tau_msg_Event> events;
