@@ -10,14 +10,30 @@ target_include_directories(tau_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(tau_test_support PUBLIC GTest::gtest)
 tau_target_options(tau_test_support)
 
-# tau_add_unit_test(NAME SOURCES ... [LIBS ...]): a gtest binary, each case a ctest test
-# labelled `unit`.
+# tau_label_threads(TARGET LABELS): the labels LABELS (e.g. "unit;threads") for every test
+# gtest_discover_tests found in TARGET, set when ctest reads the tests (gtest_discover_tests
+# itself splits a list given in its PROPERTIES). Label `threads`: the tsan preset runs them.
+function(tau_label_threads target labels)
+  set(script "${CMAKE_CURRENT_BINARY_DIR}/${target}_labels.cmake")
+  file(WRITE "${script}"
+       "if(DEFINED ${target}_TESTS)\n"
+       "  set_tests_properties(\${${target}_TESTS} PROPERTIES LABELS \"${labels}\")\n"
+       "endif()\n")
+  set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${script}")
+endfunction()
+
+# tau_add_unit_test(NAME SOURCES ... [LIBS ...] [THREADS]): a gtest binary, each case a ctest
+# test labelled `unit`. THREADS: its cases run more than one thread of ours (the rings, the loop
+# thread, the table's workers): also labelled `threads`, which the tsan preset runs (.ci/run).
 function(tau_add_unit_test name)
-  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(T "THREADS" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} tau::test_support GTest::gtest_main)
   tau_target_options(${name})
   gtest_discover_tests(${name} PROPERTIES LABELS unit DISCOVERY_TIMEOUT 120)
+  if(T_THREADS)
+    tau_label_threads(${name} "unit;threads")
+  endif()
 endfunction()
 
 # tau_add_vcan_test(NAME SOURCES ... [LIBS ...] [INTERFACES vcan0,vcan1] [TIMEOUT s]

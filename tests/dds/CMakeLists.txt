@@ -5,10 +5,12 @@ tau_add_unit_test(dds_names_test SOURCES names_test.cpp LIBS tau::dds)
 add_executable(dds_test dds_test.cpp)
 target_link_libraries(dds_test PRIVATE tau::cell_endpoint GTest::gtest_main)
 tau_target_options(dds_test)
+# Also `threads` (a writer thread of ours beside Cyclone's): the tsan preset runs it.
 gtest_discover_tests(dds_test
   PROPERTIES LABELS dds
   ENVIRONMENT "CYCLONEDDS_URI=file://${CMAKE_CURRENT_SOURCE_DIR}/cyclonedds-loopback.xml"
   DISCOVERY_TIMEOUT 60)
+tau_label_threads(dds_test "dds;threads")
 
 # DDS Security: the robot in the test, the cell / intruder / monitor in dds_security_peer (a
 # second process: Cyclone does not run the security plugins between endpoints of one
@@ -41,6 +43,7 @@ endif()
 
 # The cell interface under load (issue 25): the real middleware and loop over ideal in-process
 # drives behind Cyclone DDS on loopback; four mixed clients, a flooder, a monitor, a late joiner.
+# Also `threads` (the loop, the middleware and the clients' threads): the tsan preset runs it.
 add_executable(cell_load_test cell_load_test.cpp)
 target_link_libraries(cell_load_test PRIVATE tau::service tau::cell_endpoint tau::test_support GTest::gtest_main)
 tau_target_options(cell_load_test)
@@ -48,6 +51,7 @@ gtest_discover_tests(cell_load_test
   PROPERTIES LABELS dds RUN_SERIAL TRUE TIMEOUT 300
   ENVIRONMENT "CYCLONEDDS_URI=file://${CMAKE_CURRENT_SOURCE_DIR}/cyclonedds-loopback.xml"
   DISCOVERY_TIMEOUT 60)
+tau_label_threads(cell_load_test "dds;threads")
 
 # The DDS Security files verified before the drives: each bad kind made from tools/dds-certs'
 # files, refused by the check and by tau-controller --check; a real start stops before CAN.

@@ -10,12 +10,15 @@ add_test(NAME systemd_unit_verify
 set_tests_properties(systemd_unit_verify PROPERTIES LABELS unit TIMEOUT 60)
 
 tau_add_unit_test(service_middleware_test SOURCES middleware_test.cpp LIBS tau::service)
+# The loop thread with this thread as its middleware: every cross-thread access of the service.
+tau_add_unit_test(service_loop_thread_test SOURCES loop_thread_test.cpp LIBS tau::service THREADS)
 tau_add_unit_test(service_summary_test SOURCES summary_test.cpp LIBS tau::service)
 tau_add_unit_test(service_drive_limits_test SOURCES drive_limits_test.cpp LIBS tau::service)
 # The loop's DriveBus over the CANopen master (the simulated bus of tests/support).
 tau_add_unit_test(canopen_drive_bus_test SOURCES canopen_bus_test.cpp LIBS tau::service)
 
 # The cell interface over real Cyclone DDS on loopback (the loop in-process, ideal drives).
+# Also `threads` (a loop thread and a middleware thread): the tsan preset runs it.
 add_executable(cell_interface_test cell_interface_test.cpp)
 target_link_libraries(cell_interface_test PRIVATE tau::service tau::cell_endpoint tau::test_support GTest::gtest_main)
 tau_target_options(cell_interface_test)
@@ -23,6 +26,7 @@ gtest_discover_tests(cell_interface_test
   PROPERTIES LABELS dds RUN_SERIAL TRUE
   ENVIRONMENT "CYCLONEDDS_URI=file://${PROJECT_SOURCE_DIR}/tests/dds/cyclonedds-loopback.xml"
   DISCOVERY_TIMEOUT 60)
+tau_label_threads(cell_interface_test "dds;threads")
 
 # The units' exposure (systemd-analyze security --offline=true) at most 1.5, and the needs the
 # hardening keeps (limits, syscalls, CAN, no capabilities); the fake drives' template unit.
