@@ -228,9 +228,17 @@ TEST_F(CellInterface, ALinkThatGoesQuietMidMoveStopsTheRobotWithinTheTimeout) {
   ASSERT_TRUE(ask(*cell_, make(tau_msg_COMMAND_MOVE_TO, 1.35, 0.3, 0.0, 0.05)).accepted);
   ASSERT_TRUE(wait_mode(*cell_, tau_msg_MODE_MOVING, 5000).has_value());
   const auto quiet = Clock::now();
-  const auto stopping = wait_mode(*cell_, tau_msg_MODE_STOPPING, 5000, /*heartbeat=*/false);
+  // The stop is seen in its event: STOPPING lasts about 70 ms here, and the middleware
+  // publishes only the newest snapshot, so a state sample in STOPPING can be skipped when that
+  // thread is held up (it was, under ThreadSanitizer on a loaded machine); events are not.
+  bool link_lost = false;
+  const auto event_deadline = quiet + std::chrono::milliseconds(5000);
+  while (!link_lost && Clock::now() < event_deadline) {
+    const auto e = cell_->next_event(50);
+    link_lost = e && e->kind == tau_msg_EVENT_LINK_LOST;
+  }
   const auto detected = Clock::now();
-  ASSERT_TRUE(stopping.has_value());
+  ASSERT_TRUE(link_lost);
   ASSERT_TRUE(wait_mode(*cell_, tau_msg_MODE_HOLDING, 5000, false).has_value());
   const double ms = std::chrono::duration<double, std::milli>(detected - quiet).count();
   EXPECT_GE(ms, 250.0);
