@@ -293,6 +293,7 @@ TEST_F(CellInterface, AStreamedCircleIsFollowedAndADroppedStreamStops) {
   const auto t0 = Clock::now();
   double worst = 0.0;
   int states = 0;
+  bool streaming = false;  // a state sampled before the STREAM_START was taken may come first
   for (int k = 0; k <= 200; ++k) {  // 2 s at 100 Hz, 0.5 rad/s^2 up to 1 rad/s (5 cm/s)
     const double t = 0.01 * k;
     const double phase = t < 2.0 ? 0.25 * t * t : 0.0;
@@ -300,6 +301,8 @@ TEST_F(CellInterface, AStreamedCircleIsFollowedAndADroppedStreamStops) {
     std::this_thread::sleep_until(t0 + std::chrono::microseconds(static_cast<long>(t * 1e6)));
     cell_->send_setpoint(t, p);
     while (auto s = cell_->next_state(0)) {
+      if (!streaming && s->mode == tau_msg_MODE_HOLDING) continue;
+      streaming = true;
       ASSERT_EQ(s->mode, tau_msg_MODE_STREAMING) << "the stream ended early";
       const double r = std::hypot(s->tcp_command_m[0] - c0.x(), s->tcp_command_m[1] - c0.y());
       worst = std::max(worst, std::abs(r - 0.05));
