@@ -228,9 +228,17 @@ TEST_F(CellInterface, ALinkThatGoesQuietMidMoveStopsTheRobotWithinTheTimeout) {
   ASSERT_TRUE(ask(*cell_, make(tau_msg_COMMAND_MOVE_TO, 1.35, 0.3, 0.0, 0.05)).accepted);
   ASSERT_TRUE(wait_mode(*cell_, tau_msg_MODE_MOVING, 5000).has_value());
   const auto quiet = Clock::now();
-  const auto stopping = wait_mode(*cell_, tau_msg_MODE_STOPPING, 5000, /*heartbeat=*/false);
+  // The stop is seen in its event: STOPPING lasts about 70 ms here, and the middleware
+  // publishes only the newest snapshot, so a state sample in STOPPING can be skipped when that
+  // thread is held up (it was, under ThreadSanitizer on a loaded machine); events are not.
+  bool link_lost = false;
+  const auto event_deadline = quiet + std::chrono::milliseconds(5000);
+  while (!link_lost && Clock::now() < event_deadline) {
+    const auto e = cell_->next_event(50);
+    link_lost = e && e->kind == tau_msg_EVENT_LINK_LOST;
+  }
   const auto detected = Clock::now();
-  ASSERT_TRUE(stopping.has_value());
+  ASSERT_TRUE(link_lost);
   ASSERT_TRUE(wait_mode(*cell_, tau_msg_MODE_HOLDING, 5000, false).has_value());
   const double ms = std::chrono::duration<double, std::milli>(detected - quiet).count();
   EXPECT_GE(ms, 250.0);
@@ -285,6 +293,7 @@ TEST_F(CellInterface, AStreamedCircleIsFollowedAndADroppedStreamStops) {
   const auto t0 = Clock::now();
   double worst = 0.0;
   int states = 0;
+  bool streaming = false;  // a state sampled before the STREAM_START was taken may come first
   for (int k = 0; k <= 200; ++k) {  // 2 s at 100 Hz, 0.5 rad/s^2 up to 1 rad/s (5 cm/s)
     const double t = 0.01 * k;
     const double phase = t < 2.0 ? 0.25 * t * t : 0.0;
@@ -292,6 +301,8 @@ TEST_F(CellInterface, AStreamedCircleIsFollowedAndADroppedStreamStops) {
     std::this_thread::sleep_until(t0 + std::chrono::microseconds(static_cast<long>(t * 1e6)));
     cell_->send_setpoint(t, p);
     while (auto s = cell_->next_state(0)) {
+      if (!streaming && s->mode == tau_msg_MODE_HOLDING) continue;
+      streaming = true;
       ASSERT_EQ(s->mode, tau_msg_MODE_STREAMING) << "the stream ended early";
       const double r = std::hypot(s->tcp_command_m[0] - c0.x(), s->tcp_command_m[1] - c0.y());
       worst = std::max(worst, std::abs(r - 0.05));
