@@ -182,16 +182,12 @@ void Controller::step_stream() noexcept {
       enter_holding();
       return;
     }
-    // Ending on the cell's STREAM_STOP is its stop (category of [stops] stop); starving is a
-    // stale stream's.
-    const StopCategory category =
-        config_.stops[motion_.stream.ending() ? StopCause::kStop : StopCause::kStaleStream];
-    note_stop(category);
-    if (category == StopCategory::k1) motion_.after_stop.disable = true;
-    event(EventKind::kStreamEnded, motion_.move.client_id, motion_.move.seq, 0,
-          motion_.stream.ending() ? "stream ended moving: braking from its last setpoint"
-                                  : "stream starved: no setpoint within the stream delay, braking");
-    brake(v);
+    // Ending on the cell's STREAM_STOP is its stop ([stops] stop); starving is a stale
+    // stream's. Either brakes from the stream's last velocity (stop_motion), never category 0.
+    stop_for(motion_.stream.ending() ? StopCause::kStop : StopCause::kStaleStream,
+             EventKind::kStreamEnded,
+             motion_.stream.ending() ? "stream ended moving: braking from its last setpoint"
+                                     : "stream starved: no setpoint within the stream delay, braking");
     step_ramp(clock_.motion_dt_s());
     return;
   }
