@@ -1,6 +1,6 @@
 # The service wiring: the only place that names both CANopen and DDS types.
 add_library(tau_service STATIC config.cpp drive_tables.cpp drive_limits.cpp canopen_bus.cpp
-            middleware.cpp loop_thread.cpp summary.cpp)
+            middleware.cpp loop_thread.cpp summary.cpp flight_recorder.cpp flight_dump.cpp)
 add_library(tau::service ALIAS tau_service)
 target_include_directories(tau_service PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_link_libraries(tau_service PUBLIC tau::loop tau::canopen tau::dds PRIVATE tomlplusplus::tomlplusplus)

@@ -221,6 +221,21 @@ void visit_rt(Config& c, Visitor& v) {
 }
 
 template <class Config, class Visitor>
+void visit_recorder(Config& c, Visitor& v) {
+  v.section("recorder",
+            "the flight recorder: every cycle of the last seconds, written to a CSV file on "
+            "every fault and on request (README \"Flight recorder\")");
+  v.number("seconds", c.recorder.seconds, "history kept [s], 0 .. 60; 0 = no recorder");
+  v.number("after_fault_s", c.recorder.after_fault_s,
+           "a fault's recording is made this long after it, 0 .. 5 [s] (shows the stop)");
+  v.text("directory", c.recorder.directory,
+         "where recordings go (absolute, at most 48 characters); empty = $STATE_DIRECTORY "
+         "(systemd StateDirectory=) when set, else /tmp");
+  v.integer("keep_files", c.recorder.keep_files, 1, 10000,
+            "older recordings (flight-*.csv) beyond this many are removed");
+}
+
+template <class Config, class Visitor>
 void visit_keys(Config& c, Visitor& v) {
   visit_can(c, v);
   visit_drives(c, v);
@@ -230,6 +245,7 @@ void visit_keys(Config& c, Visitor& v) {
   visit_robot(c, v);
   visit_dds(c, v);
   visit_rt(c, v);
+  visit_recorder(c, v);
 }
 
 // Values given on the command line are parsed with this in front of the argument as their
@@ -498,6 +514,14 @@ ServiceConfig::ServiceConfig() {
   apply_rates();
 }
 
+std::size_t RecorderConfig::capacity(double rate_hz) const noexcept {
+  return static_cast<std::size_t>(std::llround(seconds * rate_hz));
+}
+
+std::size_t RecorderConfig::after_fault_cycles(double rate_hz) const noexcept {
+  return static_cast<std::size_t>(std::llround(after_fault_s * rate_hz));
+}
+
 void ServiceConfig::apply_rates() {
   if (!(rate_hz > 0.0) || !(state_rate_hz > 0.0)) return;  // validate() names the key
   const double period_ns = std::round(1e9 / rate_hz);
@@ -565,6 +589,19 @@ void validate(const ServiceConfig& c) {
   if (!(c.state_rate_hz >= 10.0 && c.state_rate_hz <= c.rate_hz)) {
     bad("[dds] state_rate_hz must be 10 .. [loop] rate_hz (the state topic offers a 100 ms "
         "deadline)");
+  }
+  const RecorderConfig& rec = c.recorder;
+  if (!(rec.seconds >= 0.0 && rec.seconds <= 60.0)) bad("[recorder] seconds must be 0 .. 60");
+  if (rec.seconds > 0.0 && rec.capacity(c.rate_hz) < 2) {
+    bad("[recorder] seconds must keep at least 2 cycles (or be 0: no recorder)");
+  }
+  if (!(rec.after_fault_s >= 0.0 && rec.after_fault_s <= 5.0 &&
+        (rec.seconds == 0.0 || rec.after_fault_s < rec.seconds))) {
+    bad("[recorder] after_fault_s must be 0 .. 5 and below seconds");
+  }
+  if (!rec.directory.empty() && (rec.directory.front() != '/' || rec.directory.size() > 48)) {
+    bad("[recorder] directory must be an absolute path of at most 48 characters (the event "
+        "names the file in 120)");
   }
   // Each component's own checks, the same its constructor makes.
   component("[can]/[drives]:", [&] { canopen::validate(c.master); });

@@ -6,8 +6,13 @@ namespace tau::service {
 
 LoopThread::LoopThread(loop::Controller& controller, loop::DriveBus& bus,
                        const DriveStatesSource& drives, std::int64_t period_ns,
-                       const loop::RtOptions& rt)
-    : controller_(controller), bus_(bus), drives_(drives), period_ns_(period_ns), rt_(rt) {
+                       const loop::RtOptions& rt, FlightRecorder* recorder)
+    : controller_(controller),
+      bus_(bus),
+      drives_(drives),
+      recorder_(recorder),
+      period_ns_(period_ns),
+      rt_(rt) {
   mode_.store(static_cast<int>(controller.mode()));
   thread_ = std::thread([this] { run(); });
 }
@@ -56,6 +61,9 @@ void LoopThread::run() noexcept {
     run_diag.latency.record(timer.stats().last_latency_ns);
     controller_.step(deadline, bus_);
     const canopen::DriveStates& states = drives_.states();
+    if (recorder_ != nullptr) {
+      recorder_->record(make_flight_record(deadline, timer.stats(), controller_, states));
+    }
     for (std::size_t i = 0; i < states.count; ++i) {
       const canopen::DriveState& d = states.drives[i];
       if (d.emcy_count != emcy_seen[i]) {
@@ -81,6 +89,7 @@ void LoopThread::run() noexcept {
     const loop::Mode mode = controller_.mode();
     if (mode == loop::Mode::kFault && previous != loop::Mode::kFault) {
       (void)fault_reports_->try_push(drives_.states());
+      if (recorder_ != nullptr) recorder_->on_fault(controller_.fault_code());
     }
     previous = mode;
     cycles_.store(timer.stats().cycles, std::memory_order_relaxed);

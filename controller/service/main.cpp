@@ -33,6 +33,8 @@
 #include "tau/service/canopen_bus.hpp"
 #include "tau/service/config.hpp"
 #include "tau/service/drive_limits.hpp"
+#include "tau/service/flight_dump.hpp"
+#include "tau/service/flight_recorder.hpp"
 #include "tau/service/loop_thread.hpp"
 #include "tau/service/middleware.hpp"
 #include "tau/service/summary.hpp"
@@ -351,6 +353,16 @@ void log_device_info(const tau::canopen::Master& master,
   }
 }
 
+// [recorder] directory, or systemd's StateDirectory= (the first of $STATE_DIRECTORY), or /tmp.
+std::string flight_directory(const tau::service::RecorderConfig& recorder) {
+  if (!recorder.directory.empty()) return recorder.directory;
+  if (const char* state = std::getenv("STATE_DIRECTORY"); state != nullptr && *state != '\0') {
+    const std::string dirs = state;
+    return dirs.substr(0, dirs.find(':'));
+  }
+  return "/tmp";
+}
+
 void log_ready(const tau::service::ServiceConfig& config) {
   std::cerr << "tau-controller: ready; DDS domain " << config.dds.domain_id << ", robot "
             << config.dds.robot_id << ", topics " << config.dds.topic_prefix
@@ -409,6 +421,17 @@ int run(const Options& options) {
   // Before the drives are touched: a secured controller whose files are missing or would be
   // refused (chain, dates, signatures, subject) does not start, and --check says so.
   tau::dds::check_security_files(config.dds.security);
+  const std::string recorder_directory = flight_directory(config.recorder);
+  if (config.recorder.seconds > 0.0) {
+    tau::service::check_flight_directory(recorder_directory);
+    const std::size_t cycles = config.recorder.capacity(config.rate_hz);
+    std::cerr << "tau-controller: flight recorder: " << config.recorder.seconds << " s (" << cycles
+              << " cycles, " << cycles * sizeof(tau::service::FlightRecord) / 1024
+              << " KiB), written " << config.recorder.after_fault_s
+              << " s after a fault and on DUMP to " << recorder_directory << "\n";
+  } else {
+    std::cerr << "tau-controller: no flight recorder ([recorder] seconds = 0)\n";
+  }
   if (options.check) {
     std::cerr << "tau-controller: configuration OK\n";
     return 0;
@@ -437,8 +460,20 @@ int run(const Options& options) {
 
   DriveShutdown shutdown(master, config.master.cycle_period_ns);
   tau::service::Middleware middleware(endpoint, *controller, config.dds, config.master.bitrate);
+  std::unique_ptr<tau::service::FlightRecorder> recorder;
+  std::unique_ptr<tau::service::FlightDumper> dumper;
+  if (config.recorder.seconds > 0.0) {
+    recorder = std::make_unique<tau::service::FlightRecorder>(
+        config.recorder.capacity(config.rate_hz),
+        config.recorder.after_fault_cycles(config.rate_hz));
+    dumper = std::make_unique<tau::service::FlightDumper>(
+        *recorder, tau::service::FlightDumper::Config{
+                       recorder_directory, static_cast<std::size_t>(config.recorder.keep_files)});
+    middleware.attach_recorder(*recorder, *dumper);
+  }
   tau::service::CanopenDriveBus bus(master, config.bus);
-  tau::service::LoopThread loop(*controller, bus, bus, config.master.cycle_period_ns, config.rt);
+  tau::service::LoopThread loop(*controller, bus, bus, config.master.cycle_period_ns, config.rt,
+                                recorder.get());
   sd_notify(0, "READY=1\nSTATUS=drives configured, loop running, waiting for commands");
   log_ready(config);
 

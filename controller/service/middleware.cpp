@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <bit>
 #include <cstdio>
+#include <iostream>
 #include <numbers>
 #include <optional>
 #include <string_view>
@@ -333,8 +334,8 @@ void Middleware::handle_command(const dds::ReceivedCommand& in, bool accepting) 
     ++c->commands;
     c->last_heard = Clock::now();
   }
-  bool known = false;
-  const loop::Command cmd = to_loop(m, known);
+  bool known = m.kind == tau_msg_COMMAND_DUMP;
+  const loop::Command cmd = known ? loop::Command{} : to_loop(m, known);
   if (!known) {
     reject(c, m.client_id, m.seq, false, "unknown command kind " + std::to_string(m.kind));
     return;
@@ -347,12 +348,47 @@ void Middleware::handle_command(const dds::ReceivedCommand& in, bool accepting) 
     return;
   }
   if (c != nullptr) c->last_seq = m.seq;
-  if (!accepting) {
+  if (m.kind == tau_msg_COMMAND_DUMP) {
+    handle_dump(c, m, accepting);
+  } else if (!accepting) {
     reject(c, m.client_id, m.seq, false, "controller is shutting down");
   } else if (!controller_.commands().try_push(cmd)) {
     reject(c, m.client_id, m.seq, true, "controller busy: command queue full, retry");
   } else {
     ++outstanding_;
+  }
+}
+
+void Middleware::handle_dump(ClientRecord* c, const tau_msg_Command& m, bool accepting) {
+  if (!accepting) {
+    reject(c, m.client_id, m.seq, false, "controller is shutting down");
+  } else if (recorder_ == nullptr) {
+    reject(c, m.client_id, m.seq, false, "no flight recorder ([recorder] seconds = 0)");
+  } else if (!recorder_->request(m.client_id, m.seq)) {
+    reject(c, m.client_id, m.seq, true, "a recording is being written: retry");
+  } else {
+    send_reply(c, m.client_id, m.seq, true, false, "");
+  }
+}
+
+void Middleware::publish_recordings() {
+  FlightFile f;
+  while (dumper_ != nullptr && dumper_->pop_finished(f)) {
+    tau_msg_Event e{};
+    e.stamp_ns = f.why.trigger_ns;
+    e.kind = tau_msg_EVENT_RECORDING;
+    e.mode = static_cast<std::int32_t>(published_.mode);
+    e.stop_category = loop::kNoStop;
+    const bool fault = f.why.kind == FlightTrigger::Kind::kFault;
+    e.client_id = fault ? 0 : f.why.client_id;
+    e.seq = fault ? 0 : f.why.seq;
+    e.code = fault ? f.why.fault_code : 0;
+    const std::string text = f.path.empty() ? "not written: " + f.error : f.path;
+    dds::copy_bounded(e.text, sizeof e.text, text);
+    std::cerr << "tau-controller: flight recording " << (f.path.empty() ? "" : "written: ") << text
+              << " (" << f.records << " cycles, "
+              << (fault ? "fault" : "DUMP of client " + std::to_string(f.why.client_id)) << ")\n";
+    publish_event(e);
   }
 }
 
@@ -505,6 +541,7 @@ void Middleware::poll(int timeout_ms, bool accepting, const LoopTiming& timing) 
   take_commands(accepting);
   supervise_link();
   drain_loop(timing);
+  publish_recordings();
   flush();
 }
 

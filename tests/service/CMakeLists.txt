@@ -12,6 +12,7 @@ set_tests_properties(systemd_unit_verify PROPERTIES LABELS unit TIMEOUT 60)
 tau_add_unit_test(service_middleware_test SOURCES middleware_test.cpp LIBS tau::service)
 # The loop thread with this thread as its middleware: every cross-thread access of the service.
 tau_add_unit_test(service_loop_thread_test SOURCES loop_thread_test.cpp LIBS tau::service THREADS)
+tau_add_unit_test(service_flight_recorder_test SOURCES flight_recorder_test.cpp LIBS tau::service)
 tau_add_unit_test(service_summary_test SOURCES summary_test.cpp LIBS tau::service)
 tau_add_unit_test(service_drive_limits_test SOURCES drive_limits_test.cpp LIBS tau::service)
 # The loop's DriveBus over the CANopen master (the simulated bus of tests/support).

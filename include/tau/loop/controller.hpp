@@ -51,6 +51,15 @@ class Controller {
   [[nodiscard]] Mode mode() const noexcept { return mode_; }
   [[nodiscard]] const Snapshot& last_snapshot() const noexcept { return snapshot_; }
   [[nodiscard]] std::uint64_t cycles() const noexcept { return clock_.cycle(); }
+  /// This cycle's joint setpoints [rad] (what step() sent last).
+  [[nodiscard]] const Vec3& joint_setpoint() const noexcept { return pose_.theta; }
+  /// This cycle's TCP setpoint [m] when a TCP motion set it, else null (joint space, at rest).
+  [[nodiscard]] const Vec3* tcp_setpoint() const noexcept {
+    return pose_.tcp_known ? &pose_.tcp : nullptr;
+  }
+  /// The latched fault (0 = none) and the stop category as the snapshot names them.
+  [[nodiscard]] std::uint32_t fault_code() const noexcept { return fault_.code; }
+  [[nodiscard]] std::int16_t stop_category() const noexcept { return motion_.after_stop.category; }
 
   static constexpr std::size_t kQueueCapacity = MoveQueue::kCapacity;
 

@@ -13,6 +13,7 @@
 //   [robot]  geometry and compensation table files                    -> robot
 //   [dds]    the cell interface (and its DDS Security)                -> dds, state_rate_hz
 //   [rt]     SCHED_FIFO priority and CPU of the loop thread           -> rt (loop)
+//   [recorder] the flight recorder: history, post-fault window, files -> recorder
 //
 // Loading validates everything and throws ConfigError "file[:line]: reason" (or "--set
 // ARGUMENT: reason" for a key given on the command line): the real-time loop only ever sees a
@@ -44,6 +45,20 @@ struct RobotFiles {
   std::string table;     ///< compensation table from `tau-calib table`; empty = none
 };
 
+/// [recorder]: the flight recorder (flight_recorder.hpp, README "Flight recorder").
+struct RecorderConfig {
+  double seconds = 10.0;       ///< history kept [s]; 0 = no recorder
+  double after_fault_s = 0.5;  ///< a fault's recording is made this long after it [s]
+  /// Where recordings are written; empty = $STATE_DIRECTORY (systemd's StateDirectory=) when
+  /// set, else /tmp. Checked at start-up.
+  std::string directory;
+  std::int64_t keep_files = 20;  ///< older recordings beyond this many are removed
+
+  /// Cycles of history and of the post-fault window at `rate_hz`.
+  [[nodiscard]] std::size_t capacity(double rate_hz) const noexcept;
+  [[nodiscard]] std::size_t after_fault_cycles(double rate_hz) const noexcept;
+};
+
 struct ServiceConfig {
   /// The service's defaults: the components' own, with three drives (node-IDs 1, 2, 3),
   /// SCHED_FIFO priority 80 for the loop and the derived periods set for 1 kHz.
@@ -66,6 +81,7 @@ struct ServiceConfig {
   /// geometry's joint limits [deg]; negative: none written (set_position_limits()).
   double position_limit_margin_deg = 2.0;
   loop::RtOptions rt;           ///< [rt]
+  RecorderConfig recorder;      ///< [recorder]
 
   /// Sets what follows the rates (master SYNC period, loop period, snapshot decimation) from
   /// rate_hz and state_rate_hz; call after changing either.

@@ -1,8 +1,8 @@
 #pragma once
 // The real-time thread's work: Controller::step() on absolute CLOCK_MONOTONIC deadlines over a
-// drive bus (the CANopen one in the service), SCHED_FIFO and CPU pinning when permitted. Other threads see only its
-// counters (atomics) and, on every entry into fault, a copy of the master's view of the drives
-// (an SPSC ring) to log.
+// drive bus (the CANopen one in the service), SCHED_FIFO and CPU pinning when permitted. Other
+// threads see only its counters (atomics) and, on every entry into fault, a copy of the master's
+// view of the drives (an SPSC ring) to log; every cycle goes into the flight recorder.
 #include <array>
 #include <atomic>
 #include <cstdint>
@@ -17,6 +17,7 @@
 #include "tau/loop/mailbox.hpp"
 #include "tau/loop/rt_setup.hpp"
 #include "tau/service/drive_states_source.hpp"
+#include "tau/service/flight_recorder.hpp"
 #include "tau/service/middleware.hpp"
 
 namespace tau::service {
@@ -37,9 +38,10 @@ struct LoopDiagnostics {
 class LoopThread {
  public:
   /// `controller`, `bus` and `drives` must outlive this object; `drives` is read after each
-  /// cycle for the diagnostics and the fault reports (often the bus itself). Starts the thread.
+  /// cycle for the diagnostics and the fault reports (often the bus itself). Every cycle goes
+  /// into `recorder` unless it is null (it must outlive this object too). Starts the thread.
   LoopThread(loop::Controller& controller, loop::DriveBus& bus, const DriveStatesSource& drives,
-             std::int64_t period_ns, const loop::RtOptions& rt);
+             std::int64_t period_ns, const loop::RtOptions& rt, FlightRecorder* recorder = nullptr);
   /// Stops and joins the thread.
   ~LoopThread();
   LoopThread(const LoopThread&) = delete;
@@ -85,6 +87,7 @@ class LoopThread {
   loop::Controller& controller_;
   loop::DriveBus& bus_;
   const DriveStatesSource& drives_;
+  FlightRecorder* recorder_;
   std::int64_t period_ns_;
   loop::RtOptions rt_;
   std::atomic<bool> stop_{false};

@@ -10,7 +10,8 @@
 // handled (its commands wait here, then in the DDS reader, and at last its writer waits). The
 // middleware also supervises the cell link: the client that moves the robot must be heard from
 // within [dds] link_timeout_ms, or the loop is told to stop (kLinkLost); and it keeps the
-// latched status topic (mode, fault, motion owner) current.
+// latched status topic (mode, fault, motion owner) current. A DUMP is its own: it asks the flight
+// recorder for a recording and every file the dumper writes is published as EVENT_RECORDING.
 #include <array>
 #include <chrono>
 #include <cstdint>
@@ -19,6 +20,7 @@
 
 #include "tau/dds/dds.hpp"
 #include "tau/loop/controller.hpp"
+#include "tau/service/flight_dump.hpp"
 
 namespace tau::service {
 
@@ -103,6 +105,12 @@ class Middleware {
   /// reply and event and the newest snapshot. With `accepting` false new commands are rejected
   /// ("controller is shutting down").
   void poll(int timeout_ms, bool accepting, const LoopTiming& timing);
+  /// The flight recorder DUMP asks and the dumper whose files EVENT_RECORDING names; both
+  /// must outlive this object. Without them a DUMP is refused (no recorder).
+  void attach_recorder(FlightRecorder& recorder, FlightDumper& dumper) noexcept {
+    recorder_ = &recorder;
+    dumper_ = &dumper;
+  }
   /// Publishes the diagnostics of one second of the loop.
   void publish_diagnostics(const LoopDiagnostics& loop);
   /// The last snapshot published (mode kDisabled before the first).
@@ -128,6 +136,8 @@ class Middleware {
   void reject(ClientRecord* client, std::uint32_t client_id, std::uint64_t seq, bool busy,
               const std::string& reason);
   void publish_event(tau_msg_Event event);
+  void handle_dump(ClientRecord* client, const tau_msg_Command& command, bool accepting);
+  void publish_recordings();
   ClientRecord* client(std::uint32_t id, bool create);
 
   /// The events for the event writer: numbered here, waiting until it takes them.
@@ -165,6 +175,8 @@ class Middleware {
   EventOutbox events_;
   StatusLatch status_;
   LinkLoss link_lost_;
+  FlightRecorder* recorder_ = nullptr;
+  FlightDumper* dumper_ = nullptr;
 };
 
 }  // namespace tau::service
