@@ -40,6 +40,8 @@ const char* command_name(std::int32_t kind) noexcept {
     case tau_msg_COMMAND_STREAM_STOP: return "stream_stop";
     case tau_msg_COMMAND_SET_OVERRIDE: return "set_override";
     case tau_msg_COMMAND_CANCEL: return "cancel";
+    case tau_msg_COMMAND_DUMP:
+      return "dump";
     default: return "unknown";
   }
 }
@@ -55,6 +57,8 @@ const char* event_name(std::int32_t kind) noexcept {
     case tau_msg_EVENT_LINK_LOST: return "link_lost";
     case tau_msg_EVENT_STREAM_ENDED: return "stream_ended";
     case tau_msg_EVENT_STOP: return "stop";
+    case tau_msg_EVENT_RECORDING:
+      return "recording";
     default: return "unknown";
   }
 }

@@ -229,7 +229,7 @@ void visit_recorder(Config& c, Visitor& v) {
   v.number("after_fault_s", c.recorder.after_fault_s,
            "a fault's recording is made this long after it, 0 .. 5 [s] (shows the stop)");
   v.text("directory", c.recorder.directory,
-         "where recordings go (absolute, at most 48 characters); empty = $STATE_DIRECTORY "
+         "where recordings go (an absolute path); empty = $STATE_DIRECTORY "
          "(systemd StateDirectory=) when set, else /tmp");
   v.integer("keep_files", c.recorder.keep_files, 1, 10000,
             "older recordings (flight-*.csv) beyond this many are removed");
@@ -599,9 +599,8 @@ void validate(const ServiceConfig& c) {
         (rec.seconds == 0.0 || rec.after_fault_s < rec.seconds))) {
     bad("[recorder] after_fault_s must be 0 .. 5 and below seconds");
   }
-  if (!rec.directory.empty() && (rec.directory.front() != '/' || rec.directory.size() > 48)) {
-    bad("[recorder] directory must be an absolute path of at most 48 characters (the event "
-        "names the file in 120)");
+  if (!rec.directory.empty() && rec.directory.front() != '/') {
+    bad("[recorder] directory must be an absolute path");
   }
   // Each component's own checks, the same its constructor makes.
   component("[can]/[drives]:", [&] { canopen::validate(c.master); });

@@ -383,7 +383,9 @@ void Middleware::publish_recordings() {
     e.client_id = fault ? 0 : f.why.client_id;
     e.seq = fault ? 0 : f.why.seq;
     e.code = fault ? f.why.fault_code : 0;
-    const std::string text = f.path.empty() ? "not written: " + f.error : f.path;
+    // The path; the file's name alone when the path does not fit (it is in [recorder] directory).
+    std::string text = f.path.empty() ? "not written: " + f.error : f.path;
+    if (!f.path.empty() && text.size() >= sizeof e.text) text = text.substr(text.rfind('/') + 1);
     dds::copy_bounded(e.text, sizeof e.text, text);
     std::cerr << "tau-controller: flight recording " << (f.path.empty() ? "" : "written: ") << text
               << " (" << f.records << " cycles, "

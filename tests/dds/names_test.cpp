@@ -52,13 +52,14 @@ TEST(DdsNames, CommandKinds) {
   EXPECT_STREQ(tau::dds::command_name(tau_msg_COMMAND_STREAM_STOP), "stream_stop");
   EXPECT_STREQ(tau::dds::command_name(tau_msg_COMMAND_SET_OVERRIDE), "set_override");
   EXPECT_STREQ(tau::dds::command_name(tau_msg_COMMAND_CANCEL), "cancel");
-  EXPECT_STREQ(tau::dds::command_name(11), "unknown");
+  EXPECT_STREQ(tau::dds::command_name(tau_msg_COMMAND_DUMP), "dump");
+  EXPECT_STREQ(tau::dds::command_name(12), "unknown");
   EXPECT_STREQ(tau::dds::command_name(99), "unknown");
   EXPECT_STREQ(tau::dds::command_name(-1), "unknown");
-  // Every kind 0..10 has its own name.
+  // Every kind 0..11 has its own name.
   std::set<std::string> names;
-  for (std::int32_t k = 0; k <= 10; ++k) names.insert(tau::dds::command_name(k));
-  EXPECT_EQ(names.size(), 11U);
+  for (std::int32_t k = 0; k <= 11; ++k) names.insert(tau::dds::command_name(k));
+  EXPECT_EQ(names.size(), 12U);
   EXPECT_EQ(names.count("unknown"), 0U);
 }
 
@@ -72,11 +73,12 @@ TEST(DdsNames, EventKinds) {
   EXPECT_STREQ(tau::dds::event_name(tau_msg_EVENT_LINK_LOST), "link_lost");
   EXPECT_STREQ(tau::dds::event_name(tau_msg_EVENT_STREAM_ENDED), "stream_ended");
   EXPECT_STREQ(tau::dds::event_name(tau_msg_EVENT_STOP), "stop");
-  EXPECT_STREQ(tau::dds::event_name(9), "unknown");
+  EXPECT_STREQ(tau::dds::event_name(tau_msg_EVENT_RECORDING), "recording");
+  EXPECT_STREQ(tau::dds::event_name(10), "unknown");
   EXPECT_STREQ(tau::dds::event_name(-3), "unknown");
   std::set<std::string> names;
-  for (std::int32_t k = 0; k <= 8; ++k) names.insert(tau::dds::event_name(k));
-  EXPECT_EQ(names.size(), 9U);
+  for (std::int32_t k = 0; k <= 9; ++k) names.insert(tau::dds::event_name(k));
+  EXPECT_EQ(names.size(), 10U);
   EXPECT_EQ(names.count("unknown"), 0U);
 }
 

@@ -1,11 +1,14 @@
 // Cost of one control cycle of the loop logic (feedback in, supervision, motion, IK, setpoint
-// out) with an in-process bus, without and with the compensation table.
+// out) with an in-process bus, without and with the compensation table, and with the flight
+// recorder's part of the cycle (the record made and written into the ring) as the loop thread
+// does it after each step.
 #include <benchmark/benchmark.h>
 
 #include "support/ideal_drives.hpp"
 #include "tau/comp/compensation.hpp"
 #include "tau/kin/nominal.hpp"
 #include "tau/loop/controller.hpp"
+#include "tau/service/flight_recorder.hpp"
 
 namespace {
 
@@ -14,7 +17,8 @@ using tau::loop::Vec3;
 using IdealBus = tau::test::IdealDrives;  // tests/support/ideal_drives.hpp
 
 // Back and forth between two points so every measured cycle is a moving one.
-void run_moving(benchmark::State& state, const tau::kin::Geometry& g, const tau::comp::Table* t) {
+void run_moving(benchmark::State& state, const tau::kin::Geometry& g, const tau::comp::Table* t,
+                tau::service::FlightRecorder* recorder = nullptr) {
   const Vec3 a(1.25, -0.2, -0.1), b(1.45, 0.3, 0.1);
   Vec3 theta0;
   if (t != nullptr) {
@@ -38,6 +42,9 @@ void run_moving(benchmark::State& state, const tau::kin::Geometry& g, const tau:
   for (int i = 0; i < 20; ++i) sut.step(now += 1'000'000, bus);
   bool to_b = true;
   tau::loop::Reply r;
+  tau::canopen::DriveStates drives;  // the master's view, as the service records it
+  drives.count = 3;
+  tau::loop::CycleStats timing;
   for (auto _ : state) {
     if (sut.mode() == tau::loop::Mode::kHolding) {
       state.PauseTiming();
@@ -52,6 +59,9 @@ void run_moving(benchmark::State& state, const tau::kin::Geometry& g, const tau:
       state.ResumeTiming();
     }
     sut.step(now += 1'000'000, bus);
+    if (recorder != nullptr) {
+      recorder->record(tau::service::make_flight_record(now, timing, sut, drives));
+    }
     tau::loop::Snapshot s;
     while (sut.snapshots().try_pop(s)) benchmark::DoNotOptimize(s);
     tau::loop::Event e;
@@ -76,5 +86,12 @@ void BM_ControllerStepMovingCompensated(benchmark::State& state) {
   run_moving(state, g, &table);
 }
 BENCHMARK(BM_ControllerStepMovingCompensated);
+
+// The same cycle and the flight recorder's part of it: 10 s at 1 kHz, the ring always full.
+void BM_ControllerStepMovingRecorded(benchmark::State& state) {
+  static tau::service::FlightRecorder recorder(10'000, 500);
+  run_moving(state, tau::kin::reference_geometry(), nullptr, &recorder);
+}
+BENCHMARK(BM_ControllerStepMovingRecorded);
 
 }  // namespace

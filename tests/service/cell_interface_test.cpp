@@ -1,25 +1,28 @@
 // The cell interface as an integrator's client sees it: the real Middleware and Controller (its
 // loop stepped by a thread at 1 kHz over ideal in-process drives) behind real Cyclone DDS on
 // loopback, and CellEndpoint clients. The CAN side is covered over vcan in tests/e2e.
+#include <dds/dds.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <algorithm>
-#include <cmath>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <memory>
 #include <set>
 #include <string>
 #include <thread>
 #include <vector>
 
-#include <dds/dds.h>
-
 #include "support/ideal_drives.hpp"
 #include "tau-cell/endpoint.hpp"
 #include "tau/kin/nominal.hpp"
+#include "tau/service/flight_dump.hpp"
 #include "tau/service/middleware.hpp"
 
 namespace {
@@ -30,16 +33,27 @@ using tau::loop::Vec3;
 // Three ideal drives: enabled three cycles after being asked, actual = the last setpoint.
 using IdealBus = tau::test::IdealDrives;  // tests/support/ideal_drives.hpp
 
-// One robot: controller + loop thread + middleware thread, on its own robot id.
+// One robot: controller + loop thread + middleware thread, on its own robot id; with
+// `recorder_dir`, a flight recorder of 2 s writing there.
 class Robot {
  public:
-  Robot(const tau::dds::BridgeConfig& dds, int link_timeout_ms)
+  Robot(const tau::dds::BridgeConfig& dds, int link_timeout_ms, const char* recorder_dir = nullptr)
       : bus_(tau::kin::nominal_ik(tau::kin::reference_geometry(), Vec3(1.35, 0, 0)).theta_rad),
         controller_(tau::kin::reference_geometry(), nullptr, controller_config()),
         config_(with_timeout(dds, link_timeout_ms)),
         endpoint_(config_),
         middleware_(endpoint_, controller_, config_, 1'000'000) {
+    if (recorder_dir != nullptr) {
+      recorder_ = std::make_unique<tau::service::FlightRecorder>(2000, 100);
+      dumper_ = std::make_unique<tau::service::FlightDumper>(
+          *recorder_, tau::service::FlightDumper::Config{recorder_dir, 20});
+      middleware_.attach_recorder(*recorder_, *dumper_);
+    }
     loop_ = std::thread([this] {
+      tau::canopen::DriveStates drives;  // no master here: the ideal drives' view is empty
+      drives.count = 3;
+      tau::loop::CycleStats timing;
+      tau::loop::Mode previous = controller_.mode();
       auto next = Clock::now();
       while (!stop_.load()) {
         next += std::chrono::milliseconds(1);
@@ -47,6 +61,15 @@ class Robot {
         const auto now = std::chrono::duration_cast<std::chrono::nanoseconds>(
                              Clock::now().time_since_epoch()).count();
         controller_.step(now, bus_);
+        if (recorder_) {
+          ++timing.cycles;
+          recorder_->record(tau::service::make_flight_record(now, timing, controller_, drives));
+          if (controller_.mode() == tau::loop::Mode::kFault &&
+              previous != tau::loop::Mode::kFault) {
+            recorder_->on_fault(controller_.fault_code());
+          }
+        }
+        previous = controller_.mode();
         mode_.store(static_cast<int>(controller_.mode()));
       }
     });
@@ -60,6 +83,8 @@ class Robot {
     middleware_thread_.join();
   }
   [[nodiscard]] tau::loop::Mode mode() const { return static_cast<tau::loop::Mode>(mode_.load()); }
+  /// Sets a drive fault (the ideal drives report it until a fault reset).
+  void fault() { bus_.fault.store(true, std::memory_order_relaxed); }
 
  private:
   static tau::loop::ControllerConfig controller_config() {
@@ -83,6 +108,8 @@ class Robot {
   tau::dds::BridgeConfig config_;
   tau::dds::RobotEndpoint endpoint_;
   tau::service::Middleware middleware_;
+  std::unique_ptr<tau::service::FlightRecorder> recorder_;
+  std::unique_ptr<tau::service::FlightDumper> dumper_;
   std::atomic<bool> stop_{false};
   std::atomic<int> mode_{0};
   std::thread loop_;
@@ -128,9 +155,9 @@ std::optional<tau_msg_RobotState> wait_mode(tau::cell::CellEndpoint& cell, std::
 
 class CellInterface : public ::testing::Test {
  protected:
-  void start(const char* name, int link_timeout_ms = 1000) {
+  void start(const char* name, int link_timeout_ms = 1000, const char* recorder_dir = nullptr) {
     config_ = unique_config(name);
-    robot_ = std::make_unique<Robot>(config_, link_timeout_ms);
+    robot_ = std::make_unique<Robot>(config_, link_timeout_ms, recorder_dir);
     cell_ = std::make_unique<tau::cell::CellEndpoint>(config_);
     ASSERT_TRUE(cell_->wait_for_robot(10000));
   }
@@ -171,6 +198,57 @@ TEST_F(CellInterface, ThousandBackToBackCommandsAreEachAnsweredOnce) {
   EXPECT_EQ(other, 0);
   EXPECT_FALSE(cell_->next_reply(300).has_value()) << "more replies than commands";
   std::printf("1000 commands: %d accepted, %d busy\n", accepted, busy);
+}
+
+// Issue 28 item 3: DUMP asks the flight recorder for a file; the reply comes at once, the
+// EVENT_RECORDING with the command's client and seq names the file; a fault makes one too.
+TEST_F(CellInterface, DumpWritesARecordingThatTheEventNames) {
+  std::string dir = (std::filesystem::temp_directory_path() / "tau-dump-XXXXXX").string();
+  ASSERT_NE(::mkdtemp(dir.data()), nullptr);
+  start("dump", 1000, dir.c_str());
+  enable();
+  const auto wait_recording = [&](std::uint32_t client, std::uint64_t seq) {
+    const auto deadline = Clock::now() + std::chrono::seconds(30);
+    while (Clock::now() < deadline) {
+      const auto e = cell_->next_event(100);
+      if (e && e->kind == tau_msg_EVENT_RECORDING && e->client_id == client && e->seq == seq) {
+        return std::optional<tau_msg_Event>(e);
+      }
+    }
+    return std::optional<tau_msg_Event>();
+  };
+  const auto seq = cell_->send(make(tau_msg_COMMAND_DUMP));
+  const auto reply = cell_->wait_reply(seq, 10000);
+  ASSERT_TRUE(reply.has_value());
+  EXPECT_TRUE(reply->accepted) << reply->reason;
+  const auto asked = wait_recording(cell_->client_id(), seq);
+  ASSERT_TRUE(asked.has_value()) << "no EVENT_RECORDING for the DUMP";
+  const std::string path = asked->text;
+  EXPECT_EQ(path.rfind(dir + "/flight-", 0), 0U) << path;
+  std::ifstream in(path);
+  std::string first;
+  std::getline(in, first);
+  EXPECT_EQ(first, tau::service::kFlightFormat) << path;
+  std::size_t holding_rows = 0;
+  for (std::string line; std::getline(in, line);) {
+    if (line.find(",holding,") != std::string::npos) ++holding_rows;
+  }
+  EXPECT_GT(holding_rows, 10U) << "the cycles before the DUMP are not in " << path;
+
+  robot_->fault();
+  ASSERT_TRUE(wait_mode(*cell_, tau_msg_MODE_FAULT, 10000).has_value());
+  const auto faulted = wait_recording(0, 0);
+  ASSERT_TRUE(faulted.has_value()) << "no EVENT_RECORDING for the fault";
+  EXPECT_NE(faulted->code, 0U);
+  EXPECT_NE(std::string(faulted->text).find("-fault-"), std::string::npos) << faulted->text;
+  std::filesystem::remove_all(dir);
+}
+
+TEST_F(CellInterface, DumpWithoutARecorderIsRefused) {
+  start("nodump");
+  const auto r = ask(*cell_, make(tau_msg_COMMAND_DUMP));
+  EXPECT_FALSE(r.accepted);
+  EXPECT_STREQ(r.reason, "no flight recorder ([recorder] seconds = 0)");
 }
 
 TEST_F(CellInterface, BadCommandsAreRejectedWithAReason) {

@@ -130,7 +130,7 @@ TEST(ServiceConfig, ErrorsNameTheLineAndTheFix) {
             "controller.toml:2: unknown key 'interfase' in [can]");
   EXPECT_EQ(error_of("[servo]\nx = 1\n"),
             "controller.toml:1: unknown section 'servo' (expected [can], [dds], [drives], [loop], "
-            "[motion], [robot], [rt], [stops])");
+            "[motion], [recorder], [robot], [rt], [stops])");
   EXPECT_EQ(error_of("[loop]\n\nrate_hz = \"fast\"\n"),
             "controller.toml:3: [loop] rate_hz must be a finite number");
   EXPECT_EQ(error_of("[rt]\npriority = 120\n"),
@@ -161,6 +161,31 @@ TEST(ServiceConfig, ErrorsNameTheLineAndTheFix) {
             "controller.toml:3: [dds] state_rate_hz must be 10 .. [loop] rate_hz (the state "
             "topic offers a 100 ms deadline)");
   EXPECT_NE(error_of("[can\n").find("controller.toml:1"), std::string::npos);
+}
+
+TEST(ServiceConfig, TheFlightRecorderIsConfiguredAndChecked) {
+  const tau::service::ServiceConfig d = tau::service::parse_config("", "controller.toml");
+  EXPECT_EQ(d.recorder.seconds, 10.0);
+  EXPECT_EQ(d.recorder.capacity(d.rate_hz), 10000U);
+  EXPECT_EQ(d.recorder.after_fault_cycles(d.rate_hz), 500U);
+  EXPECT_TRUE(d.recorder.directory.empty());
+  const tau::service::ServiceConfig c = tau::service::parse_config(
+      "[loop]\nrate_hz = 250\n[recorder]\nseconds = 4\nafter_fault_s = 0\n"
+      "directory = \"/var/lib/tau\"\nkeep_files = 3\n",
+      "controller.toml");
+  EXPECT_EQ(c.recorder.capacity(c.rate_hz), 1000U);
+  EXPECT_EQ(c.recorder.after_fault_cycles(c.rate_hz), 0U);
+  EXPECT_EQ(c.recorder.directory, "/var/lib/tau");
+  EXPECT_EQ(c.recorder.keep_files, 3);
+  EXPECT_EQ(error_of("[recorder]\nseconds = 61\n"),
+            "controller.toml:2: [recorder] seconds must be 0 .. 60");
+  EXPECT_EQ(error_of("[recorder]\nseconds = 1\nafter_fault_s = 2\n"),
+            "controller.toml:3: [recorder] after_fault_s must be 0 .. 5 and below seconds");
+  EXPECT_EQ(error_of("[recorder]\ndirectory = \"flight\"\n"),
+            "controller.toml:2: [recorder] directory must be an absolute path");
+  EXPECT_EQ(error_of("[recorder]\nkeep_files = 0\n"),
+            "controller.toml:2: [recorder] keep_files must be an integer 1 .. 10000");
+  EXPECT_NO_THROW((void)tau::service::parse_config("[recorder]\nseconds = 0\n", "c.toml"));
 }
 
 TEST(ServiceConfig, KeysOfTheOldLayoutSayWhereTheyWent) {
@@ -254,7 +279,7 @@ TEST(ServiceConfigOverride, MalformedArgumentsSayWhatIsExpected) {
 TEST(ServiceConfigOverride, UnknownSectionsAndKeysAreNamed) {
   EXPECT_EQ(override_error_of("servo.gain=1"),
             "--set servo.gain=1: unknown section 'servo' (expected [can], [dds], [drives], [loop], "
-            "[motion], [robot], [rt], [stops])");
+            "[motion], [recorder], [robot], [rt], [stops])");
   EXPECT_EQ(override_error_of("loop.rate=500"),
             "--set loop.rate=500: unknown key 'rate' in [loop]");
   EXPECT_EQ(override_error_of("loop.rt_priority=5"),

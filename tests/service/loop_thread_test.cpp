@@ -8,6 +8,9 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <memory>
 #include <string>
 #include <thread>
@@ -16,6 +19,7 @@
 #include "support/ideal_drives.hpp"
 #include "tau/kin/nominal.hpp"
 #include "tau/loop/controller.hpp"
+#include "tau/service/flight_dump.hpp"
 
 namespace {
 
@@ -102,6 +106,50 @@ TEST(LoopThread, EnablesReportsDiagnosticsAndFaultsAcrossThreads) {
   EXPECT_GE(loop.cycles(), cycles);
   EXPECT_GT(loop.run_latency().count(), 0U);
   EXPECT_GT(loop.run_time_ns(), 0);
+}
+
+// Issue 28 item 3: the loop thread writes every cycle into the flight recorder while this
+// thread asks for recordings and a dumper thread writes them: the files hold consecutive
+// cycles up to the request, and a fault's recording shows the fault after its window.
+TEST(LoopThread, RecordsEveryCycleForTheFlightRecorderAcrossThreads) {
+  const auto& geometry = tau::kin::reference_geometry();
+  tau::test::IdealDrives bus(tau::kin::nominal_ik(geometry, tau::loop::Vec3(1.35, 0, 0)).theta_rad);
+  FixedStates states;
+  tau::loop::Controller controller(geometry, nullptr, controller_config());
+  std::string dir = (std::filesystem::temp_directory_path() / "tau-loop-flight-XXXXXX").string();
+  ASSERT_NE(::mkdtemp(dir.data()), nullptr);
+  tau::service::FlightRecorder recorder(3000, 50);
+  tau::service::FlightDumper dumper(recorder, {dir, 20});
+  tau::service::LoopThread loop(controller, bus, states, 1'000'000, unprivileged(), &recorder);
+  ASSERT_TRUE(wait_for([&] { return loop.cycles() > 200; }));
+  tau::service::FlightFile file;
+  for (std::uint64_t seq = 1; seq <= 3; ++seq) {
+    ASSERT_TRUE(wait_for([&] { return recorder.request(9, seq); }));
+    ASSERT_TRUE(wait_for([&] { return dumper.pop_finished(file); }));
+    ASSERT_TRUE(file.error.empty()) << file.error;
+    EXPECT_EQ(file.why.seq, seq);
+    std::ifstream in(file.path);
+    std::vector<std::uint64_t> cycles;
+    for (std::string line; std::getline(in, line);) {
+      if (line.empty() || line[0] == '#' || line[0] == 't') continue;
+      const std::size_t comma = line.find(',');
+      cycles.push_back(std::stoull(line.substr(comma + 1)));
+    }
+    ASSERT_GT(cycles.size(), 100U);
+    for (std::size_t i = 1; i < cycles.size(); ++i) {
+      ASSERT_EQ(cycles[i], cycles[i - 1] + 1) << "a cycle missing in " << file.path;
+    }
+    EXPECT_EQ(cycles.back(), file.why.trigger_cycle);
+  }
+  bus.fault.store(true, std::memory_order_relaxed);
+  ASSERT_TRUE(wait_for([&] { return loop.mode() == Mode::kFault; }));
+  ASSERT_TRUE(wait_for([&] { return dumper.pop_finished(file); }));
+  EXPECT_EQ(file.why.kind, tau::service::FlightTrigger::Kind::kFault);
+  EXPECT_NE(file.why.fault_code, 0U);
+  EXPECT_TRUE(file.error.empty()) << file.error;
+  EXPECT_EQ(recorder.lost(), 0U);
+  loop.stop();
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

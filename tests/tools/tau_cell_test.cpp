@@ -70,6 +70,7 @@ TEST(TauCellRequest, EveryCommandSendsItsKind) {
       {{"jog", "0", "0.05", "0"}, tau_msg_COMMAND_JOG, tau_msg_MODE_HOLDING},
       {{"override", "0.5"}, tau_msg_COMMAND_SET_OVERRIDE, std::nullopt},
       {{"cancel", "42"}, tau_msg_COMMAND_CANCEL, std::nullopt},
+      {{"dump"}, tau_msg_COMMAND_DUMP, std::nullopt},
   };
   for (const Case& c : cases) {
     SCOPED_TRACE(c.args.front());
@@ -258,6 +259,7 @@ TEST(TauCellRequest, OnlyTheVerbsThatSendNothingRunAsAMonitor) {
                                                                 {"jog", "0.01", "0", "0"},
                                                                 {"override", "0.5"},
                                                                 {"cancel", "7"},
+                                                                {"dump"},
                                                                 {"stream", "p.csv"},
                                                                 {"shell"}}) {
     EXPECT_FALSE(sends_nothing(parse_request(args).verb)) << args[0];

@@ -160,6 +160,37 @@ def host_load(raw):
     return out
 
 
+FLIGHT_FORMAT = "# tau-controller flight recording 1"
+FLIGHT_BEFORE_S = 2.0  # the report plots this much of a fault's recording before the fault
+
+
+def read_flight(raw, text):
+    """The controller's flight recording that an EVENT_RECORDING names (its path, or its name in
+    raw/flight when the path did not fit the event): the rows from FLIGHT_BEFORE_S before the
+    trigger on, as dicts of the CSV's columns."""
+    path = text if os.path.isabs(text) else os.path.join(raw, "flight", text)
+    if not os.path.exists(path):
+        path = os.path.join(raw, "flight", os.path.basename(text))
+    with open(path) as f:
+        first = f.readline().rstrip("\n")
+        if first != FLIGHT_FORMAT:
+            raise ReportError(f"{path}: not a flight recording (first line '{first}')")
+        rows = list(csv.DictReader(line for line in f if not line.startswith("#")))
+    return os.path.basename(path), [r for r in rows if float(r["t_s"]) >= -FLIGHT_BEFORE_S]
+
+
+def fault_recording(raw, events, det):
+    """The flight recording of the fault event `det`: the first EVENT_RECORDING after it with
+    its code (made [recorder] after_fault_s after the fault)."""
+    rec = next((e for e in events if e["kind"] == "recording" and e["number"] > det["number"]
+                and e["client_id"] == 0 and e["code"] == det["code"]), None)
+    if rec is None:
+        raise ReportError(f"no flight recording of the fault '{det['text']}' (event #{det['number']})")
+    if rec["text"].startswith("not written"):
+        raise ReportError(f"the flight recording of '{det['text']}' was {rec['text']}")
+    return read_flight(raw, rec["text"])
+
+
 def diagnostics_series(diag, t0):
     """The per-second diagnostics as series over the run: time [s], cycles per second, wake-up
     latency p99 and compute time p99 [ms], bus load [%]."""
@@ -377,11 +408,13 @@ def analyse(args):
                     if e["kind"] == "fault" and e["stamp_ns"] >= t_inj - 100_000_000), None)
         rec = next((m for m in tl["timeline"] if m["what"] == "recovered" and m["t_ns"] > t_inj),
                    None)
+        flight = fault_recording(raw, events, det) if det else (None, [])
         faults.append({
             "injected": mark["command"], "t_s": (t_inj - t0) * 1e-9,
             "detected_ms": max(0.0, (det["stamp_ns"] - t_inj) * 1e-6) if det else None,
             "fault": det["text"] if det else "not detected",
-            "recovered_s": (rec["t_ns"] - t_inj) * 1e-9 if rec else None})
+            "recovered_s": (rec["t_ns"] - t_inj) * 1e-9 if rec else None,
+            "flight_file": flight[0], "flight": flight[1]})
 
     diag = read_csv(os.path.join(raw, "diagnostics.csv"))
     run = read_controller_summary(os.path.join(raw, "controller-summary.json"))
@@ -471,7 +504,7 @@ def summary_of(a, args):
                           "nominal_max": max(s["err_nominal"] for s in moving) * 1e6 if moving else None},
         "tracking_urad": quantiles([s["track"] * 1e6 for s in moving]),
         "tracking_tcp_um": quantiles([s["err_real"] * 1e6 for s in moving]),
-        "faults": a["faults"],
+        "faults": [{k: v for k, v in f.items() if k != "flight"} for f in a["faults"]],
         "commands": len(a["commands"]),
         "commands_answered": sum(1 for c in a["commands"] if c["answered"]),
         "commands_rejected": sum(1 for c in a["commands"] if rejection(c)),
@@ -608,7 +641,51 @@ set xlabel 'time [s]'; set ylabel 'mode'; set yrange [-0.5:7.5]; set ytics ({yti
 plot 'm.dat' u 1:2 w steps lw 2 lc rgb '#1f77b4' t 'mode (state topic)'
 """, os.path.join(out, "timeline.png"), {"m.dat": modes})
     files["timeline.png"] = "The robot's mode over the run with the injected faults"
+    for k, f in enumerate(a["faults"]):
+        if f["flight"]:
+            name = f"flight-{k + 1}.png"
+            flight_plot(f, os.path.join(out, name))
+            files[name] = (f"Fault {k + 1} (`{f['injected']}`) from the controller's flight "
+                           f"recorder ({f['flight_file']}): every cycle of the last "
+                           f"{FLIGHT_BEFORE_S:.0f} s before the fault and of the stop after it")
     return files
+
+
+def flight_plot(f, out_png):
+    """One fault from its flight recording: joints commanded and actual, the controlwords sent,
+    the statuswords' state bits, the cycle's timing; t = 0 at the fault's cycle."""
+    rows = []
+    for r in f["flight"]:
+        deg = lambda v: math.degrees(float(v)) if v != "nan" else float("nan")
+        rows.append((float(r["t_s"]), *(deg(r[f"joint_cmd_{i}_rad"]) for i in (1, 2, 3)),
+                     *(deg(r[f"joint_act_{i}_rad"]) for i in (1, 2, 3)),
+                     *(int(r[f"controlword_{i}"], 16) for i in (1, 2, 3)),
+                     *(int(r[f"statusword_{i}"], 16) & 0x6F for i in (1, 2, 3)),
+                     float(r["latency_us"]), float(r["compute_us"])))
+    colors = ["#1f77b4", "#ff7f0e", "#2ca02c"]
+    joints = ", ".join(
+        f"'f.dat' u 1:{2 + i} w l lw 2 lc rgb '{c}' t 'arm {i + 1} command', "
+        f"'' u 1:{5 + i} w l lw 1 dt 2 lc rgb '{c}' t 'arm {i + 1} actual'"
+        for i, c in enumerate(colors))
+    words = lambda first, what: ", ".join(
+        f"'f.dat' u 1:{first + i} w steps lw {3 - i} lc rgb '{c}' t 'drive {i + 1} {what}'"
+        for i, c in enumerate(colors))
+    gnuplot(f"""set multiplot layout 4,1 title "{f['injected']}: {f['fault']}"
+set xlabel 'time from the fault [s]'; set xrange [{-FLIGHT_BEFORE_S}:*]
+set arrow 1 from 0, graph 0 to 0, graph 1 nohead lw 2 lc rgb '#d62728'
+set ylabel 'joint [deg]'; set title 'joints: commanded and actual'
+plot {joints}
+set ylabel 'controlword'; set title 'controlword sent (0x0F enable operation, 0x07 disable operation, 0x00 disable voltage)'
+set yrange [-1:16]; set ytics ('0x00' 0, '0x06' 6, '0x07' 7, '0x0F' 15)
+plot {words(8, 'controlword')}
+set ylabel 'statusword & 0x6F'; set title 'statusword state bits (0x27 operation enabled, 0x23 switched on, 0x08 fault)'
+set yrange [-1:112]; set ytics ('0x00' 0, '0x08' 8, '0x21' 33, '0x23' 35, '0x27' 39, '0x40' 64)
+plot {words(11, 'statusword')}
+set yrange [*:*]; set ytics autofreq
+set ylabel '[us]'; set title 'the cycle: wake-up latency and compute time'
+plot 'f.dat' u 1:14 w l lc rgb '#9467bd' t 'wake-up latency', '' u 1:15 w l lc rgb '#8c564b' t 'compute time'
+unset multiplot
+""", out_png, {"f.dat": rows}, size=(1100, 1300))
 
 
 def write_table(path, header, rows):
@@ -633,9 +710,9 @@ def write_csvs(a, out):
                 [[f"{s['t']:.3f}", *map(m, s["tcp_cmd"]), um(s["err_real"]), um(s["err_model"]),
                   um(s["err_nominal"])] for s in a["standstill"]])
     write_table(os.path.join(out, "faults.csv"),
-                ["t_s", "injected", "detected_ms", "fault", "recovered_s"],
-                [[f"{x['t_s']:.3f}", x["injected"], x["detected_ms"], x["fault"], x["recovered_s"]]
-                 for x in a["faults"]])
+                ["t_s", "injected", "detected_ms", "fault", "recovered_s", "flight_recording"],
+                [[f"{x['t_s']:.3f}", x["injected"], x["detected_ms"], x["fault"], x["recovered_s"],
+                  x["flight_file"] or ""] for x in a["faults"]])
 
 
 def fmt(v, unit="", digits=1):
@@ -730,6 +807,10 @@ def markdown(a, s, figures, args):
     for f in s["faults"]:
         L.append(f"| {f['t_s']:.1f} s | `{f['injected']}` | {fmt(f['detected_ms'], 'ms')} | "
                  f"{f['fault']} | {fmt(f['recovered_s'], 's')} |")
+    L.append("")
+    L.append("Every fault's flight recording (the controller's own record of every cycle, README "
+             "\"Flight recorder\") is in `raw/flight/`; the plots below show its last "
+             f"{FLIGHT_BEFORE_S:.0f} s before each fault and the stop after it.")
     L.append("")
     L.append("Detected after: from the injection to the fault event's stamp, which is its cycle's "
              "deadline; a late cycle stamps before the injection (shown as 0 ms).")

@@ -36,6 +36,8 @@ int dispatch(Context& ctx, std::vector<StreamPoint>& points) {
       return run_command(ctx);
     case Verb::kJog:
       return run_jog(ctx);
+    case Verb::kDump:
+      return run_dump(ctx);
     case Verb::kStream:
       return run_stream(ctx, std::move(points));
     case Verb::kState:

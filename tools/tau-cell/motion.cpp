@@ -246,6 +246,39 @@ int run_command(Context& ctx) {
   return wait_at_rest(ctx, seq, r.command.kind, *r.at_rest, is_move(r.command.kind));
 }
 
+int run_dump(Context& ctx) {
+  Session& s = ctx.session;
+  const Request& r = ctx.req;
+  std::uint64_t seq = 0;
+  if (const auto exit = exchange(ctx, r.command, r.cmd, seq, false)) return *exit;
+  // The controller writes the file, then names it in an EVENT_RECORDING with our seq.
+  while (Clock::now() < ctx.deadline) {
+    if (interrupted()) return interrupted_exit(s, false);
+    const auto e = s.event(ctx.deadline);
+    if (!e || e->kind != tau_msg_EVENT_RECORDING || e->client_id != s.client_id() ||
+        e->seq != seq) {
+      continue;
+    }
+    const std::string text = text_of(e->text, sizeof e->text);
+    const bool written = text.rfind("not written", 0) != 0;
+    if (r.options.json) {
+      std::printf("{\"command\":\"dump\",\"seq\":%llu,\"written\":%s,\"%s\":\"%s\"}\n",
+                  static_cast<unsigned long long>(seq), written ? "true" : "false",
+                  written ? "file" : "reason", json_escape(text).c_str());
+    } else if (written) {
+      std::printf("dump: %s (on the controller's host)\n", text.c_str());
+    }
+    std::fflush(stdout);
+    if (!written) {
+      std::cerr << "tau-cell: dump: " << text << "\n";
+      return kExitDds;
+    }
+    return kExitOk;
+  }
+  std::cerr << "tau-cell: dump: accepted, but no recording was announced within the timeout\n";
+  return kExitTimeout;
+}
+
 int run_jog(Context& ctx) {
   Session& s = ctx.session;
   const Request& r = ctx.req;

@@ -57,6 +57,9 @@ commands:
                       the robot may move, a drive has no valid position, the pose would be
                       refused at ENABLE or the file cannot be edited safely. Restart
                       tau-controller to use the new offsets
+  dump                write the controller's flight recorder (every cycle of the last
+                      [recorder] seconds, README "Flight recorder") to a CSV file now, and print
+                      the file's path on the controller's host; busy while one is being written
   shell               read commands from stdin, one a line (a tau-cell command line without
                       the connection options --domain, --robot-id, --prefix, --security,
                       --identity, --client-id, which the shell line sets), and run them in one
@@ -157,7 +160,8 @@ void declare_commands(tau::cli::Parser& p) {
       .command("record", "FILE.csv", 1, "record the state")
       .command("events", "", 0, "print the events")
       .command("shell", "", 0, "commands from stdin")
-      .command("zero", "CONTROLLER.toml", 1, "zero offsets at a reference pose");
+      .command("zero", "CONTROLLER.toml", 1, "zero offsets at a reference pose")
+      .command("dump", "", 0, "write the flight recorder to a file");
 }
 
 /// Every option, bound to its field of `o` (or of `security`), and the commands it applies to.
@@ -165,7 +169,7 @@ void declare_options(tau::cli::Parser& p, Options& o, TextArgs& security) {
   p.flag("--wait", o.wait).only_for(kWaitCommands);
   p.flag("--json", o.json)
       .only_for({"enable", "disable", "stop", "reset", "move", "move-joints", "jog", "override",
-                 "cancel", "stream", "state", "status", "wait", "watch", "events"});
+                 "cancel", "stream", "state", "status", "wait", "watch", "events", "dump"});
   p.flag("--from-here", o.from_here).only_for({"stream"});
   p.flag("--force", o.force).only_for({"record"});
   p.flag("--dry-run", o.dry_run).only_for({"zero"});
@@ -296,6 +300,8 @@ void fill_command(Request& r, const tau::cli::Parsed& args_in) {
   } else if (cmd == "override") {
     sends(Verb::kOverride, tau_msg_COMMAND_SET_OVERRIDE, std::nullopt);
     c.fraction = tau::cli::parse_number("override F", args_in.positional[0], 0.0, 1.0);
+  } else if (cmd == "dump") {
+    sends(Verb::kDump, tau_msg_COMMAND_DUMP, std::nullopt);
   } else if (cmd == "cancel") {
     sends(Verb::kCancel, tau_msg_COMMAND_CANCEL, std::nullopt);
     c.ref_seq = static_cast<std::uint64_t>(tau::cli::parse_integer(

@@ -47,7 +47,8 @@ enum class Verb {
   kRecord,
   kEvents,
   kShell,
-  kZero
+  kZero,
+  kDump
 };
 
 /// The option values, as parsed.

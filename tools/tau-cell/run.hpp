@@ -23,6 +23,8 @@ void print_state(const tau_msg_RobotState& s, bool json);
 int run_command(
     Context& ctx);  ///< enable, disable, stop, reset, move, move-joints, override, cancel
 int run_jog(Context& ctx);
+/// dump: DUMP, then the EVENT_RECORDING of it; prints the file's path on the controller's host.
+int run_dump(Context& ctx);
 int run_stream(Context& ctx, std::vector<StreamPoint> points);
 
 // monitor.cpp: the commands that only read.
