@@ -387,8 +387,9 @@ void Middleware::publish_recordings() {
     std::string text = f.path.empty() ? "not written: " + f.error : f.path;
     if (!f.path.empty() && text.size() >= sizeof e.text) text = text.substr(text.rfind('/') + 1);
     dds::copy_bounded(e.text, sizeof e.text, text);
-    std::cerr << "tau-controller: flight recording " << (f.path.empty() ? "" : "written: ") << text
-              << " (" << f.records << " cycles, "
+    std::cerr << "tau-controller: flight recording "
+              << (f.path.empty() ? "not written: " + f.error : "written: " + f.path) << " ("
+              << f.records << " cycles, "
               << (fault ? "fault" : "DUMP of client " + std::to_string(f.why.client_id)) << ")\n";
     publish_event(e);
   }
