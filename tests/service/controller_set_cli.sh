@@ -69,7 +69,7 @@ expect "malformed" 2 "tau-controller: --set loop.rate_hz: expected SECTION.KEY=V
   -- "$ctl" -c "$work/c.toml" --set loop.rate_hz --print-config
 expect "unknown key" 2 "tau-controller: --set loop.rate=500: unknown key 'rate' in [loop] (see --help)" \
   -- "$ctl" -c "$work/c.toml" --set loop.rate=500 --print-config
-expect "unknown section" 2 "tau-controller: --set servo.gain=1: unknown section 'servo' (expected [can], [dds], [drives], [loop], [motion], [robot], [rt], [stops]) (see --help)" \
+expect "unknown section" 2 "tau-controller: --set servo.gain=1: unknown section 'servo' (expected [can], [dds], [drives], [loop], [motion], [recorder], [robot], [rt], [stops]) (see --help)" \
   -- "$ctl" -c "$work/c.toml" --set servo.gain=1 --print-config
 expect "wrong type" 2 "tau-controller: --set loop.rate_hz=fast: [loop] rate_hz must be a finite number (see --help)" \
   -- "$ctl" -c "$work/c.toml" --set loop.rate_hz=fast --print-config
