@@ -12,7 +12,8 @@ add_library(tau_canopen STATIC
   eds.cpp
   eds_check.cpp
   supervision.cpp
-  master.cpp)
+  master.cpp
+  mem_bus.cpp)
 add_library(tau::canopen ALIAS tau_canopen)
 target_include_directories(tau_canopen PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_compile_features(tau_canopen PUBLIC cxx_std_20)

@@ -9,3 +9,5 @@ tau_add_unit_test(canopen_cia402_step_test SOURCES cia402_step_test.cpp LIBS tau
 tau_add_unit_test(canopen_eds_test SOURCES eds_test.cpp LIBS tau::canopen)
 target_compile_definitions(canopen_eds_test PRIVATE
   TAU_EDS_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
+# The in-memory CAN bus (mem:NAME): its rings, drops, wake-ups and no allocation per frame.
+tau_add_unit_test(canopen_mem_bus_test SOURCES mem_bus_test.cpp LIBS tau::canopen THREADS)
