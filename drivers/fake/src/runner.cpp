@@ -1,6 +1,8 @@
 #include "tau/fake/runner.hpp"
 
 #include <poll.h>
+#include <pthread.h>
+#include <sched.h>
 #include <sys/eventfd.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
@@ -14,7 +16,6 @@
 #include <cstring>
 #include <ctime>
 #include <limits>
-#include <optional>
 #include <stdexcept>
 #include <system_error>
 
@@ -68,6 +69,55 @@ std::size_t pump(std::span<Drive> drives, std::span<const can::RxFrame> frames, 
 namespace {
 constexpr std::size_t kRxBatch = can::Endpoint::kBatch;
 constexpr std::int64_t kLogFlushNs = 200'000'000;
+
+/// What the runner's loop moves frames through: a pollable descriptor and batched I/O.
+class Transport {
+ public:
+  virtual ~Transport() = default;
+  [[nodiscard]] virtual int fd() const noexcept = 0;
+  virtual std::size_t receive_batch(std::span<can::RxFrame> out) noexcept = 0;
+  virtual std::size_t send_batch(std::span<const can_frame> frames) noexcept = 0;
+};
+
+/// One raw socket for all nodes on a SocketCAN interface (vcan, or a real bus).
+class EndpointTransport final : public Transport {
+ public:
+  explicit EndpointTransport(const std::string& interface) : endpoint_(config(interface)) {}
+  [[nodiscard]] int fd() const noexcept override { return endpoint_.fd(); }
+  std::size_t receive_batch(std::span<can::RxFrame> out) noexcept override {
+    return endpoint_.receive_batch(out);
+  }
+  std::size_t send_batch(std::span<const can_frame> frames) noexcept override {
+    return endpoint_.send_batch(frames);
+  }
+
+ private:
+  static can::EndpointConfig config(const std::string& interface) {
+    can::EndpointConfig ec;
+    ec.interface = interface;
+    ec.error_mask = 0;  // a drive does not act on the host's controller errors
+    ec.receive_buffer_bytes = 1 << 20;
+    return ec;
+  }
+  can::Endpoint endpoint_;  // throws std::system_error naming the interface
+};
+
+/// The drives' end of an in-memory bus.
+class MemTransport final : public Transport {
+ public:
+  explicit MemTransport(std::shared_ptr<canopen::MemBus> bus) : bus_(std::move(bus)) {}
+  [[nodiscard]] int fd() const noexcept override { return bus_->drive_fd(); }
+  std::size_t receive_batch(std::span<can::RxFrame> out) noexcept override {
+    return bus_->drive_receive_batch(out);
+  }
+  std::size_t send_batch(std::span<const can_frame> frames) noexcept override {
+    return bus_->drive_send_batch(frames);
+  }
+
+ private:
+  std::shared_ptr<canopen::MemBus> bus_;
+};
+
 }  // namespace
 
 struct DriveRunner::Impl {
@@ -77,7 +127,7 @@ struct DriveRunner::Impl {
   std::int64_t log_flushed_ns = 0;
   bool log_dirty = false;
   std::vector<std::vector<TargetRecord>> targets;
-  std::optional<can::Endpoint> endpoint;
+  std::unique_ptr<Transport> transport;
   int control_fd = -1;
   int wake_fd = -1;
   std::FILE* log = nullptr;
@@ -90,7 +140,7 @@ struct DriveRunner::Impl {
     if (log != nullptr) std::fclose(log);
     control_fd = wake_fd = -1;
     log = nullptr;
-    endpoint.reset();
+    transport.reset();
   }
 };
 
@@ -124,10 +174,22 @@ DriveRunner::DriveRunner(std::string interface_name, std::vector<std::uint8_t> n
                                   ", which is not simulated");
     }
   }
+  if (options_.fifo_priority < 0 || options_.fifo_priority > 99) {
+    throw std::invalid_argument("SCHED_FIFO priority " + std::to_string(options_.fifo_priority) +
+                                " is outside 0..99");
+  }
   for (const std::uint8_t node : nodes_) {
     DriveSpec check = spec_for(node);
     validate(check);
   }
+}
+
+DriveRunner::DriveRunner(std::shared_ptr<canopen::MemBus> bus, std::vector<std::uint8_t> nodes,
+                         RunnerOptions options)
+    : DriveRunner(bus ? std::string(canopen::kMemBusPrefix) + bus->name() : std::string(),
+                  std::move(nodes), std::move(options)) {
+  if (!bus) throw std::invalid_argument("no in-memory CAN bus given");
+  mem_bus_ = std::move(bus);
 }
 
 DriveSpec DriveRunner::spec_for(std::uint8_t node) const {
@@ -167,11 +229,11 @@ void DriveRunner::start() {
   // Room for every reply to a full RX batch (a SYNC makes each drive send TPDO1 and TPDO2).
   impl->tx_batch.resize(kRxBatch * nodes_.size() * 4 + Drive::kTxCapacity);
 
-  can::EndpointConfig ec;
-  ec.interface = interface_;
-  ec.error_mask = 0;  // a drive does not act on the host's controller errors
-  ec.receive_buffer_bytes = 1 << 20;
-  impl->endpoint.emplace(ec);  // throws std::system_error naming the interface
+  if (mem_bus_) {
+    impl->transport = std::make_unique<MemTransport>(mem_bus_);
+  } else {
+    impl->transport = std::make_unique<EndpointTransport>(interface_);
+  }
 
   impl->wake_fd = ::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
   if (impl->wake_fd < 0) throw std::system_error(errno, std::generic_category(), "eventfd");
@@ -215,6 +277,19 @@ void DriveRunner::start() {
   }
   running_.store(true);
   thread_ = std::thread([this] { run(); });
+  apply_priority();
+}
+
+void DriveRunner::apply_priority() noexcept {
+  if (options_.fifo_priority <= 0) {
+    scheduling_ = "default";
+    return;
+  }
+  sched_param param{};
+  param.sched_priority = options_.fifo_priority;
+  const int rc = ::pthread_setschedparam(thread_.native_handle(), SCHED_FIFO, &param);
+  scheduling_ = "SCHED_FIFO " + std::to_string(options_.fifo_priority);
+  if (rc != 0) scheduling_ = "default (" + scheduling_ + " refused: " + std::strerror(rc) + ")";
 }
 
 void DriveRunner::stop() noexcept {
@@ -331,7 +406,7 @@ std::uint64_t DriveRunner::tx_dropped() const {
 void DriveRunner::run() noexcept {
   Impl& m = *impl_;
   pollfd fds[3] = {
-      {m.endpoint->fd(), POLLIN, 0}, {m.wake_fd, POLLIN, 0}, {m.control_fd, POLLIN, 0}};
+      {m.transport->fd(), POLLIN, 0}, {m.wake_fd, POLLIN, 0}, {m.control_fd, POLLIN, 0}};
   const nfds_t nfds = m.control_fd >= 0 ? 3 : 2;
   char buf[512];
   while (running_.load()) {
@@ -355,11 +430,11 @@ void DriveRunner::run() noexcept {
       const std::int64_t now = monotonic_ns();
       // Bounded like a drain of 1024 frames: a flooding bus cannot keep the thread here.
       for (int round = 0; round < 16; ++round) {
-        const std::size_t n_rx = m.endpoint->receive_batch(m.rx_batch);
+        const std::size_t n_rx = m.transport->receive_batch(m.rx_batch);
         const std::size_t n_tx =
             pump(m.drives, std::span<const can::RxFrame>(m.rx_batch.data(), n_rx), now, m.tx_batch);
         const std::size_t sent =
-            m.endpoint->send_batch(std::span<const can_frame>(m.tx_batch.data(), n_tx));
+            m.transport->send_batch(std::span<const can_frame>(m.tx_batch.data(), n_tx));
         m.socket_tx_dropped += n_tx - sent;
         if (n_rx < m.rx_batch.size() && n_tx < m.tx_batch.size()) break;
       }

@@ -13,6 +13,12 @@
 //   auto s = bus.snapshot(2);                      // state, statusword, position, counters
 //   bus.stop();
 //
+// The same runner on the drives' end of an in-memory bus (tau/canopen/mem_bus.hpp), in the
+// process of the master, instead of a SocketCAN interface:
+//
+//   auto mem = std::make_shared<tau::canopen::MemBus>("cell");
+//   tau::fake::DriveRunner bus(mem, {1, 2, 3});    // interface_name() "mem:cell"
+//
 // Not real-time: the fake drive only has to be faithful, and it is one mutex-protected loop.
 #include <linux/can.h>
 
@@ -28,6 +34,7 @@
 #include <vector>
 
 #include "tau/can/socketcan.hpp"
+#include "tau/canopen/mem_bus.hpp"
 #include "tau/fake/drive.hpp"
 
 namespace tau::fake {
@@ -55,6 +62,9 @@ struct RunnerOptions {
   /// Errors a node has stored when it boots (DriveSpec::stored_errors), in order of
   /// occurrence, appended to drive.stored_errors; node 0 = every node.
   std::vector<StoredError> stored_errors;
+  /// SCHED_FIFO priority 1..99 of the runner's thread; 0 = the default scheduling. Not had
+  /// (no privilege) is not fatal: scheduling() says what the thread got.
+  int fifo_priority = 0;
 };
 
 /// What a test can see of one drive, copied under the bus lock.
@@ -78,6 +88,9 @@ class DriveRunner {
  public:
   /// Validates the nodes (1..127, no duplicates) and the options; throws std::invalid_argument.
   DriveRunner(std::string interface_name, std::vector<std::uint8_t> nodes,
+              RunnerOptions options = {});
+  /// The drives on the drives' end of an in-memory bus; interface_name() is "mem:NAME".
+  DriveRunner(std::shared_ptr<canopen::MemBus> bus, std::vector<std::uint8_t> nodes,
               RunnerOptions options = {});
   ~DriveRunner();
   DriveRunner(const DriveRunner&) = delete;
@@ -105,6 +118,9 @@ class DriveRunner {
 
   [[nodiscard]] const std::vector<std::uint8_t>& nodes() const noexcept { return nodes_; }
   [[nodiscard]] const std::string& interface_name() const noexcept { return interface_; }
+  /// The runner thread's scheduling after start(): "default", "SCHED_FIFO 70" or what was
+  /// refused and why.
+  [[nodiscard]] const std::string& scheduling() const noexcept { return scheduling_; }
 
  private:
   struct Impl;
@@ -113,10 +129,13 @@ class DriveRunner {
   /// The drive template for `node` with its stored errors; throws std::invalid_argument.
   [[nodiscard]] DriveSpec spec_for(std::uint8_t node) const;
   std::string status_line(std::size_t i) const;
+  void apply_priority() noexcept;
 
   std::string interface_;
   std::vector<std::uint8_t> nodes_;
   RunnerOptions options_;
+  std::shared_ptr<canopen::MemBus> mem_bus_;  ///< null: the SocketCAN interface_
+  std::string scheduling_ = "default";
   std::unique_ptr<Impl> impl_;
   mutable std::mutex mutex_;
   std::atomic<bool> running_{false};

@@ -16,3 +16,7 @@ tau_add_benchmark(canopen_sync_latency_bench SOURCES sync_latency_bench.cpp
 if(TARGET canopen_sync_latency_bench)
   target_compile_definitions(canopen_sync_latency_bench PRIVATE TAU_VCAN_RUN="${TAU_VCAN_RUN}")
 endif()
+
+# The master against the same fake drives on the in-memory bus (mem:NAME), natively: no VM.
+tau_add_unit_test(canopen_master_mem_test SOURCES master_mem_test.cpp
+                  LIBS tau::canopen tau::fake THREADS)
