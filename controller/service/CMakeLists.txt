@@ -3,7 +3,7 @@ add_library(tau_service STATIC config.cpp drive_tables.cpp drive_limits.cpp cano
             middleware.cpp loop_thread.cpp summary.cpp)
 add_library(tau::service ALIAS tau_service)
 target_include_directories(tau_service PUBLIC ${PROJECT_SOURCE_DIR}/include)
-target_link_libraries(tau_service PUBLIC tau::loop tau::canopen tau::dds PRIVATE tomlplusplus::tomlplusplus)
+target_link_libraries(tau_service PUBLIC tau::loop tau::canopen tau::dds PRIVATE tau::fake tomlplusplus::tomlplusplus)
 tau_target_options(tau_service)
 
 add_executable(tau-controller main.cpp)

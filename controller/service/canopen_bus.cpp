@@ -1,7 +1,12 @@
 #include "tau/service/canopen_bus.hpp"
 
 #include <bit>
+#include <utility>
+#include <vector>
 
+#include "tau/canopen/mem_bus.hpp"
+#include "tau/fake/runner.hpp"
+#include "tau/service/config.hpp"
 #include "tau/service/fault_code.hpp"
 
 namespace tau::service {
@@ -25,7 +30,38 @@ constexpr FaultName kFaultNames[] = {
     {canopen::kFaultNotFollowing, "drive does not follow the target"},
 };
 
+// The fake drives' priority when the loop is real-time: the simulated cell's (tools/cell).
+constexpr int kFakeDrivePriority = 30;
+
 }  // namespace
+
+BusChannel::BusChannel(const ServiceConfig& config) {
+  if (!canopen::is_mem_bus(config.interface)) {
+    channel_ = std::make_unique<canopen::EndpointChannel>(
+        canopen::Master::endpoint_config(config.master, config.interface));
+    description_ = "SocketCAN interface " + config.interface;
+    return;
+  }
+  auto bus =
+      std::make_shared<canopen::MemBus>(config.interface.substr(canopen::kMemBusPrefix.size()));
+  std::vector<std::uint8_t> nodes;
+  std::string node_list;
+  for (const canopen::DriveConfig& d : config.master.drives) {
+    nodes.push_back(d.node_id);
+    node_list += (node_list.empty() ? "" : ",") + std::to_string(d.node_id);
+  }
+  fake::RunnerOptions options;  // tau-fake-drive's defaults
+  if (config.rt.fifo_priority > 0) options.fifo_priority = kFakeDrivePriority;
+  fake_drives_ = std::make_unique<fake::DriveRunner>(bus, std::move(nodes), std::move(options));
+  channel_ = std::make_unique<canopen::MemChannel>(bus);
+  fake_drives_->start();
+  description_ = "in-memory CAN bus '" + bus->name() + "' with in-process fake drives " +
+                 node_list + " (their thread: " + fake_drives_->scheduling() + ")";
+}
+
+BusChannel::~BusChannel() {
+  if (fake_drives_) fake_drives_->stop();
+}
 
 void CanopenDriveBus::describe(const canopen::DriveStates& states, std::uint32_t& code,
                                const char*& text) noexcept {
@@ -70,7 +106,8 @@ void CanopenDriveBus::read_feedback(std::int64_t now_ns, loop::DriveFeedback& ou
   if (out.fault) describe(states_, out.fault_code, out.fault_text);
 }
 
-void CanopenDriveBus::write_request(std::int64_t now_ns, const loop::DriveRequest& request) noexcept {
+void CanopenDriveBus::write_request(std::int64_t now_ns,
+                                    const loop::DriveRequest& request) noexcept {
   canopen::Request r = canopen::Request::kDisable;
   if (request.power_off) {
     r = canopen::Request::kDisableVoltage;  // a category 0 stop

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "drive_tables.hpp"
+#include "tau/canopen/mem_bus.hpp"
 #include "tau/canopen/objects.hpp"
 
 namespace tau::service {
@@ -37,6 +38,7 @@ const std::map<std::string, std::string> kMovedKeys = {
 template <class Config, class Visitor>
 void visit_can(Config& c, Visitor& v) {
   v.section("can", "the CAN interface and the CANopen master");
+  // "mem:NAME" is the in-memory bus with in-process fake drives (README "In-memory CAN bus").
   v.text("interface", c.interface, "SocketCAN interface of the drives' bus");
   v.integer("bitrate", c.master.bitrate, 10'000, 1'000'000,
             "[bit/s] for the bus-load check (refused above 100 %)");
@@ -509,8 +511,12 @@ void ServiceConfig::apply_rates() {
 void validate(const ServiceConfig& c) {
   auto bad = [](const std::string& what) { throw ConfigError(what); };
   // The service's own: the product's envelope and what spans components.
-  if (c.interface.empty() || c.interface.size() >= 16) {
-    bad("[can] interface must be 1..15 characters");
+  if (canopen::is_mem_bus(c.interface)) {
+    if (c.interface.size() == canopen::kMemBusPrefix.size()) {
+      bad("[can] interface \"mem:\" needs a bus name after \"mem:\" (e.g. \"mem:cell\")");
+    }
+  } else if (c.interface.empty() || c.interface.size() >= 16) {
+    bad("[can] interface must be 1..15 characters (a SocketCAN interface) or \"mem:NAME\"");
   }
   if (c.master.drives.size() != kArms) {
     bad("[drives] nodes must list three node-IDs (arms 1, 2, 3)");
@@ -532,8 +538,9 @@ void validate(const ServiceConfig& c) {
   for (std::size_t i = 0; i < c.master.drives.size() && c.position_limit_margin_deg >= 0.0; ++i) {
     for (const canopen::ParameterWrite& p : c.master.drives[i].parameters) {
       if (p.index != canopen::od::kSoftwarePositionLimit) continue;
-      bad("[drives." + std::to_string(i + 1) + "] 0x607D:" + std::to_string(p.subindex) +
-          " (" + p.origin + ") sets a position limit, and the master writes each drive's position limits from "
+      bad("[drives." + std::to_string(i + 1) + "] 0x607D:" + std::to_string(p.subindex) + " (" +
+          p.origin +
+          ") sets a position limit, and the master writes each drive's position limits from "
           "the joint limits ([drives] position_limit_margin_deg): remove it, or set "
           "position_limit_margin_deg negative to keep the drive's own");
     }

@@ -26,6 +26,7 @@
 
 #include "tau/can/link_info.hpp"
 #include "tau/canopen/master.hpp"
+#include "tau/canopen/mem_bus.hpp"
 #include "tau/cli/args.hpp"
 #include "tau/comp/compensation.hpp"
 #include "tau/kin/geometry.hpp"
@@ -320,6 +321,11 @@ void log_configuration(const tau::service::ServiceConfig& config,
 // The bus runs at the interface's bitrate, not the configuration's: a real CAN link set to
 // another one is refused (vcan has none; then the configured one is only an estimate's).
 void check_bitrate(const tau::service::ServiceConfig& config) {
+  if (tau::canopen::is_mem_bus(config.interface)) {  // no kernel link to ask
+    std::cerr << "tau-controller: " << config.interface << " is an in-memory bus: no link, "
+              << config.master.bitrate << " bit/s is the bus-load estimate's\n";
+    return;
+  }
   const tau::can::BitrateCheck bitrate = tau::can::check_bitrate(
       config.interface, tau::can::read_link_info(config.interface), config.master.bitrate);
   std::cerr << "tau-controller: " << bitrate.message << "\n";
@@ -425,9 +431,9 @@ int run(const Options& options) {
             << "\n";
 
   check_bitrate(config);
-  tau::canopen::EndpointChannel channel(
-      tau::canopen::Master::endpoint_config(config.master, config.interface));
-  tau::canopen::Master master(config.master, channel);
+  tau::service::BusChannel channel(config);  // mem:NAME also starts the fake drives
+  std::cerr << "tau-controller: CAN on " << channel.description() << "\n";
+  tau::canopen::Master master(config.master, channel.channel());
   std::cerr << "tau-controller: bus load " << master.budget().load_worst_percent
             << " % worst case; starting the drives\n";
   master.start();

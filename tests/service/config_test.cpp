@@ -313,8 +313,8 @@ TEST(ServiceConfig, StopCategoriesAreReadAndTheOnesACauseMayNotHaveRefused) {
   EXPECT_EQ(d.controller.stops[StopCause::kLinkLost], StopCategory::k2);
   EXPECT_EQ(d.controller.stops[StopCause::kShutdown], StopCategory::k1);
   EXPECT_EQ(d.controller.overrun_burst, 32);
-  const ServiceConfig c =
-      parse_config("[loop]\noverrun_burst = 8\n[stops]\nlink_lost = 1\noverrun_burst = 0\n", "t.toml");
+  const ServiceConfig c = parse_config(
+      "[loop]\noverrun_burst = 8\n[stops]\nlink_lost = 1\noverrun_burst = 0\n", "t.toml");
   EXPECT_EQ(c.controller.stops[StopCause::kLinkLost], StopCategory::k1);
   EXPECT_EQ(c.controller.stops[StopCause::kOverrunBurst], StopCategory::k0);
   EXPECT_EQ(c.controller.overrun_burst, 8);
@@ -339,9 +339,9 @@ TEST(ServiceConfig, StopCategoriesAreReadAndTheOnesACauseMayNotHaveRefused) {
 
 TEST(ServiceConfig, PositionLimitMarginAndTheParametersItOwns) {
   EXPECT_DOUBLE_EQ(parse_config("", "t.toml").position_limit_margin_deg, 2.0);
-  EXPECT_DOUBLE_EQ(
-      parse_config("[drives]\nposition_limit_margin_deg = 0.5\n", "t.toml").position_limit_margin_deg,
-      0.5);
+  EXPECT_DOUBLE_EQ(parse_config("[drives]\nposition_limit_margin_deg = 0.5\n", "t.toml")
+                       .position_limit_margin_deg,
+                   0.5);
   EXPECT_EQ(error_of("[drives]\nposition_limit_margin_deg = 31\n"),
             "controller.toml:2: [drives] position_limit_margin_deg must be at most 30 (negative: "
             "no limits written)");
@@ -350,9 +350,8 @@ TEST(ServiceConfig, PositionLimitMarginAndTheParametersItOwns) {
             "the master writes each "
             "drive's position limits from the joint limits ([drives] position_limit_margin_deg): "
             "remove it, or set position_limit_margin_deg negative to keep the drive's own");
-  const ServiceConfig own =
-      parse_config("[drives]\nposition_limit_margin_deg = -1\n[drives.1.sdo]\n\"0x607D:1\" = -5000\n",
-                   "t.toml");
+  const ServiceConfig own = parse_config(
+      "[drives]\nposition_limit_margin_deg = -1\n[drives.1.sdo]\n\"0x607D:1\" = -5000\n", "t.toml");
   ASSERT_EQ(own.master.drives[0].parameters.size(), 1U);
   EXPECT_EQ(own.master.drives[0].parameters[0].index, 0x607D);
 }
@@ -493,6 +492,28 @@ TEST(ServiceConfig, ADrivesFileChecksTheMastersWritesAndGivesItsParameters) {
   EXPECT_NE(
       error_of("[drives.1]\ndcf = \"/nonexistent/x.eds\"\n").find("cannot open the EDS/DCF file"),
       std::string::npos);
+}
+
+}  // namespace
+
+namespace {
+
+// Issue 27: "mem:NAME" selects the in-memory bus with in-process fake drives; the name is
+// required, and it is not held to a kernel interface name's 15 characters.
+TEST(ServiceConfig, AMemInterfaceNeedsABusName) {
+  EXPECT_EQ(parse_config("[can]\ninterface = \"mem:cell\"\n", "controller.toml").interface,
+            "mem:cell");
+  EXPECT_EQ(parse_config("", "controller.toml", {"can.interface=mem:a-long-bus-name-for-tests"})
+                .interface,
+            "mem:a-long-bus-name-for-tests");
+  const std::string empty = error_of("[can]\ninterface = \"mem:\"\n");
+  EXPECT_NE(empty.find("[can] interface \"mem:\" needs a bus name after \"mem:\" (e.g. "
+                       "\"mem:cell\")"),
+            std::string::npos)
+      << empty;
+  const std::string too_long = error_of("[can]\ninterface = \"vcan-much-too-long\"\n");
+  EXPECT_NE(too_long.find("[can] interface must be 1..15 characters"), std::string::npos)
+      << too_long;
 }
 
 }  // namespace

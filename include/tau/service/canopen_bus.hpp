@@ -5,12 +5,46 @@
 // loop's cycle time is handed down, no clock is read here. Real-time: both DriveBus calls are
 // noexcept and allocation-free.
 #include <cstdint>
+#include <memory>
+#include <string>
 
+#include "tau/canopen/channel.hpp"
 #include "tau/canopen/master.hpp"
 #include "tau/loop/drive_bus.hpp"
 #include "tau/service/drive_states_source.hpp"
 
+namespace tau::fake {
+class DriveRunner;
+}
+
 namespace tau::service {
+
+struct ServiceConfig;
+
+/// The master's CAN channel as `[can] interface` names it: a SocketCAN endpoint on the
+/// interface, or for "mem:NAME" an in-memory bus (tau/canopen/mem_bus.hpp) with the fake
+/// drives of the configured nodes running on its other end in their own thread (tau-fake-
+/// drive's defaults; SCHED_FIFO 30, the simulated cell's, when the loop is real-time).
+class BusChannel {
+ public:
+  /// Opens the channel and, on a mem: bus, starts the fake drives. Throws std::system_error
+  /// or std::runtime_error naming what failed. Not real-time.
+  explicit BusChannel(const ServiceConfig& config);
+  ~BusChannel();
+  BusChannel(const BusChannel&) = delete;
+  BusChannel& operator=(const BusChannel&) = delete;
+
+  [[nodiscard]] canopen::Channel& channel() noexcept { return *channel_; }
+  /// The fake drives on a mem: bus; null on SocketCAN.
+  [[nodiscard]] fake::DriveRunner* fake_drives() noexcept { return fake_drives_.get(); }
+  /// One line for the log: what the master runs on.
+  [[nodiscard]] const std::string& description() const noexcept { return description_; }
+
+ private:
+  std::unique_ptr<fake::DriveRunner> fake_drives_;
+  std::unique_ptr<canopen::Channel> channel_;
+  std::string description_;
+};
 
 class CanopenDriveBus final : public loop::DriveBus, public DriveStatesSource {
  public:
