@@ -82,3 +82,12 @@ set_tests_properties(service_security_before_can PROPERTIES
 add_test(NAME service_controller_set_cli
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/controller_set_cli.sh $<TARGET_FILE:tau-controller>)
 set_tests_properties(service_controller_set_cli PROPERTIES LABELS unit TIMEOUT 120)
+
+# tau-controller natively on the in-memory CAN bus (mem:NAME, its fake drives in-process): no
+# VM, no kernel CAN; enable, a move and disable over DDS on loopback with tau-cell.
+add_test(NAME service_controller_mem_bus
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/controller_mem_bus.sh $<TARGET_FILE:tau-controller>
+                 $<TARGET_FILE:tau-cell>)
+set_tests_properties(service_controller_mem_bus PROPERTIES
+  LABELS dds TIMEOUT 300 RUN_SERIAL TRUE
+  ENVIRONMENT "CYCLONEDDS_URI=file://${PROJECT_SOURCE_DIR}/tests/dds/cyclonedds-loopback.xml")

@@ -1,0 +1,68 @@
+#!/usr/bin/env bash
+# tau-controller natively on the in-memory CAN bus (issue 27): no VM, no kernel CAN.
+#   controller_mem_bus.sh TAU_CONTROLLER TAU_CELL
+# The real binary with [can] interface = "mem:test" starts its own fake drives in-process (the
+# tau::fake code tau-fake-drive runs): start-up (identity, SDO, NMT), then over DDS on loopback
+# (tau-cell) enable, a straight-line move, disable, SIGTERM; exit 0, the log names the mem bus,
+# no CAN frame dropped. "mem:" without a name is a configuration error (exit 1, --check).
+set -uo pipefail
+ctl=$(realpath "$1")
+cell=$(realpath "$2")
+here=$(cd "$(dirname "$0")" && pwd)
+root=$(cd "$here/../.." && pwd)
+work=$(mktemp -d)
+pid=""
+cleanup() {
+  if [ -n "$pid" ] && kill -0 "$pid" 2>/dev/null; then kill -KILL "$pid"; fi
+  rm -rf "$work"
+}
+trap cleanup EXIT
+failures=0
+fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
+
+# "mem:" with no name: refused with the fix, exit 1.
+out=$("$ctl" --set can.interface=mem: --check 2>&1); rc=$?
+[ "$rc" = 1 ] || fail "mem: without a name: exit $rc, not 1: $out"
+grep -qF '[can] interface "mem:" needs a bus name after "mem:" (e.g. "mem:cell")' <<<"$out" ||
+  fail "mem: without a name: no clear message: $out"
+
+# The simulated cell's configuration (relaxed supervision for a shared machine), on mem:test,
+# without SCHED_FIFO (this test needs no privileges), on a domain of its own.
+domain=$((200 + $$ % 30))
+"$ctl" -c "$root/tools/cell/sim-controller.toml" --set can.interface=mem:test \
+  --set dds.domain=$domain --set rt.priority=0 --summary "$work/summary.json" \
+  >"$work/controller.log" 2>&1 &
+pid=$!
+cellc() { "$cell" --domain "$domain" --timeout 60 "$@"; }
+step() {
+  local what=$1
+  shift
+  if ! out=$(cellc "$@" 2>&1); then
+    fail "$what: $out"
+    return 1
+  fi
+}
+if step "controller up" state &&
+  step "enable" enable --wait &&
+  step "move" move 1.25 0.05 0.02 --speed 0.2 --wait &&
+  { grep -qE "tcp actual +1\.25000. +0\.05000. +0\.02000. m" <<<"$out" ||
+    fail "move: the TCP is not at the goal: $out"; } &&
+  step "disable" disable --wait; then
+  grep -q "mode disabled" <<<"$out" || fail "disable: not disabled: $out"
+fi
+kill -TERM "$pid"
+wait "$pid"
+rc=$?
+pid=""
+[ "$rc" = 0 ] || fail "tau-controller exit $rc, not 0"
+log=$(cat "$work/controller.log")
+grep -qF "CAN on in-memory CAN bus 'test' with in-process fake drives 1,2,3" <<<"$log" ||
+  fail "the log does not name the mem bus"
+grep -qF "drive node 1: TAU fake CiA 402 servo drive" <<<"$log" || fail "no identity read"
+grep -qE "CAN [0-9]+ frames sent \(0 dropped\)" <<<"$log" || fail "frames dropped or no totals"
+if [ "$failures" -ne 0 ]; then
+  echo "--- controller log"
+  echo "$log"
+  exit 1
+fi
+echo "controller_mem_bus: enable, move, disable on mem:test natively: OK"
