@@ -68,9 +68,9 @@ std::size_t FrameRing::size() const noexcept {
 }
 
 MemBus::MemBus(std::string name, std::size_t capacity_per_direction)
-    : name_(std::move(name)),
-      to_drives_(capacity_per_direction),
-      to_master_(capacity_per_direction) {
+    : to_drives_(capacity_per_direction),
+      to_master_(capacity_per_direction),
+      name_(std::move(name)) {
   if (name_.empty()) throw std::invalid_argument("in-memory CAN bus: empty name (e.g. mem:cell)");
   to_drives_fd_ = make_eventfd(name_);
   try {

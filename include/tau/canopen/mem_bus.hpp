@@ -50,9 +50,10 @@ class FrameRing {
   [[nodiscard]] std::size_t capacity() const noexcept { return mask_ + 1; }
 
  private:
+  // head_ and tail_ on cache lines of their own (the read-only storage shares head_'s).
+  alignas(64) std::atomic<std::size_t> head_{0};  ///< next slot to read (consumer)
   std::unique_ptr<can::RxFrame[]> slots_;
   std::size_t mask_;
-  alignas(64) std::atomic<std::size_t> head_{0};  ///< next slot to read (consumer)
   alignas(64) std::atomic<std::size_t> tail_{0};  ///< next slot to write (producer)
 };
 
@@ -92,9 +93,9 @@ class MemBus {
   bool master_wait(int timeout_ms) noexcept;
 
  private:
-  std::string name_;
   FrameRing to_drives_;
   FrameRing to_master_;
+  std::string name_;
   int to_drives_fd_ = -1;  ///< eventfd: the master sent
   int to_master_fd_ = -1;  ///< eventfd: the drives sent
   std::atomic<std::uint32_t> rx_overflows_{0};
