@@ -159,7 +159,8 @@ TEST(MemChannel, TwoThreadsMoveEveryFrameInOrder) {
   auto bus = std::make_shared<MemBus>("t", 32);
   MemChannel sut(bus);
   constexpr std::uint32_t kFrames = 20'000;
-  std::uint32_t drive_mismatches = 0;  // read after join()
+  std::uint32_t drive_mismatches = 0;  // both read after join()
+  std::uint32_t drive_retries = 0;     // the master's ring was full: counted as an RX drop
   std::thread drives([&] {
     std::array<RxFrame, 16> in{};
     std::uint32_t expected = 0;
@@ -174,6 +175,7 @@ TEST(MemChannel, TwoThreadsMoveEveryFrameInOrder) {
         expected = v + 1;
         can_frame echo = in[i].frame;
         while (bus->drive_send_batch(std::span<const can_frame>(&echo, 1)) == 0) {
+          ++drive_retries;
           std::this_thread::yield();
         }
       }
@@ -201,7 +203,8 @@ TEST(MemChannel, TwoThreadsMoveEveryFrameInOrder) {
   drives.join();
   EXPECT_EQ(drive_mismatches, 0U);
   EXPECT_EQ(mismatches, 0U);
-  EXPECT_EQ(sut.stats().rx_kernel_drops, 0U);
+  (void)sut.receive(rx);  // takes the last drop count
+  EXPECT_EQ(sut.stats().rx_kernel_drops, drive_retries);
 }
 
 }  // namespace
