@@ -350,6 +350,14 @@ int Master::find(std::uint8_t node) const noexcept {
 
 void Master::latch(Axis& a, std::uint32_t bits) noexcept {
   if (bits == 0 || !latch_causes(a.state, bits) || !started_ || !config_.stop_all_on_fault) return;
+  if (packing_rpdos_) {
+    stop_after_rpdos_ = true;  // not half of the drives now: all of them once the RPDOs are out
+    return;
+  }
+  stop_all();
+}
+
+void Master::stop_all() noexcept {
   for (std::size_t i = 0; i < count_; ++i) {
     if (stop_on_fault(axes_[i].state)) axes_[i].fault_stop = true;
   }
@@ -569,6 +577,7 @@ void Master::send(const std::array<double, kMaxDrives>& target_rad, std::int64_t
   std::array<std::int32_t, kMaxDrives> target_counts{};
   for (std::size_t i = 0; i < count_; ++i) target_counts[i] = to_counts(target_rad[i], axes_[i].config.scale);
   can_frame f{};
+  packing_rpdos_ = true;
   for (std::size_t i = 0; i < count_; ++i) {
     Axis& a = axes_[i];
     if (a.configurator.running()) step_sequence(a, now_ns);
@@ -593,6 +602,11 @@ void Master::send(const std::array<double, kMaxDrives>& target_rad, std::int64_t
     step_drive(a, target_counts[i]);
     pack_rpdo1(a, f);
     transmit(f);
+  }
+  packing_rpdos_ = false;
+  if (stop_after_rpdos_) {
+    stop_after_rpdos_ = false;
+    stop_all();
   }
   Sync sync{};
   if (config_.sync_counter_overflow != 0) {

@@ -168,6 +168,8 @@ class Master final : private FrameSink {
   void on_boot_up(Axis& axis) noexcept;
   void latch(Axis& axis, std::uint32_t bits) noexcept;
   void latch_all(std::uint32_t bits) noexcept;
+  /// stop_all_on_fault: every drive asked to enable is quick-stopped.
+  void stop_all() noexcept;
   [[nodiscard]] bool any_latched() const noexcept;
   [[nodiscard]] bool bus_condition_present() const noexcept;
   void begin_sequence(Axis& axis) noexcept;
@@ -191,6 +193,11 @@ class Master final : private FrameSink {
 
   bool started_ = false;
   bool first_cycle_ = true;
+  /// A cause latched while send() packs the RPDOs (TPDO1 silence, TX drops): the quick stop
+  /// waits for the end of the drives' RPDOs, so no drive gets it in that cycle and the user's
+  /// next request (the loop's Disable voltage) is what the drives see next.
+  bool packing_rpdos_ = false;
+  bool stop_after_rpdos_ = false;
   std::uint64_t cycle_ = 0;
   std::uint8_t sync_counter_ = 0;
   std::int64_t next_master_heartbeat_ns_ = 0;
