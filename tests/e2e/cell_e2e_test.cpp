@@ -14,6 +14,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <initializer_list>
 #include <iterator>
 #include <optional>
 #include <string>
@@ -22,6 +23,7 @@
 
 #include "tau-cell/endpoint.hpp"
 #include "tau/calib/calibration.hpp"
+#include "tau/can/socketcan.hpp"
 #include "tau/canopen/units.hpp"
 #include "tau/comp/compensation.hpp"
 #include "tau/dds/dds.hpp"
@@ -129,7 +131,7 @@ class CellE2E : public ::testing::Test {
     param.sched_priority = 30;
     fifo_ = ::sched_setscheduler(0, SCHED_FIFO, &param) == 0;
     tau::fake::RunnerOptions options;
-    options.drive.motor.max_velocity_counts_per_s = 4e7;
+    options.drive.motor.max_velocity_counts_per_s = motor_max_velocity_;
     options.drive.motor.max_acceleration_counts_per_s2 = 4e8;
     options.initial_positions_counts = initial_counts;
     drives_ = std::make_unique<tau::fake::DriveRunner>(interface_name(),
@@ -223,7 +225,7 @@ class CellE2E : public ::testing::Test {
     ::clock_gettime(CLOCK_MONOTONIC, &ts);
     return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
   }
-  // How a stop looks in node 1's target log (README "Stop categories"): the target's step per
+  // How a stop looks in `node`'s target log (README "Stop categories"): the target's step per
   // latched RPDO while cruising (the median of those from `cruise_ns` to `stop_ns`), the last
   // step before the first controlword other than Enable operation (0x000F) and that
   // controlword (0x000F: none), and the steps after `stop_ns` that moved, slower than cruising.
@@ -234,8 +236,8 @@ class CellE2E : public ::testing::Test {
     int slowing_steps = 0;
     std::string around;  ///< the records from the stop on, for a failure's message
   };
-  StopShape stop_shape(std::int64_t cruise_ns, std::int64_t stop_ns) const {
-    const std::vector<tau::fake::TargetRecord> log = latched_since(1, cruise_ns);
+  StopShape stop_shape(std::int64_t cruise_ns, std::int64_t stop_ns, std::uint8_t node = 1) const {
+    const std::vector<tau::fake::TargetRecord> log = latched_since(node, cruise_ns);
     StopShape s;
     std::vector<double> cruise;
     for (std::size_t i = 1; i < log.size(); ++i) {
@@ -291,6 +293,38 @@ class CellE2E : public ::testing::Test {
     return from;
   }
 
+  // A category 0 stop as `nodes` saw it (README "Stop categories"): cruising up to the stop,
+  // then Disable voltage (0x0000) as the first other controlword, no ramp before it.
+  void expect_category0_at(std::int64_t cruise_ns, std::int64_t stop_ns,
+                           std::initializer_list<std::uint8_t> nodes) const {
+    for (const std::uint8_t node : nodes) {
+      SCOPED_TRACE("node " + std::to_string(node));
+      const StopShape s = stop_shape(cruise_ns, stop_ns, node);
+      EXPECT_GT(s.cruise_step, 0.0) << "not cruising before the stop" << s.around;
+      EXPECT_EQ(s.first_other_controlword, 0x0000U) << "Disable voltage at once" << s.around;
+      EXPECT_GT(s.last_step, 0.3 * s.cruise_step)
+          << "a ramp before the power went: not category 0" << s.around;
+    }
+  }
+  // The FAULT state: a category 0 stop whose text names `what`; then its FAULT event, category 0.
+  void expect_category0_fault(const std::optional<tau_msg_RobotState>& fault, const char* what) {
+    ASSERT_TRUE(fault.has_value());
+    EXPECT_EQ(fault->stop_category, 0);
+    EXPECT_NE(std::string(fault->fault_text).find(what), std::string::npos) << fault->fault_text;
+    expect_stop_event(tau_msg_EVENT_FAULT, 0);
+  }
+  // The events so far hold one of `kind`, and each of them names `category`.
+  void expect_stop_event(std::int32_t kind, std::int16_t category) {
+    bool seen = false;
+    while (auto e = cell_->next_event(500)) {
+      if (e->kind != kind) continue;
+      seen = true;
+      EXPECT_EQ(e->stop_category, category) << "event " << kind << ": " << e->text;
+    }
+    EXPECT_TRUE(seen) << "no event of kind " << kind;
+  }
+
+  double motor_max_velocity_ = 4e7;  ///< the fake drives' motors [counts/s], before start()
   std::string config_path_;
   std::unique_ptr<tau::fake::DriveRunner> drives_;
   std::unique_ptr<ControllerProcess> controller_;
@@ -464,6 +498,213 @@ TEST_F(CellE2E, EachStopCategoryIsWhatTheDrivesSee) {
     }
     EXPECT_TRUE(fault_event);
   }
+}
+
+// Issue 28 item 1, the rows of the stop table not above (README "Stop categories"), each over
+// vcan with its fault injected while node 1 cruises at 0.05 m/s: a drive's TPDO silence, its
+// heartbeat lost, a following error, bus-off and the interface down are category 0 (Disable
+// voltage to the drives still on the bus in the next RPDO, at speed, no ramp); a stale stream is
+// category 2 by default and 1 when configured so (a ramp on the path, then holding or power off).
+TEST_F(CellE2E, TpdoSilenceIsACategory0Stop) {
+  ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
+  const std::int64_t cruise = cruise_to(0.3);
+  const std::int64_t stop = monotonic_ns();
+  drives_->inject(2, tau::fake::Silence{});  // a silent drive logs no target: 1 and 3 are seen
+  const auto fault = wait_mode(tau_msg_MODE_FAULT, 20000);
+  expect_category0_fault(fault, "drive silent");
+  ASSERT_TRUE(fault.has_value());
+  EXPECT_EQ(fault->fault_code >> 24, 2U) << fault->fault_text;
+  expect_category0_at(cruise, stop, {1, 3});
+}
+
+TEST_F(CellE2E, AHeartbeatLostIsACategory0Stop) {
+  ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
+  const std::int64_t cruise = cruise_to(0.3);
+  const std::int64_t stop = monotonic_ns();
+  drives_->inject(2, tau::fake::StopHeartbeat{});
+  const auto fault = wait_mode(tau_msg_MODE_FAULT, 20000);  // heartbeat_timeout_ms = 2000
+  expect_category0_fault(fault, "heartbeat lost");
+  ASSERT_TRUE(fault.has_value());
+  EXPECT_EQ(fault->fault_code >> 24, 2U) << fault->fault_text;
+  expect_category0_at(cruise, stop, {1, 2, 3});
+}
+
+// A following error as the drive reports it (statusword bit 13 and its EMCY 0x8611): motors
+// slower (250000 counts/s) than the joints' setpoints at 0.05 m/s (about 390000 counts/s)
+// fall behind until the lag passes the drives' window (0x6065, 300000 counts here: below the
+// loop's own [loop] following_window_rad of 0.05 rad, 534000 counts, so the drive is first).
+class FollowingErrorCellE2E : public CellE2E {
+ protected:
+  void SetUp() override {
+    motor_max_velocity_ = 2.5e5;
+    start("", "following_error_window_counts = 300000\n");
+  }
+};
+
+TEST_F(FollowingErrorCellE2E, AFollowingErrorIsACategory0Stop) {
+  ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
+  const std::int64_t cruise = cruise_to(0.3);
+  const std::int64_t stop = monotonic_ns();
+  const auto fault = wait_mode(tau_msg_MODE_FAULT, 20000);
+  // Its EMCY (0x8611, in the code's low 16 bits) may come a cycle before the statusword with
+  // bit 13: the text then names the EMCY ("drive sent an emergency") of the same drive.
+  expect_category0_fault(fault, "node ");
+  ASSERT_TRUE(fault.has_value());
+  EXPECT_EQ(fault->fault_code & 0xFFFFU, 0x8611U) << "not a following error: " << fault->fault_text;
+  expect_category0_at(cruise, stop, {1, 2, 3});
+}
+
+// Bus-off as a CAN controller's driver reports it: an error frame (tools/cell/campaign.py
+// "busoff"), here from a raw socket of the test's own on the interface.
+TEST_F(CellE2E, BusOffIsACategory0Stop) {
+  ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
+  const std::int64_t cruise = cruise_to(0.3);
+  const std::int64_t stop = monotonic_ns();
+  tau::can::EndpointConfig raw;
+  raw.interface = interface_name();
+  tau::can::Endpoint injector(raw);
+  can_frame e{};
+  e.can_id = CAN_ERR_FLAG | CAN_ERR_BUSOFF;
+  e.len = CAN_ERR_DLC;
+  ASSERT_EQ(injector.send(e), tau::can::TxStatus::kSent);
+  const auto fault = wait_mode(tau_msg_MODE_FAULT, 20000);
+  expect_category0_fault(fault, "CAN bus fault");
+  expect_category0_at(cruise, stop, {1, 2, 3});
+  e.can_id = CAN_ERR_FLAG | CAN_ERR_RESTARTED;  // the controller restarted: resettable again
+  EXPECT_EQ(injector.send(e), tau::can::TxStatus::kSent);
+}
+
+// The interface down (tools/cell/campaign.py "ifdown"; the test runs as root in the guest):
+// nothing reaches the drives while it is down, so the stop shows once it is up again: no ramp
+// before the gap, and the first RPDO after it is Disable voltage, never Enable operation.
+TEST_F(CellE2E, TheInterfaceDownIsACategory0Stop) {
+  ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
+  const std::int64_t cruise = cruise_to(0.3);
+  const std::string link = "ip link set " + interface_name();
+  const std::int64_t stop = monotonic_ns();
+  ASSERT_EQ(std::system((link + " down").c_str()), 0) << "needs root in the guest";
+  std::optional<tau_msg_RobotState> fault = wait_mode(tau_msg_MODE_FAULT, 20000);
+  const std::int64_t up = monotonic_ns();
+  ASSERT_EQ(std::system((link + " up").c_str()), 0);
+  expect_category0_fault(fault, "CAN bus fault");
+  // Up again: wait until each drive latched an RPDO from after the gap.
+  const auto deadline = Clock::now() + std::chrono::seconds(20);
+  auto after_gap = [&] {
+    for (std::uint8_t node = 1; node <= 3; ++node) {
+      if (latched_since(node, up).empty()) return false;
+    }
+    return true;
+  };
+  while (Clock::now() < deadline && !after_gap()) {
+    cell_->heartbeat();
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  ASSERT_TRUE(after_gap()) << "no RPDO reached the drives after the interface came up";
+  expect_category0_at(cruise, stop, {1, 2, 3});
+  for (std::uint8_t node = 1; node <= 3; ++node) {
+    for (const auto& r : latched_since(node, up)) {
+      EXPECT_NE(r.controlword & 0x008F, 0x000FU) << "node " << int(node) << ": Enable operation "
+                                                 << "after the interface came up";
+    }
+  }
+}
+
+// A stream (this test's own client: STREAM_START, then its setpoints, heartbeating) that starves:
+// 20 points a second from the TCP along +y, up to 0.05 m/s in 0.2 s and on for ~2.3 s, then no
+// more. The stop brakes on the path from the stream's last velocity.
+class StaleStreamCellE2E : public CellE2E {
+ protected:
+  void SetUp() override {}
+
+  // Streams the path, waits for node 1 to cruise on it; returns the time it cruised from.
+  std::int64_t stream_and_cruise() {
+    EXPECT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
+    const auto held = wait_mode(tau_msg_MODE_HOLDING, 20000);
+    EXPECT_TRUE(held.has_value());
+    if (!held) return 0;
+    const auto r = command(tau_msg_COMMAND_STREAM_START);
+    EXPECT_TRUE(r.accepted) << r.reason;
+    double p[3] = {held->tcp_command_m[0], held->tcp_command_m[1], held->tcp_command_m[2]};
+    const double y0 = p[1];
+    constexpr double kDt = 0.05;
+    constexpr double kSpeed = 0.05;
+    constexpr double kAccel = 0.25;
+    double v = 0.0;
+    for (int k = 0; k <= 50; ++k) {  // 51 points: the controller buffers 64
+      cell_->send_setpoint(k * kDt, p);
+      const double v_next = std::min(kSpeed, v + kAccel * kDt);
+      p[1] += 0.5 * (v + v_next) * kDt;
+      v = v_next;
+    }
+    const auto deadline = Clock::now() + std::chrono::seconds(30);
+    while (Clock::now() < deadline) {  // past the ramp (5 mm)
+      cell_->heartbeat();
+      const auto st = cell_->next_state(100);
+      if (st && st->mode == tau_msg_MODE_STREAMING && st->tcp_command_m[1] - y0 > 0.01) break;
+    }
+    const std::int64_t from = monotonic_ns();
+    while (Clock::now() < deadline && latched_since(1, from).size() < 7) {
+      cell_->heartbeat();
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return from;
+  }
+  // The stop's start in node 1's log: the first RPDO from `cruise_ns` on (after 7 cruising ones)
+  // whose step is below 0.7 of the cruising step. The test cannot know when the last point
+  // plays; the log shows it.
+  std::int64_t slowing_from(std::int64_t cruise_ns) const {
+    const std::vector<tau::fake::TargetRecord> log = latched_since(1, cruise_ns);
+    std::vector<double> steps;
+    for (std::size_t i = 1; i < log.size() && i <= 7; ++i) {
+      steps.push_back(
+          std::abs(static_cast<double>(log[i].target_counts) - log[i - 1].target_counts));
+    }
+    if (steps.empty()) return cruise_ns;
+    std::sort(steps.begin(), steps.end());
+    const double cruise_step = steps[steps.size() / 2];
+    for (std::size_t i = 8; i < log.size(); ++i) {
+      const double step =
+          std::abs(static_cast<double>(log[i].target_counts) - log[i - 1].target_counts);
+      if (step < 0.7 * cruise_step || (log[i].controlword & 0x008F) != 0x000F) {
+        return log[i].rx_time_ns;
+      }
+    }
+    return log.empty() ? cruise_ns : log.back().rx_time_ns;
+  }
+};
+
+TEST_F(StaleStreamCellE2E, AStarvedStreamIsACategory2StopByDefault) {
+  start("");
+  const std::int64_t cruise = stream_and_cruise();
+  const auto held = wait_mode(tau_msg_MODE_HOLDING, 30000);
+  ASSERT_TRUE(held.has_value());
+  ASSERT_TRUE(wait_settled(20000));
+  EXPECT_EQ(held->stop_category, 2) << "[stops] stale_stream: 2 by default";
+  expect_stop_event(tau_msg_EVENT_STREAM_ENDED, 2);
+  const StopShape s = stop_shape(cruise, slowing_from(cruise));
+  EXPECT_GT(s.cruise_step, 0.0) << s.around;
+  EXPECT_EQ(s.first_other_controlword, 0x000FU) << "power kept: Enable operation" << s.around;
+  EXPECT_GE(s.slowing_steps, 3) << "no ramp on the path" << s.around;
+  EXPECT_EQ(s.last_step, 0.0) << "not at rest";
+}
+
+TEST_F(StaleStreamCellE2E, AStarvedStreamIsACategory1StopWhenConfiguredSo) {
+  start("[stops]\nstale_stream = 1\n");
+  const std::int64_t cruise = stream_and_cruise();
+  const auto disabled = wait_mode(tau_msg_MODE_DISABLED, 30000);
+  ASSERT_TRUE(disabled.has_value());
+  EXPECT_EQ(disabled->stop_category, 1) << "[stops] stale_stream = 1";
+  expect_stop_event(tau_msg_EVENT_STREAM_ENDED, 1);
+  const StopShape s = stop_shape(cruise, slowing_from(cruise));
+  EXPECT_GT(s.cruise_step, 0.0) << s.around;
+  EXPECT_EQ(s.first_other_controlword, 0x0007U) << "Disable operation, once at rest" << s.around;
+  EXPECT_GE(s.slowing_steps, 3) << "no ramp on the path before the power went" << s.around;
+  EXPECT_LT(s.last_step, 0.2 * s.cruise_step) << "power removed before the arm was at rest";
 }
 
 // Issue 11, defect 1: a latched drive fault is recovered without restarting the controller.
