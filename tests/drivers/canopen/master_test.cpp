@@ -983,6 +983,32 @@ TEST_F(MasterTest, TpdoSilenceIsDetectedAfterTheConfiguredCycles) {
   EXPECT_EQ(out_.drives[2].tpdo1_missed_cycles, 3U);
 }
 
+// Issue 28 item 1: a silence found while the RPDOs go out (in send()) quick-stops the drives only
+// after all of them: none gets Quick stop in that cycle, and the user's request of the next
+// cycle (the loop's category 0 stop, Disable voltage) is the next controlword of every drive.
+TEST_F(MasterTest, ASilenceFoundWhileSendingQuickStopsNoDriveBeforeTheNextRequest) {
+  start();
+  run(1);
+  enable_all();
+  std::array<std::size_t, 3> before{};
+  for (std::size_t k = 0; k < 3; ++k) before[k] = bus_.drives[k].controlwords().size();
+  bus_.drives[1].silent_pdo = true;
+  for (int i = 0; i < 10 && (out_.drives[1].faults & kFaultSilent) == 0; ++i) run(1);
+  ASSERT_NE(out_.drives[1].faults & kFaultSilent, 0U);
+  EXPECT_EQ(out_.drives[2].request, Request::kQuickStop);  // the master's own reaction, after
+  sut_->request_all(Request::kDisableVoltage);
+  run(2);
+  for (const std::size_t k : {std::size_t{0}, std::size_t{2}}) {
+    const auto& cws = bus_.drives[k].controlwords();
+    std::optional<std::uint16_t> first_other;
+    for (std::size_t i = before[k]; i < cws.size() && !first_other; ++i) {
+      if (cws[i] != 0x000F) first_other = cws[i];
+    }
+    ASSERT_TRUE(first_other.has_value()) << "drive " << k;
+    EXPECT_EQ(*first_other, 0x0000) << "drive " << k << ": Disable voltage, no quick stop first";
+  }
+}
+
 // Issue 24: the reset runs until the answer to a SYNC sent after it has been checked, so a
 // drive that answers again right at the reset is cleared by that one reset; one still silent
 // stays latched.
