@@ -31,6 +31,7 @@
 #include "tau/kin/full_model.hpp"
 #include "tau/kin/geometry.hpp"
 #include "tau/kin/nominal.hpp"
+#include "tau/loop/faults.hpp"
 
 extern char** environ;
 
@@ -529,6 +530,24 @@ TEST_F(CellE2E, AHeartbeatLostIsACategory0Stop) {
   ASSERT_TRUE(fault.has_value());
   EXPECT_EQ(fault->fault_code >> 24, 2U) << fault->fault_text;
   expect_category0_at(cruise, stop, {1, 2, 3});
+}
+
+// The loop_fault row: a drive that leaves Operation enabled by itself while the arm moves
+// (here its STO input, which this configuration does not name: no [drives]
+// sto_statusword_bit, so it cannot be told from any other drop-out) is the loop's own fault
+// 0xF0000006 "drive disabled", category 0: Disable voltage to the other drives at once.
+TEST_F(CellE2E, ADriveThatLeftOperationEnabledIsACategory0LoopFault) {
+  ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
+  const std::int64_t cruise = cruise_to(0.3);
+  const std::int64_t stop = monotonic_ns();
+  drives_->inject(2, tau::fake::SafeTorqueOff{true});
+  const auto fault = wait_mode(tau_msg_MODE_FAULT, 20000);
+  ASSERT_TRUE(fault.has_value());
+  EXPECT_EQ(fault->fault_code, tau::loop::kFaultDriveDisabled) << fault->fault_text;
+  EXPECT_EQ(fault->stop_category, 0);
+  expect_stop_event(tau_msg_EVENT_FAULT, 0);
+  expect_category0_at(cruise, stop, {1, 3});
 }
 
 // A following error as the drive reports it (statusword bit 13 and its EMCY 0x8611): motors

@@ -179,16 +179,30 @@ def read_flight(raw, text):
     return os.path.basename(path), [r for r in rows if float(r["t_s"]) >= -FLIGHT_BEFORE_S]
 
 
+TRIGGER = re.compile(r"^# trigger: fault 0x([0-9A-F]{8}) at cycle \d+ \(t_s = 0, time_ns (-?\d+)\)")
+
+
 def fault_recording(raw, events, det):
-    """The flight recording of the fault event `det`: the first EVENT_RECORDING after it with
-    its code (made [recorder] after_fault_s after the fault)."""
+    """The flight recording of the fault event `det`: the EVENT_RECORDING after it with its code
+    names the file; a recorder that missed that event (the guest starves the cell's niced
+    recorders) finds it in raw/flight by the trigger line (its code and its cycle's time, the
+    fault event's stamp)."""
     rec = next((e for e in events if e["kind"] == "recording" and e["number"] > det["number"]
                 and e["client_id"] == 0 and e["code"] == det["code"]), None)
-    if rec is None:
-        raise ReportError(f"no flight recording of the fault '{det['text']}' (event #{det['number']})")
-    if rec["text"].startswith("not written"):
-        raise ReportError(f"the flight recording of '{det['text']}' was {rec['text']}")
-    return read_flight(raw, rec["text"])
+    if rec is not None:
+        if rec["text"].startswith("not written"):
+            raise ReportError(f"the flight recording of '{det['text']}' was {rec['text']}")
+        return read_flight(raw, rec["text"])
+    folder = os.path.join(raw, "flight")
+    for name in sorted(os.listdir(folder)) if os.path.isdir(folder) else []:
+        with open(os.path.join(folder, name)) as f:
+            if f.readline().rstrip("\n") != FLIGHT_FORMAT:
+                continue
+            m = TRIGGER.match(f.readline())
+        if m and int(m.group(1), 16) == det["code"] and \
+                abs(int(m.group(2)) - det["stamp_ns"]) <= 100_000_000:
+            return read_flight(raw, name)
+    raise ReportError(f"no flight recording of the fault '{det['text']}' (event #{det['number']})")
 
 
 def diagnostics_series(diag, t0):
@@ -678,8 +692,8 @@ plot {joints}
 set ylabel 'controlword'; set title 'controlword sent (0x0F enable operation, 0x07 disable operation, 0x00 disable voltage)'
 set yrange [-1:16]; set ytics ('0x00' 0, '0x06' 6, '0x07' 7, '0x0F' 15)
 plot {words(8, 'controlword')}
-set ylabel 'statusword & 0x6F'; set title 'statusword state bits (0x27 operation enabled, 0x23 switched on, 0x08 fault)'
-set yrange [-1:112]; set ytics ('0x00' 0, '0x08' 8, '0x21' 33, '0x23' 35, '0x27' 39, '0x40' 64)
+set ylabel 'statusword & 0x6F'; set title 'statusword state bits (0x27 operation enabled, 0x23 switched on, 0x21 ready to switch on, 0x40 switch on disabled, 0x08 fault)'
+set yrange [-4:72]; set ytics ('0x00' 0, '0x08' 8, '0x27' 39, '0x40' 64)
 plot {words(11, 'statusword')}
 set yrange [*:*]; set ytics autofreq
 set ylabel '[us]'; set title 'the cycle: wake-up latency and compute time'

@@ -162,21 +162,28 @@ int run_record(Context& ctx, std::FILE* out, const std::string& path, std::FILE*
 int run_events(Context& ctx) {
   const bool json = ctx.req.options.json;
   EventGaps gaps;
-  while (!interrupted() && Clock::now() < ctx.deadline) {
-    const auto e = ctx.session.event(ctx.deadline);
-    if (!e) continue;
-    const EventGaps::Seen seen = gaps.see(e->number);
+  const auto show = [&](const tau_msg_Event& e) {
+    const EventGaps::Seen seen = gaps.see(e.number);
     if (seen.lost > 0) {
       std::cout << std::flush;
       std::cerr << "tau-cell: " << seen.lost << " event" << (seen.lost == 1 ? "" : "s")
-                << " lost before #" << e->number << "\n";
+                << " lost before #" << e.number << "\n";
     }
     if (seen.restarted) {
       std::cout << std::flush;
-      std::cerr << "tau-cell: event numbers went back to #" << e->number
+      std::cerr << "tau-cell: event numbers went back to #" << e.number
                 << " (the controller restarted?)\n";
     }
-    std::cout << (json ? event_json(*e) : event_text(*e)) << std::endl;
+    std::cout << (json ? event_json(e) : event_text(e)) << std::endl;
+  };
+  while (!interrupted() && Clock::now() < ctx.deadline) {
+    if (const auto e = ctx.session.event(ctx.deadline)) show(*e);
+  }
+  // Ctrl-C or the timeout: what has arrived is printed too (a recorder loses nothing it got).
+  for (int i = 0; i < 100000; ++i) {
+    const auto e = ctx.session.cell().next_event(0);
+    if (!e) break;
+    show(*e);
   }
   if (gaps.lost_total() > 0) {
     std::cerr << "tau-cell: " << gaps.lost_total() << " events lost in all\n";
