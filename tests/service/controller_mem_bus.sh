@@ -45,8 +45,10 @@ step() {
 if step "controller up" state &&
   step "enable" enable --wait &&
   step "move" move 1.25 0.05 0.02 --speed 0.2 --wait &&
-  { grep -qE "tcp actual +1\.25000. +0\.05000. +0\.02000. m" <<<"$out" ||
-    fail "move: the TCP is not at the goal: $out"; } &&
+  { awk '$1 == "tcp" && $2 == "actual" {
+           d = ($3 - 1.25)^2 + ($4 - 0.05)^2 + ($5 - 0.02)^2; ok = d < (1e-5)^2 }
+         END { exit !ok }' <<<"$out" ||
+    fail "move: the TCP is not within 10 um of the goal: $out"; } &&
   step "disable" disable --wait; then
   grep -q "mode disabled" <<<"$out" || fail "disable: not disabled: $out"
 fi
