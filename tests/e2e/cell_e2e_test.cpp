@@ -771,6 +771,29 @@ TEST_F(CellE2E, ASilentDriveIsRecoveredByOneFaultReset) {
   ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
 }
 
+// The shutdown row (SIGTERM), category 1 as node 1 saw it: cruising, a ramp on the path, then
+// Disable operation once at rest, and the service exits 0.
+TEST_F(CellE2E, SigtermIsACategory1StopOnThePath) {
+  ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
+  const std::int64_t cruise = cruise_to(0.3);
+  const std::int64_t stop = monotonic_ns();
+  controller_->signal(SIGTERM);
+  std::optional<int> rc;
+  const auto deadline = Clock::now() + std::chrono::seconds(20);
+  while (!rc && Clock::now() < deadline) {
+    cell_->heartbeat();
+    rc = controller_->wait_exit(20);
+  }
+  ASSERT_TRUE(rc.has_value()) << "tau-controller did not exit after SIGTERM";
+  EXPECT_EQ(*rc, 0);
+  const StopShape s = stop_shape(cruise, stop);
+  EXPECT_GT(s.cruise_step, 0.0) << s.around;
+  EXPECT_EQ(s.first_other_controlword, 0x0007U) << "Disable operation, once at rest" << s.around;
+  EXPECT_GE(s.slowing_steps, 3) << "no ramp on the path before the power went" << s.around;
+  EXPECT_LT(s.last_step, 0.2 * s.cruise_step) << "power removed before the arm was at rest";
+}
+
 // Issue 11, defect 5: SIGTERM during a slow move ends with the robot stopped (configured stop
 // deceleration), the drives disabled, the final DISABLED state published and no reply to the
 // controller's own DISABLE.
@@ -820,11 +843,13 @@ TEST_F(CellE2E, SigtermDuringASlowMoveStopsDisablesAndPublishesTheFinalState) {
 
 // A cell that goes quiet mid-move (killed, or its network gone): the robot stops within the
 // link timeout and says why.
+// The stop is the link_lost row's, category 2 (as node 1 saw it): cruising on until the link
+// timeout, then a ramp on the path with Enable operation kept, at rest.
 TEST_F(CellE2E, ACellThatGoesQuietMidMoveStopsTheRobot) {
   ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
   ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
-  ASSERT_TRUE(command(tau_msg_COMMAND_MOVE_TO, 1.35, 0.35, 0.0, 0.05).accepted);
-  ASSERT_TRUE(wait_mode(tau_msg_MODE_MOVING, 20000).has_value());
+  const std::int64_t cruise = cruise_to(0.35);
+  const std::int64_t quiet = monotonic_ns();
   const auto quiet_from = Clock::now();
   // No heartbeat from here on: just read the state.
   std::optional<tau_msg_RobotState> s;
@@ -843,6 +868,13 @@ TEST_F(CellE2E, ACellThatGoesQuietMidMoveStopsTheRobot) {
     EXPECT_EQ(e->stop_category, 2);
   }
   EXPECT_TRUE(link_lost) << "no LINK_LOST event";
+  ASSERT_TRUE(wait_settled(20000));
+  const StopShape shape = stop_shape(cruise, quiet);
+  EXPECT_GT(shape.cruise_step, 0.0) << shape.around;
+  EXPECT_EQ(shape.first_other_controlword, 0x000FU)
+      << "power kept: Enable operation" << shape.around;
+  EXPECT_GE(shape.slowing_steps, 3) << "no ramp on the path" << shape.around;
+  EXPECT_EQ(shape.last_step, 0.0) << "not at rest";
 }
 
 // The cell controller is a real tau-cell process, SIGKILLed in the middle of `move --wait`: the
