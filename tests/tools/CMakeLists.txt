@@ -26,3 +26,13 @@ endif()
 add_test(NAME tau_calib_cli_test
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tau_calib_cli_test.sh $<TARGET_FILE:tau-calib>)
 set_tests_properties(tau_calib_cli_test PROPERTIES LABELS unit TIMEOUT 300)
+
+# tools/rt-check --native (issue 27) still runs and prints its format: --no-rt (SCHED_OTHER, the
+# simulated cell's supervision), 2 s per run, the built tau-controller and tau-cell on the
+# in-memory CAN bus, DDS on loopback; no timing goal is checked. Serial: it runs cyclictest
+# and the controller at once and takes both CPUs for a few seconds.
+if(TARGET tau-controller AND TARGET tau-cell)
+  add_test(NAME rt_check_native
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/rt_check_native.sh ${CMAKE_BINARY_DIR})
+  set_tests_properties(rt_check_native PROPERTIES LABELS dds TIMEOUT 300 RUN_SERIAL TRUE)
+endif()
