@@ -532,6 +532,26 @@ void ServiceConfig::apply_rates() {
   controller.snapshot_every = std::max(1, static_cast<int>(std::lround(rate_hz / state_rate_hz)));
 }
 
+namespace {
+
+// [recorder]: the history, the post-fault window and the folder.
+void validate_recorder(const RecorderConfig& rec, double rate_hz) {
+  auto bad = [](const std::string& what) { throw ConfigError(what); };
+  if (!(rec.seconds >= 0.0 && rec.seconds <= 60.0)) bad("[recorder] seconds must be 0 .. 60");
+  if (rec.seconds > 0.0 && rec.capacity(rate_hz) < 2) {
+    bad("[recorder] seconds must keep at least 2 cycles (or be 0: no recorder)");
+  }
+  if (!(rec.after_fault_s >= 0.0 && rec.after_fault_s <= 5.0 &&
+        (rec.seconds == 0.0 || rec.after_fault_s < rec.seconds))) {
+    bad("[recorder] after_fault_s must be 0 .. 5 and below seconds");
+  }
+  if (!rec.directory.empty() && rec.directory.front() != '/') {
+    bad("[recorder] directory must be an absolute path");
+  }
+}
+
+}  // namespace
+
 void validate(const ServiceConfig& c) {
   auto bad = [](const std::string& what) { throw ConfigError(what); };
   // The service's own: the product's envelope and what spans components.
@@ -597,18 +617,7 @@ void validate(const ServiceConfig& c) {
     bad("[dds] state_rate_hz must be 10 .. [loop] rate_hz (the state topic offers a 100 ms "
         "deadline)");
   }
-  const RecorderConfig& rec = c.recorder;
-  if (!(rec.seconds >= 0.0 && rec.seconds <= 60.0)) bad("[recorder] seconds must be 0 .. 60");
-  if (rec.seconds > 0.0 && rec.capacity(c.rate_hz) < 2) {
-    bad("[recorder] seconds must keep at least 2 cycles (or be 0: no recorder)");
-  }
-  if (!(rec.after_fault_s >= 0.0 && rec.after_fault_s <= 5.0 &&
-        (rec.seconds == 0.0 || rec.after_fault_s < rec.seconds))) {
-    bad("[recorder] after_fault_s must be 0 .. 5 and below seconds");
-  }
-  if (!rec.directory.empty() && rec.directory.front() != '/') {
-    bad("[recorder] directory must be an absolute path");
-  }
+  validate_recorder(c.recorder, c.rate_hz);
   // Each component's own checks, the same its constructor makes.
   component("[can]/[drives]:", [&] { canopen::validate(c.master); });
   component("[loop]/[motion]/[stops]:", [&] { loop::validate(c.controller); });
