@@ -26,3 +26,14 @@ endif()
 add_test(NAME tau_calib_cli_test
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tau_calib_cli_test.sh $<TARGET_FILE:tau-calib>)
 set_tests_properties(tau_calib_cli_test PROPERTIES LABELS unit TIMEOUT 300)
+
+# tau-latency (tools/tau-latency): its arithmetic, and a smoke run of 50 commands natively on
+# the in-memory bus with DDS on loopback (output and that every command moved; no timing).
+if(TARGET tau-latency)
+  tau_add_unit_test(tau_latency_test SOURCES tau_latency_test.cpp LIBS tau_latency_core)
+  add_test(NAME tau_latency_smoke
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tau_latency_smoke.sh $<TARGET_FILE:tau-latency>)
+  set_tests_properties(tau_latency_smoke PROPERTIES
+    LABELS dds TIMEOUT 300 RUN_SERIAL TRUE
+    ENVIRONMENT "CYCLONEDDS_URI=file://${PROJECT_SOURCE_DIR}/tests/dds/cyclonedds-loopback.xml")
+endif()

@@ -15,8 +15,10 @@ InProcessController::InProcessController(service::ServiceConfig config)
     : config_(std::move(config)),
       geometry_(kin::load_geometry_or_reference(config_.robot.geometry)) {
   if (!canopen::is_mem_bus(config_.interface)) {
-    throw std::invalid_argument("tau-latency runs the controller on an in-memory bus (mem:NAME), "
-                                "not on '" + config_.interface + "'");
+    throw std::invalid_argument(
+        "tau-latency runs the controller on an in-memory bus (mem:NAME), "
+        "not on '" +
+        config_.interface + "'");
   }
   service::set_position_limits(config_.master, geometry_.limits,
                                config_.position_limit_margin_deg * std::numbers::pi / 180.0);
@@ -62,7 +64,9 @@ void InProcessController::serve() noexcept {
       if (loop_->pop_diagnostics(*diagnostics)) middleware_->publish_diagnostics(*diagnostics);
       std::vector<std::string> failures;
       if (!rt_reported_.load() && loop_->take_setup_failures(failures)) {
-        for (const std::string& f : failures) rt_failures_ += (rt_failures_.empty() ? "" : "; ") + f;
+        for (const std::string& f : failures) {
+          rt_failures_ += (rt_failures_.empty() ? "" : "; ") + f;
+        }
         rt_reported_.store(true);
       }
       canopen::DriveStates report;

@@ -11,9 +11,9 @@ constexpr std::int64_t kNever = std::numeric_limits<std::int64_t>::max();
 
 // The first record of `drive` at or after `t_ns`.
 std::size_t first_at_or_after(const std::vector<TargetSample>& drive, std::int64_t t_ns) {
-  const auto it = std::lower_bound(
-      drive.begin(), drive.end(), t_ns,
-      [](const TargetSample& s, std::int64_t t) { return s.rx_time_ns < t; });
+  const auto it =
+      std::lower_bound(drive.begin(), drive.end(), t_ns,
+                       [](const TargetSample& s, std::int64_t t) { return s.rx_time_ns < t; });
   return static_cast<std::size_t>(it - drive.begin());
 }
 
@@ -93,8 +93,9 @@ std::vector<std::int64_t> moved_latencies(std::span<const CommandResult> results
 }
 
 std::size_t count_of(std::span<const CommandResult> results, Outcome outcome) {
-  return static_cast<std::size_t>(std::count_if(
-      results.begin(), results.end(), [outcome](const CommandResult& r) { return r.outcome == outcome; }));
+  return static_cast<std::size_t>(
+      std::count_if(results.begin(), results.end(),
+                    [outcome](const CommandResult& r) { return r.outcome == outcome; }));
 }
 
 }  // namespace tau::latency

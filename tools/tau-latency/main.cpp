@@ -81,8 +81,7 @@ exit status: 0 when every command moved the drives (the goal is reported, not en
 // the command's path; --strict-supervision keeps the configuration's.
 constexpr const char* kRelaxedSupervision[] = {
     "can.drive_sync_supervision=false", "can.tpdo_timeout_cycles=50",
-    "drives.feedback_max_missed_syncs=10", "loop.feedback_loss_cycles=50",
-    "loop.overrun_burst=0"};
+    "drives.feedback_max_missed_syncs=10", "loop.feedback_loss_cycles=50", "loop.overrun_burst=0"};
 
 struct Options {
   int count = 1000;
@@ -134,7 +133,9 @@ Options parse_args(int argc, char** argv) {
 
 tau::service::ServiceConfig effective_config(const Options& o) {
   std::vector<std::string> overrides;
-  if (!o.strict_supervision) overrides.assign(std::begin(kRelaxedSupervision), std::end(kRelaxedSupervision));
+  if (!o.strict_supervision) {
+    overrides.assign(std::begin(kRelaxedSupervision), std::end(kRelaxedSupervision));
+  }
   overrides.insert(overrides.end(), o.overrides.begin(), o.overrides.end());
   tau::service::ServiceConfig c =
       o.config_path ? tau::service::load_config(*o.config_path, overrides)
@@ -153,6 +154,7 @@ pid_t spawn_role(int argc, char** argv, const std::string& role, const std::stri
   args.emplace_back("--role");
   args.push_back(role);
   std::vector<char*> cargs;
+  cargs.reserve(args.size() + 1);
   for (std::string& a : args) cargs.push_back(a.data());
   cargs.push_back(nullptr);
   posix_spawn_file_actions_t actions;
@@ -164,7 +166,9 @@ pid_t spawn_role(int argc, char** argv, const std::string& role, const std::stri
   pid_t pid = 0;
   const int rc = posix_spawn(&pid, "/proc/self/exe", &actions, nullptr, cargs.data(), environ);
   posix_spawn_file_actions_destroy(&actions);
-  if (rc != 0) throw std::runtime_error("cannot start the " + role + " process: " + std::strerror(rc));
+  if (rc != 0) {
+    throw std::runtime_error("cannot start the " + role + " process: " + std::strerror(rc));
+  }
   return pid;
 }
 
@@ -241,8 +245,9 @@ int report(const tau::service::ServiceConfig& config, bool strict, const Command
             << (strict ? "as configured" : "relaxed (see --help)") << "\n"
             << "command-to-motion (client dds_write of JOG -> first RPDO1 with a changed target "
                "at the fake drives):\n"
-            << "  commands " << run.commands.size() << ", moved " << count_of(results, Outcome::kMoved)
-            << ", not at rest " << count_of(results, Outcome::kNotAtRest) << ", no motion "
+            << "  commands " << run.commands.size() << ", moved "
+            << count_of(results, Outcome::kMoved) << ", not at rest "
+            << count_of(results, Outcome::kNotAtRest) << ", no motion "
             << count_of(results, Outcome::kNoMotion) << ", rejected "
             << count_of(results, Outcome::kRejected) << "\n";
   print_summary("latency", cmd);
@@ -255,11 +260,13 @@ int report(const tau::service::ServiceConfig& config, bool strict, const Command
             << us(period_ns) << " + DDS one-way p99 (round trip p99 / 2) " << us(rtt.p99_ns / 2)
             << " = " << us(goal_ns) << ": " << (met ? "met" : "NOT met") << "\n";
   std::cout << "tau-latency: moved " << count_of(results, Outcome::kMoved) << "/"
-            << run.commands.size() << ", p99 " << us(cmd.p99_ns) << ", goal " << us(goal_ns)
-            << ", " << (met ? "met" : "not met") << "\n";
+            << run.commands.size() << ", p99 " << us(cmd.p99_ns) << ", goal " << us(goal_ns) << ", "
+            << (met ? "met" : "not met") << "\n";
   const bool all_moved = run.client_status == 0 && !run.commands.empty() &&
                          count_of(results, Outcome::kMoved) == run.commands.size();
-  if (run.client_status != 0) std::cerr << "tau-latency: the client exited " << run.client_status << "\n";
+  if (run.client_status != 0) {
+    std::cerr << "tau-latency: the client exited " << run.client_status << "\n";
+  }
   return all_moved && ping.lost == 0 ? 0 : 1;
 }
 
@@ -275,7 +282,9 @@ int run(int argc, char** argv, const Options& o) {
   std::cerr << "tau-latency: " << o.count << " DDS round trips\n";
   const pid_t pong = spawn_role(argc, argv, "pong", "");
   const PingResult ping = run_ping(config.dds, o.count, period_ns);
-  if (const int rc = wait_child(pong); rc != 0) std::cerr << "tau-latency: pong exited " << rc << "\n";
+  if (const int rc = wait_child(pong); rc != 0) {
+    std::cerr << "tau-latency: pong exited " << rc << "\n";
+  }
   return report(config, o.strict_supervision, commands, ping);
 }
 

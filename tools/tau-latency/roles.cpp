@@ -38,7 +38,8 @@ void random_pause(std::mt19937_64& rng, std::int64_t min_ns, std::int64_t max_ns
 
 // Waits for a state in HOLDING that has seen command `seq`: the robot is at rest after it.
 bool wait_at_rest(cell::CellEndpoint& ep, std::uint64_t seq) {
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(kReplyTimeoutMs);
+  const auto deadline =
+      std::chrono::steady_clock::now() + std::chrono::milliseconds(kReplyTimeoutMs);
   while (std::chrono::steady_clock::now() < deadline) {
     const std::optional<tau_msg_RobotState> s = ep.next_state(100);
     if (s && s->mode == tau_msg_MODE_HOLDING && s->last_command_seq >= seq) return true;

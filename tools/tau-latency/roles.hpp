@@ -16,10 +16,10 @@ namespace tau::latency {
 
 struct ClientOptions {
   dds::BridgeConfig dds;
-  int count = 1000;               ///< JOG commands
+  int count = 1000;                    ///< JOG commands
   std::int64_t period_ns = 1'000'000;  ///< the loop's period: the random pause's unit [ns]
-  double jog_speed_m_s = 0.02;    ///< along world x, alternating in sign
-  double jog_timeout_s = 0.01;    ///< the jog stops by itself after this
+  double jog_speed_m_s = 0.02;         ///< along world x, alternating in sign
+  double jog_timeout_s = 0.01;         ///< the jog stops by itself after this
 };
 
 /// The cell's side; returns the exit status (0: every command answered, 1: a failure, said on
