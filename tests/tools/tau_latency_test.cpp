@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cstdint>
+#include <sstream>
+#include <stdexcept>
 #include <vector>
 
 #include "tau-latency/latency.hpp"
@@ -91,6 +93,31 @@ TEST(TauLatencySummary, NearestRankPercentiles) {
   EXPECT_EQ(sut.max_ns, 100);
   EXPECT_EQ(summarize({7}).p99_ns, 7);
   EXPECT_EQ(summarize({}).count, 0U);
+}
+
+TEST(TauLatencyTargetLog, OneVectorPerNodeInFileOrder) {
+  std::istringstream in(
+      "node,sync_count,sync_counter,rx_time_ns,controlword,target_counts,superseded,"
+      "actual_counts\n"
+      "1,1,-1,1000,0x000F,5,0,5\n"
+      "2,1,-1,1010,0x000F,-7,0,-7\n"
+      "1,2,-1,2000,0x000F,6,0,5\n"
+      "2,2,-1,20");  // being written
+
+  const auto sut = tau::latency::parse_target_log(in);
+
+  ASSERT_EQ(sut.size(), 2U);
+  ASSERT_EQ(sut[0].size(), 2U);
+  EXPECT_EQ(sut[0][1].rx_time_ns, 2000);
+  EXPECT_EQ(sut[0][1].target_counts, 6);
+  ASSERT_EQ(sut[1].size(), 1U);
+  EXPECT_EQ(sut[1][0].target_counts, -7);
+}
+
+TEST(TauLatencyTargetLog, MalformedRowNamesItsLine) {
+  std::istringstream in("header\n1,1,-1,1000,0x000F,5,0,5\nnot,a,row\n");
+
+  EXPECT_THROW((void)tau::latency::parse_target_log(in), std::runtime_error);
 }
 
 }  // namespace

@@ -1,25 +1,37 @@
 #include "in_process_controller.hpp"
 
+#include <cstdio>
 #include <iostream>
 #include <numbers>
-#include <stdexcept>
 #include <utility>
 #include <vector>
 
-#include "tau/canopen/mem_bus.hpp"
 #include "tau/service/drive_limits.hpp"
 
 namespace tau::latency {
+namespace {
+
+// One line (one write, so it does not interleave with the client's) per entry into fault.
+void log_fault(const canopen::DriveStates& report) {
+  std::string line =
+      "tau-latency: the loop entered fault at master cycle " + std::to_string(report.cycle);
+  for (std::size_t i = 0; i < report.count; ++i) {
+    const canopen::DriveState& d = report.drives[i];
+    char text[400];
+    char faults[160];
+    canopen::describe_faults(d.faults, faults, sizeof faults);
+    std::snprintf(text, sizeof text, "; drive %u: EMCY 0x%04x (%u), faults [%s]", d.node_id,
+                  d.last_emcy_code, d.emcy_count, faults);
+    line += text;
+  }
+  std::cerr << line + "\n";
+}
+
+}  // namespace
 
 InProcessController::InProcessController(service::ServiceConfig config)
     : config_(std::move(config)),
       geometry_(kin::load_geometry_or_reference(config_.robot.geometry)) {
-  if (!canopen::is_mem_bus(config_.interface)) {
-    throw std::invalid_argument(
-        "tau-latency runs the controller on an in-memory bus (mem:NAME), "
-        "not on '" +
-        config_.interface + "'");
-  }
   service::set_position_limits(config_.master, geometry_.limits,
                                config_.position_limit_margin_deg * std::numbers::pi / 180.0);
   canopen::validate(config_.master);
@@ -70,17 +82,7 @@ void InProcessController::serve() noexcept {
         rt_reported_.store(true);
       }
       canopen::DriveStates report;
-      while (loop_->pop_fault_report(report)) {
-        std::cerr << "tau-latency: the loop entered fault at master cycle " << report.cycle;
-        for (std::size_t i = 0; i < report.count; ++i) {
-          const canopen::DriveState& d = report.drives[i];
-          char faults[160];
-          canopen::describe_faults(d.faults, faults, sizeof faults);
-          std::cerr << "; drive " << int(d.node_id) << ": EMCY 0x" << std::hex << d.last_emcy_code
-                    << std::dec << " (" << d.emcy_count << "), faults [" << faults << "]";
-        }
-        std::cerr << "\n";
-      }
+      while (loop_->pop_fault_report(report)) log_fault(report);
     }
   } catch (const std::exception& e) {
     std::cerr << "tau-latency: middleware: " << e.what() << "\n";

@@ -4,7 +4,8 @@
 // middleware and the robot's DDS endpoint, wired as controller/service/main.cpp wires them,
 // and a thread that runs the middleware as main()'s serve() does (without systemd and the
 // controlled stop on a signal). The fake drives' RPDO1 record (DriveRunner::targets()) is
-// what tau-latency times the commands against.
+// what tau-latency times the commands against. On a SocketCAN interface (the vcan guest) the
+// drives are another process's (tau-fake-drive, its --target-log is the record).
 #include <atomic>
 #include <memory>
 #include <string>
@@ -25,7 +26,7 @@ namespace tau::latency {
 class InProcessController {
  public:
   /// Starts everything: DDS participant, bus and fake drives, master start-up (SDO, NMT),
-  /// loop thread, middleware thread. `config.interface` must be a "mem:NAME" bus. Throws what
+  /// loop thread, middleware thread, on `config.interface` (SocketCAN or "mem:NAME"). Throws what
   /// the parts throw (std::runtime_error and its kin) naming the failure.
   explicit InProcessController(service::ServiceConfig config);
   /// Stops the middleware thread and the loop, releases the drives (pre-operational).
@@ -33,8 +34,8 @@ class InProcessController {
   InProcessController(const InProcessController&) = delete;
   InProcessController& operator=(const InProcessController&) = delete;
 
-  /// The fake drives on the bus's other end.
-  [[nodiscard]] fake::DriveRunner& drives() noexcept { return *channel_->fake_drives(); }
+  /// The fake drives on a mem: bus's other end; null on SocketCAN.
+  [[nodiscard]] fake::DriveRunner* drives() noexcept { return channel_->fake_drives(); }
   [[nodiscard]] const service::ServiceConfig& config() const noexcept { return config_; }
   /// One line: the bus, the drives' thread and the loop thread's real-time setup.
   [[nodiscard]] std::string description() const;

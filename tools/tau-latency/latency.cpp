@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <sstream>
+#include <stdexcept>
+#include <string>
 
 namespace tau::latency {
 namespace {
@@ -66,6 +69,34 @@ std::vector<CommandResult> match_commands(std::span<const WrittenCommand> comman
     out[i] = match_one(commands[i].write_ns, end_ns, drives);
   }
   return out;
+}
+
+std::vector<std::vector<TargetSample>> parse_target_log(std::istream& in) {
+  std::vector<std::vector<TargetSample>> drives;
+  std::vector<long> nodes;
+  std::string line;
+  for (int number = 1; std::getline(in, line); ++number) {
+    if (in.eof()) break;  // a last line without its newline: still being written
+    if (number == 1 || line.empty()) continue;  // the header
+    std::istringstream row(line);
+    std::string field[6];
+    for (std::string& f : field) std::getline(row, f, ',');
+    try {
+      const long node = std::stol(field[0]);
+      const TargetSample s{std::stoll(field[3]), static_cast<std::int32_t>(std::stol(field[5]))};
+      const auto index =
+          static_cast<std::size_t>(std::find(nodes.begin(), nodes.end(), node) - nodes.begin());
+      if (index == nodes.size()) {
+        nodes.push_back(node);
+        drives.emplace_back();
+      }
+      drives[index].push_back(s);
+    } catch (const std::logic_error&) {
+      throw std::runtime_error("target log line " + std::to_string(number) +
+                               ": not a row: " + line);
+    }
+  }
+  return drives;
 }
 
 Summary summarize(std::vector<std::int64_t> values_ns) {

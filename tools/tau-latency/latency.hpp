@@ -3,6 +3,7 @@
 // percentiles of a set of durations. Pure functions, tested in tests/tools/tau_latency_test.cpp.
 #include <cstddef>
 #include <cstdint>
+#include <istream>
 #include <span>
 #include <vector>
 
@@ -41,6 +42,12 @@ struct WrittenCommand {
 /// same target.
 [[nodiscard]] std::vector<CommandResult> match_commands(
     std::span<const WrittenCommand> commands, std::span<const std::vector<TargetSample>> drives);
+
+/// tau-fake-drive's --target-log CSV (header node,sync_count,sync_counter,rx_time_ns,
+/// controlword,target_counts,...): one vector per node, in order of the nodes' first rows,
+/// rows in file order; a last line without its newline (the log still being written) is left
+/// out. Throws std::runtime_error naming the line of a malformed row.
+[[nodiscard]] std::vector<std::vector<TargetSample>> parse_target_log(std::istream& in);
 
 /// The distribution of a set of durations [ns].
 struct Summary {

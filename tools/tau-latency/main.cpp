@@ -17,6 +17,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -26,6 +27,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "tau-latency/in_process_controller.hpp"
@@ -61,14 +63,22 @@ options:
       --set SECTION.KEY=VALUE
                         overrides a key, as tau-controller --set (repeatable)
       --domain N        DDS domain, overrides [dds] domain
+  -i, --interface NAME  CAN interface instead of mem:latency: a SocketCAN one (vcan0 in a
+                        guest) with tau-fake-drive on it, whose --target-log FILE is then
+                        given as --drives-log FILE
+      --drives-log FILE the drives' RPDO1 record on SocketCAN (see --interface)
       --strict-supervision
                         keep the configuration's supervision; by default it is relaxed as
                         for the simulated cell (none of it is on the command's path):
                         can.drive_sync_supervision=false, can.tpdo_timeout_cycles=50,
-                        drives.feedback_max_missed_syncs=10, loop.feedback_loss_cycles=50,
+                        can.drive_consumer_timeout_ms=3000,
+                        drives.feedback_max_missed_syncs=10,
+                        drives.heartbeat_timeout_ms=2000, loop.feedback_loss_cycles=50,
                         loop.overrun_burst=0
       --jog-speed M_S   JOG speed along world x [m/s] (default 0.02)
       --jog-timeout S   JOG timeout: it stops by itself after this [s] (default 0.01)
+      --rest-periods N  before each JOG, once the robot is at rest, a random pause of N to
+                        N+2 loop periods (default 2; more in a guest, whose loop runs late)
   -h, --help            this text
 
 exit status: 0 when every command moved the drives (the goal is reported, not enforced),
@@ -79,17 +89,24 @@ exit status: 0 when every command moved the drives (the goal is reported, not en
 // user's --set: on a shared machine that is not real-time, the drives' 1.5-period SYNC timeout
 // and the master's TPDO timeout trip within seconds even with SCHED_FIFO. None of these is on
 // the command's path; --strict-supervision keeps the configuration's.
-constexpr const char* kRelaxedSupervision[] = {
-    "can.drive_sync_supervision=false", "can.tpdo_timeout_cycles=50",
-    "drives.feedback_max_missed_syncs=10", "loop.feedback_loss_cycles=50", "loop.overrun_burst=0"};
+constexpr const char* kRelaxedSupervision[] = {"can.drive_sync_supervision=false",
+                                               "can.tpdo_timeout_cycles=50",
+                                               "can.drive_consumer_timeout_ms=3000",
+                                               "drives.feedback_max_missed_syncs=10",
+                                               "drives.heartbeat_timeout_ms=2000",
+                                               "loop.feedback_loss_cycles=50",
+                                               "loop.overrun_burst=0"};
 
 struct Options {
   int count = 1000;
   std::optional<std::string> config_path;
   std::vector<std::string> overrides;
   std::optional<std::uint32_t> domain;
+  std::optional<std::string> interface;
+  std::string drives_log;  ///< on SocketCAN: tau-fake-drive's --target-log
   double jog_speed_m_s = 0.02;
   double jog_timeout_s = 0.01;
+  int rest_periods = 2;
   bool strict_supervision = false;
   std::string role;  ///< internal: "client" or "pong" in the child processes
 };
@@ -109,8 +126,11 @@ Options parse_args(int argc, char** argv) {
      o.overrides.emplace_back(v);
    }).repeatable();
   p.integer("--domain", "N", o.domain, 0, 232);
+  p.string("-i, --interface", "NAME", o.interface);
+  p.string("--drives-log", "FILE", o.drives_log);
   p.number("--jog-speed", "M_S", o.jog_speed_m_s, {}, 1e-4, 1.0);
   p.number("--jog-timeout", "S", o.jog_timeout_s, {}, 1e-3, 1.0);
+  p.integer("--rest-periods", "N", o.rest_periods, 2, 1000);
   p.flag("--strict-supervision", o.strict_supervision);
   p.string("--role", "ROLE", o.role);
   try {
@@ -121,6 +141,10 @@ Options parse_args(int argc, char** argv) {
     }
     if (!args.positional.empty()) {
       throw tau::cli::UsageError("unexpected argument '" + args.positional.front() + "'");
+    }
+    if (o.interface && !tau::canopen::is_mem_bus(*o.interface) && o.drives_log.empty()) {
+      throw tau::cli::UsageError("--interface " + *o.interface +
+                                 " needs --drives-log (tau-fake-drive's --target-log)");
     }
     if (!o.role.empty() && o.role != "client" && o.role != "pong") {
       throw tau::cli::UsageError("--role: 'client' or 'pong', not '" + o.role + "'");
@@ -140,7 +164,11 @@ tau::service::ServiceConfig effective_config(const Options& o) {
   tau::service::ServiceConfig c =
       o.config_path ? tau::service::load_config(*o.config_path, overrides)
                     : tau::service::parse_config("", "built-in defaults", overrides);
-  if (!tau::canopen::is_mem_bus(c.interface)) c.interface = "mem:latency";
+  if (o.interface) {
+    c.interface = *o.interface;
+  } else if (!tau::canopen::is_mem_bus(c.interface)) {
+    c.interface = "mem:latency";
+  }
   if (o.domain) c.dds.domain_id = *o.domain;
   c.apply_rates();
   tau::service::validate(c);
@@ -199,7 +227,28 @@ struct CommandRun {
   int client_status = 0;
 };
 
-CommandRun run_commands(int argc, char** argv, const tau::service::ServiceConfig& config) {
+// The drives' RPDO1 record: the in-process fake drives', or tau-fake-drive's target log (which
+// it flushes every 200 ms while frames come: read after a few flushes).
+std::vector<std::vector<TargetSample>> drive_record(InProcessController& controller,
+                                                    const std::string& drives_log) {
+  std::vector<std::vector<TargetSample>> out;
+  if (tau::fake::DriveRunner* drives = controller.drives(); drives != nullptr) {
+    for (const std::uint8_t node : drives->nodes()) {
+      std::vector<TargetSample>& samples = out.emplace_back();
+      for (const tau::fake::TargetRecord& r : drives->targets(node)) {
+        samples.push_back({r.rx_time_ns, r.target_counts});
+      }
+    }
+    return out;
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
+  std::ifstream in(drives_log);
+  if (!in) throw std::runtime_error("cannot read the drives' log " + drives_log);
+  return parse_target_log(in);
+}
+
+CommandRun run_commands(int argc, char** argv, const tau::service::ServiceConfig& config,
+                        const std::string& drives_log) {
   char path[] = "/tmp/tau-latency-XXXXXX";
   const int fd = ::mkstemp(path);
   if (fd < 0) throw std::runtime_error(std::string("mkstemp: ") + std::strerror(errno));
@@ -210,12 +259,7 @@ CommandRun run_commands(int argc, char** argv, const tau::service::ServiceConfig
     const pid_t client = spawn_role(argc, argv, "client", path);
     run.client_status = wait_child(client);
     run.description = controller.description();
-    for (const std::uint8_t node : controller.drives().nodes()) {
-      std::vector<TargetSample>& samples = run.drives.emplace_back();
-      for (const tau::fake::TargetRecord& r : controller.drives().targets(node)) {
-        samples.push_back({r.rx_time_ns, r.target_counts});
-      }
-    }
+    run.drives = drive_record(controller, drives_log);
   }
   run.commands = read_commands(path);
   ::unlink(path);
@@ -274,11 +318,12 @@ int run(int argc, char** argv, const Options& o) {
   const tau::service::ServiceConfig config = effective_config(o);
   const std::int64_t period_ns = config.master.cycle_period_ns;
   if (o.role == "client") {
-    return run_client({config.dds, o.count, period_ns, o.jog_speed_m_s, o.jog_timeout_s});
+    return run_client(
+        {config.dds, o.count, period_ns, o.jog_speed_m_s, o.jog_timeout_s, o.rest_periods});
   }
   if (o.role == "pong") return run_pong(config.dds);
   std::cerr << "tau-latency: " << o.count << " JOG commands on " << config.interface << "\n";
-  const CommandRun commands = run_commands(argc, argv, config);
+  const CommandRun commands = run_commands(argc, argv, config, o.drives_log);
   std::cerr << "tau-latency: " << o.count << " DDS round trips\n";
   const pid_t pong = spawn_role(argc, argv, "pong", "");
   const PingResult ping = run_ping(config.dds, o.count, period_ns);

@@ -80,8 +80,8 @@ int run_client(const ClientOptions& o) {
   std::uint64_t last = *enabled;
   for (int i = 0; i < o.count; ++i) {
     if (!wait_at_rest(ep, last)) return 1;
-    // Two to four periods: the drives have seen two RPDO1s at rest, at a random phase.
-    random_pause(rng, 2 * o.period_ns, 4 * o.period_ns);
+    // At least two periods: the drives have seen two RPDO1s at rest; at a random phase.
+    random_pause(rng, o.rest_periods * o.period_ns, (o.rest_periods + 2) * o.period_ns);
     tau_msg_Command c{};
     c.kind = tau_msg_COMMAND_JOG;
     c.target[0] = (i % 2 == 0 ? 1.0 : -1.0) * o.jog_speed_m_s;

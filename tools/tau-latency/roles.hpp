@@ -20,6 +20,7 @@ struct ClientOptions {
   std::int64_t period_ns = 1'000'000;  ///< the loop's period: the random pause's unit [ns]
   double jog_speed_m_s = 0.02;         ///< along world x, alternating in sign
   double jog_timeout_s = 0.01;         ///< the jog stops by itself after this
+  int rest_periods = 2;  ///< at rest, a random pause of rest_periods .. +2 periods before a JOG
 };
 
 /// The cell's side; returns the exit status (0: every command answered, 1: a failure, said on
