@@ -138,6 +138,22 @@ void FlightRecorder::on_fault(std::uint32_t code) noexcept {
   }
 }
 
+void FlightRecorder::finish() noexcept {
+  if (fault_countdown_ < 0) return;
+  std::uint8_t phase = phase_.load(std::memory_order_acquire);
+  if (phase == kReleased) {
+    phase_.store(kRecording, std::memory_order_relaxed);
+    phase = kRecording;
+  }
+  if (phase != kRecording) return;  // the dumper has not taken the one before: it stays
+  for (; side_count_ > 0; --side_count_) {
+    append(side_[side_head_]);
+    side_head_ = (side_head_ + 1) % side_.size();
+  }
+  fault_countdown_ = -1;
+  freeze(pending_fault_);
+}
+
 void FlightRecorder::freeze(const FlightTrigger& why) noexcept {
   frozen_why_ = why;
   frozen_why_.lost = lost_.load(std::memory_order_relaxed);

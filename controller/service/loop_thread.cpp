@@ -97,6 +97,7 @@ void LoopThread::run() noexcept {
     max_latency_.store(timer.stats().max_latency_ns, std::memory_order_relaxed);
     mode_.store(static_cast<int>(mode), std::memory_order_relaxed);
   }
+  if (recorder_ != nullptr) recorder_->finish();  // a fault's recording still due is made now
   // For the run's summary (read after stop()): how long the loop ran, its cycles and overruns.
   run_diag.stamp_ns = last_deadline;
   run_diag.period_ns = last_deadline - first_deadline;

@@ -96,6 +96,22 @@ TEST(FlightRecorder, AFaultIsRecordedAfterItsWindowWithTheFaultNamed) {
   EXPECT_FALSE(rec.take(out, why)) << "one recording per fault window";
 }
 
+TEST(FlightRecorder, AFaultStillInItsWindowWhenTheLoopEndsIsRecorded) {
+  FlightRecorder rec(100, 50);
+  run(rec, 1, 20);
+  rec.on_fault(0x1000);
+  run(rec, 21, 30);
+  std::vector<FlightRecord> out;
+  FlightTrigger why;
+  EXPECT_FALSE(rec.take(out, why));
+  rec.finish();
+  ASSERT_TRUE(rec.take(out, why));
+  expect_consecutive(out, 1, 30);
+  EXPECT_EQ(why.fault_code, 0x1000U);
+  rec.finish();
+  EXPECT_FALSE(rec.take(out, why)) << "nothing more was due";
+}
+
 TEST(FlightRecorder, CyclesWhileFrozenAreKeptAndComeFirstAfterTheRelease) {
   FlightRecorder rec(1000, 0, 200);
   run(rec, 1, 100);

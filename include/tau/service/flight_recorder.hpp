@@ -81,6 +81,10 @@ class FlightRecorder {
   /// (a second fault before it is recorded with the first).
   void on_fault(std::uint32_t code) noexcept;
 
+  /// The loop has ended (the loop thread, after its last record()): a fault whose post-fault
+  /// window is still open is frozen now, so the service's end does not lose its recording.
+  void finish() noexcept;
+
   // Any thread.
   /// Asks for a recording now; false when one is already asked for or being made (busy).
   [[nodiscard]] bool request(std::uint32_t client_id, std::uint64_t seq) noexcept;
