@@ -37,9 +37,11 @@ for name in ("report.md", "report.html", "tcp-path.png", "tcp-error.png", "joint
     p = os.path.join(report, name)
     check(os.path.isfile(p) and os.path.getsize(p) > 0, f"{name} written")
 html = open(os.path.join(report, "report.html")).read()
-check(html.count("data:image/png;base64,") == 6 and 'src="tcp' not in html,
-      "report.html is self-contained (6 inlined PNGs)")
 md = open(os.path.join(report, "report.md")).read()
+# Six plots of the run and one per injected fault from its flight recording.
+pngs = 6 + len(s["faults"])
+check(html.count("data:image/png;base64,") == pngs and 'src="tcp' not in html,
+      f"report.html is self-contained ({pngs} inlined PNGs)")
 ctl = json.load(open(os.path.join(report, "raw/controller-summary.json")))
 check(ctl["format"] == "tau-controller summary 1" and ctl["exit_status"] == 0,
       f"the controller's run summary: {ctl['format']}, exit {ctl['exit_status']}")
@@ -87,6 +89,9 @@ for f in s["faults"]:
           f"'{f['injected']}' detected after {f['detected_ms']} ms")
     check("node" in f["fault"], f"'{f['injected']}' named in the state: {f['fault']}")
     check(f["recovered_s"] is not None, f"'{f['injected']}' recovered after {f['recovered_s']} s")
+    rec = f.get("flight_file") or ""
+    check(rec.startswith("flight-") and os.path.isfile(os.path.join(report, "raw/flight", rec)),
+          f"'{f['injected']}' has its flight recording: '{rec}'")
 check(s["commands"] > 0 and s["commands_answered"] == s["commands"],
       f"{s['commands_answered']} of {s['commands']} commands answered")
 check(s["commands_rejected"] >= 3, f"{s['commands_rejected']} unsafe commands refused (>= 3)")
