@@ -207,6 +207,17 @@ TEST_F(CellInterface, DumpWritesARecordingThatTheEventNames) {
   ASSERT_NE(::mkdtemp(dir.data()), nullptr);
   start("dump", 1000, dir.c_str());
   enable();
+  // Some cycles in holding first (a condition on the loop's cycle count, not a sleep).
+  const auto held = wait_mode(*cell_, tau_msg_MODE_HOLDING, 10000);
+  ASSERT_TRUE(held.has_value());
+  const auto later = [&] {
+    for (int i = 0; i < 200; ++i) {
+      const auto st = cell_->next_state(100);
+      if (st && st->mode == tau_msg_MODE_HOLDING && st->cycle >= held->cycle + 100) return true;
+    }
+    return false;
+  };
+  ASSERT_TRUE(later()) << "the loop did not go on holding";
   const auto wait_recording = [&](std::uint32_t client, std::uint64_t seq) {
     const auto deadline = Clock::now() + std::chrono::seconds(30);
     while (Clock::now() < deadline) {
@@ -233,7 +244,7 @@ TEST_F(CellInterface, DumpWritesARecordingThatTheEventNames) {
   for (std::string line; std::getline(in, line);) {
     if (line.find(",holding,") != std::string::npos) ++holding_rows;
   }
-  EXPECT_GT(holding_rows, 10U) << "the cycles before the DUMP are not in " << path;
+  EXPECT_GE(holding_rows, 100U) << "the cycles before the DUMP are not in " << path;
 
   robot_->fault();
   ASSERT_TRUE(wait_mode(*cell_, tau_msg_MODE_FAULT, 10000).has_value());
