@@ -2,6 +2,7 @@
 // (in-process tau::fake::DriveRunner, so faults can be injected), and this test as the cell
 // controller over Cyclone DDS on loopback. Runs through tools/vcan-run (host, UML or QEMU).
 #include <gtest/gtest.h>
+#include <pthread.h>
 #include <sched.h>
 #include <signal.h>
 #include <spawn.h>
@@ -10,6 +11,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -31,6 +33,7 @@
 #include "tau/kin/full_model.hpp"
 #include "tau/kin/geometry.hpp"
 #include "tau/kin/nominal.hpp"
+#include "tau/loop/config.hpp"
 #include "tau/loop/faults.hpp"
 
 extern char** environ;
@@ -113,7 +116,9 @@ class CellE2E : public ::testing::Test {
                                 << drives_extra << "[rt]\npriority = 20\n"
                                 << "[loop]\nrate_hz = 250\n"
                                 << "following_window_rad = 0.05\nfeedback_loss_cycles = 50\n"
-                                << "overrun_burst = 0\n"  // a guest's loop is late on most cycles
+                                // A guest's loop comes late now and then (QEMU/TCG beside a
+                                // busy core: up to 18 of 64 cycles): 0 unless a test sets it.
+                                << "overrun_burst = " << overrun_burst_ << "\n"
                                 << "enable_timeout_s = 20\n"
                                 // tau-cell's pacing in an emulated guest (QEMU without KVM,
                                 // the other core busy) stalls for 0.1 s and more: a stream
@@ -326,6 +331,7 @@ class CellE2E : public ::testing::Test {
   }
 
   double motor_max_velocity_ = 4e7;  ///< the fake drives' motors [counts/s], before start()
+  int overrun_burst_ = 0;            ///< [loop] overrun_burst, before start()
   std::string config_path_;
   std::unique_ptr<tau::fake::DriveRunner> drives_;
   std::unique_ptr<ControllerProcess> controller_;
@@ -551,13 +557,16 @@ TEST_F(CellE2E, ADriveThatLeftOperationEnabledIsACategory0LoopFault) {
 }
 
 // A following error as the drive reports it (statusword bit 13 and its EMCY 0x8611): motors
-// slower (250000 counts/s) than the joints' setpoints at 0.05 m/s (about 390000 counts/s)
-// fall behind until the lag passes the drives' window (0x6065, 300000 counts here: below the
-// loop's own [loop] following_window_rad of 0.05 rad, 534000 counts, so the drive is first).
+// slower (50000 counts/s) than the joints' setpoints at 0.05 m/s (about 390000 counts/s, 0.74
+// rad/m) fall behind until the lag passes the drives' window (0x6065, 300000 counts here: below
+// the loop's own [loop] following_window_rad of 0.05 rad, 534000 counts, so the drive is
+// first). That takes about 0.04 m of path at full speed, and still less than the 0.3 m move
+// when a slow guest plays the motion at a sixth of real time (late cycles advance it by two
+// periods at most); motors at 250000 counts/s kept up with a guest below 63 % of real time.
 class FollowingErrorCellE2E : public CellE2E {
  protected:
   void SetUp() override {
-    motor_max_velocity_ = 2.5e5;
+    motor_max_velocity_ = 5e4;
     start("", "following_error_window_counts = 300000\n");
   }
 };
@@ -787,6 +796,103 @@ TEST_F(CellE2E, SigtermIsACategory1StopOnThePath) {
   }
   ASSERT_TRUE(rc.has_value()) << "tau-controller did not exit after SIGTERM";
   EXPECT_EQ(*rc, 0);
+  const StopShape s = stop_shape(cruise, stop);
+  EXPECT_GT(s.cruise_step, 0.0) << s.around;
+  EXPECT_EQ(s.first_other_controlword, 0x0007U) << "Disable operation, once at rest" << s.around;
+  EXPECT_GE(s.slowing_steps, 3) << "no ramp on the path before the power went" << s.around;
+  EXPECT_LT(s.last_step, 0.2 * s.cruise_step) << "power removed before the arm was at rest";
+}
+
+// An overrun burst (`overrun_burst`, at its default 32 of the last 64 cycles late), made as a
+// starved host makes one: the test stops the controller's process (SIGSTOP) for 10 ms, lets it
+// go on (SIGCONT) until it ran a cycle (the drives saw its SYNC), and stops it again. Each stop
+// makes a cycle late: the one that starts after it, its deadline long past (a cycle that was
+// asleep through the stop wakes to its own deadline and is not late, but the one after it is,
+// at once), so at least every other cycle of the train is late, and a burst follows within 64
+// of them. A guest's loop makes at most 18 of 64 late by itself (QEMU/TCG beside a busy core).
+// The test's threads and the controller share one CPU, the train's above the rest (SCHED_FIFO
+// 40): a train thread delayed on another virtual CPU would let the loop run on unstopped.
+class OverrunBurstCellE2E : public CellE2E {
+ protected:
+  void SetUp() override {
+    ASSERT_EQ(::sched_getaffinity(0, sizeof cpus_, &cpus_), 0);
+    cpu_set_t one;
+    CPU_ZERO(&one);
+    for (int cpu = 0; cpu < CPU_SETSIZE; ++cpu) {
+      if (CPU_ISSET(cpu, &cpus_)) {
+        CPU_SET(cpu, &one);
+        break;
+      }
+    }
+    // This thread's: the drives', DDS's and the controller's threads, made after, inherit it.
+    ASSERT_EQ(::sched_setaffinity(0, sizeof one, &one), 0);
+    overrun_burst_ = tau::loop::ControllerConfig{}.overrun_burst;
+    start("");
+  }
+  void TearDown() override {
+    CellE2E::TearDown();
+    ::sched_setaffinity(0, sizeof cpus_, &cpus_);
+  }
+
+  // Starves the controller in the background for `cycles` cycles or until it is destroyed;
+  // it always leaves the controller running.
+  class Starver {
+   public:
+    Starver(OverrunBurstCellE2E& test, int cycles)
+        : thread_([this, &test, cycles] {
+            if (test.fifo_) {
+              sched_param param{};
+              param.sched_priority = 40;
+              ::pthread_setschedparam(::pthread_self(), SCHED_FIFO, &param);
+            }
+            for (int i = 0; i < cycles && !done_.load(); ++i) {
+              test.controller_->signal(SIGSTOP);
+              std::this_thread::sleep_for(std::chrono::milliseconds(10));
+              const std::uint64_t syncs = test.drives_->snapshot(1).sync_count;
+              test.controller_->signal(SIGCONT);
+              const auto give_up = Clock::now() + std::chrono::seconds(1);
+              while (test.drives_->snapshot(1).sync_count == syncs && Clock::now() < give_up) {
+                std::this_thread::sleep_for(std::chrono::microseconds(100));
+              }
+            }
+            test.controller_->signal(SIGCONT);
+          }) {}
+    Starver(const Starver&) = delete;
+    Starver& operator=(const Starver&) = delete;
+    ~Starver() {
+      done_ = true;
+      thread_.join();
+    }
+
+   private:
+    std::atomic<bool> done_{false};
+    std::thread thread_;
+  };
+
+  cpu_set_t cpus_{};
+};
+
+TEST_F(OverrunBurstCellE2E, AnOverrunBurstIsACategory1StopOnThePath) {
+  ASSERT_TRUE(command(tau_msg_COMMAND_ENABLE).accepted);
+  ASSERT_TRUE(wait_mode(tau_msg_MODE_HOLDING, 20000).has_value());
+  const std::int64_t cruise = cruise_to(0.3);
+  const std::int64_t stop = monotonic_ns();
+  std::optional<tau_msg_RobotState> disabled;
+  {
+    // 64 cycles make the burst; the stop's ramp (50 periods at the most) goes on starved.
+    const Starver starver(*this, 150);
+    disabled = wait_mode(tau_msg_MODE_DISABLED, 60000);
+  }
+  ASSERT_TRUE(disabled.has_value()) << "no stop after the overrun burst";
+  EXPECT_EQ(disabled->stop_category, 1);
+  EXPECT_EQ(disabled->fault_code, 0U) << disabled->fault_text;
+  bool named = false;
+  while (auto e = cell_->next_event(500)) {
+    if (e->kind != tau_msg_EVENT_STOP) continue;
+    EXPECT_EQ(e->stop_category, 1) << e->text;
+    named = named || std::string(e->text).find("overrun burst") != std::string::npos;
+  }
+  EXPECT_TRUE(named) << "no EVENT_STOP naming the overrun burst";
   const StopShape s = stop_shape(cruise, stop);
   EXPECT_GT(s.cruise_step, 0.0) << s.around;
   EXPECT_EQ(s.first_other_controlword, 0x0007U) << "Disable operation, once at rest" << s.around;
