@@ -35,6 +35,12 @@ void drain(int fd) noexcept {
   [[maybe_unused]] const ssize_t n = ::read(fd, &value, sizeof value);
 }
 
+std::int64_t monotonic_ns() noexcept {
+  timespec ts{};
+  ::clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
+
 std::int64_t realtime_ns() noexcept {
   timespec ts{};
   ::clock_gettime(CLOCK_REALTIME, &ts);
@@ -111,12 +117,28 @@ std::size_t MemBus::drive_send_batch(std::span<const can_frame> frames) noexcept
   return n;
 }
 
+// The wake-up is a store-buffer handshake: the master queues, then reads drives_asleep_; the
+// drives' thread sets drives_asleep_, then reads the ring. With a full fence between each pair
+// at least one of them sees the other's store: the frame is taken before the sleep, or the
+// master wakes the sleeper. Only the first frame after a prepare writes the eventfd.
+bool MemBus::drive_prepare_wait() noexcept {
+  drives_asleep_.store(true, std::memory_order_relaxed);
+  std::atomic_thread_fence(std::memory_order_seq_cst);
+  if (to_drives_.size() == 0) return true;
+  drives_asleep_.store(false, std::memory_order_relaxed);
+  return false;
+}
+
 bool MemBus::master_push(const can_frame& frame) noexcept {
   can::RxFrame rx{};
   rx.frame = frame;
-  rx.timestamp_ns = 0;  // the drives do not read it
+  rx.timestamp_ns = monotonic_ns();  // when it was sent (tau::fake::pump()'s frame_times)
   if (!to_drives_.push(rx)) return false;
-  signal(to_drives_fd_);
+  std::atomic_thread_fence(std::memory_order_seq_cst);
+  if (drives_asleep_.load(std::memory_order_relaxed) &&
+      drives_asleep_.exchange(false, std::memory_order_relaxed)) {
+    signal(to_drives_fd_);
+  }
   return true;
 }
 

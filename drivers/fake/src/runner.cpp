@@ -49,7 +49,7 @@ const char* nmt_name(NmtState s) noexcept {
 }  // namespace
 
 std::size_t pump(std::span<Drive> drives, std::span<const can::RxFrame> frames, std::int64_t now_ns,
-                 std::span<can_frame> out) noexcept {
+                 std::span<can_frame> out, bool frame_times) noexcept {
   std::size_t n = 0;
   auto collect = [&] {
     for (Drive& d : drives) {
@@ -58,7 +58,9 @@ std::size_t pump(std::span<Drive> drives, std::span<const can::RxFrame> frames, 
     }
   };
   for (const can::RxFrame& rx : frames) {
-    for (Drive& d : drives) d.on_frame(rx.frame, now_ns);
+    const std::int64_t at =
+        frame_times && rx.timestamp_ns > 0 ? std::min(rx.timestamp_ns, now_ns) : now_ns;
+    for (Drive& d : drives) d.on_frame(rx.frame, at);
     collect();
   }
   for (Drive& d : drives) d.on_tick(now_ns);
@@ -75,6 +77,10 @@ class Transport {
  public:
   virtual ~Transport() = default;
   [[nodiscard]] virtual int fd() const noexcept = 0;
+  /// The longest the loop sleeps without looking for frames [ns].
+  [[nodiscard]] virtual std::int64_t poll_interval_ns() const noexcept { return 100'000'000; }
+  /// Received frames carry their send time on CLOCK_MONOTONIC (pump()'s `frame_times`).
+  [[nodiscard]] virtual bool monotonic_stamps() const noexcept { return false; }
   virtual std::size_t receive_batch(std::span<can::RxFrame> out) noexcept = 0;
   virtual std::size_t send_batch(std::span<const can_frame> frames) noexcept = 0;
 };
@@ -102,11 +108,20 @@ class EndpointTransport final : public Transport {
   can::Endpoint endpoint_;  // throws std::system_error naming the interface
 };
 
-/// The drives' end of an in-memory bus.
+/// The drives' end of an in-memory bus. The drives look for frames every 250 us, as a drive
+/// runs its own cycle, and never ask the master to wake them (drive_prepare_wait()): the
+/// master's send stays a ring slot, with no system call waking another thread on the loop's
+/// time, as a CAN controller's mailbox write. A quarter of the shortest loop period (1 kHz):
+/// the replies are back long before the next cycle reads them, and each frame counts as
+/// received when the master sent it (its stamp), so the drives' logs and SYNC supervision do
+/// not see the polling.
 class MemTransport final : public Transport {
  public:
+  static constexpr std::int64_t kPollIntervalNs = 250'000;
   explicit MemTransport(std::shared_ptr<canopen::MemBus> bus) : bus_(std::move(bus)) {}
   [[nodiscard]] int fd() const noexcept override { return bus_->drive_fd(); }
+  [[nodiscard]] std::int64_t poll_interval_ns() const noexcept override { return kPollIntervalNs; }
+  [[nodiscard]] bool monotonic_stamps() const noexcept override { return true; }
   std::size_t receive_batch(std::span<can::RxFrame> out) noexcept override {
     return bus_->drive_receive_batch(out);
   }
@@ -416,7 +431,8 @@ void DriveRunner::run() noexcept {
       for (const Drive& d : m.drives) deadline = std::min(deadline, d.next_deadline_ns());
     }
     const std::int64_t now0 = monotonic_ns();
-    std::int64_t wait_ns = std::clamp<std::int64_t>(deadline - now0, 0, 100'000'000);
+    const std::int64_t wait_ns =
+        std::clamp<std::int64_t>(deadline - now0, 0, m.transport->poll_interval_ns());
     const timespec ts{static_cast<time_t>(wait_ns / 1'000'000'000),
                       static_cast<long>(wait_ns % 1'000'000'000)};
     const int rc = ::ppoll(fds, nfds, &ts, nullptr);
@@ -432,7 +448,8 @@ void DriveRunner::run() noexcept {
       for (int round = 0; round < 16; ++round) {
         const std::size_t n_rx = m.transport->receive_batch(m.rx_batch);
         const std::size_t n_tx =
-            pump(m.drives, std::span<const can::RxFrame>(m.rx_batch.data(), n_rx), now, m.tx_batch);
+            pump(m.drives, std::span<const can::RxFrame>(m.rx_batch.data(), n_rx), now, m.tx_batch,
+                 m.transport->monotonic_stamps());
         const std::size_t sent =
             m.transport->send_batch(std::span<const can_frame>(m.tx_batch.data(), n_tx));
         m.socket_tx_dropped += n_tx - sent;

@@ -2,6 +2,9 @@
 // An in-memory CAN bus between the CANopen master and in-process fake drives (`[can] interface =
 // "mem:NAME"`): two preallocated lock-free single-producer/single-consumer rings of frames, one
 // per direction, and one eventfd per direction so each side can sleep until the other sent.
+// The master wakes the drives' thread only when it said it sleeps (drive_prepare_wait()): one
+// eventfd write a cycle, not one a frame (each write that wakes a thread costs microseconds
+// on a virtual machine).
 // For measurement and fast tests natively, without a VM or kernel CAN; it does not exercise the
 // kernel's CAN stack, socket queues, error frames or bus-off (see the README).
 //
@@ -71,9 +74,14 @@ class MemBus {
   [[nodiscard]] const std::string& name() const noexcept { return name_; }
 
   // ---- the drives' end (one thread; not real-time) ----
-  /// Readable (poll) when the master sent since the last drive_receive_batch().
+  /// Readable (poll) when the master sent since the drives' thread last called
+  /// drive_prepare_wait() (and not yet drive_receive_batch()).
   [[nodiscard]] int drive_fd() const noexcept { return to_drives_fd_; }
-  /// Takes up to out.size() frames the master sent, in order; returns how many.
+  /// Before the drives' thread sleeps on drive_fd(): from now on the master's next frame wakes
+  /// it. False if frames are already queued (then take them instead of sleeping).
+  [[nodiscard]] bool drive_prepare_wait() noexcept;
+  /// Takes up to out.size() frames the master sent, in order, each stamped with its send time
+  /// on CLOCK_MONOTONIC; returns how many.
   std::size_t drive_receive_batch(std::span<can::RxFrame> out) noexcept;
   /// Queues `frames` for the master in order, stamped with the receive time (CLOCK_REALTIME,
   /// as the kernel stamps); frames that do not fit are dropped and counted (rx_overflows()).
@@ -85,7 +93,8 @@ class MemBus {
   }
 
   // ---- the master's end (MemChannel) ----
-  /// Queues one frame for the drives and wakes their thread; false if the ring is full.
+  /// Queues one frame for the drives, waking their thread if it sleeps; false if the ring is
+  /// full.
   bool master_push(const can_frame& frame) noexcept;
   /// Takes the oldest frame the drives sent; false if none.
   bool master_pop(can::RxFrame& out) noexcept { return to_master_.pop(out); }
@@ -99,10 +108,13 @@ class MemBus {
   int to_drives_fd_ = -1;  ///< eventfd: the master sent
   int to_master_fd_ = -1;  ///< eventfd: the drives sent
   std::atomic<std::uint32_t> rx_overflows_{0};
+  /// The drives' thread sleeps (or is about to) on to_drives_fd_ and no frame has woken it.
+  std::atomic<bool> drives_asleep_{false};
 };
 
 /// The master's end of a MemBus as a Channel. send()/receive() are real-time safe: noexcept,
-/// non-blocking, no allocation, no lock (one ring operation and, for send, one eventfd write).
+/// non-blocking, no allocation, no lock (one ring operation and, for the send that wakes the
+/// drives' thread, one eventfd write).
 /// A full ring is a TX drop, counted as a full socket queue is. controller_state() stays error
 /// active: nothing on this bus makes error frames.
 class MemChannel final : public Channel {

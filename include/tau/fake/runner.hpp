@@ -44,9 +44,11 @@ namespace tau::fake {
 /// order, so the replies to one SYNC stay together: 0x181, 0x182, 0x183, then the next SYNC's);
 /// then every drive is ticked and collected once more. Frames that do not fit into `out` stay
 /// queued in their drive for the next call. Returns the number of frames written to `out`.
-/// noexcept and allocation-free.
+/// With `frame_times`, a frame stamped on CLOCK_MONOTONIC (timestamp_ns > 0, the in-memory
+/// bus's) arrives at its stamp (at most now_ns), not at now_ns: a drives' thread that looks
+/// for frames now and then still sees when each was sent. noexcept and allocation-free.
 std::size_t pump(std::span<Drive> drives, std::span<const can::RxFrame> frames, std::int64_t now_ns,
-                 std::span<can_frame> out) noexcept;
+                 std::span<can_frame> out, bool frame_times = false) noexcept;
 
 struct RunnerOptions {
   /// Template for every drive; node_id is replaced by each node's ID.

@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 #include <poll.h>
+#include <unistd.h>
 
 #include <array>
 #include <chrono>
@@ -114,6 +115,7 @@ TEST(MemChannel, EachSideIsWokenByTheOthersFrames) {
   auto bus = std::make_shared<MemBus>("t", 16);
   MemChannel sut(bus);
   EXPECT_FALSE(readable(bus->drive_fd()));
+  ASSERT_TRUE(bus->drive_prepare_wait());  // nothing queued: the drives' thread may sleep
   ASSERT_EQ(sut.send(frame(0x80, 0)), TxStatus::kSent);
   EXPECT_TRUE(readable(bus->drive_fd()));
   std::array<RxFrame, 4> in{};
@@ -131,6 +133,26 @@ TEST(MemChannel, EachSideIsWokenByTheOthersFrames) {
   RxFrame rx{};
   EXPECT_EQ(sut.receive(rx), RxStatus::kData);
   EXPECT_EQ(rx.frame.can_id, 0x701U);
+}
+
+// The master writes the eventfd once a sleep of the drives' thread, not once a frame: the
+// other frames of the cycle find it awake (or about to take them).
+TEST(MemChannel, OnlyTheFirstFrameAfterAPrepareWakesTheDrives) {
+  auto bus = std::make_shared<MemBus>("t", 16);
+  MemChannel sut(bus);
+  ASSERT_EQ(sut.send(frame(0x80, 0)), TxStatus::kSent);
+  EXPECT_FALSE(readable(bus->drive_fd())) << "woken although it never said it sleeps";
+  EXPECT_FALSE(bus->drive_prepare_wait()) << "a frame is queued: take it, do not sleep";
+  std::array<RxFrame, 8> in{};
+  EXPECT_EQ(bus->drive_receive_batch(in), 1U);
+  ASSERT_TRUE(bus->drive_prepare_wait());
+  for (std::uint32_t id = 0x201; id <= 0x204; ++id) {
+    ASSERT_EQ(sut.send(frame(id, 0)), TxStatus::kSent);
+  }
+  std::uint64_t writes = 0;
+  ASSERT_EQ(::read(bus->drive_fd(), &writes, sizeof writes), static_cast<ssize_t>(sizeof writes));
+  EXPECT_EQ(writes, 1U) << "one eventfd write for the four frames";
+  EXPECT_EQ(bus->drive_receive_batch(in), 4U);
 }
 
 TEST(MemChannel, SendAndReceiveAllocateNothing) {
@@ -161,12 +183,16 @@ TEST(MemChannel, TwoThreadsMoveEveryFrameInOrder) {
   constexpr std::uint32_t kFrames = 20'000;
   std::uint32_t drive_mismatches = 0;  // both read after join()
   std::uint32_t drive_retries = 0;     // the master's ring was full: counted as an RX drop
+  std::uint32_t lost_wakeups = 0;
   std::thread drives([&] {
     std::array<RxFrame, 16> in{};
     std::uint32_t expected = 0;
     while (expected < kFrames) {
-      pollfd p{bus->drive_fd(), POLLIN, 0};
-      (void)::poll(&p, 1, 100);
+      if (bus->drive_prepare_wait()) {  // as the fake drive runner sleeps
+        // The master sends until every frame came back: a sleep that times out lost a wake-up.
+        pollfd p{bus->drive_fd(), POLLIN, 0};
+        if (::poll(&p, 1, 10'000) == 0) ++lost_wakeups;
+      }
       const std::size_t n = bus->drive_receive_batch(in);
       for (std::size_t i = 0; i < n; ++i) {
         std::uint32_t v = 0;
@@ -203,6 +229,7 @@ TEST(MemChannel, TwoThreadsMoveEveryFrameInOrder) {
   drives.join();
   EXPECT_EQ(drive_mismatches, 0U);
   EXPECT_EQ(mismatches, 0U);
+  EXPECT_EQ(lost_wakeups, 0U);
   (void)sut.receive(rx);  // takes the last drop count
   EXPECT_EQ(sut.stats().rx_kernel_drops, drive_retries);
 }

@@ -6,6 +6,7 @@
 
 #include <array>
 #include <cstdint>
+#include <span>
 #include <vector>
 
 #include "support/alloc_counter.hpp"
@@ -91,6 +92,30 @@ TEST_F(FakePump, RepliesThatDoNotFitStayQueuedForTheNextCall) {
     ++per_node[id - co::kCobTpdo1Base - 1];
   }
   EXPECT_EQ(per_node, (std::array<int, 3>{4, 4, 4}));
+}
+
+// The in-memory bus stamps each frame when the master sent it; its drives' thread looks for
+// frames every 250 us, and with frame_times a frame still arrives at its stamp (never later
+// than now). Without, or unstamped, it arrives now, as from a socket.
+TEST_F(FakePump, WithFrameTimesAStampedFrameArrivesAtItsStamp) {
+  auto rpdo = [](std::int64_t stamp) {
+    can_frame f{};
+    co::encode(co::Rpdo1{1, 0x0006, 42}, f);
+    RxFrame r = rx_of(f);
+    r.timestamp_ns = stamp;
+    return r;
+  };
+  now_ += 4 * kMs;
+  const std::array<RxFrame, 4> frames{rpdo(now_ - 200'000), rpdo(now_ + 50'000), rpdo(0),
+                                      rpdo(now_ - 100'000)};
+  (void)pump(drives_, std::span<const RxFrame>(frames.data(), 3), now_, out_, true);
+  (void)pump(drives_, std::span<const RxFrame>(frames.data() + 3, 1), now_, out_, false);
+  const std::array<RxFrame, 1> sync{sync_frame()};  // latches the last (synchronous RPDO1)
+  (void)pump(drives_, sync, now_, out_);
+  std::vector<std::int64_t> at;
+  tau::fake::TargetRecord r{};
+  while (drives_[0].pop_target_record(r)) at.push_back(r.rx_time_ns);
+  EXPECT_EQ(at, (std::vector<std::int64_t>{now_ - 200'000, now_, now_, now_}));
 }
 
 TEST_F(FakePump, DoesNotAllocate) {
