@@ -187,8 +187,9 @@ def fault_recording(raw, events, det):
     names the file; a recorder that missed that event (the guest starves the cell's niced
     recorders) finds it in raw/flight by the trigger line (its code and its cycle's time, the
     fault event's stamp)."""
-    rec = next((e for e in events if e["kind"] == "recording" and e["number"] > det["number"]
-                and e["client_id"] == 0 and e["code"] == det["code"]), None)
+    rec = None if det["number"] is None else next(
+        (e for e in events if e["kind"] == "recording" and e["number"] > det["number"]
+         and e["client_id"] == 0 and e["code"] == det["code"]), None)
     if rec is not None:
         if rec["text"].startswith("not written"):
             raise ReportError(f"the flight recording of '{det['text']}' was {rec['text']}")
@@ -203,6 +204,33 @@ def fault_recording(raw, events, det):
                 abs(int(m.group(2)) - det["stamp_ns"]) <= 100_000_000:
             return read_flight(raw, name)
     raise ReportError(f"no flight recording of the fault '{det['text']}' (event #{det['number']})")
+
+
+def fault_from_recording(raw, t_inj, tl):
+    """A fault that the cell's niced event recorder missed (a guest starved beside a busy host
+    can end it before DDS delivered the event) still left the controller's flight recording:
+    the first one triggered by a fault between the timeline's mark before t_inj (at most 1 s
+    before: a starved guest's late cycle stamps its deadline well before it ran) and the next
+    injection (or 10 s) stands in for the event, its trigger's time as the stamp; None if none."""
+    before = [m["t_ns"] for m in tl["timeline"] if m["t_ns"] < t_inj]
+    later = [m["t_ns"] for m in tl["timeline"] if m["what"] == "inject" and m["t_ns"] > t_inj]
+    start = max([t_inj - 1_000_000_000] + before[-1:])
+    end = min(later) if later else t_inj + 10_000_000_000
+    folder = os.path.join(raw, "flight")
+    found = []
+    for name in sorted(os.listdir(folder)) if os.path.isdir(folder) else []:
+        with open(os.path.join(folder, name)) as f:
+            if f.readline().rstrip("\n") != FLIGHT_FORMAT:
+                continue
+            m = TRIGGER.match(f.readline())
+        if m and start <= int(m.group(2)) < end:
+            found.append((int(m.group(2)), int(m.group(1), 16)))
+    if not found:
+        return None
+    stamp, code = min(found)
+    return {"kind": "fault", "number": None, "stamp_ns": stamp, "code": code,
+            "text": f"fault 0x{code:08X} (from its flight recording: the event recorder "
+                    "missed the event)"}
 
 
 def diagnostics_series(diag, t0):
@@ -420,6 +448,8 @@ def analyse(args):
         # fault, then) is this one, detected within that cycle (0 ms).
         det = next((e for e in events
                     if e["kind"] == "fault" and e["stamp_ns"] >= t_inj - 100_000_000), None)
+        if det is None:
+            det = fault_from_recording(raw, t_inj, tl)
         rec = next((m for m in tl["timeline"] if m["what"] == "recovered" and m["t_ns"] > t_inj),
                    None)
         flight = fault_recording(raw, events, det) if det else (None, [])
