@@ -182,6 +182,21 @@ def read_flight(raw, text):
 TRIGGER = re.compile(r"^# trigger: fault 0x([0-9A-F]{8}) at cycle \d+ \(t_s = 0, time_ns (-?\d+)\)")
 
 
+def fault_triggers(raw):
+    """The fault-triggered flight recordings in raw/flight: (trigger time_ns, fault code, file
+    name) each, from the file's trigger line."""
+    folder = os.path.join(raw, "flight")
+    out = []
+    for name in sorted(os.listdir(folder)) if os.path.isdir(folder) else []:
+        with open(os.path.join(folder, name)) as f:
+            if f.readline().rstrip("\n") != FLIGHT_FORMAT:
+                continue
+            m = TRIGGER.match(f.readline())
+        if m:
+            out.append((int(m.group(2)), int(m.group(1), 16), name))
+    return out
+
+
 def fault_recording(raw, events, det):
     """The flight recording of the fault event `det`: the EVENT_RECORDING after it with its code
     names the file; a recorder that missed that event (the guest starves the cell's niced
@@ -194,14 +209,8 @@ def fault_recording(raw, events, det):
         if rec["text"].startswith("not written"):
             raise ReportError(f"the flight recording of '{det['text']}' was {rec['text']}")
         return read_flight(raw, rec["text"])
-    folder = os.path.join(raw, "flight")
-    for name in sorted(os.listdir(folder)) if os.path.isdir(folder) else []:
-        with open(os.path.join(folder, name)) as f:
-            if f.readline().rstrip("\n") != FLIGHT_FORMAT:
-                continue
-            m = TRIGGER.match(f.readline())
-        if m and int(m.group(1), 16) == det["code"] and \
-                abs(int(m.group(2)) - det["stamp_ns"]) <= 100_000_000:
+    for stamp, code, name in fault_triggers(raw):
+        if code == det["code"] and abs(stamp - det["stamp_ns"]) <= 100_000_000:
             return read_flight(raw, name)
     raise ReportError(f"no flight recording of the fault '{det['text']}' (event #{det['number']})")
 
@@ -216,15 +225,7 @@ def fault_from_recording(raw, t_inj, tl):
     later = [m["t_ns"] for m in tl["timeline"] if m["what"] == "inject" and m["t_ns"] > t_inj]
     start = max([t_inj - 1_000_000_000] + before[-1:])
     end = min(later) if later else t_inj + 10_000_000_000
-    folder = os.path.join(raw, "flight")
-    found = []
-    for name in sorted(os.listdir(folder)) if os.path.isdir(folder) else []:
-        with open(os.path.join(folder, name)) as f:
-            if f.readline().rstrip("\n") != FLIGHT_FORMAT:
-                continue
-            m = TRIGGER.match(f.readline())
-        if m and start <= int(m.group(2)) < end:
-            found.append((int(m.group(2)), int(m.group(1), 16)))
+    found = [(stamp, code) for stamp, code, _ in fault_triggers(raw) if start <= stamp < end]
     if not found:
         return None
     stamp, code = min(found)
