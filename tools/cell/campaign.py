@@ -563,6 +563,7 @@ class Campaign:
             p = c.procs.pop(name)
             p.stdin.close()
             p.wait(timeout=30)
+        c.events_until_disabled()
         c.stop("record", signal.SIGINT)
         c.stop("events", signal.SIGINT)
         rc = c.stop("controller")

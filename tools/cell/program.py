@@ -79,6 +79,28 @@ class Cell:
         except (OSError, IndexError, ValueError):
             return None
 
+    def events_until_disabled(self, timeout=20):
+        """After `disable --wait`: waits until the event recorder wrote the controller's last
+        event, its mode event 'disabled' (a reliable topic delivers in order, so every event
+        before it is in too). The recorder is niced: beside a busy host its DDS delivery lags,
+        and stopping it at once lost the last faults' events. Gives up after `timeout` s."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            try:
+                with open(self.path("events.jsonl")) as f:
+                    lines = [line for line in f if line.startswith("{")]
+            except OSError:
+                lines = []
+            if lines:
+                try:
+                    last = json.loads(lines[-1])
+                except ValueError:
+                    last = {}
+                if last.get("kind") == "mode" and last.get("mode") == "disabled":
+                    return True
+            time.sleep(0.2)
+        return False
+
     def stop(self, name, sig=signal.SIGTERM, timeout=30):
         p = self.procs.pop(name, None)
         if p is None:
@@ -496,6 +518,7 @@ def program(c, args):
             raise StepFailed(f"tau-cell shell '{name}' did not end at the end of its input")
         if rc != 0:
             raise StepFailed(f"tau-cell shell '{name}' exited {rc}")
+    c.events_until_disabled()
     c.stop("record", signal.SIGINT)
     c.stop("events", signal.SIGINT)
     rc = c.stop("controller")
