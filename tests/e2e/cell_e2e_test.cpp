@@ -850,9 +850,13 @@ class OverrunBurstCellE2E : public CellE2E {
               std::this_thread::sleep_for(std::chrono::milliseconds(10));
               const std::uint64_t syncs = test.drives_->snapshot(1).sync_count;
               test.controller_->signal(SIGCONT);
+              // Polled every 2 ms, within the 4 ms period: in UML every poll is a few system
+              // calls of a few hundred microseconds each beside a busy host, and polled at
+              // 100 us this thread alone took the guest's CPU from the loop (no SYNC for
+              // seconds, the drives' heartbeat consumers timed out).
               const auto give_up = Clock::now() + std::chrono::seconds(1);
               while (test.drives_->snapshot(1).sync_count == syncs && Clock::now() < give_up) {
-                std::this_thread::sleep_for(std::chrono::microseconds(100));
+                std::this_thread::sleep_for(std::chrono::milliseconds(2));
               }
             }
             test.controller_->signal(SIGCONT);
