@@ -6,10 +6,7 @@
 # simulation timings in /etc/tau/controller.toml, tau-fake-drive@can0 and tau-controller
 # enabled, can0 a vcan made before network-pre.target.
 #   unit_systemd_vcan.sh [VCAN-RUN OPTIONS...]      (as root; TAU_VCAN_MODE=qemu for QEMU)
-#   unit_systemd_vcan.sh --prepare                   (only the .deb and the cached root, no guest)
 # The .deb: $TAU_SYSTEMD_DEB, else built now with tools/package (incremental in build/pkg).
-# --prepare lets .ci/run build both beside the other tests; a test run that starts meanwhile
-# waits for them (tools/package and the root cache each hold a lock).
 # In the guest, with evidence from systemctl show, the journal and /proc (printed as "E key
 # value" lines, checked here on the host):
 #  1. READY=1 only once the drives are configured (ActiveEnterTimestamp after the journal's
@@ -254,8 +251,6 @@ if [ "${1:-}" = --inside ]; then
   inside
   exit 0
 fi
-prepare=false
-if [ "${1:-}" = --prepare ]; then prepare=true; shift; fi
 
 # ================================ on the host =================================================
 failures=0
@@ -308,10 +303,6 @@ mkdir -p "$cache" || die "cannot create $cache"
   rm -rf "$rootfs"; mv "$rootfs.tmp" "$rootfs"
   say "debootstrap took $(($(date +%s) - t)) s"
 ) 9>"$cache/.debootstrap.lock" || die "debootstrap of the Debian root failed (see above)"
-if $prepare; then
-  say "prepared: $(basename "$deb") and the root $rootfs"
-  exit 0
-fi
 
 # ---- this run's root: a copy with the .deb installed and the cell configured ------------------
 r=$work/root
