@@ -30,6 +30,7 @@ function(tau_add_unit_test name)
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} tau::test_support GTest::gtest_main)
   tau_target_options(${name})
+  set_property(GLOBAL APPEND PROPERTY TAU_UNIT_TEST_TARGETS ${name})
   gtest_discover_tests(${name} PROPERTIES LABELS unit DISCOVERY_TIMEOUT 120)
   if(T_THREADS)
     tau_label_threads(${name} "unit;threads")
@@ -81,6 +82,34 @@ foreach(dir cli kin calib comp motion loop dds service drivers tools e2e fuzz)
   endif()
 endforeach()
 
+# The target `unit_tests` builds what the `unit` label runs and nothing else: every unit test
+# binary, the fuzz regression runners, and every executable of the product (controller/,
+# drivers/, tools/), which the unit label's script tests run. The asan preset builds only it:
+# the vcan, dds and e2e test binaries (120 s of compiler time under ASan) are never run there.
+function(tau_collect_executables dir out)
+  get_property(targets DIRECTORY ${dir} PROPERTY BUILDSYSTEM_TARGETS)
+  set(found "")
+  foreach(t IN LISTS targets)
+    get_target_property(type ${t} TYPE)
+    if(type STREQUAL "EXECUTABLE")
+      list(APPEND found ${t})
+    endif()
+  endforeach()
+  get_property(subdirs DIRECTORY ${dir} PROPERTY SUBDIRECTORIES)
+  foreach(sub IN LISTS subdirs)
+    tau_collect_executables(${sub} sub_found)
+    list(APPEND found ${sub_found})
+  endforeach()
+  set(${out} ${found} PARENT_SCOPE)
+endfunction()
+set(tau_product_executables "")
+foreach(dir controller drivers tools)
+  tau_collect_executables(${PROJECT_SOURCE_DIR}/${dir} found)
+  list(APPEND tau_product_executables ${found})
+endforeach()
+get_property(tau_unit_test_targets GLOBAL PROPERTY TAU_UNIT_TEST_TARGETS)
+add_custom_target(unit_tests)
+add_dependencies(unit_tests ${tau_unit_test_targets} ${tau_product_executables})
 
 # Every benchmark: the target `benchmarks` builds them, benchmarks.txt in the build folder lists
 # their binaries one a line (tools/run-benchmarks runs that list).

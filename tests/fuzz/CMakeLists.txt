@@ -26,6 +26,7 @@ function(tau_add_fuzz_target name)
     add_test(NAME fuzz_${name}_regression
              COMMAND ${exe} ${TAU_FUZZ_DIR}/corpus/${name} ${TAU_FUZZ_DIR}/regressions/${name})
     set_tests_properties(fuzz_${name}_regression PROPERTIES LABELS unit TIMEOUT 300)
+    set_property(GLOBAL APPEND PROPERTY TAU_UNIT_TEST_TARGETS ${exe})
   endif()
   # tests/ for the shared test doubles in tests/support/ (sim_bus.hpp), included as
   # "support/...", as the unit tests do; no other test folder is reached from here.
