@@ -37,8 +37,9 @@ if(TARGET tau-controller AND TARGET tau-cell)
   set_tests_properties(rt_check_native PROPERTIES LABELS dds TIMEOUT 300 RUN_SERIAL TRUE)
 endif()
 
-# tau-latency (tools/tau-latency): its arithmetic, and a smoke run of 50 commands natively on
-# the in-memory bus with DDS on loopback (output and that every command moved; no timing).
+# tau-latency (tools/tau-latency): its arithmetic, and smoke runs natively on the in-memory bus
+# (50 commands) and in a vcan guest (20), DDS on loopback (output and that every command moved;
+# no timing).
 if(TARGET tau-latency)
   tau_add_unit_test(tau_latency_test SOURCES tau_latency_test.cpp LIBS tau_latency_core)
   add_test(NAME tau_latency_smoke
@@ -46,4 +47,9 @@ if(TARGET tau-latency)
   set_tests_properties(tau_latency_smoke PROPERTIES
     LABELS dds TIMEOUT 300 RUN_SERIAL TRUE
     ENVIRONMENT "CYCLONEDDS_URI=file://${PROJECT_SOURCE_DIR}/tests/dds/cyclonedds-loopback.xml")
+  # The same on vcan in a guest (tools/tau-latency/run-vcan): 20 commands, about 11 s in UML.
+  add_test(NAME tau_latency_vcan_smoke
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tau_latency_smoke.sh --vcan ${CMAKE_BINARY_DIR})
+  set_tests_properties(tau_latency_vcan_smoke PROPERTIES
+    LABELS vcan TIMEOUT 600 PROCESSORS 2)
 endif()
