@@ -3,7 +3,14 @@
 #include <cstdlib>
 #include <new>
 
-#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+// Under ASan or TSan their own malloc interceptors stay: GCC says so with __SANITIZE_*__, clang
+// (the asan and tsan presets) only through __has_feature.
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
+#define TAU_UNDER_SANITIZER 1
+#endif
+#endif
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__) || defined(TAU_UNDER_SANITIZER)
 #define TAU_HOOK_MALLOC 0
 #else
 #define TAU_HOOK_MALLOC 1
