@@ -4,7 +4,7 @@
 #include <new>
 
 // Under ASan or TSan their own malloc interceptors stay: GCC says so with __SANITIZE_*__, clang
-// (the asan and tsan presets) only through __has_feature.
+// (the asan preset) only through __has_feature.
 #if defined(__has_feature)
 #if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
 #define TAU_UNDER_SANITIZER 1

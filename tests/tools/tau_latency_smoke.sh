@@ -15,13 +15,12 @@ if [ "$1" = --vcan ]; then
   n=20
   out=$("$root/tools/tau-latency/run-vcan" "${2:?--vcan needs the build directory}" --count $n \
     --rest-periods 5 --domain "$domain" 2>&1)
-  rc=$?
 else
   n=50
   out=$("$1" --count $n --domain "$domain" -c "$root/tools/cell/sim-controller.toml" \
     --set rt.priority=0 2>&1)
-  rc=$?
 fi
+rc=$?
 failures=0
 fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
 [ "$rc" = 0 ] || fail "exit $rc, not 0"
