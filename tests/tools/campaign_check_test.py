@@ -2,7 +2,7 @@
 """tools/cell/campaign_check.py against synthetic runs: a clean one passes, and each invariant
 fails on the run that breaks it (a target jump on the bus, a target outside the joint limits,
 an enabled target far from the actual position, a fault never reported, a late drive judged
-by the SYNCs it left unanswered, a lost command, a growing memory)."""
+by the SYNCs it left unanswered, a lost command, a lost event, a growing memory)."""
 import copy
 import json
 import os
@@ -53,15 +53,18 @@ BASE = {
     "violations": [], "timeline": [],
     "commands": [{"command": "tau-cell enable --wait", "answered": True, "exit": 0}],
     "memory": [{"t_ns": i * 2_000_000_000, "pid": 7, "rss_kb": 80000, "fds": 9}
-               for i in range(12)],
+               for i in range(20)],
     "rounds": [],
 }
 SMOOTH = [(1000 * k, 1000 * k, 1000 * k) for k in range(50)]
 CLOCK_OFFSET_NS = 100_000_000_000
+# The events of a run that enables and holds (numbered as the controller numbers them).
+ENABLED = [{"number": 1, "kind": "mode", "stamp_ns": 1000, "mode": "enabling"},
+           {"number": 2, "kind": "mode", "stamp_ns": 2000, "mode": "holding"}]
 
 
 class CampaignCheck(unittest.TestCase):
-    def run_check(self, run, targets=SMOOTH, events=(), late=None, period_s=1 / RATE):
+    def run_check(self, run, targets=SMOOTH, events=ENABLED, late=None, period_s=1 / RATE):
         with tempfile.TemporaryDirectory() as d:
             with open(os.path.join(d, "campaign-run.json"), "w") as f:
                 json.dump(run, f)
@@ -107,11 +110,31 @@ class CampaignCheck(unittest.TestCase):
         run["commands"].pop()
         run["rounds"][0]["state_after"] = {"mode": "fault", "fault_code": 0x02012310,
                                            "fault_text": "node 2: drive sent an emergency"}
-        event = {"kind": "fault", "stamp_ns": 10**9 + 4_000_000, "code": 0x02012310,
+        event = {"number": 3, "kind": "fault", "stamp_ns": 10**9 + 4_000_000, "code": 0x02012310,
                  "text": "node 2: drive sent an emergency (EMCY)"}
-        rc, out = self.run_check(run, events=[event])
+        rc, out = self.run_check(run, events=ENABLED + [event])
         self.assertEqual(rc, 0, out)
         self.assertIn("detected after 4.0 ms", out)
+
+    def test_a_fault_stamped_before_its_injection_counts_within_the_loop_latency(self):
+        # The event's stamp is its cycle's deadline: 150 ms before the injection was sent.
+        run = copy.deepcopy(BASE)
+        run["rounds"] = [{"round": 1, "kinds": ["emcy"], "t_start_ns": 0, "t_end_ns": 10**10,
+                          "injections": [{"kind": "emcy", "node": 2, "t_ns": 10**9}],
+                          "bound_ms": 8.0, "recovery_attempts": 1, "recovery_s": 1.0,
+                          "state_after": {"mode": "fault", "fault_code": 0x02012310,
+                                          "fault_text": "node 2: drive sent an emergency",
+                                          "max_latency_ns": 20_000_000}}]
+        event = {"number": 3, "kind": "fault", "stamp_ns": 10**9 - 150_000_000,
+                 "code": 0x02012310, "text": "node 2: drive sent an emergency (EMCY)"}
+        rc, out = self.run_check(run, events=ENABLED + [event])
+        self.assertEqual(rc, 1, out)
+        self.assertIn("round 1 emcy: fault not detected", out)
+        # A loop that woke 60 ms late once: 100 + 60 ms early is still this injection's.
+        run["rounds"][0]["state_after"]["max_latency_ns"] = 60_000_000
+        rc, out = self.run_check(run, events=ENABLED + [event])
+        self.assertEqual(rc, 0, out)
+        self.assertIn("detected after 0.0 ms", out)
 
     def test_a_late_drive_is_a_fault_only_by_the_supervision_rule(self):
         # tpdo_timeout_cycles 10; node 2 answers no SYNC from cycle 10 on for a while.
@@ -165,8 +188,9 @@ class CampaignCheck(unittest.TestCase):
                                           "t_ns": 9 * 20_000_000 + 1_000_000}]}]
 
         def detected_at(cycle):
-            return [{"kind": "fault", "stamp_ns": cycle * 20_000_000, "code": 0x02030000,
-                     "text": "node 2: drive silent (no TPDO after SYNC)"}]
+            return ENABLED + [{"number": 3, "kind": "fault", "stamp_ns": cycle * 20_000_000,
+                               "code": 0x02030000,
+                               "text": "node 2: drive silent (no TPDO after SYNC)"}]
         # Injected after cycle 9's frames, silent from cycle 10: the 10th unanswered SYNC is
         # cycle 19's (counted at 20), the fault at 21: 239 ms after the injection, 6x the
         # nominal bound, at the SYNC count + 2.
@@ -182,6 +206,55 @@ class CampaignCheck(unittest.TestCase):
         rc, out = self.run_check(run, events=detected_at(21), late=(2, 10, 40), period_s=0.02)
         self.assertEqual(rc, 1, out)
         self.assertIn("FAIL round 1 silent: detected after 239.0 ms (bound 40 + 20 ms)", out)
+
+    def test_a_lost_event_fails(self):
+        # A gap in one controller's numbers, and a restarted controller seen from #3 on.
+        late = [dict(ENABLED[1], number=4)]
+        restarted = [dict(e, stamp_ns=e["stamp_ns"] + 10**9) for e in ENABLED]
+        run = copy.deepcopy(BASE)
+        run["rounds"] = [{"round": 1, "kinds": ["controller-killed"], "t_end_ns": 2 * 10**9,
+                          "injections": [{"kind": "controller-killed", "node": None,
+                                          "t_ns": 10**9}],
+                          "recovery_attempts": 1, "recovery_s": 1.0, "mode_after": "fault"}]
+        rc, out = self.run_check(run, events=ENABLED + restarted)
+        self.assertEqual(rc, 0, out)
+        self.assertIn("ok   every event recorded (4 events of 2 controller run(s), 1 restart(s))",
+                      out)
+        rc, out = self.run_check(run, events=ENABLED[:1] + late + restarted[1:])
+        self.assertEqual(rc, 1, out)
+        self.assertIn("missing controller 1: #2..#3, controller 2: #1..#1", out)
+        # A restart the campaign did not make: the events say two controllers ran.
+        rc, out = self.run_check(BASE, events=ENABLED + restarted)
+        self.assertEqual(rc, 1, out)
+        self.assertIn("FAIL every event recorded (4 events of 2 controller run(s), 0 restart(s))",
+                      out)
+
+    def test_memory_is_judged_after_the_first_round_of_each_kind(self):
+        # 2 MB more in the first round of a kind (a once-only allocation, warm-up): passes. The
+        # same step in the second round of that kind, after the warm-up: a growth.
+        def rounds(*ends_s):
+            return [{"round": n + 1, "kinds": ["foreign"], "t_start_ns": 0,
+                     "t_end_ns": int(e * 1e9), "injections": [{"kind": "foreign", "node": None,
+                                                               "t_ns": int((e - 1) * 1e9)}],
+                     "move_exit": 0} for n, e in enumerate(ends_s)]
+        run = copy.deepcopy(BASE)
+        run["rounds"] = rounds(21.0)
+        for s in run["memory"]:
+            s["rss_kb"] += 2100 if s["t_ns"] >= 20 * 10**9 else 0
+        rc, out = self.run_check(run)
+        self.assertEqual(rc, 0, out)
+        self.assertIn("ok   controller pid 7: memory flat", out)
+        run["rounds"] = rounds(5.0, 21.0)
+        rc, out = self.run_check(run)
+        self.assertEqual(rc, 1, out)
+        self.assertIn("FAIL controller pid 7: memory flat", out)
+        self.assertIn("growth 2100 kB", out)
+        # Too few samples after the warm-up: not judged, and a run with none judged fails.
+        run["rounds"] = rounds(33.0)
+        rc, out = self.run_check(run)
+        self.assertEqual(rc, 1, out)
+        self.assertIn("memory not judged, 3 samples after its warm-up", out)
+        self.assertIn("FAIL the controller's memory was judged", out)
 
     def test_growing_memory_fails(self):
         run = copy.deepcopy(BASE)

@@ -205,7 +205,7 @@ class Campaign:
                            "--max-accel", "400000000"], "drives.log", prio=30)
         self.controllers = 1
         c.start("controller", self.controller_argv, "controller.log")
-        self.memory = Memory(c, 2.0)
+        self.memory = Memory(c, 0.5)
         self.memory.start()
         c.open_shells()
         c.cell("state", timeout=90)
@@ -430,7 +430,8 @@ class Campaign:
         self.clear()
         st = self.state()
         rnd["mode_after"] = st["mode"]
-        rnd["state_after"] = {k: st[k] for k in ("mode", "fault_code", "fault_text")}
+        rnd["state_after"] = {k: st[k] for k in ("mode", "fault_code", "fault_text",
+                                                 "max_latency_ns")}
         if not expect_fault and rnd["mode_after"] == "fault":
             self.violation(rnd, f"a fault under '{'+'.join(kinds)}', which should be tolerated")
         if rnd["mode_after"] == "fault" or rnd["mode_after"] == "disabled":
@@ -490,6 +491,11 @@ class Campaign:
         c.start("controller", self.controller_argv, f"controller-{self.controllers}.log")
         c.mark("restart", command="tau-controller started again")
         c.finish(bg)
+        # The move was answered ('accepted') before the kill; its --wait then ends with the
+        # killed controller's state stopping, or with the new one's fault: both are its end.
+        move = c.commands[-1]
+        if re.search(r"^move: (accepted|rejected)", move["output"], re.M):
+            move["answered"] = True
         # The new controller is up when it publishes again.
         deadline = time.monotonic() + 120
         while True:
@@ -502,7 +508,36 @@ class Campaign:
                 raise StepFailed("the restarted controller publishes no state after 120 s")
         rnd["mode_after"] = self.mode()
         rnd["recovery_attempts"], rnd["recovery_s"] = self.recover(goal)
+        self.events_recorder_sees(t)  # the recovery's events at least (enabling, holding)
         rnd["t_end_ns"] = time.monotonic_ns()
+
+    def events_recorder_sees(self, t_ns, timeout=300):
+        """Waits until the event recorder has written an event of the restarted controller (a
+        stamp after `t_ns`). Niced in a guest a busy host starves, it finds the new participant
+        long after the cell's shells do (100 s once, UML beside two spinning cores), and an
+        event written before it matched reaches it only from the writer's durable history (the
+        last dds::kEventDepth events): the next rounds' faults must not come before then."""
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                with open(self.c.path("events.jsonl"), errors="replace") as f:
+                    lines = f.readlines()[-50:]
+            except OSError:
+                lines = []
+            stamps = []
+            for line in lines:
+                try:
+                    stamps.append(int(json.loads(line)["stamp_ns"]))
+                except (ValueError, KeyError, TypeError):
+                    pass  # not an event line, or one being written
+            if stamps and max(stamps) > t_ns:
+                break
+            self.recorders_alive()
+            if time.monotonic() > deadline:
+                raise StepFailed(f"the event recorder has no event of the restarted controller "
+                                 f"after {timeout} s")
+            time.sleep(0.1)  # polling period of the condition
+        self.c.mark("recorders", command="the event recorder sees the restarted controller")
 
     def violation(self, rnd, text):
         where = f"round {rnd['round']}: " if rnd else ""

@@ -20,8 +20,11 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from campaign import KINDS, NOT_ONE_NODE, decode_cause  # noqa: E402
 
-# A fault event stamped with a late cycle's deadline may precede the injection's send time:
-# it counts for that injection if it is at most this much older.
+# An event is stamped with its cycle's deadline, and a cycle that woke late (or was preempted
+# mid-cycle, as a busy host does to a guest) stamps a fault with a time before the injection
+# that caused it: it counts for that injection if it is at most this much older, plus the
+# loop's worst wake-up latency so far (max_latency_ns of the state after the round; 181 ms
+# once in UML beside two spinning cores, where a fault came 126 ms "before" its error frame).
 EARLY_STAMP_NS = 100_000_000
 # The controller's memory after the warm-up may move by allocator noise, not grow.
 RSS_GROWTH_LIMIT_KB = 2048
@@ -314,7 +317,8 @@ def round_invariants(run, events, chk, out, sync_runs=None):
             ok = chk.ok(not stray, f"round {rnd['round']} cell-killed: no fault"
                         + "".join(f"; {e['text']}" for e in stray[:2])) and ok
         elif expected:
-            hit = [e for e in faults if t_early <= e["stamp_ns"] <= t_end]
+            late_ns = int(rnd.get("state_after", {}).get("max_latency_ns", 0))
+            hit = [e for e in faults if t_early - late_ns <= e["stamp_ns"] <= t_end]
             # A late drive's unanswered SYNCs, by the capture (what the supervision counts).
             late = [i for i in inj if KINDS[i["kind"]]["causes"]]
             runs = {}
@@ -400,6 +404,26 @@ def round_invariants(run, events, chk, out, sync_runs=None):
     return table
 
 
+def event_invariants(run, events, chk):
+    """Nothing lost on the event topic: each controller numbers its events from 1 (a number
+    going back is the next controller), and the recorder has every one of them."""
+    runs, gaps = [], []
+    for e in events:
+        n = int(e["number"])
+        if not runs or n <= runs[-1][-1]:
+            runs.append([n])
+            if n != 1:
+                gaps.append(f"controller {len(runs)}: #1..#{n - 1}")
+        else:
+            if n != runs[-1][-1] + 1:
+                gaps.append(f"controller {len(runs)}: #{runs[-1][-1] + 1}..#{n - 1}")
+            runs[-1].append(n)
+    restarts = sum(1 for r in run["rounds"] if r["kinds"] == ["controller-killed"])
+    chk.ok(events and not gaps and len(runs) == restarts + 1,
+           f"every event recorded ({len(events)} events of {len(runs)} controller run(s), "
+           f"{restarts} restart(s)" + (f"; missing {', '.join(gaps[:3])}" if gaps else "") + ")")
+
+
 def process_invariants(run, states, diags, chk, out):
     # `tau-cell wait` sends no command: it watches the state until a mode or its timeout, and
     # its outcome is judged where it is used ('wait fault' timing out when no fault came: the
@@ -419,29 +443,46 @@ def process_invariants(run, states, diags, chk, out):
     chk.ok(len(states) > 0 and backwards == 0 and cycle_back <= restarts,
            f"state samples in order ({len(states)} samples; stamps going back {backwards}; "
            f"cycle numbers going back {cycle_back}, at the {restarts} controller restart(s))")
-    # Memory: per controller process, after a warm-up (the first quarter of its samples).
+    # Memory: per controller process, after its warm-up: the first quarter of its samples, and
+    # every round up to the last one that brought it a fault kind for the first time (a first
+    # fault writes the first flight recording, a first reboot configures a drive again...:
+    # once-only allocations outside the loop). Judged on 8 or more samples after that.
     mem = {}
     for s in run["memory"]:
-        mem.setdefault(s["pid"], []).append(s)
+        if s["fds"] > 0:  # 0: the sample of a process being killed (its table already gone)
+            mem.setdefault(s["pid"], []).append(s)
     figures = []
     for pid, samples in mem.items():
-        if len(samples) < 8:
-            figures.append({"pid": pid, "samples": len(samples)})
-            continue
         q = len(samples) // 4
-        early, late = samples[q:2 * q], samples[-q:]
+        warm_ns = samples[q]["t_ns"]
+        met = set()
+        for rnd in run["rounds"]:
+            end = rnd.get("t_end_ns")
+            if end is None or not samples[0]["t_ns"] <= end <= samples[-1]["t_ns"]:
+                continue
+            if not set(rnd["kinds"]) <= met:
+                warm_ns = max(warm_ns, end)
+                met |= set(rnd["kinds"])
+        after = [s for s in samples if s["t_ns"] >= warm_ns]
+        if len(after) < 8:
+            figures.append({"pid": pid, "samples": len(samples), "after_warmup": len(after)})
+            print(f"campaign_check: controller pid {pid}: memory not judged, {len(after)} "
+                  f"samples after its warm-up (of {len(samples)}; 8 needed)")
+            continue
+        k = len(after) // 4
+        early, late = after[:k], after[-k:]
         growth = max(s["rss_kb"] for s in late) - max(s["rss_kb"] for s in early)
         fd_growth = max(s["fds"] for s in late) - max(s["fds"] for s in early)
-        ts = [(s["t_ns"] - samples[q]["t_ns"]) / 60e9 for s in samples[q:]]
-        rs = [s["rss_kb"] for s in samples[q:]]
+        ts = [(s["t_ns"] - after[0]["t_ns"]) / 60e9 for s in after]
+        rs = [s["rss_kb"] for s in after]
         slope = 0.0
         if len(ts) > 2 and max(ts) > 0:
             mt, mr = statistics.fmean(ts), statistics.fmean(rs)
             den = sum((t - mt) ** 2 for t in ts)
             slope = sum((t - mt) * (r - mr) for t, r in zip(ts, rs)) / den if den else 0.0
-        f = {"pid": pid, "samples": len(samples),
-             "minutes": round((samples[-1]["t_ns"] - samples[0]["t_ns"]) / 60e9, 2),
-             "rss_first_kb": samples[0]["rss_kb"], "rss_after_warmup_kb": samples[q]["rss_kb"],
+        f = {"pid": pid, "samples": len(samples), "after_warmup": len(after),
+             "minutes": round((after[-1]["t_ns"] - after[0]["t_ns"]) / 60e9, 2),
+             "rss_first_kb": samples[0]["rss_kb"], "rss_after_warmup_kb": after[0]["rss_kb"],
              "rss_last_kb": samples[-1]["rss_kb"], "rss_max_kb": max(rs),
              "rss_growth_kb": growth, "rss_slope_kb_per_min": round(slope, 2),
              "fds_first": samples[0]["fds"], "fds_last": samples[-1]["fds"],
@@ -451,8 +492,9 @@ def process_invariants(run, states, diags, chk, out):
                f"controller pid {pid}: memory flat over {f['minutes']} min after its warm-up "
                f"(RSS {f['rss_after_warmup_kb']} -> {f['rss_last_kb']} kB, growth {growth} kB, "
                f"slope {slope:.1f} kB/min; descriptors {f['fds_first']} -> {f['fds_last']})")
-    chk.ok(any(f.get("samples", 0) >= 8 for f in figures),
-           "the controller's memory was sampled (8 or more samples of one process)")
+    chk.ok(any(f.get("after_warmup", 0) >= 8 for f in figures),
+           "the controller's memory was judged (8 or more samples of one process after its "
+           "warm-up)")
     out["memory"] = figures
     if diags:
         first, last = diags[0], diags[-1]
@@ -547,6 +589,7 @@ def main():
     diags = read_csv(os.path.join(d, "diagnostics.csv"))
     if not run["soak"]:
         round_invariants(run, events, chk, out, sync_runs)
+    event_invariants(run, events, chk)
     process_invariants(run, states, diags, chk, out)
     lines = write_md(run, out, chk, os.path.join(d, "campaign.md"))
     out["violations"] = chk.violations
