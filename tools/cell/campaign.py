@@ -392,7 +392,7 @@ class Campaign:
             return self.controller_killed(rnd, goal)
         bg = c.cell("move", *goal, "--speed", 0.1, "--wait", expect=ANSWERED, background=True,
                     timeout=90)
-        c.cell("wait", "moving", timeout=60, shell="aside")
+        c.wait_moving()
         time.sleep(rng.uniform(0.0, 0.3))  # the schedule: where on the path the fault hits
         timers = []
         for i, (kind, node) in enumerate(zip(kinds, nodes)):
@@ -445,7 +445,7 @@ class Campaign:
     def kill_mid_move(self, rnd, name, what):
         """SIGKILL of process `name` once the robot moves (at a seeded point of the path)."""
         c = self.c
-        c.cell("wait", "moving", timeout=60, shell="aside")
+        c.wait_moving()
         time.sleep(self.rng.uniform(0.0, 0.3))  # the schedule
         p = c.procs.pop(name)
         t = time.monotonic_ns()
@@ -484,6 +484,12 @@ class Campaign:
 
     def controller_killed(self, rnd, goal):
         c = self.c
+        # What the controller published before it is killed must have reached the recorder:
+        # up to the end of the move that ended the last round.
+        done = self.last_move_seq()
+        if done is not None:
+            self.events_recorder_has(lambda e: e.get("kind") == "move_done" and
+                                     e.get("seq") == done, f"the move_done of seq {done}")
         bg = c.cell("move", *goal, "--speed", 0.1, "--wait", expect=ANSWERED | {EXIT_TIMEOUT},
                     background=True, timeout=30)
         t = self.kill_mid_move(rnd, "controller", "tau-controller")
@@ -508,36 +514,45 @@ class Campaign:
                 raise StepFailed("the restarted controller publishes no state after 120 s")
         rnd["mode_after"] = self.mode()
         rnd["recovery_attempts"], rnd["recovery_s"] = self.recover(goal)
-        self.events_recorder_sees(t)  # the recovery's events at least (enabling, holding)
+        # Before the next rounds: the recovery's events at least (enabling, holding).
+        self.events_recorder_has(lambda e: int(e.get("stamp_ns", 0)) > t,
+                                 "an event of the restarted controller")
         rnd["t_end_ns"] = time.monotonic_ns()
 
-    def events_recorder_sees(self, t_ns, timeout=300):
-        """Waits until the event recorder has written an event of the restarted controller (a
-        stamp after `t_ns`). Niced in a guest a busy host starves, it finds the new participant
-        long after the cell's shells do (100 s once, UML beside two spinning cores), and an
-        event written before it matched reaches it only from the writer's durable history (the
-        last dds::kEventDepth events): the next rounds' faults must not come before then."""
+    def events_recorder_has(self, wanted, what, timeout=300):
+        """Waits until the event recorder has written an event for which `wanted(event)` holds.
+        Niced in a guest a busy host starves, it lags: it found a restarted controller 100 s
+        after the cell's shells did (UML beside two spinning cores), and events it had not yet
+        received when the controller was killed died with it. A reliable topic delivers in
+        order, so once it has `wanted`, it has every event before."""
         deadline = time.monotonic() + timeout
         while True:
             try:
                 with open(self.c.path("events.jsonl"), errors="replace") as f:
-                    lines = f.readlines()[-50:]
+                    lines = f.readlines()[-200:]
             except OSError:
                 lines = []
-            stamps = []
+            events = []
             for line in lines:
                 try:
-                    stamps.append(int(json.loads(line)["stamp_ns"]))
-                except (ValueError, KeyError, TypeError):
+                    events.append(json.loads(line))
+                except ValueError:
                     pass  # not an event line, or one being written
-            if stamps and max(stamps) > t_ns:
+            if any(wanted(e) for e in events if isinstance(e, dict)):
                 break
             self.recorders_alive()
             if time.monotonic() > deadline:
-                raise StepFailed(f"the event recorder has no event of the restarted controller "
-                                 f"after {timeout} s")
+                raise StepFailed(f"the event recorder has not written {what} after {timeout} s")
             time.sleep(0.1)  # polling period of the condition
-        self.c.mark("recorders", command="the event recorder sees the restarted controller")
+        self.c.mark("recorders", command=f"the event recorder has {what}")
+
+    def last_move_seq(self):
+        """The seq of the last move that reached its goal (tau-cell move --wait, exit 0)."""
+        for x in reversed(self.c.commands):
+            m = re.search(r"\bseq (\d+)", x["output"])
+            if x["command"].startswith("tau-cell move ") and x["exit"] == EXIT_OK and m:
+                return int(m.group(1))
+        return None
 
     def violation(self, rnd, text):
         where = f"round {rnd['round']}: " if rnd else ""

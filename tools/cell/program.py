@@ -240,6 +240,26 @@ class Cell:
         self.timeline[-1]["t_ns"] = t  # when it was sent
         return t
 
+    def wait_moving(self, shell="aside", timeout=60):
+        """Waits until the controller runs a move this program has not seen run before: the
+        state says moving and its active_seq is none of the seqs the replies so far named.
+        (`tau-cell wait moving` alone returned once on a sample of the move before, when a
+        busy host had the shell's reader lag: the cell was then killed before its new move
+        had reached the controller.) Call it after sending a move in the background."""
+        known = {int(m) for x in self.commands for m in re.findall(r"\bseq (\d+)", x["output"])}
+        deadline = time.monotonic() + timeout
+        while True:
+            self.cell("wait", "moving", timeout=timeout, shell=shell)
+            self.cell("state", "--json", timeout=timeout, shell=shell)
+            last = [ln for ln in self.commands[-1]["output"].splitlines() if ln.startswith("{")]
+            st = json.loads(last[-1]) if last else {}
+            if st.get("mode") == "moving" and st.get("active_seq", 0) not in known | {0}:
+                return st
+            if time.monotonic() > deadline:
+                raise StepFailed(f"no new move runs after {timeout} s (mode {st.get('mode')}, "
+                                 f"active seq {st.get('active_seq')})")
+            time.sleep(0.05)  # polling period of the condition
+
     def settle(self, stall=30):
         """Waits until every drive stands on its target (position actual = latched target,
         velocity 0): the robot has arrived, not only its path. Marks the moment: the report
@@ -461,7 +481,7 @@ def program(c, args):
 
     c.step("a drive fault injected mid-move (node 2, EMCY 0x2310 over-current), then recovery")
     bg = c.cell("move", *place, "--speed", 0.1, "--wait", expect=(EXIT_FAULT,), background=True)
-    c.cell("wait", "moving", timeout=60, shell="aside")
+    c.wait_moving()
     c.inject(f"fault {nodes[1]} 0x2310")
     c.finish(bg)
     c.cell("wait", "fault")
@@ -478,7 +498,7 @@ def program(c, args):
            "with one FAULT_RESET")
     bg = c.cell("move", *above_pick, "--speed", 0.1, "--wait", expect=(EXIT_FAULT,),
                 background=True)
-    c.cell("wait", "moving", timeout=60, shell="aside")
+    c.wait_moving()
     c.inject(f"silence {nodes[2]}")
     c.finish(bg)
     c.inject(f"clear {nodes[2]}")
@@ -498,7 +518,7 @@ def program(c, args):
     c.step("stop during a move: a controlled stop on the path")
     bg = c.cell("move", *above_place, "--speed", 0.05, "--wait", expect=(EXIT_REJECTED,),
                 background=True)
-    c.cell("wait", "moving", timeout=60, shell="aside")
+    c.wait_moving()
     c.cell("stop", "--wait", shell="aside")
     c.finish(bg)
     c.cell("move", *home, "--speed", 0.25, "--wait")
