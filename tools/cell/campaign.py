@@ -527,17 +527,7 @@ class Campaign:
         order, so once it has `wanted`, it has every event before."""
         deadline = time.monotonic() + timeout
         while True:
-            try:
-                with open(self.c.path("events.jsonl"), errors="replace") as f:
-                    lines = f.readlines()[-200:]
-            except OSError:
-                lines = []
-            events = []
-            for line in lines:
-                try:
-                    events.append(json.loads(line))
-                except ValueError:
-                    pass  # not an event line, or one being written
+            events = self.c.recorded_events()
             if any(wanted(e) for e in events if isinstance(e, dict)):
                 break
             self.recorders_alive()
@@ -549,7 +539,7 @@ class Campaign:
     def last_move_seq(self):
         """The seq of the last move that reached its goal (tau-cell move --wait, exit 0)."""
         for x in reversed(self.c.commands):
-            m = re.search(r"\bseq (\d+)", x["output"])
+            m = program.REPLY_SEQ.search(x["output"])
             if x["command"].startswith("tau-cell move ") and x["exit"] == EXIT_OK and m:
                 return int(m.group(1))
         return None

@@ -29,6 +29,7 @@ import tomllib
 
 EXIT_OK, EXIT_REJECTED, EXIT_TIMEOUT, EXIT_FAULT = 0, 3, 4, 5
 ANSWERED = {EXIT_OK, EXIT_REJECTED, EXIT_FAULT}  # tau-cell got a reply (and, with --wait, an end)
+REPLY_SEQ = re.compile(r"\bseq (\d+)")  # in a reply tau-cell prints: "move: accepted (seq N, ..."
 
 
 class StepFailed(Exception):
@@ -79,6 +80,21 @@ class Cell:
         except (OSError, IndexError, ValueError):
             return None
 
+    def recorded_events(self):
+        """The events the event recorder has written so far (a last line cut short left out)."""
+        events = []
+        try:
+            with open(self.path("events.jsonl"), errors="replace") as f:
+                for line in f:
+                    if line.startswith("{"):
+                        try:
+                            events.append(json.loads(line))
+                        except ValueError:
+                            pass  # the line being written
+        except OSError:
+            pass
+        return events
+
     def events_until_disabled(self, timeout=20):
         """After `disable --wait`: waits until the event recorder wrote the controller's last
         event, its mode event 'disabled' (a reliable topic delivers in order, so every event
@@ -86,18 +102,9 @@ class Cell:
         and stopping it at once lost the last faults' events. Gives up after `timeout` s."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            try:
-                with open(self.path("events.jsonl")) as f:
-                    lines = [line for line in f if line.startswith("{")]
-            except OSError:
-                lines = []
-            if lines:
-                try:
-                    last = json.loads(lines[-1])
-                except ValueError:
-                    last = {}
-                if last.get("kind") == "mode" and last.get("mode") == "disabled":
-                    return True
+            events = self.recorded_events()
+            if events and events[-1].get("kind") == "mode" and events[-1].get("mode") == "disabled":
+                return True
             time.sleep(0.2)
         return False
 
@@ -246,7 +253,7 @@ class Cell:
         (`tau-cell wait moving` alone returned once on a sample of the move before, when a
         busy host had the shell's reader lag: the cell was then killed before its new move
         had reached the controller.) Call it after sending a move in the background."""
-        known = {int(m) for x in self.commands for m in re.findall(r"\bseq (\d+)", x["output"])}
+        known = {int(m) for x in self.commands for m in REPLY_SEQ.findall(x["output"])}
         deadline = time.monotonic() + timeout
         while True:
             self.cell("wait", "moving", timeout=timeout, shell=shell)
