@@ -9,6 +9,11 @@ option(TAU_BUILD_BENCHMARKS "Build the Google Benchmark binaries" ON)
 # libFuzzer targets (tests/fuzz, clang only; the `fuzz` preset). Without it the same targets are
 # built as plain regression runners over their corpus, part of the unit tests.
 option(TAU_FUZZ "Build the libFuzzer targets (clang)" OFF)
+# Debian's hardening flags (what dpkg-buildflags gives on Debian 12 with hardening=+all; PIE is
+# the compilers' default there), on every build the package can come from: the dev preset's
+# build is then the package's code plus line tables (tools/package --from build/dev). Off
+# under the sanitizers, whose runtimes replace the checked functions.
+option(TAU_HARDENING "Debian's hardening flags (fortify, stack protector, relro, bind-now)" ON)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -27,6 +32,13 @@ find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 find_package(CycloneDDS REQUIRED)
+
+if(TAU_HARDENING AND NOT TAU_SANITIZER AND NOT TAU_FUZZ)
+  # _FORTIFY_SOURCE needs the optimiser: not in a Debug build.
+  add_compile_options(-fstack-protector-strong -Wformat -Werror=format-security -Wdate-time
+                      $<$<NOT:$<CONFIG:Debug>>:-D_FORTIFY_SOURCE=2>)
+  add_link_options(LINKER:-z,relro LINKER:-z,now)
+endif()
 
 # Warnings and sanitizers on our own targets only.
 function(tau_target_options target)

@@ -23,6 +23,7 @@ tau_add_unit_test(canopen_drive_bus_test SOURCES canopen_bus_test.cpp LIBS tau::
 add_executable(cell_interface_test cell_interface_test.cpp)
 target_link_libraries(cell_interface_test PRIVATE tau::service tau::cell_endpoint tau::test_support GTest::gtest_main)
 tau_target_options(cell_interface_test)
+tau_use_test_pch(cell_interface_test)
 gtest_discover_tests(cell_interface_test
   PROPERTIES LABELS dds RUN_SERIAL TRUE
   ENVIRONMENT "CYCLONEDDS_URI=file://${PROJECT_SOURCE_DIR}/tests/dds/cyclonedds-loopback.xml"
@@ -58,15 +59,18 @@ set_tests_properties(service_unit_limits PROPERTIES
 
 # The unit under a real systemd (issue 13): systemd as PID 1 in the vcan guest (tools/vcan-run
 # --root DIR --init systemd) on a debootstrapped Debian 12 root (cached per machine) with the
-# .deb (tools/package, incremental in build/pkg; or $TAU_SYSTEMD_DEB) installed: READY/STATUS,
+# .deb (tools/package --from this build, whose binaries are the package's code; or
+# $TAU_SYSTEMD_DEB) installed: READY/STATUS,
 # SCHED_FIFO and locked memory under the sandbox, watchdog and crash restarts (enable from the
 # actual positions), systemctl stop during a move, a bad configuration and StartLimitBurst.
-# TIMEOUT: the first run on a fresh machine builds the package (12 min here) and the root
-# (debootstrap 4 min here), then the guest run (about 10 min with UML on this loaded 2-core host).
+# TIMEOUT: the first run on a fresh machine makes the root (debootstrap 4 min here), and in a
+# tree the package cannot come from builds the package's own (12 min here), then the guest run
+# (about 10 min with UML on this loaded 2-core host).
 add_test(NAME service_unit_systemd
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/unit_systemd_vcan.sh)
 set_tests_properties(service_unit_systemd PROPERTIES
-  LABELS e2e TIMEOUT 3000 RUN_SERIAL TRUE PROCESSORS 2)
+  LABELS e2e TIMEOUT 3000 RUN_SERIAL TRUE PROCESSORS 2
+  ENVIRONMENT "TAU_SYSTEMD_BUILD=${CMAKE_BINARY_DIR}")
 
 # Security before the drives (issue 25), on a real vcan bus: DDS Security files the start
 # refuses stop tau-controller before the master sends any CAN frame (candump sees none); good

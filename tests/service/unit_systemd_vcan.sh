@@ -6,7 +6,9 @@
 # simulation timings in /etc/tau/controller.toml, tau-fake-drive@can0 and tau-controller
 # enabled, can0 a vcan made before network-pre.target.
 #   unit_systemd_vcan.sh [VCAN-RUN OPTIONS...]      (as root; TAU_VCAN_MODE=qemu for QEMU)
-# The .deb: $TAU_SYSTEMD_DEB, else built now with tools/package (incremental in build/pkg).
+# The .deb: $TAU_SYSTEMD_DEB; else, with $TAU_SYSTEMD_BUILD (ctest sets it to its build),
+# tools/package --from that build (no second compilation); else, or when that build is not one
+# the package can come from (tools/package says why), tools/package (incremental in build/pkg).
 # In the guest, with evidence from systemctl show, the journal and /proc (printed as "E key
 # value" lines, checked here on the host):
 #  1. READY=1 only once the drives are configured (ActiveEnterTimestamp after the journal's
@@ -265,6 +267,21 @@ trap 'rm -rf "$work"' EXIT
 
 # ---- the .deb -------------------------------------------------------------------------------
 deb=${TAU_SYSTEMD_DEB:-}
+if [ -z "$deb" ] && [ -n "${TAU_SYSTEMD_BUILD:-}" ]; then
+  # The build ctest runs from (the dev preset's has the prefix /usr and the man pages): its
+  # binaries are the package's code, so nothing is compiled again.
+  say "packaging the build the tests come from: tools/package --from $TAU_SYSTEMD_BUILD"
+  mkdir -p "$work/pkg"
+  "$root/tools/package" --jobs "$(nproc)" --from "$TAU_SYSTEMD_BUILD" "$work/pkg" >"$work/package.log" 2>&1
+  rc=$?
+  if [ "$rc" = 2 ] && grep -q 'the package cannot come from this build' "$work/package.log"; then
+    say "$(grep -m 1 'cannot come from' "$work/package.log"); building the package's own tree instead"
+  elif [ "$rc" != 0 ]; then
+    tail -n 30 "$work/package.log"; die "tools/package --from $TAU_SYSTEMD_BUILD failed"
+  else
+    deb=$(ls "$work"/pkg/tau-controller_*.deb 2>/dev/null | head -n 1)
+  fi
+fi
 if [ -z "$deb" ]; then
   say "building the .deb: tools/package (incremental in ${TAU_PACKAGE_BUILD_DIR:-build/pkg})"
   mkdir -p "$work/pkg"
@@ -272,6 +289,7 @@ if [ -z "$deb" ]; then
     { tail -n 30 "$work/package.log"; die "tools/package failed"; }
   deb=$(ls "$work"/pkg/tau-controller_*.deb 2>/dev/null | head -n 1)
 fi
+grep -E '^package: lintian: ' "$work/package.log" 2>/dev/null | sed 's/^/  /'
 [ -f "$deb" ] || die "no .deb ($deb)"
 say "package $(basename "$deb") ($(($(date +%s) - start_s)) s)"
 

@@ -898,7 +898,10 @@ TEST(MasterOnVcan, BusOffAndAFullTxQueueAreSurfaced) {
   // tx_drop_fault_threshold drops in a row the bus is in fault.
   const std::string dev = iface();
   if (std::system(("tc qdisc add dev " + dev + " root plug limit 400 2>/dev/null").c_str()) != 0) {
-    (void)std::system("insmod /usr/lib/uml/modules/$(uname -r)/kernel/net/sched/sch_plug.ko 2>/dev/null");
+    // (The module may be built in or missing: the tc line below is what must succeed.)
+    const int insmod = std::system(
+        "insmod /usr/lib/uml/modules/$(uname -r)/kernel/net/sched/sch_plug.ko 2>/dev/null");
+    static_cast<void>(insmod);
     ASSERT_EQ(std::system(("tc qdisc add dev " + dev + " root plug limit 400").c_str()), 0);
   }
   const std::int64_t t0 = now_ns();
