@@ -10,6 +10,34 @@ target_include_directories(tau_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(tau_test_support PUBLIC GTest::gtest)
 tau_target_options(tau_test_support)
 
+# One precompiled header for the test binaries (GoogleTest, Eigen and the standard headers
+# most tests include), built once per tree and reused by every test target: the headers'
+# parse was about two thirds of a test translation unit's compile time (measured on the 2-core
+# AMD EPYC VM: the asan preset's unit_tests from 344 to 258 s, the dev build from 291 to 272 s;
+# clang gains the most). A target whose
+# compile flags change what those headers mean (kin_rt_test: EIGEN_RUNTIME_NO_MALLOC,
+# -UNDEBUG) passes NO_PCH.
+option(TAU_TEST_PCH "Precompiled header for the test binaries" ON)
+if(TAU_TEST_PCH)
+  add_library(tau_test_pch OBJECT support/pch.cpp support/pch.c)
+  target_link_libraries(tau_test_pch PRIVATE GTest::gtest Eigen3::Eigen)
+  target_compile_features(tau_test_pch PRIVATE cxx_std_20)
+  set(headers
+    gtest/gtest.h Eigen/Core Eigen/Geometry Eigen/LU Eigen/SVD Eigen/Cholesky
+    algorithm array chrono cmath cstdint cstdio cstdlib cstring filesystem fstream functional
+    memory numbers optional random set sstream stdexcept string thread vector)
+  list(TRANSFORM headers REPLACE "(.+)" "$<$<COMPILE_LANGUAGE:CXX>:<\\1$<ANGLE-R>>")
+  # (A test target with C sources, e.g. the IDL's generated code, reuses a C header too.)
+  target_precompile_headers(tau_test_pch PRIVATE ${headers} "$<$<COMPILE_LANGUAGE:C>:<stdint.h$<ANGLE-R>>")
+  tau_target_options(tau_test_pch)
+endif()
+# tau_use_test_pch(TARGET): TARGET compiles with the tests' precompiled header.
+function(tau_use_test_pch target)
+  if(TAU_TEST_PCH)
+    target_precompile_headers(${target} REUSE_FROM tau_test_pch)
+  endif()
+endfunction()
+
 # tau_label_threads(TARGET LABELS): the labels LABELS (e.g. "unit;threads") for every test
 # gtest_discover_tests found in TARGET, set when ctest reads the tests (gtest_discover_tests
 # itself splits a list given in its PROPERTIES). Label `threads`: the tsan preset runs them.
@@ -26,10 +54,13 @@ endfunction()
 # test labelled `unit`. THREADS: its cases run more than one thread of ours (the rings, the loop
 # thread, the table's workers): also labelled `threads`, which the tsan preset runs (.ci/run).
 function(tau_add_unit_test name)
-  cmake_parse_arguments(T "THREADS" "" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(T "THREADS;NO_PCH" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} tau::test_support GTest::gtest_main)
   tau_target_options(${name})
+  if(NOT T_NO_PCH)
+    tau_use_test_pch(${name})
+  endif()
   set_property(GLOBAL APPEND PROPERTY TAU_UNIT_TEST_TARGETS ${name})
   gtest_discover_tests(${name} PROPERTIES LABELS unit DISCOVERY_TIMEOUT 120)
   if(T_THREADS)
@@ -52,6 +83,7 @@ function(tau_add_vcan_test name)
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} tau::test_support GTest::gtest_main)
   tau_target_options(${name})
+  tau_use_test_pch(${name})
   add_test(NAME ${name}
            COMMAND ${TAU_VCAN_RUN} -i ${T_INTERFACES} -t ${T_TIMEOUT} --
                    $<TARGET_FILE:${name}> ${T_ARGS})

@@ -5,6 +5,7 @@ tau_add_unit_test(dds_names_test SOURCES names_test.cpp LIBS tau::dds)
 add_executable(dds_test dds_test.cpp)
 target_link_libraries(dds_test PRIVATE tau::cell_endpoint GTest::gtest_main)
 tau_target_options(dds_test)
+tau_use_test_pch(dds_test)
 # Also `threads` (a writer thread of ours beside Cyclone's): the tsan preset runs it.
 gtest_discover_tests(dds_test
   PROPERTIES LABELS dds
@@ -26,6 +27,7 @@ target_compile_definitions(dds_security_test PRIVATE
   TAU_SECURE_XML="${PROJECT_SOURCE_DIR}/systemd/dds-security/cyclonedds-secure.xml")
 add_dependencies(dds_security_test dds_security_peer)
 tau_target_options(dds_security_test)
+tau_use_test_pch(dds_security_test)
 gtest_discover_tests(dds_security_test
   PROPERTIES LABELS dds TIMEOUT 120
   ENVIRONMENT "CYCLONEDDS_URI=file://${CMAKE_CURRENT_SOURCE_DIR}/cyclonedds-loopback.xml"
@@ -47,6 +49,7 @@ endif()
 add_executable(cell_load_test cell_load_test.cpp)
 target_link_libraries(cell_load_test PRIVATE tau::service tau::cell_endpoint tau::test_support GTest::gtest_main)
 tau_target_options(cell_load_test)
+tau_use_test_pch(cell_load_test)
 gtest_discover_tests(cell_load_test
   PROPERTIES LABELS dds RUN_SERIAL TRUE TIMEOUT 300
   ENVIRONMENT "CYCLONEDDS_URI=file://${CMAKE_CURRENT_SOURCE_DIR}/cyclonedds-loopback.xml"
@@ -63,6 +66,7 @@ target_compile_definitions(dds_security_check_test PRIVATE
   TAU_CONTROLLER_BIN="$<TARGET_FILE:tau-controller>")
 add_dependencies(dds_security_check_test tau-controller)
 tau_target_options(dds_security_check_test)
+tau_use_test_pch(dds_security_check_test)
 gtest_discover_tests(dds_security_check_test
   PROPERTIES LABELS dds TIMEOUT 120
   ENVIRONMENT "CYCLONEDDS_URI=file://${CMAKE_CURRENT_SOURCE_DIR}/cyclonedds-loopback.xml"

@@ -6,6 +6,7 @@ target_compile_definitions(cell_e2e_test PRIVATE TAU_CONTROLLER_BIN="$<TARGET_FI
                                                  TAU_CELL_BIN="$<TARGET_FILE:tau-cell>")
 add_dependencies(cell_e2e_test tau-controller tau-cell)
 tau_target_options(cell_e2e_test)
+tau_use_test_pch(cell_e2e_test)
 add_test(NAME cell_e2e_test
          COMMAND ${TAU_VCAN_RUN} -t 800 -- $<TARGET_FILE:cell_e2e_test>)
 set_tests_properties(cell_e2e_test PROPERTIES
