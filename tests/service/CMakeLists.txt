@@ -58,12 +58,12 @@ set_tests_properties(service_unit_limits PROPERTIES
   ENVIRONMENT "CYCLONEDDS_URI=file://${PROJECT_SOURCE_DIR}/tests/dds/cyclonedds-loopback.xml")
 
 # The unit under a real systemd (issue 13): systemd as PID 1 in the vcan guest (tools/vcan-run
-# --root DIR --init systemd) on a debootstrapped Debian 12 root (cached per machine) with the
+# --root DIR --init systemd) on a Debian 12 root made by mmdebstrap (cached per machine) with the
 # .deb (tools/package --from this build, whose binaries are the package's code; or
 # $TAU_SYSTEMD_DEB) installed: READY/STATUS,
 # SCHED_FIFO and locked memory under the sandbox, watchdog and crash restarts (enable from the
 # actual positions), systemctl stop during a move, a bad configuration and StartLimitBurst.
-# TIMEOUT: the first run on a fresh machine makes the root (debootstrap 4 min here), and in a
+# TIMEOUT: the first run on a fresh machine makes the root (mmdebstrap: 31 s idle here), and in a
 # tree the package cannot come from builds the package's own (12 min here), then the guest run
 # (about 10 min with UML on this loaded 2-core host).
 add_test(NAME service_unit_systemd

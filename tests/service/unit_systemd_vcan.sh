@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # tau-controller.service under a real systemd (issue 13): systemd as PID 1 in the vcan guest
 # (tools/vcan-run --root DIR --init systemd) on a Debian 12 root made by
-#   debootstrap --variant=minbase --include=systemd,systemd-sysv,udev,iproute2,kmod,<the .deb's Depends>
+#   mmdebstrap --variant=minbase --include=systemd,systemd-sysv,udev,iproute2,kmod,<the .deb's Depends>
 # (cached per machine, keyed by that list), with the built .deb installed (chroot dpkg -i),
 # simulation timings in /etc/tau/controller.toml, tau-fake-drive@can0 and tau-controller
 # enabled, can0 a vcan made before network-pre.target.
@@ -25,7 +25,7 @@
 #  5. a bad /etc/tau/controller.toml: the start fails with file:line in the journal, and
 #     StartLimitBurst ends the restart loop ("Start request repeated too quickly", the unit
 #     failed, an operator's start refused too).
-# Never skipped: a failing debootstrap, package build or boot fails the test with the reason.
+# Never skipped: a failing mmdebstrap, package build or boot fails the test with the reason.
 set -uo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/../.." && pwd)
@@ -258,8 +258,8 @@ fi
 failures=0
 fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
 die() { echo "FAIL: $*"; echo "0 passed, 1 failed"; exit 1; }
-[ "$(id -u)" = 0 ] || die "needs root (debootstrap, chroot dpkg -i, the guest's overlay)"
-for tool in debootstrap mkfs.ext4 dpkg-deb chroot flock; do
+[ "$(id -u)" = 0 ] || die "needs root (mmdebstrap, chroot dpkg -i, the guest's overlay)"
+for tool in mmdebstrap mkfs.ext4 dpkg-deb chroot flock; do
   command -v "$tool" >/dev/null || die "$tool is missing (run tools/deps)"
 done
 work=$(mktemp -d /var/tmp/tau-systemd-e2e.XXXXXX)
@@ -294,33 +294,34 @@ grep -E '^package: lintian: ' "$work/package.log" 2>/dev/null | sed 's/^/  /'
 say "package $(basename "$deb") ($(($(date +%s) - start_s)) s)"
 
 # ---- the Debian root, cached per machine and package list -----------------------------------
-# The .deb's dependencies (first alternative, no versions) join debootstrap's list: dpkg -i
-# needs them in the root, and no apt run is needed afterwards.
+# The .deb's dependencies (first alternative, no versions) join mmdebstrap's list: dpkg -i
+# needs them in the root, and no apt run is needed afterwards. mmdebstrap rather than
+# debootstrap: the same packages (plus usrmerge and perl, which its merged-/usr set-up takes)
+# in 31 s instead of 49 s here (apt downloads them side by side and unpacks them at once).
 depends=$(dpkg-deb -f "$deb" Depends | tr ',' '\n' | sed 's/|.*//; s/(.*)//; s/[[:space:]]//g' | grep . | sort -u | tr '\n' ,)
 include="systemd,systemd-sysv,udev,iproute2,kmod,${depends%,}"
 suite=bookworm
 mirror=${TAU_DEBIAN_MIRROR:-http://deb.debian.org/debian}
-key=$(printf '%s minbase %s\n' "$suite" "$include" | sha256sum | cut -c1-16)
+key=$(printf 'mmdebstrap %s minbase %s\n' "$suite" "$include" | sha256sum | cut -c1-16)
 cache=${TAU_VCAN_CACHE:-${XDG_CACHE_HOME:-${HOME:-/root}/.cache}/tau-vcan-run}
 rootfs=$cache/debian-root-$key
 mkdir -p "$cache" || die "cannot create $cache"
 (
   flock 9
   [ -f "$rootfs/.tau-complete" ] && exit 0
-  say "debootstrap --variant=minbase --include=$include $suite (once per machine; cached in $rootfs)"
+  say "mmdebstrap --variant=minbase --include=$include $suite (once per machine; cached in $rootfs)"
   t=$(date +%s)
   rm -rf "$rootfs.tmp"
-  if ! debootstrap --variant=minbase --include="$include" "$suite" "$rootfs.tmp" "$mirror" \
-       >"$cache/debootstrap-$key.log" 2>&1; then
-    tail -n 20 "$cache/debootstrap-$key.log"
-    echo "(also $rootfs.tmp/debootstrap/debootstrap.log)"
+  if ! mmdebstrap --variant=minbase --include="$include" "$suite" "$rootfs.tmp" "$mirror" \
+       >"$cache/mmdebstrap-$key.log" 2>&1; then
+    tail -n 20 "$cache/mmdebstrap-$key.log"
     exit 1
   fi
   rm -f "$rootfs.tmp"/var/cache/apt/archives/*.deb
   printf '%s\n' "$suite $include" >"$rootfs.tmp/.tau-complete"
   rm -rf "$rootfs"; mv "$rootfs.tmp" "$rootfs"
-  say "debootstrap took $(($(date +%s) - t)) s"
-) 9>"$cache/.debootstrap.lock" || die "debootstrap of the Debian root failed (see above)"
+  say "mmdebstrap took $(($(date +%s) - t)) s"
+) 9>"$cache/.debootstrap.lock" || die "mmdebstrap of the Debian root failed (see above)"
 
 # ---- this run's root: a copy with the .deb installed and the cell configured ------------------
 r=$work/root
