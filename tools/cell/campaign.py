@@ -347,6 +347,9 @@ class Campaign:
                 sh("tc", "qdisc", "del", "dev", self.interface, "root"),
                 c.mark("restore", command="tc qdisc del")), timers)
         elif kind == "flood":
+            # Each client's commands so far, to know later which state counts the whole flood.
+            rec["commands_before"] = {cl["client_id"]: cl["commands"]
+                                      for cl in self.state().get("clients", [])}
             t = time.monotonic_ns()
             c.mark("inject", command="command flood")
             c.cell("override", "1", "--repeat", 300, "--json", timeout=120, shell="aside")
@@ -422,11 +425,13 @@ class Campaign:
             timer.join()
         if self.timer_errors:
             raise StepFailed(f"ending a timed fault failed: {self.timer_errors}")
-        if any(inj.get("move_flood", {}).get("accepted") for inj in rnd["injections"]):
-            # The cell's move ended before the flood did (a host that slows the guest): the
-            # flood's moves were accepted and run, on the second client's command. The round
-            # goes on once they are done, as a cell would wait for another client's motion.
-            c.cell("wait", "holding", timeout=120, shell="aside")
+        for inj in rnd["injections"]:
+            if inj.get("move_flood", {}).get("accepted"):
+                # The cell's move ended before the flood did (a host that slows the guest): the
+                # flood's moves were accepted and run, on the second client's command. The
+                # round goes on once they are done, as a cell would wait for another client's
+                # motion.
+                self.flood_done(inj)
         self.clear()
         st = self.state()
         rnd["mode_after"] = st["mode"]
@@ -441,6 +446,27 @@ class Campaign:
             c.settle()
         rnd["t_end_ns"] = time.monotonic_ns()
         self.recorders_alive()
+
+    def flood_done(self, inj, timeout=120):
+        """Until the robot holds with an empty queue in a state sample that counts every
+        command of the flood `inj` (one client's commands up by as many as it sent). A sample
+        published before the flood's moves were taken shows 'holding' too: 'tau-cell wait
+        holding' returned on one (stop 39's CI, round 12: the flood's 13 queued moves still
+        to run, the cell's next move rejected)."""
+        sent = inj["override_flood"]["sent"] + inj["move_flood"]["sent"]
+        before = inj["commands_before"]
+        deadline = time.monotonic() + timeout
+        while True:
+            st = self.state()
+            counted = any(cl["commands"] - before.get(cl["client_id"], 0) >= sent
+                          for cl in st.get("clients", []))
+            if counted and st["mode"] == "holding" and st["queue_length"] == 0:
+                return
+            if time.monotonic() > deadline:
+                raise StepFailed(f"the flood's moves not done after {timeout} s (mode "
+                                 f"{st['mode']}, queue {st['queue_length']}, every flood command "
+                                 f"counted: {counted})")
+            time.sleep(0.05)  # polling period of the condition
 
     def kill_mid_move(self, rnd, name, what):
         """SIGKILL of process `name` once the robot moves (at a seeded point of the path)."""
