@@ -3,8 +3,9 @@
 #   controller_mem_bus.sh TAU_CONTROLLER TAU_CELL
 # The real binary with [can] interface = "mem:test" starts its own fake drives in-process (the
 # tau::fake code tau-fake-drive runs): start-up (identity, SDO, NMT), then over DDS on loopback
-# (tau-cell) enable, a straight-line move, disable, SIGTERM; exit 0, the log names the mem bus,
-# no CAN frame dropped. "mem:" without a name is a configuration error (exit 1, --check).
+# (tau-cell) enable, a straight-line move, the move again 3 times back to back (--repeat --json:
+# every one accepted, the client id and the last accepted seq), disable, SIGTERM; exit 0, the
+# log names the mem bus, no CAN frame dropped. "mem:" without a name is a configuration error (exit 1, --check).
 set -uo pipefail
 ctl=$(realpath "$1")
 cell=$(realpath "$2")
@@ -49,6 +50,13 @@ if step "controller up" state &&
            d = ($3 - 1.25)^2 + ($4 - 0.05)^2 + ($5 - 0.02)^2; ok = d < (1e-5)^2 }
          END { exit !ok }' <<<"$out" ||
     fail "move: the TCP is not within 10 um of the goal: $out"; } &&
+  step "a repeated move" move 1.25 0.05 0.02 --repeat 3 --json &&
+  { python3 -c '
+import json, sys
+r = json.loads(sys.stdin.read().splitlines()[-1])
+sys.exit(not (r["sent"] == 3 and r["accepted"] == 3 and r["unanswered"] == 0 and
+              r["client_id"] > 0 and r["last_accepted_seq"] > 0))' <<<"$out" ||
+    fail "move --repeat 3 --json: not 3 accepted with the client id and last accepted seq: $out"; } &&
   step "disable" disable --wait; then
   grep -q "mode disabled" <<<"$out" || fail "disable: not disabled: $out"
 fi
@@ -67,4 +75,4 @@ if [ "$failures" -ne 0 ]; then
   echo "$log"
   exit 1
 fi
-echo "controller_mem_bus: enable, move, disable on mem:test natively: OK"
+echo "controller_mem_bus: enable, move, a repeated move, disable on mem:test natively: OK"

@@ -347,9 +347,6 @@ class Campaign:
                 sh("tc", "qdisc", "del", "dev", self.interface, "root"),
                 c.mark("restore", command="tc qdisc del")), timers)
         elif kind == "flood":
-            # Each client's commands so far, to know later which state counts the whole flood.
-            rec["commands_before"] = {cl["client_id"]: cl["commands"]
-                                      for cl in self.state().get("clients", [])}
             t = time.monotonic_ns()
             c.mark("inject", command="command flood")
             c.cell("override", "1", "--repeat", 300, "--json", timeout=120, shell="aside")
@@ -447,26 +444,17 @@ class Campaign:
         rnd["t_end_ns"] = time.monotonic_ns()
         self.recorders_alive()
 
-    def flood_done(self, inj, timeout=120):
-        """Until the robot holds with an empty queue in a state sample that counts every
-        command of the flood `inj` (one client's commands up by as many as it sent). A sample
-        published before the flood's moves were taken shows 'holding' too: 'tau-cell wait
-        holding' returned on one (stop 39's CI, round 12: the flood's 13 queued moves still
-        to run, the cell's next move rejected)."""
-        sent = inj["override_flood"]["sent"] + inj["move_flood"]["sent"]
-        before = inj["commands_before"]
-        deadline = time.monotonic() + timeout
-        while True:
-            st = self.state()
-            counted = any(cl["commands"] - before.get(cl["client_id"], 0) >= sent
-                          for cl in st.get("clients", []))
-            if counted and st["mode"] == "holding" and st["queue_length"] == 0:
-                return
-            if time.monotonic() > deadline:
-                raise StepFailed(f"the flood's moves not done after {timeout} s (mode "
-                                 f"{st['mode']}, queue {st['queue_length']}, every flood command "
-                                 f"counted: {counted})")
-            time.sleep(0.05)  # polling period of the condition
+    def flood_done(self, inj):
+        """Until the last of the flood's accepted moves (`inj`) ended, by its event: queued
+        behind each other, they all did then. Not 'tau-cell wait holding': a state sample
+        published before the loop took the flood's moves shows holding too, and it returned on
+        one (stop 39's CI and 1 of 2 idle runs here, round 12: the flood's 13 queued moves
+        still to run, the cell's next move rejected)."""
+        client, seq = inj["move_flood"]["client_id"], inj["move_flood"]["last_accepted_seq"]
+        self.events_recorder_has(
+            lambda e: e.get("kind") in ("move_done", "move_cancelled") and
+            e.get("client_id") == client and e.get("seq") == seq,
+            f"the end of the flood's last accepted move (seq {seq})")
 
     def kill_mid_move(self, rnd, name, what):
         """SIGKILL of process `name` once the robot moves (at a seeded point of the path)."""

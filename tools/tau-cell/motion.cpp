@@ -185,6 +185,7 @@ int run_repeated(Context& ctx) {
   std::sort(seqs.begin(), seqs.end());
   std::vector<bool> answered(seqs.size(), false);
   std::size_t accepted = 0, busy = 0, rejected = 0, duplicates = 0, left = seqs.size();
+  std::uint64_t last_accepted = 0;  // the seq whose end says every accepted move ended
   std::string first_reason;
   while (left > 0) {
     const auto reply = s.any_reply(ctx.deadline);
@@ -200,6 +201,7 @@ int run_repeated(Context& ctx) {
     --left;
     if (reply->accepted) {
       ++accepted;
+      last_accepted = std::max(last_accepted, reply->seq);
     } else {
       ++(reply->busy ? busy : rejected);
       if (first_reason.empty()) first_reason = text_of(reply->reason, sizeof reply->reason);
@@ -210,9 +212,10 @@ int run_repeated(Context& ctx) {
     std::printf(
         "{\"command\":\"%s\",\"sent\":%zu,\"accepted\":%zu,\"busy\":%zu,\"rejected\":%zu,"
         "\"unanswered\":%zu,\"answered_twice\":%zu,\"send_s\":%.3f,\"all_s\":%.3f,"
-        "\"first_reason\":\"%s\"}\n",
+        "\"first_reason\":\"%s\",\"client_id\":%u,\"last_accepted_seq\":%llu}\n",
         r.cmd.c_str(), seqs.size(), accepted, busy, rejected, left, duplicates, send_s, all_s,
-        json_escape(first_reason).c_str());
+        json_escape(first_reason).c_str(), s.client_id(),
+        static_cast<unsigned long long>(last_accepted));
   } else {
     std::printf(
         "%s x %zu: %zu accepted, %zu busy, %zu rejected, %zu unanswered (sent in %.3f s, "

@@ -91,6 +91,8 @@ options:
                       the command N times back to back without waiting (a load test of the
                       cell link), then collect every reply and print how many were accepted,
                       busy, rejected and unanswered; exit 0 when every one was answered
+                      (--json adds this client's id and the last accepted seq: once that
+                      move's move_done or move_cancelled event came, every accepted one ended)
   --timeout S         give up after S seconds (default 10): waiting for the controller, a
                       reply, a mode. --wait (and the end of a stream) lasts while the robot
                       makes progress toward its goal (closer to it, the mode changing, a stop
