@@ -95,18 +95,29 @@ class Cell:
             pass
         return events
 
-    def events_until_disabled(self, timeout=20):
+    def events_until_disabled(self, timeout=300):
         """After `disable --wait`: waits until the event recorder wrote the controller's last
         event, its mode event 'disabled' (a reliable topic delivers in order, so every event
         before it is in too). The recorder is niced: beside a busy host its DDS delivery lags,
-        and stopping it at once lost the last faults' events. Gives up after `timeout` s."""
+        and stopping it at once lost the last faults' events; beside clang-tidy on both cores
+        (UML) it still lacked the last round's events after 20 s, and the checker then read
+        the lost fault as one not detected. An error after `timeout` s or when the recorder
+        ended, not a silent short record."""
         deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
+        while True:
             events = self.recorded_events()
-            if events and events[-1].get("kind") == "mode" and events[-1].get("mode") == "disabled":
-                return True
-            time.sleep(0.2)
-        return False
+            modes = [e for e in events if e.get("kind") == "mode"]
+            if modes and modes[-1].get("mode") == "disabled":  # (a recording's event may follow)
+                return
+            rec = self.procs.get("events")
+            if rec is not None and rec.poll() is not None:
+                raise StepFailed(f"the event recorder ended (exit {rec.returncode}) before the "
+                                 f"final 'disabled' event")
+            if time.monotonic() > deadline:
+                last = events[-1] if events else None
+                raise StepFailed(f"the event recorder has not written the final 'disabled' "
+                                 f"event after {timeout} s (its last: {last})")
+            time.sleep(0.2)  # polling period of the condition
 
     def stop(self, name, sig=signal.SIGTERM, timeout=30):
         p = self.procs.pop(name, None)
