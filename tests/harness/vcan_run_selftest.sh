@@ -6,7 +6,7 @@
 # command work (under /tmp, /tmp itself, spaces; a deleted one refused), and the probe's
 # verdicts do not depend on where it runs. Prints one line per check and
 # "N passed, N failed". Guest boots: four runs per guest backend (below), the probes' UML
-# boots (three) and the hanging KVM stand-in (20 s, its limit).
+# boots (three) and the hanging KVM stand-in (5 s: TAU_VCAN_KVM_PROBE_S at its minimum).
 set -u
 run=$(readlink -f "${1:?usage: vcan_run_selftest.sh PATH/TO/vcan-run}")
 pass=0 fail=0
@@ -256,16 +256,22 @@ if [[ " ${backends[*]} " == *" qemu-"* ]]; then
   printf '#!/bin/sh\ncase " $* " in *" -accel kvm "*) echo $$ >>%s/hung.pids; exec sleep 600 ;; esac\nexec %s "$@"\n' "$tmp" "$real_qemu" >"$tmp/qemu-kvm-hangs"
   chmod +x "$tmp/qemu-kvm-hangs"
   start=$(date +%s)
+  # (The probe's limit at its minimum, 5 s, instead of the default 20.)
+  export TAU_VCAN_KVM_PROBE_S=5
   out=$(TAU_UML=/bin/false TAU_VCAN_KVM_DEV=/dev/null TAU_QEMU="$tmp/qemu-kvm-hangs" "$run" --probe 2>&1)
   elapsed=$(( $(date +%s) - start ))
-  check "a KVM whose guest hangs is probed as unusable, quickly" $([[ "$out" == *"qemu-kvm  no: a KVM probe boot did not finish"* ]] && [ $elapsed -lt 90 ]; echo $?) "after ${elapsed}s: $out"
+  check "a KVM whose guest hangs is probed as unusable, quickly" $([[ "$out" == *"qemu-kvm  no: a KVM probe boot did not finish within 5 s"* ]] && [ $elapsed -lt 75 ]; echo $?) "after ${elapsed}s: $out"
   left=""
   for p in $(cat "$tmp/hung.pids" 2>/dev/null); do kill -0 "$p" 2>/dev/null && left="$left $p"; done
   check "... and the hanging guest is not left running" $([ -s "$tmp/hung.pids" ] && [ -z "$left" ]; echo $?) "still running:$left (pids: $(cat "$tmp/hung.pids" 2>/dev/null))"
   for p in $left; do kill -KILL "$p" 2>/dev/null; done
   out=$(TAU_UML=/bin/false TAU_VCAN_KVM_DEV=/dev/null TAU_QEMU="$tmp/qemu-kvm-hangs" "$run" --backends 2>&1)
   check "... and is not offered, TCG is" $([[ "$out" != *qemu-kvm* ]] && [[ "$out" == *qemu-tcg* ]]; echo $?) "out=$out"
+  unset TAU_VCAN_KVM_PROBE_S
 fi
+
+out=$(TAU_VCAN_KVM_PROBE_S=2 "$run" -- true 2>&1); rc=$?
+check "a KVM probe limit out of range is refused (125)" $([ $rc = 125 ] && [[ "$out" == *"TAU_VCAN_KVM_PROBE_S is a number of seconds from 5 to 600, not '2'"* ]]; echo $?) "rc=$rc out=$out"
 
 "$run" --bogus -- true 2>/dev/null
 rc=$?

@@ -16,7 +16,7 @@ machine_key() {
     grep -m1 '^flags' /proc/cpuinfo
     dpkg-query -W -f='${Version}\n' user-mode-linux qemu-system-x86 2>/dev/null
     ls -l /dev/kvm 2>/dev/null
-    echo "${TAU_UML:-} ${TAU_QEMU:-} ${TAU_VCAN_KVM_DEV:-}"
+    echo "${TAU_UML:-} ${TAU_QEMU:-} ${TAU_VCAN_KVM_DEV:-} ${TAU_VCAN_KVM_PROBE_S:-}"
     cat /etc/machine-id 2>/dev/null
   } | sha256sum | cut -c1-16
 }

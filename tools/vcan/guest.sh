@@ -66,9 +66,10 @@ cleanup_guest() {
 # then exit with the command's status (or 125 with the console's tail).
 wait_guest() {
   local name=$1 t0=$2
-  tail -n +1 -q -f --pid="$guest_pid" "$rundir/stdout" &
+  # (-s 0.1: tail looks for the guest's end every 0.1 s, not every 1 s.)
+  tail -n +1 -q -f -s 0.1 --pid="$guest_pid" "$rundir/stdout" &
   local tail_out=$!
-  tail -n +1 -q -f --pid="$guest_pid" "$rundir/stderr" >&2 &
+  tail -n +1 -q -f -s 0.1 --pid="$guest_pid" "$rundir/stderr" >&2 &
   local tail_err=$!
   local hard=${hard_s:-$((timeout_s + 120))} deadline reported=0 boot=""
   deadline=$(( $(date +%s) + hard ))

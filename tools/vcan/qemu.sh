@@ -11,6 +11,9 @@ qemu_missing() {
 }
 
 kvm_dev=${TAU_VCAN_KVM_DEV:-/dev/kvm}  # (another device only for the self-test)
+# How long a KVM probe boot may take (a KVM guest boots in a few seconds; one that hangs is
+# given up after this). TAU_VCAN_KVM_PROBE_S, 5 to 600 s; the self-test waits 5 s.
+kvm_probe_s=${TAU_VCAN_KVM_PROBE_S:-20}
 kvm_usable() { [ -c "$kvm_dev" ] && [ -r "$kvm_dev" ] && [ -w "$kvm_dev" ]; }
 
 run_qemu() {  # run_qemu ACCEL CMD... ; returns the command's status
@@ -86,13 +89,13 @@ kvm_works() {
     else
       local t0 rc
       t0=$(now_ns)
-      # The guest's own deadline (20 s from its start) ends a hanging probe: wait_guest kills
+      # The guest's own deadline ($kvm_probe_s s from its start) ends a hanging probe: wait_guest kills
       # the guest's whole process group. (A watchdog that killed this subshell instead left the
       # hanging QEMU running, a core spinning for the rest of the run: a subshell does not keep
       # the caller's traps.) From /, with a plain program, as the UML probe (uml_works).
-      ( cd / && root_dir="" quiet=1 timeout_s=10 hard_s=20 run_qemu kvm /bin/true ) >/dev/null 2>&1
+      ( cd / && root_dir="" quiet=1 timeout_s=$((kvm_probe_s / 2)) hard_s=$kvm_probe_s run_qemu kvm /bin/true ) >/dev/null 2>&1
       rc=$?
-      if [ "$rc" = 0 ]; then v="ok (probe $(secs_since "$t0") s)"; else v="no: a KVM probe boot did not finish within 20 s (exit $rc)"; fi
+      if [ "$rc" = 0 ]; then v="ok (probe $(secs_since "$t0") s)"; else v="no: a KVM probe boot did not finish within $kvm_probe_s s (exit $rc)"; fi
     fi
     verdict_set kvm "$v"
   fi

@@ -18,6 +18,11 @@ run_uml() {  # run_uml CMD... ; returns the command's status
   busy_kind=process; plan_priority 1
   local t0
   t0=$(now_ns)
+  # Two built-in initcalls took 1.6 of the kernel's 1.9 s to init (initcall_debug, this
+  # 2-core AMD EPYC VM): the 256 legacy BSD ptys (pty_init, 0.74 s; the guests use /dev/pts)
+  # and the RAID-6 algorithm benchmark (raid6_select_algo, 0.85 s; no guest has md or btrfs
+  # RAID). Both are left out.
+  local fast=(pty.legacy_count=0 initcall_blacklist=raid6_select_algo)
   # UML keeps its memory in a file under TMPDIR; it must be a real directory on the host.
   if [ -n "$root_dir" ]; then
     # systemd as PID 1 on the root DIR (an overlay of it as an ext4 image: see with_root).
@@ -25,10 +30,11 @@ run_uml() {  # run_uml CMD... ; returns the command's status
     mods=$(ls -d /usr/lib/uml/modules/*/ | sort -V | tail -n 1)
     setsid unshare -m --propagation private -- "$self" --with-root "$rundir" "$root_dir" uml \
       "${mods%/}" "${prio_cmd[@]}" "$(uml_bin)" mem="$m" ubd0="$rundir/root.img" root=/dev/ubda rw \
-      init=/lib/systemd/systemd systemd.unit=multi-user.target quiet \
+      "${fast[@]}" init=/lib/systemd/systemd systemd.unit=multi-user.target quiet \
       con=null con0=null,fd:1 </dev/null >"$rundir/console" 2>&1 &
   else
-    setsid "${prio_cmd[@]}" "$(uml_bin)" mem="$m" rootfstype=hostfs rootflags=/ rw init="$rundir/init" quiet \
+    setsid "${prio_cmd[@]}" "$(uml_bin)" mem="$m" rootfstype=hostfs rootflags=/ rw "${fast[@]}" \
+      init="$rundir/init" quiet \
       con=null con0=null,fd:1 </dev/null >"$rundir/console" 2>&1 &
   fi
   guest_pid=$!
