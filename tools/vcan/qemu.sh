@@ -89,11 +89,13 @@ kvm_works() {
     else
       local t0 rc
       t0=$(now_ns)
-      # The guest's own deadline ($kvm_probe_s s from its start) ends a hanging probe: wait_guest kills
-      # the guest's whole process group. (A watchdog that killed this subshell instead left the
-      # hanging QEMU running, a core spinning for the rest of the run: a subshell does not keep
-      # the caller's traps.) From /, with a plain program, as the UML probe (uml_works).
-      ( cd / && root_dir="" quiet=1 timeout_s=$((kvm_probe_s / 2)) hard_s=$kvm_probe_s run_qemu kvm /bin/true ) >/dev/null 2>&1
+      # The guest's own deadline ($kvm_probe_s s from its start) ends a hanging probe:
+      # wait_guest kills the guest's whole process group. (A watchdog that killed this
+      # subshell instead left the hanging QEMU running, a core spinning for the rest of the
+      # run: a subshell does not keep the caller's traps.) From /, with a plain program, as
+      # the UML probe (uml_works).
+      ( cd / && root_dir="" quiet=1 timeout_s=$((kvm_probe_s / 2)) hard_s=$kvm_probe_s \
+          run_qemu kvm /bin/true ) >/dev/null 2>&1
       rc=$?
       if [ "$rc" = 0 ]; then v="ok (probe $(secs_since "$t0") s)"; else v="no: a KVM probe boot did not finish within $kvm_probe_s s (exit $rc)"; fi
     fi
