@@ -427,13 +427,14 @@ check "1. Type=notify, active after boot ($(e active))" [ "$(e type)/$(e active)
 # journald stamps a line of the service's output when it reads it, not when it was written: in
 # QEMU/TCG beside a busy core it read 'drives configured' 0.13 s after systemd had taken the
 # READY=1 sent after it, in one batch with the 'ready;' line the controller writes after READY=1
-# (same stamp). Then the stamps cannot order the two; what still shows the order is that batch
-# (the line came before one written after READY=1) within a bound of the lag.
+# (same stamp); in another run 6 ms after READY=1 and 44 ms before the 'ready;' line. Then the
+# stamps cannot order the two; what still shows the order is that journald read the line no
+# later than the 'ready;' line written after READY=1, within a bound of the lag.
 ready_order() {
   lt "$(e exec_us)" "$(e configured_us)" || return 1
   lt "$(e configured_us)" "$(e ready_us)" && return 0
-  [ "$(e configured_us)" = "$(e ready_line_us)" ] && lt "$(e configured_us)" $(($(e ready_us) + 2000000)) &&
-    echo "  (journald read 'drives configured' after READY=1, in one batch with the 'ready;' line written after it)"
+  num "$(e ready_line_us)" && ! lt "$(e ready_line_us)" "$(e configured_us)" && lt "$(e configured_us)" $(($(e ready_us) + 2000000)) &&
+    echo "  (journald read 'drives configured' after READY=1, no later than the 'ready;' line written after it)"
 }
 check "1. READY=1 ($(e ready_us) us) after 'drives configured' ($(e configured_us) us, 'ready;' $(e ready_line_us) us), after exec ($(e exec_us) us)" \
   ready_order

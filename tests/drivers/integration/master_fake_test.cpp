@@ -727,12 +727,28 @@ TEST(MasterOnVcan, HeartbeatLossIsDetectedWithinTheConsumerTime) {
   ASSERT_TRUE(rig.enable());
   rig.fake().inject(3, tau::fake::StopHeartbeat{});
   const std::int64_t t0 = now_ns();
-  ASSERT_TRUE(rig.run_until([](const DriveStates& s) { return (s.drives[2].faults & kFaultHeartbeat) != 0; }, 60))
-      << why(rig.out());
+  // Cycle by cycle: when the cycle before the detecting one began, and when the first cycle
+  // after the injection ended (the master may read the last heartbeat only then).
+  std::int64_t first_end = 0;
+  std::int64_t previous_start = t0;
+  std::int64_t start = t0;
+  bool detected = false;
+  for (int i = 0; i < 60 && !detected; ++i) {
+    previous_start = start;
+    start = now_ns();
+    rig.run(1);
+    if (first_end == 0) first_end = now_ns();
+    detected = (rig.out().drives[2].faults & kFaultHeartbeat) != 0;
+  }
+  ASSERT_TRUE(detected) << why(rig.out());
   const std::int64_t dt = now_ns() - t0;
-  // The last heartbeat came at most 50 ms before the injection; timeout 400 ms.
-  EXPECT_LE(dt, 400 * kMs + 3 * kPeriodNs) << dt / kMs << " ms";
+  // The last heartbeat came at most 50 ms before the injection; timeout 400 ms. Not early:
   EXPECT_GE(dt, 340 * kMs) << dt / kMs << " ms";
+  // and not late: in the first cycle past the deadline, so the cycle before it began before
+  // the deadline (last heartbeat read by first_end, plus 400 ms). Wall time alone would also
+  // count how late an emulated guest runs the cycles (482 ms in QEMU/TCG beside a busy core).
+  EXPECT_LE(previous_start - first_end, 400 * kMs + kPeriodNs)
+      << (previous_start - first_end) / kMs << " ms; detected " << dt / kMs << " ms after the injection";
   EXPECT_EQ(rig.out().drives[0].faults & kFaultHeartbeat, 0U);
   rig.fake().inject(3, tau::fake::ClearInjections{});
   rig.run(10);
