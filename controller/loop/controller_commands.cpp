@@ -1,5 +1,6 @@
 // The controller's commands: each checked (command_checks.hpp) and handed to its part, with one
 // reply (a FAULT_RESET's when its outcome is known).
+#include <algorithm>
 #include <cstdint>
 
 #include "tau/loop/command_checks.hpp"
@@ -7,8 +8,22 @@
 
 namespace tau::loop {
 
+void Controller::note_taken(std::uint32_t client_id, std::uint64_t seq) noexcept {
+  // Move to the front: this client's slot, else the first empty one, else the least recent.
+  auto& taken = snapshot_.taken;
+  auto slot = std::find_if(taken.begin(), taken.end(), [client_id](const ClientSeq& c) {
+    return c.client_id == client_id || c.client_id == 0;
+  });
+  if (slot == taken.end()) slot = taken.end() - 1;
+  std::copy_backward(taken.begin(), slot, slot + 1);
+  taken.front() = ClientSeq{client_id, seq};
+}
+
 void Controller::handle(const Command& cmd) noexcept {
-  if (cmd.client_id != 0 && cmd.kind != CommandKind::kLinkLost) last_seq_ = cmd.seq;
+  if (cmd.client_id != 0 && cmd.kind != CommandKind::kLinkLost) {
+    last_seq_ = cmd.seq;
+    note_taken(cmd.client_id, cmd.seq);
+  }
   switch (cmd.kind) {
     case CommandKind::kEnable:
       return handle_enable(cmd);

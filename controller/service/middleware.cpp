@@ -493,7 +493,8 @@ void Middleware::drain_loop(const LoopTiming& timing) {
     m.clients[i].commands = order[i]->commands;
     m.clients[i].rejected = order[i]->rejected;
     m.clients[i].busy = order[i]->busy;
-    m.clients[i].last_seq = order[i]->last_seq;
+    // What the loop had taken by this sample's cycle, not what came in: a cell waits on it.
+    m.clients[i].last_seq = loop::taken_seq(*latest, order[i]->id);
   }
   endpoint_.publish_state(m);
   publish_status();

@@ -1097,6 +1097,54 @@ TEST_F(ControllerTest, RejectsBadConfiguration) {
   EXPECT_THROW(Controller(geometry_, nullptr, c), std::invalid_argument);
 }
 
+// A cell tells from a snapshot that it comes after its own command: per client the last seq the
+// loop has taken (accepted or not), whatever other clients send; the most recent first, the
+// least recent forgotten when more clients than kSnapshotClients command.
+TEST_F(ControllerTest, TheSnapshotNamesEachClientsLastTakenCommand) {
+  FakeBus bus(joints_at(home_tcp()));
+  Controller sut(geometry_, nullptr, ControllerConfig{});
+  enable(sut, bus);
+  const auto enable_seq = seq_;
+  EXPECT_EQ(tau::loop::taken_seq(sut.last_snapshot(), kClient), enable_seq);
+  // Another client with larger seqs (a later start): this client's entry stays its own.
+  Command other;
+  other.client_id = kClient + 1;
+  other.kind = CommandKind::kStop;
+  other.seq = 1'000'000;
+  ASSERT_TRUE(sut.commands().try_push(other));
+  const auto rejected = send(sut, CommandKind::kMoveTo, Vec3(9.0, 0.0, 0.0));  // unreachable
+  run(sut, bus, 10);
+  EXPECT_FALSE(reply_of(sut, rejected).accepted);
+  const auto& s = sut.last_snapshot();
+  EXPECT_EQ(tau::loop::taken_seq(s, kClient), rejected);  // a rejected command is taken too
+  EXPECT_EQ(tau::loop::taken_seq(s, kClient + 1), 1'000'000U);
+  EXPECT_EQ(s.taken[0].client_id, kClient);
+  EXPECT_EQ(s.taken[1].client_id, kClient + 1);
+  EXPECT_EQ(s.taken[2].client_id, 0U);
+  EXPECT_EQ(tau::loop::taken_seq(s, kClient + 2), 0U);
+  EXPECT_EQ(tau::loop::taken_seq(s, 0), 0U);
+  // A command in the ring, not yet taken, is not named.
+  const auto pending = send(sut, CommandKind::kStop);
+  EXPECT_EQ(tau::loop::taken_seq(sut.last_snapshot(), kClient), rejected);
+  run(sut, bus, 10);
+  EXPECT_EQ(tau::loop::taken_seq(sut.last_snapshot(), kClient), pending);
+  // kSnapshotClients other clients after it: kClient, the least recent, is forgotten; each
+  // client once, the most recent first.
+  for (std::uint32_t i = 0; i < tau::loop::kSnapshotClients; ++i) {
+    other.client_id = 100 + i;
+    other.seq = 7 + i;
+    ASSERT_TRUE(sut.commands().try_push(other));
+    run(sut, bus, 1);
+  }
+  run(sut, bus, 10);
+  const auto& full = sut.last_snapshot();
+  EXPECT_EQ(tau::loop::taken_seq(full, kClient), 0U);
+  for (std::uint32_t i = 0; i < tau::loop::kSnapshotClients; ++i) {
+    EXPECT_EQ(full.taken[i].client_id, 100 + tau::loop::kSnapshotClients - 1 - i);
+    EXPECT_EQ(full.taken[i].seq, 7 + tau::loop::kSnapshotClients - 1 - i);
+  }
+}
+
 TEST_F(ControllerTest, CyclesDoNotAllocate) {
   FakeBus bus(joints_at(home_tcp()));
   Controller sut(geometry_, nullptr, ControllerConfig{});

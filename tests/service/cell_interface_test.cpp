@@ -345,6 +345,56 @@ TEST_F(CellInterface, ALinkThatGoesQuietMidMoveStopsTheRobotWithinTheTimeout) {
   }
 }
 
+// The state says, per client, the last command the loop had taken by the sample's cycle
+// (ClientStats.last_seq): after an accepted move, every sample that names it shows the move
+// under way or done, none the robot still holding where it was; another client's commands
+// (a later start: larger seqs) do not count for this one. tau-cell's waits rely on it.
+TEST_F(CellInterface, EachClientsLastSeqInTheStateIsWhatTheLoopHadTaken) {
+  start("taken");
+  enable();
+  tau::cell::CellEndpoint other(config_);
+  ASSERT_TRUE(other.wait_for_robot(10000));
+  ASSERT_NE(other.client_id(), cell_->client_id());
+  const std::uint64_t other_seq = other.send(make(tau_msg_COMMAND_STOP));  // at rest: harmless
+  ASSERT_TRUE(other.wait_reply(other_seq, 10000).value_or(tau_msg_CommandReply{}).accepted);
+  const auto listed = [](const tau_msg_RobotState& st, std::uint32_t id) -> const tau_msg_ClientStats* {
+    for (std::size_t i = 0; i < std::min<std::size_t>(st.client_count, 8); ++i) {
+      if (st.clients[i].client_id == id) return &st.clients[i];
+    }
+    return nullptr;
+  };
+  for (int round = 0; round < 4; ++round) {
+    const double y = round % 2 == 0 ? 0.1 : -0.1;
+    const std::uint64_t seq = cell_->send(make(tau_msg_COMMAND_MOVE_TO, 1.3, y, 0.0, 0.5));
+    bool named = false;
+    bool done = false;
+    const auto deadline = Clock::now() + std::chrono::seconds(20);
+    while (!done && Clock::now() < deadline) {
+      cell_->heartbeat();
+      const auto st = cell_->next_state(50);
+      if (!st) continue;
+      const tau_msg_ClientStats* me = listed(*st, cell_->client_id());
+      ASSERT_NE(me, nullptr);
+      const tau_msg_ClientStats* them = listed(*st, other.client_id());
+      ASSERT_NE(them, nullptr);
+      EXPECT_EQ(them->last_seq, other_seq);
+      if (me->last_seq < seq) {
+        ASSERT_FALSE(named) << "last_seq went back";
+        continue;
+      }
+      EXPECT_EQ(me->last_seq, seq);
+      if (!named) {
+        named = true;
+        EXPECT_TRUE(st->mode == tau_msg_MODE_MOVING || st->active_seq == seq)
+            << "the first sample naming move " << seq << " is in mode " << st->mode
+            << " with move " << st->active_seq;
+      }
+      done = st->mode == tau_msg_MODE_HOLDING && std::abs(st->tcp_command_m[1] - y) < 1e-6;
+    }
+    EXPECT_TRUE(done) << "move " << seq << " not done within 20 s";
+  }
+}
+
 TEST_F(CellInterface, TwoRobotsInOneDomainAnswerOnlyTheirOwnCommands) {
   config_ = unique_config("two", 1);
   tau::dds::BridgeConfig second = config_;

@@ -4,7 +4,8 @@
 # The real binary with [can] interface = "mem:test" starts its own fake drives in-process (the
 # tau::fake code tau-fake-drive runs): start-up (identity, SDO, NMT), then over DDS on loopback
 # (tau-cell) enable, a straight-line move, the move again 3 times back to back (--repeat --json:
-# every one accepted, the client id and the last accepted seq), disable, SIGTERM; exit 0, the
+# every one accepted, the client id and the last accepted seq), six moves in a tau-cell shell each
+# followed by `wait holding` (each at its goal), disable, SIGTERM; exit 0, the
 # log names the mem bus, no CAN frame dropped. "mem:" without a name is a configuration error (exit 1, --check).
 set -uo pipefail
 ctl=$(realpath "$1")
@@ -43,6 +44,27 @@ step() {
     return 1
   fi
 }
+# tau-cell shell, a move without --wait, then `wait holding`, six times back and forth (0.1 m):
+# each wait prints a state at that move's goal, not a sample from before the loop took the move
+# (still holding where the robot was).
+shell_moves() {
+  local lines="" goals="" y i
+  for i in 1 2 3 4 5 6; do
+    y=$([ $((i % 2)) = 1 ] && echo -0.05 || echo 0.05)
+    lines+="move 1.25 $y 0.02 --speed 0.5"$'\n'"wait holding --json"$'\n'
+    goals+="$y "
+  done
+  step "shell: move, wait holding" shell <<<"$lines" || return 1
+  GOALS=$goals python3 -c '
+import json, os, sys
+goals = [float(y) for y in os.environ["GOALS"].split()]
+states = [json.loads(l) for l in sys.stdin.read().splitlines() if l.startswith("{\"cycle\"")]
+bad = [(g, s["tcp_actual"]) for g, s in zip(goals, states)
+       if sum((a - b) ** 2 for a, b in zip(s["tcp_actual"], [1.25, g, 0.02])) > (50e-6) ** 2]
+sys.exit(len(states) != len(goals) or bool(bad))' <<<"$out" ||
+    fail "shell: a wait holding after a move printed a state away from that move's goal: $out"
+}
+
 if step "controller up" state &&
   step "enable" enable --wait &&
   step "move" move 1.25 0.05 0.02 --speed 0.2 --wait &&
@@ -57,6 +79,7 @@ r = json.loads(sys.stdin.read().splitlines()[-1])
 sys.exit(not (r["sent"] == 3 and r["accepted"] == 3 and r["unanswered"] == 0 and
               r["client_id"] > 0 and r["last_accepted_seq"] > 0))' <<<"$out" ||
     fail "move --repeat 3 --json: not 3 accepted with the client id and last accepted seq: $out"; } &&
+  shell_moves &&
   step "disable" disable --wait; then
   grep -q "mode disabled" <<<"$out" || fail "disable: not disabled: $out"
 fi

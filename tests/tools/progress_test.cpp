@@ -39,6 +39,35 @@ tau_msg_RobotState state(std::uint64_t cycle, std::int32_t mode, std::uint64_t a
 
 bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
 
+// A sample comes after a command once the loop had taken it: the client's own last_seq in the
+// sample, whatever the other clients' seqs; a client the sample does not list falls back to
+// the running move or the loop's last command.
+TEST(ComesAfter, TheClientsOwnLastTakenSeqDecides) {
+  tau_msg_RobotState s = state(10, tau_msg_MODE_HOLDING, 0, 1.3);
+  s.client_count = 2;
+  s.clients[0].client_id = 7;
+  s.clients[0].last_seq = 900'000;  // another client, a later start: larger seqs
+  s.clients[1].client_id = 5;
+  s.clients[1].last_seq = 41;
+  s.last_command_seq = 900'000;
+  EXPECT_FALSE(tau::cell::comes_after(s, 5, 42));  // the loop has not taken 42 yet
+  EXPECT_TRUE(tau::cell::comes_after(s, 5, 41));
+  EXPECT_TRUE(tau::cell::comes_after(s, 5, 40));
+  EXPECT_TRUE(tau::cell::comes_after(s, 7, 900'000));
+  // Not listed (a ninth client): the running move, or the loop's last command no older.
+  EXPECT_TRUE(tau::cell::comes_after(s, 9, 899'999));
+  EXPECT_FALSE(tau::cell::comes_after(s, 9, 900'001));
+  s.active_seq = 900'001;
+  EXPECT_TRUE(tau::cell::comes_after(s, 9, 900'001));
+  // Only the first client_count entries count.
+  s.active_seq = 0;
+  s.last_command_seq = 30;
+  s.clients[1].last_seq = 50;
+  EXPECT_TRUE(tau::cell::comes_after(s, 5, 42));
+  s.client_count = 1;
+  EXPECT_FALSE(tau::cell::comes_after(s, 5, 42));
+}
+
 TEST(Progress, ASlowMoveThatComesCloserNeverStalls) {
   Progress p(move_to(1.0, 0, 0), 7, seconds(10), t0);
   // A move that takes 100 s, sampled every second: 1 cm closer each time.

@@ -7,6 +7,7 @@
 #include <iostream>
 
 #include "tau-cell/format.hpp"
+#include "tau-cell/progress.hpp"
 #include "tau-cell/run.hpp"
 #include "tau-cell/view.hpp"
 #include "tau/dds/names.hpp"
@@ -54,15 +55,22 @@ int run_status(Context& ctx) {
 }
 
 int run_wait(Context& ctx) {
+  // In a shell, after this session's accepted commands: only a sample that shows them counts
+  // (one published before the loop took the last of them may still be in MODE).
+  const std::uint64_t last = ctx.session.last_accepted();
+  bool after = last == 0;
   for (;;) {
     const auto s = ctx.session.state(ctx.deadline);
     if (!s) {
       if (interrupted()) return kExitInterrupted;
       std::cerr << "tau-cell: robot not " << tau::dds::mode_name(ctx.req.wait_for)
-                << " within the timeout\n";
+                << " within the timeout";
+      if (!after) std::cerr << " (no state sample showed command " << last << " taken)";
+      std::cerr << "\n";
       return kExitTimeout;
     }
-    if (s->mode == ctx.req.wait_for) {
+    if (!after) after = comes_after(*s, ctx.session.client_id(), last);
+    if (after && s->mode == ctx.req.wait_for) {
       print_state(*s, ctx.req.options.json);
       return kExitOk;
     }

@@ -134,11 +134,8 @@ int wait_at_rest(Context& ctx, std::uint64_t seq, std::int32_t kind, std::int32_
       }
     }
     const auto st = s.state(Clock::now() + milliseconds(kHeartbeatMs));
-    // Samples come in order: once one shows the command, every later one is after it too
-    // (another client's command may lower last_command_seq again: its seqs have another base).
-    if (st && (st->last_command_seq >= seq || st->active_seq == seq)) {
-      after = true;
-    }
+    // Samples come in order: once one shows the command, every later one is after it too.
+    if (st && comes_after(*st, s.client_id(), seq)) after = true;
     if (st && after) progress.see(*st, Clock::now());
     if (st && after) {
       if (st->mode == tau_msg_MODE_FAULT && kind != tau_msg_COMMAND_FAULT_RESET) {
@@ -473,7 +470,7 @@ std::optional<int> wait_holding(Context& ctx, StreamRun& run, std::uint64_t last
     if (const auto exit = run.poll()) return *exit;
     const auto& st = s.last_state();
     // As in wait_at_rest: a sample of the stream, or one after the last command, starts "after".
-    if (st && (st->last_command_seq >= last_seq || st->active_seq == run.start_seq ||
+    if (st && (comes_after(*st, s.client_id(), last_seq) || st->active_seq == run.start_seq ||
                st->mode == tau_msg_MODE_STREAMING)) {
       after = true;
     }

@@ -23,6 +23,19 @@ inline double distance(const double (&a)[3], const double (&b)[3]) {
                    (a[2] - b[2]) * (a[2] - b[2]));
 }
 
+/// Whether state sample `st` comes after command `seq` of client `client_id`: the loop had
+/// taken it by the sample's cycle (the client's ClientStats.last_seq). For a client the
+/// sample does not list (more than 8 talk to the robot), a guess: its move runs, or the loop's
+/// last command (of any client, whose seqs have another base) is no older.
+[[nodiscard]] inline bool comes_after(const tau_msg_RobotState& st, std::uint32_t client_id,
+                                      std::uint64_t seq) noexcept {
+  const std::size_t listed = std::min<std::size_t>(st.client_count, std::size(st.clients));
+  for (std::size_t i = 0; i < listed; ++i) {
+    if (st.clients[i].client_id == client_id) return st.clients[i].last_seq >= seq;
+  }
+  return st.active_seq == seq || st.last_command_seq >= seq;
+}
+
 /// What a wait calls progress: the robot coming closer to where the command sends it, judged
 /// from the state. A wait lasts while there is progress and fails once there has been none
 /// for the stall time (--timeout), naming what stopped: a slow machine makes a move slower,

@@ -41,7 +41,8 @@ commands:
                       (code, node, text, its event number) and who moves the robot (the
                       latched status topic: what a late joiner needs, whatever events it missed)
   wait MODE           wait until the robot is in MODE: disabled, enabling, holding, moving,
-                      stopping, fault, jogging or streaming
+                      stopping, fault, jogging or streaming (in a shell, in a state sample
+                      that shows the session's last accepted command taken)
   watch               live view (10 Hz) of the state, the diagnostics and the last 5 events;
                       with --json one JSON line per state sample instead
   record FILE.csv     write every state sample to FILE.csv: stamp_ns, cycle, mode, TCP

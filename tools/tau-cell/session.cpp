@@ -81,15 +81,26 @@ bool Session::wait_for_robot(Clock::time_point deadline) {
 std::uint64_t Session::send(const tau_msg_Command& command) {
   const std::uint64_t seq = cell_.send(command);
   last_beat_ = Clock::now();  // a command counts as being heard from
+  if (command.kind != tau_msg_COMMAND_DUMP) unanswered_.insert(seq);
   return seq;
 }
 
+void Session::note(const std::optional<tau_msg_CommandReply>& reply) {
+  if (!reply || unanswered_.erase(reply->seq) == 0) return;
+  if (reply->accepted) last_accepted_ = std::max(last_accepted_, reply->seq);
+}
+
 std::optional<tau_msg_CommandReply> Session::reply(std::uint64_t seq, Clock::time_point deadline) {
-  return sliced<tau_msg_CommandReply>(deadline, [&](int ms) { return cell_.wait_reply(seq, ms); });
+  auto r =
+      sliced<tau_msg_CommandReply>(deadline, [&](int ms) { return cell_.wait_reply(seq, ms); });
+  note(r);
+  return r;
 }
 
 std::optional<tau_msg_CommandReply> Session::any_reply(Clock::time_point until) {
-  return sliced<tau_msg_CommandReply>(until, [&](int ms) { return cell_.next_reply(ms); });
+  auto r = sliced<tau_msg_CommandReply>(until, [&](int ms) { return cell_.next_reply(ms); });
+  note(r);
+  return r;
 }
 
 std::optional<tau_msg_RobotState> Session::state(Clock::time_point until) {

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cstdint>
 #include <optional>
+#include <set>
 
 #include "tau-cell/endpoint.hpp"
 #include "tau-cell/request.hpp"
@@ -31,6 +32,11 @@ class Session {
   bool wait_for_robot(Clock::time_point deadline);
   /// Sends a command (a fresh seq) and returns its seq.
   std::uint64_t send(const tau_msg_Command& command);
+  /// The seq of this session's last accepted command that the loop runs (every kind but
+  /// DUMP, which the middleware answers); 0 before any. A state sample that comes_after() it
+  /// shows what every accepted command did
+  /// (progress.hpp).
+  [[nodiscard]] std::uint64_t last_accepted() const noexcept { return last_accepted_; }
   /// The reply to `seq`; nullopt at `deadline` or on Ctrl-C.
   std::optional<tau_msg_CommandReply> reply(std::uint64_t seq, Clock::time_point deadline);
   /// Any reply to this client; nullopt at `until` or on Ctrl-C.
@@ -54,9 +60,13 @@ class Session {
   template <class T, class Take>
   std::optional<T> sliced(Clock::time_point until, Take take);
 
+  void note(const std::optional<tau_msg_CommandReply>& reply);
+
   CellEndpoint& cell_;
   Clock::time_point last_beat_{};
   std::optional<tau_msg_RobotState> last_state_;
+  std::set<std::uint64_t> unanswered_;  ///< sent commands the loop runs, no reply yet
+  std::uint64_t last_accepted_ = 0;
 };
 
 /// `now + seconds`, or forever (time_point::max()) for nullopt.

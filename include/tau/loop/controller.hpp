@@ -124,6 +124,8 @@ class Controller {
 
   // Commands (controller_commands.cpp).
   void handle(const Command& cmd) noexcept;
+  /// Records `seq` as the last command taken from `client_id` (Snapshot::taken).
+  void note_taken(std::uint32_t client_id, std::uint64_t seq) noexcept;
   void handle_enable(const Command& cmd) noexcept;
   void handle_disable(const Command& cmd) noexcept;
   void handle_fault_reset(const Command& cmd) noexcept;

@@ -2,6 +2,7 @@
 // What crosses the loop's mailboxes: commands and streamed setpoints in (from the middleware
 // thread), replies, events and snapshots out. All trivially copyable, through SPSC rings.
 #include <array>
+#include <cstddef>
 #include <cstdint>
 
 #include "tau/loop/mailbox.hpp"
@@ -92,6 +93,14 @@ struct Event {
   std::int16_t stop_category = kNoStop;
 };
 
+/// The last command the loop has taken from one client (Snapshot::taken).
+struct ClientSeq {
+  std::uint32_t client_id = 0;  ///< 0: an empty slot
+  std::uint64_t seq = 0;
+};
+/// Clients a snapshot names the last command of: as many as the middleware serves.
+inline constexpr std::size_t kSnapshotClients = 16;
+
 /// A snapshot of the loop for the cell controller.
 struct Snapshot {
   std::uint64_t cycle = 0;
@@ -113,7 +122,20 @@ struct Snapshot {
   /// The stop under way or the one that left the robot where it is (kNoStop = -1: none since
   /// the last motion, enable or fault reset).
   std::int16_t stop_category = kNoStop;
+  /// Per client, the last command the loop had taken by this cycle (accepted or not), the
+  /// most recent client first, empty slots (client 0) last: a cell tells from it that a sample
+  /// comes after its own command, whatever other clients send.
+  std::array<ClientSeq, kSnapshotClients> taken{};
 };
+
+/// The seq of the last command of `client` the loop had taken by `s.cycle` (0: none, or the
+/// client is not among the kSnapshotClients most recent).
+[[nodiscard]] inline std::uint64_t taken_seq(const Snapshot& s, std::uint32_t client) noexcept {
+  for (const ClientSeq& c : s.taken) {
+    if (c.client_id == client && client != 0) return c.seq;
+  }
+  return 0;
+}
 
 using CommandRing = SpscRing<Command, 64>;
 // Streamed points wait here between the middleware and the loop: room for a stall's worth (1024

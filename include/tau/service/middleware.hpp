@@ -82,6 +82,7 @@ struct MiddlewareCounters {
 class Middleware {
  public:
   static constexpr std::size_t kMaxClients = 16;
+  static_assert(kMaxClients <= loop::kSnapshotClients, "the loop's snapshot names every client");
   /// Commands in the loop's ring or being handled by it, at most: each makes at most a few
   /// events (a rejection; a STOP cancels at most the 17 moves there are), so the loop's event
   /// ring (64) cannot overflow however long this thread is kept from draining it.
