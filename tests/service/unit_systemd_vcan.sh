@@ -82,7 +82,7 @@ inside() {
   # The TCP's actual position [m] from a state sample (the drives' actual positions).
   tcp_actual() { cell state | awk '/tcp actual/ {print $4, $5, $6; exit}'; }
 
-  echo "== boot: $(systemctl is-system-running 2>&1); $(systemctl --version | head -n 1)"
+  echo "== [${SECONDS} s] boot: $(systemctl is-system-running 2>&1); $(systemctl --version | head -n 1)"
   ev boot_state "$(systemctl is-system-running 2>&1)"
   # ---- 1. READY only once the drives are configured; STATUS= the mode ------------------------
   wait_for 240 active || echo "  (tau-controller not active after 240 s)"
@@ -132,7 +132,7 @@ inside() {
   journalctl -b -u tau-controller.service --no-pager | grep -c 'real-time:' | sed 's/^/E rt_failures /'
 
   # ---- 3. systemctl stop during a move ----------------------------------------------------------
-  echo "== 3. systemctl stop during a move"
+  echo "== [${SECONDS} s] 3. systemctl stop during a move"
   if ! cell enable --wait; then  # the controller's own account of why (a fault's line and its drives')
     journalctl -b -u tau-controller.service -o short-monotonic --no-pager | grep -A4 -E 'fault|overrun|late' | tail -n 40 | sed 's/^/  journal: /'
     cell state
@@ -164,7 +164,7 @@ inside() {
   ev stop_at "$(tcp_actual)"
 
   # ---- 4a. a hung loop: SIGSTOP -> watchdog -> restart ---------------------------------------
-  echo "== 4a. SIGSTOP"
+  echo "== [${SECONDS} s] 4a. SIGSTOP"
   systemctl reset-failed tau-controller.service
   pid=$(prop MainPID); r0=$(prop NRestarts); t0=$(date +%s)
   kill -STOP "$pid"
@@ -176,7 +176,7 @@ inside() {
   ev hang_result "$(journal_since "$t0" | grep -c "Failed with result 'watchdog'")"
 
   # ---- 4b. a crash during a move: SIGSEGV -> restart, enable from the actual positions --------
-  echo "== 4b. SIGSEGV during a move"
+  echo "== [${SECONDS} s] 4b. SIGSEGV during a move"
   systemctl reset-failed tau-controller.service
   cell enable --wait
   move_bg
@@ -211,7 +211,7 @@ inside() {
   cell disable --wait
 
   # ---- 4c. SIGKILL -> restart -------------------------------------------------------------------
-  echo "== 4c. SIGKILL"
+  echo "== [${SECONDS} s] 4c. SIGKILL"
   systemctl reset-failed tau-controller.service
   pid=$(prop MainPID); r0=$(prop NRestarts); t0=$(date +%s)
   kill -KILL "$pid"
@@ -222,7 +222,7 @@ inside() {
   journal_since "$t0" | sed 's/^/  journal: /'
 
   # ---- 5. a bad configuration: file:line, StartLimitBurst ends the loop --------------------
-  echo "== 5. a bad /etc/tau/controller.toml"
+  echo "== [${SECONDS} s] 5. a bad /etc/tau/controller.toml"
   cp /etc/tau/controller.toml /run/controller.toml.good
   sed -i 's/^rate_hz = /rate_hzz = /' /etc/tau/controller.toml
   grep -n 'rate_hzz' /etc/tau/controller.toml | sed 's/^/  bad line: /'
@@ -247,7 +247,7 @@ inside() {
   ev bad_limit "$(journal_since "$t0" | grep -c 'Start request repeated too quickly')"
   ev bad_main_started "$(journal_since "$t0" | grep -c 'tau-controller: bus load')"
   cp /run/controller.toml.good /etc/tau/controller.toml
-  echo "== done"
+  echo "== [${SECONDS} s] done"
 }
 if [ "${1:-}" = --inside ]; then
   inside
