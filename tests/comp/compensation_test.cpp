@@ -95,10 +95,10 @@ TEST(Compensation, FirstOrderCorrectionIsExactForTinyErrors) {
 }
 
 // The shipped grid's accuracy: not run by the asan preset (CMakePresets.json), where building
-// the default grid made it 110 s long and the preset's tests 130 s instead of 77 (CI at
-// 9234090); the same code (build_table on two threads, compensated_ik, first_order_correction)
-// runs under ASan on coarse grids in CalibVerify and the tests here, and this goal is checked by
-// every other build.
+// the default grid made it 110 s long, the preset's tests 131 s instead of 77 in CI; the same
+// code (build_table on two threads,
+// compensated_ik, first_order_correction) runs under ASan on coarse grids in CalibVerify and
+// the tests here, and this goal is checked by every other build.
 TEST(Compensation, TableMeetsTheAccuracyGoalOverTheWholeWorkspace) {
   const kin::Geometry real = real_robot();
   const comp::Table table = comp::build_table(real);  // default grid, both cores

@@ -1,45 +1,39 @@
 # Fuzz targets, one per outside input (tools/fuzz runs them; README "Fuzzing").
 #
-# With TAU_FUZZ (the asan preset, clang-14; tools/fuzz builds them there): each target is a
-# libFuzzer binary fuzz_<name> (-fsanitize=fuzzer plus the preset's address,undefined). With the
-# tests, each target is also a plain regression runner fuzz_<name>_regress
-# (regression_main.cpp) that feeds every file of corpus/<name>/ and regressions/<name>/ to the
-# same LLVMFuzzerTestOneInput; it is a ctest test labelled `unit`, so the corpus and every crash
-# input found stay tested without clang.
+# With TAU_FUZZ (the `fuzz` preset, clang-14): each target is a libFuzzer binary fuzz_<name>
+# (-fsanitize=fuzzer plus the preset's address,undefined). Otherwise each target is built as a
+# plain regression runner fuzz_<name>_regress (regression_main.cpp) that feeds every file of
+# corpus/<name>/ and regressions/<name>/ to the same LLVMFuzzerTestOneInput; it is a ctest test
+# labelled `unit`, so the corpus and every crash input found stay tested without clang.
 set(TAU_FUZZ_DIR ${CMAKE_CURRENT_SOURCE_DIR})
 
 if(TAU_FUZZ AND NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
-  message(FATAL_ERROR "TAU_FUZZ needs clang (libFuzzer): use the asan preset (clang++-14)")
+  message(FATAL_ERROR "TAU_FUZZ needs clang (libFuzzer): use the `fuzz` preset (clang++-14)")
 endif()
 
 # tau_add_fuzz_target(NAME SOURCES ... LIBS ...)
 function(tau_add_fuzz_target name)
   cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
-  set(exes "")
   if(TAU_FUZZ)
-    add_executable(fuzz_${name} ${T_SOURCES})
-    target_compile_options(fuzz_${name} PRIVATE -fsanitize=fuzzer)
-    target_link_options(fuzz_${name} PRIVATE -fsanitize=fuzzer)
-    set_property(GLOBAL APPEND PROPERTY TAU_FUZZ_TARGETS fuzz_${name})
-    list(APPEND exes fuzz_${name})
-  endif()
-  if(TAU_BUILD_TESTS)
-    add_executable(fuzz_${name}_regress ${T_SOURCES} ${TAU_FUZZ_DIR}/regression_main.cpp)
+    set(exe fuzz_${name})
+    add_executable(${exe} ${T_SOURCES})
+    target_compile_options(${exe} PRIVATE -fsanitize=fuzzer)
+    target_link_options(${exe} PRIVATE -fsanitize=fuzzer)
+    set_property(GLOBAL APPEND PROPERTY TAU_FUZZ_TARGETS ${exe})
+  else()
+    set(exe fuzz_${name}_regress)
+    add_executable(${exe} ${T_SOURCES} ${TAU_FUZZ_DIR}/regression_main.cpp)
     add_test(NAME fuzz_${name}_regression
-             COMMAND fuzz_${name}_regress ${TAU_FUZZ_DIR}/corpus/${name}
-                     ${TAU_FUZZ_DIR}/regressions/${name})
+             COMMAND ${exe} ${TAU_FUZZ_DIR}/corpus/${name} ${TAU_FUZZ_DIR}/regressions/${name})
     set_tests_properties(fuzz_${name}_regression PROPERTIES LABELS unit TIMEOUT 300)
-    set_property(GLOBAL APPEND PROPERTY TAU_UNIT_TEST_TARGETS fuzz_${name}_regress)
-    list(APPEND exes fuzz_${name}_regress)
+    set_property(GLOBAL APPEND PROPERTY TAU_UNIT_TEST_TARGETS ${exe})
   endif()
-  foreach(exe IN LISTS exes)
-    # tests/ for the shared test doubles in tests/support/ (sim_bus.hpp), included as
-    # "support/...", as the unit tests do; no other test folder is reached from here.
-    target_include_directories(${exe} PRIVATE ${TAU_FUZZ_DIR} ${PROJECT_SOURCE_DIR}/tests)
-    target_link_libraries(${exe} PRIVATE ${T_LIBS})
-    target_compile_definitions(${exe} PRIVATE TAU_FUZZ_SOURCE_DIR="${TAU_FUZZ_DIR}")
-    tau_target_options(${exe})
-  endforeach()
+  # tests/ for the shared test doubles in tests/support/ (sim_bus.hpp), included as
+  # "support/...", as the unit tests do; no other test folder is reached from here.
+  target_include_directories(${exe} PRIVATE ${TAU_FUZZ_DIR} ${PROJECT_SOURCE_DIR}/tests)
+  target_link_libraries(${exe} PRIVATE ${T_LIBS})
+  target_compile_definitions(${exe} PRIVATE TAU_FUZZ_SOURCE_DIR="${TAU_FUZZ_DIR}")
+  tau_target_options(${exe})
 endfunction()
 
 tau_add_fuzz_target(master SOURCES master_fuzz.cpp LIBS tau::canopen)
