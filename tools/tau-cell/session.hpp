@@ -34,8 +34,7 @@ class Session {
   std::uint64_t send(const tau_msg_Command& command);
   /// The seq of this session's last accepted command that the loop runs (every kind but
   /// DUMP, which the middleware answers); 0 before any. A state sample that comes_after() it
-  /// shows what every accepted command did
-  /// (progress.hpp).
+  /// (progress.hpp) shows what every accepted command did.
   [[nodiscard]] std::uint64_t last_accepted() const noexcept { return last_accepted_; }
   /// The reply to `seq`; nullopt at `deadline` or on Ctrl-C.
   std::optional<tau_msg_CommandReply> reply(std::uint64_t seq, Clock::time_point deadline);
